@@ -1,0 +1,3 @@
+"""flexwing: aeroelasticity and flight dynamics of very flexible aircraft."""
+
+__version__ = "0.1.0"
