@@ -275,7 +275,9 @@ def beam_from_table(
     s = np.linspace(0.0, 1.0, int(n_elements) + 1)
     pos = root[None] * (1 - s[:, None]) + tip[None] * s[:, None]
     eta = 0.5 * (s[1:] + s[:-1])
-    K = _interp_table(stiffness_root, stiffness_root if stiffness_tip is None else stiffness_tip, eta)
+    K = _interp_table(
+        stiffness_root, stiffness_root if stiffness_tip is None else stiffness_tip, eta
+    )
     M = _interp_table(mass_root, mass_root if mass_tip is None else mass_tip, eta)
     tw = twist_root + ((twist_root if twist_tip is None else twist_tip) - twist_root) * eta
     frames = element_frames(pos, e2_hint_A, tw)
@@ -391,7 +393,9 @@ def validate_structure(s: Structure) -> None:
         raise CaseError("structure.elements", el.shape, "an (E >= 1, 2) array of node pairs")
     if el.min() < 0 or el.max() >= len(pos):
         k = int(np.argmax((el < 0).any(1) | (el >= len(pos)).any(1)))
-        raise CaseError(f"structure.elements[{k}]", el[k].tolist(), f"node ids in 0..{len(pos) - 1}")
+        raise CaseError(
+            f"structure.elements[{k}]", el[k].tolist(), f"node ids in 0..{len(pos) - 1}"
+        )
     E = len(el)
     for fname, shape in (("stiffness", (E, 6, 6)), ("mass", (E, 6, 6)), ("frame_B", (E, 3, 3))):
         a = np.asarray(getattr(s, fname))
@@ -411,12 +415,16 @@ def validate_structure(s: Structure) -> None:
     orth = np.abs(np.swapaxes(F, 1, 2) @ F - np.eye(3)).max(axis=(1, 2))
     if np.any(orth > 1e-8) or np.any(np.linalg.det(F) < 0):
         k = int(np.argmax(orth))
-        raise CaseError(f"structure.frame_B[{k}]", F[k].round(6).tolist(), "a right-handed orthonormal triad")
+        raise CaseError(
+            f"structure.frame_B[{k}]", F[k].round(6).tolist(), "a right-handed orthonormal triad"
+        )
     d = pos[el[:, 1]] - pos[el[:, 0]]
     along = np.einsum("ei,ei->e", d, F[:, :, 0]) / L
     if np.any(along < 1 - 1e-8):
         k = int(np.argmin(along))
-        raise CaseError(f"structure.frame_B[{k}][:, 0]", F[k, :, 0].tolist(), "e1 along the element")
+        raise CaseError(
+            f"structure.frame_B[{k}][:, 0]", F[k, :, 0].tolist(), "e1 along the element"
+        )
     n = len(pos)
     for k, node in enumerate(s.clamped_nodes):
         if not 0 <= int(node) < n:
@@ -432,7 +440,9 @@ def validate_structure(s: Structure) -> None:
         if J.shape != (3, 3) or np.abs(J - J.T).max() > 1e-9 * max(np.abs(J).max(), 1.0):
             raise CaseError(f"lumped_masses[{k}].inertia_A", J.tolist(), "a symmetric 3x3 inertia")
         if np.linalg.eigvalsh(J)[0] < -1e-12 * max(np.abs(J).max(), 1.0):
-            raise CaseError(f"lumped_masses[{k}].inertia_A", J.tolist(), "a positive semi-definite inertia")
+            raise CaseError(
+                f"lumped_masses[{k}].inertia_A", J.tolist(), "a positive semi-definite inertia"
+            )
     for k, ld in enumerate(s.loads):
         if not 0 <= int(ld.node) < n:
             raise CaseError(f"loads[{k}].node", ld.node, f"a node id in 0..{n - 1}")
@@ -465,7 +475,9 @@ def validate_surface(surf: LiftingSurface, structure: Structure, where: str) -> 
     if int(surf.n_span_per_element) < 1:
         raise CaseError(f"{where}.n_span_per_element", surf.n_span_per_element, "an integer >= 1")
     if surf.chordwise_spacing not in ("uniform", "cosine"):
-        raise CaseError(f"{where}.chordwise_spacing", surf.chordwise_spacing, "'uniform' or 'cosine'")
+        raise CaseError(
+            f"{where}.chordwise_spacing", surf.chordwise_spacing, "'uniform' or 'cosine'"
+        )
     for k, cs in enumerate(surf.control_surfaces):
         a, b = cs.stations
         if not (0 <= a < b < ns):
@@ -473,4 +485,6 @@ def validate_surface(surf: LiftingSurface, structure: Structure, where: str) -> 
                 f"{where}.control_surfaces[{k}].stations", [a, b], f"0 <= first < last <= {ns - 1}"
             )
         if not 0 < cs.hinge_chord < 1:
-            raise CaseError(f"{where}.control_surfaces[{k}].hinge_chord", cs.hinge_chord, "in (0, 1)")
+            raise CaseError(
+                f"{where}.control_surfaces[{k}].hinge_chord", cs.hinge_chord, "in (0, 1)"
+            )

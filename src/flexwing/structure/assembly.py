@@ -1,0 +1,184 @@
+"""Assembly of the beam: state, internal forces, tangent stiffness, external loads, mass.
+
+Degrees of freedom per node, in frame A: (u_x, u_y, u_z, theta_x, theta_y, theta_z); theta is the
+spatial spin of the node (delta R = dtheta^ R). The stored nodal rotation is the CRV psi of the
+rotation from the reference configuration, kept within |psi| <= pi.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from flexwing.model.parts import Structure, skew
+from flexwing.structure.element import element_forces, element_mass, element_tangent
+from flexwing.structure.rotations import crv_to_rot, rescale_crv, rot_to_crv, tangent
+
+# An external-load model: state -> (nodal force vector (6N,), its tangent d f / d q (6N, 6N)).
+LoadModel = Callable[["BeamState"], tuple[NDArray, sp.spmatrix | None]]
+
+
+@dataclass(frozen=True)
+class BeamState:
+    """Nodal positions (N, 3) and CRVs of the rotations from the reference (N, 3), frame A."""
+
+    pos_A: NDArray[np.float64]
+    psi: NDArray[np.float64]
+
+    @property
+    def R(self) -> NDArray[np.float64]:
+        return crv_to_rot(self.psi)
+
+    def displacement(self, structure: Structure) -> NDArray[np.float64]:
+        return self.pos_A - structure.node_pos_A
+
+    def updated(self, dq: NDArray) -> BeamState:
+        """Apply an increment (6N,) of displacements and spatial spins."""
+        d = dq.reshape(-1, 6)
+        R = crv_to_rot(d[:, 3:]) @ self.R
+        return BeamState(self.pos_A + d[:, :3], rescale_crv(rot_to_crv(R)))
+
+    def as_vector(self, structure: Structure) -> NDArray[np.float64]:
+        """eta = (u, psi) per node, flattened (6N,)."""
+        return np.concatenate([self.displacement(structure), self.psi], axis=1).ravel()
+
+
+def reference_state(structure: Structure) -> BeamState:
+    return BeamState(structure.node_pos_A.copy(), np.zeros_like(structure.node_pos_A))
+
+
+def element_dofs(structure: Structure) -> NDArray[np.int64]:
+    """Global DOF numbers of each element (E, 12)."""
+    n1, n2 = structure.elements[:, 0], structure.elements[:, 1]
+    six = np.arange(6)
+    return np.concatenate([6 * n1[:, None] + six, 6 * n2[:, None] + six], axis=1)
+
+
+def _element_arrays(structure: Structure, state: BeamState):
+    n1, n2 = structure.elements[:, 0], structure.elements[:, 1]
+    R = state.R
+    return (
+        state.pos_A[n1],
+        state.pos_A[n2],
+        R[n1],
+        R[n2],
+        structure.frame_B,
+        structure.element_length,
+        structure.stiffness,
+    )
+
+
+def scatter_vector(structure: Structure, fe: NDArray) -> NDArray:
+    out = np.zeros(structure.n_dof, dtype=fe.dtype)
+    np.add.at(out, element_dofs(structure).ravel(), fe.ravel())
+    return out
+
+
+def scatter_matrix(structure: Structure, Ke: NDArray) -> sp.csr_matrix:
+    dofs = element_dofs(structure)
+    rows = np.broadcast_to(dofs[:, :, None], Ke.shape).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], Ke.shape).ravel()
+    n = structure.n_dof
+    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n, n))
+
+
+def internal_forces(structure: Structure, state: BeamState) -> NDArray:
+    """Q_stif: nodal internal forces (6N,) conjugate to (dx, dtheta)."""
+    fe, _ = element_forces(*_element_arrays(structure, state))
+    return scatter_vector(structure, fe)
+
+
+def sectional_loads(structure: Structure, state: BeamState) -> NDArray:
+    """Sectional forces and moments [N; M] at each element mid-point (E, 6), frame B."""
+    return element_forces(*_element_arrays(structure, state))[1]
+
+
+def tangent_stiffness(structure: Structure, state: BeamState) -> sp.csr_matrix:
+    """K = d Q_stif / d q (sparse), material plus geometric stiffness."""
+    return scatter_matrix(structure, element_tangent(*_element_arrays(structure, state)))
+
+
+def nodal_loads(structure: Structure, state: BeamState) -> tuple[NDArray, sp.csr_matrix]:
+    """The case's nodal loads at a state: dead loads fixed; follower loads R_i F0. Returns the
+    force vector and its tangent d f / d q (non-zero for follower loads: -(R F0)^)."""
+    f = np.zeros(structure.n_dof)
+    rows, cols, vals = [], [], []
+    R = state.R
+    for ld in structure.loads:
+        i = 6 * int(ld.node)
+        F0 = np.asarray(ld.force_A, float)
+        M0 = np.asarray(ld.moment_A, float)
+        if ld.follower:
+            F, M = R[ld.node] @ F0, R[ld.node] @ M0
+            for off, vec in ((0, F), (3, M)):
+                block = -skew(vec)
+                r, c = np.meshgrid(np.arange(3) + i + off, np.arange(3) + i + 3, indexing="ij")
+                rows.append(r.ravel())
+                cols.append(c.ravel())
+                vals.append(block.ravel())
+        else:
+            F, M = F0, M0
+        f[i : i + 3] += F
+        f[i + 3 : i + 6] += M
+    n = structure.n_dof
+    if rows:
+        K = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+        )
+    else:
+        K = sp.csr_matrix((n, n))
+    return f, K
+
+
+def mass_matrix(structure: Structure, state: BeamState | None = None) -> sp.csr_matrix:
+    """Tangent mass matrix (sparse) for nodal (velocity, angular velocity) in frame A: consistent
+    element mass plus lumped masses (offset and inertia rotated with their node)."""
+    state = reference_state(structure) if state is None else state
+    n1, n2 = structure.elements[:, 0], structure.elements[:, 1]
+    R = state.R
+    Me = element_mass(R[n1], R[n2], structure.frame_B, structure.element_length, structure.mass)
+    M = scatter_matrix(structure, Me)
+    if structure.lumped_masses:
+        rows, cols, vals = [], [], []
+        for lm in structure.lumped_masses:
+            Ri = R[lm.node]
+            r = Ri @ np.asarray(lm.offset_A, float)
+            J = Ri @ np.asarray(lm.inertia_A, float) @ Ri.T
+            X = skew(r)
+            block = np.zeros((6, 6))
+            block[:3, :3] = lm.mass * np.eye(3)
+            block[:3, 3:] = -lm.mass * X
+            block[3:, :3] = lm.mass * X
+            block[3:, 3:] = J - lm.mass * X @ X
+            d = 6 * int(lm.node) + np.arange(6)
+            rr, cc = np.meshgrid(d, d, indexing="ij")
+            rows.append(rr.ravel())
+            cols.append(cc.ravel())
+            vals.append(block.ravel())
+        n = structure.n_dof
+        M = M + sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+        )
+    return M.tocsr()
+
+
+def free_dofs(structure: Structure) -> NDArray[np.int64]:
+    """DOFs not fixed by a clamp."""
+    fixed = np.zeros(structure.n_dof, dtype=bool)
+    for node in structure.clamped_nodes:
+        fixed[6 * int(node) : 6 * int(node) + 6] = True
+    return np.nonzero(~fixed)[0]
+
+
+def spin_to_crv_map(state: BeamState) -> sp.csr_matrix:
+    """Block-diagonal map from (du, dpsi) to (du, dtheta): dtheta = T(psi) dpsi (sparse)."""
+    N = len(state.psi)
+    T = tangent(state.psi)
+    blocks = np.zeros((N, 6, 6))
+    blocks[:, :3, :3] = np.eye(3)
+    blocks[:, 3:, 3:] = T
+    return sp.block_diag(list(blocks), format="csr")

@@ -1,0 +1,233 @@
+"""Modal analysis about the undeformed or a deformed static state, clamped or free-free.
+
+K phi = omega^2 M phi with the tangent stiffness and mass of the beam at the state (DOFs
+(u, theta) per node). Dense LAPACK for moderate sizes, shift-invert Lanczos (ARPACK) for large
+meshes. For a free structure the six rigid-body modes (translations and rotations about the
+centre of mass) are built exactly and the elastic modes are solved in their M-orthogonal
+complement, so the rigid frequencies are exactly zero and cannot pollute the elastic ones.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from flexwing.errors import CaseError
+from flexwing.model.parts import Structure, skew
+from flexwing.structure.assembly import (
+    BeamState,
+    free_dofs,
+    mass_matrix,
+    nodal_loads,
+    reference_state,
+    tangent_stiffness,
+)
+from flexwing.structure.element import element_strains
+
+DENSE_LIMIT = 2400  # free DOFs up to which the dense generalised eigensolver is used
+
+STRAIN_NAMES = ("axial", "shear2", "shear3", "torsion", "flap", "inplane")
+
+
+@dataclass
+class ModalResult:
+    """Natural frequencies (Hz, ascending) and mass-normalised mode shapes (6N, n_modes) in
+    (u, theta) per node, frame A. Rigid-body modes of a free structure come first."""
+
+    frequencies_hz: NDArray[np.float64]
+    omega: NDArray[np.float64]
+    shapes: NDArray[np.float64]
+    n_rigid: int
+    modal_mass: NDArray[np.float64]  # generalised mass of each shape scaled to unit peak motion
+    descriptions: list[str] = field(default_factory=list)
+    kinds: list[str] = field(default_factory=list)
+    energy_fractions: list[dict[str, float]] = field(default_factory=list)
+
+    @property
+    def elastic_frequencies_hz(self) -> NDArray[np.float64]:
+        return self.frequencies_hz[self.n_rigid :]
+
+    def to_dict(self) -> dict:
+        sl = slice(self.n_rigid, None)
+        return {
+            "frequencies_hz": self.frequencies_hz[sl].tolist(),
+            "descriptions": self.descriptions[sl],
+            "kinds": self.kinds[sl],
+            "modal_mass_kg": self.modal_mass[sl].tolist(),
+            "n_rigid_body_modes": self.n_rigid,
+            "energy_fractions": self.energy_fractions[sl],
+        }
+
+
+def rigid_body_modes(structure: Structure, state: BeamState) -> NDArray:
+    """Six rigid-body motions (6N, 6): unit translations along x, y, z of A and unit rotations
+    about axes through the origin of A (u = w x pos, theta = w)."""
+    N = structure.n_nodes
+    modes = np.zeros((N, 6, 6))
+    for k in range(3):
+        modes[:, k, k] = 1.0
+        w = np.eye(3)[k]
+        modes[:, :3, 3 + k] = np.cross(w, state.pos_A)
+        modes[:, 3 + k, 3 + k] = 1.0
+    return modes.reshape(6 * N, 6)
+
+
+def _m_orthonormal(V: NDArray, M: sp.spmatrix) -> NDArray:
+    G = V.T @ (M @ V)
+    L = np.linalg.cholesky(0.5 * (G + G.T))
+    return np.linalg.solve(L, V.T).T
+
+
+def modal_analysis(
+    structure: Structure,
+    state: BeamState | None = None,
+    n_modes: int = 10,
+    include_load_stiffness: bool = True,
+) -> ModalResult:
+    """Natural modes at ``state`` (default: the reference configuration).
+
+    Clamped structures return ``n_modes`` elastic modes; free structures return the 6
+    rigid-body modes followed by ``n_modes`` elastic modes. The tangent at a deformed state
+    includes the geometric stiffness and the follower-load stiffness of the case's loads.
+    """
+    if n_modes < 1:
+        raise CaseError("n_modes", n_modes, "an integer >= 1")
+    state = reference_state(structure) if state is None else state
+    K = tangent_stiffness(structure, state)
+    if include_load_stiffness and structure.loads:
+        K = K - nodal_loads(structure, state)[1]
+    M = mass_matrix(structure, state)
+    dofs = free_dofs(structure)
+    Kf = K[dofs][:, dofs]
+    Mf = M[dofs][:, dofs]
+    Kf = 0.5 * (Kf + Kf.T)
+    n_free = len(dofs)
+    rigid = structure.is_free
+    n_rigid = 6 if rigid else 0
+    diag_m = Mf.diagonal()
+    if np.any(diag_m <= 0):
+        k = int(np.argmin(diag_m))
+        raise CaseError(
+            f"mass matrix diagonal, DOF {int(dofs[k])} (node {int(dofs[k]) // 6})",
+            float(diag_m[k]),
+            "positive mass and rotary inertia at every free DOF for a modal analysis",
+        )
+    n_want = min(n_modes, n_free - n_rigid)
+    if n_want < 1:
+        raise CaseError("n_modes", n_modes, f"at most {n_free - n_rigid} modes for this mesh")
+
+    if rigid:
+        Vr = _m_orthonormal(rigid_body_modes(structure, state)[dofs], Mf)
+    if n_free <= DENSE_LIMIT:
+        Kd, Md = Kf.toarray(), Mf.toarray()
+        if rigid:
+            # project onto the M-orthogonal complement of the rigid modes; the rigid directions
+            # get unit mass and a stiffness far above the requested elastic band
+            MVr = Md @ Vr
+            Pd = np.eye(n_free) - Vr @ MVr.T
+            big = np.abs(np.diag(Kd)).max()
+            Kd = Pd.T @ Kd @ Pd + big * 1e3 * MVr @ MVr.T
+            Md = Pd.T @ Md @ Pd + MVr @ MVr.T
+        w2, V = sla.eigh(Kd, Md, subset_by_index=[0, n_want - 1])
+    else:
+        # shift-invert Lanczos below zero; for a free structure the six near-zero roots are
+        # the rigid modes, replaced by the exact ones (the sparse matrices stay sparse)
+        shift = -1e-6 * abs(Kf.diagonal()).max() / abs(Mf.diagonal()).max()
+        w2, V = spla.eigsh(Kf.tocsc(), k=n_want + n_rigid, M=Mf.tocsc(), sigma=shift, which="LM")
+        order = np.argsort(w2)
+        w2, V = w2[order][n_rigid:], V[:, order][:, n_rigid:]
+    if np.any(w2 < -1e-8 * max(abs(w2).max(), 1.0)):
+        neg = w2[w2 < 0]
+        raise CaseError(
+            "tangent stiffness",
+            f"negative eigenvalues {neg[:3].tolist()}",
+            "a stable equilibrium (the structure has buckled or diverged at this state)",
+        )
+    omega = np.sqrt(np.clip(w2, 0.0, None))
+    if rigid:
+        V = np.concatenate([Vr, V], axis=1)
+        omega = np.concatenate([np.zeros(6), omega])
+    shapes = np.zeros((structure.n_dof, V.shape[1]))
+    shapes[dofs] = V
+    peak = np.abs(shapes.reshape(structure.n_nodes, 6, -1)[:, :3]).max(axis=(0, 1))
+    peak = np.where(peak > 0, peak, 1.0)
+    modal_mass = 1.0 / peak**2
+    kinds, descriptions, fractions = describe_modes(structure, state, shapes, n_rigid)
+    return ModalResult(
+        frequencies_hz=omega / (2 * np.pi),
+        omega=omega,
+        shapes=shapes,
+        n_rigid=n_rigid,
+        modal_mass=modal_mass,
+        descriptions=descriptions,
+        kinds=kinds,
+        energy_fractions=fractions,
+    )
+
+
+def modal_strain_energy(structure: Structure, state: BeamState, shape: NDArray) -> NDArray:
+    """Strain energy of a mode shape split by strain component (E, 6): the first variation of the
+    mid-point strains along the shape (complex step), times S."""
+    n1, n2 = structure.elements[:, 0], structure.elements[:, 1]
+    R = state.R
+    d = shape.reshape(-1, 6)
+    h = 1e-30
+    x = state.pos_A + 1j * h * d[:, :3]
+    Rc = R + 1j * h * (skew(d[:, 3:]) @ R)
+    g, k, _, _ = element_strains(
+        x[n1], x[n2], Rc[n1], Rc[n2], structure.frame_B, structure.element_length
+    )
+    de = np.concatenate([g.imag, k.imag], axis=1) / h
+    return (
+        0.5
+        * structure.element_length[:, None]
+        * de
+        * np.einsum("eij,ej->ei", structure.stiffness, de)
+    )
+
+
+def _ordinal(n: int) -> str:
+    suffix = {1: "st", 2: "nd", 3: "rd"}.get(n % 10 if n % 100 not in (11, 12, 13) else 0, "th")
+    return f"{n}{suffix}"
+
+
+def describe_modes(
+    structure: Structure, state: BeamState, shapes: NDArray, n_rigid: int
+) -> tuple[list[str], list[str], list[dict[str, float]]]:
+    """Dominant deformation of each mode from its strain energy: flapwise bending (kappa2,
+    gamma3), in-plane bending (kappa3, gamma2), torsion (kappa1), axial (gamma1)."""
+    kinds, descs, fracs = [], [], []
+    counts: dict[str, int] = {}
+    label = {
+        "flap": "flapwise bending",
+        "inplane": "in-plane bending",
+        "torsion": "torsion",
+        "axial": "axial",
+    }
+    for j in range(shapes.shape[1]):
+        if j < n_rigid:
+            kinds.append("rigid")
+            descs.append("rigid-body")
+            fracs.append({})
+            continue
+        e = modal_strain_energy(structure, state, shapes[:, j]).sum(axis=0)
+        tot = e.sum() if e.sum() > 0 else 1.0
+        f = {
+            "flap": float((e[4] + e[2]) / tot),
+            "inplane": float((e[5] + e[1]) / tot),
+            "torsion": float(e[3] / tot),
+            "axial": float(e[0] / tot),
+        }
+        kind = max(f, key=f.get)
+        counts[kind] = counts.get(kind, 0) + 1
+        kinds.append(kind)
+        fracs.append(f)
+        second = sorted(f, key=f.get, reverse=True)[1]
+        extra = f", {label[second]} {100 * f[second]:.0f}%" if f[second] > 0.05 else ""
+        descs.append(f"{_ordinal(counts[kind])} {label[kind]} ({100 * f[kind]:.0f}%{extra})")
+    return kinds, descs, fracs
