@@ -348,26 +348,45 @@ def _check_finite(name: str, a: NDArray) -> None:
         raise CaseError(f"{name}{bad}", a[tuple(bad)], "a finite number")
 
 
-def _check_spd(name: str, mats: NDArray, semi: bool = False) -> None:
+def _not_positive_definite(mats: NDArray) -> NDArray[np.int64]:
+    """Indices of the matrices in a stack that have no Cholesky factor."""
+    try:
+        np.linalg.cholesky(mats)
+    except np.linalg.LinAlgError:
+        bad = []
+        for k, a in enumerate(mats):
+            try:
+                np.linalg.cholesky(a)
+            except np.linalg.LinAlgError:
+                bad.append(k)
+        return np.asarray(bad, dtype=np.int64)
+    return np.zeros(0, dtype=np.int64)
+
+
+def _check_spd(name: str, mats: NDArray, semi: bool = False, what: str = "stiffness") -> None:
+    """Each matrix of the stack is symmetric and positive definite (``semi``: semi-definite,
+    to a round-off tolerance relative to its largest entry)."""
     sym = 0.5 * (mats + np.swapaxes(mats, -1, -2))
     asym = np.abs(mats - np.swapaxes(mats, -1, -2)).max(axis=(-1, -2))
     scale = np.abs(mats).max(axis=(-1, -2))
     bad_sym = np.nonzero(asym > 1e-9 * np.maximum(scale, 1e-300))[0]
     if len(bad_sym):
         k = int(bad_sym[0])
-        raise CaseError(f"{name}[{k}]", mats[k].round(6).tolist(), "a symmetric 6x6 matrix")
+        raise CaseError(f"{name}[{k}]", mats[k].round(6).tolist(), f"a symmetric 6x6 {what} matrix")
     ev = np.linalg.eigvalsh(sym)
-    tol = -1e-12 * scale if semi else 0.0
-    lo = ev[:, 0] if not semi else ev[:, 0] - tol
-    bad = np.nonzero(lo <= 0.0 if not semi else lo < 0.0)[0]
+    if semi:
+        bad = np.nonzero(ev[:, 0] < -1e-12 * scale)[0]
+    else:
+        bad = _not_positive_definite(sym)
     if len(bad):
         k = int(bad[0])
         diag = np.diag(mats[k]).tolist()
-        what = "positive semi-definite" if semi else "positive definite"
+        kind = "positive semi-definite" if semi else "positive definite"
+        hint = " (no negative or zero stiffness)" if what == "stiffness" else ""
         raise CaseError(
             f"{name}[{k}]",
             f"diag={diag}, min eigenvalue {ev[k, 0]:.4g}",
-            f"a {what} 6x6 sectional matrix (no negative or zero stiffness)",
+            f"a {kind} 6x6 sectional {what} matrix{hint}",
         )
 
 
@@ -391,6 +410,8 @@ def validate_structure(s: Structure) -> None:
     el = np.asarray(s.elements)
     if el.ndim != 2 or el.shape[1] != 2 or len(el) < 1:
         raise CaseError("structure.elements", el.shape, "an (E >= 1, 2) array of node pairs")
+    if not np.issubdtype(el.dtype, np.integer):
+        raise CaseError("structure.elements", str(el.dtype), "an integer array of node ids")
     if el.min() < 0 or el.max() >= len(pos):
         k = int(np.argmax((el < 0).any(1) | (el >= len(pos)).any(1)))
         raise CaseError(
@@ -402,19 +423,21 @@ def validate_structure(s: Structure) -> None:
         if a.shape != shape:
             raise CaseError(f"structure.{fname}", a.shape, f"shape {shape} (one per element)")
         _check_finite(f"structure.{fname}", a)
-    L = s.element_length
+    L = np.linalg.norm(pos[el[:, 1]] - pos[el[:, 0]], axis=1)
     if np.any(L <= 1e-12):
         k = int(np.argmin(L))
         raise CaseError(f"structure.elements[{k}]", el[k].tolist(), "an element of non-zero length")
-    _check_spd("structure.stiffness", np.asarray(s.stiffness))
-    _check_spd("structure.mass", np.asarray(s.mass), semi=True)
-    if np.any(np.asarray(s.mass)[:, 0, 0] < 0):
-        k = int(np.argmin(np.asarray(s.mass)[:, 0, 0]))
-        raise CaseError(f"structure.mass[{k}][0][0]", s.mass[k, 0, 0], "a mass per length >= 0")
-    F = np.asarray(s.frame_B)
+    _check_spd("structure.stiffness", np.asarray(s.stiffness, dtype=float))
+    M = np.asarray(s.mass, dtype=float)
+    if np.any(M[:, 0, 0] < 0):
+        k = int(np.argmin(M[:, 0, 0]))
+        raise CaseError(f"structure.mass[{k}][0][0]", M[k, 0, 0], "a mass per length >= 0")
+    _check_spd("structure.mass", M, semi=True, what="mass")
+    F = np.asarray(s.frame_B, dtype=float)
     orth = np.abs(np.swapaxes(F, 1, 2) @ F - np.eye(3)).max(axis=(1, 2))
-    if np.any(orth > 1e-8) or np.any(np.linalg.det(F) < 0):
-        k = int(np.argmax(orth))
+    bad_frame = (orth > 1e-8) | (np.linalg.det(F) < 0)
+    if np.any(bad_frame):
+        k = int(np.argmax(bad_frame))
         raise CaseError(
             f"structure.frame_B[{k}]", F[k].round(6).tolist(), "a right-handed orthonormal triad"
         )

@@ -45,7 +45,7 @@ def _angle2(psi: NDArray) -> NDArray:
 
 
 def _coefficients(t2: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
-    """sin t/t, (1-cos t)/t^2, (t-sin t)/t^3, (1/t^2 - (1+cos t)/(2 t sin t)) as functions of t^2."""
+    """sin t/t, (1-cos t)/t^2, (t-sin t)/t^3, 1/t^2 - (1+cos t)/(2t sin t), functions of t^2."""
     small = np.real(t2) < _SMALL**2
     t2s = np.where(small, 1.0, t2)
     t = np.sqrt(t2s)

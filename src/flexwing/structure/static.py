@@ -104,7 +104,7 @@ def solve_static(
     while lam < 1.0 - 1e-14:
         target = min(1.0, lam + dlam)
         trial, ok, it = state, False, 0
-        for it in range(1, max_iterations + 1):
+        for it in range(1, max_iterations + 1):  # noqa: B007 (it is read after the loop)
             f_ext, K_ext = _external(structure, trial, extra_loads)
             q_int = internal_forces(structure, trial)
             r = (q_int - target * f_ext)[free]
