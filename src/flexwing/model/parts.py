@@ -491,6 +491,20 @@ def validate_surface(surf: LiftingSurface, structure: Structure, where: str) -> 
         a = np.asarray(getattr(surf, fname), dtype=float)
         if a.shape != (ns,):
             raise CaseError(f"{where}.{fname}", a.shape, f"one value per station ({ns})")
+        _check_finite(f"{where}.{fname}", a)
+    if surf.twist is not None:
+        tw = np.asarray(surf.twist, dtype=float)
+        if tw.shape != (ns,):
+            raise CaseError(f"{where}.twist", tw.shape, f"one value per station ({ns}), rad")
+        _check_finite(f"{where}.twist", tw)
+    if surf.chord_dir_A is not None:
+        cd = np.asarray(surf.chord_dir_A, dtype=float)
+        if cd.shape != (ns, 3):
+            raise CaseError(f"{where}.chord_dir_A", cd.shape, f"shape ({ns}, 3), one per station")
+        n_cd = np.linalg.norm(cd, axis=1)
+        if not np.all(np.abs(n_cd - 1.0) < 1e-8):
+            k = int(np.argmax(np.abs(n_cd - 1.0)))
+            raise CaseError(f"{where}.chord_dir_A[{k}]", cd[k].tolist(), "a unit vector")
     if np.any(np.asarray(surf.chord) <= 0):
         raise CaseError(f"{where}.chord", np.asarray(surf.chord).tolist(), "chords > 0 (m)")
     if int(surf.m_chordwise) < 1:
