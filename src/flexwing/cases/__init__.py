@@ -1,1 +1,66 @@
-"""flexwing.cases"""
+"""Built-in cases, and ``get_case`` which resolves a built-in name or a TOML case file."""
+
+from __future__ import annotations
+
+import inspect
+import tomllib
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+from flexwing.cases.ricketts_doggett import ricketts_doggett
+from flexwing.errors import CaseError
+from flexwing.model.parts import Aircraft
+
+BUILTIN: dict[str, Callable[..., Aircraft]] = {
+    "ricketts-doggett": ricketts_doggett,
+}
+
+
+def builtin_parameters(name: str) -> dict[str, object]:
+    """Parameters of a built-in case and their defaults."""
+    sig = inspect.signature(BUILTIN[name])
+    return {k: p.default for k, p in sig.parameters.items()}
+
+
+def _coerce(name: str, key: str, text: object, default: object) -> object:
+    if not isinstance(text, str):
+        return text
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    if isinstance(default, bool):
+        if isinstance(value, bool):
+            return value
+    elif isinstance(default, int):
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif isinstance(default, float):
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+    else:
+        return value
+    raise CaseError(f"{name}.{key}", text, f"a {type(default).__name__} (default {default!r})")
+
+
+def get_case(case: str, overrides: Mapping[str, object] | None = None) -> Aircraft:
+    """A built-in case by name (``ricketts-doggett``) or a TOML case file by path, with
+    ``overrides`` (parameter -> value, values may be strings as given to ``--set``)."""
+    overrides = dict(overrides or {})
+    if case in BUILTIN:
+        params = builtin_parameters(case)
+        kwargs = {}
+        for key, text in overrides.items():
+            if key not in params:
+                raise CaseError(f"{case} parameter", key, f"one of {', '.join(sorted(params))}")
+            kwargs[key] = _coerce(case, key, text, params[key])
+        return BUILTIN[case](**kwargs)
+    path = Path(case)
+    if path.suffix.lower() == ".toml" or path.exists():
+        from flexwing.model.casefile import load_case
+
+        return load_case(path, {k: str(v) for k, v in overrides.items()})
+    raise CaseError("CASE", case, f"a built-in case ({', '.join(BUILTIN)}) or a .toml case file")
+
+
+__all__ = ["BUILTIN", "builtin_parameters", "get_case", "ricketts_doggett"]

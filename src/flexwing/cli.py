@@ -1,0 +1,178 @@
+"""flexwing command line: a thin layer that parses, calls the Python API, prints a table or JSON.
+
+Every command takes CASE (a built-in case name or a TOML case file) and ``--set key=value``
+overrides; ``--json`` prints a machine-readable result on stdout. Errors in the case or a solver
+that does not converge end with a one-line message and exit status 2 (no traceback).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Callable
+from functools import wraps
+
+import click
+import numpy as np
+
+from flexwing.errors import FlexwingError
+
+
+def _parse_sets(values: tuple[str, ...]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in values:
+        if "=" not in item:
+            raise click.BadParameter(f"{item!r}: expected key=value", param_hint="--set")
+        k, v = item.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _friendly(fn: Callable) -> Callable:
+    """Turn flexwing's own errors into a one-line message and exit status 2."""
+
+    @wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except FlexwingError as exc:
+            click.echo(f"flexwing: error: {exc}", err=True)
+            sys.exit(2)
+
+    return wrapper
+
+
+def _emit_json(obj: dict) -> None:
+    click.echo(json.dumps(obj, indent=2, default=_json_default))
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.floating | np.integer):
+        return o.item()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _load(case: str, sets: tuple[str, ...]):
+    from flexwing.cases import get_case
+
+    return get_case(case, _parse_sets(sets))
+
+
+case_argument = click.argument("case")
+set_option = click.option(
+    "--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a case parameter."
+)
+json_option = click.option("--json", "as_json", is_flag=True, help="Print JSON on stdout.")
+
+
+@click.group()
+@click.version_option(package_name="flexwing")
+def main() -> None:
+    """flexwing: aeroelasticity and flight dynamics of very flexible aircraft."""
+
+
+@main.command()
+@case_argument
+@set_option
+@click.option("--modes", "n_modes", default=6, show_default=True, help="Number of elastic modes.")
+@json_option
+@_friendly
+def modes(case: str, sets: tuple[str, ...], n_modes: int, as_json: bool) -> None:
+    """Natural frequencies and mode shapes about the undeformed structure."""
+    from flexwing.structure.modal import modal_analysis
+
+    aircraft = _load(case, sets)
+    result = modal_analysis(aircraft.structure, n_modes=n_modes)
+    if as_json:
+        out = {"case": aircraft.name, "parameters": aircraft.parameters}
+        out.update(result.to_dict())
+        _emit_json(out)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{aircraft.description or aircraft.name}: natural modes")
+    table.add_column("mode", justify="right")
+    table.add_column("frequency (Hz)", justify="right")
+    table.add_column("description")
+    for k in range(result.n_rigid, len(result.frequencies_hz)):
+        table.add_row(str(k + 1), f"{result.frequencies_hz[k]:.3f}", result.descriptions[k])
+    console = Console()
+    console.print(table)
+    if result.n_rigid:
+        console.print(f"plus {result.n_rigid} rigid-body modes at 0 Hz")
+
+
+def _vector(text: str | None, name: str) -> np.ndarray | None:
+    if text is None:
+        return None
+    parts = [p for p in text.replace(",", " ").split() if p]
+    if len(parts) != 3:
+        raise click.BadParameter(f"{text!r}: expected three numbers X,Y,Z", param_hint=name)
+    return np.array([float(p) for p in parts])
+
+
+@main.command()
+@case_argument
+@set_option
+@click.option("--tip-force", default=None, metavar="FX,FY,FZ", help="Dead tip force (N), frame A.")
+@click.option("--tip-moment", default=None, metavar="MX,MY,MZ", help="Dead tip moment (N m).")
+@click.option("--follower", is_flag=True, help="Make the --tip-force/--tip-moment follower loads.")
+@click.option("--load-steps", default=1, show_default=True, help="Initial number of load steps.")
+@json_option
+@_friendly
+def static(
+    case: str,
+    sets: tuple[str, ...],
+    tip_force: str | None,
+    tip_moment: str | None,
+    follower: bool,
+    load_steps: int,
+    as_json: bool,
+) -> None:
+    """Nonlinear static equilibrium under the case's loads (and an optional tip load)."""
+    from dataclasses import replace
+
+    from flexwing.model.parts import NodalLoad
+    from flexwing.structure.static import solve_static
+
+    aircraft = _load(case, sets)
+    structure = aircraft.structure
+    first_beam = next(iter(structure.beam_nodes.values()), None)
+    tip = int(first_beam[-1]) if first_beam is not None else structure.n_nodes - 1
+    F = _vector(tip_force, "--tip-force")
+    M = _vector(tip_moment, "--tip-moment")
+    if F is not None or M is not None:
+        extra = NodalLoad(
+            tip,
+            np.zeros(3) if F is None else F,
+            np.zeros(3) if M is None else M,
+            follower=follower,
+        )
+        structure = replace(structure, loads=structure.loads + (extra,))
+    result = solve_static(structure, n_load_steps=load_steps)
+    out = {
+        "case": aircraft.name,
+        "parameters": aircraft.parameters,
+        "tip_node": tip,
+        "tip_displacement_m": result.displacement_A[tip].tolist(),
+        "tip_rotation_rad": result.rotation_crv[tip].tolist(),
+        "tip_position_m": result.state.pos_A[tip].tolist(),
+        "root_loads_B": result.sectional_loads[0].tolist(),
+        "converged": result.converged,
+        "load_steps": result.load_steps,
+        "iterations": result.iterations,
+    }
+    if as_json:
+        _emit_json(out)
+        return
+    click.echo(f"{aircraft.description or aircraft.name}: static equilibrium ({result.message})")
+    u, r = out["tip_displacement_m"], out["tip_rotation_rad"]
+    click.echo(f"  tip node {tip}: displacement (m)  x {u[0]: .6g}  y {u[1]: .6g}  z {u[2]: .6g}")
+    click.echo(f"  tip rotation vector (rad)   x {r[0]: .6g}  y {r[1]: .6g}  z {r[2]: .6g}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,101 @@
+"""Modal analysis (free-free rigid modes, deformed state) and static-solver failure modes."""
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+
+from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model import (
+    LumpedMass,
+    NodalLoad,
+    beam_from_table,
+    build_structure,
+    sectional_mass,
+    sectional_stiffness,
+)
+from flexwing.structure import modal
+from flexwing.structure.assembly import mass_matrix, reference_state, tangent_stiffness
+from flexwing.structure.modal import modal_analysis
+from flexwing.structure.static import solve_static
+
+
+def _free_wing(n=30, **kw):
+    S = sectional_stiffness(1e7, 1e6, 1e6, 1e4, 2e4, 1e6)
+    b = beam_from_table(
+        "wing",
+        (0, 0, 0),
+        (0.3, 4.0, 0.2),
+        n,
+        S,
+        sectional_mass(10.0, (0, 0.05, 0), (0.5, 0.1, 0.4)),
+    )
+    lm = LumpedMass(5, 40.0, np.array([0.1, 0.0, 0.0]), np.diag([1.0, 5.0, 1.0]))
+    return build_structure([b], lumped_masses=[lm], **kw)
+
+
+def test_free_free_beam_has_exactly_six_rigid_body_modes():
+    s = _free_wing()
+    res = modal_analysis(s, n_modes=4)
+    assert res.n_rigid == 6
+    w1 = res.omega[6]
+    # the exact rigid modes carry (numerically) no strain energy: Rayleigh quotient < (1e-6 w1)^2
+    st = reference_state(s)
+    K, M = tangent_stiffness(s, st), mass_matrix(s, st)
+    for j in range(6):
+        phi = res.shapes[:, j]
+        assert abs(phi @ (K @ phi)) / (phi @ (M @ phi)) < (1e-6 * w1) ** 2
+    # an independent plain dense solve finds six roots below 1e-5 w1 and then a clear gap
+    w2 = sla.eigh(K.toarray(), M.toarray(), eigvals_only=True)[:7]
+    w = np.sqrt(np.abs(w2))
+    assert np.all(w[:6] < 1e-5 * w1) and np.isclose(w[6], w1, rtol=1e-9)
+
+
+def test_sparse_and_dense_eigensolvers_agree(monkeypatch):
+    s = _free_wing(n=60)
+    dense = modal_analysis(s, n_modes=5).frequencies_hz
+    monkeypatch.setattr(modal, "DENSE_LIMIT", 10)
+    sparse = modal_analysis(s, n_modes=5).frequencies_hz
+    assert np.allclose(dense, sparse, rtol=1e-8, atol=0)
+
+
+def test_mass_normalised_shapes():
+    s = _free_wing(clamped_nodes=[0])
+    res = modal_analysis(s, n_modes=5)
+    M = mass_matrix(s).toarray()
+    G = res.shapes.T @ M @ res.shapes
+    assert np.allclose(G, np.eye(5), atol=1e-10)
+
+
+def test_tension_stiffens_a_string_like_beam():
+    """A tensile follower-free axial load raises the bending frequencies (geometric stiffness)."""
+    S = sectional_stiffness(1e6, 1e6, 1e6, 1.0, 1.0, 1.0)
+    b = beam_from_table(
+        "b",
+        (0, 0, 0),
+        (1, 0, 0),
+        20,
+        S,
+        sectional_mass(1.0, inertia_cg_B=(1e-3,) * 3),
+        e2_hint_A=(0, 1, 0),
+    )
+    free = build_structure([b], clamped_nodes=[0])
+    pulled = build_structure([b], clamped_nodes=[0], loads=[NodalLoad(20, np.array([50.0, 0, 0]))])
+    st = solve_static(pulled).state
+    f0 = modal_analysis(free, n_modes=1).frequencies_hz[0]
+    f1 = modal_analysis(pulled, st, n_modes=1).frequencies_hz[0]
+    assert f1 > 1.5 * f0
+
+
+def test_static_needs_a_support():
+    with pytest.raises(CaseError, match="clamped"):
+        solve_static(_free_wing())
+
+
+def test_static_raises_with_residual_history_when_it_cannot_converge():
+    S = sectional_stiffness(1e6, 1e6, 1e6, 1.0, 1.0, 1.0)
+    b = beam_from_table("b", (0, 0, 0), (1, 0, 0), 4, S, sectional_mass(1.0), e2_hint_A=(0, 1, 0))
+    s = build_structure([b], clamped_nodes=[0], loads=[NodalLoad(4, np.array([0, 0, 1e9]))])
+    with pytest.raises(ConvergenceError) as info:
+        solve_static(s, max_iterations=3, max_halvings=2)
+    assert len(info.value.residual_history) >= 3
+    assert "did not converge" in str(info.value)
