@@ -190,17 +190,16 @@ def format_path(loc: Sequence[str | int]) -> str:
 
 
 def _case_error(exc: ValidationError) -> CaseError:
-    errors = exc.errors(include_url=False)
+    # an unknown key first: a misspelt key also shows up as the required key it was meant to be
+    errors = sorted(exc.errors(include_url=False), key=lambda e: e["type"] != "extra_forbidden")
     first = errors[0]
-    loc = tuple(first["loc"])
     value = MISSING if first["type"] == "missing" else first.get("input")
     expected = _expected(first)
     if len(errors) > 1:
-        others = "; ".join(f"{format_path(e['loc'])} ({_expected(e)})" for e in errors[1:4]) + (
-            "; ..." if len(errors) > 4 else ""
-        )
-        expected += f". Also: {others}"
-    return CaseError(format_path(loc), value, expected)
+        others = [f"{format_path(e['loc'])} ({_expected(e)})" for e in errors[1:4]]
+        more = "; ..." if len(errors) > 4 else ""
+        expected += f" | also: {'; '.join(others)}{more}"
+    return CaseError(format_path(first["loc"]), value, expected)
 
 
 def _expected(err: dict[str, Any]) -> str:
@@ -208,14 +207,12 @@ def _expected(err: dict[str, Any]) -> str:
     if kind == "extra_forbidden":
         model = model_at(loc[:-1])
         keys = sorted(model.model_fields) if model else []
-        text = f"a known key (unknown key {loc[-1]!r})"
-        return text + suggest_keys(str(loc[-1]), keys)
+        return f"a known key ({loc[-1]!r} is not one)" + suggest_keys(str(loc[-1]), keys)
+    info = field_at(loc)
+    number = "an integer" if info is not None and _unwrap(info.annotation) is int else "a number"
+    limits = _limits(info) if any(k in ctx for k in _BOUNDS) else []
     phrases = {
-        "missing": "a value (required field)",
-        "greater_than": f"a number > {ctx.get('gt')}",
-        "greater_than_equal": f"a number >= {ctx.get('ge')}",
-        "less_than": f"a number < {ctx.get('lt')}",
-        "less_than_equal": f"a number <= {ctx.get('le')}",
+        "missing": "a value for this required field",
         "int_type": "an integer",
         "float_type": "a number",
         "bool_type": "true or false",
@@ -224,16 +221,31 @@ def _expected(err: dict[str, Any]) -> str:
         "model_type": "a table",
         "dict_type": "a table",
         "finite_number": "a finite number",
-        "literal_error": f"one of {ctx.get('expected')}",
+        "literal_error": str(ctx.get("expected")),
         "too_short": f"an array of {ctx.get('min_length')} items",
         "too_long": f"an array of {ctx.get('max_length')} items",
         "string_too_short": "a non-empty string",
     }
-    text = phrases.get(kind, err["msg"])
-    info = field_at(loc)
+    if limits:
+        text = f"{number} {' and '.join(limits)}"
+    else:
+        text = phrases.get(kind, err["msg"])
     if info is not None and info.description:
         text += f" ({info.description})"
     return text
+
+
+_BOUNDS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+
+
+def _limits(info: FieldInfo | None) -> list[str]:
+    """The bounds of a field, as ['>= 0', '<= 1']."""
+    out = []
+    for meta in info.metadata if info is not None else []:
+        for key, sign in _BOUNDS.items():
+            if getattr(meta, key, None) is not None:
+                out.append(f"{sign} {getattr(meta, key):g}")
+    return out
 
 
 def suggest_keys(word: str, keys: Sequence[str], label: str = "valid keys here") -> str:
