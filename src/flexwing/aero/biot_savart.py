@@ -1,0 +1,197 @@
+"""Biot-Savart law for straight vortex segments with a cut-off core; compiled kernels.
+
+A segment from a to b with circulation Gamma induces at p (Katz & Plotkin, Eq. 10.115)
+
+    v = Gamma / (4 pi) * (r1 x r2) / |r1 x r2|^2 * r0 . (r1/|r1| - r2/|r2|),
+
+r0 = b - a, r1 = p - a, r2 = p - b. The cut-off core replaces |r1 x r2|^2 = d^2 |r0|^2 (d the
+distance of p from the segment's line) by max(d^2, r_c^2) |r0|^2, so the velocity falls linearly
+to zero inside the core radius r_c instead of growing as 1/d (a Rankine core). Cores smaller than
+1e-6 of the segment length are raised to it, so that a point on a segment (the segment's own
+mid-point, where the force is evaluated) sees no round-off singularity.
+
+Segments are passed as structure-of-arrays (ax, ay, az, bx, by, bz) so that the inner loop over
+segments vectorises. ``fastmath`` is limited to reassociation, contraction and reciprocal
+approximation flags (no nnan/ninf): results change at round-off level only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+FOUR_PI_INV = 1.0 / (4.0 * np.pi)
+_TINY = 1e-30
+_FM = {"reassoc", "contract", "arcp", "nsz"}
+
+
+@njit(inline="always", fastmath=_FM)
+def _segment_factor(px, py, pz, ax, ay, az, bx, by, bz, core2):
+    """Return (k, cx, cy, cz): v = Gamma * k * (r1 x r2) for a unit-circulation segment."""
+    r1x = px - ax
+    r1y = py - ay
+    r1z = pz - az
+    r2x = px - bx
+    r2y = py - by
+    r2z = pz - bz
+    r0x = bx - ax
+    r0y = by - ay
+    r0z = bz - az
+    cx = r1y * r2z - r1z * r2y
+    cy = r1z * r2x - r1x * r2z
+    cz = r1x * r2y - r1y * r2x
+    c2 = cx * cx + cy * cy + cz * cz
+    l2 = r0x * r0x + r0y * r0y + r0z * r0z
+    n1 = max(np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z), _TINY)
+    n2 = max(np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z), _TINY)
+    den = max(max(c2, max(core2, 1e-12 * l2) * l2), _TINY)
+    dot = (r0x * r1x + r0y * r1y + r0z * r1z) / n1 - (r0x * r2x + r0y * r2y + r0z * r2z) / n2
+    k = FOUR_PI_INV * dot / den
+    return k, cx, cy, cz
+
+
+def split_xyz(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Contiguous x, y, z columns of an (n, 3) array."""
+    x = np.asarray(x, dtype=np.float64)
+    return (
+        np.ascontiguousarray(x[:, 0]),
+        np.ascontiguousarray(x[:, 1]),
+        np.ascontiguousarray(x[:, 2]),
+    )
+
+
+@njit(parallel=True, cache=True, fastmath=_FM)
+def _induced_velocity(px, py, pz, ax, ay, az, bx, by, bz, gamma, core2):
+    n_p = px.shape[0]
+    n_s = ax.shape[0]
+    out = np.zeros((n_p, 3))
+    for i in prange(n_p):
+        vx = 0.0
+        vy = 0.0
+        vz = 0.0
+        for s in range(n_s):
+            k, cx, cy, cz = _segment_factor(
+                px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+            )
+            k *= gamma[s]
+            vx += k * cx
+            vy += k * cy
+            vz += k * cz
+        out[i, 0] = vx
+        out[i, 1] = vy
+        out[i, 2] = vz
+    return out
+
+
+@njit(parallel=True, cache=True, fastmath=_FM)
+def _normalwash_influence(
+    px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, n_rings, core2
+):
+    n_p = px.shape[0]
+    n_s = ax.shape[0]
+    out = np.zeros((n_p, n_rings))
+    for i in prange(n_p):
+        w = np.empty(n_s)
+        for s in range(n_s):
+            k, cx, cy, cz = _segment_factor(
+                px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+            )
+            w[s] = k * (cx * nx[i] + cy * ny[i] + cz * nz[i])
+        for s in range(n_s):
+            out[i, ring[s, 0]] += sign[s, 0] * w[s]
+            out[i, ring[s, 1]] += sign[s, 1] * w[s]
+    return out
+
+
+@njit(parallel=True, cache=True, fastmath=_FM)
+def _velocity_influence(px, py, pz, ax, ay, az, bx, by, bz, ring, sign, n_rings, core2):
+    n_p = px.shape[0]
+    n_s = ax.shape[0]
+    out = np.zeros((n_p, 3, n_rings))
+    for i in prange(n_p):
+        vx = np.empty(n_s)
+        vy = np.empty(n_s)
+        vz = np.empty(n_s)
+        for s in range(n_s):
+            k, cx, cy, cz = _segment_factor(
+                px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+            )
+            vx[s] = k * cx
+            vy[s] = k * cy
+            vz[s] = k * cz
+        for s in range(n_s):
+            for c in range(2):
+                r = ring[s, c]
+                g = sign[s, c]
+                out[i, 0, r] += g * vx[s]
+                out[i, 1, r] += g * vy[s]
+                out[i, 2, r] += g * vz[s]
+    return out
+
+
+def induced_velocity(
+    points: np.ndarray, a: np.ndarray, b: np.ndarray, gamma: np.ndarray, core_radius: float
+) -> np.ndarray:
+    """Velocity (P, 3) induced at points by segments a->b (S, 3) of circulation gamma (S,)."""
+    points = np.atleast_2d(points)
+    if len(a) == 0 or len(points) == 0:
+        return np.zeros((len(points), 3))
+    return _induced_velocity(
+        *split_xyz(points),
+        *split_xyz(a),
+        *split_xyz(b),
+        np.ascontiguousarray(gamma, dtype=np.float64),
+        float(core_radius) ** 2,
+    )
+
+
+def normalwash_influence(
+    points: np.ndarray,
+    normals: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    ring: np.ndarray,
+    sign: np.ndarray,
+    n_rings: int,
+    core_radius: float,
+) -> np.ndarray:
+    """Normal-wash influence matrix A (P, R): A[i, r] = v_r(p_i) . n_i for unit ring strengths.
+
+    Each segment s belongs to rings ring[s, 0], ring[s, 1] with orientation sign[s, c] (0 for
+    none), so every segment is evaluated once per point.
+    """
+    if len(a) == 0:
+        return np.zeros((len(points), n_rings))
+    return _normalwash_influence(
+        *split_xyz(points),
+        *split_xyz(normals),
+        *split_xyz(a),
+        *split_xyz(b),
+        np.ascontiguousarray(ring, dtype=np.int64),
+        np.ascontiguousarray(sign, dtype=np.float64),
+        int(n_rings),
+        float(core_radius) ** 2,
+    )
+
+
+def velocity_influence(
+    points: np.ndarray,
+    a: np.ndarray,
+    b: np.ndarray,
+    ring: np.ndarray,
+    sign: np.ndarray,
+    n_rings: int,
+    core_radius: float,
+) -> np.ndarray:
+    """Full-velocity influence A_U (P, 3, R): velocity at p_i induced by unit ring r."""
+    if len(a) == 0:
+        return np.zeros((len(points), 3, n_rings))
+    return _velocity_influence(
+        *split_xyz(points),
+        *split_xyz(a),
+        *split_xyz(b),
+        np.ascontiguousarray(ring, dtype=np.int64),
+        np.ascontiguousarray(sign, dtype=np.float64),
+        int(n_rings),
+        float(core_radius) ** 2,
+    )

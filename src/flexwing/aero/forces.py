@@ -1,0 +1,178 @@
+"""Aerodynamic loads: 3-D Joukowski force on every bound segment plus the unsteady term.
+
+    F_seg = rho Gamma_seg (V x l),      F_ring = rho (dGamma/dt) S n,
+
+V the total velocity of the fluid relative to the segment at its mid-point (external flow and
+gust, minus the lattice velocity, plus the velocity induced by all bound and wake rings), l the
+segment vector, Gamma_seg its net circulation (the trailing-edge segment carries the difference
+between the trailing-edge ring and the first wake ring). Segment forces go half to each end,
+ring forces a quarter to each corner, so the loads are forces on the lattice grid nodes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from flexwing.aero.system import BoundSystem, Wake, induced_by_all
+
+Flow = Callable[[NDArray, float], NDArray]
+
+
+@dataclass
+class AeroLoads:
+    """Loads on the lattice, frame A.
+
+    ``node_forces_A[k]`` (M+1, N+1, 3) forces on the grid nodes of surface k (N);
+    ``strip_forces_A[k]`` (N, 3) force on each spanwise strip; ``force_A`` (3,) total force and
+    ``moment_A`` (3,) total moment about ``ref_point_A``; ``force_unsteady_A`` the part from
+    dGamma/dt.
+    """
+
+    node_forces_A: tuple[NDArray, ...]
+    strip_forces_A: tuple[NDArray, ...]
+    force_A: NDArray
+    moment_A: NDArray
+    force_unsteady_A: NDArray
+    ref_point_A: NDArray
+
+
+def segment_strengths_with_wake(
+    system: BoundSystem, gamma: NDArray, wakes: Sequence[Wake]
+) -> NDArray:
+    """Net circulation of the bound segments; the trailing-edge line adds the first wake row."""
+    g = system.segments.strengths(gamma)
+    start = 0
+    for k, grid in enumerate(system.grids):
+        m, n = grid.shape
+        # spanwise segments of surface k come first in its block: lines i = 0..M, n per line
+        te = start + m * n + np.arange(n)
+        g[te] += wakes[k].gamma[0] if len(wakes) else 0.0
+        start += (m + 1) * n + m * (n + 1)
+    return g
+
+
+def joukowski_loads(
+    system: BoundSystem,
+    gamma: NDArray,
+    wakes: Sequence[Wake],
+    flow: Flow,
+    t: float,
+    rho: float,
+    core_radius: float,
+    gamma_dot: NDArray | None = None,
+    ref_point_A: ArrayLike = (0.0, 0.0, 0.0),
+) -> AeroLoads:
+    """Forces on the bound lattice from the segment Joukowski forces and rho dGamma/dt S n."""
+    segs = system.segments
+    mid = 0.5 * (segs.a + segs.b)
+    lvec = segs.b - segs.a
+    seg_vel = _segment_lattice_velocity(system)
+    v = flow(mid, t) - seg_vel + induced_by_all(mid, system, gamma, wakes, core_radius)
+    g = segment_strengths_with_wake(system, gamma, wakes)
+    f_seg = rho * g[:, None] * np.cross(v, lvec)
+    f_ring = np.zeros((system.n_rings, 3))
+    if gamma_dot is not None:
+        f_ring = rho * (gamma_dot * system.area)[:, None] * system.normal_A
+    ref = np.asarray(ref_point_A, dtype=float)
+    centres = system.colloc_A
+    force = f_seg.sum(0) + f_ring.sum(0)
+    moment = np.cross(mid - ref, f_seg).sum(0) + np.cross(centres - ref, f_ring).sum(0)
+    node_f, strip_f = _distribute(system, f_seg, f_ring)
+    return AeroLoads(node_f, strip_f, force, moment, f_ring.sum(0), ref)
+
+
+def _segment_lattice_velocity(system: BoundSystem) -> NDArray:
+    parts = []
+    for grid in system.grids:
+        zd = grid.zeta_dot_A
+        span = 0.5 * (zd[:, :-1] + zd[:, 1:]).reshape(-1, 3)
+        chord = 0.5 * (zd[:-1, :] + zd[1:, :]).reshape(-1, 3)
+        parts += [span, chord]
+    return np.concatenate(parts)
+
+
+def _distribute(
+    system: BoundSystem, f_seg: NDArray, f_ring: NDArray
+) -> tuple[tuple[NDArray, ...], tuple[NDArray, ...]]:
+    nodes, strips = [], []
+    start = 0
+    for k, grid in enumerate(system.grids):
+        m, n = grid.shape
+        ns = (m + 1) * n
+        fs = f_seg[start : start + ns].reshape(m + 1, n, 3)
+        fc = f_seg[start + ns : start + ns + m * (n + 1)].reshape(m, n + 1, 3)
+        fr = f_ring[system.offsets[k] : system.offsets[k + 1]].reshape(m, n, 3)
+        start += ns + m * (n + 1)
+        out = np.zeros((m + 1, n + 1, 3))
+        out[:, :-1] += 0.5 * fs
+        out[:, 1:] += 0.5 * fs
+        out[:-1, :] += 0.5 * fc
+        out[1:, :] += 0.5 * fc
+        for di in (0, 1):
+            for dj in (0, 1):
+                out[di : m + di, dj : n + dj] += 0.25 * fr
+        strip = fs.sum(0) + fr.sum(0)
+        chord_lines = fc.sum(0)  # (n + 1, 3)
+        strip += 0.5 * (chord_lines[:-1] + chord_lines[1:])
+        nodes.append(out)
+        strips.append(strip)
+    return tuple(nodes), tuple(strips)
+
+
+# ---------------------------------------------------------------------------------------------
+# wind axes and coefficients
+
+
+def wind_axes(V_inf_A: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+    """Drag (along the free stream), side and lift unit vectors in frame A:
+    D = V/|V|, L = D x y normalised, S = L x D."""
+    d = np.asarray(V_inf_A, dtype=float)
+    d = d / np.linalg.norm(d)
+    lift = np.cross(d, [0.0, 1.0, 0.0])
+    lift /= np.linalg.norm(lift)
+    side = np.cross(lift, d)
+    return d, side, lift
+
+
+def trefftz_drag(
+    system: BoundSystem, gamma: NDArray, V_inf_A: ArrayLike, rho: float
+) -> tuple[float, NDArray]:
+    """Induced drag in the Trefftz plane of a steady flat wake along the free stream.
+
+    The trailing vortices of strength Gamma_{j-1} - Gamma_j (trailing-edge rings) leave the
+    trailing-edge nodes along V; far downstream they are 2-D point vortices in the plane normal
+    to V, whose cross-flow v is twice that at the wing: D = sum_s rho Gamma_s (v_s / 2 x l_s) . V.
+    Returns the drag (N) and the far-wake cross-flow at the strip mid-points (for diagnostics).
+    """
+    dhat = np.asarray(V_inf_A, dtype=float)
+    dhat = dhat / np.linalg.norm(dhat)
+    pts, tau, gam, lvec, mids = [], [], [], [], []
+    for k, grid in enumerate(system.grids):
+        g_te = gamma[system.te_rings(k)]
+        p = grid.zeta_A[-1]
+        t = np.concatenate([[0.0], g_te]) - np.concatenate([g_te, [0.0]])
+        pts.append(p)
+        tau.append(t)
+        if grid.mirror:
+            pts.append(p * [1.0, -1.0, 1.0])
+            tau.append(-t)
+        gam.append(g_te)
+        lvec.append(p[1:] - p[:-1])
+        mids.append(0.5 * (p[1:] + p[:-1]))
+    P = np.concatenate(pts)
+    T = np.concatenate(tau)
+    G = np.concatenate(gam)
+    L = np.concatenate(lvec)
+    X = np.concatenate(mids)
+    L = L - (L @ dhat)[:, None] * dhat
+    r = X[:, None, :] - P[None, :, :]
+    r = r - np.einsum("spi,i->sp", r, dhat)[..., None] * dhat
+    r2 = np.einsum("spi,spi->sp", r, r)
+    r2 = np.where(r2 > 1e-24, r2, np.inf)
+    v = np.einsum("p,spi,sp->si", T, np.cross(dhat, r), 1.0 / (2 * np.pi * r2))
+    drag = rho * np.sum(G[:, None] * np.cross(0.5 * v, L), axis=0) @ dhat
+    return float(drag), v

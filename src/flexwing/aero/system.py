@@ -1,0 +1,145 @@
+"""The bound lattice of all surfaces as one system of unknowns, and its wake.
+
+Unknowns are the bound ring strengths of every surface, flattened surface by surface, ring
+(i, j) at offset + i N + j. Wake rings are numbered the same way in their own vector.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexwing.aero.biot_savart import induced_velocity, normalwash_influence, velocity_influence
+from flexwing.aero.lattice import (
+    Segments,
+    SurfaceGrid,
+    collocation_points,
+    ring_areas,
+    ring_normals,
+    ring_segments,
+    with_images,
+)
+
+
+@dataclass(frozen=True)
+class BoundSystem:
+    """Collocation points, normals, areas and segments of the bound rings of all surfaces."""
+
+    grids: tuple[SurfaceGrid, ...]
+    offsets: NDArray[np.int64]  # (n_surf + 1,) first unknown of each surface
+    colloc_A: NDArray[np.float64]  # (R, 3)
+    colloc_vel_A: NDArray[np.float64]  # (R, 3) velocity of the collocation points
+    normal_A: NDArray[np.float64]  # (R, 3)
+    area: NDArray[np.float64]  # (R,)
+    segments: Segments  # bound segments, no images
+    segments_all: Segments  # with the images of mirrored surfaces
+
+    @property
+    def n_rings(self) -> int:
+        return int(self.offsets[-1])
+
+    def split(self, flat: NDArray) -> tuple[NDArray, ...]:
+        """Per-surface (M, N) arrays from a flat vector of ring values."""
+        return tuple(
+            flat[self.offsets[k] : self.offsets[k + 1]].reshape(g.shape)
+            for k, g in enumerate(self.grids)
+        )
+
+    def te_rings(self, k: int) -> NDArray[np.int64]:
+        """Global unknowns of the trailing-edge rings of surface k (N,)."""
+        m, n = self.grids[k].shape
+        return self.offsets[k] + (m - 1) * n + np.arange(n)
+
+
+def build_system(grids: Sequence[SurfaceGrid]) -> BoundSystem:
+    """Gather the ring geometry of all surfaces."""
+    grids = tuple(grids)
+    sizes = [g.n_rings for g in grids]
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    colloc = np.concatenate([collocation_points(g.zeta_A).reshape(-1, 3) for g in grids])
+    cvel = np.concatenate([collocation_points(g.zeta_dot_A).reshape(-1, 3) for g in grids])
+    normal = np.concatenate([ring_normals(g.zeta_A).reshape(-1, 3) for g in grids])
+    area = np.concatenate([ring_areas(g.zeta_A).ravel() for g in grids])
+    segs = [ring_segments(g.zeta_A, offset=int(offsets[k])) for k, g in enumerate(grids)]
+    segs_all = [with_images(s, g.mirror) for s, g in zip(segs, grids, strict=True)]
+    return BoundSystem(
+        grids, offsets, colloc, cvel, normal, area, Segments.concat(segs), Segments.concat(segs_all)
+    )
+
+
+def bound_aic(system: BoundSystem, core_radius: float) -> NDArray:
+    """Normal-wash influence of the bound rings on their collocation points, A in Eq. (3)."""
+    s = system.segments_all
+    return normalwash_influence(
+        system.colloc_A, system.normal_A, s.a, s.b, s.ring, s.sign, system.n_rings, core_radius
+    )
+
+
+def bound_velocity_aic(system: BoundSystem, points: NDArray, core_radius: float) -> NDArray:
+    """Full-velocity influence of the bound rings at points, A_U in Eq. (5): (P, 3, R)."""
+    s = system.segments_all
+    return velocity_influence(points, s.a, s.b, s.ring, s.sign, system.n_rings, core_radius)
+
+
+@dataclass
+class Wake:
+    """Wake rings of one surface: corners (Mw+1, N+1, 3) (row 0 on the shedding line) and
+    strengths (Mw, N)."""
+
+    zeta_A: NDArray[np.float64]
+    gamma: NDArray[np.float64]
+    mirror: bool = False
+
+
+def wake_segments(wakes: Sequence[Wake]) -> tuple[Segments, NDArray]:
+    """Segments (with images) of all wakes and their net circulations."""
+    parts, gam = [], []
+    for w in wakes:
+        s = ring_segments(w.zeta_A)
+        g = s.strengths(w.gamma)
+        if w.mirror:
+            parts += [s, s.mirrored()]
+            gam += [g, g]
+        else:
+            parts.append(s)
+            gam.append(g)
+    if not parts:
+        return Segments.concat([]), np.zeros(0)
+    return Segments.concat(parts), np.concatenate(gam)
+
+
+def wake_aic_on_te(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
+    """Normal wash of wakes whose every ring carries its trailing-edge ring's strength (the
+    steady Kutta condition), as columns of the bound unknowns (R, R)."""
+    parts = []
+    for k, w in enumerate(wakes):
+        mw, n = w.gamma.shape
+        idx = np.broadcast_to(system.te_rings(k), (mw, n))
+        parts.append(with_images(ring_segments(w.zeta_A, ring_index=idx), w.mirror))
+    s = Segments.concat(parts)
+    return normalwash_influence(
+        system.colloc_A, system.normal_A, s.a, s.b, s.ring, s.sign, system.n_rings, core_radius
+    )
+
+
+def induced_by_all(
+    points: NDArray,
+    system: BoundSystem,
+    gamma: NDArray,
+    wakes: Sequence[Wake],
+    core_radius: float,
+    bound: bool = True,
+) -> NDArray:
+    """Velocity induced at points (P, 3) by the bound rings (strengths gamma, flat) and wakes."""
+    ws, wg = wake_segments(wakes)
+    if bound:
+        bs = system.segments_all
+        segs = Segments.concat([bs, ws])
+        g = np.concatenate([bs.strengths(gamma), wg])
+    else:
+        segs, g = ws, wg
+    keep = g != 0.0
+    return induced_velocity(points, segs.a[keep], segs.b[keep], g[keep], core_radius)
