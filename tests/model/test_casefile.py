@@ -241,6 +241,21 @@ def test_stiffness_given_twice():
     assert "either stiffness" in str(err)
 
 
+def test_mass_given_twice():
+    mass = "mass = " + str(np.eye(6).tolist())
+    err = case_error(edit("mass_per_length = 1.5\n", mass + "\n"))
+    assert err.field == "beams[0].root_section.cg"
+    assert "either mass" in str(err)
+
+
+def test_file_not_utf8(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(BASE.replace("a small wing", "une aile l\u00e9g\u00e8re").encode("latin-1"))
+    with pytest.raises(CaseError) as info:
+        load_case(path)
+    assert str(path) in str(info.value) and "UTF-8" in str(info.value)
+
+
 def test_misspelt_key_is_reported_with_a_suggestion():
     err = case_error(edit("n_elements = 4", "n_elments = 4"))
     assert err.field == "beams[0].n_elments"
@@ -432,6 +447,11 @@ def test_override_unknown_top_level_key():
 def test_override_index_out_of_range():
     err = case_error(BASE, {"beams.3.n_elements": "8"})
     assert err.field == "beams.3.n_elements" and "0..0" in str(err)
+
+
+def test_override_can_start_a_table_the_file_leaves_out():
+    err = case_error(BASE, {"beams.0.tip_section.EA": "1.0e7"})
+    assert err.field == "beams[0].tip_section.GA2"  # the rest of the tip section is missing
 
 
 def test_override_below_a_value():

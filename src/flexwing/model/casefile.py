@@ -246,7 +246,8 @@ def section_matrices(sec: SectionSpec) -> tuple[np.ndarray, np.ndarray]:
         mass = np.asarray(sec.mass, dtype=float)
     else:
         inertia = None if sec.inertia is None else inertia_matrix(sec.inertia)
-        mass = sectional_mass(sec.mass_per_length, sec.cg, inertia)
+        cg = (0.0, 0.0, 0.0) if sec.cg is None else sec.cg
+        mass = sectional_mass(sec.mass_per_length, cg, inertia)
     return stiffness, mass
 
 

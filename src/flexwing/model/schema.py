@@ -50,7 +50,7 @@ class SectionSpec(_Spec):
         None, description="full 6x6 sectional stiffness instead of the six scalars, SI"
     )
     mass_per_length: float | None = Field(None, ge=0, description="mass per unit length, kg/m")
-    cg: Vec3 = Field([0.0, 0.0, 0.0], description="centre-of-mass offset, frame B, m")
+    cg: Vec3 | None = Field(None, description="centre-of-mass offset, frame B, m (default 0)")
     inertia: Inertia | None = Field(
         None, description="inertia per length about the cg, 3 diagonal terms or 3x3, kg m"
     )
@@ -86,7 +86,7 @@ class NodeRefSpec(_Spec):
         """The local node index in 0..n_elements (after :func:`check_case`)."""
         if self.node is not None:
             return self.node % (n_elements + 1)
-        return int(round(float(self.span_fraction) * n_elements))
+        return int(np.floor(float(self.span_fraction) * n_elements + 0.5))  # ties: toward tip
 
 
 class ClampSpec(NodeRefSpec):
@@ -189,6 +189,9 @@ def format_path(loc: Sequence[str | int]) -> str:
     return out or "case"
 
 
+_BOUNDS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+
+
 def _case_error(exc: ValidationError) -> CaseError:
     # an unknown key first: a misspelt key also shows up as the required key it was meant to be
     errors = sorted(exc.errors(include_url=False), key=lambda e: e["type"] != "extra_forbidden")
@@ -222,8 +225,8 @@ def _expected(err: dict[str, Any]) -> str:
         "dict_type": "a table",
         "finite_number": "a finite number",
         "literal_error": str(ctx.get("expected")),
-        "too_short": f"an array of {ctx.get('min_length')} items",
-        "too_long": f"an array of {ctx.get('max_length')} items",
+        "too_short": _length(info, "at least"),
+        "too_long": _length(info, "at most"),
         "string_too_short": "a non-empty string",
     }
     if limits:
@@ -235,7 +238,18 @@ def _expected(err: dict[str, Any]) -> str:
     return text
 
 
-_BOUNDS = {"gt": ">", "ge": ">=", "lt": "<", "le": "<="}
+def _length(info: FieldInfo | None, bound: str) -> str:
+    """'an array of 3 items' for a fixed length, else 'an array of at least 1 item(s)'."""
+    sizes = {}
+    for meta in info.metadata if info is not None else []:
+        for key in ("min_length", "max_length"):
+            if getattr(meta, key, None) is not None:
+                sizes[key] = getattr(meta, key)
+    low, high = sizes.get("min_length"), sizes.get("max_length")
+    if low is not None and low == high:
+        return f"an array of {low} items"
+    n = low if bound == "at least" else high
+    return f"an array of {bound} {n} item(s)"
 
 
 def _limits(info: FieldInfo | None) -> list[str]:
@@ -317,12 +331,6 @@ def model_at(loc: Sequence[str | int]) -> type[BaseModel] | None:
     return None
 
 
-def is_list_at(loc: Sequence[str | int]) -> bool:
-    """True if the path points to an array in the schema."""
-    found = _walk(loc)
-    return found is not None and typing.get_origin(_unwrap(found[0])) is list
-
-
 # ---------------------------------------------------------------------------------------------
 # pass 2: checks across fields
 
@@ -349,6 +357,7 @@ def check_case(case: CaseFile) -> None:
 
 
 def check_beam(beam: BeamSpec, where: str) -> None:
+    """Non-zero length, e2_hint off the beam axis, valid sections."""
     axis = np.subtract(beam.tip, beam.root)
     length = float(np.linalg.norm(axis))
     if length <= 1e-12:
@@ -365,6 +374,7 @@ def check_beam(beam: BeamSpec, where: str) -> None:
 
 
 def check_section(sec: SectionSpec, where: str) -> None:
+    """Stiffness and mass each given in exactly one form, and physically admissible."""
     given = [n for n in STIFFNESS_NAMES if getattr(sec, n) is not None]
     scalars = "all six of EA, GA2, GA3, GJ, EI2, EI3 (> 0)"
     if sec.stiffness is not None:
@@ -377,7 +387,7 @@ def check_section(sec: SectionSpec, where: str) -> None:
         missing = next(n for n in STIFFNESS_NAMES if n not in given)
         raise CaseError(f"{where}.{missing}", MISSING, f"{scalars}, or stiffness = 6x6 array")
     if sec.mass is not None:
-        for key in ("mass_per_length", "inertia"):
+        for key in ("mass_per_length", "cg", "inertia"):
             if getattr(sec, key) is not None:
                 raise CaseError(
                     f"{where}.{key}", getattr(sec, key), "either mass (6x6) or mass_per_length"
@@ -449,6 +459,7 @@ def _unknown_beam(where: str, name: str, names: list[str]) -> CaseError:
 
 
 def check_node_ref(ref: NodeRefSpec, where: str, n_elements: dict[str, int]) -> None:
+    """The beam exists; exactly one of node / span_fraction; the node exists on the beam."""
     if ref.beam not in n_elements:
         raise _unknown_beam(f"{where}.beam", ref.beam, list(n_elements))
     if (ref.node is None) == (ref.span_fraction is None):
