@@ -9,7 +9,8 @@ with Lam0 the element's reference triad and L its reference length. Sectional fo
 nodal forces conjugate to (dx1, dtheta1, dx2, dtheta2), dtheta the spatial spin of each node:
     g = E Lam0 N,  p = Lam0 M + T(phi/2)^T (g x d) / 2,  q = R1 T(phi)^-T p,  h = R1 (g x d)
     f_x1 = -R1 g,  f_x2 = R1 g,  f_theta1 = h - q,  f_theta2 = q.
-The element tangent is the exact derivative of these forces (complex-step, machine precision).
+The element tangent is the exact derivative of these forces, in closed form
+(``element_tangent.element_tangent_analytic``); ``element_tangent_complex_step`` is its oracle.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.model.parts import skew
+from flexwing.structure.element_tangent import element_tangent_analytic
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
 
 _CS_STEP = 1e-30
@@ -69,6 +71,20 @@ def element_forces(
 
 
 def element_tangent(
+    x1: NDArray,
+    x2: NDArray,
+    R1: NDArray,
+    R2: NDArray,
+    Lam0: NDArray,
+    L0: NDArray,
+    S: NDArray,
+) -> NDArray:
+    """Element tangent K[i, j] = d f_i / d q_j (E, 12, 12), q = (x1, theta1, x2, theta2), spin
+    variations theta (delta R = dtheta^ R); material plus geometric stiffness, closed form."""
+    return element_tangent_analytic(x1, x2, R1, R2, Lam0, L0, S)
+
+
+def element_tangent_complex_step(
     x1: NDArray,
     x2: NDArray,
     R1: NDArray,
