@@ -29,7 +29,8 @@ from flexwing.structure.assembly import (
 )
 from flexwing.structure.element import element_strains
 
-DENSE_LIMIT = 2400  # free DOFs up to which the dense generalised eigensolver is used
+DENSE_LIMIT = 600  # free DOFs up to which the dense generalised eigensolver is used
+FREE_SHIFT_HZ = 0.01  # shift-invert point below the elastic band for free structures (Hz)
 
 STRAIN_NAMES = ("axial", "shear2", "shear3", "torsion", "flap", "inplane")
 
@@ -137,7 +138,9 @@ def modal_analysis(
     else:
         # shift-invert Lanczos below zero; for a free structure the six near-zero roots are
         # the rigid modes, replaced by the exact ones (the sparse matrices stay sparse)
-        shift = -1e-6 * abs(Kf.diagonal()).max() / abs(Mf.diagonal()).max()
+        # shift-invert at 0 (clamped) or just below 0 (free: K is singular); a shift scaled on
+        # the largest stiffness would sit far above the lowest modes and stall the iteration
+        shift = -((2 * np.pi * FREE_SHIFT_HZ) ** 2) if rigid else 0.0
         w2, V = spla.eigsh(Kf.tocsc(), k=n_want + n_rigid, M=Mf.tocsc(), sigma=shift, which="LM")
         order = np.argsort(w2)
         w2, V = w2[order][n_rigid:], V[:, order][:, n_rigid:]

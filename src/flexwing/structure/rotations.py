@@ -29,7 +29,7 @@ __all__ = [
     "compose_crv",
 ]
 
-_SMALL = 1e-4  # below this angle (rad) the Taylor series replace the closed forms
+_SMALL = 0.1  # below this angle (rad) 5-term Taylor series replace the closed forms (<1e-15)
 
 
 def vee(W: NDArray) -> NDArray:
@@ -50,12 +50,22 @@ def _coefficients(t2: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray, NDAr
     t2s = np.where(small, 1.0, t2)
     t = np.sqrt(t2s)
     s, c = np.sin(t), np.cos(t)
-    sinc = np.where(small, 1 - t2 / 6 + t2**2 / 120, s / t)
-    a = np.where(small, 0.5 - t2 / 24 + t2**2 / 720, (1 - c) / t2s)
-    b = np.where(small, 1 / 6 - t2 / 120 + t2**2 / 5040, (t - s) / (t2s * t))
+    u = t2  # series in t^2, truncation below 1e-15 relative for t < 0.1
+    sinc = np.where(small, 1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72))), s / t)
+    sh = np.sin(0.5 * t)
+    a = np.where(small, 0.5 - u / 24 + u**2 / 720 - u**3 / 40320 + u**4 / 3628800, 2 * sh**2 / t2s)
+    b = np.where(
+        small,
+        1 / 6 - u / 120 + u**2 / 5040 - u**3 / 362880 + u**4 / 39916800,
+        (t - s) / (t2s * t),
+    )
     # guard sin t -> 0 at t = pi; the CRV is kept within |psi| <= pi by rescale_crv
     denom = np.where(small, 1.0, 2 * t * s)
-    cinv = np.where(small, 1 / 12 + t2 / 720 + t2**2 / 30240, 1 / t2s - (1 + c) / denom)
+    cinv = np.where(
+        small,
+        1 / 12 + u / 720 + u**2 / 30240 + u**3 / 1209600 + u**4 / 47900160,
+        1 / t2s - (1 + c) / denom,
+    )
     return sinc, a, b, cinv, small
 
 
