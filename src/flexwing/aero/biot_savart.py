@@ -17,6 +17,9 @@ approximation flags (no nnan/ninf): results change at round-off level only.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -34,20 +37,39 @@ def _segment_factor(px, py, pz, ax, ay, az, bx, by, bz, core2):
     r2x = px - bx
     r2y = py - by
     r2z = pz - bz
-    r0x = bx - ax
-    r0y = by - ay
-    r0z = bz - az
+    r0x = r1x - r2x
+    r0y = r1y - r2y
+    r0z = r1z - r2z
     cx = r1y * r2z - r1z * r2y
     cy = r1z * r2x - r1x * r2z
     cz = r1x * r2y - r1y * r2x
     c2 = cx * cx + cy * cy + cz * cz
     l2 = r0x * r0x + r0y * r0y + r0z * r0z
-    n1 = max(np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z), _TINY)
-    n2 = max(np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z), _TINY)
-    den = max(max(c2, max(core2, 1e-12 * l2) * l2), _TINY)
-    dot = (r0x * r1x + r0y * r1y + r0z * r1z) / n1 - (r0x * r2x + r0y * r2y + r0z * r2z) / n2
-    k = FOUR_PI_INV * dot / den
+    n1 = np.sqrt(r1x * r1x + r1y * r1y + r1z * r1z) + _TINY
+    n2 = np.sqrt(r2x * r2x + r2y * r2y + r2z * r2z) + _TINY
+    den = max(c2, max(core2, 1e-12 * l2) * l2) + _TINY
+    d1 = r0x * r1x + r0y * r1y + r0z * r1z
+    d2 = r0x * r2x + r0y * r2y + r0z * r2z
+    # r0 . (r1/|r1| - r2/|r2|) / den with a single division
+    k = FOUR_PI_INV * (d1 * n2 - d2 * n1) / (n1 * n2 * den)
     return k, cx, cy, cz
+
+
+SERIAL_BELOW = 200_000  # segment-point evaluations below which a call runs on one thread
+
+
+@contextmanager
+def _threads_for(work: int):
+    """Run small calls on one thread: waking the thread pool costs more than the work."""
+    if work >= SERIAL_BELOW:
+        yield
+        return
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)
 
 
 def split_xyz(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -136,13 +158,14 @@ def induced_velocity(
     points = np.atleast_2d(points)
     if len(a) == 0 or len(points) == 0:
         return np.zeros((len(points), 3))
-    return _induced_velocity(
-        *split_xyz(points),
-        *split_xyz(a),
-        *split_xyz(b),
-        np.ascontiguousarray(gamma, dtype=np.float64),
-        float(core_radius) ** 2,
-    )
+    with _threads_for(len(points) * len(a)):
+        return _induced_velocity(
+            *split_xyz(points),
+            *split_xyz(a),
+            *split_xyz(b),
+            np.ascontiguousarray(gamma, dtype=np.float64),
+            float(core_radius) ** 2,
+        )
 
 
 def normalwash_influence(
@@ -162,16 +185,17 @@ def normalwash_influence(
     """
     if len(a) == 0:
         return np.zeros((len(points), n_rings))
-    return _normalwash_influence(
-        *split_xyz(points),
-        *split_xyz(normals),
-        *split_xyz(a),
-        *split_xyz(b),
-        np.ascontiguousarray(ring, dtype=np.int64),
-        np.ascontiguousarray(sign, dtype=np.float64),
-        int(n_rings),
-        float(core_radius) ** 2,
-    )
+    with _threads_for(len(points) * len(a)):
+        return _normalwash_influence(
+            *split_xyz(points),
+            *split_xyz(normals),
+            *split_xyz(a),
+            *split_xyz(b),
+            np.ascontiguousarray(ring, dtype=np.int64),
+            np.ascontiguousarray(sign, dtype=np.float64),
+            int(n_rings),
+            float(core_radius) ** 2,
+        )
 
 
 def velocity_influence(
@@ -186,12 +210,13 @@ def velocity_influence(
     """Full-velocity influence A_U (P, 3, R): velocity at p_i induced by unit ring r."""
     if len(a) == 0:
         return np.zeros((len(points), 3, n_rings))
-    return _velocity_influence(
-        *split_xyz(points),
-        *split_xyz(a),
-        *split_xyz(b),
-        np.ascontiguousarray(ring, dtype=np.int64),
-        np.ascontiguousarray(sign, dtype=np.float64),
-        int(n_rings),
-        float(core_radius) ** 2,
-    )
+    with _threads_for(len(points) * len(a)):
+        return _velocity_influence(
+            *split_xyz(points),
+            *split_xyz(a),
+            *split_xyz(b),
+            np.ascontiguousarray(ring, dtype=np.int64),
+            np.ascontiguousarray(sign, dtype=np.float64),
+            int(n_rings),
+            float(core_radius) ** 2,
+        )

@@ -125,7 +125,8 @@ def steady_rigid(
     """Steady VLM of fixed lattices in the free stream V (cos a cos b, -sin b, sin a cos b) (A).
 
     ``alpha``, ``beta`` in rad; ``wake_length`` (m, default 1000 reference spans);
-    ``core_radius`` (m); ``c_ref`` default S / b_ref; ``b_ref`` default the (mirrored) span.
+    ``core_radius`` (m); ``c_ref`` default S / b_ref; ``b_ref`` default the (mirrored) span;
+    S counts mirror images for c_ref and the aspect ratio b^2 / S in e = CL^2 / (pi AR CDi).
     """
     if isinstance(grids, SurfaceGrid):
         grids = (grids,)
@@ -153,7 +154,8 @@ def steady_rigid(
     loads = joukowski_loads(system, gamma, wakes, flow, 0.0, rho, core, None, ref)
     q = 0.5 * rho * speed**2
     S = float(sum(g.area for g in grids))
-    c = S / b if c_ref is None else float(c_ref)
+    S_full = float(sum(g.area * (2 if g.mirror else 1) for g in grids))
+    c = S_full / b if c_ref is None else float(c_ref)
     F = loads.force_A
     CL = float(F @ lift / (q * S))
     CDj = float(F @ dhat / (q * S))
@@ -161,7 +163,7 @@ def steady_rigid(
     CM = float(loads.moment_A[1] / (q * S * c))
     D_tr, _ = trefftz_drag(system, gamma, V, rho)
     CDi = D_tr / (q * S)
-    AR = b**2 / (2 * S if all(g.mirror for g in grids) else S)
+    AR = b**2 / S_full
     e = CL**2 / (np.pi * AR * CDi) if CDi > 0 else float("nan")
     span_y, lift_dist, cl_loc = [], [], []
     for k, g in enumerate(grids):

@@ -1,0 +1,273 @@
+"""Unsteady vortex-lattice stepper: first-order explicit time stepping, Eqs. (3)-(5).
+
+From step k to k + 1, with the lattice zeta^{k+1} and its velocities given:
+
+  Eq. (5)  the wake convects: zeta*^{k+1} = C_zeta zeta^{k+1} + C*_zeta zeta*^k
+           + dt (A_U Gamma^k + A*_U Gamma*^k) + dt U_ext^k   (the induced terms for a free wake
+           only; a prescribed wake moves with the external flow), its first row on the
+           trailing edge and its last row dropped;
+  Eq. (4)  the wake strengths shift: Gamma*^{k+1} = C_Gamma Gamma^k + C*_Gamma Gamma*^k
+           (the trailing-edge rings' strengths are shed into the first wake row);
+  Eq. (3)  A(zeta) Gamma^{k+1} = -(A*(zeta, zeta*) Gamma*^{k+1} + w^{k+1}), with w the normal
+           wash of the external flow minus the lattice velocity at the collocation points.
+
+A is LU-factorised once per bound geometry and reused while the geometry does not change.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from flexwing.aero.forces import AeroLoads, joukowski_loads
+from flexwing.aero.lattice import SurfaceGrid, check_core_radius, collocation_points
+from flexwing.aero.steady import solve_steady
+from flexwing.aero.system import BoundSystem, Wake, bound_aic, build_system, induced_by_all
+from flexwing.errors import CaseError
+
+Flow = Callable[[NDArray, float], NDArray]
+
+
+@dataclass(frozen=True)
+class UVLMOptions:
+    """Options of the stepper.
+
+    ``core_radius`` (m) of every vortex segment; ``free_wake``: convect the wake with the local
+    velocity (Eq. 5) instead of the external flow only; ``wake_length_chords``: the wake kept,
+    in chords of each surface (older rings dropped); ``gamma_dot_order``: 1 for the backward
+    difference (Gamma^{k+1} - Gamma^k)/dt, 2 for the second-order backward difference;
+    ``ref_point_A`` for moments.
+    """
+
+    rho: float = 1.225
+    core_radius: float = 1e-6
+    free_wake: bool = False
+    wake_length_chords: float = 10.0
+    gamma_dot_order: int = 2
+    ref_point_A: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class UVLMState:
+    """The aerodynamic state at time t: bound lattice, bound strengths (flat, surface by
+    surface, ring (i, j) at i N + j), their rate, and the wakes (corners and strengths)."""
+
+    t: float
+    step: int
+    grids: tuple[SurfaceGrid, ...]
+    gamma: NDArray[np.float64]
+    gamma_prev: NDArray[np.float64]
+    gamma_dot: NDArray[np.float64]
+    wakes: list[Wake] = field(default_factory=list)
+
+    @property
+    def Gamma(self) -> tuple[NDArray, ...]:
+        """Bound strengths per surface (M, N)."""
+        return build_system(self.grids).split(self.gamma)
+
+    @property
+    def Gamma_wake(self) -> tuple[NDArray, ...]:
+        return tuple(w.gamma for w in self.wakes)
+
+    @property
+    def zeta_wake(self) -> tuple[NDArray, ...]:
+        return tuple(w.zeta_A for w in self.wakes)
+
+
+def _mean_panel_chord(grid: SurfaceGrid) -> float:
+    z = grid.zeta_A
+    return float(np.mean(np.linalg.norm(z[-1] - z[0], axis=-1))) / grid.shape[0]
+
+
+def _surface_chord(grid: SurfaceGrid) -> float:
+    z = grid.zeta_A
+    return float(np.mean(np.linalg.norm(z[-1] - z[0], axis=-1)))
+
+
+class UVLM:
+    """The unsteady stepper for a set of surfaces in an external flow.
+
+    ``flow(points_A, t)`` gives the external velocity (free stream plus gusts) in frame A.
+    ``dt`` defaults to c / (M V): a wake panel as long as a bound panel (c / M the mean
+    chordwise panel length of the first surface, V the relative speed at its trailing edge).
+    """
+
+    def __init__(
+        self,
+        grids: Sequence[SurfaceGrid] | SurfaceGrid,
+        flow: Flow,
+        dt: float | None = None,
+        options: UVLMOptions | None = None,
+        t0: float = 0.0,
+    ):
+        if isinstance(grids, SurfaceGrid):
+            grids = (grids,)
+        self.grids0 = tuple(grids)
+        self.flow = flow
+        self.options = UVLMOptions() if options is None else options
+        self.t0 = float(t0)
+        check_core_radius(self.options.core_radius)
+        if not np.isfinite(self.options.rho) or self.options.rho <= 0:
+            raise CaseError("options.rho", self.options.rho, "an air density > 0 (kg/m3)")
+        if self.options.gamma_dot_order not in (1, 2):
+            raise CaseError("options.gamma_dot_order", self.options.gamma_dot_order, "1 or 2")
+        if not np.isfinite(self.options.wake_length_chords) or self.options.wake_length_chords <= 0:
+            raise CaseError(
+                "options.wake_length_chords", self.options.wake_length_chords, "a length > 0"
+            )
+        self.V_te = [self._te_relative_velocity(g, self.t0) for g in self.grids0]
+        speed = [float(np.mean(np.linalg.norm(v, axis=1))) for v in self.V_te]
+        panel = [_mean_panel_chord(g) for g in self.grids0]
+        if dt is None:
+            if speed[0] <= 0:
+                raise CaseError("flow", "no relative flow at the trailing edge", "a speed > 0")
+            dt = panel[0] / speed[0]
+        if not np.isfinite(dt) or dt <= 0:
+            raise CaseError("dt", dt, "a time step > 0 (s)")
+        for k, (s, h) in enumerate(zip(speed, panel, strict=True)):
+            if s * dt < 1e-3 * h:
+                raise CaseError(
+                    "dt",
+                    dt,
+                    f"a time step whose wake panel V dt = {s * dt:.3g} m on surface "
+                    f"'{self.grids0[k].name}' is not degenerate (>= 1e-3 of its panel "
+                    f"chord {h:.3g} m)",
+                )
+        self.dt = float(dt)
+        self.n_wake = [
+            max(1, int(np.ceil(self.options.wake_length_chords * _surface_chord(g) / (s * dt))))
+            for g, s in zip(self.grids0, speed, strict=True)
+        ]
+        self._lu_key: tuple | None = None
+        self._lu = None
+
+    def _te_relative_velocity(self, grid: SurfaceGrid, t: float) -> NDArray:
+        te = grid.zeta_A[-1]
+        return self.flow(te, t) - grid.zeta_dot_A[-1]
+
+    # -----------------------------------------------------------------------------------------
+
+    def _factor(self, system: BoundSystem):
+        key = tuple(g.zeta_A.tobytes() for g in system.grids)
+        if self._lu is None or key != self._lu_key:
+            self._lu = scipy.linalg.lu_factor(
+                bound_aic(system, self.options.core_radius), overwrite_a=True
+            )
+            self._lu_key = key
+        return self._lu
+
+    def initial_state(self, start: str = "rest") -> UVLMState:
+        """State at t0 with a wake of n_wake rows laid along the relative flow at the trailing
+        edge. ``start='rest'``: zero circulation (an impulsive start); ``'steady'``: the steady
+        solution with that wake."""
+        system = build_system(self.grids0)
+        wakes = []
+        for g, v, n in zip(self.grids0, self.V_te, self.n_wake, strict=True):
+            rows = np.arange(n + 1)[:, None, None] * self.dt * v[None]
+            wakes.append(Wake(g.zeta_A[-1][None] + rows, np.zeros((n, g.shape[1])), g.mirror))
+        gamma = np.zeros(system.n_rings)
+        if start == "steady":
+            V = self.flow(system.colloc_A, self.t0)
+            gamma = _solve_steady_field(system, wakes, V, self.options.core_radius)
+        elif start != "rest":
+            raise CaseError("start", start, "'rest' or 'steady'")
+        return UVLMState(self.t0, 0, self.grids0, gamma, gamma.copy(), np.zeros_like(gamma), wakes)
+
+    def step(
+        self,
+        state: UVLMState,
+        grids: Sequence[SurfaceGrid] | None = None,
+        t: float | None = None,
+    ) -> tuple[UVLMState, AeroLoads]:
+        """Advance from state (step k) to step k + 1 with the lattice ``grids`` (positions and
+        velocities at k + 1; default: unchanged) at time t (default state.t + dt)."""
+        grids = state.grids if grids is None else tuple(grids)
+        t_new = state.t + self.dt if t is None else float(t)
+        dt = t_new - state.t
+        if not dt > 0:
+            raise CaseError("t", t_new, f"a time after the state's t = {state.t}")
+        opt = self.options
+        old_system = build_system(state.grids)
+        wakes = self._convect(state, old_system, grids, dt)
+        system = build_system(grids)
+        lu = self._factor(system)
+        v_ext = self.flow(system.colloc_A, t_new) - system.colloc_vel_A
+        v_ext += induced_by_all(system.colloc_A, system, state.gamma, wakes, opt.core_radius, False)
+        rhs = -np.einsum("ri,ri->r", v_ext, system.normal_A)
+        gamma = scipy.linalg.lu_solve(lu, rhs)
+        if opt.gamma_dot_order == 2 and state.step >= 1:
+            gamma_dot = (3 * gamma - 4 * state.gamma + state.gamma_prev) / (2 * dt)
+        else:
+            gamma_dot = (gamma - state.gamma) / dt
+        loads = joukowski_loads(
+            system, gamma, wakes, self.flow, t_new, opt.rho, opt.core_radius, gamma_dot,
+            opt.ref_point_A,
+        )  # fmt: skip
+        new = UVLMState(t_new, state.step + 1, grids, gamma, state.gamma, gamma_dot, wakes)
+        return new, loads
+
+    def _convect(
+        self, state: UVLMState, old_system: BoundSystem, grids: Sequence[SurfaceGrid], dt: float
+    ) -> list[Wake]:
+        """Eqs. (4)-(5): shed the trailing-edge strengths and move the wake one step."""
+        pts = [w.zeta_A[:-1].reshape(-1, 3) for w in state.wakes]
+        flat = np.concatenate(pts)
+        vel = self.flow(flat, state.t)
+        if self.options.free_wake:
+            vel = vel + induced_by_all(
+                flat, old_system, state.gamma, state.wakes, self.options.core_radius
+            )
+        wakes, start = [], 0
+        for k, w in enumerate(state.wakes):
+            n = len(pts[k])
+            moved = (flat[start : start + n] + dt * vel[start : start + n]).reshape(
+                w.zeta_A[:-1].shape
+            )
+            start += n
+            zeta_w = np.concatenate([grids[k].zeta_A[-1][None], moved])
+            g_te = state.gamma[old_system.te_rings(k)]
+            gamma_w = np.concatenate([g_te[None], w.gamma[:-1]])
+            wakes.append(Wake(zeta_w, gamma_w, w.mirror))
+        return wakes
+
+
+def _solve_steady_field(system, wakes, V_colloc, core_radius) -> NDArray:
+    """Steady solution for an external flow given at the collocation points."""
+    if np.allclose(V_colloc, V_colloc[0]):
+        return solve_steady(system, wakes, V_colloc[0], core_radius)
+    # a non-uniform field: same matrix, right-hand side from the local velocities
+    from flexwing.aero.system import wake_aic_on_te
+
+    A = bound_aic(system, core_radius) + wake_aic_on_te(system, wakes, core_radius)
+    rhs = -np.einsum("ri,ri->r", V_colloc - system.colloc_vel_A, system.normal_A)
+    gamma = scipy.linalg.solve(A, rhs)
+    for k, w in enumerate(wakes):
+        w.gamma[:] = gamma[system.te_rings(k)][None, :]
+    return gamma
+
+
+def lattice_motion(grid: SurfaceGrid, zeta_A: NDArray, zeta_dot_A: NDArray) -> SurfaceGrid:
+    """The surface at new corner positions and velocities (for a prescribed motion)."""
+    return replace(grid, zeta_A=np.asarray(zeta_A, float), zeta_dot_A=np.asarray(zeta_dot_A, float))
+
+
+def lift_history(loads: Sequence[AeroLoads], V_inf_A: NDArray) -> NDArray:
+    """Lift (N) of each step along the wind-axis lift direction of V_inf_A."""
+    from flexwing.aero.forces import wind_axes
+
+    _, _, lift = wind_axes(V_inf_A)
+    return np.array([ld.force_A @ lift for ld in loads])
+
+
+__all__ = [
+    "UVLM",
+    "UVLMOptions",
+    "UVLMState",
+    "collocation_points",
+    "lattice_motion",
+    "lift_history",
+]

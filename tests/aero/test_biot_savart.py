@@ -1,0 +1,99 @@
+"""Biot-Savart kernels: the law itself, the core, and consistency of the influence forms."""
+
+import numpy as np
+import pytest
+
+from flexwing.aero.biot_savart import induced_velocity, normalwash_influence, velocity_influence
+from flexwing.aero.lattice import check_core_radius, rectangular_wing, ring_segments
+from flexwing.aero.system import bound_aic, build_system
+from flexwing.errors import CaseError
+
+
+def test_long_segment_is_an_infinite_line():
+    """v = Gamma / (2 pi d) about an infinite line (Biot-Savart), to 1e-6 for L = 1e4 d."""
+    a = np.array([[0.0, -1e4, 0.0]])
+    b = np.array([[0.0, 1e4, 0.0]])
+    p = np.array([[0.0, 0.0, 2.0]])
+    v = induced_velocity(p, a, b, np.array([3.0]), 1e-9)
+    expected = 3.0 / (2 * np.pi * 2.0)
+    # segment along +y, point above it: velocity along +x... right-hand rule: y x z = x
+    assert v[0, 0] == pytest.approx(expected, rel=1e-6)
+    assert abs(v[0, 1]) < 1e-12 and abs(v[0, 2]) < 1e-12
+
+
+def test_finite_segment_closed_form():
+    """Point on the perpendicular bisector of a segment of half-length h at distance d:
+    v = Gamma / (4 pi d) * 2 h / sqrt(h^2 + d^2)."""
+    h, d = 0.7, 0.3
+    v = induced_velocity(np.array([[d, 0, 0]]), np.array([[0, 0, -h]]), np.array([[0, 0, h]]),
+                         np.array([1.0]), 0.0)  # fmt: skip
+    assert np.linalg.norm(v) == pytest.approx(2 * h / (4 * np.pi * d * np.hypot(h, d)), rel=1e-12)
+
+
+def test_core_makes_velocity_linear_inside_and_exact_outside():
+    a, b = np.array([[0.0, -1e3, 0.0]]), np.array([[0.0, 1e3, 0.0]])
+    rc = 0.1
+    d = np.array([0.0, 0.02, 0.05, 0.1, 0.2])
+    p = np.stack([np.zeros_like(d), np.zeros_like(d), d], axis=1)
+    v = induced_velocity(p, a, b, np.ones(1), rc)[:, 0]
+    assert v[0] == 0.0
+    assert v[1] / v[2] == pytest.approx(0.02 / 0.05, rel=1e-6)  # solid-body rotation
+    assert v[4] == pytest.approx(1 / (2 * np.pi * 0.2), rel=1e-6)  # unaffected outside
+    assert np.all(np.isfinite(v))
+
+
+def test_point_on_segment_gives_no_singularity():
+    a, b = np.array([[0.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]])
+    pts = np.array([[0.0, 0.5, 0.0], [0.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    v = induced_velocity(pts, a, b, np.ones(1), 0.0)
+    assert np.all(np.abs(v) < 1e-6)
+
+
+def test_influence_forms_agree_with_direct_sums(rng):
+    grid = rectangular_wing(3.0, 1.0, 3, 5)
+    system = build_system([grid])
+    A = bound_aic(system, 1e-6)
+    gamma = rng.normal(size=system.n_rings)
+    s = system.segments_all
+    v = induced_velocity(system.colloc_A, s.a, s.b, s.strengths(gamma), 1e-6)
+    assert np.allclose(A @ gamma, np.einsum("ri,ri->r", v, system.normal_A), rtol=1e-12, atol=1e-12)
+    AU = velocity_influence(system.colloc_A, s.a, s.b, s.ring, s.sign, system.n_rings, 1e-6)
+    assert np.allclose(AU @ gamma, v, atol=1e-12)
+    assert np.allclose(np.einsum("pir,pi->pr", AU, system.normal_A), A, atol=1e-13)
+
+
+def test_serial_and_threaded_paths_agree(rng):
+    pts = rng.normal(size=(600, 3))
+    a, b = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
+    g = rng.normal(size=500)
+    from flexwing.aero import biot_savart
+
+    big = induced_velocity(pts, a, b, g, 1e-3)  # 3e5 evaluations: threaded
+    old = biot_savart.SERIAL_BELOW
+    try:
+        biot_savart.SERIAL_BELOW = 10**12
+        small = induced_velocity(pts, a, b, g, 1e-3)
+    finally:
+        biot_savart.SERIAL_BELOW = old
+    assert np.allclose(big, small, rtol=1e-12, atol=1e-14)
+
+
+def test_ring_of_unit_strength_matches_four_segments():
+    z = rectangular_wing(1.0, 1.0, 1, 1).zeta_A
+    seg = ring_segments(z)
+    p = np.array([[0.3, 0.1, 0.2]])
+    n = np.array([[0.0, 0.0, 1.0]])
+    A = normalwash_influence(p, n, seg.a, seg.b, seg.ring, seg.sign, 1, 0.0)
+    corners = [z[0, 0], z[0, 1], z[1, 1], z[1, 0], z[0, 0]]
+    v = sum(induced_velocity(p, c0[None], c1[None], np.ones(1), 0.0) for c0, c1 in
+            zip(corners[:-1], corners[1:], strict=True))  # fmt: skip
+    assert A[0, 0] == pytest.approx(v[0, 2], rel=1e-12)
+    # the ring turns clockwise seen from +z (LE along +y): it induces downwash inside
+    assert induced_velocity(np.array([[0.5, 0.0, 0.0]]) + [[z[0, 0, 0], 0, 0]], seg.a, seg.b,
+                            seg.strengths(np.ones(1)), 0.0)[0, 2] < 0  # fmt: skip
+
+
+def test_negative_core_radius_is_rejected():
+    with pytest.raises(CaseError) as err:
+        check_core_radius(-1e-3)
+    assert err.value.field == "core_radius"
