@@ -1,0 +1,60 @@
+"""The command line: JSON keys are a public interface; errors are one line, exit status 2."""
+
+import json
+
+import numpy as np
+from click.testing import CliRunner
+
+import flexwing
+from flexwing.cli import main
+
+
+def _run(*args):
+    return CliRunner().invoke(main, list(args))
+
+
+def test_modes_json_keys_and_order():
+    r = _run("modes", "ricketts-doggett", "--modes", "4", "--json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    f = data["frequencies_hz"]
+    assert len(f) == 4 and np.all(np.diff(f) > 0)
+    assert len(data["descriptions"]) == 4
+
+
+def test_modes_table_and_toml_case():
+    r = _run("modes", "examples/ricketts_doggett.toml", "--modes", "3")
+    assert r.exit_code == 0, r.output
+    assert "flapwise bending" in r.output and "torsion" in r.output
+
+
+def test_static_json_matches_python_api():
+    r = _run("static", "ricketts-doggett", "--tip-force", "0,0,0.5", "--json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    wing = flexwing.cases.ricketts_doggett()
+    from dataclasses import replace
+
+    from flexwing.model import NodalLoad
+
+    tip = int(wing.structure.beam_nodes["wing"][-1])
+    s = replace(wing.structure, loads=(NodalLoad(tip, np.array([0, 0, 0.5])),))
+    ref = flexwing.static(s)
+    assert np.allclose(data["tip_displacement_m"], ref.displacement_A[tip], rtol=1e-10)
+    assert data["tip_displacement_m"][2] > 1e-3 and data["converged"]
+
+
+def test_bad_cases_give_one_line_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[[beams]]\nname = "w"\nroot = [0,0,0]\ntip = [0,1,0]\n')
+    for args in (
+        ("modes", "no-such-case"),
+        ("modes", "ricketts-doggett", "--set", "sweep=3"),
+        ("modes", "ricketts-doggett", "--set", "n_elements=zero"),
+        ("modes", str(bad)),
+        ("modes", str(tmp_path / "missing.toml")),
+    ):
+        r = _run(*args)
+        assert r.exit_code == 2, (args, r.output)
+        assert "Traceback" not in r.output
+        assert "error" in r.output.lower()
