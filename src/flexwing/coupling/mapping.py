@@ -1,0 +1,110 @@
+"""Displacement and load transfer between the beam and a lifting surface's lattice.
+
+Every lattice column j lies between the stations s and s + 1 of its surface with weight w
+(``SurfaceGrid.span_station``, ``span_weight``); each grid point is rigidly attached to both
+stations through the deformed sections,
+
+    zeta_ij = (1 - w_j) (x_s + R_s o_si) + w_j (x_s+1 + R_s+1 o_s+1,i),            (1)
+
+o the reference offset of the point from the beam node. The virtual motion of (1) is
+delta zeta = (1 - w)(dx_s + dtheta_s x R_s o_s) + w (...)_s+1, so the loads that do the same
+virtual work as the grid forces f_ij are
+
+    F_n = sum (1 - w) f,   M_n = sum (1 - w) (R_s o_s) x f   (and w, R_s+1 o_s+1 for s + 1),  (2)
+
+which conserves work exactly: sum f . delta zeta = F . delta x + M . delta theta.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexwing.aero.lattice import section_offsets, surface_grid
+from flexwing.model.parts import LiftingSurface
+from flexwing.structure.assembly import BeamState
+
+
+@dataclass(frozen=True)
+class SurfaceMap:
+    """Attachment of a surface's grid to the beam: for every column j the two beam nodes
+    ``node_a[j]``, ``node_b[j]`` with weights 1 - w, w, and the reference offsets
+    ``offset_a``, ``offset_b`` (M+1, N+1, 3) of the grid points from those nodes, frame A."""
+
+    name: str
+    node_a: NDArray[np.int64]
+    node_b: NDArray[np.int64]
+    weight: NDArray[np.float64]
+    offset_a: NDArray[np.float64]
+    offset_b: NDArray[np.float64]
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(M + 1, N + 1): grid points chordwise and spanwise."""
+        return self.offset_a.shape[:2]
+
+
+def surface_map(
+    surface: LiftingSurface, node_pos0_A: NDArray, deflections: dict[str, float] | None = None
+) -> SurfaceMap:
+    """The attachment (1) of ``surface`` built on the same stations as the aerodynamic lattice."""
+    ref = surface_grid(surface, node_pos0_A, deflections=deflections)
+    nodes = np.asarray(surface.nodes, dtype=np.int64)
+    off = section_offsets(surface, np.asarray(node_pos0_A, float), deflections)  # (ns, M+1, 3)
+    s = ref.span_station
+    return SurfaceMap(
+        name=surface.name,
+        node_a=nodes[s],
+        node_b=nodes[s + 1],
+        weight=ref.span_weight.astype(float),
+        offset_a=np.ascontiguousarray(off[s].transpose(1, 0, 2)),
+        offset_b=np.ascontiguousarray(off[s + 1].transpose(1, 0, 2)),
+    )
+
+
+def aircraft_maps(aircraft, deflections: dict[str, float] | None = None) -> tuple[SurfaceMap, ...]:
+    """The attachment of every lifting surface of an Aircraft."""
+    p0 = aircraft.structure.node_pos_A
+    return tuple(surface_map(s, p0, deflections) for s in aircraft.surfaces)
+
+
+def _arms(smap: SurfaceMap, R: NDArray) -> tuple[NDArray, NDArray]:
+    """Deformed offsets R_s o_s and R_s+1 o_s+1 (M+1, N+1, 3)."""
+    ra = np.einsum("jab,ijb->ija", R[smap.node_a], smap.offset_a)
+    rb = np.einsum("jab,ijb->ija", R[smap.node_b], smap.offset_b)
+    return ra, rb
+
+
+def grid_points(smap: SurfaceMap, state: BeamState) -> NDArray:
+    """Grid points zeta (M+1, N+1, 3) of the deformed surface, Eq. (1)."""
+    ra, rb = _arms(smap, state.R)
+    w = smap.weight[None, :, None]
+    return (1 - w) * (state.pos_A[smap.node_a][None] + ra) + w * (
+        state.pos_A[smap.node_b][None] + rb
+    )
+
+
+def grid_velocities(smap: SurfaceMap, state: BeamState, dq: NDArray) -> NDArray:
+    """Linearised motion delta zeta (M+1, N+1, 3) of the grid for nodal (dx, dtheta) (6N,)."""
+    d = np.asarray(dq, float).reshape(-1, 6)
+    ra, rb = _arms(smap, state.R)
+    w = smap.weight[None, :, None]
+    da = d[smap.node_a, :3][None] + np.cross(d[smap.node_a, 3:][None], ra)
+    db = d[smap.node_b, :3][None] + np.cross(d[smap.node_b, 3:][None], rb)
+    return (1 - w) * da + w * db
+
+
+def transfer_loads(smap: SurfaceMap, state: BeamState, node_forces_A: NDArray) -> NDArray:
+    """Nodal forces and moments (6 n_nodes,) equivalent in work to the grid forces, Eq. (2)."""
+    f = np.asarray(node_forces_A, float)
+    ra, rb = _arms(smap, state.R)
+    w = smap.weight[None, :, None]
+    out = np.zeros((len(state.pos_A), 6))
+    for node, wt, arm in ((smap.node_a, 1 - w, ra), (smap.node_b, w, rb)):
+        fw = wt * f
+        cols = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
+        np.add.at(out[:, :3], cols, fw.reshape(-1, 3))
+        np.add.at(out[:, 3:], cols, np.cross(arm, fw).reshape(-1, 3))
+    return out.ravel()

@@ -1,0 +1,463 @@
+"""Static aeroelastic equilibrium: the nonlinear beam under steady VLM loads on its own lattice.
+
+Solves r(q) = Q_stif(q) - F_aero(q; V, alpha, rho) - F_g = 0 with the aerodynamic loads computed
+on the deformed lattice and transferred to the beam nodes (coupling.mapping, Eq. 2), so they are
+follower loads. Two methods:
+
+- ``"fixed-point"`` (default): block Gauss-Seidel on the loads. The beam is solved under frozen
+  loads f_k, the VLM on the new shape gives g(f_k), and the loads are relaxed,
+  f_k+1 = f_k + omega_k (g(f_k) - f_k), with Aitken's dynamic factor
+  omega_k+1 = -omega_k r_k . (r_k+1 - r_k) / |r_k+1 - r_k|^2 (Kuettler & Wall 2008).
+  For the linearised problem the load map has the eigenvalues q / q_i of K_s^-1 K_a, so Aitken's
+  factor tends to 1 / (1 - q / q_D): a negative factor means q > q_D (no stable equilibrium).
+- ``"newton"``: Newton-Raphson on r(q) (flexwing.structure.static.solve_static with load
+  stepping on the dynamic pressure) with the tangent K_s - dF_aero/dq. dF_aero/dq is obtained by
+  forward finite differences of the transferred loads over the free structural DOFs (one VLM
+  solve per DOF), computed once at the start (modified Newton) or at every iteration
+  (``update_tangent=True``); an analytic aerodynamic tangent belongs to the linearisation. At the
+  equilibrium the eigenvalues of K_s^-1 (K_s - dF/dq) are checked: a negative one is a statically
+  unstable equilibrium past divergence.
+
+Both stop with ConvergenceError("no static aeroelastic equilibrium: the wing diverges ...") when
+the iterations grow without bound, the deflection exceeds ``max_displacement``, or the
+equilibrium is unstable; never with NaNs or an endless loop.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+
+from flexwing.aero.lattice import aircraft_grids
+from flexwing.aero.steady import SteadyResult, steady_rigid
+from flexwing.coupling.mapping import SurfaceMap, aircraft_maps, transfer_loads
+from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model.parts import Aircraft, Structure
+from flexwing.structure.assembly import (
+    BeamState,
+    free_dofs,
+    internal_forces,
+    mass_matrix,
+    nodal_loads,
+    reference_state,
+    sectional_loads,
+    tangent_stiffness,
+)
+from flexwing.structure.static import solve_static
+
+DIVERGES = "no static aeroelastic equilibrium: the wing diverges"
+NEWTON_ITERATIONS = 30  # per load step
+NEWTON_HALVINGS = 6  # of the dynamic-pressure step before giving up
+
+
+@dataclass(frozen=True)
+class Flow:
+    """Steady free stream: speed (m/s), incidence alpha (rad), density (kg/m3)."""
+
+    speed: float
+    alpha: float
+    rho: float = 1.0
+
+    @property
+    def q(self) -> float:
+        """Dynamic pressure rho V^2 / 2 (Pa)."""
+        return 0.5 * self.rho * self.speed**2
+
+
+@dataclass
+class StaticAeroelasticResult:
+    """Static aeroelastic equilibrium and diagnostics (SI units, frame A; rotations in rad)."""
+
+    state: BeamState
+    flow: Flow
+    tip_node: int
+    tip_displacement_A: NDArray[np.float64]
+    tip_twist_rad: float  # rotation of the tip section about the beam axis, nose up positive
+    CL: float
+    CL_rigid: float
+    root_force_A: NDArray[np.float64]  # reaction of the clamp on the beam
+    root_moment_A: NDArray[np.float64]
+    root_loads_B: NDArray[np.float64]  # sectional [N; M] of the root element, frame B
+    aero: SteadyResult = field(repr=False)
+    method: str = "fixed-point"
+    converged: bool = True
+    iterations: int = 0
+    residual_history: list[float] = field(default_factory=list)
+    load_change_history: list[float] = field(default_factory=list)
+    relaxation_history: list[float] = field(default_factory=list)
+    message: str = ""
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready summary."""
+        return {
+            "speed_ms": self.flow.speed,
+            "alpha_deg": float(np.degrees(self.flow.alpha)),
+            "rho": self.flow.rho,
+            "q_pa": self.flow.q,
+            "tip_node": self.tip_node,
+            "tip_displacement_m": self.tip_displacement_A.tolist(),
+            "tip_twist_deg": float(np.degrees(self.tip_twist_rad)),
+            "CL": self.CL,
+            "CL_rigid": self.CL_rigid,
+            "root_force_N": self.root_force_A.tolist(),
+            "root_moment_Nm": self.root_moment_A.tolist(),
+            "root_loads_B": self.root_loads_B.tolist(),
+            "method": self.method,
+            "converged": self.converged,
+            "iterations": self.iterations,
+            "residual_history": list(self.residual_history),
+            "load_change_history": list(self.load_change_history),
+            "message": self.message,
+        }
+
+
+# ---------------------------------------------------------------------------------------------
+# aerodynamic loads on the beam
+
+
+def aero_loads(
+    aircraft: Aircraft,
+    maps: tuple[SurfaceMap, ...],
+    state: BeamState,
+    flow: Flow,
+    wake_length: float | None = None,
+) -> tuple[NDArray, SteadyResult]:
+    """Steady VLM loads on the lattice of ``state`` transferred to the beam nodes (6N,), Eq. (2)."""
+    grids = aircraft_grids(aircraft, state.pos_A, state.R)
+    res = steady_rigid(grids, flow.speed, flow.alpha, flow.rho, wake_length=wake_length)
+    f = sum(
+        transfer_loads(m, state, nf) for m, nf in zip(maps, res.loads.node_forces_A, strict=True)
+    )
+    return np.asarray(f), res
+
+
+def aero_tangent(
+    aircraft: Aircraft,
+    state: BeamState,
+    flow: Flow,
+    step: float = 1e-6,
+    maps: tuple[SurfaceMap, ...] | None = None,
+    f0: NDArray | None = None,
+) -> NDArray:
+    """dF_aero/dq (6N, n_free) by forward differences over the free DOFs (dx in m, dtheta in
+    rad, step ``step``): column i = (F(state + step e_i) - F(state)) / step."""
+    maps = aircraft_maps(aircraft) if maps is None else maps
+    free = free_dofs(aircraft.structure)
+    if f0 is None:
+        f0, _ = aero_loads(aircraft, maps, state, flow)
+    K = np.empty((len(f0), len(free)))
+    dq = np.zeros(len(f0))
+    for c, i in enumerate(free):
+        dq[i] = step
+        fi, _ = aero_loads(aircraft, maps, state.updated(dq), flow)
+        K[:, c] = (fi - f0) / step
+        dq[i] = 0.0
+    return K
+
+
+def gravity_loads(structure: Structure, gravity_A: ArrayLike) -> NDArray:
+    """Dead weight of the beam and lumped masses (6N,): f_g = M a_g, a_g = (g, 0) at every node."""
+    g = np.asarray(gravity_A, float)
+    a = np.zeros((structure.n_nodes, 6))
+    a[:, :3] = g
+    return mass_matrix(structure) @ a.ravel()
+
+
+# ---------------------------------------------------------------------------------------------
+# the coupled solve
+
+
+def _tip(aircraft: Aircraft) -> int:
+    return int(np.asarray(aircraft.surfaces[0].nodes)[-1])
+
+
+def _beam_axis(aircraft: Aircraft, tip: int) -> NDArray:
+    p = aircraft.structure.node_pos_A[np.asarray(aircraft.surfaces[0].nodes)]
+    t = p[-1] - p[-2]
+    t = t / np.linalg.norm(t)
+    chord = np.array([1.0, 0.0, 0.0])
+    return t if np.cross(chord, t)[2] >= 0 else -t  # nose-up axis (lattice._nose_up_axes)
+
+
+def _result(
+    aircraft: Aircraft,
+    state: BeamState,
+    flow: Flow,
+    f_aero: NDArray,
+    f_other: NDArray,
+    aero: SteadyResult,
+    rigid_CL: float,
+    **diag,
+) -> StaticAeroelasticResult:
+    structure = aircraft.structure
+    tip = _tip(aircraft)
+    reaction = (internal_forces(structure, state) - f_aero - f_other).reshape(-1, 6)
+    clamp = np.asarray(structure.clamped_nodes, dtype=int)
+    return StaticAeroelasticResult(
+        state=state,
+        flow=flow,
+        tip_node=tip,
+        tip_displacement_A=state.displacement(structure)[tip],
+        tip_twist_rad=float(state.psi[tip] @ _beam_axis(aircraft, tip)),
+        CL=aero.CL,
+        CL_rigid=rigid_CL,
+        root_force_A=-reaction[clamp, :3].sum(0),
+        root_moment_A=-reaction[clamp, 3:].sum(0),
+        root_loads_B=sectional_loads(structure, state)[0],
+        aero=aero,
+        **diag,
+    )
+
+
+def _check_inputs(aircraft: Aircraft, speed: float, alpha_deg: float, rho: float) -> None:
+    if not aircraft.surfaces:
+        raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
+    if aircraft.structure.is_free:
+        raise CaseError("structure.clamped_nodes", [], "a clamped structure (static solution)")
+    for name, v, ok in (
+        ("speed", speed, speed > 0),
+        ("alpha_deg", alpha_deg, abs(alpha_deg) < 90),
+        ("rho", rho, rho > 0),
+    ):
+        if not (np.isfinite(v) and ok):
+            raise CaseError(name, v, "a finite positive speed (m/s), |alpha| < 90 deg, rho > 0")
+
+
+def static_aeroelastic(
+    aircraft: Aircraft,
+    speed: float,
+    alpha_deg: float,
+    rho: float = 1.0,
+    method: str = "fixed-point",
+    gravity_A: ArrayLike | None = None,
+    tol_load: float = 1e-8,
+    tol_residual: float = 1e-8,
+    max_iterations: int = 200,
+    relaxation: float = 0.5,
+    aitken: bool = True,
+    max_displacement: float | None = None,
+    aero_stiffness: NDArray | None = None,
+    update_tangent: bool = False,
+    check_stability: bool = True,
+) -> StaticAeroelasticResult:
+    """Static aeroelastic equilibrium Q_stif(q) = F_aero(q) + F_g of a clamped aircraft.
+
+    ``speed`` (m/s), ``alpha_deg`` (deg, incidence of the free stream in frame A), ``rho``
+    (kg/m3); ``gravity_A`` e.g. (0, 0, -9.81) adds the dead weight. Converged when the change of
+    the aerodynamic loads ||g(f) - f|| <= tol_load ||g(f)|| and the structural residual
+    ||Q_stif - F||_free <= tol_residual max(||F||, 1). ``max_displacement`` (m, default half the
+    beam's length): a larger nodal displacement is taken as divergence. ``max_iterations``: load
+    iterations (fixed point), or Newton iterations per load step (at most 30, with up to 6
+    halvings of the dynamic-pressure step). ``aero_stiffness``: a
+    precomputed dF_aero/dq at q = 1 Pa (6N, n_free), scaled by the dynamic pressure, as the
+    Newton tangent instead of finite differences at the start. See the module docstring.
+    """
+    _check_inputs(aircraft, speed, alpha_deg, rho)
+    if method not in ("fixed-point", "newton"):
+        raise CaseError("method", method, "'fixed-point' or 'newton'")
+    structure = aircraft.structure
+    flow = Flow(float(speed), float(np.radians(alpha_deg)), float(rho))
+    maps = aircraft_maps(aircraft)
+    free = free_dofs(structure)
+    f_other = nodal_loads(structure, reference_state(structure))[0]  # case loads, as dead
+    if gravity_A is not None:
+        f_other = f_other + gravity_loads(structure, gravity_A)
+    if max_displacement is None:
+        max_displacement = 0.5 * float(structure.element_length.sum())
+    state0 = reference_state(structure)
+    f0, aero0 = aero_loads(aircraft, maps, state0, flow)
+    args = (aircraft, maps, flow, f0, f_other, aero0, max_displacement)
+    if method == "fixed-point":
+        return _fixed_point(*args, tol_load, tol_residual, max_iterations, relaxation, aitken)
+    return _newton(
+        *args,
+        free,
+        tol_load,
+        tol_residual,
+        max_iterations,
+        aero_stiffness,
+        update_tangent,
+        check_stability,
+    )
+
+
+def _floor(structure: Structure, state: BeamState) -> float:
+    """Round-off floor of the beam residual, as in solve_static: 1e3 eps max|K| (1 + ||q||)."""
+    K = tangent_stiffness(structure, state)
+    size = 1.0 + float(np.linalg.norm(state.as_vector(structure)))
+    return 1e3 * np.finfo(float).eps * float(abs(K).max()) * size
+
+
+def _diverged(why: str, history: list[float], **diag) -> ConvergenceError:
+    return ConvergenceError(f"{DIVERGES} ({why})", history, **diag)
+
+
+def _fixed_point(
+    aircraft, maps, flow, f0, f_other, aero0, max_disp, tol_load, tol_res, max_it, omega, aitken
+) -> StaticAeroelasticResult:
+    """Relaxed load iterations with Aitken's factor; see the module docstring."""
+    structure = aircraft.structure
+    free = free_dofs(structure)
+    state = reference_state(structure)
+    f, aero = f0, aero0
+    res_hist: list[float] = []
+    load_hist: list[float] = []
+    om_hist: list[float] = []
+    r_prev = None
+    negative, growing = 0, 0
+    for it in range(1, max_it + 1):
+        try:
+            beam = solve_static(
+                structure, extra_loads=lambda s, f=f: (f + f_other, None), initial=state
+            )
+        except ConvergenceError as exc:
+            raise _diverged("the beam has no equilibrium under the loads", load_hist) from exc
+        state = beam.state
+        disp = float(np.abs(state.displacement(structure)).max())
+        g, aero = aero_loads(aircraft, maps, state, flow)
+        r = (g - f)[free]
+        rn = float(np.linalg.norm(r))
+        resid = float(np.linalg.norm((internal_forces(structure, state) - g - f_other)[free]))
+        load_hist.append(rn)
+        res_hist.append(resid)
+        if not np.all(np.isfinite(g)):
+            raise _diverged("non-finite loads", load_hist)
+        if disp > max_disp:
+            raise _diverged(f"displacement {disp:.3g} m > {max_disp:.3g} m", load_hist)
+        scale = max(float(np.linalg.norm(g[free])), 1.0)
+        if rn <= tol_load * scale and resid <= max(tol_res * scale, _floor(structure, state)):
+            return _result(
+                aircraft,
+                state,
+                flow,
+                g,
+                f_other,
+                aero,
+                aero0.CL,
+                method="fixed-point",
+                iterations=it,
+                residual_history=res_hist,
+                load_change_history=load_hist,
+                relaxation_history=om_hist,
+                message=f"converged in {it} load iterations",
+            )
+        if aitken and r_prev is not None:
+            dr = r - r_prev
+            omega = -omega * float(r_prev @ dr) / float(dr @ dr)
+            negative = negative + 1 if omega < 0 else 0
+            if negative >= 3:
+                raise _diverged(
+                    f"Aitken factor {omega:.3g} < 0: the load iteration amplifies, q > q_D",
+                    load_hist,
+                    state=state,
+                )
+            omega = float(np.clip(omega, 0.05, 50.0))
+        growing = growing + 1 if len(load_hist) > 1 and rn > load_hist[-2] else 0
+        if growing >= 8:
+            raise _diverged("load changes grow in 8 successive iterations", load_hist)
+        om_hist.append(omega)
+        r_prev = r
+        f = f.copy()
+        f[free] += omega * r
+    raise ConvergenceError(
+        f"static aeroelastic iterations did not converge in {max_it} iterations",
+        load_hist,
+        state=state,
+    )
+
+
+def _newton(
+    aircraft,
+    maps,
+    flow,
+    f0,
+    f_other,
+    aero0,
+    max_disp,
+    free,
+    tol_load,
+    tol_res,
+    max_it,
+    K_a,
+    update_tangent,
+    check_stability,
+) -> StaticAeroelasticResult:
+    """Newton on Q_stif - F_aero - F_g with a finite-difference aerodynamic tangent."""
+    structure = aircraft.structure
+    n = structure.n_dof
+    state0 = reference_state(structure)
+    if K_a is None:
+        K_aero = aero_tangent(aircraft, state0, flow, maps=maps, f0=f0)
+    else:
+        K_aero = flow.q * np.asarray(K_a)
+    cache: dict[str, object] = {"K": K_aero, "f": None, "calls": 0}
+    load_hist: list[float] = []
+
+    def full(Kf: NDArray) -> sp.csr_matrix:
+        K = np.zeros((n, n))
+        K[:, free] = Kf
+        return sp.csr_matrix(K)
+
+    K_sparse = [full(K_aero)]
+
+    def loads(state: BeamState):
+        disp = float(np.abs(state.displacement(structure)).max())
+        if not np.isfinite(disp) or disp > max_disp:  # reject the trial: solve_static halves
+            cache["too_far"] = disp
+            return np.full(n, np.nan), K_sparse[0]
+        g, aero = aero_loads(aircraft, maps, state, flow)
+        if cache["f"] is not None:
+            load_hist.append(float(np.linalg.norm((g - cache["f"])[free])))
+        if update_tangent and cache["calls"] > 0:
+            cache["K"] = aero_tangent(aircraft, state, flow, maps=maps, f0=g)
+            K_sparse[0] = full(cache["K"])
+        cache.update(f=g, calls=cache["calls"] + 1)
+        return g + f_other, K_sparse[0]
+
+    try:
+        beam = solve_static(
+            structure,
+            extra_loads=loads,
+            n_load_steps=1,
+            tol_residual=tol_res,
+            tol_increment=tol_load,
+            max_iterations=min(max_it, NEWTON_ITERATIONS),
+            max_halvings=NEWTON_HALVINGS,
+        )
+    except ConvergenceError as exc:
+        why = "Newton iterations found no equilibrium"
+        if "too_far" in cache:
+            why += f" (trial displacements up to {cache['too_far']:.3g} m > {max_disp:.3g} m)"
+        raise _diverged(why, exc.residual_history) from exc
+    state = beam.state
+    g, aero = aero_loads(aircraft, maps, state, flow)
+    if check_stability:
+        Ks = tangent_stiffness(structure, state)[free][:, free].toarray()
+        KT = Ks - np.asarray(cache["K"])[free]
+        lam = scipy.linalg.eigvals(KT, Ks)
+        real = lam[np.abs(lam.imag) <= 1e-9 * np.abs(lam)].real
+        if real.size and real.min() < 0:
+            raise _diverged(
+                "the equilibrium found is statically unstable, K_s - dF/dq has a negative "
+                "eigenvalue: q > q_D",
+                beam.residual_history,
+                state=state,
+            )
+    return _result(
+        aircraft,
+        state,
+        flow,
+        g,
+        f_other,
+        aero,
+        aero0.CL,
+        method="newton",
+        iterations=beam.iterations,
+        residual_history=beam.residual_history,
+        load_change_history=load_hist,
+        message=beam.message,
+    )

@@ -1,0 +1,104 @@
+"""Static aeroelastic equilibrium (coupling.static): the two methods agree, the small-load limit is
+the linear aeroelastic solution (K_s - q K_a) u = f within 1 % (issue 4), gravity, and past
+divergence a clear error instead of NaNs or a hang."""
+
+import time
+
+import numpy as np
+import pytest
+
+from flexwing.analysis.divergence import aero_stiffness, linear_divergence
+from flexwing.cases import ricketts_doggett
+from flexwing.coupling import Flow, aero_loads, aircraft_maps, static_aeroelastic
+from flexwing.errors import CaseError, ConvergenceError
+from flexwing.structure.assembly import free_dofs, reference_state, tangent_stiffness
+
+
+@pytest.fixture(scope="module")
+def wing():
+    return ricketts_doggett(-15, n_elements=10, m_chordwise=4)
+
+
+@pytest.fixture(scope="module")
+def K_a(wing):
+    return aero_stiffness(wing)
+
+
+@pytest.fixture(scope="module")
+def q_D(wing, K_a):
+    return linear_divergence(wing, K_a).q_divergence_pa
+
+
+def test_fixed_point_and_newton_agree(wing, q_D):
+    V = np.sqrt(2 * 0.5 * q_D / 1.0)
+    fp = static_aeroelastic(wing, V, 1.0, method="fixed-point")
+    nw = static_aeroelastic(wing, V, 1.0, method="newton")
+    assert fp.converged and nw.converged
+    np.testing.assert_allclose(fp.tip_displacement_A, nw.tip_displacement_A, rtol=1e-6, atol=1e-9)
+    assert fp.tip_twist_rad == pytest.approx(nw.tip_twist_rad, rel=1e-6)
+    assert fp.CL == pytest.approx(nw.CL, rel=1e-7)
+    # a forward-swept wing washes in: more lift than rigid, tip up and nose up
+    assert fp.CL > 1.5 * fp.CL_rigid
+    assert fp.tip_displacement_A[2] > 0 and fp.tip_twist_rad > 0
+    # histories reported, load change decreasing to the tolerance
+    assert len(fp.load_change_history) == fp.iterations
+    assert fp.load_change_history[-1] < 1e-6 * fp.load_change_history[0]
+    # the clamp carries the whole aerodynamic force
+    assert np.linalg.norm(fp.root_force_A - fp.aero.force_A) < 1e-6 * np.linalg.norm(
+        fp.aero.force_A
+    )
+
+
+def test_small_load_limit_is_the_linear_solution(wing, K_a, q_D):
+    """Issue 4 'must show': alpha = 0.1 deg, q = 0.3 q_D: nonlinear within 1 % of
+    (K_s - q K_a) u = f_rigid (measured: tip deflection and twist within 1e-5)."""
+    q, alpha = 0.3 * q_D, 0.1
+    flow = Flow(np.sqrt(2 * q), np.radians(alpha), 1.0)
+    structure = wing.structure
+    free = free_dofs(structure)
+    f_rigid, _ = aero_loads(wing, aircraft_maps(wing), reference_state(structure), flow)
+    Ks = tangent_stiffness(structure, reference_state(structure))[free][:, free].toarray()
+    u = np.zeros(structure.n_dof)
+    u[free] = np.linalg.solve(Ks - q * K_a[free], f_rigid[free])
+    u = u.reshape(-1, 6)
+    nl = static_aeroelastic(wing, flow.speed, alpha, 1.0)
+    tip = nl.tip_node
+    assert nl.tip_displacement_A[2] == pytest.approx(u[tip, 2], rel=0.01)
+    assert nl.tip_twist_rad == pytest.approx(u[tip, 3:] @ _axis(wing), rel=0.01)
+    lin_z = u[:, 2]
+    nl_z = nl.state.displacement(structure)[:, 2]
+    assert np.max(np.abs(nl_z - lin_z)) < 0.01 * np.max(np.abs(lin_z))
+
+
+def _axis(wing):
+    p = wing.structure.node_pos_A
+    t = p[-1] - p[-2]
+    return t / np.linalg.norm(t)
+
+
+@pytest.mark.parametrize("method", ["fixed-point", "newton"])
+@pytest.mark.parametrize("factor", [1.2, 3.0])
+def test_past_divergence_is_a_clear_error(wing, K_a, q_D, method, factor):
+    """Issue 4: above q_D the solver stops with 'the wing diverges', quickly, without NaNs."""
+    V = np.sqrt(2 * factor * q_D)
+    t0 = time.perf_counter()
+    with pytest.raises(ConvergenceError, match="no static aeroelastic equilibrium: the wing dive"):
+        static_aeroelastic(wing, V, 1.0, method=method, aero_stiffness=K_a)
+    assert time.perf_counter() - t0 < 120  # generous: it stops, it does not hang
+
+
+def test_gravity_bends_the_wing_down_at_low_speed(wing):
+    still = static_aeroelastic(wing, 1.0, 0.0, gravity_A=(0, 0, -9.81))
+    m = 2712.0 * 0.127 * np.cos(np.radians(15)) * 0.00229  # kg/m
+    L = 0.508 / np.cos(np.radians(15))
+    EI = 2 * 26e9 * 1.32 * 0.127 * np.cos(np.radians(15)) * 0.00229**3 / 12
+    w_tip = m * 9.81 * L**4 / (8 * EI)  # Euler-Bernoulli cantilever under its weight
+    assert still.tip_displacement_A[2] == pytest.approx(-w_tip, rel=0.02)
+
+
+def test_bad_input():
+    wing = ricketts_doggett(0, n_elements=4, m_chordwise=2)
+    with pytest.raises(CaseError, match="method"):
+        static_aeroelastic(wing, 10.0, 1.0, method="secant")
+    with pytest.raises(CaseError, match="speed"):
+        static_aeroelastic(wing, -1.0, 1.0)
