@@ -31,7 +31,12 @@ from numpy.typing import NDArray
 from flexwing.coupling.static import Flow, aero_tangent, static_aeroelastic
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Aircraft
-from flexwing.structure.assembly import free_dofs, reference_state, tangent_stiffness
+from flexwing.structure.assembly import (
+    BeamState,
+    free_dofs,
+    reference_state,
+    tangent_stiffness,
+)
 
 # ---------------------------------------------------------------------------------------------
 # linear
@@ -150,6 +155,7 @@ class DivergenceResult:
     rho: float = 1.0
     mode: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
     parameters: dict = field(default_factory=dict)
+    states: list[BeamState] = field(default_factory=list, repr=False)  # one per point
 
     @property
     def ratio(self) -> float:
@@ -216,7 +222,7 @@ def divergence(
     qs = np.asarray(q_values_pa, float)
     if qs.size < 2 or np.any(qs <= 0):
         raise CaseError("q_values_pa", qs.tolist(), "at least two dynamic pressures > 0 (Pa)")
-    points = []
+    points, states = [], []
     for a in alphas_deg:
         for q in qs:
             V = float(np.sqrt(2 * q / rho))
@@ -228,6 +234,7 @@ def divergence(
                 raise ConvergenceError(
                     f"divergence index: no static solution at alpha {a:g} deg, q {q:.4g} Pa: {exc}"
                 ) from exc
+            states.append(r.state)
             points.append(
                 DivergencePoint(
                     float(a),
@@ -253,4 +260,5 @@ def divergence(
         rho=float(rho),
         mode=lin.mode,
         parameters=dict(aircraft.parameters),
+        states=states,
     )

@@ -1,0 +1,75 @@
+"""Command functions of static aeroelasticity (flexwing.cli_aeroelastic): JSON keys of
+``flexwing divergence`` and of ``flexwing static CASE --speed`` (a public interface), --out files,
+one-line errors past divergence."""
+
+import json
+
+import click
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from flexwing.cases import ricketts_doggett
+from flexwing.cli_aeroelastic import register, run_static_aeroelastic
+
+COARSE = ("--set", "n_elements=4", "--set", "m_chordwise=2", "--set", "sweep_deg=-20")
+
+
+@pytest.fixture(scope="module")
+def group():
+    @click.group()
+    def main() -> None:
+        """test group"""
+
+    register(main)
+    return main
+
+
+def test_divergence_json_keys_and_out(group, tmp_path):
+    r = CliRunner().invoke(
+        group,
+        [
+            "divergence",
+            "ricketts-doggett",
+            *COARSE,
+            "--alphas",
+            "0.5",
+            "--json",
+            "--out",
+            str(tmp_path),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert data["q_divergence_pa"] > 0 and data["q_divergence_linear_pa"] > 0
+    assert data["q_divergence_pa"] == pytest.approx(data["q_divergence_linear_pa"], rel=0.03)
+    for name in (
+        "divergence.json",
+        "divergence_points.csv",
+        "deformed_shape.csv",
+        "divergence_fit.png",
+    ):
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_divergence_table(group):
+    r = CliRunner().invoke(group, ["divergence", "ricketts-doggett", *COARSE, "--alphas", "0.5"])
+    assert r.exit_code == 0, r.output
+    assert "DI projection" in r.output and "linear" in r.output
+
+
+def test_static_aeroelastic_dict():
+    wing = ricketts_doggett(-15, n_elements=6, m_chordwise=3)
+    out = run_static_aeroelastic(wing, 40.0, 1.0, rho=1.0)
+    keys = {"tip_displacement_m", "tip_twist_deg", "CL", "root_force_N", "root_moment_Nm"}
+    assert keys <= set(out) and out["converged"]
+    assert np.isclose(out["q_pa"], 800.0)
+    json.dumps(out)  # plain types only
+
+
+def test_static_past_divergence_raises_the_clear_error():
+    from flexwing.errors import ConvergenceError
+
+    wing = ricketts_doggett(-15, n_elements=6, m_chordwise=3)
+    with pytest.raises(ConvergenceError, match="the wing diverges"):
+        run_static_aeroelastic(wing, 120.0, 1.0, rho=1.0)
