@@ -1,0 +1,336 @@
+"""One results format: a result dataclass, its case and its parameters in one HDF5 file.
+
+Layout of a file written by :func:`save_result`::
+
+    /                  attrs: format, format_version, flexwing_version, result_class, created_utc,
+                              complete (written last)
+    /result            the result dataclass
+    /aircraft          the Aircraft the result was computed for (optional)
+    /parameters        the parameters of the run (a dict, may be empty)
+
+Values are encoded recursively and generically, so any dataclass made of numpy arrays, numbers,
+strings, None, lists, tuples, dicts and nested dataclasses round-trips exactly:
+
+- numpy array -> dataset (dtype and shape kept), attr ``type = "ndarray"``;
+- bool, int, float, complex, str, numpy scalar -> scalar dataset, attr ``type`` the Python type;
+- list or tuple of plain numbers or of strings -> one dataset, attr ``type = "list"|"tuple"``;
+- other list or tuple -> group with members ``"0"``, ``"1"``, ...;
+- dict -> group with members ``"0"``, ``"1"``, ... and the keys (JSON) in attr ``keys``;
+- dataclass -> group with one member per field, attr ``class = "module:QualName"``;
+- None -> empty group, attr ``type = "none"``.
+
+Writes are atomic: the file is written next to the target under a temporary name, flushed and
+fsync'ed, then moved onto the target with :func:`os.replace`; an interrupted write leaves the
+target as it was (absent or the previous complete file), never a half-written file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import json
+import os
+import sys
+import tempfile
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+import flexwing
+from flexwing.errors import FlexwingError
+
+FORMAT = "flexwing-result"
+FORMAT_VERSION = 1
+
+_SCALARS: dict[str, type] = {"bool": bool, "int": int, "float": float, "complex": complex}
+
+
+class ResultFileError(FlexwingError, ValueError):
+    """A file is not a complete flexwing result file, or holds something that cannot be read."""
+
+
+# ---------------------------------------------------------------------------------------------
+# encoding
+
+
+def class_path(obj_or_cls: Any) -> str:
+    """``module:QualName`` of a class or of an instance's class."""
+    cls = obj_or_cls if isinstance(obj_or_cls, type) else type(obj_or_cls)
+    return f"{cls.__module__}:{cls.__qualname__}"
+
+
+def _is_plain_number_list(seq: list | tuple) -> bool:
+    """A non-empty sequence of Python ints only or of Python floats only (no bools)."""
+    if not seq:
+        return False
+    kinds = {type(v) for v in seq}
+    return kinds == {int} or kinds == {float}
+
+
+def _is_str_list(seq: list | tuple) -> bool:
+    return bool(seq) and all(type(v) is str for v in seq)
+
+
+def _write_value(parent: h5py.Group, name: str, value: Any) -> None:
+    """Write ``value`` as member ``name`` of ``parent`` (see the module docstring)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        _write_dataclass(parent, name, value)
+    elif isinstance(value, np.ndarray):
+        _write_array(parent, name, value)
+    elif value is None:
+        parent.create_group(name).attrs["type"] = "none"
+    elif isinstance(value, np.generic):
+        ds = parent.create_dataset(name, data=value)
+        ds.attrs["type"] = "npscalar"
+    elif type(value) in (bool, int, float, complex):
+        ds = parent.create_dataset(name, data=value)
+        ds.attrs["type"] = type(value).__name__
+    elif isinstance(value, str):
+        ds = parent.create_dataset(name, data=value, dtype=h5py.string_dtype())
+        ds.attrs["type"] = "str"
+    elif isinstance(value, list | tuple):
+        _write_sequence(parent, name, value)
+    elif isinstance(value, dict):
+        _write_dict(parent, name, value)
+    else:
+        raise TypeError(
+            f"cannot store {name!r} of type {type(value).__name__} in a flexwing result file"
+        )
+
+
+def _write_array(parent: h5py.Group, name: str, value: np.ndarray) -> None:
+    if value.dtype.kind == "O":
+        raise TypeError(f"cannot store {name!r}: object arrays are not supported")
+    if value.dtype.kind == "U":
+        ds = parent.create_dataset(name, data=value.astype(object), dtype=h5py.string_dtype())
+        ds.attrs["str_dtype"] = value.dtype.str
+    else:
+        ds = parent.create_dataset(name, data=value)
+    ds.attrs["type"] = "ndarray"
+
+
+def _write_sequence(parent: h5py.Group, name: str, value: list | tuple) -> None:
+    kind = "tuple" if isinstance(value, tuple) else "list"
+    if _is_plain_number_list(value):
+        ds = parent.create_dataset(name, data=np.asarray(value))
+        ds.attrs["type"] = kind
+    elif _is_str_list(value):
+        ds = parent.create_dataset(name, data=list(value), dtype=h5py.string_dtype())
+        ds.attrs["type"] = kind
+    else:
+        g = parent.create_group(name)
+        g.attrs["type"] = kind
+        g.attrs["length"] = len(value)
+        for k, item in enumerate(value):
+            _write_value(g, str(k), item)
+
+
+def _write_dict(parent: h5py.Group, name: str, value: dict) -> None:
+    keys = list(value)
+    try:
+        keys_json = json.dumps(keys)
+    except TypeError as exc:
+        raise TypeError(
+            f"cannot store {name!r}: dict keys must be str, int, float or bool"
+        ) from exc
+    if json.loads(keys_json) != keys:
+        raise TypeError(f"cannot store {name!r}: dict keys must be str, int, float or bool")
+    g = parent.create_group(name)
+    g.attrs["type"] = "dict"
+    g.attrs["keys"] = keys_json
+    for k, key in enumerate(keys):
+        _write_value(g, str(k), value[key])
+
+
+def _write_dataclass(parent: h5py.Group, name: str, value: Any) -> None:
+    g = parent.create_group(name)
+    g.attrs["type"] = "dataclass"
+    g.attrs["class"] = class_path(value)
+    for f in dataclasses.fields(value):
+        _write_value(g, f.name, getattr(value, f.name))
+
+
+# ---------------------------------------------------------------------------------------------
+# decoding
+
+
+def resolve_class(path: str) -> type:
+    """The dataclass named by ``module:QualName``. Only flexwing's own modules are imported on
+    demand; a class from elsewhere must be in a module that is already imported, so reading a
+    file never runs code the user did not load."""
+    module_name, _, qualname = path.partition(":")
+    module = sys.modules.get(module_name)
+    if module is None and module_name.split(".")[0] != "flexwing":
+        raise ResultFileError(
+            f"result class {path!r} cannot be found (import {module_name!r} before loading)"
+        )
+    try:
+        module = module or importlib.import_module(module_name)
+        obj: Any = module
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as exc:
+        raise ResultFileError(f"result class {path!r} cannot be found ({exc})") from exc
+    if not (isinstance(obj, type) and dataclasses.is_dataclass(obj)):
+        raise ResultFileError(f"{path!r} is not a dataclass")
+    return obj
+
+
+def _attr_str(node: h5py.HLObject, key: str) -> str:
+    v = node.attrs[key]
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def _read_value(node: h5py.Group | h5py.Dataset) -> Any:
+    """Inverse of :func:`_write_value`."""
+    kind = _attr_str(node, "type")
+    if kind == "dataclass":
+        return _read_dataclass(node)
+    if kind == "none":
+        return None
+    if kind == "dict":
+        keys = json.loads(_attr_str(node, "keys"))
+        return {key: _read_value(node[str(k)]) for k, key in enumerate(keys)}
+    if kind in ("list", "tuple"):
+        items = _read_sequence(node)
+        return tuple(items) if kind == "tuple" else items
+    if kind == "ndarray":
+        return _read_array(node)
+    if kind == "npscalar":
+        return node[()]
+    if kind == "str":
+        return node.asstr()[()]
+    if kind in _SCALARS:
+        return _SCALARS[kind](node[()])
+    raise ResultFileError(f"unknown stored type {kind!r} at {node.name}")
+
+
+def _read_array(ds: h5py.Dataset) -> np.ndarray:
+    if "str_dtype" in ds.attrs:
+        return np.asarray(ds.asstr()[()], dtype=_attr_str(ds, "str_dtype"))
+    return np.asarray(ds[()])
+
+
+def _read_sequence(node: h5py.Group | h5py.Dataset) -> list:
+    if isinstance(node, h5py.Group):
+        return [_read_value(node[str(k)]) for k in range(int(node.attrs["length"]))]
+    if h5py.check_string_dtype(node.dtype) is not None:
+        return list(node.asstr()[()])
+    return node[()].tolist()
+
+
+def _read_dataclass(group: h5py.Group) -> Any:
+    cls = resolve_class(_attr_str(group, "class"))
+    values = {
+        f.name: _read_value(group[f.name]) for f in dataclasses.fields(cls) if f.name in group
+    }
+    init = {f.name for f in dataclasses.fields(cls) if f.init}
+    obj = cls(**{k: v for k, v in values.items() if k in init})
+    for k, v in values.items():
+        if k not in init:
+            object.__setattr__(obj, k, v)
+    return obj
+
+
+# ---------------------------------------------------------------------------------------------
+# files
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename durable (a no-op where directories cannot be opened, e.g. Windows)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _write_contents(f: h5py.File, result: Any, aircraft: Any, parameters: dict | None) -> None:
+    f.attrs["format"] = FORMAT
+    f.attrs["format_version"] = FORMAT_VERSION
+    f.attrs["flexwing_version"] = flexwing.__version__
+    f.attrs["result_class"] = class_path(result)
+    f.attrs["created_utc"] = datetime.now(UTC).isoformat(timespec="seconds")
+    _write_value(f, "result", result)
+    if aircraft is not None:
+        _write_value(f, "aircraft", aircraft)
+    _write_value(f, "parameters", dict(parameters or {}))
+    f.attrs["complete"] = True
+
+
+def save_result(
+    path: str | os.PathLike,
+    result: Any,
+    aircraft: Any = None,
+    parameters: dict | None = None,
+) -> Path:
+    """Write ``result`` (a dataclass instance), the ``aircraft`` it was computed for and the
+    ``parameters`` of the run to the HDF5 file ``path``, atomically. Returns the path."""
+    if not dataclasses.is_dataclass(result) or isinstance(result, type):
+        raise TypeError(f"result must be a dataclass instance, got {type(result).__name__}")
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        with h5py.File(tmp, "w") as f:
+            _write_contents(f, result, aircraft, parameters)
+            f.flush()
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    _fsync_dir(target.parent)
+    return target
+
+
+def _open(path: str | os.PathLike) -> h5py.File:
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise ResultFileError(f"{os.fspath(path)}: not a readable HDF5 file ({exc})") from exc
+    if f.attrs.get("format") != FORMAT or not f.attrs.get("complete", False):
+        f.close()
+        raise ResultFileError(f"{os.fspath(path)}: not a complete flexwing result file")
+    return f
+
+
+def read_metadata(path: str | os.PathLike) -> dict[str, Any]:
+    """Format version, flexwing version, result class and creation time of a result file."""
+    with _open(path) as f:
+        return {
+            "format_version": int(f.attrs["format_version"]),
+            "flexwing_version": _attr_str(f, "flexwing_version"),
+            "result_class": _attr_str(f, "result_class"),
+            "created_utc": _attr_str(f, "created_utc"),
+            "has_aircraft": "aircraft" in f,
+        }
+
+
+def load_result(path: str | os.PathLike) -> Any:
+    """The result object stored in ``path``, as an instance of the class it was saved from."""
+    with _open(path) as f:
+        return _read_value(f["result"])
+
+
+def load_aircraft(path: str | os.PathLike) -> Any:
+    """The Aircraft stored with the result in ``path`` (None if none was saved)."""
+    with _open(path) as f:
+        return _read_value(f["aircraft"]) if "aircraft" in f else None
+
+
+def load_parameters(path: str | os.PathLike) -> dict:
+    """The parameters of the run stored in ``path``."""
+    with _open(path) as f:
+        return _read_value(f["parameters"])
