@@ -108,8 +108,10 @@ def print_divergence(out: dict) -> None:
     from rich.table import Table
 
     table = Table(title=f"{out['case']}: static divergence (rho = {out['rho']:g} kg/m3)")
-    for col in ("method", "q_D (Pa)", "V_D (m/s)", "fit"):
+    table.add_column("method")
+    for col in ("q_D (Pa)", "V_D (m/s)"):
         table.add_column(col, justify="right")
+    table.add_column("fit")
     fit = out["fit"]
     table.add_row(
         "DI projection",

@@ -79,7 +79,7 @@ class StaticAeroelasticResult:
     tip_twist_rad: float  # rotation of the tip section about the beam axis, nose up positive
     CL: float
     CL_rigid: float
-    root_force_A: NDArray[np.float64]  # reaction of the clamp on the beam
+    root_force_A: NDArray[np.float64]  # load of the beam on the clamp (= the applied total)
     root_moment_A: NDArray[np.float64]
     root_loads_B: NDArray[np.float64]  # sectional [N; M] of the root element, frame B
     aero: SteadyResult = field(repr=False)
@@ -247,14 +247,17 @@ def static_aeroelastic(
     """Static aeroelastic equilibrium Q_stif(q) = F_aero(q) + F_g of a clamped aircraft.
 
     ``speed`` (m/s), ``alpha_deg`` (deg, incidence of the free stream in frame A), ``rho``
-    (kg/m3); ``gravity_A`` e.g. (0, 0, -9.81) adds the dead weight. Converged when the change of
-    the aerodynamic loads ||g(f) - f|| <= tol_load ||g(f)|| and the structural residual
-    ||Q_stif - F||_free <= tol_residual max(||F||, 1). ``max_displacement`` (m, default half the
-    beam's length): a larger nodal displacement is taken as divergence. ``max_iterations``: load
-    iterations (fixed point), or Newton iterations per load step (at most 30, with up to 6
-    halvings of the dynamic-pressure step). ``aero_stiffness``: a
-    precomputed dF_aero/dq at q = 1 Pa (6N, n_free), scaled by the dynamic pressure, as the
-    Newton tangent instead of finite differences at the start. See the module docstring.
+    (kg/m3); ``gravity_A`` e.g. (0, 0, -9.81) adds the dead weight (the case's own nodal loads
+    are taken as dead loads). Fixed point: converged when the change of the aerodynamic loads
+    ||g(f) - f|| <= tol_load max(||g||, 1) and the structural residual ||Q_stif - F||_free <=
+    tol_residual max(||F||, 1) (or the beam's round-off floor). Newton: solve_static's test on
+    the coupled residual (tol_residual) and the increment (tol_load). ``max_displacement`` (m,
+    default half the beam's length): a larger nodal displacement is taken as divergence.
+    ``max_iterations``: load iterations (fixed point), or Newton iterations per load step (at
+    most 30, with up to 6 halvings of the dynamic-pressure step). ``aero_stiffness``: a
+    precomputed dF_aero/dq at q = 1 Pa (6N, n_free), scaled by the dynamic pressure, used as
+    the Newton tangent (and in the stability check) instead of finite differences at the start.
+    See the module docstring.
     """
     _check_inputs(aircraft, speed, alpha_deg, rho)
     if method not in ("fixed-point", "newton"):
