@@ -67,3 +67,21 @@ def test_aero_json_has_cl_and_cdi():
     # AR 8 flat wing (mirrored half model): CL_alpha near 4.6 /rad (benchmarks.md C1)
     assert 0.9 * 4.6 < data["CL"] / np.radians(2.0) < 1.1 * 4.6
     assert 0 < data["CDi"] < data["CL"] ** 2 / (np.pi * 8) * 1.1
+
+
+def test_mass_json_keys_for_the_sfw():
+    r = _run("mass", "sfw", "--json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    for key in ("mass_kg", "cg_percent_root_chord", "I_roll_kgm2", "I_pitch_kgm2", "I_yaw_kgm2"):
+        assert key in data
+    assert abs(data["mass_kg"] - 153.1) < 0.2
+
+
+def test_free_modes_of_the_sfw_carry_names(tmp_path):
+    r = _run("modes", "sfw", "--free", "--modes", "3", "--json", "--out", str(tmp_path))
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert data["names"] == ["1sfb", "1asfb", "2sfb"]
+    assert (tmp_path / "modes.h5").exists() and (tmp_path / "modes.png").stat().st_size > 10_000
+    assert _run("modes", "ricketts-doggett", "--free").exit_code == 2

@@ -65,6 +65,9 @@ set_option = click.option(
     "--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a case parameter."
 )
 json_option = click.option("--json", "as_json", is_flag=True, help="Print JSON on stdout.")
+out_option = click.option(
+    "--out", default=None, metavar="DIR", help="Write HDF5 results, figures and VTK files to DIR."
+)
 
 
 @click.group()
@@ -77,18 +80,32 @@ def main() -> None:
 @case_argument
 @set_option
 @click.option("--modes", "n_modes", default=6, show_default=True, help="Number of elastic modes.")
+@click.option(
+    "--free", is_flag=True, help="Require a free-free (unsupported) structure: rigid modes first."
+)
 @json_option
+@out_option
 @_friendly
-def modes(case: str, sets: tuple[str, ...], n_modes: int, as_json: bool) -> None:
+def modes(
+    case: str, sets: tuple[str, ...], n_modes: int, free: bool, as_json: bool, out: str | None
+) -> None:
     """Natural frequencies and mode shapes about the undeformed structure."""
+    from flexwing.errors import CaseError
     from flexwing.structure.modal import modal_analysis
 
     aircraft = _load(case, sets)
+    if free and not aircraft.structure.is_free:
+        raise CaseError("--free", aircraft.structure.clamped_nodes, "a case with no clamped node")
     result = modal_analysis(aircraft.structure, n_modes=n_modes)
+    names = _symmetric_names(aircraft, result)
+    written = _write_out(out, "modes", aircraft, result, {"n_modes": n_modes, "set": list(sets)})
     if as_json:
-        out = {"case": aircraft.name, "parameters": aircraft.parameters}
-        out.update(result.to_dict())
-        _emit_json(out)
+        data = {"case": aircraft.name, "parameters": aircraft.parameters}
+        data.update(result.to_dict())
+        if names is not None:
+            data["names"] = names[result.n_rigid :]
+        data["files"] = [str(p) for p in written]
+        _emit_json(data)
         return
     from rich.console import Console
     from rich.table import Table
@@ -96,13 +113,68 @@ def modes(case: str, sets: tuple[str, ...], n_modes: int, as_json: bool) -> None
     table = Table(title=f"{aircraft.description or aircraft.name}: natural modes")
     table.add_column("mode", justify="right")
     table.add_column("frequency (Hz)", justify="right")
+    if names is not None:
+        table.add_column("name")
     table.add_column("description")
     for k in range(result.n_rigid, len(result.frequencies_hz)):
-        table.add_row(str(k + 1), f"{result.frequencies_hz[k]:.3f}", result.descriptions[k])
+        row = [str(k + 1), f"{result.frequencies_hz[k]:.3f}"]
+        row += [names[k]] if names is not None else []
+        table.add_row(*row, result.descriptions[k])
     console = Console()
     console.print(table)
     if result.n_rigid:
         console.print(f"plus {result.n_rigid} rigid-body modes at 0 Hz")
+    for p in written:
+        console.print(f"wrote {p}")
+
+
+def _symmetric_names(aircraft, result) -> list[str] | None:
+    """Paper-style mode names when the structure is symmetric about y = 0, else None."""
+    from flexwing.analysis.modes import name_modes
+    from flexwing.errors import CaseError
+
+    try:
+        return name_modes(aircraft.structure, result)
+    except CaseError:
+        return None
+
+
+def _write_out(out: str | None, kind: str, aircraft, result, parameters: dict) -> list:
+    """--out DIR: HDF5 result, figures and VTK files (flexwing.io.write_outputs)."""
+    if out is None:
+        return []
+    from flexwing.io import write_outputs
+
+    return write_outputs(out, kind, aircraft, result, parameters=parameters)
+
+
+@main.command()
+@case_argument
+@set_option
+@json_option
+@_friendly
+def mass(case: str, sets: tuple[str, ...], as_json: bool) -> None:
+    """Rigid-body mass properties: mass, centre of gravity, inertia about the CoG."""
+    from flexwing.analysis.mass import mass_properties
+
+    aircraft = _load(case, sets)
+    props = mass_properties(aircraft)
+    data = {"case": aircraft.name, "parameters": aircraft.parameters}
+    data.update(props.to_dict())
+    if as_json:
+        _emit_json(data)
+        return
+    click.echo(f"{aircraft.description or aircraft.name}: rigid-body properties")
+    click.echo(f"  mass                      {props.mass_kg:10.3f} kg")
+    cg = props.cg_A
+    click.echo(f"  CoG (frame A)             x {cg[0]:.4f}  y {cg[1]:.4f}  z {cg[2]:.4f} m")
+    if props.cg_percent_root_chord is not None:
+        click.echo(f"  CoG aft of the nose apex  {props.cg_percent_root_chord:10.2f} % root chord")
+    click.echo("  inertia about the CoG, body axes (x fore, y starboard, z down):")
+    click.echo(f"    I_roll  {data['I_roll_kgm2']:10.3f} kg m2")
+    click.echo(f"    I_pitch {data['I_pitch_kgm2']:10.3f} kg m2")
+    click.echo(f"    I_yaw   {data['I_yaw_kgm2']:10.3f} kg m2")
+    click.echo(f"    I_xz    {data['I_xz_kgm2']:10.3f} kg m2")
 
 
 def _vector(text: str | None, name: str) -> np.ndarray | None:
@@ -122,6 +194,7 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
 @click.option("--follower", is_flag=True, help="Make the --tip-force/--tip-moment follower loads.")
 @click.option("--load-steps", default=1, show_default=True, help="Initial number of load steps.")
 @json_option
+@out_option
 @_friendly
 def static(
     case: str,
@@ -131,6 +204,7 @@ def static(
     follower: bool,
     load_steps: int,
     as_json: bool,
+    out: str | None,
 ) -> None:
     """Nonlinear static equilibrium under the case's loads (and an optional tip load)."""
     from dataclasses import replace
@@ -153,6 +227,14 @@ def static(
         )
         structure = replace(structure, loads=structure.loads + (extra,))
     result = solve_static(structure, n_load_steps=load_steps)
+    params = {
+        "tip_force": tip_force,
+        "tip_moment": tip_moment,
+        "follower": follower,
+        "load_steps": load_steps,
+        "set": list(sets),
+    }
+    written = _write_out(out, "static", replace(aircraft, structure=structure), result, params)
     out = {
         "case": aircraft.name,
         "parameters": aircraft.parameters,
@@ -164,6 +246,7 @@ def static(
         "converged": result.converged,
         "load_steps": result.load_steps,
         "iterations": result.iterations,
+        "files": [str(p) for p in written],
     }
     if as_json:
         _emit_json(out)
@@ -172,6 +255,8 @@ def static(
     u, r = out["tip_displacement_m"], out["tip_rotation_rad"]
     click.echo(f"  tip node {tip}: displacement (m)  x {u[0]: .6g}  y {u[1]: .6g}  z {u[2]: .6g}")
     click.echo(f"  tip rotation vector (rad)   x {r[0]: .6g}  y {r[1]: .6g}  z {r[2]: .6g}")
+    for p in written:
+        click.echo(f"wrote {p}")
 
 
 @main.command()

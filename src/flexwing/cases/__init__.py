@@ -8,11 +8,13 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 
 from flexwing.cases.ricketts_doggett import ricketts_doggett
+from flexwing.cases.sfw import sfw
 from flexwing.errors import CaseError
 from flexwing.model.parts import Aircraft
 
 BUILTIN: dict[str, Callable[..., Aircraft]] = {
     "ricketts-doggett": ricketts_doggett,
+    "sfw": sfw,
 }
 
 
@@ -63,4 +65,4 @@ def get_case(case: str, overrides: Mapping[str, object] | None = None) -> Aircra
     raise CaseError("CASE", case, f"a built-in case ({', '.join(BUILTIN)}) or a .toml case file")
 
 
-__all__ = ["BUILTIN", "builtin_parameters", "get_case", "ricketts_doggett"]
+__all__ = ["BUILTIN", "builtin_parameters", "get_case", "ricketts_doggett", "sfw"]

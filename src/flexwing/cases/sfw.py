@@ -1,0 +1,183 @@
+"""The Swept Flying Wing (Simpson & Palacios 2015, section IV; benchmarks.md A2).
+
+Given by the paper (Table 4): two symmetric beams whose chord, mass m, torsional inertia I1, EA,
+GJ, EI2 (flapwise) and EI3 (in-plane) vary linearly from root to tip; two 40 kg lumped masses
+with 5 kg m2 pitch inertia at a span fraction (10 %, 20 %, 30 %), 0.1 m aft of the elastic axis.
+
+Not given; reconstructed from the rigid-body properties of Table 5 (docs/sfw-reconstruction.md
+has the arithmetic):
+- semi-span 4.0 m: I_roll changes by 80 kg (y2^2 - y1^2) between the mass cases, which fixes the
+  masses at y = fraction x 4.0 m and reproduces all three I_roll values;
+- beam sweep 21.4 deg: the CoG moves aft 7.1 % of the root chord per 10 % of span, which fixes
+  the line along which the masses move; the beam length 4.0 / cos(21.4 deg) = 4.30 m is the one
+  the distributed mass requires (73.1 kg = 2 x 8.5 kg/m x L);
+- sectional inertia about the beam axis only (J = diag(I1, 0, 0)): I_yaw - I_roll - I_pitch =
+  -12.6 kg m2 in every case = -(two lumped pitch inertias + the integral of I1);
+- beam root 0.3805 m aft of the nose apex and the section centre of mass at
+  (-0.2097 + 0.2903 c) m aft of the beam (c the local chord): the two-parameter fit of the CoG and
+  I_pitch of the three cases; m_total, I_roll and I_yaw are then independent checks.
+- planform: the beam on a constant fraction of the local chord (``ea_chord_fraction``, default the
+  root value 0.3805/1.15 = 0.331), which makes the leading-edge sweep 23.4 deg (the published
+  model's 20 deg with an elastic axis at 25 % chord contradicts the mass data with the masses
+  0.1 m aft of the beam);
+- shear stiffness GA2 = GA3 = 1e9 N (shear-rigid), small sectional inertias about e2 and e3
+  (1e-3 I1) so that every rotational DOF has inertia.
+Control surfaces: per wing one inboard (15-35 % span) and three outboard (45-65, 65-85,
+85-100 %), hinge at 80 % chord: 2 inboard and 6 outboard in all, as the paper names them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexwing.errors import CaseError
+from flexwing.model.parts import (
+    Aircraft,
+    Beam,
+    ControlSurface,
+    LiftingSurface,
+    LumpedMass,
+    build_structure,
+    element_frames,
+    sectional_mass,
+    sectional_stiffness,
+)
+
+ROOT = {"chord": 1.15, "m": 15.0, "I1": 0.5, "EA": 1.0e7, "GJ": 7.5e4, "EI2": 4.5e4, "EI3": 2.4e6}
+TIP = {"chord": 0.65, "m": 2.0, "I1": 0.1, "EA": 1.0e7, "GJ": 3.0e4, "EI2": 2.0e4, "EI3": 1.0e6}
+LUMPED_MASS_KG = 40.0
+LUMPED_PITCH_INERTIA = 5.0
+LUMPED_OFFSET_AFT = 0.1
+
+
+def _wing_beam(
+    name: str,
+    side: float,
+    n_elements: int,
+    sweep: float,
+    semi_span: float,
+    root_x: float,
+    cg_const: float,
+    cg_chord: float,
+    shear: float,
+) -> Beam:
+    tip = np.array([root_x + semi_span * np.tan(sweep), side * semi_span, 0.0])
+    root = np.array([root_x, 0.0, 0.0])
+    s = np.linspace(0.0, 1.0, n_elements + 1)
+    pos = root[None] * (1 - s[:, None]) + tip[None] * s[:, None]
+    eta = 0.5 * (s[1:] + s[:-1])
+    frames = element_frames(pos, (1.0, 0.0, 0.0))
+
+    def lin(key: str) -> np.ndarray:
+        return ROOT[key] + (TIP[key] - ROOT[key]) * eta
+
+    chord, m, I1 = lin("chord"), lin("m"), lin("I1")
+    K = np.stack(
+        [
+            sectional_stiffness(ea, shear, shear, gj, ei2, ei3)
+            for ea, gj, ei2, ei3 in zip(lin("EA"), lin("GJ"), lin("EI2"), lin("EI3"), strict=True)
+        ]
+    )
+    # centre of mass aft of the beam, in the section plane along e2 (chordwise, aft)
+    xi = cg_const + cg_chord * chord
+    M = np.stack(
+        [
+            sectional_mass(mm, (0.0, x, 0.0), (ii, 1e-3 * ii, 1e-3 * ii))
+            for mm, x, ii in zip(m, xi, I1, strict=True)
+        ]
+    )
+    return Beam(name, pos, K, M, frames)
+
+
+def sfw(
+    mass_span_fraction: float = 0.1,
+    n_elements: int = 20,
+    m_chordwise: int = 8,
+    n_span_per_element: int = 1,
+    sweep_deg: float = 21.4,
+    semi_span: float = 4.0,
+    root_x: float = 0.3805,
+    cg_const: float = -0.2097,
+    cg_chord: float = 0.2903,
+    ea_chord_fraction: float = 0.3805 / 1.15,
+    shear_stiffness: float = 1.0e9,
+) -> Aircraft:
+    """The Swept Flying Wing, free-free, with the lumped masses at ``mass_span_fraction``."""
+    if not 0.0 < mass_span_fraction < 1.0:
+        raise CaseError("mass_span_fraction", mass_span_fraction, "a span fraction in (0, 1)")
+    if n_elements < 2:
+        raise CaseError("n_elements", n_elements, "an integer >= 2 (elements per wing)")
+    k = mass_span_fraction * n_elements
+    if abs(k - round(k)) > 1e-9 or round(k) == 0:
+        raise CaseError(
+            "n_elements",
+            n_elements,
+            f"a multiple of 1/{mass_span_fraction:g} so that a node lies at the lumped masses",
+        )
+    sweep = np.radians(sweep_deg)
+    args = (n_elements, sweep, semi_span, root_x, cg_const, cg_chord, shear_stiffness)
+    right = _wing_beam("right_wing", 1.0, *args)
+    left = _wing_beam("left_wing", -1.0, *args)
+    node = int(round(k))
+    lumped_inertia = np.diag([0.0, LUMPED_PITCH_INERTIA, 0.0])
+    beams = [right, left]
+    structure = build_structure(beams)
+    masses = tuple(
+        LumpedMass(
+            int(structure.beam_nodes[b.name][node]),
+            LUMPED_MASS_KG,
+            np.array([LUMPED_OFFSET_AFT, 0.0, 0.0]),
+            lumped_inertia,
+        )
+        for b in beams
+    )
+    structure = build_structure(beams, lumped_masses=masses)
+    ns = n_elements + 1
+    chord = ROOT["chord"] + (TIP["chord"] - ROOT["chord"]) * np.linspace(0, 1, ns)
+
+    def station(frac: float) -> int:
+        return int(round(frac * n_elements))
+
+    flaps = [
+        ("inboard", 0.15, 0.35),
+        ("outboard1", 0.45, 0.65),
+        ("outboard2", 0.65, 0.85),
+        ("outboard3", 0.85, 1.0),
+    ]
+    surfaces = []
+    for b, tag in ((right, "right"), (left, "left")):
+        cs = tuple(
+            ControlSurface(f"{tag}_{name}", (station(a), station(z)), 0.8) for name, a, z in flaps
+        )
+        surfaces.append(
+            LiftingSurface(
+                name=b.name,
+                nodes=structure.beam_nodes[b.name],
+                chord=chord,
+                elastic_axis=np.full(ns, ea_chord_fraction),
+                chord_dir_A=np.tile([1.0, 0.0, 0.0], (ns, 1)),
+                m_chordwise=m_chordwise,
+                n_span_per_element=n_span_per_element,
+                control_surfaces=cs,
+            )
+        )
+    params = {
+        "mass_span_fraction": mass_span_fraction,
+        "n_elements": n_elements,
+        "m_chordwise": m_chordwise,
+        "n_span_per_element": n_span_per_element,
+        "sweep_deg": sweep_deg,
+        "semi_span": semi_span,
+        "root_x": root_x,
+        "cg_const": cg_const,
+        "cg_chord": cg_chord,
+        "ea_chord_fraction": ea_chord_fraction,
+        "shear_stiffness": shear_stiffness,
+    }
+    return Aircraft(
+        name="sfw",
+        structure=structure,
+        surfaces=tuple(surfaces),
+        parameters=params,
+        description=f"Swept Flying Wing, lumped masses at {100 * mass_span_fraction:g} % span",
+    )
