@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flexwing.aero.lattice import in_mirror_plane
 from flexwing.aero.system import BoundSystem, Wake, induced_by_all
 
 Flow = Callable[[NDArray, float], NDArray]
@@ -45,12 +46,16 @@ def segment_strengths_with_wake(
 ) -> NDArray:
     """Net circulation of the bound segments; the trailing-edge line adds the first wake row."""
     g = system.segments.strengths(gamma)
+    plane = in_mirror_plane(system.segments)
     start = 0
     for k, grid in enumerate(system.grids):
         m, n = grid.shape
         # spanwise segments of surface k come first in its block: lines i = 0..M, n per line
         te = start + m * n + np.arange(n)
         g[te] += wakes[k].gamma[0] if len(wakes) else 0.0
+        block = slice(start, start + (m + 1) * n + m * (n + 1))
+        if grid.mirror:  # a segment in the mirror plane cancels with its image: no force
+            g[block][plane[block]] = 0.0
         start += (m + 1) * n + m * (n + 1)
     return g
 

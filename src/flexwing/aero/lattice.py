@@ -151,9 +151,20 @@ def ring_segments(zeta: NDArray, ring_index: NDArray | None = None, offset: int 
     )
 
 
+def in_mirror_plane(segs: Segments) -> NDArray[np.bool_]:
+    """Segments lying in the plane y = 0, which cancel exactly with their own images."""
+    scale = 1e-12 * max(1.0, float(np.abs(segs.a).max(initial=0.0)))
+    return (np.abs(segs.a[:, 1]) <= scale) & (np.abs(segs.b[:, 1]) <= scale)
+
+
 def with_images(segs: Segments, mirror: bool) -> Segments:
-    """The segments plus their images in y = 0 when ``mirror``."""
-    return Segments.concat([segs, segs.mirrored()]) if mirror else segs
+    """The segments plus their images in y = 0 when ``mirror`` (segments in the plane itself
+    and their images cancel, so both are left out)."""
+    if not mirror:
+        return segs
+    keep = ~in_mirror_plane(segs)
+    kept = Segments(segs.a[keep], segs.b[keep], segs.ring[keep], segs.sign[keep])
+    return Segments.concat([kept, kept.mirrored()])
 
 
 # ---------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ from flexwing.aero.lattice import (
     Segments,
     SurfaceGrid,
     collocation_points,
+    in_mirror_plane,
     ring_areas,
     ring_normals,
     ring_segments,
@@ -101,8 +102,10 @@ def wake_segments(wakes: Sequence[Wake]) -> tuple[Segments, NDArray]:
         s = ring_segments(w.zeta_A)
         g = s.strengths(w.gamma)
         if w.mirror:
+            keep = ~in_mirror_plane(s)
+            s = Segments(s.a[keep], s.b[keep], s.ring[keep], s.sign[keep])
             parts += [s, s.mirrored()]
-            gam += [g, g]
+            gam += [g[keep], g[keep]]
         else:
             parts.append(s)
             gam.append(g)
