@@ -1,0 +1,132 @@
+"""UVLM stepper: kinematic invariance, mirror images, LU reuse, free wake, gust fields."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from flexwing.aero import rectangular_wing
+from flexwing.aero.gust import (
+    UserGust,
+    free_stream,
+    one_minus_cosine_gust,
+    sharp_edged_gust,
+)
+from flexwing.aero.unsteady import UVLM, UVLMOptions
+from flexwing.errors import CaseError
+
+ALPHA = np.radians(4.0)
+
+
+def run(uv, n, grids_of_step=None):
+    st = uv.initial_state()
+    loads = []
+    for k in range(n):
+        grids = None if grids_of_step is None else grids_of_step(k + 1, uv.dt)
+        st, ld = uv.step(st, grids)
+        loads.append(ld)
+    return st, loads
+
+
+def test_translating_in_still_air_equals_free_stream():
+    """The kinematics path: a wing moving at -V through still air (lattice velocities -V)
+    has the loads of the wing at rest in a free stream V, step by step (to 1e-9)."""
+    V = 12.0 * np.array([np.cos(ALPHA), 0.0, np.sin(ALPHA)])
+    g = rectangular_wing(4.0, 1.0, 4, 6)
+    _, fixed = run(UVLM(g, free_stream(12.0, ALPHA)), 12)
+
+    def moving(k, dt):
+        return [replace(g, zeta_A=g.zeta_A - V * k * dt, zeta_dot_A=np.zeros_like(g.zeta_A) - V)]
+
+    still = UVLM(replace(g, zeta_dot_A=np.zeros_like(g.zeta_A) - V), free_stream(0.0))
+    _, mov = run(still, 12, moving)
+    for a, b in zip(fixed, mov, strict=True):
+        assert np.allclose(a.force_A, b.force_A, rtol=1e-9, atol=1e-12)
+        assert np.allclose(a.node_forces_A[0], b.node_forces_A[0], rtol=1e-9, atol=1e-10)
+
+
+def test_symmetric_wing_at_zero_incidence_has_no_lift():
+    _, loads = run(UVLM(rectangular_wing(4.0, 1.0, 4, 6), free_stream(10.0)), 8)
+    assert all(abs(ld.force_A[2]) < 1e-12 for ld in loads)
+
+
+def test_mirror_half_wing_equals_full_wing_unsteady():
+    full = UVLM(rectangular_wing(4.0, 1.0, 4, 8), free_stream(10.0, ALPHA))
+    half = UVLM(rectangular_wing(4.0, 1.0, 4, 4, mirror=True), free_stream(10.0, ALPHA))
+    _, lf = run(full, 10)
+    _, lh = run(half, 10)
+    for a, b in zip(lf, lh, strict=True):
+        assert 2 * b.force_A[[0, 2]] == pytest.approx(a.force_A[[0, 2]], rel=1e-9)
+        assert np.allclose(b.strip_forces_A[0], a.strip_forces_A[0][4:], rtol=1e-9, atol=1e-12)
+    # and the full wing's loads are mirror-symmetric
+    s = lf[-1].strip_forces_A[0]
+    assert np.allclose(s[:, 2], s[::-1, 2], rtol=1e-10)
+
+
+def test_influence_matrix_factorised_once_for_fixed_geometry():
+    uv = UVLM(rectangular_wing(4.0, 1.0, 4, 6), free_stream(10.0, ALPHA))
+    st = uv.initial_state()
+    st, _ = uv.step(st)
+    lu = uv._lu
+    for _ in range(5):
+        st, _ = uv.step(st)
+    assert uv._lu is lu
+
+
+def test_wake_is_dropped_beyond_its_length():
+    uv = UVLM(rectangular_wing(4.0, 1.0, 4, 6), free_stream(10.0, ALPHA),
+              options=UVLMOptions(wake_length_chords=2.0))  # fmt: skip
+    st, _ = run(uv, 20)
+    assert st.Gamma_wake[0].shape == (8, 6)  # 2 chords of 4 panels
+    x = st.zeta_wake[0][:, 0, 0]
+    assert x[-1] - x[0] == pytest.approx(2.0 * np.cos(ALPHA), rel=1e-9)
+
+
+def test_free_wake_rolls_up_without_blowing_up():
+    """Free wake (Eq. 5, local velocity) of an AR = 4 wing at 4 deg, 12 chords of travel with a
+    core of 0.02 c: finite, rolled up at the tips, and CL within 3 % of the prescribed wake's."""
+    g = rectangular_wing(4.0, 1.0, 4, 12)
+    opts = dict(core_radius=0.02, wake_length_chords=12.0)
+    free = UVLM(g, free_stream(10.0, ALPHA), options=UVLMOptions(free_wake=True, **opts))
+    st_f, lf = run(free, 48)
+    st_p, lp = run(UVLM(g, free_stream(10.0, ALPHA), options=UVLMOptions(**opts)), 48)
+    zw = st_f.zeta_wake[0]
+    assert np.all(np.isfinite(zw))
+    rows = slice(8, 32)  # between the trailing edge and the starting vortex
+    tip_y = zw[rows, -1, 1]
+    assert np.all(tip_y < 2.0) and np.all(np.diff(tip_y) < 0)  # moves inboard downstream
+    tip_up = zw[rows, -1, 2] - zw[rows, 6, 2]
+    assert np.all(tip_up > 0)  # and rolls up over the sheet
+    mid_z = zw[rows, 6, 2] - st_p.zeta_wake[0][rows, 6, 2]
+    assert np.all(mid_z < 0)  # the middle of the sheet moves down (downwash)
+    assert np.max(np.abs(np.diff(zw[:, -1, :], axis=0))) < 1.0  # no blown-up panels
+    q_s = 0.5 * 1.225 * 100.0 * g.area
+    cl_free, cl_pres = lf[-1].force_A[2] / q_s, lp[-1].force_A[2] / q_s
+    print(f"free-wake CL {cl_free:.5f}, prescribed {cl_pres:.5f}")
+    assert cl_free == pytest.approx(cl_pres, rel=0.03)
+
+
+def test_gust_profiles_are_convected_with_the_free_stream():
+    V = (10.0, 0.0, 0.0)
+    g1 = one_minus_cosine_gust(V, length=4.0, amplitude=2.0)
+    p = np.array([[0.0, 0, 0], [5.0, 0, 0]])
+    # at t = 0.2 s the front has travelled 2 m past x = 0: half the gust length, peak value
+    assert g1(p, 0.2)[:, 2] == pytest.approx([2.0, 0.0])
+    assert g1(p, 0.7)[:, 2] == pytest.approx([0.0, 2.0])  # and 5 m further on, 0.5 s later
+    assert np.allclose(g1(p, 0.2)[:, 0], 10.0)
+    se = sharp_edged_gust(V, 1.5)
+    assert se(p, 0.3)[:, 2] == pytest.approx([1.5, 0.0])
+    user = UserGust(np.array(V), lambda pts, t: np.tile([0.0, 0.0, t], (len(pts), 1)))
+    assert user(p, 0.5)[:, 2] == pytest.approx([0.5, 0.5])
+
+
+def test_bad_gust_and_options():
+    with pytest.raises(CaseError):
+        one_minus_cosine_gust((10.0, 0, 0), length=0.0, amplitude=1.0)
+    with pytest.raises(CaseError):
+        sharp_edged_gust((0.0, 0, 0), 1.0)
+    with pytest.raises(CaseError) as err:
+        UVLM(
+            rectangular_wing(4.0, 1.0, 2, 2), free_stream(10.0), options=UVLMOptions(core_radius=-1)
+        )
+    assert err.value.field == "core_radius"
