@@ -255,14 +255,18 @@ def newmark_step(
 
 
 def _advance(prob, t, dt, state, y, a, halvings_left):
-    """Advance by dt, halving into two sub-steps (recursively) if Newton fails."""
+    """Advance by dt, halving into two sub-steps (recursively) if Newton fails; a failure
+    carries the residual histories of every attempt."""
     try:
         return newmark_step(prob, t, dt, state, y, a)
     except _StepFailed as fail:
         if halvings_left <= 0:
             raise
-        s1, y1, a1, i1, h1 = _advance(prob, t, dt / 2, state, y, a, halvings_left - 1)
-        s2, y2, a2, i2, h2 = _advance(prob, t + dt / 2, dt / 2, s1, y1, a1, halvings_left - 1)
+        try:
+            s1, y1, a1, i1, h1 = _advance(prob, t, dt / 2, state, y, a, halvings_left - 1)
+            s2, y2, a2, i2, h2 = _advance(prob, t + dt / 2, dt / 2, s1, y1, a1, halvings_left - 1)
+        except _StepFailed as sub:
+            raise _StepFailed(fail.history + sub.history) from None
         return s2, y2, a2, i1 + i2 + len(fail.history), fail.history + h1 + h2
 
 
