@@ -130,3 +130,36 @@ def test_bad_gust_and_options():
             rectangular_wing(4.0, 1.0, 2, 2), free_stream(10.0), options=UVLMOptions(core_radius=-1)
         )
     assert err.value.field == "core_radius"
+
+
+def wing_and_tail():
+    wing = rectangular_wing(6.0, 1.0, 4, 8, name="wing")
+    tail = rectangular_wing(2.0, 0.5, 2, 4, name="tail")
+    tail = replace(tail, zeta_A=tail.zeta_A + [4.0, 0.0, 0.3])
+    return wing, tail
+
+
+def test_wake_influence_matrix_matches_direct_sum(rng):
+    from flexwing.aero.system import build_system, induced_by_all, wake_aic
+
+    uv = UVLM(wing_and_tail(), free_stream(10.0, ALPHA), options=UVLMOptions(wake_length_chords=3))
+    st, _ = run(uv, 5)
+    system = build_system(st.grids)
+    Astar = wake_aic(system, st.wakes, 1e-6)
+    gw = np.concatenate([w.gamma.ravel() for w in st.wakes])
+    v = induced_by_all(system.colloc_A, system, st.gamma, st.wakes, 1e-6, bound=False)
+    assert np.allclose(Astar @ gw, np.einsum("ri,ri->r", v, system.normal_A), atol=1e-12)
+
+
+def test_two_surfaces_steady_start_matches_steady_vlm():
+    """Wing and tail: the UVLM started from its steady state with a 100-chord wake gives the
+    steady VLM's lift (1000-span wake) within 0.5 %, on each surface."""
+    from flexwing.aero import steady_rigid
+
+    grids = wing_and_tail()
+    ref = steady_rigid(grids, 10.0, ALPHA)
+    uv = UVLM(grids, free_stream(10.0, ALPHA), options=UVLMOptions(wake_length_chords=100.0))
+    st, ld = uv.step(uv.initial_state("steady"))
+    for k in range(2):
+        lift_ref = ref.loads.strip_forces_A[k].sum(0)[2]
+        assert ld.strip_forces_A[k].sum(0)[2] == pytest.approx(lift_ref, rel=5e-3)

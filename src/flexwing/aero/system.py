@@ -114,6 +114,19 @@ def wake_segments(wakes: Sequence[Wake]) -> tuple[Segments, NDArray]:
     return Segments.concat(parts), np.concatenate(gam)
 
 
+def wake_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
+    """Normal-wash influence of the wake rings on the collocation points, A* in Eq. (3):
+    (R, sum of Mw N), wake rings numbered wake by wake, row-major."""
+    parts, offset = [], 0
+    for w in wakes:
+        parts.append(with_images(ring_segments(w.zeta_A, offset=offset), w.mirror))
+        offset += w.gamma.size
+    s = Segments.concat(parts)
+    return normalwash_influence(
+        system.colloc_A, system.normal_A, s.a, s.b, s.ring, s.sign, offset, core_radius
+    )
+
+
 def wake_aic_on_te(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
     """Normal wash of wakes whose every ring carries its trailing-edge ring's strength (the
     steady Kutta condition), as columns of the bound unknowns (R, R)."""

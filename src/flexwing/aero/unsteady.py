@@ -23,10 +23,17 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from flexwing.aero.forces import AeroLoads, joukowski_loads
-from flexwing.aero.lattice import SurfaceGrid, check_core_radius, collocation_points
+from flexwing.aero.forces import AeroLoads, joukowski_loads, wind_axes
+from flexwing.aero.lattice import SurfaceGrid, check_core_radius
 from flexwing.aero.steady import solve_steady
-from flexwing.aero.system import BoundSystem, Wake, bound_aic, build_system, induced_by_all
+from flexwing.aero.system import (
+    BoundSystem,
+    Wake,
+    bound_aic,
+    build_system,
+    induced_by_all,
+    wake_aic_on_te,
+)
 from flexwing.errors import CaseError
 
 Flow = Callable[[NDArray, float], NDArray]
@@ -240,8 +247,6 @@ def _solve_steady_field(system, wakes, V_colloc, core_radius) -> NDArray:
     if np.allclose(V_colloc, V_colloc[0]):
         return solve_steady(system, wakes, V_colloc[0], core_radius)
     # a non-uniform field: same matrix, right-hand side from the local velocities
-    from flexwing.aero.system import wake_aic_on_te
-
     A = bound_aic(system, core_radius) + wake_aic_on_te(system, wakes, core_radius)
     rhs = -np.einsum("ri,ri->r", V_colloc - system.colloc_vel_A, system.normal_A)
     gamma = scipy.linalg.solve(A, rhs)
@@ -257,17 +262,5 @@ def lattice_motion(grid: SurfaceGrid, zeta_A: NDArray, zeta_dot_A: NDArray) -> S
 
 def lift_history(loads: Sequence[AeroLoads], V_inf_A: NDArray) -> NDArray:
     """Lift (N) of each step along the wind-axis lift direction of V_inf_A."""
-    from flexwing.aero.forces import wind_axes
-
     _, _, lift = wind_axes(V_inf_A)
     return np.array([ld.force_A @ lift for ld in loads])
-
-
-__all__ = [
-    "UVLM",
-    "UVLMOptions",
-    "UVLMState",
-    "collocation_points",
-    "lattice_motion",
-    "lift_history",
-]
