@@ -1,0 +1,67 @@
+"""Linear UVLM (Eqs. 7-8) against the nonlinear stepper with a small prescribed motion.
+
+Reference: the nonlinear UVLM (aero/unsteady.py, prescribed wake, Joukowski + dGamma/dt loads).
+Tolerance: 1 % of the peak lift (issue 5); the measured difference is ~1e-7, the second-order
+terms of a 1e-3 rad motion about zero incidence.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexwing.aero.lattice import moved, rectangular_wing
+from flexwing.aero.unsteady import UVLM, UVLMOptions
+from flexwing.linear.uvlm import gamma_dot_filter, linear_uvlm
+
+V, CHORD = 10.0, 1.0
+
+
+def _motion(g0, t, dt, kind, amp=1e-3, omega=2 * np.pi * 0.8):
+    """Pitch about the quarter chord or plunge, amp sin(omega t) with a smooth start."""
+    ramp = lambda s: np.sin(np.minimum(s / (20 * dt), 1.0) * np.pi / 2) ** 2  # noqa: E731
+    h = 1e-7
+    th = amp * np.sin(omega * t) * ramp(t)
+    thd = (amp * np.sin(omega * (t + h)) * ramp(t + h) - th) / h
+    z0 = g0.zeta_A
+    if kind == "plunge":
+        ez = np.array([0.0, 0.0, 1.0])
+        return z0 + th * ez, np.broadcast_to(thd * ez, z0.shape).copy()
+    piv = np.array([0.25 * CHORD, 0.0, 0.0])
+    r = z0 - piv
+    c, s = np.cos(th), np.sin(th)
+    R = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+    Rd = np.array([[-s, 0, c], [0, 0, 0], [-c, 0, -s]]) * thd
+    return piv + r @ R.T, r @ Rd.T
+
+
+@pytest.mark.parametrize("kind", ["pitch", "plunge"])
+@pytest.mark.parametrize("order", [1, 2])
+def test_linear_uvlm_matches_nonlinear_prescribed_motion(kind, order):
+    g0 = rectangular_wing(8.0, CHORD, 4, 8, mirror=True)
+
+    def flow(p, t):
+        return np.broadcast_to(np.array([V, 0.0, 0.0]), np.shape(p)).copy()
+
+    uv = UVLM(g0, flow, options=UVLMOptions(rho=1.0, wake_length_chords=5.0, gamma_dot_order=order))
+    lin = linear_uvlm([g0], wake_chords=5.0, gamma_dot_order=order)
+    assert lin.n_wake == uv.n_wake[0] * g0.shape[1]
+    assert np.isclose(lin.ds / V, uv.dt)
+    st = uv.initial_state("rest")
+    fz, dz, dzd = [], [], []
+    for k in range(1, 101):
+        zn, zd = _motion(g0, k * uv.dt, uv.dt, kind)
+        st, loads = uv.step(st, [moved(g0, zn, zd)])
+        fz.append(loads.force_A[2])
+        dz.append((zn - g0.zeta_A).ravel())
+        dzd.append(zd.ravel())
+    f, _ = lin.simulate(V, 1.0, np.array(dz), np.array(dzd))
+    fz_lin = f.reshape(len(fz), -1, 3)[:, :, 2].sum(axis=1)
+    err = np.max(np.abs(fz_lin - np.array(fz))) / np.max(np.abs(fz))
+    assert err < 0.01, err
+
+
+def test_gamma_dot_filter_is_backward_difference():
+    z = np.exp(0.1j)
+    assert np.isclose(gamma_dot_filter(z, 1), 1 - 1 / z)
+    assert np.isclose(gamma_dot_filter(z, 2), (3 - 4 / z + 1 / z**2) / 2)
