@@ -163,3 +163,36 @@ def test_two_surfaces_steady_start_matches_steady_vlm():
     for k in range(2):
         lift_ref = ref.loads.strip_forces_A[k].sum(0)[2]
         assert ld.strip_forces_A[k].sum(0)[2] == pytest.approx(lift_ref, rel=5e-3)
+
+
+def test_beam_driven_lattice_equals_prescribed_pitching_wing():
+    """The coupling interface: a wing on beam nodes pitched through nodal rotations R and
+    angular velocities gives the loads of the rigid lattice pitched about the same axis."""
+    from flexwing.aero import surface_grid
+    from flexwing.model.parts import LiftingSurface
+
+    y = np.linspace(0.0, 2.0, 5)
+    p0 = np.stack([np.zeros_like(y), y, np.zeros_like(y)], axis=1)
+    surf = LiftingSurface("w", np.arange(5), np.ones(5), np.full(5, 0.25), m_chordwise=4,
+                          n_span_per_element=2, mirror=True)  # fmt: skip
+    om = 3.0
+    opts = UVLMOptions(wake_length_chords=4.0)
+
+    def beam_grid(k, dt):
+        a, ad = 0.05 * np.sin(om * k * dt), 0.05 * om * np.cos(om * k * dt)
+        c, s = np.cos(a), np.sin(a)
+        R = np.broadcast_to(np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]), (5, 3, 3))
+        return [surface_grid(surf, p0, p0, R, np.zeros((5, 3)), np.tile([0, ad, 0], (5, 1)))]
+
+    def rigid_grid(k, dt):
+        a, ad = 0.05 * np.sin(om * k * dt), 0.05 * om * np.cos(om * k * dt)
+        g = rectangular_wing(4.0, 1.0, 4, 8, mirror=True, pitch=a, pivot_chord=0.25)
+        g = replace(g, zeta_A=g.zeta_A - [0.25, 0, 0])
+        return [replace(g, zeta_dot_A=np.cross([0.0, ad, 0.0], g.zeta_A))]
+
+    _, lb = run(UVLM(beam_grid(0, 0.0), free_stream(10.0), options=opts), 12, beam_grid)
+    _, lr = run(UVLM(rigid_grid(0, 0.0), free_stream(10.0), options=opts), 12, rigid_grid)
+    for a, b in zip(lb, lr, strict=True):  # round-off of two ways of rotating the sections
+        assert np.allclose(a.force_A, b.force_A, rtol=1e-7, atol=1e-10)
+    c = lb[-1].coefficients(np.array([10.0, 0, 0]), 1.225, 2.0, 1.0)
+    assert c["CL"] == pytest.approx(lb[-1].force_A[2] / (0.5 * 1.225 * 100.0 * 2.0))

@@ -73,7 +73,7 @@ def test_kuessner_sharp_edged_gust():
     assert np.all(np.abs(err[S_TABLE > 2]) < 0.03)
 
 
-def harmonic(kind: str, k: float, m: int = 32, periods: int = 4):
+def harmonic(kind: str, k: float, m: int = 32, periods: int = 4, wake_periods: float | None = None):
     """Complex lift-coefficient amplitude (over the last period) for pitch about the quarter
     chord alpha = a0 sin(w t) or plunge z = h0 sin(w t), and Theodorsen's value (C2):
     pitch CL = [pi (i k - k^2/2) + 2 pi C(k) (1 + i k)] alpha,
@@ -82,7 +82,7 @@ def harmonic(kind: str, k: float, m: int = 32, periods: int = 4):
     a0, h0 = np.radians(1.0), 0.01 * C
     g0 = strip_wing(m)
     T = 2 * np.pi / om
-    wake = max(30.0, 2 * T * U / C)
+    wake = wake_periods * T * U / C if wake_periods is not None else max(30.0, 2 * T * U / C)
     uv = UVLM(g0, free_stream(U), options=UVLMOptions(rho=RHO, wake_length_chords=wake))
     st = uv.initial_state("rest")
     n_per = int(round(T / uv.dt))
@@ -141,6 +141,20 @@ def test_harmonic_errors_converge_with_the_lattice():
               [(round(100 * a, 2), round(p, 2)) for a, p in errs])  # fmt: skip
         assert abs(errs[1][0]) < 0.6 * abs(errs[0][0])
         assert abs(errs[1][1]) < abs(errs[0][1]) + 0.1
+
+
+def test_harmonic_result_is_converged_in_wake_length():
+    """k = 0.5 pitch (M = 16) over 10 periods (63 chords of travel, so the wake is truncated):
+    a 40-chord instead of a 20-chord wake changes the lift by less than 0.5 % in amplitude
+    and 0.3 deg in phase, and the 20-chord wake still meets Theodorsen (3 %, 3 deg)."""
+    T = np.pi * C / (0.5 * U)
+    a, ref = harmonic("pitch", 0.5, m=16, periods=10, wake_periods=20.0 / T)
+    b, _ = harmonic("pitch", 0.5, m=16, periods=10, wake_periods=40.0 / T)
+    print(f"wake 20 -> 40 chords: amplitude {100 * (abs(b) / abs(a) - 1):+.3f} %, "
+          f"phase {np.degrees(np.angle(b / a)):+.3f} deg")  # fmt: skip
+    assert abs(abs(b) / abs(a) - 1) < 5e-3
+    assert abs(np.degrees(np.angle(b / a))) < 0.3
+    assert abs(abs(a) / abs(ref) - 1) < 0.03 and abs(np.degrees(np.angle(a / ref))) < 3.0
 
 
 def test_steady_value_is_two_pi_alpha():

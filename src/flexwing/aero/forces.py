@@ -40,6 +40,18 @@ class AeroLoads:
     force_unsteady_A: NDArray
     ref_point_A: NDArray
 
+    def coefficients(self, V_inf_A: ArrayLike, rho: float, S: float, c_ref: float) -> dict:
+        """CL, CD, CY in wind axes of V_inf_A and CM (about +y, nose up) on q = rho V^2 / 2."""
+        d, side, lift = wind_axes(V_inf_A)
+        q = 0.5 * rho * float(np.dot(V_inf_A, V_inf_A))
+        F = self.force_A
+        return {
+            "CL": float(F @ lift) / (q * S),
+            "CD": float(F @ d) / (q * S),
+            "CY": float(F @ side) / (q * S),
+            "CM": float(self.moment_A[1]) / (q * S * c_ref),
+        }
+
 
 def segment_strengths_with_wake(
     system: BoundSystem, gamma: NDArray, wakes: Sequence[Wake]

@@ -77,6 +77,11 @@ class UVLMState:
         return build_system(self.grids).split(self.gamma)
 
     @property
+    def Gamma_dot(self) -> tuple[NDArray, ...]:
+        """dGamma/dt per surface (M, N)."""
+        return build_system(self.grids).split(self.gamma_dot)
+
+    @property
     def Gamma_wake(self) -> tuple[NDArray, ...]:
         return tuple(w.gamma for w in self.wakes)
 
