@@ -196,3 +196,18 @@ def test_beam_driven_lattice_equals_prescribed_pitching_wing():
         assert np.allclose(a.force_A, b.force_A, rtol=1e-7, atol=1e-10)
     c = lb[-1].coefficients(np.array([10.0, 0, 0]), 1.225, 2.0, 1.0)
     assert c["CL"] == pytest.approx(lb[-1].force_A[2] / (0.5 * 1.225 * 100.0 * 2.0))
+
+
+def test_variable_step_rate_is_exact_for_a_quadratic():
+    """Second-order backward difference with a changing step: exact for Gamma = t^2."""
+    from flexwing.aero.unsteady import UVLMState, gamma_rate
+
+    t0, t1, t2 = 0.3, 0.5, 0.6
+    st = UVLMState(t1, 2, (), np.array([t1**2]), np.array([t0**2]), np.zeros(1), [], t0)
+    assert gamma_rate(np.array([t2**2]), st, t2 - t1, 2)[0] == pytest.approx(2 * t2, rel=1e-12)
+
+
+def test_changed_lattice_shape_is_rejected():
+    uv = UVLM(rectangular_wing(4.0, 1.0, 4, 6), free_stream(10.0))
+    with pytest.raises(CaseError):
+        uv.step(uv.initial_state(), [rectangular_wing(4.0, 1.0, 4, 5)])

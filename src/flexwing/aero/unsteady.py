@@ -70,6 +70,7 @@ class UVLMState:
     gamma_prev: NDArray[np.float64]
     gamma_dot: NDArray[np.float64]
     wakes: list[Wake] = field(default_factory=list)
+    t_prev: float = float("nan")  # time of gamma_prev
 
     @property
     def Gamma(self) -> tuple[NDArray, ...]:
@@ -187,7 +188,9 @@ class UVLM:
             gamma = _solve_steady_field(system, wakes, V, self.options.core_radius)
         elif start != "rest":
             raise CaseError("start", start, "'rest' or 'steady'")
-        return UVLMState(self.t0, 0, self.grids0, gamma, gamma.copy(), np.zeros_like(gamma), wakes)
+        return UVLMState(
+            self.t0, 0, self.grids0, gamma, gamma.copy(), np.zeros_like(gamma), wakes, self.t0
+        )
 
     def step(
         self,
@@ -198,6 +201,7 @@ class UVLM:
         """Advance from state (step k) to step k + 1 with the lattice ``grids`` (positions and
         velocities at k + 1; default: unchanged) at time t (default state.t + dt)."""
         grids = state.grids if grids is None else tuple(grids)
+        _check_same_lattice(state.grids, grids)
         t_new = state.t + self.dt if t is None else float(t)
         dt = t_new - state.t
         if not dt > 0:
@@ -211,15 +215,12 @@ class UVLM:
         v_ext += induced_by_all(system.colloc_A, system, state.gamma, wakes, opt.core_radius, False)
         rhs = -np.einsum("ri,ri->r", v_ext, system.normal_A)
         gamma = scipy.linalg.lu_solve(lu, rhs)
-        if opt.gamma_dot_order == 2 and state.step >= 1:
-            gamma_dot = (3 * gamma - 4 * state.gamma + state.gamma_prev) / (2 * dt)
-        else:
-            gamma_dot = (gamma - state.gamma) / dt
+        gamma_dot = gamma_rate(gamma, state, dt, opt.gamma_dot_order)
         loads = joukowski_loads(
             system, gamma, wakes, self.flow, t_new, opt.rho, opt.core_radius, gamma_dot,
             opt.ref_point_A,
         )  # fmt: skip
-        new = UVLMState(t_new, state.step + 1, grids, gamma, state.gamma, gamma_dot, wakes)
+        new = UVLMState(t_new, state.step + 1, grids, gamma, state.gamma, gamma_dot, wakes, state.t)
         return new, loads
 
     def _convect(
@@ -245,6 +246,28 @@ class UVLM:
             gamma_w = np.concatenate([g_te[None], w.gamma[:-1]])
             wakes.append(Wake(zeta_w, gamma_w, w.mirror))
         return wakes
+
+
+def gamma_rate(gamma: NDArray, state: UVLMState, dt: float, order: int) -> NDArray:
+    """dGamma/dt at the new step: backward difference, or the variable-step second-order
+    backward difference [(1 + 2 r)/(1 + r) G1 - (1 + r) G0 + r^2/(1 + r) G-1] / dt,
+    r = dt / dt_prev (3/2, -2, 1/2 for a constant step)."""
+    if order == 1 or state.step < 1 or not state.t > state.t_prev:
+        return (gamma - state.gamma) / dt
+    r = dt / (state.t - state.t_prev)
+    return (
+        (1 + 2 * r) / (1 + r) * gamma - (1 + r) * state.gamma + r * r / (1 + r) * state.gamma_prev
+    ) / dt
+
+
+def _check_same_lattice(old: Sequence[SurfaceGrid], new: Sequence[SurfaceGrid]) -> None:
+    if len(old) != len(new):
+        raise CaseError("grids", len(new), f"{len(old)} surfaces, as in the state")
+    for k, (a, b) in enumerate(zip(old, new, strict=True)):
+        if a.zeta_A.shape != b.zeta_A.shape or b.zeta_dot_A.shape != b.zeta_A.shape:
+            raise CaseError(
+                f"grids[{k}].zeta_A", b.zeta_A.shape, f"the state's lattice shape {a.zeta_A.shape}"
+            )
 
 
 def _solve_steady_field(system, wakes, V_colloc, core_radius) -> NDArray:
