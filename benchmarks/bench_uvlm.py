@@ -26,12 +26,14 @@ KERNEL_TARGET = 5e8  # segment-point evaluations per second on 2 cores
 
 
 def best_of(fn, repeat=3):
-    times = []
+    """Best wall time of ``repeat`` calls, and the process CPU time of that call."""
+    best = (np.inf, np.inf)
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        t, c = time.perf_counter() - t0, time.process_time() - c0
+        best = min(best, (t, c))
+    return best
 
 
 def kernel_throughput(n_points=4000, n_segments=40000):
@@ -47,11 +49,13 @@ def kernel_throughput(n_points=4000, n_segments=40000):
     evals = n_points * n_segments
     t_iv = best_of(lambda: induced_velocity(p, a, b, g, 1e-6))
     t_nw = best_of(lambda: normalwash_influence(p, n, a, b, ring, sign, 1000, 1e-6))
-    print(f"kernel: {n_points} points x {n_segments} segments, {numba.get_num_threads()} threads")
-    for name, t in (("induced_velocity", t_iv), ("normalwash_influence", t_nw)):
+    threads = numba.get_num_threads()
+    print(f"kernel: {n_points} points x {n_segments} segments, {threads} threads")
+    for name, (t, c) in (("induced_velocity", t_iv), ("normalwash_influence", t_nw)):
         rate = evals / t
-        print(f"  {name:22s} {t * 1e3:8.1f} ms  {rate:.3g} evals/s  "
-              f"ratio to target {rate / KERNEL_TARGET:.2f}")  # fmt: skip
+        cpu_rate = threads * evals / c  # as if the threads had the cores to themselves
+        print(f"  {name:22s} {t * 1e3:8.1f} ms  {rate:.3g} evals/s (wall), ratio to target "
+              f"{rate / KERNEL_TARGET:.2f}; {cpu_rate:.3g} per {threads} CPU-s")  # fmt: skip
 
 
 def matrix_scaling(sizes):
@@ -106,7 +110,7 @@ def main():
     ap.add_argument("--quick", action="store_true", help="smaller sizes")
     args = ap.parse_args()
     print(f"cores: {os.cpu_count()}, numba threads: {numba.get_num_threads()}, "
-          f"threading layer: {numba.config.THREADING_LAYER}")  # fmt: skip
+          f"load average {os.getloadavg()[0]:.2f} (figures are only fair near 0)")  # fmt: skip
     tracemalloc.start()
     kernel_throughput(2000 if args.quick else 4000, 20000 if args.quick else 40000)
     sizes = [256, 512, 1024, 2048] if args.quick else [256, 512, 1024, 2048, 4096, 8192]
