@@ -125,3 +125,23 @@ def test_aircraft_without_surfaces_and_bad_speed():
     assert err.value.field == "speed"
     with pytest.raises(CaseError):
         steady_rigid(rectangular_wing(4.0, 1.0, 2, 2), 10.0, 0.1, core_radius=-1.0)
+
+
+def test_flap_deflection_adds_lift_and_nose_down_moment():
+    """A trailing-edge-down flap (deflection > 0) raises CL and lowers CM about the quarter
+    chord, linearly for small deflections (thin-aerofoil behaviour)."""
+    from dataclasses import replace as dc_replace
+
+    from flexwing.aero import aircraft_grids
+    from flexwing.model.parts import ControlSurface
+
+    ac = small_aircraft()
+    surf = dc_replace(ac.surfaces[0], control_surfaces=(ControlSurface("flap", (0, 8), 0.75),),
+                      m_chordwise=8)  # fmt: skip
+    ac = Aircraft("flapped", ac.structure, (surf,))
+    base = steady_rigid(aircraft_grids(ac), 30.0, 0.0)
+    d1 = steady_rigid(aircraft_grids(ac, deflections={"flap": np.radians(1.0)}), 30.0, 0.0)
+    d2 = steady_rigid(aircraft_grids(ac, deflections={"flap": np.radians(2.0)}), 30.0, 0.0)
+    assert abs(base.CL) < 1e-12
+    assert d1.CL > 0 and d1.CM < 0
+    assert d2.CL == pytest.approx(2 * d1.CL, rel=1e-3)
