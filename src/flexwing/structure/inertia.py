@@ -105,13 +105,19 @@ def body_mass_A(Lam: NDArray, M0: NDArray) -> NDArray:
 def _spin6(Om: NDArray, y: NDArray) -> NDArray:
     """Omega^ (..., 3) acting blockwise on nodal 6-vectors y (..., 2, 6)."""
     O = Om[..., None, :]
-    return np.concatenate([np.cross(O, y[..., :3]), np.cross(O, y[..., 3:])], axis=-1)
+    return np.concatenate([_cross(O, y[..., :3]), _cross(O, y[..., 3:])], axis=-1)
+
+
+def _cross(a: NDArray, b: NDArray) -> NDArray:
+    """a x b over the last axis (broadcasting; faster than np.cross for small trailing axes)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def body_momenta(M_A: NDArray, W: NDArray, Y: NDArray) -> NDArray:
     """mu_a = dT/dy_a = sum_b W_ab M_A y_b (B, 2, 6)."""
-    MY = np.einsum("...ij,...bj->...bi", M_A, Y)
-    return np.einsum("...ab,...bi->...ai", W, MY)
+    return W @ (Y @ np.swapaxes(M_A, -1, -2))
 
 
 def body_inertia_forces(
@@ -126,16 +132,15 @@ def body_inertia_forces(
 def _forces(M_A: NDArray, A1: NDArray, A2: NDArray, W: NDArray, Y: NDArray, Yd: NDArray):
     """F_a = d(mu_a)/dt + [0; h_a x w_a] - [0; A_a^T g] for given M_A and spin maps A_a."""
     mu = body_momenta(M_A, W, Y)
-    Om = np.einsum("...ij,...j->...i", A1, Y[..., 0, 3:]) + np.einsum(
-        "...ij,...j->...i", A2, Y[..., 1, 3:]
-    )
+    Om = (A1 @ Y[..., 0, 3:, None] + A2 @ Y[..., 1, 3:, None])[..., 0]
     F = body_momenta(M_A, W, Yd) + _spin6(Om, mu) - body_momenta(M_A, W, _spin6(Om, Y))
     p, h = mu[..., :3], mu[..., 3:]
     v, w = Y[..., :3], Y[..., 3:]
-    g = (np.cross(p, v) + np.cross(h, w)).sum(axis=-2)
-    F[..., 3:] += np.cross(h, w)
-    F[..., 0, 3:] -= np.einsum("...ji,...j->...i", A1, g)
-    F[..., 1, 3:] -= np.einsum("...ji,...j->...i", A2, g)
+    hw = _cross(h, w)
+    g = (_cross(p, v) + hw).sum(axis=-2)
+    F[..., 3:] += hw
+    F[..., 0, 3:] -= (g[..., None, :] @ A1)[..., 0, :]
+    F[..., 1, 3:] -= (g[..., None, :] @ A2)[..., 0, :]
     return F.reshape(F.shape[:-2] + (12,))
 
 
