@@ -1,0 +1,294 @@
+"""The coupled linear aeroelastic model: linear beam (Newmark) + linear UVLM (Eqs. 7-9).
+
+Coupling (coupling/mapping.py, linear at the reference state): lattice motion dzeta = Z q with
+Z = T_s Phi, and generalised forces Q = Phi^T T_f f with T_f the conservative load transfer.
+
+Speed scaling (exact). With the wake panel ds = V dt fixed, every aerodynamic matrix is
+independent of V: Gamma scales with V, the forces with rho V^2, and dt = ds / V. The model is
+built once and evaluated at any (V, rho).
+
+Full-order discrete model (``state_space``): x = (Gamma, Gamma*, Gamma_dot[, Gamma_prev], q, qd).
+The algebraic loop (the force at k+1 needs Gamma_{k+1}, which needs the structure at k+1, which
+through the implicit Newmark step needs the force at k+1) is closed exactly, without a one-step
+lag: the aerodynamic states at k+1 are written as (explicit part from x_k) + (part linear in
+s_{k+1} = (q, qd)_{k+1}), substituted into (N), and the 2n x 2n system for s_{k+1} is solved
+(a Schur complement on the structural block); the aerodynamic states then follow.
+
+Frequency-domain form (``aero_transfer``, exact, for the eigen-analysis): with x_k = z^k x the
+wake is a pure delay, Gamma*_r = z^-(r+1) Gamma_TE, so Eq. (7) reads (A + U(z) P) Gamma = -w with
+U(z) P of rank n_te (trailing-edge columns). Woodbury with the factorised A gives
+Q = rho V^2 H(z) q, H an n x n matrix costing O(W (n_te + n)) per z once A^-1 A*, A^-1 B Z are
+precomputed; the eigenvalues are then the roots of the n x n nonlinear problem
+T(z) = M (V/ds)^2 / s(z) + C (V/ds) p(z)/s(z) + K - rho V^2 H(z) (analysis/stability.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from flexwing.aero.lattice import aircraft_grids
+from flexwing.coupling.mapping import aircraft_maps, grid_velocities, transfer_loads
+from flexwing.linear.beam import (
+    LinearBeam,
+    linear_beam,
+    newmark_matrices,
+    newmark_pz,
+)
+from flexwing.linear.statespace import DiscreteStateSpace
+from flexwing.linear.uvlm import LinearUVLM, gamma_dot_filter, linear_uvlm
+from flexwing.model.parts import Aircraft
+from flexwing.structure.assembly import BeamState, reference_state
+
+
+def coupling_matrices(
+    aircraft: Aircraft, state: BeamState, Phi: NDArray, uvlm: LinearUVLM
+) -> tuple[NDArray, NDArray]:
+    """Z = T_s Phi (3P, n) from ``grid_velocities`` of every column of Phi, and Phi^T T_f
+    (n, 3P) from ``transfer_loads`` applied to unit lattice forces."""
+    maps = aircraft_maps(aircraft)
+    Z = np.concatenate(
+        [
+            np.stack([grid_velocities(m, state, Phi[:, j]).ravel() for j in range(Phi.shape[1])], 1)
+            for m in maps
+        ]
+    )
+    cols = []
+    for m in maps:
+        npts = m.shape[0] * m.shape[1]
+        unit = np.zeros((npts, 3))
+        block = np.empty((Phi.shape[0], 3 * npts))
+        for c in range(3 * npts):
+            unit.flat[c] = 1.0
+            block[:, c] = transfer_loads(m, state, unit.reshape(*m.shape, 3))
+            unit.flat[c] = 0.0
+        cols.append(block)
+    T_f = np.concatenate(cols, axis=1)
+    assert Z.shape[0] == 3 * uvlm.n_points
+    return Z, Phi.T @ T_f
+
+
+@dataclass
+class CoupledModel:
+    """Speed-independent pieces of the coupled linear model (see the module docstring).
+
+    X1 = A^-1 B_disp Z, X2 = A^-1 B_vel Z (R, n); G = A^-1 A* (R, W); the force operators
+    projected on the structure La = Phi^T T_f F_gamma (n, R), Lw (n, W), Lc (n, R); their
+    products with G and X; ``assign`` (W, n_te) the 0/1 map of wake rings to their TE source.
+    """
+
+    uvlm: LinearUVLM
+    beam: LinearBeam
+    Z: NDArray
+    TfPhi: NDArray
+    alpha: float
+    X1: NDArray
+    X2: NDArray
+    G: NDArray
+    La: NDArray
+    Lw: NDArray
+    Lc: NDArray
+    assign: sp.csr_matrix
+    pre: dict
+
+    @property
+    def ds(self) -> float:
+        return self.uvlm.ds
+
+    @property
+    def n(self) -> int:
+        return self.beam.n
+
+    def dt(self, V: float) -> float:
+        """Time step dt = ds / V (a wake panel as long as a bound panel)."""
+        return self.ds / V
+
+    # -- frequency domain -------------------------------------------------------------------
+
+    def aero_transfer(self, z: complex) -> NDArray:
+        """H(z) (n, n): generalised aerodynamic forces Q = rho V^2 H(z) q, exact (Woodbury)."""
+        p, s = newmark_pz(z, self.alpha)
+        rt = p / (self.ds * s)  # qd = V rt q
+        g = gamma_dot_filter(z, self.uvlm.gamma_dot_order) / self.ds  # Gamma_dot = V g Gamma
+        zd = z ** -np.arange(1.0, self.pre["D_all"].shape[0] + 1)
+        return self._transfer(zd, rt, g)
+
+    def _transfer(self, zd: NDArray, rt: complex, g: complex) -> NDArray:
+        """H from the wake delays z^-d (d = 1..K), qd / (V q) = rt and Gamma_dot / (V Gamma) = g:
+        the wake sums are contractions of the delay-grouped tensors over d."""
+        pr = self.pre
+        D = pr["D_all"]  # (K, cols) real: one BLAS product per part of z^-d
+        flat = zd.real @ D + 1j * (zd.imag @ D)
+        n, nt = self.n, len(self.uvlm.te)
+        a, b, c = nt * nt, nt * nt + n * nt, nt * nt + 2 * n * nt
+        PY = flat[:a].reshape(nt, nt)  # P A^-1 U(z)
+        LY = (flat[a:b] + g * flat[b:c]).reshape(n, nt)
+        LwW = flat[c:].reshape(n, nt)
+        PX = pr["PX1"] - rt * pr["PX2"]
+        LX = pr["LaX1"] - rt * pr["LaX2"] + g * (pr["LcX1"] - rt * pr["LcX2"])
+        Mz = np.linalg.solve(np.eye(len(PY)) + PY, PX)
+        return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz))
+
+    def structural_operator(self, z: complex, V: float) -> NDArray:
+        """S(z) = M (V/ds)^2 / s + C (V/ds) p / s + K, the Newmark dynamic stiffness."""
+        p, s = newmark_pz(z, self.alpha)
+        r = V / self.ds
+        b = self.beam
+        return b.M * (r * r / s) + b.C * (r * p / s) + b.K
+
+    def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
+        """T(z) = S(z) - rho V^2 H(z); its roots are eigenvalues of the full discrete model."""
+        return self.structural_operator(z, V) - rho * V * V * self.aero_transfer(z)
+
+    def steady_aero_stiffness(self) -> NDArray:
+        """H(1): the steady generalised aerodynamic stiffness per unit rho V^2 (z = 1: no motion
+        rates, every wake ring at its TE strength)."""
+        return self._transfer(np.ones(self.pre["D_all"].shape[0]), 0.0, 0.0).real
+
+    # -- full-order discrete model ----------------------------------------------------------
+
+    def state_space(self, V: float, rho: float = 1.0) -> DiscreteStateSpace:
+        """The full-order x(k+1) = A x + Bg ug, y = C x at speed V (Eq. 9), algebraic loop closed
+        exactly (module docstring). Inputs: gust velocities (x, y, z) at the collocation points
+        at step k + 1; outputs: q, qd, and the total aerodynamic force (x, y, z)."""
+        u, b = self.uvlm, self.beam
+        R, W, n = u.n_rings, u.n_wake, b.n
+        dt = self.dt(V)
+        order = u.gamma_dot_order
+        nb = 4 if order == 2 else 3
+        sizes = [R, W, R] + ([R] if order == 2 else []) + [n, n]
+        off = np.concatenate([[0], np.cumsum(sizes)])
+        N = int(off[-1])
+        iG, iW, iD = slice(off[0], off[1]), slice(off[1], off[2]), slice(off[2], off[3])
+        iP = slice(off[3], off[4]) if order == 2 else None
+        iS = slice(off[nb], off[nb + 2])
+        C_g, C_w = u.shift
+        Ng = 3 * R
+        # Gamma*' = Ew x
+        Ew = np.zeros((W, N))
+        Ew[:, iG] = C_g.toarray()
+        Ew[:, iW] = C_w.toarray()
+        # Gamma' = Eg x + Es s' + Eu ug ;  -A^-1 (A* Gamma*' + w')
+        Eg = -self.G @ Ew
+        Es = np.hstack([-V * self.X1, self.X2])
+        Ngust = sp.csr_matrix(
+            (u.normal.ravel(), (np.repeat(np.arange(R), 3), np.arange(3 * R))), shape=(R, Ng)
+        )
+        Eu = -scipy.linalg.lu_solve(u.lu, Ngust.toarray())
+        # Gamma_dot' = c1 Gamma' + Dx x
+        Dx = np.zeros((R, N))
+        if order == 2:
+            c1 = 1.5 / dt
+            Dx[:, iG] = -2.0 / dt * np.eye(R)
+            Dx[:, iP] = 0.5 / dt * np.eye(R)
+        else:
+            c1 = 1.0 / dt
+            Dx[:, iG] = -1.0 / dt * np.eye(R)
+        # Q' = rho V (La Gamma' + Lw Gamma*') + rho Lc Gamma_dot'
+        LA = rho * V * self.La + rho * c1 * self.Lc
+        Qx = LA @ Eg + rho * V * self.Lw @ Ew + rho * self.Lc @ Dx
+        Qs = LA @ Es
+        Qu = LA @ Eu
+        # Q at step k from the current states
+        Qcur = np.zeros((n, N))
+        Qcur[:, iG] = rho * V * self.La
+        Qcur[:, iW] = rho * V * self.Lw
+        Qcur[:, iD] = rho * self.Lc
+        N0, Na, Nb, Minv = newmark_matrices(b, dt, self.alpha)
+        KC = np.hstack([b.K, b.C])
+        Sel = np.zeros((2 * n, N))
+        Sel[:, iS] = np.eye(2 * n)
+        a_cur = Minv @ (Qcur - KC @ Sel)
+        # s' = N0 s + Na a + Nb Minv (Qx x + Qs s' + Qu ug - KC s')
+        E = np.eye(2 * n) - Nb @ Minv @ (Qs - KC)
+        Sx = np.linalg.solve(E, N0 @ Sel + Na @ a_cur + Nb @ Minv @ Qx)
+        Su = np.linalg.solve(E, Nb @ Minv @ Qu)
+        A = np.zeros((N, N))
+        B = np.zeros((N, Ng))
+        A[iW] = Ew
+        A[iG] = Eg + Es @ Sx
+        B[iG] = Eu + Es @ Su
+        A[iD] = c1 * A[iG] + Dx
+        B[iD] = c1 * B[iG]
+        if order == 2:
+            A[iP, iG] = np.eye(R)
+        A[iS] = Sx
+        B[iS] = Su
+        # outputs: q, qd and the total lattice force
+        Ftot = np.zeros((3, 3 * u.n_points))
+        Ftot[np.tile(np.arange(3), u.n_points), np.arange(3 * u.n_points)] = 1.0
+        Cf = np.zeros((3, N))
+        Cf[:, iG] = rho * V * (u.F_gamma.T @ Ftot.T).T
+        Cf[:, iW] = rho * V * (u.F_wake.T @ Ftot.T).T
+        Cf[:, iD] = rho * (u.F_gamma_dot.T @ Ftot.T).T
+        C = np.vstack([Sel, Cf])
+        D = np.zeros((C.shape[0], Ng))
+        names = (
+            [f"Gamma_{i}" for i in range(R)]
+            + [f"Gamma_wake_{i}" for i in range(W)]
+            + [f"Gamma_dot_{i}" for i in range(R)]
+            + ([f"Gamma_prev_{i}" for i in range(R)] if order == 2 else [])
+            + list(b.names)
+            + [f"{s}_dot" for s in b.names]
+        )
+        inputs = [f"gust_{c}_{i}" for i in range(R) for c in "xyz"]
+        outputs = list(b.names) + [f"{s}_dot" for s in b.names] + ["Fx_aero", "Fy_aero", "Fz_aero"]
+        info = {"V": V, "rho": rho, "alpha": self.alpha, "gamma_dot_order": order,
+                "n_aero_states": int(off[nb]), "n_structural_states": 2 * n}  # fmt: skip
+        return DiscreteStateSpace(A, B, C, D, dt, names, inputs, outputs, info)
+
+
+def by_delay(X: NDArray, delay: NDArray, source: NDArray, n_te: int) -> NDArray:
+    """Group the wake columns of X (rows, W) by delay and TE source: (K, rows, n_te), so that
+    X diag(z^-d) S = sum_d z^-d T[d - 1]."""
+    T = np.zeros((int(delay.max()), n_te, X.shape[0]), dtype=X.dtype)
+    np.add.at(T, (delay - 1, source), X.T)
+    return T.transpose(0, 2, 1).copy()
+
+
+def coupled_model(
+    aircraft: Aircraft,
+    n_modes: int | None = 20,
+    wake_chords: float = 10.0,
+    alpha: float = 0.01,
+    gamma_dot_order: int = 2,
+    state: BeamState | None = None,
+    core_radius: float = 1e-6,
+) -> CoupledModel:
+    """Build the speed-independent coupled model of a clamped aircraft about ``state`` (default
+    the undeformed reference, flow along +x of frame A, zero incidence)."""
+    state = reference_state(aircraft.structure) if state is None else state
+    beam = linear_beam(aircraft.structure, state, n_modes)
+    grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R)
+    uv = linear_uvlm(
+        grids, (1.0, 0.0, 0.0), wake_chords, core_radius=core_radius,
+        gamma_dot_order=gamma_dot_order,
+    )  # fmt: skip
+    Z, TfPhi = coupling_matrices(aircraft, state, beam.Phi, uv)
+    X1 = scipy.linalg.lu_solve(uv.lu, uv.B_disp @ Z)
+    X2 = scipy.linalg.lu_solve(uv.lu, uv.B_vel @ Z)
+    G = scipy.linalg.lu_solve(uv.lu, uv.A_wake)
+    La = np.asarray((uv.F_gamma.T @ TfPhi.T).T)
+    Lw = np.asarray((uv.F_wake.T @ TfPhi.T).T)
+    Lc = np.asarray((uv.F_gamma_dot.T @ TfPhi.T).T)
+    n_te = len(uv.te)
+    assign = sp.csr_matrix(
+        (np.ones(uv.n_wake), (np.arange(uv.n_wake), uv.wake_source)), shape=(uv.n_wake, n_te)
+    )
+    te = uv.te
+    parts = [G[te], La @ G, Lc @ G, Lw]
+    grouped = [by_delay(X, uv.wake_delay, uv.wake_source, n_te) for X in parts]
+    pre = {
+        "D_all": np.concatenate([T.reshape(T.shape[0], -1) for T in grouped], axis=1),
+        "PX1": X1[te],
+        "PX2": X2[te],
+        "LaX1": La @ X1,
+        "LaX2": La @ X2,
+        "LcX1": Lc @ X1,
+        "LcX2": Lc @ X2,
+    }
+    return CoupledModel(uv, beam, Z, TfPhi, float(alpha), X1, X2, G, La, Lw, Lc, assign, pre)

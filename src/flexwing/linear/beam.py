@@ -1,0 +1,136 @@
+"""Linear beam about a reference state: M, C, K (Eq. 6, clamped) on the free DOFs or on N
+vibration modes, and its Newmark-beta discretisation.
+
+Newmark-beta with numerical damping alpha (gamma = 1/2 + alpha, beta = (1 + alpha)^2 / 4):
+
+    q_{k+1}     = q_k + dt qd_k + dt^2 [(1/2 - beta) a_k + beta a_{k+1}],
+    qd_{k+1}    = qd_k + dt [(1 - gamma) a_k + gamma a_{k+1}],   M a = Q - C qd - K q.     (N)
+
+In the z-domain (x_k = z^k x) this is q = dt^2 s(z) a, qd = dt p(z) a with
+p = (1 - gamma + gamma z) / (z - 1), s = [p + 1/2 - beta + beta z] / (z - 1), hence the exact
+discrete dynamic stiffness [M / (dt^2 s) + C p / (dt s) + K] q = Q (-> M lambda^2 + C lambda + K
+as dt -> 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexwing.linear.statespace import DiscreteStateSpace
+from flexwing.model.parts import Structure
+from flexwing.structure.assembly import (
+    BeamState,
+    free_dofs,
+    mass_matrix,
+    reference_state,
+    tangent_stiffness,
+)
+from flexwing.structure.modal import modal_analysis
+
+
+def newmark_parameters(alpha: float) -> tuple[float, float]:
+    """(gamma, beta) = (1/2 + alpha, (1 + alpha)^2 / 4)."""
+    return 0.5 + alpha, 0.25 * (1.0 + alpha) ** 2
+
+
+def newmark_pz(z, alpha: float):
+    """(p(z), s(z)) of the z-domain Newmark relations qd = dt p a, q = dt^2 s a."""
+    gamma, beta = newmark_parameters(alpha)
+    p = (1.0 - gamma + gamma * z) / (z - 1.0)
+    s = (p + 0.5 - beta + beta * z) / (z - 1.0)
+    return p, s
+
+
+@dataclass
+class LinearBeam:
+    """Eq. (6) for a clamped structure at rest: M qdd + C qd + K q = Phi^T f, with nodal DOFs
+    eta = Phi q (6N,). Modal (Phi the mass-normalised shapes, M = I, K = diag omega^2) or physical
+    (Phi selects the free DOFs)."""
+
+    M: NDArray
+    C: NDArray
+    K: NDArray
+    Phi: NDArray  # (6N, n)
+    names: list[str]
+    frequencies_hz: NDArray = field(default_factory=lambda: np.zeros(0))
+    descriptions: list[str] = field(default_factory=list)
+    modal: bool = True
+
+    @property
+    def n(self) -> int:
+        return self.M.shape[0]
+
+    def to_dict(self) -> dict:
+        return {
+            "n": self.n,
+            "modal": self.modal,
+            "frequencies_hz": self.frequencies_hz.tolist(),
+            "descriptions": list(self.descriptions),
+        }
+
+
+def linear_beam(
+    structure: Structure, state: BeamState | None = None, n_modes: int | None = 20
+) -> LinearBeam:
+    """M, C, K at ``state`` (a structure at rest: C = 0, no gyroscopic terms), projected on
+    ``n_modes`` vibration modes, or on all free DOFs (``n_modes=None``)."""
+    state = reference_state(structure) if state is None else state
+    if n_modes is not None:
+        res = modal_analysis(structure, state, n_modes)
+        n = res.shapes.shape[1]
+        return LinearBeam(
+            M=np.eye(n),
+            C=np.zeros((n, n)),
+            K=np.diag(res.omega**2),
+            Phi=res.shapes,
+            names=[f"mode{j + 1}" for j in range(n)],
+            frequencies_hz=res.frequencies_hz,
+            descriptions=list(res.descriptions),
+            modal=True,
+        )
+    dofs = free_dofs(structure)
+    M = mass_matrix(structure, state)[dofs][:, dofs].toarray()
+    K = tangent_stiffness(structure, state)[dofs][:, dofs].toarray()
+    Phi = np.zeros((structure.n_dof, len(dofs)))
+    Phi[dofs, np.arange(len(dofs))] = 1.0
+    comp = ("ux", "uy", "uz", "thx", "thy", "thz")
+    return LinearBeam(
+        M=M,
+        C=np.zeros_like(M),
+        K=0.5 * (K + K.T),
+        Phi=Phi,
+        names=[f"n{d // 6}_{comp[d % 6]}" for d in dofs],
+        modal=False,
+    )
+
+
+def newmark_matrices(beam: LinearBeam, dt: float, alpha: float = 0.01):
+    """(N0, Na, Nb) of (N) in first-order form s = (q, qd): s_{k+1} = N0 s_k + Na a_k + Nb a_{k+1},
+    and Minv."""
+    gamma, beta = newmark_parameters(alpha)
+    n = beam.n
+    I, Z = np.eye(n), np.zeros((n, n))
+    N0 = np.block([[I, dt * I], [Z, I]])
+    Na = np.vstack([dt**2 * (0.5 - beta) * I, dt * (1 - gamma) * I])
+    Nb = np.vstack([dt**2 * beta * I, dt * gamma * I])
+    return N0, Na, Nb, np.linalg.inv(beam.M)
+
+
+def newmark_state_space(beam: LinearBeam, dt: float, alpha: float = 0.01) -> DiscreteStateSpace:
+    """The beam alone as x(k+1) = A x(k) + B u(k), x = (q, qd), u = (Q_k, Q_{k+1}): the generalised
+    forces at both ends of the step, as (N) needs them; y = x."""
+    N0, Na, Nb, Minv = newmark_matrices(beam, dt, alpha)
+    KC = np.hstack([beam.K, beam.C])
+    # s' = N0 s + Na Minv (Q - KC s) + Nb Minv (Q' - KC s')
+    E = np.eye(2 * beam.n) + Nb @ Minv @ KC
+    A = np.linalg.solve(E, N0 - Na @ Minv @ KC)
+    B = np.linalg.solve(E, np.hstack([Na @ Minv, Nb @ Minv]))
+    names = beam.names + [f"{s}_dot" for s in beam.names]
+    return DiscreteStateSpace(
+        A, B, np.eye(2 * beam.n), np.zeros((2 * beam.n, 2 * beam.n)), float(dt),
+        names, [f"Q_{s}" for s in beam.names] + [f"Q_{s}_next" for s in beam.names], names,
+        {"alpha": alpha},
+    )  # fmt: skip
