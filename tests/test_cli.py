@@ -85,3 +85,19 @@ def test_free_modes_of_the_sfw_carry_names(tmp_path):
     assert data["names"] == ["1sfb", "1asfb", "2sfb"]
     assert (tmp_path / "modes.h5").exists() and (tmp_path / "modes.png").stat().st_size > 10_000
     assert _run("modes", "ricketts-doggett", "--free").exit_code == 2
+
+
+def test_simulate_json_names_outputs_as_in_the_case_file():
+    r = _run("simulate", "examples/elbow_cantilever.toml", "--time", "0.5", "--json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert len(data["time_s"]) == 11
+    for key in ("tip_displacement", "elbow_displacement"):
+        assert np.asarray(data[key]).shape == (11, 3)
+    assert data["elbow_displacement"][-1][2] > 0  # pushed up by the ramping force
+
+
+def test_static_aeroelastic_and_divergence_commands_exist():
+    r = _run("static", "ricketts-doggett", "--speed", "20", "--alpha", "1", "--json")
+    assert r.exit_code == 0, r.output
+    assert "divergence" in _run("--help").output

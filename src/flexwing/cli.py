@@ -193,6 +193,11 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
 @click.option("--tip-moment", default=None, metavar="MX,MY,MZ", help="Dead tip moment (N m).")
 @click.option("--follower", is_flag=True, help="Make the --tip-force/--tip-moment follower loads.")
 @click.option("--load-steps", default=1, show_default=True, help="Initial number of load steps.")
+@click.option(
+    "--speed", type=float, default=None, help="Flow speed (m/s): static aeroelastic equilibrium."
+)
+@click.option("--alpha", type=float, default=0.0, show_default=True, help="Incidence (deg).")
+@click.option("--rho", type=float, default=1.0, show_default=True, help="Air density (kg/m3).")
 @json_option
 @out_option
 @_friendly
@@ -203,16 +208,29 @@ def static(
     tip_moment: str | None,
     follower: bool,
     load_steps: int,
+    speed: float | None,
+    alpha: float,
+    rho: float,
     as_json: bool,
     out: str | None,
 ) -> None:
-    """Nonlinear static equilibrium under the case's loads (and an optional tip load)."""
+    """Nonlinear static equilibrium under the case's loads (and an optional tip load); with
+    --speed, the static aeroelastic equilibrium in the steady flow."""
     from dataclasses import replace
 
     from flexwing.model.parts import NodalLoad
     from flexwing.structure.static import solve_static
 
     aircraft = _load(case, sets)
+    if speed is not None:
+        from flexwing.cli_aeroelastic import print_static_aeroelastic, run_static_aeroelastic
+
+        data = run_static_aeroelastic(aircraft, speed, alpha, rho)
+        if as_json:
+            _emit_json(data)
+        else:
+            print_static_aeroelastic(data)
+        return
     structure = aircraft.structure
     first_beam = next(iter(structure.beam_nodes.values()), None)
     tip = int(first_beam[-1]) if first_beam is not None else structure.n_nodes - 1
@@ -310,6 +328,94 @@ def aero(
         click.echo(f"  {name}: lift per span (N/m) at y (m)")
         for yy, ll in zip(y, lift, strict=True):
             click.echo(f"    {yy:9.4f}  {ll:12.5g}")
+
+
+def _history(points: list) -> Callable[[float], float] | None:
+    """Piecewise-linear load factor through [[t, factor], ...], constant outside."""
+    if not points:
+        return None
+    t, f = np.asarray(points, dtype=float).T
+    return lambda time: float(np.interp(time, t, f))
+
+
+@main.command()
+@case_argument
+@set_option
+@click.option("--time", "t_end", type=float, default=None, help="Simulated time T (s).")
+@click.option("--dt", type=float, default=None, help="Time step (s).")
+@click.option("--alpha", type=float, default=None, help="Newmark numerical damping (0.01).")
+@click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
+@json_option
+@out_option
+@_friendly
+def simulate(
+    case: str,
+    sets: tuple[str, ...],
+    t_end: float | None,
+    dt: float | None,
+    alpha: float | None,
+    no_progress: bool,
+    as_json: bool,
+    out: str | None,
+) -> None:
+    """Nonlinear structural time history (Newmark, Newton each step) of the case's monitors.
+
+    Settings come from the case's [simulation] table (t_end, dt, alpha, load_history) unless
+    given here; outputs are the case's [[monitors]] (default: the last node, "tip")."""
+    from flexwing.errors import CaseError
+    from flexwing.structure.dynamic import simulate_structure
+
+    aircraft = _load(case, sets)
+    sim = dict(aircraft.simulation)
+    t_end = t_end if t_end is not None else sim.get("t_end")
+    dt = dt if dt is not None else sim.get("dt")
+    alpha = alpha if alpha is not None else sim.get("alpha", 0.01)
+    if t_end is None:
+        raise CaseError("--time", None, "a simulated time (s), or [simulation].t_end in the case")
+    if dt is None:
+        raise CaseError("--dt", None, "a time step (s), or [simulation].dt in the case")
+    monitors = dict(aircraft.monitors) or {"tip": aircraft.structure.n_nodes - 1}
+    result = simulate_structure(
+        aircraft.structure,
+        t_end,
+        dt,
+        load_history=_history(sim.get("load_history", [])),
+        alpha=alpha,
+        monitor_nodes=monitors,
+        progress=not no_progress and not as_json,
+    )
+    names = {m: m if aircraft.monitors else f"{m}_displacement" for m in monitors}
+    data = result.to_dict(names)
+    written = []
+    if out is not None:
+        from pathlib import Path
+
+        from flexwing.io import save_result
+
+        d = Path(out)
+        d.mkdir(parents=True, exist_ok=True)
+        written.append(
+            save_result(d / "simulation.h5", result, aircraft, {"t_end": t_end, "dt": dt})
+        )
+    if as_json:
+        data["files"] = [str(p) for p in written]
+        _emit_json(data)
+        return
+    click.echo(f"{aircraft.description or aircraft.name}: {result.message}")
+    for key in names.values():
+        z = np.asarray(data[key])[:, 2]
+        k_max, k_min = int(np.argmax(z)), int(np.argmin(z))
+        click.echo(
+            f"  {key}: z max {z[k_max]: .5g} at t = {result.time_s[k_max]:.4g} s, "
+            f"min {z[k_min]: .5g} at t = {result.time_s[k_min]:.4g} s"
+        )
+    for p in written:
+        click.echo(f"wrote {p}")
+
+
+from flexwing.cli_aeroelastic import register as _register_aeroelastic  # noqa: E402
+
+_register_aeroelastic(main)
 
 
 if __name__ == "__main__":  # pragma: no cover

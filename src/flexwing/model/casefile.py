@@ -227,12 +227,15 @@ def build_aircraft(case: CaseFile, parameters: dict[str, Any] | None = None) -> 
     )
     n_elements = {b.name: b.n_elements for b in case.beams}
     surfaces = tuple(build_surface(s, structure, n_elements[s.beam]) for s in case.surfaces)
+    monitors = {m.name: _global_node(m, case, structure) for m in case.monitors}
     return Aircraft(
         name=case.name,
         structure=structure,
         surfaces=surfaces,
         parameters=dict(parameters or {}),
         description=case.description,
+        monitors=monitors,
+        simulation=case.simulation.model_dump(),
     )
 
 

@@ -209,8 +209,15 @@ class Aircraft:
     surfaces: tuple[LiftingSurface, ...] = ()
     parameters: dict = field(default_factory=dict)
     description: str = ""
+    monitors: dict[str, int] = field(default_factory=dict)  # output name -> node
+    simulation: dict = field(default_factory=dict)  # t_end, dt, alpha, load_history
 
     def __post_init__(self) -> None:
+        for name, node in self.monitors.items():
+            if not 0 <= int(node) < self.structure.n_nodes:
+                raise CaseError(
+                    f"monitors.{name}", node, f"a node id in 0..{self.structure.n_nodes - 1}"
+                )
         for k, s in enumerate(self.surfaces):
             validate_surface(s, self.structure, f"surfaces[{k}]")
 

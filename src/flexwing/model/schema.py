@@ -111,6 +111,25 @@ class LoadSpec(NodeRefSpec):
     follower: bool = Field(False, description="true: the load turns with the node")
 
 
+class MonitorSpec(NodeRefSpec):
+    """A monitored node of a time simulation; its output is named ``<name>`` in the results."""
+
+    name: str = Field(min_length=1, description="output name, e.g. tip_displacement")
+
+
+class SimulationSpec(_Spec):
+    """Settings of a time simulation (``flexwing simulate``); CLI flags override them."""
+
+    t_end: float | None = Field(None, gt=0, description="simulated time, s")
+    dt: float | None = Field(None, gt=0, description="time step, s")
+    alpha: float = Field(0.01, ge=0, le=0.5, description="Newmark numerical damping")
+    load_history: list[Annotated[list[float], Field(min_length=2, max_length=2)]] = Field(
+        [],
+        description="piecewise-linear factor on the case's loads: [[t, factor], ...], "
+        "constant outside; empty = factor 1",
+    )
+
+
 class ControlSurfaceSpec(_Spec):
     """A trailing-edge flap between two spanwise stations of its surface."""
 
@@ -154,6 +173,8 @@ class CaseFile(_Spec):
     clamped: list[ClampSpec] = Field([], description="clamped nodes (none: free-flying)")
     loads: list[LoadSpec] = Field([], description="nodal loads")
     surfaces: list[SurfaceSpec] = Field([], description="lifting surfaces")
+    monitors: list[MonitorSpec] = Field([], description="monitored nodes of simulations")
+    simulation: SimulationSpec = Field(SimulationSpec(), description="time-simulation settings")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -345,11 +366,18 @@ def check_case(case: CaseFile) -> None:
             raise CaseError(f"{where}.name", beam.name, f"a name not used by beams[{first}]")
         n_elements[beam.name] = beam.n_elements
         check_beam(beam, where)
-    for group in ("lumped_masses", "clamped", "loads"):
+    for group in ("lumped_masses", "clamped", "loads", "monitors"):
         for k, ref in enumerate(getattr(case, group)):
             check_node_ref(ref, f"{group}[{k}]", n_elements)
     for k, lm in enumerate(case.lumped_masses):
         check_inertia(lm.inertia, f"lumped_masses[{k}].inertia")
+    names = [m.name for m in case.monitors]
+    for k, name in enumerate(names):
+        if name in names[:k]:
+            raise CaseError(f"monitors[{k}].name", name, "a monitor name used once")
+    times = [t for t, _ in case.simulation.load_history]
+    if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+        raise CaseError("simulation.load_history", times, "strictly increasing times")
     surface_names: dict[str, str] = {}
     flap_names: dict[str, str] = {}
     for k, surf in enumerate(case.surfaces):
