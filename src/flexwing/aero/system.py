@@ -127,6 +127,17 @@ def wake_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> 
     )
 
 
+def wake_velocity_aic(wakes: Sequence[Wake], points: NDArray, core_radius: float) -> NDArray:
+    """Full-velocity influence of the wake rings at points, A*_U in Eq. (5): (P, 3, sum Mw N),
+    wake rings numbered wake by wake, row-major (as ``wake_aic``)."""
+    parts, offset = [], 0
+    for w in wakes:
+        parts.append(with_images(ring_segments(w.zeta_A, offset=offset), w.mirror))
+        offset += w.gamma.size
+    s = Segments.concat(parts)
+    return velocity_influence(points, s.a, s.b, s.ring, s.sign, offset, core_radius)
+
+
 def wake_aic_on_te(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
     """Normal wash of wakes whose every ring carries its trailing-edge ring's strength (the
     steady Kutta condition), as columns of the bound unknowns (R, R)."""
