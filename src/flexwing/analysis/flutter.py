@@ -239,7 +239,7 @@ def flutter_analysis(
     t3 = time.perf_counter()
     flutter = [i for i in inst if i.kind == "flutter"]
     first = flutter[0] if flutter else None
-    names = [_short(d) for d in (model.beam.descriptions or model.beam.names)]
+    names = [_short(d) for d in (model.beam.descriptions or model.beam.names)][: lam.shape[1]]
     params = dict(aircraft.parameters)
     params.update(
         {

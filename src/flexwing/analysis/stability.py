@@ -44,8 +44,8 @@ def solve_root(
     rho: float,
     lam0: complex,
     v0: NDArray,
-    tol: float = 1e-11,
-    max_iter: int = 30,
+    tol: float = 1e-10,
+    max_iter: int = 25,
 ) -> BranchPoint:
     """Newton on (N) from (lam0, v0) at speed V and density rho."""
     dt = model.dt(V)
@@ -77,14 +77,21 @@ def solve_root(
             return BranchPoint(lam, v, it, False)
         if abs(d[n]) <= tol * scale:
             return BranchPoint(lam, v, it, True)
-    return BranchPoint(lam, v, max_iter, False)
+        if it > 4 and abs(d[n]) <= 1e3 * tol * scale:  # round-off floor of large wake delays
+            last = abs(d[n])
+            if it > 6 and last <= 1e2 * tol * scale:
+                return BranchPoint(lam, v, it, True)
+    return BranchPoint(lam, v, max_iter, abs(d[n]) <= 1e3 * tol * scale)
 
 
-def invacuo_roots(model: CoupledModel, V: float) -> list[BranchPoint]:
-    """The Newmark roots of every mode without aerodynamics (rho = 0), upper half plane."""
+def invacuo_roots(model: CoupledModel, V: float, max_hz: float | None = None) -> list[BranchPoint]:
+    """The Newmark roots without aerodynamics (rho = 0), upper half plane, of every mode below
+    ``max_hz``."""
     b = model.beam
     w, vec = np.linalg.eig(np.linalg.solve(b.M, b.K))
     order = np.argsort(w.real)
+    if max_hz is not None:
+        order = [j for j in order if np.sqrt(max(w[j].real, 0.0)) / (2 * np.pi) <= max_hz]
     out = []
     for j in order:
         om = np.sqrt(max(w[j].real, 0.0))
@@ -92,9 +99,11 @@ def invacuo_roots(model: CoupledModel, V: float) -> list[BranchPoint]:
     return out
 
 
-def start_branches(model: CoupledModel, V: float, rho: float, steps: int = 8) -> list[BranchPoint]:
+def start_branches(
+    model: CoupledModel, V: float, rho: float, steps: int = 8, max_hz: float | None = None
+) -> list[BranchPoint]:
     """Structural branches at (V, rho) by continuation in density from rho = 0."""
-    pts = invacuo_roots(model, V)
+    pts = invacuo_roots(model, V, max_hz)
     for r in np.linspace(0.0, rho, steps + 1)[1:]:
         pts = [solve_root(model, V, r, p.lam, p.v) for p in pts]
     return pts
@@ -108,7 +117,7 @@ def continue_root(
     V1: float,
     slope: complex = 0.0,
     min_mac: float = 0.8,
-    depth: int = 8,
+    depth: int = 5,
 ) -> BranchPoint:
     """The branch through (V0, p0) at V1: predictor lam0 + slope (V1 - V0), Newton, and
     step halving while Newton fails, the eigenvector jumps (MAC < min_mac) or the root moves
@@ -133,10 +142,15 @@ def track_branches(
     speeds: NDArray,
     rho: float,
     progress=None,
+    max_hz: float | None = None,
 ) -> tuple[NDArray, list[list[BranchPoint]]]:
-    """Every structural branch at every speed: lambda (n_speeds, n) and the branch points."""
+    """The structural branches (in-vacuo frequency below ``max_hz``, default an eighth of the
+    sampling rate 1 / dt at the lowest speed, where a discrete root is still resolved) at every
+    speed: lambda (n_speeds, n_branches) and the branch points. All modes stay in the model."""
     speeds = np.asarray(speeds, float)
-    pts = start_branches(model, speeds[0], rho)
+    if max_hz is None:
+        max_hz = 0.125 / model.dt(speeds[0])
+    pts = start_branches(model, speeds[0], rho, max_hz=max_hz)
     history = [pts]
     slopes = [0.0] * len(pts)
     for i in range(1, len(speeds)):
