@@ -101,3 +101,14 @@ def test_static_aeroelastic_and_divergence_commands_exist():
     r = _run("static", "ricketts-doggett", "--speed", "20", "--alpha", "1", "--json")
     assert r.exit_code == 0, r.output
     assert "divergence" in _run("--help").output
+
+
+def test_trim_json():
+    r = _run(
+        "trim", "sfw", "--speed", "40", "--set", "n_elements=10", "--set", "m_chordwise=4", "--json"
+    )
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    for key in ("alpha_deg", "elevon_deg", "thrust_N"):
+        assert key in data
+    assert abs(data["residual_force_z_over_W"]) < 1e-6

@@ -413,6 +413,44 @@ def simulate(
         click.echo(f"wrote {p}")
 
 
+@main.command()
+@case_argument
+@set_option
+@click.option("--speed", type=float, required=True, help="Flight speed (m/s).")
+@click.option("--rho", type=float, default=1.225, show_default=True, help="Air density (kg/m3).")
+@click.option(
+    "--elevon", "elevons", multiple=True, help="Control surface used as elevon (default: outboard)."
+)
+@json_option
+@_friendly
+def trim(
+    case: str,
+    sets: tuple[str, ...],
+    speed: float,
+    rho: float,
+    elevons: tuple[str, ...],
+    as_json: bool,
+) -> None:
+    """Trim in steady level flight: angle of attack, elevon deflection and thrust that balance
+    forces and pitching moment on the deformed aircraft."""
+    from flexwing.coupling.trim import trim as trim_aircraft
+
+    aircraft = _load(case, sets)
+    result = trim_aircraft(aircraft, speed, rho, elevons=elevons or None)
+    data = {"case": aircraft.name, "parameters": aircraft.parameters}
+    data.update(result.to_dict())
+    if as_json:
+        _emit_json(data)
+        return
+    click.echo(f"{aircraft.description or aircraft.name}: trim at {speed:g} m/s, rho = {rho:g}")
+    click.echo(f"  angle of attack  {result.alpha_deg:9.4f} deg")
+    click.echo(f"  elevon           {result.elevon_deg:9.4f} deg (trailing edge down positive)")
+    click.echo(f"  thrust           {result.thrust_N:9.4f} N")
+    click.echo(f"  CL               {result.equilibrium.CL:9.5f}")
+    worst = float(np.abs(result.residual).max())
+    click.echo(f"  residual         {worst:9.2e} of the weight ({result.iterations} iterations)")
+
+
 from flexwing.cli_aeroelastic import register as _register_aeroelastic  # noqa: E402
 
 _register_aeroelastic(main)

@@ -61,6 +61,11 @@ class Flow:
     speed: float
     alpha: float
     rho: float = 1.0
+    deflections: tuple[tuple[str, float], ...] = ()  # control surface -> rad, TE down positive
+
+    @property
+    def deflection_map(self) -> dict[str, float] | None:
+        return dict(self.deflections) or None
 
     @property
     def q(self) -> float:
@@ -127,7 +132,7 @@ def aero_loads(
     wake_length: float | None = None,
 ) -> tuple[NDArray, SteadyResult]:
     """Steady VLM loads on the lattice of ``state`` transferred to the beam nodes (6N,), Eq. (2)."""
-    grids = aircraft_grids(aircraft, state.pos_A, state.R)
+    grids = aircraft_grids(aircraft, state.pos_A, state.R, deflections=flow.deflection_map)
     res = steady_rigid(grids, flow.speed, flow.alpha, flow.rho, wake_length=wake_length)
     f = sum(
         transfer_loads(m, state, nf) for m, nf in zip(maps, res.loads.node_forces_A, strict=True)
@@ -145,7 +150,7 @@ def aero_tangent(
 ) -> NDArray:
     """dF_aero/dq (6N, n_free) by forward differences over the free DOFs (dx in m, dtheta in
     rad, step ``step``): column i = (F(state + step e_i) - F(state)) / step."""
-    maps = aircraft_maps(aircraft) if maps is None else maps
+    maps = aircraft_maps(aircraft, flow.deflection_map) if maps is None else maps
     free = free_dofs(aircraft.structure)
     if f0 is None:
         f0, _ = aero_loads(aircraft, maps, state, flow)
@@ -243,6 +248,8 @@ def static_aeroelastic(
     aero_stiffness: NDArray | None = None,
     update_tangent: bool = False,
     check_stability: bool = True,
+    deflections: dict[str, float] | None = None,
+    extra_loads_A: NDArray | None = None,
 ) -> StaticAeroelasticResult:
     """Static aeroelastic equilibrium Q_stif(q) = F_aero(q) + F_g of a clamped aircraft.
 
@@ -257,18 +264,22 @@ def static_aeroelastic(
     most 30, with up to 6 halvings of the dynamic-pressure step). ``aero_stiffness``: a
     precomputed dF_aero/dq at q = 1 Pa (6N, n_free), scaled by the dynamic pressure, used as
     the Newton tangent (and in the stability check) instead of finite differences at the start.
-    See the module docstring.
+    ``deflections``: control-surface deflections (rad, trailing edge down positive);
+    ``extra_loads_A``: further dead nodal loads (6N,), e.g. thrust. See the module docstring.
     """
     _check_inputs(aircraft, speed, alpha_deg, rho)
     if method not in ("fixed-point", "newton"):
         raise CaseError("method", method, "'fixed-point' or 'newton'")
     structure = aircraft.structure
-    flow = Flow(float(speed), float(np.radians(alpha_deg)), float(rho))
-    maps = aircraft_maps(aircraft)
+    defl = tuple(sorted((k, float(v)) for k, v in (deflections or {}).items()))
+    flow = Flow(float(speed), float(np.radians(alpha_deg)), float(rho), defl)
+    maps = aircraft_maps(aircraft, flow.deflection_map)
     free = free_dofs(structure)
     f_other = nodal_loads(structure, reference_state(structure))[0]  # case loads, as dead
     if gravity_A is not None:
         f_other = f_other + gravity_loads(structure, gravity_A)
+    if extra_loads_A is not None:
+        f_other = f_other + np.asarray(extra_loads_A, dtype=float)
     if max_displacement is None:
         max_displacement = 0.5 * float(structure.element_length.sum())
     state0 = reference_state(structure)
