@@ -1,0 +1,141 @@
+"""``flexwing sweep CASE --analysis NAME --param name=v1,v2,... --out DIR``: parametric studies.
+
+The click command ``sweep`` is registered by flexwing.cli with ``main.add_command(sweep)``;
+the work is :func:`flexwing.sweep.run_sweep`.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from flexwing.errors import CaseError, FlexwingError
+
+
+def _pairs(values: tuple[str, ...], flag: str) -> dict[str, object]:
+    from flexwing.sweep import parse_value
+
+    out: dict[str, object] = {}
+    for item in values:
+        if "=" not in item:
+            raise CaseError(flag, item, "key=value")
+        k, v = item.split("=", 1)
+        out[k.strip()] = parse_value(v)  # typed, so the CLI and the API share point keys
+    return out
+
+
+def _print_summary(result, analysis: str) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from flexwing.sweep import get_analysis
+
+    entry = get_analysis(analysis)
+    var = entry.plot
+    table = Table(title=f"sweep: {analysis}")
+    for name in result.parameters:
+        table.add_column(name, justify="right")
+    table.add_column("status")
+    if var:
+        table.add_column(var, justify="right")
+    table.add_column("error")
+    for rec in result.records:
+        row = [str(rec["parameters"][k]) for k in result.parameters] + [rec["status"]]
+        if var:
+            value = rec["result"].get(var)
+            row.append("" if value is None else f"{value:.6g}")
+        row.append((rec.get("error") or "")[:80])
+        table.add_row(*row)
+    console = Console()
+    console.print(table)
+    console.print(
+        f"{result.n_points} points: {result.n_computed} computed, {result.n_reused} reused, "
+        f"{result.n_failed} failed ({result.elapsed_s:.1f} s)"
+    )
+    for f in result.files:
+        console.print(f"wrote {f}")
+
+
+@click.command()
+@click.argument("case")
+@click.option(
+    "--analysis",
+    required=True,
+    help="Registered analysis: modes, divergence, mass, flutter (trim when it lands).",
+)
+@click.option(
+    "--param",
+    "params",
+    multiple=True,
+    required=True,
+    metavar="NAME=V1,V2,...",
+    help="A swept case parameter: a list, or start:stop:step (stop included). Repeat for more.",
+)
+@click.option(
+    "--set", "sets", multiple=True, metavar="KEY=VALUE", help="Fixed case parameter override."
+)
+@click.option(
+    "--option",
+    "options",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="Analysis option (modes: n_modes; flutter: speeds, rho, ...).",
+)
+@click.option(
+    "--scheduler",
+    default=None,
+    metavar="ADDRESS",
+    help="dask.distributed scheduler address; default: a local cluster; 'inline': no Dask.",
+)
+@click.option("--workers", default=2, show_default=True, help="Worker processes (local cluster).")
+@click.option("--retries", default=2, show_default=True, help="Dask retries of a failed task.")
+@click.option("--plot", "plot_var", default=None, help="Output drawn in sweep.png.")
+@click.option("--out", required=True, metavar="DIR", help="Directory of points and results.")
+@click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
+def sweep(
+    case: str,
+    analysis: str,
+    params: tuple[str, ...],
+    sets: tuple[str, ...],
+    options: tuple[str, ...],
+    scheduler: str | None,
+    workers: int,
+    retries: int,
+    plot_var: str | None,
+    out: str,
+    no_progress: bool,
+    as_json: bool,
+) -> None:
+    """Run ANALYSIS over the cartesian product of --param values, on Dask.
+
+    Finished points are stored in DIR/points as they complete; a rerun computes only the
+    missing (or failed) points. Writes DIR/sweep.nc (xarray/NetCDF), DIR/summary.csv and
+    DIR/sweep.png. Exit status 1 if some point failed, 2 on a bad command."""
+    from flexwing.sweep import parse_params, run_sweep
+
+    try:
+        result = run_sweep(
+            case,
+            analysis,
+            parse_params(params),
+            out,
+            sets=_pairs(sets, "--set"),
+            options=_pairs(options, "--option"),
+            scheduler=scheduler,
+            n_workers=workers,
+            retries=retries,
+            plot=plot_var,
+            progress=not no_progress and not as_json,
+        )
+    except FlexwingError as exc:
+        click.echo(f"flexwing: error: {exc}", err=True)
+        sys.exit(2)
+    if as_json:
+        click.echo(json.dumps(result.to_dict(), indent=2))
+    else:
+        _print_summary(result, analysis)
+    if result.n_failed:
+        sys.exit(1)

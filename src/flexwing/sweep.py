@@ -1,0 +1,881 @@
+"""Parametric studies: the cartesian product of case parameters, run on Dask.
+
+An *analysis* is a registered function ``(aircraft, options) -> dict`` of scalars and arrays
+(:func:`register_analysis`); ``modes``, ``divergence``, ``mass`` and (when available)
+``flutter`` are registered here, and another is one line::
+
+    register_analysis("trim", from_result(trim), plot="alpha_deg")
+
+:func:`run_sweep` builds every point's aircraft with :func:`flexwing.cases.get_case` (the swept
+values are case parameters, ``sets`` are fixed overrides) and runs the analysis on a
+``dask.distributed`` cluster: a :class:`~distributed.LocalCluster` of worker processes by default,
+an existing cluster when a scheduler address is given, or in this process (``scheduler="inline"``,
+no Dask needed). Each finished point is written at once to ``DIR/points/<key>.json`` (temporary
+file, then :func:`os.replace`), so an interrupted sweep keeps every finished point and a rerun
+computes only the missing ones. A point that fails is recorded with its error message; the
+others go on. The points are gathered into one :class:`xarray.Dataset` with the swept parameters
+as dimensions (``DIR/sweep.nc``, NetCDF-4 through h5netcdf), a table (``DIR/summary.csv``) and a
+figure (``DIR/sweep.png``).
+
+A point's key is a hash of everything that defines it (case, fixed overrides, analysis, options
+and the point's parameter values), so a point file is reused only by the same computation.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import itertools
+import json
+import math
+import os
+import socket
+import tempfile
+import time
+import traceback
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from flexwing.errors import CaseError, FlexwingError
+
+POINT_FORMAT = "flexwing-sweep-point"
+POINT_FORMAT_VERSION = 1
+POINTS_DIR = "points"
+INLINE = "inline"
+
+AnalysisFunction = Callable[[Any, Mapping[str, Any]], Mapping[str, Any]]
+
+
+# --------------------------------------------------------------------------------------------
+# the registry of analyses
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """A registered analysis: ``function(aircraft, options) -> {name: scalar or array}``.
+
+    ``dims`` names the axes of array outputs (``{"frequency_hz": ("mode",)}``; unnamed axes get
+    ``<name>_dim<i>``); ``plot`` is the output drawn against the first swept parameter."""
+
+    name: str
+    function: AnalysisFunction
+    dims: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    plot: str | None = None
+    description: str = ""
+
+    def __call__(self, aircraft: Any, options: Mapping[str, Any]) -> Mapping[str, Any]:
+        return self.function(aircraft, options)
+
+
+ANALYSES: dict[str, Analysis] = {}
+
+
+def register_analysis(
+    name: str,
+    function: AnalysisFunction,
+    *,
+    dims: Mapping[str, Sequence[str]] | None = None,
+    plot: str | None = None,
+    description: str = "",
+) -> Analysis:
+    """Register ``function`` as the sweep analysis ``name`` (replacing one of that name)."""
+    dims_t = {k: tuple(v) for k, v in (dims or {}).items()}
+    doc = description or (function.__doc__ or "").strip().split("\n")[0]
+    entry = Analysis(name, function, dims_t, plot, doc)
+    ANALYSES[name] = entry
+    return entry
+
+
+def get_analysis(analysis: str | Analysis | AnalysisFunction) -> Analysis:
+    """A registered analysis by name, or an :class:`Analysis` / plain function as given."""
+    if isinstance(analysis, Analysis):
+        return analysis
+    if callable(analysis):
+        return Analysis(getattr(analysis, "__name__", "custom"), analysis)
+    if analysis not in ANALYSES:
+        raise CaseError("--analysis", analysis, f"one of {', '.join(sorted(ANALYSES))}")
+    return ANALYSES[analysis]
+
+
+def flatten_scalars(data: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Numbers, strings and numeric arrays of a nested ``to_dict()``; None becomes NaN,
+    nested dicts are joined with ``_``; lists of dicts and ragged lists are dropped."""
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten_scalars(value, f"{name}_"))
+        elif value is None:
+            out[name] = math.nan
+        elif isinstance(value, bool | int | float | str | np.number | np.bool_):
+            out[name] = value
+        elif isinstance(value, list | tuple | np.ndarray):
+            try:
+                arr = np.asarray(value)
+            except ValueError:
+                continue
+            if arr.dtype.kind in "biuf" and arr.size:
+                out[name] = arr
+    return out
+
+
+def from_result(function: Callable[..., Any]) -> AnalysisFunction:
+    """Adapt ``function(aircraft, **options) -> result with .to_dict()`` to a sweep analysis
+    (outputs: :func:`flatten_scalars` of ``to_dict()``)."""
+
+    def analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
+        return flatten_scalars(function(aircraft, **dict(options)).to_dict())
+
+    analysis.__name__ = getattr(function, "__name__", "analysis")
+    analysis.__doc__ = function.__doc__
+    return analysis
+
+
+def _check_options(name: str, options: Mapping[str, Any], allowed: Iterable[str]) -> None:
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise CaseError(f"{name} options", unknown, f"options among {', '.join(sorted(allowed))}")
+
+
+def modes_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Elastic natural frequencies (Hz) and modal masses about the undeformed structure.
+
+    Options: ``n_modes`` (6)."""
+    from flexwing.structure.modal import modal_analysis
+
+    _check_options("modes", options, ["n_modes"])
+    r = modal_analysis(aircraft.structure, n_modes=int(options.get("n_modes", 6)))
+    f = np.asarray(r.elastic_frequencies_hz, float)
+    return {
+        "frequency_1_hz": float(f[0]),
+        "frequency_hz": f,
+        "modal_mass_kg": np.asarray(r.modal_mass[r.n_rigid :], float),
+        "n_rigid": int(r.n_rigid),
+    }
+
+
+def divergence_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Divergence dynamic pressure by the DI projection and by the linear eigenvalue.
+
+    Options: those of :func:`flexwing.analysis.divergence.divergence` (``alphas_deg``,
+    ``q_fractions``, ``q_values_pa``, ``rho``, ``method``)."""
+    from flexwing.analysis.divergence import divergence
+
+    allowed = ["alphas_deg", "q_fractions", "q_values_pa", "rho", "method"]
+    _check_options("divergence", options, allowed)
+    r = divergence(aircraft, **dict(options))
+    return {
+        "q_divergence_pa": r.q_divergence_pa,
+        "q_divergence_linear_pa": r.q_divergence_linear_pa,
+        "ratio_di_to_linear": r.ratio,
+        "speed_divergence_ms": r.speed_divergence_ms,
+        "fit_r2_min": r.fit_r2,
+        "alpha2_coefficient_pa_per_deg2": r.alpha2_coefficient,
+    }
+
+
+def mass_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Rigid-body mass, centre of gravity (frame A) and inertia about it (flight-dynamics axes)."""
+    from flexwing.analysis.mass import mass_properties
+
+    _check_options("mass", options, [])
+    d = mass_properties(aircraft).to_dict()
+    cg = d["cg_A_m"]
+    pct = d["cg_percent_root_chord"]
+    return {
+        "mass_kg": d["mass_kg"],
+        "cg_x_A_m": cg[0],
+        "cg_y_A_m": cg[1],
+        "cg_z_A_m": cg[2],
+        "cg_percent_root_chord": math.nan if pct is None else float(pct),
+        "I_roll_kgm2": d["I_roll_kgm2"],
+        "I_pitch_kgm2": d["I_pitch_kgm2"],
+        "I_yaw_kgm2": d["I_yaw_kgm2"],
+        "I_xz_kgm2": d["I_xz_kgm2"],
+    }
+
+
+def flutter_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Flutter onset, divergence speed and root locus over ``speeds`` (m/s).
+
+    Options: ``speeds`` ("start:stop:step" or a list, default "10:150:5"), ``rho`` (1.0),
+    ``n_modes`` (20), ``wake_chords`` (10), ``alpha`` (Newmark damping, 0.01)."""
+    from flexwing.analysis.flutter import flutter_analysis
+    from flexwing.cli_flutter import parse_speeds
+
+    _check_options("flutter", options, ["speeds", "rho", "n_modes", "wake_chords", "alpha"])
+    speeds = options.get("speeds", "10:150:5")
+    speeds = parse_speeds(speeds) if isinstance(speeds, str) else np.asarray(speeds, float)
+    r = flutter_analysis(
+        aircraft,
+        speeds,
+        rho=float(options.get("rho", 1.0)),
+        n_modes=int(options.get("n_modes", 20)),
+        wake_chords=float(options.get("wake_chords", 10.0)),
+        alpha=float(options.get("alpha", 0.01)),
+    )
+    nan = math.nan
+    return {
+        "flutter_speed_ms": nan if r.flutter_speed_ms is None else r.flutter_speed_ms,
+        "flutter_frequency_hz": nan if r.flutter_frequency_hz is None else r.flutter_frequency_hz,
+        "flutter_mechanism": r.flutter_mechanism or "",
+        "divergence_speed_ms": r.divergence_speed_ms,
+        "divergence_q_pa": r.divergence_q_pa,
+        "speed_ms": np.asarray(r.speeds_ms, float),
+        "frequency_hz": np.asarray(r.frequencies_hz, float),
+        "damping_ratio": np.asarray(r.damping_ratios, float),
+    }
+
+
+register_analysis(
+    "modes",
+    modes_analysis,
+    dims={"frequency_hz": ("mode",), "modal_mass_kg": ("mode",)},
+    plot="frequency_1_hz",
+)
+register_analysis("divergence", divergence_analysis, plot="q_divergence_pa")
+register_analysis("mass", mass_analysis, plot="I_roll_kgm2")
+try:  # the flutter analysis lands separately; register it when it is there
+    from flexwing.analysis.flutter import flutter_analysis as _flutter_analysis  # noqa: F401
+except ImportError:  # pragma: no cover
+    pass
+else:
+    register_analysis(
+        "flutter",
+        flutter_sweep_analysis,
+        dims={
+            "speed_ms": ("speed",),
+            "frequency_hz": ("speed", "branch"),
+            "damping_ratio": ("speed", "branch"),
+        },
+        plot="flutter_speed_ms",
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# points, keys and their files
+
+
+def parse_value(text: str) -> Any:
+    """A TOML literal (``-15``, ``0.2``, ``true``, ``"a"``, ``[1, 2]``) or the text itself."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text.strip()
+
+
+def parse_values(text: str) -> list[Any]:
+    """``v1,v2,...`` or ``start:stop:step`` (stop included) -> the list of values."""
+    if ":" in text and "," not in text:
+        try:
+            a, b, s = (float(x) for x in text.split(":"))
+        except ValueError as exc:
+            raise CaseError("--param", text, "v1,v2,... or start:stop:step") from exc
+        if s <= 0 or b < a:
+            raise CaseError("--param", text, "start:stop:step with step > 0 and stop >= start")
+        n = int(math.floor((b - a) / s + 1e-9)) + 1
+        values = [round(a + k * s, 12) for k in range(n)]
+        if all(isinstance(parse_value(x), int) for x in text.split(":")):
+            return [int(v) for v in values]
+        return values
+    values = [parse_value(v) for v in text.split(",") if v.strip()]
+    if not values:
+        raise CaseError("--param", text, "at least one value")
+    return values
+
+
+def parse_params(items: Iterable[str]) -> dict[str, list[Any]]:
+    """``["sweep_deg=0,-15,-30", ...]`` -> ``{"sweep_deg": [0, -15, -30]}``."""
+    params: dict[str, list[Any]] = {}
+    for item in items:
+        if "=" not in item:
+            raise CaseError("--param", item, "name=v1,v2,...")
+        name, text = item.split("=", 1)
+        name = name.strip()
+        if name in params:
+            raise CaseError("--param", name, "each parameter once")
+        params[name] = parse_values(text)
+    return params
+
+
+def _plain(value: Any) -> Any:
+    """JSON-ready copy: numpy arrays to lists, numpy scalars to Python numbers."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """What a sweep computes: the case, its fixed overrides, the analysis and its options."""
+
+    case: str
+    analysis: str
+    sets: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def point_key(self, point: Mapping[str, Any]) -> str:
+        """A stable hash of the spec and the point's parameter values (file name of the point)."""
+        blob = json.dumps(
+            {
+                "case": self.case,
+                "analysis": self.analysis,
+                "sets": _plain(dict(self.sets)),
+                "options": _plain(dict(self.options)),
+                "point": _plain(dict(point)),
+            },
+            sort_keys=True,
+        )
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def to_dict(self) -> dict[str, Any]:
+        return _plain(dataclasses.asdict(self))
+
+
+def grid_points(params: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
+    """The cartesian product of the swept values, first parameter slowest."""
+    names = list(params)
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*params.values())]
+
+
+def atomic_write_text(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file in the same directory and a rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def point_path(out: Path, key: str) -> Path:
+    return out / POINTS_DIR / f"{key}.json"
+
+
+def read_point(path: Path) -> dict[str, Any] | None:
+    """A point record, or None if the file is missing or not a complete point record."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(record, dict) or record.get("format") != POINT_FORMAT:
+        return None
+    return record
+
+
+def write_point(out: Path, record: Mapping[str, Any]) -> Path:
+    """Store a point record atomically as ``DIR/points/<key>.json``."""
+    return atomic_write_text(point_path(out, record["key"]), json.dumps(_plain(record), indent=1))
+
+
+# --------------------------------------------------------------------------------------------
+# one point (runs on a worker)
+
+
+def _record(key: str, point: Mapping[str, Any], status: str, **extra: Any) -> dict[str, Any]:
+    rec = {
+        "format": POINT_FORMAT,
+        "format_version": POINT_FORMAT_VERSION,
+        "key": key,
+        "parameters": dict(point),
+        "status": status,
+        "result": {},
+        "error": None,
+        "traceback": None,
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+        "finished_utc": datetime.now(UTC).isoformat(timespec="milliseconds"),
+    }
+    rec.update(extra)
+    return rec
+
+
+def run_point(
+    spec: SweepSpec, analysis: Analysis, point: Mapping[str, Any], key: str
+) -> dict[str, Any]:
+    """Build the point's aircraft and run the analysis; a flexwing error (bad parameter, solver
+    that does not converge) is returned as a failed record. Other exceptions propagate, so that
+    Dask retries the task."""
+    from flexwing.cases import get_case
+
+    t0 = time.perf_counter()
+    try:
+        aircraft = get_case(spec.case, {**dict(spec.sets), **dict(point)})
+        result = dict(analysis(aircraft, spec.options))
+    except FlexwingError as exc:
+        return _record(
+            key,
+            point,
+            "failed",
+            error=f"{type(exc).__name__}: {exc}",
+            traceback=traceback.format_exc(),
+            elapsed_s=time.perf_counter() - t0,
+        )
+    return _record(key, point, "done", result=_plain(result), elapsed_s=time.perf_counter() - t0)
+
+
+def failed_record(key: str, point: Mapping[str, Any], exc: BaseException) -> dict[str, Any]:
+    """The record of a task that raised (after Dask's retries) or whose workers died."""
+    tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+    return _record(key, point, "failed", error=f"{type(exc).__name__}: {exc}", traceback=tb)
+
+
+# --------------------------------------------------------------------------------------------
+# gathering
+
+
+def _dims_of(analysis: Analysis, name: str, ndim: int) -> tuple[str, ...]:
+    dims = tuple(analysis.dims.get(name, ()))[:ndim]
+    return dims + tuple(f"{name}_dim{i}" for i in range(len(dims), ndim))
+
+
+def _pad(arr: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    out = np.full(shape, np.nan)
+    out[tuple(slice(0, n) for n in arr.shape)] = arr
+    return out
+
+
+def _output_kinds(records: Sequence[Mapping[str, Any] | None]) -> dict[str, Any]:
+    """For every output name: "str", or the largest array shape over the points (() scalar)."""
+    kinds: dict[str, Any] = {}
+    for rec in records:
+        if not rec or rec["status"] != "done":
+            continue
+        for name, value in rec["result"].items():
+            if isinstance(value, str):
+                kinds[name] = "str"
+                continue
+            shape = np.shape(value)
+            old = kinds.get(name, shape)
+            if old == "str" or len(old) != len(shape):
+                kinds[name] = old
+                continue
+            kinds[name] = tuple(max(a, b) for a, b in zip(old, shape, strict=True))
+    return kinds
+
+
+def _numeric(value: Any) -> np.ndarray:
+    arr = np.asarray(value, dtype=float) if value is not None else np.asarray(math.nan)
+    return arr
+
+
+def gather_dataset(
+    spec: SweepSpec,
+    analysis: Analysis,
+    params: Mapping[str, Sequence[Any]],
+    records: Sequence[Mapping[str, Any] | None],
+) -> Any:
+    """One :class:`xarray.Dataset`: every output over the swept parameters (NaN or "" where a
+    point failed or is missing), ``status`` ("done", "failed", "missing") and ``error``."""
+    import xarray as xr
+
+    names = list(params)
+    grid_shape = tuple(len(v) for v in params.values())
+    kinds = _output_kinds(records)
+    data_vars: dict[str, Any] = {}
+    for name, kind in kinds.items():
+        if kind == "str":
+            arr = np.full(len(records), "", dtype=object)
+            for i, rec in enumerate(records):
+                if rec and rec["status"] == "done":
+                    arr[i] = str(rec["result"].get(name, ""))
+            data_vars[name] = (names, arr.reshape(grid_shape))
+            continue
+        arr = np.full((len(records), *kind), np.nan)
+        for i, rec in enumerate(records):
+            if rec and rec["status"] == "done" and name in rec["result"]:
+                arr[i] = _pad(_numeric(rec["result"][name]), kind)
+        dims = names + list(_dims_of(analysis, name, len(kind)))
+        data_vars[name] = (dims, arr.reshape(grid_shape + kind))
+    status = np.array([rec["status"] if rec else "missing" for rec in records], dtype=object)
+    errors = np.array([(rec or {}).get("error") or "" for rec in records], dtype=object)
+    data_vars["status"] = (names, status.reshape(grid_shape))
+    data_vars["error"] = (names, errors.reshape(grid_shape))
+    coords = {k: np.asarray(v) for k, v in params.items()}
+    import flexwing
+
+    attrs = {
+        "title": f"flexwing sweep: {spec.analysis} of {spec.case}",
+        "case": spec.case,
+        "analysis": spec.analysis,
+        "sets": json.dumps(_plain(dict(spec.sets))),
+        "options": json.dumps(_plain(dict(spec.options))),
+        "flexwing_version": flexwing.__version__,
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+    return xr.Dataset(data_vars, coords=coords, attrs=attrs)
+
+
+def write_netcdf(dataset: Any, path: Path) -> Path:
+    """Write the dataset as NetCDF-4 (h5netcdf engine) atomically."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        ds = dataset.copy()
+        for name in list(ds.data_vars) + list(ds.coords):
+            if ds[name].dtype == object:
+                ds[name] = ds[name].astype(str)
+        ds.to_netcdf(tmp, engine="h5netcdf", invalid_netcdf=False)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_sweep(out: str | os.PathLike) -> Any:
+    """The gathered dataset of a sweep directory (``DIR/sweep.nc``), loaded into memory."""
+    import xarray as xr
+
+    with xr.open_dataset(Path(out) / "sweep.nc", engine="h5netcdf") as ds:
+        return ds.load()
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.10g}"
+    return str(value)
+
+
+def write_summary_csv(
+    path: Path, params: Mapping[str, Sequence[Any]], records: Sequence[Mapping[str, Any] | None]
+) -> Path:
+    """One row per point: the swept values, status, every scalar output, the error message."""
+    points = grid_points(params)
+    scalars: list[str] = []
+    for rec in records:
+        for name, value in ((rec or {}).get("result") or {}).items():
+            if np.ndim(value) == 0 and name not in scalars:
+                scalars.append(name)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow([*params, "status", *scalars, "error"])
+    for point, rec in zip(points, records, strict=True):
+        rec = rec or {"status": "missing", "result": {}, "error": ""}
+        result = rec.get("result") or {}
+        row = [_cell(point[k]) for k in params] + [rec["status"]]
+        row += [_cell(result[s]) if s in result else "" for s in scalars]
+        row.append((rec.get("error") or "").replace("\n", " "))
+        writer.writerow(row)
+    return atomic_write_text(path, buf.getvalue())
+
+
+def plot_sweep(dataset: Any, variable: str, path: Path) -> Path | None:
+    """``variable`` against the first swept parameter, one line per combination of the others."""
+    from flexwing.plot.style import new_figure, save, style
+
+    if variable not in dataset or dataset[variable].dtype.kind not in "f":
+        return None
+    dims = [str(d) for d in dataset["status"].dims]
+    da = dataset[variable]
+    extra = [d for d in da.dims if d not in dims]
+    if extra:  # an array output: plot its first entry
+        da = da.isel({d: 0 for d in extra})
+    x = dims[0]
+    with style():
+        fig = new_figure(5.0, 3.4)
+        ax = fig.add_subplot()
+        others = dims[1:]
+        combos = itertools.product(*(range(dataset.sizes[d]) for d in others))
+        for combo in combos:
+            sel = dict(zip(others, combo, strict=True))
+            line = da.isel(sel)
+            label = ", ".join(f"{d} = {dataset[d].values[i]}" for d, i in sel.items())
+            ax.plot(dataset[x].values, line.values, "o-", label=label or None)
+        ax.set_xlabel(x)
+        ax.set_ylabel(variable)
+        ax.set_title(dataset.attrs.get("title", ""))
+        if others:
+            ax.legend()
+        return save(fig, path)
+
+
+# --------------------------------------------------------------------------------------------
+# running
+
+
+@dataclass
+class SweepResult:
+    """A finished sweep: the gathered dataset, the point records in grid order, counts and the
+    files written. ``n_computed`` counts the points computed by this run (not reused)."""
+
+    dataset: Any
+    records: list[dict[str, Any]]
+    parameters: dict[str, list[Any]]
+    n_points: int
+    n_computed: int
+    n_reused: int
+    n_failed: int
+    files: list[Path]
+    elapsed_s: float
+
+    @property
+    def failed(self) -> list[dict[str, Any]]:
+        return [r for r in self.records if r["status"] != "done"]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "n_points": self.n_points,
+            "n_computed": self.n_computed,
+            "n_reused": self.n_reused,
+            "n_failed": self.n_failed,
+            "elapsed_s": self.elapsed_s,
+            "parameters": _plain(self.parameters),
+            "failed": [{"parameters": r["parameters"], "error": r["error"]} for r in self.failed],
+            "files": [str(f) for f in self.files],
+        }
+
+
+class _Progress:
+    """A rich progress bar over points on stderr (or nothing)."""
+
+    def __init__(self, enabled: bool, total: int, done: int, title: str):
+        self.bar = None
+        if enabled:
+            from rich.console import Console
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self.bar = Progress(
+                TextColumn("[bold]{task.description}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                TimeRemainingColumn(),
+                TextColumn("{task.fields[failed]} failed"),
+                console=Console(stderr=True),
+            )
+            self.task = self.bar.add_task(title, total=total, completed=done, failed=0)
+
+    def __enter__(self) -> _Progress:
+        if self.bar is not None:
+            self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+    def advance(self, failed: int) -> None:
+        if self.bar is not None:
+            self.bar.update(self.task, advance=1, failed=failed)
+
+
+def _local_cluster(n_workers: int) -> Any:
+    from dask.distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",  # no fixed port: several clusters may run side by side
+        silence_logs=40,  # logging.ERROR: a killed worker is reported in the point, not as noise
+    )
+
+
+def _run_inline(
+    todo: list[tuple[str, dict[str, Any]]], spec: SweepSpec, analysis: Analysis
+) -> Iterator[dict[str, Any]]:
+    for key, point in todo:
+        try:
+            yield run_point(spec, analysis, point, key)
+        except Exception as exc:  # noqa: BLE001 - recorded, the others go on
+            yield failed_record(key, point, exc)
+
+
+def _run_dask(
+    todo: list[tuple[str, dict[str, Any]]],
+    spec: SweepSpec,
+    analysis: Analysis,
+    scheduler: str | None,
+    n_workers: int,
+    retries: int,
+) -> Iterator[dict[str, Any]]:
+    from dask.distributed import Client, as_completed
+
+    cluster = _local_cluster(n_workers) if scheduler is None else None
+    client = Client(cluster if cluster is not None else scheduler)
+    try:
+        futures = {}
+        for key, point in todo:
+            fut = client.submit(
+                run_point,
+                spec,
+                analysis,
+                point,
+                key,
+                key=f"flexwing-sweep-{key}",
+                retries=retries,
+                pure=False,
+            )
+            futures[fut] = (key, point)
+        for fut in as_completed(futures):
+            key, point = futures[fut]
+            if fut.status == "finished":
+                yield fut.result()
+            else:
+                yield failed_record(key, point, fut.exception())
+            fut.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _validate_names(case: str, params: Mapping[str, Sequence[Any]], sets: Mapping) -> None:
+    from flexwing.cases import BUILTIN, builtin_parameters
+
+    if not params:
+        raise CaseError("--param", None, "at least one swept parameter name=v1,v2,...")
+    for name, values in params.items():
+        if len(values) == 0:
+            raise CaseError(f"--param {name}", [], "at least one value")
+        if len({json.dumps(_plain(v)) for v in values}) != len(values):
+            raise CaseError(f"--param {name}", list(values), "distinct values")
+    clash = sorted(set(params) & set(sets))
+    if clash:
+        raise CaseError("--set", clash, "parameters that are not also swept")
+    if case in BUILTIN:
+        known = builtin_parameters(case)
+        for name in [*params, *sets]:
+            if name not in known:
+                raise CaseError(f"{case} parameter", name, f"one of {', '.join(sorted(known))}")
+
+
+def run_sweep(
+    case: str,
+    analysis: str | Analysis | AnalysisFunction,
+    params: Mapping[str, Sequence[Any]],
+    out: str | os.PathLike,
+    *,
+    sets: Mapping[str, Any] | None = None,
+    options: Mapping[str, Any] | None = None,
+    scheduler: str | None = None,
+    n_workers: int = 2,
+    retries: int = 2,
+    retry_failed: bool = True,
+    plot: str | None = None,
+    progress: bool = False,
+) -> SweepResult:
+    """Run ``analysis`` over the cartesian product of ``params`` (case parameter -> values).
+
+    ``scheduler``: None for a new LocalCluster of ``n_workers`` processes (one thread each), a
+    ``dask.distributed`` scheduler address (``tcp://host:8786``) for an existing cluster, or
+    ``"inline"`` to run in this process. Points already done in ``out`` are reused; failed
+    ones are computed again unless ``retry_failed`` is False. Writes ``out/points/*.json``,
+    ``out/sweep.nc``, ``out/summary.csv``, ``out/sweep.png`` and ``out/sweep.json``.
+    """
+    t0 = time.perf_counter()
+    entry = get_analysis(analysis)
+    sets = dict(sets or {})
+    params = {k: list(v) for k, v in params.items()}
+    _validate_names(case, params, sets)
+    if n_workers < 1:
+        raise CaseError("--workers", n_workers, "an integer >= 1")
+    spec = SweepSpec(case, entry.name, sets, dict(options or {}))
+    out_dir = Path(out)
+    (out_dir / POINTS_DIR).mkdir(parents=True, exist_ok=True)
+    points = grid_points(params)
+    keys = [spec.point_key(p) for p in points]
+    records: dict[str, dict[str, Any]] = {}
+    for key in keys:
+        rec = read_point(point_path(out_dir, key))
+        if rec and (rec["status"] == "done" or not retry_failed):
+            records[key] = rec
+    todo = [(k, p) for k, p in zip(keys, points, strict=True) if k not in records]
+    n_reused = len(keys) - len(todo)
+    n_failed = sum(r["status"] != "done" for r in records.values())
+    if todo:
+        if scheduler == INLINE:
+            stream = _run_inline(todo, spec, entry)
+        else:
+            stream = _run_dask(todo, spec, entry, scheduler, n_workers, retries)
+        title = f"sweep {entry.name} of {case}"
+        with _Progress(progress, len(keys), n_reused, title) as bar:
+            for rec in stream:
+                write_point(out_dir, rec)
+                records[rec["key"]] = rec
+                n_failed += rec["status"] != "done"
+                bar.advance(n_failed)
+    ordered = [records[k] for k in keys]
+    return _finish(spec, entry, params, ordered, out_dir, plot, len(todo), n_reused, t0)
+
+
+def _finish(
+    spec: SweepSpec,
+    entry: Analysis,
+    params: dict[str, list[Any]],
+    records: list[dict[str, Any]],
+    out_dir: Path,
+    plot: str | None,
+    n_computed: int,
+    n_reused: int,
+    t0: float,
+) -> SweepResult:
+    ds = gather_dataset(spec, entry, params, records)
+    files = [write_netcdf(ds, out_dir / "sweep.nc")]
+    files.append(write_summary_csv(out_dir / "summary.csv", params, records))
+    variable = plot or entry.plot or next(iter(_output_kinds(records)), None)
+    if variable is not None:
+        fig = plot_sweep(ds, variable, out_dir / "sweep.png")
+        if fig is not None:
+            files.append(fig)
+    result = SweepResult(
+        dataset=ds,
+        records=records,
+        parameters=params,
+        n_points=len(records),
+        n_computed=n_computed,
+        n_reused=n_reused,
+        n_failed=sum(r["status"] != "done" for r in records),
+        files=files,
+        elapsed_s=time.perf_counter() - t0,
+    )
+    meta = {"spec": spec.to_dict(), "parameters": _plain(params), "last_run": result.to_dict()}
+    meta["last_run"]["files"].append(str(out_dir / "sweep.json"))
+    files.append(atomic_write_text(out_dir / "sweep.json", json.dumps(meta, indent=2)))
+    return result
+
+
+__all__ = [
+    "ANALYSES",
+    "Analysis",
+    "SweepResult",
+    "SweepSpec",
+    "flatten_scalars",
+    "from_result",
+    "gather_dataset",
+    "get_analysis",
+    "grid_points",
+    "load_sweep",
+    "parse_params",
+    "register_analysis",
+    "run_point",
+    "run_sweep",
+]

@@ -1,0 +1,237 @@
+"""Parametric sweeps on Dask: same numbers as single runs, worker death, resume, failed points.
+
+One LocalCluster of two worker processes is shared by the module (through its scheduler
+address, the "existing cluster" path); the CLI test starts its own local cluster.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("dask.distributed")
+pytest.importorskip("xarray")
+pytest.importorskip("h5netcdf")
+
+import cloudpickle  # noqa: E402
+from click.testing import CliRunner  # noqa: E402
+from dask.distributed import LocalCluster  # noqa: E402
+
+from flexwing.analysis.mass import mass_properties  # noqa: E402
+from flexwing.cases import get_case  # noqa: E402
+from flexwing.cli_sweep import sweep as sweep_command  # noqa: E402
+from flexwing.structure.modal import modal_analysis  # noqa: E402
+from flexwing.sweep import (  # noqa: E402
+    Analysis,
+    load_sweep,
+    modes_analysis,
+    parse_params,
+    point_path,
+    read_point,
+    run_sweep,
+)
+
+# the test's own analyses are shipped to the workers by value (the test module is not
+# importable there)
+cloudpickle.register_pickle_by_value(sys.modules[__name__])
+
+RD_SMALL = {"n_elements": 8}
+SWEEPS = [0, -15, -30]
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    cluster = LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+    )
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
+def _counting_modes(aircraft, options):
+    """modes, appending one line per computation to options['counter']."""
+    with open(options["counter"], "a") as fh:
+        fh.write(f"{aircraft.parameters['sweep_deg']}\n")
+    return modes_analysis(aircraft, {})
+
+
+def _dying_modes(aircraft, options):
+    """modes, but the worker process dies on its first attempt at sweep_deg = -15."""
+    marker = Path(options["marker"])
+    if aircraft.parameters["sweep_deg"] == -15 and not marker.exists():
+        marker.write_text(str(os.getpid()))
+        os._exit(1)
+    with open(options["counter"], "a") as fh:
+        fh.write(f"{aircraft.parameters['sweep_deg']} {os.getpid()}\n")
+    return modes_analysis(aircraft, {})
+
+
+def test_modes_sweep_equals_single_runs(tmp_path, scheduler):
+    r = run_sweep(
+        "ricketts-doggett",
+        "modes",
+        {"sweep_deg": SWEEPS},
+        tmp_path,
+        sets=RD_SMALL,
+        scheduler=scheduler,
+    )
+    assert (r.n_points, r.n_computed, r.n_failed) == (3, 3, 0)
+    ds = load_sweep(tmp_path)
+    assert list(ds["sweep_deg"].values) == SWEEPS
+    for s in SWEEPS:
+        wing = get_case("ricketts-doggett", {**RD_SMALL, "sweep_deg": s})
+        f = modal_analysis(wing.structure, n_modes=6).elastic_frequencies_hz
+        np.testing.assert_allclose(ds["frequency_hz"].sel(sweep_deg=s).values, f, rtol=1e-12)
+        assert ds["frequency_1_hz"].sel(sweep_deg=s).item() == pytest.approx(f[0], rel=1e-12)
+    # forward sweep lowers the first (bending) frequency of this wing
+    assert np.all(np.diff(ds["frequency_1_hz"].values) < 0)
+    for name in ("sweep.nc", "summary.csv", "sweep.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert (tmp_path / "sweep.png").stat().st_size > 10_000
+    lines = (tmp_path / "summary.csv").read_text().splitlines()
+    assert lines[0].startswith("sweep_deg,status,frequency_1_hz") and len(lines) == 4
+
+
+def test_sfw_mass_sweep_equals_single_runs(tmp_path, scheduler):
+    fractions = [0.1, 0.2, 0.3]
+    r = run_sweep("sfw", "mass", {"mass_span_fraction": fractions}, tmp_path, scheduler=scheduler)
+    assert r.n_failed == 0
+    ds = r.dataset
+    for x in fractions:
+        p = mass_properties(get_case("sfw", {"mass_span_fraction": x})).to_dict()
+        row = ds.sel(mass_span_fraction=x)
+        assert row["mass_kg"].item() == pytest.approx(p["mass_kg"], rel=1e-12)
+        assert row["I_roll_kgm2"].item() == pytest.approx(p["I_roll_kgm2"], rel=1e-12)
+        assert row["cg_x_A_m"].item() == pytest.approx(p["cg_A_m"][0], rel=1e-12)
+    # the lumped masses move outboard: the roll inertia grows, the mass does not change
+    assert np.all(np.diff(ds["I_roll_kgm2"].values) > 0)
+    assert np.ptp(ds["mass_kg"].values) < 1e-9 * ds["mass_kg"].values[0]
+
+
+def test_killed_worker_is_retried_and_no_point_is_lost(tmp_path, scheduler):
+    marker, counter = tmp_path / "died", tmp_path / "counter"
+    analysis = Analysis("dying-modes", _dying_modes, {"frequency_hz": ("mode",)})
+    opts = {"marker": str(marker), "counter": str(counter)}
+    out = tmp_path / "out"
+    r = run_sweep(
+        "ricketts-doggett",
+        analysis,
+        {"sweep_deg": SWEEPS},
+        out,
+        sets=RD_SMALL,
+        options=opts,
+        scheduler=scheduler,
+    )
+    assert marker.exists(), "the worker did not die: the test tested nothing"
+    assert r.n_failed == 0 and all(rec["status"] == "done" for rec in r.records)
+    died_pid = int(marker.read_text())
+    runs = [line.split() for line in counter.read_text().splitlines()]
+    assert sorted(float(s) for s, _ in runs) == sorted(SWEEPS)  # each point exactly once
+    rec = next(rec for rec in r.records if rec["parameters"]["sweep_deg"] == -15)
+    assert not rec["worker"].endswith(f":{died_pid}")
+    ref = modes_analysis(get_case("ricketts-doggett", {**RD_SMALL, "sweep_deg": -15}), {})
+    assert rec["result"]["frequency_1_hz"] == pytest.approx(ref["frequency_1_hz"], rel=1e-12)
+
+
+def test_rerun_of_interrupted_sweep_computes_only_missing_points(tmp_path, scheduler):
+    counter = tmp_path / "counter"
+    analysis = Analysis("counting-modes", _counting_modes, {"frequency_hz": ("mode",)})
+    kwargs = dict(
+        sets=RD_SMALL, options={"counter": str(counter)}, scheduler=scheduler, progress=False
+    )
+    out = tmp_path / "out"
+    first = run_sweep("ricketts-doggett", analysis, {"sweep_deg": SWEEPS}, out, **kwargs)
+    assert first.n_computed == 3 and len(counter.read_text().splitlines()) == 3
+    # interrupt: one point never finished, another was being written (a stray temp file and a
+    # truncated record do not count as done)
+    keys = [rec["key"] for rec in first.records]
+    point_path(out, keys[1]).unlink()
+    truncated = point_path(out, keys[2])
+    truncated.write_text(truncated.read_text()[:40])
+    (out / "points" / f".{keys[0]}.json.x.tmp").write_text("{")
+    kept = point_path(out, keys[0]).stat().st_mtime_ns
+    counter.write_text("")
+    second = run_sweep("ricketts-doggett", analysis, {"sweep_deg": SWEEPS}, out, **kwargs)
+    assert (second.n_computed, second.n_reused) == (2, 1)
+    assert sorted(float(x) for x in counter.read_text().split()) == [-30.0, -15.0]
+    assert point_path(out, keys[0]).stat().st_mtime_ns == kept
+    np.testing.assert_array_equal(
+        second.dataset["frequency_hz"].values, first.dataset["frequency_hz"].values
+    )
+    counter.write_text("")
+    third = run_sweep("ricketts-doggett", analysis, {"sweep_deg": SWEEPS}, out, **kwargs)
+    assert third.n_computed == 0 and counter.read_text() == ""
+    # a larger grid reuses the points it shares with the old one
+    bigger = run_sweep("ricketts-doggett", analysis, {"sweep_deg": [*SWEEPS, -45]}, out, **kwargs)
+    assert (bigger.n_computed, bigger.n_reused) == (1, 3)
+
+
+def test_failing_point_is_recorded_and_the_others_complete(tmp_path, scheduler):
+    r = run_sweep(
+        "ricketts-doggett",
+        "modes",
+        {"sweep_deg": [0, -75, -30]},
+        tmp_path,
+        sets=RD_SMALL,
+        scheduler=scheduler,
+    )
+    assert r.n_failed == 1 and r.n_computed == 3
+    bad = r.records[1]
+    assert bad["status"] == "failed" and "sweep_deg" in bad["error"]
+    assert "[-60, 60]" in bad["error"] and "CaseError" in bad["traceback"]
+    assert [rec["status"] for rec in r.records] == ["done", "failed", "done"]
+    ds = load_sweep(tmp_path)
+    assert np.isnan(ds["frequency_1_hz"].sel(sweep_deg=-75).item())
+    assert ds["status"].sel(sweep_deg=-75).item() == "failed"
+    assert "[-60, 60]" in ds["error"].sel(sweep_deg=-75).item()
+    assert read_point(point_path(tmp_path, bad["key"]))["status"] == "failed"
+    assert "failed" in (tmp_path / "summary.csv").read_text()
+
+
+def test_two_parameter_grid_inline(tmp_path):
+    params = parse_params(["sweep_deg=0,-30", "n_elements=4:8:4"])
+    assert params == {"sweep_deg": [0, -30], "n_elements": [4, 8]}
+    assert parse_params(["rho=0.5:1.0:0.25"])["rho"] == [0.5, 0.75, 1.0]
+    r = run_sweep(
+        "ricketts-doggett", "modes", params, tmp_path, scheduler="inline", options={"n_modes": 3}
+    )
+    ds = r.dataset
+    assert ds["frequency_hz"].dims == ("sweep_deg", "n_elements", "mode")
+    assert ds["frequency_hz"].shape == (2, 2, 3)
+    wing = get_case("ricketts-doggett", {"sweep_deg": -30, "n_elements": 4})
+    f = modal_analysis(wing.structure, n_modes=3)
+    assert ds["frequency_1_hz"].sel(sweep_deg=-30, n_elements=4).item() == pytest.approx(
+        f.elastic_frequencies_hz[0], rel=1e-12
+    )
+
+
+def test_bad_commands_fail_before_any_work(tmp_path):
+    from flexwing.errors import CaseError
+
+    with pytest.raises(CaseError, match="one of"):
+        run_sweep("ricketts-doggett", "nope", {"sweep_deg": [0]}, tmp_path, scheduler="inline")
+    with pytest.raises(CaseError, match="ricketts-doggett parameter"):
+        run_sweep("ricketts-doggett", "modes", {"sweeep": [0]}, tmp_path, scheduler="inline")
+    r = CliRunner().invoke(
+        sweep_command,
+        ["ricketts-doggett", "--analysis", "modes", "--param", "x", "--out", str(tmp_path)],
+    )
+    assert r.exit_code == 2 and "name=v1,v2" in r.output
+
+
+def test_cli_local_cluster(tmp_path):
+    args = ["sfw", "--analysis", "mass", "--param", "mass_span_fraction=0.1,0.2"]
+    args += ["--workers", "2", "--out", str(tmp_path), "--json"]
+    r = CliRunner().invoke(sweep_command, args)
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert data["n_points"] == 2 and data["n_failed"] == 0
+    again = json.loads(CliRunner().invoke(sweep_command, args).output)
+    assert again["n_computed"] == 0 and again["n_reused"] == 2
