@@ -232,7 +232,10 @@ def flutter_analysis(
     t2 = time.perf_counter()
     inst = find_instabilities(model, speeds, hist, rho)
     V_D, q_D = divergence_speed(model, rho)
-    if np.isfinite(V_D) and speeds[0] <= V_D <= speeds[-1]:
+    tracked = [i for i in inst if i.kind == "divergence" and abs(i.speed_ms / V_D - 1) < 1e-3]
+    for i in tracked:
+        i.mechanism += " (z = 1: K - rho V^2 H(1) singular)"
+    if np.isfinite(V_D) and speeds[0] <= V_D <= speeds[-1] and not tracked:
         mech = "static divergence (K - rho V^2 H(1) singular)"
         inst.append(Instability(-1, V_D, 0.0, None, 0.0, V_D, mech, {}, "divergence"))
         inst.sort(key=lambda x: x.speed_ms)

@@ -55,13 +55,10 @@ def solve_root(
     lam = complex(lam0)
     scale = max(abs(lam), 1.0)
 
-    def T(l):
-        return model.dynamic_matrix(np.exp(l * dt), V, rho)
-
     for it in range(1, max_iter + 1):
-        Tl = T(lam)
         h = 1e-6 * scale
-        dT = (T(lam + h) - T(lam - h)) / (2 * h)
+        Tl, Tp, Tm = model.dynamic_matrices(np.exp(np.array([lam, lam + h, lam - h]) * dt), V, rho)
+        dT = (Tp - Tm) / (2 * h)
         J = np.zeros((n + 1, n + 1), dtype=complex)
         J[:n, :n] = Tl
         J[:n, n] = dT @ v

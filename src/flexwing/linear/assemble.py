@@ -117,12 +117,27 @@ class CoupledModel:
         zd = z ** -np.arange(1.0, self.pre["D_all"].shape[0] + 1)
         return self._transfer(zd, rt, g)
 
-    def _transfer(self, zd: NDArray, rt: complex, g: complex) -> NDArray:
+    def aero_transfer_many(self, zs: NDArray) -> list[NDArray]:
+        """H(z) at several z with one pass over the delay tensors (a real (2 nz, K) product)."""
+        zs = np.atleast_1d(np.asarray(zs, dtype=complex))
+        K = self.pre["D_all"].shape[0]
+        zd = zs[:, None] ** -np.arange(1.0, K + 1)[None, :]
+        both = np.concatenate([zd.real, zd.imag]) @ self.pre["D_all"]
+        flats = both[: len(zs)] + 1j * both[len(zs) :]
+        out = []
+        for z, flat in zip(zs, flats, strict=True):
+            p, s = newmark_pz(z, self.alpha)
+            g = gamma_dot_filter(z, self.uvlm.gamma_dot_order) / self.ds
+            out.append(self._transfer(None, p / (self.ds * s), g, flat))
+        return out
+
+    def _transfer(self, zd: NDArray | None, rt: complex, g: complex, flat=None) -> NDArray:
         """H from the wake delays z^-d (d = 1..K), qd / (V q) = rt and Gamma_dot / (V Gamma) = g:
         the wake sums are contractions of the delay-grouped tensors over d."""
         pr = self.pre
-        D = pr["D_all"]  # (K, cols) real: one BLAS product per part of z^-d
-        flat = zd.real @ D + 1j * (zd.imag @ D)
+        if flat is None:
+            D = pr["D_all"]  # (K, cols) real: one BLAS product per part of z^-d
+            flat = zd.real @ D + 1j * (zd.imag @ D)
         n, nt = self.n, len(self.uvlm.te)
         a, b, c = nt * nt, nt * nt + n * nt, nt * nt + 2 * n * nt
         PY = flat[:a].reshape(nt, nt)  # P A^-1 U(z)
@@ -139,6 +154,13 @@ class CoupledModel:
         r = V / self.ds
         b = self.beam
         return b.M * (r * r / s) + b.C * (r * p / s) + b.K
+
+    def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> list[NDArray]:
+        """T(z) at several z (one pass over the wake tensors)."""
+        Hs = self.aero_transfer_many(zs)
+        return [
+            self.structural_operator(z, V) - rho * V * V * H for z, H in zip(zs, Hs, strict=True)
+        ]
 
     def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
         """T(z) = S(z) - rho V^2 H(z); its roots are eigenvalues of the full discrete model."""
