@@ -10,9 +10,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from flexwing.aero.lattice import moved, rectangular_wing
+from flexwing.aero.lattice import aircraft_grids, moved, rectangular_wing
 from flexwing.aero.unsteady import UVLM, UVLMOptions
+from flexwing.cases import ricketts_doggett
+from flexwing.linear.assemble import coupling_matrices
 from flexwing.linear.uvlm import gamma_dot_filter, linear_uvlm
+from flexwing.structure.assembly import reference_state
+from flexwing.structure.modal import modal_analysis
+from flexwing.structure.rotations import crv_to_rot
 
 V, CHORD = 10.0, 1.0
 
@@ -65,3 +70,51 @@ def test_gamma_dot_filter_is_backward_difference():
     z = np.exp(0.1j)
     assert np.isclose(gamma_dot_filter(z, 1), 1 - 1 / z)
     assert np.isclose(gamma_dot_filter(z, 2), (3 - 4 / z + 1 / z**2) / 2)
+
+
+def _modal_motion_error(sweep: float, mode: int, V: float = 60.0) -> float:
+    """Peak lift difference (relative) between the linear and nonlinear UVLM for a small motion
+    amp sin(omega t) of vibration mode ``mode`` of the Ricketts & Doggett wing (mirrored)."""
+    ac = ricketts_doggett(sweep, n_elements=8, m_chordwise=4)
+    res = modal_analysis(ac.structure, n_modes=3)
+    phi = res.shapes[:, mode].reshape(-1, 6)
+    phi = phi / max(np.abs(phi[:, :3]).max(), 0.5 * 0.127 * np.abs(phi[:, 3:]).max())
+    g0 = aircraft_grids(ac)
+
+    def flow(p, t):
+        return np.broadcast_to(np.array([V, 0.0, 0.0]), np.shape(p)).copy()
+
+    uv = UVLM(g0, flow, options=UVLMOptions(rho=1.0, wake_length_chords=4.0))
+    lin = linear_uvlm(g0, wake_chords=4.0)
+    Z, _ = coupling_matrices(ac, reference_state(ac.structure), phi.reshape(-1, 1), lin)
+    p0 = ac.structure.node_pos_A
+    amp, om, ramp_t = 1e-4, res.omega[mode], 20 * uv.dt
+
+    def q_of(t):
+        return amp * np.sin(om * t) * np.sin(min(t / ramp_t, 1.0) * np.pi / 2) ** 2
+
+    st = uv.initial_state("rest")
+    fz, dz, dzd = [], [], []
+    for k in range(1, 81):
+        t = k * uv.dt
+        q, qd = q_of(t), (q_of(t + 1e-9) - q_of(t)) / 1e-9
+        grids = aircraft_grids(
+            ac, pos_A=p0 + q * phi[:, :3], R=crv_to_rot(q * phi[:, 3:]),
+            vel_A=qd * phi[:, :3], omega_A=qd * phi[:, 3:],
+        )  # fmt: skip
+        st, loads = uv.step(st, grids)
+        fz.append(loads.force_A[2])
+        dz.append(Z[:, 0] * q)
+        dzd.append(Z[:, 0] * qd)
+    f, _ = lin.simulate(V, 1.0, np.array(dz), np.array(dzd))
+    fz_lin = f.reshape(len(fz), -1, 3)[:, :, 2].sum(axis=1)
+    return float(np.max(np.abs(fz_lin - np.array(fz))) / np.max(np.abs(fz)))
+
+
+@pytest.mark.parametrize("sweep, mode", [(0.0, 2), (-20.0, 1)])
+def test_linear_uvlm_matches_nonlinear_modal_motion(sweep, mode):
+    """A small prescribed vibration-mode motion of the Ricketts & Doggett wing (1st torsion at
+    0 deg, 2nd bending at -20 deg; beam kinematics through the lattice generator for the
+    nonlinear run, Z = T_s Phi from the mapping for the linear one): total lift within 1 %
+    (issue 5)."""
+    assert _modal_motion_error(sweep, mode) < 0.01
