@@ -1,0 +1,680 @@
+"""Dynamic aeroelastic simulation: the nonlinear beam (Newmark on the rotation group) and the
+UVLM stepper marched together in time, frame A inertial (clamped, or free in A).
+
+One step t_k -> t_k+1 = t_k + dt, strongly coupled (block Gauss-Seidel sub-iterations):
+
+    F <- predictor of the lattice forces at k+1 (linear extrapolation of F_k-1, F_k)
+    repeat
+        (q, y, a)_k+1 = Newmark step of the beam under the transferred loads T_f(q) F
+        zeta_k+1, zeta_dot_k+1 = the lattice on the deformed, moving beam (coupling.mapping,
+                                 plus the hinge rates of moving control surfaces)
+        G, UVLM_k+1 = UVLM step from UVLM_k on that lattice at t_k+1 (sheds and convects wake)
+        r = G - F;  stop when |r| <= tol max(|G|, f_ref)
+        F <- F + omega r,   omega by Aitken's dynamic relaxation (Kuettler & Wall 2008)
+
+Weakly coupled: one pass with F = F_k (the loads lag one step). The transfer T_f is the
+conservative one of coupling.mapping (Eq. 2), evaluated at the trial beam state inside the
+Newton iterations (follower loads).
+
+Runs: histories are streamed to HDF5 (coupling.history), checkpoints hold everything needed to
+continue bit-for-bit (beam state, velocities, accelerations, UVLM state, load predictor,
+histories), written atomically every ``checkpoint_every`` steps, at the end, and on failure.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexwing.aero.forces import joukowski_loads, wind_axes
+from flexwing.aero.gust import Gust, free_stream, one_minus_cosine_gust, sharp_edged_gust
+from flexwing.aero.lattice import SurfaceGrid, aircraft_grids, moved
+from flexwing.aero.system import Wake, build_system
+from flexwing.aero.unsteady import UVLM, UVLMOptions, UVLMState
+from flexwing.coupling.mapping import SurfaceMap, aircraft_maps, grid_points, grid_velocities
+from flexwing.coupling.mapping import transfer_loads as _transfer_surface
+from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model.parts import Aircraft
+from flexwing.structure.assembly import (
+    BeamState,
+    free_dofs,
+    reference_state,
+    sectional_loads,
+)
+from flexwing.structure.dynamic import (
+    _advance,
+    _Problem,
+    _StepFailed,
+    initial_acceleration,
+    newmark_parameters,
+)
+from flexwing.structure.inertia import inertia_bodies
+
+FlowField = Callable[[NDArray, float], NDArray]
+PrescribedMotion = Callable[[float], tuple[BeamState, NDArray]]
+
+
+# ---------------------------------------------------------------------------------------------
+# inputs
+
+
+@dataclass(frozen=True)
+class GustSpec:
+    """A gust by name: ``kind`` '1-cos' (length L, m) or 'sharp', ``amplitude`` (m/s) along
+    ``direction_A``; the front at p . V/|V| = x0 at t = 0 (default: the most upstream point of
+    the lattice, so the gust reaches the leading edge at t = 0+)."""
+
+    kind: str
+    amplitude: float
+    length: float = 0.0
+    x0: float | None = None
+    direction_A: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def flow(self, V_inf_A: NDArray, grids: tuple[SurfaceGrid, ...]) -> Gust:
+        """The external flow (free stream plus this gust)."""
+        V = np.asarray(V_inf_A, float)
+        x0 = self.x0
+        if x0 is None:
+            x0 = min(float((g.zeta_A @ (V / np.linalg.norm(V))).min()) for g in grids)
+        if self.kind in ("1-cos", "1-cosine", "one_minus_cosine"):
+            return one_minus_cosine_gust(V, self.length, self.amplitude, self.direction_A, x0)
+        if self.kind in ("sharp", "sharp-edged"):
+            return sharp_edged_gust(V, self.amplitude, self.direction_A, x0)
+        raise CaseError("gust.kind", self.kind, "'1-cos' or 'sharp'")
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "amplitude": self.amplitude,
+            "length": self.length,
+            "x0": self.x0,
+            "direction_A": list(self.direction_A),
+        }
+
+
+def parse_gust(text: str) -> GustSpec:
+    """'1-cos:length=2,amplitude=0.5[,x0=-1]' or 'sharp:amplitude=0.1' -> GustSpec."""
+    kind, _, rest = text.partition(":")
+    keys: dict[str, float] = {}
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        k, sep, v = item.partition("=")
+        if not sep:
+            raise CaseError("--gust", text, "TYPE:key=value,... (e.g. 1-cos:length=2,amplitude=1)")
+        try:
+            keys[k.strip()] = float(v)
+        except ValueError:
+            raise CaseError(f"--gust {k.strip()}", v, "a number") from None
+    unknown = set(keys) - {"length", "amplitude", "x0"}
+    if unknown:
+        raise CaseError("--gust", sorted(unknown), "keys among length, amplitude, x0")
+    if "amplitude" not in keys:
+        raise CaseError("--gust", text, "an amplitude=... (m/s)")
+    kind = kind.strip().lower()
+    if kind in ("1-cos", "1-cosine") and keys.get("length", 0.0) <= 0:
+        raise CaseError("--gust length", keys.get("length"), "a gust length > 0 (m)")
+    return GustSpec(kind, keys["amplitude"], keys.get("length", 0.0), keys.get("x0"))
+
+
+# ---------------------------------------------------------------------------------------------
+# the result
+
+
+@dataclass
+class AeroelasticHistory:
+    """Time histories of a coupled run (SI, frame A; step 0 is the initial state).
+
+    ``monitors[name]`` (T, 3) nodal displacements; ``tip_displacement`` (T, 3) of the last node
+    of the first surface; ``root_loads_B`` (T, 6) sectional [N; M] of the root element, frame B;
+    ``CL`` (T,) on the reference area (mirror images excluded, as in the steady VLM);
+    ``force_A``, ``moment_A`` (T, 3) aerodynamic totals; per step ``subiterations``, the final
+    ``coupling_residual`` (relative load change) and ``newton_iterations``.
+    """
+
+    time_s: NDArray[np.float64]
+    monitors: dict[str, NDArray[np.float64]]
+    tip_displacement: NDArray[np.float64]
+    root_loads_B: NDArray[np.float64]
+    CL: NDArray[np.float64]
+    force_A: NDArray[np.float64]
+    moment_A: NDArray[np.float64]
+    subiterations: NDArray[np.int64]
+    coupling_residual: NDArray[np.float64]
+    newton_iterations: NDArray[np.int64]
+    final_state: BeamState
+    final_velocity: NDArray[np.float64]
+    final_uvlm: UVLMState | None = field(default=None, repr=False)
+    dt: float = 0.0
+    speed: float = 0.0
+    coupling: str = "strong"
+    converged: bool = True
+    message: str = ""
+    files: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self, names: Mapping[str, str] | None = None) -> dict:
+        """JSON-ready: "time_s" and one list of [x, y, z] per monitor (keyed by ``names``,
+        monitor name -> output name; default the monitor's own name), plus the loads."""
+        names = dict(names or {})
+        out: dict = {"time_s": self.time_s.tolist()}
+        for m, v in self.monitors.items():
+            out[names.get(m, m)] = v.tolist()
+        out["tip_displacement_m"] = self.tip_displacement.tolist()
+        out["root_loads_B"] = self.root_loads_B.tolist()
+        out["CL"] = self.CL.tolist()
+        out["subiterations"] = self.subiterations.tolist()
+        out["speed_ms"] = self.speed
+        out["dt_s"] = self.dt
+        out["coupling"] = self.coupling
+        out["message"] = self.message
+        return out
+
+
+# the per-step records streamed to HDF5: name -> trailing shape
+RECORDS = {
+    "time_s": (),
+    "tip_displacement": (3,),
+    "root_loads_B": (6,),
+    "CL": (),
+    "force_A": (3,),
+    "moment_A": (3,),
+    "subiterations": (),
+    "coupling_residual": (),
+    "newton_iterations": (),
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# the coupled problem
+
+
+@dataclass
+class _Coupled:
+    """Everything a step needs that does not change during the run."""
+
+    aircraft: Aircraft
+    grids0: tuple[SurfaceGrid, ...]
+    uvlm: UVLM
+    prob: _Problem
+    controls: dict[str, Callable[[float], float]]
+    maps0: tuple[SurfaceMap, ...]
+    q_ref: float
+    area: float
+    lift_dir: NDArray
+    f_ref: float
+    monitors: dict[str, int] = field(default_factory=dict)
+    _maps_cache: dict = field(default_factory=dict)
+
+    def deflections(self, t: float) -> dict[str, float]:
+        return {name: float(f(t)) for name, f in self.controls.items()}
+
+    def maps(self, t: float) -> tuple[SurfaceMap, ...]:
+        """The lattice attachment with the control surfaces deflected as at time t."""
+        if not self.controls:
+            return self.maps0
+        d = self.deflections(t)
+        key = tuple(sorted(d.items()))
+        if key not in self._maps_cache:
+            if len(self._maps_cache) > 8:
+                self._maps_cache.clear()
+            self._maps_cache[key] = aircraft_maps(self.aircraft, d)
+        return self._maps_cache[key]
+
+    def lattice(self, state: BeamState, y: NDArray, t: float) -> tuple[SurfaceGrid, ...]:
+        """Grid positions and velocities on the beam (q, y) at t, hinge rates included."""
+        maps = self.maps(t)
+        grids = []
+        for k, (smap, g0) in enumerate(zip(maps, self.grids0, strict=True)):
+            zeta = grid_points(smap, state)
+            zdot = grid_velocities(smap, state, y)
+            if self.controls:
+                h = 1e-3 * self.uvlm.dt
+                zp = grid_points(self.maps(t + h)[k], state)
+                zm = grid_points(self.maps(t - h)[k], state)
+                zdot = zdot + (zp - zm) / (2 * h)
+            grids.append(moved(g0, zeta, zdot))
+        return tuple(grids)
+
+    def transfer(self, state: BeamState, F: NDArray, t: float) -> NDArray:
+        """Nodal loads (6N,) from the flat lattice forces F, Eq. (2) of coupling.mapping."""
+        out = np.zeros(self.aircraft.structure.n_dof)
+        start = 0
+        for smap in self.maps(t):
+            n = int(np.prod(smap.shape)) * 3
+            out += _transfer_surface(smap, state, F[start : start + n].reshape(*smap.shape, 3))
+            start += n
+        return out
+
+
+def _flat_forces(node_forces: tuple[NDArray, ...]) -> NDArray:
+    return np.concatenate([np.asarray(f).ravel() for f in node_forces])
+
+
+def _initial_loads(cp: _Coupled, st: UVLMState) -> tuple[NDArray, NDArray, NDArray]:
+    """Lattice forces of the initial aerodynamic state (no dGamma/dt), flat, total and moment."""
+    system = build_system(st.grids)
+    opt = cp.uvlm.options
+    ld = joukowski_loads(
+        system, st.gamma, st.wakes, cp.uvlm.flow, st.t, opt.rho, opt.core_radius, None,
+        opt.ref_point_A,
+    )  # fmt: skip
+    return _flat_forces(ld.node_forces_A), ld.force_A, ld.moment_A
+
+
+@dataclass
+class _March:
+    """The marching state at step k (what a checkpoint holds besides the histories)."""
+
+    k: int
+    state: BeamState
+    y: NDArray
+    a: NDArray
+    uv: UVLMState
+    F: NDArray  # lattice forces at k (flat)
+    F_prev: NDArray  # at k - 1 (= F at k = 0)
+
+
+def _coupled_step(
+    cp: _Coupled,
+    m: _March,
+    dt: float,
+    coupling: str,
+    prescribed: PrescribedMotion | None,
+    tol: float,
+    max_sub: int,
+    relaxation: float,
+    max_halvings: int,
+):
+    """One step k -> k + 1 (module docstring); returns the new march, loads, diagnostics."""
+    t, t1 = m.k * dt, (m.k + 1) * dt
+    F = 2.0 * m.F - m.F_prev if coupling == "strong" and m.k > 0 else m.F.copy()
+    if coupling == "weak":
+        F = m.F.copy()
+    history: list[float] = []
+    newton = 0
+    omega, r_prev = relaxation, None
+    for it in range(1, max_sub + 1):
+        if prescribed is not None:
+            state1, y1 = prescribed(t1)
+            a1 = m.a
+        else:
+            cp.prob.extra_loads = lambda tt, s, F=F: (cp.transfer(s, F, tt), None)
+            try:
+                state1, y1, a1, its, hist = _advance(
+                    cp.prob, t, dt, m.state, m.y, m.a, max_halvings
+                )
+            except _StepFailed as fail:
+                raise _CouplingFailed(
+                    f"the beam's Newton iterations failed at sub-iteration {it}",
+                    history + fail.history,
+                ) from None
+            newton += its
+        grids = cp.lattice(state1, y1, t1)
+        uv1, loads = cp.uvlm.step(m.uv, grids, t1)
+        G = _flat_forces(loads.node_forces_A)
+        r = G - F
+        rn = float(np.linalg.norm(r)) / max(float(np.linalg.norm(G)), cp.f_ref)
+        history.append(rn)
+        if not np.isfinite(rn):
+            raise _CouplingFailed("non-finite aerodynamic loads", history)
+        if coupling == "weak" or prescribed is not None or rn <= tol:
+            new = _March(m.k + 1, state1, y1, a1, uv1, G, m.F)
+            return new, loads, it, rn, newton
+        if r_prev is not None:
+            dr = r - r_prev
+            den = float(dr @ dr)
+            if den > 0:
+                omega = float(np.clip(-omega * float(r_prev @ dr) / den, 0.05, 1.5))
+        r_prev = r
+        F = F + omega * r
+    raise _CouplingFailed(
+        f"the load sub-iterations did not converge in {max_sub} iterations "
+        f"(relative load change {history[-1]:.3e} > {tol:.1e})",
+        history,
+    )
+
+
+def _march_arrays(m: _March) -> dict[str, NDArray]:
+    """The marching state as named float arrays (exact round trip through HDF5)."""
+    uv = m.uv
+    out = {
+        "k": np.array(m.k), "pos_A": m.state.pos_A, "psi": m.state.psi, "y": m.y, "a": m.a,
+        "F": m.F, "F_prev": m.F_prev, "uv_t": np.array(uv.t), "uv_step": np.array(uv.step),
+        "uv_t_prev": np.array(uv.t_prev), "gamma": uv.gamma, "gamma_prev": uv.gamma_prev,
+        "gamma_dot": uv.gamma_dot,
+    }  # fmt: skip
+    for j, (g, w) in enumerate(zip(uv.grids, uv.wakes, strict=True)):
+        out[f"zeta_{j}"] = g.zeta_A
+        out[f"zeta_dot_{j}"] = g.zeta_dot_A
+        out[f"wake_zeta_{j}"] = w.zeta_A
+        out[f"wake_gamma_{j}"] = w.gamma
+    return out
+
+
+def _march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> _March:
+    """Inverse of _march_arrays on the reference lattices ``grids0``."""
+    grids = tuple(
+        moved(g, np.asarray(a[f"zeta_{j}"]), np.asarray(a[f"zeta_dot_{j}"]))
+        for j, g in enumerate(grids0)
+    )
+    wakes = [
+        Wake(np.asarray(a[f"wake_zeta_{j}"]), np.asarray(a[f"wake_gamma_{j}"]), g.mirror)
+        for j, g in enumerate(grids0)
+    ]
+    uv = UVLMState(
+        float(a["uv_t"]), int(a["uv_step"]), grids, np.asarray(a["gamma"]),
+        np.asarray(a["gamma_prev"]), np.asarray(a["gamma_dot"]), wakes, float(a["uv_t_prev"]),
+    )  # fmt: skip
+    state = BeamState(np.asarray(a["pos_A"]), np.asarray(a["psi"]))
+    return _March(
+        int(a["k"]), state, np.asarray(a["y"]), np.asarray(a["a"]), uv,
+        np.asarray(a["F"]), np.asarray(a["F_prev"]),
+    )  # fmt: skip
+
+
+class _CouplingFailed(Exception):
+    def __init__(self, why: str, history: list[float]):
+        super().__init__(why)
+        self.why = why
+        self.history = history
+
+
+def _root_element(aircraft: Aircraft) -> int:
+    s = aircraft.structure
+    clamped = set(np.asarray(s.clamped_nodes, dtype=int).tolist())
+    for e, (n1, n2) in enumerate(np.asarray(s.elements)):
+        if int(n1) in clamped or int(n2) in clamped:
+            return e
+    return 0
+
+
+def _record(cp: _Coupled, m: _March, force: NDArray, moment: NDArray, sub, res, newton) -> dict:
+    """One row of the histories at step m.k."""
+    s = cp.aircraft.structure
+    u = m.state.displacement(s)
+    tip = int(np.asarray(cp.aircraft.surfaces[0].nodes)[-1])
+    return {
+        "time_s": m.k * cp.uvlm.dt,
+        "tip_displacement": u[tip],
+        "root_loads_B": sectional_loads(s, m.state)[_root_element(cp.aircraft)],
+        "CL": float(force @ cp.lift_dir) / (cp.q_ref * cp.area),
+        "force_A": np.asarray(force, float),
+        "moment_A": np.asarray(moment, float),
+        "subiterations": int(sub),
+        "coupling_residual": float(res),
+        "newton_iterations": int(newton),
+        "monitors": {name: u[n] for name, n in cp.monitors.items()},
+    }
+
+
+def _progress(enabled: bool, total: float, start: float):
+    if not enabled:
+        return None
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    prog = Progress(
+        TextColumn("aeroelastic"),
+        BarColumn(),
+        TextColumn("t = {task.completed:.4f} / {task.total:.4f} s"),
+        TextColumn("ETA"),
+        TimeRemainingColumn(),
+        console=Console(file=sys.stderr),
+    )
+    prog.start()
+    return prog, prog.add_task("aeroelastic", total=total, completed=start)
+
+
+def _initial_beam(
+    aircraft: Aircraft, initial, speed: float, alpha_deg: float, rho: float
+) -> BeamState:
+    s = aircraft.structure
+    if isinstance(initial, BeamState):
+        return initial
+    if initial == "undeformed":
+        return reference_state(s)
+    if initial == "static":
+        if s.is_free:
+            return reference_state(s)
+        from flexwing.coupling.static import static_aeroelastic
+
+        return static_aeroelastic(aircraft, speed, alpha_deg, rho).state
+    raise CaseError("initial", initial, "'static', 'undeformed' or a BeamState")
+
+
+def _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, options) -> dict:
+    return {
+        "speed_ms": float(speed),
+        "dt_s": float(dt),
+        "alpha_deg": float(alpha_deg),
+        "rho": float(rho),
+        "alpha_newmark": float(alpha_newmark),
+        "coupling": coupling,
+        "gust": gust.to_dict() if isinstance(gust, GustSpec) else repr(gust),
+        "wake_length_chords": float(options.wake_length_chords),
+        "free_wake": bool(options.free_wake),
+    }
+
+
+def simulate_aeroelastic(
+    aircraft: Aircraft,
+    speed: float,
+    t_end: float,
+    dt: float | None = None,
+    alpha_deg: float = 0.0,
+    rho: float = 1.0,
+    gust: GustSpec | FlowField | None = None,
+    control_history: Mapping[str, Callable[[float], float]] | None = None,
+    alpha_newmark: float = 0.01,
+    coupling: str = "strong",
+    monitors: Mapping[str, int] | None = None,
+    initial: str | BeamState = "static",
+    initial_velocity: NDArray | None = None,
+    out_h5: str | Path | None = None,
+    checkpoint_every: int = 100,
+    checkpoint_path: str | Path | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    uvlm_options: UVLMOptions | None = None,
+    prescribed: PrescribedMotion | None = None,
+    on_step: Callable[[int, float, BeamState, UVLMState], None] | None = None,
+    tol_coupling: float = 1e-6,
+    max_subiterations: int = 30,
+    relaxation: float = 1.0,
+    max_halvings: int = 4,
+    flush_every: int = 10,
+) -> AeroelasticHistory:
+    """Nonlinear dynamic aeroelastic time history from t = 0 to t_end (module docstring).
+
+    ``speed`` (m/s) and ``alpha_deg`` (deg) the free stream in frame A, ``rho`` (kg/m3);
+    ``dt`` default the UVLM's c / (M V); ``gust`` a GustSpec or a full flow field
+    ``(points_A, t) -> velocity_A``; ``control_history`` name -> (t -> deflection, rad,
+    trailing edge down); ``initial``: 'static' (static aeroelastic equilibrium with its steady
+    wake), 'undeformed', or a BeamState (with ``initial_velocity`` (6N,)); the UVLM starts from
+    the steady solution on that lattice. ``prescribed(t) -> (BeamState, y)`` replaces the beam
+    solve by a given motion (the aerodynamic chain alone). ``out_h5``: histories streamed to
+    this HDF5 file (flushed every ``flush_every`` steps), checkpoints every ``checkpoint_every``
+    steps to ``checkpoint_path`` (default ``<out_h5>.checkpoint.h5``); ``resume=True`` goes on
+    from the checkpoint and reproduces an uninterrupted run exactly. A step that does not
+    converge raises ConvergenceError(step=..., checkpoint=...) after saving the last good state.
+    """
+    from flexwing.coupling import history as hio
+
+    if coupling not in ("strong", "weak"):
+        raise CaseError("coupling", coupling, "'strong' or 'weak'")
+    if not (np.isfinite(speed) and speed > 0):
+        raise CaseError("speed", speed, "a speed > 0 (m/s)")
+    if not (np.isfinite(rho) and rho > 0):
+        raise CaseError("rho", rho, "an air density > 0 (kg/m3)")
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise CaseError("t_end", t_end, "a simulated time > 0 (s)")
+    if not aircraft.surfaces:
+        raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
+    s = aircraft.structure
+    opts = uvlm_options or UVLMOptions(rho=rho, wake_length_chords=10.0)
+    if opts.rho != rho:
+        from dataclasses import replace
+
+        opts = replace(opts, rho=float(rho))
+    V_inf_A = free_stream(speed, np.radians(alpha_deg)).V_inf_A
+    controls = dict(control_history or {})
+    names = {cs.name for surf in aircraft.surfaces for cs in surf.control_surfaces}
+    for name in controls:
+        if name not in names:
+            raise CaseError(f"control_history[{name!r}]", name, f"a control surface in {names}")
+    deflect0 = {k: float(f(0.0)) for k, f in controls.items()}
+    grids_ref = aircraft_grids(aircraft, deflections=deflect0 or None)
+    if gust is None:
+        flow: FlowField = free_stream(speed, np.radians(alpha_deg))
+    elif isinstance(gust, GustSpec):
+        flow = gust.flow(V_inf_A, grids_ref)
+    else:
+        flow = gust
+    ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
+    if ckpt is None and out_h5 is not None:
+        ckpt = Path(str(out_h5) + ".checkpoint.h5")
+    if resume and (ckpt is None or not ckpt.exists()):
+        raise CaseError("resume", str(ckpt), "an existing checkpoint file (run without --resume)")
+    saved = hio.read_checkpoint(ckpt) if resume else None
+    if dt is None and saved is not None:
+        dt = saved["parameters"]["dt_s"]
+    uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
+    dt = uvlm.dt
+    params = _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, opts)
+    gamma_nm, beta_nm = newmark_parameters(alpha_newmark)
+    prob = _Problem(
+        s, inertia_bodies(s), free_dofs(s), None, None, gamma_nm, beta_nm, 1e-9, 1e-10, 20
+    )
+    _, _, lift = wind_axes(V_inf_A)
+    area = float(sum(g.area for g in grids_ref))
+    q = 0.5 * rho * speed**2
+    cp = _Coupled(
+        aircraft, grids_ref, uvlm, prob, controls, aircraft_maps(aircraft, deflect0 or None),
+        q, area, lift, 1e-8 * q * area,
+    )  # fmt: skip
+    mons = dict(monitors) if monitors is not None else dict(aircraft.monitors)
+    if not mons:
+        mons = {"tip": int(np.asarray(aircraft.surfaces[0].nodes)[-1])}
+    for name, node in mons.items():
+        if not 0 <= int(node) < s.n_nodes:
+            raise CaseError(f"monitors[{name!r}]", node, f"a node index in [0, {s.n_nodes})")
+    cp.monitors = {str(k): int(v) for k, v in mons.items()}
+
+    n_steps = int(round(t_end / dt))
+    if n_steps < 1 or abs(n_steps * dt - t_end) > 1e-9 * max(t_end, 1.0):
+        n_steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
+    if saved is not None:
+        hio.check_parameters(saved["parameters"], params)
+        m = _march_from(saved["arrays"], grids_ref)
+        rows = saved["rows"]
+        if m.k > n_steps:
+            raise CaseError("t_end", t_end, f"a time beyond the checkpoint's t = {m.k * dt:.6g} s")
+    else:
+        state0 = _initial_beam(aircraft, initial, speed, alpha_deg, rho)
+        y0 = np.zeros(s.n_dof) if initial_velocity is None else np.asarray(initial_velocity, float)
+        if prescribed is not None:
+            state0, y0 = prescribed(0.0)
+        mask = np.zeros(s.n_dof)
+        mask[prob.free] = 1.0
+        y0 = y0 * mask
+        uvlm0 = UVLM(cp.lattice(state0, y0, 0.0), flow, dt=dt, options=opts)
+        uv0 = uvlm0.initial_state("steady")
+        F0, force0, moment0 = _initial_loads(cp, uv0)
+        prob.extra_loads = lambda tt, st: (cp.transfer(st, F0, tt), None)
+        a0 = (
+            np.zeros(s.n_dof)
+            if prescribed is not None
+            else initial_acceleration(prob, state0, y0, 0.0)
+        )
+        m = _March(0, state0, y0, a0, uv0, F0, F0)
+        rows = [_record(cp, m, force0, moment0, 0, 0.0, 0)]
+
+    writer = hio.HistoryWriter(out_h5, RECORDS, cp.monitors, params, rows) if out_h5 else None
+    bar = _progress(progress, n_steps * dt, m.k * dt)
+    t_wall = time.perf_counter()
+    k0 = m.k
+    try:
+        while m.k < n_steps:
+            try:
+                new, loads, sub, res, newton = _coupled_step(
+                    cp, m, dt, coupling, prescribed, tol_coupling, max_subiterations,
+                    relaxation, max_halvings,
+                )  # fmt: skip
+            except _CouplingFailed as fail:
+                where = None
+                if ckpt is not None:
+                    where = hio.write_checkpoint(
+                        ckpt, _march_arrays(m), rows, params, failed_step=m.k + 1,
+                        residuals=fail.history,
+                    )  # fmt: skip
+                if writer is not None:
+                    writer.flush()
+                raise ConvergenceError(
+                    f"coupled step {m.k + 1} (t = {m.k * dt:.6g} -> {(m.k + 1) * dt:.6g} s) "
+                    f"failed: {fail.why}",
+                    fail.history,
+                    step=m.k + 1,
+                    time_s=m.k * dt,
+                    state=m.state,
+                    velocity=m.y,
+                    checkpoint=str(where) if where else None,
+                ) from None
+            m = new
+            row = _record(cp, m, loads.force_A, loads.moment_A, sub, res, newton)
+            rows.append(row)
+            if writer is not None:
+                writer.append(row)
+                if m.k % flush_every == 0:
+                    writer.flush()
+            if ckpt is not None and checkpoint_every > 0 and m.k % checkpoint_every == 0:
+                hio.write_checkpoint(ckpt, _march_arrays(m), rows, params)
+            if on_step is not None:
+                on_step(m.k, m.k * dt, m.state, m.uv)
+            if bar is not None:
+                bar[0].update(bar[1], completed=m.k * dt)
+        if ckpt is not None:
+            hio.write_checkpoint(ckpt, _march_arrays(m), rows, params)
+    finally:
+        if bar is not None:
+            bar[0].stop()
+        if writer is not None:
+            writer.close()
+    wall = time.perf_counter() - t_wall
+    hist = _history(rows, cp.monitors, m, dt, speed, coupling)
+    subs = hist.subiterations[k0 + 1 :] if len(hist.subiterations) > k0 + 1 else hist.subiterations
+    hist.message = (
+        f"{m.k - k0} coupled steps of dt = {dt:.4g} s ({coupling}), "
+        f"{int(subs.sum())} sub-iterations, {wall:.2f} s wall"
+    )
+    if out_h5 is not None:
+        hist.files["history"] = str(out_h5)
+    if ckpt is not None:
+        hist.files["checkpoint"] = str(ckpt)
+    return hist
+
+
+def _history(rows: list[dict], monitors, m: _March, dt, speed, coupling) -> AeroelasticHistory:
+    col = {k: np.asarray([r[k] for r in rows]) for k in RECORDS}
+    mon = {name: np.asarray([r["monitors"][name] for r in rows]) for name in monitors}
+    return AeroelasticHistory(
+        time_s=col["time_s"].astype(float),
+        monitors=mon,
+        tip_displacement=col["tip_displacement"],
+        root_loads_B=col["root_loads_B"],
+        CL=col["CL"],
+        force_A=col["force_A"],
+        moment_A=col["moment_A"],
+        subiterations=col["subiterations"].astype(np.int64),
+        coupling_residual=col["coupling_residual"],
+        newton_iterations=col["newton_iterations"].astype(np.int64),
+        final_state=m.state,
+        final_velocity=m.y,
+        final_uvlm=m.uv,
+        dt=dt,
+        speed=speed,
+        coupling=coupling,
+    )
