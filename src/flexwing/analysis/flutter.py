@@ -151,7 +151,7 @@ def find_instabilities(
     speeds: NDArray,
     history: list[list[BranchPoint]],
     rho: float,
-    tol_ms: float = 1e-3,
+    tol_ms: float = 1e-2,
 ) -> list[Instability]:
     """Every crossing into instability and every restabilisation of every branch, refined."""
     lam = np.array([[p.lam for p in row] for row in history])

@@ -38,6 +38,63 @@ def mac(a: NDArray, b: NDArray) -> float:
     return float(abs(np.vdot(a, b)) ** 2 / (np.vdot(a, a).real * np.vdot(b, b).real))
 
 
+def solve_roots(
+    model: CoupledModel,
+    V: float,
+    rho: float,
+    lams0: NDArray,
+    vs0: list[NDArray],
+    tol: float = 1e-10,
+    max_iter: int = 25,
+) -> list[BranchPoint]:
+    """Newton on (N) from every (lam0, v0) at speed V and density rho, all roots together: each
+    iteration evaluates T at lam and lam +- h of every unconverged root in one batched call."""
+    dt = model.dt(V)
+    m = len(vs0)
+    cs = [v / np.vdot(v, v) for v in vs0]
+    vs = [v / np.vdot(c, v) for v, c in zip(vs0, cs, strict=True)]
+    lams = np.array(lams0, dtype=complex)
+    scale = np.maximum(np.abs(lams), 1.0)
+    done: list[BranchPoint | None] = [None] * m
+    last = np.full(m, np.inf)
+    for it in range(1, max_iter + 1):
+        active = [k for k in range(m) if done[k] is None]
+        if not active:
+            break
+        h = 1e-6 * scale[active]
+        la = lams[active]
+        zs = np.exp(np.concatenate([la, la + h, la - h]) * dt)
+        Ts = model.dynamic_matrices(zs, V, rho)
+        na = len(active)
+        for a, k in enumerate(active):
+            Tl, dT = Ts[a], (Ts[a + na] - Ts[a + 2 * na]) / (2 * h[a])
+            v, c = vs[k], cs[k]
+            n = len(v)
+            J = np.zeros((n + 1, n + 1), dtype=complex)
+            J[:n, :n] = Tl
+            J[:n, n] = dT @ v
+            J[n, :n] = c.conj()
+            r = np.concatenate([Tl @ v, [np.vdot(c, v) - 1.0]])
+            try:
+                d = np.linalg.solve(J, -r)
+            except np.linalg.LinAlgError:
+                done[k] = BranchPoint(lams[k], v, it, False)
+                continue
+            vs[k] = v + d[:n]
+            lams[k] += d[n]
+            last[k] = abs(d[n])
+            if not np.isfinite(lams[k]):
+                done[k] = BranchPoint(lams[k], vs[k], it, False)
+            elif last[k] <= tol * scale[k] or (it > 6 and last[k] <= 1e2 * tol * scale[k]):
+                # (the second test: the round-off floor of large wake delays)
+                done[k] = BranchPoint(complex(lams[k]), vs[k], it, True)
+    return [
+        p if p is not None else BranchPoint(complex(lams[k]), vs[k], max_iter,
+                                            bool(last[k] <= 1e3 * tol * scale[k]))
+        for k, p in enumerate(done)
+    ]  # fmt: skip
+
+
 def solve_root(
     model: CoupledModel,
     V: float,
@@ -48,37 +105,7 @@ def solve_root(
     max_iter: int = 25,
 ) -> BranchPoint:
     """Newton on (N) from (lam0, v0) at speed V and density rho."""
-    dt = model.dt(V)
-    n = len(v0)
-    c = v0 / np.vdot(v0, v0)
-    v = v0 / np.vdot(c, v0)
-    lam = complex(lam0)
-    scale = max(abs(lam), 1.0)
-
-    for it in range(1, max_iter + 1):
-        h = 1e-6 * scale
-        Tl, Tp, Tm = model.dynamic_matrices(np.exp(np.array([lam, lam + h, lam - h]) * dt), V, rho)
-        dT = (Tp - Tm) / (2 * h)
-        J = np.zeros((n + 1, n + 1), dtype=complex)
-        J[:n, :n] = Tl
-        J[:n, n] = dT @ v
-        J[n, :n] = c.conj()
-        r = np.concatenate([Tl @ v, [np.vdot(c, v) - 1.0]])
-        try:
-            d = np.linalg.solve(J, -r)
-        except np.linalg.LinAlgError:
-            return BranchPoint(lam, v, it, False)
-        v = v + d[:n]
-        lam = lam + d[n]
-        if not np.isfinite(lam):
-            return BranchPoint(lam, v, it, False)
-        if abs(d[n]) <= tol * scale:
-            return BranchPoint(lam, v, it, True)
-        if it > 4 and abs(d[n]) <= 1e3 * tol * scale:  # round-off floor of large wake delays
-            last = abs(d[n])
-            if it > 6 and last <= 1e2 * tol * scale:
-                return BranchPoint(lam, v, it, True)
-    return BranchPoint(lam, v, max_iter, abs(d[n]) <= 1e3 * tol * scale)
+    return solve_roots(model, V, rho, np.array([lam0]), [v0], tol, max_iter)[0]
 
 
 def invacuo_roots(model: CoupledModel, V: float, max_hz: float | None = None) -> list[BranchPoint]:
@@ -102,8 +129,18 @@ def start_branches(
     """Structural branches at (V, rho) by continuation in density from rho = 0."""
     pts = invacuo_roots(model, V, max_hz)
     for r in np.linspace(0.0, rho, steps + 1)[1:]:
-        pts = [solve_root(model, V, r, p.lam, p.v) for p in pts]
+        pts = solve_roots(model, V, r, np.array([p.lam for p in pts]), [p.v for p in pts])
     return pts
+
+
+def _accept(p0: BranchPoint, p1: BranchPoint, min_mac: float = 0.8) -> bool:
+    """A continuation step is accepted when Newton converged, the eigenvector did not jump
+    (MAC >= min_mac) and the root moved by less than a quarter of its modulus."""
+    return (
+        p1.converged
+        and mac(p0.v, p1.v) >= min_mac
+        and abs(p1.lam - p0.lam) <= 0.25 * max(abs(p0.lam), 1.0)
+    )
 
 
 def continue_root(
@@ -121,12 +158,7 @@ def continue_root(
     by more than a quarter of its modulus."""
     guess = p0.lam + slope * (V1 - V0)
     p1 = solve_root(model, V1, rho, guess, p0.v)
-    ok = (
-        p1.converged
-        and mac(p0.v, p1.v) >= min_mac
-        and abs(p1.lam - p0.lam) <= 0.25 * max(abs(p0.lam), 1.0)
-    )
-    if ok or depth == 0:
+    if _accept(p0, p1, min_mac) or depth == 0:
         return p1
     Vm = 0.5 * (V0 + V1)
     pm = continue_root(model, rho, V0, p0, Vm, slope, min_mac, depth - 1)
@@ -151,9 +183,12 @@ def track_branches(
     history = [pts]
     slopes = [0.0] * len(pts)
     for i in range(1, len(speeds)):
-        new = [
-            continue_root(model, rho, speeds[i - 1], p, speeds[i], s)
-            for p, s in zip(pts, slopes, strict=True)
+        V0, V1 = speeds[i - 1], speeds[i]
+        guess = np.array([p.lam + s * (V1 - V0) for p, s in zip(pts, slopes, strict=True)])
+        new = solve_roots(model, V1, rho, guess, [p.v for p in pts])
+        new = [  # a failed or jumping root is continued alone with step halving
+            q if _accept(p, q) else continue_root(model, rho, V0, p, V1, s)
+            for p, q, s in zip(pts, new, slopes, strict=True)
         ]
         slopes = [
             (q.lam - p.lam) / (speeds[i] - speeds[i - 1]) for p, q in zip(pts, new, strict=True)
