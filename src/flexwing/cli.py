@@ -342,8 +342,24 @@ def _history(points: list) -> Callable[[float], float] | None:
 @case_argument
 @set_option
 @click.option("--time", "t_end", type=float, default=None, help="Simulated time T (s).")
-@click.option("--dt", type=float, default=None, help="Time step (s).")
-@click.option("--alpha", type=float, default=None, help="Newmark numerical damping (0.01).")
+@click.option("--dt", type=float, default=None, help="Time step (s); aeroelastic: c / (M V).")
+@click.option("--speed", type=float, default=None, help="Free stream V (m/s): aeroelastic run.")
+@click.option("--alpha", type=float, default=None, help="Incidence (deg) of the free stream.")
+@click.option("--rho", type=float, default=1.0, show_default=True, help="Air density (kg/m3).")
+@click.option(
+    "--gust", default=None, metavar="TYPE:k=v,...", help="1-cos:length=L,amplitude=W[,x0=X]."
+)
+@click.option("--damping", type=float, default=None, help="Newmark numerical damping (0.01).")
+@click.option(
+    "--initial",
+    type=click.Choice(["static", "undeformed"]),
+    default="static",
+    show_default=True,
+    help="Aeroelastic start: static equilibrium or undeformed.",
+)
+@click.option("--weak", is_flag=True, help="Weak (loosely) coupled, no sub-iterations.")
+@click.option("--resume", is_flag=True, help="Continue from the checkpoint in --out.")
+@click.option("--vtk-every", type=int, default=None, help="VTK frame every N steps (--out).")
 @click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
 @json_option
 @out_option
@@ -353,50 +369,110 @@ def simulate(
     sets: tuple[str, ...],
     t_end: float | None,
     dt: float | None,
+    speed: float | None,
     alpha: float | None,
+    rho: float,
+    gust: str | None,
+    damping: float | None,
+    initial: str,
+    weak: bool,
+    resume: bool,
+    vtk_every: int | None,
     no_progress: bool,
     as_json: bool,
     out: str | None,
 ) -> None:
-    """Nonlinear structural time history (Newmark, Newton each step) of the case's monitors.
+    """Nonlinear time history of the case's monitors: structural (Newmark, Newton each step),
+    or, with --speed, dynamic aeroelastic (beam + UVLM, strongly coupled).
 
-    Settings come from the case's [simulation] table (t_end, dt, alpha, load_history) unless
-    given here; outputs are the case's [[monitors]] (default: the last node, "tip")."""
+    Settings come from the case's [simulation] table (t_end, dt, alpha = Newmark damping,
+    load_history) unless given here; outputs are the case's [[monitors]] (default: the last
+    node, "tip"). --out DIR writes the HDF5 histories, PNG plots and (aeroelastic) a VTK series
+    of structure, lattice and wake with a .pvd index; --resume continues a run from DIR."""
+    from pathlib import Path
+
     from flexwing.errors import CaseError
     from flexwing.structure.dynamic import simulate_structure
 
     aircraft = _load(case, sets)
     sim = dict(aircraft.simulation)
     t_end = t_end if t_end is not None else sim.get("t_end")
-    dt = dt if dt is not None else sim.get("dt")
-    alpha = alpha if alpha is not None else sim.get("alpha", 0.01)
+    damping = damping if damping is not None else sim.get("alpha", 0.01)
     if t_end is None:
         raise CaseError("--time", None, "a simulated time (s), or [simulation].t_end in the case")
-    if dt is None:
-        raise CaseError("--dt", None, "a time step (s), or [simulation].dt in the case")
     monitors = dict(aircraft.monitors) or {"tip": aircraft.structure.n_nodes - 1}
-    result = simulate_structure(
-        aircraft.structure,
-        t_end,
-        dt,
-        load_history=_history(sim.get("load_history", [])),
-        alpha=alpha,
-        monitor_nodes=monitors,
-        progress=not no_progress and not as_json,
-    )
     names = {m: m if aircraft.monitors else f"{m}_displacement" for m in monitors}
-    data = result.to_dict(names)
-    written = []
-    if out is not None:
-        from pathlib import Path
-
-        from flexwing.io import save_result
-
-        d = Path(out)
-        d.mkdir(parents=True, exist_ok=True)
-        written.append(
-            save_result(d / "simulation.h5", result, aircraft, {"t_end": t_end, "dt": dt})
+    progress = not no_progress and not as_json
+    written: list = []
+    if speed is None:
+        for flag, value in (("--alpha", alpha), ("--gust", gust), ("--resume", resume or None)):
+            if value is not None:
+                raise CaseError(flag, value, "--speed V as well (an aeroelastic run)")
+        dt = dt if dt is not None else sim.get("dt")
+        if dt is None:
+            raise CaseError("--dt", None, "a time step (s), or [simulation].dt in the case")
+        result = simulate_structure(
+            aircraft.structure,
+            t_end,
+            dt,
+            load_history=_history(sim.get("load_history", [])),
+            alpha=damping,
+            monitor_nodes=monitors,
+            progress=progress,
         )
+        data = result.to_dict(names)
+        if out is not None:
+            from flexwing.io import save_result
+
+            d = Path(out)
+            d.mkdir(parents=True, exist_ok=True)
+            written.append(
+                save_result(d / "simulation.h5", result, aircraft, {"t_end": t_end, "dt": dt})
+            )
+    else:
+        from flexwing.coupling.dynamic import parse_gust, simulate_aeroelastic
+        from flexwing.coupling.history import VTKSeries, plot_histories
+
+        if resume and out is None:
+            raise CaseError("--resume", True, "--out DIR, the directory of the run to continue")
+        d = Path(out) if out is not None else None
+        series = None
+        if d is not None:
+            d.mkdir(parents=True, exist_ok=True)
+        kwargs = dict(
+            dt=dt if dt is not None else sim.get("dt"),
+            alpha_deg=alpha if alpha is not None else 0.0,
+            rho=rho,
+            gust=parse_gust(gust) if gust else None,
+            alpha_newmark=damping,
+            coupling="weak" if weak else "strong",
+            monitors=monitors,
+            initial=initial,
+            out_h5=d / "history.h5" if d is not None else None,
+            resume=resume,
+            progress=progress,
+        )
+        if d is not None:
+            from flexwing.aero.lattice import aircraft_grids
+            from flexwing.aero.unsteady import UVLM
+            from flexwing.coupling.history import read_checkpoint
+
+            step = kwargs["dt"]
+            if resume:
+                step = read_checkpoint(d / "history.h5.checkpoint.h5")["parameters"]["dt_s"]
+            if step is None:  # the UVLM default, c / (M V)
+                from flexwing.aero.gust import free_stream
+
+                step = UVLM(aircraft_grids(aircraft), free_stream(speed)).dt
+            every = vtk_every or max(1, int(round(t_end / step / 200)))
+            series = VTKSeries(d / "vtk", aircraft.structure, step, every)
+            kwargs["on_step"] = series.write
+        result = simulate_aeroelastic(aircraft, speed, t_end, **kwargs)
+        data = result.to_dict(names)
+        if d is not None:
+            written += [d / "history.h5", d / "history.h5.checkpoint.h5"]
+            written += plot_histories(result, d, names)
+            written.append(series.close())
     if as_json:
         data["files"] = [str(p) for p in written]
         _emit_json(data)

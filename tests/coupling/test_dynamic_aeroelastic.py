@@ -160,3 +160,35 @@ def test_killed_run_leaves_a_readable_history(tmp_path):
     assert n >= 5
     np.testing.assert_allclose(np.diff(h["time_s"]), 0.127 / 4 / 30.0, rtol=1e-12)
     assert np.all(np.isfinite(h["CL"]))
+
+
+def test_cli_simulate_speed_json_out_and_resume(tmp_path):
+    """flexwing simulate CASE --speed V --time T --gust ... --json --out DIR [--resume]:
+    "time_s" and one array per monitor; HDF5, PNG and a VTK series with its .pvd index."""
+    import json
+
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+    from flexwing.io.vtk import read_vtu
+
+    args = ["simulate", "ricketts-doggett", "--set", "n_elements=4", "--set", "m_chordwise=4",
+            "--speed", "30", "--alpha", "1", "--gust", "1-cos:length=0.254,amplitude=0.5",
+            "--out", str(tmp_path), "--json"]  # fmt: skip
+    dt = 0.127 / 4 / 30
+    r = CliRunner().invoke(main, [*args, "--time", str(4 * dt)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert len(d["time_s"]) == 5 and np.shape(d["tip_displacement"]) == (5, 3)
+    r = CliRunner().invoke(main, [*args, "--time", str(8 * dt), "--resume"])
+    assert r.exit_code == 0, r.output
+    d2 = json.loads(r.output)
+    assert len(d2["time_s"]) == 9 and d2["tip_displacement"][:5] == d["tip_displacement"]
+    for name in ("history.h5", "displacements.png", "loads.png", "vtk/simulation.pvd"):
+        assert (tmp_path / name).exists(), name
+    pvd = (tmp_path / "vtk/simulation.pvd").read_text()
+    assert pvd.count("<DataSet") == 3 * 9  # structure, lattice, wake at steps 0..8
+    lat = read_vtu(tmp_path / "vtk/lattice_000008.vtu")
+    assert lat.cells[0].data.shape == (16, 4) and "gamma" in lat.cell_data
+    bad = CliRunner().invoke(main, ["simulate", "ricketts-doggett", "--time", "1", "--alpha", "2"])
+    assert bad.exit_code == 2 and "--speed" in bad.output

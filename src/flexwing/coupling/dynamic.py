@@ -592,6 +592,8 @@ def simulate_aeroelastic(
         )
         m = _March(0, state0, y0, a0, uv0, F0, F0)
         rows = [_record(cp, m, force0, moment0, 0, 0.0, 0)]
+        if on_step is not None:
+            on_step(0, 0.0, m.state, m.uv)
 
     writer = hio.HistoryWriter(out_h5, RECORDS, cp.monitors, params, rows) if out_h5 else None
     bar = _progress(progress, n_steps * dt, m.k * dt)

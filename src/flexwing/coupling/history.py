@@ -230,26 +230,29 @@ def plot_histories(history, directory: str | os.PathLike, names: Mapping[str, st
     return files
 
 
-def _quad_mesh(zeta: NDArray, cell_data: dict[str, NDArray] | None = None):
+def _quad_mesh(zeta: NDArray):
+    """The ring grid (M+1, N+1, 3) as quads, ring (i, j) the cell i N + j."""
     import meshio
 
     m1, n1 = zeta.shape[:2]
     idx = np.arange(m1 * n1).reshape(m1, n1)
     quads = np.stack([idx[:-1, :-1], idx[:-1, 1:], idx[1:, 1:], idx[1:, :-1]], -1).reshape(-1, 4)
-    cd = {k: [np.asarray(v, float).ravel()] for k, v in (cell_data or {}).items()}
-    return meshio.Mesh(zeta.reshape(-1, 3), [("quad", quads)], cell_data=cd)
+    return meshio.Mesh(np.asarray(zeta, float).reshape(-1, 3), [("quad", quads)])
 
 
 class VTKSeries:
     """Structure, lattice and wake per written step (.vtu via meshio) and a .pvd index whose
-    parts 0, 1, 2 are the structure, the lattices and the wakes."""
+    parts 0, 1, 2 are the structure, the lattices and the wakes. The index lists every frame
+    in the directory, so a resumed run extends the series of the first part."""
 
-    def __init__(self, directory: str | os.PathLike, structure, every: int = 1):
+    KINDS = ("structure", "lattice", "wake")
+
+    def __init__(self, directory: str | os.PathLike, structure, dt: float, every: int = 1):
         self.dir = Path(directory)
         self.dir.mkdir(parents=True, exist_ok=True)
         self.structure = structure
+        self.dt = float(dt)
         self.every = max(1, int(every))
-        self.entries: list[tuple[float, int, str]] = []
 
     def write(self, k: int, t: float, state, uv) -> None:
         """Write step k (every ``every``-th step) of the beam ``state`` and UVLM state ``uv``."""
@@ -259,42 +262,38 @@ class VTKSeries:
 
         if k % self.every:
             return
-        name = f"structure_{k:06d}.vtu"
-        write_structure_vtu(self.dir / name, self.structure, state)
-        self.entries.append((t, 0, name))
-        for part, kind in ((1, "lattice"), (2, "wake")):
-            meshes = []
+        write_structure_vtu(self.dir / f"structure_{k:06d}.vtu", self.structure, state)
+        offsets = np.cumsum([0] + [g.n_rings for g in uv.grids])
+        for kind in self.KINDS[1:]:
+            pts, quads, gam, off = [], [], [], 0
             for j, g in enumerate(uv.grids):
                 if kind == "lattice":
-                    gam = uv.gamma[int(sum(x.n_rings for x in uv.grids[:j])) :][: g.n_rings]
-                    meshes.append((g.zeta_A, {"gamma": gam}))
+                    zeta, gamma = g.zeta_A, uv.gamma[offsets[j] : offsets[j + 1]]
                 else:
-                    meshes.append((uv.wakes[j].zeta_A, {"gamma": uv.wakes[j].gamma}))
-            pts, quads, gam, off = [], [], [], 0
-            for zeta, cd in meshes:
-                mesh = _quad_mesh(zeta, cd)
+                    zeta, gamma = uv.wakes[j].zeta_A, uv.wakes[j].gamma
+                mesh = _quad_mesh(zeta)
                 pts.append(mesh.points)
                 quads.append(mesh.cells[0].data + off)
-                gam.append(mesh.cell_data["gamma"][0])
+                gam.append(np.asarray(gamma, float).ravel())
                 off += len(mesh.points)
-            fname = f"{kind}_{k:06d}.vtu"
-            meshio.write(
-                self.dir / fname,
-                meshio.Mesh(np.concatenate(pts), [("quad", np.concatenate(quads))],
-                            cell_data={"gamma": [np.concatenate(gam)]}),
-                file_format="vtu",
-            )  # fmt: skip
-            self.entries.append((t, part, fname))
+            mesh = meshio.Mesh(
+                np.concatenate(pts),
+                [("quad", np.concatenate(quads))],
+                cell_data={"gamma": [np.concatenate(gam)]},
+            )
+            meshio.write(self.dir / f"{kind}_{k:06d}.vtu", mesh, file_format="vtu")
 
     def close(self, name: str = "simulation.pvd") -> Path:
-        """Write the .pvd index."""
+        """Write the .pvd index of every frame in the directory."""
         import xml.etree.ElementTree as ET
 
         root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
         coll = ET.SubElement(root, "Collection")
-        for t, part, fname in self.entries:
-            ET.SubElement(coll, "DataSet", timestep=repr(float(t)), group="", part=str(part),
-                          file=fname)  # fmt: skip
+        for part, kind in enumerate(self.KINDS):
+            for f in sorted(self.dir.glob(f"{kind}_[0-9]*.vtu")):
+                t = int(f.stem.split("_")[-1]) * self.dt
+                ET.SubElement(coll, "DataSet", timestep=repr(t), group="", part=str(part),
+                              file=f.name)  # fmt: skip
         ET.indent(root)
         target = self.dir / name
         ET.ElementTree(root).write(target, encoding="utf-8", xml_declaration=True)
