@@ -1,0 +1,96 @@
+"""Dynamic aeroelastic simulation: wall time per coupled step against the lattice size, the wake
+length and the beam elements, and peak memory.
+
+The Ricketts & Doggett 0 deg wing at 60 m/s, alpha = 1 deg, rho = 1, started from its static
+equilibrium with a 1-cos gust (so the sub-iterations have work to do), dt = c / (M V):
+
+- lattices M x N = 8 x 32 and 16 x 64 (rings chordwise x spanwise) with a 10-chord wake
+  (10 M wake rows), 32 beam elements;
+- the same 8 x 32 lattice with wakes of 5, 10 and 20 chords;
+- the 8 x 32 lattice on 8, 16 and 32 beam elements (4, 2, 1 strips per element).
+
+Per case: s per step (strong coupling), sub-iterations per step, ms per sub-iteration, the
+weak-coupling s per step, the CPU/wall ratio (numba threads, BLAS) and the peak memory
+(tracemalloc peak of Python/numpy allocations during the run; ru_maxrss of the process).
+Timings exclude the first step (numba compilation, LU of the first lattice). The load average is
+printed: on a shared machine the wall-clock figures scale with it.
+Run: python benchmarks/bench_dynamic_aeroelastic.py [--steps 5] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import time
+import tracemalloc
+
+from flexwing.aero.unsteady import UVLMOptions
+from flexwing.cases import ricketts_doggett
+from flexwing.coupling.dynamic import GustSpec, simulate_aeroelastic
+
+V, ALPHA, RHO, CHORD = 60.0, 1.0, 1.0, 0.127
+
+
+def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str) -> dict:
+    """Time ``steps`` coupled steps (after one warm-up step) of an m x n lattice."""
+    ac = ricketts_doggett(0.0, n_elements=elements, m_chordwise=m, n_span_per_element=n // elements)
+    dt = CHORD / (m * V)
+    kw = dict(
+        alpha_deg=ALPHA,
+        rho=RHO,
+        dt=dt,
+        gust=GustSpec("1-cos", 1.0, 5 * CHORD),
+        coupling=coupling,
+        initial="undeformed",
+        progress=False,
+        uvlm_options=UVLMOptions(rho=RHO, wake_length_chords=wake),
+    )
+    simulate_aeroelastic(ac, V, t_end=dt, **kw)  # warm-up: compile the kernels
+    tracemalloc.start()
+    c0, t0 = time.process_time(), time.perf_counter()
+    h = simulate_aeroelastic(ac, V, t_end=(steps + 1) * dt, **kw)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    subs = int(h.subiterations[1:].sum())
+    return {
+        "s_per_step": wall / (steps + 1),
+        "subs": subs / (steps + 1),
+        "ms_per_sub": 1e3 * wall / subs,
+        "cpu_ratio": cpu / wall,
+        "peak_mb": peak / 2**20,
+        "wake_rows": int(round(wake * m)),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=5)
+    ap.add_argument("--quick", action="store_true", help="only the 8 x 32 lattice cases")
+    args = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.steps} steps")
+    cases = [("lattice", 8, 32, 32, 10.0), ("lattice", 16, 64, 32, 10.0)]
+    cases += [("wake", 8, 32, 32, w) for w in (5.0, 20.0)]
+    cases += [("beam", 8, 32, e, 10.0) for e in (8, 16)]
+    if args.quick:
+        cases = [c for c in cases if c[1:3] == (8, 32)]
+    head = (
+        f"{'study':>8} {'M x N':>7} {'elem':>5} {'wake':>5} {'rows':>5} {'s/step':>8} "
+        f"{'sub/st':>7} {'ms/sub':>8} {'weak s/st':>10} {'cpu/wall':>9} {'peak MB':>8}"
+    )
+    print(head)
+    for study, m, n, e, w in cases:
+        r = one(m, n, e, w, args.steps, "strong")
+        rw = one(m, n, e, w, args.steps, "weak")
+        print(
+            f"{study:>8} {f'{m}x{n}':>7} {e:>5} {w:>5.0f} {r['wake_rows']:>5} "
+            f"{r['s_per_step']:>8.3f} {r['subs']:>7.2f} {r['ms_per_sub']:>8.1f} "
+            f"{rw['s_per_step']:>10.3f} {r['cpu_ratio']:>9.2f} {r['peak_mb']:>8.1f}"
+        )
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"process peak resident memory (ru_maxrss): {rss:.0f} MB")
+
+
+if __name__ == "__main__":
+    main()
