@@ -11,6 +11,7 @@ full-order dense discrete model at one speed (time, size, peak memory of the pro
 
 from __future__ import annotations
 
+import os
 import resource
 import time
 import tracemalloc
@@ -57,5 +58,8 @@ def bench(label: str, n_elements: int, m_chordwise: int, wake_chords: float = 10
 
 
 if __name__ == "__main__":
+    print(
+        f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (timings are wall clock)"
+    )
     bench("R&D 0 deg, converged mesh 40 el x 16 chordwise", 40, 16)
     bench("16 x 32 lattice, 10-chord wake", 32, 16)

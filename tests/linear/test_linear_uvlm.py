@@ -118,3 +118,26 @@ def test_linear_uvlm_matches_nonlinear_modal_motion(sweep, mode):
     nonlinear run, Z = T_s Phi from the mapping for the linear one): total lift within 1 %
     (issue 5)."""
     assert _modal_motion_error(sweep, mode) < 0.01
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_linear_uvlm_state_space_matches_stepping(order):
+    """The aero-only discrete state-space reproduces the stepped Eqs. (7)-(8) (from step 2 on:
+    the stepper starts order 2 with a first-order Gamma_dot, as the nonlinear one does)."""
+    g0 = rectangular_wing(4.0, CHORD, 3, 4, mirror=True)
+    lin = linear_uvlm([g0], wake_chords=3.0, gamma_dot_order=order)
+    ss = lin.state_space(V, 1.2)
+    rng = np.random.default_rng(0)
+    n = 30
+    dz = 1e-3 * rng.standard_normal((n, 3 * lin.n_points))
+    dzd = 1e-2 * rng.standard_normal((n, 3 * lin.n_points))
+    ug = 1e-2 * rng.standard_normal((n, lin.n_rings, 3))
+    f_step, _ = lin.simulate(V, 1.2, dz, dzd, ug)
+    x = np.zeros(ss.n_states)
+    f_ss = []
+    for k in range(n):
+        x = ss.A @ x + ss.B @ np.concatenate([dz[k], dzd[k], ug[k].ravel()])
+        f_ss.append(ss.C @ x)
+    f_ss = np.array(f_ss)
+    assert np.allclose(f_ss[1:], f_step[1:], atol=1e-10 * np.abs(f_step).max())
+    assert len(ss.input_names) == ss.B.shape[1] and len(ss.output_names) == ss.C.shape[0]

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from flexwing.analysis.stability import (
     BranchPoint,
+    blas_threads,
     continue_root,
     damping,
     participation,
@@ -220,17 +221,18 @@ def flutter_analysis(
     if model is None:
         model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
     t1 = time.perf_counter()
-    if progress:
-        from rich.console import Console
-        from rich.progress import Progress
+    with blas_threads(1):
+        if progress:
+            from rich.console import Console
+            from rich.progress import Progress
 
-        with Progress(console=Console(stderr=True), transient=True) as bar:
-            task = bar.add_task("flutter: speeds", total=len(speeds) - 1)
-            lam, hist = track_branches(model, speeds, rho, lambda: bar.advance(task))
-    else:
-        lam, hist = track_branches(model, speeds, rho)
-    t2 = time.perf_counter()
-    inst = find_instabilities(model, speeds, hist, rho)
+            with Progress(console=Console(stderr=True), transient=True) as bar:
+                task = bar.add_task("flutter: speeds", total=len(speeds) - 1)
+                lam, hist = track_branches(model, speeds, rho, lambda: bar.advance(task))
+        else:
+            lam, hist = track_branches(model, speeds, rho)
+        t2 = time.perf_counter()
+        inst = find_instabilities(model, speeds, hist, rho)
     V_D, q_D = divergence_speed(model, rho)
     tracked = [i for i in inst if i.kind == "divergence" and abs(i.speed_ms / V_D - 1) < 1e-3]
     for i in tracked:

@@ -14,6 +14,9 @@ Newmark roots (rho = 0), so every branch starts on its vibration mode.
 
 from __future__ import annotations
 
+import ctypes
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +24,41 @@ from numpy.typing import NDArray
 
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.statespace import frequency_damping
+
+
+def _openblas():
+    """numpy's OpenBLAS (``set``, ``get`` thread-count functions) or None."""
+    try:
+        with open("/proc/self/maps") as f:
+            paths = {line.split()[-1] for line in f if "openblas" in line.lower()}
+    except OSError:
+        return None
+    for path in paths:
+        lib = ctypes.CDLL(path)
+        for pre in ("scipy_openblas_", "openblas_", ""):
+            for suf in ("64_", ""):
+                s, g = f"{pre}set_num_threads{suf}", f"{pre}get_num_threads{suf}"
+                if hasattr(lib, s) and hasattr(lib, g):
+                    return getattr(lib, s), getattr(lib, g)
+    return None
+
+
+@contextmanager
+def blas_threads(n: int = 1) -> Iterator[None]:
+    """Run a block with ``n`` OpenBLAS threads (a no-op where numpy's BLAS is not OpenBLAS).
+    The branch solves are long sequences of small products, faster on one thread than split
+    over two (and far faster on a shared machine, where split threads wait on each other)."""
+    lib = _openblas()
+    if lib is None:
+        yield
+        return
+    set_threads, get_threads = lib
+    old = int(get_threads())
+    set_threads(int(n))
+    try:
+        yield
+    finally:
+        set_threads(old)
 
 
 @dataclass

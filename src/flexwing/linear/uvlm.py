@@ -43,6 +43,7 @@ from flexwing.aero.lattice import (
 )
 from flexwing.aero.system import BoundSystem, bound_aic, build_system
 from flexwing.errors import CaseError
+from flexwing.linear.statespace import DiscreteStateSpace
 
 
 def panel_length(grid: SurfaceGrid) -> float:
@@ -133,6 +134,51 @@ class LinearUVLM:
         return rho * V * (self.F_gamma @ gamma + self.F_wake @ gamma_wake) + rho * (
             self.F_gamma_dot @ gamma_dot
         )
+
+    def state_space(self, V: float, rho: float = 1.0) -> DiscreteStateSpace:
+        """Eqs. (7)-(8) as x(k+1) = A x(k) + B u(k), y(k) = C x(k): states (Gamma, Gamma*,
+        Gamma_dot[, Gamma_prev]); inputs u(k) = (dzeta, dzeta_dot (3P each), gust velocities at the
+        collocation points (3R)) of step k + 1; outputs the nodal lattice forces (3P)."""
+        R, W, P3 = self.n_rings, self.n_wake, 3 * self.n_points
+        dt = self.ds / V
+        two = self.gamma_dot_order == 2
+        sizes = [R, W, R] + ([R] if two else [])
+        off = np.concatenate([[0], np.cumsum(sizes)])
+        N = int(off[-1])
+        iG, iW, iD = (slice(off[k], off[k + 1]) for k in range(3))
+        C_g, C_w = self.shift
+        Ew = np.zeros((W, N))
+        Ew[:, iG] = C_g.toarray()
+        Ew[:, iW] = C_w.toarray()
+        G = scipy.linalg.lu_solve(self.lu, self.A_wake)
+        gust = sp.csr_matrix(
+            (self.normal.ravel(), (np.repeat(np.arange(R), 3), np.arange(3 * R))), shape=(R, 3 * R)
+        )
+        Bw = sp.hstack([V * self.B_disp, -self.B_vel, gust]).toarray()
+        A = np.zeros((N, N))
+        B = np.zeros((N, Bw.shape[1]))
+        A[iW] = Ew
+        A[iG] = -G @ Ew
+        B[iG] = -scipy.linalg.lu_solve(self.lu, Bw)
+        c1 = 1.5 / dt if two else 1.0 / dt
+        A[iD] = c1 * A[iG]
+        B[iD] = c1 * B[iG]
+        A[iD, iG] -= (2.0 if two else 1.0) / dt * np.eye(R)
+        if two:
+            A[iD, off[3] :] += 0.5 / dt * np.eye(R)
+            A[off[3] :, iG] = np.eye(R)
+        C = np.zeros((P3, N))
+        C[:, iG] = rho * V * self.F_gamma.toarray()
+        C[:, iW] = rho * V * self.F_wake.toarray()
+        C[:, iD] = rho * self.F_gamma_dot.toarray()
+        blocks = ["Gamma", "Gamma_wake", "Gamma_dot"] + (["Gamma_prev"] if two else [])
+        names = [f"{b}_{i}" for b, m in zip(blocks, sizes, strict=True) for i in range(m)]
+        xyz = [f"{c}{p}" for p in range(self.n_points) for c in "xyz"]
+        inputs = [f"dzeta_{s}" for s in xyz] + [f"dzeta_dot_{s}" for s in xyz]
+        inputs += [f"gust_{c}_{i}" for i in range(R) for c in "xyz"]
+        outputs = [f"f_{s}" for s in xyz]
+        D = np.zeros((P3, B.shape[1]))
+        return DiscreteStateSpace(A, B, C, D, dt, names, inputs, outputs, {"V": V, "rho": rho})
 
     def simulate(
         self,
