@@ -25,6 +25,7 @@ from dask.distributed import LocalCluster  # noqa: E402
 from flexwing.analysis.mass import mass_properties  # noqa: E402
 from flexwing.cases import get_case  # noqa: E402
 from flexwing.cli_sweep import sweep as sweep_command  # noqa: E402
+from flexwing.errors import CaseError  # noqa: E402
 from flexwing.structure.modal import modal_analysis  # noqa: E402
 from flexwing.sweep import (  # noqa: E402
     Analysis,
@@ -213,8 +214,6 @@ def test_two_parameter_grid_inline(tmp_path):
 
 
 def test_bad_commands_fail_before_any_work(tmp_path):
-    from flexwing.errors import CaseError
-
     with pytest.raises(CaseError, match="one of"):
         run_sweep("ricketts-doggett", "nope", {"sweep_deg": [0]}, tmp_path, scheduler="inline")
     with pytest.raises(CaseError, match="ricketts-doggett parameter"):
@@ -235,3 +234,30 @@ def test_cli_local_cluster(tmp_path):
     assert data["n_points"] == 2 and data["n_failed"] == 0
     again = json.loads(CliRunner().invoke(sweep_command, args).output)
     assert again["n_computed"] == 0 and again["n_reused"] == 2
+
+
+def test_swept_analysis_option_and_ragged_outputs(tmp_path):
+    """option.NAME sweeps an analysis option; array outputs of different lengths are padded."""
+    params = {"sweep_deg": [0, -30], "option.n_modes": [2, 3]}
+    r = run_sweep("ricketts-doggett", "modes", params, tmp_path, sets=RD_SMALL, scheduler="inline")
+    f = load_sweep(tmp_path)["frequency_hz"]
+    assert f.dims == ("sweep_deg", "option.n_modes", "mode") and f.shape == (2, 2, 3)
+    assert np.isnan(f.values[:, 0, 2]).all() and np.isfinite(f.values[:, 1, :]).all()
+    wing = get_case("ricketts-doggett", {**RD_SMALL, "sweep_deg": -30})
+    ref = modal_analysis(wing.structure, n_modes=3).elastic_frequencies_hz
+    np.testing.assert_allclose(f.sel({"sweep_deg": -30, "option.n_modes": 3}), ref, rtol=1e-12)
+    assert r.records[0]["parameters"] == {"sweep_deg": 0, "option.n_modes": 2}
+    with pytest.raises(CaseError, match="not also swept"):
+        run_sweep(
+            "ricketts-doggett", "modes", params, tmp_path, options={"n_modes": 4},
+            scheduler="inline",
+        )  # fmt: skip
+
+
+def test_registry_has_the_analyses_and_trim_needs_a_speed(tmp_path):
+    from flexwing.sweep import ANALYSES
+
+    assert {"modes", "divergence", "mass"} <= set(ANALYSES)
+    if "trim" in ANALYSES:
+        r = run_sweep("sfw", "trim", {"mass_span_fraction": [0.1]}, tmp_path, scheduler="inline")
+        assert r.n_failed == 1 and "speed" in r.records[0]["error"]

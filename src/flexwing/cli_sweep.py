@@ -71,7 +71,8 @@ def _print_summary(result, analysis: str) -> None:
     multiple=True,
     required=True,
     metavar="NAME=V1,V2,...",
-    help="A swept case parameter: a list, or start:stop:step (stop included). Repeat for more.",
+    help="A swept case parameter, or option.NAME for an analysis option: a list, or "
+    "start:stop:step (stop included). Repeat for more.",
 )
 @click.option(
     "--set", "sets", multiple=True, metavar="KEY=VALUE", help="Fixed case parameter override."
@@ -139,3 +140,7 @@ def sweep(
         _print_summary(result, analysis)
     if result.n_failed:
         sys.exit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover - python -m flexwing.cli_sweep, before registration
+    sweep()

@@ -1,10 +1,11 @@
 """Parametric studies: the cartesian product of case parameters, run on Dask.
 
 An *analysis* is a registered function ``(aircraft, options) -> dict`` of scalars and arrays
-(:func:`register_analysis`); ``modes``, ``divergence``, ``mass`` and (when available)
-``flutter`` are registered here, and another is one line::
+(:func:`register_analysis`); ``modes``, ``divergence``, ``mass`` and (when their modules are
+there) ``flutter`` and ``trim`` are registered here. Another analysis is one line, e.g. for a
+function ``f(aircraft, **options)`` returning a result with ``to_dict()``::
 
-    register_analysis("trim", from_result(trim), plot="alpha_deg")
+    register_analysis("name", from_result(f), plot="some_output")
 
 :func:`run_sweep` builds every point's aircraft with :func:`flexwing.cases.get_case` (the swept
 values are case parameters, ``sets`` are fixed overrides) and runs the analysis on a
@@ -49,6 +50,7 @@ POINT_FORMAT = "flexwing-sweep-point"
 POINT_FORMAT_VERSION = 1
 POINTS_DIR = "points"
 INLINE = "inline"
+OPTION_PREFIX = "option."  # a swept name "option.rho" is the analysis option rho
 
 AnalysisFunction = Callable[[Any, Mapping[str, Any]], Mapping[str, Any]]
 
@@ -145,7 +147,7 @@ def _check_options(name: str, options: Mapping[str, Any], allowed: Iterable[str]
 
 
 def modes_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
-    """Elastic natural frequencies (Hz) and modal masses about the undeformed structure.
+    """Elastic natural frequencies (Hz) about the undeformed structure.
 
     Options: ``n_modes`` (6)."""
     from flexwing.structure.modal import modal_analysis
@@ -156,7 +158,6 @@ def modes_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     return {
         "frequency_1_hz": float(f[0]),
         "frequency_hz": f,
-        "modal_mass_kg": np.asarray(r.modal_mass[r.n_rigid :], float),
         "n_rigid": int(r.n_rigid),
     }
 
@@ -234,10 +235,30 @@ def flutter_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[st
     }
 
 
+def trim_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
+    """Trim in steady level flight: angle of attack, elevon deflection, thrust.
+
+    Options: ``speed`` (m/s, required), ``rho`` (1.225), ``elevons`` (list of names), and the
+    other keywords of :func:`flexwing.coupling.trim.trim`."""
+    from flexwing.coupling.trim import trim
+
+    opts = dict(options)
+    if "speed" not in opts:
+        raise CaseError("trim options", sorted(opts), "a flight speed: --option speed=V (m/s)")
+    r = trim(aircraft, float(opts.pop("speed")), **opts)
+    d = r.to_dict()
+    keys = ["alpha_deg", "elevon_deg", "thrust_N", "weight_N", "CL", "tip_twist_deg"]
+    keys += ["residual_force_x_over_W", "residual_force_z_over_W", "residual_moment_y_over_Wc"]
+    out = {k: float(d[k]) for k in keys}
+    out["tip_displacement_m"] = np.asarray(d["tip_displacement_m"], float)
+    out["iterations"] = int(d["iterations"])
+    return out
+
+
 register_analysis(
     "modes",
     modes_analysis,
-    dims={"frequency_hz": ("mode",), "modal_mass_kg": ("mode",)},
+    dims={"frequency_hz": ("mode",)},
     plot="frequency_1_hz",
 )
 register_analysis("divergence", divergence_analysis, plot="q_divergence_pa")
@@ -256,6 +277,14 @@ else:
             "damping_ratio": ("speed", "branch"),
         },
         plot="flutter_speed_ms",
+    )
+try:  # trim lands separately too
+    from flexwing.coupling.trim import trim as _trim  # noqa: F401
+except ImportError:  # pragma: no cover
+    pass
+else:
+    register_analysis(
+        "trim", trim_sweep_analysis, dims={"tip_displacement_m": ("xyz",)}, plot="alpha_deg"
     )
 
 
@@ -410,6 +439,13 @@ def _record(key: str, point: Mapping[str, Any], status: str, **extra: Any) -> di
     return rec
 
 
+def split_point(point: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(case parameter overrides, analysis options) of a point: ``option.NAME`` is an option."""
+    n = len(OPTION_PREFIX)
+    options = {k[n:]: v for k, v in point.items() if k.startswith(OPTION_PREFIX)}
+    return {k: v for k, v in point.items() if not k.startswith(OPTION_PREFIX)}, options
+
+
 def run_point(
     spec: SweepSpec, analysis: Analysis, point: Mapping[str, Any], key: str
 ) -> dict[str, Any]:
@@ -419,9 +455,10 @@ def run_point(
     from flexwing.cases import get_case
 
     t0 = time.perf_counter()
+    overrides, options = split_point(point)
     try:
-        aircraft = get_case(spec.case, {**dict(spec.sets), **dict(point)})
-        result = dict(analysis(aircraft, spec.options))
+        aircraft = get_case(spec.case, {**dict(spec.sets), **overrides})
+        result = dict(analysis(aircraft, {**dict(spec.options), **options}))
     except FlexwingError as exc:
         return _record(
             key,
@@ -748,7 +785,9 @@ def _run_dask(
             cluster.close()
 
 
-def _validate_names(case: str, params: Mapping[str, Sequence[Any]], sets: Mapping) -> None:
+def _validate_names(
+    case: str, params: Mapping[str, Sequence[Any]], sets: Mapping, options: Mapping
+) -> None:
     from flexwing.cases import BUILTIN, builtin_parameters
 
     if not params:
@@ -761,9 +800,14 @@ def _validate_names(case: str, params: Mapping[str, Sequence[Any]], sets: Mappin
     clash = sorted(set(params) & set(sets))
     if clash:
         raise CaseError("--set", clash, "parameters that are not also swept")
+    _, swept_options = split_point(dict.fromkeys(params))
+    clash = sorted(set(swept_options) & set(options))
+    if clash:
+        raise CaseError("--option", clash, "options that are not also swept (option.NAME)")
     if case in BUILTIN:
         known = builtin_parameters(case)
-        for name in [*params, *sets]:
+        case_params, _ = split_point(dict.fromkeys(params))
+        for name in [*case_params, *sets]:
             if name not in known:
                 raise CaseError(f"{case} parameter", name, f"one of {', '.join(sorted(known))}")
 
@@ -783,7 +827,8 @@ def run_sweep(
     plot: str | None = None,
     progress: bool = False,
 ) -> SweepResult:
-    """Run ``analysis`` over the cartesian product of ``params`` (case parameter -> values).
+    """Run ``analysis`` over the cartesian product of ``params`` (name -> values): a name is a
+    case parameter, or ``option.NAME`` for the analysis option NAME (a flight speed, a density).
 
     ``scheduler``: None for a new LocalCluster of ``n_workers`` processes (one thread each), a
     ``dask.distributed`` scheduler address (``tcp://host:8786``) for an existing cluster, or
@@ -795,7 +840,7 @@ def run_sweep(
     entry = get_analysis(analysis)
     sets = dict(sets or {})
     params = {k: list(v) for k, v in params.items()}
-    _validate_names(case, params, sets)
+    _validate_names(case, params, sets, dict(options or {}))
     if n_workers < 1:
         raise CaseError("--workers", n_workers, "an integer >= 1")
     spec = SweepSpec(case, entry.name, sets, dict(options or {}))
