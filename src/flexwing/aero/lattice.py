@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from flexwing.errors import CaseError
-from flexwing.model.parts import LiftingSurface
+from flexwing.model.parts import LiftingSurface, check_camber
 
 
 @dataclass(frozen=True)
@@ -181,6 +181,14 @@ def chordwise_fractions(m: int, spacing: str = "uniform") -> NDArray:
     raise CaseError("chordwise_spacing", spacing, "'uniform' or 'cosine'")
 
 
+def naca_mean_line(xi: NDArray, max_camber: float, position: float) -> NDArray:
+    """NACA four-digit mean line z_c / c at chord fractions xi (Abbott & von Doenhoff, 6.4)."""
+    m, p = float(max_camber), float(position)
+    fore = m / p**2 * (2 * p * xi - xi**2)
+    aft = m / (1 - p) ** 2 * ((1 - 2 * p) + 2 * p * xi - xi**2)
+    return np.where(xi < p, fore, aft)
+
+
 def ring_fractions(xi: NDArray) -> NDArray:
     """Ring corners: each geometric panel edge moved a quarter panel aft (the last ring ends a
     quarter of the last panel behind the trailing edge)."""
@@ -215,6 +223,7 @@ def _check_surface(surface: LiftingSurface, n_nodes: int) -> None:
         raise CaseError(f"{where}.elastic_axis", ea.tolist(), f"{ns} chord fractions")
     if int(surface.m_chordwise) < 1:
         raise CaseError(f"{where}.m_chordwise", surface.m_chordwise, "an integer >= 1 (panels)")
+    check_camber(surface.camber, f"{where}.camber")
     if int(surface.n_span_per_element) < 1:
         raise CaseError(
             f"{where}.n_span_per_element", surface.n_span_per_element, "an integer >= 1"
@@ -267,6 +276,10 @@ def section_offsets(
     xi_r = ring_fractions(chordwise_fractions(int(surface.m_chordwise), surface.chordwise_spacing))
     ea = np.asarray(surface.elastic_axis, dtype=float)
     off = (xi_r[None, :] - ea[:, None])[:, :, None] * chord_vec[:, None, :]
+    if surface.camber is not None:
+        up = np.cross(d, axes)  # section normal, +z for a wing in the x-y plane
+        z_c = naca_mean_line(np.minimum(xi_r, 1.0), *surface.camber)  # 0 behind the TE
+        off = off + z_c[None, :, None] * (np.asarray(surface.chord, float)[:, None] * up)[:, None]
     for cs in surface.control_surfaces:
         delta = 0.0 if deflections is None else float(deflections.get(cs.name, 0.0))
         if delta == 0.0:

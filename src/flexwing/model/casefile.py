@@ -303,6 +303,7 @@ def build_surface(spec: SurfaceSpec, structure: Structure, n_elements: int) -> L
         chordwise_spacing=spec.chordwise_spacing,
         mirror=spec.mirror,
         control_surfaces=flaps,
+        camber=None if spec.camber is None else (spec.camber[0], spec.camber[1]),
     )
 
 

@@ -144,7 +144,8 @@ class LiftingSurface:
     Panels: ``m_chordwise`` along the chord, one spanwise strip between consecutive stations
     times ``n_span_per_element``.
     ``mirror``: the surface has a mirror image in the plane y = 0 (wind-tunnel wall or a
-    symmetric half model).
+    symmetric half model). ``camber``: a NACA four-digit mean line (maximum camber and its
+    chordwise position, fractions of the chord, e.g. (0.02, 0.4) for a NACA 24xx); None: flat.
     """
 
     name: str
@@ -158,6 +159,7 @@ class LiftingSurface:
     chordwise_spacing: str = "uniform"
     mirror: bool = False
     control_surfaces: tuple[ControlSurface, ...] = ()
+    camber: tuple[float, float] | None = None  # NACA 4-digit (max camber, its position), chords
 
 
 @dataclass(frozen=True)
@@ -487,6 +489,15 @@ def validate_structure(s: Structure) -> None:
         raise CaseError(f"structure.node_pos_A[{k}]", pos[k].tolist(), "every node in some element")
 
 
+def check_camber(camber, where: str) -> None:
+    """A NACA four-digit mean line (max camber in [0, 0.2), its position in (0, 1)) or None."""
+    if camber is None:
+        return
+    cm = tuple(float(v) for v in np.ravel(camber))
+    if len(cm) != 2 or not (0.0 <= cm[0] < 0.2 and 0.0 < cm[1] < 1.0):
+        raise CaseError(where, camber, "(max camber in [0, 0.2), its position in (0, 1))")
+
+
 def validate_surface(surf: LiftingSurface, structure: Structure, where: str) -> None:
     nodes = np.asarray(surf.nodes)
     if nodes.ndim != 1 or len(nodes) < 2:
@@ -522,6 +533,7 @@ def validate_surface(surf: LiftingSurface, structure: Structure, where: str) -> 
         raise CaseError(
             f"{where}.chordwise_spacing", surf.chordwise_spacing, "'uniform' or 'cosine'"
         )
+    check_camber(surf.camber, f"{where}.camber")
     for k, cs in enumerate(surf.control_surfaces):
         a, b = cs.stations
         if not (0 <= a < b < ns):

@@ -160,6 +160,9 @@ class SurfaceSpec(_Spec):
     )
     mirror: bool = Field(False, description="mirror image in the plane y = 0")
     control_surfaces: list[ControlSurfaceSpec] = Field([], description="trailing-edge flaps")
+    camber: Annotated[list[float], Field(min_length=2, max_length=2)] | None = Field(
+        None, description="NACA 4-digit mean line [max camber, its position], chord fractions"
+    )
 
 
 class CaseFile(_Spec):
