@@ -528,8 +528,12 @@ def trim(
 
 
 from flexwing.cli_aeroelastic import register as _register_aeroelastic  # noqa: E402
+from flexwing.cli_flutter import flutter as _flutter_command  # noqa: E402
+from flexwing.cli_sweep import sweep as _sweep_command  # noqa: E402
 
 _register_aeroelastic(main)
+main.add_command(_flutter_command)
+main.add_command(_sweep_command)
 
 
 if __name__ == "__main__":  # pragma: no cover
