@@ -12,8 +12,13 @@
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
-from flexwing.coupling.dynamic import simulate_aeroelastic
+from flexwing.aero.gust import free_stream
+from flexwing.aero.lattice import aircraft_grids
+from flexwing.aero.system import build_system
+from flexwing.cases import ricketts_doggett
+from flexwing.coupling.dynamic import GustSpec, simulate_aeroelastic
 from flexwing.model.parts import (
     Aircraft,
     LiftingSurface,
@@ -23,6 +28,8 @@ from flexwing.model.parts import (
     sectional_stiffness,
 )
 from flexwing.structure.assembly import BeamState, reference_state
+from flexwing.structure.modal import modal_analysis
+from flexwing.structure.static import solve_static
 
 U, C, RHO = 1.0, 1.0, 1.225
 SPAN = 1e4 * C  # half span 5e3 c with its image
@@ -103,3 +110,124 @@ def test_theodorsen_through_the_coupled_path(kind, k):
     print(f"{kind} k={k}: amplitude {100 * amp:+.2f} %, phase {phase:+.2f} deg")
     assert abs(amp) < 0.03
     assert abs(phase) < 3.0
+
+
+# ---------------------------------------------------------------------------------------------
+# Ricketts & Doggett 0 deg wing (10 elements, 4 chordwise rings, 10-chord wake, rho = 1)
+
+
+@pytest.fixture(scope="module")
+def rd():
+    return ricketts_doggett(0.0, n_elements=10, m_chordwise=4)
+
+
+@pytest.fixture(scope="module")
+def rd_linear(rd):
+    """The full-order linear coupled model (flexwing.linear.assemble) on the same mesh."""
+    from flexwing.linear.assemble import coupled_model
+
+    return coupled_model(rd, n_modes=None, wake_chords=10.0)
+
+
+def tip_released(rd) -> BeamState:
+    """The wing bent by a 0.1 N tip force (tip z about 0.5 mm, 0.1 % of the span)."""
+    s = rd.structure
+    f = np.zeros(s.n_dof)
+    f[6 * (s.n_nodes - 1) + 2] = 0.1
+    return solve_static(s, extra_loads=lambda state: (f, None)).state
+
+
+def linear_tip_history(rd, model, V, n, x0=None, gust=None):
+    """Tip z of the linear state space x' = A x + B u (u the gust at the collocation points at
+    the next step) over n steps."""
+    ss = model.state_space(V, 1.0)
+    x = np.zeros(ss.n_states) if x0 is None else x0(ss)
+    grids = aircraft_grids(rd)
+    colloc = build_system(grids).colloc_A
+    V_inf = free_stream(V).V_inf_A
+    flow = gust.flow(V_inf, grids) if gust is not None else None
+    row = ss.C[ss.output_names.index(f"n{rd.structure.n_nodes - 1}_uz")]
+    out = [row @ x]
+    for k in range(n):
+        u = np.zeros(ss.B.shape[1])
+        if flow is not None:
+            u = (flow(colloc, (k + 1) * ss.dt) - V_inf).ravel()
+        x = ss.A @ x + ss.B @ u
+        out.append(row @ x)
+    return np.asarray(out), ss
+
+
+def structural_x0(rd, state: BeamState):
+    """Linear initial state: the beam displacement on the full-order DOF states, at rest."""
+    q = state.as_vector(rd.structure)
+    comps = ("ux", "uy", "uz", "thx", "thy", "thz")
+
+    def x0(ss):
+        x = np.zeros(ss.n_states)
+        for i, name in enumerate(ss.state_names):
+            if name.startswith("n") and not name.endswith("_dot") and "_" in name:
+                node, comp = name[1:].split("_")
+                if node.isdigit() and comp in comps:
+                    x[i] = q[6 * int(node) + comps.index(comp)]
+        return x
+
+    return x0
+
+
+def pencil(y: NDArray, dt: float, order: int) -> NDArray:
+    """Continuous eigenvalues of a sampled free response by the matrix-pencil method."""
+    L = len(y) // 2
+    H = np.lib.stride_tricks.sliding_window_view(y, L + 1)
+    _, _, Vh = np.linalg.svd(H, full_matrices=False)
+    Vs = Vh[:order].T
+    mu = np.linalg.eigvals(np.linalg.pinv(Vs[:-1]) @ Vs[1:])
+    return np.log(mu.astype(complex)) / dt
+
+
+def first_bending(lam: NDArray, f_hz: float) -> complex:
+    """The eigenvalue of the branch nearest f_hz (positive frequency)."""
+    lam = lam[lam.imag > 0]
+    return complex(lam[np.argmin(abs(lam.imag / (2 * np.pi) - f_hz))])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("V", [30.0, 60.0])
+def test_released_wing_decays_near_the_first_bending_frequency(rd, rd_linear, V):
+    """Released from a tip displacement at 30 and 60 m/s (below flutter): the tip oscillates
+    at the first bending frequency (within 2 % of the in-vacuo 7.22 Hz), with an aeroelastic
+    damping ratio within 5 % of the linear model's branch, and the amplitude decays; the
+    nonlinear history follows the linear model's within 2 % of the initial displacement."""
+    f1 = modal_analysis(rd.structure, None, 2).frequencies_hz[0]
+    st = tip_released(rd)
+    h = simulate_aeroelastic(rd, V, t_end=0.3, initial=st, progress=False)
+    z = h.tip_displacement[:, 2]
+    zl, ss = linear_tip_history(rd, rd_linear, V, len(z) - 1, x0=structural_x0(rd, st))
+    lam_fit = first_bending(pencil(z, h.dt, 10), f1)
+    lam_lin = first_bending(ss.continuous_eigenvalues(), f1)
+    f_fit, zeta_fit = lam_fit.imag / (2 * np.pi), -lam_fit.real / abs(lam_fit)
+    zeta_lin = -lam_lin.real / abs(lam_lin)
+    dev = np.abs(z - zl).max() / abs(z[0])
+    print(f"V = {V}: f = {f_fit:.3f} Hz (in vacuo {f1:.3f}), zeta = {zeta_fit:.4f} "
+          f"(linear branch {zeta_lin:.4f}, {lam_lin.imag / 2 / np.pi:.3f} Hz); "
+          f"|z - z_lin| / z0 = {dev:.2e}")  # fmt: skip
+    assert abs(f_fit / f1 - 1) < 0.02
+    assert zeta_fit > 0.01 and abs(zeta_fit / zeta_lin - 1) < 0.05
+    n_per = int(round(1 / (f1 * h.dt)))
+    assert np.abs(z[-n_per:]).max() < 0.2 * abs(z[0])
+    assert dev < 0.02
+
+
+def test_gust_response_matches_the_linear_state_space(rd, rd_linear):
+    """Small 1-cos gust (w0 = 0.01 m/s, 10 chords) at 50 m/s, undeformed start: the
+    nonlinear tip history agrees with the full-order linear state space within 2 % of its
+    peak (same wake, step, Newmark damping)."""
+    V, g = 50.0, GustSpec("1-cos", 0.01, 10 * 0.127)
+    h = simulate_aeroelastic(rd, V, t_end=0.1, gust=g, initial="undeformed", progress=False)
+    zl, ss = linear_tip_history(rd, rd_linear, V, len(h.time_s) - 1, gust=g)
+    assert ss.dt == pytest.approx(h.dt, rel=1e-12)
+    z = h.tip_displacement[:, 2]
+    dev = np.abs(z - zl).max() / np.abs(zl).max()
+    print(f"gust: peak tip z {np.abs(z).max():.4e} m (linear {np.abs(zl).max():.4e}), "
+          f"max |z - z_lin| / peak = {dev:.2e}")  # fmt: skip
+    assert np.abs(zl).max() > 1e-6
+    assert dev < 0.02
