@@ -194,9 +194,12 @@ def first_bending(lam: NDArray, f_hz: float) -> complex:
 @pytest.mark.parametrize("V", [30.0, 60.0])
 def test_released_wing_decays_near_the_first_bending_frequency(rd, rd_linear, V):
     """Released from a tip displacement at 30 and 60 m/s (below flutter): the tip oscillates
-    at the first bending frequency (within 2 % of the in-vacuo 7.22 Hz), with an aeroelastic
-    damping ratio within 5 % of the linear model's branch, and the amplitude decays; the
-    nonlinear history follows the linear model's within 2 % of the initial displacement."""
+    at the first bending frequency (within 3 % of the in-vacuo 7.22 Hz, within 0.5 % of the
+    linear model's aeroelastic branch), with a damping ratio within 5 % of that branch's; the
+    amplitude over successive periods falls; the nonlinear history follows the linear model's
+    within 2 % of the initial displacement. Measured: 30 m/s 7.206 Hz, zeta 0.0901 (linear
+    0.0901), deviation 2.9e-4; 60 m/s 7.067 Hz (-2.1 % from in vacuo: aerodynamic stiffness
+    and mass), zeta 0.2271 (0.2271), deviation 1.2e-4."""
     f1 = modal_analysis(rd.structure, None, 2).frequencies_hz[0]
     st = tip_released(rd)
     h = simulate_aeroelastic(rd, V, t_end=0.3, initial=st, progress=False)
@@ -210,10 +213,12 @@ def test_released_wing_decays_near_the_first_bending_frequency(rd, rd_linear, V)
     print(f"V = {V}: f = {f_fit:.3f} Hz (in vacuo {f1:.3f}), zeta = {zeta_fit:.4f} "
           f"(linear branch {zeta_lin:.4f}, {lam_lin.imag / 2 / np.pi:.3f} Hz); "
           f"|z - z_lin| / z0 = {dev:.2e}")  # fmt: skip
-    assert abs(f_fit / f1 - 1) < 0.02
+    assert abs(f_fit / f1 - 1) < 0.03
+    assert abs(f_fit / (lam_lin.imag / (2 * np.pi)) - 1) < 0.005
     assert zeta_fit > 0.01 and abs(zeta_fit / zeta_lin - 1) < 0.05
-    n_per = int(round(1 / (f1 * h.dt)))
-    assert np.abs(z[-n_per:]).max() < 0.2 * abs(z[0])
+    n_per = int(round(1 / (f_fit * h.dt)))
+    env = [np.abs(z[k : k + n_per]).max() for k in range(0, len(z) - n_per + 1, n_per // 2)]
+    assert np.all(np.diff(env) <= 0) and env[-1] < 0.7 * abs(z[0])
     assert dev < 0.02
 
 
