@@ -757,7 +757,12 @@ def _run_dask(
     from dask.distributed import Client, as_completed
 
     cluster = _local_cluster(n_workers) if scheduler is None else None
-    client = Client(cluster if cluster is not None else scheduler)
+    try:
+        client = Client(cluster if cluster is not None else scheduler, timeout="20s")
+    except (OSError, TimeoutError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise CaseError("--scheduler", scheduler, f"a reachable Dask scheduler ({exc})") from exc
     try:
         futures = {}
         for key, point in todo:
