@@ -192,3 +192,8 @@ def test_cli_simulate_speed_json_out_and_resume(tmp_path):
     assert lat.cells[0].data.shape == (16, 4) and "gamma" in lat.cell_data
     bad = CliRunner().invoke(main, ["simulate", "ricketts-doggett", "--time", "1", "--alpha", "2"])
     assert bad.exit_code == 2 and "--speed" in bad.output
+
+
+def test_gravity_pulls_the_wing_down(wing):
+    h = run(wing, 8, alpha_deg=0.0, gravity_A=(0.0, 0.0, -9.81))
+    assert h.tip_displacement[-1, 2] < -1e-6 and h.CL[-1] > 0  # falling: the air pushes up

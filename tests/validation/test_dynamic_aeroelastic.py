@@ -191,15 +191,17 @@ def first_bending(lam: NDArray, f_hz: float) -> complex:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("V", [30.0, 60.0])
+@pytest.mark.parametrize("V", [30.0, 50.0])
 def test_released_wing_decays_near_the_first_bending_frequency(rd, rd_linear, V):
-    """Released from a tip displacement at 30 and 60 m/s (below flutter): the tip oscillates
-    at the first bending frequency (within 3 % of the in-vacuo 7.22 Hz, within 0.5 % of the
-    linear model's aeroelastic branch), with a damping ratio within 5 % of that branch's; the
-    amplitude over successive periods falls; the nonlinear history follows the linear model's
-    within 2 % of the initial displacement. Measured: 30 m/s 7.206 Hz, zeta 0.0901 (linear
-    0.0901), deviation 2.9e-4; 60 m/s 7.067 Hz (-2.1 % from in vacuo: aerodynamic stiffness
-    and mass), zeta 0.2271 (0.2271), deviation 1.2e-4."""
+    """Released from a tip displacement at 30 and 50 m/s (below flutter: on this mesh the weak
+    torsion hump mode, 48-50 Hz, crosses between 50 and 60 m/s, linear sigma -0.43 1/s at 50,
+    +1.35 at 60; the classical flutter is near 98 m/s): the tip oscillates at the first
+    bending frequency (within 3 % of the in-vacuo 7.22 Hz, within 0.5 % of the linear model's
+    aeroelastic branch), with a damping ratio within 5 % of that branch's; the amplitude over
+    successive periods falls; the nonlinear history follows the linear model's within 2 % of
+    the initial displacement. Measured: 30 m/s 7.206 Hz, zeta 0.0901 (linear 0.0901),
+    deviation 2.9e-4; 50 m/s 7.140 Hz (-1.1 % from in vacuo: aerodynamic stiffness and mass),
+    zeta 0.1723 (0.1722), deviation 1.5e-4."""
     f1 = modal_analysis(rd.structure, None, 2).frequencies_hz[0]
     st = tip_released(rd)
     h = simulate_aeroelastic(rd, V, t_end=0.3, initial=st, progress=False)
@@ -236,3 +238,25 @@ def test_gust_response_matches_the_linear_state_space(rd, rd_linear):
           f"max |z - z_lin| / peak = {dev:.2e}")  # fmt: skip
     assert np.abs(zl).max() > 1e-6
     assert dev < 0.02
+
+
+@pytest.mark.slow
+def test_above_flutter_both_grow_at_the_same_rate(rd, rd_linear):
+    """At 110 m/s, above this mesh's classical flutter onset (about 98 m/s; 109.5 m/s in Table
+    3 on the fine mesh), the released wing's response holds a growing mode; its growth rate and
+    frequency in the nonlinear history (matrix pencil) agree with the linear model's unstable
+    branch within 5 % and 1 %. Measured: 18.271 1/s, 28.209 Hz in both (the bending part of
+    the release still dominates the tip z at 0.12 s)."""
+    V = 110.0
+    h = simulate_aeroelastic(rd, V, t_end=0.12, initial=tip_released(rd), progress=False)
+    z = h.tip_displacement[:, 2]
+    lam_lin = rd_linear.state_space(V, 1.0).continuous_eigenvalues()
+    lam_lin = lam_lin[lam_lin.imag > 0]
+    flutter = complex(lam_lin[np.argmax(lam_lin.real)])
+    fit = pencil(z, h.dt, 12)
+    lam = complex(fit[np.argmin(abs(fit - flutter))])
+    print(f"V = {V}: nonlinear sigma {lam.real:.3f} 1/s, {lam.imag / 2 / np.pi:.3f} Hz; "
+          f"linear {flutter.real:.3f} 1/s, {flutter.imag / 2 / np.pi:.3f} Hz")  # fmt: skip
+    assert flutter.real > 0 and lam.real > 0  # both grow
+    assert abs(lam.real / flutter.real - 1) < 0.05
+    assert abs(lam.imag / flutter.imag - 1) < 0.01

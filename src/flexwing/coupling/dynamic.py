@@ -207,6 +207,7 @@ class _Coupled:
     lift_dir: NDArray
     f_ref: float
     monitors: dict[str, int] = field(default_factory=dict)
+    f_dead: NDArray | float = 0.0  # gravity (6N,)
     _maps_cache: dict = field(default_factory=dict)
 
     def deflections(self, t: float) -> dict[str, float]:
@@ -292,8 +293,6 @@ def _coupled_step(
     """One step k -> k + 1 (module docstring); returns the new march, loads, diagnostics."""
     t, t1 = m.k * dt, (m.k + 1) * dt
     F = 2.0 * m.F - m.F_prev if coupling == "strong" and m.k > 0 else m.F.copy()
-    if coupling == "weak":
-        F = m.F.copy()
     history: list[float] = []
     newton = 0
     omega, r_prev = relaxation, None
@@ -302,7 +301,7 @@ def _coupled_step(
             state1, y1 = prescribed(t1)
             a1 = m.a
         else:
-            cp.prob.extra_loads = lambda tt, s, F=F: (cp.transfer(s, F, tt), None)
+            cp.prob.extra_loads = lambda tt, s, F=F: (cp.transfer(s, F, tt) + cp.f_dead, None)
             try:
                 state1, y1, a1, its, hist = _advance(
                     cp.prob, t, dt, m.state, m.y, m.a, max_halvings
@@ -430,7 +429,7 @@ def _progress(enabled: bool, total: float, start: float):
 
 
 def _initial_beam(
-    aircraft: Aircraft, initial, speed: float, alpha_deg: float, rho: float
+    aircraft: Aircraft, initial, speed: float, alpha_deg: float, rho: float, gravity_A
 ) -> BeamState:
     s = aircraft.structure
     if isinstance(initial, BeamState):
@@ -442,12 +441,13 @@ def _initial_beam(
             return reference_state(s)
         from flexwing.coupling.static import static_aeroelastic
 
-        return static_aeroelastic(aircraft, speed, alpha_deg, rho).state
+        return static_aeroelastic(aircraft, speed, alpha_deg, rho, gravity_A=gravity_A).state
     raise CaseError("initial", initial, "'static', 'undeformed' or a BeamState")
 
 
-def _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, options) -> dict:
+def _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, options, g) -> dict:
     return {
+        "gravity_A": None if g is None else [float(x) for x in g],
         "speed_ms": float(speed),
         "dt_s": float(dt),
         "alpha_deg": float(alpha_deg),
@@ -474,6 +474,7 @@ def simulate_aeroelastic(
     monitors: Mapping[str, int] | None = None,
     initial: str | BeamState = "static",
     initial_velocity: NDArray | None = None,
+    gravity_A: NDArray | None = None,
     out_h5: str | Path | None = None,
     checkpoint_every: int = 100,
     checkpoint_path: str | Path | None = None,
@@ -493,13 +494,15 @@ def simulate_aeroelastic(
     ``speed`` (m/s) and ``alpha_deg`` (deg) the free stream in frame A, ``rho`` (kg/m3);
     ``dt`` default the UVLM's c / (M V); ``gust`` a GustSpec or a full flow field
     ``(points_A, t) -> velocity_A``; ``control_history`` name -> (t -> deflection, rad,
-    trailing edge down); ``initial``: 'static' (static aeroelastic equilibrium with its steady
-    wake), 'undeformed', or a BeamState (with ``initial_velocity`` (6N,)); the UVLM starts from
-    the steady solution on that lattice. ``prescribed(t) -> (BeamState, y)`` replaces the beam
-    solve by a given motion (the aerodynamic chain alone). ``out_h5``: histories streamed to
-    this HDF5 file (flushed every ``flush_every`` steps), checkpoints every ``checkpoint_every``
-    steps to ``checkpoint_path`` (default ``<out_h5>.checkpoint.h5``); ``resume=True`` goes on
-    from the checkpoint and reproduces an uninterrupted run exactly. A step that does not
+    trailing edge down); ``gravity_A`` e.g. (0, 0, -9.81) adds the dead weight. ``initial``:
+    'static' (static aeroelastic equilibrium), 'undeformed', or a BeamState (with
+    ``initial_velocity`` (6N,)); the UVLM starts from the steady solution on that lattice.
+    ``prescribed(t) -> (BeamState, y)`` replaces the beam solve by a given motion (the
+    aerodynamic chain alone). ``out_h5``: histories streamed to this HDF5 file (flushed every
+    ``flush_every`` steps), checkpoints every ``checkpoint_every`` steps to ``checkpoint_path``
+    (default ``<out_h5>.checkpoint.h5``); ``resume=True`` goes on from the checkpoint and
+    reproduces an uninterrupted run exactly. ``on_step(k, t, state, uvlm_state)`` is called
+    after every step (and at k = 0). A step whose sub-iterations or Newton iterations do not
     converge raises ConvergenceError(step=..., checkpoint=...) after saving the last good state.
     """
     from flexwing.coupling import history as hio
@@ -544,7 +547,7 @@ def simulate_aeroelastic(
         dt = saved["parameters"]["dt_s"]
     uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
     dt = uvlm.dt
-    params = _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, opts)
+    params = _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, opts, gravity_A)
     gamma_nm, beta_nm = newmark_parameters(alpha_newmark)
     prob = _Problem(
         s, inertia_bodies(s), free_dofs(s), None, None, gamma_nm, beta_nm, 1e-9, 1e-10, 20
@@ -563,6 +566,10 @@ def simulate_aeroelastic(
         if not 0 <= int(node) < s.n_nodes:
             raise CaseError(f"monitors[{name!r}]", node, f"a node index in [0, {s.n_nodes})")
     cp.monitors = {str(k): int(v) for k, v in mons.items()}
+    if gravity_A is not None:
+        from flexwing.coupling.static import gravity_loads
+
+        cp.f_dead = gravity_loads(s, gravity_A)
 
     n_steps = int(round(t_end / dt))
     if n_steps < 1 or abs(n_steps * dt - t_end) > 1e-9 * max(t_end, 1.0):
@@ -574,7 +581,7 @@ def simulate_aeroelastic(
         if m.k > n_steps:
             raise CaseError("t_end", t_end, f"a time beyond the checkpoint's t = {m.k * dt:.6g} s")
     else:
-        state0 = _initial_beam(aircraft, initial, speed, alpha_deg, rho)
+        state0 = _initial_beam(aircraft, initial, speed, alpha_deg, rho, gravity_A)
         y0 = np.zeros(s.n_dof) if initial_velocity is None else np.asarray(initial_velocity, float)
         if prescribed is not None:
             state0, y0 = prescribed(0.0)
@@ -584,7 +591,7 @@ def simulate_aeroelastic(
         uvlm0 = UVLM(cp.lattice(state0, y0, 0.0), flow, dt=dt, options=opts)
         uv0 = uvlm0.initial_state("steady")
         F0, force0, moment0 = _initial_loads(cp, uv0)
-        prob.extra_loads = lambda tt, st: (cp.transfer(st, F0, tt), None)
+        prob.extra_loads = lambda tt, st: (cp.transfer(st, F0, tt) + cp.f_dead, None)
         a0 = (
             np.zeros(s.n_dof)
             if prescribed is not None
