@@ -1,5 +1,5 @@
 """Unit tests of the dynamic aeroelastic simulation (coupling.dynamic, coupling.history): the
-lattice follows the beam, loads conserve force, gusts and control histories act with the right
+lattice follows the beam, gravity, gusts and control histories act with the right
 sign, weak and strong coupling agree as dt -> 0, resume reproduces an uninterrupted run exactly,
 an interrupted (killed) run leaves a readable history file, a failed step saves a checkpoint."""
 
@@ -37,9 +37,9 @@ def run(wing, n, **kw):
     return simulate_aeroelastic(wing, V, t_end=n * 0.127 / 4 / V, progress=False, **kw)
 
 
-def test_lattice_follows_the_deformed_beam_and_loads_balance(wing):
-    """At every step the UVLM lattice is the case lattice on the current beam state, and the
-    transferred nodal forces add up to the aerodynamic force."""
+def test_lattice_follows_the_deformed_beam(wing):
+    """The UVLM lattice is the case lattice on the current beam state; default dt = c / (M V);
+    the strong coupling converges to its tolerance every step."""
     h = run(wing, 6)
     st = h.final_state
     ref = aircraft_grids(wing, st.pos_A, st.R)
