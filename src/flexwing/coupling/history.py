@@ -217,10 +217,10 @@ def plot_histories(history, directory: str | os.PathLike, names: Mapping[str, st
     fig, axs = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     axs[0].plot(t, history.CL)
     axs[0].set(ylabel="CL")
-    lab = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
-    for j in (2, 3, 4):
-        axs[1].plot(t, history.root_loads_B[:, j], label=f"root {lab[j]} (B)")
-    axs[1].set(xlabel="t (s)", ylabel="root loads (N, N m)")
+    labels = {2: "shear N3 (N)", 3: "torsion M1 (N m)", 4: "bending M2 (N m)"}
+    for j, lab in labels.items():
+        axs[1].plot(t, history.root_loads_B[:, j], label=lab)
+    axs[1].set(xlabel="t (s)", ylabel="root element loads, frame B")
     axs[1].legend()
     for a in axs:
         a.grid(alpha=0.3)
