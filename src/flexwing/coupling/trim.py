@@ -183,18 +183,15 @@ def trim(
 
 
 def _check_limits(x, elevon_limits_deg, alpha_limits_deg, speed, history) -> None:
+    """Raise when Newton's iterate leaves the elevon or incidence limits: no trim there."""
     a, d = np.degrees(x[0]), np.degrees(x[1])
-    lo, hi = elevon_limits_deg
-    if not lo <= d <= hi:
-        raise ConvergenceError(
-            f"no trim at {speed:g} m/s within the elevon limits [{lo:g}, {hi:g}] deg "
-            f"(Newton asked for {d:.2f} deg at alpha {a:.2f} deg)",
-            [float(np.abs(h[3:]).max()) for h in history],
-        )
-    lo, hi = alpha_limits_deg
-    if not lo <= a <= hi:
-        raise ConvergenceError(
-            f"no trim at {speed:g} m/s within the incidence limits [{lo:g}, {hi:g}] deg "
-            f"(Newton asked for alpha {a:.2f} deg)",
-            [float(np.abs(h[3:]).max()) for h in history],
-        )
+    for what, value, (lo, hi) in (
+        ("elevon", d, elevon_limits_deg),
+        ("incidence", a, alpha_limits_deg),
+    ):
+        if not lo <= value <= hi:
+            raise ConvergenceError(
+                f"no trim at {speed:g} m/s within the {what} limits [{lo:g}, {hi:g}] deg "
+                f"(Newton asked for {what} {value:.2f} deg at alpha {a:.2f} deg)",
+                [float(np.abs(h[3:]).max()) for h in history],
+            )
