@@ -1,6 +1,7 @@
 """Generate docs/validation.md from the validation tests.
 
     python scripts/make_validation_page.py [--out docs/validation.md] [--no-pytest] [--quick]
+                                           [--junit validation.xml]
 
 Two sources, both the tests' own:
 
@@ -14,7 +15,9 @@ Two sources, both the tests' own:
    outcome of its test function(s) (all parametrisations): the page says "passed" only if the
    test passed in that run. ``--no-pytest`` skips the run (the column then says "not run").
 
-``--quick`` leaves out the groups that take minutes (divergence at the converged mesh).
+``--quick`` leaves out the groups that take minutes (divergence at the converged mesh);
+``--junit FILE`` keeps the junit XML of the test run (or reads it, if the file exists). The
+whole generation takes about 10 minutes on 2 cores (the test run 7, the numbers 2-3).
 """
 
 from __future__ import annotations
@@ -398,13 +401,23 @@ SLOW = {rd_divergence}
 # test outcomes
 
 
-def run_pytest() -> dict[str, list[str]]:
-    """Outcome of every test case of tests/validation: 'module.py::function' -> outcomes."""
+def run_pytest(junit: Path | None = None) -> dict[str, list[str]]:
+    """Outcome of every test case of tests/validation: 'module.py::function' -> outcomes.
+
+    With ``junit`` an existing junit XML file of such a run is read instead (a new run writes
+    it there when it does not exist)."""
+    if junit is not None and junit.exists():
+        return read_junit(junit)
     with tempfile.TemporaryDirectory() as tmp:
-        xml = Path(tmp) / "validation.xml"
+        xml = junit if junit is not None else Path(tmp) / "validation.xml"
         cmd = [sys.executable, "-m", "pytest", str(VALIDATION), "-q", "-p", "no:cacheprovider"]
         subprocess.run([*cmd, f"--junitxml={xml}"], cwd=ROOT, check=False)
-        tree = ET.parse(xml)
+        return read_junit(xml)
+
+
+def read_junit(path: Path) -> dict[str, list[str]]:
+    """'module.py::function' -> the outcome of each of its test cases in a junit XML file."""
+    tree = ET.parse(path)
     outcomes: dict[str, list[str]] = {}
     for case in tree.iter("testcase"):
         module = case.get("classname", "").split(".")[-1] + ".py"
@@ -447,7 +460,7 @@ def fmt(x: float) -> str:
 
 
 def group_markdown(g: Group, outcomes: dict[str, list[str]] | None) -> list[str]:
-    lines = [f"## {g.id}: {g.title}", ""]
+    lines = [f'<a id="{g.id.lower()}"></a>', "", f"## {g.id}: {g.title}", ""]
     lines.append(f"- Reference: {g.source}")
     lines.append(f"- Tolerance (asserted by the tests): {g.tolerance}")
     lines.append(f"- Tests: {outcome_text(g.tests, outcomes)}")
@@ -463,7 +476,8 @@ def group_markdown(g: Group, outcomes: dict[str, list[str]] | None) -> list[str]
         err = f"{r.error:+.3g}{unit}" if r.absolute else f"{100 * r.error:+.2f} %"
         mark = "yes" if r.within else "**no**"
         value, ref = f"{fmt(r.flexwing)}{unit}", f"{fmt(r.reference)}{unit}"
-        lines.append(f"| {r.quantity} | {value} | {ref} | {err} | {mark} |")
+        quantity = r.quantity.replace("|", "\\|")  # a literal bar inside a table cell
+        lines.append(f"| {quantity} | {value} | {ref} | {err} | {mark} |")
     lines += ["", f"<sub>computed in {g.seconds:.1f} s</sub>", ""]
     return lines
 
@@ -525,8 +539,11 @@ def main() -> None:
     parser.add_argument("--out", default=str(ROOT / "docs" / "validation.md"))
     parser.add_argument("--no-pytest", action="store_true", help="do not run the tests")
     parser.add_argument("--quick", action="store_true", help="leave out the slow groups")
+    parser.add_argument(
+        "--junit", type=Path, default=None, help="junit XML of the test run: read if it exists"
+    )
     args = parser.parse_args()
-    outcomes = None if args.no_pytest else run_pytest()
+    outcomes = None if args.no_pytest else run_pytest(args.junit)
     groups, skipped = [], []
     for make in GROUPS:
         if args.quick and make in SLOW:
