@@ -197,3 +197,19 @@ def test_cli_simulate_speed_json_out_and_resume(tmp_path):
 def test_gravity_pulls_the_wing_down(wing):
     h = run(wing, 8, alpha_deg=0.0, gravity_A=(0.0, 0.0, -9.81))
     assert h.tip_displacement[-1, 2] < -1e-6 and h.CL[-1] > 0  # falling: the air pushes up
+
+
+def test_free_flying_aircraft_records_rigid_body_motion():
+    """The Swept Flying Wing (free) released untrimmed under gravity: it sinks; the mean-axes
+    velocity and a unit attitude quaternion are recorded. dt = 1 ms: at this coarse lattice's
+    default c / (M V) = 11 ms the beam's first Newton step from the predictor (dt^2 a_0 / 2,
+    a_0 with the large rotational accelerations the aerodynamic moments give the light
+    sections) does not converge (ConvergenceError, measured)."""
+    from flexwing.cases import sfw
+
+    ac = sfw(n_elements=10, m_chordwise=2)
+    h = simulate_aeroelastic(ac, 40.0, t_end=3e-3, dt=1e-3, alpha_deg=3.0, progress=False,
+                             initial="undeformed", gravity_A=(0.0, 0.0, -9.81))  # fmt: skip
+    assert h.rigid_velocity.shape == (len(h.time_s), 6)
+    assert h.rigid_velocity[-1, 2] < 0
+    np.testing.assert_allclose(np.linalg.norm(h.quaternion, axis=1), 1.0, atol=1e-12)

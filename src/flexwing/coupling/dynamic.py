@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.aero.forces import joukowski_loads, wind_axes
@@ -50,11 +51,14 @@ from flexwing.structure.assembly import (
 from flexwing.structure.dynamic import (
     _advance,
     _Problem,
+    _quat_mul,
     _StepFailed,
     initial_acceleration,
+    mean_axes_velocity,
     newmark_parameters,
 )
 from flexwing.structure.inertia import inertia_bodies
+from flexwing.structure.rotations import quat_from_crv
 
 FlowField = Callable[[NDArray, float], NDArray]
 PrescribedMotion = Callable[[float], tuple[BeamState, NDArray]]
@@ -133,7 +137,9 @@ class AeroelasticHistory:
     of the first surface; ``root_loads_B`` (T, 6) sectional [N; M] of the root element, frame B;
     ``CL`` (T,) on the reference area (mirror images excluded, as in the steady VLM);
     ``force_A``, ``moment_A`` (T, 3) aerodynamic totals; per step ``subiterations``, the final
-    ``coupling_residual`` (relative load change) and ``newton_iterations``.
+    ``coupling_residual`` (relative load change) and ``newton_iterations``. Free-flying
+    structures: ``rigid_velocity`` (T, 6) the mean-axes (v_O, omega) and ``quaternion`` (T, 4)
+    the attitude integrated from omega (zeros and (1, 0, 0, 0) when clamped).
     """
 
     time_s: NDArray[np.float64]
@@ -146,6 +152,8 @@ class AeroelasticHistory:
     subiterations: NDArray[np.int64]
     coupling_residual: NDArray[np.float64]
     newton_iterations: NDArray[np.int64]
+    rigid_velocity: NDArray[np.float64]
+    quaternion: NDArray[np.float64]
     final_state: BeamState
     final_velocity: NDArray[np.float64]
     final_uvlm: UVLMState | None = field(default=None, repr=False)
@@ -185,6 +193,8 @@ RECORDS = {
     "subiterations": (),
     "coupling_residual": (),
     "newton_iterations": (),
+    "rigid_velocity": (6,),
+    "quaternion": (4,),
 }
 
 
@@ -250,6 +260,41 @@ class _Coupled:
             start += n
         return out
 
+    def transfer_tangent(self, state: BeamState, F: NDArray, t: float) -> sp.csr_matrix:
+        """d(transferred loads)/dq at fixed lattice forces: the moments M = sum w (R o) x f
+        follow the sections, dM/dtheta = sum w [f]x [R o]x = sum w (a f^T - (f . a) I)."""
+        N = self.aircraft.structure.n_nodes
+        blocks = np.zeros((N, 3, 3))
+        R = state.R
+        start = 0
+        for smap in self.maps(t):
+            n = int(np.prod(smap.shape)) * 3
+            f = F[start : start + n].reshape(*smap.shape, 3)
+            start += n
+            w = smap.weight[None, :, None, None]
+            for node, wt, off in (
+                (smap.node_a, 1 - w, smap.offset_a),
+                (smap.node_b, w, smap.offset_b),
+            ):
+                a = np.einsum("jab,ijb->ija", R[node], off)
+                blk = np.einsum("ija,ijb->ijab", a, f) - np.einsum("ijc,ijc->ij", f, a)[
+                    ..., None, None
+                ] * np.eye(3)
+                cols = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
+                np.add.at(blocks, cols, (wt * blk).reshape(-1, 3, 3))
+        idx = 6 * np.arange(N)[:, None, None] + 3
+        rows = np.broadcast_to(idx + np.arange(3)[:, None], blocks.shape).ravel()
+        cols = np.broadcast_to(idx + np.arange(3)[None, :], blocks.shape).ravel()
+        n_dof = 6 * N
+        return sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(n_dof, n_dof))
+
+    def loads(self, F: NDArray):
+        """The beam's external load model (t, state) -> (f, K) under lattice forces F."""
+        return lambda t, state: (
+            self.transfer(state, F, t) + self.f_dead,
+            self.transfer_tangent(state, F, t),
+        )
+
 
 def _flat_forces(node_forces: tuple[NDArray, ...]) -> NDArray:
     return np.concatenate([np.asarray(f).ravel() for f in node_forces])
@@ -277,6 +322,8 @@ class _March:
     uv: UVLMState
     F: NDArray  # lattice forces at k (flat)
     F_prev: NDArray  # at k - 1 (= F at k = 0)
+    beta: NDArray = field(default_factory=lambda: np.zeros(6))  # mean-axes (v_O, omega)
+    quat: NDArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
 
 
 def _coupled_step(
@@ -301,7 +348,7 @@ def _coupled_step(
             state1, y1 = prescribed(t1)
             a1 = m.a
         else:
-            cp.prob.extra_loads = lambda tt, s, F=F: (cp.transfer(s, F, tt) + cp.f_dead, None)
+            cp.prob.extra_loads = cp.loads(F)
             try:
                 state1, y1, a1, its, hist = _advance(
                     cp.prob, t, dt, m.state, m.y, m.a, max_halvings
@@ -322,6 +369,7 @@ def _coupled_step(
             raise _CouplingFailed("non-finite aerodynamic loads", history)
         if coupling == "weak" or prescribed is not None or rn <= tol:
             new = _March(m.k + 1, state1, y1, a1, uv1, G, m.F)
+            _rigid_motion(cp, m, new, dt)
             return new, loads, it, rn, newton
         if r_prev is not None:
             dr = r - r_prev
@@ -337,6 +385,17 @@ def _coupled_step(
     )
 
 
+def _rigid_motion(cp: _Coupled, old: _March, new: _March, dt: float) -> None:
+    """Free flight: mean-axes velocity of the new state and the attitude quaternion advanced by
+    the mid-step angular velocity, q <- exp(dt omega_mid / 2) q (as structure.dynamic)."""
+    if not cp.aircraft.structure.is_free:
+        return
+    new.beta = mean_axes_velocity(cp.aircraft.structure, cp.prob.bodies, new.state, new.y)
+    om = 0.5 * (old.beta[3:] + new.beta[3:])
+    q = _quat_mul(quat_from_crv(dt * om), old.quat)
+    new.quat = q / np.linalg.norm(q)
+
+
 def _march_arrays(m: _March) -> dict[str, NDArray]:
     """The marching state as named float arrays (exact round trip through HDF5)."""
     uv = m.uv
@@ -344,7 +403,7 @@ def _march_arrays(m: _March) -> dict[str, NDArray]:
         "k": np.array(m.k), "pos_A": m.state.pos_A, "psi": m.state.psi, "y": m.y, "a": m.a,
         "F": m.F, "F_prev": m.F_prev, "uv_t": np.array(uv.t), "uv_step": np.array(uv.step),
         "uv_t_prev": np.array(uv.t_prev), "gamma": uv.gamma, "gamma_prev": uv.gamma_prev,
-        "gamma_dot": uv.gamma_dot,
+        "gamma_dot": uv.gamma_dot, "beta": m.beta, "quat": m.quat,
     }  # fmt: skip
     for j, (g, w) in enumerate(zip(uv.grids, uv.wakes, strict=True)):
         out[f"zeta_{j}"] = g.zeta_A
@@ -371,7 +430,7 @@ def _march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> _M
     state = BeamState(np.asarray(a["pos_A"]), np.asarray(a["psi"]))
     return _March(
         int(a["k"]), state, np.asarray(a["y"]), np.asarray(a["a"]), uv,
-        np.asarray(a["F"]), np.asarray(a["F_prev"]),
+        np.asarray(a["F"]), np.asarray(a["F_prev"]), np.asarray(a["beta"]), np.asarray(a["quat"]),
     )  # fmt: skip
 
 
@@ -406,6 +465,8 @@ def _record(cp: _Coupled, m: _March, force: NDArray, moment: NDArray, sub, res, 
         "subiterations": int(sub),
         "coupling_residual": float(res),
         "newton_iterations": int(newton),
+        "rigid_velocity": m.beta,
+        "quaternion": m.quat,
         "monitors": {name: u[n] for name, n in cp.monitors.items()},
     }
 
@@ -591,13 +652,15 @@ def simulate_aeroelastic(
         uvlm0 = UVLM(cp.lattice(state0, y0, 0.0), flow, dt=dt, options=opts)
         uv0 = uvlm0.initial_state("steady")
         F0, force0, moment0 = _initial_loads(cp, uv0)
-        prob.extra_loads = lambda tt, st: (cp.transfer(st, F0, tt) + cp.f_dead, None)
+        prob.extra_loads = cp.loads(F0)
         a0 = (
             np.zeros(s.n_dof)
             if prescribed is not None
             else initial_acceleration(prob, state0, y0, 0.0)
         )
         m = _March(0, state0, y0, a0, uv0, F0, F0)
+        if s.is_free:
+            m.beta = mean_axes_velocity(s, prob.bodies, state0, y0)
         rows = [_record(cp, m, force0, moment0, 0, 0.0, 0)]
         if on_step is not None:
             on_step(0, 0.0, m.state, m.uv)
@@ -680,6 +743,8 @@ def _history(rows: list[dict], monitors, m: _March, dt, speed, coupling) -> Aero
         subiterations=col["subiterations"].astype(np.int64),
         coupling_residual=col["coupling_residual"],
         newton_iterations=col["newton_iterations"].astype(np.int64),
+        rigid_velocity=col["rigid_velocity"],
+        quaternion=col["quaternion"],
         final_state=m.state,
         final_velocity=m.y,
         final_uvlm=m.uv,
