@@ -213,3 +213,21 @@ def test_free_flying_aircraft_records_rigid_body_motion():
     assert h.rigid_velocity.shape == (len(h.time_s), 6)
     assert h.rigid_velocity[-1, 2] < 0
     np.testing.assert_allclose(np.linalg.norm(h.quaternion, axis=1), 1.0, atol=1e-12)
+
+
+def test_transfer_tangent_matches_differences(wing, rng):
+    """The follower-moment tangent of the transferred loads against forward differences."""
+    from flexwing.coupling.dynamic import transfer_lattice_loads, transfer_tangent
+    from flexwing.coupling.mapping import aircraft_maps
+    from flexwing.structure.assembly import reference_state
+
+    maps = aircraft_maps(wing)
+    n = wing.structure.n_dof
+    st = reference_state(wing.structure).updated(np.r_[np.zeros(6), 0.05 * rng.normal(size=n - 6)])
+    F = rng.normal(size=sum(3 * int(np.prod(m.shape)) for m in maps))
+    K = transfer_tangent(maps, st, F).toarray()
+    f0 = transfer_lattice_loads(maps, st, F)
+    eps = 1e-7
+    FD = np.stack([(transfer_lattice_loads(maps, st.updated(eps * e), F) - f0) / eps
+                   for e in np.eye(n)], axis=1)  # fmt: skip
+    np.testing.assert_allclose(K, FD, atol=1e-5 * np.abs(K).max())

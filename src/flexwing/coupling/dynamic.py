@@ -251,42 +251,10 @@ class _Coupled:
         return tuple(grids)
 
     def transfer(self, state: BeamState, F: NDArray, t: float) -> NDArray:
-        """Nodal loads (6N,) from the flat lattice forces F, Eq. (2) of coupling.mapping."""
-        out = np.zeros(self.aircraft.structure.n_dof)
-        start = 0
-        for smap in self.maps(t):
-            n = int(np.prod(smap.shape)) * 3
-            out += _transfer_surface(smap, state, F[start : start + n].reshape(*smap.shape, 3))
-            start += n
-        return out
+        return transfer_lattice_loads(self.maps(t), state, F)
 
     def transfer_tangent(self, state: BeamState, F: NDArray, t: float) -> sp.csr_matrix:
-        """d(transferred loads)/dq at fixed lattice forces: the moments M = sum w (R o) x f
-        follow the sections, dM/dtheta = sum w [f]x [R o]x = sum w (a f^T - (f . a) I)."""
-        N = self.aircraft.structure.n_nodes
-        blocks = np.zeros((N, 3, 3))
-        R = state.R
-        start = 0
-        for smap in self.maps(t):
-            n = int(np.prod(smap.shape)) * 3
-            f = F[start : start + n].reshape(*smap.shape, 3)
-            start += n
-            w = smap.weight[None, :, None, None]
-            for node, wt, off in (
-                (smap.node_a, 1 - w, smap.offset_a),
-                (smap.node_b, w, smap.offset_b),
-            ):
-                a = np.einsum("jab,ijb->ija", R[node], off)
-                blk = np.einsum("ija,ijb->ijab", a, f) - np.einsum("ijc,ijc->ij", f, a)[
-                    ..., None, None
-                ] * np.eye(3)
-                cols = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
-                np.add.at(blocks, cols, (wt * blk).reshape(-1, 3, 3))
-        idx = 6 * np.arange(N)[:, None, None] + 3
-        rows = np.broadcast_to(idx + np.arange(3)[:, None], blocks.shape).ravel()
-        cols = np.broadcast_to(idx + np.arange(3)[None, :], blocks.shape).ravel()
-        n_dof = 6 * N
-        return sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(n_dof, n_dof))
+        return transfer_tangent(self.maps(t), state, F)
 
     def loads(self, F: NDArray):
         """The beam's external load model (t, state) -> (f, K) under lattice forces F."""
@@ -294,6 +262,41 @@ class _Coupled:
             self.transfer(state, F, t) + self.f_dead,
             self.transfer_tangent(state, F, t),
         )
+
+
+def transfer_lattice_loads(maps: tuple[SurfaceMap, ...], state: BeamState, F: NDArray) -> NDArray:
+    """Nodal loads (6N,) from the flat lattice forces F of all surfaces (coupling.mapping Eq. 2)."""
+    out = np.zeros(6 * len(state.pos_A))
+    start = 0
+    for smap in maps:
+        n = int(np.prod(smap.shape)) * 3
+        out += _transfer_surface(smap, state, F[start : start + n].reshape(*smap.shape, 3))
+        start += n
+    return out
+
+
+def transfer_tangent(maps: tuple[SurfaceMap, ...], state: BeamState, F: NDArray) -> sp.csr_matrix:
+    """d(transferred loads)/dq at fixed lattice forces: the moments M = sum w (R o) x f follow
+    the sections, dM/dtheta = sum w [f]x [R o]x = sum w (a f^T - (f . a) I), a = R o."""
+    N = len(state.pos_A)
+    blocks = np.zeros((N, 3, 3))
+    R = state.R
+    start = 0
+    for smap in maps:
+        n = int(np.prod(smap.shape)) * 3
+        f = F[start : start + n].reshape(*smap.shape, 3)
+        start += n
+        w = smap.weight[None, :, None, None]
+        for node, wt, off in ((smap.node_a, 1 - w, smap.offset_a), (smap.node_b, w, smap.offset_b)):
+            a = np.einsum("jab,ijb->ija", R[node], off)
+            fa = np.einsum("ijc,ijc->ij", f, a)[..., None, None]
+            blk = np.einsum("ija,ijb->ijab", a, f) - fa * np.eye(3)
+            cols = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
+            np.add.at(blocks, cols, (wt * blk).reshape(-1, 3, 3))
+    idx = 6 * np.arange(N)[:, None, None] + 3
+    rows = np.broadcast_to(idx + np.arange(3)[:, None], blocks.shape).ravel()
+    cols = np.broadcast_to(idx + np.arange(3)[None, :], blocks.shape).ravel()
+    return sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(6 * N, 6 * N))
 
 
 def _flat_forces(node_forces: tuple[NDArray, ...]) -> NDArray:
