@@ -14,7 +14,9 @@ One step t_k -> t_k+1 = t_k + dt, strongly coupled (block Gauss-Seidel sub-itera
 
 Weakly coupled: one pass with F = F_k (the loads lag one step). The transfer T_f is the
 conservative one of coupling.mapping (Eq. 2), evaluated at the trial beam state inside the
-Newton iterations (follower loads).
+Newton iterations (follower moments, with their tangent ``transfer_tangent``). A free-flying
+structure moves in A (inertial here) and the lattice velocities carry its rigid motion; its
+mean-axes velocity and attitude quaternion are recorded.
 
 Runs: histories are streamed to HDF5 (coupling.history), checkpoints hold everything needed to
 continue bit-for-bit (beam state, velocities, accelerations, UVLM state, load predictor,
