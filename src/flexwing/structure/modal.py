@@ -44,7 +44,8 @@ class ModalResult:
     omega: NDArray[np.float64]
     shapes: NDArray[np.float64]
     n_rigid: int
-    modal_mass: NDArray[np.float64]  # generalised mass of each shape scaled to unit peak motion
+    modal_mass: NDArray[np.float64]  # generalised mass (kg), shape scaled to unit peak motion:
+    # its largest displacement, or largest rotation times the structure's size, equals 1
     descriptions: list[str] = field(default_factory=list)
     kinds: list[str] = field(default_factory=list)
     energy_fractions: list[dict[str, float]] = field(default_factory=list)
@@ -157,7 +158,12 @@ def modal_analysis(
         omega = np.concatenate([np.zeros(6), omega])
     shapes = np.zeros((structure.n_dof, V.shape[1]))
     shapes[dofs] = V
-    peak = np.abs(shapes.reshape(structure.n_nodes, 6, -1)[:, :3]).max(axis=(0, 1))
+    # unit peak motion: the largest displacement, or rotation times the structure's size
+    nodal = shapes.reshape(structure.n_nodes, 6, -1)
+    size = float(np.ptp(structure.node_pos_A, axis=0).max())
+    peak = np.maximum(
+        np.abs(nodal[:, :3]).max(axis=(0, 1)), size * np.abs(nodal[:, 3:]).max(axis=(0, 1))
+    )
     peak = np.where(peak > 0, peak, 1.0)
     modal_mass = 1.0 / peak**2
     kinds, descriptions, fractions = describe_modes(structure, state, shapes, n_rigid)
