@@ -99,3 +99,14 @@ def test_static_raises_with_residual_history_when_it_cannot_converge():
         solve_static(s, max_iterations=3, max_halvings=2)
     assert len(info.value.residual_history) >= 3
     assert "did not converge" in str(info.value)
+
+
+def test_modal_mass_of_a_cantilever_is_a_quarter_of_its_mass():
+    """Unit tip deflection of the 1st bending mode of a uniform cantilever: m L / 4 (the exact
+    Euler-Bernoulli value is 0.25 m L)."""
+    from flexwing.cases import ricketts_doggett
+
+    res = modal_analysis(ricketts_doggett(n_elements=40).structure, n_modes=3)
+    m_total = 2712 * 0.127 * 0.00229 * 0.508
+    assert abs(res.modal_mass[0] / (0.25 * m_total) - 1) < 0.01
+    assert np.all(res.modal_mass < m_total)  # torsion: scaled by rotation x size, not blown up

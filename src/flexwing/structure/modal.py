@@ -45,7 +45,7 @@ class ModalResult:
     shapes: NDArray[np.float64]
     n_rigid: int
     modal_mass: NDArray[np.float64]  # generalised mass (kg), shape scaled to unit peak motion:
-    # its largest displacement, or largest rotation times the structure's size, equals 1
+    # largest displacement 1 m (or, rotation-dominated, largest rotation x structure size)
     descriptions: list[str] = field(default_factory=list)
     kinds: list[str] = field(default_factory=list)
     energy_fractions: list[dict[str, float]] = field(default_factory=list)
@@ -158,12 +158,13 @@ def modal_analysis(
         omega = np.concatenate([np.zeros(6), omega])
     shapes = np.zeros((structure.n_dof, V.shape[1]))
     shapes[dofs] = V
-    # unit peak motion: the largest displacement, or rotation times the structure's size
+    # unit peak motion: the largest displacement (m), or for a rotation-dominated shape (peak
+    # displacement below a tenth of peak rotation x structure size) that rotation x size
     nodal = shapes.reshape(structure.n_nodes, 6, -1)
     size = float(np.ptp(structure.node_pos_A, axis=0).max())
-    peak = np.maximum(
-        np.abs(nodal[:, :3]).max(axis=(0, 1)), size * np.abs(nodal[:, 3:]).max(axis=(0, 1))
-    )
+    peak_u = np.abs(nodal[:, :3]).max(axis=(0, 1))
+    peak_r = size * np.abs(nodal[:, 3:]).max(axis=(0, 1))
+    peak = np.where(peak_u >= 0.1 * peak_r, peak_u, peak_r)
     peak = np.where(peak > 0, peak, 1.0)
     modal_mass = 1.0 / peak**2
     kinds, descriptions, fractions = describe_modes(structure, state, shapes, n_rigid)
