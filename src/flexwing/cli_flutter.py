@@ -117,7 +117,12 @@ def print_flutter(out: dict) -> None:
 @click.command("flutter")
 @click.argument("case")
 @click.option("--speeds", default="60:140:2", show_default=True, help="start:stop:step (m/s).")
-@click.option("--rho", type=float, default=1.0, show_default=True, help="Air density (kg/m3).")
+@click.option(
+    "--rho",
+    type=float,
+    default=None,
+    help="Air density (kg/m3) [default: 1.0; 1.225 with --free].",
+)
 @click.option(
     "--alpha",
     "alpha_deg",
@@ -144,16 +149,36 @@ def print_flutter(out: dict) -> None:
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter.")
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Write plots and the model.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON result on stdout.")
+@click.option(
+    "--free",
+    is_flag=True,
+    help="Free-flying aircraft: dense eigenvalues of the full model with the rigid-body modes "
+    "(body-freedom flutter; analysis/free_flight.py). Cost ~ N^3 in the states: use a coarse "
+    "mesh, e.g. --set n_elements=10 --set m_chordwise=4 for sfw; --n-modes counts elastic modes.",
+)
 def flutter(case, speeds, rho, alpha_deg, n_modes, wake_chords, numerical_damping, sets, out_dir,
-            as_json) -> None:  # fmt: skip
+            as_json, free) -> None:  # fmt: skip
     """Flutter and divergence from the coupled linear beam + UVLM model over a speed range."""
     from flexwing.cli import _emit_json, _friendly, _load
 
     @_friendly
     def go():
         v = parse_speeds(speeds)
+        if free:
+            from flexwing.analysis.free_flight import print_free_flight, run_free_flight
+
+            r = 1.225 if rho is None else rho
+            if not r > 0:
+                raise CaseError("--rho", r, "an air density > 0 (kg/m3)")
+            out = run_free_flight(
+                _load(case, sets), v, r, n_modes, wake_chords, numerical_damping, out_dir,
+                progress=not as_json,
+            )  # fmt: skip
+            _emit_json(out) if as_json else print_free_flight(out)
+            return
+        rho_c = 1.0 if rho is None else rho
         out = run_flutter(
-            _load(case, sets), v, rho, alpha_deg, n_modes, wake_chords, numerical_damping,
+            _load(case, sets), v, rho_c, alpha_deg, n_modes, wake_chords, numerical_damping,
             out_dir, progress=not as_json,
         )  # fmt: skip
         if as_json:

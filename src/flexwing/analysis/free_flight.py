@@ -1,0 +1,648 @@
+"""Stability of a free-flying (free-free) aircraft from the full-order coupled model (Eq. 9):
+root loci over speed, body-freedom flutter (paper section IV, Figures 7-8).
+
+Frame and model. The linear model (linear/assemble.py) is written in an inertial, non-rotating
+frame translating with the reference speed; the 6 rigid-body modes of the free structure play the
+role of the paper's Euler angles and their rates of the body velocities. Gravity is a constant
+dead load there and adds no stiffness, and the UVLM is linearised about the undeformed lattice
+with zero reference circulation (no Gamma0 terms): incidence from pitch and heave and the pitch
+damping are in the model, so are the short period and body-freedom flutter; the phugoid (gravity
+and trim-load terms) is not. The trim (coupling/trim.py) therefore does not change the roots.
+
+Roots. At every speed every eigenvalue z of the dense discrete A (``scipy.linalg.eigvals``) is
+computed, lambda = ln(z) / dt (unwrapped by 2 pi i k / dt to the branch nearest the prediction,
+so that modes above the Nyquist frequency stay continuous). The structural part of each root is
+the null vector q of the n x n dynamic matrix T(z) (exact for every eigenvalue of A with a
+structural part, assemble.py), whose modal shares |q_j|^2 (mass-normalised modes: kinetic-energy
+shares) give the participation of each mode. Branches: each elastic mode is followed from its
+in-vacuo root (rho = 0, where A decouples) by a continuation in density at the first speed and
+then in speed, by a one-to-one assignment (Hungarian) minimising the distance to the predicted
+root plus (1 - MAC) of q. Rigid-body roots are those whose q is mostly rigid (share > 0.5) with a
+reduced real part |Re lambda| c / 2V below ``RIGID_REDUCED_DAMPING`` (the aerodynamic lag roots
+of the lattice lie far deeper); the zero-frequency rigid roots at z = 1 (translations, yaw,
+path angle, bank: neutrally stable) are never reported as instabilities: |lambda| below
+``NEUTRAL_TOL`` and purely real roots with |Re lambda| below it are ignored.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
+
+from flexwing.analysis.mass import mass_properties
+from flexwing.analysis.modes import name_modes
+from flexwing.analysis.stability import blas_threads
+from flexwing.linear.assemble import CoupledModel, coupled_model
+from flexwing.linear.beam import newmark_state_space
+from flexwing.linear.statespace import frequency_damping
+from flexwing.model.parts import Aircraft
+from flexwing.structure.assembly import reference_state
+from flexwing.structure.modal import modal_analysis
+
+NEUTRAL_TOL = 1e-3  # 1/s: |lambda| below this (or real with |Re| below) is a neutral rigid root
+RIGID_REDUCED_DAMPING = 0.3  # |Re lambda| c_root / 2V above this: an aerodynamic lag root
+RIGID_SHARE = 0.5
+RIGID_NAMES = ("fore-aft", "lateral", "heave", "roll", "pitch", "yaw")
+RESOLVED_OMEGA_DT = 0.5 * np.pi  # roots above a quarter of the sampling frequency: not tracked
+RHO_STEPS = (0.0, 0.01, 0.05, 0.15, 0.35, 0.65)  # then 1 at the first speed
+
+
+@dataclass
+class Roots:
+    """All roots of A at one speed: z, lambda (principal log), dt, and a lazily filled cache of
+    structural null vectors q (n,) of T(z) by root index."""
+
+    V: float
+    rho: float
+    z: NDArray
+    dt: float
+    q: dict = field(default_factory=dict)
+
+    @property
+    def lam(self) -> NDArray:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.log(self.z.astype(complex)) / self.dt
+
+
+@dataclass
+class FreeInstability:
+    """A crossing of a branch into Re lambda > 0 at ``speed_ms`` (refined by bisection), its
+    restabilisation (None: unstable to the end of the range), least damping ratio and the
+    structural modes taking part (kinetic-energy shares)."""
+
+    branch: int
+    branch_name: str
+    mode: str
+    speed_ms: float
+    frequency_hz: float
+    restabilises_ms: float | None
+    min_damping_ratio: float
+    speed_min_damping_ms: float
+    mechanism: str
+    participation: dict[str, float]
+    kind: str = "flutter"
+
+    def to_dict(self) -> dict:
+        return {
+            "speed_ms": self.speed_ms,
+            "frequency_hz": self.frequency_hz,
+            "restabilises_ms": self.restabilises_ms,
+            "min_damping_ratio": self.min_damping_ratio,
+            "speed_min_damping_ms": self.speed_min_damping_ms,
+            "mechanism": self.mechanism,
+            "mode": self.mode,
+            "branch_name": self.branch_name,
+            "kind": self.kind,
+            "branch": self.branch,
+            "participation": self.participation,
+        }
+
+
+@dataclass
+class FreeFlightResult:
+    """Root locus of the tracked structural branches (``eigenvalues`` (n_speeds, n_branches),
+    1/s; NaN where a rigid branch is absent) over ``speeds_ms``, every instability and the first
+    oscillatory one (the BFF onset for the SFW)."""
+
+    speeds_ms: NDArray
+    rho: float
+    eigenvalues: NDArray
+    branch_names: list[str]
+    instabilities: list[FreeInstability]
+    flutter_speed_ms: float | None
+    flutter_frequency_hz: float | None
+    flutter_mechanism: str | None
+    n_neutral: NDArray  # zero-frequency roots ignored at each speed
+    parameters: dict = field(default_factory=dict)
+    timings_s: dict = field(default_factory=dict)
+    model: CoupledModel | None = field(default=None, repr=False)
+
+    @property
+    def frequencies_hz(self) -> NDArray:
+        return np.abs(self.eigenvalues.imag) / (2 * np.pi)
+
+    @property
+    def damping_ratios(self) -> NDArray:
+        return frequency_damping(self.eigenvalues)[1]
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary with the keys of the clamped flutter result and the root locus."""
+        lam = self.eigenvalues
+
+        def clean(a: NDArray) -> list:
+            return [[None if not np.isfinite(x) else float(x) for x in row] for row in a.T]
+
+        return {
+            "flutter_speed_ms": self.flutter_speed_ms,
+            "flutter_frequency_hz": self.flutter_frequency_hz,
+            "flutter_mechanism": self.flutter_mechanism,
+            "divergence_speed_ms": None,
+            "divergence_q_pa": None,
+            "instabilities": [i.to_dict() for i in self.instabilities],
+            "rho": self.rho,
+            "free_flight": True,
+            "n_neutral_roots": self.n_neutral.tolist(),
+            "root_locus": {
+                "speeds_ms": self.speeds_ms.tolist(),
+                "branches": self.branch_names,
+                "real": clean(lam.real),
+                "imag": clean(lam.imag),
+                "frequency_hz": clean(self.frequencies_hz),
+                "damping_ratio": clean(self.damping_ratios),
+            },
+            "parameters": self.parameters,
+            "timings_s": self.timings_s,
+        }
+
+
+@dataclass
+class _Tracker:
+    """Model, structural labels and the root computations shared by the tracking steps."""
+
+    model: CoupledModel
+    rigid_T: NDArray  # (6, 6): CoG rigid coordinates = rigid_T @ q_rigid
+    rigid_w: NDArray  # (6,) kinetic-energy weights m, m, m, Ixx, Iyy, Izz about the CoG
+    mode_names: list[str]
+    c_ref: float
+    n_rigid: int
+
+    def roots(self, V: float, rho: float) -> Roots:
+        """Every eigenvalue of the full discrete A at (V, rho) (dense)."""
+        ss = self.model.state_space(V, rho)
+        return Roots(V, rho, scipy.linalg.eigvals(ss.A, check_finite=False), ss.dt)
+
+    def qvec(self, r: Roots, i: int) -> NDArray:
+        """Structural null vector of T(z_i) (right singular vector of the least singular value)."""
+        if i not in r.q:
+            try:
+                with np.errstate(all="ignore"):
+                    T = self.model.dynamic_matrix(complex(r.z[i]), r.V, r.rho)
+            except ZeroDivisionError:  # z = 1 exactly: a neutral rigid root
+                T = np.full((1, 1), np.nan)
+            if not np.all(np.isfinite(T)):
+                q = np.zeros(self.model.n, complex)
+            else:
+                q = np.linalg.svd(T)[2][-1].conj()
+            r.q[i] = q
+        return r.q[i]
+
+    def shares(self, q: NDArray) -> NDArray:
+        """Kinetic-energy shares: rigid CoG coordinates (6) then elastic modes."""
+        nr = self.n_rigid
+        rig = self.rigid_w * np.abs(self.rigid_T @ q[:nr]) ** 2 if nr else np.zeros(0)
+        rig = rig / max(rig.sum(), 1e-300) * np.sum(np.abs(q[:nr]) ** 2)
+        w = np.concatenate([rig, np.abs(q[nr:]) ** 2])
+        return w / max(w.sum(), 1e-300)
+
+    def labels(self) -> list[str]:
+        rig = [f"rigid {n}" for n in RIGID_NAMES] if self.n_rigid else []
+        return rig + self.mode_names
+
+    def mechanism(self, q: NDArray, threshold: float = 0.05) -> tuple[str, str, dict]:
+        """(mode, mechanism, shares): the dominant elastic mode (share >= 0.1; else the dominant
+        rigid coordinate) and every participant above ``threshold``, elastic first."""
+        s = self.shares(q)
+        names = self.labels()
+        nr = 6 if self.n_rigid else 0
+        order = np.argsort(s)[::-1]
+        parts = {names[j]: float(s[j]) for j in order if s[j] >= 0.02}
+        el = [j for j in order if j >= nr and s[j] >= threshold]
+        rig = [j for j in order if j < nr and s[j] >= threshold]
+        mode = names[el[0]] if el and s[el[0]] >= 0.1 else names[int(order[0])]
+        return mode, " / ".join(names[j] for j in el + rig), parts
+
+
+def _unwrap(lam: NDArray, dt: float, target: NDArray) -> NDArray:
+    """lambda + 2 pi i k / dt nearest ``target`` (elementwise over a grid lam x target)."""
+    w = 2 * np.pi / dt
+    k = np.round((target.imag[:, None] - lam.imag[None, :]) / w)
+    return lam[None, :] + 1j * w * k
+
+
+def _mac(a: NDArray, b: NDArray) -> float:
+    den = np.vdot(a, a).real * np.vdot(b, b).real
+    return float(abs(np.vdot(a, b)) ** 2 / den) if den > 0 else 0.0
+
+
+def _assign(
+    tr: _Tracker, r: Roots, pred: NDArray, q_prev: list[NDArray], n_near: int = 4
+) -> tuple[NDArray, NDArray, list[NDArray]]:
+    """One-to-one assignment of the predicted branch roots to the lightly damped roots of A
+    (reduced real part below ``RIGID_REDUCED_DAMPING``: not aerodynamic lag roots): distance to
+    the prediction (relative) + (1 - MAC) of the structural vectors. Branches predicted above a
+    quarter of the sampling frequency (omega dt > pi / 2, not resolved by the wake panel at this
+    speed) take no root. Returns indices (-1: none), unwrapped lambda (NaN) and q per branch."""
+    lam = r.lam
+    ok = np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL)
+    ok &= np.abs(lam.real) * tr.c_ref / (2 * r.V) <= RIGID_REDUCED_DAMPING
+    idx = np.where(ok)[0]
+    L = _unwrap(lam[idx], r.dt, pred)  # (nb, nc)
+    scale = 0.1 * np.abs(pred)[:, None] + 1.0
+    dist = np.abs(L - pred[:, None]) / scale
+    cost = np.full(dist.shape, 1e6)
+    resolved = np.abs(pred.imag) * r.dt <= RESOLVED_OMEGA_DT
+    for b in np.where(resolved)[0]:
+        near = np.argsort(dist[b])[:n_near]
+        for c in near:
+            cost[b, c] = dist[b, c] + (1.0 - _mac(tr.qvec(r, int(idx[c])), q_prev[b]))
+    sel = np.full(len(pred), -1)
+    lam_b = np.full(len(pred), np.nan, complex)
+    q_b = list(q_prev)
+    for b, c in zip(*linear_sum_assignment(cost), strict=True):
+        if cost[b, c] < 1e6:  # among the n_near nearest: otherwise the branch is lost here
+            sel[b], lam_b[b], q_b[b] = idx[c], L[b, c], tr.qvec(r, int(idx[c]))
+    return sel, lam_b, q_b
+
+
+def _rigid_roots(tr: _Tracker, r: Roots, taken: set[int]) -> list[int]:
+    """Non-neutral rigid-body roots (upper half plane and real axis) not taken by a branch."""
+    lam = r.lam
+    out = []
+    for i in np.where(np.isfinite(lam))[0]:
+        l_i = lam[i]
+        if i in taken or l_i.imag < -1e-9 or _neutral(l_i):
+            continue
+        if abs(l_i.real) * tr.c_ref / (2 * r.V) > RIGID_REDUCED_DAMPING:
+            continue
+        if tr.shares(tr.qvec(r, int(i)))[: tr.n_rigid].sum() > RIGID_SHARE:
+            out.append(int(i))
+    return out
+
+
+def _neutral(lam: complex) -> bool:
+    """A zero-frequency rigid root: |lambda| < tol, or real with |Re lambda| < tol."""
+    return abs(lam) < NEUTRAL_TOL or (abs(lam.imag) < NEUTRAL_TOL and abs(lam.real) < NEUTRAL_TOL)
+
+
+def _tracker(aircraft: Aircraft, model: CoupledModel) -> _Tracker:
+    structure = aircraft.structure
+    state = reference_state(structure)
+    n_el_kept = model.n - (6 if structure.is_free else 0)
+    res = modal_analysis(structure, state, n_el_kept)
+    try:
+        names = name_modes(structure, res, state)
+    except Exception:  # an asymmetric mesh: the modal descriptions
+        names = [d.split(" (")[0] for d in res.descriptions]
+    nr = res.n_rigid
+    mode_names = names[nr:]
+    rigid_T, rigid_w = np.zeros((6, 0)), np.zeros(6)
+    if nr:
+        mp = mass_properties(structure, state)
+        pos = state.pos_A - mp.cg_A
+        N = structure.n_nodes
+        Rcg = np.zeros((N, 6, 6))
+        for k in range(3):
+            Rcg[:, k, k] = 1.0
+            Rcg[:, :3, 3 + k] = np.cross(np.eye(3)[k], pos)
+            Rcg[:, 3 + k, 3 + k] = 1.0
+        Rcg = Rcg.reshape(6 * N, 6)
+        rigid_T = np.linalg.lstsq(Rcg, model.beam.Phi[:, :nr], rcond=None)[0]
+        rigid_w = np.concatenate([[mp.mass_kg] * 3, np.diag(mp.inertia_cg_A)])
+    c_ref = max(float(np.max(s.chord)) for s in aircraft.surfaces)
+    return _Tracker(model, rigid_T, rigid_w, mode_names, c_ref, nr)
+
+
+def _invacuo(tr: _Tracker, V: float) -> tuple[NDArray, list[NDArray]]:
+    """Upper-half-plane in-vacuo Newmark roots of the elastic modes (rho = 0) and unit vectors."""
+    m = tr.model
+    dt = m.dt(V)
+    A = newmark_state_space(m.beam, dt, m.alpha).A
+    n, nr = m.n, tr.n_rigid
+    lams, qs = [], []
+    for j in range(nr, n):
+        sub = A[np.ix_([j, n + j], [j, n + j])]
+        z = np.linalg.eigvals(sub)
+        lam = np.log(z.astype(complex)) / dt
+        omega = 2 * np.pi * m.beam.frequencies_hz[j]
+        lam = lam + 1j * (2 * np.pi / dt) * np.round((omega - lam.imag) / (2 * np.pi / dt))
+        lams.append(lam[np.argmin(np.abs(lam.imag - omega))])
+        e = np.zeros(n, complex)
+        e[j] = 1.0
+        qs.append(e)
+    return np.array(lams), qs
+
+
+def _continue(
+    tr: _Tracker, r_new: Roots, lam_prev: NDArray, q_prev: list[NDArray]
+) -> tuple[NDArray, list[NDArray]]:
+    """Branches continued to the roots ``r_new`` from (lambda, q) without a predictor."""
+    _, lam_b, q_b = _assign(tr, r_new, lam_prev, q_prev)
+    return lam_b, q_b
+
+
+def _bisect(tr, rho, Va, la, qa, Vb, unstable_at_b: bool, tol: float, j: int):
+    """Bisection on speed for the crossing Re lambda = 0 of branch j between Va and Vb."""
+    lam_b, q_b = la, qa
+    while Vb - Va > tol:
+        Vm = 0.5 * (Va + Vb)
+        lm, qm = _continue(tr, tr.roots(Vm, rho), np.array([la]), [qa])
+        if (lm[0].real > 0) == unstable_at_b:
+            Vb, lam_b, q_b = Vm, lm[0], qm[0]
+        else:
+            Va, la, qa = Vm, lm[0], qm[0]
+    return 0.5 * (Va + Vb), lam_b, q_b
+
+
+def free_flight_stability(
+    aircraft: Aircraft,
+    speeds_ms: Sequence[float],
+    rho: float = 1.225,
+    n_modes: int = 16,
+    wake_chords: float = 10.0,
+    alpha: float = 0.01,
+    progress: bool = False,
+    gamma_dot_order: int = 2,
+    tol_ms: float = 0.1,
+    model: CoupledModel | None = None,
+) -> FreeFlightResult:
+    """Root loci over ``speeds_ms`` (ascending) of a free-flying aircraft from the dense
+    eigenvalues of the full discrete model, every crossing into Re lambda > 0 and back refined
+    by bisection to ``tol_ms`` (module docstring: no phugoid, zero-frequency roots ignored)."""
+    speeds = np.asarray(speeds_ms, float)
+    t0 = time.perf_counter()
+    if model is None:
+        model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
+    tr = _tracker(aircraft, model)
+    t1 = time.perf_counter()
+    tick: Callable[[], None] = lambda: None  # noqa: E731
+    bar = None
+    if progress:
+        from rich.console import Console
+        from rich.progress import Progress
+
+        bar = Progress(console=Console(stderr=True), transient=True)
+        bar.start()
+        task = bar.add_task("free-flight stability: speeds", total=len(speeds))
+
+        def tick() -> None:
+            bar.advance(task)
+
+    try:
+        with blas_threads(2):
+            out = _sweep(tr, speeds, rho, tick, tol_ms)
+    finally:
+        if bar is not None:
+            bar.stop()
+    lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2 = out
+    t3 = time.perf_counter()
+    names = tr.mode_names[: lam_el.shape[1]] + _rigid_names(tr, rig_lam, rig_q)
+    for i in inst:
+        i.branch += lam_el.shape[1] if i.branch_name.startswith("#") else 0
+        i.branch_name = names[i.branch]
+    eig = np.concatenate([lam_el, rig_lam], axis=1)
+    first = next((i for i in inst if i.kind == "flutter"), None)
+    params = dict(aircraft.parameters)
+    params.update(
+        {
+            "n_modes": model.n,
+            "n_rigid_modes": tr.n_rigid,
+            "wake_chords": wake_chords,
+            "alpha": alpha,
+            "gamma_dot_order": gamma_dot_order,
+            "n_bound_rings": model.uvlm.n_rings,
+            "n_wake_rings": model.uvlm.n_wake,
+            "n_states": int(model.state_space(float(speeds[0]), rho).A.shape[0]),
+            "neutral_tol_per_s": NEUTRAL_TOL,
+            "model_limits": "inertial frame, zero reference circulation: no phugoid",
+        }
+    )
+    return FreeFlightResult(
+        speeds_ms=speeds,
+        rho=float(rho),
+        eigenvalues=eig,
+        branch_names=names,
+        instabilities=inst,
+        flutter_speed_ms=None if first is None else first.speed_ms,
+        flutter_frequency_hz=None if first is None else first.frequency_hz,
+        flutter_mechanism=None if first is None else first.mechanism,
+        n_neutral=n_neutral,
+        parameters=params,
+        timings_s={"model": t1 - t0, "tracking": t2 - t1, "refinement": t3 - t2},
+        model=model,
+    )
+
+
+def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
+    """Density continuation at the first speed, speed continuation, rigid roots, crossings."""
+    V0 = float(speeds[0])
+    lam, qs = _invacuo(tr, V0)
+    for f in RHO_STEPS[1:]:
+        lam_f, qs = _continue(tr, tr.roots(V0, f * rho), lam, qs)
+        lam = np.where(np.isnan(lam_f), lam, lam_f)
+    nb = len(lam)
+    lam_el = np.full((len(speeds), nb), np.nan, complex)
+    hist_q: list[list[NDArray]] = []
+    rig: list[list[tuple[complex, NDArray]]] = []
+    n_neutral = np.zeros(len(speeds), int)
+    prev: NDArray | None = None
+    for k, V in enumerate(speeds):
+        r = tr.roots(float(V), rho)
+        pred = lam
+        if prev is not None:
+            pred = lam + (lam - prev) * (V - speeds[k - 1]) / (speeds[k - 1] - speeds[k - 2])
+        prev = lam.copy() if k else None
+        sel, lam_new, qs = _assign(tr, r, pred, qs)
+        lam = np.where(np.isnan(lam_new), lam, lam_new)
+        lam_el[k] = lam_new
+        hist_q.append(list(qs))
+        rl = r.lam
+        n_neutral[k] = int(sum(_neutral(x) for x in rl[np.isfinite(rl)]))
+        rig.append(
+            [(complex(rl[i]), tr.qvec(r, i)) for i in _rigid_roots(tr, r, set(sel.tolist()))]
+        )
+        tick()
+    rig_lam, rig_q = _rigid_branches(rig)
+    t2 = time.perf_counter()
+    inst = _crossings(tr, speeds, rho, lam_el, hist_q, tol_ms, tr.mode_names)
+    inst += _crossings(
+        tr, speeds, rho, rig_lam, rig_q, tol_ms, [f"#{k}" for k in range(rig_lam.shape[1])]
+    )
+    inst.sort(key=lambda x: x.speed_ms)
+    return lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2
+
+
+def _rigid_names(tr: _Tracker, lam: NDArray, qs: list[list[NDArray | None]]) -> list[str]:
+    """Flight-dynamics names of the rigid branches from the dominant rigid coordinate at their
+    first speed: short period (heave/pitch, oscillatory), roll subsidence (roll, real), ..."""
+    out = []
+    for b in range(lam.shape[1]):
+        k = int(np.where(np.isfinite(lam[:, b]))[0][0])
+        s = tr.shares(qs[k][b])[: tr.n_rigid]
+        coord = RIGID_NAMES[int(np.argmax(s))]
+        osc = abs(lam[k, b].imag) / (2 * np.pi) >= 0.5
+        if coord in ("heave", "pitch") and osc:
+            name = "short period"
+        elif coord == "roll" and not osc:
+            name = "roll subsidence"
+        else:
+            name = f"rigid {coord}" + ("" if osc else " (real)")
+        while name in out:
+            name += "'"
+        out.append(name)
+    return out
+
+
+def _rigid_branches(rig: list[list[tuple[complex, NDArray]]]):
+    """Rigid roots per speed chained into branches by nearest lambda + MAC (NaN where absent)."""
+    cols: list[dict[int, tuple[complex, NDArray]]] = []  # branch -> {speed index: root}
+    for k, roots in enumerate(rig):
+        live = [b for b, br in enumerate(cols) if k - 1 in br]
+        used: set[int] = set()
+        if roots and live:
+            cost = np.array(
+                [
+                    [
+                        abs(l_c - cols[b][k - 1][0]) / (abs(cols[b][k - 1][0]) + 1.0)
+                        + 1.0
+                        - _mac(q_c, cols[b][k - 1][1])
+                        for l_c, q_c in roots
+                    ]
+                    for b in live
+                ]
+            )
+            for rb, c in zip(*linear_sum_assignment(cost), strict=True):
+                if cost[rb, c] < 1.0:
+                    cols[live[rb]][k] = roots[c]
+                    used.add(int(c))
+        cols += [{k: roots[c]} for c in range(len(roots)) if c not in used]
+    lam = np.full((len(rig), len(cols)), np.nan, complex)
+    qs: list[list[NDArray | None]] = [[None] * len(cols) for _ in rig]
+    for b, br in enumerate(cols):
+        for k, (l_k, q_k) in br.items():
+            lam[k, b], qs[k][b] = l_k, q_k
+    return lam, qs
+
+
+def _crossings(tr, speeds, rho, lam, qhist, tol_ms, names) -> list[FreeInstability]:
+    """Every crossing into Re lambda > 0 and restabilisation of every branch, bisected."""
+    out = []
+    g = frequency_damping(lam)[1]
+    for j in range(lam.shape[1]):
+        re = lam[:, j].real
+        ok = np.isfinite(re)
+        unstable = ok & (re > 0) & ~np.array([_neutral(x) for x in lam[:, j]])
+        i = 0
+        while i < len(speeds):
+            if not unstable[i]:
+                i += 1
+                continue
+            if i == 0 or not ok[i - 1]:
+                V_on, l_on, q_on = float(speeds[i]), lam[i, j], qhist[i][j]
+            else:
+                V_on, l_on, q_on = _bisect(
+                    tr, rho, speeds[i - 1], lam[i - 1, j], qhist[i - 1][j], speeds[i],
+                    True, tol_ms, j,
+                )  # fmt: skip
+            k = i
+            while k < len(speeds) and unstable[k]:
+                k += 1
+            V_off = None
+            if k < len(speeds) and ok[k]:
+                V_off, _, _ = _bisect(
+                    tr, rho, speeds[k - 1], lam[k - 1, j], qhist[k - 1][j], speeds[k],
+                    False, tol_ms, j,
+                )  # fmt: skip
+            seg = np.arange(i, k)
+            im = int(seg[np.nanargmin(g[seg, j])])
+            f_on = float(abs(l_on.imag) / (2 * np.pi))
+            kind = "flutter" if f_on >= 0.5 else "divergence"
+            mode, mech, parts = tr.mechanism(q_on)
+            out.append(
+                FreeInstability(
+                    branch=j,
+                    branch_name=names[j],
+                    mode=mode,
+                    speed_ms=float(V_on),
+                    frequency_hz=f_on,
+                    restabilises_ms=None if V_off is None else float(V_off),
+                    min_damping_ratio=float(g[im, j]),
+                    speed_min_damping_ms=float(speeds[im]),
+                    mechanism=mech,
+                    participation=parts,
+                    kind=kind,
+                )
+            )
+            i = k
+    return out
+
+
+def run_free_flight(
+    aircraft: Aircraft,
+    speeds: NDArray,
+    rho: float = 1.225,
+    n_modes: int = 16,
+    wake_chords: float = 10.0,
+    alpha: float = 0.01,
+    out_dir: str | None = None,
+    progress: bool = False,
+    f_max_hz: float = 25.0,
+) -> dict:
+    """``flexwing flutter CASE --free``: the JSON-ready dict; with ``out_dir`` also
+    flutter.json, root_locus.png (the analogue of the paper's Figures 7-8), vg.png and vf.png."""
+    import json
+    from pathlib import Path
+
+    r = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, alpha, progress)
+    out = {"case": aircraft.name}
+    out.update(r.to_dict())
+    if out_dir is not None:
+        from flexwing.plot.flutter import plot_root_locus, plot_vf, plot_vg
+        from flexwing.plot.style import save
+
+        d = Path(out_dir)
+        d.mkdir(parents=True, exist_ok=True)
+        fig = plot_root_locus(r)
+        ax = fig.axes[0]
+        low = r.frequencies_hz <= f_max_hz
+        re = r.eigenvalues.real[low & np.isfinite(r.eigenvalues.real)]
+        if re.size:
+            pad = 0.05 * (re.max() - re.min() + 1.0)
+            ax.set_xlim(re.min() - pad, re.max() + pad)
+        ax.set_ylim(0.0, f_max_hz)
+        ax.set_title(f"{aircraft.description or aircraft.name}: free flight, rho = {rho:g}")
+        files = [save(fig, d / "root_locus.png")]
+        files += [d / "vg.png", d / "vf.png"]
+        save(plot_vg(r), d / "vg.png")
+        save(plot_vf(r), d / "vf.png")
+        out["files"] = [str(f) for f in files] + [str(d / "flutter.json")]
+        (d / "flutter.json").write_text(json.dumps(out, indent=2))
+    return out
+
+
+def print_free_flight(out: dict) -> None:
+    """The table of instabilities of the free-flying aircraft and the first onset."""
+    import click
+    from rich.console import Console
+    from rich.table import Table
+
+    t = Table(title=f"{out['case']}: free-flight stability (rho = {out['rho']:g} kg/m3)")
+    for col in ("mode", "V (m/s)", "f (Hz)", "restabilises (m/s)", "min damping", "mechanism"):
+        t.add_column(col, justify="left" if col in ("mode", "mechanism") else "right")
+    for i in out["instabilities"]:
+        re = i["restabilises_ms"]
+        t.add_row(
+            i["mode"],
+            f"{i['speed_ms']:.1f}",
+            f"{i['frequency_hz']:.2f}",
+            "-" if re is None else f"{re:.1f}",
+            f"{100 * i['min_damping_ratio']:.2f} %",
+            i["mechanism"],
+        )
+    Console().print(t)
+    vf = out["flutter_speed_ms"]
+    if vf is None:
+        click.echo("  no oscillatory instability in the speed range")
+    else:
+        click.echo(
+            f"  first onset {vf:.1f} m/s, {out['flutter_frequency_hz']:.2f} Hz "
+            f"({out['flutter_mechanism']})"
+        )
+    click.echo("  zero-frequency rigid roots (z = 1) ignored; no phugoid in this linear model")
+    for f in out.get("files", []):
+        click.echo(f"  wrote {f}")
