@@ -49,6 +49,7 @@ NEUTRAL_TOL = 1e-3  # 1/s: |lambda| below this (or real with |Re| below) is a ne
 RIGID_REDUCED_DAMPING = 0.3  # |Re lambda| c_root / 2V above this: an aerodynamic lag root
 RIGID_SHARE = 0.5
 RIGID_NAMES = ("fore-aft", "lateral", "heave", "roll", "pitch", "yaw")
+MAX_JUMP = 2.0  # |lambda - prediction| / (0.1 |prediction| + 1 1/s) above this: branch lost here
 RESOLVED_OMEGA_DT = 0.5 * np.pi  # roots above a quarter of the sampling frequency: not tracked
 RHO_STEPS = (0.0, 0.01, 0.05, 0.15, 0.35, 0.65)  # then 1 at the first speed
 
@@ -235,7 +236,8 @@ def _assign(
 ) -> tuple[NDArray, NDArray, list[NDArray]]:
     """One-to-one assignment of the predicted branch roots to the lightly damped roots of A
     (reduced real part below ``RIGID_REDUCED_DAMPING``: not aerodynamic lag roots): distance to
-    the prediction (relative) + (1 - MAC) of the structural vectors. Branches predicted above a
+    the prediction (relative, at most ``MAX_JUMP``) + (1 - MAC) of the structural vectors.
+    Branches predicted above a
     quarter of the sampling frequency (omega dt > pi / 2, not resolved by the wake panel at this
     speed) take no root. Returns indices (-1: none), unwrapped lambda (NaN) and q per branch."""
     lam = r.lam
@@ -249,7 +251,7 @@ def _assign(
     resolved = np.abs(pred.imag) * r.dt <= RESOLVED_OMEGA_DT
     for b in np.where(resolved)[0]:
         near = np.argsort(dist[b])[:n_near]
-        for c in near:
+        for c in near[dist[b, near] < MAX_JUMP]:
             cost[b, c] = dist[b, c] + (1.0 - _mac(tr.qvec(r, int(idx[c])), q_prev[b]))
     sel = np.full(len(pred), -1)
     lam_b = np.full(len(pred), np.nan, complex)
