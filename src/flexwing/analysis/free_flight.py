@@ -10,18 +10,26 @@ damping are in the model, so are the short period and body-freedom flutter; the 
 and trim-load terms) is not. The trim (coupling/trim.py) therefore does not change the roots.
 
 Roots. At every speed every eigenvalue z of the dense discrete A (``scipy.linalg.eigvals``) is
-computed, lambda = ln(z) / dt (unwrapped by 2 pi i k / dt to the branch nearest the prediction,
-so that modes above the Nyquist frequency stay continuous). The structural part of each root is
+computed, lambda = ln(z) / dt (unwrapped by 2 pi i k / dt to the branch nearest the prediction).
+With dt = ds / V the sampling rate grows with speed: a branch above a quarter of the sampling
+frequency (omega dt > pi / 2) is not resolved by the wake panel and is not tracked (NaN) at that
+speed, so aliased high modes cannot take the low roots. The structural part of each root is
 the null vector q of the n x n dynamic matrix T(z) (exact for every eigenvalue of A with a
 structural part, assemble.py), whose modal shares |q_j|^2 (mass-normalised modes: kinetic-energy
 shares) give the participation of each mode. Branches: each elastic mode is followed from its
 in-vacuo root (rho = 0, where A decouples) by a continuation in density at the first speed and
 then in speed, by a one-to-one assignment (Hungarian) minimising the distance to the predicted
-root plus (1 - MAC) of q. Rigid-body roots are those whose q is mostly rigid (share > 0.5) with a
-reduced real part |Re lambda| c / 2V below ``RIGID_REDUCED_DAMPING`` (the aerodynamic lag roots
-of the lattice lie far deeper); the zero-frequency rigid roots at z = 1 (translations, yaw,
-path angle, bank: neutrally stable) are never reported as instabilities: |lambda| below
-``NEUTRAL_TOL`` and purely real roots with |Re lambda| below it are ignored.
+root plus (1 - MAC) of q (a branch that would jump further than ``MAX_JUMP`` is left without a
+root at that speed). The eigenvectors of A are not computed: T(z) costs O(n^2 + W n_te) per root
+against O(N^3) for the vectors. Rigid-body roots are those whose q is mostly rigid (share >
+0.5) with a reduced real part |Re lambda| c / 2V below ``RIGID_REDUCED_DAMPING`` (the aerodynamic
+lag roots of the lattice lie far deeper); the zero-frequency rigid roots at z = 1 (translations,
+yaw, path angle, bank: neutrally stable) are never reported as instabilities: |lambda| below
+``NEUTRAL_TOL`` and purely real roots with |Re lambda| below it are ignored (the SFW keeps nine
+of them at every speed: the paper's nine zero-frequency modes). Instabilities are labelled by the
+kinetic-energy shares of q at the crossing (rigid shares in CoG coordinates: fore-aft, lateral,
+heave, roll, pitch, yaw), so that the BFF root reads "1sfb / rigid heave / rigid pitch" whichever
+branch (1sfb or short period) carries it after the coalescence.
 """
 
 from __future__ import annotations
@@ -607,7 +615,7 @@ def run_free_flight(
             pad = 0.05 * (re.max() - re.min() + 1.0)
             ax.set_xlim(re.min() - pad, re.max() + pad)
         ax.set_ylim(0.0, f_max_hz)
-        ax.set_title(f"{aircraft.description or aircraft.name}: free flight, rho = {rho:g}")
+        ax.set_title(f"{aircraft.name}: free-flight root locus, rho = {rho:g} kg/m3")
         files = [save(fig, d / "root_locus.png")]
         files += [d / "vg.png", d / "vf.png"]
         save(plot_vg(r), d / "vg.png")
