@@ -33,3 +33,10 @@ def test_no_trim_within_the_control_limits_is_reported():
 def test_trim_needs_a_free_aircraft():
     with pytest.raises(CaseError, match="free-flying"):
         trim(ricketts_doggett(), 30.0)
+
+
+def test_sfw_trims_at_high_speed():
+    """At 120 m/s the relaxed fixed point of the first guesses fails; the Newton fallback trims
+    (measured: alpha 0.50 deg, elevons -0.33 deg on the 10 x 4 mesh)."""
+    r = trim(sfw(n_elements=10, m_chordwise=4), 120.0)
+    assert np.all(np.abs(r.residual) < 1e-6) and 0 < r.alpha_deg < 1.0

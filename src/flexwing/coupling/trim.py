@@ -9,9 +9,10 @@ load of the free aircraft, and trim is the zero of
     r(alpha, delta, T) = (R_x / W, R_z / W, M_y / (W c)) = 0                          (1)
 
 (R the reaction force and M its moment at the reference node, W the weight, c the root chord),
-solved by Newton's method with a finite-difference Jacobian. Level flight: the free stream in A
-is V (cos alpha, 0, sin alpha) and gravity g (sin alpha, 0, -cos alpha) (pitch attitude equal to
-the angle of attack). Thrust acts along -x_A (forward) at the reference node.
+solved by Newton's method with a finite-difference Jacobian (each equilibrium by the relaxed
+fixed point, or by Newton's method on the structure when that fails). Level flight: the free
+stream in A is V (cos alpha, 0, sin alpha) and gravity g (sin alpha, 0, -cos alpha) (pitch
+attitude equal to the angle of attack). Thrust acts along -x_A (forward) at the reference node.
 """
 
 from __future__ import annotations
@@ -125,17 +126,19 @@ def trim(
         alpha, delta, thrust = x
         thrust_load = np.zeros(n_dof)
         thrust_load[6 * reference_node] = -thrust
-        eq = static_aeroelastic(
-            held,
-            speed,
-            float(np.degrees(alpha)),
-            rho,
+        kwargs = dict(
             gravity_A=G * np.array([np.sin(alpha), 0.0, -np.cos(alpha)]),
             deflections={e: float(delta) for e in elevons},
             extra_loads_A=thrust_load,
             tol_load=1e-6,
             tol_residual=1e-6,
         )
+        try:  # the relaxed fixed point is fast; Newton (FD aero tangent) is the robust fallback
+            eq = static_aeroelastic(held, speed, float(np.degrees(alpha)), rho, **kwargs)
+        except ConvergenceError:
+            eq = static_aeroelastic(
+                held, speed, float(np.degrees(alpha)), rho, method="newton", **kwargs
+            )
         # the reaction at the held node balances what the free aircraft would not
         r = np.array(
             [eq.root_force_A[0] / W, eq.root_force_A[2] / W, eq.root_moment_A[1] / (W * chord)]
