@@ -80,24 +80,33 @@ def _write(result, out: dict, d: Path) -> list[str]:
     return [str(f) for f in files]
 
 
-def print_flutter(out: dict) -> None:
-    """The table of critical roots and the onset."""
-    from rich.console import Console
+def instability_table(title: str, instabilities: list[dict], label: str, digits: int = 2):
+    """A rich table of crossings: label column, speed, frequency, restabilisation, least
+    damping and mechanism (shared by the clamped and the free-flight reports)."""
     from rich.table import Table
 
-    t = Table(title=f"{out['case']}: flutter (rho = {out['rho']:g} kg/m3)")
-    for col in ("kind", "V (m/s)", "f (Hz)", "restabilises (m/s)", "min damping", "mechanism"):
-        t.add_column(col, justify="left" if col in ("kind", "mechanism") else "right")
-    for i in out["instabilities"]:
+    t = Table(title=title)
+    for col in (label, "V (m/s)", "f (Hz)", "restabilises (m/s)", "min damping", "mechanism"):
+        t.add_column(col, justify="left" if col in (label, "mechanism") else "right")
+    for i in instabilities:
         re = i["restabilises_ms"]
         t.add_row(
-            i["kind"],
-            f"{i['speed_ms']:.2f}",
+            i[label],
+            f"{i['speed_ms']:.{digits}f}",
             f"{i['frequency_hz']:.2f}",
-            "-" if re is None else f"{re:.2f}",
+            "-" if re is None else f"{re:.{digits}f}",
             f"{100 * i['min_damping_ratio']:.2f} %",
             i["mechanism"],
         )
+    return t
+
+
+def print_flutter(out: dict) -> None:
+    """The table of critical roots and the onset."""
+    from rich.console import Console
+
+    title = f"{out['case']}: flutter (rho = {out['rho']:g} kg/m3)"
+    t = instability_table(title, out["instabilities"], "kind")
     Console().print(t)
     vf = out["flutter_speed_ms"]
     if vf is None:

@@ -629,21 +629,11 @@ def print_free_flight(out: dict) -> None:
     """The table of instabilities of the free-flying aircraft and the first onset."""
     import click
     from rich.console import Console
-    from rich.table import Table
 
-    t = Table(title=f"{out['case']}: free-flight stability (rho = {out['rho']:g} kg/m3)")
-    for col in ("mode", "V (m/s)", "f (Hz)", "restabilises (m/s)", "min damping", "mechanism"):
-        t.add_column(col, justify="left" if col in ("mode", "mechanism") else "right")
-    for i in out["instabilities"]:
-        re = i["restabilises_ms"]
-        t.add_row(
-            i["mode"],
-            f"{i['speed_ms']:.1f}",
-            f"{i['frequency_hz']:.2f}",
-            "-" if re is None else f"{re:.1f}",
-            f"{100 * i['min_damping_ratio']:.2f} %",
-            i["mechanism"],
-        )
+    from flexwing.cli_flutter import instability_table
+
+    title = f"{out['case']}: free-flight stability (rho = {out['rho']:g} kg/m3)"
+    t = instability_table(title, out["instabilities"], "mode", digits=1)
     Console().print(t)
     vf = out["flutter_speed_ms"]
     if vf is None:
