@@ -112,3 +112,14 @@ def test_trim_json():
     for key in ("alpha_deg", "elevon_deg", "thrust_N"):
         assert key in data
     assert abs(data["residual_force_z_over_W"]) < 1e-6
+
+
+def test_free_modes_json_has_rigid_body_content_in_fd_axes():
+    r = _run("modes", "sfw", "--free", "--modes", "3", "--set", "n_elements=10", "--json")
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    rows = data["rigid_body_content_fd"]
+    assert len(rows) == 3 and set(rows[0]) == {"x", "y", "z", "roll", "pitch", "yaw"}
+    assert abs(rows[0]["pitch"]) > 0.05 and abs(rows[0]["roll"]) < 1e-6  # 1sfb: symmetric
+    table = _run("modes", "sfw", "--free", "--modes", "3", "--set", "n_elements=10")
+    assert table.exit_code == 0 and "pitch" in table.output

@@ -98,12 +98,17 @@ def modes(
         raise CaseError("--free", aircraft.structure.clamped_nodes, "a case with no clamped node")
     result = modal_analysis(aircraft.structure, n_modes=n_modes)
     names = _symmetric_names(aircraft, result)
+    content = _rigid_content(aircraft, result)
     written = _write_out(out, "modes", aircraft, result, {"n_modes": n_modes, "set": list(sets)})
     if as_json:
+        from flexwing.analysis.modes import rigid_body_content_dicts
+
         data = {"case": aircraft.name, "parameters": aircraft.parameters}
         data.update(result.to_dict())
         if names is not None:
             data["names"] = names[result.n_rigid :]
+        if content is not None:
+            data["rigid_body_content_fd"] = rigid_body_content_dicts(content)
         data["files"] = [str(p) for p in written]
         _emit_json(data)
         return
@@ -116,14 +121,28 @@ def modes(
     if names is not None:
         table.add_column("name")
     table.add_column("description")
+    if content is not None:
+        from flexwing.analysis.modes import RIGID_FD_KEYS
+
+        for key in RIGID_FD_KEYS:
+            table.add_column(key, justify="right")
     for k in range(result.n_rigid, len(result.frequencies_hz)):
         row = [str(k + 1), f"{result.frequencies_hz[k]:.3f}"]
         row += [names[k]] if names is not None else []
-        table.add_row(*row, result.descriptions[k])
+        row.append(result.descriptions[k])
+        if content is not None:
+            row += [f"{round(v, 3) + 0.0:+.3f}" for v in content[k - result.n_rigid]]
+        table.add_row(*row)
     console = Console()
     console.print(table)
     if result.n_rigid:
         console.print(f"plus {result.n_rigid} rigid-body modes at 0 Hz")
+    if content is not None:
+        console.print(
+            "x y z roll pitch yaw: rigid-body content, the motion of the body axes at node 0 "
+            "(CoG translation m, rotation rad) per unit peak motion of the mode, "
+            "flight-dynamics axes (x fore, y starboard, z down)"
+        )
     for p in written:
         console.print(f"wrote {p}")
 
@@ -137,6 +156,15 @@ def _symmetric_names(aircraft, result) -> list[str] | None:
         return name_modes(aircraft.structure, result)
     except CaseError:
         return None
+
+
+def _rigid_content(aircraft, result):
+    """Rigid-body content of the elastic modes of a free structure (FD axes), else None."""
+    if not result.n_rigid:
+        return None
+    from flexwing.analysis.modes import rigid_body_content
+
+    return rigid_body_content(aircraft.structure, result)
 
 
 def _write_out(out: str | None, kind: str, aircraft, result, parameters: dict) -> list:

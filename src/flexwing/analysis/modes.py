@@ -6,6 +6,9 @@ image, an antisymmetric one its negative): s = phi^T M P phi / phi^T M phi with 
 comes from the strain-energy split of ``structure.modal``: flapwise bending (fb), lead-lag
 (in-plane) bending (llb), torsion (T). Names are counted per symmetry and kind: 1sfb, 1asfb,
 2asfb/1asT (a second deformation with more than ``mixed_threshold`` of the energy is appended).
+
+Rigid-body content (the paper's Figure 6): the motion of the body axes carried by each elastic
+mode, in flight-dynamics axes; see ``rigid_body_content``.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from flexwing.analysis.mass import C_FD_A, mass_properties
 from flexwing.errors import CaseError
 from flexwing.model.parts import Structure
 from flexwing.structure.assembly import BeamState, mass_matrix, reference_state
@@ -80,3 +84,57 @@ def name_modes(
             parts.append(f"{counts[key]}{key}")
         names.append("/".join(parts))
     return names
+
+
+RIGID_FD_KEYS = ("x", "y", "z", "roll", "pitch", "yaw")
+
+
+def body_axes_motion(
+    structure: Structure, shapes: NDArray, state: BeamState | None = None, reference_node: int = 0
+) -> NDArray:
+    """Rigid motion (n, 6) of body axes attached at ``reference_node`` carried by ``shapes``
+    (6N, n): the CoG translation u_cg = u_r + theta_r x (c - x_r) and the rotation theta_r,
+    frame A, Eq. (R1) of ``rigid_body_content``."""
+    state = reference_state(structure) if state is None else state
+    if not 0 <= reference_node < structure.n_nodes:
+        raise CaseError("reference_node", reference_node, f"a node in [0, {structure.n_nodes})")
+    nodal = np.asarray(shapes, dtype=float).reshape(structure.n_nodes, 6, -1)
+    u_r, th_r = nodal[reference_node, :3].T, nodal[reference_node, 3:].T
+    arm = mass_properties(structure, state).cg_A - state.pos_A[reference_node]
+    return np.concatenate([u_r + np.cross(th_r, arm), th_r], axis=1)
+
+
+def rigid_body_content(
+    structure: Structure,
+    result: ModalResult,
+    state: BeamState | None = None,
+    reference_node: int = 0,
+) -> NDArray:
+    """Rigid-body content (n_elastic, 6) of each elastic mode in flight-dynamics axes: CoG
+    translations (x fore, y starboard, z down) and rotations (roll, pitch, yaw), per unit peak
+    motion of the mode (the scaling of ``modal_mass``).
+
+    As in the paper (SHARPy, Figure 6), the body axes are attached to the structure at a
+    reference node (the root, node 0, for the built-in cases) and the elastic displacements are
+    measured from them, so a free-free mode phi splits into a rigid motion of the body axes and
+    an elastic part that vanishes at that node:
+
+        phi = Phi_r q + phi_e,  phi_e(x_r) = 0,  q = (u_r, theta_r),
+        content = [C_FD_A (u_r + theta_r x (c - x_r)); C_FD_A theta_r] / peak(phi)     (R1)
+
+    with c the CoG, x_r the reference node and C_FD_A = diag(-1, 1, -1) (a rotation by pi about
+    y, so rotation vectors transform like positions: roll = -theta_x, pitch = theta_y,
+    yaw = -theta_z). The mass-weighted least-squares (mean-axes) fit
+    q = (Phi_r^T M Phi_r)^-1 Phi_r^T M phi is identically zero for elastic modes, which are
+    M-orthogonal to the rigid ones: the mean axes carry no rigid motion, the paper's do.
+    """
+    elastic = result.shapes[:, result.n_rigid :]
+    q = body_axes_motion(structure, elastic, state, reference_node)
+    C = np.kron(np.eye(2), C_FD_A)
+    peak = np.sqrt(result.modal_mass[result.n_rigid :])  # 1 / peak of the mass-normalised shape
+    return (q @ C.T) * peak[:, None]
+
+
+def rigid_body_content_dicts(content: NDArray) -> list[dict[str, float]]:
+    """Rows of ``rigid_body_content`` as {"x", "y", "z", "roll", "pitch", "yaw"} dicts."""
+    return [dict(zip(RIGID_FD_KEYS, map(float, row), strict=True)) for row in content]
