@@ -261,3 +261,75 @@ def test_registry_has_the_analyses_and_trim_needs_a_speed(tmp_path):
     if "trim" in ANALYSES:
         r = run_sweep("sfw", "trim", {"mass_span_fraction": [0.1]}, tmp_path, scheduler="inline")
         assert r.n_failed == 1 and "speed" in r.records[0]["error"]
+
+
+FLUTTER_SMALL = {"n_elements": 6, "m_chordwise": 3}  # the torsion hump crosses near 31 m/s
+FLUTTER_OPTIONS = {"speeds": "20:140:10", "n_modes": 4, "wake_chords": 3}
+
+
+def test_flutter_sweep_stores_each_points_state_space(tmp_path):
+    from flexwing.linear.statespace import load_npz
+
+    scipy_io = pytest.importorskip("scipy.io")
+    args = ("ricketts-doggett", "flutter", {"sweep_deg": [0, -15]}, tmp_path)
+    kw = dict(sets=FLUTTER_SMALL, options=FLUTTER_OPTIONS, scheduler="inline")
+    r = run_sweep(*args, **kw)
+    assert r.n_failed == 0
+    ds = load_sweep(tmp_path)
+    for rec in r.records:
+        res = rec["result"]
+        key = rec["key"]
+        assert res["statespace_npz"] == f"points/{key}/statespace.npz"
+        assert res["statespace_mat"] == f"points/{key}/statespace.mat"
+        assert rec["files"]["statespace"] == [res["statespace_npz"], res["statespace_mat"]]
+        assert read_point(point_path(tmp_path, key))["files"] == rec["files"]
+        sel = ds.sel(sweep_deg=rec["parameters"]["sweep_deg"])
+        assert sel["statespace_npz"].item() == res["statespace_npz"]
+        # the model at the flutter speed: its least stable eigenvalue is on the unit circle
+        ss = load_npz(tmp_path / res["statespace_npz"])
+        assert res["statespace_speed_ms"] == pytest.approx(res["flutter_speed_ms"])
+        assert ss.n_states == res["statespace_n_states"] == len(ss.state_names)
+        assert ss.dt > 0 and ss.output_names[-1] == "Fz_aero"
+        assert np.abs(ss.eigenvalues()).max() == pytest.approx(1.0, abs=1e-4)
+        mat = scipy_io.loadmat(tmp_path / res["statespace_mat"])
+        np.testing.assert_array_equal(mat["A"], ss.A)
+        assert mat["dt"].item() == pytest.approx(ss.dt)
+    csv_text = (tmp_path / "summary.csv").read_text()
+    assert "statespace_npz" in csv_text.splitlines()[0]
+    assert r.records[0]["result"]["statespace_npz"] in csv_text
+    again = run_sweep(*args, **kw)  # resume: nothing computed, files kept
+    assert (again.n_computed, again.n_reused) == (0, 2)
+
+
+def test_state_space_switched_off_and_asked_for_later(tmp_path):
+    args = ("ricketts-doggett", "flutter", {"sweep_deg": [0]}, tmp_path)
+    options = {**FLUTTER_OPTIONS, "speeds": "10:30:5"}  # below the hump: no flutter
+    kw = dict(sets=FLUTTER_SMALL, options=options, scheduler="inline")
+    off = run_sweep(*args, **kw, save_statespace=False)
+    assert "statespace_npz" not in off.records[0]["result"]
+    assert not (tmp_path / "points" / off.records[0]["key"]).exists()
+    assert run_sweep(*args, **kw, save_statespace=False).n_computed == 0
+    on = run_sweep(*args, **kw)  # the point has no state space: computed again
+    res = on.records[0]["result"]
+    assert on.n_computed == 1 and (tmp_path / res["statespace_npz"]).exists()
+    assert np.isnan(res["flutter_speed_ms"]) and res["statespace_speed_ms"] == 30.0  # last speed
+    with pytest.raises(CaseError, match="save-statespace"):
+        run_sweep(
+            "ricketts-doggett", "modes", {"sweep_deg": [0]}, tmp_path / "m",
+            scheduler="inline", save_statespace=True,
+        )  # fmt: skip
+
+
+def test_cli_flutter_sweep_on_a_local_cluster_writes_state_spaces(tmp_path):
+    args = ["ricketts-doggett", "--analysis", "flutter", "--param", "sweep_deg=0,-15"]
+    for k, v in FLUTTER_SMALL.items():
+        args += ["--set", f"{k}={v}"]
+    for k, v in FLUTTER_OPTIONS.items():
+        args += ["--option", f"{k}={v}"]
+    args += ["--workers", "2", "--out", str(tmp_path), "--json"]
+    r = CliRunner().invoke(sweep_command, args)
+    assert r.exit_code == 0, r.output
+    assert len(list((tmp_path / "points").glob("*/statespace.npz"))) == 2
+    assert len(list((tmp_path / "points").glob("*/statespace.mat"))) == 2
+    r = CliRunner().invoke(sweep_command, [*args, "--no-save-statespace"])
+    assert json.loads(r.output)["n_computed"] == 0  # done points with files are reused

@@ -94,6 +94,12 @@ def _print_summary(result, analysis: str) -> None:
 @click.option("--retries", default=2, show_default=True, help="Dask retries of a failed task.")
 @click.option("--plot", "plot_var", default=None, help="Output drawn in sweep.png.")
 @click.option("--out", required=True, metavar="DIR", help="Directory of points and results.")
+@click.option(
+    "--save-statespace/--no-save-statespace",
+    default=None,
+    help="Store each point's linear state space (.npz, .mat) in DIR/points/<key>/ "
+    "[default: on for flutter].",
+)
 @click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 def sweep(
@@ -107,6 +113,7 @@ def sweep(
     retries: int,
     plot_var: str | None,
     out: str,
+    save_statespace: bool | None,
     no_progress: bool,
     as_json: bool,
 ) -> None:
@@ -114,7 +121,8 @@ def sweep(
 
     Finished points are stored in DIR/points as they complete; a rerun computes only the
     missing (or failed) points. Writes DIR/sweep.nc (xarray/NetCDF), DIR/summary.csv and
-    DIR/sweep.png. Exit status 1 if some point failed, 2 on a bad command."""
+    DIR/sweep.png; for flutter also each point's state space, DIR/points/<key>/statespace.npz
+    and .mat. Exit status 1 if some point failed, 2 on a bad command."""
     from flexwing.sweep import parse_params, run_sweep
 
     try:
@@ -130,6 +138,7 @@ def sweep(
             retries=retries,
             plot=plot_var,
             progress=not no_progress and not as_json,
+            save_statespace=save_statespace,
         )
     except FlexwingError as exc:
         click.echo(f"flexwing: error: {exc}", err=True)

@@ -32,6 +32,7 @@ import itertools
 import json
 import math
 import os
+import shutil
 import socket
 import tempfile
 import time
@@ -64,15 +65,25 @@ class Analysis:
     """A registered analysis: ``function(aircraft, options) -> {name: scalar or array}``.
 
     ``dims`` names the axes of array outputs (``{"frequency_hz": ("mode",)}``; unnamed axes get
-    ``<name>_dim<i>``); ``plot`` is the output drawn against the first swept parameter."""
+    ``<name>_dim<i>``); ``plot`` is the output drawn against the first swept parameter.
+    ``files`` names the file outputs the analysis can make (flutter: ``("statespace",)``): when
+    they are asked for, the function is called with ``files=(names,)`` and returns, under each
+    name, an object with ``save(base) -> [paths]`` (a DiscreteStateSpace), which the process
+    that runs the sweep writes to ``DIR/points/<key>/<name>.*`` (:func:`save_point_files`)."""
 
     name: str
     function: AnalysisFunction
     dims: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     plot: str | None = None
     description: str = ""
+    files: tuple[str, ...] = ()
 
-    def __call__(self, aircraft: Any, options: Mapping[str, Any]) -> Mapping[str, Any]:
+    def __call__(
+        self, aircraft: Any, options: Mapping[str, Any], files: Sequence[str] = ()
+    ) -> Mapping[str, Any]:
+        wanted = tuple(f for f in files if f in self.files)
+        if wanted:
+            return self.function(aircraft, options, files=wanted)  # type: ignore[call-arg]
         return self.function(aircraft, options)
 
 
@@ -86,11 +97,12 @@ def register_analysis(
     dims: Mapping[str, Sequence[str]] | None = None,
     plot: str | None = None,
     description: str = "",
+    files: Sequence[str] = (),
 ) -> Analysis:
     """Register ``function`` as the sweep analysis ``name`` (replacing one of that name)."""
     dims_t = {k: tuple(v) for k, v in (dims or {}).items()}
     doc = description or (function.__doc__ or "").strip().split("\n")[0]
-    entry = Analysis(name, function, dims_t, plot, doc)
+    entry = Analysis(name, function, dims_t, plot, doc, tuple(files))
     ANALYSES[name] = entry
     return entry
 
@@ -203,11 +215,16 @@ def mass_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     }
 
 
-def flutter_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
+def flutter_sweep_analysis(
+    aircraft: Any, options: Mapping[str, Any], files: Sequence[str] = ()
+) -> dict[str, Any]:
     """Flutter onset, divergence speed and root locus over ``speeds`` (m/s).
 
     Options: ``speeds`` ("start:stop:step" or a list, default "10:150:5"), ``rho`` (1.0),
-    ``n_modes`` (20), ``wake_chords`` (10), ``alpha`` (Newmark damping, 0.01)."""
+    ``n_modes`` (20), ``wake_chords`` (10), ``alpha`` (Newmark damping, 0.01). With
+    ``files=("statespace",)`` also the labelled discrete state space at the flutter speed (the
+    last speed when there is no flutter): outputs ``statespace`` (the model, saved by the sweep),
+    ``statespace_speed_ms`` and ``statespace_n_states``."""
     from flexwing.analysis.flutter import flutter_analysis
     from flexwing.cli_flutter import parse_speeds
 
@@ -223,7 +240,7 @@ def flutter_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[st
         alpha=float(options.get("alpha", 0.01)),
     )
     nan = math.nan
-    return {
+    out = {
         "flutter_speed_ms": nan if r.flutter_speed_ms is None else r.flutter_speed_ms,
         "flutter_frequency_hz": nan if r.flutter_frequency_hz is None else r.flutter_frequency_hz,
         "flutter_mechanism": r.flutter_mechanism or "",
@@ -233,6 +250,12 @@ def flutter_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[st
         "frequency_hz": np.asarray(r.frequencies_hz, float),
         "damping_ratio": np.asarray(r.damping_ratios, float),
     }
+    if "statespace" in files:
+        speed = float(speeds[-1] if r.flutter_speed_ms is None else r.flutter_speed_ms)
+        model = r.model.state_space(speed, r.rho)
+        out.update(statespace=model, statespace_speed_ms=speed)
+        out["statespace_n_states"] = int(model.n_states)
+    return out
 
 
 def trim_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
@@ -277,6 +300,7 @@ else:
             "damping_ratio": ("speed", "branch"),
         },
         plot="flutter_speed_ms",
+        files=("statespace",),
     )
 try:  # trim lands separately too
     from flexwing.coupling.trim import trim as _trim  # noqa: F401
@@ -447,18 +471,24 @@ def split_point(point: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any
 
 
 def run_point(
-    spec: SweepSpec, analysis: Analysis, point: Mapping[str, Any], key: str
+    spec: SweepSpec,
+    analysis: Analysis,
+    point: Mapping[str, Any],
+    key: str,
+    files: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Build the point's aircraft and run the analysis; a flexwing error (bad parameter, solver
     that does not converge) is returned as a failed record. Other exceptions propagate, so that
-    Dask retries the task."""
+    Dask retries the task. The file outputs ``files`` (among ``analysis.files``) come back in
+    the record's ``artifacts``, to be written by :func:`save_point_files`."""
     from flexwing.cases import get_case
 
     t0 = time.perf_counter()
     overrides, options = split_point(point)
+    wanted = [f for f in files if f in analysis.files]
     try:
         aircraft = get_case(spec.case, {**dict(spec.sets), **overrides})
-        result = dict(analysis(aircraft, {**dict(spec.options), **options}))
+        result = dict(analysis(aircraft, {**dict(spec.options), **options}, wanted))
     except FlexwingError as exc:
         return _record(
             key,
@@ -468,7 +498,49 @@ def run_point(
             traceback=traceback.format_exc(),
             elapsed_s=time.perf_counter() - t0,
         )
-    return _record(key, point, "done", result=_plain(result), elapsed_s=time.perf_counter() - t0)
+    artifacts = {name: result.pop(name) for name in wanted if name in result}
+    elapsed = time.perf_counter() - t0
+    result = _plain(result)
+    return _record(key, point, "done", result=result, elapsed_s=elapsed, artifacts=artifacts)
+
+
+def point_files_dir(out: Path, key: str) -> Path:
+    """``DIR/points/<key>/``: the file outputs of one point."""
+    return out / POINTS_DIR / key
+
+
+def save_point_files(out: Path, record: dict[str, Any]) -> dict[str, Any]:
+    """Write the record's ``artifacts`` (objects with ``save(base) -> [paths]``) as
+    ``DIR/points/<key>/<name>.<ext>`` and replace them by the paths relative to DIR: in
+    ``record["files"]`` (name -> [paths]) and as the string outputs ``<name>_<ext>``.
+
+    The files are written in a temporary directory and moved in place, before the point's
+    JSON: a point whose record exists has all its files."""
+    artifacts = record.pop("artifacts", None) or {}
+    if not artifacts:
+        return record
+    final = point_files_dir(out, record["key"])
+    final.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{record['key']}.", suffix=".tmp"))
+    try:
+        files: dict[str, list[str]] = {}
+        for name, obj in artifacts.items():
+            for written in obj.save(tmp / name):
+                target = final / Path(written).name
+                os.replace(written, target)
+                rel = target.relative_to(out).as_posix()
+                files.setdefault(name, []).append(rel)
+                record["result"][f"{name}_{target.suffix.lstrip('.')}"] = rel
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    record["files"] = {**(record.get("files") or {}), **files}
+    return record
+
+
+def has_point_files(out: Path, record: Mapping[str, Any], names: Sequence[str]) -> bool:
+    """True if the record lists every file output in ``names`` and those files exist."""
+    files = record.get("files") or {}
+    return all(n in files and all((out / f).is_file() for f in files[n]) for n in names)
 
 
 def failed_record(key: str, point: Mapping[str, Any], exc: BaseException) -> dict[str, Any]:
@@ -737,11 +809,14 @@ def _local_cluster(n_workers: int) -> Any:
 
 
 def _run_inline(
-    todo: list[tuple[str, dict[str, Any]]], spec: SweepSpec, analysis: Analysis
+    todo: list[tuple[str, dict[str, Any]]],
+    spec: SweepSpec,
+    analysis: Analysis,
+    files: Sequence[str] = (),
 ) -> Iterator[dict[str, Any]]:
     for key, point in todo:
         try:
-            yield run_point(spec, analysis, point, key)
+            yield run_point(spec, analysis, point, key, files)
         except Exception as exc:  # noqa: BLE001 - recorded, the others go on
             yield failed_record(key, point, exc)
 
@@ -753,6 +828,7 @@ def _run_dask(
     scheduler: str | None,
     n_workers: int,
     retries: int,
+    files: Sequence[str] = (),
 ) -> Iterator[dict[str, Any]]:
     from dask.distributed import Client, as_completed
 
@@ -772,6 +848,7 @@ def _run_dask(
                 analysis,
                 point,
                 key,
+                tuple(files),
                 key=f"flexwing-sweep-{key}",
                 retries=retries,
                 pure=False,
@@ -817,6 +894,24 @@ def _validate_names(
                 raise CaseError(f"{case} parameter", name, f"one of {', '.join(sorted(known))}")
 
 
+def _file_outputs(entry: Analysis, save_statespace: bool | None) -> tuple[str, ...]:
+    """The file outputs to make: the state space when asked for (default: if the analysis can)."""
+    if save_statespace is None:
+        save_statespace = "statespace" in entry.files
+    if save_statespace and "statespace" not in entry.files:
+        raise CaseError("--save-statespace", entry.name, "an analysis with a linear model: flutter")
+    return ("statespace",) if save_statespace else ()
+
+
+def _reusable(
+    out: Path, record: Mapping[str, Any], retry_failed: bool, files: Sequence[str]
+) -> bool:
+    """A stored point is kept: done with the file outputs asked for, or failed and not retried."""
+    if record["status"] != "done":
+        return not retry_failed
+    return has_point_files(out, record, files)
+
+
 def run_sweep(
     case: str,
     analysis: str | Analysis | AnalysisFunction,
@@ -831,6 +926,7 @@ def run_sweep(
     retry_failed: bool = True,
     plot: str | None = None,
     progress: bool = False,
+    save_statespace: bool | None = None,
 ) -> SweepResult:
     """Run ``analysis`` over the cartesian product of ``params`` (name -> values): a name is a
     case parameter, or ``option.NAME`` for the analysis option NAME (a flight speed, a density).
@@ -840,6 +936,12 @@ def run_sweep(
     ``"inline"`` to run in this process. Points already done in ``out`` are reused; failed
     ones are computed again unless ``retry_failed`` is False. Writes ``out/points/*.json``,
     ``out/sweep.nc``, ``out/summary.csv``, ``out/sweep.png`` and ``out/sweep.json``.
+
+    ``save_statespace`` (default: on for an analysis that can, i.e. flutter) also stores each
+    point's linear state space as ``out/points/<key>/statespace.npz`` and ``.mat``; the paths
+    (relative to ``out``) are the outputs ``statespace_npz`` and ``statespace_mat``. It is not
+    part of a point's key: a done point is reused, unless the state space is asked for and
+    the point has none (then it is computed again).
     """
     t0 = time.perf_counter()
     entry = get_analysis(analysis)
@@ -848,6 +950,7 @@ def run_sweep(
     _validate_names(case, params, sets, dict(options or {}))
     if n_workers < 1:
         raise CaseError("--workers", n_workers, "an integer >= 1")
+    files = _file_outputs(entry, save_statespace)
     spec = SweepSpec(case, entry.name, sets, dict(options or {}))
     out_dir = Path(out)
     (out_dir / POINTS_DIR).mkdir(parents=True, exist_ok=True)
@@ -856,20 +959,20 @@ def run_sweep(
     records: dict[str, dict[str, Any]] = {}
     for key in keys:
         rec = read_point(point_path(out_dir, key))
-        if rec and (rec["status"] == "done" or not retry_failed):
+        if rec and _reusable(out_dir, rec, retry_failed, files):
             records[key] = rec
     todo = [(k, p) for k, p in zip(keys, points, strict=True) if k not in records]
     n_reused = len(keys) - len(todo)
     n_failed = sum(r["status"] != "done" for r in records.values())
     if todo:
         if scheduler == INLINE:
-            stream = _run_inline(todo, spec, entry)
+            stream = _run_inline(todo, spec, entry, files)
         else:
-            stream = _run_dask(todo, spec, entry, scheduler, n_workers, retries)
+            stream = _run_dask(todo, spec, entry, scheduler, n_workers, retries, files)
         title = f"sweep {entry.name} of {case}"
         with _Progress(progress, len(keys), n_reused, title) as bar:
             for rec in stream:
-                write_point(out_dir, rec)
+                write_point(out_dir, save_point_files(out_dir, rec))
                 records[rec["key"]] = rec
                 n_failed += rec["status"] != "done"
                 bar.advance(n_failed)
@@ -928,4 +1031,5 @@ __all__ = [
     "register_analysis",
     "run_point",
     "run_sweep",
+    "save_point_files",
 ]
