@@ -1,0 +1,257 @@
+"""Signal maps of the linear model (linear/signals.py): control-surface lattice maps against
+central differences of the lattice generator, their normal wash and steady lift against the
+steady VLM, and the structural output maps against exact statics and the nonlinear element
+forces."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from flexwing.aero.lattice import aircraft_grids
+from flexwing.aero.steady import steady_rigid
+from flexwing.cases import get_case
+from flexwing.errors import CaseError
+from flexwing.linear.beam import linear_beam
+from flexwing.linear.signals import (
+    control_input_names,
+    control_normalwash,
+    control_surface_lattice_map,
+    control_surface_lattice_maps,
+    node_displacement_output,
+    output_names,
+    root_load_output,
+    section_resultant,
+)
+from flexwing.linear.uvlm import flatten_grids, linear_uvlm
+from flexwing.model.parts import ControlSurface, NodalLoad
+from flexwing.structure.assembly import BeamState, reference_state
+from flexwing.structure.rotations import crv_to_rot
+from flexwing.structure.static import solve_static
+
+H = 1e-4  # rad, central-difference step
+
+
+def _lattice(aircraft, state=None, deflections=None):
+    st = reference_state(aircraft.structure) if state is None else state
+    grids = aircraft_grids(aircraft, pos_A=st.pos_A, R=st.R, deflections=deflections)
+    return flatten_grids([g.zeta_A for g in grids])
+
+
+def _central_difference(aircraft, name, state=None):
+    up = _lattice(aircraft, state, {name: H})
+    down = _lattice(aircraft, state, {name: -H})
+    return (up - down) / (2 * H)
+
+
+@pytest.fixture(scope="module")
+def sfw():
+    return get_case("sfw", {"n_elements": 10, "m_chordwise": 4})
+
+
+@pytest.fixture(scope="module")
+def flapped_rd():
+    """Ricketts & Doggett at -15 deg sweep, twisted, with an outboard flap at 70 % chord."""
+    ac = get_case("ricketts-doggett", {"sweep_deg": -15.0, "n_elements": 8, "m_chordwise": 6})
+    surf = ac.surfaces[0]
+    surf = dataclasses.replace(
+        surf,
+        twist=np.linspace(0.0, 0.05, len(surf.nodes)),
+        control_surfaces=(ControlSurface("aileron", (4, 7), 0.7),),
+        n_span_per_element=2,
+    )
+    return dataclasses.replace(ac, surfaces=(surf,))
+
+
+def test_sfw_maps_match_central_differences_of_the_lattice(sfw):
+    """All 8 SFW flaps: the analytic hinge rotation equals the central difference of
+    aircraft_grids(deflections=+-h), to the h^2/6 truncation (measured 3.8e-10 m/rad)."""
+    names, Z = control_surface_lattice_maps(sfw)
+    assert len(names) == 8 and Z.shape == (_lattice(sfw).size, 8)
+    for c, name in enumerate(names):
+        fd = _central_difference(sfw, name)
+        assert np.abs(fd - Z[:, c]).max() < 1e-8 * np.abs(Z[:, c]).max(), name
+        assert np.array_equal(Z[:, c], control_surface_lattice_map(sfw, None, name))
+    # trailing edge down on both wings (port flaps too): every moved point goes down (-z)
+    dz = Z[2::3]
+    assert np.all(dz <= 1e-15) and np.all(dz.min(axis=0) < 0)
+
+
+def test_map_on_a_deformed_twisted_swept_wing(flapped_rd):
+    """The map follows the deformed lattice (nodal rotations R) on a swept, twisted surface with
+    two strips per element (columns interpolated between stations)."""
+    st = flapped_rd.structure
+    rng = np.random.default_rng(1)
+    psi = 0.1 * rng.standard_normal((st.n_nodes, 3))
+    state = BeamState(st.node_pos_A + 0.02 * rng.standard_normal((st.n_nodes, 3)), psi)
+    Z = control_surface_lattice_map(flapped_rd, state, "aileron")
+    fd = _central_difference(flapped_rd, "aileron", state)
+    assert np.abs(fd - Z).max() < 1e-8 * np.abs(Z).max()
+    moved = np.abs(Z.reshape(-1, 3)).sum(axis=1) > 0
+    assert 0 < moved.sum() < moved.size  # only the flap's points
+
+
+def test_unknown_control_surface_lists_the_known_ones(sfw):
+    with pytest.raises(CaseError) as err:
+        control_surface_lattice_map(sfw, None, "rudder")
+    assert "right_inboard" in err.value.expected
+    rd = get_case("ricketts-doggett", {"n_elements": 4, "m_chordwise": 2})
+    names, Z = control_surface_lattice_maps(rd)
+    assert names == [] and Z.shape == (_lattice(rd).size, 0)
+    assert control_input_names(["a", "b"]) == ["delta_a", "delta_b", "delta_dot_a", "delta_dot_b"]
+
+
+def test_control_normalwash_and_steady_flap_lift(flapped_rd):
+    """w = V B_disp Z delta - B_vel Z delta_dot as LinearUVLM.normalwash builds it; the steady
+    lift per radian of the linear model (wake rings at their trailing-edge strength) equals the
+    central difference of the steady VLM lift with the same wake length (measured 5e-10
+    relative, 50.02 N/rad at 30 m/s, rho 1.2). Untwisted: about a
+    loaded reference (the twisted wing) the lead's model lacks the reference-loading terms."""
+    surf = dataclasses.replace(flapped_rd.surfaces[0], twist=None)
+    ac = dataclasses.replace(flapped_rd, surfaces=(surf,))
+    grids = aircraft_grids(ac)
+    uv = linear_uvlm(grids, wake_chords=5.0)
+    Z = control_surface_lattice_map(ac, None, "aileron")
+    V, rho = 30.0, 1.2
+    w = control_normalwash(uv, V, Z, 0.02, -0.5)
+    assert np.allclose(w, uv.normalwash(V, 0.02 * Z, -0.5 * Z))
+    w2 = control_normalwash(uv, V, np.stack([Z, 2 * Z], 1), [0.01, 0.005], [-0.25, -0.125])
+    assert np.allclose(w2, w)
+    # steady linear lift per radian: (A + A* S) Gamma = -w, S the TE source of every wake ring
+    te_of_wake = uv.te[uv.wake_source]
+    S = sp.csr_matrix(
+        (np.ones(uv.n_wake), (np.arange(uv.n_wake), te_of_wake)), (uv.n_wake, uv.n_rings)
+    )
+    gamma = np.linalg.solve(uv.A + uv.A_wake @ S.toarray(), -control_normalwash(uv, V, Z, 1.0, 0.0))
+    f = rho * V * (uv.F_gamma @ gamma + uv.F_wake @ (S @ gamma))
+    lift_linear = f[2::3].sum()
+    rows = int(uv.wake_delay.max())
+    length = rows * uv.ds
+    lift = [
+        steady_rigid(aircraft_grids(ac, deflections={"aileron": d}), V, 0.0, rho,
+                     wake_length=length).force_A[2]
+        for d in (H, -H)
+    ]  # fmt: skip
+    lift_fd = (lift[0] - lift[1]) / (2 * H)
+    assert lift_linear > 0  # trailing edge down adds lift
+    assert lift_linear == pytest.approx(lift_fd, rel=1e-8), (lift_linear, lift_fd)
+
+
+@pytest.fixture(scope="module")
+def swept_cantilever():
+    return get_case("ricketts-doggett", {"sweep_deg": -15.0, "n_elements": 8}).structure
+
+
+@pytest.fixture(scope="module")
+def loaded(swept_cantilever):
+    """The swept cantilever under a 2 kN tip force and its nonlinear equilibrium."""
+    tip = swept_cantilever.n_nodes - 1
+    st = dataclasses.replace(
+        swept_cantilever, loads=(NodalLoad(tip, force_A=np.array([0.0, 0.0, 2000.0])),)
+    )
+    return st, solve_static(st, n_load_steps=2).state
+
+
+def test_root_loads_of_a_linear_tip_load_are_exact_statics(swept_cantilever):
+    """Linear static tip force F on the clamped swept wing: root shear = F and root moment
+    r x F (frame A), to round-off; in frame B the axial and torsion parts follow the triad."""
+    st = swept_cantilever
+    tip = st.n_nodes - 1
+    F = np.array([10.0, -20.0, 100.0])
+    beam = linear_beam(st, n_modes=None)
+    f = np.zeros(st.n_dof)
+    f[6 * tip : 6 * tip + 3] = F
+    q = np.linalg.solve(beam.K, beam.Phi.T @ f)
+    y = root_load_output(st, None, beam.Phi, 0, 1, "A") @ q
+    r = st.node_pos_A[tip] - st.node_pos_A[0]
+    M = np.cross(r, F)
+    assert np.abs(y[:3] - F).max() < 1e-9 * np.abs(F).max()
+    assert np.abs(y[3:] - M).max() < 1e-9 * np.abs(M).max()
+    # straight-line statics: |M| = |F_perp| L for a force normal to the beam
+    L = np.linalg.norm(r)
+    Fz = np.array([0.0, 0.0, 100.0])
+    yz = root_load_output(st, None, beam.Phi, 0, 1, "A") @ np.linalg.solve(
+        beam.K, beam.Phi.T @ np.concatenate([np.zeros(6 * tip), Fz, np.zeros(3)])
+    )
+    assert np.linalg.norm(yz[3:]) == pytest.approx(100.0 * L, rel=1e-10)
+    yb = root_load_output(st, None, beam.Phi, 0, 1, "B") @ q
+    T = st.frame_B[0].T
+    assert np.allclose(yb, np.concatenate([T @ F, T @ M]), rtol=0, atol=1e-8)
+    # tip displacement output reproduces the static solution
+    u = node_displacement_output(st, beam.Phi, tip) @ q
+    assert np.array_equal(u, (beam.Phi @ q)[6 * tip : 6 * tip + 3])
+    assert u[2] > 0
+
+
+def _central_resultant(st, s0, Phi, dq, element, end, frame):
+    """Central difference of the nonlinear section resultant along eta = +-Phi dq."""
+    up = section_resultant(st, s0.updated(Phi @ dq), element, end, frame)
+    down = section_resultant(st, s0.updated(-Phi @ dq), element, end, frame)
+    return 0.5 * (up - down)
+
+
+def _perturbation(beam, size=1e-5):
+    """A random dq with max |Phi dq| = size (m or rad)."""
+    dq = np.random.default_rng(0).standard_normal(beam.n)
+    return dq * size / np.abs(beam.Phi @ dq).max()
+
+
+@pytest.mark.parametrize("frame", ["A", "B"])
+@pytest.mark.parametrize("element, end", [(0, 1), (3, 2), (7, 2)])
+@pytest.mark.parametrize("n_modes, tol", [(None, 1e-9), (6, 1e-5)])
+def test_load_map_is_the_derivative_of_the_nonlinear_resultant(
+    loaded, frame, element, end, n_modes, tol
+):
+    """About a loaded, deformed equilibrium (2 kN tip force, tip deflection 0.49 m) the map
+    equals the central difference of the nonlinear section resultant along a random
+    perturbation Phi dq (max 1e-5 m or rad). Measured: 3e-11 relative on the free DOFs; 5e-7 to
+    1.3e-6 on 6 modes, whose smooth motion barely changes the 2 kN resultant (truncation and
+    round-off of the difference balance there)."""
+    st, s0 = loaded
+    beam = linear_beam(st, s0, n_modes=n_modes)
+    dq = _perturbation(beam)
+    C = root_load_output(st, s0, beam.Phi, element, end, frame)
+    fd = _central_resultant(st, s0, beam.Phi, dq, element, end, frame)
+    assert np.abs(fd - C @ dq).max() < tol * np.abs(fd).max()
+
+
+def test_frame_b_triad_rotation_matters_at_a_loaded_state(loaded):
+    """Without the rotation of the section triad, T (dF + F x dtheta), the frame-B map would be
+    wrong about a loaded state: on modal coordinates the naive T dF misses the central
+    difference by 25 % or more (measured 25 %, 30 % and 277 % at the three ends checked)."""
+    st, s0 = loaded
+    beam = linear_beam(st, s0, n_modes=6)
+    dq = _perturbation(beam)
+    for element, end in ((3, 1), (3, 2), (7, 2)):
+        node = st.elements[element, end - 1]
+        CA = root_load_output(st, s0, beam.Phi, element, end, "A")
+        T = (crv_to_rot(s0.psi[node]) @ st.frame_B[element]).T
+        naive = np.vstack([T @ CA[:3], T @ CA[3:]])
+        fd = _central_resultant(st, s0, beam.Phi, dq, element, end, "B")
+        assert np.abs(fd - naive @ dq).max() > 0.2 * np.abs(fd).max()
+
+
+def test_bad_arguments_raise_case_errors(swept_cantilever):
+    st = swept_cantilever
+    Phi = np.eye(st.n_dof)
+    for kw, field in (
+        (dict(element=99), "element"),
+        (dict(end=0), "end"),
+        (dict(frame="C"), "frame"),
+    ):
+        args = dict(element=0, end=1, frame="A") | kw
+        with pytest.raises(CaseError) as err:
+            root_load_output(st, None, Phi, **args)
+        assert err.value.field == field
+    with pytest.raises(CaseError):
+        node_displacement_output(st, Phi, st.n_nodes)
+    assert output_names("tip", "displacement") == ["tip_ux", "tip_uy", "tip_uz"]
+    assert output_names("root", "load")[3] == "root_Mx"
+    assert output_names("root", "load", "B") == [
+        "root_F1", "root_F2", "root_F3", "root_M1", "root_M2", "root_M3"
+    ]  # fmt: skip
+    with pytest.raises(CaseError):
+        output_names("root", "strain")
