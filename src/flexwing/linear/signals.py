@@ -16,29 +16,35 @@ station).
 
 Outputs: y = C_q q from the generalised coordinates q (nodal DOFs eta = Phi q, ``LinearBeam``):
 a node's displacement (metres per unit q, frame A) and the internal force and moment resultants
-at an element end (``section_resultant``).
+at an element end (``section_resultant``: the load of the part beyond the section on the part
+before it, moment about the end node, N and N m, frame A or the section's material triad B).
 
-Wiring into ``CoupledModel.state_space`` (x = (Gamma, Gamma*, Gamma_dot[, Gamma_prev], q, qd)):
+Wiring into ``CoupledModel.state_space`` (x = (Gamma, Gamma*, Gamma_dot[, Gamma_prev], q, qd),
+s = (q, qd), inputs at step k + 1):
 
-* The control inputs enter Eq. (7) exactly like the structural motion, through the normal wash
+* The control inputs u_c = (delta, delta_dot) (2 n_cs, rad and rad/s) enter Eq. (7) exactly
+  like the structural motion, through the normal wash (``control_normalwash``)
 
       w = V B_disp dzeta - B_vel dzeta_dot,   dzeta = Z_delta delta,
-      dzeta_dot = Z_delta delta_dot                                                      (S2)
+      dzeta_dot = Z_delta delta_dot.                                                     (S2)
 
-  (``control_normalwash``). In ``state_space`` the term Es s' = [-V X1, X2] s' with
-  X1 = A^-1 B_disp Z, X2 = A^-1 B_vel Z carries the structural motion; the controls add
-  Ed u_c with u_c = (delta, delta_dot) at step k + 1 and
+  ``state_space`` writes Gamma' = Eg x + Es s' + Eu ug with Es = [-V X1, X2]
+  (X1 = A^-1 B_disp Z, X2 = A^-1 B_vel Z, Z = T_s Phi); the controls add Ed u_c with
 
-      Ed = [-V A^-1 B_disp Z_delta,  A^-1 B_vel Z_delta]      (R, 2 n_cs),
+      Ed = [-V A^-1 B_disp Z_delta,  A^-1 B_vel Z_delta]                  (R, 2 n_cs),
 
-  i.e. Eu -> [Eu, Ed] and Qu = LA @ [Eu, Ed] in the Schur solve, so B gains the columns
-  B[iG] = Ed + Es Su_d, B[iD] = c1 B[iG], B[iS] = Su_d with Su_d = solve(E, Nb Minv LA Ed).
-  Input names ``control_input_names``. The flap's own lattice motion also moves the force
-  points; with zero reference loading (F_gamma built on the frozen geometry) that term
-  multiplies Gamma_0 = 0 and vanishes.
+  and the generalised force Q' = LA Gamma' + ... gains Qd = LA Ed. Then, as for the gust
+  columns: Sd = solve(E, Nb Minv Qd), B[iG] = Ed + Es Sd, B[iD] = c1 B[iG],
+  B[iS] = Sd (and nothing in the wake rows). Names: ``control_input_names``.
+  About a lifting reference (``uvlm.loaded``) the lattice motion also has direct force terms,
+  f += rho V (V F_disp dzeta + F_vel dzeta_dot): Qd gains rho V TfPhi [V F_disp Z_delta,
+  F_vel Z_delta] (TfPhi = Phi^T T_f), and the force at step k (``Qcur``, used in the Newmark
+  acceleration a_k) then needs u_c at step k, which is not a state: append u_c as n_c = 2 n_cs
+  states (A rows 0, B rows I) and add their direct force to Qcur. With Gamma_0 = 0 these
+  terms vanish and no extra state is needed.
 * Structural outputs are rows on the q block: C[:, iq] = C_q with C_q from
-  ``node_displacement_output`` (3, n) or ``root_load_output`` (6, n), D = 0; names from
-  ``output_names``.
+  ``node_displacement_output`` (3, n) or ``root_load_output`` (6, n), D = 0 (the qd block
+  is zero: the maps are static); names from ``output_names``.
 """
 
 from __future__ import annotations
