@@ -255,3 +255,32 @@ def test_bad_arguments_raise_case_errors(swept_cantilever):
     ]  # fmt: skip
     with pytest.raises(CaseError):
         output_names("root", "strain")
+
+
+def test_aero_state_space_control_columns_reproduce_the_stepper(flapped_rd):
+    """Control columns of the aerodynamic state space, B_c = [B_dzeta Z_delta, B_dzeta_dot
+    Z_delta] (inputs picked by name), give the same lift history as LinearUVLM.simulate driven
+    by dzeta = Z_delta delta(t): the map plugs into the model's input convention (first-order
+    Gamma_dot, which the stepper uses at its first step; measured 2e-16 relative)."""
+    surf = dataclasses.replace(flapped_rd.surfaces[0], twist=None)
+    ac = dataclasses.replace(flapped_rd, surfaces=(surf,))
+    uv = linear_uvlm(aircraft_grids(ac), wake_chords=3.0, gamma_dot_order=1)  # as the stepper
+    Z = control_surface_lattice_map(ac, None, "aileron")
+    V, rho = 30.0, 1.2
+    ss = uv.state_space(V, rho)
+    col = {n: i for i, n in enumerate(ss.input_names)}
+    xyz = [f"{c}{p}" for p in range(uv.n_points) for c in "xyz"]
+    Bz = ss.B[:, [col[f"dzeta_{s}"] for s in xyz]] @ Z
+    Bzd = ss.B[:, [col[f"dzeta_dot_{s}"] for s in xyz]] @ Z
+    n = 30
+    t = ss.dt * np.arange(1, n + 1)
+    delta = 0.01 * np.sin(2 * np.pi * t / (10 * ss.dt))
+    delta_dot = 0.01 * 2 * np.pi / (10 * ss.dt) * np.cos(2 * np.pi * t / (10 * ss.dt))
+    f_ref, _ = uv.simulate(V, rho, delta[:, None] * Z, delta_dot[:, None] * Z)
+    x = np.zeros(ss.n_states)
+    lift = []
+    for k in range(n):
+        x = ss.A @ x + Bz * delta[k] + Bzd * delta_dot[k]
+        lift.append((ss.C @ x)[2::3].sum())
+    ref = f_ref[:, 2::3].sum(axis=1)
+    assert np.abs(np.array(lift) - ref).max() < 1e-9 * np.abs(ref).max()
