@@ -1,18 +1,23 @@
 """``flexwing flutter CASE --speeds 60:140:2 [--rho R] [--alpha DEG] [--json] [--out DIR]``.
 
 The click command ``flutter`` is registered by flexwing.cli with ``main.add_command(flutter)``;
-``run_flutter`` is the plain function behind it (returns a JSON-ready dict).
+``run_flutter`` is the plain function behind it (returns a JSON-ready dict). ``--overlay
+name=v1,v2,...`` runs the analysis once per value of a case parameter (``run_overlay``) and
+draws their root loci in one figure (the paper's Figure 8).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import click
 import numpy as np
 
 from flexwing.errors import CaseError
+
+FREE_F_MAX_HZ = 25.0  # frequency range of the free-flight overlay (run_free_flight's figure)
 
 
 def parse_speeds(text: str) -> np.ndarray:
@@ -78,6 +83,52 @@ def _write(result, out: dict, d: Path) -> list[str]:
     (d / "flutter.json").write_text(json.dumps(out, indent=2))
     files.append(d / "flutter.json")
     return [str(f) for f in files]
+
+
+def parse_overlay(text: str) -> tuple[str, list[str]]:
+    """'mass_span_fraction=0.1,0.2,0.3' -> ('mass_span_fraction', ['0.1', '0.2', '0.3'])."""
+    name, _, values = text.partition("=")
+    vals = [v.strip() for v in values.split(",") if v.strip()]
+    if not name.strip() or len(vals) < 2:
+        raise CaseError("--overlay", text, "name=v1,v2[,...]: a case parameter and two values")
+    return name.strip(), vals
+
+
+def _value(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def run_overlay(
+    run_case: Callable[[tuple[str, ...], Path | None], dict],
+    overlay: str,
+    out_dir: str | Path | None = None,
+    f_max_hz: float | None = None,
+) -> dict:
+    """Run ``run_case(extra_sets, case_dir)`` for every value of ``overlay`` (name=v1,v2,...):
+    the first case's keys at the top level, every case under "cases", and with ``out_dir`` the
+    per-case outputs in DIR/name_value/ and root_locus_overlay.png in DIR."""
+    from flexwing.plot.flutter import plot_root_locus_overlay
+
+    name, values = parse_overlay(overlay)
+    root = None if out_dir is None else Path(out_dir)
+    cases = []
+    for v in values:
+        sub = None if root is None else root / f"{name}_{v}"
+        cases.append({"overlay": {name: _value(v)}, **run_case((f"{name}={v}",), sub)})
+    out = {k: val for k, val in cases[0].items() if k != "overlay"}
+    out.update(overlay={"parameter": name, "values": [_value(v) for v in values]}, cases=cases)
+    if root is not None:
+        fig_path = root / "root_locus_overlay.png"
+        labels = [f"{name} = {v}" for v in values]
+        title = f"{out['case']}: root loci, rho = {out['rho']:g} kg/m3"
+        plot_root_locus_overlay(list(zip(labels, cases, strict=True)), fig_path, f_max_hz, title)
+        out["files"] = [str(fig_path)] + [f for c in cases for f in c.get("files", [])]
+        (root / "flutter.json").write_text(json.dumps(out, indent=2))
+        out["files"].append(str(root / "flutter.json"))
+    return out
 
 
 def instability_table(title: str, instabilities: list[dict], label: str, digits: int = 2):
@@ -159,6 +210,13 @@ def print_flutter(out: dict) -> None:
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Write plots and the model.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON result on stdout.")
 @click.option(
+    "--overlay",
+    default=None,
+    metavar="NAME=V1,V2,...",
+    help="Run once per value of a case parameter and overlay the root loci in one figure "
+    '(root_locus_overlay.png in --out DIR, each case in DIR/NAME_V); JSON: "cases".',
+)
+@click.option(
     "--free",
     is_flag=True,
     help="Free-flying aircraft: dense eigenvalues of the full model with the rigid-body modes "
@@ -166,7 +224,7 @@ def print_flutter(out: dict) -> None:
     "mesh, e.g. --set n_elements=10 --set m_chordwise=4 for sfw; --n-modes counts elastic modes.",
 )
 def flutter(case, speeds, rho, alpha_deg, n_modes, wake_chords, numerical_damping, sets, out_dir,
-            as_json, free) -> None:  # fmt: skip
+            as_json, overlay, free) -> None:  # fmt: skip
     """Flutter and divergence from the coupled linear beam + UVLM model over a speed range."""
     from flexwing.cli import _emit_json, _friendly, _load
 
@@ -174,25 +232,41 @@ def flutter(case, speeds, rho, alpha_deg, n_modes, wake_chords, numerical_dampin
     def go():
         v = parse_speeds(speeds)
         if free:
-            from flexwing.analysis.free_flight import print_free_flight, run_free_flight
+            from flexwing.analysis.free_flight import print_free_flight as show
+            from flexwing.analysis.free_flight import run_free_flight
 
             r = 1.225 if rho is None else rho
             if not r > 0:
                 raise CaseError("--rho", r, "an air density > 0 (kg/m3)")
-            out = run_free_flight(
-                _load(case, sets), v, r, n_modes, wake_chords, numerical_damping, out_dir,
-                progress=not as_json,
-            )  # fmt: skip
-            _emit_json(out) if as_json else print_free_flight(out)
-            return
-        rho_c = 1.0 if rho is None else rho
-        out = run_flutter(
-            _load(case, sets), v, rho_c, alpha_deg, n_modes, wake_chords, numerical_damping,
-            out_dir, progress=not as_json,
-        )  # fmt: skip
+
+            def one(extra: tuple[str, ...], d) -> dict:
+                return run_free_flight(
+                    _load(case, sets + extra), v, r, n_modes, wake_chords, numerical_damping,
+                    d, progress=not as_json,
+                )  # fmt: skip
+        else:
+            show, r = print_flutter, 1.0 if rho is None else rho
+
+            def one(extra: tuple[str, ...], d) -> dict:
+                return run_flutter(
+                    _load(case, sets + extra), v, r, alpha_deg, n_modes, wake_chords,
+                    numerical_damping, d, progress=not as_json,
+                )  # fmt: skip
+
+        if overlay is None:
+            out = one((), out_dir)
+        else:
+            out = run_overlay(one, overlay, out_dir, FREE_F_MAX_HZ if free else None)
         if as_json:
             _emit_json(out)
-        else:
-            print_flutter(out)
+            return
+        if "cases" not in out:
+            show(out)
+            return
+        for c in out["cases"]:
+            click.echo(", ".join(f"{k} = {val}" for k, val in c["overlay"].items()))
+            show({k: val for k, val in c.items() if k != "files"})
+        for f in out.get("files", []):
+            click.echo(f"  wrote {f}")
 
     go()

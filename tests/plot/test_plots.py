@@ -78,3 +78,60 @@ def test_no_mode_to_plot_is_an_error(tmp_path, aircraft):
 
 def test_every_label_has_a_unit():
     assert all("(" in label(k) and label(k).endswith(")") for k in LABELS)
+
+
+def _fake_flutter(shift: float, onset: float | None) -> dict:
+    """A flutter JSON dict with two branches over five speeds (one absent at the first)."""
+    V = np.linspace(20.0, 60.0, 5)
+    re = [[None, *(shift + 0.1 * (V[1:] - 40.0)).tolist()], (-2.0 - 0.05 * V).tolist()]
+    im = [(2 * np.pi * (4.0 - 0.02 * V)).tolist(), (2 * np.pi * (9.0 + 0 * V)).tolist()]
+    ins = [] if onset is None else [{"speed_ms": onset, "frequency_hz": 3.2}]
+    return {
+        "root_locus": {"speeds_ms": V.tolist(), "real": re, "imag": im},
+        "flutter_speed_ms": onset,
+        "instabilities": ins,
+    }
+
+
+def test_root_locus_overlay_of_synthetic_cases(tmp_path):
+    from flexwing.plot.flutter import plot_root_locus_overlay
+
+    cases = [
+        ("a", _fake_flutter(0.0, 40.0)),
+        ("b", _fake_flutter(-1.0, 50.0)),
+        ("c", _fake_flutter(-3.0, None)),
+    ]
+    fig = plot_root_locus_overlay(cases, tmp_path / "overlay.png", f_max_hz=12.0)
+    assert_real_image(tmp_path / "overlay.png")
+    ax = fig.axes[0]
+    assert [t.get_text().split(":")[0] for t in ax.get_legend().get_texts()] == ["a", "b", "c"]
+    assert ax.get_ylim() == (0.0, 12.0)
+    with pytest.raises(ValueError):
+        plot_root_locus_overlay([])
+
+
+def test_flutter_overlay_cli_writes_one_figure_and_the_cases(tmp_path):
+    """``flutter sfw --free --overlay mass_span_fraction=0.1,0.3`` on a coarse, short run."""
+    import json
+
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+
+    args = ["flutter", "sfw", "--free", "--speeds", "30:50:10", "--n-modes", "4"]
+    args += ["--wake-chords", "2", "--set", "n_elements=10", "--set", "m_chordwise=4"]
+    args += ["--overlay", "mass_span_fraction=0.1,0.3", "--out", str(tmp_path), "--json"]
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert [c["overlay"] for c in data["cases"]] == [
+        {"mass_span_fraction": 0.1},
+        {"mass_span_fraction": 0.3},
+    ]
+    for key in ("flutter_speed_ms", "flutter_frequency_hz", "instabilities"):
+        assert data[key] == data["cases"][0][key]
+    assert data["cases"][0]["flutter_speed_ms"] != data["cases"][1]["flutter_speed_ms"]
+    assert_real_image(tmp_path / "root_locus_overlay.png")
+    for v in ("0.1", "0.3"):
+        assert_real_image(tmp_path / f"mass_span_fraction_{v}" / "root_locus.png")
+    assert json.loads((tmp_path / "flutter.json").read_text())["overlay"]["values"] == [0.1, 0.3]
