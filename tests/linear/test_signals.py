@@ -94,6 +94,16 @@ def test_map_on_a_deformed_twisted_swept_wing(flapped_rd):
     assert 0 < moved.sum() < moved.size  # only the flap's points
 
 
+def test_map_on_a_cambered_wing_is_the_lattice_symmetric_derivative(flapped_rd):
+    """section_offsets rotates the flat chord arm of a deflected flap and drops its camber (a
+    jump of 3.6 mm at any delta != 0 for a 4 % camber), so the map is the symmetric derivative
+    a x r_flat, which the central difference of the lattice reproduces."""
+    surf = dataclasses.replace(flapped_rd.surfaces[0], camber=(0.04, 0.4))
+    ac = dataclasses.replace(flapped_rd, surfaces=(surf,))
+    Z = control_surface_lattice_map(ac, None, "aileron")
+    assert np.abs(_central_difference(ac, "aileron") - Z).max() < 1e-8 * np.abs(Z).max()
+
+
 def test_unknown_control_surface_lists_the_known_ones(sfw):
     with pytest.raises(CaseError) as err:
         control_surface_lattice_map(sfw, None, "rudder")
