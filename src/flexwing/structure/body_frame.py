@@ -1,0 +1,788 @@
+"""Flexible-body dynamics in a moving body-fixed frame A (Simpson & Palacios 2015, Eqs. (1)-(2)).
+
+States: eta = (pos_A, psi), the nodal positions and CRVs relative to frame A; eta_dot = (v, w),
+the relative nodal velocities and spatial (in A) angular velocities; beta = (v_A, omega_A),
+the velocity of A's origin and the angular velocity of A, both in A; chi, the quaternion of
+C_GA (dC/dt = C omega_A^); pos_G, the origin of A in the inertial frame G.
+
+The inertial velocities and accelerations of the nodes, in A components, are
+
+    y = eta_dot + Phi(x) beta,    Phi_i = [[I, -x_i^], [0, I]]  (rigid motions about A's origin)
+    a_v = vd_rel + vd_A + omegad x x + 2 omega x v_rel + omega x (v_A + omega x x)
+    a_w = wd_rel + omegad + omega x w_rel
+
+and, because the kinetic energy of ``inertia`` is invariant under rotations, the inertial forces
+in A are ``inertia_forces(R_A, y, a)`` (one source of truth with the inertial-frame integrator).
+Virtual work with delta q = delta eta + Phi delta b gives Eq. (1)-(2):
+
+    M(eta) = [[M, M Phi], [Phi^T M, Phi^T M Phi]],   Q_gyr = [Q_in(y, a|eta_dd=0, beta_d=0);
+    Phi^T Q_in(...)],   Q_stif = [Q_stif; 0] (self-equilibrated),   Q_ext = [f; Phi^T f],
+
+gravity entering as Q_in(R, y, a - g_A) (g_A = C^T g_G, equivalence principle). A free structure
+is attached to A at a reference node (its eta held at the reference), which removes the six
+rigid motions of eta; a clamped one keeps its clamps in A and follows a prescribed beta(t).
+
+Time integration (Newmark-beta, gamma = 1/2 + alpha, beta_N = (1 + alpha)^2/4): the structural
+rows are collocated at t_n+1 with the Lie-group Newmark relations of ``dynamic`` for eta and
+beta_dot_n+1 = (beta_n+1 - beta_n - dt (1 - gamma) beta_dot_n) / (gamma dt). The rigid rows are
+the time integral of the rigid part of Eq. (1) over the step, in G (momentum form):
+
+    P_G,n+1 - P_G,n = dt ((1 - gamma) F_G,n + gamma F_G,n+1),   the same for H_G and M_G,
+
+P_G = C Sum p, H_G = pos_G x P_G + C H_A, so free flight conserves linear and angular momentum
+to the Newton tolerance. Attitude and position: C_n+1 = C_n exp(phi^), phi = dt ((1 - gamma)
+omega_n + gamma omega_n+1), the quaternion chi_n+1 = chi_n (x) q(phi), renormalised;
+pos_G,n+1 = pos_G,n + dt ((1 - gamma) C_n v_A,n + gamma C_n+1 v_A,n+1). Newton iterations use
+the consistent tangent, analytic in closed form here from the ``inertia`` and ``assembly``
+tangents (checked against central differences of the residual in the tests).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model.parts import Structure, skew
+from flexwing.structure.assembly import (
+    BeamState,
+    free_dofs,
+    internal_forces,
+    reference_state,
+    tangent_stiffness,
+)
+from flexwing.structure.dynamic import (
+    TimeLoadModel,
+    _increment,
+    _Problem,
+    _quat_mul,
+    newmark_parameters,
+    strain_energy,
+)
+from flexwing.structure.inertia import (
+    InertiaBodies,
+    inertia_bodies,
+    inertia_forces,
+    inertia_mass,
+    inertia_tangents,
+    kinetic_energy,
+    momenta,
+)
+from flexwing.structure.modal import rigid_body_modes
+from flexwing.structure.rotations import (
+    crv_to_rot,
+    quat_from_crv,
+    quat_to_rot,
+    tangent,
+    tangent_inv,
+)
+from flexwing.structure.static import newton_step_solve
+
+# A prescribed frame motion: t -> (beta (6,), beta_dot (6,)), both in A.
+FrameMotion = Callable[[float], tuple[NDArray, NDArray]]
+
+
+@dataclass(frozen=True)
+class BodyFrameState:
+    """State of the flexible body: eta relative to A, eta_dot (6N,), beta (6,), chi (4,), pos_G."""
+
+    eta: BeamState
+    eta_dot: NDArray[np.float64]
+    beta: NDArray[np.float64]
+    chi: NDArray[np.float64]
+    pos_G: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def C_GA(self) -> NDArray[np.float64]:
+        return quat_to_rot(self.chi)
+
+    def node_pos_G(self) -> NDArray[np.float64]:
+        """Nodal positions in the inertial frame (N, 3): pos_G + C_GA x_A."""
+        return self.pos_G + self.eta.pos_A @ self.C_GA.T
+
+
+@dataclass
+class BodyFrameResult:
+    """Time histories of a moving-frame run (SI units) and the Newton diagnostics."""
+
+    time_s: NDArray[np.float64]  # (T,)
+    beta: NDArray[np.float64]  # (T, 6) (v_A, omega_A) in A
+    chi: NDArray[np.float64]  # (T, 4) attitude quaternion of C_GA
+    frame_pos_G: NDArray[np.float64]  # (T, 3) origin of A in G
+    displacements_A: dict[str, NDArray[np.float64]]  # monitor -> (T, 3) relative to A
+    positions_G: dict[str, NDArray[np.float64]]  # monitor -> (T, 3) in G
+    kinetic_energy: NDArray[np.float64]  # (T,)
+    strain_energy: NDArray[np.float64]  # (T,)
+    linear_momentum_G: NDArray[np.float64]  # (T, 3)
+    angular_momentum_G: NDArray[np.float64]  # (T, 3) about the origin of G
+    iterations: list[int]
+    residuals: list[list[float]]
+    final: BodyFrameState
+    alpha: float
+    dt: float
+    wall_time_s: float = 0.0
+
+    @property
+    def total_energy(self) -> NDArray[np.float64]:
+        return self.kinetic_energy + self.strain_energy
+
+
+# ---------------------------------------------------------------------------------------------
+# kinematics of the moving frame
+
+
+def absolute_velocity(Phi: NDArray, eta_dot: NDArray, beta: NDArray) -> NDArray:
+    """Inertial nodal velocities in A, y = eta_dot + Phi beta (6N,) (Eq. (1), M(eta) coupling)."""
+    return eta_dot + Phi @ beta
+
+
+def absolute_acceleration(
+    pos_A: NDArray, eta_dot: NDArray, eta_ddot: NDArray, beta: NDArray, beta_dot: NDArray
+) -> NDArray:
+    """A-components of the inertial nodal accelerations (6N,) (module docstring, a_v and a_w)."""
+    y, a = eta_dot.reshape(-1, 6), eta_ddot.reshape(-1, 6)
+    v, w, vd, wd = beta[:3], beta[3:], beta_dot[:3], beta_dot[3:]
+    a_v = (
+        a[:, :3]
+        + vd
+        + np.cross(wd, pos_A)
+        + 2.0 * np.cross(w, y[:, :3])
+        + np.cross(w, v + np.cross(w, pos_A))
+    )
+    a_w = a[:, 3:] + wd + np.cross(w, y[:, 3:])
+    return np.concatenate([a_v, a_w], axis=1).ravel()
+
+
+def gravity_field(g_A: NDArray, n_nodes: int) -> NDArray:
+    """Uniform nodal acceleration field (g_A, 0) per node (6N,)."""
+    out = np.zeros((n_nodes, 6))
+    out[:, :3] = g_A
+    return out.ravel()
+
+
+def tangent_mass_matrix(structure: Structure, bodies: InertiaBodies, eta: BeamState) -> NDArray:
+    """M(eta) of Eq. (1) (6N + 6, 6N + 6): [[M, M Phi], [Phi^T M, Phi^T M Phi]]."""
+    M = inertia_mass(bodies, eta.R)
+    Phi = rigid_body_modes(structure, eta)
+    MPhi = M @ Phi
+    return np.block([[M.toarray(), MPhi], [MPhi.T, Phi.T @ MPhi]])
+
+
+def gyroscopic_forces(
+    structure: Structure, bodies: InertiaBodies, eta: BeamState, eta_dot: NDArray, beta: NDArray
+) -> NDArray:
+    """Q_gyr = (Q^S_gyr, Q^R_gyr) of Eqs. (1)-(2) (6N + 6,): inertial forces at zero eta_ddot,
+    beta_dot."""
+    Phi = rigid_body_modes(structure, eta)
+    y = absolute_velocity(Phi, eta_dot, beta)
+    zero = np.zeros_like(eta_dot)
+    a = absolute_acceleration(eta.pos_A, eta_dot, zero, beta, np.zeros(6))
+    q = inertia_forces(bodies, eta.R, y, a)
+    return np.concatenate([q, Phi.T @ q])
+
+
+def inertial_momenta(
+    bodies: InertiaBodies, state: BodyFrameState, Phi: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Linear momentum P_G and angular momentum H_G (about G's origin) from eta, eta_dot, beta,
+    chi."""
+    y = absolute_velocity(Phi, state.eta_dot, state.beta)
+    P_A, H_A = momenta(bodies, state.eta.pos_A, state.eta.R, y)
+    C = state.C_GA
+    P_G = C @ P_A
+    return P_G, np.cross(state.pos_G, P_G) + C @ H_A
+
+
+def initial_from_inertial(
+    structure: Structure,
+    velocity: NDArray,
+    reference_node: int | None = None,
+    eta: BeamState | None = None,
+) -> BodyFrameState:
+    """Moving-frame state equal to inertial nodal velocities (v, w) (6N,) with A = G at t = 0 and
+    A attached to ``reference_node`` (beta = the rigid velocity of that node)."""
+    eta = reference_state(structure) if eta is None else eta
+    ref = default_reference_node(structure) if reference_node is None else int(reference_node)
+    y = np.asarray(velocity, float).reshape(-1, 6)
+    omega = y[ref, 3:]
+    v_A = y[ref, :3] - np.cross(omega, eta.pos_A[ref])
+    beta = np.concatenate([v_A, omega])
+    Phi = rigid_body_modes(structure, eta)
+    eta_dot = y.ravel() - Phi @ beta
+    return BodyFrameState(eta, eta_dot, beta, np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(3))
+
+
+def default_reference_node(structure: Structure) -> int:
+    """The node nearest the origin of A."""
+    return int(np.argmin(np.linalg.norm(structure.node_pos_A, axis=1)))
+
+
+# ---------------------------------------------------------------------------------------------
+# one Newmark step
+
+
+def _node_blocks(blocks: NDArray) -> sp.csr_matrix:
+    """Block-diagonal sparse matrix of per-node (N, 6, 6) blocks."""
+    N = len(blocks)
+    idx = 6 * np.arange(N)[:, None, None]
+    rows = np.broadcast_to(idx + np.arange(6)[:, None], blocks.shape).ravel()
+    cols = np.broadcast_to(idx + np.arange(6)[None, :], blocks.shape).ravel()
+    return sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(6 * N, 6 * N))
+
+
+@dataclass
+class _FrameStep:
+    """Step-start data t_n -> t_n + dt and the Newmark relations of the step."""
+
+    start: BodyFrameState
+    a_rel: NDArray  # eta_ddot_n (6N,)
+    beta_dot: NDArray  # (6,)
+    dt: float
+    mask: NDArray  # 1 on free structural DOFs
+    impulse_n: NDArray  # (F_G, M_G) at t_n (6,), the external force and moment in G
+    momenta_n: NDArray  # (P_G, H_G) at t_n (6,)
+    prescribed: FrameMotion | None
+
+    def frame(self, prob: _Problem, beta1: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """phi, C_n+1, chi_n+1 and pos_G,n+1 from beta_n+1 (module docstring)."""
+        g, dt, s = prob.gamma, self.dt, self.start
+        phi = dt * ((1 - g) * s.beta[3:] + g * beta1[3:])
+        chi = _quat_mul(s.chi, quat_from_crv(phi))
+        chi = chi / np.linalg.norm(chi)
+        C1 = s.C_GA @ crv_to_rot(phi)
+        pos = s.pos_G + dt * ((1 - g) * s.C_GA @ s.beta[:3] + g * C1 @ beta1[:3])
+        return phi, C1, chi, pos
+
+    def kinematics(self, prob: _Problem, eta1: BeamState, beta1: NDArray, t1: float):
+        """D, eta_dot_n+1, eta_ddot_n+1, beta_dot_n+1 (Newmark, or prescribed)."""
+        g, b, dt, s = prob.gamma, prob.beta, self.dt, self.start
+        D = _increment(eta1, s.eta.R, s.eta.pos_A).ravel() * self.mask
+        a1 = (D - dt * s.eta_dot - dt**2 * (0.5 - b) * self.a_rel) / (b * dt**2)
+        y1 = s.eta_dot + dt * ((1 - g) * self.a_rel + g * a1)
+        if self.prescribed is not None:
+            bd1 = np.asarray(self.prescribed(t1)[1], float)
+        else:
+            bd1 = (beta1 - s.beta - dt * (1 - g) * self.beta_dot) / (g * dt)
+        return D, y1 * self.mask, a1 * self.mask, bd1
+
+
+@dataclass
+class _Gravity:
+    g_G: NDArray | None
+
+    def field_A(self, C: NDArray, n_nodes: int) -> NDArray:
+        if self.g_G is None:
+            return np.zeros(6 * n_nodes)
+        return gravity_field(C.T @ self.g_G, n_nodes)
+
+
+def _external_G(
+    Phi: NDArray, f_A: NDArray, C: NDArray, pos_G: NDArray
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Resultant (F_A, M_A about A's origin) of nodal loads f_A, and (F_G, M_G about G's origin)."""
+    FM = Phi.T @ f_A
+    F_G = C @ FM[:3]
+    return FM, F_G, np.cross(pos_G, F_G) + C @ FM[3:]
+
+
+def _cols_node_translation(blocks: NDArray) -> NDArray:
+    """(3, 6N) matrix with the (N, 3, 3) blocks on the translation columns of each node."""
+    N = len(blocks)
+    out = np.zeros((3, N, 6))
+    out[:, :, :3] = np.transpose(blocks, (1, 0, 2))
+    return out.reshape(3, 6 * N)
+
+
+def step_residual(
+    prob: _Problem,
+    step: _FrameStep,
+    grav: _Gravity,
+    eta1: BeamState,
+    beta1: NDArray,
+    t1: float,
+    with_tangent: bool = True,
+):
+    """Residual (6N + 6,): structural rows of Eq. (1) at t_n+1 and momentum-form rigid rows;
+    the consistent tangent (6N + 6)^2 with respect to (spins and displacements of eta, beta);
+    force and momentum scales for the convergence test."""
+    s, g, b, dt = prob.structure, prob.gamma, prob.beta, step.dt
+    N = s.n_nodes
+    D, y_rel, a_rel, bd1 = step.kinematics(prob, eta1, beta1, t1)
+    phi, C1, _, X1 = step.frame(prob, beta1)
+    R = eta1.R
+    x = eta1.pos_A
+    Phi = rigid_body_modes(s, eta1)
+    y = absolute_velocity(Phi, y_rel, beta1)
+    a = absolute_acceleration(x, y_rel, a_rel, beta1, bd1)
+    g6 = grav.field_A(C1, N)
+    q_in = inertia_forces(prob.bodies, R, y, a - g6)
+    q_st = internal_forces(s, eta1)
+    f_ext, K_ext = prob.external(t1, eta1)
+    r_S = q_in + q_st - f_ext
+    # rigid rows (momentum form in G)
+    M = inertia_mass(prob.bodies, R)
+    mu = M @ y
+    P_A, H_A = momenta(prob.bodies, x, R, y)
+    P_G = C1 @ P_A
+    H_G = np.cross(X1, P_G) + C1 @ H_A
+    f_tot = f_ext + M @ g6
+    FM_A, F_G, M_G = _external_G(Phi, f_tot, C1, X1)
+    r_P = P_G - step.momenta_n[:3] - dt * ((1 - g) * step.impulse_n[:3] + g * F_G)
+    r_H = H_G - step.momenta_n[3:] - dt * ((1 - g) * step.impulse_n[3:] + g * M_G)
+    r = np.concatenate([r_S, r_P, r_H])
+    free = prob.free
+    scale_S = max(float(np.linalg.norm(v[free])) for v in (q_in, q_st, f_ext))
+    scale_R = max(float(np.linalg.norm(P_G)), float(np.linalg.norm(H_G)), dt * scale_S)
+    if not with_tangent:
+        return r, None, (scale_S, scale_R)
+    return r, _tangent(prob, step, grav, eta1, beta1, locals()), (scale_S, scale_R)
+
+
+def _tangent(prob, step, grav, eta1, beta1, v) -> sp.csr_matrix:
+    """Consistent tangent of ``step_residual`` (closed form; see the module docstring)."""
+    s, g, b, dt = prob.structure, prob.gamma, prob.beta, step.dt
+    N, n = s.n_nodes, s.n_dof
+    x, R, Phi, M, C1, X1 = v["x"], v["R"], v["Phi"], v["M"], v["C1"], v["X1"]
+    y_rel, a, y, g6, mu = v["y_rel"], v["a"], v["y"], v["g6"], v["mu"]
+    vA, w, wd = beta1[:3], beta1[3:], v["bd1"][3:]
+    yr = y_rel.reshape(N, 6)
+    # Newmark maps (block diagonal per node): dD = Tinv dq, d eta_dot = gamma/(beta dt) Tinv dq,
+    # d eta_ddot = Tinv dq / (beta dt^2); y and a add omega x dx, Coriolis and centripetal terms
+    tinv = np.zeros((N, 6, 6))
+    tinv[:, :3, :3] = np.eye(3)
+    tinv[:, 3:, 3:] = tangent_inv(v["D"].reshape(N, 6)[:, 3:])
+    tinv *= step.mask.reshape(N, 6)[:, None, :]
+    W = skew(w)
+    wx = np.zeros((6, 6))
+    wx[:3, :3] = W
+    aw = np.zeros((6, 6))
+    aw[:3, :3], aw[3:, 3:] = 2 * W, W
+    ax = np.zeros((6, 6))
+    ax[:3, :3] = skew(wd) + W @ W
+    dyr = (g / (b * dt)) * tinv
+    dy_dq = _node_blocks(dyr + wx)
+    da_dq = _node_blocks(tinv / (b * dt**2) + aw @ dyr + ax)
+    Bb = np.zeros((N, 6, 6))  # d a / d beta at fixed beta_dot
+    Bb[:, :3, :3] = W
+    Bb[:, :3, 3:] = -2 * skew(yr[:, :3]) - skew(vA) - skew(np.cross(w, x)) - W @ skew(x)
+    Bb[:, 3:, 3:] = -skew(yr[:, 3:])
+    Bb = Bb.reshape(n, 6)
+    if step.prescribed is None:
+        Bb = Bb + Phi / (g * dt)  # beta_dot_n+1 from the Newmark relation
+        J_th = g * dt * tangent(v["phi"]).T  # d Theta / d omega (body spin of C_n+1)
+    else:
+        Bb = np.zeros_like(Bb)
+        J_th = np.zeros((3, 3))
+    C_gyr, K_in = inertia_tangents(prob.bodies, R, y, a - g6)
+    K = tangent_stiffness(s, eta1)
+    _, K_ext = prob.external(v["t1"], eta1)
+    # gravity: d g_A = g_A^ dTheta, the field rotates with the frame
+    Gx = np.zeros((N, 6, 3))
+    dTh_dbeta = np.zeros((3, 6))
+    dTh_dbeta[:, 3:] = J_th
+    if grav.g_G is not None:
+        Gx[:, :3, :] = skew(C1.T @ grav.g_G)
+        K_g = inertia_tangents(prob.bodies, R, np.zeros(n), g6)[1]
+    else:
+        K_g = sp.csr_matrix((n, n))
+    Gx = Gx.reshape(n, 3) @ dTh_dbeta  # d g6 / d beta (6N, 6)
+    S_qq = K_in + K - K_ext + C_gyr @ dy_dq + M @ da_dq
+    S_qb = C_gyr @ Phi + M @ Bb - M @ Gx
+    # rigid rows: d(P_A, H_A) = Phi^T d mu + (0; -sum p_i^ dx_i), d mu = M dy + K0 dq
+    K0 = inertia_tangents(prob.bodies, R, np.zeros(n), y)[1]
+    p_nodes = mu.reshape(N, 6)[:, :3]
+    dm_dq = ((M @ dy_dq + K0).T @ Phi).T
+    dm_dq[3:] += _cols_node_translation(-skew(p_nodes))
+    dm_db = Phi.T @ (M @ Phi)
+    f_nodes = v["f_tot"].reshape(N, 6)[:, :3]
+    dFM_dq = ((K_ext + K_g).T @ Phi).T
+    dFM_dq[3:] += _cols_node_translation(-skew(f_nodes))
+    dFM_db = Phi.T @ (M @ Gx)
+    dm = np.hstack([dm_dq, dm_db])  # (6, n + 6)
+    dFM = np.hstack([dFM_dq, dFM_db])
+    dTh = np.hstack([np.zeros((3, n)), dTh_dbeta])
+    dv = np.zeros((3, n + 6))
+    dv[:, n : n + 3] = np.eye(3)
+    P_A, H_A, FM = v["P_A"], v["H_A"], v["FM_A"]
+    P_G, F_G = v["P_G"], v["F_G"]
+    dX = g * dt * C1 @ (dv - skew(vA) @ dTh)
+    dP_G = C1 @ (dm[:3] - skew(P_A) @ dTh)
+    dH_G = -skew(P_G) @ dX + skew(X1) @ dP_G + C1 @ (dm[3:] - skew(H_A) @ dTh)
+    dF_G = C1 @ (dFM[:3] - skew(FM[:3]) @ dTh)
+    dM_G = -skew(F_G) @ dX + skew(X1) @ dF_G + C1 @ (dFM[3:] - skew(FM[3:]) @ dTh)
+    rigid = np.vstack([dP_G - dt * g * dF_G, dH_G - dt * g * dM_G])
+    top = sp.hstack([S_qq, sp.csr_matrix(S_qb)])
+    return sp.vstack([top, sp.csr_matrix(rigid)]).tocsr()
+
+
+class _StepFailed(Exception):
+    def __init__(self, history: list[float]):
+        self.history = history
+
+
+def _unknowns(prob: _Problem, step: _FrameStep) -> NDArray[np.int64]:
+    n = prob.structure.n_dof
+    if step.prescribed is not None:
+        return prob.free
+    return np.concatenate([prob.free, n + np.arange(6)])
+
+
+def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: NDArray, t1):
+    """Update (eta, beta) by dz over the unknowns (spins composed multiplicatively)."""
+    n = prob.structure.n_dof
+    dq = dz[:n] * step.mask
+    if step.prescribed is not None:
+        return eta.updated(dq), np.asarray(step.prescribed(t1)[0], float)
+    return eta.updated(dq), beta + dz[n:]
+
+
+def newmark_frame_step(prob: _Problem, step: _FrameStep, grav: _Gravity, t1: float):
+    """Newton iterations of one step on the consistent tangent; returns the new state parts."""
+    s, n = prob.structure, prob.structure.n_dof
+    st, dt = step.start, step.dt
+    unk = _unknowns(prob, step)
+    eta = st.eta.updated((dt * st.eta_dot + 0.5 * dt**2 * step.a_rel) * step.mask)
+    beta = st.beta + dt * step.beta_dot
+    if step.prescribed is not None:
+        beta = np.asarray(step.prescribed(t1)[0], float)
+    history: list[float] = []
+    for it in range(1, prob.max_iterations + 1):
+        r, S, (sc_S, sc_R) = step_residual(prob, step, grav, eta, beta, t1)
+        r_u = r[unk]
+        rn = float(np.linalg.norm(r_u))
+        history.append(rn)
+        if not np.isfinite(rn):
+            raise _StepFailed(history)
+        try:
+            dz_u = newton_step_solve(S[unk][:, unk], r_u)
+        except ConvergenceError as exc:
+            raise _StepFailed(history) from exc
+        dz = np.zeros(n + 6)
+        dz[unk] = dz_u
+        eta, beta = _apply(prob, step, eta, beta, dz, t1)
+        size = 1.0 + float(np.linalg.norm(eta.as_vector(s))) + float(np.linalg.norm(beta))
+        r_S = float(np.linalg.norm(r[prob.free]))
+        r_R = float(np.linalg.norm(r[n:])) if step.prescribed is None else 0.0
+        floor = 1e3 * np.finfo(float).eps
+        ok_S = r_S <= max(prob.tol_residual * max(sc_S, 1.0), floor * float(abs(S).max()) * size)
+        ok_R = r_R <= max(prob.tol_residual * sc_R, floor * sc_R)
+        if float(np.linalg.norm(dz_u)) <= prob.tol_increment * size and ok_S and ok_R:
+            _, y1, a1, bd1 = step.kinematics(prob, eta, beta, t1)
+            _, _, chi1, X1 = step.frame(prob, beta)
+            return BodyFrameState(eta, y1, beta, chi1, X1), a1, bd1, it, history
+    raise _StepFailed(history)
+
+
+def _impulse(prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float) -> NDArray:
+    """(F_G, M_G about G's origin) of external loads and gravity at a state (6,)."""
+    s = prob.structure
+    f_ext, _ = prob.external(t, state.eta)
+    C = state.C_GA
+    M = inertia_mass(prob.bodies, state.eta.R)
+    f_tot = f_ext + M @ grav.field_A(C, s.n_nodes)
+    _, F_G, M_G = _external_G(rigid_body_modes(s, state.eta), f_tot, C, state.pos_G)
+    return np.concatenate([F_G, M_G])
+
+
+def _make_step(prob, grav, state, a_rel, beta_dot, dt, mask, t, prescribed) -> _FrameStep:
+    """Step-start data at t: the external impulse rates and momenta at t_n."""
+    P, H = inertial_momenta(prob.bodies, state, rigid_body_modes(prob.structure, state.eta))
+    imp = _impulse(prob, grav, state, t)
+    return _FrameStep(state, a_rel, beta_dot, dt, mask, imp, np.concatenate([P, H]), prescribed)
+
+
+def initial_accelerations(
+    prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float, prescribed: FrameMotion | None
+) -> tuple[NDArray, NDArray]:
+    """(eta_ddot, beta_dot) at t from Eq. (1): M(eta) [eta_ddot; beta_dot] = Q_ext - Q_gyr -
+    Q_stif."""
+    s, free, n = prob.structure, prob.free, prob.structure.n_dof
+    eta = state.eta
+    f_ext, _ = prob.external(t, eta)
+    g6 = grav.field_A(state.C_GA, s.n_nodes)
+    Q_gyr = gyroscopic_forces(s, prob.bodies, eta, state.eta_dot, state.beta)
+    Mf = inertia_mass(prob.bodies, eta.R)
+    Phi = rigid_body_modes(s, eta)
+    f_tot = f_ext + Mf @ g6
+    Q_ext = np.concatenate([f_tot, Phi.T @ f_tot])
+    rhs = Q_ext - Q_gyr - np.concatenate([internal_forces(s, eta), np.zeros(6)])
+    Mt = tangent_mass_matrix(s, prob.bodies, eta)
+    a = np.zeros(n)
+    if prescribed is not None:
+        bd = np.asarray(prescribed(t)[1], float)
+        rhs_f = rhs[free] - Mt[free][:, n:] @ bd
+        a[free] = np.linalg.solve(Mt[np.ix_(free, free)], rhs_f)
+        return a, bd
+    unk = np.concatenate([free, n + np.arange(6)])
+    z = np.linalg.solve(Mt[np.ix_(unk, unk)], rhs[unk])
+    a[free] = z[: len(free)]
+    return a, z[len(free) :]
+
+
+# ---------------------------------------------------------------------------------------------
+# drivers
+
+
+def _monitors(structure: Structure, monitor_nodes) -> dict[str, int]:
+    N = structure.n_nodes
+    if monitor_nodes is None:
+        mons = {"tip": N - 1}
+    elif isinstance(monitor_nodes, Mapping):
+        mons = {str(k): int(v) for k, v in monitor_nodes.items()}
+    else:
+        mons = {f"node{int(v)}": int(v) for v in monitor_nodes}
+    for name, node in mons.items():
+        if not 0 <= node < N:
+            raise CaseError(f"monitor_nodes[{name!r}]", node, f"a node index in [0, {N})")
+    return mons
+
+
+def _advance(prob, step, grav, t1, halvings_left):
+    """One step, halved recursively if Newton fails; failures carry every residual history."""
+    try:
+        return newmark_frame_step(prob, step, grav, t1)
+    except _StepFailed as fail:
+        if halvings_left <= 0:
+            raise
+        h = step.dt / 2
+        t0 = t1 - step.dt
+        try:
+            first = _FrameStep(
+                step.start,
+                step.a_rel,
+                step.beta_dot,
+                h,
+                step.mask,
+                step.impulse_n,
+                step.momenta_n,
+                step.prescribed,
+            )
+            s1, a1, bd1, i1, h1 = _advance(prob, first, grav, t0 + h, halvings_left - 1)
+            second = _make_step(prob, grav, s1, a1, bd1, h, step.mask, t0 + h, step.prescribed)
+            s2, a2, bd2, i2, h2 = _advance(prob, second, grav, t1, halvings_left - 1)
+        except _StepFailed as sub:
+            raise _StepFailed(fail.history + sub.history) from None
+        return s2, a2, bd2, i1 + i2 + len(fail.history), fail.history + h1 + h2
+
+
+def _run(
+    structure: Structure,
+    t_end: float,
+    dt: float,
+    initial: BodyFrameState,
+    free: NDArray[np.int64],
+    prescribed: FrameMotion | None,
+    forces: TimeLoadModel | None,
+    gravity: NDArray | None,
+    alpha: float,
+    load_history: Callable[[float], float] | None,
+    monitor_nodes,
+    tol_residual: float,
+    tol_increment: float,
+    max_iterations: int,
+    max_halvings: int,
+) -> BodyFrameResult:
+    if dt <= 0 or t_end <= 0:
+        raise CaseError("dt, t_end", (dt, t_end), "positive time step and end time")
+    if alpha < 0:
+        raise CaseError("alpha", alpha, "numerical damping alpha >= 0")
+    if initial.eta_dot.shape != (structure.n_dof,):
+        raise CaseError("initial.eta_dot", initial.eta_dot.shape, f"shape ({structure.n_dof},)")
+    gamma, beta_N = newmark_parameters(alpha)
+    prob = _Problem(
+        structure,
+        inertia_bodies(structure),
+        free,
+        load_history,
+        forces,
+        gamma,
+        beta_N,
+        tol_residual,
+        tol_increment,
+        max_iterations,
+    )
+    grav = _Gravity(None if gravity is None else np.asarray(gravity, float))
+    mons = _monitors(structure, monitor_nodes)
+    mask = np.zeros(structure.n_dof)
+    mask[free] = 1.0
+    chi0 = np.asarray(initial.chi, float)
+    state = BodyFrameState(
+        initial.eta,
+        np.asarray(initial.eta_dot, float) * mask,
+        np.asarray(initial.beta, float),
+        chi0 / np.linalg.norm(chi0),
+        np.asarray(initial.pos_G, float),
+    )
+    if prescribed is not None:
+        state = BodyFrameState(
+            state.eta, state.eta_dot, np.asarray(prescribed(0.0)[0], float), state.chi, state.pos_G
+        )
+    a_rel, beta_dot = initial_accelerations(prob, grav, state, 0.0, prescribed)
+    n_steps = int(round(t_end / dt))
+    hist: dict[str, list] = {k: [] for k in ("t", "beta", "chi", "X", "T", "U", "P", "H")}
+    disp: dict[str, list] = {m: [] for m in mons}
+    pos: dict[str, list] = {m: [] for m in mons}
+
+    def record(t: float, st: BodyFrameState) -> None:
+        Phi = rigid_body_modes(structure, st.eta)
+        y = absolute_velocity(Phi, st.eta_dot, st.beta)
+        P, H = inertial_momenta(prob.bodies, st, Phi)
+        for key, val in zip(
+            hist,
+            (
+                t,
+                st.beta.copy(),
+                st.chi.copy(),
+                st.pos_G.copy(),
+                kinetic_energy(prob.bodies, st.eta.R, y),
+                strain_energy(structure, st.eta),
+                P,
+                H,
+            ),
+            strict=True,
+        ):
+            hist[key].append(val)
+        u = st.eta.displacement(structure)
+        xg = st.node_pos_G()
+        for m, node in mons.items():
+            disp[m].append(u[node].copy())
+            pos[m].append(xg[node].copy())
+
+    record(0.0, state)
+    iterations: list[int] = []
+    residuals: list[list[float]] = []
+    wall0 = time.perf_counter()
+    for k in range(n_steps):
+        t, t1 = k * dt, (k + 1) * dt
+        step = _make_step(prob, grav, state, a_rel, beta_dot, dt, mask, t, prescribed)
+        try:
+            state, a_rel, beta_dot, its, h = _advance(prob, step, grav, t1, max_halvings)
+        except _StepFailed as fail:
+            raise ConvergenceError(
+                f"moving-frame step {k + 1} (t = {t:.6g} -> {t1:.6g} s) did not converge "
+                f"after {max_halvings} step halvings",
+                fail.history,
+                step=k + 1,
+                time_s=t,
+                state=state,
+            ) from None
+        iterations.append(its)
+        residuals.append(h)
+        record(t1, state)
+    wall = time.perf_counter() - wall0
+    arr = {k: np.asarray(v) for k, v in hist.items()}
+    return BodyFrameResult(
+        time_s=arr["t"],
+        beta=arr["beta"],
+        chi=arr["chi"],
+        frame_pos_G=arr["X"],
+        displacements_A={m: np.asarray(v) for m, v in disp.items()},
+        positions_G={m: np.asarray(v) for m, v in pos.items()},
+        kinetic_energy=arr["T"],
+        strain_energy=arr["U"],
+        linear_momentum_G=arr["P"],
+        angular_momentum_G=arr["H"],
+        iterations=iterations,
+        residuals=residuals,
+        final=state,
+        alpha=alpha,
+        dt=dt,
+        wall_time_s=wall,
+    )
+
+
+def simulate_free_flight(
+    structure: Structure,
+    t_end: float,
+    dt: float,
+    initial: BodyFrameState,
+    forces: TimeLoadModel | None = None,
+    gravity: NDArray | Sequence[float] | None = None,
+    alpha: float = 0.0,
+    reference_node: int | None = None,
+    load_history: Callable[[float], float] | None = None,
+    monitor_nodes: Mapping[str, int] | Sequence[int] | None = None,
+    tol_residual: float = 1e-10,
+    tol_increment: float = 1e-11,
+    max_iterations: int = 20,
+    max_halvings: int = 4,
+) -> BodyFrameResult:
+    """Free flight of the flexible body, Eqs. (1)-(2) with the rigid-body rows (module docstring).
+
+    ``forces(t, eta)`` returns nodal loads in A (6N,) and their tangent (or None); the case's
+    nodal loads (times ``load_history(t)``) are loads fixed in A; ``gravity`` is g in G (3,).
+    Frame A is attached to ``reference_node`` (default: the node nearest A's origin), whose eta
+    stays at its reference. Raises ConvergenceError with the residual history if a step fails.
+    """
+    if not structure.is_free:
+        raise CaseError("structure.clamped_nodes", structure.clamped_nodes, "none (free flight)")
+    ref = default_reference_node(structure) if reference_node is None else int(reference_node)
+    if not 0 <= ref < structure.n_nodes:
+        raise CaseError("reference_node", ref, f"a node index in [0, {structure.n_nodes})")
+    free = np.setdiff1d(np.arange(structure.n_dof), 6 * ref + np.arange(6))
+    return _run(
+        structure,
+        t_end,
+        dt,
+        initial,
+        free,
+        None,
+        forces,
+        gravity,
+        alpha,
+        load_history,
+        monitor_nodes,
+        tol_residual,
+        tol_increment,
+        max_iterations,
+        max_halvings,
+    )
+
+
+def simulate_prescribed_frame(
+    structure: Structure,
+    t_end: float,
+    dt: float,
+    frame_motion: FrameMotion,
+    initial: BodyFrameState | None = None,
+    forces: TimeLoadModel | None = None,
+    gravity: NDArray | Sequence[float] | None = None,
+    alpha: float = 0.0,
+    load_history: Callable[[float], float] | None = None,
+    monitor_nodes: Mapping[str, int] | Sequence[int] | None = None,
+    tol_residual: float = 1e-10,
+    tol_increment: float = 1e-11,
+    max_iterations: int = 20,
+    max_halvings: int = 4,
+) -> BodyFrameResult:
+    """Clamped structure (clamps fixed in A) in a frame moving with prescribed beta(t):
+    the structural rows of Eq. (1) with (beta, beta_dot) = ``frame_motion(t)``."""
+    if structure.is_free:
+        raise CaseError("structure.clamped_nodes", (), "at least one clamped node")
+    if initial is None:
+        eta = reference_state(structure)
+        initial = BodyFrameState(
+            eta, np.zeros(structure.n_dof), np.zeros(6), np.array([1.0, 0, 0, 0])
+        )
+    return _run(
+        structure,
+        t_end,
+        dt,
+        initial,
+        free_dofs(structure),
+        frame_motion,
+        forces,
+        gravity,
+        alpha,
+        load_history,
+        monitor_nodes,
+        tol_residual,
+        tol_increment,
+        max_iterations,
+        max_halvings,
+    )
