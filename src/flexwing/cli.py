@@ -251,13 +251,8 @@ def static(
 
     aircraft = _load(case, sets)
     if speed is not None:
-        from flexwing.cli_aeroelastic import print_static_aeroelastic, run_static_aeroelastic
-
-        data = run_static_aeroelastic(aircraft, speed, alpha, rho)
-        if as_json:
-            _emit_json(data)
-        else:
-            print_static_aeroelastic(data)
+        params = {"speed": speed, "alpha": alpha, "rho": rho, "set": list(sets)}
+        _static_aeroelastic(aircraft, speed, alpha, rho, as_json, out, params)
         return
     structure = aircraft.structure
     first_beam = next(iter(structure.beam_nodes.values()), None)
@@ -301,6 +296,26 @@ def static(
     u, r = out["tip_displacement_m"], out["tip_rotation_rad"]
     click.echo(f"  tip node {tip}: displacement (m)  x {u[0]: .6g}  y {u[1]: .6g}  z {u[2]: .6g}")
     click.echo(f"  tip rotation vector (rad)   x {r[0]: .6g}  y {r[1]: .6g}  z {r[2]: .6g}")
+    for p in written:
+        click.echo(f"wrote {p}")
+
+
+def _static_aeroelastic(
+    aircraft, speed: float, alpha: float, rho: float, as_json: bool, out: str | None, params: dict
+) -> None:
+    """``static --speed``: the static aeroelastic equilibrium, printed or as JSON; --out DIR
+    writes static_aeroelastic.h5, the figure, the beam, the lattice and the steady wake."""
+    from flexwing.cli_aeroelastic import print_static_aeroelastic
+    from flexwing.coupling.static import static_aeroelastic
+
+    result = static_aeroelastic(aircraft, speed, alpha, rho)
+    data = {"case": aircraft.name, "parameters": aircraft.parameters, **result.to_dict()}
+    written = _write_out(out, "static_aeroelastic", aircraft, result, params)
+    data["files"] = [str(p) for p in written]
+    if as_json:
+        _emit_json(data)
+        return
+    print_static_aeroelastic(data)
     for p in written:
         click.echo(f"wrote {p}")
 

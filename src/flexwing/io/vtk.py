@@ -10,12 +10,22 @@ element's material frame B. Because the points are already deformed, "Warp By Ve
 A mode shape is written as a series of frames over one period, ``mode_XX_NNN.vtu``, with a
 ``.pvd`` index (a small XML collection written with xml.etree: meshio has no pvd writer) whose
 time values are fractions of the period, so ParaView's play button animates the mode.
+
+The lattice of the lifting surfaces is an unstructured grid of ``quad`` cells, one per vortex
+ring (the rings of every surface one after the other, ring (i, j) of a surface its i N + j-th
+cell), placed on the beam through the structure-to-lattice map (flexwing.coupling.mapping).
+Cell data: ``surface_id`` and, for an aerodynamic solution, ``gamma`` (ring circulation, m2/s)
+and ``pressure_jump`` (Pa, lower minus upper surface along the ring normal). A steady wake is
+one row of rings from the trailing edge along the free stream carrying the trailing-edge
+circulation (its first span; the VLM's is 1000 spans long). A lattice mode shape is a series
+``lattice_mode_XX_NNN.vtu`` / ``lattice_mode_XX.pvd`` with the same frames as the beam's.
 """
 
 from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import meshio
@@ -139,6 +149,25 @@ def mode_frame_state(structure: Structure, shape: NDArray, factor: float) -> Bea
     return BeamState(structure.node_pos_A + factor * d[:, :3], factor * d[:, 3:])
 
 
+def _mode_shape(modal_result, mode_index: int, n_frames: int) -> NDArray:
+    """Column ``mode_index`` of the mode shapes (6N,), after checking the index and frames."""
+    if n_frames < 1:
+        raise ValueError(f"n_frames must be >= 1, got {n_frames}")
+    shapes = np.asarray(modal_result.shapes)
+    if not -shapes.shape[1] <= mode_index < shapes.shape[1]:
+        raise IndexError(f"mode_index {mode_index} out of range for {shapes.shape[1]} modes")
+    return shapes[:, mode_index]
+
+
+def _mode_frames(
+    structure: Structure, shape: NDArray, factor: float, n_frames: int
+) -> Iterator[tuple[int, float, BeamState]]:
+    """(frame k, phase k / n_frames, state reference + factor sin(2 pi phase) shape)."""
+    for k in range(n_frames):
+        phase = k / n_frames
+        yield k, phase, mode_frame_state(structure, shape, factor * np.sin(2 * np.pi * phase))
+
+
 def write_mode_series(
     directory: str | os.PathLike,
     structure: Structure,
@@ -154,23 +183,173 @@ def write_mode_series(
     structure's largest extent. Point data ``mode_shape`` holds the unscaled translations.
     Returns the path of the ``.pvd`` index.
     """
-    if n_frames < 1:
-        raise ValueError(f"n_frames must be >= 1, got {n_frames}")
-    shapes = np.asarray(modal_result.shapes)
-    if not -shapes.shape[1] <= mode_index < shapes.shape[1]:
-        raise IndexError(f"mode_index {mode_index} out of range for {shapes.shape[1]} modes")
-    shape = shapes[:, mode_index]
+    shape = _mode_shape(modal_result, mode_index, n_frames)
     factor = mode_scale(structure, shape) if scale is None else float(scale)
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     stem = f"mode_{mode_index + 1:02d}"
     unscaled = shape.reshape(structure.n_nodes, 6)[:, :3]
     entries: list[tuple[float, str]] = []
-    for k in range(n_frames):
-        phase = k / n_frames
-        state = mode_frame_state(structure, shape, factor * np.sin(2 * np.pi * phase))
+    for k, phase, state in _mode_frames(structure, shape, factor, n_frames):
         name = f"{stem}_{k:03d}.vtu"
         write_structure_vtu(out / name, structure, state, mode_shape=unscaled)
+        entries.append((phase, name))
+    return write_pvd(out / f"{stem}.pvd", entries)
+
+
+# --------------------------------------------------------------------------------------------
+# the lattice and the wake
+
+
+def lattice_mesh(
+    zetas: Sequence[ArrayLike],
+    point_data: dict[str, Sequence[ArrayLike]] | None = None,
+    **cell_data: Sequence[ArrayLike],
+) -> meshio.Mesh:
+    """Ring grids (M+1, N+1, 3) of several surfaces as one quad mesh with ``surface_id``.
+
+    ``cell_data`` (and ``point_data``): name -> one array per surface, (M, N, ...) or flat
+    (M N, ...) per ring (per grid point: (M+1, N+1, ...)), concatenated surface after surface.
+    """
+    from flexwing.coupling.history import _quad_mesh
+
+    grids = [np.asarray(z, float) for z in zetas]
+    meshes = [_quad_mesh(z) for z in grids]
+    offsets = np.cumsum([0] + [len(m.points) for m in meshes])
+    quads = [m.cells[0].data + off for m, off in zip(meshes, offsets[:-1], strict=True)]
+    ids = [np.full(len(m.cells[0].data), k, np.int64) for k, m in enumerate(meshes)]
+    rings = [(z.shape[0] - 1, z.shape[1] - 1) for z in grids]
+    nodes = [z.shape[:2] for z in grids]
+    cells = {"surface_id": np.concatenate(ids)}
+    cells |= {name: _joined(parts, rings) for name, parts in cell_data.items()}
+    points = {name: _joined(parts, nodes) for name, parts in (point_data or {}).items()}
+    return meshio.Mesh(
+        np.concatenate([m.points for m in meshes]),
+        [("quad", np.concatenate(quads))],
+        point_data={k: _flat(v) for k, v in points.items()},
+        cell_data={k: [_flat(v)] for k, v in cells.items()},
+    )
+
+
+def _joined(parts: Sequence[ArrayLike], shapes: Sequence[tuple[int, int]]) -> NDArray:
+    """Per-surface arrays shaped (a, b, ...) like the surface's rings or grid points, or flat
+    (a b, ...), as one (sum a b, ...) array."""
+    if len(parts) != len(shapes):
+        raise ValueError(f"{len(parts)} arrays for {len(shapes)} surfaces")
+    flat = []
+    for a, (rows, cols) in zip(parts, shapes, strict=True):
+        a = np.asarray(a, float)
+        if a.shape[:2] == (rows, cols):
+            a = a.reshape(rows * cols, *a.shape[2:])
+        elif a.ndim == 0 or len(a) != rows * cols:
+            raise ValueError(f"an array of shape {a.shape} for {rows} x {cols} cells or points")
+        flat.append(a)
+    return np.concatenate(flat)
+
+
+def write_lattice_vtu(
+    path: str | os.PathLike,
+    zetas: Sequence[ArrayLike],
+    point_data: dict[str, Sequence[ArrayLike]] | None = None,
+    **cell_data: Sequence[ArrayLike],
+) -> Path:
+    """Write the ring grids ``zetas`` (one (M+1, N+1, 3) per surface) as a ``.vtu``."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    meshio.write(target, lattice_mesh(zetas, point_data, **cell_data), file_format="vtu")
+    return target
+
+
+def pressure_jump(zeta: ArrayLike, gamma: ArrayLike, V_inf_A: ArrayLike, rho: float) -> NDArray:
+    """Pressure jump (M, N) of each ring, Pa: the Joukowski force rho (Gamma_ij - Gamma_i-1,j)
+    V_inf x l_ij on the ring's leading segment l_ij, along the ring normal, per ring area."""
+    from flexwing.aero.lattice import ring_areas, ring_normals
+
+    z = np.asarray(zeta, float)
+    g = np.asarray(gamma, float).reshape(z.shape[0] - 1, z.shape[1] - 1)
+    dg = np.diff(g, axis=0, prepend=0.0)
+    lead = z[:-1, 1:] - z[:-1, :-1]
+    force = rho * dg[..., None] * np.cross(np.asarray(V_inf_A, float), lead)
+    return np.einsum("ijk,ijk->ij", force, ring_normals(z)) / ring_areas(z)
+
+
+def lattice_points(aircraft, state: BeamState, deflections: dict | None = None) -> list[NDArray]:
+    """Grid points (M+1, N+1, 3) of every lifting surface on the beam ``state`` (Eq. 1 of
+    flexwing.coupling.mapping)."""
+    from flexwing.coupling.mapping import aircraft_maps, grid_points
+
+    return [grid_points(m, state) for m in aircraft_maps(aircraft, deflections)]
+
+
+def steady_wake_points(zetas: Sequence[NDArray], V_inf_A: ArrayLike, length: float) -> list:
+    """One ring row per surface from the trailing edge to ``length`` (m) along V_inf_A."""
+    d = np.asarray(V_inf_A, float) / np.linalg.norm(V_inf_A)
+    return [np.stack([z[-1], z[-1] + length * d]) for z in zetas]
+
+
+def write_static_lattice(
+    directory: str | os.PathLike, aircraft, state: BeamState, aero=None, flow=None
+) -> list[Path]:
+    """``lattice.vtu`` of the surfaces on ``state``; with a steady VLM result ``aero`` and its
+    ``flow`` (speed, alpha rad, rho, deflection_map) also ``gamma``, ``pressure_jump`` and the
+    steady wake ``wake.vtu`` (one span long, the trailing-edge circulation)."""
+    out = Path(directory)
+    deflections = None if flow is None else flow.deflection_map
+    zetas = lattice_points(aircraft, state, deflections)
+    if aero is None:
+        return [write_lattice_vtu(out / "lattice.vtu", zetas)]
+    V = flow.speed * np.array([np.cos(flow.alpha), 0.0, np.sin(flow.alpha)])
+    dp = [pressure_jump(z, g, V, flow.rho) for z, g in zip(zetas, aero.gamma, strict=True)]
+    lattice = write_lattice_vtu(out / "lattice.vtu", zetas, gamma=aero.gamma, pressure_jump=dp)
+    te_gamma = [np.asarray(g)[-1:] for g in aero.gamma]
+    wakes = steady_wake_points(zetas, V, aero.b_ref)
+    return [lattice, write_lattice_vtu(out / "wake.vtu", wakes, gamma=te_gamma)]
+
+
+def lattice_mode_scale(aircraft, shape: NDArray, amplitude: float = MODE_AMPLITUDE) -> float:
+    """Factor that makes the peak motion of the lattice grid points under ``shape`` (6N,)
+    ``amplitude`` times the structure's largest extent, and never larger than
+    :func:`mode_scale` (a torsion mode turns the chord, barely moving the beam nodes)."""
+    from flexwing.coupling.mapping import aircraft_maps, grid_velocities
+    from flexwing.structure.assembly import reference_state
+
+    beam = mode_scale(aircraft.structure, shape, amplitude)
+    ref = reference_state(aircraft.structure)
+    motion = [grid_velocities(m, ref, shape) for m in aircraft_maps(aircraft)]
+    peak = max((np.abs(d).max() for d in motion), default=0.0)
+    if peak == 0:
+        return beam
+    return min(beam, amplitude * characteristic_length(aircraft.structure) / peak)
+
+
+def write_lattice_mode_series(
+    directory: str | os.PathLike,
+    aircraft,
+    modal_result,
+    mode_index: int,
+    n_frames: int = 24,
+    scale: float | None = None,
+) -> Path:
+    """The lattice following mode ``mode_index`` over one period, the frames of
+    :func:`write_mode_series` for the same ``scale`` (default :func:`lattice_mode_scale`):
+    ``lattice_mode_XX_NNN.vtu`` and ``lattice_mode_XX.pvd``. Point data ``mode_shape``: the
+    unscaled linearised motion of the grid points. Returns the path of the ``.pvd`` index."""
+    from flexwing.coupling.mapping import aircraft_maps, grid_velocities
+    from flexwing.structure.assembly import reference_state
+
+    structure = aircraft.structure
+    shape = _mode_shape(modal_result, mode_index, n_frames)
+    factor = lattice_mode_scale(aircraft, shape) if scale is None else float(scale)
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    ref = reference_state(structure)
+    motion = [grid_velocities(m, ref, shape) for m in aircraft_maps(aircraft)]
+    stem = f"lattice_mode_{mode_index + 1:02d}"
+    entries: list[tuple[float, str]] = []
+    for k, phase, state in _mode_frames(structure, shape, factor, n_frames):
+        name = f"{stem}_{k:03d}.vtu"
+        zetas = lattice_points(aircraft, state)
+        write_lattice_vtu(out / name, zetas, point_data={"mode_shape": motion})
         entries.append((phase, name))
     return write_pvd(out / f"{stem}.pvd", entries)
 
