@@ -17,10 +17,13 @@ forces onto the grid nodes (aero/forces.py). The wake rows lie at zeta_TE + r ds
 wake panel (default: the bound panel chord c / M); every matrix above depends on the geometry and
 ds only, never on V, so one model serves every speed (V and dt = ds / V enter as scalars).
 
-Reference loading: with Gamma_0 = 0 the derivatives of rho Gamma (V x l) with respect to the
-segment geometry l, the segment velocities and the induced velocities, and the dependence of A on
-the collocation geometry, all multiply Gamma_0 and vanish. They are not built here: a model about
-a loaded (deformed, non-planar wake) reference is outside this module (issue 5, missing).
+Reference loading: about a lifting reference (incidence, camber, a deformed lattice with its
+frozen wake along e) the derivatives of rho Gamma (V x l) with respect to the segment geometry,
+the segment velocities and the induced velocities, and the dependence of A and A* on the
+geometry, multiply Gamma_0 and are added by linear/loading.py: B_disp becomes the complete
+geometric normal-wash derivative, F_gamma / F_wake use the reference relative velocity
+V e + u_0 and the induced-velocity change, and F_disp (per unit rho V^2 dzeta) and F_vel (per
+unit rho V dzeta_dot) are the direct force terms. With Gamma_0 = 0 they vanish and are skipped.
 """
 
 from __future__ import annotations
@@ -43,7 +46,10 @@ from flexwing.aero.lattice import (
 )
 from flexwing.aero.system import BoundSystem, bound_aic, build_system
 from flexwing.errors import CaseError
+from flexwing.linear import loading
 from flexwing.linear.statespace import DiscreteStateSpace
+
+LOADED_TOL = 1e-10  # |gamma_0| per unit speed (m) below which the reference does not lift
 
 
 def panel_length(grid: SurfaceGrid) -> float:
@@ -93,6 +99,15 @@ class LinearUVLM:
     F_wake: sp.csr_matrix
     F_gamma_dot: sp.csr_matrix
     point_offsets: NDArray[np.int64]
+    F_disp: sp.csr_matrix
+    F_vel: sp.csr_matrix
+    gamma0: NDArray
+    f0: NDArray
+
+    @property
+    def loaded(self) -> bool:
+        """True when the model carries the reference-loading terms (Gamma_0 != 0)."""
+        return bool(np.any(self.gamma0))
 
     @property
     def n_rings(self) -> int:
@@ -206,7 +221,10 @@ class LinearUVLM:
             else:
                 gd = (g_new - g) / dt
             gp, g = g, g_new
-            out_f.append(self.forces(V, rho, g, gw, gd))
+            f = self.forces(V, rho, g, gw, gd)
+            if self.loaded:
+                f = f + rho * V * (V * (self.F_disp @ dzeta[k]) + self.F_vel @ dzeta_dot[k])
+            out_f.append(f)
             out_g.append(g)
         return np.array(out_f), np.array(out_g)
 
@@ -217,14 +235,16 @@ class LinearUVLM:
 
 def _normal_derivative(zeta: NDArray, e: NDArray, offset: int, n_pts: int) -> sp.coo_matrix:
     """Sparse (rings, 3 n_pts): e . dn of every ring for corner increments, n = c / |c|,
-    c = d1 x d2: e . dn = [(e_perp x d1) . dd2 - (e_perp x d2) . dd1] / |c|."""
+    c = d1 x d2: e . dn = [(e_perp x d1) . dd2 - (e_perp x d2) . dd1] / |c|; e (3,) or one
+    vector per ring (M, N, 3)."""
     m, n = zeta.shape[0] - 1, zeta.shape[1] - 1
+    e = np.broadcast_to(np.asarray(e, float), (m, n, 3))
     d1 = zeta[1:, 1:] - zeta[:-1, :-1]
     d2 = zeta[:-1, 1:] - zeta[1:, :-1]
     c = np.cross(d1, d2)
     cn = np.linalg.norm(c, axis=-1, keepdims=True)
     nrm = c / cn
-    ep = e[None, None, :] - np.sum(nrm * e, axis=-1, keepdims=True) * nrm
+    ep = e - np.sum(nrm * e, axis=-1, keepdims=True) * nrm
     g1 = -np.cross(ep, d2) / cn  # coefficient of dd1
     g2 = np.cross(ep, d1) / cn  # coefficient of dd2
     ii, jj = np.meshgrid(np.arange(m), np.arange(n), indexing="ij")
@@ -269,17 +289,6 @@ def _corner_average(zeta: NDArray, normal: NDArray, offset: int, n_pts: int) -> 
     )
 
 
-def _segment_nodes(m: int, n: int, offset: int) -> tuple[NDArray, NDArray]:
-    """Grid points a, b of every segment of ring_segments (spanwise lines, then chordwise)."""
-    i, j = np.meshgrid(np.arange(m + 1), np.arange(n), indexing="ij")
-    a_s, b_s = i * (n + 1) + j, i * (n + 1) + j + 1
-    i, j = np.meshgrid(np.arange(m), np.arange(n + 1), indexing="ij")
-    a_c, b_c = i * (n + 1) + j, (i + 1) * (n + 1) + j
-    a = offset + np.concatenate([a_s.ravel(), a_c.ravel()])
-    b = offset + np.concatenate([b_s.ravel(), b_c.ravel()])
-    return a, b
-
-
 def linear_uvlm(
     grids: Sequence[SurfaceGrid],
     V_dir_A: ArrayLike = (1.0, 0.0, 0.0),
@@ -287,11 +296,15 @@ def linear_uvlm(
     ds: float | None = None,
     core_radius: float = 1e-6,
     gamma_dot_order: int = 2,
+    reference_loading: bool | None = None,
 ) -> LinearUVLM:
     """Build the linear UVLM of Eqs. (7)-(8) about the lattice ``grids`` (reference, at rest).
 
     ``wake_chords``: wake length in chords of each surface (rows ceil(chords c / ds), as in the
-    nonlinear stepper); ``ds``: wake panel V dt (default c / M of the first surface)."""
+    nonlinear stepper); ``ds``: wake panel V dt (default c / M of the first surface);
+    ``reference_loading``: include the terms of a lifting reference (linear/loading.py) — None
+    decides from the steady solution (included when the reference lifts), False leaves them out
+    (the zero-loading model)."""
     grids = tuple(grids)
     if gamma_dot_order not in (1, 2):
         raise CaseError("gamma_dot_order", gamma_dot_order, "1 or 2")
@@ -345,7 +358,7 @@ def linear_uvlm(
     a_idx, b_idx, te_seg, te_src = [], [], [], []
     for k, g in enumerate(grids):
         m, n = g.shape
-        a, b = _segment_nodes(m, n, int(pt_off[k]))
+        a, b = loading.segment_nodes(m, n, int(pt_off[k]))
         a_idx.append(a)
         b_idx.append(b)
         if g.mirror:
@@ -380,22 +393,22 @@ def linear_uvlm(
     D_seg = sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * P, ns))
     F_gamma = (D_seg @ S_b).tocsr()
     F_wake = (D_seg @ S_w).tocsr()
-    Sn = system.area[:, None] * system.normal_A  # (R, 3)
-    rr, cc, vv = [], [], []
-    for k, g in enumerate(grids):
-        m, n = g.shape
-        ii, jj = np.meshgrid(np.arange(m), np.arange(n), indexing="ij")
-        ring = system.offsets[k] + (ii * n + jj).ravel()
-        for di in (0, 1):
-            for dj in (0, 1):
-                p = pt_off[k] + ((ii + di) * (n + 1) + jj + dj).ravel()
-                for c3 in range(3):
-                    rr.append(3 * p + c3)
-                    cc.append(ring)
-                    vv.append(0.25 * Sn[ring, c3])
-    F_gamma_dot = sp.csr_matrix(
-        (np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))), shape=(3 * P, R)
-    )
+    # rho Gamma_dot S n, a quarter to each corner: the transpose of the corner average, times S
+    F_gamma_dot = (B_vel.T @ sp.diags(system.area)).tocsr()
+    F_disp = sp.csr_matrix((3 * P, 3 * P))
+    F_vel = sp.csr_matrix((3 * P, 3 * P))
+    gamma0, f0 = np.zeros(R), np.zeros(3 * P)
+    if reference_loading is not False:
+        terms = loading.reference_loading(
+            system, grids, wake_z, pt_off, e, A, A_wake, te, np.concatenate(source), S_b, S_w,
+            (a_idx, b_idx), _normal_derivative, core_radius,
+        )  # fmt: skip
+        lifting = np.max(np.abs(terms.gamma0)) > LOADED_TOL * panel_length(grids[0])
+        if reference_loading or lifting:
+            B_disp = sp.csr_matrix(terms.B_disp)
+            F_gamma, F_wake = sp.csr_matrix(terms.F_gamma), sp.csr_matrix(terms.F_wake)
+            F_disp, F_vel = sp.csr_matrix(terms.F_disp), sp.csr_matrix(terms.F_vel)
+            gamma0, f0 = terms.gamma0, terms.f0
     return LinearUVLM(
         system=system,
         V_dir_A=e,
@@ -416,6 +429,10 @@ def linear_uvlm(
         F_wake=F_wake,
         F_gamma_dot=F_gamma_dot,
         point_offsets=pt_off,
+        F_disp=F_disp,
+        F_vel=F_vel,
+        gamma0=gamma0,
+        f0=f0,
     )
 
 
