@@ -247,3 +247,86 @@ def test_small_amplitude_frequencies_match_modal(mode):
     f_sim = zero_crossing_frequency(r.time_s, z)
     print(f"mode {mode}: modal {f:.6f} Hz, time history {f_sim:.6f} Hz")
     assert f_sim == pytest.approx(f, rel=0.005)
+
+
+# ---------------------------------------------------------------------------------------------
+# B5 in the moving body-fixed frame (structure.body_frame: beta, chi and eta relative to A;
+# momenta in G from beta, chi and eta), on the same beam and initial motion as above
+
+
+def body_frame_run(free_setup, n_periods: float, steps_per_period: int, alpha: float = 0.0):
+    from flexwing.structure.body_frame import initial_from_inertial, simulate_free_flight
+
+    s, y0, period = free_setup
+    dt = period / steps_per_period
+    init = initial_from_inertial(s, y0)
+    return simulate_free_flight(s, n_periods * period, dt, init, alpha=alpha)
+
+
+@pytest.fixture(scope="module")
+def body_frame_1000(free_setup):
+    """B5, moving frame: alpha = 0, dt = T1/40, 1000 steps (25 elastic periods)."""
+    return body_frame_run(free_setup, 25, 40)
+
+
+@pytest.mark.slow
+def test_body_frame_free_flight_1000_steps(body_frame_1000):
+    """B5, moving frame: linear momentum to 1e-8 relative over 1000 steps; angular momentum and
+    energy drift below 1e-4 relative (measured 1e-12, 1e-13, 4.4e-5); unit quaternion."""
+    r = body_frame_1000
+    dP, dL, dE = drifts(r)
+    print(f"moving frame, 1000 steps: dP {dP:.2e}, dL {dL:.2e}, dE {dE:.2e}")
+    assert len(r.time_s) == 1001
+    assert dP < 1e-8
+    assert dL < 1e-4
+    assert dE < 1e-4
+    assert np.allclose(np.linalg.norm(r.chi, axis=1), 1.0, atol=1e-14)
+    assert max(r.iterations) <= 4
+
+
+@pytest.mark.slow
+def test_body_frame_free_flight_drift_order(free_setup):
+    """B5, moving frame, 5 elastic periods at dt = T1/20, T1/40, T1/80: the energy drift falls at
+    the trapezoidal rule's order (observed order within [1.7, 2.5]); linear and angular momentum
+    are conserved by the momentum-form rigid rows at every step size (below 1e-10), so they
+    have no rate to show."""
+    res = np.array([drifts(body_frame_run(free_setup, 5, 20 * 2**k)) for k in range(3)])
+    order = np.log2(res[:-1, 2] / res[1:, 2])
+    print("moving frame drifts (P, L, E) per dt halving:\n", res, "\nenergy orders:", order)
+    assert np.all(res[:, :2] < 1e-10)
+    assert np.all(order > 1.7) and np.all(order < 2.5)
+
+
+@pytest.mark.parametrize("alpha", [0.01, 0.05])
+def test_body_frame_numerical_damping_never_grows(free_setup, alpha):
+    """B5, moving frame, dt = T1/20, 200 steps (as the inertial-frame damped runs): no step gains
+    energy (to round-off), the energy has decayed by the end, linear momentum to 1e-8."""
+    r = body_frame_run(free_setup, 10, 20, alpha=alpha)
+    E = r.total_energy
+    dP, _, _ = drifts(r)
+    gain = np.diff(E).max() / E[0]
+    print(f"alpha {alpha}: largest step change {gain:.2e} E0, end {E[-1] / E[0]:.4f}")
+    assert np.all(np.diff(E) <= 1e-12 * E[0])
+    assert E[-1] < 0.95 * E[0]
+    assert dP < 1e-8
+
+
+@pytest.mark.slow
+def test_body_frame_agrees_with_inertial_frame(free_setup):
+    """B5: tip position in G, moving frame against the inertial-frame ``simulate_structure``
+    (alpha = 0, 5 elastic periods). Both are second-order discretisations of the same
+    semi-discrete equations, so they differ by O(dt^2): below 1e-5 m (1e-5 of the beam length;
+    the tip travels about 1 m) at dt = T1/40, and the difference falls by more than 3x from
+    dt = T1/20 (order above 1.6)."""
+    s, y0, period = free_setup
+    diff = []
+    for spp in (20, 40):
+        r = body_frame_run(free_setup, 5, spp)
+        ri = simulate_structure(
+            s, 5 * period, period / spp, alpha=0.0, initial_velocity=y0, progress=False
+        )
+        tip_inertial = s.node_pos_A[-1] + ri.displacements["tip"]
+        diff.append(float(np.linalg.norm(r.positions_G["tip"] - tip_inertial, axis=1).max()))
+    print(f"tip difference (m) at T1/20, T1/40: {diff}, ratio {diff[0] / diff[1]:.2f}")
+    assert diff[1] < 1e-5
+    assert diff[0] / diff[1] > 3.0

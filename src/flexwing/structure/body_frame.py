@@ -118,8 +118,8 @@ class BodyFrameResult:
     positions_G: dict[str, NDArray[np.float64]]  # monitor -> (T, 3) in G
     kinetic_energy: NDArray[np.float64]  # (T,)
     strain_energy: NDArray[np.float64]  # (T,)
-    linear_momentum_G: NDArray[np.float64]  # (T, 3)
-    angular_momentum_G: NDArray[np.float64]  # (T, 3) about the origin of G
+    linear_momentum: NDArray[np.float64]  # (T, 3) in G
+    angular_momentum: NDArray[np.float64]  # (T, 3) in G, about the origin of G
     iterations: list[int]
     residuals: list[list[float]]
     final: BodyFrameState
@@ -570,6 +570,32 @@ def _advance(prob, step, grav, t1, halvings_left):
         return s2, a2, bd2, i1 + i2 + len(fail.history), fail.history + h1 + h2
 
 
+def _make_problem(
+    structure: Structure,
+    free: NDArray[np.int64],
+    alpha: float,
+    forces: TimeLoadModel | None = None,
+    load_history: Callable[[float], float] | None = None,
+    tol_residual: float = 1e-10,
+    tol_increment: float = 1e-11,
+    max_iterations: int = 20,
+) -> _Problem:
+    """The step problem of ``dynamic`` (loads, Newmark constants, tolerances) for this frame."""
+    gamma, beta_N = newmark_parameters(alpha)
+    return _Problem(
+        structure,
+        inertia_bodies(structure),
+        free,
+        load_history,
+        forces,
+        gamma,
+        beta_N,
+        tol_residual,
+        tol_increment,
+        max_iterations,
+    )
+
+
 def _run(
     structure: Structure,
     t_end: float,
@@ -593,18 +619,8 @@ def _run(
         raise CaseError("alpha", alpha, "numerical damping alpha >= 0")
     if initial.eta_dot.shape != (structure.n_dof,):
         raise CaseError("initial.eta_dot", initial.eta_dot.shape, f"shape ({structure.n_dof},)")
-    gamma, beta_N = newmark_parameters(alpha)
-    prob = _Problem(
-        structure,
-        inertia_bodies(structure),
-        free,
-        load_history,
-        forces,
-        gamma,
-        beta_N,
-        tol_residual,
-        tol_increment,
-        max_iterations,
+    prob = _make_problem(
+        structure, free, alpha, forces, load_history, tol_residual, tol_increment, max_iterations
     )
     grav = _Gravity(None if gravity is None else np.asarray(gravity, float))
     mons = _monitors(structure, monitor_nodes)
@@ -685,8 +701,8 @@ def _run(
         positions_G={m: np.asarray(v) for m, v in pos.items()},
         kinetic_energy=arr["T"],
         strain_energy=arr["U"],
-        linear_momentum_G=arr["P"],
-        angular_momentum_G=arr["H"],
+        linear_momentum=arr["P"],
+        angular_momentum=arr["H"],
         iterations=iterations,
         residuals=residuals,
         final=state,

@@ -1,0 +1,257 @@
+"""Moving body-fixed frame (structure.body_frame): Simpson & Palacios (2015) Eqs. (1)-(2).
+
+Tangent against central differences of the step residual; Eq. (1)'s pieces against the
+inertial-frame inertia forces; a near-rigid spinning beam; clamped structures in a prescribed
+frame motion. The free-flight benchmark B5 (conservation, drift order, numerical damping and
+agreement with the inertial-frame ``simulate_structure``) is at the end of
+tests/validation/test_beam_dynamics.py, on that file's B5 beam and initial motion.
+"""
+
+import numpy as np
+import pytest
+
+from flexwing.errors import ConvergenceError
+from flexwing.model import (
+    LumpedMass,
+    NodalLoad,
+    beam_from_table,
+    build_structure,
+    sectional_mass,
+    sectional_stiffness,
+)
+from flexwing.structure import body_frame as bf
+from flexwing.structure.assembly import BeamState, internal_forces
+from flexwing.structure.dynamic import simulate_structure
+from flexwing.structure.inertia import inertia_bodies, inertia_forces
+from flexwing.structure.modal import rigid_body_modes
+from flexwing.structure.rotations import crv_to_rot, quat_from_crv
+
+
+def offset_structure(clamped=(), loads=()):
+    """A skewed beam with centre-of-mass offsets, full section inertia and a lumped mass."""
+    S = sectional_stiffness(1e3, 1e3, 1e3, 10.0, 10.0, 10.0)
+    M = sectional_mass(2.0, cg_B=(0.0, 0.1, 0.05), inertia_cg_B=(0.3, 0.1, 0.2))
+    b = beam_from_table("b", (0, 0, 0), (1, 0.2, 0.1), 4, S, M, e2_hint_A=(0, 1, 0))
+    lm = LumpedMass(2, 1.5, np.array([0.1, 0.2, 0.0]), np.diag([0.1, 0.2, 0.3]))
+    return build_structure([b], lumped_masses=[lm], clamped_nodes=clamped, loads=loads)
+
+
+def random_state(s, rng, ref=None):
+    N = s.n_nodes
+    pos = s.node_pos_A + 0.05 * rng.normal(size=(N, 3))
+    psi = 0.5 * rng.normal(size=(N, 3))
+    eta_dot = rng.normal(size=6 * N)
+    if ref is not None:
+        pos[ref], psi[ref] = s.node_pos_A[ref], 0.0
+        eta_dot[6 * ref : 6 * ref + 6] = 0.0
+    chi = quat_from_crv(rng.normal(size=3))
+    return bf.BodyFrameState(
+        BeamState(pos, psi), eta_dot, rng.normal(size=6), chi, rng.normal(size=3)
+    )
+
+
+def fd_tangent_check(s, free, prescribed, rng):
+    """Analytic step tangent against central differences of the residual (step 1e-6)."""
+    prob = bf._make_problem(s, free, alpha=0.05)
+    grav = bf._Gravity(np.array([0.0, 0.0, -9.81]))
+    ref = None if prescribed else int(np.setdiff1d(np.arange(s.n_nodes), free // 6)[0])
+    start = random_state(s, rng, ref)
+    mask = np.zeros(s.n_dof)
+    mask[free] = 1.0
+    dt, t1 = 0.01, 0.01
+    a_rel, bd = rng.normal(size=s.n_dof) * mask, rng.normal(size=6)
+    step = bf._make_step(prob, grav, start, a_rel, bd, dt, mask, 0.0, prescribed)
+    unk = bf._unknowns(prob, step)
+    # a trial state away from the start (rotations, positions and beta all moved)
+    dz0 = np.zeros(s.n_dof + 6)
+    dz0[unk] = 0.05 * rng.normal(size=len(unk))
+    eta, beta = bf._apply(prob, step, start.eta, start.beta, dz0, t1)
+    _, S, _ = bf.step_residual(prob, step, grav, eta, beta, t1)
+    S = S.toarray()[np.ix_(unk, unk)]
+    h = 1e-6
+    fd = np.zeros_like(S)
+    for k, j in enumerate(unk):
+        e = np.zeros(s.n_dof + 6)
+        e[j] = h
+        rp = bf.step_residual(prob, step, grav, *bf._apply(prob, step, eta, beta, e, t1), t1, False)
+        rm = bf.step_residual(
+            prob, step, grav, *bf._apply(prob, step, eta, beta, -e, t1), t1, False
+        )
+        fd[:, k] = (rp[0] - rm[0])[unk] / (2 * h)
+    err = np.abs(S - fd).max() / np.abs(S).max()
+    print(f"tangent vs central differences: max error {err:.2e} of max |S|")
+    assert err < 1e-6
+
+
+def test_free_flight_tangent_against_finite_differences(rng):
+    """Free flight with gravity, a follower load, offsets and alpha = 0.05: the closed-form
+    tangent (structural and momentum-form rigid rows) equals central differences to 1e-6."""
+    load = NodalLoad(4, force_A=np.array([0.0, 3.0, 5.0]), follower=True)
+    s = offset_structure(loads=[load])
+    free = np.setdiff1d(np.arange(s.n_dof), np.arange(6))  # A attached to node 0
+    fd_tangent_check(s, free, None, rng)
+
+
+def test_prescribed_frame_tangent_against_finite_differences(rng):
+    """Clamped structure in a prescribed spinning, accelerating frame with gravity."""
+    s = offset_structure(clamped=[0])
+
+    def motion(t):
+        return np.array([1.0, 0.5, 0.2, 0.3, -0.4, 1.2]), np.array([0.1, 0, 0, 0.5, 0.2, -0.3])
+
+    fd_tangent_check(s, np.arange(6, s.n_dof), motion, rng)
+
+
+def test_eq1_pieces_reproduce_inertial_forces(rng):
+    """Eq. (1): M(eta) [eta_ddot; beta_dot] + Q_gyr equals the inertial-frame inertia forces of
+    the absolute motion (and their rigid resultant); Q^R_stif = Phi^T Q_stif = 0 (Eq. (2))."""
+    s = offset_structure()
+    st = random_state(s, rng)
+    bodies = inertia_bodies(s)
+    eta_ddot, beta_dot = rng.normal(size=s.n_dof), rng.normal(size=6)
+    Mt = bf.tangent_mass_matrix(s, bodies, st.eta)
+    lhs = Mt @ np.concatenate([eta_ddot, beta_dot]) + bf.gyroscopic_forces(
+        s, bodies, st.eta, st.eta_dot, st.beta
+    )
+    Phi = rigid_body_modes(s, st.eta)
+    y = bf.absolute_velocity(Phi, st.eta_dot, st.beta)
+    a = bf.absolute_acceleration(st.eta.pos_A, st.eta_dot, eta_ddot, st.beta, beta_dot)
+    q = inertia_forces(bodies, st.eta.R, y, a)
+    assert np.allclose(lhs, np.concatenate([q, Phi.T @ q]), rtol=0, atol=1e-10 * np.abs(q).max())
+    q_st = internal_forces(s, st.eta)
+    assert np.abs(Phi.T @ q_st).max() < 1e-10 * np.abs(q_st).max()
+
+
+def test_frame_covariance_of_inertial_forces(rng):
+    """The A-frame inertial forces, rotated to G, are the G-frame forces of the same motion:
+    Q_G(C R, C y, d(C y)/dt) = C Q_A(R, y, a) with a = C^T d(C y)/dt (one source of truth)."""
+    s = offset_structure()
+    st = random_state(s, rng)
+    bodies = inertia_bodies(s)
+    C = crv_to_rot(rng.normal(size=3))
+    y, a = rng.normal(size=(s.n_nodes, 6)), rng.normal(size=(s.n_nodes, 6))
+    qA = inertia_forces(bodies, st.eta.R, y.ravel(), a.ravel()).reshape(-1, 6)
+    RG = C @ st.eta.R
+    qG = inertia_forces(
+        bodies, RG, (y.reshape(-1, 2, 3) @ C.T).ravel(), (a.reshape(-1, 2, 3) @ C.T).ravel()
+    )
+    assert np.allclose(qG.reshape(-1, 2, 3), qA.reshape(-1, 2, 3) @ C.T, atol=1e-11)
+
+
+# ---------------------------------------------------------------------------------------------
+# free flight (the B5 runs themselves are in tests/validation/test_beam_dynamics.py)
+
+
+def stiff_free_beam(n: int = 6):
+    """A near-rigid free beam along x (stiffness 1e4 times that of the B5 beam)."""
+    S = sectional_stiffness(1e8, 1e8, 1e8, 5e5, 5e5, 8e5)
+    M = sectional_mass(1.0, inertia_cg_B=(0.02, 0.01, 0.01))
+    b = beam_from_table("b", (-0.5, 0, 0), (0.5, 0, 0), n, S, M, e2_hint_A=(0, 1, 0))
+    return build_structure([b])
+
+
+def spin_about_z(s, rate: float = 2.0):
+    """Inertial nodal velocities of a rigid spin about the principal axis z through A's origin."""
+    w = np.array([0.0, 0.0, rate])
+    y = np.zeros((s.n_nodes, 6))
+    y[:, :3] = np.cross(w, s.node_pos_A)
+    y[:, 3:] = w
+    return y.ravel()
+
+
+def test_initial_state_reproduces_inertial_velocities(rng):
+    """initial_from_inertial: eta_dot + Phi beta equals the inertial velocities; the reference
+    node has no relative motion."""
+    s = offset_structure()
+    y0 = rng.normal(size=s.n_dof)
+    st = bf.initial_from_inertial(s, y0, reference_node=2)
+    Phi = rigid_body_modes(s, st.eta)
+    assert np.allclose(bf.absolute_velocity(Phi, st.eta_dot, st.beta), y0, atol=1e-14)
+    assert np.all(st.eta_dot[12:18] == 0.0)
+
+
+def test_stiff_spinning_beam_keeps_omega_and_energy():
+    """(a) A near-rigid free beam spinning about its principal axis e3 at 2 rad/s: |omega_A| and
+    the energy are kept to 1e-6 relative over 100 steps (one turn)."""
+    s = stiff_free_beam()
+    init = bf.initial_from_inertial(s, spin_about_z(s))
+    dt = np.pi / 100
+    r = bf.simulate_free_flight(s, 100 * dt, dt, init)
+    wn = np.linalg.norm(r.beta[:, 3:], axis=1)
+    E = r.total_energy
+    dw, dE = np.abs(wn / wn[0] - 1).max(), np.abs(E / E[0] - 1).max()
+    print(f"|omega| drift {dw:.2e}, energy drift {dE:.2e}")
+    assert dw < 1e-6
+    assert dE < 1e-6
+    # half a turn about z at step 50: chi = (cos(pi/2), 0, 0, sin(pi/2)); a full turn: -1
+    assert np.allclose(r.chi[50], [0, 0, 0, 1], atol=1e-6)
+    assert np.allclose(r.chi[-1], [-1, 0, 0, 0], atol=1e-6)
+
+
+def test_convergence_error_carries_residual_history():
+    """A Newton budget of one iteration cannot converge: ConvergenceError with its residuals."""
+    s = stiff_free_beam()
+    with pytest.raises(ConvergenceError) as info:
+        bf.simulate_free_flight(
+            s,
+            0.1,
+            0.05,
+            bf.initial_from_inertial(s, spin_about_z(s)),
+            max_iterations=1,
+            max_halvings=1,
+        )
+    assert len(info.value.residual_history) >= 2  # the step and its first half
+    assert info.value.diagnostics["step"] == 1
+
+
+# ---------------------------------------------------------------------------------------------
+# clamped structures in a prescribed frame motion
+
+
+def clamped_beam(n: int = 8):
+    S = sectional_stiffness(1e6, 1e6, 1e6, 1e3, 1e3, 2e3)
+    M = sectional_mass(1.0, inertia_cg_B=(2.0, 1.0, 1.0))
+    b = beam_from_table("b", (0, 0, 0), (10, 0, 0), n, S, M, e2_hint_A=(0, 1, 0))
+    load = NodalLoad(n, force_A=np.array([0.0, 20.0, 50.0]))
+    return build_structure([b], clamped_nodes=[0], loads=[load])
+
+
+def hat(t: float) -> float:
+    return t if t < 1.0 else (2.0 - t if t < 2.0 else 0.0)
+
+
+@pytest.fixture(scope="module")
+def clamped_reference():
+    s = clamped_beam()
+    r = simulate_structure(s, 4.0, 0.05, load_history=hat, alpha=0.0, progress=False)
+    return s, r
+
+
+def test_frame_at_rest_reduces_to_clamped_dynamics(clamped_reference):
+    """(d) A clamped beam under a tip-load pulse in a frame at rest (beta = 0) gives the tip
+    history of ``simulate_structure`` to the Newton tolerance (1e-9 m on 8.7 m of motion)."""
+    s, ref = clamped_reference
+
+    def at_rest(t):
+        return np.zeros(6), np.zeros(6)
+
+    r = bf.simulate_prescribed_frame(s, 4.0, 0.05, at_rest, load_history=hat)
+    err = np.abs(r.displacements_A["tip"] - ref.displacements["tip"]).max()
+    peak = np.abs(ref.displacements["tip"]).max()
+    print(f"frame at rest vs simulate_structure: {err:.2e} m, peak {peak:.3f} m")
+    assert err < 1e-9
+    assert np.allclose(r.positions_G["tip"], s.node_pos_A[-1] + ref.displacements["tip"], atol=1e-9)
+
+
+def test_uniform_frame_translation_is_galilean(clamped_reference):
+    """A frame in uniform translation (v_A constant, Galilean): the same relative response, the
+    frame origin at v t in G."""
+    s, ref = clamped_reference
+    v = np.array([30.0, -5.0, 2.0])
+
+    def cruise(t):
+        return np.concatenate([v, np.zeros(3)]), np.zeros(6)
+
+    r = bf.simulate_prescribed_frame(s, 4.0, 0.05, cruise, load_history=hat)
+    assert np.abs(r.displacements_A["tip"] - ref.displacements["tip"]).max() < 1e-9
+    assert np.allclose(r.frame_pos_G, r.time_s[:, None] * v, atol=1e-10)
