@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from flexwing.aero.lattice import aircraft_grids
 from flexwing.coupling.mapping import aircraft_maps, grid_velocities, transfer_loads
@@ -46,11 +46,15 @@ from flexwing.structure.assembly import BeamState, reference_state
 
 
 def coupling_matrices(
-    aircraft: Aircraft, state: BeamState, Phi: NDArray, uvlm: LinearUVLM
+    aircraft: Aircraft,
+    state: BeamState,
+    Phi: NDArray,
+    uvlm: LinearUVLM,
+    deflections: dict[str, float] | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Z = T_s Phi (3P, n) from ``grid_velocities`` of every column of Phi, and Phi^T T_f
     (n, 3P) from ``transfer_loads`` applied to unit lattice forces."""
-    maps = aircraft_maps(aircraft)
+    maps = aircraft_maps(aircraft, deflections)
     Z = np.concatenate(
         [
             np.stack([grid_velocities(m, state, Phi[:, j]).ravel() for j in range(Phi.shape[1])], 1)
@@ -70,6 +74,46 @@ def coupling_matrices(
     T_f = np.concatenate(cols, axis=1)
     assert Z.shape[0] == 3 * uvlm.n_points
     return Z, Phi.T @ T_f
+
+
+def transfer_stiffness(
+    aircraft: Aircraft,
+    state: BeamState,
+    node_forces: NDArray,
+    deflections: dict[str, float] | None = None,
+) -> sp.csr_matrix:
+    """d(T_f f_0)/d eta (6N, 6N) at fixed lattice forces f_0 (3P,): the moment arms of Eq. (2)
+    of coupling/mapping.py turn with the sections, d((R o) x f) = [f x][(R o) x] dtheta."""
+    rows, cols, vals = [], [], []
+    start = 0
+    for m in aircraft_maps(aircraft, deflections):
+        npts = m.shape[0] * m.shape[1]
+        f = np.asarray(node_forces[3 * start : 3 * (start + npts)]).reshape(*m.shape, 3)
+        start += npts
+        ra = np.einsum("jab,ijb->ija", state.R[m.node_a], m.offset_a)
+        rb = np.einsum("jab,ijb->ija", state.R[m.node_b], m.offset_b)
+        w = m.weight[None, :, None, None]
+        for node, wt, arm in ((m.node_a, 1 - w, ra), (m.node_b, w, rb)):
+            blk = wt * np.einsum("...ij,...jk->...ik", _skew3(f), _skew3(arm))  # (M+1, N+1, 3, 3)
+            nd = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
+            r = 6 * nd[:, None, None] + 3 + np.arange(3)[None, :, None]
+            c = 6 * nd[:, None, None] + 3 + np.arange(3)[None, None, :]
+            rows.append(np.broadcast_to(r, (len(nd), 3, 3)).ravel())
+            cols.append(np.broadcast_to(c, (len(nd), 3, 3)).ravel())
+            vals.append(blk.reshape(-1, 3, 3).ravel())
+    n = aircraft.structure.n_dof
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+
+
+def _skew3(v: NDArray) -> NDArray:
+    """[v x] for an array of vectors (..., 3) -> (..., 3, 3)."""
+    S = np.zeros((*v.shape, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
 
 
 @dataclass
@@ -94,6 +138,13 @@ class CoupledModel:
     Lc: NDArray
     assign: sp.csr_matrix
     pre: dict
+    K_load: NDArray | None = None
+    C_load: NDArray | None = None
+
+    def __post_init__(self):
+        n = self.beam.n
+        self.K_load = np.zeros((n, n)) if self.K_load is None else self.K_load
+        self.C_load = np.zeros((n, n)) if self.C_load is None else self.C_load
 
     @property
     def ds(self) -> float:
@@ -146,7 +197,7 @@ class CoupledModel:
         PX = pr["PX1"] - rt * pr["PX2"]
         LX = pr["LaX1"] - rt * pr["LaX2"] + g * (pr["LcX1"] - rt * pr["LcX2"])
         Mz = np.linalg.solve(np.eye(len(PY)) + PY, PX)
-        return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz))
+        return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz)) + self.K_load + rt * self.C_load
 
     def structural_operator(self, z: complex, V: float) -> NDArray:
         """S(z) = M (V/ds)^2 / s + C (V/ds) p / s + K, the Newmark dynamic stiffness."""
@@ -213,13 +264,15 @@ class CoupledModel:
         # Q' = rho V (La Gamma' + Lw Gamma*') + rho Lc Gamma_dot'
         LA = rho * V * self.La + rho * c1 * self.Lc
         Qx = LA @ Eg + rho * V * self.Lw @ Ew + rho * self.Lc @ Dx
-        Qs = LA @ Es
+        direct = np.hstack([rho * V * V * self.K_load, rho * V * self.C_load])  # loaded reference
+        Qs = LA @ Es + direct
         Qu = LA @ Eu
         # Q at step k from the current states
         Qcur = np.zeros((n, N))
         Qcur[:, iG] = rho * V * self.La
         Qcur[:, iW] = rho * V * self.Lw
         Qcur[:, iD] = rho * self.Lc
+        Qcur[:, iS] = direct
         N0, Na, Nb, Minv = newmark_matrices(b, dt, self.alpha)
         KC = np.hstack([b.K, b.C])
         Sel = np.zeros((2 * n, N))
@@ -280,17 +333,29 @@ def coupled_model(
     gamma_dot_order: int = 2,
     state: BeamState | None = None,
     core_radius: float = 1e-6,
+    V_dir_A: ArrayLike = (1.0, 0.0, 0.0),
+    deflections: dict[str, float] | None = None,
+    reference_loading: bool | None = None,
+    load_stiffness: sp.spmatrix | NDArray | None = None,
 ) -> CoupledModel:
-    """Build the speed-independent coupled model of a clamped aircraft about ``state`` (default
-    the undeformed reference, flow along +x of frame A, zero incidence)."""
+    """Build the speed-independent coupled model about ``state`` (default the undeformed
+    reference) in the stream along ``V_dir_A`` (default +x of frame A: zero incidence), with the
+    control surfaces at ``deflections`` (rad).
+
+    A lifting reference adds the reference-loading terms (linear/loading.py) and the turning of
+    the load-transfer arms (``transfer_stiffness``), all per unit rho V^2 as the rest of H(z);
+    ``load_stiffness`` (6N, 6N) d F / d eta of other loads at the reference (e.g. a follower
+    thrust), subtracted from the structural stiffness. At a fixed reference shape one model
+    serves every speed; a reference that changes with speed (a trimmed or statically deformed
+    aircraft) needs one model per speed."""
     state = reference_state(aircraft.structure) if state is None else state
-    beam = linear_beam(aircraft.structure, state, n_modes)
-    grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R)
+    beam = linear_beam(aircraft.structure, state, n_modes, load_stiffness)
+    grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R, deflections=deflections)
     uv = linear_uvlm(
-        grids, (1.0, 0.0, 0.0), wake_chords, core_radius=core_radius,
-        gamma_dot_order=gamma_dot_order,
+        grids, V_dir_A, wake_chords, core_radius=core_radius, gamma_dot_order=gamma_dot_order,
+        reference_loading=reference_loading,
     )  # fmt: skip
-    Z, TfPhi = coupling_matrices(aircraft, state, beam.Phi, uv)
+    Z, TfPhi = coupling_matrices(aircraft, state, beam.Phi, uv, deflections)
     X1 = scipy.linalg.lu_solve(uv.lu, uv.B_disp @ Z)
     X2 = scipy.linalg.lu_solve(uv.lu, uv.B_vel @ Z)
     G = scipy.linalg.lu_solve(uv.lu, uv.A_wake)
@@ -313,4 +378,11 @@ def coupled_model(
         "LcX1": Lc @ X1,
         "LcX2": Lc @ X2,
     }
-    return CoupledModel(uv, beam, Z, TfPhi, float(alpha), X1, X2, G, La, Lw, Lc, assign, pre)
+    K_load = C_load = None
+    if uv.loaded:
+        Kt = transfer_stiffness(aircraft, state, uv.f0, deflections)
+        K_load = TfPhi @ (uv.F_disp @ Z) + beam.Phi.T @ (Kt @ beam.Phi)
+        C_load = TfPhi @ (uv.F_vel @ Z)
+    return CoupledModel(
+        uv, beam, Z, TfPhi, float(alpha), X1, X2, G, La, Lw, Lc, assign, pre, K_load, C_load
+    )

@@ -25,6 +25,7 @@ from flexwing.structure.assembly import (
     BeamState,
     free_dofs,
     mass_matrix,
+    nodal_loads,
     reference_state,
     tangent_stiffness,
 )
@@ -73,18 +74,30 @@ class LinearBeam:
 
 
 def linear_beam(
-    structure: Structure, state: BeamState | None = None, n_modes: int | None = 20
+    structure: Structure,
+    state: BeamState | None = None,
+    n_modes: int | None = 20,
+    load_stiffness=None,
 ) -> LinearBeam:
     """M, C, K at ``state`` (a structure at rest: C = 0, no gyroscopic terms), projected on
-    ``n_modes`` vibration modes, or on all free DOFs (``n_modes=None``)."""
+    ``n_modes`` vibration modes, or on all free DOFs (``n_modes=None``).
+
+    ``load_stiffness`` (6N, 6N): d F / d eta of external loads not modelled elsewhere (a follower
+    thrust), subtracted from K. About a deformed state the modal stiffness is the full Galerkin
+    projection Phi^T K_T Phi: the exact rigid modes of a prestressed free structure are not
+    orthogonal to it."""
     state = reference_state(structure) if state is None else state
+    deformed = bool(np.any(state.psi)) or not np.allclose(state.pos_A, structure.node_pos_A)
     if n_modes is not None:
         res = modal_analysis(structure, state, n_modes)
         n = res.shapes.shape[1]
+        K = np.diag(res.omega**2)
+        if deformed or load_stiffness is not None:
+            K = _projected_stiffness(structure, state, res.shapes, load_stiffness)
         return LinearBeam(
             M=np.eye(n),
             C=np.zeros((n, n)),
-            K=np.diag(res.omega**2),
+            K=K,
             Phi=res.shapes,
             names=[f"mode{j + 1}" for j in range(n)],
             frequencies_hz=res.frequencies_hz,
@@ -93,18 +106,33 @@ def linear_beam(
         )
     dofs = free_dofs(structure)
     M = mass_matrix(structure, state)[dofs][:, dofs].toarray()
-    K = tangent_stiffness(structure, state)[dofs][:, dofs].toarray()
+    K = _tangent(structure, state, load_stiffness)[dofs][:, dofs].toarray()
     Phi = np.zeros((structure.n_dof, len(dofs)))
     Phi[dofs, np.arange(len(dofs))] = 1.0
     comp = ("ux", "uy", "uz", "thx", "thy", "thz")
     return LinearBeam(
         M=M,
         C=np.zeros_like(M),
-        K=0.5 * (K + K.T),
+        K=K,
         Phi=Phi,
         names=[f"n{d // 6}_{comp[d % 6]}" for d in dofs],
         modal=False,
     )
+
+
+def _tangent(structure: Structure, state: BeamState, load_stiffness=None):
+    """(K_T - dF/deta of the case's own loads, symmetrised as modal_analysis does) minus
+    ``load_stiffness`` (kept as given: a follower load's stiffness is not symmetric)."""
+    K = tangent_stiffness(structure, state)
+    if structure.loads:
+        K = K - nodal_loads(structure, state)[1]
+    K = 0.5 * (K + K.T)
+    return K if load_stiffness is None else K - load_stiffness
+
+
+def _projected_stiffness(structure, state, Phi: NDArray, load_stiffness=None) -> NDArray:
+    """Phi^T K Phi (Galerkin projection of ``_tangent``)."""
+    return np.asarray(Phi.T @ (_tangent(structure, state, load_stiffness) @ Phi))
 
 
 def newmark_matrices(beam: LinearBeam, dt: float, alpha: float = 0.01):
