@@ -255,3 +255,30 @@ def test_uniform_frame_translation_is_galilean(clamped_reference):
     r = bf.simulate_prescribed_frame(s, 4.0, 0.05, cruise, load_history=hat)
     assert np.abs(r.displacements_A["tip"] - ref.displacements["tip"]).max() < 1e-9
     assert np.allclose(r.frame_pos_G, r.time_s[:, None] * v, atol=1e-10)
+
+
+def test_prescribed_rotation_replays_free_flight(rng):
+    """(d) Prescribed frame rotation: a free flight with A attached to node 0 (spinning at
+    2 rad/s and vibrating) records beta(t); the same beam clamped at node 0 in a frame that
+    follows that beta(t) (large rotation, Coriolis and centripetal terms all active) repeats the
+    relative motion, the attitude and the positions in G to 1e-9."""
+    s_free, s_clamped = offset_structure(), offset_structure(clamped=[0])
+    y0 = spin_about_z(s_free) + 0.2 * rng.normal(size=s_free.n_dof)
+    y0[3:6] += [0.3, 0.5, 0.0]
+    init = bf.initial_from_inertial(s_free, y0, reference_node=0)
+    dt, n = 0.01, 50
+    free = bf.simulate_free_flight(s_free, n * dt, dt, init, reference_node=0)
+
+    def replay(t):
+        k = int(round(t / dt))
+        assert abs(t - k * dt) < 1e-12, "replay on the recorded steps only (no step halving)"
+        return free.beta[k], free.beta_dot[k]
+
+    r = bf.simulate_prescribed_frame(s_clamped, n * dt, dt, replay, initial=init)
+    turned = np.linalg.norm(free.beta[:, 3:], axis=1).mean() * n * dt
+    tip = np.abs(free.displacements_A["tip"]).max()
+    print(f"frame turned {turned:.2f} rad; tip deflection {tip:.3f} m")
+    assert turned > 1.0
+    assert np.abs(r.displacements_A["tip"] - free.displacements_A["tip"]).max() < 1e-9
+    assert np.abs(r.positions_G["tip"] - free.positions_G["tip"]).max() < 1e-9
+    assert np.abs(r.chi - free.chi).max() < 1e-12

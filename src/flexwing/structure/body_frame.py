@@ -112,6 +112,7 @@ class BodyFrameResult:
 
     time_s: NDArray[np.float64]  # (T,)
     beta: NDArray[np.float64]  # (T, 6) (v_A, omega_A) in A
+    beta_dot: NDArray[np.float64]  # (T, 6) their rates (Newmark, or prescribed)
     chi: NDArray[np.float64]  # (T, 4) attitude quaternion of C_GA
     frame_pos_G: NDArray[np.float64]  # (T, 3) origin of A in G
     displacements_A: dict[str, NDArray[np.float64]]  # monitor -> (T, 3) relative to A
@@ -640,11 +641,11 @@ def _run(
         )
     a_rel, beta_dot = initial_accelerations(prob, grav, state, 0.0, prescribed)
     n_steps = int(round(t_end / dt))
-    hist: dict[str, list] = {k: [] for k in ("t", "beta", "chi", "X", "T", "U", "P", "H")}
+    hist: dict[str, list] = {k: [] for k in ("t", "beta", "bd", "chi", "X", "T", "U", "P", "H")}
     disp: dict[str, list] = {m: [] for m in mons}
     pos: dict[str, list] = {m: [] for m in mons}
 
-    def record(t: float, st: BodyFrameState) -> None:
+    def record(t: float, st: BodyFrameState, bd: NDArray) -> None:
         Phi = rigid_body_modes(structure, st.eta)
         y = absolute_velocity(Phi, st.eta_dot, st.beta)
         P, H = inertial_momenta(prob.bodies, st, Phi)
@@ -653,6 +654,7 @@ def _run(
             (
                 t,
                 st.beta.copy(),
+                np.array(bd, float),
                 st.chi.copy(),
                 st.pos_G.copy(),
                 kinetic_energy(prob.bodies, st.eta.R, y),
@@ -669,7 +671,7 @@ def _run(
             disp[m].append(u[node].copy())
             pos[m].append(xg[node].copy())
 
-    record(0.0, state)
+    record(0.0, state, beta_dot)
     iterations: list[int] = []
     residuals: list[list[float]] = []
     wall0 = time.perf_counter()
@@ -689,12 +691,13 @@ def _run(
             ) from None
         iterations.append(its)
         residuals.append(h)
-        record(t1, state)
+        record(t1, state, beta_dot)
     wall = time.perf_counter() - wall0
     arr = {k: np.asarray(v) for k, v in hist.items()}
     return BodyFrameResult(
         time_s=arr["t"],
         beta=arr["beta"],
+        beta_dot=arr["bd"],
         chi=arr["chi"],
         frame_pos_G=arr["X"],
         displacements_A={m: np.asarray(v) for m, v in disp.items()},
