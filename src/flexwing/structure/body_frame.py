@@ -166,12 +166,14 @@ def gravity_field(g_A: NDArray, n_nodes: int) -> NDArray:
     return out.ravel()
 
 
-def tangent_mass_matrix(structure: Structure, bodies: InertiaBodies, eta: BeamState) -> NDArray:
-    """M(eta) of Eq. (1) (6N + 6, 6N + 6): [[M, M Phi], [Phi^T M, Phi^T M Phi]]."""
+def tangent_mass_matrix(
+    structure: Structure, bodies: InertiaBodies, eta: BeamState
+) -> sp.csr_matrix:
+    """M(eta) of Eq. (1) (6N + 6, 6N + 6), sparse: [[M, M Phi], [Phi^T M, Phi^T M Phi]]."""
     M = inertia_mass(bodies, eta.R)
     Phi = rigid_body_modes(structure, eta)
     MPhi = M @ Phi
-    return np.block([[M.toarray(), MPhi], [MPhi.T, Phi.T @ MPhi]])
+    return sp.bmat([[M, sp.csr_matrix(MPhi)], [sp.csr_matrix(MPhi.T), Phi.T @ MPhi]]).tocsr()
 
 
 def gyroscopic_forces(
@@ -517,10 +519,10 @@ def initial_accelerations(
     if prescribed is not None:
         bd = np.asarray(prescribed(t)[1], float)
         rhs_f = rhs[free] - Mt[free][:, n:] @ bd
-        a[free] = np.linalg.solve(Mt[np.ix_(free, free)], rhs_f)
+        a[free] = newton_step_solve(Mt[free][:, free], -rhs_f)
         return a, bd
     unk = np.concatenate([free, n + np.arange(6)])
-    z = np.linalg.solve(Mt[np.ix_(unk, unk)], rhs[unk])
+    z = newton_step_solve(Mt[unk][:, unk], -rhs[unk])
     a[free] = z[: len(free)]
     return a, z[len(free) :]
 
