@@ -13,6 +13,19 @@ solved by Newton's method with a finite-difference Jacobian (each equilibrium by
 fixed point, or by Newton's method on the structure when that fails). Level flight: the free
 stream in A is V (cos alpha, 0, sin alpha) and gravity g (sin alpha, 0, -cos alpha) (pitch
 attitude equal to the angle of attack). Thrust acts along -x_A (forward) at the reference node.
+
+Over a range of speeds, ``trim_sweep`` solves the same equations by continuation: one Newton
+iteration on all unknowns at once, z = (q, alpha, delta, T) with q the free structural DOFs,
+
+    R(z) = Q_stif(q) - F_aero(q; alpha, delta) - F_g(alpha) - F_T(T) = 0                (2)
+
+on the free DOFs and on the held node's (x, z, M_y) rows (those are Eq. (1) times W, W, W c),
+with the tangent [K_s(q) - q_inf K_a1, dR/dalpha, dR/ddelta, dR/dT]: K_a1 the aerodynamic
+stiffness at 1 Pa computed once (finite differences, coupling.static.aero_tangent) and reused at
+every speed, the alpha and delta columns by one-sided differences, dR/dT exact. Each speed
+starts from the previous one's converged alpha, delta, T and deformed state, so a few
+iterations of a few VLM solves each replace the dozen complete equilibria of ``trim``; a speed
+where this fails falls back to ``trim`` started at the previous angle of attack.
 """
 
 from __future__ import annotations
@@ -22,12 +35,31 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 from numpy.typing import NDArray
 
 from flexwing.analysis.mass import mass_properties
-from flexwing.coupling.static import StaticAeroelasticResult, static_aeroelastic
+from flexwing.coupling.mapping import aircraft_maps
+from flexwing.coupling.static import (
+    Flow,
+    StaticAeroelasticResult,
+    _floor,
+    _result,
+    aero_loads,
+    aero_tangent,
+    gravity_loads,
+    static_aeroelastic,
+)
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Aircraft
+from flexwing.structure.assembly import (
+    BeamState,
+    free_dofs,
+    internal_forces,
+    nodal_loads,
+    reference_state,
+    tangent_stiffness,
+)
 
 G = 9.81  # m/s2
 
@@ -85,6 +117,27 @@ def _held_at(aircraft: Aircraft, node: int) -> Aircraft:
     return dataclasses.replace(aircraft, structure=structure)
 
 
+def _elevons(aircraft: Aircraft, elevons: Sequence[str] | None) -> tuple[str, ...]:
+    """Check that the aircraft is free and the elevons exist; default: the outboard surfaces."""
+    if not aircraft.structure.is_free:
+        raise CaseError(
+            "structure.clamped_nodes",
+            aircraft.structure.clamped_nodes,
+            "a free-flying aircraft (no clamped node) to trim",
+        )
+    elevons = tuple(default_elevons(aircraft) if elevons is None else elevons)
+    known = {cs.name for s in aircraft.surfaces for cs in s.control_surfaces}
+    unknown = [e for e in elevons if e not in known]
+    if not elevons or unknown:
+        raise CaseError("elevons", unknown or [], f"control surfaces among {sorted(known)}")
+    return elevons
+
+
+def _check_speed(speed: float, rho: float) -> None:
+    if speed <= 0 or rho <= 0:
+        raise CaseError("speed, rho", (speed, rho), "a positive speed (m/s) and density")
+
+
 def trim(
     aircraft: Aircraft,
     speed: float,
@@ -103,19 +156,8 @@ def trim(
     ConvergenceError naming the limit when the trim lies outside the control or incidence
     limits, or when Newton's method does not converge (with the residual history).
     """
-    if not aircraft.structure.is_free:
-        raise CaseError(
-            "structure.clamped_nodes",
-            aircraft.structure.clamped_nodes,
-            "a free-flying aircraft (no clamped node) to trim",
-        )
-    if speed <= 0 or rho <= 0:
-        raise CaseError("speed, rho", (speed, rho), "a positive speed (m/s) and density")
-    elevons = tuple(default_elevons(aircraft) if elevons is None else elevons)
-    known = {cs.name for s in aircraft.surfaces for cs in s.control_surfaces}
-    unknown = [e for e in elevons if e not in known]
-    if not elevons or unknown:
-        raise CaseError("elevons", unknown or [], f"control surfaces among {sorted(known)}")
+    elevons = _elevons(aircraft, elevons)
+    _check_speed(speed, rho)
     held = _held_at(aircraft, reference_node)
     W = mass_properties(aircraft).mass_kg * G
     chord = float(np.asarray(aircraft.surfaces[0].chord)[0])
@@ -198,3 +240,192 @@ def _check_limits(x, elevon_limits_deg, alpha_limits_deg, speed, history) -> Non
                 f"(Newton asked for {what} {value:.2f} deg at alpha {a:.2f} deg)",
                 [float(np.abs(h[3:]).max()) for h in history],
             )
+
+
+# ---------------------------------------------------------------------------------------------
+# trim over a range of speeds: continuation and one Newton iteration on all unknowns, Eq. (2)
+
+TRIM_ROWS = np.array([0, 2, 4])  # x force, z force, pitching moment of the held node
+FD_STEP = np.array([1e-6, 1e-6])  # alpha, delta (rad): one-sided differences of R
+SWEEP_ITERATIONS = 25
+
+
+@dataclass
+class _Problem:
+    """The aircraft held at the reference node and the loads of Eq. (2) apart from the VLM."""
+
+    held: Aircraft
+    elevons: tuple[str, ...]
+    node: int
+    W: float
+    chord: float
+    free: NDArray
+    f_case: NDArray  # the case's own nodal loads, dead
+    f_g: NDArray  # (2, 6N): gravity loads per unit acceleration along x_A and z_A
+
+    @property
+    def rows(self) -> NDArray:
+        """Equations of Eq. (2): the free DOFs, then the held node's x, z and M_y rows."""
+        return np.concatenate([self.free, 6 * self.node + TRIM_ROWS])
+
+    def flow(self, speed: float, rho: float, x: NDArray) -> Flow:
+        defl = tuple(sorted((e, float(x[1])) for e in self.elevons))
+        return Flow(float(speed), float(x[0]), float(rho), defl)
+
+    def dead(self, x: NDArray) -> NDArray:
+        """Case loads, weight at pitch attitude alpha and thrust T along -x_A (6N,)."""
+        f = self.f_case + G * (np.sin(x[0]) * self.f_g[0] - np.cos(x[0]) * self.f_g[1])
+        f[6 * self.node] -= x[2]
+        return f
+
+    def residual(self, state: BeamState, flow: Flow, x: NDArray, maps=None):
+        """R of Eq. (2) (6N,), the aerodynamic loads and the VLM result at (state, x)."""
+        maps = aircraft_maps(self.held, flow.deflection_map) if maps is None else maps
+        g, aero = aero_loads(self.held, maps, state, flow)
+        return internal_forces(self.held.structure, state) - g - self.dead(x), g, aero
+
+    def trim_residual(self, R: NDArray) -> NDArray:
+        """Eq. (1) from R: the reaction at the held node over W, W and W c."""
+        return -R[6 * self.node + TRIM_ROWS] / np.array([self.W, self.W, self.W * self.chord])
+
+
+def _problem(aircraft: Aircraft, elevons: Sequence[str] | None, node: int) -> _Problem:
+    held = _held_at(aircraft, node)
+    s = held.structure
+    ref = reference_state(s)
+    return _Problem(
+        held=held,
+        elevons=_elevons(aircraft, elevons),
+        node=int(node),
+        W=mass_properties(aircraft).mass_kg * G,
+        chord=float(np.asarray(aircraft.surfaces[0].chord)[0]),
+        free=free_dofs(s),
+        f_case=nodal_loads(s, ref)[0],
+        f_g=np.array([gravity_loads(s, e) for e in ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))]),
+    )
+
+
+def _control_columns(p: _Problem, state, flow, x, R) -> NDArray:
+    """dR/dalpha, dR/ddelta and dR/dT on the rows of Eq. (2) (n_rows, 3): one-sided
+    differences for alpha (same lattice maps) and delta, exact for the thrust."""
+    rows = p.rows
+    cols = np.zeros((len(rows), 3))
+    maps = aircraft_maps(p.held, flow.deflection_map)
+    for j in range(2):
+        xj = x.copy()
+        xj[j] += FD_STEP[j]
+        fj = p.flow(flow.speed, flow.rho, xj)
+        Rj = p.residual(state, fj, xj, maps if j == 0 else None)[0]
+        cols[:, j] = (Rj - R)[rows] / FD_STEP[j]
+    cols[len(p.free), 2] = 1.0  # R_x of the held node = ... + T
+    return cols
+
+
+def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual):
+    """Newton's method on Eq. (2) from (state, x), the control columns of the tangent from the
+    first iteration: (state, x, R, g, aero, iterations, history)."""
+    history: list[list[float]] = []
+    max_disp = 0.5 * float(p.held.structure.element_length.sum())
+    n, rows, cols = len(p.free), p.rows, None
+    for it in range(1, SWEEP_ITERATIONS + 1):
+        flow = p.flow(speed, rho, x)
+        R, g, aero = p.residual(state, flow, x)
+        r = p.trim_residual(R)
+        res = float(np.linalg.norm(R[p.free]))
+        history.append([float(np.degrees(x[0])), float(np.degrees(x[1])), float(x[2]), *r])
+        if not np.all(np.isfinite(R)):
+            break
+        scale = max(float(np.linalg.norm(g[p.free])), 1.0)
+        if np.all(np.abs(r) < tol) and res <= max(
+            tol_residual * scale, _floor(p.held.structure, state)
+        ):
+            return state, x, R, g, aero, it, history
+        cols = _control_columns(p, state, flow, x, R) if cols is None else cols
+        Ks = tangent_stiffness(p.held.structure, state)[rows][:, p.free].toarray()
+        J = np.concatenate([Ks - flow.q * K_a1[rows], cols], axis=1)
+        dz = scipy.linalg.lu_solve(scipy.linalg.lu_factor(J), -R[rows])
+        dq = np.zeros(p.held.structure.n_dof)
+        dq[p.free] = dz[:n]
+        state, x = state.updated(dq), x + dz[n:]
+        if float(np.abs(state.displacement(p.held.structure)).max()) > max_disp:
+            break
+    raise ConvergenceError(
+        f"trim continuation at {speed:g} m/s did not converge",
+        [max(map(abs, h[3:])) for h in history],
+    )
+
+
+def trim_sweep(
+    aircraft: Aircraft,
+    speeds: Sequence[float] | NDArray,
+    rho: float = 1.225,
+    elevons: Sequence[str] | None = None,
+    reference_node: int = 0,
+    alpha0_deg: float = 3.0,
+    tol: float = 1e-6,
+    tol_residual: float = 1e-7,
+) -> list[TrimResult]:
+    """Trim at every speed of ``speeds`` (m/s, in the order given) by continuation, Eq. (2).
+
+    The same trim as ``trim`` at each speed (Eq. (1) below ``tol``, the structural residual
+    below ``tol_residual`` of the aerodynamic load), reached from the previous speed's
+    alpha, delta, thrust and deformed state. A speed where Newton's method on Eq. (2) fails is
+    trimmed by ``trim`` (which raises ConvergenceError when no trim exists there).
+    """
+    from flexwing.analysis.stability import blas_threads  # small dense solves: one thread
+
+    with blas_threads(1):
+        return _sweep(_problem(aircraft, elevons, reference_node), aircraft, speeds, rho,
+                      alpha0_deg, tol, tol_residual)  # fmt: skip
+
+
+def _sweep(p: _Problem, aircraft, speeds, rho, alpha0_deg, tol, tol_residual) -> list[TrimResult]:
+    """The continuation of ``trim_sweep``."""
+    reference_node = p.node
+    speeds = [float(v) for v in np.atleast_1d(speeds)]
+    for v in speeds:
+        _check_speed(v, rho)
+    state = reference_state(p.held.structure)
+    x = np.array([np.radians(alpha0_deg), 0.0, 0.0])
+    flow0 = p.flow(speeds[0], rho, x)
+    K_a1 = aero_tangent(p.held, state, flow0) / flow0.q
+    out = []
+    for V in speeds:
+        try:
+            state, x, R, g, aero, it, hist = _newton_trim(
+                p, V, rho, state, x, K_a1, tol, tol_residual
+            )
+        except ConvergenceError:
+            r = trim(aircraft, V, rho, p.elevons, reference_node, float(np.degrees(x[0])), tol=tol)
+            state, x = r.equilibrium.state, np.radians([r.alpha_deg, r.elevon_deg, 0.0])
+            x[2] = r.thrust_N
+            out.append(r)
+            continue
+        out.append(_sweep_result(p, V, rho, state, x, R, g, aero, it, hist))
+    return out
+
+
+def _sweep_result(p: _Problem, V, rho, state, x, R, g, aero, it, history) -> TrimResult:
+    """The TrimResult of a converged continuation step (the equilibrium as coupling.static
+    reports it, with the rigid-lattice CL at the trimmed flow)."""
+    flow = p.flow(V, rho, x)
+    maps = aircraft_maps(p.held, flow.deflection_map)
+    rigid = aero_loads(p.held, maps, reference_state(p.held.structure), flow)[1]
+    eq = _result(
+        p.held, state, flow, g, p.dead(x), aero, rigid.CL, method="trim-continuation",
+        iterations=it, message=f"trimmed with the structure in {it} Newton iterations",
+    )  # fmt: skip
+    return TrimResult(
+        speed_ms=V,
+        rho=float(rho),
+        alpha_deg=float(np.degrees(x[0])),
+        elevon_deg=float(np.degrees(x[1])),
+        thrust_N=float(x[2]),
+        weight_N=float(p.W),
+        residual=p.trim_residual(R),
+        elevons=p.elevons,
+        iterations=it,
+        converged=True,
+        equilibrium=eq,
+        history=history,
+    )
