@@ -282,3 +282,36 @@ def test_prescribed_rotation_replays_free_flight(rng):
     assert np.abs(r.displacements_A["tip"] - free.displacements_A["tip"]).max() < 1e-9
     assert np.abs(r.positions_G["tip"] - free.positions_G["tip"]).max() < 1e-9
     assert np.abs(r.chi - free.chi).max() < 1e-12
+
+
+def test_free_fall_under_gravity(rng):
+    """Gravity (equivalence principle): a spinning, vibrating free body falls with P_G gaining
+    m g t exactly (momentum-form rigid rows, to 1e-12 relative) and a relative motion that
+    approaches the one without gravity at second order in dt (the A-frame components of v_A
+    rotate, which the Newmark relation for beta_dot integrates to O(dt^2)): difference falling
+    by more than 3x when dt is halved, below 1 % of the tip motion at dt = 0.005 over 0.1 s.
+    Centred sections and a lumped mass with offset: this inertia model is then exactly
+    invariant under a uniform velocity boost (with offset sections it is not, see
+    docs/body-frame.md)."""
+    S = sectional_stiffness(1e3, 1e3, 1e3, 10.0, 10.0, 10.0)
+    M = sectional_mass(2.0, inertia_cg_B=(0.3, 0.1, 0.2))
+    b = beam_from_table("b", (0, 0, 0), (1, 0.2, 0.1), 4, S, M, e2_hint_A=(0, 1, 0))
+    lm = LumpedMass(2, 1.5, np.array([0.1, 0.2, 0.0]), np.diag([0.1, 0.2, 0.3]))
+    s = build_structure([b], lumped_masses=[lm])
+    y0 = spin_about_z(s) + 0.2 * rng.normal(size=s.n_dof)
+    init = bf.initial_from_inertial(s, y0, reference_node=0)
+    g = np.array([0.0, 0.0, -9.81])
+    mass = bf.tangent_mass_matrix(s, inertia_bodies(s), init.eta).toarray()[-6, -6]
+    diff = []
+    for dt in (0.01, 0.005):
+        n = int(round(0.1 / dt))
+        r0 = bf.simulate_free_flight(s, n * dt, dt, init, reference_node=0)
+        rg = bf.simulate_free_flight(s, n * dt, dt, init, reference_node=0, gravity=g)
+        t = r0.time_s[:, None]
+        dP = rg.linear_momentum - r0.linear_momentum - mass * g * t
+        assert np.abs(dP).max() < 1e-12 * mass * 9.81 * n * dt
+        tip = np.abs(r0.displacements_A["tip"]).max()
+        diff.append(np.abs(rg.displacements_A["tip"] - r0.displacements_A["tip"]).max() / tip)
+    print(f"relative-motion change under gravity / tip motion: {diff}")
+    assert diff[0] / diff[1] > 3.0
+    assert diff[1] < 0.01
