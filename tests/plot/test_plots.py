@@ -89,6 +89,7 @@ def _fake_flutter(shift: float, onset: float | None) -> dict:
     return {
         "root_locus": {"speeds_ms": V.tolist(), "real": re, "imag": im},
         "flutter_speed_ms": onset,
+        "flutter_frequency_hz": None if onset is None else 3.2,
         "instabilities": ins,
     }
 
@@ -106,6 +107,7 @@ def test_root_locus_overlay_of_synthetic_cases(tmp_path):
     ax = fig.axes[0]
     assert [t.get_text().split(":")[0] for t in ax.get_legend().get_texts()] == ["a", "b", "c"]
     assert ax.get_ylim() == (0.0, 12.0)
+    assert sorted(t.get_text() for t in ax.texts) == ["40 m/s", "50 m/s"]  # the onsets marked
     with pytest.raises(ValueError):
         plot_root_locus_overlay([])
 

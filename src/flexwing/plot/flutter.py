@@ -101,7 +101,7 @@ def _overlay_case(ax, k: int, name: str, out: dict, vlim: tuple[float, float]) -
     tag = f"{name}: onset {vf:.1f} m/s" if vf is not None else f"{name}: no onset"
     ax.scatter([], [], color=cmap(0.8), marker=marker, s=25, label=tag)
     for ins in out.get("instabilities", []):
-        first = vf is not None and ins["speed_ms"] == vf
+        first = (ins["speed_ms"], ins["frequency_hz"]) == (vf, out.get("flutter_frequency_hz"))
         ax.scatter(
             [0.0], [ins["frequency_hz"]], s=110 if first else 45, marker="*" if first else marker,
             facecolor=cmap(0.9) if first else "none", edgecolor=cmap(1.0), lw=1.2, zorder=4,
