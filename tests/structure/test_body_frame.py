@@ -20,10 +20,10 @@ from flexwing.model import (
     sectional_stiffness,
 )
 from flexwing.structure import body_frame as bf
-from flexwing.structure.assembly import BeamState, internal_forces
+from flexwing.structure.assembly import BeamState, internal_forces, reference_state
 from flexwing.structure.dynamic import simulate_structure
 from flexwing.structure.inertia import inertia_bodies, inertia_forces
-from flexwing.structure.modal import rigid_body_modes
+from flexwing.structure.modal import modal_analysis, rigid_body_modes
 from flexwing.structure.rotations import crv_to_rot, quat_from_crv
 
 
@@ -315,3 +315,35 @@ def test_free_fall_under_gravity(rng):
     print(f"relative-motion change under gravity / tip motion: {diff}")
     assert diff[0] / diff[1] > 3.0
     assert diff[1] < 0.01
+
+
+def test_rotating_cantilever_flap_frequency_southwell():
+    """Prescribed frame rotation, physics check: a uniform cantilever (10 elements) clamped at
+    the hub of a frame spinning at Omega = omega_0 about z (its first flapwise frequency, the
+    flap motion along z) oscillates at omega^2 = omega_0^2 + K Omega^2 with Southwell's
+    coefficient K = 1.193 for the first flap mode of a uniform cantilever with no hub offset
+    (centrifugal stiffening from the omega x (omega x x) terms and the geometric stiffness).
+    Zero crossings over 3 periods at dt = T/40: measured 0.55 % low, of which the trapezoidal
+    period error (omega dt)^2 / 12 is 0.21 %; tolerance 1 %."""
+    S = sectional_stiffness(1e5, 1e5, 1e5, 1e3, 1e3, 2e3)
+    M = sectional_mass(1.0, inertia_cg_B=(1e-4, 5e-5, 5e-5))
+    b = beam_from_table("b", (0, 0, 0), (10, 0, 0), 10, S, M, e2_hint_A=(0, 1, 0))
+    s = build_structure([b], clamped_nodes=[0])
+    modes = modal_analysis(s, n_modes=2)
+    assert "flapwise" in modes.descriptions[0]
+    w0 = 2 * np.pi * modes.frequencies_hz[0]
+    shape = modes.shapes[:, 0] / np.abs(modes.shapes[2::6, 0]).max() * 1e-3
+    eta0 = reference_state(s).updated(shape)
+    spin = np.array([0, 0, 0, 0, 0, w0])
+    init = bf.BodyFrameState(eta0, np.zeros(s.n_dof), spin, np.array([1.0, 0, 0, 0]))
+    w_expected = np.sqrt(w0**2 + 1.193 * w0**2)
+    period = 2 * np.pi / w_expected
+    r = bf.simulate_prescribed_frame(
+        s, 3 * period, period / 40, lambda t: (spin, np.zeros(6)), initial=init
+    )
+    z, t = r.displacements_A["tip"][:, 2], r.time_s
+    k = np.nonzero(np.sign(z[:-1]) * np.sign(z[1:]) < 0)[0]
+    crossings = t[k] - z[k] * (t[k + 1] - t[k]) / (z[k + 1] - z[k])
+    f_sim = 0.5 / np.mean(np.diff(crossings))
+    print(f"rotating flap: {f_sim:.5f} Hz, Southwell {w_expected / 2 / np.pi:.5f} Hz")
+    assert f_sim == pytest.approx(w_expected / (2 * np.pi), rel=0.01)
