@@ -4,9 +4,9 @@ the steady generalised aerodynamic stiffness H(1).
 References: central differences of ``transfer_loads`` (coupling/mapping.py) at fixed lattice
 forces; central differences of the nonlinear steady VLM loads on the beam (coupling/static.py
 ``aero_loads``, wake as long as the linear model's) for the Ricketts & Doggett wing at 4 deg.
-Tolerance 0.5 % of the largest entry of H(1) (measured 0.13 %; without the reference-loading
-terms 0.55 %). The linear wake is frozen beyond its first row (Eq. 8) while the steady wake
-follows the trailing edge, which accounts for most of what remains.
+Tolerance 0.02 % of the largest entry of H(1) (measured 0.004 %; without the reference-loading
+terms 0.55 %, and 0.13 % with a wake frozen beyond its first row instead of following the
+trailing edge's history).
 """
 
 from __future__ import annotations
@@ -65,4 +65,21 @@ def test_steady_aero_stiffness_about_incidence_matches_nonlinear_vlm():
         fm, _ = aero_loads(ac, maps, st.updated(-h * Phi[:, j]), flow, wake_length=length)
         fd[:, j] = Phi.T @ (fp - fm) / (2 * h) / (rho * V * V)
     err = np.abs(H1 - fd).max() / np.abs(fd).max()
-    assert err < 5e-3, err
+    assert err < 2e-4, err
+
+
+def test_loaded_state_space_eigenvalues_are_roots_of_the_frequency_domain_form():
+    """The full-order state space of a lifting reference (reference-loading terms, wake-geometry
+    history states) and the exact frequency-domain T(z) describe the same model: every tracked
+    structural root is an eigenvalue of the dense A (relative 1e-6)."""
+    from flexwing.analysis.stability import track_branches
+    from flexwing.linear.statespace import continuous_eigenvalues
+
+    ac = ricketts_doggett(0.0, n_elements=8, m_chordwise=4)
+    model = coupled_model(ac, n_modes=6, wake_chords=4.0, V_dir_A=E)
+    V = 90.0
+    ss = model.state_space(V, 1.0)
+    lam_dense = continuous_eigenvalues(ss.eigenvalues(), ss.dt)
+    lam, _ = track_branches(model, np.array([40.0, 60.0, V]), 1.0)
+    for root in lam[-1]:
+        assert np.min(np.abs(lam_dense - root)) / abs(root) < 1e-6, root

@@ -3,9 +3,12 @@
 References: (1) central differences of the nonlinear boundary condition and Joukowski forces
 (aero/system.py, aero/forces.py) with the circulation held at the reference; (2) the nonlinear
 UVLM (aero/unsteady.py, prescribed wake) started from the steady solution of a flat wing at
-5 deg incidence and given a small pitch or plunge. Tolerance: 1 % of the peak of each force
-component (issue 5). Measured: drag 0.8 % / 0.3 %, lift 0.1 % / 0.3 % (pitch / plunge); without
-the loading terms the drag perturbation is wrong by ~100 % of its peak.
+5 deg incidence and given a small pitch or plunge (2.5e-4 rad / m). Tolerance: 1 % of the peak
+of each force component (issue 5). Measured: drag 0.19 % / 0.06 %, lift 0.0004 % / 0.0008 %
+(pitch / plunge; the drag difference is the second-order drag of the motion: it halves with the
+amplitude and does not change with the incidence); without the loading terms the drag
+perturbation is wrong by 84 % / 46 % of its peak. With the wake frozen beyond its first row
+(the wake geometry not following the trailing edge) the lift differed by 0.1-0.3 %.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ ALPHA = np.radians(5.0)
 E = np.array([np.cos(ALPHA), 0.0, np.sin(ALPHA)])
 
 
-def _motion(g0, t, dt, kind, amp=1e-3, omega=2 * np.pi * 0.8):
+def _motion(g0, t, dt, kind, amp=2.5e-4, omega=2 * np.pi * 0.8):
     """Pitch about the quarter chord (axis y) or plunge along z of amp sin(omega t), ramped in
     over 20 steps; returns corner positions and velocities (analytic)."""
     s = np.minimum(t / (20 * dt), 1.0)

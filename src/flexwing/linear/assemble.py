@@ -140,6 +140,8 @@ class CoupledModel:
     pre: dict
     K_load: NDArray | None = None
     C_load: NDArray | None = None
+    X1_wake: NDArray | None = None  # (K, R, n): A^-1 (wake-geometry normal wash) Z_TE per delay
+    K_wake: NDArray | None = None  # (K, n, n): generalised wake-geometry forces per delay
 
     def __post_init__(self):
         n = self.beam.n
@@ -193,11 +195,19 @@ class CoupledModel:
         a, b, c = nt * nt, nt * nt + n * nt, nt * nt + 2 * n * nt
         PY = flat[:a].reshape(nt, nt)  # P A^-1 U(z)
         LY = (flat[a:b] + g * flat[b:c]).reshape(n, nt)
-        LwW = flat[c:].reshape(n, nt)
-        PX = pr["PX1"] - rt * pr["PX2"]
-        LX = pr["LaX1"] - rt * pr["LaX2"] + g * (pr["LcX1"] - rt * pr["LcX2"])
+        d = c + n * nt
+        LwW = flat[c:d].reshape(n, nt)
+        PX1, LaX1, LcX1, Kz = pr["PX1"], pr["LaX1"], pr["LcX1"], self.K_load
+        if d < len(flat):  # wake geometry of a loaded reference: delayed trailing-edge motion
+            e1, e2, e3 = d + nt * n, d + nt * n + n * n, d + nt * n + 2 * n * n
+            PX1 = PX1 + flat[d:e1].reshape(nt, n)
+            LaX1 = LaX1 + flat[e1:e2].reshape(n, n)
+            LcX1 = LcX1 + flat[e2:e3].reshape(n, n)
+            Kz = Kz + flat[e3:].reshape(n, n)
+        PX = PX1 - rt * pr["PX2"]
+        LX = LaX1 - rt * pr["LaX2"] + g * (LcX1 - rt * pr["LcX2"])
         Mz = np.linalg.solve(np.eye(len(PY)) + PY, PX)
-        return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz)) + self.K_load + rt * self.C_load
+        return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz)) + Kz + rt * self.C_load
 
     def structural_operator(self, z: complex, V: float) -> NDArray:
         """S(z) = M (V/ds)^2 / s + C (V/ds) p / s + K, the Newmark dynamic stiffness."""
@@ -233,7 +243,8 @@ class CoupledModel:
         dt = self.dt(V)
         order = u.gamma_dot_order
         nb = 4 if order == 2 else 3
-        sizes = [R, W, R] + ([R] if order == 2 else []) + [n, n]
+        Kh = 0 if self.K_wake is None else len(self.K_wake)  # q history: wake geometry
+        sizes = [R, W, R] + ([R] if order == 2 else []) + [n, n] + [n] * Kh
         off = np.concatenate([[0], np.cumsum(sizes)])
         N = int(off[-1])
         iG, iW, iD = slice(off[0], off[1]), slice(off[1], off[2]), slice(off[2], off[3])
@@ -247,6 +258,13 @@ class CoupledModel:
         Ew[:, iW] = C_w.toarray()
         # Gamma' = Eg x + Es s' + Eu ug ;  -A^-1 (A* Gamma*' + w')
         Eg = -self.G @ Ew
+        # wake rows shed d steps before k + 1 sit where the trailing edge was: q_{k+1-d}
+        hist = [off[nb]] + [off[nb + 2] + j * n for j in range(Kh)]  # q_k, q_{k-1}, ...
+        Qgeom = np.zeros((n, N))
+        for d in range(1, Kh + 1):
+            c0 = hist[d - 1]
+            Eg[:, c0 : c0 + n] -= V * self.X1_wake[d - 1]
+            Qgeom[:, c0 : c0 + n] += rho * V * V * self.K_wake[d - 1]
         Es = np.hstack([-V * self.X1, self.X2])
         Ngust = sp.csr_matrix(
             (u.normal.ravel(), (np.repeat(np.arange(R), 3), np.arange(3 * R))), shape=(R, Ng)
@@ -263,7 +281,7 @@ class CoupledModel:
             Dx[:, iG] = -1.0 / dt * np.eye(R)
         # Q' = rho V (La Gamma' + Lw Gamma*') + rho Lc Gamma_dot'
         LA = rho * V * self.La + rho * c1 * self.Lc
-        Qx = LA @ Eg + rho * V * self.Lw @ Ew + rho * self.Lc @ Dx
+        Qx = LA @ Eg + rho * V * self.Lw @ Ew + rho * self.Lc @ Dx + Qgeom
         direct = np.hstack([rho * V * V * self.K_load, rho * V * self.C_load])  # loaded reference
         Qs = LA @ Es + direct
         Qu = LA @ Eu
@@ -273,6 +291,9 @@ class CoupledModel:
         Qcur[:, iW] = rho * V * self.Lw
         Qcur[:, iD] = rho * self.Lc
         Qcur[:, iS] = direct
+        for d in range(1, Kh + 1):  # the force at k: the trailing edge d steps before k
+            c0 = off[nb + 2] + (d - 1) * n
+            Qcur[:, c0 : c0 + n] += rho * V * V * self.K_wake[d - 1]
         N0, Na, Nb, Minv = newmark_matrices(b, dt, self.alpha)
         KC = np.hstack([b.K, b.C])
         Sel = np.zeros((2 * n, N))
@@ -293,6 +314,9 @@ class CoupledModel:
             A[iP, iG] = np.eye(R)
         A[iS] = Sx
         B[iS] = Su
+        for j in range(Kh):  # shift the q history
+            r0, c0 = off[nb + 2] + j * n, hist[j]
+            A[r0 : r0 + n, c0 : c0 + n] = np.eye(n)
         # outputs: q, qd and the total lattice force
         Ftot = np.zeros((3, 3 * u.n_points))
         Ftot[np.tile(np.arange(3), u.n_points), np.arange(3 * u.n_points)] = 1.0
@@ -300,6 +324,14 @@ class CoupledModel:
         Cf[:, iG] = rho * V * (u.F_gamma.T @ Ftot.T).T
         Cf[:, iW] = rho * V * (u.F_wake.T @ Ftot.T).T
         Cf[:, iD] = rho * (u.F_gamma_dot.T @ Ftot.T).T
+        if u.loaded:  # the direct and wake-geometry forces of a lifting reference
+            q_, qd_ = slice(off[nb], off[nb] + n), slice(off[nb] + n, off[nb + 1] + n)
+            Cf[:, q_] += rho * V * V * (Ftot @ (u.F_disp @ self.Z))
+            Cf[:, qd_] += rho * V * (Ftot @ (u.F_vel @ self.Z))
+            Z_te = self.Z[(3 * u.te_points[:, None] + np.arange(3)).ravel()]
+            for d in range(1, Kh + 1):
+                c0 = off[nb + 2] + (d - 1) * n
+                Cf[:, c0 : c0 + n] += rho * V * V * (Ftot @ (u.F_wake_geom[d - 1] @ Z_te))
         C = np.vstack([Sel, Cf])
         D = np.zeros((C.shape[0], Ng))
         names = (
@@ -309,6 +341,7 @@ class CoupledModel:
             + ([f"Gamma_prev_{i}" for i in range(R)] if order == 2 else [])
             + list(b.names)
             + [f"{s}_dot" for s in b.names]
+            + [f"{s}_lag{j + 1}" for j in range(Kh) for s in b.names]
         )
         inputs = [f"gust_{c}_{i}" for i in range(R) for c in "xyz"]
         outputs = list(b.names) + [f"{s}_dot" for s in b.names] + ["Fx_aero", "Fy_aero", "Fz_aero"]
@@ -337,6 +370,7 @@ def coupled_model(
     deflections: dict[str, float] | None = None,
     reference_loading: bool | None = None,
     load_stiffness: sp.spmatrix | NDArray | None = None,
+    basis: LinearBeam | None = None,
 ) -> CoupledModel:
     """Build the speed-independent coupled model about ``state`` (default the undeformed
     reference) in the stream along ``V_dir_A`` (default +x of frame A: zero incidence), with the
@@ -347,9 +381,10 @@ def coupled_model(
     ``load_stiffness`` (6N, 6N) d F / d eta of other loads at the reference (e.g. a follower
     thrust), subtracted from the structural stiffness. At a fixed reference shape one model
     serves every speed; a reference that changes with speed (a trimmed or statically deformed
-    aircraft) needs one model per speed."""
+    aircraft) needs one model per speed (linear/scheduled.py) on a common ``basis`` (a
+    LinearBeam whose shapes are used as generalised coordinates)."""
     state = reference_state(aircraft.structure) if state is None else state
-    beam = linear_beam(aircraft.structure, state, n_modes, load_stiffness)
+    beam = linear_beam(aircraft.structure, state, n_modes, load_stiffness, basis)
     grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R, deflections=deflections)
     uv = linear_uvlm(
         grids, V_dir_A, wake_chords, core_radius=core_radius, gamma_dot_order=gamma_dot_order,
@@ -378,11 +413,24 @@ def coupled_model(
         "LcX1": Lc @ X1,
         "LcX2": Lc @ X2,
     }
-    K_load = C_load = None
+    K_load = C_load = X1w = Kw = None
     if uv.loaded:
         Kt = transfer_stiffness(aircraft, state, uv.f0, deflections)
         K_load = TfPhi @ (uv.F_disp @ Z) + beam.Phi.T @ (Kt @ beam.Phi)
         C_load = TfPhi @ (uv.F_vel @ Z)
+        Z_te = Z[(3 * uv.te_points[:, None] + np.arange(3)).ravel()]
+        Wn = uv.B_wake_geom @ Z_te  # (K, R, n)
+        X1w = scipy.linalg.lu_solve(uv.lu, Wn.transpose(1, 0, 2).reshape(len(Wn[0]), -1))
+        X1w = X1w.reshape(Wn.shape[1], len(Wn), -1).transpose(1, 0, 2)
+        Kw = np.einsum("ip,kpj->kij", TfPhi, uv.F_wake_geom @ Z_te)
+        flat = [X1w[:, te], np.einsum("ir,krj->kij", La, X1w),
+                np.einsum("ir,krj->kij", Lc, X1w), Kw]  # fmt: skip
+        extra = np.concatenate([x.reshape(len(x), -1) for x in flat], axis=1)
+        Kd = pre["D_all"].shape[0]
+        if len(extra) < Kd:
+            extra = np.vstack([extra, np.zeros((Kd - len(extra), extra.shape[1]))])
+        pre["D_all"] = np.concatenate([pre["D_all"], extra[:Kd]], axis=1)
     return CoupledModel(
-        uv, beam, Z, TfPhi, float(alpha), X1, X2, G, La, Lw, Lc, assign, pre, K_load, C_load
-    )
+        uv, beam, Z, TfPhi, float(alpha), X1, X2, G, La, Lw, Lc, assign, pre, K_load, C_load,
+        X1w, Kw,
+    )  # fmt: skip

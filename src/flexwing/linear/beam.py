@@ -14,6 +14,7 @@ as dt -> 0).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,6 +79,7 @@ def linear_beam(
     state: BeamState | None = None,
     n_modes: int | None = 20,
     load_stiffness=None,
+    basis: LinearBeam | None = None,
 ) -> LinearBeam:
     """M, C, K at ``state`` (a structure at rest: C = 0, no gyroscopic terms), projected on
     ``n_modes`` vibration modes, or on all free DOFs (``n_modes=None``).
@@ -85,8 +87,21 @@ def linear_beam(
     ``load_stiffness`` (6N, 6N): d F / d eta of external loads not modelled elsewhere (a follower
     thrust), subtracted from K. About a deformed state the modal stiffness is the full Galerkin
     projection Phi^T K_T Phi: the exact rigid modes of a prestressed free structure are not
-    orthogonal to it."""
+    orthogonal to it.
+
+    ``basis``: project on the shapes of another LinearBeam instead (its names and descriptions
+    kept), M = Phi^T M(state) Phi and K = Phi^T K(state) Phi, so that models at several
+    references share their generalised coordinates."""
     state = reference_state(structure) if state is None else state
+    if basis is not None:
+        Phi = basis.Phi
+        M = np.asarray(Phi.T @ (mass_matrix(structure, state) @ Phi))
+        return dataclasses.replace(
+            basis,
+            M=0.5 * (M + M.T),
+            C=np.zeros_like(M),
+            K=_projected_stiffness(structure, state, Phi, load_stiffness),
+        )
     deformed = bool(np.any(state.psi)) or not np.allclose(state.pos_A, structure.node_pos_A)
     if n_modes is not None:
         res = modal_analysis(structure, state, n_modes)

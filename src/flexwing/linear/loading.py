@@ -10,8 +10,12 @@ UVLM that multiply Gamma_0 are
                dv_s = U_b dGamma + U_w dGamma* + V du_0/dzeta dzeta - dzeta_dot_mid,
 
 u_0 = V u(gamma_0) the velocity induced by the reference bound and wake rings (images
-included), du_0/dzeta from ``velocity_geometry_jacobian`` (the bound rings move with the lattice,
-the wake's first row with the trailing edge, later wake rows are frozen as in Eq. 8). Every
+included), du_0/dzeta from ``velocity_geometry_jacobian``: the bound rings move with the lattice,
+the wake's first row with the trailing edge, and wake row d where the trailing edge was d steps
+earlier (a prescribed wake convects the shed geometry unchanged, Eq. 5), so the wake geometry is
+a pure delay of the trailing-edge motion, like its strengths (Eq. 8). A wake frozen beyond its
+first row instead would tie a free aircraft to its wake: a rigid heave or plunge would feel a
+spurious stiffness, and the steady limit would not be the steady solution. Every
 matrix is per unit V (gamma_0 = Gamma_0 / V), so one model serves every speed at a fixed
 reference shape, as for the unloaded model. The gust contribution rho g0 (u_gust x l) to the
 forces is not included (its lift is second order; gusts enter through the normal wash).
@@ -32,6 +36,7 @@ from flexwing.aero.lattice import SurfaceGrid, in_mirror_plane, ring_segments
 from flexwing.aero.system import BoundSystem, Wake, bound_velocity_aic, wake_velocity_aic
 
 FLIP = np.array([1.0, -1.0, 1.0])
+CHUNK_BYTES = 256e6  # memory of one block of the geometric jacobian
 
 
 @dataclass
@@ -40,7 +45,10 @@ class LoadingTerms:
     ``B_disp`` (R, 3P) the complete geometric normal-wash derivative, ``F_gamma`` (3P, R) and
     ``F_wake`` (3P, W) per unit rho V Gamma, ``F_disp`` (3P, 3P) per unit rho V^2 dzeta,
     ``F_vel`` (3P, 3P) per unit rho V dzeta_dot, ``f0`` (3P,) reference nodal forces per unit
-    rho V^2."""
+    rho V^2; the wake-geometry terms: ``te_points`` (n_tp,) the lattice points of the trailing
+    edges, ``B_wake_geom`` (K, R, 3 n_tp) and ``F_wake_geom`` (K, 3P, 3 n_tp) the normal wash
+    and the nodal forces (per unit V and rho V^2) per unit displacement of the trailing edge
+    d = 1..K steps ago (the wake row shed then, Eq. 5 with a prescribed wake)."""
 
     gamma0: NDArray
     B_disp: NDArray
@@ -49,6 +57,9 @@ class LoadingTerms:
     F_disp: NDArray
     F_vel: NDArray
     f0: NDArray
+    te_points: NDArray
+    B_wake_geom: NDArray
+    F_wake_geom: NDArray
 
 
 @dataclass
@@ -64,16 +75,46 @@ class _Vortices:
     bound_index: NDArray  # (n_bound_segments,) position of each real bound segment, -1 if dropped
 
 
-def _add(parts: list, a, b, g, ca, cb, mirror: bool, in_plane: NDArray, P: int) -> NDArray:
-    """Append segments (and, mirrored, their images riding on columns + P) to ``parts``;
-    returns the kept mask (segments in the mirror plane cancel with their images)."""
+def _add(parts: list, a, b, g, ca, cb, mirror: bool, in_plane: NDArray, image_col) -> NDArray:
+    """Append segments (and, mirrored, their images, whose ends ride on ``image_col(col)``) to
+    ``parts``; returns the kept mask (segments in the mirror plane cancel with their images)."""
     keep = ~in_plane if mirror else np.ones(len(a), bool)
     parts.append((a[keep], b[keep], g[keep], ca[keep], cb[keep]))
     if mirror:
-        img_b = np.where(cb[keep] >= 0, cb[keep] + P, -1)
-        img_a = np.where(ca[keep] >= 0, ca[keep] + P, -1)
-        parts.append((b[keep] * FLIP, a[keep] * FLIP, g[keep], img_b, img_a))
+        parts.append(
+            (b[keep] * FLIP, a[keep] * FLIP, g[keep], image_col(cb[keep]), image_col(ca[keep]))
+        )
     return keep
+
+
+@dataclass(frozen=True)
+class _Columns:
+    """Movable points of the linearisation: the lattice (P points, columns 0..P-1), its image
+    (P..2P-1) and, for every wake delay d = 1..K, the wake grid row d (the trailing edge of d
+    steps ago: n_tp trailing-edge points, then their images)."""
+
+    P: int
+    n_tp: int
+    K: int
+
+    @property
+    def n(self) -> int:
+        return 2 * self.P + 2 * self.K * self.n_tp
+
+    def image(self, c: NDArray) -> NDArray:
+        wake = c >= 2 * self.P
+        return np.where(c < 0, -1, np.where(wake, c + self.n_tp, c + self.P))
+
+    def wake(self, d: NDArray, tp: NDArray) -> NDArray:
+        return 2 * self.P + (d - 1) * 2 * self.n_tp + tp
+
+    def fold(self, J: NDArray) -> tuple[NDArray, NDArray]:
+        """(E, 3, n, 3) -> lattice (E, 3, P, 3) and wake (E, 3, K, n_tp, 3), images folded:
+        x_image = S x, so d/dx = d/dx_image S."""
+        P, t, K = self.P, self.n_tp, self.K
+        lat = J[:, :, :P] + J[:, :, P : 2 * P] * FLIP
+        w = J[:, :, 2 * P :].reshape(J.shape[0], 3, K, 2, t, 3)
+        return lat, w[:, :, :, 0] + w[:, :, :, 1] * FLIP
 
 
 def _vortices(
@@ -83,8 +124,9 @@ def _vortices(
     pt_off: NDArray,
     gamma0: NDArray,
     seg_nodes: tuple[NDArray, NDArray],
+    cols: _Columns,
+    tp_off: NDArray,
 ) -> _Vortices:
-    P = int(pt_off[-1])
     parts: list = []
     count = 0
     bound_index = []
@@ -97,14 +139,14 @@ def _vortices(
         gs = segs.strengths(gamma0)
         keep = _add(
             parts, segs.a, segs.b, gs, a_idx[s0 : s0 + ns], b_idx[s0 : s0 + ns], g.mirror,
-            in_mirror_plane(segs), P,
+            in_mirror_plane(segs), cols.image,
         )  # fmt: skip
         idx = np.full(ns, -1)
         idx[keep] = count + np.arange(keep.sum())
         bound_index.append(idx)
         count += keep.sum() * (2 if g.mirror else 1)
         s0 += ns
-        # frozen wake: row 0 rides on the trailing edge, later rows are fixed
+        # wake: row 0 on the trailing edge, row d where the trailing edge was d steps ago
         zw = wake_z[k]
         K = zw.shape[0] - 1
         gw = np.broadcast_to(gamma0[system.te_rings(k)], (K, n))
@@ -112,16 +154,33 @@ def _vortices(
         wa, wb = segment_nodes(K, n)
         te_pt = int(pt_off[k]) + m * (n + 1)
 
-        def col(q, te_pt=te_pt, n=n):
-            return np.where(q < n + 1, te_pt + q, -1)
+        def col(q, te_pt=te_pt, n=n, k=k):
+            r, j = q // (n + 1), q % (n + 1)
+            return np.where(r == 0, te_pt + j, cols.wake(r, tp_off[k] + j))
 
         keep = _add(
             parts, wsegs.a, wsegs.b, wsegs.strengths(gw), col(wa), col(wb), g.mirror,
-            in_mirror_plane(wsegs), P,
+            in_mirror_plane(wsegs), cols.image,
         )  # fmt: skip
         count += keep.sum() * (2 if g.mirror else 1)
     cat = [np.concatenate(x) for x in zip(*parts, strict=True)]
     return _Vortices(*cat, np.concatenate(bound_index))
+
+
+def _jacobians(points, vort: _Vortices, cols: _Columns, skip, core_radius, reduce):
+    """``reduce(rows, Jx, J_lattice, J_wake)`` over chunks of evaluation points (the full
+    jacobian of a large lattice with a long wake does not fit in memory)."""
+    per_point = 9 * cols.n * 8
+    chunk = max(1, int(CHUNK_BYTES // per_point))
+    for start in range(0, len(points), chunk):
+        rows = np.arange(start, min(start + chunk, len(points)))
+        sk = None if skip is None else skip[rows]
+        Jx, Jg = velocity_geometry_jacobian(
+            points[rows], vort.a, vort.b, vort.gamma, vort.col_a, vort.col_b, cols.n, sk,
+            core_radius,
+        )  # fmt: skip
+        lat, wake = cols.fold(Jg)
+        reduce(rows, Jx, lat, wake)
 
 
 def segment_nodes(m: int, n: int, offset: int = 0) -> tuple[NDArray, NDArray]:
@@ -150,12 +209,6 @@ def ring_corners(
                 rings.append(ring)
                 points.append(pt_off[k] + ((ii + di) * (n + 1) + jj + dj).ravel())
     return np.concatenate(rings), np.concatenate(points)
-
-
-def _fold_images(J: NDArray, P: int) -> NDArray:
-    """(E, 3, 2P, 3) derivatives on the lattice and its image -> (E, 3, P, 3) on the lattice:
-    x_image = S x, so d/dx = d/dx_image S."""
-    return J[:, :, :P] + J[:, :, P:] * FLIP
 
 
 def _cross_cols(J: NDArray, l: NDArray) -> NDArray:
@@ -196,20 +249,33 @@ def reference_loading(
     C_te = sp.csr_matrix((np.ones(W), (np.arange(W), te[wake_source])), shape=(W, R))
     gamma0 = scipy.linalg.solve(A + (C_te.T @ A_wake.T).T, -(system.normal_A @ e))
     gw0 = gamma0[te[wake_source]]
-    vort = _vortices(system, grids, wake_z, pt_off, gamma0, seg_nodes)
+    tp_sizes = [g.shape[1] + 1 for g in grids]
+    tp_off = np.concatenate([[0], np.cumsum(tp_sizes)]).astype(np.int64)
+    te_points = np.concatenate(
+        [
+            int(pt_off[k]) + g.shape[0] * (g.shape[1] + 1) + np.arange(g.shape[1] + 1)
+            for k, g in enumerate(grids)
+        ]  # fmt: skip
+    )
+    cols = _Columns(P, int(tp_off[-1]), max(z.shape[0] - 1 for z in wake_z))
+    vort = _vortices(system, grids, wake_z, pt_off, gamma0, seg_nodes, cols, tp_off)
     a_idx, b_idx = seg_nodes
     # normal wash at the collocation points
     c = system.colloc_A
-    u_c = induced_velocity(c, vort.a, vort.b, vort.gamma, core_radius)
-    Jx, Jg = velocity_geometry_jacobian(
-        c, vort.a, vort.b, vort.gamma, vort.col_a, vort.col_b, 2 * P, None, core_radius
-    )
-    Jg = _fold_images(Jg, P)
     nrm = system.normal_A
-    Bn = np.einsum("ri,ripc->rpc", nrm, Jg)
-    nJx = 0.25 * np.einsum("ri,ric->rc", nrm, Jx)
+    u_c = induced_velocity(c, vort.a, vort.b, vort.gamma, core_radius)
+    Bn = np.zeros((R, P, 3))
+    Bw = np.zeros((cols.K, R, cols.n_tp, 3))
+
+    def normalwash(rows, Jx, lat, wake):
+        Bn[rows] = np.einsum("ri,ripc->rpc", nrm[rows], lat)
+        Bw[:, rows] = np.einsum("ri,ridtc->drtc", nrm[rows], wake)
+        Bx[rows] = 0.25 * np.einsum("ri,ric->rc", nrm[rows], Jx)
+
+    Bx = np.zeros((R, 3))
+    _jacobians(c, vort, cols, None, core_radius, normalwash)
     ring, p = ring_corners(grids, system.offsets, pt_off)
-    np.add.at(Bn, (ring, p), nJx[ring])
+    np.add.at(Bn, (ring, p), Bx[ring])
     e_eff = e[None, :] + u_c
     blocks = []
     for k, g in enumerate(grids):
@@ -221,10 +287,8 @@ def reference_loading(
     mid = 0.5 * (segs.a + segs.b)
     lvec = segs.b - segs.a
     ns = len(mid)
-    skip = vort.bound_index
     u_m = induced_velocity(mid, vort.a, vort.b, vort.gamma, core_radius)
-    # a segment's own mid-point sees no self-induction (the cut-off core), as in the stepper
-    v0 = e[None, :] + u_m
+    v0 = e[None, :] + u_m  # a segment induces nothing at its own mid-point
     gf = S_b @ gamma0 + S_w @ gw0  # net strengths (trailing edge with the wake's first row)
     Ub = bound_velocity_aic(system, mid, core_radius)  # (ns, 3, R)
     wakes = [Wake(z, np.zeros((z.shape[0] - 1, z.shape[1] - 1)), g.mirror)
@@ -233,31 +297,42 @@ def reference_loading(
     v0xl = np.cross(v0, lvec)
     MG = v0xl[:, :, None] * S_b.toarray()[:, None, :] + gf[:, None, None] * _cross_cols(Ub, lvec)
     MW = v0xl[:, :, None] * S_w.toarray()[:, None, :] + gf[:, None, None] * _cross_cols(Uw, lvec)
-    Jx, Jg = velocity_geometry_jacobian(
-        mid, vort.a, vort.b, vort.gamma, vort.col_a, vort.col_b, 2 * P, skip, core_radius
-    )
-    J = _fold_images(Jg, P)
-    rows = np.arange(ns)
-    J[rows, :, a_idx] += 0.5 * Jx
-    J[rows, :, b_idx] += 0.5 * Jx
-    MD = gf[:, None, None, None] * _cross_cols(J, lvec)
-    Sv = gf[:, None, None] * _skew(v0)
-    MD[rows, :, b_idx] += Sv
-    MD[rows, :, a_idx] -= Sv
+    D3 = _half_to_ends(a_idx, b_idx, P).tocsc()
+    F_disp = np.zeros((3 * P, 3 * P))
+    F_wg = np.zeros((3 * P, cols.K * cols.n_tp * 3))
+
+    def forces(rows, Jx, lat, wake):
+        e_ = np.arange(len(rows))
+        lat[e_, :, a_idx[rows]] += 0.5 * Jx
+        lat[e_, :, b_idx[rows]] += 0.5 * Jx
+        g = gf[rows]
+        MD = g[:, None, None, None] * _cross_cols(lat, lvec[rows])
+        Sv = g[:, None, None] * _skew(v0[rows])
+        MD[e_, :, b_idx[rows]] += Sv
+        MD[e_, :, a_idx[rows]] -= Sv
+        Dc = D3[:, (3 * rows[:, None] + np.arange(3)).ravel()]
+        F_disp[:] += Dc @ MD.reshape(3 * len(rows), 3 * P)
+        MDw = g[:, None, None, None, None] * _cross_cols(wake, lvec[rows])
+        F_wg[:] += Dc @ MDw.reshape(3 * len(rows), -1)
+
+    _jacobians(mid, vort, cols, vort.bound_index, core_radius, forces)
     MV = np.zeros((ns, 3, P, 3))
+    rows = np.arange(ns)
     Sl = 0.5 * gf[:, None, None] * _skew(lvec)
     MV[rows, :, a_idx] += Sl
     MV[rows, :, b_idx] += Sl
-    D3 = _half_to_ends(a_idx, b_idx, P)
     f0 = D3 @ (gf[:, None] * v0xl).ravel()
     return LoadingTerms(
         gamma0=gamma0,
         B_disp=B_disp,
         F_gamma=D3 @ MG.reshape(3 * ns, R),
         F_wake=D3 @ MW.reshape(3 * ns, W),
-        F_disp=D3 @ MD.reshape(3 * ns, 3 * P),
+        F_disp=F_disp,
         F_vel=D3 @ MV.reshape(3 * ns, 3 * P),
         f0=f0,
+        te_points=te_points,
+        B_wake_geom=Bw.reshape(cols.K, R, 3 * cols.n_tp),
+        F_wake_geom=F_wg.reshape(3 * P, cols.K, 3 * cols.n_tp).transpose(1, 0, 2).copy(),
     )
 
 

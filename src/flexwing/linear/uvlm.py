@@ -103,6 +103,9 @@ class LinearUVLM:
     F_vel: sp.csr_matrix
     gamma0: NDArray
     f0: NDArray
+    te_points: NDArray[np.int64]
+    B_wake_geom: NDArray
+    F_wake_geom: NDArray
 
     @property
     def loaded(self) -> bool:
@@ -153,7 +156,16 @@ class LinearUVLM:
     def state_space(self, V: float, rho: float = 1.0) -> DiscreteStateSpace:
         """Eqs. (7)-(8) as x(k+1) = A x(k) + B u(k), y(k) = C x(k): states (Gamma, Gamma*,
         Gamma_dot[, Gamma_prev]); inputs u(k) = (dzeta, dzeta_dot (3P each), gust velocities at the
-        collocation points (3R)) of step k + 1; outputs the nodal lattice forces (3P)."""
+        collocation points (3R)) of step k + 1; outputs the nodal lattice forces (3P).
+
+        About a lifting reference the forces also depend on the lattice motion directly and on
+        the trailing edge's past motion (wake geometry): that model is available through
+        ``simulate`` and, coupled with a structure, ``CoupledModel.state_space``."""
+        if self.loaded:
+            raise NotImplementedError(
+                "LinearUVLM.state_space about a lifting reference: use simulate() or the coupled "
+                "model's state_space (linear/assemble.py), which carry the loading terms"
+            )
         R, W, P3 = self.n_rings, self.n_wake, 3 * self.n_points
         dt = self.ds / V
         two = self.gamma_dot_order == 2
@@ -211,10 +223,19 @@ class LinearUVLM:
         R, W = self.n_rings, self.n_wake
         g, gp, gw = np.zeros(R), np.zeros(R), np.zeros(W)
         out_f, out_g = [], []
+        dzeta = np.asarray(dzeta, float)
+        te = (3 * self.te_points[:, None] + np.arange(3)).ravel()
+        K = len(self.B_wake_geom)
         for k in range(len(dzeta)):
             gw = C_g @ g + C_w @ gw
             ug = None if u_gust is None else u_gust[k]
-            rhs = -(self.A_wake @ gw + self.normalwash(V, dzeta[k], dzeta_dot[k], ug))
+            w = self.normalwash(V, dzeta[k], dzeta_dot[k], ug)
+            f_geom = 0.0
+            for d in range(1, min(K, k) + 1):  # the wake rows shed d steps ago
+                te_d = dzeta[k - d, te]
+                w = w + V * (self.B_wake_geom[d - 1] @ te_d)
+                f_geom = f_geom + rho * V * V * (self.F_wake_geom[d - 1] @ te_d)
+            rhs = -(self.A_wake @ gw + w)
             g_new = scipy.linalg.lu_solve(self.lu, rhs)
             if self.gamma_dot_order == 2 and k >= 1:
                 gd = (3 * g_new - 4 * g + gp) / (2 * dt)
@@ -224,6 +245,7 @@ class LinearUVLM:
             f = self.forces(V, rho, g, gw, gd)
             if self.loaded:
                 f = f + rho * V * (V * (self.F_disp @ dzeta[k]) + self.F_vel @ dzeta_dot[k])
+                f = f + f_geom
             out_f.append(f)
             out_g.append(g)
         return np.array(out_f), np.array(out_g)
@@ -398,6 +420,8 @@ def linear_uvlm(
     F_disp = sp.csr_matrix((3 * P, 3 * P))
     F_vel = sp.csr_matrix((3 * P, 3 * P))
     gamma0, f0 = np.zeros(R), np.zeros(3 * P)
+    te_points = np.zeros(0, np.int64)
+    B_wg, F_wg = np.zeros((0, R, 0)), np.zeros((0, 3 * P, 0))
     if reference_loading is not False:
         terms = loading.reference_loading(
             system, grids, wake_z, pt_off, e, A, A_wake, te, np.concatenate(source), S_b, S_w,
@@ -409,6 +433,7 @@ def linear_uvlm(
             F_gamma, F_wake = sp.csr_matrix(terms.F_gamma), sp.csr_matrix(terms.F_wake)
             F_disp, F_vel = sp.csr_matrix(terms.F_disp), sp.csr_matrix(terms.F_vel)
             gamma0, f0 = terms.gamma0, terms.f0
+            te_points, B_wg, F_wg = terms.te_points, terms.B_wake_geom, terms.F_wake_geom
     return LinearUVLM(
         system=system,
         V_dir_A=e,
@@ -433,6 +458,9 @@ def linear_uvlm(
         F_vel=F_vel,
         gamma0=gamma0,
         f0=f0,
+        te_points=te_points.astype(np.int64),
+        B_wake_geom=B_wg,
+        F_wake_geom=F_wg,
     )
 
 

@@ -1,0 +1,119 @@
+"""The free-flying aircraft linearised about its trim at every speed (paper section III.B).
+
+At each speed V the aircraft is trimmed in level flight (coupling/trim.py: incidence alpha,
+elevon deflection delta, thrust T, deformed shape), and the coupled model of Eq. (9) is built
+about that equilibrium: the lattice deformed and its elevons deflected, the stream at alpha in
+frame A, the reference-loading terms of the lifting lattice (linear/loading.py), the turning of
+the load-transfer arms, the thrust following the reference node (d F_T = T [e_x x] d theta) and
+the structural tangent at the deformed state. Gravity is a dead load: through the tangent of the
+prestressed structure it gives the rigid rotations their pendulum terms (the weight turns
+relative to the body), which with the speed dependence of the loads brings in the phugoid.
+
+Generalised coordinates shared by every speed: the rigid-body modes at each trim state (the
+same combination of unit translations and rotations as at the reference, so they keep their
+meaning: exact rigid motions of the deformed aircraft) and the elastic modes of the undeformed
+aircraft, with M and K projected at each trim state (Galerkin).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from flexwing.coupling.trim import TrimResult, trim
+from flexwing.linear.assemble import CoupledModel, coupled_model
+from flexwing.linear.beam import LinearBeam, linear_beam
+from flexwing.linear.scheduled import ScheduledModel
+from flexwing.model.parts import Aircraft
+from flexwing.structure.assembly import BeamState, reference_state
+from flexwing.structure.modal import rigid_body_modes
+
+
+def thrust_stiffness(n_dof: int, node: int, thrust_N: float) -> sp.csr_matrix:
+    """d F / d eta (n_dof, n_dof) of a thrust T along -x that turns with ``node``:
+    F = -T R e_x, d F = T [e_x x] d theta."""
+    ex = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # [e_x x]
+    K = sp.lil_matrix((n_dof, n_dof))
+    K[6 * node : 6 * node + 3, 6 * node + 3 : 6 * node + 6] = thrust_N * ex
+    return K.tocsr()
+
+
+def rigid_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState) -> LinearBeam:
+    """``basis`` with its six rigid columns replaced by the same combination of unit rigid
+    motions taken about the deformed ``state`` (exact rigid motions of the deformed body)."""
+    s = aircraft.structure
+    ref = rigid_body_modes(s, reference_state(s))
+    C = np.linalg.lstsq(ref, basis.Phi[:, :6], rcond=None)[0]
+    Phi = basis.Phi.copy()
+    Phi[:, :6] = rigid_body_modes(s, state) @ C
+    return dataclasses.replace(basis, Phi=Phi)
+
+
+@dataclasses.dataclass
+class _TrimCache:
+    aircraft: Aircraft
+    rho: float
+    trims: dict = dataclasses.field(default_factory=dict)
+
+    def at(self, V: float) -> TrimResult:
+        key = round(V, 9)
+        if key not in self.trims:
+            near = min(self.trims, key=lambda v: abs(v - V), default=None)
+            a0 = 3.0 if near is None else self.trims[near].alpha_deg
+            self.trims[key] = trim(self.aircraft, V, self.rho, alpha0_deg=a0)
+        return self.trims[key]
+
+
+def model_about_trim(
+    aircraft: Aircraft,
+    tr: TrimResult,
+    basis: LinearBeam,
+    wake_chords: float = 10.0,
+    alpha: float = 0.01,
+    gamma_dot_order: int = 2,
+    reference_node: int = 0,
+) -> CoupledModel:
+    """The coupled model about one trim (module docstring)."""
+    state = tr.equilibrium.state
+    a = np.radians(tr.alpha_deg)
+    deflections = {e: float(np.radians(tr.elevon_deg)) for e in tr.elevons}
+    return coupled_model(
+        aircraft,
+        basis.n,
+        wake_chords,
+        alpha,
+        gamma_dot_order,
+        state=state,
+        V_dir_A=(np.cos(a), 0.0, np.sin(a)),
+        deflections=deflections,
+        load_stiffness=thrust_stiffness(aircraft.structure.n_dof, reference_node, tr.thrust_N),
+        basis=rigid_basis(aircraft, basis, state),
+    )
+
+
+def trimmed_model(
+    aircraft: Aircraft,
+    speeds_ms: NDArray,
+    rho: float,
+    n_modes: int = 16,
+    wake_chords: float = 10.0,
+    alpha: float = 0.01,
+    gamma_dot_order: int = 2,
+    trims: dict | None = None,
+) -> ScheduledModel:
+    """A ScheduledModel about the trim at every speed it is asked for (trims cached; ``trims``
+    may hold precomputed ones, keyed by speed)."""
+    structure = aircraft.structure
+    basis = linear_beam(structure, reference_state(structure), n_modes)
+    cache = _TrimCache(aircraft, float(rho), dict(trims or {}))
+
+    def build(V: float) -> CoupledModel:
+        return model_about_trim(aircraft, cache.at(V), basis, wake_chords, alpha, gamma_dot_order)
+
+    first = build(float(np.min(speeds_ms)))
+    sched = ScheduledModel(build, first)
+    sched.references = cache.trims
+    return sched

@@ -1,0 +1,82 @@
+"""A coupled linear model whose reference changes with speed: one CoupledModel per speed.
+
+About a trimmed or statically deformed aircraft the equilibrium (shape, incidence, control
+deflections, loads) depends on the flight speed, so the model of Eq. (9) is rebuilt at every
+speed the analysis visits. All of them share one set of generalised coordinates (the beam basis
+of the first), so that roots and eigenvectors can be followed from speed to speed; each model
+keeps its own M, K (projected tangent at its equilibrium) and aerodynamics. Models are cached by
+speed; the stability tools (analysis/stability.py, analysis/free_flight.py) use this object as
+they use a CoupledModel.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from numpy.typing import NDArray
+
+from flexwing.linear.assemble import CoupledModel
+from flexwing.linear.beam import LinearBeam
+from flexwing.linear.statespace import DiscreteStateSpace
+
+
+@dataclass
+class ScheduledModel:
+    """``build(V)`` returns the CoupledModel about the equilibrium at speed V (m/s); ``reference``
+    is the model at the first speed (its beam is the shared basis). Keeps ``cache_size`` models."""
+
+    build: Callable[[float], CoupledModel]
+    reference: CoupledModel
+    cache_size: int = 12
+    _cache: OrderedDict = field(default_factory=OrderedDict, repr=False)
+    references: dict = field(default_factory=dict, repr=False)  # V -> what build recorded
+
+    def at(self, V: float) -> CoupledModel:
+        """The model about the equilibrium at speed V (built once, cached)."""
+        key = round(float(V), 9)
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        model = self.build(float(V))
+        self._cache[key] = model
+        while len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+        return model
+
+    # the CoupledModel interface used by the stability analyses
+    @property
+    def beam(self) -> LinearBeam:
+        return self.reference.beam
+
+    @property
+    def uvlm(self):
+        return self.reference.uvlm
+
+    @property
+    def ds(self) -> float:
+        return self.reference.ds
+
+    @property
+    def n(self) -> int:
+        return self.reference.n
+
+    @property
+    def alpha(self) -> float:
+        return self.reference.alpha
+
+    def dt(self, V: float) -> float:
+        return self.reference.ds / V
+
+    def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> list[NDArray]:
+        return self.at(V).dynamic_matrices(zs, V, rho)
+
+    def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
+        return self.at(V).dynamic_matrix(z, V, rho)
+
+    def structural_operator(self, z: complex, V: float) -> NDArray:
+        return self.at(V).structural_operator(z, V)
+
+    def state_space(self, V: float, rho: float = 1.0) -> DiscreteStateSpace:
+        return self.at(V).state_space(V, rho)
