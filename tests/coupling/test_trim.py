@@ -88,3 +88,8 @@ def test_trim_sweep_checks_its_inputs():
         trim_sweep(ricketts_doggett(), [30.0])
     with pytest.raises(CaseError, match="speed"):
         trim_sweep(sfw(n_elements=10, m_chordwise=4), [30.0, -1.0])
+
+
+def test_trim_sweep_reports_a_trim_outside_the_limits(coarse_sfw):
+    with pytest.raises(ConvergenceError, match="elevon limits"):
+        trim_sweep(coarse_sfw, [30.0], elevon_limits_deg=(-1.0, 1.0))

@@ -289,6 +289,19 @@ class _Problem:
         return -R[6 * self.node + TRIM_ROWS] / np.array([self.W, self.W, self.W * self.chord])
 
 
+@dataclass
+class _Step:
+    """A converged Newton solve of Eq. (2) at one speed."""
+
+    state: BeamState
+    x: NDArray  # alpha (rad), delta (rad), T (N)
+    R: NDArray
+    g: NDArray  # aerodynamic loads (6N,)
+    aero: object  # the VLM result on the deformed lattice
+    iterations: int
+    history: list[list[float]]
+
+
 def _problem(aircraft: Aircraft, elevons: Sequence[str] | None, node: int) -> _Problem:
     held = _held_at(aircraft, node)
     s = held.structure
@@ -321,9 +334,9 @@ def _control_columns(p: _Problem, state, flow, x, R) -> NDArray:
     return cols
 
 
-def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual):
+def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual) -> _Step:
     """Newton's method on Eq. (2) from (state, x), the control columns of the tangent from the
-    first iteration: (state, x, R, g, aero, iterations, history)."""
+    first iteration (raises ConvergenceError)."""
     history: list[list[float]] = []
     max_disp = 0.5 * float(p.held.structure.element_length.sum())
     n, rows, cols = len(p.free), p.rows, None
@@ -339,7 +352,7 @@ def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual):
         if np.all(np.abs(r) < tol) and res <= max(
             tol_residual * scale, _floor(p.held.structure, state)
         ):
-            return state, x, R, g, aero, it, history
+            return _Step(state, x, R, g, aero, it, history)
         cols = _control_columns(p, state, flow, x, R) if cols is None else cols
         Ks = tangent_stiffness(p.held.structure, state)[rows][:, p.free].toarray()
         J = np.concatenate([Ks - flow.q * K_a1[rows], cols], axis=1)
@@ -362,6 +375,8 @@ def trim_sweep(
     elevons: Sequence[str] | None = None,
     reference_node: int = 0,
     alpha0_deg: float = 3.0,
+    elevon_limits_deg: tuple[float, float] = (-25.0, 25.0),
+    alpha_limits_deg: tuple[float, float] = (-10.0, 20.0),
     tol: float = 1e-6,
     tol_residual: float = 1e-7,
 ) -> list[TrimResult]:
@@ -370,21 +385,23 @@ def trim_sweep(
     The same trim as ``trim`` at each speed (Eq. (1) below ``tol``, the structural residual
     below ``tol_residual`` of the aerodynamic load), reached from the previous speed's
     alpha, delta, thrust and deformed state. A speed where Newton's method on Eq. (2) fails is
-    trimmed by ``trim`` (which raises ConvergenceError when no trim exists there).
+    trimmed by ``trim``; ConvergenceError when no trim exists there or it lies outside the
+    limits. Unlike the relaxed fixed point, Newton's method does not reject a statically
+    unstable equilibrium (past divergence; none for the swept-back SFW).
     """
     from flexwing.analysis.stability import blas_threads  # small dense solves: one thread
 
-    with blas_threads(1):
-        return _sweep(_problem(aircraft, elevons, reference_node), aircraft, speeds, rho,
-                      alpha0_deg, tol, tol_residual)  # fmt: skip
-
-
-def _sweep(p: _Problem, aircraft, speeds, rho, alpha0_deg, tol, tol_residual) -> list[TrimResult]:
-    """The continuation of ``trim_sweep``."""
-    reference_node = p.node
+    p = _problem(aircraft, elevons, reference_node)
     speeds = [float(v) for v in np.atleast_1d(speeds)]
     for v in speeds:
         _check_speed(v, rho)
+    limits = (elevon_limits_deg, alpha_limits_deg)
+    with blas_threads(1):
+        return _sweep(p, aircraft, speeds, rho, alpha0_deg, limits, tol, tol_residual)
+
+
+def _sweep(p: _Problem, aircraft, speeds, rho, alpha0_deg, limits, tol, tol_residual):
+    """The continuation of ``trim_sweep``: one TrimResult per speed."""
     state = reference_state(p.held.structure)
     x = np.array([np.radians(alpha0_deg), 0.0, 0.0])
     flow0 = p.flow(speeds[0], rho, x)
@@ -392,40 +409,43 @@ def _sweep(p: _Problem, aircraft, speeds, rho, alpha0_deg, tol, tol_residual) ->
     out = []
     for V in speeds:
         try:
-            state, x, R, g, aero, it, hist = _newton_trim(
-                p, V, rho, state, x, K_a1, tol, tol_residual
-            )
+            step = _newton_trim(p, V, rho, state, x, K_a1, tol, tol_residual)
         except ConvergenceError:
-            r = trim(aircraft, V, rho, p.elevons, reference_node, float(np.degrees(x[0])), tol=tol)
-            state, x = r.equilibrium.state, np.radians([r.alpha_deg, r.elevon_deg, 0.0])
-            x[2] = r.thrust_N
+            a0 = float(np.degrees(x[0]))
+            r = trim(aircraft, V, rho, p.elevons, p.node, a0, *limits, tol=tol)
+            state = r.equilibrium.state
+            x = np.array([np.radians(r.alpha_deg), np.radians(r.elevon_deg), r.thrust_N])
             out.append(r)
             continue
-        out.append(_sweep_result(p, V, rho, state, x, R, g, aero, it, hist))
+        _check_limits(step.x, *limits, V, step.history)
+        state, x = step.state, step.x
+        out.append(_sweep_result(p, V, rho, step))
     return out
 
 
-def _sweep_result(p: _Problem, V, rho, state, x, R, g, aero, it, history) -> TrimResult:
+def _sweep_result(p: _Problem, V: float, rho: float, step: _Step) -> TrimResult:
     """The TrimResult of a converged continuation step (the equilibrium as coupling.static
     reports it, with the rigid-lattice CL at the trimmed flow)."""
-    flow = p.flow(V, rho, x)
+    flow = p.flow(V, rho, step.x)
     maps = aircraft_maps(p.held, flow.deflection_map)
     rigid = aero_loads(p.held, maps, reference_state(p.held.structure), flow)[1]
+    it = step.iterations
     eq = _result(
-        p.held, state, flow, g, p.dead(x), aero, rigid.CL, method="trim-continuation",
-        iterations=it, message=f"trimmed with the structure in {it} Newton iterations",
+        p.held, step.state, flow, step.g, p.dead(step.x), step.aero, rigid.CL,
+        method="trim-continuation", iterations=it,
+        message=f"trimmed with the structure in {it} Newton iterations",
     )  # fmt: skip
     return TrimResult(
         speed_ms=V,
         rho=float(rho),
-        alpha_deg=float(np.degrees(x[0])),
-        elevon_deg=float(np.degrees(x[1])),
-        thrust_N=float(x[2]),
+        alpha_deg=float(np.degrees(step.x[0])),
+        elevon_deg=float(np.degrees(step.x[1])),
+        thrust_N=float(step.x[2]),
         weight_N=float(p.W),
-        residual=p.trim_residual(R),
+        residual=p.trim_residual(step.R),
         elevons=p.elevons,
         iterations=it,
         converged=True,
         equilibrium=eq,
-        history=history,
+        history=step.history,
     )
