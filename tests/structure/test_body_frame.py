@@ -22,7 +22,7 @@ from flexwing.model import (
 from flexwing.structure import body_frame as bf
 from flexwing.structure.assembly import BeamState, internal_forces, reference_state
 from flexwing.structure.dynamic import simulate_structure
-from flexwing.structure.inertia import inertia_bodies, inertia_forces
+from flexwing.structure.inertia import inertia_bodies, inertia_forces, inertia_tangents
 from flexwing.structure.modal import modal_analysis, rigid_body_modes
 from flexwing.structure.rotations import crv_to_rot, quat_from_crv
 
@@ -120,6 +120,19 @@ def test_eq1_pieces_reproduce_inertial_forces(rng):
     assert np.allclose(lhs, np.concatenate([q, Phi.T @ q]), rtol=0, atol=1e-10 * np.abs(q).max())
     q_st = internal_forces(s, st.eta)
     assert np.abs(Phi.T @ q_st).max() < 1e-10 * np.abs(q_st).max()
+
+
+def test_momentum_spin_tangent_against_complex_step(rng):
+    """d(P_A, H_A)/d theta in closed form equals Phi^T d(M(R) y)/d theta from the complex-step
+    ``inertia_tangents`` (Q_in(R, 0, y) = M(R) y), offsets and a lumped mass included."""
+    s = offset_structure()
+    st = random_state(s, rng)
+    bodies = inertia_bodies(s)
+    y = rng.normal(size=s.n_dof)
+    K0 = inertia_tangents(bodies, st.eta.R, np.zeros(s.n_dof), y)[1]
+    ref = (K0.T @ rigid_body_modes(s, st.eta)).T
+    J = bf.momentum_spin_tangent(bodies, st.eta.pos_A, st.eta.R, y)
+    assert np.abs(J - ref).max() < 1e-12 * np.abs(ref).max()
 
 
 def test_frame_covariance_of_inertial_forces(rng):

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from flexwing.errors import CaseError, ConvergenceError
@@ -66,6 +67,8 @@ from flexwing.structure.dynamic import (
 )
 from flexwing.structure.inertia import (
     InertiaBodies,
+    body_mass_A,
+    body_triad,
     inertia_bodies,
     inertia_forces,
     inertia_mass,
@@ -199,6 +202,30 @@ def inertial_momenta(
     C = state.C_GA
     P_G = C @ P_A
     return P_G, np.cross(state.pos_G, P_G) + C @ H_A
+
+
+def momentum_spin_tangent(bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: NDArray) -> NDArray:
+    """d(P_A, H_A)/d theta (6, 6N) at fixed velocities y and positions: the momenta of Eq. (1)'s
+    rigid rows, Phi^T M(R) y, varied through the body triads (delta M_A = O^ M_A - M_A O^,
+    O = A1 dtheta1 + A2 dtheta2, the spin maps of ``inertia.body_triad``)."""
+    n1, n2 = bodies.n1, bodies.n2
+    Lam, A1, A2 = body_triad(R[n1], R[n2], bodies.Lam0)
+    M_A = body_mass_A(Lam, bodies.M0)
+    y6 = y.reshape(-1, 6)
+    Y = np.stack([y6[n1], y6[n2]], axis=1)  # (B, 2, 6)
+    nu = Y @ np.swapaxes(M_A, -1, -2)  # M_A y_b (B, 2, 6)
+    # d(M_A y_b)/dO = -[nu_v^; nu_w^] + M_A [v_b^; w_b^]  (B, 2, 6, 3)
+    dnu = -np.concatenate([skew(nu[..., :3]), skew(nu[..., 3:])], axis=-2)
+    dnu = dnu + M_A[:, None] @ np.concatenate([skew(Y[..., :3]), skew(Y[..., 3:])], axis=-2)
+    dmu = np.einsum("bac,bcij->baij", bodies.W, dnu)  # d mu_a / dO (B, 2, 6, 3)
+    X = np.stack([pos_A[n1], pos_A[n2]], axis=1)
+    dP = dmu[..., :3, :].sum(axis=1)
+    dH = (skew(X) @ dmu[..., :3, :] + dmu[..., 3:, :]).sum(axis=1)
+    J = np.concatenate([dP, dH], axis=1)  # (B, 6, 3)
+    out = np.zeros((6, len(y6), 6))
+    np.add.at(out, (slice(None), n1, slice(3, 6)), np.transpose(J @ A1, (1, 0, 2)))
+    np.add.at(out, (slice(None), n2, slice(3, 6)), np.transpose(J @ A2, (1, 0, 2)))
+    return out.reshape(6, -1)
 
 
 def initial_from_inertial(
@@ -396,10 +423,9 @@ def _tangent(prob, step, grav, eta1, beta1, v) -> sp.csr_matrix:
     Gx = Gx.reshape(n, 3) @ dTh_dbeta  # d g6 / d beta (6N, 6)
     S_qq = K_in + K - K_ext + C_gyr @ dy_dq + M @ da_dq
     S_qb = C_gyr @ Phi + M @ Bb - M @ Gx
-    # rigid rows: d(P_A, H_A) = Phi^T d mu + (0; -sum p_i^ dx_i), d mu = M dy + K0 dq
-    K0 = inertia_tangents(prob.bodies, R, np.zeros(n), y)[1]
+    # rigid rows: d(P_A, H_A) = Phi^T M dy + d(P_A, H_A)/d theta + (0; -sum p_i^ dx_i)
     p_nodes = mu.reshape(N, 6)[:, :3]
-    dm_dq = ((M @ dy_dq + K0).T @ Phi).T
+    dm_dq = ((M @ dy_dq).T @ Phi).T + momentum_spin_tangent(prob.bodies, x, R, y)
     dm_dq[3:] += _cols_node_translation(-skew(p_nodes))
     dm_db = Phi.T @ (M @ Phi)
     f_nodes = v["f_tot"].reshape(N, 6)[:, :3]
@@ -421,6 +447,28 @@ def _tangent(prob, step, grav, eta1, beta1, v) -> sp.csr_matrix:
     rigid = np.vstack([dP_G - dt * g * dF_G, dH_G - dt * g * dM_G])
     top = sp.hstack([S_qq, sp.csr_matrix(S_qb)])
     return sp.vstack([top, sp.csr_matrix(rigid)]).tocsr()
+
+
+def bordered_solve(S: sp.spmatrix, r: NDArray, n_border: int) -> NDArray:
+    """Solve S dz = -r for a sparse S whose last ``n_border`` rows and columns (the rigid-body
+    rows of Eq. (1)) are dense: sparse LU of the structural block and a Schur complement."""
+    if n_border == 0:
+        return newton_step_solve(S, r)
+    m = S.shape[0] - n_border
+    S = sp.csr_matrix(S)
+    A, B = S[:m, :m], S[:m, m:].toarray()
+    C, D = S[m:, :m].toarray(), S[m:, m:].toarray()
+    try:
+        lu = spla.splu(sp.csc_matrix(A))
+    except RuntimeError as exc:  # exactly singular
+        raise ConvergenceError(f"singular structural tangent ({exc})") from exc
+    AiB = lu.solve(B)
+    Air = lu.solve(r[:m])
+    z_b = np.linalg.solve(D - C @ AiB, C @ Air - r[m:])
+    z = np.concatenate([-Air - AiB @ z_b, z_b])
+    if not np.all(np.isfinite(z)):
+        raise ConvergenceError("tangent is singular or ill-conditioned (non-finite step)")
+    return z
 
 
 class _StepFailed(Exception):
@@ -462,7 +510,7 @@ def newmark_frame_step(prob: _Problem, step: _FrameStep, grav: _Gravity, t1: flo
         if not np.isfinite(rn):
             raise _StepFailed(history)
         try:
-            dz_u = newton_step_solve(S[unk][:, unk], r_u)
+            dz_u = bordered_solve(S[unk][:, unk], r_u, 0 if step.prescribed else 6)
         except ConvergenceError as exc:
             raise _StepFailed(history) from exc
         dz = np.zeros(n + 6)
@@ -522,7 +570,7 @@ def initial_accelerations(
         a[free] = newton_step_solve(Mt[free][:, free], -rhs_f)
         return a, bd
     unk = np.concatenate([free, n + np.arange(6)])
-    z = newton_step_solve(Mt[unk][:, unk], -rhs[unk])
+    z = bordered_solve(Mt[unk][:, unk], -rhs[unk], 6)
     a[free] = z[: len(free)]
     return a, z[len(free) :]
 
