@@ -15,7 +15,8 @@ The lattice of the lifting surfaces is an unstructured grid of ``quad`` cells, o
 ring (the rings of every surface one after the other, ring (i, j) of a surface its i N + j-th
 cell), placed on the beam through the structure-to-lattice map (flexwing.coupling.mapping).
 Cell data: ``surface_id`` and, for an aerodynamic solution, ``gamma`` (ring circulation, m2/s)
-and ``pressure_jump`` (Pa, lower minus upper surface along the ring normal). A steady wake is
+and ``pressure_jump`` (Pa, positive pushing the ring along its normal: lower minus upper
+surface pressure when the normal points up). A steady wake is
 one row of rings from the trailing edge along the free stream carrying the trailing-edge
 circulation (its first span; the VLM's is 1000 spans long). A lattice mode shape is a series
 ``lattice_mode_XX_NNN.vtu`` / ``lattice_mode_XX.pvd`` with the same frames as the beam's.
@@ -306,16 +307,22 @@ def write_static_lattice(
     return [lattice, write_lattice_vtu(out / "wake.vtu", wakes, gamma=te_gamma)]
 
 
+def lattice_motion(aircraft, shape: NDArray) -> list[NDArray]:
+    """Linearised motion (M+1, N+1, 3) of every surface's grid points under the nodal
+    displacements and rotations ``shape`` (6N,) about the reference state."""
+    from flexwing.coupling.mapping import aircraft_maps, grid_velocities
+    from flexwing.structure.assembly import reference_state
+
+    ref = reference_state(aircraft.structure)
+    return [grid_velocities(m, ref, shape) for m in aircraft_maps(aircraft)]
+
+
 def lattice_mode_scale(aircraft, shape: NDArray, amplitude: float = MODE_AMPLITUDE) -> float:
     """Factor that makes the peak motion of the lattice grid points under ``shape`` (6N,)
     ``amplitude`` times the structure's largest extent, and never larger than
     :func:`mode_scale` (a torsion mode turns the chord, barely moving the beam nodes)."""
-    from flexwing.coupling.mapping import aircraft_maps, grid_velocities
-    from flexwing.structure.assembly import reference_state
-
     beam = mode_scale(aircraft.structure, shape, amplitude)
-    ref = reference_state(aircraft.structure)
-    motion = [grid_velocities(m, ref, shape) for m in aircraft_maps(aircraft)]
+    motion = lattice_motion(aircraft, shape)
     peak = max((np.abs(d).max() for d in motion), default=0.0)
     if peak == 0:
         return beam
@@ -334,16 +341,12 @@ def write_lattice_mode_series(
     :func:`write_mode_series` for the same ``scale`` (default :func:`lattice_mode_scale`):
     ``lattice_mode_XX_NNN.vtu`` and ``lattice_mode_XX.pvd``. Point data ``mode_shape``: the
     unscaled linearised motion of the grid points. Returns the path of the ``.pvd`` index."""
-    from flexwing.coupling.mapping import aircraft_maps, grid_velocities
-    from flexwing.structure.assembly import reference_state
-
     structure = aircraft.structure
     shape = _mode_shape(modal_result, mode_index, n_frames)
     factor = lattice_mode_scale(aircraft, shape) if scale is None else float(scale)
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
-    ref = reference_state(structure)
-    motion = [grid_velocities(m, ref, shape) for m in aircraft_maps(aircraft)]
+    motion = lattice_motion(aircraft, shape)
     stem = f"lattice_mode_{mode_index + 1:02d}"
     entries: list[tuple[float, str]] = []
     for k, phase, state in _mode_frames(structure, shape, factor, n_frames):
