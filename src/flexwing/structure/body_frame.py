@@ -328,6 +328,32 @@ def _cols_node_translation(blocks: NDArray) -> NDArray:
     return out.reshape(3, 6 * N)
 
 
+@dataclass
+class _StepValues:
+    """The quantities at a trial (eta_n+1, beta_n+1) that the residual and its tangent share."""
+
+    D: NDArray  # Newmark increments (6N,)
+    y_rel: NDArray  # eta_dot_n+1
+    beta_dot: NDArray  # beta_dot_n+1
+    phi: NDArray  # attitude increment
+    C1: NDArray  # C_GA at t_n+1
+    X1: NDArray  # pos_G at t_n+1
+    R: NDArray  # nodal rotations in A
+    Phi: NDArray  # rigid-body modes at eta_n+1
+    y: NDArray  # inertial velocities in A
+    a: NDArray  # inertial accelerations in A
+    g6: NDArray  # gravity field in A
+    M: sp.csr_matrix  # mass matrix
+    mu: NDArray  # nodal momenta M y
+    K_ext: sp.spmatrix  # load tangent
+    f_tot: NDArray  # external loads and gravity (6N,)
+    P_A: NDArray
+    H_A: NDArray
+    FM_A: NDArray  # resultant force and moment of f_tot about A's origin, in A
+    P_G: NDArray
+    F_G: NDArray
+
+
 def step_residual(
     prob: _Problem,
     step: _FrameStep,
@@ -340,7 +366,7 @@ def step_residual(
     """Residual (6N + 6,): structural rows of Eq. (1) at t_n+1 and momentum-form rigid rows;
     the consistent tangent (6N + 6)^2 with respect to (spins and displacements of eta, beta);
     force and momentum scales for the convergence test."""
-    s, g, b, dt = prob.structure, prob.gamma, prob.beta, step.dt
+    s, g, dt = prob.structure, prob.gamma, step.dt
     N = s.n_nodes
     D, y_rel, a_rel, bd1 = step.kinematics(prob, eta1, beta1, t1)
     phi, C1, _, X1 = step.frame(prob, beta1)
@@ -370,22 +396,32 @@ def step_residual(
     scale_R = max(float(np.linalg.norm(P_G)), float(np.linalg.norm(H_G)), dt * scale_S)
     if not with_tangent:
         return r, None, (scale_S, scale_R)
-    return r, _tangent(prob, step, grav, eta1, beta1, locals()), (scale_S, scale_R)
+    vals = _StepValues(
+        D, y_rel, bd1, phi, C1, X1, R, Phi, y, a, g6, M, mu, K_ext, f_tot, P_A, H_A, FM_A, P_G, F_G
+    )
+    return r, _tangent(prob, step, grav, eta1, beta1, vals), (scale_S, scale_R)
 
 
-def _tangent(prob, step, grav, eta1, beta1, v) -> sp.csr_matrix:
+def _tangent(
+    prob: _Problem,
+    step: _FrameStep,
+    grav: _Gravity,
+    eta1: BeamState,
+    beta1: NDArray,
+    v: _StepValues,
+) -> sp.csr_matrix:
     """Consistent tangent of ``step_residual`` (closed form; see the module docstring)."""
     s, g, b, dt = prob.structure, prob.gamma, prob.beta, step.dt
     N, n = s.n_nodes, s.n_dof
-    x, R, Phi, M, C1, X1 = v["x"], v["R"], v["Phi"], v["M"], v["C1"], v["X1"]
-    y_rel, a, y, g6, mu = v["y_rel"], v["a"], v["y"], v["g6"], v["mu"]
-    vA, w, wd = beta1[:3], beta1[3:], v["bd1"][3:]
+    x, R, Phi, M, C1, X1 = eta1.pos_A, v.R, v.Phi, v.M, v.C1, v.X1
+    y_rel, a, y, g6, mu = v.y_rel, v.a, v.y, v.g6, v.mu
+    vA, w, wd = beta1[:3], beta1[3:], v.beta_dot[3:]
     yr = y_rel.reshape(N, 6)
     # Newmark maps (block diagonal per node): dD = Tinv dq, d eta_dot = gamma/(beta dt) Tinv dq,
     # d eta_ddot = Tinv dq / (beta dt^2); y and a add omega x dx, Coriolis and centripetal terms
     tinv = np.zeros((N, 6, 6))
     tinv[:, :3, :3] = np.eye(3)
-    tinv[:, 3:, 3:] = tangent_inv(v["D"].reshape(N, 6)[:, 3:])
+    tinv[:, 3:, 3:] = tangent_inv(v.D.reshape(N, 6)[:, 3:])
     tinv *= step.mask.reshape(N, 6)[:, None, :]
     W = skew(w)
     wx = np.zeros((6, 6))
@@ -404,13 +440,13 @@ def _tangent(prob, step, grav, eta1, beta1, v) -> sp.csr_matrix:
     Bb = Bb.reshape(n, 6)
     if step.prescribed is None:
         Bb = Bb + Phi / (g * dt)  # beta_dot_n+1 from the Newmark relation
-        J_th = g * dt * tangent(v["phi"]).T  # d Theta / d omega (body spin of C_n+1)
+        J_th = g * dt * tangent(v.phi).T  # d Theta / d omega (body spin of C_n+1)
     else:
         Bb = np.zeros_like(Bb)
         J_th = np.zeros((3, 3))
     C_gyr, K_in = inertia_tangents(prob.bodies, R, y, a - g6)
     K = tangent_stiffness(s, eta1)
-    _, K_ext = prob.external(v["t1"], eta1)
+    K_ext = v.K_ext
     # gravity: d g_A = g_A^ dTheta, the field rotates with the frame
     Gx = np.zeros((N, 6, 3))
     dTh_dbeta = np.zeros((3, 6))
@@ -428,7 +464,7 @@ def _tangent(prob, step, grav, eta1, beta1, v) -> sp.csr_matrix:
     dm_dq = ((M @ dy_dq).T @ Phi).T + momentum_spin_tangent(prob.bodies, x, R, y)
     dm_dq[3:] += _cols_node_translation(-skew(p_nodes))
     dm_db = Phi.T @ (M @ Phi)
-    f_nodes = v["f_tot"].reshape(N, 6)[:, :3]
+    f_nodes = v.f_tot.reshape(N, 6)[:, :3]
     dFM_dq = ((K_ext + K_g).T @ Phi).T
     dFM_dq[3:] += _cols_node_translation(-skew(f_nodes))
     dFM_db = Phi.T @ (M @ Gx)
@@ -437,8 +473,8 @@ def _tangent(prob, step, grav, eta1, beta1, v) -> sp.csr_matrix:
     dTh = np.hstack([np.zeros((3, n)), dTh_dbeta])
     dv = np.zeros((3, n + 6))
     dv[:, n : n + 3] = np.eye(3)
-    P_A, H_A, FM = v["P_A"], v["H_A"], v["FM_A"]
-    P_G, F_G = v["P_G"], v["F_G"]
+    P_A, H_A, FM = v.P_A, v.H_A, v.FM_A
+    P_G, F_G = v.P_G, v.F_G
     dX = g * dt * C1 @ (dv - skew(vA) @ dTh)
     dP_G = C1 @ (dm[:3] - skew(P_A) @ dTh)
     dH_G = -skew(P_G) @ dX + skew(X1) @ dP_G + C1 @ (dm[3:] - skew(H_A) @ dTh)
