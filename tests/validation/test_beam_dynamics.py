@@ -254,13 +254,21 @@ def test_small_amplitude_frequencies_match_modal(mode):
 # momenta in G from beta, chi and eta), on the same beam and initial motion as above
 
 
+_BODY_FRAME: dict[tuple, object] = {}
+
+
 def body_frame_run(free_setup, n_periods: float, steps_per_period: int, alpha: float = 0.0):
+    """B5 in the moving frame, dt = T1 / steps_per_period (cached: the drift-order and the
+    inertial-frame comparison tests share their runs)."""
     from flexwing.structure.body_frame import initial_from_inertial, simulate_free_flight
 
-    s, y0, period = free_setup
-    dt = period / steps_per_period
-    init = initial_from_inertial(s, y0)
-    return simulate_free_flight(s, n_periods * period, dt, init, alpha=alpha)
+    key = (n_periods, steps_per_period, alpha)
+    if key not in _BODY_FRAME:
+        s, y0, period = free_setup
+        dt = period / steps_per_period
+        init = initial_from_inertial(s, y0)
+        _BODY_FRAME[key] = simulate_free_flight(s, n_periods * period, dt, init, alpha=alpha)
+    return _BODY_FRAME[key]
 
 
 @pytest.fixture(scope="module")
