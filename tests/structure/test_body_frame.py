@@ -22,7 +22,12 @@ from flexwing.model import (
 from flexwing.structure import body_frame as bf
 from flexwing.structure.assembly import BeamState, internal_forces, reference_state
 from flexwing.structure.dynamic import simulate_structure
-from flexwing.structure.inertia import inertia_bodies, inertia_forces, inertia_tangents
+from flexwing.structure.inertia import (
+    inertia_bodies,
+    inertia_forces,
+    inertia_mass,
+    inertia_tangents,
+)
 from flexwing.structure.modal import modal_analysis, rigid_body_modes
 from flexwing.structure.rotations import crv_to_rot, quat_from_crv
 
@@ -360,3 +365,38 @@ def test_rotating_cantilever_flap_frequency_southwell():
     f_sim = 0.5 / np.mean(np.diff(crossings))
     print(f"rotating flap: {f_sim:.5f} Hz, Southwell {w_expected / 2 / np.pi:.5f} Hz")
     assert f_sim == pytest.approx(w_expected / (2 * np.pi), rel=0.01)
+
+
+def test_clamped_under_gravity_in_a_tilted_frame_at_rest():
+    """Gravity in a frame at rest but tilted (chi of 0.7 rad about (1, 2, 0)): the response of
+    the clamped beam equals ``simulate_structure`` with the gravity loads M(R) g_A, g_A =
+    C^T g_G, as external loads (with their tangent), to 1e-9 m."""
+    s = clamped_beam()
+    bodies = inertia_bodies(s)
+    C_axis = 0.7 * np.array([1.0, 2.0, 0.0]) / np.sqrt(5.0)
+    chi = quat_from_crv(C_axis)
+    g_G = np.array([0.0, 0.0, -9.81])
+    g6 = bf.gravity_field(crv_to_rot(C_axis).T @ g_G, s.n_nodes)
+
+    def weight(t, state):
+        R = state.R
+        return inertia_mass(bodies, R) @ g6, inertia_tangents(bodies, R, np.zeros(s.n_dof), g6)[1]
+
+    ref = simulate_structure(
+        s, 1.0, 0.05, load_history=lambda t: 0.0, extra_loads=weight, alpha=0.0, progress=False
+    )
+    init = bf.BodyFrameState(reference_state(s), np.zeros(s.n_dof), np.zeros(6), chi)
+    r = bf.simulate_prescribed_frame(
+        s,
+        1.0,
+        0.05,
+        lambda t: (np.zeros(6), np.zeros(6)),
+        initial=init,
+        gravity=g_G,
+        load_history=lambda t: 0.0,
+    )
+    err = np.abs(r.displacements_A["tip"] - ref.displacements["tip"]).max()
+    sag = np.abs(ref.displacements["tip"]).max()
+    print(f"tilted frame under gravity: {err:.2e} m, sag {sag:.3f} m")
+    assert sag > 0.1
+    assert err < 1e-9
