@@ -140,6 +140,42 @@ def test_momentum_spin_tangent_against_complex_step(rng):
     assert np.abs(J - ref).max() < 1e-12 * np.abs(ref).max()
 
 
+def boost_change(s, rng):
+    """Max change of the inertial forces under a uniform velocity boost (3, -1, 2) m/s, and
+    their size, at random rotations, velocities and accelerations."""
+    bodies = inertia_bodies(s)
+    R = crv_to_rot(0.5 * rng.normal(size=(s.n_nodes, 3)))
+    y, a = rng.normal(size=s.n_dof), rng.normal(size=s.n_dof)
+    U = np.zeros((s.n_nodes, 6))
+    U[:, :3] = [3.0, -1.0, 2.0]
+    q = inertia_forces(bodies, R, y, a)
+    return np.abs(inertia_forces(bodies, R, y + U.ravel(), a) - q).max(), np.abs(q).max()
+
+
+def test_inertial_forces_galilean_without_section_offsets(rng):
+    """y contains v_A, so the moving frame needs Q_in(R, y + U, a) = Q_in(R, y, a) for a
+    uniform boost U: exact for centred sections with a lumped mass carrying an offset."""
+    S = sectional_stiffness(1e3, 1e3, 1e3, 10.0, 10.0, 10.0)
+    M = sectional_mass(2.0, inertia_cg_B=(0.3, 0.1, 0.2))
+    b = beam_from_table("b", (0, 0, 0), (1, 0.2, 0.1), 4, S, M, e2_hint_A=(0, 1, 0))
+    lm = LumpedMass(2, 1.5, np.array([0.1, 0.2, 0.0]), np.diag([0.1, 0.2, 0.3]))
+    change, size = boost_change(build_structure([b], lumped_masses=[lm]), rng)
+    assert change < 1e-13 * size
+
+
+@pytest.mark.xfail(
+    reason="measured: a 3.7 m/s boost changes the inertial forces by 0.106 against 3.26 with "
+    "section centre-of-mass offsets, because inertia.py carries the offset with the mid-point "
+    "triad spin A1 w1 + A2 w2 while the kinetic energy weights nodal spins with W (equal only "
+    "for nodes not rotated relative to each other); the fix belongs in inertia.py",
+    strict=True,
+)
+def test_inertial_forces_galilean_with_section_offsets(rng):
+    """The same with section centre-of-mass offsets (the skewed offset beam)."""
+    change, size = boost_change(offset_structure(), rng)
+    assert change < 1e-13 * size
+
+
 def test_frame_covariance_of_inertial_forces(rng):
     """The A-frame inertial forces, rotated to G, are the G-frame forces of the same motion:
     Q_G(C R, C y, d(C y)/dt) = C Q_A(R, y, a) with a = C^T d(C y)/dt (one source of truth)."""
