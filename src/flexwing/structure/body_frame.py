@@ -259,10 +259,7 @@ def default_reference_node(structure: Structure) -> int:
 def _node_blocks(blocks: NDArray) -> sp.csr_matrix:
     """Block-diagonal sparse matrix of per-node (N, 6, 6) blocks."""
     N = len(blocks)
-    idx = 6 * np.arange(N)[:, None, None]
-    rows = np.broadcast_to(idx + np.arange(6)[:, None], blocks.shape).ravel()
-    cols = np.broadcast_to(idx + np.arange(6)[None, :], blocks.shape).ravel()
-    return sp.csr_matrix((blocks.ravel(), (rows, cols)), shape=(6 * N, 6 * N))
+    return sp.bsr_matrix((blocks, np.arange(N), np.arange(N + 1)), shape=(6 * N, 6 * N)).tocsr()
 
 
 @dataclass
