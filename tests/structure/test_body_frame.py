@@ -10,7 +10,7 @@ tests/validation/test_beam_dynamics.py, on that file's B5 beam and initial motio
 import numpy as np
 import pytest
 
-from flexwing.errors import ConvergenceError
+from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model import (
     LumpedMass,
     NodalLoad,
@@ -436,3 +436,12 @@ def test_clamped_under_gravity_in_a_tilted_frame_at_rest():
     print(f"tilted frame under gravity: {err:.2e} m, sag {sag:.3f} m")
     assert sag > 0.1
     assert err < 1e-9
+
+
+def test_attached_node_must_start_at_rest():
+    """A free-flight state whose reference node moves relative to A is a CaseError."""
+    s = stiff_free_beam()
+    init = bf.initial_from_inertial(s, spin_about_z(s))
+    moving = bf.BodyFrameState(init.eta, init.eta_dot + 1.0, init.beta, init.chi)
+    with pytest.raises(CaseError, match="attached to frame A"):
+        bf.simulate_free_flight(s, 0.1, 0.05, moving)

@@ -626,6 +626,22 @@ def _monitors(structure: Structure, monitor_nodes) -> dict[str, int]:
     return mons
 
 
+def _check_attached(structure: Structure, initial: BodyFrameState, mask: NDArray) -> None:
+    """The nodes attached to A (reference node or clamps) start at rest at their reference."""
+    fixed = mask.reshape(-1, 6)[:, 0] == 0.0
+    eta = initial.eta
+    moved = np.abs(eta.pos_A[fixed] - structure.node_pos_A[fixed]).max(initial=0.0)
+    moved = max(moved, np.abs(eta.psi[fixed]).max(initial=0.0))
+    rate = np.abs(np.asarray(initial.eta_dot).reshape(-1, 6)[fixed]).max(initial=0.0)
+    if moved > 1e-12 or rate > 0.0:
+        raise CaseError(
+            "initial.eta, initial.eta_dot",
+            (moved, rate),
+            "the nodes attached to frame A (reference node or clamps) at their reference "
+            "position and rotation with zero relative velocity",
+        )
+
+
 def _advance(prob, step, grav, t1, halvings_left):
     """One step, halved recursively if Newton fails; failures carry every residual history."""
     try:
@@ -710,6 +726,7 @@ def _run(
     mons = _monitors(structure, monitor_nodes)
     mask = np.zeros(structure.n_dof)
     mask[free] = 1.0
+    _check_attached(structure, initial, mask)
     chi0 = np.asarray(initial.chi, float)
     state = BodyFrameState(
         initial.eta,
