@@ -410,8 +410,8 @@ def _tangent(
     """Consistent tangent of ``step_residual`` (closed form; see the module docstring)."""
     s, g, b, dt = prob.structure, prob.gamma, prob.beta, step.dt
     N, n = s.n_nodes, s.n_dof
-    x, R, Phi, M, C1, X1 = eta1.pos_A, v.R, v.Phi, v.M, v.C1, v.X1
-    y_rel, a, y, g6, mu = v.y_rel, v.a, v.y, v.g6, v.mu
+    x, R, Phi, M, C1 = eta1.pos_A, v.R, v.Phi, v.M, v.C1
+    y_rel, a, y, g6 = v.y_rel, v.a, v.y, v.g6
     vA, w, wd = beta1[:3], beta1[3:], v.beta_dot[3:]
     yr = y_rel.reshape(N, 6)
     # Newmark maps (block diagonal per node): dD = Tinv dq, d eta_dot = gamma/(beta dt) Tinv dq,
@@ -456,30 +456,45 @@ def _tangent(
     Gx = Gx.reshape(n, 3) @ dTh_dbeta  # d g6 / d beta (6N, 6)
     S_qq = K_in + K - K_ext + C_gyr @ dy_dq + M @ da_dq
     S_qb = C_gyr @ Phi + M @ Bb - M @ Gx
-    # rigid rows: d(P_A, H_A) = Phi^T M dy + d(P_A, H_A)/d theta + (0; -sum p_i^ dx_i)
-    p_nodes = mu.reshape(N, 6)[:, :3]
-    dm_dq = ((M @ dy_dq).T @ Phi).T + momentum_spin_tangent(prob.bodies, x, R, y)
-    dm_dq[3:] += _cols_node_translation(-skew(p_nodes))
-    dm_db = Phi.T @ (M @ Phi)
-    f_nodes = v.f_tot.reshape(N, 6)[:, :3]
-    dFM_dq = ((K_ext + K_g).T @ Phi).T
-    dFM_dq[3:] += _cols_node_translation(-skew(f_nodes))
-    dFM_db = Phi.T @ (M @ Gx)
-    dm = np.hstack([dm_dq, dm_db])  # (6, n + 6)
-    dFM = np.hstack([dFM_dq, dFM_db])
+    K_load = K_ext + K_g
+    rigid = _rigid_tangent(prob, step, v, x, vA, dy_dq, Gx, dTh_dbeta, K_load)
+    top = sp.hstack([S_qq, sp.csr_matrix(S_qb)])
+    return sp.vstack([top, sp.csr_matrix(rigid)]).tocsr()
+
+
+def _rigid_tangent(
+    prob: _Problem,
+    step: _FrameStep,
+    v: _StepValues,
+    x: NDArray,
+    vA: NDArray,
+    dy_dq: sp.spmatrix,
+    dg6_dbeta: NDArray,
+    dTh_dbeta: NDArray,
+    K_load: sp.spmatrix,
+) -> NDArray:
+    """Rows (6, 6N + 6) of the momentum-form rigid equations: d(P_G, H_G) - gamma dt d(F_G, M_G)
+    through the momenta in A, C_n+1 (body spin dTheta) and pos_G,n+1."""
+    g, dt = prob.gamma, step.dt
+    N, n = prob.structure.n_nodes, prob.structure.n_dof
+    Phi, M, C1, X1 = v.Phi, v.M, v.C1, v.X1
+    # d(P_A, H_A) = Phi^T M dy + d(P_A, H_A)/d theta + (0; -sum p_i^ dx_i), and so for (F_A, M_A)
+    dm_dq = ((M @ dy_dq).T @ Phi).T + momentum_spin_tangent(prob.bodies, x, v.R, v.y)
+    dm_dq[3:] += _cols_node_translation(-skew(v.mu.reshape(N, 6)[:, :3]))
+    dFM_dq = (K_load.T @ Phi).T
+    dFM_dq[3:] += _cols_node_translation(-skew(v.f_tot.reshape(N, 6)[:, :3]))
+    dm = np.hstack([dm_dq, Phi.T @ (M @ Phi)])  # (6, n + 6)
+    dFM = np.hstack([dFM_dq, Phi.T @ (M @ dg6_dbeta)])
     dTh = np.hstack([np.zeros((3, n)), dTh_dbeta])
     dv = np.zeros((3, n + 6))
     dv[:, n : n + 3] = np.eye(3)
-    P_A, H_A, FM = v.P_A, v.H_A, v.FM_A
-    P_G, F_G = v.P_G, v.F_G
+    FM = v.FM_A
     dX = g * dt * C1 @ (dv - skew(vA) @ dTh)
-    dP_G = C1 @ (dm[:3] - skew(P_A) @ dTh)
-    dH_G = -skew(P_G) @ dX + skew(X1) @ dP_G + C1 @ (dm[3:] - skew(H_A) @ dTh)
+    dP_G = C1 @ (dm[:3] - skew(v.P_A) @ dTh)
+    dH_G = -skew(v.P_G) @ dX + skew(X1) @ dP_G + C1 @ (dm[3:] - skew(v.H_A) @ dTh)
     dF_G = C1 @ (dFM[:3] - skew(FM[:3]) @ dTh)
-    dM_G = -skew(F_G) @ dX + skew(X1) @ dF_G + C1 @ (dFM[3:] - skew(FM[3:]) @ dTh)
-    rigid = np.vstack([dP_G - dt * g * dF_G, dH_G - dt * g * dM_G])
-    top = sp.hstack([S_qq, sp.csr_matrix(S_qb)])
-    return sp.vstack([top, sp.csr_matrix(rigid)]).tocsr()
+    dM_G = -skew(v.F_G) @ dX + skew(X1) @ dF_G + C1 @ (dFM[3:] - skew(FM[3:]) @ dTh)
+    return np.vstack([dP_G - dt * g * dF_G, dH_G - dt * g * dM_G])
 
 
 def bordered_solve(S: sp.spmatrix, r: NDArray, n_border: int) -> NDArray:
