@@ -3,11 +3,14 @@ root loci over speed, body-freedom flutter (paper section IV, Figures 7-8).
 
 Frame and model. The linear model (linear/assemble.py) is written in an inertial, non-rotating
 frame translating with the reference speed; the 6 rigid-body modes of the free structure play the
-role of the paper's Euler angles and their rates of the body velocities. Gravity is a constant
-dead load there and adds no stiffness, and the UVLM is linearised about the undeformed lattice
-with zero reference circulation (no Gamma0 terms): incidence from pitch and heave and the pitch
-damping are in the model, so are the short period and body-freedom flutter; the phugoid (gravity
-and trim-load terms) is not. The trim (coupling/trim.py) therefore does not change the roots.
+role of the paper's Euler angles and their rates of the body velocities. By default it is
+linearised about the trim at every speed (analysis/trimmed.py, one model per speed on shared
+coordinates): the deformed lattice with its elevons, the stream at the trim incidence, the
+reference-loading terms, the thrust turning with the body and the prestressed tangent, which
+together bring in the phugoid and the lateral-directional roots. ``about="undeformed"`` keeps
+the single model about the undeformed lattice with zero reference circulation: incidence from
+pitch and heave and the pitch damping are in it, so are the short period and body-freedom
+flutter, but not the phugoid.
 
 Roots. At every speed every eigenvalue z of the dense discrete A (``scipy.linalg.eigvals``) is
 computed, lambda = ln(z) / dt (unwrapped by 2 pi i k / dt to the branch nearest the prediction).
@@ -46,6 +49,7 @@ from scipy.optimize import linear_sum_assignment
 from flexwing.analysis.mass import mass_properties
 from flexwing.analysis.modes import name_modes
 from flexwing.analysis.stability import blas_threads
+from flexwing.errors import CaseError
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import newmark_state_space
 from flexwing.linear.statespace import frequency_damping
@@ -319,23 +323,24 @@ def _tracker(aircraft: Aircraft, model: CoupledModel) -> _Tracker:
 
 
 def _invacuo(tr: _Tracker, V: float) -> tuple[NDArray, list[NDArray]]:
-    """Upper-half-plane in-vacuo Newmark roots of the elastic modes (rho = 0) and unit vectors."""
+    """Upper-half-plane in-vacuo Newmark roots of the elastic modes (rho = 0) and their
+    structural vectors: the eigenvectors of the beam alone, assigned one-to-one to the elastic
+    coordinates they are made of (about a prestressed trim K is not diagonal in the modes)."""
     m = tr.model
     dt = m.dt(V)
-    A = newmark_state_space(m.beam, dt, m.alpha).A
     n, nr = m.n, tr.n_rigid
-    lams, qs = [], []
-    for j in range(nr, n):
-        sub = A[np.ix_([j, n + j], [j, n + j])]
-        z = np.linalg.eigvals(sub)
-        lam = np.log(z.astype(complex)) / dt
-        omega = 2 * np.pi * m.beam.frequencies_hz[j]
-        lam = lam + 1j * (2 * np.pi / dt) * np.round((omega - lam.imag) / (2 * np.pi / dt))
-        lams.append(lam[np.argmin(np.abs(lam.imag - omega))])
-        e = np.zeros(n, complex)
-        e[j] = 1.0
-        qs.append(e)
-    return np.array(lams), qs
+    z, vec = scipy.linalg.eig(newmark_state_space(m.beam, dt, m.alpha).A)
+    lam = np.log(z.astype(complex)) / dt
+    up = np.where(lam.imag > 1e-9)[0]
+    q = vec[:n, up]
+    share = np.abs(q[nr:]) ** 2 / np.maximum(np.sum(np.abs(q) ** 2, axis=0), 1e-300)
+    rows, cols = linear_sum_assignment(1.0 - share)
+    lams = np.full(n - nr, np.nan, complex)
+    qs = [np.eye(n, dtype=complex)[nr + j] for j in range(n - nr)]
+    for j, c in zip(rows, cols, strict=True):
+        lams[j] = lam[up[c]]
+        qs[j] = q[:, c] / np.linalg.norm(q[:, c])
+    return lams, qs
 
 
 def _continue(
@@ -370,12 +375,29 @@ def free_flight_stability(
     gamma_dot_order: int = 2,
     tol_ms: float = 0.1,
     model: CoupledModel | None = None,
+    about: str | None = None,
 ) -> FreeFlightResult:
     """Root loci over ``speeds_ms`` (ascending) of a free-flying aircraft from the dense
     eigenvalues of the full discrete model, every crossing into Re lambda > 0 and back refined
-    by bisection to ``tol_ms`` (module docstring: no phugoid, zero-frequency roots ignored)."""
+    by bisection to ``tol_ms`` (zero-frequency roots ignored). ``about="trim"``: linearised about
+    the trimmed, deformed aircraft at every speed (analysis/trimmed.py: reference-loading terms,
+    phugoid); ``"undeformed"``: one model about the undeformed lattice with zero reference
+    circulation (module docstring). Default: "trim" for a free aircraft, "undeformed" for a
+    clamped one (which has no trim)."""
     speeds = np.asarray(speeds_ms, float)
     t0 = time.perf_counter()
+    if about is None:
+        about = "trim" if aircraft.structure.is_free and model is None else "undeformed"
+    if about not in ("trim", "undeformed"):
+        raise CaseError("about", about, "'trim' or 'undeformed'")
+    if model is None and about == "trim":
+        from flexwing.analysis.trimmed import trimmed_model
+        from flexwing.coupling.trim import trim_sweep
+
+        trims = dict(zip(np.round(speeds, 9), trim_sweep(aircraft, speeds, rho), strict=True))
+        model = trimmed_model(
+            aircraft, speeds, rho, n_modes, wake_chords, alpha, gamma_dot_order, trims
+        )
     if model is None:
         model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
     tr = _tracker(aircraft, model)
@@ -394,7 +416,7 @@ def free_flight_stability(
             bar.advance(task)
 
     try:
-        with blas_threads(2):
+        with blas_threads(1):  # a threaded dense eig on 2 loaded cores is ~15x slower
             out = _sweep(tr, speeds, rho, tick, tol_ms)
     finally:
         if bar is not None:
@@ -419,7 +441,12 @@ def free_flight_stability(
             "n_wake_rings": model.uvlm.n_wake,
             "n_states": int(model.state_space(float(speeds[0]), rho).A.shape[0]),
             "neutral_tol_per_s": NEUTRAL_TOL,
-            "model_limits": "inertial frame, zero reference circulation: no phugoid",
+            "linearised_about": about,
+            "model_limits": (
+                "inertial frame; about the trim at every speed (reference loading, phugoid)"
+                if about == "trim"
+                else "inertial frame, zero reference circulation: no phugoid"
+            ),
         }
     )
     return FreeFlightResult(
@@ -485,10 +512,16 @@ def _rigid_names(tr: _Tracker, lam: NDArray, qs: list[list[NDArray | None]]) -> 
         k = int(np.where(np.isfinite(lam[:, b]))[0][0])
         s = tr.shares(qs[k][b])[: tr.n_rigid]
         coord = RIGID_NAMES[int(np.argmax(s))]
-        osc = abs(lam[k, b].imag) / (2 * np.pi) >= 0.5
-        if coord in ("heave", "pitch") and osc:
+        f_hz = abs(lam[k, b].imag) / (2 * np.pi)
+        osc, slow = f_hz >= 0.5, 1e-3 < f_hz < 0.5
+        longitudinal = coord in ("fore-aft", "heave", "pitch")
+        if longitudinal and osc:
             name = "short period"
-        elif coord == "roll" and not osc:
+        elif longitudinal and slow:
+            name = "phugoid"
+        elif not longitudinal and (osc or slow):
+            name = "dutch roll"
+        elif coord == "roll" and lam[k, b].real < -0.5:
             name = "roll subsidence"
         else:
             name = f"rigid {coord}" + ("" if osc else " (real)")
@@ -562,6 +595,8 @@ def _crossings(tr, speeds, rho, lam, qhist, tol_ms, names) -> list[FreeInstabili
             im = int(seg[np.nanargmin(g[seg, j])])
             f_on = float(abs(l_on.imag) / (2 * np.pi))
             kind = "flutter" if f_on >= 0.5 else "divergence"
+            if names[j].startswith("#") and kind == "divergence":
+                kind = "flight dynamics"  # a slow rigid-body root (phugoid, spiral...)
             mode, mech, parts = tr.mechanism(q_on)
             out.append(
                 FreeInstability(

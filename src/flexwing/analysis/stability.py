@@ -26,39 +26,45 @@ from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.statespace import frequency_damping
 
 
-def _openblas():
-    """numpy's OpenBLAS (``set``, ``get`` thread-count functions) or None."""
+def _openblas() -> list:
+    """(``set``, ``get``) thread-count functions of every OpenBLAS loaded (numpy and scipy each
+    ship their own: scipy.linalg uses its copy, numpy's products the other)."""
     try:
         with open("/proc/self/maps") as f:
             paths = {line.split()[-1] for line in f if "openblas" in line.lower()}
     except OSError:
-        return None
-    for path in paths:
+        return []
+    out = []
+    for path in sorted(paths):
         lib = ctypes.CDLL(path)
-        for pre in ("scipy_openblas_", "openblas_", ""):
-            for suf in ("64_", ""):
-                s, g = f"{pre}set_num_threads{suf}", f"{pre}get_num_threads{suf}"
-                if hasattr(lib, s) and hasattr(lib, g):
-                    return getattr(lib, s), getattr(lib, g)
-    return None
+        for name in _thread_functions(lib):
+            out.append(name)
+            break
+    return out
+
+
+def _thread_functions(lib):
+    for pre in ("scipy_openblas_", "openblas_", ""):
+        for suf in ("64_", ""):
+            s, g = f"{pre}set_num_threads{suf}", f"{pre}get_num_threads{suf}"
+            if hasattr(lib, s) and hasattr(lib, g):
+                yield getattr(lib, s), getattr(lib, g)
 
 
 @contextmanager
 def blas_threads(n: int = 1) -> Iterator[None]:
-    """Run a block with ``n`` OpenBLAS threads (a no-op where numpy's BLAS is not OpenBLAS).
+    """Run a block with ``n`` OpenBLAS threads in every OpenBLAS loaded (a no-op without one).
     The branch solves are long sequences of small products, faster on one thread than split
     over two (and far faster on a shared machine, where split threads wait on each other)."""
-    lib = _openblas()
-    if lib is None:
-        yield
-        return
-    set_threads, get_threads = lib
-    old = int(get_threads())
-    set_threads(int(n))
+    libs = _openblas()
+    old = [int(get()) for _, get in libs]
+    for set_threads, _ in libs:
+        set_threads(int(n))
     try:
         yield
     finally:
-        set_threads(old)
+        for (set_threads, _), k in zip(libs, old, strict=True):
+            set_threads(k)
 
 
 @dataclass

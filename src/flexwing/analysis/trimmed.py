@@ -9,10 +9,11 @@ the structural tangent at the deformed state. Gravity is a dead load: through th
 prestressed structure it gives the rigid rotations their pendulum terms (the weight turns
 relative to the body), which with the speed dependence of the loads brings in the phugoid.
 
-Generalised coordinates shared by every speed: the rigid-body modes at each trim state (the
-same combination of unit translations and rotations as at the reference, so they keep their
-meaning: exact rigid motions of the deformed aircraft) and the elastic modes of the undeformed
-aircraft, with M and K projected at each trim state (Galerkin).
+Generalised coordinates with one meaning at every speed (``trim_basis``): the rigid-body modes
+at each trim state (the same combination of unit translations and rotations as at the
+reference: exact rigid motions of the deformed aircraft) and the elastic modes at the trim state
+matched to those of the undeformed aircraft, with M and K projected at each trim state
+(Galerkin: the rigid rows keep the prestress terms of the tangent).
 """
 
 from __future__ import annotations
@@ -22,14 +23,15 @@ import dataclasses
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from scipy.optimize import linear_sum_assignment
 
 from flexwing.coupling.trim import TrimResult, trim
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import LinearBeam, linear_beam
 from flexwing.linear.scheduled import ScheduledModel
 from flexwing.model.parts import Aircraft
-from flexwing.structure.assembly import BeamState, reference_state
-from flexwing.structure.modal import rigid_body_modes
+from flexwing.structure.assembly import BeamState, mass_matrix, reference_state
+from flexwing.structure.modal import modal_analysis, rigid_body_modes
 
 
 def thrust_stiffness(n_dof: int, node: int, thrust_N: float) -> sp.csr_matrix:
@@ -41,14 +43,27 @@ def thrust_stiffness(n_dof: int, node: int, thrust_N: float) -> sp.csr_matrix:
     return K.tocsr()
 
 
-def rigid_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState) -> LinearBeam:
-    """``basis`` with its six rigid columns replaced by the same combination of unit rigid
-    motions taken about the deformed ``state`` (exact rigid motions of the deformed body)."""
+def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState) -> LinearBeam:
+    """Generalised coordinates at a trim state with the meaning of ``basis`` (the reference):
+    the same combination of unit rigid motions, taken about the deformed ``state`` (exact rigid
+    motions of the deformed body), and the elastic modes at ``state`` matched one-to-one and in
+    sign to the reference ones by their mass-weighted MAC. (The reference shapes themselves are
+    a poor Ritz basis at a deformed state of a shear-stiff beam: rotated sections turn their
+    bending into shear strain, and the projected frequencies lock up.)"""
     s = aircraft.structure
-    ref = rigid_body_modes(s, reference_state(s))
-    C = np.linalg.lstsq(ref, basis.Phi[:, :6], rcond=None)[0]
+    ref_rigid = rigid_body_modes(s, reference_state(s))
+    C = np.linalg.lstsq(ref_rigid, basis.Phi[:, :6], rcond=None)[0]
+    n_el = basis.n - 6
+    res = modal_analysis(s, state, n_el + 4)  # a few spare modes for the matching
+    M = mass_matrix(s, state)
+    el_ref, el = basis.Phi[:, 6:], res.shapes[:, 6:]
+    G = el_ref.T @ (M @ el)
+    mac = G**2 / np.outer(np.sum(el_ref * (M @ el_ref), 0), np.sum(el * (M @ el), 0))
+    rows, cols = linear_sum_assignment(-mac)
     Phi = basis.Phi.copy()
     Phi[:, :6] = rigid_body_modes(s, state) @ C
+    for i, c in zip(rows, cols, strict=True):
+        Phi[:, 6 + i] = np.sign(G[i, c]) * el[:, c]
     return dataclasses.replace(basis, Phi=Phi)
 
 
@@ -90,7 +105,7 @@ def model_about_trim(
         V_dir_A=(np.cos(a), 0.0, np.sin(a)),
         deflections=deflections,
         load_stiffness=thrust_stiffness(aircraft.structure.n_dof, reference_node, tr.thrust_N),
-        basis=rigid_basis(aircraft, basis, state),
+        basis=trim_basis(aircraft, basis, state),
     )
 
 
