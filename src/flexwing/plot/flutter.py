@@ -108,7 +108,8 @@ def _overlay_case(ax, k: int, name: str, out: dict, vlim: tuple[float, float]) -
         )  # fmt: skip
         if first:
             ax.annotate(
-                f"{ins['speed_ms']:.0f} m/s", (0.0, ins["frequency_hz"]), xytext=(6, 4),
+                f"{ins['speed_ms']:.0f} m/s", (0.0, ins["frequency_hz"]),
+                xytext=(6, 4) if k % 2 == 0 else (-8, 4), ha="left" if k % 2 == 0 else "right",
                 textcoords="offset points", fontsize=7, color=cmap(1.0),
             )  # fmt: skip
 
