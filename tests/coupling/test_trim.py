@@ -57,7 +57,7 @@ def coarse_sweep(coarse_sfw):
 @pytest.mark.parametrize("k", [0, 2])
 def test_trim_sweep_equals_individual_trims_within_the_tolerance(coarse_sfw, coarse_sweep, k):
     """Continuation + Newton on all unknowns (Eq. 2) lands on trim()'s answer (measured:
-    alpha and elevons within 2e-6 deg, thrust within 3e-7 W, tip within 2e-8 m)."""
+    alpha and elevons within 3e-6 deg, thrust within 1e-6 W, tip within 2e-8 m)."""
     s = coarse_sweep[k]
     t = trim(coarse_sfw, s.speed_ms)
     assert np.all(np.abs(s.residual) < 1e-6) and s.converged
