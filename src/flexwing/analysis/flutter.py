@@ -213,13 +213,26 @@ def flutter_analysis(
     gamma_dot_order: int = 2,
     progress: bool = False,
     model: CoupledModel | None = None,
+    alpha_deg: float = 0.0,
+    deformed: bool = False,
 ) -> FlutterResult:
     """Root locus, every instability (refined by bisection), flutter onset and divergence of a
-    clamped aircraft at density ``rho`` over ``speeds_ms`` (ascending)."""
+    clamped aircraft at density ``rho`` over ``speeds_ms`` (ascending).
+
+    ``alpha_deg``: the wing at this incidence; the model is linearised about the lifting
+    lattice (reference-loading terms, linear/loading.py). ``deformed``: about the static
+    aeroelastic equilibrium at every speed instead of the undeformed wing (one model per speed,
+    linear/scheduled.py); divergence then comes from the tracked real roots only (the static
+    equilibrium itself ceases to exist there)."""
     speeds = np.asarray(speeds_ms, float)
     t0 = time.perf_counter()
-    if model is None:
-        model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
+    e = (np.cos(np.radians(alpha_deg)), 0.0, np.sin(np.radians(alpha_deg)))
+    if model is None and deformed:
+        model = _deformed_model(
+            aircraft, speeds, rho, alpha_deg, n_modes, wake_chords, alpha, gamma_dot_order
+        )
+    elif model is None:
+        model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order, V_dir_A=e)
     t1 = time.perf_counter()
     with blas_threads(1):
         if progress:
@@ -233,7 +246,7 @@ def flutter_analysis(
             lam, hist = track_branches(model, speeds, rho)
         t2 = time.perf_counter()
         inst = find_instabilities(model, speeds, hist, rho)
-    V_D, q_D = divergence_speed(model, rho)
+    V_D, q_D = (np.inf, np.inf) if deformed else divergence_speed(model, rho)
     tracked = [i for i in inst if i.kind == "divergence" and abs(i.speed_ms / V_D - 1) < 1e-3]
     for i in tracked:
         i.mechanism += " (z = 1: K - rho V^2 H(1) singular)"
@@ -254,6 +267,8 @@ def flutter_analysis(
             "gamma_dot_order": gamma_dot_order,
             "n_bound_rings": model.uvlm.n_rings,
             "n_wake_rings": model.uvlm.n_wake,
+            "alpha_deg": float(alpha_deg),
+            "linearised_about": "static equilibrium" if deformed else "undeformed wing",
         }
     )
     return FlutterResult(
@@ -271,3 +286,23 @@ def flutter_analysis(
         timings_s={"model": t1 - t0, "tracking": t2 - t1, "refinement": t3 - t2},
         model=model,
     )
+
+
+def _deformed_model(aircraft, speeds, rho, alpha_deg, n_modes, wake_chords, alpha, order):
+    """A ScheduledModel about the static aeroelastic equilibrium at every speed."""
+    from flexwing.analysis.trimmed import trim_basis
+    from flexwing.coupling.static import static_aeroelastic
+    from flexwing.linear.beam import linear_beam
+    from flexwing.linear.scheduled import ScheduledModel
+
+    basis = linear_beam(aircraft.structure, None, n_modes)
+    a = np.radians(alpha_deg)
+
+    def build(V: float) -> CoupledModel:
+        state = static_aeroelastic(aircraft, V, alpha_deg, rho).state
+        return coupled_model(
+            aircraft, n_modes, wake_chords, alpha, order, state=state,
+            V_dir_A=(np.cos(a), 0.0, np.sin(a)), basis=trim_basis(aircraft, basis, state),
+        )  # fmt: skip
+
+    return ScheduledModel(build, build(float(speeds[0])))

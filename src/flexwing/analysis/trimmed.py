@@ -44,26 +44,28 @@ def thrust_stiffness(n_dof: int, node: int, thrust_N: float) -> sp.csr_matrix:
 
 
 def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState) -> LinearBeam:
-    """Generalised coordinates at a trim state with the meaning of ``basis`` (the reference):
-    the same combination of unit rigid motions, taken about the deformed ``state`` (exact rigid
-    motions of the deformed body), and the elastic modes at ``state`` matched one-to-one and in
-    sign to the reference ones by their mass-weighted MAC. (The reference shapes themselves are
-    a poor Ritz basis at a deformed state of a shear-stiff beam: rotated sections turn their
-    bending into shear strain, and the projected frequencies lock up.)"""
+    """Generalised coordinates at a deformed ``state`` with the meaning of ``basis`` (the
+    reference): for a free aircraft the same combination of unit rigid motions, taken about the
+    deformed state (exact rigid motions of the deformed body), and the elastic modes at
+    ``state`` matched one-to-one and in sign to the reference ones by their mass-weighted MAC.
+    (The reference shapes themselves are a poor Ritz basis at a deformed state of a shear-stiff
+    beam: rotated sections turn their bending into shear strain, and the projected frequencies
+    lock up.)"""
     s = aircraft.structure
-    ref_rigid = rigid_body_modes(s, reference_state(s))
-    C = np.linalg.lstsq(ref_rigid, basis.Phi[:, :6], rcond=None)[0]
-    n_el = basis.n - 6
-    res = modal_analysis(s, state, n_el + 4)  # a few spare modes for the matching
+    nr = 6 if s.is_free else 0
+    Phi = basis.Phi.copy()
+    if nr:
+        ref_rigid = rigid_body_modes(s, reference_state(s))
+        C = np.linalg.lstsq(ref_rigid, basis.Phi[:, :6], rcond=None)[0]
+        Phi[:, :6] = rigid_body_modes(s, state) @ C
+    res = modal_analysis(s, state, basis.n - nr + 4)  # a few spare modes for the matching
     M = mass_matrix(s, state)
-    el_ref, el = basis.Phi[:, 6:], res.shapes[:, 6:]
+    el_ref, el = basis.Phi[:, nr:], res.shapes[:, res.n_rigid :]
     G = el_ref.T @ (M @ el)
     mac = G**2 / np.outer(np.sum(el_ref * (M @ el_ref), 0), np.sum(el * (M @ el), 0))
     rows, cols = linear_sum_assignment(-mac)
-    Phi = basis.Phi.copy()
-    Phi[:, :6] = rigid_body_modes(s, state) @ C
     for i, c in zip(rows, cols, strict=True):
-        Phi[:, 6 + i] = np.sign(G[i, c]) * el[:, c]
+        Phi[:, nr + i] = np.sign(G[i, c]) * el[:, c]
     return dataclasses.replace(basis, Phi=Phi)
 
 
