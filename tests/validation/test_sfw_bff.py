@@ -5,12 +5,15 @@ Paper (rho = 1.225): BFF (1st symmetric bending coupled with the short period) a
 (masses at 10 % span), 41 m/s (20 %), 52 m/s (30 %); second instability (2nd antisymmetric
 bending / torsion) at 150 m/s, 14.3 Hz (20 %) and 120 m/s, 12.45 Hz (30 %). Tolerance 10 %.
 
-Model limits, stated in every miss: the linear model is about the undeformed lattice with zero
-reference circulation in an inertial frame (analysis/free_flight.py), so there is no phugoid and
-no trim-load term; the geometry is a reconstruction (docs/sfw-reconstruction.md) whose elastic
-frequencies are 2-10 % above Table 5 (tests/validation/test_sfw_structure.py); the mesh here is
-coarse (10 elements per wing, 4 chordwise panels, a 4-chord wake) to keep the eigenvalue study of
-the full discrete model (600 states, dense) within the test budget.
+Model, stated in every miss: the linear model is linearised about the trim at every speed in an
+inertial frame (analysis/trimmed.py, analysis/free_flight.py: reference-loading terms, wake
+geometry following the trailing edge, prestressed tangent, thrust turning with the body); the
+geometry is a reconstruction (docs/sfw-reconstruction.md) whose elastic frequencies are 2-10 %
+above Table 5 (tests/validation/test_sfw_structure.py); the mesh here is coarse (10 elements per
+wing, 4 chordwise panels, a 4-chord wake) to keep the eigenvalue study of the full discrete model
+(~950 states, dense) within the test budget. Linearising about the undeformed lattice instead
+gives the same BFF and second-instability onsets within 0.3 %: the trim-load terms are not what
+moves the second instability.
 """
 
 from __future__ import annotations
@@ -29,15 +32,14 @@ SECOND_REF = {0.2: (150.0, 14.3), 0.3: (120.0, 12.45)}
 BFF_SPEEDS = {0.1: np.arange(32.0, 57.0, 4.0), 0.2: np.arange(32.0, 57.0, 4.0),
               0.3: np.arange(40.0, 65.0, 4.0)}  # fmt: skip
 LIMITS = (
-    "reconstructed geometry (elastic frequencies 2-10 % above Table 5), linear UVLM about the "
-    "undeformed lattice with zero reference circulation (no trim-load or phugoid terms), coarse "
-    "10 x 4 mesh with a 4-chord wake"
+    "reconstructed geometry (elastic frequencies 2-10 % above Table 5; the trim-load terms "
+    "change the onsets by < 0.3 %), coarse 10 x 4 mesh with a 4-chord wake"
 )
 
 
-def _study(fraction: float, speeds: np.ndarray) -> FreeFlightResult:
+def _study(fraction: float, speeds: np.ndarray, about: str = "trim") -> FreeFlightResult:
     return free_flight_stability(
-        sfw(fraction, **COARSE), speeds, RHO, n_modes=16, wake_chords=WAKE_CHORDS
+        sfw(fraction, **COARSE), speeds, RHO, n_modes=16, wake_chords=WAKE_CHORDS, about=about
     )
 
 
@@ -67,15 +69,17 @@ def _check(what: str, pairs: list[tuple[str, float, float]], tol: float = 0.10) 
 @pytest.mark.parametrize("fraction", [0.1, 0.2, 0.3])
 def test_body_freedom_flutter_speed(fraction):
     """BFF onset (bisected to 0.1 m/s) within 10 % of the paper, 1sfb coupled with the short
-    period (rigid heave and pitch), a low-frequency (1.5-5 Hz) oscillatory root. Measured
-    (10 x 4 mesh, 4-chord wake): 40.5 m/s 3.58 Hz (10 %), 43.4 m/s 3.08 Hz (20 %), 54.2 m/s
-    1.99 Hz (30 %)."""
+    period (rigid heave and pitch), a low-frequency (1.5-5 Hz) oscillatory root, about the trim
+    at every speed. Measured (10 x 4 mesh, 4-chord wake): 40.5 m/s 3.61 Hz (10 %), 43.4 m/s
+    3.11 Hz (20 %), 54.2 m/s 2.00 Hz (30 %). The slow rigid-body roots (phugoid, spiral /
+    sideslip) are flight-dynamics modes, not flutter."""
     r = _study(fraction, BFF_SPEEDS[fraction])
     bff = _bff(r)
     assert bff is not None, [i.to_dict() for i in r.instabilities]
     assert 1.5 < bff.frequency_hz < 5.0, bff
     assert r.flutter_speed_ms == pytest.approx(bff.speed_ms)  # it is the first onset
-    assert np.all(r.n_neutral == 9)  # the nine zero-frequency rigid roots, ignored
+    names = r.branch_names
+    assert "phugoid" in names and "short period" in names and "dutch roll" in names
     _check(
         f"BFF, masses at {fraction:.0%} span ({bff.frequency_hz:.2f} Hz, {bff.mechanism})",
         [("speed (m/s)", bff.speed_ms, BFF_REF_MS[fraction])],
@@ -116,3 +120,11 @@ def test_baseline_higher_modes_stable_to_150():
             f"measured a {i.mode} ({i.mechanism}) crossing at {i.speed_ms:.1f} m/s, "
             f"{i.frequency_hz:.2f} Hz; reference none below 150 m/s, because of the {LIMITS}"
         )
+
+
+def test_nine_zero_frequency_roots_about_the_undeformed_aircraft():
+    """Issue 7: exactly nine zero-frequency modes (6 velocities, 3 Euler angles) for the free
+    aircraft without reference loads (the paper's count). About the trim, gravity and the loads
+    turn some of them into the phugoid and the spiral / sideslip roots, as they should."""
+    r = _study(0.1, np.array([36.0, 44.0]), about="undeformed")
+    assert np.all(r.n_neutral == 9)
