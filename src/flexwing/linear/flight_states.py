@@ -20,7 +20,9 @@ Derivation (first order about level flight at incidence alpha, pitch attitude th
   (x_E, y_E, z_E) = R_y(theta0) C_FD_A d                 (CoG position, earth axes: x along the
                                                           flight path, z down)
   pure pitch phi = (0, th, 0): theta_e = th, w = V cos(alpha) th, u = -V sin(alpha) th
-  navigation: x_E_dot = u cos theta0 + w sin theta0,  z_E_dot = -u sin theta0 + w cos theta0 - V th
+  x_E_dot = u cos theta0 + w sin theta0                 (navigation, with alpha = theta0)
+  y_E_dot = v + V psi_e - V sin(alpha) phi_e
+  z_E_dot = -u sin theta0 + w cos theta0 - V theta_e
 
 History states (q at k - d, the wake geometry of a lifting reference): their rigid part becomes
 the pose (Theta, position) at k - d minus the pose at k, named ``d<state>_lag<d>``. With it the
@@ -184,3 +186,13 @@ def free_flight_state_space(
     out = flight_dynamics_states(ss, model, alpha, V, aircraft, tr.equilibrium.state, axes)
     out.info.update({"elevon_deg": tr.elevon_deg, "thrust_N": tr.thrust_N})
     return out
+
+
+def flight_amplitudes(ss: DiscreteStateSpace, x: NDArray) -> dict[str, float]:
+    """|u|/V, |v|/V, |w|/V (rad), |p|, |q|, |r| (rad/s), |phi|, |theta|, |psi| (rad) of a state
+    (e.g. an eigenvector) of a model from ``flight_dynamics_states``, over the largest of them."""
+    V = float(ss.info["V"])
+    flight = ss.info["flight_states"][:9]
+    idx = [ss.state_names.index(s) for s in flight]
+    a = np.abs(np.asarray(x)[idx]) / np.r_[[V] * 3, [1.0] * 6]
+    return dict(zip(flight, (a / max(a.max(), 1e-300)).tolist(), strict=True))
