@@ -227,6 +227,14 @@ def _skew(v: NDArray) -> NDArray:
     return S
 
 
+def steady_gamma(system: BoundSystem, e: NDArray, A, A_wake, te, wake_source) -> NDArray:
+    """Steady bound strengths per unit speed with every wake ring at its trailing-edge ring's
+    strength: (A + A* C_te) gamma_0 = -n . e."""
+    R, W = system.n_rings, A_wake.shape[1]
+    C_te = sp.csr_matrix((np.ones(W), (np.arange(W), te[wake_source])), shape=(W, R))
+    return scipy.linalg.solve(A + (C_te.T @ A_wake.T).T, -(system.normal_A @ e))
+
+
 def reference_loading(
     system: BoundSystem,
     grids: Sequence[SurfaceGrid],
@@ -243,11 +251,9 @@ def reference_loading(
     normal_derivative,
     core_radius: float,
 ) -> LoadingTerms:
-    """The loading terms (module docstring) about the steady solution of the frozen-wake model."""
+    """The loading terms (module docstring) about the steady solution of the model's wake."""
     R, W, P = system.n_rings, A_wake.shape[1], int(pt_off[-1])
-    # steady reference: (A + A* C_te) gamma_0 = -n . e
-    C_te = sp.csr_matrix((np.ones(W), (np.arange(W), te[wake_source])), shape=(W, R))
-    gamma0 = scipy.linalg.solve(A + (C_te.T @ A_wake.T).T, -(system.normal_A @ e))
+    gamma0 = steady_gamma(system, e, A, A_wake, te, wake_source)
     gw0 = gamma0[te[wake_source]]
     tp_sizes = [g.shape[1] + 1 for g in grids]
     tp_off = np.concatenate([[0], np.cumsum(tp_sizes)]).astype(np.int64)

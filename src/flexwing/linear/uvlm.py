@@ -423,12 +423,14 @@ def linear_uvlm(
     te_points = np.zeros(0, np.int64)
     B_wg, F_wg = np.zeros((0, R, 0)), np.zeros((0, 3 * P, 0))
     if reference_loading is not False:
-        terms = loading.reference_loading(
-            system, grids, wake_z, pt_off, e, A, A_wake, te, np.concatenate(source), S_b, S_w,
-            (a_idx, b_idx), _normal_derivative, core_radius,
-        )  # fmt: skip
-        lifting = np.max(np.abs(terms.gamma0)) > LOADED_TOL * panel_length(grids[0])
+        src = np.concatenate(source)
+        g0 = loading.steady_gamma(system, e, A, A_wake, te, src)
+        lifting = np.max(np.abs(g0)) > LOADED_TOL * panel_length(grids[0])
         if reference_loading or lifting:
+            terms = loading.reference_loading(
+                system, grids, wake_z, pt_off, e, A, A_wake, te, src, S_b, S_w,
+                (a_idx, b_idx), _normal_derivative, core_radius,
+            )  # fmt: skip
             B_disp = sp.csr_matrix(terms.B_disp)
             F_gamma, F_wake = sp.csr_matrix(terms.F_gamma), sp.csr_matrix(terms.F_wake)
             F_disp, F_vel = sp.csr_matrix(terms.F_disp), sp.csr_matrix(terms.F_vel)
