@@ -14,6 +14,7 @@ import scipy.sparse as sp
 from flexwing.aero.lattice import aircraft_grids
 from flexwing.aero.steady import steady_rigid
 from flexwing.cases import get_case
+from flexwing.coupling.mapping import aircraft_maps, transfer_loads
 from flexwing.errors import CaseError
 from flexwing.linear.beam import linear_beam
 from flexwing.linear.signals import (
@@ -21,6 +22,7 @@ from flexwing.linear.signals import (
     control_normalwash,
     control_surface_lattice_map,
     control_surface_lattice_maps,
+    control_transfer_moments,
     node_displacement_output,
     output_names,
     root_load_output,
@@ -41,9 +43,9 @@ def _lattice(aircraft, state=None, deflections=None):
     return flatten_grids([g.zeta_A for g in grids])
 
 
-def _central_difference(aircraft, name, state=None):
-    up = _lattice(aircraft, state, {name: H})
-    down = _lattice(aircraft, state, {name: -H})
+def _central_difference(aircraft, name, state=None, delta0=0.0):
+    up = _lattice(aircraft, state, {name: delta0 + H})
+    down = _lattice(aircraft, state, {name: delta0 - H})
     return (up - down) / (2 * H)
 
 
@@ -102,6 +104,41 @@ def test_map_on_a_cambered_wing_is_the_lattice_symmetric_derivative(flapped_rd):
     ac = dataclasses.replace(flapped_rd, surfaces=(surf,))
     Z = control_surface_lattice_map(ac, None, "aileron")
     assert np.abs(_central_difference(ac, "aileron") - Z).max() < 1e-8 * np.abs(Z).max()
+
+
+def test_map_about_a_deflected_flap(flapped_rd):
+    """About a reference deflection delta0 = 0.1 rad (a trimmed surface) the map is the rotated
+    hinge rate Rot(a, delta0) (a x r), equal to the central difference about delta0 (measured
+    1.7e-9 relative, the h^2/6 truncation); it differs from the map about 0 by about delta0."""
+    Z = control_surface_lattice_map(flapped_rd, None, "aileron", {"aileron": 0.1})
+    fd = _central_difference(flapped_rd, "aileron", None, 0.1)
+    assert np.abs(fd - Z).max() < 1e-8 * np.abs(Z).max()
+    Z0 = control_surface_lattice_map(flapped_rd, None, "aileron")
+    assert np.abs(Z - Z0).max() > 0.05 * np.abs(Z0).max()
+    names, Zs = control_surface_lattice_maps(flapped_rd, None, ["aileron"], {"aileron": 0.1})
+    assert names == ["aileron"] and np.array_equal(Zs[:, 0], Z)
+
+
+@pytest.mark.parametrize("delta0", [0.0, 0.1])
+def test_control_transfer_moments_are_the_derivative_of_the_load_transfer(flapped_rd, delta0):
+    """d(T_f f_0)/d delta at fixed random lattice forces on a deformed swept twisted wing equals
+    the central difference of transfer_loads with the flap at delta0 +- h (measured 2e-11
+    relative): the flap's rotation turns the moment arms; no force change."""
+    st = flapped_rd.structure
+    rng = np.random.default_rng(3)
+    psi = 0.1 * rng.standard_normal((st.n_nodes, 3))
+    state = BeamState(st.node_pos_A + 0.02 * rng.standard_normal((st.n_nodes, 3)), psi)
+    f0 = rng.standard_normal(_lattice(flapped_rd).size)
+
+    def transfer(delta):
+        (m,) = aircraft_maps(flapped_rd, {"aileron": delta})
+        return transfer_loads(m, state, f0.reshape(*m.shape, 3))
+
+    fd = (transfer(delta0 + 1e-5) - transfer(delta0 - 1e-5)) / 2e-5
+    d = control_transfer_moments(flapped_rd, state, f0, ["aileron"], {"aileron": delta0})
+    assert d.shape == (st.n_dof, 1)
+    assert np.abs(fd - d[:, 0]).max() < 1e-8 * np.abs(fd).max()
+    assert np.abs(d.reshape(-1, 6)[:, :3]).max() == 0.0
 
 
 def test_unknown_control_surface_lists_the_known_ones(sfw):

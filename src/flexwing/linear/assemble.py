@@ -24,7 +24,8 @@ T(z) = M (V/ds)^2 / s(z) + C (V/ds) p(z)/s(z) + K - rho V^2 H(z) (analysis/stabi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -33,11 +34,21 @@ from numpy.typing import ArrayLike, NDArray
 
 from flexwing.aero.lattice import aircraft_grids
 from flexwing.coupling.mapping import aircraft_maps, grid_velocities, transfer_loads
+from flexwing.errors import CaseError
 from flexwing.linear.beam import (
     LinearBeam,
     linear_beam,
     newmark_matrices,
     newmark_pz,
+)
+from flexwing.linear.signals import (
+    control_input_names,
+    control_surface_lattice_maps,
+    control_surface_names,
+    control_transfer_moments,
+    node_displacement_output,
+    output_names,
+    root_load_output,
 )
 from flexwing.linear.statespace import DiscreteStateSpace
 from flexwing.linear.uvlm import LinearUVLM, gamma_dot_filter, linear_uvlm
@@ -142,6 +153,11 @@ class CoupledModel:
     C_load: NDArray | None = None
     X1_wake: NDArray | None = None  # (K, R, n): A^-1 (wake-geometry normal wash) Z_TE per delay
     K_wake: NDArray | None = None  # (K, n, n): generalised wake-geometry forces per delay
+    control_names: list[str] = field(default_factory=list)
+    Z_delta: NDArray | None = None  # (3P, n_cs): lattice motion per radian (signals.py, S1)
+    control: dict = field(default_factory=dict)  # control_terms(): the Z_delta counterparts
+    aircraft: Aircraft | None = None
+    state: BeamState | None = None
 
     def __post_init__(self):
         n = self.beam.n
@@ -234,38 +250,116 @@ class CoupledModel:
 
     # -- full-order discrete model ----------------------------------------------------------
 
-    def state_space(self, V: float, rho: float = 1.0) -> DiscreteStateSpace:
-        """The full-order x(k+1) = A x + Bg ug, y = C x at speed V (Eq. 9), algebraic loop closed
-        exactly (module docstring). Inputs: gust velocities (x, y, z) at the collocation points
-        at step k + 1; outputs: q, qd, and the total aerodynamic force (x, y, z)."""
+    def _selected_controls(self, controls: str | Sequence[str] | None) -> list[int]:
+        """Column indices into ``Z_delta`` of ``controls`` (None: none, "all": every one)."""
+        if controls is None:
+            return []
+        if isinstance(controls, str) and controls == "all":
+            return list(range(len(self.control_names)))
+        if isinstance(controls, str):
+            controls = [controls]
+        known = {c: i for i, c in enumerate(self.control_names)}
+        for c in controls:
+            if c not in known:
+                what = f"one of {self.control_names}" if known else "no control surfaces"
+                raise CaseError("controls", c, f"'all' or control surfaces {what}")
+        return [known[c] for c in controls]
+
+    def structural_outputs(self, outputs: str | Sequence | None) -> tuple[NDArray, list[str]]:
+        """(C_q (n_y, n), names) of output specs (docs/state-space.md): ("displacement", node
+        [, prefix]) -> <prefix>_ux.. (m, frame A); ("load", element[, end[, frame[, prefix]]])
+        -> <prefix>_Fx.._Mz (N, N m; section_resultant); "clamped": tip of the first surface
+        ("tip") and its root element ("root", end 1, frame A)."""
+        if outputs is None:
+            return np.zeros((0, self.n)), []
+        if self.aircraft is None:
+            raise CaseError("outputs", outputs, "a model built by coupled_model (aircraft known)")
+        st, Phi = self.aircraft.structure, self.beam.Phi
+        if isinstance(outputs, str):
+            if outputs != "clamped":
+                raise CaseError("outputs", outputs, "'clamped' or a list of output specs")
+            nodes = np.asarray(self.aircraft.surfaces[0].nodes)
+            root = int(np.nonzero((st.elements == nodes[0]).any(axis=1))[0][0])
+            end = 1 if st.elements[root, 0] == nodes[0] else 2
+            outputs = [("displacement", int(nodes[-1]), "tip"), ("load", root, end, "A", "root")]
+        rows, names = [], []
+        for spec in outputs:
+            kind, args = (
+                (spec[0], tuple(spec[1:])) if isinstance(spec, tuple | list) else (spec, ())
+            )
+            if kind == "displacement" and len(args) in (1, 2):
+                node = int(args[0])
+                prefix = args[1] if len(args) == 2 else f"node{node}"
+                rows.append(node_displacement_output(st, Phi, node))
+                names += output_names(prefix, "displacement")
+            elif kind == "load" and 1 <= len(args) <= 4:
+                element, end, frame = (tuple(args[:3]) + (1, "A")[len(args) - 1 :])[:3]
+                prefix = args[3] if len(args) == 4 else f"element{int(element)}_end{int(end)}"
+                rows.append(root_load_output(st, self.state, Phi, int(element), int(end), frame))
+                names += output_names(prefix, "load", frame)
+            else:
+                expected = "('displacement', node[, prefix]) or ('load', element[, end[, frame"
+                raise CaseError("outputs", spec, expected + "[, prefix]]])")
+        return np.vstack(rows), names
+
+    def state_space(
+        self,
+        V: float,
+        rho: float = 1.0,
+        controls: str | Sequence[str] | None = None,
+        outputs: str | Sequence | None = None,
+    ) -> DiscreteStateSpace:
+        """The full-order x(k+1) = A x + B u, y = C x at speed V (Eq. 9), algebraic loop closed
+        exactly (module docstring). Inputs at step k + 1: gust velocities (x, y, z) at the
+        collocation points, then for ``controls`` (names, or "all") delta_<cs> and
+        delta_dot_<cs> (rad, rad/s), entering Eq. (7) as lattice motion Z_delta delta (Eq. S2).
+        Outputs: q, qd, the total aerodynamic force (x, y, z), then ``structural_outputs``.
+        About a lifting reference the controls add the states delta_<cs>_k, delta_dot_<cs>_k
+        (their value at step k, for the direct force) and delta_<cs>_lag<j> (at k - j, for the
+        wake geometry), as q_lag<j> does for the structure (docs/state-space.md)."""
         u, b = self.uvlm, self.beam
         R, W, n = u.n_rings, u.n_wake, b.n
         dt = self.dt(V)
         order = u.gamma_dot_order
         nb = 4 if order == 2 else 3
         Kh = 0 if self.K_wake is None else len(self.K_wake)  # q history: wake geometry
+        sel = self._selected_controls(controls)
+        nc = len(sel)
+        cnames = [self.control_names[i] for i in sel]
+        ct = {k: v[..., sel] for k, v in self.control.items()}
+        c_states = u.loaded and nc > 0
         sizes = [R, W, R] + ([R] if order == 2 else []) + [n, n] + [n] * Kh
+        sizes += [2 * nc] + [nc] * Kh if c_states else []
         off = np.concatenate([[0], np.cumsum(sizes)])
         N = int(off[-1])
         iG, iW, iD = slice(off[0], off[1]), slice(off[1], off[2]), slice(off[2], off[3])
         iP = slice(off[3], off[4]) if order == 2 else None
         iS = slice(off[nb], off[nb + 2])
+        c0 = int(off[nb + 2 + Kh])  # control states: (delta, delta_dot)_k, then delta lags
+        iC = slice(c0, c0 + 2 * nc)
+        lag_c = [c0 + 2 * nc + j * nc for j in range(Kh)]  # delta_{k-1}, delta_{k-2}, ...
         C_g, C_w = u.shift
         Ng = 3 * R
         # Gamma*' = Ew x
         Ew = np.zeros((W, N))
         Ew[:, iG] = C_g.toarray()
         Ew[:, iW] = C_w.toarray()
-        # Gamma' = Eg x + Es s' + Eu ug ;  -A^-1 (A* Gamma*' + w')
+        # Gamma' = Eg x + Es s' + Eu ug + Ed uc ;  -A^-1 (A* Gamma*' + w')
         Eg = -self.G @ Ew
         # wake rows shed d steps before k + 1 sit where the trailing edge was: q_{k+1-d}
         hist = [off[nb]] + [off[nb + 2] + j * n for j in range(Kh)]  # q_k, q_{k-1}, ...
+        hist_c = [c0] + lag_c  # delta_k, delta_{k-1}, ...
         Qgeom = np.zeros((n, N))
         for d in range(1, Kh + 1):
-            c0 = hist[d - 1]
-            Eg[:, c0 : c0 + n] -= V * self.X1_wake[d - 1]
-            Qgeom[:, c0 : c0 + n] += rho * V * V * self.K_wake[d - 1]
+            h0 = hist[d - 1]
+            Eg[:, h0 : h0 + n] -= V * self.X1_wake[d - 1]
+            Qgeom[:, h0 : h0 + n] += rho * V * V * self.K_wake[d - 1]
+            if c_states:
+                h0 = hist_c[d - 1]
+                Eg[:, h0 : h0 + nc] -= V * ct["X1_wake"][d - 1]
+                Qgeom[:, h0 : h0 + nc] += rho * V * V * ct["K_wake"][d - 1]
         Es = np.hstack([-V * self.X1, self.X2])
+        Ed = np.hstack([-V * ct["X1"], ct["X2"]]) if nc else np.zeros((R, 0))
         Ngust = sp.csr_matrix(
             (u.normal.ravel(), (np.repeat(np.arange(R), 3), np.arange(3 * R))), shape=(R, Ng)
         )
@@ -283,31 +377,42 @@ class CoupledModel:
         LA = rho * V * self.La + rho * c1 * self.Lc
         Qx = LA @ Eg + rho * V * self.Lw @ Ew + rho * self.Lc @ Dx + Qgeom
         direct = np.hstack([rho * V * V * self.K_load, rho * V * self.C_load])  # loaded reference
+        direct_c = (
+            np.hstack([rho * V * V * ct["K_load"], rho * V * ct["C_load"]])
+            if c_states
+            else np.zeros((n, 2 * nc))
+        )
         Qs = LA @ Es + direct
         Qu = LA @ Eu
+        Qd = LA @ Ed + direct_c
         # Q at step k from the current states
         Qcur = np.zeros((n, N))
         Qcur[:, iG] = rho * V * self.La
         Qcur[:, iW] = rho * V * self.Lw
         Qcur[:, iD] = rho * self.Lc
         Qcur[:, iS] = direct
+        if c_states:
+            Qcur[:, iC] = direct_c
         for d in range(1, Kh + 1):  # the force at k: the trailing edge d steps before k
-            c0 = off[nb + 2] + (d - 1) * n
-            Qcur[:, c0 : c0 + n] += rho * V * V * self.K_wake[d - 1]
+            h0 = off[nb + 2] + (d - 1) * n
+            Qcur[:, h0 : h0 + n] += rho * V * V * self.K_wake[d - 1]
+            if c_states:
+                Qcur[:, lag_c[d - 1] : lag_c[d - 1] + nc] += rho * V * V * ct["K_wake"][d - 1]
         N0, Na, Nb, Minv = newmark_matrices(b, dt, self.alpha)
         KC = np.hstack([b.K, b.C])
         Sel = np.zeros((2 * n, N))
         Sel[:, iS] = np.eye(2 * n)
         a_cur = Minv @ (Qcur - KC @ Sel)
-        # s' = N0 s + Na a + Nb Minv (Qx x + Qs s' + Qu ug - KC s')
+        # s' = N0 s + Na a + Nb Minv (Qx x + Qs s' + Qu ug + Qd uc - KC s')
         E = np.eye(2 * n) - Nb @ Minv @ (Qs - KC)
         Sx = np.linalg.solve(E, N0 @ Sel + Na @ a_cur + Nb @ Minv @ Qx)
-        Su = np.linalg.solve(E, Nb @ Minv @ Qu)
+        Su = np.linalg.solve(E, Nb @ Minv @ np.hstack([Qu, Qd]))
+        Eud = np.hstack([Eu, Ed])
         A = np.zeros((N, N))
-        B = np.zeros((N, Ng))
+        B = np.zeros((N, Ng + 2 * nc))
         A[iW] = Ew
         A[iG] = Eg + Es @ Sx
-        B[iG] = Eu + Es @ Su
+        B[iG] = Eud + Es @ Su
         A[iD] = c1 * A[iG] + Dx
         B[iD] = c1 * B[iG]
         if order == 2:
@@ -315,9 +420,13 @@ class CoupledModel:
         A[iS] = Sx
         B[iS] = Su
         for j in range(Kh):  # shift the q history
-            r0, c0 = off[nb + 2] + j * n, hist[j]
-            A[r0 : r0 + n, c0 : c0 + n] = np.eye(n)
-        # outputs: q, qd and the total lattice force
+            r0, h0 = off[nb + 2] + j * n, hist[j]
+            A[r0 : r0 + n, h0 : h0 + n] = np.eye(n)
+        if c_states:
+            B[iC, Ng:] = np.eye(2 * nc)
+            for j in range(Kh):  # shift the delta history
+                A[lag_c[j] : lag_c[j] + nc, hist_c[j] : hist_c[j] + nc] = np.eye(nc)
+        # outputs: q, qd, the total lattice force, the structural outputs
         Ftot = np.zeros((3, 3 * u.n_points))
         Ftot[np.tile(np.arange(3), u.n_points), np.arange(3 * u.n_points)] = 1.0
         Cf = np.zeros((3, N))
@@ -328,12 +437,22 @@ class CoupledModel:
             q_, qd_ = slice(off[nb], off[nb] + n), slice(off[nb] + n, off[nb + 1] + n)
             Cf[:, q_] += rho * V * V * (Ftot @ (u.F_disp @ self.Z))
             Cf[:, qd_] += rho * V * (Ftot @ (u.F_vel @ self.Z))
-            Z_te = self.Z[(3 * u.te_points[:, None] + np.arange(3)).ravel()]
+            Z_te = trailing_edge_rows(u, self.Z)
             for d in range(1, Kh + 1):
-                c0 = off[nb + 2] + (d - 1) * n
-                Cf[:, c0 : c0 + n] += rho * V * V * (Ftot @ (u.F_wake_geom[d - 1] @ Z_te))
-        C = np.vstack([Sel, Cf])
-        D = np.zeros((C.shape[0], Ng))
+                h0 = off[nb + 2] + (d - 1) * n
+                Cf[:, h0 : h0 + n] += rho * V * V * (Ftot @ (u.F_wake_geom[d - 1] @ Z_te))
+        if c_states:
+            Zc = self.Z_delta[:, sel]
+            Cf[:, c0 : c0 + nc] += rho * V * V * (Ftot @ (u.F_disp @ Zc))
+            Cf[:, c0 + nc : c0 + 2 * nc] += rho * V * (Ftot @ (u.F_vel @ Zc))
+            for d in range(1, Kh + 1):
+                Fg = u.F_wake_geom[d - 1] @ ct["Z_te"]
+                Cf[:, lag_c[d - 1] : lag_c[d - 1] + nc] += rho * V * V * (Ftot @ Fg)
+        Cq, ynames = self.structural_outputs(outputs)
+        Cy = np.zeros((len(ynames), N))
+        Cy[:, off[nb] : off[nb] + n] = Cq
+        C = np.vstack([Sel, Cf, Cy])
+        D = np.zeros((C.shape[0], B.shape[1]))
         names = (
             [f"Gamma_{i}" for i in range(R)]
             + [f"Gamma_wake_{i}" for i in range(W)]
@@ -343,11 +462,15 @@ class CoupledModel:
             + [f"{s}_dot" for s in b.names]
             + [f"{s}_lag{j + 1}" for j in range(Kh) for s in b.names]
         )
-        inputs = [f"gust_{c}_{i}" for i in range(R) for c in "xyz"]
-        outputs = list(b.names) + [f"{s}_dot" for s in b.names] + ["Fx_aero", "Fy_aero", "Fz_aero"]
+        if c_states:
+            names += [f"{s}_k" for s in control_input_names(cnames)]
+            names += [f"delta_{c}_lag{j + 1}" for j in range(Kh) for c in cnames]
+        inputs = [f"gust_{c}_{i}" for i in range(R) for c in "xyz"] + control_input_names(cnames)
+        outputs_ = list(b.names) + [f"{s}_dot" for s in b.names] + ["Fx_aero", "Fy_aero", "Fz_aero"]
         info = {"V": V, "rho": rho, "alpha": self.alpha, "gamma_dot_order": order,
-                "n_aero_states": int(off[nb]), "n_structural_states": 2 * n}  # fmt: skip
-        return DiscreteStateSpace(A, B, C, D, dt, names, inputs, outputs, info)
+                "n_aero_states": int(off[nb]), "n_structural_states": 2 * n,
+                "controls": cnames, "n_control_states": N - c0}  # fmt: skip
+        return DiscreteStateSpace(A, B, C, D, dt, names, inputs, outputs_ + ynames, info)
 
 
 def by_delay(X: NDArray, delay: NDArray, source: NDArray, n_te: int) -> NDArray:
@@ -371,6 +494,7 @@ def coupled_model(
     reference_loading: bool | None = None,
     load_stiffness: sp.spmatrix | NDArray | None = None,
     basis: LinearBeam | None = None,
+    controls: Sequence[str] | None = None,
 ) -> CoupledModel:
     """Build the speed-independent coupled model about ``state`` (default the undeformed
     reference) in the stream along ``V_dir_A`` (default +x of frame A: zero incidence), with the
@@ -382,7 +506,9 @@ def coupled_model(
     thrust), subtracted from the structural stiffness. At a fixed reference shape one model
     serves every speed; a reference that changes with speed (a trimmed or statically deformed
     aircraft) needs one model per speed (linear/scheduled.py) on a common ``basis`` (a
-    LinearBeam whose shapes are used as generalised coordinates)."""
+    LinearBeam whose shapes are used as generalised coordinates). ``controls``: the control
+    surfaces whose lattice maps (signals.py, Eq. S1, about ``deflections``) are kept for
+    ``state_space(controls=...)``, default every control surface of the aircraft."""
     state = reference_state(aircraft.structure) if state is None else state
     beam = linear_beam(aircraft.structure, state, n_modes, load_stiffness, basis)
     grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R, deflections=deflections)
@@ -418,11 +544,7 @@ def coupled_model(
         Kt = transfer_stiffness(aircraft, state, uv.f0, deflections)
         K_load = TfPhi @ (uv.F_disp @ Z) + beam.Phi.T @ (Kt @ beam.Phi)
         C_load = TfPhi @ (uv.F_vel @ Z)
-        Z_te = Z[(3 * uv.te_points[:, None] + np.arange(3)).ravel()]
-        Wn = uv.B_wake_geom @ Z_te  # (K, R, n)
-        X1w = scipy.linalg.lu_solve(uv.lu, Wn.transpose(1, 0, 2).reshape(len(Wn[0]), -1))
-        X1w = X1w.reshape(Wn.shape[1], len(Wn), -1).transpose(1, 0, 2)
-        Kw = np.einsum("ip,kpj->kij", TfPhi, uv.F_wake_geom @ Z_te)
+        X1w, Kw = wake_geometry_terms(uv, TfPhi, trailing_edge_rows(uv, Z))
         flat = [X1w[:, te], np.einsum("ir,krj->kij", La, X1w),
                 np.einsum("ir,krj->kij", Lc, X1w), Kw]  # fmt: skip
         extra = np.concatenate([x.reshape(len(x), -1) for x in flat], axis=1)
@@ -430,7 +552,54 @@ def coupled_model(
         if len(extra) < Kd:
             extra = np.vstack([extra, np.zeros((Kd - len(extra), extra.shape[1]))])
         pre["D_all"] = np.concatenate([pre["D_all"], extra[:Kd]], axis=1)
+    names = control_surface_names(aircraft) if controls is None else list(controls)
+    names, Z_delta = control_surface_lattice_maps(aircraft, state, names, deflections)
+    control = control_terms(aircraft, state, uv, beam.Phi, TfPhi, Z_delta, names, deflections)
     return CoupledModel(
         uv, beam, Z, TfPhi, float(alpha), X1, X2, G, La, Lw, Lc, assign, pre, K_load, C_load,
-        X1w, Kw,
+        X1w, Kw, names, Z_delta, control, aircraft, state,
     )  # fmt: skip
+
+
+def control_terms(
+    aircraft: Aircraft,
+    state: BeamState,
+    uv: LinearUVLM,
+    Phi: NDArray,
+    TfPhi: NDArray,
+    Z_delta: NDArray,
+    names: list[str],
+    deflections: dict[str, float] | None = None,
+) -> dict[str, NDArray]:
+    """The control-surface counterparts of X1, X2, K_load, C_load, X1_wake, K_wake for the
+    lattice maps Z_delta (3P, n_cs), per radian (signals.py): ``X1`` = A^-1 B_disp Z_delta,
+    ``X2`` = A^-1 B_vel Z_delta (R, n_cs); about a lifting reference ``K_load`` = Phi^T (T_f
+    F_disp Z_delta + d(T_f f_0)/d delta) per unit rho V^2, ``C_load`` = TfPhi F_vel Z_delta per
+    unit rho V (n, n_cs), ``Z_te`` the trailing-edge rows of Z_delta, ``X1_wake`` (K, R, n_cs)
+    and ``K_wake`` (K, n, n_cs) the wake-geometry terms of the flap's trailing-edge motion."""
+    out = {
+        "X1": scipy.linalg.lu_solve(uv.lu, uv.B_disp @ Z_delta),
+        "X2": scipy.linalg.lu_solve(uv.lu, uv.B_vel @ Z_delta),
+    }
+    if not uv.loaded:
+        return out
+    moments = control_transfer_moments(aircraft, state, uv.f0, names, deflections)
+    out["K_load"] = TfPhi @ (uv.F_disp @ Z_delta) + Phi.T @ moments
+    out["C_load"] = TfPhi @ (uv.F_vel @ Z_delta)
+    out["Z_te"] = trailing_edge_rows(uv, Z_delta)
+    out["X1_wake"], out["K_wake"] = wake_geometry_terms(uv, TfPhi, out["Z_te"])
+    return out
+
+
+def trailing_edge_rows(uv: LinearUVLM, Z: NDArray) -> NDArray:
+    """The rows of a lattice map Z (3P, m) on the trailing-edge points (3 n_tp, m)."""
+    return Z[(3 * uv.te_points[:, None] + np.arange(3)).ravel()]
+
+
+def wake_geometry_terms(uv: LinearUVLM, TfPhi: NDArray, Z_te: NDArray) -> tuple[NDArray, NDArray]:
+    """(A^-1 B_wake_geom Z_te (K, R, m), TfPhi F_wake_geom Z_te (K, n, m)): the normal wash and
+    the generalised forces of a trailing-edge motion Z_te (3 n_tp, m) d = 1..K steps ago."""
+    Wn = uv.B_wake_geom @ Z_te  # (K, R, m)
+    X1w = scipy.linalg.lu_solve(uv.lu, Wn.transpose(1, 0, 2).reshape(Wn.shape[1], -1))
+    X1w = X1w.reshape(Wn.shape[1], len(Wn), -1).transpose(1, 0, 2)
+    return X1w, np.einsum("ip,kpj->kij", TfPhi, uv.F_wake_geom @ Z_te)

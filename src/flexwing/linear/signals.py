@@ -56,6 +56,7 @@ from numpy.typing import NDArray
 
 from flexwing.aero.lattice import (
     _nose_up_axes,
+    _rotate,
     aircraft_grids,
     chordwise_fractions,
     ring_fractions,
@@ -92,9 +93,12 @@ def _find_control_surface(aircraft: Aircraft, name: str) -> tuple[int, ControlSu
     raise CaseError("control surface", name, f"one of {known}" if known else "no control surfaces")
 
 
-def hinge_rates(surface: LiftingSurface, node_pos0_A: NDArray, cs: ControlSurface) -> NDArray:
-    """d o / d delta (ns, M+1, 3) of the reference ring-corner offsets of ``section_offsets``:
-    a_s x r_si aft of the hinge on the flap's stations, 0 elsewhere (frame A, m/rad).
+def hinge_rates(
+    surface: LiftingSurface, node_pos0_A: NDArray, cs: ControlSurface, delta0: float = 0.0
+) -> NDArray:
+    """d o / d delta (ns, M+1, 3) of the reference ring-corner offsets of ``section_offsets``
+    at the deflection ``delta0`` (rad): Rot(a_s, delta0) (a_s x r_si) aft of the hinge on the
+    flap's stations, 0 elsewhere (frame A, m/rad).
 
     a_s is the station's nose-up axis and r_si = (xi_i - hinge) c_s d_s the flat chord arm from
     the hinge, as ``section_offsets`` rotates them (camber does not enter the flap's rotation).
@@ -110,7 +114,9 @@ def hinge_rates(surface: LiftingSurface, node_pos0_A: NDArray, cs: ControlSurfac
     rates = np.zeros((len(chord_vec), len(xi_r), 3))
     a, b = cs.stations
     flap = slice(a, b + 1)
-    rates[flap] = arm[None, :, None] * np.cross(axes[flap], chord_vec[flap])[:, None, :]
+    ax = axes[flap]
+    rate = _rotate(np.cross(ax, chord_vec[flap]), ax, np.full(len(ax), float(delta0)))
+    rates[flap] = arm[None, :, None] * rate[:, None, :]
     return rates
 
 
@@ -121,16 +127,30 @@ def _chord_vectors(flat: LiftingSurface, node_pos0_A: NDArray, xi_r: NDArray) ->
     return (off[:, -1] - off[:, 0]) / (xi_r[-1] - xi_r[0])
 
 
-def control_surface_lattice_map(aircraft: Aircraft, state: BeamState | None, name: str) -> NDArray:
-    """Z_delta (3P,) of Eq. (S1): lattice motion per radian of ``name`` about delta = 0 on the
-    lattice ``aircraft_grids(aircraft, state.pos_A, state.R)`` (default the reference)."""
+def _station_rates(
+    aircraft: Aircraft, state: BeamState, name: str, deflections: dict[str, float] | None
+) -> tuple[int, NDArray]:
+    """(surface index, R_s d o_s / d delta (ns, M+1, 3)): the hinge rates of ``name`` at its
+    reference deflection turned with the station nodes of ``state``."""
     k, cs = _find_control_surface(aircraft, name)
-    structure = aircraft.structure
-    state = reference_state(structure) if state is None else state
-    grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R)
+    delta0 = 0.0 if deflections is None else float(deflections.get(name, 0.0))
     surface = aircraft.surfaces[k]
-    rates0 = hinge_rates(surface, structure.node_pos_A, cs)  # (ns, M+1, 3)
-    rates = np.einsum("sab,sib->sia", state.R[np.asarray(surface.nodes)], rates0)
+    rates0 = hinge_rates(surface, aircraft.structure.node_pos_A, cs, delta0)
+    return k, np.einsum("sab,sib->sia", state.R[np.asarray(surface.nodes)], rates0)
+
+
+def control_surface_lattice_map(
+    aircraft: Aircraft,
+    state: BeamState | None,
+    name: str,
+    deflections: dict[str, float] | None = None,
+) -> NDArray:
+    """Z_delta (3P,) of Eq. (S1): lattice motion per radian of ``name`` about its deflection in
+    ``deflections`` (default 0) on the lattice ``aircraft_grids(aircraft, state.pos_A, state.R)``
+    (default the reference)."""
+    state = reference_state(aircraft.structure) if state is None else state
+    k, rates = _station_rates(aircraft, state, name, deflections)
+    grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R)
     g = grids[k]
     w = g.span_weight[:, None, None]
     cols = (1 - w) * rates[g.span_station] + w * rates[g.span_station + 1]  # (N+1, M+1, 3)
@@ -140,14 +160,46 @@ def control_surface_lattice_map(aircraft: Aircraft, state: BeamState | None, nam
 
 
 def control_surface_lattice_maps(
-    aircraft: Aircraft, state: BeamState | None = None
+    aircraft: Aircraft,
+    state: BeamState | None = None,
+    names: list[str] | None = None,
+    deflections: dict[str, float] | None = None,
 ) -> tuple[list[str], NDArray]:
-    """(names, Z_delta (3P, n_cs)) of Eq. (S1) for every control surface of the aircraft."""
-    names = control_surface_names(aircraft)
+    """(names, Z_delta (3P, n_cs)) of Eq. (S1) for ``names`` (default every control surface of
+    the aircraft) about ``deflections`` (default 0)."""
+    names = control_surface_names(aircraft) if names is None else list(names)
     if not names:
         return names, np.zeros((3 * _n_points(aircraft), 0))
-    cols = [control_surface_lattice_map(aircraft, state, n) for n in names]
+    cols = [control_surface_lattice_map(aircraft, state, n, deflections) for n in names]
     return names, np.stack(cols, axis=1)
+
+
+def control_transfer_moments(
+    aircraft: Aircraft,
+    state: BeamState | None,
+    node_forces: NDArray,
+    names: list[str],
+    deflections: dict[str, float] | None = None,
+) -> NDArray:
+    """d(T_f f_0)/d delta (6N, n_cs) at fixed lattice forces f_0 (3P,): the flap's rotation
+    turns the moment arms of Eq. (2) of coupling/mapping.py, d((R o) x f) = (R do/ddelta) x f;
+    the counterpart of ``assemble.transfer_stiffness`` for the control surfaces."""
+    structure = aircraft.structure
+    state = reference_state(structure) if state is None else state
+    grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R)
+    offsets = np.concatenate([[0], np.cumsum([g.zeta_A.shape[0] * g.zeta_A.shape[1]
+                                              for g in grids])])  # fmt: skip
+    f_all = np.asarray(node_forces, dtype=float)
+    out = np.zeros((structure.n_nodes, 6, len(names)))
+    for c, name in enumerate(names):
+        k, rates = _station_rates(aircraft, state, name, deflections)
+        g, nodes = grids[k], np.asarray(aircraft.surfaces[k].nodes)
+        f = f_all[3 * offsets[k] : 3 * offsets[k + 1]].reshape(g.zeta_A.shape)  # (M+1, N+1, 3)
+        w = g.span_weight[None, :, None]
+        for s, wt in ((g.span_station, 1 - w), (g.span_station + 1, w)):
+            moment = wt * np.cross(rates[s].transpose(1, 0, 2), f)  # (M+1, N+1, 3)
+            np.add.at(out[:, 3:, c], nodes[s], moment.sum(axis=0))
+    return out.reshape(6 * structure.n_nodes, len(names))
 
 
 def _n_points(aircraft: Aircraft) -> int:
