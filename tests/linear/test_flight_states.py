@@ -13,6 +13,7 @@ from flexwing.analysis.mass import mass_properties
 from flexwing.analysis.stability import blas_threads
 from flexwing.analysis.trimmed import trimmed_model
 from flexwing.cases import sfw
+from flexwing.errors import CaseError
 from flexwing.linear.beam import newmark_pz
 from flexwing.linear.flight_states import (
     FD_NAMES,
@@ -105,6 +106,14 @@ def test_frame_a_axes_are_the_same_model(sfw40):
     with blas_threads(1):
         za = np.linalg.eigvals(fa.A)
     assert _same_spectrum(m.z, za, m.fd.dt) < 1e-10
+
+
+def test_speed_must_be_that_of_the_model(sfw40):
+    m = sfw40
+    with pytest.raises(CaseError, match="V"):
+        flight_dynamics_states(m.ss, m.model, m.alpha, 30.0, m.ac, m.state)
+    with pytest.raises(CaseError, match="axes"):
+        flight_dynamics_states(m.ss, m.model, m.alpha, None, m.ac, m.state, axes="B")
 
 
 def test_pure_translation_and_pitch(sfw40):

@@ -47,8 +47,8 @@ from flexwing.structure.modal import rigid_body_modes
 
 FD_NAMES = ["u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "x_E", "y_E", "z_E"]
 A_NAMES = ["vx_A", "vy_A", "vz_A", "wx_A", "wy_A", "wz_A", "phi", "theta", "psi"]
-A_NAMES += ["dx_A", "dy_A", "dz_A"]
-UNITS = dict(zip(FD_NAMES, ["m/s"] * 3 + ["rad/s"] * 3 + ["rad"] * 3 + ["m"] * 3, strict=True))
+A_NAMES += ["xcg_A", "ycg_A", "zcg_A"]
+UNITS = ["m/s"] * 3 + ["rad/s"] * 3 + ["rad"] * 3 + ["m"] * 3  # of either list of names
 
 
 def euler_rate_matrix(theta0: float) -> NDArray:
@@ -107,7 +107,9 @@ def flight_dynamics_states(
     of Eq. (13), appended after the other states, and the rigid part of every q history state
     by (Theta, position) at k - d minus at k (x' = T x, a similarity: module docstring).
     ``keep_position=False`` drops the CoG position, exact integrators (checked)."""
-    V = float(ss.info.get("V", 0.0) if V is None else V)
+    V = float(ss.info["V"] if V is None else V)
+    if abs(V - float(ss.info.get("V", V))) > 1e-9 * V:
+        raise CaseError("V", V, f"the speed of ``ss`` ({ss.info['V']} m/s)")
     n = model.n
     if not aircraft.structure.is_free or n < 6:
         raise CaseError("aircraft", aircraft.name, "a free-flying aircraft (6 rigid modes)")
@@ -151,6 +153,7 @@ def flight_dynamics_states(
     info.update(
         {
             "flight_states": flight,
+            "flight_units": UNITS,
             "axes": axes,
             "alpha_rad": float(alpha_rad),
             "theta0_rad": float(alpha_rad),
