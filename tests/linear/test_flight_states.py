@@ -210,3 +210,22 @@ def test_free_flight_state_space_saves(sfw40, tmp_path):
     back = load_npz(files[0])
     assert back.state_names == ss.state_names and back.dt == ss.dt
     np.testing.assert_array_equal(back.A, ss.A)
+
+
+def test_control_inputs_and_states_pass_through(sfw40):
+    """With the elevons as inputs (their delta states after the q history) the transform keeps
+    the control states and the input-output map."""
+    m = sfw40
+    ss = m.model.state_space(V, RHO, controls="all")
+    fd = flight_dynamics_states(ss, m.model, m.alpha, None, m.ac, m.state)
+    assert fd.state_names[-12:] == FD_NAMES and fd.info["n_history"] == m.fd.info["n_history"]
+    assert [s for s in fd.state_names if s.startswith("delta")] == [
+        s for s in ss.state_names if s.startswith("delta")
+    ]
+    u = np.zeros(ss.B.shape[1])
+    u[ss.input_names.index("delta_right_outboard1")] = 1.0
+    y0, y1 = ss.B @ u, fd.B @ u
+    for _ in range(3):
+        ref = ss.C @ y0
+        np.testing.assert_allclose(fd.C @ y1, ref, rtol=0, atol=1e-10 * np.abs(ref).max())
+        y0, y1 = ss.A @ y0, fd.A @ y1
