@@ -193,8 +193,11 @@ def test_dc_about_the_nonlinear_equilibrium_needs_the_loaded_flap_terms(wing, lo
     the nonlinear central difference to 1e-6 of the largest force / moment component (measured
     3e-7 on the forces, 6e-8 on Mx, 2.5e-6 on My). Without the flap's reference-loading terms
     (direct forces, wake geometry, load-transfer arms) Fy would be 8e-3 and Mx 1.2e-4 off. The
-    in-plane moment Mz (0.045 N m/rad) agrees to 2.5e-4 of the largest moment only (0.8 % of Mz;
-    not resolved here, and not a control output of the bending/torsion wing), so it is left out."""
+    in-plane moment Mz (0.045 N m/rad) agrees to 2.5e-4 of the largest moment only (0.8 % of Mz)
+    and is left out: on the rigid lattice the flap's nodal loads (Mz included) match the
+    nonlinear difference to 3e-9, and the Mz gap grows as V^2 (0.19 %, 0.77 %, 3.1 % of Mz at 5,
+    10, 20 m/s), so it comes from the elastic in-plane response (the structural H(1)), not from
+    the control wiring."""
     _, V, rho, length, fd = loaded_reference
     s0 = _nonlinear_root_load(wing, V, rho, 0.0, length, state=True)
     model = coupled_model(wing, n_modes=None, wake_chords=5.0, V_dir_A=E, state=s0)

@@ -14,6 +14,11 @@ lag: the aerodynamic states at k+1 are written as (explicit part from x_k) + (pa
 s_{k+1} = (q, qd)_{k+1}), substituted into (N), and the 2n x 2n system for s_{k+1} is solved
 (a Schur complement on the structural block); the aerodynamic states then follow.
 
+Control surfaces and structural outputs (``state_space(V, rho, controls, outputs)``, linear/
+signals.py, docs/state-space.md): the flap's lattice motion Z_delta delta enters like the
+structure's Z q, with (delta, delta_dot) inputs at step k + 1; about a lifting reference their
+direct and wake-geometry forces need (delta, delta_dot)_k and the delta history as states.
+
 Frequency-domain form (``aero_transfer``, exact, for the eigen-analysis): with x_k = z^k x the
 wake is a pure delay, Gamma*_r = z^-(r+1) Gamma_TE, so Eq. (7) reads (A + U(z) P) Gamma = -w with
 U(z) P of rank n_te (trailing-edge columns). Woodbury with the factorised A gives

@@ -1,7 +1,8 @@
 """Input and output maps of the coupled linear model for control design (issue 5, item 3).
 
 Inputs: control-surface deflections delta (rad, trailing edge down positive, as
-``aero.lattice.section_offsets``). About delta = 0 the lattice moves by
+``aero.lattice.section_offsets``). About a reference deflection delta0 (default 0) the lattice
+moves by
 
     dzeta = Z_delta delta,   Z_delta[:, c] = d zeta / d delta_c,                         (S1)
 
@@ -9,10 +10,10 @@ Z_delta (3P, n_cs) in the lattice point order of ``linear.uvlm`` (every surface 
 ``aircraft_grids`` flattened surface by surface, point (i, j) of surface k at
 ``point_offsets[k] + i (N + 1) + j``, then x, y, z; frame A; metres per radian). Points aft of
 a hinge rotate about the hinge axis (the nose-up station axis through the hinge line), so
-d zeta = R_s (a_s x r_s) at a station s of the flap, with a_s the unit hinge axis, r_s the
-point's arm from the hinge and R_s the rotation of the station's node; columns between stations
-interpolate linearly as the lattice does (the flap fades out over the strip next to its last
-station).
+d zeta = R_s Rot(a_s, delta0) (a_s x r_s) at a station s of the flap, with a_s the unit hinge
+axis, r_s the point's arm from the hinge and R_s the rotation of the station's node; columns
+between stations interpolate linearly as the lattice does (the flap fades out over the strip
+next to its last station).
 
 Outputs: y = C_q q from the generalised coordinates q (nodal DOFs eta = Phi q, ``LinearBeam``):
 a node's displacement (metres per unit q, frame A) and the internal force and moment resultants
@@ -38,13 +39,20 @@ s = (q, qd), inputs at step k + 1):
   B[iS] = Sd (and nothing in the wake rows). Names: ``control_input_names``.
   About a lifting reference (``uvlm.loaded``) the lattice motion also has direct force terms,
   f += rho V (V F_disp dzeta + F_vel dzeta_dot): Qd gains rho V TfPhi [V F_disp Z_delta,
-  F_vel Z_delta] (TfPhi = Phi^T T_f), and the force at step k (``Qcur``, used in the Newmark
-  acceleration a_k) then needs u_c at step k, which is not a state: append u_c as n_c = 2 n_cs
-  states (A rows 0, B rows I) and add their direct force to Qcur. With Gamma_0 = 0 these
-  terms vanish and no extra state is needed.
+  F_vel Z_delta] (TfPhi = Phi^T T_f), plus rho V^2 Phi^T d(T_f f_0)/d delta, the flap's turn of
+  the load-transfer arms (``control_transfer_moments``); and the force at step k (``Qcur``, used
+  in the Newmark acceleration a_k) then needs u_c at step k, which is not a state: u_c is
+  appended as n_c = 2 n_cs states (A rows 0, B rows I) whose direct force enters Qcur. The wake
+  row shed d steps before k + 1 sits where the flap's trailing edge was, so the flap's TE motion
+  Z_delta,TE delta_{k+1-d} adds V B_wake_geom[d-1] to the normal wash and rho V^2
+  F_wake_geom[d-1] to the forces (d = 1..K), as the q history does for the structure: the delta
+  history delta_{k-1..k-K} is appended as n_cs K states. With Gamma_0 = 0 these terms vanish and
+  no extra state is needed. Implemented in ``assemble.CoupledModel.state_space(controls=...)``
+  with the terms of ``assemble.control_terms``.
 * Structural outputs are rows on the q block: C[:, iq] = C_q with C_q from
   ``node_displacement_output`` (3, n) or ``root_load_output`` (6, n), D = 0 (the qd block
-  is zero: the maps are static); names from ``output_names``.
+  is zero: the maps are static); names from ``output_names``
+  (``CoupledModel.state_space(outputs=...)``, docs/state-space.md).
 """
 
 from __future__ import annotations
