@@ -24,6 +24,7 @@ from flexwing.errors import CaseError
 from flexwing.linear.assemble import coupled_model, transfer_stiffness
 from flexwing.linear.beam import newmark_matrices
 from flexwing.linear.signals import (
+    control_surface_lattice_map,
     control_transfer_moments,
     node_displacement_output,
     root_load_output,
@@ -263,6 +264,18 @@ def test_outputs_names_and_exports(wing, tmp_path):
     back = load_npz(npz)
     assert mat.exists() and back.input_names == ss.input_names
     assert back.output_names == ss.output_names and np.array_equal(back.B, ss.B)
+
+
+def test_model_maps_about_reference_deflections(wing):
+    """coupled_model keeps the maps of ``controls`` about its ``deflections`` (a trimmed flap):
+    the signals.py map about 0.1 rad, not the one about 0."""
+    m = coupled_model(wing, n_modes=2, wake_chords=1.0, deflections={FLAP: 0.1}, controls=[FLAP])
+    assert m.control_names == [FLAP]
+    Z = control_surface_lattice_map(wing, None, FLAP, {FLAP: 0.1})
+    assert np.array_equal(m.Z_delta[:, 0], Z)
+    assert not np.allclose(Z, control_surface_lattice_map(wing, None, FLAP))
+    none = coupled_model(wing, n_modes=2, wake_chords=1.0, controls=[])
+    assert none.control_names == [] and none.Z_delta.shape == (m.Z_delta.shape[0], 0)
 
 
 def test_bad_control_and_output_specs_raise_case_errors(wing):
