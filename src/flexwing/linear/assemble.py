@@ -274,7 +274,7 @@ class CoupledModel:
         """(C_q (n_y, n), names) of output specs (docs/state-space.md): ("displacement", node
         [, prefix]) -> <prefix>_ux.. (m, frame A); ("load", element[, end[, frame[, prefix]]])
         -> <prefix>_Fx.._Mz (N, N m; section_resultant); "clamped": tip of the first surface
-        ("tip") and its root element ("root", end 1, frame A)."""
+        ("tip") and its root element ("root", the root end, frame A)."""
         if outputs is None:
             return np.zeros((0, self.n)), []
         if self.aircraft is None:
@@ -284,7 +284,8 @@ class CoupledModel:
             if outputs != "clamped":
                 raise CaseError("outputs", outputs, "'clamped' or a list of output specs")
             nodes = np.asarray(self.aircraft.surfaces[0].nodes)
-            root = int(np.nonzero((st.elements == nodes[0]).any(axis=1))[0][0])
+            pair = (st.elements == nodes[0]) | (st.elements == nodes[1])
+            root = int(np.nonzero(pair.all(axis=1))[0][0])  # the element of stations 0, 1
             end = 1 if st.elements[root, 0] == nodes[0] else 2
             outputs = [("displacement", int(nodes[-1]), "tip"), ("load", root, end, "A", "root")]
         rows, names = [], []
