@@ -78,5 +78,7 @@ class ScheduledModel:
     def structural_operator(self, z: complex, V: float) -> NDArray:
         return self.at(V).structural_operator(z, V)
 
-    def state_space(self, V: float, rho: float = 1.0) -> DiscreteStateSpace:
-        return self.at(V).state_space(V, rho)
+    def state_space(self, V: float, rho: float = 1.0, **signals) -> DiscreteStateSpace:
+        """The model about the equilibrium at V; ``signals``: controls / outputs as for
+        CoupledModel.state_space."""
+        return self.at(V).state_space(V, rho, **signals)
