@@ -93,3 +93,10 @@ def test_trim_sweep_checks_its_inputs():
 def test_trim_sweep_reports_a_trim_outside_the_limits(coarse_sfw):
     with pytest.raises(ConvergenceError, match="elevon limits"):
         trim_sweep(coarse_sfw, [30.0], elevon_limits_deg=(-1.0, 1.0))
+
+
+def test_trim_sweep_from_a_converged_trim(coarse_sfw, coarse_sweep):
+    """Started from the 32 m/s trim, 34 m/s trims by continuation to trim()'s answer."""
+    (r,) = trim_sweep(coarse_sfw, [34.0], start=coarse_sweep[1])
+    assert r.equilibrium.method == "trim-continuation" and r.iterations <= 4
+    assert abs(r.alpha_deg - trim(coarse_sfw, 34.0).alpha_deg) < 1e-4

@@ -379,8 +379,11 @@ def trim_sweep(
     alpha_limits_deg: tuple[float, float] = (-10.0, 20.0),
     tol: float = 1e-6,
     tol_residual: float = 1e-7,
+    start: TrimResult | None = None,
 ) -> list[TrimResult]:
-    """Trim at every speed of ``speeds`` (m/s, in the order given) by continuation, Eq. (2).
+    """Trim at every speed of ``speeds`` (m/s, in the order given) by continuation, Eq. (2),
+    from the undeformed aircraft at ``alpha0_deg`` or from a converged trim ``start`` (e.g.
+    at a nearby speed).
 
     The same trim as ``trim`` at each speed (Eq. (1) below ``tol``, the structural residual
     below ``tol_residual`` of the aerodynamic load), reached from the previous speed's
@@ -396,14 +399,18 @@ def trim_sweep(
     for v in speeds:
         _check_speed(v, rho)
     limits = (elevon_limits_deg, alpha_limits_deg)
+    if start is None:
+        state = reference_state(p.held.structure)
+        x = np.array([np.radians(alpha0_deg), 0.0, 0.0])
+    else:
+        state = start.equilibrium.state
+        x = np.array([np.radians(start.alpha_deg), np.radians(start.elevon_deg), start.thrust_N])
     with blas_threads(1):
-        return _sweep(p, aircraft, speeds, rho, alpha0_deg, limits, tol, tol_residual)
+        return _sweep(p, aircraft, speeds, rho, state, x, limits, tol, tol_residual)
 
 
-def _sweep(p: _Problem, aircraft, speeds, rho, alpha0_deg, limits, tol, tol_residual):
-    """The continuation of ``trim_sweep``: one TrimResult per speed."""
-    state = reference_state(p.held.structure)
-    x = np.array([np.radians(alpha0_deg), 0.0, 0.0])
+def _sweep(p: _Problem, aircraft, speeds, rho, state, x, limits, tol, tol_residual):
+    """The continuation of ``trim_sweep`` from (state, x): one TrimResult per speed."""
     flow0 = p.flow(speeds[0], rho, x)
     K_a1 = aero_tangent(p.held, state, flow0) / flow0.q
     out = []
