@@ -157,3 +157,34 @@ def test_force_velocity_and_circulation_derivatives_match_differences():
     assert np.allclose(lin.F_vel.toarray(), fd, atol=1e-8 * np.abs(fd).max())
     fd = _fd(by_gamma, R)
     assert np.allclose(lin.F_gamma.toarray(), fd, atol=1e-8 * np.abs(fd).max())
+
+
+def test_steady_sideslip_derivatives_match_the_nonlinear_vlm():
+    """A lifting swept flying wing (the SFW lattice, two surfaces, at 6.5 deg) moving sideways
+    at constant speed: the linear UVLM settles to the side force, rolling and yawing moments per
+    radian of sideslip of the nonlinear steady VLM (wake as long). Measured: -15.460, 2304.68,
+    -68.19 (N, N m per rad), equal to 1e-5 relative."""
+    from flexwing.aero.lattice import aircraft_grids
+    from flexwing.aero.steady import steady_rigid
+    from flexwing.cases import sfw
+
+    grids = aircraft_grids(sfw(0.1, n_elements=10, m_chordwise=4))
+    al, V, rho, b = np.radians(6.5), 30.0, 1.225, 1e-3
+    lin = linear_uvlm(grids, (np.cos(al), 0.0, np.sin(al)), wake_chords=4.0)
+    length = lin.wake_delay.max() * lin.ds
+
+    def loads(beta):
+        r = steady_rigid(grids, V, al, rho, beta=beta, wake_length=length)
+        return np.concatenate([r.force_A, r.moment_A])
+
+    ref = (loads(b) - loads(-b)) / (2 * b)
+    v, n, dt = V * np.sin(b), 400, lin.ds / V  # the wind from -y: the lattice moving +y
+    dz, dzd = np.zeros((n, 3 * lin.n_points)), np.zeros((n, 3 * lin.n_points))
+    dz[:, 1::3] = v * dt * np.arange(1, n + 1)[:, None]
+    dzd[:, 1::3] = v
+    f, _ = lin.simulate(V, rho, dz, dzd)
+    pts = np.concatenate([g.zeta_A.reshape(-1, 3) for g in grids]) + dz[-1].reshape(-1, 3)
+    fl = f[-1].reshape(-1, 3)
+    got = np.concatenate([fl.sum(0), np.cross(pts, fl).sum(0)]) / b
+    for k in (1, 3, 5):  # side force, rolling and yawing moments
+        assert got[k] == pytest.approx(ref[k], rel=1e-4), (k, got, ref)
