@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
-from flexwing.coupling.trim import TrimResult, trim
+from flexwing.coupling.trim import TrimResult, trim_sweep
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import LinearBeam, linear_beam
 from flexwing.linear.scheduled import ScheduledModel
@@ -77,10 +77,10 @@ class _TrimCache:
 
     def at(self, V: float) -> TrimResult:
         key = round(V, 9)
-        if key not in self.trims:
+        if key not in self.trims:  # continued from the nearest trim already known
             near = min(self.trims, key=lambda v: abs(v - V), default=None)
-            a0 = 3.0 if near is None else self.trims[near].alpha_deg
-            self.trims[key] = trim(self.aircraft, V, self.rho, alpha0_deg=a0)
+            start = None if near is None else self.trims[near]
+            self.trims[key] = trim_sweep(self.aircraft, [V], self.rho, start=start)[0]
         return self.trims[key]
 
 
