@@ -95,8 +95,15 @@ def test_trim_sweep_reports_a_trim_outside_the_limits(coarse_sfw):
         trim_sweep(coarse_sfw, [30.0], elevon_limits_deg=(-1.0, 1.0))
 
 
-def test_trim_sweep_from_a_converged_trim(coarse_sfw, coarse_sweep):
-    """Started from the 32 m/s trim, 34 m/s trims by continuation to trim()'s answer."""
+def test_trim_sweep_from_a_converged_trim(coarse_sfw, coarse_sweep, monkeypatch):
+    """Started from the 32 m/s trim, 34 m/s trims by continuation to trim()'s answer, reusing
+    the start's aerodynamic stiffness (measured 0.05 s, against 1 s for a new tangent)."""
+
+    def no_tangent(*args, **kwargs):
+        raise AssertionError("the aerodynamic tangent of the start is reused")
+
+    monkeypatch.setattr(sys.modules["flexwing.coupling.trim"], "aero_tangent", no_tangent)
     (r,) = trim_sweep(coarse_sfw, [34.0], start=coarse_sweep[1])
+    monkeypatch.undo()
     assert r.equilibrium.method == "trim-continuation" and r.iterations <= 4
     assert abs(r.alpha_deg - trim(coarse_sfw, 34.0).alpha_deg) < 1e-4

@@ -81,6 +81,8 @@ class TrimResult:
     converged: bool
     equilibrium: StaticAeroelasticResult = field(repr=False)
     history: list[list[float]] = field(default_factory=list)
+    # trim_sweep's aerodynamic stiffness at 1 Pa (6N, n_free), reused when it continues from here
+    aero_stiffness_1pa: NDArray | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         eq = self.equilibrium
@@ -383,7 +385,7 @@ def trim_sweep(
 ) -> list[TrimResult]:
     """Trim at every speed of ``speeds`` (m/s, in the order given) by continuation, Eq. (2),
     from the undeformed aircraft at ``alpha0_deg`` or from a converged trim ``start`` (e.g.
-    at a nearby speed).
+    at a nearby speed; a ``start`` from trim_sweep lends its aerodynamic stiffness as well).
 
     The same trim as ``trim`` at each speed (Eq. (1) below ``tol``, the structural residual
     below ``tol_residual`` of the aerodynamic load), reached from the previous speed's
@@ -400,19 +402,19 @@ def trim_sweep(
         _check_speed(v, rho)
     limits = (elevon_limits_deg, alpha_limits_deg)
     if start is None:
-        state = reference_state(p.held.structure)
+        state, K_a1 = reference_state(p.held.structure), None
         x = np.array([np.radians(alpha0_deg), 0.0, 0.0])
     else:
-        state = start.equilibrium.state
+        state, K_a1 = start.equilibrium.state, start.aero_stiffness_1pa
         x = np.array([np.radians(start.alpha_deg), np.radians(start.elevon_deg), start.thrust_N])
     with blas_threads(1):
-        return _sweep(p, aircraft, speeds, rho, state, x, limits, tol, tol_residual)
+        return _sweep(p, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual)
 
 
-def _sweep(p: _Problem, aircraft, speeds, rho, state, x, limits, tol, tol_residual):
+def _sweep(p: _Problem, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual):
     """The continuation of ``trim_sweep`` from (state, x): one TrimResult per speed."""
     flow0 = p.flow(speeds[0], rho, x)
-    K_a1 = aero_tangent(p.held, state, flow0) / flow0.q
+    K_a1 = K_a1 if K_a1 is not None else aero_tangent(p.held, state, flow0) / flow0.q
     out = []
     for V in speeds:
         try:
@@ -422,11 +424,11 @@ def _sweep(p: _Problem, aircraft, speeds, rho, state, x, limits, tol, tol_residu
             r = trim(aircraft, V, rho, p.elevons, p.node, a0, *limits, tol=tol)
             state = r.equilibrium.state
             x = np.array([np.radians(r.alpha_deg), np.radians(r.elevon_deg), r.thrust_N])
-            out.append(r)
+            out.append(dataclasses.replace(r, aero_stiffness_1pa=K_a1))
             continue
         _check_limits(step.x, *limits, V, step.history)
         state, x = step.state, step.x
-        out.append(_sweep_result(p, V, rho, step))
+        out.append(dataclasses.replace(_sweep_result(p, V, rho, step), aero_stiffness_1pa=K_a1))
     return out
 
 
