@@ -123,3 +123,25 @@ def test_free_modes_json_has_rigid_body_content_in_fd_axes():
     assert abs(rows[0]["pitch"]) > 0.05 and abs(rows[0]["roll"]) < 1e-6  # 1sfb: symmetric
     table = _run("modes", "sfw", "--free", "--modes", "3", "--set", "n_elements=10")
     assert table.exit_code == 0 and "pitch" in table.output
+
+
+def test_flutter_at_incidence_and_deformed(tmp_path):
+    """``--alpha`` linearises about the lifting wing, ``--deformed`` about the static
+    equilibrium at every speed (both named in the JSON parameters)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+
+    base = ["flutter", "ricketts-doggett", "--speeds", "40:72:8", "--set", "n_elements=8",
+            "--set", "m_chordwise=4", "--n-modes", "6", "--wake-chords", "4", "--json"]  # fmt: skip
+    runner = CliRunner()
+    a = json.loads(runner.invoke(main, base + ["--alpha", "1"]).output)
+    b = json.loads(runner.invoke(main, base + ["--alpha", "1", "--deformed"]).output)
+    assert a["parameters"]["alpha_deg"] == 1.0
+    assert a["parameters"]["linearised_about"] == "undeformed wing"
+    assert b["parameters"]["linearised_about"] == "static equilibrium"
+    assert b["flutter_speed_ms"] < a["flutter_speed_ms"]
+    bad = runner.invoke(main, base + ["--alpha", "45"])
+    assert bad.exit_code == 2 and "--alpha" in bad.output

@@ -46,23 +46,22 @@ def run_flutter(
     numerical_damping: float = 0.01,
     out_dir: str | Path | None = None,
     progress: bool = False,
+    deformed: bool = False,
 ) -> dict:
     """Flutter analysis as a dict; with ``out_dir`` also flutter.json, root_locus.png, vg.png,
-    vf.png and the state-space model at the flutter speed (or the last speed), .npz and .mat."""
+    vf.png and the state-space model at the flutter speed (or the last speed), .npz and .mat.
+    ``alpha_deg``: the wing at incidence (a lifting reference); ``deformed``: about the static
+    aeroelastic equilibrium at every speed."""
     from flexwing.analysis.flutter import flutter_analysis
 
-    if alpha_deg != 0.0:
-        raise CaseError(
-            "--alpha",
-            alpha_deg,
-            "0 deg: the linear model is built about the unloaded reference (a loaded, deformed "
-            "reference is not implemented yet)",
-        )
     if not rho > 0:
         raise CaseError("--rho", rho, "an air density > 0 (kg/m3)")
+    if not -30.0 <= alpha_deg <= 30.0:
+        raise CaseError("--alpha", alpha_deg, "an incidence within +-30 deg")
     r = flutter_analysis(
-        aircraft, speeds, rho, n_modes, wake_chords, numerical_damping, progress=progress
-    )
+        aircraft, speeds, rho, n_modes, wake_chords, numerical_damping, progress=progress,
+        alpha_deg=alpha_deg, deformed=deformed,
+    )  # fmt: skip
     out = {"case": aircraft.name}
     out.update(r.to_dict())
     if out_dir is not None:
@@ -189,7 +188,19 @@ def print_flutter(out: dict) -> None:
     type=float,
     default=0.0,
     show_default=True,
-    help="Reference incidence (deg); only 0 (unloaded reference) is implemented.",
+    help="Incidence of a clamped wing (deg): linearised about the lifting lattice.",
+)
+@click.option(
+    "--deformed",
+    is_flag=True,
+    help="Clamped wing: linearise about the static aeroelastic equilibrium at every speed.",
+)
+@click.option(
+    "--about",
+    type=click.Choice(["trim", "undeformed"]),
+    default=None,
+    help="With --free: linearise about the trim at every speed (default for a free aircraft), "
+    "or about the undeformed, unloaded aircraft (no phugoid).",
 )
 @click.option("--n-modes", type=int, default=20, show_default=True, help="Vibration modes kept.")
 @click.option(
@@ -223,8 +234,8 @@ def print_flutter(out: dict) -> None:
     "(body-freedom flutter; analysis/free_flight.py). Cost ~ N^3 in the states: use a coarse "
     "mesh, e.g. --set n_elements=10 --set m_chordwise=4 for sfw; --n-modes counts elastic modes.",
 )
-def flutter(case, speeds, rho, alpha_deg, n_modes, wake_chords, numerical_damping, sets, out_dir,
-            as_json, overlay, free) -> None:  # fmt: skip
+def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
+            numerical_damping, sets, out_dir, as_json, overlay, free) -> None:  # fmt: skip
     """Flutter and divergence from the coupled linear beam + UVLM model over a speed range."""
     from flexwing.cli import _emit_json, _friendly, _load
 
@@ -242,7 +253,7 @@ def flutter(case, speeds, rho, alpha_deg, n_modes, wake_chords, numerical_dampin
             def one(extra: tuple[str, ...], d) -> dict:
                 return run_free_flight(
                     _load(case, sets + extra), v, r, n_modes, wake_chords, numerical_damping,
-                    d, progress=not as_json,
+                    d, progress=not as_json, about=about,
                 )  # fmt: skip
         else:
             show, r = print_flutter, 1.0 if rho is None else rho
@@ -250,7 +261,7 @@ def flutter(case, speeds, rho, alpha_deg, n_modes, wake_chords, numerical_dampin
             def one(extra: tuple[str, ...], d) -> dict:
                 return run_flutter(
                     _load(case, sets + extra), v, r, alpha_deg, n_modes, wake_chords,
-                    numerical_damping, d, progress=not as_json,
+                    numerical_damping, d, progress=not as_json, deformed=deformed,
                 )  # fmt: skip
 
         if overlay is None:

@@ -627,13 +627,16 @@ def run_free_flight(
     out_dir: str | None = None,
     progress: bool = False,
     f_max_hz: float = 25.0,
+    about: str | None = None,
 ) -> dict:
     """``flexwing flutter CASE --free``: the JSON-ready dict; with ``out_dir`` also
     flutter.json, root_locus.png (the analogue of the paper's Figures 7-8), vg.png and vf.png."""
     import json
     from pathlib import Path
 
-    r = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, alpha, progress)
+    r = free_flight_stability(
+        aircraft, speeds, rho, n_modes, wake_chords, alpha, progress, about=about
+    )
     out = {"case": aircraft.name}
     out.update(r.to_dict())
     if out_dir is not None:
