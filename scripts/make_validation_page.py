@@ -306,6 +306,35 @@ def sfw_modes() -> Group:
     return g
 
 
+def sfw_stability() -> Group:
+    import test_sfw_bff as t
+
+    g = Group(
+        "A2-stability",
+        "Swept Flying Wing: body-freedom flutter and the second (antisymmetric) instability, "
+        "linearised about the trim at every speed",
+        "the SFW paper, section IV.C (benchmarks.md A2)",
+        "10 % on speeds (and frequencies of the second instability)",
+        [
+            "test_sfw_bff.py::test_body_freedom_flutter_speed",
+            "test_sfw_bff.py::test_second_instability",
+        ],
+    )
+    for x in sorted(t.BFF_REF_MS):
+        bff = t._bff(t._study(x, t.BFF_SPEEDS[x]))
+        g.rows.append(rel(f"masses at {x:g}: BFF onset (10 x 4 mesh)", bff.speed_ms,
+                          t.BFF_REF_MS[x], 0.10, "m/s"))  # fmt: skip
+    for x, (V_ref, f_ref) in sorted(t.SECOND_REF.items()):
+        r = t._study(x, t.SECOND_WINDOWS[x], mesh=t.CHORDWISE)
+        second = next(i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8)
+        g.rows.append(rel(f"masses at {x:g}: second instability (10 x 8 mesh), speed",
+                          second.speed_ms, V_ref, 0.10, "m/s"))  # fmt: skip
+        g.rows.append(rel(f"masses at {x:g}: second instability, frequency",
+                          second.frequency_hz, f_ref, 0.10, "Hz"))  # fmt: skip
+    g.note = "The second instability needs the chord resolved (see the test module)."
+    return g
+
+
 def uvlm_c1() -> Group:
     import test_uvlm_steady as t
 
@@ -390,11 +419,12 @@ GROUPS: list[Callable[[], Group]] = [
     rd_flutter,
     sfw_rigid,
     sfw_modes,
+    sfw_stability,
     uvlm_c1,
     uvlm_c2,
     uvlm_c3,
 ]
-SLOW = {rd_divergence}
+SLOW = {rd_divergence, sfw_stability}
 
 
 # --------------------------------------------------------------------------------------------

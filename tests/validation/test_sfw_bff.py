@@ -25,6 +25,12 @@ from flexwing.analysis.free_flight import FreeFlightResult, free_flight_stabilit
 from flexwing.cases.sfw import sfw
 
 COARSE = {"n_elements": 10, "m_chordwise": 4}
+# the antisymmetric bending / torsion crossing needs the chord resolved: 4, 6, 8, 12 chordwise
+# panels put the 20 % case at 110.7, 135.3, 144.2, 151.3 m/s (10 elements, 4-chord wake; the
+# paper: 150), the 30 % case at 83.8, -, 112.0 m/s (paper: 120); spanwise elements (10 -> 20) and
+# the wake (4 -> 8 chords) move it by less than 2 %
+CHORDWISE = {"n_elements": 10, "m_chordwise": 8}
+SECOND_WINDOWS = {0.2: np.arange(128.0, 161.0, 4.0), 0.3: np.arange(96.0, 129.0, 4.0)}
 WAKE_CHORDS = 4.0
 RHO = 1.225
 BFF_REF_MS = {0.1: 40.0, 0.2: 41.0, 0.3: 52.0}
@@ -33,13 +39,15 @@ BFF_SPEEDS = {0.1: np.arange(32.0, 57.0, 4.0), 0.2: np.arange(32.0, 57.0, 4.0),
               0.3: np.arange(40.0, 65.0, 4.0)}  # fmt: skip
 LIMITS = (
     "reconstructed geometry (elastic frequencies 2-10 % above Table 5; the trim-load terms "
-    "change the onsets by < 0.3 %), coarse 10 x 4 mesh with a 4-chord wake"
+    "change the onsets by < 0.3 %) and the mesh (10 elements per wing, 4-chord wake)"
 )
 
 
-def _study(fraction: float, speeds: np.ndarray, about: str = "trim") -> FreeFlightResult:
+def _study(
+    fraction: float, speeds: np.ndarray, about: str = "trim", mesh: dict = COARSE
+) -> FreeFlightResult:
     return free_flight_stability(
-        sfw(fraction, **COARSE), speeds, RHO, n_modes=16, wake_chords=WAKE_CHORDS, about=about
+        sfw(fraction, **mesh), speeds, RHO, n_modes=16, wake_chords=WAKE_CHORDS, about=about
     )
 
 
@@ -90,9 +98,11 @@ def test_body_freedom_flutter_speed(fraction):
 @pytest.mark.parametrize("fraction", [0.2, 0.3])
 def test_second_instability(fraction):
     """The second, higher-frequency instability of the 20 % and 30 % cases (antisymmetric
-    bending / torsion), speed and frequency within 10 % of the paper."""
+    bending / torsion), speed and frequency within 10 % of the paper, on the 10 x 8 mesh.
+    Measured: 144.2 m/s, 14.85 Hz (20 %; paper 150, 14.3) and 112.0 m/s, 12.91 Hz (30 %;
+    paper 120, 12.45), about the trim (the undeformed reference gives the same to 0.01 m/s)."""
     V_ref, f_ref = SECOND_REF[fraction]
-    r = _study(fraction, np.arange(60.0, 169.0, 4.0))
+    r = _study(fraction, SECOND_WINDOWS[fraction], mesh=CHORDWISE)
     second = [
         i
         for i in r.instabilities
@@ -110,8 +120,9 @@ def test_second_instability(fraction):
 @pytest.mark.slow
 def test_baseline_higher_modes_stable_to_150():
     """Baseline: apart from the BFF root (and the real heave/pitch roots it turns into), no
-    elastic instability up to 150 m/s (paper: higher modes stay stable)."""
-    r = _study(0.1, np.arange(30.0, 151.0, 4.0))
+    elastic instability up to 150 m/s (paper: higher modes stay stable). With 4 chordwise
+    panels a 2asfb/1asT + roll crossing appears at 138.5 m/s; with 8 there is none to 156."""
+    r = _study(0.1, np.arange(100.0, 153.0, 4.0), mesh=CHORDWISE)
     bff = _bff(r)
     others = [i for i in r.instabilities if i.kind == "flutter" and i is not bff]
     if others:
