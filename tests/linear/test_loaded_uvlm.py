@@ -188,3 +188,22 @@ def test_steady_sideslip_derivatives_match_the_nonlinear_vlm():
     got = np.concatenate([fl.sum(0), np.cross(pts, fl).sum(0)]) / b
     for k in (1, 3, 5):  # side force, rolling and yawing moments
         assert got[k] == pytest.approx(ref[k], rel=1e-4), (k, got, ref)
+
+
+def test_loaded_state_space_reproduces_simulate():
+    """The UVLM-alone state space about a lifting reference (last-input and trailing-edge
+    history states) steps exactly as ``simulate`` (first-order Gamma_dot in both: the state
+    space cannot switch order at its first step)."""
+    g0 = rectangular_wing(4.0, 1.0, 3, 4, mirror=True)
+    lin = linear_uvlm([g0], E, wake_chords=2.0, gamma_dot_order=1)
+    ss = lin.state_space(10.0, 1.2)
+    assert ss.n_states == len(ss.state_names)
+    rng = np.random.default_rng(3)
+    n, P3 = 12, 3 * lin.n_points
+    dz, dzd = 1e-3 * rng.normal(size=(n, P3)), 1e-2 * rng.normal(size=(n, P3))
+    f_ref, _ = lin.simulate(10.0, 1.2, dz, dzd)
+    x = np.zeros(ss.n_states)
+    for k in range(n):
+        u = np.concatenate([dz[k], dzd[k], np.zeros(3 * lin.n_rings)])
+        x = ss.A @ x + ss.B @ u
+        assert np.allclose(ss.C @ x, f_ref[k], atol=1e-12 * np.abs(f_ref).max()), k

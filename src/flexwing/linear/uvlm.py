@@ -158,18 +158,19 @@ class LinearUVLM:
         Gamma_dot[, Gamma_prev]); inputs u(k) = (dzeta, dzeta_dot (3P each), gust velocities at the
         collocation points (3R)) of step k + 1; outputs the nodal lattice forces (3P).
 
-        About a lifting reference the forces also depend on the lattice motion directly and on
-        the trailing edge's past motion (wake geometry): that model is available through
-        ``simulate`` and, coupled with a structure, ``CoupledModel.state_space``."""
-        if self.loaded:
-            raise NotImplementedError(
-                "LinearUVLM.state_space about a lifting reference: use simulate() or the coupled "
-                "model's state_space (linear/assemble.py), which carry the loading terms"
-            )
+        About a lifting reference the forces also depend on the lattice motion directly
+        (F_disp, F_vel) and the normal wash and forces on the trailing edge's past motion (the
+        wake geometry): the states then also hold the last input (dzeta_k, dzeta_dot_k) and the
+        trailing-edge displacements of the last K steps ("te_lag"), so that y(k) = C x(k)
+        remains the force at step k."""
         R, W, P3 = self.n_rings, self.n_wake, 3 * self.n_points
         dt = self.ds / V
         two = self.gamma_dot_order == 2
+        K, nte = (len(self.B_wake_geom), 3 * len(self.te_points)) if self.loaded else (0, 0)
         sizes = [R, W, R] + ([R] if two else [])
+        n_aero = int(np.sum(sizes))
+        if self.loaded:
+            sizes += [2 * P3] + [nte] * K  # last input, trailing-edge history
         off = np.concatenate([[0], np.cumsum(sizes)])
         N = int(off[-1])
         iG, iW, iD = (slice(off[k], off[k + 1]) for k in range(3))
@@ -192,20 +193,51 @@ class LinearUVLM:
         B[iD] = c1 * B[iG]
         A[iD, iG] -= (2.0 if two else 1.0) / dt * np.eye(R)
         if two:
-            A[iD, off[3] :] += 0.5 / dt * np.eye(R)
-            A[off[3] :, iG] = np.eye(R)
+            iP = slice(off[3], off[4])
+            A[iD, iP] += 0.5 / dt * np.eye(R)
+            A[iP, iG] = np.eye(R)
         C = np.zeros((P3, N))
         C[:, iG] = rho * V * self.F_gamma.toarray()
         C[:, iW] = rho * V * self.F_wake.toarray()
         C[:, iD] = rho * self.F_gamma_dot.toarray()
         blocks = ["Gamma", "Gamma_wake", "Gamma_dot"] + (["Gamma_prev"] if two else [])
-        names = [f"{b}_{i}" for b, m in zip(blocks, sizes, strict=True) for i in range(m)]
+        names = [f"{b}_{i}" for b, m in zip(blocks, sizes[: len(blocks)], strict=True)
+                 for i in range(m)]  # fmt: skip
         xyz = [f"{c}{p}" for p in range(self.n_points) for c in "xyz"]
+        if self.loaded:
+            self._loaded_blocks(A, B, C, off[len(blocks)], n_aero, K, nte, V, rho, c1)
+            names += [f"dzeta_{s}_k" for s in xyz] + [f"dzeta_dot_{s}_k" for s in xyz]
+            names += [f"te_lag{d}_{i}" for d in range(1, K + 1) for i in range(nte)]
         inputs = [f"dzeta_{s}" for s in xyz] + [f"dzeta_dot_{s}" for s in xyz]
         inputs += [f"gust_{c}_{i}" for i in range(R) for c in "xyz"]
         outputs = [f"f_{s}" for s in xyz]
         D = np.zeros((P3, B.shape[1]))
         return DiscreteStateSpace(A, B, C, D, dt, names, inputs, outputs, {"V": V, "rho": rho})
+
+    def _loaded_blocks(self, A, B, C, u0, n_aero, K, nte, V, rho, c1) -> None:
+        """The last-input and trailing-edge-history states of ``state_space`` (lifting
+        reference): rows and columns from ``u0`` on; the aerodynamic rows take the wake
+        geometry of the trailing edge d steps before k + 1."""
+        P3 = 3 * self.n_points
+        te = (3 * self.te_points[:, None] + np.arange(3)).ravel()
+        iG = slice(0, self.n_rings)
+        iD = slice(self.n_rings + self.n_wake, 2 * self.n_rings + self.n_wake)
+        u_z, u_zd = slice(u0, u0 + P3), slice(u0 + P3, u0 + 2 * P3)
+        lag = [u0 + 2 * P3 + j * nte for j in range(K)]
+        B[u0 : u0 + 2 * P3, : 2 * P3] = np.eye(2 * P3)  # the last input
+        if K:
+            A[lag[0] : lag[0] + nte, u_z.start + te] = np.eye(nte)  # te(dzeta_k)
+        for j in range(1, K):
+            A[lag[j] : lag[j] + nte, lag[j - 1] : lag[j - 1] + nte] = np.eye(nte)
+        for d in range(1, K + 1):  # wash at k + 1 from the trailing edge at k + 1 - d
+            X = -V * scipy.linalg.lu_solve(self.lu, self.B_wake_geom[d - 1])
+            cols = u_z.start + te if d == 1 else np.arange(lag[d - 2], lag[d - 2] + nte)
+            A[iG, cols] += X
+            A[iD, cols] += c1 * X
+            c0 = lag[d - 1]  # force at k from the trailing edge at k - d
+            C[:, c0 : c0 + nte] += rho * V * V * self.F_wake_geom[d - 1]
+        C[:, u_z] += rho * V * V * self.F_disp.toarray()
+        C[:, u_zd] += rho * V * self.F_vel.toarray()
 
     def simulate(
         self,
