@@ -69,7 +69,9 @@ def _rigid_root(m: SimpleNamespace, lo_rad_s: float, hi_rad_s: float, most_dampe
     cand = []
     for i in np.where((m.lam.imag > lo_rad_s) & (m.lam.imag < hi_rad_s))[0]:
         amp = flight_amplitudes(m.fd, m.X[:, i])
-        if max(amp[s] for s in LATERAL) < 1e-6:
+        # longitudinal: lateral content at round-off of the trim's symmetry, amplified by the
+        # near-by slow lateral roots (1.1e-6 for the phugoid with a continued trim)
+        if max(amp[s] for s in LATERAL) < 1e-4:
             cand.append(i)
     damping = [-m.lam[i].real / abs(m.lam[i]) for i in cand]
     return cand[int(np.argmax(damping) if most_damped else np.argmin(np.abs(damping)))]
