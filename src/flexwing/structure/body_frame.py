@@ -540,12 +540,17 @@ def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: 
     return eta.updated(dq), beta + dz[n:]
 
 
-def newmark_frame_step(prob: _Problem, step: _FrameStep, grav: _Gravity, t1: float):
-    """Newton iterations of one step on the consistent tangent; returns the new state parts."""
+def newmark_frame_step(
+    prob: _Problem, step: _FrameStep, grav: _Gravity, t1: float, predictor: str = "newmark"
+):
+    """Newton iterations of one step on the consistent tangent; returns the new state parts.
+    ``predictor``: 'newmark' starts from eta_n + dt eta_dot + dt^2/2 eta_ddot, 'velocity' from
+    eta_n + dt eta_dot (for light DOFs whose large accelerations throw the first guess off)."""
     s, n = prob.structure, prob.structure.n_dof
     st, dt = step.start, step.dt
     unk = _unknowns(prob, step)
-    eta = st.eta.updated((dt * st.eta_dot + 0.5 * dt**2 * step.a_rel) * step.mask)
+    acc = 0.5 * dt**2 * step.a_rel if predictor == "newmark" else 0.0
+    eta = st.eta.updated((dt * st.eta_dot + acc) * step.mask)
     beta = st.beta + dt * step.beta_dot
     if step.prescribed is not None:
         beta = np.asarray(step.prescribed(t1)[0], float)
@@ -657,10 +662,10 @@ def _check_attached(structure: Structure, initial: BodyFrameState, mask: NDArray
         )
 
 
-def _advance(prob, step, grav, t1, halvings_left):
+def _advance(prob, step, grav, t1, halvings_left, predictor: str = "newmark"):
     """One step, halved recursively if Newton fails; failures carry every residual history."""
     try:
-        return newmark_frame_step(prob, step, grav, t1)
+        return newmark_frame_step(prob, step, grav, t1, predictor)
     except _StepFailed as fail:
         if halvings_left <= 0:
             raise
@@ -677,9 +682,9 @@ def _advance(prob, step, grav, t1, halvings_left):
                 step.momenta_n,
                 step.prescribed,
             )
-            s1, a1, bd1, i1, h1 = _advance(prob, first, grav, t0 + h, halvings_left - 1)
+            s1, a1, bd1, i1, h1 = _advance(prob, first, grav, t0 + h, halvings_left - 1, predictor)
             second = _make_step(prob, grav, s1, a1, bd1, h, step.mask, t0 + h, step.prescribed)
-            s2, a2, bd2, i2, h2 = _advance(prob, second, grav, t1, halvings_left - 1)
+            s2, a2, bd2, i2, h2 = _advance(prob, second, grav, t1, halvings_left - 1, predictor)
         except _StepFailed as sub:
             raise _StepFailed(fail.history + sub.history) from None
         return s2, a2, bd2, i1 + i2 + len(fail.history), fail.history + h1 + h2

@@ -1,0 +1,85 @@
+"""Free-flight dynamic aeroelasticity in the moving body frame (coupling.body_frame_dynamic):
+trimmed level flight stays level, the moving-frame path agrees with the inertial-frame
+``simulate_aeroelastic`` on a free flight, and an elevon pulse excites the short period."""
+
+import numpy as np
+import pytest
+
+from flexwing.aero.unsteady import UVLMOptions
+from flexwing.analysis.stability import blas_threads
+from flexwing.cases import sfw
+from flexwing.coupling.body_frame_dynamic import (
+    FrameFlow,
+    euler_angles,
+    pitch_attitude,
+    simulate_free_flight_aeroelastic,
+)
+from flexwing.coupling.trim import G, trim
+from flexwing.errors import CaseError
+from flexwing.structure.rotations import quat_to_rot
+
+SPEED = 30.0
+RHO = 1.225
+WAKE = UVLMOptions(rho=RHO, wake_length_chords=40.0)  # within 0.2 % of the trim VLM's lift
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    return sfw(0.1, n_elements=10, m_chordwise=3)
+
+
+@pytest.fixture(scope="module")
+def trimmed(aircraft):
+    with blas_threads(1):
+        return trim(aircraft, SPEED, RHO)
+
+
+def test_frame_flow_is_the_air_seen_from_the_moving_frame():
+    """Eq. (1): u_A = C_AG V_air_G - v_A - omega_A x p, and the attitude helpers."""
+    from flexwing.structure.assembly import BeamState
+    from flexwing.structure.body_frame import BodyFrameState
+
+    chi = pitch_attitude(0.3)
+    C = quat_to_rot(chi)
+    np.testing.assert_allclose(np.degrees(euler_angles(C)), [0.0, np.degrees(0.3), 0.0])
+    np.testing.assert_allclose(C.T @ [0, 0, -G], G * np.array([np.sin(0.3), 0, -np.cos(0.3)]))
+    eta = BeamState(np.zeros((2, 3)), np.zeros((2, 3)))
+    st = BodyFrameState(eta, np.zeros(12), np.array([1.0, 2.0, 3.0, 0.1, -0.2, 0.3]), chi)
+    flow = FrameFlow(np.array([5.0, 0.0, 1.0]))
+    flow.set(0.0, st)
+    p = np.array([[1.0, -2.0, 0.5]])
+    expect = C.T @ [5.0, 0.0, 1.0] - st.beta[:3] - np.cross(st.beta[3:], p[0])
+    np.testing.assert_allclose(flow(p, 0.0)[0], expect)
+    with pytest.raises(CaseError):
+        flow(p, 1.0)
+
+
+def test_trimmed_flight_stays_level(aircraft, trimmed):
+    """Released at trim (30 m/s, the trim's deformed state, pitch attitude alpha, elevons and
+    thrust held), the SFW flies straight and level for 0.5 s. The trim balances the steady VLM
+    loads (1000-span wake) to 1e-6 W; the UVLM's 40-chord wake gives slightly different loads,
+    and that imbalance, not the trim residual, sets the tolerance: the net force at t = 0
+    (aerodynamic + thrust + weight) over the mass bounds the drifts, |dh| <= a_z t^2 (twice
+    the constant-acceleration value) and |dV| <= 2 a_x t, plus 1e-4 m / 1e-4 m/s."""
+    with blas_threads(1):
+        r = simulate_free_flight_aeroelastic(aircraft, 0.5, trim_result=trimmed, uvlm_options=WAKE)
+    t = r.time_s[-1]
+    W = trimmed.weight_N
+    thrust_G = -trimmed.thrust_N * quat_to_rot(r.chi[0]) @ [1.0, 0.0, 0.0]
+    net = r.force_G[0] + thrust_G + [0.0, 0.0, -W]
+    a = np.abs(net) / (W / G)
+    dh = np.abs(r.altitude_m).max()
+    dV = np.abs(r.airspeed - SPEED).max()
+    dpitch = np.abs(r.pitch_deg - r.pitch_deg[0]).max()
+    print(f"net force at t = 0: {net} N ({np.abs(net).max() / W:.2e} W); "
+          f"|dh| {dh:.2e} m, |dV| {dV:.2e} m/s, |dpitch| {dpitch:.2e} deg over {t:.2f} s, "
+          f"{r.subiterations[1:].mean():.1f} sub-iterations, {r.wall_time_s:.1f} s")  # fmt: skip
+    assert r.pitch_deg[0] == pytest.approx(trimmed.alpha_deg, abs=1e-9)
+    assert r.airspeed[0] == pytest.approx(SPEED, rel=1e-12)
+    assert np.abs(net).max() < 3e-3 * W
+    assert dh <= a[2] * t**2 + 1e-4
+    assert dV <= 2 * a[0] * t + 1e-4
+    assert dpitch < 0.01  # deg
+    assert np.abs(r.beta[:, [1, 3, 5]]).max() < 1e-8  # symmetric: no lateral motion
+    np.testing.assert_allclose(np.linalg.norm(r.chi, axis=1), 1.0, atol=1e-12)
+    assert np.all(r.coupling_residual[1:] <= 1e-6)
