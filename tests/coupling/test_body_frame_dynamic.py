@@ -133,3 +133,63 @@ def test_agrees_with_the_inertial_frame_simulation(aircraft, trimmed):
     assert motion_cg > 1e-3 and np.degrees(motion_pitch) > 0.01  # it moved
     assert d_cg < 0.01 * motion_cg
     assert d_pitch < 0.05 * motion_pitch
+
+
+def _matrix_pencil(y: np.ndarray, dt: float, order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous poles lambda and complex amplitudes of y_k = sum a_i exp(lambda_i k dt)
+    (Hua & Sarkar's matrix pencil, SVD-truncated to ``order`` poles)."""
+    N, L = len(y), len(y) // 2
+    Y = np.array([y[i : i + L + 1] for i in range(N - L)])
+    V = np.linalg.svd(Y, full_matrices=False)[2][:order].conj().T
+    z = np.linalg.eigvals(np.linalg.pinv(V[:-1]) @ V[1:])
+    amp = np.linalg.lstsq(np.vander(z, N, increasing=True).T, y.astype(complex), rcond=None)[0]
+    return np.log(z.astype(complex)) / dt, amp
+
+
+def test_elevon_pulse_excites_the_linear_short_period(aircraft, trimmed):
+    """A 1 deg, 0.1 s 1-cos pulse on the trim elevons (smooth: the hinge rates enter the lattice
+    velocities): the pitch rate omega_A,y after the pulse (0.15-0.8 s) holds a 1.9 Hz mode, the
+    short period of the linear model about the same trim (trimmed_model, 10 modes, 10-chord
+    wake, its state_space eigenvalues: the least damped longitudinal root in 0.5-3 Hz).
+    Measured: nonlinear 1.906 Hz, damping ratio 0.225 (0.15-1.5 s: 1.900 Hz, 0.217), linear
+    1.905 Hz, 0.234; the second pole of the response, 4.42 Hz (damping 0.05), is the linear
+    4.44 Hz (0.057) elastic mode."""
+    from flexwing.analysis.trimmed import trimmed_model
+    from flexwing.linear.flight_states import flight_amplitudes, flight_dynamics_states
+
+    d0, amp, width = np.radians(trimmed.elevon_deg), np.radians(1.0), 0.1
+
+    def pulse(t: float) -> float:
+        return d0 + (0.5 * amp * (1 - np.cos(2 * np.pi * t / width)) if t < width else 0.0)
+
+    with blas_threads(1):
+        r = simulate_free_flight_aeroelastic(
+            aircraft,
+            0.8,
+            trim_result=trimmed,
+            control_history=dict.fromkeys(trimmed.elevons, pulse),
+        )
+        sched = trimmed_model(aircraft, [SPEED], RHO, n_modes=10, wake_chords=10.0,
+                              trims={SPEED: trimmed})  # fmt: skip
+        ss = sched.reference.state_space(SPEED, RHO)
+        fd = flight_dynamics_states(ss, sched.reference, np.radians(trimmed.alpha_deg), SPEED,
+                                    aircraft, trimmed.equilibrium.state)  # fmt: skip
+        z, X = np.linalg.eig(fd.A)
+    lam = np.log(z.astype(complex)) / fd.dt
+    lateral = ("v", "p", "r", "phi", "psi")
+    cand = [
+        i for i in np.where((lam.imag > 2 * np.pi * 0.5) & (lam.imag < 2 * np.pi * 3.0))[0]
+        if max(flight_amplitudes(fd, X[:, i])[s] for s in lateral) < 1e-4
+    ]  # fmt: skip
+    sp = lam[min(cand, key=lambda i: -lam[i].real / abs(lam[i]))]
+    sel = r.time_s >= 0.15 - 1e-9
+    poles, a = _matrix_pencil(r.beta[sel, 4], r.dt, 4)
+    band = (poles.imag > 2 * np.pi * 0.5) & (poles.imag < 2 * np.pi * 3.0)
+    nl = poles[band][np.argmax(np.abs(a[band]))]
+    f_nl, f_lin = nl.imag / (2 * np.pi), sp.imag / (2 * np.pi)
+    print(f"short period: nonlinear {f_nl:.4f} Hz (damping {-nl.real / abs(nl):.3f}), "
+          f"linear {f_lin:.4f} Hz ({-sp.real / abs(sp):.3f}); pitch excursion "
+          f"{np.ptp(r.pitch_deg):.3f} deg")  # fmt: skip
+    assert np.ptp(r.pitch_deg) > 0.1  # deg: the pulse pitched the aircraft
+    assert abs(f_nl / f_lin - 1) < 0.05
+    assert abs(-nl.real / abs(nl) - (-sp.real / abs(sp))) < 0.05
