@@ -151,9 +151,9 @@ def test_elevon_pulse_excites_the_linear_short_period(aircraft, trimmed):
     velocities): the pitch rate omega_A,y after the pulse (0.15-0.8 s) holds a 1.9 Hz mode, the
     short period of the linear model about the same trim (trimmed_model, 10 modes, 10-chord
     wake, its state_space eigenvalues: the least damped longitudinal root in 0.5-3 Hz).
-    Measured: nonlinear 1.906 Hz, damping ratio 0.225 (0.15-1.5 s: 1.900 Hz, 0.217), linear
-    1.905 Hz, 0.234; the second pole of the response, 4.42 Hz (damping 0.05), is the linear
-    4.44 Hz (0.057) elastic mode."""
+    Measured: nonlinear 1.915 Hz, damping ratio 0.242; linear 1.905 Hz, 0.234. With G on the
+    earth: 1.906 Hz, 0.225 (1.900 Hz, 0.217 on 0.15-1.5 s, whose second pole, 4.42 Hz, damping
+    0.05, is the linear model's 4.44 Hz, 0.057 elastic mode)."""
     from flexwing.analysis.trimmed import trimmed_model
     from flexwing.linear.flight_states import flight_amplitudes, flight_dynamics_states
 
@@ -193,3 +193,45 @@ def test_elevon_pulse_excites_the_linear_short_period(aircraft, trimmed):
     assert np.ptp(r.pitch_deg) > 0.1  # deg: the pulse pitched the aircraft
     assert abs(f_nl / f_lin - 1) < 0.05
     assert abs(-nl.real / abs(nl) - (-sp.real / abs(sp))) < 0.05
+
+
+def _pulse_run(aircraft, trimmed, t_end: float, **kw):
+    d0, amp, width = np.radians(trimmed.elevon_deg), np.radians(1.0), 0.1
+
+    def pulse(t: float) -> float:
+        return d0 + (0.5 * amp * (1 - np.cos(2 * np.pi * t / width)) if t < width else 0.0)
+
+    with blas_threads(1):
+        return simulate_free_flight_aeroelastic(
+            aircraft, t_end, trim_result=trimmed,
+            control_history=dict.fromkeys(trimmed.elevons, pulse), **kw,
+        )  # fmt: skip
+
+
+def test_weak_coupling_lags_the_strong_one(aircraft, trimmed):
+    """Weak coupling (one pass, loads of the step start) against strong coupling over the
+    elevon pulse, 0.4 s at dt = 0.01 s: one sub-iteration a step, the CoG altitude within 10 %
+    of its motion (measured: 5.4 %; pitch 0.11 deg apart on 0.60 deg, the tip 4.4e-3 m on
+    1.5e-2 m with G on the earth; 4.5 % with the default G moving with the aircraft: the
+    one-step load lag is first order in dt)."""
+    s = _pulse_run(aircraft, trimmed, 0.4)
+    w = _pulse_run(aircraft, trimmed, 0.4, coupling="weak")
+    assert np.all(w.subiterations[1:] == 1) and np.all(s.subiterations[1:] >= 2)
+    d_alt = np.abs(s.altitude_m - w.altitude_m).max()
+    print(f"altitude {d_alt:.2e} m of {np.ptp(s.altitude_m):.2e} m")
+    assert d_alt < 0.1 * np.ptp(s.altitude_m)
+
+
+@pytest.mark.xfail(strict=True, reason="measured: the earth-fixed and the trim-translating "
+                   "inertial frames give pitch histories 4.3 % of the motion apart over the "
+                   "elevon pulse at dt = 0.01 s (3.8 % with centred sections, 1.3 % at dt = "
+                   "0.005 s: a discretisation error growing with the speed of A); the 'trim' "
+                   "frame agrees with the inertial-frame coupling.dynamic run")  # fmt: skip
+def test_inertial_frame_choice_is_galilean(aircraft, trimmed):
+    """G fixed to the earth or translating with the trimmed velocity: the same physics, so the
+    pitch histories should agree to 1 % of the motion."""
+    e = _pulse_run(aircraft, trimmed, 0.4, inertial_frame="earth")
+    t = _pulse_run(aircraft, trimmed, 0.4, inertial_frame="trim")
+    d = np.abs(e.pitch_deg - t.pitch_deg).max()
+    print(f"pitch {d:.3e} deg of {np.ptp(t.pitch_deg):.3e} deg")
+    assert d < 0.01 * np.ptp(t.pitch_deg)

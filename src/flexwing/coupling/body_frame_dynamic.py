@@ -24,18 +24,22 @@ the step starts from the loads F_n; then repeat { body-frame Newmark step under 
 F; frame A at t_n+1 into (1); lattice on eta_n+1; UVLM step; F <- relaxed update } until the
 relative load change is below ``tol_coupling``. Weak coupling: one pass with F = F_n.
 
-Inertial frame: ``inertial_frame='earth'`` is G fixed to the ground (still air, v_A = -V along
-the path at trim); ``'trim'`` is G translating with the trimmed flight velocity (a Galilean
-change: the air then blows at V through G and beta starts at zero), which keeps the nodal
-velocities small (the inertia model is not boost-invariant with sectional offsets, see
-docs/body-frame.md). Positions are reported in the earth frame in both cases.
+Inertial frame: ``inertial_frame='trim'`` (default) is G translating with the trimmed flight
+velocity (a Galilean change: the air blows at V through G and beta starts at zero);
+``'earth'`` is G fixed to the ground (still air, v_A = -V along the path at trim). The two are
+the same physics, but the moving-frame integrator does not reproduce the boost exactly: over
+0.4 s of an elevon pulse at 30 m/s the pitch histories differ by 4.3 % of the motion (3.8 %
+with centred sections, so not only the sectional-offset inertia of docs/body-frame.md; 1.3 %
+at dt = 0.005 s: a discretisation error that grows with the speed of A), and the 'trim' frame
+is the one that agrees with the inertial-frame ``coupling.dynamic`` run (pitch 1.4 % against
+4.2 % for 'earth'). Positions are reported in the earth frame in both cases.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -97,7 +101,7 @@ class FreeFlightAeroelasticResult:
     dt: float = 0.0
     speed: float = 0.0
     coupling: str = "strong"
-    inertial_frame: str = "earth"
+    inertial_frame: str = "trim"
     frame_velocity_G: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
     wall_time_s: float = 0.0
 
@@ -219,7 +223,7 @@ def simulate_free_flight_aeroelastic(
     thrust_N: float | None = None,
     trim_result: TrimResult | None = None,
     reference_node: int | None = None,
-    inertial_frame: str = "earth",
+    inertial_frame: str = "trim",
     wind_G: WindField | None = None,
     alpha_newmark: float = 0.01,
     uvlm_options: UVLMOptions | None = None,
@@ -240,7 +244,8 @@ def simulate_free_flight_aeroelastic(
     ``control_history`` name -> (t -> deflection, rad, TE down), default the trim
     elevon deflection held; ``thrust_N`` default the trim thrust (along -x_A at the reference
     node, fixed in A). ``gravity``: g = 9.81 m/s2 along -z_G. ``wind_G(points_G, t)`` adds a
-    gust field (in G). ``dt`` default the UVLM's c / (M V).
+    gust field (in G). ``dt`` default the UVLM's c / (M V). ``inertial_frame`` 'trim' (G moving
+    with the trimmed velocity) or 'earth' (module docstring).
     """
     if coupling not in ("strong", "weak"):
         raise CaseError("coupling", coupling, "'strong' or 'weak'")
@@ -281,8 +286,6 @@ def simulate_free_flight_aeroelastic(
     # aerodynamics in A, Eq. (1)
     opts = uvlm_options or UVLMOptions(rho=rho, wake_length_chords=10.0)
     if opts.rho != rho:
-        from dataclasses import replace
-
         opts = replace(opts, rho=float(rho))
     flow = FrameFlow(-frame_velocity_G, wind_G)
     flow.set(0.0, initial)
