@@ -235,3 +235,20 @@ def test_inertial_frame_choice_is_galilean(aircraft, trimmed):
     d = np.abs(e.pitch_deg - t.pitch_deg).max()
     print(f"pitch {d:.3e} deg of {np.ptp(t.pitch_deg):.3e} deg")
     assert d < 0.01 * np.ptp(t.pitch_deg)
+
+
+def test_untrimmed_release_sinks_and_pitches(aircraft):
+    """``alpha_deg`` instead of a trim: the undeformed SFW released in level flight at 3 deg,
+    elevons neutral, no thrust. Its lift (975 N at t = 0) is below the weight (1501 N): it sinks
+    and bends up, and the wing's moment pitches it nose up (measured after 0.05 s: v_z in G
+    -0.17 m/s, +0.38 deg, 4-5 sub-iterations of 4-6 Newton iterations at dt = c / (M V) =
+    0.01 s, where the inertial-frame run needs 1 ms from the undeformed state)."""
+    with blas_threads(1):
+        r = simulate_free_flight_aeroelastic(aircraft, 0.05, speed=SPEED, rho=RHO, alpha_deg=3.0)
+    C = quat_to_rot(r.chi[-1])
+    v_G = C @ r.beta[-1, :3] + r.frame_velocity_G
+    assert r.trim is None and r.pitch_deg[0] == pytest.approx(3.0)
+    assert r.force_G[0, 2] < 0.7 * 1501.0
+    assert v_G[2] < -0.1 and r.altitude_m[-1] < 0
+    assert r.pitch_deg[-1] > r.pitch_deg[0] + 0.1
+    assert r.tip_displacement_A[-1, 2] > 0.01
