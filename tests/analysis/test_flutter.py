@@ -108,8 +108,10 @@ def test_cli_flutter_json_and_out(tmp_path):
 def test_cli_flutter_bad_input():
     r = CliRunner().invoke(_group(), ["flutter", "ricketts-doggett", "--speeds", "100:60:2"])
     assert r.exit_code == 2 and "speeds" in r.output
-    r = CliRunner().invoke(_group(), ["flutter", "ricketts-doggett", "--alpha", "2"])
-    assert r.exit_code == 2 and "alpha" in r.output
+    r = CliRunner().invoke(_group(), ["flutter", "ricketts-doggett", "--alpha", "45"])
+    assert r.exit_code == 2 and "alpha" in r.output  # beyond +-30 deg
+    r = CliRunner().invoke(_group(), ["flutter", "ricketts-doggett", "--rho", "-1"])
+    assert r.exit_code == 2 and "rho" in r.output
 
 
 def test_parse_speeds():
