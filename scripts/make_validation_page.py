@@ -179,6 +179,30 @@ def beam_b4() -> Group:
     return g
 
 
+def beam_b5() -> Group:
+    import test_beam_dynamics as t
+
+    from flexwing.structure.body_frame import initial_from_inertial, simulate_free_flight
+
+    g = Group(
+        "B5",
+        "Free flight with no external force, 1000 steps at dt = T1/40, zero numerical damping: "
+        "drifts (relative) of the paper's moving body-frame formulation (structure/body_frame.py)",
+        "exact conservation (benchmarks.md B5)",
+        "linear momentum 1e-8, angular momentum and energy 1e-4 (the inertial-frame integrator's "
+        "energy drift, 1.05e-4, is an xfail of test_free_flight_energy_1000_steps)",
+        ["test_beam_dynamics.py::test_body_frame_free_flight_1000_steps"],
+    )
+    beam = t.free_beam(10)  # the settings of the test's fixtures free_setup, body_frame_1000
+    y0, period = t.spin_and_vibration(beam)
+    r = simulate_free_flight(beam, 25 * period, period / 40, initial_from_inertial(beam, y0))
+    dP, dL, dE = t.drifts(r)
+    for name, value, tol in (("linear momentum", dP, 1e-8), ("angular momentum", dL, 1e-4),
+                             ("energy", dE, 1e-4)):  # fmt: skip
+        g.rows.append(absolute(f"{name} drift", value, 0.0, tol))
+    return g
+
+
 def rd_modes() -> Group:
     import test_ricketts_doggett_modes as t
 
@@ -414,6 +438,7 @@ GROUPS: list[Callable[[], Group]] = [
     beam_b2,
     beam_b3,
     beam_b4,
+    beam_b5,
     rd_modes,
     rd_divergence,
     rd_flutter,
@@ -424,7 +449,7 @@ GROUPS: list[Callable[[], Group]] = [
     uvlm_c2,
     uvlm_c3,
 ]
-SLOW = {rd_divergence, sfw_stability}
+SLOW = {rd_divergence, sfw_stability, beam_b5}
 
 
 # --------------------------------------------------------------------------------------------
