@@ -250,10 +250,12 @@ def reference_loading(
     seg_nodes: tuple[NDArray, NDArray],
     normal_derivative,
     core_radius: float,
+    gamma0: NDArray | None = None,
 ) -> LoadingTerms:
     """The loading terms (module docstring) about the steady solution of the model's wake."""
     R, W, P = system.n_rings, A_wake.shape[1], int(pt_off[-1])
-    gamma0 = steady_gamma(system, e, A, A_wake, te, wake_source)
+    if gamma0 is None:  # the caller may have solved it already (linear_uvlm does)
+        gamma0 = steady_gamma(system, e, A, A_wake, te, wake_source)
     gw0 = gamma0[te[wake_source]]
     tp_sizes = [g.shape[1] + 1 for g in grids]
     tp_off = np.concatenate([[0], np.cumsum(tp_sizes)]).astype(np.int64)

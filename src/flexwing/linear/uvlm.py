@@ -461,7 +461,7 @@ def linear_uvlm(
         if reference_loading or lifting:
             terms = loading.reference_loading(
                 system, grids, wake_z, pt_off, e, A, A_wake, te, src, S_b, S_w,
-                (a_idx, b_idx), _normal_derivative, core_radius,
+                (a_idx, b_idx), _normal_derivative, core_radius, g0,
             )  # fmt: skip
             B_disp = sp.csr_matrix(terms.B_disp)
             F_gamma, F_wake = sp.csr_matrix(terms.F_gamma), sp.csr_matrix(terms.F_wake)
