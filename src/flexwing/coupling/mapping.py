@@ -20,10 +20,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.aero.lattice import section_offsets, surface_grid
-from flexwing.model.parts import LiftingSurface
+from flexwing.model.parts import LiftingSurface, skew
 from flexwing.structure.assembly import BeamState
 
 
@@ -108,3 +109,26 @@ def transfer_loads(smap: SurfaceMap, state: BeamState, node_forces_A: NDArray) -
         np.add.at(out[:, :3], cols, fw.reshape(-1, 3))
         np.add.at(out[:, 3:], cols, np.cross(arm, fw).reshape(-1, 3))
     return out.ravel()
+
+
+def transfer_matrix(smap: SurfaceMap, state: BeamState) -> sp.csr_matrix:
+    """T_f (6 n_nodes, 3 P) of Eq. (2), ``transfer_loads(f) = T_f f.ravel()``; T_f^T maps nodal
+    (dx, dtheta) to the grid motion of ``grid_velocities`` (work conjugate)."""
+    ra, rb = _arms(smap, state.R)
+    npts = ra.shape[0] * ra.shape[1]
+    w = np.broadcast_to(smap.weight[None, :], ra.shape[:2]).ravel()
+    rows, cols, vals = [], [], []
+    for node, wt, arm in ((smap.node_a, 1 - w, ra), (smap.node_b, w, rb)):
+        nd = np.broadcast_to(node[None, :], ra.shape[:2]).ravel()
+        blk = np.concatenate(
+            [np.broadcast_to(np.eye(3), (npts, 3, 3)), skew(arm).reshape(npts, 3, 3)], axis=1
+        )
+        r = 6 * nd[:, None, None] + np.arange(6)[None, :, None]  # (P, 6, 1): force, moment
+        c = 3 * np.arange(npts)[:, None, None] + np.arange(3)[None, None, :]  # (P, 1, 3)
+        rows.append(np.broadcast_to(r, blk.shape).ravel())
+        cols.append(np.broadcast_to(c, blk.shape).ravel())
+        vals.append((wt[:, None, None] * blk).ravel())
+    shape = (6 * len(state.pos_A), 3 * npts)
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape
+    )

@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from flexwing.aero.lattice import aircraft_grids
-from flexwing.coupling.mapping import aircraft_maps, grid_velocities, transfer_loads
+from flexwing.coupling.mapping import aircraft_maps, transfer_matrix
 from flexwing.errors import CaseError
 from flexwing.linear.beam import (
     LinearBeam,
@@ -68,28 +68,13 @@ def coupling_matrices(
     uvlm: LinearUVLM,
     deflections: dict[str, float] | None = None,
 ) -> tuple[NDArray, NDArray]:
-    """Z = T_s Phi (3P, n) from ``grid_velocities`` of every column of Phi, and Phi^T T_f
-    (n, 3P) from ``transfer_loads`` applied to unit lattice forces."""
+    """Z = T_s Phi (3P, n) and Phi^T T_f (n, 3P) = Z^T, with T_s = T_f^T the work-conjugate
+    motion of the sparse load transfer T_f (``transfer_matrix``, Eq. (2) of coupling/mapping.py)."""
     maps = aircraft_maps(aircraft, deflections)
-    Z = np.concatenate(
-        [
-            np.stack([grid_velocities(m, state, Phi[:, j]).ravel() for j in range(Phi.shape[1])], 1)
-            for m in maps
-        ]
-    )
-    cols = []
-    for m in maps:
-        npts = m.shape[0] * m.shape[1]
-        unit = np.zeros((npts, 3))
-        block = np.empty((Phi.shape[0], 3 * npts))
-        for c in range(3 * npts):
-            unit.flat[c] = 1.0
-            block[:, c] = transfer_loads(m, state, unit.reshape(*m.shape, 3))
-            unit.flat[c] = 0.0
-        cols.append(block)
-    T_f = np.concatenate(cols, axis=1)
+    T_f = sp.hstack([transfer_matrix(m, state) for m in maps], format="csc")
+    Z = np.asarray(T_f.T @ Phi)
     assert Z.shape[0] == 3 * uvlm.n_points
-    return Z, Phi.T @ T_f
+    return Z, np.ascontiguousarray(Z.T)
 
 
 def transfer_stiffness(
