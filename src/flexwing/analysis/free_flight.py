@@ -390,17 +390,18 @@ def free_flight_stability(
         about = "trim" if aircraft.structure.is_free and model is None else "undeformed"
     if about not in ("trim", "undeformed"):
         raise CaseError("about", about, "'trim' or 'undeformed'")
-    if model is None and about == "trim":
-        from flexwing.analysis.trimmed import trimmed_model
-        from flexwing.coupling.trim import trim_sweep
+    with blas_threads(1):  # the trims and the first model too: split threads wait when loaded
+        if model is None and about == "trim":
+            from flexwing.analysis.trimmed import trimmed_model
+            from flexwing.coupling.trim import trim_sweep
 
-        trims = dict(zip(np.round(speeds, 9), trim_sweep(aircraft, speeds, rho), strict=True))
-        model = trimmed_model(
-            aircraft, speeds, rho, n_modes, wake_chords, alpha, gamma_dot_order, trims
-        )
-    if model is None:
-        model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
-    tr = _tracker(aircraft, model)
+            trims = dict(zip(np.round(speeds, 9), trim_sweep(aircraft, speeds, rho), strict=True))
+            model = trimmed_model(
+                aircraft, speeds, rho, n_modes, wake_chords, alpha, gamma_dot_order, trims
+            )
+        if model is None:
+            model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
+        tr = _tracker(aircraft, model)
     t1 = time.perf_counter()
     tick: Callable[[], None] = lambda: None  # noqa: E731
     bar = None
@@ -421,7 +422,7 @@ def free_flight_stability(
     finally:
         if bar is not None:
             bar.stop()
-    lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2 = out
+    lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2, n_states = out
     t3 = time.perf_counter()
     names = tr.mode_names[: lam_el.shape[1]] + _rigid_names(tr, rig_lam, rig_q)
     for i in inst:
@@ -439,7 +440,7 @@ def free_flight_stability(
             "gamma_dot_order": gamma_dot_order,
             "n_bound_rings": model.uvlm.n_rings,
             "n_wake_rings": model.uvlm.n_wake,
-            "n_states": int(model.state_space(float(speeds[0]), rho).A.shape[0]),
+            "n_states": n_states,
             "neutral_tol_per_s": NEUTRAL_TOL,
             "linearised_about": about,
             "model_limits": (
@@ -466,7 +467,8 @@ def free_flight_stability(
 
 
 def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
-    """Density continuation at the first speed, speed continuation, rigid roots, crossings."""
+    """Density continuation at the first speed, speed continuation, rigid roots, crossings;
+    also the number of states of A at the first speed."""
     V0 = float(speeds[0])
     lam, qs = _invacuo(tr, V0)
     for f in RHO_STEPS[1:]:
@@ -478,8 +480,10 @@ def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
     rig: list[list[tuple[complex, NDArray]]] = []
     n_neutral = np.zeros(len(speeds), int)
     prev: NDArray | None = None
+    n_states = 0
     for k, V in enumerate(speeds):
         r = tr.roots(float(V), rho)
+        n_states = n_states or len(r.z)  # the size of A at the first speed
         pred = lam
         if prev is not None:
             pred = lam + (lam - prev) * (V - speeds[k - 1]) / (speeds[k - 1] - speeds[k - 2])
@@ -501,7 +505,7 @@ def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
         tr, speeds, rho, rig_lam, rig_q, tol_ms, [f"#{k}" for k in range(rig_lam.shape[1])]
     )
     inst.sort(key=lambda x: x.speed_ms)
-    return lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2
+    return lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2, n_states
 
 
 def _rigid_names(tr: _Tracker, lam: NDArray, qs: list[list[NDArray | None]]) -> list[str]:

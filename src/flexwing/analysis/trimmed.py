@@ -130,7 +130,7 @@ def trimmed_model(
     def build(V: float) -> CoupledModel:
         return model_about_trim(aircraft, cache.at(V), basis, wake_chords, alpha, gamma_dot_order)
 
-    first = build(float(np.min(speeds_ms)))
-    sched = ScheduledModel(build, first)
+    V0 = float(np.min(speeds_ms))
+    sched = ScheduledModel(build, build(V0), reference_speed=V0)
     sched.references = cache.trims
     return sched

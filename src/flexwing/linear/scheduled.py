@@ -25,17 +25,27 @@ from flexwing.linear.statespace import DiscreteStateSpace
 @dataclass
 class ScheduledModel:
     """``build(V)`` returns the CoupledModel about the equilibrium at speed V (m/s); ``reference``
-    is the model at the first speed (its beam is the shared basis). Keeps ``cache_size`` models."""
+    is the model at the first speed (its beam is the shared basis), cached as the model at
+    ``reference_speed`` when that is given. Keeps ``cache_size`` models."""
 
     build: Callable[[float], CoupledModel]
     reference: CoupledModel
     cache_size: int = 12
     _cache: OrderedDict = field(default_factory=OrderedDict, repr=False)
     references: dict = field(default_factory=dict, repr=False)  # V -> what build recorded
+    reference_speed: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.reference_speed is not None:  # build(reference_speed) is the reference itself
+            self._cache[self._key(self.reference_speed)] = self.reference
+
+    @staticmethod
+    def _key(V: float) -> float:
+        return round(float(V), 9)
 
     def at(self, V: float) -> CoupledModel:
         """The model about the equilibrium at speed V (built once, cached)."""
-        key = round(float(V), 9)
+        key = self._key(V)
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
