@@ -388,9 +388,32 @@ def _history(points: list) -> Callable[[float], float] | None:
 @click.option("--dt", type=float, default=None, help="Time step (s); aeroelastic: c / (M V).")
 @click.option("--speed", type=float, default=None, help="Free stream V (m/s): aeroelastic run.")
 @click.option("--alpha", type=float, default=None, help="Incidence (deg) of the free stream.")
-@click.option("--rho", type=float, default=1.0, show_default=True, help="Air density (kg/m3).")
+@click.option(
+    "--rho", type=float, default=None, help="Air density (kg/m3); 1.0, or 1.225 in free flight."
+)
 @click.option(
     "--gust", default=None, metavar="TYPE:k=v,...", help="1-cos:length=L,amplitude=W[,x0=X]."
+)
+@click.option(
+    "--frame",
+    type=click.Choice(["body", "inertial"]),
+    default=None,
+    help="Free flight: moving body frame A (default, Eqs. 1-5) or the inertial-frame beam.",
+)
+@click.option(
+    "--inertial-frame",
+    "inertial_frame",
+    type=click.Choice(["trim", "earth"]),
+    default="trim",
+    show_default=True,
+    help="Body frame: G translating with the trimmed velocity, or fixed to the earth.",
+)
+@click.option(
+    "--control",
+    "controls",
+    multiple=True,
+    metavar="NAME=T:DEG,...",
+    help="Free flight: deflection increment (deg) of a control surface, piecewise linear in t.",
 )
 @click.option("--damping", type=float, default=None, help="Newmark numerical damping (0.01).")
 @click.option(
@@ -414,8 +437,11 @@ def simulate(
     dt: float | None,
     speed: float | None,
     alpha: float | None,
-    rho: float,
+    rho: float | None,
     gust: str | None,
+    frame: str | None,
+    inertial_frame: str,
+    controls: tuple[str, ...],
     damping: float | None,
     initial: str,
     weak: bool,
@@ -431,7 +457,12 @@ def simulate(
     Settings come from the case's [simulation] table (t_end, dt, alpha = Newmark damping,
     load_history) unless given here; outputs are the case's [[monitors]] (default: the last
     node, "tip"). --out DIR writes the HDF5 histories, PNG plots and (aeroelastic) a VTK series
-    of structure, lattice and wake with a .pvd index; --resume continues a run from DIR."""
+    of structure, lattice and wake with a .pvd index; --resume continues a run from DIR.
+
+    A free-flying case with --speed flies in its moving body frame (--frame body, the
+    default): from the trim at V (--initial static) or released undeformed at --alpha
+    (--initial undeformed), with gravity, --control increments on the trim deflections and
+    --gust frozen in the air; its JSON adds "beta", "euler_deg", "altitude_m", "trim"."""
     from pathlib import Path
 
     from flexwing.errors import CaseError
@@ -447,7 +478,24 @@ def simulate(
     names = {m: m if aircraft.monitors else f"{m}_displacement" for m in monitors}
     progress = not no_progress and not as_json
     written: list = []
-    if speed is None:
+    free_flight = speed is not None and aircraft.structure.is_free and frame != "inertial"
+    if frame == "body" and not aircraft.structure.is_free:
+        raise CaseError("--frame", frame, "a free-flying case (this one is clamped)")
+    if (controls or inertial_frame != "trim") and not free_flight:
+        raise CaseError("--control/--inertial-frame", controls or inertial_frame,
+                        "a free-flying case with --speed (body frame)")  # fmt: skip
+    if free_flight:
+        from flexwing.cli_aeroelastic import run_free_flight
+
+        result, written = run_free_flight(
+            aircraft, speed, t_end, dt=dt if dt is not None else sim.get("dt"),
+            rho=1.225 if rho is None else rho, alpha_deg=alpha, initial=initial, gust=gust,
+            controls=controls, damping=damping, weak=weak, inertial_frame=inertial_frame,
+            monitors=monitors, out_dir=out, resume=resume, vtk_every=vtk_every,
+            progress=progress,
+        )  # fmt: skip
+        data = result.to_dict(names)
+    elif speed is None:
         for flag, value in (("--alpha", alpha), ("--gust", gust), ("--resume", resume or None)):
             if value is not None:
                 raise CaseError(flag, value, "--speed V as well (an aeroelastic run)")
@@ -485,7 +533,7 @@ def simulate(
         kwargs = dict(
             dt=dt if dt is not None else sim.get("dt"),
             alpha_deg=alpha if alpha is not None else 0.0,
-            rho=rho,
+            rho=1.0 if rho is None else rho,
             gust=parse_gust(gust) if gust else None,
             alpha_newmark=damping,
             coupling="weak" if weak else "strong",

@@ -1,5 +1,6 @@
 """Command implementations of static aeroelasticity: ``flexwing static CASE --speed V --alpha DEG``
-and ``flexwing divergence CASE``. Plain functions return JSON-ready dicts; ``register(main)`` adds
+and ``flexwing divergence CASE``, and the free-flight branch of ``flexwing simulate CASE --speed
+V`` (``run_free_flight``). Plain functions return JSON-ready dicts; ``register(main)`` adds
 the ``divergence`` command to the click group of flexwing.cli (the ``static`` command calls
 ``run_static_aeroelastic`` when ``--speed`` is given)."""
 
@@ -168,6 +169,141 @@ def _divergence_command():
             print_divergence(out)
 
     return divergence
+
+
+def parse_control(text: str) -> tuple[str, list[tuple[float, float]]]:
+    """'NAME=T:DEG,T:DEG,...' -> (NAME, [(t, deg), ...]), a piecewise-linear deflection
+    increment (deg, trailing edge down) held constant outside the given times."""
+    from flexwing.errors import CaseError
+
+    name, sep, rest = text.partition("=")
+    pts = []
+    for item in filter(None, (x.strip() for x in rest.split(","))):
+        t, colon, d = item.partition(":")
+        try:
+            pts.append((float(t), float(d)))
+        except ValueError:
+            colon = ""
+        if not colon:
+            raise CaseError("--control", text, "NAME=T:DEG,T:DEG,... (e.g. elevon=0:0,0.05:2)")
+    if not sep or not name.strip() or not pts:
+        raise CaseError("--control", text, "NAME=T:DEG,T:DEG,... (e.g. elevon=0:0,0.05:2)")
+    ts = [p[0] for p in pts]
+    if any(b <= a for a, b in zip(ts, ts[1:], strict=False)):
+        raise CaseError("--control times", ts, "increasing times (s)")
+    return name.strip(), pts
+
+
+def run_free_flight(
+    aircraft: Aircraft,
+    speed: float,
+    t_end: float,
+    dt: float | None = None,
+    rho: float = 1.225,
+    alpha_deg: float | None = None,
+    initial: str = "static",
+    gust: str | None = None,
+    controls: tuple[str, ...] = (),
+    damping: float = 0.01,
+    weak: bool = False,
+    inertial_frame: str = "trim",
+    monitors: dict[str, int] | None = None,
+    out_dir: str | Path | None = None,
+    resume: bool = False,
+    vtk_every: int | None = None,
+    progress: bool = True,
+):
+    """The free-flying aircraft in its moving body frame (coupling.body_frame_dynamic), from a
+    trim (``initial='static'``: the free aircraft's static equilibrium) or an untrimmed release
+    at ``alpha_deg`` (``initial='undeformed'``). ``controls`` 'NAME=T:DEG,...' increments on
+    the trim deflections (NAME 'elevons': every elevon of the trim). With ``out_dir``:
+    history.h5 (streamed), its checkpoint, PNG plots and a VTK series (frame A). Returns
+    (result, written files)."""
+    from flexwing.coupling.body_frame_dynamic import simulate_free_flight_aeroelastic
+    from flexwing.coupling.dynamic import parse_gust
+    from flexwing.coupling.history import (
+        VTKSeries,
+        plot_flight_states,
+        plot_histories,
+        read_checkpoint,
+    )
+    from flexwing.errors import CaseError
+
+    if initial not in ("static", "undeformed"):
+        raise CaseError("--initial", initial, "'static' (trim) or 'undeformed' (release)")
+    if initial == "static" and alpha_deg is not None:
+        raise CaseError("--alpha", alpha_deg, "no incidence with a trimmed start (the trim sets "
+                        "it); or --initial undeformed for a release at --alpha")  # fmt: skip
+    if resume and out_dir is None:
+        raise CaseError("--resume", True, "--out DIR, the directory of the run to continue")
+    parsed = [parse_control(text) for text in controls]
+    surfaces = {cs.name for surf in aircraft.surfaces for cs in surf.control_surfaces}
+    for name, _ in parsed:
+        if name not in surfaces and not (name == "elevons" and initial == "static"):
+            raise CaseError("--control", name, f"a control surface in {sorted(surfaces)}, or "
+                            "'elevons' (the trim's elevons, with a trimmed start)")  # fmt: skip
+    d = Path(out_dir) if out_dir is not None else None
+    h5 = d / "history.h5" if d is not None else None
+    saved = read_checkpoint(Path(str(h5) + ".checkpoint.h5"), {}) if resume else None
+    trim_result, trim_vals = None, None
+    if saved is not None:
+        trim_vals = saved["parameters"].get("trim")
+        dt = saved["parameters"]["dt_s"] if dt is None else dt
+    elif initial == "static":
+        from flexwing.coupling.trim import trim
+
+        trim_result = trim(aircraft, speed, rho)
+        trim_vals = {"elevon_deg": trim_result.elevon_deg, "elevons": list(trim_result.elevons)}
+    histories = {}
+    for name, pts in parsed:
+        t_pts, d_pts = np.array(pts).T
+        targets = trim_vals["elevons"] if name == "elevons" and trim_vals else [name]
+        for target in targets:
+            trimmed = trim_vals and target in trim_vals["elevons"]
+            base = trim_vals["elevon_deg"] if trimmed else 0.0
+
+            def history(t, t_pts=t_pts, d_pts=d_pts, base=base):
+                return float(np.radians(base + np.interp(t, t_pts, d_pts)))
+
+            histories[target] = history
+    kwargs = dict(
+        dt=dt,
+        speed=speed,
+        rho=rho,
+        alpha_deg=(alpha_deg or 0.0) if initial == "undeformed" else None,
+        trim_result=trim_result,
+        coupling="weak" if weak else "strong",
+        control_history=histories or None,
+        inertial_frame=inertial_frame,
+        gust=parse_gust(gust) if gust else None,
+        alpha_newmark=damping,
+        monitors=monitors,
+        out_h5=h5,
+        resume=resume,
+        progress=progress,
+    )
+    series = None
+    if d is not None:
+        d.mkdir(parents=True, exist_ok=True)
+        step = dt
+        if step is None:  # the UVLM default, c / (M V)
+            from flexwing.aero.gust import free_stream
+            from flexwing.aero.lattice import aircraft_grids
+            from flexwing.aero.unsteady import UVLM
+
+            step = UVLM(aircraft_grids(aircraft), free_stream(speed)).dt
+        every = vtk_every or max(1, int(round(t_end / step / 200)))
+        series = VTKSeries(d / "vtk", aircraft.structure, step, every)
+        kwargs["on_step"] = lambda k, t, st, uv: series.write(k, t, st.eta, uv)
+    result = simulate_free_flight_aeroelastic(aircraft, t_end, **kwargs)
+    written: list = []
+    if d is not None:
+        names = {m: m for m in result.monitors}
+        written += [h5, Path(str(h5) + ".checkpoint.h5")]
+        written += plot_histories(result, d, names)
+        written += plot_flight_states(result, d)
+        written.append(series.close())
+    return result, written
 
 
 def register(main: click.Group) -> None:

@@ -40,6 +40,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,12 +49,25 @@ from flexwing.aero.forces import wind_axes
 from flexwing.aero.lattice import aircraft_grids
 from flexwing.aero.unsteady import UVLM, UVLMOptions, UVLMState
 from flexwing.analysis.mass import mass_properties
-from flexwing.coupling.dynamic import _Coupled, _flat_forces, _initial_loads
+from flexwing.coupling.dynamic import (
+    GustSpec,
+    MarchFiles,
+    _Coupled,
+    _CouplingFailed,
+    _flat_forces,
+    _initial_loads,
+    _root_element,
+    coupled_iterations,
+    march,
+    step_count,
+    uvlm_arrays,
+    uvlm_from_arrays,
+)
 from flexwing.coupling.mapping import aircraft_maps
 from flexwing.coupling.trim import G, TrimResult, trim
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Aircraft
-from flexwing.structure.assembly import BeamState, reference_state
+from flexwing.structure.assembly import BeamState, reference_state, sectional_loads
 from flexwing.structure.body_frame import (
     BodyFrameState,
     _advance,
@@ -104,6 +118,43 @@ class FreeFlightAeroelasticResult:
     inertial_frame: str = "trim"
     frame_velocity_G: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
     wall_time_s: float = 0.0
+    monitors: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    root_loads_B: NDArray[np.float64] | None = None
+    CL: NDArray[np.float64] | None = None
+    trim_values: dict | None = None
+    message: str = ""
+    files: dict[str, str] = field(default_factory=dict)
+
+    def to_dict(self, names: Mapping[str, str] | None = None) -> dict:
+        """JSON-ready: "time_s", one list of [x, y, z] per monitor (relative to A; keyed by
+        ``names``, monitor name -> output name), the flight states and the loads."""
+        names = dict(names or {})
+        out: dict = {"time_s": self.time_s.tolist()}
+        for m, v in self.monitors.items():
+            out[names.get(m, m)] = v.tolist()
+        out.update(
+            {
+                "tip_displacement_m": self.tip_displacement_A.tolist(),
+                "beta": self.beta.tolist(),
+                "quaternion": self.chi.tolist(),
+                "euler_deg": self.euler_deg.tolist(),
+                "cg_pos_G_m": self.cg_pos_G.tolist(),
+                "altitude_m": self.altitude_m.tolist(),
+                "airspeed_ms": self.airspeed.tolist(),
+                "root_loads_B": None if self.root_loads_B is None else self.root_loads_B.tolist(),
+                "CL": None if self.CL is None else self.CL.tolist(),
+                "force_G_N": self.force_G.tolist(),
+                "subiterations": self.subiterations.tolist(),
+                "speed_ms": self.speed,
+                "dt_s": self.dt,
+                "coupling": self.coupling,
+                "formulation": "body-frame",
+                "inertial_frame": self.inertial_frame,
+                "trim": self.trim_values,
+                "message": self.message,
+            }
+        )
+        return out
 
     @property
     def pitch_deg(self) -> NDArray[np.float64]:
@@ -209,6 +260,182 @@ def _thrust_load(n_dof: int, node: int, thrust_N: float) -> NDArray:
     return f
 
 
+# the per-step records streamed to HDF5 (coupling.history): name -> trailing shape
+BODY_RECORDS = {
+    "time_s": (),
+    "beta": (6,),
+    "quaternion": (4,),
+    "euler_deg": (3,),
+    "cg_pos_G": (3,),
+    "frame_pos_G": (3,),
+    "tip_displacement": (3,),
+    "root_loads_B": (6,),
+    "CL": (),
+    "force_A": (3,),
+    "moment_A": (3,),
+    "subiterations": (),
+    "coupling_residual": (),
+    "newton_iterations": (),
+}
+
+
+def gust_wind_G(spec: GustSpec, points0_G: NDArray, frame_velocity_G: NDArray) -> WindField:
+    """A named gust frozen in the air mass, for flight along -x_G: the profile of ``spec`` at
+    s = x0 - x_earth (x_earth = x_G + frame_velocity_G t the earth-fixed abscissa; x0 default
+    the most upstream lattice point at t = 0, so the front meets the leading edge at t = 0+),
+    along ``spec.direction_A`` read in G (default (0, 0, 1): an upward gust)."""
+    x0 = float(np.min(points0_G[:, 0])) if spec.x0 is None else float(spec.x0)
+    unit = replace(spec, x0=0.0)
+    gust = unit.flow(np.array([1.0, 0.0, 0.0]), ())  # s = 0 + 1 * 0 - p . x_G
+    v_frame = np.asarray(frame_velocity_G, float)
+
+    def wind(points_G: NDArray, t: float) -> NDArray:
+        x_earth = np.asarray(points_G, float) + v_frame * t
+        return gust(x_earth - [x0, 0.0, 0.0], 0.0) - gust.V_inf_A
+
+    return wind
+
+
+@dataclass
+class _Run:
+    """Everything a free-flight step needs that does not change during the run."""
+
+    cp: _Coupled
+    prob: object
+    grav: _Gravity
+    flow: FrameFlow
+    mask: NDArray
+    dt: float
+    coupling: str
+    tol_coupling: float
+    max_subiterations: int
+    relaxation: float
+    max_halvings: int
+    predictor: str
+    frame_velocity_G: NDArray
+    tip: int
+    root_element: int
+
+
+@dataclass
+class _FlightMarch:
+    """The marching state after step k."""
+
+    k: int
+    state: BodyFrameState
+    a_rel: NDArray
+    beta_dot: NDArray
+    uv: UVLMState
+    F: NDArray
+    F_prev: NDArray
+
+
+def _flight_arrays(m: _FlightMarch) -> dict[str, NDArray]:
+    """The marching state as named float arrays (exact round trip through HDF5)."""
+    st = m.state
+    out = {
+        "k": np.array(m.k), "pos_A": st.eta.pos_A, "psi": st.eta.psi, "eta_dot": st.eta_dot,
+        "beta": st.beta, "chi": st.chi, "pos_G": np.asarray(st.pos_G, float), "a_rel": m.a_rel,
+        "beta_dot": m.beta_dot, "F": m.F, "F_prev": m.F_prev,
+    }  # fmt: skip
+    out.update(uvlm_arrays(m.uv))
+    return out
+
+
+def _flight_from(a: Mapping[str, NDArray], grids0) -> _FlightMarch:
+    """Inverse of _flight_arrays on the reference lattices ``grids0``."""
+    eta = BeamState(np.asarray(a["pos_A"]), np.asarray(a["psi"]))
+    st = BodyFrameState(
+        eta, np.asarray(a["eta_dot"]), np.asarray(a["beta"]), np.asarray(a["chi"]),
+        np.asarray(a["pos_G"]),
+    )  # fmt: skip
+    return _FlightMarch(
+        int(a["k"]), st, np.asarray(a["a_rel"]), np.asarray(a["beta_dot"]),
+        uvlm_from_arrays(a, grids0), np.asarray(a["F"]), np.asarray(a["F_prev"]),
+    )  # fmt: skip
+
+
+def _flight_record(run: _Run, m: _FlightMarch, force, moment, sub, res, newton) -> dict:
+    """One row of the histories at step m.k (positions in the earth frame)."""
+    s = run.cp.aircraft.structure
+    st = m.state
+    t = m.k * run.dt
+    shift = run.frame_velocity_G * t
+    C = st.C_GA
+    u = st.eta.displacement(s)
+    force = np.asarray(force, float)
+    return {
+        "time_s": t,
+        "beta": st.beta.copy(),
+        "quaternion": st.chi.copy(),
+        "euler_deg": np.degrees(euler_angles(C)),
+        "cg_pos_G": st.pos_G + C @ mass_properties(s, st.eta).cg_A + shift,
+        "frame_pos_G": st.pos_G + shift,
+        "tip_displacement": u[run.tip].copy(),
+        "root_loads_B": sectional_loads(s, st.eta)[run.root_element],
+        "CL": float(force @ run.cp.lift_dir) / (run.cp.q_ref * run.cp.area),
+        "force_A": force,
+        "moment_A": np.asarray(moment, float),
+        "subiterations": int(sub),
+        "coupling_residual": float(res),
+        "newton_iterations": int(newton),
+        "monitors": {name: u[n].copy() for name, n in run.cp.monitors.items()},
+    }
+
+
+def _flight_step(run: _Run, m: _FlightMarch) -> tuple[_FlightMarch, object, int, float, int]:
+    """One step t_n -> t_n+1: block Gauss-Seidel with Aitken relaxation (module docstring)."""
+    cp, prob, dt = run.cp, run.prob, run.dt
+    t, t1 = m.k * dt, (m.k + 1) * dt
+    prob.extra_loads = cp.loads(m.F)
+    step = _make_step(prob, run.grav, m.state, m.a_rel, m.beta_dot, dt, run.mask, t, None)
+    strong = run.coupling == "strong"
+    F0 = 2.0 * m.F - m.F_prev if strong and m.k > 0 else m.F.copy()
+    newton = 0
+
+    def solve(F: NDArray, it: int, history: list[float]):
+        nonlocal newton
+        prob.extra_loads = cp.loads(F)
+        try:
+            state1, a1, bd1, its, _ = _advance(
+                prob, step, run.grav, t1, run.max_halvings, run.predictor
+            )
+        except _StepFailed as fail:
+            raise _CouplingFailed(
+                f"the body-frame Newton iterations failed at sub-iteration {it}",
+                history + list(fail.history),
+            ) from None
+        newton += its
+        run.flow.set(t1, state1)
+        uv1, loads = cp.uvlm.step(m.uv, cp.lattice(state1.eta, state1.eta_dot, t1), t1)
+        return (state1, a1, bd1, uv1), loads, _flat_forces(loads.node_forces_A)
+
+    (state1, a1, bd1, uv1), loads, F_new, it, rn = coupled_iterations(
+        F0, solve, cp.f_ref, strong, run.tol_coupling, run.max_subiterations, run.relaxation
+    )
+    return _FlightMarch(m.k + 1, state1, a1, bd1, uv1, F_new, m.F), loads, it, rn, newton
+
+
+def _flight_parameters(speed, dt, rho, alpha_newmark, coupling, inertial_frame, gust, start,
+                       opts, gravity, thrust, reference_node) -> dict:  # fmt: skip
+    return {
+        "formulation": "body-frame",
+        "speed_ms": float(speed),
+        "dt_s": float(dt),
+        "rho": float(rho),
+        "alpha_newmark": float(alpha_newmark),
+        "coupling": coupling,
+        "inertial_frame": inertial_frame,
+        "gust": gust.to_dict() if isinstance(gust, GustSpec) else repr(gust),
+        "start": start,
+        "gravity": bool(gravity),
+        "thrust_N": float(thrust),
+        "reference_node": int(reference_node),
+        "wake_length_chords": float(opts.wake_length_chords),
+        "free_wake": bool(opts.free_wake),
+    }
+
+
 def simulate_free_flight_aeroelastic(
     aircraft: Aircraft,
     t_end: float,
@@ -225,6 +452,7 @@ def simulate_free_flight_aeroelastic(
     reference_node: int | None = None,
     inertial_frame: str = "trim",
     wind_G: WindField | None = None,
+    gust: GustSpec | None = None,
     alpha_newmark: float = 0.01,
     uvlm_options: UVLMOptions | None = None,
     tol_coupling: float = 1e-6,
@@ -232,6 +460,13 @@ def simulate_free_flight_aeroelastic(
     relaxation: float = 1.0,
     max_halvings: int = 4,
     predictor: str = "velocity",
+    monitors: Mapping[str, int] | None = None,
+    out_h5: str | Path | None = None,
+    checkpoint_every: int = 100,
+    checkpoint_path: str | Path | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    flush_every: int = 10,
     on_step: Callable[[int, float, BodyFrameState, UVLMState], None] | None = None,
 ) -> FreeFlightAeroelasticResult:
     """Free flight of the flexible aircraft in the moving frame A, Eqs. (1)-(5) (module
@@ -243,10 +478,22 @@ def simulate_free_flight_aeroelastic(
     undeformed aircraft in level flight at pitch attitude = incidence ``alpha_deg``.
     ``control_history`` name -> (t -> deflection, rad, TE down), default the trim
     elevon deflection held; ``thrust_N`` default the trim thrust (along -x_A at the reference
-    node, fixed in A). ``gravity``: g = 9.81 m/s2 along -z_G. ``wind_G(points_G, t)`` adds a
-    gust field (in G). ``dt`` default the UVLM's c / (M V). ``inertial_frame`` 'trim' (G moving
-    with the trimmed velocity) or 'earth' (module docstring).
+    node, fixed in A). ``gravity``: g = 9.81 m/s2 along -z_G. ``gust`` a named gust frozen in
+    the air (``gust_wind_G``), or ``wind_G(points_G, t)`` any air-velocity field in G. ``dt``
+    default the UVLM's c / (M V). ``inertial_frame`` 'trim' (G moving with the trimmed
+    velocity) or 'earth' (module docstring). ``monitors`` name -> node, displacements relative
+    to A (default the case's [[monitors]], else the tip of the first surface).
+
+    Long runs: ``out_h5`` streams the histories (BODY_RECORDS, flushed every ``flush_every``
+    steps) to HDF5; checkpoints every ``checkpoint_every`` steps go to ``checkpoint_path``
+    (default ``<out_h5>.checkpoint.h5``), written atomically; ``resume=True`` continues from
+    the checkpoint (the trim is not recomputed: its values are in the checkpoint) and
+    reproduces an uninterrupted run. A step that does not converge raises ConvergenceError with
+    the step, the residual history and the checkpoint of the last good state. ``progress``: a
+    bar on stderr in simulated time with ETA.
     """
+    from flexwing.coupling import history as hio
+
     if coupling not in ("strong", "weak"):
         raise CaseError("coupling", coupling, "'strong' or 'weak'")
     if inertial_frame not in ("earth", "trim"):
@@ -255,44 +502,85 @@ def simulate_free_flight_aeroelastic(
         raise CaseError("t_end", t_end, "a simulated time > 0 (s)")
     if not (np.isfinite(speed) and speed > 0 and np.isfinite(rho) and rho > 0):
         raise CaseError("speed, rho", (speed, rho), "a speed > 0 (m/s) and a density > 0")
+    if gust is not None and wind_G is not None:
+        raise CaseError("gust, wind_G", (gust, "a field"), "one of them, not both")
     s = aircraft.structure
     if not s.is_free:
         raise CaseError("structure.clamped_nodes", s.clamped_nodes, "none (free flight)")
+    if not aircraft.surfaces:
+        raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
+    mons = dict(monitors) if monitors is not None else dict(aircraft.monitors)
+    if not mons:
+        mons = {"tip": int(np.asarray(aircraft.surfaces[0].nodes)[-1])}
+    for name, node in mons.items():
+        if not 0 <= int(node) < s.n_nodes:
+            raise CaseError(f"monitors[{name!r}]", node, f"a node index in [0, {s.n_nodes})")
+    ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
+    if ckpt is None and out_h5 is not None:
+        ckpt = Path(str(out_h5) + ".checkpoint.h5")
+    if resume and (ckpt is None or not ckpt.exists()):
+        raise CaseError("resume", str(ckpt), "an existing checkpoint file (run without resume)")
+    saved = hio.read_checkpoint(ckpt, BODY_RECORDS) if resume else None
+
+    # the start: a trim (computed, given, or saved in the checkpoint) or an untrimmed release
     tr = trim_result
-    if initial is None and tr is None and alpha_deg is None:
+    trim_info = saved["parameters"].get("trim") if saved is not None else None
+    if saved is None and initial is None and tr is None and alpha_deg is None:
         tr = trim(aircraft, speed, rho)
     if tr is not None:
         speed, rho = tr.speed_ms, tr.rho
-    ref = 0 if tr is not None and reference_node is None else reference_node
+        trim_info = {"alpha_deg": float(tr.alpha_deg), "elevon_deg": float(tr.elevon_deg),
+                     "thrust_N": float(tr.thrust_N), "elevons": list(tr.elevons)}  # fmt: skip
+    start = "trim" if trim_info else ("initial" if initial is not None else "release")
+    ref = 0 if trim_info and reference_node is None else reference_node
     ref = default_reference_node(s) if ref is None else int(ref)
-    # the inertial frame G: the earth (still air) or translating with the trimmed velocity
     path_G = -speed * np.array([1.0, 0.0, 0.0])  # level flight along -x_G (x_A aft)
     frame_velocity_G = path_G if inertial_frame == "trim" else np.zeros(3)
-    if initial is None and tr is not None:
+    if saved is None and initial is None and tr is not None:
         initial = trimmed_initial_state(aircraft, tr, frame_velocity_G)
-    elif initial is None:  # untrimmed release: undeformed, pitch attitude alpha_deg
+    elif saved is None and initial is None:  # untrimmed release: undeformed, at alpha_deg
         initial = level_flight_state(aircraft, speed, float(alpha_deg), frame_velocity_G)
     controls = dict(control_history or {})
-    if tr is not None:
-        delta_trim = float(np.radians(tr.elevon_deg))
-        for e in tr.elevons:
+    if trim_info:
+        delta_trim = float(np.radians(trim_info["elevon_deg"]))
+        for e in trim_info["elevons"]:
             controls.setdefault(e, lambda t: delta_trim)
     names = {cs.name for surf in aircraft.surfaces for cs in surf.control_surfaces}
     for name in controls:
         if name not in names:
             raise CaseError(f"control_history[{name!r}]", name, f"a control surface in {names}")
-    thrust = (tr.thrust_N if tr is not None else 0.0) if thrust_N is None else float(thrust_N)
+    thrust = (trim_info["thrust_N"] if trim_info else 0.0) if thrust_N is None else float(thrust_N)
 
     # aerodynamics in A, Eq. (1)
     opts = uvlm_options or UVLMOptions(rho=rho, wake_length_chords=10.0)
     if opts.rho != rho:
         opts = replace(opts, rho=float(rho))
-    flow = FrameFlow(-frame_velocity_G, wind_G)
-    flow.set(0.0, initial)
     deflect0 = {k: float(f(0.0)) for k, f in controls.items()}
     grids_ref = aircraft_grids(aircraft, deflections=deflect0 or None)
+    # frame A at t = 0 (on resume: rebuilt from the trim or release values, attitude only)
+    first = initial
+    if first is None:
+        if alpha_deg is None and not trim_info:
+            raise CaseError("alpha_deg", None, "the release incidence of the resumed run")
+        alpha0 = trim_info["alpha_deg"] if trim_info else alpha_deg
+        first = level_flight_state(aircraft, speed, float(alpha0), frame_velocity_G)
+    if gust is not None:
+        pts_G = np.concatenate(
+            [first.pos_G + g.zeta_A.reshape(-1, 3) @ first.C_GA.T for g in grids_ref]
+        )
+        x0 = saved["parameters"]["gust"].get("x0") if saved is not None else None
+        if gust.x0 is None:
+            gust = replace(gust, x0=float(np.min(pts_G[:, 0])) if x0 is None else x0)
+        wind_G = gust_wind_G(gust, pts_G, frame_velocity_G)
+    flow = FrameFlow(-frame_velocity_G, wind_G)
+    flow.set(0.0, first)
+    if dt is None and saved is not None:
+        dt = saved["parameters"]["dt_s"]
     uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
     dt = uvlm.dt
+    params = _flight_parameters(speed, dt, rho, alpha_newmark, coupling, inertial_frame, gust,
+                                start, opts, gravity, thrust, ref)  # fmt: skip
+    params["trim"] = trim_info
 
     # structure in A
     free = np.setdiff1d(np.arange(s.n_dof), 6 * ref + np.arange(6))
@@ -300,115 +588,93 @@ def simulate_free_flight_aeroelastic(
     grav = _Gravity(np.array([0.0, 0.0, -G]) if gravity else None)
     mask = np.zeros(s.n_dof)
     mask[free] = 1.0
-    _check_attached(s, initial, mask)
     V_dir_A = flow(np.zeros((1, 3)), 0.0)[0]
     _, _, lift = wind_axes(V_dir_A)
     q_ref = 0.5 * rho * speed**2
     area = float(sum(g.area for g in grids_ref))
     cp = _Coupled(
         aircraft, grids_ref, uvlm, prob, controls, aircraft_maps(aircraft, deflect0 or None),
-        q_ref, area, lift, 1e-8 * q_ref * area,
+        q_ref, area, lift, 1e-8 * q_ref * area, {str(k): int(v) for k, v in mons.items()},
     )  # fmt: skip
     cp.f_dead = _thrust_load(s.n_dof, ref, thrust)
+    run = _Run(
+        cp, prob, grav, flow, mask, dt, coupling, tol_coupling, max_subiterations, relaxation,
+        max_halvings, predictor, frame_velocity_G,
+        int(np.asarray(aircraft.surfaces[0].nodes)[-1]), _root_element(aircraft),
+    )  # fmt: skip
 
-    state = initial
-    uv = UVLM(cp.lattice(state.eta, state.eta_dot, 0.0), flow, dt=dt, options=opts)
-    uv_state = uv.initial_state("steady")
-    F, force, moment = _initial_loads(cp, uv_state)
-    F_prev = F
-    prob.extra_loads = cp.loads(F)
-    a_rel, beta_dot = initial_accelerations(prob, grav, state, 0.0, None)
-
-    tip = int(np.asarray(aircraft.surfaces[0].nodes)[-1])
-    rows: dict[str, list] = {k: [] for k in (
-        "t", "beta", "chi", "X", "cg", "tip", "F", "M", "sub", "res", "newton")}  # fmt: skip
-
-    def record(t: float, st: BodyFrameState, force, moment, sub, res, newton) -> None:
-        cg_A = mass_properties(s, st.eta).cg_A
-        shift = frame_velocity_G * t
-        for key, val in (
-            ("t", t), ("beta", st.beta.copy()), ("chi", st.chi.copy()),
-            ("X", st.pos_G + shift), ("cg", st.pos_G + st.C_GA @ cg_A + shift),
-            ("tip", st.eta.displacement(s)[tip].copy()), ("F", np.asarray(force, float)),
-            ("M", np.asarray(moment, float)), ("sub", sub), ("res", res), ("newton", newton),
-        ):  # fmt: skip
-            rows[key].append(val)
-
-    record(0.0, state, force, moment, 0, 0.0, 0)
-    if on_step is not None:
-        on_step(0, 0.0, state, uv_state)
-    n_steps = max(1, int(round(t_end / dt)))
-    wall0 = time.perf_counter()
-    for k in range(n_steps):
-        t, t1 = k * dt, (k + 1) * dt
+    n_steps = step_count(t_end, dt)
+    if saved is not None:
+        hio.check_parameters(saved["parameters"], params)
+        m = _flight_from(saved["arrays"], grids_ref)
+        rows = saved["rows"]
+        if m.k > n_steps:
+            raise CaseError("t_end", t_end, f"a time beyond the checkpoint's t = {m.k * dt:.6g} s")
+        flow.set(m.k * dt, m.state)
+    else:
+        _check_attached(s, initial, mask)
+        uv = UVLM(cp.lattice(initial.eta, initial.eta_dot, 0.0), flow, dt=dt, options=opts)
+        uv_state = uv.initial_state("steady")
+        F, force, moment = _initial_loads(cp, uv_state)
         prob.extra_loads = cp.loads(F)
-        step = _make_step(prob, grav, state, a_rel, beta_dot, dt, mask, t, None)
-        F_trial = 2.0 * F - F_prev if coupling == "strong" and k > 0 else F.copy()
-        omega_r, r_prev = relaxation, None
-        history: list[float] = []
-        newton = 0
-        for it in range(1, max_subiterations + 1):
-            prob.extra_loads = cp.loads(F_trial)
-            try:
-                state1, a1, bd1, its, _ = _advance(prob, step, grav, t1, max_halvings, predictor)
-            except _StepFailed as fail:
-                raise ConvergenceError(
-                    f"free-flight step {k + 1} (t = {t:.6g} -> {t1:.6g} s): the body-frame "
-                    f"Newton iterations failed at sub-iteration {it}",
-                    history + fail.history, step=k + 1, time_s=t, state=state,
-                ) from None  # fmt: skip
-            newton += its
-            flow.set(t1, state1)
-            grids = cp.lattice(state1.eta, state1.eta_dot, t1)
-            uv1, loads = uvlm.step(uv_state, grids, t1)
-            F_new = _flat_forces(loads.node_forces_A)
-            r = F_new - F_trial
-            rn = float(np.linalg.norm(r)) / max(float(np.linalg.norm(F_new)), cp.f_ref)
-            history.append(rn)
-            if not np.isfinite(rn):
-                raise ConvergenceError(
-                    f"free-flight step {k + 1}: non-finite aerodynamic loads", history,
-                    step=k + 1, time_s=t, state=state,
-                )  # fmt: skip
-            if coupling == "weak" or rn <= tol_coupling:
-                break
-            if r_prev is not None:
-                dr = r - r_prev
-                den = float(dr @ dr)
-                if den > 0:
-                    omega_r = float(np.clip(-omega_r * float(r_prev @ dr) / den, 0.05, 1.5))
-            r_prev = r
-            F_trial = F_trial + omega_r * r
-        else:
-            raise ConvergenceError(
-                f"free-flight step {k + 1}: the load sub-iterations did not converge in "
-                f"{max_subiterations} (relative load change {history[-1]:.3e})",
-                history, step=k + 1, time_s=t, state=state,
-            )  # fmt: skip
-        F_prev, F = F, F_new
-        state, a_rel, beta_dot, uv_state = state1, a1, bd1, uv1
-        record(t1, state, loads.force_A, loads.moment_A, it, rn, newton)
+        a_rel, beta_dot = initial_accelerations(prob, grav, initial, 0.0, None)
+        m = _FlightMarch(0, initial, a_rel, beta_dot, uv_state, F, F)
+        rows = [_flight_record(run, m, force, moment, 0, 0.0, 0)]
         if on_step is not None:
-            on_step(k + 1, t1, state, uv_state)
+            on_step(0, 0.0, m.state, m.uv)
+
+    k0 = m.k
+    wall0 = time.perf_counter()
+
+    def failure(m: _FlightMarch, fail: _CouplingFailed, where) -> ConvergenceError:
+        return ConvergenceError(
+            f"free-flight step {m.k + 1} (t = {m.k * dt:.6g} -> {(m.k + 1) * dt:.6g} s) "
+            f"failed: {fail.why}",
+            fail.history, step=m.k + 1, time_s=m.k * dt, state=m.state,
+            checkpoint=str(where) if where else None,
+        )  # fmt: skip
+
+    plan = MarchFiles(out_h5, ckpt, BODY_RECORDS, params, checkpoint_every, flush_every)
+    m = march(
+        m, n_steps, dt, lambda m: _flight_step(run, m),
+        lambda m, ld, *diag: _flight_record(run, m, ld.force_A, ld.moment_A, *diag),
+        _flight_arrays, rows, cp.monitors, plan, failure, on_step, progress, "free flight",
+    )  # fmt: skip
     wall = time.perf_counter() - wall0
-    arr = {key: np.asarray(v) for key, v in rows.items()}
-    C_all = quat_to_rot_many(arr["chi"])
+    res = _flight_result(rows, cp.monitors, m, tr, dt, speed, coupling, inertial_frame,
+                         frame_velocity_G, wall, trim_info)  # fmt: skip
+    subs = res.subiterations[k0 + 1 :]
+    res.message = (
+        f"{m.k - k0} free-flight steps of dt = {dt:.4g} s ({coupling}, body frame), "
+        f"{int(subs.sum())} sub-iterations, {wall:.2f} s wall"
+    )
+    if out_h5 is not None:
+        res.files["history"] = str(out_h5)
+    if ckpt is not None:
+        res.files["checkpoint"] = str(ckpt)
+    return res
+
+
+def _flight_result(rows, monitors, m: _FlightMarch, tr, dt, speed, coupling, inertial_frame,
+                   frame_velocity_G, wall, trim_info) -> FreeFlightAeroelasticResult:  # fmt: skip
+    col = {k: np.asarray([r[k] for r in rows]) for k in BODY_RECORDS}
+    C_all = quat_to_rot_many(col["quaternion"])
     return FreeFlightAeroelasticResult(
-        time_s=arr["t"].astype(float),
-        beta=arr["beta"],
-        chi=arr["chi"],
-        euler_deg=np.degrees(np.stack([euler_angles(C) for C in C_all])),
-        cg_pos_G=arr["cg"],
-        frame_pos_G=arr["X"],
-        tip_displacement_A=arr["tip"],
-        force_A=arr["F"],
-        moment_A=arr["M"],
-        force_G=np.einsum("tij,tj->ti", C_all, arr["F"]),
-        subiterations=arr["sub"].astype(np.int64),
-        coupling_residual=arr["res"].astype(float),
-        newton_iterations=arr["newton"].astype(np.int64),
-        final=state,
-        final_uvlm=uv_state,
+        time_s=col["time_s"].astype(float),
+        beta=col["beta"],
+        chi=col["quaternion"],
+        euler_deg=col["euler_deg"],
+        cg_pos_G=col["cg_pos_G"],
+        frame_pos_G=col["frame_pos_G"],
+        tip_displacement_A=col["tip_displacement"],
+        force_A=col["force_A"],
+        moment_A=col["moment_A"],
+        force_G=np.einsum("tij,tj->ti", C_all, col["force_A"]),
+        subiterations=col["subiterations"].astype(np.int64),
+        coupling_residual=col["coupling_residual"].astype(float),
+        newton_iterations=col["newton_iterations"].astype(np.int64),
+        final=m.state,
+        final_uvlm=m.uv,
         trim=tr,
         dt=dt,
         speed=float(speed),
@@ -416,4 +682,8 @@ def simulate_free_flight_aeroelastic(
         inertial_frame=inertial_frame,
         frame_velocity_G=frame_velocity_G,
         wall_time_s=wall,
+        monitors={name: np.asarray([r["monitors"][name] for r in rows]) for name in monitors},
+        root_loads_B=col["root_loads_B"],
+        CL=col["CL"].astype(float),
+        trim_values=trim_info,
     )

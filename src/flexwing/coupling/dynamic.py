@@ -245,12 +245,24 @@ class _Coupled:
             zeta = grid_points(smap, state)
             zdot = grid_velocities(smap, state, y)
             if self.controls:
-                h = 1e-3 * self.uvlm.dt
-                zp = grid_points(self.maps(t + h)[k], state)
-                zm = grid_points(self.maps(t - h)[k], state)
-                zdot = zdot + (zp - zm) / (2 * h)
+                zdot = zdot + self._hinge_velocity(k, state, t)
             grids.append(moved(g0, zeta, zdot))
         return tuple(grids)
+
+    def _hinge_velocity(self, k: int, state: BeamState, t: float) -> NDArray:
+        """Grid velocity of surface k from moving control surfaces: the centred difference over
+        dt / 1000 (the rate of a smooth input), or, where that exceeds the centred difference
+        over one step ten times (a jump in the deflection history at t), the one-step one, so
+        that a step input moves the lattice by its jump over the step instead of an impulse."""
+
+        def diff(h: float) -> NDArray:
+            zp = grid_points(self.maps(t + h)[k], state)
+            zm = grid_points(self.maps(t - h)[k], state)
+            return (zp - zm) / (2 * h)
+
+        fine, step = diff(1e-3 * self.uvlm.dt), diff(0.5 * self.uvlm.dt)
+        big = float(np.abs(fine).max())
+        return step if big > 10.0 * float(np.abs(step).max()) + 1e-12 else fine
 
     def transfer(self, state: BeamState, F: NDArray, t: float) -> NDArray:
         return transfer_lattice_loads(self.maps(t), state, F)
@@ -331,51 +343,31 @@ class _March:
     quat: NDArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
 
 
-def _coupled_step(
-    cp: _Coupled,
-    m: _March,
-    dt: float,
-    coupling: str,
-    prescribed: PrescribedMotion | None,
+def coupled_iterations(
+    F0: NDArray,
+    solve: Callable[[NDArray, int, list[float]], tuple[object, object, NDArray]],
+    f_ref: float,
+    strong: bool,
     tol: float,
     max_sub: int,
     relaxation: float,
-    max_halvings: int,
 ):
-    """One step k -> k + 1 (module docstring); returns the new march, loads, diagnostics."""
-    t, t1 = m.k * dt, (m.k + 1) * dt
-    F = 2.0 * m.F - m.F_prev if coupling == "strong" and m.k > 0 else m.F.copy()
+    """Block Gauss-Seidel on the lattice loads with Aitken relaxation: ``solve(F, it,
+    history) -> (payload, loads, G)`` advances structure and UVLM under the trial loads F and
+    returns the new loads G; F <- F + omega (G - F) until |G - F| <= tol max(|G|, f_ref) (one
+    pass when not ``strong``). Returns (payload, loads, G, sub-iterations, residual)."""
+    F = F0
     history: list[float] = []
-    newton = 0
     omega, r_prev = relaxation, None
     for it in range(1, max_sub + 1):
-        if prescribed is not None:
-            state1, y1 = prescribed(t1)
-            a1 = m.a
-        else:
-            cp.prob.extra_loads = cp.loads(F)
-            try:
-                state1, y1, a1, its, hist = _advance(
-                    cp.prob, t, dt, m.state, m.y, m.a, max_halvings
-                )
-            except _StepFailed as fail:
-                raise _CouplingFailed(
-                    f"the beam's Newton iterations failed at sub-iteration {it}",
-                    history + fail.history,
-                ) from None
-            newton += its
-        grids = cp.lattice(state1, y1, t1)
-        uv1, loads = cp.uvlm.step(m.uv, grids, t1)
-        G = _flat_forces(loads.node_forces_A)
+        payload, loads, G = solve(F, it, history)
         r = G - F
-        rn = float(np.linalg.norm(r)) / max(float(np.linalg.norm(G)), cp.f_ref)
+        rn = float(np.linalg.norm(r)) / max(float(np.linalg.norm(G)), f_ref)
         history.append(rn)
         if not np.isfinite(rn):
             raise _CouplingFailed("non-finite aerodynamic loads", history)
-        if coupling == "weak" or prescribed is not None or rn <= tol:
-            new = _March(m.k + 1, state1, y1, a1, uv1, G, m.F)
-            _rigid_motion(cp, m, new, dt)
-            return new, loads, it, rn, newton
+        if not strong or rn <= tol:
+            return payload, loads, G, it, rn
         if r_prev is not None:
             dr = r - r_prev
             den = float(dr @ dr)
@@ -390,6 +382,49 @@ def _coupled_step(
     )
 
 
+def _coupled_step(
+    cp: _Coupled,
+    m: _March,
+    dt: float,
+    coupling: str,
+    prescribed: PrescribedMotion | None,
+    tol: float,
+    max_sub: int,
+    relaxation: float,
+    max_halvings: int,
+):
+    """One step k -> k + 1 (module docstring); returns the new march, loads, diagnostics."""
+    t, t1 = m.k * dt, (m.k + 1) * dt
+    F0 = 2.0 * m.F - m.F_prev if coupling == "strong" and m.k > 0 else m.F.copy()
+    newton = 0
+
+    def solve(F: NDArray, it: int, history: list[float]):
+        nonlocal newton
+        if prescribed is not None:
+            state1, y1 = prescribed(t1)
+            a1 = m.a
+        else:
+            cp.prob.extra_loads = cp.loads(F)
+            try:
+                state1, y1, a1, its, _ = _advance(cp.prob, t, dt, m.state, m.y, m.a, max_halvings)
+            except _StepFailed as fail:
+                raise _CouplingFailed(
+                    f"the beam's Newton iterations failed at sub-iteration {it}",
+                    history + fail.history,
+                ) from None
+            newton += its
+        uv1, loads = cp.uvlm.step(m.uv, cp.lattice(state1, y1, t1), t1)
+        return (state1, y1, a1, uv1), loads, _flat_forces(loads.node_forces_A)
+
+    strong = coupling == "strong" and prescribed is None
+    (state1, y1, a1, uv1), loads, G, it, rn = coupled_iterations(
+        F0, solve, cp.f_ref, strong, tol, max_sub, relaxation
+    )
+    new = _March(m.k + 1, state1, y1, a1, uv1, G, m.F)
+    _rigid_motion(cp, m, new, dt)
+    return new, loads, it, rn, newton
+
+
 def _rigid_motion(cp: _Coupled, old: _March, new: _March, dt: float) -> None:
     """Free flight: mean-axes velocity of the new state and the attitude quaternion advanced by
     the mid-step angular velocity, q <- exp(dt omega_mid / 2) q (as structure.dynamic)."""
@@ -401,14 +436,11 @@ def _rigid_motion(cp: _Coupled, old: _March, new: _March, dt: float) -> None:
     new.quat = q / np.linalg.norm(q)
 
 
-def _march_arrays(m: _March) -> dict[str, NDArray]:
-    """The marching state as named float arrays (exact round trip through HDF5)."""
-    uv = m.uv
+def uvlm_arrays(uv: UVLMState) -> dict[str, NDArray]:
+    """The UVLM marching state as named float arrays (exact round trip through HDF5)."""
     out = {
-        "k": np.array(m.k), "pos_A": m.state.pos_A, "psi": m.state.psi, "y": m.y, "a": m.a,
-        "F": m.F, "F_prev": m.F_prev, "uv_t": np.array(uv.t), "uv_step": np.array(uv.step),
-        "uv_t_prev": np.array(uv.t_prev), "gamma": uv.gamma, "gamma_prev": uv.gamma_prev,
-        "gamma_dot": uv.gamma_dot, "beta": m.beta, "quat": m.quat,
+        "uv_t": np.array(uv.t), "uv_step": np.array(uv.step), "uv_t_prev": np.array(uv.t_prev),
+        "gamma": uv.gamma, "gamma_prev": uv.gamma_prev, "gamma_dot": uv.gamma_dot,
     }  # fmt: skip
     for j, (g, w) in enumerate(zip(uv.grids, uv.wakes, strict=True)):
         out[f"zeta_{j}"] = g.zeta_A
@@ -418,8 +450,8 @@ def _march_arrays(m: _March) -> dict[str, NDArray]:
     return out
 
 
-def _march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> _March:
-    """Inverse of _march_arrays on the reference lattices ``grids0``."""
+def uvlm_from_arrays(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> UVLMState:
+    """Inverse of uvlm_arrays on the reference lattices ``grids0``."""
     grids = tuple(
         moved(g, np.asarray(a[f"zeta_{j}"]), np.asarray(a[f"zeta_dot_{j}"]))
         for j, g in enumerate(grids0)
@@ -428,18 +460,34 @@ def _march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> _M
         Wake(np.asarray(a[f"wake_zeta_{j}"]), np.asarray(a[f"wake_gamma_{j}"]), g.mirror)
         for j, g in enumerate(grids0)
     ]
-    uv = UVLMState(
+    return UVLMState(
         float(a["uv_t"]), int(a["uv_step"]), grids, np.asarray(a["gamma"]),
         np.asarray(a["gamma_prev"]), np.asarray(a["gamma_dot"]), wakes, float(a["uv_t_prev"]),
     )  # fmt: skip
+
+
+def _march_arrays(m: _March) -> dict[str, NDArray]:
+    """The marching state as named float arrays (exact round trip through HDF5)."""
+    out = {
+        "k": np.array(m.k), "pos_A": m.state.pos_A, "psi": m.state.psi, "y": m.y, "a": m.a,
+        "F": m.F, "F_prev": m.F_prev, "beta": m.beta, "quat": m.quat,
+    }  # fmt: skip
+    out.update(uvlm_arrays(m.uv))
+    return out
+
+
+def _march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> _March:
+    """Inverse of _march_arrays on the reference lattices ``grids0``."""
     state = BeamState(np.asarray(a["pos_A"]), np.asarray(a["psi"]))
     return _March(
-        int(a["k"]), state, np.asarray(a["y"]), np.asarray(a["a"]), uv,
+        int(a["k"]), state, np.asarray(a["y"]), np.asarray(a["a"]), uvlm_from_arrays(a, grids0),
         np.asarray(a["F"]), np.asarray(a["F_prev"]), np.asarray(a["beta"]), np.asarray(a["quat"]),
     )  # fmt: skip
 
 
 class _CouplingFailed(Exception):
+    """A coupled step failed: why, and the residual history (sub-iterations, Newton)."""
+
     def __init__(self, why: str, history: list[float]):
         super().__init__(why)
         self.why = why
@@ -476,14 +524,15 @@ def _record(cp: _Coupled, m: _March, force: NDArray, moment: NDArray, sub, res, 
     }
 
 
-def _progress(enabled: bool, total: float, start: float):
+def progress_bar(enabled: bool, total: float, start: float, label: str = "aeroelastic"):
+    """A rich progress bar on stderr in simulated time with ETA, or None."""
     if not enabled:
         return None
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     prog = Progress(
-        TextColumn("aeroelastic"),
+        TextColumn(label),
         BarColumn(),
         TextColumn("t = {task.completed:.4f} / {task.total:.4f} s"),
         TextColumn("ETA"),
@@ -491,7 +540,7 @@ def _progress(enabled: bool, total: float, start: float):
         console=Console(file=sys.stderr),
     )
     prog.start()
-    return prog, prog.add_task("aeroelastic", total=total, completed=start)
+    return prog, prog.add_task(label, total=total, completed=start)
 
 
 def _initial_beam(
@@ -524,6 +573,85 @@ def _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, option
         "wake_length_chords": float(options.wake_length_chords),
         "free_wake": bool(options.free_wake),
     }
+
+
+def step_count(t_end: float, dt: float) -> int:
+    """Steps of dt to reach t_end: round(t_end / dt) when that lands on t_end, else the next."""
+    n = int(round(t_end / dt))
+    if n < 1 or abs(n * dt - t_end) > 1e-9 * max(t_end, 1.0):
+        n = max(1, int(np.ceil(t_end / dt - 1e-9)))
+    return n
+
+
+@dataclass(frozen=True)
+class MarchFiles:
+    """Where and how often a coupled march writes: the streamed history (``out_h5``), its
+    checkpoint (``checkpoint``), their record layout and run parameters."""
+
+    out_h5: Path | str | None
+    checkpoint: Path | None
+    records: Mapping[str, tuple]
+    parameters: dict
+    checkpoint_every: int = 100
+    flush_every: int = 10
+
+
+def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors, files,
+          failure, on_step=None, progress: bool = False, label: str = "aeroelastic"):  # fmt: skip
+    """March ``m`` (with .k, .state, .uv) to step ``n_steps``: ``step(m) -> (new, loads, sub,
+    res, newton)``, ``record(m, loads, sub, res, newton)`` one history row (appended to
+    ``rows``), ``arrays(m)`` the checkpoint state. Rows stream to the history file, checkpoints
+    are written atomically every ``files.checkpoint_every`` steps and at the end; a failed step
+    (``_CouplingFailed``) saves the last good state and raises ``failure(m, fail, where)``.
+    Dense work runs on one BLAS thread (small solves: faster, and far faster shared)."""
+    from flexwing.analysis.stability import blas_threads
+    from flexwing.coupling import history as hio
+
+    f = files
+    writer = None
+    if f.out_h5 is not None:
+        writer = hio.HistoryWriter(f.out_h5, f.records, monitors, f.parameters, rows)
+    bar = progress_bar(progress, n_steps * dt, m.k * dt, label)
+
+    def checkpoint(m, **failed):
+        return hio.write_checkpoint(
+            f.checkpoint, arrays(m), rows, f.parameters, records=f.records, **failed
+        )
+
+    with blas_threads(1):
+        try:
+            while m.k < n_steps:
+                try:
+                    new, loads, sub, res, newton = step(m)
+                except _CouplingFailed as fail:
+                    where = None
+                    if f.checkpoint is not None:
+                        where = checkpoint(m, failed_step=m.k + 1, residuals=fail.history)
+                    if writer is not None:
+                        writer.flush()
+                    raise failure(m, fail, where) from None
+                m = new
+                row = record(m, loads, sub, res, newton)
+                rows.append(row)
+                if writer is not None:
+                    writer.append(row)
+                    if m.k % f.flush_every == 0:
+                        writer.flush()
+                if f.checkpoint is not None and f.checkpoint_every > 0:
+                    if m.k % f.checkpoint_every == 0:
+                        checkpoint(m)
+                if on_step is not None:
+                    on_step(m.k, m.k * dt, m.state, m.uv)
+                if bar is not None:
+                    bar[0].update(bar[1], completed=m.k * dt)
+            if f.checkpoint is not None:
+                checkpoint(m)
+        finally:
+            if bar is not None:
+                bar[0].stop()
+            if writer is not None:
+                writer.close()
+    return m
 
 
 def simulate_aeroelastic(
@@ -637,9 +765,7 @@ def simulate_aeroelastic(
 
         cp.f_dead = gravity_loads(s, gravity_A)
 
-    n_steps = int(round(t_end / dt))
-    if n_steps < 1 or abs(n_steps * dt - t_end) > 1e-9 * max(t_end, 1.0):
-        n_steps = max(1, int(np.ceil(t_end / dt - 1e-9)))
+    n_steps = step_count(t_end, dt)
     if saved is not None:
         hio.check_parameters(saved["parameters"], params)
         m = _march_from(saved["arrays"], grids_ref)
@@ -670,56 +796,28 @@ def simulate_aeroelastic(
         if on_step is not None:
             on_step(0, 0.0, m.state, m.uv)
 
-    writer = hio.HistoryWriter(out_h5, RECORDS, cp.monitors, params, rows) if out_h5 else None
-    bar = _progress(progress, n_steps * dt, m.k * dt)
     t_wall = time.perf_counter()
     k0 = m.k
-    try:
-        while m.k < n_steps:
-            try:
-                new, loads, sub, res, newton = _coupled_step(
-                    cp, m, dt, coupling, prescribed, tol_coupling, max_subiterations,
-                    relaxation, max_halvings,
-                )  # fmt: skip
-            except _CouplingFailed as fail:
-                where = None
-                if ckpt is not None:
-                    where = hio.write_checkpoint(
-                        ckpt, _march_arrays(m), rows, params, failed_step=m.k + 1,
-                        residuals=fail.history,
-                    )  # fmt: skip
-                if writer is not None:
-                    writer.flush()
-                raise ConvergenceError(
-                    f"coupled step {m.k + 1} (t = {m.k * dt:.6g} -> {(m.k + 1) * dt:.6g} s) "
-                    f"failed: {fail.why}",
-                    fail.history,
-                    step=m.k + 1,
-                    time_s=m.k * dt,
-                    state=m.state,
-                    velocity=m.y,
-                    checkpoint=str(where) if where else None,
-                ) from None
-            m = new
-            row = _record(cp, m, loads.force_A, loads.moment_A, sub, res, newton)
-            rows.append(row)
-            if writer is not None:
-                writer.append(row)
-                if m.k % flush_every == 0:
-                    writer.flush()
-            if ckpt is not None and checkpoint_every > 0 and m.k % checkpoint_every == 0:
-                hio.write_checkpoint(ckpt, _march_arrays(m), rows, params)
-            if on_step is not None:
-                on_step(m.k, m.k * dt, m.state, m.uv)
-            if bar is not None:
-                bar[0].update(bar[1], completed=m.k * dt)
-        if ckpt is not None:
-            hio.write_checkpoint(ckpt, _march_arrays(m), rows, params)
-    finally:
-        if bar is not None:
-            bar[0].stop()
-        if writer is not None:
-            writer.close()
+
+    def step(m: _March):
+        return _coupled_step(
+            cp, m, dt, coupling, prescribed, tol_coupling, max_subiterations, relaxation,
+            max_halvings,
+        )  # fmt: skip
+
+    def failure(m: _March, fail: _CouplingFailed, where) -> ConvergenceError:
+        return ConvergenceError(
+            f"coupled step {m.k + 1} (t = {m.k * dt:.6g} -> {(m.k + 1) * dt:.6g} s) "
+            f"failed: {fail.why}",
+            fail.history, step=m.k + 1, time_s=m.k * dt, state=m.state, velocity=m.y,
+            checkpoint=str(where) if where else None,
+        )  # fmt: skip
+
+    plan = MarchFiles(out_h5, ckpt, RECORDS, params, checkpoint_every, flush_every)
+    m = march(
+        m, n_steps, dt, step, lambda m, ld, *diag: _record(cp, m, ld.force_A, ld.moment_A, *diag),
+        _march_arrays, rows, cp.monitors, plan, failure, on_step, progress, "aeroelastic",
+    )  # fmt: skip
     wall = time.perf_counter() - t_wall
     hist = _history(rows, cp.monitors, m, dt, speed, coupling)
     subs = hist.subiterations[k0 + 1 :] if len(hist.subiterations) > k0 + 1 else hist.subiterations

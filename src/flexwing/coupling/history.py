@@ -127,9 +127,12 @@ def write_checkpoint(
     parameters: dict,
     failed_step: int | None = None,
     residuals: Sequence[float] = (),
+    records: Mapping[str, tuple] | None = None,
 ) -> Path:
-    """Write the checkpoint atomically (module docstring); returns its path."""
-    from flexwing.coupling.dynamic import RECORDS
+    """Write the checkpoint atomically (module docstring); returns its path. ``records`` the
+    history layout (default coupling.dynamic.RECORDS)."""
+    if records is None:
+        from flexwing.coupling.dynamic import RECORDS as records
 
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -149,7 +152,7 @@ def write_checkpoint(
             for name, a in arrays.items():
                 st.create_dataset(name, data=np.asarray(a))
             h = f.create_group("history")
-            for name, a in _columns(rows, RECORDS, monitors).items():
+            for name, a in _columns(rows, records, monitors).items():
                 h.create_dataset(name, data=a)
             f.attrs["complete"] = True
         with open(tmp, "rb+") as fh:
@@ -161,9 +164,11 @@ def write_checkpoint(
     return target
 
 
-def read_checkpoint(path: str | os.PathLike) -> dict:
-    """{"arrays", "rows", "parameters", "step", "failed_step", "residual_history"}."""
-    from flexwing.coupling.dynamic import RECORDS
+def read_checkpoint(path: str | os.PathLike, records: Mapping[str, tuple] | None = None) -> dict:
+    """{"arrays", "rows", "parameters", "step", "failed_step", "residual_history"}; ``records``
+    the history layout (default coupling.dynamic.RECORDS)."""
+    if records is None:
+        from flexwing.coupling.dynamic import RECORDS as records
 
     try:
         f = h5py.File(path, "r")
@@ -174,7 +179,7 @@ def read_checkpoint(path: str | os.PathLike) -> dict:
             raise CaseError("checkpoint", str(path), "a complete flexwing checkpoint file")
         return {
             "arrays": {name: ds[()] for name, ds in f["state"].items()},
-            "rows": _rows(f["history"], list(RECORDS)),
+            "rows": _rows(f["history"], list(records)),
             "parameters": json.loads(f.attrs["parameters"]),
             "step": int(f.attrs["step"]),
             "failed_step": int(f.attrs["failed_step"]) if "failed_step" in f.attrs else None,
@@ -228,6 +233,37 @@ def plot_histories(history, directory: str | os.PathLike, names: Mapping[str, st
     fig.savefig(files[-1], dpi=120, bbox_inches="tight")
     plt.close(fig)
     return files
+
+
+def plot_flight_states(result, directory: str | os.PathLike) -> list[Path]:
+    """PNG figure of a free flight: altitude, Euler angles, airspeed and body rates."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    t = result.time_s
+    fig, axs = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+    axs[0, 0].plot(t, result.altitude_m)
+    axs[0, 0].set(ylabel="altitude change (m)")
+    for j, lab in enumerate(("roll", "pitch", "yaw")):
+        axs[0, 1].plot(t, result.euler_deg[:, j], label=lab)
+    axs[0, 1].set(ylabel="Euler angles (deg)")
+    axs[0, 1].legend()
+    axs[1, 0].plot(t, result.airspeed)
+    axs[1, 0].set(xlabel="t (s)", ylabel="airspeed (m/s)")
+    for j, lab in enumerate(("p", "q", "r")):
+        axs[1, 1].plot(t, np.degrees(result.beta[:, 3 + j]), label=lab)
+    axs[1, 1].set(xlabel="t (s)", ylabel="body rates in A (deg/s)")
+    axs[1, 1].legend()
+    for a in axs.ravel():
+        a.grid(alpha=0.3)
+    target = out / "flight_states.png"
+    fig.savefig(target, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return [target]
 
 
 def _quad_mesh(zeta: NDArray):

@@ -1,0 +1,141 @@
+"""Long free-flight runs in the body frame (coupling.body_frame_dynamic): histories streamed to
+HDF5, atomic checkpoints and an exact resume, a failed step that saves the last good state, a
+named gust frozen in the air, and the ``flexwing simulate`` free-flight branch."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from flexwing.analysis.stability import blas_threads
+from flexwing.cases import sfw
+from flexwing.cli import main
+from flexwing.coupling.body_frame_dynamic import gust_wind_G, simulate_free_flight_aeroelastic
+from flexwing.coupling.dynamic import GustSpec
+from flexwing.coupling.history import read_checkpoint, read_history
+from flexwing.coupling.trim import trim
+from flexwing.errors import CaseError, ConvergenceError
+
+SPEED, RHO, DT = 30.0, 1.225, 0.01
+SMALL = ["--set", "n_elements=10", "--set", "m_chordwise=3"]
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    return sfw(0.1, n_elements=10, m_chordwise=3)
+
+
+@pytest.fixture(scope="module")
+def trimmed(aircraft):
+    with blas_threads(1):
+        return trim(aircraft, SPEED, RHO)
+
+
+def run(aircraft, trimmed, n_steps, **kw):
+    pulse = {e: (lambda t: np.radians(trimmed.elevon_deg + (1.0 if t < 0.02 else 0.0)))
+             for e in trimmed.elevons}  # fmt: skip
+    return simulate_free_flight_aeroelastic(
+        aircraft, n_steps * DT, dt=DT, trim_result=trimmed, control_history=pulse, **kw
+    )
+
+
+def test_resume_reproduces_an_uninterrupted_run_exactly(aircraft, trimmed, tmp_path):
+    """8 steps in one go against 4 steps, then resume to 8: identical histories, final states
+    and history files; other physics on resume is refused."""
+    a = run(aircraft, trimmed, 8, out_h5=tmp_path / "a.h5", checkpoint_every=3)
+    run(aircraft, trimmed, 4, out_h5=tmp_path / "b.h5", checkpoint_every=2)
+    assert read_checkpoint(tmp_path / "b.h5.checkpoint.h5", {})["step"] == 4
+    # resume needs no trim: its values come from the checkpoint
+    b = run(aircraft, trimmed, 8, out_h5=tmp_path / "b.h5", resume=True)
+    for f in ("time_s", "beta", "chi", "euler_deg", "cg_pos_G", "tip_displacement_A", "CL",
+              "root_loads_B", "subiterations"):  # fmt: skip
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    np.testing.assert_array_equal(a.final.eta.pos_A, b.final.eta.pos_A)
+    np.testing.assert_array_equal(a.final_uvlm.gamma, b.final_uvlm.gamma)
+    fa, fb = read_history(tmp_path / "a.h5"), read_history(tmp_path / "b.h5")
+    assert len(fa["time_s"]) == 9 and fa["parameters"]["formulation"] == "body-frame"
+    for key in ("time_s", "beta", "euler_deg", "monitors/tip", "CL"):
+        np.testing.assert_array_equal(fa[key], fb[key], err_msg=key)
+    with pytest.raises(CaseError, match="dt_s"):
+        simulate_free_flight_aeroelastic(
+            aircraft, 0.1, dt=DT / 2, out_h5=tmp_path / "b.h5", resume=True
+        )
+
+
+def test_failed_step_raises_with_history_and_checkpoint(aircraft, trimmed, tmp_path):
+    out = tmp_path / "f.h5"
+    with pytest.raises(ConvergenceError) as err:
+        run(aircraft, trimmed, 3, out_h5=out, max_subiterations=1, tol_coupling=1e-14)
+    e = err.value
+    assert e.diagnostics["step"] == 1 and len(e.residual_history) == 1
+    ck = read_checkpoint(e.diagnostics["checkpoint"], {})
+    assert ck["failed_step"] == 1 and ck["step"] == 0
+    assert ck["residual_history"] == e.residual_history
+    assert len(read_history(out)["time_s"]) == 1  # the initial state, flushed
+
+
+def test_gust_frozen_in_the_air_meets_the_leading_edge_at_t0():
+    """gust_wind_G: zero ahead of the front, the 1-cos profile behind it; the front moves with
+    the air (trim frame, air at +V x_G) or stands in the earth (earth frame)."""
+    spec = GustSpec("1-cos", amplitude=2.0, length=6.0)
+    pts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    # the nose at t = 0.1 s: fixed in G (trim frame) or flown 3 m along -x_G (earth frame)
+    for v_frame, nose in (([-SPEED, 0.0, 0.0], [0.0, 0.0, 0.0]), ([0.0] * 3, [-3.0, 0.0, 0.0])):
+        wind = gust_wind_G(spec, pts, np.array(v_frame))
+        assert np.allclose(wind(pts, 0.0), 0.0)
+        w = wind(np.array([nose]), 0.1)  # 3 m into the 6-m gust: its peak
+        np.testing.assert_allclose(w[0], [0.0, 0.0, 2.0], atol=1e-12)
+
+
+def test_upward_gust_lifts_the_trimmed_aircraft(aircraft, trimmed):
+    """A 1-cos gust of 1 m/s over 6 m at 30 m/s: the lift rises above the weight within the
+    gust's 0.2 s and the aircraft climbs, relative to the same run without gust."""
+    gust = GustSpec("1-cos", amplitude=1.0, length=6.0)
+    g = simulate_free_flight_aeroelastic(aircraft, 0.12, dt=DT, trim_result=trimmed, gust=gust)
+    c = simulate_free_flight_aeroelastic(aircraft, 0.12, dt=DT, trim_result=trimmed)
+    dL = g.force_G[:, 2] - c.force_G[:, 2]
+    print(f"peak lift increment {dL.max():.1f} N at t = {g.time_s[np.argmax(dL)]:.2f} s")
+    assert abs(dL[0]) < 1e-9 * abs(c.force_G[0, 2])
+    assert dL.max() > 50.0  # quasi-steady estimate ~ 0.5 rho V S CLa w: a few hundred N
+    assert g.altitude_m[-1] > c.altitude_m[-1]
+
+
+def test_cli_free_flight_json_out_and_resume(tmp_path):
+    """flexwing simulate sfw --speed V --time T --control elevons=... --json --out DIR
+    [--resume]: trims, flies in the body frame, writes HDF5, PNG and a VTK series."""
+    args = ["simulate", "sfw", *SMALL, "--speed", "30", "--dt", str(DT), "--out", str(tmp_path),
+            "--control", "elevons=0:1,0.02:1,0.021:0", "--json"]  # fmt: skip
+    r = CliRunner().invoke(main, [*args, "--time", str(3 * DT)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert len(d["time_s"]) == 4 and np.shape(d["tip_displacement"]) == (4, 3)
+    assert d["formulation"] == "body-frame" and d["trim"]["elevon_deg"] != 0
+    assert np.shape(d["euler_deg"]) == (4, 3) and np.shape(d["beta"]) == (4, 6)
+    r = CliRunner().invoke(main, [*args, "--time", str(5 * DT), "--resume"])
+    assert r.exit_code == 0, r.output
+    d2 = json.loads(r.output)
+    assert len(d2["time_s"]) == 6 and d2["euler_deg"][:4] == d["euler_deg"]
+    for name in ("history.h5", "flight_states.png", "displacements.png", "vtk/simulation.pvd"):
+        assert (tmp_path / name).exists(), name
+
+
+@pytest.mark.parametrize(
+    "extra, needle",
+    [
+        (["--control", "nosuch=0:1"], "nosuch"),
+        (["--control", "elevons=0-1"], "NAME=T:DEG"),
+        (["--alpha", "3"], "--alpha"),
+    ],
+)
+def test_cli_free_flight_bad_input_fails_before_work(extra, needle):
+    r = CliRunner().invoke(main, ["simulate", "sfw", *SMALL, "--speed", "30", "--time", "1",
+                                  *extra])  # fmt: skip
+    assert r.exit_code == 2 and needle in r.output, r.output
+
+
+def test_cli_body_frame_refused_for_a_clamped_case():
+    r = CliRunner().invoke(
+        main, ["simulate", "ricketts-doggett", "--speed", "30", "--time", "1", "--frame", "body"]
+    )
+    assert r.exit_code == 2 and "--frame" in r.output
