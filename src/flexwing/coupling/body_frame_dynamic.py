@@ -392,13 +392,15 @@ def _flight_step(run: _Run, m: _FlightMarch) -> tuple[_FlightMarch, object, int,
     strong = run.coupling == "strong"
     F0 = 2.0 * m.F - m.F_prev if strong and m.k > 0 else m.F.copy()
     newton = 0
+    last: list = []  # the previous sub-iteration's end state: the next Newton start
 
     def solve(F: NDArray, it: int, history: list[float]):
         nonlocal newton
         prob.extra_loads = cp.loads(F)
+        guess = (last[0].eta, last[0].beta) if last else None
         try:
             state1, a1, bd1, its, _ = _advance(
-                prob, step, run.grav, t1, run.max_halvings, run.predictor
+                prob, step, run.grav, t1, run.max_halvings, run.predictor, guess
             )
         except _StepFailed as fail:
             raise _CouplingFailed(
@@ -406,6 +408,7 @@ def _flight_step(run: _Run, m: _FlightMarch) -> tuple[_FlightMarch, object, int,
                 history + list(fail.history),
             ) from None
         newton += its
+        last[:] = [state1]
         run.flow.set(t1, state1)
         uv1, loads = cp.uvlm.step(m.uv, cp.lattice(state1.eta, state1.eta_dot, t1), t1)
         return (state1, a1, bd1, uv1), loads, _flat_forces(loads.node_forces_A)

@@ -541,17 +541,27 @@ def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: 
 
 
 def newmark_frame_step(
-    prob: _Problem, step: _FrameStep, grav: _Gravity, t1: float, predictor: str = "newmark"
+    prob: _Problem,
+    step: _FrameStep,
+    grav: _Gravity,
+    t1: float,
+    predictor: str = "newmark",
+    guess: tuple[BeamState, NDArray] | None = None,
 ):
     """Newton iterations of one step on the consistent tangent; returns the new state parts.
     ``predictor``: 'newmark' starts from eta_n + dt eta_dot + dt^2/2 eta_ddot, 'velocity' from
-    eta_n + dt eta_dot (for light DOFs whose large accelerations throw the first guess off)."""
+    eta_n + dt eta_dot (for light DOFs whose large accelerations throw the first guess off);
+    ``guess`` = (eta, beta) starts from a given end state instead (a coupled sub-iteration
+    restarting from the previous one's solution)."""
     s, n = prob.structure, prob.structure.n_dof
     st, dt = step.start, step.dt
     unk = _unknowns(prob, step)
-    acc = 0.5 * dt**2 * step.a_rel if predictor == "newmark" else 0.0
-    eta = st.eta.updated((dt * st.eta_dot + acc) * step.mask)
-    beta = st.beta + dt * step.beta_dot
+    if guess is not None:
+        eta, beta = guess[0], np.asarray(guess[1], float).copy()
+    else:
+        acc = 0.5 * dt**2 * step.a_rel if predictor == "newmark" else 0.0
+        eta = st.eta.updated((dt * st.eta_dot + acc) * step.mask)
+        beta = st.beta + dt * step.beta_dot
     if step.prescribed is not None:
         beta = np.asarray(step.prescribed(t1)[0], float)
     history: list[float] = []
@@ -662,10 +672,11 @@ def _check_attached(structure: Structure, initial: BodyFrameState, mask: NDArray
         )
 
 
-def _advance(prob, step, grav, t1, halvings_left, predictor: str = "newmark"):
-    """One step, halved recursively if Newton fails; failures carry every residual history."""
+def _advance(prob, step, grav, t1, halvings_left, predictor: str = "newmark", guess=None):
+    """One step, halved recursively if Newton fails; failures carry every residual history.
+    ``guess`` (eta, beta) starts the full step's Newton iterations (not the halves)."""
     try:
-        return newmark_frame_step(prob, step, grav, t1, predictor)
+        return newmark_frame_step(prob, step, grav, t1, predictor, guess)
     except _StepFailed as fail:
         if halvings_left <= 0:
             raise
