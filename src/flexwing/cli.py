@@ -398,7 +398,8 @@ def _history(points: list) -> Callable[[float], float] | None:
     "--frame",
     type=click.Choice(["body", "inertial"]),
     default=None,
-    help="Free flight: moving body frame A (default, Eqs. 1-5) or the inertial-frame beam.",
+    help="Free flight: moving body frame A (default, Eqs. 1-5) or the inertial-frame beam "
+    "(undeformed start, no gravity or trim; slower).",
 )
 @click.option(
     "--inertial-frame",
@@ -575,6 +576,19 @@ def simulate(
         click.echo(
             f"  {key}: z max {z[k_max]: .5g} at t = {result.time_s[k_max]:.4g} s, "
             f"min {z[k_min]: .5g} at t = {result.time_s[k_min]:.4g} s"
+        )
+    if free_flight:
+        tv = data["trim"]
+        if tv:
+            click.echo(
+                f"  trim: alpha {tv['alpha_deg']:.4f} deg, elevons {tv['elevon_deg']:.4f} deg, "
+                f"thrust {tv['thrust_N']:.4g} N"
+            )
+        h, th = result.altitude_m, result.pitch_deg
+        click.echo(
+            f"  altitude change {h[-1]: .5g} m (range {h.min():.5g} .. {h.max():.5g}), pitch "
+            f"{th[-1]:.4f} deg (range {th.min():.4f} .. {th.max():.4f}), airspeed "
+            f"{result.airspeed[-1]:.4f} m/s at t = {result.time_s[-1]:.4g} s"
         )
     for p in written:
         click.echo(f"wrote {p}")
