@@ -389,7 +389,7 @@ def _history(points: list) -> Callable[[float], float] | None:
 @click.option("--speed", type=float, default=None, help="Free stream V (m/s): aeroelastic run.")
 @click.option("--alpha", type=float, default=None, help="Incidence (deg) of the free stream.")
 @click.option(
-    "--rho", type=float, default=None, help="Air density (kg/m3); 1.0, or 1.225 in free flight."
+    "--rho", type=float, default=None, help="Air density (kg/m3); 1.0, or 1.225 for free cases."
 )
 @click.option(
     "--gust", default=None, metavar="TYPE:k=v,...", help="1-cos:length=L,amplitude=W[,x0=X]."
@@ -534,7 +534,7 @@ def simulate(
         kwargs = dict(
             dt=dt if dt is not None else sim.get("dt"),
             alpha_deg=alpha if alpha is not None else 0.0,
-            rho=1.0 if rho is None else rho,
+            rho=(1.225 if aircraft.structure.is_free else 1.0) if rho is None else rho,
             gust=parse_gust(gust) if gust else None,
             alpha_newmark=damping,
             coupling="weak" if weak else "strong",

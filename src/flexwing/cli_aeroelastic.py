@@ -184,6 +184,8 @@ def parse_control(text: str) -> tuple[str, list[tuple[float, float]]]:
             pts.append((float(t), float(d)))
         except ValueError:
             colon = ""
+        if colon and not np.all(np.isfinite(pts[-1])):
+            raise CaseError("--control", item, "finite T:DEG values (s, deg)")
         if not colon:
             raise CaseError("--control", text, "NAME=T:DEG,T:DEG,... (e.g. elevon=0:0,0.05:2)")
     if not sep or not name.strip() or not pts:
@@ -242,6 +244,7 @@ def run_free_flight(
         if name not in surfaces and not (name == "elevons" and initial == "static"):
             raise CaseError("--control", name, f"a control surface in {sorted(surfaces)}, or "
                             "'elevons' (the trim's elevons, with a trimmed start)")  # fmt: skip
+    gust_spec = parse_gust(gust) if gust else None
     d = Path(out_dir) if out_dir is not None else None
     h5 = d / "history.h5" if d is not None else None
     saved = read_checkpoint(Path(str(h5) + ".checkpoint.h5"), {}) if resume else None
@@ -275,12 +278,13 @@ def run_free_flight(
         coupling="weak" if weak else "strong",
         control_history=histories or None,
         inertial_frame=inertial_frame,
-        gust=parse_gust(gust) if gust else None,
+        gust=gust_spec,
         alpha_newmark=damping,
         monitors=monitors,
         out_h5=h5,
         resume=resume,
         progress=progress,
+        run_tag={"cli_controls": list(controls)},
     )
     series = None
     if d is not None:

@@ -118,6 +118,9 @@ def test_cli_free_flight_json_out_and_resume(tmp_path):
     assert len(d2["time_s"]) == 6 and d2["euler_deg"][:4] == d["euler_deg"]
     for name in ("history.h5", "flight_states.png", "displacements.png", "vtk/simulation.pvd"):
         assert (tmp_path / name).exists(), name
+    other = [a if a != "elevons=0:1,0.02:1,0.021:0" else "elevons=0:-3" for a in args]
+    r = CliRunner().invoke(main, [*other, "--time", str(6 * DT), "--resume"])
+    assert r.exit_code == 2 and "cli_controls" in r.output, r.output
 
 
 @pytest.mark.parametrize(
@@ -125,6 +128,8 @@ def test_cli_free_flight_json_out_and_resume(tmp_path):
     [
         (["--control", "nosuch=0:1"], "nosuch"),
         (["--control", "elevons=0-1"], "NAME=T:DEG"),
+        (["--control", "elevons=0:nan"], "finite"),
+        (["--gust", "1-cos:amplitude=1"], "length"),
         (["--alpha", "3"], "--alpha"),
     ],
 )
@@ -139,3 +144,50 @@ def test_cli_body_frame_refused_for_a_clamped_case():
         main, ["simulate", "ricketts-doggett", "--speed", "30", "--time", "1", "--frame", "body"]
     )
     assert r.exit_code == 2 and "--frame" in r.output
+
+
+@pytest.mark.parametrize("t0, tau", [(0.02, 1e-3), (0.019, 1e-3), (0.015, 1e-3), (0.0133, 0.0),
+                                     (0.02, 0.0), (0.02, 0.03)])  # fmt: skip
+def test_hinge_rate_moves_the_lattice_by_the_jump_once(monkeypatch, t0, tau):
+    """_Coupled._hinge_velocity on a unit jump or ramp of the deflection (dt = 0.01 s): summed
+    over the steps, rate x dt is the jump (1) whether the jump falls on a step time, between
+    step times, or is a ramp shorter or longer than a step; a smooth 1-cos input keeps its
+    rate to 2e-4 of its peak (measured 1.6e-4 where its second derivative jumps)."""
+    from types import SimpleNamespace
+
+    import flexwing.coupling.dynamic as dyn
+
+    dt = 0.01
+
+    def history(t):
+        return float(np.clip((t - t0) / tau, 0.0, 1.0)) if tau > 0 else float(t >= t0)
+
+    monkeypatch.setattr(dyn, "grid_points", lambda smap, state: np.array([[smap(0)]]))
+    cp = SimpleNamespace(uvlm=SimpleNamespace(dt=dt))
+    cp.maps = lambda t: [lambda _: history(t)]
+    total = sum(dyn._Coupled._hinge_velocity(cp, 0, None, k * dt)[0, 0] * dt for k in range(1, 20))
+    assert total == pytest.approx(1.0, abs=1e-9)
+    T = 0.1
+
+    def smooth(t):
+        return 0.5 * (1 - np.cos(2 * np.pi * t / T)) if 0 <= t <= T else 0.0
+
+    cp.maps = lambda t: [lambda _: smooth(t)]
+    rates = [dyn._Coupled._hinge_velocity(cp, 0, None, k * dt)[0, 0] for k in range(1, 15)]
+    exact = [np.pi / T * np.sin(2 * np.pi * k * dt / T) * (k * dt <= T) for k in range(1, 15)]
+    assert np.abs(np.subtract(rates, exact)).max() < 2e-4 * np.pi / T
+
+
+def test_resume_with_other_inputs_is_refused(aircraft, trimmed, tmp_path):
+    """Another release incidence, other monitors or other control surfaces: CaseError naming
+    the parameter, before any step."""
+    out = tmp_path / "r.h5"
+    simulate_free_flight_aeroelastic(aircraft, 2 * DT, dt=DT, alpha_deg=3.0, out_h5=out)
+    for kw, key in (
+        (dict(alpha_deg=0.0), "alpha_deg"),
+        (dict(alpha_deg=3.0, monitors={"n3": 3}), "monitors"),
+        (dict(alpha_deg=3.0, control_history={"right_inboard": lambda t: 0.0}), "controls"),
+    ):
+        with pytest.raises(CaseError, match=key):
+            simulate_free_flight_aeroelastic(aircraft, 4 * DT, dt=DT, out_h5=out, resume=True,
+                                             **kw)  # fmt: skip

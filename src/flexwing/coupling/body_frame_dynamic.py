@@ -471,6 +471,7 @@ def simulate_free_flight_aeroelastic(
     progress: bool = False,
     flush_every: int = 10,
     on_step: Callable[[int, float, BodyFrameState, UVLMState], None] | None = None,
+    run_tag: dict | None = None,
 ) -> FreeFlightAeroelasticResult:
     """Free flight of the flexible aircraft in the moving frame A, Eqs. (1)-(5) (module
     docstring), from t = 0 to ``t_end``.
@@ -491,7 +492,10 @@ def simulate_free_flight_aeroelastic(
     steps) to HDF5; checkpoints every ``checkpoint_every`` steps go to ``checkpoint_path``
     (default ``<out_h5>.checkpoint.h5``), written atomically; ``resume=True`` continues from
     the checkpoint (the trim is not recomputed: its values are in the checkpoint) and
-    reproduces an uninterrupted run. A step that does not converge raises ConvergenceError with
+    reproduces an uninterrupted run; the speed, step, density, damping, coupling, frames, gust,
+    release incidence, monitors, control-surface names and ``run_tag`` (JSON values describing
+    inputs the checkpoint cannot compare, e.g. the CLI's control strings) must be the same.
+    A step that does not converge raises ConvergenceError with
     the step, the residual history and the checkpoint of the last good state. ``progress``: a
     bar on stderr in simulated time with ETA.
     """
@@ -525,6 +529,11 @@ def simulate_free_flight_aeroelastic(
         raise CaseError("resume", str(ckpt), "an existing checkpoint file (run without resume)")
     saved = hio.read_checkpoint(ckpt, BODY_RECORDS) if resume else None
 
+    names = {cs.name for surf in aircraft.surfaces for cs in surf.control_surfaces}
+    for name in control_history or {}:
+        if name not in names:
+            raise CaseError(f"control_history[{name!r}]", name, f"a control surface in {names}")
+
     # the start: a trim (computed, given, or saved in the checkpoint) or an untrimmed release
     tr = trim_result
     trim_info = saved["parameters"].get("trim") if saved is not None else None
@@ -548,10 +557,9 @@ def simulate_free_flight_aeroelastic(
         delta_trim = float(np.radians(trim_info["elevon_deg"]))
         for e in trim_info["elevons"]:
             controls.setdefault(e, lambda t: delta_trim)
-    names = {cs.name for surf in aircraft.surfaces for cs in surf.control_surfaces}
     for name in controls:
         if name not in names:
-            raise CaseError(f"control_history[{name!r}]", name, f"a control surface in {names}")
+            raise CaseError(f"trim elevon {name!r}", name, f"a control surface in {names}")
     thrust = (trim_info["thrust_N"] if trim_info else 0.0) if thrust_N is None else float(thrust_N)
 
     # aerodynamics in A, Eq. (1)
@@ -571,7 +579,8 @@ def simulate_free_flight_aeroelastic(
         pts_G = np.concatenate(
             [first.pos_G + g.zeta_A.reshape(-1, 3) @ first.C_GA.T for g in grids_ref]
         )
-        x0 = saved["parameters"]["gust"].get("x0") if saved is not None else None
+        saved_gust = saved["parameters"].get("gust") if saved is not None else None
+        x0 = saved_gust.get("x0") if isinstance(saved_gust, dict) else None
         if gust.x0 is None:
             gust = replace(gust, x0=float(np.min(pts_G[:, 0])) if x0 is None else x0)
         wind_G = gust_wind_G(gust, pts_G, frame_velocity_G)
@@ -584,6 +593,11 @@ def simulate_free_flight_aeroelastic(
     params = _flight_parameters(speed, dt, rho, alpha_newmark, coupling, inertial_frame, gust,
                                 start, opts, gravity, thrust, ref)  # fmt: skip
     params["trim"] = trim_info
+    params["alpha_deg"] = None if trim_info or alpha_deg is None else float(alpha_deg)
+    params["monitors"] = {str(k): int(v) for k, v in mons.items()}
+    params["controls"] = sorted(control_history or {})
+    params["wind_G"] = "a user field" if wind_G is not None and gust is None else None
+    params.update(run_tag or {})
 
     # structure in A
     free = np.setdiff1d(np.arange(s.n_dof), 6 * ref + np.arange(6))

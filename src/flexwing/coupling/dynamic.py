@@ -250,19 +250,31 @@ class _Coupled:
         return tuple(grids)
 
     def _hinge_velocity(self, k: int, state: BeamState, t: float) -> NDArray:
-        """Grid velocity of surface k from moving control surfaces: the centred difference over
-        dt / 1000 (the rate of a smooth input), or, where that exceeds the centred difference
-        over one step ten times (a jump in the deflection history at t), the one-step one, so
-        that a step input moves the lattice by its jump over the step instead of an impulse."""
+        """Grid velocity of surface k from moving control surfaces at step time t: the rate of
+        the deflection history (centred difference over dt / 1000), unless the history jumps or
+        ramps faster than the step resolves, next to t or within the step that ends at t. Then
+        the lattice moves by its displacement over the step that ends at t, (zeta(t) - zeta(t -
+        dt)) / dt, so a step input adds its jump once, in the step that contains it. A jump
+        shows as a rate at t far from the one-step difference centred on t, or as a one-step
+        difference over (t - dt, t] far from the rate at t - dt/2 (for a smooth input both
+        pairs agree to O(dt^2) against the largest of the four rates)."""
+        dt = self.uvlm.dt
+        t_prev = (round(t / dt) - 1) * dt if abs(t / dt - round(t / dt)) < 1e-6 else t - dt
 
-        def diff(h: float) -> NDArray:
-            zp = grid_points(self.maps(t + h)[k], state)
-            zm = grid_points(self.maps(t - h)[k], state)
-            return (zp - zm) / (2 * h)
+        def points(time: float) -> NDArray:
+            return grid_points(self.maps(time)[k], state)
 
-        fine, step = diff(1e-3 * self.uvlm.dt), diff(0.5 * self.uvlm.dt)
-        big = float(np.abs(fine).max())
-        return step if big > 10.0 * float(np.abs(step).max()) + 1e-12 else fine
+        def rate(time: float) -> NDArray:
+            h = 1e-3 * dt
+            return (points(time + h) - points(time - h)) / (2 * h)
+
+        fine, mid = rate(t), rate(t - 0.5 * dt)
+        back = (points(t) - points(t_prev)) / dt  # the previous step time, as the driver has it
+        centred = (points(t + 0.5 * dt) - points(t - 0.5 * dt)) / dt
+        size = max(float(np.abs(v).max()) for v in (fine, mid, back, centred))
+        tol = 0.5 * size + 1e-12
+        jump = float(np.abs(fine - centred).max()) > tol or float(np.abs(back - mid).max()) > tol
+        return back if jump else fine
 
     def transfer(self, state: BeamState, F: NDArray, t: float) -> NDArray:
         return transfer_lattice_loads(self.maps(t), state, F)
