@@ -95,8 +95,10 @@ def test_agrees_with_the_inertial_frame_simulation(aircraft, trimmed):
     the rotating frame A here and in the inertial frame there (both explicit Euler), and the
     Newmark variables differ (A attached at the root vs nodal positions in G). Measured over
     0.3 s, CoG motion 6.6e-3 m, pitch motion 0.06 deg: at dt = 0.01 s the CoG differs by
-    8.8e-6 m (0.13 %) and the pitch by 8.8e-4 deg (1.4 %); at dt = 0.005 s by 3.7e-6 m and
-    3.4e-4 deg (ratios 2.4 and 2.6, first order). Tolerances: 1 % and 5 % of the motion."""
+    4.6e-6 m (0.07 %) and the pitch by 5.8e-4 deg (0.94 %); before the inertial-frame beam
+    started Newton from the velocity predictor (it halved every step into sub-steps, a
+    different discretisation) 8.8e-6 m and 8.8e-4 deg, and at dt = 0.005 s 3.7e-6 m and
+    3.4e-4 deg (first order). Tolerances: 1 % and 5 % of the motion."""
     from flexwing.analysis.mass import mass_properties
     from flexwing.coupling.dynamic import simulate_aeroelastic
 

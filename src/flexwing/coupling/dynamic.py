@@ -409,6 +409,9 @@ def _coupled_step(
     t, t1 = m.k * dt, (m.k + 1) * dt
     F0 = 2.0 * m.F - m.F_prev if coupling == "strong" and m.k > 0 else m.F.copy()
     newton = 0
+    last: list = []  # the previous sub-iteration's end state: the next Newton start
+    # a free structure's light rotational DOFs: start Newton without the acceleration term
+    predictor = "velocity" if cp.aircraft.structure.is_free else "newmark"
 
     def solve(F: NDArray, it: int, history: list[float]):
         nonlocal newton
@@ -417,14 +420,18 @@ def _coupled_step(
             a1 = m.a
         else:
             cp.prob.extra_loads = cp.loads(F)
+            guess = last[0] if last else None
             try:
-                state1, y1, a1, its, _ = _advance(cp.prob, t, dt, m.state, m.y, m.a, max_halvings)
+                state1, y1, a1, its, _ = _advance(
+                    cp.prob, t, dt, m.state, m.y, m.a, max_halvings, predictor, guess
+                )
             except _StepFailed as fail:
                 raise _CouplingFailed(
                     f"the beam's Newton iterations failed at sub-iteration {it}",
                     history + fail.history,
                 ) from None
             newton += its
+            last[:] = [state1]
         uv1, loads = cp.uvlm.step(m.uv, cp.lattice(state1, y1, t1), t1)
         return (state1, y1, a1, uv1), loads, _flat_forces(loads.node_forces_A)
 

@@ -221,14 +221,27 @@ def step_residual(
 
 
 def newmark_step(
-    prob: _Problem, t: float, dt: float, state: BeamState, y: NDArray, a: NDArray
+    prob: _Problem,
+    t: float,
+    dt: float,
+    state: BeamState,
+    y: NDArray,
+    a: NDArray,
+    predictor: str = "newmark",
+    guess: BeamState | None = None,
 ) -> tuple[BeamState, NDArray, NDArray, int, list[float]]:
-    """One Newmark step t -> t + dt by Newton iterations on the consistent tangent."""
+    """One Newmark step t -> t + dt by Newton iterations on the consistent tangent, started
+    from q_n + dt y_n + dt^2/2 a_n ('newmark', a_n+1 = a_n), q_n + dt y_n ('velocity', for
+    light DOFs whose large accelerations throw the first guess off) or ``guess``."""
     s, free = prob.structure, prob.free
     mask = np.zeros(s.n_dof)
     mask[free] = 1.0
     step = _Step(state.R, state.pos_A, y, a, dt, mask)
-    trial = state.updated((dt * y + 0.5 * dt**2 * a) * mask)  # predictor a_n+1 = a_n
+    if guess is not None:
+        trial = guess
+    else:
+        acc = 0.5 * dt**2 * a if predictor == "newmark" else 0.0
+        trial = state.updated((dt * y + acc) * mask)
     history: list[float] = []
     for it in range(1, prob.max_iterations + 1):
         r_full, S, scale = step_residual(prob, step, trial, t + dt)
@@ -254,17 +267,18 @@ def newmark_step(
     raise _StepFailed(history)
 
 
-def _advance(prob, t, dt, state, y, a, halvings_left):
+def _advance(prob, t, dt, state, y, a, halvings_left, predictor="newmark", guess=None):
     """Advance by dt, halving into two sub-steps (recursively) if Newton fails; a failure
-    carries the residual histories of every attempt."""
+    carries the residual histories of every attempt. ``guess`` starts the full step only."""
     try:
-        return newmark_step(prob, t, dt, state, y, a)
+        return newmark_step(prob, t, dt, state, y, a, predictor, guess)
     except _StepFailed as fail:
         if halvings_left <= 0:
             raise
+        h, n = dt / 2, halvings_left - 1
         try:
-            s1, y1, a1, i1, h1 = _advance(prob, t, dt / 2, state, y, a, halvings_left - 1)
-            s2, y2, a2, i2, h2 = _advance(prob, t + dt / 2, dt / 2, s1, y1, a1, halvings_left - 1)
+            s1, y1, a1, i1, h1 = _advance(prob, t, h, state, y, a, n, predictor)
+            s2, y2, a2, i2, h2 = _advance(prob, t + h, h, s1, y1, a1, n, predictor)
         except _StepFailed as sub:
             raise _StepFailed(fail.history + sub.history) from None
         return s2, y2, a2, i1 + i2 + len(fail.history), fail.history + h1 + h2
