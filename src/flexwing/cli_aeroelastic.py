@@ -219,9 +219,12 @@ def run_free_flight(
     trim (``initial='static'``: the free aircraft's static equilibrium) or an untrimmed release
     at ``alpha_deg`` (``initial='undeformed'``). ``controls`` 'NAME=T:DEG,...' increments on
     the trim deflections (NAME 'elevons': every elevon of the trim). With ``out_dir``:
-    history.h5 (streamed), its checkpoint, PNG plots and a VTK series (frame A). Returns
+    history.h5 (streamed), its checkpoint, PNG plots and a VTK series in the earth frame. Returns
     (result, written files)."""
-    from flexwing.coupling.body_frame_dynamic import simulate_free_flight_aeroelastic
+    from flexwing.coupling.body_frame_dynamic import (
+        earth_frame_view,
+        simulate_free_flight_aeroelastic,
+    )
     from flexwing.coupling.dynamic import parse_gust
     from flexwing.coupling.history import (
         VTKSeries,
@@ -298,7 +301,12 @@ def run_free_flight(
             step = UVLM(aircraft_grids(aircraft), free_stream(speed)).dt
         every = vtk_every or max(1, int(round(t_end / step / 200)))
         series = VTKSeries(d / "vtk", aircraft.structure, step, every)
-        kwargs["on_step"] = lambda k, t, st, uv: series.write(k, t, st.eta, uv)
+        frame_velocity_G = np.array([-speed, 0.0, 0.0]) if inertial_frame == "trim" else 0.0
+
+        def write(k, t, st, uv):  # the aircraft flying through the air (earth frame)
+            series.write(k, t, *earth_frame_view(st, uv, frame_velocity_G * t))
+
+        kwargs["on_step"] = write
     result = simulate_free_flight_aeroelastic(aircraft, t_end, **kwargs)
     written: list = []
     if d is not None:

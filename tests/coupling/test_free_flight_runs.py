@@ -118,6 +118,12 @@ def test_cli_free_flight_json_out_and_resume(tmp_path):
     assert len(d2["time_s"]) == 6 and d2["euler_deg"][:4] == d["euler_deg"]
     for name in ("history.h5", "flight_states.png", "displacements.png", "vtk/simulation.pvd"):
         assert (tmp_path / name).exists(), name
+    # the VTK series is in the earth frame: after 5 steps the aircraft has flown V t = 1.5 m
+    from flexwing.io.vtk import read_vtu
+
+    x0 = read_vtu(tmp_path / "vtk/structure_000000.vtu").points[:, 0].mean()
+    x5 = read_vtu(tmp_path / "vtk/structure_000005.vtu").points[:, 0].mean()
+    assert x5 - x0 == pytest.approx(-SPEED * 5 * DT, rel=1e-3)
     other = [a if a != "elevons=0:1,0.02:1,0.021:0" else "elevons=0:-3" for a in args]
     r = CliRunner().invoke(main, [*other, "--time", str(6 * DT), "--resume"])
     assert r.exit_code == 2 and "cli_controls" in r.output, r.output

@@ -253,6 +253,30 @@ def trimmed_initial_state(
     )
 
 
+def earth_frame_view(state: BodyFrameState, uv: UVLMState, shift_G: NDArray):
+    """The beam (BeamState) and the lattices and wakes (an object with the UVLMState fields
+    ``grids``, ``gamma``, ``wakes``) in the earth frame: x_earth = pos_G + shift_G + C_GA x_A,
+    rotations C_GA R (for a VTK series of the aircraft flying through the air)."""
+    from types import SimpleNamespace
+
+    from flexwing.aero.lattice import moved
+    from flexwing.aero.system import Wake
+    from flexwing.structure.rotations import rot_to_crv
+
+    C = state.C_GA
+    origin = np.asarray(state.pos_G, float) + np.asarray(shift_G, float)
+
+    def earth(p: NDArray) -> NDArray:
+        return origin + np.asarray(p, float) @ C.T
+
+    eta = state.eta
+    psi = np.stack([rot_to_crv(C @ R) for R in eta.R])
+    beam = BeamState(earth(eta.pos_A), psi)
+    grids = tuple(moved(g, earth(g.zeta_A), g.zeta_dot_A @ C.T) for g in uv.grids)
+    wakes = [Wake(earth(w.zeta_A), w.gamma, w.mirror) for w in uv.wakes]
+    return beam, SimpleNamespace(grids=grids, gamma=uv.gamma, wakes=wakes)
+
+
 def _thrust_load(n_dof: int, node: int, thrust_N: float) -> NDArray:
     """Thrust along -x_A at the reference node, fixed in A (as coupling.trim)."""
     f = np.zeros(n_dof)
