@@ -197,3 +197,16 @@ def test_resume_with_other_inputs_is_refused(aircraft, trimmed, tmp_path):
         with pytest.raises(CaseError, match=key):
             simulate_free_flight_aeroelastic(aircraft, 4 * DT, dt=DT, out_h5=out, resume=True,
                                              **kw)  # fmt: skip
+
+
+def test_cli_untrimmed_release_in_the_earth_frame():
+    """--initial undeformed --alpha 3 --inertial-frame earth: no trim, pitch 3 deg at t = 0,
+    the aircraft sinks (its lift at 3 deg is below the weight)."""
+    r = CliRunner().invoke(main, ["simulate", "sfw", *SMALL, "--speed", "30", "--dt", str(DT),
+                                  "--time", str(3 * DT), "--initial", "undeformed", "--alpha",
+                                  "3", "--inertial-frame", "earth", "--json"])  # fmt: skip
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert d["trim"] is None and d["inertial_frame"] == "earth"
+    assert d["euler_deg"][0][1] == pytest.approx(3.0)
+    assert d["altitude_m"][-1] < 0
