@@ -227,8 +227,13 @@ def test_weak_coupling_lags_the_strong_one(aircraft, trimmed):
 @pytest.mark.xfail(strict=True, reason="measured: the earth-fixed and the trim-translating "
                    "inertial frames give pitch histories 4.3 % of the motion apart over the "
                    "elevon pulse at dt = 0.01 s (3.8 % with centred sections, 1.3 % at dt = "
-                   "0.005 s: a discretisation error growing with the speed of A); the 'trim' "
-                   "frame agrees with the inertial-frame coupling.dynamic run")  # fmt: skip
+                   "0.005 s; 2.8 % at Newmark alpha = 0), from three parts measured in "
+                   "docs/body-frame.md: the numerical damping (gamma != 1/2) in the momentum-"
+                   "form rigid rows, the Newmark relations of the rigid variables in A with A "
+                   "attached at the root away from the centre of mass (test_beam_dynamics.py::"
+                   "test_body_frame_uniform_boost_depends_on_where_A_is_attached) and the "
+                   "section-offset inertia; the 'trim' frame keeps v_A small and agrees with "
+                   "the inertial-frame run")  # fmt: skip
 def test_inertial_frame_choice_is_galilean(aircraft, trimmed):
     """G fixed to the earth or translating with the trimmed velocity: the same physics, so the
     pitch histories should agree to 1 % of the motion."""

@@ -338,3 +338,32 @@ def test_body_frame_agrees_with_inertial_frame(free_setup):
     print(f"tip difference (m) at T1/20, T1/40: {diff}, ratio {diff[0] / diff[1]:.2f}")
     assert diff[1] < 1e-5
     assert diff[0] / diff[1] > 3.0
+
+
+def test_body_frame_uniform_boost_depends_on_where_A_is_attached(free_setup):
+    """B5 in the moving frame with a uniform 30 m/s boost added to v_A (the same physics seen
+    from a translating inertial frame), one elastic period at dt = T1/40: with A at the middle
+    node (next to the centre of mass, the default) the angular velocity history changes by
+    2.7e-5 of its size (measured 5.6e-5 rad/s of 2.0), with A at an end node by 1.4e-3 of it
+    (6.3e-3 rad/s of 4.4): the Newmark relations of the rigid variables in A components
+    integrate the boost's turning A components only approximately, with an error that grows
+    with |v_A| and with the distance of A from the centre of mass. This is the cause of the
+    earth-fixed against trim-translating frame difference of the free SFW, attached at its
+    root (tests/coupling/test_body_frame_dynamic.py, strict xfail)."""
+    from dataclasses import replace
+
+    from flexwing.structure.body_frame import initial_from_inertial, simulate_free_flight
+
+    s, y0, period = free_setup
+    U = np.array([30.0, 0.0, 0.0])
+    change = {}
+    for ref in (5, 0):
+        init = initial_from_inertial(s, y0, reference_node=ref)
+        boosted = replace(init, beta=init.beta + np.concatenate([init.C_GA.T @ U, np.zeros(3)]))
+        runs = [simulate_free_flight(s, period, period / 40, st, alpha=0.0, reference_node=ref)
+                for st in (init, boosted)]  # fmt: skip
+        size = np.abs(runs[0].beta[:, 3:]).max()
+        change[ref] = np.abs(runs[1].beta[:, 3:] - runs[0].beta[:, 3:]).max() / size
+    print(f"relative change of omega under a 30 m/s boost: A at the middle {change[5]:.2e}, "
+          f"at an end {change[0]:.2e}")  # fmt: skip
+    assert change[5] < 1e-4
