@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from flexwing.aero.unsteady import UVLMOptions
+from flexwing.analysis.identify import matrix_pencil
 from flexwing.analysis.stability import blas_threads
 from flexwing.cases import sfw
 from flexwing.coupling.body_frame_dynamic import (
@@ -137,17 +138,6 @@ def test_agrees_with_the_inertial_frame_simulation(aircraft, trimmed):
     assert d_pitch < 0.05 * motion_pitch
 
 
-def _matrix_pencil(y: np.ndarray, dt: float, order: int) -> tuple[np.ndarray, np.ndarray]:
-    """Continuous poles lambda and complex amplitudes of y_k = sum a_i exp(lambda_i k dt)
-    (Hua & Sarkar's matrix pencil, SVD-truncated to ``order`` poles)."""
-    N, L = len(y), len(y) // 2
-    Y = np.array([y[i : i + L + 1] for i in range(N - L)])
-    V = np.linalg.svd(Y, full_matrices=False)[2][:order].conj().T
-    z = np.linalg.eigvals(np.linalg.pinv(V[:-1]) @ V[1:])
-    amp = np.linalg.lstsq(np.vander(z, N, increasing=True).T, y.astype(complex), rcond=None)[0]
-    return np.log(z.astype(complex)) / dt, amp
-
-
 def test_elevon_pulse_excites_the_linear_short_period(aircraft, trimmed):
     """A 1 deg, 0.1 s 1-cos pulse on the trim elevons (smooth: the hinge rates enter the lattice
     velocities): the pitch rate omega_A,y after the pulse (0.15-0.8 s) holds a 1.9 Hz mode, the
@@ -185,7 +175,7 @@ def test_elevon_pulse_excites_the_linear_short_period(aircraft, trimmed):
     ]  # fmt: skip
     sp = lam[min(cand, key=lambda i: -lam[i].real / abs(lam[i]))]
     sel = r.time_s >= 0.15 - 1e-9
-    poles, a = _matrix_pencil(r.beta[sel, 4], r.dt, 4)
+    poles, a = matrix_pencil(r.beta[sel, 4], r.dt, 4, amplitudes=True)
     band = (poles.imag > 2 * np.pi * 0.5) & (poles.imag < 2 * np.pi * 3.0)
     nl = poles[band][np.argmax(np.abs(a[band]))]
     f_nl, f_lin = nl.imag / (2 * np.pi), sp.imag / (2 * np.pi)

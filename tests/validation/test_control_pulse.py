@@ -14,9 +14,9 @@ import dataclasses
 
 import numpy as np
 import pytest
-from numpy.typing import NDArray
 
 from flexwing.aero.unsteady import UVLMOptions
+from flexwing.analysis.identify import matrix_pencil
 from flexwing.analysis.stability import blas_threads
 from flexwing.cases import ricketts_doggett
 from flexwing.coupling.dynamic import simulate_aeroelastic
@@ -98,17 +98,6 @@ def nonlinear_history(wing, V: float, dt: float, n_steps: int, uvlm_options=None
     return np.stack([h.tip_displacement[:, 2], np.asarray(Mx), h.force_A[:, 2]], axis=1), h
 
 
-def pencil(y: NDArray, dt: float, order: int) -> NDArray:
-    """Continuous eigenvalues of a sampled free response by the matrix-pencil method (as in
-    test_dynamic_aeroelastic.py)."""
-    L = len(y) // 2
-    H = np.lib.stride_tricks.sliding_window_view(y, L + 1)
-    _, _, Vh = np.linalg.svd(H, full_matrices=False)
-    Vs = Vh[:order].T
-    mu = np.linalg.eigvals(np.linalg.pinv(Vs[:-1]) @ Vs[1:])
-    return np.log(mu.astype(complex)) / dt
-
-
 def test_flap_pulse_matches_the_linear_state_space(wing, linear):
     """50 m/s (below flutter on this mesh, test_dynamic_aeroelastic), 0.1 s (158 steps): the
     nonlinear tip z and root bending moment histories agree with the linear state space within
@@ -182,7 +171,7 @@ def test_above_flutter_pulse_grows_at_the_linear_rate(wing, linear):
     fits = []
     for y in (z, zl):
         with blas_threads(1):
-            f = pencil(y[PULSE_STEPS + 1 :], dt, 10)
+            f = matrix_pencil(y[PULSE_STEPS + 1 :], dt, 10)
         fits.append(complex(f[np.argmin(abs(f - flutter))]))
     nl, lin = fits
     dev = np.abs(z - zl).max() / np.abs(zl).max()

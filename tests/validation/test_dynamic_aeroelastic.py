@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from flexwing.aero.gust import free_stream
 from flexwing.aero.lattice import aircraft_grids
 from flexwing.aero.system import build_system
+from flexwing.analysis.identify import matrix_pencil
 from flexwing.cases import ricketts_doggett
 from flexwing.coupling.dynamic import GustSpec, simulate_aeroelastic
 from flexwing.model.parts import (
@@ -176,16 +177,6 @@ def structural_x0(rd, state: BeamState):
     return x0
 
 
-def pencil(y: NDArray, dt: float, order: int) -> NDArray:
-    """Continuous eigenvalues of a sampled free response by the matrix-pencil method."""
-    L = len(y) // 2
-    H = np.lib.stride_tricks.sliding_window_view(y, L + 1)
-    _, _, Vh = np.linalg.svd(H, full_matrices=False)
-    Vs = Vh[:order].T
-    mu = np.linalg.eigvals(np.linalg.pinv(Vs[:-1]) @ Vs[1:])
-    return np.log(mu.astype(complex)) / dt
-
-
 def first_bending(lam: NDArray, f_hz: float) -> complex:
     """The eigenvalue of the branch nearest f_hz (positive frequency)."""
     lam = lam[lam.imag > 0]
@@ -209,7 +200,7 @@ def test_released_wing_decays_near_the_first_bending_frequency(rd, rd_linear, V)
     h = simulate_aeroelastic(rd, V, t_end=0.3, initial=st, progress=False)
     z = h.tip_displacement[:, 2]
     zl, ss = linear_tip_history(rd, rd_linear, V, len(z) - 1, x0=structural_x0(rd, st))
-    lam_fit = first_bending(pencil(z, h.dt, 10), f1)
+    lam_fit = first_bending(matrix_pencil(z, h.dt, 10), f1)
     lam_lin = first_bending(ss.continuous_eigenvalues(), f1)
     f_fit, zeta_fit = lam_fit.imag / (2 * np.pi), -lam_fit.real / abs(lam_fit)
     zeta_lin = -lam_lin.real / abs(lam_lin)
@@ -255,7 +246,7 @@ def test_above_flutter_both_grow_at_the_same_rate(rd, rd_linear):
     lam_lin = rd_linear.state_space(V, 1.0).continuous_eigenvalues()
     lam_lin = lam_lin[lam_lin.imag > 0]
     flutter = complex(lam_lin[np.argmax(lam_lin.real)])
-    fit = pencil(z, h.dt, 12)
+    fit = matrix_pencil(z, h.dt, 12)
     lam = complex(fit[np.argmin(abs(fit - flutter))])
     print(f"V = {V}: nonlinear sigma {lam.real:.3f} 1/s, {lam.imag / 2 / np.pi:.3f} Hz; "
           f"linear {flutter.real:.3f} 1/s, {flutter.imag / 2 / np.pi:.3f} Hz")  # fmt: skip
