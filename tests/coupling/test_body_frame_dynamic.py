@@ -8,31 +8,19 @@ import pytest
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.analysis.identify import matrix_pencil
 from flexwing.analysis.stability import blas_threads
-from flexwing.cases import sfw
 from flexwing.coupling.body_frame_dynamic import (
     FrameFlow,
     euler_angles,
     pitch_attitude,
     simulate_free_flight_aeroelastic,
 )
-from flexwing.coupling.trim import G, trim
+from flexwing.coupling.trim import G
 from flexwing.errors import CaseError
 from flexwing.structure.rotations import quat_to_rot
 
 SPEED = 30.0
 RHO = 1.225
 WAKE = UVLMOptions(rho=RHO, wake_length_chords=40.0)  # within 0.2 % of the trim VLM's lift
-
-
-@pytest.fixture(scope="module")
-def aircraft():
-    return sfw(0.1, n_elements=10, m_chordwise=3)
-
-
-@pytest.fixture(scope="module")
-def trimmed(aircraft):
-    with blas_threads(1):
-        return trim(aircraft, SPEED, RHO)
 
 
 def test_frame_flow_is_the_air_seen_from_the_moving_frame():

@@ -8,28 +8,14 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from flexwing.analysis.stability import blas_threads
-from flexwing.cases import sfw
 from flexwing.cli import main
 from flexwing.coupling.body_frame_dynamic import gust_wind_G, simulate_free_flight_aeroelastic
 from flexwing.coupling.dynamic import GustSpec
 from flexwing.coupling.history import read_checkpoint, read_history
-from flexwing.coupling.trim import trim
 from flexwing.errors import CaseError, ConvergenceError
 
 SPEED, RHO, DT = 30.0, 1.225, 0.01
 SMALL = ["--set", "n_elements=10", "--set", "m_chordwise=3"]
-
-
-@pytest.fixture(scope="module")
-def aircraft():
-    return sfw(0.1, n_elements=10, m_chordwise=3)
-
-
-@pytest.fixture(scope="module")
-def trimmed(aircraft):
-    with blas_threads(1):
-        return trim(aircraft, SPEED, RHO)
 
 
 def run(aircraft, trimmed, n_steps, **kw):
@@ -169,17 +155,24 @@ def test_hinge_rate_moves_the_lattice_by_the_jump_once(monkeypatch, t0, tau):
         return float(np.clip((t - t0) / tau, 0.0, 1.0)) if tau > 0 else float(t >= t0)
 
     monkeypatch.setattr(dyn, "grid_points", lambda smap, state: np.array([[smap(0)]]))
-    cp = SimpleNamespace(uvlm=SimpleNamespace(dt=dt))
-    cp.maps = lambda t: [lambda _: history(t)]
-    total = sum(dyn._Coupled._hinge_velocity(cp, 0, None, k * dt)[0, 0] * dt for k in range(1, 20))
+    C = dyn._Coupled
+
+    def rate(cp, t):
+        return C._hinge_velocity(cp, 0, None, t, C._deflection_jumps(cp, t))[0, 0]
+
+    cp = SimpleNamespace(uvlm=SimpleNamespace(dt=dt), controls={"flap": history})
+    cp._previous_step_time = lambda t: C._previous_step_time(cp, t)
+    cp.deflections = lambda t: {"flap": cp.controls["flap"](t)}
+    cp.maps = lambda t: [lambda _: cp.controls["flap"](t)]
+    total = sum(rate(cp, k * dt) * dt for k in range(1, 20))
     assert total == pytest.approx(1.0, abs=1e-9)
     T = 0.1
 
     def smooth(t):
         return 0.5 * (1 - np.cos(2 * np.pi * t / T)) if 0 <= t <= T else 0.0
 
-    cp.maps = lambda t: [lambda _: smooth(t)]
-    rates = [dyn._Coupled._hinge_velocity(cp, 0, None, k * dt)[0, 0] for k in range(1, 15)]
+    cp.controls = {"flap": smooth}
+    rates = [rate(cp, k * dt) for k in range(1, 15)]
     exact = [np.pi / T * np.sin(2 * np.pi * k * dt / T) * (k * dt <= T) for k in range(1, 15)]
     assert np.abs(np.subtract(rates, exact)).max() < 2e-4 * np.pi / T
 

@@ -57,8 +57,11 @@ from flexwing.coupling.dynamic import (
     _flat_forces,
     _initial_loads,
     _root_element,
+    checkpoint_file,
     coupled_iterations,
+    finish_run,
     march,
+    run_monitors,
     step_count,
     uvlm_arrays,
     uvlm_from_arrays,
@@ -540,17 +543,8 @@ def simulate_free_flight_aeroelastic(
         raise CaseError("structure.clamped_nodes", s.clamped_nodes, "none (free flight)")
     if not aircraft.surfaces:
         raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
-    mons = dict(monitors) if monitors is not None else dict(aircraft.monitors)
-    if not mons:
-        mons = {"tip": int(np.asarray(aircraft.surfaces[0].nodes)[-1])}
-    for name, node in mons.items():
-        if not 0 <= int(node) < s.n_nodes:
-            raise CaseError(f"monitors[{name!r}]", node, f"a node index in [0, {s.n_nodes})")
-    ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
-    if ckpt is None and out_h5 is not None:
-        ckpt = Path(str(out_h5) + ".checkpoint.h5")
-    if resume and (ckpt is None or not ckpt.exists()):
-        raise CaseError("resume", str(ckpt), "an existing checkpoint file (run without resume)")
+    mons = run_monitors(aircraft, monitors)
+    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
     saved = hio.read_checkpoint(ckpt, BODY_RECORDS) if resume else None
 
     names = {cs.name for surf in aircraft.surfaces for cs in surf.control_surfaces}
@@ -618,7 +612,7 @@ def simulate_free_flight_aeroelastic(
                                 start, opts, gravity, thrust, ref)  # fmt: skip
     params["trim"] = trim_info
     params["alpha_deg"] = None if trim_info or alpha_deg is None else float(alpha_deg)
-    params["monitors"] = {str(k): int(v) for k, v in mons.items()}
+    params["monitors"] = dict(mons)
     params["controls"] = sorted(control_history or {})
     params["wind_G"] = "a user field" if wind_G is not None and gust is None else None
     params.update(run_tag or {})
@@ -635,7 +629,7 @@ def simulate_free_flight_aeroelastic(
     area = float(sum(g.area for g in grids_ref))
     cp = _Coupled(
         aircraft, grids_ref, uvlm, prob, controls, aircraft_maps(aircraft, deflect0 or None),
-        q_ref, area, lift, 1e-8 * q_ref * area, {str(k): int(v) for k, v in mons.items()},
+        q_ref, area, lift, 1e-8 * q_ref * area, dict(mons),
     )  # fmt: skip
     cp.f_dead = _thrust_load(s.n_dof, ref, thrust)
     run = _Run(
@@ -684,16 +678,8 @@ def simulate_free_flight_aeroelastic(
     wall = time.perf_counter() - wall0
     res = _flight_result(rows, cp.monitors, m, tr, dt, speed, coupling, inertial_frame,
                          frame_velocity_G, wall, trim_info)  # fmt: skip
-    subs = res.subiterations[k0 + 1 :]
-    res.message = (
-        f"{m.k - k0} free-flight steps of dt = {dt:.4g} s ({coupling}, body frame), "
-        f"{int(subs.sum())} sub-iterations, {wall:.2f} s wall"
-    )
-    if out_h5 is not None:
-        res.files["history"] = str(out_h5)
-    if ckpt is not None:
-        res.files["checkpoint"] = str(ckpt)
-    return res
+    how = f"{coupling}, body frame"
+    return finish_run(res, "free-flight", how, k0, m.k, dt, wall, out_h5, ckpt)
 
 
 def _flight_result(rows, monitors, m: _FlightMarch, tr, dt, speed, coupling, inertial_frame,

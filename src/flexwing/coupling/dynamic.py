@@ -240,41 +240,61 @@ class _Coupled:
     def lattice(self, state: BeamState, y: NDArray, t: float) -> tuple[SurfaceGrid, ...]:
         """Grid positions and velocities on the beam (q, y) at t, hinge rates included."""
         maps = self.maps(t)
+        jump = self._deflection_jumps(t) if self.controls else False
         grids = []
         for k, (smap, g0) in enumerate(zip(maps, self.grids0, strict=True)):
             zeta = grid_points(smap, state)
             zdot = grid_velocities(smap, state, y)
             if self.controls:
-                zdot = zdot + self._hinge_velocity(k, state, t)
+                zdot = zdot + self._hinge_velocity(k, state, t, jump)
             grids.append(moved(g0, zeta, zdot))
         return tuple(grids)
 
-    def _hinge_velocity(self, k: int, state: BeamState, t: float) -> NDArray:
-        """Grid velocity of surface k from moving control surfaces at step time t: the rate of
-        the deflection history (centred difference over dt / 1000), unless the history jumps or
-        ramps faster than the step resolves, next to t or within the step that ends at t. Then
-        the lattice moves by its displacement over the step that ends at t, (zeta(t) - zeta(t -
-        dt)) / dt, so a step input adds its jump once, in the step that contains it. A jump
-        shows as a rate at t far from the one-step difference centred on t, or as a one-step
-        difference over (t - dt, t] far from the rate at t - dt/2 (for a smooth input both
-        pairs agree to O(dt^2) against the largest of the four rates)."""
+    def _previous_step_time(self, t: float) -> float:
+        """t - dt, as the driver computes the previous step time (k dt)."""
         dt = self.uvlm.dt
-        t_prev = (round(t / dt) - 1) * dt if abs(t / dt - round(t / dt)) < 1e-6 else t - dt
+        n = round(t / dt)
+        return (n - 1) * dt if abs(t / dt - n) < 1e-6 else t - dt
+
+    def _deflection_jumps(self, t: float) -> bool:
+        """Whether the deflection history jumps or ramps faster than the step resolves, next to
+        t or within the step that ends at t: the rate at t (centred over dt / 1000) far from the
+        one-step difference centred on t, or the one-step difference over (t - dt, t] far from
+        the rate at t - dt/2 (for a smooth input both pairs agree to O(dt^2) against the largest
+        of the four rates of every control surface)."""
+        dt = self.uvlm.dt
+        names = sorted(self.controls)
+
+        def d(time: float) -> NDArray:
+            values = self.deflections(time)
+            return np.array([values[n] for n in names])
+
+        def rate(time: float) -> NDArray:
+            h = 1e-3 * dt
+            return (d(time + h) - d(time - h)) / (2 * h)
+
+        fine, mid = rate(t), rate(t - 0.5 * dt)
+        back = (d(t) - d(self._previous_step_time(t))) / dt
+        centred = (d(t + 0.5 * dt) - d(t - 0.5 * dt)) / dt
+        size = max(float(np.abs(v).max()) for v in (fine, mid, back, centred))
+        tol = 0.5 * size + 1e-12
+        return float(np.abs(fine - centred).max()) > tol or float(np.abs(back - mid).max()) > tol
+
+    def _hinge_velocity(self, k: int, state: BeamState, t: float, jump: bool) -> NDArray:
+        """Grid velocity of surface k from moving control surfaces at step time t: the rate of
+        the deflection history (centred difference over dt / 1000), or, where the history jumps
+        (``_deflection_jumps``), the lattice's displacement over the step that ends at t,
+        (zeta(t) - zeta(t - dt)) / dt, so a step input adds its jump once, in the step that
+        contains it."""
+        dt = self.uvlm.dt
 
         def points(time: float) -> NDArray:
             return grid_points(self.maps(time)[k], state)
 
-        def rate(time: float) -> NDArray:
-            h = 1e-3 * dt
-            return (points(time + h) - points(time - h)) / (2 * h)
-
-        fine, mid = rate(t), rate(t - 0.5 * dt)
-        back = (points(t) - points(t_prev)) / dt  # the previous step time, as the driver has it
-        centred = (points(t + 0.5 * dt) - points(t - 0.5 * dt)) / dt
-        size = max(float(np.abs(v).max()) for v in (fine, mid, back, centred))
-        tol = 0.5 * size + 1e-12
-        jump = float(np.abs(fine - centred).max()) > tol or float(np.abs(back - mid).max()) > tol
-        return back if jump else fine
+        if jump:
+            return (points(t) - points(self._previous_step_time(t))) / dt
+        h = 1e-3 * dt
+        return (points(t + h) - points(t - h)) / (2 * h)
 
     def transfer(self, state: BeamState, F: NDArray, t: float) -> NDArray:
         return transfer_lattice_loads(self.maps(t), state, F)
@@ -673,6 +693,47 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
     return m
 
 
+def run_monitors(aircraft: Aircraft, monitors: Mapping[str, int] | None) -> dict[str, int]:
+    """Monitored nodes: the given ones, else the case's [[monitors]], else the tip of the first
+    surface; every node checked against the structure."""
+    s = aircraft.structure
+    mons = dict(monitors) if monitors is not None else dict(aircraft.monitors)
+    if not mons:
+        mons = {"tip": int(np.asarray(aircraft.surfaces[0].nodes)[-1])}
+    for name, node in mons.items():
+        if not 0 <= int(node) < s.n_nodes:
+            raise CaseError(f"monitors[{name!r}]", node, f"a node index in [0, {s.n_nodes})")
+    return {str(k): int(v) for k, v in mons.items()}
+
+
+def checkpoint_file(
+    out_h5: str | Path | None, checkpoint_path: str | Path | None, resume: bool
+) -> Path | None:
+    """The checkpoint of a run: ``checkpoint_path``, else ``<out_h5>.checkpoint.h5``; a resume
+    needs it to exist."""
+    ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
+    if ckpt is None and out_h5 is not None:
+        ckpt = Path(str(out_h5) + ".checkpoint.h5")
+    if resume and (ckpt is None or not ckpt.exists()):
+        raise CaseError("resume", str(ckpt), "an existing checkpoint file (run without resume)")
+    return ckpt
+
+
+def finish_run(result, what: str, how: str, k0: int, k: int, dt: float, wall: float, out_h5,
+               ckpt):  # fmt: skip
+    """Message (steps, sub-iterations since step k0, wall time) and files of a finished run."""
+    subs = result.subiterations[k0 + 1 :]
+    result.message = (
+        f"{k - k0} {what} steps of dt = {dt:.4g} s ({how}), {int(subs.sum())} sub-iterations, "
+        f"{wall:.2f} s wall"
+    )
+    if out_h5 is not None:
+        result.files["history"] = str(out_h5)
+    if ckpt is not None:
+        result.files["checkpoint"] = str(ckpt)
+    return result
+
+
 def simulate_aeroelastic(
     aircraft: Aircraft,
     speed: float,
@@ -750,11 +811,7 @@ def simulate_aeroelastic(
         flow = gust.flow(V_inf_A, grids_ref)
     else:
         flow = gust
-    ckpt = Path(checkpoint_path) if checkpoint_path is not None else None
-    if ckpt is None and out_h5 is not None:
-        ckpt = Path(str(out_h5) + ".checkpoint.h5")
-    if resume and (ckpt is None or not ckpt.exists()):
-        raise CaseError("resume", str(ckpt), "an existing checkpoint file (run without --resume)")
+    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
     saved = hio.read_checkpoint(ckpt) if resume else None
     if dt is None and saved is not None:
         dt = saved["parameters"]["dt_s"]
@@ -772,13 +829,7 @@ def simulate_aeroelastic(
         aircraft, grids_ref, uvlm, prob, controls, aircraft_maps(aircraft, deflect0 or None),
         q, area, lift, 1e-8 * q * area,
     )  # fmt: skip
-    mons = dict(monitors) if monitors is not None else dict(aircraft.monitors)
-    if not mons:
-        mons = {"tip": int(np.asarray(aircraft.surfaces[0].nodes)[-1])}
-    for name, node in mons.items():
-        if not 0 <= int(node) < s.n_nodes:
-            raise CaseError(f"monitors[{name!r}]", node, f"a node index in [0, {s.n_nodes})")
-    cp.monitors = {str(k): int(v) for k, v in mons.items()}
+    cp.monitors = run_monitors(aircraft, monitors)
     if gravity_A is not None:
         from flexwing.coupling.static import gravity_loads
 
@@ -839,16 +890,7 @@ def simulate_aeroelastic(
     )  # fmt: skip
     wall = time.perf_counter() - t_wall
     hist = _history(rows, cp.monitors, m, dt, speed, coupling)
-    subs = hist.subiterations[k0 + 1 :] if len(hist.subiterations) > k0 + 1 else hist.subiterations
-    hist.message = (
-        f"{m.k - k0} coupled steps of dt = {dt:.4g} s ({coupling}), "
-        f"{int(subs.sum())} sub-iterations, {wall:.2f} s wall"
-    )
-    if out_h5 is not None:
-        hist.files["history"] = str(out_h5)
-    if ckpt is not None:
-        hist.files["checkpoint"] = str(ckpt)
-    return hist
+    return finish_run(hist, "coupled", coupling, k0, m.k, dt, wall, out_h5, ckpt)
 
 
 def _history(rows: list[dict], monitors, m: _March, dt, speed, coupling) -> AeroelasticHistory:
