@@ -108,3 +108,49 @@ def test_45_degree_bend_within_1_percent(P, ref):
     r = solve_static(_bend(32, P))
     tip = r.state.pos_A[-1]
     assert np.all(np.abs(tip / np.array(ref) - 1) < 0.01), tip
+
+
+def _rayleigh_cantilever_residual(w: float, EI: float, m: float, J: float, L: float) -> float:
+    """Frequency determinant of the cantilevered Rayleigh beam (bending with rotary inertia J):
+    EI w'''' + J w^2 w'' - m w^2 w = 0, clamped at 0, EI w'' = 0 and EI w''' + J w^2 w' = 0 at L,
+    scaled by cosh^2(a L) (exact; Rayleigh's beam theory)."""
+    disc = np.sqrt((J * w * w) ** 2 + 4.0 * EI * m * w * w)
+    a = np.sqrt((disc - J * w * w) / (2.0 * EI))
+    b = np.sqrt((disc + J * w * w) / (2.0 * EI))
+    ch, sh, c, s = np.cosh(a * L), np.sinh(a * L), np.cos(b * L), np.sin(b * L)
+    # shapes meeting the clamp: cosh(ax) - cos(bx) and sinh(ax) - (a/b) sin(bx)
+    d1 = (a * sh + b * s, a * ch - a * c)
+    d2 = (a * a * ch + b * b * c, a * a * sh + a * b * s)
+    d3 = (a**3 * sh - b**3 * s, a**3 * ch + a * b * b * c)
+    shear = [EI * d3[k] + J * w * w * d1[k] for k in range(2)]
+    return (EI * d2[0] * shear[1] - EI * d2[1] * shear[0]) / ch**2
+
+
+def test_rotary_inertia_matches_the_rayleigh_beam():
+    """A cantilever with sectional inertia J2 = m r^2 (r = L/20) about the bending axis: the first
+    three flap frequencies against the exact Rayleigh-beam roots within 0.1 % at 100 elements;
+    Euler-Bernoulli (no rotary inertia) is 0.6, 4.0 and 9.2 % above them, so the sectional
+    rotary inertia is what the comparison checks."""
+    from scipy.optimize import brentq
+
+    from flexwing.structure.modal import modal_analysis
+
+    EI, m, L, r = 1.0, 1.0, 1.0, 0.05
+    J = m * r * r
+    grid = np.linspace(0.5, 80.0, 4000)
+    f = _rayleigh_cantilever_residual(grid, EI, m, J, L)
+    brackets = np.flatnonzero(np.sign(f[:-1]) != np.sign(f[1:]))[:3]
+    exact = np.array(
+        [
+            brentq(_rayleigh_cantilever_residual, grid[k], grid[k + 1], (EI, m, J, L))
+            for k in brackets
+        ]
+    )
+    euler_bernoulli = np.array([1.87510407, 4.69409113, 7.85475744]) ** 2 * np.sqrt(EI / m) / L**2
+    assert np.all(euler_bernoulli / exact - 1 > 0.005)
+    S = sectional_stiffness(1e6, 1e6, 1e6, 1e3, EI, 1e3)  # flap bending only below 80 rad/s
+    M = sectional_mass(m, (0.0, 0.0, 0.0), (1e-4, J, 1e-4))
+    b = beam_from_table("b", (0, 0, 0), (L, 0, 0), 100, S, M, e2_hint_A=(0.0, 1.0, 0.0))
+    res = modal_analysis(build_structure([b], clamped_nodes=[0]), n_modes=3)
+    assert res.kinds == ["flap"] * 3
+    np.testing.assert_allclose(res.omega[:3], exact, rtol=1e-3)
