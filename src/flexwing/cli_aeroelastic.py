@@ -6,12 +6,12 @@ the ``divergence`` command to the click group of flexwing.cli (the ``static`` co
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import click
 import numpy as np
 
+from flexwing.io.atomic import atomic_write_json, atomic_write_text
 from flexwing.model.parts import Aircraft
 
 
@@ -74,14 +74,14 @@ def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[st
 
     d.mkdir(parents=True, exist_ok=True)
     files = []
-    (d / "divergence.json").write_text(json.dumps(out, indent=2))
+    atomic_write_json(d / "divergence.json", out)
     files.append(d / "divergence.json")
     rows = ["alpha_deg,q_pa,speed_ms,tip_deflection_m,tip_twist_deg,CL"]
     rows += [
         f"{p.alpha_deg},{p.q_pa},{p.speed_ms},{p.tip_deflection_m},{p.tip_twist_deg},{p.CL}"
         for p in result.points
     ]
-    (d / "divergence_points.csv").write_text("\n".join(rows) + "\n")
+    atomic_write_text(d / "divergence_points.csv", "\n".join(rows) + "\n")
     files.append(d / "divergence_points.csv")
     state = result.states[-1]
     shape = np.column_stack([state.pos_A, state.psi])

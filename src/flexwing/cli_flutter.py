@@ -8,7 +8,6 @@ draws their root loci in one figure (the paper's Figure 8).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import click
 import numpy as np
 
 from flexwing.errors import CaseError
+from flexwing.io.atomic import atomic_write_json
 
 FREE_F_MAX_HZ = 25.0  # frequency range of the free-flight overlay (run_free_flight's figure)
 
@@ -79,7 +79,7 @@ def _write(result, out: dict, d: Path) -> list[str]:
     V = result.flutter_speed_ms or float(result.speeds_ms[-1])
     files = [d / "root_locus.png", d / "vg.png", d / "vf.png"]
     files += result.model.state_space(V, result.rho).save(d / "statespace")
-    (d / "flutter.json").write_text(json.dumps(out, indent=2))
+    atomic_write_json(d / "flutter.json", out)
     files.append(d / "flutter.json")
     return [str(f) for f in files]
 
@@ -125,7 +125,7 @@ def run_overlay(
         title = f"{out['case']}: root loci, rho = {out['rho']:g} kg/m3"
         plot_root_locus_overlay(list(zip(labels, cases, strict=True)), fig_path, f_max_hz, title)
         out["files"] = [str(fig_path)] + [f for c in cases for f in c.get("files", [])]
-        (root / "flutter.json").write_text(json.dumps(out, indent=2))
+        atomic_write_json(root / "flutter.json", out)
         out["files"].append(str(root / "flutter.json"))
     return out
 

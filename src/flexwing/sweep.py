@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from flexwing.errors import CaseError, FlexwingError
+from flexwing.io.atomic import atomic_write_text
 
 POINT_FORMAT = "flexwing-sweep-point"
 POINT_FORMAT_VERSION = 1
@@ -404,22 +405,6 @@ def grid_points(params: Mapping[str, Sequence[Any]]) -> list[dict[str, Any]]:
     """The cartesian product of the swept values, first parameter slowest."""
     names = list(params)
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*params.values())]
-
-
-def atomic_write_text(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same directory and a rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def point_path(out: Path, key: str) -> Path:

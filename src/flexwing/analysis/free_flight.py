@@ -50,6 +50,7 @@ from flexwing.analysis.mass import mass_properties
 from flexwing.analysis.modes import name_modes
 from flexwing.analysis.stability import blas_threads
 from flexwing.errors import CaseError
+from flexwing.io.atomic import atomic_write_json
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import newmark_state_space
 from flexwing.linear.statespace import frequency_damping
@@ -635,7 +636,6 @@ def run_free_flight(
 ) -> dict:
     """``flexwing flutter CASE --free``: the JSON-ready dict; with ``out_dir`` also
     flutter.json, root_locus.png (the analogue of the paper's Figures 7-8), vg.png and vf.png."""
-    import json
     from pathlib import Path
 
     r = free_flight_stability(
@@ -663,7 +663,7 @@ def run_free_flight(
         save(plot_vg(r), d / "vg.png")
         save(plot_vf(r), d / "vf.png")
         out["files"] = [str(f) for f in files] + [str(d / "flutter.json")]
-        (d / "flutter.json").write_text(json.dumps(out, indent=2))
+        atomic_write_json(d / "flutter.json", out)
     return out
 
 
