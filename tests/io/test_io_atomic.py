@@ -1,0 +1,27 @@
+"""Atomic text and JSON files: the old file or the whole new one, never a part, no leftovers."""
+
+import json
+import os
+
+import pytest
+
+from flexwing.io.atomic import atomic_write_json, atomic_write_text
+
+
+def test_writes_the_whole_file_and_leaves_no_temporary(tmp_path):
+    path = atomic_write_json(tmp_path / "sub" / "out.json", {"flutter_speed_ms": 106.5})
+    assert json.loads(path.read_text()) == {"flutter_speed_ms": 106.5}
+    assert sorted(p.name for p in path.parent.iterdir()) == ["out.json"]
+
+
+def test_a_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
+    path = atomic_write_text(tmp_path / "points.csv", "old\n")
+
+    def fail(src, dst):
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "replace", fail)
+    with pytest.raises(OSError, match="disk full"):
+        atomic_write_text(path, "new\n")
+    assert path.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["points.csv"]
