@@ -83,11 +83,9 @@ def test_agrees_with_the_inertial_frame_simulation(aircraft, trimmed):
     with the aircraft's initial velocity). The two differ at O(dt): the wake is convected in
     the rotating frame A here and in the inertial frame there (both explicit Euler), and the
     Newmark variables differ (A attached at the root vs nodal positions in G). Measured over
-    0.3 s, CoG motion 6.6e-3 m, pitch motion 0.06 deg: at dt = 0.01 s the CoG differs by
-    4.6e-6 m (0.07 %) and the pitch by 5.8e-4 deg (0.94 %); before the inertial-frame beam
-    started Newton from the velocity predictor (it halved every step into sub-steps, a
-    different discretisation) 8.8e-6 m and 8.8e-4 deg, and at dt = 0.005 s 3.7e-6 m and
-    3.4e-4 deg (first order). Tolerances: 1 % and 5 % of the motion."""
+    0.3 s, CoG motion 6.6e-3 m, pitch motion 0.063 deg: at dt = 0.01 s the CoG differs by
+    4.45e-6 m (0.07 %) and the pitch by 5.70e-4 deg (0.90 %). Tolerances: 1 % and 5 % of the
+    motion."""
     from flexwing.analysis.mass import mass_properties
     from flexwing.coupling.dynamic import simulate_aeroelastic
 
@@ -131,9 +129,8 @@ def test_elevon_pulse_excites_the_linear_short_period(aircraft, trimmed):
     velocities): the pitch rate omega_A,y after the pulse (0.15-0.8 s) holds a 1.9 Hz mode, the
     short period of the linear model about the same trim (trimmed_model, 10 modes, 10-chord
     wake, its state_space eigenvalues: the least damped longitudinal root in 0.5-3 Hz).
-    Measured: nonlinear 1.915 Hz, damping ratio 0.242; linear 1.905 Hz, 0.234. With G on the
-    earth: 1.906 Hz, 0.225 (1.900 Hz, 0.217 on 0.15-1.5 s, whose second pole, 4.42 Hz, damping
-    0.05, is the linear model's 4.44 Hz, 0.057 elastic mode)."""
+    Measured: nonlinear 1.9135 Hz, damping ratio 0.243; linear 1.8995 Hz, 0.235; pitch
+    excursion 0.587 deg."""
     from flexwing.analysis.trimmed import trimmed_model
     from flexwing.linear.flight_states import flight_amplitudes, flight_dynamics_states
 
@@ -191,9 +188,9 @@ def _pulse_run(aircraft, trimmed, t_end: float, **kw):
 def test_weak_coupling_lags_the_strong_one(aircraft, trimmed):
     """Weak coupling (one pass, loads of the step start) against strong coupling over the
     elevon pulse, 0.4 s at dt = 0.01 s: one sub-iteration a step, the CoG altitude within 10 %
-    of its motion (measured: 5.4 %; pitch 0.11 deg apart on 0.60 deg, the tip 4.4e-3 m on
-    1.5e-2 m with G on the earth; 4.5 % with the default G moving with the aircraft: the
-    one-step load lag is first order in dt)."""
+    of its motion (measured with the default G moving with the aircraft: 4.4 %, 8.9e-4 m on
+    2.0e-2 m; pitch 0.106 deg apart on 0.587 deg: the one-step load lag is first order in
+    dt)."""
     s = _pulse_run(aircraft, trimmed, 0.4)
     w = _pulse_run(aircraft, trimmed, 0.4, coupling="weak")
     assert np.all(w.subiterations[1:] == 1) and np.all(s.subiterations[1:] >= 2)
@@ -203,9 +200,9 @@ def test_weak_coupling_lags_the_strong_one(aircraft, trimmed):
 
 
 @pytest.mark.xfail(strict=True, reason="measured: the earth-fixed and the trim-translating "
-                   "inertial frames give pitch histories 4.3 % of the motion apart over the "
-                   "elevon pulse at dt = 0.01 s (3.8 % with centred sections, 1.3 % at dt = "
-                   "0.005 s; 2.8 % at Newmark alpha = 0), from three parts measured in "
+                   "inertial frames give pitch histories 4.6 % of the motion apart over the "
+                   "elevon pulse at dt = 0.01 s (4.0 % with centred sections, 1.5 % at dt = "
+                   "0.005 s; 3.0 % at Newmark alpha = 0), from three parts measured in "
                    "docs/body-frame.md: the numerical damping (gamma != 1/2) in the momentum-"
                    "form rigid rows, the Newmark relations of the rigid variables in A with A "
                    "attached at the root away from the centre of mass (test_beam_dynamics.py::"
@@ -226,8 +223,8 @@ def test_untrimmed_release_sinks_and_pitches(aircraft):
     """``alpha_deg`` instead of a trim: the undeformed SFW released in level flight at 3 deg,
     elevons neutral, no thrust. Its lift (975 N at t = 0) is below the weight (1501 N): it sinks
     and bends up, and the wing's moment pitches it nose up (measured after 0.05 s: v_z in G
-    -0.17 m/s, +0.38 deg, 4-5 sub-iterations of 4-6 Newton iterations at dt = c / (M V) =
-    0.01 s, where the inertial-frame run needs 1 ms from the undeformed state)."""
+    -0.17 m/s, +0.37 deg, 4-5 sub-iterations and 11-15 Newton iterations a step at
+    dt = c / (M V) = 0.01 s)."""
     with blas_threads(1):
         r = simulate_free_flight_aeroelastic(aircraft, 0.05, speed=SPEED, rho=RHO, alpha_deg=3.0)
     C = quat_to_rot(r.chi[-1])

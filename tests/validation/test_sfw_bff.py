@@ -8,12 +8,12 @@ bending / torsion) at 150 m/s, 14.3 Hz (20 %) and 120 m/s, 12.45 Hz (30 %). Tole
 Model, stated in every miss: the linear model is linearised about the trim at every speed in an
 inertial frame (analysis/trimmed.py, analysis/free_flight.py: reference-loading terms, wake
 geometry following the trailing edge, prestressed tangent, thrust turning with the body); the
-geometry is a reconstruction (docs/sfw-reconstruction.md) whose elastic frequencies are 2-10 %
-above Table 5 (tests/validation/test_sfw_structure.py); the mesh here is coarse (10 elements per
-wing, 4 chordwise panels, a 4-chord wake) to keep the eigenvalue study of the full discrete model
-(~950 states, dense) within the test budget. Linearising about the undeformed lattice instead
-gives the same BFF and second-instability onsets within 0.3 %: the trim-load terms are not what
-moves the second instability.
+section data are a reconstruction (docs/sfw-reconstruction.md) whose elastic frequencies are
+-5.3 to +8.9 % from Table 5 (tests/validation/test_sfw_structure.py); the mesh here is coarse
+(10 elements per wing, 4 chordwise panels, a 4-chord wake) to keep the eigenvalue study of the
+full discrete model (~950 states, dense) within the test budget. Linearising about the
+undeformed lattice instead gave the same BFF and second-instability onsets within 0.3 % (with
+the earlier section data): the trim-load terms are not what moves the second instability.
 """
 
 from __future__ import annotations
@@ -25,12 +25,14 @@ from flexwing.analysis.free_flight import FreeFlightResult, free_flight_stabilit
 from flexwing.cases.sfw import sfw
 
 COARSE = {"n_elements": 10, "m_chordwise": 4}
-# the antisymmetric bending / torsion crossing needs the chord resolved: 4, 6, 8, 12 chordwise
-# panels put the 20 % case at 110.7, 135.3, 144.2, 151.3 m/s (10 elements, 4-chord wake; the
-# paper: 150), the 30 % case at 83.8, -, 112.0 m/s (paper: 120); spanwise elements (10 -> 20) and
-# the wake (4 -> 8 chords) move it by less than 2 %
+# the antisymmetric bending / torsion crossing needs the chord resolved and is not converged in
+# it: 4, 6, 8, 12 chordwise panels put the 20 % case at 123.3, 150.6, 160.1, 167.6 m/s (10
+# elements, 4-chord wake; the paper: 150, so 12 panels are +11.7 %), the 30 % case at 92.1 (4)
+# and 123.3 m/s (8; paper: 120); spanwise elements (10 -> 20: +1.2 %) and the wake (4 -> 8
+# chords: +0.2 %) move it little. The test keeps the 8-panel mesh for its run time (143 s
+# against 384 s for 12 panels).
 CHORDWISE = {"n_elements": 10, "m_chordwise": 8}
-SECOND_WINDOWS = {0.2: np.arange(128.0, 161.0, 4.0), 0.3: np.arange(96.0, 129.0, 4.0)}
+SECOND_WINDOWS = {0.2: np.arange(136.0, 173.0, 4.0), 0.3: np.arange(100.0, 137.0, 4.0)}
 WAKE_CHORDS = 4.0
 RHO = 1.225
 BFF_REF_MS = {0.1: 40.0, 0.2: 41.0, 0.3: 52.0}
@@ -38,8 +40,9 @@ SECOND_REF = {0.2: (150.0, 14.3), 0.3: (120.0, 12.45)}
 BFF_SPEEDS = {0.1: np.arange(32.0, 57.0, 4.0), 0.2: np.arange(32.0, 57.0, 4.0),
               0.3: np.arange(40.0, 65.0, 4.0)}  # fmt: skip
 LIMITS = (
-    "reconstructed geometry (elastic frequencies 2-10 % above Table 5; the trim-load terms "
-    "change the onsets by < 0.3 %) and the mesh (10 elements per wing, 4-chord wake)"
+    "reconstructed section data (elastic frequencies -5.3 to +8.9 % from Table 5) and the mesh "
+    "(10 elements per wing, 4-chord wake; the second instability is not converged in the "
+    "chordwise panels)"
 )
 
 
@@ -78,8 +81,8 @@ def _check(what: str, pairs: list[tuple[str, float, float]], tol: float = 0.10) 
 def test_body_freedom_flutter_speed(fraction):
     """BFF onset (bisected to 0.1 m/s) within 10 % of the paper, 1sfb coupled with the short
     period (rigid heave and pitch), a low-frequency (1.5-5 Hz) oscillatory root, about the trim
-    at every speed. Measured (10 x 4 mesh, 4-chord wake): 40.5 m/s 3.61 Hz (10 %), 43.4 m/s
-    3.11 Hz (20 %), 54.2 m/s 2.00 Hz (30 %). The slow rigid-body roots (phugoid, spiral /
+    at every speed. Measured (10 x 4 mesh, 4-chord wake): 39.8 m/s 3.55 Hz (10 %), 42.8 m/s
+    3.08 Hz (20 %), 54.0 m/s 1.94 Hz (30 %). The slow rigid-body roots (phugoid, spiral /
     sideslip) are flight-dynamics modes, not flutter."""
     r = _study(fraction, BFF_SPEEDS[fraction])
     bff = _bff(r)
@@ -99,8 +102,9 @@ def test_body_freedom_flutter_speed(fraction):
 def test_second_instability(fraction):
     """The second, higher-frequency instability of the 20 % and 30 % cases (antisymmetric
     bending / torsion), speed and frequency within 10 % of the paper, on the 10 x 8 mesh.
-    Measured: 144.2 m/s, 14.85 Hz (20 %; paper 150, 14.3) and 112.0 m/s, 12.91 Hz (30 %;
-    paper 120, 12.45), about the trim (the undeformed reference gives the same to 0.01 m/s)."""
+    Measured: 160.1 m/s, 14.56 Hz (20 %; paper 150, 14.3) and 123.3 m/s, 12.58 Hz (30 %;
+    paper 120, 12.45), about the trim. The speed is not converged in the chordwise panels (see
+    CHORDWISE): on 12 panels the 20 % case is at 167.6 m/s, +11.7 %."""
     V_ref, f_ref = SECOND_REF[fraction]
     r = _study(fraction, SECOND_WINDOWS[fraction], mesh=CHORDWISE)
     second = [
@@ -121,7 +125,7 @@ def test_second_instability(fraction):
 def test_baseline_higher_modes_stable_to_150():
     """Baseline: apart from the BFF root (and the real heave/pitch roots it turns into), no
     elastic instability up to 150 m/s (paper: higher modes stay stable). With 4 chordwise
-    panels a 2asfb/1asT + roll crossing appears at 138.5 m/s; with 8 there is none to 156."""
+    panels a 1asT/3asfb + roll crossing appears at 155.8 m/s; with 8 there is none to 160."""
     r = _study(0.1, np.arange(100.0, 153.0, 4.0), mesh=CHORDWISE)
     bff = _bff(r)
     others = [i for i in r.instabilities if i.kind == "flutter" and i is not bff]

@@ -5,23 +5,29 @@ GJ, EI2 (flapwise) and EI3 (in-plane) vary linearly from root to tip; two 40 kg 
 with 5 kg m2 pitch inertia at a span fraction (10 %, 20 %, 30 %), 0.1 m aft of the elastic axis.
 
 Not given; reconstructed from the rigid-body properties of Table 5 (docs/sfw-reconstruction.md
-has the arithmetic):
+has the arithmetic and the study of the readings):
 - semi-span 4.0 m: I_roll changes by 80 kg (y2^2 - y1^2) between the mass cases, which fixes the
   masses at y = fraction x 4.0 m and reproduces all three I_roll values;
 - beam sweep 21.4 deg: the CoG moves aft 7.1 % of the root chord per 10 % of span, which fixes
   the line along which the masses move; the beam length 4.0 / cos(21.4 deg) = 4.30 m is the one
   the distributed mass requires (73.1 kg = 2 x 8.5 kg/m x L);
-- sectional inertia about the beam axis only (J = diag(I1, 0, 0)): I_yaw - I_roll - I_pitch =
-  -12.6 kg m2 in every case = -(two lumped pitch inertias + the integral of I1);
-- beam root 0.3805 m aft of the nose apex and the section centre of mass at
-  (-0.2097 + 0.2903 c) m aft of the beam (c the local chord): the two-parameter fit of the CoG and
-  I_pitch of the three cases; m_total, I_roll and I_yaw are then independent checks.
+- section inertia J = diag(I1, a I1, a I1) about the section centre of mass: Table 5 has
+  I_yaw - I_roll - I_pitch = -12.6 kg m2 in every case = -(two lumped pitch inertias + the
+  integral of I1), which requires J2 = J3 (for a planar body the deficit is I1 + J2 - J3);
+- beam root 0.3805 m aft of the nose apex, the section centre of mass (-0.3308 + 0.4213 c) m aft
+  of the beam along e2 (c the local chord) and a = 2.03: the least-squares fit of the CoG,
+  I_roll, I_pitch and I_yaw of the three cases (12 numbers, 4 unknowns, all matched to 0.03 %;
+  scripts/sfw_reconstruction.py, fitted on 160 elements per wing). The older reading with a ~ 0
+  misses I_roll and I_yaw by 1.9 %; the frequencies of Table 5 are not used in the fit;
+- readings of the text: the lumped masses 0.1 m aft along x (the paper updates their "chordwise
+  offset" as they move, to stay 0.1 m from the beam), their 5 kg m2 about the aircraft pitch
+  axis, the section centre of mass in the section plane (``section_cg_axis`` and the two
+  ``lumped_*_axis`` parameters give the alternatives the study compares);
 - planform: the beam on a constant fraction of the local chord (``ea_chord_fraction``, default the
   root value 0.3805/1.15 = 0.331), which makes the leading-edge sweep 23.4 deg (the published
   model's 20 deg with an elastic axis at 25 % chord contradicts the mass data with the masses
   0.1 m aft of the beam);
-- shear stiffness GA2 = GA3 = 1e9 N (shear-rigid), small sectional inertias about e2 and e3
-  (1e-3 I1) so that every rotational DOF has inertia.
+- shear stiffness GA2 = GA3 = 1e9 N (shear-rigid).
 Control surfaces: per wing one inboard (15-35 % span) and three outboard (45-65, 65-85,
 85-100 %), hinge at 80 % chord: 2 inboard and 6 outboard in all, as the paper names them.
 """
@@ -45,6 +51,29 @@ from flexwing.model.parts import (
 
 ROOT = {"chord": 1.15, "m": 15.0, "I1": 0.5, "EA": 1.0e7, "GJ": 7.5e4, "EI2": 4.5e4, "EI3": 2.4e6}
 TIP = {"chord": 0.65, "m": 2.0, "I1": 0.1, "EA": 1.0e7, "GJ": 3.0e4, "EI2": 2.0e4, "EI3": 1.0e6}
+# Table 5 of the paper: m_total (kg), CoG (% root chord aft of the nose apex), I_roll, I_pitch,
+# I_yaw (kg m2, about the CoG), and the eight elastic frequencies (Hz, ascending, named as
+# TABLE5_MODE_NAMES), per lumped-mass span fraction
+TABLE5_RIGID = {
+    0.1: (153.1, 71.90, 255.4, 28.18, 271.0),
+    0.2: (153.1, 79.02, 293.8, 24.35, 305.6),
+    0.3: (153.1, 86.17, 357.8, 22.42, 367.6),
+}
+TABLE5_MODE_NAMES = (
+    "1sfb",
+    "1asfb",
+    "2sfb",
+    "2asfb/1asT",
+    "1sllb",
+    "3asfb/2asT",
+    "1sT",
+    "3asT/3asfb",
+)
+TABLE5_FREQ_HZ = {
+    0.1: (5.15, 8.31, 15.8, 20.3, 22.2, 23.7, 34.2, 35.4),
+    0.2: (5.00, 7.05, 16.8, 17.3, 21.7, 22.9, 35.7, 37.7),
+    0.3: (5.02, 6.77, 13.9, 16.9, 23.4, 24.9, 30.3, 41.1),
+}
 LUMPED_MASS_KG = 40.0
 LUMPED_PITCH_INERTIA = 5.0
 LUMPED_OFFSET_AFT = 0.1
@@ -60,6 +89,8 @@ def _wing_beam(
     cg_const: float,
     cg_chord: float,
     shear: float,
+    inertia_ratio: float,
+    cg_axis: str,
 ) -> Beam:
     tip = np.array([root_x + semi_span * np.tan(sweep), side * semi_span, 0.0])
     root = np.array([root_x, 0.0, 0.0])
@@ -78,12 +109,17 @@ def _wing_beam(
             for ea, gj, ei2, ei3 in zip(lin("EA"), lin("GJ"), lin("EI2"), lin("EI3"), strict=True)
         ]
     )
-    # centre of mass aft of the beam, in the section plane along e2 (chordwise, aft)
+    # centre of mass aft of the beam: in the section plane along e2 ('section'), or along the
+    # streamwise chord x of A ('streamwise', B components frames[e]^T x)
     xi = cg_const + cg_chord * chord
+    aft_B = np.tile([0.0, 1.0, 0.0], (n_elements, 1))
+    if cg_axis == "streamwise":
+        aft_B = frames[:, 0, :]  # row x of each triad = the B components of the x axis of A
+    J23 = max(inertia_ratio, 1e-3)  # every rotational DOF keeps some inertia
     M = np.stack(
         [
-            sectional_mass(mm, (0.0, x, 0.0), (ii, 1e-3 * ii, 1e-3 * ii))
-            for mm, x, ii in zip(m, xi, I1, strict=True)
+            sectional_mass(mm, x * d, (ii, J23 * ii, J23 * ii))
+            for mm, x, d, ii in zip(m, xi, aft_B, I1, strict=True)
         ]
     )
     return Beam(name, pos, K, M, frames)
@@ -97,14 +133,36 @@ def sfw(
     sweep_deg: float = 21.4,
     semi_span: float = 4.0,
     root_x: float = 0.3805,
-    cg_const: float = -0.2097,
-    cg_chord: float = 0.2903,
+    cg_const: float = -0.3308,
+    cg_chord: float = 0.4213,
     ea_chord_fraction: float = 0.3805 / 1.15,
     shear_stiffness: float = 1.0e9,
+    section_inertia_ratio: float = 2.03,
+    section_cg_axis: str = "section",
+    lumped_offset_axis: str = "streamwise",
+    lumped_inertia_axis: str = "pitch",
 ) -> Aircraft:
-    """The Swept Flying Wing, free-free, with the lumped masses at ``mass_span_fraction``."""
+    """The Swept Flying Wing, free-free, with the lumped masses at ``mass_span_fraction``.
+
+    The last four parameters are readings of what the paper leaves open
+    (docs/sfw-reconstruction.md). ``section_inertia_ratio`` a gives the sections
+    J = diag(I1, a I1, a I1) about their centre of mass; ``section_cg_axis`` puts the section
+    centre of mass aft along e2 in the section plane ('section') or along the streamwise chord
+    ('streamwise'); ``lumped_offset_axis`` puts the lumped masses 0.1 m aft along x
+    ('streamwise') or along e2 ('section'); their 5 kg m2 are about the aircraft pitch axis y
+    ('pitch') or about the beam axis e1 ('beam').
+    """
     if not 0.0 < mass_span_fraction < 1.0:
         raise CaseError("mass_span_fraction", mass_span_fraction, "a span fraction in (0, 1)")
+    for field, value, allowed in (
+        ("section_cg_axis", section_cg_axis, ("section", "streamwise")),
+        ("lumped_offset_axis", lumped_offset_axis, ("section", "streamwise")),
+        ("lumped_inertia_axis", lumped_inertia_axis, ("pitch", "beam")),
+    ):
+        if value not in allowed:
+            raise CaseError(field, value, " or ".join(repr(a) for a in allowed))
+    if not section_inertia_ratio >= 0.0:
+        raise CaseError("section_inertia_ratio", section_inertia_ratio, "a number >= 0")
     if n_elements < 2:
         raise CaseError("n_elements", n_elements, "an integer >= 2 (elements per wing)")
     k = mass_span_fraction * n_elements
@@ -116,21 +174,28 @@ def sfw(
         )
     sweep = np.radians(sweep_deg)
     args = (n_elements, sweep, semi_span, root_x, cg_const, cg_chord, shear_stiffness)
+    args += (section_inertia_ratio, section_cg_axis)
     right = _wing_beam("right_wing", 1.0, *args)
     left = _wing_beam("left_wing", -1.0, *args)
     node = int(round(k))
-    lumped_inertia = np.diag([0.0, LUMPED_PITCH_INERTIA, 0.0])
     beams = [right, left]
     structure = build_structure(beams)
-    masses = tuple(
-        LumpedMass(
+
+    def lumped(b: Beam) -> LumpedMass:
+        e1, e2 = b.frame_B[node][:, 0], b.frame_B[node][:, 1]  # outboard triad at the mass node
+        aft = (
+            np.array([1.0, 0.0, 0.0]) if lumped_offset_axis == "streamwise" else np.sign(e2[0]) * e2
+        )
+        axis = np.array([0.0, 1.0, 0.0]) if lumped_inertia_axis == "pitch" else e1
+        inertia = LUMPED_PITCH_INERTIA * np.outer(axis, axis)
+        return LumpedMass(
             int(structure.beam_nodes[b.name][node]),
             LUMPED_MASS_KG,
-            np.array([LUMPED_OFFSET_AFT, 0.0, 0.0]),
-            lumped_inertia,
+            LUMPED_OFFSET_AFT * aft,
+            inertia,
         )
-        for b in beams
-    )
+
+    masses = tuple(lumped(b) for b in beams)
     structure = build_structure(beams, lumped_masses=masses)
     ns = n_elements + 1
     chord = ROOT["chord"] + (TIP["chord"] - ROOT["chord"]) * np.linspace(0, 1, ns)
@@ -173,6 +238,10 @@ def sfw(
         "cg_chord": cg_chord,
         "ea_chord_fraction": ea_chord_fraction,
         "shear_stiffness": shear_stiffness,
+        "section_inertia_ratio": section_inertia_ratio,
+        "section_cg_axis": section_cg_axis,
+        "lumped_offset_axis": lumped_offset_axis,
+        "lumped_inertia_axis": lumped_inertia_axis,
     }
     return Aircraft(
         name="sfw",
