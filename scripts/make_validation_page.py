@@ -290,8 +290,9 @@ def sfw_rigid() -> Group:
     g = Group(
         "A2-rigid",
         "Swept Flying Wing: rigid-body properties (reconstructed geometry)",
-        "Table 5 of the SFW paper (benchmarks.md A2); CoG and I_pitch were used for the "
-        "reconstruction (docs/sfw-reconstruction.md), so m, I_roll and I_yaw are the checks",
+        "Table 5 of the SFW paper (benchmarks.md A2); CoG, I_roll, I_pitch and I_yaw were fitted "
+        "by the reconstruction (docs/sfw-reconstruction.md, scripts/sfw_reconstruction.py), so "
+        "this checks the fit; m is the independent check",
         "m 0.1 %, CoG 1 % of the root chord (absolute), inertias 3 %",
         ["test_sfw_structure.py::test_rigid_body_properties_match_table5"],
     )
