@@ -122,6 +122,23 @@ def test_second_instability(fraction):
 
 
 @pytest.mark.slow
+def test_second_instability_on_12_chordwise_panels():
+    """The 20 % case's second instability on 12 chordwise panels (10 elements, 4-chord wake):
+    the crossing moves up with the chord resolution (123.3, 150.6, 160.1 m/s on 4, 6, 8 panels),
+    so the 10 % check is repeated on the finest mesh the test budget allows."""
+    V_ref, f_ref = SECOND_REF[0.2]
+    r = _study(0.2, np.arange(158.0, 177.0, 6.0), mesh={"n_elements": 10, "m_chordwise": 12})
+    second = [i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8.0]
+    assert second, [i.to_dict() for i in r.instabilities]
+    first = second[0]
+    _check(
+        f"second instability, 20 % span, 12 chordwise panels ({first.mechanism}; not converged "
+        "in the chord: 123.3, 150.6, 160.1 m/s on 4, 6, 8 panels)",
+        [("speed (m/s)", first.speed_ms, V_ref), ("frequency (Hz)", first.frequency_hz, f_ref)],
+    )
+
+
+@pytest.mark.slow
 def test_baseline_higher_modes_stable_to_150():
     """Baseline: apart from the BFF root (and the real heave/pitch roots it turns into), no
     elastic instability up to 150 m/s (paper: higher modes stay stable). With 4 chordwise
