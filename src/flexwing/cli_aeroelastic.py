@@ -6,6 +6,7 @@ the ``divergence`` command to the click group of flexwing.cli (the ``static`` co
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import click
@@ -85,12 +86,14 @@ def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[st
     files.append(d / "divergence_points.csv")
     state = result.states[-1]
     shape = np.column_stack([state.pos_A, state.psi])
+    buf = io.StringIO()
     np.savetxt(
-        d / "deformed_shape.csv",
+        buf,
         shape,
         delimiter=",",
         header="x_m,y_m,z_m,psi_x,psi_y,psi_z (highest q of the largest alpha)",
     )
+    atomic_write_text(d / "deformed_shape.csv", buf.getvalue())
     files.append(d / "deformed_shape.csv")
     files.append(
         _saved(plot_divergence_fit(result, title=aircraft.description), d / "divergence_fit.png")

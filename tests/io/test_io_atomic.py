@@ -14,6 +14,13 @@ def test_writes_the_whole_file_and_leaves_no_temporary(tmp_path):
     assert sorted(p.name for p in path.parent.iterdir()) == ["out.json"]
 
 
+def test_permissions_are_those_of_a_plain_write(tmp_path):
+    plain = tmp_path / "plain.json"
+    plain.write_text("{}")
+    atomic = atomic_write_json(tmp_path / "atomic.json", {})
+    assert (atomic.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777)
+
+
 def test_a_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
     path = atomic_write_text(tmp_path / "points.csv", "old\n")
 
