@@ -13,6 +13,8 @@ from flexwing.errors import CaseError
         ({"mass_span_fraction": 1.2}, "mass_span_fraction"),
         ({"n_elements": 15}, "n_elements"),  # no node at 10 % span
         ({"section_inertia_ratio": -1.0}, "section_inertia_ratio"),
+        ({"section_inertia_ratio": "big"}, "section_inertia_ratio"),
+        ({"section_inertia_ratio": float("inf")}, "section_inertia_ratio"),
         ({"section_cg_axis": "chord"}, "section_cg_axis"),
         ({"lumped_offset_axis": "x"}, "lumped_offset_axis"),
         ({"lumped_inertia_axis": "roll"}, "lumped_inertia_axis"),
@@ -29,15 +31,15 @@ def _section_mass(a, element=5):
 
 
 def test_section_inertia_ratio_sets_j2_and_j3_about_the_section_cg():
-    """J = diag(I1, a I1, a I1) about the section centre of mass: the reference-line inertia is
-    that plus the parallel-axis terms of the offset along e2."""
-    a = sfw(n_elements=10)
+    """J = diag(I1, a I1, a I1) about the section centre of mass (a = 0.5 by default): the
+    reference-line inertia is that plus the parallel-axis terms of the offset along e2."""
+    a = sfw(n_elements=10, section_cg_axis="section")
     M = _section_mass(a)
     m, xi = M[0, 0], M[3, 2] / M[0, 0]  # m xi^ block: [3, 2] = m xi_2
     eta = 0.55  # element 5 of 10
     I1 = 0.5 + (0.1 - 0.5) * eta
     J = M[3:, 3:] + m * np.diag([-(xi**2), 0.0, -(xi**2)])
-    np.testing.assert_allclose(np.diag(J), [I1, 2.03 * I1, 2.03 * I1], rtol=1e-12)
+    np.testing.assert_allclose(np.diag(J), [I1, 0.5 * I1, 0.5 * I1], rtol=1e-12)
 
 
 def test_streamwise_readings_move_the_offsets_off_e2():

@@ -83,8 +83,8 @@ def test_agrees_with_the_inertial_frame_simulation(aircraft, trimmed):
     with the aircraft's initial velocity). The two differ at O(dt): the wake is convected in
     the rotating frame A here and in the inertial frame there (both explicit Euler), and the
     Newmark variables differ (A attached at the root vs nodal positions in G). Measured over
-    0.3 s, CoG motion 6.6e-3 m, pitch motion 0.063 deg: at dt = 0.01 s the CoG differs by
-    4.45e-6 m (0.07 %) and the pitch by 5.70e-4 deg (0.90 %). Tolerances: 1 % and 5 % of the
+    0.3 s, CoG motion 6.6e-3 m, pitch motion 0.062 deg: at dt = 0.01 s the CoG differs by
+    1.32e-5 m (0.20 %) and the pitch by 4.14e-4 deg (0.67 %). Tolerances: 1 % and 5 % of the
     motion."""
     from flexwing.analysis.mass import mass_properties
     from flexwing.coupling.dynamic import simulate_aeroelastic
@@ -129,8 +129,8 @@ def test_elevon_pulse_excites_the_linear_short_period(aircraft, trimmed):
     velocities): the pitch rate omega_A,y after the pulse (0.15-0.8 s) holds a 1.9 Hz mode, the
     short period of the linear model about the same trim (trimmed_model, 10 modes, 10-chord
     wake, its state_space eigenvalues: the least damped longitudinal root in 0.5-3 Hz).
-    Measured: nonlinear 1.9135 Hz, damping ratio 0.243; linear 1.8995 Hz, 0.235; pitch
-    excursion 0.587 deg."""
+    Measured: nonlinear 1.9053 Hz, damping ratio 0.244; linear 1.8939 Hz, 0.235; pitch
+    excursion 0.569 deg."""
     from flexwing.analysis.trimmed import trimmed_model
     from flexwing.linear.flight_states import flight_amplitudes, flight_dynamics_states
 
@@ -189,7 +189,7 @@ def test_weak_coupling_lags_the_strong_one(aircraft, trimmed):
     """Weak coupling (one pass, loads of the step start) against strong coupling over the
     elevon pulse, 0.4 s at dt = 0.01 s: one sub-iteration a step, the CoG altitude within 10 %
     of its motion (measured with the default G moving with the aircraft: 4.4 %, 8.9e-4 m on
-    2.0e-2 m; pitch 0.106 deg apart on 0.587 deg: the one-step load lag is first order in
+    2.0e-2 m; pitch 0.105 deg apart on 0.569 deg: the one-step load lag is first order in
     dt)."""
     s = _pulse_run(aircraft, trimmed, 0.4)
     w = _pulse_run(aircraft, trimmed, 0.4, coupling="weak")
@@ -201,8 +201,8 @@ def test_weak_coupling_lags_the_strong_one(aircraft, trimmed):
 
 @pytest.mark.xfail(strict=True, reason="measured: the earth-fixed and the trim-translating "
                    "inertial frames give pitch histories 4.6 % of the motion apart over the "
-                   "elevon pulse at dt = 0.01 s (4.0 % with centred sections, 1.5 % at dt = "
-                   "0.005 s; 3.0 % at Newmark alpha = 0), from three parts measured in "
+                   "elevon pulse at dt = 0.01 s (4.1 % with centred sections, 1.5 % at dt = "
+                   "0.005 s; 3.1 % at Newmark alpha = 0), from three parts measured in "
                    "docs/body-frame.md: the numerical damping (gamma != 1/2) in the momentum-"
                    "form rigid rows, the Newmark relations of the rigid variables in A with A "
                    "attached at the root away from the centre of mass (test_beam_dynamics.py::"
@@ -223,7 +223,7 @@ def test_untrimmed_release_sinks_and_pitches(aircraft):
     """``alpha_deg`` instead of a trim: the undeformed SFW released in level flight at 3 deg,
     elevons neutral, no thrust. Its lift (975 N at t = 0) is below the weight (1501 N): it sinks
     and bends up, and the wing's moment pitches it nose up (measured after 0.05 s: v_z in G
-    -0.17 m/s, +0.37 deg, 4-5 sub-iterations and 11-15 Newton iterations a step at
+    -0.17 m/s, +0.38 deg, 4-5 sub-iterations and 11-15 Newton iterations a step at
     dt = c / (M V) = 0.01 s)."""
     with blas_threads(1):
         r = simulate_free_flight_aeroelastic(aircraft, 0.05, speed=SPEED, rho=RHO, alpha_deg=3.0)

@@ -9,7 +9,7 @@ Model, stated in every miss: the linear model is linearised about the trim at ev
 inertial frame (analysis/trimmed.py, analysis/free_flight.py: reference-loading terms, wake
 geometry following the trailing edge, prestressed tangent, thrust turning with the body); the
 section data are a reconstruction (docs/sfw-reconstruction.md) whose elastic frequencies are
--5.3 to +8.9 % from Table 5 (tests/validation/test_sfw_structure.py); the mesh here is coarse
+-3.3 to +10.4 % from Table 5 (tests/validation/test_sfw_structure.py); the mesh here is coarse
 (10 elements per wing, 4 chordwise panels, a 4-chord wake) to keep the eigenvalue study of the
 full discrete model (~950 states, dense) within the test budget. Linearising about the
 undeformed lattice instead gave the same BFF and second-instability onsets within 0.3 % (with
@@ -26,11 +26,11 @@ from flexwing.cases.sfw import sfw
 
 COARSE = {"n_elements": 10, "m_chordwise": 4}
 # the antisymmetric bending / torsion crossing needs the chord resolved and is not converged in
-# it: 4, 6, 8, 12 chordwise panels put the 20 % case at 123.3, 150.6, 160.1, 167.6 m/s (10
-# elements, 4-chord wake; the paper: 150, so 12 panels are +11.7 %), the 30 % case at 92.1 (4)
-# and 123.3 m/s (8; paper: 120); spanwise elements (10 -> 20: +1.2 %) and the wake (4 -> 8
-# chords: +0.2 %) move it little. The test keeps the 8-panel mesh for its run time (143 s
-# against 384 s for 12 panels).
+# it: 4, 6, 8, 12 chordwise panels put the 20 % case at 114.5, 139.7, 148.6, 155.8 m/s (10
+# elements, 4-chord wake; the paper: 150), the 30 % case at 86.2 (4) and 115.0 m/s (8; paper:
+# 120); spanwise elements (10 -> 20: +1.2 %) and the wake (4 -> 8 chords: +0.2 %) moved it
+# little (measured with an intermediate reconstruction). The test keeps the 8-panel mesh for its
+# run time; test_second_instability_on_12_chordwise_panels repeats the 20 % case on 12.
 CHORDWISE = {"n_elements": 10, "m_chordwise": 8}
 SECOND_WINDOWS = {0.2: np.arange(136.0, 173.0, 4.0), 0.3: np.arange(100.0, 137.0, 4.0)}
 WAKE_CHORDS = 4.0
@@ -40,7 +40,7 @@ SECOND_REF = {0.2: (150.0, 14.3), 0.3: (120.0, 12.45)}
 BFF_SPEEDS = {0.1: np.arange(32.0, 57.0, 4.0), 0.2: np.arange(32.0, 57.0, 4.0),
               0.3: np.arange(40.0, 65.0, 4.0)}  # fmt: skip
 LIMITS = (
-    "reconstructed section data (elastic frequencies -5.3 to +8.9 % from Table 5) and the mesh "
+    "reconstructed section data (elastic frequencies -3.3 to +10.4 % from Table 5) and the mesh "
     "(10 elements per wing, 4-chord wake; the second instability is not converged in the "
     "chordwise panels)"
 )
@@ -81,8 +81,8 @@ def _check(what: str, pairs: list[tuple[str, float, float]], tol: float = 0.10) 
 def test_body_freedom_flutter_speed(fraction):
     """BFF onset (bisected to 0.1 m/s) within 10 % of the paper, 1sfb coupled with the short
     period (rigid heave and pitch), a low-frequency (1.5-5 Hz) oscillatory root, about the trim
-    at every speed. Measured (10 x 4 mesh, 4-chord wake): 39.8 m/s 3.55 Hz (10 %), 42.8 m/s
-    3.08 Hz (20 %), 54.0 m/s 1.94 Hz (30 %). The slow rigid-body roots (phugoid, spiral /
+    at every speed. Measured (10 x 4 mesh, 4-chord wake): 40.4 m/s 3.60 Hz (10 %), 43.4 m/s
+    3.10 Hz (20 %), 54.8 m/s 1.93 Hz (30 %). The slow rigid-body roots (phugoid, spiral /
     sideslip) are flight-dynamics modes, not flutter."""
     r = _study(fraction, BFF_SPEEDS[fraction])
     bff = _bff(r)
@@ -102,9 +102,9 @@ def test_body_freedom_flutter_speed(fraction):
 def test_second_instability(fraction):
     """The second, higher-frequency instability of the 20 % and 30 % cases (antisymmetric
     bending / torsion), speed and frequency within 10 % of the paper, on the 10 x 8 mesh.
-    Measured: 160.1 m/s, 14.56 Hz (20 %; paper 150, 14.3) and 123.3 m/s, 12.58 Hz (30 %;
+    Measured: 148.6 m/s, 14.78 Hz (20 %; paper 150, 14.3) and 115.0 m/s, 12.75 Hz (30 %;
     paper 120, 12.45), about the trim. The speed is not converged in the chordwise panels (see
-    CHORDWISE): on 12 panels the 20 % case is at 167.6 m/s, +11.7 %."""
+    CHORDWISE and the 12-panel test below)."""
     V_ref, f_ref = SECOND_REF[fraction]
     r = _study(fraction, SECOND_WINDOWS[fraction], mesh=CHORDWISE)
     second = [
@@ -124,16 +124,18 @@ def test_second_instability(fraction):
 @pytest.mark.slow
 def test_second_instability_on_12_chordwise_panels():
     """The 20 % case's second instability on 12 chordwise panels (10 elements, 4-chord wake):
-    the crossing moves up with the chord resolution (123.3, 150.6, 160.1 m/s on 4, 6, 8 panels),
-    so the 10 % check is repeated on the finest mesh the test budget allows."""
+    the crossing moves up with the chord resolution (114.5, 139.7, 148.6 m/s on 4, 6, 8 panels),
+    so the 10 % check is repeated on the finest mesh the test budget allows. Measured:
+    155.8 m/s, 14.49 Hz (paper 150, 14.3: +3.9 %, +1.3 %)."""
     V_ref, f_ref = SECOND_REF[0.2]
-    r = _study(0.2, np.arange(158.0, 177.0, 6.0), mesh={"n_elements": 10, "m_chordwise": 12})
+    r = _study(0.2, np.arange(146.0, 171.0, 6.0), mesh={"n_elements": 10, "m_chordwise": 12})
     second = [i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8.0]
     assert second, [i.to_dict() for i in r.instabilities]
     first = second[0]
+    assert first.mode.endswith("asT") or "asfb" in first.mode, first
     _check(
         f"second instability, 20 % span, 12 chordwise panels ({first.mechanism}; not converged "
-        "in the chord: 123.3, 150.6, 160.1 m/s on 4, 6, 8 panels)",
+        "in the chord: 114.5, 139.7, 148.6 m/s on 4, 6, 8 panels)",
         [("speed (m/s)", first.speed_ms, V_ref), ("frequency (Hz)", first.frequency_hz, f_ref)],
     )
 
@@ -142,7 +144,8 @@ def test_second_instability_on_12_chordwise_panels():
 def test_baseline_higher_modes_stable_to_150():
     """Baseline: apart from the BFF root (and the real heave/pitch roots it turns into), no
     elastic instability up to 150 m/s (paper: higher modes stay stable). With 4 chordwise
-    panels a 1asT/3asfb + roll crossing appears at 155.8 m/s; with 8 there is none to 160."""
+    panels a 2asT/3asfb + roll crossing appears at 144.0 m/s, 19.84 Hz; with 8 there is none
+    to 160."""
     r = _study(0.1, np.arange(100.0, 153.0, 4.0), mesh=CHORDWISE)
     bff = _bff(r)
     others = [i for i in r.instabilities if i.kind == "flutter" and i is not bff]

@@ -2,13 +2,13 @@
 linear model about the trim (issue 6, linear against nonlinear; issue 7, BFF).
 
 Baseline SFW on the coarse mesh of test_sfw_bff.py (10 elements per wing, 4 chordwise panels,
-here a 10-chord wake in both models), rho = 1.225, 45 m/s: above this mesh's BFF onset (39.8
+here a 10-chord wake in both models), rho = 1.225, 45 m/s: above this mesh's BFF onset (40.4
 m/s). The nonlinear run (coupling.body_frame_dynamic: moving body frame, UVLM, trim start,
 gravity and thrust, strong coupling, dt = c / (M V)) gets a 0.5 deg, 0.1 s 1-cos pulse on the
 trim elevons; after the pulse its pitch rate holds the growing BFF mode, whose growth rate and
 frequency (matrix pencil on 0.3-1.2 s) are compared with the unstable root of the linear model
 about the trim (analysis.free_flight, the 1sfb / short-period branch). Measured: nonlinear
-2.7441 1/s, 3.4534 Hz; linear 2.7302 1/s, 3.4701 Hz (+0.5 %, -0.48 %). Tolerances: growth rate
+2.4731 1/s, 3.5163 Hz; linear 2.4863 1/s, 3.5208 Hz (-0.53 %, -0.13 %). Tolerances: growth rate
 5 % (issue 6 asks 5 % above flutter), frequency 1 %. Left to grow, the oscillation reaches the
 amplitude where the Newton iterations of a step fail (1.65 s after the pulse at 45 m/s with the
 earlier section data), and the run stops with a ConvergenceError and the state of the last

@@ -11,18 +11,22 @@ has the arithmetic and the study of the readings):
 - beam sweep 21.4 deg: the CoG moves aft 7.1 % of the root chord per 10 % of span, which fixes
   the line along which the masses move; the beam length 4.0 / cos(21.4 deg) = 4.30 m is the one
   the distributed mass requires (73.1 kg = 2 x 8.5 kg/m x L);
-- section inertia J = diag(I1, a I1, a I1) about the section centre of mass: Table 5 has
+- section inertia J = diag(I1, I1/2, I1/2) about the section centre of mass: Table 5 has
   I_yaw - I_roll - I_pitch = -12.6 kg m2 in every case = -(two lumped pitch inertias + the
-  integral of I1), which requires J2 = J3 (for a planar body the deficit is I1 + J2 - J3);
-- beam root 0.3805 m aft of the nose apex, the section centre of mass (-0.3308 + 0.4213 c) m aft
-  of the beam along e2 (c the local chord) and a = 2.03: the least-squares fit of the CoG,
-  I_roll, I_pitch and I_yaw of the three cases (12 numbers, 4 unknowns, all matched to 0.03 %;
-  scripts/sfw_reconstruction.py, fitted on 160 elements per wing). The older reading with a ~ 0
-  misses I_roll and I_yaw by 1.9 %; the frequencies of Table 5 are not used in the fit;
+  integral of I1); for a planar body the deficit is the integral of J1 + J2 - J3, so J2 = J3,
+  and a cross-section (no extent along the beam) has J1 = J2 + J3 (perpendicular axes), so
+  J2 = J3 = I1 / 2 (``section_inertia_ratio`` a = 0.5);
+- beam root 0.3805 m aft of the nose apex and the section centre of mass (-0.2336 + 0.3150 c) m
+  aft of the beam along the streamwise chord x (c the local chord): the fit of the CoG and
+  I_pitch of the three cases (scripts/sfw_reconstruction.py, on 160 elements per wing);
+  m_total, I_roll and I_yaw are then independent checks: -0.04 %, within 0.07 % and 0.06 % in
+  all three cases (with the centre of mass along e2 instead, I_roll and I_yaw miss by 1.4 %);
+  the frequencies of Table 5 are not used;
 - readings of the text: the lumped masses 0.1 m aft along x (the paper updates their "chordwise
   offset" as they move, to stay 0.1 m from the beam), their 5 kg m2 about the aircraft pitch
-  axis, the section centre of mass in the section plane (``section_cg_axis`` and the two
-  ``lumped_*_axis`` parameters give the alternatives the study compares);
+  axis, the section centre of mass on the streamwise chord like the aerofoil sections
+  (``section_cg_axis`` and the two ``lumped_*_axis`` parameters give the alternatives the
+  study compares);
 - planform: the beam on a constant fraction of the local chord (``ea_chord_fraction``, default the
   root value 0.3805/1.15 = 0.331), which makes the leading-edge sweep 23.4 deg (the published
   model's 20 deg with an elastic axis at 25 % chord contradicts the mass data with the masses
@@ -115,7 +119,7 @@ def _wing_beam(
     aft_B = np.tile([0.0, 1.0, 0.0], (n_elements, 1))
     if cg_axis == "streamwise":
         aft_B = frames[:, 0, :]  # row x of each triad = the B components of the x axis of A
-    J23 = max(inertia_ratio, 1e-3)  # every rotational DOF keeps some inertia
+    J23 = max(inertia_ratio, 1e-3)  # a floor of 1e-3: every rotational DOF keeps some inertia
     M = np.stack(
         [
             sectional_mass(mm, x * d, (ii, J23 * ii, J23 * ii))
@@ -133,12 +137,12 @@ def sfw(
     sweep_deg: float = 21.4,
     semi_span: float = 4.0,
     root_x: float = 0.3805,
-    cg_const: float = -0.3308,
-    cg_chord: float = 0.4213,
+    cg_const: float = -0.2336,
+    cg_chord: float = 0.3150,
     ea_chord_fraction: float = 0.3805 / 1.15,
     shear_stiffness: float = 1.0e9,
-    section_inertia_ratio: float = 2.03,
-    section_cg_axis: str = "section",
+    section_inertia_ratio: float = 0.5,
+    section_cg_axis: str = "streamwise",
     lumped_offset_axis: str = "streamwise",
     lumped_inertia_axis: str = "pitch",
 ) -> Aircraft:
@@ -146,7 +150,8 @@ def sfw(
 
     The last four parameters are readings of what the paper leaves open
     (docs/sfw-reconstruction.md). ``section_inertia_ratio`` a gives the sections
-    J = diag(I1, a I1, a I1) about their centre of mass; ``section_cg_axis`` puts the section
+    J = diag(I1, a I1, a I1) about their centre of mass (0.5: a cross-section's J1 = J2 + J3;
+    values below 1e-3 are raised to 1e-3); ``section_cg_axis`` puts the section
     centre of mass aft along e2 in the section plane ('section') or along the streamwise chord
     ('streamwise'); ``lumped_offset_axis`` puts the lumped masses 0.1 m aft along x
     ('streamwise') or along e2 ('section'); their 5 kg m2 are about the aircraft pitch axis y
@@ -161,8 +166,12 @@ def sfw(
     ):
         if value not in allowed:
             raise CaseError(field, value, " or ".join(repr(a) for a in allowed))
-    if not section_inertia_ratio >= 0.0:
-        raise CaseError("section_inertia_ratio", section_inertia_ratio, "a number >= 0")
+    try:
+        ratio = float(section_inertia_ratio)
+    except (TypeError, ValueError):
+        ratio = float("nan")
+    if not 0.0 <= ratio < np.inf:
+        raise CaseError("section_inertia_ratio", section_inertia_ratio, "a finite number >= 0")
     if n_elements < 2:
         raise CaseError("n_elements", n_elements, "an integer >= 2 (elements per wing)")
     k = mass_span_fraction * n_elements
@@ -174,7 +183,7 @@ def sfw(
         )
     sweep = np.radians(sweep_deg)
     args = (n_elements, sweep, semi_span, root_x, cg_const, cg_chord, shear_stiffness)
-    args += (section_inertia_ratio, section_cg_axis)
+    args += (ratio, section_cg_axis)
     right = _wing_beam("right_wing", 1.0, *args)
     left = _wing_beam("left_wing", -1.0, *args)
     node = int(round(k))
