@@ -290,9 +290,9 @@ def sfw_rigid() -> Group:
     g = Group(
         "A2-rigid",
         "Swept Flying Wing: rigid-body properties (reconstructed geometry)",
-        "Table 5 of the SFW paper (benchmarks.md A2); CoG, I_roll, I_pitch and I_yaw were fitted "
-        "by the reconstruction (docs/sfw-reconstruction.md, scripts/sfw_reconstruction.py), so "
-        "this checks the fit; m is the independent check",
+        "Table 5 of the SFW paper (benchmarks.md A2); CoG and I_pitch were fitted by the "
+        "reconstruction (docs/sfw-reconstruction.md, scripts/sfw_reconstruction.py), so m, "
+        "I_roll and I_yaw are the checks",
         "m 0.1 %, CoG 1 % of the root chord (absolute), inertias 3 %",
         ["test_sfw_structure.py::test_rigid_body_properties_match_table5"],
     )
@@ -343,6 +343,7 @@ def sfw_stability() -> Group:
         [
             "test_sfw_bff.py::test_body_freedom_flutter_speed",
             "test_sfw_bff.py::test_second_instability",
+            "test_sfw_bff.py::test_second_instability_on_12_chordwise_panels",
         ],
     )
     for x in sorted(t.BFF_REF_MS):
@@ -356,6 +357,14 @@ def sfw_stability() -> Group:
                           second.speed_ms, V_ref, 0.10, "m/s"))  # fmt: skip
         g.rows.append(rel(f"masses at {x:g}: second instability, frequency",
                           second.frequency_hz, f_ref, 0.10, "Hz"))  # fmt: skip
+    V_ref, f_ref = t.SECOND_REF[0.2]
+    mesh12 = {"n_elements": 10, "m_chordwise": 12}
+    r = t._study(0.2, np.arange(146.0, 171.0, 6.0), mesh=mesh12)
+    second = next(i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8)
+    g.rows.append(rel("masses at 0.2: second instability (10 x 12 mesh), speed",
+                      second.speed_ms, V_ref, 0.10, "m/s"))  # fmt: skip
+    g.rows.append(rel("masses at 0.2: second instability (10 x 12 mesh), frequency",
+                      second.frequency_hz, f_ref, 0.10, "Hz"))  # fmt: skip
     g.note = "The second instability needs the chord resolved (see the test module)."
     return g
 
