@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from flexwing.errors import CaseError, FlexwingError
-from flexwing.io.atomic import atomic_write_text
+from flexwing.io.atomic import atomic_path, atomic_write_text
 
 POINT_FORMAT = "flexwing-sweep-point"
 POINT_FORMAT_VERSION = 1
@@ -622,18 +622,12 @@ def gather_dataset(
 
 def write_netcdf(dataset: Any, path: Path) -> Path:
     """Write the dataset as NetCDF-4 (h5netcdf engine) atomically."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        ds = dataset.copy()
-        for name in list(ds.data_vars) + list(ds.coords):
-            if ds[name].dtype == object:
-                ds[name] = ds[name].astype(str)
+    ds = dataset.copy()
+    for name in list(ds.data_vars) + list(ds.coords):
+        if ds[name].dtype == object:
+            ds[name] = ds[name].astype(str)
+    with atomic_path(path) as tmp:
         ds.to_netcdf(tmp, engine="h5netcdf", invalid_netcdf=False)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path
 
 

@@ -32,3 +32,15 @@ def test_a_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
         atomic_write_text(path, "new\n")
     assert path.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["points.csv"]
+
+
+def test_atomic_path_removes_the_temporary_when_the_writer_fails(tmp_path):
+    """atomic_path is what write_netcdf uses: a writer that raises leaves the old file."""
+    from flexwing.io.atomic import atomic_path
+
+    path = atomic_write_text(tmp_path / "sweep.nc", "old")
+    with pytest.raises(RuntimeError), atomic_path(path) as tmp:
+        tmp.write_text("half")
+        raise RuntimeError("writer failed")
+    assert path.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.nc"]
