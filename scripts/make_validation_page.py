@@ -351,16 +351,13 @@ def sfw_stability() -> Group:
         g.rows.append(rel(f"masses at {x:g}: BFF onset (10 x 4 mesh)", bff.speed_ms,
                           t.BFF_REF_MS[x], 0.10, "m/s"))  # fmt: skip
     for x, (V_ref, f_ref) in sorted(t.SECOND_REF.items()):
-        r = t._study(x, t.SECOND_WINDOWS[x], mesh=t.CHORDWISE)
-        second = next(i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8)
+        second = t._second(t._study(x, t.SECOND_WINDOWS[x], mesh=t.CHORDWISE))
         g.rows.append(rel(f"masses at {x:g}: second instability (10 x 8 mesh), speed",
                           second.speed_ms, V_ref, 0.10, "m/s"))  # fmt: skip
         g.rows.append(rel(f"masses at {x:g}: second instability, frequency",
                           second.frequency_hz, f_ref, 0.10, "Hz"))  # fmt: skip
     V_ref, f_ref = t.SECOND_REF[0.2]
-    mesh12 = {"n_elements": 10, "m_chordwise": 12}
-    r = t._study(0.2, np.arange(146.0, 171.0, 6.0), mesh=mesh12)
-    second = next(i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8)
+    second = t._second(t._study(0.2, t.FINE_WINDOW, mesh=t.FINE_CHORDWISE))
     g.rows.append(rel("masses at 0.2: second instability (10 x 12 mesh), speed",
                       second.speed_ms, V_ref, 0.10, "m/s"))  # fmt: skip
     g.rows.append(rel("masses at 0.2: second instability (10 x 12 mesh), frequency",

@@ -32,6 +32,8 @@ COARSE = {"n_elements": 10, "m_chordwise": 4}
 # little (measured with an intermediate reconstruction). The test keeps the 8-panel mesh for its
 # run time; test_second_instability_on_12_chordwise_panels repeats the 20 % case on 12.
 CHORDWISE = {"n_elements": 10, "m_chordwise": 8}
+FINE_CHORDWISE = {"n_elements": 10, "m_chordwise": 12}  # the 20 % case only (126 s)
+FINE_WINDOW = np.arange(146.0, 171.0, 6.0)
 SECOND_WINDOWS = {0.2: np.arange(136.0, 173.0, 4.0), 0.3: np.arange(100.0, 137.0, 4.0)}
 WAKE_CHORDS = 4.0
 RHO = 1.225
@@ -64,6 +66,18 @@ def _bff(r: FreeFlightResult):
         if i.kind == "flutter" and i.frequency_hz < 6.0 and share >= 0.8:
             return i
     return None
+
+
+def _second(r: FreeFlightResult):
+    """The first oscillatory crossing above 8 Hz that is not the BFF root: antisymmetric bending
+    / torsion."""
+    bff = _bff(r)
+    second = [i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8.0
+              and i is not bff]  # fmt: skip
+    assert second, [i.to_dict() for i in r.instabilities]
+    first = second[0]
+    assert first.mode.endswith("asT") or "asfb" in first.mode, first
+    return first
 
 
 def _check(what: str, pairs: list[tuple[str, float, float]], tol: float = 0.10) -> None:
@@ -106,15 +120,7 @@ def test_second_instability(fraction):
     paper 120, 12.45), about the trim. The speed is not converged in the chordwise panels (see
     CHORDWISE and the 12-panel test below)."""
     V_ref, f_ref = SECOND_REF[fraction]
-    r = _study(fraction, SECOND_WINDOWS[fraction], mesh=CHORDWISE)
-    second = [
-        i
-        for i in r.instabilities
-        if i.kind == "flutter" and i.frequency_hz > 8.0 and i is not _bff(r)
-    ]
-    assert second, [i.to_dict() for i in r.instabilities]
-    first = second[0]
-    assert first.mode.endswith("asT") or "asfb" in first.mode, first
+    first = _second(_study(fraction, SECOND_WINDOWS[fraction], mesh=CHORDWISE))
     _check(
         f"second instability, {fraction:.0%} span ({first.mechanism})",
         [("speed (m/s)", first.speed_ms, V_ref), ("frequency (Hz)", first.frequency_hz, f_ref)],
@@ -128,11 +134,7 @@ def test_second_instability_on_12_chordwise_panels():
     so the 10 % check is repeated on the finest mesh the test budget allows. Measured:
     155.8 m/s, 14.49 Hz (paper 150, 14.3: +3.9 %, +1.3 %)."""
     V_ref, f_ref = SECOND_REF[0.2]
-    r = _study(0.2, np.arange(146.0, 171.0, 6.0), mesh={"n_elements": 10, "m_chordwise": 12})
-    second = [i for i in r.instabilities if i.kind == "flutter" and i.frequency_hz > 8.0]
-    assert second, [i.to_dict() for i in r.instabilities]
-    first = second[0]
-    assert first.mode.endswith("asT") or "asfb" in first.mode, first
+    first = _second(_study(0.2, FINE_WINDOW, mesh=FINE_CHORDWISE))
     _check(
         f"second instability, 20 % span, 12 chordwise panels ({first.mechanism}; not converged "
         "in the chord: 114.5, 139.7, 148.6 m/s on 4, 6, 8 panels)",
