@@ -158,7 +158,8 @@ def test_hinge_rate_moves_the_lattice_by_the_jump_once(monkeypatch, t0, tau):
     C = dyn._Coupled
 
     def rate(cp, t):
-        return C._hinge_velocity(cp, 0, None, t, C._deflection_jumps(cp, t))[0, 0]
+        zeta = dyn.grid_points(cp.maps(t)[0], None)
+        return C._hinge_velocity(cp, 0, None, t, C._deflection_jumps(cp, t), zeta)[0, 0]
 
     cp = SimpleNamespace(uvlm=SimpleNamespace(dt=dt), controls={"flap": history})
     cp._previous_step_time = lambda t: C._previous_step_time(cp, t)

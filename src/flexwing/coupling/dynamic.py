@@ -246,7 +246,7 @@ class _Coupled:
             zeta = grid_points(smap, state)
             zdot = grid_velocities(smap, state, y)
             if self.controls:
-                zdot = zdot + self._hinge_velocity(k, state, t, jump)
+                zdot = zdot + self._hinge_velocity(k, state, t, jump, zeta)
             grids.append(moved(g0, zeta, zdot))
         return tuple(grids)
 
@@ -280,19 +280,21 @@ class _Coupled:
         tol = 0.5 * size + 1e-12
         return float(np.abs(fine - centred).max()) > tol or float(np.abs(back - mid).max()) > tol
 
-    def _hinge_velocity(self, k: int, state: BeamState, t: float, jump: bool) -> NDArray:
+    def _hinge_velocity(
+        self, k: int, state: BeamState, t: float, jump: bool, zeta: NDArray
+    ) -> NDArray:
         """Grid velocity of surface k from moving control surfaces at step time t: the rate of
         the deflection history (centred difference over dt / 1000), or, where the history jumps
         (``_deflection_jumps``), the lattice's displacement over the step that ends at t,
         (zeta(t) - zeta(t - dt)) / dt, so a step input adds its jump once, in the step that
-        contains it."""
+        contains it. ``zeta``: the grid points of surface k at t."""
         dt = self.uvlm.dt
 
         def points(time: float) -> NDArray:
             return grid_points(self.maps(time)[k], state)
 
         if jump:
-            return (points(t) - points(self._previous_step_time(t))) / dt
+            return (zeta - points(self._previous_step_time(t))) / dt
         h = 1e-3 * dt
         return (points(t + h) - points(t - h)) / (2 * h)
 
