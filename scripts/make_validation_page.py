@@ -291,8 +291,8 @@ def rd_flutter() -> Group:
 def sfw_rigid() -> Group:
     import test_sfw_structure as t
 
-    from flexwing.analysis.mass import mass_properties
     from flexwing.cases import sfw
+    from flexwing.structure.mass import mass_properties
 
     g = Group(
         "A2-rigid",

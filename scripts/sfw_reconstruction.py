@@ -33,9 +33,9 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from flexwing.analysis.mass import mass_properties
 from flexwing.cases.sfw import ROOT, TABLE5_FREQ_HZ, TABLE5_RIGID, sfw
 from flexwing.io.atomic import atomic_write_text
+from flexwing.structure.mass import mass_properties
 from flexwing.structure.modal import modal_analysis
 
 READINGS = list(

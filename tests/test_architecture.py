@@ -63,16 +63,9 @@ NEVER = {
 # only shrinks: a new upward import fails test_layers, a removed one fails
 # test_known_exceptions_still_exist until it is struck from here.
 KNOWN_UPWARD = {
-    # rigid-body mass properties, a property of the model that the solvers need
-    ("coupling", "flexwing.analysis.mass"),
-    ("linear", "flexwing.analysis.mass"),
     # the BLAS thread policy (analysis.stability.blas_threads), used by every dense solve
     ("coupling", "flexwing.analysis.stability"),
     ("run", "flexwing.analysis.stability"),
-    # the linear model about the trim, reached from the flight-state rows
-    ("linear", "flexwing.analysis.trimmed"),
-    # the VTK writer maps the lattice onto the deformed beam
-    ("io", "flexwing.coupling.mapping"),
 }
 
 

@@ -22,10 +22,10 @@ import cloudpickle  # noqa: E402
 from click.testing import CliRunner  # noqa: E402
 from dask.distributed import LocalCluster  # noqa: E402
 
-from flexwing.analysis.mass import mass_properties  # noqa: E402
 from flexwing.cases import get_case  # noqa: E402
 from flexwing.cli.sweep import sweep as sweep_command  # noqa: E402
 from flexwing.errors import CaseError  # noqa: E402
+from flexwing.structure.mass import mass_properties  # noqa: E402
 from flexwing.structure.modal import modal_analysis  # noqa: E402
 from flexwing.sweep import (  # noqa: E402
     Analysis,

@@ -384,7 +384,7 @@ def divergence_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
 
 def mass_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     """Rigid-body mass, centre of gravity (frame A) and inertia about it (flight-dynamics axes)."""
-    from flexwing.analysis.mass import mass_properties
+    from flexwing.structure.mass import mass_properties
 
     _check_options("mass", options, [])
     d = mass_properties(aircraft).to_dict()

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from flexwing.analysis.mass import mass_properties
 from flexwing.analysis.modes import (
     body_axes_motion,
     name_modes,
@@ -13,6 +12,7 @@ from flexwing.analysis.modes import (
 from flexwing.cases import sfw
 from flexwing.errors import CaseError
 from flexwing.structure.assembly import reference_state
+from flexwing.structure.mass import mass_properties
 from flexwing.structure.modal import modal_analysis, rigid_body_modes
 
 LATERAL, LONGITUDINAL = [1, 3, 5], [0, 2, 4]  # (y, roll, yaw), (x, z, pitch)
@@ -66,7 +66,7 @@ def test_content_is_in_flight_dynamics_axes():
     state = reference_state(s)
     Phi = rigid_body_modes(s, state)
     got = body_axes_motion(s, Phi[:, [5, 0]], state)  # rotation about z_A, translation x_A
-    from flexwing.analysis.mass import C_FD_A
+    from flexwing.structure.mass import C_FD_A
 
     fd = got @ np.kron(np.eye(2), C_FD_A).T
     assert fd[0, 5] == pytest.approx(-1.0) and fd[1, 0] == pytest.approx(-1.0)

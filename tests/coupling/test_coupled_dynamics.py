@@ -217,8 +217,8 @@ def test_free_flying_aircraft_records_rigid_body_motion():
 
 def test_transfer_tangent_matches_differences(wing, rng):
     """The follower-moment tangent of the transferred loads against forward differences."""
+    from flexwing.aero.mapping import aircraft_maps
     from flexwing.coupling.dynamic import transfer_lattice_loads, transfer_tangent
-    from flexwing.coupling.mapping import aircraft_maps
     from flexwing.structure.assembly import reference_state
 
     maps = aircraft_maps(wing)

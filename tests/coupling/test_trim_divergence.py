@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from flexwing.analysis.mass import mass_properties
 from flexwing.cases import sfw
 from flexwing.cli import main
 from flexwing.errors import ConvergenceError
+from flexwing.structure.mass import mass_properties
 
 TRIM = sys.modules["flexwing.coupling.trim"]  # flexwing.coupling.trim is also the function
 K = 0.75  # 1/deg: k |alpha0 - 1| = 1.5 from alpha0 = 3 deg, past Newton's 1.39

@@ -12,11 +12,11 @@ import scipy.linalg as sla
 pytest.importorskip("pyNastran", reason="the Nastran importer needs pyNastran (docs/import.md)")
 
 import flexwing  # noqa: E402
-from flexwing.analysis.mass import mass_properties  # noqa: E402
 from flexwing.errors import CaseError  # noqa: E402
 from flexwing.io.case_writer import write_case  # noqa: E402
 from flexwing.io.nastran import import_deck, read_deck, read_model  # noqa: E402
 from flexwing.model.casefile import load_case  # noqa: E402
+from flexwing.structure.mass import mass_properties  # noqa: E402
 
 DECK_DIR = Path(__file__).parents[1] / "fixtures" / "nastran" / "bah-wing"
 DECK = DECK_DIR / "bah_plane.bdf"

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import flexwing
-from flexwing.analysis.mass import mass_properties
 from flexwing.errors import CaseError
 from flexwing.io.case_writer import write_case
 from flexwing.io.sharpy import import_case, read_case
 from flexwing.model.casefile import load_case
 from flexwing.model.parts import station_fractions
+from flexwing.structure.mass import mass_properties
 
 FIXTURES = Path(__file__).parents[1] / "fixtures" / "sharpy"
 

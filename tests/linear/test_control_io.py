@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from flexwing.aero.mapping import aircraft_maps
 from flexwing.cases import ricketts_doggett
-from flexwing.coupling.mapping import aircraft_maps
 from flexwing.coupling.static import Flow, aero_loads
 from flexwing.errors import CaseError
 from flexwing.linear.assemble import coupled_model, transfer_stiffness

@@ -1,4 +1,4 @@
-"""The sparse load transfer T_f (coupling/mapping.py ``transfer_matrix``) and the coupling
+"""The sparse load transfer T_f (aero/mapping.py ``transfer_matrix``) and the coupling
 matrices Z = T_s Phi, Phi^T T_f (linear/assemble.py) against the column-by-column construction
 from ``transfer_loads`` of unit lattice forces and ``grid_velocities`` of every column of Phi
 (the construction they replace), to 1e-12 of the largest entry: on the Ricketts & Doggett wing
@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from flexwing.cases import get_case, ricketts_doggett
-from flexwing.coupling.mapping import (
+from flexwing.aero.mapping import (
     aircraft_maps,
     grid_velocities,
     transfer_loads,
     transfer_matrix,
 )
+from flexwing.cases import get_case, ricketts_doggett
 from flexwing.linear.assemble import coupling_matrices
 from flexwing.linear.beam import linear_beam
 from flexwing.structure.assembly import reference_state

@@ -9,9 +9,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from flexwing.analysis.mass import mass_properties
 from flexwing.analysis.stability import blas_threads
-from flexwing.analysis.trimmed import trimmed_model
+from flexwing.analysis.trimmed import free_flight_state_space, trimmed_model
 from flexwing.cases import sfw
 from flexwing.errors import CaseError
 from flexwing.linear.beam import newmark_pz
@@ -20,10 +19,10 @@ from flexwing.linear.flight_states import (
     flight_amplitudes,
     flight_dynamics_states,
     flight_state_map,
-    free_flight_state_space,
     rigid_to_cg,
 )
 from flexwing.linear.statespace import load_npz
+from flexwing.structure.mass import mass_properties
 
 V, RHO, G = 40.0, 1.225, 9.80665
 CASE = {"n_elements": 10, "m_chordwise": 3}  # sfw(0.1) needs a node at 10 % span

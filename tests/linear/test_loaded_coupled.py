@@ -1,7 +1,7 @@
 """The coupled linear model about a lifting reference (incidence): load-transfer stiffness and
 the steady generalised aerodynamic stiffness H(1).
 
-References: central differences of ``transfer_loads`` (coupling/mapping.py) at fixed lattice
+References: central differences of ``transfer_loads`` (aero/mapping.py) at fixed lattice
 forces; central differences of the nonlinear steady VLM loads on the beam (coupling/static.py
 ``aero_loads``, wake as long as the linear model's) for the Ricketts & Doggett wing at 4 deg.
 Tolerance 0.02 % of the largest entry of H(1) (measured 0.004 %; without the reference-loading
@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexwing.aero.mapping import aircraft_maps, transfer_loads
 from flexwing.cases import ricketts_doggett
-from flexwing.coupling.mapping import aircraft_maps, transfer_loads
 from flexwing.coupling.static import Flow, aero_loads
 from flexwing.linear.assemble import coupled_model, transfer_stiffness
 from flexwing.structure.assembly import reference_state

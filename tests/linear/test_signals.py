@@ -12,9 +12,9 @@ import pytest
 import scipy.sparse as sp
 
 from flexwing.aero.lattice import aircraft_grids
+from flexwing.aero.mapping import aircraft_maps, transfer_loads
 from flexwing.aero.steady import steady_rigid
 from flexwing.cases import get_case
-from flexwing.coupling.mapping import aircraft_maps, transfer_loads
 from flexwing.errors import CaseError
 from flexwing.linear.beam import linear_beam
 from flexwing.linear.signals import (

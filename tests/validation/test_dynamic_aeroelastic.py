@@ -1,7 +1,7 @@
 """Validation of the dynamic aeroelastic path (coupling.dynamic) against published results.
 
 - docs/references.md C2 (Theodorsen): a rigid wing in prescribed pitch and plunge, the beam motion
-  prescribed and the lattice driven through coupling.mapping, loads brought back by the
+  prescribed and the lattice driven through aero.mapping, loads brought back by the
   conservative transfer; the settings of tests/validation/test_uvlm_unsteady.py (AR = 1e4 half
   model, M = 16 at k = 0.1 and M = 32 at k = 0.5, wake of 30+ chords).
 - Ricketts & Doggett 0 deg wing: the clamped wing released from a tip displacement oscillates

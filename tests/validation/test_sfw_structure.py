@@ -8,12 +8,12 @@ independent checks are m_total, I_roll, I_yaw (six numbers), the frequencies and
 import numpy as np
 import pytest
 
-from flexwing.analysis.mass import mass_properties
 from flexwing.analysis.modes import name_modes
 from flexwing.cases import sfw
 from flexwing.cases.sfw import TABLE5_FREQ_HZ as TABLE5_FREQ
 from flexwing.cases.sfw import TABLE5_MODE_NAMES as NAMES
 from flexwing.cases.sfw import TABLE5_RIGID  # m_total, CoG (% root chord), I_roll, I_pitch, I_yaw
+from flexwing.structure.mass import mass_properties
 from flexwing.structure.modal import modal_analysis
 
 

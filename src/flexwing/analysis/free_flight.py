@@ -54,7 +54,6 @@ from flexwing.analysis.crossings import (
     mac,
     unresolved_summary,
 )
-from flexwing.analysis.mass import mass_properties
 from flexwing.analysis.modes import name_modes
 from flexwing.analysis.stability import BranchPoint, blas_threads
 from flexwing.errors import CaseError
@@ -62,6 +61,7 @@ from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import newmark_state_space
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import reference_state
+from flexwing.structure.mass import mass_properties
 from flexwing.structure.modal import modal_analysis
 from flexwing.structure.validity import mode_count_warnings
 

@@ -17,10 +17,10 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from flexwing.analysis.mass import C_FD_A, mass_properties
 from flexwing.errors import CaseError
 from flexwing.model.parts import Structure
 from flexwing.structure.assembly import BeamState, mass_matrix, reference_state
+from flexwing.structure.mass import C_FD_A, mass_properties
 from flexwing.structure.modal import ModalResult
 
 KIND_CODE = {"flap": "fb", "inplane": "llb", "torsion": "T", "axial": "ax"}

@@ -28,7 +28,9 @@ from scipy.optimize import linear_sum_assignment
 from flexwing.coupling.trim import TrimResult, trim_sweep
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import LinearBeam, linear_beam
+from flexwing.linear.flight_states import flight_dynamics_states
 from flexwing.linear.scheduled import ScheduledModel
+from flexwing.linear.statespace import DiscreteStateSpace
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import BeamState, mass_matrix, reference_state
 from flexwing.structure.modal import modal_analysis, rigid_body_modes
@@ -134,3 +136,18 @@ def trimmed_model(
     sched = ScheduledModel(build, build(V0), reference_speed=V0)
     sched.references = cache.trims
     return sched
+
+
+def free_flight_state_space(
+    aircraft: Aircraft, V: float, rho: float = 1.225, axes: str = "FD", **kw
+) -> DiscreteStateSpace:
+    """Trim at V, build the model about the trim (``trimmed_model`` with ``kw``: n_modes,
+    wake_chords, ...) and return it in flight-dynamics states (linear/flight_states.py)."""
+    sched = trimmed_model(aircraft, [float(V)], rho, **kw)
+    tr = next(iter(sched.references.values()))
+    model = sched.reference
+    ss = model.state_space(float(V), rho)
+    alpha = float(np.radians(tr.alpha_deg))
+    out = flight_dynamics_states(ss, model, alpha, V, aircraft, tr.equilibrium.state, axes)
+    out.info.update({"elevon_deg": tr.elevon_deg, "thrust_N": tr.thrust_N})
+    return out

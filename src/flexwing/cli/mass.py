@@ -24,7 +24,7 @@ from flexwing.cli.core import (
 @friendly
 def mass(case: str, sets: tuple[str, ...], as_json: bool, insist: bool) -> None:
     """Rigid-body mass properties: mass, centre of gravity, inertia about the CoG."""
-    from flexwing.analysis.mass import mass_properties
+    from flexwing.structure.mass import mass_properties
 
     aircraft = load_case(case, sets, insist)
     props = mass_properties(aircraft)

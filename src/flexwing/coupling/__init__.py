@@ -1,8 +1,8 @@
 """flexwing.coupling: beam <-> lattice transfer, static aeroelastic equilibrium, trim and the
 dynamic aeroelastic simulation."""
 
+from flexwing.aero.mapping import SurfaceMap, aircraft_maps, surface_map, transfer_loads
 from flexwing.coupling.dynamic import AeroelasticHistory, simulate_aeroelastic
-from flexwing.coupling.mapping import SurfaceMap, aircraft_maps, surface_map, transfer_loads
 from flexwing.coupling.static import Flow, StaticAeroelasticResult, aero_loads, static_aeroelastic
 from flexwing.coupling.trim import TrimResult, trim
 

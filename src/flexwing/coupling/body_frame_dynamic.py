@@ -15,7 +15,7 @@ air has d r_A/dt = C_AG V_air_G - v_A - omega_A x r_A, and explicit Euler of thi
 inertial-frame convection to O(dt), the order of the stepper's own convection; it keeps the
 stepper unchanged and the bound lattice fixed in A (its LU factor changes only with the
 deformation). Loads: the lattice forces (in A) are transferred to the nodes conservatively
-(coupling.mapping Eq. 2) and enter body_frame's external loads, so they act on the structural
+(aero.mapping Eq. 2) and enter body_frame's external loads, so they act on the structural
 rows and, through Phi^T f, on the rigid-body rows of Eq. (1).
 
 One step t_n -> t_n+1 is ``coupling.dynamic.coupled_step``, the step of every coupled run

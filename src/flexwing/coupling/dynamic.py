@@ -8,14 +8,14 @@ One step t_k -> t_k+1 = t_k + dt, strongly coupled (block Gauss-Seidel sub-itera
     F <- predictor of the lattice forces at k+1 (linear extrapolation of F_k-1, F_k)
     repeat
         (q, y, a)_k+1 = Newmark step of the beam under the transferred loads T_f(q) F
-        zeta_k+1, zeta_dot_k+1 = the lattice on the deformed, moving beam (coupling.mapping,
+        zeta_k+1, zeta_dot_k+1 = the lattice on the deformed, moving beam (aero.mapping,
                                  plus the hinge rates of moving control surfaces)
         G, UVLM_k+1 = UVLM step from UVLM_k on that lattice at t_k+1 (sheds and convects wake)
         r = G - F;  stop when |r| <= tol max(|G|, f_ref)
         F <- F + omega r,   omega by Aitken's dynamic relaxation (Kuettler & Wall 2008)
 
 Weakly coupled: one pass with F = F_k (the loads lag one step). The transfer T_f is the
-conservative one of coupling.mapping (Eq. 2), evaluated at the trial beam state inside the
+conservative one of aero.mapping (Eq. 2), evaluated at the trial beam state inside the
 Newton iterations (follower moments, with their tangent ``transfer_tangent``). What free flight
 adds (``CoupledRun.frame`` None): the rigid-body rows of the beam step, the flow seen in the
 moving A (``FrameFlow``), gravity in G, and the flight states in the records; the trim start
@@ -41,10 +41,10 @@ from numpy.typing import NDArray
 from flexwing.aero.forces import joukowski_loads, wind_axes
 from flexwing.aero.gust import Gust, free_stream, one_minus_cosine_gust, sharp_edged_gust
 from flexwing.aero.lattice import SurfaceGrid, aircraft_grids, moved
+from flexwing.aero.mapping import SurfaceMap, aircraft_maps, grid_points, grid_velocities
+from flexwing.aero.mapping import transfer_loads as _transfer_surface
 from flexwing.aero.system import Wake, build_system
 from flexwing.aero.unsteady import UVLM, UVLMOptions, UVLMState
-from flexwing.coupling.mapping import SurfaceMap, aircraft_maps, grid_points, grid_velocities
-from flexwing.coupling.mapping import transfer_loads as _transfer_surface
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Aircraft
 from flexwing.run.march import (
@@ -322,7 +322,7 @@ class _Coupled:
 
 
 def transfer_lattice_loads(maps: tuple[SurfaceMap, ...], state: BeamState, F: NDArray) -> NDArray:
-    """Nodal loads (6N,) from the flat lattice forces F of all surfaces (coupling.mapping Eq. 2)."""
+    """Nodal loads (6N,) from the flat lattice forces F of all surfaces (aero.mapping Eq. 2)."""
     out = np.zeros(6 * len(state.pos_A))
     start = 0
     for smap in maps:
@@ -613,7 +613,7 @@ def coupled_record(run: CoupledRun, m: CoupledMarch, force, moment, sub, res, ne
         "monitors": {name: u[n].copy() for name, n in cp.monitors.items()},
     }
     if run.frame is None:  # free flight: attitude and positions
-        from flexwing.analysis.mass import mass_properties
+        from flexwing.structure.mass import mass_properties
 
         shift = run.frame_velocity_G * m.k * run.dt
         C = st.C_GA

@@ -1,7 +1,7 @@
 """Static aeroelastic equilibrium: the nonlinear beam under steady VLM loads on its own lattice.
 
 Solves r(q) = Q_stif(q) - F_aero(q; V, alpha, rho) - F_g = 0 with the aerodynamic loads computed
-on the deformed lattice and transferred to the beam nodes (coupling.mapping, Eq. 2), so they are
+on the deformed lattice and transferred to the beam nodes (aero.mapping, Eq. 2), so they are
 follower loads. Two methods:
 
 - ``"fixed-point"`` (default): block Gauss-Seidel on the loads. The beam is solved under frozen
@@ -33,8 +33,8 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from flexwing.aero.lattice import aircraft_grids
+from flexwing.aero.mapping import SurfaceMap, aircraft_maps, transfer_loads
 from flexwing.aero.steady import SteadyResult, steady_rigid
-from flexwing.coupling.mapping import SurfaceMap, aircraft_maps, transfer_loads
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Aircraft, Structure
 from flexwing.structure.assembly import (

@@ -39,8 +39,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from flexwing.analysis.mass import mass_properties
-from flexwing.coupling.mapping import aircraft_maps
+from flexwing.aero.mapping import aircraft_maps
+from flexwing.structure.mass import mass_properties
 from flexwing.coupling.static import (
     Flow,
     StaticAeroelasticResult,

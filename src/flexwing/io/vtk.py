@@ -13,7 +13,7 @@ time values are fractions of the period, so ParaView's play button animates the 
 
 The lattice of the lifting surfaces is an unstructured grid of ``quad`` cells, one per vortex
 ring (the rings of every surface one after the other, ring (i, j) of a surface its i N + j-th
-cell), placed on the beam through the structure-to-lattice map (flexwing.coupling.mapping).
+cell), placed on the beam through the structure-to-lattice map (flexwing.aero.mapping).
 Cell data: ``surface_id`` and, for an aerodynamic solution, ``gamma`` (ring circulation, m2/s)
 and ``pressure_jump`` (Pa, positive pushing the ring along its normal: lower minus upper
 surface pressure when the normal points up). A steady wake is
@@ -298,8 +298,8 @@ def pressure_jump(zeta: ArrayLike, gamma: ArrayLike, V_inf_A: ArrayLike, rho: fl
 
 def lattice_points(aircraft, state: BeamState, deflections: dict | None = None) -> list[NDArray]:
     """Grid points (M+1, N+1, 3) of every lifting surface on the beam ``state`` (Eq. 1 of
-    flexwing.coupling.mapping)."""
-    from flexwing.coupling.mapping import aircraft_maps, grid_points
+    flexwing.aero.mapping)."""
+    from flexwing.aero.mapping import aircraft_maps, grid_points
 
     return [grid_points(m, state) for m in aircraft_maps(aircraft, deflections)]
 
@@ -332,7 +332,7 @@ def write_static_lattice(
 def lattice_motion(aircraft, shape: NDArray) -> list[NDArray]:
     """Linearised motion (M+1, N+1, 3) of every surface's grid points under the nodal
     displacements and rotations ``shape`` (6N,) about the reference state."""
-    from flexwing.coupling.mapping import aircraft_maps, grid_velocities
+    from flexwing.aero.mapping import aircraft_maps, grid_velocities
     from flexwing.structure.assembly import reference_state
 
     ref = reference_state(aircraft.structure)

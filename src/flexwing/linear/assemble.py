@@ -1,6 +1,6 @@
 """The coupled linear aeroelastic model: linear beam (Newmark) + linear UVLM (Eqs. 7-9).
 
-Coupling (coupling/mapping.py, linear at the reference state): lattice motion dzeta = Z q with
+Coupling (aero/mapping.py, linear at the reference state): lattice motion dzeta = Z q with
 Z = T_s Phi, and generalised forces Q = Phi^T T_f f with T_f the conservative load transfer.
 
 Speed scaling (exact). With the wake panel ds = V dt fixed, every aerodynamic matrix is
@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
 from flexwing.aero.lattice import aircraft_grids
-from flexwing.coupling.mapping import aircraft_maps, transfer_matrix
+from flexwing.aero.mapping import aircraft_maps, transfer_matrix
 from flexwing.errors import CaseError
 from flexwing.linear.beam import (
     LinearBeam,
@@ -69,7 +69,7 @@ def coupling_matrices(
     deflections: dict[str, float] | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Z = T_s Phi (3P, n) and Phi^T T_f (n, 3P) = Z^T, with T_s = T_f^T the work-conjugate
-    motion of the sparse load transfer T_f (``transfer_matrix``, Eq. (2) of coupling/mapping.py)."""
+    motion of the sparse load transfer T_f (``transfer_matrix``, Eq. (2) of aero/mapping.py)."""
     maps = aircraft_maps(aircraft, deflections)
     T_f = sp.hstack([transfer_matrix(m, state) for m in maps], format="csc")
     Z = np.asarray(T_f.T @ Phi)
@@ -84,7 +84,7 @@ def transfer_stiffness(
     deflections: dict[str, float] | None = None,
 ) -> sp.csr_matrix:
     """d(T_f f_0)/d eta (6N, 6N) at fixed lattice forces f_0 (3P,): the moment arms of Eq. (2)
-    of coupling/mapping.py turn with the sections, d((R o) x f) = [f x][(R o) x] dtheta."""
+    of aero/mapping.py turn with the sections, d((R o) x f) = [f x][(R o) x] dtheta."""
     rows, cols, vals = [], [], []
     start = 0
     for m in aircraft_maps(aircraft, deflections):

@@ -37,12 +37,12 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from flexwing.analysis.mass import C_FD_A, mass_properties
 from flexwing.errors import CaseError
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.statespace import DiscreteStateSpace
 from flexwing.model.parts import Aircraft, Structure, skew
 from flexwing.structure.assembly import BeamState
+from flexwing.structure.mass import C_FD_A, mass_properties
 from flexwing.structure.modal import rigid_body_modes
 
 FD_NAMES = ["u", "v", "w", "p", "q", "r", "phi", "theta", "psi", "x_E", "y_E", "z_E"]
@@ -172,23 +172,6 @@ def flight_dynamics_states(
         A, B, C, ss.D.copy(), ss.dt, state_names, list(ss.input_names), list(ss.output_names),
         info,
     )  # fmt: skip
-
-
-def free_flight_state_space(
-    aircraft: Aircraft, V: float, rho: float = 1.225, axes: str = "FD", **kw
-) -> DiscreteStateSpace:
-    """Trim at V, build the model about the trim (analysis/trimmed.py ``trimmed_model`` with
-    ``kw``: n_modes, wake_chords, ...) and return it in flight-dynamics states."""
-    from flexwing.analysis.trimmed import trimmed_model
-
-    sched = trimmed_model(aircraft, [float(V)], rho, **kw)
-    tr = next(iter(sched.references.values()))
-    model = sched.reference
-    ss = model.state_space(float(V), rho)
-    alpha = float(np.radians(tr.alpha_deg))
-    out = flight_dynamics_states(ss, model, alpha, V, aircraft, tr.equilibrium.state, axes)
-    out.info.update({"elevon_deg": tr.elevon_deg, "thrust_N": tr.thrust_N})
-    return out
 
 
 def flight_amplitudes(ss: DiscreteStateSpace, x: NDArray) -> dict[str, float]:

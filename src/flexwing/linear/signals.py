@@ -190,7 +190,7 @@ def control_transfer_moments(
     deflections: dict[str, float] | None = None,
 ) -> NDArray:
     """d(T_f f_0)/d delta (6N, n_cs) at fixed lattice forces f_0 (3P,): the flap's rotation
-    turns the moment arms of Eq. (2) of coupling/mapping.py, d((R o) x f) = (R do/ddelta) x f;
+    turns the moment arms of Eq. (2) of aero/mapping.py, d((R o) x f) = (R do/ddelta) x f;
     the counterpart of ``assemble.transfer_stiffness`` for the control surfaces."""
     structure = aircraft.structure
     state = reference_state(structure) if state is None else state

@@ -1,12 +1,12 @@
-"""Beam <-> lattice transfer (coupling.mapping): geometry as the aerodynamic lattice, and the
+"""Beam <-> lattice transfer (aero.mapping): geometry as the aerodynamic lattice, and the
 virtual work of the transferred loads equal to that of the grid forces (Eq. 2, to round-off)."""
 
 import numpy as np
 import pytest
 
 from flexwing.aero.lattice import aircraft_grids
+from flexwing.aero.mapping import aircraft_maps, grid_points, grid_velocities, transfer_loads
 from flexwing.cases import ricketts_doggett
-from flexwing.coupling.mapping import aircraft_maps, grid_points, grid_velocities, transfer_loads
 from flexwing.structure.assembly import reference_state
 
 
