@@ -83,6 +83,41 @@ def test_vg_vf_branches_distinct_crossings_marked_legend_outside(result, plot):
     assert legend.get_window_extent(r).x0 >= ax.get_window_extent(r).x1  # outside the axes
 
 
+@pytest.fixture(scope="module")
+def crowded(result) -> FlutterResult:
+    """Onsets that share a speed: four branches unstable at the first speed (60 m/s), two
+    flutter onsets 1 m/s apart and a divergence next to them."""
+    from dataclasses import replace
+
+    ins = [_instability(b, None, 5.0 * (b + 1), onset="first_speed", bracket=(None, 60.0))
+           for b in (2, 3, 4, 5)]  # fmt: skip
+    ins += [_instability(6, 80.0, 35.0), _instability(7, 81.0, 40.0),
+            _instability(-1, 82.0, 0.0, kind="divergence")]  # fmt: skip
+    return replace(result, instabilities=ins)
+
+
+def _label_boxes(fig):
+    """Display boxes of the crossing labels (their rounded frames, text inside), rendered."""
+    r = fig.canvas.get_renderer()
+    return [t.get_bbox_patch().get_window_extent(r)
+            for a in fig.axes for t in a.texts if t.get_gid() == "crossing-label"]  # fmt: skip
+
+
+@pytest.mark.parametrize("plot", [plot_vg, plot_vf, plot_root_locus])
+def test_crossing_labels_never_overlap(crowded, plot, tmp_path):
+    """Seven onsets at nearly one speed: every label drawn, no two label boxes overlap and
+    each is tied to its point by a leader line (read back after the figure is saved)."""
+    from flexwing.plot.labels import overlapping_pairs
+
+    fig = plot(crowded, tmp_path / "f.png")
+    fig.canvas.draw()
+    boxes = _label_boxes(fig)
+    assert len(boxes) == len(crowded.instabilities)
+    assert overlapping_pairs(boxes) == []
+    labels = [t for a in fig.axes for t in a.texts if t.get_gid() == "crossing-label"]
+    assert all(t.arrow_patch is not None for t in labels)  # the leader lines
+
+
 def test_vg_damping_clip_is_stated(result):
     ax = _drawn(plot_vg(result)).axes[0]
     lo, hi = ax.get_ylim()
@@ -213,3 +248,18 @@ def test_overlay_root_loci_cases_distinct_and_onsets_starred(result):
     texts = [t.get_text() for t in ax.get_legend().get_texts()]
     assert texts[0].startswith("a: onset 80.0 m/s") and texts[1] == "b: no onset"
     assert any(110 in c.get_sizes() for c in ax.collections)  # case a's onset, a large star
+
+
+def test_labels_that_do_not_fit_the_axes_are_stacked_below_without_overlap():
+    """Forty labels on one point of a small axes: the ones with no room inside go under the
+    figure, still apart."""
+    from flexwing.plot.labels import Label, overlapping_pairs, place_labels
+    from flexwing.plot.style import new_figure
+
+    fig = new_figure(3.0, 2.0)
+    ax = fig.subplots()
+    ax.plot([0, 1], [0, 1])
+    place_labels(ax, [Label(f"label {k}\nsecond line", (0.5, 0.5)) for k in range(40)])
+    fig.canvas.draw()
+    boxes = _label_boxes(fig)
+    assert len(boxes) == 40 and overlapping_pairs(boxes) == []

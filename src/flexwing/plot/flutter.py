@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from flexwing.analysis.flutter import FlutterResult
+from flexwing.plot.labels import Label, place_labels
 from flexwing.plot.style import CMAP, label, new_figure, save, style
 
 
@@ -87,11 +88,13 @@ def _colour_of(result, ins) -> tuple | str:
     return branch_colours(n)[ins.branch] if 0 <= ins.branch < n else "k"
 
 
-def mark_crossings(ax, result, y_of) -> None:
+def mark_crossings(ax, result, y_of) -> list[Label]:
     """Every instability: a filled marker at its onset (open and on a dotted line at the bound
-    of its bracket when the grid does not bracket it), an open marker where it restabilises,
-    and a label with speed, frequency and mechanism stacked from the top of the axes."""
-    for k, ins in enumerate(sorted(result.instabilities, key=lambda i: i.sort_speed)):
+    of its bracket when the grid does not bracket it), an open marker where it restabilises;
+    returns its label (speed, frequency, mechanism) for :func:`place_labels`, to be placed once
+    the figure is complete."""
+    labels = []
+    for ins in sorted(result.instabilities, key=lambda i: i.sort_speed):
         c = _colour_of(result, ins)
         bracketed = ins.speed_ms is not None
         v, y = ins.sort_speed, y_of(ins)
@@ -101,15 +104,8 @@ def mark_crossings(ax, result, y_of) -> None:
         if ins.restabilises_ms is not None:
             ax.plot([ins.restabilises_ms], [y], "o", ms=6, mfc="white", mec=c, mew=1.5,
                     zorder=5, gid="restabilisation")  # fmt: skip
-        x0, x1 = ax.get_xlim()
-        right = (v - x0) > 0.6 * (x1 - x0)
-        ax.annotate(
-            onset_text(ins), (v, y), xytext=(v, 0.97 - 0.16 * (k % 6)),
-            textcoords=("data", "axes fraction"), ha="right" if right else "left", va="top",
-            fontsize=6.5, color="k", gid="crossing-label",
-            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": c, "lw": 0.8, "alpha": 0.9},
-            arrowprops={"arrowstyle": "-", "color": c, "lw": 0.6},
-        )  # fmt: skip
+        labels.append(Label(onset_text(ins), (v, y), c))
+    return labels
 
 
 def _legend_outside(ax) -> None:
@@ -141,11 +137,12 @@ def plot_vg(
         ax.text(0.0, -0.13, f"damping axis clipped to +-{hi:.3g} ({n_out} branch(es) leave "
                 "it; a divergence is zeta = -1); zeta > 0 stable", transform=ax.transAxes,
                 fontsize=6.5, va="top", gid="clip-note")  # fmt: skip
-        mark_crossings(ax, result, lambda ins: 0.0)
+        labels = mark_crossings(ax, result, lambda ins: 0.0)
         ax.set_xlabel(label("speed"))
         ax.set_ylabel(label("damping"))
         ax.set_title(title or f"V-g, rho = {result.rho:g} kg/m3", loc="left")
         _legend_outside(ax)
+        place_labels(ax, labels)
     return _maybe_save(fig, path)
 
 
@@ -165,11 +162,12 @@ def plot_vf(
         ax.text(0.0, -0.13, f"frequency axis 0-{top:.3g} Hz (the branches that matter); "
                 "gaps: not resolved by the time step", transform=ax.transAxes, fontsize=6.5,
                 va="top", gid="clip-note")  # fmt: skip
-        mark_crossings(ax, result, lambda ins: _crossing_frequency(result, ins))
+        labels = mark_crossings(ax, result, lambda ins: _crossing_frequency(result, ins))
         ax.set_xlabel(label("speed"))
         ax.set_ylabel(label("frequency"))
         ax.set_title(title or f"V-f, rho = {result.rho:g} kg/m3", loc="left")
         _legend_outside(ax)
+        place_labels(ax, labels)
     return _maybe_save(fig, path)
 
 
@@ -194,18 +192,18 @@ def _locus(ax, result, norm) -> Any:
     return sc
 
 
-def _mark_locus_crossings(ax, result) -> None:
-    for k, ins in enumerate(sorted(result.instabilities, key=lambda i: i.sort_speed)):
+def _mark_locus_crossings(ax, result) -> list[Label]:
+    """A star on the imaginary axis per instability; returns the labels to place (lowest
+    frequency first, so that their leader lines do not cross)."""
+    labels = []
+    for ins in sorted(result.instabilities, key=lambda i: _crossing_frequency(result, i)):
         f = _crossing_frequency(result, ins)
+        c = _colour_of(result, ins)
         bracketed = ins.speed_ms is not None
-        ax.plot([0.0], [f], "*", ms=13, mfc=_colour_of(result, ins) if bracketed else "white",
+        ax.plot([0.0], [f], "*", ms=13, mfc=c if bracketed else "white",
                 mec="k", mew=0.9, zorder=5, gid="crossing")  # fmt: skip
-        ax.annotate(
-            onset_text(ins).split("\n")[0].split(", restab")[0], (0.0, f),
-            xytext=(8, 6 + 9 * (k % 3)), textcoords="offset points", fontsize=6.5,
-            gid="crossing-label",
-            bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "0.6", "alpha": 0.85},
-        )  # fmt: skip
+        labels.append(Label(onset_text(ins).split("\n")[0].split(", restab")[0], (0.0, f), c))
+    return labels
 
 
 def plot_root_locus(
@@ -237,7 +235,7 @@ def plot_root_locus(
         ax.set_ylim(-0.02 * top, top)
         full.add_patch(Rectangle((lo - pad, 0.0), hi - lo + 2 * pad, top, fill=False, ec="r",
                                  lw=0.9, zorder=6))  # fmt: skip
-        _mark_locus_crossings(ax, result)
+        labels = _mark_locus_crossings(ax, result)
         fig.colorbar(sc, ax=[ax, full], label=label("speed"))
         for a in (ax, full):
             a.set_xlabel("Re lambda (1/s)")
@@ -245,6 +243,7 @@ def plot_root_locus(
         ax.set_title(title or f"root locus, rho = {result.rho:g} kg/m3, 0-{top:.3g} Hz",
                      loc="left")  # fmt: skip
         full.set_title("full range (red: left panel)", loc="left")
+        place_labels(ax, labels, near=True)
     return _maybe_save(fig, path)
 
 
