@@ -20,6 +20,7 @@ from flexwing.cli import (
     import_case,
     mass,
     modes,
+    sensitivity,
     simulate,
     static,
     sweep,
@@ -36,6 +37,7 @@ COMMANDS = (
     trim.trim,
     divergence.divergence,
     flutter.flutter,
+    sensitivity.sensitivity,
     sweep.sweep,
     import_case.import_case,
 )

@@ -1,0 +1,687 @@
+"""Design sensitivities: derivatives of natural frequencies, the clamped flutter onset, the linear
+divergence dynamic pressure and the static aeroelastic tip displacement with respect to design
+variables named by the case model's field paths (docs/sensitivity.md).
+
+Design variables (``parse_variables``), each a scalar acting on the undeformed structure:
+
+- ``beams.<b>.stiffness.<EA|GA2|GA3|GJ|EI2|EI3>[<e>]``: scale factor s of that stiffness term of
+  element e of beam b (all elements of the beam without ``[e]``, one variable per element with
+  ``[*]``, every beam with ``beams.*``); the section becomes D S D, D = diag(sqrt s) on the term,
+  so a diagonal S has S_cc -> s S_cc and a full one stays positive definite;
+- ``beams.<b>.mass_per_length[<e>]``: scale of m at fixed centre-of-mass offset and inertia about
+  it; ``beams.<b>.inertia[<e>]``: scale of the inertia per length about the centre of mass;
+- ``lumped_masses.<k>.mass`` (kg) and ``lumped_masses.<k>.span_fraction`` (fraction of its
+  beam's length): the position continued between nodes by the lever rule (the mass split
+  (1 - xi), xi between the two nodes of the element it lies on), so M is piecewise linear in it
+  and the derivative at a node is the outboard one; ``mass_span_fraction`` moves every lumped
+  mass together (the built-in sfw's parameter: at a node the lever rule is the builder's model).
+
+Derivatives of the assembled matrices are exact: at the undeformed state the element tangent
+is linear in the section stiffness and the element mass linear in the section mass, so dK/dp
+and dM/dp are the element matrices of dS/dp and dM_s/dp (``matrix_derivatives``).
+
+Eigenvalue derivatives (mass-normalised modes phi, phi^T M phi = 1):
+
+    d omega / dp = phi^T (dK - omega^2 dM) phi / (2 omega);                              (F)
+
+a root repeated within ``REPEATED_RTOL`` takes the eigenvalues of the cluster's projected
+(dK - omega^2 dM) (the directional derivatives of the cluster, reported as such). The clamped
+flutter root solves T(lambda, V, p) v = 0 (analysis/stability.py); with w^H T = 0,
+
+    d lambda / dp = -(w^H dT/dp v) / (w^H dT/dlambda v),   dT/dp = Phi^T (dM r^2/s(z) + dK) Phi
+    dV_F / dp = -Re(d lambda / dp) / Re(d lambda / dV)     at Re lambda(V_F, p) = 0,         (O)
+
+(implicit function theorem; r = V / ds, s(z) the Newmark relation of linear/beam.py); the
+onset itself is solved by Newton on Re lambda(V) = 0 with the same d lambda / dV. On a modal
+model (``n_modes`` given) the modes are frozen at the design point (the derivative of the
+projected problem; the default ``n_modes=None`` is the full-order model, where (O) is exact).
+Divergence K_a r = mu K_s r, q_D = 1 / mu: dq_D / dp = q_D (l^H dK_s r) / (l^H K_s r).
+Tip displacement u_tip = e^T (K_s - q K_a)^-1 q f_alpha: d u_tip / dp = -lam^T dK_s u with the
+adjoint (K_s - q K_a)^T lam = e.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from flexwing.analysis.crossings import first_flutter
+from flexwing.analysis.divergence import aero_stiffness
+from flexwing.analysis.stability import BranchPoint, solve_root
+from flexwing.errors import CaseError, ConvergenceError
+from flexwing.linear.assemble import CoupledModel, coupled_model
+from flexwing.linear.beam import newmark_pz
+from flexwing.model.parts import Aircraft, LumpedMass, sectional_mass
+from flexwing.model.schema import STIFFNESS_NAMES
+from flexwing.structure.assembly import (
+    element_dofs,
+    free_dofs,
+    mass_matrix,
+    reference_state,
+    tangent_stiffness,
+)
+from flexwing.structure.element import element_mass, element_tangent
+from flexwing.structure.modal import modal_analysis
+
+REPEATED_RTOL = 1e-6  # natural frequencies closer than this (relative) are one repeated root
+OUTPUTS = ("flutter_speed", "divergence_q", "frequency:N", "tip_displacement")
+PATH_FORMS = (
+    "beams.<b>.stiffness.<EA|GA2|GA3|GJ|EI2|EI3>[<e>|*]",
+    "beams.<b>.mass_per_length[<e>|*]",
+    "beams.<b>.inertia[<e>|*]",
+    "lumped_masses.<k>.mass",
+    "lumped_masses.<k>.span_fraction",
+    "mass_span_fraction",
+)
+_BEAM_PATH = re.compile(
+    r"^beams(?:\.|\[)(?P<beam>[^.\]]+)\]?\."
+    r"(?P<what>stiffness\.(?P<term>[A-Za-z0-9]+)|mass_per_length|inertia)"
+    r"(?:\[(?P<elem>-?\d+|\*)\])?$"
+)
+_LUMPED_PATH = re.compile(
+    r"^lumped_masses(?:\.|\[)(?P<k>[^.\]]+)\]?\.(?P<what>mass|span_fraction)$"
+)
+
+
+# ---------------------------------------------------------------------------------------------
+# design variables
+
+
+@dataclass(frozen=True)
+class DesignVariable:
+    """One scalar design variable: its path, what it acts on (global elements or lumped-mass
+    indices), its value at the design point and its unit."""
+
+    path: str
+    kind: str  # "stiffness", "mass_per_length", "inertia", "lumped_mass", "span_fraction"
+    elements: tuple[int, ...] = ()
+    term: int = -1  # stiffness term 0..5 (EA, GA2, GA3, GJ, EI2, EI3)
+    masses: tuple[int, ...] = ()
+    value: float = 1.0
+    unit: str = "scale factor"
+
+
+def _choices(aircraft: Aircraft) -> str:
+    st = aircraft.structure
+    beams = ", ".join(f"{k} ({n})" for k, n in enumerate(st.beam_elements))
+    forms = [f for f in PATH_FORMS if st.lumped_masses or "lumped" not in f]
+    forms = [f for f in forms if st.lumped_masses or f != "mass_span_fraction"]
+    return f"one of {'; '.join(forms)} (beams {beams}; {len(st.lumped_masses)} lumped masses)"
+
+
+def parse_variables(aircraft: Aircraft, paths: Sequence[str]) -> list[DesignVariable]:
+    """The design variables named by ``paths`` (``[*]`` expands to one per element); a path
+    that names nothing of this case raises CaseError("--wrt", path, the valid forms)."""
+    if not paths:
+        raise CaseError("--wrt", "nothing", "at least one design variable: " + _choices(aircraft))
+    out: list[DesignVariable] = []
+    for path in paths:
+        out.extend(_parse_one(aircraft, path.strip()))
+    seen = [v.path for v in out]
+    dup = sorted({p for p in seen if seen.count(p) > 1})
+    if dup:
+        raise CaseError("--wrt", dup[0], "each design variable once")
+    return out
+
+
+def _parse_one(aircraft: Aircraft, path: str) -> list[DesignVariable]:
+    st = aircraft.structure
+    bad = CaseError("--wrt", path, _choices(aircraft))
+    if path == "mass_span_fraction" and st.lumped_masses:
+        fr = [_lumped_position(aircraft, k)[3] for k in range(len(st.lumped_masses))]
+        return [DesignVariable(path, "span_fraction", masses=tuple(range(len(fr))),
+                               value=float(np.mean(fr)), unit="span fraction")]  # fmt: skip
+    m = _LUMPED_PATH.match(path)
+    if m:
+        ks = _indices(m["k"], len(st.lumped_masses), bad)
+        if m["what"] == "mass":
+            value = sum(st.lumped_masses[k].mass for k in ks)
+            return [DesignVariable(path, "lumped_mass", masses=ks, value=value, unit="kg")]
+        value = float(np.mean([_lumped_position(aircraft, k)[3] for k in ks]))
+        return [DesignVariable(path, "span_fraction", masses=ks, value=value, unit="span fraction")]
+    m = _BEAM_PATH.match(path)
+    if not m:
+        raise bad
+    names = list(st.beam_elements)
+    beams = _indices(m["beam"], len(names), bad, names)
+    term = -1
+    if m["what"].startswith("stiffness"):
+        if m["term"] not in STIFFNESS_NAMES:
+            raise bad
+        term, kind = STIFFNESS_NAMES.index(m["term"]), "stiffness"
+    else:
+        kind = m["what"]
+    local = [st.beam_elements[names[b]] for b in beams]
+    n_el = min(len(x) for x in local)
+    stem = path.split("[")[0] if m["elem"] is not None else path
+    if m["elem"] == "*":
+        return [
+            DesignVariable(f"{stem}[{e}]", kind, tuple(int(x[e]) for x in local), term)
+            for e in range(n_el)
+        ]
+    if m["elem"] is not None:
+        e = int(m["elem"])
+        if not -n_el <= e < n_el:
+            raise CaseError("--wrt", path, f"an element index in 0..{n_el - 1} (or *)")
+        return [DesignVariable(path, kind, tuple(int(x[e]) for x in local), term)]
+    return [DesignVariable(path, kind, tuple(int(i) for x in local for i in x), term)]
+
+
+def _indices(text: str, n: int, bad: CaseError, names: Sequence[str] = ()) -> tuple[int, ...]:
+    if text == "*" and n:
+        return tuple(range(n))
+    if text in names:
+        return (list(names).index(text),)
+    try:
+        k = int(text)
+    except ValueError:
+        raise bad from None
+    if not -n <= k < n:
+        raise bad
+    return (k % n,)
+
+
+def _lumped_position(aircraft: Aircraft, k: int) -> tuple[str, NDArray, int, float]:
+    """(beam name, the beam's global nodes, local node, span fraction) of lumped mass k: the
+    beam on which its node is not the root (the sfw's wings share their root node)."""
+    st = aircraft.structure
+    node = int(st.lumped_masses[k].node)
+    for name, nodes in st.beam_nodes.items():
+        hit = np.nonzero(np.asarray(nodes) == node)[0]
+        if hit.size and (hit[0] > 0 or len(st.beam_nodes) == 1):
+            s = _arc_fractions(st.node_pos_A[nodes])
+            return name, np.asarray(nodes), int(hit[0]), float(s[hit[0]])
+    raise CaseError(f"lumped_masses[{k}].node", node, "a node of a beam")
+
+
+def _arc_fractions(pos: NDArray) -> NDArray:
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
+    return s / s[-1]
+
+
+# ---------------------------------------------------------------------------------------------
+# the design applied, and the derivatives of M and K
+
+
+def _stiffness_scale(S: NDArray, term: int, s: float) -> NDArray:
+    """D S D with D = diag(1, .., sqrt s at ``term``, .., 1)."""
+    d = np.ones(6)
+    d[term] = np.sqrt(s)
+    return d[:, None] * S * d[None, :]
+
+
+def _mass_parts(Ms: NDArray) -> tuple[float, NDArray, NDArray]:
+    """(m, xi, J_cg) of a 6x6 section mass [[m I, -m xi^], [m xi^, J - m xi^ xi^]]."""
+    m = float(Ms[0, 0])
+    if m <= 0:
+        return m, np.zeros(3), Ms[3:, 3:]
+    X = Ms[3:, :3] / m
+    return m, np.array([X[2, 1], X[0, 2], X[1, 0]]), Ms[3:, 3:] + m * X @ X
+
+
+def _scaled_mass(Ms: NDArray, kind: str, s: float) -> NDArray:
+    """The section mass with m (at fixed xi and J_cg) or J_cg scaled by s."""
+    m, xi, J = _mass_parts(Ms)
+    if m <= 0:
+        return Ms.copy()
+    return (
+        sectional_mass(s * m, xi, J) if kind == "mass_per_length" else sectional_mass(m, xi, s * J)
+    )
+
+
+def apply_design(aircraft: Aircraft, values: Mapping[str, float]) -> Aircraft:
+    """The aircraft with design variables (path -> value, ``parse_variables`` paths) set: a
+    fresh case for a finite-difference check or an optimiser's candidate."""
+    variables = parse_variables(aircraft, list(values))
+    st = aircraft.structure
+    S, Ms = st.stiffness.copy(), st.mass.copy()
+    masses = list(st.lumped_masses)
+    moved: dict[int, float] = {}
+    for v in variables:
+        x = float(values[v.path])
+        if v.kind == "stiffness":
+            for e in v.elements:
+                S[e] = _stiffness_scale(S[e], v.term, x)
+        elif v.kind in ("mass_per_length", "inertia"):
+            for e in v.elements:
+                Ms[e] = _scaled_mass(Ms[e], v.kind, x)
+        elif v.kind == "lumped_mass":
+            for k in v.masses:
+                masses[k] = dataclasses.replace(masses[k], mass=x * masses[k].mass / v.value)
+        else:
+            for k in v.masses:
+                moved[k] = x - v.value + _lumped_position(aircraft, k)[3]
+    lumped: list[LumpedMass] = []
+    for k, lm in enumerate(masses):
+        lumped.extend(_lever_rule(aircraft, k, lm, moved[k]) if k in moved else [lm])
+    structure = dataclasses.replace(st, stiffness=S, mass=Ms, lumped_masses=tuple(lumped))
+    return dataclasses.replace(aircraft, structure=structure)
+
+
+def _lever_rule(aircraft: Aircraft, k: int, lm: LumpedMass, s: float) -> list[LumpedMass]:
+    """Lumped mass k at span fraction s of its beam: (1 - xi) of it (mass and inertia) at the
+    inboard node of the element holding s, xi at the outboard one."""
+    _, nodes, _, _ = _lumped_position(aircraft, k)
+    frac = _arc_fractions(aircraft.structure.node_pos_A[nodes])
+    if not 0.0 <= s <= 1.0:
+        raise CaseError(f"lumped_masses[{k}].span_fraction", s, "a span fraction in [0, 1]")
+    i = min(int(np.searchsorted(frac, s, side="right")) - 1, len(frac) - 2)
+    xi = (s - frac[i]) / (frac[i + 1] - frac[i])
+    parts = []
+    for node, w in ((nodes[i], 1.0 - xi), (nodes[i + 1], xi)):
+        if w > 0:
+            parts.append(dataclasses.replace(lm, node=int(node), mass=w * lm.mass,
+                                             inertia_A=w * np.asarray(lm.inertia_A)))  # fmt: skip
+    return parts
+
+
+def _lumped_block(lm: LumpedMass, mass: float, inertia: NDArray) -> NDArray:
+    """The 6x6 mass of a point mass at the reference (mass_matrix's block)."""
+    return sectional_mass(mass, np.asarray(lm.offset_A, float), inertia)
+
+
+def matrix_derivatives(
+    aircraft: Aircraft, variable: DesignVariable
+) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+    """(dK/dp, dM/dp) (6N, 6N) at the undeformed state, exact (linear element matrices)."""
+    st = aircraft.structure
+    n = st.n_dof
+    zero = sp.csr_matrix((n, n))
+    if variable.kind in ("stiffness", "mass_per_length", "inertia"):
+        e = np.asarray(variable.elements)
+        pos = st.node_pos_A
+        n1, n2 = st.elements[e, 0], st.elements[e, 1]
+        R = np.broadcast_to(np.eye(3), (len(e), 3, 3))
+        L = st.element_length[e]
+        if variable.kind == "stiffness":
+            c = variable.term
+            dS = np.zeros((len(e), 6, 6))
+            dS[:, c, :] += 0.5 * st.stiffness[e, c, :]
+            dS[:, :, c] += 0.5 * st.stiffness[e, :, c]
+            Ke = element_tangent(pos[n1], pos[n2], R, R, st.frame_B[e], L, dS)
+            return _scatter(st, e, Ke), zero
+        dMs = np.stack([_mass_rate(st.mass[i], variable.kind) for i in e])
+        Me = element_mass(R, R, st.frame_B[e], L, dMs)
+        return zero, _scatter(st, e, Me)
+    blocks: dict[int, NDArray] = {}
+    for k in variable.masses:
+        lm = st.lumped_masses[k]
+        if variable.kind == "lumped_mass":
+            total = sum(st.lumped_masses[j].mass for j in variable.masses)
+            add = {int(lm.node): _lumped_block(lm, lm.mass, np.zeros((3, 3))) / total}
+        else:
+            add = _position_rate(aircraft, k, lm)
+        for node, b in add.items():
+            blocks[node] = blocks.get(node, 0.0) + b
+    return zero, _node_blocks(n, blocks)
+
+
+def _mass_rate(Ms: NDArray, kind: str) -> NDArray:
+    """d(section mass)/d(scale) at scale 1 (linear in the scale: the difference is exact)."""
+    return _scaled_mass(Ms, kind, 2.0) - _scaled_mass(Ms, kind, 1.0)
+
+
+def _position_rate(aircraft: Aircraft, k: int, lm: LumpedMass) -> dict:
+    """dM/ds of lumped mass k by the lever rule on the outboard element (the inboard one at
+    the tip); ``mass_span_fraction`` moves every mass by ds, so their rates add."""
+    _, nodes, i, _ = _lumped_position(aircraft, k)
+    frac = _arc_fractions(aircraft.structure.node_pos_A[nodes])
+    a, b = (i, i + 1) if i + 1 < len(nodes) else (i - 1, i)
+    block = _lumped_block(lm, lm.mass, np.asarray(lm.inertia_A, float)) / (frac[b] - frac[a])
+    return {int(nodes[b]): block, int(nodes[a]): -block}
+
+
+def _scatter(st, elements: NDArray, Ke: NDArray) -> sp.csr_matrix:
+    dofs = element_dofs(st)[elements]
+    rows = np.broadcast_to(dofs[:, :, None], Ke.shape).ravel()
+    cols = np.broadcast_to(dofs[:, None, :], Ke.shape).ravel()
+    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(st.n_dof, st.n_dof))
+
+
+def _node_blocks(n: int, blocks: Mapping[int, NDArray]) -> sp.csr_matrix:
+    rows, cols, vals = [], [], []
+    for node, b in blocks.items():
+        d = 6 * node + np.arange(6)
+        rr, cc = np.meshgrid(d, d, indexing="ij")
+        rows.append(rr.ravel())
+        cols.append(cc.ravel())
+        vals.append(np.asarray(b).ravel())
+    return sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# results
+
+
+@dataclass
+class Sensitivity:
+    """The value of one output and its derivative with respect to each design variable."""
+
+    of: str
+    value: float
+    unit: str
+    gradient: dict[str, float]
+    variables: dict[str, tuple[float, str]]  # path -> (value at the design point, unit)
+    notes: list[str] = field(default_factory=list)
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {
+            "of": self.of,
+            "value": self.value,
+            "unit": self.unit,
+            "gradient": dict(self.gradient),
+            "gradient_units": {p: f"{self.unit} per {u}" for p, (_, u) in self.variables.items()},
+            "variables": {p: {"value": x, "unit": u} for p, (x, u) in self.variables.items()},
+            "notes": list(self.notes),
+            **self.extra,
+        }
+
+
+def _result(of, value, unit, variables, grads, notes=(), extra=None) -> Sensitivity:
+    return Sensitivity(
+        of, float(value), unit,
+        {v.path: float(g) for v, g in zip(variables, grads, strict=True)},
+        {v.path: (float(v.value), v.unit) for v in variables}, list(notes), dict(extra or {}),
+    )  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# natural frequencies
+
+
+def frequency_sensitivity(
+    aircraft: Aircraft, mode: int, variables: Sequence[DesignVariable]
+) -> Sensitivity:
+    """Elastic natural frequency ``mode`` (1 = lowest, Hz) and its derivatives, Eq. (F); a
+    repeated root: the eigenvalues of the cluster's projected derivative, in ascending order."""
+    if mode < 1:
+        raise CaseError("--of", f"frequency:{mode}", "frequency:N with N >= 1 (elastic mode)")
+    st = aircraft.structure
+    res = modal_analysis(st, n_modes=mode + 2)
+    if res.shapes.shape[1] - res.n_rigid < mode:
+        raise CaseError("--of", f"frequency:{mode}", f"N <= {res.shapes.shape[1] - res.n_rigid}")
+    shapes = res.shapes[:, res.n_rigid :]
+    K = tangent_stiffness(st, reference_state(st))
+    M = mass_matrix(st)
+    # Rayleigh quotients of the shapes: the frequency to second order in the shape's error
+    # (the free structure's rigid-mode penalty leaves ~1e-7 relative noise in modal_analysis)
+    m_j = np.einsum("ij,ij->j", shapes, M @ shapes)
+    shapes = shapes / np.sqrt(m_j)
+    omega = np.sqrt(np.maximum(np.einsum("ij,ij->j", shapes, K @ shapes), 0.0))
+    w = omega[mode - 1]
+    cluster = np.nonzero(np.abs(omega - w) <= REPEATED_RTOL * w)[0]
+    Phi = shapes[:, cluster]
+    place = int(np.nonzero(cluster == mode - 1)[0][0])
+    grads = []
+    for v in variables:
+        dK, dM = matrix_derivatives(aircraft, v)
+        D = Phi.T @ ((dK - w * w * dM) @ Phi)
+        dw2 = np.linalg.eigvalsh(0.5 * (D + D.T))[place] if len(cluster) > 1 else D[0, 0]
+        grads.append(dw2 / (2 * w) / (2 * np.pi))
+    notes = []
+    if len(cluster) > 1:
+        notes.append(
+            f"repeated root: modes {[int(c) + 1 for c in cluster]} within {REPEATED_RTOL:g}; "
+            "each entry is the directional derivative of this mode's place in the cluster "
+            "(not a gradient: the frequency is not differentiable there)"
+        )
+    extra = {"mode": mode, "description": res.descriptions[res.n_rigid + mode - 1],
+             "repeated": int(len(cluster))}  # fmt: skip
+    return _result(f"frequency:{mode}", w / (2 * np.pi), "Hz", variables, grads, notes, extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# clamped flutter onset
+
+
+@dataclass
+class Onset:
+    """A root of the clamped tracker's problem at Re lambda = 0: speed, root, left vector and
+    d lambda / dV there."""
+
+    speed_ms: float
+    point: BranchPoint
+    left: NDArray
+    dlam_dV: complex
+    dT_dlam_v: NDArray
+    iterations: int
+
+
+def _dT_dlam(model: CoupledModel, lam: complex, V: float, rho: float) -> NDArray:
+    """dT/dlambda at fixed V: central differences of the analytic T (as the tracker)."""
+    h = 1e-6 * max(abs(lam), 1.0)
+    dt = model.dt(V)
+    Tp, Tm = model.dynamic_matrices(np.exp(np.array([lam + h, lam - h]) * dt), V, rho)
+    return (Tp - Tm) / (2 * h)
+
+
+def _dT_dV(model: CoupledModel, lam: complex, V: float, rho: float) -> NDArray:
+    """dT/dV at fixed lambda (z = exp(lambda ds / V) moves with V): central differences."""
+    h = 1e-6 * V
+    return (_T(model, lam, V + h, rho) - _T(model, lam, V - h, rho)) / (2 * h)
+
+
+def _T(model: CoupledModel, lam: complex, V: float, rho: float) -> NDArray:
+    return model.dynamic_matrices(np.array([np.exp(lam * model.dt(V))]), V, rho)[0]
+
+
+def _left_vector(model: CoupledModel, lam: complex, V: float, rho: float) -> NDArray:
+    """w with w^H T(lambda) = 0: the left singular vector of T's smallest singular value."""
+    return np.linalg.svd(_T(model, lam, V, rho))[0][:, -1]
+
+
+def _right_vector(model: CoupledModel, lam: complex, V: float, rho: float) -> NDArray:
+    """v with T(lambda) v = 0 (a Newton start): the right singular vector of the smallest."""
+    return np.linalg.svd(_T(model, lam, V, rho))[2][-1].conj()
+
+
+def solve_onset(
+    model: CoupledModel,
+    rho: float,
+    V0: float,
+    lam0: complex,
+    v0: NDArray | None = None,
+    tol: float = 1e-12,
+    max_iter: int = 30,
+) -> Onset:
+    """Newton on Re lambda(V) = 0 along the branch through (V0, lam0): each step the root by
+    the tracker's Newton (stability.solve_root) and d lambda / dV from Eq. (O)."""
+    V, lam = float(V0), complex(lam0)
+    v = _right_vector(model, lam, V, rho) if v0 is None else v0
+    for it in range(1, max_iter + 1):
+        p = solve_root(model, V, rho, lam, v, tol=1e-12)
+        if not p.converged:
+            raise ConvergenceError(f"flutter onset: the root at {V:.6g} m/s did not converge")
+        w = _left_vector(model, p.lam, V, rho)
+        Tl_v = _dT_dlam(model, p.lam, V, rho) @ p.v
+        dlam_dV = -np.vdot(w, _dT_dV(model, p.lam, V, rho) @ p.v) / np.vdot(w, Tl_v)
+        dV = -p.lam.real / dlam_dV.real
+        if abs(dV) <= tol * V or it == max_iter:
+            if abs(dV) > 1e-8 * V:
+                raise ConvergenceError(f"flutter onset: Newton on the speed stalls at {V:.6g}")
+            return Onset(V, p, w, complex(dlam_dV), Tl_v, it)
+        V, lam, v = V + dV, p.lam + dlam_dV * dV, p.v
+    raise AssertionError("unreachable")
+
+
+def _dT_dp(model: CoupledModel, lam: complex, V: float, dK, dM) -> NDArray:
+    """dT/dp = Phi^T (dM r^2 / s(z) + dK) Phi at the root (C = 0 about the undeformed wing)."""
+    z = np.exp(lam * model.dt(V))
+    _, s = newmark_pz(z, model.alpha)
+    r = V / model.ds
+    Phi = model.beam.Phi
+    return Phi.T @ (dK @ Phi) + (r * r / s) * (Phi.T @ (dM @ Phi))
+
+
+def onset_gradient(
+    model: CoupledModel, aircraft: Aircraft, onset: Onset, variables: Sequence[DesignVariable]
+) -> list[float]:
+    """dV_F/dp for every variable, Eq. (O)."""
+    p, w = onset.point, onset.left
+    den = np.vdot(w, onset.dT_dlam_v)
+    out = []
+    for v in variables:
+        dK, dM = matrix_derivatives(aircraft, v)
+        dlam = -np.vdot(w, _dT_dp(model, p.lam, onset.speed_ms, dK, dM) @ p.v) / den
+        out.append(-dlam.real / onset.dlam_dV.real)
+    return out
+
+
+def flutter_model(aircraft: Aircraft, n_modes: int | None = None, wake_chords: float = 10.0,
+                  alpha: float = 0.01) -> CoupledModel:  # fmt: skip
+    """The clamped coupled model of the sensitivity (full order unless ``n_modes``)."""
+    if aircraft.structure.is_free:
+        raise CaseError("CASE", aircraft.name, "a clamped case for flutter_speed (free flight: "
+                        "not differentiated yet, docs/sensitivity.md)")  # fmt: skip
+    return coupled_model(aircraft, n_modes, wake_chords, alpha)
+
+
+def flutter_sensitivity(
+    aircraft: Aircraft,
+    variables: Sequence[DesignVariable],
+    speeds_ms: Sequence[float],
+    rho: float = 1.0,
+    n_modes: int | None = None,
+    wake_chords: float = 10.0,
+    alpha: float = 0.01,
+) -> Sensitivity:
+    """The clamped flutter onset (first oscillatory crossing over ``speeds_ms``, refined to
+    Re lambda = 0 by Newton) and dV_F/dp, Eq. (O)."""
+    from flexwing.analysis.flutter import flutter_analysis
+
+    model = flutter_model(aircraft, n_modes, wake_chords, alpha)
+    res = flutter_analysis(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha, model=model)
+    first = first_flutter(res.instabilities)
+    if first is None or first.speed_ms is None:
+        raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
+                        "a range bracketing a flutter onset (none found)")  # fmt: skip
+    onset = solve_onset(model, rho, first.speed_ms, 2j * np.pi * first.frequency_hz)
+    grads = onset_gradient(model, aircraft, onset, variables)
+    notes = (
+        []
+        if n_modes is None
+        else [f"modal model ({model.n} modes): the modes are frozen at the design point"]
+    )
+    extra = {"frequency_hz": onset.point.lam.imag / (2 * np.pi), "branch": first.branch,
+             "mechanism": first.mechanism, "rho": rho, "n_dof": model.n,
+             "bisected_speed_ms": first.speed_ms,
+             "dlambda_dV": [onset.dlam_dV.real, onset.dlam_dV.imag]}  # fmt: skip
+    return _result("flutter_speed", onset.speed_ms, "m/s", variables, grads, notes, extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# divergence and static tip displacement (clamped, linear about the undeformed wing)
+
+
+def _clamped_static(aircraft: Aircraft, of: str) -> tuple[NDArray, NDArray]:
+    st = aircraft.structure
+    if st.is_free:
+        raise CaseError("CASE", aircraft.name, f"a clamped case for {of}")
+    free = free_dofs(st)
+    Ks = tangent_stiffness(st, reference_state(st))[free][:, free].toarray()
+    return free, Ks
+
+
+def divergence_q(aircraft: Aircraft, K_a: NDArray | None = None) -> tuple[float, NDArray, NDArray]:
+    """(q_D, left l, right r) of K_a r = mu K_s r (analysis/divergence.py Eq. 1), q_D = 1/mu."""
+    free, Ks = _clamped_static(aircraft, "divergence_q")
+    Ka = (aero_stiffness(aircraft) if K_a is None else np.asarray(K_a))[free]
+    mu, left, right = scipy.linalg.eig(Ka, Ks, left=True, right=True)
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(mu) & (np.abs(mu.imag) <= 1e-8 * np.abs(mu)) & (mu.real > 0)
+    if not ok.any():
+        raise CaseError("--of", "divergence_q", "a case that diverges (no real q_D > 0)")
+    j = np.nonzero(ok)[0][np.argmax(mu.real[ok])]
+    return 1.0 / float(mu.real[j]), left[:, j], right[:, j]
+
+
+def divergence_sensitivity(
+    aircraft: Aircraft, variables: Sequence[DesignVariable], K_a: NDArray | None = None
+) -> Sensitivity:
+    """q_D (Pa) and dq_D/dp = q_D (l^H dK_s r) / (l^H K_s r)."""
+    free, Ks = _clamped_static(aircraft, "divergence_q")
+    q, left, right = divergence_q(aircraft, K_a)
+    den = np.vdot(left, Ks @ right)
+    grads = []
+    for v in variables:
+        dK = matrix_derivatives(aircraft, v)[0][free][:, free]
+        grads.append((q * np.vdot(left, dK @ right) / den).real)
+    return _result("divergence_q", q, "Pa", variables, grads)
+
+
+def tip_displacement(
+    aircraft: Aircraft, speed_ms: float, alpha_deg: float, rho: float,
+    K_a: NDArray | None = None,
+) -> tuple[float, NDArray, NDArray, NDArray]:  # fmt: skip
+    """Vertical tip displacement (m) of the linear static aeroelastic solution about the
+    undeformed wing: (K_s - q K_a) u = f(alpha) (rigid-wing VLM loads at q); also u, the
+    free DOFs and the aeroelastic stiffness."""
+    from flexwing.aero.mapping import aircraft_maps
+    from flexwing.coupling.static import Flow, aero_loads
+
+    free, Ks = _clamped_static(aircraft, "tip_displacement")
+    Ka = (aero_stiffness(aircraft) if K_a is None else np.asarray(K_a))[free]
+    flow = Flow(float(speed_ms), float(np.radians(alpha_deg)), float(rho))
+    f, _ = aero_loads(aircraft, aircraft_maps(aircraft), reference_state(aircraft.structure), flow)
+    A = Ks - flow.q * Ka
+    u = np.linalg.solve(A, f[free])
+    k = int(np.nonzero(free == 6 * int(np.asarray(aircraft.surfaces[0].nodes)[-1]) + 2)[0][0])
+    return float(u[k]), u, free, A
+
+
+def tip_sensitivity(
+    aircraft: Aircraft, variables: Sequence[DesignVariable], speed_ms: float,
+    alpha_deg: float = 1.0, rho: float = 1.0, K_a: NDArray | None = None,
+) -> Sensitivity:  # fmt: skip
+    """u_tip and d u_tip / dp = -lam^T dK_s u, (K_s - q K_a)^T lam = e_tip (one adjoint)."""
+    value, u, free, A = tip_displacement(aircraft, speed_ms, alpha_deg, rho, K_a)
+    e = np.zeros(len(free))
+    e[int(np.nonzero(free == 6 * int(np.asarray(aircraft.surfaces[0].nodes)[-1]) + 2)[0][0])] = 1
+    lam = np.linalg.solve(A.T, e)
+    grads = [-lam @ (matrix_derivatives(aircraft, v)[0][free][:, free] @ u) for v in variables]
+    extra = {"speed_ms": speed_ms, "alpha_deg": alpha_deg, "rho": rho}
+    return _result("tip_displacement", value, "m", variables, grads, extra=extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# one entry point
+
+
+def sensitivity(
+    aircraft: Aircraft,
+    of: str,
+    wrt: Sequence[str],
+    speeds_ms: Sequence[float] | None = None,
+    rho: float = 1.0,
+    speed_ms: float | None = None,
+    alpha_deg: float = 1.0,
+    n_modes: int | None = None,
+    wake_chords: float = 10.0,
+) -> Sensitivity:
+    """Value and gradient of ``of`` (``OUTPUTS``) with respect to the paths ``wrt``; every
+    input checked before any work."""
+    variables = parse_variables(aircraft, wrt)
+    if of == "flutter_speed":
+        if speeds_ms is None:
+            raise CaseError("--speeds", None, "a speed grid for flutter_speed, e.g. 40:200:10")
+        return flutter_sensitivity(aircraft, variables, speeds_ms, rho, n_modes, wake_chords)
+    if of == "divergence_q":
+        return divergence_sensitivity(aircraft, variables)
+    if of == "tip_displacement":
+        if speed_ms is None:
+            raise CaseError("--speed", None, "a speed (m/s) for tip_displacement")
+        return tip_sensitivity(aircraft, variables, speed_ms, alpha_deg, rho)
+    m = re.fullmatch(r"frequency:(\d+)", of)
+    if m:
+        return frequency_sensitivity(aircraft, int(m[1]), variables)
+    raise CaseError("--of", of, f"one of {', '.join(OUTPUTS)}")

@@ -1,0 +1,113 @@
+"""``flexwing sensitivity CASE --of OUTPUT --wrt PATH ...``: an output's value and its gradient
+with respect to design variables named by the case's field paths (analysis/sensitivity.py,
+docs/sensitivity.md)."""
+
+from __future__ import annotations
+
+import click
+
+from flexwing.cli.core import (
+    RHO_HELP,
+    case_argument,
+    case_rho,
+    emit_json,
+    friendly,
+    insist_option,
+    json_option,
+    load_case,
+    set_option,
+    word_table,
+)
+
+
+@click.command("sensitivity")
+@case_argument
+@set_option
+@click.option(
+    "--of",
+    "of",
+    required=True,
+    metavar="OUTPUT",
+    help="flutter_speed, divergence_q, frequency:N (N-th elastic mode) or tip_displacement.",
+)
+@click.option(
+    "--wrt",
+    "wrt",
+    multiple=True,
+    metavar="PATH",
+    help="A design variable, e.g. beams.0.stiffness.GJ, beams.0.stiffness.EI2[*], "
+    "beams.*.mass_per_length, lumped_masses.0.mass, mass_span_fraction (repeatable).",
+)
+@click.option("--speeds", default=None, help="Speed grid of flutter_speed (m/s), e.g. 40:200:10.")
+@click.option("--speed", type=float, default=None, help="Speed of tip_displacement (m/s).")
+@click.option(
+    "--alpha", "alpha_deg", type=float, default=1.0, show_default=True,
+    help="Incidence of tip_displacement (deg).",
+)  # fmt: skip
+@click.option("--rho", type=float, default=None, help=RHO_HELP)
+@click.option(
+    "--n-modes", type=int, default=None,
+    help="Modal model for flutter_speed (modes frozen at the design point) [default: full order].",
+)  # fmt: skip
+@click.option(
+    "--wake-chords", type=float, default=10.0, show_default=True, help="Wake length (chords)."
+)
+@json_option
+@insist_option
+@friendly
+def sensitivity(
+    case: str,
+    sets: tuple[str, ...],
+    of: str,
+    wrt: tuple[str, ...],
+    speeds: str | None,
+    speed: float | None,
+    alpha_deg: float,
+    rho: float | None,
+    n_modes: int | None,
+    wake_chords: float,
+    as_json: bool,
+    insist: bool,
+) -> None:
+    """Value and gradient of OUTPUT with respect to design variables (exact derivatives)."""
+    from flexwing import checks
+    from flexwing.analysis.sensitivity import parse_variables, sensitivity
+    from flexwing.errors import CaseError
+
+    if of not in ("flutter_speed", "divergence_q", "tip_displacement") and not (
+        of.startswith("frequency:") and of.split(":", 1)[1].isdigit()
+    ):
+        raise CaseError("--of", of, "flutter_speed, divergence_q, frequency:N or tip_displacement")
+    checks.positive("--rho", rho, "air density (kg/m3)")
+    checks.positive("--speed", speed, "speed (m/s)")
+    checks.within("--alpha", alpha_deg, -30.0, 30.0, "an incidence (deg)")
+    checks.at_least("--n-modes", n_modes, 1, "a number of vibration modes")
+    checks.positive("--wake-chords", wake_chords, "wake length (chords)")
+    grid = checks.parse_speeds(speeds, insist) if speeds is not None else None
+    if of == "flutter_speed" and grid is None:
+        raise CaseError("--speeds", None, "a speed grid for flutter_speed, e.g. 40:200:10")
+    if of == "tip_displacement" and speed is None:
+        raise CaseError("--speed", None, "a speed (m/s) for tip_displacement")
+    aircraft = load_case(case, sets, insist)
+    parse_variables(aircraft, wrt)  # a bad path is refused before any analysis
+    result = sensitivity(
+        aircraft, of, wrt, speeds_ms=grid, rho=case_rho(aircraft, rho), speed_ms=speed,
+        alpha_deg=alpha_deg, n_modes=n_modes, wake_chords=wake_chords,
+    )  # fmt: skip
+    out = {"case": aircraft.name, **result.to_dict()}
+    if as_json:
+        emit_json(out)
+    else:
+        print_sensitivity(out)
+
+
+def print_sensitivity(out: dict) -> None:
+    """The value and a table of the gradient."""
+    from rich.console import Console
+
+    click.echo(f"{out['case']}: {out['of']} = {out['value']:.8g} {out['unit']}")
+    rows = [(path, f"{g:.6g}", out["gradient_units"][path]) for path, g in out["gradient"].items()]
+    Console().print(word_table("gradient", ("variable", "derivative", "unit"), rows,
+                               left=("variable", "unit")))  # fmt: skip
+    for note in out["notes"]:
+        click.echo(f"  note: {note}")
