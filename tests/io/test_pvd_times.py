@@ -35,3 +35,20 @@ def test_a_simulation_series_carries_the_history_times(tmp_path):
         t = f["time_s"][()]
     frames = _times(out / "vtk" / "simulation.pvd")
     assert frames and all(v == float(t[int(k.split("_")[-1][:6])]) for k, v in frames.items())
+
+
+def test_an_aeroelastic_series_ends_with_the_final_state(tmp_path):
+    """--vtk-every larger than the run: frames of step 0 and of the last step (was: step 0
+    only), the last at the history's final time, lattice and wake included."""
+    out = tmp_path / "run"
+    args = ["simulate", "ricketts-doggett", "--set", "n_elements=4", "--set", "m_chordwise=2",
+            "--speed", "50", "--time", "0.006", "--no-progress", "--vtk-every", "1000"]  # fmt: skip
+    r = CliRunner().invoke(main, [*args, "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    with h5py.File(out / "history.h5") as f:
+        t = f["time_s"][()]
+    n = len(t) - 1
+    frames = _times(out / "vtk" / "simulation.pvd")
+    assert set(frames) == {f"{kind}_{k:06d}.vtu" for kind in ("structure", "lattice", "wake")
+                           for k in (0, n)}  # fmt: skip
+    assert frames[f"structure_{n:06d}.vtu"] == float(t[-1])

@@ -33,7 +33,8 @@ def _frames(pvd: Path) -> list[tuple[int, float]]:
 
 
 def test_structural_run_writes_figures_and_a_vtk_series(tmp_path):
-    """dt = 0.05 s, --time 0.5: 10 steps; --vtk-every 3 gives frames 0, 3, 6, 9."""
+    """dt = 0.05 s, --time 0.5: 10 steps; --vtk-every 3 gives frames 0, 3, 6, 9 and the final
+    state, step 10 (was: no frame of the final state)."""
     out = tmp_path / "run"
     r = _simulate("--time", "0.5", "--vtk-every", "3", "--out", str(out))
     assert (out / "displacements.png").stat().st_size > 0
@@ -41,8 +42,18 @@ def test_structural_run_writes_figures_and_a_vtk_series(tmp_path):
     assert f"wrote {pvd}" in r.output and f"wrote {out / 'displacements.png'}" in r.output
     frames = _frames(pvd)
     t = read_history(out / "history.h5")["time_s"]
-    assert [k for k, _ in frames] == [0, 3, 6, 9]
+    assert [k for k, _ in frames] == [0, 3, 6, 9, 10]
     assert [tk for _, tk in frames] == [float(t[k]) for k, _ in frames]
+
+
+def test_the_final_state_of_a_shortened_last_step_is_a_frame_at_the_end_time(tmp_path):
+    """--time 0.52: 11 steps, the last shortened to land on 0.52 s; --vtk-every 4 gives frames
+    0, 4, 8 and the final state, step 11, at t = 0.52 s in the .pvd."""
+    out = tmp_path / "run"
+    _simulate("--time", "0.52", "--vtk-every", "4", "--out", str(out))
+    frames = _frames(out / "vtk" / "simulation.pvd")
+    assert [k for k, _ in frames] == [0, 4, 8, 11]
+    assert frames[-1][1] == 0.52
 
 
 def test_resumed_structural_run_continues_the_series(tmp_path):

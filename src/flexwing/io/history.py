@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_path
+from flexwing.io.legacy import CHECKPOINT_VERSION, checkpoint_version, upgrade_checkpoint
 
 FORMAT = "flexwing-aeroelastic-history"
 CHECKPOINT_FORMAT = "flexwing-aeroelastic-checkpoint"
@@ -139,6 +140,7 @@ def write_checkpoint(
     with atomic_path(target) as tmp:  # a plain file's permissions, not mkstemp's 0600
         with h5py.File(tmp, "w") as f:
             f.attrs["format"] = CHECKPOINT_FORMAT
+            f.attrs["version"] = CHECKPOINT_VERSION
             f.attrs["parameters"] = json.dumps(parameters)
             f.attrs["step"] = int(arrays["k"])
             if failed_step is not None:
@@ -158,7 +160,8 @@ def write_checkpoint(
 
 def read_checkpoint(path: str | os.PathLike, records: Mapping[str, tuple] | None = None) -> dict:
     """{"arrays", "rows", "parameters", "step", "failed_step", "residual_history"}; ``records``
-    the history layout (default: every record the file holds)."""
+    the history layout (default: every record the file holds). A checkpoint of an earlier
+    format version is mapped onto today's, or refused in one line (io.legacy)."""
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -166,9 +169,17 @@ def read_checkpoint(path: str | os.PathLike, records: Mapping[str, tuple] | None
     with f:
         if f.attrs.get("format") != CHECKPOINT_FORMAT or not f.attrs.get("complete", False):
             raise CaseError("checkpoint", str(path), "a complete flexwing checkpoint file")
+        version = checkpoint_version(f.attrs, f["state"])
+        names = _record_names(f["history"], records)
+        if version != CHECKPOINT_VERSION:  # records added since are filled in by the upgrade
+            names = [k for k in names if k in f["history"]]
+        arrays, rows = upgrade_checkpoint(
+            path, version, {name: ds[()] for name, ds in f["state"].items()},
+            _rows(f["history"], names),
+        )  # fmt: skip
         return {
-            "arrays": {name: ds[()] for name, ds in f["state"].items()},
-            "rows": _rows(f["history"], _record_names(f["history"], records)),
+            "arrays": arrays,
+            "rows": rows,
             "parameters": json.loads(f.attrs["parameters"]),
             "step": int(f.attrs["step"]),
             "failed_step": int(f.attrs["failed_step"]) if "failed_step" in f.attrs else None,
@@ -320,15 +331,21 @@ class VTKSeries:
         self.structure = structure
         self.dt = float(dt)
         self.every = max(1, int(every))
+        self._pending = None  # the last step offered and not written: the final state at close
 
     def write(self, k: int, t: float, state, uv) -> None:
-        """Write step k (every ``every``-th step) of the beam ``state`` and UVLM state ``uv``."""
+        """Write step k (every ``every``-th step) of the beam ``state`` and UVLM state ``uv``;
+        the last step offered is written by :meth:`close` whatever its index."""
+        self._pending = None if k % self.every == 0 else (k, t, state, uv)
+        if self._pending is None:
+            self._frame(k, state, uv)
+
+    def _frame(self, k: int, state, uv) -> None:
+        """The .vtu files of step k."""
         import meshio
 
         from flexwing.io.vtk import quad_mesh, write_structure_vtu
 
-        if k % self.every:
-            return
         write_structure_vtu(self.dir / f"structure_{k:06d}.vtu", self.structure, state)
         if uv is None:
             return
@@ -353,8 +370,14 @@ class VTKSeries:
             meshio.write(self.dir / f"{kind}_{k:06d}.vtu", mesh, file_format="vtu")
 
     def close(self, name: str = "simulation.pvd") -> Path:
-        """Write the .pvd index of every frame in the directory."""
+        """Write the final state's frame (when its step is not a multiple of ``every``) and
+        the .pvd index of every frame in the directory."""
         import xml.etree.ElementTree as ET
+
+        if self._pending is not None:
+            k, _, state, uv = self._pending
+            self._frame(k, state, uv)
+            self._pending = None
 
         root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
         coll = ET.SubElement(root, "Collection")
