@@ -1,0 +1,199 @@
+"""Design sensitivities (analysis/sensitivity.py) against central finite differences of fresh
+analyses of the changed case (``apply_design``), on small meshes.
+
+Step study (relative error |FD / exact - 1| of central differences, steps h = 1e-2 .. 1e-6 on
+the scale factors; R&D n_elements=6, m_chordwise=4, wake 5 chords, rho = 1; figures of
+docs/sensitivity.md, run 2026-12-23):
+
+    output                 variable                 1e-2    1e-3    1e-4    1e-5    1e-6
+    RD 0 frequency:1       stiffness.EI2            1.3e-05 1.0e-07 3.5e-08 2.0e-06 1.5e-05
+    RD 0 frequency:3       stiffness.GJ             1.3e-05 1.3e-07 1.2e-09 2.7e-11 1.8e-09
+    RD 0 divergence_q      stiffness.GJ             4.1e-09 4.8e-09 4.3e-07 7.0e-06 1.4e-05
+    RD 0 tip_displacement  stiffness.EI2[2]         1.0e-04 1.2e-06 2.0e-06 4.8e-06 1.1e-04
+    RD 0 flutter_speed     mass_per_length          8.3e-05 2.9e-06 2.1e-06 2.1e-06 1.3e-06
+    RD -15 divergence_q    stiffness.EI2[2]         8.0e-05 4.4e-07 6.1e-06 1.9e-04 1.2e-03
+    RD -15 flutter_speed   stiffness.GJ             1.3e-04 3.7e-06 2.5e-06 2.3e-06 2.2e-06
+
+Truncation (h^2) above 1e-3, round-off of the eigen-solutions below 1e-4 (1e-5 for the flutter
+onset, whose Newton converges Re lambda to 1e-12 |lambda|): 1e-4 relative holds at h = 1e-3 for
+every kind (h = 1e-4 for the flutter onset), the steps used here.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from flexwing.analysis import sensitivity as S
+from flexwing.analysis.divergence import aero_stiffness
+from flexwing.cases import get_case
+from flexwing.cli import main
+
+SMALL = {"n_elements": 6, "m_chordwise": 4}
+RTOL = 1e-4  # the issue's bar; the step study above shows 1e-6 at these steps
+PATHS = [
+    "beams.0.stiffness.GJ",
+    "beams.0.stiffness.EI2",
+    "beams.0.stiffness.EI2[2]",
+    "beams.0.mass_per_length",
+    "beams.0.inertia",
+]
+
+
+@pytest.fixture(scope="module", params=[0.0, -15.0], ids=["rd0", "rd-15"])
+def rd(request):
+    return get_case("ricketts-doggett", {**SMALL, "sweep_deg": request.param})
+
+
+def central(f, path: str, x0: float, h: float) -> float:
+    """(f(x0 (1 + h)) - f(x0 (1 - h))) / (2 h x0) on a fresh case per point."""
+    return (f({path: x0 * (1 + h)}) - f({path: x0 * (1 - h)})) / (2 * h * x0)
+
+
+def assert_close(exact: float, fd: float, scale: float, what: str) -> None:
+    """Relative agreement, or absolute against ``scale`` for a derivative that is ~0."""
+    assert abs(fd - exact) <= RTOL * max(abs(exact), scale), (what, exact, fd)
+
+
+@pytest.mark.parametrize(
+    "mode, paths",
+    [(1, PATHS[1:4]), (3, ["beams.0.stiffness.GJ", "beams.0.inertia"])],
+    ids=["bending", "torsion"],
+)
+def test_frequency_derivatives_match_central_differences(rd, mode, paths):
+    vs = S.parse_variables(rd, paths)
+    r = S.frequency_sensitivity(rd, mode, vs)
+    for p in paths:
+        fd = central(lambda d: S.frequency_sensitivity(S.apply_design(rd, d), mode, vs[:1]).value,
+                     p, 1.0, 1e-3)  # fmt: skip
+        assert_close(r.gradient[p], fd, 1e-3 * r.value, p)
+
+
+def test_flutter_onset_derivative_matches_central_differences(rd):
+    vs = S.parse_variables(rd, PATHS)
+    r = S.flutter_sensitivity(rd, vs, np.arange(40.0, 101.0, 10.0), rho=1.0, wake_chords=5)
+    # the onset is the Newton root Re lambda = 0, far inside the bisection bracket
+    assert abs(r.value - r.extra["bisected_speed_ms"]) < 0.02
+    model = S.flutter_model(rd, None, 5)
+    start = S.solve_onset(model, 1.0, r.value, 2j * np.pi * r.extra["frequency_hz"])
+    assert abs(start.speed_ms - r.value) < 1e-8 * r.value
+
+    def onset(d):
+        m = S.flutter_model(S.apply_design(rd, d), None, 5)
+        return S.solve_onset(m, 1.0, start.speed_ms, start.point.lam, start.point.v).speed_ms
+
+    for p in PATHS:
+        assert_close(r.gradient[p], central(onset, p, 1.0, 1e-4), 0.0, p)
+
+
+def test_divergence_and_tip_displacement_derivatives(rd):
+    paths = ["beams.0.stiffness.GJ", "beams.0.stiffness.GJ[0]", "beams.0.stiffness.EI2[2]"]
+    vs = S.parse_variables(rd, paths)
+    Ka = aero_stiffness(rd)  # the aerodynamics do not depend on these variables
+    rq = S.divergence_sensitivity(rd, vs, Ka)
+    rt = S.tip_sensitivity(rd, vs, 30.0, 1.0, 1.0, Ka)
+    for p in paths:
+        fq = central(lambda d: S.divergence_q(S.apply_design(rd, d), Ka)[0], p, 1.0, 1e-3)
+        assert_close(rq.gradient[p], fq, 1e-3 * rq.value, p)
+        ft = central(lambda d: S.tip_displacement(S.apply_design(rd, d), 30.0, 1.0, 1.0, Ka)[0],
+                     p, 1.0, 1e-3)  # fmt: skip
+        assert_close(rt.gradient[p], ft, 0.0, p)
+
+
+def test_unswept_divergence_is_torsional():
+    """At 0 deg q_D is a torsional divergence: q_D scales with GJ (dq_D/ds_GJ = q_D exactly)
+    and does not see the flapwise stiffness."""
+    rd = get_case("ricketts-doggett", SMALL)
+    vs = S.parse_variables(rd, ["beams.0.stiffness.GJ", "beams.0.stiffness.EI2"])
+    r = S.divergence_sensitivity(rd, vs)
+    assert r.gradient["beams.0.stiffness.GJ"] == pytest.approx(r.value, rel=1e-8)
+    assert abs(r.gradient["beams.0.stiffness.EI2"]) < 1e-8 * r.value
+
+
+@pytest.fixture(scope="module")
+def sfw():
+    return get_case("sfw", {"n_elements": 10, "m_chordwise": 4})
+
+
+def test_sfw_lumped_masses_position_and_value(sfw):
+    """Frequency derivatives of the SFW w.r.t. the lumped masses' span position (one-sided at
+    their node: Richardson of forward differences), their mass and the wings' EI2."""
+    paths = ["mass_span_fraction", "lumped_masses.*.mass", "beams.*.stiffness.EI2"]
+    vs = S.parse_variables(sfw, paths)
+    r = S.frequency_sensitivity(sfw, 2, vs)
+
+    def f(d):
+        return S.frequency_sensitivity(S.apply_design(sfw, d), 2, vs[:1]).value
+
+    h = 1e-3
+    fwd = [(f({"mass_span_fraction": 0.1 + k}) - r.value) / k for k in (h, h / 2)]
+    assert_close(r.gradient["mass_span_fraction"], 2 * fwd[1] - fwd[0], 0.0, "position")
+    assert_close(r.gradient["lumped_masses.*.mass"],
+                 central(f, "lumped_masses.*.mass", 80.0, h), 0.0, "mass")  # fmt: skip
+    assert_close(r.gradient["beams.*.stiffness.EI2"],
+                 central(f, "beams.*.stiffness.EI2", 1.0, h), 0.0, "EI2")  # fmt: skip
+
+
+def test_moved_lumped_masses_are_the_builders_case(sfw):
+    """The lever-rule continuation at a node is the built-in sfw with the masses there."""
+    moved = S.apply_design(sfw, {"mass_span_fraction": 0.2})
+    ref = get_case("sfw", {"n_elements": 10, "m_chordwise": 4, "mass_span_fraction": 0.2})
+    vs = S.parse_variables(sfw, ["lumped_masses.0.mass"])
+    for mode in (1, 2, 3):
+        a = S.frequency_sensitivity(moved, mode, vs).value
+        b = S.frequency_sensitivity(ref, mode, vs).value
+        assert a == pytest.approx(b, rel=1e-12)
+
+
+def test_per_element_gradient_sums_to_the_beams():
+    rd = get_case("ricketts-doggett", SMALL)
+    vs = S.parse_variables(rd, ["beams.0.stiffness.EI2[*]", "beams.0.stiffness.EI2"])
+    assert [v.path for v in vs[:2]] == ["beams.0.stiffness.EI2[0]", "beams.0.stiffness.EI2[1]"]
+    g = S.frequency_sensitivity(rd, 1, vs).gradient
+    total = sum(g[f"beams.0.stiffness.EI2[{e}]"] for e in range(6))
+    assert total == pytest.approx(g["beams.0.stiffness.EI2"], rel=1e-10)
+
+
+def test_repeated_root_takes_the_cluster_eigenvalues():
+    """A section isotropic in bending (EI3 = EI2, equal rotary inertias) has each bending
+    frequency twice; d/d(EI2 scale) is the ascending eigenvalues of the cluster's projected
+    derivative: 0 for the lower place (the in-plane mode), the flapwise rate for the upper,
+    as one-sided differences on the + side show."""
+    import dataclasses
+
+    rd = get_case("ricketts-doggett", SMALL)
+    st = rd.structure
+    K, M = st.stiffness.copy(), st.mass.copy()
+    K[:, 5, 5] = K[:, 4, 4]
+    M[:, 5, 5] = M[:, 4, 4]
+    iso = dataclasses.replace(rd, structure=dataclasses.replace(st, stiffness=K, mass=M))
+    vs = S.parse_variables(iso, ["beams.0.stiffness.EI2"])
+    low, high = (S.frequency_sensitivity(iso, m, vs) for m in (1, 2))
+    assert low.extra["repeated"] == 2 and "repeated root" in low.notes[0]
+    h = 1e-4  # the step moves the flapwise root far beyond the cluster's round-off split
+    plus = S.apply_design(iso, {"beams.0.stiffness.EI2": 1 + h})
+    for r, m in ((low, 1), (high, 2)):
+        fd = (S.frequency_sensitivity(plus, m, vs).value - r.value) / h
+        assert abs(fd - r.gradient["beams.0.stiffness.EI2"]) <= 1e-4 * high.value, (m, fd)
+
+
+def test_cli_json_and_bad_path(capsys):
+    from click.testing import CliRunner
+
+    args = ["sensitivity", "ricketts-doggett", "--set", "n_elements=6", "--of", "frequency:1",
+            "--wrt", "beams.0.stiffness.EI2[*]", "--wrt", "beams.0.mass_per_length",
+            "--json"]  # fmt: skip
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert out["unit"] == "Hz" and out["value"] > 0
+    assert out["gradient_units"]["beams.0.stiffness.EI2[3]"] == "Hz per scale factor"
+    assert set(out["gradient"]) == {f"beams.0.stiffness.EI2[{e}]" for e in range(6)} | {
+        "beams.0.mass_per_length"
+    }
+    bad = CliRunner().invoke(main, args[:7] + ["beams.0.stiffness.EJ"])
+    assert bad.exit_code == 2
+    line = bad.output.strip()
+    assert "\n" not in line and "beams.0.stiffness.EJ" in line and "GJ" in line
+    bad = CliRunner().invoke(main, args[:5] + ["flutter", "--wrt", "beams.0.stiffness.GJ"])
+    assert bad.exit_code == 2 and "--of" in bad.output
