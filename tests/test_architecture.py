@@ -27,12 +27,13 @@ PACKAGE = "flexwing"
 # docs/architecture.md: a case becomes an Aircraft (model, cases), the solvers work on it
 # (structure, aero), coupling joins them, linear builds the state space, analysis reads
 # stability off it, plot and io present results, sweep repeats analyses and cli drives it all.
-BASE = {"errors", "limits", "checks"}
+BASE = {"errors", "limits", "checks", "threads"}
 # fmt: off
 LAYERS: dict[str, set[str]] = {
     "errors": set(),
     "limits": set(),
     "checks": set(),
+    "threads": set(),
     "model": set(),
     "cases": {"model"},
     "run": {"io"},
@@ -63,9 +64,6 @@ NEVER = {
 # only shrinks: a new upward import fails test_layers, a removed one fails
 # test_known_exceptions_still_exist until it is struck from here.
 KNOWN_UPWARD = {
-    # the BLAS thread policy (analysis.stability.blas_threads), used by every dense solve
-    ("coupling", "flexwing.analysis.stability"),
-    ("run", "flexwing.analysis.stability"),
 }
 
 

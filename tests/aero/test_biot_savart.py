@@ -66,15 +66,15 @@ def test_serial_and_threaded_paths_agree(rng):
     pts = rng.normal(size=(600, 3))
     a, b = rng.normal(size=(500, 3)), rng.normal(size=(500, 3))
     g = rng.normal(size=500)
-    from flexwing.aero import biot_savart
+    from flexwing import threads
 
     big = induced_velocity(pts, a, b, g, 1e-3)  # 3e5 evaluations: threaded
-    old = biot_savart.SERIAL_BELOW
+    old = threads.SERIAL_BELOW
     try:
-        biot_savart.SERIAL_BELOW = 10**12
+        threads.SERIAL_BELOW = 10**12
         small = induced_velocity(pts, a, b, g, 1e-3)
     finally:
-        biot_savart.SERIAL_BELOW = old
+        threads.SERIAL_BELOW = old
     assert np.allclose(big, small, rtol=1e-12, atol=1e-14)
 
 

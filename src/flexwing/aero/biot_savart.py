@@ -18,11 +18,10 @@ approximation flags (no nnan/ninf): results change at round-off level only.
 
 from __future__ import annotations
 
-from contextlib import contextmanager
-
-import numba
 import numpy as np
 from numba import njit, prange
+
+from flexwing.threads import numba_threads_for
 
 FOUR_PI_INV = 1.0 / (4.0 * np.pi)
 _TINY = 1e-30
@@ -59,21 +58,7 @@ def _segment_factor(px, py, pz, ax, ay, az, bx, by, bz, core2):
     return k, cx, cy, cz
 
 
-SERIAL_BELOW = 200_000  # segment-point evaluations below which a call runs on one thread
-
-
-@contextmanager
-def _threads_for(work: int):
-    """Run small calls on one thread: waking the thread pool costs more than the work."""
-    if work >= SERIAL_BELOW:
-        yield
-        return
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
-    try:
-        yield
-    finally:
-        numba.set_num_threads(n)
+JACOBIAN_COST = 12  # plain evaluations one geometric-derivative evaluation costs (measured)
 
 
 def split_xyz(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -166,7 +151,7 @@ def induced_velocity(
     points = np.atleast_2d(points)
     if len(a) == 0 or len(points) == 0:
         return np.zeros((len(points), 3))
-    with _threads_for(len(points) * len(a)):
+    with numba_threads_for(len(points) * len(a)):
         return _induced_velocity(
             *split_xyz(points),
             *split_xyz(a),
@@ -193,7 +178,7 @@ def normalwash_influence(
     """
     if len(a) == 0:
         return np.zeros((len(points), n_rings))
-    with _threads_for(len(points) * len(a)):
+    with numba_threads_for(len(points) * len(a)):
         return _normalwash_influence(
             *split_xyz(points),
             *split_xyz(normals),
@@ -218,7 +203,7 @@ def velocity_influence(
     """Full-velocity influence A_U (P, 3, R): velocity at p_i induced by unit ring r."""
     if len(a) == 0:
         return np.zeros((len(points), 3, n_rings))
-    with _threads_for(len(points) * len(a)):
+    with numba_threads_for(len(points) * len(a)):
         return _velocity_influence(
             *split_xyz(points),
             *split_xyz(a),
@@ -235,88 +220,111 @@ def velocity_influence(
 
 
 @njit(inline="always")
-def _segment_derivatives(r1, r2, core2):
-    """(dv/dr1, dv/dr2) (3, 3) of the unit-circulation velocity v = f (r1 x r2),
-    f = r0 . (r1/|r1| - r2/|r2|) / (4 pi |r1 x r2|^2), r0 = r1 - r2 (the regular, uncored law).
+def _segment_derivatives(r1x, r1y, r1z, r2x, r2y, r2z, core2, d1, d2):
+    """Fill d1 = dv/dr1, d2 = dv/dr2 (3, 3) of the unit-circulation velocity v = f (r1 x r2),
+    f = r0 . (r1/|r1| - r2/|r2|) / (4 pi |r1 x r2|^2), r0 = r1 - r2 (the regular, uncored law);
+    False (d1, d2 untouched) where both are zero. In scalars: no allocation per evaluation.
 
     On the segment's line outside it (|r1 x r2| -> 0) the limit f -> (|r1| + |r2|) / (8 pi
     |r1|^2 |r2|^2) is used and the (r1 x r2) grad f term vanishes; a point inside the core of a
     non-collinear segment gives zero (the cored velocity is flat there to first order)."""
-    d1 = np.zeros((3, 3))
-    d2 = np.zeros((3, 3))
-    r0 = r1 - r2
-    n1 = np.sqrt(r1[0] ** 2 + r1[1] ** 2 + r1[2] ** 2)
-    n2 = np.sqrt(r2[0] ** 2 + r2[1] ** 2 + r2[2] ** 2)
-    l2 = r0[0] ** 2 + r0[1] ** 2 + r0[2] ** 2
+    r0x = r1x - r2x
+    r0y = r1y - r2y
+    r0z = r1z - r2z
+    n1 = np.sqrt(r1x**2 + r1y**2 + r1z**2)
+    n2 = np.sqrt(r2x**2 + r2y**2 + r2z**2)
+    l2 = r0x**2 + r0y**2 + r0z**2
     if n1 < 1e-300 or n2 < 1e-300 or l2 < 1e-300:
-        return d1, d2
-    c = np.cross(r1, r2)
-    c2 = c[0] ** 2 + c[1] ** 2 + c[2] ** 2
-    collinear = c2 <= 1e-24 * (n1 * n2) ** 2
-    if collinear:
-        if np.dot(r1, r2) <= 0.0:  # on the segment itself: no self-induction
-            return d1, d2
+        return False
+    cx = r1y * r2z - r1z * r2y
+    cy = r1z * r2x - r1x * r2z
+    cz = r1x * r2y - r1y * r2x
+    c2 = cx**2 + cy**2 + cz**2
+    if c2 <= 1e-24 * (n1 * n2) ** 2:  # collinear
+        if r1x * r2x + r1y * r2y + r1z * r2z <= 0.0:  # on the segment itself: no self-induction
+            return False
         f = (n1 + n2) / (8.0 * np.pi * n1 * n1 * n2 * n2)
-        gf1 = np.zeros(3)
-        gf2 = np.zeros(3)
+        g1x = g1y = g1z = g2x = g2y = g2z = 0.0
     else:
         if c2 < max(core2, 1e-12 * l2) * l2:
-            return d1, d2
-        h1 = r1 / n1
-        h2 = r2 / n2
-        g = np.dot(r0, h1 - h2)
+            return False
+        h1x, h1y, h1z = r1x / n1, r1y / n1, r1z / n1
+        h2x, h2y, h2z = r2x / n2, r2y / n2, r2z / n2
+        hx, hy, hz = h1x - h2x, h1y - h2y, h1z - h2z
+        g = r0x * hx + r0y * hy + r0z * hz
         f = g * FOUR_PI_INV / c2
-        dg1 = (h1 - h2) + (r0 - np.dot(r0, h1) * h1) / n1
-        dg2 = -(h1 - h2) - (r0 - np.dot(r0, h2) * h2) / n2
-        dc1 = 2.0 * np.cross(r2, c)
-        dc2 = 2.0 * np.cross(c, r1)
-        gf1 = FOUR_PI_INV * (dg1 / c2 - g * dc1 / (c2 * c2))
-        gf2 = FOUR_PI_INV * (dg2 / c2 - g * dc2 / (c2 * c2))
+        p1 = r0x * h1x + r0y * h1y + r0z * h1z
+        p2 = r0x * h2x + r0y * h2y + r0z * h2z
+        # grad f = (dg / c2 - g dc / c2^2) / (4 pi), dc1 = 2 r2 x c, dc2 = 2 c x r1
+        q = g / (c2 * c2)
+        g1x = FOUR_PI_INV * ((hx + (r0x - p1 * h1x) / n1) / c2 - q * 2.0 * (r2y * cz - r2z * cy))
+        g1y = FOUR_PI_INV * ((hy + (r0y - p1 * h1y) / n1) / c2 - q * 2.0 * (r2z * cx - r2x * cz))
+        g1z = FOUR_PI_INV * ((hz + (r0z - p1 * h1z) / n1) / c2 - q * 2.0 * (r2x * cy - r2y * cx))
+        g2x = FOUR_PI_INV * ((-hx - (r0x - p2 * h2x) / n2) / c2 - q * 2.0 * (cy * r1z - cz * r1y))
+        g2y = FOUR_PI_INV * ((-hy - (r0y - p2 * h2y) / n2) / c2 - q * 2.0 * (cz * r1x - cx * r1z))
+        g2z = FOUR_PI_INV * ((-hz - (r0z - p2 * h2z) / n2) / c2 - q * 2.0 * (cx * r1y - cy * r1x))
     # d(r1 x r2) = dr1 x r2 + r1 x dr2 = -[r2 x] dr1 + [r1 x] dr2
-    for i in range(3):
-        for j in range(3):
-            d1[i, j] = c[i] * gf1[j]
-            d2[i, j] = c[i] * gf2[j]
-    d1[0, 1] += f * r2[2]
-    d1[0, 2] -= f * r2[1]
-    d1[1, 0] -= f * r2[2]
-    d1[1, 2] += f * r2[0]
-    d1[2, 0] += f * r2[1]
-    d1[2, 1] -= f * r2[0]
-    d2[0, 1] -= f * r1[2]
-    d2[0, 2] += f * r1[1]
-    d2[1, 0] += f * r1[2]
-    d2[1, 2] -= f * r1[0]
-    d2[2, 0] -= f * r1[1]
-    d2[2, 1] += f * r1[0]
-    return d1, d2
+    d1[0, 0] = cx * g1x
+    d1[0, 1] = cx * g1y + f * r2z
+    d1[0, 2] = cx * g1z - f * r2y
+    d1[1, 0] = cy * g1x - f * r2z
+    d1[1, 1] = cy * g1y
+    d1[1, 2] = cy * g1z + f * r2x
+    d1[2, 0] = cz * g1x + f * r2y
+    d1[2, 1] = cz * g1y - f * r2x
+    d1[2, 2] = cz * g1z
+    d2[0, 0] = cx * g2x
+    d2[0, 1] = cx * g2y - f * r1z
+    d2[0, 2] = cx * g2z + f * r1y
+    d2[1, 0] = cy * g2x + f * r1z
+    d2[1, 1] = cy * g2y
+    d2[1, 2] = cy * g2z - f * r1x
+    d2[2, 0] = cz * g2x - f * r1y
+    d2[2, 1] = cz * g2y + f * r1x
+    d2[2, 2] = cz * g2z
+    return True
 
 
 @njit(parallel=True, cache=True)
-def _velocity_geometry_jacobian(pts, a, b, gamma, col_a, col_b, skip, n_cols, core2):
+def _velocity_geometry_jacobian(
+    pts, a, b, gamma, col_a, col_b, flip_a, flip_b, skip, n_cols, core2
+):
     n_p = pts.shape[0]
     n_s = a.shape[0]
     jx = np.zeros((n_p, 3, 3))
     jp = np.zeros((n_p, 3, n_cols, 3))
-    for i in prange(n_p):
+    for i in prange(n_p):  # every point sees every segment: equal cost per point
+        d1 = np.empty((3, 3))  # scratch per point, not per evaluation
+        d2 = np.empty((3, 3))
+        px, py, pz = pts[i, 0], pts[i, 1], pts[i, 2]
+        sx = np.zeros((3, 3))
         for s in range(n_s):
-            if s == skip[i] or gamma[s] == 0.0:
-                continue
-            d1, d2 = _segment_derivatives(pts[i] - a[s], pts[i] - b[s], core2)
             g = gamma[s]
+            if s == skip[i] or g == 0.0:
+                continue
+            if not _segment_derivatives(
+                px - a[s, 0], py - a[s, 1], pz - a[s, 2],
+                px - b[s, 0], py - b[s, 1], pz - b[s, 2], core2, d1, d2,
+            ):  # fmt: skip
+                continue
             for r in range(3):
                 for c in range(3):
-                    jx[i, r, c] += g * (d1[r, c] + d2[r, c])
+                    sx[r, c] += g * (d1[r, c] + d2[r, c])
             ca = col_a[s]
             cb = col_b[s]
-            if ca >= 0:
+            if ca >= 0:  # an end on a mirror image: x_image = (x, -y, z), d/dx = d/dx_image S
+                fy = -g if flip_a[s] else g
                 for r in range(3):
-                    for c in range(3):
-                        jp[i, r, ca, c] -= g * d1[r, c]
+                    jp[i, r, ca, 0] -= g * d1[r, 0]
+                    jp[i, r, ca, 1] -= fy * d1[r, 1]
+                    jp[i, r, ca, 2] -= g * d1[r, 2]
             if cb >= 0:
+                fy = -g if flip_b[s] else g
                 for r in range(3):
-                    for c in range(3):
-                        jp[i, r, cb, c] -= g * d2[r, c]
+                    jp[i, r, cb, 0] -= g * d2[r, 0]
+                    jp[i, r, cb, 1] -= fy * d2[r, 1]
+                    jp[i, r, cb, 2] -= g * d2[r, 2]
+        jx[i] = sx
     return jx, jp
 
 
@@ -330,19 +338,24 @@ def velocity_geometry_jacobian(
     n_cols: int,
     skip: np.ndarray | None = None,
     core_radius: float = 1e-6,
+    image_a: np.ndarray | None = None,
+    image_b: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Derivatives of the velocity u(p_i) induced by segments a->b of circulation gamma.
 
     Returns ``(J_p, J_g)``: J_p (P, 3, 3) = du(p_i)/dp_i, and J_g (P, 3, n_cols, 3) =
     du(p_i)/d(x_k), x_k the movable points the segment ends are attached to (segment s has its
     start on point ``col_a[s]`` and its end on ``col_b[s]``; -1 for a fixed end). ``skip[i]``:
-    a segment left out for point i (the segment whose own mid-point p_i is).
+    a segment left out for point i (the segment whose own mid-point p_i is). ``image_a[s]``
+    (``image_b[s]``): the start (end) rides on the mirror image (x, -y, z) of its point, so its
+    derivative is folded onto the point (column y negated).
     """
     points = np.atleast_2d(np.asarray(points, dtype=np.float64))
     skip = np.full(len(points), -1, np.int64) if skip is None else np.asarray(skip, np.int64)
     if len(a) == 0:
         return np.zeros((len(points), 3, 3)), np.zeros((len(points), 3, n_cols, 3))
-    with _threads_for(len(points) * len(a)):
+    no = np.zeros(len(a), np.bool_)
+    with numba_threads_for(JACOBIAN_COST * len(points) * len(a)):
         return _velocity_geometry_jacobian(
             np.ascontiguousarray(points),
             np.ascontiguousarray(a, dtype=np.float64),
@@ -350,6 +363,8 @@ def velocity_geometry_jacobian(
             np.ascontiguousarray(gamma, dtype=np.float64),
             np.ascontiguousarray(col_a, dtype=np.int64),
             np.ascontiguousarray(col_b, dtype=np.int64),
+            no if image_a is None else np.ascontiguousarray(image_a, dtype=np.bool_),
+            no if image_b is None else np.ascontiguousarray(image_b, dtype=np.bool_),
             skip,
             int(n_cols),
             float(core_radius) ** 2,

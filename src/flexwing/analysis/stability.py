@@ -15,9 +15,7 @@ so every branch starts on its vibration mode and none is dropped for the grid's 
 
 from __future__ import annotations
 
-import ctypes
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,47 +24,7 @@ from numpy.typing import NDArray
 from flexwing.analysis.crossings import RESOLVED_OMEGA_DT, mac
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.statespace import frequency_damping
-
-
-def _openblas() -> list:
-    """(``set``, ``get``) thread-count functions of every OpenBLAS loaded (numpy and scipy each
-    ship their own: scipy.linalg uses its copy, numpy's products the other)."""
-    try:
-        with open("/proc/self/maps") as f:
-            paths = {line.split()[-1] for line in f if "openblas" in line.lower()}
-    except OSError:
-        return []
-    out = []
-    for path in sorted(paths):
-        lib = ctypes.CDLL(path)
-        for name in _thread_functions(lib):
-            out.append(name)
-            break
-    return out
-
-
-def _thread_functions(lib):
-    for pre in ("scipy_openblas_", "openblas_", ""):
-        for suf in ("64_", ""):
-            s, g = f"{pre}set_num_threads{suf}", f"{pre}get_num_threads{suf}"
-            if hasattr(lib, s) and hasattr(lib, g):
-                yield getattr(lib, s), getattr(lib, g)
-
-
-@contextmanager
-def blas_threads(n: int = 1) -> Iterator[None]:
-    """Run a block with ``n`` OpenBLAS threads in every OpenBLAS loaded (a no-op without one).
-    The branch solves are long sequences of small products, faster on one thread than split
-    over two (and far faster on a shared machine, where split threads wait on each other)."""
-    libs = _openblas()
-    old = [int(get()) for _, get in libs]
-    for set_threads, _ in libs:
-        set_threads(int(n))
-    try:
-        yield
-    finally:
-        for (set_threads, _), k in zip(libs, old, strict=True):
-            set_threads(k)
+from flexwing.threads import blas_threads  # noqa: F401 (moved there; old imports work)
 
 
 @dataclass

@@ -40,7 +40,6 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from flexwing.aero.mapping import aircraft_maps
-from flexwing.structure.mass import mass_properties
 from flexwing.coupling.static import (
     Flow,
     StaticAeroelasticResult,
@@ -61,6 +60,7 @@ from flexwing.structure.assembly import (
     reference_state,
     tangent_stiffness,
 )
+from flexwing.structure.mass import mass_properties
 
 G = 9.81  # m/s2
 
@@ -445,7 +445,7 @@ def trim_sweep(
     limits. Unlike the relaxed fixed point, Newton's method does not reject a statically
     unstable equilibrium (past divergence; none for the swept-back SFW).
     """
-    from flexwing.analysis.stability import blas_threads  # small dense solves: one thread
+    from flexwing.threads import blas_threads  # small dense solves: one thread
 
     p = _problem(aircraft, elevons, reference_node)
     speeds = [float(v) for v in np.atleast_1d(speeds)]

@@ -108,13 +108,23 @@ class _Columns:
     def wake(self, d: NDArray, tp: NDArray) -> NDArray:
         return 2 * self.P + (d - 1) * 2 * self.n_tp + tp
 
-    def fold(self, J: NDArray) -> tuple[NDArray, NDArray]:
-        """(E, 3, n, 3) -> lattice (E, 3, P, 3) and wake (E, 3, K, n_tp, 3), images folded:
-        x_image = S x, so d/dx = d/dx_image S."""
-        P, t, K = self.P, self.n_tp, self.K
-        lat = J[:, :, :P] + J[:, :, P : 2 * P] * FLIP
-        w = J[:, :, 2 * P :].reshape(J.shape[0], 3, K, 2, t, 3)
-        return lat, w[:, :, :, 0] + w[:, :, :, 1] * FLIP
+    @property
+    def n_folded(self) -> int:
+        return self.P + self.K * self.n_tp
+
+    def folded(self, c: NDArray) -> tuple[NDArray, NDArray]:
+        """Columns with the images folded onto their points (lattice 0..P-1, then wake row d's
+        n_tp trailing-edge points), and whether each rides on the image (x_image = S x)."""
+        P, t = self.P, self.n_tp
+        w = c - 2 * P
+        image = np.where(c < 2 * P, (c >= P) & (c < 2 * P), (w % (2 * t)) >= t)
+        out = np.where(c < 2 * P, c % P, P + (w // (2 * t)) * t + w % t)
+        return np.where(c < 0, -1, out), image & (c >= 0)
+
+    def split(self, J: NDArray) -> tuple[NDArray, NDArray]:
+        """Folded (E, 3, n_folded, 3) -> lattice (E, 3, P, 3) and wake (E, 3, K, n_tp, 3)."""
+        P = self.P
+        return J[:, :, :P], J[:, :, P:].reshape(J.shape[0], 3, self.K, self.n_tp, 3)
 
 
 def _vortices(
@@ -170,16 +180,18 @@ def _vortices(
 def _jacobians(points, vort: _Vortices, cols: _Columns, skip, core_radius, reduce):
     """``reduce(rows, Jx, J_lattice, J_wake)`` over chunks of evaluation points (the full
     jacobian of a large lattice with a long wake does not fit in memory)."""
-    per_point = 9 * cols.n * 8
+    per_point = 9 * cols.n_folded * 8
     chunk = max(1, int(CHUNK_BYTES // per_point))
+    col_a, image_a = cols.folded(vort.col_a)
+    col_b, image_b = cols.folded(vort.col_b)
     for start in range(0, len(points), chunk):
         rows = np.arange(start, min(start + chunk, len(points)))
         sk = None if skip is None else skip[rows]
         Jx, Jg = velocity_geometry_jacobian(
-            points[rows], vort.a, vort.b, vort.gamma, vort.col_a, vort.col_b, cols.n, sk,
-            core_radius,
+            points[rows], vort.a, vort.b, vort.gamma, col_a, col_b, cols.n_folded, sk,
+            core_radius, image_a, image_b,
         )  # fmt: skip
-        lat, wake = cols.fold(Jg)
+        lat, wake = cols.split(Jg)
         reduce(rows, Jx, lat, wake)
 
 

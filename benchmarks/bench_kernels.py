@@ -1,0 +1,97 @@
+"""Segment-point evaluations per second of the Biot-Savart kernels, and the steady VLM solve.
+
+    python benchmarks/bench_kernels.py [--points 4000] [--segments 40000]
+
+Prints, per kernel, the best of three wall times, evaluations/s and the ratio to the issue-19
+target (1.5e9 evaluations/s on 2 cores); the geometric jacobian on the SFW reference-loading
+sizes; the steady solve of a 2048-panel wing (target < 0.1 s warm). Asserts nothing: run with
+``NUMBA_NUM_THREADS`` / ``OPENBLAS_NUM_THREADS`` set, and read the load it prints.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numba
+import numpy as np
+
+from flexwing.aero import rectangular_wing
+from flexwing.aero.biot_savart import (
+    induced_velocity,
+    normalwash_influence,
+    velocity_geometry_jacobian,
+)
+from flexwing.aero.steady import solve_steady, steady_wakes
+from flexwing.aero.system import build_system
+
+TARGET = 1.5e9  # segment-point evaluations per second on 2 cores (issue 19)
+
+
+def best_of(fn, repeat=3) -> float:
+    """Best wall time of ``repeat`` calls."""
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def kernels(n_points: int, n_segments: int) -> None:
+    rng = np.random.default_rng(0)
+    p, n = rng.normal(size=(n_points, 3)), rng.normal(size=(n_points, 3))
+    a, b = rng.normal(size=(n_segments, 3)), rng.normal(size=(n_segments, 3))
+    g = rng.normal(size=n_segments)
+    ring = rng.integers(0, 1000, size=(n_segments, 2))
+    sign = np.ones((n_segments, 2))
+    induced_velocity(p[:10], a[:10], b[:10], g[:10], 1e-6)  # compile / load the cache
+    normalwash_influence(p[:10], n[:10], a[:10], b[:10], ring[:10], sign[:10], 1000, 1e-6)
+    evals = n_points * n_segments
+    for name, fn in (
+        ("induced_velocity", lambda: induced_velocity(p, a, b, g, 1e-6)),
+        ("normalwash_influence", lambda: normalwash_influence(p, n, a, b, ring, sign, 1000, 1e-6)),
+    ):
+        t = best_of(fn)
+        print(f"  {name:28s} {1e3 * t:8.1f} ms  {evals / t:.3g} evals/s  "
+              f"ratio to target {evals / t / TARGET:.2f}")  # fmt: skip
+
+
+def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
+    """The SFW reference-loading call (188 bound mid-points, 880 segments, 4-chord wake)."""
+    rng = np.random.default_rng(1)
+    p = rng.normal(size=(n_points, 3))
+    X = rng.normal(size=(n_cols, 3))
+    ia, ib = rng.integers(0, n_cols, n_segments), rng.integers(0, n_cols, n_segments)
+    g = rng.normal(size=n_segments)
+    velocity_geometry_jacobian(p[:2], X[ia][:2], X[ib][:2], g[:2], ia[:2], ib[:2], n_cols)
+    t = best_of(lambda: velocity_geometry_jacobian(p, X[ia], X[ib], g, ia, ib, n_cols))
+    evals = n_points * n_segments
+    print(f"  {'velocity_geometry_jacobian':28s} {1e3 * t:8.1f} ms  {evals / t:.3g} evals/s "
+          f"({n_points} points x {n_segments} segments, {n_cols} columns)")  # fmt: skip
+
+
+def steady(m=16, n=128) -> None:
+    system = build_system([rectangular_wing(8.0, 1.0, m, n)])
+    V = np.array([10.0, 0.0, 0.7])
+    wakes = steady_wakes(system, V, 40.0)
+    solve_steady(system, wakes, V, 1e-6)  # warm
+    t = best_of(lambda: solve_steady(system, wakes, V, 1e-6))
+    print(f"  steady VLM {m * n} panels ({m} x {n}): {t:.3f} s warm  (target < 0.1 s)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--points", type=int, default=4000)
+    ap.add_argument("--segments", type=int, default=40000)
+    args = ap.parse_args()
+    print(f"cores {len(os.sched_getaffinity(0))}, numba threads {numba.get_num_threads()}, "
+          f"load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    kernels(args.points, args.segments)
+    geometry_jacobian()
+    steady()
+
+
+if __name__ == "__main__":
+    main()

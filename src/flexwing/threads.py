@@ -1,0 +1,93 @@
+"""The one thread policy: numba's threads and BLAS's threads set together, never oversubscribed.
+
+A block runs with ``n`` BLAS threads and ``cores // n`` numba threads, so their product never
+exceeds the cores this process may run on (``os.sched_getaffinity``), and each is capped by what
+its library was started with (``NUMBA_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``: a user who asks
+for one thread gets one). Small kernel calls run on one numba thread (``numba_threads_for``):
+waking the pool costs more than the work. Imports nothing of flexwing (part of the shared base).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numba
+
+SERIAL_BELOW = 200_000  # cost (in plain segment-point evaluations) below which one thread runs
+
+
+def cores() -> int:
+    """Cores this process may run on (its CPU affinity, not the machine's count)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _openblas() -> list:
+    """(``set``, ``get``) thread-count functions of every OpenBLAS loaded (numpy and scipy each
+    ship their own: scipy.linalg uses its copy, numpy's products the other)."""
+    try:
+        with open("/proc/self/maps") as f:
+            paths = {line.split()[-1] for line in f if "openblas" in line.lower()}
+    except OSError:
+        return []
+    out = []
+    for path in sorted(paths):
+        lib = ctypes.CDLL(path)
+        for name in _thread_functions(lib):
+            out.append(name)
+            break
+    return out
+
+
+def _thread_functions(lib):
+    for pre in ("scipy_openblas_", "openblas_", ""):
+        for suf in ("64_", ""):
+            s, g = f"{pre}set_num_threads{suf}", f"{pre}get_num_threads{suf}"
+            if hasattr(lib, s) and hasattr(lib, g):
+                yield getattr(lib, s), getattr(lib, g)
+
+
+def numba_share(blas: int) -> int:
+    """Numba threads beside ``blas`` BLAS threads: cores // blas, within numba's pool."""
+    return max(1, min(numba.config.NUMBA_NUM_THREADS, cores() // max(1, int(blas))))
+
+
+@contextmanager
+def blas_threads(n: int = 1) -> Iterator[None]:
+    """Run a block with ``n`` OpenBLAS threads in every OpenBLAS loaded (at most the cores and
+    what each library runs now) and numba on the cores left, ``cores // n`` (module docstring).
+    Long sequences of small dense products are faster on one BLAS thread than split over two
+    (and far faster on a shared machine, where split threads wait on each other)."""
+    libs = _openblas()
+    old = [int(get()) for _, get in libs]
+    n = max(1, min(int(n), cores()))
+    for (set_threads, _), k in zip(libs, old, strict=True):
+        set_threads(min(n, max(k, 1)))
+    old_numba = numba.get_num_threads()
+    numba.set_num_threads(numba_share(n))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old_numba)
+        for (set_threads, _), k in zip(libs, old, strict=True):
+            set_threads(k)
+
+
+@contextmanager
+def numba_threads_for(cost: float) -> Iterator[None]:
+    """Run a kernel call of ``cost`` (plain segment-point evaluations) on one numba thread when
+    it is below SERIAL_BELOW, else on the threads the policy gives."""
+    if cost >= SERIAL_BELOW:
+        yield
+        return
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)
