@@ -49,10 +49,11 @@ def _history(points: list) -> Callable[[float], float] | None:
 )
 @click.option(
     "--frame",
-    type=click.Choice(["body", "inertial"]),
+    type=click.Choice(["body", "weightless", "inertial"]),
     default=None,
-    help="Free flight: moving body frame A (default, Eqs. 1-5) or the inertial-frame beam "
-    "(undeformed start, no gravity or trim; slower).",
+    help="Free flight: body frame A with gravity and a trim start (default), or weightless: "
+    "the same march released undeformed at --alpha, no gravity, thrust or trim ('inertial' is "
+    "its old name, still accepted).",
 )
 @click.option(
     "--inertial-frame",
@@ -127,7 +128,9 @@ def simulate(
     A free-flying case with --speed flies in its moving body frame (--frame body, the
     default): from the trim at V (--initial static) or released undeformed at --alpha
     (--initial undeformed), with gravity, --control increments on the trim deflections and
-    --gust frozen in the air; its JSON adds "beta", "euler_deg", "altitude_m", "trim"."""
+    --gust frozen in the air; its JSON adds "beta", "euler_deg", "altitude_m", "trim".
+    --frame weightless (old name: inertial) runs the same coupled march without gravity,
+    thrust or trim, released undeformed at --alpha."""
     from pathlib import Path
 
     from flexwing import checks
@@ -154,7 +157,8 @@ def simulate(
     names = {m: m if aircraft.monitors else f"{m}_displacement" for m in monitors}
     progress = not no_progress and not as_json
     written: list = []
-    free_flight = speed is not None and aircraft.structure.is_free and frame != "inertial"
+    frame = "weightless" if frame == "inertial" else frame  # the old name of the same run
+    free_flight = speed is not None and aircraft.structure.is_free and frame != "weightless"
     if frame == "body" and not aircraft.structure.is_free:
         raise CaseError("--frame", frame, "a free-flying case (this one is clamped)")
     if (controls or inertial_frame != "trim") and not free_flight:
