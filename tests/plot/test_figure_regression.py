@@ -172,6 +172,35 @@ def test_mode_figure_names_rigid_content_key_and_equal_aspect(tmp_path):
                                    spans / spans.max(), rtol=1e-6)  # fmt: skip
 
 
+def _gids(fig) -> set[str]:
+    return {c.get_gid() for a in fig.axes for c in a.collections if c.get_gid()}
+
+
+@pytest.mark.parametrize("with_surfaces", [True, False])
+def test_mode_figure_draws_the_lattice_its_key_names(with_surfaces):
+    """With the case's lifting surfaces the lattice is drawn (3-D and plan view), moved with the
+    mode through the beam-to-lattice attachment; the key names it exactly when it is drawn
+    (a structure alone: no lattice, no lattice in the key). Was: never drawn."""
+    from flexwing.cases import get_case
+    from flexwing.plot.modes import lattice_grids, mode_figure
+    from flexwing.structure.modal import modal_analysis
+
+    ac = get_case("sfw", {"n_elements": 10, "m_chordwise": 3})
+    res = modal_analysis(ac.structure, n_modes=2)
+    surfaces = ac.surfaces if with_surfaces else ()
+    fig = mode_figure(ac.structure, res, n=1, surfaces=surfaces)
+    fig.canvas.draw()
+    key = [t.get_text() for leg in fig.legends for t in leg.get_texts()]
+    drawn = "lattice" in _gids(fig)
+    assert drawn == with_surfaces
+    assert any("lattice" in k for k in key) == drawn
+    assert any("undeformed lattice" in k for k in key) == ("lattice-undeformed" in _gids(fig))
+    if with_surfaces:  # both panels, and the grid moved off the reference by the mode
+        assert sum(c.get_gid() == "lattice" for a in fig.axes for c in a.collections) == 2
+        ref, moved = lattice_grids(ac.structure, surfaces, np.asarray(res.shapes)[:, 6], 1.0)
+        assert np.abs(moved[0] - ref[0]).max() > 0
+
+
 def test_sweep_axes_are_labelled_from_the_names():
     xr = pytest.importorskip("xarray")
     from flexwing.sweep import sweep_figure

@@ -22,7 +22,8 @@ def _modes_files(out: Path, aircraft: Any, result: Any) -> list[Path]:
     from flexwing.plot.modes import plot_mode_shapes
 
     structure = aircraft.structure
-    paths = [plot_mode_shapes(structure, result, n=N_MODE_FIGURES, path=out / "modes.png")]
+    paths = [plot_mode_shapes(structure, result, n=N_MODE_FIGURES, path=out / "modes.png",
+                              surfaces=aircraft.surfaces)]  # fmt: skip
     vtk = out / "modes_vtk"
     for j in range(result.n_rigid, len(result.frequencies_hz)):
         if not aircraft.surfaces:

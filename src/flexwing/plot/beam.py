@@ -74,8 +74,10 @@ def draw_3d(
     pos: NDArray,
     psi: NDArray,
     ticks: bool = True,
+    extra: NDArray | None = None,
 ) -> None:
-    """The undeformed beam in grey and the deformed one (``pos``, ``psi``) in colour."""
+    """The undeformed beam in grey and the deformed one (``pos``, ``psi``) in colour; the
+    limits also hold the points ``extra`` (n, 3) (a lattice drawn with it)."""
     ref = structure.node_pos_A
     zero = np.zeros_like(ref)
     ax.add_collection3d(Line3DCollection(segments(structure, ref), colors=UNDEFORMED, lw=1.0))
@@ -86,6 +88,8 @@ def draw_3d(
         ax.add_collection3d(Line3DCollection(t0, colors=UNDEFORMED, lw=0.6))
         ax.add_collection3d(Line3DCollection(t1, colors=CHORD, lw=0.8))
         pts += [t0.reshape(-1, 3), t1.reshape(-1, 3)]
+    if extra is not None:
+        pts.append(np.asarray(extra).reshape(-1, 3))
     set_3d_limits(ax, np.concatenate(pts))
     ax.set_xlabel(label("x"))
     ax.set_ylabel(label("y"))
@@ -127,9 +131,11 @@ def draw_plan(
     psi: NDArray,
     colour_by: NDArray | None = None,
     ticks: bool = True,
+    extra: NDArray | None = None,
 ):
     """Plan view (span y across, x aft downwards): undeformed grey, deformed coloured by
-    ``colour_by`` (per element) when given. Returns the coloured collection (for a colorbar)."""
+    ``colour_by`` (per element) when given, the limits holding ``extra`` (n, 3) too. Returns
+    the coloured collection (for a colorbar)."""
     ref = structure.node_pos_A
     yx = [1, 0]
     ax.add_collection(LineCollection(segments(structure, ref)[:, :, yx], colors=UNDEFORMED, lw=1))
@@ -144,7 +150,8 @@ def draw_plan(
         t1 = chord_ticks(structure, pos, psi)[:, :, yx]
         ax.add_collection(LineCollection(t0, colors=UNDEFORMED, lw=0.6))
         ax.add_collection(LineCollection(t1, colors=CHORD, lw=0.8))
-    pts = np.concatenate([ref, pos])[:, yx]
+    pts = np.concatenate([ref, pos] + ([np.asarray(extra).reshape(-1, 3)] if extra is not None
+                                        else []))[:, yx]  # fmt: skip
     set_2d_limits(ax, pts)
     ax.invert_yaxis()
     ax.set_xlabel(label("y"))

@@ -19,6 +19,7 @@ from matplotlib.figure import Figure
 UNDEFORMED = "0.65"  # grey of the reference configuration
 DEFORMED = "#1f5fa8"  # the deformed shape
 CHORD = "#d1495b"  # chord ticks showing the section rotation
+LATTICE = "#00798c"  # the aerodynamic lattice's panel grid
 CMAP = "viridis"  # continuous colour scale (displacement magnitude, speed)
 CYCLE = ["#1f5fa8", "#d1495b", "#edae49", "#00798c", "#66a182", "#8d5b9a"]
 DPI = 150
