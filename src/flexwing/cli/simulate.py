@@ -84,7 +84,9 @@ def _history(points: list) -> Callable[[float], float] | None:
     "--checkpoint-every", type=int, default=100, show_default=True,
     help="Checkpoint (--out) every N steps, to resume from.",
 )  # fmt: skip
-@click.option("--vtk-every", type=int, default=None, help="VTK frame every N steps (--out).")
+@click.option(
+    "--vtk-every", type=int, default=None, help="VTK frame every N steps and at the end (--out)."
+)
 @click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
 @json_option
 @out_option
