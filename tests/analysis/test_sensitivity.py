@@ -197,3 +197,8 @@ def test_cli_json_and_bad_path(capsys):
     assert "\n" not in line and "beams.0.stiffness.EJ" in line and "GJ" in line
     bad = CliRunner().invoke(main, args[:5] + ["flutter", "--wrt", "beams.0.stiffness.GJ"])
     assert bad.exit_code == 2 and "--of" in bad.output
+    for of, flag in (("tip_displacement", "--speed"), ("flutter_speed", "--speeds")):
+        bad = CliRunner().invoke(main, args[:5] + [of, "--wrt", "beams.0.stiffness.GJ"])
+        assert bad.exit_code == 2 and flag in bad.output
+    bad = CliRunner().invoke(main, args[:5] + ["frequency:1", "--wrt", "lumped_masses.0.mass"])
+    assert bad.exit_code == 2 and "lumped_masses.0.mass" in bad.output

@@ -143,6 +143,8 @@ def _parse_one(aircraft: Aircraft, path: str) -> list[DesignVariable]:
         ks = _indices(m["k"], len(st.lumped_masses), bad)
         if m["what"] == "mass":
             value = sum(st.lumped_masses[k].mass for k in ks)
+            if value <= 0:
+                raise CaseError("--wrt", path, "lumped masses > 0 kg (the variable scales them)")
             return [DesignVariable(path, "lumped_mass", masses=ks, value=value, unit="kg")]
         value = float(np.mean([_lumped_position(aircraft, k)[3] for k in ks]))
         return [DesignVariable(path, "span_fraction", masses=ks, value=value, unit="span fraction")]
