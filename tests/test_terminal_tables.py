@@ -98,3 +98,15 @@ def test_simulate_says_where_it_ended_when_dt_does_not_divide_the_time():
     assert "ends at t = 0.01143 s, not --time 0.011 s: 9 steps of dt = 0.00127 s" in text, text
     on_time = CliRunner().invoke(main, [*args, "--time", "0.011", "--dt", "0.0011"]).output
     assert "ends at t = 0.011 s = --time (10 steps of dt = 0.0011 s)" in on_time, on_time
+
+
+def test_an_unbracketed_onset_line_puts_the_unit_after_the_speed(capsys):
+    """'(unstable at the first speed 60.00 m/s (onset below))'; was '... 60.00 (onset below)
+    m/s', the unit after the words."""
+    from flexwing.cli.flutter import print_onset
+
+    first = _instability(speed_ms=None, onset="first_speed", onset_bracket_ms=[None, 60.0])
+    out = {"flutter_speed_ms": None, "instabilities": [first]}
+    print_onset(out, "flutter onset", "no flutter", 2)
+    line = capsys.readouterr().out
+    assert "(unstable at the first speed 60.00 m/s (onset below)): 14.30 Hz" in line, line

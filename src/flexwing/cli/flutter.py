@@ -157,15 +157,16 @@ def run_overlay(
     return out
 
 
-def onset_words(i: dict, digits: int = 2) -> str:
+def onset_words(i: dict, digits: int = 2, unit: str = "") -> str:
     """The onset speed of one instability in words: the bisected speed, or what the grid says
-    when it does not bracket the onset (analysis/crossings.py)."""
+    when it does not bracket the onset (analysis/crossings.py); ``unit`` (' m/s') follows
+    each number (none in a table column that states it)."""
     b = i.get("onset_bracket_ms")
     if i.get("onset") == "first_speed":
-        return f"unstable at the first speed {b[1]:.{digits}f} (onset below)"
+        return f"unstable at the first speed {b[1]:.{digits}f}{unit} (onset below)"
     if i.get("onset") == "first_resolved":
-        return f"unstable where first resolved, {b[0]:.{digits}f}-{b[1]:.{digits}f}"
-    return f"{i['speed_ms']:.{digits}f}"
+        return f"unstable where first resolved, {b[0]:.{digits}f}-{b[1]:.{digits}f}{unit}"
+    return f"{i['speed_ms']:.{digits}f}{unit}"
 
 
 def instability_table(title: str, instabilities: list[dict], label: str, digits: int = 2):
@@ -194,7 +195,7 @@ def print_onset(out: dict, what: str, none_text: str, digits: int) -> None:
     first = next((i for i in out["instabilities"] if i["kind"] == "flutter"), None)
     if first is not None and vf is None:
         click.echo(
-            f"  {what} not bracketed by the grid ({onset_words(first, digits)} m/s): "
+            f"  {what} not bracketed by the grid ({onset_words(first, digits, ' m/s')}): "
             f"{first['frequency_hz']:.2f} Hz ({first['mechanism']})"
         )
     elif vf is None:
