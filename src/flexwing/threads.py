@@ -16,7 +16,10 @@ from contextlib import contextmanager
 
 import numba
 
-SERIAL_BELOW = 200_000  # cost (in plain segment-point evaluations) below which one thread runs
+# cost (plain segment-point evaluations, ~3e8 a core-second) below which one thread runs: ~5 ms
+# of work; on a loaded machine waking a second thread costs a scheduler slice (measured: the
+# R&D reference-loading jacobian, 2 ms on one thread, took 60 ms on two at load 7)
+SERIAL_BELOW = 2_000_000
 
 
 def cores() -> int:

@@ -68,9 +68,10 @@ def test_serial_and_threaded_paths_agree(rng):
     g = rng.normal(size=500)
     from flexwing import threads
 
-    big = induced_velocity(pts, a, b, g, 1e-3)  # 3e5 evaluations: threaded
     old = threads.SERIAL_BELOW
     try:
+        threads.SERIAL_BELOW = 0  # threaded
+        big = induced_velocity(pts, a, b, g, 1e-3)
         threads.SERIAL_BELOW = 10**12
         small = induced_velocity(pts, a, b, g, 1e-3)
     finally:

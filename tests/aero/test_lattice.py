@@ -132,3 +132,34 @@ def test_degenerate_wake_without_flow():
     g = rectangular_wing(4.0, 1.0, 4, 4)
     with pytest.raises(CaseError):
         UVLM(g, free_stream(0.0))
+
+
+def test_flap_rotation_equals_rodrigues_station_by_station():
+    """The flap of every station at once (vectorised) equals Rodrigues' rotation of each
+    station's aft corners about its own beam axis through the hinge (the per-station loop it
+    replaced), on a swept, twisted, tapered wing (to 1e-12 m: round-off of metre-sized offsets)."""
+    from flexwing.aero.lattice import chordwise_fractions, cross, ring_fractions, section_offsets
+
+    y = np.linspace(0.0, 4.0, 6)
+    p0 = np.stack([0.3 * y, y, 0.05 * y**2], axis=1)
+    s = surface(6, chord=np.linspace(1.2, 0.6, 6), twist=np.radians(np.linspace(3, -2, 6)),
+                control_surfaces=(ControlSurface("flap", (1, 4), 0.7),), m_chordwise=6)  # fmt: skip
+    delta = np.radians(12.0)
+    plain, flapped = section_offsets(s, p0), section_offsets(s, p0, {"flap": delta})
+    xi = ring_fractions(chordwise_fractions(6, s.chordwise_spacing))
+    aft = xi > 0.7
+    for st in range(6):
+        if not 1 <= st <= 4:
+            assert np.array_equal(flapped[st], plain[st])
+            continue
+        chord_vec = (plain[st, -1] - plain[st, 0]) / (xi[-1] - xi[0])
+        hinge = plain[st, 0] + (0.7 - xi[0]) * chord_vec
+        t = np.gradient(p0, axis=0)[st]
+        t /= np.linalg.norm(t)
+        k = t if cross(chord_vec, t)[2] >= 0 else -t
+        v = plain[st, aft] - hinge
+        c, sn = np.cos(delta), np.sin(delta)
+        rot = v * c + cross(k, v) * sn + np.outer(v @ k, k) * (1 - c)
+        assert np.allclose(flapped[st, aft], hinge + rot, rtol=0, atol=1e-12)
+        assert np.array_equal(flapped[st, ~aft], plain[st, ~aft])
+    assert np.allclose(cross([1.0, 2, 3], [[4.0, 5, 6]]), np.cross([1.0, 2, 3], [[4.0, 5, 6]]))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from flexwing.aero.lattice import in_mirror_plane
+from flexwing.aero.lattice import cross, in_mirror_plane
 from flexwing.aero.system import BoundSystem, Wake, induced_by_all
 
 Flow = Callable[[NDArray, float], NDArray]
@@ -90,14 +90,14 @@ def joukowski_loads(
     seg_vel = _segment_lattice_velocity(system)
     v = flow(mid, t) - seg_vel + induced_by_all(mid, system, gamma, wakes, core_radius)
     g = segment_strengths_with_wake(system, gamma, wakes)
-    f_seg = rho * g[:, None] * np.cross(v, lvec)
+    f_seg = rho * g[:, None] * cross(v, lvec)
     f_ring = np.zeros((system.n_rings, 3))
     if gamma_dot is not None:
         f_ring = rho * (gamma_dot * system.area)[:, None] * system.normal_A
     ref = np.asarray(ref_point_A, dtype=float)
     centres = system.colloc_A
     force = f_seg.sum(0) + f_ring.sum(0)
-    moment = np.cross(mid - ref, f_seg).sum(0) + np.cross(centres - ref, f_ring).sum(0)
+    moment = cross(mid - ref, f_seg).sum(0) + cross(centres - ref, f_ring).sum(0)
     node_f, strip_f = _distribute(system, f_seg, f_ring)
     return AeroLoads(node_f, strip_f, force, moment, f_ring.sum(0), ref)
 
@@ -149,9 +149,9 @@ def wind_axes(V_inf_A: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
     D = V/|V|, L = D x y normalised, S = L x D."""
     d = np.asarray(V_inf_A, dtype=float)
     d = d / np.linalg.norm(d)
-    lift = np.cross(d, [0.0, 1.0, 0.0])
+    lift = cross(d, [0.0, 1.0, 0.0])
     lift /= np.linalg.norm(lift)
-    side = np.cross(lift, d)
+    side = cross(lift, d)
     return d, side, lift
 
 
@@ -190,6 +190,6 @@ def trefftz_drag(
     r = r - np.einsum("spi,i->sp", r, dhat)[..., None] * dhat
     r2 = np.einsum("spi,spi->sp", r, r)
     r2 = np.where(r2 > 1e-24, r2, np.inf)
-    v = np.einsum("p,spi,sp->si", T, np.cross(dhat, r), 1.0 / (2 * np.pi * r2))
-    drag = rho * np.sum(G[:, None] * np.cross(0.5 * v, L), axis=0) @ dhat
+    v = np.einsum("p,spi,sp->si", T, cross(dhat, r), 1.0 / (2 * np.pi * r2))
+    drag = rho * np.sum(G[:, None] * cross(0.5 * v, L), axis=0) @ dhat
     return float(drag), v

@@ -65,17 +65,26 @@ def collocation_points(zeta: NDArray) -> NDArray:
     return 0.25 * (zeta[:-1, :-1] + zeta[:-1, 1:] + zeta[1:, :-1] + zeta[1:, 1:])
 
 
+def cross(a: NDArray, b: NDArray) -> NDArray:
+    """a x b over the last axis (broadcast), by components: np.cross costs ~30 us of axis
+    handling a call, more than the product itself on a lattice."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def ring_normals(zeta: NDArray) -> NDArray:
     """Unit normals (M, N, 3) from the diagonals' cross product."""
     d1, d2 = ring_diagonals(zeta)
-    n = np.cross(d1, d2)
+    n = cross(d1, d2)
     return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
 def ring_areas(zeta: NDArray) -> NDArray:
     """Ring areas (M, N): half the norm of the diagonals' cross product."""
     d1, d2 = ring_diagonals(zeta)
-    return 0.5 * np.linalg.norm(np.cross(d1, d2), axis=-1)
+    return 0.5 * np.linalg.norm(cross(d1, d2), axis=-1)
 
 
 @dataclass(frozen=True)
@@ -234,13 +243,13 @@ def _rotate(v: NDArray, axis: NDArray, angle: NDArray) -> NDArray:
     """Rodrigues' rotation of vectors v (..., 3) about unit axes by angles (...)."""
     c = np.cos(angle)[..., None]
     s = np.sin(angle)[..., None]
-    return v * c + np.cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
+    return v * c + cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
 
 
 def _nose_up_axes(tangent: NDArray, chord_dir: NDArray) -> NDArray:
     """Unit axes about which a positive rotation pitches the section nose up: the beam tangent,
     reversed where chord x tangent points down (a port wing built root to tip along -y)."""
-    up = np.cross(chord_dir, tangent)[:, 2]
+    up = cross(chord_dir, tangent)[:, 2]
     return np.where((up < 0)[:, None], -tangent, tangent)
 
 
@@ -277,20 +286,19 @@ def section_offsets(
     ea = np.asarray(surface.elastic_axis, dtype=float)
     off = (xi_r[None, :] - ea[:, None])[:, :, None] * chord_vec[:, None, :]
     if surface.camber is not None:
-        up = np.cross(d, axes)  # section normal, +z for a wing in the x-y plane
+        up = cross(d, axes)  # section normal, +z for a wing in the x-y plane
         z_c = naca_mean_line(np.minimum(xi_r, 1.0), *surface.camber)  # 0 behind the TE
         off = off + z_c[None, :, None] * (np.asarray(surface.chord, float)[:, None] * up)[:, None]
     for cs in surface.control_surfaces:
         delta = 0.0 if deflections is None else float(deflections.get(cs.name, 0.0))
         if delta == 0.0:
             continue
-        a, b = cs.stations
-        aft = xi_r > cs.hinge_chord
-        for s in range(a, b + 1):
-            hinge = (cs.hinge_chord - ea[s]) * chord_vec[s]
-            rel = (xi_r[aft] - cs.hinge_chord)[:, None] * chord_vec[s][None, :]
-            ax = np.broadcast_to(axes[s], rel.shape)
-            off[s, aft] = hinge + _rotate(rel, ax, np.full(len(rel), delta))
+        st = np.arange(cs.stations[0], cs.stations[1] + 1)
+        aft = np.flatnonzero(xi_r > cs.hinge_chord)
+        hinge = (cs.hinge_chord - ea[st])[:, None, None] * chord_vec[st, None, :]  # (n, 1, 3)
+        rel = (xi_r[aft] - cs.hinge_chord)[None, :, None] * chord_vec[st, None, :]
+        ax = np.broadcast_to(axes[st, None, :], rel.shape)
+        off[st[:, None], aft[None, :]] = hinge + _rotate(rel, ax, np.full(rel.shape[:2], delta))
     return off
 
 
@@ -321,7 +329,7 @@ def surface_grid(
     off0 = section_offsets(surface, p0, deflections)  # (ns, M+1, 3)
     off = np.einsum("sij,skj->ski", rot[nodes], off0)
     pts = pos[nodes][:, None, :] + off
-    vpts = vel[nodes][:, None, :] + np.cross(om[nodes][:, None, :], off)
+    vpts = vel[nodes][:, None, :] + cross(om[nodes][:, None, :], off)
     ns = len(nodes)
     n_sub = int(surface.n_span_per_element)
     station = np.repeat(np.arange(ns - 1), n_sub)

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from flexwing.aero.lattice import section_offsets, surface_grid
+from flexwing.aero.lattice import cross, section_offsets, surface_grid
 from flexwing.model.parts import LiftingSurface, skew
 from flexwing.structure.assembly import BeamState
 
@@ -92,8 +92,8 @@ def grid_velocities(smap: SurfaceMap, state: BeamState, dq: NDArray) -> NDArray:
     d = np.asarray(dq, float).reshape(-1, 6)
     ra, rb = _arms(smap, state.R)
     w = smap.weight[None, :, None]
-    da = d[smap.node_a, :3][None] + np.cross(d[smap.node_a, 3:][None], ra)
-    db = d[smap.node_b, :3][None] + np.cross(d[smap.node_b, 3:][None], rb)
+    da = d[smap.node_a, :3][None] + cross(d[smap.node_a, 3:][None], ra)
+    db = d[smap.node_b, :3][None] + cross(d[smap.node_b, 3:][None], rb)
     return (1 - w) * da + w * db
 
 
@@ -107,7 +107,7 @@ def transfer_loads(smap: SurfaceMap, state: BeamState, node_forces_A: NDArray) -
         fw = wt * f
         cols = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
         np.add.at(out[:, :3], cols, fw.reshape(-1, 3))
-        np.add.at(out[:, 3:], cols, np.cross(arm, fw).reshape(-1, 3))
+        np.add.at(out[:, 3:], cols, cross(arm, fw).reshape(-1, 3))
     return out.ravel()
 
 

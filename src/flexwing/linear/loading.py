@@ -32,7 +32,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import induced_velocity, velocity_geometry_jacobian
-from flexwing.aero.lattice import SurfaceGrid, in_mirror_plane, ring_segments
+from flexwing.aero.lattice import SurfaceGrid, cross, in_mirror_plane, ring_segments
 from flexwing.aero.system import BoundSystem, Wake, bound_velocity_aic, wake_velocity_aic
 
 FLIP = np.array([1.0, -1.0, 1.0])
@@ -227,7 +227,7 @@ def _cross_cols(J: NDArray, l: NDArray) -> NDArray:
     """(-[l x]) J = J x l column by column: J (E, 3, ...) with l (E, 3)."""
     Jm = np.moveaxis(J, 1, -1)
     lb = l.reshape(l.shape[0], *([1] * (Jm.ndim - 2)), 3)
-    return np.moveaxis(np.cross(Jm, lb), -1, 1)
+    return np.moveaxis(cross(Jm, lb), -1, 1)
 
 
 def _skew(v: NDArray) -> NDArray:
@@ -314,7 +314,7 @@ def reference_loading(
     wakes = [Wake(z, np.zeros((z.shape[0] - 1, z.shape[1] - 1)), g.mirror)
              for z, g in zip(wake_z, grids, strict=True)]  # fmt: skip
     Uw = wake_velocity_aic(wakes, mid, core_radius)  # (ns, 3, W)
-    v0xl = np.cross(v0, lvec)
+    v0xl = cross(v0, lvec)
     MG = v0xl[:, :, None] * S_b.toarray()[:, None, :] + gf[:, None, None] * _cross_cols(Ub, lvec)
     MW = v0xl[:, :, None] * S_w.toarray()[:, None, :] + gf[:, None, None] * _cross_cols(Uw, lvec)
     D3 = _half_to_ends(a_idx, b_idx, P).tocsc()
