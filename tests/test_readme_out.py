@@ -36,7 +36,7 @@ def test_every_file_the_readme_names_is_written(name, tmp_path):
     args, files = RUNS[name]
     paragraph = _out_paragraph()
     command = name.split()[-1]
-    part = paragraph[paragraph.index(f"for {'a structural ' if ' ' in name else ''}`{command}`"):]
+    part = paragraph[paragraph.index(f"for {'a structural ' if ' ' in name else ''}`{command}`") :]
     out = tmp_path / "out"
     r = CliRunner().invoke(main, [*args, "--out", str(out)])
     assert r.exit_code == 0, r.output
