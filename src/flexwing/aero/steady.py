@@ -96,7 +96,7 @@ def solve_steady(
     fills the wakes' strengths in place."""
     A = bound_aic(system, core_radius) + wake_aic_on_te(system, wakes, core_radius)
     rhs = -np.einsum("ri,ri->r", V_inf_A[None, :] - system.colloc_vel_A, system.normal_A)
-    gamma = scipy.linalg.lu_solve(scipy.linalg.lu_factor(A, overwrite_a=True), rhs)
+    gamma = scipy.linalg.solve(A, rhs, overwrite_a=True, check_finite=False)  # one-shot: no reuse
     for k, w in enumerate(wakes):
         w.gamma[:] = gamma[system.te_rings(k)][None, :]
     return gamma

@@ -225,9 +225,12 @@ def ring_corners(
 
 def _cross_cols(J: NDArray, l: NDArray) -> NDArray:
     """(-[l x]) J = J x l column by column: J (E, 3, ...) with l (E, 3)."""
-    Jm = np.moveaxis(J, 1, -1)
-    lb = l.reshape(l.shape[0], *([1] * (Jm.ndim - 2)), 3)
-    return np.moveaxis(cross(Jm, lb), -1, 1)
+    lb = l.reshape(l.shape[0], 3, *([1] * (J.ndim - 2)))
+    out = np.empty_like(J)
+    out[:, 0] = J[:, 1] * lb[:, 2] - J[:, 2] * lb[:, 1]
+    out[:, 1] = J[:, 2] * lb[:, 0] - J[:, 0] * lb[:, 2]
+    out[:, 2] = J[:, 0] * lb[:, 1] - J[:, 1] * lb[:, 0]
+    return out
 
 
 def _skew(v: NDArray) -> NDArray:
