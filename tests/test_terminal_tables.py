@@ -110,3 +110,24 @@ def test_an_unbracketed_onset_line_puts_the_unit_after_the_speed(capsys):
     print_onset(out, "flutter onset", "no flutter", 2)
     line = capsys.readouterr().out
     assert "(unstable at the first speed 60.00 m/s (onset below)): 14.30 Hz" in line, line
+
+
+def test_the_free_flight_table_names_a_branch_as_the_figures_do(capsys):
+    """The table's mode column is the branch's name, the vg.png legend's ('phugoid'), the
+    coordinates taking part stay in the mechanism column (was: 'rigid heave' in the table,
+    'phugoid' in the figure)."""
+    from flexwing.cli.flutter import print_free_flight
+
+    ins = _instability(
+        mode="rigid heave",
+        branch_name="phugoid",
+        frequency_hz=0.1,
+        mechanism="rigid heave / rigid fore-aft",
+        unresolved_from_ms=None,
+    )
+    out = {"case": "sfw", "rho": 1.225, "instabilities": [ins], "flutter_speed_ms": None,
+           "parameters": {"linearised_about": "trim"}}  # fmt: skip
+    print_free_flight(out)
+    text = capsys.readouterr().out
+    row = next(line for line in text.splitlines() if "116.3" in line)
+    assert row.split("│")[1].strip() == "phugoid" and "rigid heave /" in row, text

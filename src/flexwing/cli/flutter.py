@@ -256,7 +256,8 @@ def print_free_flight(out: dict) -> None:
     from rich.console import Console
 
     title = f"{out['case']}: free-flight stability (rho = {out['rho']:g} kg/m3)"
-    t = instability_table(title, out["instabilities"], "mode", digits=1)
+    rows = [{**i, "mode": i.get("branch_name") or i["mode"]} for i in out["instabilities"]]
+    t = instability_table(title, rows, "mode", digits=1)  # the branch's name, as in vg.png
     Console().print(t)
     print_onset(out, "first onset", "no oscillatory instability in the speed range", 1)
     phugoid = out.get("parameters", {}).get("linearised_about") == "trim"
