@@ -292,3 +292,17 @@ def test_labels_that_do_not_fit_the_axes_are_stacked_below_without_overlap():
     fig.canvas.draw()
     boxes = _label_boxes(fig)
     assert len(boxes) == 40 and overlapping_pairs(boxes) == []
+
+
+def test_a_free_flight_label_names_its_branch_as_the_legend():
+    """'flight dynamics (phugoid) below 20 m/s ...': the legend's name, the coordinates after."""
+    from flexwing.analysis.free_flight import FreeInstability
+    from flexwing.plot.flutter import onset_text
+
+    ins = FreeInstability(
+        0, None, 0.1, None, -0.03, 20.0, "rigid heave / rigid fore-aft", {},
+        kind="flight dynamics", onset="first_speed", onset_bracket_ms=(None, 20.0),
+        branch_name="phugoid", mode="rigid heave",
+    )  # fmt: skip
+    text = onset_text(ins)
+    assert text.startswith("flight dynamics (phugoid) below 20 m/s") and "rigid heave /" in text

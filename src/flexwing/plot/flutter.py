@@ -66,7 +66,8 @@ def _branch_lines(ax, result, values: NDArray) -> None:
 
 def onset_text(ins) -> str:
     """'flutter 67.98 m/s, 47.4 Hz' / 'divergence 123.8 m/s' / 'unstable below 60 m/s'
-    (an onset the grid does not bracket), then the restabilisation and the mechanism."""
+    (an onset the grid does not bracket), then the restabilisation and the mechanism; a
+    free-flight crossing names its branch ('flight dynamics (phugoid) below 20 m/s ...')."""
     if ins.speed_ms is not None:
         where = f"{ins.speed_ms:.1f} m/s"
     elif ins.onset == "first_speed":
@@ -74,7 +75,8 @@ def onset_text(ins) -> str:
     else:
         lo = ins.onset_bracket_ms[0] if ins.onset_bracket_ms else None
         where = f"{lo:g}-{ins.sort_speed:g} m/s (first resolved)" if lo else "not bracketed"
-    head = f"{ins.kind} {where}"
+    name = getattr(ins, "branch_name", "")  # free flight: the branch's name, as in the legend
+    head = f"{ins.kind} ({name}) {where}" if name else f"{ins.kind} {where}"
     if ins.kind != "divergence":
         head += f", {ins.frequency_hz:.1f} Hz"
     if ins.restabilises_ms is not None:
