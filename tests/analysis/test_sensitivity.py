@@ -77,6 +77,9 @@ def test_flutter_onset_derivative_matches_central_differences(rd):
     model = S.flutter_model(rd, None, 5)
     start = S.solve_onset(model, 1.0, r.value, 2j * np.pi * r.extra["frequency_hz"])
     assert abs(start.speed_ms - r.value) < 1e-8 * r.value
+    assert start.iterations <= 6  # stops at the round-off floor, not after max_iter
+    far = S.solve_onset(model, 1.0, 0.8 * r.value, start.point.lam, start.point.v)
+    assert abs(far.speed_ms - r.value) < 1e-8 * r.value  # capped steps: the same crossing
 
     def onset(d):
         m = S.flutter_model(S.apply_design(rd, d), None, 5)

@@ -497,9 +497,13 @@ def solve_onset(
     max_iter: int = 30,
 ) -> Onset:
     """Newton on Re lambda(V) = 0 along the branch through (V0, lam0): each step the root by
-    the tracker's Newton (stability.solve_root) and d lambda / dV from Eq. (O)."""
+    the tracker's Newton (stability.solve_root) and d lambda / dV from Eq. (O), steps capped at
+    0.2 V. It converges to the crossing nearest the start (the caller starts at the tracker's
+    bisected onset); it stops at |dV| <= tol V or where |dV| stops falling below 1e-9 V (the
+    round-off floor of the root, ~1e-12 |lambda|)."""
     V, lam = float(V0), complex(lam0)
     v = _right_vector(model, lam, V, rho) if v0 is None else v0
+    last = np.inf
     for it in range(1, max_iter + 1):
         p = solve_root(model, V, rho, lam, v, tol=1e-12)
         if not p.converged:
@@ -507,13 +511,13 @@ def solve_onset(
         w = _left_vector(model, p.lam, V, rho)
         Tl_v = _dT_dlam(model, p.lam, V, rho) @ p.v
         dlam_dV = -np.vdot(w, _dT_dV(model, p.lam, V, rho) @ p.v) / np.vdot(w, Tl_v)
-        dV = -p.lam.real / dlam_dV.real
-        if abs(dV) <= tol * V or it == max_iter:
-            if abs(dV) > 1e-8 * V:
-                raise ConvergenceError(f"flutter onset: Newton on the speed stalls at {V:.6g}")
+        dV = float(np.clip(-p.lam.real / dlam_dV.real, -0.2 * V, 0.2 * V))
+        floor = abs(dV) <= 1e-9 * V and abs(dV) >= 0.5 * last
+        if abs(dV) <= tol * V or floor:
             return Onset(V, p, w, complex(dlam_dV), Tl_v, it)
+        last = abs(dV)
         V, lam, v = V + dV, p.lam + dlam_dV * dV, p.v
-    raise AssertionError("unreachable")
+    raise ConvergenceError(f"flutter onset: Newton on the speed stalls at {V:.6g} m/s")
 
 
 def _dT_dp(model: CoupledModel, lam: complex, V: float, dK, dM) -> NDArray:
