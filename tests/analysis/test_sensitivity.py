@@ -205,3 +205,15 @@ def test_cli_json_and_bad_path(capsys):
         assert bad.exit_code == 2 and flag in bad.output
     bad = CliRunner().invoke(main, args[:5] + ["frequency:1", "--wrt", "lumped_masses.0.mass"])
     assert bad.exit_code == 2 and "lumped_masses.0.mass" in bad.output
+
+
+def test_the_last_mode_of_the_mesh_has_a_frequency_derivative():
+    """frequency:N up to the mesh's last mode (the cluster search asks for two more modes only
+    where the mesh has them); beyond it, an error naming --of and the limit."""
+    from flexwing.errors import CaseError
+
+    rd = get_case("ricketts-doggett", {"n_elements": 2, "m_chordwise": 2})
+    vs = S.parse_variables(rd, ["beams.0.stiffness.EA"])
+    assert S.frequency_sensitivity(rd, 12, vs).value > 0
+    with pytest.raises(CaseError, match="--of.*N <= 12"):
+        S.frequency_sensitivity(rd, 13, vs)

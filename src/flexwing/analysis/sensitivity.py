@@ -409,9 +409,10 @@ def frequency_sensitivity(
     if mode < 1:
         raise CaseError("--of", f"frequency:{mode}", "frequency:N with N >= 1 (elastic mode)")
     st = aircraft.structure
-    res = modal_analysis(st, n_modes=mode + 2)
-    if res.shapes.shape[1] - res.n_rigid < mode:
-        raise CaseError("--of", f"frequency:{mode}", f"N <= {res.shapes.shape[1] - res.n_rigid}")
+    n_elastic = len(free_dofs(st)) - (6 if st.is_free else 0)
+    if mode > n_elastic:
+        raise CaseError("--of", f"frequency:{mode}", f"N <= {n_elastic} (the mesh's modes)")
+    res = modal_analysis(st, n_modes=min(mode + 2, n_elastic))  # two above: a cluster's mates
     shapes = res.shapes[:, res.n_rigid :]
     K = tangent_stiffness(st, reference_state(st))
     M = mass_matrix(st)
