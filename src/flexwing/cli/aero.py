@@ -6,30 +6,22 @@ from __future__ import annotations
 import click
 
 from flexwing.cli.core import (
-    RHO_HELP,
-    case_argument,
-    case_rho,
-    emit_json,
-    friendly,
-    insist_option,
-    json_option,
-    load_case,
-    print_warnings,
-    set_option,
+    case_command,
+    case_header,
+    case_outputs,
+    load_flow_case,
+    reported_as_json,
+    rho_option,
 )
 
 
-@click.command()
-@case_argument
-@set_option
+@case_command()
 @click.option("--rigid", is_flag=True, default=True, help="Rigid (undeformed) lattice.")
 @click.option("--speed", type=float, required=True, help="Free-stream speed (m/s).")
 @click.option("--alpha", type=float, required=True, help="Angle of attack (deg).")
 @click.option("--beta", type=float, default=0.0, show_default=True, help="Sideslip (deg).")
-@click.option("--rho", type=float, default=None, help=RHO_HELP)
-@json_option
-@insist_option
-@friendly
+@rho_option
+@case_outputs()
 def aero(
     case: str,
     sets: tuple[str, ...],
@@ -44,28 +36,17 @@ def aero(
     """Steady vortex-lattice solution of the rigid lifting surfaces: CL, CDi, CM, lift."""
     from flexwing import checks
     from flexwing.aero import rigid_steady_analysis
-    from flexwing.model.size import check_lattice
 
     checks.flow("--speed", speed, rho)
     checks.finite("--alpha", alpha, "angle of attack (deg)")
     checks.finite("--beta", beta, "sideslip (deg)")
-    aircraft = load_case(case, sets, insist)
-    rho = case_rho(aircraft, rho)
-    check_lattice(aircraft, insist)
+    aircraft, rho = load_flow_case(case, sets, insist, rho)
     result = rigid_steady_analysis(
         aircraft, speed_ms=speed, alpha_deg=alpha, rho=rho, beta_deg=beta
     )
-    out = {
-        "case": aircraft.name,
-        "parameters": aircraft.parameters,
-        "speed_ms": speed,
-        "alpha_deg": alpha,
-        "rho": rho,
-    }
+    out = {**case_header(aircraft), "speed_ms": speed, "alpha_deg": alpha, "rho": rho}
     out.update(result.to_dict())
-    print_warnings(result.warnings)
-    if as_json:
-        emit_json(out)
+    if reported_as_json(out, as_json, result.warnings):
         return
     click.echo(
         f"{aircraft.description or aircraft.name}: steady VLM, V = {speed:g} m/s, "

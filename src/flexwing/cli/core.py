@@ -19,6 +19,7 @@ import click
 import numpy as np
 
 from flexwing.errors import FlexwingError
+from flexwing.io.outdir import claims_out_dir
 from flexwing.limits import INSIST_FLAG
 
 
@@ -60,6 +61,15 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def reported_as_json(data: dict, as_json: bool, warnings: Sequence[str] = ()) -> bool:
+    """The warnings on stderr and, with --json, ``data`` on stdout: True when the command has
+    nothing more to print."""
+    print_warnings(warnings)
+    if as_json:
+        emit_json(data)
+    return as_json
+
+
 def print_warnings(warnings: Sequence[str]) -> None:
     """Results outside the model (structure.validity, aero.validity): one line each, stderr."""
     for w in warnings:
@@ -71,6 +81,21 @@ def load_case(case: str, sets: tuple[str, ...], insist: bool = False):
     from flexwing.cases import get_case
 
     return get_case(case, parse_sets(sets), insist=insist)
+
+
+def load_flow_case(case: str, sets: tuple[str, ...], insist: bool, rho: float | None):
+    """CASE with its ``--set`` overrides for a run in the air: (Aircraft, air density), the
+    lattice within the size limits (model.size.check_lattice), --rho else the case's rho."""
+    from flexwing.model.size import check_lattice
+
+    aircraft = load_case(case, sets, insist)
+    check_lattice(aircraft, insist)
+    return aircraft, case_rho(aircraft, rho)
+
+
+def case_header(aircraft) -> dict:
+    """The first keys of every result's JSON: the case's name and its parameters."""
+    return {"case": aircraft.name, "parameters": aircraft.parameters}
 
 
 def write_out(out: str | None, kind: str, aircraft, result, parameters: dict) -> list:
@@ -96,6 +121,41 @@ insist_option = click.option(
 overwrite_option = click.option(
     "--overwrite", is_flag=True, help="Write over the finished run in --out DIR (else refused)."
 )
+RHO_HELP = "Air density (kg/m3) [default: the case's rho: case file, else sea level 1.225]."
+rho_option = click.option("--rho", type=float, default=None, help=RHO_HELP)
+
+
+def case_command(name: str | None = None) -> Callable[[Callable], click.Command]:
+    """The top of a command on a case: ``flexwing NAME CASE --set KEY=VALUE``, the
+    command's own options below it, then ``case_outputs``."""
+
+    def decorate(fn: Callable) -> click.Command:
+        return click.command(name)(case_argument(set_option(fn)))
+
+    return decorate
+
+
+def case_outputs(
+    writes: str | None = None,
+    *,
+    out: Callable | None = out_option,
+    out_param: str = "out",
+    can_resume: bool = False,
+) -> Callable[[Callable], Callable]:
+    """The bottom of a command on a case: ``--json [--out DIR --overwrite] --insist``,
+    flexwing's errors as one line (``friendly``). ``writes``: the command's name for the output
+    folder, claimed (io.outdir.claims_out_dir) when given; ``out`` its --out option (None: the
+    command lists its own --out and --overwrite) and ``out_param`` the argument's name."""
+
+    def decorate(fn: Callable) -> Callable:
+        if writes is not None:
+            fn = claims_out_dir(writes, out=out_param, can_resume=can_resume)(fn)
+        fn = insist_option(friendly(fn))
+        if writes is not None and out is not None:
+            fn = out(overwrite_option(fn))
+        return json_option(fn)
+
+    return decorate
 
 
 class OneLineErrors(click.Group):
@@ -120,9 +180,6 @@ def _one_line_usage_errors():
             raise  # bare "flexwing": the help text
         click.echo(f"flexwing: error: {' '.join(exc.format_message().split())}", err=True)
         sys.exit(2)
-
-
-RHO_HELP = "Air density (kg/m3) [default: the case's rho: case file, else sea level 1.225]."
 
 
 def case_rho(aircraft, rho: float | None) -> float:

@@ -11,26 +11,19 @@ import click
 import numpy as np
 
 from flexwing.cli.core import (
-    RHO_HELP,
-    case_argument,
-    case_rho,
+    case_command,
+    case_outputs,
     emit_json,
-    friendly,
-    insist_option,
-    json_option,
-    load_case,
+    load_flow_case,
     overwrite_option,
-    set_option,
+    rho_option,
 )
 from flexwing.io.atomic import atomic_write_json, atomic_write_text
-from flexwing.io.outdir import claims_out_dir
 from flexwing.model.parts import Aircraft
 
 
-@click.command("divergence")
-@case_argument
-@set_option
-@click.option("--rho", type=float, default=None, help=RHO_HELP)
+@case_command("divergence")
+@rho_option
 @click.option(
     "--alphas",
     default="0.25,0.5,1.0",
@@ -39,10 +32,7 @@ from flexwing.model.parts import Aircraft
 )
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Write results to DIR.")
 @overwrite_option
-@json_option
-@insist_option
-@friendly
-@claims_out_dir("divergence", out="out_dir", can_resume=False)
+@case_outputs("divergence", out=None, out_param="out_dir")
 def divergence(
     case: str,
     sets: tuple[str, ...],
@@ -56,7 +46,6 @@ def divergence(
     the linear eigenvalue of K_s - q K_a."""
     from flexwing import checks
     from flexwing.errors import CaseError
-    from flexwing.model.size import check_lattice
 
     try:
         a = tuple(float(x) for x in alphas.replace(",", " ").split())
@@ -65,9 +54,7 @@ def divergence(
     if not a or not all(np.isfinite(x) and x != 0 for x in a):
         raise CaseError("--alphas", alphas, "non-zero finite incidences (deg), e.g. 0.25,0.5,1")
     checks.positive("--rho", rho, "air density (kg/m3)")
-    aircraft = load_case(case, sets, insist)
-    rho = case_rho(aircraft, rho)
-    check_lattice(aircraft, insist)
+    aircraft, rho = load_flow_case(case, sets, insist, rho)
     on_terminal = not as_json and sys.stderr.isatty()  # a line per static solve, as trim
     out = run_divergence(aircraft, alphas_deg=a, rho=rho, out_dir=out_dir, progress=on_terminal)
     if as_json:

@@ -5,30 +5,18 @@ from __future__ import annotations
 
 import click
 
-from flexwing.cli.core import (
-    case_argument,
-    emit_json,
-    friendly,
-    insist_option,
-    json_option,
-    load_case,
-    set_option,
-)
+from flexwing.cli.core import case_command, case_header, case_outputs, emit_json, load_case
 
 
-@click.command()
-@case_argument
-@set_option
-@json_option
-@insist_option
-@friendly
+@case_command()
+@case_outputs()
 def mass(case: str, sets: tuple[str, ...], as_json: bool, insist: bool) -> None:
     """Rigid-body mass properties: mass, centre of gravity, inertia about the CoG."""
     from flexwing.structure.mass import mass_properties
 
     aircraft = load_case(case, sets, insist)
     props = mass_properties(aircraft)
-    data = {"case": aircraft.name, "parameters": aircraft.parameters}
+    data = case_header(aircraft)
     data.update(props.to_dict())
     if as_json:
         emit_json(data)

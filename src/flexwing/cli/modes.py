@@ -7,34 +7,22 @@ from __future__ import annotations
 import click
 
 from flexwing.cli.core import (
-    case_argument,
+    case_command,
+    case_header,
+    case_outputs,
     emit_json,
-    friendly,
-    insist_option,
-    json_option,
     load_case,
-    out_option,
-    overwrite_option,
-    set_option,
     word_table,
     write_out,
 )
-from flexwing.io.outdir import claims_out_dir
 
 
-@click.command()
-@case_argument
-@set_option
+@case_command()
 @click.option("--modes", "n_modes", default=6, show_default=True, help="Number of elastic modes.")
 @click.option(
     "--free", is_flag=True, help="Require a free-free (unsupported) structure: rigid modes first."
 )
-@json_option
-@out_option
-@overwrite_option
-@insist_option
-@friendly
-@claims_out_dir("modes", can_resume=False)
+@case_outputs("modes")
 def modes(
     case: str,
     sets: tuple[str, ...],
@@ -60,7 +48,7 @@ def modes(
     if as_json:
         from flexwing.analysis.modes import rigid_body_content_dicts
 
-        data = {"case": aircraft.name, "parameters": aircraft.parameters}
+        data = case_header(aircraft)
         data.update(result.to_dict())
         if names is not None:
             data["names"] = names[result.n_rigid :]

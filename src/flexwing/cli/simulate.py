@@ -11,18 +11,13 @@ import click
 import numpy as np
 
 from flexwing.cli.core import (
-    RHO_HELP,
-    case_argument,
+    case_command,
+    case_outputs,
     case_rho,
     emit_json,
-    friendly,
-    insist_option,
-    json_option,
     load_case,
-    out_option,
-    overwrite_option,
     print_warnings,
-    set_option,
+    rho_option,
 )
 from flexwing.io.outdir import claims_out_dir
 from flexwing.model.parts import Aircraft
@@ -36,14 +31,12 @@ def _history(points: list) -> Callable[[float], float] | None:
     return lambda time: float(np.interp(time, t, f))
 
 
-@click.command()
-@case_argument
-@set_option
+@case_command()
 @click.option("--time", "t_end", type=float, default=None, help="Simulated time T (s).")
 @click.option("--dt", type=float, default=None, help="Time step (s); aeroelastic: c / (M V).")
 @click.option("--speed", type=float, default=None, help="Free stream V (m/s): aeroelastic run.")
 @click.option("--alpha", type=float, default=None, help="Incidence (deg) of the free stream.")
-@click.option("--rho", type=float, default=None, help=RHO_HELP)
+@rho_option
 @click.option(
     "--gust", default=None, metavar="TYPE:k=v,...", help="1-cos:length=L,amplitude=W[,x0=X]."
 )
@@ -88,12 +81,7 @@ def _history(points: list) -> Callable[[float], float] | None:
     "--vtk-every", type=int, default=None, help="VTK frame every N steps and at the end (--out)."
 )
 @click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
-@json_option
-@out_option
-@overwrite_option
-@insist_option
-@friendly
-@claims_out_dir("simulate", can_resume=True)
+@case_outputs("simulate", can_resume=True)
 def simulate(
     case: str,
     sets: tuple[str, ...],

@@ -7,21 +7,15 @@ import click
 import numpy as np
 
 from flexwing.cli.core import (
-    RHO_HELP,
-    case_argument,
+    case_command,
+    case_header,
+    case_outputs,
     case_rho,
-    emit_json,
-    friendly,
-    insist_option,
-    json_option,
     load_case,
-    out_option,
-    overwrite_option,
-    print_warnings,
-    set_option,
+    reported_as_json,
+    rho_option,
     write_out,
 )
-from flexwing.io.outdir import claims_out_dir
 from flexwing.model.parts import Aircraft
 
 
@@ -40,9 +34,7 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
     return v
 
 
-@click.command()
-@case_argument
-@set_option
+@case_command()
 @click.option("--tip-force", default=None, metavar="FX,FY,FZ", help="Dead tip force (N), frame A.")
 @click.option("--tip-moment", default=None, metavar="MX,MY,MZ", help="Dead tip moment (N m).")
 @click.option("--follower", is_flag=True, help="Make the --tip-force/--tip-moment follower loads.")
@@ -51,13 +43,8 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
     "--speed", type=float, default=None, help="Flow speed (m/s): static aeroelastic equilibrium."
 )
 @click.option("--alpha", type=float, default=0.0, show_default=True, help="Incidence (deg).")
-@click.option("--rho", type=float, default=None, help=RHO_HELP)
-@json_option
-@out_option
-@overwrite_option
-@insist_option
-@friendly
-@claims_out_dir("static", can_resume=False)
+@rho_option
+@case_outputs("static")
 def static(
     case: str,
     sets: tuple[str, ...],
@@ -115,8 +102,7 @@ def static(
     }
     written = write_out(out, "static", replace(aircraft, structure=structure), result, params)
     out = {
-        "case": aircraft.name,
-        "parameters": aircraft.parameters,
+        **case_header(aircraft),
         "tip_node": tip,
         "tip_displacement_m": result.displacement_A[tip].tolist(),
         "tip_rotation_rad": result.rotation_crv[tip].tolist(),
@@ -130,9 +116,7 @@ def static(
         "warnings": result.warnings,
         "files": [str(p) for p in written],
     }
-    print_warnings(result.warnings)
-    if as_json:
-        emit_json(out)
+    if reported_as_json(out, as_json, result.warnings):
         return
     click.echo(f"{aircraft.description or aircraft.name}: static equilibrium ({result.message})")
     u, r = out["tip_displacement_m"], out["tip_rotation_rad"]
@@ -150,12 +134,10 @@ def _static_aeroelastic(
     from flexwing.coupling.static import static_aeroelastic
 
     result = static_aeroelastic(aircraft, speed, alpha, rho)
-    data = {"case": aircraft.name, "parameters": aircraft.parameters, **result.to_dict()}
+    data = {**case_header(aircraft), **result.to_dict()}
     written = write_out(out, "static_aeroelastic", aircraft, result, params)
     data["files"] = [str(p) for p in written]
-    print_warnings(result.warnings)
-    if as_json:
-        emit_json(data)
+    if reported_as_json(data, as_json, result.warnings):
         return
     print_static_aeroelastic(data)
     for p in written:
@@ -176,9 +158,7 @@ def run_static_aeroelastic(
     r = static_aeroelastic(
         aircraft, speed, alpha_deg, rho, method=method, gravity_A=(0, 0, -9.81) if gravity else None
     )
-    out = {"case": aircraft.name, "parameters": aircraft.parameters}
-    out.update(r.to_dict())
-    return out
+    return {**case_header(aircraft), **r.to_dict()}
 
 
 def print_static_aeroelastic(out: dict) -> None:

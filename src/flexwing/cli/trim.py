@@ -9,30 +9,22 @@ import click
 import numpy as np
 
 from flexwing.cli.core import (
-    RHO_HELP,
-    case_argument,
-    case_rho,
-    emit_json,
-    friendly,
-    insist_option,
-    json_option,
-    load_case,
-    print_warnings,
-    set_option,
+    case_command,
+    case_header,
+    case_outputs,
+    load_flow_case,
+    reported_as_json,
+    rho_option,
 )
 
 
-@click.command()
-@case_argument
-@set_option
+@case_command()
 @click.option("--speed", type=float, required=True, help="Flight speed (m/s).")
-@click.option("--rho", type=float, default=None, help=RHO_HELP)
+@rho_option
 @click.option(
     "--elevon", "elevons", multiple=True, help="Control surface used as elevon (default: outboard)."
 )
-@json_option
-@insist_option
-@friendly
+@case_outputs()
 def trim(
     case: str,
     sets: tuple[str, ...],
@@ -46,19 +38,14 @@ def trim(
     forces and pitching moment on the deformed aircraft."""
     from flexwing import checks
     from flexwing.coupling.trim import trim as trim_aircraft
-    from flexwing.model.size import check_lattice
 
     checks.flow("--speed", speed, rho)
-    aircraft = load_case(case, sets, insist)
-    rho = case_rho(aircraft, rho)
-    check_lattice(aircraft, insist)
+    aircraft, rho = load_flow_case(case, sets, insist, rho)
     on_terminal = not as_json and sys.stderr.isatty()  # a line per Newton iteration
     result = trim_aircraft(aircraft, speed, rho, elevons=elevons or None, progress=on_terminal)
-    data = {"case": aircraft.name, "parameters": aircraft.parameters}
+    data = case_header(aircraft)
     data.update(result.to_dict())
-    print_warnings(result.warnings)
-    if as_json:
-        emit_json(data)
+    if reported_as_json(data, as_json, result.warnings):
         return
     click.echo(f"{aircraft.description or aircraft.name}: trim at {speed:g} m/s, rho = {rho:g}")
     click.echo(f"  angle of attack  {result.alpha_deg:9.4f} deg")
