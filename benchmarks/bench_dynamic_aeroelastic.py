@@ -11,10 +11,11 @@ equilibrium with a 1-cos gust (so the sub-iterations have work to do), dt = c / 
 
 Per case: s per step (strong coupling), sub-iterations per step, ms per sub-iteration, the
 weak-coupling s per step, the CPU/wall ratio (numba threads, BLAS) and the peak memory
-(tracemalloc peak of Python/numpy allocations during the run; ru_maxrss of the process).
+(tracemalloc peak of Python/numpy allocations in a separate 2-step run: tracemalloc slows the
+numpy-heavy steps severalfold, so the timed run goes without it; ru_maxrss of the process).
 Timings exclude the first step (numba compilation, LU of the first lattice). The load average is
-printed: on a shared machine the wall-clock figures scale with it.
-tracemalloc slows the numpy-heavy steps: ``--no-memory`` times without it (peak MB then 0).
+printed: on a shared machine the wall-clock figures scale with it; set OMP_NUM_THREADS=1
+NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 for one-thread figures.
 Run: python benchmarks/bench_dynamic_aeroelastic.py [--steps 5] [--quick] [--no-memory]
 """
 
@@ -49,13 +50,14 @@ def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str,
         uvlm_options=UVLMOptions(rho=RHO, wake_length_chords=wake),
     )
     simulate_aeroelastic(ac, V, t_end=dt, **kw)  # warm-up: compile the kernels
-    if memory:
-        tracemalloc.start()
     c0, t0 = time.process_time(), time.perf_counter()
     h = simulate_aeroelastic(ac, V, t_end=(steps + 1) * dt, **kw)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    peak = tracemalloc.get_traced_memory()[1] if memory else 0
-    if memory:
+    peak = 0
+    if memory:  # a separate 2-step run: the timed one goes without tracemalloc
+        tracemalloc.start()
+        simulate_aeroelastic(ac, V, t_end=2 * dt, **kw)
+        peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
     subs = int(h.subiterations[1:].sum())
     return {
@@ -72,7 +74,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="only the 8 x 32 lattice cases")
-    ap.add_argument("--no-memory", action="store_true", help="time without tracemalloc")
+    ap.add_argument("--no-memory", action="store_true", help="skip the tracemalloc pass")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.steps} steps")
     cases = [("lattice", 8, 32, 32, 10.0), ("lattice", 16, 64, 32, 10.0)]

@@ -12,6 +12,12 @@ From step k to k + 1, with the lattice zeta^{k+1} and its velocities given:
            wash of the external flow minus the lattice velocity at the collocation points.
 
 A is LU-factorised once per bound geometry and reused while the geometry does not change.
+Within one step (the sub-iterations of a coupled step call ``step`` from the same state with
+trial lattices) the wake behind its first row does not change: its rows are convected and
+shed once per state, and the velocity it induces at the collocation points and bound-segment
+mid-points is reused while those points have moved so little that the change it neglects,
+3 |v_far| |dP| / d_far (a field of sources at least d_far away), stays below FAR_WAKE_RTOL of
+the relative wind.
 """
 
 from __future__ import annotations
@@ -37,6 +43,13 @@ from flexwing.aero.system import (
 from flexwing.errors import CaseError
 
 Flow = Callable[[NDArray, float], NDArray]
+
+# the far wake's induced velocity is reused while its neglected change (a bound, see the
+# module docstring) is below this fraction of the relative wind: two orders under the default
+# coupling tolerance (1e-6) of coupling.dynamic, so a converged step's loads move by less than
+# a hundredth of what the coupling tolerance allows (in a coupled step: the last sub-iterations,
+# whose lattices differ by ~1e-11 m, against ~1e-8 m after the first)
+FAR_WAKE_RTOL = 1e-8
 
 
 @dataclass(frozen=True)
@@ -157,6 +170,7 @@ class UVLM:
         ]
         self._lu_key: tuple | None = None
         self._lu = None
+        self._far: _FarWake | None = None  # the far wake of the last state stepped from
 
     def _te_relative_velocity(self, grid: SurfaceGrid, t: float) -> NDArray:
         te = grid.zeta_A[-1]
@@ -207,21 +221,34 @@ class UVLM:
         if not dt > 0:
             raise CaseError("t", t_new, f"a time after the state's t = {state.t}")
         opt = self.options
-        old_system = build_system(state.grids)
-        wakes = self._convect(state, old_system, grids, dt)
+        far = self._far_wake(state, dt)
+        wakes = far.attached(grids)
+        near = [Wake(w.zeta_A[:2], w.gamma[:1], w.mirror) for w in wakes]
         system = build_system(grids)
         lu = self._factor(system)
-        v_ext = self.flow(system.colloc_A, t_new) - system.colloc_vel_A
-        v_ext += induced_by_all(system.colloc_A, system, state.gamma, wakes, opt.core_radius, False)
+        mid = 0.5 * (system.segments.a + system.segments.b)
+        n_c = len(system.colloc_A)
+        wind = self.flow(system.colloc_A, t_new) - system.colloc_vel_A
+        v_far = far.velocity(np.concatenate([system.colloc_A, mid]), wind, opt.core_radius)
+        v_ext = wind + v_far[:n_c]
+        v_ext += induced_by_all(system.colloc_A, system, state.gamma, near, opt.core_radius, False)
         rhs = -np.einsum("ri,ri->r", v_ext, system.normal_A)
         gamma = scipy.linalg.lu_solve(lu, rhs)
         gamma_dot = gamma_rate(gamma, state, dt, opt.gamma_dot_order)
         loads = joukowski_loads(
-            system, gamma, wakes, self.flow, t_new, opt.rho, opt.core_radius, gamma_dot,
-            opt.ref_point_A,
+            system, gamma, near, _with_far_wake(self.flow, mid, v_far[n_c:]), t_new, opt.rho,
+            opt.core_radius, gamma_dot, opt.ref_point_A,
         )  # fmt: skip
         new = UVLMState(t_new, state.step + 1, grids, gamma, state.gamma, gamma_dot, wakes, state.t)
         return new, loads
+
+    def _far_wake(self, state: UVLMState, dt: float) -> _FarWake:
+        """The wake of ``state`` convected and shed (Eqs. (4)-(5)) but for its new first corner
+        row (the trailing edge of the trial lattice): once per state and step size."""
+        if self._far is None or self._far.state is not state or self._far.dt != dt:
+            old_system = build_system(state.grids)
+            self._far = _FarWake(state, old_system, dt, self._convect(state, old_system, None, dt))
+        return self._far
 
     def _convect(
         self, state: UVLMState, old_system: BoundSystem, grids: Sequence[SurfaceGrid], dt: float
@@ -241,11 +268,64 @@ class UVLM:
                 w.zeta_A[:-1].shape
             )
             start += n
-            zeta_w = np.concatenate([grids[k].zeta_A[-1][None], moved])
+            te = moved[:1] if grids is None else grids[k].zeta_A[-1][None]
+            zeta_w = np.concatenate([te, moved])
             g_te = state.gamma[old_system.te_rings(k)]
             gamma_w = np.concatenate([g_te[None], w.gamma[:-1]])
             wakes.append(Wake(zeta_w, gamma_w, w.mirror))
         return wakes
+
+
+@dataclass
+class _FarWake:
+    """The wake of a state convected over dt, with the velocity its rows behind the first
+    induce at the last points asked (reused while FAR_WAKE_RTOL holds, module docstring).
+    ``wakes`` carry a placeholder first corner row (replaced by ``attached``)."""
+
+    state: UVLMState
+    system: BoundSystem  # of state
+    dt: float
+    wakes: list[Wake]
+    points: NDArray | None = None
+    v: NDArray | None = None
+
+    def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
+        """The wakes with their first corner row on the trailing edges of ``grids``."""
+        return [
+            Wake(np.concatenate([g.zeta_A[-1][None], w.zeta_A[1:]]), w.gamma, w.mirror)
+            for g, w in zip(grids, self.wakes, strict=True)
+        ]
+
+    def velocity(self, points: NDArray, wind: NDArray, core_radius: float) -> NDArray:
+        """Velocity induced at points (P, 3) by the wake rows behind the first."""
+        rows = [k for k, w in enumerate(self.wakes) if len(w.gamma) > 1]
+        if self.points is not None and self.points.shape == points.shape:
+            moved = float(np.abs(points - self.points).max())
+            if moved == 0.0 or not rows:
+                return self.v
+            # the nearest far-wake corners: its first row, one step behind the trailing edge
+            gap = [self.wakes[k].zeta_A[1] - self.state.grids[k].zeta_A[-1] for k in rows]
+            d_far = float(np.linalg.norm(np.concatenate(gap), axis=1).min())
+            change = 3.0 * float(np.abs(self.v).max()) * moved
+            if change <= FAR_WAKE_RTOL * float(np.abs(wind).max()) * d_far:
+                return self.v
+        far = [Wake(self.wakes[k].zeta_A[1:], self.wakes[k].gamma[1:], self.wakes[k].mirror)
+               for k in rows]  # fmt: skip
+        self.v = induced_by_all(points, self.system, self.state.gamma, far, core_radius, False)
+        self.points = points.copy()
+        return self.v
+
+
+def _with_far_wake(flow: Flow, mid: NDArray, v_far_mid: NDArray) -> Flow:
+    """The external flow plus the far wake's velocity at the bound-segment mid-points ``mid``
+    (the only points joukowski_loads asks the flow at)."""
+
+    def plus(points: NDArray, t: float) -> NDArray:
+        if points.shape != mid.shape or not np.array_equal(points, mid):
+            raise RuntimeError("joukowski_loads asked the flow away from the segment mid-points")
+        return flow(points, t) + v_far_mid
+
+    return plus
 
 
 def gamma_rate(gamma: NDArray, state: UVLMState, dt: float, order: int) -> NDArray:

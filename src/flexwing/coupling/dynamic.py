@@ -313,12 +313,24 @@ class _Coupled:
     def transfer_tangent(self, state: BeamState, F: NDArray, t: float) -> sp.csr_matrix:
         return transfer_tangent(self.maps(t), state, F)
 
-    def loads(self, F: NDArray):
+    def loads(self, F: NDArray) -> _LatticeLoads:
         """The beam's external load model (t, state) -> (f, K) under lattice forces F."""
-        return lambda t, state: (
-            self.transfer(state, F, t) + self.f_dead,
-            self.transfer_tangent(state, F, t),
-        )
+        return _LatticeLoads(self, F)
+
+
+@dataclass(frozen=True)
+class _LatticeLoads:
+    """Transferred lattice forces F plus the dead weight: ``(t, state) -> (f, K)``, and
+    ``forces(t, state)`` alone (a modified Newton iteration needs no tangent)."""
+
+    cp: _Coupled
+    F: NDArray
+
+    def forces(self, t: float, state: BeamState) -> NDArray:
+        return self.cp.transfer(state, self.F, t) + self.cp.f_dead
+
+    def __call__(self, t: float, state: BeamState) -> tuple[NDArray, sp.csr_matrix]:
+        return self.forces(t, state), self.cp.transfer_tangent(state, self.F, t)
 
 
 def transfer_lattice_loads(maps: tuple[SurfaceMap, ...], state: BeamState, F: NDArray) -> NDArray:
@@ -419,18 +431,35 @@ class CoupledMarch:
     uv: UVLMState
     F: NDArray  # lattice forces at k (flat)
     F_prev: NDArray  # at k - 1 (= F at k = 0)
+    secants: tuple[tuple[NDArray, NDArray], ...] = ()  # IQN-ILS (V, W) of the last steps
 
 
 def coupled_arrays(m: CoupledMarch) -> dict[str, NDArray]:
     """The marching state as named float arrays (exact round trip through HDF5)."""
-    return {**frame_arrays(m), "F": m.F, "F_prev": m.F_prev, **uvlm_arrays(m.uv)}
+    n = len(m.F)
+    V = np.hstack([v for v, _ in m.secants]) if m.secants else np.zeros((n, 0))
+    W = np.hstack([w for _, w in m.secants]) if m.secants else np.zeros((n, 0))
+    counts = np.array([v.shape[1] for v, _ in m.secants], dtype=np.int64)
+    return {**frame_arrays(m), "F": m.F, "F_prev": m.F_prev, **uvlm_arrays(m.uv),
+            "secant_V": V, "secant_W": W, "secant_counts": counts}  # fmt: skip
+
+
+def _secants_from(a: Mapping[str, NDArray]) -> tuple[tuple[NDArray, NDArray], ...]:
+    """The IQN-ILS secant pairs of a checkpoint (none in one written before they were kept)."""
+    if "secant_counts" not in a:
+        return ()
+    V, W = np.asarray(a["secant_V"]), np.asarray(a["secant_W"])
+    ends = np.cumsum(np.asarray(a["secant_counts"], dtype=np.int64))
+    return tuple((V[:, e - c : e], W[:, e - c : e])
+                 for c, e in zip(np.asarray(a["secant_counts"]), ends, strict=True))  # fmt: skip
 
 
 def coupled_march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> CoupledMarch:
     """Inverse of coupled_arrays on the reference lattices ``grids0``."""
     f = frame_march_from(a)
     return CoupledMarch(f.k, f.state, f.a_rel, f.beta_dot, uvlm_from_arrays(a, grids0),
-                        np.asarray(a["F"]), np.asarray(a["F_prev"]))  # fmt: skip
+                        np.asarray(a["F"]), np.asarray(a["F_prev"]),
+                        _secants_from(a))  # fmt: skip
 
 
 @dataclass
@@ -458,6 +487,10 @@ class CoupledRun:
     root_element: int = 0
 
 
+SECANT_STEPS = 4  # IQN-ILS: the secant pairs of this many past steps join the current step's
+SECANT_RCOND = 1e-10  # least-squares cut-off: (nearly) dependent secants contribute nothing
+
+
 def coupled_iterations(
     F0: NDArray,
     solve: Callable[[NDArray, int, list[float]], tuple[object, object, NDArray]],
@@ -466,14 +499,21 @@ def coupled_iterations(
     tol: float,
     max_sub: int,
     relaxation: float,
+    past: tuple[tuple[NDArray, NDArray], ...] = (),
 ):
-    """Block Gauss-Seidel on the lattice loads with Aitken relaxation: ``solve(F, it,
-    history) -> (payload, loads, G)`` advances structure and UVLM under the trial loads F and
-    returns the new loads G; F <- F + omega (G - F) until |G - F| <= tol max(|G|, f_ref) (one
-    pass when not ``strong``). Returns (payload, loads, G, sub-iterations, residual)."""
+    """Interface quasi-Newton iterations on the lattice loads, IQN-ILS (Degroote, Bathe &
+    Vierendeels 2009) with the secants of past steps: ``solve(F, it, history) -> (payload,
+    loads, G)`` advances structure and UVLM under the trial loads F and returns the new loads
+    G = H(F); with r = G - F, the differences V = [r_i+1 - r_i], W = [G_i+1 - G_i] of this
+    step's iterates and of ``past`` (pairs (V, W) newest first) give F <- G + W c, c the least
+    squares solution of V c = -r (the first pass without secants: F <- F + relaxation r);
+    until |G - F| <= tol max(|G|, f_ref) (one pass when not ``strong``). Returns (payload,
+    loads, G, sub-iterations, residual, secants: this step's pair first, then ``past``)."""
     F = F0
     history: list[float] = []
-    omega, r_prev = relaxation, None
+    dr: list[NDArray] = []  # this step's V and W columns, newest first
+    dG: list[NDArray] = []
+    r_prev = G_prev = None
     for it in range(1, max_sub + 1):
         payload, loads, G = solve(F, it, history)
         r = G - F
@@ -481,15 +521,20 @@ def coupled_iterations(
         history.append(rn)
         if not np.isfinite(rn):
             raise StepFailed("non-finite aerodynamic loads", history)
-        if not strong or rn <= tol:
-            return payload, loads, G, it, rn
         if r_prev is not None:
-            dr = r - r_prev
-            den = float(dr @ dr)
-            if den > 0:
-                omega = float(np.clip(-omega * float(r_prev @ dr) / den, 0.05, 1.5))
-        r_prev = r
-        F = F + omega * r
+            dr.insert(0, r - r_prev)
+            dG.insert(0, G - G_prev)
+        if not strong or rn <= tol:
+            mine = ((np.stack(dr, axis=1), np.stack(dG, axis=1)),) if dr else ()
+            return payload, loads, G, it, rn, (mine + tuple(past))[:SECANT_STEPS] if strong else ()
+        r_prev, G_prev = r, G
+        pairs = (((np.stack(dr, axis=1), np.stack(dG, axis=1)),) if dr else ()) + tuple(past)
+        if pairs:
+            V = np.hstack([v for v, _ in pairs])
+            c = np.linalg.lstsq(V, -r, rcond=SECANT_RCOND)[0]
+            F = G + np.hstack([w for _, w in pairs]) @ c
+        else:
+            F = F + relaxation * r
     raise StepFailed(
         f"the load sub-iterations did not converge in {max_sub} iterations "
         f"(relative load change {history[-1]:.3e} > {tol:.1e})",
@@ -539,10 +584,11 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
         uv1, loads = cp.uvlm.step(m.uv, cp.lattice(state1.eta, state1.eta_dot, t1), t1)
         return (state1, a1, bd1, uv1), loads, _flat_forces(loads.node_forces_A)
 
-    (state1, a1, bd1, uv1), loads, G, it, rn = coupled_iterations(
-        F0, solve, cp.f_ref, strong, run.tol_coupling, run.max_subiterations, run.relaxation
-    )
-    return CoupledMarch(m.k + 1, state1, a1, bd1, uv1, G, m.F), loads, it, rn, newton
+    (state1, a1, bd1, uv1), loads, G, it, rn, secants = coupled_iterations(
+        F0, solve, cp.f_ref, strong, run.tol_coupling, run.max_subiterations, run.relaxation,
+        m.secants,
+    )  # fmt: skip
+    return CoupledMarch(m.k + 1, state1, a1, bd1, uv1, G, m.F, secants), loads, it, rn, newton
 
 
 def uvlm_arrays(uv: UVLMState) -> dict[str, NDArray]:
@@ -733,6 +779,8 @@ def coupled_run(
     grids_ref = aircraft_grids(aircraft, deflections=deflect0 or None)
     uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
     prob = _make_problem(s, free, alpha_newmark, None, None, 1e-9, 1e-10, 20)
+    # modified Newton: the tangent barely changes within a step (M / (beta dt^2) dominates)
+    prob.reuse_tangent = True
     q = 0.5 * opts.rho * speed**2
     area = float(sum(g.area for g in grids_ref))
     cp = _Coupled(

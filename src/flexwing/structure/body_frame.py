@@ -50,8 +50,10 @@ import os
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
@@ -128,15 +130,22 @@ class _Problem:
     tol_residual: float
     tol_increment: float
     max_iterations: int
+    reuse_tangent: bool = False  # modified Newton: one factorised tangent a step
 
-    def external(self, t: float, state: BeamState) -> tuple[NDArray, sp.spmatrix]:
-        """Nodal loads in A at t (the case's, times load_history, plus extra_loads), tangent."""
+    def external(
+        self, t: float, state: BeamState, tangent: bool = True
+    ) -> tuple[NDArray, sp.spmatrix]:
+        """Nodal loads in A at t (the case's, times load_history, plus extra_loads), tangent
+        (``tangent`` False: a load model with a ``forces(t, state)`` skips its own tangent)."""
         f, K = nodal_loads(self.structure, state)
         if self.load_history is not None:
             s = float(self.load_history(t))
             f, K = s * f, s * K
         if self.extra_loads is not None:
-            f2, K2 = self.extra_loads(t, state)
+            if not tangent and hasattr(self.extra_loads, "forces"):
+                f2, K2 = self.extra_loads.forces(t, state), None
+            else:
+                f2, K2 = self.extra_loads(t, state)
             f = f + f2
             if K2 is not None:
                 K = K + K2
@@ -391,6 +400,7 @@ class _FrameStep:
     impulse_n: NDArray  # (F_G, M_G) at t_n (6,), the external force and moment in G
     momenta_n: NDArray  # (P_G, H_G) at t_n (6,)
     prescribed: FrameMotion | None
+    factor: list = field(default_factory=list)  # the step's factorised tangent (_Factor), reused
 
     def frame(self, prob: _Problem, beta1: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """phi, C_n+1, chi_n+1 and pos_G,n+1 from beta_n+1 (module docstring)."""
@@ -495,7 +505,7 @@ def step_residual(
     g6 = grav.field_A(C1, N)
     q_in = inertia_forces(prob.bodies, R, y, a - g6)
     q_st = internal_forces(s, eta1)
-    f_ext, K_ext = prob.external(t1, eta1)
+    f_ext, K_ext = prob.external(t1, eta1, with_tangent)
     r_S = q_in + q_st - f_ext
     free = prob.free
     scale_S = max(float(np.linalg.norm(v[free])) for v in (q_in, q_st, f_ext))
@@ -640,21 +650,48 @@ def bordered_solve(S: sp.spmatrix, r: NDArray, n_border: int) -> NDArray:
     rows of Eq. (1)) are dense: sparse LU of the structural block and a Schur complement."""
     if n_border == 0:
         return newton_step_solve(S, r)
-    m = S.shape[0] - n_border
-    S = sp.csr_matrix(S)
-    A, B = S[:m, :m], S[:m, m:].toarray()
-    C, D = S[m:, :m].toarray(), S[m:, m:].toarray()
-    try:
-        lu = spla.splu(sp.csc_matrix(A))
-    except RuntimeError as exc:  # exactly singular
-        raise ConvergenceError(f"singular structural tangent ({exc})") from exc
-    AiB = lu.solve(B)
-    Air = lu.solve(r[:m])
-    z_b = np.linalg.solve(D - C @ AiB, C @ Air - r[m:])
-    z = np.concatenate([-Air - AiB @ z_b, z_b])
-    if not np.all(np.isfinite(z)):
-        raise ConvergenceError("tangent is singular or ill-conditioned (non-finite step)")
-    return z
+    return _Factor.of(S, n_border).solve(r)
+
+
+@dataclass
+class _Factor:
+    """A step tangent S factorised once for ``solve(r) = -S^-1 r`` (sparse LU of the structural
+    block, the Schur complement of ``n_border`` dense rigid rows); ``scale`` = max |S|."""
+
+    lu: object
+    AiB: NDArray
+    C: NDArray
+    schur: tuple | None
+    scale: float
+
+    @classmethod
+    def of(cls, S: sp.spmatrix, n_border: int, scale: float | None = None) -> _Factor:
+        S = sp.csr_matrix(S)
+        scale = float(abs(S).max()) if scale is None else scale
+        m = S.shape[0] - n_border
+        A = S[:m, :m]
+        try:
+            lu = spla.splu(sp.csc_matrix(A))
+        except RuntimeError as exc:  # exactly singular
+            raise ConvergenceError(f"singular structural tangent ({exc})") from exc
+        if n_border == 0:
+            return cls(lu, np.zeros((m, 0)), np.zeros((0, m)), None, scale)
+        B, C, D = S[:m, m:].toarray(), S[m:, :m].toarray(), S[m:, m:].toarray()
+        AiB = lu.solve(B)
+        schur = scipy.linalg.lu_factor(D - C @ AiB)
+        return cls(lu, AiB, C, schur, scale)
+
+    def solve(self, r: NDArray) -> NDArray:
+        m = self.C.shape[1]
+        Air = self.lu.solve(r[:m])
+        if self.schur is None:
+            z = -Air
+        else:
+            z_b = scipy.linalg.lu_solve(self.schur, self.C @ Air - r[m:])
+            z = np.concatenate([-Air - self.AiB @ z_b, z_b])
+        if not np.all(np.isfinite(z)):
+            raise ConvergenceError("tangent is singular or ill-conditioned (non-finite step)")
+        return z
 
 
 class _StepFailed(Exception):
@@ -669,13 +706,27 @@ def _unknowns(prob: _Problem, step: _FrameStep) -> NDArray[np.int64]:
     return np.concatenate([prob.free, n + np.arange(6)])
 
 
+@dataclass(frozen=True)
+class _Trial(BeamState):
+    """A Newton iterate: its nodal rotations R computed once (a residual asks them of every
+    load, inertia and stiffness term)."""
+
+    @classmethod
+    def of(cls, eta: BeamState) -> _Trial:
+        return cls(eta.pos_A, eta.psi)
+
+    @cached_property
+    def R(self) -> NDArray[np.float64]:
+        return crv_to_rot(self.psi)
+
+
 def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: NDArray, t1):
     """Update (eta, beta) by dz over the unknowns (spins composed multiplicatively)."""
     n = prob.structure.n_dof
     dq = dz[:n] * step.mask
     if step.prescribed is not None:
-        return eta.updated(dq), np.asarray(step.prescribed(t1)[0], float)
-    return eta.updated(dq), beta + dz[n:]
+        return _Trial.of(eta.updated(dq)), np.asarray(step.prescribed(t1)[0], float)
+    return _Trial.of(eta.updated(dq)), beta + dz[n:]
 
 
 def newmark_frame_step(
@@ -698,20 +749,24 @@ def newmark_frame_step(
         eta, beta = guess[0], np.asarray(guess[1], float).copy()
     else:
         acc = 0.5 * dt**2 * step.a_rel if predictor == "newmark" else 0.0
-        eta = st.eta.updated((dt * st.eta_dot + acc) * step.mask)
+        eta = _Trial.of(st.eta.updated((dt * st.eta_dot + acc) * step.mask))
         beta = st.beta + dt * step.beta_dot
     if step.prescribed is not None:
         beta = np.asarray(step.prescribed(t1)[0], float)
     history: list[float] = []
     for it in range(1, prob.max_iterations + 1):
-        r, S, (sc_S, sc_R) = step_residual(prob, step, grav, eta, beta, t1)
+        fresh = not (prob.reuse_tangent and step.factor) or _slow(history)
+        r, S, (sc_S, sc_R) = step_residual(prob, step, grav, eta, beta, t1, fresh)
         r_u = r[unk]
         rn = float(np.linalg.norm(r_u))
         history.append(rn)
         if not np.isfinite(rn):
             raise _StepFailed(history)
         try:
-            dz_u = bordered_solve(S[unk][:, unk], r_u, 0 if step.prescribed else 6)
+            if fresh:
+                nb = 0 if step.prescribed else 6
+                step.factor[:] = [_Factor.of(S[unk][:, unk], nb, float(abs(S).max()))]
+            dz_u = step.factor[0].solve(r_u)
         except ConvergenceError as exc:
             raise _StepFailed(history) from exc
         dz = np.zeros(n + 6)
@@ -721,13 +776,19 @@ def newmark_frame_step(
         r_S = float(np.linalg.norm(r[prob.free]))
         r_R = float(np.linalg.norm(r[n:])) if step.prescribed is None else 0.0
         floor = 1e3 * np.finfo(float).eps
-        ok_S = r_S <= max(prob.tol_residual * max(sc_S, 1.0), floor * float(abs(S).max()) * size)
+        ok_S = r_S <= max(prob.tol_residual * max(sc_S, 1.0), floor * step.factor[0].scale * size)
         ok_R = r_R <= max(prob.tol_residual * sc_R, floor * sc_R)
         if float(np.linalg.norm(dz_u)) <= prob.tol_increment * size and ok_S and ok_R:
             _, y1, a1, bd1 = step.kinematics(prob, eta, beta, t1)
             _, _, chi1, X1 = step.frame(prob, beta)
             return BodyFrameState(eta, y1, beta, chi1, X1), a1, bd1, it, history
     raise _StepFailed(history)
+
+
+def _slow(history: list[float]) -> bool:
+    """Modified Newton contracts too slowly (the last residual above a tenth of the one
+    before): refresh the tangent."""
+    return len(history) >= 2 and history[-1] > 0.1 * history[-2]
 
 
 def _impulse(prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float) -> NDArray:

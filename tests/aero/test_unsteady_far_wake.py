@@ -1,0 +1,85 @@
+"""UVLM step: the wake behind its first row is convected once per state and its induced
+velocity reused by the sub-iterations of a coupled step (aero.unsteady, FAR_WAKE_RTOL)."""
+
+from dataclasses import replace
+
+import numpy as np
+import scipy.linalg
+
+from flexwing.aero import rectangular_wing
+from flexwing.aero.forces import joukowski_loads
+from flexwing.aero.gust import free_stream, one_minus_cosine_gust
+from flexwing.aero.system import bound_aic, build_system, induced_by_all
+from flexwing.aero.unsteady import UVLM, UVLMOptions, gamma_rate
+
+ALPHA = np.radians(4.0)
+
+
+def _started():
+    """A wing a few steps into a gust (a wake with distinct rows), and its stepper."""
+    g = rectangular_wing(4.0, 1.0, 4, 6)
+    flow = one_minus_cosine_gust(12.0 * np.array([np.cos(ALPHA), 0, np.sin(ALPHA)]), 2.0, 0.5,
+                                 (0.0, 0.0, 1.0), 0.0)  # fmt: skip
+    uv = UVLM(g, flow, options=UVLMOptions(wake_length_chords=3.0))
+    st = uv.initial_state("steady")
+    for _ in range(4):
+        st, _ = uv.step(st)
+    return uv, st, g
+
+
+def _bent(g, dz: float):
+    """The wing with its corners moved up by dz times the span station squared."""
+    y = g.zeta_A[..., 1]
+    z = g.zeta_A.copy()
+    z[..., 2] += dz * y**2
+    return replace(g, zeta_A=z)
+
+
+def test_step_is_the_full_wake_formulation_of_eq_3():
+    """Near row + reused far wake is Eq. (3) and the Joukowski loads with the whole wake (one
+    induced-velocity sum split in two: round-off apart)."""
+    uv, st, g = _started()
+    grids = [_bent(g, 1e-3)]
+    new, loads = uv.step(st, grids)
+    system = build_system(grids)
+    A = bound_aic(system, uv.options.core_radius)
+    v = uv.flow(system.colloc_A, new.t) - system.colloc_vel_A
+    v += induced_by_all(system.colloc_A, system, st.gamma, new.wakes, uv.options.core_radius, False)
+    gamma = scipy.linalg.solve(A, -np.einsum("ri,ri->r", v, system.normal_A))
+    np.testing.assert_allclose(new.gamma, gamma, rtol=1e-11, atol=1e-13 * np.abs(gamma).max())
+    ref = joukowski_loads(system, gamma, new.wakes, uv.flow, new.t, uv.options.rho,
+                          uv.options.core_radius, gamma_rate(gamma, st, uv.dt, 2))  # fmt: skip
+    np.testing.assert_allclose(loads.force_A, ref.force_A, atol=1e-10 * np.abs(ref.force_A).max())
+    np.testing.assert_allclose(loads.node_forces_A[0], ref.node_forces_A[0],
+                               atol=1e-10 * np.abs(ref.node_forces_A[0]).max())  # fmt: skip
+
+
+def test_sub_iterations_reuse_the_far_wake_only_where_it_cannot_matter():
+    """Stepping again from the same state: the same lattice gives the same numbers bit for
+    bit; a lattice moved 1e-13 m (far wake reused) agrees with a fresh stepper to FAR_WAKE_RTOL
+    of the loads; one moved 1e-4 m (far wake recomputed) agrees to round-off."""
+    uv, st, g = _started()
+    first = uv.step(st, [_bent(g, 1e-3)])[1]
+    again = uv.step(st, [_bent(g, 1e-3)])[1]
+    np.testing.assert_array_equal(again.node_forces_A[0], first.node_forces_A[0])
+    for dz, rtol, reuse in ((1e-3 + 1e-13, 1e-8, True), (1e-3 + 1e-4, 1e-12, False)):
+        v_before = uv._far.v
+        reused = uv.step(st, [_bent(g, dz)])[1]
+        assert (uv._far.v is v_before) == reuse
+        fresh_uv = UVLM(uv.grids0, uv.flow, dt=uv.dt, options=uv.options)
+        fresh = fresh_uv.step(st, [_bent(g, dz)])[1]
+        scale = np.abs(fresh.node_forces_A[0]).max()
+        np.testing.assert_allclose(reused.node_forces_A[0], fresh.node_forces_A[0],
+                                   atol=rtol * scale)  # fmt: skip
+
+
+def test_a_one_row_wake_has_no_far_part():
+    """A wake of one row (the shortest): the step still runs, the far wake empty."""
+    g = rectangular_wing(4.0, 1.0, 2, 3)
+    uv = UVLM(g, free_stream(12.0, ALPHA), options=UVLMOptions(wake_length_chords=0.4))
+    assert uv.n_wake == [1]
+    st = uv.initial_state("steady")
+    st1, ld = uv.step(st)
+    st2, ld2 = uv.step(st)
+    assert np.isfinite(ld.force_A).all()
+    np.testing.assert_array_equal(ld2.force_A, ld.force_A)

@@ -1,0 +1,101 @@
+"""What a coupled step reuses (coupling.dynamic, structure.body_frame): the step's factorised
+structural tangent (modified Newton, same converged answer as full Newton), the interface
+quasi-Newton secants of past steps (IQN-ILS), kept in the checkpoint."""
+
+import numpy as np
+import pytest
+
+from flexwing.cases import ricketts_doggett
+from flexwing.coupling import dynamic
+from flexwing.coupling.dynamic import GustSpec, coupled_iterations, simulate_aeroelastic
+from flexwing.run.march import StepFailed
+from flexwing.structure import body_frame
+
+V = 30.0
+
+
+@pytest.fixture(scope="module")
+def wing():
+    return ricketts_doggett(0.0, n_elements=4, m_chordwise=4)
+
+
+def _run(wing, n=8):
+    dt = 0.127 / 4 / V
+    return simulate_aeroelastic(wing, V, t_end=n * dt, alpha_deg=2.0, initial="undeformed",
+                                gust=GustSpec("1-cos", 1.0, 0.5), progress=False)  # fmt: skip
+
+
+def _counting_factors(monkeypatch) -> list:
+    calls: list = []
+    real = body_frame._Factor.of.__func__
+
+    def of(cls, *a, **k):
+        calls.append(1)
+        return real(cls, *a, **k)
+
+    monkeypatch.setattr(body_frame._Factor, "of", classmethod(of))
+    return calls
+
+
+def test_modified_newton_reaches_the_full_newton_answer(wing, monkeypatch):
+    """One factorised tangent per step (refreshed only when the residual stalls) gives the
+    tip history of a fresh tangent every iteration to the Newton tolerance (1e-10 of the
+    state, relative increments), with far fewer factorisations."""
+    reused = _counting_factors(monkeypatch)
+    h = _run(wing)
+    n_reused = len(reused)
+    monkeypatch.setattr(body_frame, "_slow", lambda history: True)  # refresh every iteration
+    full = _counting_factors(monkeypatch)
+    h_full = _run(wing)
+    scale = np.abs(h_full.tip_displacement).max()
+    assert scale > 1e-6
+    np.testing.assert_allclose(h.tip_displacement, h_full.tip_displacement, atol=1e-8 * scale)
+    assert n_reused <= 8 + 2 and n_reused < len(full) / 2, (n_reused, len(full))
+
+
+def _linear_map(n: int = 6, seed: int = 1):
+    rng = np.random.default_rng(seed)
+    Q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    A = Q @ np.diag(np.linspace(-0.6, 0.6, n)) @ Q.T  # a contraction: plain iteration converges
+
+    def solve(b):
+        return lambda F, it, history: (None, None, A @ F + b)
+
+    return A, solve, rng
+
+
+def test_iqn_ils_with_past_secants_converges_in_two_passes():
+    """On a linear interface map G = A F + b, the secants of an earlier solve span the space:
+    the next solve's first quasi-Newton update is exact, so it stops at the second pass."""
+    A, solve, rng = _linear_map()
+    b1, b2 = rng.normal(size=6), rng.normal(size=6)
+    *_, it1, _, past = coupled_iterations(np.zeros(6), solve(b1), 1e-30, True, 1e-12, 30, 1.0)
+    _, _, G, it2, rn, _ = coupled_iterations(np.zeros(6), solve(b2), 1e-30, True, 1e-12, 30,
+                                             1.0, past)  # fmt: skip
+    assert it1 > 2 and it2 == 2 and rn <= 1e-12
+    np.testing.assert_allclose(G, np.linalg.solve(np.eye(6) - A, b2), rtol=1e-10)
+
+
+def test_iqn_ils_failure_raises_with_the_residual_history():
+    _, solve, rng = _linear_map()
+    with pytest.raises(StepFailed) as e:
+        coupled_iterations(np.zeros(6), solve(rng.normal(size=6)), 1e-30, True, 1e-30, 3, 1.0)
+    assert len(e.value.history) == 3 and "did not converge in 3" in e.value.why
+
+
+def test_the_checkpoint_keeps_the_secants(wing, tmp_path):
+    """The checkpoint holds the IQN-ILS secants of the last steps (newest first, at most
+    SECANT_STEPS), so a resumed run takes the same quasi-Newton steps as an uninterrupted one;
+    a checkpoint written before they were kept reads as none."""
+    from flexwing.io.history import read_checkpoint
+
+    dt = 0.127 / 4 / V
+    h = simulate_aeroelastic(wing, V, t_end=6 * dt, alpha_deg=2.0, initial="undeformed",
+                             progress=False, out_h5=tmp_path / "h.h5")  # fmt: skip
+    a = read_checkpoint(h.files["checkpoint"])["arrays"]
+    pairs = dynamic._secants_from(a)
+    assert len(pairs) == dynamic.SECANT_STEPS
+    assert [v.shape[1] for v, _ in pairs] == [s - 1 for s in h.subiterations[-1:-5:-1]]
+    for v, w in pairs:
+        assert v.shape == w.shape and v.shape[0] == len(a["F"])
+    assert dynamic._secants_from({k: x for k, x in a.items() if "secant" not in k}) == ()
