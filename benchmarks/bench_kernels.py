@@ -30,13 +30,18 @@ TARGET = 1.5e9  # segment-point evaluations per second on 2 cores (issue 19)
 
 
 def best_of(fn, repeat=3) -> float:
-    """Best wall time of ``repeat`` calls."""
-    best = np.inf
+    """Best wall time of ``repeat`` calls (and, in CPU_S, the best process CPU time: the cost
+    when the machine is shared and the wall time is not)."""
+    best, cpu = np.inf, np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best, cpu = min(best, time.perf_counter() - t0), min(cpu, time.process_time() - c0)
+    CPU_S[0] = cpu
     return best
+
+
+CPU_S = [np.nan]  # CPU seconds of the last best_of
 
 
 def kernels(n_points: int, n_segments: int) -> None:
@@ -54,8 +59,9 @@ def kernels(n_points: int, n_segments: int) -> None:
         ("normalwash_influence", lambda: normalwash_influence(p, n, a, b, ring, sign, 1000, 1e-6)),
     ):
         t = best_of(fn)
-        print(f"  {name:28s} {1e3 * t:8.1f} ms  {evals / t:.3g} evals/s  "
-              f"ratio to target {evals / t / TARGET:.2f}")  # fmt: skip
+        rate = evals / t
+        print(f"  {name:28s} {1e3 * t:8.1f} ms  {rate:.3g} evals/s  ratio to target "
+              f"{rate / TARGET:.2f}; {evals / CPU_S[0]:.3g} per CPU-s")  # fmt: skip
 
 
 def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
@@ -69,7 +75,8 @@ def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
     t = best_of(lambda: velocity_geometry_jacobian(p, X[ia], X[ib], g, ia, ib, n_cols))
     evals = n_points * n_segments
     print(f"  {'velocity_geometry_jacobian':28s} {1e3 * t:8.1f} ms  {evals / t:.3g} evals/s "
-          f"({n_points} points x {n_segments} segments, {n_cols} columns)")  # fmt: skip
+          f"({n_points} points x {n_segments} segments, {n_cols} columns); CPU "
+          f"{1e3 * CPU_S[0]:.1f} ms")  # fmt: skip
 
 
 def steady(m=16, n=128) -> None:
@@ -78,7 +85,8 @@ def steady(m=16, n=128) -> None:
     wakes = steady_wakes(system, V, 40.0)
     solve_steady(system, wakes, V, 1e-6)  # warm
     t = best_of(lambda: solve_steady(system, wakes, V, 1e-6))
-    print(f"  steady VLM {m * n} panels ({m} x {n}): {t:.3f} s warm  (target < 0.1 s)")
+    print(f"  steady VLM {m * n} panels ({m} x {n}): {t:.3f} s warm (CPU {CPU_S[0]:.3f} s)  "
+          "(target < 0.1 s)")  # fmt: skip
 
 
 def main() -> None:
