@@ -21,6 +21,7 @@ on a shared machine the wall time is not the cost.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 
@@ -58,6 +59,7 @@ def main() -> None:
     ap.add_argument("--no-trim", action="store_true")
     ap.add_argument("--individual-trim", action="store_true", help="trim() at every speed")
     ap.add_argument("--about", choices=("trim", "undeformed"), default="trim")
+    ap.add_argument("--json", help="write the result's JSON here (to compare two versions)")
     args = ap.parse_args()
     ac = sfw(0.1, n_elements=10, m_chordwise=4)
     speeds = np.arange(24.0, 142.0 + 1e-9, 2.0)
@@ -73,14 +75,19 @@ def main() -> None:
     t_stab, c_stab = time.perf_counter() - t0, time.process_time() - c0
     t = r.timings_s
     n = r.parameters["n_states"]
-    print(f"  stability ({n} states, dense eigenvalues): {t_stab:.1f} s, CPU {c_stab:.1f} s (model "
-          f"{t['model']:.1f}, eigenvalues + tracking {t['tracking']:.1f}, bisection "
+    print(f"  stability ({n} states): {t_stab:.1f} s, CPU {c_stab:.1f} s (model "
+          f"{t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
           f"{t['refinement']:.1f})")  # fmt: skip
     print(f"  total {t_trim + t_stab:.1f} s   target < 60 s")
+    print(f"  dense eigenvalue solves {r.parameters.get('n_dense_solves', 'every speed')}")
     for i in r.instabilities:
         re = "-" if i.restabilises_ms is None else f"{i.restabilises_ms:.1f}"
-        print(f"    {i.speed_ms:7.1f} m/s {i.frequency_hz:6.2f} Hz restab {re:>6s} "
-              f"min zeta {100 * i.min_damping_ratio:6.2f} %  {i.mechanism}")  # fmt: skip
+        on = f"{i.speed_ms:7.1f}" if i.speed_ms is not None else f"<{i.onset_bracket_ms[1]:6.1f}"
+        print(f"    {on} m/s {i.frequency_hz:6.2f} Hz restab {re:>6s} min zeta "
+              f"{100 * i.min_damping_ratio:6.2f} %  {i.branch_name}: {i.mechanism}")  # fmt: skip
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(r.to_dict(), f, indent=1)
 
 
 if __name__ == "__main__":

@@ -297,6 +297,13 @@ def first_flutter(crossings: list[Crossing]) -> Crossing | None:
     return flutter[0] if flutter else None
 
 
+def flutter_fields(crossings: list[Crossing]) -> dict:
+    """The result fields of the first oscillatory instability (``first_flutter``; None: none)."""
+    first = first_flutter(crossings)
+    keys = ("speed_ms", "frequency_hz", "mechanism", "onset_bracket_ms")
+    return {f"flutter_{k}": None if first is None else getattr(first, k) for k in keys}
+
+
 def unresolved_summary(
     speeds: NDArray, ok: NDArray, started: NDArray, names: list[str]
 ) -> list[dict]:

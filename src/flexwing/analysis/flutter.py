@@ -20,16 +20,17 @@ from numpy.typing import NDArray
 from flexwing.analysis.crossings import (
     Crossing,
     StabilityResult,
-    find_crossings,
-    first_flutter,
+    flutter_fields,
     resolved,
     unresolved_summary,
 )
 from flexwing.analysis.stability import (
     BranchPoint,
     blas_threads,
-    continue_root,
+    branch_crossings,
+    model_parameters,
     participation,
+    time_step,
     track_branches,
 )
 from flexwing.errors import ConvergenceError
@@ -149,14 +150,11 @@ def find_instabilities(
 ) -> list[Instability]:
     """Every crossing into instability and every restabilisation of every branch where the
     model resolves it, refined by bisection to ``tol_ms`` (analysis/crossings.py), each
-    midpoint continued by Newton from the known side (stability.continue_root)."""
+    midpoint continued by Newton from the known side (stability.branch_crossings)."""
     nan = complex(np.nan, np.nan)
     lam = np.array([[nan if p is None else p.lam for p in row] for row in history], complex)
-    dts = np.array([model.dt(V) for V in speeds])
+    dts = np.array([time_step(model, V) for V in speeds])
     known = resolved(lam.reshape(len(speeds), -1), dts)
-
-    def root_at(j: int, Va: float, pa: BranchPoint, Vb: float) -> BranchPoint:
-        return continue_root(model, rho, Va, pa, Vb)
 
     def describe(j: int, p: BranchPoint, kind: str) -> dict:
         mech, parts = _mechanism(model, p.v)
@@ -164,8 +162,8 @@ def find_instabilities(
             mech = f"divergence (real root): {mech}"
         return {"mechanism": mech, "participation": parts}
 
-    return find_crossings(
-        speeds, history, known, _unstable, root_at, describe, tol_ms, make=Instability
+    return branch_crossings(
+        model, speeds, rho, history, known, _unstable, describe, tol_ms, Instability
     )
 
 
@@ -220,33 +218,20 @@ def flutter_analysis(
     V_D, q_D, div_share = (np.inf, np.inf, None) if deformed else divergence_mode(model, rho)
     inst = _with_exact_divergence(model, inst, speeds, V_D, div_share)
     t3 = time.perf_counter()
-    first = first_flutter(inst)
-    dts = np.array([model.dt(V) for V in speeds])
+    dts = np.array([time_step(model, V) for V in speeds])
     ok = resolved(lam, dts)
     names = [_short(d) for d in (model.beam.descriptions or model.beam.names)][: lam.shape[1]]
-    params = dict(aircraft.parameters)
-    params.update(
-        {
-            "n_modes": model.n,
-            "wake_chords": wake_chords,
-            "newmark_alpha": alpha,
-            "alpha": alpha,  # deprecated alias of newmark_alpha (kept for one release)
-            "gamma_dot_order": gamma_dot_order,
-            "n_bound_rings": model.uvlm.n_rings,
-            "n_wake_rings": model.uvlm.n_wake,
-            "alpha_deg": float(alpha_deg),
-            "linearised_about": "static equilibrium" if deformed else "undeformed wing",
-        }
-    )
+    params = model_parameters(
+        aircraft, model, wake_chords, alpha, gamma_dot_order, alpha_deg=float(alpha_deg),
+        linearised_about="static equilibrium" if deformed else "undeformed wing",
+    )  # fmt: skip
     return FlutterResult(
         speeds_ms=speeds,
         rho=float(rho),
         eigenvalues=np.where(ok, lam, complex(np.nan, np.nan)),
         branch_names=names,
         instabilities=inst,
-        flutter_speed_ms=None if first is None else first.speed_ms,
-        flutter_frequency_hz=None if first is None else first.frequency_hz,
-        flutter_mechanism=None if first is None else first.mechanism,
+        **flutter_fields(inst),
         divergence_speed_ms=V_D,
         divergence_q_pa=q_D,
         parameters=params,
@@ -254,7 +239,6 @@ def flutter_analysis(
         model=model,
         resolved=ok,
         unresolved=unresolved_summary(speeds, ok, np.isfinite(lam), names),
-        flutter_onset_bracket_ms=None if first is None else first.onset_bracket_ms,
         warnings=mode_count_warnings(n_modes, model.n),
     )
 

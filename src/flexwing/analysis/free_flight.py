@@ -12,27 +12,27 @@ the single model about the undeformed lattice with zero reference circulation: i
 pitch and heave and the pitch damping are in it, so are the short period and body-freedom
 flutter, but not the phugoid.
 
-Roots. At every speed every eigenvalue z of the dense discrete A (``scipy.linalg.eigvals``) is
-computed, lambda = ln(z) / dt (unwrapped by 2 pi i k / dt to the branch nearest the prediction).
-With dt = ds / V the sampling rate grows with speed: a branch above a quarter of the sampling
-frequency (omega dt > pi / 2) is not resolved by the wake panel and is not tracked (NaN) at that
-speed, so aliased high modes cannot take the low roots. The structural part of each root is
-the null vector q of the n x n dynamic matrix T(z) (exact for every eigenvalue of A with a
-structural part, assemble.py), whose modal shares |q_j|^2 (mass-normalised modes: kinetic-energy
-shares) give the participation of each mode. Branches: each elastic mode is followed from its
-in-vacuo root (rho = 0, where A decouples) by a continuation in density at the first speed and
-then in speed, by a one-to-one assignment (Hungarian) minimising the distance to the predicted
-root plus (1 - MAC) of q (a branch that would jump further than ``MAX_JUMP`` is left without a
-root at that speed). The eigenvectors of A are not computed: T(z) costs O(n^2 + W n_te) per root
-against O(N^3) for the vectors. Rigid-body roots are those whose q is mostly rigid (share >
-0.5) with a reduced real part |Re lambda| c / 2V below ``RIGID_REDUCED_DAMPING`` (the aerodynamic
-lag roots of the lattice lie far deeper); the zero-frequency rigid roots at z = 1 (translations,
-yaw, path angle, bank: neutrally stable) are never reported as instabilities: |lambda| below
-``NEUTRAL_TOL`` and purely real roots with |Re lambda| below it are ignored (the SFW keeps nine
-of them at every speed: the paper's nine zero-frequency modes). Instabilities are labelled by the
-kinetic-energy shares of q at the crossing (rigid shares in CoG coordinates: fore-aft, lateral,
-heave, roll, pitch, yaw), so that the BFF root reads "1sfb / rigid heave / rigid pitch" whichever
-branch (1sfb or short period) carries it after the coalescence.
+Roots. The eigenvalues of A with a structural part are the roots of the n x n dynamic matrix
+T(lambda) (linear/assemble.py), followed by the tracker of the clamped search
+(analysis/stability.py): each elastic branch starts from its in-vacuo Newmark root (rho = 0, where
+A decouples; the beam's eigenvectors assigned one-to-one to the elastic coordinates) by a
+continuation in density at the first speed whose time step resolves it (omega dt <= pi / 2,
+analysis/crossings.py), then in speed by Newton with the previous root and vector as the guess,
+accepted by MAC, with step halving where Newton fails or the vector jumps. The structural part q of
+each root gives the kinetic-energy share of each mode (mass-normalised modes). The dense
+eigenvalues of A (``scipy.linalg.eigvals``) are computed only to find the rigid-body roots: at the
+first speed and wherever a followed rigid root fails, turns real or complex, meets another root or
+enters or leaves the reported set (``_rigid_event``); each is then refined by Newton on T, and
+between those speeds followed by Newton like the elastic branches. Rigid-body roots are those whose
+q is mostly rigid (share > 0.5) with a reduced real part |Re lambda| c / 2V below
+``RIGID_REDUCED_DAMPING`` (the aerodynamic lag roots of the lattice lie far deeper); the
+zero-frequency rigid roots at z = 1 (translations, yaw, path angle, bank: neutrally stable) are
+never reported as instabilities: |lambda| below ``NEUTRAL_TOL`` and purely real roots with |Re
+lambda| below it are ignored (the SFW keeps nine of them at every speed: the paper's nine
+zero-frequency modes). Instabilities are labelled by the kinetic-energy shares of q at the crossing
+(rigid shares in CoG coordinates: fore-aft, lateral, heave, roll, pitch, yaw), so that the BFF root
+reads "1sfb / rigid heave / rigid pitch" whichever branch (1sfb or short period) carries it after
+the coalescence.
 """
 
 from __future__ import annotations
@@ -49,13 +49,23 @@ from scipy.optimize import linear_sum_assignment
 from flexwing.analysis.crossings import (
     Crossing,
     StabilityResult,
-    find_crossings,
-    first_flutter,
+    flutter_fields,
     mac,
+    resolved,
     unresolved_summary,
 )
 from flexwing.analysis.modes import name_modes
-from flexwing.analysis.stability import BranchPoint, blas_threads
+from flexwing.analysis.stability import (
+    BranchPoint,
+    accepted,
+    blas_threads,
+    branch_crossings,
+    continue_branches,
+    model_parameters,
+    solve_roots,
+    time_step,
+    track_branches,
+)
 from flexwing.errors import CaseError
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import newmark_state_space
@@ -69,9 +79,7 @@ NEUTRAL_TOL = 1e-3  # 1/s: |lambda| below this (or real with |Re| below) is a ne
 RIGID_REDUCED_DAMPING = 0.3  # |Re lambda| c_root / 2V above this: an aerodynamic lag root
 RIGID_SHARE = 0.5
 RIGID_NAMES = ("fore-aft", "lateral", "heave", "roll", "pitch", "yaw")
-MAX_JUMP = 2.0  # |lambda - prediction| / (0.1 |prediction| + 1 1/s) above this: branch lost here
-RESOLVED_OMEGA_DT = 0.5 * np.pi  # roots above a quarter of the sampling frequency: not tracked
-RHO_STEPS = (0.0, 0.01, 0.05, 0.15, 0.35, 0.65)  # then 1 at the first speed
+WATCHED_REDUCED_DAMPING = 1.5 * RIGID_REDUCED_DAMPING  # rigid roots followed, to see them enter
 
 
 @dataclass
@@ -213,57 +221,26 @@ class _Tracker:
         return mode, " / ".join(names[j] for j in el + rig), parts
 
 
-def _unwrap(lam: NDArray, dt: float, target: NDArray) -> NDArray:
-    """lambda + 2 pi i k / dt nearest ``target`` (elementwise over a grid lam x target)."""
-    w = 2 * np.pi / dt
-    k = np.round((target.imag[:, None] - lam.imag[None, :]) / w)
-    return lam[None, :] + 1j * w * k
+def _lightly_damped(tr: _Tracker, V: float, lam: complex, bound: float) -> bool:
+    """Upper half plane or real axis, not neutral, reduced real part |Re lambda| c / 2V at most
+    ``bound`` (the aerodynamic lag roots of the lattice lie far deeper)."""
+    if not np.isfinite(lam) or lam.imag < -1e-9 or _neutral(lam):
+        return False
+    return bool(abs(lam.real) * tr.c_ref / (2 * V) <= bound)
 
 
-def _assign(
-    tr: _Tracker, r: Roots, pred: NDArray, q_prev: list[NDArray], n_near: int = 4
-) -> tuple[NDArray, NDArray, list[NDArray]]:
-    """One-to-one assignment of the predicted branch roots to the lightly damped roots of A
-    (reduced real part below ``RIGID_REDUCED_DAMPING``: not aerodynamic lag roots): distance to
-    the prediction (relative, at most ``MAX_JUMP``) + (1 - MAC) of the structural vectors.
-    Branches predicted above a
-    quarter of the sampling frequency (omega dt > pi / 2, not resolved by the wake panel at this
-    speed) take no root. Returns indices (-1: none), unwrapped lambda (NaN) and q per branch."""
+def _is_rigid(
+    tr: _Tracker, V: float, lam: complex, q: NDArray, bound: float = RIGID_REDUCED_DAMPING
+) -> bool:
+    """A reported rigid-body root: lightly damped and mostly rigid (share > RIGID_SHARE)."""
+    return _lightly_damped(tr, V, lam, bound) and tr.shares(q)[: tr.n_rigid].sum() > RIGID_SHARE
+
+
+def _rigid_roots(tr: _Tracker, r: Roots, bound: float = RIGID_REDUCED_DAMPING) -> list[int]:
+    """Non-neutral rigid-body roots of A (upper half plane and real axis), by index."""
     lam = r.lam
-    ok = np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL)
-    ok &= np.abs(lam.real) * tr.c_ref / (2 * r.V) <= RIGID_REDUCED_DAMPING
-    idx = np.where(ok)[0]
-    L = _unwrap(lam[idx], r.dt, pred)  # (nb, nc)
-    scale = 0.1 * np.abs(pred)[:, None] + 1.0
-    dist = np.abs(L - pred[:, None]) / scale
-    cost = np.full(dist.shape, 1e6)
-    resolved = np.abs(pred.imag) * r.dt <= RESOLVED_OMEGA_DT
-    for b in np.where(resolved)[0]:
-        near = np.argsort(dist[b])[:n_near]
-        for c in near[dist[b, near] < MAX_JUMP]:
-            cost[b, c] = dist[b, c] + (1.0 - mac(tr.qvec(r, int(idx[c])), q_prev[b]))
-    sel = np.full(len(pred), -1)
-    lam_b = np.full(len(pred), np.nan, complex)
-    q_b = list(q_prev)
-    for b, c in zip(*linear_sum_assignment(cost), strict=True):
-        if cost[b, c] < 1e6:  # among the n_near nearest: otherwise the branch is lost here
-            sel[b], lam_b[b], q_b[b] = idx[c], L[b, c], tr.qvec(r, int(idx[c]))
-    return sel, lam_b, q_b
-
-
-def _rigid_roots(tr: _Tracker, r: Roots, taken: set[int]) -> list[int]:
-    """Non-neutral rigid-body roots (upper half plane and real axis) not taken by a branch."""
-    lam = r.lam
-    out = []
-    for i in np.where(np.isfinite(lam))[0]:
-        l_i = lam[i]
-        if i in taken or l_i.imag < -1e-9 or _neutral(l_i):
-            continue
-        if abs(l_i.real) * tr.c_ref / (2 * r.V) > RIGID_REDUCED_DAMPING:
-            continue
-        if tr.shares(tr.qvec(r, int(i)))[: tr.n_rigid].sum() > RIGID_SHARE:
-            out.append(int(i))
-    return out
+    ok = [int(i) for i in np.where(np.isfinite(lam))[0] if _lightly_damped(tr, r.V, lam[i], bound)]
+    return [i for i in ok if _is_rigid(tr, r.V, lam[i], tr.qvec(r, i), bound)]
 
 
 def _neutral(lam: complex) -> bool:
@@ -304,7 +281,7 @@ def _invacuo(tr: _Tracker, V: float) -> tuple[NDArray, list[NDArray]]:
     structural vectors: the eigenvectors of the beam alone, assigned one-to-one to the elastic
     coordinates they are made of (about a prestressed trim K is not diagonal in the modes)."""
     m = tr.model
-    dt = m.dt(V)
+    dt = time_step(m, V)
     n, nr = m.n, tr.n_rigid
     z, vec = scipy.linalg.eig(newmark_state_space(m.beam, dt, m.alpha).A)
     lam = np.log(z.astype(complex)) / dt
@@ -320,14 +297,6 @@ def _invacuo(tr: _Tracker, V: float) -> tuple[NDArray, list[NDArray]]:
     return lams, qs
 
 
-def _continue(
-    tr: _Tracker, r_new: Roots, lam_prev: NDArray, q_prev: list[NDArray]
-) -> tuple[NDArray, list[NDArray]]:
-    """Branches continued to the roots ``r_new`` from (lambda, q) without a predictor."""
-    _, lam_b, q_b = _assign(tr, r_new, lam_prev, q_prev)
-    return lam_b, q_b
-
-
 def free_flight_stability(
     aircraft: Aircraft,
     speeds_ms: Sequence[float],
@@ -341,13 +310,13 @@ def free_flight_stability(
     model: CoupledModel | None = None,
     about: str | None = None,
 ) -> FreeFlightResult:
-    """Root loci over ``speeds_ms`` (ascending) of a free-flying aircraft from the dense
-    eigenvalues of the full discrete model, every crossing into Re lambda > 0 and back refined
-    by bisection to ``tol_ms`` (zero-frequency roots ignored). ``about="trim"``: linearised about
-    the trimmed, deformed aircraft at every speed (analysis/trimmed.py: reference-loading terms,
-    phugoid); ``"undeformed"``: one model about the undeformed lattice with zero reference
-    circulation (module docstring). Default: "trim" for a free aircraft, "undeformed" for a
-    clamped one (which has no trim)."""
+    """Root loci over ``speeds_ms`` (ascending) of a free-flying aircraft, the roots of the full
+    discrete model tracked by Newton (module docstring), every crossing into Re lambda > 0 and
+    back refined by bisection to ``tol_ms`` (zero-frequency roots ignored). ``about="trim"``:
+    linearised about the trimmed, deformed aircraft at every speed (analysis/trimmed.py:
+    reference-loading terms, phugoid); ``"undeformed"``: one model about the undeformed lattice
+    with zero reference circulation (module docstring). Default: "trim" for a free aircraft,
+    "undeformed" for a clamped one (which has no trim)."""
     speeds = np.asarray(speeds_ms, float)
     t0 = time.perf_counter()
     if about is None:
@@ -386,7 +355,7 @@ def free_flight_stability(
     finally:
         if bar is not None:
             bar.stop()
-    lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2, n_states = out
+    lam_el, rig_lam, rig_q, n_neutral, inst, t2, n_states, n_dense = out
     t3 = time.perf_counter()
     names = tr.mode_names[: lam_el.shape[1]] + _rigid_names(
         tr, rig_lam, rig_q, phugoid=about == "trim"
@@ -395,37 +364,22 @@ def free_flight_stability(
         i.branch += lam_el.shape[1] if i.branch_name.startswith("#") else 0
         i.branch_name = names[i.branch]
     eig = np.concatenate([lam_el, rig_lam], axis=1)
-    first = first_flutter(inst)
-    params = dict(aircraft.parameters)
-    params.update(
-        {
-            "n_modes": model.n,
-            "n_rigid_modes": tr.n_rigid,
-            "wake_chords": wake_chords,
-            "newmark_alpha": alpha,
-            "alpha": alpha,  # deprecated alias of newmark_alpha (kept for one release)
-            "gamma_dot_order": gamma_dot_order,
-            "n_bound_rings": model.uvlm.n_rings,
-            "n_wake_rings": model.uvlm.n_wake,
-            "n_states": n_states,
-            "neutral_tol_per_s": NEUTRAL_TOL,
-            "linearised_about": about,
-            "model_limits": (
-                "inertial frame; about the trim at every speed (reference loading, phugoid)"
-                if about == "trim"
-                else "inertial frame, zero reference circulation: no phugoid"
-            ),
-        }
-    )
+    params = model_parameters(
+        aircraft, model, wake_chords, alpha, gamma_dot_order, n_rigid_modes=tr.n_rigid,
+        n_states=n_states, n_dense_solves=n_dense, neutral_tol_per_s=NEUTRAL_TOL,
+        linearised_about=about, model_limits=(
+            "inertial frame; about the trim at every speed (reference loading, phugoid)"
+            if about == "trim"
+            else "inertial frame, zero reference circulation: no phugoid"
+        ),
+    )  # fmt: skip
     return FreeFlightResult(
         speeds_ms=speeds,
         rho=float(rho),
         eigenvalues=eig,
         branch_names=names,
         instabilities=inst,
-        flutter_speed_ms=None if first is None else first.speed_ms,
-        flutter_frequency_hz=None if first is None else first.frequency_hz,
-        flutter_mechanism=None if first is None else first.mechanism,
+        **flutter_fields(inst),
         n_neutral=n_neutral,
         parameters=params,
         timings_s={"model": t1 - t0, "tracking": t2 - t1, "refinement": t3 - t2},
@@ -433,51 +387,103 @@ def free_flight_stability(
         unresolved=unresolved_summary(
             speeds, np.isfinite(lam_el), np.isfinite(lam_el), tr.mode_names[: lam_el.shape[1]]
         ),
-        flutter_onset_bracket_ms=None if first is None else first.onset_bracket_ms,
         warnings=mode_count_warnings(n_modes, model.n - tr.n_rigid, "elastic modes"),
     )
 
 
 def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
-    """Density continuation at the first speed, speed continuation, rigid roots, crossings;
-    also the number of states of A at the first speed."""
-    V0 = float(speeds[0])
-    lam, qs = _invacuo(tr, V0)
-    for f in RHO_STEPS[1:]:
-        lam_f, qs = _continue(tr, tr.roots(V0, f * rho), lam, qs)
-        lam = np.where(np.isnan(lam_f), lam, lam_f)
-    nb = len(lam)
-    lam_el = np.full((len(speeds), nb), np.nan, complex)
-    hist_q: list[list[NDArray]] = []
-    rig: list[list[tuple[complex, NDArray]]] = []
-    n_neutral = np.zeros(len(speeds), int)
-    prev: NDArray | None = None
-    n_states = 0
-    for k, V in enumerate(speeds):
-        r = tr.roots(float(V), rho)
-        n_states = n_states or len(r.z)  # the size of A at the first speed
-        pred = lam
-        if prev is not None:
-            pred = lam + (lam - prev) * (V - speeds[k - 1]) / (speeds[k - 1] - speeds[k - 2])
-        prev = lam.copy() if k else None
-        sel, lam_new, qs = _assign(tr, r, pred, qs)
-        lam = np.where(np.isnan(lam_new), lam, lam_new)
-        lam_el[k] = lam_new
-        hist_q.append(list(qs))
-        rl = r.lam
-        n_neutral[k] = int(sum(_neutral(x) for x in rl[np.isfinite(rl)]))
-        rig.append(
-            [(complex(rl[i]), tr.qvec(r, i)) for i in _rigid_roots(tr, r, set(sel.tolist()))]
-        )
-        tick()
+    """Elastic branches by Newton continuation from their in-vacuo roots (stability.py), the
+    rigid-body roots (``_rigid_sweep``), crossings; also the size of A and the dense solves."""
+    m = tr.model
+    lam0, q0 = _invacuo(tr, float(speeds[0]))
+
+    def at_rest(V: float, modes: list[int]) -> list[BranchPoint]:
+        lam, qs = (lam0, q0) if V == speeds[0] else _invacuo(tr, V)
+        return solve_roots(m, V, 0.0, lam[modes], [qs[j] for j in modes])
+
+    lam, hist = track_branches(m, speeds, rho, tick, invacuo=(np.abs(lam0.imag), at_rest))
+    dts = np.array([time_step(m, V) for V in speeds])
+    lam_el = np.where(resolved(lam, dts), lam, complex(np.nan, np.nan))
+    rig, n_neutral, n_states, n_dense = _rigid_sweep(tr, speeds, rho, lam_el)
     rig_lam, rig_q = _rigid_branches(rig)
     t2 = time.perf_counter()
-    inst = _crossings(tr, speeds, rho, lam_el, hist_q, tol_ms, tr.mode_names)
+    rig_pts = [
+        [BranchPoint(complex(lam_k[j]), q_k[j], 0, True) if np.isfinite(lam_k[j]) else None
+         for j in range(len(lam_k))]
+        for lam_k, q_k in zip(rig_lam, rig_q, strict=True)
+    ]  # fmt: skip
+    inst = _crossings(tr, speeds, rho, lam_el, hist, tol_ms, tr.mode_names)
     inst += _crossings(
-        tr, speeds, rho, rig_lam, rig_q, tol_ms, [f"#{k}" for k in range(rig_lam.shape[1])]
+        tr, speeds, rho, rig_lam, rig_pts, tol_ms, [f"#{k}" for k in range(rig_lam.shape[1])]
     )
     inst.sort(key=lambda x: x.sort_speed)
-    return lam_el, hist_q, rig_lam, rig_q, n_neutral, inst, t2, n_states
+    return lam_el, rig_lam, rig_q, n_neutral, inst, t2, n_states, n_dense
+
+
+def _rigid_sweep(tr: _Tracker, speeds: NDArray, rho: float, lam_el: NDArray):
+    """Rigid-body roots at every speed (``_rigid_roots``) and the count of neutral ones: from the
+    dense eigenvalues of A, refined by Newton on T, at the first speed and wherever the set may
+    change (``_rigid_event``), elsewhere the previous speed's roots continued by Newton
+    (stability.continue_branches). Also the size of A and the number of dense solves."""
+    m = tr.model
+    rig: list[list[tuple[complex, NDArray]]] = []
+    n_neutral = np.zeros(len(speeds), int)
+    pts: list[BranchPoint] = []
+    slopes: list[complex] = []
+    n_states = n_dense = 0
+    for k, V in enumerate(map(float, speeds)):
+        new = None
+        if k > 0:
+            V0 = float(speeds[k - 1])
+            new = continue_branches(m, rho, V0, pts, V, slopes) if pts else []
+            if _rigid_event(tr, V0, pts, V, new, lam_el[k]):
+                new = None
+            else:
+                slopes = [(q.lam - p.lam) / (V - V0) for p, q in zip(pts, new, strict=True)]
+                n_neutral[k] = n_neutral[k - 1]
+        if new is None:
+            r = tr.roots(V, rho)
+            n_dense, n_states = n_dense + 1, n_states or len(r.z)
+            lam = r.lam
+            n_neutral[k] = int(sum(_neutral(x) for x in lam[np.isfinite(lam)]))
+            idx = _rigid_roots(tr, r, WATCHED_REDUCED_DAMPING)
+            new = _distinct(solve_roots(m, V, rho, lam[idx], [tr.qvec(r, i) for i in idx]),
+                            lam_el[k])  # fmt: skip
+            slopes = [0.0] * len(new)
+        pts = new
+        rig.append([(p.lam, p.v) for p in pts if _is_rigid(tr, V, p.lam, p.v)])
+    return rig, n_neutral, n_states, n_dense
+
+
+def _rigid_event(
+    tr: _Tracker, V0: float, pts: list[BranchPoint], V1: float, new: list[BranchPoint],
+    lam_b: NDArray,
+) -> bool:  # fmt: skip
+    """True where the set of rigid roots may change from V0 to V1: a continued root failed or
+    jumped, entered or left the reported (or the watched) set, turned real or complex, or met
+    another root (rigid, or an elastic branch's ``lam_b``)."""
+    for p, q in zip(pts, new, strict=True):
+        if not accepted(p, q) or _is_real(p.lam) != _is_real(q.lam):
+            return True
+        for bound in (RIGID_REDUCED_DAMPING, WATCHED_REDUCED_DAMPING):
+            if _is_rigid(tr, V0, p.lam, p.v, bound) != _is_rigid(tr, V1, q.lam, q.v, bound):
+                return True
+    return len(_distinct(new, lam_b)) < len(new)
+
+
+def _distinct(pts: list[BranchPoint], lam_b: NDArray) -> list[BranchPoint]:
+    """The converged roots of ``pts`` that no earlier one nor an elastic branch (``lam_b``)
+    carries: the rigid roots of T, each once."""
+    out: list[BranchPoint] = []
+    for p in pts:
+        seen = [q.lam for q in out] + list(lam_b[np.isfinite(lam_b)])
+        if p.converged and all(abs(p.lam - x) > 1e-6 * max(abs(x), 1.0) for x in seen):
+            out.append(p)
+    return out
+
+
+def _is_real(lam: complex) -> bool:
+    return abs(lam.imag) <= 1e-6 * max(abs(lam), 1.0)
 
 
 def _rigid_names(
@@ -543,19 +549,9 @@ def _rigid_branches(rig: list[list[tuple[complex, NDArray]]]):
     return lam, qs
 
 
-def _crossings(tr, speeds, rho, lam, qhist, tol_ms, names) -> list[FreeInstability]:
+def _crossings(tr, speeds, rho, lam, points, tol_ms, names) -> list[FreeInstability]:
     """Every crossing into Re lambda > 0 and restabilisation of every branch where it has a
-    root (analysis/crossings.py), bisected to ``tol_ms``, each midpoint's roots from the dense
-    eigenvalues assigned to the branch (``_continue``)."""
-    points = [
-        [BranchPoint(complex(lam[k, j]), qhist[k][j], 0, True) if np.isfinite(lam[k, j]) else None
-         for j in range(lam.shape[1])]
-        for k in range(len(speeds))
-    ]  # fmt: skip
-
-    def root_at(j: int, Va: float, pa: BranchPoint, Vb: float) -> BranchPoint:
-        lm, qm = _continue(tr, tr.roots(Vb, rho), np.array([pa.lam]), [pa.v])
-        return BranchPoint(complex(lm[0]), qm[0], 0, bool(np.isfinite(lm[0])))
+    root, bisected to ``tol_ms`` by Newton (stability.branch_crossings)."""
 
     def describe(j: int, p: BranchPoint, kind: str) -> dict:
         mode, mech, parts = tr.mechanism(p.v)
@@ -564,10 +560,10 @@ def _crossings(tr, speeds, rho, lam, qhist, tol_ms, names) -> list[FreeInstabili
         return {"mechanism": mech, "participation": parts, "kind": kind, "mode": mode,
                 "branch_name": names[j]}  # fmt: skip
 
-    return find_crossings(
-        speeds, points, np.isfinite(lam), _unstable, root_at, describe, tol_ms,
-        make=FreeInstability,
-    )  # fmt: skip
+    known = np.isfinite(lam)
+    return branch_crossings(
+        tr.model, speeds, rho, points, known, _unstable, describe, tol_ms, FreeInstability
+    )
 
 
 def _unstable(lam: complex) -> bool:

@@ -11,17 +11,25 @@ previous solution with a linear predictor and step halving when the eigenvector 
 or Newton fails. Each branch starts at the first speed whose time step resolves it
 (analysis/crossings.py) by a continuation in density from its in-vacuo Newmark root (rho = 0),
 so every branch starts on its vibration mode and none is dropped for the grid's lowest speed.
+The one tracker of the clamped (analysis/flutter.py) and the free-flight (analysis/free_flight.py:
+its elastic branches and its rigid-body roots) searches, crossings included (``branch_crossings``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from flexwing.analysis.crossings import RESOLVED_OMEGA_DT, mac
+from flexwing.analysis.crossings import (
+    RESOLVED_OMEGA_DT,
+    Crossing,
+    Describe,
+    find_crossings,
+    mac,
+)
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.statespace import frequency_damping
 from flexwing.threads import blas_threads  # noqa: F401 (moved there; old imports work)
@@ -37,6 +45,13 @@ class BranchPoint:
     converged: bool
 
 
+def time_step(model: CoupledModel, V: float) -> float:
+    """dt = ds / V of the model at speed V (a ScheduledModel's own model: its wake panel ds
+    follows the equilibrium, as in its state space)."""
+    at = getattr(model, "at", None)
+    return (model if at is None else at(V)).dt(V)
+
+
 def solve_roots(
     model: CoupledModel,
     V: float,
@@ -48,7 +63,7 @@ def solve_roots(
 ) -> list[BranchPoint]:
     """Newton on (N) from every (lam0, v0) at speed V and density rho, all roots together: each
     iteration evaluates T at lam and lam +- h of every unconverged root in one batched call."""
-    dt = model.dt(V)
+    dt = time_step(model, V)
     m = len(vs0)
     cs = [v / np.vdot(v, v) for v in vs0]
     vs = [v / np.vdot(c, v) for v, c in zip(vs0, cs, strict=True)]
@@ -62,8 +77,9 @@ def solve_roots(
             break
         h = 1e-6 * scale[active]
         la = lams[active]
-        zs = np.exp(np.concatenate([la, la + h, la - h]) * dt)
-        Ts = model.dynamic_matrices(zs, V, rho)
+        with np.errstate(all="ignore"):  # a diverging iterate ends as not converged
+            zs = np.exp(np.concatenate([la, la + h, la - h]) * dt)
+            Ts = model.dynamic_matrices(zs, V, rho)
         na = len(active)
         for a, k in enumerate(active):
             Tl, dT = Ts[a], (Ts[a + na] - Ts[a + 2 * na]) / (2 * h[a])
@@ -134,9 +150,11 @@ def start_branches(
     steps: int = 8,
     max_hz: float | None = None,
     modes: Sequence[int] | None = None,
+    pts: list[BranchPoint] | None = None,
 ) -> list[BranchPoint]:
-    """Structural branches at (V, rho) by continuation in density from rho = 0."""
-    pts = invacuo_roots(model, V, max_hz, modes)
+    """Structural branches at (V, rho) by continuation in density from rho = 0, from the
+    in-vacuo roots ``pts`` (default ``invacuo_roots``)."""
+    pts = invacuo_roots(model, V, max_hz, modes) if pts is None else pts
     if not pts:
         return pts
     for r in np.linspace(0.0, rho, steps + 1)[1:]:
@@ -144,7 +162,7 @@ def start_branches(
     return pts
 
 
-def _accept(p0: BranchPoint, p1: BranchPoint, min_mac: float = 0.8) -> bool:
+def accepted(p0: BranchPoint, p1: BranchPoint, min_mac: float = 0.8) -> bool:
     """A continuation step is accepted when Newton converged, the eigenvector did not jump
     (MAC >= min_mac) and the root moved by less than a quarter of its modulus."""
     return (
@@ -169,12 +187,35 @@ def continue_root(
     by more than a quarter of its modulus."""
     guess = p0.lam + slope * (V1 - V0)
     p1 = solve_root(model, V1, rho, guess, p0.v)
-    if _accept(p0, p1, min_mac) or depth == 0:
+    if accepted(p0, p1, min_mac) or depth == 0:
         return p1
     Vm = 0.5 * (V0 + V1)
     pm = continue_root(model, rho, V0, p0, Vm, slope, min_mac, depth - 1)
     s = (pm.lam - p0.lam) / (Vm - V0)
     return continue_root(model, rho, Vm, pm, V1, s, min_mac, depth - 1)
+
+
+def continue_branches(
+    model: CoupledModel,
+    rho: float,
+    V0: float,
+    pts: list[BranchPoint],
+    V1: float,
+    slopes: list[complex],
+    min_mac: float = 0.8,
+) -> list[BranchPoint]:
+    """Every branch through (V0, pts) at V1: one batched Newton from the linear predictors
+    lam + slope (V1 - V0); a root that fails or jumps (``_accept``) is continued alone with step
+    halving (``continue_root``)."""
+    guess = np.array([p.lam + s * (V1 - V0) for p, s in zip(pts, slopes, strict=True)])
+    roots = solve_roots(model, V1, rho, guess, [p.v for p in pts])
+    return [
+        q if accepted(p, q, min_mac) else continue_root(model, rho, V0, p, V1, s, min_mac)
+        for p, q, s in zip(pts, roots, slopes, strict=True)
+    ]
+
+
+Invacuo = Callable[[float, list[int]], list[BranchPoint]]  # (V, branches) -> rho = 0 roots
 
 
 def track_branches(
@@ -183,14 +224,20 @@ def track_branches(
     rho: float,
     progress=None,
     max_hz: float | None = None,
+    invacuo: tuple[NDArray, Invacuo] | None = None,
 ) -> tuple[NDArray, list[list[BranchPoint | None]]]:
     """Every structural branch (in-vacuo frequency below ``max_hz`` if given, else all) at every
     speed: lambda (n_speeds, n_branches) and the branch points. A branch starts, by continuation
     in density from its in-vacuo root, at the first speed whose time step resolves it
     (omega dt <= RESOLVED_OMEGA_DT, analysis/crossings.py); before that its lambda is NaN and its
-    point None, whatever the lowest speed of the grid."""
+    point None, whatever the lowest speed of the grid. ``invacuo``: the branches' in-vacuo
+    angular frequencies and their rho = 0 roots at a speed (default: the modes of M^-1 K,
+    ``invacuo_roots``; a free aircraft gives its elastic branches)."""
     speeds = np.asarray(speeds, float)
-    omega, _ = invacuo_modes(model)
+    if invacuo is None:
+        omega = invacuo_modes(model)[0]
+        invacuo = (omega, lambda V, modes: invacuo_roots(model, V, modes=modes))
+    omega, roots_at_rest = invacuo
     nb = int(np.sum(omega / (2 * np.pi) <= max_hz)) if max_hz is not None else len(omega)
     pts: list[BranchPoint | None] = [None] * nb
     slopes: list[complex] = [0.0] * nb
@@ -200,17 +247,17 @@ def track_branches(
         new = list(pts)
         if live and i > 0:
             V0 = speeds[i - 1]
-            guess = np.array([pts[j].lam + slopes[j] * (V1 - V0) for j in live])
-            roots = solve_roots(model, V1, rho, guess, [pts[j].v for j in live])
-            for j, q in zip(live, roots, strict=True):
-                # a failed or jumping root is continued alone with step halving
-                p = pts[j]
-                new[j] = q if _accept(p, q) else continue_root(model, rho, V0, p, V1, slopes[j])
-                slopes[j] = (new[j].lam - p.lam) / (V1 - V0)
-        dt = model.dt(V1)
+            cont = continue_branches(model, rho, V0, [pts[j] for j in live], V1,
+                                     [slopes[j] for j in live])  # fmt: skip
+            for j, q in zip(live, cont, strict=True):
+                slopes[j] = (q.lam - pts[j].lam) / (V1 - V0)
+                new[j] = q
+        dt = time_step(model, V1)
         born = [j for j in range(nb) if pts[j] is None and omega[j] * dt <= RESOLVED_OMEGA_DT]
-        for j, p in zip(born, start_branches(model, V1, rho, modes=born), strict=True):
-            new[j] = p
+        if born:
+            start = start_branches(model, V1, rho, pts=roots_at_rest(V1, born))
+            for j, p in zip(born, start, strict=True):
+                new[j] = p
         pts = new
         history.append(list(pts))
         if progress is not None and i > 0:
@@ -218,6 +265,42 @@ def track_branches(
     nan = complex(np.nan, np.nan)
     lam = np.array([[nan if p is None else p.lam for p in row] for row in history], complex)
     return lam.reshape(len(speeds), nb), history
+
+
+def branch_crossings(
+    model: CoupledModel,
+    speeds: NDArray,
+    rho: float,
+    history: list[list[BranchPoint | None]],
+    known: NDArray,
+    unstable: Callable[[complex], bool],
+    describe: Describe,
+    tol_ms: float,
+    make: type[Crossing],
+) -> list[Crossing]:
+    """Every crossing of the tracked branches (analysis/crossings.py ``find_crossings``), each
+    bisection midpoint continued by Newton from the known side (``continue_root``)."""
+
+    def root_at(j: int, Va: float, pa: BranchPoint, Vb: float) -> BranchPoint:
+        return continue_root(model, rho, Va, pa, Vb)
+
+    return find_crossings(speeds, history, known, unstable, root_at, describe, tol_ms, make)
+
+
+def model_parameters(aircraft, model: CoupledModel, wake_chords: float, alpha: float,
+                     gamma_dot_order: int, **extra) -> dict:  # fmt: skip
+    """The case's parameters and the coupled model's, for a stability result's JSON."""
+    return {
+        **aircraft.parameters,
+        "n_modes": model.n,
+        "wake_chords": wake_chords,
+        "newmark_alpha": alpha,
+        "alpha": alpha,  # deprecated alias of newmark_alpha (kept for one release)
+        "gamma_dot_order": gamma_dot_order,
+        "n_bound_rings": model.uvlm.n_rings,
+        "n_wake_rings": model.uvlm.n_wake,
+        **extra,
+    }
 
 
 def damping(lam: NDArray) -> NDArray:
