@@ -47,3 +47,21 @@ def test_a_bad_case_rho_is_refused_naming_the_field():
     r = CliRunner().invoke(main, ["aero", TOML, "--set", "rho=-1", "--rigid", "--speed", "30",
                                   "--alpha", "2"])  # fmt: skip
     assert r.exit_code == 2 and "rho" in r.output
+
+
+def test_trim_prints_the_density_with_its_unit(monkeypatch):
+    """'trim at 25 m/s, rho = 1.225 kg/m3' (was 'rho = 1.225', no unit); the trim itself is
+    replaced by a stand-in: the line is what is tested."""
+    import importlib
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    module = importlib.import_module("flexwing.coupling.trim")  # the package exports trim()
+    done = SimpleNamespace(alpha_deg=9.5, elevon_deg=-9.8, thrust_N=30.8, iterations=4,
+                           equilibrium=SimpleNamespace(CL=0.54), residual=np.zeros(3),
+                           warnings=[], to_dict=lambda: {})  # fmt: skip
+    monkeypatch.setattr(module, "trim", lambda *a, **k: done)
+    r = CliRunner().invoke(main, ["trim", "sfw", "--set", "n_elements=10", "--speed", "25"])
+    assert r.exit_code == 0, r.output
+    assert "trim at 25 m/s, rho = 1.225 kg/m3" in r.output, r.output

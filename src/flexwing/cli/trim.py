@@ -47,7 +47,8 @@ def trim(
     data.update(result.to_dict())
     if reported_as_json(data, as_json, result.warnings):
         return
-    click.echo(f"{aircraft.description or aircraft.name}: trim at {speed:g} m/s, rho = {rho:g}")
+    what = aircraft.description or aircraft.name
+    click.echo(f"{what}: trim at {speed:g} m/s, rho = {rho:g} kg/m3")
     click.echo(f"  angle of attack  {result.alpha_deg:9.4f} deg")
     click.echo(f"  elevon           {result.elevon_deg:9.4f} deg (trailing edge down positive)")
     click.echo(f"  thrust           {result.thrust_N:9.4f} N")
