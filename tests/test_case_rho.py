@@ -65,3 +65,12 @@ def test_trim_prints_the_density_with_its_unit(monkeypatch):
     r = CliRunner().invoke(main, ["trim", "sfw", "--set", "n_elements=10", "--speed", "25"])
     assert r.exit_code == 0, r.output
     assert "trim at 25 m/s, rho = 1.225 kg/m3" in r.output, r.output
+
+
+def test_an_aeroelastic_simulation_reports_the_case_rho():
+    """simulate --speed says its density in the text and the JSON (it said neither)."""
+    args = ["simulate", TOML, *SMALL, "--set", "rho=0.9", "--speed", "30", "--time", "0.004",
+            "--no-progress"]  # fmt: skip
+    assert _json(*args)["rho"] == 0.9
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0 and "V = 30 m/s, rho = 0.9 kg/m3" in r.output, r.output

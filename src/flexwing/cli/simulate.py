@@ -241,6 +241,8 @@ def simulate(
     from flexwing.structure.validity import final_state_warnings
 
     data["warnings"] = final_state_warnings(aircraft.structure, result)
+    if speed is not None:  # an aeroelastic run reports its air density, as every flow result
+        data.setdefault("rho", case_rho(aircraft, rho))
     print_warnings(data["warnings"])
     if as_json:
         data["files"] = [str(p) for p in written]
@@ -248,6 +250,8 @@ def simulate(
         return
     click.echo(f"{aircraft.description or aircraft.name}: {result.message}")
     click.echo(end_time_line(t_end, np.asarray(result.time_s), float(result.dt)))
+    if speed is not None:
+        click.echo(f"  V = {speed:g} m/s, rho = {data['rho']:g} kg/m3")
     for key in names.values():
         z = np.asarray(data[key])[:, 2]
         k_max, k_min = int(np.argmax(z)), int(np.argmin(z))
