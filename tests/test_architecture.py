@@ -43,11 +43,12 @@ LAYERS: dict[str, set[str]] = {
     "linear": {"model", "structure", "aero", "coupling"},
     "analysis": {"model", "structure", "aero", "coupling", "linear"},
     "plot": {"model", "structure", "aero", "analysis"},
+    "control": {"model", "structure", "aero", "coupling", "linear", "analysis"},
     "io": {"__init__", "model", "structure", "aero", "plot", "run"},  # __init__: __version__
     "sweep": {"__init__", "model", "cases", "structure", "aero", "coupling", "linear",
               "analysis", "io", "plot"},
     "cli": {"model", "cases", "structure", "aero", "coupling", "linear", "analysis", "io",
-            "plot", "sweep", "run"},
+            "plot", "sweep", "run", "control"},
     "__init__": {"model", "cases", "structure"},  # the Python API: flexwing.modal, .static
     "__main__": {"cli"},
 }

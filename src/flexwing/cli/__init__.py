@@ -15,6 +15,7 @@ import click
 
 from flexwing.cli import (
     aero,
+    control,
     divergence,
     flutter,
     import_case,
@@ -37,6 +38,7 @@ COMMANDS = (
     trim.trim,
     divergence.divergence,
     flutter.flutter,
+    control.control,
     sensitivity.sensitivity,
     sweep.sweep,
     import_case.import_case,

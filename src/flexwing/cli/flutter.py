@@ -334,10 +334,18 @@ def print_free_flight(out: dict) -> None:
     "(body-freedom flutter; analysis/free_flight.py). Cost ~ N^3 in the states: use a coarse "
     "mesh, e.g. --set n_elements=10 --set m_chordwise=4 for sfw; --n-modes counts elastic modes.",
 )
+@click.option(
+    "--controller",
+    "controller_file",
+    default=None,
+    metavar="FILE",
+    help="With --free: also the closed loop with this controller (flexwing control's "
+    "controller.npz), its instabilities next to the open-loop ones (cli/control.py).",
+)
 @click.option(INSIST_FLAG, "insist", is_flag=True, help="Run beyond the size limits.")
 def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
             numerical_damping, sets, out_dir, overwrite, as_json, overlay,
-            free, insist) -> None:  # fmt: skip
+            free, controller_file, insist) -> None:  # fmt: skip
     """Flutter and divergence from the coupled linear beam + UVLM model over a speed range."""
 
     def load(extra: tuple[str, ...]):
@@ -361,6 +369,15 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
             raise CaseError("--deformed", True, "a clamped analysis (without --free)")
         v = parse_speeds(speeds, insist)
         load(())  # the case, before the output folder is claimed
+        if controller_file is not None:
+            from flexwing.cli.control import closed_loop_next_to_open
+
+            if not free or overlay is not None:
+                raise CaseError("--controller", controller_file, "--free, without --overlay")
+            ac = load(())
+            closed_loop_next_to_open(ac, controller_file, v, case_rho(ac, rho), about, n_modes,
+                                     wake_chords, out_dir, overwrite, as_json)  # fmt: skip
+            return
         if free:
             show = print_free_flight
 

@@ -1,0 +1,314 @@
+"""``flexwing control CASE --design lqg|output-feedback --speeds 20:80:1 [--design-speeds ...]
+[--sensors ...] [--actuators ...] --out DIR [--json]``: design a controller on the free-flight
+linear model (control/design.py), analyse the closed loop over speed (control/closed_loop.py)
+and write the controller (.npz, .mat), the margins table (margins.csv), the closed- against
+open-loop V-g figure (vg.png) and control.json.
+
+The linear model is the one about the undeformed aircraft (free_flight_stability's
+``about="undeformed"``: short period and BFF, no phugoid), built once for every speed.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import click
+import numpy as np
+from rich.console import Console
+
+from flexwing.checks import parse_speeds
+from flexwing.cli.core import case_rho, emit_json, friendly, load_case, word_table
+from flexwing.errors import CaseError
+from flexwing.io.atomic import atomic_write_json
+from flexwing.io.outdir import claim_out_dir
+from flexwing.limits import INSIST_FLAG
+
+
+def run_control(
+    aircraft,
+    design: str,
+    speeds: np.ndarray,
+    design_speeds: list[float],
+    sensors: str | None,
+    actuators: str | None,
+    rho: float = 1.225,
+    n_modes: int = 8,
+    wake_chords: float = 4.0,
+    out_dir: str | Path | None = None,
+    n_freq: int = 200,
+) -> dict:
+    """Design, closed-loop analysis and open-loop reference as the JSON-ready dict (keys
+    ``open_loop_bff_ms``, ``closed_loop_onset_ms``, ``margins``, ``controller_order``)."""
+    from flexwing.analysis.free_flight import free_flight_stability
+    from flexwing.control.closed_loop import closed_loop_stability
+    from flexwing.control.design import design_controller
+    from flexwing.control.plant import parse_actuators, parse_sensors
+    from flexwing.linear.assemble import coupled_model
+
+    acts = parse_actuators(aircraft, actuators)
+    sens = parse_sensors(sensors)
+    if not aircraft.structure.is_free:
+        raise CaseError("case", aircraft.name, "a free-flying aircraft (no clamped node)")
+    model = coupled_model(aircraft, n_modes, wake_chords, 0.01, 2)
+    ctrl, _ = design_controller(model, aircraft, design, design_speeds, acts, sens, rho)
+    ol = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, model=model)
+    cl = closed_loop_stability(model, aircraft, ctrl, speeds, rho, n_freq=n_freq)
+    out = {
+        "case": aircraft.name,
+        "design": design,
+        "open_loop_bff_ms": ol.flutter_speed_ms,
+        **cl.to_dict(),
+        "open_loop_instabilities": [i.to_dict() for i in ol.instabilities],
+        "controller": {
+            "dt": ctrl.dt,
+            "inputs": ctrl.input_names,
+            "outputs": ctrl.output_names,
+            "info": ctrl.info,
+        },
+    }
+    if out_dir is not None:
+        d = Path(out_dir)
+        files = ctrl.save(d / "controller")
+        files.append(_write_margins(cl, d / "margins.csv"))
+        files.append(plot_vg_closed(ol, cl, d / "vg.png", f"{aircraft.name}: {design}"))
+        out["files"] = [str(f) for f in files] + [str(d / "control.json")]
+        atomic_write_json(d / "control.json", out)
+    return out
+
+
+def _write_margins(cl, path: Path) -> Path:
+    """margins.csv: speed, loop, classical and disk margins, gust demand per m/s."""
+    heads = [
+        "speed_ms",
+        "actuator",
+        "gain_margin_db",
+        "phase_margin_deg",
+        "disk_gain_margin_db",
+        "disk_phase_margin_deg",
+        "peak_deflection_deg_per_ms",
+        "peak_rate_deg_s_per_ms",
+    ]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(heads)
+        for V, loops in zip(cl.speeds_ms, cl.margins, strict=True):
+            for m in loops:
+                w.writerow([f"{V:g}"] + [getattr(m, h) for h in heads[1:]])
+    return path
+
+
+def plot_vg_closed(ol, cl, path: Path, title: str) -> Path:
+    """Damping ratio against speed: open loop (grey) and closed loop (colour), one figure."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from flexwing.linear.statespace import frequency_damping
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    g_ol = frequency_damping(ol.eigenvalues)[1]
+    for j in range(g_ol.shape[1]):
+        ax.plot(ol.speeds_ms, g_ol[:, j], color="0.7", lw=1, label="open loop" if j == 0 else None)
+    g_cl = frequency_damping(cl.eigenvalues)[1]
+    f_cl = np.abs(cl.eigenvalues.imag) / (2 * np.pi)
+    for j in range(g_cl.shape[1]):
+        if np.nanmin(np.where(f_cl[:, j] < 25.0, np.abs(g_cl[:, j]), np.nan), initial=9) < 0.3:
+            ax.plot(cl.speeds_ms, g_cl[:, j], lw=1.5, label=cl.branch_names[j][:30])
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_ylim(-0.3, 0.3)
+    ax.set_xlabel("speed (m/s)")
+    ax.set_ylabel("damping ratio")
+    ax.set_title(f"{title}: V-g, open against closed loop")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def print_control(out: dict) -> None:
+    """The onsets, the controller and the margins table."""
+    click.echo(
+        f"open-loop BFF: {_ms(out['open_loop_bff_ms'])}; closed-loop first instability: "
+        f"{_ms(out['closed_loop_onset_ms'])}; controller order {out['controller_order']}"
+    )
+    for i in out["instabilities"]:
+        click.echo(f"  closed loop: {_onset(i)} {i['frequency_hz']:.2f} Hz, {i['mechanism']}")
+    rows = [(f"{m['speed_ms']:g}", _db(m["gain_db"]), _db(m["phase_deg"])) for m in out["margins"]]
+    if rows:
+        Console().print(
+            word_table("disk margins (worst loop)", ("V m/s", "gain dB", "phase deg"), rows)
+        )
+    for f in out.get("files", []):
+        click.echo(f"  wrote {f}")
+
+
+def _ms(v) -> str:
+    return "none in range" if v is None else f"{v:.2f} m/s"
+
+
+def _db(v) -> str:
+    return "inf" if v is None or not np.isfinite(v) else f"{v:.1f}"
+
+
+def _onset(i: dict) -> str:
+    if i["speed_ms"] is not None:
+        return f"{i['speed_ms']:.2f} m/s"
+    lo, hi = i["onset_bracket_ms"]
+    return f"<= {hi:g} m/s" if lo is None else f"{lo:g}-{hi:g} m/s"
+
+
+def closed_loop_next_to_open(
+    aircraft,
+    controller_file: str,
+    speeds: np.ndarray,
+    rho: float,
+    about: str | None,
+    n_modes: int,
+    wake_chords: float,
+    out_dir: str | None,
+    overwrite: bool,
+    as_json: bool,
+) -> None:
+    """``flexwing flutter CASE --free --controller FILE``: the open- and closed-loop
+    instabilities of one linear model (about the undeformed aircraft: the controller's plant),
+    printed side by side or as JSON {"open_loop": ..., "closed_loop": ...}; with --out the
+    V-g figure of both (vg_closed_loop.png) and flutter.json."""
+    from flexwing.analysis.free_flight import free_flight_stability
+    from flexwing.control.closed_loop import closed_loop_stability
+    from flexwing.control.controller import load_controller
+    from flexwing.linear.assemble import coupled_model
+
+    if about == "trim":
+        raise CaseError("--about", about, "'undeformed' with --controller (the controller's plant)")
+    ctrl = load_controller(controller_file)
+    with claim_out_dir(out_dir, "flutter", overwrite=overwrite, can_resume=False):
+        model = coupled_model(aircraft, n_modes, wake_chords, 0.01, 2)
+        ol = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, model=model)
+        cl = closed_loop_stability(model, aircraft, ctrl, speeds, rho, margins=False)
+        out = {
+            "case": aircraft.name,
+            "controller": str(controller_file),
+            "open_loop": ol.to_dict(),
+            "closed_loop": cl.to_dict(),
+        }
+        if out_dir is not None:
+            d = Path(out_dir)
+            d.mkdir(parents=True, exist_ok=True)
+            files = [plot_vg_closed(ol, cl, d / "vg_closed_loop.png", aircraft.name)]
+            out["files"] = [str(f) for f in files] + [str(d / "flutter.json")]
+            atomic_write_json(d / "flutter.json", out)
+    if as_json:
+        emit_json(out)
+        return
+    rows = [
+        ("open loop", _onset(i), f"{i['frequency_hz']:.2f}", i["mechanism"])
+        for i in out["open_loop"]["instabilities"]
+    ]
+    rows += [
+        ("closed loop", _onset(i), f"{i['frequency_hz']:.2f}", i["mechanism"])
+        for i in out["closed_loop"]["instabilities"]
+    ]
+    title = f"{aircraft.name}: free flight, open and closed loop ({ctrl.design})"
+    Console().print(word_table(title, ("loop", "onset", "Hz", "mechanism"), rows or [("-",) * 4]))
+    click.echo(
+        f"open-loop BFF: {_ms(ol.flutter_speed_ms)}; closed-loop first instability: "
+        f"{_ms(cl.onset_ms)}"
+    )
+    for f in out.get("files", []):
+        click.echo(f"  wrote {f}")
+
+
+def parse_design_speeds(text: str) -> list[float]:
+    """'40,50,60' -> speeds (m/s, > 0)."""
+    try:
+        v = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        v = []
+    if not v or not all(np.isfinite(x) and x > 0 for x in v):
+        raise CaseError("--design-speeds", text, "speeds > 0 (m/s) separated by commas")
+    return v
+
+
+@click.command("control")
+@click.argument("case")
+@click.option(
+    "--design",
+    type=click.Choice(["lqg", "output-feedback"]),
+    default="output-feedback",
+    show_default=True,
+    help="LQG (observer-based) or static output feedback.",
+)
+@click.option("--speeds", default="25:80:5", show_default=True, help="Analysis speeds (m/s).")
+@click.option(
+    "--design-speeds",
+    default="40,50,60",
+    show_default=True,
+    help="Design speeds (m/s): LQG on the first, output feedback on all.",
+)
+@click.option("--sensors", default=None, help="Sensors (default q,az_cg,az_0.9,az_left_0.9).")
+@click.option(
+    "--actuators",
+    default=None,
+    help="Actuators: control surfaces, '+' within one command, ',' between "
+    "(default 'outboard': every outboard elevon, symmetric).",
+)
+@click.option("--rho", type=float, default=None, help="Air density (kg/m3), default the case's.")
+@click.option("--n-modes", type=int, default=8, show_default=True, help="Vibration modes kept.")
+@click.option("--wake-chords", type=float, default=4.0, show_default=True, help="Wake length.")
+@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter.")
+@click.option("--out", "out_dir", default=None, metavar="DIR", help="Write the controller etc.")
+@click.option("--overwrite", is_flag=True, help="Reuse a finished run's --out folder.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON result on stdout.")
+@click.option(INSIST_FLAG, "insist", is_flag=True, help="Run beyond the size limits.")
+def control(
+    case,
+    design,
+    speeds,
+    design_speeds,
+    sensors,
+    actuators,
+    rho,
+    n_modes,
+    wake_chords,
+    sets,
+    out_dir,
+    overwrite,
+    as_json,
+    insist,
+) -> None:
+    """Active control of a free-flying aircraft: design, closed-loop stability and margins."""
+
+    @friendly
+    def go():
+        from flexwing.control.plant import parse_actuators, parse_sensors
+        from flexwing.model.size import check_unsteady
+
+        v = parse_speeds(speeds, insist)
+        dv = parse_design_speeds(design_speeds)
+        if n_modes < 1:
+            raise CaseError("--n-modes", n_modes, "an integer >= 1")
+        aircraft = load_case(case, sets, insist)
+        parse_actuators(aircraft, actuators)
+        parse_sensors(sensors)
+        check_unsteady(aircraft, wake_chords, insist=insist)
+        with claim_out_dir(out_dir, "control", overwrite=overwrite, can_resume=False):
+            out = run_control(
+                aircraft,
+                design,
+                v,
+                dv,
+                sensors,
+                actuators,
+                case_rho(aircraft, rho),
+                n_modes,
+                wake_chords,
+                out_dir,
+            )
+        if as_json:
+            emit_json(out)
+        else:
+            print_control(out)
+
+    go()

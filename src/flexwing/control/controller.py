@@ -1,0 +1,123 @@
+"""A discrete controller with named inputs (sensors) and outputs (actuator commands), its
+sample time, and its files (.npz + .mat, no pickle).
+
+x_k(k+1) = A x_k(k) + B y(k),  c(k) = C x_k(k) + D y(k).
+
+At a plant step dt_p other than the controller's dt the closed-loop analysis uses the same
+controller re-sampled by the bilinear (Tustin) map through its continuous equivalent,
+
+    s = (2 / dt) (z - 1) / (z + 1):  A_c = (2/dt) (A + I)^-1 (A - I),  B_c = (2/dt) (A + I)^-1 B,
+    C_c = 2 C (A + I)^-1,  D_c = D - C (A + I)^-1 B,
+
+(``resampled``), the emulation of the design at the plant's rate: exact for a static gain,
+within O((omega dt)^2) of the design below a tenth of either sampling rate.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.io
+import scipy.signal
+from numpy.typing import NDArray
+
+from flexwing.errors import CaseError
+
+
+@dataclass
+class Controller:
+    """The controller (module docstring): ``input_names`` the sensors it reads,
+    ``output_names`` the commands c_<actuator> (rad) it writes, ``dt`` (s), ``info`` the
+    design record (design, speeds, weights, reduction, actuators with their limits)."""
+
+    A: NDArray
+    B: NDArray
+    C: NDArray
+    D: NDArray
+    dt: float
+    input_names: list[str]
+    output_names: list[str]
+    design: str
+    info: dict = field(default_factory=dict)
+
+    @property
+    def order(self) -> int:
+        return int(self.A.shape[0])
+
+    def resampled(self, dt: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """(A, B, C, D) at sample time ``dt`` by Tustin through the continuous equivalent."""
+        if self.order == 0 or abs(dt - self.dt) <= 1e-12 * self.dt:
+            return self.A, self.B, self.C, self.D
+        I = np.eye(self.order)
+        Mi = np.linalg.inv(self.A + I)  # no pole at z = -1 (refused at design)
+        T = self.dt
+        Ac = (2 / T) * Mi @ (self.A - I)  # inverse of the bilinear map with step T
+        Bc = (2 / T) * Mi @ self.B
+        Cc = 2 * self.C @ Mi
+        Dc = self.D - self.C @ Mi @ self.B
+        Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((Ac, Bc, Cc, Dc), dt, method="bilinear")
+        return Ad, Bd, Cd, Dd
+
+    def to_control(self):
+        """A named discrete ``control.StateSpace``."""
+        import control
+
+        return control.StateSpace(
+            self.A,
+            self.B,
+            self.C,
+            self.D,
+            self.dt,
+            inputs=list(self.input_names),
+            outputs=list(self.output_names),
+        )
+
+    def save(self, path: str | Path) -> list[Path]:
+        """Write ``path``.npz and ``path``.mat: A, B, C, D, dt, names, design, info (JSON)."""
+        base = Path(path)
+        base = base.with_suffix("") if base.suffix in (".npz", ".mat") else base
+        base.parent.mkdir(parents=True, exist_ok=True)
+        data = {
+            "A": self.A,
+            "B": self.B,
+            "C": self.C,
+            "D": self.D,
+            "dt": np.array(self.dt),
+            "input_names": np.array(self.input_names, dtype=str),
+            "output_names": np.array(self.output_names, dtype=str),
+            "design": np.array(self.design),
+            "info_json": np.array(json.dumps(self.info)),
+        }
+        npz, mat = base.with_suffix(".npz"), base.with_suffix(".mat")
+        np.savez(npz, **data)
+        mat_data = dict(data)
+        for k in ("input_names", "output_names"):
+            mat_data[k] = np.array(list(data[k]), dtype=object)  # cell arrays in MATLAB
+        scipy.io.savemat(mat, mat_data)
+        return [npz, mat]
+
+
+def load_controller(path: str | Path) -> Controller:
+    """Read a controller written by :meth:`Controller.save` (the .npz; no pickle)."""
+    p = Path(path)
+    p = p if p.suffix == ".npz" else p.with_suffix(".npz")
+    if not p.is_file():
+        raise CaseError("--controller", str(path), "a controller .npz written by flexwing control")
+    try:
+        d = np.load(p, allow_pickle=False)
+        return Controller(
+            d["A"],
+            d["B"],
+            d["C"],
+            d["D"],
+            float(d["dt"]),
+            [str(s) for s in d["input_names"]],
+            [str(s) for s in d["output_names"]],
+            str(d["design"]),
+            json.loads(str(d["info_json"])),
+        )
+    except (KeyError, ValueError, OSError) as exc:
+        raise CaseError("--controller", str(path), f"a flexwing controller .npz ({exc})") from exc

@@ -1,0 +1,285 @@
+"""Controller design on the plant of control/plant.py (issue 15, item 2).
+
+Design model. The plant at a design speed is split by an ordered real Schur form into its
+stable part (|z| < exp(-SPLIT_RATE dt)) and the rest (unstable, neutral and slow roots, kept
+exactly), decoupled by a Sylvester equation; the stable part is reduced by the existing
+balanced truncation (linear/reduction.py, H-infinity error bound 2 sum of the discarded Hankel
+singular values, stated in the result); the kept part is made minimal (``minimal_part``:
+the neutral rigid roots the actuators cannot move or the sensors cannot see, e.g. the
+translations and the lateral rigid body under symmetric elevons, drop out).
+
+(a) LQG: u = -K x_hat, K = ``control.dlqr(A, B, Q, R)`` with Q = C_s^T W C_s + eps I (sensors
+scaled by their noise, W = ``perf_weight``), R = I (rad^-2); the predictor Kalman filter
+x_hat' = A x_hat + B u + L (y - C x_hat), L = A P C^T (C P C^T + RN)^-1 with P from
+``scipy.linalg.solve_discrete_are`` (as ``control.dlqe``, which refuses the round-off asymmetry
+of G QN G^T), process
+noise on the actuator inputs (``ltr`` times, loop transfer recovery at the plant input) and the
+uniform gust; controller x_k' = (A - B K - L C) x_k + L y, c = -K x_k (order = design model).
+
+(b) Output feedback: c = K y, a fixed static gain from the sensors to the commands, found by
+Nelder-Mead (seeded, deterministic) on the design models at every design speed: the least
+damping ratio of the roots below ``F_MAX_HZ`` brought above ``target_damping``, the disk
+margins of the loop above 6 dB / 45 deg and the gust demand below a cap, as penalties
+(``output_feedback``; order 0: the same gain at every sample rate).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from flexwing.control.controller import Controller
+from flexwing.control.loops import design_frequencies, disk_margin, frequency_responses
+from flexwing.control.plant import Actuator, control_plant
+from flexwing.errors import CaseError
+from flexwing.linear.assemble import CoupledModel
+from flexwing.linear.reduction import balanced_truncation
+from flexwing.linear.statespace import DiscreteStateSpace
+from flexwing.model.parts import Aircraft
+
+SPLIT_RATE = 0.05  # 1/s: roots decaying slower than this are kept exactly (not reduced)
+F_MAX_HZ = 15.0  # output feedback: roots below this frequency are damped (BFF 3.6 Hz, 1sfb ~6)
+SENSOR_NOISE = {"q": 1e-3, "az": 1e-2, "root_mx": 1.0, "tip_uz": 1e-3}  # 1-sigma, SI units
+
+
+@dataclass
+class DesignModel:
+    """The reduced plant (inputs: commands then w_gust; outputs: sensors), the states kept and
+    the error bound of the truncated stable part."""
+
+    ss: DiscreteStateSpace
+    n_full: int
+    n_kept_exact: int
+    n_balanced: int
+    error_bound: float
+    hankel_kept: int
+
+    def to_dict(self) -> dict:
+        return {
+            "n_full": self.n_full,
+            "n_kept_exact": self.n_kept_exact,
+            "n_balanced": self.n_balanced,
+            "order": self.ss.n_states,
+            "balanced_truncation_error_bound": self.error_bound,
+        }
+
+
+def sensor_noise(name: str) -> float:
+    """1-sigma noise of a sensor (``SENSOR_NOISE`` by kind)."""
+    return SENSOR_NOISE["az" if name.startswith("az_") else name]
+
+
+def design_model(
+    plant: DiscreteStateSpace, order: int | None = None, tol: float = 1e-4
+) -> DesignModel:
+    """The design model of the plant's sensors (module docstring): stable part balanced to
+    ``order`` states or to the bound ``tol`` (relative to the largest Hankel value)."""
+    ns = len(plant.info["sensors"])
+    A, B, C = plant.A, plant.B, plant.C[:ns]
+    r = float(np.exp(-SPLIT_RATE * plant.dt))
+    T, Z, sdim = scipy.linalg.schur(A, output="real", sort=lambda x, y: np.hypot(x, y) < r)
+    T11, T12, T22 = T[:sdim, :sdim], T[:sdim, sdim:], T[sdim:, sdim:]
+    X = scipy.linalg.solve_sylvester(T11, -T22, -T12)  # T11 X - X T22 = -T12
+    Bz, Cz = Z.T @ B, C @ Z
+    B1, B2 = Bz[:sdim] - X @ Bz[sdim:], Bz[sdim:]
+    C1, C2 = Cz[:, :sdim], Cz[:, :sdim] @ X + Cz[:, sdim:]
+    D0 = np.zeros((ns, B.shape[1]))
+    stable = DiscreteStateSpace(T11, B1, C1, D0, plant.dt)
+    red = balanced_truncation(stable, order=order, tol=None if order else tol)
+    Ak, Bk, Ck = minimal_part(T22, B2, C2)
+    nk, nb = Ak.shape[0], red.model.n_states
+    Ad = scipy.linalg.block_diag(Ak, red.model.A)
+    Bd = np.vstack([Bk.reshape(nk, -1), red.model.B])
+    Cd = np.hstack([Ck.reshape(ns, nk), red.model.C])
+    names = [f"kept_{i}" for i in range(nk)] + [f"balanced_{i}" for i in range(nb)]
+    ss = DiscreteStateSpace(
+        Ad,
+        Bd,
+        Cd,
+        D0,
+        plant.dt,
+        names,
+        list(plant.input_names),
+        list(plant.output_names[:ns]),
+        dict(plant.info),
+    )
+    return DesignModel(ss, plant.n_states, nk, nb, red.error_bound, nb)
+
+
+def _krylov_basis(A: NDArray, B: NDArray, tol: float) -> NDArray:
+    """Orthonormal basis of span{B, A B, A^2 B, ...} (block Arnoldi, rank by the pivoted QR)."""
+    n = A.shape[0]
+    V = np.zeros((n, 0))
+    W = B / max(np.linalg.norm(B), 1e-300)
+    for _ in range(n):
+        W = W - V @ (V.T @ W)
+        W = W - V @ (V.T @ W)  # twice is enough (Kahan)
+        if W.size == 0:
+            break
+        Q, R, _ = scipy.linalg.qr(W, mode="economic", pivoting=True)
+        r = int(np.sum(np.abs(np.diag(R)) > tol))
+        if r == 0:
+            break
+        V = np.hstack([V, Q[:, :r]])
+        if V.shape[1] >= n:
+            break
+        W = A @ Q[:, :r]
+    return V
+
+
+def minimal_part(A: NDArray, B: NDArray, C: NDArray, tol: float = 1e-9) -> tuple[NDArray, ...]:
+    """(A, B, C) restricted to its controllable, then observable subspace (the Kalman
+    decomposition's minimal part; python-control's ``minreal`` needs slycot)."""
+    Vc = _krylov_basis(A, B, tol)
+    A, B, C = Vc.T @ A @ Vc, Vc.T @ B, C @ Vc
+    Vo = _krylov_basis(A.T, C.T, tol)
+    return Vo.T @ A @ Vo, Vo.T @ B, C @ Vo
+
+
+def _scales(sensors: list[str]) -> NDArray:
+    return np.array([sensor_noise(s) for s in sensors])
+
+
+def lqg(
+    dm: DesignModel,
+    n_act: int,
+    perf_weight: float = 1e-4,
+    ltr: float = 1e2,
+    gust_intensity: float = 1.0,
+    state_weight: float = 1e-6,
+) -> tuple[NDArray, ...]:
+    """(A_k, B_k, C_k, D_k) of the observer-based LQG controller on the design model (module
+    docstring); python-control's dlqr and dlqe (no hand-written Riccati)."""
+    import control
+
+    ss = dm.ss
+    sensors = list(ss.output_names)
+    A, Bu, G, C = ss.A, ss.B[:, :n_act], ss.B, ss.C
+    Cn = C / _scales(sensors)[:, None]
+    Q = perf_weight * Cn.T @ Cn + state_weight * np.eye(ss.n_states)
+    K, _, _ = control.dlqr(A, Bu, 0.5 * (Q + Q.T), np.eye(n_act))
+    QN = np.diag([ltr] * n_act + [gust_intensity])
+    RN = np.diag(_scales(sensors) ** 2)
+    W = G @ QN @ G.T  # symmetrised: control.dlqe refuses round-off asymmetry of G QN G^T
+    P = scipy.linalg.solve_discrete_are(A.T, C.T, 0.5 * (W + W.T), RN)
+    L = A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)  # predictor gain (control.dlqe's L)
+    Ak = A - Bu @ K - L @ C
+    if np.min(np.abs(np.linalg.eigvals(Ak) + 1.0)) < 1e-9:
+        raise CaseError("LQG controller", "a pole at z = -1", "a design that can be re-sampled")
+    return Ak, L, -K, np.zeros((n_act, len(sensors)))
+
+
+def _lightest_damping(A: NDArray, dt: float) -> float:
+    """Least damping ratio of the roots of A below F_MAX_HZ (z = 1 neutral roots skipped)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.log(np.linalg.eigvals(A).astype(complex)) / dt
+    keep = np.isfinite(lam) & (np.abs(lam) > 1e-3) & (np.abs(lam) < 2 * np.pi * F_MAX_HZ)
+    lam = lam[keep]
+    return float(np.min(-lam.real / np.abs(lam))) if len(lam) else 1.0
+
+
+def output_feedback(
+    dms: list[DesignModel],
+    n_act: int,
+    target_damping: float = 0.03,
+    demand_cap_deg: float = 5.0,
+    max_iter: int = 600,
+) -> NDArray:
+    """K (n_act, n_sensors) of c = K y, fixed over the design speeds (module docstring): the
+    cost at each speed is 100 max(0, target - least damping) + max(0, 6 - disk gain margin dB)
+    + max(0, 45 - disk phase margin deg) / 7.5 + max(0, peak |c| per m/s of uniform gust -
+    ``demand_cap_deg``), the margins of loop 1 (the single-actuator case; more loops share
+    the damping term only)."""
+    sensors = list(dms[0].ss.output_names)
+    scale = 1e-4 / _scales(sensors)  # a unit gain: 0.01 rad (0.6 deg) per 100 noise sigmas
+    ns = len(sensors)
+    pre = []
+    for dm in dms:
+        zs = np.exp(1j * design_frequencies(dm.ss.dt) * dm.ss.dt)
+        G = frequency_responses(dm.ss.A, dm.ss.B, dm.ss.C, zs)  # (ns, n_in, n_z)
+        pre.append((dm, G[:, 0], G[:, -1]))
+
+    def gains(k: NDArray) -> NDArray:
+        return k.reshape(n_act, ns) * scale
+
+    def cost(k: NDArray) -> float:
+        K, total = gains(k), 1e-4 * float(k @ k)
+        for dm, Gu, Gw in pre:
+            Acl = dm.ss.A + dm.ss.B[:, :n_act] @ K @ dm.ss.C
+            total += 100.0 * max(target_damping - _lightest_damping(Acl, dm.ss.dt), 0.0)
+            KG = K[0] @ Gu
+            gm, pm = disk_margin(-KG)
+            peak = float(np.degrees(np.max(np.abs((K[0] @ Gw) / (1.0 - KG)))))
+            total += max(0.0, 6.0 - gm) + max(0.0, 45.0 - pm) / 7.5
+            total += max(0.0, peak - demand_cap_deg)
+        return total
+
+    best = None
+    for seed in _seeds(sensors, n_act):
+        res = minimize(
+            cost,
+            seed,
+            method="Nelder-Mead",
+            options={"maxiter": max_iter, "xatol": 1e-3, "fatol": 1e-6},
+        )
+        if best is None or res.fun < best.fun:
+            best = res
+    return gains(best.x)
+
+
+def _seeds(sensors: list[str], n_act: int) -> list[NDArray]:
+    """Starting gains: pitch-rate feedback of either sign, alone and with the accelerations."""
+    out = []
+    for sign in (1.0, -1.0):
+        for acc in (0.0, 0.2):
+            k = np.full((n_act, len(sensors)), sign * acc)
+            if "q" in sensors:
+                k[:, sensors.index("q")] = sign * 1.0
+            out.append(k.ravel())
+    return out
+
+
+def design_controller(
+    model: CoupledModel,
+    aircraft: Aircraft,
+    design: str,
+    speeds_ms: list[float],
+    actuators: list[Actuator],
+    sensors: list[str],
+    rho: float = 1.225,
+    order: int | None = None,
+    **weights,
+) -> tuple[Controller, list[DesignModel]]:
+    """A ``design`` ('lqg' at the first of ``speeds_ms``, 'output-feedback' over all of them)
+    on the plants of ``model`` (module docstring)."""
+    if design not in ("lqg", "output-feedback"):
+        raise CaseError("--design", design, "'lqg' or 'output-feedback'")
+    speeds = [float(v) for v in speeds_ms]
+    if design == "lqg":
+        speeds = speeds[:1]
+    plants = [control_plant(model, aircraft, V, rho, actuators, sensors) for V in speeds]
+    dms = [design_model(p, order) for p in plants]
+    na = len(actuators)
+    if design == "lqg":
+        mats = lqg(dms[0], na, **weights)
+    else:
+        K = output_feedback(dms, na, **weights)
+        mats = (np.zeros((0, 0)), np.zeros((0, len(sensors))), np.zeros((na, 0)), K)
+    info = {
+        "design_speeds_ms": speeds,
+        "rho": rho,
+        "actuators": [a.to_dict() for a in actuators],
+        "sensors": list(sensors),
+        "sensor_units": plants[0].info["sensor_units"],
+        "design_models": [d.to_dict() for d in dms],
+        "weights": {k: float(v) for k, v in weights.items()},
+        "n_modes": model.n,
+    }
+    ctrl = Controller(
+        *mats, plants[0].dt, list(sensors), [f"c_{a.name}" for a in actuators], design, info
+    )
+    return ctrl, dms

@@ -1,0 +1,198 @@
+"""Active control on the free-flight linear model (control/, issue 15): plant signals, design
+model, controller files, LQG and output-feedback designs, the closed loop through the shared
+crossing stage, and the CLI (tiny SFW mesh: 10 elements per wing, 2 chordwise panels, 6 modes,
+2-chord wake; the open-loop BFF of this mesh is near 40 m/s)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import scipy.io
+from click.testing import CliRunner
+
+from flexwing.analysis.free_flight import free_flight_stability
+from flexwing.cases.sfw import sfw
+from flexwing.cli import main
+from flexwing.control.closed_loop import (
+    NEUTRAL_TOL,
+    closed_loop_matrices,
+    closed_loop_stability,
+)
+from flexwing.control.controller import Controller, load_controller
+from flexwing.control.design import design_controller, design_model, lqg
+from flexwing.control.plant import control_plant, parse_actuators, parse_sensors
+from flexwing.errors import CaseError
+from flexwing.linear.assemble import coupled_model
+
+TINY = {"n_elements": 10, "m_chordwise": 2}
+TINY_FLAGS = [
+    "--set",
+    "n_elements=10",
+    "--set",
+    "m_chordwise=2",
+    "--n-modes",
+    "6",
+    "--wake-chords",
+    "2",
+]
+SENSORS = ["q", "az_cg", "az_0.9", "az_left_0.9"]
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    ac = sfw(0.1, **TINY)
+    return ac, coupled_model(ac, 6, 2.0, 0.01, 2)
+
+
+def zero_controller(acts, dt: float) -> Controller:
+    """c = 0: the closed loop is the open loop (with the servo states)."""
+    z = np.zeros((len(acts), len(SENSORS)))
+    info = {"actuators": [a.to_dict() for a in acts]}
+    return Controller(
+        np.zeros((0, 0)),
+        np.zeros((0, 4)),
+        np.zeros((1, 0)),
+        z,
+        dt,
+        SENSORS,
+        ["c_outboard"],
+        "output-feedback",
+        info,
+    )
+
+
+def test_bad_signals_are_refused_naming_the_field(tiny):
+    ac, _ = tiny
+    with pytest.raises(CaseError, match="--sensors"):
+        parse_sensors("q,az_1.5")
+    with pytest.raises(CaseError, match="--sensors"):
+        parse_sensors("pitch")
+    with pytest.raises(CaseError, match="--actuators"):
+        parse_actuators(ac, "right_outboard2+nose_flap")
+
+
+def test_servo_and_accelerometer_rows(tiny):
+    """Eq. P1: a held unit command gives delta_k = 1 - a^k exactly (the servo state does not
+    depend on the aircraft); an accelerometer reads (v_k - v_{k-1}) / dt of its rate row."""
+    ac, m = tiny
+    acts = parse_actuators(ac, "outboard")
+    p = control_plant(m, ac, 40.0, 1.225, acts, SENSORS)
+    assert p.input_names == ["c_outboard", "w_gust"]
+    assert p.output_names == SENSORS + ["delta_outboard"]
+    i = p.state_names.index("delta_outboard")
+    a = np.exp(-2 * np.pi * acts[0].bandwidth_hz * p.dt)
+    x = np.zeros(p.n_states)
+    for k in range(1, 6):
+        x = p.A @ x + p.B[:, 0]
+        assert x[i] == pytest.approx(1 - a**k, rel=1e-12)  # exact recursion, round-off only
+    j = p.state_names.index("az_cg_vprev")
+    row = p.A[j]  # v_{k-1}' = C_v x: the accelerometer's output is its difference over dt
+    x2 = p.A @ x + p.B[:, 0]
+    assert x2[j] == pytest.approx(row @ x, rel=1e-12)  # the rate row one step back
+    assert p.C[1] @ x2 == pytest.approx((row @ x2 - x2[j]) / p.dt, rel=1e-9)
+
+
+def test_design_model_keeps_the_unstable_roots(tiny):
+    """Above the BFF the unstable pair is kept exactly (Schur split), the rest balanced with
+    its bound stated."""
+    ac, m = tiny
+    p = control_plant(m, ac, 50.0, 1.225, parse_actuators(ac, None), SENSORS)
+    dm = design_model(p)
+    z_full, z_red = np.linalg.eigvals(p.A), np.linalg.eigvals(dm.ss.A)
+    unstable = np.sort_complex(z_full[np.abs(z_full) > 1 + 1e-9])
+    assert len(unstable) == 2
+    kept = np.sort_complex(z_red[np.abs(z_red) > 1 + 1e-9])
+    np.testing.assert_allclose(kept, unstable, rtol=1e-8)  # a similarity: round-off only
+    assert dm.ss.n_states < p.n_states // 5 and dm.error_bound > 0
+
+
+def test_controller_files_round_trip(tmp_path, tiny):
+    """.npz (no pickle) and .mat hold the same matrices and names; Tustin re-sampling to
+    another step and back returns the controller (the bilinear maps compose exactly)."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    p = control_plant(m, ac, 50.0, 1.225, acts, SENSORS)
+    A, B, C, D = lqg(design_model(p), 1)
+    ctrl = Controller(
+        A, B, C, D, p.dt, SENSORS, ["c_outboard"], "lqg", {"actuators": [a.to_dict() for a in acts]}
+    )
+    files = ctrl.save(tmp_path / "k")
+    back = load_controller(files[0])
+    np.testing.assert_array_equal(back.A, ctrl.A)
+    assert back.input_names == SENSORS and back.info == ctrl.info
+    mat = scipy.io.loadmat(files[1])
+    np.testing.assert_array_equal(mat["B"], ctrl.B)
+    twice = Controller(*ctrl.resampled(2 * p.dt), 2 * p.dt, SENSORS, ["c_outboard"], "lqg")
+    np.testing.assert_allclose(twice.resampled(p.dt)[0], ctrl.A, atol=1e-9)
+
+
+def test_lqg_stabilises_its_design_plant(tiny):
+    """At 50 m/s (open loop unstable: BFF) the LQG loop on the full plant is stable (the
+    neutral rigid roots, which the loop neither sees nor moves, stay at z = 1)."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    ctrl, dms = design_controller(m, ac, "lqg", [50.0], acts, SENSORS)
+    assert ctrl.order == dms[0].ss.n_states
+    p = control_plant(m, ac, 50.0, 1.225, acts, SENSORS)
+    assert np.max(np.abs(np.linalg.eigvals(p.A))) > 1.0
+    lam = np.log(np.linalg.eigvals(closed_loop_matrices(p, ctrl)[0]).astype(complex)) / p.dt
+    lam = lam[np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL)]  # the neutral rigid roots z = 1
+    assert lam.real.max() < 0
+
+
+def test_zero_controller_finds_the_open_loop_bff(tiny):
+    """With c = 0 the closed-loop tracker (shared crossing stage) finds the open-loop BFF of
+    free_flight_stability: both bisect to 0.1 m/s on the same roots."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    speeds = np.array([36.0, 44.0])
+    ol = free_flight_stability(ac, speeds, n_modes=6, model=m)
+    cl = closed_loop_stability(m, ac, zero_controller(acts, m.dt(40.0)), speeds, n_freq=20)
+    assert ol.flutter_speed_ms is not None
+    assert cl.onset_ms == pytest.approx(ol.flutter_speed_ms, abs=0.2)  # 2 x the bisection tol
+    assert "1sfb" in cl.instabilities[0].mechanism
+
+
+def test_control_cli_json_keys_and_flutter_controller(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "run"
+    r = runner.invoke(
+        main,
+        [
+            "control",
+            "sfw",
+            *TINY_FLAGS,
+            "--speeds",
+            "36:44:8",
+            "--design-speeds",
+            "44",
+            "--out",
+            str(out),
+            "--json",
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    for key in ("open_loop_bff_ms", "closed_loop_onset_ms", "margins", "controller_order"):
+        assert key in d
+    assert set(d["margins"][0]) >= {"speed_ms", "gain_db", "phase_deg"}
+    assert (out / "controller.npz").is_file() and (out / "vg.png").is_file()
+    r2 = runner.invoke(
+        main,
+        [
+            "flutter",
+            "sfw",
+            "--free",
+            *TINY_FLAGS,
+            "--speeds",
+            "36:44:8",
+            "--controller",
+            str(out / "controller.npz"),
+        ],
+    )
+    assert r2.exit_code == 0, r2.output
+    assert "open loop" in r2.output and "closed-loop first instability" in r2.output
+    bad = runner.invoke(main, ["control", "sfw", "--sensors", "pitch"])
+    assert bad.exit_code == 2 and "--sensors" in bad.output
