@@ -132,31 +132,18 @@ def invacuo_modes(model: CoupledModel) -> tuple[NDArray, NDArray]:
     return np.sqrt(np.maximum(w.real[order], 0.0)), vec[:, order]
 
 
-def invacuo_roots(
-    model: CoupledModel, V: float, max_hz: float | None = None, modes: Sequence[int] | None = None
-) -> list[BranchPoint]:
+def invacuo_roots(model: CoupledModel, V: float, modes: Sequence[int]) -> list[BranchPoint]:
     """The Newmark roots without aerodynamics (rho = 0), upper half plane, of the modes
-    ``modes`` (indices in ascending frequency; default every mode below ``max_hz``)."""
+    ``modes`` (indices in ascending frequency)."""
     omega, vec = invacuo_modes(model)
-    if modes is None:
-        modes = [j for j in range(len(omega)) if max_hz is None or omega[j] / (2 * np.pi) <= max_hz]
-    return [solve_root(model, V, 0.0, 1j * omega[j], vec[:, j].astype(complex)) for j in modes]
+    return solve_roots(model, V, 0.0, 1j * omega[modes], [vec[:, j].astype(complex) for j in modes])
 
 
 def start_branches(
-    model: CoupledModel,
-    V: float,
-    rho: float,
-    steps: int = 8,
-    max_hz: float | None = None,
-    modes: Sequence[int] | None = None,
-    pts: list[BranchPoint] | None = None,
+    model: CoupledModel, V: float, rho: float, pts: list[BranchPoint], steps: int = 8
 ) -> list[BranchPoint]:
-    """Structural branches at (V, rho) by continuation in density from rho = 0, from the
-    in-vacuo roots ``pts`` (default ``invacuo_roots``)."""
-    pts = invacuo_roots(model, V, max_hz, modes) if pts is None else pts
-    if not pts:
-        return pts
+    """Structural branches at (V, rho) by continuation in density from their in-vacuo roots
+    ``pts`` (rho = 0)."""
     for r in np.linspace(0.0, rho, steps + 1)[1:]:
         pts = solve_roots(model, V, r, np.array([p.lam for p in pts]), [p.v for p in pts])
     return pts
@@ -223,22 +210,20 @@ def track_branches(
     speeds: NDArray,
     rho: float,
     progress=None,
-    max_hz: float | None = None,
     invacuo: tuple[NDArray, Invacuo] | None = None,
 ) -> tuple[NDArray, list[list[BranchPoint | None]]]:
-    """Every structural branch (in-vacuo frequency below ``max_hz`` if given, else all) at every
-    speed: lambda (n_speeds, n_branches) and the branch points. A branch starts, by continuation
-    in density from its in-vacuo root, at the first speed whose time step resolves it
-    (omega dt <= RESOLVED_OMEGA_DT, analysis/crossings.py); before that its lambda is NaN and its
-    point None, whatever the lowest speed of the grid. ``invacuo``: the branches' in-vacuo
-    angular frequencies and their rho = 0 roots at a speed (default: the modes of M^-1 K,
-    ``invacuo_roots``; a free aircraft gives its elastic branches)."""
+    """Every structural branch at every speed: lambda (n_speeds, n_branches) and the points.
+    A branch starts, by continuation in density from its in-vacuo root, at the first speed whose
+    time step resolves it (omega dt <= RESOLVED_OMEGA_DT, analysis/crossings.py); before that its
+    lambda is NaN and its point None, whatever the lowest speed of the grid. ``invacuo``: the
+    branches' in-vacuo angular frequencies and their rho = 0 roots at a speed (default: the
+    modes of M^-1 K, ``invacuo_roots``; a free aircraft gives its elastic branches)."""
     speeds = np.asarray(speeds, float)
     if invacuo is None:
         omega = invacuo_modes(model)[0]
-        invacuo = (omega, lambda V, modes: invacuo_roots(model, V, modes=modes))
+        invacuo = (omega, lambda V, modes: invacuo_roots(model, V, modes))
     omega, roots_at_rest = invacuo
-    nb = int(np.sum(omega / (2 * np.pi) <= max_hz)) if max_hz is not None else len(omega)
+    nb = len(omega)
     pts: list[BranchPoint | None] = [None] * nb
     slopes: list[complex] = [0.0] * nb
     history: list[list[BranchPoint | None]] = []
@@ -255,7 +240,7 @@ def track_branches(
         dt = time_step(model, V1)
         born = [j for j in range(nb) if pts[j] is None and omega[j] * dt <= RESOLVED_OMEGA_DT]
         if born:
-            start = start_branches(model, V1, rho, pts=roots_at_rest(V1, born))
+            start = start_branches(model, V1, rho, roots_at_rest(V1, born))
             for j, p in zip(born, start, strict=True):
                 new[j] = p
         pts = new
