@@ -330,9 +330,10 @@ def print_free_flight(out: dict) -> None:
 @click.option(
     "--free",
     is_flag=True,
-    help="Free-flying aircraft: dense eigenvalues of the full model with the rigid-body modes "
-    "(body-freedom flutter; analysis/free_flight.py). Cost ~ N^3 in the states: use a coarse "
-    "mesh, e.g. --set n_elements=10 --set m_chordwise=4 for sfw; --n-modes counts elastic modes.",
+    help="Free-flying aircraft: roots of the full model with the rigid-body modes "
+    "(body-freedom flutter; analysis/free_flight.py), a dense eigensolve (~ N^3 in the states) "
+    "where the rigid roots may change: use a coarse mesh, e.g. --set n_elements=10 --set "
+    "m_chordwise=4 for sfw; --n-modes counts elastic modes.",
 )
 @click.option(
     "--controller",
