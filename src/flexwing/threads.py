@@ -4,7 +4,8 @@ A block runs with ``n`` BLAS threads and ``cores // n`` numba threads, so their 
 exceeds the cores this process may run on (``os.sched_getaffinity``), and each is capped by what
 its library was started with (``NUMBA_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``: a user who asks
 for one thread gets one). Small kernel calls run on one numba thread (``numba_threads_for``):
-waking the pool costs more than the work. Imports nothing of flexwing (part of the shared base).
+waking the pool costs more than the work; large ones on the cores that other work leaves idle.
+Imports nothing of flexwing (part of the shared base).
 """
 
 from __future__ import annotations
@@ -81,15 +82,27 @@ def blas_threads(n: int = 1) -> Iterator[None]:
             set_threads(k)
 
 
+def idle_cores() -> int:
+    """Cores not busy with other work: the cores less the run queue beyond this thread (the
+    1-minute load average), at least one. A kernel split over a core another process holds
+    waits for it a scheduler slice at a time."""
+    try:
+        others = max(0.0, os.getloadavg()[0] - 1.0)
+    except OSError:
+        others = 0.0
+    return max(1, cores() - int(others + 0.5))
+
+
 @contextmanager
 def numba_threads_for(cost: float) -> Iterator[None]:
     """Run a kernel call of ``cost`` (plain segment-point evaluations) on one numba thread when
-    it is below SERIAL_BELOW, else on the threads the policy gives."""
-    if cost >= SERIAL_BELOW:
+    it is below SERIAL_BELOW, else on the policy's threads that find an idle core."""
+    n = numba.get_num_threads()
+    use = 1 if cost < SERIAL_BELOW else min(n, idle_cores())
+    if use == n:
         yield
         return
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
+    numba.set_num_threads(use)
     try:
         yield
     finally:
