@@ -5,7 +5,13 @@ import numpy as np
 import pytest
 
 from flexwing.aero.lattice import aircraft_grids
-from flexwing.aero.mapping import aircraft_maps, grid_points, grid_velocities, transfer_loads
+from flexwing.aero.mapping import (
+    aircraft_maps,
+    grid_points,
+    grid_velocities,
+    lattice_limited_scale,
+    transfer_loads,
+)
 from flexwing.cases import ricketts_doggett
 from flexwing.structure.assembly import reference_state
 
@@ -64,3 +70,18 @@ def test_resultant_force_and_moment_are_kept(rng):
     m_grid = np.cross(zeta, f).reshape(-1, 3).sum(0)
     m_beam = out[:, 3:].sum(0) + np.cross(state.pos_A, out[:, :3]).sum(0)
     np.testing.assert_allclose(m_beam, m_grid, atol=1e-12)
+
+
+def test_the_lattice_limits_the_drawing_scale_of_a_twist():
+    """One scale for the mode figure and the ParaView lattice series (plot and io both call it):
+    a pure tip twist barely moves the beam nodes but swings the chord, so the factor shrinks
+    until the lattice's peak motion is the allowed peak; a shape the lattice follows less keeps
+    the beam's factor."""
+    wing = ricketts_doggett(0, n_elements=4, m_chordwise=2)
+    maps, ref = aircraft_maps(wing), reference_state(wing.structure)
+    twist = np.zeros(wing.structure.n_dof)
+    twist[-5] = 1.0  # rotation about the span axis at the tip node (rad)
+    factor = lattice_limited_scale(maps, ref, twist, beam_factor=10.0, peak_m=0.01)
+    peak = max(np.abs(grid_velocities(m, ref, factor * twist)).max() for m in maps)
+    assert factor < 10.0 and peak == pytest.approx(0.01, rel=1e-12)  # linear in the factor
+    assert lattice_limited_scale(maps, ref, twist, beam_factor=1e-3, peak_m=0.01) == 1e-3

@@ -97,6 +97,17 @@ def grid_velocities(smap: SurfaceMap, state: BeamState, dq: NDArray) -> NDArray:
     return (1 - w) * da + w * db
 
 
+def lattice_limited_scale(
+    maps: tuple[SurfaceMap, ...], state: BeamState, shape: NDArray, beam_factor: float,
+    peak_m: float,
+) -> float:  # fmt: skip
+    """The drawing factor ``beam_factor`` of a mode shape (6N,) about ``state``, made smaller
+    where the grid points' linearised motion (Eq. 1) would exceed ``peak_m`` (m): a torsion
+    mode turns the chords, barely moving the beam nodes."""
+    peak = max((np.abs(grid_velocities(m, state, shape)).max() for m in maps), default=0.0)
+    return min(beam_factor, peak_m / peak) if peak > 0 else beam_factor
+
+
 def transfer_loads(smap: SurfaceMap, state: BeamState, node_forces_A: NDArray) -> NDArray:
     """Nodal forces and moments (6 n_nodes,) equivalent in work to the grid forces, Eq. (2)."""
     f = np.asarray(node_forces_A, float)

@@ -343,12 +343,15 @@ def lattice_mode_scale(aircraft, shape: NDArray, amplitude: float = MODE_AMPLITU
     """Factor that makes the peak motion of the lattice grid points under ``shape`` (6N,)
     ``amplitude`` times the structure's largest extent, and never larger than
     :func:`mode_scale` (a torsion mode turns the chord, barely moving the beam nodes)."""
-    beam = mode_scale(aircraft.structure, shape, amplitude)
-    motion = lattice_motion(aircraft, shape)
-    peak = max((np.abs(d).max() for d in motion), default=0.0)
-    if peak == 0:
-        return beam
-    return min(beam, amplitude * characteristic_length(aircraft.structure) / peak)
+    from flexwing.aero.mapping import aircraft_maps, lattice_limited_scale
+    from flexwing.structure.assembly import reference_state
+
+    structure = aircraft.structure
+    beam = mode_scale(structure, shape, amplitude)
+    peak_m = amplitude * characteristic_length(structure)
+    return lattice_limited_scale(
+        aircraft_maps(aircraft), reference_state(structure), shape, beam, peak_m
+    )
 
 
 def write_lattice_mode_series(

@@ -116,14 +116,13 @@ def lattice_amplitude(structure: Structure, surfaces, shape: NDArray) -> float:
     """Drawing factor of a mode with its lattice: :func:`mode_amplitude`, smaller when the
     lattice's grid points would move more than MODE_AMPLITUDE x the extent (a torsion mode
     turns the chords, barely moving the beam)."""
-    from flexwing.aero.mapping import grid_velocities, surface_map
+    from flexwing.aero.mapping import lattice_limited_scale, surface_map
     from flexwing.structure.assembly import reference_state
 
+    maps = tuple(surface_map(s, structure.node_pos_A) for s in surfaces)
     beam = mode_amplitude(structure, shape)
-    ref = reference_state(structure)
-    peak = max((np.abs(grid_velocities(surface_map(s, structure.node_pos_A), ref, shape)).max()
-                for s in surfaces), default=0.0)  # fmt: skip
-    return min(beam, MODE_AMPLITUDE * extent(structure) / peak) if peak > 0 else beam
+    peak_m = MODE_AMPLITUDE * extent(structure)
+    return lattice_limited_scale(maps, reference_state(structure), shape, beam, peak_m)
 
 
 def grid_lines(zeta: NDArray, outline: bool = False) -> NDArray:
