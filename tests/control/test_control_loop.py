@@ -137,7 +137,8 @@ def test_lqg_stabilises_its_design_plant(tiny):
     assert ctrl.order == dms[0].ss.n_states
     p = control_plant(m, ac, 50.0, 1.225, acts, SENSORS)
     assert np.max(np.abs(np.linalg.eigvals(p.A))) > 1.0
-    lam = np.log(np.linalg.eigvals(closed_loop_matrices(p, ctrl)[0]).astype(complex)) / p.dt
+    with np.errstate(divide="ignore", invalid="ignore"):  # z = 0: the wake's shift states
+        lam = np.log(np.linalg.eigvals(closed_loop_matrices(p, ctrl)[0]).astype(complex)) / p.dt
     lam = lam[np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL)]  # the neutral rigid roots z = 1
     assert lam.real.max() < 0
 
@@ -155,6 +156,18 @@ def test_zero_controller_finds_the_open_loop_bff(tiny):
     assert "1sfb" in cl.instabilities[0].mechanism
 
 
+def test_output_feedback_is_a_static_gain_over_the_design_speeds(tiny):
+    """Order 0, one gain from every sensor to the command, found at two design speeds (a few
+    Nelder-Mead steps: the plumbing, not the optimum)."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    ctrl, dms = design_controller(
+        m, ac, "output-feedback", [36.0, 44.0], acts, SENSORS, max_iter=10
+    )
+    assert ctrl.order == 0 and ctrl.D.shape == (1, 4) and len(dms) == 2
+    assert ctrl.info["design_speeds_ms"] == [36.0, 44.0]
+
+
 def test_control_cli_json_keys_and_flutter_controller(tmp_path):
     runner = CliRunner()
     out = tmp_path / "run"
@@ -166,6 +179,8 @@ def test_control_cli_json_keys_and_flutter_controller(tmp_path):
             *TINY_FLAGS,
             "--speeds",
             "36:44:8",
+            "--design",
+            "lqg",
             "--design-speeds",
             "44",
             "--out",

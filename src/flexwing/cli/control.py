@@ -243,9 +243,9 @@ def parse_design_speeds(text: str) -> list[float]:
 @click.option("--speeds", default="25:80:5", show_default=True, help="Analysis speeds (m/s).")
 @click.option(
     "--design-speeds",
-    default="40,50,60",
+    default="30,40,50,60,70",
     show_default=True,
-    help="Design speeds (m/s): LQG on the first, output feedback on all.",
+    help="Design speeds (m/s): LQG at the highest, output feedback over all.",
 )
 @click.option("--sensors", default=None, help="Sensors (default q,az_cg,az_0.9,az_left_0.9).")
 @click.option(

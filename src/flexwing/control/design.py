@@ -254,13 +254,14 @@ def design_controller(
     order: int | None = None,
     **weights,
 ) -> tuple[Controller, list[DesignModel]]:
-    """A ``design`` ('lqg' at the first of ``speeds_ms``, 'output-feedback' over all of them)
-    on the plants of ``model`` (module docstring)."""
+    """A ``design`` ('lqg' at the highest of ``speeds_ms``: designed at the top of the range it
+    kept the SFW stable over the widest range below it, docs/control.md; 'output-feedback' over
+    all of them) on the plants of ``model`` (module docstring)."""
     if design not in ("lqg", "output-feedback"):
         raise CaseError("--design", design, "'lqg' or 'output-feedback'")
     speeds = [float(v) for v in speeds_ms]
     if design == "lqg":
-        speeds = speeds[:1]
+        speeds = [max(speeds)]
     plants = [control_plant(model, aircraft, V, rho, actuators, sensors) for V in speeds]
     dms = [design_model(p, order) for p in plants]
     na = len(actuators)
