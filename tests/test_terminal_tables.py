@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
 from rich.console import Console
 
 from flexwing.cli.flutter import instability_table
+
+RD = ["ricketts-doggett", "--set", "n_elements=4", "--set", "m_chordwise=2"]
 
 
 def _instability(**kw):
@@ -108,7 +111,7 @@ def test_an_unbracketed_onset_line_puts_the_unit_after_the_speed(capsys):
     first = _instability(speed_ms=None, onset="first_speed", onset_bracket_ms=[None, 60.0])
     out = {"flutter_speed_ms": None, "instabilities": [first]}
     print_onset(out, "flutter onset", "no flutter", 2)
-    line = capsys.readouterr().out
+    line = " ".join(capsys.readouterr().out.split())  # the sentence, folded at 80 columns
     assert "(unstable at the first speed 60.00 m/s (onset below)): 14.30 Hz" in line, line
 
 
@@ -131,3 +134,48 @@ def test_the_free_flight_table_names_a_branch_as_the_figures_do(capsys):
     text = capsys.readouterr().out
     row = next(line for line in text.splitlines() if "116.3" in line)
     assert row.split("│")[1].strip() == "phugoid" and "rigid heave /" in row, text
+
+
+def _fits_80(text: str) -> None:
+    assert text.strip() and max(len(line) for line in text.splitlines()) <= 80, text
+
+
+def test_the_flutter_warnings_fold_at_80_columns(capsys):
+    """The WARNING of a grid that starts unstable was one 155-column line, the note on
+    unresolved branches longer; both fold between words, continuations indented."""
+    from flexwing.cli.flutter import print_onset, print_onset_notes
+
+    first = _instability(speed_ms=None, onset="first_speed", onset_bracket_ms=[None, 60.0])
+    out = {"flutter_speed_ms": None, "instabilities": [first],
+           "root_locus": {"speeds_ms": [60.0, 70.0]},
+           "unresolved_branches": [{"name": f"mode {k}", "speeds_ms": [120.0, 140.0],
+                                    "never_resolved": False} for k in range(6)]}  # fmt: skip
+    print_onset(out, "flutter onset", "no flutter", 2)
+    print_onset_notes(out)
+    text = capsys.readouterr().out
+    _fits_80(text)
+    assert all(line.startswith("      ") for line in text.splitlines() if line[2] == " ")
+    words = " ".join(text.split())
+    assert "WARNING: already unstable at the first speed 60.00 m/s: flutter (2nd" in words
+    assert "mode 5 (120-140)" in words and "start --speeds lower" in words
+
+
+@pytest.mark.parametrize("args, phrase, key", [
+    (["aero", *RD, "--rigid", "--speed", "30", "--alpha", "2"], "steady VLM, V = 30 m/s", "CL"),
+    (["static", *RD, "--speed", "30", "--alpha", "1"], "rho = 1 kg/m3, q = 450 Pa", "CL"),
+    (["static", *RD], "clamped root: static equilibrium (converged", "tip_displacement_m"),
+], ids=["aero", "static --speed", "static"])  # fmt: skip
+def test_the_header_lines_fit_80_columns_and_json_is_unchanged(args, phrase, key):
+    """The headers were 102 to 130 columns ('Ricketts & Doggett flat-plate wing, ...: steady
+    VLM, V = 30 m/s, ...'); folded between words in the text, the JSON one document as it was."""
+    import json
+
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+
+    text = CliRunner().invoke(main, args)
+    assert text.exit_code == 0, text.output
+    _fits_80(text.output)
+    assert phrase in " ".join(text.output.split())
+    assert key in json.loads(CliRunner().invoke(main, [*args, "--json"]).output)

@@ -9,6 +9,7 @@ from flexwing.cli.core import (
     case_command,
     case_header,
     case_outputs,
+    echo_wrapped,
     load_flow_case,
     reported_as_json,
     rho_option,
@@ -48,7 +49,7 @@ def aero(
     out.update(result.to_dict())
     if reported_as_json(out, as_json, result.warnings):
         return
-    click.echo(
+    echo_wrapped(
         f"{aircraft.description or aircraft.name}: steady VLM, V = {speed:g} m/s, "
         f"alpha = {alpha:g} deg, rho = {rho:g} kg/m3"
     )

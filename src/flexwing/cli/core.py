@@ -70,6 +70,22 @@ def reported_as_json(data: dict, as_json: bool, warnings: Sequence[str] = ()) ->
     return as_json
 
 
+TERMINAL_COLUMNS = 80  # the text output fits an 80-column terminal
+
+
+def echo_wrapped(line: str) -> None:
+    """Echo a one-line sentence folded at TERMINAL_COLUMNS between words, each continuation
+    indented four columns more than the first line (paths and numbers are never split)."""
+    import textwrap
+
+    lead = line[: len(line) - len(line.lstrip())]
+    if len(line) > TERMINAL_COLUMNS:
+        line = textwrap.fill(line.strip(), TERMINAL_COLUMNS, initial_indent=lead,
+                             subsequent_indent=lead + "    ", break_long_words=False,
+                             break_on_hyphens=False)  # fmt: skip
+    click.echo(line)
+
+
 def print_warnings(warnings: Sequence[str]) -> None:
     """Results outside the model (structure.validity, aero.validity): one line each, stderr."""
     for w in warnings:

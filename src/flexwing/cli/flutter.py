@@ -15,7 +15,15 @@ import click
 import numpy as np
 
 from flexwing.checks import check_flutter_flags, parse_speeds
-from flexwing.cli.core import RHO_HELP, case_rho, emit_json, friendly, load_case, word_table
+from flexwing.cli.core import (
+    RHO_HELP,
+    case_rho,
+    echo_wrapped,
+    emit_json,
+    friendly,
+    load_case,
+    word_table,
+)
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json
 from flexwing.io.outdir import claim_out_dir
@@ -194,14 +202,14 @@ def print_onset(out: dict, what: str, none_text: str, digits: int) -> None:
     vf = out["flutter_speed_ms"]
     first = next((i for i in out["instabilities"] if i["kind"] == "flutter"), None)
     if first is not None and vf is None:
-        click.echo(
+        echo_wrapped(
             f"  {what} not bracketed by the grid ({onset_words(first, digits, ' m/s')}): "
             f"{first['frequency_hz']:.2f} Hz ({first['mechanism']})"
         )
     elif vf is None:
         click.echo(f"  {none_text}")
     else:
-        click.echo(
+        echo_wrapped(
             f"  {what} {vf:.{digits}f} m/s, {out['flutter_frequency_hz']:.2f} Hz "
             f"({out['flutter_mechanism']})"
         )
@@ -214,7 +222,7 @@ def print_onset_notes(out: dict, digits: int = 2) -> None:
     if first:
         v0 = out["root_locus"]["speeds_ms"][0]
         names = ", ".join(f"{i['kind']} ({i['mechanism']})" for i in first)
-        click.echo(
+        echo_wrapped(
             f"  WARNING: already unstable at the first speed {v0:.{digits}f} m/s: {names}; "
             "the onset lies below the grid: start --speeds lower"
         )
@@ -228,7 +236,7 @@ def print_onset_notes(out: dict, digits: int = 2) -> None:
         )
         parts.append(f"{u['name']} ({where})")
     if parts:
-        click.echo(
+        echo_wrapped(
             "  note: branches not resolved by the time step at some speeds (m/s), their frequency "
             "above a quarter of the sampling rate V / ds, so no instability is read there: "
             + ", ".join(parts)
@@ -261,7 +269,7 @@ def print_free_flight(out: dict) -> None:
     Console().print(t)
     print_onset(out, "first onset", "no oscillatory instability in the speed range", 1)
     phugoid = out.get("parameters", {}).get("linearised_about") == "trim"
-    click.echo(
+    echo_wrapped(
         "  zero-frequency rigid roots (z = 1) ignored"
         + ("" if phugoid else "; no phugoid in this linear model (about the undeformed aircraft)")
     )
@@ -410,7 +418,7 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
             show(out)
             return
         for c in out["cases"]:
-            click.echo(", ".join(f"{k} = {val}" for k, val in c["overlay"].items()))
+            echo_wrapped(", ".join(f"{k} = {val}" for k, val in c["overlay"].items()))
             show({k: val for k, val in c.items() if k != "files"})
         for f in out.get("files", []):
             click.echo(f"  wrote {f}")

@@ -11,6 +11,7 @@ from flexwing.cli.core import (
     case_header,
     case_outputs,
     case_rho,
+    echo_wrapped,
     load_case,
     reported_as_json,
     rho_option,
@@ -118,7 +119,7 @@ def static(
     }
     if reported_as_json(out, as_json, result.warnings):
         return
-    click.echo(f"{aircraft.description or aircraft.name}: static equilibrium ({result.message})")
+    echo_wrapped(f"{aircraft.description or aircraft.name}: static equilibrium ({result.message})")
     u, r = out["tip_displacement_m"], out["tip_rotation_rad"]
     click.echo(f"  tip node {tip}: displacement (m)  x {u[0]: .6g}  y {u[1]: .6g}  z {u[2]: .6g}")
     click.echo(f"  tip rotation vector (rad)   x {r[0]: .6g}  y {r[1]: .6g}  z {r[2]: .6g}")
@@ -165,7 +166,7 @@ def print_static_aeroelastic(out: dict) -> None:
     """The short table of ``flexwing static CASE --speed V``."""
     u = out["tip_displacement_m"]
     F, M = out["root_force_N"], out["root_moment_Nm"]
-    click.echo(
+    echo_wrapped(
         f"{out['case']}: static aeroelastic equilibrium, V = {out['speed_ms']:g} m/s, "
         f"alpha = {out['alpha_deg']:g} deg, rho = {out['rho']:g} kg/m3, q = {out['q_pa']:.6g} Pa"
     )
