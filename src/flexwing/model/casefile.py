@@ -280,9 +280,8 @@ def build_beam(spec: BeamSpec) -> Beam:
     if spec.sections is not None:
         K, M = zip(*(section_matrices(sec) for sec in spec.sections), strict=True)
         s = beam_stations(spec)
-        twist_tip = spec.twist_root_deg if spec.twist_tip_deg is None else spec.twist_tip_deg
-        eta = 0.5 * (s[1:] + s[:-1])
-        twist = np.radians(spec.twist_root_deg + (twist_tip - spec.twist_root_deg) * eta)
+        eta = 0.5 * (s[1:] + s[:-1])  # element mid-points
+        twist = np.radians(_linear(spec.twist_root_deg, spec.twist_tip_deg, eta))
         return beam_along(
             spec.name, spec.root, spec.tip, s, np.stack(K), np.stack(M), spec.e2_hint, twist
         )
@@ -291,22 +290,12 @@ def build_beam(spec: BeamSpec) -> Beam:
     if spec.tip_section is not None:
         k_tip, m_tip = section_matrices(spec.tip_section)
     twist_tip = None if spec.twist_tip_deg is None else np.radians(spec.twist_tip_deg)
-    return beam_from_table(
-        spec.name,
-        spec.root,
-        spec.tip,
-        spec.n_elements,
-        stiffness_root=k_root,
-        mass_root=m_root,
-        stiffness_tip=k_tip,
-        mass_tip=m_tip,
-        e2_hint_A=spec.e2_hint,
-        twist_root=float(np.radians(spec.twist_root_deg)),
-        twist_tip=twist_tip,
-        stations=None
-        if spec.spacing == "uniform" and spec.stations is None
-        else beam_stations(spec),
-    )
+    uniform = spec.spacing == "uniform" and spec.stations is None  # beam_from_table's linspace
+    return beam_from_table(spec.name, spec.root, spec.tip, spec.n_elements,
+                           stiffness_root=k_root, mass_root=m_root,
+                           stiffness_tip=k_tip, mass_tip=m_tip, e2_hint_A=spec.e2_hint,
+                           twist_root=float(np.radians(spec.twist_root_deg)), twist_tip=twist_tip,
+                           stations=None if uniform else beam_stations(spec))  # fmt: skip
 
 
 def build_surface(

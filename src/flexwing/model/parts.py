@@ -48,9 +48,7 @@ def skew(v: ArrayLike) -> NDArray:
 
 
 def sectional_mass(
-    mass_per_length: float,
-    cg_B: ArrayLike = (0.0, 0.0, 0.0),
-    inertia_cg_B: ArrayLike | None = None,
+    mass_per_length: float, cg_B: ArrayLike = (0.0, 0.0, 0.0), inertia_cg_B: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """6x6 sectional mass about the reference line: [[m I, -m xi^], [m xi^, J_cg - m xi^ xi^]].
 
@@ -217,10 +215,7 @@ class Aircraft:
 
     def __post_init__(self) -> None:
         for name, node in self.monitors.items():
-            if not 0 <= int(node) < self.structure.n_nodes:
-                raise CaseError(
-                    f"monitors.{name}", node, f"a node id in 0..{self.structure.n_nodes - 1}"
-                )
+            check_node_id(f"monitors.{name}", node, self.structure.n_nodes)
         for k, s in enumerate(self.surfaces):
             validate_surface(s, self.structure, f"surfaces[{k}]")
 
@@ -254,11 +249,18 @@ def element_frames(node_pos_A: NDArray, e2_hint_A: ArrayLike, twist: ArrayLike =
 
 
 def _interp_table(values_root: ArrayLike, values_tip: ArrayLike, eta: NDArray) -> NDArray:
+    """Root and tip values (arrays alike) linear in eta: (1 - eta) root + eta tip, per eta."""
     a = np.asarray(values_root, dtype=float)
     b = np.asarray(values_tip, dtype=float)
-    return a[None] * (1.0 - eta.reshape((-1,) + (1,) * a.ndim)) + b[None] * eta.reshape(
-        (-1,) + (1,) * a.ndim
-    )
+    w = eta.reshape((-1,) + (1,) * a.ndim)
+    return a[None] * (1.0 - w) + b[None] * w
+
+
+def points_along(root_A: ArrayLike, tip_A: ArrayLike, stations: ArrayLike) -> NDArray:
+    """Points at ``stations`` (fractions 0 to 1) of the straight line root to tip, frame A."""
+    root, tip = np.asarray(root_A, dtype=float), np.asarray(tip_A, dtype=float)
+    s = np.asarray(stations, dtype=float)[:, None]
+    return root[None] * (1 - s) + tip[None] * s
 
 
 SPACINGS = ("uniform", "cosine", "tip", "root")
@@ -294,10 +296,7 @@ def beam_along(
 ) -> Beam:
     """A straight beam with nodes at ``stations`` (fractions root to tip) and one sectional
     stiffness and mass (6x6) per element."""
-    root = np.asarray(root_A, dtype=float)
-    tip = np.asarray(tip_A, dtype=float)
-    s = np.asarray(stations, dtype=float)
-    pos = root[None] * (1 - s[:, None]) + tip[None] * s[:, None]
+    pos = points_along(root_A, tip_A, stations)
     frames = element_frames(pos, e2_hint_A, twist)
     K, M = np.asarray(stiffness, dtype=float), np.asarray(mass, dtype=float)
     return Beam(name=name, node_pos_A=pos, stiffness=K, mass=M, frame_B=frames)
@@ -331,15 +330,13 @@ def beam_from_table(
         s = np.asarray(stations, dtype=float)
         if s.shape != (int(n_elements) + 1,) or np.any(np.diff(s) <= 0):
             raise CaseError(f"{name}.stations", s.tolist(), "n_elements + 1 rising fractions")
-    pos = root[None] * (1 - s[:, None]) + tip[None] * s[:, None]
     eta = 0.5 * (s[1:] + s[:-1])
     K = _interp_table(
         stiffness_root, stiffness_root if stiffness_tip is None else stiffness_tip, eta
     )
     M = _interp_table(mass_root, mass_root if mass_tip is None else mass_tip, eta)
     tw = twist_root + ((twist_root if twist_tip is None else twist_tip) - twist_root) * eta
-    frames = element_frames(pos, e2_hint_A, tw)
-    return Beam(name=name, node_pos_A=pos, stiffness=K, mass=M, frame_B=frames)
+    return beam_along(name, root, tip, s, K, M, e2_hint_A, tw)
 
 
 def build_structure(
@@ -400,25 +397,32 @@ def build_structure(
 # validation: every check names the field, the value and what was expected
 
 
+def check_node_id(where: str, node: int, n_nodes: int) -> None:
+    """A global node id in 0..n_nodes - 1."""
+    if not 0 <= int(node) < n_nodes:
+        raise CaseError(where, node, f"a node id in 0..{n_nodes - 1}")
+
+
 def _check_finite(name: str, a: NDArray) -> None:
     if not np.all(np.isfinite(a)):
         bad = np.argwhere(~np.isfinite(a))[0].tolist()
         raise CaseError(f"{name}{bad}", a[tuple(bad)], "a finite number")
 
 
+def is_positive_definite(a: NDArray) -> bool:
+    """The matrix (or every matrix of a stack) has a Cholesky factor."""
+    try:
+        np.linalg.cholesky(a)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 def _not_positive_definite(mats: NDArray) -> NDArray[np.int64]:
     """Indices of the matrices in a stack that have no Cholesky factor."""
-    try:
-        np.linalg.cholesky(mats)
-    except np.linalg.LinAlgError:
-        bad = []
-        for k, a in enumerate(mats):
-            try:
-                np.linalg.cholesky(a)
-            except np.linalg.LinAlgError:
-                bad.append(k)
-        return np.asarray(bad, dtype=np.int64)
-    return np.zeros(0, dtype=np.int64)
+    if is_positive_definite(mats):  # the whole stack at once, the usual case
+        return np.zeros(0, dtype=np.int64)
+    return np.asarray([k for k, a in enumerate(mats) if not is_positive_definite(a)], np.int64)
 
 
 def _check_spd(name: str, mats: NDArray, semi: bool = False, what: str = "stiffness") -> None:
@@ -508,11 +512,9 @@ def validate_structure(s: Structure) -> None:
         )
     n = len(pos)
     for k, node in enumerate(s.clamped_nodes):
-        if not 0 <= int(node) < n:
-            raise CaseError(f"structure.clamped_nodes[{k}]", node, f"a node id in 0..{n - 1}")
+        check_node_id(f"structure.clamped_nodes[{k}]", node, n)
     for k, lm in enumerate(s.lumped_masses):
-        if not 0 <= int(lm.node) < n:
-            raise CaseError(f"lumped_masses[{k}].node", lm.node, f"a node id in 0..{n - 1}")
+        check_node_id(f"lumped_masses[{k}].node", lm.node, n)
         if not np.isfinite(lm.mass) or lm.mass < 0:
             raise CaseError(f"lumped_masses[{k}].mass", lm.mass, "a mass >= 0 (kg)")
         if np.shape(lm.offset_A) != (3,):
@@ -525,8 +527,7 @@ def validate_structure(s: Structure) -> None:
                 f"lumped_masses[{k}].inertia_A", J.tolist(), "a positive semi-definite inertia"
             )
     for k, ld in enumerate(s.loads):
-        if not 0 <= int(ld.node) < n:
-            raise CaseError(f"loads[{k}].node", ld.node, f"a node id in 0..{n - 1}")
+        check_node_id(f"loads[{k}].node", ld.node, n)
         for fname in ("force_A", "moment_A"):
             v = np.asarray(getattr(ld, fname), dtype=float)
             if v.shape != (3,) or not np.all(np.isfinite(v)):
@@ -554,16 +555,13 @@ def validate_surface(surf: LiftingSurface, structure: Structure, where: str) -> 
     if nodes.min() < 0 or nodes.max() >= structure.n_nodes:
         raise CaseError(f"{where}.nodes", nodes.tolist(), f"node ids in 0..{structure.n_nodes - 1}")
     ns = len(nodes)
-    for fname in ("chord", "elastic_axis"):
+    for fname, unit in (("chord", ""), ("elastic_axis", ""), ("twist", ", rad")):
+        if fname == "twist" and surf.twist is None:  # the one optional per-station value
+            continue
         a = np.asarray(getattr(surf, fname), dtype=float)
         if a.shape != (ns,):
-            raise CaseError(f"{where}.{fname}", a.shape, f"one value per station ({ns})")
+            raise CaseError(f"{where}.{fname}", a.shape, f"one value per station ({ns}){unit}")
         _check_finite(f"{where}.{fname}", a)
-    if surf.twist is not None:
-        tw = np.asarray(surf.twist, dtype=float)
-        if tw.shape != (ns,):
-            raise CaseError(f"{where}.twist", tw.shape, f"one value per station ({ns}), rad")
-        _check_finite(f"{where}.twist", tw)
     if surf.chord_dir_A is not None:
         cd = np.asarray(surf.chord_dir_A, dtype=float)
         if cd.shape != (ns, 3):

@@ -26,6 +26,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pydantic.fields import FieldInfo
 
 from flexwing.errors import CaseError
+from flexwing.model.parts import is_positive_definite
 
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Matrix = list[list[float]]
@@ -42,23 +43,20 @@ class _Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
 
 
+def _stiffness(description: str) -> Any:
+    """An optional sectional stiffness scalar: > 0 and below MAX_STIFFNESS."""
+    return Field(None, gt=0, lt=MAX_STIFFNESS, description=description)
+
+
 class SectionSpec(_Spec):
     """Sectional properties at one end of a beam, frame B (e1 along the beam, e2 chordwise)."""
 
-    EA: float | None = Field(None, gt=0, lt=MAX_STIFFNESS, description="axial stiffness, N")
-    GA2: float | None = Field(
-        None, gt=0, lt=MAX_STIFFNESS, description="shear stiffness along e2, N"
-    )
-    GA3: float | None = Field(
-        None, gt=0, lt=MAX_STIFFNESS, description="shear stiffness along e3, N"
-    )
-    GJ: float | None = Field(None, gt=0, lt=MAX_STIFFNESS, description="torsional stiffness, N m2")
-    EI2: float | None = Field(
-        None, gt=0, lt=MAX_STIFFNESS, description="bending stiffness about e2 (flapwise), N m2"
-    )
-    EI3: float | None = Field(
-        None, gt=0, lt=MAX_STIFFNESS, description="bending stiffness about e3 (in-plane), N m2"
-    )
+    EA: float | None = _stiffness("axial stiffness, N")
+    GA2: float | None = _stiffness("shear stiffness along e2, N")
+    GA3: float | None = _stiffness("shear stiffness along e3, N")
+    GJ: float | None = _stiffness("torsional stiffness, N m2")
+    EI2: float | None = _stiffness("bending stiffness about e2 (flapwise), N m2")
+    EI3: float | None = _stiffness("bending stiffness about e3 (in-plane), N m2")
     stiffness: Matrix | None = Field(
         None, description="full 6x6 sectional stiffness instead of the six scalars, SI"
     )
@@ -298,13 +296,16 @@ def _expected(err: dict[str, Any]) -> str:
     return text
 
 
+def _constraints(info: FieldInfo | None, keys: Sequence[str]) -> dict[str, Any]:
+    """The constraints ``keys`` (gt, min_length, ...) a field sets, in the field's order."""
+    metadata = info.metadata if info is not None else []
+    given = ((key, getattr(meta, key, None)) for meta in metadata for key in keys)
+    return {key: value for key, value in given if value is not None}
+
+
 def _length(info: FieldInfo | None, bound: str) -> str:
     """'an array of 3 items' for a fixed length, else 'an array of at least 1 item(s)'."""
-    sizes = {}
-    for meta in info.metadata if info is not None else []:
-        for key in ("min_length", "max_length"):
-            if getattr(meta, key, None) is not None:
-                sizes[key] = getattr(meta, key)
+    sizes = _constraints(info, ("min_length", "max_length"))
     low, high = sizes.get("min_length"), sizes.get("max_length")
     if low is not None and low == high:
         return f"an array of {low} items"
@@ -314,12 +315,7 @@ def _length(info: FieldInfo | None, bound: str) -> str:
 
 def _limits(info: FieldInfo | None) -> list[str]:
     """The bounds of a field, as ['>= 0', '<= 1']."""
-    out = []
-    for meta in info.metadata if info is not None else []:
-        for key, sign in _BOUNDS.items():
-            if getattr(meta, key, None) is not None:
-                out.append(f"{sign} {getattr(meta, key):g}")
-    return out
+    return [f"{_BOUNDS[key]} {value:g}" for key, value in _constraints(info, _BOUNDS).items()]
 
 
 def suggest_keys(word: str, keys: Sequence[str], label: str = "valid keys here") -> str:
@@ -520,7 +516,7 @@ def check_matrix(rows: Matrix, where: str, n: int, what: str, definite: bool) ->
     if np.abs(a - a.T).max() > 1e-9 * scale:
         raise CaseError(where, rows, f"a symmetric {n}x{n} {what} matrix")
     low = float(np.linalg.eigvalsh(a)[0])
-    if definite and not _is_positive_definite(a):
+    if definite and not is_positive_definite(a):
         raise CaseError(
             where, f"min eigenvalue {low:.4g}", f"a positive definite {n}x{n} {what} matrix"
         )
@@ -528,14 +524,6 @@ def check_matrix(rows: Matrix, where: str, n: int, what: str, definite: bool) ->
         raise CaseError(
             where, f"min eigenvalue {low:.4g}", f"a positive semi-definite {n}x{n} {what} matrix"
         )
-
-
-def _is_positive_definite(a: np.ndarray) -> bool:
-    try:
-        np.linalg.cholesky(a)
-    except np.linalg.LinAlgError:
-        return False
-    return True
 
 
 def inertia_matrix(value: Inertia) -> np.ndarray:
