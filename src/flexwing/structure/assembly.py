@@ -14,9 +14,9 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from flexwing.model.parts import Structure, skew
+from flexwing.model.parts import Structure, sectional_mass, skew
 from flexwing.structure.element import element_forces, element_mass, element_tangent
-from flexwing.structure.rotations import crv_to_rot, rescale_crv, rot_to_crv, tangent
+from flexwing.structure.rotations import crv_to_rot, rescale_crv, rot_to_crv
 
 # An external-load model: state -> (nodal force vector (6N,), its tangent d f / d q (6N, 6N)).
 LoadModel = Callable[["BeamState"], tuple[NDArray, sp.spmatrix | None]]
@@ -51,11 +51,15 @@ def reference_state(structure: Structure) -> BeamState:
     return BeamState(structure.node_pos_A.copy(), np.zeros_like(structure.node_pos_A))
 
 
-def element_dofs(structure: Structure) -> NDArray[np.int64]:
-    """Global DOF numbers of each element (E, 12)."""
-    n1, n2 = structure.elements[:, 0], structure.elements[:, 1]
+def node_pair_dofs(n1: NDArray, n2: NDArray) -> NDArray[np.int64]:
+    """Global DOF numbers (B, 12) of two-noded bodies: the six of node n1, then of n2."""
     six = np.arange(6)
     return np.concatenate([6 * n1[:, None] + six, 6 * n2[:, None] + six], axis=1)
+
+
+def element_dofs(structure: Structure) -> NDArray[np.int64]:
+    """Global DOF numbers of each element (E, 12)."""
+    return node_pair_dofs(structure.elements[:, 0], structure.elements[:, 1])
 
 
 def _element_arrays(structure: Structure, state: BeamState):
@@ -72,18 +76,26 @@ def _element_arrays(structure: Structure, state: BeamState):
     )
 
 
-def scatter_vector(structure: Structure, fe: NDArray) -> NDArray:
-    out = np.zeros(structure.n_dof, dtype=fe.dtype)
-    np.add.at(out, element_dofs(structure).ravel(), fe.ravel())
+def add_vector(dofs: NDArray, n_dof: int, fe: NDArray) -> NDArray:
+    """The (n_dof,) sum of body vectors fe (B, 12) at their DOFs (B, 12)."""
+    out = np.zeros(n_dof, dtype=fe.dtype)
+    np.add.at(out, dofs.ravel(), fe.ravel())
     return out
 
 
-def scatter_matrix(structure: Structure, Ke: NDArray) -> sp.csr_matrix:
-    dofs = element_dofs(structure)
+def add_matrix(dofs: NDArray, n_dof: int, Ke: NDArray) -> sp.csr_matrix:
+    """The (n_dof, n_dof) sparse sum of body matrices Ke (B, 12, 12) at their DOFs (B, 12)."""
     rows = np.broadcast_to(dofs[:, :, None], Ke.shape).ravel()
     cols = np.broadcast_to(dofs[:, None, :], Ke.shape).ravel()
-    n = structure.n_dof
-    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n, n))
+    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n_dof, n_dof))
+
+
+def scatter_vector(structure: Structure, fe: NDArray) -> NDArray:
+    return add_vector(element_dofs(structure), structure.n_dof, fe)
+
+
+def scatter_matrix(structure: Structure, Ke: NDArray) -> sp.csr_matrix:
+    return add_matrix(element_dofs(structure), structure.n_dof, Ke)
 
 
 def internal_forces(structure: Structure, state: BeamState) -> NDArray:
@@ -106,32 +118,29 @@ def nodal_loads(structure: Structure, state: BeamState) -> tuple[NDArray, sp.csr
     """The case's nodal loads at a state: dead loads fixed; follower loads R_i F0. Returns the
     force vector and its tangent d f / d q (non-zero for follower loads: -(R F0)^)."""
     f = np.zeros(structure.n_dof)
-    rows, cols, vals = [], [], []
+    blocks = []
     R = state.R
     for ld in structure.loads:
         i = 6 * int(ld.node)
-        F0 = np.asarray(ld.force_A, float)
-        M0 = np.asarray(ld.moment_A, float)
+        F, M = np.asarray(ld.force_A, float), np.asarray(ld.moment_A, float)
         if ld.follower:
-            F, M = R[ld.node] @ F0, R[ld.node] @ M0
+            F, M = R[ld.node] @ F, R[ld.node] @ M
             for off, vec in ((0, F), (3, M)):
-                block = -skew(vec)
-                r, c = np.meshgrid(np.arange(3) + i + off, np.arange(3) + i + 3, indexing="ij")
-                rows.append(r.ravel())
-                cols.append(c.ravel())
-                vals.append(block.ravel())
-        else:
-            F, M = F0, M0
+                blocks.append((np.arange(3) + i + off, np.arange(3) + i + 3, -skew(vec)))
         f[i : i + 3] += F
         f[i + 3 : i + 6] += M
-    n = structure.n_dof
-    if rows:
-        K = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-        )
-    else:
-        K = sp.csr_matrix((n, n))
-    return f, K
+    return f, _sparse_from_blocks(structure.n_dof, blocks)
+
+
+def _sparse_from_blocks(n: int, blocks: list[tuple[NDArray, NDArray, NDArray]]) -> sp.csr_matrix:
+    """The (n, n) sparse sum of dense blocks, each at (its row DOFs, its column DOFs)."""
+    if not blocks:
+        return sp.csr_matrix((n, n))
+    grids = [np.meshgrid(r, c, indexing="ij") for r, c, _ in blocks]
+    rows = np.concatenate([r.ravel() for r, _ in grids])
+    cols = np.concatenate([c.ravel() for _, c in grids])
+    vals = np.concatenate([block.ravel() for _, _, block in blocks])
+    return sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
 
 
 def mass_matrix(structure: Structure, state: BeamState | None = None) -> sp.csr_matrix:
@@ -143,26 +152,15 @@ def mass_matrix(structure: Structure, state: BeamState | None = None) -> sp.csr_
     Me = element_mass(R[n1], R[n2], structure.frame_B, structure.element_length, structure.mass)
     M = scatter_matrix(structure, Me)
     if structure.lumped_masses:
-        rows, cols, vals = [], [], []
+        blocks = []
         for lm in structure.lumped_masses:
             Ri = R[lm.node]
-            r = Ri @ np.asarray(lm.offset_A, float)
-            J = Ri @ np.asarray(lm.inertia_A, float) @ Ri.T
-            X = skew(r)
-            block = np.zeros((6, 6))
-            block[:3, :3] = lm.mass * np.eye(3)
-            block[:3, 3:] = -lm.mass * X
-            block[3:, :3] = lm.mass * X
-            block[3:, 3:] = J - lm.mass * X @ X
-            d = 6 * int(lm.node) + np.arange(6)
-            rr, cc = np.meshgrid(d, d, indexing="ij")
-            rows.append(rr.ravel())
-            cols.append(cc.ravel())
-            vals.append(block.ravel())
-        n = structure.n_dof
-        M = M + sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-        )
+            # the rigid-body mass of the point, offset and inertia turned with its node
+            block = sectional_mass(lm.mass, Ri @ np.asarray(lm.offset_A, float),
+                                   Ri @ np.asarray(lm.inertia_A, float) @ Ri.T)  # fmt: skip
+            dofs = 6 * int(lm.node) + np.arange(6)
+            blocks.append((dofs, dofs, block))
+        M = M + _sparse_from_blocks(structure.n_dof, blocks)
     return M.tocsr()
 
 
@@ -172,13 +170,3 @@ def free_dofs(structure: Structure) -> NDArray[np.int64]:
     for node in structure.clamped_nodes:
         fixed[6 * int(node) : 6 * int(node) + 6] = True
     return np.nonzero(~fixed)[0]
-
-
-def spin_to_crv_map(state: BeamState) -> sp.csr_matrix:
-    """Block-diagonal map from (du, dpsi) to (du, dtheta): dtheta = T(psi) dpsi (sparse)."""
-    N = len(state.psi)
-    T = tangent(state.psi)
-    blocks = np.zeros((N, 6, 6))
-    blocks[:, :3, :3] = np.eye(3)
-    blocks[:, 3:, 3:] = T
-    return sp.block_diag(list(blocks), format="csr")

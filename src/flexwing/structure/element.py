@@ -42,13 +42,7 @@ def element_strains(
 
 
 def element_forces(
-    x1: NDArray,
-    x2: NDArray,
-    R1: NDArray,
-    R2: NDArray,
-    Lam0: NDArray,
-    L0: NDArray,
-    S: NDArray,
+    x1: NDArray, x2: NDArray, R1: NDArray, R2: NDArray, Lam0: NDArray, L0: NDArray, S: NDArray
 ) -> tuple[NDArray, NDArray]:
     """Internal nodal forces (..., 12) ordered (f_x1, f_theta1, f_x2, f_theta2), and the
     sectional forces [N; M] (..., 6) in frame B."""
@@ -71,13 +65,7 @@ def element_forces(
 
 
 def element_tangent(
-    x1: NDArray,
-    x2: NDArray,
-    R1: NDArray,
-    R2: NDArray,
-    Lam0: NDArray,
-    L0: NDArray,
-    S: NDArray,
+    x1: NDArray, x2: NDArray, R1: NDArray, R2: NDArray, Lam0: NDArray, L0: NDArray, S: NDArray
 ) -> NDArray:
     """Element tangent K[i, j] = d f_i / d q_j (E, 12, 12), q = (x1, theta1, x2, theta2), spin
     variations theta (delta R = dtheta^ R); material plus geometric stiffness, closed form."""
@@ -85,54 +73,47 @@ def element_tangent(
 
 
 def element_tangent_complex_step(
-    x1: NDArray,
-    x2: NDArray,
-    R1: NDArray,
-    R2: NDArray,
-    Lam0: NDArray,
-    L0: NDArray,
-    S: NDArray,
+    x1: NDArray, x2: NDArray, R1: NDArray, R2: NDArray, Lam0: NDArray, L0: NDArray, S: NDArray
 ) -> NDArray:
     """Element tangent K[i, j] = d f_i / d q_j (E, 12, 12), q = (x1, theta1, x2, theta2), spin
     variations theta (delta R = dtheta^ R); material plus geometric stiffness, exact to round-off
     (complex step of ``element_forces``)."""
-    n = x1.shape[0]
     h = _CS_STEP
     eye3 = np.eye(3)
     # 12 perturbed copies stacked on a leading axis: (12, n, ...)
-    X1 = np.broadcast_to(x1, (12,) + x1.shape).astype(complex)
-    X2 = np.broadcast_to(x2, (12,) + x2.shape).astype(complex)
-    RR1 = np.broadcast_to(R1, (12,) + R1.shape).astype(complex)
-    RR2 = np.broadcast_to(R2, (12,) + R2.shape).astype(complex)
+    X1, X2, RR1, RR2 = (
+        np.broadcast_to(a, (12,) + a.shape).astype(complex) for a in (x1, x2, R1, R2)
+    )
     for k in range(3):
         X1[k] = X1[k] + 1j * h * eye3[k]
         X2[6 + k] = X2[6 + k] + 1j * h * eye3[k]
         RR1[3 + k] = RR1[3 + k] + 1j * h * (skew(eye3[k]) @ R1)
         RR2[9 + k] = RR2[9 + k] + 1j * h * (skew(eye3[k]) @ R2)
-    f, _ = element_forces(
-        X1,
-        X2,
-        RR1,
-        RR2,
-        np.broadcast_to(Lam0, (12,) + Lam0.shape),
-        np.broadcast_to(L0, (12, n)),
-        np.broadcast_to(S, (12,) + S.shape),
-    )
+    same = (np.broadcast_to(a, (12,) + np.shape(a)) for a in (Lam0, L0, S))  # unperturbed
+    f, _ = element_forces(X1, X2, RR1, RR2, *same)
     # f[j, e, i] = d f_i / d q_j * h  ->  K[e, i, j]
     return np.transpose(f.imag / h, (1, 2, 0))
+
+
+# kinetic energy weights of linear interpolation over an element of unit length
+CONSISTENT_WEIGHTS = np.array([[1 / 3, 1 / 6], [1 / 6, 1 / 3]])
 
 
 def element_mass(R1: NDArray, R2: NDArray, Lam0: NDArray, L0: NDArray, Msec: NDArray) -> NDArray:
     """Consistent element mass (E, 12, 12) for (v1, w1, v2, w2) in frame A: linear interpolation
     of velocity and angular velocity, sectional mass rotated by the mid-point triad."""
     phi = rot_to_crv(np.swapaxes(R1, -1, -2) @ R2)
-    Lam = R1 @ crv_to_rot(0.5 * phi) @ Lam0
+    M_A = body_mass_A(R1 @ crv_to_rot(0.5 * phi) @ Lam0, Msec)
+    return mass_blocks(np.asarray(L0)[:, None, None] * CONSISTENT_WEIGHTS, M_A)
+
+
+def body_mass_A(Lam: NDArray, M0: NDArray) -> NDArray:
+    """M_A = G M0 G^T, G = diag(Lam, Lam) (B, 6, 6)."""
     Z = np.zeros_like(Lam)
     G = np.block([[Lam, Z], [Z, Lam]])
-    M_A = G @ Msec @ np.swapaxes(G, -1, -2)
-    out = np.zeros((len(L0), 12, 12))
-    w = np.array([[1 / 3, 1 / 6], [1 / 6, 1 / 3]])
-    for a in range(2):
-        for b in range(2):
-            out[:, 6 * a : 6 * a + 6, 6 * b : 6 * b + 6] = (L0 * w[a, b])[:, None, None] * M_A
-    return out
+    return G @ M0 @ np.swapaxes(G, -1, -2)
+
+
+def mass_blocks(W: NDArray, M_A: NDArray) -> NDArray:
+    """The (B, 12, 12) mass of bodies whose kinetic energy is 1/2 sum_ab W_ab y_a^T M_A y_b."""
+    return np.einsum("bij,bkl->bikjl", W, M_A).reshape(-1, 12, 12)

@@ -92,17 +92,9 @@ def _coefficients(t2: NDArray) -> tuple[NDArray, ...]:
     b1 = (a - 3.0 * b) / ts2
     c1 = 1.0 / (2.0 * ts2 * omc) + ch / (2.0 * ts2 * t * sh) - 2.0 / (ts2 * ts2)
     pv = np.polynomial.polynomial.polyval
-    out = []
-    for closed, ser in (
-        (a, _A_SER),
-        (b, _B_SER),
-        (c, _C_SER),
-        (a1, _A1_SER),
-        (b1, _B1_SER),
-        (c1, _C1_SER),
-    ):
-        out.append(np.where(small, pv(t2, ser), closed))
-    return tuple(out)
+    closed = (a, b, c, a1, b1, c1)
+    series = (_A_SER, _B_SER, _C_SER, _A1_SER, _B1_SER, _C1_SER)
+    return tuple(np.where(small, pv(t2, ser), x) for x, ser in zip(closed, series, strict=True))
 
 
 def _dTt(psi: NDArray, v: NDArray) -> NDArray:
@@ -157,13 +149,7 @@ def _T(A: NDArray) -> NDArray:
 
 
 def element_tangent_analytic(
-    x1: NDArray,
-    x2: NDArray,
-    R1: NDArray,
-    R2: NDArray,
-    Lam0: NDArray,
-    L0: NDArray,
-    S: NDArray,
+    x1: NDArray, x2: NDArray, R1: NDArray, R2: NDArray, Lam0: NDArray, L0: NDArray, S: NDArray
 ) -> NDArray:
     """Closed-form element tangent K = d f / d q (E, 12, 12), q = (x1, theta1, x2, theta2) with
     spin variations (delta R = dtheta^ R); eqs. (1)-(4) of the module docstring."""

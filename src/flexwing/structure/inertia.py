@@ -31,7 +31,9 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from flexwing.model.parts import Structure, skew
+from flexwing.model.parts import Structure, sectional_mass, skew
+from flexwing.structure.assembly import add_matrix, add_vector, node_pair_dofs
+from flexwing.structure.element import CONSISTENT_WEIGHTS, body_mass_A, mass_blocks
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
 
 _CS_STEP = 1e-30
@@ -50,26 +52,18 @@ class InertiaBodies:
     @property
     def dofs(self) -> NDArray[np.int64]:
         """Global DOFs of each body (B, 12), as ``element_dofs``."""
-        six = np.arange(6)
-        return np.concatenate([6 * self.n1[:, None] + six, 6 * self.n2[:, None] + six], axis=1)
+        return node_pair_dofs(self.n1, self.n2)
 
 
 def inertia_bodies(structure: Structure) -> InertiaBodies:
     """Elements (consistent mass, mid-point triad) and lumped masses as inertial bodies."""
-    L = structure.element_length
-    w = np.array([[1 / 3, 1 / 6], [1 / 6, 1 / 3]])
     n1 = [structure.elements[:, 0]]
     n2 = [structure.elements[:, 1]]
-    W = [L[:, None, None] * w]
+    W = [structure.element_length[:, None, None] * CONSISTENT_WEIGHTS]
     Lam0 = [structure.frame_B]
     M0 = [structure.mass]
     for lm in structure.lumped_masses:
-        X = skew(np.asarray(lm.offset_A, float))
-        blk = np.zeros((6, 6))
-        blk[:3, :3] = lm.mass * np.eye(3)
-        blk[:3, 3:] = -lm.mass * X
-        blk[3:, :3] = lm.mass * X
-        blk[3:, 3:] = np.asarray(lm.inertia_A, float) - lm.mass * X @ X
+        blk = sectional_mass(lm.mass, lm.offset_A, lm.inertia_A)  # a rigid body at the node
         n1.append(np.array([lm.node]))
         n2.append(np.array([lm.node]))
         W.append(np.array([[[1.0, 0.0], [0.0, 0.0]]]))
@@ -93,13 +87,6 @@ def body_triad(R1: NDArray, R2: NDArray, Lam0: NDArray) -> tuple[NDArray, NDArra
     A2 = R1 @ H @ np.swapaxes(R1, -1, -2)
     A1 = np.eye(3) - A2
     return Lam, A1, A2
-
-
-def body_mass_A(Lam: NDArray, M0: NDArray) -> NDArray:
-    """M_A = G M0 G^T, G = diag(Lam, Lam) (B, 6, 6)."""
-    Z = np.zeros_like(Lam)
-    G = np.block([[Lam, Z], [Z, Lam]])
-    return G @ M0 @ np.swapaxes(G, -1, -2)
 
 
 def _spin6(Om: NDArray, y: NDArray) -> NDArray:
@@ -151,33 +138,19 @@ def _gather(bodies: InertiaBodies, R: NDArray, y: NDArray, yd: NDArray):
     return R[bodies.n1], R[bodies.n2], Y, Yd
 
 
-def _scatter_vector(bodies: InertiaBodies, n_dof: int, fe: NDArray) -> NDArray:
-    out = np.zeros(n_dof, dtype=fe.dtype)
-    np.add.at(out, bodies.dofs.ravel(), fe.ravel())
-    return out
-
-
-def _scatter_matrix(bodies: InertiaBodies, n_dof: int, Ke: NDArray) -> sp.csr_matrix:
-    dofs = bodies.dofs
-    rows = np.broadcast_to(dofs[:, :, None], Ke.shape).ravel()
-    cols = np.broadcast_to(dofs[:, None, :], Ke.shape).ravel()
-    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n_dof, n_dof))
-
-
 def inertia_forces(bodies: InertiaBodies, R: NDArray, y: NDArray, yd: NDArray) -> NDArray:
     """Q_inertia (6N,) at nodal rotations R (N, 3, 3), velocities y and accelerations yd (6N,)."""
     R1, R2, Y, Yd = _gather(bodies, R, y, yd)
     fe = body_inertia_forces(R1, R2, Y, Yd, bodies)
-    return _scatter_vector(bodies, 6 * len(R), fe)
+    return add_vector(bodies.dofs, 6 * len(R), fe)
 
 
 def inertia_mass(bodies: InertiaBodies, R: NDArray) -> sp.csr_matrix:
     """M = d Q_inertia / d ydot: the consistent mass (equal to ``assembly.mass_matrix``)."""
     R1, R2 = R[bodies.n1], R[bodies.n2]
     Lam, _, _ = body_triad(R1, R2, bodies.Lam0)
-    M_A = body_mass_A(Lam, bodies.M0)
-    Me = np.einsum("bij,bkl->bikjl", bodies.W, M_A).reshape(-1, 12, 12)
-    return _scatter_matrix(bodies, 6 * len(R), Me)
+    Me = mass_blocks(bodies.W, body_mass_A(Lam, bodies.M0))
+    return add_matrix(bodies.dofs, 6 * len(R), Me)
 
 
 def inertia_tangents(
@@ -209,7 +182,7 @@ def inertia_tangents(
     Ke[:, :, 3:6] = dK[:, :, :3]
     Ke[:, :, 9:12] = dK[:, :, 3:]
     n = 6 * len(R)
-    return _scatter_matrix(bodies, n, Ce), _scatter_matrix(bodies, n, Ke)
+    return add_matrix(bodies.dofs, n, Ce), add_matrix(bodies.dofs, n, Ke)
 
 
 def kinetic_energy(bodies: InertiaBodies, R: NDArray, y: NDArray) -> float:

@@ -32,8 +32,6 @@ from flexwing.structure.element import element_strains
 DENSE_LIMIT = 600  # free DOFs up to which the dense generalised eigensolver is used
 FREE_SHIFT_HZ = 0.01  # shift-invert point below the elastic band for free structures (Hz)
 
-STRAIN_NAMES = ("axial", "shear2", "shear3", "torsion", "flap", "inplane")
-
 
 @dataclass
 class ModalResult:

@@ -55,9 +55,7 @@ def _coefficients(t2: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray, NDAr
     sh = np.sin(0.5 * t)
     a = np.where(small, 0.5 - u / 24 + u**2 / 720 - u**3 / 40320 + u**4 / 3628800, 2 * sh**2 / t2s)
     b = np.where(
-        small,
-        1 / 6 - u / 120 + u**2 / 5040 - u**3 / 362880 + u**4 / 39916800,
-        (t - s) / (t2s * t),
+        small, 1 / 6 - u / 120 + u**2 / 5040 - u**3 / 362880 + u**4 / 39916800, (t - s) / (t2s * t)
     )
     # guard sin t -> 0 at t = pi; the CRV is kept within |psi| <= pi by rescale_crv
     denom = np.where(small, 1.0, 2 * t * s)
@@ -69,31 +67,32 @@ def _coefficients(t2: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray, NDAr
     return sinc, a, b, cinv, small
 
 
+def _quadratic_in_skew(psi: NDArray, c1: float | NDArray, c2: NDArray) -> NDArray:
+    """I + c1 psi^ + c2 psi^2, the form of every operator below (c1, c2 per vector)."""
+    P = skew(psi)
+    eye = np.broadcast_to(np.eye(3), P.shape)
+    return eye + np.asarray(c1)[..., None, None] * P + c2[..., None, None] * (P @ P)
+
+
 def crv_to_rot(psi: NDArray) -> NDArray:
     """Rodrigues: R = I + sin(t)/t psi^ + (1-cos t)/t^2 psi^2, t = |psi|."""
     psi = np.asarray(psi)
     sinc, a, _, _, _ = _coefficients(_angle2(psi))
-    P = skew(psi)
-    eye = np.broadcast_to(np.eye(3), P.shape)
-    return eye + sinc[..., None, None] * P + a[..., None, None] * (P @ P)
+    return _quadratic_in_skew(psi, sinc, a)
 
 
 def tangent(psi: NDArray) -> NDArray:
     """Spatial tangent operator T(psi) = I + (1-cos t)/t^2 psi^ + (t-sin t)/t^3 psi^2."""
     psi = np.asarray(psi)
     _, a, b, _, _ = _coefficients(_angle2(psi))
-    P = skew(psi)
-    eye = np.broadcast_to(np.eye(3), P.shape)
-    return eye + a[..., None, None] * P + b[..., None, None] * (P @ P)
+    return _quadratic_in_skew(psi, a, b)
 
 
 def tangent_inv(psi: NDArray) -> NDArray:
     """Inverse of T: T^-1(psi) = I - psi^/2 + (1/t^2 - (1+cos t)/(2 t sin t)) psi^2."""
     psi = np.asarray(psi)
     _, _, _, cinv, _ = _coefficients(_angle2(psi))
-    P = skew(psi)
-    eye = np.broadcast_to(np.eye(3), P.shape)
-    return eye - 0.5 * P + cinv[..., None, None] * (P @ P)
+    return _quadratic_in_skew(psi, -0.5, cinv)
 
 
 def rot_to_quat(R: NDArray) -> NDArray:
