@@ -29,26 +29,9 @@ from flexwing.io.case_writer import FlightCondition, ImportedCase
 from flexwing.model.parts import Aircraft
 
 # cards imported into the case
-STRUCTURE_CARDS = {
-    "GRID",
-    "CBAR",
-    "CBEAM",
-    "PBAR",
-    "PBARL",
-    "PBEAM",
-    "MAT1",
-    "CONM2",
-    "RBAR",
-    "RBE2",
-    "SPC1",
-    "SPC",
-    "CORD2R",
-    "CORD1R",
-    "CAERO1",
-    "AERO",
-    "AESURF",
-    "AELIST",
-}
+STRUCTURE_CARDS = {"GRID", "CBAR", "CBEAM", "PBAR", "PBARL", "PBEAM", "MAT1", "CONM2", "RBAR",
+                   "RBE2", "SPC1", "SPC", "CORD2R", "CORD1R", "CAERO1", "AERO", "AESURF",
+                   "AELIST"}  # fmt: skip
 # cards read for the flight condition or only noted
 NOTED_CARDS = {
     "PAERO1": "doublet-lattice panel properties: flexwing's lattice is a vortex lattice",
@@ -189,7 +172,9 @@ def _bar_chain(model) -> list:
     return chain
 
 
-def _section(e, R: NDArray, notes: list[str]) -> dict[str, Any]:
+def _section(e, notes: list[str]) -> dict[str, Any]:
+    """The case-file stiffness scalars of a bar (module docstring: EI2 = E I1) and its mass
+    per length ``mu``."""
     prop, mat = e.pid_ref, e.pid_ref.mid_ref
     if mat.type != "MAT1":
         raise CaseError(f"card {mat.type}", mat.mid, "MAT1 (isotropic material)")
@@ -201,16 +186,8 @@ def _section(e, R: NDArray, notes: list[str]) -> dict[str, Any]:
     E, G = float(mat.e), float(mat.g)
     k1, k2 = (getattr(prop, "k1", None), getattr(prop, "k2", None))
     shear = [SHEAR_RIGID_FACTOR * E * A if k is None or k >= 1e7 else k * G * A for k in (k1, k2)]
-    mu = float(prop.MassPerLength())
-    return {
-        "EA": E * A,
-        "GA2": shear[1],
-        "GA3": shear[0],
-        "GJ": G * J,
-        "EI2": E * I1,
-        "EI3": E * I2,
-        "mu": mu,
-    }
+    return {"EA": E * A, "GA2": shear[1], "GA3": shear[0], "GJ": G * J, "EI2": E * I1,
+            "EI3": E * I2, "mu": float(prop.MassPerLength())}  # fmt: skip
 
 
 def _rigid_map(model) -> dict[int, int]:
@@ -271,7 +248,7 @@ def import_deck(
     length = float(np.linalg.norm(d))
     floor_mu = 1e-4 * max(total, 1e-300) / length
     for e, _, _ in chain:
-        sec = _section(e, R, notes)
+        sec = _section(e, notes)
         mu = max(sec.pop("mu"), floor_mu)
         sec.update(mass_per_length=mu, inertia=[mu * 1.0, mu * 1.0, mu * 1.0])
         sections += [sec] * refine
@@ -492,12 +469,16 @@ def _box_block(ca, aelist) -> tuple[int, int, int, int]:
     return int(i.min()), int(i.max()), int(j.min()), int(j.max())
 
 
+def _hinge_axis(cs, to_A) -> NDArray:
+    """The y axis of the AESURF's hinge system CID1 in frame A (a unit vector)."""
+    return to_A(np.asarray(cs.origin) + np.asarray(cs.beta(), float)[1]) - to_A(cs.origin)
+
+
 def _hinge_fractions(cs, corners, etas, to_A) -> NDArray:
     """Chord fraction at which the hinge line (the y axis of the AESURF's CID1) crosses the
     panel's chord at each span fraction (least squares: a hinge slightly off the plane)."""
     p1, p2, p3, p4 = corners
-    origin = to_A(cs.origin)
-    y_h = to_A(np.asarray(cs.origin) + np.asarray(cs.beta(), float)[1]) - origin
+    origin, y_h = to_A(cs.origin), _hinge_axis(cs, to_A)
     out = []
     for eta in etas:
         le, te = p1 + eta * (p4 - p1), p2 + eta * (p3 - p2)
@@ -562,7 +543,7 @@ def _check_hinge(where, aesurf, corners, span, hinge, to_A, notes) -> None:
     fraction: CaseError when it does not; notes when it is off the box edge or reversed."""
     cs = aesurf.cid1_ref
     p1, p2, p3, p4 = corners
-    y_h = to_A(np.asarray(cs.origin) + np.asarray(cs.beta(), float)[1]) - to_A(cs.origin)
+    y_h = _hinge_axis(cs, to_A)
     normal = np.cross(p4 - p1, p2 - p1)
     normal /= np.linalg.norm(normal)
     spanwise = (p4 - p1) / np.linalg.norm(p4 - p1)

@@ -48,6 +48,7 @@ import numpy as np
 
 import flexwing
 from flexwing.errors import FlexwingError
+from flexwing.io import history
 from flexwing.io.atomic import atomic_path
 from flexwing.model.units import unit_of
 
@@ -102,14 +103,11 @@ def _write_member(parent: h5py.Group, name: str, value: Any) -> None:
     elif value is None:
         parent.create_group(name).attrs["type"] = "none"
     elif isinstance(value, np.generic):
-        ds = parent.create_dataset(name, data=value)
-        ds.attrs["type"] = "npscalar"
+        parent.create_dataset(name, data=value).attrs["type"] = "npscalar"
     elif type(value) in (bool, int, float, complex):
-        ds = parent.create_dataset(name, data=value)
-        ds.attrs["type"] = type(value).__name__
+        parent.create_dataset(name, data=value).attrs["type"] = type(value).__name__
     elif isinstance(value, str):
-        ds = parent.create_dataset(name, data=value, dtype=h5py.string_dtype())
-        ds.attrs["type"] = "str"
+        parent.create_dataset(name, data=value, dtype=h5py.string_dtype()).attrs["type"] = "str"
     elif isinstance(value, list | tuple):
         _write_sequence(parent, name, value)
     elif isinstance(value, dict):
@@ -134,8 +132,7 @@ def _write_array(parent: h5py.Group, name: str, value: np.ndarray) -> None:
 def _write_sequence(parent: h5py.Group, name: str, value: list | tuple) -> None:
     kind = "tuple" if isinstance(value, tuple) else "list"
     if _is_plain_number_list(value):
-        ds = parent.create_dataset(name, data=np.asarray(value))
-        ds.attrs["type"] = kind
+        parent.create_dataset(name, data=np.asarray(value)).attrs["type"] = kind
     elif _is_str_list(value):
         ds = parent.create_dataset(name, data=list(value), dtype=h5py.string_dtype())
         ds.attrs["type"] = kind
@@ -149,14 +146,13 @@ def _write_sequence(parent: h5py.Group, name: str, value: list | tuple) -> None:
 
 def _write_dict(parent: h5py.Group, name: str, value: dict) -> None:
     keys = list(value)
+    bad_keys = TypeError(f"cannot store {name!r}: dict keys must be str, int, float or bool")
     try:
         keys_json = json.dumps(keys)
     except TypeError as exc:
-        raise TypeError(
-            f"cannot store {name!r}: dict keys must be str, int, float or bool"
-        ) from exc
+        raise bad_keys from exc
     if json.loads(keys_json) != keys:
-        raise TypeError(f"cannot store {name!r}: dict keys must be str, int, float or bool")
+        raise bad_keys
     g = parent.create_group(name)
     g.attrs["type"] = "dict"
     g.attrs["keys"] = keys_json
@@ -295,10 +291,7 @@ def _write_contents(f: h5py.File, result: Any, aircraft: Any, parameters: dict |
 
 
 def save_result(
-    path: str | os.PathLike,
-    result: Any,
-    aircraft: Any = None,
-    parameters: dict | None = None,
+    path: str | os.PathLike, result: Any, aircraft: Any = None, parameters: dict | None = None
 ) -> Path:
     """Write ``result`` (a dataclass instance), the ``aircraft`` it was computed for and the
     ``parameters`` of the run to the HDF5 file ``path``, atomically. Returns the path."""
@@ -315,11 +308,17 @@ def save_result(
     return target
 
 
-def _open(path: str | os.PathLike) -> h5py.File:
+def _h5_file(path: str | os.PathLike) -> h5py.File:
+    """The HDF5 file opened for reading, or ResultFileError saying it is not one."""
     try:
-        f = h5py.File(path, "r")
+        return h5py.File(path, "r")
     except OSError as exc:
         raise ResultFileError(f"{os.fspath(path)}: not a readable HDF5 file ({exc})") from exc
+
+
+def _open(path: str | os.PathLike) -> h5py.File:
+    """A complete result file of a readable format version, open for reading."""
+    f = _h5_file(path)
     if f.attrs.get("format") != FORMAT or not f.attrs.get("complete", False):
         f.close()
         raise ResultFileError(f"{os.fspath(path)}: not a complete flexwing result file")
@@ -366,24 +365,9 @@ def load_result(path: str | os.PathLike) -> Any:
 
 
 def _h5_format(path: Path) -> str | None:
-    try:
-        with h5py.File(path, "r") as f:
-            v = f.attrs.get("format")
-    except OSError as exc:
-        raise ResultFileError(f"{os.fspath(path)}: not a readable HDF5 file ({exc})") from exc
+    with _h5_file(path) as f:
+        v = f.attrs.get("format")
     return v.decode() if isinstance(v, bytes) else (None if v is None else str(v))
-
-
-def _read_history(path: Path) -> dict:
-    from flexwing.io.history import read_history
-
-    return read_history(path)
-
-
-def _read_checkpoint(path: Path) -> dict:
-    from flexwing.io.history import read_checkpoint
-
-    return read_checkpoint(path)
 
 
 def _read_json(path: Path) -> Any:
@@ -423,8 +407,8 @@ _READERS_BY_SUFFIX = {
     ".csv": _read_csv,
 }
 _H5_READERS = {
-    "flexwing-aeroelastic-history": _read_history,
-    "flexwing-aeroelastic-checkpoint": _read_checkpoint,
+    history.FORMAT: history.read_history,
+    history.CHECKPOINT_FORMAT: history.read_checkpoint,
 }
 
 

@@ -24,16 +24,11 @@ from numpy.typing import NDArray
 
 from flexwing.errors import CaseError
 from flexwing.io.case_writer import FlightCondition, ImportedCase
-from flexwing.model.parts import Aircraft, element_frames, skew
+from flexwing.model.parts import Aircraft, element_frames, points_along, skew
+from flexwing.model.schema import STIFFNESS_NAMES
 
 # a beam is straight when every node lies on its root-tip line to this fraction of its length
 STRAIGHT_TOL = 1e-9
-
-
-def _h5py():
-    import h5py
-
-    return h5py
 
 
 def case_files(path: str | os.PathLike[str]) -> tuple[Path, Path, Path | None]:
@@ -167,9 +162,7 @@ def _section(K: NDArray, M: NDArray) -> dict[str, Any]:
     mass per length, cg and inertia about the cg when M has that form, else the 6x6."""
     sec: dict[str, Any] = {}
     if np.count_nonzero(K - np.diag(np.diag(K))) == 0:
-        sec.update(
-            zip(("EA", "GA2", "GA3", "GJ", "EI2", "EI3"), map(float, np.diag(K)), strict=True)
-        )
+        sec.update(zip(STIFFNESS_NAMES, map(float, np.diag(K)), strict=True))
     else:
         sec["stiffness"] = K.tolist()
     m = float(M[0, 0])
@@ -283,9 +276,7 @@ def _node_frames(beams: list[dict]) -> dict[tuple[str, int], NDArray]:
     """Frame B (columns in A) at each (beam, local node): that of an element holding it."""
     frames = {}
     for b in beams:
-        s = np.asarray(b["stations"])
-        root, tip = np.asarray(b["root"]), np.asarray(b["tip"])
-        pos = root[None] * (1 - s[:, None]) + tip[None] * s[:, None]
+        pos = points_along(b["root"], b["tip"], b["stations"])
         F = element_frames(pos, b["e2_hint"])
         for k in range(len(pos)):
             frames[(b["name"], k)] = F[min(k, len(F) - 1)]
@@ -369,8 +360,7 @@ def _camber(aero, ids: set[int], notes: list[str]) -> list[float] | None:
     """A NACA four-digit mean line equal to (or fitted to) the airfoils' camber lines."""
     cambers = []
     for i in sorted(ids):
-        z = _read(aero, f"airfoils/{i}")
-        z = np.asarray(z, float)
+        z = np.asarray(_read(aero, f"airfoils/{i}"), float)
         cambers.append((float(z[:, 1].max()), float(z[np.argmax(z[:, 1]), 0])))
     if all(c == 0.0 for c, _ in cambers):
         return None
@@ -502,7 +492,8 @@ def import_case(
     quadratic ones for the same accuracy of the higher bending modes: docs/import.md)."""
     if not (isinstance(refine, int) and refine >= 1):
         raise CaseError("refine", refine, "an integer >= 1")
-    h5py = _h5py()
+    import h5py
+
     fem_path, aero_path, cfg_path = case_files(path)
     cfg = read_config(cfg_path)
     notes: list[str] = []
@@ -519,14 +510,8 @@ def import_case(
         "description": f"imported from SHARPy {fem_path.name}",
         "beams": beams,
     }
-    for key, value in (
-        ("lumped_masses", lumped),
-        ("clamped", clamped),
-        ("loads", loads),
-        ("surfaces", surfaces),
-    ):
-        if value:
-            doc[key] = value
+    parts = {"lumped_masses": lumped, "clamped": clamped, "loads": loads, "surfaces": surfaces}
+    doc.update({key: value for key, value in parts.items() if value})
     notes = list(dict.fromkeys(notes))
     return ImportedCase(doc, str(fem_path), tuple(notes), flight_condition(cfg))
 
