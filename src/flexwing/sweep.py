@@ -236,8 +236,12 @@ def _reals(name: str, value: Any, *, positive: bool = False, nonzero: bool = Fal
         raise CaseError(name, value, f"a list of at least {at_least} finite numbers{sign}")
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
 def _is_real(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    return _is_number(value) and math.isfinite(value)
 
 
 def _speeds(value: Any, insist: bool) -> np.ndarray:
@@ -353,11 +357,7 @@ def modes_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     _check_options("modes", options, ["n_modes"])
     r = modal_analysis(aircraft.structure, n_modes=int(options.get("n_modes", 6)))
     f = np.asarray(r.elastic_frequencies_hz, float)
-    return {
-        "frequency_1_hz": float(f[0]),
-        "frequency_hz": f,
-        "n_rigid": int(r.n_rigid),
-    }
+    return {"frequency_1_hz": float(f[0]), "frequency_hz": f, "n_rigid": int(r.n_rigid)}
 
 
 DIVERGENCE_OPTIONS = ("alphas_deg", "q_fractions", "q_values_pa", "rho", "method")
@@ -388,19 +388,15 @@ def mass_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
 
     _check_options("mass", options, [])
     d = mass_properties(aircraft).to_dict()
-    cg = d["cg_A_m"]
-    pct = d["cg_percent_root_chord"]
-    return {
-        "mass_kg": d["mass_kg"],
-        "cg_x_A_m": cg[0],
-        "cg_y_A_m": cg[1],
-        "cg_z_A_m": cg[2],
-        "cg_percent_root_chord": math.nan if pct is None else float(pct),
-        "I_roll_kgm2": d["I_roll_kgm2"],
-        "I_pitch_kgm2": d["I_pitch_kgm2"],
-        "I_yaw_kgm2": d["I_yaw_kgm2"],
-        "I_xz_kgm2": d["I_xz_kgm2"],
-    }
+    cg = dict(zip(("cg_x_A_m", "cg_y_A_m", "cg_z_A_m"), d["cg_A_m"], strict=True))
+    pct = _or_nan(d["cg_percent_root_chord"])
+    inertia = {k: d[k] for k in ("I_roll_kgm2", "I_pitch_kgm2", "I_yaw_kgm2", "I_xz_kgm2")}
+    return {"mass_kg": d["mass_kg"], **cg, "cg_percent_root_chord": float(pct), **inertia}
+
+
+def _or_nan(value: Any) -> Any:
+    """A value that may be absent (no flutter in the range: None) as NaN."""
+    return math.nan if value is None else value
 
 
 def flutter_sweep_analysis(
@@ -421,18 +417,13 @@ def flutter_sweep_analysis(
     if isinstance(speeds, str):
         speeds = checks.parse_speeds(speeds, True)
     speeds = np.asarray(speeds, float)
-    r = flutter_analysis(
-        aircraft,
-        speeds,
-        rho=float(options.get("rho", aircraft.rho)),
-        n_modes=int(options.get("n_modes", 20)),
-        wake_chords=float(options.get("wake_chords", 10.0)),
-        alpha=float(options.get("alpha", 0.01)),
-    )
-    nan = math.nan
+    opts = {**FLUTTER_DEFAULTS, "rho": aircraft.rho, **dict(options)}  # rho: the case's
+    r = flutter_analysis(aircraft, speeds, rho=float(opts["rho"]), n_modes=int(opts["n_modes"]),
+                         wake_chords=float(opts["wake_chords"]),
+                         alpha=float(opts["alpha"]))  # fmt: skip
     out = {
-        "flutter_speed_ms": nan if r.flutter_speed_ms is None else r.flutter_speed_ms,
-        "flutter_frequency_hz": nan if r.flutter_frequency_hz is None else r.flutter_frequency_hz,
+        "flutter_speed_ms": _or_nan(r.flutter_speed_ms),
+        "flutter_frequency_hz": _or_nan(r.flutter_frequency_hz),
         "flutter_mechanism": r.flutter_mechanism or "",
         # 1: already unstable at the first speed (flutter_speed_ms is then NaN: not "no flutter")
         "unstable_at_first_speed": int(r.unstable_at_first_speed),
@@ -471,52 +462,19 @@ def trim_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
     return out
 
 
-register_analysis(
-    "modes",
-    modes_analysis,
-    dims={"frequency_hz": ("mode",)},
-    plot="frequency_1_hz",
-    check=check_modes_options,
-)
-register_analysis(
-    "divergence",
-    divergence_analysis,
-    plot="q_divergence_pa",
-    check=check_divergence_options,
-    check_size=check_lattice_size,
-)
+register_analysis("modes", modes_analysis, dims={"frequency_hz": ("mode",)},
+                  plot="frequency_1_hz", check=check_modes_options)  # fmt: skip
+register_analysis("divergence", divergence_analysis, plot="q_divergence_pa",
+                  check=check_divergence_options, check_size=check_lattice_size)  # fmt: skip
 register_analysis("mass", mass_analysis, plot="I_roll_kgm2", check=check_mass_options)
-try:  # the flutter analysis lands separately; register it when it is there
-    from flexwing.analysis.flutter import flutter_analysis as _flutter_analysis  # noqa: F401
-except ImportError:  # pragma: no cover
-    pass
-else:
-    register_analysis(
-        "flutter",
-        flutter_sweep_analysis,
-        dims={
-            "speed_ms": ("speed",),
-            "frequency_hz": ("speed", "branch"),
-            "damping_ratio": ("speed", "branch"),
-        },
-        plot="flutter_speed_ms",
-        files=("statespace",),
-        check=check_flutter_options,
-        check_size=check_flutter_size,
-    )
-try:  # trim lands separately too
-    from flexwing.coupling.trim import trim as _trim  # noqa: F401
-except ImportError:  # pragma: no cover
-    pass
-else:
-    register_analysis(
-        "trim",
-        trim_sweep_analysis,
-        dims={"tip_displacement_m": ("xyz",)},
-        plot="alpha_deg",
-        check=check_trim_options,
-        check_size=check_lattice_size,
-    )
+register_analysis("flutter", flutter_sweep_analysis, plot="flutter_speed_ms",
+                  dims={"speed_ms": ("speed",), "frequency_hz": ("speed", "branch"),
+                        "damping_ratio": ("speed", "branch")},
+                  files=("statespace",), check=check_flutter_options,
+                  check_size=check_flutter_size)  # fmt: skip
+register_analysis("trim", trim_sweep_analysis, dims={"tip_displacement_m": ("xyz",)},
+                  plot="alpha_deg", check=check_trim_options,
+                  check_size=check_lattice_size)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -525,12 +483,9 @@ else:
 
 def parse_value(text: str) -> Any:
     """A TOML literal (``-15``, ``0.2``, ``true``, ``"a"``, ``[1, 2]``) or the text itself."""
-    import tomllib
+    from flexwing.model.casefile import parse_value as toml_value
 
-    try:
-        return tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text.strip()
+    return toml_value(text.strip())
 
 
 def parse_values(text: str) -> list[Any]:
@@ -622,14 +577,9 @@ def _resolved_document(document: Mapping[str, Any], overrides: Mapping[str, Any]
         return {"document": document, "overrides": dict(overrides)}
 
 
-# the parts of a point's fingerprint in the order a changed one is reported
-CHANGES = (
-    ("version", "version changed"),
-    ("code", "code changed"),
-    ("case", "case changed"),
-    ("analysis", "analysis changed"),
-    ("options", "options changed"),
-)
+# the parts of a point's fingerprint in the order a changed one is reported, with the reason
+FINGERPRINT_PARTS = ("version", "code", "case", "analysis", "options")
+CHANGES = tuple((part, f"{part} changed") for part in FINGERPRINT_PARTS)
 
 
 def tree_digest(root: Path) -> str:
@@ -783,18 +733,11 @@ def run_point(
         aircraft = spec.aircraft(overrides)
         result = dict(analysis(aircraft, {**dict(spec.options), **options}, wanted))
     except FlexwingError as exc:
-        return _record(
-            key,
-            point,
-            "failed",
-            error=f"{type(exc).__name__}: {exc}",
-            traceback=traceback.format_exc(),
-            elapsed_s=time.perf_counter() - t0,
-        )
+        return failed_record(key, point, exc, elapsed_s=time.perf_counter() - t0)
     artifacts = {name: result.pop(name) for name in wanted if name in result}
     elapsed = time.perf_counter() - t0
-    result = _plain(result)
-    return _record(key, point, "done", result=result, elapsed_s=elapsed, artifacts=artifacts)
+    return _record(key, point, "done", result=_plain(result), elapsed_s=elapsed,
+                   artifacts=artifacts)  # fmt: skip
 
 
 def point_files_dir(out: Path, key: str) -> Path:
@@ -836,10 +779,14 @@ def has_point_files(out: Path, record: Mapping[str, Any], names: Sequence[str]) 
     return all(n in files and all((out / f).is_file() for f in files[n]) for n in names)
 
 
-def failed_record(key: str, point: Mapping[str, Any], exc: BaseException) -> dict[str, Any]:
-    """The record of a task that raised (after Dask's retries) or whose workers died."""
+def failed_record(
+    key: str, point: Mapping[str, Any], exc: BaseException, **extra: Any
+) -> dict[str, Any]:
+    """The record of a point whose analysis raised a flexwing error, of a task that raised
+    (after Dask's retries) or whose workers died."""
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
-    return _record(key, point, "failed", error=f"{type(exc).__name__}: {exc}", traceback=tb)
+    error = f"{type(exc).__name__}: {exc}"
+    return _record(key, point, "failed", error=error, traceback=tb, **extra)
 
 
 # --------------------------------------------------------------------------------------------
@@ -876,11 +823,6 @@ def _output_kinds(records: Sequence[Mapping[str, Any] | None]) -> dict[str, Any]
     return kinds
 
 
-def _numeric(value: Any) -> np.ndarray:
-    arr = np.asarray(value, dtype=float) if value is not None else np.asarray(math.nan)
-    return arr
-
-
 def gather_dataset(
     spec: SweepSpec,
     analysis: Analysis,
@@ -891,31 +833,28 @@ def gather_dataset(
     point failed or is missing), ``status`` ("done", "failed", "missing") and ``error``."""
     import xarray as xr
 
-    names = list(params)
-    grid_shape = tuple(len(v) for v in params.values())
-    kinds = _output_kinds(records)
-    data_vars: dict[str, Any] = {}
-    for name, kind in kinds.items():
-        if kind == "str":
-            arr = np.full(len(records), "", dtype=object)
-            for i, rec in enumerate(records):
-                if rec and rec["status"] == "done":
-                    arr[i] = str(rec["result"].get(name, ""))
-            data_vars[name] = (names, arr.reshape(grid_shape))
-            continue
-        arr = np.full((len(records), *kind), np.nan)
-        for i, rec in enumerate(records):
-            if rec and rec["status"] == "done" and name in rec["result"]:
-                arr[i] = _pad(_numeric(rec["result"][name]), kind)
-        dims = names + list(_dims_of(analysis, name, len(kind)))
-        data_vars[name] = (dims, arr.reshape(grid_shape + kind))
-    status = np.array([rec["status"] if rec else "missing" for rec in records], dtype=object)
-    errors = np.array([(rec or {}).get("error") or "" for rec in records], dtype=object)
-    data_vars["status"] = (names, status.reshape(grid_shape))
-    data_vars["error"] = (names, errors.reshape(grid_shape))
-    coords = {k: np.asarray(v) for k, v in params.items()}
     import flexwing
 
+    names = list(params)
+    grid_shape = tuple(len(v) for v in params.values())
+    done = [rec["result"] if rec and rec["status"] == "done" else {} for rec in records]
+    data_vars: dict[str, Any] = {}
+    for name, kind in _output_kinds(records).items():
+        if kind == "str":
+            words = np.array([str(result.get(name, "")) for result in done], dtype=object)
+            data_vars[name] = (names, words.reshape(grid_shape))
+            continue
+        arr = np.full((len(records), *kind), np.nan)
+        for i, result in enumerate(done):
+            if name in result:
+                arr[i] = _pad(np.asarray(_or_nan(result[name]), dtype=float), kind)
+        dims = names + list(_dims_of(analysis, name, len(kind)))
+        data_vars[name] = (dims, arr.reshape(grid_shape + kind))
+    status = [rec["status"] if rec else "missing" for rec in records]
+    errors = [(rec or {}).get("error") or "" for rec in records]
+    for name, column in (("status", status), ("error", errors)):
+        data_vars[name] = (names, np.array(column, dtype=object).reshape(grid_shape))
+    coords = {k: np.asarray(v) for k, v in params.items()}
     attrs = {
         "title": f"flexwing sweep: {spec.analysis} of {spec.case}",
         "case": spec.case,
@@ -1046,11 +985,9 @@ class SweepResult:
         return [r for r in self.records if r["status"] != "done"]
 
     def to_dict(self) -> dict[str, Any]:
+        counts = ("n_points", "n_computed", "n_reused", "n_failed")
         return {
-            "n_points": self.n_points,
-            "n_computed": self.n_computed,
-            "n_reused": self.n_reused,
-            "n_failed": self.n_failed,
+            **{name: getattr(self, name) for name in counts},
             "recomputed": dict(self.recomputed),
             "resumed_from": self.resumed_from,
             "earlier_run": self.earlier_run,
@@ -1061,45 +998,21 @@ class SweepResult:
         }
 
 
-class _Progress:
-    """A rich progress bar over points on stderr (or nothing)."""
+@contextlib.contextmanager
+def _progress(enabled: bool, total: int, done: int, title: str) -> Iterator[Callable[[int], None]]:
+    """A rich progress bar over points on stderr (or nothing); yields ``advance(n_failed)``."""
+    if not enabled:
+        yield lambda failed: None
+        return
+    import rich.progress as rp
+    from rich.console import Console
 
-    def __init__(self, enabled: bool, total: int, done: int, title: str):
-        self.bar = None
-        if enabled:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self.bar = Progress(
-                TextColumn("[bold]{task.description}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                TextColumn("{task.fields[failed]} failed"),
-                console=Console(stderr=True),
-            )
-            self.task = self.bar.add_task(title, total=total, completed=done, failed=0)
-
-    def __enter__(self) -> _Progress:
-        if self.bar is not None:
-            self.bar.__enter__()
-        return self
-
-    def __exit__(self, *exc: Any) -> None:
-        if self.bar is not None:
-            self.bar.__exit__(*exc)
-
-    def advance(self, failed: int) -> None:
-        if self.bar is not None:
-            self.bar.update(self.task, advance=1, failed=failed)
+    columns = (rp.TextColumn("[bold]{task.description}"), rp.BarColumn(), rp.MofNCompleteColumn(),
+               rp.TimeElapsedColumn(), rp.TimeRemainingColumn(),
+               rp.TextColumn("{task.fields[failed]} failed"))  # fmt: skip
+    with rp.Progress(*columns, console=Console(stderr=True)) as bar:
+        task = bar.add_task(title, total=total, completed=done, failed=0)
+        yield lambda failed: bar.update(task, advance=1, failed=failed)
 
 
 class SweepInterrupted(KeyboardInterrupt):
@@ -1205,17 +1118,9 @@ def _run_dask(
             _ignore_sigint_in_workers(client)
         futures = {}
         for key, point in todo:
-            fut = client.submit(
-                run_point,
-                spec,
-                analysis,
-                point,
-                key,
-                tuple(files),
-                key=f"flexwing-sweep-{key}",
-                retries=retries,
-                pure=False,
-            )
+            fut = client.submit(run_point, spec, analysis, point, key, tuple(files),
+                                key=f"flexwing-sweep-{key}", retries=retries,
+                                pure=False)  # fmt: skip
             futures[fut] = (key, point)
         running = as_completed(futures)
         while not running.is_empty():
@@ -1253,20 +1158,15 @@ def _validate_names(
     clash = sorted(set(params) & set(sets))
     if clash:
         raise CaseError("--set", clash, "parameters that are not also swept")
-    _, swept_options = split_point(dict.fromkeys(params))
+    case_params, swept_options = split_point(dict.fromkeys(params))
     clash = sorted(set(swept_options) & set(options))
     if clash:
         raise CaseError("--option", clash, "options that are not also swept (option.NAME)")
     if case in BUILTIN:
         known = builtin_parameters(case)
-        case_params, _ = split_point(dict.fromkeys(params))
         for name in [*case_params, *sets]:
             if name not in known:
                 raise CaseError(f"{case} parameter", name, f"one of {', '.join(sorted(known))}")
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _same_kind(default: Any, value: Any) -> bool:
@@ -1346,8 +1246,7 @@ def _check_before_work(
     flags.update({k: f"--param {OPTION_PREFIX}{k}" for k in swept_options})
     flags.update({k: f"--set {k}" for k in spec.sets})
     flags.update({k: f"--param {k}" for k in case_names})
-    option_sets = [{**dict(spec.options), **split_point(p)[1]} for p in points]
-    option_sets = _distinct(option_sets)
+    option_sets = _distinct({**dict(spec.options), **split_point(p)[1]} for p in points)
     with _options_named(flags):
         for options in option_sets if entry.check else ():
             entry.check(options, spec.insist)  # type: ignore[misc]
@@ -1548,7 +1447,7 @@ def run_sweep(
                     )  # fmt: skip
                 title = f"sweep {entry.name} of {case}"
                 with (
-                    _Progress(progress, len(keys), n_reused, title) as bar,
+                    _progress(progress, len(keys), n_reused, title) as advance,
                     contextlib.closing(stream),
                 ):
                     for rec in stream if todo else ():
@@ -1556,7 +1455,7 @@ def run_sweep(
                         write_point(out_dir, save_point_files(out_dir, rec))
                         records[rec["key"]] = rec
                         n_failed += rec["status"] != "done"
-                        bar.advance(n_failed)
+                        advance(n_failed)
                 if stop.is_set():
                     raise KeyboardInterrupt
         except KeyboardInterrupt as exc:
