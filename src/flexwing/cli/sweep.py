@@ -210,11 +210,9 @@ SWEEP_EXTRA = ("dask", "distributed", "xarray", "h5netcdf")  # pyproject's [swee
 
 
 def require_sweep_extra() -> None:
-    """One line naming the extra to install when a package of the sweep extra is missing
+    """One line naming the extra to install when a package of the sweep extra does not import
     (instead of a ModuleNotFoundError traceback from the first worker), exit status 2."""
-    import importlib.util
-
-    missing = [m for m in SWEEP_EXTRA if importlib.util.find_spec(m) is None]
+    missing = [m for m in SWEEP_EXTRA if not _imports(m)]
     if missing:
         click.echo(
             f"flexwing: sweep needs the sweep extra (missing: {', '.join(missing)}): "
@@ -222,3 +220,15 @@ def require_sweep_extra() -> None:
             err=True,
         )
         sys.exit(2)
+
+
+def _imports(module: str) -> bool:
+    """Whether ``import module`` succeeds (not only that a finder claims it: an import hook or
+    a broken install refuses at import time)."""
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ImportError:
+        return False
+    return True
