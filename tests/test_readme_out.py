@@ -19,10 +19,11 @@ RUNS = {  # command line, the files README names for it
     "static": (["static", *RD, "--speed", "30", "--alpha", "1"],
                ["static_aeroelastic.h5", "static.png", "static.vtu", "lattice.vtu", "wake.vtu"]),
     "divergence": (["divergence", *RD, "--alphas", "0.5,1"],
-                   ["divergence.json", "divergence_fit.png"]),
+                   ["divergence.json", "divergence_fit.png", "divergence.vtu", "lattice.vtu"]),
     "structural simulate": (["simulate", ELBOW, "--time", "0.1", "--no-progress"],
                             ["history.h5", "simulation.h5", "displacements.png", "vtk"]),
 }  # fmt: skip
+POINT_DATA = {"divergence": ("divergence.vtu", "divergence_mode")}  # what the README says it holds
 
 
 def _out_paragraph() -> str:
@@ -43,3 +44,9 @@ def test_every_file_the_readme_names_is_written(name, tmp_path):
     for f in files:
         assert f"`{f}" in part.split("; for ")[0], (f, part[:200])  # README names it
         assert (out / f).exists(), f  # and the command writes it
+    if name in POINT_DATA:
+        import meshio
+
+        f, field = POINT_DATA[name]
+        mode = meshio.read(out / f).point_data[field]
+        assert abs(mode).max() == pytest.approx(1.0)  # the divergence mode, unit largest

@@ -71,8 +71,9 @@ def run_divergence(
     progress: bool = False,
 ) -> dict:
     """Divergence by the DI projection and the linear eigenvalue as a dict; with ``out_dir``
-    also writes divergence.json, divergence_points.csv, deformed_shape.csv (the highest-q point
-    of the largest incidence) and divergence_fit.png."""
+    also writes divergence.json, divergence_points.csv, deformed_shape.csv and divergence.vtu
+    (the highest-q point of the largest incidence; the .vtu with the linear divergence mode and,
+    with lifting surfaces, lattice.vtu) and divergence_fit.png."""
     from flexwing.analysis.divergence import divergence
 
     say = (lambda line: click.echo(f"  {line}", err=True)) if progress else None
@@ -98,7 +99,7 @@ def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[st
     ]
     atomic_write_text(d / "divergence_points.csv", "\n".join(rows) + "\n")
     files.append(d / "divergence_points.csv")
-    state = result.states[-1]
+    state = result.states[_nearest_divergence(result)]
     shape = np.column_stack([state.pos_A, state.psi])
     buf = io.StringIO()
     np.savetxt(
@@ -109,10 +110,37 @@ def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[st
     )
     atomic_write_text(d / "deformed_shape.csv", buf.getvalue())
     files.append(d / "deformed_shape.csv")
+    files += _write_divergence_vtu(d, aircraft, state, result.mode)
     files.append(
         _saved(plot_divergence_fit(result, title=aircraft.description), d / "divergence_fit.png")
     )
     return [str(f) for f in files]
+
+
+def _nearest_divergence(result) -> int:
+    """Index of the point nearest divergence: the highest q of the largest incidence, where
+    the divergence mode dominates the static response (d = c q / (1 - q / q_D))."""
+    p = result.points
+    return max(range(len(p)), key=lambda k: (abs(p[k].alpha_deg), p[k].q_pa))
+
+
+def _write_divergence_vtu(d: Path, aircraft: Aircraft, state, mode) -> list[Path]:
+    """divergence.vtu: the beam in the static equilibrium nearest divergence (its displacement
+    and rotation, m and rad) with the linear divergence mode (unit largest translation, signed
+    along the static deflection) as point data; lattice.vtu: the surfaces on that state."""
+    from flexwing.io.vtk import write_static_lattice, write_structure_vtu
+
+    structure = aircraft.structure
+    fields = {}
+    if np.size(mode) == 6 * structure.n_nodes:
+        phi = np.asarray(mode, float).reshape(structure.n_nodes, 6)
+        if np.sum(phi[:, :3] * (state.pos_A - structure.node_pos_A)) < 0:
+            phi = -phi  # an eigenvector's sign is arbitrary: warp the way the wing deflects
+        fields = {"divergence_mode": phi[:, :3], "divergence_mode_rotation": phi[:, 3:]}
+    files = [write_structure_vtu(d / "divergence.vtu", structure, state, **fields)]
+    if aircraft.surfaces:
+        files += write_static_lattice(d, aircraft, state)
+    return files
 
 
 def _saved(fig, path: Path) -> Path:
