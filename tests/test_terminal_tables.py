@@ -164,10 +164,13 @@ def test_the_flutter_warnings_fold_at_80_columns(capsys):
     (["aero", *RD, "--rigid", "--speed", "30", "--alpha", "2"], "steady VLM, V = 30 m/s", "CL"),
     (["static", *RD, "--speed", "30", "--alpha", "1"], "rho = 1 kg/m3, q = 450 Pa", "CL"),
     (["static", *RD], "clamped root: static equilibrium (converged", "tip_displacement_m"),
-], ids=["aero", "static --speed", "static"])  # fmt: skip
+    (["flutter", *RD, "--n-modes", "4", "--wake-chords", "5", "--speeds", "60:140:20"],
+     "WARNING: already unstable at the first speed 60.00 m/s: flutter (", "instabilities"),
+], ids=["aero", "static --speed", "static", "flutter"])  # fmt: skip
 def test_the_header_lines_fit_80_columns_and_json_is_unchanged(args, phrase, key):
     """The headers were 102 to 130 columns ('Ricketts & Doggett flat-plate wing, ...: steady
-    VLM, V = 30 m/s, ...'); folded between words in the text, the JSON one document as it was."""
+    VLM, V = 30 m/s, ...'), flutter's WARNING 155 (this grid starts unstable); folded between
+    words in the text, the JSON one document as it was."""
     import json
 
     from click.testing import CliRunner
