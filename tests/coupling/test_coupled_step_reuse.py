@@ -53,6 +53,19 @@ def test_modified_newton_reaches_the_full_newton_answer(wing, monkeypatch):
     assert n_reused <= 8 + 2 and n_reused < len(full) / 2, (n_reused, len(full))
 
 
+def test_far_wake_reuse_keeps_the_converged_history(wing, monkeypatch):
+    """Reusing the far wake's induced velocity within a step (aero.unsteady.FAR_WAKE_RTOL)
+    moves the converged tip history by far less than the coupling tolerance (1e-6 of the
+    loads): 1e-9 of the motion against recomputing it every sub-iteration."""
+    from flexwing.aero import unsteady
+
+    h = _run(wing)
+    monkeypatch.setattr(unsteady, "FAR_WAKE_RTOL", 0.0)
+    exact = _run(wing)
+    scale = np.abs(exact.tip_displacement).max()
+    np.testing.assert_allclose(h.tip_displacement, exact.tip_displacement, atol=1e-9 * scale)
+
+
 def _linear_map(n: int = 6, seed: int = 1):
     rng = np.random.default_rng(seed)
     Q = np.linalg.qr(rng.normal(size=(n, n)))[0]

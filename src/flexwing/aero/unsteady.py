@@ -44,12 +44,13 @@ from flexwing.errors import CaseError
 
 Flow = Callable[[NDArray, float], NDArray]
 
-# the far wake's induced velocity is reused while its neglected change (a bound, see the
-# module docstring) is below this fraction of the relative wind: two orders under the default
-# coupling tolerance (1e-6) of coupling.dynamic, so a converged step's loads move by less than
-# a hundredth of what the coupling tolerance allows (in a coupled step: the last sub-iterations,
-# whose lattices differ by ~1e-11 m, against ~1e-8 m after the first)
-FAR_WAKE_RTOL = 1e-8
+# the far wake's induced velocity is reused while its neglected change (the estimate of the
+# module docstring) is below this fraction of the relative wind, the coupling tolerance of
+# coupling.dynamic: in a coupled step the lattice moves ~1e-8 m from the first sub-iteration to
+# the converged one (R&D wing, 8 x 32, 60 m/s gust: estimate ~1e-7), and the reuse moves the
+# converged tip history by 4e-10 of its amplitude (tests/coupling/test_coupled_step_reuse.py
+# checks 1e-9 on a small wing)
+FAR_WAKE_RTOL = 1e-6
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ deformation). Loads: the lattice forces (in A) are transferred to the nodes cons
 rows and, through Phi^T f, on the rigid-body rows of Eq. (1).
 
 One step t_n -> t_n+1 is ``coupling.dynamic.coupled_step``, the step of every coupled run
-(strong coupling, block Gauss-Seidel, Aitken relaxation); this module adds the free-flight
+(strong coupling, quasi-Newton IQN-ILS load iterations); this module adds the free-flight
 start (trim or release), thrust, gravity, gusts frozen in the air and the flight-state result.
 The rigid rows integrate (1 - gamma) F_n + gamma F_n+1 over the step, so
 the step starts from the loads F_n; then repeat { body-frame Newmark step under the trial loads

@@ -12,7 +12,15 @@ One step t_k -> t_k+1 = t_k + dt, strongly coupled (block Gauss-Seidel sub-itera
                                  plus the hinge rates of moving control surfaces)
         G, UVLM_k+1 = UVLM step from UVLM_k on that lattice at t_k+1 (sheds and convects wake)
         r = G - F;  stop when |r| <= tol max(|G|, f_ref)
-        F <- F + omega r,   omega by Aitken's dynamic relaxation (Kuettler & Wall 2008)
+        F <- G + W c,  c = argmin |V c + r|   (IQN-ILS, Degroote et al. 2009: V, W the
+                       differences of r and G over this step's and the last 4 steps' passes)
+
+The beam's Newton iterations of a step share one factorised tangent (modified Newton,
+refreshed when the residual stalls: the tangent is dominated by M / (beta dt^2) and barely
+changes within a step), and each sub-iteration starts from the previous one's end state
+corrected by its linear response to the load change (``body_frame.load_response``). The UVLM
+convects the wake once per step and reuses the far wake's induced velocity while the lattice
+barely moves (aero.unsteady).
 
 Weakly coupled: one pass with F = F_k (the loads lag one step). The transfer T_f is the
 conservative one of aero.mapping (Eq. 2), evaluated at the trial beam state inside the
@@ -69,6 +77,7 @@ from flexwing.structure.body_frame import (
     frame_march_from,
     initial_accelerations,
     initial_from_inertial,
+    load_response,
     start_state,
 )
 
@@ -559,7 +568,7 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
     strong = run.coupling == "strong" and run.motion is None
     F0 = 2.0 * m.F - m.F_prev if run.coupling == "strong" and m.k > 0 else m.F.copy()
     newton = 0
-    last: list = []  # the previous sub-iteration's end state: the next Newton start
+    last: list = []  # the previous sub-iteration's end state and loads: the next Newton start
 
     def solve(F: NDArray, it: int, history: list[float]):
         nonlocal newton
@@ -567,7 +576,12 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
             state1, a1, bd1, its = _given_motion(run, m, t1)
         else:
             prob.extra_loads = cp.loads(F)
-            guess = (last[0].eta, last[0].beta) if last else None
+            guess = None
+            if last and step.factor:  # its linear response to the change of the loads
+                df = cp.transfer(last[0].eta, F - last[1], t1)
+                guess = load_response(prob, step, last[0].eta, last[0].beta, t1, df)
+            elif last:
+                guess = (last[0].eta, last[0].beta)
             try:
                 state1, a1, bd1, its, _ = _advance(
                     prob, step, run.grav, t1, run.max_halvings, run.predictor, guess
@@ -577,7 +591,7 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
                     f"the beam's Newton iterations failed at sub-iteration {it}",
                     history + list(fail.history),
                 ) from None
-            last[:] = [state1]
+            last[:] = [state1, F]
         newton += its
         if run.flow_frame is not None:
             run.flow_frame.set(t1, state1)

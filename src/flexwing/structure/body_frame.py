@@ -729,6 +729,25 @@ def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: 
     return _Trial.of(eta.updated(dq)), beta + dz[n:]
 
 
+def load_response(
+    prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, t1: float, df: NDArray
+) -> tuple[BeamState, NDArray]:
+    """(eta, beta) corrected for a change df (6N,) of the external nodal loads by one modified
+    Newton update on the step's factorised tangent, the residual change -df in the structural
+    rows and -gamma dt (dF_G, dM_G) in the rigid rows (the linear response within the step)."""
+    n = prob.structure.n_dof
+    dr = np.zeros(n + 6)
+    dr[:n] = -df
+    if step.prescribed is None:
+        _, C1, _, X1 = step.frame(prob, beta)
+        _, dF_G, dM_G = _external_G(rigid_body_modes(prob.structure, eta), df, C1, X1)
+        dr[n:] = -prob.gamma * step.dt * np.concatenate([dF_G, dM_G])
+    unk = _unknowns(prob, step)
+    dz = np.zeros(n + 6)
+    dz[unk] = step.factor[0].solve(dr[unk])
+    return _apply(prob, step, eta, beta, dz, t1)
+
+
 def newmark_frame_step(
     prob: _Problem,
     step: _FrameStep,
