@@ -181,4 +181,5 @@ def test_the_header_lines_fit_80_columns_and_json_is_unchanged(args, phrase, key
     assert text.exit_code == 0, text.output
     _fits_80(text.output)
     assert phrase in " ".join(text.output.split())
+    assert not any(line.endswith(" =") for line in text.output.splitlines())  # 'V = 30 m/s' whole
     assert key in json.loads(CliRunner().invoke(main, [*args, "--json"]).output)

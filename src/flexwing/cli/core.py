@@ -74,16 +74,35 @@ TERMINAL_COLUMNS = 80  # the text output fits an 80-column terminal
 
 
 def echo_wrapped(line: str) -> None:
-    """Echo a one-line sentence folded at TERMINAL_COLUMNS between words, each continuation
-    indented four columns more than the first line (paths and numbers are never split)."""
+    """Echo a one-line sentence folded at TERMINAL_COLUMNS, each continuation indented four
+    columns more than the first line (paths and numbers are never split)."""
+    if len(line) > TERMINAL_COLUMNS:
+        lead = line[: len(line) - len(line.lstrip())]
+        line = "\n".join(_folded(line.strip(), lead))
+    click.echo(line)
+
+
+def _folded(text: str, lead: str) -> list[str]:
+    """``text`` in lines of at most TERMINAL_COLUMNS, broken after a clause (',', ';', ':')
+    where one fits, between words where not: 'V = 30 m/s' stays on one line."""
+    import re
     import textwrap
 
-    lead = line[: len(line) - len(line.lstrip())]
-    if len(line) > TERMINAL_COLUMNS:
-        line = textwrap.fill(line.strip(), TERMINAL_COLUMNS, initial_indent=lead,
-                             subsequent_indent=lead + "    ", break_long_words=False,
-                             break_on_hyphens=False)  # fmt: skip
-    click.echo(line)
+    lines: list[str] = []
+    line = ""
+    for clause in re.split(r"(?<=[,;:]) ", text):
+        if line and len(f"{line} {clause}") <= TERMINAL_COLUMNS:
+            line = f"{line} {clause}"
+            continue
+        if line:
+            lines.append(line)
+        indent = lead + "    " if lines else lead
+        wrapped = textwrap.wrap(clause, TERMINAL_COLUMNS, initial_indent=indent,
+                                subsequent_indent=lead + "    ", break_long_words=False,
+                                break_on_hyphens=False)  # fmt: skip
+        lines += wrapped[:-1]
+        line = wrapped[-1]
+    return [*lines, line]
 
 
 def print_warnings(warnings: Sequence[str]) -> None:
