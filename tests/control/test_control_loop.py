@@ -211,3 +211,12 @@ def test_control_cli_json_keys_and_flutter_controller(tmp_path):
     assert "open loop" in r2.output and "closed-loop first instability" in r2.output
     bad = runner.invoke(main, ["control", "sfw", "--sensors", "pitch"])
     assert bad.exit_code == 2 and "--sensors" in bad.output
+
+
+def test_controller_flag_needs_free_flight_and_a_controller_file(tmp_path):
+    """Refused before any work, one line naming the flag (exit status 2)."""
+    runner = CliRunner()
+    r = runner.invoke(main, ["flutter", "sfw", *TINY_FLAGS, "--controller", "x.npz"])
+    assert r.exit_code == 2 and "--controller" in r.output
+    with pytest.raises(CaseError, match="--controller"):
+        load_controller(tmp_path / "missing.npz")
