@@ -34,7 +34,7 @@ from scipy.optimize import minimize
 
 from flexwing.control.controller import Controller
 from flexwing.control.loops import design_frequencies, disk_margin, frequency_responses
-from flexwing.control.plant import Actuator, control_plant
+from flexwing.control.plant import Actuator, control_plant, sensor_kind
 from flexwing.errors import CaseError
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.reduction import balanced_truncation
@@ -56,7 +56,6 @@ class DesignModel:
     n_kept_exact: int
     n_balanced: int
     error_bound: float
-    hankel_kept: int
 
     def to_dict(self) -> dict:
         return {
@@ -70,7 +69,7 @@ class DesignModel:
 
 def sensor_noise(name: str) -> float:
     """1-sigma noise of a sensor (``SENSOR_NOISE`` by kind)."""
-    return SENSOR_NOISE["az" if name.startswith("az_") else name]
+    return SENSOR_NOISE[sensor_kind(name)]
 
 
 def design_model(
@@ -107,7 +106,7 @@ def design_model(
         list(plant.output_names[:ns]),
         dict(plant.info),
     )
-    return DesignModel(ss, plant.n_states, nk, nb, red.error_bound, nb)
+    return DesignModel(ss, plant.n_states, nk, nb, red.error_bound)
 
 
 def _krylov_basis(A: NDArray, B: NDArray, tol: float) -> NDArray:

@@ -56,6 +56,7 @@ DEFAULT_MAX_DEFLECTION_DEG = 10.0
 DEFAULT_MAX_RATE_DEG_S = 100.0
 SENSOR_FORMS = "q, az_cg, az_<span fraction>, az_left_<span fraction>, root_mx, tip_uz"
 DEFAULT_SENSORS = ("q", "az_cg", "az_0.9", "az_left_0.9")
+SENSOR_UNITS = {"q": "rad/s", "az": "m/s^2", "root_mx": "N m", "tip_uz": "m"}
 OUTBOARD = ("outboard1", "outboard2", "outboard3")
 
 
@@ -165,31 +166,33 @@ def sensor_rows(model: CoupledModel, aircraft: Aircraft, names: list[str]) -> Se
     """The rows of every sensor of ``names`` on (q, qd) (module docstring)."""
     st, Phi, n = aircraft.structure, model.beam.Phi, model.n
     state = model.state if model.state is not None else reference_state(st)
-    Cq, Cv, acc, units = np.zeros((len(names), n)), np.zeros((len(names), n)), [], []
+    Cq, Cv = np.zeros((len(names), n)), np.zeros((len(names), n))
     for i, s in enumerate(names):
         if s == "q":
             centre = int(np.asarray(aircraft.surfaces[0].nodes)[0])
             Cv[i] = Phi[6 * centre + 4]  # omega_y of the centre node: nose up in frame A
-            acc.append(False), units.append("rad/s")
         elif s == "az_cg":
             Cv[i] = _cg_heave_row(model, aircraft, state)
-            acc.append(True), units.append("m/s^2")
         elif s.startswith("az_"):
             side = 1 if s.startswith("az_left_") else 0
             node = _wing_node(aircraft, side, float(s.rsplit("_", 1)[1]))
             Cv[i] = node_displacement_output(st, Phi, node)[2]
-            acc.append(True), units.append("m/s^2")
         elif s == "root_mx":
             e, end = _root_element(aircraft)
             Cq[i] = root_load_output(st, state, Phi, e, end, "A")[3]
-            acc.append(False), units.append("N m")
         elif s == "tip_uz":
             Cq[i] = node_displacement_output(st, Phi, _wing_node(aircraft, 0, 1.0))[2]
             Cq[i, : 6 if st.is_free else 0] = 0.0  # elastic deflection: relative to the body
-            acc.append(False), units.append("m")
         else:
             parse_sensors(s)  # raises the one-line error
-    return SensorRows(list(names), Cq, Cv, np.array(acc, bool), units)
+    kinds = [sensor_kind(s) for s in names]
+    accel = np.array([k == "az" for k in kinds], bool)
+    return SensorRows(list(names), Cq, Cv, accel, [SENSOR_UNITS[k] for k in kinds])
+
+
+def sensor_kind(name: str) -> str:
+    """'q', 'az' (any accelerometer), 'root_mx' or 'tip_uz'."""
+    return "az" if name.startswith("az_") else name
 
 
 def _cg_heave_row(model: CoupledModel, aircraft: Aircraft, state) -> NDArray:
