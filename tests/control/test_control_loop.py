@@ -22,6 +22,7 @@ from flexwing.control.closed_loop import (
 )
 from flexwing.control.controller import Controller, load_controller
 from flexwing.control.design import design_controller, design_model, lqg
+from flexwing.control.nonlinear import simulate_closed_loop
 from flexwing.control.plant import control_plant, parse_actuators, parse_sensors
 from flexwing.errors import CaseError
 from flexwing.linear.assemble import coupled_model
@@ -220,3 +221,47 @@ def test_controller_flag_needs_free_flight_and_a_controller_file(tmp_path):
     assert r.exit_code == 2 and "--controller" in r.output
     with pytest.raises(CaseError, match="--controller"):
         load_controller(tmp_path / "missing.npz")
+
+
+def test_controller_in_the_nonlinear_loop_reads_zero_at_trim_and_keeps_limits(tiny):
+    """From the trim every sensor reads 0 and a zero-input controller commands 0; a 30-deg
+    command pulse is held within the servo's position and rate limits (3 steps, tiny mesh)."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    S = ["q", "az_0.9", "az_left_0.9"]
+    info = {"actuators": [a.to_dict() for a in acts]}
+    zero = Controller(
+        np.zeros((0, 0)),
+        np.zeros((0, 3)),
+        np.zeros((1, 0)),
+        np.zeros((1, 3)),
+        m.dt(40.0),
+        S,
+        ["c_outboard"],
+        "zero",
+        info,
+    )
+    dt = 0.01
+    _, h = simulate_closed_loop(ac, zero, 40.0, 3 * dt, pulse_deg=30.0, pulse_s=1.0, dt=dt)
+    assert h["sensors"][0] == pytest.approx(np.zeros(3), abs=1e-6)  # the trim: at rest in A
+    rate = np.diff(np.concatenate([[0.0], h["deflections"][:, 0]])) / dt
+    assert np.all(np.abs(rate) <= np.radians(100.0) * (1 + 1e-12))
+    assert np.all(np.abs(h["deflections"]) <= np.radians(10.0))
+    with pytest.raises(CaseError, match="controller sensor"):
+        simulate_closed_loop(
+            ac,
+            Controller(
+                np.zeros((0, 0)),
+                np.zeros((0, 1)),
+                np.zeros((1, 0)),
+                np.zeros((1, 1)),
+                dt,
+                ["az_cg"],
+                ["c_outboard"],
+                "zero",
+                info,
+            ),
+            40.0,
+            dt,
+            dt=dt,
+        )

@@ -149,7 +149,7 @@ class SensorRows:
     units: list[str] = field(default_factory=list)
 
 
-def _wing_node(aircraft: Aircraft, side: int, frac: float) -> int:
+def wing_node(aircraft: Aircraft, side: int, frac: float) -> int:
     nodes = np.asarray(aircraft.surfaces[side].nodes)
     return int(nodes[int(round(frac * (len(nodes) - 1)))])
 
@@ -175,13 +175,13 @@ def sensor_rows(model: CoupledModel, aircraft: Aircraft, names: list[str]) -> Se
             Cv[i] = _cg_heave_row(model, aircraft, state)
         elif s.startswith("az_"):
             side = 1 if s.startswith("az_left_") else 0
-            node = _wing_node(aircraft, side, float(s.rsplit("_", 1)[1]))
+            node = wing_node(aircraft, side, float(s.rsplit("_", 1)[1]))
             Cv[i] = node_displacement_output(st, Phi, node)[2]
         elif s == "root_mx":
             e, end = _root_element(aircraft)
             Cq[i] = root_load_output(st, state, Phi, e, end, "A")[3]
         elif s == "tip_uz":
-            Cq[i] = node_displacement_output(st, Phi, _wing_node(aircraft, 0, 1.0))[2]
+            Cq[i] = node_displacement_output(st, Phi, wing_node(aircraft, 0, 1.0))[2]
             Cq[i, : 6 if st.is_free else 0] = 0.0  # elastic deflection: relative to the body
         else:
             parse_sensors(s)  # raises the one-line error

@@ -1,0 +1,173 @@
+"""The controller in the nonlinear free-flight simulation (issue 15, item 4; first slice).
+
+``simulate_closed_loop`` runs ``coupling.body_frame_dynamic.simulate_free_flight_aeroelastic``
+from the trim with the controller in the loop through the simulation's own hooks: after each
+step (``on_step``) the sensors are read from the nonlinear state, the controller (re-sampled
+to the simulation step, control/controller.py) advances one step, its command goes through the
+servo (Eq. P1 of control/plant.py) with the actuator's rate and position limits applied, and the
+deflection is held for the next step (``control_history``: trim deflection + servo output,
+zero-order hold).
+
+Sensors from the nonlinear state (frame A attached at the trim's reference node, the centre
+node; G inertial, z up):
+  ``q``: omega_A,y plus the rotation rate of the centre node relative to A (nose up);
+  ``az_<f>`` / ``az_left_<f>``: the backward difference over a step of the vertical inertial
+  velocity of the wing node, z of C_GA (v_A + omega_A x x_A + xdot_A).
+``az_cg``, ``root_mx`` and ``tip_uz`` are not read yet (refused naming the sensor). At the
+trim every sensor reads 0, so the controller works on the perturbation, as designed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from flexwing.control.controller import Controller
+from flexwing.control.plant import Actuator, wing_node
+from flexwing.errors import CaseError
+from flexwing.model.parts import Aircraft
+
+NONLINEAR_SENSORS = "q, az_<f>, az_left_<f>"
+
+
+@dataclass
+class LoopHistory:
+    """Per step: time, sensors, commands and deflections (rad, about the trim), per actuator."""
+
+    time_s: list[float] = field(default_factory=list)
+    sensors: list[NDArray] = field(default_factory=list)
+    commands: list[NDArray] = field(default_factory=list)
+    deflections: list[NDArray] = field(default_factory=list)
+
+    def arrays(self) -> dict[str, NDArray]:
+        return {
+            "time_s": np.array(self.time_s),
+            "sensors": np.array(self.sensors),
+            "commands": np.array(self.commands),
+            "deflections": np.array(self.deflections),
+        }
+
+
+class ControllerInTheLoop:
+    """The controller, the servo states and the sensor memory of one nonlinear run."""
+
+    def __init__(self, aircraft: Aircraft, ctrl: Controller, dt: float, pulse=None) -> None:
+        for s in ctrl.input_names:
+            if not (s == "q" or s.startswith("az_")) or s == "az_cg":
+                raise CaseError(
+                    "controller sensor",
+                    s,
+                    f"one read from the nonlinear state: {NONLINEAR_SENSORS}",
+                )
+        self.acts = [
+            Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
+            for a in ctrl.info["actuators"]
+        ]
+        self.names = list(ctrl.input_names)
+        self.Ak, self.Bk, self.Ck, self.Dk = ctrl.resampled(dt)
+        self.dt = dt
+        self.xk = np.zeros(ctrl.order)
+        self.delta = np.zeros(len(self.acts))
+        self.command = np.zeros(len(self.acts))
+        self.pulse = pulse or (lambda t: np.zeros(len(self.acts)))
+        self.centre = int(np.asarray(aircraft.surfaces[0].nodes)[0])
+        self.nodes = {
+            s: wing_node(aircraft, 1 if s.startswith("az_left_") else 0, float(s.rsplit("_", 1)[1]))
+            for s in self.names
+            if s.startswith("az_")
+        }
+        self.v_prev: dict[str, float] = {}
+        self.history = LoopHistory()
+
+    def sensors(self, state) -> NDArray:
+        """The sensor readings of the nonlinear state (module docstring)."""
+        v_A, w_A = state.beta[:3], state.beta[3:]
+        C = state.C_GA
+        out = []
+        for s in self.names:
+            if s == "q":
+                out.append(w_A[1] + state.eta_dot[6 * self.centre + 4])
+                continue
+            n = self.nodes[s]
+            v_G = C @ (v_A + np.cross(w_A, state.eta.pos_A[n]) + state.eta_dot[6 * n : 6 * n + 3])
+            v_prev = self.v_prev.get(s, v_G[2])
+            self.v_prev[s] = v_G[2]
+            out.append((v_G[2] - v_prev) / self.dt)
+        return np.array(out)
+
+    def on_step(self, k: int, t: float, state, uv) -> None:
+        """Read the sensors, advance the controller and the limited servo (Eq. P1)."""
+        y = self.sensors(state)
+        c = self.Ck @ self.xk + self.Dk @ y + self.pulse(t)
+        self.xk = self.Ak @ self.xk + self.Bk @ y
+        for j, act in enumerate(self.acts):
+            a = np.exp(-2 * np.pi * act.bandwidth_hz * self.dt)
+            step = (1 - a) * (c[j] - self.delta[j])
+            max_step = np.radians(act.max_rate_deg_s) * self.dt
+            lim = np.radians(act.max_deflection_deg)
+            self.delta[j] = np.clip(self.delta[j] + np.clip(step, -max_step, max_step), -lim, lim)
+        self.command = c
+        h = self.history
+        h.time_s.append(t)
+        h.sensors.append(y)
+        h.commands.append(c.copy())
+        h.deflections.append(self.delta.copy())
+
+    def control_history(self, trim_elevons: tuple[str, ...], trim_delta: float) -> dict:
+        """name -> (t -> deflection): the trim deflection plus the held servo output."""
+        out = {}
+        for j, act in enumerate(self.acts):
+            for s in act.surfaces:
+                base = trim_delta if s in trim_elevons else 0.0
+                out[s] = lambda t, j=j, base=base: base + float(self.delta[j])
+        return out
+
+
+def simulate_closed_loop(
+    aircraft: Aircraft,
+    ctrl: Controller | None,
+    speed: float,
+    t_end: float,
+    rho: float = 1.225,
+    pulse_deg: float = 0.0,
+    pulse_s: float = 0.05,
+    **kw,
+):
+    """The nonlinear free flight from the trim at ``speed`` with ``ctrl`` in the loop (None:
+    open loop with the same servo), a command pulse of ``pulse_deg`` for ``pulse_s`` on every
+    actuator; returns (FreeFlightAeroelasticResult, LoopHistory arrays)."""
+    from flexwing.coupling.body_frame_dynamic import simulate_free_flight_aeroelastic
+    from flexwing.coupling.trim import trim
+
+    if ctrl is None:
+        raise CaseError("controller", None, "a Controller (a zero gain for the open loop)")
+    dt = kw.pop("dt", None) or _default_dt(aircraft, speed)
+    amp = np.radians(pulse_deg)
+    loop = ControllerInTheLoop(
+        aircraft,
+        ctrl,
+        dt,
+        lambda t: np.full(len(ctrl.output_names), amp if t <= pulse_s else 0.0),
+    )
+    tr = kw.pop("trim_result", None) or trim(aircraft, speed, rho)  # after the checks
+    hist = loop.control_history(tuple(tr.elevons), float(np.radians(tr.elevon_deg)))
+    res = simulate_free_flight_aeroelastic(
+        aircraft,
+        t_end,
+        dt=dt,
+        speed=speed,
+        rho=rho,
+        trim_result=tr,
+        control_history=hist,
+        on_step=loop.on_step,
+        **kw,
+    )
+    return res, loop.history.arrays()
+
+
+def _default_dt(aircraft: Aircraft, speed: float) -> float:
+    """The UVLM's default step c / (M V) (the root chord over the chordwise panels)."""
+    s = aircraft.surfaces[0]
+    return float(np.max(s.chord)) / (int(s.m_chordwise) * speed)
