@@ -29,7 +29,7 @@ from flexwing.coupling.trim import TrimResult, trim_sweep
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import LinearBeam, linear_beam
 from flexwing.linear.flight_states import flight_dynamics_states
-from flexwing.linear.scheduled import ScheduledModel
+from flexwing.linear.scheduled import ScheduledModel, array_bytes
 from flexwing.linear.statespace import DiscreteStateSpace
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import BeamState, mass_matrix, reference_state
@@ -113,6 +113,16 @@ def model_about_trim(
     )
 
 
+MODEL_CACHE_BYTES = 1e9  # models a trimmed study keeps: its sweeps revisit every speed
+
+
+def _cache_size(model: CoupledModel, n_speeds: int) -> int:
+    """Every speed of the study and a bisection's worth more, within MODEL_CACHE_BYTES (a study
+    whose sweeps pass the grid more than once rebuilt 119 of its 191 SFW models with 12 kept)."""
+    fits = int(MODEL_CACHE_BYTES // max(array_bytes(model), 1))
+    return max(12, min(n_speeds + 24, fits))
+
+
 def trimmed_model(
     aircraft: Aircraft,
     speeds_ms: NDArray,
@@ -133,7 +143,10 @@ def trimmed_model(
         return model_about_trim(aircraft, cache.at(V), basis, wake_chords, alpha, gamma_dot_order)
 
     V0 = float(np.min(speeds_ms))
-    sched = ScheduledModel(build, build(V0), reference_speed=V0)
+    ref = build(V0)
+    sched = ScheduledModel(
+        build, ref, _cache_size(ref, len(np.atleast_1d(speeds_ms))), reference_speed=V0
+    )
     sched.references = cache.trims
     return sched
 

@@ -15,11 +15,34 @@ from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.beam import LinearBeam
 from flexwing.linear.statespace import DiscreteStateSpace
+
+
+def array_bytes(obj, depth: int = 3) -> int:
+    """Bytes of the numpy and sparse arrays a model holds (dataclass fields, ``depth`` deep)."""
+    seen: set[int] = set()
+
+    def walk(o, d: int) -> int:
+        if id(o) in seen or d < 0:
+            return 0
+        seen.add(id(o))
+        if isinstance(o, np.ndarray):
+            return o.nbytes
+        if sp.issparse(o):
+            return sum(getattr(o, a).nbytes for a in ("data", "indices", "indptr") if hasattr(o, a))
+        if isinstance(o, (list, tuple)):
+            return sum(walk(x, d - 1) for x in o)
+        if hasattr(o, "__dataclass_fields__"):
+            return sum(walk(getattr(o, f, None), d - 1) for f in o.__dataclass_fields__)
+        return 0
+
+    return walk(obj, depth)
 
 
 @dataclass
