@@ -392,20 +392,27 @@ def free_flight_stability(
 
 
 def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
-    """Elastic branches by Newton continuation from their in-vacuo roots (stability.py), the
-    rigid-body roots (``_rigid_sweep``), crossings; also the size of A and the dense solves."""
+    """Elastic branches by Newton continuation from their in-vacuo roots (stability.py) and, at
+    each speed in the same pass (its model built once), the rigid-body roots (``_RigidSweep``);
+    crossings; also the size of A and the dense solves."""
     m = tr.model
     lam0, q0 = _invacuo(tr, float(speeds[0]))
+    dts = np.array([time_step(m, V) for V in speeds])
+    rigid = _RigidSweep(tr, rho)
 
     def at_rest(V: float, modes: list[int]) -> list[BranchPoint]:
         lam, qs = (lam0, q0) if V == speeds[0] else _invacuo(tr, V)
         return solve_roots(m, V, 0.0, lam[modes], [qs[j] for j in modes])
 
-    lam, hist = track_branches(m, speeds, rho, tick, invacuo=(np.abs(lam0.imag), at_rest))
-    dts = np.array([time_step(m, V) for V in speeds])
+    def each_speed(k: int, pts: list[BranchPoint | None]) -> None:
+        lam = np.array([np.nan if p is None else p.lam for p in pts], complex)
+        rigid.step(float(speeds[k]), np.where(resolved(lam[None], dts[k : k + 1])[0], lam, np.nan))
+
+    lam, hist = track_branches(
+        m, speeds, rho, tick, invacuo=(np.abs(lam0.imag), at_rest), each_speed=each_speed
+    )
     lam_el = np.where(resolved(lam, dts), lam, complex(np.nan, np.nan))
-    rig, n_neutral, n_states, n_dense = _rigid_sweep(tr, speeds, rho, lam_el)
-    rig_lam, rig_q = _rigid_branches(rig)
+    rig_lam, rig_q = _rigid_branches(rigid.rig)
     t2 = time.perf_counter()
     rig_pts = [
         [BranchPoint(complex(lam_k[j]), q_k[j], 0, True) if np.isfinite(lam_k[j]) else None
@@ -417,42 +424,50 @@ def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
         tr, speeds, rho, rig_lam, rig_pts, tol_ms, [f"#{k}" for k in range(rig_lam.shape[1])]
     )
     inst.sort(key=lambda x: x.sort_speed)
-    return lam_el, rig_lam, rig_q, n_neutral, inst, t2, n_states, n_dense
+    n_neutral = np.array(rigid.n_neutral, int)
+    return lam_el, rig_lam, rig_q, n_neutral, inst, t2, rigid.n_states, rigid.n_dense
 
 
-def _rigid_sweep(tr: _Tracker, speeds: NDArray, rho: float, lam_el: NDArray):
-    """Rigid-body roots at every speed (``_rigid_roots``) and the count of neutral ones: from the
-    dense eigenvalues of A, refined by Newton on T, at the first speed and wherever the set may
-    change (``_rigid_event``), elsewhere the previous speed's roots continued by Newton
-    (stability.continue_branches). Also the size of A and the number of dense solves."""
-    m = tr.model
-    rig: list[list[tuple[complex, NDArray]]] = []
-    n_neutral = np.zeros(len(speeds), int)
-    pts: list[BranchPoint] = []
-    slopes: list[complex] = []
-    n_states = n_dense = 0
-    for k, V in enumerate(map(float, speeds)):
-        new = None
-        if k > 0:
-            V0 = float(speeds[k - 1])
-            new = continue_branches(m, rho, V0, pts, V, slopes) if pts else []
-            if _rigid_event(tr, V0, pts, V, new, lam_el[k]):
+@dataclass
+class _RigidSweep:
+    """Rigid-body roots speed by speed (``rig``: (lambda, q) of the reported ones per speed) and
+    the count of neutral ones: from the dense eigenvalues of A, refined by Newton on T, at the
+    first speed and wherever the set may change (``_rigid_event``), elsewhere the previous
+    speed's roots continued by Newton (stability.continue_branches)."""
+
+    tr: _Tracker
+    rho: float
+    rig: list = field(default_factory=list)
+    n_neutral: list = field(default_factory=list)
+    pts: list = field(default_factory=list)  # followed roots (reported and watched)
+    slopes: list = field(default_factory=list)
+    V: float | None = None
+    n_states: int = 0
+    n_dense: int = 0
+
+    def step(self, V: float, lam_b: NDArray) -> None:
+        """The roots at the next speed V, given the elastic branches' roots ``lam_b`` there."""
+        tr, m, V0, new = self.tr, self.tr.model, self.V, None
+        if V0 is not None:
+            new = continue_branches(m, self.rho, V0, self.pts, V, self.slopes) if self.pts else []
+            if _rigid_event(tr, V0, self.pts, V, new, lam_b):
                 new = None
             else:
-                slopes = [(q.lam - p.lam) / (V - V0) for p, q in zip(pts, new, strict=True)]
-                n_neutral[k] = n_neutral[k - 1]
+                self.slopes = [
+                    (q.lam - p.lam) / (V - V0) for p, q in zip(self.pts, new, strict=True)
+                ]
+                self.n_neutral.append(self.n_neutral[-1])
         if new is None:
-            r = tr.roots(V, rho)
-            n_dense, n_states = n_dense + 1, n_states or len(r.z)
+            r = tr.roots(V, self.rho)
+            self.n_dense, self.n_states = self.n_dense + 1, self.n_states or len(r.z)
             lam = r.lam
-            n_neutral[k] = int(sum(_neutral(x) for x in lam[np.isfinite(lam)]))
+            self.n_neutral.append(int(sum(_neutral(x) for x in lam[np.isfinite(lam)])))
             idx = _rigid_roots(tr, r, WATCHED_REDUCED_DAMPING)
-            new = _distinct(solve_roots(m, V, rho, lam[idx], [tr.qvec(r, i) for i in idx]),
-                            lam_el[k])  # fmt: skip
-            slopes = [0.0] * len(new)
-        pts = new
-        rig.append([(p.lam, p.v) for p in pts if _is_rigid(tr, V, p.lam, p.v)])
-    return rig, n_neutral, n_states, n_dense
+            new = _distinct(solve_roots(m, V, self.rho, lam[idx], [tr.qvec(r, i) for i in idx]),
+                            lam_b)  # fmt: skip
+            self.slopes = [0.0] * len(new)
+        self.pts, self.V = new, V
+        self.rig.append([(p.lam, p.v) for p in new if _is_rigid(tr, V, p.lam, p.v)])
 
 
 def _rigid_event(

@@ -211,13 +211,15 @@ def track_branches(
     rho: float,
     progress=None,
     invacuo: tuple[NDArray, Invacuo] | None = None,
+    each_speed: Callable[[int, list[BranchPoint | None]], None] | None = None,
 ) -> tuple[NDArray, list[list[BranchPoint | None]]]:
     """Every structural branch at every speed: lambda (n_speeds, n_branches) and the points.
     A branch starts, by continuation in density from its in-vacuo root, at the first speed whose
     time step resolves it (omega dt <= RESOLVED_OMEGA_DT, analysis/crossings.py); before that its
     lambda is NaN and its point None, whatever the lowest speed of the grid. ``invacuo``: the
     branches' in-vacuo angular frequencies and their rho = 0 roots at a speed (default: the
-    modes of M^-1 K, ``invacuo_roots``; a free aircraft gives its elastic branches)."""
+    modes of M^-1 K, ``invacuo_roots``; a free aircraft gives its elastic branches).
+    ``each_speed(i, points)``: called with the points at every speed, while its model is hot."""
     speeds = np.asarray(speeds, float)
     if invacuo is None:
         omega = invacuo_modes(model)[0]
@@ -245,6 +247,8 @@ def track_branches(
                 new[j] = p
         pts = new
         history.append(list(pts))
+        if each_speed is not None:
+            each_speed(i, list(pts))
         if progress is not None and i > 0:
             progress()
     nan = complex(np.nan, np.nan)
