@@ -16,6 +16,11 @@ from numpy.typing import NDArray
 
 from flexwing.model.parts import Structure, sectional_mass, skew
 from flexwing.structure.element import element_forces, element_mass, element_tangent
+from flexwing.structure.element_kernels import (
+    crv_to_rot_kernel,
+    internal_forces_kernel,
+    rot_to_crv_kernel,
+)
 from flexwing.structure.rotations import crv_to_rot, rescale_crv, rot_to_crv
 
 # An external-load model: state -> (nodal force vector (6N,), its tangent d f / d q (6N, 6N)).
@@ -31,7 +36,7 @@ class BeamState:
 
     @property
     def R(self) -> NDArray[np.float64]:
-        return crv_to_rot(self.psi)
+        return nodal_rotations(self.psi)
 
     def displacement(self, structure: Structure) -> NDArray[np.float64]:
         return self.pos_A - structure.node_pos_A
@@ -39,12 +44,26 @@ class BeamState:
     def updated(self, dq: NDArray) -> BeamState:
         """Apply an increment (6N,) of displacements and spatial spins."""
         d = dq.reshape(-1, 6)
-        R = crv_to_rot(d[:, 3:]) @ self.R
-        return BeamState(self.pos_A + d[:, :3], rescale_crv(rot_to_crv(R)))
+        R = nodal_rotations(d[:, 3:]) @ self.R
+        return BeamState(self.pos_A + d[:, :3], rescale_crv(nodal_crv(R)))
 
     def as_vector(self, structure: Structure) -> NDArray[np.float64]:
         """eta = (u, psi) per node, flattened (6N,)."""
         return np.concatenate([self.displacement(structure), self.psi], axis=1).ravel()
+
+
+def nodal_rotations(psi: NDArray) -> NDArray:
+    """R = exp(psi^) of each node (N, 3, 3); real CRVs by the compiled Rodrigues loop."""
+    if all_real(psi) and np.ndim(psi) == 2:
+        return crv_to_rot_kernel(psi)
+    return crv_to_rot(psi)
+
+
+def nodal_crv(R: NDArray) -> NDArray:
+    """The CRV (|psi| <= pi) of each nodal rotation (N, 3); real ones by the compiled loop."""
+    if all_real(R) and np.ndim(R) == 3:
+        return rot_to_crv_kernel(R)
+    return rot_to_crv(R)
 
 
 def reference_state(structure: Structure) -> BeamState:
@@ -98,14 +117,31 @@ def scatter_matrix(structure: Structure, Ke: NDArray) -> sp.csr_matrix:
     return add_matrix(element_dofs(structure), structure.n_dof, Ke)
 
 
+def _element_loop(structure: Structure, state: BeamState) -> tuple[NDArray, NDArray]:
+    """(Q_stif, [N; M]) of a real state by the compiled element loop (``element_kernels``)."""
+    s = structure
+    n1, n2 = s.elements[:, 0], s.elements[:, 1]
+    return internal_forces_kernel(state.pos_A, state.R, n1, n2, s.frame_B, s.element_length,
+                                  s.stiffness)  # fmt: skip
+
+
+def all_real(*arrays: NDArray) -> bool:
+    """Every array real float64: the compiled loops apply (complex steps take the numpy path)."""
+    return all(np.asarray(a).dtype == np.float64 for a in arrays)
+
+
 def internal_forces(structure: Structure, state: BeamState) -> NDArray:
     """Q_stif: nodal internal forces (6N,) conjugate to (dx, dtheta)."""
+    if all_real(state.pos_A, state.psi):
+        return _element_loop(structure, state)[0]
     fe, _ = element_forces(*_element_arrays(structure, state))
     return scatter_vector(structure, fe)
 
 
 def sectional_loads(structure: Structure, state: BeamState) -> NDArray:
     """Sectional forces and moments [N; M] at each element mid-point (E, 6), frame B."""
+    if all_real(state.pos_A, state.psi):
+        return _element_loop(structure, state)[1]
     return element_forces(*_element_arrays(structure, state))[1]
 
 

@@ -65,7 +65,9 @@ from flexwing.structure.assembly import (
     BeamState,
     free_dofs,
     internal_forces,
+    nodal_crv,
     nodal_loads,
+    nodal_rotations,
     reference_state,
     tangent_stiffness,
 )
@@ -86,7 +88,6 @@ from flexwing.structure.rotations import (
     crv_to_rot,
     quat_from_crv,
     quat_to_rot,
-    rot_to_crv,
     tangent,
     tangent_inv,
 )
@@ -154,7 +155,7 @@ class _Problem:
 
 def _increment(state: BeamState, R_n: NDArray, pos_n: NDArray) -> NDArray:
     """D = (x - x_n, log(R R_n^T)) per node (N, 6)."""
-    dth = rot_to_crv(state.R @ np.swapaxes(R_n, -1, -2))
+    dth = nodal_crv(state.R @ np.swapaxes(R_n, -1, -2))
     return np.concatenate([state.pos_A - pos_n, dth], axis=1)
 
 
@@ -277,6 +278,8 @@ def absolute_acceleration(
     """A-components of the inertial nodal accelerations (6N,) (module docstring, a_v and a_w)."""
     y, a = eta_dot.reshape(-1, 6), eta_ddot.reshape(-1, 6)
     v, w, vd, wd = beta[:3], beta[3:], beta_dot[:3], beta_dot[3:]
+    if not (np.any(w) or np.any(wd)):  # a frame that does not turn: the cross terms vanish
+        return np.concatenate([a[:, :3] + vd, a[:, 3:]], axis=1).ravel()
     a_v = (
         a[:, :3]
         + vd
@@ -717,7 +720,7 @@ class _Trial(BeamState):
 
     @cached_property
     def R(self) -> NDArray[np.float64]:
-        return crv_to_rot(self.psi)
+        return nodal_rotations(self.psi)
 
 
 def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: NDArray, t1):

@@ -32,8 +32,9 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.model.parts import Structure, sectional_mass, skew
-from flexwing.structure.assembly import add_matrix, add_vector, node_pair_dofs
+from flexwing.structure.assembly import add_matrix, add_vector, all_real, node_pair_dofs
 from flexwing.structure.element import CONSISTENT_WEIGHTS, body_mass_A, mass_blocks
+from flexwing.structure.element_kernels import inertia_forces_kernel
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
 
 _CS_STEP = 1e-30
@@ -140,6 +141,9 @@ def _gather(bodies: InertiaBodies, R: NDArray, y: NDArray, yd: NDArray):
 
 def inertia_forces(bodies: InertiaBodies, R: NDArray, y: NDArray, yd: NDArray) -> NDArray:
     """Q_inertia (6N,) at nodal rotations R (N, 3, 3), velocities y and accelerations yd (6N,)."""
+    if all_real(R, y, yd):  # the compiled body loop
+        b = bodies
+        return inertia_forces_kernel(R, y, yd, b.n1, b.n2, b.W, b.Lam0, b.M0)
     R1, R2, Y, Yd = _gather(bodies, R, y, yd)
     fe = body_inertia_forces(R1, R2, Y, Yd, bodies)
     return add_vector(bodies.dofs, 6 * len(R), fe)

@@ -1,0 +1,296 @@
+"""Compiled loops over the beam's elements and inertial bodies: the nodal internal forces of
+``element.element_forces`` and the inertial forces of ``inertia.body_inertia_forces``, one pass
+of scalar 3x3 algebra per element, summed straight into the global vector.
+
+Same formulas, term for term, as the vectorised numpy functions, which stay the reference (and
+the complex-step path); these kernels serve real float64 states, where a 32-element residual
+was mostly numpy call overhead. Scratch 3x3 arrays are allocated once per call, not per element.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+_SMALL2 = 0.01  # rotations._SMALL**2: below it the Taylor series of the coefficients
+
+
+@njit(cache=True, inline="always")
+def _coefficients(t2):
+    """sin t/t, (1-cos t)/t^2, (t-sin t)/t^3, 1/t^2 - (1+cos t)/(2t sin t) (rotations)."""
+    u = t2
+    if t2 < _SMALL2:
+        sinc = 1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72)))
+        a = 0.5 - u / 24 + u**2 / 720 - u**3 / 40320 + u**4 / 3628800
+        b = 1 / 6 - u / 120 + u**2 / 5040 - u**3 / 362880 + u**4 / 39916800
+        cinv = 1 / 12 + u / 720 + u**2 / 30240 + u**3 / 1209600 + u**4 / 47900160
+        return sinc, a, b, cinv
+    t = np.sqrt(t2)
+    s, c = np.sin(t), np.cos(t)
+    sh = np.sin(0.5 * t)
+    return s / t, 2 * sh**2 / t2, (t - s) / (t2 * t), 1 / t2 - (1 + c) / (2 * t * s)
+
+
+@njit(cache=True, inline="always")
+def _quadratic(p0, p1, p2, c1, c2, out):
+    """out = I + c1 psi^ + c2 psi^2 (rotations._quadratic_in_skew)."""
+    # psi^2 = psi psi^T - |psi|^2 I
+    t2 = p0 * p0 + p1 * p1 + p2 * p2
+    out[0, 0] = 1 + c2 * (p0 * p0 - t2)
+    out[1, 1] = 1 + c2 * (p1 * p1 - t2)
+    out[2, 2] = 1 + c2 * (p2 * p2 - t2)
+    out[0, 1] = -c1 * p2 + c2 * p0 * p1
+    out[1, 0] = c1 * p2 + c2 * p0 * p1
+    out[0, 2] = c1 * p1 + c2 * p0 * p2
+    out[2, 0] = -c1 * p1 + c2 * p0 * p2
+    out[1, 2] = -c1 * p0 + c2 * p1 * p2
+    out[2, 1] = c1 * p0 + c2 * p1 * p2
+
+
+@njit(cache=True)
+def crv_to_rot_kernel(psi: NDArray) -> NDArray:
+    """Rodrigues R = I + sin t/t psi^ + (1-cos t)/t^2 psi^2 of each CRV (n, 3) -> (n, 3, 3)."""
+    n = psi.shape[0]
+    R = np.empty((n, 3, 3))
+    for i in range(n):
+        p0, p1, p2 = psi[i, 0], psi[i, 1], psi[i, 2]
+        sinc, a, _, _ = _coefficients(p0 * p0 + p1 * p1 + p2 * p2)
+        _quadratic(p0, p1, p2, sinc, a, R[i])
+    return R
+
+
+@njit(cache=True, inline="always")
+def _log(Q):
+    """The CRV (|psi| <= pi) of a rotation: Shepperd quaternion, then 2 atan (rotations)."""
+    tr = Q[0, 0] + Q[1, 1] + Q[2, 2]
+    d21, d02, d10 = Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1]
+    s01, s02, s12 = Q[0, 1] + Q[1, 0], Q[0, 2] + Q[2, 0], Q[1, 2] + Q[2, 1]
+    k, best = 0, tr
+    for j, dj in ((1, Q[0, 0]), (2, Q[1, 1]), (3, Q[2, 2])):
+        if dj > best:  # first maximum, as np.argmax
+            k, best = j, dj
+    if k == 0:
+        c0, c1, c2, c3, big = 1 + tr, d21, d02, d10, 1 + tr
+    elif k == 1:
+        big = 1 + 2 * Q[0, 0] - tr
+        c0, c1, c2, c3 = d21, big, s01, s02
+    elif k == 2:
+        big = 1 + 2 * Q[1, 1] - tr
+        c0, c1, c2, c3 = d02, s01, big, s12
+    else:
+        big = 1 + 2 * Q[2, 2] - tr
+        c0, c1, c2, c3 = d10, s02, s12, big
+    scale = 0.5 / np.sqrt(big)
+    q0, v0, v1, v2 = c0 * scale, c1 * scale, c2 * scale, c3 * scale
+    if q0 < 0:
+        q0, v0, v1, v2 = -q0, -v0, -v1, -v2
+    s2 = v0 * v0 + v1 * v1 + v2 * v2
+    q0s = q0 if q0 > 0 else 1.0
+    if s2 < 1e-16:
+        ratio = 2.0 / q0s * (1 - s2 / (3 * q0s**2) + s2**2 / (5 * q0s**4))
+    else:
+        s = np.sqrt(s2)
+        half = np.arctan(s / q0s) if q0 >= s else np.pi / 2 - np.arctan(q0 / s)
+        ratio = 2 * half / s
+    return ratio * v0, ratio * v1, ratio * v2
+
+
+@njit(cache=True, inline="always")
+def _rel(R, i, j, Q):
+    """Q = R_i^T R_j."""
+    for a in range(3):
+        for b in range(3):
+            Q[a, b] = R[i, 0, a] * R[j, 0, b] + R[i, 1, a] * R[j, 1, b] + R[i, 2, a] * R[j, 2, b]
+
+
+@njit(cache=True, inline="always")
+def _mv(A, x0, x1, x2):
+    """A x."""
+    return (
+        A[0, 0] * x0 + A[0, 1] * x1 + A[0, 2] * x2,
+        A[1, 0] * x0 + A[1, 1] * x1 + A[1, 2] * x2,
+        A[2, 0] * x0 + A[2, 1] * x1 + A[2, 2] * x2,
+    )
+
+
+@njit(cache=True, inline="always")
+def _mtv(A, x0, x1, x2):
+    """A^T x."""
+    return _mv(A.T, x0, x1, x2)
+
+
+@njit(cache=True, inline="always")
+def _mm(A, B, out, scale):
+    """out = scale A B (3x3)."""
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = scale * (A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c])
+
+
+@njit(cache=True, inline="always")
+def _cross(a0, a1, a2, b0, b1, b2):
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def internal_forces_kernel(
+    pos: NDArray, R: NDArray, n1: NDArray, n2: NDArray, Lam0: NDArray, L0: NDArray, S: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Q_stif (6N,) and the sectional forces [N; M] (E, 6) of ``element.element_forces``."""
+    n_el = n1.shape[0]
+    f = np.zeros(6 * pos.shape[0])
+    stress = np.empty((n_el, 6))
+    Q, E, Th, Ti = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    eps = np.empty(6)
+    for e in range(n_el):
+        i, j = n1[e], n2[e]
+        _rel(R, i, j, Q)
+        ph0, ph1, ph2 = _log(Q)
+        h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
+        sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
+        _quadratic(h0, h1, h2, sinc, a, E)  # E = exp(phi^/2)
+        _quadratic(h0, h1, h2, a, b, Th)  # T(phi/2)
+        _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
+        _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)  # T(phi)^-1
+        dx0, dx1, dx2 = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
+        d0, d1, d2 = _mtv(R[i], dx0, dx1, dx2)
+        u0, u1, u2 = _mtv(E, d0, d1, d2)
+        L, Lm = L0[e], Lam0[e]
+        g0, g1, g2 = _mtv(Lm, u0, u1, u2)
+        k0, k1, k2 = _mtv(Lm, ph0, ph1, ph2)
+        eps[0], eps[1], eps[2] = g0 / L - 1.0, g1 / L, g2 / L
+        eps[3], eps[4], eps[5] = k0 / L, k1 / L, k2 / L
+        for r in range(6):
+            acc = 0.0
+            for c in range(6):
+                acc += S[e, r, c] * eps[c]
+            stress[e, r] = acc
+        # g = E Lam0 N, p = Lam0 M + T(phi/2)^T (g x d)/2, q = R1 T(phi)^-T p
+        w0, w1, w2 = _mv(Lm, stress[e, 0], stress[e, 1], stress[e, 2])
+        g0, g1, g2 = _mv(E, w0, w1, w2)
+        x0, x1, x2 = _cross(g0, g1, g2, d0, d1, d2)
+        m0, m1, m2 = _mv(Lm, stress[e, 3], stress[e, 4], stress[e, 5])
+        t0, t1, t2 = _mtv(Th, x0, x1, x2)
+        p0, p1, p2 = m0 + 0.5 * t0, m1 + 0.5 * t1, m2 + 0.5 * t2
+        p0, p1, p2 = _mtv(Ti, p0, p1, p2)
+        q0, q1, q2 = _mv(R[i], p0, p1, p2)
+        F0, F1, F2 = _mv(R[i], g0, g1, g2)
+        hh0, hh1, hh2 = _mv(R[i], x0, x1, x2)
+        a1, a2 = 6 * i, 6 * j
+        f[a1], f[a1 + 1], f[a1 + 2] = f[a1] - F0, f[a1 + 1] - F1, f[a1 + 2] - F2
+        f[a1 + 3] += hh0 - q0
+        f[a1 + 4] += hh1 - q1
+        f[a1 + 5] += hh2 - q2
+        f[a2], f[a2 + 1], f[a2 + 2] = f[a2] + F0, f[a2 + 1] + F1, f[a2 + 2] + F2
+        f[a2 + 3] += q0
+        f[a2 + 4] += q1
+        f[a2 + 5] += q2
+    return f, stress
+
+
+@njit(cache=True)
+def inertia_forces_kernel(
+    R: NDArray,
+    y: NDArray,
+    yd: NDArray,
+    n1: NDArray,
+    n2: NDArray,
+    W: NDArray,
+    Lam0: NDArray,
+    M0: NDArray,
+) -> NDArray:
+    """Q_inertia (6N,) of ``inertia.inertia_forces``: per body F_a = d(mu_a)/dt + [0; h_a x w_a]
+    - [0; A_a^T g] (inertia module docstring)."""
+    f = np.zeros(y.shape[0])
+    Q, E, Th, Ti = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    RE, Lam, A2 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    H, G = np.empty((3, 3)), np.empty((6, 6))
+    MA, MG = np.empty((6, 6)), np.empty((6, 6))
+    Y, Yd = np.empty((2, 6)), np.empty((2, 6))
+    Ys, Z = np.empty((2, 6)), np.empty((2, 6))
+    mu, F = np.empty((2, 6)), np.empty((2, 6))
+    for bdy in range(n1.shape[0]):
+        i, j = n1[bdy], n2[bdy]
+        _rel(R, i, j, Q)
+        ph0, ph1, ph2 = _log(Q)
+        h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
+        sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
+        _quadratic(h0, h1, h2, sinc, a, E)
+        _quadratic(h0, h1, h2, a, b, Th)
+        _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
+        _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)
+        # Lam = R1 E Lam0; H = T(phi/2) T(phi)^-1 / 2; A2 = R1 H R1^T
+        _mm(R[i], E, RE, 1.0)
+        _mm(RE, Lam0[bdy], Lam, 1.0)
+        _mm(Th, Ti, H, 0.5)
+        _mm(R[i], H, Q, 1.0)
+        _mm(Q, R[i].T, A2, 1.0)
+        # M_A = G M0 G^T, G = diag(Lam, Lam)
+        G[:, :] = 0.0
+        G[:3, :3] = Lam
+        G[3:, 3:] = Lam
+        for r in range(6):
+            for c in range(6):
+                acc = 0.0
+                for k in range(6):
+                    acc += G[r, k] * M0[bdy, k, c]
+                MG[r, c] = acc
+        for r in range(6):
+            for c in range(6):
+                acc = 0.0
+                for k in range(6):
+                    acc += MG[r, k] * G[c, k]
+                MA[r, c] = acc
+        for k in range(6):
+            Y[0, k], Y[1, k] = y[6 * i + k], y[6 * j + k]
+            Yd[0, k], Yd[1, k] = yd[6 * i + k], yd[6 * j + k]
+        # Omega = A1 w1 + A2 w2 = w1 + A2 (w2 - w1)
+        o0, o1, o2 = _mv(A2, Y[1, 3] - Y[0, 3], Y[1, 4] - Y[0, 4], Y[1, 5] - Y[0, 5])
+        o0, o1, o2 = Y[0, 3] + o0, Y[0, 4] + o1, Y[0, 5] + o2
+        for a_ in range(2):  # Omega^ y blockwise
+            for blk in (0, 3):
+                s0, s1, s2 = _cross(o0, o1, o2, Y[a_, blk], Y[a_, blk + 1], Y[a_, blk + 2])
+                Ys[a_, blk], Ys[a_, blk + 1], Ys[a_, blk + 2] = s0, s1, s2
+        for a_ in range(2):  # mu_a, and Z_a = sum_b W_ab M_A (ydot_b - Omega^ y_b)
+            for r in range(6):
+                m_acc, z_acc = 0.0, 0.0
+                for b_ in range(2):
+                    w_ab = W[bdy, a_, b_]
+                    my, mz = 0.0, 0.0
+                    for c in range(6):
+                        my += MA[r, c] * Y[b_, c]
+                        mz += MA[r, c] * (Yd[b_, c] - Ys[b_, c])
+                    m_acc += w_ab * my
+                    z_acc += w_ab * mz
+                mu[a_, r] = m_acc
+                Z[a_, r] = z_acc
+        gs0, gs1, gs2 = 0.0, 0.0, 0.0
+        for a_ in range(2):
+            for blk in (0, 3):
+                s0, s1, s2 = _cross(o0, o1, o2, mu[a_, blk], mu[a_, blk + 1], mu[a_, blk + 2])
+                F[a_, blk] = Z[a_, blk] + s0
+                F[a_, blk + 1] = Z[a_, blk + 1] + s1
+                F[a_, blk + 2] = Z[a_, blk + 2] + s2
+            hw0, hw1, hw2 = _cross(mu[a_, 3], mu[a_, 4], mu[a_, 5], Y[a_, 3], Y[a_, 4], Y[a_, 5])
+            pv0, pv1, pv2 = _cross(mu[a_, 0], mu[a_, 1], mu[a_, 2], Y[a_, 0], Y[a_, 1], Y[a_, 2])
+            gs0, gs1, gs2 = gs0 + pv0 + hw0, gs1 + pv1 + hw1, gs2 + pv2 + hw2
+            F[a_, 3], F[a_, 4], F[a_, 5] = F[a_, 3] + hw0, F[a_, 4] + hw1, F[a_, 5] + hw2
+        # A2^T g and A1^T g = g - A2^T g
+        t0, t1, t2 = _mtv(A2, gs0, gs1, gs2)
+        F[0, 3], F[0, 4], F[0, 5] = F[0, 3] - (gs0 - t0), F[0, 4] - (gs1 - t1), F[0, 5] - (gs2 - t2)
+        F[1, 3], F[1, 4], F[1, 5] = F[1, 3] - t0, F[1, 4] - t1, F[1, 5] - t2
+        for k in range(6):
+            f[6 * i + k] += F[0, k]
+            f[6 * j + k] += F[1, k]
+    return f
+
+
+@njit(cache=True)
+def rot_to_crv_kernel(R: NDArray) -> NDArray:
+    """The CRV (|psi| <= pi) of each rotation matrix (n, 3, 3) -> (n, 3) (rotations.rot_to_crv)."""
+    n = R.shape[0]
+    psi = np.empty((n, 3))
+    for i in range(n):
+        psi[i, 0], psi[i, 1], psi[i, 2] = _log(R[i])
+    return psi
