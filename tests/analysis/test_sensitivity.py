@@ -217,3 +217,64 @@ def test_the_last_mode_of_the_mesh_has_a_frequency_derivative():
     assert S.frequency_sensitivity(rd, 12, vs).value > 0
     with pytest.raises(CaseError, match="--of.*N <= 12"):
         S.frequency_sensitivity(rd, 13, vs)
+
+
+# free-flight onsets about the trim (coarse SFW: 10 elements a wing, 4 chordwise panels,
+# 8 modes, wake 5 chords; the BFF onset near 40.5 m/s)
+FREE = {"rho": 1.225, "n_modes": 8, "wake_chords": 5.0}
+FREE_SPEEDS = np.array([35.0, 40.0, 45.0])
+
+
+@pytest.mark.slow
+def test_bff_onset_derivative_matches_fresh_free_flight_analyses(sfw):
+    """dV_BFF/dp (Eq. B: eigenvectors of A about the trim, dA by re-trimmed differences)
+    against central differences of fresh free_flight_stability runs of the changed case,
+    their onsets bisected to 1e-8 m/s (docs/sensitivity.md step study: 1e-6 at h = 1e-3)."""
+    from flexwing.analysis.free_flight import free_flight_stability
+
+    path = "lumped_masses.*.mass"
+    r = S.free_onset_sensitivity(sfw, S.parse_variables(sfw, [path]), FREE_SPEEDS, **FREE)
+    assert abs(r.extra["re_s_at_onset"]) < 1e-6  # the bisected onset is on Re s = 0
+    assert "1sfb" in r.extra["mechanism"]
+
+    def onset(d):
+        res = free_flight_stability(S.apply_design(sfw, d), FREE_SPEEDS, tol_ms=1e-8, **FREE)
+        return S.free_onsets(res)[0].speed_ms
+
+    assert_close(r.gradient[path], central(onset, path, 80.0, 1e-3), 0.0, path)
+
+
+def test_free_flight_onset_bad_input_refused_before_any_work(sfw):
+    from click.testing import CliRunner
+
+    from flexwing.errors import CaseError
+
+    vs = S.parse_variables(sfw, ["lumped_masses.*.mass"])
+    with pytest.raises(CaseError, match="--of.*onset:N with N >= 1"):
+        S.free_onset_sensitivity(sfw, vs, FREE_SPEEDS, "onset:0", **FREE)
+    rd = get_case("ricketts-doggett", SMALL)
+    with pytest.raises(CaseError, match="free-flying case"):
+        S.free_onset_sensitivity(rd, S.parse_variables(rd, PATHS[:1]), FREE_SPEEDS, **FREE)
+    args = ["sensitivity", "sfw", "--set", "n_elements=10", "--of", "bff_speed", "--wrt",
+            "mass_span_fraction"]  # fmt: skip
+    bad = CliRunner().invoke(main, args)
+    assert bad.exit_code == 2 and "--speeds" in bad.output
+    bad = CliRunner().invoke(main, args[:5] + ["onset:x", *args[6:], "--speeds", "30:50:5"])
+    assert bad.exit_code == 2 and "onset:N" in bad.output
+
+
+def test_a_group_of_lumped_masses_is_one_variable(sfw):
+    """lumped_masses.0,1.<x>: the pair together (the SFW's two wings: the same as '*'); an
+    index twice in a group is refused."""
+    from flexwing.errors import CaseError
+
+    vs = S.parse_variables(sfw, ["lumped_masses.0,1.mass", "lumped_masses.0,1.span_fraction"])
+    assert [v.masses for v in vs] == [(0, 1), (0, 1)] and vs[0].value == 80.0
+    g = S.frequency_sensitivity(sfw, 2, vs).gradient
+    ref = S.frequency_sensitivity(
+        sfw, 2, S.parse_variables(sfw, ["lumped_masses.*.mass", "mass_span_fraction"])
+    ).gradient
+    assert g["lumped_masses.0,1.mass"] == ref["lumped_masses.*.mass"]
+    assert g["lumped_masses.0,1.span_fraction"] == ref["mass_span_fraction"]
+    with pytest.raises(CaseError, match="lumped_masses.0,0.mass"):
+        S.parse_variables(sfw, ["lumped_masses.0,0.mass"])

@@ -38,6 +38,18 @@ projected problem; the default ``n_modes=None`` is the full-order model, where (
 Divergence K_a r = mu K_s r, q_D = 1 / mu: dq_D / dp = q_D (l^H dK_s r) / (l^H K_s r).
 Tip displacement u_tip = e^T (K_s - q K_a)^-1 q f_alpha: d u_tip / dp = -lam^T dK_s u with the
 adjoint (K_s - q K_a)^T lam = e.
+
+Free-flight onsets (``bff_speed``, ``onset:N``) about the trim (analysis/free_flight.py): the
+discrete A(V, p) about the trim at V, its critical eigenvalue z with right and left vectors
+(A v = z v, w^H A = z w^H) and the continuous root s = log(z) / dt(V, p),
+
+    d z = w^H dA v / (w^H v),   d s = d z / (z dt) - s d(dt) / dt,
+    dV / dp = -Re(ds/dp) / Re(ds/dV)                                                        (B)
+
+with dA/dV and dA/dp (and dt, which follows the deformed lattice) by differences of the model
+rebuilt about a fresh trim at V +- h and p +- h: the trim's own sensitivity is included. A
+change of generalised coordinates (modes rebuilt at p + h, matched to the design point's) is a
+similarity of A and drops out of w^H dA v.
 """
 
 from __future__ import annotations
@@ -54,10 +66,12 @@ from numpy.typing import NDArray
 
 from flexwing.analysis.crossings import first_flutter
 from flexwing.analysis.divergence import aero_stiffness
+from flexwing.analysis.free_flight import FreeFlightResult, FreeInstability
 from flexwing.analysis.stability import BranchPoint, solve_root
+from flexwing.coupling.trim import TrimResult
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.linear.assemble import CoupledModel, coupled_model
-from flexwing.linear.beam import newmark_pz
+from flexwing.linear.beam import LinearBeam, linear_beam, newmark_pz
 from flexwing.model.parts import Aircraft, LumpedMass, sectional_mass
 from flexwing.model.schema import STIFFNESS_NAMES
 from flexwing.structure.assembly import (
@@ -76,8 +90,8 @@ PATH_FORMS = (
     "beams.<b>.stiffness.<EA|GA2|GA3|GJ|EI2|EI3>[<e>|*]",
     "beams.<b>.mass_per_length[<e>|*]",
     "beams.<b>.inertia[<e>|*]",
-    "lumped_masses.<k>.mass",
-    "lumped_masses.<k>.span_fraction",
+    "lumped_masses.<k>[,<k>..].mass",
+    "lumped_masses.<k>[,<k>..].span_fraction",
     "mass_span_fraction",
 )
 _BEAM_PATH = re.compile(
@@ -179,6 +193,11 @@ def _parse_one(aircraft: Aircraft, path: str) -> list[DesignVariable]:
 def _indices(text: str, n: int, bad: CaseError, names: Sequence[str] = ()) -> tuple[int, ...]:
     if text == "*" and n:
         return tuple(range(n))
+    if "," in text:  # a group, e.g. lumped_masses.0,1.mass: a symmetric pair together
+        ks = tuple(k for part in text.split(",") for k in _indices(part, n, bad, names))
+        if len(set(ks)) < len(ks):
+            raise bad
+        return ks
     if text in names:
         return (list(names).index(text),)
     try:
@@ -691,4 +710,201 @@ def sensitivity(
     m = re.fullmatch(r"frequency:(\d+)", of)
     if m:
         return frequency_sensitivity(aircraft, int(m[1]), variables)
-    raise CaseError("--of", of, f"one of {', '.join(OUTPUTS)}")
+    if of == "bff_speed" or of.startswith("onset:"):
+        if speeds_ms is None:
+            raise CaseError("--speeds", None, f"a speed grid for {of}, e.g. 20:80:5")
+        return free_onset_sensitivity(aircraft, variables, speeds_ms, of, rho, n_modes,
+                                      wake_chords)  # fmt: skip
+    raise CaseError("--of", of, f"one of {', '.join(OUTPUTS + FREE_OUTPUTS)}")
+
+
+# ---------------------------------------------------------------------------------------------
+# free-flight onsets about the trim (body-freedom flutter and the next oscillatory instability)
+
+FREE_OUTPUTS = ("bff_speed", "onset:N")
+FREE_STEP = 1e-3  # relative step of the model's differences (docs/sensitivity.md step study)
+
+
+@dataclass
+class FreeOnset:
+    """A free-flight onset about the trim at ``speed_ms``: the discrete state matrix A there,
+    its critical eigenvalue z (s = log z / dt the continuous root), right and left vectors
+    (A v = z v, w^H A = z w^H), the trim and the reference basis of the generalised
+    coordinates (kept for the models at p +- h)."""
+
+    speed_ms: float
+    s: complex
+    z: complex
+    dt: float
+    v: NDArray
+    w: NDArray
+    trim: TrimResult
+    basis: LinearBeam
+    instability: FreeInstability
+
+
+def free_onsets(result: FreeFlightResult) -> list[FreeInstability]:
+    """The oscillatory free-flight instabilities (kind 'flutter') in the order of their onsets,
+    those unstable at the grid's first speed included (``speed_ms`` None): [0] the
+    body-freedom flutter on the SFW, [1] the second instability."""
+    return sorted(
+        (i for i in result.instabilities if i.kind == "flutter"), key=lambda i: i.sort_speed
+    )
+
+
+def _onset_index(of: str) -> int:
+    """0-based index of the free-flight onset named by ``of`` (bff_speed = onset:1)."""
+    if of == "bff_speed":
+        return 0
+    m = re.fullmatch(r"onset:(\d+)", of)
+    if not m or int(m[1]) < 1:
+        raise CaseError("--of", of, "bff_speed or onset:N with N >= 1 (free-flight onsets)")
+    return int(m[1]) - 1
+
+
+def trimmed_state_matrix(
+    aircraft: Aircraft, V: float, rho: float, basis: LinearBeam, start: TrimResult | None,
+    wake_chords: float, alpha: float,
+    gamma_dot_order: int = 2,
+) -> tuple[NDArray, float, TrimResult]:  # fmt: skip
+    """(A, dt, trim) of the discrete model about the trim of ``aircraft`` at V (re-trimmed from
+    ``start`` to 1e-9), its coordinates matched to ``basis`` (analysis/trimmed.py)."""
+    from flexwing.analysis.trimmed import model_about_trim
+    from flexwing.coupling.trim import trim_sweep
+
+    tr = trim_sweep(aircraft, [V], rho, start=start, tol=1e-9, tol_residual=1e-9)[0]
+    if not tr.converged:
+        raise ConvergenceError(f"free-flight sensitivity: the trim at {V:.6g} m/s did not converge")
+    model = model_about_trim(aircraft, tr, basis, wake_chords, alpha, gamma_dot_order)
+    return model.state_space(V, rho).A, model.dt(V), tr
+
+
+def _eigenpair(A: NDArray, z0: complex) -> tuple[complex, NDArray, NDArray]:
+    """(z, v, w) of the eigenvalue of A nearest z0 by inverse iteration (right and left), z the
+    Rayleigh quotient w^H A v / w^H v."""
+    n = len(A)
+    lu = scipy.linalg.lu_factor(A - z0 * np.eye(n))
+    rng = np.random.default_rng(0)
+    v = rng.standard_normal(n) + 0j
+    w = rng.standard_normal(n) + 0j
+    for _ in range(3):
+        v = scipy.linalg.lu_solve(lu, v)
+        v /= np.linalg.norm(v)
+        w = scipy.linalg.lu_solve(lu, w, trans=2)
+        w /= np.linalg.norm(w)
+    z = np.vdot(w, A @ v) / np.vdot(w, v)
+    return complex(z), v, w
+
+
+def _dz(onset: FreeOnset, dA: NDArray) -> complex:
+    """d z = w^H dA v / (w^H v) (simple eigenvalue)."""
+    return complex(np.vdot(onset.w, dA @ onset.v) / np.vdot(onset.w, onset.v))
+
+
+def _ds(onset: FreeOnset, dz: complex, d_dt: float) -> complex:
+    """d s of s = log(z) / dt: dz / (z dt) - s d(dt) / dt."""
+    return dz / (onset.z * onset.dt) - onset.s * d_dt / onset.dt
+
+
+def free_flight_onset(
+    aircraft: Aircraft, which: int, speeds_ms: Sequence[float], rho: float = 1.225,
+    n_modes: int = 16, wake_chords: float = 10.0, alpha: float = 0.01, tol_ms: float = 1e-7,
+) -> tuple[FreeOnset, FreeFlightResult]:  # fmt: skip
+    """(FreeOnset, FreeFlightResult): the ``which``-th oscillatory onset (0: BFF) of
+    free_flight_stability about the trim (bisected to ``tol_ms``), with A, z, v, w there."""
+    from flexwing.analysis.free_flight import free_flight_stability
+
+    if not aircraft.structure.is_free:
+        raise CaseError("CASE", aircraft.name, "a free-flying case for bff_speed / onset:N")
+    res = free_flight_stability(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha,
+                                tol_ms=tol_ms)  # fmt: skip
+    onsets = free_onsets(res)
+    if which >= len(onsets):
+        raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
+                        f"a range bracketing {which + 1} oscillatory onsets "
+                        f"(found {len(onsets)})")  # fmt: skip
+    inst = onsets[which]
+    if inst.speed_ms is None:
+        raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
+                        f"a range bracketing the onset of instability {which + 1} "
+                        f"({inst.mechanism}: {inst.onset.replace('_', ' ')})")  # fmt: skip
+    V = float(inst.speed_ms)
+    st = aircraft.structure
+    basis = linear_beam(st, reference_state(st), n_modes)  # as trimmed_model's
+    start = res.model.references.get(round(V, 9)) if res.model.references else None
+    A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, start, wake_chords, alpha)
+    lam0 = complex(0.0, 2 * np.pi * inst.frequency_hz)
+    z, v, w = _eigenpair(A, np.exp(lam0 * dt))
+    z, v, w = _eigenpair(A, z)  # shift at the converged root: v, w to round-off
+    return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst), res
+
+
+def free_onset_gradient(
+    aircraft: Aircraft, onset: FreeOnset, variables: Sequence[DesignVariable], rho: float,
+    wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
+    design: Mapping[str, float] | None = None,
+) -> tuple[list[float], complex, list[complex]]:  # fmt: skip
+    """dV/dp = -Re(ds/dp) / Re(ds/dV) for every variable (implicit function theorem on
+    Re s(V, p) = 0), ds from d z = w^H dA v / w^H v; dA/dV and dA/dp by differences of the
+    model about a fresh trim (central, step ``step`` relative; one-sided second order for a
+    lumped mass's position, whose derivative at a node is the outboard one). ``design``: the
+    point (path -> value, ``apply_design`` of ``aircraft``) at which the onset was found, by
+    default the case itself (an optimiser's candidate keeps ``aircraft`` as its base). Also
+    ds/dV and every ds/dp."""
+    V = onset.speed_ms
+    point = {v.path: v.value for v in variables} if design is None else dict(design)
+    here = aircraft if design is None else apply_design(aircraft, point)
+
+    def moved(var: DesignVariable, x: float) -> Aircraft:
+        return apply_design(aircraft, {**point, var.path: x})
+
+    def at(ac: Aircraft, speed: float) -> tuple[NDArray, float]:
+        A, dt, _ = trimmed_state_matrix(ac, speed, rho, onset.basis, onset.trim, wake_chords,
+                                        alpha)  # fmt: skip
+        return A, dt
+
+    dV = step * V
+    (Ap, dtp), (Am, dtm) = at(here, V + dV), at(here, V - dV)
+    ds_dV = _ds(onset, _dz(onset, (Ap - Am) / (2 * dV)), (dtp - dtm) / (2 * dV))
+    grads, ds_dp = [], []
+    for var in variables:
+        h = step * max(abs(var.value), 1.0) if var.unit != "span fraction" else step
+        x = point.get(var.path, var.value)
+        if var.kind == "span_fraction":  # forward, second order: (-3 f0 + 4 f1 - f2) / 2h
+            A0, dt0 = at(here, V)
+            (A1, dt1), (A2, dt2) = (at(moved(var, x + k * h), V) for k in (1, 2))
+            dA, d_dt = (-3 * A0 + 4 * A1 - A2) / (2 * h), (-3 * dt0 + 4 * dt1 - dt2) / (2 * h)
+        else:
+            (A1, dt1), (A2, dt2) = (at(moved(var, x + k * h), V) for k in (1, -1))
+            dA, d_dt = (A1 - A2) / (2 * h), (dt1 - dt2) / (2 * h)
+        ds = _ds(onset, _dz(onset, dA), d_dt)
+        ds_dp.append(ds)
+        grads.append(-ds.real / ds_dV.real)
+    return grads, ds_dV, ds_dp
+
+
+def free_onset_sensitivity(
+    aircraft: Aircraft, variables: Sequence[DesignVariable], speeds_ms: Sequence[float],
+    of: str = "bff_speed", rho: float = 1.225, n_modes: int | None = None,
+    wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
+) -> Sensitivity:  # fmt: skip
+    """A free-flight onset about the trim (``of``: bff_speed = onset:1, onset:N the N-th
+    oscillatory one) and its derivatives (``free_onset_gradient``)."""
+    which = _onset_index(of)
+    n = 16 if n_modes is None else n_modes
+    onset, res = free_flight_onset(aircraft, which, speeds_ms, rho, n, wake_chords, alpha)
+    grads, ds_dV, ds_dp = free_onset_gradient(aircraft, onset, variables, rho, wake_chords,
+                                              alpha, step)  # fmt: skip
+    notes = [
+        f"about the trim at every speed, {n} modes (the modes at each trim rebuilt at p +- h); "
+        f"dA/dV and dA/dp by differences of the re-trimmed model, step {step:g}"
+    ]
+    inst = onset.instability
+    extra = {"frequency_hz": onset.s.imag / (2 * np.pi), "mechanism": inst.mechanism,
+             "branch_name": inst.branch_name, "rho": rho, "n_modes": n,
+             "n_states": int(len(onset.v)), "re_s_at_onset": onset.s.real,
+             "ds_dV": [ds_dV.real, ds_dV.imag],
+             "ds_dp": {v.path: [d.real, d.imag] for v, d in zip(variables, ds_dp, strict=True)},
+             "trim": {"alpha_deg": onset.trim.alpha_deg, "elevon_deg": onset.trim.elevon_deg,
+                      "thrust_N": onset.trim.thrust_N}}  # fmt: skip
+    return _result(of, onset.speed_ms, "m/s", variables, grads, notes, extra)

@@ -28,7 +28,9 @@ from flexwing.cli.core import (
     "of",
     required=True,
     metavar="OUTPUT",
-    help="flutter_speed, divergence_q, frequency:N (N-th elastic mode) or tip_displacement.",
+    help="flutter_speed, divergence_q, frequency:N (N-th elastic mode), tip_displacement, or "
+    "for a free-flying case bff_speed and onset:N (N-th oscillatory free-flight onset about "
+    "the trim; onset:1 = bff_speed).",
 )
 @click.option(
     "--wrt",
@@ -38,7 +40,11 @@ from flexwing.cli.core import (
     help="A design variable, e.g. beams.0.stiffness.GJ, beams.0.stiffness.EI2[*], "
     "beams.*.mass_per_length, lumped_masses.0.mass, mass_span_fraction (repeatable).",
 )
-@click.option("--speeds", default=None, help="Speed grid of flutter_speed (m/s), e.g. 40:200:10.")
+@click.option(
+    "--speeds",
+    default=None,
+    help="Speed grid of flutter_speed, bff_speed, onset:N (m/s), e.g. 40:200:10.",
+)
 @click.option("--speed", type=float, default=None, help="Speed of tip_displacement (m/s).")
 @click.option(
     "--alpha", "alpha_deg", type=float, default=1.0, show_default=True,
@@ -47,7 +53,8 @@ from flexwing.cli.core import (
 @click.option("--rho", type=float, default=None, help=RHO_HELP)
 @click.option(
     "--n-modes", type=int, default=None,
-    help="Modal model for flutter_speed (modes frozen at the design point) [default: full order].",
+    help="Modal model for flutter_speed (modes frozen at the design point) [default: full "
+    "order]; modes of bff_speed / onset:N (rebuilt at every trim) [default: 16].",
 )  # fmt: skip
 @click.option(
     "--wake-chords", type=float, default=10.0, show_default=True, help="Wake length (chords)."
@@ -74,18 +81,19 @@ def sensitivity(
     from flexwing.analysis.sensitivity import parse_variables, sensitivity
     from flexwing.errors import CaseError
 
-    if of not in ("flutter_speed", "divergence_q", "tip_displacement") and not (
-        of.startswith("frequency:") and of.split(":", 1)[1].isdigit()
+    if of not in ("flutter_speed", "divergence_q", "tip_displacement", "bff_speed") and not (
+        of.split(":", 1)[0] in ("frequency", "onset") and of.split(":", 1)[-1].isdigit()
     ):
-        raise CaseError("--of", of, "flutter_speed, divergence_q, frequency:N or tip_displacement")
+        raise CaseError("--of", of, "flutter_speed, divergence_q, frequency:N, tip_displacement, "
+                        "bff_speed or onset:N")  # fmt: skip
     checks.positive("--rho", rho, "air density (kg/m3)")
     checks.positive("--speed", speed, "speed (m/s)")
     checks.within("--alpha", alpha_deg, -30.0, 30.0, "an incidence (deg)")
     checks.at_least("--n-modes", n_modes, 1, "a number of vibration modes")
     checks.positive("--wake-chords", wake_chords, "wake length (chords)")
     grid = checks.parse_speeds(speeds, insist) if speeds is not None else None
-    if of == "flutter_speed" and grid is None:
-        raise CaseError("--speeds", None, "a speed grid for flutter_speed, e.g. 40:200:10")
+    if (of in ("flutter_speed", "bff_speed") or of.startswith("onset:")) and grid is None:
+        raise CaseError("--speeds", None, f"a speed grid for {of}, e.g. 40:200:10")
     if of == "tip_displacement" and speed is None:
         raise CaseError("--speed", None, "a speed (m/s) for tip_displacement")
     aircraft = load_case(case, sets, insist)
