@@ -265,3 +265,44 @@ def test_controller_in_the_nonlinear_loop_reads_zero_at_trim_and_keeps_limits(ti
             dt,
             dt=dt,
         )
+
+
+def test_servo_history_is_the_servo_trajectory_with_its_rate(tiny):
+    """The deflection the run reads is a function of time: the servo's exponential within the
+    step (Eq. P1) and its end rate omega_a a (c - delta_k) (Eq. P2), not the latest value at
+    every time (which gave the run's hinge-rate check a zero rate, unlike the linear plant)."""
+    from flexwing.control.nonlinear import ControllerInTheLoop
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    info = {"actuators": [a.to_dict() for a in acts]}
+    ctrl = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)),
+                      0.01, ["q"], ["c_outboard"], "zero", info)  # fmt: skip
+    dt, c = 0.01, np.radians(0.5)
+    loop = ControllerInTheLoop(ac, ctrl, dt, lambda t: np.array([c]))
+    loop.sensors = lambda state: np.zeros(1)
+    delta = loop.control_history(("right_outboard1",), 0.0)["right_outboard1"]
+    loop.on_step(0, 0.0, None, None)
+    w = 2 * np.pi * acts[0].bandwidth_hz
+    a = np.exp(-w * dt)
+    assert delta(dt) == pytest.approx((1 - a) * c, rel=1e-12)  # Eq. P1 at the step's end
+    assert delta(0.5 * dt) == pytest.approx(c * (1 - np.exp(-0.5 * w * dt)), rel=1e-12)
+    h = 1e-3 * dt  # the run's centred difference; O(h^2) error on the exponential
+    rate = (delta(dt + h) - delta(dt - h)) / (2 * h)
+    assert rate == pytest.approx(w * a * c, rel=1e-5)  # Eq. P2
+
+
+def test_rate_weight_removes_the_controller_gain_at_nyquist(tiny):
+    """Penalising the command change (Eq. D1) cuts the LQG's gain at z = -1 (the chatter
+    that saturated the servo's rate in the nonlinear run) by orders of magnitude."""
+    from flexwing.control.loops import frequency_responses
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    S = ["q", "az_0.9", "az_left_0.9"]
+    gains = []
+    for w in ({}, {"rate_weight": 1e5}):
+        ctrl, _ = design_controller(m, ac, "lqg", [45.0], acts, S, **w)
+        K = frequency_responses(ctrl.A, ctrl.B, ctrl.C, np.array([-1.0 + 0j]))[:, :, 0]
+        gains.append(np.abs(K).max())
+    assert gains[1] < 1e-2 * gains[0]

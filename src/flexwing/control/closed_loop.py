@@ -8,7 +8,8 @@ control/controller.py): the command c_k = C_k x_k + D_k y_k drives the servo fro
 
 Roots. lambda = ln(z) / dt of every eigenvalue of (L1); the branches are the roots a search
 would track (upper half plane, resolved |Im lambda| dt <= pi / 2, not neutral |lambda| >
-NEUTRAL_TOL, and lightly damped |Re lambda| c / 2V <= 0.3, or unstable), followed over the
+NEUTRAL_TOL, and lightly damped |Re lambda| c / 2V <= 0.3; an unstable root at any frequency,
+up to the Nyquist frequency: a controller chattering at z = -1 is an instability), followed over the
 speeds by a one-to-one assignment (nearest to the linear prediction, plus 1 - MAC of the
 structural part q of the eigenvector); a root no branch takes starts a new branch. Every
 crossing and restabilisation is found and bisected by ``analysis.crossings.find_crossings``, as
@@ -180,7 +181,7 @@ def _roots(plant: DiscreteStateSpace, ctrl: Controller, V: float, c_ref: float) 
         lam = np.log(z.astype(complex)) / plant.dt
     q0, q1 = plant.info["q_slice"]
     ok = np.isfinite(lam) & (lam.imag >= -1e-9) & (np.abs(lam) > NEUTRAL_TOL)
-    ok &= np.abs(lam.imag) * plant.dt <= RESOLVED_OMEGA_DT
+    ok &= (np.abs(lam.imag) * plant.dt <= RESOLVED_OMEGA_DT) | (lam.real > NEUTRAL_TOL)
     ok &= (np.abs(lam.real) * c_ref / (2 * V) <= REDUCED_DAMPING) | (lam.real > 0)
     return [
         Root(complex(lam[i]), vec[q0:q1, i] / max(np.linalg.norm(vec[q0:q1, i]), 1e-300))

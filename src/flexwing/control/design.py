@@ -15,6 +15,12 @@ x_hat' = A x_hat + B u + L (y - C x_hat), L = A P C^T (C P C^T + RN)^-1 with P f
 of G QN G^T), process
 noise on the actuator inputs (``ltr`` times, loop transfer recovery at the plant input) and the
 uniform gust; controller x_k' = (A - B K - L C) x_k + L y, c = -K x_k (order = design model).
+With ``rate_weight`` r > 0 the regulator also penalises the command change per step,
+
+    J = sum x'Qx + c'c + r (c_k - c_{k-1})'(c_k - c_{k-1}),                                (D1)
+
+an LQR on (x, c_{k-1}) with input dc_k; the controller holds its last command (order + n_act)
+and its gain at z = -1 falls with r (the plain design's Nyquist chatter, docs/control.md).
 
 (b) Output feedback: c = K y, a fixed static gain from the sensors to the commands, found by
 Nelder-Mead (seeded, deterministic) on the design models at every design speed: the least
@@ -150,9 +156,11 @@ def lqg(
     ltr: float = 1e2,
     gust_intensity: float = 1.0,
     state_weight: float = 1e-6,
+    rate_weight: float = 0.0,
 ) -> tuple[NDArray, ...]:
     """(A_k, B_k, C_k, D_k) of the observer-based LQG controller on the design model (module
-    docstring); python-control's dlqr and dlqe (no hand-written Riccati)."""
+    docstring); python-control's dlqr and dlqe (no hand-written Riccati). ``rate_weight`` > 0:
+    the command change is penalised too (Eq. D1), the controller holds its last command."""
     import control
 
     ss = dm.ss
@@ -160,16 +168,38 @@ def lqg(
     A, Bu, G, C = ss.A, ss.B[:, :n_act], ss.B, ss.C
     Cn = C / _scales(sensors)[:, None]
     Q = perf_weight * Cn.T @ Cn + state_weight * np.eye(ss.n_states)
-    K, _, _ = control.dlqr(A, Bu, 0.5 * (Q + Q.T), np.eye(n_act))
     QN = np.diag([ltr] * n_act + [gust_intensity])
     RN = np.diag(_scales(sensors) ** 2)
     W = G @ QN @ G.T  # symmetrised: control.dlqe refuses round-off asymmetry of G QN G^T
     P = scipy.linalg.solve_discrete_are(A.T, C.T, 0.5 * (W + W.T), RN)
     L = A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)  # predictor gain (control.dlqe's L)
-    Ak = A - Bu @ K - L @ C
+    if rate_weight > 0:
+        Ak, Bk, Ck = _rate_weighted(A, Bu, C, L, 0.5 * (Q + Q.T), rate_weight)
+    else:
+        K, _, _ = control.dlqr(A, Bu, 0.5 * (Q + Q.T), np.eye(n_act))
+        Ak, Bk, Ck = A - Bu @ K - L @ C, L, -K
     if np.min(np.abs(np.linalg.eigvals(Ak) + 1.0)) < 1e-9:
         raise CaseError("LQG controller", "a pole at z = -1", "a design that can be re-sampled")
-    return Ak, L, -K, np.zeros((n_act, len(sensors)))
+    return Ak, Bk, Ck, np.zeros((n_act, len(sensors)))
+
+
+def _rate_weighted(A, Bu, C, L, Q, rate_weight: float) -> tuple[NDArray, ...]:
+    """The LQR on (x, c_prev) with input dc = c_k - c_{k-1} and cost x'Qx + c'c + r dc'dc
+    (Eq. D1), closed on the predictor estimate: controller states (x_hat, c_prev)."""
+    import control
+
+    n, na = Bu.shape
+    I = np.eye(na)
+    Aa = np.block([[A, Bu], [np.zeros((na, n)), I]])
+    Ba = np.vstack([Bu, I])
+    Ka, _, _ = control.dlqr(Aa, Ba, scipy.linalg.block_diag(Q, I), rate_weight * I)
+    Kx, Kc = Ka[:, :n], Ka[:, n:]
+    Cc = np.hstack([-Kx, I - Kc])  # c_k = c_{k-1} + dc_k
+    Ak = (
+        np.block([[A - L @ C, np.zeros((n, na))], [np.zeros((na, n + na))]])
+        + np.vstack([Bu, I]) @ Cc
+    )
+    return Ak, np.vstack([L, np.zeros((na, C.shape[0]))]), Cc
 
 
 def _lightest_damping(A: NDArray, dt: float) -> float:

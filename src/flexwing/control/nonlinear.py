@@ -5,8 +5,9 @@ from the trim with the controller in the loop through the simulation's own hooks
 step (``on_step``) the sensors are read from the nonlinear state, the controller (re-sampled
 to the simulation step, control/controller.py) advances one step, its command goes through the
 servo (Eq. P1 of control/plant.py) with the actuator's rate and position limits applied, and the
-deflection is held for the next step (``control_history``: trim deflection + servo output,
-zero-order hold).
+servo's trajectory over the next step is the run's deflection history (``control_history``:
+trim deflection + servo output at t, under the command held over the step; its time derivative
+is the run's hinge rate, the delta_dot of Eq. P2, as in the linear plant).
 
 Sensors from the nonlinear state (frame A attached at the trim's reference node, the centre
 node; G inertial, z up):
@@ -19,6 +20,7 @@ trim every sensor reads 0, so the controller works on the perturbation, as desig
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,6 +81,8 @@ class ControllerInTheLoop:
             if s.startswith("az_")
         }
         self.v_prev: dict[str, float] = {}
+        self.segments: list[ServoStep] = []
+        self.t0s: list[float] = []  # segment start times, for bisection
         self.history = LoopHistory()
 
     def sensors(self, state) -> NDArray:
@@ -102,12 +106,17 @@ class ControllerInTheLoop:
         y = self.sensors(state)
         c = self.Ck @ self.xk + self.Dk @ y + self.pulse(t)
         self.xk = self.Ak @ self.xk + self.Bk @ y
+        start = self.delta.copy()
+        exact = np.ones(len(self.acts), bool)
         for j, act in enumerate(self.acts):
             a = np.exp(-2 * np.pi * act.bandwidth_hz * self.dt)
             step = (1 - a) * (c[j] - self.delta[j])
             max_step = np.radians(act.max_rate_deg_s) * self.dt
             lim = np.radians(act.max_deflection_deg)
             self.delta[j] = np.clip(self.delta[j] + np.clip(step, -max_step, max_step), -lim, lim)
+            exact[j] = abs(self.delta[j] - start[j] - step) <= 1e-15 * (1 + abs(step))
+        self.segments.append(ServoStep(t, self.dt, start, self.delta.copy(), c.copy(), exact))
+        self.t0s.append(t)
         self.command = c
         h = self.history
         h.time_s.append(t)
@@ -115,14 +124,44 @@ class ControllerInTheLoop:
         h.commands.append(c.copy())
         h.deflections.append(self.delta.copy())
 
+    def deflection(self, j: int, t: float) -> float:
+        """Servo output of actuator j at time t: within the step from t_k the servo's own
+        trajectory (Eq. P1 in continuous time), beyond the last step its continuation."""
+        if not self.segments or t < self.segments[0].t0 - 1e-9 * self.dt:
+            return 0.0
+        i = bisect.bisect_right(self.t0s, t + 1e-9 * self.dt) - 1
+        return self.segments[max(i, 0)].at(j, t, self.acts[j])
+
     def control_history(self, trim_elevons: tuple[str, ...], trim_delta: float) -> dict:
-        """name -> (t -> deflection): the trim deflection plus the held servo output."""
+        """name -> (t -> deflection): the trim deflection plus the servo output at t (a real
+        history: the run's hinge rates are its time derivative, the delta_dot of Eq. P2)."""
         out = {}
         for j, act in enumerate(self.acts):
             for s in act.surfaces:
                 base = trim_delta if s in trim_elevons else 0.0
-                out[s] = lambda t, j=j, base=base: base + float(self.delta[j])
+                out[s] = lambda t, j=j, base=base: base + self.deflection(j, t)
         return out
+
+
+@dataclass(frozen=True)
+class ServoStep:
+    """The servo over one step from ``t0``: from ``start`` towards the held command ``c``,
+    reaching ``end`` at t0 + dt; the exponential of Eq. P1 where no limit acts (``exact``), else
+    the straight ramp the limited step takes."""
+
+    t0: float
+    dt: float
+    start: NDArray
+    end: NDArray
+    c: NDArray
+    exact: NDArray
+
+    def at(self, j: int, t: float, act: Actuator) -> float:
+        tau = t - self.t0
+        if self.exact[j]:
+            w = 2 * np.pi * act.bandwidth_hz
+            return float(self.c[j] + (self.start[j] - self.c[j]) * np.exp(-w * tau))
+        return float(self.start[j] + (self.end[j] - self.start[j]) * tau / self.dt)
 
 
 def simulate_closed_loop(
