@@ -306,3 +306,20 @@ def test_rate_weight_removes_the_controller_gain_at_nyquist(tiny):
         K = frequency_responses(ctrl.A, ctrl.B, ctrl.C, np.array([-1.0 + 0j]))[:, :, 0]
         gains.append(np.abs(K).max())
     assert gains[1] < 1e-2 * gains[0]
+
+
+def test_a_root_unstable_at_the_nyquist_frequency_is_a_branch():
+    """A closed-loop root at z = -1.2 (the command alternating and growing every step) is an
+    instability: kept among the branch roots though above half the Nyquist frequency."""
+    from flexwing.control.closed_loop import _roots
+    from flexwing.linear.statespace import DiscreteStateSpace
+
+    dt = 0.01
+    plant = DiscreteStateSpace(
+        np.array([[-1.2]]), np.zeros((1, 2)), np.array([[1.0], [0.0]]), np.zeros((2, 2)), dt,
+        ["x"], ["c_a", "w_gust"], ["q", "delta_a"], {"sensors": ["q"], "q_slice": [0, 1]},
+    )  # fmt: skip
+    zero = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)),
+                      dt, ["q"], ["c_a"], "zero", {})  # fmt: skip
+    lam = [r.lam for r in _roots(plant, zero, 30.0, 0.5)]
+    assert lam == [pytest.approx(complex(np.log(1.2) / dt, np.pi / dt))]
