@@ -22,7 +22,10 @@ from flexwing.structure.inertia import (
     body_inertia_forces,
     inertia_bodies,
     inertia_forces,
+    inertia_mass,
+    inertia_tangents,
 )
+from flexwing.structure.inertia import _tangents_numpy as _numpy_tangents
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv
 
 EXAMPLES = sorted((Path(__file__).parents[2] / "examples").glob("*.toml"))
@@ -79,3 +82,18 @@ def test_inertia_forces_kernel_equals_the_numpy_path(structure, rng, rot):
         ref = add_vector(bodies.dofs, structure.n_dof, body_inertia_forces(R1, R2, Y, Yd, bodies))
         got = inertia_forces(bodies, R, y, yd)
         assert np.allclose(got, ref, rtol=0, atol=REL * np.abs(ref).max())
+
+
+@pytest.mark.parametrize("rot", [1e-9, 0.3, 2.5])
+def test_inertia_mass_and_tangent_kernels_equal_the_numpy_path(structure, rng, rot):
+    bodies = inertia_bodies(structure)
+    R = crv_to_rot(_random_state(structure, rng, rot).psi)
+    y, yd = rng.normal(size=(2, structure.n_dof))
+    # the numpy path: the same functions on a complex copy with zero imaginary part
+    Rc, yc, ydc = (a + 0j for a in (R, y, yd))
+    M_ref = inertia_mass(bodies, Rc).real
+    assert np.allclose(inertia_mass(bodies, R).toarray(), M_ref.toarray(), rtol=0,
+                       atol=REL * abs(M_ref).max())  # fmt: skip
+    pairs = zip(inertia_tangents(bodies, R, y, yd), _numpy_tangents(bodies, R, y, yd), strict=True)
+    for got, ref in pairs:
+        assert np.allclose(got.toarray(), ref.toarray(), rtol=0, atol=REL * abs(ref).max())

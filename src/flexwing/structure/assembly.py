@@ -102,11 +102,35 @@ def add_vector(dofs: NDArray, n_dof: int, fe: NDArray) -> NDArray:
     return out
 
 
+# sparsity patterns of assembled body matrices: (DOF table, n_dof) -> (slot of each body
+# entry, indptr, indices); a mesh has a few (elements, bodies), kept while the process runs
+_PATTERNS: dict[tuple[bytes, tuple[int, ...], int], tuple[NDArray, NDArray, NDArray]] = {}
+
+
+def _pattern(dofs: NDArray, n_dof: int) -> tuple[NDArray, NDArray, NDArray]:
+    """The CSR pattern of body matrices at ``dofs`` and where each body entry is summed."""
+    key = (dofs.tobytes(), dofs.shape, n_dof)
+    if key not in _PATTERNS:
+        if len(_PATTERNS) >= 64:  # many meshes in one process (a sweep): start over
+            _PATTERNS.clear()
+        shape = dofs.shape + dofs.shape[1:]
+        rows = np.broadcast_to(dofs[:, :, None], shape).ravel().astype(np.int64)
+        cols = np.broadcast_to(dofs[:, None, :], shape).ravel().astype(np.int64)
+        entry, slot = np.unique(rows * n_dof + cols, return_inverse=True)
+        indptr = np.searchsorted(entry // n_dof, np.arange(n_dof + 1))
+        _PATTERNS[key] = (slot.ravel(), indptr, entry % n_dof)
+    return _PATTERNS[key]
+
+
 def add_matrix(dofs: NDArray, n_dof: int, Ke: NDArray) -> sp.csr_matrix:
     """The (n_dof, n_dof) sparse sum of body matrices Ke (B, 12, 12) at their DOFs (B, 12)."""
-    rows = np.broadcast_to(dofs[:, :, None], Ke.shape).ravel()
-    cols = np.broadcast_to(dofs[:, None, :], Ke.shape).ravel()
-    return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n_dof, n_dof))
+    slot, indptr, indices = _pattern(np.asarray(dofs), n_dof)
+    flat, nnz = Ke.ravel(), len(indices)
+    data = np.bincount(slot, weights=flat.real, minlength=nnz)
+    if np.iscomplexobj(flat):
+        data = data + 1j * np.bincount(slot, weights=flat.imag, minlength=nnz)
+    # copies: a caller may sort or prune the matrix in place
+    return sp.csr_matrix((data, indices.copy(), indptr.copy()), shape=(n_dof, n_dof))
 
 
 def scatter_vector(structure: Structure, fe: NDArray) -> NDArray:

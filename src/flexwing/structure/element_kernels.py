@@ -20,7 +20,7 @@ _SMALL2 = 0.01  # rotations._SMALL**2: below it the Taylor series of the coeffic
 def _coefficients(t2):
     """sin t/t, (1-cos t)/t^2, (t-sin t)/t^3, 1/t^2 - (1+cos t)/(2t sin t) (rotations)."""
     u = t2
-    if t2 < _SMALL2:
+    if t2.real < _SMALL2:
         sinc = 1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72)))
         a = 0.5 - u / 24 + u**2 / 720 - u**3 / 40320 + u**4 / 3628800
         b = 1 / 6 - u / 120 + u**2 / 5040 - u**3 / 362880 + u**4 / 39916800
@@ -68,7 +68,7 @@ def _log(Q):
     s01, s02, s12 = Q[0, 1] + Q[1, 0], Q[0, 2] + Q[2, 0], Q[1, 2] + Q[2, 1]
     k, best = 0, tr
     for j, dj in ((1, Q[0, 0]), (2, Q[1, 1]), (3, Q[2, 2])):
-        if dj > best:  # first maximum, as np.argmax
+        if dj.real > best.real:  # first maximum, as np.argmax
             k, best = j, dj
     if k == 0:
         c0, c1, c2, c3, big = 1 + tr, d21, d02, d10, 1 + tr
@@ -83,15 +83,15 @@ def _log(Q):
         c0, c1, c2, c3 = d10, s02, s12, big
     scale = 0.5 / np.sqrt(big)
     q0, v0, v1, v2 = c0 * scale, c1 * scale, c2 * scale, c3 * scale
-    if q0 < 0:
+    if q0.real < 0:
         q0, v0, v1, v2 = -q0, -v0, -v1, -v2
     s2 = v0 * v0 + v1 * v1 + v2 * v2
-    q0s = q0 if q0 > 0 else 1.0
-    if s2 < 1e-16:
+    q0s = q0 if q0.real > 0 else 1.0 + 0.0 * q0
+    if s2.real < 1e-16:
         ratio = 2.0 / q0s * (1 - s2 / (3 * q0s**2) + s2**2 / (5 * q0s**4))
     else:
         s = np.sqrt(s2)
-        half = np.arctan(s / q0s) if q0 >= s else np.pi / 2 - np.arctan(q0 / s)
+        half = np.arctan(s / q0s) if q0.real >= s.real else np.pi / 2 - np.arctan(q0 / s)
         ratio = 2 * half / s
     return ratio * v0, ratio * v1, ratio * v2
 
@@ -190,100 +190,178 @@ def internal_forces_kernel(
 
 
 @njit(cache=True)
-def inertia_forces_kernel(
-    R: NDArray,
-    y: NDArray,
-    yd: NDArray,
-    n1: NDArray,
-    n2: NDArray,
-    W: NDArray,
-    Lam0: NDArray,
-    M0: NDArray,
-) -> NDArray:
-    """Q_inertia (6N,) of ``inertia.inertia_forces``: per body F_a = d(mu_a)/dt + [0; h_a x w_a]
+def _body_mass(R1, R2, Lam0, M0, m3, m6):
+    """M_A = G M0 G^T, G = diag(Lam, Lam), Lam = R1 exp(phi/2) Lam0, into m6[0], and the spin
+    map A2 = R1 T(phi/2) T(phi)^-1 R1^T / 2 into m3[6] (inertia.body_triad, body_mass_A)."""
+    Q, E, Th, Ti, RE, Lam, A2, H = m3
+    MA, MG, G = m6
+    _mm(R1.T, R2, Q, 1.0)
+    ph0, ph1, ph2 = _log(Q)
+    h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
+    sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
+    _quadratic(h0, h1, h2, sinc, a, E)
+    _quadratic(h0, h1, h2, a, b, Th)
+    _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
+    _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)
+    _mm(R1, E, RE, 1.0)
+    _mm(RE, Lam0, Lam, 1.0)
+    _mm(Th, Ti, H, 0.5)
+    _mm(R1, H, Q, 1.0)
+    _mm(Q, R1.T, A2, 1.0)
+    G[:, :] = 0.0
+    G[:3, :3] = Lam
+    G[3:, 3:] = Lam
+    for r in range(6):
+        for c in range(6):
+            acc = G[r, 0] * M0[0, c]
+            for k in range(1, 6):
+                acc += G[r, k] * M0[k, c]
+            MG[r, c] = acc
+    for r in range(6):
+        for c in range(6):
+            acc = MG[r, 0] * G[c, 0]
+            for k in range(1, 6):
+                acc += MG[r, k] * G[c, k]
+            MA[r, c] = acc
+
+
+@njit(cache=True)
+def _body_forces(MA, A2, W, Y, Yd, m26, F):
+    """F (2, 6) = d(mu_a)/dt + [0; h_a x w_a] - [0; A_a^T g] of one body (inertia._forces)."""
+    Ys, Z, mu = m26
+    # Omega = A1 w1 + A2 w2 = w1 + A2 (w2 - w1)
+    o0, o1, o2 = _mv(A2, Y[1, 3] - Y[0, 3], Y[1, 4] - Y[0, 4], Y[1, 5] - Y[0, 5])
+    o0, o1, o2 = Y[0, 3] + o0, Y[0, 4] + o1, Y[0, 5] + o2
+    for a_ in range(2):  # Omega^ y blockwise
+        for blk in (0, 3):
+            s0, s1, s2 = _cross(o0, o1, o2, Y[a_, blk], Y[a_, blk + 1], Y[a_, blk + 2])
+            Ys[a_, blk], Ys[a_, blk + 1], Ys[a_, blk + 2] = s0, s1, s2
+    for a_ in range(2):  # mu_a, and Z_a = sum_b W_ab M_A (ydot_b - Omega^ y_b)
+        for r in range(6):
+            mu[a_, r] = 0.0
+            Z[a_, r] = 0.0
+            for b_ in range(2):
+                my, mz = MA[r, 0] * Y[b_, 0], MA[r, 0] * (Yd[b_, 0] - Ys[b_, 0])
+                for c in range(1, 6):
+                    my += MA[r, c] * Y[b_, c]
+                    mz += MA[r, c] * (Yd[b_, c] - Ys[b_, c])
+                mu[a_, r] += W[a_, b_] * my
+                Z[a_, r] += W[a_, b_] * mz
+    gs0, gs1, gs2 = 0.0 * o0, 0.0 * o0, 0.0 * o0
+    for a_ in range(2):
+        for blk in (0, 3):
+            s0, s1, s2 = _cross(o0, o1, o2, mu[a_, blk], mu[a_, blk + 1], mu[a_, blk + 2])
+            F[a_, blk] = Z[a_, blk] + s0
+            F[a_, blk + 1] = Z[a_, blk + 1] + s1
+            F[a_, blk + 2] = Z[a_, blk + 2] + s2
+        hw0, hw1, hw2 = _cross(mu[a_, 3], mu[a_, 4], mu[a_, 5], Y[a_, 3], Y[a_, 4], Y[a_, 5])
+        pv0, pv1, pv2 = _cross(mu[a_, 0], mu[a_, 1], mu[a_, 2], Y[a_, 0], Y[a_, 1], Y[a_, 2])
+        gs0, gs1, gs2 = gs0 + pv0 + hw0, gs1 + pv1 + hw1, gs2 + pv2 + hw2
+        F[a_, 3], F[a_, 4], F[a_, 5] = F[a_, 3] + hw0, F[a_, 4] + hw1, F[a_, 5] + hw2
+    # A2^T g and A1^T g = g - A2^T g
+    t0, t1, t2 = _mtv(A2, gs0, gs1, gs2)
+    F[0, 3], F[0, 4], F[0, 5] = F[0, 3] - (gs0 - t0), F[0, 4] - (gs1 - t1), F[0, 5] - (gs2 - t2)
+    F[1, 3], F[1, 4], F[1, 5] = F[1, 3] - t0, F[1, 4] - t1, F[1, 5] - t2
+
+
+@njit(cache=True)
+def _scratch(dtype):
+    """The per-call work arrays of one body: eight 3x3, three 6x6, three 2x6."""
+    m3 = (np.empty((3, 3), dtype), np.empty((3, 3), dtype), np.empty((3, 3), dtype),
+          np.empty((3, 3), dtype), np.empty((3, 3), dtype), np.empty((3, 3), dtype),
+          np.empty((3, 3), dtype), np.empty((3, 3), dtype))  # fmt: skip
+    m6 = (np.empty((6, 6), dtype), np.empty((6, 6), dtype), np.empty((6, 6), dtype))
+    m26 = (np.empty((2, 6), dtype), np.empty((2, 6), dtype), np.empty((2, 6), dtype))
+    return m3, m6, m26
+
+
+@njit(cache=True)
+def _gather(y, i, j, Y):
+    for k in range(6):
+        Y[0, k], Y[1, k] = y[6 * i + k], y[6 * j + k]
+
+
+@njit(cache=True)
+def inertia_forces_kernel(R, y, yd, n1, n2, W, Lam0, M0) -> NDArray:
+    """Q_inertia (6N,) of ``inertia.inertia_forces`` (arguments: nodal R, y, yd and the
+    InertiaBodies fields): per body F_a = d(mu_a)/dt + [0; h_a x w_a]
     - [0; A_a^T g] (inertia module docstring)."""
     f = np.zeros(y.shape[0])
-    Q, E, Th, Ti = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    RE, Lam, A2 = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    H, G = np.empty((3, 3)), np.empty((6, 6))
-    MA, MG = np.empty((6, 6)), np.empty((6, 6))
-    Y, Yd = np.empty((2, 6)), np.empty((2, 6))
-    Ys, Z = np.empty((2, 6)), np.empty((2, 6))
-    mu, F = np.empty((2, 6)), np.empty((2, 6))
+    m3, m6, m26 = _scratch(np.float64)
+    Y, Yd, F = np.empty((2, 6)), np.empty((2, 6)), np.empty((2, 6))
     for bdy in range(n1.shape[0]):
         i, j = n1[bdy], n2[bdy]
-        _rel(R, i, j, Q)
-        ph0, ph1, ph2 = _log(Q)
-        h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
-        sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
-        _quadratic(h0, h1, h2, sinc, a, E)
-        _quadratic(h0, h1, h2, a, b, Th)
-        _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
-        _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)
-        # Lam = R1 E Lam0; H = T(phi/2) T(phi)^-1 / 2; A2 = R1 H R1^T
-        _mm(R[i], E, RE, 1.0)
-        _mm(RE, Lam0[bdy], Lam, 1.0)
-        _mm(Th, Ti, H, 0.5)
-        _mm(R[i], H, Q, 1.0)
-        _mm(Q, R[i].T, A2, 1.0)
-        # M_A = G M0 G^T, G = diag(Lam, Lam)
-        G[:, :] = 0.0
-        G[:3, :3] = Lam
-        G[3:, 3:] = Lam
-        for r in range(6):
-            for c in range(6):
-                acc = 0.0
-                for k in range(6):
-                    acc += G[r, k] * M0[bdy, k, c]
-                MG[r, c] = acc
-        for r in range(6):
-            for c in range(6):
-                acc = 0.0
-                for k in range(6):
-                    acc += MG[r, k] * G[c, k]
-                MA[r, c] = acc
-        for k in range(6):
-            Y[0, k], Y[1, k] = y[6 * i + k], y[6 * j + k]
-            Yd[0, k], Yd[1, k] = yd[6 * i + k], yd[6 * j + k]
-        # Omega = A1 w1 + A2 w2 = w1 + A2 (w2 - w1)
-        o0, o1, o2 = _mv(A2, Y[1, 3] - Y[0, 3], Y[1, 4] - Y[0, 4], Y[1, 5] - Y[0, 5])
-        o0, o1, o2 = Y[0, 3] + o0, Y[0, 4] + o1, Y[0, 5] + o2
-        for a_ in range(2):  # Omega^ y blockwise
-            for blk in (0, 3):
-                s0, s1, s2 = _cross(o0, o1, o2, Y[a_, blk], Y[a_, blk + 1], Y[a_, blk + 2])
-                Ys[a_, blk], Ys[a_, blk + 1], Ys[a_, blk + 2] = s0, s1, s2
-        for a_ in range(2):  # mu_a, and Z_a = sum_b W_ab M_A (ydot_b - Omega^ y_b)
-            for r in range(6):
-                m_acc, z_acc = 0.0, 0.0
-                for b_ in range(2):
-                    w_ab = W[bdy, a_, b_]
-                    my, mz = 0.0, 0.0
-                    for c in range(6):
-                        my += MA[r, c] * Y[b_, c]
-                        mz += MA[r, c] * (Yd[b_, c] - Ys[b_, c])
-                    m_acc += w_ab * my
-                    z_acc += w_ab * mz
-                mu[a_, r] = m_acc
-                Z[a_, r] = z_acc
-        gs0, gs1, gs2 = 0.0, 0.0, 0.0
-        for a_ in range(2):
-            for blk in (0, 3):
-                s0, s1, s2 = _cross(o0, o1, o2, mu[a_, blk], mu[a_, blk + 1], mu[a_, blk + 2])
-                F[a_, blk] = Z[a_, blk] + s0
-                F[a_, blk + 1] = Z[a_, blk + 1] + s1
-                F[a_, blk + 2] = Z[a_, blk + 2] + s2
-            hw0, hw1, hw2 = _cross(mu[a_, 3], mu[a_, 4], mu[a_, 5], Y[a_, 3], Y[a_, 4], Y[a_, 5])
-            pv0, pv1, pv2 = _cross(mu[a_, 0], mu[a_, 1], mu[a_, 2], Y[a_, 0], Y[a_, 1], Y[a_, 2])
-            gs0, gs1, gs2 = gs0 + pv0 + hw0, gs1 + pv1 + hw1, gs2 + pv2 + hw2
-            F[a_, 3], F[a_, 4], F[a_, 5] = F[a_, 3] + hw0, F[a_, 4] + hw1, F[a_, 5] + hw2
-        # A2^T g and A1^T g = g - A2^T g
-        t0, t1, t2 = _mtv(A2, gs0, gs1, gs2)
-        F[0, 3], F[0, 4], F[0, 5] = F[0, 3] - (gs0 - t0), F[0, 4] - (gs1 - t1), F[0, 5] - (gs2 - t2)
-        F[1, 3], F[1, 4], F[1, 5] = F[1, 3] - t0, F[1, 4] - t1, F[1, 5] - t2
+        _body_mass(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+        _gather(y, i, j, Y)
+        _gather(yd, i, j, Yd)
+        _body_forces(m6[0], m3[6], W[bdy], Y, Yd, m26, F)
         for k in range(6):
             f[6 * i + k] += F[0, k]
             f[6 * j + k] += F[1, k]
     return f
+
+
+@njit(cache=True)
+def body_mass_kernel(
+    R: NDArray, n1: NDArray, n2: NDArray, W: NDArray, Lam0: NDArray, M0: NDArray
+) -> NDArray:
+    """Body mass matrices (B, 12, 12), blocks W_ab M_A (inertia.inertia_mass, mass_blocks)."""
+    Me = np.empty((n1.shape[0], 12, 12))
+    m3, m6, _ = _scratch(np.float64)
+    for bdy in range(n1.shape[0]):
+        _body_mass(R[n1[bdy]], R[n2[bdy]], Lam0[bdy], M0[bdy], m3, m6)
+        for a_ in range(2):
+            for b_ in range(2):
+                Me[bdy, 6 * a_ : 6 * a_ + 6, 6 * b_ : 6 * b_ + 6] = W[bdy, a_, b_] * m6[0]
+    return Me
+
+
+@njit(cache=True, inline="always")
+def _spin_perturbed(R, k, h, out):
+    """out = R + i h e_k^ R: the complex step of a spin about axis k."""
+    for c in range(3):
+        v0, v1, v2 = R[0, c], R[1, c], R[2, c]
+        s = (0.0, -v2, v1) if k == 0 else ((v2, 0.0, -v0) if k == 1 else (-v1, v0, 0.0))
+        out[0, c] = v0 + 1j * h * s[0]
+        out[1, c] = v1 + 1j * h * s[1]
+        out[2, c] = v2 + 1j * h * s[2]
+
+
+@njit(cache=True)
+def inertia_tangents_kernel(R, y, yd, n1, n2, W, Lam0, M0, h) -> tuple[NDArray, NDArray]:
+    """Body blocks (B, 12, 12) of C_gyr = dQ/dy and K_in = dQ/dq (spins) by complex steps of
+    the body forces, as ``inertia.inertia_tangents``: 12 velocity steps at the real triad, 6
+    spin steps of the nodal rotations (positions do not enter the inertia)."""
+    B = n1.shape[0]
+    Ce, Ke = np.zeros((B, 12, 12)), np.zeros((B, 12, 12))
+    m3, m6, _ = _scratch(np.float64)
+    c3, c6, c26 = _scratch(np.complex128)
+    Y, Yd = np.empty((2, 6)), np.empty((2, 6))
+    Yc, F = np.empty((2, 6), np.complex128), np.empty((2, 6), np.complex128)
+    R1c, R2c = np.empty((3, 3), np.complex128), np.empty((3, 3), np.complex128)
+    for bdy in range(B):
+        i, j = n1[bdy], n2[bdy]
+        _gather(y, i, j, Y)
+        _gather(yd, i, j, Yd)
+        _body_mass(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+        Yc[:, :] = Y
+        for col in range(12):
+            a_, k = col // 6, col % 6
+            Yc[a_, k] = Y[a_, k] + 1j * h
+            _body_forces(m6[0], m3[6], W[bdy], Yc, Yd, c26, F)
+            Yc[a_, k] = Y[a_, k]
+            for r in range(12):
+                Ce[bdy, r, col] = F[r // 6, r % 6].imag / h
+        for col in range(6):
+            a_, k = col // 3, col % 3
+            R1c[:, :] = R[i]
+            R2c[:, :] = R[j]
+            _spin_perturbed(R[i] if a_ == 0 else R[j], k, h, R1c if a_ == 0 else R2c)
+            _body_mass(R1c, R2c, Lam0[bdy], M0[bdy], c3, c6)
+            _body_forces(c6[0], c3[6], W[bdy], Y, Yd, c26, F)
+            for r in range(12):
+                Ke[bdy, r, 6 * a_ + 3 + k] = F[r // 6, r % 6].imag / h
+    return Ce, Ke
 
 
 @njit(cache=True)

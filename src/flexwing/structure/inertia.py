@@ -34,7 +34,11 @@ from numpy.typing import NDArray
 from flexwing.model.parts import Structure, sectional_mass, skew
 from flexwing.structure.assembly import add_matrix, add_vector, all_real, node_pair_dofs
 from flexwing.structure.element import CONSISTENT_WEIGHTS, body_mass_A, mass_blocks
-from flexwing.structure.element_kernels import inertia_forces_kernel
+from flexwing.structure.element_kernels import (
+    body_mass_kernel,
+    inertia_forces_kernel,
+    inertia_tangents_kernel,
+)
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
 
 _CS_STEP = 1e-30
@@ -151,6 +155,9 @@ def inertia_forces(bodies: InertiaBodies, R: NDArray, y: NDArray, yd: NDArray) -
 
 def inertia_mass(bodies: InertiaBodies, R: NDArray) -> sp.csr_matrix:
     """M = d Q_inertia / d ydot: the consistent mass (equal to ``assembly.mass_matrix``)."""
+    if all_real(R):  # the compiled body loop
+        b = bodies
+        return add_matrix(b.dofs, 6 * len(R), body_mass_kernel(R, b.n1, b.n2, b.W, b.Lam0, b.M0))
     R1, R2 = R[bodies.n1], R[bodies.n2]
     Lam, _, _ = body_triad(R1, R2, bodies.Lam0)
     Me = mass_blocks(bodies.W, body_mass_A(Lam, bodies.M0))
@@ -162,6 +169,17 @@ def inertia_tangents(
 ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """C_gyr = d Q_inertia / d y and K_in = d Q_inertia / d q (spin variations, delta R =
     dtheta^ R, at fixed y and ydot), exact to round-off by complex step of the body forces."""
+    n = 6 * len(R)
+    if all_real(R, y, yd):  # the same complex steps in the compiled body loop
+        b = bodies
+        Ce, Ke = inertia_tangents_kernel(R, y, yd, b.n1, b.n2, b.W, b.Lam0, b.M0, _CS_STEP)
+        return add_matrix(b.dofs, n, Ce), add_matrix(b.dofs, n, Ke)
+    return _tangents_numpy(bodies, R, y, yd)
+
+
+def _tangents_numpy(bodies: InertiaBodies, R: NDArray, y: NDArray, yd: NDArray):
+    """``inertia_tangents`` by vectorised complex steps (the reference of the compiled loop)."""
+    n = 6 * len(R)
     R1, R2, Y, Yd = _gather(bodies, R, y, yd)
     h = _CS_STEP
     Lam, A1, A2 = body_triad(R1, R2, bodies.Lam0)
@@ -185,7 +203,6 @@ def inertia_tangents(
     dK = np.transpose(fK.imag / h, (1, 2, 0))
     Ke[:, :, 3:6] = dK[:, :, :3]
     Ke[:, :, 9:12] = dK[:, :, 3:]
-    n = 6 * len(R)
     return add_matrix(bodies.dofs, n, Ce), add_matrix(bodies.dofs, n, Ke)
 
 
