@@ -323,3 +323,36 @@ def test_a_root_unstable_at_the_nyquist_frequency_is_a_branch():
                       dt, ["q"], ["c_a"], "zero", {})  # fmt: skip
     lam = [r.lam for r in _roots(plant, zero, 30.0, 0.5)]
     assert lam == [pytest.approx(complex(np.log(1.2) / dt, np.pi / dt))]
+
+
+def test_simulate_controller_writes_the_loop_histories(tmp_path, tiny):
+    """``simulate --controller``: the loop runs in the free flight from trim; sensors, commands
+    and deflections go to history.h5 under /control with their units, and control.png (tiny
+    mesh, 2 steps); a clamped run or a missing file is refused naming the flag."""
+    import h5py
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    info = {"actuators": [a.to_dict() for a in acts], "sensor_units": ["rad/s"]}
+    k = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.full((1, 1), -0.1),
+                   0.01, ["q"], ["c_outboard"], "output-feedback", info)  # fmt: skip
+    k.save(tmp_path / "k")
+    runner = CliRunner()
+    args = ["simulate", "sfw", *TINY_FLAGS[:4], "--speed", "45", "--time", "0.02", "--dt", "0.01"]
+    out = tmp_path / "run"
+    r = runner.invoke(
+        main, [*args, "--controller", str(tmp_path / "k.npz"), "--out", str(out), "--no-progress"]
+    )
+    assert r.exit_code == 0, r.output
+    with h5py.File(out / "history.h5") as f:
+        g = f["control"]
+        assert g["sensors"].shape == (3, 1) and g["commands"].shape == (3, 1)
+        assert json.loads(g["sensors"].attrs["units"]) == ["rad/s"]
+        assert g["deflections"].attrs["units"] == "rad"
+        assert np.allclose(g["time_s"][:], f["time_s"][:])  # one row per step of the run
+    assert (out / "control.png").is_file()
+    missing = runner.invoke(main, [*args, "--controller", str(tmp_path / "none.npz")])
+    assert missing.exit_code == 2 and "--controller" in missing.output
+    clamped = ["simulate", "ricketts-doggett", "--speed", "20", "--time", "0.01"]
+    clamped = runner.invoke(main, [*clamped, "--controller", str(tmp_path / "k.npz")])
+    assert clamped.exit_code == 2 and "--controller" in clamped.output

@@ -37,6 +37,7 @@ def run_control(
     wake_chords: float = 4.0,
     out_dir: str | Path | None = None,
     n_freq: int = 200,
+    rate_weight: float = 0.0,
 ) -> dict:
     """Design, closed-loop analysis and open-loop reference as the JSON-ready dict (keys
     ``open_loop_bff_ms``, ``closed_loop_onset_ms``, ``margins``, ``controller_order``)."""
@@ -51,7 +52,8 @@ def run_control(
     if not aircraft.structure.is_free:
         raise CaseError("case", aircraft.name, "a free-flying aircraft (no clamped node)")
     model = coupled_model(aircraft, n_modes, wake_chords, 0.01, 2)
-    ctrl, _ = design_controller(model, aircraft, design, design_speeds, acts, sens, rho)
+    weights = {"rate_weight": rate_weight} if rate_weight else {}
+    ctrl, _ = design_controller(model, aircraft, design, design_speeds, acts, sens, rho, **weights)
     ol = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, model=model)
     cl = closed_loop_stability(model, aircraft, ctrl, speeds, rho, n_freq=n_freq)
     out = {
@@ -255,6 +257,13 @@ def parse_design_speeds(text: str) -> list[float]:
     "(default 'outboard': every outboard elevon, symmetric).",
 )
 @click.option("--rho", type=float, default=None, help="Air density (kg/m3), default the case's.")
+@click.option(
+    "--rate-weight",
+    type=float,
+    default=0.0,
+    show_default=True,
+    help="LQG: weight on the command change per step (Eq. D1 of control/design.py).",
+)
 @click.option("--n-modes", type=int, default=8, show_default=True, help="Vibration modes kept.")
 @click.option("--wake-chords", type=float, default=4.0, show_default=True, help="Wake length.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter.")
@@ -270,6 +279,7 @@ def control(
     sensors,
     actuators,
     rho,
+    rate_weight,
     n_modes,
     wake_chords,
     sets,
@@ -289,6 +299,8 @@ def control(
         dv = parse_design_speeds(design_speeds)
         if n_modes < 1:
             raise CaseError("--n-modes", n_modes, "an integer >= 1")
+        if not (np.isfinite(rate_weight) and rate_weight >= 0):
+            raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
         aircraft = load_case(case, sets, insist)
         parse_actuators(aircraft, actuators)
         parse_sensors(sensors)
@@ -305,6 +317,7 @@ def control(
                 n_modes,
                 wake_chords,
                 out_dir,
+                rate_weight=rate_weight,
             )
         if as_json:
             emit_json(out)

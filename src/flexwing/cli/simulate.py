@@ -63,6 +63,13 @@ def _history(points: list) -> Callable[[float], float] | None:
     metavar="NAME=T:DEG,...",
     help="Free flight: deflection increment (deg) of a control surface, piecewise linear in t.",
 )
+@click.option(
+    "--controller",
+    default=None,
+    metavar="FILE",
+    help="Free flight from trim: this controller (flexwing control's controller.npz) in the "
+    "loop; sensors, commands and deflections go to history.h5 (/control) and control.png.",
+)
 @click.option("--damping", type=float, default=None, help="Newmark numerical damping (0.01).")
 @click.option(
     "--initial",
@@ -94,6 +101,7 @@ def simulate(
     frame: str | None,
     inertial_frame: str,
     controls: tuple[str, ...],
+    controller: str | None,
     damping: float | None,
     initial: str,
     weak: bool,
@@ -151,8 +159,9 @@ def simulate(
     free_flight = speed is not None and aircraft.structure.is_free and frame != "weightless"
     if frame == "body" and not aircraft.structure.is_free:
         raise CaseError("--frame", frame, "a free-flying case (this one is clamped)")
-    if (controls or inertial_frame != "trim") and not free_flight:
-        raise CaseError("--control/--inertial-frame", controls or inertial_frame,
+    if (controls or controller or inertial_frame != "trim") and not free_flight:
+        raise CaseError("--control/--controller/--inertial-frame",
+                        controls or controller or inertial_frame,
                         "a free-flying case with --speed (body frame)")  # fmt: skip
     for flag, value in (("--alpha", alpha), ("--gust", gust)):
         if speed is None and value is not None:
@@ -166,7 +175,7 @@ def simulate(
             rho=case_rho(aircraft, rho), alpha_deg=alpha, initial=initial, gust=gust,
             controls=controls, damping=damping, weak=weak, inertial_frame=inertial_frame,
             monitors=monitors, out_dir=out, resume=resume, vtk_every=vtk_every,
-            progress=progress,
+            progress=progress, controller=controller,
         )  # fmt: skip
         data = result.to_dict(names)
     elif speed is None:
@@ -367,6 +376,7 @@ def run_free_flight(
     resume: bool = False,
     vtk_every: int | None = None,
     progress: bool = True,
+    controller: str | None = None,
 ):
     """The free-flying aircraft in its moving body frame (coupling.body_frame_dynamic), from a
     trim (``initial='static'``: the free aircraft's static equilibrium) or an untrimmed release
@@ -374,7 +384,9 @@ def run_free_flight(
     the trim deflections (NAME 'elevons': every elevon of the trim). With ``out_dir``:
     history.h5 (streamed), its checkpoint, PNG plots and a VTK series in the earth frame, in a
     folder claimed first (io.outdir: a finished run there needs ``resume`` or ``overwrite``).
-    Returns (result, written files)."""
+    ``controller`` a controller file run in the loop from the trim (control/nonlinear.py),
+    its histories in history.h5 under /control and control.png. Returns (result, written
+    files)."""
     from flexwing.coupling.body_frame_dynamic import (
         earth_frame_view,
         simulate_free_flight_aeroelastic,
@@ -400,6 +412,7 @@ def run_free_flight(
         if name not in surfaces and not (name == "elevons" and initial == "static"):
             raise CaseError("--control", name, f"a control surface in {sorted(surfaces)}, or "
                             "'elevons' (the trim's elevons, with a trimmed start)")  # fmt: skip
+    ctrl = _loop_controller(controller, controls, initial, resume)
     gust_spec = parse_gust(gust) if gust else None
     d = Path(out_dir) if out_dir is not None else None
     h5 = d / "history.h5" if d is not None else None
@@ -442,25 +455,30 @@ def run_free_flight(
         progress=progress,
         run_tag={"cli_controls": list(controls)},
     )
-    series = None
+    series, loop = None, None
+    step = _uvlm_step(aircraft, speed, dt) if ctrl is not None or d is not None else dt
+    if ctrl is not None:
+        from flexwing.control.nonlinear import closed_loop_hooks
+
+        loop, kwargs["control_history"] = closed_loop_hooks(aircraft, ctrl, step, trim_result)
+        kwargs["dt"], kwargs["on_step"] = step, loop.on_step
     if d is not None:
         d.mkdir(parents=True, exist_ok=True)
-        step = dt
-        if step is None:  # the UVLM default, c / (M V)
-            from flexwing.aero.gust import free_stream
-            from flexwing.aero.lattice import aircraft_grids
-            from flexwing.aero.unsteady import UVLM
-
-            step = UVLM(aircraft_grids(aircraft), free_stream(speed)).dt
         series = vtk_series(d, aircraft.structure, step, t_end, vtk_every)
         frame_velocity_G = np.array([-speed, 0.0, 0.0]) if inertial_frame == "trim" else 0.0
 
         def write(k, t, st, uv):  # the aircraft flying through the air (earth frame)
             series.write(k, t, *earth_frame_view(st, uv, frame_velocity_G * t))
+            if loop is not None:
+                loop.on_step(k, t, st, uv)
 
         kwargs["on_step"] = write
-    result = simulate_free_flight_aeroelastic(aircraft, t_end, **kwargs)
-    written: list = []
+    try:
+        result = simulate_free_flight_aeroelastic(aircraft, t_end, **kwargs)
+    finally:  # a failed run keeps the loop's histories up to the failure
+        if loop is not None and h5 is not None and h5.exists():
+            _write_loop(ctrl, loop, h5, d)
+    written: list = [d / "control.png"] if loop is not None and d is not None else []
     if d is not None:
         names = {m: m for m in result.monitors}
         written += [h5, Path(str(h5) + ".checkpoint.h5")]
@@ -468,6 +486,46 @@ def run_free_flight(
         written += plot_flight_states(result, d)
         written.append(_retimed(series.close(), result.time_s))
     return result, written
+
+
+def _loop_controller(path: str | None, controls, initial: str, resume: bool):
+    """The --controller file, read before any work; it flies from the trim, alone."""
+    from flexwing.errors import CaseError
+
+    if path is None:
+        return None
+    from flexwing.control.controller import load_controller
+    from flexwing.control.nonlinear import check_loop_sensors
+
+    if controls:
+        raise CaseError("--control", list(controls), "none with --controller (it sets them)")
+    if initial != "static" or resume:
+        why = "a fresh run from the trim (the loop's state is not checkpointed)"
+        raise CaseError("--initial/--resume", (initial, resume), why)
+    ctrl = load_controller(path)
+    check_loop_sensors(ctrl)
+    return ctrl
+
+
+def _write_loop(ctrl, loop, h5: Path, d: Path) -> None:
+    """The loop's sensors, commands and deflections into history.h5 (/control) and control.png."""
+    from flexwing.control.nonlinear import loop_datasets
+    from flexwing.io.history import plot_loop, write_group
+
+    sets = loop_datasets(ctrl, loop.history.arrays())
+    write_group(h5, "control", sets)
+    plot_loop(sets, d)
+
+
+def _uvlm_step(aircraft: Aircraft, speed: float, dt: float | None) -> float:
+    """The run's step: ``dt``, else the UVLM default c / (M V)."""
+    if dt is not None:
+        return dt
+    from flexwing.aero.gust import free_stream
+    from flexwing.aero.lattice import aircraft_grids
+    from flexwing.aero.unsteady import UVLM
+
+    return UVLM(aircraft_grids(aircraft), free_stream(speed)).dt
 
 
 def vtk_series(d: Path, structure, dt: float, t_end: float, every: int | None):

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.control.controller import Controller
-from flexwing.control.plant import Actuator, wing_node
+from flexwing.control.plant import SENSOR_UNITS, Actuator, sensor_kind, wing_node
 from flexwing.errors import CaseError
 from flexwing.model.parts import Aircraft
 
@@ -52,17 +52,22 @@ class LoopHistory:
         }
 
 
+def check_loop_sensors(ctrl: Controller) -> None:
+    """Every sensor of ``ctrl`` is one read from the nonlinear state, else a one-line error."""
+    for s in ctrl.input_names:
+        if not (s == "q" or s.startswith("az_")) or s == "az_cg":
+            raise CaseError(
+                "controller sensor", s, f"one read from the nonlinear state: {NONLINEAR_SENSORS}"
+            )
+    if "actuators" not in ctrl.info:
+        raise CaseError("controller info", sorted(ctrl.info), "the actuators it commands")
+
+
 class ControllerInTheLoop:
     """The controller, the servo states and the sensor memory of one nonlinear run."""
 
     def __init__(self, aircraft: Aircraft, ctrl: Controller, dt: float, pulse=None) -> None:
-        for s in ctrl.input_names:
-            if not (s == "q" or s.startswith("az_")) or s == "az_cg":
-                raise CaseError(
-                    "controller sensor",
-                    s,
-                    f"one read from the nonlinear state: {NONLINEAR_SENSORS}",
-                )
+        check_loop_sensors(ctrl)
         self.acts = [
             Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
             for a in ctrl.info["actuators"]
@@ -182,16 +187,17 @@ def simulate_closed_loop(
 
     if ctrl is None:
         raise CaseError("controller", None, "a Controller (a zero gain for the open loop)")
+    check_loop_sensors(ctrl)
     dt = kw.pop("dt", None) or _default_dt(aircraft, speed)
     amp = np.radians(pulse_deg)
-    loop = ControllerInTheLoop(
+    tr = kw.pop("trim_result", None) or trim(aircraft, speed, rho)  # after the checks
+    loop, hist = closed_loop_hooks(
         aircraft,
         ctrl,
         dt,
+        tr,
         lambda t: np.full(len(ctrl.output_names), amp if t <= pulse_s else 0.0),
     )
-    tr = kw.pop("trim_result", None) or trim(aircraft, speed, rho)  # after the checks
-    hist = loop.control_history(tuple(tr.elevons), float(np.radians(tr.elevon_deg)))
     res = simulate_free_flight_aeroelastic(
         aircraft,
         t_end,
@@ -204,6 +210,41 @@ def simulate_closed_loop(
         **kw,
     )
     return res, loop.history.arrays()
+
+
+def closed_loop_hooks(
+    aircraft: Aircraft, ctrl: Controller, dt: float, trim_result, pulse=None
+) -> tuple[ControllerInTheLoop, dict]:
+    """The loop of one run from ``trim_result`` at step ``dt`` and its ``control_history``
+    (the trim deflection plus the servo output): pass ``loop.on_step`` as the run's on_step."""
+    loop = ControllerInTheLoop(aircraft, ctrl, dt, pulse)
+    tr = trim_result
+    return loop, loop.control_history(tuple(tr.elevons), float(np.radians(tr.elevon_deg)))
+
+
+def loop_datasets(ctrl: Controller, arrays: dict[str, NDArray]) -> dict[str, tuple[NDArray, dict]]:
+    """The loop histories as named datasets with their attributes (units, column names)."""
+    units = ctrl.info.get("sensor_units") or [
+        SENSOR_UNITS[sensor_kind(s)] for s in ctrl.input_names
+    ]
+    acts = [a["name"] for a in ctrl.info["actuators"]]
+    n = len(arrays["time_s"])
+    return {
+        "time_s": (arrays["time_s"], {"units": "s"}),
+        "sensors": (
+            arrays["sensors"].reshape(n, -1),
+            {"units": list(units), "names": list(ctrl.input_names)},
+        ),
+        "commands": (arrays["commands"].reshape(n, -1), {"units": "rad", "names": acts}),
+        "deflections": (
+            arrays["deflections"].reshape(n, -1),
+            {
+                "units": "rad",
+                "names": acts,
+                "about": "trim; row k: the servo at t_k+1 from row k's command",
+            },
+        ),
+    }
 
 
 def _default_dt(aircraft: Aircraft, speed: float) -> float:

@@ -122,6 +122,54 @@ def read_history(path: str | os.PathLike) -> dict[str, NDArray]:
     return out
 
 
+def write_group(
+    path: str | os.PathLike, group: str, datasets: Mapping[str, tuple[NDArray, dict]]
+) -> None:
+    """Add (or replace) /<group>/<name> datasets of a history file, each with its attributes
+    (units, column names; lists stored as JSON)."""
+    with h5py.File(path, "a") as f:
+        if group in f:
+            del f[group]
+        g = f.create_group(group)
+        for name, (data, attrs) in datasets.items():
+            ds = g.create_dataset(name, data=np.asarray(data, float))
+            for k, v in attrs.items():
+                ds.attrs[k] = json.dumps(v) if isinstance(v, list) else v
+
+
+def plot_loop(datasets: Mapping[str, tuple[NDArray, dict]], directory) -> list[Path]:
+    """PNG figure of a closed-loop run (``write_group``'s datasets): control.png."""
+    return _save_figures({"control": loop_figure(datasets)}, directory)
+
+
+def loop_figure(datasets: Mapping[str, tuple[NDArray, dict]]):
+    """The controller in the run: each sensor (its units), and per actuator the command and the
+    servo deflection (deg, about the trim)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = datasets["time_s"][0]
+    y, ya = datasets["sensors"]
+    fig, axs = plt.subplots(y.shape[1] + 1, 1, figsize=(8, 2.2 * (y.shape[1] + 1)),
+                            sharex=True, layout="constrained")  # fmt: skip
+    units = ya["units"] if isinstance(ya["units"], list) else [ya["units"]] * y.shape[1]
+    for ax, col, name, unit in zip(axs, y.T, ya["names"], units, strict=False):
+        ax.plot(t, col)
+        ax.set_ylabel(f"{name} ({unit})")
+    c, ca = datasets["commands"]
+    d = datasets["deflections"][0]
+    for j, name in enumerate(ca["names"]):
+        axs[-1].plot(t, np.degrees(c[:, j]), "--", label=f"command {name}")
+        axs[-1].plot(t, np.degrees(d[:, j]), label=f"deflection {name}")
+    axs[-1].set_ylabel("deg about trim")
+    axs[-1].set_xlabel("t (s)")
+    axs[-1].legend(fontsize="small")
+    fig.suptitle("Controller in the loop: sensors, commands and servo deflections")
+    return fig
+
+
 def write_checkpoint(
     path: str | os.PathLike,
     arrays: Mapping[str, NDArray],
