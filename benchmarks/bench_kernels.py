@@ -17,14 +17,19 @@ import time
 import numba
 import numpy as np
 
+from flexwing import threads
 from flexwing.aero import rectangular_wing
 from flexwing.aero.biot_savart import (
+    grid_induced_velocity,
+    grid_normalwash_influence,
     induced_velocity,
     normalwash_influence,
+    ring_grids,
     velocity_geometry_jacobian,
 )
+from flexwing.aero.lattice import ring_segments, with_images
 from flexwing.aero.steady import solve_steady, steady_wakes
-from flexwing.aero.system import build_system
+from flexwing.aero.system import Wake, build_system, wake_segments
 
 TARGET = 1.5e9  # segment-point evaluations per second on 2 cores (issue 19)
 
@@ -64,6 +69,45 @@ def kernels(n_points: int, n_segments: int) -> None:
               f"{rate / TARGET:.2f}; {evals / CPU_S[0]:.3g} per CPU-s")  # fmt: skip
 
 
+def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
+    """Segment list against vertex-shared grids on one lattice: a mirrored m x n wing and a
+    wake_rows x n wake (10 chords at 16 rows a chord), targets the collocation points.
+    Evaluations counted as the segment-list kernel does (points x segments, images included)."""
+    rng = np.random.default_rng(2)
+    grid = rectangular_wing(8.0, 1.0, m, n)
+    system = build_system([grid])
+    zw = grid.zeta_A[-1][None] + (np.arange(wake_rows + 1) / m)[:, None, None] * [1.0, 0, 0]
+    zw[1:, :, 2] += 0.01 * rng.normal(size=zw[1:, :, 2].shape)
+    wakes = [Wake(zw, rng.normal(size=(wake_rows, n)), grid.mirror)]
+    gamma = rng.normal(size=system.n_rings)
+    bs, (ws, wg) = system.segments_all, wake_segments(wakes)
+    a, b = np.concatenate([bs.a, ws.a]), np.concatenate([bs.b, ws.b])
+    g = np.concatenate([bs.strengths(gamma), wg])
+    wn = with_images(ring_segments(zw), grid.mirror)
+    pts, nrm, rc = system.colloc_A, system.normal_A, 1e-6
+    grids = ring_grids([grid.zeta_A, zw], [grid.mirror] * 2, rc)
+    wake_grid = ring_grids([zw], [grid.mirror], rc)
+    gam = [gamma.reshape(m, n), wakes[0].gamma]
+    nw = wakes[0].gamma.size
+    print(f"  lattice {m} x {n} mirrored + wake {wake_rows} x {n}: {len(pts)} points, "
+          f"{len(a)} segments (wake {len(wn)})")  # fmt: skip
+    for name, evals, fn in (
+        ("induced_velocity (segments)", len(pts) * len(a),
+         lambda: induced_velocity(pts, a, b, g, rc)),
+        ("induced_velocity (grid)", len(pts) * grids.n_plain,
+         lambda: grid_induced_velocity(pts, grids, gam)),
+        ("normalwash wake (segments)", len(pts) * len(wn),
+         lambda: normalwash_influence(pts, nrm, wn.a, wn.b, wn.ring, wn.sign, nw, rc)),
+        ("normalwash wake (grid)", len(pts) * wake_grid.n_plain,
+         lambda: grid_normalwash_influence(pts, nrm, wake_grid, nw)),
+    ):  # fmt: skip
+        fn()
+        t = best_of(fn)
+        rate = evals / t
+        print(f"  {name:28s} {1e3 * t:8.1f} ms  {rate:.3g} evals/s  ratio to target "
+              f"{rate / TARGET:.2f}; {evals / CPU_S[0]:.3g} per CPU-s")  # fmt: skip
+
+
 def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
     """The SFW reference-loading call (188 bound mid-points, 880 segments, 4-chord wake)."""
     rng = np.random.default_rng(1)
@@ -93,9 +137,17 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--points", type=int, default=4000)
     ap.add_argument("--segments", type=int, default=40000)
+    ap.add_argument("--all-cores", action="store_true", help="kernels on every thread numba has "
+                    "whatever the load (the policy leaves a busy core alone)")  # fmt: skip
+    ap.add_argument("--lattice-only", action="store_true")
     args = ap.parse_args()
+    if args.all_cores:
+        threads.idle_cores = threads.cores
     print(f"cores {len(os.sched_getaffinity(0))}, numba threads {numba.get_num_threads()}, "
           f"load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    lattice_kernels()
+    if args.lattice_only:
+        return
     kernels(args.points, args.segments)
     geometry_jacobian()
     steady()

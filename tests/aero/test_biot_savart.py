@@ -98,3 +98,64 @@ def test_negative_core_radius_is_rejected():
     with pytest.raises(CaseError) as err:
         check_core_radius(-1e-3)
     assert err.value.field == "core_radius"
+
+
+def _lattice_with_wake(aircraft, rng, rows=6):
+    """Bound grids of a case and a wake of ``rows`` rings per surface, convected and rolled up
+    a little (random heave) so no two segments are parallel by construction."""
+    from flexwing.aero.lattice import aircraft_grids
+    from flexwing.aero.system import Wake
+
+    grids = aircraft_grids(aircraft)
+    wakes = []
+    for g in grids:
+        te = g.zeta_A[-1]
+        zw = te[None] + (np.arange(rows + 1) * 0.3)[:, None, None] * np.array([1.0, 0.0, 0.0])
+        zw[1:, :, 2] += 0.02 * rng.normal(size=zw[1:, :, 2].shape)
+        wakes.append(Wake(zw, rng.normal(size=(rows, g.shape[1])), g.mirror))
+    return grids, wakes
+
+
+@pytest.mark.parametrize("case, n_el", [("ricketts_doggett", 4), ("sfw", 10)])
+def test_grid_kernels_equal_segment_kernels_on_case_lattices(case, n_el, rng):
+    """The vertex-shared kernels are the segment-list kernels regrouped: equal to round-off
+    (1e-12 of the largest entry: a few ulps amplified by the near-collocation 1/d terms)."""
+    from flexwing import cases
+    from flexwing.aero.lattice import with_images
+    from flexwing.aero.system import induced_by_all, wake_aic, wake_aic_on_te, wake_segments
+
+    build = getattr(cases, case)
+    grids, wakes = _lattice_with_wake(build(n_elements=n_el, m_chordwise=3), rng)
+    assert any(g.mirror for g in grids) == (case == "ricketts_doggett")  # images; free-free
+    system = build_system(grids)
+    rc = 1e-6
+    s = system.segments_all
+    ref = normalwash_influence(
+        system.colloc_A, system.normal_A, s.a, s.b, s.ring, s.sign, system.n_rings, rc
+    )
+    A = bound_aic(system, rc)
+    assert np.abs(A - ref).max() <= 1e-12 * np.abs(ref).max()
+    parts, off = [], 0
+    for w in wakes:
+        parts.append(with_images(ring_segments(w.zeta_A, offset=off), w.mirror))
+        off += w.gamma.size
+    ws = type(s).concat(parts)
+    ref_w = normalwash_influence(
+        system.colloc_A, system.normal_A, ws.a, ws.b, ws.ring, ws.sign, off, rc
+    )
+    assert np.abs(wake_aic(system, wakes, rc) - ref_w).max() <= 1e-12 * np.abs(ref_w).max()
+    te = np.concatenate([ref_w[:, k * w.gamma.size:(k + 1) * w.gamma.size] for k, w in
+                         enumerate(wakes)], axis=1)  # fmt: skip
+    ref_te = np.zeros_like(ref)
+    for k, w in enumerate(wakes):
+        cols = np.broadcast_to(system.te_rings(k), w.gamma.shape).ravel()
+        n0 = sum(v.gamma.size for v in wakes[:k])
+        np.add.at(ref_te.T, cols, te[:, n0 : n0 + w.gamma.size].T)
+    assert np.abs(wake_aic_on_te(system, wakes, rc) - ref_te).max() <= 1e-12 * np.abs(ref).max()
+    gamma = rng.normal(size=system.n_rings)
+    wseg, wg = wake_segments(wakes)
+    pts = np.concatenate([system.colloc_A, 0.5 * (s.a + s.b), rng.normal(size=(20, 3))])
+    a, b = np.concatenate([s.a, wseg.a]), np.concatenate([s.b, wseg.b])
+    ref_u = induced_velocity(pts, a, b, np.concatenate([s.strengths(gamma), wg]), rc)
+    u = induced_by_all(pts, system, gamma, wakes, rc)
+    assert np.abs(u - ref_u).max() <= 1e-12 * np.abs(ref_u).max()

@@ -18,9 +18,14 @@ approximation flags (no nnan/ninf): results change at round-off level only.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit, prange
+from numpy.typing import NDArray
 
+from flexwing.aero.lattice import in_mirror_plane, ring_segments
 from flexwing.threads import numba_threads_for
 
 FOUR_PI_INV = 1.0 / (4.0 * np.pi)
@@ -369,3 +374,293 @@ def velocity_geometry_jacobian(
             int(n_cols),
             float(core_radius) ** 2,
         )
+
+
+# ---------------------------------------------------------------------------------------------
+# ring grids: vertex-shared evaluation (same law, same core, one square root per vertex)
+#
+# On an (M, N) grid of rings every vertex ends up to four segments. Per target point the vector
+# r = p - x_v and |r| are formed once per vertex; each segment then takes its two ends' values,
+# so a segment costs one division and about half a square root instead of two. Segments are
+# ordered as ``lattice.ring_segments``: spanwise on lines i = 0..M, then chordwise on j = 0..N.
+
+
+@dataclass(frozen=True)
+class RingGrids:
+    """Vertices of ring grids (an image in y = 0 is a grid of its own) and their segments in
+    ``ring_segments`` order, with the per-segment constants of ``_segment_factor``."""
+
+    vx: NDArray[np.float64]  # (V,) vertices of all grids, row-major per grid
+    vy: NDArray[np.float64]
+    vz: NDArray[np.float64]
+    layout: NDArray[np.int64]  # (G, 5): first vertex, M, N, first segment, first ring
+    r0x: NDArray[np.float64]  # (S,) b - a
+    r0y: NDArray[np.float64]
+    r0z: NDArray[np.float64]
+    core_den: NDArray[np.float64]  # (S,) max(r_c^2, 1e-12 |r0|^2) |r0|^2
+    on_line: NDArray[np.float64]  # (S,) ON_LINE |r0|^4
+    weight: NDArray[np.float64]  # (S,) 1; -1 on an image (segments run reversed); 0 in y = 0
+    ring_col: NDArray[np.int64]  # (rings of all grids,) column each ring's strength goes to
+    source: NDArray[np.int64]  # (G,) the grid given to ``ring_grids`` each packed grid is
+    n_plain: int  # segments the segment-list kernel evaluates for the same lattice
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.r0x)
+
+
+def ring_grids(
+    zetas: Sequence[NDArray],
+    mirrors: Sequence[bool],
+    core_radius: float,
+    ring_cols: Sequence[NDArray] | None = None,
+) -> RingGrids:
+    """Pack grids of ring corners (M+1, N+1, 3) (with their images when mirrored) for the
+    vertex-shared kernels; ``ring_cols[k]`` (M, N): the column of each ring (default: numbered
+    grid by grid, row-major)."""
+    core2 = float(core_radius) ** 2
+    verts, layout, segs, wts, cols, source = [], [], [], [], [], []
+    nv = ns = nr = col0 = n_plain = 0
+    for k, (zeta, mirror) in enumerate(zip(zetas, mirrors, strict=True)):
+        zeta = np.asarray(zeta, dtype=np.float64)
+        m, n = zeta.shape[0] - 1, zeta.shape[1] - 1
+        if ring_cols is None:
+            col = col0 + np.arange(m * n)
+            col0 += m * n
+        else:
+            col = np.asarray(ring_cols[k], dtype=np.int64).ravel()
+        s = ring_segments(zeta)
+        keep = (~in_mirror_plane(s)).astype(float) if mirror else np.ones(len(s))
+        n_plain += int(keep.sum()) * (2 if mirror else 1)
+        images = [(zeta, 1.0)] + ([(zeta * [1.0, -1.0, 1.0], -1.0)] if mirror else [])
+        for z, w in images:
+            verts.append(z.reshape(-1, 3))
+            layout.append((nv, m, n, ns, nr))
+            segs.append(s.b - s.a if w > 0 else (s.b - s.a) * [1.0, -1.0, 1.0])
+            wts.append(w * keep)
+            cols.append(col)
+            source.append(k)
+            nv += (m + 1) * (n + 1)
+            ns += len(s)
+            nr += m * n
+    v = np.concatenate(verts) if verts else np.zeros((0, 3))
+    r0 = np.concatenate(segs) if segs else np.zeros((0, 3))
+    l2 = np.einsum("si,si->s", r0, r0)
+    return RingGrids(
+        *split_xyz(v),
+        np.array(layout, dtype=np.int64).reshape(-1, 5),
+        *split_xyz(r0),
+        np.maximum(core2, 1e-12 * l2) * l2,
+        ON_LINE * l2 * l2,
+        np.concatenate(wts) if wts else np.zeros(0),
+        np.concatenate(cols).astype(np.int64) if cols else np.zeros(0, np.int64),
+        np.array(source, dtype=np.int64),
+        n_plain,
+    )
+
+
+@njit(inline="always", fastmath=_FM)
+def _vertex_vectors(px, py, pz, vx, vy, vz, rx, ry, rz, rn):
+    """r = p - x_v and |r| (+ tiny, as _segment_factor) for every vertex."""
+    for v in range(vx.shape[0]):
+        x = px - vx[v]
+        y = py - vy[v]
+        z = pz - vz[v]
+        rx[v] = x
+        ry[v] = y
+        rz[v] = z
+        rn[v] = np.sqrt(x * x + y * y + z * z) + _TINY
+
+
+@njit(inline="always", fastmath=_FM)
+def _shared_factor(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk):
+    """(k, r1 x r2) of ``_segment_factor`` from the ends' precomputed vectors and norms, k
+    scaled by gk (the segment's circulation / (4 pi))."""
+    cx = r1y * r2z - r1z * r2y
+    cy = r1z * r2x - r1x * r2z
+    cz = r1x * r2y - r1y * r2x
+    c2 = cx * cx + cy * cy + cz * cz
+    den = max(c2, core_den) + _TINY
+    d1 = r0x * r1x + r0y * r1y + r0z * r1z
+    d2 = r0x * r2x + r0y * r2y + r0z * r2z
+    k = gk * (d1 * n2 - d2 * n1) / (n1 * n2 * den)
+    k = 0.0 if c2 < on_line else k  # on the line to round-off: no induction (not core noise)
+    return k, cx, cy, cz
+
+
+@njit(inline="always", fastmath=_FM)
+def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk):
+    """Sum over a row of segments a_j -> b_j (row views of their ends' vectors) of
+    k_j (r1 x r2)_j (``_shared_factor``)."""
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for j in range(r0x.shape[0]):
+        k, cx, cy, cz = _shared_factor(
+            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
+            r0x[j], r0y[j], r0z[j], core_den[j], on_line[j], gk[j],
+        )  # fmt: skip
+        ux += k * cx
+        uy += k * cy
+        uz += k * cz
+    return ux, uy, uz
+
+
+@njit(inline="always", fastmath=_FM)
+def _row_normalwash(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk,
+                    ex, ey, ez, w):  # fmt: skip
+    """As ``_row_velocity``, each segment's normal wash w_j = k_j (r1 x r2)_j . e kept."""
+    for j in range(r0x.shape[0]):
+        k, cx, cy, cz = _shared_factor(
+            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
+            r0x[j], r0y[j], r0z[j], core_den[j], on_line[j], gk[j],
+        )  # fmt: skip
+        w[j] = k * (cx * ex + cy * ey + cz * ez)
+
+
+@njit(inline="always", fastmath=_FM)
+def _grid_row(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, core_den, on_line, gk, nrm, w):
+    """Segments s..s+e with ends a.. -> b..: their velocity sum, or (nrm given) their normal
+    washes into w[s:s+e]."""
+    r1 = (rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e])
+    r2 = (rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e])
+    seg = (r0x[s : s + e], r0y[s : s + e], r0z[s : s + e], core_den[s : s + e])
+    if w.shape[0] == 0:
+        return _row_velocity(
+            r1[0], r1[1], r1[2], r1[3], r2[0], r2[1], r2[2], r2[3],
+            seg[0], seg[1], seg[2], seg[3], on_line[s : s + e], gk[s : s + e],
+        )  # fmt: skip
+    _row_normalwash(
+        r1[0], r1[1], r1[2], r1[3], r2[0], r2[1], r2[2], r2[3],
+        seg[0], seg[1], seg[2], seg[3], on_line[s : s + e], gk[s : s + e],
+        nrm[0], nrm[1], nrm[2], w[s : s + e],
+    )  # fmt: skip
+    return 0.0, 0.0, 0.0
+
+
+@njit(inline="always", fastmath=_FM)
+def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, nrm, w):
+    """All packed grids at one point (vertex vectors rx.. filled), row by row."""
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for g in range(layout.shape[0]):
+        v0, m, n, s0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3]
+        for row in range(m + 1):  # spanwise: (row, j) -> (row, j + 1)
+            a = v0 + row * (n + 1)
+            x, y, z = _grid_row(
+                rx, ry, rz, rn, a, a + 1, s0 + row * n, n,
+                r0x, r0y, r0z, core_den, on_line, gk, nrm, w,
+            )  # fmt: skip
+            ux += x
+            uy += y
+            uz += z
+        sc = s0 + (m + 1) * n
+        for row in range(m):  # chordwise: (row, j) -> (row + 1, j)
+            a = v0 + row * (n + 1)
+            x, y, z = _grid_row(
+                rx, ry, rz, rn, a, a + n + 1, sc + row * (n + 1), n + 1,
+                r0x, r0y, r0z, core_den, on_line, gk, nrm, w,
+            )  # fmt: skip
+            ux += x
+            uy += y
+            uz += z
+    return ux, uy, uz
+
+
+@njit(parallel=True, cache=True, fastmath=_FM)
+def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, core_den, on_line, gk):
+    n_p = px.shape[0]
+    n_v = vx.shape[0]
+    out = np.zeros((n_p, 3))
+    none = np.empty(0)
+    nrm = np.zeros(3)
+    for i in prange(n_p):
+        rx = np.empty(n_v)
+        ry = np.empty(n_v)
+        rz = np.empty(n_v)
+        rn = np.empty(n_v)
+        _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
+        ux, uy, uz = _grid_point(
+            rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, nrm, none
+        )
+        out[i, 0] = ux
+        out[i, 1] = uy
+        out[i, 2] = uz
+    return out
+
+
+@njit(parallel=True, cache=True, fastmath=_FM)
+def _grid_normalwash(
+    px, py, pz, normals, vx, vy, vz, layout, r0x, r0y, r0z, core_den, on_line, gk,
+    ring_col, n_cols,
+):  # fmt: skip
+    n_p = px.shape[0]
+    n_v = vx.shape[0]
+    n_s = r0x.shape[0]
+    out = np.zeros((n_p, n_cols))
+    for i in prange(n_p):
+        rx = np.empty(n_v)
+        ry = np.empty(n_v)
+        rz = np.empty(n_v)
+        rn = np.empty(n_v)
+        w = np.empty(n_s)
+        _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
+        _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, normals[i], w)
+        for g in range(layout.shape[0]):  # ring (r, j): + span (r, j) - span (r + 1, j)
+            m, n, s0, q0 = layout[g, 1], layout[g, 2], layout[g, 3], layout[g, 4]
+            sc = s0 + (m + 1) * n  # + chord (r, j + 1) - chord (r, j)
+            for row in range(m):
+                for j in range(n):
+                    c = sc + row * (n + 1) + j
+                    out[i, ring_col[q0 + row * n + j]] += (
+                        w[s0 + row * n + j] - w[s0 + (row + 1) * n + j] + w[c + 1] - w[c]
+                    )
+    return out
+
+
+def grid_induced_velocity(points: NDArray, grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
+    """Velocity (P, 3) induced at points by ring grids of strengths gamma[k] (M, N) (one per
+    grid given to ``ring_grids``; an image carries its grid's): Eq. (10.115) summed per ring."""
+    points = np.atleast_2d(points)
+    g = _segment_strengths(grids, gamma)
+    if grids.n_segments == 0 or len(points) == 0:
+        return np.zeros((len(points), 3))
+    with numba_threads_for(len(points) * grids.n_plain):
+        return _grid_induced_velocity(
+            *split_xyz(points), grids.vx, grids.vy, grids.vz, grids.layout,
+            grids.r0x, grids.r0y, grids.r0z, grids.core_den, grids.on_line,
+            FOUR_PI_INV * grids.weight * g,
+        )  # fmt: skip
+
+
+def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
+    """Net circulation of every packed segment: the difference of the rings either side."""
+    out = []
+    for (_, m, n, _, _), k in zip(grids.layout, grids.source, strict=True):
+        G = np.zeros((m + 2, n + 2))
+        G[1:-1, 1:-1] = np.asarray(gamma[k], dtype=np.float64).reshape(m, n)
+        span = G[1:, 1:-1] - G[:-1, 1:-1]  # line i: + ring (i, j) - ring (i - 1, j)
+        chord = G[1:-1, :-1] - G[1:-1, 1:]  # line j: + ring (i, j - 1) - ring (i, j)
+        out.append(np.concatenate([span.ravel(), chord.ravel()]))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def grid_normalwash_influence(
+    points: NDArray, normals: NDArray, grids: RingGrids, n_cols: int
+) -> NDArray:
+    """Normal-wash influence (P, n_cols) of unit-strength rings of packed grids (their columns
+    ``ring_col``), as ``normalwash_influence`` on the same lattice's segments."""
+    points = np.atleast_2d(points)
+    if len(grids.ring_col) and not 0 <= grids.ring_col.min() <= grids.ring_col.max() < n_cols:
+        raise ValueError(f"n_cols: got {n_cols}; expected more than the largest ring column "
+                         f"{grids.ring_col.max()}")  # fmt: skip
+    if grids.n_segments == 0 or len(points) == 0:
+        return np.zeros((len(points), n_cols))
+    with numba_threads_for(len(points) * grids.n_plain):
+        return _grid_normalwash(
+            *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
+            grids.vx, grids.vy, grids.vz, grids.layout, grids.r0x, grids.r0y, grids.r0z,
+            grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
+            int(n_cols),
+        )  # fmt: skip

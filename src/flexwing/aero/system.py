@@ -12,7 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from flexwing.aero.biot_savart import induced_velocity, normalwash_influence, velocity_influence
+from flexwing.aero.biot_savart import (
+    grid_induced_velocity,
+    grid_normalwash_influence,
+    ring_grids,
+    velocity_influence,
+)
 from flexwing.aero.lattice import (
     Segments,
     SurfaceGrid,
@@ -73,10 +78,10 @@ def build_system(grids: Sequence[SurfaceGrid]) -> BoundSystem:
 
 def bound_aic(system: BoundSystem, core_radius: float) -> NDArray:
     """Normal-wash influence of the bound rings on their collocation points, A in Eq. (3)."""
-    s = system.segments_all
-    return normalwash_influence(
-        system.colloc_A, system.normal_A, s.a, s.b, s.ring, s.sign, system.n_rings, core_radius
+    grids = ring_grids(
+        [g.zeta_A for g in system.grids], [g.mirror for g in system.grids], core_radius
     )
+    return grid_normalwash_influence(system.colloc_A, system.normal_A, grids, system.n_rings)
 
 
 def bound_velocity_aic(system: BoundSystem, points: NDArray, core_radius: float) -> NDArray:
@@ -117,14 +122,9 @@ def wake_segments(wakes: Sequence[Wake]) -> tuple[Segments, NDArray]:
 def wake_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
     """Normal-wash influence of the wake rings on the collocation points, A* in Eq. (3):
     (R, sum of Mw N), wake rings numbered wake by wake, row-major."""
-    parts, offset = [], 0
-    for w in wakes:
-        parts.append(with_images(ring_segments(w.zeta_A, offset=offset), w.mirror))
-        offset += w.gamma.size
-    s = Segments.concat(parts)
-    return normalwash_influence(
-        system.colloc_A, system.normal_A, s.a, s.b, s.ring, s.sign, offset, core_radius
-    )
+    grids = ring_grids([w.zeta_A for w in wakes], [w.mirror for w in wakes], core_radius)
+    n_cols = sum(w.gamma.size for w in wakes)
+    return grid_normalwash_influence(system.colloc_A, system.normal_A, grids, n_cols)
 
 
 def wake_velocity_aic(wakes: Sequence[Wake], points: NDArray, core_radius: float) -> NDArray:
@@ -141,15 +141,9 @@ def wake_velocity_aic(wakes: Sequence[Wake], points: NDArray, core_radius: float
 def wake_aic_on_te(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
     """Normal wash of wakes whose every ring carries its trailing-edge ring's strength (the
     steady Kutta condition), as columns of the bound unknowns (R, R)."""
-    parts = []
-    for k, w in enumerate(wakes):
-        mw, n = w.gamma.shape
-        idx = np.broadcast_to(system.te_rings(k), (mw, n))
-        parts.append(with_images(ring_segments(w.zeta_A, ring_index=idx), w.mirror))
-    s = Segments.concat(parts)
-    return normalwash_influence(
-        system.colloc_A, system.normal_A, s.a, s.b, s.ring, s.sign, system.n_rings, core_radius
-    )
+    cols = [np.broadcast_to(system.te_rings(k), w.gamma.shape) for k, w in enumerate(wakes)]
+    grids = ring_grids([w.zeta_A for w in wakes], [w.mirror for w in wakes], core_radius, cols)
+    return grid_normalwash_influence(system.colloc_A, system.normal_A, grids, system.n_rings)
 
 
 def induced_by_all(
@@ -161,12 +155,12 @@ def induced_by_all(
     bound: bool = True,
 ) -> NDArray:
     """Velocity induced at points (P, 3) by the bound rings (strengths gamma, flat) and wakes."""
-    ws, wg = wake_segments(wakes)
+    zetas = [w.zeta_A for w in wakes]
+    mirrors = [w.mirror for w in wakes]
+    gammas = [w.gamma for w in wakes]
     if bound:
-        bs = system.segments_all
-        segs = Segments.concat([bs, ws])
-        g = np.concatenate([bs.strengths(gamma), wg])
-    else:
-        segs, g = ws, wg
-    keep = g != 0.0
-    return induced_velocity(points, segs.a[keep], segs.b[keep], g[keep], core_radius)
+        zetas = [g.zeta_A for g in system.grids] + zetas
+        mirrors = [g.mirror for g in system.grids] + mirrors
+        gammas = list(system.split(np.asarray(gamma, dtype=float))) + gammas
+    grids = ring_grids(zetas, mirrors, core_radius)
+    return grid_induced_velocity(points, grids, gammas)

@@ -36,14 +36,8 @@ import scipy.linalg
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from flexwing.aero.biot_savart import normalwash_influence
-from flexwing.aero.lattice import (
-    Segments,
-    SurfaceGrid,
-    in_mirror_plane,
-    ring_segments,
-    with_images,
-)
+from flexwing.aero.biot_savart import grid_normalwash_influence, ring_grids
+from flexwing.aero.lattice import SurfaceGrid, in_mirror_plane
 from flexwing.aero.system import BoundSystem, bound_aic, build_system
 from flexwing.errors import CaseError
 from flexwing.linear import loading
@@ -378,7 +372,7 @@ def linear_uvlm(
     te_list = [system.te_rings(k) for k in range(len(grids))]
     te = np.concatenate(te_list)
     te_off = np.concatenate([[0], np.cumsum([len(t) for t in te_list])])
-    wake_z, segs, delay, source = [], [], [], []
+    wake_z, delay, source = [], [], []
     w_off = 0
     for k, g in enumerate(grids):
         chord = float(np.mean(np.linalg.norm(g.zeta_A[-1] - g.zeta_A[0], axis=-1)))
@@ -386,15 +380,12 @@ def linear_uvlm(
         n = g.shape[1]
         zw = g.zeta_A[-1][None] + (np.arange(K + 1) * ds)[:, None, None] * e[None, None, :]
         wake_z.append(zw)
-        segs.append(with_images(ring_segments(zw, offset=w_off), g.mirror))
         r, j = np.meshgrid(np.arange(K), np.arange(n), indexing="ij")
         delay.append((r + 1).ravel())
         source.append(te_off[k] + j.ravel())
         w_off += K * n
-    ws = Segments.concat(segs)
-    A_wake = normalwash_influence(
-        system.colloc_A, system.normal_A, ws.a, ws.b, ws.ring, ws.sign, w_off, core_radius
-    )
+    wake_grids = ring_grids(wake_z, [g.mirror for g in grids], core_radius)
+    A_wake = grid_normalwash_influence(system.colloc_A, system.normal_A, wake_grids, w_off)
     # normal wash
     Bd, Bv = [], []
     for k, g in enumerate(grids):
