@@ -222,14 +222,15 @@ def test_the_last_mode_of_the_mesh_has_a_frequency_derivative():
 # free-flight onsets about the trim (coarse SFW: 10 elements a wing, 4 chordwise panels,
 # 8 modes, wake 5 chords; the BFF onset near 40.5 m/s)
 FREE = {"rho": 1.225, "n_modes": 8, "wake_chords": 5.0}
-FREE_SPEEDS = np.array([35.0, 40.0, 45.0])
+FREE_SPEEDS = np.array([38.0, 42.0])
 
 
 @pytest.mark.slow
 def test_bff_onset_derivative_matches_fresh_free_flight_analyses(sfw):
     """dV_BFF/dp (Eq. B: eigenvectors of A about the trim, dA by re-trimmed differences)
     against central differences of fresh free_flight_stability runs of the changed case,
-    their onsets bisected to 1e-8 m/s (docs/sensitivity.md step study: 1e-6 at h = 1e-3)."""
+    their onsets bisected to 1e-7 m/s (1e-5 of the onset's change at this step; the step
+    study of docs/sensitivity.md: 1.6e-6 at h = 1e-3)."""
     from flexwing.analysis.free_flight import free_flight_stability
 
     path = "lumped_masses.*.mass"
@@ -238,7 +239,7 @@ def test_bff_onset_derivative_matches_fresh_free_flight_analyses(sfw):
     assert "1sfb" in r.extra["mechanism"]
 
     def onset(d):
-        res = free_flight_stability(S.apply_design(sfw, d), FREE_SPEEDS, tol_ms=1e-8, **FREE)
+        res = free_flight_stability(S.apply_design(sfw, d), FREE_SPEEDS, tol_ms=1e-7, **FREE)
         return S.free_onsets(res)[0].speed_ms
 
     assert_close(r.gradient[path], central(onset, path, 80.0, 1e-3), 0.0, path)
