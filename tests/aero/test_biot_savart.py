@@ -116,14 +116,18 @@ def _lattice_with_wake(aircraft, rng, rows=6):
     return grids, wakes
 
 
+@pytest.mark.parametrize("grid_above", [0, 10**12])  # the vertex-shared path; the list path
 @pytest.mark.parametrize("case, n_el", [("ricketts_doggett", 4), ("sfw", 10)])
-def test_grid_kernels_equal_segment_kernels_on_case_lattices(case, n_el, rng):
+def test_grid_kernels_equal_segment_kernels_on_case_lattices(case, n_el, grid_above, rng,
+                                                             monkeypatch):  # fmt: skip
     """The vertex-shared kernels are the segment-list kernels regrouped: equal to round-off
     (1e-12 of the largest entry: a few ulps amplified by the near-collocation 1/d terms)."""
     from flexwing import cases
+    from flexwing.aero import biot_savart
     from flexwing.aero.lattice import with_images
     from flexwing.aero.system import induced_by_all, wake_aic, wake_aic_on_te, wake_segments
 
+    monkeypatch.setattr(biot_savart, "GRID_ABOVE", grid_above)
     build = getattr(cases, case)
     grids, wakes = _lattice_with_wake(build(n_elements=n_el, m_chordwise=3), rng)
     assert any(g.mirror for g in grids) == (case == "ricketts_doggett")  # images; free-free

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from flexwing.aero.lattice import in_mirror_plane, ring_segments
+from flexwing.aero.lattice import Segments, in_mirror_plane, ring_segments, with_images
 from flexwing.threads import numba_threads_for
 
 FOUR_PI_INV = 1.0 / (4.0 * np.pi)
@@ -664,3 +664,67 @@ def grid_normalwash_influence(
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
             int(n_cols),
         )  # fmt: skip
+
+
+# below this many evaluations the segment list is faster: packing the grids costs ~0.1 ms a
+# grid in numpy calls (measured: SFW 10 x 4 with wake, 0.11 ms list against 0.31 ms grid; R&D
+# 8 x 32 with a 10-chord wake, 3e6 evaluations, even)
+GRID_ABOVE = 4_000_000
+
+
+def _grid_segment_count(zetas: Sequence[NDArray], mirrors: Sequence[bool]) -> int:
+    """Segments of ring grids (M+1, N+1, 3), images included."""
+    total = 0
+    for z, mirror in zip(zetas, mirrors, strict=True):
+        m, n = z.shape[0] - 1, z.shape[1] - 1
+        total += ((m + 1) * n + m * (n + 1)) * (2 if mirror else 1)
+    return total
+
+
+def _grid_segments(zetas, mirrors, ring_cols=None) -> Segments:
+    """The segment list of ring grids (with images), rings numbered as ``ring_grids``."""
+    parts, off = [], 0
+    for k, (z, mirror) in enumerate(zip(zetas, mirrors, strict=True)):
+        idx = None if ring_cols is None else ring_cols[k]
+        parts.append(with_images(ring_segments(z, ring_index=idx, offset=off), mirror))
+        off += (z.shape[0] - 1) * (z.shape[1] - 1)
+    return Segments.concat(parts)
+
+
+def lattice_normalwash_influence(
+    points: NDArray,
+    normals: NDArray,
+    zetas: Sequence[NDArray],
+    mirrors: Sequence[bool],
+    n_cols: int,
+    core_radius: float,
+    ring_cols: Sequence[NDArray] | None = None,
+    segments: Segments | None = None,
+) -> NDArray:
+    """Normal-wash influence (P, n_cols) of unit rings of grids ``zetas`` (columns as
+    ``ring_grids``): the vertex-shared kernel above GRID_ABOVE evaluations, else the segment
+    list (``segments`` if the caller has it)."""
+    if len(points) * _grid_segment_count(zetas, mirrors) >= GRID_ABOVE:
+        grids = ring_grids(zetas, mirrors, core_radius, ring_cols)
+        return grid_normalwash_influence(points, normals, grids, n_cols)
+    s = _grid_segments(zetas, mirrors, ring_cols) if segments is None else segments
+    return normalwash_influence(points, normals, s.a, s.b, s.ring, s.sign, n_cols, core_radius)
+
+
+def lattice_induced_velocity(
+    points: NDArray,
+    zetas: Sequence[NDArray],
+    mirrors: Sequence[bool],
+    gammas: Sequence[NDArray],
+    core_radius: float,
+) -> NDArray:
+    """Velocity (P, 3) induced by ring grids ``zetas`` of strengths ``gammas`` (M, N): the
+    vertex-shared kernel above GRID_ABOVE evaluations, else the segment list."""
+    points = np.atleast_2d(points)
+    if len(points) * _grid_segment_count(zetas, mirrors) >= GRID_ABOVE:
+        return grid_induced_velocity(points, ring_grids(zetas, mirrors, core_radius), gammas)
+    s = _grid_segments(zetas, mirrors)
+    flat = [np.asarray(g, dtype=np.float64).ravel() for g in gammas]
+    g = s.strengths(np.concatenate(flat) if flat else np.zeros(0))
+    keep = g != 0.0
+    return induced_velocity(points, s.a[keep], s.b[keep], g[keep], core_radius)

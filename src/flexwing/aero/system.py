@@ -13,9 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import (
-    grid_induced_velocity,
-    grid_normalwash_influence,
-    ring_grids,
+    lattice_induced_velocity,
+    lattice_normalwash_influence,
     velocity_influence,
 )
 from flexwing.aero.lattice import (
@@ -78,10 +77,11 @@ def build_system(grids: Sequence[SurfaceGrid]) -> BoundSystem:
 
 def bound_aic(system: BoundSystem, core_radius: float) -> NDArray:
     """Normal-wash influence of the bound rings on their collocation points, A in Eq. (3)."""
-    grids = ring_grids(
-        [g.zeta_A for g in system.grids], [g.mirror for g in system.grids], core_radius
-    )
-    return grid_normalwash_influence(system.colloc_A, system.normal_A, grids, system.n_rings)
+    zetas, mirrors = [g.zeta_A for g in system.grids], [g.mirror for g in system.grids]
+    return lattice_normalwash_influence(
+        system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius,
+        segments=system.segments_all,
+    )  # fmt: skip
 
 
 def bound_velocity_aic(system: BoundSystem, points: NDArray, core_radius: float) -> NDArray:
@@ -122,9 +122,11 @@ def wake_segments(wakes: Sequence[Wake]) -> tuple[Segments, NDArray]:
 def wake_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
     """Normal-wash influence of the wake rings on the collocation points, A* in Eq. (3):
     (R, sum of Mw N), wake rings numbered wake by wake, row-major."""
-    grids = ring_grids([w.zeta_A for w in wakes], [w.mirror for w in wakes], core_radius)
+    zetas, mirrors = [w.zeta_A for w in wakes], [w.mirror for w in wakes]
     n_cols = sum(w.gamma.size for w in wakes)
-    return grid_normalwash_influence(system.colloc_A, system.normal_A, grids, n_cols)
+    return lattice_normalwash_influence(
+        system.colloc_A, system.normal_A, zetas, mirrors, n_cols, core_radius
+    )
 
 
 def wake_velocity_aic(wakes: Sequence[Wake], points: NDArray, core_radius: float) -> NDArray:
@@ -142,8 +144,10 @@ def wake_aic_on_te(system: BoundSystem, wakes: Sequence[Wake], core_radius: floa
     """Normal wash of wakes whose every ring carries its trailing-edge ring's strength (the
     steady Kutta condition), as columns of the bound unknowns (R, R)."""
     cols = [np.broadcast_to(system.te_rings(k), w.gamma.shape) for k, w in enumerate(wakes)]
-    grids = ring_grids([w.zeta_A for w in wakes], [w.mirror for w in wakes], core_radius, cols)
-    return grid_normalwash_influence(system.colloc_A, system.normal_A, grids, system.n_rings)
+    zetas, mirrors = [w.zeta_A for w in wakes], [w.mirror for w in wakes]
+    return lattice_normalwash_influence(
+        system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius, cols
+    )
 
 
 def induced_by_all(
@@ -162,5 +166,4 @@ def induced_by_all(
         zetas = [g.zeta_A for g in system.grids] + zetas
         mirrors = [g.mirror for g in system.grids] + mirrors
         gammas = list(system.split(np.asarray(gamma, dtype=float))) + gammas
-    grids = ring_grids(zetas, mirrors, core_radius)
-    return grid_induced_velocity(points, grids, gammas)
+    return lattice_induced_velocity(points, zetas, mirrors, gammas, core_radius)

@@ -36,7 +36,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from flexwing.aero.biot_savart import grid_normalwash_influence, ring_grids
+from flexwing.aero.biot_savart import lattice_normalwash_influence
 from flexwing.aero.lattice import SurfaceGrid, in_mirror_plane
 from flexwing.aero.system import BoundSystem, bound_aic, build_system
 from flexwing.errors import CaseError
@@ -384,8 +384,9 @@ def linear_uvlm(
         delay.append((r + 1).ravel())
         source.append(te_off[k] + j.ravel())
         w_off += K * n
-    wake_grids = ring_grids(wake_z, [g.mirror for g in grids], core_radius)
-    A_wake = grid_normalwash_influence(system.colloc_A, system.normal_A, wake_grids, w_off)
+    A_wake = lattice_normalwash_influence(
+        system.colloc_A, system.normal_A, wake_z, [g.mirror for g in grids], w_off, core_radius
+    )
     # normal wash
     Bd, Bv = [], []
     for k, g in enumerate(grids):
