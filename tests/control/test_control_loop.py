@@ -356,3 +356,8 @@ def test_simulate_controller_writes_the_loop_histories(tmp_path, tiny):
     clamped = ["simulate", "ricketts-doggett", "--speed", "20", "--time", "0.01"]
     clamped = runner.invoke(main, [*clamped, "--controller", str(tmp_path / "k.npz")])
     assert clamped.exit_code == 2 and "--controller" in clamped.output
+
+
+def test_control_rate_weight_is_checked_before_any_work():
+    r = CliRunner().invoke(main, ["control", "sfw", "--design", "lqg", "--rate-weight", "-1"])
+    assert r.exit_code == 2 and "--rate-weight" in r.output
