@@ -64,8 +64,7 @@ NEVER = {
 # it names to the layer its users sit in (docs/architecture.md, "Known exceptions"). The list
 # only shrinks: a new upward import fails test_layers, a removed one fails
 # test_known_exceptions_still_exist until it is struck from here.
-KNOWN_UPWARD = {
-}
+KNOWN_UPWARD: set[tuple[str, str]] = set()
 
 
 def module_name(path: Path) -> str:

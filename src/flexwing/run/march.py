@@ -99,8 +99,8 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
     are written atomically every ``files.checkpoint_every`` steps and at the end; a failed step
     (``StepFailed``) saves the last good state and raises ``failure(m, fail, where)``.
     Dense work runs on one BLAS thread (small solves: faster, and far faster shared)."""
-    from flexwing.threads import blas_threads
     from flexwing.io import history as hio
+    from flexwing.threads import blas_threads
 
     f = files
     writer = None
