@@ -22,6 +22,7 @@ from flexwing.linear.signals import (
     control_normalwash,
     control_surface_lattice_map,
     control_surface_lattice_maps,
+    control_surface_names,
     control_transfer_moments,
     node_displacement_output,
     output_names,
@@ -80,6 +81,27 @@ def test_sfw_maps_match_central_differences_of_the_lattice(sfw):
     # trailing edge down on both wings (port flaps too): every moved point goes down (-z)
     dz = Z[2::3]
     assert np.all(dz <= 1e-15) and np.all(dz.min(axis=0) < 0)
+
+
+def test_flaps_sharing_a_station_superpose_as_the_lattice_moves(sfw):
+    """The SFW's outboard elevons share stations 13 and 17: a shared station turns by the mean
+    of its flaps' deflections (station_flap_angles), so the sum of the group's maps is the
+    central difference of the lattice with the whole group deflected, and each flap's map is
+    exact about unequal deflections too. Before, a shared station turned fully for each flap
+    alone while the linear maps summed both: the group's map was 1.29x the lattice's motion
+    (-4.357 against -3.389 m/rad of summed z on the 10 x 2 mesh), the elevon effectiveness
+    of every linear plant overstated by that factor."""
+    group = [n for n in control_surface_names(sfw) if "outboard" in n]
+    _, Z = control_surface_lattice_maps(sfw, None, group)
+    up, down = (_lattice(sfw, None, dict.fromkeys(group, d)) for d in (H, -H))
+    fd = (up - down) / (2 * H)
+    assert np.abs(Z.sum(axis=1) - fd).max() < 1e-8 * np.abs(fd).max()
+    d0 = {n: 0.05 * (k + 1) for k, n in enumerate(group)}
+    _, Z0 = control_surface_lattice_maps(sfw, None, group, d0)
+    for c, name in enumerate(group):
+        up, down = (_lattice(sfw, None, {**d0, name: d0[name] + d}) for d in (H, -H))
+        fd = (up - down) / (2 * H)
+        assert np.abs(Z0[:, c] - fd).max() < 1e-7 * np.abs(fd).max(), name
 
 
 def test_map_on_a_deformed_twisted_swept_wing(flapped_rd):

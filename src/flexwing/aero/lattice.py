@@ -289,17 +289,44 @@ def section_offsets(
         up = cross(d, axes)  # section normal, +z for a wing in the x-y plane
         z_c = naca_mean_line(np.minimum(xi_r, 1.0), *surface.camber)  # 0 behind the TE
         off = off + z_c[None, :, None] * (np.asarray(surface.chord, float)[:, None] * up)[:, None]
+    for hinge_chord, angle in station_flap_angles(surface, ns, deflections).items():
+        st = np.flatnonzero(angle != 0.0)
+        aft = np.flatnonzero(xi_r > hinge_chord)
+        hinge = (hinge_chord - ea[st])[:, None, None] * chord_vec[st, None, :]  # (n, 1, 3)
+        rel = (xi_r[aft] - hinge_chord)[None, :, None] * chord_vec[st, None, :]
+        ax = np.broadcast_to(axes[st, None, :], rel.shape)
+        turn = np.broadcast_to(angle[st, None], rel.shape[:2])
+        off[st[:, None], aft[None, :]] = hinge + _rotate(rel, ax, turn)
+    return off
+
+
+def flap_station_shares(surface: LiftingSurface, ns: int) -> NDArray:
+    """How many control surfaces of ``surface`` end on or cover each of its ``ns`` stations
+    (0 where none): adjacent flaps share their common station."""
+    count = np.zeros(ns)
+    for cs in surface.control_surfaces:
+        count[cs.stations[0] : cs.stations[1] + 1] += 1
+    return count
+
+
+def station_flap_angles(
+    surface: LiftingSurface, ns: int, deflections: dict[str, float] | None
+) -> dict[float, NDArray]:
+    """Flap rotation (rad) of every station, per hinge chord: a station shared by n flaps turns
+    by the mean of their deflections, so the lattice is linear in each flap's deflection to
+    first order and the linear model's hinge rates (1/n of a flap's at a shared station) are
+    its exact derivative (equal hinge chords; flaps of different hinges at one station: the
+    last listed one sets that station)."""
+    shares = flap_station_shares(surface, ns)
+    angles: dict[float, NDArray] = {}
     for cs in surface.control_surfaces:
         delta = 0.0 if deflections is None else float(deflections.get(cs.name, 0.0))
         if delta == 0.0:
             continue
         st = np.arange(cs.stations[0], cs.stations[1] + 1)
-        aft = np.flatnonzero(xi_r > cs.hinge_chord)
-        hinge = (cs.hinge_chord - ea[st])[:, None, None] * chord_vec[st, None, :]  # (n, 1, 3)
-        rel = (xi_r[aft] - cs.hinge_chord)[None, :, None] * chord_vec[st, None, :]
-        ax = np.broadcast_to(axes[st, None, :], rel.shape)
-        off[st[:, None], aft[None, :]] = hinge + _rotate(rel, ax, np.full(rel.shape[:2], delta))
-    return off
+        angle = angles.setdefault(float(cs.hinge_chord), np.zeros(ns))
+        angle[st] += delta / shares[st]
+    return angles
 
 
 def surface_grid(

@@ -67,8 +67,10 @@ from flexwing.aero.lattice import (
     _rotate,
     aircraft_grids,
     chordwise_fractions,
+    flap_station_shares,
     ring_fractions,
     section_offsets,
+    station_flap_angles,
 )
 from flexwing.errors import CaseError
 from flexwing.linear.uvlm import LinearUVLM, flatten_grids
@@ -102,14 +104,20 @@ def _find_control_surface(aircraft: Aircraft, name: str) -> tuple[int, ControlSu
 
 
 def hinge_rates(
-    surface: LiftingSurface, node_pos0_A: NDArray, cs: ControlSurface, delta0: float = 0.0
+    surface: LiftingSurface,
+    node_pos0_A: NDArray,
+    cs: ControlSurface,
+    delta0: float = 0.0,
+    deflections: dict[str, float] | None = None,
 ) -> NDArray:
     """d o / d delta (ns, M+1, 3) of the reference ring-corner offsets of ``section_offsets``
-    at the deflection ``delta0`` (rad): Rot(a_s, delta0) (a_s x r_si) aft of the hinge on the
-    flap's stations, 0 elsewhere (frame A, m/rad).
+    at the deflection ``delta0`` (rad): Rot(a_s, delta_s) (a_s x r_si) / n_s aft of the hinge on
+    the flap's stations, 0 elsewhere (frame A, m/rad).
 
     a_s is the station's nose-up axis and r_si = (xi_i - hinge) c_s d_s the flat chord arm from
-    the hinge, as ``section_offsets`` rotates them (camber does not enter the flap's rotation).
+    the hinge, as ``section_offsets`` rotates them (camber does not enter the flap's rotation);
+    n_s is the number of flaps sharing station s and delta_s its turn, the mean of their
+    deflections in ``deflections`` (``station_flap_angles``; default: ``delta0`` everywhere).
     """
     p0 = np.asarray(node_pos0_A, dtype=float)
     xi_r = ring_fractions(chordwise_fractions(int(surface.m_chordwise), surface.chordwise_spacing))
@@ -123,7 +131,12 @@ def hinge_rates(
     a, b = cs.stations
     flap = slice(a, b + 1)
     ax = axes[flap]
-    rate = _rotate(np.cross(ax, chord_vec[flap]), ax, np.full(len(ax), float(delta0)))
+    ns = len(chord_vec)
+    turn = np.full(ns, float(delta0))
+    if deflections is not None:
+        turn = station_flap_angles(surface, ns, deflections).get(float(cs.hinge_chord), 0 * turn)
+    share = flap_station_shares(surface, ns)[flap]
+    rate = _rotate(np.cross(ax, chord_vec[flap]), ax, turn[flap]) / share[:, None]
     rates[flap] = arm[None, :, None] * rate[:, None, :]
     return rates
 
@@ -143,7 +156,7 @@ def _station_rates(
     k, cs = _find_control_surface(aircraft, name)
     delta0 = 0.0 if deflections is None else float(deflections.get(name, 0.0))
     surface = aircraft.surfaces[k]
-    rates0 = hinge_rates(surface, aircraft.structure.node_pos_A, cs, delta0)
+    rates0 = hinge_rates(surface, aircraft.structure.node_pos_A, cs, delta0, deflections)
     return k, np.einsum("sab,sib->sia", state.R[np.asarray(surface.nodes)], rates0)
 
 
