@@ -20,11 +20,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 import scipy.signal
 from numpy.typing import NDArray
 
 from flexwing.errors import CaseError
+from flexwing.linear.statespace import save_npz_mat
 
 
 @dataclass
@@ -77,27 +77,20 @@ class Controller:
 
     def save(self, path: str | Path) -> list[Path]:
         """Write ``path``.npz and ``path``.mat: A, B, C, D, dt, names, design, info (JSON)."""
-        base = Path(path)
-        base = base.with_suffix("") if base.suffix in (".npz", ".mat") else base
-        base.parent.mkdir(parents=True, exist_ok=True)
-        data = {
-            "A": self.A,
-            "B": self.B,
-            "C": self.C,
-            "D": self.D,
-            "dt": np.array(self.dt),
-            "input_names": np.array(self.input_names, dtype=str),
-            "output_names": np.array(self.output_names, dtype=str),
-            "design": np.array(self.design),
-            "info_json": np.array(json.dumps(self.info)),
-        }
-        npz, mat = base.with_suffix(".npz"), base.with_suffix(".mat")
-        np.savez(npz, **data)
-        mat_data = dict(data)
-        for k in ("input_names", "output_names"):
-            mat_data[k] = np.array(list(data[k]), dtype=object)  # cell arrays in MATLAB
-        scipy.io.savemat(mat, mat_data)
-        return [npz, mat]
+        return save_npz_mat(
+            path,
+            {
+                "A": self.A,
+                "B": self.B,
+                "C": self.C,
+                "D": self.D,
+                "dt": np.array(self.dt),
+                "input_names": np.array(self.input_names, dtype=object),
+                "output_names": np.array(self.output_names, dtype=object),
+                "design": np.array(self.design),
+                "info_json": np.array(json.dumps(self.info)),
+            },
+        )
 
 
 def load_controller(path: str | Path) -> Controller:

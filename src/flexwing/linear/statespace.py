@@ -82,11 +82,6 @@ class DiscreteStateSpace:
 
     def save(self, path: str | Path) -> list[Path]:
         """Write ``path``.npz and ``path``.mat (scipy.io.savemat) with A, B, C, D, dt and names."""
-        import scipy.io
-
-        base = Path(path)
-        base = base.with_suffix("") if base.suffix in (".npz", ".mat") else base
-        base.parent.mkdir(parents=True, exist_ok=True)
         data = {
             "A": self.A,
             "B": self.B,
@@ -97,11 +92,23 @@ class DiscreteStateSpace:
             "input_names": np.array(self.input_names, dtype=object),
             "output_names": np.array(self.output_names, dtype=object),
         }
-        npz, mat = base.with_suffix(".npz"), base.with_suffix(".mat")
-        arrays = {k: (v.astype(str) if v.dtype == object else v) for k, v in data.items()}
-        np.savez_compressed(npz, **arrays)  # mostly zeros: 45 MB -> a few MB for 20 x 8
-        scipy.io.savemat(mat, data, do_compression=True)
-        return [npz, mat]
+        return save_npz_mat(path, data)
+
+
+def save_npz_mat(path: str | Path, data: dict[str, NDArray]) -> list[Path]:
+    """Write ``data`` to ``path``.npz (object arrays as strings, no pickle) and ``path``.mat
+    (object arrays as cell arrays), both compressed (a state space is mostly zeros: 45 MB ->
+    a few MB for the 20 x 8 wing)."""
+    import scipy.io
+
+    base = Path(path)
+    base = base.with_suffix("") if base.suffix in (".npz", ".mat") else base
+    base.parent.mkdir(parents=True, exist_ok=True)
+    npz, mat = base.with_suffix(".npz"), base.with_suffix(".mat")
+    arrays = {k: (v.astype(str) if v.dtype == object else v) for k, v in data.items()}
+    np.savez_compressed(npz, **arrays)
+    scipy.io.savemat(mat, data, do_compression=True)
+    return [npz, mat]
 
 
 def load_npz(path: str | Path) -> DiscreteStateSpace:
