@@ -256,7 +256,7 @@ def test_controller_in_the_nonlinear_loop_reads_zero_at_trim_and_keeps_limits(ti
                 np.zeros((1, 0)),
                 np.zeros((1, 1)),
                 dt,
-                ["az_cg"],
+                ["tip_uz"],
                 ["c_outboard"],
                 "zero",
                 info,

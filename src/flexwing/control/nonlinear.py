@@ -13,9 +13,14 @@ Sensors from the nonlinear state (frame A attached at the trim's reference node,
 node; G inertial, z up):
   ``q``: omega_A,y plus the rotation rate of the centre node relative to A (nose up);
   ``az_<f>`` / ``az_left_<f>``: the backward difference over a step of the vertical inertial
-  velocity of the wing node, z of C_GA (v_A + omega_A x x_A + xdot_A).
-``az_cg``, ``root_mx`` and ``tip_uz`` are not read yet (refused naming the sensor). At the
-trim every sensor reads 0, so the controller works on the perturbation, as designed.
+  velocity of the wing node, z of C_GA (v_A + omega_A x x_A + xdot_A);
+  ``root_mx``: the right wing-root bending moment about x_A, the element's internal force at the
+  root section (``linear.signals.section_resultant``, of which the plant's row is the
+  derivative, ``root_load_output``), less its value at the trim;
+  ``az_cg``: the backward difference of the vertical inertial velocity of the centre of mass,
+  z of C_GA (v_A + omega_A x c_A + R_t^T M eta_dot / m), c_A and the momentum map at the trim.
+``tip_uz`` is not read yet (refused naming the sensor). At the trim every
+sensor reads 0, so the controller works on the perturbation, as designed.
 """
 
 from __future__ import annotations
@@ -27,11 +32,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.control.controller import Controller
-from flexwing.control.plant import SENSOR_UNITS, Actuator, sensor_kind, wing_node
+from flexwing.control.plant import SENSOR_UNITS, Actuator, root_element, sensor_kind, wing_node
 from flexwing.errors import CaseError
+from flexwing.linear.signals import section_resultant
 from flexwing.model.parts import Aircraft
+from flexwing.structure.assembly import mass_matrix
+from flexwing.structure.mass import mass_properties
+from flexwing.structure.modal import rigid_body_modes
 
-NONLINEAR_SENSORS = "q, az_<f>, az_left_<f>"
+NONLINEAR_SENSORS = "q, az_cg, az_<f>, az_left_<f>, root_mx"
 
 
 @dataclass
@@ -55,7 +64,7 @@ class LoopHistory:
 def check_loop_sensors(ctrl: Controller) -> None:
     """Every sensor of ``ctrl`` is one read from the nonlinear state, else a one-line error."""
     for s in ctrl.input_names:
-        if not (s == "q" or s.startswith("az_")) or s == "az_cg":
+        if not (s in ("q", "root_mx") or s.startswith("az_")):
             raise CaseError(
                 "controller sensor", s, f"one read from the nonlinear state: {NONLINEAR_SENSORS}"
             )
@@ -68,6 +77,7 @@ class ControllerInTheLoop:
 
     def __init__(self, aircraft: Aircraft, ctrl: Controller, dt: float, pulse=None) -> None:
         check_loop_sensors(ctrl)
+        self.aircraft = aircraft
         self.acts = [
             Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
             for a in ctrl.info["actuators"]
@@ -83,9 +93,12 @@ class ControllerInTheLoop:
         self.nodes = {
             s: wing_node(aircraft, 1 if s.startswith("az_left_") else 0, float(s.rsplit("_", 1)[1]))
             for s in self.names
-            if s.startswith("az_")
+            if s.startswith("az_") and s != "az_cg"
         }
         self.v_prev: dict[str, float] = {}
+        self.root = root_element(aircraft) if "root_mx" in self.names else None
+        self.root_mx_trim: float | None = None
+        self.cg: tuple[NDArray, NDArray] | None = None
         self.segments: list[ServoStep] = []
         self.t0s: list[float] = []  # segment start times, for bisection
         self.history = LoopHistory()
@@ -99,12 +112,41 @@ class ControllerInTheLoop:
             if s == "q":
                 out.append(w_A[1] + state.eta_dot[6 * self.centre + 4])
                 continue
-            n = self.nodes[s]
-            v_G = C @ (v_A + np.cross(w_A, state.eta.pos_A[n]) + state.eta_dot[6 * n : 6 * n + 3])
+            if s == "root_mx":
+                out.append(self.root_mx(state))
+                continue
+            if s == "az_cg":
+                v_G = C @ self.cg_velocity_A(state)
+            else:
+                n, x_A = self.nodes[s], state.eta.pos_A[self.nodes[s]]
+                v_G = C @ (v_A + np.cross(w_A, x_A) + state.eta_dot[6 * n : 6 * n + 3])
             v_prev = self.v_prev.get(s, v_G[2])
             self.v_prev[s] = v_G[2]
             out.append((v_G[2] - v_prev) / self.dt)
         return np.array(out)
+
+    def cg_velocity_A(self, state) -> NDArray:
+        """Inertial velocity of the centre of mass in A: v_A + omega_A x c_A + c_dot_A, c_dot_A
+        the relative momentum over the mass, R_t^T M eta_dot / m (R_t the rigid translations,
+        M the mass matrix), both at the trim (the first state read): first order in the
+        perturbation, as the plant's az_cg row."""
+        if self.cg is None:
+            st = self.aircraft.structure
+            mp = mass_properties(self.aircraft, state.eta)
+            R_t = rigid_body_modes(st, state.eta)[:, :3]
+            self.cg = (mp.cg_A, (mass_matrix(st, state.eta) @ R_t).T / mp.mass_kg)
+        cg_A, momentum = self.cg
+        v_A, w_A = state.beta[:3], state.beta[3:]
+        return v_A + np.cross(w_A, cg_A) + momentum @ state.eta_dot
+
+    def root_mx(self, state) -> float:
+        """Right wing-root M_x (frame A) of the beam's internal forces less the trim's (the
+        first state read: the run starts at the trim)."""
+        st = self.aircraft.structure
+        mx = float(section_resultant(st, state.eta, *self.root, "A")[3])
+        if self.root_mx_trim is None:
+            self.root_mx_trim = mx
+        return mx - self.root_mx_trim
 
     def on_step(self, k: int, t: float, state, uv) -> None:
         """Read the sensors, advance the controller and the limited servo (Eq. P1)."""

@@ -154,7 +154,7 @@ def wing_node(aircraft: Aircraft, side: int, frac: float) -> int:
     return int(nodes[int(round(frac * (len(nodes) - 1)))])
 
 
-def _root_element(aircraft: Aircraft) -> tuple[int, int]:
+def root_element(aircraft: Aircraft) -> tuple[int, int]:
     """(element, end) of the right wing's root section (its first two stations)."""
     st, nodes = aircraft.structure, np.asarray(aircraft.surfaces[0].nodes)
     pair = (st.elements == nodes[0]) | (st.elements == nodes[1])
@@ -178,7 +178,7 @@ def sensor_rows(model: CoupledModel, aircraft: Aircraft, names: list[str]) -> Se
             node = wing_node(aircraft, side, float(s.rsplit("_", 1)[1]))
             Cv[i] = node_displacement_output(st, Phi, node)[2]
         elif s == "root_mx":
-            e, end = _root_element(aircraft)
+            e, end = root_element(aircraft)
             Cq[i] = root_load_output(st, state, Phi, e, end, "A")[3]
         elif s == "tip_uz":
             Cq[i] = node_displacement_output(st, Phi, wing_node(aircraft, 0, 1.0))[2]
