@@ -1,14 +1,25 @@
-"""Free flight of the Swept Flying Wing in the moving body frame: wall time per coupled step.
+"""Free flight of the Swept Flying Wing in the moving body frame: time per coupled step.
 
 The SFW trimmed at 30 m/s (rho = 1.225), a 1-deg elevon step on top of the trim held for the run
-(so the sub-iterations have work to do), strong coupling, dt = c_root / (M V), 10-chord wake,
-``coupling.body_frame_dynamic.simulate_free_flight_aeroelastic``. Cases: beam elements per
-wing 10, 20, 40 on the 8-chordwise lattice, and chordwise rings 4, 8, 16 on 20 elements.
-Per case: s per step, sub-iterations and Newton iterations per step, ms per sub-iteration,
-and the peak memory (tracemalloc peak of a separate 2-step run). Numba compiles in a warm-up
-run first. The load average is printed: on a shared machine the wall-clock figures scale with
-it. Measured (load 1.3): 0.23 s a step on the default 20-element, 8 x 20 x 2-ring SFW.
-Run: python benchmarks/bench_free_flight.py [--steps 6] [--quick]
+(so the sub-iterations have work to do), strong coupling, dt = c_root / (M V),
+``coupling.body_frame_dynamic.simulate_free_flight_aeroelastic``. The two lattices of issue 19:
+
+- HALE-sized: the lattice and beam of SHARPy's free-flying HALE run (112 bound + 560 wake
+  panels, 16 elements): the SFW with 8 elements per wing, M = 7 chordwise rings and a 5-chord
+  wake (35 wake rows x 16 spanwise), the lumped masses at 25 % span (8 elements need a mass
+  fraction that is a multiple of 1/8; the case has no HALE of its own, and the SFW is the
+  free-flying aircraft flexwing has, so this is the like-for-like size on the same physics);
+- SFW default mesh: 20 elements per wing, M = 8, 10-chord wake (320 bound + 3200 wake panels).
+
+Per lattice: the minimum over 3 interleaved runs of the CPU (time.process_time, run with
+OMP/NUMBA/OPENBLAS threads = 1) and wall seconds per step, against the 50 ms target and SHARPy's
+0.32 s per step of its HALE (SHARPy 2.4, this machine); sub-iterations and Newton iterations per
+step. ``--mesh-study`` adds the older table: elements per wing 10, 20, 40 on M = 8 and M = 4, 8,
+16 on 20 elements, with the peak memory (tracemalloc, a separate 2-step run: it slows Python
+severalfold). Numba compiles in a one-step warm-up run first. The load average is printed: on a
+shared machine the wall-clock figures scale with it.
+Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
+     python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study]
 """
 
 from __future__ import annotations
@@ -20,60 +31,117 @@ import tracemalloc
 
 import numpy as np
 
+from flexwing.aero.unsteady import UVLMOptions
 from flexwing.cases import sfw
 from flexwing.coupling.body_frame_dynamic import simulate_free_flight_aeroelastic
 from flexwing.coupling.trim import trim
 
 SPEED, RHO = 30.0, 1.225
+TARGET_S = 0.050  # issue 19: under 50 ms a free-flight step
+SHARPY_HALE_S = 0.32  # SHARPy 2.4, free-flying HALE (112 + 560 panels, 16 elements), this machine
+# name -> (lumped-mass span fraction, elements per wing, chordwise rings, wake length in chords)
+LATTICES = {
+    "HALE-sized": (0.25, 8, 7, 5.0),
+    "SFW default": (0.1, 20, 8, 10.0),
+}
+
+
+def free_flight_case(mass_fraction: float, n_elements: int, m: int, wake_chords: float):
+    """The aircraft and the run's keywords: trim at 30 m/s, the elevons 1 deg past the trim."""
+    ac = sfw(mass_fraction, n_elements=n_elements, m_chordwise=m)
+    tr = trim(ac, SPEED, RHO)
+    delta = float(np.radians(tr.elevon_deg + 1.0))
+    kw = dict(
+        speed=SPEED,
+        rho=RHO,
+        trim_result=tr,
+        control_history={e: (lambda t: delta) for e in tr.elevons},
+        uvlm_options=UVLMOptions(rho=RHO, wake_length_chords=wake_chords),
+    )
+    return ac, kw
+
+
+def timed_run(ac, kw, steps: int, dt: float) -> tuple[float, float, object]:
+    """(CPU s, wall s, result) of a run of ``steps`` steps (the set-up included, one step's worth
+    subtracted by the caller's warm-up run of one step)."""
+    c0, w0 = time.process_time(), time.perf_counter()
+    r = simulate_free_flight_aeroelastic(ac, steps * dt, **kw)
+    return time.process_time() - c0, time.perf_counter() - w0, r
+
+
+def per_step(ac, kw, steps: int, dt: float) -> tuple[float, float, object]:
+    """CPU and wall s per step: (run of steps + 1) - (run of 1 step), so the set-up cancels."""
+    c1, w1, _ = timed_run(ac, kw, 1, dt)
+    cn, wn, r = timed_run(ac, kw, steps + 1, dt)
+    return (cn - c1) / steps, (wn - w1) / steps, r
+
+
+def lattice_table(steps: int, repeats: int = 3) -> None:
+    """The two lattices of issue 19, interleaved, minimum of ``repeats`` runs."""
+    cases = {name: free_flight_case(*p) for name, p in LATTICES.items()}
+    dts = {}
+    for name, (ac, kw) in cases.items():  # warm-up: numba compiles, the first LU
+        dts[name] = simulate_free_flight_aeroelastic(ac, 1e-9, **kw).dt
+    best = {name: [np.inf, np.inf, None] for name in cases}
+    for _ in range(repeats):
+        for name, (ac, kw) in cases.items():
+            cpu, wall, r = per_step(ac, kw, steps, dts[name])
+            b = best[name]
+            b[0], b[1], b[2] = min(b[0], cpu), min(b[1], wall), r
+    print(f"{'lattice':>12} {'bound':>6} {'wake':>5} {'elem':>5} {'CPU s/step':>10} "
+          f"{'wall s/step':>11} {'sub/step':>8} {'Newton/step':>11} {'target':>7} "
+          f"{'x SHARPy 0.32 s':>15}")  # fmt: skip
+    for name, (cpu, wall, r) in best.items():
+        ac = cases[name][0]
+        uv = r.final_uvlm
+        bound = sum(int(np.prod(g.shape)) for g in uv.grids)
+        wake = sum(w.gamma.size for w in uv.wakes)
+        ok = "met" if cpu < TARGET_S else "no"
+        print(
+            f"{name:>12} {bound:>6} {wake:>5} {len(ac.structure.elements):>5} {cpu:10.3f} "
+            f"{wall:11.3f} {r.subiterations[1:].mean():8.2f} "
+            f"{r.newton_iterations[1:].mean():11.2f} "
+            f"{ok:>7} {SHARPY_HALE_S / cpu:14.1f}x"
+        )
+    print(
+        f"target: under {TARGET_S * 1e3:.0f} ms a step (CPU); 'x SHARPy' = {SHARPY_HALE_S} s / "
+        "CPU s per step (SHARPy's free-flying HALE on this machine; > 1 is faster than SHARPy)"
+    )
 
 
 def one(n_elements: int, m: int, steps: int) -> dict:
-    """Time ``steps`` free-flight steps (after one warm-up step) of one SFW mesh."""
-    ac = sfw(0.1, n_elements=n_elements, m_chordwise=m)
-    tr = trim(ac, SPEED, RHO)
-    delta = float(np.radians(tr.elevon_deg + 1.0))
-    step = {e: (lambda t: delta) for e in tr.elevons}
-    kw = dict(speed=SPEED, rho=RHO, trim_result=tr, control_history=step)
-    r1 = simulate_free_flight_aeroelastic(ac, 1e-9, **kw)  # one step: compile, first LU
-    dt = r1.dt
-    t0 = time.perf_counter()
-    r = simulate_free_flight_aeroelastic(ac, (steps + 1) * dt, **kw)
-    wall = time.perf_counter() - t0
-    tracemalloc.start()  # a separate 2-step run: tracemalloc slows Python down severalfold
+    """Time ``steps`` free-flight steps (after one warm-up step) of one SFW mesh (10-chord wake)."""
+    ac, kw = free_flight_case(0.1, n_elements, m, 10.0)
+    dt = simulate_free_flight_aeroelastic(ac, 1e-9, **kw).dt  # one step: compile, first LU
+    cpu, wall, r = per_step(ac, kw, steps, dt)
+    tracemalloc.start()
     simulate_free_flight_aeroelastic(ac, 2 * dt, **kw)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    per_first = wall / (steps + 1)
     subs = float(r.subiterations[1:].mean())
     return {
         "elements": n_elements,
         "m": m,
         "rings": 2 * n_elements * m,
-        "s_step": per_first,
+        "s_step": cpu,
+        "wall": wall,
         "subs": subs,
         "newton": float(r.newton_iterations[1:].mean()),
-        "ms_sub": 1e3 * per_first / subs,
+        "ms_sub": 1e3 * cpu / subs,
         "peak_MB": peak / 2**20,
     }
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=6)
-    ap.add_argument("--quick", action="store_true", help="two cases only")
-    args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a case")
-    cases = [(10, 8), (20, 8), (40, 8), (20, 4), (20, 16)]
-    if args.quick:
-        cases = [(10, 8), (20, 8)]
-    head = f"{'elem/wing':>9} {'M':>3} {'rings':>6} {'s/step':>8} {'sub/step':>8} "
+def mesh_study(steps: int) -> None:
+    """CPU s per step against beam elements and chordwise rings (10-chord wake)."""
+    head = f"{'elem/wing':>9} {'M':>3} {'rings':>6} {'CPU s/step':>10} {'wall':>7} {'sub/step':>8} "
     print(head + f"{'Newton/step':>11} {'ms/sub':>8} {'peak MB':>8}")
     rows = []
-    for n, m in cases:
-        r = one(n, m, args.steps)
+    for n, m in [(10, 8), (20, 8), (40, 8), (20, 4), (20, 16)]:
+        r = one(n, m, steps)
         rows.append(r)
         print(
-            f"{r['elements']:>9} {r['m']:>3} {r['rings']:>6} {r['s_step']:8.3f} "
+            f"{r['elements']:>9} {r['m']:>3} {r['rings']:>6} {r['s_step']:10.3f} {r['wall']:7.3f} "
             f"{r['subs']:8.2f} {r['newton']:11.2f} {r['ms_sub']:8.1f} {r['peak_MB']:8.1f}"
         )
     base = next(r for r in rows if r["elements"] == 20 and r["m"] == 8)
@@ -83,6 +151,19 @@ def main() -> None:
                 f"  {r['elements']} elements, M = {r['m']}: {r['s_step'] / base['s_step']:.2f}x "
                 "the time per step of the default mesh (20 elements, M = 8)"
             )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=6)
+    ap.add_argument("--mesh-study", action="store_true", help="also the mesh-size table")
+    args = ap.parse_args()
+    threads = {k: os.environ.get(k, "unset") for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
+    print(f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a run; {threads}")
+    lattice_table(args.steps)
+    if args.mesh_study:
+        mesh_study(args.steps)
+    print(f"load average at the end {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":
