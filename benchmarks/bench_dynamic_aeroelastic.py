@@ -16,7 +16,10 @@ numpy-heavy steps severalfold, so the timed run goes without it; ru_maxrss of th
 Timings exclude the first step (numba compilation, LU of the first lattice). The load average is
 printed: on a shared machine the wall-clock figures scale with it; set OMP_NUM_THREADS=1
 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 for one-thread figures.
+The headline figure (issue 19): the 8 x 32 strong-coupling step, minimum of ``--repeat`` runs,
+wall and CPU (time.process_time) per step against the 30 ms target, with the ratio.
 Run: python benchmarks/bench_dynamic_aeroelastic.py [--steps 5] [--quick] [--no-memory]
+[--repeat 3] [--headline-only]
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ from flexwing.cases import ricketts_doggett
 from flexwing.coupling.dynamic import GustSpec, simulate_aeroelastic
 
 V, ALPHA, RHO, CHORD = 60.0, 1.0, 1.0, 0.127
+TARGET_S = 0.030  # issue 19: the coupled clamped 8 x 32 step (from 0.120 s through simulate)
+HEADLINE_STEPS = 20  # the headline run's steps (the run's set-up spread over them)
 
 
 def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str,
@@ -62,6 +67,7 @@ def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str,
     subs = int(h.subiterations[1:].sum())
     return {
         "s_per_step": wall / (steps + 1),
+        "cpu_per_step": cpu / (steps + 1),
         "subs": subs / (steps + 1),
         "ms_per_sub": 1e3 * wall / subs,
         "cpu_ratio": cpu / wall,
@@ -75,8 +81,27 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="only the 8 x 32 lattice cases")
     ap.add_argument("--no-memory", action="store_true", help="skip the tracemalloc pass")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of the headline case (minimum)")
+    ap.add_argument("--headline-only", action="store_true", help="only the 8 x 32 strong step")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.steps} steps")
+    if not args.headline_only:
+        table(args)
+    steps = max(args.steps, HEADLINE_STEPS)
+    runs = [one(8, 32, 32, 10.0, steps, "strong", False) for _ in range(args.repeat)]
+    wall = min(r["s_per_step"] for r in runs)
+    cpu = min(r["cpu_per_step"] for r in runs)
+    print(
+        f"coupled clamped step 8 x 32, 32 elements, 10-chord wake, strong, {steps + 1} steps "
+        f"({runs[0]['subs']:.2f} sub-iterations a step), min of {args.repeat}: "
+        f"{1e3 * wall:.1f} ms wall, {1e3 * cpu:.1f} ms CPU; target {1e3 * TARGET_S:.0f} ms; "
+        f"ratio wall/target {wall / TARGET_S:.2f}, CPU/target {cpu / TARGET_S:.2f}; "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
+
+
+def table(args) -> None:
+    """The per-case table (lattice, wake and beam studies)."""
     cases = [("lattice", 8, 32, 32, 10.0), ("lattice", 16, 64, 32, 10.0)]
     cases += [("wake", 8, 32, 32, w) for w in (5.0, 20.0)]
     cases += [("beam", 8, 32, e, 10.0) for e in (8, 16)]

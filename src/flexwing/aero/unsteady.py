@@ -17,7 +17,10 @@ trial lattices) the wake behind its first row does not change: its rows are conv
 shed once per state, and the velocity it induces at the collocation points and bound-segment
 mid-points is reused while those points have moved so little that the change it neglects,
 3 |v_far| |dP| / d_far (a field of sources at least d_far away), stays below FAR_WAKE_RTOL of
-the relative wind.
+the relative wind. The LU of the bound AIC is reused likewise while the lattice's shape has
+changed so little since it was factorised that the change of A it neglects, 3 max |grad d zeta|
+(the strain of the lattice's motion along its panel sides: a rigid translation leaves A as it
+is), stays below BOUND_RTOL; exactly as before for an unchanged lattice.
 """
 
 from __future__ import annotations
@@ -51,6 +54,12 @@ Flow = Callable[[NDArray, float], NDArray]
 # converged tip history by 4e-10 of its amplitude (tests/coupling/test_coupled_step_reuse.py
 # checks 1e-9 on a small wing)
 FAR_WAKE_RTOL = 1e-6
+# the bound AIC's LU is reused while the lattice's shape changes by less than this (module
+# docstring): the sub-iterations of a coupled step move the R&D wing 8 x 32 by ~5e-9 m at the
+# tip (strain ~4e-8), consecutive steps by ~4e-5 m (strain ~3e-4, refactorised); the reuse
+# moves the converged tip history by far less than the coupling tolerance (1e-6 of the loads;
+# tests/coupling/test_coupled_step_reuse.py)
+BOUND_RTOL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -169,7 +178,7 @@ class UVLM:
             max(1, int(np.ceil(self.options.wake_length_chords * _surface_chord(g) / (s * dt))))
             for g, s in zip(self.grids0, speed, strict=True)
         ]
-        self._lu_key: tuple | None = None
+        self._lu_grids: tuple[SurfaceGrid, ...] = ()
         self._lu = None
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
 
@@ -180,12 +189,12 @@ class UVLM:
     # -----------------------------------------------------------------------------------------
 
     def _factor(self, system: BoundSystem):
-        key = tuple(g.zeta_A.tobytes() for g in system.grids)
-        if self._lu is None or key != self._lu_key:
+        """The LU of the bound AIC, reused while the lattice's shape barely changes (BOUND_RTOL)."""
+        if self._lu is None or 3.0 * _shape_change(self._lu_grids, system.grids) > BOUND_RTOL:
             self._lu = scipy.linalg.lu_factor(
                 bound_aic(system, self.options.core_radius), overwrite_a=True
             )
-            self._lu_key = key
+            self._lu_grids = tuple(replace(g, zeta_A=g.zeta_A.copy()) for g in system.grids)
         return self._lu
 
     def initial_state(self, start: str = "rest") -> UVLMState:
@@ -315,6 +324,27 @@ class _FarWake:
         self.v = induced_by_all(points, self.system, self.state.gamma, far, core_radius, False)
         self.points = points.copy()
         return self.v
+
+
+def _shape_change(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> float:
+    """The relative change of the bound AIC's geometry from ``ref`` to ``grids``: the strain of
+    the lattice's motion d zeta along the panel sides, max |d zeta_a - d zeta_b| / |zeta_a -
+    zeta_b| (0 for a rigid translation of one surface), and the motion relative to a mirror
+    image (2 |d zeta_y|) or to other surfaces (|d zeta|, conservatively) over the shortest side."""
+    out, moved_abs, side_min = 0.0, 0.0, np.inf
+    for g0, g in zip(ref, grids, strict=True):
+        d = g.zeta_A - g0.zeta_A
+        for ax in (0, 1):
+            side = np.linalg.norm(np.diff(g0.zeta_A, axis=ax), axis=-1)
+            strain = np.linalg.norm(np.diff(d, axis=ax), axis=-1) / np.maximum(side, 1e-300)
+            out = max(out, float(strain.max()))
+            side_min = min(side_min, float(side.min()))
+        if g.mirror:
+            out = max(out, 2.0 * float(np.abs(d[..., 1]).max()) / side_min)
+        moved_abs = max(moved_abs, float(np.abs(d).max()))
+    if len(grids) > 1:
+        out = max(out, moved_abs / side_min)
+    return out
 
 
 def _with_far_wake(flow: Flow, mid: NDArray, v_far_mid: NDArray) -> Flow:
