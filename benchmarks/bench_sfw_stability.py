@@ -1,21 +1,27 @@
 """Time of the baseline Swept Flying Wing stability study (issue 7: trim + linearisation +
-eigenvalues over 60 speeds, target < 60 s on 2 cores).
+eigenvalues over 60 speeds; issue 19: under 5 s on 2 cores, from 55 s).
 
     python benchmarks/bench_sfw_stability.py [--about trim|undeformed] [--wake-chords 4]
-                                             [--individual-trim] [--no-trim]
+                                             [--individual-trim] [--no-trim] [--workers N]
+                                             [--repeat 2]
 
 Baseline (masses at 10 % span), coarse mesh (10 elements per wing, 4 chordwise panels), 16
 elastic + 6 rigid modes, rho = 1.225, speeds 24:142:2 (60 speeds).
 
 ``--about trim`` (default, as ``free_flight_stability``): the study is one call, linearised about
-the trim at every speed; its "model" time includes the trims (``trim_sweep``, continuation from
-speed to speed) and the basis, the models themselves are built speed by speed during the
-tracking and the bisection (which trims its intermediate speeds too).
+the trim at every speed; its "model" time is the trims and the models of the speed grid, built
+before the tracking on ``--workers`` processes (default one per core: analysis/trimmed.py
+``prebuilt``); the bisection trims and models its intermediate speeds in this process.
 
 ``--about undeformed``: one model about the undeformed lattice; the trims do not enter the roots
 and are timed as a separate step (``trim_sweep``, or one ``trim`` per speed with
-``--individual-trim``; ``--no-trim`` skips them). Wall and CPU times are printed with the load:
-on a shared machine the wall time is not the cost.
+``--individual-trim``; ``--no-trim`` skips them).
+
+Printed per run (``--repeat``: the first run in a process starts the worker pool, the next ones
+reuse it): wall time, CPU seconds of this process and of its workers, the 5 s target and the
+ratio, with the load; the instabilities are checked against today's
+(``sfw_stability_baseline.json``, the serial study before issue 19: same branches, speeds within
+the bisection tolerance). On a shared machine the wall time is not the cost.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ import argparse
 import json
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -53,6 +60,52 @@ def _time_trims(ac, speeds: np.ndarray, individual: bool) -> float:
     return t
 
 
+TARGET_S = 5.0  # issue 19: the trimmed SFW study on 2 cores
+BASELINE = Path(__file__).with_name("sfw_stability_baseline.json")
+
+
+def _descendants_cpu() -> float:
+    """CPU seconds (user + system) of every live descendant process (the worker pool and its
+    forkserver), from /proc."""
+    tick = os.sysconf("SC_CLK_TCK")
+    stats = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                f = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            stats[int(d.name)] = (int(f[1]), (int(f[11]) + int(f[12])) / tick)
+    total, todo = 0.0, [os.getpid()]
+    while todo:
+        parent = todo.pop()
+        for pid, (ppid, cpu) in stats.items():
+            if ppid == parent:
+                total += cpu
+                todo.append(pid)
+    return total
+
+
+def _same_as_baseline(r) -> str:
+    """'same as today' or what differs: the branches that go unstable and, within the bisection
+    tolerance, their onset and restabilisation speeds."""
+    base = json.loads(BASELINE.read_text())
+    tol = base["tol_ms"] + 1e-9
+    key = lambda i: i["branch_name"]  # noqa: E731
+    old = sorted(base["instabilities"], key=key)
+    new = sorted((i.to_dict() for i in r.instabilities), key=key)
+    if [key(i) for i in old] != [key(i) for i in new]:
+        return f"DIFFERENT branches: {[key(i) for i in new]} (today {[key(i) for i in old]})"
+
+    def close(a, b) -> bool:
+        return (a is None) == (b is None) and (a is None or abs(a - b) <= tol)
+
+    bad = [key(n) for o, n in zip(old, new, strict=True)
+           if not (close(o["speed_ms"], n["speed_ms"])
+                   and close(o["restabilises_ms"], n["restabilises_ms"]))]  # fmt: skip
+    return f"DIFFERENT speeds: {bad}" if bad else f"same as today (within {base['tol_ms']} m/s)"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--wake-chords", type=float, default=4.0)
@@ -60,6 +113,8 @@ def main() -> None:
     ap.add_argument("--individual-trim", action="store_true", help="trim() at every speed")
     ap.add_argument("--about", choices=("trim", "undeformed"), default="trim")
     ap.add_argument("--json", help="write the result's JSON here (to compare two versions)")
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
+    ap.add_argument("--repeat", type=int, default=2, help="studies in this process")
     args = ap.parse_args()
     ac = sfw(0.1, n_elements=10, m_chordwise=4)
     speeds = np.arange(24.0, 142.0 + 1e-9, 2.0)
@@ -68,17 +123,23 @@ def main() -> None:
     t_trim = 0.0
     if args.about == "undeformed" and not args.no_trim:
         t_trim = _time_trims(ac, speeds, args.individual_trim)
-    t0, c0 = time.perf_counter(), time.process_time()
-    r = free_flight_stability(
-        ac, speeds, 1.225, n_modes=16, wake_chords=args.wake_chords, about=args.about
-    )
-    t_stab, c_stab = time.perf_counter() - t0, time.process_time() - c0
-    t = r.timings_s
-    n = r.parameters["n_states"]
-    print(f"  stability ({n} states): {t_stab:.1f} s, CPU {c_stab:.1f} s (model "
-          f"{t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
-          f"{t['refinement']:.1f})")  # fmt: skip
-    print(f"  total {t_trim + t_stab:.1f} s   target < 60 s")
+    for run in range(args.repeat):
+        t0, c0, w0 = time.perf_counter(), time.process_time(), _descendants_cpu()
+        r = free_flight_stability(ac, speeds, 1.225, n_modes=16, wake_chords=args.wake_chords,
+                                  about=args.about, workers=args.workers)  # fmt: skip
+        t_stab, c_stab = time.perf_counter() - t0, time.process_time() - c0
+        c_work = _descendants_cpu() - w0
+        t = r.timings_s
+        n = r.parameters["n_states"]
+        pool = "starts the worker pool" if run == 0 else "worker pool running"
+        print(f"  run {run + 1} ({pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
+              f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
+              f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
+              f"{t['refinement']:.1f} s wall)")  # fmt: skip
+        total = t_trim + t_stab
+        print(f"  total {total:.1f} s   target < {TARGET_S:g} s   ratio {total / TARGET_S:.2f}")
+    if args.about == "trim" and args.wake_chords == 4.0:
+        print(f"  instabilities: {_same_as_baseline(r)}")
     print(f"  dense eigenvalue solves {r.parameters.get('n_dense_solves', 'every speed')}")
     for i in r.instabilities:
         re = "-" if i.restabilises_ms is None else f"{i.restabilises_ms:.1f}"

@@ -82,6 +82,29 @@ def blas_threads(n: int = 1) -> Iterator[None]:
             set_threads(k)
 
 
+def default_workers() -> int:
+    """Processes for work split over the cores (a study's speeds): one per core it may run on."""
+    return cores()
+
+
+@contextmanager
+def worker_threads(workers: int) -> Iterator[None]:
+    """Run a block as one of ``workers`` processes sharing the cores: one BLAS thread and
+    ``cores // workers`` numba threads, so that all of them together never oversubscribe."""
+    libs = _openblas()
+    old = [int(get()) for _, get in libs]
+    for set_threads, _ in libs:
+        set_threads(1)
+    old_numba = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, cores() // max(1, workers))))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old_numba)
+        for (set_threads, _), k in zip(libs, old, strict=True):
+            set_threads(k)
+
+
 def idle_cores() -> int:
     """Cores not busy with other work: the cores less the run queue beyond this thread (the
     1-minute load average), at least one. A kernel split over a core another process holds

@@ -74,6 +74,7 @@ from flexwing.structure.assembly import reference_state
 from flexwing.structure.mass import mass_properties
 from flexwing.structure.modal import modal_analysis
 from flexwing.structure.validity import mode_count_warnings
+from flexwing.threads import default_workers
 
 NEUTRAL_TOL = 1e-3  # 1/s: |lambda| below this (or real with |Re| below) is a neutral rigid root
 RIGID_REDUCED_DAMPING = 0.3  # |Re lambda| c_root / 2V above this: an aerodynamic lag root
@@ -309,6 +310,7 @@ def free_flight_stability(
     tol_ms: float = 0.1,
     model: CoupledModel | None = None,
     about: str | None = None,
+    workers: int | None = None,
 ) -> FreeFlightResult:
     """Root loci over ``speeds_ms`` (ascending) of a free-flying aircraft, the roots of the full
     discrete model tracked by Newton (module docstring), every crossing into Re lambda > 0 and
@@ -316,22 +318,27 @@ def free_flight_stability(
     linearised about the trimmed, deformed aircraft at every speed (analysis/trimmed.py:
     reference-loading terms, phugoid); ``"undeformed"``: one model about the undeformed lattice
     with zero reference circulation (module docstring). Default: "trim" for a free aircraft,
-    "undeformed" for a clamped one (which has no trim)."""
+    "undeformed" for a clamped one (which has no trim). ``workers``: processes that trim and
+    build the models of the speed grid before the tracking (analysis/trimmed.py ``prebuilt``;
+    default one per core, threads.default_workers; 1: serial, one continuation of the trims)."""
     speeds = np.asarray(speeds_ms, float)
     t0 = time.perf_counter()
     if about is None:
         about = "trim" if aircraft.structure.is_free and model is None else "undeformed"
     if about not in ("trim", "undeformed"):
         raise CaseError("about", about, "'trim' or 'undeformed'")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):  # fmt: skip
+        raise CaseError("workers", workers, "an integer >= 1 (processes)")
     with blas_threads(1):  # the trims and the first model too: split threads wait when loaded
         if model is None and about == "trim":
             from flexwing.analysis.trimmed import trimmed_model
-            from flexwing.coupling.trim import trim_sweep
 
-            trims = dict(zip(np.round(speeds, 9), trim_sweep(aircraft, speeds, rho), strict=True))
-            model = trimmed_model(
-                aircraft, speeds, rho, n_modes, wake_chords, alpha, gamma_dot_order, trims
-            )
+            n_work = default_workers() if workers is None else workers
+            model = trimmed_model(  # the roots need no control surface
+                aircraft, speeds, rho, n_modes, wake_chords, alpha, gamma_dot_order,
+                controls=(), workers=n_work,
+            )  # fmt: skip
         if model is None:
             model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
         tr = _tracker(aircraft, model)

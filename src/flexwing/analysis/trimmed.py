@@ -19,6 +19,9 @@ matched to those of the undeformed aircraft, with M and K projected at each trim
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import scipy.sparse as sp
@@ -34,6 +37,7 @@ from flexwing.linear.statespace import DiscreteStateSpace
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import BeamState, mass_matrix, reference_state
 from flexwing.structure.modal import modal_analysis, rigid_body_modes
+from flexwing.threads import worker_threads
 
 
 def thrust_stiffness(n_dof: int, node: int, thrust_N: float) -> sp.csr_matrix:
@@ -94,8 +98,10 @@ def model_about_trim(
     alpha: float = 0.01,
     gamma_dot_order: int = 2,
     reference_node: int = 0,
+    controls: Sequence[str] | None = None,
 ) -> CoupledModel:
-    """The coupled model about one trim (module docstring)."""
+    """The coupled model about one trim (module docstring); ``controls`` as for coupled_model
+    (default every control surface; a stability study needs none)."""
     state = tr.equilibrium.state
     a = np.radians(tr.alpha_deg)
     deflections = {e: float(np.radians(tr.elevon_deg)) for e in tr.elevons}
@@ -110,6 +116,7 @@ def model_about_trim(
         deflections=deflections,
         load_stiffness=thrust_stiffness(aircraft.structure.n_dof, reference_node, tr.thrust_N),
         basis=trim_basis(aircraft, basis, state),
+        controls=controls,
     )
 
 
@@ -132,23 +139,77 @@ def trimmed_model(
     alpha: float = 0.01,
     gamma_dot_order: int = 2,
     trims: dict | None = None,
+    controls: Sequence[str] | None = None,
+    workers: int | None = None,
 ) -> ScheduledModel:
     """A ScheduledModel about the trim at every speed it is asked for (trims cached; ``trims``
-    may hold precomputed ones, keyed by speed)."""
+    may hold precomputed ones, keyed by speed). ``workers``: trim and build the model of every
+    speed of ``speeds_ms`` now, on that many processes (``prebuilt``); None builds lazily."""
     structure = aircraft.structure
     basis = linear_beam(structure, reference_state(structure), n_modes)
     cache = _TrimCache(aircraft, float(rho), dict(trims or {}))
+    opts = (wake_chords, alpha, gamma_dot_order, 0, controls)
 
     def build(V: float) -> CoupledModel:
-        return model_about_trim(aircraft, cache.at(V), basis, wake_chords, alpha, gamma_dot_order)
+        return model_about_trim(aircraft, cache.at(V), basis, *opts)
 
-    V0 = float(np.min(speeds_ms))
-    ref = build(V0)
-    sched = ScheduledModel(
-        build, ref, _cache_size(ref, len(np.atleast_1d(speeds_ms))), reference_speed=V0
-    )
+    speeds = np.atleast_1d(np.asarray(speeds_ms, float))
+    built = {}
+    if workers is not None:
+        built = prebuilt(aircraft, speeds, float(rho), n_modes, opts, workers)
+    for V, (tr, _) in built.items():
+        cache.trims.setdefault(V, tr)
+    V0 = float(np.min(speeds))
+    ref = built[round(V0, 9)][1] if built else build(V0)
+    sched = ScheduledModel(build, ref, _cache_size(ref, len(speeds)), reference_speed=V0)
+    for V in np.round(np.sort(speeds), 9):  # in speed order: the cache keeps the latest
+        if V in built:
+            sched._cache[float(V)] = built[V][1]
     sched.references = cache.trims
     return sched
+
+
+def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
+                   workers: int) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
+    """Trim over ``speeds`` by continuation (trim_sweep) and the model about every trim: one
+    worker's share of ``prebuilt``, with its share of the threads."""
+    with worker_threads(workers):
+        basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
+        return [(tr, model_about_trim(aircraft, tr, basis, *opts))
+                for tr in trim_sweep(aircraft, speeds, rho)]  # fmt: skip
+
+
+def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
+             workers: int) -> dict[float, tuple[TrimResult, CoupledModel]]:  # fmt: skip
+    """{V: (trim, model)} at every speed: the ascending speeds cut into ``workers`` contiguous
+    runs, each trimmed by continuation from the undeformed aircraft at its first speed and
+    modelled on its own process, the first in this one while the others run on ``_pool``
+    (one run: the serial study). Runs after the first start their continuation afresh, so
+    their trims agree with one continuation over all speeds to the trim tolerance
+    (trim_sweep), not bit for bit."""
+    speeds = np.sort(np.asarray(speeds, float))
+    workers = max(1, min(int(workers), len(speeds)))
+    runs = np.array_split(speeds, workers)
+    args = [(aircraft, run, rho, n_modes, opts, workers) for run in runs]
+    futures = [_pool(workers - 1).submit(_trimmed_chunk, *a) for a in args[1:]]
+    out = _trimmed_chunk(*args[0])
+    for f in futures:
+        out += f.result()
+    return {round(float(tr.speed_ms), 9): (tr, m) for tr, m in out}
+
+
+_POOLS: dict[int, ProcessPoolExecutor] = {}
+
+
+def _pool(n: int) -> ProcessPoolExecutor:
+    """A pool of ``n`` processes kept for the next study (their imports and compiled kernels
+    are the start-up cost). Forkserver: a fork of a process that has run numba's OpenMP
+    threads is unsafe; the server only imports this module."""
+    if n not in _POOLS:
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
+        _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx)
+    return _POOLS[n]
 
 
 def free_flight_state_space(

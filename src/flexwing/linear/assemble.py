@@ -574,6 +574,11 @@ def control_terms(
     }
     if not uv.loaded:
         return out
+    if not names:  # no control surface kept (a stability study): zero-width terms, no work
+        n, R, nt, K = Phi.shape[1], uv.n_rings, 3 * len(uv.te_points), len(uv.B_wake_geom)
+        return {**out, "K_load": np.zeros((n, 0)), "C_load": np.zeros((n, 0)),
+                "Z_te": np.zeros((nt, 0)), "X1_wake": np.zeros((K, R, 0)),
+                "K_wake": np.zeros((K, n, 0))}  # fmt: skip
     moments = control_transfer_moments(aircraft, state, uv.f0, names, deflections)
     out["K_load"] = TfPhi @ (uv.F_disp @ Z_delta) + Phi.T @ moments
     out["C_load"] = TfPhi @ (uv.F_vel @ Z_delta)

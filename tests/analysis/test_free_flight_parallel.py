@@ -1,0 +1,64 @@
+"""The trimmed free-flight study on both cores (issue 19): the models of the speed grid trimmed
+and built on worker processes (analysis/trimmed.py ``prebuilt``) give the roots and the
+instabilities of the serial study (small mesh)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexwing.analysis.free_flight import free_flight_stability
+from flexwing.cases.sfw import sfw
+from flexwing.errors import CaseError
+from flexwing.threads import cores, worker_threads
+
+SPEEDS = np.arange(30.0, 60.0 + 1e-9, 6.0)  # six speeds, the 1sfb onset (~40 m/s) among them
+
+
+def _study(workers: int):
+    ac = sfw(0.1, n_elements=10, m_chordwise=2)
+    return free_flight_stability(ac, SPEEDS, 1.225, n_modes=6, wake_chords=2.0, about="trim",
+                                 workers=workers)  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def serial_and_parallel():
+    return _study(1), _study(2)
+
+
+def test_parallel_models_give_the_serial_roots(serial_and_parallel):
+    one, two = serial_and_parallel
+    assert sorted(one.branch_names) == sorted(two.branch_names)
+    for name in one.branch_names:
+        a = one.eigenvalues[:, one.branch_names.index(name)]
+        b = two.eigenvalues[:, two.branch_names.index(name)]
+        assert np.array_equal(np.isfinite(a), np.isfinite(b)), name
+        ok = np.isfinite(a)
+        # the second run's trims start afresh: equal to the trim tolerance (1e-6 of the
+        # weight), which moves the roots by a few 1e-7 of |lambda| at most (1e-4 for margin)
+        assert np.allclose(a[ok], b[ok], rtol=1e-4, atol=1e-4), name
+
+
+def test_parallel_study_finds_the_serial_instabilities(serial_and_parallel):
+    one, two = serial_and_parallel
+
+    def onsets(r):
+        return sorted((i.branch_name, i.speed_ms, i.restabilises_ms) for i in r.instabilities)
+
+    a, b = onsets(one), onsets(two)
+    assert [x[0] for x in a] == [x[0] for x in b]
+    for (_, s1, r1), (_, s2, r2) in zip(a, b, strict=True):
+        for u, v in ((s1, s2), (r1, r2)):
+            assert (u is None) == (v is None) and (u is None or abs(u - v) <= 0.1)  # tol_ms
+
+
+def test_workers_must_be_a_positive_integer():
+    with pytest.raises(CaseError, match="workers"):
+        free_flight_stability(sfw(0.1, n_elements=10, m_chordwise=2), SPEEDS, workers=0)
+
+
+def test_worker_threads_share_the_cores():
+    import numba
+
+    with worker_threads(2):
+        assert numba.get_num_threads() <= max(1, cores() // 2)
