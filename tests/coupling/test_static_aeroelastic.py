@@ -49,6 +49,18 @@ def test_fixed_point_and_newton_agree(wing, q_D):
     )
 
 
+def test_quasi_newton_reaches_the_fixed_point_answer_in_fewer_iterations(wing, q_D):
+    # both stop at tol_load = 1e-8 of the load norm: the answers agree to about that
+    V = np.sqrt(2 * 0.6 * q_D / 1.0)
+    fp = static_aeroelastic(wing, V, 1.0, method="fixed-point")
+    qn = static_aeroelastic(wing, V, 1.0, method="quasi-newton")
+    assert qn.converged and qn.method == "quasi-newton"
+    np.testing.assert_allclose(qn.tip_displacement_A, fp.tip_displacement_A, rtol=1e-6, atol=1e-9)
+    assert qn.CL == pytest.approx(fp.CL, rel=1e-7)
+    assert qn.iterations < fp.iterations
+    assert len(qn.load_change_history) == qn.iterations
+
+
 def test_small_load_limit_is_the_linear_solution(wing, K_a, q_D):
     """Issue 4 'must show': alpha = 0.1 deg, q = 0.3 q_D: nonlinear within 1 % of
     (K_s - q K_a) u = f_rigid (measured: tip deflection and twist within 1e-5)."""
@@ -76,7 +88,7 @@ def _axis(wing):
     return t / np.linalg.norm(t)
 
 
-@pytest.mark.parametrize("method", ["fixed-point", "newton"])
+@pytest.mark.parametrize("method", ["fixed-point", "quasi-newton", "newton"])
 @pytest.mark.parametrize("factor", [1.2, 3.0])
 def test_past_divergence_is_a_clear_error(wing, K_a, q_D, method, factor):
     """Issue 4: above q_D the solver stops with 'the wing diverges', quickly, without NaNs."""

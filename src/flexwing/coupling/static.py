@@ -2,7 +2,7 @@
 
 Solves r(q) = Q_stif(q) - F_aero(q; V, alpha, rho) - F_g = 0 with the aerodynamic loads computed
 on the deformed lattice and transferred to the beam nodes (aero.mapping, Eq. 2), so they are
-follower loads. Two methods:
+follower loads. Three methods:
 
 - ``"fixed-point"`` (default): block Gauss-Seidel on the loads. The beam is solved under frozen
   loads f_k, the VLM on the new shape gives g(f_k), and the loads are relaxed,
@@ -10,6 +10,14 @@ follower loads. Two methods:
   omega_k+1 = -omega_k r_k . (r_k+1 - r_k) / |r_k+1 - r_k|^2 (Kuettler & Wall 2008).
   For the linearised problem the load map has the eigenvalues q / q_i of K_s^-1 K_a, so Aitken's
   factor tends to 1 / (1 - q / q_D): a negative factor means q > q_D (no stable equilibrium).
+- ``"quasi-newton"``: the same load iteration accelerated by interface quasi-Newton with an
+  inverse Jacobian from least squares (IQN-ILS, Degroote, Bruggeman, Haelterman & Vierendeels
+  2009): with the load map H(f) = g(S(f)) and r = H(f) - f, the differences of the past
+  iterations V = [dr_i], W = [dH_i] give f_k+1 = H(f_k) + W c, c = argmin ||V c + r_k||. For a
+  linear map it converges in at most rank(K_a) + 1 iterations; the aerodynamic load derivative
+  is never formed. At the equilibrium the map restricted to the explored loads (the leading
+  singular vectors U of X = W - V; eigenvalues of U^T (dH/df) U, approximations of q / q_i) is
+  checked: a real eigenvalue above 1 is an unstable equilibrium past divergence.
 - ``"newton"``: Newton-Raphson on r(q) (flexwing.structure.static.solve_static with load
   stepping on the dynamic pressure) with the tangent K_s - dF_aero/dq. dF_aero/dq is obtained by
   forward finite differences of the transferred loads over the free structural DOFs (one VLM
@@ -51,6 +59,13 @@ from flexwing.structure.static import clamp_loads, root_section_loads, solve_sta
 DIVERGES = "no static aeroelastic equilibrium: the wing diverges"
 NEWTON_ITERATIONS = 30  # per load step
 NEWTON_HALVINGS = 6  # of the dynamic-pressure step before giving up
+METHODS = ("fixed-point", "quasi-newton", "newton")
+INNER_ITERATIONS = 10  # Newton iterations of a beam solve before its load step is halved
+# pairs kept by the least squares: older ones, from shapes far away, slow it near q_D
+# (R&D -15 deg wing at 0.9 q_D: 13 iterations keeping 3, 25 keeping 12)
+QN_HISTORY = 3
+QN_RITZ_CUT = 1e-6  # singular values of the explored loads kept for the stability check
+QN_FILTER = 1e-10  # drop the oldest pair while its QR pivot is below this times the largest
 
 
 @dataclass(frozen=True)
@@ -260,7 +275,8 @@ def static_aeroelastic(
     (kg/m3); ``gravity_A`` e.g. (0, 0, -9.81) adds the dead weight (the case's own nodal loads
     are taken as dead loads). Fixed point: converged when the change of the aerodynamic loads
     ||g(f) - f|| <= tol_load max(||g||, 1) and the structural residual ||Q_stif - F||_free <=
-    tol_residual max(||F||, 1) (or the beam's round-off floor). Newton: solve_static's test on
+    tol_residual max(||F||, 1) (or the beam's round-off floor); ``"quasi-newton"`` (IQN-ILS)
+    the same test, in fewer load iterations. Newton: solve_static's test on
     the coupled residual (tol_residual) and the increment (tol_load). ``max_displacement`` (m,
     default half the beam's length): a larger nodal displacement is taken as divergence.
     ``max_iterations``: load iterations (fixed point), or Newton iterations per load step (at
@@ -271,8 +287,8 @@ def static_aeroelastic(
     ``extra_loads_A``: further dead nodal loads (6N,), e.g. thrust. See the module docstring.
     """
     _check_inputs(aircraft, speed, alpha_deg, rho)
-    if method not in ("fixed-point", "newton"):
-        raise CaseError("method", method, "'fixed-point' or 'newton'")
+    if method not in METHODS:
+        raise CaseError("method", method, " or ".join(repr(m) for m in METHODS))
     structure = aircraft.structure
     defl = tuple(sorted((k, float(v)) for k, v in (deflections or {}).items()))
     flow = Flow(float(speed), float(np.radians(alpha_deg)), float(rho), defl)
@@ -290,6 +306,8 @@ def static_aeroelastic(
     args = (aircraft, maps, flow, f0, f_other, aero0, max_displacement)
     if method == "fixed-point":
         return _fixed_point(*args, tol_load, tol_residual, max_iterations, relaxation, aitken)
+    if method == "quasi-newton":
+        return _quasi_newton(*args, tol_load, tol_residual, max_iterations, relaxation)
     return _newton(
         *args,
         free,
@@ -313,6 +331,40 @@ def _diverged(why: str, history: list[float], **diag) -> ConvergenceError:
     return ConvergenceError(f"{DIVERGES} ({why})", history, **diag)
 
 
+def _load_pass(aircraft, maps, flow, f, f_other, state, max_disp, tols, hists):
+    """One load iteration: the beam under the frozen loads f (from ``state``), the VLM loads g on
+    its shape; appends the structural residual and the load change ||g - f|| to ``hists``.
+    Returns (state, g, aero, r = (g - f)_free, converged) (tests: static_aeroelastic)."""
+    structure = aircraft.structure
+    free = free_dofs(structure)
+    res_hist, load_hist = hists
+    try:
+        beam = solve_static(
+            structure,
+            extra_loads=lambda s: (f + f_other, None),
+            initial=state,
+            max_iterations=INNER_ITERATIONS,
+        )
+    except ConvergenceError as exc:
+        raise _diverged("the beam has no equilibrium under the loads", load_hist) from exc
+    state = beam.state
+    disp = float(np.abs(state.displacement(structure)).max())
+    g, aero = aero_loads(aircraft, maps, state, flow)
+    r = (g - f)[free]
+    rn = float(np.linalg.norm(r))
+    resid = float(np.linalg.norm((internal_forces(structure, state) - g - f_other)[free]))
+    load_hist.append(rn)
+    res_hist.append(resid)
+    if not np.all(np.isfinite(g)):
+        raise _diverged("non-finite loads", load_hist)
+    if disp > max_disp:
+        raise _diverged(f"displacement {disp:.3g} m > {max_disp:.3g} m", load_hist)
+    tol_load, tol_res = tols
+    scale = max(float(np.linalg.norm(g[free])), 1.0)
+    done = rn <= tol_load * scale and resid <= max(tol_res * scale, _floor(structure, state))
+    return state, g, aero, r, done
+
+
 def _fixed_point(
     aircraft, maps, flow, f0, f_other, aero0, max_disp, tol_load, tol_res, max_it, omega, aitken
 ) -> StaticAeroelasticResult:
@@ -321,32 +373,16 @@ def _fixed_point(
     free = free_dofs(structure)
     state = reference_state(structure)
     f, aero = f0, aero0
-    res_hist: list[float] = []
-    load_hist: list[float] = []
+    hists = res_hist, load_hist = [], []
     om_hist: list[float] = []
     r_prev = None
     negative, growing = 0, 0
     for it in range(1, max_it + 1):
-        try:
-            beam = solve_static(
-                structure, extra_loads=lambda s, f=f: (f + f_other, None), initial=state
-            )
-        except ConvergenceError as exc:
-            raise _diverged("the beam has no equilibrium under the loads", load_hist) from exc
-        state = beam.state
-        disp = float(np.abs(state.displacement(structure)).max())
-        g, aero = aero_loads(aircraft, maps, state, flow)
-        r = (g - f)[free]
-        rn = float(np.linalg.norm(r))
-        resid = float(np.linalg.norm((internal_forces(structure, state) - g - f_other)[free]))
-        load_hist.append(rn)
-        res_hist.append(resid)
-        if not np.all(np.isfinite(g)):
-            raise _diverged("non-finite loads", load_hist)
-        if disp > max_disp:
-            raise _diverged(f"displacement {disp:.3g} m > {max_disp:.3g} m", load_hist)
-        scale = max(float(np.linalg.norm(g[free])), 1.0)
-        if rn <= tol_load * scale and resid <= max(tol_res * scale, _floor(structure, state)):
+        state, g, aero, r, done = _load_pass(
+            aircraft, maps, flow, f, f_other, state, max_disp, (tol_load, tol_res), hists
+        )
+        rn = load_hist[-1]
+        if done:
             return _result(
                 aircraft,
                 state,
@@ -380,6 +416,82 @@ def _fixed_point(
         r_prev = r
         f = f.copy()
         f[free] += omega * r
+    raise ConvergenceError(
+        f"static aeroelastic iterations did not converge in {max_it} iterations",
+        load_hist,
+        state=state,
+    )
+
+
+def _least_squares_step(V: list[NDArray], W: list[NDArray], r: NDArray) -> NDArray:
+    """W c with c = argmin ||V c + r|| (IQN-ILS); drops the oldest near-dependent pairs."""
+    while V:
+        Q, R = np.linalg.qr(np.column_stack(V))
+        d = np.abs(np.diag(R))
+        if d.min() >= QN_FILTER * d.max():
+            return np.column_stack(W) @ scipy.linalg.solve_triangular(R, -(Q.T @ r))
+        del V[0], W[0]
+    return np.zeros_like(r)
+
+
+def _load_map_growth(V: list[NDArray], W: list[NDArray]) -> float:
+    """Largest real eigenvalue of the load map dH/df on the explored loads X = W - V (X^+ W):
+    above 1 the equilibrium is unstable (the linearised map has eigenvalues q / q_i)."""
+    if not V:
+        return 0.0
+    X, Wm = np.column_stack(W) - np.column_stack(V), np.column_stack(W)
+    U, sv, Vt = np.linalg.svd(X, full_matrices=False)
+    k = int(np.sum(sv > QN_RITZ_CUT * sv[0]))  # past this the pairs are noise of the tolerances
+    B = U[:, :k].T @ Wm @ (Vt[:k].T / sv[:k])  # U^T (dH/df) U on the explored loads
+    mu = np.linalg.eigvals(B)
+    real = mu[np.abs(mu.imag) <= 1e-9 * np.abs(mu)].real
+    return float(real.max()) if real.size else 0.0
+
+
+def _quasi_newton(
+    aircraft, maps, flow, f0, f_other, aero0, max_disp, tol_load, tol_res, max_it, omega
+) -> StaticAeroelasticResult:
+    """IQN-ILS load iterations; see the module docstring."""
+    free = free_dofs(aircraft.structure)
+    state, f, aero = reference_state(aircraft.structure), f0, aero0
+    hists = res_hist, load_hist = [], []
+    V: list[NDArray] = []
+    W: list[NDArray] = []
+    prev: tuple[NDArray, NDArray] | None = None
+    growing = 0
+    for it in range(1, max_it + 1):
+        state, g, aero, r, done = _load_pass(
+            aircraft, maps, flow, f, f_other, state, max_disp, (tol_load, tol_res), hists
+        )
+        rn = load_hist[-1]
+        if prev is not None:
+            V.append(r - prev[0])
+            W.append(g[free] - prev[1])
+            del V[:-QN_HISTORY], W[:-QN_HISTORY]
+        if done:
+            mu = _load_map_growth(V, W)
+            if mu > 1.0:
+                raise _diverged(
+                    f"the load map grows by {mu:.3g} > 1 about the equilibrium found: it is "
+                    "statically unstable, q > q_D",
+                    load_hist,
+                    state=state,
+                )
+            found = (aircraft, state, flow, g, f_other, aero, aero0.CL)
+            return _result(
+                *found,
+                method="quasi-newton",
+                iterations=it,
+                residual_history=res_hist,
+                load_change_history=load_hist,
+                message=f"converged in {it} load iterations",
+            )
+        growing = growing + 1 if len(load_hist) > 1 and rn > load_hist[-2] else 0
+        if growing >= 8:
+            raise _diverged("load changes grow in 8 successive iterations", load_hist)
+        prev = (r, g[free])
+        f = f.copy()
+        f[free] = g[free] + _least_squares_step(V, W, r) if V else f[free] + omega * r
     raise ConvergenceError(
         f"static aeroelastic iterations did not converge in {max_it} iterations",
         load_hist,
