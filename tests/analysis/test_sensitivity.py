@@ -279,3 +279,31 @@ def test_a_group_of_lumped_masses_is_one_variable(sfw):
     assert g["lumped_masses.0,1.span_fraction"] == ref["mass_span_fraction"]
     with pytest.raises(CaseError, match="lumped_masses.0,0.mass"):
         S.parse_variables(sfw, ["lumped_masses.0,0.mass"])
+
+
+def test_centre_of_mass_offset_derivatives_match_central_differences():
+    """beams.<b>.cg.<axis>: frequency and flutter onset about a wing with its centre of mass
+    moved off the elastic axis (about xi = 0 the derivative is 0 by symmetry: no check)."""
+    rd0 = get_case("ricketts-doggett", SMALL)
+    wing = S.apply_design(rd0, {"beams.0.cg.y": 0.02, "beams.0.cg.z": 0.01})
+    paths = ["beams.0.cg.y", "beams.0.cg.z[2]"]
+    vs = S.parse_variables(wing, paths)
+    assert [v.value for v in vs] == pytest.approx([0.02, 0.01]) and vs[0].unit == "m"
+    r = S.frequency_sensitivity(wing, 3, vs)
+    fl = S.flutter_sensitivity(wing, vs, np.arange(30.0, 101.0, 10.0), rho=1.0, wake_chords=5)
+    model = S.flutter_model(wing, None, 5)
+    start = S.solve_onset(model, 1.0, fl.value, 2j * np.pi * fl.extra["frequency_hz"])
+
+    def onset(d):
+        m = S.flutter_model(S.apply_design(wing, d), None, 5)
+        return S.solve_onset(m, 1.0, start.speed_ms, start.point.lam, start.point.v).speed_ms
+
+    h = 1e-4  # m: truncation (h^2) and round-off both below 1e-5 relative (docs step study)
+    for v in vs:
+        def freq(d):
+            return S.frequency_sensitivity(S.apply_design(wing, d), 3, vs[:1]).value
+
+        fd = (freq({v.path: v.value + h}) - freq({v.path: v.value - h})) / (2 * h)
+        assert_close(r.gradient[v.path], fd, 0.0, v.path)
+        fd = (onset({v.path: v.value + h}) - onset({v.path: v.value - h})) / (2 * h)
+        assert_close(fl.gradient[v.path], fd, 0.0, v.path)

@@ -90,13 +90,14 @@ PATH_FORMS = (
     "beams.<b>.stiffness.<EA|GA2|GA3|GJ|EI2|EI3>[<e>|*]",
     "beams.<b>.mass_per_length[<e>|*]",
     "beams.<b>.inertia[<e>|*]",
+    "beams.<b>.cg.<x|y|z>[<e>|*]",
     "lumped_masses.<k>[,<k>..].mass",
     "lumped_masses.<k>[,<k>..].span_fraction",
     "mass_span_fraction",
 )
 _BEAM_PATH = re.compile(
     r"^beams(?:\.|\[)(?P<beam>[^.\]]+)\]?\."
-    r"(?P<what>stiffness\.(?P<term>[A-Za-z0-9]+)|mass_per_length|inertia)"
+    r"(?P<what>stiffness\.(?P<term>[A-Za-z0-9]+)|mass_per_length|inertia|cg\.(?P<axis>[xyz]))"
     r"(?:\[(?P<elem>-?\d+|\*)\])?$"
 )
 _LUMPED_PATH = re.compile(
@@ -114,9 +115,9 @@ class DesignVariable:
     indices), its value at the design point and its unit."""
 
     path: str
-    kind: str  # "stiffness", "mass_per_length", "inertia", "lumped_mass", "span_fraction"
+    kind: str  # "stiffness", "mass_per_length", "inertia", "cg", "lumped_mass", "span_fraction"
     elements: tuple[int, ...] = ()
-    term: int = -1  # stiffness term 0..5 (EA, GA2, GA3, GJ, EI2, EI3)
+    term: int = -1  # stiffness term 0..5 (EA, GA2, GA3, GJ, EI2, EI3); cg: section axis 0..2
     masses: tuple[int, ...] = ()
     value: float = 1.0
     unit: str = "scale factor"
@@ -172,22 +173,28 @@ def _parse_one(aircraft: Aircraft, path: str) -> list[DesignVariable]:
         if m["term"] not in STIFFNESS_NAMES:
             raise bad
         term, kind = STIFFNESS_NAMES.index(m["term"]), "stiffness"
+    elif m["axis"]:
+        term, kind = "xyz".index(m["axis"]), "cg"
     else:
         kind = m["what"]
     local = [st.beam_elements[names[b]] for b in beams]
     n_el = min(len(x) for x in local)
     stem = path.split("[")[0] if m["elem"] is not None else path
+
+    def var(p: str, elements: tuple[int, ...]) -> DesignVariable:
+        if kind != "cg":
+            return DesignVariable(p, kind, elements, term)
+        xi = float(np.mean([_mass_parts(st.mass[i])[1][term] for i in elements]))
+        return DesignVariable(p, kind, elements, term, value=xi, unit="m")
+
     if m["elem"] == "*":
-        return [
-            DesignVariable(f"{stem}[{e}]", kind, tuple(int(x[e]) for x in local), term)
-            for e in range(n_el)
-        ]
+        return [var(f"{stem}[{e}]", tuple(int(x[e]) for x in local)) for e in range(n_el)]
     if m["elem"] is not None:
         e = int(m["elem"])
         if not -n_el <= e < n_el:
             raise CaseError("--wrt", path, f"an element index in 0..{n_el - 1} (or *)")
-        return [DesignVariable(path, kind, tuple(int(x[e]) for x in local), term)]
-    return [DesignVariable(path, kind, tuple(int(i) for x in local for i in x), term)]
+        return [var(path, tuple(int(x[e]) for x in local))]
+    return [var(path, tuple(int(i) for x in local for i in x))]
 
 
 def _indices(text: str, n: int, bad: CaseError, names: Sequence[str] = ()) -> tuple[int, ...]:
@@ -257,6 +264,13 @@ def _scaled_mass(Ms: NDArray, kind: str, s: float) -> NDArray:
     )
 
 
+def _shifted_cg(Ms: NDArray, axis: int, d: float) -> NDArray:
+    """The section mass with its centre of mass moved by d (m) along section ``axis``, at fixed
+    m and inertia about the centre of mass (sectional_mass: quadratic in the offset)."""
+    m, xi, J = _mass_parts(Ms)
+    return sectional_mass(m, xi + d * np.eye(3)[axis], J) if m > 0 else Ms.copy()
+
+
 def apply_design(aircraft: Aircraft, values: Mapping[str, float]) -> Aircraft:
     """The aircraft with design variables (path -> value, ``parse_variables`` paths) set: a
     fresh case for a finite-difference check or an optimiser's candidate."""
@@ -273,6 +287,9 @@ def apply_design(aircraft: Aircraft, values: Mapping[str, float]) -> Aircraft:
         elif v.kind in ("mass_per_length", "inertia"):
             for e in v.elements:
                 Ms[e] = _scaled_mass(Ms[e], v.kind, x)
+        elif v.kind == "cg":
+            for e in v.elements:
+                Ms[e] = _shifted_cg(Ms[e], v.term, x - v.value)
         elif v.kind == "lumped_mass":
             for k in v.masses:
                 masses[k] = dataclasses.replace(masses[k], mass=x * masses[k].mass / v.value)
@@ -315,7 +332,7 @@ def matrix_derivatives(
     st = aircraft.structure
     n = st.n_dof
     zero = sp.csr_matrix((n, n))
-    if variable.kind in ("stiffness", "mass_per_length", "inertia"):
+    if variable.kind in ("stiffness", "mass_per_length", "inertia", "cg"):
         e = np.asarray(variable.elements)
         pos = st.node_pos_A
         n1, n2 = st.elements[e, 0], st.elements[e, 1]
@@ -328,7 +345,12 @@ def matrix_derivatives(
             dS[:, :, c] += 0.5 * st.stiffness[e, :, c]
             Ke = element_tangent(pos[n1], pos[n2], R, R, st.frame_B[e], L, dS)
             return _scatter(st, e, Ke), zero
-        dMs = np.stack([_mass_rate(st.mass[i], variable.kind) for i in e])
+        if variable.kind == "cg":  # quadratic in the offset: the central difference is exact
+            c = variable.term
+            dMs = np.stack([(_shifted_cg(st.mass[i], c, 1.0) - _shifted_cg(st.mass[i], c, -1.0)) / 2
+                            for i in e])  # fmt: skip
+        else:
+            dMs = np.stack([_mass_rate(st.mass[i], variable.kind) for i in e])
         Me = element_mass(R, R, st.frame_B[e], L, dMs)
         return zero, _scatter(st, e, Me)
     blocks: dict[int, NDArray] = {}
@@ -839,6 +861,20 @@ def free_flight_onset(
     return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst), res
 
 
+def _ds_dV(
+    aircraft: Aircraft, onset: FreeOnset, rho: float, wake_chords: float, alpha: float,
+    step: float = FREE_STEP,
+) -> complex:  # fmt: skip
+    """ds/dV at the onset's speed: central difference (step ``step`` relative) of the model
+    about a fresh trim at V +- h."""
+    V, dV = onset.speed_ms, step * onset.speed_ms
+    (Ap, dtp, _), (Am, dtm, _) = (
+        trimmed_state_matrix(aircraft, u, rho, onset.basis, onset.trim, wake_chords, alpha)
+        for u in (V + dV, V - dV)
+    )
+    return _ds(onset, _dz(onset, (Ap - Am) / (2 * dV)), (dtp - dtm) / (2 * dV))
+
+
 def free_onset_gradient(
     aircraft: Aircraft, onset: FreeOnset, variables: Sequence[DesignVariable], rho: float,
     wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
@@ -863,9 +899,7 @@ def free_onset_gradient(
                                         alpha)  # fmt: skip
         return A, dt
 
-    dV = step * V
-    (Ap, dtp), (Am, dtm) = at(here, V + dV), at(here, V - dV)
-    ds_dV = _ds(onset, _dz(onset, (Ap - Am) / (2 * dV)), (dtp - dtm) / (2 * dV))
+    ds_dV = _ds_dV(here, onset, rho, wake_chords, alpha, step)
     grads, ds_dp = [], []
     for var in variables:
         h = step * max(abs(var.value), 1.0) if var.unit != "span fraction" else step
@@ -908,3 +942,113 @@ def free_onset_sensitivity(
              "trim": {"alpha_deg": onset.trim.alpha_deg, "elevon_deg": onset.trim.elevon_deg,
                       "thrust_N": onset.trim.thrust_N}}  # fmt: skip
     return _result(of, onset.speed_ms, "m/s", variables, grads, notes, extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# every free-flight onset: the bounded (max-min) formulation of the first instability
+
+REAL_ROOT_TARGET = 1e-2  # 1/s: a real root is followed to Re s = this, 10 x the neutral tolerance
+_DEBUG = bool(__import__("os").environ.get("FLEXWING_SENS_DEBUG"))
+REAL_ROOT_LEVEL = 1.0  # 1/s (time to double 0.69 s): the onset of a real root born unstable
+
+
+@dataclass
+class FreeOnsetSet:
+    """Every bracketed free-flight onset over a speed grid (oscillatory crossings and real-root
+    divergences), each with its FreeOnset (A, z, v, w there) and its speed ``speeds_ms[j]``
+    (for a real root: extrapolated from Re s = REAL_ROOT_TARGET, where ``onsets[j]`` is taken);
+    ``skipped``: the instabilities not bounded (unstable at the first speed: the slow spiral
+    and phugoid roots)."""
+
+    speeds_ms: list[float]
+    onsets: list[FreeOnset]
+    kinds: list[str]
+    result: FreeFlightResult
+    skipped: list[FreeInstability]
+
+
+def _nearest_trim(res: FreeFlightResult, V: float) -> TrimResult | None:
+    refs = res.model.references if res.model is not None else None
+    if not refs:
+        return None
+    return refs[min(refs, key=lambda u: abs(u - V))]
+
+
+def free_real_onset(
+    aircraft: Aircraft, inst: FreeInstability, res: FreeFlightResult, rho: float,
+    basis: LinearBeam, wake_chords: float, alpha: float, max_iter: int = 12,
+) -> tuple[float, FreeOnset]:  # fmt: skip
+    """(V_D, FreeOnset at Re s = level) of a real root of the free aircraft going unstable.
+    A root crossing Re s = 0 (bisected by the tracker): Newton on Re s(V) = REAL_ROOT_TARGET from
+    the grid point above it (ds/dV by ``_ds_dV``), then V_D = V - Re s / Re(ds/dV); the target
+    keeps the root 10 x the neutral tolerance away from the nine zero roots at z = 1, where
+    w^H v of the crossing root vanishes, and V_D's error is the curvature term
+    (target / slope)^2 s'' / 2. A real root the tracker first sees already unstable (born from
+    a pair that meets on the real axis in Re s > 0, e.g. the slightly unstable phugoid merging
+    with the short period into a pitch divergence) has no Re s = 0 onset: V_D is where it
+    reaches Re s = REAL_ROOT_LEVEL (a level set: the implicit function theorem holds as at 0)."""
+    hi = inst.speed_ms if inst.speed_ms is not None else inst.onset_bracket_ms[1]
+    k = int(np.argmin(np.abs(res.speeds_ms - hi)))
+    crossing = inst.speed_ms is not None
+    if not np.isfinite(res.eigenvalues[k, inst.branch]) or crossing:
+        k = min(k + 1, len(res.speeds_ms) - 1)  # a bisected crossing: start above it
+    V, s = float(res.speeds_ms[k]), complex(res.eigenvalues[k, inst.branch])
+    level = REAL_ROOT_TARGET if crossing else REAL_ROOT_LEVEL
+    for _ in range(max_iter):
+        start = _nearest_trim(res, V)
+        A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, start, wake_chords, alpha)
+        z, v, w = _eigenpair(A, np.exp(s.real * dt))
+        z, v, w = _eigenpair(A, z)
+        s = complex(np.log(z) / dt)
+        onset = FreeOnset(V, s, z, dt, v, w, tr, basis, inst)
+        slope = _ds_dV(aircraft, onset, rho, wake_chords, alpha).real
+        if _DEBUG:
+            print(f"    real root {inst.branch_name}: V {V:.6f} s {s:.6f} dRe s/dV {slope:.4f}")
+        if abs(s.real - level) < 1e-6 * level + 1e-9:
+            return (V - s.real / slope if crossing else V), onset
+        V += float(np.clip(-(s.real - level) / slope, -2.0, 2.0))
+    raise ConvergenceError(f"free-flight divergence onset of {inst.branch_name}: Newton on Re s "
+                           f"did not converge from {hi:g} m/s")  # fmt: skip
+
+
+def free_onset_set(
+    aircraft: Aircraft, speeds_ms: Sequence[float], rho: float = 1.225, n_modes: int = 16,
+    wake_chords: float = 10.0, alpha: float = 0.01, tol_ms: float = 1e-7,
+) -> FreeOnsetSet:  # fmt: skip
+    """Every bracketed onset of ``free_flight_stability`` over ``speeds_ms``: the oscillatory
+    crossings (kind 'flutter', bisected to ``tol_ms``, the eigenpair at exp(i omega dt)) and the
+    real roots going unstable in the range (kinds 'divergence' and 'flight dynamics' not already
+    unstable at the first speed: ``free_real_onset``). The constraints t <= V_j of the bounded
+    first-instability problem."""
+    from flexwing.analysis.free_flight import free_flight_stability
+
+    if not aircraft.structure.is_free:
+        raise CaseError("CASE", aircraft.name, "a free-flying case for the free-flight onsets")
+    res = free_flight_stability(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha,
+                                tol_ms=tol_ms)  # fmt: skip
+    st = aircraft.structure
+    basis = linear_beam(st, reference_state(st), n_modes)
+    out = FreeOnsetSet([], [], [], res, [])
+    for inst in res.instabilities:
+        if inst.onset == "first_speed" or (inst.speed_ms is None and not inst.onset_bracket_ms):
+            out.skipped.append(inst)
+            continue
+        if inst.kind == "flutter":
+            if inst.speed_ms is None:
+                out.skipped.append(inst)
+                continue
+            V = float(inst.speed_ms)
+            A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
+                                             wake_chords, alpha)  # fmt: skip
+            z, v, w = _eigenpair(A, np.exp(complex(0.0, 2 * np.pi * inst.frequency_hz) * dt))
+            z, v, w = _eigenpair(A, z)
+            onset = FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst)
+        else:
+            V, onset = free_real_onset(aircraft, inst, res, rho, basis, wake_chords, alpha)
+        out.speeds_ms.append(V)
+        out.onsets.append(onset)
+        out.kinds.append("oscillatory" if inst.kind == "flutter" else "divergence")
+    order = np.argsort(out.speeds_ms)
+    for name in ("speeds_ms", "onsets", "kinds"):
+        setattr(out, name, [getattr(out, name)[j] for j in order])
+    return out
