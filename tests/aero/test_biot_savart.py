@@ -163,3 +163,31 @@ def test_grid_kernels_equal_segment_kernels_on_case_lattices(case, n_el, grid_ab
     ref_u = induced_velocity(pts, a, b, np.concatenate([s.strengths(gamma), wg]), rc)
     u = induced_by_all(pts, system, gamma, wakes, rc)
     assert np.abs(u - ref_u).max() <= 1e-12 * np.abs(ref_u).max()
+
+
+@pytest.mark.parametrize("scatter", [False, True])  # rows on consecutive columns; scattered
+def test_grid_normalwash_row_runs_and_scattered_columns_equal_segment_list(scatter, rng):
+    """The row-by-row normal-wash kernel (each segment's wash once, added to the rings either
+    side, contiguous stores where a row's columns run on) is the segment-list kernel regrouped:
+    equal to round-off (1e-12 of the largest entry), columns permuted or not, with images."""
+    from flexwing.aero.biot_savart import grid_normalwash_influence, ring_grids
+    from flexwing.aero.lattice import with_images
+
+    grid = rectangular_wing(3.0, 1.0, 3, 5, mirror=True)
+    zw = grid.zeta_A[-1][None] + (np.arange(5) * 0.4)[:, None, None] * np.array([1.0, 0, 0])
+    zw[1:, :, 2] += 0.02 * rng.normal(size=zw[1:, :, 2].shape)
+    system = build_system([grid])
+    cols = [np.arange(15).reshape(3, 5), np.arange(15, 35).reshape(4, 5)]
+    if scatter:
+        perm = rng.permutation(35)
+        cols = [perm[c] for c in cols]
+    grids = ring_grids([grid.zeta_A, zw], [True, True], 1e-6, cols)
+    assert (grids.row_col < 0).any() == scatter
+    A = grid_normalwash_influence(system.colloc_A, system.normal_A, grids, 35)
+    s = type(system.segments).concat([
+        with_images(ring_segments(z, ring_index=c), True)
+        for z, c in zip([grid.zeta_A, zw], cols, strict=True)
+    ])  # fmt: skip
+    pts, nrm = system.colloc_A, system.normal_A
+    ref = normalwash_influence(pts, nrm, s.a, s.b, s.ring, s.sign, 35, 1e-6)
+    assert np.abs(A - ref).max() <= 1e-12 * np.abs(ref).max()

@@ -145,3 +145,31 @@ def test_flap_deflection_adds_lift_and_nose_down_moment():
     assert abs(base.CL) < 1e-12
     assert d1.CL > 0 and d1.CM < 0
     assert d2.CL == pytest.approx(2 * d1.CL, rel=1e-3)
+
+
+def test_krylov_steady_solve_equals_the_direct_solve(monkeypatch):
+    """Above KRYLOV_ABOVE rings GMRES (block-Jacobi by spanwise strips) replaces the LU: Gamma
+    within cond(A) x STEADY_RTOL (cond ~20 here: 1e-8 leaves room) and the loads the same."""
+    from flexwing.aero import steady
+
+    grid = rectangular_wing(8.0, 1.0, 6, 40, span_spacing="cosine")
+    direct = steady_rigid(grid, 20.0, ALPHA)
+    monkeypatch.setattr(steady, "KRYLOV_ABOVE", 0)
+    monkeypatch.setattr(steady, "STRIP_BLOCK", 30)  # 8 blocks of 5 strips
+    assert len(steady.strip_blocks(steady.build_system([grid]))) == 8
+    krylov = steady_rigid(grid, 20.0, ALPHA)
+    g0, g1 = direct.gamma[0], krylov.gamma[0]
+    assert np.abs(g1 - g0).max() <= 1e-8 * np.abs(g0).max()
+    for key in ("CL", "CDi", "CM"):
+        assert getattr(krylov, key) == pytest.approx(getattr(direct, key), rel=1e-8)
+
+
+def test_steady_aic_is_bound_plus_trailing_edge_wake():
+    """The one-pass steady AIC equals bound_aic + wake_aic_on_te to round-off, with images."""
+    from flexwing.aero.steady import steady_aic, steady_wakes
+    from flexwing.aero.system import bound_aic, build_system, wake_aic_on_te
+
+    system = build_system([rectangular_wing(6.0, 1.0, 4, 10, mirror=True)])
+    wakes = steady_wakes(system, np.array([20.0, 0.0, 1.0]), 100.0)
+    ref = bound_aic(system, 1e-6) + wake_aic_on_te(system, wakes, 1e-6)
+    assert np.abs(steady_aic(system, wakes, 1e-6) - ref).max() <= 1e-14 * np.abs(ref).max()

@@ -401,6 +401,8 @@ class RingGrids:
     on_line: NDArray[np.float64]  # (S,) ON_LINE |r0|^4
     weight: NDArray[np.float64]  # (S,) 1; -1 on an image (segments run reversed); 0 in y = 0
     ring_col: NDArray[np.int64]  # (rings of all grids,) column each ring's strength goes to
+    row_col: NDArray[np.int64]  # (ring rows of all grids,) column of a row's first ring when
+    # the row's rings sit on consecutive columns, else -1
     source: NDArray[np.int64]  # (G,) the grid given to ``ring_grids`` each packed grid is
     n_plain: int  # segments the segment-list kernel evaluates for the same lattice
 
@@ -419,7 +421,7 @@ def ring_grids(
     vertex-shared kernels; ``ring_cols[k]`` (M, N): the column of each ring (default: numbered
     grid by grid, row-major)."""
     core2 = float(core_radius) ** 2
-    verts, layout, segs, wts, cols, source = [], [], [], [], [], []
+    verts, layout, segs, wts, cols, rows, source = [], [], [], [], [], [], []
     nv = ns = nr = col0 = n_plain = 0
     for k, (zeta, mirror) in enumerate(zip(zetas, mirrors, strict=True)):
         zeta = np.asarray(zeta, dtype=np.float64)
@@ -439,6 +441,7 @@ def ring_grids(
             segs.append(s.b - s.a if w > 0 else (s.b - s.a) * [1.0, -1.0, 1.0])
             wts.append(w * keep)
             cols.append(col)
+            rows.append(_row_columns(col, m, n))
             source.append(k)
             nv += (m + 1) * (n + 1)
             ns += len(s)
@@ -454,9 +457,20 @@ def ring_grids(
         ON_LINE * l2 * l2,
         np.concatenate(wts) if wts else np.zeros(0),
         np.concatenate(cols).astype(np.int64) if cols else np.zeros(0, np.int64),
+        np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, np.int64),
         np.array(source, dtype=np.int64),
         n_plain,
     )
+
+
+def _row_columns(col: NDArray, m: int, n: int) -> NDArray:
+    """Per ring row, the column of its first ring if the row's rings are on consecutive
+    columns, else -1."""
+    grid = np.asarray(col, dtype=np.int64).reshape(m, n)
+    if n == 0:
+        return np.zeros(m, np.int64)
+    run = np.all(grid == grid[:, :1] + np.arange(n), axis=1)
+    return np.where(run, grid[:, 0], -1)
 
 
 @njit(inline="always", fastmath=_FM)
@@ -507,40 +521,19 @@ def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den,
 
 
 @njit(inline="always", fastmath=_FM)
-def _row_normalwash(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk,
-                    ex, ey, ez, w):  # fmt: skip
-    """As ``_row_velocity``, each segment's normal wash w_j = k_j (r1 x r2)_j . e kept."""
-    for j in range(r0x.shape[0]):
-        k, cx, cy, cz = _shared_factor(
-            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
-            r0x[j], r0y[j], r0z[j], core_den[j], on_line[j], gk[j],
-        )  # fmt: skip
-        w[j] = k * (cx * ex + cy * ey + cz * ez)
-
-
-@njit(inline="always", fastmath=_FM)
-def _grid_row(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, core_den, on_line, gk, nrm, w):
-    """Segments s..s+e with ends a.. -> b..: their velocity sum, or (nrm given) their normal
-    washes into w[s:s+e]."""
-    r1 = (rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e])
-    r2 = (rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e])
-    seg = (r0x[s : s + e], r0y[s : s + e], r0z[s : s + e], core_den[s : s + e])
-    if w.shape[0] == 0:
-        return _row_velocity(
-            r1[0], r1[1], r1[2], r1[3], r2[0], r2[1], r2[2], r2[3],
-            seg[0], seg[1], seg[2], seg[3], on_line[s : s + e], gk[s : s + e],
-        )  # fmt: skip
-    _row_normalwash(
-        r1[0], r1[1], r1[2], r1[3], r2[0], r2[1], r2[2], r2[3],
-        seg[0], seg[1], seg[2], seg[3], on_line[s : s + e], gk[s : s + e],
-        nrm[0], nrm[1], nrm[2], w[s : s + e],
+def _grid_row(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, core_den, on_line, gk):
+    """Velocity sum of segments s..s+e with ends a.. -> b.. (views: the loop vectorises)."""
+    return _row_velocity(
+        rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e],
+        rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e],
+        r0x[s : s + e], r0y[s : s + e], r0z[s : s + e], core_den[s : s + e],
+        on_line[s : s + e], gk[s : s + e],
     )  # fmt: skip
-    return 0.0, 0.0, 0.0
 
 
 @njit(inline="always", fastmath=_FM)
-def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, nrm, w):
-    """All packed grids at one point (vertex vectors rx.. filled), row by row."""
+def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk):
+    """Velocity of all packed grids at one point (vertex vectors rx.. filled), row by row."""
     ux = 0.0
     uy = 0.0
     uz = 0.0
@@ -549,9 +542,8 @@ def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, nr
         for row in range(m + 1):  # spanwise: (row, j) -> (row, j + 1)
             a = v0 + row * (n + 1)
             x, y, z = _grid_row(
-                rx, ry, rz, rn, a, a + 1, s0 + row * n, n,
-                r0x, r0y, r0z, core_den, on_line, gk, nrm, w,
-            )  # fmt: skip
+                rx, ry, rz, rn, a, a + 1, s0 + row * n, n, r0x, r0y, r0z, core_den, on_line, gk
+            )
             ux += x
             uy += y
             uz += z
@@ -560,7 +552,7 @@ def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, nr
             a = v0 + row * (n + 1)
             x, y, z = _grid_row(
                 rx, ry, rz, rn, a, a + n + 1, sc + row * (n + 1), n + 1,
-                r0x, r0y, r0z, core_den, on_line, gk, nrm, w,
+                r0x, r0y, r0z, core_den, on_line, gk,
             )  # fmt: skip
             ux += x
             uy += y
@@ -573,49 +565,97 @@ def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, core_d
     n_p = px.shape[0]
     n_v = vx.shape[0]
     out = np.zeros((n_p, 3))
-    none = np.empty(0)
-    nrm = np.zeros(3)
     for i in prange(n_p):
         rx = np.empty(n_v)
         ry = np.empty(n_v)
         rz = np.empty(n_v)
         rn = np.empty(n_v)
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
-        ux, uy, uz = _grid_point(
-            rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, nrm, none
-        )
+        ux, uy, uz = _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk)
         out[i, 0] = ux
         out[i, 1] = uy
         out[i, 2] = uz
     return out
 
 
+@njit(inline="always", fastmath=_FM)
+def _row_washes(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, core_den, on_line, gk, ex, ey, ez, w):
+    """Normal washes w[j] = k_j (r1 x r2)_j . e (``_shared_factor``) of the segments s + j with
+    ends a + j -> b + j, j < e."""
+    _wash_views(
+        rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e],
+        rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e],
+        r0x[s : s + e], r0y[s : s + e], r0z[s : s + e], core_den[s : s + e],
+        on_line[s : s + e], gk[s : s + e], ex, ey, ez, w[:e],
+    )  # fmt: skip
+
+
+@njit(inline="always", fastmath=_FM)
+def _wash_views(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk,
+                ex, ey, ez, w):  # fmt: skip
+    """``_row_washes`` on views: indices from 0 need no wrap-around test, so the loop
+    vectorises with plain loads (offset indices made it gather, 3x slower)."""
+    for j in range(w.shape[0]):
+        k, cx, cy, cz = _shared_factor(
+            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
+            r0x[j], r0y[j], r0z[j], core_den[j], on_line[j], gk[j],
+        )  # fmt: skip
+        w[j] = k * (cx * ex + cy * ey + cz * ez)
+
+
+@njit(inline="always", fastmath=_FM)
+def _add_ring_washes(lead, trail, chord_right, chord_left, dst):
+    """dst[j] += wash of ring j of a row: + lead[j] - trail[j] + chord_right[j] - chord_left[j]
+    (views from 0: vectorises)."""
+    for j in range(dst.shape[0]):
+        dst[j] += lead[j] - trail[j] + chord_right[j] - chord_left[j]
+
+
 @njit(parallel=True, cache=True, fastmath=_FM)
 def _grid_normalwash(
     px, py, pz, normals, vx, vy, vz, layout, r0x, r0y, r0z, core_den, on_line, gk,
-    ring_col, n_cols,
+    ring_col, row_col, out,
 ):  # fmt: skip
-    n_p = px.shape[0]
+    """Fill out (P, n_cols): each segment's wash once per point, a row of rings at a time
+    (spanwise lines r and r + 1, chordwise line r), added to the two rings it borders."""
     n_v = vx.shape[0]
-    n_s = r0x.shape[0]
-    out = np.zeros((n_p, n_cols))
-    for i in prange(n_p):
+    n_max = 1
+    for g in range(layout.shape[0]):
+        n_max = max(n_max, layout[g, 2] + 1)
+    for i in prange(px.shape[0]):
         rx = np.empty(n_v)
         ry = np.empty(n_v)
         rz = np.empty(n_v)
         rn = np.empty(n_v)
-        w = np.empty(n_s)
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
-        _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk, normals[i], w)
+        ex, ey, ez = normals[i, 0], normals[i, 1], normals[i, 2]
+        lead = np.empty(n_max)  # spanwise line r
+        trail = np.empty(n_max)  # spanwise line r + 1
+        chord = np.empty(n_max)  # chordwise line r
+        row = out[i]
+        row[:] = 0.0
+        q_row = 0
         for g in range(layout.shape[0]):  # ring (r, j): + span (r, j) - span (r + 1, j)
-            m, n, s0, q0 = layout[g, 1], layout[g, 2], layout[g, 3], layout[g, 4]
+            v0, m, n, s0, q0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3], layout[g, 4]
             sc = s0 + (m + 1) * n  # + chord (r, j + 1) - chord (r, j)
-            for row in range(m):
-                for j in range(n):
-                    c = sc + row * (n + 1) + j
-                    out[i, ring_col[q0 + row * n + j]] += (
-                        w[s0 + row * n + j] - w[s0 + (row + 1) * n + j] + w[c + 1] - w[c]
-                    )
+            _row_washes(rx, ry, rz, rn, v0, v0 + 1, s0, n, r0x, r0y, r0z, core_den, on_line,
+                        gk, ex, ey, ez, lead)  # fmt: skip
+            for r in range(m):
+                a = v0 + r * (n + 1)
+                _row_washes(rx, ry, rz, rn, a + n + 1, a + n + 2, s0 + (r + 1) * n, n, r0x, r0y,
+                            r0z, core_den, on_line, gk, ex, ey, ez, trail)  # fmt: skip
+                _row_washes(rx, ry, rz, rn, a, a + n + 1, sc + r * (n + 1), n + 1, r0x, r0y,
+                            r0z, core_den, on_line, gk, ex, ey, ez, chord)  # fmt: skip
+                c0 = row_col[q_row + r]
+                if c0 >= 0:  # the row's rings on consecutive columns: a contiguous store
+                    _add_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
+                else:
+                    for j in range(n):
+                        row[ring_col[q0 + r * n + j]] += (
+                            lead[j] - trail[j] + chord[j + 1] - chord[j]
+                        )
+                lead, trail = trail, lead
+            q_row += m
     return out
 
 
@@ -657,12 +697,13 @@ def grid_normalwash_influence(
                          f"{grids.ring_col.max()}")  # fmt: skip
     if grids.n_segments == 0 or len(points) == 0:
         return np.zeros((len(points), n_cols))
+    out = np.empty((len(points), n_cols))  # numpy's (huge-page) allocation: the kernel fills it
     with numba_threads_for(len(points) * grids.n_plain):
         return _grid_normalwash(
             *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
             grids.vx, grids.vy, grids.vz, grids.layout, grids.r0x, grids.r0y, grids.r0z,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
-            int(n_cols),
+            grids.row_col, out,
         )  # fmt: skip
 
 

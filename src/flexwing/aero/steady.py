@@ -13,9 +13,11 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
+from flexwing.aero.biot_savart import lattice_normalwash_influence
 from flexwing.aero.forces import AeroLoads, joukowski_loads, trefftz_drag, wind_axes
+from flexwing.aero.krylov import block_jacobi, gmres
 from flexwing.aero.lattice import SurfaceGrid, aircraft_grids, check_core_radius
-from flexwing.aero.system import BoundSystem, Wake, bound_aic, build_system, wake_aic_on_te
+from flexwing.aero.system import BoundSystem, Wake, build_system
 from flexwing.errors import CaseError
 
 
@@ -86,6 +88,47 @@ def steady_wakes(system: BoundSystem, V_rel_A: NDArray, length: float) -> list[W
     return wakes
 
 
+# above this many rings the steady system is solved by GMRES, below by one LU (measured at
+# load 12, CPU s: 1024 rings LU 0.030 against GMRES 0.03; 2048 rings LU 0.24 against 0.07)
+KRYLOV_ABOVE = 1024
+# relative residual ||b - A Gamma|| / ||b||: the AIC is well conditioned (cond ~50 at 16 x 128),
+# so Gamma is within ~50 x 1e-10 of the direct solve's (measured 3e-11 at 16 x 128) and the
+# loads, linear in Gamma, the same: far below the lattice's own discretisation error (> 1e-4)
+STEADY_RTOL = 1e-10
+KRYLOV_MAX_ITER = 200
+# unknowns per block-Jacobi block, whole spanwise strips (16 x 128 at 1e-10: 256 -> 21
+# iterations, 0.014 s to factor; 512 -> 17 iterations, 0.03 s; 128 -> 24)
+STRIP_BLOCK = 256
+
+
+def steady_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
+    """A + A* C of Eq. (3) in one pass: the bound rings and the wakes whose rings carry their
+    trailing-edge ring's strength (columns ``te_rings``), one (R, R) matrix allocated once."""
+    zetas = [g.zeta_A for g in system.grids] + [w.zeta_A for w in wakes]
+    mirrors = [g.mirror for g in system.grids] + [w.mirror for w in wakes]
+    cols = [system.offsets[k] + np.arange(g.n_rings).reshape(g.shape)
+            for k, g in enumerate(system.grids)]  # fmt: skip
+    cols += [np.broadcast_to(system.te_rings(k), w.gamma.shape) for k, w in enumerate(wakes)]
+    return lattice_normalwash_influence(
+        system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius, cols
+    )
+
+
+def strip_blocks(system: BoundSystem, size: int | None = None) -> list[NDArray]:
+    """Unknowns of groups of adjacent spanwise strips (whole chordwise columns of one surface),
+    at most ``size`` (default STRIP_BLOCK) unknowns a group, at least one strip: the
+    block-Jacobi blocks."""
+    size = STRIP_BLOCK if size is None else int(size)
+    blocks = []
+    for k, g in enumerate(system.grids):
+        m, n = g.shape
+        per = max(1, size // m)
+        for j0 in range(0, n, per):
+            j = np.arange(j0, min(n, j0 + per))
+            blocks.append((system.offsets[k] + np.arange(m)[:, None] * n + j[None, :]).ravel())
+    return blocks
+
+
 def solve_steady(
     system: BoundSystem,
     wakes: Sequence[Wake],
@@ -93,10 +136,15 @@ def solve_steady(
     core_radius: float,
 ) -> NDArray:
     """Bound strengths (flat) with every wake ring carrying its trailing-edge ring's strength;
-    fills the wakes' strengths in place."""
-    A = bound_aic(system, core_radius) + wake_aic_on_te(system, wakes, core_radius)
+    fills the wakes' strengths in place. Above KRYLOV_ABOVE rings by GMRES to STEADY_RTOL
+    (ConvergenceError with its residual history if it does not get there), else by LU."""
+    A = steady_aic(system, wakes, core_radius)
     rhs = -np.einsum("ri,ri->r", V_inf_A[None, :] - system.colloc_vel_A, system.normal_A)
-    gamma = scipy.linalg.solve(A, rhs, overwrite_a=True, check_finite=False)  # one-shot: no reuse
+    if system.n_rings > KRYLOV_ABOVE:
+        precond = block_jacobi(A, strip_blocks(system))
+        gamma, _ = gmres(lambda x: A @ x, rhs, precond, STEADY_RTOL, KRYLOV_MAX_ITER)
+    else:
+        gamma = scipy.linalg.solve(A, rhs, overwrite_a=True, check_finite=False)  # one-shot
     for k, w in enumerate(wakes):
         w.gamma[:] = gamma[system.te_rings(k)][None, :]
     return gamma
