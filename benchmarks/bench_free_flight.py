@@ -7,7 +7,8 @@ The SFW trimmed at 30 m/s (rho = 1.225), a 1-deg elevon step on top of the trim 
 - HALE-sized: the lattice and beam of SHARPy's free-flying HALE run (112 bound + 560 wake
   panels, 16 elements): the SFW with 8 elements per wing, M = 7 chordwise rings and a 5-chord
   wake (35 wake rows x 16 spanwise), the lumped masses at 25 % span (8 elements need a mass
-  fraction that is a multiple of 1/8; the case has no HALE of its own, and the SFW is the
+  fraction that is a multiple of 1/8; wake_length_chords 4.99 so that the round-off of
+  5 x 7 rows cannot ceil to 36; the case has no HALE of its own, and the SFW is the
   free-flying aircraft flexwing has, so this is the like-for-like size on the same physics);
 - SFW default mesh: 20 elements per wing, M = 8, 10-chord wake (320 bound + 3200 wake panels).
 
@@ -41,7 +42,7 @@ TARGET_S = 0.050  # issue 19: under 50 ms a free-flight step
 SHARPY_HALE_S = 0.32  # SHARPy 2.4, free-flying HALE (112 + 560 panels, 16 elements), this machine
 # name -> (lumped-mass span fraction, elements per wing, chordwise rings, wake length in chords)
 LATTICES = {
-    "HALE-sized": (0.25, 8, 7, 5.0),
+    "HALE-sized": (0.25, 8, 7, 4.99),  # 4.99: the ceiling of 5 M rows lands on 35, not 36
     "SFW default": (0.1, 20, 8, 10.0),
 }
 

@@ -25,7 +25,8 @@ from numpy.typing import NDArray
 
 from flexwing.aero.lattice import cross, section_offsets, surface_grid
 from flexwing.model.parts import LiftingSurface, skew
-from flexwing.structure.assembly import BeamState
+from flexwing.structure.assembly import BeamState, all_real
+from flexwing.structure.frame_kernels import transfer_kernel
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,13 @@ def lattice_limited_scale(
 def transfer_loads(smap: SurfaceMap, state: BeamState, node_forces_A: NDArray) -> NDArray:
     """Nodal forces and moments (6 n_nodes,) equivalent in work to the grid forces, Eq. (2)."""
     f = np.asarray(node_forces_A, float)
-    ra, rb = _arms(smap, state.R)
+    R = state.R
+    if all_real(R, f):  # the compiled loop over the grid points
+        out = np.zeros((len(state.pos_A), 6))
+        m = smap
+        transfer_kernel(R, m.node_a, m.node_b, m.weight, m.offset_a, m.offset_b, f, out)
+        return out.ravel()
+    ra, rb = _arms(smap, R)
     w = smap.weight[None, :, None]
     out = np.zeros((len(state.pos_A), 6))
     for node, wt, arm in ((smap.node_a, 1 - w, ra), (smap.node_b, w, rb)):

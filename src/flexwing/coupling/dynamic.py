@@ -72,6 +72,8 @@ from flexwing.structure.body_frame import (
     _make_step,
     _StepFailed,
     attached_dofs_free,
+    carried_arrays,
+    carried_from,
     frame_arrays,
     frame_at_rest,
     frame_march_from,
@@ -700,7 +702,8 @@ def march_coupled(run: CoupledRun, m: CoupledMarch, n_steps: int, rows: list, fi
     return march(
         m, n_steps, dt, lambda m: coupled_step(run, m),
         lambda m, ld, *diag: coupled_record(run, m, ld.force_A, ld.moment_A, *diag),
-        coupled_arrays, rows, run.cp.monitors, files, failure, on_step, progress,
+        lambda m: {**coupled_arrays(m), **carried_arrays(run.prob)},  # the carried tangent too
+        rows, run.cp.monitors, files, failure, on_step, progress,
         "aeroelastic" if run.frame is not None else "free flight",
     )  # fmt: skip
 
@@ -792,6 +795,8 @@ def coupled_run(
     deflect0 = {k: float(f(0.0)) for k, f in controls.items()}
     grids_ref = aircraft_grids(aircraft, deflections=deflect0 or None)
     uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
+    # sub-iterations step from one state: the bound influence at the mid-points pays off
+    uvlm.mid_influence = run.get("coupling") == "strong" and run.get("motion") is None
     prob = _make_problem(s, free, alpha_newmark, None, None, 1e-9, 1e-10, 20)
     # modified Newton: the tangent barely changes within a step (M / (beta dt^2) dominates)
     prob.reuse_tangent = True
@@ -814,6 +819,7 @@ def resumed(saved: dict, params: dict, run: CoupledRun, n_steps: int, t_end: flo
 
     hio.check_parameters(saved["parameters"], params)
     m = coupled_march_from(saved["arrays"], run.cp.grids0)
+    carried_from(run.prob, saved["arrays"])
     if m.k > n_steps:
         raise CaseError("t_end", t_end, f"a time beyond the checkpoint's t = {m.k * run.dt:.6g} s")
     if run.flow_frame is not None:

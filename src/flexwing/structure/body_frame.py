@@ -63,6 +63,7 @@ from flexwing.model.parts import Structure, skew
 from flexwing.run.march import MarchFiles, StepFailed, checkpoint_file, landing_times, march
 from flexwing.structure.assembly import (
     BeamState,
+    all_real,
     free_dofs,
     internal_forces,
     nodal_crv,
@@ -72,6 +73,7 @@ from flexwing.structure.assembly import (
     tangent_stiffness,
 )
 from flexwing.structure.element import element_strains
+from flexwing.structure.frame_kernels import attitude_kernel, frame_acceleration_kernel
 from flexwing.structure.inertia import (
     InertiaBodies,
     body_mass_A,
@@ -132,6 +134,9 @@ class _Problem:
     tol_increment: float
     max_iterations: int
     reuse_tangent: bool = False  # modified Newton: one factorised tangent a step
+    # ... and carried into the next step of the same dt (refreshed when Newton slows down)
+    reuse_across_steps: bool = False
+    carried: list = field(default_factory=list)  # [the last factor, its dt]
 
     def external(
         self, t: float, state: BeamState, tangent: bool = True
@@ -276,6 +281,9 @@ def absolute_acceleration(
     pos_A: NDArray, eta_dot: NDArray, eta_ddot: NDArray, beta: NDArray, beta_dot: NDArray
 ) -> NDArray:
     """A-components of the inertial nodal accelerations (6N,) (module docstring, a_v and a_w)."""
+    if all_real(pos_A, eta_dot, eta_ddot, beta, beta_dot):  # the compiled node loop
+        args = (pos_A, eta_dot, eta_ddot, beta, beta_dot)
+        return frame_acceleration_kernel(*(np.ascontiguousarray(x, float) for x in args))
     y, a = eta_dot.reshape(-1, 6), eta_ddot.reshape(-1, 6)
     v, w, vd, wd = beta[:3], beta[3:], beta_dot[:3], beta_dot[3:]
     if not (np.any(w) or np.any(wd)):  # a frame that does not turn: the cross terms vanish
@@ -404,16 +412,27 @@ class _FrameStep:
     momenta_n: NDArray  # (P_G, H_G) at t_n (6,)
     prescribed: FrameMotion | None
     factor: list = field(default_factory=list)  # the step's factorised tangent (_Factor), reused
+    carried: bool = False  # factor is the last step's (not yet refreshed in this step)
 
     def frame(self, prob: _Problem, beta1: NDArray) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """phi, C_n+1, chi_n+1 and pos_G,n+1 from beta_n+1 (module docstring)."""
         g, dt, s = prob.gamma, self.dt, self.start
         phi = dt * ((1 - g) * s.beta[3:] + g * beta1[3:])
-        chi = _quat_mul(s.chi, quat_from_crv(phi))
-        chi = chi / np.linalg.norm(chi)
-        C1 = s.C_GA @ crv_to_rot(phi)
-        pos = s.pos_G + dt * ((1 - g) * s.C_GA @ s.beta[:3] + g * C1 @ beta1[:3])
+        C_n = self.C_n
+        if all_real(s.chi, phi):  # the compiled quaternion product and Rodrigues formula
+            chi, E = attitude_kernel(np.asarray(s.chi, float), phi)
+            C1 = C_n @ E
+        else:
+            chi = _quat_mul(s.chi, quat_from_crv(phi))
+            chi = chi / np.linalg.norm(chi)
+            C1 = C_n @ crv_to_rot(phi)
+        pos = s.pos_G + dt * ((1 - g) * C_n @ s.beta[:3] + g * C1 @ beta1[:3])
         return phi, C1, chi, pos
+
+    @cached_property
+    def C_n(self) -> NDArray:
+        """C_GA at t_n."""
+        return self.start.C_GA
 
     def kinematics(self, prob: _Problem, eta1: BeamState, beta1: NDArray, t1: float):
         """D, eta_dot_n+1, eta_ddot_n+1, beta_dot_n+1 (Newmark, or prescribed)."""
@@ -444,7 +463,20 @@ def _external_G(
     """Resultant (F_A, M_A about A's origin) of nodal loads f_A, and (F_G, M_G about G's origin)."""
     FM = Phi.T @ f_A
     F_G = C @ FM[:3]
-    return FM, F_G, np.cross(pos_G, F_G) + C @ FM[3:]
+    return FM, F_G, _cross3(pos_G, F_G) + C @ FM[3:]
+
+
+def _cross3(a: NDArray, b: NDArray) -> NDArray:
+    """a x b of two 3-vectors (np.cross costs ~20 us of argument handling a call)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
+def _weight(bodies: InertiaBodies, R: NDArray, g6: NDArray) -> NDArray:
+    """M g6: the nodal weight of the acceleration field g6, as the inertial forces of the
+    bodies at rest accelerating with g6 (equal to M @ g6 without assembling M)."""
+    return inertia_forces(bodies, R, np.zeros_like(g6), g6)
 
 
 def _cols_node_translation(blocks: NDArray) -> NDArray:
@@ -519,12 +551,10 @@ def step_residual(
         S = _structural_tangent(prob, step, eta1, R, beta1, D, bd1, y, a - g6, K_ext)[0]
         return r, S, (scale_S, 0.0)
     # rigid rows (momentum form in G)
-    M = inertia_mass(prob.bodies, R)
-    mu = M @ y
     P_A, H_A = momenta(prob.bodies, x, R, y)
     P_G = C1 @ P_A
-    H_G = np.cross(X1, P_G) + C1 @ H_A
-    f_tot = f_ext + M @ g6
+    H_G = _cross3(X1, P_G) + C1 @ H_A
+    f_tot = f_ext + _weight(prob.bodies, R, g6)
     FM_A, F_G, M_G = _external_G(Phi, f_tot, C1, X1)
     r_P = P_G - step.momenta_n[:3] - dt * ((1 - g) * step.impulse_n[:3] + g * F_G)
     r_H = H_G - step.momenta_n[3:] - dt * ((1 - g) * step.impulse_n[3:] + g * M_G)
@@ -532,9 +562,11 @@ def step_residual(
     scale_R = max(float(np.linalg.norm(P_G)), float(np.linalg.norm(H_G)), dt * scale_S)
     if not with_tangent:
         return r, None, (scale_S, scale_R)
+    M = inertia_mass(prob.bodies, R)
     vals = _StepValues(
-        D, y_rel, bd1, phi, C1, X1, R, Phi, y, a, g6, M, mu, K_ext, f_tot, P_A, H_A, FM_A, P_G, F_G
-    )
+        D, y_rel, bd1, phi, C1, X1, R, Phi, y, a, g6, M, M @ y, K_ext, f_tot, P_A, H_A, FM_A, P_G,
+        F_G,
+    )  # fmt: skip
     return r, _tangent(prob, step, grav, eta1, beta1, vals), (scale_S, scale_R)
 
 
@@ -666,6 +698,8 @@ class _Factor:
     C: NDArray
     schur: tuple | None
     scale: float
+    matrix: sp.csr_matrix | None = None  # S itself (a carried factor is checkpointed by it)
+    n_border: int = 0
 
     @classmethod
     def of(cls, S: sp.spmatrix, n_border: int, scale: float | None = None) -> _Factor:
@@ -678,11 +712,11 @@ class _Factor:
         except RuntimeError as exc:  # exactly singular
             raise ConvergenceError(f"singular structural tangent ({exc})") from exc
         if n_border == 0:
-            return cls(lu, np.zeros((m, 0)), np.zeros((0, m)), None, scale)
+            return cls(lu, np.zeros((m, 0)), np.zeros((0, m)), None, scale, S, 0)
         B, C, D = S[:m, m:].toarray(), S[m:, :m].toarray(), S[m:, m:].toarray()
         AiB = lu.solve(B)
         schur = scipy.linalg.lu_factor(D - C @ AiB)
-        return cls(lu, AiB, C, schur, scale)
+        return cls(lu, AiB, C, schur, scale, S, n_border)
 
     def solve(self, r: NDArray) -> NDArray:
         m = self.C.shape[1]
@@ -788,6 +822,9 @@ def newmark_frame_step(
             if fresh:
                 nb = 0 if step.prescribed else 6
                 step.factor[:] = [_Factor.of(S[unk][:, unk], nb, float(abs(S).max()))]
+                step.carried = False
+                if prob.reuse_across_steps:
+                    prob.carried[:] = [step.factor[0], step.dt]
             dz_u = step.factor[0].solve(r_u)
         except ConvergenceError as exc:
             raise _StepFailed(history) from exc
@@ -818,8 +855,7 @@ def _impulse(prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float) ->
     s = prob.structure
     f_ext, _ = prob.external(t, state.eta)
     C = state.C_GA
-    M = inertia_mass(prob.bodies, state.eta.R)
-    f_tot = f_ext + M @ grav.field_A(C, s.n_nodes)
+    f_tot = f_ext + _weight(prob.bodies, state.eta.R, grav.field_A(C, s.n_nodes))
     _, F_G, M_G = _external_G(rigid_body_modes(s, state.eta), f_tot, C, state.pos_G)
     return np.concatenate([F_G, M_G])
 
@@ -830,7 +866,45 @@ def _make_step(prob, grav, state, a_rel, beta_dot, dt, mask, t, prescribed) -> _
         return _FrameStep(state, a_rel, beta_dot, dt, mask, np.zeros(6), np.zeros(6), prescribed)
     P, H = inertial_momenta(prob.bodies, state, rigid_body_modes(prob.structure, state.eta))
     imp = _impulse(prob, grav, state, t)
-    return _FrameStep(state, a_rel, beta_dot, dt, mask, imp, np.concatenate([P, H]), prescribed)
+    step = _FrameStep(state, a_rel, beta_dot, dt, mask, imp, np.concatenate([P, H]), prescribed)
+    _carry_factor(prob, step)
+    return step
+
+
+def carried_arrays(prob: _Problem) -> dict[str, NDArray]:
+    """The factor carried into the next step as named arrays (its matrix in CSR, scale, dt,
+    border; empty when none): a checkpoint holds it, so a resumed run starts the next step on
+    the same factor and reproduces the uninterrupted run exactly."""
+    if not prob.carried:
+        return {"carried_data": np.zeros(0)}
+    f, dt = prob.carried
+    S = f.matrix
+    return {"carried_data": S.data, "carried_indices": S.indices.astype(np.int64),
+            "carried_indptr": S.indptr.astype(np.int64), "carried_shape": np.array(S.shape),
+            "carried_scalars": np.array([f.scale, dt, f.n_border])}  # fmt: skip
+
+
+def carried_from(prob: _Problem, a: Mapping[str, NDArray]) -> None:
+    """Inverse of carried_arrays: refactorise the checkpoint's carried matrix (a checkpoint
+    written without one leaves none)."""
+    prob.carried.clear()
+    if len(a.get("carried_data", ())) == 0:
+        return
+    scale, dt, nb = np.asarray(a["carried_scalars"], float)
+    S = sp.csr_matrix((np.asarray(a["carried_data"]), np.asarray(a["carried_indices"]),
+                       np.asarray(a["carried_indptr"])), shape=tuple(a["carried_shape"]))  # fmt: skip
+    prob.carried[:] = [_Factor.of(S, int(nb), float(scale)), float(dt)]
+
+
+def _carry_factor(prob: _Problem, step: _FrameStep) -> None:
+    """Start the step on the last step's factorised tangent (same dt): over one step the
+    tangent, dominated by M / (beta dt^2), changes by O(dt) and modified Newton still contracts
+    (a slow contraction, or a failure, refreshes it)."""
+    if prob.reuse_tangent and prob.reuse_across_steps and prob.carried:
+        factor, dt = prob.carried
+        if dt == step.dt:
+            step.factor[:] = [factor]
+            step.carried = True
 
 
 def initial_accelerations(
@@ -899,7 +973,14 @@ def _advance(prob, step, grav, t1, halvings_left, predictor: str = "newmark", gu
     """One step, halved recursively if Newton fails; failures carry every residual history.
     ``guess`` (eta, beta) starts the full step's Newton iterations (not the halves)."""
     try:
-        return newmark_frame_step(prob, step, grav, t1, predictor, guess)
+        try:
+            return newmark_frame_step(prob, step, grav, t1, predictor, guess)
+        except _StepFailed:
+            if not step.carried:
+                raise
+            step.factor.clear()  # the last step's tangent failed: once more on a fresh one
+            step.carried = False
+            return newmark_frame_step(prob, step, grav, t1, predictor, guess)
     except _StepFailed as fail:
         if halvings_left <= 0:
             raise

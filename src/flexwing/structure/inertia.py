@@ -39,6 +39,7 @@ from flexwing.structure.element_kernels import (
     inertia_forces_kernel,
     inertia_tangents_kernel,
 )
+from flexwing.structure.frame_kernels import momenta_kernel
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
 
 _CS_STEP = 1e-30
@@ -218,6 +219,9 @@ def momenta(
     bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: NDArray
 ) -> tuple[NDArray, NDArray]:
     """Linear momentum sum_a p_a and angular momentum about the origin sum_a (x_a x p_a + h_a)."""
+    if all_real(R, pos_A, y):  # the compiled body loop
+        b = bodies
+        return momenta_kernel(R, pos_A, np.ascontiguousarray(y), b.n1, b.n2, b.W, b.Lam0, b.M0)
     R1, R2, Y, _ = _gather(bodies, R, y, y)
     Lam, _, _ = body_triad(R1, R2, bodies.Lam0)
     mu = body_momenta(body_mass_A(Lam, bodies.M0), bodies.W, Y)

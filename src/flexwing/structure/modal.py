@@ -68,12 +68,9 @@ def rigid_body_modes(structure: Structure, state: BeamState) -> NDArray:
     """Six rigid-body motions (6N, 6): unit translations along x, y, z of A and unit rotations
     about axes through the origin of A (u = w x pos, theta = w)."""
     N = structure.n_nodes
-    modes = np.zeros((N, 6, 6))
-    for k in range(3):
-        modes[:, k, k] = 1.0
-        w = np.eye(3)[k]
-        modes[:, :3, 3 + k] = np.cross(w, state.pos_A)
-        modes[:, 3 + k, 3 + k] = 1.0
+    modes = np.zeros((N, 6, 6), dtype=np.result_type(state.pos_A, float))
+    modes[:, range(6), range(6)] = 1.0
+    modes[:, :3, 3:] = -skew(state.pos_A)  # column k: e_k x pos = -pos^ e_k
     return modes.reshape(6 * N, 6)
 
 

@@ -1,0 +1,138 @@
+"""Compiled loops of the moving-frame step (``body_frame``): the momenta of the rigid rows, the
+inertial accelerations in A, the attitude update of frame A, and the load transfer of a lattice.
+
+Same formulas, term for term, as the numpy functions they serve (``inertia.momenta``,
+``body_frame.absolute_acceleration``, ``body_frame._FrameStep.frame``,
+``aero.mapping.transfer_loads``), which stay the reference and the complex-step path. On the
+lattices of a free-flight step (16-40 elements, a few hundred panels) those were per-call numpy
+overhead: a few hundred microseconds each, called ten times a step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from flexwing.structure.element_kernels import _body_mass, _cross, _gather, _scratch
+
+_SMALL2 = 0.01  # rotations._SMALL**2: below it the Taylor series (rotations.quat_from_crv)
+
+
+@njit(cache=True)
+def momenta_kernel(R, pos_A, y, n1, n2, W, Lam0, M0) -> tuple[NDArray, NDArray]:
+    """(P_A, H_A) = (sum_a p_a, sum_a x_a x p_a + h_a), mu_a = sum_b W_ab M_A y_b over the
+    inertial bodies (``inertia.momenta``; arguments: nodal R, positions, velocities y (6N,) and
+    the InertiaBodies fields)."""
+    m3, m6, _ = _scratch(np.float64)
+    Y = np.empty((2, 6))
+    P, H = np.zeros(3), np.zeros(3)
+    mu = np.empty(6)
+    for bdy in range(n1.shape[0]):
+        i, j = n1[bdy], n2[bdy]
+        _body_mass(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+        _gather(y, i, j, Y)
+        MA = m6[0]
+        for a_ in range(2):
+            for r in range(6):
+                acc = 0.0
+                for b_ in range(2):
+                    my = MA[r, 0] * Y[b_, 0]
+                    for c in range(1, 6):
+                        my += MA[r, c] * Y[b_, c]
+                    acc += W[bdy, a_, b_] * my
+                mu[r] = acc
+            node = i if a_ == 0 else j
+            x0, x1, x2 = pos_A[node, 0], pos_A[node, 1], pos_A[node, 2]
+            c0, c1, c2 = _cross(x0, x1, x2, mu[0], mu[1], mu[2])
+            P[0] += mu[0]
+            P[1] += mu[1]
+            P[2] += mu[2]
+            H[0] += c0 + mu[3]
+            H[1] += c1 + mu[4]
+            H[2] += c2 + mu[5]
+    return P, H
+
+
+@njit(cache=True)
+def frame_acceleration_kernel(pos_A, eta_dot, eta_ddot, beta, beta_dot) -> NDArray:
+    """A-components of the inertial nodal accelerations (6N,) (``body_frame`` module docstring):
+    a_v = vd_rel + vd_A + omegad x x + 2 omega x v_rel + omega x (v_A + omega x x),
+    a_w = wd_rel + omegad + omega x w_rel."""
+    N = pos_A.shape[0]
+    out = np.empty(6 * N)
+    v0, v1, v2, w0, w1, w2 = beta[0], beta[1], beta[2], beta[3], beta[4], beta[5]
+    d0, d1, d2 = beta_dot[0], beta_dot[1], beta_dot[2]
+    e0, e1, e2 = beta_dot[3], beta_dot[4], beta_dot[5]
+    for n in range(N):
+        k = 6 * n
+        x0, x1, x2 = pos_A[n, 0], pos_A[n, 1], pos_A[n, 2]
+        a0, a1, a2 = _cross(e0, e1, e2, x0, x1, x2)
+        b0, b1, b2 = _cross(w0, w1, w2, eta_dot[k], eta_dot[k + 1], eta_dot[k + 2])
+        c0, c1, c2 = _cross(w0, w1, w2, x0, x1, x2)
+        g0, g1, g2 = _cross(w0, w1, w2, v0 + c0, v1 + c1, v2 + c2)
+        out[k] = eta_ddot[k] + d0 + a0 + 2.0 * b0 + g0
+        out[k + 1] = eta_ddot[k + 1] + d1 + a1 + 2.0 * b1 + g1
+        out[k + 2] = eta_ddot[k + 2] + d2 + a2 + 2.0 * b2 + g2
+        h0, h1, h2 = _cross(w0, w1, w2, eta_dot[k + 3], eta_dot[k + 4], eta_dot[k + 5])
+        out[k + 3] = eta_ddot[k + 3] + e0 + h0
+        out[k + 4] = eta_ddot[k + 4] + e1 + h1
+        out[k + 5] = eta_ddot[k + 5] + e2 + h2
+    return out
+
+
+@njit(cache=True)
+def attitude_kernel(chi, phi) -> tuple[NDArray, NDArray]:
+    """chi_n+1 = chi_n (x) q(phi), renormalised, and exp(phi^) (Rodrigues): the attitude update
+    of frame A (``body_frame._FrameStep.frame``; rotations.quat_from_crv, crv_to_rot)."""
+    p0, p1, p2 = phi[0], phi[1], phi[2]
+    t2 = p0 * p0 + p1 * p1 + p2 * p2
+    if t2 < _SMALL2:
+        half = 0.5 - t2 / 48 + t2**2 / 3840
+        q0 = 1 - t2 / 8 + t2**2 / 384
+        u = t2
+        sinc = 1 - u / 6 * (1 - u / 20 * (1 - u / 42 * (1 - u / 72)))
+        a = 0.5 - u / 24 + u**2 / 720 - u**3 / 40320 + u**4 / 3628800
+    else:
+        t = np.sqrt(t2)
+        half = np.sin(t / 2) / t
+        q0 = np.cos(t / 2)
+        sinc = np.sin(t) / t
+        a = 2 * np.sin(0.5 * t) ** 2 / t2
+    qv0, qv1, qv2 = half * p0, half * p1, half * p2
+    s0, sv0, sv1, sv2 = chi[0], chi[1], chi[2], chi[3]
+    c0, c1, c2 = _cross(sv0, sv1, sv2, qv0, qv1, qv2)
+    out = np.empty(4)
+    out[0] = s0 * q0 - (sv0 * qv0 + sv1 * qv1 + sv2 * qv2)
+    out[1] = s0 * qv0 + q0 * sv0 + c0
+    out[2] = s0 * qv1 + q0 * sv1 + c1
+    out[3] = s0 * qv2 + q0 * sv2 + c2
+    out /= np.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    # R = I + sinc P + a P^2, P = phi^
+    P = np.array([[0.0, -p2, p1], [p2, 0.0, -p0], [-p1, p0, 0.0]])
+    R = np.eye(3) + sinc * P + a * (P @ P)
+    return out, R
+
+
+@njit(cache=True)
+def transfer_kernel(R, node_a, node_b, weight, offset_a, offset_b, f, out) -> None:
+    """out (N, 6) += the nodal forces and moments of grid forces f (M+1, N+1, 3), Eq. (2) of
+    ``aero.mapping``: (1 - w) f and (1 - w) (R_s o_s) x f at node a, w and R_s+1 o_s+1 at b."""
+    for j in range(f.shape[1]):
+        for side in range(2):
+            node = node_a[j] if side == 0 else node_b[j]
+            wt = 1.0 - weight[j] if side == 0 else weight[j]
+            Rn = R[node]
+            for i in range(f.shape[0]):
+                o = offset_a[i, j] if side == 0 else offset_b[i, j]
+                r0 = Rn[0, 0] * o[0] + Rn[0, 1] * o[1] + Rn[0, 2] * o[2]
+                r1 = Rn[1, 0] * o[0] + Rn[1, 1] * o[1] + Rn[1, 2] * o[2]
+                r2 = Rn[2, 0] * o[0] + Rn[2, 1] * o[1] + Rn[2, 2] * o[2]
+                f0, f1, f2 = wt * f[i, j, 0], wt * f[i, j, 1], wt * f[i, j, 2]
+                m0, m1, m2 = _cross(r0, r1, r2, f0, f1, f2)
+                out[node, 0] += f0
+                out[node, 1] += f1
+                out[node, 2] += f2
+                out[node, 3] += m0
+                out[node, 4] += m1
+                out[node, 5] += m2
