@@ -114,3 +114,26 @@ def test_bad_input():
         static_aeroelastic(wing, 10.0, 1.0, method="secant")
     with pytest.raises(CaseError, match="speed"):
         static_aeroelastic(wing, -1.0, 1.0)
+
+
+def test_quasi_newton_on_sharpys_pazy_case_matches_the_fixed_point_and_sharpy():
+    # SHARPy's discretisation (64 elements, 16 x 64 lattice), 50 m/s, alpha 7 deg, gravity on:
+    # a 20 % tip deflection, so the load map is nonlinear; SHARPy's tip z 0.20343 m within 2 %
+    # (its quadratic elements, our linear ones: test_import_sharpy), the two methods within
+    # their 1e-8 load tolerance (measured 1.7e-9 of max |q|)
+    from pathlib import Path
+
+    from flexwing.io.sharpy import import_case
+
+    imported = import_case(Path(__file__).parents[1] / "fixtures/sharpy/pazy", refine=1)
+    f, wing = imported.flight, imported.aircraft()
+    runs = [
+        static_aeroelastic(
+            wing, f.speed_ms, f.alpha_deg, f.rho, method=m, gravity_A=(0, 0, -f.gravity)
+        )
+        for m in ("fixed-point", "quasi-newton")
+    ]
+    fp, qn = (r.state.as_vector(wing.structure) for r in runs)
+    assert np.abs(qn - fp).max() < 1e-7 * np.abs(fp).max()
+    assert runs[1].tip_displacement_A[2] == pytest.approx(0.20343, rel=2e-2)
+    assert runs[1].iterations < runs[0].iterations

@@ -13,7 +13,8 @@ follower loads. Three methods:
 - ``"quasi-newton"``: the same load iteration accelerated by interface quasi-Newton with an
   inverse Jacobian from least squares (IQN-ILS, Degroote, Bruggeman, Haelterman & Vierendeels
   2009): with the load map H(f) = g(S(f)) and r = H(f) - f, the differences of the past
-  iterations V = [dr_i], W = [dH_i] give f_k+1 = H(f_k) + W c, c = argmin ||V c + r_k||. For a
+  iterations V = [dr_i], W = [dH_i] give f_k+1 = H(f_k) + W c, c = argmin ||V c + r_k||
+  (f_1 = H(f_0): relaxing the first pass by 0.5 cost the Pazy wing one more iteration). For a
   linear map it converges in at most rank(K_a) + 1 iterations; the aerodynamic load derivative
   is never formed. At the equilibrium the map restricted to the explored loads (the leading
   singular vectors U of X = W - V; eigenvalues of U^T (dH/df) U, approximations of q / q_i) is
@@ -307,7 +308,7 @@ def static_aeroelastic(
     if method == "fixed-point":
         return _fixed_point(*args, tol_load, tol_residual, max_iterations, relaxation, aitken)
     if method == "quasi-newton":
-        return _quasi_newton(*args, tol_load, tol_residual, max_iterations, relaxation)
+        return _quasi_newton(*args, tol_load, tol_residual, max_iterations)
     return _newton(
         *args,
         free,
@@ -449,9 +450,9 @@ def _load_map_growth(V: list[NDArray], W: list[NDArray]) -> float:
 
 
 def _quasi_newton(
-    aircraft, maps, flow, f0, f_other, aero0, max_disp, tol_load, tol_res, max_it, omega
+    aircraft, maps, flow, f0, f_other, aero0, max_disp, tol_load, tol_res, max_it
 ) -> StaticAeroelasticResult:
-    """IQN-ILS load iterations; see the module docstring."""
+    """IQN-ILS load iterations, the first one unrelaxed; see the module docstring."""
     free = free_dofs(aircraft.structure)
     state, f, aero = reference_state(aircraft.structure), f0, aero0
     hists = res_hist, load_hist = [], []
@@ -491,7 +492,7 @@ def _quasi_newton(
             raise _diverged("load changes grow in 8 successive iterations", load_hist)
         prev = (r, g[free])
         f = f.copy()
-        f[free] = g[free] + _least_squares_step(V, W, r) if V else f[free] + omega * r
+        f[free] = g[free] + _least_squares_step(V, W, r)  # plain load pass H(f) when no pairs
     raise ConvergenceError(
         f"static aeroelastic iterations did not converge in {max_it} iterations",
         load_hist,
