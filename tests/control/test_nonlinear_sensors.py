@@ -92,3 +92,29 @@ def test_az_cg_velocity_is_the_plant_row(tiny):
     loop2 = reader(ac, ["az_cg"])
     loop2.sensors(at_rest(st, ref))
     assert loop2.sensors(state)[0] == pytest.approx(v / loop2.dt, rel=1e-12)
+
+
+def test_root_mx_of_a_small_gust_follows_the_linear_plant(tiny):
+    """A 0.01 m/s, 6 m 1-cos gust at 30 m/s, open loop, 0.3 s (20 steps at the plant's ds/V,
+    a 40-chord wake): the nonlinear root M_x less the same run without the gust (the trim's
+    slow drift) peaks within 3 % of the linear plant's convected-gust response (Eq. G1 of
+    control/gla.py); measured 0.2 %, the rest the linearisation about the undeformed wing."""
+    from flexwing.aero.unsteady import UVLMOptions
+    from flexwing.control.gla import gust_plant, gust_response
+    from flexwing.control.nonlinear import simulate_closed_loop
+    from flexwing.coupling.dynamic import GustSpec
+    from flexwing.coupling.trim import trim
+
+    ac, m = tiny
+    V, T = 30.0, 0.3
+    zero = zero_on(ac, ["root_mx"])
+    lin = gust_response(gust_plant(m, ac, V, parse_actuators(ac, None), ["root_mx"]), None,
+                        GustSpec("1-cos", 0.01, 6.0), T)["sensors"][:, 0]  # fmt: skip
+    tr, opts = trim(ac, V), UVLMOptions(wake_length_chords=40.0)
+    runs = [simulate_closed_loop(ac, zero, V, T, dt=m.dt(V), trim_result=tr, gust=g,
+                                 uvlm_options=opts)[1]["sensors"][:, 0]
+            for g in (GustSpec("1-cos", 0.01, 6.0), None)]  # fmt: skip
+    mx = runs[0] - runs[1]
+    n = min(len(mx), len(lin))
+    assert np.abs(mx).max() == pytest.approx(np.abs(lin).max(), rel=0.03)
+    assert np.abs(mx[:n] - lin[:n]).max() < 0.1 * np.abs(lin).max()  # the shape too

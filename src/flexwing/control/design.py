@@ -157,17 +157,21 @@ def lqg(
     gust_intensity: float = 1.0,
     state_weight: float = 1e-6,
     rate_weight: float = 0.0,
+    sensor_weights: dict[str, float] | None = None,
 ) -> tuple[NDArray, ...]:
     """(A_k, B_k, C_k, D_k) of the observer-based LQG controller on the design model (module
     docstring); python-control's dlqr and dlqe (no hand-written Riccati). ``rate_weight`` > 0:
-    the command change is penalised too (Eq. D1), the controller holds its last command."""
+    the command change is penalised too (Eq. D1), the controller holds its last command.
+    ``sensor_weights`` name -> w multiplies that sensor's term of Q (default 1; e.g. root_mx
+    for gust-load alleviation, control/gla.py)."""
     import control
 
     ss = dm.ss
     sensors = list(ss.output_names)
     A, Bu, G, C = ss.A, ss.B[:, :n_act], ss.B, ss.C
     Cn = C / _scales(sensors)[:, None]
-    Q = perf_weight * Cn.T @ Cn + state_weight * np.eye(ss.n_states)
+    w = np.array([(sensor_weights or {}).get(s, 1.0) for s in sensors])
+    Q = perf_weight * Cn.T @ (w[:, None] * Cn) + state_weight * np.eye(ss.n_states)
     QN = np.diag([ltr] * n_act + [gust_intensity])
     RN = np.diag(_scales(sensors) ** 2)
     W = G @ QN @ G.T  # symmetrised: control.dlqe refuses round-off asymmetry of G QN G^T

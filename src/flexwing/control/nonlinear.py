@@ -61,6 +61,17 @@ class LoopHistory:
         }
 
 
+def zero_like(ctrl: Controller, sensors: list[str] | None = None) -> Controller:
+    """c = 0 from the same (or the given) sensors to the same actuators: the open loop of a
+    run with the same servo (or a reader of ``sensors``)."""
+    sensors = list(ctrl.input_names if sensors is None else sensors)
+    ns, na = len(sensors), len(ctrl.output_names)
+    Z = np.zeros
+    outs = list(ctrl.output_names)
+    return Controller(Z((0, 0)), Z((0, ns)), Z((na, 0)), Z((na, ns)), ctrl.dt, sensors, outs,
+                      "zero", dict(ctrl.info))  # fmt: skip
+
+
 def check_loop_sensors(ctrl: Controller) -> None:
     """Every sensor of ``ctrl`` is one read from the nonlinear state, else a one-line error."""
     for s in ctrl.input_names:
