@@ -82,13 +82,18 @@ def joukowski_loads(
     core_radius: float,
     gamma_dot: NDArray | None = None,
     ref_point_A: ArrayLike = (0.0, 0.0, 0.0),
+    induced_mid: NDArray | None = None,
 ) -> AeroLoads:
-    """Forces on the bound lattice from the segment Joukowski forces and rho dGamma/dt S n."""
+    """Forces on the bound lattice from the segment Joukowski forces and rho dGamma/dt S n;
+    ``induced_mid``: the velocity bound rings and wakes induce at the segment mid-points, if the
+    caller has it."""
     segs = system.segments
     mid = 0.5 * (segs.a + segs.b)
     lvec = segs.b - segs.a
     seg_vel = _segment_lattice_velocity(system)
-    v = flow(mid, t) - seg_vel + induced_by_all(mid, system, gamma, wakes, core_radius)
+    if induced_mid is None:
+        induced_mid = induced_by_all(mid, system, gamma, wakes, core_radius)
+    v = flow(mid, t) - seg_vel + induced_mid
     g = segment_strengths_with_wake(system, gamma, wakes)
     f_seg = rho * g[:, None] * cross(v, lvec)
     f_ring = np.zeros((system.n_rings, 3))

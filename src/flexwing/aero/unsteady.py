@@ -20,7 +20,10 @@ mid-points is reused while those points have moved so little that the change it 
 the relative wind. The LU of the bound AIC is reused likewise while the lattice's shape has
 changed so little since it was factorised that the change of A it neglects, 3 max |grad d zeta|
 (the strain of the lattice's motion along its panel sides: a rigid translation leaves A as it
-is), stays below BOUND_RTOL; exactly as before for an unchanged lattice.
+is), stays below BOUND_RTOL (within the passes from one state; an unchanged lattice keeps its LU
+across steps, as before). With ``mid_influence`` set (the strongly coupled step), the velocity
+the bound rings induce at the segment mid-points (the Joukowski forces) is the product of
+their velocity influence there, built with the factor and reused with it.
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ from flexwing.aero.system import (
     BoundSystem,
     Wake,
     bound_aic,
+    bound_velocity_aic,
     build_system,
     induced_by_all,
     wake_aic_on_te,
@@ -180,6 +184,11 @@ class UVLM:
         ]
         self._lu_grids: tuple[SurfaceGrid, ...] = ()
         self._lu = None
+        self._lu_state: UVLMState | None = None  # the state last stepped from with the LU
+        # the bound rings' velocity influence at the segment mid-points, built with each factor:
+        # for a caller that steps from one state several times (coupled sub-iterations)
+        self.mid_influence = False
+        self._mid_aic: NDArray | None = None  # (3 S, R)
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
 
     def _te_relative_velocity(self, grid: SurfaceGrid, t: float) -> NDArray:
@@ -188,14 +197,34 @@ class UVLM:
 
     # -----------------------------------------------------------------------------------------
 
-    def _factor(self, system: BoundSystem):
-        """The LU of the bound AIC, reused while the lattice's shape barely changes (BOUND_RTOL)."""
-        if self._lu is None or 3.0 * _shape_change(self._lu_grids, system.grids) > BOUND_RTOL:
+    def _factor(self, system: BoundSystem, state: UVLMState):
+        """The LU of the bound AIC: reused for an unchanged lattice, and within the passes from
+        one ``state`` while the lattice's shape barely changes (BOUND_RTOL), so that a step's
+        answer does not depend on the steps before it (a resumed run repeats them bit for bit)."""
+        reuse = self._lu is not None and (
+            _identical(self._lu_grids, system.grids)
+            or (self._lu_state is state and 3.0 * _shape_change(self._lu_grids, system.grids)
+                <= BOUND_RTOL)
+        )  # fmt: skip
+        if not reuse:
             self._lu = scipy.linalg.lu_factor(
                 bound_aic(system, self.options.core_radius), overwrite_a=True
             )
             self._lu_grids = tuple(replace(g, zeta_A=g.zeta_A.copy()) for g in system.grids)
+            self._mid_aic = None
+        self._lu_state = state
         return self._lu
+
+    def _bound_at_mid(self, system: BoundSystem, mid: NDArray, gamma: NDArray) -> NDArray | None:
+        """Velocity the bound rings of strengths gamma induce at the segment mid-points, as the
+        product of their velocity influence there, built with the factor and reused with it
+        (``mid_influence`` set); else None (joukowski_loads evaluates it directly)."""
+        if not self.mid_influence:
+            return None
+        if self._mid_aic is None:
+            aic = bound_velocity_aic(system, mid, self.options.core_radius)
+            self._mid_aic = aic.reshape(-1, system.n_rings)
+        return (self._mid_aic @ gamma).reshape(-1, 3)
 
     def initial_state(self, start: str = "rest") -> UVLMState:
         """State at t0 with a wake of n_wake rows laid along the relative flow at the trailing
@@ -235,7 +264,7 @@ class UVLM:
         wakes = far.attached(grids)
         near = [Wake(w.zeta_A[:2], w.gamma[:1], w.mirror) for w in wakes]
         system = build_system(grids)
-        lu = self._factor(system)
+        lu = self._factor(system, state)
         mid = 0.5 * (system.segments.a + system.segments.b)
         n_c = len(system.colloc_A)
         wind = self.flow(system.colloc_A, t_new) - system.colloc_vel_A
@@ -245,9 +274,12 @@ class UVLM:
         rhs = -np.einsum("ri,ri->r", v_ext, system.normal_A)
         gamma = scipy.linalg.lu_solve(lu, rhs)
         gamma_dot = gamma_rate(gamma, state, dt, opt.gamma_dot_order)
+        v_mid = self._bound_at_mid(system, mid, gamma)
+        if v_mid is not None:  # plus the near wake's
+            v_mid += induced_by_all(mid, system, gamma, near, opt.core_radius, False)
         loads = joukowski_loads(
             system, gamma, near, _with_far_wake(self.flow, mid, v_far[n_c:]), t_new, opt.rho,
-            opt.core_radius, gamma_dot, opt.ref_point_A,
+            opt.core_radius, gamma_dot, opt.ref_point_A, v_mid,
         )  # fmt: skip
         new = UVLMState(t_new, state.step + 1, grids, gamma, state.gamma, gamma_dot, wakes, state.t)
         return new, loads
@@ -324,6 +356,10 @@ class _FarWake:
         self.v = induced_by_all(points, self.system, self.state.gamma, far, core_radius, False)
         self.points = points.copy()
         return self.v
+
+
+def _identical(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> bool:
+    return all(np.array_equal(a.zeta_A, b.zeta_A) for a, b in zip(ref, grids, strict=True))
 
 
 def _shape_change(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> float:
