@@ -2,14 +2,16 @@
 structural weight to raise the clamped flutter onset, with SciPy's SLSQP on exact gradients
 (flexwing.analysis.sensitivity, docs/sensitivity.md).
 
-Design: the thickness ratio tau_e = t_e / t of each element. Stiffness-to-mass scaling of a
-plate: GJ, EI2 ~ t^3; EA, GA2, GA3, EI3 ~ t; mass per length ~ t; section inertia ~ t (its
-t^3 part, (t / c_n)^2 ~ 3e-4 of it, is neglected). Weight: sum_e m_e L_e tau_e fixed. Bounds
-0.7 <= tau_e <= 1.3. Each candidate's onset is solved by Newton from the previous one (the same
-branch); the optimum is checked by a fresh flutter analysis over the speed grid, and its KKT
-conditions printed (at an interior optimum dV/dtau_e / (m_e L_e) is one multiplier for all e).
-The divergence speed is kept above the flutter onset (V_D >= V_F, so that the first instability
-stays the flutter being raised; linear divergence of analysis/divergence.py).
+Design: the thickness ratio tau_e = t_e / t of each element. Stiffness-to-mass scaling
+(``--section``): thin-walled (a box of wall thickness t: every stiffness, the mass and the
+inertia ~ t), or a solid plate (the default): GJ, EI2 ~ t^3; EA, GA2, GA3, EI3 ~ t; mass per
+length ~ t; section inertia ~ t (its t^3 part, (t / c_n)^2 ~ 3e-4 of it, is neglected). Weight:
+sum_e m_e L_e tau_e fixed. Bounds 0.7 <= tau_e <= 1.3. Each candidate's onset is solved by
+Newton from the previous one (the same branch); the optimum is checked by a fresh flutter
+analysis over the speed grid, and its KKT conditions printed (at an interior optimum dV/dtau_e /
+(m_e L_e) is one multiplier for all e). The divergence speed is kept above the flutter onset
+(V_D >= V_F, so that the first instability stays the flutter being raised; linear divergence of
+analysis/divergence.py).
 
     python examples/tailor_rd_thickness.py [--sweep -15] [--n-elements 6]
 """
@@ -28,7 +30,9 @@ from flexwing.analysis.flutter import flutter_analysis
 from flexwing.cases import get_case
 from flexwing.errors import ConvergenceError
 
-POWER = {"EA": 1, "GA2": 1, "GA3": 1, "GJ": 3, "EI2": 3, "EI3": 1}  # stiffness ~ t^k
+PLATE = {"EA": 1, "GA2": 1, "GA3": 1, "GJ": 3, "EI2": 3, "EI3": 1}  # solid plate: stiffness ~ t^k
+THIN_WALLED = dict.fromkeys(PLATE, 1)  # thin-walled box of wall thickness t: EI, GJ, EA ~ t
+POWER = dict(PLATE)  # the scaling in use (--section)
 SPEEDS = np.arange(40.0, 121.0, 5.0)
 WAKE_CHORDS = 5.0
 LOW, HIGH = 0.7, 1.3  # thickness bounds (ratios)
@@ -134,7 +138,11 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", type=float, default=0.0)
     ap.add_argument("--n-elements", type=int, default=6)
+    ap.add_argument("--section", choices=("plate", "thin-walled"), default="plate",
+                    help="stiffness-to-mass scaling: plate GJ, EI2 ~ t^3; thin-walled all ~ t")
     a = ap.parse_args()
+    POWER.update(PLATE if a.section == "plate" else THIN_WALLED)
+    print(f"section: {a.section}, stiffness ~ t^k with k = {POWER}; mass, inertia ~ t")
     base = get_case("ricketts-doggett", {"n_elements": a.n_elements, "m_chordwise": 4,
                                          "sweep_deg": a.sweep})  # fmt: skip
     st = base.structure
