@@ -74,3 +74,20 @@ def test_static_past_divergence_raises_the_clear_error():
     wing = ricketts_doggett(-15, n_elements=6, m_chordwise=3)
     with pytest.raises(ConvergenceError, match="the wing diverges"):
         run_static_aeroelastic(wing, 120.0, 1.0, rho=1.0)
+
+
+def test_static_speed_method_option_selects_the_coupled_solver():
+    from flexwing.cli import main
+
+    def solve(*extra):
+        args = ["static", "ricketts-doggett", *COARSE, "--speed", "20", "--alpha", "1", "--json"]
+        r = CliRunner().invoke(main, [*args, *extra])
+        assert r.exit_code == 0, r.output
+        return json.loads(r.output)
+
+    fp, qn = solve(), solve("--method", "quasi-newton")
+    assert (fp["method"], qn["method"]) == ("fixed-point", "quasi-newton")
+    # both to the default 1e-8 load tolerance
+    np.testing.assert_allclose(qn["tip_displacement_m"], fp["tip_displacement_m"], rtol=1e-6)
+    r = CliRunner().invoke(main, ["static", "ricketts-doggett", "--speed", "20", "--method", "x"])
+    assert r.exit_code == 2 and "--method" in r.output

@@ -44,6 +44,13 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
     "--speed", type=float, default=None, help="Flow speed (m/s): static aeroelastic equilibrium."
 )
 @click.option("--alpha", type=float, default=0.0, show_default=True, help="Incidence (deg).")
+@click.option(
+    "--method",
+    type=click.Choice(["fixed-point", "quasi-newton", "newton"]),
+    default="fixed-point",
+    show_default=True,
+    help="With --speed: the coupled solver (docs/static.md).",
+)
 @rho_option
 @case_outputs("static")
 def static(
@@ -55,6 +62,7 @@ def static(
     load_steps: int,
     speed: float | None,
     alpha: float,
+    method: str,
     rho: float | None,
     as_json: bool,
     out: str | None,
@@ -79,7 +87,7 @@ def static(
         from flexwing.model.size import check_lattice
 
         check_lattice(aircraft, insist)
-        params = {"speed": speed, "alpha": alpha, "rho": rho, "set": list(sets)}
+        params = {"speed": speed, "alpha": alpha, "rho": rho, "set": list(sets), "method": method}
         _static_aeroelastic(aircraft, speed, alpha, rho, as_json, out, params)
         return
     structure = aircraft.structure
@@ -134,7 +142,7 @@ def _static_aeroelastic(
     writes static_aeroelastic.h5, the figure, the beam, the lattice and the steady wake."""
     from flexwing.coupling.static import static_aeroelastic
 
-    result = static_aeroelastic(aircraft, speed, alpha, rho)
+    result = static_aeroelastic(aircraft, speed, alpha, rho, method=params["method"])
     data = {**case_header(aircraft), **result.to_dict()}
     written = write_out(out, "static_aeroelastic", aircraft, result, params)
     data["files"] = [str(p) for p in written]
