@@ -78,12 +78,11 @@ def ricketts_doggett_wing(repeat: int) -> None:
     print(f"  static coupled solve, Newton (FD)    {t:9.2f} s  ({r.iterations} Newton iterations)")
     t, r = best(lambda: static_aeroelastic(wing, V, 1.0, method="newton", aero_stiffness=K_a), 1)
     print(f"  static coupled solve, Newton (K_a)   {t:9.2f} s  ({r.iterations} Newton iterations)")
+    t, r = best(lambda: static_aeroelastic(wing, V, 1.0, method="quasi-newton"), repeat)
+    print(f"  static coupled solve, quasi-Newton   {t:9.2f} s  ({r.iterations} load iterations)")
     t, d = best(lambda: divergence(wing), 1)
     print(f"  divergence analysis (linear + DI)    {t:9.2f} s  ({len(d.points)} static solutions)")
     print(f"  q_D DI {d.q_divergence_pa:.1f} Pa, linear {d.q_divergence_linear_pa:.1f} Pa")
-
-    t, r = best(lambda: static_aeroelastic(wing, V, 1.0, method="quasi-newton"), repeat)
-    print(f"  static coupled solve, quasi-Newton   {t:9.2f} s  ({r.iterations} load iterations)")
 
 
 SHARPY_PAZY_S = 11.1  # SHARPy 2.4 StaticCoupled, Pazy M16 N64, this machine (issue 19)
