@@ -16,6 +16,7 @@ import time
 
 import numba
 import numpy as np
+import scipy.linalg
 
 from flexwing import threads
 from flexwing.aero import rectangular_wing
@@ -28,8 +29,8 @@ from flexwing.aero.biot_savart import (
     velocity_geometry_jacobian,
 )
 from flexwing.aero.lattice import ring_segments, with_images
-from flexwing.aero.steady import solve_steady, steady_wakes
-from flexwing.aero.system import Wake, build_system, wake_segments
+from flexwing.aero.steady import solve_steady, steady_rigid, steady_wakes
+from flexwing.aero.system import Wake, bound_aic, build_system, wake_aic_on_te, wake_segments
 
 TARGET = 1.5e9  # segment-point evaluations per second on 2 cores (issue 19)
 
@@ -123,14 +124,34 @@ def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
           f"{1e3 * CPU_S[0]:.1f} ms")  # fmt: skip
 
 
+STEADY_TARGET_S = 0.1  # the warm 2048-panel steady solve (issue 19)
+PTERA_STEADY_S = 1.63  # PteraSoftware 5.1 steady, the same 2048-panel wing, on this machine
+
+
 def steady(m=16, n=128) -> None:
-    system = build_system([rectangular_wing(8.0, 1.0, m, n)])
+    """The 2048-panel steady solve (GMRES above 1024 rings) against the LU of the same AIC,
+    and the whole ``steady_rigid`` (the solve plus the Joukowski loads and the Trefftz drag)."""
+    grid = rectangular_wing(8.0, 1.0, m, n)
+    system = build_system([grid])
     V = np.array([10.0, 0.0, 0.7])
     wakes = steady_wakes(system, V, 40.0)
-    solve_steady(system, wakes, V, 1e-6)  # warm
+    gamma = solve_steady(system, wakes, V, 1e-6)  # warm
     t = best_of(lambda: solve_steady(system, wakes, V, 1e-6))
-    print(f"  steady VLM {m * n} panels ({m} x {n}): {t:.3f} s warm (CPU {CPU_S[0]:.3f} s)  "
-          "(target < 0.1 s)")  # fmt: skip
+    cpu = CPU_S[0]
+    A = bound_aic(system, 1e-6) + wake_aic_on_te(system, wakes, 1e-6)
+    rhs = -np.einsum("ri,ri->r", V[None, :] - system.colloc_vel_A, system.normal_A)
+    direct = scipy.linalg.solve(A, rhs)
+    err = np.abs(gamma - direct).max() / np.abs(direct).max()
+    print(f"  steady VLM solve {m * n} panels ({m} x {n}): {t:.3f} s warm (CPU {cpu:.3f} s), "
+          f"target < {STEADY_TARGET_S} s: ratio {t / STEADY_TARGET_S:.2f} (CPU "
+          f"{cpu / STEADY_TARGET_S:.2f}); PteraSoftware {PTERA_STEADY_S} s / this "
+          f"{PTERA_STEADY_S / t:.0f}x; Gamma against the LU of the same AIC: {err:.1e} "
+          "of its largest")  # fmt: skip
+    alpha = np.arctan2(V[2], V[0])
+    steady_rigid(grid, 10.0, alpha, wake_length=40.0)
+    t = best_of(lambda: steady_rigid(grid, 10.0, alpha, wake_length=40.0))
+    print(f"  steady_rigid (solve + loads) {m * n} panels: {t:.3f} s warm (CPU {CPU_S[0]:.3f} s), "
+          f"ratio to {STEADY_TARGET_S} s {t / STEADY_TARGET_S:.2f}")  # fmt: skip
 
 
 def main() -> None:
@@ -140,11 +161,15 @@ def main() -> None:
     ap.add_argument("--all-cores", action="store_true", help="kernels on every thread numba has "
                     "whatever the load (the policy leaves a busy core alone)")  # fmt: skip
     ap.add_argument("--lattice-only", action="store_true")
+    ap.add_argument("--steady-only", action="store_true", help="only the 2048-panel steady solve")
     args = ap.parse_args()
     if args.all_cores:
         threads.idle_cores = threads.cores
     print(f"cores {len(os.sched_getaffinity(0))}, numba threads {numba.get_num_threads()}, "
           f"load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    if args.steady_only:
+        steady()
+        return
     lattice_kernels()
     if args.lattice_only:
         return

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 from numpy.typing import NDArray
 
 from flexwing.errors import ConvergenceError
@@ -71,13 +72,19 @@ def gmres(
 
 
 def block_jacobi(A: NDArray, blocks: Sequence[NDArray]) -> Callable[[NDArray], NDArray]:
-    """M v: the LU solves of the diagonal blocks A[idx, idx] of each index group."""
-    lus = [scipy.linalg.lu_factor(A[np.ix_(idx, idx)], check_finite=False) for idx in blocks]
+    """M v: the LU solves of the diagonal blocks A[idx, idx] of each index group (LAPACK
+    getrf/getrs called directly: scipy's checking wrappers cost more than a 256-block solve)."""
+    lus = []
+    for idx in blocks:
+        lu, piv, info = scipy.linalg.lapack.dgetrf(A[np.ix_(idx, idx)], overwrite_a=True)
+        if info != 0:
+            raise ValueError(f"block_jacobi: diagonal block of {len(idx)} unknowns is singular")
+        lus.append((lu, piv))
 
     def apply(v: NDArray) -> NDArray:
         out = np.empty_like(v)
-        for idx, lu in zip(blocks, lus, strict=True):
-            out[idx] = scipy.linalg.lu_solve(lu, v[idx], check_finite=False)
+        for idx, (lu, piv) in zip(blocks, lus, strict=True):
+            out[idx] = scipy.linalg.lapack.dgetrs(lu, piv, v[idx])[0]
         return out
 
     return apply
