@@ -62,6 +62,9 @@ NEWTON_ITERATIONS = 30  # per load step
 NEWTON_HALVINGS = 6  # of the dynamic-pressure step before giving up
 METHODS = ("fixed-point", "quasi-newton", "newton")
 INNER_ITERATIONS = 10  # Newton iterations of a beam solve before its load step is halved
+# beam tolerance / last relative load change: Pazy 49 -> 43 beam iterations, R&D -15 deg at
+# 0.9 q_D 118 -> 63, the same load iterations and answers (1e-2: 45 and 68)
+INNER_FORCING = 0.1
 # pairs kept by the least squares: older ones, from shapes far away, slow it near q_D
 # (R&D -15 deg wing at 0.9 q_D: 13 iterations keeping 3, 25 keeping 12)
 QN_HISTORY = 3
@@ -339,10 +342,15 @@ def _load_pass(aircraft, maps, flow, f, f_other, state, max_disp, tols, hists):
     structure = aircraft.structure
     free = free_dofs(structure)
     res_hist, load_hist = hists
+    # inexact beam solves: to a fraction of the last load change (relative), never tighter than
+    # solve_static's defaults; the coupled residual below is still tested at tol_res
+    last = load_hist[-1] / max(float(np.linalg.norm(f[free])), 1.0) if load_hist else 0.0
     try:
         beam = solve_static(
             structure,
             extra_loads=lambda s: (f + f_other, None),
+            tol_residual=max(1e-9, INNER_FORCING * last),
+            tol_increment=max(1e-10, INNER_FORCING * last),
             initial=state,
             max_iterations=INNER_ITERATIONS,
         )
