@@ -137,3 +137,21 @@ def test_quasi_newton_on_sharpys_pazy_case_matches_the_fixed_point_and_sharpy():
     assert np.abs(qn - fp).max() < 1e-7 * np.abs(fp).max()
     assert runs[1].tip_displacement_A[2] == pytest.approx(0.20343, rel=2e-2)
     assert runs[1].iterations < runs[0].iterations
+
+
+def test_load_map_growth_is_the_largest_real_eigenvalue_of_a_linear_map():
+    # H(f) = J f + b with eigenvalues 1.3 (past divergence), 0.5, 0.2: three pairs of
+    # iterates span the space, so the explored map is J itself (to round-off)
+    from flexwing.coupling.static import _load_map_growth
+
+    rng = np.random.default_rng(19)
+    P = rng.standard_normal((3, 3))
+    J = P @ np.diag([1.3, 0.5, 0.2]) @ np.linalg.inv(P)
+    b = rng.standard_normal(3)
+    xs = [rng.standard_normal(3) for _ in range(4)]
+    H = [J @ x + b for x in xs]
+    r = [h - x for h, x in zip(H, xs, strict=True)]
+    V = [r[i + 1] - r[i] for i in range(3)]
+    W = [H[i + 1] - H[i] for i in range(3)]
+    assert _load_map_growth(V, W) == pytest.approx(1.3, rel=1e-9)
+    assert _load_map_growth([], []) == 0.0
