@@ -19,6 +19,16 @@ step. ``--mesh-study`` adds the older table: elements per wing 10, 20, 40 on M =
 16 on 20 elements, with the peak memory (tracemalloc, a separate 2-step run: it slows Python
 severalfold). Numba compiles in a one-step warm-up run first. The load average is printed: on a
 shared machine the wall-clock figures scale with it.
+Where the time goes (CPU ms a step, threads = 1, load 6-12, per-function process_time; before
+-> after the moving-frame kernels of structure.frame_kernels and the carried tangent):
+- HALE-sized, 74 -> 35: beam Newton 48 -> 15 (10 residuals a step 4.0 -> 0.5 ms each: the
+  momenta 0.8 ms, the rigid-body modes, frame attitude and accelerations 0.2-0.4 ms each, the
+  load transfer 0.5 ms, all per-call numpy; the tangent 16 -> 8.5 ms, formed 1.1 -> 0.75 times a
+  step), UVLM step 14 (far-wake velocity 3, bound LU 2, the rest near-wake velocity, Joukowski
+  loads and the system build), lattice on the beam 3, history row 2, step start 1.3;
+- SFW default, 137 -> 95: UVLM step 78 -> 71 (far-wake velocity 44-52: recomputed 2.5 times a
+  step, the lattice moving 3e-7 to 4e-6 m between sub-iterations, above FAR_WAKE_RTOL's
+  estimate; bound LU 7-10), beam Newton 47 -> 16, lattice 3.
 Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
      python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study]
 """
@@ -91,7 +101,7 @@ def lattice_table(steps: int, repeats: int = 3) -> None:
             b[0], b[1], b[2] = min(b[0], cpu), min(b[1], wall), r
     print(f"{'lattice':>12} {'bound':>6} {'wake':>5} {'elem':>5} {'CPU s/step':>10} "
           f"{'wall s/step':>11} {'sub/step':>8} {'Newton/step':>11} {'target':>7} "
-          f"{'x SHARPy 0.32 s':>15}")  # fmt: skip
+          f"{'SHARPy 0.32 s / CPU, / wall':>27}")  # fmt: skip
     for name, (cpu, wall, r) in best.items():
         ac = cases[name][0]
         uv = r.final_uvlm
@@ -102,11 +112,12 @@ def lattice_table(steps: int, repeats: int = 3) -> None:
             f"{name:>12} {bound:>6} {wake:>5} {len(ac.structure.elements):>5} {cpu:10.3f} "
             f"{wall:11.3f} {r.subiterations[1:].mean():8.2f} "
             f"{r.newton_iterations[1:].mean():11.2f} "
-            f"{ok:>7} {SHARPY_HALE_S / cpu:14.1f}x"
+            f"{ok:>7} {SHARPY_HALE_S / cpu:15.1f}x, {SHARPY_HALE_S / wall:.1f}x"
         )
     print(
-        f"target: under {TARGET_S * 1e3:.0f} ms a step (CPU); 'x SHARPy' = {SHARPY_HALE_S} s / "
-        "CPU s per step (SHARPy's free-flying HALE on this machine; > 1 is faster than SHARPy)"
+        f"target: under {TARGET_S * 1e3:.0f} ms a step (CPU); SHARPy's free-flying HALE took "
+        f"{SHARPY_HALE_S} s a step on this machine: the ratios are that over flexwing's CPU and "
+        "wall s per step (> 1: flexwing is faster; the wall ratio stretches with the load)"
     )
 
 

@@ -68,7 +68,7 @@ def rigid_body_modes(structure: Structure, state: BeamState) -> NDArray:
     """Six rigid-body motions (6N, 6): unit translations along x, y, z of A and unit rotations
     about axes through the origin of A (u = w x pos, theta = w)."""
     N = structure.n_nodes
-    modes = np.zeros((N, 6, 6), dtype=np.result_type(state.pos_A, float))
+    modes = np.zeros((N, 6, 6))
     modes[:, range(6), range(6)] = 1.0
     modes[:, :3, 3:] = -skew(state.pos_A)  # column k: e_k x pos = -pos^ e_k
     return modes.reshape(6 * N, 6)
