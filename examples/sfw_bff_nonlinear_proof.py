@@ -11,7 +11,7 @@ the same controller on the full-order plant (control/closed_loop.py, Eq. L1).
     python examples/sfw_bff_nonlinear_proof.py run --controller ctl/controller.npz \
         --speed 45 --loop closed --out proof          # one run: proof/run_45_closed.npz
     python examples/sfw_bff_nonlinear_proof.py analyse --controller ctl/controller.npz \
-        --out proof                                   # the table, proof/proof.json, figures
+        --out proof [--linear-wake-chords 20]         # the table, proof_wake<W>.json, figure
 
 The run's step is the linear model's dt = ds / V (a wake panel as long as a bound panel), so
 the nonlinear and linear eigenvalues are at the same sampling; the wake is 40 chords (the
@@ -50,9 +50,10 @@ class Diverged(Exception):
     """The open-loop run has left the linear range: stop it."""
 
 
-def aircraft_and_model(linear: bool = False):
+def aircraft_and_model(linear: bool = False, wake_chords: float = WAKE_CHORDS_LINEAR):
+    """The SFW of the runs and (``linear``) its coupled model with a ``wake_chords`` wake."""
     ac = sfw(0.1, **MESH)
-    return ac, (coupled_model(ac, N_MODES, WAKE_CHORDS_LINEAR, 0.01, 2) if linear else None)
+    return ac, (coupled_model(ac, N_MODES, wake_chords, 0.01, 2) if linear else None)
 
 
 def run_one(args) -> None:
@@ -136,11 +137,13 @@ def linear_closed_loop_roots(model, ac, ctrl: Controller, V: float) -> np.ndarra
 
 def dominant_mode(t: np.ndarray, y: np.ndarray, t_from: float, order: int, f_min_hz: float):
     """(pole, amplitude) of the largest oscillatory term (f > f_min_hz) of the matrix-pencil
-    fit of y from t_from (the mean removed: the slow drift of the trim)."""
+    fit of y from t_from (the mean removed: the slow drift of the trim), all poles and
+    amplitudes."""
     keep = t >= t_from
     yk = y[keep] - y[keep].mean()
     dt = float(t[1] - t[0])
-    stride = max(1, int(round(0.02 / dt)))  # 50 Hz sampling: 12x the BFF, a smaller Hankel
+    # 50 Hz sampling (12x the BFF, a smaller Hankel), or every step for a short record
+    stride = max(1, min(int(round(0.02 / dt)), len(yk) // (4 * order)))
     poles, amps = matrix_pencil(yk[::stride], dt * stride, order, amplitudes=True)
     osc = poles.imag > 2 * np.pi * f_min_hz
     i = np.argmax(np.where(osc, np.abs(amps), -1.0))
@@ -149,9 +152,9 @@ def dominant_mode(t: np.ndarray, y: np.ndarray, t_from: float, order: int, f_min
 
 def analyse(args) -> None:
     out = Path(args.out)
-    ac, model = aircraft_and_model(linear=True)
+    ac, model = aircraft_and_model(linear=True, wake_chords=args.linear_wake_chords)
     ctrl = load_controller(args.controller)
-    rows, report = [], {"runs": {}, "comparison": []}
+    rows, report = [], {"runs": {}, "comparison": [], "linear_wake_chords": args.linear_wake_chords}
     for V in args.speeds:
         for which in ("open", "closed"):
             f = out / f"run_{V:g}_{which}.npz"
@@ -179,19 +182,21 @@ def analyse(args) -> None:
                 "wall_s": float(d["wall_s"]),
                 "cpu_s": float(d["cpu_s"]),
             }
-            if which != "closed":
-                continue
-            lam_lin = linear_closed_loop_roots(model, ac, ctrl, V)
-            t_from = float(d["pulse_s"]) + 0.2
+            c = ctrl if which == "closed" else zero_like(ctrl)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                lam_lin = linear_closed_loop_roots(model, ac, c, V)
+            lam_lin = lam_lin[np.isfinite(lam_lin)]
+            t_from = float(d["pulse_s"]) + (0.2 if which == "closed" else 0.05)
             lam_nl, a, poles, amps = dominant_mode(t, q, t_from, args.order, 0.5)
             j = np.argmin(np.abs(lam_lin - lam_nl))
             lin = complex(lam_lin[j])
             sig_err = abs(lam_nl.real / lin.real - 1)
             f_err = abs(lam_nl.imag / lin.imag - 1)
-            rows.append((V, lam_nl, lin, sig_err, f_err))
+            rows.append((V, which, lam_nl, lin, sig_err, f_err))
             report["comparison"].append(
                 {
                     "speed_ms": V,
+                    "loop": which,
                     "nonlinear_decay_1_s": -lam_nl.real,
                     "nonlinear_hz": lam_nl.imag / (2 * np.pi),
                     "linear_decay_1_s": -lin.real,
@@ -211,17 +216,17 @@ def analyse(args) -> None:
                 }
             )
     print(
-        f"{'V m/s':>6} {'decay NL':>9} {'decay lin':>9} {'err':>6} "
+        f"{'V m/s':>6} {'loop':>6} {'decay NL':>9} {'decay lin':>9} {'err':>6} "
         f"{'Hz NL':>7} {'Hz lin':>7} {'err':>6}"
     )
-    for V, nl, lin, se, fe in rows:
+    for V, which, nl, lin, se, fe in rows:
         print(
-            f"{V:6.1f} {-nl.real:9.3f} {-lin.real:9.3f} {100 * se:5.1f}% "
+            f"{V:6.1f} {which:>6} {-nl.real:9.3f} {-lin.real:9.3f} {100 * se:5.1f}% "
             f"{nl.imag / 2 / np.pi:7.3f} {lin.imag / 2 / np.pi:7.3f} {100 * fe:5.1f}%"
         )
     for k, r in report["runs"].items():
         print(k, json.dumps(r))
-    (out / "proof.json").write_text(json.dumps(report, indent=1))
+    (out / f"proof_wake{args.linear_wake_chords:g}.json").write_text(json.dumps(report, indent=1))
     figures(out, args.speeds)
 
 
@@ -272,6 +277,12 @@ def main() -> None:
     p.add_argument("--wake-chords", type=float, default=40.0)
     p.add_argument("--q-stop", type=float, default=0.5)
     p.add_argument("--order", type=int, default=12)
+    p.add_argument(
+        "--linear-wake-chords",
+        type=float,
+        default=WAKE_CHORDS_LINEAR,
+        help="wake of the linear model the eigenvalues come from (the design model's: 4)",
+    )
     args = p.parse_args()
     (run_one if args.what == "run" else analyse)(args)
 

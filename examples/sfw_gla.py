@@ -188,7 +188,7 @@ def nonlinear(args) -> None:
             if h is None or base is None:
                 report["runs"][f"{which}_{amp:g}"] = {"status": status}
                 continue
-            n = min(len(h["time_s"]), len(base["time_s"]))
+            n = min(len(h["time_s"]), len(base["time_s"]), len(lin["time_s"]))
             mx = h["sensors"][:n, I_MX] - base["sensors"][:n, I_MX]
             lin_mx = amp * lin["sensors"][:n, I_MX]
             curves[(which, amp)] = (h["time_s"][:n], mx, lin_mx, h["deflections"][:n, 0])
@@ -218,6 +218,11 @@ def nonlinear(args) -> None:
                 f"{c['max_abs_deflection_deg']:.2f} deg, rate {c['max_abs_rate_deg_s']:.1f} deg/s"
             )
     (out / f"gla_nonlinear_{args.length:g}.json").write_text(json.dumps(report, indent=1))
+    np.savez(
+        out / f"gla_nonlinear_{args.length:g}.npz",
+        **{f"{w}_{a:g}_{k}": v for (w, a), c in curves.items()
+           for k, v in zip(("time_s", "root_mx", "linear_root_mx", "deflection"), c, strict=True)},
+    )  # fmt: skip
     figure_nonlinear(out, args, curves)
 
 
