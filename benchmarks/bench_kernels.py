@@ -90,7 +90,8 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
     wake_grid = ring_grids([zw], [grid.mirror], rc)
     gam = [gamma.reshape(m, n), wakes[0].gamma]
     nw = wakes[0].gamma.size
-    print(f"  lattice {m} x {n} mirrored + wake {wake_rows} x {n}: {len(pts)} points, "
+    print(f"  lattice {m} x {n}{' mirrored' if grid.mirror else ''} + wake {wake_rows} x {n}: "
+          f"{len(pts)} points, "
           f"{len(a)} segments (wake {len(wn)})")  # fmt: skip
     for name, evals, fn in (
         ("induced_velocity (segments)", len(pts) * len(a),

@@ -19,6 +19,7 @@ from flexwing.aero.krylov import block_jacobi, gmres
 from flexwing.aero.lattice import SurfaceGrid, aircraft_grids, check_core_radius
 from flexwing.aero.system import BoundSystem, Wake, build_system
 from flexwing.errors import CaseError
+from flexwing.threads import blas_threads
 
 
 @dataclass
@@ -141,8 +142,9 @@ def solve_steady(
     A = steady_aic(system, wakes, core_radius)
     rhs = -np.einsum("ri,ri->r", V_inf_A[None, :] - system.colloc_vel_A, system.normal_A)
     if system.n_rings > KRYLOV_ABOVE:
-        precond = block_jacobi(A, strip_blocks(system))
-        gamma, _ = gmres(lambda x: A @ x, rhs, precond, STEADY_RTOL, KRYLOV_MAX_ITER)
+        with blas_threads(1):  # ~50 small BLAS calls: two threads on a busy machine wait 7x
+            precond = block_jacobi(A, strip_blocks(system))
+            gamma, _ = gmres(lambda x: A @ x, rhs, precond, STEADY_RTOL, KRYLOV_MAX_ITER)
     else:
         gamma = scipy.linalg.solve(A, rhs, overwrite_a=True, check_finite=False)  # one-shot
     for k, w in enumerate(wakes):
