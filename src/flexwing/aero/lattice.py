@@ -11,6 +11,8 @@ zeta[i, j] -> zeta[i, j+1] -> zeta[i+1, j+1] -> zeta[i+1, j]; its normal is
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -257,6 +259,36 @@ def _nose_up_axes(tangent: NDArray, chord_dir: NDArray) -> NDArray:
 # generators
 
 
+_REFERENCE: OrderedDict = OrderedDict()  # (id(surface), deflections) -> (surface, p0, off, area)
+_REFERENCE_LOCK = threading.Lock()
+REFERENCE_KEPT = 64  # surfaces x deflections whose reference sections are kept
+
+
+def _reference_sections(
+    surface: LiftingSurface, node_pos0_A: NDArray, deflections: dict[str, float] | None
+) -> tuple[NDArray, float]:
+    """(section_offsets (read-only), planform area) of ``surface`` on the reference nodes,
+    memoised: a trim or a study asks for the same frozen surface at the same deflections
+    thousands of times. A hit needs the same surface object (held, so its id is not reused)
+    and equal reference node positions."""
+    p0 = np.asarray(node_pos0_A, dtype=float)
+    key = (id(surface), tuple(sorted((deflections or {}).items())))
+    with _REFERENCE_LOCK:
+        hit = _REFERENCE.get(key)
+        if hit is not None and hit[0] is surface and np.array_equal(hit[1], p0):
+            _REFERENCE.move_to_end(key)
+            return hit[2], hit[3]
+    _check_surface(surface, len(p0))
+    off = _section_offsets(surface, p0, deflections)
+    off.flags.writeable = False
+    area = _planform_area(surface, p0)
+    with _REFERENCE_LOCK:
+        _REFERENCE[key] = (surface, p0.copy(), off, area)
+        while len(_REFERENCE) > REFERENCE_KEPT:
+            _REFERENCE.popitem(last=False)
+    return off, area
+
+
 def section_offsets(
     surface: LiftingSurface,
     node_pos0_A: NDArray,
@@ -266,8 +298,15 @@ def section_offsets(
 
     Offsets are (xi - elastic_axis) c d with d the chord direction twisted nose up about the
     beam axis; panels aft of a control-surface hinge rotate by its deflection (trailing edge down
-    positive) about the spanwise axis through the hinge.
+    positive) about the spanwise axis through the hinge. (Memoised, read-only.)
     """
+    return _reference_sections(surface, node_pos0_A, deflections)[0]
+
+
+def _section_offsets(
+    surface: LiftingSurface, node_pos0_A: NDArray, deflections: dict[str, float] | None
+) -> NDArray:
+    """``section_offsets``, computed."""
     nodes = np.asarray(surface.nodes)
     ns = len(nodes)
     p0 = np.asarray(node_pos0_A, dtype=float)[nodes]
@@ -346,14 +385,13 @@ def surface_grid(
     and angular velocities, all frame A. Defaults: the undeformed structure at rest.
     """
     p0 = np.asarray(node_pos0_A, dtype=float)
-    _check_surface(surface, len(p0))
+    off0, area = _reference_sections(surface, p0, deflections)  # (ns, M+1, 3), checked
     nodes = np.asarray(surface.nodes)
     n_nodes = len(p0)
     pos = p0 if pos_A is None else np.asarray(pos_A, dtype=float)
     rot = np.broadcast_to(np.eye(3), (n_nodes, 3, 3)) if R is None else np.asarray(R, dtype=float)
     vel = np.zeros((n_nodes, 3)) if vel_A is None else np.asarray(vel_A, dtype=float)
     om = np.zeros((n_nodes, 3)) if omega_A is None else np.asarray(omega_A, dtype=float)
-    off0 = section_offsets(surface, p0, deflections)  # (ns, M+1, 3)
     off = np.einsum("sij,skj->ski", rot[nodes], off0)
     pts = pos[nodes][:, None, :] + off
     vpts = vel[nodes][:, None, :] + cross(om[nodes][:, None, :], off)
@@ -366,7 +404,6 @@ def surface_grid(
     w = weight[:, None, None]
     zeta = (1 - w) * pts[station] + w * pts[station + 1]  # (N+1, M+1, 3)
     zeta_dot = (1 - w) * vpts[station] + w * vpts[station + 1]
-    area = _planform_area(surface, p0)
     return SurfaceGrid(
         name=surface.name,
         zeta_A=np.ascontiguousarray(zeta.transpose(1, 0, 2)),

@@ -80,19 +80,11 @@ def solve_roots(
         with np.errstate(all="ignore"):  # a diverging iterate ends as not converged
             zs = np.exp(np.concatenate([la, la + h, la - h]) * dt)
             Ts = model.dynamic_matrices(zs, V, rho)
-        na = len(active)
+        steps = _newton_steps(Ts, h, [vs[k] for k in active], [cs[k] for k in active])
         for a, k in enumerate(active):
-            Tl, dT = Ts[a], (Ts[a + na] - Ts[a + 2 * na]) / (2 * h[a])
-            v, c = vs[k], cs[k]
+            v, d = vs[k], steps[a]
             n = len(v)
-            J = np.zeros((n + 1, n + 1), dtype=complex)
-            J[:n, :n] = Tl
-            J[:n, n] = dT @ v
-            J[n, :n] = c.conj()
-            r = np.concatenate([Tl @ v, [np.vdot(c, v) - 1.0]])
-            try:
-                d = np.linalg.solve(J, -r)
-            except np.linalg.LinAlgError:
+            if d is None:  # singular Jacobian
                 done[k] = BranchPoint(lams[k], v, it, False)
                 continue
             vs[k] = v + d[:n]
@@ -108,6 +100,33 @@ def solve_roots(
                                             bool(last[k] <= 1e3 * tol * scale[k]))
         for k, p in enumerate(done)
     ]  # fmt: skip
+
+
+def _newton_steps(Ts: NDArray, h: NDArray, vs: list[NDArray], cs: list[NDArray]) -> list:
+    """Newton steps (dv, dlambda) of (N) for every root, one stacked solve: ``Ts`` holds T at
+    lam, lam + h and lam - h of the ``na`` roots (3 na, n, n); None where J is singular."""
+    na = len(vs)
+    Ts = np.asarray(Ts)
+    n = Ts.shape[1]
+    V, C = np.array(vs), np.array(cs)
+    Tl = Ts[:na]
+    dT = (Ts[na : 2 * na] - Ts[2 * na :]) / (2 * h)[:, None, None]
+    J = np.zeros((na, n + 1, n + 1), dtype=complex)
+    J[:, :n, :n] = Tl
+    J[:, :n, n] = np.einsum("aij,aj->ai", dT, V)
+    J[:, n, :n] = C.conj()
+    r = np.concatenate([np.einsum("aij,aj->ai", Tl, V),
+                        np.einsum("ai,ai->a", C.conj(), V)[:, None] - 1.0], axis=1)  # fmt: skip
+    try:
+        return list(np.linalg.solve(J, -r[:, :, None])[:, :, 0])
+    except np.linalg.LinAlgError:  # one singular J: solve them one by one
+        out = []
+        for a in range(na):
+            try:
+                out.append(np.linalg.solve(J[a], -r[a]))
+            except np.linalg.LinAlgError:
+                out.append(None)
+        return out
 
 
 def solve_root(

@@ -178,41 +178,44 @@ class CoupledModel:
 
     def aero_transfer_many(self, zs: NDArray) -> list[NDArray]:
         """H(z) at several z with one pass over the delay tensors (a real (2 nz, K) product)."""
-        zs = np.atleast_1d(np.asarray(zs, dtype=complex))
+        return list(self._transfer_many(np.atleast_1d(np.asarray(zs, dtype=complex))))
+
+    def _transfer_many(self, zs: NDArray) -> NDArray:
+        """H(z) (nz, n, n) at every z of ``zs`` (nz,), each step one stacked product."""
         K = self.pre["D_all"].shape[0]
         zd = zs[:, None] ** -np.arange(1.0, K + 1)[None, :]
         both = np.concatenate([zd.real, zd.imag]) @ self.pre["D_all"]
         flats = both[: len(zs)] + 1j * both[len(zs) :]
-        out = []
-        for z, flat in zip(zs, flats, strict=True):
-            p, s = newmark_pz(z, self.alpha)
-            g = gamma_dot_filter(z, self.uvlm.gamma_dot_order) / self.ds
-            out.append(self._transfer(None, p / (self.ds * s), g, flat))
-        return out
+        p, s = newmark_pz(zs, self.alpha)
+        g = gamma_dot_filter(zs, self.uvlm.gamma_dot_order) / self.ds
+        return self._transfer(None, p / (self.ds * s), g, flats)
 
-    def _transfer(self, zd: NDArray | None, rt: complex, g: complex, flat=None) -> NDArray:
+    def _transfer(self, zd: NDArray | None, rt, g, flat=None) -> NDArray:
         """H from the wake delays z^-d (d = 1..K), qd / (V q) = rt and Gamma_dot / (V Gamma) = g:
-        the wake sums are contractions of the delay-grouped tensors over d."""
+        the wake sums are contractions of the delay-grouped tensors over d. ``flat`` (nz, cols)
+        with rt, g (nz,): the stack of H (nz, n, n)."""
         pr = self.pre
         if flat is None:
             D = pr["D_all"]  # (K, cols) real: one BLAS product per part of z^-d
             flat = zd.real @ D + 1j * (zd.imag @ D)
-        n, nt = self.n, len(self.uvlm.te)
+            return self._transfer(None, np.atleast_1d(rt), np.atleast_1d(g), flat[None])[0]
+        n, nt, nz = self.n, len(self.uvlm.te), len(flat)
+        rt, g = np.asarray(rt)[:, None, None], np.asarray(g)[:, None, None]
         a, b, c = nt * nt, nt * nt + n * nt, nt * nt + 2 * n * nt
-        PY = flat[:a].reshape(nt, nt)  # P A^-1 U(z)
-        LY = (flat[a:b] + g * flat[b:c]).reshape(n, nt)
+        PY = flat[:, :a].reshape(nz, nt, nt)  # P A^-1 U(z)
+        LY = flat[:, a:b].reshape(nz, n, nt) + g * flat[:, b:c].reshape(nz, n, nt)
         d = c + n * nt
-        LwW = flat[c:d].reshape(n, nt)
+        LwW = flat[:, c:d].reshape(nz, n, nt)
         PX1, LaX1, LcX1, Kz = pr["PX1"], pr["LaX1"], pr["LcX1"], self.K_load
-        if d < len(flat):  # wake geometry of a loaded reference: delayed trailing-edge motion
+        if d < flat.shape[1]:  # wake geometry of a loaded reference: delayed trailing-edge motion
             e1, e2, e3 = d + nt * n, d + nt * n + n * n, d + nt * n + 2 * n * n
-            PX1 = PX1 + flat[d:e1].reshape(nt, n)
-            LaX1 = LaX1 + flat[e1:e2].reshape(n, n)
-            LcX1 = LcX1 + flat[e2:e3].reshape(n, n)
-            Kz = Kz + flat[e3:].reshape(n, n)
+            PX1 = PX1 + flat[:, d:e1].reshape(nz, nt, n)
+            LaX1 = LaX1 + flat[:, e1:e2].reshape(nz, n, n)
+            LcX1 = LcX1 + flat[:, e2:e3].reshape(nz, n, n)
+            Kz = Kz + flat[:, e3:].reshape(nz, n, n)
         PX = PX1 - rt * pr["PX2"]
         LX = LaX1 - rt * pr["LaX2"] + g * (LcX1 - rt * pr["LcX2"])
-        Mz = np.linalg.solve(np.eye(len(PY)) + PY, PX)
+        Mz = np.linalg.solve(np.eye(nt) + PY, PX)
         return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz)) + Kz + rt * self.C_load
 
     def structural_operator(self, z: complex, V: float) -> NDArray:
@@ -222,12 +225,13 @@ class CoupledModel:
         b = self.beam
         return b.M * (r * r / s) + b.C * (r * p / s) + b.K
 
-    def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> list[NDArray]:
-        """T(z) at several z (one pass over the wake tensors)."""
-        Hs = self.aero_transfer_many(zs)
-        return [
-            self.structural_operator(z, V) - rho * V * V * H for z, H in zip(zs, Hs, strict=True)
-        ]
+    def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> NDArray:
+        """T(z) (nz, n, n) at several z (one pass over the wake tensors, stacked products)."""
+        zs = np.atleast_1d(np.asarray(zs, dtype=complex))
+        p, s = newmark_pz(zs, self.alpha)
+        r, b = V / self.ds, self.beam
+        S = (b.M * (r * r / s)[:, None, None] + b.C * (r * p / s)[:, None, None]) + b.K
+        return S - rho * V * V * self._transfer_many(zs)
 
     def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
         """T(z) = S(z) - rho V^2 H(z); its roots are eigenvalues of the full discrete model."""
