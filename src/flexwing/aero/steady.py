@@ -92,9 +92,10 @@ def steady_wakes(system: BoundSystem, V_rel_A: NDArray, length: float) -> list[W
 # above this many rings the steady system is solved by GMRES, below by one LU (measured at
 # load 12, CPU s: 1024 rings LU 0.030 against GMRES 0.03; 2048 rings LU 0.24 against 0.07)
 KRYLOV_ABOVE = 1024
-# relative residual ||b - A Gamma|| / ||b||: the AIC is well conditioned (cond ~50 at 16 x 128),
-# so Gamma is within ~50 x 1e-10 of the direct solve's (measured 3e-11 at 16 x 128) and the
-# loads, linear in Gamma, the same: far below the lattice's own discretisation error (> 1e-4)
+# relative residual ||b - A Gamma|| / ||b||: Gamma is within cond(A) x 1e-10 of the direct
+# solve's; cond is 46 on the uniform 16 x 128 wing, 2e3-4e3 with cosine spacing (32 x 80, 8 x 160
+# mirrored), and the measured gaps are 1.6e-11 to 3.4e-11 of the largest Gamma on all three; the
+# loads, linear in Gamma, move as little: far below the lattice's discretisation error (> 1e-4)
 STEADY_RTOL = 1e-10
 KRYLOV_MAX_ITER = 200
 # unknowns per block-Jacobi block, whole spanwise strips (16 x 128 at 1e-10: 256 -> 21
