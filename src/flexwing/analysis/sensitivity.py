@@ -805,6 +805,7 @@ def _eigenpair(A: NDArray, z0: complex) -> tuple[complex, NDArray, NDArray]:
     """(z, v, w) of the eigenvalue of A nearest z0 by inverse iteration (right and left), z the
     Rayleigh quotient w^H A v / w^H v."""
     n = len(A)
+    z0 = z0 * (1 + 1e-10)  # a shift exactly at an eigenvalue leaves A - z0 I singular
     lu = scipy.linalg.lu_factor(A - z0 * np.eye(n))
     rng = np.random.default_rng(0)
     v = rng.standard_normal(n) + 0j
@@ -949,7 +950,7 @@ def free_onset_sensitivity(
 
 REAL_ROOT_TARGET = 1e-2  # 1/s: a real root is followed to Re s = this, 10 x the neutral tolerance
 _DEBUG = bool(__import__("os").environ.get("FLEXWING_SENS_DEBUG"))
-REAL_ROOT_LEVEL = 1.0  # 1/s (time to double 0.69 s): the onset of a real root born unstable
+REAL_ROOT_LEVEL = 1.0  # 1/s (time to double 0.69 s): the onset of a rigid root born unstable
 
 
 @dataclass
@@ -977,7 +978,7 @@ def _nearest_trim(res: FreeFlightResult, V: float) -> TrimResult | None:
 def free_real_onset(
     aircraft: Aircraft, inst: FreeInstability, res: FreeFlightResult, rho: float,
     basis: LinearBeam, wake_chords: float, alpha: float, max_iter: int = 12,
-) -> tuple[float, FreeOnset]:  # fmt: skip
+) -> tuple[float, FreeOnset] | None:  # fmt: skip
     """(V_D, FreeOnset at Re s = level) of a real root of the free aircraft going unstable.
     A root crossing Re s = 0 (bisected by the tracker): Newton on Re s(V) = REAL_ROOT_TARGET from
     the grid point above it (ds/dV by ``_ds_dV``), then V_D = V - Re s / Re(ds/dV); the target
@@ -986,29 +987,86 @@ def free_real_onset(
     (target / slope)^2 s'' / 2. A real root the tracker first sees already unstable (born from
     a pair that meets on the real axis in Re s > 0, e.g. the slightly unstable phugoid merging
     with the short period into a pitch divergence) has no Re s = 0 onset: V_D is where it
-    reaches Re s = REAL_ROOT_LEVEL (a level set: the implicit function theorem holds as at 0)."""
-    hi = inst.speed_ms if inst.speed_ms is not None else inst.onset_bracket_ms[1]
-    k = int(np.argmin(np.abs(res.speeds_ms - hi)))
-    crossing = inst.speed_ms is not None
-    if not np.isfinite(res.eigenvalues[k, inst.branch]) or crossing:
-        k = min(k + 1, len(res.speeds_ms) - 1)  # a bisected crossing: start above it
+    reaches Re s = REAL_ROOT_LEVEL (a level set: the implicit function theorem holds as at 0;
+    ``_born_unstable_onset``, None where that is another onset's continuation)."""
+    if inst.speed_ms is None:
+        return _born_unstable_onset(aircraft, inst, res, rho, basis, wake_chords, alpha)
+    hi = inst.speed_ms
+    k = min(int(np.argmin(np.abs(res.speeds_ms - hi))) + 1, len(res.speeds_ms) - 1)
     V, s = float(res.speeds_ms[k]), complex(res.eigenvalues[k, inst.branch])
-    level = REAL_ROOT_TARGET if crossing else REAL_ROOT_LEVEL
     for _ in range(max_iter):
-        start = _nearest_trim(res, V)
-        A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, start, wake_chords, alpha)
+        A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
+                                         wake_chords, alpha)  # fmt: skip
         z, v, w = _eigenpair(A, np.exp(s.real * dt))
         z, v, w = _eigenpair(A, z)
         s = complex(np.log(z) / dt)
         onset = FreeOnset(V, s, z, dt, v, w, tr, basis, inst)
         slope = _ds_dV(aircraft, onset, rho, wake_chords, alpha).real
-        if _DEBUG:
-            print(f"    real root {inst.branch_name}: V {V:.6f} s {s:.6f} dRe s/dV {slope:.4f}")
-        if abs(s.real - level) < 1e-6 * level + 1e-9:
-            return (V - s.real / slope if crossing else V), onset
-        V += float(np.clip(-(s.real - level) / slope, -2.0, 2.0))
+        if abs(s.real - REAL_ROOT_TARGET) < 1e-6:
+            return V - s.real / slope, onset
+        V += float(np.clip(-(s.real - REAL_ROOT_TARGET) / slope, -2.0, 2.0))
     raise ConvergenceError(f"free-flight divergence onset of {inst.branch_name}: Newton on Re s "
                            f"did not converge from {hi:g} m/s")  # fmt: skip
+
+
+SLOW_ROOT_HZ = 2.0  # roots below this frequency are the rigid-body (flight-dynamics) ones
+
+
+def _fastest_slow_root(A: NDArray, dt: float) -> complex:
+    """The root s = log(z) / dt of A (dense) of largest Re s among the non-neutral ones below
+    SLOW_ROOT_HZ: the rigid-body roots (phugoid, short period, spiral, their real splits)."""
+    z = scipy.linalg.eigvals(A)
+    s = np.log(z.astype(complex)) / dt
+    slow = s[(np.abs(s.imag) < 2 * np.pi * SLOW_ROOT_HZ) & (np.abs(s) > 1e-3)]
+    return complex(slow[np.argmax(slow.real)]) if slow.size else complex(-np.inf)
+
+
+def _born_unstable_onset(
+    aircraft: Aircraft, inst: FreeInstability, res: FreeFlightResult, rho: float,
+    basis: LinearBeam, wake_chords: float, alpha: float, tol_ms: float = 1e-6,
+) -> tuple[float, FreeOnset] | None:  # fmt: skip
+    """A rigid-body root first seen unstable in the tracker's bracket (lo, hi) (on the SFW the
+    slightly unstable phugoid, Re s ~ 0.02 /s at every speed, merging with the short period
+    into a fast pitch divergence): the speed where the fastest slow root (``_fastest_slow_root``:
+    continuous in V) reaches REAL_ROOT_LEVEL, by the Illinois method on the bracket (dense roots
+    at each speed), and its FreeOnset there; None where that root is above the level already at
+    lo (another onset's continuation: the short period of a BFF already counted)."""
+    lo, hi = (float(u) for u in inst.onset_bracket_ms)
+    root: dict[float, complex] = {}
+
+    def f(V: float) -> float:
+        A, dt, _ = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
+                                        wake_chords, alpha)  # fmt: skip
+        root[V] = _fastest_slow_root(A, dt)
+        return root[V].real - REAL_ROOT_LEVEL
+
+    f_lo, f_hi = f(lo), f(hi)
+    if f_lo >= 0:
+        return None
+    if f_hi <= 0:
+        raise ConvergenceError(f"free-flight rigid-body root {inst.branch_name}: Re s does not "
+                               f"reach {REAL_ROOT_LEVEL:g} /s in {lo:g}..{hi:g} m/s")  # fmt: skip
+    side = 0
+    while hi - lo > tol_ms:
+        V = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
+        V = min(max(V, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
+        fV = f(V)
+        if _DEBUG:
+            print(f"    slow root {inst.branch_name}: V {V:.7f} s {root[V]:.4f}")
+        if fV > 0:
+            hi, f_hi = V, fV
+            f_lo, side = (f_lo / 2 if side == -1 else f_lo), -1
+        else:
+            lo, f_lo = V, fV
+            f_hi, side = (f_hi / 2 if side == 1 else f_hi), 1
+        if abs(fV) < 1e-9:
+            break
+    V = hi if abs(f_hi) < abs(f_lo) else lo
+    A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V), wake_chords,
+                                     alpha)  # fmt: skip
+    z, v, w = _eigenpair(A, np.exp(root[V] * dt))
+    z, v, w = _eigenpair(A, z)
+    return V, FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst)
 
 
 def free_onset_set(
@@ -1029,7 +1087,9 @@ def free_onset_set(
     st = aircraft.structure
     basis = linear_beam(st, reference_state(st), n_modes)
     out = FreeOnsetSet([], [], [], res, [])
-    for inst in res.instabilities:
+    born = False
+    by_onset = sorted(res.instabilities, key=lambda i: i.sort_speed)
+    for inst in by_onset:
         if inst.onset == "first_speed" or (inst.speed_ms is None and not inst.onset_bracket_ms):
             out.skipped.append(inst)
             continue
@@ -1043,8 +1103,16 @@ def free_onset_set(
             z, v, w = _eigenpair(A, np.exp(complex(0.0, 2 * np.pi * inst.frequency_hz) * dt))
             z, v, w = _eigenpair(A, z)
             onset = FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst)
+        elif inst.speed_ms is None and born:  # the fastest real root's level is one onset
+            out.skipped.append(inst)
+            continue
         else:
-            V, onset = free_real_onset(aircraft, inst, res, rho, basis, wake_chords, alpha)
+            found = free_real_onset(aircraft, inst, res, rho, basis, wake_chords, alpha)
+            born = born or inst.speed_ms is None
+            if found is None:
+                out.skipped.append(inst)
+                continue
+            V, onset = found
         out.speeds_ms.append(V)
         out.onsets.append(onset)
         out.kinds.append("oscillatory" if inst.kind == "flutter" else "divergence")
