@@ -18,7 +18,8 @@ def test_gmres_meets_its_tolerance_and_the_direct_solution(rng):
     """||b - A x|| <= rtol ||b||, so x is within cond(A) rtol of the LU solution."""
     A, b = _system(rng)
     blocks = np.array_split(np.arange(len(b)), 4)
-    x, history = gmres(lambda v: A @ v, b, block_jacobi(A, blocks), 1e-11, 100)
+    diagonal = [(idx, A[np.ix_(idx, idx)]) for idx in blocks]
+    x, history = gmres(lambda v: A @ v, b, block_jacobi(diagonal), 1e-11, 100)
     assert np.linalg.norm(b - A @ x) <= 1e-11 * np.linalg.norm(b)
     exact = scipy.linalg.solve(A, b)
     cond = np.linalg.cond(A)

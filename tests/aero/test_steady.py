@@ -156,7 +156,11 @@ def test_krylov_steady_solve_equals_the_direct_solve(monkeypatch):
     direct = steady_rigid(grid, 20.0, ALPHA)
     monkeypatch.setattr(steady, "KRYLOV_ABOVE", 0)
     monkeypatch.setattr(steady, "STRIP_BLOCK", 30)  # 8 blocks of 5 strips
-    assert len(steady.strip_blocks(steady.build_system([grid]))) == 8
+    system = steady.build_system([grid])
+    assert len(steady.strip_blocks(system)) == 8
+    A = np.arange(240.0**2).reshape(240, 240)
+    for idx, block in steady.strip_diagonal_blocks(A, system):  # the strided cut is the gather
+        assert np.array_equal(block, A[np.ix_(idx, idx)])
     krylov = steady_rigid(grid, 20.0, ALPHA)
     g0, g1 = direct.gamma[0], krylov.gamma[0]
     assert np.abs(g1 - g0).max() <= 1e-8 * np.abs(g0).max()

@@ -71,19 +71,20 @@ def gmres(
     return x, history
 
 
-def block_jacobi(A: NDArray, blocks: Sequence[NDArray]) -> Callable[[NDArray], NDArray]:
-    """M v: the LU solves of the diagonal blocks A[idx, idx] of each index group (LAPACK
-    getrf/getrs called directly: scipy's checking wrappers cost more than a 256-block solve)."""
+def block_jacobi(blocks: Sequence[tuple[NDArray, NDArray]]) -> Callable[[NDArray], NDArray]:
+    """M v: the LU solves of the diagonal blocks (indices idx, the matrix A[idx, idx]) of each
+    index group (LAPACK getrf/getrs called directly: scipy's checking wrappers cost more than a
+    256-block solve)."""
     lus = []
-    for idx in blocks:
-        lu, piv, info = scipy.linalg.lapack.dgetrf(A[np.ix_(idx, idx)], overwrite_a=True)
+    for idx, block in blocks:
+        lu, piv, info = scipy.linalg.lapack.dgetrf(block)
         if info != 0:
             raise ValueError(f"block_jacobi: diagonal block of {len(idx)} unknowns is singular")
-        lus.append((lu, piv))
+        lus.append((idx, lu, piv))
 
     def apply(v: NDArray) -> NDArray:
         out = np.empty_like(v)
-        for idx, (lu, piv) in zip(blocks, lus, strict=True):
+        for idx, lu, piv in lus:
             out[idx] = scipy.linalg.lapack.dgetrs(lu, piv, v[idx])[0]
         return out
 

@@ -116,19 +116,29 @@ def steady_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -
     )
 
 
-def strip_blocks(system: BoundSystem, size: int | None = None) -> list[NDArray]:
-    """Unknowns of groups of adjacent spanwise strips (whole chordwise columns of one surface),
-    at most ``size`` (default STRIP_BLOCK) unknowns a group, at least one strip: the
+def strip_blocks(system: BoundSystem, size: int | None = None) -> list[tuple[int, int, int]]:
+    """Groups of adjacent spanwise strips (surface k, strips j0..j1 - 1: whole chordwise
+    columns), at most ``size`` (default STRIP_BLOCK) unknowns a group, at least one strip: the
     block-Jacobi blocks."""
     size = STRIP_BLOCK if size is None else int(size)
     blocks = []
     for k, g in enumerate(system.grids):
         m, n = g.shape
         per = max(1, size // m)
-        for j0 in range(0, n, per):
-            j = np.arange(j0, min(n, j0 + per))
-            blocks.append((system.offsets[k] + np.arange(m)[:, None] * n + j[None, :]).ravel())
+        blocks += [(k, j0, min(n, j0 + per)) for j0 in range(0, n, per)]
     return blocks
+
+
+def strip_diagonal_blocks(A: NDArray, system: BoundSystem) -> list[tuple[NDArray, NDArray]]:
+    """(unknowns, A[unknowns, unknowns]) of each ``strip_blocks`` group, cut from a strided view
+    of A as (m, n, m, n) (4x cheaper than gathering with np.ix_)."""
+    out = []
+    for k, j0, j1 in strip_blocks(system):
+        (m, n), o = system.grids[k].shape, int(system.offsets[k])
+        grid_A = A[o : o + m * n, o : o + m * n].reshape(m, n, m, n)
+        idx = (o + np.arange(m)[:, None] * n + np.arange(j0, j1)[None, :]).ravel()
+        out.append((idx, grid_A[:, j0:j1, :, j0:j1].reshape(len(idx), len(idx))))
+    return out
 
 
 def solve_steady(
@@ -144,7 +154,7 @@ def solve_steady(
     rhs = -np.einsum("ri,ri->r", V_inf_A[None, :] - system.colloc_vel_A, system.normal_A)
     if system.n_rings > KRYLOV_ABOVE:
         with blas_threads(1):  # ~50 small BLAS calls: two threads on a busy machine wait 7x
-            precond = block_jacobi(A, strip_blocks(system))
+            precond = block_jacobi(strip_diagonal_blocks(A, system))
             gamma, _ = gmres(lambda x: A @ x, rhs, precond, STEADY_RTOL, KRYLOV_MAX_ITER)
     else:
         gamma = scipy.linalg.solve(A, rhs, overwrite_a=True, check_finite=False)  # one-shot
