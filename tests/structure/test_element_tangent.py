@@ -174,10 +174,27 @@ def test_stressed_state_geometric_stiffness():
     assert np.all(np.abs(stress).max(axis=1) > 1e3)
 
 
-def test_element_tangent_is_the_analytic_one():
+@pytest.mark.parametrize("rel_angle", [0.0, 1e-6, 0.45, 1.2, 2.5, 3.1])
+def test_element_tangent_is_the_analytic_one(rel_angle):
+    """element.element_tangent, compiled element by element (element_kernels), is the numpy
+    closed form to round-off (both sides of the series threshold, t = 0.5 for phi and phi/2)."""
     rng = np.random.default_rng(7)
-    args = _state(rng, 30)
-    np.testing.assert_array_equal(element.element_tangent(*args), element_tangent_analytic(*args))
+    args = _state(rng, 30, rel_angle)
+    K = element.element_tangent(*args)
+    assert _rel_err(K, element_tangent_analytic(*args)).max() < 1e-13
+
+
+def test_a_real_batch_takes_the_compiled_tangent(monkeypatch):
+    """Real float64 batches skip the numpy closed form (kept for complex and unbatched input)."""
+    args = _state(np.random.default_rng(3), 4)
+
+    def numpy_path(*a):
+        raise AssertionError("the numpy closed form was called")
+
+    monkeypatch.setattr(element, "element_tangent_analytic", numpy_path)
+    assert element.element_tangent(*args).shape == (4, 12, 12)
+    with pytest.raises(AssertionError, match="numpy closed form"):
+        element.element_tangent(*(a[0] for a in args))
 
 
 def test_batch_shapes_and_single_element():

@@ -19,7 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.model.parts import skew
-from flexwing.structure.element_tangent import element_tangent_analytic
+from flexwing.structure.element_kernels import element_tangent_kernel
+from flexwing.structure.element_tangent import SERIES, element_tangent_analytic
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
 
 _CS_STEP = 1e-30
@@ -68,7 +69,13 @@ def element_tangent(
     x1: NDArray, x2: NDArray, R1: NDArray, R2: NDArray, Lam0: NDArray, L0: NDArray, S: NDArray
 ) -> NDArray:
     """Element tangent K[i, j] = d f_i / d q_j (E, 12, 12), q = (x1, theta1, x2, theta2), spin
-    variations theta (delta R = dtheta^ R); material plus geometric stiffness, closed form."""
+    variations theta (delta R = dtheta^ R); material plus geometric stiffness, closed form
+    (compiled element by element for a real float64 batch, element_kernels)."""
+    arrays = (x1, x2, R1, R2, Lam0, L0, S)
+    ndims = tuple(np.ndim(a) for a in arrays)
+    if ndims == (2, 2, 3, 3, 3, 1, 3) and all(np.asarray(a).dtype == np.float64 for a in arrays):
+        if len({len(a) for a in arrays}) == 1:
+            return element_tangent_kernel(*(np.ascontiguousarray(a) for a in arrays), SERIES)
     return element_tangent_analytic(x1, x2, R1, R2, Lam0, L0, S)
 
 

@@ -1,6 +1,7 @@
 """Compiled loops over the beam's elements and inertial bodies: the nodal internal forces of
 ``element.element_forces`` and the inertial forces of ``inertia.body_inertia_forces``, one pass
-of scalar 3x3 algebra per element, summed straight into the global vector.
+of scalar 3x3 algebra per element, summed straight into the global vector; and the closed-form
+element tangent of ``element_tangent`` (1.4 -> 0.16 ms for 32 elements).
 
 Same formulas, term for term, as the vectorised numpy functions, which stay the reference (and
 the complex-step path); these kernels serve real float64 states, where a 32-element residual
@@ -372,3 +373,182 @@ def rot_to_crv_kernel(R: NDArray) -> NDArray:
     for i in range(n):
         psi[i, 0], psi[i, 1], psi[i, 2] = _log(R[i])
     return psi
+
+
+# ---------------------------------------------------------------------------------------------
+# the closed-form element tangent (element_tangent.element_tangent_analytic), element by element
+
+_SERIES_T2 = 0.25  # element_tangent._SERIES_T2
+
+
+@njit(cache=True, inline="always")
+def _m3(A, B):
+    """A B (3x3)."""
+    out = np.empty((3, 3))
+    for r in range(3):
+        for c in range(3):
+            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _v3(A, x):
+    """A x (3x3, 3)."""
+    out = np.empty(3)
+    for r in range(3):
+        out[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _sk(v):
+    """skew(v)."""
+    out = np.zeros((3, 3))
+    out[0, 1], out[0, 2], out[1, 2] = -v[2], v[1], -v[0]
+    out[1, 0], out[2, 0], out[2, 1] = v[2], -v[1], v[0]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _quad(p, c1, c2):
+    out = np.empty((3, 3))
+    _quadratic(p[0], p[1], p[2], c1, c2, out)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _poly(coef, x):
+    """sum coef_k x^k (Horner)."""
+    s = 0.0
+    for k in range(coef.shape[0] - 1, -1, -1):
+        s = s * x + coef[k]
+    return s
+
+
+@njit(cache=True, inline="always")
+def _tangent_coefficients(t2, series):
+    """a, b, c, a', b', c' of element_tangent._coefficients (series: its six Taylor series)."""
+    if t2 < _SERIES_T2:
+        return (_poly(series[0], t2), _poly(series[1], t2), _poly(series[2], t2),
+                _poly(series[3], t2), _poly(series[4], t2), _poly(series[5], t2))  # fmt: skip
+    t = np.sqrt(t2)
+    sh, ch = np.sin(0.5 * t), np.cos(0.5 * t)
+    sinc = 2.0 * sh * ch / t
+    omc = 2.0 * sh * sh
+    a = omc / t2
+    b = (1.0 - sinc) / t2
+    c = 1.0 / t2 - ch / (2.0 * t * sh)
+    a1 = (sinc - 2.0 * a) / t2
+    b1 = (a - 3.0 * b) / t2
+    c1 = 1.0 / (2.0 * t2 * omc) + ch / (2.0 * t2 * t * sh) - 2.0 / (t2 * t2)
+    return a, b, c, a1, b1, c1
+
+
+@njit(cache=True, inline="always")
+def _d_tangent(psi, v, series, inverse):
+    """D[T^T](psi; v), or (inverse) D[T^-T](psi; v) (element_tangent._dTt, _dTinvt)."""
+    t2 = psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2
+    a, b, c, a1, b1, c1 = _tangent_coefficients(t2, series)
+    pv = psi[0] * v[0] + psi[1] * v[1] + psi[2] * v[2]
+    V = _sk(v)
+    Vpsi = _v3(V, psi)
+    out = np.empty((3, 3))
+    for i in range(3):
+        r = psi[i] * pv - v[i] * t2
+        for j in range(3):
+            w = psi[i] * v[j] - 2.0 * v[i] * psi[j] + (pv if i == j else 0.0)
+            if inverse:
+                out[i, j] = -0.5 * V[i, j] + c * w + c1 * r * psi[j]
+            else:
+                out[i, j] = a * V[i, j] + a1 * Vpsi[i] * psi[j] + b * w + b1 * r * psi[j]
+    return out
+
+
+@njit(cache=True)
+def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
+    """element_tangent.element_tangent_analytic (E, 12, 12), term for term, one element at a
+    time in 3x3 algebra; ``series`` (6, n) the Taylor series of its coefficients."""
+    n_el = x1.shape[0]
+    K = np.zeros((n_el, 12, 12))
+    Q = np.empty((3, 3))
+    row_map = (0, 1, 0, 2)
+    col_map = (1, 0, 1, 2)
+    for e in range(n_el):
+        L = L0[e]
+        Lam = np.ascontiguousarray(Lam0[e])
+        LamT = np.ascontiguousarray(Lam.T)
+        r1 = np.ascontiguousarray(R1[e])
+        for a_ in range(3):
+            for b_ in range(3):
+                Q[a_, b_] = (r1[0, a_] * R2[e, 0, b_] + r1[1, a_] * R2[e, 1, b_]
+                             + r1[2, a_] * R2[e, 2, b_])  # fmt: skip
+        p0, p1, p2 = _log(Q)
+        phi = np.array([p0, p1, p2])
+        half = 0.5 * phi
+        sinc, ca, _, _ = _coefficients(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
+        E = _quad(half, sinc, ca)
+        ET = np.ascontiguousarray(E.T)
+        d = _v3(np.ascontiguousarray(r1.T), x2[e] - x1[e])
+        ev = _v3(ET, d)
+        strain = np.empty(6)
+        gl = _v3(LamT, ev) / L
+        gl[0] -= 1.0
+        kl = _v3(LamT, phi) / L
+        strain[:3], strain[3:] = gl, kl
+        Se = np.ascontiguousarray(S[e])
+        stress = np.zeros(6)
+        for i in range(6):
+            for j in range(6):
+                stress[i] += Se[i, j] * strain[j]
+        N, M = stress[:3].copy(), stress[3:].copy()
+        ELam = _m3(E, Lam)
+        g = _v3(ELam, N)
+        h0, h1, h2 = _cross(g[0], g[1], g[2], d[0], d[1], d[2])
+        h = np.array([h0, h1, h2])
+        _, ta, tb, _ = _coefficients(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
+        Th = _quad(half, ta, tb)
+        ThT = np.ascontiguousarray(Th.T)
+        p = _v3(Lam, M) + 0.5 * _v3(ThT, h)
+        _, _, _, cinv = _coefficients(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
+        Ti = _quad(phi, -0.5, cinv)
+        TiT = np.ascontiguousarray(Ti.T)
+        ql = _v3(TiT, p)
+        # (2) strain and stress variations
+        Gd = _m3(LamT, ET) / L
+        Gp = _m3(_m3(LamT, _sk(ev)), ThT) / (2.0 * L)
+        Kp = LamT / L
+        S11 = np.ascontiguousarray(Se[:3, :3])
+        S12 = np.ascontiguousarray(Se[:3, 3:])
+        S21 = np.ascontiguousarray(Se[3:, :3])
+        S22 = np.ascontiguousarray(Se[3:, 3:])
+        Nd, Np = _m3(S11, Gd), _m3(S11, Gp) + _m3(S12, Kp)
+        Md, Mp = _m3(S21, Gd), _m3(S21, Gp) + _m3(S22, Kp)
+        # (3) local force derivatives
+        G, Dm = _sk(g), _sk(d)
+        gd = _m3(ELam, Nd)
+        gp = _m3(ELam, Np) - 0.5 * _m3(G, Th)
+        hd = G - _m3(Dm, gd)
+        hp = -_m3(Dm, gp)
+        pd = _m3(Lam, Md) + 0.5 * _m3(ThT, hd)
+        pp = _m3(Lam, Mp) + 0.5 * _m3(ThT, hp) + 0.25 * _d_tangent(half, h, series, False)
+        qd = _m3(TiT, pd)
+        qp = _m3(TiT, pp) + _d_tangent(phi, p, series, True)
+        # (4) distinct blocks X[r, c] (rows g, h - ql, ql; columns a1, dx2, a2), rotated
+        Fd = (gd, hd - qd, qd)
+        Fp = (gp, hp - qp, qp)
+        Floc = (g, h - ql, ql)
+        X = np.empty((3, 3, 3, 3))
+        for r in range(3):
+            col_a2 = _m3(Fp[r], Ti)
+            col_a1 = _m3(Fd[r], Dm) - col_a2 - _sk(Floc[r])
+            X[r, 0] = _m3(_m3(r1, col_a1), np.ascontiguousarray(r1.T))
+            X[r, 1] = _m3(_m3(r1, Fd[r]), np.ascontiguousarray(r1.T))
+            X[r, 2] = _m3(_m3(r1, col_a2), np.ascontiguousarray(r1.T))
+        for row in range(4):
+            for col in range(4):
+                sign = -1.0 if (row == 0) != (col == 0) else 1.0
+                blk = X[row_map[row], col_map[col]]
+                for i in range(3):
+                    for j in range(3):
+                        K[e, 3 * row + i, 3 * col + j] = sign * blk[i, j]
+    return K

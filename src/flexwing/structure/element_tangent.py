@@ -74,6 +74,10 @@ def _series_derivative(coef: NDArray) -> NDArray:
 
 
 _A1_SER, _B1_SER, _C1_SER = (_series_derivative(c) for c in (_A_SER, _B_SER, _C_SER))
+# the six series as rows (zero-padded), for the compiled tangent (element_kernels)
+SERIES = np.zeros((6, len(_A_SER)))
+for _k, _c in enumerate((_A_SER, _B_SER, _C_SER, _A1_SER, _B1_SER, _C1_SER)):
+    SERIES[_k, : len(_c)] = _c
 
 
 def _coefficients(t2: NDArray) -> tuple[NDArray, ...]:
