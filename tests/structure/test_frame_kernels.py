@@ -119,3 +119,23 @@ def test_free_flight_carries_the_tangent_and_keeps_the_answer(aircraft, monkeypa
                  (carried.beta, fresh.beta)):  # fmt: skip
         motion = np.abs(b - b[0]).max()
         assert np.abs(a - b).max() <= 1e-5 * motion
+
+
+def test_a_poor_carried_tangent_is_refreshed_and_keeps_the_answer(aircraft, monkeypatch):
+    """A carried factor of a wrong matrix (the tangent's sign flipped: modified Newton would
+    diverge) is refreshed by the slow-contraction test; the answer is a fresh tangent's."""
+    kw = dict(speed=30.0, rho=1.225, alpha_deg=2.0, gravity=False, tol_coupling=1e-8)
+    good = simulate_free_flight_aeroelastic(aircraft, 4 * 0.004, dt=0.004, **kw)
+    carry = bf._carry_factor
+
+    def flipped(prob, step):
+        carry(prob, step)
+        if step.factor:
+            f = step.factor[0]
+            step.factor[:] = [bf._Factor.of(-f.matrix, f.n_border, f.scale)]
+
+    monkeypatch.setattr(bf, "_carry_factor", flipped)
+    poor = simulate_free_flight_aeroelastic(aircraft, 4 * 0.004, dt=0.004, **kw)
+    assert poor.newton_iterations.sum() > good.newton_iterations.sum()  # it was used
+    motion = np.abs(good.beta - good.beta[0]).max()
+    assert np.abs(poor.beta - good.beta).max() <= 1e-5 * motion
