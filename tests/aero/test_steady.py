@@ -177,3 +177,16 @@ def test_steady_aic_is_bound_plus_trailing_edge_wake():
     wakes = steady_wakes(system, np.array([20.0, 0.0, 1.0]), 100.0)
     ref = bound_aic(system, 1e-6) + wake_aic_on_te(system, wakes, 1e-6)
     assert np.abs(steady_aic(system, wakes, 1e-6) - ref).max() <= 1e-14 * np.abs(ref).max()
+
+
+def test_krylov_steady_solve_that_does_not_converge_raises_with_its_history(monkeypatch):
+    """Too few iterations for STEADY_RTOL: ConvergenceError with the residuals, no answer."""
+    from flexwing.aero import steady
+    from flexwing.errors import ConvergenceError
+
+    monkeypatch.setattr(steady, "KRYLOV_ABOVE", 0)
+    monkeypatch.setattr(steady, "STRIP_BLOCK", 30)
+    monkeypatch.setattr(steady, "KRYLOV_MAX_ITER", 2)
+    with pytest.raises(ConvergenceError) as err:
+        steady_rigid(rectangular_wing(8.0, 1.0, 6, 40), 20.0, ALPHA)
+    assert len(err.value.residual_history) == 4 and err.value.residual_history[-1] > 1e-10
