@@ -131,7 +131,8 @@ def main() -> None:
         c_work = _descendants_cpu() - w0
         t = r.timings_s
         n = r.parameters["n_states"]
-        pool = "starts the worker pool" if run == 0 else "worker pool running"
+        serial = args.workers == 1 or args.about != "trim"
+        pool = "serial" if serial else "starts the pool" if run == 0 else "pool running"
         print(f"  run {run + 1} ({pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
               f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
               f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
