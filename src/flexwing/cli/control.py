@@ -1,8 +1,8 @@
-"""``flexwing control CASE --design lqg|output-feedback --speeds 20:80:1 [--design-speeds ...]
-[--sensors ...] [--actuators ...] --out DIR [--json]``: design a controller on the free-flight
-linear model (control/design.py), analyse the closed loop over speed (control/closed_loop.py)
-and write the controller (.npz, .mat), the margins table (margins.csv), the closed- against
-open-loop V-g figure (vg.png) and control.json.
+"""``flexwing control CASE --design lqg|lqg-ltr|output-feedback --speeds 20:80:1
+[--design-speeds ...] [--sensors ...] [--actuators ...] --out DIR [--json]``: design a controller
+on the free-flight linear model (control/design.py), analyse the closed loop over speed
+(control/closed_loop.py) and write the controller (.npz, .mat), the margins table (margins.csv),
+the closed- against open-loop V-g figure (vg.png) and control.json.
 
 The linear model is the one about the undeformed aircraft (free_flight_stability's
 ``about="undeformed"``: short period and BFF, no phugoid), built once for every speed.
@@ -237,17 +237,19 @@ def parse_design_speeds(text: str) -> list[float]:
 @click.argument("case")
 @click.option(
     "--design",
-    type=click.Choice(["lqg", "output-feedback"]),
+    type=click.Choice(["lqg", "lqg-ltr", "output-feedback"]),
     default="output-feedback",
     show_default=True,
-    help="LQG (observer-based) or static output feedback.",
+    help="LQG (observer-based), LQG with loop transfer recovery (one design per design "
+    "speed, scheduled on the speed) or static output feedback.",
 )
 @click.option("--speeds", default="25:80:5", show_default=True, help="Analysis speeds (m/s).")
 @click.option(
     "--design-speeds",
     default="30,40,50,60,70",
     show_default=True,
-    help="Design speeds (m/s): LQG at the highest, output feedback over all.",
+    help="Design speeds (m/s): LQG at the highest, lqg-ltr one point each, output feedback "
+    "over all.",
 )
 @click.option("--sensors", default=None, help="Sensors (default q,az_cg,az_0.9,az_left_0.9).")
 @click.option(
@@ -301,6 +303,8 @@ def control(
             raise CaseError("--n-modes", n_modes, "an integer >= 1")
         if not (np.isfinite(rate_weight) and rate_weight >= 0):
             raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
+        if rate_weight and design != "lqg":
+            raise CaseError("--rate-weight", rate_weight, "0 with --design " + design)
         aircraft = load_case(case, sets, insist)
         parse_actuators(aircraft, actuators)
         parse_sensors(sensors)

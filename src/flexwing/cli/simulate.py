@@ -413,6 +413,7 @@ def run_free_flight(
             raise CaseError("--control", name, f"a control surface in {sorted(surfaces)}, or "
                             "'elevons' (the trim's elevons, with a trimmed start)")  # fmt: skip
     ctrl = _loop_controller(controller, controls, initial, resume)
+    ctrl = ctrl.at(speed) if ctrl is not None else None  # a scheduled one at the run's speed
     gust_spec = parse_gust(gust) if gust else None
     d = Path(out_dir) if out_dir is not None else None
     h5 = d / "history.h5" if d is not None else None

@@ -2,7 +2,8 @@
 stage, margins per loop, actuator demand.
 
 Closed loop at speed V (plant of control/plant.py at dt = ds / V, controller re-sampled to dt,
-control/controller.py): the command c_k = C_k x_k + D_k y_k drives the servo from step k (Eq. P1),
+a scheduled one taken at V first, ``Controller.at``, control/controller.py): the command
+c_k = C_k x_k + D_k y_k drives the servo from step k (Eq. P1),
 
     [x; x_k]' = [[A + B D_k C, B C_k], [B_k C, A_k]] [x; x_k] + [B_w; 0] w_gust.           (L1)
 
@@ -226,7 +227,7 @@ def closed_loop_stability(
     loop_margins = []
     for k, V in enumerate(speeds):
         p = plant(float(V))
-        cands = _roots(p, ctrl, float(V), lab.c_ref)
+        cands = _roots(p, ctrl.at(V), float(V), lab.c_ref)
         live = [b for b in branches if k - 1 in b]
         taken: set[int] = set()
         if live and cands:
@@ -244,7 +245,7 @@ def closed_loop_stability(
                     taken.add(int(j))
         branches += [{k: c} for j, c in enumerate(cands) if j not in taken]
         if margins:
-            loop_margins.append(loop_margins_at(p, ctrl, acts, n_freq))
+            loop_margins.append(loop_margins_at(p, ctrl.at(V), acts, n_freq))
     nb = len(branches)
     lam = np.full((len(speeds), nb), np.nan, complex)
     points = [[None] * nb for _ in speeds]
@@ -253,7 +254,7 @@ def closed_loop_stability(
             lam[k, j], points[k][j] = r.lam, r
 
     def root_at(j: int, Va: float, pa: Root, Vb: float) -> Root:
-        return _nearest(_roots(plant(Vb), ctrl, Vb, lab.c_ref), pa.lam, pa.v)
+        return _nearest(_roots(plant(Vb), ctrl.at(Vb), Vb, lab.c_ref), pa.lam, pa.v)
 
     def describe(j: int, r: Root, kind: str) -> dict:
         mech, parts = lab.mechanism(r.v)
@@ -273,7 +274,7 @@ def closed_loop_stability(
         names,
         inst,
         loop_margins,
-        ctrl.order,
+        max(ctrl.at(V).order for V in speeds),
         onset,
         {
             "rho": rho,

@@ -11,6 +11,15 @@ controller re-sampled by the bilinear (Tustin) map through its continuous equiva
 
 (``resampled``), the emulation of the design at the plant's rate: exact for a static gain,
 within O((omega dt)^2) of the design below a tenth of either sampling rate.
+
+Scheduled controller (``points``: point designs at ``schedule_ms``, the scheduling variable
+the flight speed ``speed_ms``): at speed V between the design speeds V_i <= V <= V_i+1 the
+command is the blend of the two neighbouring point controllers, both run on the sensors,
+
+    c = (1 - w) c_i + w c_i+1,   w = (V - V_i) / (V_i+1 - V_i),                            (S1)
+
+one realisation (block-diagonal A, stacked B, weighted C and D; ``at``), the nearest point
+design outside the range. At a design speed it is that point's controller.
 """
 
 from __future__ import annotations
@@ -20,6 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 import scipy.signal
 from numpy.typing import NDArray
 
@@ -42,13 +52,49 @@ class Controller:
     output_names: list[str]
     design: str
     info: dict = field(default_factory=dict)
+    points: list[Controller] = field(default_factory=list)
+    schedule_ms: list[float] = field(default_factory=list)
 
     @property
     def order(self) -> int:
         return int(self.A.shape[0])
 
+    @property
+    def scheduled(self) -> bool:
+        return bool(self.points)
+
+    def at(self, speed_ms: float) -> Controller:
+        """The controller at flight speed ``speed_ms`` (Eq. S1; itself if not scheduled)."""
+        if not self.scheduled:
+            return self
+        V, sp = float(speed_ms), self.schedule_ms
+        if V <= sp[0]:
+            return self.points[0]
+        if V >= sp[-1]:
+            return self.points[-1]
+        i = int(np.searchsorted(sp, V, side="right")) - 1
+        w = (V - sp[i]) / (sp[i + 1] - sp[i])
+        if w <= 1e-12:
+            return self.points[i]
+        lo, hi = self.points[i], self.points[i + 1]
+        A2, B2, C2, D2 = hi.resampled(lo.dt)
+        info = {**self.info, "schedule_point_ms": [sp[i], sp[i + 1]], "schedule_weight": w}
+        return Controller(
+            scipy.linalg.block_diag(lo.A, A2),
+            np.vstack([lo.B, B2]),
+            np.hstack([(1 - w) * lo.C, w * C2]),
+            (1 - w) * lo.D + w * D2,
+            lo.dt,
+            list(self.input_names),
+            list(self.output_names),
+            self.design,
+            info,
+        )
+
     def resampled(self, dt: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """(A, B, C, D) at sample time ``dt`` by Tustin through the continuous equivalent."""
+        if self.scheduled:
+            raise CaseError("controller", "scheduled on speed_ms", "Controller.at(speed_ms) first")
         if self.order == 0 or abs(dt - self.dt) <= 1e-12 * self.dt:
             return self.A, self.B, self.C, self.D
         I = np.eye(self.order)
@@ -76,10 +122,16 @@ class Controller:
         )
 
     def save(self, path: str | Path) -> list[Path]:
-        """Write ``path``.npz and ``path``.mat: A, B, C, D, dt, names, design, info (JSON)."""
+        """Write ``path``.npz and ``path``.mat: A, B, C, D, dt, names, design, info (JSON);
+        a scheduled controller also ``schedule_ms`` and point i as ``p<i>_A`` ... ``p<i>_dt``."""
+        extra = {"schedule_ms": np.array(self.schedule_ms, float)} if self.scheduled else {}
+        for i, p in enumerate(self.points):
+            extra.update({f"p{i}_{k}": getattr(p, k) for k in "ABCD"})
+            extra[f"p{i}_dt"] = np.array(p.dt)
         return save_npz_mat(
             path,
             {
+                **extra,
                 "A": self.A,
                 "B": self.B,
                 "C": self.C,
@@ -101,6 +153,19 @@ def load_controller(path: str | Path) -> Controller:
         raise CaseError("--controller", str(path), "a controller .npz written by flexwing control")
     try:
         d = np.load(p, allow_pickle=False)
+        names = ([str(s) for s in d["input_names"]], [str(s) for s in d["output_names"]])
+        info = json.loads(str(d["info_json"]))
+        sched = [float(v) for v in d["schedule_ms"]] if "schedule_ms" in d.files else []
+        points = [
+            Controller(
+                *(d[f"p{i}_{k}"] for k in "ABCD"),
+                float(d[f"p{i}_dt"]),
+                *names,
+                str(d["design"]),
+                info,
+            )
+            for i in range(len(sched))
+        ]
         return Controller(
             d["A"],
             d["B"],
@@ -110,7 +175,9 @@ def load_controller(path: str | Path) -> Controller:
             [str(s) for s in d["input_names"]],
             [str(s) for s in d["output_names"]],
             str(d["design"]),
-            json.loads(str(d["info_json"])),
+            info,
+            points,
+            sched,
         )
     except (KeyError, ValueError, OSError) as exc:
         raise CaseError("--controller", str(path), f"a flexwing controller .npz ({exc})") from exc

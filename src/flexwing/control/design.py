@@ -22,6 +22,24 @@ With ``rate_weight`` r > 0 the regulator also penalises the command change per s
 an LQR on (x, c_{k-1}) with input dc_k; the controller holds its last command (order + n_act)
 and its gain at z = -1 falls with r (the plain design's Nyquist chatter, docs/control.md).
 
+(a') LQG with loop transfer recovery at the plant input (``lqg_ltr``, design 'lqg-ltr'): the
+LQR gain of (A e^(sigma dt), B_u) (a prescribed decay sigma = ``decay_rate``: closed-loop roots
+decay faster than sigma, and the neutral roots of the design model leave the unit circle, where
+the discrete Riccati equations have no stabilising solution), control weight R chosen per design
+speed from ``CONTROL_WEIGHTS`` for the largest disk margins of the LQR loop K (zI - A)^-1 B_u
+(the target), and a Kalman filter with fictitious process noise q^2 B_u B_u^T at the actuator
+input (q = ``ltr_q``) in the current-estimator (filter) form,
+
+    x_hat(k|k) = x_bar + M (y - C x_bar),  c = -K x_hat(k|k),  x_bar' = A x_hat(k|k) + B_u c,  (D2)
+
+M = P C^T (C P C^T + RN)^-1: controller A_k = (A - B_u K)(I - M C), B_k = (A - B_u K) M,
+C_k = -K (I - M C), D_k = -K M. With the filter form the loop broken at the plant input
+recovers the LQR loop as q grows when the design model is minimum phase with C B_u of full
+rank (Maciejowski 1985); the predictor form (``lqg``) recovers it only up to a one-step
+delay, which is what capped its margins. On the 10 x 4 SFW (q = 100) the recovery at the design
+speed is complete to the printed digits (docs/control.md). Several design speeds give a
+scheduled controller (controller.py, Eq. S1).
+
 (b) Output feedback: c = K y, a fixed static gain from the sensors to the commands, found by
 Nelder-Mead (seeded, deterministic) on the design models at every design speed: the least
 damping ratio of the roots below ``F_MAX_HZ`` brought above ``target_damping``, the disk
@@ -49,6 +67,7 @@ from flexwing.model.parts import Aircraft
 
 SPLIT_RATE = 0.05  # 1/s: roots decaying slower than this are kept exactly (not reduced)
 F_MAX_HZ = 15.0  # output feedback: roots below this frequency are damped (BFF 3.6 Hz, 1sfb ~6)
+CONTROL_WEIGHTS = (1e4, 3e4, 1e5, 3e5, 1e6)  # lqg-ltr: R tried per design speed (rad^-2)
 SENSOR_NOISE = {"q": 1e-3, "az": 1e-2, "root_mx": 1.0, "tip_uz": 1e-3}  # 1-sigma, SI units
 
 
@@ -187,6 +206,54 @@ def lqg(
     return Ak, Bk, Ck, np.zeros((n_act, len(sensors)))
 
 
+def lqr_loop_margins(A: NDArray, Bu: NDArray, K: NDArray, dt: float) -> tuple[float, float]:
+    """Disk margins (dB, deg) of the LQR loop K (zI - A)^-1 B_u broken at the first input."""
+    zs = np.exp(1j * design_frequencies(dt) * dt)
+    return disk_margin(frequency_responses(A, Bu, K, zs)[0, 0])
+
+
+def lqg_ltr(
+    dm: DesignModel,
+    n_act: int,
+    ltr_q: float = 1e2,
+    control_weight: float | None = None,
+    decay_rate: float = 1.0,
+    perf_weight: float = 1e-4,
+    state_weight: float = 1e-6,
+    gust_intensity: float = 1.0,
+) -> tuple[tuple[NDArray, ...], dict]:
+    """((A_k, B_k, C_k, D_k), record) of the LTR controller of Eq. (D2) (module docstring):
+    ``control_weight`` None picks R from CONTROL_WEIGHTS by the LQR loop's disk margins."""
+    import control
+
+    ss = dm.ss
+    sensors = list(ss.output_names)
+    A, Bu, G, C = ss.A, ss.B[:, :n_act], ss.B[:, n_act:], ss.C
+    n, scales = ss.n_states, _scales(sensors)
+    Cn = C / scales[:, None]
+    Q = perf_weight * Cn.T @ Cn + state_weight * np.eye(n)
+    As = A * np.exp(decay_rate * ss.dt)  # prescribed decay: roots of A - B K inside e^(-sigma dt)
+
+    def regulator(R: float) -> tuple[NDArray, tuple[float, float]]:
+        K, _, _ = control.dlqr(As, Bu, 0.5 * (Q + Q.T), R * np.eye(n_act))
+        return K, lqr_loop_margins(A, Bu, K, ss.dt)
+
+    tried = CONTROL_WEIGHTS if control_weight is None else (control_weight,)
+    designs = {R: regulator(R) for R in tried}
+    R = max(designs, key=lambda r: min(designs[r][1][0] / 7.66, designs[r][1][1] / 45.0))
+    K, target = designs[R]
+    W = ltr_q**2 * Bu @ Bu.T + gust_intensity * G @ G.T
+    RN = np.diag(scales**2)
+    P = scipy.linalg.solve_discrete_are(As.T, C.T, 0.5 * (W + W.T), RN)
+    M = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)  # filter gain (control.dlqe's M)
+    IMC, AK = np.eye(n) - M @ C, A - Bu @ K
+    mats = (AK @ IMC, AK @ M, -K @ IMC, -K @ M)
+    if np.min(np.abs(np.linalg.eigvals(mats[0]) + 1.0)) < 1e-9:
+        raise CaseError("LTR controller", "a pole at z = -1", "a design that can be re-sampled")
+    rec = {"control_weight": R, "lqr_disk_gain_db": target[0], "lqr_disk_phase_deg": target[1]}
+    return mats, rec
+
+
 def _rate_weighted(A, Bu, C, L, Q, rate_weight: float) -> tuple[NDArray, ...]:
     """The LQR on (x, c_prev) with input dc = c_k - c_{k-1} and cost x'Qx + c'c + r dc'dc
     (Eq. D1), closed on the predictor estimate: controller states (x_hat, c_prev)."""
@@ -276,6 +343,9 @@ def _seeds(sensors: list[str], n_act: int) -> list[NDArray]:
     return out
 
 
+DESIGNS = ("lqg", "lqg-ltr", "output-feedback")
+
+
 def design_controller(
     model: CoupledModel,
     aircraft: Aircraft,
@@ -288,17 +358,26 @@ def design_controller(
     **weights,
 ) -> tuple[Controller, list[DesignModel]]:
     """A ``design`` ('lqg' at the highest of ``speeds_ms``: designed at the top of the range it
-    kept the SFW stable over the widest range below it, docs/control.md; 'output-feedback' over
+    kept the SFW stable over the widest range below it, docs/control.md; 'lqg-ltr' one point
+    design per speed, scheduled on the speed when there are several; 'output-feedback' over
     all of them) on the plants of ``model`` (module docstring)."""
-    if design not in ("lqg", "output-feedback"):
-        raise CaseError("--design", design, "'lqg' or 'output-feedback'")
+    if design not in DESIGNS:
+        raise CaseError("--design", design, " or ".join(repr(d) for d in DESIGNS))
     speeds = [float(v) for v in speeds_ms]
     if design == "lqg":
         speeds = [max(speeds)]
+    speeds = sorted(set(speeds))
     plants = [control_plant(model, aircraft, V, rho, actuators, sensors) for V in speeds]
     dms = [design_model(p, order) for p in plants]
     na = len(actuators)
-    if design == "lqg":
+    points, records = [], []
+    if design == "lqg-ltr":
+        for p, dm in zip(plants, dms, strict=True):
+            mats, rec = lqg_ltr(dm, na, **weights)
+            points.append(mats + (p.dt,))
+            records.append(rec)
+        mats = points[0][:4]
+    elif design == "lqg":
         mats = lqg(dms[0], na, **weights)
     else:
         K = output_feedback(dms, na, **weights)
@@ -310,10 +389,13 @@ def design_controller(
         "sensors": list(sensors),
         "sensor_units": plants[0].info["sensor_units"],
         "design_models": [d.to_dict() for d in dms],
-        "weights": {k: float(v) for k, v in weights.items()},
+        "weights": {k: (None if v is None else float(v)) for k, v in weights.items()},
+        **({"point_designs": records, "schedule_variable": "speed_ms"} if records else {}),
         "n_modes": model.n,
     }
-    ctrl = Controller(
-        *mats, plants[0].dt, list(sensors), [f"c_{a.name}" for a in actuators], design, info
-    )
+    outs = [f"c_{a.name}" for a in actuators]
+    ctrl = Controller(*mats, plants[0].dt, list(sensors), outs, design, info)
+    if len(points) > 1:  # a scheduled controller (Eq. S1 of controller.py)
+        pts = [Controller(*m, list(sensors), outs, design, info) for m in points]
+        ctrl = Controller(*mats, plants[0].dt, list(sensors), outs, design, info, pts, speeds)
     return ctrl, dms
