@@ -300,6 +300,7 @@ def test_centre_of_mass_offset_derivatives_match_central_differences():
 
     h = 1e-4  # m: truncation (h^2) and round-off both below 1e-5 relative (docs step study)
     for v in vs:
+
         def freq(d):
             return S.frequency_sensitivity(S.apply_design(wing, d), 3, vs[:1]).value
 
@@ -333,3 +334,30 @@ def test_rigid_root_born_unstable_onset_is_its_level_crossing(monkeypatch):
     assert abs(onset.v[3]) == pytest.approx(1.0)  # the slow root's eigenvector
     late = SimpleNamespace(onset_bracket_ms=(66.0, 70.0), branch_name="rigid heave (real)'")
     assert S._born_unstable_onset(None, late, res, 1.225, None, 5.0, 0.01) is None
+
+
+def test_onset_derivative_after_two_branches_cross_in_frequency():
+    """R&D -15 deg: the 2nd-bending branch falls through the 1st torsion-bending one in
+    frequency near 92 m/s (the branch that goes unstable at 97.84 m/s, 38.8 Hz, has crossed
+    another in frequency on the way); its onset derivative against central differences of
+    rebuilt models at h = 1e-4 (the step study in docs/sensitivity.md: 1e-3 shows the curvature
+    near the crossing, up to 5e-4)."""
+    from flexwing.analysis.flutter import flutter_analysis
+
+    wing = get_case("ricketts-doggett", {**SMALL, "sweep_deg": -15.0})
+    model = S.flutter_model(wing, None, 5)
+    res = flutter_analysis(wing, np.arange(85.0, 101.0, 5.0), 1.0, None, 5, model=model)
+    f = res.eigenvalues.imag / (2 * np.pi)
+    assert np.any(np.diff(np.sign(f[:, 1] - f[:, 2])) != 0)  # the two branches cross
+    inst = [i for i in res.instabilities if i.kind == "flutter" and (i.speed_ms or 0) > 95][0]
+    on = S.solve_onset(model, 1.0, inst.speed_ms, 2j * np.pi * inst.frequency_hz)
+    assert on.speed_ms == pytest.approx(97.843, abs=0.01)
+    vs = S.parse_variables(wing, [PATHS[0], PATHS[1], PATHS[3]])
+    g = S.onset_gradient(model, wing, on, vs)
+
+    def onset(d):
+        m = S.flutter_model(S.apply_design(wing, d), None, 5)
+        return S.solve_onset(m, 1.0, on.speed_ms, on.point.lam, on.point.v).speed_ms
+
+    for v, gv in zip(vs, g, strict=True):
+        assert_close(gv, central(onset, v.path, 1.0, 1e-4), 0.0, v.path)
