@@ -75,3 +75,15 @@ def test_ltr_design_over_speeds_is_scheduled_and_analysed_at_each_speed(tiny):
     assert ctrl.info["schedule_variable"] == "speed_ms"
     assert ctrl.at(47.5).order == dms[0].ss.n_states + dms[1].ss.n_states
     assert ctrl.at(50.0).order == dms[1].ss.n_states
+
+
+def test_rate_weight_is_refused_with_the_ltr_design_before_any_work():
+    """--rate-weight belongs to --design lqg (Eq. D1): with lqg-ltr it is refused, naming it."""
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+
+    res = CliRunner().invoke(
+        main, ["control", "sfw", "--design", "lqg-ltr", "--rate-weight", "1e5"]
+    )
+    assert res.exit_code == 2 and "--rate-weight" in res.output
