@@ -29,12 +29,15 @@ import numpy as np
 
 from flexwing.aero.lattice import aircraft_grids
 from flexwing.aero.unsteady import UVLMOptions
-from flexwing.analysis.identify import matrix_pencil
+from flexwing.analysis.identify import dominant_oscillation
 from flexwing.cases.sfw import sfw
-from flexwing.control.closed_loop import closed_loop_matrices
-from flexwing.control.controller import Controller, load_controller
-from flexwing.control.nonlinear import ControllerInTheLoop, closed_loop_hooks, zero_like
-from flexwing.control.plant import Actuator, control_plant
+from flexwing.control.controller import load_controller
+from flexwing.control.nonlinear import (
+    ControllerInTheLoop,
+    closed_loop_hooks,
+    linear_closed_loop_roots,
+    zero_like,
+)
 from flexwing.coupling.body_frame_dynamic import simulate_free_flight_aeroelastic
 from flexwing.coupling.trim import trim
 from flexwing.linear.assemble import coupled_model
@@ -124,32 +127,6 @@ def run_one(args) -> None:
     )
 
 
-def linear_closed_loop_roots(model, ac, ctrl: Controller, V: float) -> np.ndarray:
-    """Continuous roots (1/s) of the full-order linear closed loop at V (Eq. L1)."""
-    acts = [
-        Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
-        for a in ctrl.info["actuators"]
-    ]
-    plant = control_plant(model, ac, V, RHO, acts, list(ctrl.input_names))
-    Acl = closed_loop_matrices(plant, ctrl)[0]
-    return np.log(np.linalg.eigvals(Acl).astype(complex)) / plant.dt
-
-
-def dominant_mode(t: np.ndarray, y: np.ndarray, t_from: float, order: int, f_min_hz: float):
-    """(pole, amplitude) of the largest oscillatory term (f > f_min_hz) of the matrix-pencil
-    fit of y from t_from (the mean removed: the slow drift of the trim), all poles and
-    amplitudes."""
-    keep = t >= t_from
-    yk = y[keep] - y[keep].mean()
-    dt = float(t[1] - t[0])
-    # 50 Hz sampling (12x the BFF, a smaller Hankel), or every step for a short record
-    stride = max(1, min(int(round(0.02 / dt)), len(yk) // (4 * order)))
-    poles, amps = matrix_pencil(yk[::stride], dt * stride, order, amplitudes=True)
-    osc = poles.imag > 2 * np.pi * f_min_hz
-    i = np.argmax(np.where(osc, np.abs(amps), -1.0))
-    return complex(poles[i]), float(abs(amps[i])), poles, amps
-
-
 def analyse(args) -> None:
     out = Path(args.out)
     ac, model = aircraft_and_model(linear=True, wake_chords=args.linear_wake_chords)
@@ -183,11 +160,9 @@ def analyse(args) -> None:
                 "cpu_s": float(d["cpu_s"]),
             }
             c = ctrl if which == "closed" else zero_like(ctrl)
-            with np.errstate(divide="ignore", invalid="ignore"):
-                lam_lin = linear_closed_loop_roots(model, ac, c, V)
-            lam_lin = lam_lin[np.isfinite(lam_lin)]
+            lam_lin = linear_closed_loop_roots(model, ac, c, V, RHO)
             t_from = float(d["pulse_s"]) + (0.2 if which == "closed" else 0.05)
-            lam_nl, a, poles, amps = dominant_mode(t, q, t_from, args.order, 0.5)
+            lam_nl, a, poles, amps = dominant_oscillation(t, q, t_from, args.order, 0.5)
             j = np.argmin(np.abs(lam_lin - lam_nl))
             lin = complex(lam_lin[j])
             sig_err = abs(lam_nl.real / lin.real - 1)

@@ -25,3 +25,21 @@ def matrix_pencil(
         return poles
     vander = np.vander(z, len(y), increasing=True).T
     return poles, np.linalg.lstsq(vander, y.astype(complex), rcond=None)[0]
+
+
+def dominant_oscillation(
+    t: NDArray, y: NDArray, t_from: float, order: int, f_min_hz: float
+) -> tuple[complex, float, NDArray, NDArray]:
+    """(pole, |amplitude|) of the largest oscillatory term (frequency above ``f_min_hz``) of the
+    ``matrix_pencil`` fit of y(t) from ``t_from`` (the mean removed), with all the poles and
+    amplitudes; sampled at ~50 Hz (a smaller Hankel matrix), every sample for a short record."""
+    keep = np.asarray(t) >= t_from
+    yk = np.asarray(y)[keep] - np.asarray(y)[keep].mean()
+    dt = float(t[1] - t[0])
+    stride = max(1, min(int(round(0.02 / dt)), len(yk) // (4 * order)))
+    poles, amps = matrix_pencil(yk[::stride], dt * stride, order, amplitudes=True)
+    osc = poles.imag > 2 * np.pi * f_min_hz
+    if not osc.any():
+        raise ValueError(f"y: no oscillatory term above {f_min_hz} Hz in the fit")
+    i = int(np.argmax(np.where(osc, np.abs(amps), -1.0)))
+    return complex(poles[i]), float(abs(amps[i])), poles, amps

@@ -72,6 +72,25 @@ def zero_like(ctrl: Controller, sensors: list[str] | None = None) -> Controller:
                       "zero", dict(ctrl.info))  # fmt: skip
 
 
+def linear_closed_loop_roots(
+    model, aircraft: Aircraft, ctrl: Controller, speed: float, rho: float = 1.225
+) -> NDArray:
+    """Continuous roots (1/s) of the full-order linear closed loop at ``speed`` (Eq. L1 of
+    control/closed_loop.py), the prediction a nonlinear run is compared with; the plant's
+    neutral roots at z = 0 (pure delays) dropped."""
+    from flexwing.control.closed_loop import closed_loop_matrices
+    from flexwing.control.plant import control_plant
+
+    acts = [
+        Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
+        for a in ctrl.info["actuators"]
+    ]
+    plant = control_plant(model, aircraft, speed, rho, acts, list(ctrl.input_names))
+    z = np.linalg.eigvals(closed_loop_matrices(plant, ctrl)[0]).astype(complex)
+    z = z[np.abs(z) > 1e-300]
+    return np.log(z) / plant.dt
+
+
 def check_loop_sensors(ctrl: Controller) -> None:
     """Every sensor of ``ctrl`` is one read from the nonlinear state, else a one-line error."""
     for s in ctrl.input_names:
