@@ -382,13 +382,17 @@ def velocity_geometry_jacobian(
 # On an (M, N) grid of rings every vertex ends up to four segments. Per target point the vector
 # r = p - x_v and |r| are formed once per vertex; each segment then takes its two ends' values,
 # so a segment costs one division and about half a square root instead of two. Segments are
-# ordered as ``lattice.ring_segments``: spanwise on lines i = 0..M, then chordwise on j = 0..N.
+# ordered as ``lattice.ring_segments``: spanwise on lines i = 0..M, then chordwise on j = 0..N,
+# each spanwise line padded by a zero-weight pseudo-segment (i, N) -> (i + 1, 0), so that a
+# grid's spanwise and its chordwise segments are each one stretch of vertices: two long
+# vectorised loops a grid, not 2M + 1 short ones (1.16x on the 16 x 64 + 160-row benchmark).
 
 
 @dataclass(frozen=True)
 class RingGrids:
     """Vertices of ring grids (an image in y = 0 is a grid of its own) and their segments in
-    ``ring_segments`` order, with the per-segment constants of ``_segment_factor``."""
+    ``ring_segments`` order (spanwise lines padded, ``_pad_spanwise``), with the per-segment
+    constants of ``_segment_factor``."""
 
     vx: NDArray[np.float64]  # (V,) vertices of all grids, row-major per grid
     vy: NDArray[np.float64]
@@ -438,13 +442,14 @@ def ring_grids(
         for z, w in images:
             verts.append(z.reshape(-1, 3))
             layout.append((nv, m, n, ns, nr))
-            segs.append(s.b - s.a if w > 0 else (s.b - s.a) * [1.0, -1.0, 1.0])
-            wts.append(w * keep)
+            r0 = s.b - s.a if w > 0 else (s.b - s.a) * [1.0, -1.0, 1.0]
+            segs.append(_pad_spanwise(r0, m, n))
+            wts.append(_pad_spanwise(w * keep, m, n))
             cols.append(col)
             rows.append(_row_columns(col, m, n))
             source.append(k)
             nv += (m + 1) * (n + 1)
-            ns += len(s)
+            ns += (2 * m + 1) * (n + 1)
             nr += m * n
     v = np.concatenate(verts) if verts else np.zeros((0, 3))
     r0 = np.concatenate(segs) if segs else np.zeros((0, 3))
@@ -461,6 +466,17 @@ def ring_grids(
         np.array(source, dtype=np.int64),
         n_plain,
     )
+
+
+def _pad_spanwise(x: NDArray, m: int, n: int) -> NDArray:
+    """Per-segment values in ``ring_segments`` order with a zero after each spanwise line's n
+    (the pseudo-segment (r, n) -> (r + 1, 0), weight 0): the spanwise lines then run on as one
+    stretch of vertices, like the chordwise ones."""
+    x = np.asarray(x, dtype=np.float64)
+    span = x[: (m + 1) * n].reshape(m + 1, n, *x.shape[1:])
+    pad = np.zeros((m + 1, 1, *x.shape[1:]))
+    return np.concatenate([np.concatenate([span, pad], axis=1).reshape(-1, *x.shape[1:]),
+                           x[(m + 1) * n :]])  # fmt: skip
 
 
 def _row_columns(col: NDArray, m: int, n: int) -> NDArray:
@@ -533,30 +549,28 @@ def _grid_row(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, core_den, on_line, gk):
 
 @njit(inline="always", fastmath=_FM)
 def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk):
-    """Velocity of all packed grids at one point (vertex vectors rx.. filled), row by row."""
+    """Velocity of all packed grids at one point (vertex vectors rx.. filled): per grid one
+    stretch of spanwise segments (r, j) -> (r, j + 1), padded lines, and one of chordwise
+    (r, j) -> (r + 1, j)."""
     ux = 0.0
     uy = 0.0
     uz = 0.0
     for g in range(layout.shape[0]):
         v0, m, n, s0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3]
-        for row in range(m + 1):  # spanwise: (row, j) -> (row, j + 1)
-            a = v0 + row * (n + 1)
-            x, y, z = _grid_row(
-                rx, ry, rz, rn, a, a + 1, s0 + row * n, n, r0x, r0y, r0z, core_den, on_line, gk
-            )
-            ux += x
-            uy += y
-            uz += z
-        sc = s0 + (m + 1) * n
-        for row in range(m):  # chordwise: (row, j) -> (row + 1, j)
-            a = v0 + row * (n + 1)
-            x, y, z = _grid_row(
-                rx, ry, rz, rn, a, a + n + 1, sc + row * (n + 1), n + 1,
-                r0x, r0y, r0z, core_den, on_line, gk,
-            )  # fmt: skip
-            ux += x
-            uy += y
-            uz += z
+        span = (m + 1) * (n + 1) - 1
+        x, y, z = _grid_row(
+            rx, ry, rz, rn, v0, v0 + 1, s0, span, r0x, r0y, r0z, core_den, on_line, gk
+        )
+        ux += x
+        uy += y
+        uz += z
+        x, y, z = _grid_row(
+            rx, ry, rz, rn, v0, v0 + n + 1, s0 + span + 1, m * (n + 1),
+            r0x, r0y, r0z, core_den, on_line, gk,
+        )  # fmt: skip
+        ux += x
+        uy += y
+        uz += z
     return ux, uy, uz
 
 
@@ -616,36 +630,32 @@ def _grid_normalwash(
     px, py, pz, normals, vx, vy, vz, layout, r0x, r0y, r0z, core_den, on_line, gk,
     ring_col, row_col, out,
 ):  # fmt: skip
-    """Fill out (P, n_cols): each segment's wash once per point, a row of rings at a time
-    (spanwise lines r and r + 1, chordwise line r), added to the two rings it borders."""
+    """Fill out (P, n_cols): each segment's wash once per point (two stretches a grid, as
+    ``_grid_point``), then each ring's four, a row of rings at a time."""
     n_v = vx.shape[0]
-    n_max = 1
-    for g in range(layout.shape[0]):
-        n_max = max(n_max, layout[g, 2] + 1)
     for i in prange(px.shape[0]):
         rx = np.empty(n_v)
         ry = np.empty(n_v)
         rz = np.empty(n_v)
         rn = np.empty(n_v)
+        w = np.empty(r0x.shape[0])
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
         ex, ey, ez = normals[i, 0], normals[i, 1], normals[i, 2]
-        lead = np.empty(n_max)  # spanwise line r
-        trail = np.empty(n_max)  # spanwise line r + 1
-        chord = np.empty(n_max)  # chordwise line r
         row = out[i]
         row[:] = 0.0
         q_row = 0
-        for g in range(layout.shape[0]):  # ring (r, j): + span (r, j) - span (r + 1, j)
+        for g in range(layout.shape[0]):
             v0, m, n, s0, q0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3], layout[g, 4]
-            sc = s0 + (m + 1) * n  # + chord (r, j + 1) - chord (r, j)
-            _row_washes(rx, ry, rz, rn, v0, v0 + 1, s0, n, r0x, r0y, r0z, core_den, on_line,
-                        gk, ex, ey, ez, lead)  # fmt: skip
-            for r in range(m):
-                a = v0 + r * (n + 1)
-                _row_washes(rx, ry, rz, rn, a + n + 1, a + n + 2, s0 + (r + 1) * n, n, r0x, r0y,
-                            r0z, core_den, on_line, gk, ex, ey, ez, trail)  # fmt: skip
-                _row_washes(rx, ry, rz, rn, a, a + n + 1, sc + r * (n + 1), n + 1, r0x, r0y,
-                            r0z, core_den, on_line, gk, ex, ey, ez, chord)  # fmt: skip
+            span = (m + 1) * (n + 1) - 1
+            sc = s0 + span + 1
+            _row_washes(rx, ry, rz, rn, v0, v0 + 1, s0, span, r0x, r0y, r0z, core_den, on_line,
+                        gk, ex, ey, ez, w[s0:])  # fmt: skip
+            _row_washes(rx, ry, rz, rn, v0, v0 + n + 1, sc, m * (n + 1), r0x, r0y, r0z,
+                        core_den, on_line, gk, ex, ey, ez, w[sc:])  # fmt: skip
+            for r in range(m):  # ring (r, j): + span (r, j) - span (r + 1, j)
+                lead = w[s0 + r * (n + 1) : s0 + r * (n + 1) + n]
+                trail = w[s0 + (r + 1) * (n + 1) : s0 + (r + 1) * (n + 1) + n]
+                chord = w[sc + r * (n + 1) : sc + (r + 1) * (n + 1)]  # + (r, j + 1) - (r, j)
                 c0 = row_col[q_row + r]
                 if c0 >= 0:  # the row's rings on consecutive columns: a contiguous store
                     _add_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
@@ -654,7 +664,6 @@ def _grid_normalwash(
                         row[ring_col[q0 + r * n + j]] += (
                             lead[j] - trail[j] + chord[j + 1] - chord[j]
                         )
-                lead, trail = trail, lead
             q_row += m
     return out
 
@@ -682,7 +691,7 @@ def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
         G[1:-1, 1:-1] = np.asarray(gamma[k], dtype=np.float64).reshape(m, n)
         span = G[1:, 1:-1] - G[:-1, 1:-1]  # line i: + ring (i, j) - ring (i - 1, j)
         chord = G[1:-1, :-1] - G[1:-1, 1:]  # line j: + ring (i, j - 1) - ring (i, j)
-        out.append(np.concatenate([span.ravel(), chord.ravel()]))
+        out.append(_pad_spanwise(np.concatenate([span.ravel(), chord.ravel()]), m, n))
     return np.concatenate(out) if out else np.zeros(0)
 
 
