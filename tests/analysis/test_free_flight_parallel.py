@@ -62,3 +62,22 @@ def test_worker_threads_share_the_cores():
 
     with worker_threads(2):
         assert numba.get_num_threads() <= max(1, cores() // 2)
+
+
+def test_a_dead_worker_run_is_built_here(monkeypatch):
+    from concurrent.futures.process import BrokenProcessPool
+
+    from flexwing.analysis import trimmed
+
+    class _Dead:
+        def submit(self, *args):
+            return self
+
+        def result(self):
+            raise BrokenProcessPool("killed")
+
+    monkeypatch.setattr(trimmed, "_pool", lambda n: _Dead())
+    ac = sfw(0.1, n_elements=10, m_chordwise=2)
+    built = trimmed.prebuilt(ac, np.array([30.0, 36.0]), 1.225, 6, (2.0, 0.01, 2, 0, ()), 2)
+    assert sorted(built) == [30.0, 36.0]
+    assert all(m.n == 6 + 6 for _, m in built.values())

@@ -22,6 +22,7 @@ import dataclasses
 import multiprocessing
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 import scipy.sparse as sp
@@ -193,8 +194,12 @@ def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts
     args = [(aircraft, run, rho, n_modes, opts, workers) for run in runs]
     futures = [_pool(workers - 1).submit(_trimmed_chunk, *a) for a in args[1:]]
     out = _trimmed_chunk(*args[0])
-    for f in futures:
-        out += f.result()
+    for f, a in zip(futures, args[1:], strict=True):
+        try:
+            out += f.result()
+        except BrokenProcessPool:  # a worker died (memory?): its run here, a new pool next time
+            _POOLS.pop(workers - 1, None)
+            out += _trimmed_chunk(*a)
     return {round(float(tr.speed_ms), 9): (tr, m) for tr, m in out}
 
 
@@ -206,8 +211,10 @@ def _pool(n: int) -> ProcessPoolExecutor:
     are the start-up cost). Forkserver: a fork of a process that has run numba's OpenMP
     threads is unsafe; the server only imports this module."""
     if n not in _POOLS:
-        ctx = multiprocessing.get_context("forkserver")
-        ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
+        methods = multiprocessing.get_all_start_methods()
+        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        if ctx.get_start_method() == "forkserver":
+            ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
         _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx)
     return _POOLS[n]
 
