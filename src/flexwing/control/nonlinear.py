@@ -81,10 +81,7 @@ def linear_closed_loop_roots(
     from flexwing.control.closed_loop import closed_loop_matrices
     from flexwing.control.plant import control_plant
 
-    acts = [
-        Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
-        for a in ctrl.info["actuators"]
-    ]
+    acts = [Actuator.from_dict(a) for a in ctrl.info["actuators"]]
     plant = control_plant(model, aircraft, speed, rho, acts, list(ctrl.input_names))
     z = np.linalg.eigvals(closed_loop_matrices(plant, ctrl)[0]).astype(complex)
     z = z[np.abs(z) > 1e-300]
@@ -108,10 +105,7 @@ class ControllerInTheLoop:
     def __init__(self, aircraft: Aircraft, ctrl: Controller, dt: float, pulse=None) -> None:
         check_loop_sensors(ctrl)
         self.aircraft = aircraft
-        self.acts = [
-            Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
-            for a in ctrl.info["actuators"]
-        ]
+        self.acts = [Actuator.from_dict(a) for a in ctrl.info["actuators"]]
         self.names = list(ctrl.input_names)
         self.Ak, self.Bk, self.Ck, self.Dk = ctrl.resampled(dt)
         self.dt = dt

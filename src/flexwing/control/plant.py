@@ -71,6 +71,11 @@ class Actuator:
     max_deflection_deg: float = DEFAULT_MAX_DEFLECTION_DEG
     max_rate_deg_s: float = DEFAULT_MAX_RATE_DEG_S
 
+    @classmethod
+    def from_dict(cls, d: dict) -> Actuator:
+        """The actuator of ``to_dict`` (a controller's info)."""
+        return cls(**{k: (tuple(v) if k == "surfaces" else v) for k, v in d.items()})
+
     def to_dict(self) -> dict:
         return {
             "name": self.name,
