@@ -138,8 +138,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", type=float, default=0.0)
     ap.add_argument("--n-elements", type=int, default=6)
-    ap.add_argument("--section", choices=("plate", "thin-walled"), default="plate",
-                    help="stiffness-to-mass scaling: plate GJ, EI2 ~ t^3; thin-walled all ~ t")
+    ap.add_argument(
+        "--section",
+        choices=("plate", "thin-walled"),
+        default="plate",
+        help="stiffness-to-mass scaling: plate GJ, EI2 ~ t^3; thin-walled all ~ t",
+    )
     a = ap.parse_args()
     POWER.update(PLATE if a.section == "plate" else THIN_WALLED)
     print(f"section: {a.section}, stiffness ~ t^k with k = {POWER}; mass, inertia ~ t")
