@@ -254,16 +254,23 @@ def lqg_ltr(
     return mats, rec
 
 
+def _dlqr(A: NDArray, B: NDArray, Q: NDArray, R: NDArray) -> NDArray:
+    """The LQR gain K = (R + B'XB)^-1 B'XA, X from ``scipy.linalg.solve_discrete_are``
+    unbalanced: the balancing of control.dlqr's call fails the QZ reordering on the integrator
+    at z = 1 of Eq. (D1) for some weights (gust-load alleviation, control/gla.py)."""
+    X = scipy.linalg.solve_discrete_are(A, B, Q, R, balanced=False)
+    return np.linalg.solve(R + B.T @ X @ B, B.T @ X @ A)
+
+
 def _rate_weighted(A, Bu, C, L, Q, rate_weight: float) -> tuple[NDArray, ...]:
     """The LQR on (x, c_prev) with input dc = c_k - c_{k-1} and cost x'Qx + c'c + r dc'dc
     (Eq. D1), closed on the predictor estimate: controller states (x_hat, c_prev)."""
-    import control
 
     n, na = Bu.shape
     I = np.eye(na)
     Aa = np.block([[A, Bu], [np.zeros((na, n)), I]])
     Ba = np.vstack([Bu, I])
-    Ka, _, _ = control.dlqr(Aa, Ba, scipy.linalg.block_diag(Q, I), rate_weight * I)
+    Ka = _dlqr(Aa, Ba, scipy.linalg.block_diag(Q, I), rate_weight * I)
     Kx, Kc = Ka[:, :n], Ka[:, n:]
     Cc = np.hstack([-Kx, I - Kc])  # c_k = c_{k-1} + dc_k
     Ak = (

@@ -40,8 +40,9 @@ from flexwing.model.parts import Aircraft
 GLA_SENSORS = ("q", "az_cg", "az_0.9", "az_left_0.9", "root_mx")
 # 1/s: the design model's neutral rigid roots (attitude and height, z = 1 twice below the BFF)
 # are moved to decay at this rate before the Riccati equations, whose QZ reordering fails on
-# the double root on the unit circle; 100 s, far below the gust's 0.1-1 s, so the load is not
-NUDGE_RATE = 0.01
+# the double root on the unit circle (tiny SFW: at 0 and 0.01 1/s for rate weights 1e3-1e5,
+# never at 0.1 or 1); a 10 s time constant, ten times the gust's 0.1-1 s
+NUDGE_RATE = 0.1
 
 
 def nudged(dm: DesignModel, rate: float) -> DesignModel:
