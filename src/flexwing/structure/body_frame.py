@@ -891,8 +891,8 @@ def carried_from(prob: _Problem, a: Mapping[str, NDArray]) -> None:
     if len(a.get("carried_data", ())) == 0:
         return
     scale, dt, nb = np.asarray(a["carried_scalars"], float)
-    S = sp.csr_matrix((np.asarray(a["carried_data"]), np.asarray(a["carried_indices"]),
-                       np.asarray(a["carried_indptr"])), shape=tuple(a["carried_shape"]))  # fmt: skip
+    csr = (a["carried_data"], a["carried_indices"], a["carried_indptr"])
+    S = sp.csr_matrix(tuple(np.asarray(x) for x in csr), shape=tuple(a["carried_shape"]))
     prob.carried[:] = [_Factor.of(S, int(nb), float(scale)), float(dt)]
 
 
