@@ -85,7 +85,8 @@ def test_static_speed_method_option_selects_the_coupled_solver():
         assert r.exit_code == 0, r.output
         return json.loads(r.output)
 
-    fp, qn = solve(), solve("--method", "quasi-newton")
+    qn, fp = solve(), solve("--method", "fixed-point")
+    # the command's default is the quasi-Newton solve (the Python function's is the fixed point)
     assert (fp["method"], qn["method"]) == ("fixed-point", "quasi-newton")
     # both to the default 1e-8 load tolerance
     np.testing.assert_allclose(qn["tip_displacement_m"], fp["tip_displacement_m"], rtol=1e-6)

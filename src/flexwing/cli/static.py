@@ -47,7 +47,7 @@ def _vector(text: str | None, name: str) -> np.ndarray | None:
 @click.option(
     "--method",
     type=click.Choice(["fixed-point", "quasi-newton", "newton"]),
-    default="fixed-point",
+    default="quasi-newton",
     show_default=True,
     help="With --speed: the coupled solver (docs/static.md).",
 )
@@ -158,7 +158,7 @@ def run_static_aeroelastic(
     speed: float,
     alpha_deg: float,
     rho: float = 1.0,
-    method: str = "fixed-point",
+    method: str = "quasi-newton",
     gravity: bool = False,
 ) -> dict:
     """Static aeroelastic equilibrium as a dict: tip displacement and twist, CL, root loads."""
