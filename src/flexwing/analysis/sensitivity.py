@@ -949,7 +949,6 @@ def free_onset_sensitivity(
 # every free-flight onset: the bounded (max-min) formulation of the first instability
 
 REAL_ROOT_TARGET = 1e-2  # 1/s: a real root is followed to Re s = this, 10 x the neutral tolerance
-_DEBUG = bool(__import__("os").environ.get("FLEXWING_SENS_DEBUG"))
 REAL_ROOT_LEVEL = 1.0  # 1/s (time to double 0.69 s): the onset of a rigid root born unstable
 
 
@@ -1051,8 +1050,6 @@ def _born_unstable_onset(
         V = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
         V = min(max(V, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
         fV = f(V)
-        if _DEBUG:
-            print(f"    slow root {inst.branch_name}: V {V:.7f} s {root[V]:.4f}")
         if fV > 0:
             hi, f_hi = V, fV
             f_lo, side = (f_lo / 2 if side == -1 else f_lo), -1
