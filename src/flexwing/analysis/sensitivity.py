@@ -10,6 +10,8 @@ Design variables (``parse_variables``), each a scalar acting on the undeformed s
   so a diagonal S has S_cc -> s S_cc and a full one stays positive definite;
 - ``beams.<b>.mass_per_length[<e>]``: scale of m at fixed centre-of-mass offset and inertia about
   it; ``beams.<b>.inertia[<e>]``: scale of the inertia per length about the centre of mass;
+  ``beams.<b>.cg.<x|y|z>[<e>]``: the centre-of-mass offset (m) along that section axis at fixed
+  m and inertia about the centre of mass (M quadratic in it: dM exact);
 - ``lumped_masses.<k>.mass`` (kg) and ``lumped_masses.<k>.span_fraction`` (fraction of its
   beam's length): the position continued between nodes by the lever rule (the mass split
   (1 - xi), xi between the two nodes of the element it lies on), so M is piecewise linear in it
@@ -49,7 +51,9 @@ discrete A(V, p) about the trim at V, its critical eigenvalue z with right and l
 with dA/dV and dA/dp (and dt, which follows the deformed lattice) by differences of the model
 rebuilt about a fresh trim at V +- h and p +- h: the trim's own sensitivity is included. A
 change of generalised coordinates (modes rebuilt at p + h, matched to the design point's) is a
-similarity of A and drops out of w^H dA v.
+similarity of A and drops out of w^H dA v. ``free_onset_set`` gives every bracketed onset over
+a grid, the real-root divergences included (the constraints t <= V_j of the bounded
+first-instability problem, examples/tailor_sfw_maxmin.py).
 """
 
 from __future__ import annotations
