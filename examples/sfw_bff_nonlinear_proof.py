@@ -31,7 +31,7 @@ from flexwing.aero.lattice import aircraft_grids
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.analysis.identify import dominant_oscillation
 from flexwing.cases.sfw import sfw
-from flexwing.control.controller import load_controller
+from flexwing.control.controller import Controller, load_controller
 from flexwing.control.nonlinear import (
     ControllerInTheLoop,
     closed_loop_hooks,
@@ -59,10 +59,15 @@ def aircraft_and_model(linear: bool = False, wake_chords: float = WAKE_CHORDS_LI
     return ac, (coupled_model(ac, N_MODES, wake_chords, 0.01, 2) if linear else None)
 
 
+def at_speed(ctrl, V: float) -> Controller:
+    """The controller at V: a scheduled one's point design there (``.at``), else itself."""
+    return ctrl.at(V) if hasattr(ctrl, "at") else ctrl
+
+
 def run_one(args) -> None:
     """One nonlinear run (open or closed loop) at one speed, written to OUT/run_<V>_<loop>.npz."""
     ac, _ = aircraft_and_model()
-    ctrl = load_controller(args.controller)
+    ctrl = at_speed(load_controller(args.controller), args.speed)
     if args.loop == "open":
         ctrl = zero_like(ctrl)
     V = float(args.speed)
@@ -159,7 +164,8 @@ def analyse(args) -> None:
                 "wall_s": float(d["wall_s"]),
                 "cpu_s": float(d["cpu_s"]),
             }
-            c = ctrl if which == "closed" else zero_like(ctrl)
+            c = at_speed(ctrl, V)
+            c = c if which == "closed" else zero_like(c)
             lam_lin = linear_closed_loop_roots(model, ac, c, V, RHO)
             t_from = float(d["pulse_s"]) + (0.2 if which == "closed" else 0.05)
             lam_nl, a, poles, amps = dominant_oscillation(t, q, t_from, args.order, 0.5)
