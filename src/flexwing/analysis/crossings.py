@@ -185,6 +185,37 @@ def bisect(
     return 0.5 * (Va + Vb), pa, pb
 
 
+def secant_bracket(root_at: RootAt, unstable: Callable[[complex], bool], j: int, Va: float,
+                   pa: Root, Vb: float, pb: Root, unstable_at_b: bool,
+                   tol: float) -> tuple[float, Root, Root]:  # fmt: skip
+    """``bisect``'s bracket to ``tol`` in fewer roots: each pass probes the two speeds tol / 2
+    either side of the regula-falsi estimate of Re lambda = 0 (each continued from the known
+    side), which straddle the crossing once the estimate is within tol / 2 (Re lambda is smooth
+    in V: the secant error falls quadratically with the bracket); a pass that does not halve
+    the bracket, or ends whose Re lambda share a sign (``unstable`` excepts a neutral root),
+    falls back to the midpoint. The speed and the last roots on the side of Va and of Vb, as ``bisect``."""
+    halve = False
+    while Vb - Va > tol:
+        width = Vb - Va
+        fa, fb = pa.lam.real, pb.lam.real
+        if halve or not (np.isfinite(fa) and np.isfinite(fb)) or fa * fb >= 0:
+            probes = [0.5 * (Va + Vb)]
+        else:
+            Vs = Va + fa / (fa - fb) * width
+            Vs = min(max(Vs, Va + 0.5 * tol), Vb - 0.5 * tol)
+            probes = [Vs - 0.5 * tol, Vs + 0.5 * tol]
+        for Vm in probes:
+            if not Va < Vm < Vb:
+                continue
+            pm = root_at(j, Va, pa, Vm)
+            if unstable(pm.lam) == unstable_at_b:
+                Vb, pb = Vm, pm
+                break
+            Va, pa = Vm, pm
+        halve = Vb - Va > 0.5 * width
+    return 0.5 * (Va + Vb), pa, pb
+
+
 Describe = Callable[[int, Root, str], dict]  # (branch, root, kind) -> fields (mechanism, ...)
 
 
@@ -197,11 +228,13 @@ def find_crossings(
     describe: Describe,
     tol_ms: float,
     make: type[Crossing] | None = None,
+    refine: Callable = bisect,
 ) -> list[Crossing]:
     """Every crossing into instability and every restabilisation of every branch where its
-    roots are known (``known`` (n_speeds, n_branches): resolved), bisected to ``tol_ms`` by
-    ``root_at``; ``describe(j, root, kind)`` gives the mechanism fields of the crossing root
-    (and may change the kind), ``make`` the Crossing class."""
+    roots are known (``known`` (n_speeds, n_branches): resolved), bracketed to ``tol_ms`` by
+    ``root_at`` (``refine``: ``bisect`` or ``secant_bracket``); ``describe(j, root, kind)``
+    gives the mechanism fields of the crossing root (and may change the kind), ``make`` the
+    Crossing class."""
     make = make or Crossing
     speeds = np.asarray(speeds, float)
     nan = complex(np.nan, np.nan)
@@ -218,7 +251,7 @@ def find_crossings(
             V_on, bracket = None, None
             p_on = p_unstable = points[i][j]
             if run.onset == "crossing":
-                V_on, p_on, p_unstable = bisect(
+                V_on, p_on, p_unstable = refine(
                     root_at, unstable, j, speeds[i - 1], points[i - 1][j], speeds[i],
                     points[i][j], True, tol_ms,
                 )  # fmt: skip
@@ -226,7 +259,7 @@ def find_crossings(
                 bracket = onset_bracket(speeds, known[:, j], run)
             V_off = None
             if k < len(speeds) and not run.ends_unresolved:
-                V_off, _, _ = bisect(
+                V_off, _, _ = refine(
                     root_at, unstable, j, speeds[k - 1], points[k - 1][j], speeds[k],
                     points[k][j], False, tol_ms,
                 )  # fmt: skip

@@ -52,6 +52,7 @@ from flexwing.analysis.crossings import (
     flutter_fields,
     mac,
     resolved,
+    secant_bracket,
     unresolved_summary,
 )
 from flexwing.analysis.modes import name_modes
@@ -573,7 +574,8 @@ def _rigid_branches(rig: list[list[tuple[complex, NDArray]]]):
 
 def _crossings(tr, speeds, rho, lam, points, tol_ms, names) -> list[FreeInstability]:
     """Every crossing into Re lambda > 0 and restabilisation of every branch where it has a
-    root, bisected to ``tol_ms`` by Newton (stability.branch_crossings)."""
+    root, bracketed to ``tol_ms`` by regula falsi (crossings.secant_bracket), each probe by
+    Newton (stability.branch_crossings)."""
 
     def describe(j: int, p: BranchPoint, kind: str) -> dict:
         mode, mech, parts = tr.mechanism(p.v)
@@ -583,9 +585,10 @@ def _crossings(tr, speeds, rho, lam, points, tol_ms, names) -> list[FreeInstabil
                 "branch_name": names[j]}  # fmt: skip
 
     known = np.isfinite(lam)
-    return branch_crossings(
-        tr.model, speeds, rho, points, known, _unstable, describe, tol_ms, FreeInstability
-    )
+    return branch_crossings(  # each probe a trim and a model: fewer than bisection's
+        tr.model, speeds, rho, points, known, _unstable, describe, tol_ms, FreeInstability,
+        secant_bracket,
+    )  # fmt: skip
 
 
 def _unstable(lam: complex) -> bool:

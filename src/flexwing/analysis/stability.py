@@ -27,6 +27,7 @@ from flexwing.analysis.crossings import (
     RESOLVED_OMEGA_DT,
     Crossing,
     Describe,
+    bisect,
     find_crossings,
     mac,
 )
@@ -285,14 +286,17 @@ def branch_crossings(
     describe: Describe,
     tol_ms: float,
     make: type[Crossing],
+    refine: Callable = bisect,
 ) -> list[Crossing]:
     """Every crossing of the tracked branches (analysis/crossings.py ``find_crossings``), each
-    bisection midpoint continued by Newton from the known side (``continue_root``)."""
+    probed speed of ``refine`` continued by Newton from the known side (``continue_root``)."""
 
     def root_at(j: int, Va: float, pa: BranchPoint, Vb: float) -> BranchPoint:
         return continue_root(model, rho, Va, pa, Vb)
 
-    return find_crossings(speeds, history, known, unstable, root_at, describe, tol_ms, make)
+    return find_crossings(
+        speeds, history, known, unstable, root_at, describe, tol_ms, make, refine
+    )
 
 
 def model_parameters(aircraft, model: CoupledModel, wake_chords: float, alpha: float,

@@ -65,7 +65,7 @@ def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState) -> Linea
         ref_rigid = rigid_body_modes(s, reference_state(s))
         C = np.linalg.lstsq(ref_rigid, basis.Phi[:, :6], rcond=None)[0]
         Phi[:, :6] = rigid_body_modes(s, state) @ C
-    res = modal_analysis(s, state, basis.n - nr + 4)  # a few spare modes for the matching
+    res = modal_analysis(s, state, basis.n - nr + 4, describe=False)  # spares for the matching
     M = mass_matrix(s, state)
     el_ref, el = basis.Phi[:, nr:], res.shapes[:, res.n_rigid :]
     G = el_ref.T @ (M @ el)

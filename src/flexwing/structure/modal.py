@@ -108,12 +108,16 @@ def modal_analysis(
     state: BeamState | None = None,
     n_modes: int = 10,
     include_load_stiffness: bool = True,
+    describe: bool = True,
 ) -> ModalResult:
     """Natural modes at ``state`` (default: the reference configuration).
 
     Clamped structures return ``n_modes`` elastic modes; free structures return the 6
     rigid-body modes followed by ``n_modes`` elastic modes. The tangent at a deformed state
     includes the geometric stiffness and the follower-load stiffness of the case's loads.
+    ``describe=False`` leaves ``kinds``, ``descriptions`` and ``energy_fractions`` empty (the
+    strain-energy split of every mode: a quarter of a trimmed model's build, which only
+    matches shapes).
     """
     if n_modes < 1:
         raise CaseError("n_modes", n_modes, "an integer >= 1")
@@ -187,7 +191,9 @@ def modal_analysis(
     peak = np.where(peak_u >= 0.1 * peak_r, peak_u, peak_r)
     peak = np.where(peak > 0, peak, 1.0)
     modal_mass = 1.0 / peak**2
-    kinds, descriptions, fractions = describe_modes(structure, state, shapes, n_rigid)
+    kinds, descriptions, fractions = (
+        describe_modes(structure, state, shapes, n_rigid) if describe else ([], [], [])
+    )
     return ModalResult(
         frequencies_hz=omega / (2 * np.pi),
         omega=omega,
