@@ -1,5 +1,6 @@
 """UVLM step: the wake behind its first row is convected once per state and its induced
-velocity reused by the sub-iterations of a coupled step (aero.unsteady, FAR_WAKE_RTOL)."""
+velocity beyond FAR_WAKE_NEAR_CHORDS reused by the sub-iterations of a coupled step while its
+Biot-Savart bound stays below FAR_WAKE_RTOL of the wind (aero.unsteady)."""
 
 from dataclasses import replace
 
@@ -7,6 +8,7 @@ import numpy as np
 import scipy.linalg
 
 from flexwing.aero import rectangular_wing
+from flexwing.aero.biot_savart import induced_velocity
 from flexwing.aero.forces import joukowski_loads
 from flexwing.aero.gust import free_stream, one_minus_cosine_gust
 from flexwing.aero.system import bound_aic, build_system, induced_by_all
@@ -16,11 +18,12 @@ ALPHA = np.radians(4.0)
 
 
 def _started():
-    """A wing a few steps into a gust (a wake with distinct rows), and its stepper."""
+    """A wing a few steps into a gust (a wake with distinct rows, 24 of them: 12 near, 12
+    distant), and its stepper."""
     g = rectangular_wing(4.0, 1.0, 4, 6)
     flow = one_minus_cosine_gust(12.0 * np.array([np.cos(ALPHA), 0, np.sin(ALPHA)]), 2.0, 0.5,
                                  (0.0, 0.0, 1.0), 0.0)  # fmt: skip
-    uv = UVLM(g, flow, options=UVLMOptions(wake_length_chords=3.0))
+    uv = UVLM(g, flow, options=UVLMOptions(wake_length_chords=6.0))
     st = uv.initial_state("steady")
     for _ in range(4):
         st, _ = uv.step(st)
@@ -56,8 +59,9 @@ def test_step_is_the_full_wake_formulation_of_eq_3():
 
 def test_sub_iterations_reuse_the_far_wake_only_where_it_cannot_matter():
     """Stepping again from the same state: the same lattice gives the same numbers bit for
-    bit; a lattice moved 1e-13 m (far wake reused) agrees with a fresh stepper to FAR_WAKE_RTOL
-    of the loads; one moved 1e-4 m (far wake recomputed) agrees to round-off."""
+    bit; a lattice moved 4e-13 m (distant wake reused) agrees with a fresh stepper to 1e-8 of
+    the loads; one moved 4e-4 m (its bound 1e-5 m/s above FAR_WAKE_RTOL of the 12 m/s wind:
+    recomputed) agrees to round-off."""
     uv, st, g = _started()
     first = uv.step(st, [_bent(g, 1e-3)])[1]
     again = uv.step(st, [_bent(g, 1e-3)])[1]
@@ -71,6 +75,49 @@ def test_sub_iterations_reuse_the_far_wake_only_where_it_cannot_matter():
         scale = np.abs(fresh.node_forces_A[0]).max()
         np.testing.assert_allclose(reused.node_forces_A[0], fresh.node_forces_A[0],
                                    atol=rtol * scale)  # fmt: skip
+
+
+def _distant_fresh(uv, st, grids):
+    """The points of a step on ``grids`` and the distant rows' velocity there (but for their
+    front segments), evaluated afresh."""
+    system = build_system(grids)
+    points = np.concatenate([system.colloc_A, 0.5 * (system.segments.a + system.segments.b)])
+    far, core = uv._far, uv.options.core_radius
+    v = induced_by_all(points, system, st.gamma, far.rows(far.split, None), core, False)
+    return points, v - induced_velocity(points, *far.front_segments(far.split), core)
+
+
+def test_reused_distant_velocity_is_within_its_bound():
+    """A lattice moved 4e-5 m (the bound 1.1e-6 m/s, under FAR_WAKE_RTOL of the wind, 1.2e-6):
+    the distant rows' velocity is reused, and differs from a fresh one by less than the bound
+    (by about a tenth of it here); the bound is no looser than 20 times the true change."""
+    uv, st, g = _started()
+    uv.step(st, [_bent(g, 1e-3)])
+    far = uv._far
+    assert far.split == 13 and all(len(w.gamma) > far.split for w in far.wakes)
+    v_before = far.v
+    grids = [_bent(g, 1e-3 + 1e-5)]
+    uv.step(st, grids)
+    assert uv._far.v is v_before
+    points, fresh = _distant_fresh(uv, st, grids)
+    moved = float(np.linalg.norm(points - far.points, axis=1).max())
+    change = float(np.linalg.norm(fresh - v_before, axis=1).max())
+    bound = moved * far.gradient(moved)
+    assert 0.0 < change <= bound <= 20.0 * change
+
+
+def test_a_large_motion_recomputes_the_distant_velocity():
+    """A lattice moved 4e-3 m: the bound fails, the distant velocity is evaluated at the new
+    points (equal to a fresh evaluation to round-off)."""
+    uv, st, g = _started()
+    uv.step(st, [_bent(g, 1e-3)])
+    v_before = uv._far.v
+    grids = [_bent(g, 2e-3)]
+    uv.step(st, grids)
+    assert uv._far.v is not v_before
+    points, fresh = _distant_fresh(uv, st, grids)
+    np.testing.assert_array_equal(uv._far.points, points)
+    np.testing.assert_allclose(uv._far.v, fresh, rtol=0, atol=1e-14 * np.abs(fresh).max())
 
 
 def test_a_one_row_wake_has_no_far_part():

@@ -14,16 +14,29 @@ From step k to k + 1, with the lattice zeta^{k+1} and its velocities given:
 A is LU-factorised once per bound geometry and reused while the geometry does not change.
 Within one step (the sub-iterations of a coupled step call ``step`` from the same state with
 trial lattices) the wake behind its first row does not change: its rows are convected and
-shed once per state, and the velocity it induces at the collocation points and bound-segment
-mid-points is reused while those points have moved so little that the change it neglects,
-3 |v_far| |dP| / d_far (a field of sources at least d_far away), stays below FAR_WAKE_RTOL of
-the relative wind. The LU of the bound AIC is reused likewise while the lattice's shape has
-changed so little since it was factorised that the change of A it neglects, 3 max |grad d zeta|
-(the strain of the lattice's motion along its panel sides: a rigid translation leaves A as it
-is), stays below BOUND_RTOL (within the passes from one state; an unchanged lattice keeps its LU
-across steps, as before). With ``mid_influence`` set (the strongly coupled step), the velocity
-the bound rings induce at the segment mid-points (the Joukowski forces) is the product of
-their velocity influence there, built with the factor and reused with it.
+shed once per state. The velocity it induces at the collocation points and bound-segment
+mid-points is the sum of its rows within FAR_WAKE_NEAR_CHORDS (evaluated every pass) and the
+distant rows' behind them, reused while the points have moved so little that the change it
+neglects is provably small. By the Biot-Savart law, a segment of strength Gamma and length l at
+distance >= r from a point has a velocity gradient there of at most Gamma l / (2 pi r^3) (the
+kernel r / |r|^3 has gradient norm 2 / |r|^3), so points moved by at most delta change the
+distant rows' velocity by at most
+
+    delta sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3),
+
+r_s a lower bound of segment s's distance from the points it was evaluated at (its mid-point's
+nearest point less l_s / 2); the reuse holds while that bound is below FAR_WAKE_RTOL of the
+relative wind at the collocation points (the normal-wash scale). The front segments of the
+distant rows are evaluated with the near rows (whose rear segments they nearly cancel), so the
+reused part carries only the small gradient of shed and trailing vorticity.
+
+The LU of the bound AIC is reused likewise while the lattice's shape has changed so little
+since it was factorised that the change of A it neglects, 3 max |grad d zeta| (the strain of
+the lattice's motion along its panel sides: a rigid translation leaves A as it is), stays below
+BOUND_RTOL (within the passes from one state; an unchanged lattice keeps its LU across steps,
+as before). With ``mid_influence`` set (the strongly coupled step), the velocity the bound
+rings induce at the segment mid-points (the Joukowski forces) is the product of their velocity
+influence there, built with the factor and reused with it.
 """
 
 from __future__ import annotations
@@ -33,10 +46,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.linalg
+import scipy.spatial
 from numpy.typing import NDArray
 
+from flexwing.aero.biot_savart import induced_velocity
 from flexwing.aero.forces import AeroLoads, joukowski_loads, wind_axes
-from flexwing.aero.lattice import SurfaceGrid, check_core_radius
+from flexwing.aero.lattice import SurfaceGrid, check_core_radius, ring_segments
 from flexwing.aero.steady import solve_steady
 from flexwing.aero.system import (
     BoundSystem,
@@ -51,13 +66,17 @@ from flexwing.errors import CaseError
 
 Flow = Callable[[NDArray, float], NDArray]
 
-# the far wake's induced velocity is reused while its neglected change (the estimate of the
-# module docstring) is below this fraction of the relative wind, the coupling tolerance of
-# coupling.dynamic: in a coupled step the lattice moves ~1e-8 m from the first sub-iteration to
-# the converged one (R&D wing, 8 x 32, 60 m/s gust: estimate ~1e-7), and the reuse moves the
-# converged tip history by 4e-10 of its amplitude (tests/coupling/test_coupled_step_reuse.py
-# checks 1e-9 on a small wing)
-FAR_WAKE_RTOL = 1e-6
+# the distant wake's induced velocity is reused while the bound of the module docstring on its
+# neglected change is below this fraction of the relative wind: 0.1 of the coupling tolerance
+# of coupling.dynamic and coupling.body_frame_dynamic (1e-6 relative load change between
+# sub-iterations), so the reuse adds at most a tenth of the error the coupling already accepts
+FAR_WAKE_RTOL = 0.1 * 1e-6
+# the wake behind its first row evaluated every pass, in chords of the surface: its velocity
+# changes fastest with the points; the distant rows' gradient bound falls with about the cube of
+# the distance (SFW default mesh, 30 m/s, the bound at the sub-iterations' largest motion, 4.7e-6
+# m: 4.9e-5 m/s behind 0.5 chord, 1.4e-5 behind 1, 3.6e-6 behind 2, against FAR_WAKE_RTOL of the
+# wind, 3.0e-6; the bound is 10-20 times the true change there)
+FAR_WAKE_NEAR_CHORDS = 3.0
 # the bound AIC's LU is reused while the lattice's shape changes by less than this (module
 # docstring): the sub-iterations of a coupled step move the R&D wing 8 x 32 by ~5e-9 m at the
 # tip (strain ~4e-8), consecutive steps by ~4e-5 m (strain ~3e-4, refactorised); the reuse
@@ -190,6 +209,11 @@ class UVLM:
         self.mid_influence = False
         self._mid_aic: NDArray | None = None  # (3 S, R)
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
+        # wake rows behind the first evaluated every pass (FAR_WAKE_NEAR_CHORDS)
+        self.near_rows = max(
+            int(np.ceil(FAR_WAKE_NEAR_CHORDS * _surface_chord(g) / (s * self.dt)))
+            for g, s in zip(self.grids0, speed, strict=True)
+        )
 
     def _te_relative_velocity(self, grid: SurfaceGrid, t: float) -> NDArray:
         te = grid.zeta_A[-1]
@@ -289,7 +313,8 @@ class UVLM:
         row (the trailing edge of the trial lattice): once per state and step size."""
         if self._far is None or self._far.state is not state or self._far.dt != dt:
             old_system = build_system(state.grids)
-            self._far = _FarWake(state, old_system, dt, self._convect(state, old_system, None, dt))
+            wakes = self._convect(state, old_system, None, dt)
+            self._far = _FarWake(state, old_system, dt, wakes, 1 + self.near_rows)
         return self._far
 
     def _convect(
@@ -321,15 +346,18 @@ class UVLM:
 @dataclass
 class _FarWake:
     """The wake of a state convected over dt, with the velocity its rows behind the first
-    induce at the last points asked (reused while FAR_WAKE_RTOL holds, module docstring).
-    ``wakes`` carry a placeholder first corner row (replaced by ``attached``)."""
+    induce at the points asked: the rows within FAR_WAKE_NEAR_CHORDS evaluated every time, the
+    distant rows' reused while the bound of the module docstring holds. ``wakes`` carry a
+    placeholder first corner row (replaced by ``attached``)."""
 
     state: UVLMState
     system: BoundSystem  # of state
     dt: float
     wakes: list[Wake]
-    points: NDArray | None = None
+    split: int  # the first distant row
+    points: NDArray | None = None  # where the distant rows' velocity v was evaluated
     v: NDArray | None = None
+    gradient: Callable[[float], float] | None = None  # the bound on |grad v| for points moved
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -338,24 +366,92 @@ class _FarWake:
             for g, w in zip(grids, self.wakes, strict=True)
         ]
 
+    def rows(self, first: int, last: int | None) -> list[Wake]:
+        """The wakes' rings first..last - 1 (those that have any)."""
+        return [
+            Wake(w.zeta_A[first : None if last is None else last + 1], w.gamma[first:last],
+                 w.mirror)
+            for w in self.wakes if len(w.gamma[first:last])
+        ]  # fmt: skip
+
     def velocity(self, points: NDArray, wind: NDArray, core_radius: float) -> NDArray:
-        """Velocity induced at points (P, 3) by the wake rows behind the first."""
-        rows = [k for k, w in enumerate(self.wakes) if len(w.gamma) > 1]
+        """Velocity induced at points (P, 3) by the wake rows behind the first: the near rows'
+        and the distant rows' front segments evaluated, the rest of the distant rows' reused."""
+        split = self.split
+        near = induced_by_all(points, self.system, self.state.gamma, self.rows(1, split),
+                              core_radius, False)  # fmt: skip
+        front = self.front_segments(split)
+        near += induced_velocity(points, *front, core_radius)
+        return near + self.distant_velocity(points, wind, core_radius, split, front)
+
+    def front_segments(self, split: int) -> tuple[NDArray, NDArray, NDArray]:
+        """(a, b, Gamma) of the spanwise segments in front of wake row ``split`` (images
+        included): evaluated with the near rows, whose rear segments they nearly cancel, so
+        that the distant rows' reused part has the small gradient of shed and trailing
+        vorticity only."""
+        a, b, g = [], [], []
+        for w in self.wakes:
+            if len(w.gamma) > split:
+                line, strength = w.zeta_A[split], w.gamma[split]
+                a, b, g = a + [line[:-1]], b + [line[1:]], g + [strength]
+                if w.mirror:  # the image: reflected and reversed, as Segments.mirrored
+                    a, b, g = a + [line[1:] * _FLIP_Y], b + [line[:-1] * _FLIP_Y], g + [strength]
+        if not g:
+            return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+        return np.concatenate(a), np.concatenate(b), np.concatenate(g)
+
+    def distant_velocity(self, points, wind, core_radius, split: int, front) -> NDArray:
+        """The distant rows' velocity at points but for their front segments, reused while its
+        bound (module docstring) holds."""
         if self.points is not None and self.points.shape == points.shape:
-            moved = float(np.abs(points - self.points).max())
-            if moved == 0.0 or not rows:
+            moved = float(np.linalg.norm(points - self.points, axis=1).max())
+            if moved == 0.0:
                 return self.v
-            # the nearest far-wake corners: its first row, one step behind the trailing edge
-            gap = [self.wakes[k].zeta_A[1] - self.state.grids[k].zeta_A[-1] for k in rows]
-            d_far = float(np.linalg.norm(np.concatenate(gap), axis=1).min())
-            change = 3.0 * float(np.abs(self.v).max()) * moved
-            if change <= FAR_WAKE_RTOL * float(np.abs(wind).max()) * d_far:
+            if moved * self.gradient(moved) <= FAR_WAKE_RTOL * float(np.abs(wind).max()):
                 return self.v
-        far = [Wake(self.wakes[k].zeta_A[1:], self.wakes[k].gamma[1:], self.wakes[k].mirror)
-               for k in rows]  # fmt: skip
-        self.v = induced_by_all(points, self.system, self.state.gamma, far, core_radius, False)
+        distant = self.rows(split, None)
+        self.v = induced_by_all(points, self.system, self.state.gamma, distant, core_radius,
+                                False)  # fmt: skip
+        self.v -= induced_velocity(points, *front, core_radius)
         self.points = points.copy()
+        self.gradient = gradient_bound(points, distant, 10.0 * core_radius)
         return self.v
+
+
+_FLIP_Y = np.array([1.0, -1.0, 1.0])
+
+
+def gradient_bound(
+    points: NDArray, wakes: Sequence[Wake], r_floor: float
+) -> Callable[[float], float]:
+    """delta -> the bound on |grad u| within delta of points (P, 3) of the velocity u the wakes
+    but for their front segments induce: sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3) (module
+    docstring); inf where a segment comes within r_floor (the vortex core, where the singular
+    law does not bound the kernel)."""
+    a, b, g = [], [], []
+    for w in wakes:
+        segs = ring_segments(w.zeta_A)
+        strength = np.abs(segs.strengths(w.gamma))
+        strength[: w.gamma.shape[1]] = 0.0  # the front segments: evaluated every pass
+        for mirror in (False, True) if w.mirror else (False,):
+            a.append(segs.a * _FLIP_Y if mirror else segs.a)
+            b.append(segs.b * _FLIP_Y if mirror else segs.b)
+            g.append(strength)
+    if not g:
+        return lambda delta: 0.0
+    a, b, g = np.concatenate(a), np.concatenate(b), np.concatenate(g)
+    length = np.linalg.norm(b - a, axis=1)
+    keep = g > 0.0
+    dist = scipy.spatial.cKDTree(points).query(0.5 * (a + b)[keep])[0] - 0.5 * length[keep]
+    weight = g[keep] * length[keep] / (2.0 * np.pi)
+
+    def bound(delta: float) -> float:
+        r = dist - delta
+        if r.size and r.min() <= r_floor:
+            return np.inf
+        return float(np.sum(weight / r**3))
+
+    return bound
 
 
 def _identical(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> bool:
