@@ -136,6 +136,38 @@ def test_the_free_flight_table_names_a_branch_as_the_figures_do(capsys):
     assert row.split("│")[1].strip() == "phugoid" and "rigid heave /" in row, text
 
 
+def test_a_real_root_below_the_oscillatory_onset_is_reported_as_the_first_instability(capsys):
+    """A rigid real root born unstable inside the grid (the SFW with its masses at 32 % span:
+    60-65 m/s) before the first oscillatory onset (82.3 m/s) was only a table row; the onset
+    line read as the first instability. Now a WARNING says so, and the JSON carries
+    first_instability_ms; roots unstable from the first speed keep their own WARNING."""
+    from flexwing.cli.flutter import first_instability, print_free_flight
+
+    bff = _instability(speed_ms=82.3, frequency_hz=13.2, mechanism="1asT / rigid roll", mode="1asT")
+    real = _instability(mode="rigid heave", branch_name="rigid heave (real)", speed_ms=None,
+                        kind="flight dynamics", onset="first_resolved", frequency_hz=0.0,
+                        onset_bracket_ms=[60.0, 65.0], mechanism="rigid heave")  # fmt: skip
+    slow = _instability(speed_ms=None, kind="flight dynamics", onset="first_speed", mode="r",
+                        onset_bracket_ms=[None, 30.0], mechanism="rigid lateral")  # fmt: skip
+    out = {"case": "sfw", "rho": 1.225, "instabilities": [slow, real, bff],
+           "flutter_speed_ms": 82.3, "flutter_frequency_hz": 13.2,
+           "flutter_mechanism": "1asT / rigid roll", "root_locus": {"speeds_ms": [30.0, 35.0]},
+           "parameters": {"linearised_about": "trim"}}  # fmt: skip
+    print_free_flight(out)
+    words = " ".join(capsys.readouterr().out.split())
+    assert "first onset 82.3 m/s" in words
+    warning = (
+        "WARNING: the first instability is a real root (below the first oscillatory onset "
+        "82.3 m/s): flight dynamics, rigid heave (real) (rigid heave), unstable where first "
+        "resolved, 60.0-65.0 m/s"
+    )
+    assert warning in words, words
+    assert first_instability([real, bff])[0] == 65.0 and first_instability([slow, bff])[0] == 30
+    out["instabilities"] = [slow, bff]  # only the first-speed WARNING, no second one
+    print_free_flight(out)
+    assert "first instability is a real root" not in capsys.readouterr().out
+
+
 def _fits_80(text: str) -> None:
     assert text.strip() and max(len(line) for line in text.splitlines()) <= 80, text
 

@@ -102,6 +102,9 @@ def run_free_flight_stability(
     )
     out = {"case": aircraft.name}
     out.update(r.to_dict())
+    first = first_instability(out["instabilities"])
+    out["first_instability_ms"] = None if first is None else first[0]
+    out["first_instability"] = None if first is None else first[1]
     if out_dir is not None:
         from flexwing.plot.flutter import plot_root_locus, plot_vf, plot_vg
         from flexwing.plot.style import save
@@ -175,6 +178,39 @@ def onset_words(i: dict, digits: int = 2, unit: str = "") -> str:
     if i.get("onset") == "first_resolved":
         return f"unstable where first resolved, {b[0]:.{digits}f}-{b[1]:.{digits}f}{unit}"
     return f"{i['speed_ms']:.{digits}f}{unit}"
+
+
+def first_instability(instabilities: list[dict]) -> tuple[float, dict] | None:
+    """The lowest-speed instability of any kind (oscillatory, real-root divergence or flight
+    dynamics): its onset speed (m/s; where the grid does not bracket it, the first speed it is
+    seen unstable, the top of ``onset_bracket_ms``) and its record; None if none."""
+
+    def seen(i: dict) -> float:
+        b = i.get("onset_bracket_ms")
+        return i["speed_ms"] if i.get("onset") not in ("first_speed", "first_resolved") else b[1]
+
+    found = [(seen(i), i) for i in instabilities]
+    return min(found, key=lambda f: f[0]) if found else None
+
+
+def print_first_instability(out: dict, digits: int) -> None:
+    """A line when an instability that is not oscillatory sets in, inside the grid, before the
+    first oscillatory onset (a real root is no flutter, but the aircraft is unstable there all
+    the same)."""
+    # the first-speed ones have their own WARNING (print_onset_notes)
+    later = [i for i in out["instabilities"] if i.get("onset") != "first_speed"]
+    first = first_instability([i for i in later if i["kind"] != "flutter"])
+    vf = out["flutter_speed_ms"]
+    if first is None or (vf is not None and first[0] >= vf):
+        return
+    i = first[1]
+    name = i.get("branch_name") or i.get("mode") or ""
+    where = ("no oscillatory instability in the range" if vf is None
+             else f"below the first oscillatory onset {vf:.{digits}f} m/s")  # fmt: skip
+    echo_wrapped(
+        f"  WARNING: the first instability is a real root ({where}): {i['kind']}, {name} "
+        f"({i['mechanism']}), {onset_words(i, digits, ' m/s')}"
+    )
 
 
 def instability_table(title: str, instabilities: list[dict], label: str, digits: int = 2):
@@ -268,6 +304,7 @@ def print_free_flight(out: dict) -> None:
     t = instability_table(title, rows, "mode", digits=1)  # the branch's name, as in vg.png
     Console().print(t)
     print_onset(out, "first onset", "no oscillatory instability in the speed range", 1)
+    print_first_instability(out, 1)
     phugoid = out.get("parameters", {}).get("linearised_about") == "trim"
     echo_wrapped(
         "  zero-frequency rigid roots (z = 1) ignored"
