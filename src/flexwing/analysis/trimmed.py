@@ -180,17 +180,34 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
                 for tr in trim_sweep(aircraft, speeds, rho)]  # fmt: skip
 
 
+TRACKING_SHARE = 0.5  # the roots and crossings of a speed cost about half its trim and model
+# (SFW study, CPU seconds: ~3.7 s against ~7.6 s for the 60 models), all in this process
+
+
+def _runs(speeds: NDArray, workers: int) -> list[NDArray]:
+    """``speeds`` (ascending) cut into ``workers`` contiguous runs, the first (this process's,
+    which then tracks the roots alone) shorter so that every process ends together: n_0 B + T
+    = n_k B with T = TRACKING_SHARE n B, n_0 = n (1 - TRACKING_SHARE (workers - 1)) / workers
+    (at least one speed)."""
+    n = len(speeds)
+    if workers == 1:
+        return [speeds]
+    n0 = max(1, min(n - workers + 1, round(n * (1 - TRACKING_SHARE * (workers - 1)) / workers)))
+    return [speeds[:n0], *np.array_split(speeds[n0:], workers - 1)]
+
+
 def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
              workers: int) -> dict[float, tuple[TrimResult, CoupledModel]]:  # fmt: skip
     """{V: (trim, model)} at every speed: the ascending speeds cut into ``workers`` contiguous
-    runs, each trimmed by continuation from the undeformed aircraft at its first speed and
-    modelled on its own process, the first in this one while the others run on ``_pool``
+    runs (``_runs``: this process's shorter), each trimmed by continuation from the undeformed
+    aircraft at its first speed and modelled on its own process, the first in this one while
+    the others run on ``_pool``
     (one run: the serial study). Runs after the first start their continuation afresh, so
     their trims agree with one continuation over all speeds to the trim tolerance
     (trim_sweep), not bit for bit."""
     speeds = np.sort(np.asarray(speeds, float))
     workers = max(1, min(int(workers), len(speeds)))
-    runs = np.array_split(speeds, workers)
+    runs = _runs(speeds, workers)
     args = [(aircraft, run, rho, n_modes, opts, workers) for run in runs]
     futures = [_pool(workers - 1).submit(_trimmed_chunk, *a) for a in args[1:]]
     out = _trimmed_chunk(*args[0])
