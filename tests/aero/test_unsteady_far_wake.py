@@ -130,3 +130,23 @@ def test_a_one_row_wake_has_no_far_part():
     st2, ld2 = uv.step(st)
     assert np.isfinite(ld.force_A).all()
     np.testing.assert_array_equal(ld2.force_A, ld.force_A)
+
+
+def test_mid_point_influence_is_built_on_the_factors_second_use():
+    """With mid_influence, the first pass with a new factor sums the bound rings' velocity at the
+    segment mid-points directly, the second builds their influence matrix and reuses it: the
+    loads equal those of the direct sum in joukowski_loads to round-off (one sum, two orders)."""
+    uv, st, g = _started()
+    grids = [_bent(g, 1e-3)]
+    plain = uv.step(st, grids)[1]
+    uv.mid_influence = True
+    uv._factor(build_system(grids), st)  # the same lattice: the factor kept, no matrix yet
+    uv._mid_aic, uv._mid_uses = None, 0
+    first = uv.step(st, grids)[1]
+    assert uv._mid_aic is None and uv._mid_uses == 1
+    second = uv.step(st, grids)[1]
+    assert uv._mid_aic is not None
+    scale = np.abs(plain.node_forces_A[0]).max()
+    for loads in (first, second):
+        np.testing.assert_allclose(loads.node_forces_A[0], plain.node_forces_A[0],
+                                   rtol=0, atol=1e-12 * scale)  # fmt: skip

@@ -717,9 +717,11 @@ def grid_normalwash_influence(
 
 
 # below this many evaluations the segment list is faster: packing the grids costs ~0.1 ms a
-# grid in numpy calls (measured: SFW 10 x 4 with wake, 0.11 ms list against 0.31 ms grid; R&D
-# 8 x 32 with a 10-chord wake, 3e6 evaluations, even)
-GRID_ABOVE = 4_000_000
+# grid in numpy calls (measured: SFW 10 x 4 with wake, 0.11 ms list against 0.31 ms grid); since
+# the padded stretches the grid kernel is ahead from ~4e5 (velocity at 1000 points of two 20-wide
+# wakes, threads = 1: 3.7e5 evaluations 1.39 -> 1.26 ms, 1e6 3.6 -> 2.9, 2e6 6.7 -> 5.1, 4.6e6
+# 15.4 -> 10.5; equal to 4e-14)
+GRID_ABOVE = 1_000_000
 
 
 def _grid_segment_count(zetas: Sequence[NDArray], mirrors: Sequence[bool]) -> int:

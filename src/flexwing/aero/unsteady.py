@@ -208,6 +208,7 @@ class UVLM:
         # for a caller that steps from one state several times (coupled sub-iterations)
         self.mid_influence = False
         self._mid_aic: NDArray | None = None  # (3 S, R)
+        self._mid_uses = 0  # direct evaluations of the bound velocity at mid with this factor
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
         # wake rows behind the first evaluated every pass (FAR_WAKE_NEAR_CHORDS)
         self.near_rows = max(
@@ -235,17 +236,22 @@ class UVLM:
                 bound_aic(system, self.options.core_radius), overwrite_a=True
             )
             self._lu_grids = tuple(replace(g, zeta_A=g.zeta_A.copy()) for g in system.grids)
-            self._mid_aic = None
+            self._mid_aic, self._mid_uses = None, 0
         self._lu_state = state
         return self._lu
 
     def _bound_at_mid(self, system: BoundSystem, mid: NDArray, gamma: NDArray) -> NDArray | None:
         """Velocity the bound rings of strengths gamma induce at the segment mid-points, as the
-        product of their velocity influence there, built with the factor and reused with it
-        (``mid_influence`` set); else None (joukowski_loads evaluates it directly)."""
+        product of their velocity influence there, built with the factor's second use and reused
+        with it (``mid_influence`` set; the first use evaluates the sum directly, the cheaper of
+        the two for a factor used once, as a sub-iteration's that refactorises); else None
+        (joukowski_loads evaluates it directly)."""
         if not self.mid_influence:
             return None
         if self._mid_aic is None:
+            if self._mid_uses == 0:
+                self._mid_uses = 1
+                return induced_by_all(mid, system, gamma, [], self.options.core_radius)
             aic = bound_velocity_aic(system, mid, self.options.core_radius)
             self._mid_aic = aic.reshape(-1, system.n_rings)
         return (self._mid_aic @ gamma).reshape(-1, 3)
@@ -292,18 +298,19 @@ class UVLM:
         mid = 0.5 * (system.segments.a + system.segments.b)
         n_c = len(system.colloc_A)
         wind = self.flow(system.colloc_A, t_new) - system.colloc_vel_A
-        v_far = far.velocity(np.concatenate([system.colloc_A, mid]), wind, opt.core_radius)
-        v_ext = wind + v_far[:n_c]
-        v_ext += induced_by_all(system.colloc_A, system, state.gamma, near, opt.core_radius, False)
+        points = np.concatenate([system.colloc_A, mid])
+        v_wake = far.velocity(points, wind, opt.core_radius, wakes)  # the whole wake's
+        v_ext = wind + v_wake[:n_c]
         rhs = -np.einsum("ri,ri->r", v_ext, system.normal_A)
         gamma = scipy.linalg.lu_solve(lu, rhs)
         gamma_dot = gamma_rate(gamma, state, dt, opt.gamma_dot_order)
         v_mid = self._bound_at_mid(system, mid, gamma)
-        if v_mid is not None:  # plus the near wake's
-            v_mid += induced_by_all(mid, system, gamma, near, opt.core_radius, False)
+        if v_mid is None:
+            v_mid = induced_by_all(mid, system, gamma, [], opt.core_radius)
+        v_mid += v_wake[n_c:]
         loads = joukowski_loads(
-            system, gamma, near, _with_far_wake(self.flow, mid, v_far[n_c:]), t_new, opt.rho,
-            opt.core_radius, gamma_dot, opt.ref_point_A, v_mid,
+            system, gamma, near, self.flow, t_new, opt.rho, opt.core_radius, gamma_dot,
+            opt.ref_point_A, v_mid,
         )  # fmt: skip
         new = UVLMState(t_new, state.step + 1, grids, gamma, state.gamma, gamma_dot, wakes, state.t)
         return new, loads
@@ -368,21 +375,19 @@ class _FarWake:
 
     def rows(self, first: int, last: int | None) -> list[Wake]:
         """The wakes' rings first..last - 1 (those that have any)."""
-        return [
-            Wake(w.zeta_A[first : None if last is None else last + 1], w.gamma[first:last],
-                 w.mirror)
-            for w in self.wakes if len(w.gamma[first:last])
-        ]  # fmt: skip
+        return _rows(self.wakes, first, last)
 
-    def velocity(self, points: NDArray, wind: NDArray, core_radius: float) -> NDArray:
-        """Velocity induced at points (P, 3) by the wake rows behind the first: the near rows'
-        and the distant rows' front segments evaluated, the rest of the distant rows' reused."""
-        split = self.split
-        near = induced_by_all(points, self.system, self.state.gamma, self.rows(1, split),
-                              core_radius, False)  # fmt: skip
-        front = self.front_segments(split)
+    def velocity(
+        self, points: NDArray, wind: NDArray, core_radius: float, wakes: Sequence[Wake]
+    ) -> NDArray:
+        """Velocity induced at points (P, 3) by ``wakes`` (these wakes attached to the trial
+        lattice): their rows within FAR_WAKE_NEAR_CHORDS and the distant rows' front segments
+        evaluated, the rest of the distant rows' reused."""
+        near = induced_by_all(points, self.system, self.state.gamma,
+                              _rows(wakes, 0, self.split), core_radius, False)  # fmt: skip
+        front = self.front_segments(self.split)
         near += induced_velocity(points, *front, core_radius)
-        return near + self.distant_velocity(points, wind, core_radius, split, front)
+        return near + self.distant_velocity(points, wind, core_radius, self.split, front)
 
     def front_segments(self, split: int) -> tuple[NDArray, NDArray, NDArray]:
         """(a, b, Gamma) of the spanwise segments in front of wake row ``split`` (images
@@ -419,6 +424,15 @@ class _FarWake:
 
 
 _FLIP_Y = np.array([1.0, -1.0, 1.0])
+
+
+def _rows(wakes: Sequence[Wake], first: int, last: int | None) -> list[Wake]:
+    """The wakes' rings first..last - 1 (those that have any)."""
+    return [
+        Wake(w.zeta_A[first : None if last is None else last + 1], w.gamma[first:last], w.mirror)
+        for w in wakes
+        if len(w.gamma[first:last])
+    ]
 
 
 def gradient_bound(
@@ -477,18 +491,6 @@ def _shape_change(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> f
     if len(grids) > 1:
         out = max(out, moved_abs / side_min)
     return out
-
-
-def _with_far_wake(flow: Flow, mid: NDArray, v_far_mid: NDArray) -> Flow:
-    """The external flow plus the far wake's velocity at the bound-segment mid-points ``mid``
-    (the only points joukowski_loads asks the flow at)."""
-
-    def plus(points: NDArray, t: float) -> NDArray:
-        if points.shape != mid.shape or not np.array_equal(points, mid):
-            raise RuntimeError("joukowski_loads asked the flow away from the segment mid-points")
-        return flow(points, t) + v_far_mid
-
-    return plus
 
 
 def gamma_rate(gamma: NDArray, state: UVLMState, dt: float, order: int) -> NDArray:
