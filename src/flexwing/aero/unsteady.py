@@ -24,8 +24,9 @@ distant rows' velocity by at most
 
     delta sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3),
 
-r_s a lower bound of segment s's distance from the points it was evaluated at (its mid-point's
-nearest point less l_s / 2); the reuse holds while that bound is below FAR_WAKE_RTOL of the
+r_s a lower bound of segment s's distance from the points it was evaluated at ((d_a + d_b -
+l_s) / 2, d_a and d_b its ends' distances from their nearest points, or from the points'
+front along the wake); the reuse holds while that bound is below FAR_WAKE_RTOL of the
 relative wind at the collocation points (the normal-wash scale). The front segments of the
 distant rows are evaluated with the near rows (whose rear segments they nearly cancel), so the
 reused part carries only the small gradient of shed and trailing vorticity.
@@ -51,7 +52,7 @@ from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import induced_velocity
 from flexwing.aero.forces import AeroLoads, joukowski_loads, wind_axes
-from flexwing.aero.lattice import SurfaceGrid, check_core_radius, ring_segments
+from flexwing.aero.lattice import SurfaceGrid, check_core_radius
 from flexwing.aero.steady import solve_steady
 from flexwing.aero.system import (
     BoundSystem,
@@ -424,6 +425,9 @@ class _FarWake:
 
 
 _FLIP_Y = np.array([1.0, -1.0, 1.0])
+# corner rows of the distant wake given their nearest-point distance (a tree query, ~1 us a
+# corner); those behind, where the bound's terms are small, take the gap along the wake
+_NEAREST_ROWS = 8
 
 
 def _rows(wakes: Sequence[Wake], first: int, last: int | None) -> list[Wake]:
@@ -442,22 +446,35 @@ def gradient_bound(
     but for their front segments induce: sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3) (module
     docstring); inf where a segment comes within r_floor (the vortex core, where the singular
     law does not bound the kernel)."""
-    a, b, g = [], [], []
-    for w in wakes:
-        segs = ring_segments(w.zeta_A)
-        strength = np.abs(segs.strengths(w.gamma))
-        strength[: w.gamma.shape[1]] = 0.0  # the front segments: evaluated every pass
-        for mirror in (False, True) if w.mirror else (False,):
-            a.append(segs.a * _FLIP_Y if mirror else segs.a)
-            b.append(segs.b * _FLIP_Y if mirror else segs.b)
-            g.append(strength)
-    if not g:
+    if not wakes:
         return lambda delta: 0.0
-    a, b, g = np.concatenate(a), np.concatenate(b), np.concatenate(g)
-    length = np.linalg.norm(b - a, axis=1)
-    keep = g > 0.0
-    dist = scipy.spatial.cKDTree(points).query(0.5 * (a + b)[keep])[0] - 0.5 * length[keep]
-    weight = g[keep] * length[keep] / (2.0 * np.pi)
+    tree = scipy.spatial.cKDTree(points)
+    # the wake's downstream direction: a lower bound of any distance is the gap along it,
+    # (x - p) . e >= x . e - max p . e; the nearest rows take the nearest-point distance
+    e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[0].mean(0) for w in wakes)
+    e = e / max(float(np.linalg.norm(e)), 1e-300)
+    front = float((points @ e).max())
+    dist, weight = [], []
+    for w in wakes:
+        # segment strengths: differences of the ring strengths across each line (zero outside)
+        g_span = np.abs(np.diff(np.pad(w.gamma, ((1, 1), (0, 0))), axis=0))
+        g_span[0] = 0.0  # the front segments: evaluated every pass
+        g_chord = np.abs(np.diff(np.pad(w.gamma, ((0, 0), (1, 1))), axis=1))
+        for zeta in (w.zeta_A, w.zeta_A * _FLIP_Y) if w.mirror else (w.zeta_A,):
+            d = zeta @ e - front
+            near = zeta[:_NEAREST_ROWS]
+            d[:_NEAREST_ROWS] = tree.query(near.reshape(-1, 3))[0].reshape(near.shape[:2])
+            for ax, g in ((1, g_span), (0, g_chord)):
+                length = np.linalg.norm(np.diff(zeta, axis=ax), axis=-1)
+                ends = d[:, :-1] + d[:, 1:] if ax == 1 else d[:-1] + d[1:]
+                # |p - x| >= (d(a) + d(b) - l) / 2 for x on a segment a b of length l
+                dist.append((0.5 * (ends - length)).ravel())
+                weight.append((g * length).ravel() / (2.0 * np.pi))
+    if not weight:
+        return lambda delta: 0.0
+    dist, weight = np.concatenate(dist), np.concatenate(weight)
+    keep = weight > 0.0
+    dist, weight = dist[keep], weight[keep]
 
     def bound(delta: float) -> float:
         r = dist - delta
