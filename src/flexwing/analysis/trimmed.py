@@ -18,8 +18,12 @@ matched to those of the undeformed aircraft, with M and K projected at each trim
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import multiprocessing
+import os
+import shutil
+import tempfile
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -171,13 +175,56 @@ def trimmed_model(
 
 
 def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
-                   workers: int) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
+                   workers: int, folder: str | None = None,
+                   ) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
     """Trim over ``speeds`` by continuation (trim_sweep) and the model about every trim: one
-    worker's share of ``prebuilt``, with its share of the threads."""
+    worker's share of ``prebuilt``, with its share of the threads; with a ``folder``, each
+    model's large lattice arrays saved there (``_to_files``)."""
     with worker_threads(workers):
         basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
-        return [(tr, model_about_trim(aircraft, tr, basis, *opts))
-                for tr in trim_sweep(aircraft, speeds, rho)]  # fmt: skip
+        out = [(tr, model_about_trim(aircraft, tr, basis, *opts))
+               for tr in trim_sweep(aircraft, speeds, rho)]  # fmt: skip
+    return out if folder is None else [(tr, _to_files(m, folder)) for tr, m in out]
+
+
+FILE_BYTES = 1 << 18  # a worker's lattice arrays above this come back as files, not pickles
+
+
+@dataclasses.dataclass(frozen=True)
+class _Saved:
+    path: str
+
+
+def _to_files(model: CoupledModel, folder: str) -> CoupledModel:
+    """The model with each lattice array of FILE_BYTES or more (mostly the output forces,
+    which the roots never read: 7 of a model's 8.4 MB for the SFW) saved under ``folder`` and
+    named by its path: pickled back in kilobytes instead of copied through the pipe."""
+    uvlm = copy.copy(model.uvlm)
+    for f in dataclasses.fields(uvlm):
+        a = getattr(uvlm, f.name)
+        if isinstance(a, np.ndarray) and a.nbytes >= FILE_BYTES:
+            fd, path = tempfile.mkstemp(suffix=".npy", dir=folder)
+            with os.fdopen(fd, "wb") as out:
+                np.save(out, a, allow_pickle=False)
+            setattr(uvlm, f.name, _Saved(path))
+    return dataclasses.replace(model, uvlm=uvlm)
+
+
+def _from_files(model: CoupledModel) -> CoupledModel:
+    """``_to_files`` undone: each saved array mapped copy-on-write (its pages read when first
+    used, writes private) and its file removed (the mapping outlives it)."""
+    for f in dataclasses.fields(model.uvlm):
+        a = getattr(model.uvlm, f.name)
+        if isinstance(a, _Saved):
+            setattr(model.uvlm, f.name, np.load(a.path, mmap_mode="c", allow_pickle=False))
+            os.unlink(a.path)
+    return model
+
+
+def _file_folder() -> str:
+    """A private folder for ``_to_files``: in memory (/dev/shm) where there is one."""
+    shm = "/dev/shm" if os.path.isdir("/dev/shm") else None
+    return tempfile.mkdtemp(prefix="flexwing-models-", dir=shm)
 
 
 TRACKING_SHARE = 0.5  # the roots and crossings of a speed cost about half its trim and model
@@ -209,14 +256,19 @@ def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts
     workers = max(1, min(int(workers), len(speeds)))
     runs = _runs(speeds, workers)
     args = [(aircraft, run, rho, n_modes, opts, workers) for run in runs]
-    futures = [_pool(workers - 1).submit(_trimmed_chunk, *a) for a in args[1:]]
-    out = _trimmed_chunk(*args[0])
-    for f, a in zip(futures, args[1:], strict=True):
-        try:
-            out += f.result()
-        except BrokenProcessPool:  # a worker died (memory?): its run here, a new pool next time
-            _POOLS.pop(workers - 1, None)
-            out += _trimmed_chunk(*a)
+    folder = _file_folder() if workers > 1 else None
+    try:
+        futures = [_pool(workers - 1).submit(_trimmed_chunk, *a, folder) for a in args[1:]]
+        out = _trimmed_chunk(*args[0])
+        for f, a in zip(futures, args[1:], strict=True):
+            try:
+                out += [(tr, _from_files(m)) for tr, m in f.result()]
+            except BrokenProcessPool:  # a worker died (memory?): its run here, a new pool
+                _POOLS.pop(workers - 1, None)
+                out += _trimmed_chunk(*a)
+    finally:
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
     return {round(float(tr.speed_ms), 9): (tr, m) for tr, m in out}
 
 
