@@ -227,8 +227,8 @@ def _file_folder() -> str:
     return tempfile.mkdtemp(prefix="flexwing-models-", dir=shm)
 
 
-TRACKING_SHARE = 0.5  # the roots and crossings of a speed cost about half its trim and model
-# (SFW study, CPU seconds: ~3.7 s against ~7.6 s for the 60 models), all in this process
+TRACKING_SHARE = 0.65  # the roots and crossings of the grid against its trims and models
+# (SFW study, CPU seconds at load 3-4: ~4.5 s against ~7 s for the 60 models), all here
 
 
 def _runs(speeds: NDArray, workers: int) -> list[NDArray]:
