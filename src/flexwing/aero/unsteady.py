@@ -238,6 +238,8 @@ class UVLM:
             )
             self._lu_grids = tuple(replace(g, zeta_A=g.zeta_A.copy()) for g in system.grids)
             self._mid_aic, self._mid_uses = None, 0
+        if self._lu_state is not state:  # each step's first use sums directly: a resumed run
+            self._mid_aic, self._mid_uses = None, 0  # repeats the same sums as an unbroken one
         self._lu_state = state
         return self._lu
 
@@ -363,9 +365,8 @@ class _FarWake:
     dt: float
     wakes: list[Wake]
     split: int  # the first distant row
-    points: NDArray | None = None  # where the distant rows' velocity v was evaluated
-    v: NDArray | None = None
-    gradient: Callable[[float], float] | None = None  # the bound on |grad v| for points moved
+    # per tier ("mid", "distant"): the points, the velocity there, delta -> its gradient bound
+    cache: dict = field(default_factory=dict)
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -382,19 +383,56 @@ class _FarWake:
         self, points: NDArray, wind: NDArray, core_radius: float, wakes: Sequence[Wake]
     ) -> NDArray:
         """Velocity induced at points (P, 3) by ``wakes`` (these wakes attached to the trial
-        lattice): their rows within FAR_WAKE_NEAR_CHORDS and the distant rows' front segments
-        evaluated, the rest of the distant rows' reused."""
-        near = induced_by_all(points, self.system, self.state.gamma,
-                              _rows(wakes, 0, self.split), core_radius, False)  # fmt: skip
-        front = self.front_segments(self.split)
-        near += induced_velocity(points, *front, core_radius)
-        return near + self.distant_velocity(points, wind, core_radius, self.split, front)
+        lattice): the first row and the second's front segments evaluated; the rows within
+        FAR_WAKE_NEAR_CHORDS (the middle) and the distant rows each reused while the sum of
+        their bounds (module docstring) holds, the one with the larger bound evaluated anew
+        until it does."""
+        state, split = self.state, self.split
+        f1, fs = self.front_segments(1), self.front_segments(split)
+        v = induced_by_all(points, self.system, state.gamma, _rows(wakes, 0, 1), core_radius,
+                           False)  # fmt: skip
+        v += induced_velocity(points, *f1, core_radius)
+        budget = FAR_WAKE_RTOL * float(np.abs(wind).max())
+        err = {"mid": self._error("mid", points), "distant": self._error("distant", points)}
+        while err["mid"] + err["distant"] > budget:
+            tier = max(err, key=err.get)
+            first, last, fronts = (1, split, (f1, fs)) if tier == "mid" else (split, None, (fs,))
+            fresh = induced_by_all(points, self.system, state.gamma, self.rows(first, last),
+                                   core_radius, False)  # fmt: skip
+            for k, f in enumerate(fronts):  # the first line's out, the next tier's front in
+                fresh += (-1.0 if k == 0 else 1.0) * induced_velocity(points, *f, core_radius)
+            bound = gradient_bound(points, self.wakes, first, last, 10.0 * core_radius)
+            self.cache[tier] = (points.copy(), fresh, bound)
+            err[tier] = 0.0
+        return v + self.cache["mid"][1] + self.cache["distant"][1]
+
+    def _error(self, tier: str, points: NDArray) -> float:
+        """The bound on the change of a tier's cached velocity at points (inf: none cached)."""
+        if tier not in self.cache or self.cache[tier][0].shape != points.shape:
+            return np.inf
+        ref, _, bound = self.cache[tier]
+        moved = float(np.linalg.norm(points - ref, axis=1).max())
+        return 0.0 if moved == 0.0 else moved * bound(moved)
+
+    @property
+    def points(self) -> NDArray | None:
+        """Where the distant rows' velocity was last evaluated."""
+        return self.cache["distant"][0] if "distant" in self.cache else None
+
+    @property
+    def v(self) -> NDArray | None:
+        """The distant rows' velocity there (but for their front segments)."""
+        return self.cache["distant"][1] if "distant" in self.cache else None
+
+    @property
+    def gradient(self) -> Callable[[float], float] | None:
+        """delta -> the bound on the distant rows' velocity gradient within delta of points."""
+        return self.cache["distant"][2] if "distant" in self.cache else None
 
     def front_segments(self, split: int) -> tuple[NDArray, NDArray, NDArray]:
         """(a, b, Gamma) of the spanwise segments in front of wake row ``split`` (images
-        included): evaluated with the near rows, whose rear segments they nearly cancel, so
-        that the distant rows' reused part has the small gradient of shed and trailing
-        vorticity only."""
+        included): evaluated with the rows before, whose rear segments they nearly cancel, so
+        that the rows behind have the small gradient of shed and trailing vorticity only."""
         a, b, g = [], [], []
         for w in self.wakes:
             if len(w.gamma) > split:
@@ -405,23 +443,6 @@ class _FarWake:
         if not g:
             return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
         return np.concatenate(a), np.concatenate(b), np.concatenate(g)
-
-    def distant_velocity(self, points, wind, core_radius, split: int, front) -> NDArray:
-        """The distant rows' velocity at points but for their front segments, reused while its
-        bound (module docstring) holds."""
-        if self.points is not None and self.points.shape == points.shape:
-            moved = float(np.linalg.norm(points - self.points, axis=1).max())
-            if moved == 0.0:
-                return self.v
-            if moved * self.gradient(moved) <= FAR_WAKE_RTOL * float(np.abs(wind).max()):
-                return self.v
-        distant = self.rows(split, None)
-        self.v = induced_by_all(points, self.system, self.state.gamma, distant, core_radius,
-                                False)  # fmt: skip
-        self.v -= induced_velocity(points, *front, core_radius)
-        self.points = points.copy()
-        self.gradient = gradient_bound(points, distant, 10.0 * core_radius)
-        return self.v
 
 
 _FLIP_Y = np.array([1.0, -1.0, 1.0])
@@ -440,27 +461,30 @@ def _rows(wakes: Sequence[Wake], first: int, last: int | None) -> list[Wake]:
 
 
 def gradient_bound(
-    points: NDArray, wakes: Sequence[Wake], r_floor: float
+    points: NDArray, wakes: Sequence[Wake], first: int, last: int | None, r_floor: float
 ) -> Callable[[float], float]:
-    """delta -> the bound on |grad u| within delta of points (P, 3) of the velocity u the wakes
-    but for their front segments induce: sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3) (module
-    docstring); inf where a segment comes within r_floor (the vortex core, where the singular
-    law does not bound the kernel)."""
+    """delta -> the bound on |grad u| within delta of points (P, 3) of the velocity u that the
+    wakes' rings first..last - 1 induce, their first line out and the next ring's front line in
+    (module docstring): sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3); inf where a segment comes
+    within r_floor (the vortex core, where the singular law does not bound the kernel)."""
+    wakes = [w for w in wakes if len(w.gamma[first:last])]
     if not wakes:
         return lambda delta: 0.0
     tree = scipy.spatial.cKDTree(points)
     # the wake's downstream direction: a lower bound of any distance is the gap along it,
     # (x - p) . e >= x . e - max p . e; the nearest rows take the nearest-point distance
-    e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[0].mean(0) for w in wakes)
+    e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[first].mean(0) for w in wakes)
     e = e / max(float(np.linalg.norm(e)), 1e-300)
     front = float((points @ e).max())
     dist, weight = [], []
     for w in wakes:
-        # segment strengths: differences of the ring strengths across each line (zero outside)
-        g_span = np.abs(np.diff(np.pad(w.gamma, ((1, 1), (0, 0))), axis=0))
-        g_span[0] = 0.0  # the front segments: evaluated every pass
-        g_chord = np.abs(np.diff(np.pad(w.gamma, ((0, 0), (1, 1))), axis=1))
-        for zeta in (w.zeta_A, w.zeta_A * _FLIP_Y) if w.mirror else (w.zeta_A,):
+        gamma, zeta_w = w.gamma[first:last], w.zeta_A[first : None if last is None else last + 1]
+        rear = w.gamma[last] if last is not None and len(w.gamma) > last else 0.0 * gamma[0]
+        # segment strengths: differences of the ring strengths across each line
+        g_span = np.abs(np.diff(np.vstack([0.0 * rear, gamma, rear]), axis=0))
+        g_span[0] = 0.0  # the first line: evaluated with the rows before
+        g_chord = np.abs(np.diff(np.pad(gamma, ((0, 0), (1, 1))), axis=1))
+        for zeta in (zeta_w, zeta_w * _FLIP_Y) if w.mirror else (zeta_w,):
             d = zeta @ e - front
             near = zeta[:_NEAREST_ROWS]
             d[:_NEAREST_ROWS] = tree.query(near.reshape(-1, 3))[0].reshape(near.shape[:2])
