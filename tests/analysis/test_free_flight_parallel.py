@@ -73,7 +73,7 @@ def test_a_dead_worker_run_is_built_here(monkeypatch):
         def submit(self, *args):
             return self
 
-        def result(self):
+        def result(self, timeout=None):
             raise BrokenProcessPool("killed")
 
     monkeypatch.setattr(trimmed, "_pool", lambda n: _Dead())

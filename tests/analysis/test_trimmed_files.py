@@ -31,3 +31,15 @@ def test_model_through_files_has_the_same_arrays_and_a_small_pickle(tmp_path, mo
             assert np.array_equal(a, b), f.name
     ss_a, ss_b = model.state_space(40.0, 1.225), back.state_space(40.0, 1.225)
     assert np.array_equal(ss_a.A, ss_b.A) and np.array_equal(ss_a.C, ss_b.C)
+
+
+def test_posted_trim_and_model_are_collected_once(tmp_path):
+    ac = sfw(0.1, n_elements=10, m_chordwise=2)
+    sched = trimmed.trimmed_model(ac, [40.0], 1.225, 6, 2.0, controls=())
+    tr, model = next(iter(sched.references.values())), sched.reference
+    assert trimmed._collect(str(tmp_path), 40.0) is None  # not written yet: wait for it
+    trimmed._post(str(tmp_path), 40.0, tr, model)
+    got_tr, got = trimmed._collect(str(tmp_path), 40.0)
+    assert got_tr.alpha_deg == tr.alpha_deg
+    assert np.array_equal(got.state_space(40.0, 1.225).A, model.state_space(40.0, 1.225).A)
+    assert trimmed._collect(str(tmp_path), 40.0) is None and os.listdir(tmp_path) == []

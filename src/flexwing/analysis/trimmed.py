@@ -22,10 +22,12 @@ import copy
 import dataclasses
 import multiprocessing
 import os
+import pickle
 import shutil
 import tempfile
+import weakref
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, TimeoutError
 from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
@@ -155,13 +157,19 @@ def trimmed_model(
     cache = _TrimCache(aircraft, float(rho), dict(trims or {}))
     opts = (wake_chords, alpha, gamma_dot_order, 0, controls)
 
+    speeds = np.atleast_1d(np.asarray(speeds_ms, float))
+    built, coming = {}, None
+    if workers is not None:
+        coming = _Prebuild(aircraft, speeds, float(rho), n_modes, opts, workers)
+        built = coming.here
+
     def build(V: float) -> CoupledModel:
+        got = None if coming is None else coming.take(V)  # a worker's, once it is written
+        if got is not None:
+            cache.trims.setdefault(round(V, 9), got[0])
+            return got[1]
         return model_about_trim(aircraft, cache.at(V), basis, *opts)
 
-    speeds = np.atleast_1d(np.asarray(speeds_ms, float))
-    built = {}
-    if workers is not None:
-        built = prebuilt(aircraft, speeds, float(rho), n_modes, opts, workers)
     for V, (tr, _) in built.items():
         cache.trims.setdefault(V, tr)
     V0 = float(np.min(speeds))
@@ -177,14 +185,47 @@ def trimmed_model(
 def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
                    workers: int, folder: str | None = None,
                    ) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
-    """Trim over ``speeds`` by continuation (trim_sweep) and the model about every trim: one
-    worker's share of ``prebuilt``, with its share of the threads; with a ``folder``, each
-    model's large lattice arrays saved there (``_to_files``)."""
+    """Trim over ``speeds`` by continuation (trim_sweep, one speed at a time from the last
+    trim: the same continuation) and the model about every trim: one worker's share of
+    ``prebuilt``, with its share of the threads. With a ``folder``, each (trim, model) is
+    written there as soon as it is built (``_post``; the list returned is then empty)."""
+    out: list[tuple[TrimResult, CoupledModel]] = []
     with worker_threads(workers):
         basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
-        out = [(tr, model_about_trim(aircraft, tr, basis, *opts))
-               for tr in trim_sweep(aircraft, speeds, rho)]  # fmt: skip
-    return out if folder is None else [(tr, _to_files(m, folder)) for tr, m in out]
+        tr = None
+        for V in speeds:
+            tr = trim_sweep(aircraft, [V], rho, start=tr)[0]
+            m = model_about_trim(aircraft, tr, basis, *opts)
+            if folder is None:
+                out.append((tr, m))
+            else:
+                _post(folder, float(V), tr, m)
+    return out
+
+
+def _posted(folder: str, V: float) -> str:
+    return os.path.join(folder, f"{round(V, 9)!r}.pkl")
+
+
+def _post(folder: str, V: float, tr: TrimResult, model: CoupledModel) -> None:
+    """(trim, model) at V written under ``folder`` (large arrays as files, ``_to_files``),
+    renamed into place once complete."""
+    tmp = os.path.join(folder, f".{round(V, 9)!r}.tmp")
+    with open(tmp, "wb") as f:
+        pickle.dump((tr, _to_files(model, folder)), f, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(tmp, _posted(folder, V))
+
+
+def _collect(folder: str, V: float) -> tuple[TrimResult, CoupledModel] | None:
+    """What ``_post`` wrote at V (file removed), or None when it is not there."""
+    path = _posted(folder, V)
+    try:
+        with open(path, "rb") as f:
+            tr, model = pickle.load(f)
+    except FileNotFoundError:
+        return None
+    os.unlink(path)
+    return tr, _from_files(model)
 
 
 FILE_BYTES = 1 << 18  # a worker's lattice arrays above this come back as files, not pickles
@@ -248,28 +289,81 @@ def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts
     """{V: (trim, model)} at every speed: the ascending speeds cut into ``workers`` contiguous
     runs (``_runs``: this process's shorter), each trimmed by continuation from the undeformed
     aircraft at its first speed and modelled on its own process, the first in this one while
-    the others run on ``_pool``
-    (one run: the serial study). Runs after the first start their continuation afresh, so
-    their trims agree with one continuation over all speeds to the trim tolerance
-    (trim_sweep), not bit for bit."""
-    speeds = np.sort(np.asarray(speeds, float))
-    workers = max(1, min(int(workers), len(speeds)))
-    runs = _runs(speeds, workers)
-    args = [(aircraft, run, rho, n_modes, opts, workers) for run in runs]
-    folder = _file_folder() if workers > 1 else None
-    try:
-        futures = [_pool(workers - 1).submit(_trimmed_chunk, *a, folder) for a in args[1:]]
-        out = _trimmed_chunk(*args[0])
-        for f, a in zip(futures, args[1:], strict=True):
+    the others run on ``_pool`` (one run: the serial study). Runs after the first start their
+    continuation afresh, so their trims agree with one continuation over all speeds to the
+    trim tolerance (trim_sweep), not bit for bit."""
+    coming = _Prebuild(aircraft, speeds, rho, n_modes, opts, workers)
+    return {V: coming.take(V) or coming.here[V] for V in coming.order}
+
+
+class _Prebuild:
+    """``prebuilt`` in flight: this process's run built at once (``here``); the worker runs
+    each write every (trim, model) as it is built (``_post``), which ``take`` waits for, so
+    the roots of the first speeds are followed while the worker builds the next. A run whose
+    worker died is built in this process (and the pool replaced)."""
+
+    def __init__(self, aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int,
+                 opts: tuple, workers: int) -> None:  # fmt: skip
+        speeds = np.sort(np.asarray(speeds, float))
+        self.workers = max(1, min(int(workers), len(speeds)))
+        self.order = [round(float(V), 9) for V in speeds]
+        runs = _runs(speeds, self.workers)
+        self.args = [(aircraft, run, rho, n_modes, opts, self.workers) for run in runs]
+        self.folder = _file_folder() if self.workers > 1 else None
+        self.futures = [_pool(self.workers - 1).submit(_trimmed_chunk, *a, self.folder)
+                        for a in self.args[1:]]  # fmt: skip
+        self.run_of = {round(float(V), 9): k for k, a in enumerate(self.args[1:])
+                       for V in a[1]}  # fmt: skip
+        self.late: dict[float, tuple[TrimResult, CoupledModel]] = {}
+        self.here = {round(float(tr.speed_ms), 9): (tr, m)
+                     for tr, m in _trimmed_chunk(*self.args[0])}  # fmt: skip
+        if self.folder is not None:
+            weakref.finalize(self, shutil.rmtree, self.folder, True)
+
+    def take(self, V: float) -> tuple[TrimResult, CoupledModel] | None:
+        """(trim, model) of a worker's speed V, waiting for it; None if V is not a worker's
+        (or was taken already)."""
+        key = round(float(V), 9)
+        if key in self.late:
+            return self.late.pop(key)
+        k = self.run_of.pop(key, None)
+        if k is None:
+            return None
+        while True:
+            got = _collect(self.folder, key)
+            if got is not None:
+                return got
             try:
-                out += [(tr, _from_files(m)) for tr, m in f.result()]
+                self.futures[k].result(timeout=WAIT_S)
+            except TimeoutError:
+                continue
             except BrokenProcessPool:  # a worker died (memory?): its run here, a new pool
-                _POOLS.pop(workers - 1, None)
-                out += _trimmed_chunk(*a)
-    finally:
-        if folder is not None:
-            shutil.rmtree(folder, ignore_errors=True)
-    return {round(float(tr.speed_ms), 9): (tr, m) for tr, m in out}
+                _POOLS.pop(self.workers - 1, None)
+            got = _collect(self.folder, key)  # the run has ended: written, or never
+            if got is not None:
+                return got
+            self._build_here(k, key)
+            return self.late.pop(key)
+
+    def _build_here(self, k: int, key: float) -> None:
+        """Run k's speeds still to come (``key`` and those not yet taken): what its worker
+        wrote, the rest built in this process (``late``)."""
+        todo = []
+        for V in self.args[1 + k][1]:
+            Vk = round(float(V), 9)
+            if Vk == key or self.run_of.get(Vk) == k:
+                self.run_of.pop(Vk, None)
+                got = _collect(self.folder, Vk)
+                if got is None:
+                    todo.append(float(V))
+                else:
+                    self.late[Vk] = got
+        a = self.args[1 + k]
+        for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:]) if todo else []:
+            self.late[round(float(tr.speed_ms), 9)] = (tr, m)
+
+
+WAIT_S = 0.002  # polling interval for a worker's next model
 
 
 _POOLS: dict[int, ProcessPoolExecutor] = {}
