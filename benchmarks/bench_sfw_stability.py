@@ -10,8 +10,10 @@ elastic + 6 rigid modes, rho = 1.225, speeds 24:142:2 (60 speeds).
 
 ``--about trim`` (default, as ``free_flight_stability``): the study is one call, linearised about
 the trim at every speed; its "model" time is the trims and the models of the speed grid, built
-before the tracking on ``--workers`` processes (default one per core: analysis/trimmed.py
-``prebuilt``); the bisection trims and models its intermediate speeds in this process.
+on ``--workers`` processes (default one per core: analysis/trimmed.py ``prebuilt``; this
+process builds a shorter run, then follows the roots while taking the workers' models as they
+are written); the crossings' probes (regula falsi, crossings.secant_bracket) are trimmed and
+modelled in this process.
 
 ``--about undeformed``: one model about the undeformed lattice; the trims do not enter the roots
 and are timed as a separate step (``trim_sweep``, or one ``trim`` per speed with

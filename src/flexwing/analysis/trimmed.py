@@ -151,7 +151,8 @@ def trimmed_model(
 ) -> ScheduledModel:
     """A ScheduledModel about the trim at every speed it is asked for (trims cached; ``trims``
     may hold precomputed ones, keyed by speed). ``workers``: trim and build the model of every
-    speed of ``speeds_ms`` now, on that many processes (``prebuilt``); None builds lazily."""
+    speed of ``speeds_ms`` on that many processes (``_Prebuild``: this process's run now, the
+    workers' taken as they are written); None builds lazily."""
     structure = aircraft.structure
     basis = linear_beam(structure, reference_state(structure), n_modes)
     cache = _TrimCache(aircraft, float(rho), dict(trims or {}))
