@@ -367,6 +367,7 @@ class _FarWake:
     split: int  # the first distant row
     # per tier ("mid", "distant"): the points, the velocity there, delta -> its gradient bound
     cache: dict = field(default_factory=dict)
+    base: dict = field(default_factory=dict)  # per tier: the first points, the bound about them
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -401,10 +402,21 @@ class _FarWake:
                                    core_radius, False)  # fmt: skip
             for k, f in enumerate(fronts):  # the first line's out, the next tier's front in
                 fresh += (-1.0 if k == 0 else 1.0) * induced_velocity(points, *f, core_radius)
-            bound = gradient_bound(points, self.wakes, first, last, 10.0 * core_radius)
-            self.cache[tier] = (points.copy(), fresh, bound)
+            self.cache[tier] = (points.copy(), fresh, self._bound(tier, points, first, last,
+                                                                  core_radius))  # fmt: skip
             err[tier] = 0.0
         return v + self.cache["mid"][1] + self.cache["distant"][1]
+
+    def _bound(self, tier, points, first, last, core_radius) -> Callable[[float], float]:
+        """A tier's gradient bound about points: built once per state at the tier's first
+        points P0 (distances to them), then shifted: within delta of points is within delta +
+        max |points - P0| of P0."""
+        if tier not in self.base:
+            self.base[tier] = (points.copy(), gradient_bound(points, self.wakes, first, last,
+                                                             10.0 * core_radius))  # fmt: skip
+        p0, bound0 = self.base[tier]
+        shift = float(np.linalg.norm(points - p0, axis=1).max())
+        return lambda delta: bound0(delta + shift)
 
     def _error(self, tier: str, points: NDArray) -> float:
         """The bound on the change of a tier's cached velocity at points (inf: none cached)."""
