@@ -29,15 +29,17 @@ Where the time goes (CPU ms a step, threads = 1, load 6-12, per-function process
 - SFW default, 137 -> 95: UVLM step 78 -> 71 (far-wake velocity 44-52: recomputed 2.5 times a
   step, the lattice moving 3e-7 to 4e-6 m between sub-iterations, above FAR_WAKE_RTOL's
   estimate; bound LU 7-10), beam Newton 47 -> 16, lattice 3;
-- SFW default, with the distant wake reused under its Biot-Savart bound (aero.unsteady: once a
-  step, the bound admitting the sub-iterations' 4e-6 m at 2e-6 m/s against 3e-6; per-function
-  process_time, load 5-6, the code before -> after): UVLM step 65-70 -> 55-59 (wake velocity
-  35-37 -> 31-35: the rows within 3 chords and the distant rows' front segments 5 ms a pass at
-  3.7 passes a step, the distant rows 13-15 once a step with their bound; bound velocity at the
-  mid-points 12-13 -> 9, summed directly on a factor's first use; bound AIC and LU 8; Joukowski
-  loads 2.2; system build 1.9), beam Newton 15-17. The whole step, interleaved minimum of 3 at
-  load 5.2-5.6: 75 -> 71 ms CPU. What is left is the kernel's rate (3.3e8 evaluations/s) over
-  the near rows at every pass, and the 3.6 passes a step.
+- SFW default, with the wake reused under its Biot-Savart bound (aero.unsteady: the rows within
+  3 chords and the distant rows, each with its bound, the sum against FAR_WAKE_RTOL of the
+  wind; the bound admits the sub-iterations' largest motion, 4.7e-6 m, for the distant rows at
+  2e-6 m/s against 3e-6, not for the rows within 3 chords; per-function process_time, load 4-6,
+  minimum of 3, the code before -> after): UVLM step 66 -> 63 (wake velocity ~35 -> ~30: the
+  rows within 3 chords 5 ms at 3 of the 3.7 passes a step, the distant rows 13 once a step;
+  bound velocity at the mid-points 12-13 -> 9, summed directly on a factor's first use; bound
+  AIC and LU 8; Joukowski loads 2.2; system build 1.9), beam Newton 15-17. The whole step,
+  interleaved minimum of 3 at load 5.3-5.6: SFW default 76 -> 72 ms CPU, HALE-sized 27 -> 31
+  (its 35-row wake: the tiers' extra kernel calls cost more than they save). What is left is
+  the kernel's rate (3.3e8 evaluations/s) over the near rows at every pass, and the 3.6 passes.
 Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
      python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study]
 """
