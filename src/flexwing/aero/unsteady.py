@@ -15,21 +15,22 @@ A is LU-factorised once per bound geometry and reused while the geometry does no
 Within one step (the sub-iterations of a coupled step call ``step`` from the same state with
 trial lattices) the wake behind its first row does not change: its rows are convected and
 shed once per state. The velocity it induces at the collocation points and bound-segment
-mid-points is the sum of its rows within FAR_WAKE_NEAR_CHORDS (evaluated every pass) and the
-distant rows' behind them, reused while the points have moved so little that the change it
-neglects is provably small. By the Biot-Savart law, a segment of strength Gamma and length l at
-distance >= r from a point has a velocity gradient there of at most Gamma l / (2 pi r^3) (the
-kernel r / |r|^3 has gradient norm 2 / |r|^3), so points moved by at most delta change the
-distant rows' velocity by at most
+mid-points is the sum of three parts: its first row's (evaluated every pass), its rows within
+FAR_WAKE_NEAR_CHORDS (the middle tier) and the distant rows behind them, each tier reused while
+the points have moved so little that the change it neglects is provably small. By the
+Biot-Savart law, a segment of strength Gamma and length l at distance >= r from a point has a
+velocity gradient there of at most Gamma l / (2 pi r^3) (the kernel r / |r|^3 has gradient
+norm 2 / |r|^3), so points moved by at most delta change a tier's velocity by at most
 
     delta sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3),
 
 r_s a lower bound of segment s's distance from the points it was evaluated at ((d_a + d_b -
 l_s) / 2, d_a and d_b its ends' distances from their nearest points, or from the points'
-front along the wake); the reuse holds while that bound is below FAR_WAKE_RTOL of the
-relative wind at the collocation points (the normal-wash scale). The front segments of the
-distant rows are evaluated with the near rows (whose rear segments they nearly cancel), so the
-reused part carries only the small gradient of shed and trailing vorticity.
+front along the wake); the reuse holds while the two tiers' bounds summed stay below
+FAR_WAKE_RTOL of the relative wind at the collocation points (the normal-wash scale; else the
+tier with the larger bound is evaluated anew). Each tier's front segments go with the part
+before it (whose rear segments they nearly cancel), so a reused tier carries only the small
+gradient of shed and trailing vorticity.
 
 The LU of the bound AIC is reused likewise while the lattice's shape has changed so little
 since it was factorised that the change of A it neglects, 3 max |grad d zeta| (the strain of
@@ -72,11 +73,11 @@ Flow = Callable[[NDArray, float], NDArray]
 # of coupling.dynamic and coupling.body_frame_dynamic (1e-6 relative load change between
 # sub-iterations), so the reuse adds at most a tenth of the error the coupling already accepts
 FAR_WAKE_RTOL = 0.1 * 1e-6
-# the wake behind its first row evaluated every pass, in chords of the surface: its velocity
-# changes fastest with the points; the distant rows' gradient bound falls with about the cube of
-# the distance (SFW default mesh, 30 m/s, the bound at the sub-iterations' largest motion, 4.7e-6
-# m: 4.9e-5 m/s behind 0.5 chord, 1.4e-5 behind 1, 3.6e-6 behind 2, against FAR_WAKE_RTOL of the
-# wind, 3.0e-6; the bound is 10-20 times the true change there)
+# the middle tier of the wake (module docstring), in chords of the surface: the distant rows'
+# gradient bound falls with about the cube of the distance (SFW default mesh, 30 m/s, the bound
+# at the sub-iterations' largest motion, 4.7e-6 m: 4.9e-5 m/s behind 0.5 chord, 1.4e-5 behind 1,
+# 3.6e-6 behind 2, 2.1e-6 behind 3, against FAR_WAKE_RTOL of the wind, 3.0e-6; the bound is
+# 10-20 times the true change there), so the distant rows are evaluated once a step
 FAR_WAKE_NEAR_CHORDS = 3.0
 # the bound AIC's LU is reused while the lattice's shape changes by less than this (module
 # docstring): the sub-iterations of a coupled step move the R&D wing 8 x 32 by ~5e-9 m at the
