@@ -150,3 +150,16 @@ def test_mid_point_influence_is_built_on_the_factors_second_use():
     for loads in (first, second):
         np.testing.assert_allclose(loads.node_forces_A[0], plain.node_forces_A[0],
                                    rtol=0, atol=1e-12 * scale)  # fmt: skip
+
+
+def test_a_tiny_motion_reuses_both_tiers_a_larger_one_the_distant_only():
+    """Points moved 4e-13 m: the middle tier (rows within FAR_WAKE_NEAR_CHORDS) and the distant
+    rows are both reused (the clamped sub-iterations' case); moved 4e-5 m: the sum of the bounds
+    fails, the middle tier (the larger bound) is evaluated anew and the distant one kept."""
+    uv, st, g = _started()
+    uv.step(st, [_bent(g, 1e-3)])
+    mid, distant = uv._far.cache["mid"][1], uv._far.cache["distant"][1]
+    uv.step(st, [_bent(g, 1e-3 + 1e-13)])
+    assert uv._far.cache["mid"][1] is mid and uv._far.cache["distant"][1] is distant
+    uv.step(st, [_bent(g, 1e-3 + 1e-5)])
+    assert uv._far.cache["mid"][1] is not mid and uv._far.cache["distant"][1] is distant
