@@ -77,13 +77,39 @@ def test_ltr_design_over_speeds_is_scheduled_and_analysed_at_each_speed(tiny):
     assert ctrl.at(50.0).order == dms[1].ss.n_states
 
 
-def test_rate_weight_is_refused_with_the_ltr_design_before_any_work():
-    """--rate-weight belongs to --design lqg (Eq. D1): with lqg-ltr it is refused, naming it."""
+def test_rate_weighted_ltr_holds_the_command_and_rolls_off_at_high_frequency(tiny):
+    """Eq. (D3): the controller holds its last command (order + 1), the closed loop at the
+    design speed is stable, and the controller's gain at 25 Hz and above (the mass cases'
+    wing modes) is below the plain LTR design's."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    w = {"control_weight": 1e5}  # the same R for both
+    plain, _ = design_controller(m, ac, "lqg-ltr", [45.0], acts, SENSORS, **w)
+    rated, _ = design_controller(m, ac, "lqg-ltr", [45.0], acts, SENSORS, rate_weight=1e7, **w)
+    assert rated.order == plain.order + 1
+    p = control_plant(m, ac, 45.0, 1.225, acts, SENSORS)
+    with np.errstate(divide="ignore"):
+        lam = np.log(np.linalg.eigvals(closed_loop_matrices(p, rated)[0]).astype(complex))
+    lam = lam[np.isfinite(lam)] / p.dt
+    assert lam[np.abs(lam) > NEUTRAL_TOL].real.max() < 0.0
+
+    def gain(c: Controller, f_hz: float) -> float:
+        z = np.exp(2j * np.pi * f_hz * c.dt)
+        H = c.C @ np.linalg.solve(z * np.eye(c.order) - c.A, c.B) + c.D
+        return float(np.abs(H).max())
+
+    for f_hz in (25.0, 30.0):
+        assert gain(rated, f_hz) < gain(plain, f_hz)
+
+
+def test_rate_weight_is_refused_with_output_feedback_before_any_work():
+    """--rate-weight belongs to the LQG designs (Eq. D1, D3): with output feedback it is
+    refused, naming it."""
     from click.testing import CliRunner
 
     from flexwing.cli import main
 
     res = CliRunner().invoke(
-        main, ["control", "sfw", "--design", "lqg-ltr", "--rate-weight", "1e5"]
+        main, ["control", "sfw", "--design", "output-feedback", "--rate-weight", "1e5"]
     )
     assert res.exit_code == 2 and "--rate-weight" in res.output

@@ -264,7 +264,8 @@ def parse_design_speeds(text: str) -> list[float]:
     type=float,
     default=0.0,
     show_default=True,
-    help="LQG: weight on the command change per step (Eq. D1 of control/design.py).",
+    help="LQG and LQG-LTR: weight on the command change per step (Eq. D1, D3 of "
+    "control/design.py).",
 )
 @click.option("--n-modes", type=int, default=8, show_default=True, help="Vibration modes kept.")
 @click.option("--wake-chords", type=float, default=4.0, show_default=True, help="Wake length.")
@@ -303,7 +304,7 @@ def control(
             raise CaseError("--n-modes", n_modes, "an integer >= 1")
         if not (np.isfinite(rate_weight) and rate_weight >= 0):
             raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
-        if rate_weight and design != "lqg":
+        if rate_weight and design == "output-feedback":
             raise CaseError("--rate-weight", rate_weight, "0 with --design " + design)
         aircraft = load_case(case, sets, insist)
         parse_actuators(aircraft, actuators)

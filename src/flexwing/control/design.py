@@ -38,7 +38,13 @@ recovers the LQR loop as q grows when the design model is minimum phase with C B
 rank (Maciejowski 1985); the predictor form (``lqg``) recovers it only up to a one-step
 delay, which is what capped its margins. On the 10 x 4 SFW (q = 100) the recovery at the design
 speed is complete to the printed digits (docs/control.md). Several design speeds give a
-scheduled controller (controller.py, Eq. S1).
+scheduled controller (controller.py, Eq. S1). With ``rate_weight`` r > 0 the regulator is the
+LQR of Eq. (D1) on (x, c_{k-1}) with input dc_k and cost x'Qx + c'Rc + r dc'dc,
+
+    c_k = c_{k-1} - K_x x_hat(k|k) - K_c c_{k-1}:  controller states (x_bar, c_{k-1}),       (D3)
+
+its gain rolled off above the rigid/BFF band (the mass cases' 27-28 Hz wing modes,
+docs/control.md); the recovery is then partial (the held command is one more step).
 
 (b) Output feedback: c = K y, a fixed static gain from the sensors to the commands, found by
 Nelder-Mead (seeded, deterministic) on the design models at every design speed: the least
@@ -221,9 +227,11 @@ def lqg_ltr(
     perf_weight: float = 1e-4,
     state_weight: float = 1e-6,
     gust_intensity: float = 1.0,
+    rate_weight: float = 0.0,
 ) -> tuple[tuple[NDArray, ...], dict]:
     """((A_k, B_k, C_k, D_k), record) of the LTR controller of Eq. (D2) (module docstring):
-    ``control_weight`` None picks R from CONTROL_WEIGHTS by the LQR loop's disk margins."""
+    ``control_weight`` None picks R from CONTROL_WEIGHTS by the LQR loop's disk margins;
+    ``rate_weight`` > 0 penalises the command change as well (Eq. D3)."""
     import control
 
     ss = dm.ss
@@ -235,6 +243,11 @@ def lqg_ltr(
     As = A * np.exp(decay_rate * ss.dt)  # prescribed decay: roots of A - B K inside e^(-sigma dt)
 
     def regulator(R: float) -> tuple[NDArray, tuple[float, float]]:
+        if rate_weight > 0:  # Eq. (D3): the LQR on (x, c_prev) with input dc
+            Aa, Ba = _held_command(As, Bu)
+            Qa = scipy.linalg.block_diag(0.5 * (Q + Q.T), R * np.eye(n_act))
+            K = _dlqr(Aa, Ba, Qa, rate_weight * np.eye(n_act))
+            return K, lqr_loop_margins(_held_command(A, Bu)[0], Ba, K, ss.dt)
         K, _, _ = control.dlqr(As, Bu, 0.5 * (Q + Q.T), R * np.eye(n_act))
         return K, lqr_loop_margins(A, Bu, K, ss.dt)
 
@@ -246,12 +259,35 @@ def lqg_ltr(
     RN = np.diag(scales**2)
     P = scipy.linalg.solve_discrete_are(As.T, C.T, 0.5 * (W + W.T), RN)
     M = P @ C.T @ np.linalg.inv(C @ P @ C.T + RN)  # filter gain (control.dlqe's M)
-    IMC, AK = np.eye(n) - M @ C, A - Bu @ K
-    mats = (AK @ IMC, AK @ M, -K @ IMC, -K @ M)
+    if rate_weight > 0:
+        mats = _held_command_ltr(A, Bu, M, C, K)
+    else:
+        IMC, AK = np.eye(n) - M @ C, A - Bu @ K
+        mats = (AK @ IMC, AK @ M, -K @ IMC, -K @ M)
     if np.min(np.abs(np.linalg.eigvals(mats[0]) + 1.0)) < 1e-9:
         raise CaseError("LTR controller", "a pole at z = -1", "a design that can be re-sampled")
     rec = {"control_weight": R, "lqr_disk_gain_db": target[0], "lqr_disk_phase_deg": target[1]}
     return mats, rec
+
+
+def _held_command(A: NDArray, Bu: NDArray) -> tuple[NDArray, NDArray]:
+    """(A_a, B_a) of the state (x, c_prev) with input dc = c_k - c_{k-1} (Eq. D1, D3)."""
+    n, na = Bu.shape
+    I = np.eye(na)
+    return np.block([[A, Bu], [np.zeros((na, n)), I]]), np.vstack([Bu, I])
+
+
+def _held_command_ltr(A, Bu, M, C, K) -> tuple[NDArray, ...]:
+    """The filter-form controller of Eq. (D3): x_hat = x_bar + M (y - C x_bar), c = c_prev -
+    K (x_hat, c_prev); states (x_bar, c_prev), the command held exactly (no estimate)."""
+    n, na = Bu.shape
+    I = np.eye(na)
+    IMC = np.eye(n) - M @ C
+    Kx, Kc = K[:, :n], K[:, n:]
+    Cc, Dc = np.hstack([-Kx @ IMC, I - Kc]), -Kx @ M
+    Ak = scipy.linalg.block_diag(A @ IMC, np.zeros((na, na))) + np.vstack([Bu, I]) @ Cc
+    Bk = np.vstack([A @ M, np.zeros((na, C.shape[0]))]) + np.vstack([Bu, I]) @ Dc
+    return Ak, Bk, Cc, Dc
 
 
 def _dlqr(A: NDArray, B: NDArray, Q: NDArray, R: NDArray) -> NDArray:
