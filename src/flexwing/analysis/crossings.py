@@ -193,7 +193,8 @@ def secant_bracket(root_at: RootAt, unstable: Callable[[complex], bool], j: int,
     side), which straddle the crossing once the estimate is within tol / 2 (Re lambda is smooth
     in V: the secant error falls quadratically with the bracket); a pass that does not halve
     the bracket, or ends whose Re lambda share a sign (``unstable`` excepts a neutral root),
-    falls back to the midpoint. The speed and the last roots on the side of Va and of Vb, as ``bisect``."""
+    falls back to the midpoint. The speed and the last roots on the side of Va and of Vb, as
+    ``bisect``."""
     halve = False
     while Vb - Va > tol:
         width = Vb - Va

@@ -294,9 +294,7 @@ def branch_crossings(
     def root_at(j: int, Va: float, pa: BranchPoint, Vb: float) -> BranchPoint:
         return continue_root(model, rho, Va, pa, Vb)
 
-    return find_crossings(
-        speeds, history, known, unstable, root_at, describe, tol_ms, make, refine
-    )
+    return find_crossings(speeds, history, known, unstable, root_at, describe, tol_ms, make, refine)
 
 
 def model_parameters(aircraft, model: CoupledModel, wake_chords: float, alpha: float,
