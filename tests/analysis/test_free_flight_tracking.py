@@ -57,3 +57,11 @@ def test_scheduled_model_roots_use_its_model_time_step(two_lattices):
     ok = np.isfinite(lam_f)
     assert np.array_equal(np.isfinite(lam_s), ok) and ok.any()
     np.testing.assert_allclose(lam_s[ok], lam_f[ok], rtol=1e-8)
+
+
+def test_scheduled_model_time_step_is_its_model_at_that_speed(two_lattices):
+    """ScheduledModel.dt(V) is the time step of its model at V (was the reference's ds / V,
+    a factor 2 off here; every caller of dt then read a wrong lambda = ln z / dt)."""
+    coarse, fine = two_lattices
+    scheduled = ScheduledModel(lambda V: fine, coarse)
+    assert scheduled.dt(40.0) == fine.dt(40.0) != coarse.dt(40.0)

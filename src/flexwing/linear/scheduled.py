@@ -100,7 +100,9 @@ class ScheduledModel:
         return self.reference.alpha
 
     def dt(self, V: float) -> float:
-        return self.reference.ds / V
+        """The time step of the model at V, ds(V) / V: a model about the equilibrium at V has its
+        own wake panel length (the deformed lattice's), not the reference model's."""
+        return self.at(V).ds / V
 
     def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> list[NDArray]:
         return self.at(V).dynamic_matrices(zs, V, rho)
