@@ -361,3 +361,53 @@ def test_onset_derivative_after_two_branches_cross_in_frequency():
 
     for v, gv in zip(vs, g, strict=True):
         assert_close(gv, central(onset, v.path, 1.0, 1e-4), 0.0, v.path)
+
+
+EA = "beams.0.elastic_axis"
+
+
+def test_elastic_axis_derivatives_match_fresh_analyses():
+    """The elastic axis (chord fraction; lattice and physical mass fixed) at 0.45 chord on the
+    R&D 0 deg wing: frequency, divergence, tip displacement and flutter onset against central
+    differences of fresh analyses at h = 1e-4 chord (the step study of docs/sensitivity.md:
+    truncation 1e-2 relative at h = 1e-2, h^2 below; the gradient's own differences of the
+    assembled model at EA_STEP = 1e-3 agree to <= 2e-5 at h = 1e-4)."""
+    from flexwing.aero.lattice import aircraft_grids
+
+    base = get_case("ricketts-doggett", SMALL)
+    wing = S.apply_design(base, {EA: 0.45})
+    (v,) = S.parse_variables(wing, [EA])
+    assert (v.value, v.unit) == (pytest.approx(0.45), "chord fraction")
+    for a, b in zip(aircraft_grids(base), aircraft_grids(wing), strict=True):
+        assert np.allclose(a.zeta_A, b.zeta_A, rtol=0, atol=1e-15)  # the lattice stays
+
+    def first_moment(ac):  # sum m L (mid-point + C_AB xi): the physical mass stays
+        st = ac.structure
+        mid = 0.5 * (st.node_pos_A[st.elements[:, 0]] + st.node_pos_A[st.elements[:, 1]])
+        m, xi = st.mass[:, 0, 0], np.array([S._mass_parts(M)[1] for M in st.mass])
+        cg_A = mid + np.einsum("eij,ej->ei", st.frame_B, xi)
+        return np.einsum("e,ei->i", m * st.element_length, cg_A)
+
+    assert np.allclose(first_moment(wing), first_moment(base), rtol=0, atol=1e-14)
+    speeds = np.arange(40.0, 101.0, 10.0)
+    kw = {"frequency:2": {}, "divergence_q": {}, "tip_displacement": {"speed_ms": 30.0},
+          "flutter_speed": {"speeds_ms": speeds, "wake_chords": 5.0}}  # fmt: skip
+    for of, opts in kw.items():
+        r = S.sensitivity(wing, of, [EA], **opts)
+
+        def f(x, of=of, opts=opts):
+            return S.sensitivity(S.apply_design(wing, {EA: x}), of, [PATHS[0]], **opts).value
+
+        h = 1e-4
+        assert_close(r.gradient[EA], (f(0.45 + h) - f(0.45 - h)) / (2 * h), 0.0, of)
+        assert r.to_dict()["gradient_units"][EA] == f"{r.unit} per chord fraction"
+
+
+def test_elastic_axis_outside_the_chord_is_refused():
+    base = get_case("ricketts-doggett", SMALL)
+    with pytest.raises(S.CaseError) as e:
+        S.apply_design(base, {EA: 1.2})
+    assert EA in str(e.value) and "1.2" in str(e.value) and "\n" not in str(e.value)
+    edge = S.apply_design(base, {EA: 0.9995})  # inside the chord, but not by the step
+    with pytest.raises(S.CaseError, match="elastic_axis"):
+        S.parse_variables(edge, [EA])

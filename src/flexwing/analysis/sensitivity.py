@@ -16,7 +16,13 @@ Design variables (``parse_variables``), each a scalar acting on the undeformed s
   beam's length): the position continued between nodes by the lever rule (the mass split
   (1 - xi), xi between the two nodes of the element it lies on), so M is piecewise linear in it
   and the derivative at a node is the outboard one; ``mass_span_fraction`` moves every lumped
-  mass together (the built-in sfw's parameter: at a node the lever rule is the builder's model).
+  mass together (the built-in sfw's parameter: at a node the lever rule is the builder's model);
+- ``beams.<b>.elastic_axis`` (chord fraction from the leading edge, the mean over the stations
+  of the surfaces on beam b): the beam's reference line moved along the (twisted) chord by
+  dx c at every station, the lattice and the physical mass held fixed (the section centre of
+  mass and the lumped masses on the beam move by -dx c relative to the beam, in the section's
+  plane); dK, dM, the aero stiffness, the alpha loads and the coupled model's T by central
+  differences (``EA_STEP``) of the rebuilt model.
 
 Derivatives of the assembled matrices are exact: at the undeformed state the element tangent
 is linear in the section stiffness and the element mass linear in the section mass, so dK/dp
@@ -88,6 +94,7 @@ from flexwing.structure.assembly import (
 from flexwing.structure.element import element_mass, element_tangent
 from flexwing.structure.modal import modal_analysis
 
+EA_STEP = 1e-3  # chord fraction: step of the elastic axis's differences (docs/sensitivity.md)
 REPEATED_RTOL = 1e-6  # natural frequencies closer than this (relative) are one repeated root
 OUTPUTS = ("flutter_speed", "divergence_q", "frequency:N", "tip_displacement")
 PATH_FORMS = (
@@ -95,6 +102,7 @@ PATH_FORMS = (
     "beams.<b>.mass_per_length[<e>|*]",
     "beams.<b>.inertia[<e>|*]",
     "beams.<b>.cg.<x|y|z>[<e>|*]",
+    "beams.<b>.elastic_axis",
     "lumped_masses.<k>[,<k>..].mass",
     "lumped_masses.<k>[,<k>..].span_fraction",
     "mass_span_fraction",
@@ -104,6 +112,7 @@ _BEAM_PATH = re.compile(
     r"(?P<what>stiffness\.(?P<term>[A-Za-z0-9]+)|mass_per_length|inertia|cg\.(?P<axis>[xyz]))"
     r"(?:\[(?P<elem>-?\d+|\*)\])?$"
 )
+_EA_PATH = re.compile(r"^beams(?:\.|\[)(?P<beam>[^.\]]+)\]?\.elastic_axis$")
 _LUMPED_PATH = re.compile(
     r"^lumped_masses(?:\.|\[)(?P<k>[^.\]]+)\]?\.(?P<what>mass|span_fraction)$"
 )
@@ -119,7 +128,8 @@ class DesignVariable:
     indices), its value at the design point and its unit."""
 
     path: str
-    kind: str  # "stiffness", "mass_per_length", "inertia", "cg", "lumped_mass", "span_fraction"
+    kind: str  # "stiffness", "mass_per_length", "inertia", "cg", "lumped_mass", "span_fraction",
+    # "elastic_axis" (term: the beam index)
     elements: tuple[int, ...] = ()
     term: int = -1  # stiffness term 0..5 (EA, GA2, GA3, GJ, EI2, EI3); cg: section axis 0..2
     masses: tuple[int, ...] = ()
@@ -167,6 +177,10 @@ def _parse_one(aircraft: Aircraft, path: str) -> list[DesignVariable]:
             return [DesignVariable(path, "lumped_mass", masses=ks, value=value, unit="kg")]
         value = float(np.mean([_lumped_position(aircraft, k)[3] for k in ks]))
         return [DesignVariable(path, "span_fraction", masses=ks, value=value, unit="span fraction")]
+    m = _EA_PATH.match(path)
+    if m:
+        (b,) = _indices(m["beam"], len(st.beam_elements), bad, list(st.beam_elements))
+        return [_axis_variable(aircraft, path, b)]
     m = _BEAM_PATH.match(path)
     if not m:
         raise bad
@@ -233,6 +247,83 @@ def _lumped_position(aircraft: Aircraft, k: int) -> tuple[str, NDArray, int, flo
     raise CaseError(f"lumped_masses[{k}].node", node, "a node of a beam")
 
 
+def _axis_stations(aircraft: Aircraft, b: int) -> list[tuple[int, NDArray]]:
+    """(surface index, its stations on beam b) of every lifting surface with nodes on beam b."""
+    beam_nodes = aircraft.structure.beam_nodes
+    nodes = {int(n) for n in beam_nodes[list(beam_nodes)[b]]}
+    out = []
+    for k, surf in enumerate(aircraft.surfaces):
+        on = np.nonzero([int(n) in nodes for n in np.asarray(surf.nodes)])[0]
+        if on.size:
+            out.append((k, on))
+    return out
+
+
+def _axis_variable(aircraft: Aircraft, path: str, b: int) -> DesignVariable:
+    """The elastic-axis variable of beam b: its value the mean chord fraction of its stations."""
+    st = aircraft.structure
+    name = list(st.beam_elements)[b]
+    stations = _axis_stations(aircraft, b)
+    if not stations:
+        raise CaseError("--wrt", path, f"a beam carrying a lifting surface (beam {name} has none)")
+    moved = {int(n) for k, on in stations for n in np.asarray(aircraft.surfaces[k].nodes)[on]}
+    if moved != {int(n) for n in st.beam_nodes[name]}:
+        raise CaseError("--wrt", path, f"a beam with a lifting-surface station at every node "
+                        f"(beam {name})")  # fmt: skip
+    others = {int(n) for o, ns in st.beam_nodes.items() if o != name for n in ns}
+    if moved & others:
+        raise CaseError("--wrt", path, f"a beam sharing no node with another (beam {name} "
+                        f"shares node {min(moved & others)})")  # fmt: skip
+    ea = np.concatenate([np.asarray(aircraft.surfaces[k].elastic_axis, float)[on]
+                         for k, on in stations])  # fmt: skip
+    if ea.min() < EA_STEP or ea.max() > 1.0 - EA_STEP:
+        raise CaseError(path, ea.tolist(), f"chord fractions in [{EA_STEP:g}, {1 - EA_STEP:g}] "
+                        "(inside the chord by the difference step)")  # fmt: skip
+    elements = tuple(int(e) for e in st.beam_elements[name])
+    return DesignVariable(path, "elastic_axis", elements, b, value=float(ea.mean()),
+                          unit="chord fraction")  # fmt: skip
+
+
+def _moved_axis(aircraft: Aircraft, var: DesignVariable, x: float) -> Aircraft:
+    """The aircraft with beam ``var.term``'s reference line at mean chord fraction x: every
+    station's elastic axis and node moved by dx c along the twisted chord (the lattice fixed:
+    the node moves by the change of the section's leading-edge offset), each section's centre
+    of mass and each lumped mass on the beam moved back by the node's motion in the section
+    plane (the physical mass fixed), the section frames and inertia about the cg kept."""
+    from flexwing.aero.lattice import section_offsets
+
+    dx = float(x) - var.value
+    st = aircraft.structure
+    surfaces = list(aircraft.surfaces)
+    shift = np.zeros_like(st.node_pos_A)
+    for k, on in _axis_stations(aircraft, var.term):
+        surf = surfaces[k]
+        ea = np.array(surf.elastic_axis, dtype=float)
+        ea[on] += dx
+        if ea.min() < 0.0 or ea.max() > 1.0:
+            raise CaseError(var.path, float(x), "a chord fraction keeping every station's "
+                            "elastic axis inside the chord [0, 1]")  # fmt: skip
+        new = dataclasses.replace(surf, elastic_axis=ea)
+        d = section_offsets(surf, st.node_pos_A)[:, 0] - section_offsets(new, st.node_pos_A)[:, 0]
+        shift[np.asarray(surf.nodes)[on]] = d[on]
+        surfaces[k] = new
+    Ms = st.mass.copy()
+    for e in var.elements:
+        R = st.frame_B[e]
+        d_B = R.T @ (0.5 * (shift[st.elements[e, 0]] + shift[st.elements[e, 1]]))
+        d_B[0] = 0.0  # along the beam: the same line of mass, another section
+        m, xi, J = _mass_parts(Ms[e])
+        if m > 0:
+            Ms[e] = sectional_mass(m, xi - d_B, J)
+    lumped = tuple(
+        dataclasses.replace(lm, offset_A=np.asarray(lm.offset_A, float) - shift[int(lm.node)])
+        for lm in st.lumped_masses
+    )
+    structure = dataclasses.replace(st, node_pos_A=st.node_pos_A + shift, mass=Ms,
+                                    lumped_masses=lumped)  # fmt: skip
+    return dataclasses.replace(aircraft, structure=structure, surfaces=tuple(surfaces))
+
+
 def _arc_fractions(pos: NDArray) -> NDArray:
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pos, axis=0), axis=1))])
     return s / s[-1]
@@ -283,8 +374,13 @@ def apply_design(aircraft: Aircraft, values: Mapping[str, float]) -> Aircraft:
     S, Ms = st.stiffness.copy(), st.mass.copy()
     masses = list(st.lumped_masses)
     moved: dict[int, float] = {}
+    axes = [v for v in variables if v.kind == "elastic_axis"]
+    for v in axes:  # a bad value refused before any change
+        _moved_axis(aircraft, v, float(values[v.path]))
     for v in variables:
         x = float(values[v.path])
+        if v.kind == "elastic_axis":
+            continue
         if v.kind == "stiffness":
             for e in v.elements:
                 S[e] = _stiffness_scale(S[e], v.term, x)
@@ -304,7 +400,15 @@ def apply_design(aircraft: Aircraft, values: Mapping[str, float]) -> Aircraft:
     for k, lm in enumerate(masses):
         lumped.extend(_lever_rule(aircraft, k, lm, moved[k]) if k in moved else [lm])
     structure = dataclasses.replace(st, stiffness=S, mass=Ms, lumped_masses=tuple(lumped))
-    return dataclasses.replace(aircraft, structure=structure)
+    out = dataclasses.replace(aircraft, structure=structure)
+    for v in axes:  # last: the cg offsets moved relative to the beam are the designed ones
+        out = _moved_axis(out, v, float(values[v.path]))
+    return out
+
+
+def _axis_pair(aircraft: Aircraft, var: DesignVariable) -> tuple[Aircraft, Aircraft]:
+    """The aircraft with the elastic axis at value +- EA_STEP (central differences)."""
+    return tuple(_moved_axis(aircraft, var, var.value + s * EA_STEP) for s in (1, -1))
 
 
 def _lever_rule(aircraft: Aircraft, k: int, lm: LumpedMass, s: float) -> list[LumpedMass]:
@@ -332,10 +436,16 @@ def _lumped_block(lm: LumpedMass, mass: float, inertia: NDArray) -> NDArray:
 def matrix_derivatives(
     aircraft: Aircraft, variable: DesignVariable
 ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """(dK/dp, dM/dp) (6N, 6N) at the undeformed state, exact (linear element matrices)."""
+    """(dK/dp, dM/dp) (6N, 6N) at the undeformed state, exact (linear element matrices); the
+    elastic axis: central differences of the assembled matrices (step EA_STEP)."""
     st = aircraft.structure
     n = st.n_dof
     zero = sp.csr_matrix((n, n))
+    if variable.kind == "elastic_axis":
+        (a, b) = (x.structure for x in _axis_pair(aircraft, variable))
+        dK = tangent_stiffness(a, reference_state(a)) - tangent_stiffness(b, reference_state(b))
+        dM = mass_matrix(a) - mass_matrix(b)
+        return sp.csr_matrix(dK / (2 * EA_STEP)), sp.csr_matrix(dM / (2 * EA_STEP))
     if variable.kind in ("stiffness", "mass_per_length", "inertia", "cg"):
         e = np.asarray(variable.elements)
         pos = st.node_pos_A
@@ -576,15 +686,24 @@ def _dT_dp(model: CoupledModel, lam: complex, V: float, dK, dM) -> NDArray:
 
 
 def onset_gradient(
-    model: CoupledModel, aircraft: Aircraft, onset: Onset, variables: Sequence[DesignVariable]
-) -> list[float]:
-    """dV_F/dp for every variable, Eq. (O)."""
+    model: CoupledModel, aircraft: Aircraft, onset: Onset, variables: Sequence[DesignVariable],
+    rho: float = 1.0, wake_chords: float = 10.0,
+) -> list[float]:  # fmt: skip
+    """dV_F/dp for every variable, Eq. (O); the elastic axis moves the lattice maps too: dT/dp
+    of the whole model by central differences of the model rebuilt (``rho``, ``wake_chords``
+    as ``model``'s) on ``model``'s modes."""
     p, w = onset.point, onset.left
     den = np.vdot(w, onset.dT_dlam_v)
     out = []
     for v in variables:
-        dK, dM = matrix_derivatives(aircraft, v)
-        dlam = -np.vdot(w, _dT_dp(model, p.lam, onset.speed_ms, dK, dM) @ p.v) / den
+        if v.kind == "elastic_axis":
+            Tp, Tm = (_T(coupled_model(ac, None, wake_chords, model.alpha, basis=model.beam),
+                         p.lam, onset.speed_ms, rho) for ac in _axis_pair(aircraft, v))  # fmt: skip
+            dT = (Tp - Tm) / (2 * EA_STEP)
+        else:
+            dK, dM = matrix_derivatives(aircraft, v)
+            dT = _dT_dp(model, p.lam, onset.speed_ms, dK, dM)
+        dlam = -np.vdot(w, dT @ p.v) / den
         out.append(-dlam.real / onset.dlam_dV.real)
     return out
 
@@ -618,7 +737,7 @@ def flutter_sensitivity(
         raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
                         "a range bracketing a flutter onset (none found)")  # fmt: skip
     onset = solve_onset(model, rho, first.speed_ms, 2j * np.pi * first.frequency_hz)
-    grads = onset_gradient(model, aircraft, onset, variables)
+    grads = onset_gradient(model, aircraft, onset, variables, rho, wake_chords)
     notes = (
         []
         if n_modes is None
@@ -660,13 +779,17 @@ def divergence_q(aircraft: Aircraft, K_a: NDArray | None = None) -> tuple[float,
 def divergence_sensitivity(
     aircraft: Aircraft, variables: Sequence[DesignVariable], K_a: NDArray | None = None
 ) -> Sensitivity:
-    """q_D (Pa) and dq_D/dp = q_D (l^H dK_s r) / (l^H K_s r)."""
+    """q_D (Pa) and dq_D/dp = q_D (l^H (dK_s - q_D dK_a) r) / (l^H K_s r) (dK_a: the elastic
+    axis only, by central differences of aero_stiffness)."""
     free, Ks = _clamped_static(aircraft, "divergence_q")
     q, left, right = divergence_q(aircraft, K_a)
     den = np.vdot(left, Ks @ right)
     grads = []
     for v in variables:
         dK = matrix_derivatives(aircraft, v)[0][free][:, free]
+        if v.kind == "elastic_axis":
+            Kp, Km = (aero_stiffness(ac) for ac in _axis_pair(aircraft, v))
+            dK = dK.toarray() - q * (Kp - Km)[free] / (2 * EA_STEP)
         grads.append((q * np.vdot(left, dK @ right) / den).real)
     return _result("divergence_q", q, "Pa", variables, grads)
 
@@ -700,7 +823,16 @@ def tip_sensitivity(
     e = np.zeros(len(free))
     e[int(np.nonzero(free == 6 * int(np.asarray(aircraft.surfaces[0].nodes)[-1]) + 2)[0][0])] = 1
     lam = np.linalg.solve(A.T, e)
-    grads = [-lam @ (matrix_derivatives(aircraft, v)[0][free][:, free] @ u) for v in variables]
+    grads = []
+    for v in variables:
+        if v.kind == "elastic_axis":  # the whole static problem moves: (d f - d A u) differenced
+            (_, up, _, Ap), (_, um, _, Am) = (
+                tip_displacement(ac, speed_ms, alpha_deg, rho) for ac in _axis_pair(aircraft, v)
+            )
+            dr = (Ap @ up - Am @ um) / (2 * EA_STEP) - ((Ap - Am) / (2 * EA_STEP)) @ u
+            grads.append(lam @ dr)
+        else:
+            grads.append(-lam @ (matrix_derivatives(aircraft, v)[0][free][:, free] @ u))
     extra = {"speed_ms": speed_ms, "alpha_deg": alpha_deg, "rho": rho}
     return _result("tip_displacement", value, "m", variables, grads, extra=extra)
 
