@@ -179,8 +179,10 @@ def _parse_one(aircraft: Aircraft, path: str) -> list[DesignVariable]:
         return [DesignVariable(path, "span_fraction", masses=ks, value=value, unit="span fraction")]
     m = _EA_PATH.match(path)
     if m:
-        (b,) = _indices(m["beam"], len(st.beam_elements), bad, list(st.beam_elements))
-        return [_axis_variable(aircraft, path, b)]
+        beams = _indices(m["beam"], len(st.beam_elements), bad, list(st.beam_elements))
+        if len(beams) > 1:
+            raise CaseError("--wrt", path, "one beam's elastic axis (an index or a name)")
+        return [_axis_variable(aircraft, path, beams[0])]
     m = _BEAM_PATH.match(path)
     if not m:
         raise bad

@@ -38,7 +38,8 @@ from flexwing.cli.core import (
     multiple=True,
     metavar="PATH",
     help="A design variable, e.g. beams.0.stiffness.GJ, beams.0.stiffness.EI2[*], "
-    "beams.*.mass_per_length, lumped_masses.0.mass, mass_span_fraction (repeatable).",
+    "beams.*.mass_per_length, beams.0.elastic_axis (chord fraction), lumped_masses.0.mass, "
+    "mass_span_fraction (repeatable).",
 )
 @click.option(
     "--speeds",
