@@ -415,3 +415,31 @@ def test_elastic_axis_outside_the_chord_is_refused():
     for path, why in (("beams.0.elastic_axis", "shares node"), ("beams.*.elastic_axis", "one")):
         with pytest.raises(S.CaseError, match=why):  # the wings' root is the fuselage's node
             S.parse_variables(sfw, [path])
+
+
+def test_elastic_axis_on_a_tapered_wing(tmp_path):
+    """A taper turns the moved beam line (the section frames turn with it, e1 along each
+    element): the lattice stays and dq_D/dx matches fresh analyses (h = 1e-4; 4.8e-7 measured)."""
+    from pathlib import Path
+
+    from flexwing.aero.lattice import aircraft_grids
+
+    text = (Path(__file__).parents[2] / "examples" / "ricketts_doggett.toml").read_text()
+    edits = [
+        ("n_elements = 20", "n_elements = 6"),
+        ("m_chordwise = 8", "m_chordwise = 4"),
+        ("chord_root = 0.127", "chord_root = 0.127\nchord_tip = 0.07\n#"),
+        ("elastic_axis = 0.5", "elastic_axis = 0.4\nelastic_axis_tip = 0.45\n#"),
+    ]
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new)
+    (tmp_path / "taper.toml").write_text(text)
+    wing = get_case(str(tmp_path / "taper.toml"))
+    moved = S.apply_design(wing, {EA: 0.475})
+    for a, b in zip(aircraft_grids(wing), aircraft_grids(moved), strict=True):
+        assert np.allclose(a.zeta_A, b.zeta_A, rtol=0, atol=1e-15)
+    r = S.sensitivity(wing, "divergence_q", [EA])
+    x, h = r.variables[EA][0], 1e-4
+    fd = [S.divergence_q(S.apply_design(wing, {EA: x + s * h}))[0] for s in (1, -1)]
+    assert_close(r.gradient[EA], (fd[0] - fd[1]) / (2 * h), 0.0, "tapered divergence_q")

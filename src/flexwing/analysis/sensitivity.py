@@ -291,7 +291,8 @@ def _moved_axis(aircraft: Aircraft, var: DesignVariable, x: float) -> Aircraft:
     station's elastic axis and node moved by dx c along the twisted chord (the lattice fixed:
     the node moves by the change of the section's leading-edge offset), each section's centre
     of mass and each lumped mass on the beam moved back by the node's motion in the section
-    plane (the physical mass fixed), the section frames and inertia about the cg kept."""
+    plane (the physical mass fixed), the section frames turned with the line (a taper) and the
+    inertia about the cg kept."""
     from flexwing.aero.lattice import section_offsets
 
     dx = float(x) - var.value
@@ -309,21 +310,36 @@ def _moved_axis(aircraft: Aircraft, var: DesignVariable, x: float) -> Aircraft:
         d = section_offsets(surf, st.node_pos_A)[:, 0] - section_offsets(new, st.node_pos_A)[:, 0]
         shift[np.asarray(surf.nodes)[on]] = d[on]
         surfaces[k] = new
-    Ms = st.mass.copy()
+    pos = st.node_pos_A + shift
+    Ms, frames = st.mass.copy(), st.frame_B.copy()
     for e in var.elements:
-        R = st.frame_B[e]
-        d_B = R.T @ (0.5 * (shift[st.elements[e, 0]] + shift[st.elements[e, 1]]))
-        d_B[0] = 0.0  # along the beam: the same line of mass, another section
+        n1, n2 = st.elements[e]
+        frames[e] = _turned_frame(st.frame_B[e], pos[n2] - pos[n1])  # a taper turns the line
         m, xi, J = _mass_parts(Ms[e])
-        if m > 0:
-            Ms[e] = sectional_mass(m, xi - d_B, J)
+        if m > 0:  # the same cg in A, from the moved mid-point, in the turned section frame
+            cg_B = frames[e].T @ (st.frame_B[e] @ xi - 0.5 * (shift[n1] + shift[n2]))
+            cg_B[0] = 0.0  # along the beam: the same line of mass, another section
+            Ms[e] = sectional_mass(m, cg_B, J)
     lumped = tuple(
         dataclasses.replace(lm, offset_A=np.asarray(lm.offset_A, float) - shift[int(lm.node)])
         for lm in st.lumped_masses
     )
-    structure = dataclasses.replace(st, node_pos_A=st.node_pos_A + shift, mass=Ms,
+    structure = dataclasses.replace(st, node_pos_A=pos, mass=Ms, frame_B=frames,
                                     lumped_masses=lumped)  # fmt: skip
     return dataclasses.replace(aircraft, structure=structure, surfaces=tuple(surfaces))
+
+
+def _turned_frame(F: NDArray, d_A: NDArray) -> NDArray:
+    """The triad F turned by the least rotation taking its e1 onto the direction d_A."""
+    t = d_A / np.linalg.norm(d_A)
+    e1 = F[:, 0]
+    c, axis = float(e1 @ t), np.cross(e1, t)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-15:
+        return F.copy()
+    k = axis / s
+    Kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return (np.eye(3) + s * Kx + (1 - c) * Kx @ Kx) @ F
 
 
 def _arc_fractions(pos: NDArray) -> NDArray:
