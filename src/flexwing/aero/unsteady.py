@@ -412,9 +412,15 @@ class _FarWake:
         """A tier's gradient bound about points: built once per state at the tier's first
         points P0 (distances to them), then shifted: within delta of points is within delta +
         max |points - P0| of P0."""
-        if tier not in self.base:
-            self.base[tier] = (points.copy(), gradient_bound(points, self.wakes, first, last,
-                                                             10.0 * core_radius))  # fmt: skip
+        if tier not in self.base:  # built when first asked: a one-pass step never asks
+            p0, built = points.copy(), []
+
+            def bound0(delta: float) -> float:
+                if not built:
+                    built.append(gradient_bound(p0, self.wakes, first, last, 10.0 * core_radius))
+                return built[0](delta)
+
+            self.base[tier] = (p0, bound0)
         p0, bound0 = self.base[tier]
         shift = float(np.linalg.norm(points - p0, axis=1).max())
         return lambda delta: bound0(delta + shift)
