@@ -163,6 +163,7 @@ def test_a_real_root_below_the_oscillatory_onset_is_reported_as_the_first_instab
     )
     assert warning in words, words
     assert first_instability([real, bff])[0] == 65.0 and first_instability([slow, bff])[0] == 30
+    assert first_instability([]) is None
     out["instabilities"] = [slow, bff]  # only the first-speed WARNING, no second one
     print_free_flight(out)
     assert "first instability is a real root" not in capsys.readouterr().out

@@ -28,6 +28,8 @@ def test_free_flight_roots_are_eigenvalues_of_A_without_a_dense_solve_per_speed(
     r = free_flight_stability(ac, speeds, n_modes=6, model=model)
     assert r.parameters["n_dense_solves"] < len(speeds)
     assert "short period" in r.branch_names
+    out = r.to_dict()  # the lowest-speed instability of any kind is in the result, not the CLI
+    assert {"first_instability_ms", "first_instability"} <= out.keys()
     for V, row in zip(speeds, r.eigenvalues, strict=True):
         ss = model.state_space(float(V), 1.225)
         z = np.linalg.eigvals(ss.A)

@@ -362,3 +362,16 @@ def unresolved_summary(
             }
         )
     return out
+
+
+def first_instability(instabilities: list[dict]) -> tuple[float, dict] | None:
+    """The lowest-speed instability of any kind (oscillatory, real-root divergence or flight
+    dynamics): its onset speed (m/s; where the grid does not bracket it, the first speed it is
+    seen unstable, the top of ``onset_bracket_ms``) and its record; None if none."""
+
+    def seen(i: dict) -> float:
+        b = i.get("onset_bracket_ms")
+        return i["speed_ms"] if i.get("onset") not in ("first_speed", "first_resolved") else b[1]
+
+    found = [(seen(i), i) for i in instabilities]
+    return min(found, key=lambda f: f[0]) if found else None

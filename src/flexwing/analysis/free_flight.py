@@ -49,6 +49,7 @@ from scipy.optimize import linear_sum_assignment
 from flexwing.analysis.crossings import (
     Crossing,
     StabilityResult,
+    first_instability,
     flutter_fields,
     mac,
     resolved,
@@ -135,6 +136,13 @@ class FreeFlightResult(StabilityResult):
     flutter_onset_bracket_ms: tuple[float | None, float] | None = None
     warnings: list[str] = field(default_factory=list)  # what the user should know (as results)
 
+    def _first_instability_keys(self) -> dict:
+        """``first_instability_ms`` and ``first_instability``: the lowest-speed instability of
+        any kind (crossings.first_instability), or None."""
+        first = first_instability([i.to_dict() for i in self.instabilities])
+        return {"first_instability_ms": None if first is None else first[0],
+                "first_instability": None if first is None else first[1]}  # fmt: skip
+
     def to_dict(self) -> dict:
         """JSON-ready summary with the keys of the clamped flutter result and the root locus."""
         lam = self.eigenvalues
@@ -150,6 +158,7 @@ class FreeFlightResult(StabilityResult):
             "divergence_q_pa": None,
             **self.onset_keys(),
             "instabilities": [i.to_dict() for i in self.instabilities],
+            **self._first_instability_keys(),
             "rho": self.rho,
             "free_flight": True,
             "n_neutral_roots": self.n_neutral.tolist(),

@@ -14,6 +14,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from flexwing.analysis.crossings import first_instability
 from flexwing.checks import check_flutter_flags, parse_speeds
 from flexwing.cli.core import (
     RHO_HELP,
@@ -102,9 +103,6 @@ def run_free_flight_stability(
     )
     out = {"case": aircraft.name}
     out.update(r.to_dict())
-    first = first_instability(out["instabilities"])
-    out["first_instability_ms"] = None if first is None else first[0]
-    out["first_instability"] = None if first is None else first[1]
     if out_dir is not None:
         from flexwing.plot.flutter import plot_root_locus, plot_vf, plot_vg
         from flexwing.plot.style import save
@@ -178,19 +176,6 @@ def onset_words(i: dict, digits: int = 2, unit: str = "") -> str:
     if i.get("onset") == "first_resolved":
         return f"unstable where first resolved, {b[0]:.{digits}f}-{b[1]:.{digits}f}{unit}"
     return f"{i['speed_ms']:.{digits}f}{unit}"
-
-
-def first_instability(instabilities: list[dict]) -> tuple[float, dict] | None:
-    """The lowest-speed instability of any kind (oscillatory, real-root divergence or flight
-    dynamics): its onset speed (m/s; where the grid does not bracket it, the first speed it is
-    seen unstable, the top of ``onset_bracket_ms``) and its record; None if none."""
-
-    def seen(i: dict) -> float:
-        b = i.get("onset_bracket_ms")
-        return i["speed_ms"] if i.get("onset") not in ("first_speed", "first_resolved") else b[1]
-
-    found = [(seen(i), i) for i in instabilities]
-    return min(found, key=lambda f: f[0]) if found else None
 
 
 def print_first_instability(out: dict, digits: int) -> None:
