@@ -411,10 +411,6 @@ def test_elastic_axis_outside_the_chord_is_refused():
     edge = S.apply_design(base, {EA: 0.9995})  # inside the chord, but not by the step
     with pytest.raises(S.CaseError, match="elastic_axis"):
         S.parse_variables(edge, [EA])
-    sfw = get_case("sfw", {"n_elements": 10})
-    for path, why in (("beams.0.elastic_axis", "shares node"), ("beams.*.elastic_axis", "one")):
-        with pytest.raises(S.CaseError, match=why):  # the wings' root is the fuselage's node
-            S.parse_variables(sfw, [path])
 
 
 def test_elastic_axis_on_a_tapered_wing(tmp_path):

@@ -21,8 +21,9 @@ Design variables (``parse_variables``), each a scalar acting on the undeformed s
   of the surfaces on beam b): the beam's reference line moved along the (twisted) chord by
   dx c at every station, the lattice and the physical mass held fixed (the section centre of
   mass and the lumped masses on the beam move by -dx c relative to the beam, in the section's
-  plane); dK, dM, the aero stiffness, the alpha loads and the coupled model's T by central
-  differences (``EA_STEP``) of the rebuilt model.
+  plane; a node shared with another beam stays); dK, dM, the aero stiffness, the alpha loads
+  and the coupled model's T exact (analysis/sensitivity_geometry.py: complex steps of the
+  element matrices, the analytic rate of the load transfer).
 
 Derivatives of the assembled matrices are exact: at the undeformed state the element tangent
 is linear in the section stiffness and the element mass linear in the section mass, so dK/dp
@@ -77,6 +78,18 @@ from numpy.typing import NDArray
 from flexwing.analysis.crossings import first_flutter
 from flexwing.analysis.divergence import aero_stiffness
 from flexwing.analysis.free_flight import FreeFlightResult, FreeInstability
+from flexwing.analysis.sensitivity_geometry import (
+    aero_stiffness_rate,
+    axis_stations,
+    axis_structure_rates,
+    generalised_transfer_rate,
+    moved_sections,
+    node_shift_rate,
+    reference_arm_rate,
+    shared_nodes,
+    transfer_rate,
+)
+from flexwing.analysis.sensitivity_geometry import mass_parts as _mass_parts
 from flexwing.analysis.stability import BranchPoint, solve_root
 from flexwing.coupling.trim import TrimResult
 from flexwing.errors import CaseError, ConvergenceError
@@ -94,7 +107,8 @@ from flexwing.structure.assembly import (
 from flexwing.structure.element import element_mass, element_tangent
 from flexwing.structure.modal import modal_analysis
 
-EA_STEP = 1e-3  # chord fraction: step of the elastic axis's differences (docs/sensitivity.md)
+EA_STEP = 1e-3  # chord fraction: the elastic axis's margin from the chord's edges (the step of
+# the free-flight differences and of a finite-difference check)
 REPEATED_RTOL = 1e-6  # natural frequencies closer than this (relative) are one repeated root
 OUTPUTS = ("flutter_speed", "divergence_q", "frequency:N", "tip_displacement")
 PATH_FORMS = (
@@ -129,12 +143,13 @@ class DesignVariable:
 
     path: str
     kind: str  # "stiffness", "mass_per_length", "inertia", "cg", "lumped_mass", "span_fraction",
-    # "elastic_axis" (term: the beam index)
+    # "elastic_axis" (term: the first beam; beams: every beam of the variable)
     elements: tuple[int, ...] = ()
     term: int = -1  # stiffness term 0..5 (EA, GA2, GA3, GJ, EI2, EI3); cg: section axis 0..2
     masses: tuple[int, ...] = ()
     value: float = 1.0
     unit: str = "scale factor"
+    beams: tuple[int, ...] = ()
 
 
 def _choices(aircraft: Aircraft) -> str:
@@ -179,10 +194,11 @@ def _parse_one(aircraft: Aircraft, path: str) -> list[DesignVariable]:
         return [DesignVariable(path, "span_fraction", masses=ks, value=value, unit="span fraction")]
     m = _EA_PATH.match(path)
     if m:
-        beams = _indices(m["beam"], len(st.beam_elements), bad, list(st.beam_elements))
-        if len(beams) > 1:
-            raise CaseError("--wrt", path, "one beam's elastic axis (an index or a name)")
-        return [_axis_variable(aircraft, path, beams[0])]
+        names = list(st.beam_elements)
+        beams = _indices(m["beam"], len(names), bad, names)
+        if m["beam"] == "*":  # every beam carrying a lifting surface (the SFW's two wings)
+            beams = tuple(b for b in beams if axis_stations(aircraft, (b,))) or beams
+        return [_axis_variable(aircraft, path, beams)]
     m = _BEAM_PATH.match(path)
     if not m:
         raise bad
@@ -249,41 +265,32 @@ def _lumped_position(aircraft: Aircraft, k: int) -> tuple[str, NDArray, int, flo
     raise CaseError(f"lumped_masses[{k}].node", node, "a node of a beam")
 
 
-def _axis_stations(aircraft: Aircraft, b: int) -> list[tuple[int, NDArray]]:
-    """(surface index, its stations on beam b) of every lifting surface with nodes on beam b."""
-    beam_nodes = aircraft.structure.beam_nodes
-    nodes = {int(n) for n in beam_nodes[list(beam_nodes)[b]]}
-    out = []
-    for k, surf in enumerate(aircraft.surfaces):
-        on = np.nonzero([int(n) in nodes for n in np.asarray(surf.nodes)])[0]
-        if on.size:
-            out.append((k, on))
-    return out
-
-
-def _axis_variable(aircraft: Aircraft, path: str, b: int) -> DesignVariable:
-    """The elastic-axis variable of beam b: its value the mean chord fraction of its stations."""
+def _axis_variable(aircraft: Aircraft, path: str, beams: tuple[int, ...]) -> DesignVariable:
+    """The elastic-axis variable of ``beams``: its value the mean chord fraction of the moved
+    stations (a station at a node shared with another beam stays, docs/sensitivity.md)."""
     st = aircraft.structure
-    name = list(st.beam_elements)[b]
-    stations = _axis_stations(aircraft, b)
+    names = list(st.beam_elements)
+    for b in beams:
+        nodes = {int(n) for n in st.beam_nodes[names[b]]}
+        on = {int(n) for s in aircraft.surfaces for n in np.asarray(s.nodes) if int(n) in nodes}
+        if not on:
+            raise CaseError("--wrt", path, f"a beam carrying a lifting surface (beam {names[b]} "
+                            "has none)")  # fmt: skip
+        if on != nodes:
+            raise CaseError("--wrt", path, f"a beam with a lifting-surface station at every "
+                            f"node (beam {names[b]})")  # fmt: skip
+    stations = axis_stations(aircraft, beams)
     if not stations:
-        raise CaseError("--wrt", path, f"a beam carrying a lifting surface (beam {name} has none)")
-    moved = {int(n) for k, on in stations for n in np.asarray(aircraft.surfaces[k].nodes)[on]}
-    if moved != {int(n) for n in st.beam_nodes[name]}:
-        raise CaseError("--wrt", path, f"a beam with a lifting-surface station at every node "
-                        f"(beam {name})")  # fmt: skip
-    others = {int(n) for o, ns in st.beam_nodes.items() if o != name for n in ns}
-    if moved & others:
-        raise CaseError("--wrt", path, f"a beam sharing no node with another (beam {name} "
-                        f"shares node {min(moved & others)})")  # fmt: skip
+        raise CaseError("--wrt", path, f"a beam with a node of its own (beams {list(beams)}: "
+                        f"every node shared, {sorted(shared_nodes(aircraft, beams))})")  # fmt: skip
     ea = np.concatenate([np.asarray(aircraft.surfaces[k].elastic_axis, float)[on]
                          for k, on in stations])  # fmt: skip
     if ea.min() < EA_STEP or ea.max() > 1.0 - EA_STEP:
         raise CaseError(path, ea.tolist(), f"chord fractions in [{EA_STEP:g}, {1 - EA_STEP:g}] "
                         "(inside the chord by the difference step)")  # fmt: skip
-    elements = tuple(int(e) for e in st.beam_elements[name])
-    return DesignVariable(path, "elastic_axis", elements, b, value=float(ea.mean()),
-                          unit="chord fraction")  # fmt: skip
+    elements = tuple(int(e) for b in beams for e in st.beam_elements[names[b]])
+    return DesignVariable(path, "elastic_axis", elements, beams[0], value=float(ea.mean()),
+                          unit="chord fraction", beams=tuple(beams))  # fmt: skip
 
 
 def _moved_axis(aircraft: Aircraft, var: DesignVariable, x: float) -> Aircraft:
@@ -299,7 +306,7 @@ def _moved_axis(aircraft: Aircraft, var: DesignVariable, x: float) -> Aircraft:
     st = aircraft.structure
     surfaces = list(aircraft.surfaces)
     shift = np.zeros_like(st.node_pos_A)
-    for k, on in _axis_stations(aircraft, var.term):
+    for k, on in axis_stations(aircraft, var.beams):
         surf = surfaces[k]
         ea = np.array(surf.elastic_axis, dtype=float)
         ea[on] += dx
@@ -310,16 +317,7 @@ def _moved_axis(aircraft: Aircraft, var: DesignVariable, x: float) -> Aircraft:
         d = section_offsets(surf, st.node_pos_A)[:, 0] - section_offsets(new, st.node_pos_A)[:, 0]
         shift[np.asarray(surf.nodes)[on]] = d[on]
         surfaces[k] = new
-    pos = st.node_pos_A + shift
-    Ms, frames = st.mass.copy(), st.frame_B.copy()
-    for e in var.elements:
-        n1, n2 = st.elements[e]
-        frames[e] = _turned_frame(st.frame_B[e], pos[n2] - pos[n1])  # a taper turns the line
-        m, xi, J = _mass_parts(Ms[e])
-        if m > 0:  # the same cg in A, from the moved mid-point, in the turned section frame
-            cg_B = frames[e].T @ (st.frame_B[e] @ xi - 0.5 * (shift[n1] + shift[n2]))
-            cg_B[0] = 0.0  # along the beam: the same line of mass, another section
-            Ms[e] = sectional_mass(m, cg_B, J)
+    pos, frames, Ms = moved_sections(aircraft, var.elements, shift)  # a taper turns the line
     lumped = tuple(
         dataclasses.replace(lm, offset_A=np.asarray(lm.offset_A, float) - shift[int(lm.node)])
         for lm in st.lumped_masses
@@ -327,19 +325,6 @@ def _moved_axis(aircraft: Aircraft, var: DesignVariable, x: float) -> Aircraft:
     structure = dataclasses.replace(st, node_pos_A=pos, mass=Ms, frame_B=frames,
                                     lumped_masses=lumped)  # fmt: skip
     return dataclasses.replace(aircraft, structure=structure, surfaces=tuple(surfaces))
-
-
-def _turned_frame(F: NDArray, d_A: NDArray) -> NDArray:
-    """The triad F turned by the least rotation taking its e1 onto the direction d_A."""
-    t = d_A / np.linalg.norm(d_A)
-    e1 = F[:, 0]
-    c, axis = float(e1 @ t), np.cross(e1, t)
-    s = float(np.linalg.norm(axis))
-    if s < 1e-15:
-        return F.copy()
-    k = axis / s
-    Kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return (np.eye(3) + s * Kx + (1 - c) * Kx @ Kx) @ F
 
 
 def _arc_fractions(pos: NDArray) -> NDArray:
@@ -356,15 +341,6 @@ def _stiffness_scale(S: NDArray, term: int, s: float) -> NDArray:
     d = np.ones(6)
     d[term] = np.sqrt(s)
     return d[:, None] * S * d[None, :]
-
-
-def _mass_parts(Ms: NDArray) -> tuple[float, NDArray, NDArray]:
-    """(m, xi, J_cg) of a 6x6 section mass [[m I, -m xi^], [m xi^, J - m xi^ xi^]]."""
-    m = float(Ms[0, 0])
-    if m <= 0:
-        return m, np.zeros(3), Ms[3:, 3:]
-    X = Ms[3:, :3] / m
-    return m, np.array([X[2, 1], X[0, 2], X[1, 0]]), Ms[3:, 3:] + m * X @ X
 
 
 def _scaled_mass(Ms: NDArray, kind: str, s: float) -> NDArray:
@@ -424,11 +400,6 @@ def apply_design(aircraft: Aircraft, values: Mapping[str, float]) -> Aircraft:
     return out
 
 
-def _axis_pair(aircraft: Aircraft, var: DesignVariable) -> tuple[Aircraft, Aircraft]:
-    """The aircraft with the elastic axis at value +- EA_STEP (central differences)."""
-    return tuple(_moved_axis(aircraft, var, var.value + s * EA_STEP) for s in (1, -1))
-
-
 def _lever_rule(aircraft: Aircraft, k: int, lm: LumpedMass, s: float) -> list[LumpedMass]:
     """Lumped mass k at span fraction s of its beam: (1 - xi) of it (mass and inertia) at the
     inboard node of the element holding s, xi at the outboard one."""
@@ -454,16 +425,14 @@ def _lumped_block(lm: LumpedMass, mass: float, inertia: NDArray) -> NDArray:
 def matrix_derivatives(
     aircraft: Aircraft, variable: DesignVariable
 ) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-    """(dK/dp, dM/dp) (6N, 6N) at the undeformed state, exact (linear element matrices); the
-    elastic axis: central differences of the assembled matrices (step EA_STEP)."""
+    """(dK/dp, dM/dp) (6N, 6N) at the undeformed state, exact (linear element matrices; the
+    elastic axis: complex steps of the element matrices on the moved geometry)."""
     st = aircraft.structure
     n = st.n_dof
     zero = sp.csr_matrix((n, n))
     if variable.kind == "elastic_axis":
-        (a, b) = (x.structure for x in _axis_pair(aircraft, variable))
-        dK = tangent_stiffness(a, reference_state(a)) - tangent_stiffness(b, reference_state(b))
-        dM = mass_matrix(a) - mass_matrix(b)
-        return sp.csr_matrix(dK / (2 * EA_STEP)), sp.csr_matrix(dM / (2 * EA_STEP))
+        rate = node_shift_rate(aircraft, variable.beams)
+        return axis_structure_rates(aircraft, variable.elements, rate)
     if variable.kind in ("stiffness", "mass_per_length", "inertia", "cg"):
         e = np.asarray(variable.elements)
         pos = st.node_pos_A
@@ -707,20 +676,18 @@ def onset_gradient(
     model: CoupledModel, aircraft: Aircraft, onset: Onset, variables: Sequence[DesignVariable],
     rho: float = 1.0, wake_chords: float = 10.0,
 ) -> list[float]:  # fmt: skip
-    """dV_F/dp for every variable, Eq. (O); the elastic axis moves the lattice maps too: dT/dp
-    of the whole model by central differences of the model rebuilt (``rho``, ``wake_chords``
-    as ``model``'s) on ``model``'s modes."""
+    """dV_F/dp for every variable, Eq. (O); the elastic axis moves the load transfer too: dT/dp
+    gains -rho V^2 dH/dx (sensitivity_geometry, exact; ``wake_chords`` as ``model``'s)."""
     p, w = onset.point, onset.left
     den = np.vdot(w, onset.dT_dlam_v)
     out = []
     for v in variables:
+        dK, dM = matrix_derivatives(aircraft, v)
+        dT = _dT_dp(model, p.lam, onset.speed_ms, dK, dM)
         if v.kind == "elastic_axis":
-            Tp, Tm = (_T(coupled_model(ac, None, wake_chords, model.alpha, basis=model.beam),
-                         p.lam, onset.speed_ms, rho) for ac in _axis_pair(aircraft, v))  # fmt: skip
-            dT = (Tp - Tm) / (2 * EA_STEP)
-        else:
-            dK, dM = matrix_derivatives(aircraft, v)
-            dT = _dT_dp(model, p.lam, onset.speed_ms, dK, dM)
+            V, z = onset.speed_ms, np.exp(p.lam * model.dt(onset.speed_ms))
+            D = transfer_rate(node_shift_rate(aircraft, v.beams))
+            dT = dT - rho * V * V * generalised_transfer_rate(model, aircraft, D, z, wake_chords)
         dlam = -np.vdot(w, dT @ p.v) / den
         out.append(-dlam.real / onset.dlam_dV.real)
     return out
@@ -798,18 +765,37 @@ def divergence_sensitivity(
     aircraft: Aircraft, variables: Sequence[DesignVariable], K_a: NDArray | None = None
 ) -> Sensitivity:
     """q_D (Pa) and dq_D/dp = q_D (l^H (dK_s - q_D dK_a) r) / (l^H K_s r) (dK_a: the elastic
-    axis only, by central differences of aero_stiffness)."""
+    axis only, ``_aero_stiffness_rate``)."""
     free, Ks = _clamped_static(aircraft, "divergence_q")
+    K_a = aero_stiffness(aircraft) if K_a is None else np.asarray(K_a)
     q, left, right = divergence_q(aircraft, K_a)
     den = np.vdot(left, Ks @ right)
     grads = []
     for v in variables:
         dK = matrix_derivatives(aircraft, v)[0][free][:, free]
         if v.kind == "elastic_axis":
-            Kp, Km = (aero_stiffness(ac) for ac in _axis_pair(aircraft, v))
-            dK = dK.toarray() - q * (Kp - Km)[free] / (2 * EA_STEP)
+            dK = dK.toarray() - q * _aero_stiffness_rate(aircraft, v, K_a, free)[0][free]
         grads.append((q * np.vdot(left, dK @ right) / den).real)
     return _result("divergence_q", q, "Pa", variables, grads)
+
+
+def _aero_stiffness_rate(
+    aircraft: Aircraft, var: DesignVariable, K_a: NDArray, free: NDArray
+) -> tuple[NDArray, sp.csr_matrix]:
+    """(dK_a/dx (6N, n_free), D) of aero_stiffness (q = 1 Pa, alpha 0) for the elastic axis:
+    D^T K_a + K_a D + G, G the moved arms' turning under its reference loads (zero on an
+    uncambered wing at zero incidence: then no VLM solve)."""
+    from flexwing.aero.mapping import aircraft_maps
+    from flexwing.coupling.static import Flow, aero_loads
+
+    rate = node_shift_rate(aircraft, var.beams)
+    D = transfer_rate(rate)
+    G = None
+    if any(s.camber is not None for s in aircraft.surfaces):
+        ref, flow = reference_state(aircraft.structure), Flow(1.0, 0.0, 2.0)  # aero_stiffness's
+        f0, _ = aero_loads(aircraft, aircraft_maps(aircraft), ref, flow)
+        G = reference_arm_rate(rate, f0)
+    return aero_stiffness_rate(K_a, D, free, G), D
 
 
 def tip_displacement(
@@ -837,18 +823,20 @@ def tip_sensitivity(
     alpha_deg: float = 1.0, rho: float = 1.0, K_a: NDArray | None = None,
 ) -> Sensitivity:  # fmt: skip
     """u_tip and d u_tip / dp = -lam^T dK_s u, (K_s - q K_a)^T lam = e_tip (one adjoint)."""
+    K_a = aero_stiffness(aircraft) if K_a is None else np.asarray(K_a)
     value, u, free, A = tip_displacement(aircraft, speed_ms, alpha_deg, rho, K_a)
     e = np.zeros(len(free))
     e[int(np.nonzero(free == 6 * int(np.asarray(aircraft.surfaces[0].nodes)[-1]) + 2)[0][0])] = 1
     lam = np.linalg.solve(A.T, e)
     grads = []
     for v in variables:
-        if v.kind == "elastic_axis":  # the whole static problem moves: (d f - d A u) differenced
-            (_, up, _, Ap), (_, um, _, Am) = (
-                tip_displacement(ac, speed_ms, alpha_deg, rho) for ac in _axis_pair(aircraft, v)
-            )
-            dr = (Ap @ up - Am @ um) / (2 * EA_STEP) - ((Ap - Am) / (2 * EA_STEP)) @ u
-            grads.append(lam @ dr)
+        if v.kind == "elastic_axis":  # the loads move too: d u_tip = lam^T (D^T f - dA u)
+            dKa, D = _aero_stiffness_rate(aircraft, v, K_a, free)
+            q = 0.5 * rho * speed_ms**2
+            dA = matrix_derivatives(aircraft, v)[0][free][:, free].toarray() - q * dKa[free]
+            f = np.zeros(aircraft.structure.n_dof)
+            f[free] = A @ u  # the alpha loads on the free DOFs (the clamped rows carry none)
+            grads.append(lam @ ((D.T @ f)[free] - dA @ u))
         else:
             grads.append(-lam @ (matrix_derivatives(aircraft, v)[0][free][:, free] @ u))
     extra = {"speed_ms": speed_ms, "alpha_deg": alpha_deg, "rho": rho}

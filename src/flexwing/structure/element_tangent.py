@@ -157,7 +157,7 @@ def element_tangent_analytic(
 ) -> NDArray:
     """Closed-form element tangent K = d f / d q (E, 12, 12), q = (x1, theta1, x2, theta2) with
     spin variations (delta R = dtheta^ R); eqs. (1)-(4) of the module docstring."""
-    L = np.asarray(L0, dtype=float)[..., None, None]
+    L = np.asarray(L0, dtype=np.result_type(L0, float))[..., None, None]  # complex: a step in L0
     Lam = Lam0
     LamT = _T(Lam)
     # --- state (as element_forces) ---
@@ -211,7 +211,7 @@ def element_tangent_analytic(
     Y = (R1 @ Y).reshape(lead + (3, 3, 3, 3))  # (..., i, r, c, b)
     Y = np.moveaxis(Y, -4, -2).reshape(lead + (27, 3))  # ((r, c, i), b)
     Y = (Y @ _T(R1)).reshape(lead + (3, 3, 3, 3))  # (..., r, c, i, j)
-    K = np.empty(lead + (4, 3, 4, 3))
+    K = np.empty(lead + (4, 3, 4, 3), dtype=Y.dtype)
     for row in range(4):
         for col in range(4):
             blk = Y[..., _ROW_MAP[row], _COL_MAP[col], :, :]
