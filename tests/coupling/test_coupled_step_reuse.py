@@ -53,6 +53,22 @@ def test_modified_newton_reaches_the_full_newton_answer(wing, monkeypatch):
     assert n_reused <= 8 + 2 and n_reused < len(full) / 2, (n_reused, len(full))
 
 
+def test_clamped_steps_start_on_the_last_steps_tangent(wing, monkeypatch):
+    """A clamped wing's step starts on the factor of the step before (the tangent, dominated
+    by M / (beta dt^2), changes by O(dt) over a step; a stalled contraction refreshes it): fewer
+    factorisations than steps, and the tip history of a fresh factor each step to the Newton
+    tolerance (1e-10 of the state, relative increments)."""
+    carried = _counting_factors(monkeypatch)
+    h = _run(wing)
+    n_carried = len(carried)
+    monkeypatch.setattr(body_frame, "_carry_factor", lambda prob, step: None)
+    fresh = _counting_factors(monkeypatch)
+    h_fresh = _run(wing)
+    scale = np.abs(h_fresh.tip_displacement).max()
+    np.testing.assert_allclose(h.tip_displacement, h_fresh.tip_displacement, atol=1e-8 * scale)
+    assert n_carried < len(fresh), (n_carried, len(fresh))
+
+
 def test_far_wake_reuse_keeps_the_converged_history(wing, monkeypatch):
     """Reusing the far wake's induced velocity within a step (aero.unsteady.FAR_WAKE_RTOL)
     moves the converged tip history by far less than the coupling tolerance (1e-6 of the

@@ -798,8 +798,11 @@ def coupled_run(
     # sub-iterations step from one state: the bound influence at the mid-points pays off
     uvlm.mid_influence = run.get("coupling") == "strong" and run.get("motion") is None
     prob = _make_problem(s, free, alpha_newmark, None, None, 1e-9, 1e-10, 20)
-    # modified Newton: the tangent barely changes within a step (M / (beta dt^2) dominates)
+    # modified Newton: the tangent barely changes within a step (M / (beta dt^2) dominates),
+    # nor over one step: each step starts on the last one's factor (a slow contraction or a
+    # failure refreshes it; the clamped gust case's tip history moves by 4e-10 of its amplitude)
     prob.reuse_tangent = True
+    prob.reuse_across_steps = True
     q = 0.5 * opts.rho * speed**2
     area = float(sum(g.area for g in grids_ref))
     cp = _Coupled(

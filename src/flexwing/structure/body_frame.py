@@ -863,7 +863,9 @@ def _impulse(prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float) ->
 def _make_step(prob, grav, state, a_rel, beta_dot, dt, mask, t, prescribed) -> _FrameStep:
     """Step-start data at t: the external impulse rates and momenta at t_n (free frame)."""
     if prescribed is not None:  # the rigid rows are not solved
-        return _FrameStep(state, a_rel, beta_dot, dt, mask, np.zeros(6), np.zeros(6), prescribed)
+        step = _FrameStep(state, a_rel, beta_dot, dt, mask, np.zeros(6), np.zeros(6), prescribed)
+        _carry_factor(prob, step)
+        return step
     P, H = inertial_momenta(prob.bodies, state, rigid_body_modes(prob.structure, state.eta))
     imp = _impulse(prob, grav, state, t)
     step = _FrameStep(state, a_rel, beta_dot, dt, mask, imp, np.concatenate([P, H]), prescribed)
