@@ -308,21 +308,68 @@ def test_rate_weight_removes_the_controller_gain_at_nyquist(tiny):
     assert gains[1] < 1e-2 * gains[0]
 
 
-def test_a_root_unstable_at_the_nyquist_frequency_is_a_branch():
-    """A closed-loop root at z = -1.2 (the command alternating and growing every step) is an
-    instability: kept among the branch roots though above half the Nyquist frequency."""
-    from flexwing.control.closed_loop import _roots
-    from flexwing.linear.statespace import DiscreteStateSpace
+@pytest.fixture(scope="module")
+def lqg75(tiny):
+    """The LQG designed at 75 m/s on the tiny mesh: its closed loop chatters (z < -1) at 25 m/s
+    and restabilises near 60 m/s, has the BFF from ~40 to ~65 m/s (dense eigenvalues)."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    return design_controller(m, ac, "lqg", [75.0], acts, SENSORS)[0]
 
-    dt = 0.01
-    plant = DiscreteStateSpace(
-        np.array([[-1.2]]), np.zeros((1, 2)), np.array([[1.0], [0.0]]), np.zeros((2, 2)), dt,
-        ["x"], ["c_a", "w_gust"], ["q", "delta_a"], {"sensors": ["q"], "q_slice": [0, 1]},
-    )  # fmt: skip
-    zero = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.zeros((1, 1)),
-                      dt, ["q"], ["c_a"], "zero", {})  # fmt: skip
-    lam = [r.lam for r in _roots(plant, zero, 30.0, 0.5)]
-    assert lam == [pytest.approx(complex(np.log(1.2) / dt, np.pi / dt))]
+
+def test_closed_loop_dynamic_matrix_is_singular_at_the_closed_loop_roots(tiny, lqg75):
+    """Eq. (L2): T_cl(z) of ClosedLoopModel is singular at every eigenvalue of A_cl (Eq. L1)
+    with a structural part (the lightly damped ones, the chattering z < 0 root among them),
+    to round-off of its largest singular value; T(z) of the open loop is not."""
+    from flexwing.control.closed_loop import ClosedLoopModel
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    loop = ClosedLoopModel(m, ac, lqg75, acts, SENSORS)
+    V = 45.0
+    ss = loop.state_space(V, 1.225)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.linalg.eigvals(ss.A).astype(complex)
+        lam = np.log(z) / ss.dt
+    pick = np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL) & (np.abs(lam.real) < 30.0)
+    assert pick.sum() >= 8 and (z[pick].real < 0).any()
+    for zi in z[pick]:
+        sv = np.linalg.svd(loop.dynamic_matrix(zi, V, 1.225), compute_uv=False)
+        assert sv[-1] < 1e-10 * sv[0]  # exact elimination: round-off only (seen ~1e-15)
+    worst = max(np.linalg.svd(m.dynamic_matrix(zi, V, 1.225), compute_uv=False)[-1] /
+                np.linalg.norm(m.dynamic_matrix(zi, V, 1.225), 2) for zi in z[pick])  # fmt: skip
+    assert worst > 1e-6  # the controller moved the roots: not those of the open loop
+
+
+def test_closed_loop_runs_through_the_shared_tracker(tiny, lqg75):
+    """The closed loop is followed by free_flight_stability's tracker: the crossings are
+    FreeInstability records (mechanism names of the open loop), the chattering root's
+    restabilisation and the BFF onset bisected to 0.1 m/s where the dense eigenvalues of
+    Eq. (L1) change sign."""
+    from flexwing.analysis.free_flight import FreeInstability
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    cl = closed_loop_stability(m, ac, lqg75, [35.0, 40.0, 55.0, 60.0], margins=False)
+    assert all(isinstance(i, FreeInstability) for i in cl.instabilities)
+
+    def growth(V: float, f_lo: float, f_hi: float) -> float:
+        p = control_plant(m, ac, V, 1.225, acts, SENSORS)
+        with np.errstate(divide="ignore", invalid="ignore"):  # z = 0: the wake's shift states
+            z = np.linalg.eigvals(closed_loop_matrices(p, lqg75)[0]).astype(complex)
+            lam = np.log(z) / p.dt
+        f = np.abs(lam.imag) / (2 * np.pi)
+        return float(lam.real[np.isfinite(lam) & (f > f_lo) & (f < f_hi)].max())
+
+    chatter = [i for i in cl.instabilities if i.restabilises_ms and i.frequency_hz > 20.0]
+    assert len(chatter) == 1 and 55.0 < chatter[0].restabilises_ms < 60.0
+    V_off = chatter[0].restabilises_ms
+    band = (0.45 * V_off / m.ds, 0.55 * V_off / m.ds)  # Hz about Nyquist: the root's z < 0
+    assert growth(V_off - 0.1, *band) > 0 > growth(V_off + 0.1, *band)  # 0.1: bisection tol
+    bff = [i for i in cl.instabilities if i.speed_ms and 2.0 < i.frequency_hz < 6.0]
+    assert len(bff) == 1 and "1sfb" in bff[0].mechanism
+    V_on = bff[0].speed_ms
+    assert growth(V_on - 0.1, 2.0, 6.0) < 0 < growth(V_on + 0.1, 2.0, 6.0)
 
 
 def test_simulate_controller_writes_the_loop_histories(tmp_path, tiny):

@@ -185,6 +185,7 @@ class _Tracker:
     mode_names: list[str]
     c_ref: float
     n_rigid: int
+    rigid_share: float = RIGID_SHARE  # a root no elastic branch carries: followed above this
 
     def roots(self, V: float, rho: float) -> Roots:
         """Every eigenvalue of the full discrete A at (V, rho) (dense)."""
@@ -243,8 +244,8 @@ def _lightly_damped(tr: _Tracker, V: float, lam: complex, bound: float) -> bool:
 def _is_rigid(
     tr: _Tracker, V: float, lam: complex, q: NDArray, bound: float = RIGID_REDUCED_DAMPING
 ) -> bool:
-    """A reported rigid-body root: lightly damped and mostly rigid (share > RIGID_SHARE)."""
-    return _lightly_damped(tr, V, lam, bound) and tr.shares(q)[: tr.n_rigid].sum() > RIGID_SHARE
+    """A reported rigid-body root: lightly damped and mostly rigid (share > tr.rigid_share)."""
+    return _lightly_damped(tr, V, lam, bound) and tr.shares(q)[: tr.n_rigid].sum() > tr.rigid_share
 
 
 def _rigid_roots(tr: _Tracker, r: Roots, bound: float = RIGID_REDUCED_DAMPING) -> list[int]:
@@ -259,7 +260,7 @@ def _neutral(lam: complex) -> bool:
     return abs(lam) < NEUTRAL_TOL or (abs(lam.imag) < NEUTRAL_TOL and abs(lam.real) < NEUTRAL_TOL)
 
 
-def _tracker(aircraft: Aircraft, model: CoupledModel) -> _Tracker:
+def _tracker(aircraft: Aircraft, model: CoupledModel, rigid_share: float = RIGID_SHARE) -> _Tracker:
     structure = aircraft.structure
     state = reference_state(structure)
     n_el_kept = model.n - (6 if structure.is_free else 0)
@@ -284,7 +285,7 @@ def _tracker(aircraft: Aircraft, model: CoupledModel) -> _Tracker:
         rigid_T = np.linalg.lstsq(Rcg, model.beam.Phi[:, :nr], rcond=None)[0]
         rigid_w = np.concatenate([[mp.mass_kg] * 3, np.diag(mp.inertia_cg_A)])
     c_ref = max(float(np.max(s.chord)) for s in aircraft.surfaces)
-    return _Tracker(model, rigid_T, rigid_w, mode_names, c_ref, nr)
+    return _Tracker(model, rigid_T, rigid_w, mode_names, c_ref, nr, rigid_share)
 
 
 def _invacuo(tr: _Tracker, V: float) -> tuple[NDArray, list[NDArray]]:
@@ -321,6 +322,7 @@ def free_flight_stability(
     model: CoupledModel | None = None,
     about: str | None = None,
     workers: int | None = None,
+    rigid_share: float = RIGID_SHARE,
 ) -> FreeFlightResult:
     """Root loci over ``speeds_ms`` (ascending) of a free-flying aircraft, the roots of the full
     discrete model tracked by Newton (module docstring), every crossing into Re lambda > 0 and
@@ -330,7 +332,11 @@ def free_flight_stability(
     with zero reference circulation (module docstring). Default: "trim" for a free aircraft,
     "undeformed" for a clamped one (which has no trim). ``workers``: processes that trim and
     build the models of the speed grid before the tracking (analysis/trimmed.py ``prebuilt``;
-    default one per core, threads.default_workers; 1: serial, one continuation of the trims)."""
+    default one per core, threads.default_workers; 1: serial, one continuation of the trims).
+    ``model``: any model with the CoupledModel's root interface (n, beam, alpha, uvlm, dt(V),
+    dynamic_matrices, dynamic_matrix, state_space(V, rho).A), e.g. the closed loop of
+    control/closed_loop.py ``ClosedLoopModel``; ``rigid_share``: the rigid share above which a
+    lightly damped root no elastic branch carries is reported (0: every such root)."""
     speeds = np.asarray(speeds_ms, float)
     t0 = time.perf_counter()
     if about is None:
@@ -351,7 +357,7 @@ def free_flight_stability(
             )  # fmt: skip
         if model is None:
             model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
-        tr = _tracker(aircraft, model)
+        tr = _tracker(aircraft, model, rigid_share)
     t1 = time.perf_counter()
     tick: Callable[[], None] = lambda: None  # noqa: E731
     bar = None
@@ -482,7 +488,7 @@ class _RigidSweep:
             idx = _rigid_roots(tr, r, WATCHED_REDUCED_DAMPING)
             new = _distinct(solve_roots(m, V, self.rho, lam[idx], [tr.qvec(r, i) for i in idx]),
                             lam_b)  # fmt: skip
-            self.slopes = [0.0] * len(new)
+            self.slopes = [p.lam / V for p in new]  # z held: lambda = ln(z) V / ds
         self.pts, self.V = new, V
         self.rig.append([(p.lam, p.v) for p in new if _is_rigid(tr, V, p.lam, p.v)])
 

@@ -7,14 +7,20 @@ c_k = C_k x_k + D_k y_k drives the servo from step k (Eq. P1),
 
     [x; x_k]' = [[A + B D_k C, B C_k], [B_k C, A_k]] [x; x_k] + [B_w; 0] w_gust.           (L1)
 
-Roots. lambda = ln(z) / dt of every eigenvalue of (L1); the branches are the roots a search
-would track (upper half plane, resolved |Im lambda| dt <= pi / 2, not neutral |lambda| >
-NEUTRAL_TOL, and lightly damped |Re lambda| c / 2V <= 0.3; an unstable root at any frequency,
-up to the Nyquist frequency: a controller chattering at z = -1 is an instability), followed over the
-speeds by a one-to-one assignment (nearest to the linear prediction, plus 1 - MAC of the
-structural part q of the eigenvector); a root no branch takes starts a new branch. Every
-crossing and restabilisation is found and bisected by ``analysis.crossings.find_crossings``, as
-for the open loop, the mechanism from the modal shares |q_j|^2 at the crossing.
+Roots. The shared tracker of the open loop (analysis/free_flight.py ``free_flight_stability``
+on ``ClosedLoopModel``): the roots of (L1) with a structural part q are those of the n x n
+
+    T_cl(z) q = [T(z) - rho V^2 h(z) S(z) K(z) Y(z)] q = 0,                                  (L2)
+
+T(z) the open loop's dynamic matrix (linear/assemble.py), h(z) the generalised forces per radian
+of each actuator's surfaces (``CoupledModel.input_transfer_many``: the flap's lattice motion, its
+rate delta_dot = omega_a a (z - 1) / ((1 - a) z) delta by Eqs. P1-P2), S(z) = diag((1 - a) / (z -
+a)) the servos, K(z) = C_k (zI - A_k)^-1 B_k + D_k the controller at V (a scheduled one taken at
+V), Y(z) the sensor rows on q (qd = V rt(z) q by Newmark, an accelerometer times (1 - 1/z) /
+dt). So the elastic branches are continued in speed by Newton on (L2) from their in-vacuo roots,
+the rigid-body ones found in the dense eigenvalues of (L1) and refined on (L2), matched by MAC,
+every crossing and restabilisation bracketed to the tolerance and named by the kinetic-energy
+shares of q: the same rules, code and names as the open loop.
 
 Margins. Loop i broken at the command of actuator i, the other loops closed: L_i(z) = -(transfer
 from an injected command e_i to the controller's c_i), on a frequency grid up to half the
@@ -34,33 +40,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 
-from flexwing.analysis.crossings import Crossing, find_crossings, first_flutter, mac
-from flexwing.analysis.modes import name_modes
+from flexwing.analysis.crossings import Crossing, first_flutter
+from flexwing.analysis.free_flight import NEUTRAL_TOL, free_flight_stability  # noqa: F401
 from flexwing.control.controller import Controller
 from flexwing.control.design import minimal_part
 from flexwing.control.loops import design_frequencies, disk_margin, frequency_responses
-from flexwing.control.plant import Actuator, control_plant
+from flexwing.control.plant import Actuator, SensorRows, control_plant, sensor_rows
 from flexwing.errors import CaseError
 from flexwing.linear.assemble import CoupledModel
+from flexwing.linear.beam import newmark_pz
 from flexwing.linear.statespace import DiscreteStateSpace
 from flexwing.model.parts import Aircraft
-from flexwing.structure.assembly import reference_state
-from flexwing.structure.modal import modal_analysis
-
-NEUTRAL_TOL = 1e-3  # 1/s, as analysis/free_flight.py: zero-frequency rigid roots are neutral
-REDUCED_DAMPING = 0.3  # |Re lambda| c / 2V above this: an aerodynamic lag root, not a branch
-MAX_JUMP = 5.0  # relative distance (+ 1 - MAC) beyond which a branch is lost at a speed
-RESOLVED_OMEGA_DT = 0.5 * np.pi
-
-
-@dataclass
-class Root:
-    """A closed-loop root and the structural part q of its eigenvector."""
-
-    lam: complex
-    v: NDArray
 
 
 @dataclass
@@ -143,61 +134,77 @@ def closed_loop_matrices(plant: DiscreteStateSpace, ctrl: Controller) -> tuple[N
 
 
 @dataclass
-class _Labels:
-    names: list[str]
-    n_rigid: int
-    c_ref: float
+class ClosedLoopModel:
+    """The coupled model closed with the controller, as the shared tracker reads a model
+    (analysis/free_flight.py): T_cl(z) of Eq. (L2), the dense A_cl of Eq. (L1), dt, the beam."""
 
-    def mechanism(self, q: NDArray) -> tuple[str, dict]:
-        w = np.abs(q) ** 2
-        w = w / max(w.sum(), 1e-300)
-        rig = float(w[: self.n_rigid].sum())
-        parts = {self.names[j]: float(w[j]) for j in range(self.n_rigid, len(w)) if w[j] >= 0.02}
-        if rig >= 0.02:
-            parts["rigid body"] = rig
-        order = sorted(parts, key=parts.get, reverse=True)
-        return " / ".join(k for k in order if parts[k] >= 0.05) or "controller", parts
+    model: CoupledModel
+    aircraft: Aircraft
+    ctrl: Controller
+    actuators: list[Actuator]
+    sensors: list[str]
+    X1: NDArray = field(init=False)  # (R, na): normal wash per radian of each actuator
+    X2: NDArray = field(init=False)  # (R, na): per radian per second
+    rows: SensorRows = field(init=False)
+    _at: dict = field(init=False, default_factory=dict)
 
+    def __post_init__(self):
+        m, col = self.model, {c: i for i, c in enumerate(self.model.control_names)}
+        pick = np.zeros((len(col), len(self.actuators)))
+        for j, act in enumerate(self.actuators):
+            for surface in act.surfaces:
+                if surface not in col:
+                    raise CaseError("actuator surface", surface, f"one of {list(col)}")
+                pick[col[surface], j] = 1.0
+        self.X1, self.X2 = m.control["X1"] @ pick, m.control["X2"] @ pick
+        self.rows = sensor_rows(m, self.aircraft, self.sensors)
 
-def _labels(aircraft: Aircraft, model: CoupledModel) -> _Labels:
-    st = aircraft.structure
-    state = reference_state(st)
-    nr = 6 if st.is_free else 0
-    res = modal_analysis(st, state, model.n - nr)
-    try:
-        names = name_modes(st, res, state)
-    except Exception:  # an asymmetric mesh: the modal descriptions
-        names = [d.split(" (")[0] for d in res.descriptions]
-    names = ["rigid"] * nr + list(names[res.n_rigid :])
-    names += [f"mode {j}" for j in range(len(names), model.n)]
-    c_ref = max(float(np.max(s.chord)) for s in aircraft.surfaces)
-    return _Labels(names[: model.n], nr, c_ref)
+    beam = property(lambda self: self.model.beam)
+    uvlm = property(lambda self: self.model.uvlm)
+    alpha = property(lambda self: self.model.alpha)
+    n = property(lambda self: self.model.n)
 
+    def dt(self, V: float) -> float:
+        return self.model.dt(V)
 
-def _roots(plant: DiscreteStateSpace, ctrl: Controller, V: float, c_ref: float) -> list[Root]:
-    """The candidate branch roots of Eq. (L1) at V (module docstring)."""
-    Acl = closed_loop_matrices(plant, ctrl)[0]
-    z, vec = np.linalg.eig(Acl)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.log(z.astype(complex)) / plant.dt
-    q0, q1 = plant.info["q_slice"]
-    ok = np.isfinite(lam) & (lam.imag >= -1e-9) & (np.abs(lam) > NEUTRAL_TOL)
-    ok &= (np.abs(lam.imag) * plant.dt <= RESOLVED_OMEGA_DT) | (lam.real > NEUTRAL_TOL)
-    ok &= (np.abs(lam.real) * c_ref / (2 * V) <= REDUCED_DAMPING) | (lam.real > 0)
-    return [
-        Root(complex(lam[i]), vec[q0:q1, i] / max(np.linalg.norm(vec[q0:q1, i]), 1e-300))
-        for i in np.nonzero(ok)[0]
-    ]
+    def _controller(self, V: float) -> tuple[NDArray, ...]:
+        """(A_k, B_k, C_k, D_k) of the controller at V, at the plant's dt (cached per speed)."""
+        if V not in self._at:
+            self._at[V] = self.ctrl.at(V).resampled(self.dt(V))
+        return self._at[V]
 
+    def state_space(self, V: float, rho: float) -> DiscreteStateSpace:
+        """The closed loop of Eq. (L1) at (V, rho): A_cl, its gust column and command rows."""
+        plant = control_plant(self.model, self.aircraft, V, rho, self.actuators, self.sensors)
+        Acl, Bw, Ccmd = closed_loop_matrices(plant, self.ctrl.at(V))
+        return DiscreteStateSpace(Acl, Bw[:, None], Ccmd, np.zeros((len(Ccmd), 1)), plant.dt)
 
-def _distance(a: Root, b: complex, qa: NDArray) -> float:
-    return abs(a.lam - b) / (0.1 * abs(b) + 1.0) + (1.0 - mac(a.v, qa))
+    def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> NDArray:
+        """T_cl(z) (nz, n, n) of Eq. (L2) at every z of ``zs``."""
+        zs = np.atleast_1d(np.asarray(zs, dtype=complex))
+        dt, m = self.dt(V), self.model
+        w = 2 * np.pi * np.array([a.bandwidth_hz for a in self.actuators])
+        a = np.exp(-w * dt)
+        z = zs[:, None]
+        with np.errstate(all="ignore"):  # a pole of the servo or the controller: not a root
+            rt_servo = w * a * (z - 1) / ((1 - a) * z * V)  # delta_dot / (V delta), Eqs. P1-P2
+            h = m.input_transfer_many(zs, self.X1, self.X2, rt_servo) * ((1 - a) / (z - a))[:, None]
+            p, s = newmark_pz(zs, self.alpha)
+            qd = (V * p / (m.ds * s))[:, None, None]  # qd = V rt q
+            acc = np.where(self.rows.accel[None, :], (1 - 1 / z) / dt, 1.0)[:, :, None]
+            Y = (self.rows.Cq[None] + qd * self.rows.Cv[None]) * acc
+            Ak, Bk, Ck, Dk = self._controller(V)
+            K = Dk[None].astype(complex)
+            if len(Ak):
+                zI = zs[:, None, None] * np.eye(len(Ak))[None]
+                K = K + Ck[None] @ np.linalg.solve(
+                    zI - Ak[None], np.broadcast_to(Bk, (len(zs),) + Bk.shape)
+                )
+            return m.dynamic_matrices(zs, V, rho) - rho * V * V * h @ (K @ Y)
 
-
-def _nearest(cands: list[Root], pred: complex, q: NDArray) -> Root:
-    if not cands:
-        return Root(complex(np.nan, np.nan), q)
-    return min(cands, key=lambda r: _distance(r, pred, q))
+    def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
+        """T_cl(z) of Eq. (L2)."""
+        return self.dynamic_matrices(np.array([z]), V, rho)[0]
 
 
 def closed_loop_stability(
@@ -210,59 +217,23 @@ def closed_loop_stability(
     margins: bool = True,
     n_freq: int = 200,
 ) -> ClosedLoopResult:
-    """Closed-loop roots over ``speeds_ms`` (ascending), every crossing bisected to ``tol_ms``,
-    and the margins and demand per loop at each speed (module docstring)."""
+    """Closed-loop roots over ``speeds_ms`` (ascending) by the open loop's tracker on Eq. (L2),
+    every crossing bisected to ``tol_ms``, and the margins and demand per loop at each speed
+    (module docstring)."""
     speeds = np.asarray(speeds_ms, float)
-    acts = [
-        Actuator(**{k: (tuple(v) if k == "surfaces" else v) for k, v in a.items()})
-        for a in ctrl.info["actuators"]
-    ]
+    acts = [Actuator.from_dict(a) for a in ctrl.info["actuators"]]
     sensors = list(ctrl.input_names)
-    lab = _labels(aircraft, model)
-
-    def plant(V: float) -> DiscreteStateSpace:
-        return control_plant(model, aircraft, V, rho, acts, sensors)
-
-    branches: list[dict[int, Root]] = []
-    loop_margins = []
-    for k, V in enumerate(speeds):
-        p = plant(float(V))
-        cands = _roots(p, ctrl.at(V), float(V), lab.c_ref)
-        live = [b for b in branches if k - 1 in b]
-        taken: set[int] = set()
-        if live and cands:
-            cost = np.full((len(live), len(cands)), 1e6)
-            for i, b in enumerate(live):
-                pred = b[k - 1].lam
-                if k - 2 in b:
-                    pred = 2 * b[k - 1].lam - b[k - 2].lam
-                for j, c in enumerate(cands):
-                    d = _distance(c, pred, b[k - 1].v)
-                    cost[i, j] = d if d < MAX_JUMP else 1e6
-            for i, j in zip(*linear_sum_assignment(cost), strict=True):
-                if cost[i, j] < 1e6:
-                    live[i][k] = cands[j]
-                    taken.add(int(j))
-        branches += [{k: c} for j, c in enumerate(cands) if j not in taken]
-        if margins:
-            loop_margins.append(loop_margins_at(p, ctrl.at(V), acts, n_freq))
-    nb = len(branches)
-    lam = np.full((len(speeds), nb), np.nan, complex)
-    points = [[None] * nb for _ in speeds]
-    for j, b in enumerate(branches):
-        for k, r in b.items():
-            lam[k, j], points[k][j] = r.lam, r
-
-    def root_at(j: int, Va: float, pa: Root, Vb: float) -> Root:
-        return _nearest(_roots(plant(Vb), ctrl.at(Vb), Vb, lab.c_ref), pa.lam, pa.v)
-
-    def describe(j: int, r: Root, kind: str) -> dict:
-        mech, parts = lab.mechanism(r.v)
-        return {"mechanism": mech, "participation": parts, "kind": kind}
-
-    known = np.isfinite(lam)
-    inst = find_crossings(speeds, points, known, _unstable, root_at, describe, tol_ms)
-    names = [lab.mechanism(next(iter(b.values())).v)[0] for b in branches]
+    loop = ClosedLoopModel(model, aircraft, ctrl, acts, sensors)
+    res = free_flight_stability(
+        aircraft, speeds, rho, None, tol_ms=tol_ms, model=loop, about="undeformed",
+        rigid_share=0.0,  # a controller moves roots of any make-up: every lightly damped one
+    )  # fmt: skip
+    loop_margins = [
+        loop_margins_at(control_plant(model, aircraft, V, rho, acts, sensors), ctrl.at(V), acts,
+                        n_freq)
+        for V in speeds
+    ] if margins else []  # fmt: skip
+    inst = res.instabilities
     first = first_flutter(inst)
     onset = None
     if inst:
@@ -270,8 +241,8 @@ def closed_loop_stability(
         onset = onset.speed_ms if onset.speed_ms is not None else onset.sort_speed
     return ClosedLoopResult(
         speeds,
-        lam,
-        names,
+        res.eigenvalues,
+        res.branch_names,
         inst,
         loop_margins,
         max(ctrl.at(V).order for V in speeds),
@@ -282,12 +253,11 @@ def closed_loop_stability(
             "first_flutter_ms": None if first is None else first.speed_ms,
             "sensors": sensors,
             "actuators": [a.to_dict() for a in acts],
+            "n_states": res.parameters["n_states"],
+            "n_dense_solves": res.parameters["n_dense_solves"],
+            "unresolved_branches": res.unresolved,
         },
     )
-
-
-def _unstable(lam: complex) -> bool:
-    return bool(np.isfinite(lam) and lam.real > 0 and abs(lam) > NEUTRAL_TOL)
 
 
 def loop_margins_at(

@@ -182,13 +182,26 @@ class CoupledModel:
 
     def _transfer_many(self, zs: NDArray) -> NDArray:
         """H(z) (nz, n, n) at every z of ``zs`` (nz,), each step one stacked product."""
+        p, s = newmark_pz(zs, self.alpha)
+        g = gamma_dot_filter(zs, self.uvlm.gamma_dot_order) / self.ds
+        return self._transfer(None, p / (self.ds * s), g, self._flats(zs))
+
+    def _flats(self, zs: NDArray) -> NDArray:
+        """The wake sums (nz, cols) of the delay-grouped tensors at every z of ``zs``."""
         K = self.pre["D_all"].shape[0]
         zd = zs[:, None] ** -np.arange(1.0, K + 1)[None, :]
         both = np.concatenate([zd.real, zd.imag]) @ self.pre["D_all"]
-        flats = both[: len(zs)] + 1j * both[len(zs) :]
-        p, s = newmark_pz(zs, self.alpha)
-        g = gamma_dot_filter(zs, self.uvlm.gamma_dot_order) / self.ds
-        return self._transfer(None, p / (self.ds * s), g, flats)
+        return both[: len(zs)] + 1j * both[len(zs) :]
+
+    def _wake_blocks(self, flat: NDArray, g: NDArray) -> tuple[NDArray, NDArray, NDArray, int]:
+        """(P A^-1 U(z), the wake's forces L Y(z), Lw W(z)) stacked over z from the wake sums
+        ``flat`` and g (nz, 1, 1); and the column where the loaded reference's terms start."""
+        n, nt, nz = self.n, len(self.uvlm.te), len(flat)
+        a, b, c = nt * nt, nt * nt + n * nt, nt * nt + 2 * n * nt
+        PY = flat[:, :a].reshape(nz, nt, nt)  # P A^-1 U(z)
+        LY = flat[:, a:b].reshape(nz, n, nt) + g * flat[:, b:c].reshape(nz, n, nt)
+        d = c + n * nt
+        return PY, LY, flat[:, c:d].reshape(nz, n, nt), d
 
     def _transfer(self, zd: NDArray | None, rt, g, flat=None) -> NDArray:
         """H from the wake delays z^-d (d = 1..K), qd / (V q) = rt and Gamma_dot / (V Gamma) = g:
@@ -201,11 +214,7 @@ class CoupledModel:
             return self._transfer(None, np.atleast_1d(rt), np.atleast_1d(g), flat[None])[0]
         n, nt, nz = self.n, len(self.uvlm.te), len(flat)
         rt, g = np.asarray(rt)[:, None, None], np.asarray(g)[:, None, None]
-        a, b, c = nt * nt, nt * nt + n * nt, nt * nt + 2 * n * nt
-        PY = flat[:, :a].reshape(nz, nt, nt)  # P A^-1 U(z)
-        LY = flat[:, a:b].reshape(nz, n, nt) + g * flat[:, b:c].reshape(nz, n, nt)
-        d = c + n * nt
-        LwW = flat[:, c:d].reshape(nz, n, nt)
+        PY, LY, LwW, d = self._wake_blocks(flat, g)
         PX1, LaX1, LcX1, Kz = pr["PX1"], pr["LaX1"], pr["LcX1"], self.K_load
         if d < flat.shape[1]:  # wake geometry of a loaded reference: delayed trailing-edge motion
             e1, e2, e3 = d + nt * n, d + nt * n + n * n, d + nt * n + 2 * n * n
@@ -215,8 +224,22 @@ class CoupledModel:
             Kz = Kz + flat[:, e3:].reshape(nz, n, n)
         PX = PX1 - rt * pr["PX2"]
         LX = LaX1 - rt * pr["LaX2"] + g * (LcX1 - rt * pr["LcX2"])
-        Mz = np.linalg.solve(np.eye(nt) + PY, PX)
-        return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz)) + Kz + rt * self.C_load
+        return _woodbury_forces(PY, LY, LwW, PX, LX) + Kz + rt * self.C_load
+
+    def input_transfer_many(self, zs: NDArray, X1: NDArray, X2: NDArray, rt: NDArray) -> NDArray:
+        """h(z) (nz, n, m): generalised forces Q = rho V^2 h(z) u of m inputs u that move the
+        lattice as the structure does (normal wash of ``X1`` u and of ``X2`` u_dot, (R, m), with
+        u_dot = V rt u, ``rt`` (nz, m)), about an unloaded reference: H(z)'s Woodbury form with
+        the inputs' columns (a flap: control_terms' X1, X2)."""
+        if self.uvlm.loaded:
+            raise CaseError("reference", "a lifting reference", "an unloaded one (no flap terms)")
+        zs = np.atleast_1d(np.asarray(zs, dtype=complex))
+        g = (gamma_dot_filter(zs, self.uvlm.gamma_dot_order) / self.ds)[:, None, None]
+        PY, LY, LwW, _ = self._wake_blocks(self._flats(zs), g)
+        te, rt = self.uvlm.te, np.asarray(rt)[:, None, :]
+        PX = X1[te][None] - rt * X2[te][None]
+        LX = self.La @ X1 - rt * (self.La @ X2) + g * (self.Lc @ X1 - rt * (self.Lc @ X2))
+        return _woodbury_forces(PY, LY, LwW, PX, LX)
 
     def structural_operator(self, z: complex, V: float) -> NDArray:
         """S(z) = M (V/ds)^2 / s + C (V/ds) p / s + K, the Newmark dynamic stiffness."""
@@ -466,6 +489,14 @@ class CoupledModel:
                 "n_aero_states": int(off[nb]), "n_structural_states": 2 * n,
                 "controls": cnames, "n_control_states": N - c0}  # fmt: skip
         return DiscreteStateSpace(A, B, C, D, dt, names, inputs, outputs_ + ynames, info)
+
+
+def _woodbury_forces(PY: NDArray, LY: NDArray, LwW: NDArray, PX: NDArray, LX: NDArray) -> NDArray:
+    """-(LX - LY M + LwW (PX - PY M)), M = (I + PY)^-1 PX: the generalised forces of a normal
+    wash (trailing-edge rows PX, direct force LX) with the wake closed by Woodbury (module
+    docstring; nz stacked)."""
+    Mz = np.linalg.solve(np.eye(PY.shape[-1]) + PY, PX)
+    return -(LX - LY @ Mz + LwW @ (PX - PY @ Mz))
 
 
 def by_delay(X: NDArray, delay: NDArray, source: NDArray, n_te: int) -> NDArray:
