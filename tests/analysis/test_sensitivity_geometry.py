@@ -62,24 +62,18 @@ def test_exact_model_derivatives_match_central_differences_of_the_assembled_mode
     _close(dH, (Hp - Hm) / (2 * H), Hp, "dH")
 
 
-def test_exact_axis_derivatives_match_fresh_analyses_on_a_tapered_wing(tmp_path):
+def test_exact_axis_derivatives_match_fresh_analyses_on_a_tapered_wing():
     """A taper turns the moved line (frames, lengths): divergence_q and the frequencies of the
-    tapered R&D wing, its axis moved 0.03 chord off the centre of mass (on it the frequencies
-    are stationary), against central differences of fresh analyses (h = 1e-4 chord)."""
-    from pathlib import Path
+    R&D wing with its chord tapered 0.127 -> 0.07 m and its axis 0.4 -> 0.45 chord, moved 0.03
+    chord off the centre of mass (on it the frequencies are stationary), against central
+    differences of fresh analyses (h = 1e-4 chord)."""
+    import dataclasses
 
-    text = (Path(__file__).parents[2] / "examples" / "ricketts_doggett.toml").read_text()
-    edits = [
-        ("n_elements = 20", "n_elements = 5"),
-        ("m_chordwise = 8", "m_chordwise = 3"),
-        ("chord_root = 0.127", "chord_root = 0.127\nchord_tip = 0.07\n#"),
-        ("elastic_axis = 0.5", "elastic_axis = 0.4\nelastic_axis_tip = 0.45\n#"),
-    ]
-    for old, new in edits:
-        assert old in text
-        text = text.replace(old, new)
-    (tmp_path / "taper.toml").write_text(text)
-    wing = get_case(str(tmp_path / "taper.toml"))
+    wing = get_case("ricketts-doggett", {"n_elements": 5, "m_chordwise": 3})
+    (surf,) = wing.surfaces
+    taper = dataclasses.replace(surf, chord=np.linspace(0.127, 0.07, len(surf.chord)),
+                                elastic_axis=np.linspace(0.4, 0.45, len(surf.chord)))  # fmt: skip
+    wing = dataclasses.replace(wing, surfaces=(taper,))
     wing = S.apply_design(wing, {EA: S.parse_variables(wing, [EA])[0].value + 0.03})
     for of in ("frequency:2", "frequency:3", "divergence_q"):
         r = S.sensitivity(wing, of, [EA])
