@@ -1,0 +1,77 @@
+"""The peak growth rate of a tracked free-flight root (analysis/free_damping.py): its derivative
+against central differences of the changed case, on a small SFW mesh (5 elements a wing, 2
+chordwise panels, masses at 20 % span, 6 modes, a 3-chord wake: 216 states), and the first-peak
+rule."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from flexwing.analysis import free_damping as D
+from flexwing.analysis import sensitivity as S
+from flexwing.cases import get_case
+from flexwing.linear.beam import linear_beam
+from flexwing.structure.assembly import reference_state
+
+SMALL = {"n_elements": 5, "m_chordwise": 2, "mass_span_fraction": 0.2}
+RHO, N_MODES, WAKE = 1.225, 6, 3.0
+
+
+def _cache(aircraft, seed=None) -> D.TrimCache:
+    basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), N_MODES)
+    return D.TrimCache(aircraft, RHO, basis, WAKE, seed=seed)
+
+
+def test_peak_growth_rate_derivative_matches_central_differences():
+    """g = Re s of the BFF root where its track ends rising (36-38 m/s, crossing near 39):
+    dg/dp (Eq. B, dA by re-trimmed differences) and dg/dt = Re ds/dV against central
+    differences of ``branch_peak`` on fresh cases (their own modes, trims continued from the
+    design point's), h = 1e-3 relative: the step study of docs/sensitivity.md puts truncation
+    and round-off near 1e-6 there, so 1e-4 relative is the method's margin."""
+    sfw = get_case("sfw", SMALL)
+    tc = _cache(sfw)
+    A, dt, _ = tc.model(36.0)
+    s = np.log(scipy.linalg.eigvals(A).astype(complex)) / dt
+    bff = s[(s.imag > 2 * np.pi * 1.0) & (s.imag < 2 * np.pi * 3.0)]
+    s0 = complex(bff[np.argmax(bff.real)])
+    speeds = [36.0, 37.0, 38.0]
+    peak = D.branch_peak(tc, s0, speeds)
+    assert peak.at_end and peak.speed_ms == 38.0  # still rising: the constraint is Re s(t)
+    path = "lumped_masses.*.mass"
+    variables = S.parse_variables(sfw, [path])
+    g, g_t, re_ds_dV = D.peak_gradient(sfw, peak.root, True, variables, RHO, WAKE)
+    assert g_t == re_ds_dV > 0
+
+    def g_at(total: float, speeds_ms) -> float:
+        moved = _cache(S.apply_design(sfw, {path: total}), seed=tc.trims)
+        return D.branch_peak(moved, s0, speeds_ms).value
+
+    h = 1e-3 * 80.0
+    fd = (g_at(80.0 + h, speeds) - g_at(80.0 - h, speeds)) / (2 * h)
+    assert g[0] == pytest.approx(fd, rel=1e-4)
+    dV = 1e-3 * 38.0
+    fd_t = (D.branch_peak(tc, s0, [36, 37, 38 + dV]).value
+            - D.branch_peak(tc, s0, [36, 37, 38 - dV]).value) / (2 * dV)  # fmt: skip
+    assert g_t == pytest.approx(fd_t, rel=1e-4)
+
+
+def test_the_first_peak_is_taken_not_the_global_one(monkeypatch):
+    """A root that peaks, falls and then rises again (it meets another root and leaves on its
+    path) gives its first local maximum, refined between the grid points about it (Brent to
+    PEAK_TOL_MS): here Re s = -(V - 61.3)^2 / 10 up to 63, then steeply up; the peak is -0 at
+    61.3 m/s, not the 4 /s at the end."""
+
+    def re(V: float) -> float:
+        return -((V - 61.3) ** 2) / 10 if V < 63 else 2.0 * (V - 63)
+
+    class Fake:
+        def root(self, V, s_guess):
+            return S.FreeOnset(V, complex(re(V), 3.0), 0j, 1e-3, None, None, None, None, None)
+
+    peak = D.branch_peak(Fake(), 3j, np.arange(58.0, 65.1, 1.0))
+    assert not peak.at_end
+    assert peak.speed_ms == pytest.approx(61.3, abs=2 * D.PEAK_TOL_MS)
+    assert peak.value == pytest.approx(0.0, abs=1e-6)
+    assert peak.end.s.real == pytest.approx(4.0)
