@@ -288,6 +288,7 @@ def _axis_variable(aircraft: Aircraft, path: str, beams: tuple[int, ...]) -> Des
     if ea.min() < EA_STEP or ea.max() > 1.0 - EA_STEP:
         raise CaseError(path, ea.tolist(), f"chord fractions in [{EA_STEP:g}, {1 - EA_STEP:g}] "
                         "(inside the chord by the difference step)")  # fmt: skip
+    node_shift_rate(aircraft, beams)  # refuses stations at a common node that would part
     elements = tuple(int(e) for b in beams for e in st.beam_elements[names[b]])
     return DesignVariable(path, "elastic_axis", elements, beams[0], value=float(ea.mean()),
                           unit="chord fraction", beams=tuple(beams))  # fmt: skip

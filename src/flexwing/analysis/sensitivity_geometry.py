@@ -3,7 +3,7 @@
 
 Moving beam b's reference line by dx c along the (twisted) chord under a fixed lattice and a
 fixed physical mass moves every moved node k by dx s_k (s_k = c_k d_k, the chord vector of its
-station; a node shared with another beam stays), which changes
+station; a node shared with a beam outside the variable stays), which changes
 
 - the structure: element lengths and section frames (a taper turns the line), the section
   centre-of-mass offsets and the lumped-mass offsets relative to the moved line. dK/dx and
@@ -30,6 +30,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from flexwing.errors import CaseError
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import add_matrix, element_dofs
 from flexwing.structure.element import element_mass, element_tangent
@@ -38,7 +39,8 @@ CS_STEP = 1e-30  # complex step: no subtraction, exact to round-off at any small
 
 
 def shared_nodes(aircraft: Aircraft, beams: tuple[int, ...]) -> set[int]:
-    """Nodes of ``beams`` that another beam also holds (the SFW wings' common root): fixed."""
+    """Nodes of ``beams`` that a beam outside them also holds (the SFW wings' common root, for
+    one wing): fixed; a node shared only among ``beams`` moves with them."""
     bn = aircraft.structure.beam_nodes
     names = list(bn)
     mine = {int(n) for b in beams for n in bn[names[b]]}
@@ -48,7 +50,7 @@ def shared_nodes(aircraft: Aircraft, beams: tuple[int, ...]) -> set[int]:
 
 def axis_stations(aircraft: Aircraft, beams: tuple[int, ...]) -> list[tuple[int, NDArray]]:
     """(surface index, its moved stations) of every lifting surface with nodes on ``beams``; a
-    station at a node shared with another beam is not moved (the variable's definition)."""
+    station at a node shared with a beam outside them is not moved (the variable's definition)."""
     bn = aircraft.structure.beam_nodes
     names = list(bn)
     nodes = {int(n) for b in beams for n in bn[names[b]]} - shared_nodes(aircraft, beams)
@@ -76,7 +78,12 @@ def node_shift_rate(aircraft: Aircraft, beams: tuple[int, ...]) -> NDArray:
         moved[on] += step[on]
         other = dataclasses.replace(surf, elastic_axis=moved)
         le = section_offsets(surf, pos)[:, 0] - section_offsets(other, pos)[:, 0]
-        rate[np.asarray(surf.nodes)[on]] = le[on] / step[on, None]
+        nodes, new = np.asarray(surf.nodes)[on], le[on] / step[on, None]
+        seen = np.any(rate[nodes] != 0, axis=1)
+        if not np.allclose(rate[nodes][seen], new[seen], rtol=1e-12, atol=1e-15):
+            raise CaseError("--wrt", "elastic_axis", f"surfaces whose stations at a shared node "
+                            f"move alike (node {int(nodes[seen][0])} of {surf.name})")  # fmt: skip
+        rate[nodes] = new
     return rate
 
 
@@ -215,7 +222,6 @@ def generalised_transfer_rate(
     Z = T_f^T Phi (bilinear in Z; the lattice and so Hh fixed), dZ = T_f^T D Phi. Full order
     (Phi selects the free DOFs, D Phi = Phi D_g): H D_g + D_g^T H, no new model. Frozen modes:
     the model on the basis [Phi, D Phi], dH its off-diagonal blocks (one model build)."""
-    from flexwing.errors import CaseError
     from flexwing.linear.assemble import coupled_model
 
     if model.uvlm.loaded:
