@@ -1051,14 +1051,26 @@ def free_onset_gradient(
         if var.kind == "span_fraction":  # forward, second order: (-3 f0 + 4 f1 - f2) / 2h
             A0, dt0 = at(here, V)
             (A1, dt1), (A2, dt2) = (at(moved(var, x + k * h), V) for k in (1, 2))
+            _same_states(var, A0, A1, A2)
             dA, d_dt = (-3 * A0 + 4 * A1 - A2) / (2 * h), (-3 * dt0 + 4 * dt1 - dt2) / (2 * h)
         else:
             (A1, dt1), (A2, dt2) = (at(moved(var, x + k * h), V) for k in (1, -1))
+            _same_states(var, onset.v, A1, A2)
             dA, d_dt = (A1 - A2) / (2 * h), (dt1 - dt2) / (2 * h)
         ds = _ds(onset, _dz(onset, dA), d_dt)
         ds_dp.append(ds)
         grads.append(-ds.real / ds_dV.real)
     return grads, ds_dV, ds_dp
+
+
+def _same_states(var: DesignVariable, *arrays: NDArray) -> None:
+    """The re-trimmed models at p +- h have the design point's states (an asymmetric change,
+    e.g. one SFW wing's elastic axis, can add wake-delay states: no difference of A then)."""
+    n = {len(a) for a in arrays}
+    if len(n) > 1:
+        raise ConvergenceError(f"free-flight sensitivity: the re-trimmed model changes its "
+                               f"number of states ({sorted(n)}) with {var.path}; a symmetric "
+                               "change (e.g. beams.*.elastic_axis) keeps them")  # fmt: skip
 
 
 def free_onset_sensitivity(
