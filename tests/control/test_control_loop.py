@@ -256,7 +256,7 @@ def test_controller_in_the_nonlinear_loop_reads_zero_at_trim_and_keeps_limits(ti
                 np.zeros((1, 0)),
                 np.zeros((1, 1)),
                 dt,
-                ["tip_uz"],
+                ["tip_ux"],  # not a sensor of the loop (tip_uz is read since issue 15)
                 ["c_outboard"],
                 "zero",
                 info,

@@ -63,12 +63,31 @@ def test_root_mx_of_the_beam_state_is_the_plant_row_at_small_amplitude(tiny):
     assert abs(bent) > 0.1 * eps * big  # a bending mode loads the root
 
 
-def test_root_mx_and_az_cg_are_read_and_tip_uz_still_refused(tiny):
-    """root_mx and az_cg are nonlinear-loop sensors now; tip_uz is refused naming it."""
+def test_every_plant_sensor_is_read_in_the_nonlinear_loop(tiny):
+    """root_mx, az_cg and tip_uz are nonlinear-loop sensors; an unknown one is refused naming it."""
     ac, _ = tiny
-    check_loop_sensors(zero_on(ac, ["q", "az_cg", "root_mx"]))
-    with pytest.raises(CaseError, match="tip_uz"):
-        check_loop_sensors(zero_on(ac, ["tip_uz"]))
+    check_loop_sensors(zero_on(ac, ["q", "az_cg", "root_mx", "tip_uz", "az_0.9"]))
+    with pytest.raises(CaseError, match="tip_ux"):
+        check_loop_sensors(zero_on(ac, ["tip_ux"]))
+
+
+def test_tip_uz_of_the_beam_state_is_the_plant_row_at_small_amplitude(tiny):
+    """The nonlinear tip_uz of the beam moved by eps Phi_j (every mode j, rigid ones included)
+    is eps C_q[j] of the plant's tip_uz row: the elastic modes' tip z, the rigid modes'
+    zero (their mass-weighted rigid part is removed). The increment read back is the one
+    applied (translations added, spins recovered from R R_ref^T) and the projection is
+    linear, so they agree to round-off (measured 4e-16 of the largest entry; bound 1e-9)."""
+    ac, m = tiny
+    st = ac.structure
+    Cq = sensor_rows(m, ac, ["tip_uz"]).Cq[0]
+    ref = m.state if m.state is not None else reference_state(st)
+    eps, big = 1e-4, np.abs(Cq).max()
+    loop = reader(ac, ["tip_uz"])
+    assert loop.sensors(at_rest(st, ref))[0] == 0.0
+    for j in range(m.beam.Phi.shape[1]):
+        y = loop.sensors(at_rest(st, ref.updated(eps * m.beam.Phi[:, j])))[0]
+        assert abs(y - eps * Cq[j]) <= 1e-9 * eps * big, j
+    assert abs(Cq[6:]).max() > 0.1 * big  # an elastic mode moves the tip
 
 
 def test_az_cg_velocity_is_the_plant_row(tiny):
@@ -94,11 +113,13 @@ def test_az_cg_velocity_is_the_plant_row(tiny):
     assert loop2.sensors(state)[0] == pytest.approx(v / loop2.dt, rel=1e-12)
 
 
-def test_root_mx_of_a_small_gust_follows_the_linear_plant(tiny):
+@pytest.mark.parametrize("sensor", ["root_mx", "tip_uz"])
+def test_sensors_of_a_small_gust_follow_the_linear_plant(tiny, sensor):
     """A 0.01 m/s, 6 m 1-cos gust at 30 m/s, open loop, 0.3 s (20 steps at the plant's ds/V,
-    a 40-chord wake): the nonlinear root M_x less the same run without the gust (the trim's
-    slow drift) peaks within 3 % of the linear plant's convected-gust response (Eq. G1 of
-    control/gla.py); measured 0.2 %, the rest the linearisation about the undeformed wing."""
+    a 40-chord wake): the nonlinear root M_x / tip deflection less the same run without the
+    gust (the trim's slow drift) peaks within 3 % of the linear plant's convected-gust response
+    (Eq. G1 of control/gla.py); measured root_mx -0.2 %, tip_uz -1.8 % (shape within 2.5 and
+    1.9 % of the peak), the rest the linearisation about the undeformed wing."""
     from flexwing.aero.unsteady import UVLMOptions
     from flexwing.control.gla import gust_plant, gust_response
     from flexwing.control.nonlinear import simulate_closed_loop
@@ -107,14 +128,14 @@ def test_root_mx_of_a_small_gust_follows_the_linear_plant(tiny):
 
     ac, m = tiny
     V, T = 30.0, 0.3
-    zero = zero_on(ac, ["root_mx"])
-    lin = gust_response(gust_plant(m, ac, V, parse_actuators(ac, None), ["root_mx"]), None,
+    zero = zero_on(ac, [sensor])
+    lin = gust_response(gust_plant(m, ac, V, parse_actuators(ac, None), [sensor]), None,
                         GustSpec("1-cos", 0.01, 6.0), T)["sensors"][:, 0]  # fmt: skip
     tr, opts = trim(ac, V), UVLMOptions(wake_length_chords=40.0)
     runs = [simulate_closed_loop(ac, zero, V, T, dt=m.dt(V), trim_result=tr, gust=g,
                                  uvlm_options=opts)[1]["sensors"][:, 0]
             for g in (GustSpec("1-cos", 0.01, 6.0), None)]  # fmt: skip
-    mx = runs[0] - runs[1]
-    n = min(len(mx), len(lin))
-    assert np.abs(mx).max() == pytest.approx(np.abs(lin).max(), rel=0.03)
-    assert np.abs(mx[:n] - lin[:n]).max() < 0.1 * np.abs(lin).max()  # the shape too
+    y = runs[0] - runs[1]
+    n = min(len(y), len(lin))
+    assert np.abs(y).max() == pytest.approx(np.abs(lin).max(), rel=0.03)
+    assert np.abs(y[:n] - lin[:n]).max() < 0.1 * np.abs(lin).max()  # the shape too

@@ -19,8 +19,12 @@ node; G inertial, z up):
   derivative, ``root_load_output``), less its value at the trim;
   ``az_cg``: the backward difference of the vertical inertial velocity of the centre of mass,
   z of C_GA (v_A + omega_A x c_A + R_t^T M eta_dot / m), c_A and the momentum map at the trim.
-``tip_uz`` is not read yet (refused naming the sensor). At the trim every
-sensor reads 0, so the controller works on the perturbation, as designed.
+  ``tip_uz``: the right tip's vertical elastic deflection, z of the displacement from the trim
+  (translations, and the spins of the rotations) less its mass-weighted rigid-body part,
+  u - R_r (R_r^T M R_r)^-1 R_r^T M u (R_r the rigid modes, M the mass matrix, at the trim):
+  the plant's row is z of the elastic modes, which are mass-orthogonal to the rigid ones, so
+  the two agree to first order whatever node frame A is attached to.
+At the trim every sensor reads 0, so the controller works on the perturbation, as designed.
 """
 
 from __future__ import annotations
@@ -36,11 +40,11 @@ from flexwing.control.plant import SENSOR_UNITS, Actuator, root_element, sensor_
 from flexwing.errors import CaseError
 from flexwing.linear.signals import section_resultant
 from flexwing.model.parts import Aircraft
-from flexwing.structure.assembly import mass_matrix
+from flexwing.structure.assembly import mass_matrix, nodal_crv
 from flexwing.structure.mass import mass_properties
 from flexwing.structure.modal import rigid_body_modes
 
-NONLINEAR_SENSORS = "q, az_cg, az_<f>, az_left_<f>, root_mx"
+NONLINEAR_SENSORS = "q, az_cg, az_<f>, az_left_<f>, root_mx, tip_uz"
 
 
 @dataclass
@@ -91,7 +95,7 @@ def linear_closed_loop_roots(
 def check_loop_sensors(ctrl: Controller) -> None:
     """Every sensor of ``ctrl`` is one read from the nonlinear state, else a one-line error."""
     for s in ctrl.input_names:
-        if not (s in ("q", "root_mx") or s.startswith("az_")):
+        if not (s in ("q", "root_mx", "tip_uz") or s.startswith("az_")):
             raise CaseError(
                 "controller sensor", s, f"one read from the nonlinear state: {NONLINEAR_SENSORS}"
             )
@@ -123,6 +127,8 @@ class ControllerInTheLoop:
         self.root = root_element(aircraft) if "root_mx" in self.names else None
         self.root_mx_trim: float | None = None
         self.cg: tuple[NDArray, NDArray] | None = None
+        self.tip = wing_node(aircraft, 0, 1.0) if "tip_uz" in self.names else None
+        self.elastic: tuple | None = None  # trim state, rigid modes, mass-weighted left inverse
         self.segments: list[ServoStep] = []
         self.t0s: list[float] = []  # segment start times, for bisection
         self.history = LoopHistory()
@@ -138,6 +144,9 @@ class ControllerInTheLoop:
                 continue
             if s == "root_mx":
                 out.append(self.root_mx(state))
+                continue
+            if s == "tip_uz":
+                out.append(self.tip_uz(state))
                 continue
             if s == "az_cg":
                 v_G = C @ self.cg_velocity_A(state)
@@ -171,6 +180,19 @@ class ControllerInTheLoop:
         if self.root_mx_trim is None:
             self.root_mx_trim = mx
         return mx - self.root_mx_trim
+
+    def tip_uz(self, state) -> float:
+        """Right-tip vertical elastic deflection from the trim (the first state read): z of the
+        displacement less its mass-weighted rigid-body part (module docstring)."""
+        if self.elastic is None:
+            st = self.aircraft.structure
+            R_r = rigid_body_modes(st, state.eta)
+            MR = mass_matrix(st, state.eta) @ R_r
+            self.elastic = (state.eta, R_r, np.linalg.solve(R_r.T @ MR, MR.T))
+        trim, R_r, left = self.elastic
+        u = beam_increment(trim, state.eta)
+        u_el = u - R_r @ (left @ u)
+        return float(u_el[6 * self.tip + 2])
 
     def on_step(self, k: int, t: float, state, uv) -> None:
         """Read the sensors, advance the controller and the limited servo (Eq. P1)."""
@@ -212,6 +234,13 @@ class ControllerInTheLoop:
                 base = trim_delta if s in trim_elevons else 0.0
                 out[s] = lambda t, j=j, base=base: base + self.deflection(j, t)
         return out
+
+
+def beam_increment(ref, state) -> NDArray:
+    """(6N,) increment from BeamState ``ref`` to ``state``: translations and the spins of
+    R R_ref^T (the inverse of BeamState.updated)."""
+    spin = nodal_crv(state.R @ np.transpose(ref.R, (0, 2, 1)))
+    return np.concatenate([state.pos_A - ref.pos_A, spin], axis=1).ravel()
 
 
 @dataclass(frozen=True)
