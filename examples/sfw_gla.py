@@ -10,9 +10,14 @@
    the same run without the gust (the trim's slow drift); the nonlinear peaks against the
    linear prediction at the small amplitude, the reduction at the large one (actuator limits
    applied by the servo); OUT/gla_nonlinear_<L>.json and the figure OUT/gla_nonlinear_<L>.png.
+   ``--large auto``: the largest gust the design keeps within the servo's limits at that
+   length by the linear prediction (5 % margin, 0.05 m/s steps), at most 3 m/s (10 % of V).
+
+The linear prediction of a run is the plant about the run's trim (``gla.trim_gust_plant``);
+the undeformed one (the design plant) is written beside it.
 
     python examples/sfw_gla.py design --out gla
-    python examples/sfw_gla.py nonlinear --out gla --length 8 --small 0.1 --large 3
+    python examples/sfw_gla.py nonlinear --out gla --length 8 --small 0.1 --large auto
 """
 
 from __future__ import annotations
@@ -27,7 +32,13 @@ import numpy as np
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.cases.sfw import sfw
 from flexwing.control.controller import load_controller
-from flexwing.control.gla import GLA_SENSORS, gla_controller, gust_plant, gust_response
+from flexwing.control.gla import (
+    GLA_SENSORS,
+    gla_controller,
+    gust_plant,
+    gust_response,
+    trim_gust_plant,
+)
 from flexwing.control.nonlinear import simulate_closed_loop, zero_like
 from flexwing.control.plant import parse_actuators
 from flexwing.coupling.dynamic import GustSpec
@@ -37,15 +48,31 @@ from flexwing.linear.assemble import coupled_model
 MESH = {"n_elements": 10, "m_chordwise": 4}
 N_MODES, WAKE_CHORDS_LINEAR, RHO, SPEED = 8, 4.0, 1.225, 30.0
 LENGTHS_M = [2.0, 4.0, 6.0, 8.0, 12.0, 16.0, 24.0, 32.0]
-# the design of the trials (docs/control.md): root_mx 100 times, the CoG acceleration 100 times
-# (it holds the long gusts: without it the 24-32 m gusts are amplified), command change 1e4
-DESIGN = {"mx_weight": 1e2, "rate_weight": 1e4, "sensor_weights": {"az_cg": 1e2}}
+# the rate-aware design (docs/control.md): root_mx 100 times, the CoG acceleration 1000 times
+# (it holds the long gusts: 16 m keeps > 30 %), command change 3e6 (the 2 m gust asks 113 deg/s
+# per m/s instead of 200: within the rate limit up to 0.88 m/s); the first design of the
+# trials (gla3): --rate-weight 1e4 --cg-weight 1e2
+DESIGN = {"mx_weight": 1e2, "rate_weight": 3e6, "az_cg_weight": 1e3}
+LARGE_CAP_MS, LIMIT_MARGIN = 3.0, 0.95
 I_MX = list(GLA_SENSORS).index("root_mx")
 
 
 def t_end_for(L: float) -> float:
     """The gust's passage and three of its durations after (the slow rigid response)."""
     return max(2.0, 3 * L / SPEED + 1.0)
+
+
+def design_weights(args) -> dict:
+    """The lqg weights of gla_controller from the command line."""
+    return {"mx_weight": args.mx_weight, "rate_weight": args.rate_weight,
+            "sensor_weights": {"az_cg": args.cg_weight}}  # fmt: skip
+
+
+def largest_in_limits(row: dict, act) -> float:
+    """m/s: the largest gust whose linear demand (per m/s, ``row``) stays within the servo's
+    rate and deflection limits."""
+    rate = act.max_rate_deg_s / row["rate_deg_s"]
+    return min(rate, act.max_deflection_deg / row["deflection_deg"])
 
 
 def peaks(gp, ctrl, lengths) -> list[dict]:
@@ -72,13 +99,17 @@ def design(args) -> None:
     ac = sfw(0.1, **MESH)
     model = coupled_model(ac, N_MODES, WAKE_CHORDS_LINEAR, 0.01, 2)
     acts = parse_actuators(ac, None)
-    ctrl = gla_controller(model, ac, SPEED, acts, list(GLA_SENSORS), RHO, **DESIGN)
+    weights = design_weights(args)
+    ctrl = gla_controller(model, ac, SPEED, acts, list(GLA_SENSORS), RHO, **weights)
     ctrl.save(out / "gla_controller")
     gp = gust_plant(model, ac, SPEED, acts, list(GLA_SENSORS), RHO)
+    gp_trim = trim_gust_plant(ac, trim(ac, SPEED, RHO), N_MODES, WAKE_CHORDS_LINEAR, acts,
+                              list(GLA_SENSORS), RHO)  # fmt: skip
     from flexwing.control.closed_loop import closed_loop_matrices
 
     z = np.linalg.eigvals(closed_loop_matrices(gp.plant, ctrl)[0])
     ol, cl = peaks(gp, None, LENGTHS_M), peaks(gp, ctrl, LENGTHS_M)
+    ol_t, cl_t = peaks(gp_trim, None, LENGTHS_M), peaks(gp_trim, ctrl, LENGTHS_M)
     rows = []
     growth = float(np.log(abs(z).max()) / gp.plant.dt)
     print(
@@ -86,14 +117,18 @@ def design(args) -> None:
     )
     print(
         f"{'L m':>5} {'open N m':>9} {'closed':>8} {'reduction':>9} "
-        f"{'deg/(m/s)':>9} {'deg/s/(m/s)':>11}"
+        f"{'deg/(m/s)':>9} {'deg/s/(m/s)':>11} | about the trim: open, closed, reduction, "
+        "largest gust within the limits"
     )
-    for o, c in zip(ol, cl, strict=True):
-        red = 1 - c["root_mx_Nm"] / o["root_mx_Nm"]
-        rows.append({"open": o, "closed": c, "reduction": red})
+    for o, c, ot, ct in zip(ol, cl, ol_t, cl_t, strict=True):
+        red, red_t = 1 - c["root_mx_Nm"] / o["root_mx_Nm"], 1 - ct["root_mx_Nm"] / ot["root_mx_Nm"]
+        amax = largest_in_limits(ct, acts[0])
+        rows.append({"open": o, "closed": c, "reduction": red, "open_trim": ot, "closed_trim": ct,
+                     "reduction_trim": red_t, "largest_in_limits_m_s": amax})  # fmt: skip
         print(
             f"{o['length_m']:5g} {o['root_mx_Nm']:9.1f} {c['root_mx_Nm']:8.1f} {100 * red:8.1f}% "
-            f"{c['deflection_deg']:9.2f} {c['rate_deg_s']:11.1f}"
+            f"{c['deflection_deg']:9.2f} {c['rate_deg_s']:11.1f} | {ot['root_mx_Nm']:7.1f} "
+            f"{ct['root_mx_Nm']:7.1f} {100 * red_t:5.1f}% {amax:5.2f} m/s"
         )
     worst_o = max(r["open"]["root_mx_Nm"] for r in rows)
     worst_c = max(r["closed"]["root_mx_Nm"] for r in rows)
@@ -103,7 +138,7 @@ def design(args) -> None:
     )
     report = {
         "speed_ms": SPEED,
-        "design": DESIGN,
+        "design": weights,
         "controller_order": ctrl.order,
         "closed_loop_max_growth_1_s": growth,
         "per_m_s_of_gust": rows,
@@ -156,6 +191,13 @@ def nonlinear(args) -> None:
     dt = ctrl.dt  # the design plant's step at 30 m/s (ds / V)
     tr = trim(ac, SPEED, RHO)
     T = args.time or t_end_for(args.length) - 1.0
+    if args.large == "auto":
+        rows = json.loads((out / "gla_linear.json").read_text())["per_m_s_of_gust"]
+        row = next(r for r in rows if abs(r["open"]["length_m"] - args.length) < 1e-9)
+        large = min(LARGE_CAP_MS, np.floor(20 * LIMIT_MARGIN * row["largest_in_limits_m_s"]) / 20)
+        print(f"large amplitude {large:g} m/s (within the limits by the linear demand)")
+        args.large = float(large)
+    args.large = float(args.large)
     runs = {}
     for which, c in (("open", zero_like(ctrl)), ("closed", ctrl)):
         for amp in (0.0, args.small, args.large):
@@ -175,14 +217,17 @@ def nonlinear(args) -> None:
                 flush=True,
             )
     model = coupled_model(ac, N_MODES, WAKE_CHORDS_LINEAR, 0.01, 2)
-    gp = gust_plant(model, ac, SPEED, parse_actuators(ac, None), list(GLA_SENSORS), RHO)
-    report = {"length_m": args.length, "wake_chords": args.wake_chords, "time_s": T, "runs": {}}
+    acts = parse_actuators(ac, None)
+    gp0 = gust_plant(model, ac, SPEED, acts, list(GLA_SENSORS), RHO)
+    gp = trim_gust_plant(ac, tr, N_MODES, WAKE_CHORDS_LINEAR, acts, list(GLA_SENSORS), RHO)
+    report = {"length_m": args.length, "wake_chords": args.wake_chords, "time_s": T, "dt_s": dt,
+              "linear_prediction": "about the trim (gla.trim_gust_plant)", "runs": {}}  # fmt: skip
     curves = {}
     for which in ("open", "closed"):
         base = runs[(which, 0.0)][0]
-        lin = gust_response(
-            gp, None if which == "open" else ctrl, GustSpec("1-cos", 1.0, args.length), T
-        )
+        g1 = GustSpec("1-cos", 1.0, args.length)
+        lin = gust_response(gp, None if which == "open" else ctrl, g1, T)
+        lin0 = gust_response(gp0, None if which == "open" else ctrl, g1, T)
         for amp in (args.small, args.large):
             h, status, wall, cpu = runs[(which, amp)]
             if h is None or base is None:
@@ -199,6 +244,9 @@ def nonlinear(args) -> None:
                 "peak_root_mx_Nm": float(np.abs(mx).max()),
                 "linear_peak_root_mx_Nm": float(np.abs(lin_mx).max()),
                 "nonlinear_over_linear": float(np.abs(mx).max() / np.abs(lin_mx).max()),
+                "linear_undeformed_peak_root_mx_Nm": float(
+                    amp * np.abs(lin0["sensors"][:n, I_MX]).max()
+                ),
                 "max_abs_deflection_deg": float(np.degrees(np.abs(h["deflections"][:n]).max())),
                 "max_abs_rate_deg_s": float(np.degrees(np.abs(rate).max())),
                 "wall_s": wall,
@@ -259,7 +307,10 @@ def main() -> None:
     p.add_argument("--out", default="gla")
     p.add_argument("--length", type=float, default=8.0)
     p.add_argument("--small", type=float, default=0.1)
-    p.add_argument("--large", type=float, default=3.0)
+    p.add_argument("--large", default="auto", help="m/s, or auto (the module docstring)")
+    p.add_argument("--mx-weight", type=float, default=DESIGN["mx_weight"])
+    p.add_argument("--rate-weight", type=float, default=DESIGN["rate_weight"])
+    p.add_argument("--cg-weight", type=float, default=DESIGN["az_cg_weight"])
     p.add_argument("--time", type=float, default=None)
     p.add_argument("--wake-chords", type=float, default=40.0)
     args = p.parse_args()

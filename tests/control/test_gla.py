@@ -47,3 +47,33 @@ def test_gla_needs_root_mx_and_a_positive_weight(tiny):
         gla_controller(m, ac, 30.0, acts, ["q", "az_cg"])
     with pytest.raises(CaseError, match="mx_weight"):
         gla_controller(m, ac, 30.0, acts, mx_weight=0.0)
+
+
+@pytest.mark.slow  # a trim and a model about it: 195 s wall at load ~12 (the machine shared)
+def test_the_trim_gust_plant_samples_the_gust_on_the_trimmed_lattice_in_its_stream(tiny):
+    """The linear prediction of a run from the trim (gla.trim_gust_plant): the gust is sampled
+    at the model's own collocation points (the trimmed, bent lattice with the trim elevons,
+    those of its UVLM to round-off) in the stream of the trim incidence, so a 1-cos gust
+    reaches each point at its distance along that stream; the undeformed plant's are the
+    flat lattice along x."""
+    from flexwing.control.gla import trim_gust_plant
+    from flexwing.coupling.trim import trim
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    tr = trim(ac, 30.0)
+    gp = trim_gust_plant(ac, tr, 6, 2.0, acts, ["root_mx"])
+    a = np.radians(tr.alpha_deg)
+    assert gp.V_dir_A == pytest.approx([np.cos(a), 0.0, np.sin(a)], abs=1e-12)
+    flat = gust_plant(m, ac, 30.0, acts, ["root_mx"])
+    assert flat.V_dir_A == pytest.approx([1.0, 0.0, 0.0])
+    assert np.allclose(flat.colloc_A, np.asarray(m.uvlm.system.colloc_A).reshape(-1, 3))
+    lift = np.abs(gp.colloc_A[:, 2] - flat.colloc_A[:, 2]).max()
+    assert lift > 1e-3  # the trim bends the wing: a different lattice
+    # the front (at the most upstream point at t = 0) reaches each point at its distance along
+    # the stream over V: the gust there is half its amplitude at a quarter period later
+    g = GustSpec("1-cos", 1.0, 6.0)
+    flow = g.flow(30.0 * gp.V_dir_A, gp.grids)
+    s = gp.colloc_A @ gp.V_dir_A - min(float((gr.zeta_A @ gp.V_dir_A).min()) for gr in gp.grids)
+    w = (flow(gp.colloc_A, (s + 1.5) / 30.0) - 30.0 * gp.V_dir_A)[:, 2]
+    assert w == pytest.approx(0.5, abs=1e-9)

@@ -15,12 +15,18 @@ gust at (k + 1) dt), the convected gust rather than the plant's uniform ``w_gust
 
 with A_cl the closed loop of Eq. (L1) of control/closed_loop.py (or the open-loop plant with
 its servo), B_g the model's gust columns padded with zeros on the servo, accelerometer and
-controller states.
+controller states. The gust is sampled at the model's own collocation points in its own free
+stream (along ``V_dir_A``: the incidence of a model about the trim, ``trim_gust_plant``).
+
+Prediction of a nonlinear run. A run starts from the trim, so the linear response it is
+compared with is that of the model about the same trim (``trim_gust_plant``: shape,
+incidence, elevons, thrust; analysis/trimmed.py), whatever model the controller was designed
+on: on the 10 x 4 SFW at 30 m/s the undeformed model overstates the peaks by 2-3 %.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -103,6 +109,7 @@ class GustPlant:
     colloc_A: NDArray
     grids: tuple
     speed_ms: float
+    V_dir_A: NDArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
 
 
 def gust_plant(
@@ -112,19 +119,55 @@ def gust_plant(
     actuators: list[Actuator],
     sensors: list[str],
     rho: float = 1.225,
+    deflections: dict[str, float] | None = None,
 ) -> GustPlant:
-    """The plant of control/plant.py and its convected-gust input (Eq. G1)."""
+    """The plant of control/plant.py and its convected-gust input (Eq. G1); ``deflections``
+    (rad): the control deflections the model was built about."""
     plant = control_plant(model, aircraft, speed_ms, rho, actuators, sensors)
     surfaces = sorted({s for a in actuators for s in a.surfaces}, key=str)
     ss = model.state_space(float(speed_ms), rho, controls=surfaces)
     cols = [i for i, name in enumerate(ss.input_names) if name.startswith("gust_z_")]
     B_g = np.zeros((plant.n_states, len(cols)))
     B_g[: ss.n_states] = ss.B[:, cols]
-    grids = aircraft_grids(aircraft)
+    grids = model_grids(model, aircraft, deflections)
     colloc = np.asarray(build_system(grids).colloc_A).reshape(-1, 3)
     if len(colloc) != len(cols):
         raise CaseError("gust inputs", len(cols), f"one per collocation point ({len(colloc)})")
-    return GustPlant(plant, B_g, colloc, grids, float(speed_ms))
+    V_dir = np.asarray(model.uvlm.V_dir_A, float)
+    return GustPlant(plant, B_g, colloc, grids, float(speed_ms), V_dir / np.linalg.norm(V_dir))
+
+
+def model_grids(model: CoupledModel, aircraft: Aircraft, deflections=None) -> tuple:
+    """The lattice the model is linearised about: its reference shape with the control
+    ``deflections`` (rad) it was built with (the undeformed aircraft for no state)."""
+    if model.state is None:
+        return aircraft_grids(aircraft, deflections=deflections)
+    st = model.state
+    return aircraft_grids(aircraft, pos_A=st.pos_A, R=st.R, deflections=deflections)
+
+
+def trim_gust_plant(
+    aircraft: Aircraft,
+    trim_result,
+    n_modes: int,
+    wake_chords: float,
+    actuators: list[Actuator],
+    sensors: list[str],
+    rho: float = 1.225,
+) -> GustPlant:
+    """The convected-gust plant (Eq. G1) of the model about ``trim_result`` (module docstring:
+    the linear prediction of a nonlinear run from that trim), on ``n_modes`` vibration modes of
+    the undeformed aircraft carried to the trim (analysis/trimmed.py)."""
+    from flexwing.analysis.trimmed import model_about_trim
+    from flexwing.linear.beam import linear_beam
+    from flexwing.structure.assembly import reference_state
+
+    st = aircraft.structure
+    basis = linear_beam(st, reference_state(st), n_modes)
+    surfaces = sorted({s for a in actuators for s in a.surfaces}, key=str)
+    model = model_about_trim(aircraft, trim_result, basis, wake_chords, controls=surfaces)
+    deflections = {e: float(np.radians(trim_result.elevon_deg)) for e in trim_result.elevons}
+    return gust_plant(model, aircraft, trim_result.speed_ms, actuators, sensors, rho, deflections)
 
 
 def gust_response(
@@ -141,7 +184,7 @@ def gust_response(
         A, _, _ = closed_loop_matrices(p, ctrl)
         Bg = np.vstack([gp.B_g, np.zeros((ctrl.order, gp.B_g.shape[1]))])
         C = np.hstack([p.C, np.zeros((p.C.shape[0], ctrl.order))])
-    flow = gust.flow(np.array([gp.speed_ms, 0.0, 0.0]), gp.grids)  # the model's free stream
+    flow = gust.flow(gp.speed_ms * gp.V_dir_A, gp.grids)  # the model's free stream
     n = int(round(t_end / p.dt))
     x = np.zeros(A.shape[0])
     ys = [C @ x]
