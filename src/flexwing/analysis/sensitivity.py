@@ -21,9 +21,10 @@ Design variables (``parse_variables``), each a scalar acting on the undeformed s
   of the surfaces on beam b): the beam's reference line moved along the (twisted) chord by
   dx c at every station, the lattice and the physical mass held fixed (the section centre of
   mass and the lumped masses on the beam move by -dx c relative to the beam, in the section's
-  plane; a node shared with another beam stays); dK, dM, the aero stiffness, the alpha loads
-  and the coupled model's T exact (analysis/sensitivity_geometry.py: complex steps of the
-  element matrices, the analytic rate of the load transfer).
+  plane; a node shared with a beam outside the variable stays; ``beams.*``: every beam with a
+  lifting surface); dK, dM, the aero stiffness, the alpha loads and the coupled model's T
+  exact (analysis/sensitivity_geometry.py: complex steps of the element matrices, the
+  analytic rate of the load transfer).
 
 Derivatives of the assembled matrices are exact: at the undeformed state the element tangent
 is linear in the section stiffness and the element mass linear in the section mass, so dK/dp
