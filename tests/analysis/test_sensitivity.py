@@ -370,8 +370,8 @@ def test_elastic_axis_derivatives_match_fresh_analyses():
     """The elastic axis (chord fraction; lattice and physical mass fixed) at 0.45 chord on the
     R&D 0 deg wing: frequency, divergence, tip displacement and flutter onset against central
     differences of fresh analyses at h = 1e-4 chord (the step study of docs/sensitivity.md:
-    truncation 1e-2 relative at h = 1e-2, h^2 below; the gradient's own differences of the
-    assembled model at EA_STEP = 1e-3 agree to <= 2e-5 at h = 1e-4)."""
+    truncation 1e-2 relative at h = 1e-2, h^2 below; the gradient is exact,
+    analysis/sensitivity_geometry.py)."""
     from flexwing.aero.lattice import aircraft_grids
 
     base = get_case("ricketts-doggett", SMALL)

@@ -85,6 +85,7 @@ from flexwing.analysis.sensitivity_geometry import (
     axis_structure_rates,
     generalised_transfer_rate,
     moved_sections,
+    node_blocks,
     node_shift_rate,
     reference_arm_rate,
     shared_nodes,
@@ -466,7 +467,7 @@ def matrix_derivatives(
             add = _position_rate(aircraft, k, lm)
         for node, b in add.items():
             blocks[node] = blocks.get(node, 0.0) + b
-    return zero, _node_blocks(n, blocks)
+    return zero, node_blocks(n, blocks)
 
 
 def _mass_rate(Ms: NDArray, kind: str) -> NDArray:
@@ -489,19 +490,6 @@ def _scatter(st, elements: NDArray, Ke: NDArray) -> sp.csr_matrix:
     rows = np.broadcast_to(dofs[:, :, None], Ke.shape).ravel()
     cols = np.broadcast_to(dofs[:, None, :], Ke.shape).ravel()
     return sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(st.n_dof, st.n_dof))
-
-
-def _node_blocks(n: int, blocks: Mapping[int, NDArray]) -> sp.csr_matrix:
-    rows, cols, vals = [], [], []
-    for node, b in blocks.items():
-        d = 6 * node + np.arange(6)
-        rr, cc = np.meshgrid(d, d, indexing="ij")
-        rows.append(rr.ravel())
-        cols.append(cc.ravel())
-        vals.append(np.asarray(b).ravel())
-    return sp.csr_matrix(
-        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
-    )
 
 
 # ---------------------------------------------------------------------------------------------

@@ -31,7 +31,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.errors import CaseError
-from flexwing.model.parts import Aircraft
+from flexwing.model.parts import Aircraft, skew
 from flexwing.structure.assembly import add_matrix, element_dofs
 from flexwing.structure.element import element_mass, element_tangent
 
@@ -96,14 +96,9 @@ def mass_parts(Ms: NDArray) -> tuple[float, NDArray, NDArray]:
     return m, np.array([X[2, 1], X[0, 2], X[1, 0]]), Ms[3:, 3:] + m * X @ X
 
 
-def _skew(v: NDArray) -> NDArray:
-    """[v x] (complex-safe: parts.skew casts to float)."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]], dtype=v.dtype)
-
-
 def section_mass(m: float, xi: NDArray, J: NDArray) -> NDArray:
     """parts.sectional_mass for a complex offset: [[m I, -m xi^], [m xi^, J - m xi^ xi^]]."""
-    X = _skew(np.asarray(xi))
+    X = skew(np.asarray(xi))
     return np.block([[m * np.eye(3), -m * X], [m * X, J - m * X @ X]])
 
 
@@ -112,7 +107,7 @@ def turned_frame(F: NDArray, d_A: NDArray) -> NDArray:
     (1 + c), K = [e1 x t], analytic in a complex d_A)."""
     t = d_A / np.sqrt(d_A @ d_A)
     e1 = F[:, 0]
-    K = _skew(np.cross(e1, t))
+    K = skew(np.cross(e1, t))
     return (np.eye(3) + K + K @ K / (1.0 + e1 @ t)) @ F
 
 
@@ -187,7 +182,7 @@ def transfer_rate(rate: NDArray) -> sp.csr_matrix:
     blocks = {}
     for k in np.nonzero(np.any(rate != 0, axis=1))[0]:
         b = np.zeros((6, 6))
-        b[:3, 3:] = _skew(rate[k])
+        b[:3, 3:] = skew(rate[k])
         blocks[int(k)] = b
     return node_blocks(n, blocks)
 
@@ -200,7 +195,7 @@ def reference_arm_rate(rate: NDArray, loads: NDArray) -> sp.csr_matrix:
     blocks = {}
     for k in np.nonzero(np.any(rate != 0, axis=1))[0]:
         b = np.zeros((6, 6))
-        b[3:, 3:] = -_skew(F[k]) @ _skew(rate[k])
+        b[3:, 3:] = -skew(F[k]) @ skew(rate[k])
         blocks[int(k)] = b
     return node_blocks(rate.size * 2, blocks)
 
