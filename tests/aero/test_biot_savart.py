@@ -191,3 +191,40 @@ def test_grid_normalwash_row_runs_and_scattered_columns_equal_segment_list(scatt
     pts, nrm = system.colloc_A, system.normal_A
     ref = normalwash_influence(pts, nrm, s.a, s.b, s.ring, s.sign, 35, 1e-6)
     assert np.abs(A - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_grid_kernels_equal_segment_list_in_the_core_on_the_line_far_away_and_collapsed(rng):
+    """The grid kernels' classical form (|r1| + |r2|) / (|r1||r2| (|r1||r2| + r1 . r2)) is the
+    segment list's r0 . (r1/|r1| - r2/|r2|) / |r1 x r2|^2 rewritten: equal to round-off inside
+    the core, on a segment (zero), beside its extension, far away, and on a collapsed tip
+    whose zero-length segment induces nothing."""
+    from flexwing.aero.biot_savart import (
+        grid_induced_velocity,
+        grid_normalwash_influence,
+        ring_grids,
+    )
+
+    zeta = rectangular_wing(2.0, 1.0, 3, 4).zeta_A.copy()
+    zeta[1:, :, 2] += 0.05 * rng.normal(size=zeta[1:, :, 2].shape)
+    zeta[1, -1] = zeta[0, -1]  # collapsed tip: a zero-length chordwise segment
+    rc = 0.05
+    s = ring_segments(zeta)
+    assert (np.linalg.norm(s.b - s.a, axis=1) == 0.0).sum() == 1
+    mid, r0 = 0.5 * (s.a + s.b), s.b - s.a
+    side = np.cross(r0, [0.3, -0.2, 1.0])
+    side *= 0.3 * rc / np.maximum(np.linalg.norm(side, axis=1), 1e-300)[:, None]
+    near = [mid, mid + side, s.b + 0.5 * r0 + 0.1 * side]  # on, in the core, by the extension
+    pts = np.concatenate(near + [rng.normal(size=(20, 3))])
+    far = 200.0 * rng.normal(size=(20, 3))
+    gamma = rng.normal(size=(3, 4))
+    grids = ring_grids([zeta], [False], rc)
+    g = s.strengths(gamma.ravel())
+    for p, tol in ((pts, 1e-12), (far, 1e-9)):  # far: the list's form loses (|r| / |r0|)^2 ulps
+        ref = induced_velocity(p, s.a, s.b, g, rc)
+        u = grid_induced_velocity(p, grids, [gamma])
+        assert np.abs(u - ref).max() <= tol * np.abs(ref).max()
+        nrm = rng.normal(size=p.shape)
+        ref_a = normalwash_influence(p, nrm, s.a, s.b, s.ring, s.sign, 12, rc)
+        A = grid_normalwash_influence(p, nrm, grids, 12)
+        assert np.abs(A - ref_a).max() <= tol * np.abs(ref_a).max()
+    assert np.abs(grid_induced_velocity(mid[:1], grids, [gamma])).max() > 0  # others still see it

@@ -460,7 +460,7 @@ def ring_grids(
         *split_xyz(r0),
         np.maximum(core2, 1e-12 * l2) * l2,
         ON_LINE * l2 * l2,
-        np.concatenate(wts) if wts else np.zeros(0),
+        np.concatenate(wts) * (l2 > 0.0) if wts else np.zeros(0),  # a point has no induction
         np.concatenate(cols).astype(np.int64) if cols else np.zeros(0, np.int64),
         np.concatenate(rows).astype(np.int64) if rows else np.zeros(0, np.int64),
         np.array(source, dtype=np.int64),
@@ -503,32 +503,38 @@ def _vertex_vectors(px, py, pz, vx, vy, vz, rx, ry, rz, rn):
 
 
 @njit(inline="always", fastmath=_FM)
-def _shared_factor(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk):
+def _shared_factor(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk):
     """(k, r1 x r2) of ``_segment_factor`` from the ends' precomputed vectors and norms, k
-    scaled by gk (the segment's circulation / (4 pi))."""
+    scaled by gk (the segment's circulation / (4 pi)). With r0 = r1 - r2, t = r1 . r2,
+    r0 . (r1/|r1| - r2/|r2|) = (|r1| + |r2|)(|r1||r2| - t) / (|r1||r2|) and |r1 x r2|^2 =
+    (|r1||r2| - t)(|r1||r2| + t), so outside the core k = (|r1| + |r2|) / (|r1||r2| (|r1||r2|
+    + t)), the classical form: no r0 and one dot product (18 products a segment, not 23:
+    1.1x), and no cancellation far away."""
     cx = r1y * r2z - r1z * r2y
     cy = r1z * r2x - r1x * r2z
     cz = r1x * r2y - r1y * r2x
     c2 = cx * cx + cy * cy + cz * cz
-    den = max(c2, core_den) + _TINY
-    d1 = r0x * r1x + r0y * r1y + r0z * r1z
-    d2 = r0x * r2x + r0y * r2y + r0z * r2z
-    k = gk * (d1 * n2 - d2 * n1) / (n1 * n2 * den)
+    nn = n1 * n2
+    t = r1x * r2x + r1y * r2y + r1z * r2z
+    outside = c2 >= core_den
+    num = (n1 + n2) * (1.0 if outside else nn - t)
+    den = nn * (nn + t if outside else core_den) + _TINY
+    k = gk * num / den
     k = 0.0 if c2 < on_line else k  # on the line to round-off: no induction (not core noise)
     return k, cx, cy, cz
 
 
 @njit(inline="always", fastmath=_FM)
-def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk):
+def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk):
     """Sum over a row of segments a_j -> b_j (row views of their ends' vectors) of
     k_j (r1 x r2)_j (``_shared_factor``)."""
     ux = 0.0
     uy = 0.0
     uz = 0.0
-    for j in range(r0x.shape[0]):
+    for j in range(gk.shape[0]):
         k, cx, cy, cz = _shared_factor(
             r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
-            r0x[j], r0y[j], r0z[j], core_den[j], on_line[j], gk[j],
+            core_den[j], on_line[j], gk[j],
         )  # fmt: skip
         ux += k * cx
         uy += k * cy
@@ -537,18 +543,17 @@ def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den,
 
 
 @njit(inline="always", fastmath=_FM)
-def _grid_row(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, core_den, on_line, gk):
+def _grid_row(rx, ry, rz, rn, a, b, s, e, core_den, on_line, gk):
     """Velocity sum of segments s..s+e with ends a.. -> b.. (views: the loop vectorises)."""
     return _row_velocity(
         rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e],
         rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e],
-        r0x[s : s + e], r0y[s : s + e], r0z[s : s + e], core_den[s : s + e],
-        on_line[s : s + e], gk[s : s + e],
+        core_den[s : s + e], on_line[s : s + e], gk[s : s + e],
     )  # fmt: skip
 
 
 @njit(inline="always", fastmath=_FM)
-def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk):
+def _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk):
     """Velocity of all packed grids at one point (vertex vectors rx.. filled): per grid one
     stretch of spanwise segments (r, j) -> (r, j + 1), padded lines, and one of chordwise
     (r, j) -> (r + 1, j)."""
@@ -558,15 +563,13 @@ def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk):
     for g in range(layout.shape[0]):
         v0, m, n, s0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3]
         span = (m + 1) * (n + 1) - 1
-        x, y, z = _grid_row(
-            rx, ry, rz, rn, v0, v0 + 1, s0, span, r0x, r0y, r0z, core_den, on_line, gk
-        )
+        x, y, z = _grid_row(rx, ry, rz, rn, v0, v0 + 1, s0, span, core_den, on_line, gk)
         ux += x
         uy += y
         uz += z
         x, y, z = _grid_row(
             rx, ry, rz, rn, v0, v0 + n + 1, s0 + span + 1, m * (n + 1),
-            r0x, r0y, r0z, core_den, on_line, gk,
+            core_den, on_line, gk,
         )  # fmt: skip
         ux += x
         uy += y
@@ -575,7 +578,7 @@ def _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk):
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, core_den, on_line, gk):
+def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, core_den, on_line, gk):
     n_p = px.shape[0]
     n_v = vx.shape[0]
     out = np.zeros((n_p, 3))
@@ -585,7 +588,7 @@ def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, core_d
         rz = np.empty(n_v)
         rn = np.empty(n_v)
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
-        ux, uy, uz = _grid_point(rx, ry, rz, rn, layout, r0x, r0y, r0z, core_den, on_line, gk)
+        ux, uy, uz = _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk)
         out[i, 0] = ux
         out[i, 1] = uy
         out[i, 2] = uz
@@ -593,26 +596,25 @@ def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, core_d
 
 
 @njit(inline="always", fastmath=_FM)
-def _row_washes(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, core_den, on_line, gk, ex, ey, ez, w):
+def _row_washes(rx, ry, rz, rn, a, b, s, e, core_den, on_line, gk, ex, ey, ez, w):
     """Normal washes w[j] = k_j (r1 x r2)_j . e (``_shared_factor``) of the segments s + j with
     ends a + j -> b + j, j < e."""
     _wash_views(
         rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e],
         rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e],
-        r0x[s : s + e], r0y[s : s + e], r0z[s : s + e], core_den[s : s + e],
-        on_line[s : s + e], gk[s : s + e], ex, ey, ez, w[:e],
+        core_den[s : s + e], on_line[s : s + e], gk[s : s + e], ex, ey, ez, w[:e],
     )  # fmt: skip
 
 
 @njit(inline="always", fastmath=_FM)
-def _wash_views(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, core_den, on_line, gk,
+def _wash_views(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk,
                 ex, ey, ez, w):  # fmt: skip
     """``_row_washes`` on views: indices from 0 need no wrap-around test, so the loop
     vectorises with plain loads (offset indices made it gather, 3x slower)."""
     for j in range(w.shape[0]):
         k, cx, cy, cz = _shared_factor(
             r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
-            r0x[j], r0y[j], r0z[j], core_den[j], on_line[j], gk[j],
+            core_den[j], on_line[j], gk[j],
         )  # fmt: skip
         w[j] = k * (cx * ex + cy * ey + cz * ez)
 
@@ -627,7 +629,7 @@ def _add_ring_washes(lead, trail, chord_right, chord_left, dst):
 
 @njit(parallel=True, cache=True, fastmath=_FM)
 def _grid_normalwash(
-    px, py, pz, normals, vx, vy, vz, layout, r0x, r0y, r0z, core_den, on_line, gk,
+    px, py, pz, normals, vx, vy, vz, layout, core_den, on_line, gk,
     ring_col, row_col, out,
 ):  # fmt: skip
     """Fill out (P, n_cols): each segment's wash once per point (two stretches a grid, as
@@ -638,7 +640,7 @@ def _grid_normalwash(
         ry = np.empty(n_v)
         rz = np.empty(n_v)
         rn = np.empty(n_v)
-        w = np.empty(r0x.shape[0])
+        w = np.empty(gk.shape[0])
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
         ex, ey, ez = normals[i, 0], normals[i, 1], normals[i, 2]
         row = out[i]
@@ -648,10 +650,10 @@ def _grid_normalwash(
             v0, m, n, s0, q0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3], layout[g, 4]
             span = (m + 1) * (n + 1) - 1
             sc = s0 + span + 1
-            _row_washes(rx, ry, rz, rn, v0, v0 + 1, s0, span, r0x, r0y, r0z, core_den, on_line,
+            _row_washes(rx, ry, rz, rn, v0, v0 + 1, s0, span, core_den, on_line,
                         gk, ex, ey, ez, w[s0:])  # fmt: skip
-            _row_washes(rx, ry, rz, rn, v0, v0 + n + 1, sc, m * (n + 1), r0x, r0y, r0z,
-                        core_den, on_line, gk, ex, ey, ez, w[sc:])  # fmt: skip
+            _row_washes(rx, ry, rz, rn, v0, v0 + n + 1, sc, m * (n + 1), core_den, on_line,
+                        gk, ex, ey, ez, w[sc:])  # fmt: skip
             for r in range(m):  # ring (r, j): + span (r, j) - span (r + 1, j)
                 lead = w[s0 + r * (n + 1) : s0 + r * (n + 1) + n]
                 trail = w[s0 + (r + 1) * (n + 1) : s0 + (r + 1) * (n + 1) + n]
@@ -678,8 +680,7 @@ def grid_induced_velocity(points: NDArray, grids: RingGrids, gamma: Sequence[NDA
     with numba_threads_for(len(points) * grids.n_plain):
         return _grid_induced_velocity(
             *split_xyz(points), grids.vx, grids.vy, grids.vz, grids.layout,
-            grids.r0x, grids.r0y, grids.r0z, grids.core_den, grids.on_line,
-            FOUR_PI_INV * grids.weight * g,
+            grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight * g,
         )  # fmt: skip
 
 
@@ -710,7 +711,7 @@ def grid_normalwash_influence(
     with numba_threads_for(len(points) * grids.n_plain):
         return _grid_normalwash(
             *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
-            grids.vx, grids.vy, grids.vz, grids.layout, grids.r0x, grids.r0y, grids.r0z,
+            grids.vx, grids.vy, grids.vz, grids.layout,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
             grids.row_col, out,
         )  # fmt: skip
