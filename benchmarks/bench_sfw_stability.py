@@ -12,8 +12,10 @@ elastic + 6 rigid modes, rho = 1.225, speeds 24:142:2 (60 speeds).
 the trim at every speed; its "model" time is the trims and the models of the speed grid, built
 on ``--workers`` processes (default one per core: analysis/trimmed.py ``prebuilt``; this
 process builds a shorter run, then follows the roots while taking the workers' models as they
-are written); the crossings' probes (regula falsi, crossings.secant_bracket) are trimmed and
-modelled in this process.
+are written); the crossings' first probes (regula falsi, crossings.secant_probes) are trimmed and
+modelled together, every other one on the worker (free_flight._prefetch_probes); the rigid roots
+are searched by shift-invert Arnoldi (free_flight._nearest_eigenvalues; "dense eigenvalue
+solves" below counts these searches).
 
 ``--about undeformed``: one model about the undeformed lattice; the trims do not enter the roots
 and are timed as a separate step (``trim_sweep``, or one ``trim`` per speed with

@@ -198,13 +198,7 @@ def secant_bracket(root_at: RootAt, unstable: Callable[[complex], bool], j: int,
     halve = False
     while Vb - Va > tol:
         width = Vb - Va
-        fa, fb = pa.lam.real, pb.lam.real
-        if halve or not (np.isfinite(fa) and np.isfinite(fb)) or fa * fb >= 0:
-            probes = [0.5 * (Va + Vb)]
-        else:
-            Vs = Va + fa / (fa - fb) * width
-            Vs = min(max(Vs, Va + 0.5 * tol), Vb - 0.5 * tol)
-            probes = [Vs - 0.5 * tol, Vs + 0.5 * tol]
+        probes = secant_probes(Va, pa.lam.real, Vb, pb.lam.real, tol, halve)
         for Vm in probes:
             if not Va < Vm < Vb:
                 continue
@@ -215,6 +209,17 @@ def secant_bracket(root_at: RootAt, unstable: Callable[[complex], bool], j: int,
             Va, pa = Vm, pm
         halve = Vb - Va > 0.5 * width
     return 0.5 * (Va + Vb), pa, pb
+
+
+def secant_probes(Va: float, fa: float, Vb: float, fb: float, tol: float,
+                  halve: bool = False) -> list[float]:  # fmt: skip
+    """The speeds ``secant_bracket`` probes in (Va, Vb) with Re lambda = fa, fb there: tol / 2
+    either side of the regula-falsi zero, or the midpoint (``halve``, or no sign change)."""
+    if halve or not (np.isfinite(fa) and np.isfinite(fb)) or fa * fb >= 0:
+        return [0.5 * (Va + Vb)]
+    Vs = Va + fa / (fa - fb) * (Vb - Va)
+    Vs = min(max(Vs, Va + 0.5 * tol), Vb - 0.5 * tol)
+    return [Vs - 0.5 * tol, Vs + 0.5 * tol]
 
 
 Describe = Callable[[int, Root, str], dict]  # (branch, root, kind) -> fields (mechanism, ...)

@@ -19,11 +19,17 @@ A decouples; the beam's eigenvectors assigned one-to-one to the elastic coordina
 continuation in density at the first speed whose time step resolves it (omega dt <= pi / 2,
 analysis/crossings.py), then in speed by Newton with the previous root and vector as the guess,
 accepted by MAC, with step halving where Newton fails or the vector jumps. The structural part q of
-each root gives the kinetic-energy share of each mode (mass-normalised modes). The dense
-eigenvalues of A (``scipy.linalg.eigvals``) are computed only to find the rigid-body roots: at the
-first speed and wherever a followed rigid root fails, turns real or complex, meets another root or
-enters or leaves the reported set (``_rigid_event``); each is then refined by Newton on T, and
-between those speeds followed by Newton like the elastic branches. Rigid-body roots are those whose
+each root gives the kinetic-energy share of each mode (mass-normalised modes). The eigenvalues of
+A are computed only to find the rigid-body roots: at the first speed and wherever a followed rigid
+root fails, turns real or complex, meets another root or enters or leaves the reported set
+(``_rigid_event``); only those in the disc of the z plane where a rigid root can lie
+(``_search_disc``: the watched reduced damping, below RIGID_SEARCH_OMEGA times the first elastic
+frequency), by shift-invert Arnoldi (``_nearest_eigenvalues``), every one (dense) when a caller
+reports all lightly damped roots (``rigid_share`` below the default); each is then refined by
+Newton on T, and between those speeds followed by Newton like the elastic branches. The roots of
+a speed are followed as soon as its model is there (a trimmed study's models come from the
+workers speed by speed), and the models at the crossings' first probes are built together
+(``_prefetch_probes``). Rigid-body roots are those whose
 q is mostly rigid (share > 0.5) with a reduced real part |Re lambda| c / 2V below
 ``RIGID_REDUCED_DAMPING`` (the aerodynamic lag roots of the lattice lie far deeper); the
 zero-frequency rigid roots at z = 1 (translations, yaw, path angle, bank: neutrally stable) are
@@ -43,6 +49,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse.linalg
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
@@ -54,6 +61,7 @@ from flexwing.analysis.crossings import (
     mac,
     resolved,
     secant_bracket,
+    secant_probes,
     unresolved_summary,
 )
 from flexwing.analysis.modes import name_modes
@@ -95,6 +103,7 @@ class Roots:
     z: NDArray
     dt: float
     q: dict = field(default_factory=dict)
+    n_states: int = 0  # the size of A
 
     @property
     def lam(self) -> NDArray:
@@ -186,11 +195,19 @@ class _Tracker:
     c_ref: float
     n_rigid: int
     rigid_share: float = RIGID_SHARE  # a root no elastic branch carries: followed above this
+    omega_rigid_max: float = np.inf  # rad/s: the rigid roots searched below it (_search_disc)
 
     def roots(self, V: float, rho: float) -> Roots:
-        """Every eigenvalue of the full discrete A at (V, rho) (dense)."""
+        """The eigenvalues of the full discrete A at (V, rho) where a rigid-body root can be
+        (``_search_disc``), by shift-invert Arnoldi (``_nearest_eigenvalues``); every one
+        (dense) when the search has no frequency bound (``omega_rigid_max``)."""
         ss = self.model.state_space(V, rho)
-        return Roots(V, rho, scipy.linalg.eigvals(ss.A, check_finite=False), ss.dt)
+        if not np.isfinite(self.omega_rigid_max):
+            z = scipy.linalg.eigvals(ss.A, check_finite=False)
+        else:
+            sigma, radius = _search_disc(ss.dt, V, self.c_ref, self.omega_rigid_max)
+            z = _nearest_eigenvalues(ss.A, sigma, radius)
+        return Roots(V, rho, z, ss.dt, n_states=ss.A.shape[0])
 
     def qvec(self, r: Roots, i: int) -> NDArray:
         """Structural null vector of T(z_i) (right singular vector of the least singular value)."""
@@ -285,7 +302,74 @@ def _tracker(aircraft: Aircraft, model: CoupledModel, rigid_share: float = RIGID
         rigid_T = np.linalg.lstsq(Rcg, model.beam.Phi[:, :nr], rcond=None)[0]
         rigid_w = np.concatenate([[mp.mass_kg] * 3, np.diag(mp.inertia_cg_A)])
     c_ref = max(float(np.max(s.chord)) for s in aircraft.surfaces)
-    return _Tracker(model, rigid_T, rigid_w, mode_names, c_ref, nr, rigid_share)
+    return _Tracker(model, rigid_T, rigid_w, mode_names, c_ref, nr, rigid_share,
+                    _omega_rigid_max(res, rigid_share))  # fmt: skip
+
+
+RIGID_SEARCH_OMEGA = 2.0  # rigid roots searched up to this many times the first elastic
+# in-vacuo frequency: the flight-dynamics roots lie below it (SFW 24-142 m/s: at most 0.8 of
+# it, the short period near BFF); an elastic-dominated root above it is an elastic branch's
+
+
+def _omega_rigid_max(res, rigid_share: float) -> float:
+    """rad/s: RIGID_SEARCH_OMEGA times the first elastic in-vacuo frequency, where the rigid
+    roots are looked for; no bound (every lightly damped root) below the default share."""
+    el = res.frequencies_hz[res.n_rigid :]
+    if rigid_share < RIGID_SHARE or not len(el):
+        return np.inf
+    return RIGID_SEARCH_OMEGA * 2 * np.pi * float(np.min(el))
+
+
+def _search_disc(dt: float, V: float, c_ref: float, omega_max: float) -> tuple[float, float]:
+    """(sigma, radius): the disc |z - sigma| <= radius of the z plane (z = exp(lambda dt))
+    holding every root a rigid-body root can be: reduced real part |Re lambda| c / 2V at most
+    WATCHED_REDUCED_DAMPING and |Im lambda| at most ``omega_max`` (or the Nyquist pi / dt: the
+    whole band of the principal log), the image of that rectangle bounded by its edges; sigma on
+    the real axis in the middle of its ends (not the neutral z = 1, where A - I is singular)."""
+    a = WATCHED_REDUCED_DAMPING * 2 * V / c_ref
+    w = min(omega_max, np.pi / dt)
+    s = np.linspace(0.0, 1.0, 257)
+    edges = np.concatenate([a * (2 * s - 1), a * (2 * s - 1) + 1j * w, -a + 1j * w * s,
+                            a + 1j * w * s])  # fmt: skip
+    sigma = float(np.cosh(a * dt))  # (exp(-a dt) + exp(a dt)) / 2
+    # |exp(lambda dt) - sigma| is largest on the rectangle's boundary (maximum modulus);
+    # sampled 256 to a side, 1 % added for what falls between the samples
+    return sigma, 1.01 * float(np.max(np.abs(np.exp(edges * dt) - sigma)))
+
+
+ARNOLDI_TOL = 1e-10  # relative: every rigid root found is refined by Newton on T (solve_roots)
+
+
+def _nearest_eigenvalues(A: NDArray, sigma: float, radius: float, k: int = 64) -> NDArray:
+    """Every eigenvalue z of A with |z - sigma| <= radius: shift-invert Arnoldi (ARPACK on
+    (A - sigma I)^-1, factorised once, seeded start vector) for the k nearest sigma, k raised
+    until the farthest of them lies outside the disc (then all inside are found); dense LAPACK
+    once k nears the size of A."""
+    n = A.shape[0]
+    lu = scipy.linalg.lu_factor(A - sigma * np.eye(n), check_finite=False)
+    op = scipy.sparse.linalg.LinearOperator(
+        A.shape, matvec=lambda x: scipy.linalg.lu_solve(lu, x, check_finite=False), dtype=float
+    )
+    v0 = np.random.default_rng(0).standard_normal(n)
+    while 2 * k + 1 < n:
+        try:
+            nu = scipy.sparse.linalg.eigs(op, k, which="LM", return_eigenvectors=False, v0=v0,
+                                          ncv=2 * k + 1, tol=ARNOLDI_TOL)  # fmt: skip
+        except scipy.sparse.linalg.ArpackNoConvergence:
+            break
+        z = sigma + 1.0 / nu
+        inside = np.abs(z - sigma) <= radius
+        if not inside.all():
+            return _most_unstable_first(z[inside])
+        k = int(1.5 * k)
+    z = scipy.linalg.eigvals(A, check_finite=False)
+    return _most_unstable_first(z[np.abs(z - sigma) <= radius])
+
+
+def _most_unstable_first(z: NDArray) -> NDArray:
+    """z by descending |z| (Re lambda), then Im: the rigid branches' order, and so which of two
+    like-named ones is primed, does not depend on the eigensolver's order."""
+    return z[np.lexsort((-z.imag, -np.abs(z)))]
 
 
 def _invacuo(tr: _Tracker, V: float) -> tuple[NDArray, list[NDArray]]:
@@ -420,7 +504,8 @@ def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
     crossings; also the size of A and the dense solves."""
     m = tr.model
     lam0, q0 = _invacuo(tr, float(speeds[0]))
-    dts = np.array([time_step(m, V) for V in speeds])
+    dts = np.full(len(speeds), np.nan)  # each speed's, once its model is there: a trimmed
+    # study's models arrive speed by speed from the workers while the roots are followed
     rigid = _RigidSweep(tr, rho)
 
     def at_rest(V: float, modes: list[int]) -> list[BranchPoint]:
@@ -428,6 +513,7 @@ def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
         return solve_roots(m, V, 0.0, lam[modes], [qs[j] for j in modes])
 
     def each_speed(k: int, pts: list[BranchPoint | None]) -> None:
+        dts[k] = time_step(m, float(speeds[k]))
         lam = np.array([np.nan if p is None else p.lam for p in pts], complex)
         rigid.step(float(speeds[k]), np.where(resolved(lam[None], dts[k : k + 1])[0], lam, np.nan))
 
@@ -442,6 +528,7 @@ def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
          for j in range(len(lam_k))]
         for lam_k, q_k in zip(rig_lam, rig_q, strict=True)
     ]  # fmt: skip
+    _prefetch_probes(m, speeds, (lam_el, rig_lam), tol_ms)
     inst = _crossings(tr, speeds, rho, lam_el, hist, tol_ms, tr.mode_names)
     inst += _crossings(
         tr, speeds, rho, rig_lam, rig_pts, tol_ms, [f"#{k}" for k in range(rig_lam.shape[1])]
@@ -482,7 +569,7 @@ class _RigidSweep:
                 self.n_neutral.append(self.n_neutral[-1])
         if new is None:
             r = tr.roots(V, self.rho)
-            self.n_dense, self.n_states = self.n_dense + 1, self.n_states or len(r.z)
+            self.n_dense, self.n_states = self.n_dense + 1, self.n_states or r.n_states
             lam = r.lam
             self.n_neutral.append(int(sum(_neutral(x) for x in lam[np.isfinite(lam)])))
             idx = _rigid_roots(tr, r, WATCHED_REDUCED_DAMPING)
@@ -604,6 +691,23 @@ def _crossings(tr, speeds, rho, lam, points, tol_ms, names) -> list[FreeInstabil
         tr.model, speeds, rho, points, known, _unstable, describe, tol_ms, FreeInstability,
         secant_bracket,
     )  # fmt: skip
+
+
+def _prefetch_probes(model, speeds: NDArray, lams: Sequence[NDArray], tol_ms: float) -> None:
+    """The models at the first probes of every crossing (crossings.secant_probes, where a
+    branch turns unstable or back between two grid speeds) built together, on the workers and
+    here (a trimmed model's ``prefetch``), before the crossings ask for them one by one."""
+    prefetch = getattr(model, "prefetch", None)
+    if prefetch is None:
+        return
+    probes = []
+    for lam in lams:
+        for j in range(lam.shape[1]):
+            for i in range(1, len(speeds)):
+                a, b = lam[i - 1, j], lam[i, j]
+                if np.isfinite(a) and np.isfinite(b) and _unstable(a) != _unstable(b):
+                    probes += secant_probes(speeds[i - 1], a.real, speeds[i], b.real, tol_ms)
+    prefetch(probes)
 
 
 def _unstable(lam: complex) -> bool:

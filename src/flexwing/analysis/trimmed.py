@@ -175,7 +175,8 @@ def trimmed_model(
         cache.trims.setdefault(V, tr)
     V0 = float(np.min(speeds))
     ref = built[round(V0, 9)][1] if built else build(V0)
-    sched = ScheduledModel(build, ref, _cache_size(ref, len(speeds)), reference_speed=V0)
+    sched = TrimmedModel(build, ref, _cache_size(ref, len(speeds)), reference_speed=V0,
+                         coming=coming)  # fmt: skip
     for V in np.round(np.sort(speeds), 9):  # in speed order: the cache keeps the latest
         if V in built:
             sched._cache[float(V)] = built[V][1]
@@ -183,25 +184,59 @@ def trimmed_model(
     return sched
 
 
+@dataclasses.dataclass
+class TrimmedModel(ScheduledModel):
+    """The ScheduledModel of ``trimmed_model``, with the worker runs in flight (``coming``) to
+    which ``prefetch`` hands speeds off the grid."""
+
+    coming: _Prebuild | None = None
+
+    def prefetch(self, speeds_ms: Sequence[float]) -> None:
+        """Trim and model the speeds not yet built, every other one on the workers, the rest
+        here now, each continued from the nearest trim known (as ``build``); no-op without
+        workers. For the probes of the crossings, which otherwise come one by one."""
+        if self.coming is None or self.coming.workers < 2:
+            return
+        known = set(self._cache) | set(self.references) | set(self.coming.run_of)
+        todo = sorted({self._key(V) for V in speeds_ms} - known)
+        if not todo:
+            return
+        near = {V: self.references[min(self.references, key=lambda v: abs(v - V))]
+                for V in todo}  # fmt: skip
+        away = todo[1::2]
+        self.coming.submit(np.array(away), {V: near[V] for V in away})
+        for V in todo[::2]:
+            self.at(V)
+
+
 def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
-                   workers: int, folder: str | None = None,
+                   workers: int, folder: str | None = None, starts: dict | None = None,
                    ) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
-    """Trim over ``speeds`` by continuation (trim_sweep, one speed at a time from the last
-    trim: the same continuation) and the model about every trim: one worker's share of
-    ``prebuilt``, with its share of the threads. With a ``folder``, each (trim, model) is
-    written there as soon as it is built (``_post``; the list returned is then empty)."""
+    """Trim over ``speeds`` by continuation (trim_sweep from the last trim, TRIM_BATCH speeds a
+    call) and the model about every trim: one worker's share of ``prebuilt``, with its share of
+    the threads; ``starts`` ({V: trim}): each speed trimmed alone from its own start instead.
+    With a ``folder``, each (trim, model) is written there as soon as it is built (``_post``;
+    the list returned is then empty)."""
     out: list[tuple[TrimResult, CoupledModel]] = []
+    batch = 1 if starts else TRIM_BATCH
     with worker_threads(workers):
         basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
         tr = None
-        for V in speeds:
-            tr = trim_sweep(aircraft, [V], rho, start=tr)[0]
-            m = model_about_trim(aircraft, tr, basis, *opts)
-            if folder is None:
-                out.append((tr, m))
-            else:
-                _post(folder, float(V), tr, m)
+        for k in range(0, len(speeds), batch):
+            if starts:
+                tr = starts[round(float(speeds[k]), 9)]
+            trims = trim_sweep(aircraft, speeds[k : k + batch], rho, start=tr)
+            for V, tr in zip(speeds[k : k + batch], trims, strict=True):
+                m = model_about_trim(aircraft, tr, basis, *opts)
+                if folder is None:
+                    out.append((tr, m))
+                else:
+                    _post(folder, float(V), tr, m)
     return out
+
+
+TRIM_BATCH = 6  # speeds a continuation call trims before their models are built: one trim
+# problem set up per batch (not per speed), the first model posted after 6 trims (~0.3 s)
 
 
 def _posted(folder: str, V: float) -> str:
@@ -269,8 +304,9 @@ def _file_folder() -> str:
     return tempfile.mkdtemp(prefix="flexwing-models-", dir=shm)
 
 
-TRACKING_SHARE = 0.65  # the roots and crossings of the grid against its trims and models
-# (SFW study, CPU seconds at load 3-4: ~4.5 s against ~7 s for the 60 models), all here
+TRACKING_SHARE = 0.37  # the roots and crossings of the grid against its trims and models,
+# all here (SFW study, CPU s at load 13, tracking overlapping the workers: ~3.3 s against
+# ~9 s for the 60 models; 0.65 while the dense eigensolves and the serial probes were here)
 
 
 def _runs(speeds: NDArray, workers: int) -> list[NDArray]:
@@ -316,10 +352,21 @@ class _Prebuild:
         self.run_of = {round(float(V), 9): k for k, a in enumerate(self.args[1:])
                        for V in a[1]}  # fmt: skip
         self.late: dict[float, tuple[TrimResult, CoupledModel]] = {}
+        self.starts: dict[int, dict] = {}  # run -> its speeds' own start trims (``submit``)
         self.here = {round(float(tr.speed_ms), 9): (tr, m)
                      for tr, m in _trimmed_chunk(*self.args[0])}  # fmt: skip
         if self.folder is not None:
             weakref.finalize(self, shutil.rmtree, self.folder, True)
+
+    def submit(self, speeds: NDArray, starts: dict) -> None:
+        """One more worker run: ``speeds``, each trimmed from its own start (``starts``)."""
+        k = len(self.futures)
+        a = self.args[0][0], speeds, *self.args[0][2:]
+        self.futures.append(_pool(self.workers - 1).submit(_trimmed_chunk, *a, self.folder,
+                                                           starts))  # fmt: skip
+        self.args.append(a)
+        self.starts[k] = starts
+        self.run_of.update({round(float(V), 9): k for V in speeds})
 
     def take(self, V: float) -> tuple[TrimResult, CoupledModel] | None:
         """(trim, model) of a worker's speed V, waiting for it; None if V is not a worker's
@@ -360,7 +407,8 @@ class _Prebuild:
                 else:
                     self.late[Vk] = got
         a = self.args[1 + k]
-        for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:]) if todo else []:
+        starts = self.starts.get(k)
+        for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:], None, starts) if todo else []:
             self.late[round(float(tr.speed_ms), 9)] = (tr, m)
 
 
