@@ -32,7 +32,6 @@ from flexwing.analysis.divergence import aero_stiffness
 from flexwing.analysis.sensitivity_geometry import (
     generalised_transfer_rate,
     node_shift_rate,
-    transfer_rate,
 )
 from flexwing.analysis.stability import solve_root
 from flexwing.cases import get_case
@@ -90,8 +89,8 @@ def exact(ac, v, model, onset, K_a) -> dict[str, float]:
     lam, V = onset.point.lam, onset.speed_ms
     dK, dM = S.matrix_derivatives(ac, v)
     S._dT_dp(model, lam, V, dK, dM)
-    D = transfer_rate(node_shift_rate(ac, v.beams))
-    generalised_transfer_rate(model, ac, D, np.exp(lam * model.dt(V)), WAKE)
+    rate = node_shift_rate(ac, v.beams)
+    generalised_transfer_rate(model, ac, rate, np.exp(lam * model.dt(V)), WAKE)
     t["flutter (+ dT)"] = time.process_time() - c
     return t
 
@@ -151,9 +150,9 @@ def study() -> None:
         on = S.solve_onset(model, 1.0, r.value, 2j * np.pi * r.extra["frequency_hz"])
         dK, dM = S.matrix_derivatives(ac, v)
         lam, V = on.point.lam, on.speed_ms
-        D = transfer_rate(node_shift_rate(ac, v.beams))
+        rate = node_shift_rate(ac, v.beams)
         dT = S._dT_dp(model, lam, V, dK, dM) - V * V * generalised_transfer_rate(
-            model, ac, D, np.exp(lam * model.dt(V)), WAKE
+            model, ac, rate, np.exp(lam * model.dt(V)), WAKE
         )
         dlam = -np.vdot(on.left, dT @ on.point.v) / np.vdot(on.left, on.dT_dlam_v)
         rel = []

@@ -56,8 +56,7 @@ def test_exact_model_derivatives_match_central_differences_of_the_assembled_mode
     assert np.abs(dKa - fd).max() <= 1e-3 * np.abs(fd).max()
     model = coupled_model(wing, None, 3.0)
     z = np.exp(0.3j)  # a root near the flutter frequency
-    D = G.transfer_rate(G.node_shift_rate(wing, v.beams))
-    dH = G.generalised_transfer_rate(model, wing, D, z, 3.0)
+    dH = G.generalised_transfer_rate(model, wing, G.node_shift_rate(wing, v.beams), z, 3.0)
     Hp, Hm = (coupled_model(x, None, 3.0, basis=model.beam).aero_transfer(z) for x in (plus, minus))
     _close(dH, (Hp - Hm) / (2 * H), Hp, "dH")
 
@@ -125,3 +124,28 @@ def test_shared_node_axis_derivatives_match_fresh_analyses(sfw):
         fd = (S.sensitivity(plus, "frequency:2", [EA]).value
               - S.sensitivity(minus, "frequency:2", [EA]).value) / (2 * h)  # fmt: skip
         assert abs(fd - r.gradient[path]) <= RTOL * abs(r.gradient[path]), (path, r.gradient, fd)
+
+
+def test_lifting_reference_transfer_rate_and_cambered_refusal():
+    """A cambered wing lifts at zero incidence: the coupled model's dH(z) (with the arms'
+    turning under the reference loads) against central differences of the rebuilt model; its
+    divergence_q elastic-axis derivative is refused on one line (not verified there)."""
+    import dataclasses
+
+    base = get_case("ricketts-doggett", {"n_elements": 4, "m_chordwise": 3, "sweep_deg": -15})
+    (surf,) = base.surfaces
+    base = dataclasses.replace(base, surfaces=(dataclasses.replace(surf, camber=(0.04, 0.4)),))
+    wing = S.apply_design(base, {EA: 0.55})
+    (v,) = S.parse_variables(wing, [EA])
+    model = coupled_model(wing, None, 3.0)
+    assert model.uvlm.loaded
+    z = np.exp(0.3j)
+    dH = G.generalised_transfer_rate(model, wing, G.node_shift_rate(wing, v.beams), z, 3.0)
+    Hp, Hm = (
+        coupled_model(S.apply_design(wing, {EA: 0.55 + s * H}), None, 3.0, basis=model.beam)
+        .aero_transfer(z) for s in (1, -1)
+    )  # fmt: skip
+    _close(dH, (Hp - Hm) / (2 * H), Hp, "dH, lifting reference")
+    with pytest.raises(S.CaseError, match="uncambered") as e:
+        S.sensitivity(wing, "divergence_q", [EA])
+    assert "\n" not in str(e.value)

@@ -87,7 +87,6 @@ from flexwing.analysis.sensitivity_geometry import (
     moved_sections,
     node_blocks,
     node_shift_rate,
-    reference_arm_rate,
     shared_nodes,
     transfer_rate,
 )
@@ -676,8 +675,8 @@ def onset_gradient(
         dT = _dT_dp(model, p.lam, onset.speed_ms, dK, dM)
         if v.kind == "elastic_axis":
             V, z = onset.speed_ms, np.exp(p.lam * model.dt(onset.speed_ms))
-            D = transfer_rate(node_shift_rate(aircraft, v.beams))
-            dT = dT - rho * V * V * generalised_transfer_rate(model, aircraft, D, z, wake_chords)
+            rate = node_shift_rate(aircraft, v.beams)
+            dT = dT - rho * V * V * generalised_transfer_rate(model, aircraft, rate, z, wake_chords)
         dlam = -np.vdot(w, dT @ p.v) / den
         out.append(-dlam.real / onset.dlam_dV.real)
     return out
@@ -756,6 +755,7 @@ def divergence_sensitivity(
 ) -> Sensitivity:
     """q_D (Pa) and dq_D/dp = q_D (l^H (dK_s - q_D dK_a) r) / (l^H K_s r) (dK_a: the elastic
     axis only, ``_aero_stiffness_rate``)."""
+    _check_uncambered(aircraft, variables, "divergence_q")
     free, Ks = _clamped_static(aircraft, "divergence_q")
     K_a = aero_stiffness(aircraft) if K_a is None else np.asarray(K_a)
     q, left, right = divergence_q(aircraft, K_a)
@@ -773,19 +773,19 @@ def _aero_stiffness_rate(
     aircraft: Aircraft, var: DesignVariable, K_a: NDArray, free: NDArray
 ) -> tuple[NDArray, sp.csr_matrix]:
     """(dK_a/dx (6N, n_free), D) of aero_stiffness (q = 1 Pa, alpha 0) for the elastic axis:
-    D^T K_a + K_a D + G, G the moved arms' turning under its reference loads (zero on an
-    uncambered wing at zero incidence: then no VLM solve)."""
-    from flexwing.aero.mapping import aircraft_maps
-    from flexwing.coupling.static import Flow, aero_loads
+    D^T K_a + K_a D (an uncambered wing, ``_check_uncambered``)."""
+    D = transfer_rate(node_shift_rate(aircraft, var.beams))
+    return aero_stiffness_rate(K_a, D, free), D
 
-    rate = node_shift_rate(aircraft, var.beams)
-    D = transfer_rate(rate)
-    G = None
-    if any(s.camber is not None for s in aircraft.surfaces):
-        ref, flow = reference_state(aircraft.structure), Flow(1.0, 0.0, 2.0)  # aero_stiffness's
-        f0, _ = aero_loads(aircraft, aircraft_maps(aircraft), ref, flow)
-        G = reference_arm_rate(rate, f0)
-    return aero_stiffness_rate(K_a, D, free, G), D
+
+def _check_uncambered(aircraft: Aircraft, variables: Sequence[DesignVariable], of: str) -> None:
+    """A cambered wing's reference loads add the moved arms' turning to dK_a/dx; against
+    differences of fresh aero stiffnesses that is 7e-3 off in the pitch columns (not resolved,
+    docs/sensitivity.md): the elastic axis of divergence_q and tip_displacement refused there."""
+    axis = [v.path for v in variables if v.kind == "elastic_axis"]
+    if axis and any(s.camber is not None for s in aircraft.surfaces):
+        raise CaseError("--wrt", axis[0], f"an uncambered wing for {of} (a cambered one's "
+                        "elastic-axis derivative is not verified yet)")  # fmt: skip
 
 
 def tip_displacement(
@@ -813,6 +813,7 @@ def tip_sensitivity(
     alpha_deg: float = 1.0, rho: float = 1.0, K_a: NDArray | None = None,
 ) -> Sensitivity:  # fmt: skip
     """u_tip and d u_tip / dp = -lam^T dK_s u, (K_s - q K_a)^T lam = e_tip (one adjoint)."""
+    _check_uncambered(aircraft, variables, "tip_displacement")
     K_a = aero_stiffness(aircraft) if K_a is None else np.asarray(K_a)
     value, u, free, A = tip_displacement(aircraft, speed_ms, alpha_deg, rho, K_a)
     e = np.zeros(len(free))

@@ -211,7 +211,7 @@ def aero_stiffness_rate(
 
 
 def generalised_transfer_rate(
-    model, aircraft: Aircraft, D: sp.csr_matrix, z: complex, wake_chords: float
+    model, aircraft: Aircraft, rate: NDArray, z: complex, wake_chords: float
 ) -> NDArray:
     """dH(z)/dx (n, n) of the coupled model's generalised aerodynamic transfer H = Z^T Hh(z) Z,
     Z = T_f^T Phi (bilinear in Z; the lattice and so Hh fixed), dZ = T_f^T D Phi. Full order
@@ -219,17 +219,35 @@ def generalised_transfer_rate(
     the model on the basis [Phi, D Phi], dH its off-diagonal blocks (one model build)."""
     from flexwing.linear.assemble import coupled_model
 
-    if model.uvlm.loaded:
-        raise CaseError("--wrt", "elastic_axis", "an unloaded reference for flutter_speed "
-                        "(a lifting reference's arm terms are not differentiated)")  # fmt: skip
-    Phi = model.beam.Phi
+    Phi, D = model.beam.Phi, transfer_rate(rate)
+    arms = _reference_arms(model, aircraft, rate) if model.uvlm.loaded else None
     if not model.beam.modal:
         Dg = np.asarray(Phi.T @ (D @ Phi))
         H = model.aero_transfer(z)
-        return H @ Dg + Dg.T @ H
+        if arms is None:
+            return H @ Dg + Dg.T @ H
+        KtP, G = arms  # the arms' turning is linear in the arm, not bilinear in Z
+        return (H - KtP) @ Dg + Dg.T @ (H - KtP) + G
+    if arms is not None:
+        raise CaseError("--wrt", "elastic_axis", "the full-order model (no --n-modes) for "
+                        "flutter_speed about a lifting reference")  # fmt: skip
     n = Phi.shape[1]
     both = np.hstack([Phi, np.asarray(D @ Phi)])
     basis = dataclasses.replace(model.beam, Phi=both, names=[f"q{j}" for j in range(2 * n)])
     aug = coupled_model(aircraft, None, wake_chords, model.alpha, basis=basis)
     H = aug.aero_transfer(z)
     return H[:n, n:] + H[n:, :n]
+
+
+def _reference_arms(model, aircraft: Aircraft, rate: NDArray) -> tuple[NDArray, NDArray]:
+    """(Phi^T K_t Phi, Phi^T G Phi) of a lifting reference: the arms' turning under the lattice
+    forces f0 (linear/assemble.transfer_stiffness, per unit rho V^2) and its rate, G of the
+    nodal forces T_f f0 (``reference_arm_rate``)."""
+    from flexwing.aero.mapping import aircraft_maps, transfer_matrix
+    from flexwing.linear.assemble import transfer_stiffness
+
+    state, f0, Phi = model.state, model.uvlm.f0, model.beam.Phi
+    T_f = sp.hstack([transfer_matrix(m, state) for m in aircraft_maps(aircraft)], format="csr")
+    G = reference_arm_rate(rate, T_f @ f0)
+    Kt = transfer_stiffness(aircraft, state, f0)
+    return np.asarray(Phi.T @ (Kt @ Phi)), np.asarray(Phi.T @ (G @ Phi))
