@@ -779,9 +779,9 @@ def _aero_stiffness_rate(
 
 
 def _check_uncambered(aircraft: Aircraft, variables: Sequence[DesignVariable], of: str) -> None:
-    """A cambered wing's reference loads add the moved arms' turning to dK_a/dx; against
-    differences of fresh aero stiffnesses that is 7e-3 off in the pitch columns (not resolved,
-    docs/sensitivity.md): the elastic axis of divergence_q and tip_displacement refused there."""
+    """On a cambered (lifting) wing aero_stiffness's forward-difference heave columns are
+    noise, which dK_a/dx = D^T K_a + K_a D inherits (7e-3 off, docs/sensitivity.md): the elastic
+    axis of divergence_q and tip_displacement refused there."""
     axis = [v.path for v in variables if v.kind == "elastic_axis"]
     if axis and any(s.camber is not None for s in aircraft.surfaces):
         raise CaseError("--wrt", axis[0], f"an uncambered wing for {of} (a cambered one's "
