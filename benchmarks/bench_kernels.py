@@ -103,11 +103,16 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
         ("normalwash wake (grid)", len(pts) * wake_grid.n_plain,
          lambda: grid_normalwash_influence(pts, nrm, wake_grid, nw)),
     ):  # fmt: skip
-        fn()
+        result = fn()
         t = best_of(fn)
         rate = evals / t
         print(f"  {name:28s} {1e3 * t:8.1f} ms  {rate:.3g} evals/s  ratio to target "
               f"{rate / TARGET:.2f}; {evals / CPU_S[0]:.3g} per CPU-s")  # fmt: skip
+        if name.endswith("(segments)"):
+            ref = result
+        else:  # the segment list is the law as it was: the grid must equal it to round-off
+            gap = np.abs(result - ref).max() / np.abs(ref).max()
+            print(f"  {'':28s} against the segment list: {gap:.1e} of its largest entry")
 
 
 def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
