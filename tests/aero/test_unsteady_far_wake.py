@@ -132,22 +132,25 @@ def test_a_one_row_wake_has_no_far_part():
     np.testing.assert_array_equal(ld2.force_A, ld.force_A)
 
 
-def test_mid_point_influence_is_built_on_the_factors_second_use():
-    """With mid_influence, the first pass with a new factor sums the bound rings' velocity at the
-    segment mid-points directly, the second builds their influence matrix and reuses it: the
-    loads equal those of the direct sum in joukowski_loads to round-off (one sum, two orders)."""
+def test_mid_point_influence_is_built_after_the_direct_uses():
+    """With mid_influence, the first MID_DIRECT_USES passes with a new factor sum the bound
+    rings' velocity at the segment mid-points directly, the next builds their influence matrix
+    and reuses it: the loads equal those of the direct sum in joukowski_loads to round-off
+    (one sum, two orders)."""
+    from flexwing.aero.unsteady import MID_DIRECT_USES
+
     uv, st, g = _started()
     grids = [_bent(g, 1e-3)]
     plain = uv.step(st, grids)[1]
     uv.mid_influence = True
     uv._factor(build_system(grids), st)  # the same lattice: the factor kept, no matrix yet
     uv._mid_aic, uv._mid_uses = None, 0
-    first = uv.step(st, grids)[1]
-    assert uv._mid_aic is None and uv._mid_uses == 1
-    second = uv.step(st, grids)[1]
+    direct = [uv.step(st, grids)[1] for _ in range(MID_DIRECT_USES)]
+    assert uv._mid_aic is None and uv._mid_uses == MID_DIRECT_USES
+    product = uv.step(st, grids)[1]
     assert uv._mid_aic is not None
     scale = np.abs(plain.node_forces_A[0]).max()
-    for loads in (first, second):
+    for loads in (*direct, product):
         np.testing.assert_allclose(loads.node_forces_A[0], plain.node_forces_A[0],
                                    rtol=0, atol=1e-12 * scale)  # fmt: skip
 

@@ -105,6 +105,19 @@ def test_iqn_ils_with_past_secants_converges_in_two_passes():
     np.testing.assert_allclose(G, np.linalg.solve(np.eye(6) - A, b2), rtol=1e-10)
 
 
+def test_secant_coefficients_are_the_least_squares_solution():
+    """The Gram-matrix solve of V c = -r equals numpy's least squares on full-rank secants, and
+    a repeated secant (a dependent column) leaves the fit as good, with finite coefficients."""
+    rng = np.random.default_rng(3)
+    V, r = rng.normal(size=(300, 8)) * np.logspace(0, 3, 8), rng.normal(size=300)
+    c = dynamic.secant_coefficients(V, r)
+    np.testing.assert_allclose(c, np.linalg.lstsq(V, -r, rcond=None)[0], rtol=1e-9)
+    c2 = dynamic.secant_coefficients(np.hstack([V, V[:, :1]]), r)
+    assert np.all(np.isfinite(c2))
+    np.testing.assert_allclose(np.linalg.norm(np.hstack([V, V[:, :1]]) @ c2 + r),
+                               np.linalg.norm(V @ c + r), rtol=1e-9)  # fmt: skip
+
+
 def test_iqn_ils_failure_raises_with_the_residual_history():
     _, solve, rng = _linear_map()
     with pytest.raises(StepFailed) as e:
@@ -123,8 +136,9 @@ def test_the_checkpoint_keeps_the_secants(wing, tmp_path):
                              progress=False, out_h5=tmp_path / "h.h5")  # fmt: skip
     a = read_checkpoint(h.files["checkpoint"])["arrays"]
     pairs = dynamic._secants_from(a)
-    assert len(pairs) == dynamic.SECANT_STEPS
-    assert [v.shape[1] for v, _ in pairs] == [s - 1 for s in h.subiterations[-1:-5:-1]]
+    n = min(dynamic.SECANT_STEPS, 6)
+    assert len(pairs) == n
+    assert [v.shape[1] for v, _ in pairs] == [s - 1 for s in h.subiterations[-1 : -n - 1 : -1]]
     for v, w in pairs:
         assert v.shape == w.shape and v.shape[0] == len(a["F"])
     assert dynamic._secants_from({k: x for k, x in a.items() if "secant" not in k}) == ()

@@ -15,7 +15,8 @@ A is LU-factorised once per bound geometry and reused while the geometry does no
 Within one step (the sub-iterations of a coupled step call ``step`` from the same state with
 trial lattices) the wake behind its first row does not change: its rows are convected and
 shed once per state. The velocity it induces at the collocation points and bound-segment
-mid-points is the sum of three parts: its first row's (evaluated every pass), its rows within
+mid-points is the sum of three parts: its first EVERY_PASS_ROWS rows' (evaluated every pass,
+the first on the trial trailing edge), its rows within
 FAR_WAKE_NEAR_CHORDS (the middle tier) and the distant rows behind them, each tier reused while
 the points have moved so little that the change it neglects is provably small. By the
 Biot-Savart law, a segment of strength Gamma and length l at distance >= r from a point has a
@@ -79,12 +80,21 @@ FAR_WAKE_RTOL = 0.1 * 1e-6
 # 3.6e-6 behind 2, 2.1e-6 behind 3, against FAR_WAKE_RTOL of the wind, 3.0e-6; the bound is
 # 10-20 times the true change there), so the distant rows are evaluated once a step
 FAR_WAKE_NEAR_CHORDS = 3.0
+# the wake's first rows, evaluated every pass (the first on the trial trailing edge): the
+# second holds most of the middle tier's gradient bound (R&D 8 x 32 gust case, the second pass
+# of a step: row 1 4.6-8.8e-6 m/s, rows 2-24 together 1.0-2.3e-6, against FAR_WAKE_RTOL of the
+# wind, 6e-6), so evaluating it (0.3 ms a pass) keeps the middle tier (24 rows, 6 ms) reused
+EVERY_PASS_ROWS = 2
 # the bound AIC's LU is reused while the lattice's shape changes by less than this (module
 # docstring): the sub-iterations of a coupled step move the R&D wing 8 x 32 by ~5e-9 m at the
 # tip (strain ~4e-8), consecutive steps by ~4e-5 m (strain ~3e-4, refactorised); the reuse
 # moves the converged tip history by far less than the coupling tolerance (1e-6 of the loads;
 # tests/coupling/test_coupled_step_reuse.py)
 BOUND_RTOL = 1e-6
+# a factor's first uses sum the bound rings' velocity at the segment mid-points directly; the
+# next builds their influence matrix (R&D 8 x 32, 552 mid-points: 2.9 ms a sum, 6.0 ms the
+# matrix, 0.1 ms a product after it), which pays off only for a factor used 4 times or more
+MID_DIRECT_USES = 3
 
 
 @dataclass(frozen=True)
@@ -246,15 +256,15 @@ class UVLM:
 
     def _bound_at_mid(self, system: BoundSystem, mid: NDArray, gamma: NDArray) -> NDArray | None:
         """Velocity the bound rings of strengths gamma induce at the segment mid-points, as the
-        product of their velocity influence there, built with the factor's second use and reused
-        with it (``mid_influence`` set; the first use evaluates the sum directly, the cheaper of
-        the two for a factor used once, as a sub-iteration's that refactorises); else None
-        (joukowski_loads evaluates it directly)."""
+        product of their velocity influence there, built with the factor's use MID_DIRECT_USES
+        + 1 and reused with it (``mid_influence`` set; the uses before evaluate the sum
+        directly, the cheaper for a factor used a few times, as a step's 2-3 sub-iterations);
+        else None (joukowski_loads evaluates it directly)."""
         if not self.mid_influence:
             return None
         if self._mid_aic is None:
-            if self._mid_uses == 0:
-                self._mid_uses = 1
+            if self._mid_uses < MID_DIRECT_USES:
+                self._mid_uses += 1
                 return induced_by_all(mid, system, gamma, [], self.options.core_radius)
             aic = bound_velocity_aic(system, mid, self.options.core_radius)
             self._mid_aic = aic.reshape(-1, system.n_rings)
@@ -385,20 +395,22 @@ class _FarWake:
         self, points: NDArray, wind: NDArray, core_radius: float, wakes: Sequence[Wake]
     ) -> NDArray:
         """Velocity induced at points (P, 3) by ``wakes`` (these wakes attached to the trial
-        lattice): the first row and the second's front segments evaluated; the rows within
+        lattice): the first EVERY_PASS_ROWS rows and the next one's front segments evaluated;
+        the rows within
         FAR_WAKE_NEAR_CHORDS (the middle) and the distant rows each reused while the sum of
         their bounds (module docstring) holds, the one with the larger bound evaluated anew
         until it does."""
         state, split = self.state, self.split
-        f1, fs = self.front_segments(1), self.front_segments(split)
-        v = induced_by_all(points, self.system, state.gamma, _rows(wakes, 0, 1), core_radius,
+        near = min(EVERY_PASS_ROWS, split)
+        f1, fs = self.front_segments(near), self.front_segments(split)
+        v = induced_by_all(points, self.system, state.gamma, _rows(wakes, 0, near), core_radius,
                            False)  # fmt: skip
         v += induced_velocity(points, *f1, core_radius)
         budget = FAR_WAKE_RTOL * float(np.abs(wind).max())
         err = {"mid": self._error("mid", points), "distant": self._error("distant", points)}
         while err["mid"] + err["distant"] > budget:
             tier = max(err, key=err.get)
-            first, last, fronts = (1, split, (f1, fs)) if tier == "mid" else (split, None, (fs,))
+            first, last, fronts = (near, split, (f1, fs)) if tier == "mid" else (split, None, (fs,))
             fresh = induced_by_all(points, self.system, state.gamma, self.rows(first, last),
                                    core_radius, False)  # fmt: skip
             for k, f in enumerate(fronts):  # the first line's out, the next tier's front in

@@ -498,8 +498,14 @@ class CoupledRun:
     root_element: int = 0
 
 
-SECANT_STEPS = 4  # IQN-ILS: the secant pairs of this many past steps join the current step's
-SECANT_RCOND = 1e-10  # least-squares cut-off: (nearly) dependent secants contribute nothing
+# IQN-ILS: the secant pairs of this many past steps join the current step's (R&D 8 x 32 gust
+# case, 120 steps: 4 -> 2.99 sub-iterations a step, 16 -> 2.57, 20 -> 2.45, 32 -> 2.44; the
+# tip history moves by 8e-8 of its amplitude, within the 1e-6 coupling tolerance)
+SECANT_STEPS = 20
+# least-squares cut-off: (nearly) dependent secants contribute nothing; on the Gram matrix
+# (secant_coefficients) eigenvalues below this of the largest are left out: singular values
+# below 1e-6 of the largest, four orders above the Gram matrix's round-off (1e-16 of it)
+SECANT_RCOND = 1e-12
 
 
 def coupled_iterations(
@@ -541,8 +547,7 @@ def coupled_iterations(
         r_prev, G_prev = r, G
         pairs = (((np.stack(dr, axis=1), np.stack(dG, axis=1)),) if dr else ()) + tuple(past)
         if pairs:
-            V = np.hstack([v for v, _ in pairs])
-            c = np.linalg.lstsq(V, -r, rcond=SECANT_RCOND)[0]
+            c = secant_coefficients(np.hstack([v for v, _ in pairs]), r)
             F = G + np.hstack([w for _, w in pairs]) @ c
         else:
             F = F + relaxation * r
@@ -551,6 +556,19 @@ def coupled_iterations(
         f"(relative load change {history[-1]:.3e} > {tol:.1e})",
         history,
     )
+
+
+def secant_coefficients(V: NDArray, r: NDArray) -> NDArray:
+    """c = argmin |V c + r| (IQN-ILS) by the normal equations of V's unit-scaled columns, their
+    directions of eigenvalue below SECANT_RCOND of the largest left out: the Gram matrix of the
+    few secants costs a tenth of an SVD of the tall V (3072 x 40: 0.2 against 2 ms)."""
+    scale = np.linalg.norm(V, axis=0)
+    scale[scale == 0.0] = 1.0
+    Vs = V / scale
+    w, Q = np.linalg.eigh(Vs.T @ Vs)
+    keep = w > SECANT_RCOND * max(float(w[-1]), 0.0)
+    Qk = Q[:, keep]
+    return (Qk @ ((Qk.T @ (Vs.T @ -r)) / w[keep])) / scale
 
 
 def _given_motion(run: CoupledRun, m: CoupledMarch, t1: float):
