@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from flexwing.analysis.crossings import (
+    RESOLVED_OMEGA_DT,
     Crossing,
     StabilityResult,
     first_instability,
@@ -575,9 +576,16 @@ class _RigidSweep:
             idx = _rigid_roots(tr, r, WATCHED_REDUCED_DAMPING)
             new = _distinct(solve_roots(m, V, self.rho, lam[idx], [tr.qvec(r, i) for i in idx]),
                             lam_b)  # fmt: skip
-            self.slopes = [p.lam / V for p in new]  # z held: lambda = ln(z) V / ds
+            self.slopes = [_restart_slope(p.lam, V, r.dt) for p in new]
         self.pts, self.V = new, V
         self.rig.append([(p.lam, p.v) for p in new if _is_rigid(tr, V, p.lam, p.v)])
+
+
+def _restart_slope(lam: complex, V: float, dt: float) -> complex:
+    """d lambda / dV where a root is first followed: 0, or for a root beyond the resolved band
+    (|Im lambda| dt > RESOLVED_OMEGA_DT: a discrete loop's, e.g. a controller chattering at
+    z < 0) its z held, lambda = ln(z) V / ds."""
+    return lam / V if abs(lam.imag) * dt > RESOLVED_OMEGA_DT else 0.0
 
 
 def _rigid_event(
