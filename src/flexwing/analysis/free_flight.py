@@ -560,7 +560,12 @@ class _RigidSweep:
         """The roots at the next speed V, given the elastic branches' roots ``lam_b`` there."""
         tr, m, V0, new = self.tr, self.tr.model, self.V, None
         if V0 is not None:
-            new = continue_branches(m, self.rho, V0, self.pts, V, self.slopes) if self.pts else []
+            # every root followed (a closed loop, rigid_share < RIGID_SHARE): many roots, a
+            # scheduled controller's set changing with V; a failed step is searched afresh
+            halve = tr.rigid_share >= RIGID_SHARE
+            new = []
+            if self.pts:
+                new = continue_branches(m, self.rho, V0, self.pts, V, self.slopes, halve=halve)
             if _rigid_event(tr, V0, self.pts, V, new, lam_b):
                 new = None
             else:

@@ -210,16 +210,19 @@ def continue_branches(
     V1: float,
     slopes: list[complex],
     min_mac: float = 0.8,
+    halve: bool = True,
 ) -> list[BranchPoint]:
     """Every branch through (V0, pts) at V1: one batched Newton from the linear predictors
     lam + slope (V1 - V0); a root that fails or jumps (``_accept``) is continued alone with step
-    halving (``continue_root``)."""
+    halving (``continue_root``), or with ``halve=False`` left as Newton ended (the caller looks
+    for it afresh)."""
     guess = np.array([p.lam + s * (V1 - V0) for p, s in zip(pts, slopes, strict=True)])
     roots = solve_roots(model, V1, rho, guess, [p.v for p in pts])
     return [
-        q if accepted(p, q, min_mac) else continue_root(model, rho, V0, p, V1, s, min_mac)
+        q if not halve or accepted(p, q, min_mac)
+        else continue_root(model, rho, V0, p, V1, s, min_mac)
         for p, q, s in zip(pts, roots, slopes, strict=True)
-    ]
+    ]  # fmt: skip
 
 
 Invacuo = Callable[[float, list[int]], list[BranchPoint]]  # (V, branches) -> rho = 0 roots
