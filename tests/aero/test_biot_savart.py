@@ -228,3 +228,29 @@ def test_grid_kernels_equal_segment_list_in_the_core_on_the_line_far_away_and_co
         A = grid_normalwash_influence(p, nrm, grids, 12)
         assert np.abs(A - ref_a).max() <= tol * np.abs(ref_a).max()
     assert np.abs(grid_induced_velocity(mid[:1], grids, [gamma])).max() > 0  # others still see it
+
+
+def test_grid_normalwash_stores_first_writers_and_zeroes_columns_no_ring_reaches(rng):
+    """Grids that first reach their columns store into them (the row is not zeroed) only when
+    they write every column once: with columns no ring reaches, those stay exactly zero, and
+    a wake on the trailing-edge columns adds to the bound grid's stores."""
+    from flexwing.aero.biot_savart import _first_writers, grid_normalwash_influence, ring_grids
+    from flexwing.aero.lattice import with_images
+
+    grid = rectangular_wing(3.0, 1.0, 2, 4, mirror=True)
+    zw = grid.zeta_A[-1][None] + (np.arange(4) * 0.4)[:, None, None] * np.array([1.0, 0, 0])
+    system = build_system([grid])
+    te = np.broadcast_to(np.arange(4, 8), (3, 4))  # wake rows on the trailing-edge rings
+    grids = ring_grids([grid.zeta_A, zw], [True, True], 1e-6, [np.arange(8).reshape(2, 4), te])
+    assert list(_first_writers(grids, 8)) == [1, 0, 0, 0]  # the grid; its image, wake add
+    assert not _first_writers(grids, 10).any()  # columns 8, 9: no ring, so zero the rows
+    pts, nrm = system.colloc_A, system.normal_A
+    A8, A10 = (grid_normalwash_influence(pts, nrm, grids, k) for k in (8, 10))
+    assert np.all(A10[:, 8:] == 0.0)
+    assert np.abs(A10[:, :8] - A8).max() <= 1e-14 * np.abs(A8).max()  # summation order only
+    s = type(system.segments).concat([
+        with_images(ring_segments(z, ring_index=c), True)
+        for z, c in zip([grid.zeta_A, zw], [np.arange(8).reshape(2, 4), te], strict=True)
+    ])  # fmt: skip
+    ref = normalwash_influence(pts, nrm, s.a, s.b, s.ring, s.sign, 8, 1e-6)
+    assert np.abs(A8 - ref).max() <= 1e-12 * np.abs(ref).max()

@@ -627,13 +627,22 @@ def _add_ring_washes(lead, trail, chord_right, chord_left, dst):
         dst[j] += lead[j] - trail[j] + chord_right[j] - chord_left[j]
 
 
+@njit(inline="always", fastmath=_FM)
+def _set_ring_washes(lead, trail, chord_right, chord_left, dst):
+    """``_add_ring_washes`` for a row whose columns no grid before has written: a store."""
+    for j in range(dst.shape[0]):
+        dst[j] = lead[j] - trail[j] + chord_right[j] - chord_left[j]
+
+
 @njit(parallel=True, cache=True, fastmath=_FM)
 def _grid_normalwash(
     px, py, pz, normals, vx, vy, vz, layout, core_den, on_line, gk,
-    ring_col, row_col, out,
+    ring_col, row_col, first, out,
 ):  # fmt: skip
     """Fill out (P, n_cols): each segment's wash once per point (two stretches a grid, as
-    ``_grid_point``), then each ring's four, a row of rings at a time."""
+    ``_grid_point``), then each ring's four, a row of rings at a time; grid g stores into its
+    columns where first[g] (``_first_writers``: then no column is left unwritten), else adds
+    to a zeroed row."""
     n_v = vx.shape[0]
     for i in prange(px.shape[0]):
         rx = np.empty(n_v)
@@ -644,7 +653,8 @@ def _grid_normalwash(
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
         ex, ey, ez = normals[i, 0], normals[i, 1], normals[i, 2]
         row = out[i]
-        row[:] = 0.0
+        if first.sum() == 0:
+            row[:] = 0.0
         q_row = 0
         for g in range(layout.shape[0]):
             v0, m, n, s0, q0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3], layout[g, 4]
@@ -659,13 +669,15 @@ def _grid_normalwash(
                 trail = w[s0 + (r + 1) * (n + 1) : s0 + (r + 1) * (n + 1) + n]
                 chord = w[sc + r * (n + 1) : sc + (r + 1) * (n + 1)]  # + (r, j + 1) - (r, j)
                 c0 = row_col[q_row + r]
-                if c0 >= 0:  # the row's rings on consecutive columns: a contiguous store
+                if c0 >= 0 and first[g]:  # the row's rings on consecutive columns: contiguous
+                    _set_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
+                elif c0 >= 0:
                     _add_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
                 else:
                     for j in range(n):
-                        row[ring_col[q0 + r * n + j]] += (
-                            lead[j] - trail[j] + chord[j + 1] - chord[j]
-                        )
+                        c = ring_col[q0 + r * n + j]
+                        wash = lead[j] - trail[j] + chord[j + 1] - chord[j]
+                        row[c] = wash if first[g] else row[c] + wash
             q_row += m
     return out
 
@@ -713,8 +725,27 @@ def grid_normalwash_influence(
             *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
             grids.vx, grids.vy, grids.vz, grids.layout,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
-            grids.row_col, out,
+            grids.row_col, _first_writers(grids, n_cols), out,
         )  # fmt: skip
+
+
+def _first_writers(grids: RingGrids, n_cols: int) -> NDArray:
+    """Per packed grid, 1 where its rings are the first to reach their columns, one ring a
+    column, if those grids together write every column exactly once (then the kernel stores
+    and need not zero the row first, 1.06x: an image and a wake on the trailing-edge columns
+    add after their grid); else all 0 (zero the row, every grid adds)."""
+    first = np.zeros(len(grids.layout), np.int64)
+    seen = np.zeros(n_cols, np.int64)
+    for g, (_, m, n, _, q0) in enumerate(grids.layout):
+        cols = grids.ring_col[q0 : q0 + m * n]
+        if not seen[cols].any() and np.unique(cols).size == cols.size:
+            first[g] = 1
+        seen[cols] += 1
+    covered = np.zeros(n_cols, np.int64)
+    for g, (_, m, n, _, q0) in enumerate(grids.layout):
+        if first[g]:
+            covered[grids.ring_col[q0 : q0 + m * n]] += 1
+    return first if (covered == 1).all() else np.zeros_like(first)
 
 
 # below this many evaluations the segment list is faster: packing the grids costs ~0.1 ms a
