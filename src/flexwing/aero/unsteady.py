@@ -64,6 +64,7 @@ from flexwing.aero.system import (
     build_system,
     induced_by_all,
     wake_aic_on_te,
+    wake_segments,
 )
 from flexwing.errors import CaseError
 
@@ -222,6 +223,7 @@ class UVLM:
         self._mid_aic: NDArray | None = None  # (3 S, R)
         self._mid_uses = 0  # direct evaluations of the bound velocity at mid with this factor
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
+        self._system: BoundSystem | None = None  # the system of the last lattice stepped to
         # wake rows behind the first evaluated every pass (FAR_WAKE_NEAR_CHORDS)
         self.near_rows = max(
             int(np.ceil(FAR_WAKE_NEAR_CHORDS * _surface_chord(g) / (s * self.dt)))
@@ -308,6 +310,7 @@ class UVLM:
         wakes = far.attached(grids)
         near = [Wake(w.zeta_A[:2], w.gamma[:1], w.mirror) for w in wakes]
         system = build_system(grids)
+        self._system = system  # the next step's old system (its state's lattice)
         lu = self._factor(system, state)
         mid = 0.5 * (system.segments.a + system.segments.b)
         n_c = len(system.colloc_A)
@@ -333,7 +336,9 @@ class UVLM:
         """The wake of ``state`` convected and shed (Eqs. (4)-(5)) but for its new first corner
         row (the trailing edge of the trial lattice): once per state and step size."""
         if self._far is None or self._far.state is not state or self._far.dt != dt:
-            old_system = build_system(state.grids)
+            last = self._system
+            old_system = last if last is not None and last.grids is state.grids else None
+            old_system = build_system(state.grids) if old_system is None else old_system
             wakes = self._convect(state, old_system, None, dt)
             self._far = _FarWake(state, old_system, dt, wakes, 1 + self.near_rows)
         return self._far
@@ -379,6 +384,7 @@ class _FarWake:
     # per tier ("mid", "distant"): the points, the velocity there, delta -> its gradient bound
     cache: dict = field(default_factory=dict)
     base: dict = field(default_factory=dict)  # per tier: the first points, the bound about them
+    segments: dict = field(default_factory=dict)  # front_segments and near_segments, built once
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -403,9 +409,12 @@ class _FarWake:
         state, split = self.state, self.split
         near = min(EVERY_PASS_ROWS, split)
         f1, fs = self.front_segments(near), self.front_segments(split)
-        v = induced_by_all(points, self.system, state.gamma, _rows(wakes, 0, near), core_radius,
-                           False)  # fmt: skip
-        v += induced_velocity(points, *f1, core_radius)
+        first_row, g0 = wake_segments(_rows(wakes, 0, 1))  # on the trial trailing edge
+        a1, b1, g1 = self.near_segments(near)
+        a, b = np.concatenate([first_row.a, a1]), np.concatenate([first_row.b, b1])
+        g = np.concatenate([g0, g1])
+        keep = g != 0.0
+        v = induced_velocity(points, a[keep], b[keep], g[keep], core_radius)
         budget = FAR_WAKE_RTOL * float(np.abs(wind).max())
         err = {"mid": self._error("mid", points), "distant": self._error("distant", points)}
         while err["mid"] + err["distant"] > budget:
@@ -460,10 +469,27 @@ class _FarWake:
         """delta -> the bound on the distant rows' velocity gradient within delta of points."""
         return self.cache["distant"][2] if "distant" in self.cache else None
 
+    def near_segments(self, near: int) -> tuple[NDArray, NDArray, NDArray]:
+        """(a, b, Gamma) of rows 1..near - 1 and the front segments of row ``near`` (images
+        included): the part of the every-pass rows fixed within the step, built once."""
+        key = ("near", near)
+        if key not in self.segments:
+            rows, g = wake_segments(self.rows(1, near))
+            fa, fb, fg = self.front_segments(near)
+            self.segments[key] = (np.concatenate([rows.a, fa]), np.concatenate([rows.b, fb]),
+                                  np.concatenate([g, fg]))  # fmt: skip
+        return self.segments[key]
+
     def front_segments(self, split: int) -> tuple[NDArray, NDArray, NDArray]:
         """(a, b, Gamma) of the spanwise segments in front of wake row ``split`` (images
         included): evaluated with the rows before, whose rear segments they nearly cancel, so
-        that the rows behind have the small gradient of shed and trailing vorticity only."""
+        that the rows behind have the small gradient of shed and trailing vorticity only.
+        Built once per row."""
+        if split not in self.segments:
+            self.segments[split] = self._front_segments(split)
+        return self.segments[split]
+
+    def _front_segments(self, split: int) -> tuple[NDArray, NDArray, NDArray]:
         a, b, g = [], [], []
         for w in self.wakes:
             if len(w.gamma) > split:
