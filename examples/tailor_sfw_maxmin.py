@@ -1,89 +1,161 @@
 """Swept Flying Wing: place the lumped masses at fixed total mass to raise the first free-flight
-instability, as the bounded (max-min) problem
+instability, as the bounded (max-min) problem on growth rates that do not vanish
 
-    maximise t   subject to   t <= V_j(x)  for every onset j in the speed range,
+    maximise t   subject to   g_B(x, t) = first peak over V in [V_lo, t] of Re s_B(V; x) <= 0
+                              g_R(x, t) = max over the slow roots of Re s(t; x)       <= LEVEL
 
-V_j the oscillatory crossings and the real-root divergences of ``free_onset_set``
-(analysis/sensitivity.py; docs/sensitivity.md), with SciPy's SLSQP on the onsets' exact
-derivatives about the trim (``free_onset_gradient``, Eq. B), issue 16 item 5a. The design x =
-(m_A, s_A, s_B) of examples/tailor_sfw_masses.py (each wing's 40 kg split into m_A at s_A and
-40 - m_A at s_B, the same on both wings, so the total is fixed by construction). The onsets are
-sorted, V_(1) <= .. <= V_(K), K = ``--slots``, padded with the top of the grid (zero gradient):
-the constraints are continuous where the order of two onsets changes. An onset more than
-``--window`` m/s above the lowest is far from active: its gradient is not computed (zero in the
-Jacobian), the value is. At the end: the KKT conditions (multipliers of the active onsets,
-sum 1 from the t row; stationarity residual in x with the bound multipliers), the optimum
-written as a case file, loaded again and its onsets recomputed; check it with the printed
-``flexwing flutter CASEFILE --free`` command.
+s_B the body-freedom-flutter pair (1sfb / short period, ~1 Hz at V_lo = 50 m/s), found there
+and followed in V about the trim (analysis/free_damping.py ``branch_peak``): while the pair
+crosses and rises, g_B = Re s_B(t) (dg/dt = Re ds/dV) and g_B <= 0 is t <= V_BFF; past the
+fold of its crossings (the pair peaks below 0, then meets the phugoid pair) g_B is the peak,
+an interior maximum whose derivative is Re ds/dx there (envelope theorem, dg/dt = 0), smooth
+where the onset constraint t <= V_BFF vanishes. g_R: the least stable rigid-body root at t
+(dense spectrum, below 2 Hz: ``fastest_slow_root``), past the meeting the pair the BFF root and
+the phugoid form; the phugoid is unstable at every speed, so this instability is a growth-rate
+level, LEVEL = sensitivity.REAL_ROOT_LEVEL (1 /s, time to double 0.69 s; docs/sensitivity.md
+says why; its multiplier gives dt*/dLEVEL). Gradients by Eq. B (``free_onset_gradient``'s
+ds/dp, ds/dV).
 
-    python examples/tailor_sfw_maxmin.py --out /tmp/sfw_maxmin
+The design x = (m_A, s_A, s_B) of examples/tailor_sfw_masses.py (each wing's 40 kg split into
+m_A at s_A and 40 - m_A at s_B, the same on both wings, so the total is fixed by construction).
+SLSQP on (x, t); at the end the KKT conditions (active constraints, multipliers, stationarity
+residual relative to |grad t|, feasibility), the optimum written as a case file, loaded again
+and its growth rates recomputed; check it with the printed ``flexwing flutter CASEFILE --free``
+command (a 1 m/s grid about the optimum: on 5 m/s steps the tracker loses the BFF pair where it
+meets the phugoid between two grid speeds).
+
+    python examples/tailor_sfw_maxmin.py --out /tmp/sfw_maxmin --start 20 0.31 0.31
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import time
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 from scipy.optimize import minimize, nnls
 from tailor_sfw_masses import MESH, N_MODES, PATHS, RHO, WAKE, case_document, design, split_masses
 
+from flexwing.analysis import free_damping as D
 from flexwing.analysis import sensitivity as S
 from flexwing.cases import get_case
 from flexwing.io.case_writer import ImportedCase, case_toml
+from flexwing.linear.beam import linear_beam
 from flexwing.model.casefile import load_case
+from flexwing.structure.assembly import reference_state
 
-SPEEDS = np.arange(50.0, 91.0, 5.0)
+SPEED_LO = 50.0  # m/s: the range's start, where the two roots are found
+LEVEL = S.REAL_ROOT_LEVEL  # 1/s: the phugoid's allowed growth rate
+RATE = 0.25  # 1/s per m/s: a constraint g / RATE reads in m/s (~dRe s_B/dV at the crossing)
 PAIR_B_MASS = "lumped_masses.2,3.mass"
 BOUNDS = [(4.0, 36.0), (0.05, 0.40), (0.05, 0.40)]
-SCALE = np.array([10.0, 0.1, 0.1, 10.0])  # (x, t) = SCALE * y
+SCALE = np.array([10.0, 0.005, 0.005, 1.0])  # (x, t) = SCALE * y: unit steps 0.005, 1 m/s
+NAMES = ("g_BFF <= 0", f"g_slow <= {LEVEL:g} /s")
 
 
-class Onsets:
-    """Every onset at x and the gradients of those near the lowest, cached by x."""
+def identify_bff(cache: D.TrimCache, near: complex | None = None) -> complex:
+    """s_BFF at SPEED_LO from the dense spectrum: of the complex roots of 0.3-2 Hz the least
+    damped, or the one nearest ``near`` (the nearest design's)."""
+    A, dt, _ = cache.model(SPEED_LO)
+    s = np.log(scipy.linalg.eigvals(A).astype(complex)) / dt
+    f = s.imag / (2 * np.pi)
+    if near is not None:  # the nearest complex root (the pair may have left 0.3-2 Hz)
+        bff = s[(f > 1e-3) & (np.abs(s) > 1e-3)]
+        return complex(bff[np.argmin(np.abs(bff - near))])
+    bff = s[(f > 0.3) & (f < 2.0)]
+    k = np.argmax(bff.real)
+    return complex(bff[k])
 
-    def __init__(self, base, slots: int, window: float):
-        self.base, self.slots, self.window = base, slots, window
+
+def track_speeds(t: float) -> np.ndarray:
+    """SPEED_LO to t: 1 m/s steps, 0.25 m/s over the last 3 m/s (where the BFF pair meets the
+    phugoid the roots move fast: the linear predictor needs the short steps)."""
+    knee = max(SPEED_LO, t - 3.0)
+    coarse = np.arange(SPEED_LO, knee, 1.0)
+    return np.concatenate(
+        [coarse, np.linspace(knee, t, max(2, int(np.ceil((t - knee) / 0.25)) + 1))]
+    )
+
+
+def constraint_roots(
+    cache: D.TrimCache, s_bff: complex, t: float
+) -> list[tuple[float, object, bool]]:
+    """(level, root, at_end) of the two constraints at (x, t): the BFF pair's first peak over
+    [SPEED_LO, t] <= 0, and the fastest slow root at t (the pair the BFF and the phugoid
+    form past their meeting; the dense spectrum) <= LEVEL."""
+    peak = D.branch_peak(cache, s_bff, track_speeds(t))
+    return [
+        (0.0, peak.root, peak.at_end),
+        (LEVEL, D.fastest_slow_root(cache, float(t)), True),
+    ], peak
+
+
+class Constraints:
+    """c(x, t) = ((0 - g_B) / RATE, (LEVEL - g_P) / RATE) >= 0 and their gradients in (x, t),
+    cached by (x, t); each design's trims seeded from the nearest design evaluated (and a pickle
+    in ``trims``: a trim from scratch costs ~30 CPU-s, continued ~0.2)."""
+
+    def __init__(self, base, x0, trims: Path | None = None):
+        self.base, self.trims_path = base, trims
         self.variables = S.parse_variables(base, PATHS + [PAIR_B_MASS])
-        self.cache: dict[tuple, tuple[np.ndarray, np.ndarray, list[str]]] = {}
+        self.cache: dict[tuple, dict] = {}
+        self.designs: list[tuple[np.ndarray, dict, complex]] = []
+        seed = pickle.loads(trims.read_bytes()) if trims and trims.exists() else {}
+        tc = self.trim_cache(np.asarray(x0, float), seed)
+        self.designs.append((np.asarray(x0, float), tc.trims, identify_bff(tc)))
 
-    def __call__(self, x) -> tuple[np.ndarray, np.ndarray, list[str]]:
-        key = tuple(np.round(np.asarray(x, float), 10))
+    def trim_cache(self, x, seed) -> D.TrimCache:
+        ac = S.apply_design(self.base, design(x))
+        basis = linear_beam(ac.structure, reference_state(ac.structure), N_MODES)
+        return D.TrimCache(ac, RHO, basis, WAKE, seed=seed)
+
+    def __call__(self, x, t) -> dict:
+        x = np.asarray(x, float)
+        key = tuple(np.round(np.concatenate([x, [t]]), 10))
         if key in self.cache:
             return self.cache[key]
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
+        near = min(self.designs, key=lambda d: np.linalg.norm((d[0] - x) / SCALE[:3]))
+        tc = self.trim_cache(x, near[1])
+        roots, peak = constraint_roots(tc, identify_bff(tc, near[2]), t)
+        self.designs.append((x, tc.trims, peak.track[0][1]))
         d = design(x)
-        found = S.free_onset_set(S.apply_design(self.base, d), SPEEDS, RHO, N_MODES, WAKE)
-        V = np.full(self.slots, float(SPEEDS[-1]))
-        G = np.zeros((self.slots, 3))
-        names = ["(none: top of the grid)"] * self.slots
-        for j, (v, onset, kind) in enumerate(zip(found.speeds_ms, found.onsets, found.kinds,
-                                                 strict=True)):  # fmt: skip
-            if j >= self.slots or v > SPEEDS[-1]:
-                break
-            V[j] = v
-            names[j] = f"{kind} {onset.instability.branch_name}"
-            if v - found.speeds_ms[0] <= self.window:
-                g, _, _ = S.free_onset_gradient(self.base, onset, self.variables, RHO, WAKE,
-                                                design=d)  # fmt: skip
-                G[j] = [2 * (g[0] - g[3]), g[1], g[2]]  # chain rule: d/dm_A = 2 (dV/dM_A - dV/dM_B)
-        self.cache[key] = (V, G, names)
-        print(f"  x = {np.round(x, 5).tolist()}: V = {np.round(V, 4).tolist()} "
-              f"({', '.join(names)}); dV/dx = {np.round(G, 3).tolist()}  "
-              f"[{time.perf_counter() - t0:.0f} s]", flush=True)  # fmt: skip
-        return self.cache[key]
+        c, J, info = [], [], []
+        for level, root, at_end in roots:
+            g, g_t, re_ds_dV = D.peak_gradient(self.base, root, at_end, self.variables, RHO, WAKE,
+                                               design=d)  # fmt: skip
+            g_x = np.array([2 * (g[0] - g[3]), g[1], g[2]])  # d/dm_A = 2 (d/dM_A - d/dM_B)
+            c.append((level - root.s.real) / RATE)
+            J.append(-np.concatenate([g_x, [g_t]]) / RATE)
+            info.append({"g_per_s": root.s.real, "at_ms": root.speed_ms, "at_end": at_end,
+                         "frequency_hz": root.s.imag / (2 * np.pi), "re_ds_dV": re_ds_dV,
+                         "dg_dx": g_x.tolist(), "dg_dt": g_t})  # fmt: skip
+        tracks = [(V, s.real, s.imag / (2 * np.pi)) for V, s in peak.track]
+        out = {"c": np.array(c), "J": np.array(J), "info": info, "tracks": tracks}
+        self.cache[key] = out
+        if self.trims_path is not None:
+            self.trims_path.write_bytes(pickle.dumps(dict(sorted(tc.trims.items()))))
+        print(f"  x = {np.round(x, 6).tolist()}, t = {t:.4f}: g = "
+              f"{[round(i['g_per_s'], 5) for i in info]} /s at "
+              f"{[round(i['at_ms'], 3) for i in info]} m/s; c = {np.round(c, 4).tolist()}  "
+              f"[{time.process_time() - c0:.0f} CPU-s, {time.perf_counter() - t0:.0f} s]",
+              flush=True)  # fmt: skip
+        return out
 
 
-def kkt(V, G, x, t, tol_ms: float = 0.05) -> dict:
-    """Multipliers of max t s.t. V_j - t >= 0 and the bounds: grad t + sum mu_j grad(V_j - t)
-    + bound terms = 0, mu >= 0 by NNLS on the active set (|V_j - t| < tol_ms)."""
-    active = [j for j in range(len(V)) if V[j] - t < tol_ms]
+def kkt(c: np.ndarray, J: np.ndarray, x, tol: float = 0.02) -> dict:
+    """Multipliers of max t s.t. c_j(x, t) >= 0 and the bounds: grad t + sum mu_j grad c_j
+    + bound terms = 0, mu >= 0 by NNLS on the active set (|c_j| < tol m/s), in the scaled
+    variables y as SLSQP sees them; feasibility min c_j."""
     cols, labels = [], []
-    for j in active:  # d(V_j - t)/d(x, t)
-        cols.append(np.concatenate([G[j], [-1.0]]))
-        labels.append(f"t <= V_({j + 1})")
+    for j in range(len(c)):
+        if abs(c[j]) < tol:
+            cols.append(J[j])
+            labels.append(NAMES[j])
     for i, (lo, hi) in enumerate(BOUNDS):  # a bound x_i <= hi or x_i >= lo, as c >= 0
         if abs(x[i] - hi) < 1e-6:
             cols.append(-np.eye(4)[i])
@@ -91,77 +163,81 @@ def kkt(V, G, x, t, tol_ms: float = 0.05) -> dict:
         elif abs(x[i] - lo) < 1e-6:
             cols.append(np.eye(4)[i])
             labels.append(f"x{i} >= {lo}")
-    grad_f = np.eye(4)[3]
+    grad_f = np.eye(4)[3] * SCALE
+    of = float(np.linalg.norm(grad_f))
     if not cols:
-        return {"active": [], "multipliers": {}, "stationarity_residual": 1.0}
-    A = np.array(cols).T * SCALE[:, None]  # in the scaled variables y (as SLSQP sees them)
-    mu, res = nnls(A, -grad_f * SCALE)  # grad f + A mu = 0  <=>  A mu = -grad f
-    return {
-        "active": labels,
-        "multipliers": dict(zip(labels, mu.tolist(), strict=True)),
-        "stationarity_residual": float(res),
-        "of": float(np.linalg.norm(grad_f * SCALE)),
-    }
+        return {"active": [], "multipliers": {}, "stationarity_residual": of, "of": of,
+                "feasibility_min_c": float(np.min(c))}  # fmt: skip
+    A = np.array(cols).T * SCALE[:, None]
+    mu, res = nnls(A, -grad_f)  # grad f + A mu = 0  <=>  A mu = -grad f
+    return {"active": labels, "multipliers": dict(zip(labels, mu.tolist(), strict=True)),
+            "stationarity_residual": float(res), "of": of,
+            "feasibility_min_c": float(np.min(c))}  # fmt: skip
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="sfw_maxmin", help="folder for the case file and JSON")
     ap.add_argument("--start", type=float, nargs=3, default=[20.0, 0.1, 0.1], help="m_A s_A s_B")
-    ap.add_argument("--slots", type=int, default=3)
-    ap.add_argument("--window", type=float, default=10.0)
+    ap.add_argument("--t0", type=float, default=None, help="start of t (default: feasible)")
+    ap.add_argument("--slots", type=int, default=2, help="(kept) constraints: BFF and phugoid")
+    ap.add_argument("--window", type=float, default=10.0, help="(kept; unused)")
     ap.add_argument("--maxiter", type=int, default=12)
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     base = split_masses(get_case("sfw", MESH))
-    on = Onsets(base, args.slots, args.window)
     x0 = np.array(args.start)
-    V0, _, names0 = on(x0)
-    print(f"initial: V_(j) = {np.round(V0, 5).tolist()} ({', '.join(names0)})")
+    con = Constraints(base, x0, out / "trims.pickle")
+    t0 = args.t0 if args.t0 is not None else SPEED_LO + 2.0
+    first = con(x0, t0)
+    print(f"initial: x = {x0.tolist()}, t = {t0}: c = {np.round(first['c'], 4).tolist()}")
 
-    def cons(y):
-        V, _, _ = on(SCALE[:3] * y[:3])
-        return V - SCALE[3] * y[3]
+    def split(y):
+        return SCALE[:3] * y[:3], SCALE[3] * y[3]
 
-    def cons_jac(y):
-        _, G, _ = on(SCALE[:3] * y[:3])
-        return np.hstack([G * SCALE[:3], -SCALE[3] * np.ones((len(G), 1))])
-
-    y0 = np.concatenate([x0, [V0[0]]]) / SCALE
     res = minimize(
-        lambda y: -y[3], y0, jac=lambda y: -np.eye(4)[3], method="SLSQP",
-        constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-        bounds=[(lo / s, hi / s) for (lo, hi), s in zip(BOUNDS + [(0, 200)], SCALE, strict=True)],
-        options={"maxiter": args.maxiter, "ftol": 1e-6},
+        lambda y: -y[3], np.concatenate([x0, [t0]]) / SCALE, jac=lambda y: -np.eye(4)[3],
+        method="SLSQP",
+        constraints=[{"type": "ineq", "fun": lambda y: con(*split(y))["c"],
+                      "jac": lambda y: con(*split(y))["J"] * SCALE}],
+        bounds=[(lo / s, hi / s) for (lo, hi), s in zip(BOUNDS + [(SPEED_LO + 1, 90)], SCALE,
+                                                         strict=True)],
+        options={"maxiter": args.maxiter, "ftol": 1e-7},
     )  # fmt: skip
-    x, t = SCALE[:3] * res.x[:3], SCALE[3] * res.x[3]
-    V, G, names = on(x)
-    print(f"SLSQP: {res.message} ({res.nit} iterations, {len(on.cache)} onset sets)")
-    print(f"x = (m_A, s_A, s_B) = {np.round(x, 5).tolist()}; t = {t:.5f} m/s; "
-          f"V_(j) = {np.round(V, 5).tolist()} ({', '.join(names)})")  # fmt: skip
-    print(f"first instability {V0[0]:.5f} -> {V[0]:.5f} m/s ({V[0] - V0[0]:+.3f} m/s, "
-          f"{100 * (V[0] / V0[0] - 1):+.2f} %)")  # fmt: skip
-    k = kkt(V, G, x, t)
-    r, of = k["stationarity_residual"], k.get("of", 1.0)
-    print(f"KKT: active {k['active']}; multipliers {k['multipliers']}; stationarity "
-          f"residual {r:.2e} (|grad t| {of:.1f}, scaled)")  # fmt: skip
+    x, t = split(res.x)
+    r = con(x, t)
+    print(f"SLSQP: {res.message} ({res.nit} iterations, {len(con.cache)} evaluations)")
+    print(f"x = (m_A, s_A, s_B) = {np.round(x, 6).tolist()}; t = {t:.5f} m/s")
+    for name, i, c in zip(NAMES, r["info"], r["c"], strict=True):
+        print(f"  {name}: peak {i['g_per_s']:+.3e} /s at {i['at_ms']:.4f} m/s "
+              f"({'end t' if i['at_end'] else 'interior'}, {i['frequency_hz']:.3f} Hz, "
+              f"Re ds/dV {i['re_ds_dV']:+.3e}); c = {c:+.2e} m/s")  # fmt: skip
+    k = kkt(r["c"], r["J"] * SCALE, x)
+    print(f"KKT: active {k['active']}; multipliers {k['multipliers']}; stationarity residual "
+          f"{k['stationarity_residual']:.2e} of |grad t| {k['of']:.1f} (scaled, "
+          f"{k['stationarity_residual'] / k['of']:.1e}); feasibility min c = "
+          f"{k['feasibility_min_c']:+.1e} m/s")  # fmt: skip
     optimum = S.apply_design(base, design(x))
     mass = [sum(lm.mass for lm in a.structure.lumped_masses) for a in (base, optimum)]
     print(f"lumped mass {mass[0]:.6f} -> {mass[1]:.6f} kg")
     path = out / "sfw_maxmin.toml"
     path.write_text(case_toml(ImportedCase(case_document(optimum), "tailor_sfw_maxmin.py")))
-    again = S.free_onset_set(load_case(path), SPEEDS, RHO, N_MODES, WAKE)
-    print(f"from {path}: onsets {np.round(again.speeds_ms, 5).tolist()} ({', '.join(again.kinds)})")
-    summary = {"x": x.tolist(), "t": t, "V_sorted_ms": V.tolist(), "names": names,
-               "V_initial_ms": V0.tolist(), "gradient": G.tolist(), "kkt": k,
-               "case_file_onsets_ms": again.speeds_ms, "message": str(res.message),
-               "iterations": int(res.nit), "evaluations": len(on.cache)}  # fmt: skip
+    loaded = load_case(path)
+    seed = con.designs[-1][1]
+    tc = D.TrimCache(loaded, RHO, linear_beam(loaded.structure, reference_state(loaded.structure),
+                                              N_MODES), WAKE, seed=seed)  # fmt: skip
+    g_file = [root.s.real for _, root, _ in constraint_roots(tc, con.designs[-1][2], t)[0]]
+    print(f"from {path}: g = {np.round(g_file, 7).tolist()} /s (optimiser: "
+          f"{np.round([i['g_per_s'] for i in r['info']], 7).tolist()})")  # fmt: skip
+    summary = {"x": x.tolist(), "t": t, "constraints_ms": r["c"].tolist(), "info": r["info"],
+               "kkt": k, "case_file_g_per_s": g_file,
+               "message": str(res.message), "iterations": int(res.nit),
+               "evaluations": len(con.cache), "level_per_s": LEVEL}  # fmt: skip
     (out / "tailor_sfw_maxmin.json").write_text(json.dumps(summary, indent=2))
-    print(
-        f"check: flexwing flutter {path} --free --speeds 50:90:5 --n-modes {N_MODES} "
-        f"--wake-chords {WAKE:g} --json"
-    )
+    lo, hi = int(np.floor(t)) - 8, int(np.floor(t)) + 4
+    print(f"check: flexwing flutter {path} --free --speeds {lo}:{hi}:1 --n-modes {N_MODES} "
+          f"--wake-chords {WAKE:g} --json")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from flexwing.analysis.sensitivity import (
     DesignVariable,
     FreeOnset,
     _eigenpair,
+    _fastest_slow_root,
     free_onset_gradient,
     trimmed_state_matrix,
 )
@@ -78,6 +79,15 @@ class TrimCache:
         z, v, w = _eigenpair(A, np.exp(s_guess * dt))
         z, v, w = _eigenpair(A, z)
         return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, self.basis, None)
+
+
+def fastest_slow_root(cache: TrimCache, V: float) -> FreeOnset:
+    """The least stable rigid-body (slow) root at V (``sensitivity._fastest_slow_root`` on the
+    dense spectrum, below SLOW_ROOT_HZ), its eigenpair by inverse iteration: where two roots
+    meet and leave on each other's paths (the SFW's BFF pair and phugoid) no tracking decides
+    which one grows, the spectrum does."""
+    A, dt, _ = cache.model(V)
+    return cache.root(V, _fastest_slow_root(A, dt))
 
 
 def branch_peak(cache: TrimCache, s_start: complex, speeds_ms: Sequence[float]) -> BranchPeak:
