@@ -27,3 +27,23 @@ def test_folded_columns_match_the_unfolded_layout():
     assert np.allclose(lat_f, lat, rtol=0, atol=1e-15)
     assert np.allclose(wake_f, wake, rtol=0, atol=1e-15)
     assert cols.folded(np.array([-1]))[0][0] == -1 and not cols.folded(np.array([-1]))[1][0]
+
+
+def test_scaled_cross_columns_are_the_cross_product():
+    """_cross_cols(J, l, g) = g (J x l) along axis 1, on the strided views the loading terms pass
+    (a column slice, a reshaped wake block), bitwise equal to the numpy products in the same
+    order: a * b - c * d, then times g."""
+    from flexwing.linear.loading import _cross_cols
+
+    rng = np.random.default_rng(0)
+    big = rng.standard_normal((7, 3, 20, 3))
+    l, g = rng.standard_normal((7, 3)), rng.standard_normal(7)
+    for J in (big[:, :, :8], big[:, :, 8:].reshape(7, 3, 3, 4, 3), big[:, :, 0, 0]):
+        lb = l.reshape(7, 3, *([1] * (J.ndim - 2)))
+        want = np.stack([J[:, 1] * lb[:, 2] - J[:, 2] * lb[:, 1],
+                         J[:, 2] * lb[:, 0] - J[:, 0] * lb[:, 2],
+                         J[:, 0] * lb[:, 1] - J[:, 1] * lb[:, 0]], axis=1)  # fmt: skip
+        got = _cross_cols(J, l, g)
+        gb = g.reshape(7, *([1] * (J.ndim - 1)))
+        assert np.array_equal(got, gb * want)
+        np.testing.assert_allclose(got, gb * np.cross(J, lb, axis=1), rtol=0, atol=1e-14)

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 import scipy.sparse as sp
+from numba import njit
 from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import induced_velocity, velocity_geometry_jacobian
@@ -223,14 +224,27 @@ def ring_corners(
     return np.concatenate(rings), np.concatenate(points)
 
 
-def _cross_cols(J: NDArray, l: NDArray) -> NDArray:
-    """(-[l x]) J = J x l column by column: J (E, 3, ...) with l (E, 3)."""
-    lb = l.reshape(l.shape[0], 3, *([1] * (J.ndim - 2)))
-    out = np.empty_like(J)
-    out[:, 0] = J[:, 1] * lb[:, 2] - J[:, 2] * lb[:, 1]
-    out[:, 1] = J[:, 2] * lb[:, 0] - J[:, 0] * lb[:, 2]
-    out[:, 2] = J[:, 0] * lb[:, 1] - J[:, 1] * lb[:, 0]
+def _cross_cols(J: NDArray, l: NDArray, g: NDArray) -> NDArray:
+    """g (-[l x]) J = g (J x l) column by column: J (E, 3, ...) with l (E, 3), g (E,); one
+    pass over J (``_scaled_cross``: the numpy form made four passes and three temporaries the
+    size of J, ~5 ms a call on the SFW wake columns), the same products in the same order."""
+    out = np.empty(J.shape)
+    E = J.shape[0]
+    _scaled_cross(J.reshape(E, 3, -1), np.ascontiguousarray(l, dtype=float),
+                  np.ascontiguousarray(g, dtype=float), out.reshape(E, 3, -1))  # fmt: skip
     return out
+
+
+@njit(cache=True)
+def _scaled_cross(J, l, g, out):
+    """out[e, :, m] = g[e] (J[e, :, m] x l[e]) for J, out (E, 3, M)."""
+    for e in range(J.shape[0]):
+        l0, l1, l2, ge = l[e, 0], l[e, 1], l[e, 2], g[e]
+        for m in range(J.shape[2]):
+            j0, j1, j2 = J[e, 0, m], J[e, 1, m], J[e, 2, m]
+            out[e, 0, m] = ge * (j1 * l2 - j2 * l1)
+            out[e, 1, m] = ge * (j2 * l0 - j0 * l2)
+            out[e, 2, m] = ge * (j0 * l1 - j1 * l0)
 
 
 def _skew(v: NDArray) -> NDArray:
@@ -318,8 +332,8 @@ def reference_loading(
              for z, g in zip(wake_z, grids, strict=True)]  # fmt: skip
     Uw = wake_velocity_aic(wakes, mid, core_radius)  # (ns, 3, W)
     v0xl = cross(v0, lvec)
-    MG = v0xl[:, :, None] * S_b.toarray()[:, None, :] + gf[:, None, None] * _cross_cols(Ub, lvec)
-    MW = v0xl[:, :, None] * S_w.toarray()[:, None, :] + gf[:, None, None] * _cross_cols(Uw, lvec)
+    MG = v0xl[:, :, None] * S_b.toarray()[:, None, :] + _cross_cols(Ub, lvec, gf)
+    MW = v0xl[:, :, None] * S_w.toarray()[:, None, :] + _cross_cols(Uw, lvec, gf)
     D3 = _half_to_ends(a_idx, b_idx, P).tocsc()
     F_disp = np.zeros((3 * P, 3 * P))
     F_wg = np.zeros((3 * P, cols.K * cols.n_tp * 3))
@@ -329,13 +343,13 @@ def reference_loading(
         lat[e_, :, a_idx[rows]] += 0.5 * Jx
         lat[e_, :, b_idx[rows]] += 0.5 * Jx
         g = gf[rows]
-        MD = g[:, None, None, None] * _cross_cols(lat, lvec[rows])
+        MD = _cross_cols(lat, lvec[rows], g)
         Sv = g[:, None, None] * _skew(v0[rows])
         MD[e_, :, b_idx[rows]] += Sv
         MD[e_, :, a_idx[rows]] -= Sv
         Dc = D3[:, (3 * rows[:, None] + np.arange(3)).ravel()]
         F_disp[:] += Dc @ MD.reshape(3 * len(rows), 3 * P)
-        MDw = g[:, None, None, None, None] * _cross_cols(wake, lvec[rows])
+        MDw = _cross_cols(wake, lvec[rows], g)
         F_wg[:] += Dc @ MDw.reshape(3 * len(rows), -1)
 
     _jacobians(mid, vort, cols, vort.bound_index, core_radius, forces)
