@@ -49,7 +49,6 @@ def test_gla_needs_root_mx_and_a_positive_weight(tiny):
         gla_controller(m, ac, 30.0, acts, mx_weight=0.0)
 
 
-@pytest.mark.slow  # a trim and a model about it: 195 s wall at load ~12 (the machine shared)
 def test_the_trim_gust_plant_samples_the_gust_on_the_trimmed_lattice_in_its_stream(tiny):
     """The linear prediction of a run from the trim (gla.trim_gust_plant): the gust is sampled
     at the model's own collocation points (the trimmed, bent lattice with the trim elevons,
