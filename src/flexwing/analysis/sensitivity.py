@@ -91,6 +91,7 @@ from flexwing.analysis.sensitivity_geometry import (
     transfer_rate,
 )
 from flexwing.analysis.sensitivity_geometry import mass_parts as _mass_parts
+from flexwing.analysis.sensitivity_trim import STRUCTURAL_KINDS, onset_rate, trim_point
 from flexwing.analysis.stability import BranchPoint, solve_root
 from flexwing.coupling.trim import TrimResult
 from flexwing.errors import CaseError, ConvergenceError
@@ -1012,15 +1013,20 @@ def _ds_dV(
 def free_onset_gradient(
     aircraft: Aircraft, onset: FreeOnset, variables: Sequence[DesignVariable], rho: float,
     wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
-    design: Mapping[str, float] | None = None,
+    design: Mapping[str, float] | None = None, method: str = "fd",
 ) -> tuple[list[float], complex, list[complex]]:  # fmt: skip
     """dV/dp = -Re(ds/dp) / Re(ds/dV) for every variable (implicit function theorem on
     Re s(V, p) = 0), ds from d z = w^H dA v / w^H v; dA/dV and dA/dp by differences of the
     model about a fresh trim (central, step ``step`` relative; one-sided second order for a
     lumped mass's position, whose derivative at a node is the outboard one). ``design``: the
     point (path -> value, ``apply_design`` of ``aircraft``) at which the onset was found, by
-    default the case itself (an optimiser's candidate keeps ``aircraft`` as its base). Also
+    default the case itself (an optimiser's candidate keeps ``aircraft`` as its base).
+    ``method`` "exact": the structural variables' dA/dp split into the exact fixed-trim part
+    and the trim's own (implicit function theorem, one directional difference of the model
+    about the moved trim; analysis/sensitivity_trim.py); the elastic axis keeps "fd". Also
     ds/dV and every ds/dp."""
+    if method not in ("exact", "fd"):
+        raise CaseError("--method", method, "exact or fd")
     V = onset.speed_ms
     point = {v.path: v.value for v in variables} if design is None else dict(design)
     here = aircraft if design is None else apply_design(aircraft, point)
@@ -1034,10 +1040,23 @@ def free_onset_gradient(
         return A, dt
 
     ds_dV = _ds_dV(here, onset, rho, wake_chords, alpha, step)
-    grads, ds_dp = [], []
+    grads, ds_dp, pt = [], [], None
     for var in variables:
         h = step * max(abs(var.value), 1.0) if var.unit != "span fraction" else step
         x = point.get(var.path, var.value)
+        if method == "exact" and var.kind in STRUCTURAL_KINDS:
+            if pt is None:
+                pt = trim_point(here, onset.trim, onset.basis, V, rho, wake_chords, alpha)
+            if var.kind == "span_fraction":  # piecewise linear: one-sided (outboard) is exact
+                dz, d_dt, _ = onset_rate(pt, onset.z, onset.v, onset.w, moved(var, x + h),
+                                         here, h / 2)  # fmt: skip
+            else:
+                dz, d_dt, _ = onset_rate(pt, onset.z, onset.v, onset.w, moved(var, x + h),
+                                         moved(var, x - h), h)  # fmt: skip
+            ds = _ds(onset, dz, d_dt)
+            ds_dp.append(ds)
+            grads.append(-ds.real / ds_dV.real)
+            continue
         if var.kind == "span_fraction":  # forward, second order: (-3 f0 + 4 f1 - f2) / 2h
             A0, dt0 = at(here, V)
             (A1, dt1), (A2, dt2) = (at(moved(var, x + k * h), V) for k in (1, 2))
