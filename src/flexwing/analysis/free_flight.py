@@ -640,7 +640,9 @@ def _rigid_names(
         f_hz = abs(lam[k, b].imag) / (2 * np.pi)
         osc, slow = f_hz >= 0.5, 1e-3 < f_hz < 0.5
         longitudinal = coord in ("fore-aft", "heave", "pitch")
-        if longitudinal and osc:
+        if s.sum() <= RIGID_SHARE:  # every root followed (a closed loop): a mostly elastic one
+            name = tr.mechanism(qs[k][b])[1] or "elastic"
+        elif longitudinal and osc:
             name = "short period"
         elif longitudinal and slow:
             name = "phugoid" if phugoid else f"rigid {coord} (slow)"
