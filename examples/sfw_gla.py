@@ -185,19 +185,24 @@ def figure_linear(out: Path, gp, ctrl, rows) -> None:
 
 def nonlinear(args) -> None:
     out = Path(args.out)
+    if args.large == "auto":
+        rows = json.loads((out / "gla_linear.json").read_text())["per_m_s_of_gust"]
+        row = next((r for r in rows if abs(r["open"]["length_m"] - args.length) < 1e-9), None)
+        if row is None:
+            raise SystemExit(f"--length {args.length:g}: --large auto needs one of {LENGTHS_M}")
+        large = min(LARGE_CAP_MS, np.floor(20 * LIMIT_MARGIN * row["largest_in_limits_m_s"]) / 20)
+        print(f"large amplitude {large:g} m/s (within the limits by the linear demand)")
+        args.large = float(large)
+    try:
+        args.large = float(args.large)
+    except ValueError:
+        raise SystemExit(f"--large {args.large}: a gust amplitude (m/s) or auto") from None
     ac = sfw(0.1, **MESH)
     ctrl = load_controller(out / "gla_controller.npz")
     opts = UVLMOptions(wake_length_chords=args.wake_chords)
     dt = ctrl.dt  # the design plant's step at 30 m/s (ds / V)
     tr = trim(ac, SPEED, RHO)
     T = args.time or t_end_for(args.length) - 1.0
-    if args.large == "auto":
-        rows = json.loads((out / "gla_linear.json").read_text())["per_m_s_of_gust"]
-        row = next(r for r in rows if abs(r["open"]["length_m"] - args.length) < 1e-9)
-        large = min(LARGE_CAP_MS, np.floor(20 * LIMIT_MARGIN * row["largest_in_limits_m_s"]) / 20)
-        print(f"large amplitude {large:g} m/s (within the limits by the linear demand)")
-        args.large = float(large)
-    args.large = float(args.large)
     runs = {}
     for which, c in (("open", zero_like(ctrl)), ("closed", ctrl)):
         for amp in (0.0, args.small, args.large):
