@@ -508,8 +508,8 @@ def _shared_factor(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk):
     scaled by gk (the segment's circulation / (4 pi)). With r0 = r1 - r2, t = r1 . r2,
     r0 . (r1/|r1| - r2/|r2|) = (|r1| + |r2|)(|r1||r2| - t) / (|r1||r2|) and |r1 x r2|^2 =
     (|r1||r2| - t)(|r1||r2| + t), so outside the core k = (|r1| + |r2|) / (|r1||r2| (|r1||r2|
-    + t)), the classical form: no r0 and one dot product (18 products a segment, not 23:
-    1.1x), and no cancellation far away."""
+    + t)), the classical form: no r0 and one dot product (19 multiply-type operations a
+    segment in the assembly, not 23: 1.13x), and no cancellation far away."""
     cx = r1y * r2z - r1z * r2y
     cy = r1z * r2x - r1x * r2z
     cz = r1x * r2y - r1y * r2x
