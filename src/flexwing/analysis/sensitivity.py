@@ -91,7 +91,13 @@ from flexwing.analysis.sensitivity_geometry import (
     transfer_rate,
 )
 from flexwing.analysis.sensitivity_geometry import mass_parts as _mass_parts
-from flexwing.analysis.sensitivity_trim import STRUCTURAL_KINDS, onset_rate, trim_point
+from flexwing.analysis.sensitivity_trim import (
+    STRUCTURAL_KINDS,
+    onset_rate,
+    rebuilt_rate,
+    trim_point,
+    trim_rate,
+)
 from flexwing.analysis.stability import BranchPoint, solve_root
 from flexwing.coupling.trim import TrimResult
 from flexwing.errors import CaseError, ConvergenceError
@@ -879,6 +885,7 @@ def sensitivity(
 
 FREE_OUTPUTS = ("bff_speed", "onset:N")
 FREE_STEP = 1e-3  # relative step of the model's differences (docs/sensitivity.md step study)
+FREE_METHODS = ("fd", "ift", "exact")  # free-flight dA/dp: docs/sensitivity.md "Free-flight onsets"
 
 
 @dataclass
@@ -1025,8 +1032,8 @@ def free_onset_gradient(
     and the trim's own (implicit function theorem, one directional difference of the model
     about the moved trim; analysis/sensitivity_trim.py); the elastic axis keeps "fd". Also
     ds/dV and every ds/dp."""
-    if method not in ("exact", "fd"):
-        raise CaseError("--method", method, "exact or fd")
+    if method not in FREE_METHODS:
+        raise CaseError("--method", method, " or ".join(FREE_METHODS))
     V = onset.speed_ms
     point = {v.path: v.value for v in variables} if design is None else dict(design)
     here = aircraft if design is None else apply_design(aircraft, point)
@@ -1044,15 +1051,19 @@ def free_onset_gradient(
     for var in variables:
         h = step * max(abs(var.value), 1.0) if var.unit != "span fraction" else step
         x = point.get(var.path, var.value)
-        if method == "exact" and var.kind in STRUCTURAL_KINDS:
+        if method in ("exact", "ift") and var.kind in STRUCTURAL_KINDS:
             if pt is None:
                 pt = trim_point(here, onset.trim, onset.basis, V, rho, wake_chords, alpha)
-            if var.kind == "span_fraction":  # piecewise linear: one-sided (outboard) is exact
-                dz, d_dt, _ = onset_rate(pt, onset.z, onset.v, onset.w, moved(var, x + h),
-                                         here, h / 2)  # fmt: skip
+            one_sided = var.kind == "span_fraction"  # piecewise linear: the outboard rate
+            plus, minus = moved(var, x + h), here if one_sided else moved(var, x - h)
+            hh = h / 2 if one_sided else h
+            if method == "exact":
+                dz, d_dt, _ = onset_rate(pt, onset.z, onset.v, onset.w, plus, minus, hh)
             else:
-                dz, d_dt, _ = onset_rate(pt, onset.z, onset.v, onset.w, moved(var, x + h),
-                                         moved(var, x - h), h)  # fmt: skip
+                dq, dx = trim_rate(pt.jacobian, pt.trim, plus, minus, hh)
+                pts = ([(here, 0.0, -1.5), (plus, h, 2.0), (moved(var, x + 2 * h), 2 * h, -0.5)]
+                       if one_sided else [(plus, h, 0.5), (minus, -h, -0.5)])  # fmt: skip
+                dz, d_dt = rebuilt_rate(pt, onset.z, onset.v, onset.w, pts, dq, dx, h)
             ds = _ds(onset, dz, d_dt)
             ds_dp.append(ds)
             grads.append(-ds.real / ds_dV.real)

@@ -105,14 +105,16 @@ class TrimJacobian:
 
 
 def trim_jacobian(aircraft: Aircraft, tr: TrimResult, node: int = 0) -> TrimJacobian:
-    """R_x of coupling/trim.py's Eq. (2) at ``tr``: K_T - dF_a/dq (aero_tangent) on the free
-    DOFs, and central differences in alpha and delta (thrust: exact)."""
+    """R_x of coupling/trim.py's Eq. (2) at ``tr``: K_T - dF_a/dq on the free DOFs (central
+    differences: the mean of aero_tangent's forward and backward ones, whose first-order error
+    moved the thrust's rate by 5e-3), and central differences in alpha and delta (thrust:
+    exact)."""
     p = _problem(aircraft, tr.elevons, node)
     st, state = p.held.structure, tr.equilibrium.state
     x = np.array([np.radians(tr.alpha_deg), np.radians(tr.elevon_deg), tr.thrust_N])
     rows = p.rows
     flow = p.flow(tr.speed_ms, tr.rho, x)
-    Ka = aero_tangent(p.held, state, flow)
+    Ka = 0.5 * (aero_tangent(p.held, state, flow) + aero_tangent(p.held, state, flow, -1e-6))
     cols = np.zeros((len(rows), 3))
     for j in range(2):
         Rj = []
@@ -198,8 +200,9 @@ def onset_rate(
     dz_fixed = eigenvalue_rate(pt.model, pt.V, pt.rho, z, v, w, dM, dK)
     dq, dx = trim_rate(pt.jacobian, pt.trim, plus, minus, h)
     built = [
-        model_about_trim(pt.aircraft, moved_trim(pt.trim, dq, dx, e), pt.basis, pt.wake_chords,
-                         pt.alpha)  # fmt: skip
+        model_about_trim(
+            pt.aircraft, moved_trim(pt.trim, dq, dx, e), pt.basis, pt.wake_chords, pt.alpha
+        )  # fmt: skip
         for e in (h, -h)
     ]
     (Ap, Am), (dtp, dtm) = ([m.state_space(pt.V, pt.rho).A for m in built],
@@ -208,3 +211,23 @@ def onset_rate(
         raise ValueError("the model about the moved trim changed its number of states")
     dz_trim = complex(np.vdot(w, (Ap - Am) @ v) / (2 * h) / np.vdot(w, v))
     return dz_fixed + dz_trim, (dtp - dtm) / (2 * h), dz_trim
+
+
+def rebuilt_rate(
+    pt: TrimPoint, z: complex, v: NDArray, w: NDArray, points: list[tuple[Aircraft, float, float]],
+    dq: NDArray, dx: NDArray, h: float,
+) -> tuple[complex, float]:  # fmt: skip
+    """(dz, d(dt)) per unit p from the models about the trim moved by the implicit function
+    theorem's rate, Sum c A(case, trim + e (dq, dx)) / h over ``points`` (case, e, c), each
+    with its modes rebuilt (as the re-trimmed differences; no re-trim): the whole dA/dp but
+    its truncation h^2, without a trim solve."""
+    dA, d_dt = 0.0, 0.0
+    for ac, e, c in points:
+        m = pt.model if e == 0.0 else model_about_trim(
+            ac, moved_trim(pt.trim, dq, dx, e), pt.basis, pt.wake_chords, pt.alpha)  # fmt: skip
+        A = m.state_space(pt.V, pt.rho).A
+        if A.shape != (len(v), len(v)):
+            raise ValueError("the model about the moved trim changed its number of states")
+        dA = dA + c * (A @ v)
+        d_dt += c * m.dt(pt.V)
+    return complex(np.vdot(w, dA) / h / np.vdot(w, v)), d_dt / h

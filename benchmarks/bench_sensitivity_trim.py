@@ -1,0 +1,69 @@
+"""Free-flight onset gradient by method: today's differences of the re-trimmed model ("fd")
+against the trim's sensitivity by the implicit function theorem ("ift": the models about the
+moved trim, modes rebuilt, no re-trim) and the exact fixed-trim structure ("exact": modes frozen).
+
+SFW 10 x 4 mesh, 8 modes, wake 5 chords, speeds 38:42:4, the 41 variables of
+``bench_sensitivity.py --free`` (GJ, EI2, mass per length, inertia per element of both wings,
+mass_span_fraction). The onset is found once; then each method's gradient is timed, CPU
+seconds (time.process_time, this process: the gradient runs no worker), minimum of
+``--repeat`` interleaved runs; the ratio to "fd" is printed with the target (< 1) and the largest
+relative difference of each method's gradient from "fd" (target 1e-4). Run with threads = 1:
+
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 \
+        python benchmarks/bench_sensitivity_trim.py [--variables three] [--verbose]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+from flexwing.analysis import sensitivity as S
+from flexwing.cases import get_case
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--variables", default="all", choices=("all", "three"))
+    ap.add_argument("--verbose", action="store_true", help="every variable's three derivatives")
+    a = ap.parse_args()
+    aircraft = get_case("sfw", {"n_elements": 10, "m_chordwise": 4})
+    paths = ([f"beams.*.{w}[*]" for w in ("stiffness.GJ", "stiffness.EI2", "mass_per_length",
+                                          "inertia")] + ["mass_span_fraction"]
+             if a.variables == "all" else
+             ["mass_span_fraction", "lumped_masses.*.mass", "beams.*.stiffness.GJ"])  # fmt: skip
+    variables = S.parse_variables(aircraft, paths)
+    onset, _ = S.free_flight_onset(aircraft, 0, np.array([38.0, 42.0]), 1.225, 8, 5.0)
+    best: dict[str, float] = {}
+    grads: dict[str, np.ndarray] = {}
+    for _ in range(a.repeat):
+        for m in S.FREE_METHODS:
+            t = time.process_time()
+            g = S.free_onset_gradient(aircraft, onset, variables, 1.225, 5.0, method=m)[0]
+            best[m] = min(best.get(m, np.inf), time.process_time() - t)
+            grads[m] = np.asarray(g)
+    print(f"load average {os.getloadavg()[0]:.1f}; SFW free flight, {len(variables)} variables, "
+          f"V_1 = {onset.speed_ms:.4f} m/s, {len(onset.v)} states; gradient CPU s (min of "
+          f"{a.repeat})")  # fmt: skip
+    scale = np.maximum(np.abs(grads["fd"]), 1e-3 * np.abs(grads["fd"]).max())
+    print(f"  fd     {best['fd']:8.2f} CPU-s  (today's: the reference)")
+    for m in S.FREE_METHODS[1:]:
+        r = best[m] / best["fd"]
+        rel = np.abs(grads[m] - grads["fd"]) / scale
+        k = int(np.argmax(rel))
+        print(f"  {m:6s} {best[m]:8.2f} CPU-s  ratio to fd {r:.3f} (target < 1: "
+              f"{'met' if r < 1 else 'NOT met'})  max |g - g_fd| / |g_fd| {rel[k]:.1e} at "
+              f"{variables[k].path} ({grads[m][k]:.6g} vs {grads['fd'][k]:.6g}; target 1e-4: "
+              f"{'met' if rel[k] <= 1e-4 else 'NOT met'})")  # fmt: skip
+    if a.verbose:
+        for i, v in enumerate(variables):
+            each = "  ".join(f"{m} {grads[m][i]: .8g}" for m in S.FREE_METHODS)
+            print(f"    {v.path:36s} {each}")
+
+
+if __name__ == "__main__":
+    main()

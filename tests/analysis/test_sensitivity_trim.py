@@ -1,0 +1,85 @@
+"""The free-flight model's exact fixed-trim rate and the trim's sensitivity (analysis/
+sensitivity_trim.py) against central differences, on a small SFW mesh (10 x 2, 6 modes, wake 3
+chords) about its trim at 40 m/s."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flexwing.analysis import sensitivity as S
+from flexwing.analysis import sensitivity_trim as T
+from flexwing.cases import get_case
+from flexwing.coupling.trim import trim_sweep
+from flexwing.linear.beam import linear_beam
+from flexwing.structure.assembly import reference_state
+
+V, RHO, WAKE, ALPHA = 40.0, 1.225, 3.0, 0.01
+PATHS = ["mass_span_fraction", "lumped_masses.*.mass", "beams.*.stiffness.GJ"]
+
+
+@pytest.fixture(scope="module")
+def point():
+    """(case, TrimPoint, z, v, w): the trim, its model and its least damped oscillatory root."""
+    ac = get_case("sfw", {"n_elements": 10, "m_chordwise": 2})
+    basis = linear_beam(ac.structure, reference_state(ac.structure), 6)
+    tr = trim_sweep(ac, [V], RHO, tol=1e-10, tol_residual=1e-10)[0]
+    pt = T.trim_point(ac, tr, basis, V, RHO, WAKE, ALPHA)
+    A, dt = pt.model.state_space(V, RHO).A, pt.model.dt(V)
+    s = np.log(np.linalg.eigvals(A)) / dt
+    z0 = np.exp(s[np.argmax(np.where(np.abs(s.imag) > 3.0, s.real, -np.inf))] * dt)
+    z, v, w = S._eigenpair(A, z0)
+    return ac, pt, *S._eigenpair(A, z)
+
+
+def _moved(ac, path: str, h: float):
+    """(p + h, p - h, half the step) of ``path``; the masses' position one-sided (outboard)."""
+    var = S.parse_variables(ac, [path])[0]
+    plus = S.apply_design(ac, {path: var.value + h})
+    if var.kind == "span_fraction":
+        return plus, ac, h / 2
+    return plus, S.apply_design(ac, {path: var.value - h}), h
+
+
+@pytest.mark.parametrize("path", PATHS)
+def test_fixed_trim_eigenvalue_rate_matches_differences_of_the_state_space(point, path):
+    """dz at the fixed trim and basis (Newmark accelerations differentiated) against central
+    differences of state_space with M +- e dM, K +- e dK: 1e-6 (the difference's e^2 ~ 1e-8 and
+    its round-off ~1e-16 / e)."""
+    ac, pt, z, v, w = point
+    dM, dK = T.structural_rates(pt.model, *_moved(ac, path, 1e-3))
+    exact = T.eigenvalue_rate(pt.model, V, RHO, z, v, w, dM, dK)
+    e, b = 1e-4, pt.model.beam
+    A = [dataclasses.replace(pt.model, beam=dataclasses.replace(b, M=b.M + k * dM, K=b.K + k * dK))
+         .state_space(V, RHO).A @ v for k in (e, -e)]  # fmt: skip
+    fd = np.vdot(w, (A[0] - A[1]) / (2 * e)) / np.vdot(w, v)
+    assert abs(fd - exact) <= 1e-6 * abs(exact)
+
+
+@pytest.mark.parametrize("path", PATHS)
+def test_trim_rate_matches_retrimmed_differences(point, path):
+    """dx_trim/dp = -R_x^-1 R_p against central differences of trims re-converged to 1e-10
+    at p +- h (h = 1e-3; the position forward, second order: its rate at a node is the
+    outboard one): incidence and elevon to 1e-4 relative (the differences' h^2 and trim
+    tolerance / h). The thrust (the induced drag's balance, ~1e-3 of the weight) is
+    strongly curved in p: its differences move 3e-3 (GJ, trims to 1e-12) from the rate, whose
+    own residual R(x + h dx, p + h) falls as h^2: 2e-2 there."""
+    ac, pt, *_ = point
+    h = 1e-3
+    plus, minus, hh = _moved(ac, path, h)
+    dq, dx = T.trim_rate(pt.jacobian, pt.trim, plus, minus, hh)
+
+    def x_of(c):
+        r = trim_sweep(c, [V], RHO, start=pt.trim, tol=1e-10, tol_residual=1e-10)[0]
+        return np.array([np.radians(r.alpha_deg), np.radians(r.elevon_deg), r.thrust_N])
+
+    x0 = x_of(ac)
+    if minus is ac:  # forward, second order: (-3 f0 + 4 f1 - f2) / 2h
+        far = S.apply_design(ac, {path: S.parse_variables(ac, [path])[0].value + 2 * h})
+        fd = (-3 * x0 + 4 * x_of(plus) - x_of(far)) / (2 * h)
+    else:
+        fd = (x_of(plus) - x_of(minus)) / (2 * h)
+    assert np.allclose(dx[:2], fd[:2], rtol=1e-4, atol=1e-4 * np.abs(fd[:2]).max())
+    assert abs(dx[2] - fd[2]) <= 2e-2 * abs(fd[2])
