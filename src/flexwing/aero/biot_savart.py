@@ -735,16 +735,15 @@ def _first_writers(grids: RingGrids, n_cols: int) -> NDArray:
     and need not zero the row first, 1.06x: an image and a wake on the trailing-edge columns
     add after their grid); else all 0 (zero the row, every grid adds)."""
     first = np.zeros(len(grids.layout), np.int64)
-    seen = np.zeros(n_cols, np.int64)
+    seen = np.zeros(n_cols, np.bool_)
+    covered = np.zeros(n_cols, np.int64)  # rings of first writers a column
     for g, (_, m, n, _, q0) in enumerate(grids.layout):
         cols = grids.ring_col[q0 : q0 + m * n]
-        if not seen[cols].any() and np.unique(cols).size == cols.size:
+        rings = np.bincount(cols, minlength=n_cols)
+        if rings.max(initial=0) <= 1 and not seen[cols].any():
             first[g] = 1
-        seen[cols] += 1
-    covered = np.zeros(n_cols, np.int64)
-    for g, (_, m, n, _, q0) in enumerate(grids.layout):
-        if first[g]:
-            covered[grids.ring_col[q0 : q0 + m * n]] += 1
+            covered += rings
+        seen[cols] = True
     return first if (covered == 1).all() else np.zeros_like(first)
 
 
