@@ -17,7 +17,12 @@ Timings exclude the first step (numba compilation, LU of the first lattice). The
 printed: on a shared machine the wall-clock figures scale with it; set OMP_NUM_THREADS=1
 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 for one-thread figures.
 The headline figure (issue 19): the 8 x 32 strong-coupling step, minimum of ``--repeat`` runs,
-wall and CPU (time.process_time) per step against the 30 ms target, with the ratio.
+wall and CPU (time.process_time) per step against the 30 ms target, with the ratio. Then the
+same case through the gust (GUST_STEPS steps, the gust past the wing and well into the wake;
+the quasi-Newton secants of past steps take a few steps to build up, so the first 21 steps are
+not a user's whole run): time per step, and the tip history's largest difference from that of
+the code before the issue-19 clamped-step work (dynamic_aeroelastic_tip_baseline.json) against
+the coupling tolerance (1e-6).
 Run: python benchmarks/bench_dynamic_aeroelastic.py [--steps 5] [--quick] [--no-memory]
 [--repeat 3] [--headline-only]
 """
@@ -25,10 +30,14 @@ Run: python benchmarks/bench_dynamic_aeroelastic.py [--steps 5] [--quick] [--no-
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
 import time
 import tracemalloc
+from pathlib import Path
+
+import numpy as np
 
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.cases import ricketts_doggett
@@ -37,6 +46,8 @@ from flexwing.coupling.dynamic import GustSpec, simulate_aeroelastic
 V, ALPHA, RHO, CHORD = 60.0, 1.0, 1.0, 0.127
 TARGET_S = 0.030  # issue 19: the coupled clamped 8 x 32 step (from 0.120 s through simulate)
 HEADLINE_STEPS = 20  # the headline run's steps (the run's set-up spread over them)
+GUST_STEPS = 120  # the run through the gust, as the tip baseline
+TIP_BASELINE = Path(__file__).with_name("dynamic_aeroelastic_tip_baseline.json")
 
 
 def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str,
@@ -57,6 +68,7 @@ def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str,
     simulate_aeroelastic(ac, V, t_end=dt, **kw)  # warm-up: compile the kernels
     c0, t0 = time.process_time(), time.perf_counter()
     h = simulate_aeroelastic(ac, V, t_end=(steps + 1) * dt, **kw)
+    tip = np.asarray(h.tip_displacement)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     peak = 0
     if memory:  # a separate 2-step run: the timed one goes without tracemalloc
@@ -73,6 +85,7 @@ def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str,
         "cpu_ratio": cpu / wall,
         "peak_mb": peak / 2**20,
         "wake_rows": int(round(wake * m)),
+        "tip": tip,
     }
 
 
@@ -97,6 +110,24 @@ def main() -> None:
         f"{1e3 * wall:.1f} ms wall, {1e3 * cpu:.1f} ms CPU; target {1e3 * TARGET_S:.0f} ms; "
         f"ratio wall/target {wall / TARGET_S:.2f}, CPU/target {cpu / TARGET_S:.2f}; "
         f"load average {os.getloadavg()[0]:.2f}"
+    )
+    gust(args.repeat)
+
+
+def gust(repeat: int) -> None:
+    """The headline case through the gust: time per step and the tip history against the
+    code before (TIP_BASELINE), min of ``repeat`` runs."""
+    runs = [one(8, 32, 32, 10.0, GUST_STEPS - 1, "strong", False) for _ in range(repeat)]
+    wall = min(r["s_per_step"] for r in runs)
+    cpu = min(r["cpu_per_step"] for r in runs)
+    ref = np.asarray(json.loads(TIP_BASELINE.read_text())["tip_displacement_m"])
+    diff = float(np.abs(runs[0]["tip"] - ref).max()) / float(np.abs(ref).max())
+    print(
+        f"the same through the gust, {GUST_STEPS} steps ({runs[0]['subs']:.2f} sub-iterations "
+        f"a step), min of {repeat}: {1e3 * wall:.1f} ms wall, {1e3 * cpu:.1f} ms CPU; ratio "
+        f"CPU/target {cpu / TARGET_S:.2f}; tip history vs the code before: largest difference "
+        f"{diff:.1e} of its amplitude (coupling tolerance 1e-6: "
+        f"{'within' if diff <= 1e-6 else 'OUTSIDE'}); load average {os.getloadavg()[0]:.2f}"
     )
 
 
