@@ -83,3 +83,13 @@ def test_trim_rate_matches_retrimmed_differences(point, path):
         fd = (x_of(plus) - x_of(minus)) / (2 * h)
     assert np.allclose(dx[:2], fd[:2], rtol=1e-4, atol=1e-4 * np.abs(fd[:2]).max())
     assert abs(dx[2] - fd[2]) <= 2e-2 * abs(fd[2])
+
+
+def test_unknown_method_refused_before_any_work():
+    """A bad --method is named on one line before the free-flight search."""
+    from flexwing.errors import CaseError
+
+    ac = get_case("sfw", {"n_elements": 10, "m_chordwise": 2})
+    vs = S.parse_variables(ac, PATHS[:1])
+    with pytest.raises(CaseError, match="--method"):
+        S.free_onset_sensitivity(ac, vs, [38.0, 42.0], method="newton")

@@ -855,9 +855,10 @@ def sensitivity(
     alpha_deg: float = 1.0,
     n_modes: int | None = None,
     wake_chords: float = 10.0,
+    free_method: str = "fd",
 ) -> Sensitivity:
     """Value and gradient of ``of`` (``OUTPUTS``) with respect to the paths ``wrt``; every
-    input checked before any work."""
+    input checked before any work (``free_method``: ``free_onset_gradient``'s method)."""
     variables = parse_variables(aircraft, wrt)
     if of == "flutter_speed":
         if speeds_ms is None:
@@ -876,7 +877,7 @@ def sensitivity(
         if speeds_ms is None:
             raise CaseError("--speeds", None, f"a speed grid for {of}, e.g. 20:80:5")
         return free_onset_sensitivity(aircraft, variables, speeds_ms, of, rho, n_modes,
-                                      wake_chords)  # fmt: skip
+                                      wake_chords, method=free_method)  # fmt: skip
     raise CaseError("--of", of, f"one of {', '.join(OUTPUTS + FREE_OUTPUTS)}")
 
 
@@ -1097,18 +1098,30 @@ def free_onset_sensitivity(
     aircraft: Aircraft, variables: Sequence[DesignVariable], speeds_ms: Sequence[float],
     of: str = "bff_speed", rho: float = 1.225, n_modes: int | None = None,
     wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
+    method: str = "fd",
 ) -> Sensitivity:  # fmt: skip
     """A free-flight onset about the trim (``of``: bff_speed = onset:1, onset:N the N-th
-    oscillatory one) and its derivatives (``free_onset_gradient``)."""
+    oscillatory one) and its derivatives (``free_onset_gradient``, ``method``)."""
+    if method not in FREE_METHODS:
+        raise CaseError("--method", method, " or ".join(FREE_METHODS))
     which = _onset_index(of)
     n = 16 if n_modes is None else n_modes
     onset, res = free_flight_onset(aircraft, which, speeds_ms, rho, n, wake_chords, alpha)
     grads, ds_dV, ds_dp = free_onset_gradient(aircraft, onset, variables, rho, wake_chords,
-                                              alpha, step)  # fmt: skip
+                                              alpha, step, method=method)  # fmt: skip
     notes = [
         f"about the trim at every speed, {n} modes (the modes at each trim rebuilt at p +- h); "
         f"dA/dV and dA/dp by differences of the re-trimmed model, step {step:g}"
-    ]
+        if method == "fd" else
+        f"about the trim at every speed, {n} modes; dA/dV by differences of the re-trimmed "
+        f"model, step {step:g}; dA/dp of the structural variables: the trim's rate by the "
+        "implicit function theorem, "
+        + ("the models about the moved trim (modes rebuilt), step "
+           f"{step:g}" if method == "ift" else "the fixed-trim structure exact with the modes "
+           "frozen at the design point (their change with p neglected: up to 2e-2 relative on "
+           "the SFW, docs/sensitivity.md)")
+        + "; the elastic axis by differences of the re-trimmed model"
+    ]  # fmt: skip
     inst = onset.instability
     extra = {"frequency_hz": onset.s.imag / (2 * np.pi), "mechanism": inst.mechanism,
              "branch_name": inst.branch_name, "rho": rho, "n_modes": n,

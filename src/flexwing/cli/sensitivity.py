@@ -60,6 +60,12 @@ from flexwing.cli.core import (
 @click.option(
     "--wake-chords", type=float, default=10.0, show_default=True, help="Wake length (chords)."
 )
+@click.option(
+    "--method", type=click.Choice(["fd", "ift", "exact"]), default="fd", show_default=True,
+    help="bff_speed / onset:N dA/dp: fd differences of the re-trimmed model; ift the trim's "
+    "rate by the implicit function theorem, models about the moved trim (no re-trim); exact "
+    "the fixed-trim structure exact, modes frozen (docs/sensitivity.md).",
+)  # fmt: skip
 @json_option
 @insist_option
 @friendly
@@ -74,6 +80,7 @@ def sensitivity(
     rho: float | None,
     n_modes: int | None,
     wake_chords: float,
+    method: str,
     as_json: bool,
     insist: bool,
 ) -> None:
@@ -101,7 +108,7 @@ def sensitivity(
     parse_variables(aircraft, wrt)  # a bad path is refused before any analysis
     result = sensitivity(
         aircraft, of, wrt, speeds_ms=grid, rho=case_rho(aircraft, rho), speed_ms=speed,
-        alpha_deg=alpha_deg, n_modes=n_modes, wake_chords=wake_chords,
+        alpha_deg=alpha_deg, n_modes=n_modes, wake_chords=wake_chords, free_method=method,
     )  # fmt: skip
     out = {"case": aircraft.name, **result.to_dict()}
     if as_json:
