@@ -341,6 +341,18 @@ def test_closed_loop_dynamic_matrix_is_singular_at_the_closed_loop_roots(tiny, l
     assert worst > 1e-6  # the controller moved the roots: not those of the open loop
 
 
+def test_closed_loop_model_refuses_a_lifting_reference(lqg75):
+    """Eq. (L2)'s flap forces h(z) have no reference-loading terms: a model about a lifting
+    reference is refused on one line before any root is sought."""
+    from flexwing.control.closed_loop import ClosedLoopModel
+
+    ac = sfw(0.1, **TINY)
+    V_dir = (np.cos(np.radians(3.0)), 0.0, np.sin(np.radians(3.0)))  # 3 deg: lifting
+    loaded = coupled_model(ac, 6, 2.0, 0.01, 2, V_dir_A=V_dir, reference_loading=True)
+    with pytest.raises(CaseError, match="closed-loop model"):
+        ClosedLoopModel(loaded, ac, lqg75, parse_actuators(ac, None), SENSORS)
+
+
 def test_closed_loop_runs_through_the_shared_tracker(tiny, lqg75):
     """The closed loop is followed by free_flight_stability's tracker: the crossings are
     FreeInstability records (mechanism names of the open loop), the chattering root's

@@ -150,6 +150,8 @@ class ClosedLoopModel:
 
     def __post_init__(self):
         m, col = self.model, {c: i for i, c in enumerate(self.model.control_names)}
+        if m.uvlm.loaded:  # h(z) of Eq. (L2) has no flap reference-loading terms
+            raise CaseError("closed-loop model", "about a lifting reference", "the undeformed one")
         pick = np.zeros((len(col), len(self.actuators)))
         for j, act in enumerate(self.actuators):
             for surface in act.surfaces:
