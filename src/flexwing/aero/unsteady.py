@@ -81,11 +81,12 @@ FAR_WAKE_RTOL = 0.1 * 1e-6
 # 3.6e-6 behind 2, 2.1e-6 behind 3, against FAR_WAKE_RTOL of the wind, 3.0e-6; the bound is
 # 10-20 times the true change there), so the distant rows are evaluated once a step
 FAR_WAKE_NEAR_CHORDS = 3.0
-# the wake's first rows, evaluated every pass (the first on the trial trailing edge): the
-# second holds most of the middle tier's gradient bound (R&D 8 x 32 gust case, the second pass
-# of a step: row 1 4.6-8.8e-6 m/s, rows 2-24 together 1.0-2.3e-6, against FAR_WAKE_RTOL of the
-# wind, 6e-6), so evaluating it (0.3 ms a pass) keeps the middle tier (24 rows, 6 ms) reused
-EVERY_PASS_ROWS = 2
+# the wake's first rows, evaluated every pass (the first on the trial trailing edge). The
+# second holds most of the middle tier's gradient bound (R&D 8 x 32 gust case, a step's second
+# pass: row 1 4.6-8.8e-6 m/s, rows 2-24 together 1.0-2.3e-6, against FAR_WAKE_RTOL of the wind,
+# 6e-6), but evaluating it every pass (0.9 ms a pass) costs more than the middle tier's
+# re-evaluations it saves (90 steps: 0.24 a step of 5.7 ms, 2.6 passes a step), so 1
+EVERY_PASS_ROWS = 1
 # the bound AIC's LU is reused while the lattice's shape changes by less than this (module
 # docstring): the sub-iterations of a coupled step move the R&D wing 8 x 32 by ~5e-9 m at the
 # tip (strain ~4e-8), consecutive steps by ~4e-5 m (strain ~3e-4, refactorised); the reuse
