@@ -96,7 +96,7 @@ def design(args) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t_wall, t_cpu = time.time(), time.process_time()
-    ac = sfw(0.1, **MESH)
+    ac = sfw(0.1, **{**MESH, "m_chordwise": args.m_chordwise})
     model = coupled_model(ac, N_MODES, WAKE_CHORDS_LINEAR, 0.01, 2)
     acts = parse_actuators(ac, None)
     weights = design_weights(args)
@@ -139,6 +139,7 @@ def design(args) -> None:
     report = {
         "speed_ms": SPEED,
         "design": weights,
+        "m_chordwise": args.m_chordwise,
         "controller_order": ctrl.order,
         "closed_loop_max_growth_1_s": growth,
         "per_m_s_of_gust": rows,
@@ -316,6 +317,8 @@ def main() -> None:
     p.add_argument("--mx-weight", type=float, default=DESIGN["mx_weight"])
     p.add_argument("--rate-weight", type=float, default=DESIGN["rate_weight"])
     p.add_argument("--cg-weight", type=float, default=DESIGN["az_cg_weight"])
+    p.add_argument("--m-chordwise", type=int, default=MESH["m_chordwise"],
+                   help="design only: chordwise panels (dt = ds/V), a mesh check")  # fmt: skip
     p.add_argument("--time", type=float, default=None)
     p.add_argument("--wake-chords", type=float, default=40.0)
     args = p.parse_args()
