@@ -63,9 +63,9 @@ def test_trim_rate_matches_retrimmed_differences(point, path):
     """dx_trim/dp = -R_x^-1 R_p against central differences of trims re-converged to 1e-10
     at p +- h (h = 1e-3; the position forward, second order: its rate at a node is the
     outboard one): incidence and elevon to 1e-4 relative (the differences' h^2 and trim
-    tolerance / h). The thrust (the induced drag's balance, ~1e-3 of the weight) is
-    strongly curved in p: its differences move 3e-3 (GJ, trims to 1e-12) from the rate, whose
-    own residual R(x + h dx, p + h) falls as h^2: 2e-2 there."""
+    tolerance / h). The thrust's rate is small (the induced-drag balance): the differences of
+    trims converged to 1e-10 of the weight leave it 1.1e-2 off (GJ), trims to 1e-12 6e-4:
+    2e-2 here."""
     ac, pt, *_ = point
     h = 1e-3
     plus, minus, hh = _moved(ac, path, h)
@@ -93,3 +93,20 @@ def test_unknown_method_refused_before_any_work():
     vs = S.parse_variables(ac, PATHS[:1])
     with pytest.raises(CaseError, match="--method"):
         S.free_onset_sensitivity(ac, vs, [38.0, 42.0], method="newton")
+
+
+def test_ift_rate_matches_the_retrimmed_differences(point):
+    """ds/dp of a root about the trim with the trim's rate by the implicit function theorem
+    (models about the moved trim, modes rebuilt) against the re-trimmed differences (both
+    central, h = 1e-3): 3e-4 of |ds/dp|. Both difference models whose modes are rebuilt at
+    every point, so both carry the eigen-solver's noise in the modes over h: ds/dGJ of this
+    root differs by 8e-5 at h = 1e-3 and 1.5e-5 at 3e-3 with every trim converged to 1e-12
+    (1.2e-4 with the differences' trims at 1e-9); 5e-6 on the 10 x 4 mesh's BFF onset."""
+    ac, pt, z, v, w = point
+    dt = pt.model.dt(V)
+    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    vs = S.parse_variables(ac, PATHS)
+    fd = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="fd")[2]
+    ift = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="ift")[2]
+    for a, b in zip(ift, fd, strict=True):
+        assert abs(a - b) <= 3e-4 * abs(b)
