@@ -38,6 +38,9 @@ def run_control(
     out_dir: str | Path | None = None,
     n_freq: int = 200,
     rate_weight: float = 0.0,
+    compensator_order: int = 0,
+    mass_cases: tuple = (),
+    max_iter: int | None = None,
 ) -> dict:
     """Design, closed-loop analysis and open-loop reference as the JSON-ready dict (keys
     ``open_loop_bff_ms``, ``closed_loop_onset_ms``, ``margins``, ``controller_order``)."""
@@ -53,7 +56,15 @@ def run_control(
         raise CaseError("case", aircraft.name, "a free-flying aircraft (no clamped node)")
     model = coupled_model(aircraft, n_modes, wake_chords, 0.01, 2)
     weights = {"rate_weight": rate_weight} if rate_weight else {}
-    ctrl, _ = design_controller(model, aircraft, design, design_speeds, acts, sens, rho, **weights)
+    if max_iter is not None:
+        weights["max_iter"] = max_iter
+    extra = {}
+    if design == "output-feedback":  # the fixed-order design's multi-model set (fixed_order.py)
+        cases = [(coupled_model(a, n_modes, wake_chords, 0.01, 2), a, f) for f, a in mass_cases]
+        extra = {"compensator_order": compensator_order, "mass_cases": cases}
+    ctrl, _ = design_controller(
+        model, aircraft, design, design_speeds, acts, sens, rho, **extra, **weights
+    )
     ol = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, model=model)
     cl = closed_loop_stability(model, aircraft, ctrl, speeds, rho, n_freq=n_freq)
     out = {
@@ -222,14 +233,15 @@ def closed_loop_next_to_open(
         click.echo(f"  wrote {f}")
 
 
-def parse_design_speeds(text: str) -> list[float]:
-    """'40,50,60' -> speeds (m/s, > 0)."""
+def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]:
+    """'40,50,60' -> speeds (m/s, > 0); also the mass fractions of --mass-cases."""
     try:
         v = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         v = []
     if not v or not all(np.isfinite(x) and x > 0 for x in v):
-        raise CaseError("--design-speeds", text, "speeds > 0 (m/s) separated by commas")
+        what = "speeds > 0 (m/s)" if flag == "--design-speeds" else "numbers > 0"
+        raise CaseError(flag, text, f"{what} separated by commas")
     return v
 
 
@@ -241,7 +253,8 @@ def parse_design_speeds(text: str) -> list[float]:
     default="output-feedback",
     show_default=True,
     help="LQG (observer-based), LQG with loop transfer recovery (one design per design "
-    "speed, scheduled on the speed) or static output feedback.",
+    "speed, scheduled on the speed) or output feedback (a scheduled fixed-order compensator, "
+    "--order; 0: a static gain).",
 )
 @click.option("--speeds", default="25:80:5", show_default=True, help="Analysis speeds (m/s).")
 @click.option(
@@ -267,6 +280,22 @@ def parse_design_speeds(text: str) -> list[float]:
     help="LQG and LQG-LTR: weight on the command change per step (Eq. D1, D3 of "
     "control/design.py).",
 )
+@click.option(
+    "--order",
+    "compensator_order",
+    type=int,
+    default=6,
+    show_default=True,
+    help="Output feedback: order of the scheduled dynamic compensator (even; Eq. F1 of "
+    "control/fixed_order.py), 0 for the static gain.",
+)
+@click.option(
+    "--mass-cases",
+    default=None,
+    metavar="F1,F2",
+    help="Output feedback: also design on the case with mass_span_fraction=F (e.g. 0.2,0.3).",
+)
+@click.option("--max-iter", type=int, default=None, help="Output feedback: optimiser iterations.")
 @click.option("--n-modes", type=int, default=8, show_default=True, help="Vibration modes kept.")
 @click.option("--wake-chords", type=float, default=4.0, show_default=True, help="Wake length.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter.")
@@ -283,6 +312,9 @@ def control(
     actuators,
     rho,
     rate_weight,
+    compensator_order,
+    mass_cases,
+    max_iter,
     n_modes,
     wake_chords,
     sets,
@@ -306,7 +338,18 @@ def control(
             raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
         if rate_weight and design == "output-feedback":
             raise CaseError("--rate-weight", rate_weight, "0 with --design " + design)
+        if compensator_order < 0 or compensator_order % 2:
+            raise CaseError("--order", compensator_order, "an even order >= 0 (0: static gain)")
+        if max_iter is not None and max_iter < 1:
+            raise CaseError("--max-iter", max_iter, "an integer >= 1")
+        fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []
+        if fracs and design != "output-feedback":
+            raise CaseError("--mass-cases", mass_cases, "only with --design output-feedback")
         aircraft = load_case(case, sets, insist)
+        extra_cases = [
+            (f"mass {f:g}", load_case(case, (*sets, f"mass_span_fraction={f}"), insist))
+            for f in fracs
+        ]
         parse_actuators(aircraft, actuators)
         parse_sensors(sensors)
         check_unsteady(aircraft, wake_chords, insist=insist)
@@ -323,6 +366,9 @@ def control(
                 wake_chords,
                 out_dir,
                 rate_weight=rate_weight,
+                compensator_order=compensator_order,
+                mass_cases=extra_cases,
+                max_iter=max_iter,
             )
         if as_json:
             emit_json(out)

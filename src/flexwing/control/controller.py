@@ -19,7 +19,10 @@ command is the blend of the two neighbouring point controllers, both run on the 
     c = (1 - w) c_i + w c_i+1,   w = (V - V_i) / (V_i+1 - V_i),                            (S1)
 
 one realisation (block-diagonal A, stacked B, weighted C and D; ``at``), the nearest point
-design outside the range. At a design speed it is that point's controller.
+design outside the range. At a design speed it is that point's controller. Points with the same
+A and C (the fixed-order design of fixed_order.py: gains in B and D only) blend to one
+realisation of their own order, c = C (zI - A)^-1 ((1 - w) B_i + w B_i+1) y + ..., the same
+transfer exactly.
 """
 
 from __future__ import annotations
@@ -79,6 +82,18 @@ class Controller:
         lo, hi = self.points[i], self.points[i + 1]
         A2, B2, C2, D2 = hi.resampled(lo.dt)
         info = {**self.info, "schedule_point_ms": [sp[i], sp[i + 1]], "schedule_weight": w}
+        if _same(lo.A, A2) and _same(lo.C, C2):  # the blend of (S1) is the blended B, D
+            return Controller(
+                lo.A,
+                (1 - w) * lo.B + w * B2,
+                lo.C,
+                (1 - w) * lo.D + w * D2,
+                lo.dt,
+                list(self.input_names),
+                list(self.output_names),
+                self.design,
+                info,
+            )
         return Controller(
             scipy.linalg.block_diag(lo.A, A2),
             np.vstack([lo.B, B2]),
@@ -143,6 +158,12 @@ class Controller:
                 "info_json": np.array(json.dumps(self.info)),
             },
         )
+
+
+def _same(X: NDArray, Y: NDArray) -> bool:
+    """X == Y to the round-off of the Tustin maps' composition (relative 1e-9)."""
+    scale = max(1.0, float(np.max(np.abs(X)))) if X.size else 1.0
+    return X.shape == Y.shape and bool(np.allclose(X, Y, rtol=0.0, atol=1e-9 * scale))
 
 
 def load_controller(path: str | Path) -> Controller:

@@ -386,6 +386,54 @@ def _seeds(sensors: list[str], n_act: int) -> list[NDArray]:
     return out
 
 
+def default_model_speeds(knots_ms: list[float], low_ms: float = 25.0) -> list[float]:
+    """The speeds of the multi-model set: every 5 m/s from ``low_ms`` to the first knot, the
+    knots and the midpoints between them (where the schedule interpolates)."""
+    k = sorted(knots_ms)
+    below = list(np.arange(low_ms, k[0], 5.0))
+    mids = [0.5 * (a + b) for a, b in zip(k[:-1], k[1:], strict=True)]
+    return sorted({round(float(v), 6) for v in below + k + mids})
+
+
+def _fixed_order(
+    model, aircraft, knots, knot_plants, knot_dms, actuators, sensors, rho, order,
+    compensator_order, mass_cases, model_speeds_ms, max_iter: int = 1500,
+    phase_deg: float = 47.0, rate_cap_deg_s: float = 100.0, deflection_cap_deg: float = 10.0,
+    robust_to_ms: float = 60.0, reference_rate_weight: float = 1e6, fit_starts: int = 6,
+) -> tuple[list[tuple], list[dict]]:  # fmt: skip
+    """Point controllers (A, B, C, D, dt) at the knots of the fixed-order design
+    (control/fixed_order.py) and its record: the reference, the rate-weighted LQG-LTR (Eq. D3,
+    ``reference_rate_weight``) at every knot on the baseline; the multi-model set: the baseline
+    (margins) and ``mass_cases`` (stability, up to ``robust_to_ms``: the goal is 55 m/s)."""
+    from flexwing.control.fixed_order import DesignPoint, Targets, design_fixed_order
+    from flexwing.control.loops import frequency_responses
+
+    if len(actuators) != 1:
+        raise CaseError("--actuators", len(actuators), "one actuator with --order > 0 (0: static)")
+    if compensator_order % 2:
+        raise CaseError("--order", compensator_order, "an even order (pole pairs of Eq. F1)")
+    bw = actuators[0].bandwidth_hz
+    refs = []
+    for V, dm in zip(knots, knot_dms, strict=True):
+        Ak, Bk, Ck, Dk = lqg_ltr(dm, 1, rate_weight=reference_rate_weight)[0]
+        pt = DesignPoint.of(dm.ss, V, bw, f"reference@{V:g}")
+        refs.append((pt, frequency_responses(Ak, Bk, Ck, pt.z)[0] + Dk[0][:, None]))
+    speeds = model_speeds_ms or default_model_speeds(knots)
+    points = []
+    for m, ac, label in [(model, aircraft, "baseline"), *mass_cases]:
+        for V in speeds if m is model else [v for v in speeds if v <= robust_to_ms]:
+            dm = design_model(control_plant(m, ac, V, rho, actuators, sensors), order)
+            points.append(DesignPoint.of(dm.ss, V, bw, f"{label}@{V:g}", m is model))
+    targets = Targets(phase_deg, rate_cap_deg_s, deflection_cap_deg)
+    comp, rec = design_fixed_order(
+        points, sensors, knots, refs, compensator_order // 2, targets, max_iter,
+        n_fit_starts=fit_starts, sensor_noise=_scales(sensors),
+    )  # fmt: skip
+    rec["compensator"] = comp.to_dict()
+    pts = [comp.discrete(V, p.dt) + (p.dt,) for V, p in zip(knots, knot_plants, strict=True)]
+    return pts, [rec]
+
+
 DESIGNS = ("lqg", "lqg-ltr", "output-feedback")
 
 
@@ -398,12 +446,18 @@ def design_controller(
     sensors: list[str],
     rho: float = 1.225,
     order: int | None = None,
+    compensator_order: int = 0,
+    mass_cases: tuple = (),
+    model_speeds_ms: list[float] | None = None,
     **weights,
 ) -> tuple[Controller, list[DesignModel]]:
     """A ``design`` ('lqg' at the highest of ``speeds_ms``: designed at the top of the range it
     kept the SFW stable over the widest range below it, docs/control.md; 'lqg-ltr' one point
     design per speed, scheduled on the speed when there are several; 'output-feedback' over
-    all of them) on the plants of ``model`` (module docstring)."""
+    all of them: a static gain, or with ``compensator_order`` > 0 the scheduled fixed-order
+    compensator of control/fixed_order.py, its knots ``speeds_ms``, optimised on the models
+    at ``model_speeds_ms`` of ``model`` and of every ``mass_cases`` (CoupledModel, Aircraft,
+    label)) on the plants of ``model`` (module docstring)."""
     if design not in DESIGNS:
         raise CaseError("--design", design, " or ".join(repr(d) for d in DESIGNS))
     speeds = [float(v) for v in speeds_ms]
@@ -422,9 +476,15 @@ def design_controller(
         mats = points[0][:4]
     elif design == "lqg":
         mats = lqg(dms[0], na, **weights)
-    else:
+    elif compensator_order == 0:
         K = output_feedback(dms, na, **weights)
         mats = (np.zeros((0, 0)), np.zeros((0, len(sensors))), np.zeros((na, 0)), K)
+    else:
+        points, records = _fixed_order(
+            model, aircraft, speeds, plants, dms, actuators, sensors, rho, order,
+            compensator_order, mass_cases, model_speeds_ms, **weights,
+        )  # fmt: skip
+        mats = points[0][:4]
     info = {
         "design_speeds_ms": speeds,
         "rho": rho,
@@ -434,6 +494,7 @@ def design_controller(
         "design_models": [d.to_dict() for d in dms],
         "weights": {k: (None if v is None else float(v)) for k, v in weights.items()},
         **({"point_designs": records, "schedule_variable": "speed_ms"} if records else {}),
+        **({"compensator_order": compensator_order} if design == "output-feedback" else {}),
         "n_modes": model.n,
     }
     outs = [f"c_{a.name}" for a in actuators]

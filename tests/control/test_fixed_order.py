@@ -1,0 +1,84 @@
+"""The scheduled fixed-order output feedback (control/fixed_order.py, design 'output-feedback'
+with --order > 0): its realisation, its schedule, and its closed loop at the design points
+(tiny SFW mesh, as tests/control/test_control_loop.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from flexwing.cases.sfw import sfw
+from flexwing.control.closed_loop import NEUTRAL_TOL, closed_loop_matrices
+from flexwing.control.controller import Controller, load_controller
+from flexwing.control.design import design_controller
+from flexwing.control.fixed_order import Compensator, selector
+from flexwing.control.loops import frequency_responses
+from flexwing.control.plant import control_plant, parse_actuators
+from flexwing.linear.assemble import coupled_model
+
+SENSORS = ["q", "az_cg", "az_0.9", "az_left_0.9"]
+
+
+def _compensator() -> Compensator:
+    rng = np.random.default_rng(3)
+    B = rng.standard_normal((2, 4, 3))
+    return Compensator(
+        np.array([-8.0, -30.0]), np.array([20.0, 5.0]), B, np.array([40.0, 60.0]), selector(SENSORS)
+    )
+
+
+def test_a_symmetric_pair_is_one_channel_on_its_mean():
+    assert selector(SENSORS).tolist() == [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 0.5, 0.5]]
+
+
+def test_the_schedule_blends_to_one_realisation_of_the_interpolated_gains(tmp_path):
+    """Eq. (F2): between two knots the blend of Eq. (S1) is the compensator with B linear in V,
+    one realisation of the point order (A, C shared), the same transfer as the block-diagonal
+    blend; and the Tustin response is Eq. (F1) at s = (2/dt)(z - 1)/(z + 1) exactly."""
+    comp = _compensator()
+    dts = [0.004, 0.003]
+    pts = [
+        Controller(*comp.discrete(V, dt), dt, SENSORS, ["c_outboard"], "output-feedback")
+        for V, dt in zip(comp.knots_ms, dts, strict=True)
+    ]
+    p0 = pts[0]
+    ctrl = Controller(
+        p0.A, p0.B, p0.C, p0.D, dts[0], SENSORS, ["c_outboard"], "output-feedback", {}, pts,
+        [40.0, 60.0],
+    )  # fmt: skip
+    ctrl.save(tmp_path / "c")
+    mid = load_controller(tmp_path / "c.npz").at(45.0)
+    assert mid.order == comp.order  # not 2 x: one realisation
+    w = 0.25
+    z = np.exp(1j * np.array([3.0, 25.0, 140.0]) * dts[0])
+    got = frequency_responses(mid.A, mid.B, mid.C, z) + mid.D[:, :, None]
+    A2, B2, C2, D2 = pts[1].resampled(dts[0])
+    blend = (1 - w) * (frequency_responses(pts[0].A, pts[0].B, pts[0].C, z) + pts[0].D[..., None])
+    blend += w * (frequency_responses(A2, B2, C2, z) + D2[..., None])
+    np.testing.assert_allclose(got, blend, rtol=1e-8, atol=1e-12)  # round-off of two maps
+    s = (2 / dts[0]) * (z - 1) / (z + 1)
+    np.testing.assert_allclose(got[0], comp.response(45.0, s), rtol=1e-8, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    ac = sfw(0.1, n_elements=10, m_chordwise=2)
+    return ac, coupled_model(ac, 6, 2.0, 0.01, 2)
+
+
+def test_the_fixed_order_design_is_stable_at_its_design_point(tiny):
+    """The order-6 compensator designed at 44 m/s (above the tiny mesh's open-loop BFF near
+    40 m/s) keeps the full-order closed loop of Eq. (L1) stable there (the design model's
+    roots are what the merit damps; the full plant is the check)."""
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    ctrl, _ = design_controller(
+        m, ac, "output-feedback", [44.0], acts, SENSORS, compensator_order=6,
+        model_speeds_ms=[44.0], max_iter=300, fit_starts=3,
+    )  # fmt: skip
+    assert ctrl.order == 6 and ctrl.D.shape == (1, 4)
+    p = control_plant(m, ac, 44.0, 1.225, acts, SENSORS)
+    z = np.linalg.eigvals(closed_loop_matrices(p, ctrl)[0])
+    z = z[np.abs(z) > 0]  # the exact zeros of the model's delay states
+    lam = np.log(z.astype(complex)) / p.dt
+    assert np.max(lam.real[np.abs(lam) > NEUTRAL_TOL]) < 0.0
