@@ -82,29 +82,12 @@ class Controller:
         lo, hi = self.points[i], self.points[i + 1]
         A2, B2, C2, D2 = hi.resampled(lo.dt)
         info = {**self.info, "schedule_point_ms": [sp[i], sp[i + 1]], "schedule_weight": w}
+        rest = (lo.dt, list(self.input_names), list(self.output_names), self.design, info)
+        D = (1 - w) * lo.D + w * D2
         if _same(lo.A, A2) and _same(lo.C, C2):  # the blend of (S1) is the blended B, D
-            return Controller(
-                lo.A,
-                (1 - w) * lo.B + w * B2,
-                lo.C,
-                (1 - w) * lo.D + w * D2,
-                lo.dt,
-                list(self.input_names),
-                list(self.output_names),
-                self.design,
-                info,
-            )
-        return Controller(
-            scipy.linalg.block_diag(lo.A, A2),
-            np.vstack([lo.B, B2]),
-            np.hstack([(1 - w) * lo.C, w * C2]),
-            (1 - w) * lo.D + w * D2,
-            lo.dt,
-            list(self.input_names),
-            list(self.output_names),
-            self.design,
-            info,
-        )
+            return Controller(lo.A, (1 - w) * lo.B + w * B2, lo.C, D, *rest)
+        A = scipy.linalg.block_diag(lo.A, A2)
+        return Controller(A, np.vstack([lo.B, B2]), np.hstack([(1 - w) * lo.C, w * C2]), D, *rest)
 
     def resampled(self, dt: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """(A, B, C, D) at sample time ``dt`` by Tustin through the continuous equivalent."""
