@@ -24,7 +24,11 @@ and its growth rates recomputed; check it with the printed ``flexwing flutter CA
 command (a 1 m/s grid about the optimum: on 5 m/s steps the tracker loses the BFF pair where it
 meets the phugoid between two grid speeds).
 
-    python examples/tailor_sfw_maxmin.py --out /tmp/sfw_maxmin --start 20 0.31 0.31
+    python examples/tailor_sfw_maxmin.py --out /tmp/sfw_maxmin --start 20 0.3196 0.3196 --t0 63
+
+Its result is examples/sfw_maxmin_masses.toml (t* = 63.892 m/s, both constraints active;
+docs/sensitivity.md). ``--slots`` and ``--window`` of the onset formulation are accepted and
+unused (the two growth-rate constraints replace the sorted onsets).
 """
 
 from __future__ import annotations
@@ -180,7 +184,7 @@ def main() -> None:
     ap.add_argument("--out", default="sfw_maxmin", help="folder for the case file and JSON")
     ap.add_argument("--start", type=float, nargs=3, default=[20.0, 0.1, 0.1], help="m_A s_A s_B")
     ap.add_argument("--t0", type=float, default=None, help="start of t (default: feasible)")
-    ap.add_argument("--slots", type=int, default=2, help="(kept) constraints: BFF and phugoid")
+    ap.add_argument("--slots", type=int, default=2, help="(kept; unused: two constraints)")
     ap.add_argument("--window", type=float, default=10.0, help="(kept; unused)")
     ap.add_argument("--maxiter", type=int, default=12)
     args = ap.parse_args()
