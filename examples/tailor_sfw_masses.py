@@ -22,7 +22,8 @@ Its result is examples/sfw_tailored_masses.toml (V_1 40.537 -> 82.254 m/s, where
 oscillatory crossing is the antisymmetric 1asT / rigid roll one: the BFF no longer crosses).
 V_1 here counts oscillatory crossings only: at that design the phugoid merges with the short
 period into a fast real (pitch) root, Re s > 1 /s from ~64 m/s, which V_1 does not see. The
-bounded problem over every onset, divergences included, is examples/tailor_sfw_maxmin.py.
+bounded problem on growth rates (the BFF pair's first peak, the slow roots' level), which
+counts that root, is examples/tailor_sfw_maxmin.py.
 """
 
 from __future__ import annotations
