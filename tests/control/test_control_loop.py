@@ -420,3 +420,19 @@ def test_simulate_controller_writes_the_loop_histories(tmp_path, tiny):
 def test_control_rate_weight_is_checked_before_any_work():
     r = CliRunner().invoke(main, ["control", "sfw", "--design", "lqg", "--rate-weight", "-1"])
     assert r.exit_code == 2 and "--rate-weight" in r.output
+
+
+def test_an_eigenvalue_newton_runs_off_from_is_kept():
+    """The rigid-body search keeps an eigenvalue of A where Newton on T ran to another root
+    (a closed loop's ill-conditioned root near a controller pole: the scheduled LTR's 9 Hz
+    root at 40 m/s on the 10 x 4 SFW went to the 1sfb branch and was dropped), and Newton's
+    polish where it stayed."""
+    from flexwing.analysis.free_flight import _refined
+    from flexwing.analysis.stability import BranchPoint
+
+    q = np.ones(3, complex)
+    lam = np.array([-9.6 + 56.7j, -2.0 + 0.0j])
+    ran_off = BranchPoint(-6.2 + 23.3j, q, 25, True)
+    polished = BranchPoint(-2.0 + 1e-12j, q, 2, True)
+    out = _refined([ran_off, polished], lam, [q, q])
+    assert out[0].lam == lam[0] and out[0].converged and out[1] is polished

@@ -92,6 +92,7 @@ RIGID_REDUCED_DAMPING = 0.3  # |Re lambda| c_root / 2V above this: an aerodynami
 RIGID_SHARE = 0.5
 RIGID_NAMES = ("fore-aft", "lateral", "heave", "roll", "pitch", "yaw")
 WATCHED_REDUCED_DAMPING = 1.5 * RIGID_REDUCED_DAMPING  # rigid roots followed, to see them enter
+REFINE_TOL = 1e-3  # relative: Newton from an eigenvalue of A moving it further ran elsewhere
 
 
 @dataclass
@@ -579,11 +580,24 @@ class _RigidSweep:
             lam = r.lam
             self.n_neutral.append(int(sum(_neutral(x) for x in lam[np.isfinite(lam)])))
             idx = _rigid_roots(tr, r, WATCHED_REDUCED_DAMPING)
-            new = _distinct(solve_roots(m, V, self.rho, lam[idx], [tr.qvec(r, i) for i in idx]),
+            qs = [tr.qvec(r, i) for i in idx]
+            new = _distinct(_refined(solve_roots(m, V, self.rho, lam[idx], qs), lam[idx], qs),
                             lam_b)  # fmt: skip
             self.slopes = [_restart_slope(p.lam, V, r.dt) for p in new]
         self.pts, self.V = new, V
         self.rig.append([(p.lam, p.v) for p in new if _is_rigid(tr, V, p.lam, p.v)])
+
+
+def _refined(pts: list[BranchPoint], lam: NDArray, qs: list[NDArray]) -> list[BranchPoint]:
+    """Newton's polish of the eigenvalues ``lam`` of A, or the eigenvalue itself where Newton
+    ran off to another root (an ill-conditioned root of T: a closed loop's near a controller
+    pole, which T_cl(z) carries)."""
+    return [
+        p
+        if abs(p.lam - x) <= REFINE_TOL * max(abs(x), 1.0)
+        else BranchPoint(complex(x), q, 0, True)
+        for p, x, q in zip(pts, lam, qs, strict=True)
+    ]
 
 
 def _restart_slope(lam: complex, V: float, dt: float) -> complex:
