@@ -65,6 +65,8 @@ def run_control(
     ctrl, _ = design_controller(
         model, aircraft, design, design_speeds, acts, sens, rho, **extra, **weights
     )
+    if out_dir is not None:  # the design first: kept if the analysis below fails
+        files = ctrl.save(Path(out_dir) / "controller")
     ol = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, model=model)
     cl = closed_loop_stability(model, aircraft, ctrl, speeds, rho, n_freq=n_freq)
     out = {
@@ -82,7 +84,6 @@ def run_control(
     }
     if out_dir is not None:
         d = Path(out_dir)
-        files = ctrl.save(d / "controller")
         files.append(_write_margins(cl, d / "margins.csv"))
         files.append(plot_vg_closed(ol, cl, d / "vg.png", f"{aircraft.name}: {design}"))
         out["files"] = [str(f) for f in files] + [str(d / "control.json")]

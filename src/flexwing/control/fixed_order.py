@@ -250,7 +250,7 @@ class _Problem:
         self.bscale, self.t = bscale, targets
         self.inv_alpha = 1.0 / disk_alpha(targets.phase_deg)
         nb = self.nk * 2 * n_pairs * self.nc
-        self.bounds = [(-20.0, -0.05)] * n_pairs + [(0.0, 20.0)] * n_pairs
+        self.bounds = [(-20.0, -0.05)] * n_pairs + [(0.1, 20.0)] * n_pairs
         self.bounds += [(-1e3, 1e3)] * nb
         V = np.array([p.V for p in points])
         k = self.knots
@@ -349,6 +349,8 @@ def fit_reference(
             best = (r.fun, r.x)
     xp = best[1]
     xp[: prob.np] = -np.abs(xp[: prob.np])
+    xp[prob.np :] = np.maximum(np.abs(xp[prob.np :]), 0.1)  # omega >= 1 rad/s: a real pair
+    # (omega = 0) would leave one state of its block unobservable through C = [1, 0]
     B = solve(xp)[1] / prob.bscale[None, None, :]
     return np.concatenate([xp, B.ravel()])
 
