@@ -436,3 +436,19 @@ def test_an_eigenvalue_newton_runs_off_from_is_kept():
     polished = BranchPoint(-2.0 + 1e-12j, q, 2, True)
     out = _refined([ran_off, polished], lam, [q, q])
     assert out[0].lam == lam[0] and out[0].converged and out[1] is polished
+
+
+def test_closed_loop_dynamic_matrix_at_a_controller_pole_is_nan_not_an_error(tiny):
+    """At z on a pole of the controller (an unobservable controller state: a root of Eq. L1
+    with no structural part) T_cl(z) is NaN, which the tracker skips, not a singular solve."""
+    from flexwing.control.closed_loop import ClosedLoopModel
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    info = {"actuators": [a.to_dict() for a in acts]}
+    dt = m.dt(40.0)
+    ctrl = Controller(np.array([[0.5]]), np.zeros((1, 4)), np.zeros((1, 1)), np.zeros((1, 4)),
+                      dt, SENSORS, ["c_outboard"], "lqg", info)  # fmt: skip
+    loop = ClosedLoopModel(m, ac, ctrl, acts, SENSORS)
+    assert np.isnan(loop.dynamic_matrix(0.5 + 0j, 40.0, 1.225)).all()
+    assert np.isfinite(loop.dynamic_matrix(0.5 + 0.1j, 40.0, 1.225)).all()

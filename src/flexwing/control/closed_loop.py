@@ -196,17 +196,25 @@ class ClosedLoopModel:
             acc = np.where(self.rows.accel[None, :], (1 - 1 / z) / dt, 1.0)[:, :, None]
             Y = (self.rows.Cq[None] + qd * self.rows.Cv[None]) * acc
             Ak, Bk, Ck, Dk = self._controller(V)
-            K = Dk[None].astype(complex)
-            if len(Ak):
-                zI = zs[:, None, None] * np.eye(len(Ak))[None]
-                K = K + Ck[None] @ np.linalg.solve(
-                    zI - Ak[None], np.broadcast_to(Bk, (len(zs),) + Bk.shape)
-                )
+            K = Dk[None] + np.stack([_transfer(Ak, Bk, Ck, z) for z in zs])
             return m.dynamic_matrices(zs, V, rho) - rho * V * V * h @ (K @ Y)
 
     def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
         """T_cl(z) of Eq. (L2)."""
         return self.dynamic_matrices(np.array([z]), V, rho)[0]
+
+
+def _transfer(A: NDArray, B: NDArray, C: NDArray, z: complex) -> NDArray:
+    """C (zI - A)^-1 B, NaN at a pole z (an unobservable controller state is a root of (L1)
+    that T_cl cannot have: no structural part)."""
+    try:
+        return (
+            C @ np.linalg.solve(z * np.eye(len(A)) - A, B)
+            if len(A)
+            else np.zeros((len(C), B.shape[1]))
+        )
+    except np.linalg.LinAlgError:
+        return np.full((len(C), B.shape[1]), np.nan)
 
 
 def closed_loop_stability(
