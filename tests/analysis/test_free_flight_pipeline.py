@@ -119,3 +119,12 @@ def test_prefetched_probes_are_the_models_built_one_by_one():
         rtol=1e-10,
         atol=1e-12,
     )
+
+
+def test_nearest_eigenvalues_with_an_eigenvalue_at_the_shift():
+    """A - sigma I singular (an eigenvalue exactly at sigma): the dense eigenvalues in the disc,
+    not an error or a NaN."""
+    z = np.concatenate([[1.0, 1.05, 0.97], np.linspace(-0.5, 0.5, 297)])
+    A = np.diag(z)
+    found = np.sort(_nearest_eigenvalues(A, 1.0, 0.1).real)
+    np.testing.assert_allclose(found, [0.97, 1.0, 1.05], atol=1e-12)

@@ -44,6 +44,7 @@ the coalescence.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
@@ -348,7 +349,9 @@ def _nearest_eigenvalues(A: NDArray, sigma: float, radius: float, k: int = 64) -
     until the farthest of them lies outside the disc (then all inside are found); dense LAPACK
     once k nears the size of A."""
     n = A.shape[0]
-    lu = scipy.linalg.lu_factor(A - sigma * np.eye(n), check_finite=False)
+    with warnings.catch_warnings():  # a singular A - sigma I shows in the Ritz values below
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+        lu = scipy.linalg.lu_factor(A - sigma * np.eye(n), check_finite=False)
     op = scipy.sparse.linalg.LinearOperator(
         A.shape, matvec=lambda x: scipy.linalg.lu_solve(lu, x, check_finite=False), dtype=float
     )
@@ -357,7 +360,9 @@ def _nearest_eigenvalues(A: NDArray, sigma: float, radius: float, k: int = 64) -
         try:
             nu = scipy.sparse.linalg.eigs(op, k, which="LM", return_eigenvectors=False, v0=v0,
                                           ncv=2 * k + 1, tol=ARNOLDI_TOL)  # fmt: skip
-        except scipy.sparse.linalg.ArpackNoConvergence:
+        except (scipy.sparse.linalg.ArpackNoConvergence, scipy.sparse.linalg.ArpackError):
+            break
+        if not np.all(np.isfinite(nu)) or np.any(nu == 0):  # A - sigma I singular: dense
             break
         z = sigma + 1.0 / nu
         inside = np.abs(z - sigma) <= radius
