@@ -94,9 +94,11 @@ EVERY_PASS_ROWS = 1
 # tests/coupling/test_coupled_step_reuse.py)
 BOUND_RTOL = 1e-6
 # a factor's first uses sum the bound rings' velocity at the segment mid-points directly; the
-# next builds their influence matrix (R&D 8 x 32, 552 mid-points: 2.9 ms a sum, 6.0 ms the
-# matrix, 0.1 ms a product after it), which pays off only for a factor used 4 times or more
-MID_DIRECT_USES = 3
+# next builds their influence matrix (R&D 8 x 32, 552 mid-points: 2.3-2.9 ms a sum, 6.0 ms the
+# matrix, 0.1 ms a product after it). 3 direct uses: the clamped R&D step (2.5-3 passes) no
+# faster within the noise, the free-flight steps (3.6-3.7 passes) slower (HALE-sized 32 -> 39-48
+# ms, SFW 75 -> 78-108, load 2-4), so 1
+MID_DIRECT_USES = 1
 
 
 @dataclass(frozen=True)
