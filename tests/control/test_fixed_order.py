@@ -82,3 +82,17 @@ def test_the_fixed_order_design_is_stable_at_its_design_point(tiny):
     z = z[np.abs(z) > 0]  # the exact zeros of the model's delay states
     lam = np.log(z.astype(complex)) / p.dt
     assert np.max(lam.real[np.abs(lam) > NEUTRAL_TOL]) < 0.0
+
+
+def test_bad_order_and_mass_cases_are_refused_before_any_work():
+    """--order must be even (pole pairs of Eq. F1); --mass-cases belongs to output feedback."""
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+
+    r = CliRunner().invoke(main, ["control", "sfw", "--order", "3"])
+    assert r.exit_code == 2 and "--order" in r.output
+    r = CliRunner().invoke(main, ["control", "sfw", "--design", "lqg", "--mass-cases", "0.2"])
+    assert r.exit_code == 2 and "--mass-cases" in r.output
+    r = CliRunner().invoke(main, ["control", "sfw", "--mass-cases", "0.2,x"])
+    assert r.exit_code == 2 and "--mass-cases" in r.output
