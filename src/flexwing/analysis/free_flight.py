@@ -38,7 +38,11 @@ lambda| below it are ignored (the SFW keeps nine of them at every speed: the pap
 zero-frequency modes). Instabilities are labelled by the kinetic-energy shares of q at the crossing
 (rigid shares in CoG coordinates: fore-aft, lateral, heave, roll, pitch, yaw), so that the BFF root
 reads "1sfb / rigid heave / rigid pitch" whichever branch (1sfb or short period) carries it after
-the coalescence.
+the coalescence. A branch stable at one grid speed that the tracker cannot follow to the next
+(Newton fails, the vector jumps, it turns real or complex: it met another root, as the SFW's BFF
+pair meets the phugoid past its crossing) is followed through the interval in
+2**SUBDIVISION_LEVELS steps, and a crossing found there reported; where that fails too, the
+interval is listed in ``lost_branches`` and the CLI warns ("refine --speeds").
 """
 
 from __future__ import annotations
@@ -73,6 +77,7 @@ from flexwing.analysis.stability import (
     blas_threads,
     branch_crossings,
     continue_branches,
+    continue_root,
     model_parameters,
     solve_roots,
     time_step,
@@ -147,6 +152,7 @@ class FreeFlightResult(StabilityResult):
     unresolved: list[dict] = field(default_factory=list)  # crossings.unresolved_summary
     flutter_onset_bracket_ms: tuple[float | None, float] | None = None
     warnings: list[str] = field(default_factory=list)  # what the user should know (as results)
+    lost_branches: list[dict] = field(default_factory=list)  # _lost_branches: name, from/to
 
     def _first_instability_keys(self) -> dict:
         """``first_instability_ms`` and ``first_instability``: the lowest-speed instability of
@@ -182,6 +188,7 @@ class FreeFlightResult(StabilityResult):
                 "frequency_hz": clean(self.frequencies_hz),
                 "damping_ratio": clean(self.damping_ratios),
             },
+            "lost_branches": self.lost_branches,
             "parameters": self.parameters,
             "timings_s": self.timings_s,
         }
@@ -469,7 +476,7 @@ def free_flight_stability(
     finally:
         if bar is not None:
             bar.stop()
-    lam_el, rig_lam, rig_q, n_neutral, inst, t2, n_states, n_dense = out
+    lam_el, rig_lam, rig_q, n_neutral, inst, t2, n_states, n_dense, lost = out
     t3 = time.perf_counter()
     names = tr.mode_names[: lam_el.shape[1]] + _rigid_names(
         tr, rig_lam, rig_q, phugoid=about == "trim"
@@ -477,6 +484,8 @@ def free_flight_stability(
     for i in inst:
         i.branch += lam_el.shape[1] if i.branch_name.startswith("#") else 0
         i.branch_name = names[i.branch]
+    for g in lost:
+        g["name"] = names[g.pop("branch")]
     eig = np.concatenate([lam_el, rig_lam], axis=1)
     params = model_parameters(
         aircraft, model, wake_chords, alpha, gamma_dot_order, n_rigid_modes=tr.n_rigid,
@@ -501,8 +510,23 @@ def free_flight_stability(
         unresolved=unresolved_summary(
             speeds, np.isfinite(lam_el), np.isfinite(lam_el), tr.mode_names[: lam_el.shape[1]]
         ),
-        warnings=mode_count_warnings(n_modes, model.n - tr.n_rigid, "elastic modes"),
+        warnings=mode_count_warnings(n_modes, model.n - tr.n_rigid, "elastic modes")
+        + [lost_branch_warning(g) for g in lost],
+        lost_branches=lost,
     )
+
+
+def lost_branch_warning(g: dict) -> str:
+    """The user's warning for a branch the tracker could not follow (``_lost_branches``)."""
+    found = g.get("crossing_ms")
+    what = (
+        "a crossing there may be missed"
+        if found is None
+        else f"followed by subdivision, it crosses Re lambda = 0 at {found:.2f} m/s (reported)"
+    )
+    return (f"branch '{g['name']}' (stable at {g['from_ms']:g} m/s) not followed from "
+            f"{g['from_ms']:g} to {g['to_ms']:g} m/s: {what}; refine --speeds in that "
+            f"interval")  # fmt: skip
 
 
 def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
@@ -540,9 +564,83 @@ def _sweep(tr: _Tracker, speeds: NDArray, rho: float, tick, tol_ms: float):
     inst += _crossings(
         tr, speeds, rho, rig_lam, rig_pts, tol_ms, [f"#{k}" for k in range(rig_lam.shape[1])]
     )
+    n_el = lam_el.shape[1]
+    lost = []
+    for g in _lost_branches(speeds, lam_el, hist):
+        k, j = g.pop("index"), g["branch"]
+        lost += _recover(tr, rho, j, g, hist[k - 1][j], tol_ms, tr.mode_names, inst)
+    rig_names = [f"#{b}" for b in range(rig_lam.shape[1])]
+    for k, V0, V1, failed in rigid.events:
+        for p in failed:
+            b = int(np.nanargmin(np.abs(rig_lam[k - 1] - p.lam)))  # the branch it was on
+            g = {"branch": n_el + b, "from_ms": V0, "to_ms": V1}
+            lost += _recover(tr, rho, b, g, p, tol_ms, rig_names, inst)
     inst.sort(key=lambda x: x.sort_speed)
     n_neutral = np.array(rigid.n_neutral, int)
-    return lam_el, rig_lam, rig_q, n_neutral, inst, t2, rigid.n_states, rigid.n_dense
+    return lam_el, rig_lam, rig_q, n_neutral, inst, t2, rigid.n_states, rigid.n_dense, lost
+
+
+SUBDIVISION_LEVELS = 3  # a lost interval followed in 2**3 equal steps (each with halving)
+
+
+def _lost_branches(speeds: NDArray, lam: NDArray, pts: list) -> list[dict]:
+    """The intervals where a branch stable at their start was not followed to their end: it
+    ends inside the grid, turns real or complex (it met another root in between) or, for a
+    continued branch, Newton failed or the vector jumped (stability.accepted). A crossing into
+    Re lambda > 0 there would otherwise be dropped without a word (a coarse speed step). The
+    rigid roots' are the ``_RigidSweep.events``."""
+    out = []
+    for j in range(lam.shape[1]):
+        for k in range(1, len(speeds)):
+            a, c = lam[k - 1, j], lam[k, j]
+            pa, pc = pts[k - 1][j], pts[k][j]
+            if not np.isfinite(a) or _unstable(a) or pa is None:
+                continue
+            ends = not np.isfinite(c) or pc is None
+            if ends or _is_real(a) != _is_real(c) or not accepted(pa, pc):
+                out.append({"branch": j, "from_ms": float(speeds[k - 1]),
+                            "to_ms": float(speeds[k]), "index": k})  # fmt: skip
+    return out
+
+
+def _recover(tr, rho, j, g, p, tol_ms, names, inst) -> list[dict]:
+    """Branch j (root ``p`` at the start of the lost interval ``g``) followed through it by
+    subdivision (``_subdivided``): [] where it is followed to the end; else [g], with its
+    crossing (``crossing_ms``) appended to ``inst`` unless the grid's crossings have it."""
+    for i in inst:
+        if i.branch == j and i.branch_name == names[j] and i.speed_ms is not None \
+                and g["from_ms"] <= i.speed_ms <= g["to_ms"]:  # fmt: skip
+            return [{**g, "crossing_ms": i.speed_ms}]
+    followed, found = _subdivided(tr, rho, j, g["from_ms"], p, g["to_ms"], tol_ms, names)
+    if followed:
+        return []
+    if found is not None:
+        inst.append(found)
+    return [{**g, "crossing_ms": None if found is None else found.speed_ms}]
+
+
+def _subdivided(tr, rho, j, Va, p, Vb, tol_ms, names) -> tuple[bool, FreeInstability | None]:
+    """Branch j (root ``p`` at Va) followed to Vb in 2**SUBDIVISION_LEVELS steps (Newton with
+    step halving, each model built at its speed: stability.continue_root), stopping where it
+    fails, turns real or complex, or turns unstable: (followed to Vb stable, the crossing into
+    Re lambda > 0 bracketed as the grid's (``_crossings``) or None)."""
+    sub_V, sub_p = [Va], [p]
+    for V in np.linspace(Va, Vb, 2**SUBDIVISION_LEVELS + 1)[1:]:
+        q = continue_root(tr.model, rho, sub_V[-1], sub_p[-1], float(V))
+        if not accepted(sub_p[-1], q) or _is_real(q.lam) != _is_real(p.lam):
+            return False, None
+        sub_V.append(float(V))
+        sub_p.append(q)
+        if _unstable(q.lam):
+            break
+    else:
+        return True, None
+    hist = [[x] for x in sub_p]
+    lam = np.array([[x.lam] for x in sub_p], complex)
+    found = _crossings(tr, np.array(sub_V), rho, lam, hist, tol_ms, [names[j]])
+    for f in found:
+        f.branch = j
+    return False, found[0] if found else None
 
 
 @dataclass
@@ -561,6 +659,7 @@ class _RigidSweep:
     V: float | None = None
     n_states: int = 0
     n_dense: int = 0
+    events: list = field(default_factory=list)  # (k, V0, V1, stable reported roots lost)
 
     def step(self, V: float, lam_b: NDArray) -> None:
         """The roots at the next speed V, given the elastic branches' roots ``lam_b`` there."""
@@ -573,6 +672,8 @@ class _RigidSweep:
             if self.pts:
                 new = continue_branches(m, self.rho, V0, self.pts, V, self.slopes, halve=halve)
             if _rigid_event(tr, V0, self.pts, V, new, lam_b):
+                if halve:  # (every root followed: a failed step is the rule, not a loss)
+                    self._lost(V0, V, new)
                 new = None
             else:
                 self.slopes = [
@@ -591,6 +692,18 @@ class _RigidSweep:
             self.slopes = [_restart_slope(p.lam, V, r.dt) for p in new]
         self.pts, self.V = new, V
         self.rig.append([(p.lam, p.v) for p in new if _is_rigid(tr, V, p.lam, p.v)])
+
+    def _lost(self, V0: float, V1: float, new: list[BranchPoint]) -> None:
+        """Record the reported roots, stable at V0, whose continuation to V1 failed or turned
+        real or complex (``events``): the dense search at V1 may chain them to another root."""
+        tr = self.tr
+        failed = [
+            p for p, q in zip(self.pts, new, strict=True)
+            if _is_rigid(tr, V0, p.lam, p.v) and not _unstable(p.lam)
+            and (not accepted(p, q) or _is_real(p.lam) != _is_real(q.lam))
+        ]  # fmt: skip
+        if failed:
+            self.events.append((len(self.rig), V0, V1, failed))
 
 
 def _refined(pts: list[BranchPoint], lam: NDArray, qs: list[NDArray]) -> list[BranchPoint]:
