@@ -5,6 +5,7 @@ followed by subdivision, and a crossing found there is reported; else it is list
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -43,3 +44,23 @@ def test_bff_crossing_between_5_ms_steps_is_found_by_subdivision(tmp_path):
                      "name": "short period"}]  # fmt: skip
     assert "refine --speeds" in lost_branch_warning(lost[0])
     assert r.to_dict()["lost_branches"] == r.lost_branches
+
+
+def test_cli_warns_of_a_branch_it_could_not_follow_and_lists_it_in_the_json():
+    """The max-min SFW file on 55:65:5: the short-period pair, stable at 60 m/s, meets the
+    phugoid before 65 m/s without crossing (its Re s peaks near -0.04 /s at 63 m/s on 0.5 m/s
+    steps), so subdivision does not follow it through the meeting: stderr names the branch, the
+    interval and "refine --speeds", and the JSON lists it (no crossing)."""
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+
+    args = ["flutter", str(EXAMPLE), "--free", "--speeds", "55:65:5", "--n-modes", "8",
+            "--wake-chords", "5", "--json"]  # fmt: skip
+    res = CliRunner().invoke(main, args)
+    assert res.exit_code == 0, res.output
+    out = json.loads(res.stdout)
+    lost = {"from_ms": 60.0, "to_ms": 65.0, "crossing_ms": None, "name": "short period"}
+    assert lost in out["lost_branches"]
+    assert "warning: branch 'short period' (stable at 60 m/s) not followed from 60 to 65 m/s" \
+        in res.stderr and "refine --speeds" in res.stderr  # fmt: skip
