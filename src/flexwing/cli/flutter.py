@@ -97,12 +97,12 @@ def run_free_flight_stability(
 ) -> dict:
     """``flexwing flutter CASE --free``: the JSON-ready dict; with ``out_dir`` also
     flutter.json, root_locus.png (the analogue of the paper's Figures 7-8), vg.png and vf.png."""
-    from flexwing.analysis.free_flight import free_flight_stability, lost_branch_warning
+    from flexwing.analysis.free_flight import free_flight_stability
 
     r = free_flight_stability(
         aircraft, speeds, rho, n_modes, wake_chords, alpha, progress, about=about
     )
-    print_warnings([lost_branch_warning(g) for g in r.lost_branches])  # on stderr, --json too
+    print_warnings(r.warnings)  # all of them (lost branches among them): stderr, --json too
     out = {"case": aircraft.name}
     out.update(r.to_dict())
     if out_dir is not None:

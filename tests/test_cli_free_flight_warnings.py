@@ -1,0 +1,30 @@
+"""``flexwing flutter CASE --free``: every warning of the analysis (FreeFlightResult.warnings)
+reaches stderr, once each, with --json too, and the JSON carries them under "warnings"."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from flexwing import cli
+
+# a coarse SFW (120 elastic modes) asked for more elastic modes than it has: the analysis keeps
+# all 120 and warns (structure.validity.mode_count_warnings); no branch is lost on 60:64:2
+SMALL_SFW = ["flutter", "sfw", "--free", "--set", "n_elements=10", "--set", "m_chordwise=2",
+             "--n-modes", "200", "--wake-chords", "4", "--speeds", "60:64:2"]  # fmt: skip
+MODE_COUNT = "n_modes: asked for 200 elastic modes, the mesh has 120: all 120 are kept"
+
+
+@pytest.mark.parametrize("as_json", [True, False], ids=["json", "table"])
+def test_free_flight_cli_prints_every_analysis_warning_once(capsys, as_json):
+    with pytest.raises(SystemExit) as done:
+        cli.main(SMALL_SFW + (["--json"] if as_json else []))
+    out, err = capsys.readouterr()
+    assert done.value.code == 0, err
+    lines = [ln for ln in err.splitlines() if ln.startswith("flexwing: warning: ")]
+    assert lines.count(f"flexwing: warning: {MODE_COUNT}") == 1, err  # was 0: not printed
+    if as_json:
+        data = json.loads(out)
+        assert data["warnings"] == [MODE_COUNT] and data["lost_branches"] == []
+        assert len(lines) == len(data["warnings"])  # each printed once, none besides
