@@ -130,7 +130,7 @@ def _mm(A, B, out, scale):
 
 
 @njit(cache=True, inline="always")
-def _cross(a0, a1, a2, b0, b1, b2):
+def cross_kernel(a0, a1, a2, b0, b1, b2):
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
@@ -170,7 +170,7 @@ def internal_forces_kernel(
         # g = E Lam0 N, p = Lam0 M + T(phi/2)^T (g x d)/2, q = R1 T(phi)^-T p
         w0, w1, w2 = _mv(Lm, stress[e, 0], stress[e, 1], stress[e, 2])
         g0, g1, g2 = _mv(E, w0, w1, w2)
-        x0, x1, x2 = _cross(g0, g1, g2, d0, d1, d2)
+        x0, x1, x2 = cross_kernel(g0, g1, g2, d0, d1, d2)
         m0, m1, m2 = _mv(Lm, stress[e, 3], stress[e, 4], stress[e, 5])
         t0, t1, t2 = _mtv(Th, x0, x1, x2)
         p0, p1, p2 = m0 + 0.5 * t0, m1 + 0.5 * t1, m2 + 0.5 * t2
@@ -191,7 +191,7 @@ def internal_forces_kernel(
 
 
 @njit(cache=True)
-def _body_mass(R1, R2, Lam0, M0, m3, m6):
+def body_mass_into(R1, R2, Lam0, M0, m3, m6):
     """M_A = G M0 G^T, G = diag(Lam, Lam), Lam = R1 exp(phi/2) Lam0, into m6[0], and the spin
     map A2 = R1 T(phi/2) T(phi)^-1 R1^T / 2 into m3[6] (inertia.body_triad, body_mass_A)."""
     Q, E, Th, Ti, RE, Lam, A2, H = m3
@@ -235,7 +235,7 @@ def _body_forces(MA, A2, W, Y, Yd, m26, F):
     o0, o1, o2 = Y[0, 3] + o0, Y[0, 4] + o1, Y[0, 5] + o2
     for a_ in range(2):  # Omega^ y blockwise
         for blk in (0, 3):
-            s0, s1, s2 = _cross(o0, o1, o2, Y[a_, blk], Y[a_, blk + 1], Y[a_, blk + 2])
+            s0, s1, s2 = cross_kernel(o0, o1, o2, Y[a_, blk], Y[a_, blk + 1], Y[a_, blk + 2])
             Ys[a_, blk], Ys[a_, blk + 1], Ys[a_, blk + 2] = s0, s1, s2
     for a_ in range(2):  # mu_a, and Z_a = sum_b W_ab M_A (ydot_b - Omega^ y_b)
         for r in range(6):
@@ -251,12 +251,12 @@ def _body_forces(MA, A2, W, Y, Yd, m26, F):
     gs0, gs1, gs2 = 0.0 * o0, 0.0 * o0, 0.0 * o0
     for a_ in range(2):
         for blk in (0, 3):
-            s0, s1, s2 = _cross(o0, o1, o2, mu[a_, blk], mu[a_, blk + 1], mu[a_, blk + 2])
+            s0, s1, s2 = cross_kernel(o0, o1, o2, mu[a_, blk], mu[a_, blk + 1], mu[a_, blk + 2])
             F[a_, blk] = Z[a_, blk] + s0
             F[a_, blk + 1] = Z[a_, blk + 1] + s1
             F[a_, blk + 2] = Z[a_, blk + 2] + s2
-        hw0, hw1, hw2 = _cross(mu[a_, 3], mu[a_, 4], mu[a_, 5], Y[a_, 3], Y[a_, 4], Y[a_, 5])
-        pv0, pv1, pv2 = _cross(mu[a_, 0], mu[a_, 1], mu[a_, 2], Y[a_, 0], Y[a_, 1], Y[a_, 2])
+        hw0, hw1, hw2 = cross_kernel(mu[a_, 3], mu[a_, 4], mu[a_, 5], Y[a_, 3], Y[a_, 4], Y[a_, 5])
+        pv0, pv1, pv2 = cross_kernel(mu[a_, 0], mu[a_, 1], mu[a_, 2], Y[a_, 0], Y[a_, 1], Y[a_, 2])
         gs0, gs1, gs2 = gs0 + pv0 + hw0, gs1 + pv1 + hw1, gs2 + pv2 + hw2
         F[a_, 3], F[a_, 4], F[a_, 5] = F[a_, 3] + hw0, F[a_, 4] + hw1, F[a_, 5] + hw2
     # A2^T g and A1^T g = g - A2^T g
@@ -266,7 +266,7 @@ def _body_forces(MA, A2, W, Y, Yd, m26, F):
 
 
 @njit(cache=True)
-def _scratch(dtype):
+def body_scratch(dtype):
     """The per-call work arrays of one body: eight 3x3, three 6x6, three 2x6."""
     m3 = (np.empty((3, 3), dtype), np.empty((3, 3), dtype), np.empty((3, 3), dtype),
           np.empty((3, 3), dtype), np.empty((3, 3), dtype), np.empty((3, 3), dtype),
@@ -277,7 +277,7 @@ def _scratch(dtype):
 
 
 @njit(cache=True)
-def _gather(y, i, j, Y):
+def gather_kernel(y, i, j, Y):
     for k in range(6):
         Y[0, k], Y[1, k] = y[6 * i + k], y[6 * j + k]
 
@@ -288,13 +288,13 @@ def inertia_forces_kernel(R, y, yd, n1, n2, W, Lam0, M0) -> NDArray:
     InertiaBodies fields): per body F_a = d(mu_a)/dt + [0; h_a x w_a]
     - [0; A_a^T g] (inertia module docstring)."""
     f = np.zeros(y.shape[0])
-    m3, m6, m26 = _scratch(np.float64)
+    m3, m6, m26 = body_scratch(np.float64)
     Y, Yd, F = np.empty((2, 6)), np.empty((2, 6)), np.empty((2, 6))
     for bdy in range(n1.shape[0]):
         i, j = n1[bdy], n2[bdy]
-        _body_mass(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
-        _gather(y, i, j, Y)
-        _gather(yd, i, j, Yd)
+        body_mass_into(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+        gather_kernel(y, i, j, Y)
+        gather_kernel(yd, i, j, Yd)
         _body_forces(m6[0], m3[6], W[bdy], Y, Yd, m26, F)
         for k in range(6):
             f[6 * i + k] += F[0, k]
@@ -308,9 +308,9 @@ def body_mass_kernel(
 ) -> NDArray:
     """Body mass matrices (B, 12, 12), blocks W_ab M_A (inertia.inertia_mass, mass_blocks)."""
     Me = np.empty((n1.shape[0], 12, 12))
-    m3, m6, _ = _scratch(np.float64)
+    m3, m6, _ = body_scratch(np.float64)
     for bdy in range(n1.shape[0]):
-        _body_mass(R[n1[bdy]], R[n2[bdy]], Lam0[bdy], M0[bdy], m3, m6)
+        body_mass_into(R[n1[bdy]], R[n2[bdy]], Lam0[bdy], M0[bdy], m3, m6)
         for a_ in range(2):
             for b_ in range(2):
                 Me[bdy, 6 * a_ : 6 * a_ + 6, 6 * b_ : 6 * b_ + 6] = W[bdy, a_, b_] * m6[0]
@@ -335,16 +335,16 @@ def inertia_tangents_kernel(R, y, yd, n1, n2, W, Lam0, M0, h) -> tuple[NDArray, 
     spin steps of the nodal rotations (positions do not enter the inertia)."""
     B = n1.shape[0]
     Ce, Ke = np.zeros((B, 12, 12)), np.zeros((B, 12, 12))
-    m3, m6, _ = _scratch(np.float64)
-    c3, c6, c26 = _scratch(np.complex128)
+    m3, m6, _ = body_scratch(np.float64)
+    c3, c6, c26 = body_scratch(np.complex128)
     Y, Yd = np.empty((2, 6)), np.empty((2, 6))
     Yc, F = np.empty((2, 6), np.complex128), np.empty((2, 6), np.complex128)
     R1c, R2c = np.empty((3, 3), np.complex128), np.empty((3, 3), np.complex128)
     for bdy in range(B):
         i, j = n1[bdy], n2[bdy]
-        _gather(y, i, j, Y)
-        _gather(yd, i, j, Yd)
-        _body_mass(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+        gather_kernel(y, i, j, Y)
+        gather_kernel(yd, i, j, Yd)
+        body_mass_into(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
         Yc[:, :] = Y
         for col in range(12):
             a_, k = col // 6, col % 6
@@ -358,7 +358,7 @@ def inertia_tangents_kernel(R, y, yd, n1, n2, W, Lam0, M0, h) -> tuple[NDArray, 
             R1c[:, :] = R[i]
             R2c[:, :] = R[j]
             _spin_perturbed(R[i] if a_ == 0 else R[j], k, h, R1c if a_ == 0 else R2c)
-            _body_mass(R1c, R2c, Lam0[bdy], M0[bdy], c3, c6)
+            body_mass_into(R1c, R2c, Lam0[bdy], M0[bdy], c3, c6)
             _body_forces(c6[0], c3[6], W[bdy], Y, Yd, c26, F)
             for r in range(12):
                 Ke[bdy, r, 6 * a_ + 3 + k] = F[r // 6, r % 6].imag / h
@@ -503,7 +503,7 @@ def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
         N, M = stress[:3].copy(), stress[3:].copy()
         ELam = _m3(E, Lam)
         g = _v3(ELam, N)
-        h0, h1, h2 = _cross(g[0], g[1], g[2], d[0], d[1], d[2])
+        h0, h1, h2 = cross_kernel(g[0], g[1], g[2], d[0], d[1], d[2])
         h = np.array([h0, h1, h2])
         _, ta, tb, _ = _coefficients(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
         Th = _quad(half, ta, tb)

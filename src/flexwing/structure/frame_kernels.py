@@ -14,7 +14,12 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from flexwing.structure.element_kernels import _body_mass, _cross, _gather, _scratch
+from flexwing.structure.element_kernels import (
+    body_mass_into,
+    body_scratch,
+    cross_kernel,
+    gather_kernel,
+)
 
 _SMALL2 = 0.01  # rotations._SMALL**2: below it the Taylor series (rotations.quat_from_crv)
 
@@ -24,14 +29,14 @@ def momenta_kernel(R, pos_A, y, n1, n2, W, Lam0, M0) -> tuple[NDArray, NDArray]:
     """(P_A, H_A) = (sum_a p_a, sum_a x_a x p_a + h_a), mu_a = sum_b W_ab M_A y_b over the
     inertial bodies (``inertia.momenta``; arguments: nodal R, positions, velocities y (6N,) and
     the InertiaBodies fields)."""
-    m3, m6, _ = _scratch(np.float64)
+    m3, m6, _ = body_scratch(np.float64)
     Y = np.empty((2, 6))
     P, H = np.zeros(3), np.zeros(3)
     mu = np.empty(6)
     for bdy in range(n1.shape[0]):
         i, j = n1[bdy], n2[bdy]
-        _body_mass(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
-        _gather(y, i, j, Y)
+        body_mass_into(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+        gather_kernel(y, i, j, Y)
         MA = m6[0]
         for a_ in range(2):
             for r in range(6):
@@ -44,7 +49,7 @@ def momenta_kernel(R, pos_A, y, n1, n2, W, Lam0, M0) -> tuple[NDArray, NDArray]:
                 mu[r] = acc
             node = i if a_ == 0 else j
             x0, x1, x2 = pos_A[node, 0], pos_A[node, 1], pos_A[node, 2]
-            c0, c1, c2 = _cross(x0, x1, x2, mu[0], mu[1], mu[2])
+            c0, c1, c2 = cross_kernel(x0, x1, x2, mu[0], mu[1], mu[2])
             P[0] += mu[0]
             P[1] += mu[1]
             P[2] += mu[2]
@@ -67,14 +72,14 @@ def frame_acceleration_kernel(pos_A, eta_dot, eta_ddot, beta, beta_dot) -> NDArr
     for n in range(N):
         k = 6 * n
         x0, x1, x2 = pos_A[n, 0], pos_A[n, 1], pos_A[n, 2]
-        a0, a1, a2 = _cross(e0, e1, e2, x0, x1, x2)
-        b0, b1, b2 = _cross(w0, w1, w2, eta_dot[k], eta_dot[k + 1], eta_dot[k + 2])
-        c0, c1, c2 = _cross(w0, w1, w2, x0, x1, x2)
-        g0, g1, g2 = _cross(w0, w1, w2, v0 + c0, v1 + c1, v2 + c2)
+        a0, a1, a2 = cross_kernel(e0, e1, e2, x0, x1, x2)
+        b0, b1, b2 = cross_kernel(w0, w1, w2, eta_dot[k], eta_dot[k + 1], eta_dot[k + 2])
+        c0, c1, c2 = cross_kernel(w0, w1, w2, x0, x1, x2)
+        g0, g1, g2 = cross_kernel(w0, w1, w2, v0 + c0, v1 + c1, v2 + c2)
         out[k] = eta_ddot[k] + d0 + a0 + 2.0 * b0 + g0
         out[k + 1] = eta_ddot[k + 1] + d1 + a1 + 2.0 * b1 + g1
         out[k + 2] = eta_ddot[k + 2] + d2 + a2 + 2.0 * b2 + g2
-        h0, h1, h2 = _cross(w0, w1, w2, eta_dot[k + 3], eta_dot[k + 4], eta_dot[k + 5])
+        h0, h1, h2 = cross_kernel(w0, w1, w2, eta_dot[k + 3], eta_dot[k + 4], eta_dot[k + 5])
         out[k + 3] = eta_ddot[k + 3] + e0 + h0
         out[k + 4] = eta_ddot[k + 4] + e1 + h1
         out[k + 5] = eta_ddot[k + 5] + e2 + h2
@@ -101,7 +106,7 @@ def attitude_kernel(chi, phi) -> tuple[NDArray, NDArray]:
         a = 2 * np.sin(0.5 * t) ** 2 / t2
     qv0, qv1, qv2 = half * p0, half * p1, half * p2
     s0, sv0, sv1, sv2 = chi[0], chi[1], chi[2], chi[3]
-    c0, c1, c2 = _cross(sv0, sv1, sv2, qv0, qv1, qv2)
+    c0, c1, c2 = cross_kernel(sv0, sv1, sv2, qv0, qv1, qv2)
     out = np.empty(4)
     out[0] = s0 * q0 - (sv0 * qv0 + sv1 * qv1 + sv2 * qv2)
     out[1] = s0 * qv0 + q0 * sv0 + c0
@@ -129,7 +134,7 @@ def transfer_kernel(R, node_a, node_b, weight, offset_a, offset_b, f, out) -> No
                 r1 = Rn[1, 0] * o[0] + Rn[1, 1] * o[1] + Rn[1, 2] * o[2]
                 r2 = Rn[2, 0] * o[0] + Rn[2, 1] * o[1] + Rn[2, 2] * o[2]
                 f0, f1, f2 = wt * f[i, j, 0], wt * f[i, j, 1], wt * f[i, j, 2]
-                m0, m1, m2 = _cross(r0, r1, r2, f0, f1, f2)
+                m0, m1, m2 = cross_kernel(r0, r1, r2, f0, f1, f2)
                 out[node, 0] += f0
                 out[node, 1] += f1
                 out[node, 2] += f2
