@@ -241,14 +241,14 @@ def _check_surface(surface: LiftingSurface, n_nodes: int) -> None:
         )
 
 
-def _rotate(v: NDArray, axis: NDArray, angle: NDArray) -> NDArray:
+def rotate_about(v: NDArray, axis: NDArray, angle: NDArray) -> NDArray:
     """Rodrigues' rotation of vectors v (..., 3) about unit axes by angles (...)."""
     c = np.cos(angle)[..., None]
     s = np.sin(angle)[..., None]
     return v * c + cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
 
 
-def _nose_up_axes(tangent: NDArray, chord_dir: NDArray) -> NDArray:
+def nose_up_axes(tangent: NDArray, chord_dir: NDArray) -> NDArray:
     """Unit axes about which a positive rotation pitches the section nose up: the beam tangent,
     reversed where chord x tangent points down (a port wing built root to tip along -y)."""
     up = cross(chord_dir, tangent)[:, 2]
@@ -317,9 +317,9 @@ def _section_offsets(
     else:
         d = np.broadcast_to(np.asarray(surface.chord_dir_A, dtype=float), (ns, 3)).copy()
         d /= np.linalg.norm(d, axis=1, keepdims=True)
-    axes = _nose_up_axes(tangent, d)
+    axes = nose_up_axes(tangent, d)
     if surface.twist is not None:
-        d = _rotate(d, axes, np.broadcast_to(np.asarray(surface.twist, dtype=float), (ns,)))
+        d = rotate_about(d, axes, np.broadcast_to(np.asarray(surface.twist, dtype=float), (ns,)))
     chord_vec = np.asarray(surface.chord, dtype=float)[:, None] * d  # (ns, 3)
     xi_r = ring_fractions(chordwise_fractions(int(surface.m_chordwise), surface.chordwise_spacing))
     ea = np.asarray(surface.elastic_axis, dtype=float)
@@ -335,7 +335,7 @@ def _section_offsets(
         rel = (xi_r[aft] - hinge_chord)[None, :, None] * chord_vec[st, None, :]
         ax = np.broadcast_to(axes[st, None, :], rel.shape)
         turn = np.broadcast_to(angle[st, None], rel.shape[:2])
-        off[st[:, None], aft[None, :]] = hinge + _rotate(rel, ax, turn)
+        off[st[:, None], aft[None, :]] = hinge + rotate_about(rel, ax, turn)
     return off
 
 

@@ -63,12 +63,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.aero.lattice import (
-    _nose_up_axes,
-    _rotate,
     aircraft_grids,
     chordwise_fractions,
     flap_station_shares,
+    nose_up_axes,
     ring_fractions,
+    rotate_about,
     section_offsets,
     station_flap_angles,
 )
@@ -125,7 +125,7 @@ def hinge_rates(
     chord_vec = _chord_vectors(flat, p0, xi_r)  # c_s d_s, twisted
     untwisted = _chord_vectors(replace(flat, twist=None), p0, xi_r)
     tangent = np.gradient(p0[np.asarray(surface.nodes)], axis=0)
-    axes = _nose_up_axes(tangent / np.linalg.norm(tangent, axis=1, keepdims=True), untwisted)
+    axes = nose_up_axes(tangent / np.linalg.norm(tangent, axis=1, keepdims=True), untwisted)
     arm = np.where(xi_r > cs.hinge_chord, xi_r - cs.hinge_chord, 0.0)  # (M+1,)
     rates = np.zeros((len(chord_vec), len(xi_r), 3))
     a, b = cs.stations
@@ -136,7 +136,7 @@ def hinge_rates(
     if deflections is not None:
         turn = station_flap_angles(surface, ns, deflections).get(float(cs.hinge_chord), 0 * turn)
     share = flap_station_shares(surface, ns)[flap]
-    rate = _rotate(np.cross(ax, chord_vec[flap]), ax, turn[flap]) / share[:, None]
+    rate = rotate_about(np.cross(ax, chord_vec[flap]), ax, turn[flap]) / share[:, None]
     rates[flap] = arm[None, :, None] * rate[:, None, :]
     return rates
 
