@@ -32,9 +32,9 @@ from numpy.typing import NDArray
 
 from flexwing.analysis.trimmed import model_about_trim
 from flexwing.coupling.static import aero_tangent
-from flexwing.coupling.trim import FD_STEP, TrimResult, _problem
+from flexwing.coupling.trim import FD_STEP, TrimResult, trim_problem
 from flexwing.linear.assemble import CoupledModel
-from flexwing.linear.beam import _tangent, newmark_matrices, newmark_parameters
+from flexwing.linear.beam import linearised_stiffness, newmark_matrices, newmark_parameters
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import internal_forces, mass_matrix, tangent_stiffness
 
@@ -47,7 +47,7 @@ def structural_rates(
     in p; ``minus`` = the design point and 2h -> h for a one-sided (piecewise linear) rate."""
     Phi, state = model.beam.Phi, model.state
     dM = mass_matrix(plus.structure, state) - mass_matrix(minus.structure, state)
-    dK = _tangent(plus.structure, state) - _tangent(minus.structure, state)
+    dK = linearised_stiffness(plus.structure, state) - linearised_stiffness(minus.structure, state)
     return (np.asarray(Phi.T @ (dM @ Phi)) / (2 * h), np.asarray(Phi.T @ (dK @ Phi)) / (2 * h))
 
 
@@ -109,7 +109,7 @@ def trim_jacobian(aircraft: Aircraft, tr: TrimResult, node: int = 0) -> TrimJaco
     differences: the mean of aero_tangent's forward and backward ones, whose first-order error
     moved the thrust's rate by 5e-3), and central differences in alpha and delta (thrust:
     exact)."""
-    p = _problem(aircraft, tr.elevons, node)
+    p = trim_problem(aircraft, tr.elevons, node)
     st, state = p.held.structure, tr.equilibrium.state
     x = np.array([np.radians(tr.alpha_deg), np.radians(tr.elevon_deg), tr.thrust_N])
     rows = p.rows
@@ -139,7 +139,7 @@ def trim_rate(
     x = np.array([np.radians(tr.alpha_deg), np.radians(tr.elevon_deg), tr.thrust_N])
 
     def structural_residual(ac: Aircraft) -> NDArray:
-        p = _problem(ac, tr.elevons, node)
+        p = trim_problem(ac, tr.elevons, node)
         return internal_forces(p.held.structure, state) - p.dead(x)
 
     R_p = (structural_residual(plus) - structural_residual(minus))[jac.rows] / (2 * h)

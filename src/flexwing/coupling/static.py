@@ -205,10 +205,10 @@ def _beam_axis(aircraft: Aircraft, tip: int) -> NDArray:
     t = p[-1] - p[-2]
     t = t / np.linalg.norm(t)
     chord = np.array([1.0, 0.0, 0.0])
-    return t if np.cross(chord, t)[2] >= 0 else -t  # nose-up axis (lattice._nose_up_axes)
+    return t if np.cross(chord, t)[2] >= 0 else -t  # nose-up axis (lattice.nose_up_axes)
 
 
-def _result(
+def equilibrium_result(
     aircraft: Aircraft,
     state: BeamState,
     flow: Flow,
@@ -324,7 +324,7 @@ def static_aeroelastic(
     )
 
 
-def _floor(structure: Structure, state: BeamState) -> float:
+def residual_floor(structure: Structure, state: BeamState) -> float:
     """Round-off floor of the beam residual, as in solve_static: 1e3 eps max|K| (1 + ||q||)."""
     K = tangent_stiffness(structure, state)
     size = 1.0 + float(np.linalg.norm(state.as_vector(structure)))
@@ -370,7 +370,9 @@ def _load_pass(aircraft, maps, flow, f, f_other, state, max_disp, tols, hists):
         raise _diverged(f"displacement {disp:.3g} m > {max_disp:.3g} m", load_hist)
     tol_load, tol_res = tols
     scale = max(float(np.linalg.norm(g[free])), 1.0)
-    done = rn <= tol_load * scale and resid <= max(tol_res * scale, _floor(structure, state))
+    done = rn <= tol_load * scale and resid <= max(
+        tol_res * scale, residual_floor(structure, state)
+    )
     return state, g, aero, r, done
 
 
@@ -392,7 +394,7 @@ def _fixed_point(
         )
         rn = load_hist[-1]
         if done:
-            return _result(
+            return equilibrium_result(
                 aircraft,
                 state,
                 flow,
@@ -487,7 +489,7 @@ def _quasi_newton(
                     state=state,
                 )
             found = (aircraft, state, flow, g, f_other, aero, aero0.CL)
-            return _result(
+            return equilibrium_result(
                 *found,
                 method="quasi-newton",
                 iterations=it,
@@ -585,7 +587,7 @@ def _newton(
                 beam.residual_history,
                 state=state,
             )
-    return _result(
+    return equilibrium_result(
         aircraft,
         state,
         flow,

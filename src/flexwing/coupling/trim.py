@@ -43,11 +43,11 @@ from flexwing.aero.mapping import aircraft_maps
 from flexwing.coupling.static import (
     Flow,
     StaticAeroelasticResult,
-    _floor,
-    _result,
     aero_loads,
     aero_tangent,
+    equilibrium_result,
     gravity_loads,
+    residual_floor,
     static_aeroelastic,
 )
 from flexwing.errors import CaseError, ConvergenceError
@@ -355,7 +355,7 @@ class _Step:
     history: list[list[float]]
 
 
-def _problem(aircraft: Aircraft, elevons: Sequence[str] | None, node: int) -> _Problem:
+def trim_problem(aircraft: Aircraft, elevons: Sequence[str] | None, node: int) -> _Problem:
     held = _held_at(aircraft, node)
     s = held.structure
     ref = reference_state(s)
@@ -403,7 +403,7 @@ def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual) -> 
             break
         scale = max(float(np.linalg.norm(g[p.free])), 1.0)
         if np.all(np.abs(r) < tol) and res <= max(
-            tol_residual * scale, _floor(p.held.structure, state)
+            tol_residual * scale, residual_floor(p.held.structure, state)
         ):
             return _Step(state, x, R, g, aero, it, history)
         cols = _control_columns(p, state, flow, x, R) if cols is None else cols
@@ -447,7 +447,7 @@ def trim_sweep(
     """
     from flexwing.threads import blas_threads  # small dense solves: one thread
 
-    p = _problem(aircraft, elevons, reference_node)
+    p = trim_problem(aircraft, elevons, reference_node)
     speeds = [float(v) for v in np.atleast_1d(speeds)]
     for v in speeds:
         _check_speed(v, rho)
@@ -490,7 +490,7 @@ def _sweep_result(p: _Problem, V: float, rho: float, step: _Step) -> TrimResult:
     maps = aircraft_maps(p.held, flow.deflection_map)
     rigid = aero_loads(p.held, maps, reference_state(p.held.structure), flow)[1]
     it = step.iterations
-    eq = _result(
+    eq = equilibrium_result(
         p.held, step.state, flow, step.g, p.dead(step.x), step.aero, rigid.CL,
         method="trim-continuation", iterations=it,
         message=f"trimmed with the structure in {it} Newton iterations",

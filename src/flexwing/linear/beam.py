@@ -121,7 +121,7 @@ def linear_beam(
         )
     dofs = free_dofs(structure)
     M = mass_matrix(structure, state)[dofs][:, dofs].toarray()
-    K = _tangent(structure, state, load_stiffness)[dofs][:, dofs].toarray()
+    K = linearised_stiffness(structure, state, load_stiffness)[dofs][:, dofs].toarray()
     Phi = np.zeros((structure.n_dof, len(dofs)))
     Phi[dofs, np.arange(len(dofs))] = 1.0
     comp = ("ux", "uy", "uz", "thx", "thy", "thz")
@@ -135,7 +135,7 @@ def linear_beam(
     )
 
 
-def _tangent(structure: Structure, state: BeamState, load_stiffness=None):
+def linearised_stiffness(structure: Structure, state: BeamState, load_stiffness=None):
     """(K_T - dF/deta of the case's own loads, symmetrised as modal_analysis does) minus
     ``load_stiffness`` (kept as given: a follower load's stiffness is not symmetric)."""
     K = tangent_stiffness(structure, state)
@@ -146,8 +146,8 @@ def _tangent(structure: Structure, state: BeamState, load_stiffness=None):
 
 
 def _projected_stiffness(structure, state, Phi: NDArray, load_stiffness=None) -> NDArray:
-    """Phi^T K Phi (Galerkin projection of ``_tangent``)."""
-    return np.asarray(Phi.T @ (_tangent(structure, state, load_stiffness) @ Phi))
+    """Phi^T K Phi (Galerkin projection of ``linearised_stiffness``)."""
+    return np.asarray(Phi.T @ (linearised_stiffness(structure, state, load_stiffness) @ Phi))
 
 
 def newmark_matrices(beam: LinearBeam, dt: float, alpha: float = 0.01):
