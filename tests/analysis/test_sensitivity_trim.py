@@ -30,8 +30,8 @@ def point():
     A, dt = pt.model.state_space(V, RHO).A, pt.model.dt(V)
     s = np.log(np.linalg.eigvals(A)) / dt
     z0 = np.exp(s[np.argmax(np.where(np.abs(s.imag) > 3.0, s.real, -np.inf))] * dt)
-    z, v, w = S._eigenpair(A, z0)
-    return ac, pt, *S._eigenpair(A, z)
+    z, v, w = S.eigenpair(A, z0)
+    return ac, pt, *S.eigenpair(A, z)
 
 
 def _moved(ac, path: str, h: float):

@@ -25,8 +25,8 @@ from scipy.optimize import minimize_scalar
 from flexwing.analysis.sensitivity import (
     DesignVariable,
     FreeOnset,
-    _eigenpair,
-    _fastest_slow_root,
+    eigenpair,
+    fastest_slow_root_of,
     free_onset_gradient,
     trimmed_state_matrix,
 )
@@ -76,18 +76,18 @@ class TrimCache:
     def root(self, V: float, s_guess: complex) -> FreeOnset:
         """The root of A(V) nearest s_guess (inverse iteration twice: v, w to round-off)."""
         A, dt, tr = self.model(V)
-        z, v, w = _eigenpair(A, np.exp(s_guess * dt))
-        z, v, w = _eigenpair(A, z)
+        z, v, w = eigenpair(A, np.exp(s_guess * dt))
+        z, v, w = eigenpair(A, z)
         return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, self.basis, None)
 
 
 def fastest_slow_root(cache: TrimCache, V: float) -> FreeOnset:
-    """The least stable rigid-body (slow) root at V (``sensitivity._fastest_slow_root`` on the
+    """The least stable rigid-body (slow) root at V (``sensitivity.fastest_slow_root_of`` on the
     dense spectrum, below SLOW_ROOT_HZ), its eigenpair by inverse iteration: where two roots
     meet and leave on each other's paths (the SFW's BFF pair and phugoid) no tracking decides
     which one grows, the spectrum does."""
     A, dt, _ = cache.model(V)
-    return cache.root(V, _fastest_slow_root(A, dt))
+    return cache.root(V, fastest_slow_root_of(A, dt))
 
 
 def branch_peak(cache: TrimCache, s_start: complex, speeds_ms: Sequence[float]) -> BranchPeak:

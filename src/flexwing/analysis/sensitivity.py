@@ -943,7 +943,7 @@ def trimmed_state_matrix(
     return model.state_space(V, rho).A, model.dt(V), tr
 
 
-def _eigenpair(A: NDArray, z0: complex) -> tuple[complex, NDArray, NDArray]:
+def eigenpair(A: NDArray, z0: complex) -> tuple[complex, NDArray, NDArray]:
     """(z, v, w) of the eigenvalue of A nearest z0 by inverse iteration (right and left), z the
     Rayleigh quotient w^H A v / w^H v."""
     n = len(A)
@@ -999,8 +999,8 @@ def free_flight_onset(
     start = res.model.references.get(round(V, 9)) if res.model.references else None
     A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, start, wake_chords, alpha)
     lam0 = complex(0.0, 2 * np.pi * inst.frequency_hz)
-    z, v, w = _eigenpair(A, np.exp(lam0 * dt))
-    z, v, w = _eigenpair(A, z)  # shift at the converged root: v, w to round-off
+    z, v, w = eigenpair(A, np.exp(lam0 * dt))
+    z, v, w = eigenpair(A, z)  # shift at the converged root: v, w to round-off
     return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst), res
 
 
@@ -1184,8 +1184,8 @@ def free_real_onset(
     for _ in range(max_iter):
         A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
                                          wake_chords, alpha)  # fmt: skip
-        z, v, w = _eigenpair(A, np.exp(s.real * dt))
-        z, v, w = _eigenpair(A, z)
+        z, v, w = eigenpair(A, np.exp(s.real * dt))
+        z, v, w = eigenpair(A, z)
         s = complex(np.log(z) / dt)
         onset = FreeOnset(V, s, z, dt, v, w, tr, basis, inst)
         slope = _ds_dV(aircraft, onset, rho, wake_chords, alpha).real
@@ -1199,7 +1199,7 @@ def free_real_onset(
 SLOW_ROOT_HZ = 2.0  # roots below this frequency are the rigid-body (flight-dynamics) ones
 
 
-def _fastest_slow_root(A: NDArray, dt: float) -> complex:
+def fastest_slow_root_of(A: NDArray, dt: float) -> complex:
     """The root s = log(z) / dt of A (dense) of largest Re s among the non-neutral ones below
     SLOW_ROOT_HZ: the rigid-body roots (phugoid, short period, spiral, their real splits)."""
     z = scipy.linalg.eigvals(A)
@@ -1214,7 +1214,7 @@ def _born_unstable_onset(
 ) -> tuple[float, FreeOnset] | None:  # fmt: skip
     """A rigid-body root first seen unstable in the tracker's bracket (lo, hi) (on the SFW the
     slightly unstable phugoid, Re s ~ 0.02 /s at every speed, merging with the short period
-    into a fast pitch divergence): the speed where the fastest slow root (``_fastest_slow_root``:
+    into a fast pitch divergence): the speed where the fastest slow root (``fastest_slow_root_of``:
     continuous in V) reaches REAL_ROOT_LEVEL, by the Illinois method on the bracket (dense roots
     at each speed), and its FreeOnset there; None where that root is above the level already at
     lo (another onset's continuation: the short period of a BFF already counted)."""
@@ -1224,7 +1224,7 @@ def _born_unstable_onset(
     def f(V: float) -> float:
         A, dt, _ = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
                                         wake_chords, alpha)  # fmt: skip
-        root[V] = _fastest_slow_root(A, dt)
+        root[V] = fastest_slow_root_of(A, dt)
         return root[V].real - REAL_ROOT_LEVEL
 
     f_lo, f_hi = f(lo), f(hi)
@@ -1249,8 +1249,8 @@ def _born_unstable_onset(
     V = hi if abs(f_hi) < abs(f_lo) else lo
     A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V), wake_chords,
                                      alpha)  # fmt: skip
-    z, v, w = _eigenpair(A, np.exp(root[V] * dt))
-    z, v, w = _eigenpair(A, z)
+    z, v, w = eigenpair(A, np.exp(root[V] * dt))
+    z, v, w = eigenpair(A, z)
     return V, FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst)
 
 
@@ -1285,8 +1285,8 @@ def free_onset_set(
             V = float(inst.speed_ms)
             A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
                                              wake_chords, alpha)  # fmt: skip
-            z, v, w = _eigenpair(A, np.exp(complex(0.0, 2 * np.pi * inst.frequency_hz) * dt))
-            z, v, w = _eigenpair(A, z)
+            z, v, w = eigenpair(A, np.exp(complex(0.0, 2 * np.pi * inst.frequency_hz) * dt))
+            z, v, w = eigenpair(A, z)
             onset = FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst)
         elif inst.speed_ms is None and born:  # the fastest real root's level is one onset
             out.skipped.append(inst)
