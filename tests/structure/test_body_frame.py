@@ -57,15 +57,15 @@ def random_state(s, rng, ref=None):
 
 def fd_tangent_check(s, free, prescribed, rng):
     """Analytic step tangent against central differences of the residual (step 1e-6)."""
-    prob = bf._make_problem(s, free, alpha=0.05)
-    grav = bf._Gravity(np.array([0.0, 0.0, -9.81]))
+    prob = bf.make_frame_problem(s, free, alpha=0.05)
+    grav = bf.FrameGravity(np.array([0.0, 0.0, -9.81]))
     ref = None if prescribed else int(np.setdiff1d(np.arange(s.n_nodes), free // 6)[0])
     start = random_state(s, rng, ref)
     mask = np.zeros(s.n_dof)
     mask[free] = 1.0
     dt, t1 = 0.01, 0.01
     a_rel, bd = rng.normal(size=s.n_dof) * mask, rng.normal(size=6)
-    step = bf._make_step(prob, grav, start, a_rel, bd, dt, mask, 0.0, prescribed)
+    step = bf.make_frame_step(prob, grav, start, a_rel, bd, dt, mask, 0.0, prescribed)
     unk = bf._unknowns(prob, step)
     # a trial state away from the start (rotations, positions and beta all moved)
     dz0 = np.zeros(s.n_dof + 6)

@@ -73,7 +73,7 @@ from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import BeamState, reference_state
 from flexwing.structure.body_frame import (
     BodyFrameState,
-    _Gravity,
+    FrameGravity,
     attached_dofs_free,
     default_reference_node,
 )
@@ -429,7 +429,7 @@ def simulate_free_flight_aeroelastic(
         attached_dofs_free(s, ref), alpha_newmark, mons, coupling=coupling,
         tol_coupling=tol_coupling, max_subiterations=max_subiterations, relaxation=relaxation,
         max_halvings=max_halvings, predictor=predictor, flow_frame=flow,
-        grav=_Gravity(np.array([0.0, 0.0, -G]) if gravity else None),
+        grav=FrameGravity(np.array([0.0, 0.0, -G]) if gravity else None),
         frame_velocity_G=frame_velocity_G,
     )  # fmt: skip
     cp, dt = run.cp, run.dt

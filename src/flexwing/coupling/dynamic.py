@@ -66,11 +66,9 @@ from flexwing.run.march import (
 from flexwing.structure.assembly import BeamState, reference_state, sectional_loads
 from flexwing.structure.body_frame import (
     BodyFrameState,
-    _advance,
-    _Gravity,
-    _make_problem,
-    _make_step,
-    _StepFailed,
+    FrameGravity,
+    NewtonStepFailed,
+    advance_halving,
     attached_dofs_free,
     carried_arrays,
     carried_from,
@@ -80,6 +78,8 @@ from flexwing.structure.body_frame import (
     initial_accelerations,
     initial_from_inertial,
     load_response,
+    make_frame_problem,
+    make_frame_step,
     start_state,
 )
 
@@ -489,7 +489,7 @@ class CoupledRun:
     relaxation: float
     max_halvings: int
     predictor: str
-    grav: _Gravity = field(default_factory=lambda: _Gravity(None))
+    grav: FrameGravity = field(default_factory=lambda: FrameGravity(None))
     frame: Callable | None = None
     flow_frame: FrameFlow | None = None
     motion: PrescribedMotion | None = None  # a given beam motion (the aerodynamic chain alone)
@@ -584,7 +584,7 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
     cp, prob, dt = run.cp, run.prob, run.dt
     t, t1 = m.k * dt, (m.k + 1) * dt
     prob.extra_loads = cp.loads(m.F)  # the loads at t_n (the free rigid rows' impulse)
-    step = _make_step(prob, run.grav, m.state, m.a_rel, m.beta_dot, dt, run.mask, t, run.frame)
+    step = make_frame_step(prob, run.grav, m.state, m.a_rel, m.beta_dot, dt, run.mask, t, run.frame)
     strong = run.coupling == "strong" and run.motion is None
     F0 = 2.0 * m.F - m.F_prev if run.coupling == "strong" and m.k > 0 else m.F.copy()
     newton = 0
@@ -603,10 +603,10 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
             elif last:
                 guess = (last[0].eta, last[0].beta)
             try:
-                state1, a1, bd1, its, _ = _advance(
+                state1, a1, bd1, its, _ = advance_halving(
                     prob, step, run.grav, t1, run.max_halvings, run.predictor, guess
                 )
-            except _StepFailed as fail:
+            except NewtonStepFailed as fail:
                 raise StepFailed(
                     f"the beam's Newton iterations failed at sub-iteration {it}",
                     history + list(fail.history),
@@ -815,7 +815,7 @@ def coupled_run(
     uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
     # sub-iterations step from one state: the bound influence at the mid-points pays off
     uvlm.mid_influence = run.get("coupling") == "strong" and run.get("motion") is None
-    prob = _make_problem(s, free, alpha_newmark, None, None, 1e-9, 1e-10, 20)
+    prob = make_frame_problem(s, free, alpha_newmark, None, None, 1e-9, 1e-10, 20)
     # modified Newton: the tangent barely changes within a step (M / (beta dt^2) dominates),
     # nor over one step: each step starts on the last one's factor (a slow contraction or a
     # failure refreshes it; the clamped gust case's tip history moves by 4e-10 of its amplitude)
@@ -968,7 +968,7 @@ def simulate_aeroelastic(
     cp, dt = run.cp, run.dt
     params = _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, opts, gravity_A)
     if gravity_A is not None and s.is_free:
-        run.grav = _Gravity(np.asarray(gravity_A, float))
+        run.grav = FrameGravity(np.asarray(gravity_A, float))
     elif gravity_A is not None:
         from flexwing.coupling.static import gravity_loads
 

@@ -448,7 +448,7 @@ class _FrameStep:
 
 
 @dataclass
-class _Gravity:
+class FrameGravity:
     g_G: NDArray | None
 
     def field_A(self, C: NDArray, n_nodes: int) -> NDArray:
@@ -516,7 +516,7 @@ class _StepValues:
 def step_residual(
     prob: _Problem,
     step: _FrameStep,
-    grav: _Gravity,
+    grav: FrameGravity,
     eta1: BeamState,
     beta1: NDArray,
     t1: float,
@@ -606,7 +606,7 @@ def _structural_tangent(prob, step, eta1, R, beta1, D, beta_dot, y, a_g, K_ext, 
 def _tangent(
     prob: _Problem,
     step: _FrameStep,
-    grav: _Gravity,
+    grav: FrameGravity,
     eta1: BeamState,
     beta1: NDArray,
     v: _StepValues,
@@ -731,7 +731,7 @@ class _Factor:
         return z
 
 
-class _StepFailed(Exception):
+class NewtonStepFailed(Exception):
     def __init__(self, history: list[float]):
         self.history = history
 
@@ -788,7 +788,7 @@ def load_response(
 def newmark_frame_step(
     prob: _Problem,
     step: _FrameStep,
-    grav: _Gravity,
+    grav: FrameGravity,
     t1: float,
     predictor: str = "newmark",
     guess: tuple[BeamState, NDArray] | None = None,
@@ -817,7 +817,7 @@ def newmark_frame_step(
         rn = float(np.linalg.norm(r_u))
         history.append(rn)
         if not np.isfinite(rn):
-            raise _StepFailed(history)
+            raise NewtonStepFailed(history)
         try:
             if fresh:
                 nb = 0 if step.prescribed else 6
@@ -827,7 +827,7 @@ def newmark_frame_step(
                     prob.carried[:] = [step.factor[0], step.dt]
             dz_u = step.factor[0].solve(r_u)
         except ConvergenceError as exc:
-            raise _StepFailed(history) from exc
+            raise NewtonStepFailed(history) from exc
         dz = np.zeros(n + 6)
         dz[unk] = dz_u
         eta, beta = _apply(prob, step, eta, beta, dz, t1)
@@ -841,7 +841,7 @@ def newmark_frame_step(
             _, y1, a1, bd1 = step.kinematics(prob, eta, beta, t1)
             _, _, chi1, X1 = step.frame(prob, beta)
             return BodyFrameState(eta, y1, beta, chi1, X1), a1, bd1, it, history
-    raise _StepFailed(history)
+    raise NewtonStepFailed(history)
 
 
 def _slow(history: list[float]) -> bool:
@@ -850,7 +850,7 @@ def _slow(history: list[float]) -> bool:
     return len(history) >= 2 and history[-1] > 0.1 * history[-2]
 
 
-def _impulse(prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float) -> NDArray:
+def _impulse(prob: _Problem, grav: FrameGravity, state: BodyFrameState, t: float) -> NDArray:
     """(F_G, M_G about G's origin) of external loads and gravity at a state (6,)."""
     s = prob.structure
     f_ext, _ = prob.external(t, state.eta)
@@ -860,7 +860,7 @@ def _impulse(prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float) ->
     return np.concatenate([F_G, M_G])
 
 
-def _make_step(prob, grav, state, a_rel, beta_dot, dt, mask, t, prescribed) -> _FrameStep:
+def make_frame_step(prob, grav, state, a_rel, beta_dot, dt, mask, t, prescribed) -> _FrameStep:
     """Step-start data at t: the external impulse rates and momenta at t_n (free frame)."""
     if prescribed is not None:  # the rigid rows are not solved
         step = _FrameStep(state, a_rel, beta_dot, dt, mask, np.zeros(6), np.zeros(6), prescribed)
@@ -910,7 +910,11 @@ def _carry_factor(prob: _Problem, step: _FrameStep) -> None:
 
 
 def initial_accelerations(
-    prob: _Problem, grav: _Gravity, state: BodyFrameState, t: float, prescribed: FrameMotion | None
+    prob: _Problem,
+    grav: FrameGravity,
+    state: BodyFrameState,
+    t: float,
+    prescribed: FrameMotion | None,
 ) -> tuple[NDArray, NDArray]:
     """(eta_ddot, beta_dot) at t from Eq. (1): M(eta) [eta_ddot; beta_dot] = Q_ext - Q_gyr -
     Q_stif."""
@@ -971,19 +975,19 @@ def _check_attached(structure: Structure, initial: BodyFrameState, mask: NDArray
         )
 
 
-def _advance(prob, step, grav, t1, halvings_left, predictor: str = "newmark", guess=None):
+def advance_halving(prob, step, grav, t1, halvings_left, predictor: str = "newmark", guess=None):
     """One step, halved recursively if Newton fails; failures carry every residual history.
     ``guess`` (eta, beta) starts the full step's Newton iterations (not the halves)."""
     try:
         try:
             return newmark_frame_step(prob, step, grav, t1, predictor, guess)
-        except _StepFailed:
+        except NewtonStepFailed:
             if not step.carried:
                 raise
             step.factor.clear()  # the last step's tangent failed: once more on a fresh one
             step.carried = False
             return newmark_frame_step(prob, step, grav, t1, predictor, guess)
-    except _StepFailed as fail:
+    except NewtonStepFailed as fail:
         if halvings_left <= 0:
             raise
         h = step.dt / 2
@@ -991,15 +995,19 @@ def _advance(prob, step, grav, t1, halvings_left, predictor: str = "newmark", gu
         try:
             first = _FrameStep(step.start, step.a_rel, step.beta_dot, h, step.mask,
                                step.impulse_n, step.momenta_n, step.prescribed)  # fmt: skip
-            s1, a1, bd1, i1, h1 = _advance(prob, first, grav, t0 + h, halvings_left - 1, predictor)
-            second = _make_step(prob, grav, s1, a1, bd1, h, step.mask, t0 + h, step.prescribed)
-            s2, a2, bd2, i2, h2 = _advance(prob, second, grav, t1, halvings_left - 1, predictor)
-        except _StepFailed as sub:
-            raise _StepFailed(fail.history + sub.history) from None
+            s1, a1, bd1, i1, h1 = advance_halving(
+                prob, first, grav, t0 + h, halvings_left - 1, predictor
+            )
+            second = make_frame_step(prob, grav, s1, a1, bd1, h, step.mask, t0 + h, step.prescribed)
+            s2, a2, bd2, i2, h2 = advance_halving(
+                prob, second, grav, t1, halvings_left - 1, predictor
+            )
+        except NewtonStepFailed as sub:
+            raise NewtonStepFailed(fail.history + sub.history) from None
         return s2, a2, bd2, i1 + i2 + len(fail.history), fail.history + h1 + h2
 
 
-def _make_problem(
+def make_frame_problem(
     structure: Structure,
     free: NDArray[np.int64],
     alpha: float,
@@ -1122,9 +1130,9 @@ def _run(structure: Structure, t_end: float, dt: float, initial: BodyFrameState,
         raise CaseError("dt, t_end", (dt, t_end), "positive time step and end time")
     if alpha < 0:
         raise CaseError("alpha", alpha, "numerical damping alpha >= 0")
-    prob = _make_problem(structure, free, alpha, forces, load_history, tol_residual,
+    prob = make_frame_problem(structure, free, alpha, forces, load_history, tol_residual,
                          tol_increment, max_iterations)  # fmt: skip
-    grav = _Gravity(None if gravity is None else np.asarray(gravity, float))
+    grav = FrameGravity(None if gravity is None else np.asarray(gravity, float))
     mons = _monitors(structure, monitor_nodes)
     mask = np.zeros(structure.n_dof)
     mask[free] = 1.0
@@ -1161,10 +1169,10 @@ def _run(structure: Structure, t_end: float, dt: float, initial: BodyFrameState,
 
     def step(m: FrameMarch):
         t, t1 = time_of(m.k), time_of(m.k + 1)
-        st = _make_step(prob, grav, m.state, m.a_rel, m.beta_dot, t1 - t, mask, t, prescribed)
+        st = make_frame_step(prob, grav, m.state, m.a_rel, m.beta_dot, t1 - t, mask, t, prescribed)
         try:
-            state, a_rel, beta_dot, its, hist = _advance(prob, st, grav, t1, max_halvings)
-        except _StepFailed as fail:
+            state, a_rel, beta_dot, its, hist = advance_halving(prob, st, grav, t1, max_halvings)
+        except NewtonStepFailed as fail:
             raise StepFailed(f"no convergence after {max_halvings} step halvings",
                              fail.history) from None  # fmt: skip
         residuals.append(hist)
