@@ -554,12 +554,12 @@ def read_case_file(case: str) -> dict[str, Any] | None:
 def _builtin_arguments(case: str, overrides: Mapping[str, Any]) -> dict[str, Any]:
     """The keyword arguments a built-in case is built with: its defaults, then the overrides
     coerced as :func:`flexwing.cases.get_case` does (an explicit default hashes as the default)."""
-    from flexwing.cases import _coerce, builtin_parameters
+    from flexwing.cases import builtin_parameters, coerce_parameter
 
     arguments = builtin_parameters(case)
     for key, value in overrides.items():
         try:
-            arguments[key] = _coerce(case, key, value, arguments.get(key))
+            arguments[key] = coerce_parameter(case, key, value, arguments.get(key))
         except CaseError:  # the point fails when it is built; its key keeps the raw value
             arguments[key] = value
     return arguments
@@ -1170,7 +1170,7 @@ def _validate_names(
 
 
 def _same_kind(default: Any, value: Any) -> bool:
-    """A value of the kind of a built-in case's default (flexwing.cases._coerce's rule)."""
+    """A value of the kind of a built-in case's default (flexwing.cases.coerce_parameter's rule)."""
     if isinstance(default, bool):
         return isinstance(value, bool)
     if isinstance(default, int):

@@ -25,7 +25,7 @@ def builtin_parameters(name: str) -> dict[str, object]:
     return {k: p.default for k, p in sig.parameters.items()}
 
 
-def _coerce(name: str, key: str, text: object, default: object) -> object:
+def coerce_parameter(name: str, key: str, text: object, default: object) -> object:
     if not isinstance(text, str):
         return text
     try:
@@ -62,7 +62,7 @@ def get_case(
         for key, text in overrides.items():
             if key not in params:
                 raise CaseError(f"{case} parameter", key, f"one of {', '.join(sorted(params))}")
-            kwargs[key] = _coerce(case, key, text, params[key])
+            kwargs[key] = coerce_parameter(case, key, text, params[key])
         n = kwargs.get("n_elements", params["n_elements"])
         check_elements("n_elements", n, n * BEAMS[case], insist)
         return BUILTIN[case](**kwargs)
