@@ -262,3 +262,40 @@ def test_known_exceptions_still_exist():
         if not any(layer(m) == folder and t in targets for m, targets in GRAPH.items())
     )
     assert not gone, f"no longer imported, remove from KNOWN_UPWARD: {gone}"
+
+
+# Cross-module imports of a private (leading underscore) name, as "importer imports module._name":
+# a name another module uses is part of its interface and drops the underscore. Only shrinks.
+# (Tests under tests/ may still reach private names; only src/flexwing is policed.)
+KNOWN_PRIVATE_IMPORTS: set[str] = set()
+
+
+def is_private(name: str) -> bool:
+    """flexwing.a.b._c names a private attribute or module (a dunder like __version__ not)."""
+    last = name.rpartition(".")[2]
+    return name.startswith(PACKAGE + ".") and last.startswith("_") and not last.startswith("__")
+
+
+def private_imports() -> set[str]:
+    """Every ``from flexwing.x import _name`` (absolute or relative, anywhere) in src/flexwing."""
+    found = set()
+    for path in sorted((SRC / PACKAGE).rglob("*.py")):
+        module = module_name(path)
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        found |= {
+            f"{module} imports {n}" for n, _ in imported_names(tree, module, path) if is_private(n)
+        }
+    return found
+
+
+def test_no_module_imports_a_private_name_of_another():
+    tree = ast.parse(
+        "from .element_kernels import _cross, gather\nfrom flexwing import __version__\n"
+    )
+    path = SRC / PACKAGE / "structure" / "frame_kernels.py"
+    names = [n for n, _ in imported_names(tree, "flexwing.structure.frame_kernels", path)]
+    assert [is_private(n) for n in names] == [True, False, False]
+    found = private_imports()
+    assert not found - KNOWN_PRIVATE_IMPORTS, "private names imported across modules (drop the "
+    "underscore where defined):\n" + "\n".join(sorted(found - KNOWN_PRIVATE_IMPORTS))
+    assert not KNOWN_PRIVATE_IMPORTS - found, "no longer imported, remove from the allow-list"
