@@ -62,6 +62,7 @@ from flexwing.analysis.crossings import (
     RESOLVED_OMEGA_DT,
     Crossing,
     StabilityResult,
+    find_crossings,
     first_instability,
     flutter_fields,
     mac,
@@ -75,7 +76,6 @@ from flexwing.analysis.stability import (
     BranchPoint,
     accepted,
     blas_threads,
-    branch_crossings,
     continue_branches,
     continue_root,
     model_parameters,
@@ -812,6 +812,7 @@ def _rigid_branches(rig: list[list[tuple[complex, NDArray]]]):
                 if cost[rb, c] < 1.0:
                     cols[live[rb]][k] = roots[c]
                     used.add(int(c))
+            used |= _chain_leftovers(cols, live, roots, used, k)
         cols += [{k: roots[c]} for c in range(len(roots)) if c not in used]
     lam = np.full((len(rig), len(cols)), np.nan, complex)
     qs: list[list[NDArray | None]] = [[None] * len(cols) for _ in rig]
@@ -821,10 +822,35 @@ def _rigid_branches(rig: list[list[tuple[complex, NDArray]]]):
     return lam, qs
 
 
+LEFTOVER_MAC = 0.9  # same mode shape: a branch ending at k - 1 and one starting at k are one
+
+
+def _chain_leftovers(cols: list[dict], live: list[int], roots: list, used: set[int],
+                     k: int) -> set[int]:  # fmt: skip
+    """The roots at k left without a branch chained to the branches that end at k - 1, one to
+    one, by MAC alone (>= LEFTOVER_MAC, both real or both complex): a real root near zero moves
+    far relative to |lambda| between two speeds (the SFW's from -0.09 to +1.62 1/s over 5 m/s),
+    so the nearest-lambda cost starts a new branch and its crossing is only bracketed, not
+    bisected, though its shape is the same. The indices of the roots chained."""
+    ended = [b for b in live if k not in cols[b]]
+    free = [c for c in range(len(roots)) if c not in used]
+    if not ended or not free:
+        return set()
+    cost = np.array([[1.0 - mac(roots[c][1], cols[b][k - 1][1])
+                      if _is_real(roots[c][0]) == _is_real(cols[b][k - 1][0]) else 2.0
+                      for c in free] for b in ended])  # fmt: skip
+    out = set()
+    for rb, c in zip(*linear_sum_assignment(cost), strict=True):
+        if cost[rb, c] <= 1.0 - LEFTOVER_MAC:
+            cols[ended[rb]][k] = roots[free[c]]
+            out.add(free[c])
+    return out
+
+
 def _crossings(tr, speeds, rho, lam, points, tol_ms, names) -> list[FreeInstability]:
     """Every crossing into Re lambda > 0 and restabilisation of every branch where it has a
     root, bracketed to ``tol_ms`` by regula falsi (crossings.secant_bracket), each probe by
-    Newton (stability.branch_crossings)."""
+    Newton (stability.continue_root; ``_continue_off_neutral``)."""
 
     def describe(j: int, p: BranchPoint, kind: str) -> dict:
         mode, mech, parts = tr.mechanism(p.v)
@@ -833,11 +859,35 @@ def _crossings(tr, speeds, rho, lam, points, tol_ms, names) -> list[FreeInstabil
         return {"mechanism": mech, "participation": parts, "kind": kind, "mode": mode,
                 "branch_name": names[j]}  # fmt: skip
 
+    def root_at(j: int, Va: float, pa: BranchPoint, Vb: float) -> BranchPoint:
+        return _continue_off_neutral(tr, rho, Va, pa, Vb)
+
     known = np.isfinite(lam)
-    return branch_crossings(  # each probe a trim and a model: fewer than bisection's
-        tr.model, speeds, rho, points, known, _unstable, describe, tol_ms, FreeInstability,
+    return find_crossings(  # each probe a trim and a model: fewer than bisection's
+        speeds, points, known, _unstable, root_at, describe, tol_ms, FreeInstability,
         secant_bracket,
     )  # fmt: skip
+
+
+def _continue_off_neutral(tr: _Tracker, rho: float, Va: float, pa: BranchPoint,
+                          Vb: float) -> BranchPoint:  # fmt: skip
+    """stability.continue_root, or where it lands on a neutral z = 1 root from a root that is
+    not, the root of A at Vb nearest to ``pa`` that is neither neutral nor of the other kind
+    (real / complex), refined by Newton (``_refined``): a slow real rigid root near zero (the
+    SFW's heave root at -0.09 1/s) shares its shape with the neutral heave translation, so
+    Newton from it converges there (MAC-accepted) and its crossing would read as never reached."""
+    p = continue_root(tr.model, rho, Va, pa, Vb)
+    if not _neutral(p.lam) or _neutral(pa.lam):
+        return p
+    r = tr.roots(Vb, rho)
+    lam = r.lam
+    near = [i for i in np.where(np.isfinite(lam))[0]
+            if not _neutral(lam[i]) and _is_real(lam[i]) == _is_real(pa.lam)]  # fmt: skip
+    if not near:
+        return p
+    i = int(min(near, key=lambda i: abs(lam[i] - pa.lam)))
+    q = tr.qvec(r, i)
+    return _refined(solve_roots(tr.model, Vb, rho, lam[[i]], [q]), lam[[i]], [q])[0]
 
 
 def _prefetch_probes(model, speeds: NDArray, lams: Sequence[NDArray], tol_ms: float) -> None:
