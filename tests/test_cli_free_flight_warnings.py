@@ -28,3 +28,24 @@ def test_free_flight_cli_prints_every_analysis_warning_once(capsys, as_json):
         data = json.loads(out)
         assert data["warnings"] == [MODE_COUNT] and data["lost_branches"] == []
         assert len(lines) == len(data["warnings"])  # each printed once, none besides
+
+
+def test_free_flight_cli_with_a_controller_prints_the_open_loop_warnings(tmp_path, capsys):
+    """``--controller FILE``: the open loop's warnings too (a constant pitch-rate feedback)."""
+    import numpy as np
+
+    from flexwing.cases.sfw import sfw
+    from flexwing.control.controller import Controller
+    from flexwing.control.plant import parse_actuators
+
+    acts = parse_actuators(sfw(0.1, n_elements=10, m_chordwise=2), None)
+    info = {"actuators": [a.to_dict() for a in acts], "sensor_units": ["rad/s"]}
+    k = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.full((1, 1), -0.1),
+                   0.01, ["q"], ["c_outboard"], "output-feedback", info)  # fmt: skip
+    k.save(tmp_path / "k")
+    with pytest.raises(SystemExit) as done:
+        cli.main(SMALL_SFW[:-1] + ["60:62:2", "--controller", str(tmp_path / "k.npz"), "--json"])
+    out, err = capsys.readouterr()
+    assert done.value.code == 0, err
+    assert err.count(f"flexwing: warning: {MODE_COUNT}") == 1, err  # was 0: not printed
+    assert json.loads(out)["open_loop"]["warnings"] == [MODE_COUNT]

@@ -18,7 +18,14 @@ import numpy as np
 from rich.console import Console
 
 from flexwing.checks import parse_speeds
-from flexwing.cli.core import case_rho, emit_json, friendly, load_case, word_table
+from flexwing.cli.core import (
+    case_rho,
+    emit_json,
+    friendly,
+    load_case,
+    print_warnings,
+    word_table,
+)
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json
 from flexwing.io.outdir import claim_out_dir
@@ -200,6 +207,7 @@ def closed_loop_next_to_open(
     with claim_out_dir(out_dir, "flutter", overwrite=overwrite, can_resume=False):
         model = coupled_model(aircraft, n_modes, wake_chords, 0.01, 2)
         ol = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, model=model)
+        print_warnings(ol.warnings)  # as without --controller: stderr, --json too
         cl = closed_loop_stability(model, aircraft, ctrl, speeds, rho, margins=False)
         out = {
             "case": aircraft.name,
