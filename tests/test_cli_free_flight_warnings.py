@@ -49,3 +49,20 @@ def test_free_flight_cli_with_a_controller_prints_the_open_loop_warnings(tmp_pat
     assert done.value.code == 0, err
     assert err.count(f"flexwing: warning: {MODE_COUNT}") == 1, err  # was 0: not printed
     assert json.loads(out)["open_loop"]["warnings"] == [MODE_COUNT]
+
+
+CLAMPED_RD = ["flutter", "ricketts-doggett", "--set", "n_elements=4", "--set", "m_chordwise=2",
+              "--n-modes", "500", "--wake-chords", "4", "--speeds", "20,30", "--json"]  # fmt: skip
+
+
+def test_clamped_flutter_cli_prints_the_analysis_warnings(capsys):
+    """``flexwing flutter CASE`` (clamped): FlutterResult.warnings reach stderr too (they were
+    only in the JSON)."""
+    with pytest.raises(SystemExit) as done:
+        cli.main(CLAMPED_RD)
+    out, err = capsys.readouterr()
+    assert done.value.code == 0, err
+    data = json.loads(out)
+    assert data["warnings"], "the case should ask for more modes than the mesh has"
+    for w in data["warnings"]:
+        assert err.count(f"flexwing: warning: {w}") == 1, err

@@ -60,6 +60,7 @@ def run_flutter(
         aircraft, speeds, rho, n_modes, wake_chords, numerical_damping, progress=progress,
         alpha_deg=alpha_deg, deformed=deformed,
     )  # fmt: skip
+    print_warnings(r.warnings)  # as for free flight: stderr, --json too
     out = {"case": aircraft.name}
     out.update(r.to_dict())
     if out_dir is not None:
