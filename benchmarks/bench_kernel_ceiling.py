@@ -110,31 +110,20 @@ def _vector_loop(op: str):
     return loop
 
 
-_DIV, _SQRT, _FMA = _vector_loop("div"), _vector_loop("sqrt"), _vector_loop("fma")
+def _repeated(loop):
+    """A compiled loop running ``loop`` over the arrays ``rep`` times (its sum kept live)."""
+
+    @njit
+    def run(a, b, rep):
+        s = 0.0
+        for _ in range(rep):
+            s += loop(a, b, a.shape[0] // LANES)
+        return s
+
+    return run
 
 
-@njit
-def _run_div(a, b, rep):
-    s = 0.0
-    for _ in range(rep):
-        s += _DIV(a, b, a.shape[0] // LANES)
-    return s
-
-
-@njit
-def _run_sqrt(a, b, rep):
-    s = 0.0
-    for _ in range(rep):
-        s += _SQRT(a, b, a.shape[0] // LANES)
-    return s
-
-
-@njit
-def _run_fma(a, b, rep):
-    s = 0.0
-    for _ in range(rep):
-        s += _FMA(a, b, a.shape[0] // LANES)
-    return s
+_run_div, _run_sqrt, _run_fma = (_repeated(_vector_loop(op)) for op in ("div", "sqrt", "fma"))
 
 
 def per_element_ns(fn, a, b, rep=20000) -> float:
