@@ -43,19 +43,26 @@ def at_rest(structure, eta) -> SimpleNamespace:
                            eta_dot=np.zeros(structure.n_dof))  # fmt: skip
 
 
+def _row_and_loop(tiny, name: str):
+    """The structure, the plant's linearisation state, the plant's ``name`` row C_q and the
+    nonlinear loop's reader of it; the reader reads 0 at that state (the trim in a run)."""
+    ac, m = tiny
+    st = ac.structure
+    ref = m.state if m.state is not None else reference_state(st)
+    loop = reader(ac, [name])
+    assert loop.sensors(at_rest(st, ref))[0] == 0.0
+    return st, ref, sensor_rows(m, ac, [name]).Cq[0], loop
+
+
 def test_root_mx_of_the_beam_state_is_the_plant_row_at_small_amplitude(tiny):
     """The nonlinear root M_x of the beam bent by eps Phi_j (elastic mode j, from the plant's
     linearisation state) less its value there is eps C_q[j] of the plant's root_mx row: the
     row is the derivative of the same internal force, so they differ by O(eps^2 |Phi_j|^2)
     (eps = 1e-4: measured relative error <= 3e-3 on the smallest modal contributions,
     4e-7 on the largest); the first state read is the zero (the trim in a run)."""
-    ac, m = tiny
-    st = ac.structure
-    Cq = sensor_rows(m, ac, ["root_mx"]).Cq[0]
-    ref = m.state if m.state is not None else reference_state(st)
+    m = tiny[1]
+    st, ref, Cq, loop = _row_and_loop(tiny, "root_mx")
     eps, big = 1e-4, np.abs(Cq).max()
-    loop = reader(ac, ["root_mx"])
-    assert loop.sensors(at_rest(st, ref))[0] == 0.0
     for j in range(6, m.beam.Phi.shape[1]):  # the elastic modes (six rigid ones first)
         y = loop.sensors(at_rest(st, ref.updated(eps * m.beam.Phi[:, j])))[0]
         assert y == pytest.approx(eps * Cq[j], rel=1e-2, abs=1e-6 * eps * big)
@@ -77,13 +84,9 @@ def test_tip_uz_of_the_beam_state_is_the_plant_row_at_small_amplitude(tiny):
     zero (their mass-weighted rigid part is removed). The increment read back is the one
     applied (translations added, spins recovered from R R_ref^T) and the projection is
     linear, so they agree to round-off (measured 4e-16 of the largest entry; bound 1e-9)."""
-    ac, m = tiny
-    st = ac.structure
-    Cq = sensor_rows(m, ac, ["tip_uz"]).Cq[0]
-    ref = m.state if m.state is not None else reference_state(st)
+    m = tiny[1]
+    st, ref, Cq, loop = _row_and_loop(tiny, "tip_uz")
     eps, big = 1e-4, np.abs(Cq).max()
-    loop = reader(ac, ["tip_uz"])
-    assert loop.sensors(at_rest(st, ref))[0] == 0.0
     for j in range(m.beam.Phi.shape[1]):
         y = loop.sensors(at_rest(st, ref.updated(eps * m.beam.Phi[:, j])))[0]
         assert abs(y - eps * Cq[j]) <= 1e-9 * eps * big, j
