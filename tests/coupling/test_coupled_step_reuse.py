@@ -65,6 +65,8 @@ def test_clamped_steps_start_on_the_last_steps_tangent(wing, monkeypatch):
     fresh = _counting_factors(monkeypatch)
     h_fresh = _run(wing)
     scale = np.abs(h_fresh.tip_displacement).max()
+    # 1e-8, not the 1e-10 Newton tolerance: each step's 1e-10 increments carry over 8 steps
+    # (measured 4e-10 on the gust case, coupling/dynamic.py)
     np.testing.assert_allclose(h.tip_displacement, h_fresh.tip_displacement, atol=1e-8 * scale)
     assert n_carried < len(fresh), (n_carried, len(fresh))
 
@@ -125,18 +127,19 @@ def test_iqn_ils_failure_raises_with_the_residual_history():
     assert len(e.value.history) == 3 and "did not converge in 3" in e.value.why
 
 
-def test_the_checkpoint_keeps_the_secants(wing, tmp_path):
+def test_the_checkpoint_keeps_the_secants(wing, tmp_path, monkeypatch):
     """The checkpoint holds the IQN-ILS secants of the last steps (newest first, at most
     SECANT_STEPS), so a resumed run takes the same quasi-Newton steps as an uninterrupted one;
     a checkpoint written before they were kept reads as none."""
     from flexwing.io.history import read_checkpoint
 
+    monkeypatch.setattr(dynamic, "SECANT_STEPS", 4)  # below the run's 6 steps: the cap is hit
     dt = 0.127 / 4 / V
     h = simulate_aeroelastic(wing, V, t_end=6 * dt, alpha_deg=2.0, initial="undeformed",
                              progress=False, out_h5=tmp_path / "h.h5")  # fmt: skip
     a = read_checkpoint(h.files["checkpoint"])["arrays"]
     pairs = dynamic._secants_from(a)
-    n = min(dynamic.SECANT_STEPS, 6)
+    n = dynamic.SECANT_STEPS
     assert len(pairs) == n
     assert [v.shape[1] for v, _ in pairs] == [s - 1 for s in h.subiterations[-1 : -n - 1 : -1]]
     for v, w in pairs:

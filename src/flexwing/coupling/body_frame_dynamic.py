@@ -433,7 +433,6 @@ def simulate_free_flight_aeroelastic(
         frame_velocity_G=frame_velocity_G,
     )  # fmt: skip
     cp, dt = run.cp, run.dt
-    run.prob.reuse_across_steps = True  # a free-flight step starts on the last step's tangent
     cp.f_dead = _thrust_load(s.n_dof, ref, thrust)
     params = _flight_parameters(speed, dt, rho, alpha_newmark, coupling, inertial_frame, gust,
                                 start, opts, gravity, thrust, ref)  # fmt: skip
