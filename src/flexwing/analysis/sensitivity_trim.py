@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from flexwing.analysis.trimmed import model_about_trim
 from flexwing.coupling.static import aero_tangent
 from flexwing.coupling.trim import FD_STEP, TrimResult, trim_problem
+from flexwing.errors import ConvergenceError
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.beam import linearised_stiffness, newmark_matrices, newmark_parameters
 from flexwing.model.parts import Aircraft
@@ -199,18 +200,9 @@ def onset_rate(
     dM, dK = structural_rates(pt.model, plus, minus, h)
     dz_fixed = eigenvalue_rate(pt.model, pt.V, pt.rho, z, v, w, dM, dK)
     dq, dx = trim_rate(pt.jacobian, pt.trim, plus, minus, h)
-    built = [
-        model_about_trim(
-            pt.aircraft, moved_trim(pt.trim, dq, dx, e), pt.basis, pt.wake_chords, pt.alpha
-        )  # fmt: skip
-        for e in (h, -h)
-    ]
-    (Ap, Am), (dtp, dtm) = ([m.state_space(pt.V, pt.rho).A for m in built],
-                            [m.dt(pt.V) for m in built])  # fmt: skip
-    if Ap.shape != (len(v), len(v)) or Am.shape != Ap.shape:
-        raise ValueError("the model about the moved trim changed its number of states")
-    dz_trim = complex(np.vdot(w, (Ap - Am) @ v) / (2 * h) / np.vdot(w, v))
-    return dz_fixed + dz_trim, (dtp - dtm) / (2 * h), dz_trim
+    pm = [(pt.aircraft, h, 0.5), (pt.aircraft, -h, -0.5)]  # a central difference
+    dz_trim, d_dt = rebuilt_rate(pt, z, v, w, pm, dq, dx, h)
+    return dz_fixed + dz_trim, d_dt, dz_trim
 
 
 def rebuilt_rate(
@@ -227,7 +219,9 @@ def rebuilt_rate(
             ac, moved_trim(pt.trim, dq, dx, e), pt.basis, pt.wake_chords, pt.alpha)  # fmt: skip
         A = m.state_space(pt.V, pt.rho).A
         if A.shape != (len(v), len(v)):
-            raise ValueError("the model about the moved trim changed its number of states")
+            raise ConvergenceError(f"free-flight sensitivity: the model about the moved trim has "
+                                   f"{len(A)} states, the design point {len(v)}; a symmetric "
+                                   "change (e.g. beams.*.elastic_axis) keeps them")  # fmt: skip
         dA = dA + c * (A @ v)
         d_dt += c * m.dt(pt.V)
     return complex(np.vdot(w, dA) / h / np.vdot(w, v)), d_dt / h
