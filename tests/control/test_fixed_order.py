@@ -85,7 +85,8 @@ def test_the_fixed_order_design_is_stable_at_its_design_point(tiny):
 
 
 def test_bad_order_and_mass_cases_are_refused_before_any_work():
-    """--order must be even (pole pairs of Eq. F1); --mass-cases belongs to output feedback."""
+    """--order must be even (pole pairs of Eq. F1); --mass-cases and --max-iter belong to
+    output feedback."""
     from click.testing import CliRunner
 
     from flexwing.cli import main
@@ -96,3 +97,5 @@ def test_bad_order_and_mass_cases_are_refused_before_any_work():
     assert r.exit_code == 2 and "--mass-cases" in r.output
     r = CliRunner().invoke(main, ["control", "sfw", "--mass-cases", "0.2,x"])
     assert r.exit_code == 2 and "--mass-cases" in r.output
+    r = CliRunner().invoke(main, ["control", "sfw", "--design", "lqg", "--max-iter", "5"])
+    assert r.exit_code == 2 and "--max-iter" in r.output  # was a TypeError deep in lqg()

@@ -351,6 +351,8 @@ def control(
             raise CaseError("--order", compensator_order, "an even order >= 0 (0: static gain)")
         if max_iter is not None and max_iter < 1:
             raise CaseError("--max-iter", max_iter, "an integer >= 1")
+        if max_iter is not None and design != "output-feedback":  # lqg / lqg-ltr do not iterate
+            raise CaseError("--max-iter", max_iter, "only with --design output-feedback")
         fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []
         if fracs and design != "output-feedback":
             raise CaseError("--mass-cases", mass_cases, "only with --design output-feedback")

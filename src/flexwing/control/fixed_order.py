@@ -50,11 +50,11 @@ import scipy.linalg
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
+from flexwing.analysis.free_flight import NEUTRAL_TOL  # rigid roots the loop cannot move
 from flexwing.control.loops import design_frequencies, frequency_responses
 from flexwing.errors import CaseError
 
 LOG = logging.getLogger(__name__)
-NEUTRAL_TOL = 1e-3  # 1/s: rigid roots the loop cannot move (closed_loop.NEUTRAL_TOL)
 DECAY_MARGIN = 0.3  # sigma_0, 1/s: every closed-loop root decays at least this fast ...
 DAMPING_MARGIN = 0.02  # zeta_0: ... or with this damping ratio, whichever is less
 
