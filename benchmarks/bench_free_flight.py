@@ -47,11 +47,14 @@ Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import time
 import tracemalloc
+from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.cases import sfw
@@ -62,6 +65,9 @@ SPEED, RHO = 30.0, 1.225
 TARGET_S = 0.050  # issue 19: under 50 ms a free-flight step
 SHARPY_HALE_S = 0.32  # SHARPy 2.4, free-flying HALE (112 + 560 panels, 16 elements), this machine
 # name -> (lumped-mass span fraction, elements per wing, chordwise rings, wake length in chords)
+HISTORY_STEPS = 40  # the run of the state history compared with the code before (BASELINE)
+BASELINE = Path(__file__).with_name("free_flight_history_baseline.json")
+HISTORY = ("beta", "chi", "tip_displacement_A", "cg_pos_G")  # the states compared, per lattice
 LATTICES = {
     "HALE-sized": (0.25, 8, 7, 4.99),  # 4.99: the ceiling of 5 M rows lands on 35, not 36
     "SFW default": (0.1, 20, 8, 10.0),
@@ -132,6 +138,53 @@ def lattice_table(steps: int, repeats: int = 3) -> None:
     )
 
 
+def state_history(name: str) -> dict[str, NDArray]:
+    """The states HISTORY of a HISTORY_STEPS-step run on lattice ``name``."""
+    ac, kw = free_flight_case(*LATTICES[name])
+    dt = simulate_free_flight_aeroelastic(ac, 1e-9, **kw).dt
+    r = simulate_free_flight_aeroelastic(ac, HISTORY_STEPS * dt, **kw)
+    return {k: np.asarray(getattr(r, k)) for k in HISTORY}
+
+
+def write_baseline() -> None:
+    """Store the state histories of both lattices (the code as it is) in BASELINE."""
+    out = {
+        "what": f"free-flight state histories of bench_free_flight.py's lattices, strong "
+        f"coupling, {HISTORY_STEPS} steps, computed by the code before the issue-19 free-flight "
+        "step work of 24 Dec 2026",
+        "steps": HISTORY_STEPS,
+    }
+    for name in LATTICES:
+        out[name] = {k: v.tolist() for k, v in state_history(name).items()}
+    BASELINE.write_text(json.dumps(out, indent=0))
+    print(f"wrote {BASELINE}")
+
+
+def history_difference(name: str) -> float:
+    """The largest difference of the state history from BASELINE's over the states, each
+    relative to its motion (the largest change of that state over the run)."""
+    ref = json.loads(BASELINE.read_text())[name]
+    now = state_history(name)
+    worst = 0.0
+    for k in HISTORY:
+        r = np.asarray(ref[k])
+        motion = max(float(np.abs(r - r[0]).max()), 1e-300)
+        worst = max(worst, float(np.abs(now[k] - r).max()) / motion)
+    return worst
+
+
+def compare_baseline(tol: float = 1e-6) -> None:
+    """Print each lattice's history difference against the coupling tolerance."""
+    for name in LATTICES:
+        d = history_difference(name)
+        verdict = "within" if d <= tol else "OUTSIDE"
+        print(
+            f"{name}: state history ({', '.join(HISTORY)}, {HISTORY_STEPS} steps) vs the code "
+            f"before: largest difference {d:.1e} of its motion (coupling tolerance {tol:.0e}: "
+            f"{verdict})"
+        )
+
+
 def one(n_elements: int, m: int, steps: int) -> dict:
     """Time ``steps`` free-flight steps (after one warm-up step) of one SFW mesh (10-chord wake)."""
     ac, kw = free_flight_case(0.1, n_elements, m, 10.0)
@@ -180,10 +233,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=6)
     ap.add_argument("--mesh-study", action="store_true", help="also the mesh-size table")
+    ap.add_argument("--write-baseline", action="store_true", help="store the state histories")
+    ap.add_argument("--no-history", action="store_true", help="skip the history comparison")
     args = ap.parse_args()
+    if args.write_baseline:
+        write_baseline()
+        return
     threads = {k: os.environ.get(k, "unset") for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
     print(f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a run; {threads}")
     lattice_table(args.steps)
+    if not args.no_history:
+        compare_baseline()
     if args.mesh_study:
         mesh_study(args.steps)
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
