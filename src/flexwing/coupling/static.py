@@ -297,7 +297,6 @@ def static_aeroelastic(
     defl = tuple(sorted((k, float(v)) for k, v in (deflections or {}).items()))
     flow = Flow(float(speed), float(np.radians(alpha_deg)), float(rho), defl)
     maps = aircraft_maps(aircraft, flow.deflection_map)
-    free = free_dofs(structure)
     f_other = nodal_loads(structure, reference_state(structure))[0]  # case loads, as dead
     if gravity_A is not None:
         f_other = f_other + gravity_loads(structure, gravity_A)
@@ -307,21 +306,12 @@ def static_aeroelastic(
         max_displacement = 0.5 * float(structure.element_length.sum())
     state0 = reference_state(structure)
     f0, aero0 = aero_loads(aircraft, maps, state0, flow)
-    args = (aircraft, maps, flow, f0, f_other, aero0, max_displacement)
-    if method == "fixed-point":
-        return _fixed_point(*args, tol_load, tol_residual, max_iterations, relaxation, aitken)
-    if method == "quasi-newton":
-        return _quasi_newton(*args, tol_load, tol_residual, max_iterations)
-    return _newton(
-        *args,
-        free,
-        tol_load,
-        tol_residual,
-        max_iterations,
-        aero_stiffness,
-        update_tangent,
-        check_stability,
-    )
+    problem = (aircraft, maps, flow, f0, f_other, aero0, max_displacement)
+    tols = (tol_load, tol_residual)
+    if method == "newton":
+        tangent = (aero_stiffness, update_tangent, check_stability)
+        return _newton(problem, tols, max_iterations, *tangent)
+    return _load_iterations(problem, tols, max_iterations, method, relaxation, aitken)
 
 
 def residual_floor(structure: Structure, state: BeamState) -> float:
@@ -376,64 +366,6 @@ def _load_pass(aircraft, maps, flow, f, f_other, state, max_disp, tols, hists):
     return state, g, aero, r, done
 
 
-def _fixed_point(
-    aircraft, maps, flow, f0, f_other, aero0, max_disp, tol_load, tol_res, max_it, omega, aitken
-) -> StaticAeroelasticResult:
-    """Relaxed load iterations with Aitken's factor; see the module docstring."""
-    structure = aircraft.structure
-    free = free_dofs(structure)
-    state = reference_state(structure)
-    f, aero = f0, aero0
-    hists = res_hist, load_hist = [], []
-    om_hist: list[float] = []
-    r_prev = None
-    negative, growing = 0, 0
-    for it in range(1, max_it + 1):
-        state, g, aero, r, done = _load_pass(
-            aircraft, maps, flow, f, f_other, state, max_disp, (tol_load, tol_res), hists
-        )
-        rn = load_hist[-1]
-        if done:
-            return equilibrium_result(
-                aircraft,
-                state,
-                flow,
-                g,
-                f_other,
-                aero,
-                aero0.CL,
-                method="fixed-point",
-                iterations=it,
-                residual_history=res_hist,
-                load_change_history=load_hist,
-                relaxation_history=om_hist,
-                message=f"converged in {it} load iterations",
-            )
-        if aitken and r_prev is not None:
-            dr = r - r_prev
-            omega = -omega * float(r_prev @ dr) / float(dr @ dr)
-            negative = negative + 1 if omega < 0 else 0
-            if negative >= 3:
-                raise _diverged(
-                    f"Aitken factor {omega:.3g} < 0: the load iteration amplifies, q > q_D",
-                    load_hist,
-                    state=state,
-                )
-            omega = float(np.clip(omega, 0.05, 50.0))
-        growing = growing + 1 if len(load_hist) > 1 and rn > load_hist[-2] else 0
-        if growing >= 8:
-            raise _diverged("load changes grow in 8 successive iterations", load_hist)
-        om_hist.append(omega)
-        r_prev = r
-        f = f.copy()
-        f[free] += omega * r
-    raise ConvergenceError(
-        f"static aeroelastic iterations did not converge in {max_it} iterations",
-        load_hist,
-        state=state,
-    )
-
-
 def _least_squares_step(V: list[NDArray], W: list[NDArray], r: NDArray) -> NDArray:
     """W c with c = argmin ||V c + r|| (IQN-ILS); drops the oldest near-dependent pairs."""
     while V:
@@ -459,23 +391,26 @@ def _load_map_growth(V: list[NDArray], W: list[NDArray]) -> float:
     return float(real.max()) if real.size else 0.0
 
 
-def _quasi_newton(
-    aircraft, maps, flow, f0, f_other, aero0, max_disp, tol_load, tol_res, max_it
+def _load_iterations(
+    problem: tuple, tols: tuple[float, float], max_it: int, method: str, omega=0.5, aitken=True
 ) -> StaticAeroelasticResult:
-    """IQN-ILS load iterations, the first one unrelaxed; see the module docstring."""
+    """Load iterations from the loads on the undeformed wing: relaxed with Aitken's factor
+    (``"fixed-point"``) or IQN-ILS, the first one unrelaxed (``"quasi-newton"``); see the
+    module docstring."""
+    aircraft, maps, flow, f0, f_other, aero0, max_disp = problem
     free = free_dofs(aircraft.structure)
-    state, f, aero = reference_state(aircraft.structure), f0, aero0
+    state, f = reference_state(aircraft.structure), f0
     hists = res_hist, load_hist = [], []
-    V: list[NDArray] = []
+    om_hist: list[float] = []
+    V: list[NDArray] = []  # quasi-Newton pairs (none for the fixed point)
     W: list[NDArray] = []
-    prev: tuple[NDArray, NDArray] | None = None
-    growing = 0
+    prev: tuple[NDArray, NDArray] | None = None  # (r, g_free) of the last pass
+    negative, growing = 0, 0
     for it in range(1, max_it + 1):
         state, g, aero, r, done = _load_pass(
-            aircraft, maps, flow, f, f_other, state, max_disp, (tol_load, tol_res), hists
+            aircraft, maps, flow, f, f_other, state, max_disp, tols, hists
         )
-        rn = load_hist[-1]
-        if prev is not None:
+        if method == "quasi-newton" and prev is not None:
             V.append(r - prev[0])
             W.append(g[free] - prev[1])
             del V[:-QN_HISTORY], W[:-QN_HISTORY]
@@ -491,18 +426,34 @@ def _quasi_newton(
             found = (aircraft, state, flow, g, f_other, aero, aero0.CL)
             return equilibrium_result(
                 *found,
-                method="quasi-newton",
+                method=method,
                 iterations=it,
                 residual_history=res_hist,
                 load_change_history=load_hist,
+                relaxation_history=om_hist,
                 message=f"converged in {it} load iterations",
             )
-        growing = growing + 1 if len(load_hist) > 1 and rn > load_hist[-2] else 0
+        f = f.copy()
+        if method == "quasi-newton":
+            f[free] = g[free] + _least_squares_step(V, W, r)  # plain load pass H(f) when no pairs
+        else:
+            if aitken and prev is not None:
+                dr = r - prev[0]
+                omega = -omega * float(prev[0] @ dr) / float(dr @ dr)
+                negative = negative + 1 if omega < 0 else 0
+                if negative >= 3:
+                    raise _diverged(
+                        f"Aitken factor {omega:.3g} < 0: the load iteration amplifies, q > q_D",
+                        load_hist,
+                        state=state,
+                    )
+                omega = float(np.clip(omega, 0.05, 50.0))
+            om_hist.append(omega)
+            f[free] += omega * r
+        growing = growing + 1 if len(load_hist) > 1 and load_hist[-1] > load_hist[-2] else 0
         if growing >= 8:
             raise _diverged("load changes grow in 8 successive iterations", load_hist)
         prev = (r, g[free])
-        f = f.copy()
-        f[free] = g[free] + _least_squares_step(V, W, r)  # plain load pass H(f) when no pairs
     raise ConvergenceError(
         f"static aeroelastic iterations did not converge in {max_it} iterations",
         load_hist,
@@ -511,23 +462,13 @@ def _quasi_newton(
 
 
 def _newton(
-    aircraft,
-    maps,
-    flow,
-    f0,
-    f_other,
-    aero0,
-    max_disp,
-    free,
-    tol_load,
-    tol_res,
-    max_it,
-    K_a,
-    update_tangent,
-    check_stability,
+    problem: tuple, tols: tuple[float, float], max_it: int, K_a, update_tangent, check_stability
 ) -> StaticAeroelasticResult:
     """Newton on Q_stif - F_aero - F_g with a finite-difference aerodynamic tangent."""
+    aircraft, maps, flow, f0, f_other, aero0, max_disp = problem
+    tol_load, tol_res = tols
     structure = aircraft.structure
+    free = free_dofs(structure)
     n = structure.n_dof
     state0 = reference_state(structure)
     if K_a is None:
@@ -587,14 +528,9 @@ def _newton(
                 beam.residual_history,
                 state=state,
             )
+    found = (aircraft, state, flow, g, f_other, aero, aero0.CL)
     return equilibrium_result(
-        aircraft,
-        state,
-        flow,
-        g,
-        f_other,
-        aero,
-        aero0.CL,
+        *found,
         method="newton",
         iterations=beam.iterations,
         residual_history=beam.residual_history,
