@@ -111,9 +111,8 @@ def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[st
     atomic_write_text(d / "deformed_shape.csv", buf.getvalue())
     files.append(d / "deformed_shape.csv")
     files += _write_divergence_vtu(d, aircraft, state, result.mode)
-    files.append(
-        _saved(plot_divergence_fit(result, title=aircraft.description), d / "divergence_fit.png")
-    )
+    plot_divergence_fit(result, d / "divergence_fit.png", title=aircraft.description)
+    files.append(d / "divergence_fit.png")
     return [str(f) for f in files]
 
 
@@ -141,11 +140,6 @@ def _write_divergence_vtu(d: Path, aircraft: Aircraft, state, mode) -> list[Path
     if aircraft.surfaces:
         files += write_static_lattice(d, aircraft, state)
     return files
-
-
-def _saved(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=150, bbox_inches="tight")
-    return path
 
 
 def print_divergence(out: dict) -> None:

@@ -8,28 +8,17 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from flexwing.analysis.divergence import DivergenceResult
+from flexwing.plot.style import new_figure, saved
 
 
 def _figure(width: float, height: float, ncols: int = 1) -> tuple[Figure, list]:
-    fig = Figure(figsize=(width, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, ncols)
-    return fig, list(np.atleast_1d(axes))
-
-
-def _save(fig: Figure, path: str | os.PathLike | None) -> Figure:
-    if path is not None:
-        target = Path(path)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(target, dpi=150, bbox_inches="tight")
-    return fig
+    fig = new_figure(width, height)
+    return fig, list(np.atleast_1d(fig.subplots(1, ncols)))
 
 
 def plot_divergence_fit(
@@ -71,7 +60,7 @@ def plot_divergence_fit(
     ax2.set_title("Southwell: d/q = c + d/q_D", fontsize=9)
     if title:
         fig.suptitle(title, fontsize=9)
-    return _save(fig, path)
+    return saved(fig, path, dpi=150, bbox_inches="tight")
 
 
 def plot_divergence_sweep(
@@ -89,4 +78,4 @@ def plot_divergence_sweep(
     ax.set_ylabel("divergence dynamic pressure q_D (kPa)")
     ax.set_ylim(bottom=0)
     ax.legend(fontsize=7)
-    return _save(fig, path)
+    return saved(fig, path, dpi=150, bbox_inches="tight")

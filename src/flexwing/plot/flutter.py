@@ -13,14 +13,7 @@ from numpy.typing import NDArray
 
 from flexwing.analysis.flutter import FlutterResult
 from flexwing.plot.labels import Label, place_labels
-from flexwing.plot.style import CMAP, label, new_figure, save, style
-
-
-def _maybe_save(fig: Figure, path: str | os.PathLike | None) -> Figure:
-    if path is not None:
-        save(fig, path)
-    return fig
-
+from flexwing.plot.style import CMAP, label, new_figure, saved, style
 
 LINESTYLES = ("-", "--", "-.", ":")
 DAMPING_CLIP = 0.15  # |zeta| drawn at most: a structural branch lives in a few per cent
@@ -145,7 +138,7 @@ def plot_vg(
         ax.set_title(title or f"V-g, rho = {result.rho:g} kg/m3", loc="left")
         _legend_outside(ax)
         place_labels(ax, labels)
-    return _maybe_save(fig, path)
+    return saved(fig, path)
 
 
 def plot_vf(
@@ -170,7 +163,7 @@ def plot_vf(
         ax.set_title(title or f"V-f, rho = {result.rho:g} kg/m3", loc="left")
         _legend_outside(ax)
         place_labels(ax, labels)
-    return _maybe_save(fig, path)
+    return saved(fig, path)
 
 
 def _band_hz(result, n_lowest: int = 3) -> float:
@@ -246,7 +239,7 @@ def plot_root_locus(
                      loc="left")  # fmt: skip
         full.set_title("full range (red: left panel)", loc="left")
         place_labels(ax, labels, near=True)
-    return _maybe_save(fig, path)
+    return saved(fig, path)
 
 
 OVERLAY_CMAPS = ("Greys", "Reds", "Greens", "Blues", "Purples", "Oranges")  # Figure 8's colours
@@ -322,7 +315,7 @@ def plot_root_locus_overlay(
         ax.set_ylabel("Im lambda / 2 pi (Hz)")
         ax.legend(loc="upper left", title=f"speeds {vlim[0]:g}-{vlim[1]:g} m/s, darker = faster")
         ax.set_title(title or "root loci")
-    return _maybe_save(fig, path)
+    return saved(fig, path)
 
 
 def _zoom(ax, cases: list[tuple[str, dict]], f_max_hz: float) -> None:

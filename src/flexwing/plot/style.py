@@ -11,6 +11,7 @@ import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import matplotlib as mpl
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -77,9 +78,17 @@ def new_figure(width: float, height: float) -> Figure:
     return fig
 
 
-def save(fig: Figure, path: str | os.PathLike) -> Path:
-    """Save a figure (format from the suffix, PNG or PDF) and return its path."""
+def save(fig: Figure, path: str | os.PathLike, **savefig: Any) -> Path:
+    """Save a figure (format from the suffix, PNG or PDF; ``savefig``: dpi, bbox_inches) and
+    return its path."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(target)
+    fig.savefig(target, **savefig)
     return target
+
+
+def saved(fig: Figure, path: str | os.PathLike | None, **savefig: Any) -> Figure:
+    """The figure, saved first to ``path`` when one is given (:func:`save`)."""
+    if path is not None:
+        save(fig, path, **savefig)
+    return fig
