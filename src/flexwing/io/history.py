@@ -389,52 +389,32 @@ class VTKSeries:
             self._frame(k, state, uv)
 
     def _frame(self, k: int, state, uv) -> None:
-        """The .vtu files of step k."""
-        import meshio
-
-        from flexwing.io.vtk import quad_mesh, write_structure_vtu
+        """The .vtu files of step k (the lattices and the wakes: io.vtk.write_lattice_vtu)."""
+        from flexwing.io.vtk import write_lattice_vtu, write_structure_vtu
 
         write_structure_vtu(self.dir / f"structure_{k:06d}.vtu", self.structure, state)
         if uv is None:
             return
         offsets = np.cumsum([0] + [g.n_rings for g in uv.grids])
-        for kind in self.KINDS[1:]:
-            pts, quads, gam, off = [], [], [], 0
-            for j, g in enumerate(uv.grids):
-                if kind == "lattice":
-                    zeta, gamma = g.zeta_A, uv.gamma[offsets[j] : offsets[j + 1]]
-                else:
-                    zeta, gamma = uv.wakes[j].zeta_A, uv.wakes[j].gamma
-                mesh = quad_mesh(zeta)
-                pts.append(mesh.points)
-                quads.append(mesh.cells[0].data + off)
-                gam.append(np.asarray(gamma, float).ravel())
-                off += len(mesh.points)
-            mesh = meshio.Mesh(
-                np.concatenate(pts),
-                [("quad", np.concatenate(quads))],
-                cell_data={"gamma": [np.concatenate(gam)]},
-            )
-            meshio.write(self.dir / f"{kind}_{k:06d}.vtu", mesh, file_format="vtu")
+        gammas = [uv.gamma[offsets[j] : offsets[j + 1]] for j in range(len(uv.grids))]
+        write_lattice_vtu(self.dir / f"lattice_{k:06d}.vtu", [g.zeta_A for g in uv.grids],
+                          gamma=gammas)  # fmt: skip
+        write_lattice_vtu(self.dir / f"wake_{k:06d}.vtu", [w.zeta_A for w in uv.wakes],
+                          gamma=[w.gamma for w in uv.wakes])  # fmt: skip
 
     def close(self, name: str = "simulation.pvd") -> Path:
         """Write the final state's frame (when its step is not a multiple of ``every``) and
         the .pvd index of every frame in the directory."""
-        import xml.etree.ElementTree as ET
+        from flexwing.io.vtk import write_pvd
 
         if self._pending is not None:
             k, _, state, uv = self._pending
             self._frame(k, state, uv)
             self._pending = None
 
-        root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
-        coll = ET.SubElement(root, "Collection")
-        for part, kind in enumerate(self.KINDS):
-            for f in sorted(self.dir.glob(f"{kind}_[0-9]*.vtu")):
-                t = int(f.stem.split("_")[-1]) * self.dt
-                ET.SubElement(coll, "DataSet", timestep=repr(t), group="", part=str(part),
-                              file=f.name)  # fmt: skip
-        ET.indent(root)
-        target = self.dir / name
-        ET.ElementTree(root).write(target, encoding="utf-8", xml_declaration=True)
-        return target
+        entries = [
+            (int(f.stem.split("_")[-1]) * self.dt, f.name, part)
+            for part, kind in enumerate(self.KINDS)
+            for f in sorted(self.dir.glob(f"{kind}_[0-9]*.vtu"))
+        ]
+        return write_pvd(self.dir / name, entries)

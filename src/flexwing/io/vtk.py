@@ -121,12 +121,13 @@ def write_structure_vtu(
     return target
 
 
-def write_pvd(path: str | os.PathLike, entries: list[tuple[float, str]]) -> Path:
-    """A ParaView collection: ``entries`` of (time, file name relative to the .pvd)."""
+def write_pvd(path: str | os.PathLike, entries: Sequence[tuple]) -> Path:
+    """A ParaView collection: ``entries`` of (time, file name relative to the .pvd[, part])."""
     root = ET.Element("VTKFile", type="Collection", version="0.1", byte_order="LittleEndian")
     coll = ET.SubElement(root, "Collection")
-    for t, name in entries:
-        ET.SubElement(coll, "DataSet", timestep=repr(float(t)), group="", part="0", file=name)
+    for t, name, *part in entries:
+        part_id = str(part[0] if part else 0)
+        ET.SubElement(coll, "DataSet", timestep=repr(float(t)), group="", part=part_id, file=name)
     ET.indent(root)
     target = Path(path)
     ET.ElementTree(root).write(target, encoding="utf-8", xml_declaration=True)
