@@ -20,7 +20,7 @@ from flexwing.model import (
     sectional_mass,
     sectional_stiffness,
 )
-from flexwing.structure.dynamic import simulate_structure
+from flexwing.structure.body_frame import simulate_structure
 
 
 def elbow(n_elements: int):

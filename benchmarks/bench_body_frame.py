@@ -17,8 +17,11 @@ import time
 import numpy as np
 
 from flexwing.model import beam_from_table, build_structure, sectional_mass, sectional_stiffness
-from flexwing.structure.body_frame import initial_from_inertial, simulate_free_flight
-from flexwing.structure.dynamic import simulate_structure
+from flexwing.structure.body_frame import (
+    initial_from_inertial,
+    simulate_free_flight,
+    simulate_structure,
+)
 from flexwing.structure.modal import modal_analysis
 
 

@@ -99,7 +99,7 @@ def test_a_simulation_warns_of_the_strain_of_its_last_state():
     from pathlib import Path
 
     from flexwing.cases import get_case
-    from flexwing.structure.dynamic import simulate_structure
+    from flexwing.structure.body_frame import simulate_structure
     from flexwing.structure.validity import final_state_warnings
 
     toml = Path(__file__).resolve().parents[2] / "examples" / "elbow_cantilever.toml"

@@ -21,7 +21,7 @@ from flexwing.model import (
 )
 from flexwing.structure import body_frame as bf
 from flexwing.structure.assembly import BeamState, internal_forces, reference_state
-from flexwing.structure.dynamic import simulate_structure
+from flexwing.structure.body_frame import simulate_structure
 from flexwing.structure.inertia import (
     inertia_bodies,
     inertia_forces,

@@ -20,7 +20,7 @@ from flexwing.model import (
     sectional_stiffness,
 )
 from flexwing.structure.assembly import BeamState, mass_matrix, reference_state
-from flexwing.structure.dynamic import simulate_structure
+from flexwing.structure.body_frame import simulate_structure
 from flexwing.structure.inertia import (
     inertia_bodies,
     inertia_forces,

@@ -1,4 +1,4 @@
-"""Structural time histories as files (structure.dynamic.simulate_structure with ``out_h5``):
+"""Structural time histories as files (structure.body_frame.simulate_structure with ``out_h5``):
 streamed history, atomic checkpoints, an exact resume, and a failed step that keeps the history
 up to the last good step; the same mechanism as the aeroelastic runs (coupling.dynamic.march)."""
 
@@ -8,7 +8,7 @@ from tests.structure.test_dynamic import small_cantilever
 
 from flexwing.coupling.history import read_checkpoint, read_history
 from flexwing.errors import CaseError, ConvergenceError
-from flexwing.structure.dynamic import RECORDS, simulate_structure
+from flexwing.structure.body_frame import RECORDS, simulate_structure
 
 DT = 0.01
 

@@ -81,7 +81,7 @@ def test_the_shortened_last_step_is_a_newmark_step_like_the_others(tmp_path):
     does, within the Newmark scheme's O(dt^2) error: 1 % of the elbow's motion (0.3 % seen at
     dt = 0.05 s; the old end, 0.03 s later at 0.55 s, is 18 % off)."""
     from flexwing.cases import get_case
-    from flexwing.structure.dynamic import simulate_structure
+    from flexwing.structure.body_frame import simulate_structure
 
     a = get_case(ELBOW)
     hat = lambda t: t if t < 1 else (2 - t if t < 2 else 0.0)  # noqa: E731 (the case's pulse)
@@ -99,7 +99,7 @@ def test_resume_to_a_time_that_is_not_a_whole_step_is_bit_identical(tmp_path):
     that landed on 0.52 s goes no further (its last step was shortened)."""
     from flexwing.cases import get_case
     from flexwing.errors import CaseError
-    from flexwing.structure.dynamic import simulate_structure
+    from flexwing.structure.body_frame import simulate_structure
 
     a = get_case(ELBOW)
     kw = dict(alpha=0.0, monitor_nodes={"elbow": 10}, progress=False, checkpoint_every=5)

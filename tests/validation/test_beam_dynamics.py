@@ -14,7 +14,7 @@ from flexwing.model import (
     sectional_mass,
     sectional_stiffness,
 )
-from flexwing.structure.dynamic import simulate_structure
+from flexwing.structure.body_frame import simulate_structure
 from flexwing.structure.modal import modal_analysis
 
 

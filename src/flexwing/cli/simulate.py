@@ -133,7 +133,7 @@ def simulate(
 
     from flexwing import checks
     from flexwing.errors import CaseError
-    from flexwing.structure.dynamic import simulate_structure
+    from flexwing.structure.body_frame import simulate_structure
 
     checks.positive("--time", t_end, "simulated time (s)")
     checks.positive("--dt", dt, "time step (s)")
