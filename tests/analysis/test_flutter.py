@@ -11,7 +11,7 @@ import pytest
 from click.testing import CliRunner
 
 from flexwing.analysis.divergence import linear_divergence
-from flexwing.analysis.flutter import divergence_speed, flutter_analysis
+from flexwing.analysis.flutter import divergence_mode, flutter_analysis
 from flexwing.analysis.stability import continue_root, damping, mac
 from flexwing.cases import ricketts_doggett
 from flexwing.checks import parse_speeds
@@ -35,7 +35,7 @@ def test_divergence_matches_static_linear_qD(sweep):
     the difference is the finite frozen wake (30 chords: +0.07 %)."""
     ac = ricketts_doggett(sweep, **SMALL)
     q_static = linear_divergence(ac).q_divergence_pa
-    _, q_d = divergence_speed(coupled_model(ac, n_modes=20, wake_chords=10.0), 1.0)
+    _, q_d, _ = divergence_mode(coupled_model(ac, n_modes=20, wake_chords=10.0), 1.0)
     assert abs(q_d / q_static - 1) < 0.01, (q_d, q_static)
 
 

@@ -116,12 +116,6 @@ def _mechanism(
     return " / ".join(main), parts
 
 
-def divergence_speed(model: CoupledModel, rho: float) -> tuple[float, float]:
-    """Lowest V with K - rho V^2 H(1) singular (real root through z = 1): (V_D, q_D)."""
-    V_D, q_D, _ = divergence_mode(model, rho)
-    return V_D, q_D
-
-
 def divergence_mode(model: CoupledModel, rho: float) -> tuple[float, float, NDArray | None]:
     """(V_D, q_D, share): the lowest speed with K q = rho V^2 H(1) q and the share of each
     structural coordinate in it, |p_j^* (K q)_j| / sum with p the left vector: the share of
