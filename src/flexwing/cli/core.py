@@ -23,17 +23,6 @@ from flexwing.io.outdir import claims_out_dir
 from flexwing.limits import INSIST_FLAG
 
 
-def parse_sets(values: tuple[str, ...]) -> dict[str, str]:
-    """``--set key=value`` pairs -> {key: value} (values as text; the case coerces them)."""
-    out: dict[str, str] = {}
-    for item in values:
-        if "=" not in item:
-            raise click.BadParameter(f"{item!r}: expected key=value", param_hint="--set")
-        k, v = item.split("=", 1)
-        out[k.strip()] = v.strip()
-    return out
-
-
 def friendly(fn: Callable) -> Callable:
     """Turn flexwing's own errors into a one-line message and exit status 2."""
 
@@ -114,8 +103,9 @@ def print_warnings(warnings: Sequence[str]) -> None:
 def load_case(case: str, sets: tuple[str, ...], insist: bool = False):
     """CASE (a built-in name or a TOML file) with its ``--set`` overrides, as an Aircraft."""
     from flexwing.cases import get_case
+    from flexwing.model.casefile import parse_overrides
 
-    return get_case(case, parse_sets(sets), insist=insist)
+    return get_case(case, parse_overrides(sets), insist=insist)
 
 
 def load_flow_case(case: str, sets: tuple[str, ...], insist: bool, rho: float | None):

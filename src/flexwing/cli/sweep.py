@@ -11,20 +11,14 @@ import sys
 import click
 
 from flexwing.cli.core import emit_json, friendly, word_table
-from flexwing.errors import CaseError
 from flexwing.limits import INSIST_FLAG
 
 
 def _pairs(values: tuple[str, ...], flag: str) -> dict[str, object]:
-    from flexwing.sweep import parse_value
+    from flexwing.model.casefile import parse_overrides, parse_value
 
-    out: dict[str, object] = {}
-    for item in values:
-        if "=" not in item:
-            raise CaseError(flag, item, "key=value")
-        k, v = item.split("=", 1)
-        out[k.strip()] = parse_value(v)  # typed, so the CLI and the API share point keys
-    return out
+    # typed, so the CLI and the API share point keys
+    return {k: parse_value(v) for k, v in parse_overrides(values, flag).items()}
 
 
 def _print_summary(result, analysis: str) -> None:

@@ -131,18 +131,18 @@ def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
 # overrides: --set key=value
 
 
-def parse_overrides(items: Iterable[str]) -> dict[str, str]:
+def parse_overrides(items: Iterable[str], flag: str = "--set") -> dict[str, str]:
     """``["beams.0.n_elements=40", "name=x"]`` -> ``{"beams.0.n_elements": "40", "name": "x"}``.
 
     Splits at the first ``=``; values stay text (:func:`apply_overrides` parses them as TOML).
-    A later item with the same key wins.
+    A later item with the same key wins. A malformed item is a CaseError naming ``flag``.
     """
     out: dict[str, str] = {}
     for item in items:
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise CaseError("--set", item, "key=value, e.g. beams.0.n_elements=40")
+            raise CaseError(flag, item, "key=value, e.g. beams.0.n_elements=40")
         out[key] = value.strip()
     return out
 
