@@ -17,19 +17,20 @@ import numpy as np
 from flexwing.analysis.crossings import first_instability
 from flexwing.checks import check_flutter_flags, parse_speeds
 from flexwing.cli.core import (
-    RHO_HELP,
+    case_command,
+    case_outputs,
     case_rho,
     echo_wrapped,
     emit_json,
-    friendly,
     load_case,
+    overwrite_option,
     print_warnings,
+    rho_option,
     word_table,
 )
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json
 from flexwing.io.outdir import claim_out_dir
-from flexwing.limits import INSIST_FLAG
 
 FREE_F_MAX_HZ = 25.0  # frequency range (Hz) of the free-flight root-locus figures
 
@@ -52,10 +53,7 @@ def run_flutter(
     aeroelastic equilibrium at every speed."""
     from flexwing.analysis.flutter import flutter_analysis
 
-    if not rho > 0:
-        raise CaseError("--rho", rho, "an air density > 0 (kg/m3)")
-    if not -30.0 <= alpha_deg <= 30.0:
-        raise CaseError("--alpha", alpha_deg, "an incidence within +-30 deg")
+    check_flutter_flags(rho, alpha_deg, None, None, None)
     r = flutter_analysis(
         aircraft, speeds, rho, n_modes, wake_chords, numerical_damping, progress=progress,
         alpha_deg=alpha_deg, deformed=deformed,
@@ -68,16 +66,21 @@ def run_flutter(
     return out
 
 
-def _write(result, out: dict, d: Path) -> list[str]:
+def _write_figures(result, d: Path, what: str, f_max_hz: float | None = None) -> list[Path]:
+    """root_locus.png, vg.png and vf.png of a clamped or a free-flight result in DIR."""
     from flexwing.plot.flutter import plot_root_locus, plot_vf, plot_vg
 
     d.mkdir(parents=True, exist_ok=True)
-    what = f"{out.get('case', '')}: flutter, rho = {result.rho:g} kg/m3"
-    plot_root_locus(result, d / "root_locus.png", title=f"{what}, root locus")
+    plot_root_locus(result, d / "root_locus.png", f_max_hz, title=f"{what}, root locus")
     plot_vg(result, d / "vg.png", title=f"{what}, V-g")
     plot_vf(result, d / "vf.png", title=f"{what}, V-f")
+    return [d / "root_locus.png", d / "vg.png", d / "vf.png"]
+
+
+def _write(result, out: dict, d: Path) -> list[str]:
+    what = f"{out.get('case', '')}: flutter, rho = {result.rho:g} kg/m3"
+    files = _write_figures(result, d, what)
     V = result.flutter_speed_ms or float(result.speeds_ms[-1])
-    files = [d / "root_locus.png", d / "vg.png", d / "vf.png"]
     files += result.model.state_space(V, result.rho).save(d / "statespace")
     atomic_write_json(d / "flutter.json", out)
     files.append(d / "flutter.json")
@@ -107,17 +110,8 @@ def run_free_flight_stability(
     out = {"case": aircraft.name}
     out.update(r.to_dict())
     if out_dir is not None:
-        from flexwing.plot.flutter import plot_root_locus, plot_vf, plot_vg
-        from flexwing.plot.style import save
-
         d = Path(out_dir)
-        d.mkdir(parents=True, exist_ok=True)
-        what = f"{aircraft.name}: free flight, rho = {rho:g} kg/m3"
-        fig = plot_root_locus(r, f_max_hz=f_max_hz, title=f"{what}, root locus")
-        files = [save(fig, d / "root_locus.png")]
-        files += [d / "vg.png", d / "vf.png"]
-        save(plot_vg(r, title=f"{what}, V-g"), d / "vg.png")
-        save(plot_vf(r, title=f"{what}, V-f"), d / "vf.png")
+        files = _write_figures(r, d, f"{aircraft.name}: free flight, rho = {rho:g} kg/m3", f_max_hz)
         out["files"] = [str(f) for f in files] + [str(d / "flutter.json")]
         atomic_write_json(d / "flutter.json", out)
     return out
@@ -303,15 +297,9 @@ def print_free_flight(out: dict) -> None:
         click.echo(f"  wrote {f}")
 
 
-@click.command("flutter")
-@click.argument("case")
+@case_command("flutter")
 @click.option("--speeds", default="60:140:2", show_default=True, help="start:stop:step (m/s).")
-@click.option(
-    "--rho",
-    type=float,
-    default=None,
-    help=RHO_HELP,
-)
+@rho_option
 @click.option(
     "--alpha",
     "alpha_deg",
@@ -347,12 +335,8 @@ def print_free_flight(out: dict) -> None:
     show_default=True,
     help="Newmark-beta numerical damping alpha.",
 )
-@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter.")
 @click.option("--out", "out_dir", default=None, metavar="DIR", help="Write plots and the model.")
-@click.option(
-    "--overwrite", is_flag=True, help="Write over the finished run in --out DIR (else refused)."
-)
-@click.option("--json", "as_json", is_flag=True, help="Print a JSON result on stdout.")
+@overwrite_option
 @click.option(
     "--overlay",
     default=None,
@@ -376,7 +360,7 @@ def print_free_flight(out: dict) -> None:
     help="With --free: also the closed loop with this controller (flexwing control's "
     "controller.npz), its instabilities next to the open-loop ones (cli/control.py).",
 )
-@click.option(INSIST_FLAG, "insist", is_flag=True, help="Run beyond the size limits.")
+@case_outputs()
 def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
             numerical_damping, sets, out_dir, overwrite, as_json, overlay,
             free, controller_file, insist) -> None:  # fmt: skip
@@ -394,58 +378,53 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
         check_unsteady(aircraft, wake_chords, insist=insist)
         return aircraft
 
-    @friendly
-    def go():
-        check_flutter_flags(rho, alpha_deg, n_modes, wake_chords, numerical_damping)
-        if about is not None and not free:
-            raise CaseError("--about", about, "--free as well (a free-flying analysis)")
-        if deformed and free:
-            raise CaseError("--deformed", True, "a clamped analysis (without --free)")
-        v = parse_speeds(speeds, insist)
-        load(())  # the case, before the output folder is claimed
-        if controller_file is not None:
-            from flexwing.cli.control import closed_loop_next_to_open
+    check_flutter_flags(rho, alpha_deg, n_modes, wake_chords, numerical_damping)
+    if about is not None and not free:
+        raise CaseError("--about", about, "--free as well (a free-flying analysis)")
+    if deformed and free:
+        raise CaseError("--deformed", True, "a clamped analysis (without --free)")
+    v = parse_speeds(speeds, insist)
+    ac = load(())  # the case, before the output folder is claimed
+    if controller_file is not None:
+        from flexwing.cli.control import closed_loop_next_to_open
 
-            if not free or overlay is not None:
-                raise CaseError("--controller", controller_file, "--free, without --overlay")
-            ac = load(())
-            closed_loop_next_to_open(ac, controller_file, v, case_rho(ac, rho), about, n_modes,
-                                     wake_chords, out_dir, overwrite, as_json)  # fmt: skip
-            return
-        if free:
-            show = print_free_flight
+        if not free or overlay is not None:
+            raise CaseError("--controller", controller_file, "--free, without --overlay")
+        closed_loop_next_to_open(ac, controller_file, v, case_rho(ac, rho), about, n_modes,
+                                 wake_chords, out_dir, overwrite, as_json)  # fmt: skip
+        return
+    if free:
+        show = print_free_flight
 
-            def one(extra: tuple[str, ...], d) -> dict:
-                ac = load(extra)
-                return run_free_flight_stability(
-                    ac, v, case_rho(ac, rho), n_modes, wake_chords, numerical_damping,
-                    d, progress=not as_json, about=about,
-                )  # fmt: skip
+        def one(extra: tuple[str, ...], d) -> dict:
+            ac = load(extra)
+            return run_free_flight_stability(
+                ac, v, case_rho(ac, rho), n_modes, wake_chords, numerical_damping,
+                d, progress=not as_json, about=about,
+            )  # fmt: skip
+    else:
+        show = print_flutter
+
+        def one(extra: tuple[str, ...], d) -> dict:
+            ac = load(extra)
+            return run_flutter(
+                ac, v, case_rho(ac, rho), alpha_deg, n_modes, wake_chords,
+                numerical_damping, d, progress=not as_json, deformed=deformed,
+            )  # fmt: skip
+
+    with claim_out_dir(out_dir, "flutter", overwrite=overwrite, can_resume=False):
+        if overlay is None:
+            out = one((), out_dir)
         else:
-            show = print_flutter
-
-            def one(extra: tuple[str, ...], d) -> dict:
-                ac = load(extra)
-                return run_flutter(
-                    ac, v, case_rho(ac, rho), alpha_deg, n_modes, wake_chords,
-                    numerical_damping, d, progress=not as_json, deformed=deformed,
-                )  # fmt: skip
-
-        with claim_out_dir(out_dir, "flutter", overwrite=overwrite, can_resume=False):
-            if overlay is None:
-                out = one((), out_dir)
-            else:
-                out = run_overlay(one, overlay, out_dir, FREE_F_MAX_HZ if free else None)
-        if as_json:
-            emit_json(out)
-            return
-        if "cases" not in out:
-            show(out)
-            return
-        for c in out["cases"]:
-            echo_wrapped(", ".join(f"{k} = {val}" for k, val in c["overlay"].items()))
-            show({k: val for k, val in c.items() if k != "files"})
-        for f in out.get("files", []):
-            click.echo(f"  wrote {f}")
-
-    go()
+            out = run_overlay(one, overlay, out_dir, FREE_F_MAX_HZ if free else None)
+    if as_json:
+        emit_json(out)
+        return
+    if "cases" not in out:
+        show(out)
+        return
+    for c in out["cases"]:
+        echo_wrapped(", ".join(f"{k} = {val}" for k, val in c["overlay"].items()))
+        show({k: val for k, val in c.items() if k != "files"})
+    for f in out.get("files", []):
+        click.echo(f"  wrote {f}")
