@@ -178,73 +178,49 @@ def simulate(
             progress=progress, controller=controller,
         )  # fmt: skip
         data = result.to_dict(names)
-    elif speed is None:
-        from flexwing.io.history import plot_histories
+    else:  # structural, or (--speed) clamped aeroelastic: the same files
+        from flexwing.io.history import plot_histories, read_checkpoint
 
-        dt = dt if dt is not None else sim.get("dt")
+        step = dt if dt is not None else sim.get("dt")
         d = Path(out) if out is not None else None
-        series = vtk_series(d, aircraft.structure, dt, t_end, vtk_every) if d else None
-        result = simulate_structure(
-            aircraft.structure,
-            t_end,
-            dt,
-            load_history=_history(sim.get("load_history", [])),
-            alpha=damping,
-            monitor_nodes=monitors,
+        series = None
+        if d is not None:
+            frame_dt = step
+            if resume and speed is not None:
+                frame_dt = read_checkpoint(d / "history.h5.checkpoint.h5")["parameters"]["dt_s"]
+            if speed is not None:  # the UVLM default, c / (M V)
+                frame_dt = _uvlm_step(aircraft, speed, frame_dt)
+            series = vtk_series(d, aircraft.structure, frame_dt, t_end, vtk_every)
+        march = dict(
             progress=progress,
             out_h5=d / "history.h5" if d is not None else None,
             checkpoint_every=checkpoint_every,
             resume=resume,
             on_step=series.write if series is not None else None,
         )
-        data = result.to_dict(names)
-        if d is not None:
-            from flexwing.io import save_result
+        if speed is None:
+            result = simulate_structure(
+                aircraft.structure, t_end, step,
+                load_history=_history(sim.get("load_history", [])), alpha=damping,
+                monitor_nodes=monitors, **march,
+            )  # fmt: skip
+        else:
+            from flexwing.coupling.dynamic import parse_gust, simulate_aeroelastic
 
-            written += [d / "history.h5", d / "history.h5.checkpoint.h5"]
-            written.append(
-                save_result(d / "simulation.h5", result, aircraft, {"t_end": t_end, "dt": dt})
-            )
-            written += plot_histories(result, d, names)
-            written.append(_retimed(series.close(), result.time_s))
-    else:
-        from flexwing.coupling.dynamic import parse_gust, simulate_aeroelastic
-        from flexwing.io.history import plot_histories
-
-        d = Path(out) if out is not None else None
-        series = None
-        kwargs = dict(
-            dt=dt if dt is not None else sim.get("dt"),
-            alpha_deg=alpha if alpha is not None else 0.0,
-            rho=case_rho(aircraft, rho),
-            gust=parse_gust(gust) if gust else None,
-            alpha_newmark=damping,
-            coupling="weak" if weak else "strong",
-            monitors=monitors,
-            initial=initial,
-            out_h5=d / "history.h5" if d is not None else None,
-            checkpoint_every=checkpoint_every,
-            resume=resume,
-            progress=progress,
-        )
-        if d is not None:
-            from flexwing.aero.lattice import aircraft_grids
-            from flexwing.aero.unsteady import UVLM
-            from flexwing.io.history import read_checkpoint
-
-            step = kwargs["dt"]
-            if resume:
-                step = read_checkpoint(d / "history.h5.checkpoint.h5")["parameters"]["dt_s"]
-            if step is None:  # the UVLM default, c / (M V)
-                from flexwing.aero.gust import free_stream
-
-                step = UVLM(aircraft_grids(aircraft), free_stream(speed)).dt
-            series = vtk_series(d, aircraft.structure, step, t_end, vtk_every)
-            kwargs["on_step"] = series.write
-        result = simulate_aeroelastic(aircraft, speed, t_end, **kwargs)
+            result = simulate_aeroelastic(
+                aircraft, speed, t_end, dt=step, alpha_deg=alpha if alpha is not None else 0.0,
+                rho=case_rho(aircraft, rho), gust=parse_gust(gust) if gust else None,
+                alpha_newmark=damping, coupling="weak" if weak else "strong", monitors=monitors,
+                initial=initial, **march,
+            )  # fmt: skip
         data = result.to_dict(names)
         if d is not None:
             written += [d / "history.h5", d / "history.h5.checkpoint.h5"]
+            if speed is None:
+                from flexwing.io import save_result
+
+                parameters = {"t_end": t_end, "dt": step}
+                written.append(save_result(d / "simulation.h5", result, aircraft, parameters))
             written += plot_histories(result, d, names)
             written.append(_retimed(series.close(), result.time_s))
     from flexwing.structure.validity import final_state_warnings
