@@ -1,4 +1,5 @@
-"""Time per element of the closed-form element tangent vs the complex-step one (10,000 elements).
+"""Time per element of the closed-form element tangent (compiled, element.element_tangent) vs
+the complex-step one (10,000 elements).
 
 Run: python benchmarks/bench_element_tangent.py
 """
@@ -9,8 +10,7 @@ import time
 
 import numpy as np
 
-from flexwing.structure.element import element_tangent_complex_step
-from flexwing.structure.element_tangent import element_tangent_analytic
+from flexwing.structure.element import element_tangent, element_tangent_complex_step
 from flexwing.structure.rotations import crv_to_rot
 
 N_ELEMENTS = 10_000
@@ -47,13 +47,13 @@ def _best_time(fun, args) -> float:
 
 def main() -> None:
     args = _state(N_ELEMENTS)
-    ta = _best_time(element_tangent_analytic, args)
+    ta = _best_time(element_tangent, args)
     tc = _best_time(element_tangent_complex_step, args)
     per = 1e6 / N_ELEMENTS
     print(f"elements: {N_ELEMENTS}, best of {REPEATS}")
-    print(f"analytic:      {ta * per:8.3f} us/element  ({ta * 1e3:8.2f} ms total)")
+    print(f"closed form:   {ta * per:8.3f} us/element  ({ta * 1e3:8.2f} ms total)")
     print(f"complex step:  {tc * per:8.3f} us/element  ({tc * 1e3:8.2f} ms total)")
-    print(f"ratio complex-step / analytic: {tc / ta:.2f}")
+    print(f"ratio complex-step / closed form: {tc / ta:.2f}")
 
 
 if __name__ == "__main__":

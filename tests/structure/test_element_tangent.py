@@ -1,4 +1,5 @@
-"""Closed-form element tangent vs the complex-step oracle and central finite differences."""
+"""Closed-form element tangent (compiled, element_kernels) vs the complex-step oracle and central
+finite differences."""
 
 from __future__ import annotations
 
@@ -6,9 +7,9 @@ import numpy as np
 import pytest
 
 from flexwing.model.parts import skew
-from flexwing.structure import element
-from flexwing.structure.element import element_forces, element_tangent_complex_step
-from flexwing.structure.element_tangent import _dTinvt, _dTt, element_tangent_analytic
+from flexwing.structure.element import element_forces, element_tangent, element_tangent_complex_step
+from flexwing.structure.element_kernels import _d_tangent
+from flexwing.structure.element_tangent import SERIES
 from flexwing.structure.rotations import crv_to_rot, tangent, tangent_inv
 
 CS_TOL = 1e-8  # relative to max|K| of each element
@@ -71,7 +72,7 @@ def _fd_tangent(x1, x2, R1, R2, Lam0, L0, S, h=1e-6):
 def test_matches_complex_step_large_rotations():
     rng = np.random.default_rng(1)
     args = _state(rng, 400, rel_angle=2.5)
-    err = _rel_err(element_tangent_analytic(*args), element_tangent_complex_step(*args))
+    err = _rel_err(element_tangent(*args), element_tangent_complex_step(*args))
     assert err.max() < CS_TOL, err.max()
 
 
@@ -83,14 +84,14 @@ def test_round_off_agreement_away_from_small_angles():
     v = rng.normal(size=(200, 3))
     v *= (rng.uniform(0.3, 2.5, 200) / np.linalg.norm(v, axis=1))[:, None]
     args = _state(rng, 200, rel_vec=v)
-    err = _rel_err(element_tangent_analytic(*args), element_tangent_complex_step(*args))
+    err = _rel_err(element_tangent(*args), element_tangent_complex_step(*args))
     assert err.max() < 1e-13, err.max()
 
 
 def test_matches_finite_differences():
     rng = np.random.default_rng(2)
     args = _state(rng, 60, rel_angle=2.5)
-    err = _rel_err(element_tangent_analytic(*args), _fd_tangent(*args))
+    err = _rel_err(element_tangent(*args), _fd_tangent(*args))
     assert err.max() < FD_TOL, err.max()
 
 
@@ -101,7 +102,7 @@ def test_small_and_threshold_angles(scale):
     v = rng.normal(size=(50, 3))
     v *= scale / np.linalg.norm(v, axis=1)[:, None]
     args = _state(rng, 50, rel_vec=v)
-    K = element_tangent_analytic(*args)
+    K = element_tangent(*args)
     assert _rel_err(K, element_tangent_complex_step(*args)).max() < CS_TOL
     assert _rel_err(K[:10], _fd_tangent(*(a[:10] for a in args))).max() < FD_TOL
 
@@ -116,7 +117,7 @@ def test_exactly_zero_relative_rotation():
     P = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
     for R in (np.broadcast_to(np.eye(3), (n, 3, 3)), np.broadcast_to(P, (n, 3, 3))):
         args = (x1, x2, R.copy(), R.copy(), Lam0, L0, S)
-        K = element_tangent_analytic(*args)
+        K = element_tangent(*args)
         assert np.all(np.isfinite(K))
         assert _rel_err(K, element_tangent_complex_step(*args)).max() < CS_TOL
         assert _rel_err(K, _fd_tangent(*args)).max() < FD_TOL
@@ -132,7 +133,7 @@ def test_reference_configuration_is_linear_stiffness():
     x2 = x1 + L0[:, None] * Lam0[:, :, 0]
     R = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
     S = _spd(rng, n)
-    K = element_tangent_analytic(x1, x2, R, R, Lam0, L0, S)
+    K = element_tangent(x1, x2, R, R, Lam0, L0, S)
     # gamma = Lam0^T (du2 - du1)/L + (Lam0^T t)^ ... in frame B: strain operator (6 x 12)
     LT = np.swapaxes(Lam0, -1, -2)
     half_tx = 0.5 * skew(L0[:, None] * Lam0[:, :, 0])  # (x2 - x1)^ / 2
@@ -166,7 +167,7 @@ def test_stressed_state_geometric_stiffness():
     R2 = R1 @ crv_to_rot(phi)
     S = _spd(rng, n, scale=1e6)
     args = (x1, x2, R1, R2, Lam0, L0, S)
-    K = element_tangent_analytic(*args)
+    K = element_tangent(*args)
     assert _rel_err(K, element_tangent_complex_step(*args)).max() < CS_TOL
     assert _rel_err(K, _fd_tangent(*args)).max() < FD_TOL
     strain = np.concatenate([gamma, kappa], axis=1)
@@ -174,36 +175,28 @@ def test_stressed_state_geometric_stiffness():
     assert np.all(np.abs(stress).max(axis=1) > 1e3)
 
 
-@pytest.mark.parametrize("rel_angle", [0.0, 1e-6, 0.45, 1.2, 2.5, 3.1])
-def test_element_tangent_is_the_analytic_one(rel_angle):
-    """element.element_tangent, compiled element by element (element_kernels), is the numpy
-    closed form to round-off (both sides of the series threshold, t = 0.5 for phi and phi/2)."""
-    rng = np.random.default_rng(7)
-    args = _state(rng, 30, rel_angle)
-    K = element.element_tangent(*args)
-    assert _rel_err(K, element_tangent_analytic(*args)).max() < 1e-13
-
-
-def test_a_real_batch_takes_the_compiled_tangent(monkeypatch):
-    """Real float64 batches skip the numpy closed form (kept for complex and unbatched input)."""
-    args = _state(np.random.default_rng(3), 4)
-
-    def numpy_path(*a):
-        raise AssertionError("the numpy closed form was called")
-
-    monkeypatch.setattr(element, "element_tangent_analytic", numpy_path)
-    assert element.element_tangent(*args).shape == (4, 12, 12)
-    with pytest.raises(AssertionError, match="numpy closed form"):
-        element.element_tangent(*(a[0] for a in args))
-
-
 def test_batch_shapes_and_single_element():
     rng = np.random.default_rng(8)
     args = _state(rng, 6)
-    K = element_tangent_analytic(*args)
-    K1 = element_tangent_analytic(*(a[2:3] for a in args))
-    assert K.shape == (6, 12, 12) and K1.shape == (1, 12, 12)
+    K = element_tangent(*args)
+    K1 = element_tangent(*(a[2:3] for a in args))
+    K0 = element_tangent(*(a[2] for a in args))  # one element, no batch axis
+    assert K.shape == (6, 12, 12) and K1.shape == (1, 12, 12) and K0.shape == (12, 12)
     np.testing.assert_allclose(K1[0], K[2], rtol=0, atol=1e-14 * np.abs(K[2]).max())
+    np.testing.assert_array_equal(K0, K1[0])
+
+
+def test_complex_input_is_differentiated_by_its_imaginary_part():
+    """A complex step of the section stiffness through element_tangent (as the sensitivities
+    take it) gives the tangent of the stepped stiffness: K is linear in S, so exactly dK/dS."""
+    rng = np.random.default_rng(10)
+    x1, x2, R1, R2, Lam0, L0, S = _state(rng, 5)
+    dS = _spd(rng, 5)
+    h = 1e-30
+    K = element_tangent(x1, x2, R1, R2, Lam0, L0, S + 1j * h * dS)
+    np.testing.assert_allclose(K.real, element_tangent(x1, x2, R1, R2, Lam0, L0, S), rtol=1e-13)
+    ref = element_tangent(x1, x2, R1, R2, Lam0, L0, dS)
+    np.testing.assert_allclose(K.imag / h, ref, rtol=0, atol=1e-13 * np.abs(ref).max())
 
 
 @pytest.mark.parametrize("angle", [0.0, 1e-9, 1e-5, 0.3, 0.5, 1.0, 2.5, 3.1])
@@ -214,10 +207,11 @@ def test_tangent_operator_derivatives(angle):
     psi *= angle / np.linalg.norm(psi, axis=1)[:, None]
     v = rng.normal(size=(8, 3))
     h = 1e-30
-    for fun, dfun in ((tangent, _dTt), (tangent_inv, _dTinvt)):
+    for fun, inverse in ((tangent, False), (tangent_inv, True)):
         ref = np.zeros((8, 3, 3))
         for k in range(3):
             dp = np.zeros(3, dtype=complex)
             dp[k] = 1j * h
             ref[:, :, k] = np.einsum("nji,nj->ni", fun(psi + dp), v).imag / h
-        np.testing.assert_allclose(dfun(psi, v), ref, rtol=0, atol=1e-12)
+        got = np.array([_d_tangent(p, w, SERIES, inverse) for p, w in zip(psi, v, strict=True)])
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)

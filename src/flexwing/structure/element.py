@@ -9,8 +9,9 @@ with Lam0 the element's reference triad and L its reference length. Sectional fo
 nodal forces conjugate to (dx1, dtheta1, dx2, dtheta2), dtheta the spatial spin of each node:
     g = E Lam0 N,  p = Lam0 M + T(phi/2)^T (g x d) / 2,  q = R1 T(phi)^-T p,  h = R1 (g x d)
     f_x1 = -R1 g,  f_x2 = R1 g,  f_theta1 = h - q,  f_theta2 = q.
-The element tangent is the exact derivative of these forces, in closed form
-(``element_tangent.element_tangent_analytic``); ``element_tangent_complex_step`` is its oracle.
+The element tangent is the exact derivative of these forces, in closed form (derived in
+``element_tangent``, compiled in ``element_kernels``); ``element_tangent_complex_step`` is its
+oracle.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from numpy.typing import NDArray
 
 from flexwing.model.parts import skew
 from flexwing.structure.element_kernels import element_tangent_kernel
-from flexwing.structure.element_tangent import SERIES, element_tangent_analytic
+from flexwing.structure.element_tangent import SERIES
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
 
 _CS_STEP = 1e-30
@@ -70,13 +71,14 @@ def element_tangent(
 ) -> NDArray:
     """Element tangent K[i, j] = d f_i / d q_j (E, 12, 12), q = (x1, theta1, x2, theta2), spin
     variations theta (delta R = dtheta^ R); material plus geometric stiffness, closed form
-    (compiled element by element for a real float64 batch, element_kernels)."""
-    arrays = (x1, x2, R1, R2, Lam0, L0, S)
-    ndims = tuple(np.ndim(a) for a in arrays)
-    if ndims == (2, 2, 3, 3, 3, 1, 3) and all(np.asarray(a).dtype == np.float64 for a in arrays):
-        if len({len(a) for a in arrays}) == 1:
-            return element_tangent_kernel(*(np.ascontiguousarray(a) for a in arrays), SERIES)
-    return element_tangent_analytic(x1, x2, R1, R2, Lam0, L0, S)
+    (compiled element by element, element_kernels; complex input for complex steps). One
+    element without the batch axis gives (12, 12)."""
+    arrays = [np.asarray(a) for a in (x1, x2, R1, R2, Lam0, L0, S)]
+    single = arrays[0].ndim == 1
+    dtype = np.result_type(*arrays, float)
+    batch = [np.ascontiguousarray(a[None] if single else a, dtype=dtype) for a in arrays]
+    K = element_tangent_kernel(*batch, SERIES)
+    return K[0] if single else K
 
 
 def element_tangent_complex_step(

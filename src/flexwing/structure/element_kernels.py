@@ -6,6 +6,8 @@ element tangent of ``element_tangent`` (1.4 -> 0.16 ms for 32 elements).
 Same formulas, term for term, as the vectorised numpy functions, which stay the reference (and
 the complex-step path); these kernels serve real float64 states, where a 32-element residual
 was mostly numpy call overhead. Scratch 3x3 arrays are allocated once per call, not per element.
+The element tangent is only here, for real and complex (complex-step) states alike; its oracle
+is ``element.element_tangent_complex_step``.
 """
 
 from __future__ import annotations
@@ -376,7 +378,8 @@ def rot_to_crv_kernel(R: NDArray) -> NDArray:
 
 
 # ---------------------------------------------------------------------------------------------
-# the closed-form element tangent (element_tangent.element_tangent_analytic), element by element
+# the closed-form element tangent (element_tangent's eqs. 1-4), element by element; real or
+# complex (complex steps of the section properties and positions), all arrays of one dtype
 
 _SERIES_T2 = 0.25  # element_tangent._SERIES_T2
 
@@ -384,7 +387,7 @@ _SERIES_T2 = 0.25  # element_tangent._SERIES_T2
 @njit(cache=True, inline="always")
 def _m3(A, B):
     """A B (3x3)."""
-    out = np.empty((3, 3))
+    out = np.empty((3, 3), A.dtype)
     for r in range(3):
         for c in range(3):
             out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
@@ -394,7 +397,7 @@ def _m3(A, B):
 @njit(cache=True, inline="always")
 def _v3(A, x):
     """A x (3x3, 3)."""
-    out = np.empty(3)
+    out = np.empty(3, A.dtype)
     for r in range(3):
         out[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2]
     return out
@@ -403,7 +406,7 @@ def _v3(A, x):
 @njit(cache=True, inline="always")
 def _sk(v):
     """skew(v)."""
-    out = np.zeros((3, 3))
+    out = np.zeros((3, 3), v.dtype)
     out[0, 1], out[0, 2], out[1, 2] = -v[2], v[1], -v[0]
     out[1, 0], out[2, 0], out[2, 1] = v[2], -v[1], v[0]
     return out
@@ -411,7 +414,7 @@ def _sk(v):
 
 @njit(cache=True, inline="always")
 def _quad(p, c1, c2):
-    out = np.empty((3, 3))
+    out = np.empty((3, 3), p.dtype)
     _quadratic(p[0], p[1], p[2], c1, c2, out)
     return out
 
@@ -419,7 +422,7 @@ def _quad(p, c1, c2):
 @njit(cache=True, inline="always")
 def _poly(coef, x):
     """sum coef_k x^k (Horner)."""
-    s = 0.0
+    s = 0.0 * x
     for k in range(coef.shape[0] - 1, -1, -1):
         s = s * x + coef[k]
     return s
@@ -428,7 +431,7 @@ def _poly(coef, x):
 @njit(cache=True, inline="always")
 def _tangent_coefficients(t2, series):
     """a, b, c, a', b', c' of element_tangent._coefficients (series: its six Taylor series)."""
-    if t2 < _SERIES_T2:
+    if t2.real < _SERIES_T2:
         return (_poly(series[0], t2), _poly(series[1], t2), _poly(series[2], t2),
                 _poly(series[3], t2), _poly(series[4], t2), _poly(series[5], t2))  # fmt: skip
     t = np.sqrt(t2)
@@ -452,7 +455,7 @@ def _d_tangent(psi, v, series, inverse):
     pv = psi[0] * v[0] + psi[1] * v[1] + psi[2] * v[2]
     V = _sk(v)
     Vpsi = _v3(V, psi)
-    out = np.empty((3, 3))
+    out = np.empty((3, 3), psi.dtype)
     for i in range(3):
         r = psi[i] * pv - v[i] * t2
         for j in range(3):
@@ -466,11 +469,11 @@ def _d_tangent(psi, v, series, inverse):
 
 @njit(cache=True)
 def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
-    """element_tangent.element_tangent_analytic (E, 12, 12), term for term, one element at a
-    time in 3x3 algebra; ``series`` (6, n) the Taylor series of its coefficients."""
+    """Element tangent K = d f / d q (E, 12, 12) of element_tangent's eqs. (1)-(4), one element
+    at a time in 3x3 algebra; ``series`` (6, n) the Taylor series of its coefficients."""
     n_el = x1.shape[0]
-    K = np.zeros((n_el, 12, 12))
-    Q = np.empty((3, 3))
+    K = np.zeros((n_el, 12, 12), x1.dtype)
+    Q = np.empty((3, 3), x1.dtype)
     row_map = (0, 1, 0, 2)
     col_map = (1, 0, 1, 2)
     for e in range(n_el):
@@ -490,13 +493,13 @@ def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
         ET = np.ascontiguousarray(E.T)
         d = _v3(np.ascontiguousarray(r1.T), x2[e] - x1[e])
         ev = _v3(ET, d)
-        strain = np.empty(6)
+        strain = np.empty(6, x1.dtype)
         gl = _v3(LamT, ev) / L
         gl[0] -= 1.0
         kl = _v3(LamT, phi) / L
         strain[:3], strain[3:] = gl, kl
         Se = np.ascontiguousarray(S[e])
-        stress = np.zeros(6)
+        stress = np.zeros(6, x1.dtype)
         for i in range(6):
             for j in range(6):
                 stress[i] += Se[i, j] * strain[j]
@@ -537,7 +540,7 @@ def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
         Fd = (gd, hd - qd, qd)
         Fp = (gp, hp - qp, qp)
         Floc = (g, h - ql, ql)
-        X = np.empty((3, 3, 3, 3))
+        X = np.empty((3, 3, 3, 3), x1.dtype)
         for r in range(3):
             col_a2 = _m3(Fp[r], Ti)
             col_a1 = _m3(Fd[r], Dm) - col_a2 - _sk(Floc[r])
