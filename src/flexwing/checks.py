@@ -18,31 +18,33 @@ from flexwing.limits import check_points
 MAX_NEWMARK_DAMPING = 0.5  # Newmark alpha: gamma = 1/2 + alpha, beta = (1 + alpha)^2 / 4 stays
 
 
-def _is_real(value) -> bool:
+def is_real(value) -> bool:
+    """A finite int or float (not a bool, a word or None)."""
     return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def positive(flag: str, value: float | None, what: str) -> None:
     """A finite number > 0 (a speed, a density, a time step, a wake length)."""
-    if value is not None and not (_is_real(value) and value > 0):
+    if value is not None and not (is_real(value) and value > 0):
         raise CaseError(flag, value, f"a finite {what} > 0")
 
 
 def finite(flag: str, value: float | None, what: str) -> None:
     """A finite number (an incidence, a sideslip, a load component)."""
-    if value is not None and not _is_real(value):
+    if value is not None and not is_real(value):
         raise CaseError(flag, value, f"a finite {what}")
 
 
 def within(flag: str, value: float | None, low: float, high: float, what: str) -> None:
     """A finite number in [low, high]."""
-    if value is not None and not (_is_real(value) and low <= value <= high):
+    if value is not None and not (is_real(value) and low <= value <= high):
         raise CaseError(flag, value, f"{what} in [{low:g}, {high:g}]")
 
 
 def at_least(flag: str, value: int | None, minimum: int, what: str) -> None:
-    """An integer >= minimum (a number of modes, of load steps)."""
-    if value is not None and value < minimum:
+    """An integer >= minimum (a number of modes, of load steps; not a bool, a float or a word)."""
+    integer = isinstance(value, int) and not isinstance(value, bool)
+    if value is not None and not (integer and value >= minimum):
         raise CaseError(flag, value, f"{what}: an integer >= {minimum}")
 
 

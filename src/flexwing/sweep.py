@@ -212,15 +212,6 @@ def _renamed(exc: FlexwingError, field_name: str) -> FlexwingError:
     return err
 
 
-def _integer(name: str, value: Any, minimum: int, what: str) -> None:
-    """An integer option >= minimum (not a bool, a float or a word)."""
-    if value is None:
-        return
-    if not isinstance(value, int) or isinstance(value, bool):
-        raise CaseError(name, value, f"{what}: an integer >= {minimum}")
-    checks.at_least(name, value, minimum, what)
-
-
 def _reals(name: str, value: Any, *, positive: bool = False, nonzero: bool = False,
            at_least: int = 1) -> None:  # fmt: skip
     """A list of finite numbers (> 0, or != 0), at least ``at_least`` of them."""
@@ -228,7 +219,7 @@ def _reals(name: str, value: Any, *, positive: bool = False, nonzero: bool = Fal
         return
     items = list(value) if isinstance(value, list | tuple) else None
     ok = items is not None and len(items) >= at_least
-    ok = ok and all(_is_real(v) for v in items)  # type: ignore[union-attr]
+    ok = ok and all(checks.is_real(v) for v in items)  # type: ignore[union-attr]
     ok = ok and not (positive and any(v <= 0 for v in items))  # type: ignore[union-attr]
     ok = ok and not (nonzero and any(v == 0 for v in items))  # type: ignore[union-attr]
     if not ok:
@@ -238,10 +229,6 @@ def _reals(name: str, value: Any, *, positive: bool = False, nonzero: bool = Fal
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def _is_real(value: Any) -> bool:
-    return _is_number(value) and math.isfinite(value)
 
 
 def _speeds(value: Any, insist: bool) -> np.ndarray:
@@ -262,7 +249,7 @@ def _speeds(value: Any, insist: bool) -> np.ndarray:
 def check_modes_options(options: Mapping[str, Any], insist: bool = False) -> None:
     """The options of ``modes``: ``n_modes`` an integer >= 1."""
     _check_options("modes", options, ["n_modes"])
-    _integer("n_modes", options.get("n_modes"), 1, "a number of elastic modes")
+    checks.at_least("n_modes", options.get("n_modes"), 1, "a number of elastic modes")
 
 
 def check_mass_options(options: Mapping[str, Any], insist: bool = False) -> None:
@@ -299,7 +286,6 @@ def check_flutter_options(options: Mapping[str, Any], insist: bool = False) -> N
     increasing, at most limits.MAX_ANALYSIS_POINTS unless ``insist``; check_flutter_flags)."""
     _check_options("flutter", options, FLUTTER_OPTIONS)
     _speeds(options.get("speeds", FLUTTER_DEFAULTS["speeds"]), insist)
-    _integer("n_modes", options.get("n_modes"), 1, "a number of vibration modes")
     with _options_named(FLUTTER_FLAGS):
         checks.check_flutter_flags(options.get("rho"), None, options.get("n_modes"),
                             options.get("wake_chords"), options.get("alpha"))  # fmt: skip
@@ -337,7 +323,7 @@ def check_trim_options(options: Mapping[str, Any], insist: bool = False) -> None
         isinstance(elevons, list) and all(isinstance(e, str) for e in elevons)
     ):
         raise CaseError("elevons", elevons, 'a list of control surface names, e.g. ["elevon"]')
-    _integer("reference_node", options.get("reference_node"), 0, "a node index")
+    checks.at_least("reference_node", options.get("reference_node"), 0, "a node index")
     checks.finite("alpha0_deg", options.get("alpha0_deg"), "incidence (deg)")
     for name in ("elevon_limits_deg", "alpha_limits_deg"):
         limits = options.get(name)
@@ -345,7 +331,7 @@ def check_trim_options(options: Mapping[str, Any], insist: bool = False) -> None
         if limits is not None and not (len(limits) == 2 and limits[0] < limits[1]):
             raise CaseError(name, limits, "[low, high] with low < high (deg)")
     checks.positive("tol", options.get("tol"), "tolerance")
-    _integer("max_iterations", options.get("max_iterations"), 1, "a number of iterations")
+    checks.at_least("max_iterations", options.get("max_iterations"), 1, "a number of iterations")
 
 
 def modes_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
