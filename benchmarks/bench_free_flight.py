@@ -138,50 +138,64 @@ def lattice_table(steps: int, repeats: int = 3) -> None:
     )
 
 
-def state_history(name: str) -> dict[str, NDArray]:
+TIGHT_TOL = 1e-8  # the reference run: the coupling converged 100 times tighter than the runs'
+
+
+def state_history(name: str, tol_coupling: float = 1e-6) -> dict[str, NDArray]:
     """The states HISTORY of a HISTORY_STEPS-step run on lattice ``name``."""
     ac, kw = free_flight_case(*LATTICES[name])
     dt = simulate_free_flight_aeroelastic(ac, 1e-9, **kw).dt
-    r = simulate_free_flight_aeroelastic(ac, HISTORY_STEPS * dt, **kw)
+    r = simulate_free_flight_aeroelastic(ac, HISTORY_STEPS * dt, tol_coupling=tol_coupling, **kw)
     return {k: np.asarray(getattr(r, k)) for k in HISTORY}
 
 
 def write_baseline() -> None:
-    """Store the state histories of both lattices (the code as it is) in BASELINE."""
+    """Store the state histories of both lattices (the code as it is) in BASELINE, at the
+    runs' coupling tolerance and at TIGHT_TOL (what the tolerance admits is their difference)."""
     out = {
         "what": f"free-flight state histories of bench_free_flight.py's lattices, strong "
         f"coupling, {HISTORY_STEPS} steps, computed by the code before the issue-19 free-flight "
-        "step work of 24 Dec 2026",
+        f"step work of 24 Dec 2026 (425dc16), at the coupling tolerance 1e-6 and, as "
+        f"'tight', at {TIGHT_TOL:g}",
         "steps": HISTORY_STEPS,
     }
     for name in LATTICES:
         out[name] = {k: v.tolist() for k, v in state_history(name).items()}
+        tight = state_history(name, TIGHT_TOL)
+        out[name]["tight"] = {k: v.tolist() for k, v in tight.items()}
     BASELINE.write_text(json.dumps(out, indent=0))
     print(f"wrote {BASELINE}")
 
 
-def history_difference(name: str) -> float:
-    """The largest difference of the state history from BASELINE's over the states, each
-    relative to its motion (the largest change of that state over the run)."""
-    ref = json.loads(BASELINE.read_text())[name]
-    now = state_history(name)
+def _difference(a: dict, b: dict, ref: dict) -> float:
+    """max over the states HISTORY of |a - b| over the run, each relative to its motion in
+    ``ref`` (the largest change of any of its components from the start: a quantity whose
+    components barely move, as the lateral ones of this symmetric case, is measured on the
+    scale of the one that does)."""
     worst = 0.0
     for k in HISTORY:
         r = np.asarray(ref[k])
         motion = max(float(np.abs(r - r[0]).max()), 1e-300)
-        worst = max(worst, float(np.abs(now[k] - r).max()) / motion)
+        worst = max(worst, float(np.abs(np.asarray(a[k]) - np.asarray(b[k])).max()) / motion)
     return worst
 
 
-def compare_baseline(tol: float = 1e-6) -> None:
-    """Print each lattice's history difference against the coupling tolerance."""
+def compare_baseline() -> None:
+    """Per lattice: the state history's difference from the code before (BASELINE), against
+    the error the coupling tolerance admits (the code before at 1e-6 against itself at
+    TIGHT_TOL), and the difference of this run from that tight reference."""
     for name in LATTICES:
-        d = history_difference(name)
-        verdict = "within" if d <= tol else "OUTSIDE"
+        ref = json.loads(BASELINE.read_text())[name]
+        now = state_history(name)
+        change = _difference(now, ref, ref)
+        band = _difference(ref, ref["tight"], ref)
+        err = _difference(now, ref["tight"], ref)
+        verdict = "within" if change <= band else "OUTSIDE"
         print(
-            f"{name}: state history ({', '.join(HISTORY)}, {HISTORY_STEPS} steps) vs the code "
-            f"before: largest difference {d:.1e} of its motion (coupling tolerance {tol:.0e}: "
-            f"{verdict})"
+            f"{name}: state history ({', '.join(HISTORY)}; {HISTORY_STEPS} steps) vs the code "
+            f"before: largest difference {change:.1e} of its motion; the coupling tolerance "
+            f"(1e-6) admits {band:.1e} (the code before against its {TIGHT_TOL:g} run): "
+            f"{verdict}; this run against that {TIGHT_TOL:g} run: {err:.1e}"
         )
 
 
