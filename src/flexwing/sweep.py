@@ -60,7 +60,7 @@ import numpy as np
 
 from flexwing import checks
 from flexwing.errors import CaseError, FlexwingError
-from flexwing.io.atomic import atomic_path, atomic_write_text
+from flexwing.io.atomic import atomic_path, atomic_write_text, plain
 
 POINT_FORMAT = "flexwing-sweep-point"
 POINT_FORMAT_VERSION = 1
@@ -508,22 +508,9 @@ def parse_params(items: Iterable[str]) -> dict[str, list[Any]]:
     return params
 
 
-def _plain(value: Any) -> Any:
-    """JSON-ready copy: numpy arrays to lists, numpy scalars to Python numbers."""
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    return value
-
-
 def _digest(obj: Any) -> str:
     """A stable hash of a JSON-ready object (keys sorted; TOML dates as text)."""
-    blob = json.dumps(_plain(obj), sort_keys=True, separators=(",", ":"), default=str)
+    blob = json.dumps(plain(obj), sort_keys=True, separators=(",", ":"), default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -632,8 +619,8 @@ class SweepSpec:
             "code": source_digest(),
             "case": self.case_digest(overrides),
             "analysis": self.analysis,
-            "options": _plain({**dict(self.options), **options}),
-            "point": _plain(dict(point)),
+            "options": plain({**dict(self.options), **options}),
+            "point": plain(dict(point)),
         }
 
     def point_key(self, point: Mapping[str, Any]) -> str:
@@ -641,7 +628,7 @@ class SweepSpec:
         return _digest(self.fingerprint(point))
 
     def to_dict(self) -> dict[str, Any]:
-        d = _plain({k: v for k, v in dataclasses.asdict(self).items() if k != "document"})
+        d = plain({k: v for k, v in dataclasses.asdict(self).items() if k != "document"})
         if self.document is not None:
             d["case_file_digest"] = _digest(self.document)
         return d
@@ -670,7 +657,7 @@ def read_point(path: Path) -> dict[str, Any] | None:
 
 def write_point(out: Path, record: Mapping[str, Any]) -> Path:
     """Store a point record atomically as ``DIR/points/<key>.json``."""
-    return atomic_write_text(point_path(out, record["key"]), json.dumps(_plain(record), indent=1))
+    return atomic_write_text(point_path(out, record["key"]), json.dumps(plain(record), indent=1))
 
 
 # --------------------------------------------------------------------------------------------
@@ -722,7 +709,7 @@ def run_point(
         return failed_record(key, point, exc, elapsed_s=time.perf_counter() - t0)
     artifacts = {name: result.pop(name) for name in wanted if name in result}
     elapsed = time.perf_counter() - t0
-    return _record(key, point, "done", result=_plain(result), elapsed_s=elapsed,
+    return _record(key, point, "done", result=plain(result), elapsed_s=elapsed,
                    artifacts=artifacts)  # fmt: skip
 
 
@@ -845,8 +832,8 @@ def gather_dataset(
         "title": f"flexwing sweep: {spec.analysis} of {spec.case}",
         "case": spec.case,
         "analysis": spec.analysis,
-        "sets": json.dumps(_plain(dict(spec.sets))),
-        "options": json.dumps(_plain(dict(spec.options))),
+        "sets": json.dumps(plain(dict(spec.sets))),
+        "options": json.dumps(plain(dict(spec.options))),
         "flexwing_version": flexwing.__version__,
         "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
     }
@@ -866,10 +853,9 @@ def write_netcdf(dataset: Any, path: Path) -> Path:
 
 def load_sweep(out: str | os.PathLike) -> Any:
     """The gathered dataset of a sweep directory (``DIR/sweep.nc``), loaded into memory."""
-    import xarray as xr
+    from flexwing.io.results import read_netcdf
 
-    with xr.open_dataset(Path(out) / "sweep.nc", engine="h5netcdf") as ds:
-        return ds.load()
+    return read_netcdf(Path(out) / "sweep.nc")
 
 
 def _cell(value: Any) -> str:
@@ -978,7 +964,7 @@ class SweepResult:
             "resumed_from": self.resumed_from,
             "earlier_run": self.earlier_run,
             "elapsed_s": self.elapsed_s,
-            "parameters": _plain(self.parameters),
+            "parameters": plain(self.parameters),
             "failed": [{"parameters": r["parameters"], "error": r["error"]} for r in self.failed],
             "files": [str(f) for f in self.files],
         }
@@ -1139,7 +1125,7 @@ def _validate_names(
     for name, values in params.items():
         if len(values) == 0:
             raise CaseError(f"--param {name}", [], "at least one value")
-        if len({json.dumps(_plain(v)) for v in values}) != len(values):
+        if len({json.dumps(plain(v)) for v in values}) != len(values):
             raise CaseError(f"--param {name}", list(values), "distinct values")
     clash = sorted(set(params) & set(sets))
     if clash:
@@ -1207,7 +1193,7 @@ def _distinct(dicts: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """The distinct dicts, in order of first appearance."""
     seen: dict[str, dict[str, Any]] = {}
     for d in dicts:
-        seen.setdefault(json.dumps(_plain(dict(d)), sort_keys=True), dict(d))
+        seen.setdefault(json.dumps(plain(dict(d)), sort_keys=True), dict(d))
     return list(seen.values())
 
 
@@ -1277,7 +1263,7 @@ def _earlier_fingerprints(out: Path) -> dict[str, Mapping[str, Any] | None]:
         rec = read_point(path)
         if rec is None:
             continue
-        where = json.dumps(_plain(rec.get("parameters", {})), sort_keys=True)
+        where = json.dumps(plain(rec.get("parameters", {})), sort_keys=True)
         when = str(rec.get("finished_utc", ""))
         if where not in latest or when > latest[where][0]:
             latest[where] = (when, rec.get("fingerprint"))
@@ -1488,7 +1474,7 @@ def _finish(
         resumed_from=resumed[0],
         earlier_run=resumed[1],
     )
-    meta = {"spec": spec.to_dict(), "parameters": _plain(params), "last_run": result.to_dict()}
+    meta = {"spec": spec.to_dict(), "parameters": plain(params), "last_run": result.to_dict()}
     meta["last_run"]["files"].append(str(out_dir / "sweep.json"))
     files.append(atomic_write_text(out_dir / "sweep.json", json.dumps(meta, indent=2)))
     return result

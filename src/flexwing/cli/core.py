@@ -16,9 +16,9 @@ from functools import wraps
 from typing import Any
 
 import click
-import numpy as np
 
 from flexwing.errors import FlexwingError
+from flexwing.io.atomic import plain
 from flexwing.io.outdir import claims_out_dir
 from flexwing.limits import INSIST_FLAG
 
@@ -39,15 +39,7 @@ def friendly(fn: Callable) -> Callable:
 
 def emit_json(obj: dict) -> None:
     """A result on stdout as indented JSON (numpy arrays and scalars as lists and numbers)."""
-    click.echo(json.dumps(obj, indent=2, default=_json_default))
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.floating | np.integer):
-        return o.item()
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+    click.echo(json.dumps(plain(obj), indent=2))
 
 
 def reported_as_json(data: dict, as_json: bool, warnings: Sequence[str] = ()) -> bool:

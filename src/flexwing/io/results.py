@@ -385,7 +385,8 @@ def _read_mat(path: Path) -> dict:
     return {k: v for k, v in scipy.io.loadmat(path).items() if not k.startswith("__")}
 
 
-def _read_netcdf(path: Path) -> Any:
+def read_netcdf(path: Path) -> Any:
+    """A NetCDF-4 file (h5netcdf engine) as an xarray Dataset, loaded into memory."""
     import xarray as xr
 
     with xr.open_dataset(path, engine="h5netcdf") as ds:
@@ -403,7 +404,7 @@ _READERS_BY_SUFFIX = {
     ".json": _read_json,
     ".npz": _read_npz,
     ".mat": _read_mat,
-    ".nc": _read_netcdf,
+    ".nc": read_netcdf,
     ".csv": _read_csv,
 }
 _H5_READERS = {
