@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from flexwing.cases import ricketts_doggett
 from flexwing.cli.divergence import divergence
-from flexwing.cli.static import run_static_aeroelastic
+from flexwing.coupling.static import static_aeroelastic
 
 COARSE = ("--set", "n_elements=4", "--set", "m_chordwise=2", "--set", "sweep_deg=-20")
 
@@ -61,7 +61,7 @@ def test_divergence_table(group):
 
 def test_static_aeroelastic_dict():
     wing = ricketts_doggett(-15, n_elements=6, m_chordwise=3)
-    out = run_static_aeroelastic(wing, 40.0, 1.0, rho=1.0)
+    out = static_aeroelastic(wing, 40.0, 1.0, 1.0).to_dict()  # the JSON of static --speed
     keys = {"tip_displacement_m", "tip_twist_deg", "CL", "root_force_N", "root_moment_Nm"}
     assert keys <= set(out) and out["converged"]
     assert np.isclose(out["q_pa"], 800.0)
@@ -73,7 +73,7 @@ def test_static_past_divergence_raises_the_clear_error():
 
     wing = ricketts_doggett(-15, n_elements=6, m_chordwise=3)
     with pytest.raises(ConvergenceError, match="the wing diverges"):
-        run_static_aeroelastic(wing, 120.0, 1.0, rho=1.0)
+        static_aeroelastic(wing, 120.0, 1.0, 1.0)
 
 
 def test_static_speed_method_option_selects_the_coupled_solver():

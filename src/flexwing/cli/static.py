@@ -17,7 +17,6 @@ from flexwing.cli.core import (
     rho_option,
     write_out,
 )
-from flexwing.model.parts import Aircraft
 
 
 def _vector(text: str | None, name: str) -> np.ndarray | None:
@@ -151,23 +150,6 @@ def _static_aeroelastic(
     print_static_aeroelastic(data)
     for p in written:
         click.echo(f"wrote {p}")
-
-
-def run_static_aeroelastic(
-    aircraft: Aircraft,
-    speed: float,
-    alpha_deg: float,
-    rho: float = 1.0,
-    method: str = "quasi-newton",
-    gravity: bool = False,
-) -> dict:
-    """Static aeroelastic equilibrium as a dict: tip displacement and twist, CL, root loads."""
-    from flexwing.coupling.static import static_aeroelastic
-
-    r = static_aeroelastic(
-        aircraft, speed, alpha_deg, rho, method=method, gravity_A=(0, 0, -9.81) if gravity else None
-    )
-    return {**case_header(aircraft), **r.to_dict()}
 
 
 def print_static_aeroelastic(out: dict) -> None:
