@@ -90,7 +90,8 @@ class Analysis:
     that runs the sweep writes to ``DIR/points/<key>/<name>.*`` (:func:`save_point_files`).
     ``check(options, insist)`` refuses bad option values and ``check_size(aircraft, options,
     insist)`` a model beyond memory, before any point runs (CaseError or ResourceError whose
-    ``field`` is the option's name, or the case's mesh)."""
+    ``field`` is the option's name, or the case's mesh). ``options``: the option names it
+    takes (None: any), an unknown one refused before any point runs and by every call."""
 
     name: str
     function: AnalysisFunction
@@ -100,14 +101,24 @@ class Analysis:
     files: tuple[str, ...] = ()
     check: OptionCheck | None = None
     check_size: SizeCheck | None = None
+    options: tuple[str, ...] | None = None
 
     def __call__(
         self, aircraft: Any, options: Mapping[str, Any], files: Sequence[str] = ()
     ) -> Mapping[str, Any]:
+        self.check_names(options)
         wanted = tuple(f for f in files if f in self.files)
         if wanted:
             return self.function(aircraft, options, files=wanted)  # type: ignore[call-arg]
         return self.function(aircraft, options)
+
+    def check_names(self, options: Mapping[str, Any]) -> None:
+        """Refuse an option the analysis does not take (CaseError naming --option)."""
+        allowed = options if self.options is None else self.options
+        unknown = sorted(set(options) - set(allowed))
+        if unknown:
+            names = ", ".join(sorted(allowed))
+            raise CaseError("--option", unknown, f"{self.name} options among {names}")
 
 
 ANALYSES: dict[str, Analysis] = {}
@@ -123,11 +134,13 @@ def register_analysis(
     files: Sequence[str] = (),
     check: OptionCheck | None = None,
     check_size: SizeCheck | None = None,
+    options: Sequence[str] | None = None,
 ) -> Analysis:
     """Register ``function`` as the sweep analysis ``name`` (replacing one of that name)."""
     dims_t = {k: tuple(v) for k, v in (dims or {}).items()}
     doc = description or (function.__doc__ or "").strip().split("\n")[0]
-    entry = Analysis(name, function, dims_t, plot, doc, tuple(files), check, check_size)
+    names = None if options is None else tuple(options)
+    entry = Analysis(name, function, dims_t, plot, doc, tuple(files), check, check_size, names)
     ANALYSES[name] = entry
     return entry
 
@@ -175,12 +188,6 @@ def from_result(function: Callable[..., Any]) -> AnalysisFunction:
     analysis.__name__ = getattr(function, "__name__", "analysis")
     analysis.__doc__ = function.__doc__
     return analysis
-
-
-def _check_options(name: str, options: Mapping[str, Any], allowed: Iterable[str]) -> None:
-    unknown = sorted(set(options) - set(allowed))
-    if unknown:
-        raise CaseError("--option", unknown, f"{name} options among {', '.join(sorted(allowed))}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -248,13 +255,7 @@ def _speeds(value: Any, insist: bool) -> np.ndarray:
 
 def check_modes_options(options: Mapping[str, Any], insist: bool = False) -> None:
     """The options of ``modes``: ``n_modes`` an integer >= 1."""
-    _check_options("modes", options, ["n_modes"])
     checks.at_least("n_modes", options.get("n_modes"), 1, "a number of elastic modes")
-
-
-def check_mass_options(options: Mapping[str, Any], insist: bool = False) -> None:
-    """``mass`` has no options."""
-    _check_options("mass", options, [])
 
 
 DIVERGENCE_METHODS = ("fixed-point", "newton")  # coupling.static.static_aeroelastic
@@ -262,7 +263,6 @@ DIVERGENCE_METHODS = ("fixed-point", "newton")  # coupling.static.static_aeroela
 
 def check_divergence_options(options: Mapping[str, Any], insist: bool = False) -> None:
     """The options of ``divergence``: incidences != 0, dynamic pressures and fractions > 0."""
-    _check_options("divergence", options, DIVERGENCE_OPTIONS)
     checks.positive("rho", options.get("rho"), "air density (kg/m3)")
     _reals("alphas_deg", options.get("alphas_deg"), nonzero=True)
     _reals("q_fractions", options.get("q_fractions"), positive=True)
@@ -284,7 +284,6 @@ FLUTTER_FLAGS = {"--rho": "rho", "--n-modes": "n_modes", "--wake-chords": "wake_
 def check_flutter_options(options: Mapping[str, Any], insist: bool = False) -> None:
     """The options of ``flutter``, by the checks of ``flexwing flutter`` (parse_speeds: > 0,
     increasing, at most limits.MAX_ANALYSIS_POINTS unless ``insist``; check_flutter_flags)."""
-    _check_options("flutter", options, FLUTTER_OPTIONS)
     _speeds(options.get("speeds", FLUTTER_DEFAULTS["speeds"]), insist)
     with _options_named(FLUTTER_FLAGS):
         checks.check_flutter_flags(options.get("rho"), None, options.get("n_modes"),
@@ -313,7 +312,6 @@ TRIM_OPTIONS = ("speed", "rho", "elevons", "reference_node", "alpha0_deg", "elev
 def check_trim_options(options: Mapping[str, Any], insist: bool = False) -> None:
     """The options of ``trim``: a flight speed and density > 0 (checks.flow), the keywords
     of coupling.trim.trim with their types."""
-    _check_options("trim", options, TRIM_OPTIONS)
     if "speed" not in options:
         raise CaseError("--option speed", None, "a flight speed: --option speed=V (m/s)")
     with _options_named({"--rho": "rho"}):
@@ -340,7 +338,6 @@ def modes_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     Options: ``n_modes`` (6)."""
     from flexwing.structure.modal import modal_analysis
 
-    _check_options("modes", options, ["n_modes"])
     r = modal_analysis(aircraft.structure, n_modes=int(options.get("n_modes", 6)))
     f = np.asarray(r.elastic_frequencies_hz, float)
     return {"frequency_1_hz": float(f[0]), "frequency_hz": f, "n_rigid": int(r.n_rigid)}
@@ -356,7 +353,6 @@ def divergence_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
     ``q_fractions``, ``q_values_pa``, ``rho``, ``method``)."""
     from flexwing.analysis.divergence import divergence
 
-    _check_options("divergence", options, DIVERGENCE_OPTIONS)
     r = divergence(aircraft, **{"rho": aircraft.rho, **dict(options)})  # the case's rho
     return {
         "q_divergence_pa": r.q_divergence_pa,
@@ -372,7 +368,6 @@ def mass_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     """Rigid-body mass, centre of gravity (frame A) and inertia about it (flight-dynamics axes)."""
     from flexwing.structure.mass import mass_properties
 
-    _check_options("mass", options, [])
     d = mass_properties(aircraft).to_dict()
     cg = dict(zip(("cg_x_A_m", "cg_y_A_m", "cg_z_A_m"), d["cg_A_m"], strict=True))
     pct = _or_nan(d["cg_percent_root_chord"])
@@ -397,7 +392,6 @@ def flutter_sweep_analysis(
     ``statespace_speed_ms`` and ``statespace_n_states``."""
     from flexwing.analysis.flutter import flutter_analysis
 
-    _check_options("flutter", options, FLUTTER_OPTIONS)
     speeds = options.get("speeds", FLUTTER_DEFAULTS["speeds"])
     # counted against the limit before the sweep (check_flutter_options, with --insist)
     if isinstance(speeds, str):
@@ -449,18 +443,20 @@ def trim_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
 
 
 register_analysis("modes", modes_analysis, dims={"frequency_hz": ("mode",)},
-                  plot="frequency_1_hz", check=check_modes_options)  # fmt: skip
+                  plot="frequency_1_hz", check=check_modes_options,
+                  options=["n_modes"])  # fmt: skip
 register_analysis("divergence", divergence_analysis, plot="q_divergence_pa",
-                  check=check_divergence_options, check_size=check_lattice_size)  # fmt: skip
-register_analysis("mass", mass_analysis, plot="I_roll_kgm2", check=check_mass_options)
+                  check=check_divergence_options, check_size=check_lattice_size,
+                  options=DIVERGENCE_OPTIONS)  # fmt: skip
+register_analysis("mass", mass_analysis, plot="I_roll_kgm2", options=[])
 register_analysis("flutter", flutter_sweep_analysis, plot="flutter_speed_ms",
                   dims={"speed_ms": ("speed",), "frequency_hz": ("speed", "branch"),
                         "damping_ratio": ("speed", "branch")},
                   files=("statespace",), check=check_flutter_options,
-                  check_size=check_flutter_size)  # fmt: skip
+                  check_size=check_flutter_size, options=FLUTTER_OPTIONS)  # fmt: skip
 register_analysis("trim", trim_sweep_analysis, dims={"tip_displacement_m": ("xyz",)},
                   plot="alpha_deg", check=check_trim_options,
-                  check_size=check_lattice_size)  # fmt: skip
+                  check_size=check_lattice_size, options=TRIM_OPTIONS)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -1220,8 +1216,10 @@ def _check_before_work(
     flags.update({k: f"--param {k}" for k in case_names})
     option_sets = _distinct({**dict(spec.options), **split_point(p)[1]} for p in points)
     with _options_named(flags):
-        for options in option_sets if entry.check else ():
-            entry.check(options, spec.insist)  # type: ignore[misc]
+        for options in option_sets:
+            entry.check_names(options)
+            if entry.check is not None:
+                entry.check(options, spec.insist)
         if spec.insist:
             return  # nothing to refuse: a model beyond the limits is built by the points
         for overrides in _distinct(split_point(p)[0] for p in points):
