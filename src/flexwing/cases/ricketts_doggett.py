@@ -40,6 +40,7 @@ def ricketts_doggett(
     mirror: bool = True,
 ) -> Aircraft:
     """The Ricketts & Doggett wing at ``sweep_deg`` (negative = forward sweep), clamped root."""
+    params = dict(locals())  # the arguments as given: Aircraft.parameters
     if not -60.0 <= sweep_deg <= 60.0:
         raise CaseError("sweep_deg", sweep_deg, "a sweep angle in [-60, 60] deg")
     lam = np.radians(sweep_deg)
@@ -77,13 +78,7 @@ def ricketts_doggett(
         name="ricketts-doggett",
         structure=structure,
         surfaces=(surface,),
-        parameters={
-            "sweep_deg": sweep_deg,
-            "n_elements": n_elements,
-            "m_chordwise": m_chordwise,
-            "n_span_per_element": n_span_per_element,
-            "mirror": mirror,
-        },
+        parameters=params,
         description=f"Ricketts & Doggett flat-plate wing, {sweep_deg:g} deg sweep, clamped root",
         rho=1.0,  # kg/m3: the density of Simpson & Palacios' flutter analyses (Table 3)
     )

@@ -157,6 +157,7 @@ def sfw(
     ('streamwise') or along e2 ('section'); their 5 kg m2 are about the aircraft pitch axis y
     ('pitch') or about the beam axis e1 ('beam').
     """
+    params = dict(locals())  # the arguments as given: Aircraft.parameters
     if not 0.0 < mass_span_fraction < 1.0:
         raise CaseError("mass_span_fraction", mass_span_fraction, "a span fraction in (0, 1)")
     for field, value, allowed in (
@@ -235,23 +236,6 @@ def sfw(
                 control_surfaces=cs,
             )
         )
-    params = {
-        "mass_span_fraction": mass_span_fraction,
-        "n_elements": n_elements,
-        "m_chordwise": m_chordwise,
-        "n_span_per_element": n_span_per_element,
-        "sweep_deg": sweep_deg,
-        "semi_span": semi_span,
-        "root_x": root_x,
-        "cg_const": cg_const,
-        "cg_chord": cg_chord,
-        "ea_chord_fraction": ea_chord_fraction,
-        "shear_stiffness": shear_stiffness,
-        "section_inertia_ratio": section_inertia_ratio,
-        "section_cg_axis": section_cg_axis,
-        "lumped_offset_axis": lumped_offset_axis,
-        "lumped_inertia_axis": lumped_inertia_axis,
-    }
     return Aircraft(
         name="sfw",
         structure=structure,
