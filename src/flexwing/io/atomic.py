@@ -19,10 +19,26 @@ def _umask() -> int:
     return mask
 
 
+def _fsync(path: Path) -> None:
+    """Make a file's bytes, or a directory's rename, durable (a no-op where the path cannot be
+    opened or synced, e.g. a directory on Windows)."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 @contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
-    """A temporary path next to ``path`` to write to; on success it replaces ``path`` (with the
-    permissions a plain write gives: mkstemp makes 0600), on failure it is removed."""
+    """A temporary path next to ``path`` to write to; on success it is fsync'ed and replaces
+    ``path`` (with the permissions a plain write gives: mkstemp makes 0600), the rename made
+    durable; on failure it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -30,18 +46,18 @@ def atomic_path(path: Path) -> Iterator[Path]:
     try:
         os.chmod(tmp, 0o666 & ~_umask())
         yield Path(tmp)
+        _fsync(Path(tmp))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _fsync(path.parent)
 
 
 def atomic_write_text(path: Path, text: str) -> Path:
     """Write ``text`` to ``path`` through a temporary file in the same directory and a rename."""
-    with atomic_path(path) as tmp, open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(text)
     return Path(path)
 
 

@@ -201,8 +201,6 @@ def write_checkpoint(
             for name, a in _columns(rows, records, monitors).items():
                 h.create_dataset(name, data=a)
             f.attrs["complete"] = True
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
     return target
 
 

@@ -262,20 +262,6 @@ def _read_dataclass(group: h5py.Group) -> Any:
 # files
 
 
-def _fsync_dir(directory: Path) -> None:
-    """Make a rename durable (a no-op where directories cannot be opened, e.g. Windows)."""
-    try:
-        fd = os.open(directory, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
-
-
 def _write_contents(f: h5py.File, result: Any, aircraft: Any, parameters: dict | None) -> None:
     f.attrs["format"] = FORMAT
     f.attrs["format_version"] = FORMAT_VERSION
@@ -298,13 +284,8 @@ def save_result(
     if not dataclasses.is_dataclass(result) or isinstance(result, type):
         raise TypeError(f"result must be a dataclass instance, got {type(result).__name__}")
     target = Path(path)
-    with atomic_path(target) as tmp:  # a plain file's permissions, not mkstemp's 0600
-        with h5py.File(tmp, "w") as f:
-            _write_contents(f, result, aircraft, parameters)
-            f.flush()
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-    _fsync_dir(target.parent)
+    with atomic_path(target) as tmp, h5py.File(tmp, "w") as f:  # fsync'ed, plain permissions
+        _write_contents(f, result, aircraft, parameters)
     return target
 
 
