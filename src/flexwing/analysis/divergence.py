@@ -168,10 +168,6 @@ class DivergenceResult:
         return min(f.r2 for f in self.fits)
 
     @property
-    def q_divergence_per_alpha_pa(self) -> NDArray[np.float64]:
-        return np.array([f.q_divergence_pa for f in self.fits])
-
-    @property
     def speed_divergence_ms(self) -> float:
         """Divergence speed sqrt(2 q_D / rho) (DI)."""
         return float(np.sqrt(2 * self.q_divergence_pa / self.rho))

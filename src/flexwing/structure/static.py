@@ -45,12 +45,6 @@ class StaticResult:
     root_loads_B: NDArray[np.float64] | None = None  # (6,) [N; M] at the first clamp, frame B
     warnings: list[str] = field(default_factory=list)  # outside the beam model (structure.validity)
 
-    def tip(self, node: int = -1) -> dict[str, list[float]]:
-        return {
-            "displacement_m": self.displacement_A[node].tolist(),
-            "rotation_rad": self.rotation_crv[node].tolist(),
-        }
-
 
 def _external(structure: Structure, state: BeamState, extra: LoadModel | None):
     f, K = nodal_loads(structure, state)
