@@ -33,12 +33,17 @@ class UniformFlow:
         return np.broadcast_to(np.asarray(self.V_inf_A, dtype=float), np.shape(points)).copy()
 
 
+def free_stream_A(alpha_rad: float, beta_rad: float = 0.0) -> NDArray[np.float64]:
+    """Unit free-stream direction (cos a cos b, -sin b, sin a cos b) in frame A."""
+    a, b = alpha_rad, beta_rad
+    return np.array([np.cos(a) * np.cos(b), -np.sin(b), np.sin(a) * np.cos(b)])
+
+
 def free_stream(speed: float, alpha: float = 0.0, beta: float = 0.0) -> UniformFlow:
     """Free stream of ``speed`` at incidence alpha and sideslip beta (rad), frame A."""
     if not np.isfinite(speed) or speed < 0:
         raise CaseError("speed", speed, "a speed >= 0 (m/s)")
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-    return UniformFlow(speed * np.array([ca * cb, -sb, sa * cb]))
+    return UniformFlow(speed * free_stream_A(alpha, beta))
 
 
 @dataclass(frozen=True)

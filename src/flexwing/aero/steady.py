@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from flexwing.aero.biot_savart import lattice_normalwash_influence
 from flexwing.aero.forces import AeroLoads, joukowski_loads, trefftz_drag, wind_axes
+from flexwing.aero.gust import free_stream_A
 from flexwing.aero.krylov import block_jacobi, gmres
 from flexwing.aero.lattice import SurfaceGrid, aircraft_grids, check_core_radius
 from flexwing.aero.system import BoundSystem, Wake, build_system
@@ -198,9 +199,7 @@ def steady_rigid(
     if not np.isfinite(rho) or rho <= 0:
         raise CaseError("rho", rho, "an air density > 0 (kg/m3)")
     core = check_core_radius(core_radius)
-    V = speed * np.array(
-        [np.cos(alpha) * np.cos(beta), -np.sin(beta), np.sin(alpha) * np.cos(beta)]
-    )
+    V = speed * free_stream_A(alpha, beta)
     system = build_system(grids)
     dhat, side, lift = wind_axes(V)
     b = _reference_span(system, dhat) if b_ref is None else float(b_ref)
@@ -280,7 +279,7 @@ def rigid_steady_analysis(
     for name, v in (("speed_ms", speed_ms), ("alpha_deg", alpha_deg), ("rho", rho)):
         if not np.isfinite(v):
             raise CaseError(name, v, "a finite number")
-    from flexwing.aero.validity import free_stream_A, incidence_warnings
+    from flexwing.aero.validity import incidence_warnings
 
     grids = aircraft_grids(aircraft)
     alpha, beta = np.radians(alpha_deg), np.radians(beta_deg)

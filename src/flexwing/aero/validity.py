@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from flexwing.aero.gust import free_stream_A
 from flexwing.structure.validity import beam_strain_warnings
 
 ATTACHED_FLOW_LIMIT_DEG = 15.0  # VLM: attached flow, below the stall of thin aerofoils
@@ -26,12 +27,6 @@ def station_incidence_deg(grid, V_inf_A: ArrayLike) -> NDArray[np.float64]:
     D, _, L = wind_axes(V_inf_A)
     chord = grid.zeta_A[-1] - grid.zeta_A[0]  # (N+1, 3)
     return np.degrees(np.arctan2(-(chord @ L), chord @ D))
-
-
-def free_stream_A(alpha_rad: float, beta_rad: float = 0.0) -> NDArray[np.float64]:
-    """Unit free-stream direction (cos a cos b, -sin b, sin a cos b) in frame A."""
-    a, b = alpha_rad, beta_rad
-    return np.array([np.cos(a) * np.cos(b), -np.sin(b), np.sin(a) * np.cos(b)])
 
 
 def incidence_warnings(
