@@ -41,7 +41,7 @@ import scipy.linalg
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
-from flexwing.aero.lattice import aircraft_grids
+from flexwing.aero.lattice import aircraft_grids, nose_up_axes
 from flexwing.aero.mapping import SurfaceMap, aircraft_maps, transfer_loads
 from flexwing.aero.steady import SteadyResult, steady_rigid
 from flexwing.errors import CaseError, ConvergenceError
@@ -200,12 +200,11 @@ def _tip(aircraft: Aircraft) -> int:
     return int(np.asarray(aircraft.surfaces[0].nodes)[-1])
 
 
-def _beam_axis(aircraft: Aircraft, tip: int) -> NDArray:
+def _beam_axis(aircraft: Aircraft) -> NDArray:
+    """The nose-up axis of the first surface's tip element (chord along x)."""
     p = aircraft.structure.node_pos_A[np.asarray(aircraft.surfaces[0].nodes)]
-    t = p[-1] - p[-2]
-    t = t / np.linalg.norm(t)
-    chord = np.array([1.0, 0.0, 0.0])
-    return t if np.cross(chord, t)[2] >= 0 else -t  # nose-up axis (lattice.nose_up_axes)
+    t = (p[-1] - p[-2]) / np.linalg.norm(p[-1] - p[-2])
+    return nose_up_axes(t[None], np.array([[1.0, 0.0, 0.0]]))[0]
 
 
 def equilibrium_result(
@@ -228,7 +227,7 @@ def equilibrium_result(
         flow=flow,
         tip_node=tip,
         tip_displacement_A=state.displacement(structure)[tip],
-        tip_twist_rad=float(state.psi[tip] @ _beam_axis(aircraft, tip)),
+        tip_twist_rad=float(state.psi[tip] @ _beam_axis(aircraft)),
         CL=aero.CL,
         CL_rigid=rigid_CL,
         root_force_A=clamp_A[:, :3].sum(0),
