@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from flexwing.structure.rotations import (
-    compose_crv,
     crv_to_rot,
     quat_from_crv,
     quat_to_rot,
@@ -38,13 +37,11 @@ def test_tangent_operator_is_the_spin_of_a_variation(rng, scale):
     assert np.allclose(tangent_inv(psi) @ tangent(psi), np.eye(3), atol=1e-12)
 
 
-def test_rescale_and_compose(rng):
+def test_rescale():
     psi = np.array([[0.0, 0.0, 1.5 * np.pi], [7.0, 0.0, 0.0]])
     out = rescale_crv(psi)
     assert np.all(np.linalg.norm(out, axis=1) <= np.pi + 1e-12)
     assert np.allclose(crv_to_rot(out), crv_to_rot(psi), atol=1e-12)
-    a, b = 0.4 * rng.normal(size=(5, 3)), 0.4 * rng.normal(size=(5, 3))
-    assert np.allclose(crv_to_rot(compose_crv(a, b)), crv_to_rot(a) @ crv_to_rot(b), atol=1e-13)
 
 
 def test_quaternions(rng):

@@ -26,7 +26,6 @@ __all__ = [
     "quat_to_rot",
     "rot_to_quat",
     "quat_from_crv",
-    "compose_crv",
 ]
 
 _SMALL = 0.1  # below this angle (rad) 5-term Taylor series replace the closed forms (<1e-15)
@@ -178,8 +177,3 @@ def rescale_crv(psi: NDArray) -> NDArray:
     k = np.floor((tb + np.pi) / (2 * np.pi))
     out[big] = psi[big] * ((tb - 2 * np.pi * k) / tb)[..., None]
     return out
-
-
-def compose_crv(dtheta: NDArray, psi: NDArray) -> NDArray:
-    """CRV of exp(dtheta^) exp(psi^): a spatial spin increment applied to a rotation."""
-    return rot_to_crv(crv_to_rot(dtheta) @ crv_to_rot(psi))
