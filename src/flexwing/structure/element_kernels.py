@@ -100,11 +100,17 @@ def _log(Q):
 
 
 @njit(cache=True, inline="always")
-def _rel(R, i, j, Q):
-    """Q = R_i^T R_j."""
-    for a in range(3):
-        for b in range(3):
-            Q[a, b] = R[i, 0, a] * R[j, 0, b] + R[i, 1, a] * R[j, 1, b] + R[i, 2, a] * R[j, 2, b]
+def _relative_rotation(Q, E, Th, Ti):
+    """phi = log(Q) of an element's relative rotation Q = R1^T R2, and into E, Th, Ti the
+    operators exp(phi^/2), T(phi/2) and T(phi)^-1 of its mid-point strains and forces."""
+    ph0, ph1, ph2 = _log(Q)
+    h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
+    sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
+    _quadratic(h0, h1, h2, sinc, a, E)  # E = exp(phi^/2)
+    _quadratic(h0, h1, h2, a, b, Th)  # T(phi/2)
+    _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
+    _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)  # T(phi)^-1
+    return ph0, ph1, ph2
 
 
 @njit(cache=True, inline="always")
@@ -148,14 +154,8 @@ def internal_forces_kernel(
     eps = np.empty(6)
     for e in range(n_el):
         i, j = n1[e], n2[e]
-        _rel(R, i, j, Q)
-        ph0, ph1, ph2 = _log(Q)
-        h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
-        sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
-        _quadratic(h0, h1, h2, sinc, a, E)  # E = exp(phi^/2)
-        _quadratic(h0, h1, h2, a, b, Th)  # T(phi/2)
-        _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
-        _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)  # T(phi)^-1
+        _mm(R[i].T, R[j], Q, 1.0)
+        ph0, ph1, ph2 = _relative_rotation(Q, E, Th, Ti)
         dx0, dx1, dx2 = pos[j, 0] - pos[i, 0], pos[j, 1] - pos[i, 1], pos[j, 2] - pos[i, 2]
         d0, d1, d2 = _mtv(R[i], dx0, dx1, dx2)
         u0, u1, u2 = _mtv(E, d0, d1, d2)
@@ -199,13 +199,7 @@ def body_mass_into(R1, R2, Lam0, M0, m3, m6):
     Q, E, Th, Ti, RE, Lam, A2, H = m3
     MA, MG, G = m6
     _mm(R1.T, R2, Q, 1.0)
-    ph0, ph1, ph2 = _log(Q)
-    h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
-    sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
-    _quadratic(h0, h1, h2, sinc, a, E)
-    _quadratic(h0, h1, h2, a, b, Th)
-    _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
-    _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)
+    _relative_rotation(Q, E, Th, Ti)
     _mm(R1, E, RE, 1.0)
     _mm(RE, Lam0, Lam, 1.0)
     _mm(Th, Ti, H, 0.5)
@@ -388,19 +382,14 @@ _SERIES_T2 = 0.25  # element_tangent._SERIES_T2
 def _m3(A, B):
     """A B (3x3)."""
     out = np.empty((3, 3), A.dtype)
-    for r in range(3):
-        for c in range(3):
-            out[r, c] = A[r, 0] * B[0, c] + A[r, 1] * B[1, c] + A[r, 2] * B[2, c]
+    _mm(A, B, out, 1.0)
     return out
 
 
 @njit(cache=True, inline="always")
 def _v3(A, x):
     """A x (3x3, 3)."""
-    out = np.empty(3, A.dtype)
-    for r in range(3):
-        out[r] = A[r, 0] * x[0] + A[r, 1] * x[1] + A[r, 2] * x[2]
-    return out
+    return np.array(_mv(A, x[0], x[1], x[2]))
 
 
 @njit(cache=True, inline="always")
@@ -409,13 +398,6 @@ def _sk(v):
     out = np.zeros((3, 3), v.dtype)
     out[0, 1], out[0, 2], out[1, 2] = -v[2], v[1], -v[0]
     out[1, 0], out[2, 0], out[2, 1] = v[2], -v[1], v[0]
-    return out
-
-
-@njit(cache=True, inline="always")
-def _quad(p, c1, c2):
-    out = np.empty((3, 3), p.dtype)
-    _quadratic(p[0], p[1], p[2], c1, c2, out)
     return out
 
 
@@ -473,7 +455,8 @@ def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
     at a time in 3x3 algebra; ``series`` (6, n) the Taylor series of its coefficients."""
     n_el = x1.shape[0]
     K = np.zeros((n_el, 12, 12), x1.dtype)
-    Q = np.empty((3, 3), x1.dtype)
+    work = np.empty((4, 3, 3), x1.dtype)
+    Q, E, Th, Ti = work[0], work[1], work[2], work[3]
     row_map = (0, 1, 0, 2)
     col_map = (1, 0, 1, 2)
     for e in range(n_el):
@@ -481,15 +464,10 @@ def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
         Lam = np.ascontiguousarray(Lam0[e])
         LamT = np.ascontiguousarray(Lam.T)
         r1 = np.ascontiguousarray(R1[e])
-        for a_ in range(3):
-            for b_ in range(3):
-                Q[a_, b_] = (r1[0, a_] * R2[e, 0, b_] + r1[1, a_] * R2[e, 1, b_]
-                             + r1[2, a_] * R2[e, 2, b_])  # fmt: skip
-        p0, p1, p2 = _log(Q)
+        _mm(r1.T, R2[e], Q, 1.0)
+        p0, p1, p2 = _relative_rotation(Q, E, Th, Ti)
         phi = np.array([p0, p1, p2])
         half = 0.5 * phi
-        sinc, ca, _, _ = _coefficients(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
-        E = _quad(half, sinc, ca)
         ET = np.ascontiguousarray(E.T)
         d = _v3(np.ascontiguousarray(r1.T), x2[e] - x1[e])
         ev = _v3(ET, d)
@@ -508,12 +486,8 @@ def element_tangent_kernel(x1, x2, R1, R2, Lam0, L0, S, series) -> NDArray:
         g = _v3(ELam, N)
         h0, h1, h2 = cross_kernel(g[0], g[1], g[2], d[0], d[1], d[2])
         h = np.array([h0, h1, h2])
-        _, ta, tb, _ = _coefficients(half[0] ** 2 + half[1] ** 2 + half[2] ** 2)
-        Th = _quad(half, ta, tb)
         ThT = np.ascontiguousarray(Th.T)
         p = _v3(Lam, M) + 0.5 * _v3(ThT, h)
-        _, _, _, cinv = _coefficients(phi[0] ** 2 + phi[1] ** 2 + phi[2] ** 2)
-        Ti = _quad(phi, -0.5, cinv)
         TiT = np.ascontiguousarray(Ti.T)
         ql = _v3(TiT, p)
         # (2) strain and stress variations
