@@ -619,10 +619,6 @@ class SweepSpec:
             "point": plain(dict(point)),
         }
 
-    def point_key(self, point: Mapping[str, Any]) -> str:
-        """A stable hash of the point's :meth:`fingerprint` (the file name of the point)."""
-        return _digest(self.fingerprint(point))
-
     def to_dict(self) -> dict[str, Any]:
         d = plain({k: v for k, v in dataclasses.asdict(self).items() if k != "document"})
         if self.document is not None:
@@ -709,11 +705,6 @@ def run_point(
                    artifacts=artifacts)  # fmt: skip
 
 
-def point_files_dir(out: Path, key: str) -> Path:
-    """``DIR/points/<key>/``: the file outputs of one point."""
-    return out / POINTS_DIR / key
-
-
 def save_point_files(out: Path, record: dict[str, Any]) -> dict[str, Any]:
     """Write the record's ``artifacts`` (objects with ``save(base) -> [paths]``) as
     ``DIR/points/<key>/<name>.<ext>`` and replace them by the paths relative to DIR: in
@@ -724,7 +715,7 @@ def save_point_files(out: Path, record: dict[str, Any]) -> dict[str, Any]:
     artifacts = record.pop("artifacts", None) or {}
     if not artifacts:
         return record
-    final = point_files_dir(out, record["key"])
+    final = out / POINTS_DIR / record["key"]
     final.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{record['key']}.", suffix=".tmp"))
     try:
@@ -883,21 +874,14 @@ def write_summary_csv(
     return atomic_write_text(path, buf.getvalue())
 
 
-def plot_sweep(dataset: Any, variable: str, path: Path) -> Path | None:
-    """``variable`` against the first swept parameter, one line per combination of the others."""
-    from flexwing.plot.style import save
-
-    fig = sweep_figure(dataset, variable)
-    return None if fig is None else save(fig, path)
-
-
-def sweep_figure(dataset: Any, variable: str) -> Any:
-    """The figure of :func:`plot_sweep` (None for a non-float variable); axis labels from the
+def sweep_figure(dataset: Any, variable: str | None) -> Any:
+    """``variable`` against the first swept parameter, one line per combination of the others
+    (None for a non-float variable, or no variable); axis labels from the
     names' units ('sweep (deg)', '1st frequency (Hz)')."""
     from flexwing.model.units import quantity_label
     from flexwing.plot.style import new_figure, style
 
-    if variable not in dataset or dataset[variable].dtype.kind not in "f":
+    if variable is None or variable not in dataset or dataset[variable].dtype.kind not in "f":
         return None
     dims = [str(d) for d in dataset["status"].dims]
     da = dataset[variable]
@@ -1450,14 +1434,14 @@ def _finish(
     t0: float,
     resumed: tuple[str | None, str | None] = (None, None),
 ) -> SweepResult:
+    from flexwing.plot.style import save
+
     ds = gather_dataset(spec, entry, params, records)
     files = [write_netcdf(ds, out_dir / "sweep.nc")]
     files.append(write_summary_csv(out_dir / "summary.csv", params, records))
-    variable = plot or entry.plot or next(iter(_output_kinds(records)), None)
-    if variable is not None:
-        fig = plot_sweep(ds, variable, out_dir / "sweep.png")
-        if fig is not None:
-            files.append(fig)
+    fig = sweep_figure(ds, plot or entry.plot or next(iter(_output_kinds(records)), None))
+    if fig is not None:
+        files.append(save(fig, out_dir / "sweep.png"))
     result = SweepResult(
         dataset=ds,
         records=records,
