@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from flexwing import checks
 from flexwing.cli.core import (
     case_command,
     case_outputs,
@@ -18,6 +19,7 @@ from flexwing.cli.core import (
     overwrite_option,
     rho_option,
 )
+from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json, atomic_write_text
 from flexwing.model.parts import Aircraft
 
@@ -44,9 +46,6 @@ def divergence(
 ) -> None:
     """Static divergence dynamic pressure: DI projection of nonlinear static solutions and
     the linear eigenvalue of K_s - q K_a."""
-    from flexwing import checks
-    from flexwing.errors import CaseError
-
     try:
         a = tuple(float(x) for x in alphas.replace(",", " ").split())
     except ValueError:

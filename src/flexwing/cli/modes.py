@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import click
 
+from flexwing import checks
 from flexwing.cli.core import (
     case_command,
     case_header,
@@ -15,6 +16,7 @@ from flexwing.cli.core import (
     word_table,
     write_out,
 )
+from flexwing.errors import CaseError
 
 
 @case_command()
@@ -33,8 +35,6 @@ def modes(
     insist: bool,
 ) -> None:
     """Natural frequencies and mode shapes about the undeformed structure."""
-    from flexwing import checks
-    from flexwing.errors import CaseError
     from flexwing.structure.modal import modal_analysis
 
     checks.at_least("--modes", n_modes, 1, "a number of elastic modes")
@@ -77,7 +77,6 @@ def modes(
 def _symmetric_names(aircraft, result) -> list[str] | None:
     """Paper-style mode names when the structure is symmetric about y = 0, else None."""
     from flexwing.analysis.modes import name_modes
-    from flexwing.errors import CaseError
 
     try:
         return name_modes(aircraft.structure, result)

@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 import numpy as np
 
+from flexwing import checks
 from flexwing.cli.core import (
     case_command,
     case_outputs,
@@ -19,6 +20,7 @@ from flexwing.cli.core import (
     print_warnings,
     rho_option,
 )
+from flexwing.errors import CaseError
 from flexwing.io.outdir import claims_out_dir
 from flexwing.model.parts import Aircraft
 
@@ -129,10 +131,6 @@ def simulate(
     --gust frozen in the air; its JSON adds "beta", "euler_deg", "altitude_m", "trim".
     --frame weightless (old name: inertial) runs the same coupled march without gravity,
     thrust or trim, released undeformed at --alpha."""
-    from pathlib import Path
-
-    from flexwing import checks
-    from flexwing.errors import CaseError
     from flexwing.structure.body_frame import simulate_structure
 
     checks.positive("--time", t_end, "simulated time (s)")
@@ -282,7 +280,6 @@ def _check_simulate_steps(t_end, dt, case_dt, speed, checkpoint_every, insist) -
     """A run's step count, estimated before the work, against limits.check_time_steps; a
     structural run needs its time step (the aeroelastic default is the UVLM's c / (M V))."""
     from flexwing.coupling.dynamic import step_count
-    from flexwing.errors import CaseError
     from flexwing.limits import check_time_steps
 
     if checkpoint_every < 0:
@@ -297,10 +294,6 @@ def _check_simulate_steps(t_end, dt, case_dt, speed, checkpoint_every, insist) -
 
 def _resumable(out: str | None) -> None:
     """--resume needs --out DIR holding the checkpoint of the run to continue."""
-    from pathlib import Path
-
-    from flexwing.errors import CaseError
-
     if out is None:
         raise CaseError("--resume", True, "--out DIR, the directory of the run to continue")
     ckpt = Path(out) / "history.h5.checkpoint.h5"
@@ -311,8 +304,6 @@ def _resumable(out: str | None) -> None:
 def parse_control(text: str) -> tuple[str, list[tuple[float, float]]]:
     """'NAME=T:DEG,T:DEG,...' -> (NAME, [(t, deg), ...]), a piecewise-linear deflection
     increment (deg, trailing edge down) held constant outside the given times."""
-    from flexwing.errors import CaseError
-
     name, sep, rest = text.partition("=")
     pts = []
     for item in filter(None, (x.strip() for x in rest.split(","))):
@@ -368,7 +359,6 @@ def run_free_flight(
         simulate_free_flight_aeroelastic,
     )
     from flexwing.coupling.dynamic import parse_gust
-    from flexwing.errors import CaseError
     from flexwing.io.history import (
         plot_flight_states,
         plot_histories,
@@ -467,8 +457,6 @@ def run_free_flight(
 
 def _loop_controller(path: str | None, controls, initial: str, resume: bool):
     """The --controller file, read before any work; it flies from the trim, alone."""
-    from flexwing.errors import CaseError
-
     if path is None:
         return None
     from flexwing.control.controller import load_controller

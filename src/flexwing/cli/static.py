@@ -6,6 +6,7 @@ from __future__ import annotations
 import click
 import numpy as np
 
+from flexwing import checks
 from flexwing.cli.core import (
     case_command,
     case_header,
@@ -17,13 +18,12 @@ from flexwing.cli.core import (
     rho_option,
     write_out,
 )
+from flexwing.errors import CaseError
 
 
 def _vector(text: str | None, name: str) -> np.ndarray | None:
     if text is None:
         return None
-    from flexwing.errors import CaseError
-
     parts = [p for p in text.replace(",", " ").split() if p]
     try:
         v = np.array([float(p) for p in parts])
@@ -71,7 +71,6 @@ def static(
     --speed, the static aeroelastic equilibrium in the steady flow."""
     from dataclasses import replace
 
-    from flexwing import checks
     from flexwing.model.parts import NodalLoad
     from flexwing.structure.static import solve_static
 
