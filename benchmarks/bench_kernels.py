@@ -2,8 +2,9 @@
 
     python benchmarks/bench_kernels.py [--points 4000] [--segments 40000]
 
-Prints, per kernel, the best of three wall times, evaluations/s and the ratio to the issue-19
-target (1.5e9 evaluations/s on 2 cores); the geometric jacobian on the SFW reference-loading
+Prints, per kernel, on one thread and on two, the best of three wall times, evaluations/s,
+evaluations per CPU-second and the ratio to the issue-19 target (1.5e9 evaluations/s on 2
+cores); the geometric jacobian on the SFW reference-loading
 sizes; the steady solve of a 2048-panel wing (target < 0.1 s warm). Asserts nothing: run with
 ``NUMBA_NUM_THREADS`` / ``OPENBLAS_NUM_THREADS`` set, and read the load it prints.
 """
@@ -72,8 +73,10 @@ def kernels(n_points: int, n_segments: int) -> None:
 
 def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
     """Segment list against vertex-shared grids on one lattice: a mirrored m x n wing and a
-    wake_rows x n wake (10 chords at 16 rows a chord), targets the collocation points.
-    Evaluations counted as the segment-list kernel does (points x segments, images included)."""
+    wake_rows x n wake (10 chords at 16 rows a chord), targets the collocation points, on one
+    thread and on two. Evaluations counted as the segment-list kernel does (points x segments,
+    images included). The wake's normal wash also into a reused ``out`` buffer (a caller that
+    builds it step after step: no fresh 84 MB to fault in)."""
     rng = np.random.default_rng(2)
     grid = rectangular_wing(8.0, 1.0, m, n)
     system = build_system([grid])
@@ -90,10 +93,12 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
     wake_grid = ring_grids([zw], [grid.mirror], rc)
     gam = [gamma.reshape(m, n), wakes[0].gamma]
     nw = wakes[0].gamma.size
+    buf = np.empty((len(pts), nw))
     print(f"  lattice {m} x {n}{' mirrored' if grid.mirror else ''} + wake {wake_rows} x {n}: "
           f"{len(pts)} points, "
-          f"{len(a)} segments (wake {len(wn)})")  # fmt: skip
-    for name, evals, fn in (
+          f"{len(a)} segments (wake {len(wn)}); target {TARGET:.2g} evaluations/s on 2 "
+          "threads")  # fmt: skip
+    cases = (
         ("induced_velocity (segments)", len(pts) * len(a),
          lambda: induced_velocity(pts, a, b, g, rc)),
         ("induced_velocity (grid)", len(pts) * grids.n_plain,
@@ -102,17 +107,27 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
          lambda: normalwash_influence(pts, nrm, wn.a, wn.b, wn.ring, wn.sign, nw, rc)),
         ("normalwash wake (grid)", len(pts) * wake_grid.n_plain,
          lambda: grid_normalwash_influence(pts, nrm, wake_grid, nw)),
-    ):  # fmt: skip
-        result = fn()
-        t = best_of(fn)
-        rate = evals / t
-        print(f"  {name:28s} {1e3 * t:8.1f} ms  {rate:.3g} evals/s  ratio to target "
-              f"{rate / TARGET:.2f}; {evals / CPU_S[0]:.3g} per CPU-s")  # fmt: skip
-        if name.endswith("(segments)"):
-            ref = result
-        else:  # the segment list is the law as it was: the grid must equal it to round-off
-            gap = np.abs(result - ref).max() / np.abs(ref).max()
-            print(f"  {'':28s} against the segment list: {gap:.1e} of its largest entry")
+        ("normalwash wake (grid, out=)", len(pts) * wake_grid.n_plain,
+         lambda: grid_normalwash_influence(pts, nrm, wake_grid, nw, out=buf)),
+    )  # fmt: skip
+    pool = numba.get_num_threads()
+    for n_threads in sorted({1, min(2, pool)}):
+        numba.set_num_threads(n_threads)
+        used = min(n_threads, threads.idle_cores())
+        print(f"  {n_threads} thread{'s' if n_threads > 1 else ''} ({used} used by the policy "
+              f"at load {os.getloadavg()[0]:.2f}):")  # fmt: skip
+        for name, evals, fn in cases:
+            result = fn()
+            t = best_of(fn)
+            rate = evals / t
+            print(f"    {name:30s} {1e3 * t:8.1f} ms  {rate:.3g} evals/s  {evals / CPU_S[0]:.3g} "
+                  f"per CPU-s  ratio to target {rate / TARGET:.2f}")  # fmt: skip
+            if name.endswith("(segments)"):
+                ref = result
+            else:  # the segment list is the law as it was: the grid must equal it to round-off
+                gap = np.abs(result - ref).max() / np.abs(ref).max()
+                print(f"    {'':30s} against the segment list: {gap:.1e} of its largest entry")
+    numba.set_num_threads(pool)
 
 
 def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:

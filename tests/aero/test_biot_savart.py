@@ -254,3 +254,118 @@ def test_grid_normalwash_stores_first_writers_and_zeroes_columns_no_ring_reaches
     ])  # fmt: skip
     ref = normalwash_influence(pts, nrm, s.a, s.b, s.ring, s.sign, 8, 1e-6)
     assert np.abs(A8 - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def _classical_reference(points, normals, grids, gk):
+    """Today's vertex-shared law in numpy, segment by segment (``_shared_factor``: the classical
+    form outside the core, the cored one inside, zero on the line): velocities (P, 3) for
+    per-segment weights gk and per-segment normal washes (P, S) for the unit weights."""
+    from flexwing.aero.biot_savart import _TINY, FOUR_PI_INV
+
+    v = np.stack([grids.vx, grids.vy, grids.vz], axis=1)
+    ia, ib, iseg = [], [], []
+    for v0, m, n, s0, _ in grids.layout:
+        span = (m + 1) * (n + 1) - 1
+        j, c = np.arange(span), np.arange(m * (n + 1))
+        ia += [v0 + j, v0 + c]
+        ib += [v0 + j + 1, v0 + c + n + 1]
+        iseg += [s0 + j, s0 + span + 1 + c]
+    ia, ib, iseg = (np.concatenate(x) for x in (ia, ib, iseg))
+    r1, r2 = points[:, None, :] - v[ia], points[:, None, :] - v[ib]
+    n1, n2 = (np.linalg.norm(r, axis=2) + _TINY for r in (r1, r2))
+    c = np.cross(r1, r2)
+    c2, nn, t = (c * c).sum(2), n1 * n2, (r1 * r2).sum(2)
+    core_den, on_line = grids.core_den[iseg], grids.on_line[iseg]
+    outside = c2 >= core_den
+    k = (
+        (n1 + n2)
+        * np.where(outside, 1.0, nn - t)
+        / (nn * np.where(outside, nn + t, core_den) + _TINY)
+    )
+    k = np.where(c2 < on_line, 0.0, k)
+    u = np.einsum("ps,psi->pi", gk[iseg] * k, c)
+    w = np.zeros((len(points), grids.n_segments))
+    w[:, iseg] = FOUR_PI_INV * grids.weight[iseg] * k * np.einsum("psi,pi->ps", c, normals)
+    return u, w
+
+
+def _ring_washes(w, grids, n_cols):
+    """Normal-wash matrix of per-segment washes w (P, S): + leading - trailing spanwise, + right
+    - left chordwise segment of every ring, into its column."""
+    out = np.zeros((len(w), n_cols))
+    for _, m, n, s0, q0 in grids.layout:
+        sc = s0 + (m + 1) * (n + 1)
+        for r in range(m):
+            for j in range(n):
+                col = grids.ring_col[q0 + r * n + j]
+                lead, trail = s0 + r * (n + 1) + j, s0 + (r + 1) * (n + 1) + j
+                left = sc + r * (n + 1) + j
+                out[:, col] += w[:, lead] - w[:, trail] + w[:, left + 1] - w[:, left]
+    return out
+
+
+@pytest.mark.parametrize("rc", [1e-6, 0.02])
+def test_grid_kernels_equal_todays_law_where_points_lie_on_lines_and_in_cores(rc, rng):
+    """The sweeps outside the cores plus the flagged segments' cored form equal today's law
+    segment for segment (to round-off: 1e-14 of the largest entry) on a flat mirrored wing
+    and a straight wake, whose mid-points and wake corners sit on every chordwise line's
+    continuation (every sweep of the chordwise stretch flagged), with points in the cores."""
+    from flexwing.aero.biot_savart import (
+        FOUR_PI_INV,
+        _segment_strengths,
+        grid_induced_velocity,
+        grid_normalwash_influence,
+        ring_grids,
+    )
+
+    grid = rectangular_wing(3.0, 1.0, 3, 6, mirror=True)
+    zw = grid.zeta_A[-1][None] + (np.arange(9) * 0.25)[:, None, None] * np.array([1.0, 0, 0])
+    system = build_system([grid])
+    s = system.segments_all
+    mid = 0.5 * (s.a + s.b)
+    side = np.cross(s.b - s.a, [0.3, -0.2, 1.0])
+    side *= 0.3 * rc / np.linalg.norm(side, axis=1)[:, None]
+    pts = np.concatenate([system.colloc_A, mid, mid + side, zw.reshape(-1, 3),
+                          rng.normal(size=(20, 3))])  # fmt: skip
+    nrm = rng.normal(size=pts.shape)
+    grids = ring_grids([grid.zeta_A, zw], [True, True], rc)
+    gam = [rng.normal(size=(3, 6)), rng.normal(size=(8, 6))]
+    gk = FOUR_PI_INV * grids.weight * _segment_strengths(grids, gam)
+    u_ref, w_ref = _classical_reference(pts, nrm, grids, gk)
+    u = grid_induced_velocity(pts, grids, gam)
+    assert np.abs(u - u_ref).max() <= 1e-14 * np.abs(u_ref).max()
+    A_ref = _ring_washes(w_ref, grids, 18 + 48)
+    A = grid_normalwash_influence(pts, nrm, grids, 18 + 48)
+    assert np.abs(A - A_ref).max() <= 1e-14 * np.abs(A_ref).max()
+
+
+def test_normalwash_fills_a_reused_out_buffer_whatever_it_held(rng):
+    """``out=``: the caller's buffer (dirty: NaN) is filled and returned, equal to a fresh
+    matrix, on the vertex-shared and the segment-list path; a wrong buffer is refused."""
+    from flexwing.aero.biot_savart import (
+        grid_normalwash_influence,
+        lattice_normalwash_influence,
+        ring_grids,
+    )
+
+    grid = rectangular_wing(3.0, 1.0, 3, 5, mirror=True)
+    system = build_system([grid])
+    pts, nrm, s = system.colloc_A, system.normal_A, system.segments_all
+    grids = ring_grids([grid.zeta_A], [True], 1e-6)
+    for n_cols in (15, 17):  # every column written by a store; two columns no ring reaches
+        buf = np.full((15, n_cols), np.nan)
+        A = grid_normalwash_influence(pts, nrm, grids, n_cols, out=buf)
+        assert A is buf
+        assert np.array_equal(A, grid_normalwash_influence(pts, nrm, grids, n_cols))
+        buf[:] = np.nan
+        A = normalwash_influence(pts, nrm, s.a, s.b, s.ring, s.sign, n_cols, 1e-6, out=buf)
+        assert A is buf
+        assert np.array_equal(
+            A, normalwash_influence(pts, nrm, s.a, s.b, s.ring, s.sign, n_cols, 1e-6)
+        )
+    buf = np.full((15, 15), np.nan)
+    A = lattice_normalwash_influence(pts, nrm, [grid.zeta_A], [True], 15, 1e-6, out=buf)
+    assert A is buf and np.array_equal(A, bound_aic(system, 1e-6))
+    for bad in (np.empty((15, 14)), np.empty((15, 15), np.float32), np.empty((15, 30))[:, ::2]):
+        with pytest.raises(ValueError, match="out: got"):
+            grid_normalwash_influence(pts, nrm, grids, 15, out=bad)

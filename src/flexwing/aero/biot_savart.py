@@ -100,13 +100,10 @@ def _induced_velocity(px, py, pz, ax, ay, az, bx, by, bz, gamma, core2):
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def _normalwash_influence(
-    px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, n_rings, core2
-):
-    n_p = px.shape[0]
+def _normalwash_influence(px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, core2, out):
     n_s = ax.shape[0]
-    out = np.zeros((n_p, n_rings))
-    for i in prange(n_p):
+    for i in prange(px.shape[0]):
+        out[i, :] = 0.0  # each segment adds to two rings' columns
         w = np.empty(n_s)
         for s in range(n_s):
             k, cx, cy, cz = _segment_factor(
@@ -166,6 +163,26 @@ def induced_velocity(
         )
 
 
+def influence_out(out: NDArray | None, n_points: int, n_cols: int) -> NDArray:
+    """The (n_points, n_cols) float64 matrix a normal-wash kernel fills: the caller's ``out``
+    (a buffer reused call after call: no fresh pages to fault in and zero, 12.7 ms of the
+    84 MB wake matrix of ``bench_kernels.py``) or a new one."""
+    if out is None:
+        return np.empty((n_points, n_cols))  # numpy's (huge-page) allocation: filled by the kernel
+    if (
+        not isinstance(out, np.ndarray)
+        or out.shape != (n_points, n_cols)
+        or out.dtype != np.float64
+        or not out.flags.c_contiguous
+        or not out.flags.writeable
+    ):
+        got = (f"{type(out).__name__} {getattr(out, 'shape', '')} "
+               f"{getattr(out, 'dtype', '')}").strip()  # fmt: skip
+        raise ValueError(f"out: got {got}; expected a writeable C-contiguous float64 array of "
+                         f"shape ({n_points}, {n_cols})")  # fmt: skip
+    return out
+
+
 def normalwash_influence(
     points: np.ndarray,
     normals: np.ndarray,
@@ -175,14 +192,18 @@ def normalwash_influence(
     sign: np.ndarray,
     n_rings: int,
     core_radius: float,
+    out: NDArray | None = None,
 ) -> np.ndarray:
     """Normal-wash influence matrix A (P, R): A[i, r] = v_r(p_i) . n_i for unit ring strengths.
 
     Each segment s belongs to rings ring[s, 0], ring[s, 1] with orientation sign[s, c] (0 for
-    none), so every segment is evaluated once per point.
+    none), so every segment is evaluated once per point. ``out``: a (P, R) float64 buffer to
+    fill and return instead of a new matrix (``influence_out``).
     """
+    out = influence_out(out, len(points), int(n_rings))
     if len(a) == 0:
-        return np.zeros((len(points), n_rings))
+        out[:] = 0.0
+        return out
     with numba_threads_for(len(points) * len(a)):
         return _normalwash_influence(
             *split_xyz(points),
@@ -191,8 +212,8 @@ def normalwash_influence(
             *split_xyz(b),
             np.ascontiguousarray(ring, dtype=np.int64),
             np.ascontiguousarray(sign, dtype=np.float64),
-            int(n_rings),
             float(core_radius) ** 2,
+            out,
         )
 
 
@@ -524,18 +545,77 @@ def _shared_factor(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk):
     return k, cx, cy, cz
 
 
+# A row is evaluated a sweep of SWEEP segments at a time in the classical form outside the core
+# without its selects (a compare, two blends and the on-line mask: 4 of 23 multiply-pipe
+# operations a vector, 1.2x); the segments whose core holds the point are flagged and, in a
+# sweep that has one, added by ``_shared_factor`` itself: the old kernel's value, segment for
+# segment (a flat wake's points on its chordwise lines flag every sweep of its chordwise
+# stretch: a scan of SWEEP flags and the few flagged segments, not a second pass).
+SWEEP = 512
+
+
 @njit(inline="always", fastmath=_FM)
-def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk):
-    """Sum over a row of segments a_j -> b_j (row views of their ends' vectors) of
-    k_j (r1 x r2)_j (``_shared_factor``)."""
+def _outside_factor(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, gk):
+    """(k, r1 x r2, flag) of ``_shared_factor`` outside the core: k = 0 and flag 1 where the
+    point is inside it (|r1 x r2|^2 < core_den), the outside form unchanged."""
+    cx = r1y * r2z - r1z * r2y
+    cy = r1z * r2x - r1x * r2z
+    cz = r1x * r2y - r1y * r2x
+    inside = cx * cx + cy * cy + cz * cz < core_den
+    nn = n1 * n2
+    t = r1x * r2x + r1y * r2y + r1z * r2z
+    k = gk * (n1 + n2) / (nn * (nn + t) + _TINY)
+    return (0.0 if inside else k), cx, cy, cz, (1.0 if inside else 0.0)
+
+
+@njit(inline="always", fastmath=_FM)
+def _flagged(flag, idx):
+    """Indices of the nonzero flags in idx[:n]; returns n (a scalar loop: few are set)."""
+    n = 0
+    for j in range(flag.shape[0]):
+        if flag[j] != 0.0:
+            idx[n] = j
+            n += 1
+    return n
+
+
+@njit(inline="always", fastmath=_FM)
+def _factor_at(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk, j):
+    """``_shared_factor`` of segment j of a sweep's views."""
+    return _shared_factor(
+        r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j], core_den[j], on_line[j], gk[j]
+    )
+
+
+@njit(inline="always", fastmath=_FM)
+def _sweep_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, gk, flag):
+    """Sum of k_j (r1 x r2)_j over a sweep outside the cores (``_outside_factor``), flag[j]
+    set for the others; returns the sum and the number flagged."""
     ux = 0.0
     uy = 0.0
     uz = 0.0
+    hits = 0.0
     for j in range(gk.shape[0]):
-        k, cx, cy, cz = _shared_factor(
-            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
-            core_den[j], on_line[j], gk[j],
-        )  # fmt: skip
+        k, cx, cy, cz, f = _outside_factor(
+            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j], core_den[j], gk[j]
+        )
+        flag[j] = f
+        hits += f
+        ux += k * cx
+        uy += k * cy
+        uz += k * cz
+    return ux, uy, uz, hits
+
+
+@njit(inline="always", fastmath=_FM)
+def _cored_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk, flag, idx):
+    """Sum of k_j (r1 x r2)_j (``_shared_factor``) over a sweep's flagged segments."""
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for q in range(_flagged(flag, idx)):
+        k, cx, cy, cz = _factor_at(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk,
+                                   idx[q])  # fmt: skip
         ux += k * cx
         uy += k * cy
         uz += k * cz
@@ -543,17 +623,45 @@ def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk):
 
 
 @njit(inline="always", fastmath=_FM)
-def _grid_row(rx, ry, rz, rn, a, b, s, e, core_den, on_line, gk):
+def _row_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk, flag, idx):
+    """Sum over a row of segments a_j -> b_j (row views of their ends' vectors) of
+    k_j (r1 x r2)_j (``_shared_factor``), a sweep at a time (flag, idx: SWEEP scratch)."""
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for j0 in range(0, gk.shape[0], SWEEP):
+        j1 = min(j0 + SWEEP, gk.shape[0])
+        x, y, z, hits = _sweep_velocity(
+            r1x[j0:j1], r1y[j0:j1], r1z[j0:j1], n1[j0:j1],
+            r2x[j0:j1], r2y[j0:j1], r2z[j0:j1], n2[j0:j1], core_den[j0:j1], gk[j0:j1], flag,
+        )  # fmt: skip
+        if hits > 0.0:
+            cx, cy, cz = _cored_velocity(
+                r1x[j0:j1], r1y[j0:j1], r1z[j0:j1], n1[j0:j1],
+                r2x[j0:j1], r2y[j0:j1], r2z[j0:j1], n2[j0:j1],
+                core_den[j0:j1], on_line[j0:j1], gk[j0:j1], flag[: j1 - j0], idx,
+            )  # fmt: skip
+            x += cx
+            y += cy
+            z += cz
+        ux += x
+        uy += y
+        uz += z
+    return ux, uy, uz
+
+
+@njit(inline="always", fastmath=_FM)
+def _grid_row(rx, ry, rz, rn, a, b, s, e, core_den, on_line, gk, flag, idx):
     """Velocity sum of segments s..s+e with ends a.. -> b.. (views: the loop vectorises)."""
     return _row_velocity(
         rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e],
         rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e],
-        core_den[s : s + e], on_line[s : s + e], gk[s : s + e],
+        core_den[s : s + e], on_line[s : s + e], gk[s : s + e], flag, idx,
     )  # fmt: skip
 
 
 @njit(inline="always", fastmath=_FM)
-def _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk):
+def _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk, flag, idx):
     """Velocity of all packed grids at one point (vertex vectors rx.. filled): per grid one
     stretch of spanwise segments (r, j) -> (r, j + 1), padded lines, and one of chordwise
     (r, j) -> (r + 1, j)."""
@@ -563,13 +671,13 @@ def _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk):
     for g in range(layout.shape[0]):
         v0, m, n, s0 = layout[g, 0], layout[g, 1], layout[g, 2], layout[g, 3]
         span = (m + 1) * (n + 1) - 1
-        x, y, z = _grid_row(rx, ry, rz, rn, v0, v0 + 1, s0, span, core_den, on_line, gk)
+        x, y, z = _grid_row(rx, ry, rz, rn, v0, v0 + 1, s0, span, core_den, on_line, gk, flag, idx)
         ux += x
         uy += y
         uz += z
         x, y, z = _grid_row(
             rx, ry, rz, rn, v0, v0 + n + 1, s0 + span + 1, m * (n + 1),
-            core_den, on_line, gk,
+            core_den, on_line, gk, flag, idx,
         )  # fmt: skip
         ux += x
         uy += y
@@ -587,8 +695,10 @@ def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, core_den, on_line, gk
         ry = np.empty(n_v)
         rz = np.empty(n_v)
         rn = np.empty(n_v)
+        flag = np.empty(SWEEP)
+        idx = np.empty(SWEEP, np.int64)
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
-        ux, uy, uz = _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk)
+        ux, uy, uz = _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk, flag, idx)
         out[i, 0] = ux
         out[i, 1] = uy
         out[i, 2] = uz
@@ -596,27 +706,39 @@ def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, core_den, on_line, gk
 
 
 @njit(inline="always", fastmath=_FM)
-def _row_washes(rx, ry, rz, rn, a, b, s, e, core_den, on_line, gk, ex, ey, ez, w):
+def _row_washes(rx, ry, rz, rn, a, b, s, e, core_den, on_line, gk, ex, ey, ez, w, flag, idx):
     """Normal washes w[j] = k_j (r1 x r2)_j . e (``_shared_factor``) of the segments s + j with
-    ends a + j -> b + j, j < e."""
-    _wash_views(
-        rx[a : a + e], ry[a : a + e], rz[a : a + e], rn[a : a + e],
-        rx[b : b + e], ry[b : b + e], rz[b : b + e], rn[b : b + e],
-        core_den[s : s + e], on_line[s : s + e], gk[s : s + e], ex, ey, ez, w[:e],
-    )  # fmt: skip
+    ends a + j -> b + j, j < e, a sweep at a time (as ``_row_velocity``)."""
+    for j0 in range(0, e, SWEEP):
+        j1 = min(j0 + SWEEP, e)
+        _wash_views(
+            rx[a + j0 : a + j1], ry[a + j0 : a + j1], rz[a + j0 : a + j1], rn[a + j0 : a + j1],
+            rx[b + j0 : b + j1], ry[b + j0 : b + j1], rz[b + j0 : b + j1], rn[b + j0 : b + j1],
+            core_den[s + j0 : s + j1], on_line[s + j0 : s + j1], gk[s + j0 : s + j1],
+            ex, ey, ez, w[j0:j1], flag[: j1 - j0], idx,
+        )  # fmt: skip
 
 
 @njit(inline="always", fastmath=_FM)
 def _wash_views(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk,
-                ex, ey, ez, w):  # fmt: skip
-    """``_row_washes`` on views: indices from 0 need no wrap-around test, so the loop
-    vectorises with plain loads (offset indices made it gather, 3x slower)."""
+                ex, ey, ez, w, flag, idx):  # fmt: skip
+    """``_row_washes`` of one sweep on views: indices from 0 need no wrap-around test, so the
+    loop vectorises with plain loads (offset indices made it gather, 3x slower); outside the
+    cores first (``_outside_factor``), then the flagged segments by ``_shared_factor``."""
+    hits = 0.0
     for j in range(w.shape[0]):
-        k, cx, cy, cz = _shared_factor(
-            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j],
-            core_den[j], on_line[j], gk[j],
-        )  # fmt: skip
+        k, cx, cy, cz, f = _outside_factor(
+            r1x[j], r1y[j], r1z[j], n1[j], r2x[j], r2y[j], r2z[j], n2[j], core_den[j], gk[j]
+        )
+        flag[j] = f
+        hits += f
         w[j] = k * (cx * ex + cy * ey + cz * ez)
+    if hits > 0.0:
+        for q in range(_flagged(flag, idx)):
+            j = idx[q]
+            k, cx, cy, cz = _factor_at(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line,
+                                       gk, j)  # fmt: skip
+            w[j] = k * (cx * ex + cy * ey + cz * ez)
 
 
 @njit(inline="always", fastmath=_FM)
@@ -650,6 +772,8 @@ def _grid_normalwash(
         rz = np.empty(n_v)
         rn = np.empty(n_v)
         w = np.empty(gk.shape[0])
+        flag = np.empty(SWEEP)
+        idx = np.empty(SWEEP, np.int64)
         _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
         ex, ey, ez = normals[i, 0], normals[i, 1], normals[i, 2]
         row = out[i]
@@ -661,9 +785,9 @@ def _grid_normalwash(
             span = (m + 1) * (n + 1) - 1
             sc = s0 + span + 1
             _row_washes(rx, ry, rz, rn, v0, v0 + 1, s0, span, core_den, on_line,
-                        gk, ex, ey, ez, w[s0:])  # fmt: skip
+                        gk, ex, ey, ez, w[s0:], flag, idx)  # fmt: skip
             _row_washes(rx, ry, rz, rn, v0, v0 + n + 1, sc, m * (n + 1), core_den, on_line,
-                        gk, ex, ey, ez, w[sc:])  # fmt: skip
+                        gk, ex, ey, ez, w[sc:], flag, idx)  # fmt: skip
             for r in range(m):  # ring (r, j): + span (r, j) - span (r + 1, j)
                 lead = w[s0 + r * (n + 1) : s0 + r * (n + 1) + n]
                 trail = w[s0 + (r + 1) * (n + 1) : s0 + (r + 1) * (n + 1) + n]
@@ -709,17 +833,19 @@ def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
 
 
 def grid_normalwash_influence(
-    points: NDArray, normals: NDArray, grids: RingGrids, n_cols: int
+    points: NDArray, normals: NDArray, grids: RingGrids, n_cols: int, out: NDArray | None = None
 ) -> NDArray:
     """Normal-wash influence (P, n_cols) of unit-strength rings of packed grids (their columns
-    ``ring_col``), as ``normalwash_influence`` on the same lattice's segments."""
+    ``ring_col``), as ``normalwash_influence`` on the same lattice's segments; ``out``: a
+    buffer to fill instead of a new matrix (``influence_out``)."""
     points = np.atleast_2d(points)
     if len(grids.ring_col) and not 0 <= grids.ring_col.min() <= grids.ring_col.max() < n_cols:
         raise ValueError(f"n_cols: got {n_cols}; expected more than the largest ring column "
                          f"{grids.ring_col.max()}")  # fmt: skip
+    out = influence_out(out, len(points), n_cols)
     if grids.n_segments == 0 or len(points) == 0:
-        return np.zeros((len(points), n_cols))
-    out = np.empty((len(points), n_cols))  # numpy's (huge-page) allocation: the kernel fills it
+        out[:] = 0.0
+        return out
     with numba_threads_for(len(points) * grids.n_plain):
         return _grid_normalwash(
             *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
@@ -783,15 +909,17 @@ def lattice_normalwash_influence(
     core_radius: float,
     ring_cols: Sequence[NDArray] | None = None,
     segments: Segments | None = None,
+    out: NDArray | None = None,
 ) -> NDArray:
     """Normal-wash influence (P, n_cols) of unit rings of grids ``zetas`` (columns as
     ``ring_grids``): the vertex-shared kernel above GRID_ABOVE evaluations, else the segment
-    list (``segments`` if the caller has it)."""
+    list (``segments`` if the caller has it); ``out``: a (P, n_cols) float64 buffer to fill
+    and return instead of a new matrix (a caller building it step after step)."""
     if len(points) * _grid_segment_count(zetas, mirrors) >= GRID_ABOVE:
         grids = ring_grids(zetas, mirrors, core_radius, ring_cols)
-        return grid_normalwash_influence(points, normals, grids, n_cols)
+        return grid_normalwash_influence(points, normals, grids, n_cols, out)
     s = _grid_segments(zetas, mirrors, ring_cols) if segments is None else segments
-    return normalwash_influence(points, normals, s.a, s.b, s.ring, s.sign, n_cols, core_radius)
+    return normalwash_influence(points, normals, s.a, s.b, s.ring, s.sign, n_cols, core_radius, out)
 
 
 def lattice_induced_velocity(
