@@ -92,21 +92,23 @@ def print_warnings(warnings: Sequence[str]) -> None:
         print(f"flexwing: warning: {w}", file=sys.stderr)
 
 
-def load_case(case: str, sets: tuple[str, ...], insist: bool = False):
-    """CASE (a built-in name or a TOML file) with its ``--set`` overrides, as an Aircraft."""
+def load_case(case: str, sets: tuple[str, ...], insist: bool = False, flow: bool = False):
+    """CASE (a built-in name or a TOML file) with its ``--set`` overrides, as an Aircraft; with
+    ``flow`` (a run in the air) its lattice within the size limits (model.size.check_lattice)."""
     from flexwing.cases import get_case
     from flexwing.model.casefile import parse_overrides
+    from flexwing.model.size import check_lattice
 
-    return get_case(case, parse_overrides(sets), insist=insist)
+    aircraft = get_case(case, parse_overrides(sets), insist=insist)
+    if flow:
+        check_lattice(aircraft, insist)
+    return aircraft
 
 
 def load_flow_case(case: str, sets: tuple[str, ...], insist: bool, rho: float | None):
     """CASE with its ``--set`` overrides for a run in the air: (Aircraft, air density), the
-    lattice within the size limits (model.size.check_lattice), --rho else the case's rho."""
-    from flexwing.model.size import check_lattice
-
-    aircraft = load_case(case, sets, insist)
-    check_lattice(aircraft, insist)
+    lattice within the size limits, --rho else the case's rho."""
+    aircraft = load_case(case, sets, insist, flow=True)
     return aircraft, case_rho(aircraft, rho)
 
 

@@ -139,11 +139,7 @@ def simulate(
     checks.finite("--alpha", alpha, "incidence (deg)")
     checks.newmark_damping("--damping", damping)
     checks.at_least("--vtk-every", vtk_every, 1, "steps between VTK frames")
-    aircraft = load_case(case, sets, insist)
-    if speed is not None:
-        from flexwing.model.size import check_lattice
-
-        check_lattice(aircraft, insist)
+    aircraft = load_case(case, sets, insist, flow=speed is not None)
     sim = dict(aircraft.simulation)
     t_end = t_end if t_end is not None else sim.get("t_end")
     damping = damping if damping is not None else sim.get("alpha", 0.01)

@@ -79,12 +79,9 @@ def static(
     checks.flow("--speed", speed, rho)
     F = _vector(tip_force, "--tip-force")
     M = _vector(tip_moment, "--tip-moment")
-    aircraft = load_case(case, sets, insist)
+    aircraft = load_case(case, sets, insist, flow=speed is not None)
     rho = case_rho(aircraft, rho)
     if speed is not None:
-        from flexwing.model.size import check_lattice
-
-        check_lattice(aircraft, insist)
         params = {"speed": speed, "alpha": alpha, "rho": rho, "set": list(sets), "method": method}
         _static_aeroelastic(aircraft, speed, alpha, rho, as_json, out, params)
         return

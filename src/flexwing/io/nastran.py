@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from flexwing import checks
 from flexwing.errors import CaseError
 from flexwing.io.case_writer import FlightCondition, ImportedCase
 from flexwing.model.parts import Aircraft
@@ -221,8 +222,7 @@ def import_deck(
     """The case document of a beam-stick deck, with the notes of what was ignored or
     approximated. Each bar becomes ``refine`` elements. ``partial_spc``: a grid constrained in
     some but not all six components is left free ("free") or clamped ("clamp")."""
-    if not (isinstance(refine, int) and refine >= 1):
-        raise CaseError("refine", refine, "an integer >= 1")
+    checks.at_least("refine", refine, 1, "elements per bar")
     if partial_spc not in ("free", "clamp"):
         raise CaseError("partial_spc", partial_spc, "'free' or 'clamp'")
     model = read_model(path)

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from flexwing import checks
 from flexwing.errors import CaseError
 from flexwing.io.case_writer import FlightCondition, ImportedCase
 from flexwing.model.parts import Aircraft, element_frames, points_along, skew
@@ -490,8 +491,7 @@ def import_case(
     Each three-noded element becomes ``2 refine`` two-noded elements (``refine`` 1 keeps
     SHARPy's nodes and only those; linear elements need about twice as many nodes as SHARPy's
     quadratic ones for the same accuracy of the higher bending modes: docs/import.md)."""
-    if not (isinstance(refine, int) and refine >= 1):
-        raise CaseError("refine", refine, "an integer >= 1")
+    checks.at_least("refine", refine, 1, "elements per half of a three-noded element")
     import h5py
 
     fem_path, aero_path, cfg_path = case_files(path)
