@@ -118,15 +118,7 @@ def transfer_loads(smap: SurfaceMap, state: BeamState, node_forces_A: NDArray) -
         m = smap
         transfer_kernel(R, m.node_a, m.node_b, m.weight, m.offset_a, m.offset_b, f, out)
         return out.ravel()
-    ra, rb = _arms(smap, R)
-    w = smap.weight[None, :, None]
-    out = np.zeros((len(state.pos_A), 6))
-    for node, wt, arm in ((smap.node_a, 1 - w, ra), (smap.node_b, w, rb)):
-        fw = wt * f
-        cols = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
-        np.add.at(out[:, :3], cols, fw.reshape(-1, 3))
-        np.add.at(out[:, 3:], cols, cross(arm, fw).reshape(-1, 3))
-    return out.ravel()
+    return transfer_matrix(smap, state) @ f.ravel()  # a complex state: T_f of Eq. (2)
 
 
 def transfer_matrix(smap: SurfaceMap, state: BeamState) -> sp.csr_matrix:
