@@ -26,7 +26,7 @@ from flexwing.structure.inertia import (
     inertia_tangents,
 )
 from flexwing.structure.inertia import _tangents_numpy as _numpy_tangents
-from flexwing.structure.rotations import crv_to_rot, rot_to_crv
+from flexwing.structure.rotations import crv_to_rot
 
 EXAMPLES = sorted((Path(__file__).parents[2] / "examples").glob("*.toml"))
 # same formulas in another order of the sums: a few ulps of the largest term per entry; the
@@ -57,7 +57,7 @@ def test_crv_to_rot_kernel_is_rodrigues(rng, rot):
     psi = rot * rng.uniform(-1, 1, size=(50, 3)) / np.sqrt(3)
     assert np.allclose(crv_to_rot_kernel(psi), crv_to_rot(psi), rtol=0, atol=1e-15)
     R = crv_to_rot(psi)  # the log map: each Shepperd branch and both atan forms are reached
-    assert np.allclose(rot_to_crv_kernel(R), rot_to_crv(R), rtol=0, atol=1e-14)
+    assert np.allclose(rot_to_crv_kernel(R), psi, rtol=0, atol=1e-14)  # |psi| <= pi: the CRV
 
 
 @pytest.mark.parametrize("rot", [1e-9, 0.3, 2.5])

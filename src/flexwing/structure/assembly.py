@@ -16,11 +16,7 @@ from numpy.typing import NDArray
 
 from flexwing.model.parts import Structure, sectional_mass, skew
 from flexwing.structure.element import element_forces, element_mass, element_tangent
-from flexwing.structure.element_kernels import (
-    crv_to_rot_kernel,
-    internal_forces_kernel,
-    rot_to_crv_kernel,
-)
+from flexwing.structure.element_kernels import crv_to_rot_kernel, internal_forces_kernel
 from flexwing.structure.rotations import crv_to_rot, rescale_crv, rot_to_crv
 
 # An external-load model: state -> (nodal force vector (6N,), its tangent d f / d q (6N, 6N)).
@@ -60,9 +56,7 @@ def nodal_rotations(psi: NDArray) -> NDArray:
 
 
 def nodal_crv(R: NDArray) -> NDArray:
-    """The CRV (|psi| <= pi) of each nodal rotation (N, 3); real ones by the compiled loop."""
-    if all_real(R) and np.ndim(R) == 3:
-        return rot_to_crv_kernel(R)
+    """The CRV (|psi| <= pi) of each nodal rotation (N, 3) (rotations.rot_to_crv, compiled)."""
     return rot_to_crv(R)
 
 

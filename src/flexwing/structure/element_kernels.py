@@ -365,7 +365,7 @@ def inertia_tangents_kernel(R, y, yd, n1, n2, W, Lam0, M0, h) -> tuple[NDArray, 
 def rot_to_crv_kernel(R: NDArray) -> NDArray:
     """The CRV (|psi| <= pi) of each rotation matrix (n, 3, 3) -> (n, 3) (rotations.rot_to_crv)."""
     n = R.shape[0]
-    psi = np.empty((n, 3))
+    psi = np.empty((n, 3), R.dtype)
     for i in range(n):
         psi[i, 0], psi[i, 1], psi[i, 2] = _log(R[i])
     return psi

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.model.parts import skew
+from flexwing.structure.element_kernels import rot_to_crv_kernel
 
 __all__ = [
     "skew",
@@ -145,24 +146,12 @@ def quat_from_crv(psi: NDArray) -> NDArray:
     return np.concatenate([q0[..., None], half[..., None] * psi], axis=-1)
 
 
-def _crv_from_quat(q: NDArray) -> NDArray:
-    """psi = 2 atan(s/q0) v/s with s = |v|, q0 >= 0; complex-safe, no branch in the argument."""
-    q0, v = q[..., 0], q[..., 1:]
-    s2 = _angle2(v)
-    small = np.real(s2) < 1e-16
-    s = np.sqrt(np.where(small, 1.0, s2))
-    q0s = np.where(np.real(q0) > 0, q0, 1.0)
-    # half angle in [0, pi/2]: atan(s/q0) where q0 dominates, pi/2 - atan(q0/s) otherwise
-    half = np.where(np.real(q0) >= np.real(s), np.arctan(s / q0s), np.pi / 2 - np.arctan(q0 / s))
-    ratio = np.where(
-        small, 2.0 / q0s * (1 - s2 / (3 * q0s**2) + s2**2 / (5 * q0s**4)), 2 * half / s
-    )
-    return ratio[..., None] * v
-
-
 def rot_to_crv(R: NDArray) -> NDArray:
-    """Logarithmic map: the CRV psi, |psi| <= pi, with exp(psi^) == R."""
-    return _crv_from_quat(rot_to_quat(R))
+    """Logarithmic map: the CRV psi, |psi| <= pi, with exp(psi^) == R: Shepperd's quaternion
+    (q0 >= 0), then psi = 2 atan(s/q0) v/s, s = |v| (compiled, element_kernels; complex-safe)."""
+    R = np.asarray(R)
+    flat = np.ascontiguousarray(R.reshape(-1, 3, 3), dtype=np.result_type(R, float))
+    return rot_to_crv_kernel(flat).reshape(R.shape[:-1])
 
 
 def rescale_crv(psi: NDArray) -> NDArray:
