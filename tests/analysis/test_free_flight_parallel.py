@@ -81,3 +81,33 @@ def test_a_dead_worker_run_is_built_here(monkeypatch):
     built = trimmed.prebuilt(ac, np.array([30.0, 36.0]), 1.225, 6, (2.0, 0.01, 2, 0, ()), 2)
     assert sorted(built) == [30.0, 36.0]
     assert all(m.n == 6 + 6 for _, m in built.values())
+
+
+def test_a_slow_worker_run_is_built_here_from_its_top(monkeypatch):
+    """A worker that never starts (the pool still starting, a loaded core): this process
+    builds the run itself from its top speed down (``_Prebuild.steal``), each from the nearest
+    trim known, and the claims keep the worker off those speeds."""
+    from concurrent.futures import TimeoutError as Timeout
+
+    from flexwing.analysis import trimmed
+
+    class _Idle:
+        def submit(self, *args):
+            return self
+
+        def result(self, timeout=None):
+            raise Timeout
+
+    monkeypatch.setattr(trimmed, "_pool", lambda n: _Idle())
+    ac = sfw(0.1, n_elements=10, m_chordwise=2)
+    speeds = np.array([30.0, 36.0, 42.0, 48.0])
+    coming = trimmed._Prebuild(ac, speeds, 1.225, 6, (2.0, 0.01, 2, 0, ()), 2)
+    worker_run = [round(float(V), 9) for V in coming.args[1][1]]
+    got = {V: coming.take(V) for V in worker_run}
+    assert coming.stolen == len(worker_run) >= 2
+    assert not trimmed._claimed(coming.folder, coming.args[1][1]).size  # all claimed here
+    serial = dict(trimmed.prebuilt(ac, speeds, 1.225, 6, (2.0, 0.01, 2, 0, ()), 1))
+    for V in worker_run:
+        # trims continued from another start: equal to the trim tolerance (1e-6 of W)
+        assert abs(got[V][0].alpha_deg - serial[V][0].alpha_deg) < 1e-4
+        assert got[V][1].n == serial[V][1].n

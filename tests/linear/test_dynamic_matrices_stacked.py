@@ -31,7 +31,8 @@ def test_a_non_finite_jacobian_spoils_only_its_own_root():
     n = 3
     T_ok = np.eye(n, dtype=complex)
     T_bad = np.full((n, n), np.nan + 0j)
-    Ts = np.array([T_ok, T_bad, 2 * T_ok, T_bad, 0 * T_ok, T_bad])  # lam, lam + h, lam - h
+    Tl = np.array([T_ok, T_bad])  # T at lam of two roots
+    dT = np.array([T_ok, T_bad])  # and dT/dlambda
     v = np.ones(n, complex) / n
-    steps = _newton_steps(Ts, np.array([1e-6, 1e-6]), [v, v], [v, v])
+    steps = _newton_steps(Tl, dT, [v, v], [v, v])
     assert steps[0] is not None and np.all(np.isfinite(steps[0]))

@@ -6,11 +6,12 @@ form). Each structural branch is followed in lambda = ln(z) / dt by Newton's met
 
     T(lambda) v = 0,   c^H v = 1                                                    (N)
 
-(derivative dT/dlambda by central differences of the analytic T), continued in speed from the
-previous solution with a linear predictor and step halving when the eigenvector changes (MAC)
-or Newton fails. Each branch starts at the first speed whose time step resolves it
-(analysis/crossings.py) by a continuation in density from its in-vacuo Newmark root (rho = 0),
-so every branch starts on its vibration mode and none is dropped for the grid's lowest speed.
+(derivative dT/dlambda by a one-sided difference of the analytic T, kept once the steps are
+small: ``solve_roots``), continued in speed from the previous solution with a linear predictor
+and step halving when the eigenvector changes (MAC) or Newton fails. Each branch starts at the
+first speed whose time step resolves it (analysis/crossings.py) by a continuation in density
+from its in-vacuo Newmark root (rho = 0), so every branch starts on its vibration mode and none
+is dropped for the grid's lowest speed.
 The one tracker of the clamped (analysis/flutter.py) and the free-flight (analysis/free_flight.py:
 its elastic branches and its rigid-body roots) searches, crossings included (``branch_crossings``).
 """
@@ -53,6 +54,9 @@ def time_step(model: CoupledModel, V: float) -> float:
     return (model if at is None else at(V)).dt(V)
 
 
+DT_REFRESH = 1e-4  # relative: dT/dlambda re-evaluated while the last step was above this
+
+
 def solve_roots(
     model: CoupledModel,
     V: float,
@@ -63,7 +67,10 @@ def solve_roots(
     max_iter: int = 25,
 ) -> list[BranchPoint]:
     """Newton on (N) from every (lam0, v0) at speed V and density rho, all roots together: each
-    iteration evaluates T at lam and lam +- h of every unconverged root in one batched call."""
+    iteration evaluates T at lam of every unconverged root and, where the last step was above
+    DT_REFRESH (relative), at lam + h for dT/dlambda (one-sided), in one batched call; below it
+    the last dT is kept (a chord step: the error still falls by ~ DT_REFRESH an iteration, and
+    the converged root is the same, T v = 0 to ``tol``: only the Jacobian is approximate)."""
     dt = time_step(model, V)
     m = len(vs0)
     cs = [v / np.vdot(v, v) for v in vs0]
@@ -72,16 +79,22 @@ def solve_roots(
     scale = np.maximum(np.abs(lams), 1.0)
     done: list[BranchPoint | None] = [None] * m
     last = np.full(m, np.inf)
+    dTs: list[NDArray | None] = [None] * m
     for it in range(1, max_iter + 1):
         active = [k for k in range(m) if done[k] is None]
         if not active:
             break
-        h = 1e-6 * scale[active]
-        la = lams[active]
+        fresh = [k for k in active if last[k] > DT_REFRESH * scale[k]]
+        h = 1e-6 * scale[fresh]
         with np.errstate(all="ignore"):  # a diverging iterate ends as not converged
-            zs = np.exp(np.concatenate([la, la + h, la - h]) * dt)
+            zs = np.exp(np.concatenate([lams[active], lams[fresh] + h]) * dt)
             Ts = model.dynamic_matrices(zs, V, rho)
-        steps = _newton_steps(Ts, h, [vs[k] for k in active], [cs[k] for k in active])
+        Tl = Ts[: len(active)]
+        at = {k: a for a, k in enumerate(active)}
+        for f, k in enumerate(fresh):
+            dTs[k] = (Ts[len(active) + f] - Tl[at[k]]) / h[f]
+        steps = _newton_steps(Tl, np.array([dTs[k] for k in active]),
+                              [vs[k] for k in active], [cs[k] for k in active])  # fmt: skip
         for a, k in enumerate(active):
             v, d = vs[k], steps[a]
             n = len(v)
@@ -103,15 +116,13 @@ def solve_roots(
     ]  # fmt: skip
 
 
-def _newton_steps(Ts: NDArray, h: NDArray, vs: list[NDArray], cs: list[NDArray]) -> list:
-    """Newton steps (dv, dlambda) of (N) for every root, one stacked solve: ``Ts`` holds T at
-    lam, lam + h and lam - h of the ``na`` roots (3 na, n, n); None where J is singular."""
+def _newton_steps(Tl: NDArray, dT: NDArray, vs: list[NDArray], cs: list[NDArray]) -> list:
+    """Newton steps (dv, dlambda) of (N) for every root, one stacked solve: ``Tl`` T at lam and
+    ``dT`` dT/dlambda of the ``na`` roots (na, n, n); None where J is singular."""
     na = len(vs)
-    Ts = np.asarray(Ts)
-    n = Ts.shape[1]
+    Tl = np.asarray(Tl)
+    n = Tl.shape[1]
     V, C = np.array(vs), np.array(cs)
-    Tl = Ts[:na]
-    dT = (Ts[na : 2 * na] - Ts[2 * na :]) / (2 * h)[:, None, None]
     J = np.zeros((na, n + 1, n + 1), dtype=complex)
     J[:, :n, :n] = Tl
     J[:, :n, n] = np.einsum("aij,aj->ai", dT, V)

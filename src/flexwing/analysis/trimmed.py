@@ -198,6 +198,7 @@ class TrimmedModel(ScheduledModel):
         if self.coming is None or self.coming.workers < 2:
             return
         known = set(self._cache) | set(self.references) | set(self.coming.run_of)
+        known |= set(self.coming.late)
         todo = sorted({self._key(V) for V in speeds_ms} - known)
         if not todo:
             return
@@ -211,28 +212,56 @@ class TrimmedModel(ScheduledModel):
 
 def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
                    workers: int, folder: str | None = None, starts: dict | None = None,
+                   basis: LinearBeam | None = None,
                    ) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
     """Trim over ``speeds`` by continuation (trim_sweep from the last trim, TRIM_BATCH speeds a
     call) and the model about every trim: one worker's share of ``prebuilt``, with its share of
     the threads; ``starts`` ({V: trim}): each speed trimmed alone from its own start instead.
     With a ``folder``, each (trim, model) is written there as soon as it is built (``_post``;
-    the list returned is then empty)."""
+    the list returned is then empty), and a continuation run claims each batch before it
+    trims it (``_claim``), ending where this process has claimed the rest (``_Prebuild.steal``)."""
     out: list[tuple[TrimResult, CoupledModel]] = []
     batch = 1 if starts else TRIM_BATCH
     with worker_threads(workers):
-        basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
+        if basis is None:
+            basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
         tr = None
         for k in range(0, len(speeds), batch):
+            run = speeds[k : k + batch]
             if starts:
                 tr = starts[round(float(speeds[k]), 9)]
-            trims = trim_sweep(aircraft, speeds[k : k + batch], rho, start=tr)
-            for V, tr in zip(speeds[k : k + batch], trims, strict=True):
+            elif folder is not None:
+                run = _claimed(folder, run)
+            if not len(run):
+                break
+            trims = trim_sweep(aircraft, run, rho, start=tr)
+            for V, tr in zip(run, trims, strict=True):
                 m = model_about_trim(aircraft, tr, basis, *opts)
                 if folder is None:
                     out.append((tr, m))
                 else:
                     _post(folder, float(V), tr, m)
     return out
+
+
+def _claim(folder: str, V: float) -> bool:
+    """Claim speed V for this process (a file created exclusively): False if the other side
+    (worker run or ``_Prebuild.steal``) has it."""
+    try:
+        os.close(os.open(os.path.join(folder, f"{round(float(V), 9)!r}.claim"),
+                         os.O_CREAT | os.O_EXCL | os.O_WRONLY))  # fmt: skip
+    except FileExistsError:
+        return False
+    return True
+
+
+def _claimed(folder: str, speeds: NDArray) -> NDArray:
+    """The leading ``speeds`` this worker could claim (ascending; it stops at the first the
+    parent claimed: the parent claims the run's speeds from its top down)."""
+    n = 0
+    while n < len(speeds) and _claim(folder, speeds[n]):
+        n += 1
+    return speeds[:n]
 
 
 TRIM_BATCH = 6  # speeds a continuation call trims before their models are built: one trim
@@ -353,8 +382,13 @@ class _Prebuild:
                        for V in a[1]}  # fmt: skip
         self.late: dict[float, tuple[TrimResult, CoupledModel]] = {}
         self.starts: dict[int, dict] = {}  # run -> its speeds' own start trims (``submit``)
+        self.basis = linear_beam(aircraft.structure, reference_state(aircraft.structure),
+                                 n_modes)  # fmt: skip
         self.here = {round(float(tr.speed_ms), 9): (tr, m)
-                     for tr, m in _trimmed_chunk(*self.args[0])}  # fmt: skip
+                     for tr, m in _trimmed_chunk(*self.args[0], basis=self.basis)}  # fmt: skip
+        self.trims = {V: tr for V, (tr, _) in self.here.items()}  # every trim known here
+        self.stolen = 0  # speeds of the first worker run built here (``steal``)
+        self.run_claimed = False  # its worker has claimed the rest of it
         if self.folder is not None:
             weakref.finalize(self, shutil.rmtree, self.folder, True)
 
@@ -369,8 +403,8 @@ class _Prebuild:
         self.run_of.update({round(float(V), 9): k for V in speeds})
 
     def take(self, V: float) -> tuple[TrimResult, CoupledModel] | None:
-        """(trim, model) of a worker's speed V, waiting for it; None if V is not a worker's
-        (or was taken already)."""
+        """(trim, model) of a worker's speed V, waiting for it (building the top of the first
+        worker run here meanwhile: ``steal``); None if V is not a worker's (or was taken)."""
         key = round(float(V), 9)
         if key in self.late:
             return self.late.pop(key)
@@ -378,9 +412,14 @@ class _Prebuild:
         if k is None:
             return None
         while True:
+            if key in self.late:  # stolen (``steal``)
+                return self.late.pop(key)
             got = _collect(self.folder, key)
             if got is not None:
+                self.trims[key] = got[0]
                 return got
+            if k == 0 and self.steal(key):
+                continue
             try:
                 self.futures[k].result(timeout=WAIT_S)
             except TimeoutError:
@@ -392,6 +431,30 @@ class _Prebuild:
                 return got
             self._build_here(k, key)
             return self.late.pop(key)
+
+    def steal(self, key: float) -> bool:
+        """Trim and model here, from the nearest trim known, the highest speed of the first
+        worker run that its worker has not claimed (``_claim``; the one awaited, ``key``,
+        last), instead of waiting for the worker, which ends its run below it: False when the
+        worker has claimed the rest."""
+        run = self.args[1][1] if len(self.args) > 1 and not self.run_claimed else []
+        for V in run[::-1]:
+            Vk = round(float(V), 9)
+            if Vk != key and self.run_of.get(Vk) != 0:
+                continue  # taken, or stolen already
+            if not _claim(self.folder, Vk):
+                self.run_claimed = True
+                return False
+            start = self.trims[min(self.trims, key=lambda v: abs(v - Vk))]
+            a = self.args[0]
+            ((tr, m),) = _trimmed_chunk(a[0], np.array([float(V)]), *a[2:], None, {Vk: start},
+                                        self.basis)  # fmt: skip
+            self.run_of.pop(Vk, None)
+            self.late[Vk] = (tr, m)
+            self.trims[Vk] = tr
+            self.stolen += 1
+            return True
+        return False
 
     def _build_here(self, k: int, key: float) -> None:
         """Run k's speeds still to come (``key`` and those not yet taken): what its worker

@@ -353,6 +353,9 @@ class _Step:
     aero: object  # the VLM result on the deformed lattice
     iterations: int
     history: list[list[float]]
+    aero_1pa: NDArray | None = None  # _aero_columns: the next speed's control columns
+    dz: NDArray | None = None  # the sum of the Newton steps (dq free DOFs, dx): the change
+    # from the start to the solution, the next speed's secant predictor (``_predicted``)
 
 
 def trim_problem(aircraft: Aircraft, elevons: Sequence[str] | None, node: int) -> _Problem:
@@ -387,12 +390,39 @@ def _control_columns(p: _Problem, state, flow, x, R) -> NDArray:
     return cols
 
 
-def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual) -> _Step:
+def _weight_turning(p: _Problem, x: NDArray) -> NDArray:
+    """d F_g / d alpha on the rows of Eq. (2): the weight turning with the pitch attitude."""
+    return (G * (np.cos(x[0]) * p.f_g[0] + np.sin(x[0]) * p.f_g[1]))[p.rows]
+
+
+def _aero_columns(p: _Problem, cols: NDArray, flow: Flow, x: NDArray) -> NDArray:
+    """-dF_aero/d(alpha, delta) per unit q_inf (n_rows, 2) from the control columns: the
+    steady VLM loads at a fixed shape and attitude are q_inf times those at 1 Pa, so the next
+    speed's columns are q_inf times these, less the weight's turning (``_columns_at``)."""
+    aero = cols[:, :2].copy()
+    aero[:, 0] += _weight_turning(p, x)
+    return aero / flow.q
+
+
+def _columns_at(p: _Problem, aero_1pa: NDArray, flow: Flow, x: NDArray) -> NDArray:
+    """The control columns of the tangent at (flow, x) from ``_aero_columns`` of a nearby
+    speed (no VLM solve: a Jacobian for Newton, the residual stays exact)."""
+    cols = np.zeros((len(p.rows), 3))
+    cols[:, :2] = flow.q * aero_1pa
+    cols[:, 0] -= _weight_turning(p, x)
+    cols[len(p.free), 2] = 1.0
+    return cols
+
+
+def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual,
+                 aero_1pa: NDArray | None = None) -> _Step:  # fmt: skip
     """Newton's method on Eq. (2) from (state, x), the control columns of the tangent from the
-    first iteration (raises ConvergenceError)."""
+    first iteration, or from ``aero_1pa`` (``_aero_columns`` of the previous speed) when given
+    (raises ConvergenceError)."""
     history: list[list[float]] = []
     max_disp = 0.5 * float(p.held.structure.element_length.sum())
     n, rows, cols = len(p.free), p.rows, None
+    dz_sum = np.zeros(n + 3)
     for it in range(1, SWEEP_ITERATIONS + 1):
         flow = p.flow(speed, rho, x)
         R, g, aero = p.residual(state, flow, x)
@@ -405,11 +435,16 @@ def _newton_trim(p: _Problem, speed, rho, state, x, K_a1, tol, tol_residual) -> 
         if np.all(np.abs(r) < tol) and res <= max(
             tol_residual * scale, residual_floor(p.held.structure, state)
         ):
-            return _Step(state, x, R, g, aero, it, history)
-        cols = _control_columns(p, state, flow, x, R) if cols is None else cols
+            return _Step(state, x, R, g, aero, it, history, aero_1pa, dz_sum)
+        if cols is None and aero_1pa is not None:
+            cols = _columns_at(p, aero_1pa, flow, x)
+        elif cols is None:
+            cols = _control_columns(p, state, flow, x, R)
+            aero_1pa = _aero_columns(p, cols, flow, x)
         Ks = tangent_stiffness(p.held.structure, state)[rows][:, p.free].toarray()
         J = np.concatenate([Ks - flow.q * K_a1[rows], cols], axis=1)
         dz = scipy.linalg.lu_solve(scipy.linalg.lu_factor(J), -R[rows])
+        dz_sum += dz
         dq = np.zeros(p.held.structure.n_dof)
         dq[p.free] = dz[:n]
         state, x = state.updated(dq), x + dz[n:]
@@ -459,28 +494,60 @@ def trim_sweep(
         state, K_a1 = start.equilibrium.state, start.aero_stiffness_1pa
         x = np.array([np.radians(start.alpha_deg), np.radians(start.elevon_deg), start.thrust_N])
     with blas_threads(1):
-        return _sweep(p, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual)
+        V0 = None if start is None else start.speed_ms
+        return _sweep(p, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual, V0)
 
 
-def _sweep(p: _Problem, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual):
-    """The continuation of ``trim_sweep`` from (state, x): one TrimResult per speed."""
+def _sweep(p: _Problem, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual,
+           start_speed: float | None = None):  # fmt: skip
+    """The continuation of ``trim_sweep`` from (state, x) (the trim at ``start_speed``, None
+    for the undeformed guess): one TrimResult per speed, each started from the secant
+    prediction through the last two (``_predicted``)."""
     flow0 = p.flow(speeds[0], rho, x)
     K_a1 = K_a1 if K_a1 is not None else aero_tangent(p.held, state, flow0) / flow0.q
-    out = []
+    out, aero_1pa, change = [], None, None  # change: (V0, dV, dz) for ``_predicted``
+    V0 = None if start_speed is None else float(start_speed)  # the speed (state, x) solve
     for V in speeds:
-        try:
-            step = _newton_trim(p, V, rho, state, x, K_a1, tol, tol_residual)
-        except ConvergenceError:
+        step, guess = None, None
+        tries = [_predicted(p, state, x, change, V)]
+        if change is not None:  # failed from the prediction: again from the last solution
+            tries.append((state, x, np.zeros(len(p.free) + 3)))
+        for state_0, x_0, dz_0 in tries:
+            try:
+                step = _newton_trim(p, V, rho, state_0, x_0, K_a1, tol, tol_residual, aero_1pa)
+            except ConvergenceError:
+                continue
+            guess = dz_0
+            break
+        if step is None:
             a0 = float(np.degrees(x[0]))
             r = trim(aircraft, V, rho, p.elevons, p.node, a0, *limits, tol=tol)
             state = r.equilibrium.state
             x = np.array([np.radians(r.alpha_deg), np.radians(r.elevon_deg), r.thrust_N])
             out.append(dataclasses.replace(r, aero_stiffness_1pa=K_a1))
+            aero_1pa = change = V0 = None
             continue
         _check_limits(step.x, *limits, V, step.history)
-        state, x = step.state, step.x
+        state, x, aero_1pa = step.state, step.x, step.aero_1pa
+        change = None if V0 is None or V == V0 else (V, V - V0, guess + step.dz)
+        V0 = V
         out.append(dataclasses.replace(_sweep_result(p, V, rho, step), aero_stiffness_1pa=K_a1))
     return out
+
+
+def _predicted(p: _Problem, state: BeamState, x: NDArray, change: tuple | None,
+               V: float) -> tuple[BeamState, NDArray, NDArray]:  # fmt: skip
+    """(state, x, their increment) at V by the secant through the last two speeds: ``change``
+    (V0, dV, dz) of the previous step, the last solution at V0 and dz (free DOFs, x) its change
+    over the speed step dV, scaled by (V - V0) / dV; no increment without one."""
+    n = len(p.free)
+    if change is None:
+        return state, x, np.zeros(n + 3)
+    V0, dV, dz = change
+    w = (V - V0) / dV
+    dq = np.zeros(p.held.structure.n_dof)
+    dq[p.free] = w * dz[:n]
+    return state.updated(dq), x + w * dz[n:], w * dz
 
 
 def _sweep_result(p: _Problem, V: float, rho: float, step: _Step) -> TrimResult:
