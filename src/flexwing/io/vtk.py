@@ -39,12 +39,6 @@ from flexwing.structure.assembly import BeamState
 MODE_AMPLITUDE = 0.1  # default peak mode displacement, fraction of the structure's largest extent
 
 
-def characteristic_length(structure: Structure) -> float:
-    """Largest extent of the reference node cloud (m), or the longest element if flat."""
-    extent = np.ptp(structure.node_pos_A, axis=0).max()
-    return float(extent if extent > 0 else structure.element_length.max())
-
-
 def _route_fields(
     structure: Structure, fields: dict[str, ArrayLike]
 ) -> tuple[dict[str, NDArray], dict[str, NDArray]]:
@@ -156,7 +150,7 @@ def mode_scale(structure: Structure, shape: NDArray, amplitude: float = MODE_AMP
     d = np.asarray(shape).reshape(structure.n_nodes, 6)
     peak_u = np.abs(d[:, :3]).max()
     if peak_u > 0:
-        return amplitude * characteristic_length(structure) / peak_u
+        return amplitude * structure.extent_m / peak_u
     peak_r = np.abs(d[:, 3:]).max()
     return amplitude / peak_r if peak_r > 0 else 1.0
 
@@ -349,7 +343,7 @@ def lattice_mode_scale(aircraft, shape: NDArray, amplitude: float = MODE_AMPLITU
 
     structure = aircraft.structure
     beam = mode_scale(structure, shape, amplitude)
-    peak_m = amplitude * characteristic_length(structure)
+    peak_m = amplitude * structure.extent_m
     return lattice_limited_scale(
         aircraft_maps(aircraft), reference_state(structure), shape, beam, peak_m
     )

@@ -196,6 +196,12 @@ class Structure:
         return np.sqrt(np.einsum("ei,ei->e", d, d))
 
     @property
+    def extent_m(self) -> float:
+        """Largest extent of the reference node cloud (m), or the longest element if flat."""
+        extent = float(np.ptp(self.node_pos_A, axis=0).max())
+        return extent if extent > 0 else float(self.element_length.max())
+
+    @property
     def is_free(self) -> bool:
         return len(self.clamped_nodes) == 0
 

@@ -17,12 +17,6 @@ from flexwing.structure.rotations import crv_to_rot
 TICK_FRACTION = 0.06  # chord tick length, fraction of the structure's largest extent
 
 
-def extent(structure: Structure) -> float:
-    """Largest extent of the reference node cloud (m)."""
-    e = float(np.ptp(structure.node_pos_A, axis=0).max())
-    return e if e > 0 else float(structure.element_length.max())
-
-
 def segments(structure: Structure, pos: NDArray) -> NDArray:
     """Element end points (E, 2, 3) at nodal positions ``pos`` (N, 3)."""
     return pos[structure.elements]
@@ -47,7 +41,7 @@ def element_twist(structure: Structure, psi: NDArray) -> NDArray:
 def chord_ticks(structure: Structure, pos: NDArray, psi: NDArray) -> NDArray:
     """Short segments (N, 2, 3) along each node's rotated e2 axis, centred on the node, so that
     torsion is visible where the beam axis barely moves."""
-    half = 0.5 * TICK_FRACTION * extent(structure)
+    half = 0.5 * TICK_FRACTION * structure.extent_m
     d = np.einsum("nij,nj->ni", crv_to_rot(psi), nodal_axis(structure, 1)) * half
     return np.stack([pos - d, pos + d], axis=1)
 

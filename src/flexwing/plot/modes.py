@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from flexwing.model.parts import LiftingSurface, Structure
-from flexwing.plot.beam import draw_3d, draw_plan, element_twist, extent
+from flexwing.plot.beam import draw_3d, draw_plan, element_twist
 from flexwing.plot.style import (
     CHORD,
     CMAP,
@@ -33,7 +33,7 @@ def mode_amplitude(structure: Structure, shape: NDArray) -> float:
     """Drawing factor of a mode shape (6N,): the peak displacement is 15 % of the structure's
     extent, unless rotations dominate (torsion), then the peak rotation is 0.5 rad."""
     d = np.asarray(shape).reshape(structure.n_nodes, 6)
-    L = extent(structure)
+    L = structure.extent_m
     peak = max(np.abs(d[:, :3]).max(), ROTATION_WEIGHT * L * np.abs(d[:, 3:]).max())
     return MODE_AMPLITUDE * L / peak if peak > 0 else 1.0
 
@@ -121,7 +121,7 @@ def lattice_amplitude(structure: Structure, surfaces, shape: NDArray) -> float:
 
     maps = tuple(surface_map(s, structure.node_pos_A) for s in surfaces)
     beam = mode_amplitude(structure, shape)
-    peak_m = MODE_AMPLITUDE * extent(structure)
+    peak_m = MODE_AMPLITUDE * structure.extent_m
     return lattice_limited_scale(maps, reference_state(structure), shape, beam, peak_m)
 
 
