@@ -105,7 +105,9 @@ def per_step(ac, kw, steps: int, dt: float) -> tuple[float, float, object]:
 
 
 def lattice_table(steps: int, repeats: int = 3) -> None:
-    """The two lattices of issue 19, interleaved, minimum of ``repeats`` runs."""
+    """The two lattices of issue 19, interleaved, minimum of ``repeats`` runs of ``steps`` steps
+    after the first (the first steps: the quasi-Newton secants of past steps still building
+    up, SECANT_STEPS = 20 of them; ``--long-steps``, 40: nearer a user's run)."""
     cases = {name: free_flight_case(*p) for name, p in LATTICES.items()}
     dts = {}
     for name, (ac, kw) in cases.items():  # warm-up: numba compiles, the first LU
@@ -132,9 +134,10 @@ def lattice_table(steps: int, repeats: int = 3) -> None:
             f"{ok:>7} {SHARPY_HALE_S / cpu:15.1f}x, {SHARPY_HALE_S / wall:.1f}x"
         )
     print(
-        f"target: under {TARGET_S * 1e3:.0f} ms a step (CPU); SHARPy's free-flying HALE took "
-        f"{SHARPY_HALE_S} s a step on this machine: the ratios are that over flexwing's CPU and "
-        "wall s per step (> 1: flexwing is faster; the wall ratio stretches with the load)"
+        f"{steps} steps after the first; target: under {TARGET_S * 1e3:.0f} ms a step (CPU); "
+        f"SHARPy's free-flying HALE took {SHARPY_HALE_S} s a step on this machine: the ratios "
+        "are that over flexwing's CPU and wall s per step (> 1: flexwing is faster; the wall "
+        "ratio stretches with the load)"
     )
 
 
@@ -181,21 +184,27 @@ def _difference(a: dict, b: dict, ref: dict) -> float:
 
 
 def compare_baseline() -> None:
-    """Per lattice: the state history's difference from the code before (BASELINE), against
-    the error the coupling tolerance admits (the code before at 1e-6 against itself at
-    TIGHT_TOL), and the difference of this run from that tight reference."""
+    """Per lattice: the state history's difference from the code before (BASELINE) against
+    what the coupling tolerance admits, and the two codes' TIGHT_TOL answers against each
+    other. The code before at 1e-6 differs from its TIGHT_TOL run by ``band`` (of the motion);
+    two runs that each converge the loads to 1e-6 are within 2 band of each other (a reordered
+    sum alone moves a 40-step history by about band: the sub-iteration and Newton counts
+    change with the last bits), so that is the test at 1e-6; at TIGHT_TOL the two codes must
+    give the same converged answer."""
     for name in LATTICES:
         ref = json.loads(BASELINE.read_text())[name]
         now = state_history(name)
+        now_tight = state_history(name, TIGHT_TOL)
         change = _difference(now, ref, ref)
         band = _difference(ref, ref["tight"], ref)
-        err = _difference(now, ref["tight"], ref)
-        verdict = "within" if change <= band else "OUTSIDE"
+        tight = _difference(now_tight, ref["tight"], ref)
+        verdict = "within" if change <= 2.0 * band else "OUTSIDE"
         print(
             f"{name}: state history ({', '.join(HISTORY)}; {HISTORY_STEPS} steps) vs the code "
-            f"before: largest difference {change:.1e} of its motion; the coupling tolerance "
-            f"(1e-6) admits {band:.1e} (the code before against its {TIGHT_TOL:g} run): "
-            f"{verdict}; this run against that {TIGHT_TOL:g} run: {err:.1e}"
+            f"before, at the coupling tolerance 1e-6: largest difference {change:.1e} of its "
+            f"motion; the tolerance admits {band:.1e} a run (the code before against its "
+            f"{TIGHT_TOL:g} run), 2x between two runs: {verdict}; at {TIGHT_TOL:g} the two "
+            f"codes differ by {tight:.1e}"
         )
 
 
@@ -245,7 +254,8 @@ def mesh_study(steps: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=6)
+    ap.add_argument("--steps", type=int, default=6, help="steps a timed run (after the first)")
+    ap.add_argument("--long-steps", type=int, default=40, help="the second table's (0: none)")
     ap.add_argument("--mesh-study", action="store_true", help="also the mesh-size table")
     ap.add_argument("--write-baseline", action="store_true", help="store the state histories")
     ap.add_argument("--no-history", action="store_true", help="skip the history comparison")
@@ -256,6 +266,8 @@ def main() -> None:
     threads = {k: os.environ.get(k, "unset") for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
     print(f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a run; {threads}")
     lattice_table(args.steps)
+    if args.long_steps:
+        lattice_table(args.long_steps)
     if not args.no_history:
         compare_baseline()
     if args.mesh_study:

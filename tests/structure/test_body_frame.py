@@ -9,6 +9,7 @@ tests/validation/test_beam_dynamics.py, on that file's B5 beam and initial motio
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model import (
@@ -55,22 +56,27 @@ def random_state(s, rng, ref=None):
     )
 
 
-def fd_tangent_check(s, free, prescribed, rng):
-    """Analytic step tangent against central differences of the residual (step 1e-6)."""
+def _trial_step(s, free, prescribed, rng):
+    """A step problem with gravity and a trial state away from its start (fd_tangent_check's)."""
     prob = bf.make_frame_problem(s, free, alpha=0.05)
     grav = bf.FrameGravity(np.array([0.0, 0.0, -9.81]))
     ref = None if prescribed else int(np.setdiff1d(np.arange(s.n_nodes), free // 6)[0])
     start = random_state(s, rng, ref)
     mask = np.zeros(s.n_dof)
     mask[free] = 1.0
-    dt, t1 = 0.01, 0.01
     a_rel, bd = rng.normal(size=s.n_dof) * mask, rng.normal(size=6)
-    step = bf.make_frame_step(prob, grav, start, a_rel, bd, dt, mask, 0.0, prescribed)
-    unk = bf._unknowns(prob, step)
-    # a trial state away from the start (rotations, positions and beta all moved)
+    step = bf.make_frame_step(prob, grav, start, a_rel, bd, 0.01, mask, 0.0, prescribed)
     dz0 = np.zeros(s.n_dof + 6)
-    dz0[unk] = 0.05 * rng.normal(size=len(unk))
-    eta, beta = bf._apply(prob, step, start.eta, start.beta, dz0, t1)
+    dz0[bf._unknowns(prob, step)] = 0.05 * rng.normal(size=len(bf._unknowns(prob, step)))
+    eta, beta = bf._apply(prob, step, start.eta, start.beta, dz0, 0.01)
+    return prob, step, grav, eta, beta
+
+
+def fd_tangent_check(s, free, prescribed, rng):
+    """Analytic step tangent against central differences of the residual (step 1e-6)."""
+    prob, step, grav, eta, beta = _trial_step(s, free, prescribed, rng)
+    unk = bf._unknowns(prob, step)
+    t1 = 0.01
     _, S, _ = bf.step_residual(prob, step, grav, eta, beta, t1)
     S = S.toarray()[np.ix_(unk, unk)]
     h = 1e-6
@@ -113,6 +119,54 @@ def test_frame_at_rest_tangent_against_finite_differences(rng):
     load = NodalLoad(4, np.array([0.0, 1.0, 2.0]), np.array([0.5, 0, 0]), follower=True)
     s = offset_structure(clamped=[0], loads=[load])
     fd_tangent_check(s, np.arange(6, s.n_dof), bf.frame_at_rest, rng)
+
+
+@pytest.mark.parametrize("prescribed", [None, bf.frame_at_rest])
+def test_tangent_on_the_node_pattern_is_the_sparse_algebras(rng, prescribed, monkeypatch):
+    """The step tangent assembled on the node pattern's data (sums and block-diagonal
+    products, the bordered rigid rows in one build) equals the general sparse algebra's to
+    round-off (1e-13 of max |S|: the same sums in another order), free and clamped."""
+    load = NodalLoad(4, np.array([0.0, 1.0, 2.0]), np.array([0.5, 0, 0]), follower=True)
+    s = offset_structure(clamped=[] if prescribed is None else [0], loads=[load])
+    free = np.arange(6, s.n_dof)
+    prob, step, grav, eta, beta = _trial_step(s, free, prescribed, rng)
+    S = bf.step_residual(prob, step, grav, eta, beta, 0.01)[1].toarray()
+    assert prob.kept["pattern"] is not None  # the pattern's path was taken
+    monkeypatch.setattr(bf, "_node_pattern", lambda prob, *mats: None)
+    S_ref = bf.step_residual(prob, step, grav, eta, beta, 0.01)[1].toarray()
+    assert np.abs(S - S_ref).max() <= 1e-13 * np.abs(S_ref).max()
+
+
+def test_bordered_is_the_block_matrix(rng):
+    """[[S, B], [C]] built in one CSR equals scipy's block assembly."""
+    S = sp.random(9, 9, density=0.3, random_state=1, format="csr")
+    B, C = rng.normal(size=(9, 2)), rng.normal(size=(2, 11))
+    ref = sp.bmat([[S, sp.csr_matrix(B)], [sp.csr_matrix(C[:, :9]), C[:, 9:]]]).toarray()
+    assert np.array_equal(bf._bordered(S, B, C).toarray(), ref)
+
+
+def test_step_start_asks_the_loads_without_their_tangent(rng):
+    """The step start's external impulse (F_G, M_G at t_n) needs the loads, not their
+    tangent: a load model's ``forces`` is asked, never its (loads, tangent) call."""
+    s = offset_structure()
+    calls = []
+
+    class Loads:
+        def forces(self, t, state):
+            calls.append("forces")
+            return np.ones(s.n_dof)
+
+        def __call__(self, t, state):
+            calls.append("tangent")
+            return np.ones(s.n_dof), sp.csr_matrix((s.n_dof, s.n_dof))
+
+    prob = bf.make_frame_problem(s, np.arange(6, s.n_dof), alpha=0.05, forces=Loads())
+    start = random_state(s, rng, 0)
+    mask = np.ones(s.n_dof)
+    mask[:6] = 0.0
+    bf.make_frame_step(prob, bf.FrameGravity(None), start, np.zeros(s.n_dof), np.zeros(6),
+                       0.01, mask, 0.0, None)  # fmt: skip
+    assert calls == ["forces"]
 
 
 def test_eq1_pieces_reproduce_inertial_forces(rng):

@@ -137,16 +137,21 @@ class _Problem:
     # ... and carried into the next step of the same dt (refreshed when Newton slows down)
     reuse_across_steps: bool = False
     carried: list = field(default_factory=list)  # [the last factor, its dt]
+    kept: dict = field(default_factory=dict)  # what the mesh fixes (the tangent's node pattern)
 
     def external(
         self, t: float, state: BeamState, tangent: bool = True
     ) -> tuple[NDArray, sp.spmatrix]:
         """Nodal loads in A at t (the case's, times load_history, plus extra_loads), tangent
         (``tangent`` False: a load model with a ``forces(t, state)`` skips its own tangent)."""
-        f, K = nodal_loads(self.structure, state)
+        n = self.structure.n_dof
+        if self.structure.loads:
+            f, K = nodal_loads(self.structure, state)
+        else:  # no case loads: nothing to assemble (an empty sparse matrix costs ~20 us)
+            f, K = np.zeros(n), None
         if self.load_history is not None:
             s = float(self.load_history(t))
-            f, K = s * f, s * K
+            f, K = s * f, None if K is None else s * K
         if self.extra_loads is not None:
             if not tangent and hasattr(self.extra_loads, "forces"):
                 f2, K2 = self.extra_loads.forces(t, state), None
@@ -154,8 +159,8 @@ class _Problem:
                 f2, K2 = self.extra_loads(t, state)
             f = f + f2
             if K2 is not None:
-                K = K + K2
-        return f, K
+                K = K2 if K is None else K + K2
+        return f, sp.csr_matrix((n, n)) if K is None and tangent else K
 
 
 def _increment(state: BeamState, R_n: NDArray, pos_n: NDArray) -> NDArray:
@@ -570,11 +575,107 @@ def step_residual(
     return r, _tangent(prob, step, grav, eta1, beta1, vals), (scale_S, scale_R)
 
 
+@dataclass(frozen=True)
+class _NodePattern:
+    """The CSR pattern of the structural tangent's matrices (mass, gyroscopic, stiffness: the
+    elements' node blocks; every row's columns in whole 6-column node chunks), on which sums
+    and products with block-diagonal node matrices are operations on the data arrays (scipy's
+    per-call overhead, ~50 us an operation, was most of a free-flight tangent's 8 ms)."""
+
+    indptr: NDArray[np.int64]
+    indices: NDArray[np.int64]
+    chunk_node: NDArray[np.int64]  # node of each 6-column chunk of the data
+    keys: NDArray[np.int64]  # row n + column of each entry (sorted)
+    n: int
+
+    @classmethod
+    def of(cls, A: sp.csr_matrix) -> _NodePattern | None:
+        """The pattern of A, or None where its rows are not in whole node chunks."""
+        n = A.shape[0]
+        if not A.has_canonical_format or A.nnz % 6:
+            return None
+        ind = A.indices.reshape(-1, 6)
+        if not (np.all(ind[:, 0] % 6 == 0) and np.all(ind == ind[:, :1] + np.arange(6))):
+            return None
+        rows = np.repeat(np.arange(n), np.diff(A.indptr))
+        indptr, indices = A.indptr.astype(np.int64), A.indices.astype(np.int64)
+        return cls(indptr, indices, ind[:, 0] // 6, rows * n + indices, n)
+
+    def holds(self, A: sp.csr_matrix) -> bool:
+        """A is on this pattern (same CSR arrays)."""
+        return (
+            A.shape == (self.n, self.n)
+            and np.array_equal(A.indptr, self.indptr)
+            and np.array_equal(A.indices, self.indices)
+        )
+
+    def times_blocks(self, data: NDArray, blocks: NDArray) -> NDArray:
+        """The data of A @ blockdiag(blocks) (N, 6, 6) for A's ``data`` on this pattern."""
+        c = data.reshape(-1, 1, 6)
+        return (c @ blocks[self.chunk_node]).ravel()
+
+    def minus(self, data: NDArray, K: sp.spmatrix) -> NDArray | None:
+        """data - K on this pattern (None where K has an entry outside it)."""
+        K = K.tocoo()
+        if K.nnz == 0:
+            return data
+        at = np.searchsorted(self.keys, K.row.astype(np.int64) * self.n + K.col)
+        at = np.minimum(at, len(self.keys) - 1)
+        if not np.array_equal(self.keys[at], K.row.astype(np.int64) * self.n + K.col):
+            return None
+        out = data.copy()
+        np.subtract.at(out, at, K.data)
+        return out
+
+    def csr(self, data: NDArray) -> sp.csr_matrix:
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+def _node_pattern(prob: _Problem, *mats: sp.csr_matrix) -> _NodePattern | None:
+    """The problem's node pattern (made from the first matrices asked, kept), if every one of
+    ``mats`` is real and on it; else None (the general sparse algebra)."""
+    if not all(A.dtype == np.float64 for A in mats):
+        return None
+    if "pattern" not in prob.kept:
+        prob.kept["pattern"] = _NodePattern.of(sp.csr_matrix(mats[0]))
+    pat = prob.kept["pattern"]
+    return pat if pat is not None and all(pat.holds(A) for A in mats) else None
+
+
+def _times_node_blocks(prob: _Problem, A: sp.csr_matrix, blocks: NDArray) -> sp.csr_matrix:
+    """A @ blockdiag(blocks) (N, 6, 6), on the node pattern where A is on it."""
+    pat = _node_pattern(prob, A)
+    if pat is None:
+        return A @ _node_blocks(blocks)
+    return pat.csr(pat.times_blocks(A.data, blocks))
+
+
+def _bordered(S: sp.csr_matrix, B: NDArray, C: NDArray) -> sp.csr_matrix:
+    """[[S, B], [C]] in CSR, S sparse (n, n), B (n, k) and C (k, n + k) dense: the tangent of
+    the free-flight step, its rigid rows and columns dense (one array build, where sp.hstack
+    and sp.vstack cost ~1 ms)."""
+    S = sp.csr_matrix(S)
+    n, k = S.shape[0], B.shape[1]
+    rows = np.repeat(np.arange(n), np.diff(S.indptr))
+    top_ptr = S.indptr.astype(np.int64) + k * np.arange(n + 1)
+    nnz_top = int(top_ptr[-1])
+    dtype = np.result_type(S.dtype, B.dtype, C.dtype)
+    data = np.empty(nnz_top + C.size, dtype=dtype)
+    indices = np.empty(nnz_top + C.size, dtype=np.int64)
+    at_S = np.arange(S.nnz) + k * rows
+    data[at_S], indices[at_S] = S.data, S.indices
+    at_B = (S.indptr[1:] + k * np.arange(n))[:, None] + np.arange(k)
+    data[at_B], indices[at_B] = B, n + np.arange(k)
+    data[nnz_top:], indices[nnz_top:] = C.ravel(), np.tile(np.arange(n + k), k)
+    indptr = np.concatenate([top_ptr, nnz_top + (n + k) * np.arange(1, k + 1)])
+    return sp.csr_matrix((data, indices, indptr), shape=(n + k, n + k))
+
+
 def _structural_tangent(prob, step, eta1, R, beta1, D, beta_dot, y, a_g, K_ext, M=None):
     """Structural rows of the consistent tangent with respect to eta (6N, 6N), S_qq =
     K_in + K - K_ext + C_gyr dy/dq + M da/dq (a frame that does not rotate: (M / (beta dt^2) +
-    gamma / (beta dt) C_gyr) T^-1 + K_in + K - K_ext), and the Newmark map dy/dq and the
-    gyroscopic tangent the rigid rows reuse."""
+    gamma / (beta dt) C_gyr) T^-1 + K_in + K - K_ext), and the Newmark map dy/dq (its node
+    blocks (N, 6, 6)) and the gyroscopic tangent the rigid rows reuse."""
     s, g, b, dt = prob.structure, prob.gamma, prob.beta, step.dt
     N = s.n_nodes
     w, wd = beta1[3:], beta_dot[3:]
@@ -586,21 +687,27 @@ def _structural_tangent(prob, step, eta1, R, beta1, D, beta_dot, y, a_g, K_ext, 
     tinv *= step.mask.reshape(N, 6)[:, None, :]
     M = inertia_mass(prob.bodies, R) if M is None else M
     C_gyr, K_in = inertia_tangents(prob.bodies, R, y, a_g)
-    K = K_in + tangent_stiffness(s, eta1) - K_ext
-    if not (np.any(w) or np.any(wd)):  # no rotation of A: one product with T^-1
-        Tinv = _node_blocks(tinv)
-        return K + (M / (b * dt**2) + (g / (b * dt)) * C_gyr) @ Tinv, (g / (b * dt)) * Tinv, C_gyr
-    W = skew(w)
-    wx = np.zeros((6, 6))
-    wx[:3, :3] = W
-    aw = np.zeros((6, 6))
-    aw[:3, :3], aw[3:, 3:] = 2 * W, W
-    ax = np.zeros((6, 6))
-    ax[:3, :3] = skew(wd) + W @ W
+    K_st = tangent_stiffness(s, eta1)
     dyr = (g / (b * dt)) * tinv
-    dy_dq = _node_blocks(dyr + wx)
-    da_dq = _node_blocks(tinv / (b * dt**2) + aw @ dyr + ax)
-    return K + C_gyr @ dy_dq + M @ da_dq, dy_dq, C_gyr
+    if not (np.any(w) or np.any(wd)):  # no rotation of A: the maps are T^-1 scaled
+        dy_dq, da_dq = dyr, tinv / (b * dt**2)
+    else:
+        W = skew(w)
+        wx = np.zeros((6, 6))
+        wx[:3, :3] = W
+        aw = np.zeros((6, 6))
+        aw[:3, :3], aw[3:, 3:] = 2 * W, W
+        ax = np.zeros((6, 6))
+        ax[:3, :3] = skew(wd) + W @ W
+        dy_dq, da_dq = dyr + wx, tinv / (b * dt**2) + aw @ dyr + ax
+    pat = _node_pattern(prob, M, C_gyr, K_in, K_st)
+    if pat is not None:  # the sums and block products on the pattern's data
+        data = K_in.data + K_st.data + pat.times_blocks(C_gyr.data, dy_dq)
+        data = pat.minus(data + pat.times_blocks(M.data, da_dq), K_ext)
+        if data is not None:
+            return pat.csr(data), dy_dq, C_gyr
+    K = K_in + K_st - K_ext
+    return K + C_gyr @ _node_blocks(dy_dq) + M @ _node_blocks(da_dq), dy_dq, C_gyr
 
 
 def _tangent(
@@ -632,17 +739,14 @@ def _tangent(
     Gx = np.zeros((N, 6, 3))
     dTh_dbeta = np.zeros((3, 6))
     dTh_dbeta[:, 3:] = J_th
+    K_load = [v.K_ext]
     if grav.g_G is not None:
         Gx[:, :3, :] = skew(C1.T @ grav.g_G)
-        K_g = inertia_tangents(prob.bodies, R, np.zeros(n), g6)[1]
-    else:
-        K_g = sp.csr_matrix((n, n))
+        K_load.append(inertia_tangents(prob.bodies, R, np.zeros(n), g6)[1])  # the weight's
     Gx = Gx.reshape(n, 3) @ dTh_dbeta  # d g6 / d beta (6N, 6)
-    S_qb = C_gyr @ Phi + M @ Bb - M @ Gx
-    K_load = v.K_ext + K_g
+    S_qb = C_gyr @ Phi + M @ (Bb - Gx)
     rigid = _rigid_tangent(prob, step, v, x, vA, dy_dq, Gx, dTh_dbeta, K_load)
-    top = sp.hstack([S_qq, sp.csr_matrix(S_qb)])
-    return sp.vstack([top, sp.csr_matrix(rigid)]).tocsr()
+    return _bordered(S_qq, S_qb, rigid)
 
 
 def _rigid_tangent(
@@ -651,20 +755,22 @@ def _rigid_tangent(
     v: _StepValues,
     x: NDArray,
     vA: NDArray,
-    dy_dq: sp.spmatrix,
+    dy_dq: NDArray,
     dg6_dbeta: NDArray,
     dTh_dbeta: NDArray,
-    K_load: sp.spmatrix,
+    K_load: list[sp.spmatrix],
 ) -> NDArray:
     """Rows (6, 6N + 6) of the momentum-form rigid equations: d(P_G, H_G) - gamma dt d(F_G, M_G)
-    through the momenta in A, C_n+1 (body spin dTheta) and pos_G,n+1."""
+    through the momenta in A, C_n+1 (body spin dTheta) and pos_G,n+1; ``dy_dq`` the Newmark
+    map's node blocks, ``K_load`` the load tangents (their sum is the external loads')."""
     g, dt = prob.gamma, step.dt
     N, n = prob.structure.n_nodes, prob.structure.n_dof
     Phi, M, C1, X1 = v.Phi, v.M, v.C1, v.X1
     # d(P_A, H_A) = Phi^T M dy + d(P_A, H_A)/d theta + (0; -sum p_i^ dx_i), and so for (F_A, M_A)
-    dm_dq = ((M @ dy_dq).T @ Phi).T + momentum_spin_tangent(prob.bodies, x, v.R, v.y)
+    dm_dq = (_times_node_blocks(prob, M, dy_dq).T @ Phi).T
+    dm_dq += momentum_spin_tangent(prob.bodies, x, v.R, v.y)
     dm_dq[3:] += _cols_node_translation(-skew(v.mu.reshape(N, 6)[:, :3]))
-    dFM_dq = (K_load.T @ Phi).T
+    dFM_dq = sum((K.T @ Phi).T for K in K_load)
     dFM_dq[3:] += _cols_node_translation(-skew(v.f_tot.reshape(N, 6)[:, :3]))
     dm = np.hstack([dm_dq, Phi.T @ (M @ Phi)])  # (6, n + 6)
     dFM = np.hstack([dFM_dq, Phi.T @ (M @ dg6_dbeta)])
@@ -853,7 +959,7 @@ def _slow(history: list[float]) -> bool:
 def _impulse(prob: _Problem, grav: FrameGravity, state: BodyFrameState, t: float) -> NDArray:
     """(F_G, M_G about G's origin) of external loads and gravity at a state (6,)."""
     s = prob.structure
-    f_ext, _ = prob.external(t, state.eta)
+    f_ext, _ = prob.external(t, state.eta, tangent=False)  # the loads alone (no tangent)
     C = state.C_GA
     f_tot = f_ext + _weight(prob.bodies, state.eta.R, grav.field_A(C, s.n_nodes))
     _, F_G, M_G = _external_G(rigid_body_modes(s, state.eta), f_tot, C, state.pos_G)
