@@ -88,16 +88,13 @@ def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[st
     from flexwing.plot.divergence import plot_divergence_fit
 
     d.mkdir(parents=True, exist_ok=True)
-    files = []
-    atomic_write_json(d / "divergence.json", out)
-    files.append(d / "divergence.json")
+    files = [atomic_write_json(d / "divergence.json", out)]
     rows = ["alpha_deg,q_pa,speed_ms,tip_deflection_m,tip_twist_deg,CL"]
     rows += [
         f"{p.alpha_deg},{p.q_pa},{p.speed_ms},{p.tip_deflection_m},{p.tip_twist_deg},{p.CL}"
         for p in result.points
     ]
-    atomic_write_text(d / "divergence_points.csv", "\n".join(rows) + "\n")
-    files.append(d / "divergence_points.csv")
+    files.append(atomic_write_text(d / "divergence_points.csv", "\n".join(rows) + "\n"))
     state = result.states[_nearest_divergence(result)]
     shape = np.column_stack([state.pos_A, state.psi])
     buf = io.StringIO()
@@ -107,8 +104,7 @@ def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[st
         delimiter=",",
         header="x_m,y_m,z_m,psi_x,psi_y,psi_z (highest q of the largest alpha)",
     )
-    atomic_write_text(d / "deformed_shape.csv", buf.getvalue())
-    files.append(d / "deformed_shape.csv")
+    files.append(atomic_write_text(d / "deformed_shape.csv", buf.getvalue()))
     files += _write_divergence_vtu(d, aircraft, state, result.mode)
     plot_divergence_fit(result, d / "divergence_fit.png", title=aircraft.description)
     files.append(d / "divergence_fit.png")
