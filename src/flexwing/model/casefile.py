@@ -298,16 +298,11 @@ def build_beam(spec: BeamSpec) -> Beam:
                            stations=None if uniform else beam_stations(spec))  # fmt: skip
 
 
-def build_surface(
-    spec: SurfaceSpec, structure: Structure, stations: int | np.ndarray
-) -> LiftingSurface:
+def build_surface(spec: SurfaceSpec, structure: Structure, stations: np.ndarray) -> LiftingSurface:
     """A lifting surface with one station per node of its beam, chord and elastic axis linear
-    root to tip along the beam (``stations``: the beam's node fractions, or its element count
-    for even spacing), or given per station."""
-    if isinstance(stations, int | np.integer):
-        s = np.linspace(0.0, 1.0, int(stations) + 1)
-    else:
-        s = np.asarray(stations, dtype=float)
+    root to tip along the beam (``stations``: the beam's node fractions), or given per
+    station."""
+    s = np.asarray(stations, dtype=float)
     twist = None
     if spec.twists_deg is not None:
         twist = np.radians(np.asarray(spec.twists_deg, dtype=float))
