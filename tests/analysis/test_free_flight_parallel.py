@@ -105,7 +105,7 @@ def test_a_slow_worker_run_is_built_here_from_its_top(monkeypatch):
     worker_run = [round(float(V), 9) for V in coming.args[1][1]]
     got = {V: coming.take(V) for V in worker_run}
     assert coming.stolen == len(worker_run) >= 2
-    assert not trimmed._claimed(coming.folder, coming.args[1][1]).size  # all claimed here
+    assert not trimmed._unclaimed(coming.folder, coming.args[1][1]).size  # all claimed here
     serial = dict(trimmed.prebuilt(ac, speeds, 1.225, 6, (2.0, 0.01, 2, 0, ()), 1))
     for V in worker_run:
         # trims continued from another start: equal to the trim tolerance (1e-6 of W)

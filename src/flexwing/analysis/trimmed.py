@@ -218,8 +218,8 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
     call) and the model about every trim: one worker's share of ``prebuilt``, with its share of
     the threads; ``starts`` ({V: trim}): each speed trimmed alone from its own start instead.
     With a ``folder``, each (trim, model) is written there as soon as it is built (``_post``;
-    the list returned is then empty), and a continuation run claims each batch before it
-    trims it (``_claim``), ending where this process has claimed the rest (``_Prebuild.steal``)."""
+    the list returned is then empty), and a continuation run claims each speed before it builds
+    its model (``_claim``), ending where the parent has claimed the rest (``_Prebuild.steal``)."""
     out: list[tuple[TrimResult, CoupledModel]] = []
     batch = 1 if starts else TRIM_BATCH
     with worker_threads(workers):
@@ -228,14 +228,17 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
         tr = None
         for k in range(0, len(speeds), batch):
             run = speeds[k : k + batch]
+            claims = folder is not None and not starts
             if starts:
                 tr = starts[round(float(speeds[k]), 9)]
-            elif folder is not None:
-                run = _claimed(folder, run)
+            elif claims:
+                run = _unclaimed(folder, run)
             if not len(run):
                 break
             trims = trim_sweep(aircraft, run, rho, start=tr)
             for V, tr in zip(run, trims, strict=True):
+                if claims and not _claim(folder, V):
+                    return out  # this speed and the rest are the parent's
                 m = model_about_trim(aircraft, tr, basis, *opts)
                 if folder is None:
                     out.append((tr, m))
@@ -248,20 +251,23 @@ def _claim(folder: str, V: float) -> bool:
     """Claim speed V for this process (a file created exclusively): False if the other side
     (worker run or ``_Prebuild.steal``) has it."""
     try:
-        os.close(os.open(os.path.join(folder, f"{round(float(V), 9)!r}.claim"),
-                         os.O_CREAT | os.O_EXCL | os.O_WRONLY))  # fmt: skip
+        os.close(os.open(_claim_path(folder, V), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
     except FileExistsError:
         return False
     return True
 
 
-def _claimed(folder: str, speeds: NDArray) -> NDArray:
-    """The leading ``speeds`` this worker could claim (ascending; it stops at the first the
-    parent claimed: the parent claims the run's speeds from its top down)."""
+def _unclaimed(folder: str, speeds: NDArray) -> NDArray:
+    """The leading ``speeds`` (ascending) the parent has not claimed: it claims a worker run's
+    speeds from its top down, the worker each one before it builds its model."""
     n = 0
-    while n < len(speeds) and _claim(folder, speeds[n]):
+    while n < len(speeds) and not os.path.exists(_claim_path(folder, speeds[n])):
         n += 1
     return speeds[:n]
+
+
+def _claim_path(folder: str, V: float) -> str:
+    return os.path.join(folder, f"{round(float(V), 9)!r}.claim")
 
 
 TRIM_BATCH = 6  # speeds a continuation call trims before their models are built: one trim
@@ -333,9 +339,11 @@ def _file_folder() -> str:
     return tempfile.mkdtemp(prefix="flexwing-models-", dir=shm)
 
 
-TRACKING_SHARE = 0.37  # the roots and crossings of the grid against its trims and models,
+TRACKING_SHARE = 0.45  # the roots and crossings of the grid against its trims and models,
 # all here (SFW study, CPU s at load 13, tracking overlapping the workers: ~3.3 s against
-# ~9 s for the 60 models; 0.65 while the dense eigensolves and the serial probes were here)
+# ~9 s for the 60 models; 0.65 while the dense eigensolves and the serial probes were here);
+# above the balance since this process builds the top of the worker run when it would wait
+# (``_Prebuild.steal``), while the worker cannot take this process's run
 
 
 def _runs(speeds: NDArray, workers: int) -> list[NDArray]:
