@@ -67,7 +67,6 @@ def draw_3d(
     structure: Structure,
     pos: NDArray,
     psi: NDArray,
-    ticks: bool = True,
     extra: NDArray | None = None,
 ) -> None:
     """The undeformed beam in grey and the deformed one (``pos``, ``psi``) in colour; the
@@ -76,12 +75,10 @@ def draw_3d(
     zero = np.zeros_like(ref)
     ax.add_collection3d(Line3DCollection(segments(structure, ref), colors=UNDEFORMED, lw=1.0))
     ax.add_collection3d(Line3DCollection(segments(structure, pos), colors=DEFORMED, lw=1.8))
-    pts = [ref, pos]
-    if ticks:
-        t0, t1 = chord_ticks(structure, ref, zero), chord_ticks(structure, pos, psi)
-        ax.add_collection3d(Line3DCollection(t0, colors=UNDEFORMED, lw=0.6))
-        ax.add_collection3d(Line3DCollection(t1, colors=CHORD, lw=0.8))
-        pts += [t0.reshape(-1, 3), t1.reshape(-1, 3)]
+    t0, t1 = chord_ticks(structure, ref, zero), chord_ticks(structure, pos, psi)
+    ax.add_collection3d(Line3DCollection(t0, colors=UNDEFORMED, lw=0.6))
+    ax.add_collection3d(Line3DCollection(t1, colors=CHORD, lw=0.8))
+    pts = [ref, pos, t0.reshape(-1, 3), t1.reshape(-1, 3)]
     if extra is not None:
         pts.append(np.asarray(extra).reshape(-1, 3))
     set_3d_limits(ax, np.concatenate(pts))
@@ -124,7 +121,6 @@ def draw_plan(
     pos: NDArray,
     psi: NDArray,
     colour_by: NDArray | None = None,
-    ticks: bool = True,
     extra: NDArray | None = None,
 ):
     """Plan view (span y across, x aft downwards): undeformed grey, deformed coloured by
@@ -139,11 +135,10 @@ def draw_plan(
     else:
         deformed.set_array(np.asarray(colour_by))
     ax.add_collection(deformed)
-    if ticks:
-        t0 = chord_ticks(structure, ref, np.zeros_like(ref))[:, :, yx]
-        t1 = chord_ticks(structure, pos, psi)[:, :, yx]
-        ax.add_collection(LineCollection(t0, colors=UNDEFORMED, lw=0.6))
-        ax.add_collection(LineCollection(t1, colors=CHORD, lw=0.8))
+    t0 = chord_ticks(structure, ref, np.zeros_like(ref))[:, :, yx]
+    t1 = chord_ticks(structure, pos, psi)[:, :, yx]
+    ax.add_collection(LineCollection(t0, colors=UNDEFORMED, lw=0.6))
+    ax.add_collection(LineCollection(t1, colors=CHORD, lw=0.8))
     pts = np.concatenate([ref, pos] + ([np.asarray(extra).reshape(-1, 3)] if extra is not None
                                         else []))[:, yx]  # fmt: skip
     set_2d_limits(ax, pts)
