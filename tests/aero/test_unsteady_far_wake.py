@@ -132,27 +132,21 @@ def test_a_one_row_wake_has_no_far_part():
     np.testing.assert_array_equal(ld2.force_A, ld.force_A)
 
 
-def test_mid_point_influence_is_built_after_the_direct_uses():
-    """With mid_influence, the first MID_DIRECT_USES passes with a new factor sum the bound
-    rings' velocity at the segment mid-points directly, the next builds their influence matrix
-    and reuses it: the loads equal those of the direct sum in joukowski_loads to round-off
-    (one sum, two orders)."""
-    from flexwing.aero.unsteady import MID_DIRECT_USES
+def test_mid_point_bound_velocity_is_the_direct_sum_on_every_pass(monkeypatch):
+    """The bound rings' velocity at the segment mid-points is summed on each pass's own lattice
+    (a pass after the factor's, on a lattice moved since), by the grid kernel as by the segment
+    list: the direct sum of joukowski_loads to round-off (one sum, two orders)."""
+    from flexwing.aero import unsteady
 
     uv, st, g = _started()
-    grids = [_bent(g, 1e-3)]
-    plain = uv.step(st, grids)[1]
-    uv.mid_influence = True
-    uv._factor(build_system(grids), st)  # the same lattice: the factor kept, no matrix yet
-    uv._mid_aic, uv._mid_uses = None, 0
-    direct = [uv.step(st, grids)[1] for _ in range(MID_DIRECT_USES)]
-    assert uv._mid_aic is None and uv._mid_uses == MID_DIRECT_USES
-    product = uv.step(st, grids)[1]
-    assert uv._mid_aic is not None
-    scale = np.abs(plain.node_forces_A[0]).max()
-    for loads in (*direct, product):
-        np.testing.assert_allclose(loads.node_forces_A[0], plain.node_forces_A[0],
-                                   rtol=0, atol=1e-12 * scale)  # fmt: skip
+    uv.step(st, [_bent(g, 1e-3)])  # the factor's lattice
+    system = build_system([_bent(g, 1e-3 + 1e-9)])  # a later pass's: the factor reused
+    mid = 0.5 * (system.segments.a + system.segments.b)
+    ref = induced_by_all(mid, system, st.gamma, [], uv.options.core_radius)
+    for above in (0, 10**12):  # the grid kernel, the segment list
+        monkeypatch.setattr(unsteady, "MID_GRID_ABOVE", above)
+        got = uv._bound_at_mid(system, mid, st.gamma)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
 def test_a_tiny_motion_reuses_both_tiers_a_larger_one_the_distant_only():

@@ -1,6 +1,5 @@
 """What the sub-iterations of a coupled step reuse of the bound lattice (aero.unsteady.BOUND_RTOL):
-the LU of its AIC and its velocity influence at the segment mid-points; the same converged
-history as refactorising and evaluating Biot-Savart every sub-iteration."""
+the LU of its AIC; the same converged history as refactorising every sub-iteration."""
 
 import numpy as np
 import pytest
@@ -43,7 +42,6 @@ def test_reused_bound_factor_keeps_the_converged_history(wing, monkeypatch):
     every step reuses the step's LU; on the R&D wing 8 x 32 the second one too)."""
     h, n_reused = _run(wing, monkeypatch)
     monkeypatch.setattr(unsteady, "BOUND_RTOL", -1.0)  # refactorise every sub-iteration
-    monkeypatch.setattr(unsteady.UVLM, "_bound_at_mid", lambda *a: None)  # direct Biot-Savart
     exact, n_exact = _run(wing, monkeypatch)
     scale = np.abs(exact.tip_displacement).max()
     assert scale > 1e-6

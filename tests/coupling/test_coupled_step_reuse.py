@@ -120,6 +120,26 @@ def test_secant_coefficients_are_the_least_squares_solution():
                                np.linalg.norm(V @ c + r), rtol=1e-9)  # fmt: skip
 
 
+def test_preallocated_secants_give_the_stacked_least_squares_update():
+    """The step's secant matrix (this step's columns added one by one in front of the past
+    steps', the Gram matrix kept) gives the update W c of the stacked secants' least squares
+    (the same normal equations: round-off apart), and hands back this step's pair first."""
+    rng = np.random.default_rng(5)
+    past = ((rng.normal(size=(40, 2)), rng.normal(size=(40, 2))),
+            (rng.normal(size=(40, 1)), rng.normal(size=(40, 1))))  # fmt: skip
+    sec = dynamic._Secants(40, 4, past)
+    new = [(rng.normal(size=40), rng.normal(size=40)) for _ in range(2)]
+    for dr, dg in new:
+        sec.add(dr, dg)
+    V = np.column_stack([new[1][0], new[0][0], past[0][0], past[1][0]])  # newest first
+    W = np.column_stack([new[1][1], new[0][1], past[0][1], past[1][1]])
+    r = rng.normal(size=40)
+    np.testing.assert_allclose(sec.update(r), W @ dynamic.secant_coefficients(V, r), rtol=1e-10)
+    mine, *rest = sec.pairs()
+    np.testing.assert_array_equal(mine[0], V[:, :2])
+    assert len(rest) == 2 and rest[0][0] is past[0][0]
+
+
 def test_iqn_ils_failure_raises_with_the_residual_history():
     _, solve, rng = _linear_map()
     with pytest.raises(StepFailed) as e:

@@ -16,12 +16,12 @@ Within one step (the sub-iterations of a coupled step call ``step`` from the sam
 trial lattices) the wake behind its first row does not change: its rows are convected and
 shed once per state. The velocity it induces at the collocation points and bound-segment
 mid-points is the sum of three parts: its first EVERY_PASS_ROWS rows' (evaluated every pass,
-the first on the trial trailing edge), its rows within
-FAR_WAKE_NEAR_CHORDS (the middle tier) and the distant rows behind them, each tier reused while
-the points have moved so little that the change it neglects is provably small. By the
-Biot-Savart law, a segment of strength Gamma and length l at distance >= r from a point has a
-velocity gradient there of at most Gamma l / (2 pi r^3) (the kernel r / |r|^3 has gradient
-norm 2 / |r|^3), so points moved by at most delta change a tier's velocity by at most
+the first on the trial trailing edge), its rows within FAR_WAKE_NEAR_CHORDS (the middle tier)
+and the distant rows behind them, each tier reused while the points have moved so little that
+the change it neglects is provably small. By the Biot-Savart law, a segment of strength Gamma
+and length l at distance >= r from a point has a velocity gradient there of at most
+Gamma l / (2 pi r^3) (the kernel r / |r|^3 has gradient norm 2 / |r|^3), so points moved by
+at most delta change a tier's velocity by at most
 
     delta sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3),
 
@@ -37,9 +37,8 @@ The LU of the bound AIC is reused likewise while the lattice's shape has changed
 since it was factorised that the change of A it neglects, 3 max |grad d zeta| (the strain of
 the lattice's motion along its panel sides: a rigid translation leaves A as it is), stays below
 BOUND_RTOL (within the passes from one state; an unchanged lattice keeps its LU across steps,
-as before). With ``mid_influence`` set (the strongly coupled step), the velocity the bound
-rings induce at the segment mid-points (the Joukowski forces) is the product of their velocity
-influence there, built with the factor and reused with it.
+as before). The velocity the bound rings induce at the segment mid-points (the Joukowski
+forces) is summed directly on every pass's lattice.
 """
 
 from __future__ import annotations
@@ -52,7 +51,7 @@ import scipy.linalg
 import scipy.spatial
 from numpy.typing import NDArray
 
-from flexwing.aero.biot_savart import induced_velocity
+from flexwing.aero.biot_savart import grid_induced_velocity, induced_velocity, ring_grids
 from flexwing.aero.forces import AeroLoads, joukowski_loads, wind_axes
 from flexwing.aero.lattice import SurfaceGrid, check_core_radius
 from flexwing.aero.steady import solve_steady
@@ -60,7 +59,6 @@ from flexwing.aero.system import (
     BoundSystem,
     Wake,
     bound_aic,
-    bound_velocity_aic,
     build_system,
     induced_by_all,
     wake_aic_on_te,
@@ -93,12 +91,12 @@ EVERY_PASS_ROWS = 1
 # moves the converged tip history by far less than the coupling tolerance (1e-6 of the loads;
 # tests/coupling/test_coupled_step_reuse.py)
 BOUND_RTOL = 1e-6
-# a factor's first uses sum the bound rings' velocity at the segment mid-points directly; the
-# next builds their influence matrix (R&D 8 x 32, 552 mid-points: 2.3-2.9 ms a sum, 6.0 ms the
-# matrix, 0.1 ms a product after it). 3 direct uses: the clamped R&D step (2.5-3 passes) no
-# faster within the noise, the free-flight steps (3.6-3.7 passes) slower (HALE-sized 32 -> 39-48
-# ms, SFW 75 -> 78-108, load 2-4), so 1
-MID_DIRECT_USES = 1
+# the bound rings' velocity at the segment mid-points is summed directly every pass, by the
+# vertex-shared grid kernel from this many segment-point evaluations (R&D 8 x 32, 552 mid-points
+# x 1056 segments: 1.5 ms against 2.0 by the segment list, and against 4.4 ms for the influence
+# matrix a factor used to build on its second use; biot_savart's GRID_ABOVE comment: the grid
+# kernel ahead from ~4e5)
+MID_GRID_ABOVE = 400_000
 
 
 @dataclass(frozen=True)
@@ -220,11 +218,6 @@ class UVLM:
         self._lu_grids: tuple[SurfaceGrid, ...] = ()
         self._lu = None
         self._lu_state: UVLMState | None = None  # the state last stepped from with the LU
-        # the bound rings' velocity influence at the segment mid-points, built with each factor:
-        # for a caller that steps from one state several times (coupled sub-iterations)
-        self.mid_influence = False
-        self._mid_aic: NDArray | None = None  # (3 S, R)
-        self._mid_uses = 0  # direct evaluations of the bound velocity at mid with this factor
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
         self._system: BoundSystem | None = None  # the system of the last lattice stepped to
         # wake rows behind the first evaluated every pass (FAR_WAKE_NEAR_CHORDS)
@@ -253,27 +246,17 @@ class UVLM:
                 bound_aic(system, self.options.core_radius), overwrite_a=True
             )
             self._lu_grids = tuple(replace(g, zeta_A=g.zeta_A.copy()) for g in system.grids)
-            self._mid_aic, self._mid_uses = None, 0
-        if self._lu_state is not state:  # each step's first use sums directly: a resumed run
-            self._mid_aic, self._mid_uses = None, 0  # repeats the same sums as an unbroken one
         self._lu_state = state
         return self._lu
 
-    def _bound_at_mid(self, system: BoundSystem, mid: NDArray, gamma: NDArray) -> NDArray | None:
-        """Velocity the bound rings of strengths gamma induce at the segment mid-points, as the
-        product of their velocity influence there, built with the factor's use MID_DIRECT_USES
-        + 1 and reused with it (``mid_influence`` set; the uses before evaluate the sum
-        directly, the cheaper for a factor used a few times, as a step's 2-3 sub-iterations);
-        else None (joukowski_loads evaluates it directly)."""
-        if not self.mid_influence:
-            return None
-        if self._mid_aic is None:
-            if self._mid_uses < MID_DIRECT_USES:
-                self._mid_uses += 1
-                return induced_by_all(mid, system, gamma, [], self.options.core_radius)
-            aic = bound_velocity_aic(system, mid, self.options.core_radius)
-            self._mid_aic = aic.reshape(-1, system.n_rings)
-        return (self._mid_aic @ gamma).reshape(-1, 3)
+    def _bound_at_mid(self, system: BoundSystem, mid: NDArray, gamma: NDArray) -> NDArray:
+        """Velocity the bound rings of strengths gamma induce at the segment mid-points: summed
+        directly every pass, by the vertex-shared kernel from MID_GRID_ABOVE evaluations."""
+        core = self.options.core_radius
+        if len(mid) * len(system.segments_all.a) < MID_GRID_ABOVE:
+            return induced_by_all(mid, system, gamma, [], core)
+        grids = ring_grids([g.zeta_A for g in system.grids], [g.mirror for g in system.grids], core)
+        return grid_induced_velocity(mid, grids, system.split(gamma))
 
     def initial_state(self, start: str = "rest") -> UVLMState:
         """State at t0 with a wake of n_wake rows laid along the relative flow at the trailing
@@ -324,10 +307,7 @@ class UVLM:
         rhs = -np.einsum("ri,ri->r", v_ext, system.normal_A)
         gamma = scipy.linalg.lu_solve(lu, rhs)
         gamma_dot = gamma_rate(gamma, state, dt, opt.gamma_dot_order)
-        v_mid = self._bound_at_mid(system, mid, gamma)
-        if v_mid is None:
-            v_mid = induced_by_all(mid, system, gamma, [], opt.core_radius)
-        v_mid += v_wake[n_c:]
+        v_mid = self._bound_at_mid(system, mid, gamma) + v_wake[n_c:]
         loads = joukowski_loads(
             system, gamma, near, self.flow, t_new, opt.rho, opt.core_radius, gamma_dot,
             opt.ref_point_A, v_mid,
@@ -387,7 +367,7 @@ class _FarWake:
     # per tier ("mid", "distant"): the points, the velocity there, delta -> its gradient bound
     cache: dict = field(default_factory=dict)
     base: dict = field(default_factory=dict)  # per tier: the first points, the bound about them
-    segments: dict = field(default_factory=dict)  # front_segments and near_segments, built once
+    segments: dict = field(default_factory=dict)  # front_segments of a row, built once
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -405,17 +385,15 @@ class _FarWake:
     ) -> NDArray:
         """Velocity induced at points (P, 3) by ``wakes`` (these wakes attached to the trial
         lattice): the first EVERY_PASS_ROWS rows and the next one's front segments evaluated;
-        the rows within
-        FAR_WAKE_NEAR_CHORDS (the middle) and the distant rows each reused while the sum of
-        their bounds (module docstring) holds, the one with the larger bound evaluated anew
-        until it does."""
+        the rows within FAR_WAKE_NEAR_CHORDS (the middle) and the distant rows each reused
+        while the sum of their bounds (module docstring) holds, the one with the larger bound
+        evaluated anew until it does."""
         state, split = self.state, self.split
         near = min(EVERY_PASS_ROWS, split)
         f1, fs = self.front_segments(near), self.front_segments(split)
-        first_row, g0 = wake_segments(_rows(wakes, 0, 1))  # on the trial trailing edge
-        a1, b1, g1 = self.near_segments(near)
-        a, b = np.concatenate([first_row.a, a1]), np.concatenate([first_row.b, b1])
-        g = np.concatenate([g0, g1])
+        rows, g = wake_segments(_rows(wakes, 0, near))  # row 0 on the trial trailing edge
+        a, b = np.concatenate([rows.a, f1[0]]), np.concatenate([rows.b, f1[1]])
+        g = np.concatenate([g, f1[2]])
         keep = g != 0.0
         v = induced_velocity(points, a[keep], b[keep], g[keep], core_radius)
         budget = FAR_WAKE_RTOL * float(np.abs(wind).max())
@@ -471,17 +449,6 @@ class _FarWake:
     def gradient(self) -> Callable[[float], float] | None:
         """delta -> the bound on the distant rows' velocity gradient within delta of points."""
         return self.cache["distant"][2] if "distant" in self.cache else None
-
-    def near_segments(self, near: int) -> tuple[NDArray, NDArray, NDArray]:
-        """(a, b, Gamma) of rows 1..near - 1 and the front segments of row ``near`` (images
-        included): the part of the every-pass rows fixed within the step, built once."""
-        key = ("near", near)
-        if key not in self.segments:
-            rows, g = wake_segments(self.rows(1, near))
-            fa, fb, fg = self.front_segments(near)
-            self.segments[key] = (np.concatenate([rows.a, fa]), np.concatenate([rows.b, fb]),
-                                  np.concatenate([g, fg]))  # fmt: skip
-        return self.segments[key]
 
     def front_segments(self, split: int) -> tuple[NDArray, NDArray, NDArray]:
         """(a, b, Gamma) of the spanwise segments in front of wake row ``split`` (images

@@ -528,8 +528,7 @@ def coupled_iterations(
     loads, G, sub-iterations, residual, secants: this step's pair first, then ``past``)."""
     F = F0
     history: list[float] = []
-    dr: list[NDArray] = []  # this step's V and W columns, newest first
-    dG: list[NDArray] = []
+    sec = _Secants(len(F0), max_sub - 1, past) if strong else None
     r_prev = G_prev = None
     for it in range(1, max_sub + 1):
         payload, loads, G = solve(F, it, history)
@@ -538,19 +537,14 @@ def coupled_iterations(
         history.append(rn)
         if not np.isfinite(rn):
             raise StepFailed("non-finite aerodynamic loads", history)
+        if sec is None:
+            return payload, loads, G, it, rn, ()
         if r_prev is not None:
-            dr.insert(0, r - r_prev)
-            dG.insert(0, G - G_prev)
-        if not strong or rn <= tol:
-            mine = ((np.stack(dr, axis=1), np.stack(dG, axis=1)),) if dr else ()
-            return payload, loads, G, it, rn, (mine + tuple(past))[:SECANT_STEPS] if strong else ()
+            sec.add(r - r_prev, G - G_prev)
+        if rn <= tol:
+            return payload, loads, G, it, rn, sec.pairs()
         r_prev, G_prev = r, G
-        pairs = (((np.stack(dr, axis=1), np.stack(dG, axis=1)),) if dr else ()) + tuple(past)
-        if pairs:
-            c = secant_coefficients(np.hstack([v for v, _ in pairs]), r)
-            F = G + np.hstack([w for _, w in pairs]) @ c
-        else:
-            F = F + relaxation * r
+        F = G + sec.update(r) if sec.n_cols else F + relaxation * r
     raise StepFailed(
         f"the load sub-iterations did not converge in {max_sub} iterations "
         f"(relative load change {history[-1]:.3e} > {tol:.1e})",
@@ -558,17 +552,78 @@ def coupled_iterations(
     )
 
 
+class _Secants:
+    """The IQN-ILS secants of one step in a preallocated matrix: this step's columns (newest
+    first) in front of the past steps', which are stacked, unit-scaled and multiplied into
+    their Gram matrix once a step (not once a pass)."""
+
+    def __init__(self, n: int, cap: int, past: tuple[tuple[NDArray, NDArray], ...]):
+        n_past = sum(v.shape[1] for v, _ in past)
+        self.cap, self.k = cap, 0  # this step's columns sit in cap - k .. cap - 1
+        self.V, self.W = np.empty((n, cap + n_past)), np.empty((n, cap + n_past))
+        if past:
+            self.V[:, cap:] = np.hstack([v for v, _ in past])
+            self.W[:, cap:] = np.hstack([w for _, w in past])
+        self.past = past
+        self.scale = np.ones(cap + n_past)
+        self.scale[cap:] = _column_norms(self.V[:, cap:])
+        self.Vs = np.empty_like(self.V)  # the unit-scaled columns
+        self.Vs[:, cap:] = self.V[:, cap:] / self.scale[cap:]
+        self.gram = np.zeros((cap + n_past, cap + n_past))
+        self.gram[cap:, cap:] = self.Vs[:, cap:].T @ self.Vs[:, cap:]
+
+    @property
+    def n_cols(self) -> int:
+        return self.k + self.V.shape[1] - self.cap
+
+    def add(self, dr: NDArray, dG: NDArray) -> None:
+        """This step's next secant pair (r_i+1 - r_i, G_i+1 - G_i), newest first."""
+        self.k += 1
+        j = self.cap - self.k
+        self.V[:, j], self.W[:, j] = dr, dG
+        self.scale[j] = _column_norms(dr[:, None])[0]
+        self.Vs[:, j] = dr / self.scale[j]
+        row = self.Vs[:, j] @ self.Vs[:, j:]
+        self.gram[j, j:], self.gram[j:, j] = row, row
+
+    def update(self, r: NDArray) -> NDArray:
+        """W c with c = argmin |V c + r| (secant_coefficients on the Gram matrix kept)."""
+        j = self.cap - self.k
+        Vs = self.Vs[:, j:]
+        c = _gram_solve(self.gram[j:, j:], Vs.T @ -r) / self.scale[j:]
+        return self.W[:, j:] @ c
+
+    def pairs(self) -> tuple[tuple[NDArray, NDArray], ...]:
+        """This step's pair (copied out of the matrix) first, then the past steps', at most
+        SECANT_STEPS."""
+        j = self.cap - self.k
+        mine = ((self.V[:, j : self.cap].copy(), self.W[:, j : self.cap].copy()),) if self.k else ()
+        return (mine + tuple(self.past))[:SECANT_STEPS]
+
+
+def _column_norms(V: NDArray) -> NDArray:
+    """Column norms, 1 for a zero column (it gets no weight either way)."""
+    scale = np.linalg.norm(V, axis=0)
+    scale[scale == 0.0] = 1.0
+    return scale
+
+
+def _gram_solve(gram: NDArray, rhs: NDArray) -> NDArray:
+    """The least-squares coefficients from the Gram matrix of unit-scaled secants, its
+    directions of eigenvalue below SECANT_RCOND of the largest left out."""
+    w, Q = np.linalg.eigh(gram)
+    keep = w > SECANT_RCOND * max(float(w[-1]), 0.0)
+    Qk = Q[:, keep]
+    return Qk @ ((Qk.T @ rhs) / w[keep])
+
+
 def secant_coefficients(V: NDArray, r: NDArray) -> NDArray:
     """c = argmin |V c + r| (IQN-ILS) by the normal equations of V's unit-scaled columns, their
     directions of eigenvalue below SECANT_RCOND of the largest left out: the Gram matrix of the
     few secants costs a tenth of an SVD of the tall V (3072 x 40: 0.2 against 2 ms)."""
-    scale = np.linalg.norm(V, axis=0)
-    scale[scale == 0.0] = 1.0
+    scale = _column_norms(V)
     Vs = V / scale
-    w, Q = np.linalg.eigh(Vs.T @ Vs)
-    keep = w > SECANT_RCOND * max(float(w[-1]), 0.0)
-    Qk = Q[:, keep]
-    return (Qk @ ((Qk.T @ (Vs.T @ -r)) / w[keep])) / scale
+    return _gram_solve(Vs.T @ Vs, Vs.T @ -r) / scale
 
 
 def _given_motion(run: CoupledRun, m: CoupledMarch, t1: float):
@@ -813,8 +868,6 @@ def coupled_run(
     deflect0 = {k: float(f(0.0)) for k, f in controls.items()}
     grids_ref = aircraft_grids(aircraft, deflections=deflect0 or None)
     uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
-    # sub-iterations step from one state: the bound influence at the mid-points pays off
-    uvlm.mid_influence = run.get("coupling") == "strong" and run.get("motion") is None
     prob = make_frame_problem(s, free, alpha_newmark, None, None, 1e-9, 1e-10, 20)
     # modified Newton: the tangent barely changes within a step (M / (beta dt^2) dominates),
     # nor over one step: each step starts on the last one's factor (a slow contraction or a
