@@ -145,11 +145,7 @@ def plot_loop(datasets: Mapping[str, tuple[NDArray, dict]], directory) -> list[P
 def loop_figure(datasets: Mapping[str, tuple[NDArray, dict]]):
     """The controller in the run: each sensor (its units), and per actuator the command and the
     servo deflection (deg, about the trim)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     t = datasets["time_s"][0]
     y, ya = datasets["sensors"]
     fig, axs = plt.subplots(y.shape[1] + 1, 1, figsize=(8, 2.2 * (y.shape[1] + 1)),
@@ -260,11 +256,7 @@ def plot_histories(history, directory: str | os.PathLike, names: Mapping[str, st
 def history_figures(history, names: Mapping[str, str] | None = None) -> dict:
     """The figures of ``plot_histories`` by file stem: "displacements" (the monitors, structural
     or aeroelastic run) and "loads" (CL and root loads, a run with aerodynamics)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     names = dict(names or {})
     t = history.time_s
     monitors = getattr(history, "monitors", None) or history.displacements
@@ -292,6 +284,16 @@ def history_figures(history, names: Mapping[str, str] | None = None) -> dict:
     plain_numbers(axs)
     figs["loads"] = fig
     return figs
+
+
+def _pyplot():
+    """matplotlib.pyplot on the Agg backend (files only: headless, in threads)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def _save_figures(figs: Mapping, directory: str | os.PathLike) -> list[Path]:
@@ -335,11 +337,7 @@ def plot_flight_states(result, directory: str | os.PathLike) -> list[Path]:
 def flight_states_figure(result):
     """A free flight as deviations from trim (or from the release state): altitude, Euler
     angles, airspeed and body rates, the reference values in the title."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     t = result.time_s
     ref, euler0, speed0 = flight_reference(result)
     fig, axs = plt.subplots(2, 2, figsize=(10, 6), sharex=True, layout="constrained")
