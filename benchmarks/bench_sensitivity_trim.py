@@ -1,13 +1,15 @@
 """Free-flight onset gradient by method: today's differences of the re-trimmed model ("fd")
 against the trim's sensitivity by the implicit function theorem ("ift": the models about the
-moved trim, modes rebuilt, no re-trim) and the exact fixed-trim structure ("exact": modes frozen).
+moved trim, modes rebuilt, no re-trim) and "exact" (the fixed-trim structure and its modes' change
+exact, the trim's part by the model about the moved trim).
 
 SFW 10 x 4 mesh, 8 modes, wake 5 chords, speeds 38:42:4, the 41 variables of
 ``bench_sensitivity.py --free`` (GJ, EI2, mass per length, inertia per element of both wings,
 mass_span_fraction). The onset is found once; then each method's gradient is timed, CPU
 seconds (time.process_time, this process: the gradient runs no worker), minimum of
 ``--repeat`` interleaved runs; the ratio to "fd" is printed with the target (< 1) and the largest
-relative difference of each method's gradient from "fd" (target 1e-4). Run with threads = 1:
+relative difference of each method's gradient from "fd-polished" (fd with every rebuilt model's
+modes refined to round-off; target 1e-6). Run with threads = 1:
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 \
         python benchmarks/bench_sensitivity_trim.py [--variables three] [--verbose]
@@ -40,28 +42,31 @@ def main() -> None:
     onset, _ = S.free_flight_onset(aircraft, 0, np.array([38.0, 42.0]), 1.225, 8, 5.0)
     best: dict[str, float] = {}
     grads: dict[str, np.ndarray] = {}
+    runs = [(m, m, None) for m in S.FREE_METHODS] + [("fd-polished", "fd", True)]
     for _ in range(a.repeat):
-        for m in S.FREE_METHODS:
+        for label, m, polish in runs:
             t = time.process_time()
-            g = S.free_onset_gradient(aircraft, onset, variables, 1.225, 5.0, method=m)[0]
-            best[m] = min(best.get(m, np.inf), time.process_time() - t)
-            grads[m] = np.asarray(g)
+            g = S.free_onset_gradient(aircraft, onset, variables, 1.225, 5.0, method=m,
+                                      polish=polish)[0]  # fmt: skip
+            best[label] = min(best.get(label, np.inf), time.process_time() - t)
+            grads[label] = np.asarray(g)
     print(f"load average {os.getloadavg()[0]:.1f}; SFW free flight, {len(variables)} variables, "
           f"V_1 = {onset.speed_ms:.4f} m/s, {len(onset.v)} states; gradient CPU s (min of "
-          f"{a.repeat})")  # fmt: skip
-    scale = np.maximum(np.abs(grads["fd"]), 1e-3 * np.abs(grads["fd"]).max())
-    print(f"  fd     {best['fd']:8.2f} CPU-s  (today's: the reference)")
-    for m in S.FREE_METHODS[1:]:
-        r = best[m] / best["fd"]
-        rel = np.abs(grads[m] - grads["fd"]) / scale
+          f"{a.repeat}); accuracy against fd-polished (re-trimmed differences, every model's "
+          "modes refined to round-off)")  # fmt: skip
+    ref = grads["fd-polished"]
+    scale = np.maximum(np.abs(ref), 1e-3 * np.abs(ref).max())
+    for label, *_ in runs:
+        r = best[label] / best["fd"]
+        rel = np.abs(grads[label] - ref) / scale
         k = int(np.argmax(rel))
-        print(f"  {m:6s} {best[m]:8.2f} CPU-s  ratio to fd {r:.3f} (target < 1: "
-              f"{'met' if r < 1 else 'NOT met'})  max |g - g_fd| / |g_fd| {rel[k]:.1e} at "
-              f"{variables[k].path} ({grads[m][k]:.6g} vs {grads['fd'][k]:.6g}; target 1e-4: "
-              f"{'met' if rel[k] <= 1e-4 else 'NOT met'})")  # fmt: skip
+        print(f"  {label:11s} {best[label]:8.2f} CPU-s  ratio to fd {r:.3f} (target < 1: "
+              f"{'met' if r < 1 else 'NOT met'})  max |g - g_ref| / |g_ref| {rel[k]:.1e} at "
+              f"{variables[k].path} ({grads[label][k]:.8g} vs {ref[k]:.8g}; target 1e-6: "
+              f"{'met' if rel[k] <= 1e-6 else 'NOT met'})")  # fmt: skip
     if a.verbose:
         for i, v in enumerate(variables):
-            each = "  ".join(f"{m} {grads[m][i]: .8g}" for m in S.FREE_METHODS)
+            each = "  ".join(f"{m} {grads[m][i]: .10g}" for m, *_ in runs)
             print(f"    {v.path:36s} {each}")
 
 

@@ -110,3 +110,88 @@ def test_ift_rate_matches_the_retrimmed_differences(point):
     ift = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="ift")[2]
     for a, b in zip(ift, fd, strict=True):
         assert abs(a - b) <= 3e-4 * abs(b)
+
+
+def _polished(ac, pt, case):
+    """The model of ``case`` about the design point's trim, its modes rebuilt and refined to
+    round-off (``polished_model``: the eigensolver's own shapes carry ~1e-8, which a
+    difference over h = 1e-4 turns into 1e-4)."""
+    from flexwing.analysis.trimmed import model_about_trim
+
+    m = model_about_trim(case, pt.trim, pt.basis, WAKE, ALPHA)
+    return T.polished_model(m, pt.trim)
+
+
+def _step(ac, path: str, h: float) -> float:
+    """h relative to the variable's size (as free_onset_gradient's steps)."""
+    var = S.parse_variables(ac, [path])[0]
+    return h if var.kind == "span_fraction" else h * max(abs(var.value), 1.0)
+
+
+def _fixed_trim_differences(ac, pt, path, h, of):
+    """Central (the position: forward, second order) difference over p of ``of(model)`` for
+    the polished models about the fixed trim."""
+    var = S.parse_variables(ac, [path])[0]
+    if var.kind == "span_fraction":
+        f = [of(_polished(ac, pt, S.apply_design(ac, {path: var.value + k * h}))) for k in (1, 2)]
+        return (-3 * of(_polished(ac, pt, ac)) + 4 * f[0] - f[1]) / (2 * h)
+    f = [of(_polished(ac, pt, S.apply_design(ac, {path: var.value + k * h}))) for k in (1, -1)]
+    return (f[0] - f[1]) / (2 * h)
+
+
+def test_polished_basis_is_the_constrained_eigenbasis(point):
+    """Newton on the bordered system leaves each elastic mode's residual (K - lam M) x + M R mu
+    at round-off and moves the eigensolver's shapes by ~1e-8 of their size (its noise), not
+    more (the same modes, in the same order and sign)."""
+    _, pt, *_ = point
+    Phi, P = pt.model.beam.Phi, T.polished_basis(pt.model)
+    moved = np.linalg.norm(P - Phi, axis=0)[6:] / np.linalg.norm(Phi, axis=0)[6:]
+    assert moved.max() < 1e-6
+    again = T.polished_basis(T.projected_model(pt.model, pt.projection, P))
+    assert np.linalg.norm(again - P) <= 1e-9 * np.linalg.norm(P)
+
+
+@pytest.mark.parametrize("path", ["beams.*.stiffness.GJ", "lumped_masses.*.mass"])
+def test_mode_rates_match_differences_of_polished_modes(point, path):
+    """Nelson's dPhi/dp at the fixed trim against central differences of the rebuilt, polished
+    modes at h = 1e-4 relative: 1e-5 of |dPhi| (measured 8e-8 and 1.1e-7: the differences' h^2; the
+    unpolished modes give 2e-4 and 3e-2 here)."""
+    ac, pt, *_ = point
+    h = _step(ac, path, 1e-4)
+    dM, dK = T.physical_rates(pt.model, *_moved(ac, path, h))
+    dPhi = T.mode_rates(pt.modes, pt.model.beam.Phi, dM, dK)
+    fd = _fixed_trim_differences(ac, pt, path, h, lambda m: m.beam.Phi)
+    assert np.linalg.norm(dPhi - fd) <= 1e-5 * np.linalg.norm(dPhi)
+
+
+@pytest.mark.parametrize("path", [*PATHS, "beams.*.mass_per_length"])
+def test_fixed_trim_rate_with_the_modes_change_matches_rebuilt_models(point, path):
+    """dz at the fixed trim, structure and modes' change (``fixed_trim_rate``) against central
+    differences of the models rebuilt at p +- h about the same trim, modes polished, h = 1e-4
+    relative:
+    5e-6 of |dz| (measured 1e-7 to 1e-6: the basis difference's round-off; the frozen modes
+    alone are 6e-4 to 0.46 off)."""
+    ac, pt, z, v, w = point
+    h = _step(ac, path, 1e-4)
+    frozen, modes = T.fixed_trim_rate(pt, z, v, w, *_moved(ac, path, h))
+    fd = _fixed_trim_differences(
+        ac, pt, path, h, lambda m: np.vdot(w, m.state_space(V, RHO).A @ v) / np.vdot(w, v)
+    )
+    assert abs(frozen + modes - fd) <= 5e-6 * abs(fd)
+
+
+def test_exact_rate_matches_the_retrimmed_differences_with_polished_modes(point):
+    """ds/dp by ``method="exact"`` (structure and modes' change exact at the fixed trim, the
+    trim's part by the model about the moved trim) against the re-trimmed central differences
+    with every model's modes polished (h = 1e-3): 2e-5 of |ds/dp| (measured 7.7e-6 for the
+    masses' position, whose reference is one-sided, 1.1e-6 their mass, 2.4e-7 GJ: the
+    differences' h^2). Before the modes' change the fixed-trim part alone was 6e-4 to 0.46
+    off."""
+    ac, pt, z, v, w = point
+    dt = pt.model.dt(V)
+    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    vs = S.parse_variables(ac, PATHS)
+    fd = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="fd", polish=True)[2]
+    exact = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="exact")[2]
+    for a, b in zip(exact, fd, strict=True):
+        assert abs(a - b) <= 2e-5 * abs(b)

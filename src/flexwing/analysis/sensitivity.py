@@ -94,6 +94,7 @@ from flexwing.analysis.sensitivity_geometry import mass_parts as _mass_parts
 from flexwing.analysis.sensitivity_trim import (
     STRUCTURAL_KINDS,
     onset_rate,
+    polished_model,
     rebuilt_rate,
     trim_point,
     trim_rate,
@@ -929,10 +930,11 @@ def _onset_index(of: str) -> int:
 def trimmed_state_matrix(
     aircraft: Aircraft, V: float, rho: float, basis: LinearBeam, start: TrimResult | None,
     wake_chords: float, alpha: float,
-    gamma_dot_order: int = 2,
+    gamma_dot_order: int = 2, polish: bool = False,
 ) -> tuple[NDArray, float, TrimResult]:  # fmt: skip
     """(A, dt, trim) of the discrete model about the trim of ``aircraft`` at V (re-trimmed from
-    ``start`` to 1e-9), its coordinates matched to ``basis`` (analysis/trimmed.py)."""
+    ``start`` to 1e-9), its coordinates matched to ``basis`` (analysis/trimmed.py); ``polish``:
+    its elastic modes refined to round-off (sensitivity_trim.polished_model)."""
     from flexwing.analysis.trimmed import model_about_trim
     from flexwing.coupling.trim import trim_sweep
 
@@ -940,6 +942,7 @@ def trimmed_state_matrix(
     if not tr.converged:
         raise ConvergenceError(f"free-flight sensitivity: the trim at {V:.6g} m/s did not converge")
     model = model_about_trim(aircraft, tr, basis, wake_chords, alpha, gamma_dot_order)
+    model = polished_model(model, tr) if polish else model
     return model.state_space(V, rho).A, model.dt(V), tr
 
 
@@ -1006,13 +1009,15 @@ def free_flight_onset(
 
 def _ds_dV(
     aircraft: Aircraft, onset: FreeOnset, rho: float, wake_chords: float, alpha: float,
-    step: float = FREE_STEP,
+    step: float = FREE_STEP, polish: bool = False,
 ) -> complex:  # fmt: skip
     """ds/dV at the onset's speed: central difference (step ``step`` relative) of the model
-    about a fresh trim at V +- h."""
+    about a fresh trim at V +- h (``polish``: modes refined, trimmed_state_matrix)."""
     V, dV = onset.speed_ms, step * onset.speed_ms
     (Ap, dtp, _), (Am, dtm, _) = (
-        trimmed_state_matrix(aircraft, u, rho, onset.basis, onset.trim, wake_chords, alpha)
+        trimmed_state_matrix(
+            aircraft, u, rho, onset.basis, onset.trim, wake_chords, alpha, polish=polish
+        )
         for u in (V + dV, V - dV)
     )
     return _ds(onset, _dz(onset, (Ap - Am) / (2 * dV)), (dtp - dtm) / (2 * dV))
@@ -1021,7 +1026,7 @@ def _ds_dV(
 def free_onset_gradient(
     aircraft: Aircraft, onset: FreeOnset, variables: Sequence[DesignVariable], rho: float,
     wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
-    design: Mapping[str, float] | None = None, method: str = "fd",
+    design: Mapping[str, float] | None = None, method: str = "fd", polish: bool | None = None,
 ) -> tuple[list[float], complex, list[complex]]:  # fmt: skip
     """dV/dp = -Re(ds/dp) / Re(ds/dV) for every variable (implicit function theorem on
     Re s(V, p) = 0), ds from d z = w^H dA v / w^H v; dA/dV and dA/dp by differences of the
@@ -1031,8 +1036,10 @@ def free_onset_gradient(
     default the case itself (an optimiser's candidate keeps ``aircraft`` as its base).
     ``method`` "exact": the structural variables' dA/dp split into the exact fixed-trim part
     and the trim's own (implicit function theorem, one directional difference of the model
-    about the moved trim; analysis/sensitivity_trim.py); the elastic axis keeps "fd". Also
-    ds/dV and every ds/dp."""
+    about the moved trim; analysis/sensitivity_trim.py); the elastic axis keeps "fd".
+    ``polish`` (default: for "exact"): every re-built model's modes refined to round-off
+    (their eigensolver noise ~1e-8 is ~1e-5 of a difference at h = 1e-3). Also ds/dV and every
+    ds/dp."""
     if method not in FREE_METHODS:
         raise CaseError("--method", method, " or ".join(FREE_METHODS))
     V = onset.speed_ms
@@ -1042,12 +1049,14 @@ def free_onset_gradient(
     def moved(var: DesignVariable, x: float) -> Aircraft:
         return apply_design(aircraft, {**point, var.path: x})
 
+    polish = method == "exact" if polish is None else polish
+
     def at(ac: Aircraft, speed: float) -> tuple[NDArray, float]:
         A, dt, _ = trimmed_state_matrix(ac, speed, rho, onset.basis, onset.trim, wake_chords,
-                                        alpha)  # fmt: skip
+                                        alpha, polish=polish)  # fmt: skip
         return A, dt
 
-    ds_dV = _ds_dV(here, onset, rho, wake_chords, alpha, step)
+    ds_dV = _ds_dV(here, onset, rho, wake_chords, alpha, step, polish)
     grads, ds_dp, pt = [], [], None
     for var in variables:
         h = step * max(abs(var.value), 1.0) if var.unit != "span fraction" else step
@@ -1117,9 +1126,9 @@ def free_onset_sensitivity(
         f"model, step {step:g}; dA/dp of the structural variables: the trim's rate by the "
         "implicit function theorem, "
         + ("the models about the moved trim (modes rebuilt), step "
-           f"{step:g}" if method == "ift" else "the fixed-trim structure exact with the modes "
-           "frozen at the design point (their change with p neglected: up to 2e-2 relative on "
-           "the SFW, docs/sensitivity.md)")
+           f"{step:g}" if method == "ift" else "the fixed-trim structure and its modes' change "
+           "exact (Nelson's bordered system; the model re-projected on the moved modes), the "
+           f"trim's part by the model about the moved trim, step {step:g}")
         + "; the elastic axis by differences of the re-trimmed model"
     ]  # fmt: skip
     inst = onset.instability

@@ -18,8 +18,12 @@ fixed trim, and through the trim itself (incidence, elevon, thrust, deformed sha
 * dA/dx_trim . dx/dp: one directional central difference of the model assembled about the trim
   moved along dx/dp (no re-trim).
 
-Neglected: the change of the elastic basis with p at the fixed trim (the modes the model is
-projected on are frozen at the design point; the re-trimmed differences rebuild them).
+* the modes' change at the fixed trim (``mode_rates``, ``basis_rate``): the elastic modes the
+  model is projected on are those of (K_T(state), M(state)) M-orthogonal to the exact rigid
+  motions (structure/modal.py); their derivative by the bordered (Nelson) system of that
+  constrained problem, and its effect on A by the model re-projected on Phi +- e dPhi
+  (``projected_model``: the lattice, its factorised influence matrix and the load transfer
+  kept; every generalised piece is linear or bilinear in Phi).
 """
 
 from __future__ import annotations
@@ -30,26 +34,198 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from flexwing.analysis.trimmed import model_about_trim
+from flexwing.analysis.trimmed import model_about_trim, thrust_stiffness
 from flexwing.coupling.static import aero_tangent
 from flexwing.coupling.trim import FD_STEP, TrimResult, trim_problem
 from flexwing.errors import ConvergenceError
-from flexwing.linear.assemble import CoupledModel
+from flexwing.linear.assemble import (
+    CoupledModel,
+    coupling_matrices,
+    trailing_edge_rows,
+    transfer_stiffness,
+    wake_geometry_terms,
+)
 from flexwing.linear.beam import linearised_stiffness, newmark_matrices, newmark_parameters
 from flexwing.model.parts import Aircraft
-from flexwing.structure.assembly import internal_forces, mass_matrix, tangent_stiffness
+from flexwing.structure.assembly import (
+    free_dofs,
+    internal_forces,
+    mass_matrix,
+    tangent_stiffness,
+)
+from flexwing.structure.modal import rigid_body_modes
+
+
+def physical_rates(
+    model: CoupledModel, plus: Aircraft, minus: Aircraft, h: float
+) -> tuple[NDArray, NDArray]:
+    """(dM, dK) (6N, 6N), (M(p+) - M(p-)) / (2h) at the model's trim state, K the modal
+    analysis's (``linearised_stiffness``): exact for a dependence linear (section mass,
+    stiffness) or quadratic (cg offset) in p; ``minus`` = the design point and 2h -> h for a
+    one-sided (piecewise linear) rate."""
+    state = model.state
+    dM = mass_matrix(plus.structure, state) - mass_matrix(minus.structure, state)
+    dK = linearised_stiffness(plus.structure, state) - linearised_stiffness(minus.structure, state)
+    return (dM / (2 * h)).toarray(), np.asarray((dK / (2 * h)).todense())
 
 
 def structural_rates(
     model: CoupledModel, plus: Aircraft, minus: Aircraft, h: float
 ) -> tuple[NDArray, NDArray]:
-    """(dM, dK) generalised, Phi^T (M(p+) - M(p-)) Phi / (2h) at the model's trim state and
-    basis: exact for a dependence linear (section mass, stiffness) or quadratic (cg offset)
-    in p; ``minus`` = the design point and 2h -> h for a one-sided (piecewise linear) rate."""
-    Phi, state = model.beam.Phi, model.state
-    dM = mass_matrix(plus.structure, state) - mass_matrix(minus.structure, state)
-    dK = linearised_stiffness(plus.structure, state) - linearised_stiffness(minus.structure, state)
-    return (np.asarray(Phi.T @ (dM @ Phi)) / (2 * h), np.asarray(Phi.T @ (dK @ Phi)) / (2 * h))
+    """(dM, dK) generalised, Phi^T dM Phi at the model's trim state and basis
+    (``physical_rates``)."""
+    Phi = model.beam.Phi
+    dM, dK = physical_rates(model, plus, minus, h)
+    return Phi.T @ dM @ Phi, Phi.T @ dK @ Phi
+
+
+@dataclasses.dataclass
+class ModeSystem:
+    """The elastic modes x_i of the model's basis as the constrained eigenproblem they solve,
+    (K - lam M) x + M R mu = 0, R^T M x = 0, x^T M x = 1 (R the exact rigid motions; modal.py's
+    projected problem), with each mode's bordered matrix factorised: on the free DOFs."""
+
+    dofs: NDArray
+    R: NDArray
+    lam: NDArray
+    mu: list[NDArray]
+    lus: list[tuple]
+    n_rigid: int
+
+
+def mode_system(model: CoupledModel) -> ModeSystem:
+    """``ModeSystem`` at the model's trim state: B_i = [[K - lam M, M R, -M x], [R^T M, 0, 0],
+    [x^T M, 0, 0]] for each elastic column x of model.beam.Phi (lam = x^T K x, mu = -(R^T M
+    R)^-1 R^T K x)."""
+    st, state = model.aircraft.structure, model.state
+    dofs = free_dofs(st)
+    M = mass_matrix(st, state)[dofs][:, dofs].toarray()
+    K = np.asarray(linearised_stiffness(st, state)[dofs][:, dofs].todense())
+    nr = 6 if st.is_free else 0
+    R = rigid_body_modes(st, state)[dofs] if nr else np.zeros((len(dofs), 0))
+    MR, nf = M @ R, len(dofs)
+    lams, mus, lus = [], [], []
+    for x in model.beam.Phi[dofs, nr:].T:
+        lam = float(x @ K @ x)
+        mu = -np.linalg.solve(R.T @ MR, R.T @ (K @ x)) if nr else np.zeros(0)
+        B = np.zeros((nf + nr + 1, nf + nr + 1))
+        B[:nf, :nf], B[:nf, nf : nf + nr], B[:nf, -1] = K - lam * M, MR, -(M @ x)
+        B[nf : nf + nr, :nf], B[-1, :nf] = MR.T, M @ x
+        lams.append(lam)
+        mus.append(mu)
+        lus.append(scipy.linalg.lu_factor(B))
+    return ModeSystem(dofs, R, np.array(lams), mus, lus, nr)
+
+
+def mode_rates(ms: ModeSystem, Phi: NDArray, dM: NDArray, dK: NDArray) -> NDArray:
+    """dPhi (6N, n) of the elastic columns of ``Phi`` for (dM, dK) (6N, 6N) at the fixed state
+    (the rigid columns are motions of the state: no rate): Nelson's bordered system,
+    B [dx; dmu; dlam] = [-(dK - lam dM) x - dM R mu; -R^T dM x; -x^T dM x / 2]."""
+    d = ms.dofs
+    dMf, dKf = dM[np.ix_(d, d)], dK[np.ix_(d, d)]
+    dPhi = np.zeros_like(Phi)
+    for i, (lam, mu, lu) in enumerate(zip(ms.lam, ms.mu, ms.lus, strict=True)):
+        x = Phi[d, ms.n_rigid + i]
+        dMx = dMf @ x
+        rhs = np.concatenate([-(dKf @ x - lam * dMx) - dMf @ (ms.R @ mu), -ms.R.T @ dMx,
+                              [-0.5 * x @ dMx]])  # fmt: skip
+        dPhi[d, ms.n_rigid + i] = scipy.linalg.lu_solve(lu, rhs)[: len(d)]
+    return dPhi
+
+
+def polished_basis(model: CoupledModel, steps: int = 2) -> NDArray:
+    """The model's basis with each elastic mode refined by Newton on its constrained problem
+    (``ModeSystem``: the bordered matrix is the Jacobian, quadratic convergence): the dense
+    eigensolver's shapes carry round-off ~1e-8 (modal.py's projected problem puts the rigid
+    directions 1e3 x the stiffest DOF), which a difference over p +- h divides by h."""
+    Phi = model.beam.Phi.copy()
+    for _ in range(steps):
+        ms = mode_system(dataclasses.replace(model, beam=dataclasses.replace(model.beam, Phi=Phi)))
+        st, d, nr = model.aircraft.structure, ms.dofs, ms.n_rigid
+        M = mass_matrix(st, model.state)[d][:, d]
+        K = linearised_stiffness(st, model.state)[d][:, d]
+        for i, (lam, mu, lu) in enumerate(zip(ms.lam, ms.mu, ms.lus, strict=True)):
+            x = Phi[d, nr + i]
+            Mx = M @ x
+            F = np.concatenate([K @ x - lam * Mx + M @ (ms.R @ mu), ms.R.T @ Mx,
+                                [0.5 * (x @ Mx - 1.0)]])  # fmt: skip
+            Phi[d, nr + i] = x - scipy.linalg.lu_solve(lu, F)[: len(d)]
+    return Phi
+
+
+def polished_model(model: CoupledModel, tr: TrimResult) -> CoupledModel:
+    """``model`` (about the trim ``tr``) re-projected on its ``polished_basis``."""
+    return projected_model(model, projection(model, tr), polished_basis(model))
+
+
+@dataclasses.dataclass
+class Projection:
+    """The physical matrices the model's generalised pieces are projected from at its trim:
+    M, K (with the thrust's follower stiffness) and the load-transfer arms' turning Kt."""
+
+    M: NDArray
+    K: NDArray
+    Kt: NDArray
+    deflections: dict
+
+
+def projection(model: CoupledModel, tr: TrimResult, node: int = 0) -> Projection:
+    """``Projection`` of a model about the trim ``tr`` (as model_about_trim builds it)."""
+    ac, state = model.aircraft, model.state
+    deflections = {e: float(np.radians(tr.elevon_deg)) for e in tr.elevons}
+    Kf = thrust_stiffness(ac.structure.n_dof, node, tr.thrust_N)
+    K = np.asarray(linearised_stiffness(ac.structure, state, Kf).todense())
+    Kt = transfer_stiffness(ac, state, model.uvlm.f0, deflections).toarray()
+    return Projection(mass_matrix(ac.structure, state).toarray(), K, Kt, deflections)
+
+
+def projected_model(model: CoupledModel, proj: Projection, Phi: NDArray) -> CoupledModel:
+    """The model's generalised pieces on the basis ``Phi`` (coupled_model's, lattice kept):
+    Z = T_s Phi, X1,2 = A^-1 B Z, L = Z^T F, K_load = Z^T F_disp Z + Phi^T Kt Phi, C_load,
+    the wake-geometry terms and Phi^T M Phi, Phi^T K Phi (the frequency-domain ``pre`` is not
+    kept: for ``state_space`` only)."""
+    uv = model.uvlm
+    Z, TfPhi = coupling_matrices(model.aircraft, model.state, Phi, uv, proj.deflections)
+    M = Phi.T @ proj.M @ Phi
+    beam = dataclasses.replace(model.beam, Phi=Phi, M=0.5 * (M + M.T), K=Phi.T @ proj.K @ Phi)
+    X1w, Kw = (wake_geometry_terms(uv, TfPhi, trailing_edge_rows(uv, Z)) if uv.loaded
+               else (None, None))  # fmt: skip
+    return dataclasses.replace(
+        model, beam=beam, Z=Z, TfPhi=TfPhi,
+        X1=scipy.linalg.lu_solve(uv.lu, uv.B_disp @ Z),
+        X2=scipy.linalg.lu_solve(uv.lu, uv.B_vel @ Z),
+        La=np.asarray((uv.F_gamma.T @ Z).T), Lw=np.asarray((uv.F_wake.T @ Z).T),
+        Lc=np.asarray((uv.F_gamma_dot.T @ Z).T),
+        K_load=TfPhi @ (uv.F_disp @ Z) + Phi.T @ proj.Kt @ Phi if uv.loaded else None,
+        C_load=TfPhi @ (uv.F_vel @ Z) if uv.loaded else None,
+        X1_wake=X1w, K_wake=Kw, pre={},
+    )  # fmt: skip
+
+
+BASIS_STEP = 4e-3  # e |dPhi| / |Phi| of basis_rate's differences: A v carries round-off ~1e-12
+# of its size (1e-4 relative in dz at e = 1e-5, 1e-6 at 1e-3), so a large step, extrapolated
+
+
+def basis_rate(
+    model: CoupledModel, proj: Projection, V: float, rho: float, v: NDArray, w: NDArray,
+    dPhi: NDArray,
+) -> complex:  # fmt: skip
+    """dz = w^H dA v / w^H v of the basis moved by dPhi at the fixed trim and structure:
+    central differences D(e) of A on Phi +- e dPhi (``projected_model``; A smooth in Phi,
+    rational through the loop's solve and M^-1) at e and e / 2, e = BASIS_STEP |Phi| / |dPhi|,
+    Richardson-extrapolated (4 D(e/2) - D(e)) / 3: truncation e^4."""
+    Phi = model.beam.Phi
+    size = np.linalg.norm(dPhi)
+    if size == 0.0:
+        return 0j
+    e = BASIS_STEP * np.linalg.norm(Phi) / size
+
+    def D(step: float) -> complex:
+        Av = [projected_model(model, proj, Phi + k * dPhi).state_space(V, rho).A @ v
+              for k in (step, -step)]  # fmt: skip
+        return complex(np.vdot(w, Av[0] - Av[1]) / (2 * step) / np.vdot(w, v))
+
+    return (4 * D(e / 2) - D(e)) / 3
 
 
 def _loop_force_rate(model: CoupledModel, V: float, rho: float, dt: float) -> NDArray:
@@ -179,44 +355,66 @@ class TrimPoint:
     rho: float
     wake_chords: float
     alpha: float
+    modes: ModeSystem
+    projection: Projection
 
 
 def trim_point(
     aircraft: Aircraft, trim: TrimResult, basis, V: float, rho: float, wake_chords: float,
     alpha: float,
 ) -> TrimPoint:  # fmt: skip
-    """The shared part of ``onset_rate`` at the design point (one model, one R_x)."""
+    """The shared part of ``onset_rate`` at the design point (one model, one R_x, the modes'
+    bordered systems, the projection's physical matrices)."""
     model = model_about_trim(aircraft, trim, basis, wake_chords, alpha)
     return TrimPoint(aircraft, trim, basis, model, trim_jacobian(aircraft, trim), V, rho,
-                     wake_chords, alpha)  # fmt: skip
+                     wake_chords, alpha, mode_system(model), projection(model, trim))  # fmt: skip
+
+
+def fixed_trim_rate(
+    pt: TrimPoint, z: complex, v: NDArray, w: NDArray, plus: Aircraft, minus: Aircraft, h: float
+) -> tuple[complex, complex]:  # fmt: skip
+    """(dz with the basis frozen, dz of the modes' change) per unit p at the fixed trim:
+    ``eigenvalue_rate`` of Phi^T (dM, dK) Phi and ``basis_rate`` of ``mode_rates``."""
+    dM, dK = physical_rates(pt.model, plus, minus, h)
+    Phi = pt.model.beam.Phi
+    frozen = eigenvalue_rate(pt.model, pt.V, pt.rho, z, v, w, Phi.T @ dM @ Phi, Phi.T @ dK @ Phi)
+    dPhi = mode_rates(pt.modes, Phi, dM, dK)
+    return frozen, basis_rate(pt.model, pt.projection, pt.V, pt.rho, v, w, dPhi)
 
 
 def onset_rate(
     pt: TrimPoint, z: complex, v: NDArray, w: NDArray, plus: Aircraft, minus: Aircraft, h: float
 ) -> tuple[complex, float, complex]:  # fmt: skip
     """(dz, d(dt), dz of the trim part) per unit p: the fixed-trim part exact
-    (``eigenvalue_rate`` of ``structural_rates``), the trim's part one directional central
-    difference (step h) of the model about the trim moved along dx_trim/dp (``trim_rate``)."""
-    dM, dK = structural_rates(pt.model, plus, minus, h)
-    dz_fixed = eigenvalue_rate(pt.model, pt.V, pt.rho, z, v, w, dM, dK)
+    (``fixed_trim_rate``: the structure's and its modes' change), the trim's part one
+    directional central difference (step h) of the model about the trim moved along
+    dx_trim/dp (``trim_rate``)."""
+    dz_fixed = sum(fixed_trim_rate(pt, z, v, w, plus, minus, h))
     dq, dx = trim_rate(pt.jacobian, pt.trim, plus, minus, h)
+    if not (dq.any() or dx.any()):  # a variable the trim does not see (a rotary inertia)
+        return dz_fixed, 0.0, 0j
     pm = [(pt.aircraft, h, 0.5), (pt.aircraft, -h, -0.5)]  # a central difference
-    dz_trim, d_dt = rebuilt_rate(pt, z, v, w, pm, dq, dx, h)
+    dz_trim, d_dt = rebuilt_rate(pt, z, v, w, pm, dq, dx, h, polish=True)
     return dz_fixed + dz_trim, d_dt, dz_trim
 
 
 def rebuilt_rate(
     pt: TrimPoint, z: complex, v: NDArray, w: NDArray, points: list[tuple[Aircraft, float, float]],
-    dq: NDArray, dx: NDArray, h: float,
+    dq: NDArray, dx: NDArray, h: float, polish: bool = False,
 ) -> tuple[complex, float]:  # fmt: skip
     """(dz, d(dt)) per unit p from the models about the trim moved by the implicit function
     theorem's rate, Sum c A(case, trim + e (dq, dx)) / h over ``points`` (case, e, c), each
     with its modes rebuilt (as the re-trimmed differences; no re-trim): the whole dA/dp but
-    its truncation h^2, without a trim solve."""
+    its truncation h^2, without a trim solve. ``polish``: each moved model's modes refined to
+    round-off (``polished_model``; the design point's must be too)."""
     dA, d_dt = 0.0, 0.0
     for ac, e, c in points:
-        m = pt.model if e == 0.0 else model_about_trim(
-            ac, moved_trim(pt.trim, dq, dx, e), pt.basis, pt.wake_chords, pt.alpha)  # fmt: skip
+        if e == 0.0:
+            m = pt.model
+        else:
+            moved = moved_trim(pt.trim, dq, dx, e)
+            m = model_about_trim(ac, moved, pt.basis, pt.wake_chords, pt.alpha)
+            m = polished_model(m, moved) if polish else m
         A = m.state_space(pt.V, pt.rho).A
         if A.shape != (len(v), len(v)):
             raise ConvergenceError(f"free-flight sensitivity: the model about the moved trim has "
