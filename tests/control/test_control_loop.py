@@ -452,3 +452,29 @@ def test_closed_loop_dynamic_matrix_at_a_controller_pole_is_nan_not_an_error(tin
     loop = ClosedLoopModel(m, ac, ctrl, acts, SENSORS)
     assert np.isnan(loop.dynamic_matrix(0.5 + 0j, 40.0, 1.225)).all()
     assert np.isfinite(loop.dynamic_matrix(0.5 + 0.1j, 40.0, 1.225)).all()
+
+
+def test_the_margins_come_from_the_tracker_s_plant_once_a_speed(tiny, lqg75, monkeypatch):
+    """closed_loop_stability builds the control plant once per grid speed (the tracker's
+    state_space gives the margins too), and the margins are those of a plant built alone."""
+    import flexwing.control.closed_loop as cl_mod
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    built = []
+    real = cl_mod.control_plant
+
+    def counting(model, aircraft, V, *a, **k):
+        built.append(float(V))
+        return real(model, aircraft, V, *a, **k)
+
+    monkeypatch.setattr(cl_mod, "control_plant", counting)
+    speeds = [30.0, 45.0]
+    cl = closed_loop_stability(m, ac, lqg75, speeds)
+    for V in speeds:
+        assert built.count(V) == 1  # was 2: the tracker's plant and the margins' plant
+        alone = cl_mod.loop_margins_at(real(m, ac, V, 1.225, acts, SENSORS), lqg75, acts)
+        got = cl.margins[speeds.index(V)][0]
+        assert got.disk_gain_margin_db == pytest.approx(alone[0].disk_gain_margin_db, rel=1e-12)
+        rate = alone[0].peak_rate_deg_s_per_ms
+        assert got.peak_rate_deg_s_per_ms == pytest.approx(rate, rel=1e-12)

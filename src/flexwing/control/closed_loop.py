@@ -146,6 +146,9 @@ class ClosedLoopModel:
     X1: NDArray = field(init=False)  # (R, na): normal wash per radian of each actuator
     X2: NDArray = field(init=False)  # (R, na): per radian per second
     rows: SensorRows = field(init=False)
+    margin_speeds: frozenset = frozenset()  # speeds whose margins the plant built here gives
+    n_freq: int = 200
+    margins: dict = field(init=False, default_factory=dict)  # V -> list[LoopMargins]
     _at: dict = field(init=False, default_factory=dict)
 
     def __post_init__(self):
@@ -176,8 +179,11 @@ class ClosedLoopModel:
         return self._at[V]
 
     def state_space(self, V: float, rho: float) -> DiscreteStateSpace:
-        """The closed loop of Eq. (L1) at (V, rho): A_cl, its gust column and command rows."""
+        """The closed loop of Eq. (L1) at (V, rho): A_cl, its gust column and command rows;
+        at a speed of ``margin_speeds`` also the loop margins from the same plant (built once)."""
         plant = control_plant(self.model, self.aircraft, V, rho, self.actuators, self.sensors)
+        if V in self.margin_speeds and V not in self.margins:
+            self.margins[V] = loop_margins_at(plant, self.ctrl.at(V), self.actuators, self.n_freq)
         Acl, Bw, Ccmd = closed_loop_matrices(plant, self.ctrl.at(V))
         return DiscreteStateSpace(Acl, Bw[:, None], Ccmd, np.zeros((len(Ccmd), 1)), plant.dt)
 
@@ -233,16 +239,18 @@ def closed_loop_stability(
     speeds = np.asarray(speeds_ms, float)
     acts = [Actuator.from_dict(a) for a in ctrl.info["actuators"]]
     sensors = list(ctrl.input_names)
-    loop = ClosedLoopModel(model, aircraft, ctrl, acts, sensors)
+    at = frozenset(speeds.tolist()) if margins else frozenset()
+    loop = ClosedLoopModel(model, aircraft, ctrl, acts, sensors, at, n_freq)
     res = free_flight_stability(
         aircraft, speeds, rho, None, tol_ms=tol_ms, model=loop, about="undeformed",
         rigid_share=0.0,  # a controller moves roots of any make-up: every lightly damped one
     )  # fmt: skip
     loop_margins = [
-        loop_margins_at(control_plant(model, aircraft, V, rho, acts, sensors), ctrl.at(V), acts,
-                        n_freq)
-        for V in speeds
-    ] if margins else []  # fmt: skip
+        loop.margins.get(V) or loop_margins_at(
+            control_plant(model, aircraft, V, rho, acts, sensors), ctrl.at(V), acts, n_freq
+        )
+        for V in speeds.tolist()
+    ] if margins else []  # the tracker's plants gave most (one plant a speed)  # fmt: skip
     inst = res.instabilities
     first = first_flutter(inst)
     onset = None

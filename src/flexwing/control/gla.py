@@ -31,8 +31,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from flexwing.aero.lattice import aircraft_grids
-from flexwing.aero.system import build_system
 from flexwing.control.closed_loop import closed_loop_matrices
 from flexwing.control.controller import Controller
 from flexwing.control.design import DesignModel, design_model, lqg
@@ -119,31 +117,22 @@ def gust_plant(
     actuators: list[Actuator],
     sensors: list[str],
     rho: float = 1.225,
-    deflections: dict[str, float] | None = None,
 ) -> GustPlant:
-    """The plant of control/plant.py and its convected-gust input (Eq. G1); ``deflections``
-    (rad): the control deflections the model was built about."""
+    """The plant of control/plant.py and its convected-gust input (Eq. G1) at the collocation
+    points of the lattice the model was built on (``model.uvlm.system``: its reference shape
+    and control deflections, not rebuilt)."""
     plant = control_plant(model, aircraft, speed_ms, rho, actuators, sensors)
     surfaces = sorted({s for a in actuators for s in a.surfaces}, key=str)
     ss = model.state_space(float(speed_ms), rho, controls=surfaces)
     cols = [i for i, name in enumerate(ss.input_names) if name.startswith("gust_z_")]
     B_g = np.zeros((plant.n_states, len(cols)))
     B_g[: ss.n_states] = ss.B[:, cols]
-    grids = model_grids(model, aircraft, deflections)
-    colloc = np.asarray(build_system(grids).colloc_A).reshape(-1, 3)
+    system = model.uvlm.system
+    grids, colloc = tuple(system.grids), np.asarray(system.colloc_A).reshape(-1, 3)
     if len(colloc) != len(cols):
         raise CaseError("gust inputs", len(cols), f"one per collocation point ({len(colloc)})")
     V_dir = np.asarray(model.uvlm.V_dir_A, float)
     return GustPlant(plant, B_g, colloc, grids, float(speed_ms), V_dir / np.linalg.norm(V_dir))
-
-
-def model_grids(model: CoupledModel, aircraft: Aircraft, deflections=None) -> tuple:
-    """The lattice the model is linearised about: its reference shape with the control
-    ``deflections`` (rad) it was built with (the undeformed aircraft for no state)."""
-    if model.state is None:
-        return aircraft_grids(aircraft, deflections=deflections)
-    st = model.state
-    return aircraft_grids(aircraft, pos_A=st.pos_A, R=st.R, deflections=deflections)
 
 
 def trim_gust_plant(
@@ -166,8 +155,7 @@ def trim_gust_plant(
     basis = linear_beam(st, reference_state(st), n_modes)
     surfaces = sorted({s for a in actuators for s in a.surfaces}, key=str)
     model = model_about_trim(aircraft, trim_result, basis, wake_chords, controls=surfaces)
-    deflections = {e: float(np.radians(trim_result.elevon_deg)) for e in trim_result.elevons}
-    return gust_plant(model, aircraft, trim_result.speed_ms, actuators, sensors, rho, deflections)
+    return gust_plant(model, aircraft, trim_result.speed_ms, actuators, sensors, rho)
 
 
 def gust_response(
