@@ -305,7 +305,7 @@ class UVLM:
         v_wake = far.velocity(points, wind, opt.core_radius, wakes)  # the whole wake's
         v_ext = wind + v_wake[:n_c]
         rhs = -np.einsum("ri,ri->r", v_ext, system.normal_A)
-        gamma = scipy.linalg.lu_solve(lu, rhs)
+        gamma = scipy.linalg.lu_solve(lu, rhs, check_finite=False)
         gamma_dot = gamma_rate(gamma, state, dt, opt.gamma_dot_order)
         v_mid = self._bound_at_mid(system, mid, gamma) + v_wake[n_c:]
         loads = joukowski_loads(
@@ -403,8 +403,10 @@ class _FarWake:
             first, last, fronts = (near, split, (f1, fs)) if tier == "mid" else (split, None, (fs,))
             fresh = induced_by_all(points, self.system, state.gamma, self.rows(first, last),
                                    core_radius, False)  # fmt: skip
-            for k, f in enumerate(fronts):  # the first line's out, the next tier's front in
-                fresh += (-1.0 if k == 0 else 1.0) * induced_velocity(points, *f, core_radius)
+            # the first line's out, the next tier's front in: one sum
+            a, b = np.concatenate([f[0] for f in fronts]), np.concatenate([f[1] for f in fronts])
+            g = np.concatenate([(-1.0 if k == 0 else 1.0) * f[2] for k, f in enumerate(fronts)])
+            fresh += induced_velocity(points, a, b, g, core_radius)
             self.cache[tier] = (points.copy(), fresh, self._bound(tier, points, first, last,
                                                                   core_radius))  # fmt: skip
             err[tier] = 0.0
