@@ -40,6 +40,22 @@ Where the time goes (CPU ms a step, threads = 1, load 6-12, per-function process
   interleaved minimum of 3 at load 5.3-5.6: SFW default 76 -> 72 ms CPU, HALE-sized 27 -> 31
   (its 35-row wake: the tiers' extra kernel calls cost more than they save). What is left is
   the kernel's rate (3.3e8 evaluations/s) over the near rows at every pass, and the 3.6 passes.
+Profile of 24 Dec (SFW default, 20 steps after the first, per-function process_time, threads
+= 1, load 4; 76 ms a step, 3.19 passes, 9.1 Newton iterations): UVLM step 52 (wake velocity
+32, 10 a pass; bound AIC and LU 8: refactorised at 2.6-3.3 of the passes, the two wings being
+two surfaces, whose relative motion over the shortest panel side, 1e-5 to 2e-4, is tested
+against BOUND_RTOL = 1e-6 where the strain alone is 1e-8 to 1e-5; bound velocity at the
+mid-points 6.6; Joukowski 2.2), beam Newton 15 (residuals 0.5-0.64 ms, 9 a step; the tangent
+8.4 ms at 0.65 a step: scipy's per-operation overhead, two complex-step inertia tangents 1.2
+each, the momentum spin tangent 0.9, the load-transfer tangent 0.7; its factor 1.2-1.4; the
+first pass of a step starts from the velocity predictor, 10-100 N off at the wing tips, and
+the carried tangent stalls at 1e-3 (ratio 0.5), so 65 % of the steps refactorise), lattice on
+the beam 2.8, history row 1.6, step start 1.35 (0.7 of it a load tangent nobody used), load
+transfer 1.1 and its tangent 1.2, secant least squares 0.9. The passes: the linear load
+predictor leaves 5e-4 to 6e-3 of the loads; IQN-ILS takes 3 passes a step until 20 steps of
+secants are kept, then 2-3 (2.7 over 40 steps; 6 steps after the first: 3.6). After the node-
+pattern tangent and the impulse without its tangent (body_frame): the tangent 9.0 -> 8.4 ms
+(load 12, interleaved), the step start 0.7 ms less.
 Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
      python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study]
 """
