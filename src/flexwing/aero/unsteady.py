@@ -367,6 +367,7 @@ class _FarWake:
     # per tier ("mid", "distant"): the points, the velocity there, delta -> its gradient bound
     cache: dict = field(default_factory=dict)
     base: dict = field(default_factory=dict)  # per tier: the first points, the bound about them
+    # (and "tree": the nearest-point tree of the points the bounds were built at)
     segments: dict = field(default_factory=dict)  # front_segments of a row, built once
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
@@ -421,13 +422,21 @@ class _FarWake:
 
             def bound0(delta: float) -> float:
                 if not built:
-                    built.append(gradient_bound(p0, self.wakes, first, last, 10.0 * core_radius))
+                    built.append(gradient_bound(p0, self.wakes, first, last, 10.0 * core_radius,
+                                                self._tree(p0)))  # fmt: skip
                 return built[0](delta)
 
             self.base[tier] = (p0, bound0)
         p0, bound0 = self.base[tier]
         shift = float(np.linalg.norm(points - p0, axis=1).max())
         return lambda delta: bound0(delta + shift)
+
+    def _tree(self, points: NDArray) -> scipy.spatial.cKDTree:
+        """The nearest-point tree of points: the tiers first asked at the same points share
+        one."""
+        if "tree" not in self.base or not np.array_equal(self.base["tree"][0], points):
+            self.base["tree"] = (points, scipy.spatial.cKDTree(points))
+        return self.base["tree"][1]
 
     def _error(self, tier: str, points: NDArray) -> float:
         """The bound on the change of a tier's cached velocity at points (inf: none cached)."""
@@ -490,16 +499,22 @@ def _rows(wakes: Sequence[Wake], first: int, last: int | None) -> list[Wake]:
 
 
 def gradient_bound(
-    points: NDArray, wakes: Sequence[Wake], first: int, last: int | None, r_floor: float
+    points: NDArray,
+    wakes: Sequence[Wake],
+    first: int,
+    last: int | None,
+    r_floor: float,
+    tree: scipy.spatial.cKDTree | None = None,
 ) -> Callable[[float], float]:
     """delta -> the bound on |grad u| within delta of points (P, 3) of the velocity u that the
     wakes' rings first..last - 1 induce, their first line out and the next ring's front line in
     (module docstring): sum_s |Gamma_s| l_s / (2 pi (r_s - delta)^3); inf where a segment comes
-    within r_floor (the vortex core, where the singular law does not bound the kernel)."""
+    within r_floor (the vortex core, where the singular law does not bound the kernel);
+    ``tree`` the points' nearest-point tree if the caller has it."""
     wakes = [w for w in wakes if len(w.gamma[first:last])]
     if not wakes:
         return lambda delta: 0.0
-    tree = scipy.spatial.cKDTree(points)
+    tree = scipy.spatial.cKDTree(points) if tree is None else tree
     # the wake's downstream direction: a lower bound of any distance is the gap along it,
     # (x - p) . e >= x . e - max p . e; the nearest rows take the nearest-point distance
     e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[first].mean(0) for w in wakes)
