@@ -15,7 +15,8 @@ pair):
 - the multiply pipes': two FMA pipes of 4 lanes.
 
 A loop that overlaps the two perfectly runs at the larger; one that does not, at their sum.
-Prints the load; run with NUMBA_NUM_THREADS=1.
+It also times a loop of 8 FMA chains with one division beside them, which tells which of the
+two this CPU does. Prints the load; run with NUMBA_NUM_THREADS=1.
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 TARGET = 1.5e9  # evaluations/s on 2 cores (issue 19)
-PRODUCTS_A_SEGMENT = 19  # vmulpd + vfmadd in the velocity loop's assembly (23 before)
+PRODUCTS_A_SEGMENT = 19  # vmulpd + vfmadd in the velocity sweep's assembly, and one vcmppd
+# (the core flag; the two blends of the select form gone)
 PRODUCTS_A_VERTEX = 3  # |r|^2
 VERTICES_A_SEGMENT = 11570 / 22832  # bench_kernels.py --lattice-only: grids' vertices / n_plain
 LANES = 4  # doubles in a ymm register
@@ -80,8 +82,12 @@ def _vector_loop(op: str):
             c999 = ir.Constant(v4, [0.999] * LANES)
             for u in range(UNROLL):  # each loaded vector used UNROLL / 4 times
                 x, y = xs[u % 4], ys[u % 4]
-                if op == "fma":  # acc = acc * 0.999 + x: 8 chains of 4-cycle FMAs fill 2 pipes,
-                    if u < 8:  # no spill (8 + 4 + 1 registers of 16)
+                if op == "mix" and u == 8:  # the FMA loop's 8 chains and one division beside
+                    r = builder.fdiv(builder.fadd(x, c999), y)
+                    builder.store(builder.fadd(builder.load(acc[u]), r), acc[u])
+                    continue
+                if op in ("fma", "mix"):  # acc = acc * 0.999 + x: 8 chains of 4-cycle FMAs fill
+                    if u < 8:  # 2 pipes, no spill (8 + 4 + 1 registers of 16)
                         z = builder.call(_fma4(builder.module, v4),
                                          [builder.load(acc[u]), c999, x])  # fmt: skip
                         builder.store(z, acc[u])
@@ -123,7 +129,9 @@ def _repeated(loop):
     return run
 
 
-_run_div, _run_sqrt, _run_fma = (_repeated(_vector_loop(op)) for op in ("div", "sqrt", "fma"))
+_run_div, _run_sqrt, _run_fma, _run_mix = (
+    _repeated(_vector_loop(op)) for op in ("div", "sqrt", "fma", "mix")
+)
 
 
 def per_element_ns(fn, a, b, rep=20000) -> float:
@@ -135,7 +143,7 @@ def per_element_ns(fn, a, b, rep=20000) -> float:
         c = time.process_time()
         fn(a, b, rep)
         best = min(best, time.process_time() - c)
-    return best / (rep * len(a)) * 1e9 / ((8 if fn is _run_fma else UNROLL) / 4)
+    return best / (rep * len(a)) * 1e9 / ((8 if fn in (_run_fma, _run_mix) else UNROLL) / 4)
 
 
 def main() -> None:
@@ -155,6 +163,12 @@ def main() -> None:
     print(f"  ymm division    {div:.3f} ns a double ({LANES * div:.2f} ns a vdivpd)")
     print(f"  ymm square root {sqrt:.3f} ns a double ({LANES * sqrt:.2f} ns a vsqrtpd)")
     print(f"  ymm FMA         {fma:.3f} ns a double-FMA (both pipes)")
+    mix = per_element_ns(_run_mix, a, b)  # a double-FMA: one vdivpd beside every 8 vfmadd
+    share = LANES * div / (8 * LANES)  # the vdivpd's time a double-FMA
+    alone, after = max(fma, share), fma + share
+    hidden = (after - mix) / (after - alone)
+    print(f"  8 FMA + 1 vdivpd a loop: {mix:.3f} ns a double-FMA (overlapped {alone:.3f}, in "
+          f"sequence {after:.3f}): {hidden:.0%} of the shorter hidden")  # fmt: skip
     divider = div + VERTICES_A_SEGMENT * sqrt
     products = fma * (PRODUCTS_A_SEGMENT + VERTICES_A_SEGMENT * PRODUCTS_A_VERTEX)
     for name, ns in (("divider bound", divider), ("multiply-pipe bound", products),
