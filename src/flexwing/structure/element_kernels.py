@@ -412,7 +412,7 @@ def _poly(coef, x):
 
 @njit(cache=True, inline="always")
 def _tangent_coefficients(t2, series):
-    """a, b, c, a', b', c' of element_tangent._coefficients (series: its six Taylor series)."""
+    """a, b, c, a', b', c' of element_tangent's docstring (series: element_tangent.SERIES)."""
     if t2.real < _SERIES_T2:
         return (_poly(series[0], t2), _poly(series[1], t2), _poly(series[2], t2),
                 _poly(series[3], t2), _poly(series[4], t2), _poly(series[5], t2))  # fmt: skip
@@ -431,7 +431,7 @@ def _tangent_coefficients(t2, series):
 
 @njit(cache=True, inline="always")
 def _d_tangent(psi, v, series, inverse):
-    """D[T^T](psi; v), or (inverse) D[T^-T](psi; v) (element_tangent._dTt, _dTinvt)."""
+    """D[T^T](psi; v), or (inverse) D[T^-T](psi; v) (element_tangent's docstring)."""
     t2 = psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2
     a, b, c, a1, b1, c1 = _tangent_coefficients(t2, series)
     pv = psi[0] * v[0] + psi[1] * v[1] + psi[2] * v[2]
