@@ -14,6 +14,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import tailor_sfw_maxmin as M
 from tailor_sfw_masses import MESH, split_masses
 from tailor_sfw_maxmin import Constraints, constraint_roots
 
@@ -25,7 +26,10 @@ def main() -> None:
     ap.add_argument("summary", help="tailor_sfw_maxmin.json of the run")
     ap.add_argument("--steps", type=float, nargs="+", default=[1e-2, 1e-3, 1e-4])
     ap.add_argument("--variables", type=int, nargs="+", default=[1, 0], help="x indices")
+    ap.add_argument("--method", default="fd", help="the exact gradient's dA/dp (fd|ift|exact)")
+    ap.add_argument("--polish", action="store_true", help="every model's modes refined")
     args = ap.parse_args()
+    M.METHOD, M.POLISH = args.method, args.polish
     run = json.loads(open(args.summary).read())
     x, t = np.array(run["x"]), float(run["t"])
     base = split_masses(get_case("sfw", MESH))

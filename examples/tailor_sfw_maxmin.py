@@ -58,21 +58,36 @@ RATE = 0.25  # 1/s per m/s: a constraint g / RATE reads in m/s (~dRe s_B/dV at t
 PAIR_B_MASS = "lumped_masses.2,3.mass"
 BOUNDS = [(4.0, 36.0), (0.05, 0.40), (0.05, 0.40)]
 SCALE = np.array([10.0, 0.005, 0.005, 1.0])  # (x, t) = SCALE * y: unit steps 0.005, 1 m/s
-NAMES = ("g_BFF <= 0", f"g_slow <= {LEVEL:g} /s")
+METHOD = "fd"  # the gradients' dA/dp (--method; sensitivity.FREE_METHODS)
+POLISH = False  # every model's modes refined to round-off (--polish; free_damping.TrimCache)
+PAIRS = 1  # BFF candidates tracked (--pairs): 2 for a start whose BFF mode changes (below)
 
 
-def identify_bff(cache: D.TrimCache, near: complex | None = None) -> complex:
-    """s_BFF at SPEED_LO from the dense spectrum: of the complex roots of 0.3-2 Hz the least
-    damped, or the one nearest ``near`` (the nearest design's)."""
+def names() -> list[str]:
+    """The constraints' names: one g_BFF per tracked pair, then g_slow."""
+    pairs = ["g_BFF <= 0"] if PAIRS == 1 else [f"g_BFF{k + 1} <= 0" for k in range(PAIRS)]
+    return [*pairs, f"g_slow <= {LEVEL:g} /s"]
+
+
+BFF_BAND_HZ = (0.3, 2.0)  # where the start design's BFF pair is looked for (the case's: 3.6 Hz)
+
+
+def identify_bff(cache: D.TrimCache, near: tuple[complex, ...] | None = None) -> tuple:
+    """(s_BFF,) at SPEED_LO from the dense spectrum: of the complex roots in BFF_BAND_HZ the
+    least damped, or the one nearest ``near`` (the nearest design's). With PAIRS = 2 the two
+    least damped there, by frequency, for every design afresh: the short-period pair and the
+    first wing bending, whose interaction is the BFF (with the masses at 10 % span the bending
+    root crosses at 40.5 m/s, 3.6 Hz; at 32 % the short-period one near 63 m/s, 0.6 Hz;
+    between, their roots meet and trade paths, so neither alone is the BFF root everywhere)."""
     A, dt, _ = cache.model(SPEED_LO)
     s = np.log(scipy.linalg.eigvals(A).astype(complex)) / dt
     f = s.imag / (2 * np.pi)
-    if near is not None:  # the nearest complex root (the pair may have left 0.3-2 Hz)
+    if near is not None and PAIRS == 1:  # the nearest complex root (it may leave the band)
         bff = s[(f > 1e-3) & (np.abs(s) > 1e-3)]
-        return complex(bff[np.argmin(np.abs(bff - near))])
-    bff = s[(f > 0.3) & (f < 2.0)]
-    k = np.argmax(bff.real)
-    return complex(bff[k])
+        return (complex(bff[np.argmin(np.abs(bff - near[0]))]),)
+    bff = s[(f > BFF_BAND_HZ[0]) & (f < BFF_BAND_HZ[1])]
+    least = bff[np.argsort(-bff.real)[:PAIRS]]
+    return tuple(complex(r) for r in sorted(least, key=lambda r: r.imag))
 
 
 def track_speeds(t: float) -> np.ndarray:
@@ -86,16 +101,16 @@ def track_speeds(t: float) -> np.ndarray:
 
 
 def constraint_roots(
-    cache: D.TrimCache, s_bff: complex, t: float
+    cache: D.TrimCache, s_bff: tuple[complex, ...], t: float
 ) -> list[tuple[float, object, bool]]:
-    """(level, root, at_end) of the two constraints at (x, t): the BFF pair's first peak over
+    """(level, root, at_end) of the constraints at (x, t): each BFF candidate's first peak over
     [SPEED_LO, t] <= 0, and the fastest slow root at t (the pair the BFF and the phugoid
-    form past their meeting; the dense spectrum) <= LEVEL."""
-    peak = D.branch_peak(cache, s_bff, track_speeds(t))
+    form past their meeting; the dense spectrum) <= LEVEL; and the first candidate's peak."""
+    peaks = [D.branch_peak(cache, s0, track_speeds(t)) for s0 in s_bff]
     return [
-        (0.0, peak.root, peak.at_end),
+        *((0.0, p.root, p.at_end) for p in peaks),
         (LEVEL, D.fastest_slow_root(cache, float(t)), True),
-    ], peak
+    ], peaks[0]
 
 
 class Constraints:
@@ -115,7 +130,7 @@ class Constraints:
     def trim_cache(self, x, seed) -> D.TrimCache:
         ac = S.apply_design(self.base, design(x))
         basis = linear_beam(ac.structure, reference_state(ac.structure), N_MODES)
-        return D.TrimCache(ac, RHO, basis, WAKE, seed=seed)
+        return D.TrimCache(ac, RHO, basis, WAKE, seed=seed, polish=POLISH)
 
     def __call__(self, x, t) -> dict:
         x = np.asarray(x, float)
@@ -125,13 +140,14 @@ class Constraints:
         t0, c0 = time.perf_counter(), time.process_time()
         near = min(self.designs, key=lambda d: np.linalg.norm((d[0] - x) / SCALE[:3]))
         tc = self.trim_cache(x, near[1])
-        roots, peak = constraint_roots(tc, identify_bff(tc, near[2]), t)
-        self.designs.append((x, tc.trims, peak.track[0][1]))
+        starts = identify_bff(tc, near[2])
+        roots, peak = constraint_roots(tc, starts, t)
+        self.designs.append((x, tc.trims, starts))
         d = design(x)
         c, J, info = [], [], []
         for level, root, at_end in roots:
             g, g_t, re_ds_dV = D.peak_gradient(self.base, root, at_end, self.variables, RHO, WAKE,
-                                               design=d)  # fmt: skip
+                                               design=d, method=METHOD)  # fmt: skip
             g_x = np.array([2 * (g[0] - g[3]), g[1], g[2]])  # d/dm_A = 2 (d/dM_A - d/dM_B)
             c.append((level - root.s.real) / RATE)
             J.append(-np.concatenate([g_x, [g_t]]) / RATE)
@@ -159,7 +175,7 @@ def kkt(c: np.ndarray, J: np.ndarray, x, tol: float = 0.02) -> dict:
     for j in range(len(c)):
         if abs(c[j]) < tol:
             cols.append(J[j])
-            labels.append(NAMES[j])
+            labels.append(names()[j])
     for i, (lo, hi) in enumerate(BOUNDS):  # a bound x_i <= hi or x_i >= lo, as c >= 0
         if abs(x[i] - hi) < 1e-6:
             cols.append(-np.eye(4)[i])
@@ -187,7 +203,36 @@ def main() -> None:
     ap.add_argument("--slots", type=int, default=2, help="(kept; unused: two constraints)")
     ap.add_argument("--window", type=float, default=10.0, help="(kept; unused)")
     ap.add_argument("--maxiter", type=int, default=12)
+    global SPEED_LO, BFF_BAND_HZ, PAIRS
+    ap.add_argument(
+        "--speed-lo",
+        type=float,
+        default=SPEED_LO,
+        help="m/s, the range's start: below the start design's BFF onset",
+    )
+    ap.add_argument(
+        "--bff-band",
+        type=float,
+        nargs=2,
+        default=BFF_BAND_HZ,
+        help="Hz, the start design's BFF pair at --speed-lo (the case: 0.3 5)",
+    )
+    ap.add_argument(
+        "--pairs",
+        type=int,
+        default=PAIRS,
+        choices=(1, 2),
+        help="BFF candidates tracked from --speed-lo (2: from the case's start)",
+    )
+    ap.add_argument(
+        "--span-scale",
+        type=float,
+        default=SCALE[1],
+        help="span fraction per scaled unit (0.05 from the case's start)",
+    )
     args = ap.parse_args()
+    SPEED_LO, BFF_BAND_HZ, PAIRS = args.speed_lo, tuple(args.bff_band), args.pairs
+    SCALE[1:3] = args.span_scale
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     base = split_masses(get_case("sfw", MESH))
@@ -213,7 +258,7 @@ def main() -> None:
     r = con(x, t)
     print(f"SLSQP: {res.message} ({res.nit} iterations, {len(con.cache)} evaluations)")
     print(f"x = (m_A, s_A, s_B) = {np.round(x, 6).tolist()}; t = {t:.5f} m/s")
-    for name, i, c in zip(NAMES, r["info"], r["c"], strict=True):
+    for name, i, c in zip(names(), r["info"], r["c"], strict=True):
         print(f"  {name}: peak {i['g_per_s']:+.3e} /s at {i['at_ms']:.4f} m/s "
               f"({'end t' if i['at_end'] else 'interior'}, {i['frequency_hz']:.3f} Hz, "
               f"Re ds/dV {i['re_ds_dV']:+.3e}); c = {c:+.2e} m/s")  # fmt: skip

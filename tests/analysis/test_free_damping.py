@@ -75,3 +75,47 @@ def test_the_first_peak_is_taken_not_the_global_one(monkeypatch):
     assert peak.speed_ms == pytest.approx(61.3, abs=2 * D.PEAK_TOL_MS)
     assert peak.value == pytest.approx(0.0, abs=1e-6)
     assert peak.end.s.real == pytest.approx(4.0)
+
+
+def test_an_interior_peak_is_refined_by_newton_past_brents_tolerance():
+    """Re s = 0.3 sin((V - 60) / 2), maximum 0.3 at 60 + pi: Brent's bracket alone (PEAK_TOL_MS
+    = 1e-3) leaves the peak up to 4e-8 /s low, which central differences of the peak over a
+    design step of 3e-5 read as 1e-3; Newton on d(Re s)/dV = 0 puts the maximiser within 1e-6
+    m/s (central differences of half-step NEWTON_STEP_MS: truncation ~ h^2 / 6 ~ 7e-5 of the
+    offset, which Newton then removes) and the peak within 1e-12 /s."""
+
+    class Fake:
+        calls = 0
+
+        def root(self, V, s_guess):
+            Fake.calls += 1
+            return S.FreeOnset(V, complex(0.3 * np.sin((V - 60) / 2), 3.0), 0j, 1e-3, None,
+                               None, None, None, None)  # fmt: skip
+
+    peak = D.branch_peak(Fake(), 3j, np.arange(58.0, 66.1, 1.0))
+    assert not peak.at_end
+    assert abs(peak.speed_ms - (60 + np.pi)) < 1e-6
+    assert abs(peak.value - 0.3) < 1e-12
+
+
+def test_a_root_that_first_falls_is_bounded_by_its_later_rise():
+    """Re s falls from the range's start, then rises through 0 (the SFW's wing-bending root
+    from 35 m/s with the masses at 10 % span: -1.89 /s at 35, a dip, +1.6 at 43): the first
+    peak is the later one (here the end, still rising), not the start, which bounded nothing
+    before; a start above the later peak is still the range's maximum."""
+
+    def fake(re):
+        class Fake:
+            def root(self, V, s_guess):
+                return S.FreeOnset(V, complex(re(V), 3.0), 0j, 1e-3, None, None, None, None,
+                                   None)  # fmt: skip
+
+        return Fake()
+
+    speeds = np.arange(35.0, 43.1, 0.5)
+    rising = D.branch_peak(fake(lambda V: 0.2 * (V - 36) ** 2 - 1.9), 3j, speeds)
+    assert rising.at_end and rising.speed_ms == 43.0
+    assert rising.value == pytest.approx(0.2 * 49 - 1.9)
+    dip = lambda V: 1 - 2 * (V - 35) if V <= 36 else -1 + 0.1 * (V - 36)  # noqa: E731
+    high_start = D.branch_peak(fake(dip), 3j, speeds)
+    assert not high_start.at_end and high_start.speed_ms == 35.0

@@ -35,7 +35,10 @@ from flexwing.errors import CaseError
 from flexwing.linear.beam import LinearBeam
 from flexwing.model.parts import Aircraft
 
-PEAK_TOL_MS = 1e-3  # m/s, the maximiser's; the peak's error ~ |Re s''| tol^2 / 2 ~ 1e-7 /s
+PEAK_TOL_MS = 1e-3  # m/s, Brent's bracket on the maximiser, then Newton (``refined_peak``)
+NEWTON_STEP_MS = 0.02  # m/s, half-step of the central differences of Re s in V there
+NEWTON_TOL_MS = 1e-6  # m/s: the peak's error |Re s''| dV^2 / 2 ~ 1e-13 /s (Brent's 1e-3 left
+# up to 2.5e-8 /s, which differences of the peak over a design step of 3e-5 read as 1e-3)
 
 
 @dataclass
@@ -53,12 +56,16 @@ class BranchPeak:
 
 
 class TrimCache:
-    """Trims of one design by speed: each new trim starts from the nearest one (trim_sweep)."""
+    """Trims of one design by speed: each new trim starts from the nearest one (trim_sweep);
+    ``polish``: every model's modes refined to round-off (sensitivity_trim.polished_model:
+    near the meeting of two roots the eigensolver's ~1e-8 in the shapes moves the peak by
+    ~1e-5 /s)."""
 
     def __init__(self, aircraft: Aircraft, rho: float, basis: LinearBeam, wake_chords: float,
-                 alpha: float = 0.01, seed: Mapping[float, TrimResult] | None = None):  # fmt: skip
+                 alpha: float = 0.01, seed: Mapping[float, TrimResult] | None = None,
+                 polish: bool = False):  # fmt: skip
         self.aircraft, self.rho, self.basis = aircraft, rho, basis
-        self.wake_chords, self.alpha = wake_chords, alpha
+        self.wake_chords, self.alpha, self.polish = wake_chords, alpha, polish
         self.trims: dict[float, TrimResult] = dict(seed or {})
         self.models: dict[float, tuple[NDArray, float, TrimResult]] = {}
 
@@ -68,7 +75,8 @@ class TrimCache:
             return self.models[V]
         start = self.trims[min(self.trims, key=lambda u: abs(u - V))] if self.trims else None
         A, dt, tr = trimmed_state_matrix(self.aircraft, V, self.rho, self.basis, start,
-                                         self.wake_chords, self.alpha)  # fmt: skip
+                                         self.wake_chords, self.alpha,
+                                         polish=self.polish)  # fmt: skip
         self.trims[V] = tr
         self.models[V] = (A, dt, tr)
         return A, dt, tr
@@ -93,11 +101,14 @@ def fastest_slow_root(cache: TrimCache, V: float) -> FreeOnset:
 def branch_peak(cache: TrimCache, s_start: complex, speeds_ms: Sequence[float]) -> BranchPeak:
     """The first peak of Re s over [speeds_ms[0], speeds_ms[-1]] of the root found nearest
     ``s_start`` at the first speed and followed along ``speeds_ms`` (ascending; linear
-    predictor: steps small against the distance to the next root): its first local
-    maximum along the range (refined to PEAK_TOL_MS by Brent's method between the grid points
-    about it), or speed_hi where Re s still rises there. The first, not the global, maximum:
-    past its peak a root may meet another one (the SFW's BFF pair the phugoid) and leave on
-    the other's path, which the first peak does not follow."""
+    predictor: steps small against the distance to the next root): its first interior local
+    maximum along the range, after the first rise (refined by Brent's method between the grid
+    points about it, then Newton: ``refined_peak``), or speed_hi where Re s still rises
+    there; or the first speed where Re s is higher there (the max over the range up to that
+    peak: a root that first falls and then rises to a crossing is not bounded by its start).
+    The first, not the global, maximum: past its peak a root may meet another one (the SFW's
+    BFF pair the phugoid) and leave on the other's path, which the first peak does not
+    follow."""
     speeds = np.asarray(speeds_ms, float)
     n = len(speeds)
     if n < 2 or np.any(np.diff(speeds) <= 0):
@@ -108,12 +119,18 @@ def branch_peak(cache: TrimCache, s_start: complex, speeds_ms: Sequence[float]) 
         roots.append(cache.root(float(speeds[k]), guess))
     re = np.array([r.s.real for r in roots])
     track = [(r.speed_ms, r.s) for r in roots]
+    rises = np.flatnonzero(np.diff(re) > 0)
     falls = np.flatnonzero(np.diff(re) < 0)
+    falls = falls[falls > rises[0]] if rises.size else falls[:0]
     k = int(falls[0]) if falls.size else n - 1
-    if k in (0, n - 1):
-        return BranchPeak(float(re[k]), roots[k].speed_ms, k == n - 1, roots[k], track, roots[-1])
-    best = _interior_peak(cache, roots[k - 1], roots[k], roots[k + 1])
-    return BranchPeak(best.s.real, best.speed_ms, False, best, track, roots[-1])
+    if k == n - 1:
+        peak = BranchPeak(float(re[k]), roots[k].speed_ms, True, roots[k], track, roots[-1])
+    else:
+        best = _interior_peak(cache, roots[k - 1], roots[k], roots[k + 1])
+        peak = BranchPeak(best.s.real, best.speed_ms, False, best, track, roots[-1])
+    if re[0] > peak.value:  # the start is the range's maximum up to the first peak
+        return BranchPeak(float(re[0]), roots[0].speed_ms, False, roots[0], track, roots[-1])
+    return peak
 
 
 def _interior_peak(
@@ -130,19 +147,43 @@ def _interior_peak(
 
     minimize_scalar(minus_re, bounds=(left.speed_ms, right.speed_ms), method="bounded",
                     options={"xatol": PEAK_TOL_MS})  # fmt: skip
-    return max(known.values(), key=lambda r: r.s.real)
+    return refined_peak(cache, max(known.values(), key=lambda r: r.s.real))
+
+
+def refined_peak(cache, best: FreeOnset, steps: int = 3) -> FreeOnset:
+    """The maximiser of Re s refined by Newton on d(Re s)/dV = 0 from ``best``, d/dV and
+    d2/dV2 by central differences of half-step NEWTON_STEP_MS (their truncation moves the
+    zero of the derivative by ~ h^2 d3(Re s)/dV3 / (6 d2(Re s)/dV2), ~1e-5 m/s: a peak error
+    ~1e-11 /s),
+    until the step is below NEWTON_TOL_MS; the root at the last iterate. A step that does not
+    raise Re s (no maximum there: a curvature >= 0) stops the refinement."""
+    h = NEWTON_STEP_MS
+    for _ in range(steps):
+        V = best.speed_ms
+        f_plus, f_minus = (cache.root(V + k * h, best.s).s.real for k in (1.0, -1.0))
+        curvature = (f_plus - 2 * best.s.real + f_minus) / h**2
+        if curvature >= 0:
+            break
+        step = -(f_plus - f_minus) / (2 * h) / curvature
+        moved = cache.root(V + step, best.s)
+        if moved.s.real < best.s.real - 1e-12:
+            break
+        best = moved
+        if abs(step) < NEWTON_TOL_MS:
+            break
+    return best
 
 
 def peak_gradient(
     aircraft: Aircraft, root: FreeOnset, at_end: bool, variables: Sequence[DesignVariable],
     rho: float, wake_chords: float, design: Mapping[str, float] | None = None,
-    alpha: float = 0.01,
+    alpha: float = 0.01, method: str = "fd",
 ) -> tuple[NDArray, float, float]:  # fmt: skip
     """(dg/dp for every variable, dg/dt, Re ds/dV) of g = Re s of ``root`` (a BranchPeak's
     ``root`` or ``end``): Re ds/dp there (at an interior peak the envelope theorem), dg/dt =
     Re ds/dV where the root is at the range's end t (``at_end``), else 0 (and Re ds/dV ~ 0
     there: the maximiser's check)."""
     _, ds_dV, ds_dp = free_onset_gradient(aircraft, root, variables, rho, wake_chords, alpha,
-                                          design=design)  # fmt: skip
+                                          design=design, method=method)  # fmt: skip
     d_dt = ds_dV.real if at_end else 0.0
     return np.array([d.real for d in ds_dp]), float(d_dt), float(ds_dV.real)
