@@ -203,7 +203,7 @@ def main() -> None:
     ap.add_argument("--slots", type=int, default=2, help="(kept; unused: two constraints)")
     ap.add_argument("--window", type=float, default=10.0, help="(kept; unused)")
     ap.add_argument("--maxiter", type=int, default=12)
-    global SPEED_LO, BFF_BAND_HZ, PAIRS
+    global SPEED_LO, BFF_BAND_HZ, PAIRS, METHOD, POLISH
     ap.add_argument(
         "--speed-lo",
         type=float,
@@ -230,8 +230,11 @@ def main() -> None:
         default=SCALE[1],
         help="span fraction per scaled unit (0.05 from the case's start)",
     )
+    ap.add_argument("--method", default=METHOD, help="the gradients' dA/dp: fd, ift or exact")
+    ap.add_argument("--polish", action="store_true", help="every model's modes refined")
     args = ap.parse_args()
     SPEED_LO, BFF_BAND_HZ, PAIRS = args.speed_lo, tuple(args.bff_band), args.pairs
+    METHOD, POLISH = args.method, args.polish
     SCALE[1:3] = args.span_scale
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
