@@ -248,6 +248,14 @@ def rotate_about(v: NDArray, axis: NDArray, angle: NDArray) -> NDArray:
     return v * c + cross(axis, v) * s + axis * np.sum(axis * v, axis=-1, keepdims=True) * (1 - c)
 
 
+def chord_directions(surface: LiftingSurface, ns: int) -> NDArray:
+    """Unit chord directions (leading to trailing edge) of the ``ns`` stations, frame A (+x
+    when the surface gives none)."""
+    d = (1.0, 0.0, 0.0) if surface.chord_dir_A is None else surface.chord_dir_A
+    d = np.broadcast_to(np.asarray(d, dtype=float), (ns, 3))
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
 def nose_up_axes(tangent: NDArray, chord_dir: NDArray) -> NDArray:
     """Unit axes about which a positive rotation pitches the section nose up: the beam tangent,
     reversed where chord x tangent points down (a port wing built root to tip along -y)."""
@@ -312,11 +320,7 @@ def _section_offsets(
     p0 = np.asarray(node_pos0_A, dtype=float)[nodes]
     tangent = np.gradient(p0, axis=0)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    if surface.chord_dir_A is None:
-        d = np.tile([1.0, 0.0, 0.0], (ns, 1))
-    else:
-        d = np.broadcast_to(np.asarray(surface.chord_dir_A, dtype=float), (ns, 3)).copy()
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
+    d = chord_directions(surface, ns)
     axes = nose_up_axes(tangent, d)
     if surface.twist is not None:
         d = rotate_about(d, axes, np.broadcast_to(np.asarray(surface.twist, dtype=float), (ns,)))
@@ -421,12 +425,7 @@ def _planform_area(surface: LiftingSurface, node_pos0_A: NDArray) -> float:
     p = node_pos0_A[np.asarray(surface.nodes)]
     c = np.asarray(surface.chord, dtype=float)
     d = np.diff(p, axis=0)
-    cd = (
-        np.array([1.0, 0.0, 0.0])
-        if surface.chord_dir_A is None
-        else np.asarray(surface.chord_dir_A)
-    )
-    cd = np.broadcast_to(cd / np.linalg.norm(cd, axis=-1, keepdims=True), p.shape)
+    cd = chord_directions(surface, len(p))
     cdm = 0.5 * (cd[1:] + cd[:-1])
     span = np.linalg.norm(d - np.sum(d * cdm, axis=1, keepdims=True) * cdm, axis=1)
     return float(np.sum(0.5 * (c[1:] + c[:-1]) * span))
