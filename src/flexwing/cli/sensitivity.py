@@ -64,7 +64,8 @@ from flexwing.cli.core import (
     "--method", type=click.Choice(["fd", "ift", "exact"]), default="fd", show_default=True,
     help="bff_speed / onset:N dA/dp: fd differences of the re-trimmed model; ift the trim's "
     "rate by the implicit function theorem, models about the moved trim (no re-trim); exact "
-    "the fixed-trim structure exact, modes frozen (docs/sensitivity.md).",
+    "the fixed-trim structure and its modes' change exact, the trim's part by the model "
+    "about the moved trim, every model's modes polished (docs/sensitivity.md).",
 )  # fmt: skip
 @json_option
 @insist_option
