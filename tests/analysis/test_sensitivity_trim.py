@@ -180,6 +180,7 @@ def test_fixed_trim_rate_with_the_modes_change_matches_rebuilt_models(point, pat
     assert abs(frozen + modes - fd) <= 5e-6 * abs(fd)
 
 
+@pytest.mark.slow  # two gradients of 3 variables, each re-trimming or rebuilding 6 models
 def test_exact_rate_matches_the_retrimmed_differences_with_polished_modes(point):
     """ds/dp by ``method="exact"`` (structure and modes' change exact at the fixed trim, the
     trim's part by the model about the moved trim) against the re-trimmed central differences
