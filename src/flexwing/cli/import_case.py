@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from flexwing.cli.core import emit_json, friendly, json_option
+from flexwing.cli.core import friendly, json_option, reported_as_json
 from flexwing.errors import CaseError
 
 out_option = click.option(
@@ -27,8 +27,7 @@ def _write(imported, out: str, overwrite: bool, as_json: bool) -> None:
     data = {"source": imported.source, "out": str(path), "notes": list(imported.notes)}
     if imported.flight is not None:
         data["flight"] = vars(imported.flight)
-    if as_json:
-        emit_json(data)
+    if reported_as_json(data, as_json):
         return
     click.echo(f"wrote {path} from {imported.source}")
     for note in imported.notes:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import click
 
-from flexwing.cli.core import case_command, case_header, case_outputs, emit_json, load_case
+from flexwing.cli.core import case_command, case_header, case_outputs, load_case, reported_as_json
 
 
 @case_command()
@@ -18,8 +18,7 @@ def mass(case: str, sets: tuple[str, ...], as_json: bool, insist: bool) -> None:
     props = mass_properties(aircraft)
     data = case_header(aircraft)
     data.update(props.to_dict())
-    if as_json:
-        emit_json(data)
+    if reported_as_json(data, as_json):
         return
     click.echo(f"{aircraft.description or aircraft.name}: rigid-body properties")
     click.echo(f"  mass                      {props.mass_kg:10.3f} kg")

@@ -15,9 +15,8 @@ from flexwing.cli.core import (
     case_command,
     case_outputs,
     case_rho,
-    emit_json,
     load_case,
-    print_warnings,
+    reported_as_json,
     rho_option,
 )
 from flexwing.errors import CaseError
@@ -222,10 +221,8 @@ def simulate(
     data["warnings"] = final_state_warnings(aircraft.structure, result)
     if speed is not None:  # an aeroelastic run reports its air density, as every flow result
         data.setdefault("rho", case_rho(aircraft, rho))
-    print_warnings(data["warnings"])
-    if as_json:
-        data["files"] = [str(p) for p in written]
-        emit_json(data)
+    data["files"] = [str(p) for p in written]
+    if reported_as_json(data, as_json, data["warnings"]):
         return
     click.echo(f"{aircraft.description or aircraft.name}: {result.message}")
     click.echo(end_time_line(t_end, np.asarray(result.time_s), float(result.dt)))

@@ -34,6 +34,7 @@ from functools import wraps
 from pathlib import Path
 
 from flexwing.errors import CaseError, FlexwingError
+from flexwing.io.atomic import atomic_write_json
 
 LOCK_NAME = ".flexwing.lock"
 MARKER_NAME = ".flexwing-run.json"
@@ -51,12 +52,6 @@ def read_marker(out: str | Path) -> dict | None:
         return json.loads((Path(out) / MARKER_NAME).read_text())
     except (OSError, ValueError):
         return None
-
-
-def _write_marker(d: Path, record: dict) -> None:
-    from flexwing.io.atomic import atomic_write_json
-
-    atomic_write_json(d / MARKER_NAME, record)
 
 
 def _prepare(d: Path) -> list[Path]:
@@ -174,7 +169,7 @@ def claim_out_dir(
         record = {"command": command, "status": "running", "pid": os.getpid(),
                   "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
         try:
-            _write_marker(d, record)
+            atomic_write_json(d / MARKER_NAME, record)
         except OSError as exc:
             _remove_created(d, created)
             raise _output_error(d, exc) from None
@@ -190,7 +185,7 @@ def claim_out_dir(
             _HELD.discard(key)
         record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
         try:
-            _write_marker(d, record)
+            atomic_write_json(d / MARKER_NAME, record)
         except OSError as exc:
             raise _output_error(d, exc) from None
     finally:
@@ -204,7 +199,7 @@ def _failed(d: Path, record: dict, exc: BaseException, wrote: bool, created: lis
         return
     record.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500])
     with contextlib.suppress(OSError):
-        _write_marker(d, record)
+        atomic_write_json(d / MARKER_NAME, record)
 
 
 def claims_out_dir(
