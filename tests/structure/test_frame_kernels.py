@@ -50,6 +50,17 @@ def test_momenta_kernel_is_the_numpy_momenta(aircraft, rng):
     _close(np.concatenate([P, H]), Phi.T @ (inertia_mass(b, eta.R) @ y))
 
 
+def test_momentum_spin_kernel_is_the_numpy_one(aircraft, rng):
+    """d(P_A, H_A)/d theta compiled equals the vectorised numpy (elements and lumped masses)."""
+    s = aircraft.structure
+    b = inertia_bodies(s)
+    eta = _state(s, rng)
+    y = rng.normal(size=s.n_dof)
+    J = bf.momentum_spin_tangent(b, eta.pos_A, eta.R, y)  # compiled
+    _close(J, bf._momentum_spin_numpy(b, eta.pos_A, eta.R, y))
+    _close(J, bf.momentum_spin_tangent(b, eta.pos_A, eta.R.astype(complex), y))  # numpy path
+
+
 @pytest.mark.parametrize("turning", [True, False])
 def test_frame_acceleration_kernel_is_the_numpy_one(aircraft, rng, turning):
     s = aircraft.structure

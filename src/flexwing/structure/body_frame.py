@@ -73,7 +73,11 @@ from flexwing.structure.assembly import (
     tangent_stiffness,
 )
 from flexwing.structure.element import element_strains
-from flexwing.structure.frame_kernels import attitude_kernel, frame_acceleration_kernel
+from flexwing.structure.frame_kernels import (
+    attitude_kernel,
+    frame_acceleration_kernel,
+    momentum_spin_kernel,
+)
 from flexwing.structure.inertia import (
     InertiaBodies,
     body_mass_A,
@@ -350,6 +354,16 @@ def momentum_spin_tangent(bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: 
     """d(P_A, H_A)/d theta (6, 6N) at fixed velocities y and positions: the momenta of Eq. (1)'s
     rigid rows, Phi^T M(R) y, varied through the body triads (delta M_A = O^ M_A - M_A O^,
     O = A1 dtheta1 + A2 dtheta2, the spin maps of ``inertia.body_triad``)."""
+    n1, n2 = bodies.n1, bodies.n2
+    if all_real(pos_A, R, y):  # the compiled body loop (this numpy is its reference)
+        b = bodies
+        args = (np.ascontiguousarray(pos_A, float), np.ascontiguousarray(y, float))
+        return momentum_spin_kernel(R, args[0], args[1], n1, n2, b.W, b.Lam0, b.M0)
+    return _momentum_spin_numpy(bodies, pos_A, R, y)
+
+
+def _momentum_spin_numpy(bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: NDArray):
+    """``momentum_spin_tangent`` vectorised (the reference of the compiled loop)."""
     n1, n2 = bodies.n1, bodies.n2
     Lam, A1, A2 = body_triad(R[n1], R[n2], bodies.Lam0)
     M_A = body_mass_A(Lam, bodies.M0)
@@ -739,13 +753,15 @@ def _tangent(
     Gx = np.zeros((N, 6, 3))
     dTh_dbeta = np.zeros((3, 6))
     dTh_dbeta[:, 3:] = J_th
-    K_load = [v.K_ext]
+    weight_spin = np.zeros((6, n))
     if grav.g_G is not None:
         Gx[:, :3, :] = skew(C1.T @ grav.g_G)
-        K_load.append(inertia_tangents(prob.bodies, R, np.zeros(n), g6)[1])  # the weight's
+        # Phi^T d(M(R) g6)/d theta: the weight is the inertial force of the bodies at rest
+        # accelerating with g6, its resultant's spin tangent that of the momenta at y = g6
+        weight_spin = momentum_spin_tangent(prob.bodies, x, R, g6)
     Gx = Gx.reshape(n, 3) @ dTh_dbeta  # d g6 / d beta (6N, 6)
     S_qb = C_gyr @ Phi + M @ (Bb - Gx)
-    rigid = _rigid_tangent(prob, step, v, x, vA, dy_dq, Gx, dTh_dbeta, K_load)
+    rigid = _rigid_tangent(prob, step, v, x, vA, dy_dq, Gx, dTh_dbeta, v.K_ext, weight_spin)
     return _bordered(S_qq, S_qb, rigid)
 
 
@@ -758,11 +774,13 @@ def _rigid_tangent(
     dy_dq: NDArray,
     dg6_dbeta: NDArray,
     dTh_dbeta: NDArray,
-    K_load: list[sp.spmatrix],
+    K_ext: sp.spmatrix,
+    weight_spin: NDArray,
 ) -> NDArray:
     """Rows (6, 6N + 6) of the momentum-form rigid equations: d(P_G, H_G) - gamma dt d(F_G, M_G)
     through the momenta in A, C_n+1 (body spin dTheta) and pos_G,n+1; ``dy_dq`` the Newmark
-    map's node blocks, ``K_load`` the load tangents (their sum is the external loads')."""
+    map's node blocks, ``K_ext`` the external loads' tangent and ``weight_spin`` (6, 6N) the
+    spin tangent of the weight's resultant, Phi^T d(M g6)/d theta."""
     g, dt = prob.gamma, step.dt
     N, n = prob.structure.n_nodes, prob.structure.n_dof
     Phi, M, C1, X1 = v.Phi, v.M, v.C1, v.X1
@@ -770,7 +788,7 @@ def _rigid_tangent(
     dm_dq = (_times_node_blocks(prob, M, dy_dq).T @ Phi).T
     dm_dq += momentum_spin_tangent(prob.bodies, x, v.R, v.y)
     dm_dq[3:] += _cols_node_translation(-skew(v.mu.reshape(N, 6)[:, :3]))
-    dFM_dq = sum((K.T @ Phi).T for K in K_load)
+    dFM_dq = (K_ext.T @ Phi).T + weight_spin
     dFM_dq[3:] += _cols_node_translation(-skew(v.f_tot.reshape(N, 6)[:, :3]))
     dm = np.hstack([dm_dq, Phi.T @ (M @ Phi)])  # (6, n + 6)
     dFM = np.hstack([dFM_dq, Phi.T @ (M @ dg6_dbeta)])

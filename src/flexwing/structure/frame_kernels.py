@@ -1,9 +1,10 @@
-"""Compiled loops of the moving-frame step (``body_frame``): the momenta of the rigid rows, the
-inertial accelerations in A, the attitude update of frame A, and the load transfer of a lattice.
+"""Compiled loops of the moving-frame step (``body_frame``): the momenta of the rigid rows and
+their spin tangent, the inertial accelerations in A, the attitude update of frame A, and the
+load transfer of a lattice.
 
 Same formulas, term for term, as the numpy functions they serve (``inertia.momenta``,
-``body_frame.absolute_acceleration``, ``body_frame._FrameStep.frame``,
-``aero.mapping.transfer_loads``), which stay the reference and the complex-step path. On the
+``body_frame.momentum_spin_tangent``, ``body_frame.absolute_acceleration``,
+``body_frame._FrameStep.frame``, ``aero.mapping.transfer_loads``), which stay the reference and the complex-step path. On the
 lattices of a free-flight step (16-40 elements, a few hundred panels) those were per-call numpy
 overhead: a few hundred microseconds each, called ten times a step.
 """
@@ -141,3 +142,66 @@ def transfer_kernel(R, node_a, node_b, weight, offset_a, offset_b, f, out) -> No
                 out[node, 3] += m0
                 out[node, 4] += m1
                 out[node, 5] += m2
+
+
+@njit(cache=True)
+def momentum_spin_kernel(R, pos_A, y, n1, n2, W, Lam0, M0) -> NDArray:
+    """d(P_A, H_A)/d theta (6, 6N) at fixed velocities y and positions (``body_frame.
+    momentum_spin_tangent``): per body d(M_A y_b)/dO = -[nu_v^; nu_w^] + M_A [v_b^; w_b^],
+    nu = M_A y_b, summed with W into d mu_a / dO, then dP = sum_a d p_a, dH = sum_a (x_a^ d p_a
+    + d h_a), mapped to the nodal spins by O = A1 dtheta1 + A2 dtheta2."""
+    m3, m6, _ = body_scratch(np.float64)
+    Y = np.empty((2, 6))
+    dnu = np.empty((2, 6, 3))
+    dmu = np.empty((6, 3))
+    J = np.empty((6, 3))
+    E = np.eye(3)
+    out = np.zeros((6, y.shape[0]))
+    for bdy in range(n1.shape[0]):
+        i, j = n1[bdy], n2[bdy]
+        body_mass_into(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+        gather_kernel(y, i, j, Y)
+        MA, A2 = m6[0], m3[6]
+        for b_ in range(2):
+            for r in range(6):
+                nu = 0.0
+                for c in range(6):
+                    nu += MA[r, c] * Y[b_, c]
+                m6[1][r, 0] = nu  # nu_b in a column of the scratch
+            for r in range(6):
+                for k in range(3):
+                    # M_A [v^; w^] e_k: columns v x e_k, w x e_k
+                    acc = 0.0
+                    for blk in (0, 3):
+                        v0, v1, v2 = Y[b_, blk], Y[b_, blk + 1], Y[b_, blk + 2]
+                        s0, s1, s2 = cross_kernel(v0, v1, v2, E[k, 0], E[k, 1], E[k, 2])
+                        acc += MA[r, blk] * s0 + MA[r, blk + 1] * s1 + MA[r, blk + 2] * s2
+                    dnu[b_, r, k] = acc
+            for blk in (0, 3):  # - nu^ e_k = -(nu x e_k)
+                n0, n1_, n2_ = m6[1][blk, 0], m6[1][blk + 1, 0], m6[1][blk + 2, 0]
+                for k in range(3):
+                    s0, s1, s2 = cross_kernel(n0, n1_, n2_, E[k, 0], E[k, 1], E[k, 2])
+                    dnu[b_, blk, k] -= s0
+                    dnu[b_, blk + 1, k] -= s1
+                    dnu[b_, blk + 2, k] -= s2
+        J[:, :] = 0.0
+        for a_ in range(2):
+            for r in range(6):
+                for k in range(3):
+                    dmu[r, k] = W[bdy, a_, 0] * dnu[0, r, k] + W[bdy, a_, 1] * dnu[1, r, k]
+            node = i if a_ == 0 else j
+            x0, x1, x2 = pos_A[node, 0], pos_A[node, 1], pos_A[node, 2]
+            for k in range(3):
+                c0, c1, c2 = cross_kernel(x0, x1, x2, dmu[0, k], dmu[1, k], dmu[2, k])
+                J[0, k] += dmu[0, k]
+                J[1, k] += dmu[1, k]
+                J[2, k] += dmu[2, k]
+                J[3, k] += c0 + dmu[3, k]
+                J[4, k] += c1 + dmu[4, k]
+                J[5, k] += c2 + dmu[5, k]
+        for r in range(6):  # J A1 at node i, J A2 at node j (A1 = I - A2)
+            for c in range(3):
+                ja2 = J[r, 0] * A2[0, c] + J[r, 1] * A2[1, c] + J[r, 2] * A2[2, c]
+                out[r, 6 * i + 3 + c] += J[r, c] - ja2
+                out[r, 6 * j + 3 + c] += ja2
+    return out
