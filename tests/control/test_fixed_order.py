@@ -99,3 +99,70 @@ def test_bad_order_and_mass_cases_are_refused_before_any_work():
     assert r.exit_code == 2 and "--mass-cases" in r.output
     r = CliRunner().invoke(main, ["control", "sfw", "--design", "lqg", "--max-iter", "5"])
     assert r.exit_code == 2 and "--max-iter" in r.output  # was a TypeError deep in lqg()
+
+
+@pytest.fixture(scope="module")
+def problem(tiny):
+    """The optimiser's problem on two models of the tiny mesh (44 m/s with margins, 30 m/s
+    held to stability), at a random compensator of order 4 with two knots."""
+    from flexwing.control.design import design_model
+    from flexwing.control.fixed_order import DesignPoint, Targets, _Problem
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    pts = []
+    for V, margins in ((44.0, True), (30.0, False)):
+        dm = design_model(control_plant(m, ac, V, 1.225, acts, SENSORS[:2]))
+        pts.append(DesignPoint.of(dm.ss, V, acts[0].bandwidth_hz, f"@{V:g}", margins, n_freq=40))
+    prob = _Problem(pts, selector(SENSORS[:2]), [35.0, 50.0], 2, np.array([10.0, 1.0]), Targets())
+    rng = np.random.default_rng(1)
+    x = np.concatenate([[-0.8, -3.0], [2.0, 0.6], 0.3 * rng.standard_normal(2 * 4 * 2)])
+    return prob, x
+
+
+def test_the_merit_gradient_is_the_derivative_of_the_merit(problem):
+    """Eq. (F3)'s analytic gradient (K linear in B and rational in the poles, the roots by
+    eigenvalue perturbation through the Tustin map) equals central differences of the merit
+    in every parameter: poles and both knots' gains."""
+    prob, x = problem
+    F, g = prob.merit(x, 20.0)
+    h = 1e-6  # central differences: error O(h^2 F''') ~ 1e-10 against gradients ~1e-3-1
+    fd = np.array(
+        [
+            (prob.merit(x + h * e, 20.0, False) - prob.merit(x - h * e, 20.0, False)) / (2 * h)
+            for e in np.eye(len(x))
+        ]
+    )
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+
+
+def test_the_soft_max_bounds_the_largest_constraint(problem):
+    """max g <= F_beta <= max g + log(n_g) / beta (module docstring), and the worst value is
+    what the figures say: the damping-margin excess of the roots over ROOT_SCALE."""
+    from flexwing.control.fixed_order import ROOT_SCALE
+
+    prob, x = problem
+    top = prob.worst(x)
+    n_g = sum(len(f.g) for _, f in prob.families(x, False))
+    for beta in (5.0, 60.0):
+        F = prob.merit(x, beta, False)
+        assert top <= F <= top + np.log(n_g) / beta + 1e-12
+    roots = max(q.root_excess for q in prob.figures(x)) / ROOT_SCALE
+    assert roots <= top + 1e-12
+
+
+def test_the_roots_of_the_merit_are_those_of_the_tustin_compensator(problem):
+    """The merit's closed loop is Eq. (F1) by ``tustin`` (D_k = C B_k / 2, not C_k B_k / 2)
+    on the design model: its largest root excess is that of the eigenvalues of A_cl built
+    from ``Compensator.discrete``."""
+    from flexwing.control.fixed_order import DAMPING_MARGIN, DECAY_MARGIN, evaluate
+
+    prob, x = problem
+    comp = prob.comp(x)
+    for p in prob.points:
+        Ak, Bk, Ck, Dk = comp.discrete(p.V, p.dt)
+        Acl = np.block([[p.A + p.Bu @ Dk @ p.C, p.Bu @ Ck], [Bk @ p.C, Ak]])
+        lam = np.log(np.linalg.eigvals(Acl).astype(complex)) / p.dt
+        lam = lam[np.abs(lam) > NEUTRAL_TOL]
+        want = np.max(lam.real + np.minimum(DECAY_MARGIN, DAMPING_MARGIN * np.abs(lam)))
+        assert evaluate(comp, p).root_excess == pytest.approx(want, rel=1e-9, abs=1e-9)

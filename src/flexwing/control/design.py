@@ -397,7 +397,7 @@ def default_model_speeds(knots_ms: list[float], low_ms: float = 25.0) -> list[fl
 
 def _fixed_order(
     model, aircraft, knots, knot_plants, knot_dms, actuators, sensors, rho, order,
-    compensator_order, mass_cases, model_speeds_ms, max_iter: int = 1500,
+    compensator_order, mass_cases, model_speeds_ms, max_iter: int = 200,
     phase_deg: float = 47.0, rate_cap_deg_s: float = 100.0, deflection_cap_deg: float = 10.0,
     robust_to_ms: float = 60.0, reference_rate_weight: float = 1e6, fit_starts: int = 6,
 ) -> tuple[list[tuple], list[dict]]:  # fmt: skip
@@ -419,10 +419,12 @@ def _fixed_order(
         pt = DesignPoint.of(dm.ss, V, bw, f"reference@{V:g}")
         refs.append((pt, frequency_responses(Ak, Bk, Ck, pt.z)[0] + Dk[0][:, None]))
     speeds = model_speeds_ms or default_model_speeds(knots)
-    points = []
+    points, at_knot = [], dict(zip(knots, knot_dms, strict=True))
     for m, ac, label in [(model, aircraft, "baseline"), *mass_cases]:
         for V in speeds if m is model else [v for v in speeds if v <= robust_to_ms]:
-            dm = design_model(control_plant(m, ac, V, rho, actuators, sensors), order)
+            dm = at_knot.get(V) if m is model else None  # the knots' design models: built once
+            if dm is None:
+                dm = design_model(control_plant(m, ac, V, rho, actuators, sensors), order)
             points.append(DesignPoint.of(dm.ss, V, bw, f"{label}@{V:g}", m is model))
     targets = Targets(phase_deg, rate_cap_deg_s, deflection_cap_deg)
     comp, rec = design_fixed_order(

@@ -24,20 +24,23 @@ the error weighted by the loop it changes; the poles by Nelder-Mead from seeds o
 ``numpy.random.default_rng``.
 
 Optimisation (``optimise``): on the design models (design.design_model) at every speed of the
-set and every mass case, knot by knot in order of speed, SciPy's Nelder-Mead (adaptive) on the
-knot's gains B over the models they reach, minimising the merit, summed over the models m,
+set and every mass case, every parameter at once (the poles and every knot's gains), SciPy's
+L-BFGS-B on the soft max of every constraint value g (<= 0 met) of every model m,
 
-    10 max(0, max over roots of (Re lambda + min(sigma_0, zeta_0 |lambda|)))   (damping margin)
-    + max(0, (max over omega |S(e^{j omega dt}) - 1/2| - 1/alpha) alpha)   (disk margins; the
-      baseline only: the mass cases are held to stability)
-    + 10 max(0, peak deflection per m/s of uniform gust / ``deflection_cap_deg`` - 1)
-    + 0.01 mean (peak rate per m/s / ``rate_cap_deg_s``)^2 (1 + 10 [above the cap]),
+    F_beta = (1 / beta) log sum_m sum_g exp(beta g),   beta = BETAS in turn,              (F3)
 
-S = 1 / (1 + L), L = -K P_yu, the disk size alpha = 2 (g - 1) / (g + 1) of the balanced disk
-with phase margin ``phase_deg`` (g + 1/g = 2 / cos phi; 47 deg: 8.18 dB, which covers 6 dB).
-Roots within NEUTRAL_TOL of zero (the rigid roots the loop cannot move) are skipped, as in the
-closed-loop analysis. (SLSQP on the same figures as 81 max-type constraints with forward-
-difference Jacobians made no progress in 30 iterations on the SFW set: not used.)
+g over: each closed-loop root, (Re lambda + min(sigma_0, zeta_0 |lambda|)) / ROOT_SCALE;
+each frequency of the baseline (the mass cases are held to stability only), the disk margin
+alpha |S(e^{j omega dt}) - 1/2| - 1, S = 1 / (1 + L), L = -K P_yu, alpha = 2 (g - 1) / (g + 1)
+the disk with phase margin ``phase_deg`` (g + 1/g = 2 / cos phi; 47 deg: 8.18 dB, which covers
+6 dB); and each frequency of every model, the peak deflection and rate per m/s of uniform gust
+over their caps less 1 (the rate times ``Targets.rate_weight``). F_beta -> max g as beta grows
+(max g <= F_beta <= max g + log(n_g) / beta). The gradient is analytic: K(s) is linear in B
+and rational in the poles; a root moves by d mu = w^H dA_cl v / (w^H v) (w, v its left and
+right eigenvectors; A_cl of the Tustin compensator on the design model). Roots within
+NEUTRAL_TOL of zero (the rigid roots the loop cannot move) are skipped, as in the closed-loop
+analysis. (Before: Nelder-Mead knot by knot on a weighted sum of the same excesses, and SLSQP
+with difference Jacobians, which made no progress in 30 iterations.)
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ from flexwing.errors import CaseError
 LOG = logging.getLogger(__name__)
 DECAY_MARGIN = 0.3  # sigma_0, 1/s: every closed-loop root decays at least this fast ...
 DAMPING_MARGIN = 0.02  # zeta_0: ... or with this damping ratio, whichever is less
+ROOT_SCALE = 0.03  # 1/s: a root excess of 0.03 1/s weighs as a 100 % excess of a goal
 
 
 def channels(sensors: list[str]) -> list[list[int]]:
@@ -200,26 +204,162 @@ class PointFigures:
     rate_deg_s: float
 
 
-def evaluate(comp: Compensator, p: DesignPoint) -> PointFigures:
-    """The figures of Eq. (F1) closed on the design model at one point (module docstring)."""
-    Ak, Bk, Ck, Dk = comp.discrete(p.V, p.dt)
-    Acl = np.block([[p.A + p.Bu @ Dk @ p.C, p.Bu @ Ck], [Bk @ p.C, Ak]])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = np.log(np.linalg.eigvals(Acl).astype(complex)) / p.dt
-    lam = lam[np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL)]
-    excess = lam.real + np.minimum(DECAY_MARGIN, DAMPING_MARGIN * np.abs(lam))
-    s = (2 / p.dt) * (p.z - 1) / (p.z + 1)
-    K = comp.response(p.V, s)  # (n_sensors, n_z)
-    KP = np.einsum("yz,yz->z", K, p.Pyu)
+@dataclass
+class PointConstants:
+    """What a model's constraints need that the controller does not change (built once):
+    s of the Tustin grid, the channel plants S P_yu, S P_yw, the servo's deflection and rate
+    per command (deg per rad), the knot weights of the schedule at V (Eq. F2)."""
+
+    p: DesignPoint
+    s: NDArray
+    SPu: NDArray  # (n_channels, n_z)
+    SPw: NDArray
+    deflection: NDArray  # (n_z,) deg per rad of command
+    rate: NDArray  # (n_z,) deg/s per rad of command
+    w_knot: NDArray  # (n_knots,)
+
+    @classmethod
+    def of(cls, p: DesignPoint, S: NDArray, knots_ms: NDArray) -> PointConstants:
+        s = (2 / p.dt) * (p.z - 1) / (p.z + 1)
+        servo = (1 - p.servo_a) / (p.z - p.servo_a)  # Eq. (P1)
+        w = np.array([np.interp(p.V, knots_ms, e) for e in np.eye(len(knots_ms))])
+        deg = np.degrees(1.0)
+        return cls(p, s, S @ p.Pyu, S @ p.Pyw, deg * servo, deg * p.omega_a * (1 - servo), w)
+
+
+@dataclass
+class Constraint:
+    """One family of constraint values g (<= 0 met) at one model, with dg/dB(V) (order,
+    n_channels, n_g) and dg/d(sigma, omega) (2 n_pairs, n_g), 1/s and rad/s."""
+
+    g: NDArray
+    dB: NDArray | None = None
+    dpoles: NDArray | None = None
+
+
+def constraints(
+    comp: Compensator,
+    c: PointConstants,
+    alpha: float,
+    t: Targets,
+    grad: bool = True,
+    disk: bool | None = None,
+) -> dict[str, Constraint]:
+    """The constraint values of Eq. (F1) closed on one design model (module docstring, Eq. F3)
+    and their derivatives: frequency-wise from K(s) linear in B and rational in the poles;
+    the roots' by first-order eigenvalue perturbation, d mu = w^H dA_cl v / (w^H v)."""
+    p = c.p
+    Bv = np.einsum("k,kic->ic", c.w_knot, comp.B_knots)
+    Phi = comp.basis(c.s)  # (order, n_z)
+    M, N = Phi[:, None, :] * c.SPu[None], Phi[:, None, :] * c.SPw[None]  # d(KP), d(KW) / dB
+    KP, KW = np.einsum("icz,ic->z", M, Bv), np.einsum("icz,ic->z", N, Bv)
     Sens = 1.0 / (1.0 - KP)  # L = -K P_yu
-    c = np.einsum("yz,yz->z", K, p.Pyw) * Sens
-    servo = (1 - p.servo_a) / (p.z - p.servo_a)
-    rate = p.omega_a * np.abs((1 - servo) * c)
+    out = {}
+    if grad:
+        dPhi = _basis_pole_derivatives(comp, c.s)
+        dKPp = np.einsum("piz,ic,cz->pz", dPhi, Bv, c.SPu)
+        dKWp = np.einsum("piz,ic,cz->pz", dPhi, Bv, c.SPw)
+    if p.margins_required if disk is None else disk:  # a mass case: held to stability only
+        d = Sens - 0.5
+        ad = np.abs(d)
+        out["disk"] = Constraint(alpha * ad - 1.0)
+        if grad:
+            f = alpha * np.conj(d) / ad * Sens**2  # d|S - 1/2| = Re(conj(d)/|d| S^2 dKP)
+            out["disk"].dB, out["disk"].dpoles = np.real(f * M), np.real(f * dKPp)
+    cmd = KW * Sens  # command per m/s of gust
+    for name, gain, cap in (
+        ("deflection", c.deflection, t.deflection_cap_deg),
+        ("rate", c.rate, t.rate_cap_deg_s),
+    ):
+        y = gain * cmd
+        ay = np.abs(y)
+        out[name] = Constraint(ay / cap - 1.0)
+        if grad:
+            f = np.conj(y) / np.maximum(ay, 1e-300) * gain / cap
+            dcmd = N * Sens + (KW * Sens**2) * M
+            dcmdp = dKWp * Sens + (KW * Sens**2) * dKPp
+            out[name].dB, out[name].dpoles = np.real(f * dcmd), np.real(f * dcmdp)
+    out["roots"] = _root_constraints(comp, Bv, p, grad)
+    return out
+
+
+def _basis_pole_derivatives(comp: Compensator, s: NDArray) -> NDArray:
+    """(2 n_pairs, order, n_s): d/d sigma_i and d/d omega_i of the basis of Eq. (F1)."""
+    n = len(comp.sigma)
+    out = np.zeros((2 * n, comp.order, len(s)), complex)
+    for i, (sg, w) in enumerate(zip(comp.sigma, comp.omega, strict=True)):
+        sm = s - sg
+        den = sm**2 + w**2
+        d2 = den**2
+        out[i, 2 * i], out[i, 2 * i + 1] = (2 * sm**2 - den) / d2, 2 * w * sm / d2
+        out[n + i, 2 * i], out[n + i, 2 * i + 1] = -2 * w * sm / d2, (den - 2 * w**2) / d2
+    return out
+
+
+def _root_constraints(comp: Compensator, Bv: NDArray, p: DesignPoint, grad: bool) -> Constraint:
+    """(Re lambda + min(sigma_0, zeta_0 |lambda|)) / ROOT_SCALE of every closed-loop root of
+    the Tustin compensator on the design model (the rigid roots within NEUTRAL_TOL skipped),
+    and its derivatives through A_cl = [[A + B_u D_k C, B_u C_k], [B_k C, A_k]]."""
+    A, dt, S = comp.A(), p.dt, comp.S
+    order, nx = comp.order, p.A.shape[0]
+    I = np.eye(order)
+    iM = np.linalg.inv(I - 0.5 * dt * A)
+    BS = Bv @ S
+    C = comp.C()
+    Bd, CiM = dt * iM @ BS, C @ iM  # Tustin (``tustin``): B_k, C_k; D_k = C B_k / 2
+    Acl = np.block(
+        [[p.A + p.Bu @ (0.5 * C @ Bd) @ p.C, p.Bu @ CiM], [Bd @ p.C, iM @ (I + 0.5 * dt * A)]]
+    )
+    mu, V = np.linalg.eig(Acl)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.log(mu.astype(complex)) / dt
+    keep = np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL)
+    lam = lam[keep]
+    a_lam = np.abs(lam)
+    by_damping = DAMPING_MARGIN * a_lam < DECAY_MARGIN
+    g = (lam.real + np.where(by_damping, DAMPING_MARGIN * a_lam, DECAY_MARGIN)) / ROOT_SCALE
+    if not grad:
+        return Constraint(g)
+    W, Vk = np.linalg.inv(V)[keep], V[:, keep]  # left eigenvectors: W V = I
+    mu_k = mu[keep]
+
+    def d_excess(dmu: NDArray) -> NDArray:
+        """d g of the roots (axis 0) from d mu: lambda = log(mu) / dt."""
+        col = (-1,) + (1,) * (dmu.ndim - 1)
+        dl = dmu / (mu_k * dt).reshape(col)
+        tilt = (np.where(by_damping, DAMPING_MARGIN, 0.0) * np.conj(lam) / a_lam).reshape(col)
+        return (dl.real + np.real(tilt * dl)) / ROOT_SCALE
+
+    u = S @ p.C @ Vk[:nx]  # (n_channels, n_roots)
+    a = W[:, :nx] @ p.Bu[:, 0]
+    b = (W[:, nx:] + 0.5 * a[:, None] * C) @ iM  # (n_roots, order): d(B_k, D_k) / dB
+    dB = np.moveaxis(d_excess(dt * np.einsum("mi,cm->mic", b, u)), 0, -1)  # (order, nc, nm)
+    dpoles = np.empty((2 * len(comp.sigma), len(lam)))
+    n = len(comp.sigma)
+    for j in range(2 * n):
+        i = j % n
+        dA = np.zeros((order, order))
+        dA[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = np.eye(2) if j < n else [[0, 1], [-1, 0]]
+        diM = iM @ (0.5 * dt * dA) @ iM
+        dBd, dCd = dt * diM @ BS, C @ diM
+        dAd = diM @ (I + 0.5 * dt * A) + iM @ (0.5 * dt * dA)
+        dAcl = np.block([[p.Bu @ (0.5 * C @ dBd) @ p.C, p.Bu @ dCd], [dBd @ p.C, dAd]])
+        dpoles[j] = d_excess(np.einsum("mi,ij,jm->m", W, dAcl, Vk))
+    return Constraint(g, dB, dpoles)
+
+
+def evaluate(comp: Compensator, p: DesignPoint, t: Targets | None = None) -> PointFigures:
+    """The figures of Eq. (F1) closed on the design model at one point (module docstring)."""
+    t = t or Targets()
+    c = PointConstants.of(p, comp.S, comp.knots_ms)
+    f = constraints(comp, c, 2.0, t, grad=False, disk=True)  # alpha 2: g + 1 = 2 |S - 1/2|
+    rex = f["roots"].g
+    s_half = float(np.max(f["disk"].g + 1.0) / 2.0)
     return PointFigures(
-        float(excess.max()),
-        float(np.max(np.abs(Sens - 0.5))),
-        float(np.degrees(np.max(np.abs(servo * c)))),
-        float(np.degrees(rate.max())),
+        float(rex.max() * ROOT_SCALE) if len(rex) else -np.inf,
+        s_half,
+        float((f["deflection"].g.max() + 1.0) * t.deflection_cap_deg),
+        float((f["rate"].g.max() + 1.0) * t.rate_cap_deg_s),
     )
 
 
@@ -232,80 +372,75 @@ def disk_alpha(phase_deg: float) -> float:
 
 @dataclass
 class Targets:
-    """The constraints of the optimisation (module docstring)."""
+    """The constraints of the optimisation (module docstring); ``rate_weight`` scales the rate
+    family in the max (1: a hard constraint as the others; < 1: traded first, 0: left out)."""
 
     phase_deg: float = 47.0
     rate_cap_deg_s: float = 100.0
     deflection_cap_deg: float = 10.0
+    rate_weight: float = 0.25
 
 
 class _Problem:
     """Parameter vector <-> Compensator, scaled: sigma, omega in 10 1/s, B in ``bscale`` per
-    channel; the constraint Jacobian by forward differences on the models each parameter
-    reaches (a knot's B: the models between its neighbouring knots)."""
+    channel; the soft-max merit of Eq. (F3) over every model and its gradient."""
 
     def __init__(self, points, S, knots, n_pairs, bscale, targets: Targets):
         self.points, self.S, self.knots = points, S, np.asarray(knots, float)
         self.nc, self.nk, self.np = S.shape[0], len(knots), n_pairs
         self.bscale, self.t = bscale, targets
-        self.inv_alpha = 1.0 / disk_alpha(targets.phase_deg)
+        self.alpha = disk_alpha(targets.phase_deg)
+        self.consts = [PointConstants.of(p, S, self.knots) for p in points]
         nb = self.nk * 2 * n_pairs * self.nc
         self.bounds = [(-20.0, -0.05)] * n_pairs + [(0.1, 20.0)] * n_pairs
         self.bounds += [(-1e3, 1e3)] * nb
-        V = np.array([p.V for p in points])
-        k = self.knots
-        reach = [np.ones(len(points), bool)] * (2 * n_pairs)
-        for i in range(self.nk):
-            lo = k[i - 1] if i > 0 else -np.inf
-            hi = k[i + 1] if i + 1 < self.nk else np.inf
-            reach += [(V > lo) & (V < hi)] * (2 * n_pairs * self.nc)
-        self.reach = reach
 
     def comp(self, x: NDArray) -> Compensator:
         n = self.np
         B = x[2 * n :].reshape(self.nk, 2 * n, self.nc) * self.bscale[None, None, :]
         return Compensator(10 * x[:n], 10 * x[n : 2 * n], B, self.knots, self.S)
 
-    def figures(self, x: NDArray, which=None) -> list[PointFigures]:
+    def figures(self, x: NDArray) -> list[PointFigures]:
         c = self.comp(x)
-        pts = self.points if which is None else [self.points[i] for i in which]
-        return [evaluate(c, p) for p in pts]
+        return [evaluate(c, p, self.t) for p in self.points]
 
-    def _rows(self, f: list[PointFigures]) -> NDArray:
-        """(3, n): damping margin, disk margin, deflection; >= 0 where met."""
-        return np.array(
-            [
-                [-10.0 * q.root_excess for q in f],
-                [(self.inv_alpha - q.s_half_peak) / self.inv_alpha for q in f],
-                [1.0 - q.deflection_deg / self.t.deflection_cap_deg for q in f],
-            ]
-        )
+    def families(self, x: NDArray, grad: bool = True) -> list[tuple[NDArray, Constraint]]:
+        """(knot weights, constraint family) of every model, the rate family weighted."""
+        comp, out = self.comp(x), []
+        for c in self.consts:
+            for name, f in constraints(comp, c, self.alpha, self.t, grad).items():
+                w = self.t.rate_weight if name == "rate" else 1.0
+                if w == 0.0:  # the rate left out
+                    continue
+                if w != 1.0:
+                    f = Constraint(*(None if d is None else w * d for d in (f.g, f.dB, f.dpoles)))
+                out.append((c.w_knot, f))
+        return out
 
-    def _rate(self, f: list[PointFigures]) -> NDArray:
-        r = np.array([q.rate_deg_s for q in f]) / self.t.rate_cap_deg_s
-        return r**2 + 10.0 * np.maximum(r - 1.0, 0.0) ** 2
+    def merit(self, x: NDArray, beta: float, grad: bool = True):
+        """Eq. (F3): the soft max (1/beta) log sum exp(beta g) over every constraint value g of
+        every model (-> max g as beta grows; <= 0: every goal met), and its gradient in x."""
+        fam = self.families(x, grad)
+        top = max(float(f.g.max()) for _, f in fam if len(f.g))
+        e = [np.exp(beta * (f.g - top)) for _, f in fam]
+        Z = sum(float(ei.sum()) for ei in e)
+        F = top + np.log(Z) / beta
+        if not grad:
+            return F
+        gB = np.zeros((self.nk, 2 * self.np, self.nc))
+        gp = np.zeros(2 * self.np)
+        for ei, (wk, f) in zip(e, fam, strict=True):
+            gB += wk[:, None, None] * (f.dB @ ei)[None] / Z
+            gp += (f.dpoles @ ei) / Z
+        return F, np.concatenate([10.0 * gp, (gB * self.bscale[None, None, :]).ravel()])
+
+    def worst(self, x: NDArray) -> float:
+        """max g over the set (<= 0: every goal met, the rate as weighted)."""
+        return float(max(f.g.max() for _, f in self.families(x, False) if len(f.g)))
 
     def objective(self, x: NDArray) -> float:
-        return float(np.mean(self._rate(self.figures(x))))
-
-    def merit(self, x: NDArray, idx: NDArray) -> float:
-        """The scalar of the knot-wise search on the models ``idx``: 10 x the root excess
-        (1/s), the relative disk-margin shortfall where required, 10 x the deflection
-        excess, plus 0.01 x the mean squared rate demand relative to its cap."""
-        f = self.figures(x, idx)
-        m = 0.0
-        for q, i in zip(f, idx, strict=True):
-            m += 10.0 * max(q.root_excess, 0.0)
-            if self.points[i].margins_required:
-                m += max(q.s_half_peak - self.inv_alpha, 0.0) / self.inv_alpha
-            m += 10.0 * max(q.deflection_deg / self.t.deflection_cap_deg - 1.0, 0.0)
-        return m + 0.01 * float(np.mean(self._rate(f)))
-
-    def violation(self, x: NDArray) -> float:
-        """Sum of the squared constraint violations over the set (0: all met)."""
-        g = self._rows(self.figures(x))
-        g[1, [not p.margins_required for p in self.points]] = 0.0
-        return float(np.sum(np.minimum(g, 0.0) ** 2))
+        """Mean over the models of the peak rate demand relative to its cap."""
+        return float(np.mean([q.rate_deg_s / self.t.rate_cap_deg_s for q in self.figures(x)]))
 
 
 def fit_reference(
@@ -355,35 +490,31 @@ def fit_reference(
     return np.concatenate([xp, B.ravel()])
 
 
-def optimise(prob: _Problem, x0: NDArray, max_iter: int = 1500) -> tuple[NDArray, dict]:
-    """Knot by knot in order of speed (block coordinates), SciPy's Nelder-Mead on ``merit``
-    over the knot's gains B and the models they reach (the neighbours' gains as they stand),
-    ``max_iter`` iterations each, the poles as fitted: (x, record)."""
+BETAS = (5.0, 20.0, 60.0, 200.0)  # soft-max sharpness, one L-BFGS-B run each (Eq. F3)
+
+
+def optimise(prob: _Problem, x0: NDArray, max_iter: int = 200) -> tuple[NDArray, dict]:
+    """Every parameter at once (the poles and every knot's gains): SciPy's L-BFGS-B on the
+    soft max of Eq. (F3) with its analytic gradient, sharpened through BETAS (``max_iter``
+    iterations each), the best point by the hard max kept: (x, record)."""
     lo = np.array([b[0] for b in prob.bounds])
     hi = np.array([b[1] for b in prob.bounds])
     x = np.clip(x0, lo, hi)
-    rec = {"start_violation": prob.violation(x), "knots": []}
-    nb = 2 * prob.np * prob.nc
-    for i in range(prob.nk):
-        cols = 2 * prob.np + i * nb + np.arange(nb)
-        idx = np.nonzero(prob.reach[cols[0]])[0]
-
-        def merit(v, cols=cols, idx=idx):
-            xx = x.copy()
-            xx[cols] = np.clip(v, lo[cols], hi[cols])
-            return prob.merit(xx, idx)
-
-        m0 = merit(x[cols])
-        res = minimize(
-            merit, x[cols], method="Nelder-Mead",
-            options={"maxiter": max_iter, "xatol": 1e-6, "fatol": 1e-9, "adaptive": True},
+    best = (prob.worst(x), x)
+    rec = {"start_worst": best[0], "stages": []}
+    for beta in BETAS:
+        r = minimize(
+            prob.merit, x, args=(beta,), jac=True, method="L-BFGS-B", bounds=prob.bounds,
+            options={"maxiter": max_iter},
         )  # fmt: skip
-        if res.fun < m0:
-            x[cols] = np.clip(res.x, lo[cols], hi[cols])
-        LOG.info("knot %g: merit %.4g -> %.4g", prob.knots[i], m0, min(res.fun, m0))
-        rec["knots"].append({"knot_ms": float(prob.knots[i]), "merit": [m0, float(res.fun)]})
-    rec.update({"violation": prob.violation(x), "objective": prob.objective(x)})
-    return x, rec
+        x = r.x
+        w = prob.worst(x)
+        if w < best[0]:
+            best = (w, x.copy())
+        LOG.info("beta %g: soft max %.4g, max %.4g (%d iterations)", beta, r.fun, w, r.nit)
+        rec["stages"].append({"beta": beta, "soft_max": float(r.fun), "max": w, "nit": r.nit})
+    rec.update({"worst": best[0], "objective": prob.objective(best[1])})
+    return best[1], rec
 
 
 def design_fixed_order(
@@ -393,7 +524,7 @@ def design_fixed_order(
     refs: list[tuple[DesignPoint, NDArray]],
     n_pairs: int = 3,
     targets: Targets | None = None,
-    max_iter: int = 1500,
+    max_iter: int = 200,
     seed: int = 0,
     n_fit_starts: int = 6,
     sensor_noise: NDArray | None = None,
