@@ -2,6 +2,7 @@
 
 import json
 import os
+import stat
 
 import pytest
 
@@ -44,3 +45,21 @@ def test_atomic_path_removes_the_temporary_when_the_writer_fails(tmp_path):
         raise RuntimeError("writer failed")
     assert path.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sweep.nc"]
+
+
+def test_a_failed_fsync_of_the_file_is_raised_and_keeps_the_old_file(tmp_path, monkeypatch):
+    """The new bytes that may not be on disk never replace the old file (as before the fsync
+    moved into atomic_path); only the directory's fsync may fail quietly (Windows)."""
+    path = atomic_write_text(tmp_path / "history.h5.checkpoint.h5", "old\n")
+    real_fsync = os.fsync
+
+    def fail_on_files(fd):
+        if not stat.S_ISDIR(os.fstat(fd).st_mode):
+            raise OSError(5, "Input/output error")
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fail_on_files)
+    with pytest.raises(OSError, match="Input/output error"):
+        atomic_write_text(path, "new\n")
+    assert path.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]

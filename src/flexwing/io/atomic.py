@@ -19,9 +19,18 @@ def _umask() -> int:
     return mask
 
 
-def _fsync(path: Path) -> None:
-    """Make a file's bytes, or a directory's rename, durable (a no-op where the path cannot be
-    opened or synced, e.g. a directory on Windows)."""
+def _fsync_file(path: Path) -> None:
+    """Make a file's bytes durable; an I/O error is raised (the file may not be on disk)."""
+    fd = os.open(path, os.O_RDWR)  # write access: Windows' fsync refuses a read-only handle
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _fsync_dir(path: Path) -> None:
+    """Make a rename in a directory durable (a no-op where the directory cannot be opened or
+    synced, e.g. on Windows)."""
     try:
         fd = os.open(path, os.O_RDONLY)
     except OSError:
@@ -46,12 +55,12 @@ def atomic_path(path: Path) -> Iterator[Path]:
     try:
         os.chmod(tmp, 0o666 & ~_umask())
         yield Path(tmp)
-        _fsync(Path(tmp))
+        _fsync_file(Path(tmp))
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    _fsync(path.parent)
+    _fsync_dir(path.parent)
 
 
 def atomic_write_text(path: Path, text: str) -> Path:
