@@ -54,8 +54,12 @@ the beam 2.8, history row 1.6, step start 1.35 (0.7 of it a load tangent nobody 
 transfer 1.1 and its tangent 1.2, secant least squares 0.9. The passes: the linear load
 predictor leaves 5e-4 to 6e-3 of the loads; IQN-ILS takes 3 passes a step until 20 steps of
 secants are kept, then 2-3 (2.7 over 40 steps; 6 steps after the first: 3.6). After the node-
-pattern tangent and the impulse without its tangent (body_frame): the tangent 9.0 -> 8.4 ms
-(load 12, interleaved), the step start 0.7 ms less.
+pattern tangent, the impulse without its tangent and the compiled momentum spin tangent
+(also the weight's: one complex-step inertia tangent less): the tangent 9.2-11.5 -> 5.8 ms
+(load 12, interleaved), the step start 0.7 ms less; whole step (CPU ms, the minimum of two
+runs of this script's interleaved minimum of 3, load 8.6-12), before -> after: 6 steps HALE-
+sized 32 -> 30, SFW default 80 -> 71; 40 steps 36 -> 28, 70 -> 70 (within the noise at this
+load: the beam is 15 of the SFW step's ~72 ms).
 Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
      python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study]
 """
