@@ -47,3 +47,28 @@ def test_kept_derivative_gives_the_same_roots_with_fewer_evaluations(model, monk
         # both stop at a Newton step below 1e-10 |lambda|: equal to ~1e-10 relative
         assert abs(a.lam - b.lam) <= 1e-8 * abs(b.lam)
     assert n_kept < n[0]
+
+
+def test_contraction_stops_a_step_early_at_the_same_root(model, monkeypatch):
+    pts0 = stability.invacuo_roots(model, 60.0, range(4))
+    start = start_branches(model, 60.0, 1.225, pts0)
+    guess = np.array([p.lam for p in start]) * (1 + 1e-4)  # a predictor's error
+    vs = [p.v for p in start]
+    early = solve_roots(model, 62.0, 1.225, guess, vs)
+    monkeypatch.setattr(stability, "CONTRACTION", 0.0)  # only a step below tol stops
+    full = solve_roots(model, 62.0, 1.225, guess, vs)
+    assert sum(p.iterations for p in early) < sum(p.iterations for p in full)
+    for a, b in zip(early, full, strict=True):
+        # the estimate (step times contraction) is below tol = 1e-10 |lambda|: 1e-9 for margin
+        assert a.converged and abs(a.lam - b.lam) <= 1e-9 * abs(b.lam)
+
+
+def test_quadratic_predictor_is_exact_on_a_parabola():
+    lam = lambda V: (1 - 2j) + (0.3 + 0.1j) * V + (0.02 - 0.05j) * V**2  # noqa: E731
+    Vs = [10.0, 12.0, 15.0]  # V-2, Vm, V0 (uneven steps)
+    s_old = (lam(Vs[1]) - lam(Vs[0])) / (Vs[1] - Vs[0])
+    s = (lam(Vs[2]) - lam(Vs[1])) / (Vs[2] - Vs[1])
+    c = (s - s_old) / (Vs[2] - Vs[0])
+    V1 = 18.0
+    pred = lam(Vs[2]) + stability.quadratic_slope(s, c, V1, Vs[1]) * (V1 - Vs[2])
+    assert abs(pred - lam(V1)) < 1e-12 * abs(lam(V1))

@@ -55,6 +55,7 @@ def time_step(model: CoupledModel, V: float) -> float:
 
 
 DT_REFRESH = 1e-4  # relative: dT/dlambda re-evaluated while the last step was above this
+CONTRACTION = 0.01  # steps shrinking at least this fast: the next one is the error left
 
 
 def solve_roots(
@@ -70,7 +71,10 @@ def solve_roots(
     iteration evaluates T at lam of every unconverged root and, where the last step was above
     DT_REFRESH (relative), at lam + h for dT/dlambda (one-sided), in one batched call; below it
     the last dT is kept (a chord step: the error still falls by ~ DT_REFRESH an iteration, and
-    the converged root is the same, T v = 0 to ``tol``: only the Jacobian is approximate)."""
+    the converged root is the same, T v = 0 to ``tol``: only the Jacobian is approximate).
+    Converged when a step is below ``tol`` (relative) or, the steps contracting by
+    CONTRACTION or faster, when the error it leaves (the step times the contraction, Newton's
+    a posteriori estimate) is: one evaluation of T fewer a root."""
     dt = time_step(model, V)
     m = len(vs0)
     cs = [v / np.vdot(v, v) for v in vs0]
@@ -103,11 +107,14 @@ def solve_roots(
                 continue
             vs[k] = v + d[:n]
             lams[k] += d[n]
+            rate = abs(d[n]) / last[k] if np.isfinite(last[k]) else np.inf  # 1st: no rate
             last[k] = abs(d[n])
             if not np.isfinite(lams[k]):
                 done[k] = BranchPoint(lams[k], vs[k], it, False)
-            elif last[k] <= tol * scale[k] or (it > 6 and last[k] <= 1e2 * tol * scale[k]):
-                # (the second test: the round-off floor of large wake delays)
+            elif last[k] <= tol * scale[k] or (it > 6 and last[k] <= 1e2 * tol * scale[k]) \
+                    or (rate <= CONTRACTION and rate * last[k] <= tol * scale[k]):  # fmt: skip
+                # (the second test: the round-off floor of large wake delays; the third: the
+                # error left after this step, its size times the contraction of the last two)
                 done[k] = BranchPoint(complex(lams[k]), vs[k], it, True)
     return [
         p if p is not None else BranchPoint(complex(lams[k]), vs[k], max_iter,
@@ -236,6 +243,14 @@ def continue_branches(
     ]  # fmt: skip
 
 
+def quadratic_slope(slope: complex, curvature: complex, V1: float, Vm: float) -> complex:
+    """d lambda / dV of the predictor from V0 to V1 along the parabola through the last three
+    roots at V-2 < Vm < V0: lambda(V1) = lambda_0 + slope (V1 - V0) + curvature (V1 - V0)
+    (V1 - Vm), ``slope`` and ``curvature`` their first and second divided differences (Newton's
+    form). Its error is third order in the speed step: Newton then needs one step fewer."""
+    return slope + curvature * (V1 - Vm)
+
+
 Invacuo = Callable[[float, list[int]], list[BranchPoint]]  # (V, branches) -> rho = 0 roots
 
 
@@ -262,16 +277,20 @@ def track_branches(
     nb = len(omega)
     pts: list[BranchPoint | None] = [None] * nb
     slopes: list[complex] = [0.0] * nb
+    curvatures: list[complex] = [0.0] * nb  # second divided differences (``quadratic_slope``)
     history: list[list[BranchPoint | None]] = []
     for i, V1 in enumerate(speeds):
         live = [j for j in range(nb) if pts[j] is not None]
         new = list(pts)
         if live and i > 0:
             V0 = speeds[i - 1]
-            cont = continue_branches(model, rho, V0, [pts[j] for j in live], V1,
-                                     [slopes[j] for j in live])  # fmt: skip
+            Vm = speeds[i - 2] if i > 1 else V0
+            guess = [quadratic_slope(slopes[j], curvatures[j], V1, Vm) for j in live]
+            cont = continue_branches(model, rho, V0, [pts[j] for j in live], V1, guess)
             for j, q in zip(live, cont, strict=True):
-                slopes[j] = (q.lam - pts[j].lam) / (V1 - V0)
+                s = (q.lam - pts[j].lam) / (V1 - V0)
+                curvatures[j] = (s - slopes[j]) / (V1 - Vm) if i > 1 and slopes[j] else 0.0
+                slopes[j] = s
                 new[j] = q
         dt = time_step(model, V1)
         born = [j for j in range(nb) if pts[j] is None and omega[j] * dt <= RESOLVED_OMEGA_DT]
