@@ -84,3 +84,15 @@ def test_insist_lets_a_sweep_beyond_the_speed_limit_run(tmp_path, capsys):
     err = capsys.readouterr().err
     assert done.value.code == 2 and err.startswith("flexwing: error: --option rho")
     assert not (tmp_path / "out").exists()
+
+
+def test_an_option_without_a_value_is_not_shown_a_case_key(tmp_path, capsys):
+    """--option n_modes (no '='): "key=value", not the --set example of a case-file key."""
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as done:
+        cli.main(["sweep", *MODES, "--option", "n_modes", "--scheduler", "inline",
+                  "--out", str(out)])  # fmt: skip
+    err = capsys.readouterr().err
+    assert done.value.code == 2 and err.startswith("flexwing: error: --option"), err
+    assert "key=value" in err and "beams" not in err, err
+    assert not out.exists()

@@ -142,7 +142,8 @@ def parse_overrides(items: Iterable[str], flag: str = "--set") -> dict[str, str]
         key, sep, value = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise CaseError(flag, item, "key=value, e.g. beams.0.n_elements=40")
+            example = ", e.g. beams.0.n_elements=40" if flag == "--set" else ""  # a case key
+            raise CaseError(flag, item, f"key=value{example}")
         out[key] = value.strip()
     return out
 
