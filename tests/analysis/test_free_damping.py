@@ -81,7 +81,7 @@ def test_an_interior_peak_is_refined_by_newton_past_brents_tolerance():
     """Re s = 0.3 sin((V - 60) / 2), maximum 0.3 at 60 + pi: Brent's bracket alone (PEAK_TOL_MS
     = 1e-3) leaves the peak up to 4e-8 /s low, which central differences of the peak over a
     design step of 3e-5 read as 1e-3; Newton on d(Re s)/dV = 0 puts the maximiser within 1e-6
-    m/s (central differences of half-step NEWTON_STEP_MS: truncation ~ h^2 / 6 ~ 7e-5 of the
+    m/s (central differences of half-step NEWTON_STEP_MS: truncation ~ h^2 / 6 ~ 7e-7 of the
     offset, which Newton then removes) and the peak within 1e-12 /s."""
 
     class Fake:

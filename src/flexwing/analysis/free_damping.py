@@ -36,7 +36,8 @@ from flexwing.linear.beam import LinearBeam
 from flexwing.model.parts import Aircraft
 
 PEAK_TOL_MS = 1e-3  # m/s, Brent's bracket on the maximiser, then Newton (``refined_peak``)
-NEWTON_STEP_MS = 0.02  # m/s, half-step of the central differences of Re s in V there
+NEWTON_STEP_MS = 2e-3  # m/s, half-step of the central differences of Re s in V there (near
+# the meeting of two roots Re s bends on 0.02 m/s: the SFW optimum's peak moved 1e-3 m/s with 0.02)
 NEWTON_TOL_MS = 1e-6  # m/s: the peak's error |Re s''| dV^2 / 2 ~ 1e-13 /s (Brent's 1e-3 left
 # up to 2.5e-8 /s, which differences of the peak over a design step of 3e-5 read as 1e-3)
 
@@ -153,8 +154,8 @@ def _interior_peak(
 def refined_peak(cache, best: FreeOnset, steps: int = 3) -> FreeOnset:
     """The maximiser of Re s refined by Newton on d(Re s)/dV = 0 from ``best``, d/dV and
     d2/dV2 by central differences of half-step NEWTON_STEP_MS (their truncation moves the
-    zero of the derivative by ~ h^2 d3(Re s)/dV3 / (6 d2(Re s)/dV2), ~1e-5 m/s: a peak error
-    ~1e-11 /s),
+    zero of the derivative by ~ h^2 d3(Re s)/dV3 / (6 d2(Re s)/dV2), ~1e-7 m/s: a peak error
+    ~1e-15 /s; its round-off, ~1e-12 kappa / h, stays below 1e-5 m/s for kappa ~ 1e4),
     until the step is below NEWTON_TOL_MS; the root at the last iterate. A step that does not
     raise Re s (no maximum there: a curvature >= 0) stops the refinement."""
     h = NEWTON_STEP_MS
