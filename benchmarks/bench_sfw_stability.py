@@ -3,7 +3,7 @@ eigenvalues over 60 speeds; issue 19: under 5 s on 2 cores, from 55 s).
 
     python benchmarks/bench_sfw_stability.py [--about trim|undeformed] [--wake-chords 4]
                                              [--individual-trim] [--no-trim] [--workers N]
-                                             [--repeat 2]
+                                             [--repeat 3]
 
 Baseline (masses at 10 % span), coarse mesh (10 elements per wing, 4 chordwise panels), 16
 elastic + 6 rigid modes, rho = 1.225, speeds 24:142:2 (60 speeds).
@@ -22,7 +22,8 @@ and are timed as a separate step (``trim_sweep``, or one ``trim`` per speed with
 ``--individual-trim``; ``--no-trim`` skips them).
 
 Printed per run (``--repeat``: the first run in a process starts the worker pool, the next ones
-reuse it): wall time, CPU seconds of this process and of its workers, the 5 s target and the
+reuse it): wall time, CPU seconds of this process and of its workers, the worker run's speeds
+this process built instead of waiting (trimmed.py ``_Prebuild.steal``), the 5 s target and the
 ratio, with the load; the instabilities are checked against today's
 (``sfw_stability_baseline.json``, the serial study before issue 19: same branches, speeds within
 the bisection tolerance). On a shared machine the wall time is not the cost.
@@ -118,7 +119,7 @@ def main() -> None:
     ap.add_argument("--about", choices=("trim", "undeformed"), default="trim")
     ap.add_argument("--json", help="write the result's JSON here (to compare two versions)")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
-    ap.add_argument("--repeat", type=int, default=2, help="studies in this process")
+    ap.add_argument("--repeat", type=int, default=3, help="studies in this process")
     args = ap.parse_args()
     ac = sfw(0.1, n_elements=10, m_chordwise=4)
     speeds = np.arange(24.0, 142.0 + 1e-9, 2.0)
@@ -137,10 +138,13 @@ def main() -> None:
         n = r.parameters["n_states"]
         serial = args.workers == 1 or args.about != "trim"
         pool = "serial" if serial else "starts the pool" if run == 0 else "pool running"
+        coming = getattr(r.model, "coming", None)
+        built = getattr(coming, "stolen", None)
+        stolen = "" if built is None else f", {built} worker speeds built here"
         print(f"  run {run + 1} ({pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
               f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
               f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
-              f"{t['refinement']:.1f} s wall)")  # fmt: skip
+              f"{t['refinement']:.1f} s wall{stolen})")  # fmt: skip
         total = t_trim + t_stab
         print(f"  total {total:.1f} s   target < {TARGET_S:g} s   ratio {total / TARGET_S:.2f}")
     if args.about == "trim" and args.wake_chords == 4.0:
