@@ -10,7 +10,8 @@ The SFW trimmed at 30 m/s (rho = 1.225), a 1-deg elevon step on top of the trim 
   fraction that is a multiple of 1/8; wake_length_chords 4.99 so that the round-off of
   5 x 7 rows cannot ceil to 36; the case has no HALE of its own, and the SFW is the
   free-flying aircraft flexwing has, so this is the like-for-like size on the same physics);
-- SFW default mesh: 20 elements per wing, M = 8, 10-chord wake (320 bound + 3200 wake panels).
+- SFW default mesh: 20 elements per wing, M = 8, 10-chord wake (320 bound + 3200 wake panels;
+  wake_length_chords 9.99 so that round-off cannot ceil the 80 rows to 81).
 
 Per lattice: the minimum over 3 interleaved runs of the CPU (time.process_time, run with
 OMP/NUMBA/OPENBLAS threads = 1) and wall seconds per step, against the 50 ms target and SHARPy's
@@ -90,7 +91,9 @@ BASELINE = Path(__file__).with_name("free_flight_history_baseline.json")
 HISTORY = ("beta", "chi", "tip_displacement_A", "cg_pos_G")  # the states compared, per lattice
 LATTICES = {
     "HALE-sized": (0.25, 8, 7, 4.99),  # 4.99: the ceiling of 5 M rows lands on 35, not 36
-    "SFW default": (0.1, 20, 8, 10.0),
+    # 9.99: 10 M rows land on 80 robustly; at 10.0 the ceiling of the deformed lattice's 80 rows
+    # flips to 81 with the last bits of the trim (a 2.7e-3 change of the history, not a bug fix)
+    "SFW default": (0.1, 20, 8, 9.99),
 }
 
 
