@@ -7,11 +7,9 @@ The SFW trimmed at 30 m/s (rho = 1.225), a 1-deg elevon step on top of the trim 
 - HALE-sized: the lattice and beam of SHARPy's free-flying HALE run (112 bound + 560 wake
   panels, 16 elements): the SFW with 8 elements per wing, M = 7 chordwise rings and a 5-chord
   wake (35 wake rows x 16 spanwise), the lumped masses at 25 % span (8 elements need a mass
-  fraction that is a multiple of 1/8; wake_length_chords 4.99 so that the round-off of
-  5 x 7 rows cannot ceil to 36; the case has no HALE of its own, and the SFW is the
+  fraction that is a multiple of 1/8; the case has no HALE of its own, and the SFW is the
   free-flying aircraft flexwing has, so this is the like-for-like size on the same physics);
-- SFW default mesh: 20 elements per wing, M = 8, 10-chord wake (320 bound + 3200 wake panels;
-  wake_length_chords 9.99 so that round-off cannot ceil the 80 rows to 81).
+- SFW default mesh: 20 elements per wing, M = 8, 10-chord wake (320 bound + 3200 wake panels).
 
 Per lattice: the minimum over 3 interleaved runs of the CPU (time.process_time, run with
 OMP/NUMBA/OPENBLAS threads = 1) and wall seconds per step, against the 50 ms target and SHARPy's
@@ -90,10 +88,8 @@ HISTORY_STEPS = 40  # the run of the state history compared with the code before
 BASELINE = Path(__file__).with_name("free_flight_history_baseline.json")
 HISTORY = ("beta", "chi", "tip_displacement_A", "cg_pos_G")  # the states compared, per lattice
 LATTICES = {
-    "HALE-sized": (0.25, 8, 7, 4.99),  # 4.99: the ceiling of 5 M rows lands on 35, not 36
-    # 9.99: 10 M rows land on 80 robustly; at 10.0 the ceiling of the deformed lattice's 80 rows
-    # flips to 81 with the last bits of the trim (a 2.7e-3 change of the history, not a bug fix)
-    "SFW default": (0.1, 20, 8, 9.99),
+    "HALE-sized": (0.25, 8, 7, 5.0),  # 5 M = 35 wake rows (SHARPy's 560 wake panels)
+    "SFW default": (0.1, 20, 8, 10.0),  # 10 M = 80 rows (aero.unsteady.wake_rows)
 }
 
 

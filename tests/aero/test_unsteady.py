@@ -211,3 +211,21 @@ def test_changed_lattice_shape_is_rejected():
     uv = UVLM(rectangular_wing(4.0, 1.0, 4, 6), free_stream(10.0))
     with pytest.raises(CaseError):
         uv.step(uv.initial_state(), [rectangular_wing(4.0, 1.0, 4, 5)])
+
+
+def test_a_whole_number_of_wake_rows_is_not_raised_by_round_off(monkeypatch):
+    """10 chords of a 0.3 m chord in 6 rings are 60 wake rows; the ratio chords c / (V dt)
+    lands 2 ulp above 60, whose ceiling was 61 (the SFW's 80 rows turned 81 with the last
+    bits of its trim). The linear model rounds the same way (linear.uvlm: ceil(x - 1e-9))."""
+    import flexwing.aero.unsteady as unsteady
+
+    ratios = []
+    rows = unsteady.wake_rows
+    monkeypatch.setattr(
+        unsteady, "wake_rows", lambda *a: ratios.append(a[0] * a[1] / a[2]) or rows(*a)
+    )
+    g = rectangular_wing(2.0, 0.3, 6, 4)
+    uv = UVLM(g, free_stream(10.0), options=UVLMOptions(wake_length_chords=10.0))
+    assert ratios[0] > 60.0  # the round-off the old ceiling turned into a 61st row
+    assert uv.n_wake == [60]
+    assert rows(10.0, 1.0, 0.1) == 100 and rows(10.0, 1.0, 0.099) == 102

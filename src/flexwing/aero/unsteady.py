@@ -156,6 +156,11 @@ def _mean_panel_chord(grid: SurfaceGrid) -> float:
     return float(np.mean(np.linalg.norm(z[-1] - z[0], axis=-1))) / grid.shape[0]
 
 
+def wake_rows(wake_chords: float, chord_m: float, panel_m: float) -> int:
+    """Wake rows kept: ceil(chords c / (V dt)), not raised by round-off above a whole number."""
+    return max(1, int(np.ceil(wake_chords * chord_m / panel_m - 1e-9)))
+
+
 def _surface_chord(grid: SurfaceGrid) -> float:
     z = grid.zeta_A
     return float(np.mean(np.linalg.norm(z[-1] - z[0], axis=-1)))
@@ -212,7 +217,7 @@ class UVLM:
                 )
         self.dt = float(dt)
         self.n_wake = [
-            max(1, int(np.ceil(self.options.wake_length_chords * _surface_chord(g) / (s * dt))))
+            wake_rows(self.options.wake_length_chords, _surface_chord(g), s * dt)
             for g, s in zip(self.grids0, speed, strict=True)
         ]
         self._lu_grids: tuple[SurfaceGrid, ...] = ()
