@@ -1,0 +1,50 @@
+"""Shared by build_points.py, run2.py, export.py: the cached design points and the start."""
+
+import json
+import os
+import sys
+
+for v in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(v, "1")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import numpy as np
+
+from flexwing.control.fixed_order import DesignPoint, selector
+
+
+def load_points(path=os.path.join(os.path.dirname(os.path.abspath(__file__)), "points.npz")):
+    d = np.load(path)
+    pts = []
+    for i in range(int(d["n"])):
+        g = lambda k: d[f"p{i}_{k}"]
+        p = DesignPoint(
+            float(g("V")),
+            float(g("dt")),
+            g("A"),
+            g("Bu"),
+            g("C"),
+            g("z"),
+            g("Pyu"),
+            g("Pyw"),
+            float(g("servo_a")),
+            float(g("omega_a")),
+            str(g("label")),
+            bool(g("margins_required")),
+        )
+        pts.append(p)
+    return pts
+
+
+sens = ["q", "az_cg"]
+S = selector(sens)
+bscale = np.array([1e-2 / 1e-3, 1e-2 / 1e-2])
+knots = [45, 55, 65, 80]
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def x_from_json(path=os.path.join(HERE, "bff_of.json")):
+    c = json.load(open(path))["controller"]["info"]["point_designs"][0]["compensator"]
+    poles = np.array(c["poles_1_s"])
+    B = np.array(c["B_knots"])
+    return np.concatenate([poles[:, 0] / 10, poles[:, 1] / 10, (B / bscale[None, None, :]).ravel()])
