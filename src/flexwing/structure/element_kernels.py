@@ -3,11 +3,11 @@
 of scalar 3x3 algebra per element, summed straight into the global vector; and the closed-form
 element tangent of ``element_tangent`` (1.4 -> 0.16 ms for 32 elements).
 
-Same formulas, term for term, as the vectorised numpy functions, which stay the reference (and
-the complex-step path); these kernels serve real float64 states, where a 32-element residual
-was mostly numpy call overhead. Scratch 3x3 arrays are allocated once per call, not per element.
-The element tangent is only here, for real and complex (complex-step) states alike; its oracle
-is ``element.element_tangent_complex_step``.
+Same formulas, term for term, as the vectorised numpy functions, which stay the reference and
+the complex-step path of the forces; a 32-element residual was mostly numpy call overhead.
+Scratch 3x3 arrays are allocated once per call, not per element. The element tangent and the
+log map (``rotations.rot_to_crv``) are only here, for real and complex (complex-step) states
+alike; the tangent's oracle is ``element.element_tangent_complex_step``.
 """
 
 from __future__ import annotations
