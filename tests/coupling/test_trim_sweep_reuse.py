@@ -12,7 +12,8 @@ import numpy as np
 from flexwing.cases import sfw
 from flexwing.coupling.trim import trim_sweep
 
-trim_module = importlib.import_module("flexwing.coupling.trim")  # (the package's trim is a function)
+# the module, not the package's trim (a function of the same name)
+trim_module = importlib.import_module("flexwing.coupling.trim")
 SPEEDS = [40.0, 44.0, 48.0, 52.0]
 
 
@@ -43,8 +44,11 @@ def test_the_secant_predictor_saves_vlm_solves(monkeypatch):
     monkeypatch.setattr(trim_module._Problem, "residual", counting)
     secant = trim_sweep(ac, speeds, 1.225)
     n_secant, n[0] = n[0], 0
-    monkeypatch.setattr(trim_module, "_predicted",
-                        lambda p, state, x, change, V: (state, x, np.zeros(len(p.free) + 3)))
+    monkeypatch.setattr(
+        trim_module,
+        "_predicted",
+        lambda p, state, x, change, V: (state, x, np.zeros(len(p.free) + 3)),
+    )
     plain = trim_sweep(ac, speeds, 1.225)  # each speed from the last trim as it is
     assert n_secant < n[0]
     for a, b in zip(secant, plain, strict=True):

@@ -4,9 +4,10 @@ load transfer of a lattice.
 
 Same formulas, term for term, as the numpy functions they serve (``inertia.momenta``,
 ``body_frame.momentum_spin_tangent``, ``body_frame.absolute_acceleration``,
-``body_frame._FrameStep.frame``, ``aero.mapping.transfer_loads``), which stay the reference and the complex-step path. On the
-lattices of a free-flight step (16-40 elements, a few hundred panels) those were per-call numpy
-overhead: a few hundred microseconds each, called ten times a step.
+``body_frame._FrameStep.frame``, ``aero.mapping.transfer_loads``), which stay the reference and
+the complex-step path. On the lattices of a free-flight step (16-40 elements, a few hundred
+panels) those were per-call numpy overhead: a few hundred microseconds each, called ten times a
+step.
 """
 
 from __future__ import annotations
