@@ -1,5 +1,7 @@
 """Cache the multi-model design points (baseline, 20 %, 30 %) as npz for offline optimisation."""
 
+# ruff: noqa: E402  (the thread counts are set before numpy is imported)
+
 import os
 import time
 

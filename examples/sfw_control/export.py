@@ -1,9 +1,12 @@
 """x (npy) -> scheduled controller files like design._fixed_order: point i = Tustin of Eq. (F1)
 at knot i's plant step, info from bff_of.npz (same sensors, actuator, knots, model)."""
 
+import os
 import sys
 
-from points_io import *
+import points_io  # noqa: F401  # isort: skip  (sets the thread counts before numpy)
+import numpy as np
+from points_io import HERE, S, bscale, knots, load_points
 
 from flexwing.control.controller import Controller, load_controller
 from flexwing.control.fixed_order import Targets, _Problem, point_record

@@ -1,10 +1,17 @@
+"""Optimise the order-6 scheduled output feedback on the cached design points (bff_of2.md)."""
+
 import logging
 import sys
+import time
 
-from points_io import *
+import points_io  # noqa: F401  # isort: skip  (sets the thread counts before numpy)
+import numpy as np
+from points_io import S, bscale, knots, load_points, x_from_json
+
+import flexwing.control.fixed_order as fo
+from flexwing.control.fixed_order import Targets, _Problem, constraints, optimise
 
 logging.basicConfig(level=logging.INFO)
-from flexwing.control.fixed_order import Targets, _Problem, constraints, optimise
 
 top = float(sys.argv[1])
 rw = float(sys.argv[2])
@@ -23,8 +30,6 @@ sel = [
 prob = _Problem(sel, S, knots, 3, bscale, Targets(rate_weight=rw))
 x0 = x_from_json() if start == "json" else np.load(start)
 t0 = time.process_time()
-import flexwing.control.fixed_order as fo
-
 fo.BETAS = tuple(float(b) for b in (sys.argv[7].split(",") if len(sys.argv) > 7 else fo.BETAS))
 x, rec = optimise(prob, x0, it)
 print("cpu", time.process_time() - t0, rec)

@@ -1,4 +1,6 @@
-"""Shared by build_points.py, run2.py, export.py: the cached design points and the start."""
+"""Shared by optimise.py and export.py: the cached design points and the start."""
+
+# ruff: noqa: E402  (the thread counts are set before numpy is imported)
 
 import json
 import os
@@ -11,12 +13,17 @@ import numpy as np
 
 from flexwing.control.fixed_order import DesignPoint, selector
 
+HERE = os.path.dirname(os.path.abspath(__file__))
 
-def load_points(path=os.path.join(os.path.dirname(os.path.abspath(__file__)), "points.npz")):
-    d = np.load(path)
+
+def load_points(path: str | None = None):
+    d = np.load(path or os.path.join(HERE, "points.npz"))
     pts = []
     for i in range(int(d["n"])):
-        g = lambda k: d[f"p{i}_{k}"]
+
+        def g(k, i=i):
+            return d[f"p{i}_{k}"]
+
         p = DesignPoint(
             float(g("V")),
             float(g("dt")),
@@ -40,11 +47,10 @@ S = selector(sens)
 bscale = np.array([1e-2 / 1e-3, 1e-2 / 1e-2])
 knots = [45, 55, 65, 80]
 
-HERE = os.path.dirname(os.path.abspath(__file__))
 
-
-def x_from_json(path=os.path.join(HERE, "bff_of.json")):
-    c = json.load(open(path))["controller"]["info"]["point_designs"][0]["compensator"]
+def x_from_json(path: str | None = None):
+    with open(path or os.path.join(HERE, "bff_of.json")) as f:
+        c = json.load(f)["controller"]["info"]["point_designs"][0]["compensator"]
     poles = np.array(c["poles_1_s"])
     B = np.array(c["B_knots"])
     return np.concatenate([poles[:, 0] / 10, poles[:, 1] / 10, (B / bscale[None, None, :]).ravel()])
