@@ -72,3 +72,17 @@ def test_quadratic_predictor_is_exact_on_a_parabola():
     V1 = 18.0
     pred = lam(Vs[2]) + stability.quadratic_slope(s, c, V1, Vs[1]) * (V1 - Vs[2])
     assert abs(pred - lam(V1)) < 1e-12 * abs(lam(V1))
+
+
+def test_a_non_finite_guess_ends_as_not_converged_beside_the_others(model):
+    """A NaN guess (a lost branch's point, as the SFW 20 % study met in CI) compares False with
+    the kept-derivative threshold; it must still get its dT and end as not converged, while the
+    root beside it converges as alone (it crashed in einsum on a None dT)."""
+    pts0 = stability.invacuo_roots(model, 60.0, range(2))
+    start = start_branches(model, 60.0, 1.225, pts0)
+    guess = np.array([start[0].lam, np.nan + 1j * np.nan])
+    vs = [start[0].v, np.full_like(start[1].v, np.nan)]
+    good, bad = solve_roots(model, 62.0, 1.225, guess, vs)
+    alone = solve_roots(model, 62.0, 1.225, guess[:1], vs[:1])[0]
+    assert good.converged and abs(good.lam - alone.lam) <= 1e-8 * abs(alone.lam)
+    assert not bad.converged

@@ -88,7 +88,9 @@ def solve_roots(
         active = [k for k in range(m) if done[k] is None]
         if not active:
             break
-        fresh = [k for k in active if last[k] > DT_REFRESH * scale[k]]
+        # dT at every root without one yet (a non-finite guess compares False with the
+        # threshold and must still get its dT, so it ends as not converged, not as a crash)
+        fresh = [k for k in active if dTs[k] is None or not last[k] <= DT_REFRESH * scale[k]]
         h = 1e-6 * scale[fresh]
         with np.errstate(all="ignore"):  # a diverging iterate ends as not converged
             zs = np.exp(np.concatenate([lams[active], lams[fresh] + h]) * dt)
