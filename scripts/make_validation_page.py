@@ -160,7 +160,7 @@ def beam_b3() -> Group:
 def beam_b4() -> Group:
     import test_beam_dynamics as t
 
-    from flexwing.structure.dynamic import simulate_structure
+    from flexwing.structure.body_frame import simulate_structure
 
     g = Group(
         "B4",

@@ -77,8 +77,9 @@ def solve_roots(
     a posteriori estimate) is: one evaluation of T fewer a root."""
     dt = time_step(model, V)
     m = len(vs0)
-    cs = [v / np.vdot(v, v) for v in vs0]
-    vs = [v / np.vdot(c, v) for v, c in zip(vs0, cs, strict=True)]
+    with np.errstate(all="ignore"):  # a non-finite guess stays NaN and ends not converged
+        cs = [v / np.vdot(v, v) for v in vs0]
+        vs = [v / np.vdot(c, v) for v, c in zip(vs0, cs, strict=True)]
     lams = np.array(lams0, dtype=complex)
     scale = np.maximum(np.abs(lams), 1.0)
     done: list[BranchPoint | None] = [None] * m
@@ -97,8 +98,9 @@ def solve_roots(
             Ts = model.dynamic_matrices(zs, V, rho)
         Tl = Ts[: len(active)]
         at = {k: a for a, k in enumerate(active)}
-        for f, k in enumerate(fresh):
-            dTs[k] = (Ts[len(active) + f] - Tl[at[k]]) / h[f]
+        with np.errstate(all="ignore"):
+            for f, k in enumerate(fresh):
+                dTs[k] = (Ts[len(active) + f] - Tl[at[k]]) / h[f]
         steps = _newton_steps(Tl, np.array([dTs[k] for k in active]),
                               [vs[k] for k in active], [cs[k] for k in active])  # fmt: skip
         for a, k in enumerate(active):
