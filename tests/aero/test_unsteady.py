@@ -216,7 +216,7 @@ def test_changed_lattice_shape_is_rejected():
 def test_a_whole_number_of_wake_rows_is_not_raised_by_round_off(monkeypatch):
     """10 chords of a 0.3 m chord in 6 rings are 60 wake rows; the ratio chords c / (V dt)
     lands 2 ulp above 60, whose ceiling was 61 (the SFW's 80 rows turned 81 with the last
-    bits of its trim). The linear model rounds the same way (linear.uvlm: ceil(x - 1e-9))."""
+    bits of its trim). The linear model calls the same wake_rows."""
     import flexwing.aero.unsteady as unsteady
 
     ratios = []

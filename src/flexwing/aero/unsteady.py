@@ -161,7 +161,7 @@ def wake_rows(wake_chords: float, chord_m: float, panel_m: float) -> int:
     return max(1, int(np.ceil(wake_chords * chord_m / panel_m - 1e-9)))
 
 
-def _surface_chord(grid: SurfaceGrid) -> float:
+def surface_chord(grid: SurfaceGrid) -> float:
     z = grid.zeta_A
     return float(np.mean(np.linalg.norm(z[-1] - z[0], axis=-1)))
 
@@ -217,7 +217,7 @@ class UVLM:
                 )
         self.dt = float(dt)
         self.n_wake = [
-            wake_rows(self.options.wake_length_chords, _surface_chord(g), s * dt)
+            wake_rows(self.options.wake_length_chords, surface_chord(g), s * dt)
             for g, s in zip(self.grids0, speed, strict=True)
         ]
         self._lu_grids: tuple[SurfaceGrid, ...] = ()
@@ -227,7 +227,7 @@ class UVLM:
         self._system: BoundSystem | None = None  # the system of the last lattice stepped to
         # wake rows behind the first evaluated every pass (FAR_WAKE_NEAR_CHORDS)
         self.near_rows = max(
-            int(np.ceil(FAR_WAKE_NEAR_CHORDS * _surface_chord(g) / (s * self.dt)))
+            int(np.ceil(FAR_WAKE_NEAR_CHORDS * surface_chord(g) / (s * self.dt)))
             for g, s in zip(self.grids0, speed, strict=True)
         )
 

@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from flexwing.aero.biot_savart import lattice_normalwash_influence
 from flexwing.aero.lattice import SurfaceGrid, in_mirror_plane
 from flexwing.aero.system import BoundSystem, bound_aic, build_system
+from flexwing.aero.unsteady import surface_chord, wake_rows
 from flexwing.errors import CaseError
 from flexwing.linear import loading
 from flexwing.linear.statespace import DiscreteStateSpace
@@ -375,8 +376,7 @@ def linear_uvlm(
     wake_z, delay, source = [], [], []
     w_off = 0
     for k, g in enumerate(grids):
-        chord = float(np.mean(np.linalg.norm(g.zeta_A[-1] - g.zeta_A[0], axis=-1)))
-        K = max(1, int(np.ceil(wake_chords * chord / ds - 1e-9)))
+        K = wake_rows(wake_chords, surface_chord(g), ds)
         n = g.shape[1]
         zw = g.zeta_A[-1][None] + (np.arange(K + 1) * ds)[:, None, None] * e[None, None, :]
         wake_z.append(zw)
