@@ -85,3 +85,22 @@ def test_the_lattice_limits_the_drawing_scale_of_a_twist():
     peak = max(np.abs(grid_velocities(m, ref, factor * twist)).max() for m in maps)
     assert factor < 10.0 and peak == pytest.approx(0.01, rel=1e-12)  # linear in the factor
     assert lattice_limited_scale(maps, ref, twist, beam_factor=1e-3, peak_m=0.01) == 1e-3
+
+
+def test_complex_forces_keep_their_imaginary_part(rng):
+    """A complex step through transfer_loads: Im T(f0 + i h df) / h = T_f df (transfer_matrix).
+    Eq. (2) is linear in f, so the complex step is exact to round-off (no truncation error);
+    the real state takes the compiled path for real forces and T_f for complex ones."""
+    from flexwing.aero.mapping import transfer_matrix
+
+    wing = ricketts_doggett(-10, n_elements=4, m_chordwise=3)
+    state = _random_state(wing.structure, rng)
+    (smap,) = aircraft_maps(wing)
+    f0 = rng.standard_normal(smap.shape + (3,))
+    df = rng.standard_normal(smap.shape + (3,))
+    h = 1e-30
+    loads = transfer_loads(smap, state, f0 + 1j * h * df)
+    assert np.iscomplexobj(loads)
+    np.testing.assert_allclose(loads.real, transfer_loads(smap, state, f0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(loads.imag / h, transfer_matrix(smap, state) @ df.ravel(),
+                               rtol=0, atol=1e-12)  # fmt: skip

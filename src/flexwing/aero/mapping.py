@@ -110,8 +110,10 @@ def lattice_limited_scale(
 
 
 def transfer_loads(smap: SurfaceMap, state: BeamState, node_forces_A: NDArray) -> NDArray:
-    """Nodal forces and moments (6 n_nodes,) equivalent in work to the grid forces, Eq. (2)."""
-    f = np.asarray(node_forces_A, float)
+    """Nodal forces and moments (6 n_nodes,) equivalent in work to the grid forces, Eq. (2);
+    complex forces (a complex step) stay complex: the dtype follows the input."""
+    f = np.asarray(node_forces_A)
+    f = f.astype(np.result_type(f, float), copy=False)
     R = state.R
     if all_real(R, f):  # the compiled loop over the grid points
         out = np.zeros((len(state.pos_A), 6))
