@@ -96,3 +96,51 @@ def test_an_option_without_a_value_is_not_shown_a_case_key(tmp_path, capsys):
     assert done.value.code == 2 and err.startswith("flexwing: error: --option"), err
     assert "key=value" in err and "beams" not in err, err
     assert not out.exists()
+
+
+ANALYSIS_FUNCTIONS = ("modes_analysis", "divergence_analysis", "mass_analysis",
+                      "flutter_sweep_analysis", "trim_sweep_analysis")  # fmt: skip
+
+
+@pytest.mark.parametrize("function", ANALYSIS_FUNCTIONS)
+def test_a_direct_call_refuses_an_unknown_option_before_any_work(function):
+    """The analysis functions called directly (not through run_sweep) refuse an option they do
+    not take with the sweep's CaseError, naming the option, its value and the options taken;
+    before any work: the aircraft (None here) is never touched (was: the option ignored, or a
+    raw TypeError from divergence(**options))."""
+    from flexwing import sweep
+    from flexwing.errors import CaseError
+
+    with pytest.raises(CaseError) as refused:
+        getattr(sweep, function)(None, {"bogus": 3})
+    name = function.removesuffix("_analysis").removesuffix("_sweep")
+    taken = sweep.ANALYSES[name].options
+    assert refused.value.field == "--option bogus" and refused.value.value == 3
+    assert str(refused.value).startswith("--option bogus: got 3; expected")
+    assert all(option in str(refused.value) for option in taken)
+    assert "\n" not in str(refused.value)
+
+
+@pytest.mark.parametrize("analysis", ["modes", "mass"])
+def test_the_sweep_and_a_direct_call_give_the_same_line(tmp_path, capsys, analysis):
+    """One message for an unknown option, whether the sweep refuses it or the function does."""
+    from flexwing import sweep
+    from flexwing.errors import CaseError
+
+    with pytest.raises(CaseError) as refused:
+        sweep.ANALYSES[analysis].function(None, {"bogus": 3})
+    with pytest.raises(SystemExit) as done:
+        cli.main(["sweep", *RD, "--analysis", analysis, "--param", "sweep_deg=0", "--option",
+                  "bogus=3", "--scheduler", "inline", "--out", str(tmp_path / "out")])  # fmt: skip
+    assert done.value.code == 2
+    assert capsys.readouterr().err.strip() == f"flexwing: error: {refused.value}"
+
+
+def test_an_unknown_swept_option_is_named_as_its_param(tmp_path, capsys):
+    """--param option.bogus=1,2: the line names the flag that gave it, not --option."""
+    with pytest.raises(SystemExit) as done:
+        cli.main(["sweep", *MODES, "--param", "option.bogus=1,2", "--scheduler", "inline",
+                  "--out", str(tmp_path / "out")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert done.value.code == 2 and err.startswith("flexwing: error: --param option.bogus"), err
+    assert "modes options among n_modes" in err

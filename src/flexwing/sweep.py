@@ -113,12 +113,20 @@ class Analysis:
         return self.function(aircraft, options)
 
     def check_names(self, options: Mapping[str, Any]) -> None:
-        """Refuse an option the analysis does not take (CaseError naming --option)."""
-        allowed = options if self.options is None else self.options
-        unknown = sorted(set(options) - set(allowed))
-        if unknown:
-            names = ", ".join(sorted(allowed))
-            raise CaseError("--option", unknown, f"{self.name} options among {names}")
+        """Refuse an option the analysis does not take (CaseError naming --option NAME)."""
+        if self.options is not None:
+            refuse_unknown_options(self.name, options, self.options)
+
+
+def refuse_unknown_options(analysis: str, options: Mapping, allowed: Sequence[str]) -> None:
+    """An option ``analysis`` does not take, refused before any work: a CaseError naming
+    ``--option NAME``, its value and the options the analysis takes (the sweep and a direct
+    call of the analysis function give the same one line)."""
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        takes = f"{analysis} options among {', '.join(sorted(allowed))}"
+        takes = takes if allowed else f"no option ({analysis} takes none)"
+        raise CaseError(f"--option {unknown[0]}", options[unknown[0]], takes)
 
 
 ANALYSES: dict[str, Analysis] = {}
@@ -253,6 +261,9 @@ def _speeds(value: Any, insist: bool) -> np.ndarray:
         raise _renamed(exc, "speeds") from None
 
 
+MODES_OPTIONS = ("n_modes",)
+
+
 def check_modes_options(options: Mapping[str, Any], insist: bool = False) -> None:
     """The options of ``modes``: ``n_modes`` an integer >= 1."""
     checks.at_least("n_modes", options.get("n_modes"), 1, "a number of elastic modes")
@@ -338,6 +349,8 @@ def modes_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     Options: ``n_modes`` (6)."""
     from flexwing.structure.modal import modal_analysis
 
+    refuse_unknown_options("modes", options, MODES_OPTIONS)
+
     r = modal_analysis(aircraft.structure, n_modes=int(options.get("n_modes", 6)))
     f = np.asarray(r.elastic_frequencies_hz, float)
     return {"frequency_1_hz": float(f[0]), "frequency_hz": f, "n_rigid": int(r.n_rigid)}
@@ -353,6 +366,8 @@ def divergence_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
     ``q_fractions``, ``q_values_pa``, ``rho``, ``method``)."""
     from flexwing.analysis.divergence import divergence
 
+    refuse_unknown_options("divergence", options, DIVERGENCE_OPTIONS)
+
     r = divergence(aircraft, **{"rho": aircraft.rho, **dict(options)})  # the case's rho
     return {
         "q_divergence_pa": r.q_divergence_pa,
@@ -367,6 +382,8 @@ def divergence_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
 def mass_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, Any]:
     """Rigid-body mass, centre of gravity (frame A) and inertia about it (flight-dynamics axes)."""
     from flexwing.structure.mass import mass_properties
+
+    refuse_unknown_options("mass", options, ())
 
     d = mass_properties(aircraft).to_dict()
     cg = dict(zip(("cg_x_A_m", "cg_y_A_m", "cg_z_A_m"), d["cg_A_m"], strict=True))
@@ -392,6 +409,7 @@ def flutter_sweep_analysis(
     ``statespace_speed_ms`` and ``statespace_n_states``."""
     from flexwing.analysis.flutter import flutter_analysis
 
+    refuse_unknown_options("flutter", options, FLUTTER_OPTIONS)
     speeds = options.get("speeds", FLUTTER_DEFAULTS["speeds"])
     # counted against the limit before the sweep (check_flutter_options, with --insist)
     if isinstance(speeds, str):
@@ -428,6 +446,7 @@ def trim_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
     other keywords of :func:`flexwing.coupling.trim.trim`."""
     from flexwing.coupling.trim import trim
 
+    refuse_unknown_options("trim", options, TRIM_OPTIONS)
     opts = dict(options)
     if "speed" not in opts:
         raise CaseError("trim options", sorted(opts), "a flight speed: --option speed=V (m/s)")
@@ -444,7 +463,7 @@ def trim_sweep_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
 
 register_analysis("modes", modes_analysis, dims={"frequency_hz": ("mode",)},
                   plot="frequency_1_hz", check=check_modes_options,
-                  options=["n_modes"])  # fmt: skip
+                  options=MODES_OPTIONS)  # fmt: skip
 register_analysis("divergence", divergence_analysis, plot="q_divergence_pa",
                   check=check_divergence_options, check_size=check_lattice_size,
                   options=DIVERGENCE_OPTIONS)  # fmt: skip
@@ -1196,6 +1215,7 @@ def _check_before_work(
     case_names, swept_options = split_point(dict.fromkeys(params))
     flags = {k: f"--option {k}" for k in spec.options}
     flags.update({k: f"--param {OPTION_PREFIX}{k}" for k in swept_options})
+    flags.update({f"--option {k}": f"--param {OPTION_PREFIX}{k}" for k in swept_options})
     flags.update({k: f"--set {k}" for k in spec.sets})
     flags.update({k: f"--param {k}" for k in case_names})
     option_sets = _distinct({**dict(spec.options), **split_point(p)[1]} for p in points)
