@@ -299,11 +299,37 @@ def _frequency_hz(lam: complex) -> float:
     return float(abs(lam.imag) / (2 * np.pi))
 
 
+# the keys of a stability result's JSON in their order; each search has its own subset
+JSON_KEYS = (
+    "flutter_speed_ms", "flutter_frequency_hz", "flutter_mechanism", "divergence_speed_ms",
+    "divergence_q_pa", "flutter_onset_bracket_ms", "unstable_at_first_speed", "warnings",
+    "unresolved_branches", "instabilities", "first_instability_ms", "first_instability", "rho",
+    "free_flight", "n_neutral_roots", "root_locus", "lost_branches", "parameters", "timings_s",
+)  # fmt: skip
+
+
+@dataclass
 class StabilityResult:
-    """What the clamped and the free-flight results share: frequencies and damping ratios of
-    the root locus ``eigenvalues`` and the keys that say how far the grid brackets the onsets
-    (the results declare ``eigenvalues``, ``instabilities``, ``unresolved``,
-    ``flutter_onset_bracket_ms`` and ``warnings``)."""
+    """What the clamped and the free-flight results share: the root locus ``eigenvalues``
+    (n_speeds, n_branches; 1/s) over ``speeds_ms`` at density ``rho``, every instability, the
+    first oscillatory one (``flutter_fields``; None if none in the range), its frequencies and
+    damping ratios and the keys that say how far the grid brackets the onsets."""
+
+    speeds_ms: NDArray
+    rho: float
+    eigenvalues: NDArray
+    branch_names: list[str]
+    instabilities: list[Crossing]
+    flutter_speed_ms: float | None
+    flutter_frequency_hz: float | None
+    flutter_mechanism: str | None
+    parameters: dict = field(default_factory=dict, kw_only=True)
+    timings_s: dict = field(default_factory=dict, kw_only=True)
+    model: Any = field(default=None, repr=False, kw_only=True)  # the linear model searched
+    unresolved: list[dict] = field(default_factory=list, kw_only=True)  # unresolved_summary
+    flutter_onset_bracket_ms: tuple[float | None, float] | None = field(default=None,
+                                                                        kw_only=True)  # fmt: skip
+    warnings: list[str] = field(default_factory=list, kw_only=True)  # what the user should know
 
     @property
     def unstable_at_first_speed(self) -> bool:
@@ -328,6 +354,44 @@ class StabilityResult:
             "warnings": list(self.warnings),
             "unresolved_branches": self.unresolved,
         }
+
+    def root_locus(self) -> dict:
+        """The root locus for JSON: per branch, its values over speed (None where absent)."""
+        lam = self.eigenvalues
+        return {
+            "speeds_ms": self.speeds_ms.tolist(),
+            "branches": self.branch_names,
+            "real": per_branch(lam.real),
+            "imag": per_branch(lam.imag),
+            "frequency_hz": per_branch(self.frequencies_hz),
+            "damping_ratio": per_branch(self.damping_ratios),
+        }
+
+    def own_keys(self) -> dict:
+        """The JSON keys of one search only (``JSON_KEYS``)."""
+        return {}
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready summary with the root-locus data: the keys both searches share and
+        the search's own (``own_keys``), in the order of ``JSON_KEYS``."""
+        keys = {
+            "flutter_speed_ms": self.flutter_speed_ms,
+            "flutter_frequency_hz": self.flutter_frequency_hz,
+            "flutter_mechanism": self.flutter_mechanism,
+            **self.onset_keys(),
+            "instabilities": [i.to_dict() for i in self.instabilities],
+            "rho": self.rho,
+            "root_locus": self.root_locus(),
+            "parameters": self.parameters,
+            "timings_s": self.timings_s,
+            **self.own_keys(),
+        }
+        return {k: keys[k] for k in JSON_KEYS if k in keys}
+
+
+def per_branch(a: NDArray) -> list:
+    """Per branch, the values over speed with None where the root is absent or unresolved."""
+    return [[float(x) if np.isfinite(x) else None for x in row] for row in np.asarray(a).T]
 
 
 def first_flutter(crossings: list[Crossing]) -> Crossing | None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -30,6 +30,7 @@ from flexwing.analysis.stability import (
     branch_crossings,
     model_parameters,
     participation,
+    speed_progress,
     time_step,
     track_branches,
 )
@@ -48,56 +49,22 @@ class Instability(Crossing):
 class FlutterResult(StabilityResult):
     """Root locus (``eigenvalues`` lambda (n_speeds, n_branches), 1/s) over ``speeds_ms``, every
     instability, the flutter onset (first oscillatory crossing; None if none in the range) and
-    the divergence speed (real root through z = 1, exact) with its dynamic pressure."""
+    the divergence speed (real root through z = 1, exact) with its dynamic pressure (fields:
+    analysis/crossings.py ``StabilityResult``)."""
 
-    speeds_ms: NDArray
-    rho: float
-    eigenvalues: NDArray
-    branch_names: list[str]
-    instabilities: list[Instability]
-    flutter_speed_ms: float | None
-    flutter_frequency_hz: float | None
-    flutter_mechanism: str | None
     divergence_speed_ms: float
     divergence_q_pa: float
-    parameters: dict = field(default_factory=dict)
-    timings_s: dict = field(default_factory=dict)
-    model: CoupledModel | None = field(default=None, repr=False)
     resolved: NDArray | None = None  # (n_speeds, n_branches): the root is trusted there
-    unresolved: list[dict] = field(default_factory=list)  # crossings.unresolved_summary
-    flutter_onset_bracket_ms: tuple[float | None, float] | None = None
-    warnings: list[str] = field(default_factory=list)  # what the user should know (as results)
 
-    def to_dict(self) -> dict:
-        """Plain JSON-ready summary with the root-locus data."""
-        return {
-            "flutter_speed_ms": self.flutter_speed_ms,
-            "flutter_frequency_hz": self.flutter_frequency_hz,
-            "flutter_mechanism": self.flutter_mechanism,
-            "divergence_speed_ms": self.divergence_speed_ms,
-            "divergence_q_pa": self.divergence_q_pa,
-            **self.onset_keys(),
-            "instabilities": [i.to_dict() for i in self.instabilities],
-            "rho": self.rho,
-            "root_locus": {
-                "speeds_ms": self.speeds_ms.tolist(),
-                "branches": self.branch_names,
-                "real": _clean(self.eigenvalues.real),
-                "imag": _clean(self.eigenvalues.imag),
-                "frequency_hz": _clean(self.frequencies_hz),
-                "damping_ratio": _clean(self.damping_ratios),
-                "resolved": (
-                    None if self.resolved is None else self.resolved.T.astype(bool).tolist()
-                ),
-            },
-            "parameters": self.parameters,
-            "timings_s": self.timings_s,
-        }
+    def own_keys(self) -> dict:
+        """The divergence (crossings.JSON_KEYS)."""
+        return {"divergence_speed_ms": self.divergence_speed_ms,
+                "divergence_q_pa": self.divergence_q_pa}  # fmt: skip
 
-
-def _clean(a: NDArray) -> list:
-    """Per branch, the values over speed with None where the root is not resolved (NaN)."""
-    return [[float(x) if np.isfinite(x) else None for x in row] for row in np.asarray(a).T]
+    def root_locus(self) -> dict:
+        """The root locus for JSON with where each root is resolved."""
+        ok = None if self.resolved is None else self.resolved.T.astype(bool).tolist()
+        return {**super().root_locus(), "resolved": ok}
 
 
 def _short(desc: str) -> str:
@@ -198,15 +165,8 @@ def flutter_analysis(
         model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order, V_dir_A=e)
     t1 = time.perf_counter()
     with blas_threads(1):
-        if progress:
-            from rich.console import Console
-            from rich.progress import Progress
-
-            with Progress(console=Console(stderr=True), transient=True) as bar:
-                task = bar.add_task("flutter: speeds", total=len(speeds) - 1)
-                lam, hist = track_branches(model, speeds, rho, lambda: bar.advance(task))
-        else:
-            lam, hist = track_branches(model, speeds, rho)
+        with speed_progress(progress, "flutter: speeds", len(speeds) - 1) as tick:
+            lam, hist = track_branches(model, speeds, rho, tick)
         t2 = time.perf_counter()
         inst = find_instabilities(model, speeds, hist, rho)
     V_D, q_D, div_share = (np.inf, np.inf, None) if deformed else divergence_mode(model, rho)

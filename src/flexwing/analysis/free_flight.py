@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -80,6 +80,7 @@ from flexwing.analysis.stability import (
     continue_root,
     model_parameters,
     solve_roots,
+    speed_progress,
     time_step,
     track_branches,
 )
@@ -135,62 +136,24 @@ class FreeInstability(Crossing):
 class FreeFlightResult(StabilityResult):
     """Root locus of the tracked structural branches (``eigenvalues`` (n_speeds, n_branches),
     1/s; NaN where a rigid branch is absent) over ``speeds_ms``, every instability and the first
-    oscillatory one (the BFF onset for the SFW)."""
+    oscillatory one (the BFF onset for the SFW; fields: analysis/crossings.py
+    ``StabilityResult``)."""
 
-    speeds_ms: NDArray
-    rho: float
-    eigenvalues: NDArray
-    branch_names: list[str]
-    instabilities: list[FreeInstability]
-    flutter_speed_ms: float | None
-    flutter_frequency_hz: float | None
-    flutter_mechanism: str | None
     n_neutral: NDArray  # zero-frequency roots ignored at each speed
-    parameters: dict = field(default_factory=dict)
-    timings_s: dict = field(default_factory=dict)
-    model: CoupledModel | None = field(default=None, repr=False)
-    unresolved: list[dict] = field(default_factory=list)  # crossings.unresolved_summary
-    flutter_onset_bracket_ms: tuple[float | None, float] | None = None
-    warnings: list[str] = field(default_factory=list)  # what the user should know (as results)
     lost_branches: list[dict] = field(default_factory=list)  # _lost_branches: name, from/to
 
-    def _first_instability_keys(self) -> dict:
-        """``first_instability_ms`` and ``first_instability``: the lowest-speed instability of
-        any kind (crossings.first_instability), or None."""
+    def own_keys(self) -> dict:
+        """No divergence, the lowest-speed instability of any kind (crossings.first_instability)
+        and the neutral roots and lost branches (crossings.JSON_KEYS)."""
         first = first_instability([i.to_dict() for i in self.instabilities])
-        return {"first_instability_ms": None if first is None else first[0],
-                "first_instability": None if first is None else first[1]}  # fmt: skip
-
-    def to_dict(self) -> dict:
-        """JSON-ready summary with the keys of the clamped flutter result and the root locus."""
-        lam = self.eigenvalues
-
-        def clean(a: NDArray) -> list:
-            return [[None if not np.isfinite(x) else float(x) for x in row] for row in a.T]
-
         return {
-            "flutter_speed_ms": self.flutter_speed_ms,
-            "flutter_frequency_hz": self.flutter_frequency_hz,
-            "flutter_mechanism": self.flutter_mechanism,
             "divergence_speed_ms": None,
             "divergence_q_pa": None,
-            **self.onset_keys(),
-            "instabilities": [i.to_dict() for i in self.instabilities],
-            **self._first_instability_keys(),
-            "rho": self.rho,
+            "first_instability_ms": None if first is None else first[0],
+            "first_instability": None if first is None else first[1],
             "free_flight": True,
             "n_neutral_roots": self.n_neutral.tolist(),
-            "root_locus": {
-                "speeds_ms": self.speeds_ms.tolist(),
-                "branches": self.branch_names,
-                "real": clean(lam.real),
-                "imag": clean(lam.imag),
-                "frequency_hz": clean(self.frequencies_hz),
-                "damping_ratio": clean(self.damping_ratios),
-            },
             "lost_branches": self.lost_branches,
-            "parameters": self.parameters,
-            "timings_s": self.timings_s,
         }
 
 
@@ -457,25 +420,9 @@ def free_flight_stability(
             model = coupled_model(aircraft, n_modes, wake_chords, alpha, gamma_dot_order)
         tr = _tracker(aircraft, model, rigid_share)
     t1 = time.perf_counter()
-    tick: Callable[[], None] = lambda: None  # noqa: E731
-    bar = None
-    if progress:
-        from rich.console import Console
-        from rich.progress import Progress
-
-        bar = Progress(console=Console(stderr=True), transient=True)
-        bar.start()
-        task = bar.add_task("free-flight stability: speeds", total=len(speeds))
-
-        def tick() -> None:
-            bar.advance(task)
-
-    try:
+    with speed_progress(progress, "free-flight stability: speeds", len(speeds)) as tick:
         with blas_threads(1):  # a threaded dense eig on 2 loaded cores is ~15x slower
             out = _sweep(tr, speeds, rho, tick, tol_ms)
-    finally:
-        if bar is not None:
-            bar.stop()
     lam_el, rig_lam, rig_q, n_neutral, inst, t2, n_states, n_dense, lost = out
     t3 = time.perf_counter()
     names = tr.mode_names[: lam_el.shape[1]] + _rigid_names(

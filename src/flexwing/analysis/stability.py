@@ -18,7 +18,8 @@ its elastic branches and its rigid-body roots) searches, crossings included (``b
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -253,6 +254,20 @@ def quadratic_slope(slope: complex, curvature: complex, V1: float, Vm: float) ->
     (V1 - Vm), ``slope`` and ``curvature`` their first and second divided differences (Newton's
     form). Its error is third order in the speed step: Newton then needs one step fewer."""
     return slope + curvature * (V1 - Vm)
+
+
+@contextmanager
+def speed_progress(show: bool, what: str, total: int) -> Iterator[Callable[[], None]]:
+    """A tick a speed of the search: a transient progress bar on stderr (``show``) or nothing."""
+    if not show:
+        yield lambda: None
+        return
+    from rich.console import Console
+    from rich.progress import Progress
+
+    with Progress(console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task(what, total=total)
+        yield lambda: bar.advance(task)
 
 
 Invacuo = Callable[[float, list[int]], list[BranchPoint]]  # (V, branches) -> rho = 0 roots
