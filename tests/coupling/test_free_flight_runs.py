@@ -10,7 +10,7 @@ from click.testing import CliRunner
 
 from flexwing.cli import main
 from flexwing.coupling.body_frame_dynamic import gust_wind_G, simulate_free_flight_aeroelastic
-from flexwing.coupling.dynamic import GustSpec
+from flexwing.coupling.dynamic import AeroelasticHistory, GustSpec
 from flexwing.coupling.history import read_checkpoint, read_history
 from flexwing.errors import CaseError, ConvergenceError
 
@@ -47,6 +47,23 @@ def test_resume_reproduces_an_uninterrupted_run_exactly(aircraft, trimmed, tmp_p
         simulate_free_flight_aeroelastic(
             aircraft, 0.1, dt=DT / 2, out_h5=tmp_path / "b.h5", resume=True
         )
+
+
+def test_free_flight_result_is_the_coupled_history_plus_the_flight_rows(aircraft, trimmed):
+    """One history result for every coupled run (issue 17): the free-flight one is an
+    AeroelasticHistory with its rigid-body and trim rows added; its own names (beta, chi,
+    tip_displacement_A) are the coupled run's arrays and its JSON the coupled keys plus the
+    flight ones (was: a parallel dataclass with the same rows under other names)."""
+    r = run(aircraft, trimmed, 2)
+    assert isinstance(r, AeroelasticHistory)
+    assert r.beta is r.rigid_velocity and r.chi is r.quaternion
+    assert r.tip_displacement_A is r.tip_displacement and r.final_state is r.final.eta
+    assert r.final_velocity.shape == (aircraft.structure.n_dof,) and r.wall_time_s > 0
+    coupled = {"time_s", "tip_displacement_m", "root_loads_B", "CL", "subiterations", "speed_ms",
+               "dt_s", "coupling", "message", *r.monitors}  # fmt: skip
+    flight = {"beta", "quaternion", "euler_deg", "cg_pos_G_m", "altitude_m", "airspeed_ms",
+              "force_G_N", "formulation", "inertial_frame", "trim"}  # fmt: skip
+    assert set(r.to_dict()) == coupled | flight
 
 
 def test_failed_step_raises_with_history_and_checkpoint(aircraft, trimmed, tmp_path):

@@ -39,7 +39,6 @@ is the one that agrees with the inertial-frame ``coupling.dynamic`` run (pitch 1
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -52,20 +51,20 @@ from flexwing.aero.lattice import aircraft_grids
 from flexwing.aero.unsteady import UVLMOptions, UVLMState
 from flexwing.coupling.dynamic import (
     LOAD_RECORDS,
+    AeroelasticHistory,
     FrameFlow,  # noqa: F401 - re-exported
     GustSpec,
     MarchFiles,
     air_options,
     check_controls,
-    checkpoint_file,
+    check_run,
     coupled_run,
-    coupled_start,
     euler_angles,  # noqa: F401 - re-exported (results and tests read attitudes with it)
-    finish_run,
-    march_coupled,
-    resumed,
+    history_fields,
+    resume_point,
+    run_coupled,
     run_monitors,
-    step_count,
+    run_parameters,
 )
 from flexwing.coupling.trim import G, TrimResult, trim
 from flexwing.errors import CaseError
@@ -82,77 +81,53 @@ from flexwing.structure.rotations import quat_to_rot, rot_to_quat
 WindField = Callable[[NDArray, float], NDArray]  # (points_G (n, 3), t) -> air velocity in G
 
 
-@dataclass
-class FreeFlightAeroelasticResult:
-    """Time histories of a free-flight aeroelastic run (SI; step 0 is the initial state).
-
-    ``beta`` (T, 6) (v_A, omega_A) in A relative to the inertial frame G; ``chi`` (T, 4);
+@dataclass(kw_only=True)
+class FreeFlightAeroelasticResult(AeroelasticHistory):
+    """Time histories of a free-flight aeroelastic run (SI; step 0 is the initial state): those
+    of every coupled run (AeroelasticHistory; ``beta`` = its ``rigid_velocity`` (T, 6),
+    (v_A, omega_A) in A relative to the inertial frame G, ``chi`` = its ``quaternion`` (T, 4),
+    ``tip_displacement_A`` = its ``tip_displacement`` relative to A) and the flight rows:
     ``euler_deg`` (T, 3) roll, pitch, yaw of C_GA (z-y-x; pitch positive nose up, x_A pointing
-    aft); ``cg_pos_G`` and ``frame_pos_G`` (T, 3) in the earth frame; ``tip_displacement_A``
-    (T, 3) relative to A; ``force_A``, ``moment_A`` (T, 3) aerodynamic totals in A, the moment
-    about A's origin; ``force_G`` (T, 3) = C_GA force_A; per step the coupling sub-iterations,
-    final relative load change and Newton iterations.
+    aft); ``cg_pos_G`` and ``frame_pos_G`` (T, 3) in the earth frame; ``force_G`` (T, 3) =
+    C_GA force_A; the trim (``trim``, its values ``trim_values``) and the inertial frame.
     """
 
-    time_s: NDArray[np.float64]
-    beta: NDArray[np.float64]
-    chi: NDArray[np.float64]
     euler_deg: NDArray[np.float64]
     cg_pos_G: NDArray[np.float64]
     frame_pos_G: NDArray[np.float64]
-    tip_displacement_A: NDArray[np.float64]
-    force_A: NDArray[np.float64]
-    moment_A: NDArray[np.float64]
     force_G: NDArray[np.float64]
-    subiterations: NDArray[np.int64]
-    coupling_residual: NDArray[np.float64]
-    newton_iterations: NDArray[np.int64]
-    final: BodyFrameState
-    final_uvlm: UVLMState | None = field(default=None, repr=False)
     trim: TrimResult | None = field(default=None, repr=False)
-    dt: float = 0.0
-    speed: float = 0.0
-    coupling: str = "strong"
     inertial_frame: str = "trim"
     frame_velocity_G: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
-    wall_time_s: float = 0.0
-    monitors: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-    root_loads_B: NDArray[np.float64] | None = None
-    CL: NDArray[np.float64] | None = None
     trim_values: dict | None = None
-    message: str = ""
-    files: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self, names: Mapping[str, str] | None = None) -> dict:
-        """JSON-ready: "time_s", one list of [x, y, z] per monitor (relative to A; keyed by
-        ``names``, monitor name -> output name), the flight states and the loads."""
-        names = dict(names or {})
-        out: dict = {"time_s": self.time_s.tolist()}
-        for m, v in self.monitors.items():
-            out[names.get(m, m)] = v.tolist()
-        out.update(
-            {
-                "tip_displacement_m": self.tip_displacement_A.tolist(),
-                "beta": self.beta.tolist(),
-                "quaternion": self.chi.tolist(),
-                "euler_deg": self.euler_deg.tolist(),
-                "cg_pos_G_m": self.cg_pos_G.tolist(),
-                "altitude_m": self.altitude_m.tolist(),
-                "airspeed_ms": self.airspeed.tolist(),
-                "root_loads_B": None if self.root_loads_B is None else self.root_loads_B.tolist(),
-                "CL": None if self.CL is None else self.CL.tolist(),
-                "force_G_N": self.force_G.tolist(),
-                "subiterations": self.subiterations.tolist(),
-                "speed_ms": self.speed,
-                "dt_s": self.dt,
-                "coupling": self.coupling,
-                "formulation": "body-frame",
-                "inertial_frame": self.inertial_frame,
-                "trim": self.trim_values,
-                "message": self.message,
-            }
-        )
-        return out
+        """JSON-ready: a coupled run's (AeroelasticHistory.to_dict) and the flight states."""
+        return {
+            **super().to_dict(names),
+            "beta": self.beta.tolist(),
+            "quaternion": self.chi.tolist(),
+            "euler_deg": self.euler_deg.tolist(),
+            "cg_pos_G_m": self.cg_pos_G.tolist(),
+            "altitude_m": self.altitude_m.tolist(),
+            "airspeed_ms": self.airspeed.tolist(),
+            "force_G_N": self.force_G.tolist(),
+            "formulation": "body-frame",
+            "inertial_frame": self.inertial_frame,
+            "trim": self.trim_values,
+        }
+
+    @property
+    def beta(self) -> NDArray[np.float64]:
+        return self.rigid_velocity
+
+    @property
+    def chi(self) -> NDArray[np.float64]:
+        return self.quaternion
+
+    @property
+    def tip_displacement_A(self) -> NDArray[np.float64]:
+        return self.tip_displacement
 
     @property
     def pitch_deg(self) -> NDArray[np.float64]:
@@ -270,26 +245,6 @@ def gust_wind_G(spec: GustSpec, points0_G: NDArray, frame_velocity_G: NDArray) -
     return wind
 
 
-def _flight_parameters(speed, dt, rho, alpha_newmark, coupling, inertial_frame, gust, start,
-                       opts, gravity, thrust, reference_node) -> dict:  # fmt: skip
-    return {
-        "formulation": "body-frame",
-        "speed_ms": float(speed),
-        "dt_s": float(dt),
-        "rho": float(rho),
-        "alpha_newmark": float(alpha_newmark),
-        "coupling": coupling,
-        "inertial_frame": inertial_frame,
-        "gust": gust.to_dict() if isinstance(gust, GustSpec) else repr(gust),
-        "start": start,
-        "gravity": bool(gravity),
-        "thrust_N": float(thrust),
-        "reference_node": int(reference_node),
-        "wake_length_chords": float(opts.wake_length_chords),
-        "free_wake": bool(opts.free_wake),
-    }
-
-
 def simulate_free_flight_aeroelastic(
     aircraft: Aircraft,
     t_end: float,
@@ -350,26 +305,16 @@ def simulate_free_flight_aeroelastic(
     the step, the residual history and the checkpoint of the last good state. ``progress``: a
     bar on stderr in simulated time with ETA.
     """
-    from flexwing.coupling import history as hio
-
-    if coupling not in ("strong", "weak"):
-        raise CaseError("coupling", coupling, "'strong' or 'weak'")
+    check_run(aircraft, coupling, speed, rho, t_end)
     if inertial_frame not in ("earth", "trim"):
         raise CaseError("inertial_frame", inertial_frame, "'earth' or 'trim'")
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise CaseError("t_end", t_end, "a simulated time > 0 (s)")
-    if not (np.isfinite(speed) and speed > 0 and np.isfinite(rho) and rho > 0):
-        raise CaseError("speed, rho", (speed, rho), "a speed > 0 (m/s) and a density > 0")
     if gust is not None and wind_G is not None:
         raise CaseError("gust, wind_G", (gust, "a field"), "one of them, not both")
     s = aircraft.structure
     if not s.is_free:
         raise CaseError("structure.clamped_nodes", s.clamped_nodes, "none (free flight)")
-    if not aircraft.surfaces:
-        raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
     mons = run_monitors(aircraft, monitors)
-    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
-    saved = hio.read_checkpoint(ckpt, BODY_RECORDS) if resume else None
+    ckpt, saved, dt = resume_point(out_h5, checkpoint_path, resume, BODY_RECORDS, dt)
 
     check_controls(aircraft, control_history or {})
 
@@ -421,8 +366,6 @@ def simulate_free_flight_aeroelastic(
         wind_G = gust_wind_G(gust, pts_G, frame_velocity_G)
     flow = FrameFlow(-frame_velocity_G, wind_G)
     flow.set(0.0, first)
-    if dt is None and saved is not None:
-        dt = saved["parameters"]["dt_s"]
     # structure in A, attached at the reference node; thrust and gravity
     run = coupled_run(
         aircraft, flow, dt, opts, speed, wind_axes(flow(np.zeros((1, 3)), 0.0)[0])[2], controls,
@@ -432,66 +375,27 @@ def simulate_free_flight_aeroelastic(
         grav=FrameGravity(np.array([0.0, 0.0, -G]) if gravity else None),
         frame_velocity_G=frame_velocity_G,
     )  # fmt: skip
-    cp, dt = run.cp, run.dt
-    cp.f_dead = _thrust_load(s.n_dof, ref, thrust)
-    params = _flight_parameters(speed, dt, rho, alpha_newmark, coupling, inertial_frame, gust,
-                                start, opts, gravity, thrust, ref)  # fmt: skip
-    params["trim"] = trim_info
-    params["alpha_deg"] = None if trim_info or alpha_deg is None else float(alpha_deg)
-    params["monitors"] = dict(mons)
-    params["controls"] = sorted(control_history or {})
-    params["wind_G"] = "a user field" if wind_G is not None and gust is None else None
-    params.update(run_tag or {})
-
-    n_steps = step_count(t_end, dt)
-    if saved is not None:
-        m, rows = resumed(saved, params, run, n_steps, t_end)
-    else:
-        m, row = coupled_start(run, initial, flow, opts)
-        rows = [row]
-        if on_step is not None:
-            on_step(0, 0.0, m.state, m.uv)
-
-    k0 = m.k
-    wall0 = time.perf_counter()
+    run.cp.f_dead = _thrust_load(s.n_dof, ref, thrust)
+    params = run_parameters(
+        speed, run.dt, rho, alpha_newmark, coupling, gust, opts, formulation="body-frame",
+        inertial_frame=inertial_frame, start=start, gravity=bool(gravity), thrust_N=float(thrust),
+        reference_node=int(ref), trim=trim_info,
+        alpha_deg=None if trim_info or alpha_deg is None else float(alpha_deg),
+        monitors=dict(mons), controls=sorted(control_history or {}),
+        wind_G="a user field" if wind_G is not None and gust is None else None,
+    ) | dict(run_tag or {})  # fmt: skip
     plan = MarchFiles(out_h5, ckpt, BODY_RECORDS, params, checkpoint_every, flush_every)
-    m = march_coupled(run, m, n_steps, rows, plan, "free-flight", on_step, progress)
-    wall = time.perf_counter() - wall0
-    res = _flight_result(rows, cp.monitors, m, tr, dt, speed, coupling, inertial_frame,
-                         frame_velocity_G, wall, trim_info)  # fmt: skip
-    how = f"{coupling}, body frame"
-    return finish_run(res, "free-flight", how, k0, m.k, dt, wall, out_h5, ckpt)
+    flight = dict(trim=tr, inertial_frame=inertial_frame, frame_velocity_G=frame_velocity_G,
+                  trim_values=trim_info)  # fmt: skip
+    return run_coupled(
+        run, plan, saved, lambda: initial, t_end, "free-flight", f"{coupling}, body frame",
+        on_step, progress, lambda rows, m: _flight_result(run, rows, m, speed, flight),
+    )  # fmt: skip
 
 
-def _flight_result(rows, monitors, m, tr, dt, speed, coupling, inertial_frame,
-                   frame_velocity_G, wall, trim_info) -> FreeFlightAeroelasticResult:  # fmt: skip
-    col = {k: np.asarray([r[k] for r in rows]) for k in BODY_RECORDS}
-    C_all = quat_to_rot_many(col["quaternion"])
-    return FreeFlightAeroelasticResult(
-        time_s=col["time_s"].astype(float),
-        beta=col["beta"],
-        chi=col["quaternion"],
-        euler_deg=col["euler_deg"],
-        cg_pos_G=col["cg_pos_G"],
-        frame_pos_G=col["frame_pos_G"],
-        tip_displacement_A=col["tip_displacement"],
-        force_A=col["force_A"],
-        moment_A=col["moment_A"],
-        force_G=np.einsum("tij,tj->ti", C_all, col["force_A"]),
-        subiterations=col["subiterations"].astype(np.int64),
-        coupling_residual=col["coupling_residual"].astype(float),
-        newton_iterations=col["newton_iterations"].astype(np.int64),
-        final=m.state,
-        final_uvlm=m.uv,
-        trim=tr,
-        dt=dt,
-        speed=float(speed),
-        coupling=coupling,
-        inertial_frame=inertial_frame,
-        frame_velocity_G=frame_velocity_G,
-        wall_time_s=wall,
-        monitors={name: np.asarray([r["monitors"][name] for r in rows]) for name in monitors},
-        root_loads_B=col["root_loads_B"],
-        CL=col["CL"].astype(float),
-        trim_values=trim_info,
-    )
+def _flight_result(run, rows, m, speed, flight: dict) -> FreeFlightAeroelasticResult:
+    """A coupled run's histories (coupling.dynamic.history_fields) and the flight rows."""
+    h = history_fields(run, rows, m, BODY_RECORDS, speed)
+    col = {k: np.asarray([r[k] for r in rows]) for k in ("euler_deg", "cg_pos_G", "frame_pos_G")}
+    force_G = np.einsum("tij,tj->ti", quat_to_rot_many(h["quaternion"]), h["force_A"])
+    return FreeFlightAeroelasticResult(**h, **col, force_G=force_G, **flight)

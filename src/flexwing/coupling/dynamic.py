@@ -67,6 +67,7 @@ from flexwing.structure.assembly import BeamState, reference_state, sectional_lo
 from flexwing.structure.body_frame import (
     BodyFrameState,
     FrameGravity,
+    FrameMarch,
     NewtonStepFailed,
     advance_halving,
     attached_dofs_free,
@@ -162,7 +163,8 @@ class AeroelasticHistory:
     ``force_A``, ``moment_A`` (T, 3) aerodynamic totals; per step ``subiterations``, the final
     ``coupling_residual`` (relative load change) and ``newton_iterations``. Free-flying
     structures: ``rigid_velocity`` (T, 6) beta = (v_A, omega_A) of frame A and ``quaternion``
-    (T, 4) its attitude chi (zeros and (1, 0, 0, 0) when clamped).
+    (T, 4) its attitude chi (zeros and (1, 0, 0, 0) when clamped). ``final`` the last state
+    (BodyFrameState), ``final_velocity`` (6N,) its inertial nodal velocities in A.
     """
 
     time_s: NDArray[np.float64]
@@ -177,15 +179,21 @@ class AeroelasticHistory:
     newton_iterations: NDArray[np.int64]
     rigid_velocity: NDArray[np.float64]
     quaternion: NDArray[np.float64]
-    final_state: BeamState
+    final: BodyFrameState
     final_velocity: NDArray[np.float64]
     final_uvlm: UVLMState | None = field(default=None, repr=False)
     dt: float = 0.0
     speed: float = 0.0
     coupling: str = "strong"
     converged: bool = True
+    wall_time_s: float = 0.0
     message: str = ""
     files: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def final_state(self) -> BeamState:
+        """The beam at the end of the run, relative to A."""
+        return self.final.eta
 
     def to_dict(self, names: Mapping[str, str] | None = None) -> dict:
         """JSON-ready: "time_s" and one list of [x, y, z] per monitor (keyed by ``names``,
@@ -431,15 +439,12 @@ class FrameFlow:
 
 
 @dataclass
-class CoupledMarch:
+class CoupledMarch(FrameMarch):
     """The marching state after step k (what a checkpoint holds besides the histories): the
-    structure in frame A (structure.body_frame), the UVLM state and the lattice forces."""
+    structure's march in frame A (structure.body_frame.FrameMarch: k, state, a_rel, beta_dot),
+    the UVLM state and the lattice forces."""
 
-    k: int
-    state: BodyFrameState
-    a_rel: NDArray  # eta_ddot
-    beta_dot: NDArray
-    uv: UVLMState
+    uv: UVLMState = field()  # required here (field(): not FrameMarch's default None)
     F: NDArray  # lattice forces at k (flat)
     F_prev: NDArray  # at k - 1 (= F at k = 0)
     secants: tuple[tuple[NDArray, NDArray], ...] = ()  # IQN-ILS (V, W) of the last steps
@@ -467,10 +472,9 @@ def _secants_from(a: Mapping[str, NDArray]) -> tuple[tuple[NDArray, NDArray], ..
 
 def coupled_march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]) -> CoupledMarch:
     """Inverse of coupled_arrays on the reference lattices ``grids0``."""
-    f = frame_march_from(a)
-    return CoupledMarch(f.k, f.state, f.a_rel, f.beta_dot, uvlm_from_arrays(a, grids0),
-                        np.asarray(a["F"]), np.asarray(a["F_prev"]),
-                        _secants_from(a))  # fmt: skip
+    return CoupledMarch(**vars(frame_march_from(a)) | {"uv": uvlm_from_arrays(a, grids0)},
+                        F=np.asarray(a["F"]), F_prev=np.asarray(a["F_prev"]),
+                        secants=_secants_from(a))  # fmt: skip
 
 
 @dataclass
@@ -781,14 +785,15 @@ def march_coupled(run: CoupledRun, m: CoupledMarch, n_steps: int, rows: list, fi
     )  # fmt: skip
 
 
-def coupled_start(run: CoupledRun, initial: BodyFrameState, flow, opts: UVLMOptions):
-    """Step 0: the UVLM's steady solution on the initial lattice, its loads, the initial
-    accelerations; returns the march and its first history row."""
+def coupled_start(run: CoupledRun, initial: BodyFrameState):
+    """Step 0: the UVLM's steady solution on the initial lattice (the run's flow and options),
+    its loads, the initial accelerations; returns the march and its first history row."""
     cp, s = run.cp, run.cp.aircraft.structure
     initial = start_state(s, initial, run.mask, run.frame)
     if run.flow_frame is not None:
         run.flow_frame.set(0.0, initial)
-    uv = UVLM(cp.lattice(initial.eta, initial.eta_dot, 0.0), flow, dt=run.dt, options=opts)
+    uv = UVLM(cp.lattice(initial.eta, initial.eta_dot, 0.0), cp.uvlm.flow, dt=run.dt,
+              options=cp.uvlm.options)  # fmt: skip
     uv0 = uv.initial_state("steady")
     F, force, moment = _initial_loads(cp, uv0)
     run.prob.extra_loads = cp.loads(F)
@@ -817,18 +822,33 @@ def _initial_beam(
     raise CaseError("initial", initial, "'static', 'undeformed' or a BeamState")
 
 
-def _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, options, g) -> dict:
+def check_run(aircraft: Aircraft, coupling: str, speed: float, rho: float, t_end: float) -> None:
+    """The inputs of every coupled run, checked before any work."""
+    if coupling not in ("strong", "weak"):
+        raise CaseError("coupling", coupling, "'strong' or 'weak'")
+    if not (np.isfinite(speed) and speed > 0):
+        raise CaseError("speed", speed, "a speed > 0 (m/s)")
+    if not (np.isfinite(rho) and rho > 0):
+        raise CaseError("rho", rho, "an air density > 0 (kg/m3)")
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise CaseError("t_end", t_end, "a simulated time > 0 (s)")
+    if not aircraft.surfaces:
+        raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
+
+
+def run_parameters(speed, dt, rho, alpha_newmark, coupling, gust, options, **more) -> dict:
+    """What a resumed run must share with its checkpoint (JSON values): the flow, step, damping,
+    coupling, gust and wake of every coupled run, and ``more`` (what the run adds)."""
     return {
-        "gravity_A": None if g is None else [float(x) for x in g],
         "speed_ms": float(speed),
         "dt_s": float(dt),
-        "alpha_deg": float(alpha_deg),
         "rho": float(rho),
         "alpha_newmark": float(alpha_newmark),
         "coupling": coupling,
         "gust": gust.to_dict() if isinstance(gust, GustSpec) else repr(gust),
         "wake_length_chords": float(options.wake_length_chords),
         "free_wake": bool(options.free_wake),
+        **more,
     }
 
 
@@ -887,6 +907,18 @@ def coupled_run(
                       root_element=_root_element(aircraft), **run)  # fmt: skip
 
 
+def resume_point(out_h5, checkpoint_path, resume: bool, records: Mapping[str, tuple], dt):
+    """The run's checkpoint file, what it holds when resuming (else None) and the step (``dt``,
+    default the checkpoint's)."""
+    from flexwing.io import history as hio
+
+    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
+    saved = hio.read_checkpoint(ckpt, records) if resume else None
+    if dt is None and saved is not None:
+        dt = saved["parameters"]["dt_s"]
+    return ckpt, saved, dt
+
+
 def resumed(saved: dict, params: dict, run: CoupledRun, n_steps: int, t_end: float):
     """The march and history rows of a checkpoint, after checking its parameters."""
     from flexwing.io import history as hio
@@ -914,19 +946,66 @@ def run_monitors(aircraft: Aircraft, monitors: Mapping[str, int] | None) -> dict
     return {str(k): int(v) for k, v in mons.items()}
 
 
-def finish_run(result, what: str, how: str, k0: int, k: int, dt: float, wall: float, out_h5,
-               ckpt):  # fmt: skip
-    """Message (steps, sub-iterations since step k0, wall time) and files of a finished run."""
-    subs = result.subiterations[k0 + 1 :]
-    result.message = (
-        f"{k - k0} {what} steps of dt = {dt:.4g} s ({how}), {int(subs.sum())} sub-iterations, "
-        f"{wall:.2f} s wall"
+def run_coupled(run: CoupledRun, plan: MarchFiles, saved: dict | None, start, t_end: float,
+                what: str, how: str, on_step, progress: bool, result):  # fmt: skip
+    """Resume from the checkpoint ``saved`` or start from ``start()`` (the initial
+    BodyFrameState; ``on_step`` called at k = 0 too), march to t_end (``what`` names the step)
+    and return ``result(rows, m)`` with its wall time, files and message (steps, sub-iterations
+    and wall time of this part of the run; ``how`` the coupling and formulation)."""
+    n_steps = step_count(t_end, run.dt)
+    if saved is not None:
+        m, rows = resumed(saved, plan.parameters, run, n_steps, t_end)
+    else:
+        m, row = coupled_start(run, start())
+        rows = [row]
+        if on_step is not None:
+            on_step(0, 0.0, m.state, m.uv)
+    k0, wall0 = m.k, time.perf_counter()
+    m = march_coupled(run, m, n_steps, rows, plan, what, on_step, progress)
+    wall = time.perf_counter() - wall0
+    res = result(rows, m)
+    res.wall_time_s = wall
+    res.message = (
+        f"{m.k - k0} {what} steps of dt = {run.dt:.4g} s ({how}), "
+        f"{int(res.subiterations[k0 + 1 :].sum())} sub-iterations, {wall:.2f} s wall"
     )
-    if out_h5 is not None:
-        result.files["history"] = str(out_h5)
-    if ckpt is not None:
-        result.files["checkpoint"] = str(ckpt)
-    return result
+    if plan.out_h5 is not None:
+        res.files["history"] = str(plan.out_h5)
+    if plan.checkpoint is not None:
+        res.files["checkpoint"] = str(plan.checkpoint)
+    return res
+
+
+def history_fields(run: CoupledRun, rows: list[dict], m: CoupledMarch, records, speed) -> dict:
+    """The AeroelasticHistory fields of a finished march: its history rows (``records``) as
+    arrays, the final state and its inertial nodal velocities (eta_dot + Phi beta)."""
+    from flexwing.structure.body_frame import absolute_velocity
+    from flexwing.structure.modal import rigid_body_modes
+
+    col = {k: np.asarray([r[k] for r in rows]) for k in records}
+    mon = {name: np.asarray([r["monitors"][name] for r in rows]) for name in run.cp.monitors}
+    st = m.state
+    Phi = rigid_body_modes(run.cp.aircraft.structure, st.eta)
+    return dict(
+        time_s=col["time_s"].astype(float),
+        monitors=mon,
+        tip_displacement=col["tip_displacement"],
+        root_loads_B=col["root_loads_B"],
+        CL=col["CL"].astype(float),
+        force_A=col["force_A"],
+        moment_A=col["moment_A"],
+        subiterations=col["subiterations"].astype(np.int64),
+        coupling_residual=col["coupling_residual"].astype(float),
+        newton_iterations=col["newton_iterations"].astype(np.int64),
+        rigid_velocity=col["beta" if "beta" in records else "rigid_velocity"],  # free flight: beta
+        quaternion=col["quaternion"],
+        final=st,
+        final_velocity=absolute_velocity(Phi, st.eta_dot, st.beta),
+        final_uvlm=m.uv,
+        dt=run.dt,
+        speed=float(speed),
+        coupling=run.coupling,
+    )
 
 
 def simulate_aeroelastic(
@@ -977,18 +1056,7 @@ def simulate_aeroelastic(
     after every step (and at k = 0). A step whose sub-iterations or Newton iterations do not
     converge raises ConvergenceError(step=..., checkpoint=...) after saving the last good state.
     """
-    from flexwing.io import history as hio
-
-    if coupling not in ("strong", "weak"):
-        raise CaseError("coupling", coupling, "'strong' or 'weak'")
-    if not (np.isfinite(speed) and speed > 0):
-        raise CaseError("speed", speed, "a speed > 0 (m/s)")
-    if not (np.isfinite(rho) and rho > 0):
-        raise CaseError("rho", rho, "an air density > 0 (kg/m3)")
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise CaseError("t_end", t_end, "a simulated time > 0 (s)")
-    if not aircraft.surfaces:
-        raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
+    check_run(aircraft, coupling, speed, rho, t_end)
     s = aircraft.structure
     opts = air_options(uvlm_options, rho)
     V_inf_A = free_stream(speed, np.radians(alpha_deg)).V_inf_A
@@ -1006,10 +1074,7 @@ def simulate_aeroelastic(
         flow = flow_frame = FrameFlow(np.zeros(3), flow)
         flow_frame.set(0.0, BodyFrameState(reference_state(s), np.zeros(s.n_dof), np.zeros(6),
                                            np.array([1.0, 0.0, 0.0, 0.0])))  # fmt: skip
-    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
-    saved = hio.read_checkpoint(ckpt) if resume else None
-    if dt is None and saved is not None:
-        dt = saved["parameters"]["dt_s"]
+    ckpt, saved, dt = resume_point(out_h5, checkpoint_path, resume, RECORDS, dt)
     free = attached_dofs_free(s, None)
     run = coupled_run(
         aircraft, flow, dt, opts, speed, wind_axes(V_inf_A)[2], controls, free, alpha_newmark,
@@ -1018,76 +1083,37 @@ def simulate_aeroelastic(
         predictor="velocity" if s.is_free else "newmark", flow_frame=flow_frame,
         frame=None if s.is_free else frame_at_rest, motion=prescribed,
     )  # fmt: skip
-    cp, dt = run.cp, run.dt
-    params = _parameters(speed, dt, alpha_deg, rho, alpha_newmark, coupling, gust, opts, gravity_A)
+    g = None if gravity_A is None else [float(x) for x in gravity_A]
+    params = run_parameters(speed, run.dt, rho, alpha_newmark, coupling, gust, opts, gravity_A=g,
+                            alpha_deg=float(alpha_deg))  # fmt: skip
     if gravity_A is not None and s.is_free:
         run.grav = FrameGravity(np.asarray(gravity_A, float))
     elif gravity_A is not None:
         from flexwing.coupling.static import gravity_loads
 
-        cp.f_dead = gravity_loads(s, gravity_A)
+        run.cp.f_dead = gravity_loads(s, gravity_A)
     beam_on_step = None
     if on_step is not None:
 
         def beam_on_step(k, t, st, uv):  # the callers' (k, t, BeamState, uv)
             on_step(k, t, st.eta, uv)
 
-    n_steps = step_count(t_end, dt)
-    if saved is not None:
-        m, rows = resumed(saved, params, run, n_steps, t_end)
-    else:
+    def start() -> BodyFrameState:
         eta0 = _initial_beam(aircraft, initial, speed, alpha_deg, rho, gravity_A)
         y0 = np.zeros(s.n_dof) if initial_velocity is None else np.asarray(initial_velocity, float)
         if prescribed is not None:
             eta0, y0 = prescribed(0.0)
         if s.is_free:
             ref = int(np.setdiff1d(np.arange(s.n_nodes), free // 6)[0])
-            state0 = initial_from_inertial(s, y0, ref, eta0)
-        else:
-            state0 = BodyFrameState(eta0, np.asarray(y0, float) * run.mask, np.zeros(6),
-                                    np.array([1.0, 0.0, 0.0, 0.0]))  # fmt: skip
-        m, row = coupled_start(run, state0, flow, opts)
-        rows = [row]
-        if beam_on_step is not None:
-            beam_on_step(0, 0.0, m.state, m.uv)
+            return initial_from_inertial(s, y0, ref, eta0)
+        return BodyFrameState(eta0, np.asarray(y0, float) * run.mask, np.zeros(6),
+                              np.array([1.0, 0.0, 0.0, 0.0]))  # fmt: skip
 
-    t_wall = time.perf_counter()
-    k0 = m.k
     plan = MarchFiles(out_h5, ckpt, RECORDS, params, checkpoint_every, flush_every)
-    m = march_coupled(run, m, n_steps, rows, plan, "coupled", beam_on_step, progress)
-    wall = time.perf_counter() - t_wall
-    hist = _history(rows, cp.monitors, m, dt, speed, coupling, s)
-    return finish_run(hist, "coupled", coupling, k0, m.k, dt, wall, out_h5, ckpt)
-
-
-def _history(rows: list[dict], monitors, m: CoupledMarch, dt, speed, coupling,
-             structure) -> AeroelasticHistory:  # fmt: skip
-    col = {k: np.asarray([r[k] for r in rows]) for k in RECORDS}
-    mon = {name: np.asarray([r["monitors"][name] for r in rows]) for name in monitors}
-    from flexwing.structure.body_frame import absolute_velocity
-    from flexwing.structure.modal import rigid_body_modes
-
-    st = m.state
-    return AeroelasticHistory(
-        time_s=col["time_s"].astype(float),
-        monitors=mon,
-        tip_displacement=col["tip_displacement"],
-        root_loads_B=col["root_loads_B"],
-        CL=col["CL"],
-        force_A=col["force_A"],
-        moment_A=col["moment_A"],
-        subiterations=col["subiterations"].astype(np.int64),
-        coupling_residual=col["coupling_residual"],
-        newton_iterations=col["newton_iterations"].astype(np.int64),
-        rigid_velocity=col["rigid_velocity"],
-        quaternion=col["quaternion"],
-        final_state=st.eta,
-        final_velocity=absolute_velocity(rigid_body_modes(structure, st.eta), st.eta_dot, st.beta),
-        final_uvlm=m.uv,
-        dt=dt,
-        speed=speed,
-        coupling=coupling,
-    )
+    return run_coupled(
+        run, plan, saved, start, t_end, "coupled", coupling, beam_on_step, progress,
+        lambda rows, m: AeroelasticHistory(**history_fields(run, rows, m, RECORDS, speed)),
+    )  # fmt: skip
 
 
 _CouplingFailed = StepFailed  # the name a failed coupled step had
