@@ -243,7 +243,8 @@ class UVLM:
         answer does not depend on the steps before it (a resumed run repeats them bit for bit)."""
         reuse = self._lu is not None and (
             _identical(self._lu_grids, system.grids)
-            or (self._lu_state is state and 3.0 * _shape_change(self._lu_grids, system.grids)
+            or (self._lu_state is state
+                and 3.0 * _shape_change(self._lu_grids, system.grids, BOUND_RTOL / 3.0)
                 <= BOUND_RTOL)
         )  # fmt: skip
         if not reuse:
@@ -562,24 +563,62 @@ def _identical(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> bool
     return all(np.array_equal(a.zeta_A, b.zeta_A) for a, b in zip(ref, grids, strict=True))
 
 
-def _shape_change(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> float:
+def _shape_change(
+    ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid], limit: float = np.inf
+) -> float:
     """The relative change of the bound AIC's geometry from ``ref`` to ``grids``: the strain of
-    the lattice's motion d zeta along the panel sides, max |d zeta_a - d zeta_b| / |zeta_a -
-    zeta_b| (0 for a rigid translation of one surface), and the motion relative to a mirror
-    image (2 |d zeta_y|) or to other surfaces (|d zeta|, conservatively) over the shortest side."""
-    out, moved_abs, side_min = 0.0, 0.0, np.inf
-    for g0, g in zip(ref, grids, strict=True):
-        d = g.zeta_A - g0.zeta_A
+    the lattice's motion d zeta less its best-fit rigid motion (``_deformation``: a rigidly
+    moving lattice keeps A, the normal wash being invariant under a common rotation and
+    translation of points, normals and rings), along the panel sides of each surface, max
+    |d zeta_a - d zeta_b| / |zeta_a - zeta_b|; between the corners of different surfaces the
+    same ratio (their distance floored at the shortest side, the surfaces' shared corners
+    coincide); and relative to a mirror image 2 |d zeta_y| over the shortest side. Returned as
+    soon as it exceeds ``limit`` (the caller's test: the pairs between surfaces cost most)."""
+    d_all = _deformation(ref, grids)
+    out, side_min, flat, ends = 0.0, np.inf, [], np.cumsum([0] + [g.zeta_A[..., 0].size
+                                                                for g in ref])  # fmt: skip
+    for k, g0 in enumerate(ref):
+        d = d_all[ends[k] : ends[k + 1]].reshape(g0.zeta_A.shape)
         for ax in (0, 1):
             side = np.linalg.norm(np.diff(g0.zeta_A, axis=ax), axis=-1)
             strain = np.linalg.norm(np.diff(d, axis=ax), axis=-1) / np.maximum(side, 1e-300)
             out = max(out, float(strain.max()))
             side_min = min(side_min, float(side.min()))
-        if g.mirror:
+        if g0.mirror:
             out = max(out, 2.0 * float(np.abs(d[..., 1]).max()) / side_min)
-        moved_abs = max(moved_abs, float(np.abs(d).max()))
-    if len(grids) > 1:
-        out = max(out, moved_abs / side_min)
+        flat.append((g0.zeta_A.reshape(-1, 3), d.reshape(-1, 3)))
+    if out > limit:
+        return out
+    for k, (x_k, d_k) in enumerate(flat):
+        for x_j, d_j in flat[k + 1 :]:
+            gap2 = np.maximum(_squared_distances(x_k, x_j), side_min**2)
+            out = max(out, float(np.sqrt((_squared_distances(d_k, d_j) / gap2).max())))
+    return out
+
+
+def _squared_distances(a: NDArray, b: NDArray) -> NDArray:
+    """|a_i - b_j|^2 (P, Q) by one product: |a|^2 + |b|^2 - 2 a . b (clipped at 0; round-off
+    1e-16 of the squares, far below the floors it is compared with)."""
+    out = np.einsum("ij,ij->i", a, a)[:, None] + np.einsum("ij,ij->i", b, b)[None, :]
+    out -= 2.0 * (a @ b.T)
+    return np.maximum(out, 0.0, out=out)
+
+
+def _deformation(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> NDArray:
+    """The corners' motion (all surfaces', flat) less the best-fit rigid motion of the whole
+    lattice (Kabsch: the rotation R and translation t minimising |zeta - (R zeta_0 + t)|), as
+    R^T e in ref's frame (A(zeta) = A(zeta_0 + R^T e)); with a mirror image the rotation is
+    about y and the translation in x-z (the motions that keep the mirror plane)."""
+    x0 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in ref])
+    x1 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in grids])
+    axes = [0, 2] if any(g.mirror for g in ref) else [0, 1, 2]
+    c0, c1 = x0[:, axes].mean(axis=0), x1[:, axes].mean(axis=0)
+    u, _, vt = np.linalg.svd((x0[:, axes] - c0).T @ (x1[:, axes] - c1))
+    flip = np.ones(len(axes))
+    flip[-1] = np.sign(np.linalg.det(u @ vt)) or 1.0
+    rot = (u * flip) @ vt  # x1 ~ (x0 - c0) @ rot + c1 on the fitted axes
+    out = x1 - x0
+    out[:, axes] = (x1[:, axes] - c1) @ rot.T - (x0[:, axes] - c0)
     return out
 
 
