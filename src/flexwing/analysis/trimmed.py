@@ -25,6 +25,7 @@ import os
 import pickle
 import shutil
 import tempfile
+import threading
 import weakref
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, TimeoutError
@@ -35,7 +36,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
-from flexwing.coupling.trim import TrimResult, trim_sweep
+from flexwing.coupling.trim import TrimResult, start_aero_stiffness, trim_problem, trim_sweep
 from flexwing.linear.assemble import CoupledModel, coupled_model
 from flexwing.linear.beam import LinearBeam, linear_beam
 from flexwing.linear.flight_states import flight_dynamics_states
@@ -212,14 +213,16 @@ class TrimmedModel(ScheduledModel):
 
 def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
                    workers: int, folder: str | None = None, starts: dict | None = None,
-                   basis: LinearBeam | None = None,
+                   basis: LinearBeam | None = None, shared: tuple[str, float] | None = None,
                    ) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
     """Trim over ``speeds`` by continuation (trim_sweep from the last trim, TRIM_BATCH speeds a
     call) and the model about every trim: one worker's share of ``prebuilt``, with its share of
     the threads; ``starts`` ({V: trim}): each speed trimmed alone from its own start instead.
     With a ``folder``, each (trim, model) is written there as soon as it is built (``_post``;
     the list returned is then empty), and a continuation run claims each speed before it builds
-    its model (``_claim``), ending where the parent has claimed the rest (``_Prebuild.steal``)."""
+    its model (``_claim``), ending where the parent has claimed the rest (``_Prebuild.steal``).
+    ``shared`` (folder, V): the continuation's start stiffness is the study's one, at V, built
+    with the other processes (``_start_stiffness``) instead of by each alone."""
     out: list[tuple[TrimResult, CoupledModel]] = []
     batch = 1 if starts else TRIM_BATCH
     with worker_threads(workers):
@@ -235,7 +238,9 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
                 run = _unclaimed(folder, run)
             if not len(run):
                 break
-            trims = trim_sweep(aircraft, run, rho, start=tr)
+            own = tr is not None or shared is None  # from the last trim, or alone
+            K_a1 = None if own else _start_stiffness(aircraft, rho, *shared)
+            trims = trim_sweep(aircraft, run, rho, start=tr, aero_stiffness_1pa=K_a1)
             for V, tr in zip(run, trims, strict=True):
                 if claims and not _claim(folder, V):
                     return out  # this speed and the rest are the parent's
@@ -250,11 +255,49 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
 def _claim(folder: str, V: float) -> bool:
     """Claim speed V for this process (a file created exclusively): False if the other side
     (worker run or ``_Prebuild.steal``) has it."""
+    return _created(_claim_path(folder, V))
+
+
+def _created(path: str) -> bool:
+    """Create ``path`` exclusively: False if another process has."""
     try:
-        os.close(os.open(_claim_path(folder, V), os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+        os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
     except FileExistsError:
         return False
     return True
+
+
+STIFFNESS_BLOCK = 16  # columns of the start stiffness a process claims at a time (SFW: 120
+# columns, one VLM solve each, ~5 ms; a block's own reference solve adds 1/16)
+
+
+def _start_stiffness(aircraft: Aircraft, rho: float, folder: str, V: float) -> NDArray:
+    """trim_sweep's start stiffness K_a1 (coupling.trim.start_aero_stiffness at V) built by the
+    processes of a study together, each block of STIFFNESS_BLOCK columns by the one that claims
+    it first (``_created``) and posted under ``folder``: whoever is faster builds more, and a
+    process that starts late finds it built. A block claimed but not posted yet is built here
+    as well (the same columns from the same inputs) rather than awaited."""
+    n = len(trim_problem(aircraft, None, 0).free)
+    blocks = [slice(i, min(i + STIFFNESS_BLOCK, n)) for i in range(0, n, STIFFNESS_BLOCK)]
+    path = {b.start: os.path.join(folder, f"K{round(V, 9)!r}-{b.start}") for b in blocks}
+
+    def build(b: slice) -> NDArray:
+        return start_aero_stiffness(aircraft, V, rho, columns=b)
+
+    got = {}
+    for b in blocks:
+        if _created(path[b.start] + ".claim"):
+            got[b.start] = build(b)
+            with open(path[b.start] + ".tmp", "wb") as f:
+                np.save(f, got[b.start], allow_pickle=False)
+            os.replace(path[b.start] + ".tmp", path[b.start] + ".npy")
+    for b in blocks:
+        if b.start not in got:
+            try:
+                got[b.start] = np.load(path[b.start] + ".npy", allow_pickle=False)
+            except FileNotFoundError:
+                got[b.start] = build(b)
+    return np.concatenate([got[b.start] for b in blocks], axis=1)
 
 
 def _unclaimed(folder: str, speeds: NDArray) -> NDArray:
@@ -384,28 +427,52 @@ class _Prebuild:
         runs = _runs(speeds, self.workers)
         self.args = [(aircraft, run, rho, n_modes, opts, self.workers) for run in runs]
         self.folder = _file_folder() if self.workers > 1 else None
-        self.futures = [_pool(self.workers - 1).submit(_trimmed_chunk, *a, self.folder)
-                        for a in self.args[1:]]  # fmt: skip
+        self.shared = shared = None if self.folder is None else (self.folder, float(speeds[0]))
+        self.futures: list = []  # the worker runs', submitted while this process works:
+        self._submitting = threading.Thread(  # starting the pool waits for its imports
+            target=self._submit_runs, args=(self.args[1:], None, shared), daemon=True
+        )
+        self._submitting.start()
         self.run_of = {round(float(V), 9): k for k, a in enumerate(self.args[1:])
                        for V in a[1]}  # fmt: skip
         self.late: dict[float, tuple[TrimResult, CoupledModel]] = {}
         self.starts: dict[int, dict] = {}  # run -> its speeds' own start trims (``submit``)
         self.basis = linear_beam(aircraft.structure, reference_state(aircraft.structure),
                                  n_modes)  # fmt: skip
-        self.here = {round(float(tr.speed_ms), 9): (tr, m)
-                     for tr, m in _trimmed_chunk(*self.args[0], basis=self.basis)}  # fmt: skip
+        self.here = {round(float(tr.speed_ms), 9): (tr, m) for tr, m in
+                     _trimmed_chunk(*self.args[0], basis=self.basis, shared=shared)}  # fmt: skip
         self.trims = {V: tr for V, (tr, _) in self.here.items()}  # every trim known here
         self.stolen = 0  # speeds of the first worker run built here (``steal``)
         self.run_claimed = False  # its worker has claimed the rest of it
         if self.folder is not None:
             weakref.finalize(self, shutil.rmtree, self.folder, True)
 
+    def _submit_runs(self, runs: list[tuple], starts: dict | None,
+                     shared: tuple[str, float] | None) -> None:  # fmt: skip
+        """The worker runs submitted to ``_pool`` (on a thread: the first study in a process
+        waits here for the pool to start); a run that cannot be submitted is left without a
+        future (None: ``take`` builds it here)."""
+        for a in runs:
+            f = None
+            try:
+                f = _pool(self.workers - 1).submit(_trimmed_chunk, *a, self.folder, starts,
+                                                   None, shared)  # fmt: skip
+            except (BrokenProcessPool, OSError, RuntimeError):  # no process could start
+                _POOLS.pop(self.workers - 1, None)
+            finally:
+                self.futures.append(f)
+
+    def _future(self, k: int):
+        """Worker run k's future once the runs are submitted; None if it could not be."""
+        self._submitting.join()
+        return self.futures[k]
+
     def submit(self, speeds: NDArray, starts: dict) -> None:
         """One more worker run: ``speeds``, each trimmed from its own start (``starts``)."""
+        self._submitting.join()
         k = len(self.futures)
         a = self.args[0][0], speeds, *self.args[0][2:]
-        self.futures.append(_pool(self.workers - 1).submit(_trimmed_chunk, *a, self.folder,
-                                                           starts))  # fmt: skip
+        self._submit_runs([a], starts, None)
         self.args.append(a)
         self.starts[k] = starts
         self.run_of.update({round(float(V), 9): k for V in speeds})
@@ -428,8 +495,10 @@ class _Prebuild:
                 return got
             if k == 0 and self.steal(key):
                 continue
+            future = self._future(k)
             try:
-                self.futures[k].result(timeout=WAIT_S)
+                if future is not None:
+                    future.result(timeout=WAIT_S)
             except TimeoutError:
                 continue
             except BrokenProcessPool:  # a worker died (memory?): its run here, a new pool
@@ -479,7 +548,8 @@ class _Prebuild:
                     self.late[Vk] = got
         a = self.args[1 + k]
         starts = self.starts.get(k)
-        for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:], None, starts) if todo else []:
+        for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:], None, starts,
+                                    shared=self.shared) if todo else []:  # fmt: skip
             self.late[round(float(tr.speed_ms), 9)] = (tr, m)
 
 

@@ -167,11 +167,13 @@ def aero_tangent(
     step: float = 1e-6,
     maps: tuple[SurfaceMap, ...] | None = None,
     f0: NDArray | None = None,
+    columns: slice | None = None,
 ) -> NDArray:
     """dF_aero/dq (6N, n_free) by forward differences over the free DOFs (dx in m, dtheta in
-    rad, step ``step``): column i = (F(state + step e_i) - F(state)) / step."""
+    rad, step ``step``): column i = (F(state + step e_i) - F(state)) / step; ``columns``: only
+    those of the free DOFs (a block of the tangent, e.g. one process's share)."""
     maps = aircraft_maps(aircraft, flow.deflection_map) if maps is None else maps
-    free = free_dofs(aircraft.structure)
+    free = free_dofs(aircraft.structure)[slice(None) if columns is None else columns]
     if f0 is None:
         f0, _ = aero_loads(aircraft, maps, state, flow)
     K = np.empty((len(f0), len(free)))

@@ -113,6 +113,9 @@ class TrimResult:
         return list(self.equilibrium.warnings)
 
 
+ALPHA0_DEG = 3.0  # the first guess of the incidence (the undeformed aircraft's start)
+
+
 def default_elevons(aircraft: Aircraft) -> tuple[str, ...]:
     """The outboard control surfaces of every lifting surface (all of them if none is named
     'outboard')."""
@@ -153,7 +156,7 @@ def trim(
     rho: float = 1.225,
     elevons: Sequence[str] | None = None,
     reference_node: int = 0,
-    alpha0_deg: float = 3.0,
+    alpha0_deg: float = ALPHA0_DEG,
     elevon_limits_deg: tuple[float, float] = (-25.0, 25.0),
     alpha_limits_deg: tuple[float, float] = (-10.0, 20.0),
     tol: float = 1e-6,
@@ -462,16 +465,19 @@ def trim_sweep(
     rho: float = 1.225,
     elevons: Sequence[str] | None = None,
     reference_node: int = 0,
-    alpha0_deg: float = 3.0,
+    alpha0_deg: float = ALPHA0_DEG,
     elevon_limits_deg: tuple[float, float] = (-25.0, 25.0),
     alpha_limits_deg: tuple[float, float] = (-10.0, 20.0),
     tol: float = 1e-6,
     tol_residual: float = 1e-7,
     start: TrimResult | None = None,
+    aero_stiffness_1pa: NDArray | None = None,
 ) -> list[TrimResult]:
     """Trim at every speed of ``speeds`` (m/s, in the order given) by continuation, Eq. (2),
     from the undeformed aircraft at ``alpha0_deg`` or from a converged trim ``start`` (e.g.
     at a nearby speed; a ``start`` from trim_sweep lends its aerodynamic stiffness as well).
+    ``aero_stiffness_1pa``: K_a1 of a start from the undeformed aircraft computed already
+    (``start_aero_stiffness``, e.g. once for several continuations).
 
     The same trim as ``trim`` at each speed (Eq. (1) below ``tol``, the structural residual
     below ``tol_residual`` of the aerodynamic load), reached from the previous speed's
@@ -488,7 +494,7 @@ def trim_sweep(
         _check_speed(v, rho)
     limits = (elevon_limits_deg, alpha_limits_deg)
     if start is None:
-        state, K_a1 = reference_state(p.held.structure), None
+        state, K_a1 = reference_state(p.held.structure), aero_stiffness_1pa
         x = np.array([np.radians(alpha0_deg), 0.0, 0.0])
     else:
         state, K_a1 = start.equilibrium.state, start.aero_stiffness_1pa
@@ -496,6 +502,19 @@ def trim_sweep(
     with blas_threads(1):
         V0 = None if start is None else start.speed_ms
         return _sweep(p, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual, V0)
+
+
+def start_aero_stiffness(
+    aircraft: Aircraft, speed: float, rho: float = 1.225, columns: slice | None = None
+) -> NDArray:
+    """K_a1 of Eq. (2) where ``trim_sweep`` (default elevons and reference node) starts from
+    the undeformed aircraft at ALPHA0_DEG, elevons neutral, the flow at ``speed``:
+    dF_aero/dq / q_inf (6N, n_free), or its ``columns`` of the free DOFs
+    (coupling.static.aero_tangent)."""
+    p = trim_problem(aircraft, None, 0)
+    flow0 = p.flow(speed, rho, np.array([np.radians(ALPHA0_DEG), 0.0, 0.0]))
+    state = reference_state(p.held.structure)
+    return aero_tangent(p.held, state, flow0, columns=columns) / flow0.q
 
 
 def _sweep(p: _Problem, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual,

@@ -1,0 +1,87 @@
+"""The processes of a trimmed study share what each would build alike (issue 19): the start
+stiffness of the trim continuation built block by block by whoever claims a block first, and
+the worker pool started on a thread while this process trims."""
+
+from __future__ import annotations
+
+import os
+import threading
+
+import numpy as np
+
+from flexwing.analysis import trimmed
+from flexwing.cases.sfw import sfw
+from flexwing.coupling.trim import start_aero_stiffness, trim_sweep
+
+
+def _small():
+    return sfw(0.2, n_elements=5, m_chordwise=2)
+
+
+def test_shared_start_stiffness_is_the_one_built_alone(tmp_path, monkeypatch):
+    monkeypatch.setattr(trimmed, "STIFFNESS_BLOCK", 10)  # several blocks on this small mesh
+    ac = _small()
+    alone = start_aero_stiffness(ac, 30.0, 1.225)
+    assert np.array_equal(trimmed._start_stiffness(ac, 1.225, str(tmp_path), 30.0), alone)
+    posted = sorted(f for f in os.listdir(tmp_path) if f.endswith(".npy"))
+    assert len(posted) == -(-alone.shape[1] // 10)  # every block posted once
+    # a second process finds every block claimed and posted: it builds none
+    monkeypatch.setattr(trimmed, "start_aero_stiffness", None)
+    assert np.array_equal(trimmed._start_stiffness(ac, 1.225, str(tmp_path), 30.0), alone)
+
+
+def test_a_block_claimed_elsewhere_but_not_posted_is_built_here(tmp_path, monkeypatch):
+    monkeypatch.setattr(trimmed, "STIFFNESS_BLOCK", 10)
+    ac = _small()
+    alone = start_aero_stiffness(ac, 30.0, 1.225)
+    open(os.path.join(tmp_path, "K30.0-10.claim"), "w").close()  # the other process's, unposted
+    assert np.array_equal(trimmed._start_stiffness(ac, 1.225, str(tmp_path), 30.0), alone)
+    assert not os.path.exists(os.path.join(tmp_path, "K30.0-10.npy"))  # its claimant posts it
+
+
+def test_start_stiffness_at_another_speed_is_the_same_per_pascal():
+    ac = _small()
+    a, b = start_aero_stiffness(ac, 30.0), start_aero_stiffness(ac, 60.0)
+    # steady VLM loads scale with q at fixed geometry and incidence: K / q agrees to the
+    # forward differences' round-off (step 1e-6 against loads of order 1: ~1e-10 relative)
+    assert np.abs(a - b).max() <= 1e-8 * np.abs(a).max()
+
+
+def test_trim_sweep_with_a_given_start_stiffness_is_the_same_trim():
+    ac = _small()
+    speeds = [30.0, 34.0]
+    own = trim_sweep(ac, speeds)
+    given = trim_sweep(ac, speeds, aero_stiffness_1pa=start_aero_stiffness(ac, 30.0))
+    for a, b in zip(own, given, strict=True):
+        assert a.alpha_deg == b.alpha_deg and a.thrust_N == b.thrust_N  # the same K_a1
+
+
+def test_worker_runs_are_submitted_while_this_process_builds_its_own(monkeypatch):
+    """The pool's start (its imports) is waited for on a thread, not by this process."""
+    here, submitted, release = threading.get_ident(), [], threading.Event()
+
+    class _Starting:
+        def submit(self, fn, *args):
+            release.wait(10)  # the pool starting until this process has built its run
+            submitted.append(threading.get_ident())
+            return _Done()
+
+    class _Done:
+        def result(self, timeout=None):
+            return []
+
+    built_here = []
+    chunk = trimmed._trimmed_chunk
+
+    def own_run(*args, **kw):
+        out = chunk(*args, **kw)
+        built_here.append(not submitted)  # built before the submission returned
+        release.set()
+        return out
+
+    monkeypatch.setattr(trimmed, "_pool", lambda n: _Starting())
+    monkeypatch.setattr(trimmed, "_trimmed_chunk", own_run)
+    coming = trimmed._Prebuild(_small(), np.array([30.0, 36.0]), 1.225, 4,
+                               (2.0, 0.01, 2, 0, ()), 2)  # fmt: skip
+    assert built_here == [True]
+    assert coming._future(0) is not None and submitted and submitted[0] != here
