@@ -196,3 +196,54 @@ def test_exact_rate_matches_the_retrimmed_differences_with_polished_modes(point)
     exact = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="exact")[2]
     for a, b in zip(exact, fd, strict=True):
         assert abs(a - b) <= 2e-5 * abs(b)
+
+
+def _jacobian_matrix(jac: T.TrimJacobian) -> np.ndarray:
+    """R_x from its LU factors (P L U)."""
+    lu, piv = jac.lu
+    perm = np.arange(len(lu))
+    for i, p in enumerate(piv):
+        perm[i], perm[p] = perm[p], perm[i]
+    J = np.empty_like(lu)
+    J[perm] = (np.tril(lu, -1) + np.eye(len(lu))) @ np.triu(lu)
+    return J
+
+
+def test_trim_jacobian_matches_differences_of_the_trim_residual(point):
+    """R_x (K_T - dF_a/dq, dR/d(alpha, delta, T)) against central differences of the trim
+    residual of coupling/trim.py along a random direction of (q, alpha, delta, T): the
+    differences' e^2 (measured 1.35e-5 / 1.35e-7 / 1.35e-9 at e = 1e-2 / 1e-3 / 1e-4 on the
+    10 x 4 mesh), so 1e-6 at e = 1e-3 (R_x is exact: the trim rate's error is not in it)."""
+    from flexwing.coupling.trim import trim_problem
+
+    ac, pt, *_ = point
+    p, tr = trim_problem(ac, pt.trim.elevons, 0), pt.trim
+    x0 = np.array([np.radians(tr.alpha_deg), np.radians(tr.elevon_deg), tr.thrust_N])
+    d = np.random.default_rng(0).standard_normal(len(p.rows)) * 1e-2
+    n = len(p.free)
+
+    def R(e: float) -> np.ndarray:
+        dq = np.zeros(ac.structure.n_dof)
+        dq[p.free] = e * d[:n]
+        x = x0 + e * d[n:]
+        return p.residual(tr.equilibrium.state.updated(dq), p.flow(V, RHO, x), x)[0][p.rows]
+
+    e = 1e-3
+    Jd = _jacobian_matrix(pt.jacobian) @ d
+    assert np.linalg.norm((R(e) - R(-e)) / (2 * e) - Jd) <= 1e-6 * np.linalg.norm(Jd)
+
+
+def test_trim_rate_per_element_matches_tightly_converged_retrims(point):
+    """d(alpha, delta)/dp of one element's mass by the implicit function theorem against
+    trims re-converged to 1e-12 at p +- h (h = 1e-3): 1e-5 (measured ~2e-7 on the 10 x 4
+    mesh). The re-trimmed differences (trimmed_state_matrix, RETRIM_TOL 1e-9) stop after one
+    Newton step on the start's approximate Jacobian, 2.8e-3 off in alpha there at h = 1e-3
+    and 1e-4 alike: the implicit function theorem's rate is the right one."""
+    ac, pt, *_ = point
+    path, h = "beams.*.mass_per_length[7]", 1e-3
+    plus, minus, hh = _moved(ac, path, h)
+    _, dx = T.trim_rate(pt.jacobian, pt.trim, plus, minus, hh)
+    tr = [trim_sweep(c, [V], RHO, start=pt.trim, tol=1e-12, tol_residual=1e-12)[0]
+          for c in (plus, minus)]  # fmt: skip
+    x = [np.radians([t.alpha_deg, t.elevon_deg]) for t in tr]
+    assert np.allclose((x[0] - x[1]) / (2 * h), dx[:2], rtol=1e-5, atol=0.0)

@@ -25,9 +25,9 @@ from scipy.optimize import minimize_scalar
 from flexwing.analysis.sensitivity import (
     DesignVariable,
     FreeOnset,
-    eigenpair,
     fastest_slow_root_of,
     free_onset_gradient,
+    onset_root,
     trimmed_state_matrix,
 )
 from flexwing.coupling.trim import TrimResult
@@ -85,9 +85,7 @@ class TrimCache:
     def root(self, V: float, s_guess: complex) -> FreeOnset:
         """The root of A(V) nearest s_guess (inverse iteration twice: v, w to round-off)."""
         A, dt, tr = self.model(V)
-        z, v, w = eigenpair(A, np.exp(s_guess * dt))
-        z, v, w = eigenpair(A, z)
-        return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, self.basis, None)
+        return onset_root(A, dt, V, s_guess, tr, self.basis)
 
 
 def fastest_slow_root(cache: TrimCache, V: float) -> FreeOnset:

@@ -887,6 +887,10 @@ def sensitivity(
 
 FREE_OUTPUTS = ("bff_speed", "onset:N")
 FREE_STEP = 1e-3  # relative step of the model's differences (docs/sensitivity.md step study)
+RETRIM_TOL = 1e-9  # the re-trims' tolerance. The trim residual's round-off floor is ~1e-10 of
+# the weight (1e-11 fails on the SFW), and from the design point's trim the first Newton step
+# (on the start's approximate Jacobian) already meets it: the differences' trim rate carries
+# that Jacobian's error, ~1e-10 / h (2.8e-3 of d alpha / d mass_per_length[7]; docs/sensitivity.md)
 FREE_METHODS = ("fd", "ift", "exact")  # free-flight dA/dp: docs/sensitivity.md "Free-flight onsets"
 
 
@@ -933,15 +937,16 @@ def trimmed_state_matrix(
     gamma_dot_order: int = 2, polish: bool = False,
 ) -> tuple[NDArray, float, TrimResult]:  # fmt: skip
     """(A, dt, trim) of the discrete model about the trim of ``aircraft`` at V (re-trimmed from
-    ``start`` to 1e-9), its coordinates matched to ``basis`` (analysis/trimmed.py); ``polish``:
-    its elastic modes refined to round-off (sensitivity_trim.polished_model)."""
+    ``start`` to RETRIM_TOL), its coordinates matched to ``basis`` (analysis/trimmed.py);
+    ``polish``: its elastic modes refined to round-off (sensitivity_trim.polished_model)."""
     from flexwing.analysis.trimmed import model_about_trim
     from flexwing.coupling.trim import trim_sweep
 
-    tr = trim_sweep(aircraft, [V], rho, start=start, tol=1e-9, tol_residual=1e-9)[0]
+    tr = trim_sweep(aircraft, [V], rho, start=start, tol=RETRIM_TOL, tol_residual=RETRIM_TOL)[0]
     if not tr.converged:
         raise ConvergenceError(f"free-flight sensitivity: the trim at {V:.6g} m/s did not converge")
-    model = model_about_trim(aircraft, tr, basis, wake_chords, alpha, gamma_dot_order)
+    # the roots need no control surface (as free_flight_stability's models)
+    model = model_about_trim(aircraft, tr, basis, wake_chords, alpha, gamma_dot_order, controls=())
     model = polished_model(model, tr) if polish else model
     return model.state_space(V, rho).A, model.dt(V), tr
 
@@ -962,6 +967,17 @@ def eigenpair(A: NDArray, z0: complex) -> tuple[complex, NDArray, NDArray]:
         w /= np.linalg.norm(w)
     z = np.vdot(w, A @ v) / np.vdot(w, v)
     return complex(z), v, w
+
+
+def onset_root(
+    A: NDArray, dt: float, V: float, s_guess: complex, trim: TrimResult, basis: LinearBeam,
+    instability: FreeInstability | None = None,
+) -> FreeOnset:  # fmt: skip
+    """The root of A nearest z = exp(s_guess dt) as a FreeOnset at V: ``eigenpair`` twice, the
+    second shifted at the converged root (v, w to round-off), s = log(z) / dt."""
+    z, v, w = eigenpair(A, np.exp(s_guess * dt))
+    z, v, w = eigenpair(A, z)
+    return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, trim, basis, instability)
 
 
 def _dz(onset: FreeOnset, dA: NDArray) -> complex:
@@ -1002,9 +1018,7 @@ def free_flight_onset(
     start = res.model.references.get(round(V, 9)) if res.model.references else None
     A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, start, wake_chords, alpha)
     lam0 = complex(0.0, 2 * np.pi * inst.frequency_hz)
-    z, v, w = eigenpair(A, np.exp(lam0 * dt))
-    z, v, w = eigenpair(A, z)  # shift at the converged root: v, w to round-off
-    return FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst), res
+    return onset_root(A, dt, V, lam0, tr, basis, inst), res
 
 
 def _ds_dV(
@@ -1193,10 +1207,8 @@ def free_real_onset(
     for _ in range(max_iter):
         A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
                                          wake_chords, alpha)  # fmt: skip
-        z, v, w = eigenpair(A, np.exp(s.real * dt))
-        z, v, w = eigenpair(A, z)
-        s = complex(np.log(z) / dt)
-        onset = FreeOnset(V, s, z, dt, v, w, tr, basis, inst)
+        onset = onset_root(A, dt, V, s.real, tr, basis, inst)
+        s = onset.s
         slope = _ds_dV(aircraft, onset, rho, wake_chords, alpha).real
         if abs(s.real - REAL_ROOT_TARGET) < 1e-6:
             return V - s.real / slope, onset
@@ -1258,9 +1270,7 @@ def _born_unstable_onset(
     V = hi if abs(f_hi) < abs(f_lo) else lo
     A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V), wake_chords,
                                      alpha)  # fmt: skip
-    z, v, w = eigenpair(A, np.exp(root[V] * dt))
-    z, v, w = eigenpair(A, z)
-    return V, FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst)
+    return V, onset_root(A, dt, V, root[V], tr, basis, inst)
 
 
 def free_onset_set(
@@ -1294,9 +1304,8 @@ def free_onset_set(
             V = float(inst.speed_ms)
             A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
                                              wake_chords, alpha)  # fmt: skip
-            z, v, w = eigenpair(A, np.exp(complex(0.0, 2 * np.pi * inst.frequency_hz) * dt))
-            z, v, w = eigenpair(A, z)
-            onset = FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, tr, basis, inst)
+            onset = onset_root(A, dt, V, complex(0.0, 2 * np.pi * inst.frequency_hz), tr, basis,
+                               inst)  # fmt: skip
         elif inst.speed_ms is None and born:  # the fastest real root's level is one onset
             out.skipped.append(inst)
             continue

@@ -365,7 +365,7 @@ def trim_point(
 ) -> TrimPoint:  # fmt: skip
     """The shared part of ``onset_rate`` at the design point (one model, one R_x, the modes'
     bordered systems, the projection's physical matrices)."""
-    model = model_about_trim(aircraft, trim, basis, wake_chords, alpha)
+    model = model_about_trim(aircraft, trim, basis, wake_chords, alpha, controls=())
     return TrimPoint(aircraft, trim, basis, model, trim_jacobian(aircraft, trim), V, rho,
                      wake_chords, alpha, mode_system(model), projection(model, trim))  # fmt: skip
 
@@ -413,7 +413,7 @@ def rebuilt_rate(
             m = pt.model
         else:
             moved = moved_trim(pt.trim, dq, dx, e)
-            m = model_about_trim(ac, moved, pt.basis, pt.wake_chords, pt.alpha)
+            m = model_about_trim(ac, moved, pt.basis, pt.wake_chords, pt.alpha, controls=())
             m = polished_model(m, moved) if polish else m
         A = m.state_space(pt.V, pt.rho).A
         if A.shape != (len(v), len(v)):
