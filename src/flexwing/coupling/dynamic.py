@@ -27,7 +27,8 @@ conservative one of aero.mapping (Eq. 2), evaluated at the trial beam state insi
 Newton iterations (follower moments, with their tangent ``transfer_tangent``). What free flight
 adds (``CoupledRun.frame`` None): the rigid-body rows of the beam step, the flow seen in the
 moving A (``FrameFlow``), gravity in G, and the flight states in the records; the trim start
-and thrust are set up by ``coupling.body_frame_dynamic``.
+and thrust are set up by ``coupling.body_frame_dynamic``, on the same set-up and march
+(``check_run``, ``resume_point``, ``coupled_run``, ``run_parameters``, ``run_coupled``).
 
 Runs: ``run.march`` streams the histories to HDF5 (io.history), checkpoints hold everything
 needed to continue bit-for-bit (beam state, velocities, accelerations, UVLM state, load
@@ -164,7 +165,9 @@ class AeroelasticHistory:
     ``coupling_residual`` (relative load change) and ``newton_iterations``. Free-flying
     structures: ``rigid_velocity`` (T, 6) beta = (v_A, omega_A) of frame A and ``quaternion``
     (T, 4) its attitude chi (zeros and (1, 0, 0, 0) when clamped). ``final`` the last state
-    (BodyFrameState), ``final_velocity`` (6N,) its inertial nodal velocities in A.
+    (BodyFrameState), ``final_velocity`` (6N,) its inertial nodal velocities in A;
+    ``wall_time_s`` the march's wall time. A free flight's result adds its flight rows
+    (coupling.body_frame_dynamic.FreeFlightAeroelasticResult).
     """
 
     time_s: NDArray[np.float64]
