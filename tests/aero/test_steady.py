@@ -190,3 +190,32 @@ def test_krylov_steady_solve_that_does_not_converge_raises_with_its_history(monk
     with pytest.raises(ConvergenceError) as err:
         steady_rigid(rectangular_wing(8.0, 1.0, 6, 40), 20.0, ALPHA)
     assert len(err.value.residual_history) == 4 and err.value.residual_history[-1] > 1e-10
+
+
+@pytest.mark.parametrize("krylov_above", [0, 10**9])  # GMRES on the buffer; the LU in it
+def test_steady_solve_in_a_reused_aic_buffer_is_the_fresh_solve(krylov_above, monkeypatch):
+    """``aic_out``: the AIC is built in the caller's dirty (NaN) buffer, solve after solve, and
+    the answer is the fresh one bit for bit (same kernel, same order); a wrong buffer is
+    refused naming ``out``."""
+    from flexwing.aero import steady
+    from flexwing.aero.system import bound_aic, build_system, wake_aic, wake_aic_on_te
+
+    monkeypatch.setattr(steady, "KRYLOV_ABOVE", krylov_above)
+    monkeypatch.setattr(steady, "STRIP_BLOCK", 30)
+    grid = rectangular_wing(6.0, 1.0, 4, 10, mirror=True)
+    fresh = steady_rigid(grid, 20.0, ALPHA)
+    buf = np.full((40, 40), np.nan)
+    for alpha in (2 * ALPHA, ALPHA):  # the second solve finds the first one's leftovers
+        reused = steady_rigid(grid, 20.0, alpha, aic_out=buf)
+    assert np.array_equal(reused.gamma[0], fresh.gamma[0]) and reused.CL == fresh.CL
+    system = build_system([grid])
+    wakes = steady.steady_wakes(system, np.array([20.0, 0.0, 1.0]), 100.0)
+    for build, n_cols in ((bound_aic, 40), (wake_aic_on_te, 40), (wake_aic, 10)):
+        args = (system, 1e-6) if build is bound_aic else (system, wakes, 1e-6)
+        out = np.full((40, n_cols), np.nan)
+        assert build(*args, out=out) is out and np.array_equal(out, build(*args))
+    out = np.full((40, 40), np.nan)
+    ref = steady.steady_aic(system, wakes, 1e-6)
+    assert steady.steady_aic(system, wakes, 1e-6, out=out) is out and np.array_equal(out, ref)
+    with pytest.raises(ValueError, match="out: got"):
+        steady_rigid(grid, 20.0, ALPHA, aic_out=np.empty((40, 39)))

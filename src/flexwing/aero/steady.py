@@ -104,17 +104,21 @@ KRYLOV_MAX_ITER = 200
 STRIP_BLOCK = 256
 
 
-def steady_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
+def steady_aic(
+    system: BoundSystem, wakes: Sequence[Wake], core_radius: float, out: NDArray | None = None
+) -> NDArray:
     """A + A* C of Eq. (3) in one pass: the bound rings and the wakes whose rings carry their
-    trailing-edge ring's strength (columns ``te_rings``), one (R, R) matrix allocated once."""
+    trailing-edge ring's strength (columns ``te_rings``), one (R, R) matrix allocated once, or
+    filled into ``out`` (a caller solving again and again: no fresh pages to fault in)."""
     zetas = [g.zeta_A for g in system.grids] + [w.zeta_A for w in wakes]
     mirrors = [g.mirror for g in system.grids] + [w.mirror for w in wakes]
     cols = [system.offsets[k] + np.arange(g.n_rings).reshape(g.shape)
             for k, g in enumerate(system.grids)]  # fmt: skip
     cols += [np.broadcast_to(system.te_rings(k), w.gamma.shape) for k, w in enumerate(wakes)]
     return lattice_normalwash_influence(
-        system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius, cols
-    )
+        system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius, cols,
+        out=out,
+    )  # fmt: skip
 
 
 def strip_blocks(system: BoundSystem, size: int | None = None) -> list[tuple[int, int, int]]:
@@ -147,11 +151,14 @@ def solve_steady(
     wakes: Sequence[Wake],
     V_inf_A: NDArray,
     core_radius: float,
+    aic_out: NDArray | None = None,
 ) -> NDArray:
     """Bound strengths (flat) with every wake ring carrying its trailing-edge ring's strength;
     fills the wakes' strengths in place. Above KRYLOV_ABOVE rings by GMRES to STEADY_RTOL
-    (ConvergenceError with its residual history if it does not get there), else by LU."""
-    A = steady_aic(system, wakes, core_radius)
+    (ConvergenceError with its residual history if it does not get there), else by LU.
+    ``aic_out``: an (R, R) float64 buffer the AIC is built in (``steady_aic``); it is
+    overwritten (the LU factorises in it), so it is scratch kept from solve to solve."""
+    A = steady_aic(system, wakes, core_radius, out=aic_out)
     rhs = -np.einsum("ri,ri->r", V_inf_A[None, :] - system.colloc_vel_A, system.normal_A)
     if system.n_rings > KRYLOV_ABOVE:
         with blas_threads(1):  # ~50 small BLAS calls: two threads on a busy machine wait 7x
@@ -185,12 +192,15 @@ def steady_rigid(
     ref_point_A: ArrayLike = (0.0, 0.0, 0.0),
     c_ref: float | None = None,
     b_ref: float | None = None,
+    aic_out: NDArray | None = None,
 ) -> SteadyResult:
     """Steady VLM of fixed lattices in the free stream V (cos a cos b, -sin b, sin a cos b) (A).
 
     ``alpha``, ``beta`` in rad; ``wake_length`` (m, default 1000 reference spans);
     ``core_radius`` (m); ``c_ref`` default S / b_ref; ``b_ref`` default the (mirrored) span;
     S counts mirror images for c_ref and the aspect ratio b^2 / S in e = CL^2 / (pi AR CDi).
+    ``aic_out``: scratch (R, R) float64 buffer for the AIC (``solve_steady``), for a caller
+    solving the same lattice size again and again (a coupled iteration, a tangent's columns).
     """
     if isinstance(grids, SurfaceGrid):
         grids = (grids,)
@@ -207,7 +217,7 @@ def steady_rigid(
     if L_w <= 0:
         raise CaseError("wake_length", wake_length, "a wake length > 0 (m)")
     wakes = steady_wakes(system, V, L_w)
-    gamma = solve_steady(system, wakes, V, core)
+    gamma = solve_steady(system, wakes, V, core, aic_out)
 
     def flow(points, t):
         return np.broadcast_to(V, points.shape)

@@ -75,12 +75,14 @@ def build_system(grids: Sequence[SurfaceGrid]) -> BoundSystem:
     )
 
 
-def bound_aic(system: BoundSystem, core_radius: float) -> NDArray:
-    """Normal-wash influence of the bound rings on their collocation points, A in Eq. (3)."""
+def bound_aic(system: BoundSystem, core_radius: float, out: NDArray | None = None) -> NDArray:
+    """Normal-wash influence of the bound rings on their collocation points, A in Eq. (3);
+    ``out``: an (R, R) float64 buffer to fill instead of a new matrix (a caller rebuilding A
+    step after step, ``biot_savart.influence_out``)."""
     zetas, mirrors = [g.zeta_A for g in system.grids], [g.mirror for g in system.grids]
     return lattice_normalwash_influence(
         system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius,
-        segments=system.segments_all,
+        segments=system.segments_all, out=out,
     )  # fmt: skip
 
 
@@ -119,13 +121,15 @@ def wake_segments(wakes: Sequence[Wake]) -> tuple[Segments, NDArray]:
     return Segments.concat(parts), np.concatenate(gam)
 
 
-def wake_aic(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
+def wake_aic(
+    system: BoundSystem, wakes: Sequence[Wake], core_radius: float, out: NDArray | None = None
+) -> NDArray:
     """Normal-wash influence of the wake rings on the collocation points, A* in Eq. (3):
-    (R, sum of Mw N), wake rings numbered wake by wake, row-major."""
+    (R, sum of Mw N), wake rings numbered wake by wake, row-major; ``out`` as ``bound_aic``."""
     zetas, mirrors = [w.zeta_A for w in wakes], [w.mirror for w in wakes]
     n_cols = sum(w.gamma.size for w in wakes)
     return lattice_normalwash_influence(
-        system.colloc_A, system.normal_A, zetas, mirrors, n_cols, core_radius
+        system.colloc_A, system.normal_A, zetas, mirrors, n_cols, core_radius, out=out
     )
 
 
@@ -140,14 +144,17 @@ def wake_velocity_aic(wakes: Sequence[Wake], points: NDArray, core_radius: float
     return velocity_influence(points, s.a, s.b, s.ring, s.sign, offset, core_radius)
 
 
-def wake_aic_on_te(system: BoundSystem, wakes: Sequence[Wake], core_radius: float) -> NDArray:
+def wake_aic_on_te(
+    system: BoundSystem, wakes: Sequence[Wake], core_radius: float, out: NDArray | None = None
+) -> NDArray:
     """Normal wash of wakes whose every ring carries its trailing-edge ring's strength (the
-    steady Kutta condition), as columns of the bound unknowns (R, R)."""
+    steady Kutta condition), as columns of the bound unknowns (R, R); ``out`` as ``bound_aic``."""
     cols = [np.broadcast_to(system.te_rings(k), w.gamma.shape) for k, w in enumerate(wakes)]
     zetas, mirrors = [w.zeta_A for w in wakes], [w.mirror for w in wakes]
     return lattice_normalwash_influence(
-        system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius, cols
-    )
+        system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius, cols,
+        out=out,
+    )  # fmt: skip
 
 
 def induced_by_all(
