@@ -51,6 +51,26 @@ def reported_as_json(data: dict, as_json: bool, warnings: Sequence[str] = ()) ->
     return as_json
 
 
+def report(out: dict, as_json: bool, show: Callable[[dict], None], warnings=()) -> None:
+    """A command's result: the warnings on stderr, then ``out`` as JSON with --json, else
+    printed by ``show``."""
+    if not reported_as_json(out, as_json, warnings):
+        show(out)
+
+
+def echo_written(files: Sequence, indent: str = "") -> None:
+    """The files a command wrote, one ``wrote PATH`` line each."""
+    for f in files:
+        click.echo(f"{indent}wrote {f}")
+
+
+def print_table(table: Any) -> None:
+    """A rich table on stdout (80 columns wide when stdout is not a terminal)."""
+    from rich.console import Console
+
+    Console().print(table)
+
+
 TERMINAL_COLUMNS = 80  # the text output fits an 80-column terminal
 
 
@@ -140,6 +160,25 @@ insist_option = click.option(
 overwrite_option = click.option(
     "--overwrite", is_flag=True, help="Write over the finished run in --out DIR (else refused)."
 )
+no_progress_option = click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
+
+
+def out_dir_option(help: str) -> Callable:
+    """``--out DIR`` of a command whose function takes it as ``out_dir``."""
+    return click.option("--out", "out_dir", default=None, metavar="DIR", help=help)
+
+
+def n_modes_option(default: int) -> Callable:
+    """``--n-modes N``: the vibration modes kept in a linear model."""
+    return click.option("--n-modes", type=int, default=default, show_default=True,
+                        help="Vibration modes kept.")  # fmt: skip
+
+
+def wake_chords_option(default: float, help: str) -> Callable:
+    """``--wake-chords L``: the frozen wake's length (chords) of a linear UVLM model."""
+    return click.option("--wake-chords", type=float, default=default, show_default=True, help=help)
+
+
 RHO_HELP = "Air density (kg/m3) [default: the case's rho: case file, else sea level 1.225]."
 rho_option = click.option("--rho", type=float, default=None, help=RHO_HELP)
 

@@ -14,9 +14,12 @@ from flexwing import checks
 from flexwing.cli.core import (
     case_command,
     case_outputs,
-    emit_json,
+    echo_written,
     load_flow_case,
+    out_dir_option,
     overwrite_option,
+    print_table,
+    report,
     rho_option,
 )
 from flexwing.errors import CaseError
@@ -32,7 +35,7 @@ from flexwing.model.parts import Aircraft
     show_default=True,
     help="Incidences of the DI sweep (deg).",
 )
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Write results to DIR.")
+@out_dir_option("Write results to DIR.")
 @overwrite_option
 @case_outputs("divergence", out=None, out_param="out_dir")
 def divergence(
@@ -56,10 +59,7 @@ def divergence(
     aircraft, rho = load_flow_case(case, sets, insist, rho)
     on_terminal = not as_json and sys.stderr.isatty()  # a line per static solve, as trim
     out = run_divergence(aircraft, alphas_deg=a, rho=rho, out_dir=out_dir, progress=on_terminal)
-    if as_json:
-        emit_json(out)
-    else:
-        print_divergence(out)
+    report(out, as_json, print_divergence)
 
 
 def run_divergence(
@@ -139,7 +139,6 @@ def _write_divergence_vtu(d: Path, aircraft: Aircraft, state, mode) -> list[Path
 
 def print_divergence(out: dict) -> None:
     """The short summary of ``flexwing divergence CASE``."""
-    from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"{out['case']}: static divergence (rho = {out['rho']:g} kg/m3)")
@@ -158,7 +157,6 @@ def print_divergence(out: dict) -> None:
     table.add_row(
         "linear (K_s - q K_a)", f"{q_lin:.1f}", f"{np.sqrt(2 * q_lin / out['rho']):.2f}", ""
     )
-    Console().print(table)
+    print_table(table)
     click.echo(f"  DI / linear = {out['ratio_di_to_linear']:.4f}")
-    for f in out.get("files", []):
-        click.echo(f"  wrote {f}")
+    echo_written(out.get("files", []), "  ")

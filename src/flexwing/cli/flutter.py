@@ -21,11 +21,16 @@ from flexwing.cli.core import (
     case_outputs,
     case_rho,
     echo_wrapped,
-    emit_json,
+    echo_written,
     load_case,
+    n_modes_option,
+    out_dir_option,
     overwrite_option,
+    print_table,
     print_warnings,
+    reported_as_json,
     rho_option,
+    wake_chords_option,
     word_table,
 )
 from flexwing.errors import CaseError
@@ -58,11 +63,17 @@ def run_flutter(
         aircraft, speeds, rho, n_modes, wake_chords, numerical_damping, progress=progress,
         alpha_deg=alpha_deg, deformed=deformed,
     )  # fmt: skip
-    print_warnings(r.warnings)  # as for free flight: stderr, --json too
-    out = {"case": aircraft.name}
-    out.update(r.to_dict())
+    return _reported(aircraft, r, out_dir, _write)
+
+
+def _reported(aircraft, result, out_dir, write: Callable) -> dict:
+    """A clamped or free-flight stability result as a JSON-ready dict, its warnings (lost
+    branches among them) on stderr, --json too; with ``out_dir`` the files
+    ``write(result, out, DIR)`` wrote, under "files"."""
+    print_warnings(result.warnings)
+    out = {"case": aircraft.name, **result.to_dict()}
     if out_dir is not None:
-        out["files"] = _write(r, out, Path(out_dir))
+        out["files"] = write(result, out, Path(out_dir))
     return out
 
 
@@ -105,15 +116,14 @@ def run_free_flight_stability(
     r = free_flight_stability(
         aircraft, speeds, rho, n_modes, wake_chords, alpha, progress, about=about
     )
-    print_warnings(r.warnings)  # all of them (lost branches among them): stderr, --json too
-    out = {"case": aircraft.name}
-    out.update(r.to_dict())
-    if out_dir is not None:
-        d = Path(out_dir)
-        files = _write_figures(r, d, f"{aircraft.name}: free flight, rho = {rho:g} kg/m3", f_max_hz)
-        out["files"] = [str(f) for f in files] + [str(d / "flutter.json")]
-        atomic_write_json(d / "flutter.json", out)
-    return out
+
+    def write(r, out: dict, d: Path) -> list[str]:
+        what = f"{aircraft.name}: free flight, rho = {rho:g} kg/m3"
+        files = [str(f) for f in _write_figures(r, d, what, f_max_hz)] + [str(d / "flutter.json")]
+        atomic_write_json(d / "flutter.json", {**out, "files": files})
+        return files
+
+    return _reported(aircraft, r, out_dir, write)
 
 
 def parse_overlay(text: str) -> tuple[str, list[str]]:
@@ -262,28 +272,21 @@ def print_onset_notes(out: dict, digits: int = 2) -> None:
 
 def print_flutter(out: dict) -> None:
     """The table of critical roots and the onset."""
-    from rich.console import Console
-
     title = f"{out['case']}: flutter (rho = {out['rho']:g} kg/m3)"
-    t = instability_table(title, out["instabilities"], "kind")
-    Console().print(t)
+    print_table(instability_table(title, out["instabilities"], "kind"))
     print_onset(out, "flutter onset", "no flutter in the speed range", 2)
     click.echo(
         f"  divergence {out['divergence_speed_ms']:.2f} m/s (q_D {out['divergence_q_pa']:.1f} Pa)"
     )
     print_onset_notes(out)
-    for f in out.get("files", []):
-        click.echo(f"  wrote {f}")
+    echo_written(out.get("files", []), "  ")
 
 
 def print_free_flight(out: dict) -> None:
     """The table of instabilities of the free-flying aircraft and the first onset."""
-    from rich.console import Console
-
     title = f"{out['case']}: free-flight stability (rho = {out['rho']:g} kg/m3)"
     rows = [{**i, "mode": i.get("branch_name") or i["mode"]} for i in out["instabilities"]]
-    t = instability_table(title, rows, "mode", digits=1)  # the branch's name, as in vg.png
-    Console().print(t)
+    print_table(instability_table(title, rows, "mode", digits=1))  # the branch's name (vg.png)
     print_onset(out, "first onset", "no oscillatory instability in the speed range", 1)
     print_first_instability(out, 1)
     phugoid = out.get("parameters", {}).get("linearised_about") == "trim"
@@ -292,8 +295,7 @@ def print_free_flight(out: dict) -> None:
         + ("" if phugoid else "; no phugoid in this linear model (about the undeformed aircraft)")
     )
     print_onset_notes(out, 1)
-    for f in out.get("files", []):
-        click.echo(f"  wrote {f}")
+    echo_written(out.get("files", []), "  ")
 
 
 @case_command("flutter")
@@ -319,14 +321,8 @@ def print_free_flight(out: dict) -> None:
     help="With --free: linearise about the trim at every speed (default for a free aircraft), "
     "or about the undeformed, unloaded aircraft (no phugoid).",
 )
-@click.option("--n-modes", type=int, default=20, show_default=True, help="Vibration modes kept.")
-@click.option(
-    "--wake-chords",
-    type=float,
-    default=10.0,
-    show_default=True,
-    help="Frozen wake length (chords).",
-)
+@n_modes_option(20)
+@wake_chords_option(10.0, "Frozen wake length (chords).")
 @click.option(
     "--numerical-damping",
     type=float,
@@ -334,7 +330,7 @@ def print_free_flight(out: dict) -> None:
     show_default=True,
     help="Newmark-beta numerical damping alpha.",
 )
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Write plots and the model.")
+@out_dir_option("Write plots and the model.")
 @overwrite_option
 @click.option(
     "--overlay",
@@ -416,8 +412,7 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
             out = one((), out_dir)
         else:
             out = run_overlay(one, overlay, out_dir, FREE_F_MAX_HZ if free else None)
-    if as_json:
-        emit_json(out)
+    if reported_as_json(out, as_json):
         return
     if "cases" not in out:
         show(out)
@@ -425,5 +420,4 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
     for c in out["cases"]:
         echo_wrapped(", ".join(f"{k} = {val}" for k, val in c["overlay"].items()))
         show({k: val for k, val in c.items() if k != "files"})
-    for f in out.get("files", []):
-        click.echo(f"  wrote {f}")
+    echo_written(out.get("files", []), "  ")

@@ -7,15 +7,17 @@ from __future__ import annotations
 import click
 
 from flexwing.cli.core import (
-    RHO_HELP,
     case_argument,
     case_rho,
-    emit_json,
     friendly,
     insist_option,
     json_option,
     load_case,
+    print_table,
+    report,
+    rho_option,
     set_option,
+    wake_chords_option,
     word_table,
 )
 
@@ -51,15 +53,13 @@ from flexwing.cli.core import (
     "--alpha", "alpha_deg", type=float, default=1.0, show_default=True,
     help="Incidence of tip_displacement (deg).",
 )  # fmt: skip
-@click.option("--rho", type=float, default=None, help=RHO_HELP)
+@rho_option
 @click.option(
     "--n-modes", type=int, default=None,
     help="Modal model for flutter_speed (modes frozen at the design point) [default: full "
     "order]; modes of bff_speed / onset:N (rebuilt at every trim) [default: 16].",
 )  # fmt: skip
-@click.option(
-    "--wake-chords", type=float, default=10.0, show_default=True, help="Wake length (chords)."
-)
+@wake_chords_option(10.0, "Wake length (chords).")
 @click.option(
     "--method", type=click.Choice(["fd", "ift", "exact"]), default="fd", show_default=True,
     help="bff_speed / onset:N dA/dp: fd differences of the re-trimmed model; ift the trim's "
@@ -111,20 +111,14 @@ def sensitivity(
         aircraft, of, wrt, speeds_ms=grid, rho=case_rho(aircraft, rho), speed_ms=speed,
         alpha_deg=alpha_deg, n_modes=n_modes, wake_chords=wake_chords, free_method=method,
     )  # fmt: skip
-    out = {"case": aircraft.name, **result.to_dict()}
-    if as_json:
-        emit_json(out)
-    else:
-        print_sensitivity(out)
+    report({"case": aircraft.name, **result.to_dict()}, as_json, print_sensitivity)
 
 
 def print_sensitivity(out: dict) -> None:
     """The value and a table of the gradient."""
-    from rich.console import Console
-
     click.echo(f"{out['case']}: {out['of']} = {out['value']:.8g} {out['unit']}")
     rows = [(path, f"{g:.6g}", out["gradient_units"][path]) for path, g in out["gradient"].items()]
-    Console().print(word_table("gradient", ("variable", "derivative", "unit"), rows,
-                               left=("variable", "unit")))  # fmt: skip
+    print_table(word_table("gradient", ("variable", "derivative", "unit"), rows,
+                           left=("variable", "unit")))  # fmt: skip
     for note in out["notes"]:
         click.echo(f"  note: {note}")

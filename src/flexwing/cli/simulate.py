@@ -15,7 +15,9 @@ from flexwing.cli.core import (
     case_command,
     case_outputs,
     case_rho,
+    echo_written,
     load_case,
+    no_progress_option,
     reported_as_json,
     rho_option,
 )
@@ -88,7 +90,7 @@ def _history(points: list) -> Callable[[float], float] | None:
 @click.option(
     "--vtk-every", type=int, default=None, help="VTK frame every N steps and at the end (--out)."
 )
-@click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
+@no_progress_option
 @case_outputs("simulate", can_resume=True)
 def simulate(
     case: str,
@@ -139,8 +141,10 @@ def simulate(
     checks.newmark_damping("--damping", damping)
     checks.at_least("--vtk-every", vtk_every, 1, "steps between VTK frames")
     aircraft = load_case(case, sets, insist, flow=speed is not None)
+    rho = case_rho(aircraft, rho)
     sim = dict(aircraft.simulation)
     t_end = t_end if t_end is not None else sim.get("t_end")
+    step = dt if dt is not None else sim.get("dt")
     damping = damping if damping is not None else sim.get("alpha", 0.01)
     if t_end is None:
         raise CaseError("--time", None, "a simulated time (s), or [simulation].t_end in the case")
@@ -164,17 +168,15 @@ def simulate(
         _resumable(out)
     if free_flight:
         result, written = run_free_flight(
-            aircraft, speed, t_end, dt=dt if dt is not None else sim.get("dt"),
-            rho=case_rho(aircraft, rho), alpha_deg=alpha, initial=initial, gust=gust,
+            aircraft, speed, t_end, dt=step, rho=rho, alpha_deg=alpha, initial=initial, gust=gust,
             controls=controls, damping=damping, weak=weak, inertial_frame=inertial_frame,
             monitors=monitors, out_dir=out, resume=resume, vtk_every=vtk_every,
             progress=progress, controller=controller,
         )  # fmt: skip
         data = result.to_dict(names)
     else:  # structural, or (--speed) clamped aeroelastic: the same files
-        from flexwing.io.history import plot_histories, read_checkpoint
+        from flexwing.io.history import read_checkpoint
 
-        step = dt if dt is not None else sim.get("dt")
         d = Path(out) if out is not None else None
         series = None
         if d is not None:
@@ -202,25 +204,24 @@ def simulate(
 
             result = simulate_aeroelastic(
                 aircraft, speed, t_end, dt=step, alpha_deg=alpha if alpha is not None else 0.0,
-                rho=case_rho(aircraft, rho), gust=parse_gust(gust) if gust else None,
+                rho=rho, gust=parse_gust(gust) if gust else None,
                 alpha_newmark=damping, coupling="weak" if weak else "strong", monitors=monitors,
                 initial=initial, **march,
             )  # fmt: skip
         data = result.to_dict(names)
         if d is not None:
-            written += [d / "history.h5", d / "history.h5.checkpoint.h5"]
+            saved = []
             if speed is None:
                 from flexwing.io import save_result
 
                 parameters = {"t_end": t_end, "dt": step}
-                written.append(save_result(d / "simulation.h5", result, aircraft, parameters))
-            written += plot_histories(result, d, names)
-            written.append(_retimed(series.close(), result.time_s))
+                saved.append(save_result(d / "simulation.h5", result, aircraft, parameters))
+            written += _run_files(d, result, names, series, saved)
     from flexwing.structure.validity import final_state_warnings
 
     data["warnings"] = final_state_warnings(aircraft.structure, result)
     if speed is not None:  # an aeroelastic run reports its air density, as every flow result
-        data.setdefault("rho", case_rho(aircraft, rho))
+        data.setdefault("rho", rho)
     data["files"] = [str(p) for p in written]
     if reported_as_json(data, as_json, data["warnings"]):
         return
@@ -248,8 +249,19 @@ def simulate(
             f"{th[-1]:.4f} deg (range {th.min():.4f} .. {th.max():.4f}), airspeed "
             f"{result.airspeed[-1]:.4f} m/s at t = {result.time_s[-1]:.4g} s"
         )
-    for p in written:
-        click.echo(f"wrote {p}")
+    echo_written(written)
+
+
+def _run_files(d: Path, result, names: dict, series, saved=(), flight: bool = False) -> list:
+    """The files of a run in --out DIR, in the order printed: history.h5 and its checkpoint,
+    ``saved`` (simulation.h5), the history plots (with ``flight`` the flight states too) and
+    the VTK series' .pvd with the run's own times."""
+    from flexwing.io.history import plot_flight_states, plot_histories
+
+    files = [d / "history.h5", d / "history.h5.checkpoint.h5", *saved]
+    files += plot_histories(result, d, names)
+    files += plot_flight_states(result, d) if flight else []
+    return [*files, _retimed(series.close(), result.time_s)]
 
 
 def end_time_line(t_end: float, time_s: np.ndarray, dt: float) -> str:
@@ -352,11 +364,7 @@ def run_free_flight(
         simulate_free_flight_aeroelastic,
     )
     from flexwing.coupling.dynamic import parse_gust
-    from flexwing.io.history import (
-        plot_flight_states,
-        plot_histories,
-        read_checkpoint,
-    )
+    from flexwing.io.history import read_checkpoint
 
     if initial not in ("static", "undeformed"):
         raise CaseError("--initial", initial, "'static' (trim) or 'undeformed' (release)")
@@ -440,11 +448,7 @@ def run_free_flight(
             _write_loop(ctrl, loop, h5, d)
     written: list = [d / "control.png"] if loop is not None and d is not None else []
     if d is not None:
-        names = {m: m for m in result.monitors}
-        written += [h5, Path(str(h5) + ".checkpoint.h5")]
-        written += plot_histories(result, d, names)
-        written += plot_flight_states(result, d)
-        written.append(_retimed(series.close(), result.time_s))
+        written += _run_files(d, result, {m: m for m in result.monitors}, series, flight=True)
     return result, written
 
 

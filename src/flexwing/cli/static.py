@@ -13,6 +13,7 @@ from flexwing.cli.core import (
     case_outputs,
     case_rho,
     echo_wrapped,
+    echo_written,
     load_case,
     reported_as_json,
     rho_option,
@@ -126,8 +127,7 @@ def static(
     u, r = out["tip_displacement_m"], out["tip_rotation_rad"]
     click.echo(f"  tip node {tip}: displacement (m)  x {u[0]: .6g}  y {u[1]: .6g}  z {u[2]: .6g}")
     click.echo(f"  tip rotation vector (rad)   x {r[0]: .6g}  y {r[1]: .6g}  z {r[2]: .6g}")
-    for p in written:
-        click.echo(f"wrote {p}")
+    echo_written(written)
 
 
 def _static_aeroelastic(
@@ -144,8 +144,7 @@ def _static_aeroelastic(
     if reported_as_json(data, as_json, result.warnings):
         return
     print_static_aeroelastic(data)
-    for p in written:
-        click.echo(f"wrote {p}")
+    echo_written(written)
 
 
 def print_static_aeroelastic(out: dict) -> None:

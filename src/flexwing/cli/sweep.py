@@ -10,7 +10,7 @@ import sys
 
 import click
 
-from flexwing.cli.core import emit_json, friendly, word_table
+from flexwing.cli.core import friendly, no_progress_option, reported_as_json, word_table
 from flexwing.limits import INSIST_FLAG
 
 
@@ -131,7 +131,7 @@ def _reasons(recomputed: dict[str, int]) -> str:
     help="Delete the points stored in DIR and compute every point again (default: resume).",
 )
 @click.option(INSIST_FLAG, "insist", is_flag=True, help="Run points beyond the size limits.")
-@click.option("--no-progress", is_flag=True, help="No progress bar on stderr.")
+@no_progress_option
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary on stdout.")
 @friendly
 def sweep(
@@ -188,9 +188,7 @@ def sweep(
         shown = exc if isinstance(exc, SweepInterrupted) else "interrupted"
         click.echo(f"flexwing: {shown}", err=True)
         sys.exit(130)
-    if as_json:
-        emit_json(result.to_dict())
-    else:
+    if not reported_as_json(result.to_dict(), as_json):
         _print_summary(result, analysis)
     if result.n_failed:
         sys.exit(1)
