@@ -118,27 +118,14 @@ def plot_vg(
     """Damping ratio of every branch against speed (V-g): a colour and dash per branch, the
     branches that go unstable heavier, every crossing marked and labelled, the damping axis
     clipped to +-DAMPING_CLIP (stated on the figure), the legend outside the axes."""
-    with style():
-        fig = new_figure(8.0, 4.6)
-        ax = fig.subplots()
-        g = result.damping_ratios
-        _branch_lines(ax, result, g)
-        ax.axhline(0.0, color="k", lw=0.8)
-        finite = np.abs(g[np.isfinite(g) & (np.abs(g) < 0.99)])
-        hi = min(DAMPING_CLIP, 1.15 * finite.max()) if finite.size else DAMPING_CLIP
-        ax.set_ylim(-hi, hi)
-        ax.set_xlim(result.speeds_ms[0], result.speeds_ms[-1])
-        n_out = int(np.sum(np.nanmax(np.abs(np.where(np.isfinite(g), g, 0.0)), axis=0) > hi))
-        ax.text(0.0, -0.13, f"damping axis clipped to +-{hi:.3g} ({n_out} branch(es) leave "
-                "it; a divergence is zeta = -1); zeta > 0 stable", transform=ax.transAxes,
-                fontsize=6.5, va="top", gid="clip-note")  # fmt: skip
-        labels = mark_crossings(ax, result, lambda ins: 0.0)
-        ax.set_xlabel(label("speed"))
-        ax.set_ylabel(label("damping"))
-        ax.set_title(title or f"V-g, rho = {result.rho:g} kg/m3", loc="left")
-        _legend_outside(ax)
-        place_labels(ax, labels)
-    return saved(fig, path)
+    g = result.damping_ratios
+    finite = np.abs(g[np.isfinite(g) & (np.abs(g) < 0.99)])
+    hi = min(DAMPING_CLIP, 1.15 * finite.max()) if finite.size else DAMPING_CLIP
+    n_out = int(np.sum(np.nanmax(np.abs(np.where(np.isfinite(g), g, 0.0)), axis=0) > hi))
+    note = (f"damping axis clipped to +-{hi:.3g} ({n_out} branch(es) leave it; a divergence is "
+            "zeta = -1); zeta > 0 stable")  # fmt: skip
+    return _against_speed(result, g, "damping", (-hi, hi), note, lambda ins: 0.0,
+                          title or f"V-g, rho = {result.rho:g} kg/m3", path)  # fmt: skip
 
 
 def plot_vf(
@@ -146,21 +133,30 @@ def plot_vf(
 ) -> Figure:
     """Frequency of every branch against speed (V-f), styled as the V-g, crossings marked at
     their onset frequency."""
+    top = _band_hz(result)
+    note = (f"frequency axis 0-{top:.3g} Hz (the branches that matter); gaps: not resolved by "
+            "the time step")  # fmt: skip
+    return _against_speed(result, result.frequencies_hz, "frequency", (0.0, top), note,
+                          lambda ins: _crossing_frequency(result, ins),
+                          title or f"V-f, rho = {result.rho:g} kg/m3", path)  # fmt: skip
+
+
+def _against_speed(result, values, quantity, ylim, note, y_of, title, path) -> Figure:
+    """The V-g or V-f figure: ``values`` (n_speeds, n_branches) of every branch against speed
+    within ``ylim`` (``note`` under the axes says how), every crossing marked at ``y_of``."""
     with style():
         fig = new_figure(8.0, 4.6)
         ax = fig.subplots()
-        f = result.frequencies_hz
-        _branch_lines(ax, result, f)
+        _branch_lines(ax, result, values)
+        if quantity == "damping":
+            ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylim(*ylim)
         ax.set_xlim(result.speeds_ms[0], result.speeds_ms[-1])
-        top = _band_hz(result)
-        ax.set_ylim(0.0, top)
-        ax.text(0.0, -0.13, f"frequency axis 0-{top:.3g} Hz (the branches that matter); "
-                "gaps: not resolved by the time step", transform=ax.transAxes, fontsize=6.5,
-                va="top", gid="clip-note")  # fmt: skip
-        labels = mark_crossings(ax, result, lambda ins: _crossing_frequency(result, ins))
+        ax.text(0.0, -0.13, note, transform=ax.transAxes, fontsize=6.5, va="top", gid="clip-note")
+        labels = mark_crossings(ax, result, y_of)
         ax.set_xlabel(label("speed"))
-        ax.set_ylabel(label("frequency"))
-        ax.set_title(title or f"V-f, rho = {result.rho:g} kg/m3", loc="left")
+        ax.set_ylabel(label(quantity))
+        ax.set_title(title, loc="left")
         _legend_outside(ax)
         place_labels(ax, labels)
     return saved(fig, path)
