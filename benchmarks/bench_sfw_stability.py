@@ -132,7 +132,8 @@ def main() -> None:
         t0, c0, w0 = time.perf_counter(), time.process_time(), _descendants_cpu()
         r = free_flight_stability(ac, speeds, 1.225, n_modes=16, wake_chords=args.wake_chords,
                                   about=args.about, workers=args.workers)  # fmt: skip
-        t_stab, c_stab = time.perf_counter() - t0, time.process_time() - c0
+        t_end = time.perf_counter()
+        t_stab, c_stab = t_end - t0, time.process_time() - c0
         c_work = _descendants_cpu() - w0
         t = r.timings_s
         n = r.parameters["n_states"]
@@ -141,6 +142,9 @@ def main() -> None:
         coming = getattr(r.model, "coming", None)
         built = getattr(coming, "stolen", None)
         stolen = "" if built is None else f", {built} worker speeds built here"
+        if getattr(coming, "ended", None):  # the runs' ends: none if serial
+            stolen += (f"; waited {coming.waited_s:.1f} s for the workers, which ended "
+                       f"{t_end - max(coming.ended):.1f} s before the study")  # fmt: skip
         print(f"  run {run + 1} ({pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
               f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
               f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "

@@ -57,12 +57,12 @@ def test_trim_sweep_with_a_given_start_stiffness_is_the_same_trim():
 
 
 def test_worker_runs_are_submitted_while_this_process_builds_its_own(monkeypatch):
-    """The pool's start (its imports) is waited for on a thread, not by this process."""
-    here, submitted, release = threading.get_ident(), [], threading.Event()
+    """The pool's start (a forkserver's imports) is waited for on a thread, not by this
+    process, which meanwhile builds its own run."""
+    here, submitted = threading.get_ident(), []
 
     class _Starting:
         def submit(self, fn, *args):
-            release.wait(10)  # the pool starting until this process has built its run
             submitted.append(threading.get_ident())
             return _Done()
 
@@ -70,18 +70,45 @@ def test_worker_runs_are_submitted_while_this_process_builds_its_own(monkeypatch
         def result(self, timeout=None):
             return []
 
-    built_here = []
-    chunk = trimmed._trimmed_chunk
-
-    def own_run(*args, **kw):
-        out = chunk(*args, **kw)
-        built_here.append(not submitted)  # built before the submission returned
-        release.set()
-        return out
-
     monkeypatch.setattr(trimmed, "_pool", lambda n: _Starting())
-    monkeypatch.setattr(trimmed, "_trimmed_chunk", own_run)
+    monkeypatch.setattr(trimmed, "_start_method", lambda: "forkserver")  # a slow start
     coming = trimmed._Prebuild(_small(), np.array([30.0, 36.0]), 1.225, 4,
                                (2.0, 0.01, 2, 0, ()), 2)  # fmt: skip
-    assert built_here == [True]
     assert coming._future(0) is not None and submitted and submitted[0] != here
+
+
+def test_workers_fork_until_numba_has_started_its_threads(monkeypatch):
+    monkeypatch.setattr(trimmed, "_numba_threads_started", lambda: False)
+    assert trimmed._start_method() == "fork" and trimmed._quick_start(7)
+    monkeypatch.setattr(trimmed, "_numba_threads_started", lambda: True)
+    assert trimmed._start_method() == "forkserver" and not trimmed._quick_start(7)
+
+
+FORKED = """
+import json
+import numpy as np
+from flexwing.analysis import trimmed
+from flexwing.cases.sfw import sfw
+ac = sfw(0.2, n_elements=5, m_chordwise=2)
+built = trimmed.prebuilt(ac, np.array([30.0, 34.0, 38.0]), 1.225, 4, (2.0, 0.01, 2, 0, ()), 2)
+print(trimmed._POOLS[1]._mp_context.get_start_method())
+print(json.dumps([built[V][0].alpha_deg for V in sorted(built)]))
+"""
+
+
+def test_forked_workers_build_the_serial_trims():
+    """A fresh process forks its worker (numba's threads not started): the study runs and its
+    trims are the serial ones to the trim tolerance."""
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", FORKED], capture_output=True, text=True,
+                         timeout=600, check=True).stdout.split("\n")  # fmt: skip
+    assert out[0] == "fork"
+    ac = _small()
+    serial = trimmed.prebuilt(ac, np.array([30.0, 34.0, 38.0]), 1.225, 4,
+                              (2.0, 0.01, 2, 0, ()), 1)  # fmt: skip
+    # the worker's run starts its own continuation: equal to the trim tolerance (1e-6 of W)
+    assert np.allclose(json.loads(out[1]), [serial[V][0].alpha_deg for V in sorted(serial)],
+                       atol=1e-4)  # fmt: skip

@@ -26,9 +26,10 @@ import pickle
 import shutil
 import tempfile
 import threading
+import time
 import weakref
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, TimeoutError
+from concurrent.futures import Future, ProcessPoolExecutor, TimeoutError
 from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
@@ -428,11 +429,16 @@ class _Prebuild:
         self.args = [(aircraft, run, rho, n_modes, opts, self.workers) for run in runs]
         self.folder = _file_folder() if self.workers > 1 else None
         self.shared = shared = None if self.folder is None else (self.folder, float(speeds[0]))
-        self.futures: list = []  # the worker runs', submitted while this process works:
-        self._submitting = threading.Thread(  # starting the pool waits for its imports
-            target=self._submit_runs, args=(self.args[1:], None, shared), daemon=True
-        )
-        self._submitting.start()
+        self.ended: list[float] = []  # perf_counter when each worker run ended
+        self.futures: list = []  # the worker runs', submitted while this process works
+        self._submitting = None  # the thread submitting them while a pool starts
+        if self.workers > 1 and _quick_start(self.workers - 1):
+            self._submit_runs(self.args[1:], None, shared)
+        elif self.workers > 1:  # a forkserver's start waits for its imports
+            self._submitting = threading.Thread(
+                target=self._submit_runs, args=(self.args[1:], None, shared), daemon=True
+            )
+            self._submitting.start()
         self.run_of = {round(float(V), 9): k for k, a in enumerate(self.args[1:])
                        for V in a[1]}  # fmt: skip
         self.late: dict[float, tuple[TrimResult, CoupledModel]] = {}
@@ -443,6 +449,7 @@ class _Prebuild:
                      _trimmed_chunk(*self.args[0], basis=self.basis, shared=shared)}  # fmt: skip
         self.trims = {V: tr for V, (tr, _) in self.here.items()}  # every trim known here
         self.stolen = 0  # speeds of the first worker run built here (``steal``)
+        self.waited_s = 0.0  # wall time this process waited for a worker's model
         self.run_claimed = False  # its worker has claimed the rest of it
         if self.folder is not None:
             weakref.finalize(self, shutil.rmtree, self.folder, True)
@@ -461,15 +468,21 @@ class _Prebuild:
                 _POOLS.pop(self.workers - 1, None)
             finally:
                 self.futures.append(f)
+            if isinstance(f, Future):
+                f.add_done_callback(lambda _: self.ended.append(time.perf_counter()))
 
     def _future(self, k: int):
         """Worker run k's future once the runs are submitted; None if it could not be."""
-        self._submitting.join()
+        self._submitted()
         return self.futures[k]
+
+    def _submitted(self) -> None:
+        if self._submitting is not None:
+            self._submitting.join()
 
     def submit(self, speeds: NDArray, starts: dict) -> None:
         """One more worker run: ``speeds``, each trimmed from its own start (``starts``)."""
-        self._submitting.join()
+        self._submitted()
         k = len(self.futures)
         a = self.args[0][0], speeds, *self.args[0][2:]
         self._submit_runs([a], starts, None)
@@ -496,10 +509,12 @@ class _Prebuild:
             if k == 0 and self.steal(key):
                 continue
             future = self._future(k)
+            t0 = time.perf_counter()
             try:
                 if future is not None:
                     future.result(timeout=WAIT_S)
             except TimeoutError:
+                self.waited_s += time.perf_counter() - t0
                 continue
             except BrokenProcessPool:  # a worker died (memory?): its run here, a new pool
                 _POOLS.pop(self.workers - 1, None)
@@ -561,15 +576,38 @@ _POOLS: dict[int, ProcessPoolExecutor] = {}
 
 def _pool(n: int) -> ProcessPoolExecutor:
     """A pool of ``n`` processes kept for the next study (their imports and compiled kernels
-    are the start-up cost). Forkserver: a fork of a process that has run numba's OpenMP
-    threads is unsafe; the server only imports this module."""
+    are the start-up cost), started as ``_start_method`` says."""
     if n not in _POOLS:
-        methods = multiprocessing.get_all_start_methods()
-        ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+        ctx = multiprocessing.get_context(_start_method())
         if ctx.get_start_method() == "forkserver":
             ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
         _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx)
     return _POOLS[n]
+
+
+def _start_method() -> str:
+    """Fork while this process has not started numba's threads (the workers then start with
+    its imports, in milliseconds instead of ~1.2 CPU-s; a fork of a process that has run
+    numba's OpenMP threads is unsafe); else forkserver (the server only imports this module),
+    or spawn."""
+    methods = multiprocessing.get_all_start_methods()
+    if "fork" in methods and not _numba_threads_started():
+        return "fork"
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
+def _numba_threads_started() -> bool:
+    """Whether numba has launched its threading layer in this process (True if unknown)."""
+    from numba.np.ufunc import parallel
+
+    return bool(getattr(parallel, "_is_initialized", True))
+
+
+def _quick_start(n: int) -> bool:
+    """A pool of ``n`` that is running or starts by fork: submitted to at once, not on a
+    thread (a fork from a thread while this one holds numba's compiler lock would hang the
+    worker on it)."""
+    return n in _POOLS or _start_method() == "fork"
 
 
 def free_flight_state_space(
