@@ -133,15 +133,20 @@ def mode_rates(ms: ModeSystem, Phi: NDArray, dM: NDArray, dK: NDArray) -> NDArra
     return dPhi
 
 
-def polished_basis(model: CoupledModel, steps: int = 2) -> NDArray:
+def polished_basis(
+    model: CoupledModel, steps: int = 2, modes_of: Aircraft | None = None
+) -> NDArray:
     """The model's basis with each elastic mode refined by Newton on its constrained problem
     (``ModeSystem``: the bordered matrix is the Jacobian, quadratic convergence): the dense
     eigensolver's shapes carry round-off ~1e-8 (modal.py's projected problem puts the rigid
-    directions 1e3 x the stiffest DOF), which a difference over p +- h divides by h."""
+    directions 1e3 x the stiffest DOF), which a difference over p +- h divides by h.
+    ``modes_of``: converged to the modes of that case's structure at the model's state instead
+    (a design O(h) away: Newton from the model's own modes)."""
     Phi = model.beam.Phi.copy()
+    of = model if modes_of is None else dataclasses.replace(model, aircraft=modes_of)
     for _ in range(steps):
-        ms = mode_system(dataclasses.replace(model, beam=dataclasses.replace(model.beam, Phi=Phi)))
-        st, d, nr = model.aircraft.structure, ms.dofs, ms.n_rigid
+        ms = mode_system(dataclasses.replace(of, beam=dataclasses.replace(model.beam, Phi=Phi)))
+        st, d, nr = of.aircraft.structure, ms.dofs, ms.n_rigid
         M = mass_matrix(st, model.state)[d][:, d]
         K = linearised_stiffness(st, model.state)[d][:, d]
         for i, (lam, mu, lu) in enumerate(zip(ms.lam, ms.mu, ms.lus, strict=True)):
@@ -153,9 +158,13 @@ def polished_basis(model: CoupledModel, steps: int = 2) -> NDArray:
     return Phi
 
 
-def polished_model(model: CoupledModel, tr: TrimResult) -> CoupledModel:
-    """``model`` (about the trim ``tr``) re-projected on its ``polished_basis``."""
-    return projected_model(model, projection(model, tr), polished_basis(model))
+def polished_model(
+    model: CoupledModel, tr: TrimResult, modes_of: Aircraft | None = None
+) -> CoupledModel:
+    """``model`` (about the trim ``tr``) re-projected on its ``polished_basis`` (``modes_of``:
+    on that case's modes at the model's state, three Newton steps from the model's own)."""
+    Phi = polished_basis(model, 2 if modes_of is None else 3, modes_of)
+    return projected_model(model, projection(model, tr), Phi)
 
 
 @dataclasses.dataclass
@@ -385,36 +394,50 @@ def fixed_trim_rate(
 def onset_rate(
     pt: TrimPoint, z: complex, v: NDArray, w: NDArray, plus: Aircraft, minus: Aircraft, h: float
 ) -> tuple[complex, float, complex]:  # fmt: skip
-    """(dz, d(dt), dz of the trim part) per unit p: the fixed-trim part exact
-    (``fixed_trim_rate``: the structure's and its modes' change), the trim's part one
-    directional central difference (step h) of the model about the trim moved along
-    dx_trim/dp (``trim_rate``)."""
-    dz_fixed = sum(fixed_trim_rate(pt, z, v, w, plus, minus, h))
+    """(dz, d(dt), dz by the moved models) per unit p: the structure's change at the fixed trim
+    and basis exact (``eigenvalue_rate``); the trim's part one directional central difference
+    (step h) of the design point's structure about the trim moved along dx_trim/dp
+    (``trim_rate``), each model projected on the modes of p +- h at its state
+    (``polished_model(modes_of=...)``), so that difference carries the modes' change too.
+    Where the trim does not move (a rotary inertia) or the rate is one-sided (``minus`` the
+    design point: the lumped masses' position, piecewise linear, whose modes' forward
+    difference is first order) the modes' change is Nelson's (``basis_rate``, exact)."""
+    dM, dK = physical_rates(pt.model, plus, minus, h)
+    Phi = pt.model.beam.Phi
+    dz = eigenvalue_rate(pt.model, pt.V, pt.rho, z, v, w, Phi.T @ dM @ Phi, Phi.T @ dK @ Phi)
     dq, dx = trim_rate(pt.jacobian, pt.trim, plus, minus, h)
-    if not (dq.any() or dx.any()):  # a variable the trim does not see (a rotary inertia)
-        return dz_fixed, 0.0, 0j
+    moving, one_sided = bool(dq.any() or dx.any()), minus is pt.aircraft
+    modes_of = (plus, minus) if moving and not one_sided else None
+    if modes_of is None:
+        dPhi = mode_rates(pt.modes, Phi, dM, dK)
+        dz += basis_rate(pt.model, pt.projection, pt.V, pt.rho, v, w, dPhi)
+    if not moving:
+        return dz, 0.0, 0j
     pm = [(pt.aircraft, h, 0.5), (pt.aircraft, -h, -0.5)]  # a central difference
-    dz_trim, d_dt = rebuilt_rate(pt, z, v, w, pm, dq, dx, h, polish=True)
-    return dz_fixed + dz_trim, d_dt, dz_trim
+    dz_moved, d_dt = rebuilt_rate(pt, z, v, w, pm, dq, dx, h, polish=True, modes_of=modes_of)
+    return dz + dz_moved, d_dt, dz_moved
 
 
 def rebuilt_rate(
     pt: TrimPoint, z: complex, v: NDArray, w: NDArray, points: list[tuple[Aircraft, float, float]],
     dq: NDArray, dx: NDArray, h: float, polish: bool = False,
+    modes_of: tuple[Aircraft, ...] | None = None,
 ) -> tuple[complex, float]:  # fmt: skip
     """(dz, d(dt)) per unit p from the models about the trim moved by the implicit function
     theorem's rate, Sum c A(case, trim + e (dq, dx)) / h over ``points`` (case, e, c), each
     with its modes rebuilt (as the re-trimmed differences; no re-trim): the whole dA/dp but
     its truncation h^2, without a trim solve. ``polish``: each moved model's modes refined to
-    round-off (``polished_model``; the design point's must be too)."""
+    round-off (``polished_model``; the design point's must be too), on the modes of
+    ``modes_of`` (one case a point) where given."""
     dA, d_dt = 0.0, 0.0
-    for ac, e, c in points:
+    for k, (ac, e, c) in enumerate(points):
         if e == 0.0:
             m = pt.model
         else:
             moved = moved_trim(pt.trim, dq, dx, e)
             m = model_about_trim(ac, moved, pt.basis, pt.wake_chords, pt.alpha, controls=())
-            m = polished_model(m, moved) if polish else m
+            of = None if modes_of is None else modes_of[k]
+            m = polished_model(m, moved, of) if polish else m
         A = m.state_space(pt.V, pt.rho).A
         if A.shape != (len(v), len(v)):
             raise ConvergenceError(f"free-flight sensitivity: the model about the moved trim has "
