@@ -1,6 +1,9 @@
-"""x (npy) -> scheduled controller files like design._fixed_order: point i = Tustin of Eq. (F1)
-at knot i's plant step, info from bff_of.npz (same sensors, actuator, knots, model)."""
+"""comp_TAG.json of optimise.py (or an x.npy of the older runs) -> scheduled controller files
+like design._fixed_order: point i = Tustin of Eq. (F1) at knot i's plant step, info from
+bff_of.npz (same sensors, actuator, knots, model).
+Run: python export.py comp_TAG.json OUT [points.npz]"""
 
+import json
 import os
 import sys
 
@@ -9,25 +12,28 @@ import numpy as np
 from points_io import HERE, S, bscale, knots, load_points
 
 from flexwing.control.controller import Controller, load_controller
-from flexwing.control.fixed_order import Targets, _Problem, point_record
+from flexwing.control.fixed_order import Compensator, Problem, Targets, point_record
 
-x = np.load(sys.argv[1])
-out = sys.argv[2]
+src, out = sys.argv[1], sys.argv[2]
+pts = load_points(sys.argv[3] if len(sys.argv) > 3 else None)
+if src.endswith(".json"):
+    with open(src) as f:
+        made = json.load(f)
+    comp = Compensator.from_dict(made["compensator"])
+else:  # an x of the first runs (no washout)
+    made = {}
+    comp = Problem(pts, S, knots, 3, bscale, Targets()).comp(np.load(src))
 old = load_controller(os.path.join(HERE, "bff_of.npz"))
-pts = load_points()
-prob = _Problem(pts, S, knots, 3, bscale, Targets())
-comp = prob.comp(x)
 info = dict(old.info)
 info["point_designs"] = [
     {
         "compensator": comp.to_dict(),
         "made_by": " ".join(sys.argv),
+        "optimise_args": made.get("args"),
         "figures": [point_record(comp, p) for p in pts],
     }
 ]
-mats = []
-for V, p in zip(knots, old.points, strict=True):
-    mats.append(comp.discrete(V, p.dt) + (p.dt,))
+mats = [comp.discrete(V, p.dt) + (p.dt,) for V, p in zip(knots, old.points, strict=True)]
 names = (list(old.input_names), list(old.output_names), old.design, info)
 cps = [Controller(*m, *names) for m in mats]
 c0 = cps[0]

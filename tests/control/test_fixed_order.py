@@ -106,7 +106,7 @@ def problem(tiny):
     """The optimiser's problem on two models of the tiny mesh (44 m/s with margins, 30 m/s
     held to stability), at a random compensator of order 4 with two knots."""
     from flexwing.control.design import design_model
-    from flexwing.control.fixed_order import DesignPoint, Targets, _Problem
+    from flexwing.control.fixed_order import DesignPoint, Problem, Targets
 
     ac, m = tiny
     acts = parse_actuators(ac, None)
@@ -114,7 +114,7 @@ def problem(tiny):
     for V, margins in ((44.0, True), (30.0, False)):
         dm = design_model(control_plant(m, ac, V, 1.225, acts, SENSORS[:2]))
         pts.append(DesignPoint.of(dm.ss, V, acts[0].bandwidth_hz, f"@{V:g}", margins, n_freq=40))
-    prob = _Problem(pts, selector(SENSORS[:2]), [35.0, 50.0], 2, np.array([10.0, 1.0]), Targets())
+    prob = Problem(pts, selector(SENSORS[:2]), [35.0, 50.0], 2, np.array([10.0, 1.0]), Targets())
     rng = np.random.default_rng(1)
     x = np.concatenate([[-0.8, -3.0], [2.0, 0.6], 0.3 * rng.standard_normal(2 * 4 * 2)])
     return prob, x
@@ -134,6 +134,89 @@ def test_the_merit_gradient_is_the_derivative_of_the_merit(problem):
         ]
     )
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+
+
+def _variant(prob, **kw):
+    from flexwing.control.fixed_order import Problem
+
+    return Problem(prob.points, prob.S, list(prob.knots), prob.np, prob.bscale, prob.t, **kw)
+
+
+@pytest.mark.parametrize("per_model, washout", [(True, ()), (False, (0,)), (True, (0, 1))])
+def test_the_per_model_and_washout_gradients_are_the_derivatives_of_their_merits(
+    problem, per_model, washout
+):
+    """Eq. (F4) (the mean of each model's soft max against zero) and the washout of Eq. (F5)
+    (b_j projected off the basis at s = 0, which moves with the poles): the analytic gradient
+    equals central differences in every parameter, as for Eq. (F3)."""
+    base, x = problem
+    prob = _variant(base, per_model=per_model, washout=washout)
+    F, g = prob.merit(x, 20.0)
+    h = 1e-6  # central differences: error O(h^2 F''') against gradients ~1e-3-1
+    fd = np.array(
+        [
+            (prob.merit(x + h * e, 20.0, False) - prob.merit(x - h * e, 20.0, False)) / (2 * h)
+            for e in np.eye(len(x))
+        ]
+    )
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+
+
+def test_a_washed_out_channel_has_no_gain_at_zero_frequency(problem):
+    """Eq. (F5): the channels named in ``washout`` have K_j(0) = 0 at every speed (between
+    the knots too) and in the Tustin map at z = 1; the others keep their DC gain."""
+    base, x = problem
+    comp = _variant(base, washout=(0,)).comp(x)
+    for V in (30.0, 42.0, 60.0):
+        dc = comp.response(V, np.array([0j]))[:, 0]
+        assert abs(dc[0]) < 1e-12 * np.abs(comp.B_knots).max()  # round-off of the projection
+        assert abs(dc[1]) > 1e-6
+        Ak, Bk, Ck, Dk = comp.discrete(V, 0.004)
+        dz = Ck @ np.linalg.solve(np.eye(comp.order) - Ak, Bk) + Dk
+        assert abs(dz[0, 0]) < 1e-9 * np.abs(dz).max()  # the Tustin map's solve round-off
+
+
+def test_the_per_model_merit_tends_to_the_mean_of_each_models_excess(problem):
+    """Eq. (F4): (1/beta) log(1 + sum exp(beta g)) lies between max(0, max g) and that plus
+    log(1 + n_g) / beta, per model; the merit is their mean."""
+    base, x = problem
+    prob = _variant(base, per_model=True)
+    tops = [max(0.0, w) for w in prob.worst_per_model(x)]
+    n_g = [sum(len(f.g) for _, f in m) for m in prob.model_families(x, False)]
+    for beta in (5.0, 60.0):
+        F = prob.merit(x, beta, False)
+        assert np.mean(tops) - 1e-12 <= F <= np.mean(tops) + np.mean(np.log1p(n_g)) / beta
+
+
+def test_the_series_washout_is_one_realisation_with_the_washout_in_the_plant(problem):
+    """Eq. (F6): ``WashedOut`` (poles of F1 plus -a, A and C fixed, B linear in B(V)) has the
+    transfer K(s) s / (s + a) on the washed channel, and its closed loop on a design point has
+    the roots of the plain compensator on ``washed_point`` (the washout taken into the plant):
+    the Tustin map of a product is the product of the maps."""
+    from flexwing.control.fixed_order import WashedOut, washed_point
+
+    prob, x = problem
+    comp = prob.comp(x)
+    wo = WashedOut(comp, 0.7, (0,))
+    s = 1j * np.array([0.1, 2.0, 30.0])
+    A, B, C, _ = wo.continuous(44.0)
+    G = np.array([C @ np.linalg.solve(si * np.eye(A.shape[0]) - A, B) for si in s])[:, 0].T
+    np.testing.assert_allclose(G, wo.response(44.0, s), rtol=1e-10, atol=1e-14)
+    for p in prob.points:
+        q = washed_point(p, [0], 0.7)
+        roots = []
+        for (Ak, Bk, Ck, Dk), pl in ((wo.discrete(p.V, p.dt), p), (comp.discrete(p.V, p.dt), q)):
+            Acl = np.block([[pl.A + pl.Bu @ Dk @ pl.C, pl.Bu @ Ck], [Bk @ pl.C, Ak]])
+            roots.append(np.sort_complex(np.linalg.eigvals(Acl)))
+        np.testing.assert_allclose(roots[0], roots[1], atol=1e-9)  # eigenvalue round-off
+
+
+def test_a_washout_of_an_unknown_channel_is_refused(problem):
+    from flexwing.errors import CaseError
+
+    base, _ = problem
+    with pytest.raises(CaseError, match="washout"):
+        _variant(base, washout=(2,))
 
 
 def test_the_soft_max_bounds_the_largest_constraint(problem):

@@ -400,11 +400,15 @@ def _fixed_order(
     compensator_order, mass_cases, model_speeds_ms, max_iter: int = 200,
     phase_deg: float = 47.0, rate_cap_deg_s: float = 100.0, deflection_cap_deg: float = 10.0,
     robust_to_ms: float = 60.0, reference_rate_weight: float = 1e6, fit_starts: int = 6,
+    per_model: bool = True,
 ) -> tuple[list[tuple], list[dict]]:  # fmt: skip
     """Point controllers (A, B, C, D, dt) at the knots of the fixed-order design
     (control/fixed_order.py) and its record: the reference, the rate-weighted LQG-LTR (Eq. D3,
     ``reference_rate_weight``) at every knot on the baseline; the multi-model set: the baseline
-    (margins) and ``mass_cases`` (stability, up to ``robust_to_ms``: the goal is 55 m/s)."""
+    (margins) and ``mass_cases`` (stability, up to ``robust_to_ms``: the goal is 55 m/s); the
+    merit of Eq. (F4) (each model's soft max, averaged) unless ``per_model`` is False (Eq. F3,
+    the soft max of all: there the mass-case models that cannot be held took the gradient and
+    the baseline's margins fell to 1.97-3.99 dB, docs/control.md)."""
     from flexwing.control.fixed_order import DesignPoint, Targets, design_fixed_order
     from flexwing.control.loops import frequency_responses
 
@@ -429,7 +433,7 @@ def _fixed_order(
     targets = Targets(phase_deg, rate_cap_deg_s, deflection_cap_deg)
     comp, rec = design_fixed_order(
         points, sensors, knots, refs, compensator_order // 2, targets, max_iter,
-        n_fit_starts=fit_starts, sensor_noise=_scales(sensors),
+        n_fit_starts=fit_starts, sensor_noise=_scales(sensors), per_model=per_model,
     )  # fmt: skip
     rec["compensator"] = comp.to_dict()
     pts = [comp.discrete(V, p.dt) + (p.dt,) for V, p in zip(knots, knot_plants, strict=True)]

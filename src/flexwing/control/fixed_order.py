@@ -39,8 +39,22 @@ over their caps less 1 (the rate times ``Targets.rate_weight``). F_beta -> max g
 and rational in the poles; a root moves by d mu = w^H dA_cl v / (w^H v) (w, v its left and
 right eigenvectors; A_cl of the Tustin compensator on the design model). Roots within
 NEUTRAL_TOL of zero (the rigid roots the loop cannot move) are skipped, as in the closed-loop
-analysis. (Before: Nelder-Mead knot by knot on a weighted sum of the same excesses, and SLSQP
-with difference Jacobians, which made no progress in 30 iterations.)
+analysis.
+
+With ``Problem(per_model=True)`` the merit is instead the mean over the models m of each
+model's soft max against zero,
+
+    F4 = (1 / M) sum_m (1 / beta) log(1 + sum_{g in m} exp(beta g))  -> mean_m max(0, max g),
+
+so a model no design of the structure can hold (the 30 % mass case above its open-loop
+instability) weighs as one model among M, not as the whole max. ``washout`` holds the DC gain
+of the named channels at zero (Eq. F5: each knot's b_j projected off the basis at s = 0, u of
+``dc_row``, b - u (u . b) / (u . u), which moves with the poles); ``washed_point`` and
+``WashedOut`` (Eq. F6) put a fixed washout s / (s + a) in series instead (one real pole per
+channel; on the SFW both left the start unstable over most of the range, and from there
+L-BFGS-B did not recover: the loop needs its low-frequency pitch-rate gain, docs/control.md).
+(Before: Nelder-Mead knot by knot on a weighted sum of the same excesses, and SLSQP with
+difference Jacobians, which made no progress in 30 iterations.)
 """
 
 from __future__ import annotations
@@ -151,6 +165,15 @@ class Compensator:
             "order": self.order,
         }
 
+    @classmethod
+    def from_dict(cls, d: dict) -> Compensator:
+        """The compensator of ``to_dict`` (as stored in a controller's ``info``)."""
+        poles = np.asarray(d["poles_1_s"], float)
+        return cls(
+            poles[:, 0], poles[:, 1], np.asarray(d["B_knots"], float),
+            np.asarray(d["knots_ms"], float), np.asarray(d["channels"], float),
+        )  # fmt: skip
+
 
 def tustin(A: NDArray, B: NDArray, C: NDArray, D: NDArray, dt: float) -> tuple[NDArray, ...]:
     """The bilinear map of a continuous (A, B, C, D) at step dt (the formulas of
@@ -191,6 +214,85 @@ class DesignPoint:
             V, ss.dt, ss.A, ss.B[:, :1], ss.C, z, G[:, 0], G[:, 1], np.exp(-w * ss.dt), w, label,
             margins_required,
         )  # fmt: skip
+
+
+def washout_filter(a: float, dt: float) -> tuple[float, float, float, float]:
+    """The washout s / (s + a) (a in 1/s; continuous (-a, 1, -a, 1)) by Tustin at step dt:
+    (a_w, b_w, c_w, d_w) of Eq. (F6)."""
+    A, B, C, D = tustin(np.array([[-a]]), np.array([[1.0]]), np.array([[-a]]), np.ones((1, 1)), dt)
+    return float(A[0, 0]), float(B[0, 0]), float(C[0, 0]), float(D[0, 0])
+
+
+def washed_point(p: DesignPoint, sensors: list[int], a: float) -> DesignPoint:
+    """The design point with the washout s / (s + a) on the sensors of index ``sensors``
+    taken into the plant (Eq. F6): one state each, x_w' = a_w x_w + b_w y_i, y_i <- c_w x_w +
+    d_w y_i; P_yu, P_yw of those rows times the washout at z (the Tustin map of a product is
+    the product of the maps, so the compensator of Eq. F1 on this point is ``washed_out``'s
+    on the plant)."""
+    aw, bw, cw, dw = washout_filter(a, p.dt)
+    n, m = p.A.shape[0], len(sensors)
+    A = np.block([[p.A, np.zeros((n, m))], [bw * p.C[sensors], aw * np.eye(m)]])
+    C = np.hstack([p.C, np.zeros((p.C.shape[0], m))])
+    for k, i in enumerate(sensors):
+        C[i, :n] *= dw
+        C[i, n + k] = cw
+    s = (2 / p.dt) * (p.z - 1) / (p.z + 1)
+    w = np.ones(p.C.shape[0], complex)[:, None] * np.ones_like(p.z)[None, :]
+    w[sensors] = s / (s + a)
+    return DesignPoint(
+        p.V, p.dt, A, np.vstack([p.Bu, np.zeros((m, p.Bu.shape[1]))]), C, p.z, w * p.Pyu,
+        w * p.Pyw, p.servo_a, p.omega_a, p.label, p.margins_required,
+    )  # fmt: skip
+
+
+@dataclass
+class WashedOut:
+    """Eq. (F6): the compensator of Eq. (F1) after the washout s / (s + a) on its channels
+    ``washed`` (indices of S's rows), K_j(s) s / (s + a), realised with the poles of (F1) and
+    one real pole -a per washed channel, A and C the same at every speed and B linear in B(V):
+    column j [B_j - v_j; (C v_j) e_k], v_j = a (A + aI)^-1 B_j, C' = [C, 1, ...] (so the
+    schedule blends to one realisation, as for F1)."""
+
+    comp: Compensator
+    a: float
+    washed: tuple[int, ...]
+
+    @property
+    def order(self) -> int:
+        return self.comp.order + len(self.washed)
+
+    def continuous(self, V: float) -> tuple[NDArray, ...]:
+        c, m = self.comp, len(self.washed)
+        A0, B0 = c.A(), c.B_at(V)
+        n = A0.shape[0]
+        A = scipy.linalg.block_diag(A0, -self.a * np.eye(m))
+        C = np.hstack([c.C(), np.ones((1, m))])
+        B = np.vstack([B0, np.zeros((m, B0.shape[1]))])
+        for k, j in enumerate(self.washed):
+            v = self.a * np.linalg.solve(A0 + self.a * np.eye(n), B0[:, j])
+            B[:n, j] = B0[:, j] - v
+            B[n + k, j] = float((c.C() @ v)[0])
+        return A, B @ c.S, C, np.zeros((1, c.S.shape[1]))
+
+    def discrete(self, V: float, dt: float) -> tuple[NDArray, ...]:
+        return tustin(*self.continuous(V), dt)
+
+    def response(self, V: float, s: NDArray) -> NDArray:
+        """K(s) (n_sensors, n_s): Eq. (F1) times the washout on the washed channels."""
+        w = np.ones((self.comp.S.shape[0], len(s)), complex)
+        w[list(self.washed)] = s / (s + self.a)
+        B = self.comp.B_at(V)
+        return np.einsum("ns,nc,cs,cy->ys", self.comp.basis(s), B, w, self.comp.S)
+
+    def to_dict(self) -> dict:
+        return {
+            **self.comp.to_dict(),
+            "structure": "K(s) = C (sI - A)^-1 B(V) W(s) S, W = s / (s + a) on the washed "
+            "channels (Eqs. F1, F6 of control/fixed_order.py)",
+            "washout_1_s": self.a,
+            "washed_channels": list(self.washed),
+            "order": self.order,
+        }
 
 
 @dataclass
@@ -381,70 +483,176 @@ class Targets:
     rate_weight: float = 0.25
 
 
-class _Problem:
-    """Parameter vector <-> Compensator, scaled: sigma, omega in 10 1/s, B in ``bscale`` per
-    channel; the soft-max merit of Eq. (F3) over every model and its gradient."""
+def dc_row(sigma: NDArray, omega: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """The basis of Eq. (F1) at s = 0, u (order,): a channel's DC gain is u . b_j, pair i
+    [-sigma_i, omega_i] / (sigma_i^2 + omega_i^2); with du / d sigma_i, du / d omega_i (each
+    (n_pairs, 2): the pair's two entries)."""
+    den = sigma**2 + omega**2
+    u = np.column_stack([-sigma / den, omega / den]).ravel()
+    d2 = den**2
+    du_ds = np.column_stack([(sigma**2 - omega**2) / d2, -2 * omega * sigma / d2])
+    du_dw = np.column_stack([2 * sigma * omega / d2, (sigma**2 - omega**2) / d2])
+    return u, du_ds, du_dw
 
-    def __init__(self, points, S, knots, n_pairs, bscale, targets: Targets):
+
+class Problem:
+    """Parameter vector <-> Compensator, scaled: sigma, omega in 10 1/s, B in ``bscale`` per
+    channel; the merit over every model and its gradient: the soft max of Eq. (F3), or with
+    ``per_model`` the mean over the models of each model's soft max against zero (Eq. F4), so
+    a model that cannot be held does not take the whole gradient. ``washout``: the channels
+    (indices of ``S``'s rows) whose DC gain is held at zero at every knot (Eq. F5: b_j
+    projected off the basis at s = 0, u of ``dc_row``; Tustin keeps it: s = 0 is z = 1)."""
+
+    def __init__(
+        self,
+        points: list[DesignPoint],
+        S: NDArray,
+        knots: list[float],
+        n_pairs: int,
+        bscale: NDArray,
+        targets: Targets,
+        per_model: bool = False,
+        washout: tuple[int, ...] = (),
+    ):
         self.points, self.S, self.knots = points, S, np.asarray(knots, float)
         self.nc, self.nk, self.np = S.shape[0], len(knots), n_pairs
         self.bscale, self.t = bscale, targets
+        self.per_model, self.washout = per_model, tuple(washout)
+        if any(not 0 <= j < self.nc for j in self.washout):
+            raise CaseError("washout", self.washout, f"channel indices in 0..{self.nc - 1}")
         self.alpha = disk_alpha(targets.phase_deg)
         self.consts = [PointConstants.of(p, S, self.knots) for p in points]
         nb = self.nk * 2 * n_pairs * self.nc
         self.bounds = [(-20.0, -0.05)] * n_pairs + [(0.1, 20.0)] * n_pairs
         self.bounds += [(-1e3, 1e3)] * nb
 
-    def comp(self, x: NDArray) -> Compensator:
+    def _raw(self, x: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """sigma, omega (1/s, rad/s) and B before the washout of Eq. (F5)."""
         n = self.np
         B = x[2 * n :].reshape(self.nk, 2 * n, self.nc) * self.bscale[None, None, :]
-        return Compensator(10 * x[:n], 10 * x[n : 2 * n], B, self.knots, self.S)
+        return 10 * x[:n], 10 * x[n : 2 * n], B
+
+    def comp(self, x: NDArray) -> Compensator:
+        sigma, omega, B = self._raw(x)
+        if self.washout:  # Eq. (F5): b_j - u (u . b_j) / (u . u)
+            u = dc_row(sigma, omega)[0]
+            w = list(self.washout)
+            B = B.copy()
+            B[:, :, w] -= (
+                np.einsum("i,kiw->kw", u, B[:, :, w])[:, None, :] * (u / (u @ u))[None, :, None]
+            )
+        return Compensator(sigma, omega, B, self.knots, self.S)
 
     def figures(self, x: NDArray) -> list[PointFigures]:
         c = self.comp(x)
         return [evaluate(c, p, self.t) for p in self.points]
 
-    def families(self, x: NDArray, grad: bool = True) -> list[tuple[NDArray, Constraint]]:
-        """(knot weights, constraint family) of every model, the rate family weighted."""
+    def model_families(self, x: NDArray, grad: bool = True) -> list[list[tuple]]:
+        """Per model: (knot weights, constraint family) of each family, the rate weighted."""
         comp, out = self.comp(x), []
         for c in self.consts:
+            fams = []
             for name, f in constraints(comp, c, self.alpha, self.t, grad).items():
                 w = self.t.rate_weight if name == "rate" else 1.0
                 if w == 0.0:  # the rate left out
                     continue
                 if w != 1.0:
                     f = Constraint(*(None if d is None else w * d for d in (f.g, f.dB, f.dpoles)))
-                out.append((c.w_knot, f))
+                fams.append((c.w_knot, f))
+            out.append(fams)
         return out
+
+    def families(self, x: NDArray, grad: bool = True) -> list[tuple[NDArray, Constraint]]:
+        """(knot weights, constraint family) of every model, the rate family weighted."""
+        return [f for m in self.model_families(x, grad) for f in m]
 
     def merit(self, x: NDArray, beta: float, grad: bool = True):
         """Eq. (F3): the soft max (1/beta) log sum exp(beta g) over every constraint value g of
-        every model (-> max g as beta grows; <= 0: every goal met), and its gradient in x."""
-        fam = self.families(x, grad)
-        top = max(float(f.g.max()) for _, f in fam if len(f.g))
-        e = [np.exp(beta * (f.g - top)) for _, f in fam]
-        Z = sum(float(ei.sum()) for ei in e)
-        F = top + np.log(Z) / beta
+        every model (-> max g as beta grows; <= 0: every goal met); with ``per_model`` Eq. (F4):
+        the mean over the models m of (1/beta) log(1 + sum_m exp(beta g)) (-> max(0, max_m g));
+        and the gradient in x."""
+        groups = self.model_families(x, grad) if self.per_model else [self.families(x, grad)]
+        F, gB = 0.0, np.zeros((self.nk, 2 * self.np, self.nc))
+        gp = np.zeros(2 * self.np)
+        for fam in groups:
+            tops = [float(f.g.max()) for _, f in fam if len(f.g)]
+            top = max(tops + ([0.0] if self.per_model else []))
+            e = [np.exp(beta * (f.g - top)) for _, f in fam]
+            Z = sum(float(ei.sum()) for ei in e) + (np.exp(-beta * top) if self.per_model else 0.0)
+            F += top + np.log(Z) / beta
+            if grad:
+                for ei, (wk, f) in zip(e, fam, strict=True):
+                    gB += wk[:, None, None] * (f.dB @ ei)[None] / Z
+                    gp += (f.dpoles @ ei) / Z
+        F, gB, gp = F / len(groups), gB / len(groups), gp / len(groups)
         if not grad:
             return F
-        gB = np.zeros((self.nk, 2 * self.np, self.nc))
-        gp = np.zeros(2 * self.np)
-        for ei, (wk, f) in zip(e, fam, strict=True):
-            gB += wk[:, None, None] * (f.dB @ ei)[None] / Z
-            gp += (f.dpoles @ ei) / Z
+        if self.washout:
+            gB, gp = self._washout_chain(x, gB, gp)
         return F, np.concatenate([10.0 * gp, (gB * self.bscale[None, None, :]).ravel()])
+
+    def _washout_chain(self, x: NDArray, gB: NDArray, gp: NDArray) -> tuple[NDArray, NDArray]:
+        """The gradient in the raw B and the poles through Eq. (F5): B_eff = b - u (u . b) /
+        (u . u), so dF/db = P dF/dB_eff, and dF/du = -G (u.b)/uu - b (G.u)/uu + 2 u (u.b)(G.u)/
+        uu^2 (G = dF/dB_eff), taken to sigma, omega by ``dc_row``'s derivatives."""
+        sigma, omega, B = self._raw(x)
+        u, du_ds, du_dw = dc_row(sigma, omega)
+        uu = u @ u
+        gB, gp = gB.copy(), gp.copy()
+        n = self.np
+        for j in self.washout:
+            for k in range(self.nk):
+                G, b = gB[k, :, j].copy(), B[k, :, j]
+                ub, Gu = u @ b, G @ u
+                gB[k, :, j] = G - u * Gu / uu
+                dFdu = -G * ub / uu - b * Gu / uu + 2 * u * ub * Gu / uu**2
+                dFdu = dFdu.reshape(n, 2)
+                gp[:n] += np.sum(dFdu * du_ds, axis=1)
+                gp[n:] += np.sum(dFdu * du_dw, axis=1)
+        return gB, gp
 
     def worst(self, x: NDArray) -> float:
         """max g over the set (<= 0: every goal met, the rate as weighted)."""
         return float(max(f.g.max() for _, f in self.families(x, False) if len(f.g)))
+
+    def worst_per_model(self, x: NDArray) -> list[float]:
+        """max g of each model (the order of ``points``)."""
+        return [
+            float(max(f.g.max() for _, f in m if len(f.g))) for m in self.model_families(x, False)
+        ]
+
+    def score(self, x: NDArray) -> float:
+        """What ``optimise`` keeps the least of: the max g over the set (Eq. F3's limit), or with
+        ``per_model`` the mean over the models of max(0, max_m g) (Eq. F4's)."""
+        if not self.per_model:
+            return self.worst(x)
+        return float(np.mean(np.maximum(0.0, self.worst_per_model(x))))
 
     def objective(self, x: NDArray) -> float:
         """Mean over the models of the peak rate demand relative to its cap."""
         return float(np.mean([q.rate_deg_s / self.t.rate_cap_deg_s for q in self.figures(x)]))
 
 
+def washout_channels(sensors: list[str], names: tuple[str, ...]) -> tuple[int, ...]:
+    """The channels (``channels``) of the sensors ``names`` (Eq. F5's washout)."""
+    ch = channels(sensors)
+    out = []
+    for n in names:
+        if n not in sensors:
+            raise CaseError("--washout", n, "one of the sensors " + ",".join(sensors))
+        out.append(next(j for j, g in enumerate(ch) if sensors.index(n) in g))
+    return tuple(sorted(set(out)))
+
+
+def select_points(points: list[DesignPoint], top_ms: dict[str, float]) -> list[DesignPoint]:
+    """The models of ``points`` whose label's case (before '@') is held to at most
+    ``top_ms[case]`` (a case not named: every speed), e.g. {'m30': 55.0}: each mass case only
+    to the speeds where it can be held."""
+    return [p for p in points if p.V <= top_ms.get(p.label.split("@")[0], np.inf)]
+
+
 def fit_reference(
-    prob: _Problem, refs: list[tuple[DesignPoint, NDArray]], n_starts: int, rng
+    prob: Problem, refs: list[tuple[DesignPoint, NDArray]], n_starts: int, rng
 ) -> NDArray:
     """Starting parameters: Eq. (F1) fitted to a reference controller's response at each knot
     (``refs``: the knot's design point and the reference K (n_sensors, n_z) on its grid), the
@@ -493,27 +701,37 @@ def fit_reference(
 BETAS = (5.0, 20.0, 60.0, 200.0)  # soft-max sharpness, one L-BFGS-B run each (Eq. F3)
 
 
-def optimise(prob: _Problem, x0: NDArray, max_iter: int = 200) -> tuple[NDArray, dict]:
+MAX_LINE_SEARCH = 60  # L-BFGS-B's evaluations per line search (SciPy's default 20 fails where a
+# root near the neutral ones moves fast: the 30 % case at 55 m/s, 0.13 1/s per 1e-4 of a gain)
+
+
+def optimise(prob: Problem, x0: NDArray, max_iter: int = 200) -> tuple[NDArray, dict]:
     """Every parameter at once (the poles and every knot's gains): SciPy's L-BFGS-B on the
-    soft max of Eq. (F3) with its analytic gradient, sharpened through BETAS (``max_iter``
-    iterations each), the best point by the hard max kept: (x, record)."""
+    soft max of Eq. (F3) (or F4) with its analytic gradient, sharpened through BETAS
+    (``max_iter`` iterations each), each stage from the best point so far (a stage whose line
+    search fails returns its last trial, which can be worse), the best kept by ``score``:
+    (x, record)."""
     lo = np.array([b[0] for b in prob.bounds])
     hi = np.array([b[1] for b in prob.bounds])
     x = np.clip(x0, lo, hi)
-    best = (prob.worst(x), x)
-    rec = {"start_worst": best[0], "stages": []}
+    best = (prob.score(x), x)
+    rec = {"start_worst": prob.worst(x), "start_score": best[0], "stages": []}
     for beta in BETAS:
         r = minimize(
-            prob.merit, x, args=(beta,), jac=True, method="L-BFGS-B", bounds=prob.bounds,
-            options={"maxiter": max_iter},
+            prob.merit, best[1], args=(beta,), jac=True, method="L-BFGS-B", bounds=prob.bounds,
+            options={"maxiter": max_iter, "maxls": MAX_LINE_SEARCH},
         )  # fmt: skip
-        x = r.x
-        w = prob.worst(x)
-        if w < best[0]:
-            best = (w, x.copy())
-        LOG.info("beta %g: soft max %.4g, max %.4g (%d iterations)", beta, r.fun, w, r.nit)
-        rec["stages"].append({"beta": beta, "soft_max": float(r.fun), "max": w, "nit": r.nit})
-    rec.update({"worst": best[0], "objective": prob.objective(best[1])})
+        w, sc = prob.worst(r.x), prob.score(r.x)
+        if sc < best[0]:
+            best = (sc, r.x.copy())
+        LOG.info("beta %g: soft max %.4g, max %.4g, score %.4g (%d iterations)", beta, r.fun, w,
+                 sc, r.nit)  # fmt: skip
+        rec["stages"].append(
+            {"beta": beta, "soft_max": float(r.fun), "max": w, "score": sc, "nit": r.nit}
+        )
+    rec.update(
+        {"worst": prob.worst(best[1]), "score": best[0], "objective": prob.objective(best[1])}
+    )
     return best[1], rec
 
 
@@ -528,23 +746,30 @@ def design_fixed_order(
     seed: int = 0,
     n_fit_starts: int = 6,
     sensor_noise: NDArray | None = None,
+    per_model: bool = False,
+    washout: tuple[str, ...] = (),
 ) -> tuple[Compensator, dict]:
     """The compensator of Eq. (F1) (module docstring): start fitted to ``refs``, then the
-    knot-wise search on ``points``; (compensator, record with the optimum's figures). The
-    gains are scaled by 1e-2 / ``sensor_noise`` of each channel's first sensor (default 1)."""
+    joint search on ``points`` (Eq. F3, or F4 with ``per_model``; the sensors of ``washout``
+    with no DC gain, Eq. F5); (compensator, record with the optimum's figures). The gains are
+    scaled by 1e-2 / ``sensor_noise`` of each channel's first sensor (default 1)."""
     if n_pairs < 1:
         raise CaseError("--order", 2 * n_pairs, "an even order >= 2 (pole pairs of Eq. F1)")
     t = targets or Targets()
     S = selector(sensors)
     noise = np.ones(len(sensors)) if sensor_noise is None else np.asarray(sensor_noise, float)
     bscale = np.array([1e-2 / noise[g[0]] for g in channels(sensors)])
-    prob = _Problem(points, S, knots_ms, n_pairs, bscale, t)
+    prob = Problem(
+        points, S, knots_ms, n_pairs, bscale, t, per_model, washout_channels(sensors, washout)
+    )
     x0 = fit_reference(prob, refs, n_fit_starts, np.random.default_rng(seed))
     x, rec = optimise(prob, x0, max_iter)
     comp = prob.comp(x)
     rec.update(
         {
             "targets": dict(t.__dict__),
+            "merit": "F4 per model" if per_model else "F3 max",
+            "washout": list(washout),
             "seed": seed,
             "models": [p.label for p in points],
             "figures": [point_record(comp, p) for p in points],
