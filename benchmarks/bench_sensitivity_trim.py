@@ -9,7 +9,9 @@ mass_span_fraction). The onset is found once; then each method's gradient is tim
 seconds (time.process_time, this process: the gradient runs no worker), minimum of
 ``--repeat`` interleaved runs; the ratio to "fd" is printed with the target (< 1) and the largest
 relative difference of each method's gradient from "fd-polished" (fd with every rebuilt model's
-modes refined to round-off; target 1e-6). Run with threads = 1:
+modes refined to round-off; target 1e-6: at the default re-trim tolerance 1e-9 its per-element
+trim rate is ~1e-10 / h off, 3.8e-3 of mass_per_length[7]; ``--retrim-tol 1e-12`` where the
+trims converge there, e.g. ``--variables three``). Run with threads = 1:
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 NUMBA_NUM_THREADS=1 \
         python benchmarks/bench_sensitivity_trim.py [--variables three] [--verbose]
@@ -32,7 +34,11 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--variables", default="all", choices=("all", "three"))
     ap.add_argument("--verbose", action="store_true", help="every variable's three derivatives")
+    ap.add_argument("--retrim-tol", type=float, default=S.RETRIM_TOL,
+                    help="the re-trims' tolerance (1e-12: fd's per-element trim rate right, "
+                    "but some designs' trims do not converge there)")  # fmt: skip
     a = ap.parse_args()
+    S.RETRIM_TOL = a.retrim_tol
     aircraft = get_case("sfw", {"n_elements": 10, "m_chordwise": 4})
     paths = ([f"beams.*.{w}[*]" for w in ("stiffness.GJ", "stiffness.EI2", "mass_per_length",
                                           "inertia")] + ["mass_span_fraction"]

@@ -151,6 +151,18 @@ def test_polished_basis_is_the_constrained_eigenbasis(point):
     assert np.linalg.norm(again - P) <= 1e-9 * np.linalg.norm(P)
 
 
+def test_polished_basis_of_another_design_is_its_rebuilt_polished_basis(point):
+    """``polished_basis(modes_of=p + h)`` from the design point's modes (exact's models about
+    the moved trim) is the basis rebuilt for p + h and polished, to 1e-9 (Newton converges
+    quadratically from O(h) = 1e-3 away: 1e-6, 1e-12 after two of its three steps)."""
+    ac, pt, *_ = point
+    plus = _moved(ac, "beams.*.stiffness.GJ", 1e-3)[0]
+    P = T.polished_basis(pt.model, 3, plus)
+    ref = T.polished_basis(_polished(ac, pt, plus))
+    assert np.linalg.norm(P - ref) <= 1e-9 * np.linalg.norm(ref)
+    assert np.linalg.norm(P - pt.model.beam.Phi) > 1e-5 * np.linalg.norm(ref)  # it moved
+
+
 @pytest.mark.parametrize("path", ["beams.*.stiffness.GJ", "lumped_masses.*.mass"])
 def test_mode_rates_match_differences_of_polished_modes(point, path):
     """Nelson's dPhi/dp at the fixed trim against central differences of the rebuilt, polished
