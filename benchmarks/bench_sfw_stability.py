@@ -23,7 +23,9 @@ and are timed as a separate step (``trim_sweep``, or one ``trim`` per speed with
 
 Printed per run (``--repeat``: the first run in a process starts the worker pool, the next ones
 reuse it): wall time, CPU seconds of this process and of its workers, the worker run's speeds
-this process built instead of waiting (trimmed.py ``_Prebuild.steal``), the 5 s target and the
+this process built instead of waiting (trimmed.py ``_Prebuild.steal``) and the balance (how long
+this process waited for the worker's models, and how long before the end of the tracking the
+worker's run ended: the time it stood idle while this process tracked), the 5 s target and the
 ratio, with the load; the instabilities are checked against today's
 (``sfw_stability_baseline.json``, the serial study before issue 19: same branches, speeds within
 the bisection tolerance). On a shared machine the wall time is not the cost.
@@ -142,9 +144,10 @@ def main() -> None:
         coming = getattr(r.model, "coming", None)
         built = getattr(coming, "stolen", None)
         stolen = "" if built is None else f", {built} worker speeds built here"
-        if getattr(coming, "ended", None):  # the runs' ends: none if serial
-            stolen += (f"; waited {coming.waited_s:.1f} s for the workers, which ended "
-                       f"{t_end - max(coming.ended):.1f} s before the study")  # fmt: skip
+        if getattr(coming, "ended", None):  # the balance: who waited for whom
+            idle = t0 + t["model"] + t["tracking"] - coming.ended[0]
+            stolen += (f"; this process waited {coming.waited_s:.1f} s for the worker, whose "
+                       f"run ended {idle:.1f} s before the tracking")  # fmt: skip
         print(f"  run {run + 1} ({pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
               f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
               f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "

@@ -112,3 +112,23 @@ def test_forked_workers_build_the_serial_trims():
     # the worker's run starts its own continuation: equal to the trim tolerance (1e-6 of W)
     assert np.allclose(json.loads(out[1]), [serial[V][0].alpha_deg for V in sorted(serial)],
                        atol=1e-4)  # fmt: skip
+
+
+def test_an_out_dir_is_released_while_a_forked_worker_lives(tmp_path):
+    """A forked worker holds a copy of every descriptor, the out-dir lock's among them: the
+    run's end unlocks it (a second run into the folder is not refused while the pool lives)."""
+    import multiprocessing
+
+    from flexwing.io.outdir import claim_out_dir
+
+    ctx = multiprocessing.get_context("fork")
+    go = ctx.Event()
+    with claim_out_dir(tmp_path / "out", "test"):
+        worker = ctx.Process(target=go.wait, args=(60,))
+        worker.start()
+    try:
+        with claim_out_dir(tmp_path / "out", "test", overwrite=True):
+            pass
+    finally:
+        go.set()
+        worker.join()

@@ -189,6 +189,7 @@ def claim_out_dir(
         except OSError as exc:
             raise _output_error(d, exc) from None
     finally:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_UN)  # also for a forked child's copy of the fd
         fh.close()
 
 
