@@ -564,21 +564,34 @@ def _identical(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> bool
 
 
 def _shape_change(
-    ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid], limit: float = np.inf
+    ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid], limit: float | None = None
 ) -> float:
-    """The relative change of the bound AIC's geometry from ``ref`` to ``grids``: the strain of
-    the lattice's motion d zeta less its best-fit rigid motion (``_deformation``: a rigidly
-    moving lattice keeps A, the normal wash being invariant under a common rotation and
-    translation of points, normals and rings), along the panel sides of each surface, max
-    |d zeta_a - d zeta_b| / |zeta_a - zeta_b|; between the corners of different surfaces the
-    same ratio (their distance floored at the shortest side, the surfaces' shared corners
-    coincide); and relative to a mirror image 2 |d zeta_y| over the shortest side. Returned as
-    soon as it exceeds ``limit`` (the caller's test: the pairs between surfaces cost most)."""
-    d_all = _deformation(ref, grids)
-    out, side_min, flat, ends = 0.0, np.inf, [], np.cumsum([0] + [g.zeta_A[..., 0].size
-                                                                for g in ref])  # fmt: skip
-    for k, g0 in enumerate(ref):
-        d = d_all[ends[k] : ends[k + 1]].reshape(g0.zeta_A.shape)
+    """The relative change of the bound AIC's geometry from ``ref`` to ``grids``: the smaller of
+    the strain of the lattice's motion d zeta (``_strain``) and that of d zeta less its
+    best-fit rigid motion (``_deformation``: a rigidly moving lattice keeps A, the normal wash
+    being invariant under a common rotation and translation of points, normals and rings).
+    With a ``limit`` (the caller's test) the fit is made only where the motion's own strain
+    exceeds it, and each strain returned as soon as it does."""
+    x0 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in ref])
+    x1 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in grids])
+    cap = np.inf if limit is None else limit
+    out = _strain(ref, x1 - x0, cap)
+    if out <= (0.0 if limit is None else limit):
+        return out
+    return min(out, _strain(ref, _deformation(ref, x0, x1), cap))
+
+
+def _strain(ref: Sequence[SurfaceGrid], d_all: NDArray, limit: float = np.inf) -> float:
+    """The strain of the corners' motion d_all (flat, surface by surface) along the panel sides
+    of each surface, max |d zeta_a - d zeta_b| / |zeta_a - zeta_b| (0 for a translation);
+    between the corners of different surfaces the same ratio (their distance floored at the
+    shortest side: the surfaces' shared corners coincide); relative to a mirror image 2 |d
+    zeta_y| over the shortest side. Returned as soon as it exceeds ``limit`` (the pairs
+    between surfaces cost most)."""
+    out, side_min, flat, start = 0.0, np.inf, [], 0
+    for g0 in ref:
+        d = d_all[start : start + g0.zeta_A[..., 0].size].reshape(g0.zeta_A.shape)
+        start += g0.zeta_A[..., 0].size
         for ax in (0, 1):
             side = np.linalg.norm(np.diff(g0.zeta_A, axis=ax), axis=-1)
             strain = np.linalg.norm(np.diff(d, axis=ax), axis=-1) / np.maximum(side, 1e-300)
@@ -604,21 +617,19 @@ def _squared_distances(a: NDArray, b: NDArray) -> NDArray:
     return np.maximum(out, 0.0, out=out)
 
 
-def _deformation(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> NDArray:
-    """The corners' motion (all surfaces', flat) less the best-fit rigid motion of the whole
-    lattice (Kabsch: the rotation R and translation t minimising |zeta - (R zeta_0 + t)|), as
-    R^T e in ref's frame (A(zeta) = A(zeta_0 + R^T e)); with a mirror image the rotation is
-    about y and the translation in x-z (the motions that keep the mirror plane)."""
-    x0 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in ref])
-    x1 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in grids])
+def _deformation(ref: Sequence[SurfaceGrid], x0: NDArray, x1: NDArray) -> NDArray:
+    """The corners' motion x0 -> x1 (flat) less the best-fit rigid motion of the whole lattice
+    (Kabsch: the rotation R and translation t minimising |x1 - (R x0 + t)|), as R^T e in
+    ref's frame (A(x1) = A(x0 + R^T e)); with a mirror image the rotation is about y and the
+    translation in x-z (the motions that keep the mirror plane)."""
     axes = [0, 2] if any(g.mirror for g in ref) else [0, 1, 2]
-    c0, c1 = x0[:, axes].mean(axis=0), x1[:, axes].mean(axis=0)
-    u, _, vt = np.linalg.svd((x0[:, axes] - c0).T @ (x1[:, axes] - c1))
-    flip = np.ones(len(axes))
-    flip[-1] = np.sign(np.linalg.det(u @ vt)) or 1.0
-    rot = (u * flip) @ vt  # x1 ~ (x0 - c0) @ rot + c1 on the fitted axes
+    p, q = x0[:, axes], x1[:, axes]
+    p, q = p - p.mean(axis=0), q - q.mean(axis=0)
+    u, _, vt = np.linalg.svd(p.T @ q)
+    if np.linalg.det(u @ vt) < 0.0:  # a reflection: the nearest rotation instead
+        u[:, -1] = -u[:, -1]
     out = x1 - x0
-    out[:, axes] = (x1[:, axes] - c1) @ rot.T - (x0[:, axes] - c0)
+    out[:, axes] = q @ (u @ vt).T - p  # q ~ p @ (u @ vt): R^T e = q R - p
     return out
 
 
