@@ -72,6 +72,7 @@ def test_worker_runs_are_submitted_while_this_process_builds_its_own(monkeypatch
 
     monkeypatch.setattr(trimmed, "_pool", lambda n: _Starting())
     monkeypatch.setattr(trimmed, "_start_method", lambda: "forkserver")  # a slow start
+    monkeypatch.setattr(trimmed, "_POOLS", {})  # none running yet
     coming = trimmed._Prebuild(_small(), np.array([30.0, 36.0]), 1.225, 4,
                                (2.0, 0.01, 2, 0, ()), 2)  # fmt: skip
     assert coming._future(0) is not None and submitted and submitted[0] != here
