@@ -222,6 +222,13 @@ def secant_probes(Va: float, fa: float, Vb: float, fb: float, tol: float,
     return [Vs - 0.5 * tol, Vs + 0.5 * tol]
 
 
+def branch_lambdas(points: list[list[Any]], n_branches: int = -1) -> NDArray:
+    """lambda (n_speeds, n_branches) of the branches' points at every speed (NaN: no point)."""
+    nan = complex(np.nan, np.nan)
+    lam = np.array([[nan if p is None else p.lam for p in row] for row in points], complex)
+    return lam.reshape(len(points), n_branches)
+
+
 Describe = Callable[[int, Root, str], dict]  # (branch, root, kind) -> fields (mechanism, ...)
 
 
@@ -243,13 +250,17 @@ def find_crossings(
     Crossing class."""
     make = make or Crossing
     speeds = np.asarray(speeds, float)
-    nan = complex(np.nan, np.nan)
-    lam = np.array([[nan if p is None else p.lam for p in row] for row in points], complex)
-    lam = np.where(known, lam.reshape(known.shape), nan)
+    lam = np.where(known, branch_lambdas(points, known.shape[1]), complex(np.nan, np.nan))
     with np.errstate(invalid="ignore", divide="ignore"):
         g = np.where(np.abs(lam) > 0, -lam.real / np.abs(lam), 0.0)
     bad = np.array([[known[i, j] and unstable(lam[i, j]) for j in range(lam.shape[1])]
                     for i in range(len(speeds))], bool).reshape(known.shape)  # fmt: skip
+
+    def change(j: int, k: int, unstable_after: bool) -> tuple[float, Any, Any]:
+        """The stability change of branch j between speeds k - 1 and k, refined."""
+        return refine(root_at, unstable, j, speeds[k - 1], points[k - 1][j], speeds[k],
+                      points[k][j], unstable_after, tol_ms)  # fmt: skip
+
     out = []
     for j in range(lam.shape[1]):
         for run in unstable_runs(bad[:, j], known[:, j]):
@@ -257,18 +268,12 @@ def find_crossings(
             V_on, bracket = None, None
             p_on = p_unstable = points[i][j]
             if run.onset == "crossing":
-                V_on, p_on, p_unstable = refine(
-                    root_at, unstable, j, speeds[i - 1], points[i - 1][j], speeds[i],
-                    points[i][j], True, tol_ms,
-                )  # fmt: skip
+                V_on, p_on, p_unstable = change(j, i, True)
             else:
                 bracket = onset_bracket(speeds, known[:, j], run)
             V_off = None
             if k < len(speeds) and not run.ends_unresolved:
-                V_off, _, _ = refine(
-                    root_at, unstable, j, speeds[k - 1], points[k - 1][j], speeds[k],
-                    points[k][j], False, tol_ms,
-                )  # fmt: skip
+                V_off = change(j, k, False)[0]
             im = int(np.nanargmin(g[i:k, j])) + i
             slow = abs(p_unstable.lam.imag) / (2 * np.pi) < OSCILLATORY_HZ
             kind = "divergence" if slow else "flutter"
@@ -330,6 +335,17 @@ class StabilityResult:
     flutter_onset_bracket_ms: tuple[float | None, float] | None = field(default=None,
                                                                         kw_only=True)  # fmt: skip
     warnings: list[str] = field(default_factory=list, kw_only=True)  # what the user should know
+
+    @classmethod
+    def found(cls, speeds_ms: NDArray, rho: float, eigenvalues: NDArray, branch_names: list[str],
+              instabilities: list[Crossing], clock: tuple[float, ...], **fields):  # fmt: skip
+        """The result of a search: its first oscillatory instability (``flutter_fields``) and
+        the time of its stages from the ``clock`` (perf_counter at the start, after the model,
+        the tracking and the refinement)."""
+        t0, t1, t2, t3 = clock
+        timings = {"model": t1 - t0, "tracking": t2 - t1, "refinement": t3 - t2}
+        return cls(speeds_ms, float(rho), eigenvalues, branch_names, instabilities,
+                   **flutter_fields(instabilities), timings_s=timings, **fields)  # fmt: skip
 
     @property
     def unstable_at_first_speed(self) -> bool:

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from flexwing.analysis.crossings import (
     Crossing,
     StabilityResult,
-    flutter_fields,
+    branch_lambdas,
     resolved,
     unresolved_summary,
 )
@@ -112,10 +112,7 @@ def find_instabilities(
     """Every crossing into instability and every restabilisation of every branch where the
     model resolves it, refined by bisection to ``tol_ms`` (analysis/crossings.py), each
     midpoint continued by Newton from the known side (stability.branch_crossings)."""
-    nan = complex(np.nan, np.nan)
-    lam = np.array([[nan if p is None else p.lam for p in row] for row in history], complex)
-    dts = np.array([time_step(model, V) for V in speeds])
-    known = resolved(lam.reshape(len(speeds), -1), dts)
+    known = resolved(branch_lambdas(history), [time_step(model, V) for V in speeds])
 
     def describe(j: int, p: BranchPoint, kind: str) -> dict:
         mech, parts = _mechanism(model, p.v)
@@ -172,29 +169,18 @@ def flutter_analysis(
     V_D, q_D, div_share = (np.inf, np.inf, None) if deformed else divergence_mode(model, rho)
     inst = _with_exact_divergence(model, inst, speeds, V_D, div_share)
     t3 = time.perf_counter()
-    dts = np.array([time_step(model, V) for V in speeds])
-    ok = resolved(lam, dts)
+    ok = resolved(lam, [time_step(model, V) for V in speeds])
     names = [_short(d) for d in (model.beam.descriptions or model.beam.names)][: lam.shape[1]]
     params = model_parameters(
         aircraft, model, wake_chords, alpha, gamma_dot_order, alpha_deg=float(alpha_deg),
         linearised_about="static equilibrium" if deformed else "undeformed wing",
     )  # fmt: skip
-    return FlutterResult(
-        speeds_ms=speeds,
-        rho=float(rho),
-        eigenvalues=np.where(ok, lam, complex(np.nan, np.nan)),
-        branch_names=names,
-        instabilities=inst,
-        **flutter_fields(inst),
-        divergence_speed_ms=V_D,
-        divergence_q_pa=q_D,
-        parameters=params,
-        timings_s={"model": t1 - t0, "tracking": t2 - t1, "refinement": t3 - t2},
-        model=model,
-        resolved=ok,
+    return FlutterResult.found(
+        speeds, rho, np.where(ok, lam, complex(np.nan, np.nan)), names, inst, (t0, t1, t2, t3),
+        divergence_speed_ms=V_D, divergence_q_pa=q_D, parameters=params, model=model, resolved=ok,
         unresolved=unresolved_summary(speeds, ok, np.isfinite(lam), names),
         warnings=mode_count_warnings(n_modes, model.n),
-    )
+    )  # fmt: skip
 
 
 def _with_exact_divergence(model, inst, speeds, V_D, div_share) -> list[Instability]:

@@ -64,7 +64,6 @@ from flexwing.analysis.crossings import (
     StabilityResult,
     find_crossings,
     first_instability,
-    flutter_fields,
     mac,
     resolved,
     secant_bracket,
@@ -443,24 +442,14 @@ def free_flight_stability(
             else "inertial frame, zero reference circulation: no phugoid"
         ),
     )  # fmt: skip
-    return FreeFlightResult(
-        speeds_ms=speeds,
-        rho=float(rho),
-        eigenvalues=eig,
-        branch_names=names,
-        instabilities=inst,
-        **flutter_fields(inst),
-        n_neutral=n_neutral,
-        parameters=params,
-        timings_s={"model": t1 - t0, "tracking": t2 - t1, "refinement": t3 - t2},
-        model=model,
-        unresolved=unresolved_summary(
-            speeds, np.isfinite(lam_el), np.isfinite(lam_el), tr.mode_names[: lam_el.shape[1]]
-        ),
+    known = np.isfinite(lam_el)
+    return FreeFlightResult.found(
+        speeds, rho, eig, names, inst, (t0, t1, t2, t3), n_neutral=n_neutral, parameters=params,
+        model=model, unresolved=unresolved_summary(speeds, known, known, names[: known.shape[1]]),
         warnings=mode_count_warnings(n_modes, model.n - tr.n_rigid, "elastic modes")
         + [lost_branch_warning(g) for g in lost],
         lost_branches=lost,
-    )
+    )  # fmt: skip
 
 
 def lost_branch_warning(g: dict) -> str:

@@ -30,6 +30,7 @@ from flexwing.analysis.crossings import (
     Crossing,
     Describe,
     bisect,
+    branch_lambdas,
     find_crossings,
     mac,
 )
@@ -323,9 +324,7 @@ def track_branches(
             each_speed(i, list(pts))
         if progress is not None and i > 0:
             progress()
-    nan = complex(np.nan, np.nan)
-    lam = np.array([[nan if p is None else p.lam for p in row] for row in history], complex)
-    return lam.reshape(len(speeds), nb), history
+    return branch_lambdas(history, nb), history
 
 
 def branch_crossings(
