@@ -7,6 +7,8 @@ evaluations per CPU-second and the ratio to the issue-19 target (1.5e9 evaluatio
 cores); the geometric jacobian on the SFW reference-loading
 sizes; the steady solve of a 2048-panel wing (target < 0.1 s warm). Asserts nothing: run with
 ``NUMBA_NUM_THREADS`` / ``OPENBLAS_NUM_THREADS`` set, and read the load it prints.
+``--compile-only``: the kernels' compile times from an empty numba cache (a clean clone's first
+run).
 """
 
 from __future__ import annotations
@@ -145,13 +147,52 @@ def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
           f"{1e3 * CPU_S[0]:.1f} ms")  # fmt: skip
 
 
+COMPILE_PROBE = """
+import time
+import numpy as np
+from flexwing.aero import biot_savart as bs
+from flexwing.aero import rectangular_wing
+from flexwing.aero.system import build_system
+
+grid = rectangular_wing(3.0, 1.0, 3, 5, mirror=True)
+system = build_system([grid])
+pts, nrm, s = system.colloc_A, system.normal_A, system.segments_all
+g = bs.ring_grids([grid.zeta_A], [True], 1e-6)
+for name, fn in (
+    ("grid_induced_velocity", lambda: bs.grid_induced_velocity(pts, g, [np.ones((3, 5))])),
+    ("grid_normalwash_influence", lambda: bs.grid_normalwash_influence(pts, nrm, g, 15)),
+    ("induced_velocity", lambda: bs.induced_velocity(pts, s.a, s.b, np.ones(len(s.a)), 1e-6)),
+    ("normalwash_influence",
+     lambda: bs.normalwash_influence(pts, nrm, s.a, s.b, s.ring, s.sign, 15, 1e-6)),
+):
+    c, w = time.process_time(), time.perf_counter()
+    fn()
+    cpu, wall = time.process_time() - c, time.perf_counter() - w
+    print(f"  compile {name:28s} {cpu:6.1f} CPU-s {wall:6.1f} s")
+"""
+
+
+def compile_times() -> None:
+    """CPU seconds numba takes to compile each kernel on its first call from a clean clone: a
+    child process with an empty NUMBA_CACHE_DIR (a warm cache loads them in milliseconds)."""
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        print(f"  compile times, empty NUMBA_CACHE_DIR, load {os.getloadavg()[0]:.2f}:", flush=True)
+        subprocess.run([sys.executable, "-c", COMPILE_PROBE], env=env, check=True)
+
+
 STEADY_TARGET_S = 0.1  # the warm 2048-panel steady solve (issue 19)
 PTERA_STEADY_S = 1.63  # PteraSoftware 5.1 steady, the same 2048-panel wing, on this machine
 
 
 def steady(m=16, n=128) -> None:
     """The 2048-panel steady solve (GMRES above 1024 rings) against the LU of the same AIC,
-    and the whole ``steady_rigid`` (the solve plus the Joukowski loads and the Trefftz drag)."""
+    the same into a reused ``aic_out`` (a caller solving again and again), and the whole
+    ``steady_rigid`` (the solve plus the Joukowski loads and the Trefftz drag)."""
     grid = rectangular_wing(8.0, 1.0, m, n)
     system = build_system([grid])
     V = np.array([10.0, 0.0, 0.7])
@@ -159,6 +200,11 @@ def steady(m=16, n=128) -> None:
     gamma = solve_steady(system, wakes, V, 1e-6)  # warm
     t = best_of(lambda: solve_steady(system, wakes, V, 1e-6))
     cpu = CPU_S[0]
+    buf = np.empty((system.n_rings, system.n_rings))
+    t_out = best_of(lambda: solve_steady(system, wakes, V, 1e-6, aic_out=buf))
+    print(f"  steady VLM solve {m * n} panels into a reused aic_out: {t_out:.3f} s warm "
+          f"(CPU {CPU_S[0]:.3f} s), ratio to {STEADY_TARGET_S} s "
+          f"{t_out / STEADY_TARGET_S:.2f}")  # fmt: skip
     A = bound_aic(system, 1e-6) + wake_aic_on_te(system, wakes, 1e-6)
     rhs = -np.einsum("ri,ri->r", V[None, :] - system.colloc_vel_A, system.normal_A)
     direct = scipy.linalg.solve(A, rhs)
@@ -183,6 +229,8 @@ def main() -> None:
                     "whatever the load (the policy leaves a busy core alone)")  # fmt: skip
     ap.add_argument("--lattice-only", action="store_true")
     ap.add_argument("--steady-only", action="store_true", help="only the 2048-panel steady solve")
+    ap.add_argument("--compile-only", action="store_true", help="only the kernels' compile "
+                    "times from an empty numba cache (a clean clone's first run)")  # fmt: skip
     args = ap.parse_args()
     if args.all_cores:
         threads.idle_cores = threads.cores
@@ -190,6 +238,9 @@ def main() -> None:
           f"load {os.getloadavg()[0]:.2f}")  # fmt: skip
     if args.steady_only:
         steady()
+        return
+    if args.compile_only:
+        compile_times()
         return
     lattice_kernels()
     if args.lattice_only:
