@@ -93,16 +93,23 @@ class ModeSystem:
     n_rigid: int
 
 
-def mode_system(model: CoupledModel) -> ModeSystem:
-    """``ModeSystem`` at the model's trim state: B_i = [[K - lam M, M R, -M x], [R^T M, 0, 0],
-    [x^T M, 0, 0]] for each elastic column x of model.beam.Phi (lam = x^T K x, mu = -(R^T M
-    R)^-1 R^T K x)."""
+def free_matrices(model: CoupledModel) -> tuple[NDArray, NDArray, NDArray, NDArray, int]:
+    """(dofs, M, K, R, n_rigid) of the model's structure at its state on the free DOFs (dense;
+    K the modal analysis's, R the exact rigid motions)."""
     st, state = model.aircraft.structure, model.state
     dofs = free_dofs(st)
     M = mass_matrix(st, state)[dofs][:, dofs].toarray()
     K = np.asarray(linearised_stiffness(st, state)[dofs][:, dofs].todense())
     nr = 6 if st.is_free else 0
     R = rigid_body_modes(st, state)[dofs] if nr else np.zeros((len(dofs), 0))
+    return dofs, M, K, R, nr
+
+
+def mode_system(model: CoupledModel, matrices: tuple | None = None) -> ModeSystem:
+    """``ModeSystem`` at the model's trim state: B_i = [[K - lam M, M R, -M x], [R^T M, 0, 0],
+    [x^T M, 0, 0]] for each elastic column x of model.beam.Phi (lam = x^T K x, mu = -(R^T M
+    R)^-1 R^T K x); ``matrices``: its ``free_matrices`` where already formed."""
+    dofs, M, K, R, nr = free_matrices(model) if matrices is None else matrices
     MR, nf = M @ R, len(dofs)
     lams, mus, lus = [], [], []
     for x in model.beam.Phi[dofs, nr:].T:
@@ -144,11 +151,11 @@ def polished_basis(
     (a design O(h) away: Newton from the model's own modes)."""
     Phi = model.beam.Phi.copy()
     of = model if modes_of is None else dataclasses.replace(model, aircraft=modes_of)
+    matrices = free_matrices(of)  # the state is fixed: once for every step
+    d, M, K, _, nr = matrices
     for _ in range(steps):
-        ms = mode_system(dataclasses.replace(of, beam=dataclasses.replace(model.beam, Phi=Phi)))
-        st, d, nr = of.aircraft.structure, ms.dofs, ms.n_rigid
-        M = mass_matrix(st, model.state)[d][:, d]
-        K = linearised_stiffness(st, model.state)[d][:, d]
+        beam = dataclasses.replace(model.beam, Phi=Phi)
+        ms = mode_system(dataclasses.replace(of, beam=beam), matrices)
         for i, (lam, mu, lu) in enumerate(zip(ms.lam, ms.mu, ms.lus, strict=True)):
             x = Phi[d, nr + i]
             Mx = M @ x
