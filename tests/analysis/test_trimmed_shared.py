@@ -90,16 +90,20 @@ import json
 import numpy as np
 from flexwing.analysis import trimmed
 from flexwing.cases.sfw import sfw
+from flexwing.threads import blas_threads
 ac = sfw(0.2, n_elements=5, m_chordwise=2)
-built = trimmed.prebuilt(ac, np.array([30.0, 34.0, 38.0]), 1.225, 4, (2.0, 0.01, 2, 0, ()), 2)
+trimmed.start_workers(2)  # as free_flight_stability: forked before numba starts its threads
+with blas_threads(1):
+    built = trimmed.prebuilt(ac, np.array([30.0, 34.0, 38.0]), 1.225, 4, (2.0, 0.01, 2, 0, ()),
+                             2)
 print(trimmed._POOLS[1]._mp_context.get_start_method())
 print(json.dumps([built[V][0].alpha_deg for V in sorted(built)]))
 """
 
 
 def test_forked_workers_build_the_serial_trims():
-    """A fresh process forks its worker (numba's threads not started): the study runs and its
-    trims are the serial ones to the trim tolerance."""
+    """A fresh process forks its worker (``start_workers`` before numba's threads start): the
+    study runs and its trims are the serial ones to the trim tolerance."""
     import json
     import subprocess
     import sys

@@ -406,6 +406,10 @@ def free_flight_stability(
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 1):  # fmt: skip
         raise CaseError("workers", workers, "an integer >= 1 (processes)")
+    if model is None and about == "trim":  # workers forked before numba's threads start
+        from flexwing.analysis.trimmed import start_workers
+
+        start_workers(default_workers() if workers is None else workers)
     with blas_threads(1):  # the trims and the first model too: split threads wait when loaded
         if model is None and about == "trim":
             from flexwing.analysis.trimmed import trimmed_model

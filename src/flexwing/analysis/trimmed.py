@@ -156,7 +156,6 @@ def trimmed_model(
     speed of ``speeds_ms`` on that many processes (``_Prebuild``: this process's run now, the
     workers' taken as they are written); None builds lazily."""
     structure = aircraft.structure
-    basis = linear_beam(structure, reference_state(structure), n_modes)
     cache = _TrimCache(aircraft, float(rho), dict(trims or {}))
     opts = (wake_chords, alpha, gamma_dot_order, 0, controls)
 
@@ -165,6 +164,7 @@ def trimmed_model(
     if workers is not None:
         coming = _Prebuild(aircraft, speeds, float(rho), n_modes, opts, workers)
         built = coming.here
+    basis = coming.basis if coming else linear_beam(structure, reference_state(structure), n_modes)
 
     def build(V: float) -> CoupledModel:
         got = None if coming is None else coming.take(V)  # a worker's, once it is written
@@ -583,6 +583,16 @@ def _pool(n: int) -> ProcessPoolExecutor:
             ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
         _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx)
     return _POOLS[n]
+
+
+def start_workers(workers: int) -> None:
+    """Start the pool of a study on ``workers`` processes now if it forks (``_start_method``:
+    numba's threads not started yet, so call this first, before ``threads.blas_threads``):
+    its workers then start with this process's imports; no-op otherwise (a forkserver starts
+    on a thread once the study submits)."""
+    n = int(workers) - 1
+    if n >= 1 and n not in _POOLS and _start_method() == "fork":
+        _pool(n).submit(int)  # forks every worker of a fork pool at once
 
 
 def _start_method() -> str:
