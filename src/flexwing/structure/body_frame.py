@@ -67,7 +67,6 @@ from flexwing.structure.assembly import (
     free_dofs,
     internal_forces,
     nodal_crv,
-    nodal_loads,
     nodal_rotations,
     reference_state,
     tangent_stiffness,
@@ -97,7 +96,7 @@ from flexwing.structure.rotations import (
     tangent,
     tangent_inv,
 )
-from flexwing.structure.static import newton_step_solve
+from flexwing.structure.static import external_loads, newton_step_solve
 
 # A time-dependent load model: (t, state) -> (nodal forces (6N,), tangent d f / d q or None).
 TimeLoadModel = Callable[[float, BeamState], tuple[NDArray, sp.spmatrix | None]]
@@ -147,24 +146,18 @@ class _Problem:
         self, t: float, state: BeamState, tangent: bool = True
     ) -> tuple[NDArray, sp.spmatrix]:
         """Nodal loads in A at t (the case's, times load_history, plus extra_loads), tangent
-        (``tangent`` False: a load model with a ``forces(t, state)`` skips its own tangent)."""
-        n = self.structure.n_dof
-        if self.structure.loads:
-            f, K = nodal_loads(self.structure, state)
-        else:  # no case loads: nothing to assemble (an empty sparse matrix costs ~20 us)
-            f, K = np.zeros(n), None
-        if self.load_history is not None:
-            s = float(self.load_history(t))
-            f, K = s * f, None if K is None else s * K
-        if self.extra_loads is not None:
-            if not tangent and hasattr(self.extra_loads, "forces"):
-                f2, K2 = self.extra_loads.forces(t, state), None
-            else:
-                f2, K2 = self.extra_loads(t, state)
-            f = f + f2
-            if K2 is not None:
-                K = K2 if K is None else K + K2
-        return f, sp.csr_matrix((n, n)) if K is None and tangent else K
+        (``tangent`` False: a load model with a ``forces(t, state)`` skips its own tangent):
+        static.external_loads."""
+        load = self.extra_loads
+
+        def extra_at_t(eta: BeamState) -> tuple[NDArray, sp.spmatrix | None]:
+            if not tangent and hasattr(load, "forces"):
+                return load.forces(t, eta), None
+            return load(t, eta)
+
+        s = 1.0 if self.load_history is None else float(self.load_history(t))
+        extra = None if load is None else extra_at_t
+        return external_loads(self.structure, state, extra, s, tangent)
 
 
 def _increment(state: BeamState, R_n: NDArray, pos_n: NDArray) -> NDArray:

@@ -46,14 +46,28 @@ class StaticResult:
     warnings: list[str] = field(default_factory=list)  # outside the beam model (structure.validity)
 
 
-def _external(structure: Structure, state: BeamState, extra: LoadModel | None):
-    f, K = nodal_loads(structure, state)
+def external_loads(
+    structure: Structure,
+    state: BeamState,
+    extra: LoadModel | None = None,
+    scale: float = 1.0,
+    tangent: bool = True,
+) -> tuple[NDArray, sp.spmatrix | None]:
+    """Q_ext: the nodal loads in A at a state, the case's times ``scale`` plus ``extra(state)``,
+    and their tangent d Q_ext / d q (``tangent`` False: None where no part has one)."""
+    n = structure.n_dof
+    if structure.loads:
+        f, K = nodal_loads(structure, state)
+    else:  # no case loads: nothing to assemble (an empty sparse matrix costs ~20 us)
+        f, K = np.zeros(n), None
+    if scale != 1.0:
+        f, K = scale * f, None if K is None else scale * K
     if extra is not None:
         f2, K2 = extra(state)
         f = f + f2
         if K2 is not None:
-            K = K + K2
-    return f, K
+            K = K2 if K is None else K + K2
+    return f, sp.csr_matrix((n, n)) if K is None and tangent else K
 
 
 def newton_step_solve(K: sp.spmatrix, r: NDArray) -> NDArray:
@@ -102,7 +116,7 @@ def solve_static(
         target = min(1.0, lam + dlam)
         trial, ok, it = state, False, 0
         for it in range(1, max_iterations + 1):  # noqa: B007 (it is read after the loop)
-            f_ext, K_ext = _external(structure, trial, extra_loads)
+            f_ext, K_ext = external_loads(structure, trial, extra_loads)
             q_int = internal_forces(structure, trial)
             r = (q_int - target * f_ext)[free]
             scale = max(np.linalg.norm(target * f_ext[free]), np.linalg.norm(q_int[free]), 1.0)
@@ -145,7 +159,7 @@ def solve_static(
             dlam *= 0.5
     from flexwing.structure.validity import beam_strain_warnings
 
-    f_ext, _ = _external(structure, state, extra_loads)
+    f_ext, _ = external_loads(structure, state, extra_loads)
     clamp_A = clamp_loads(structure, state, f_ext)
     loads = sectional_loads(structure, state)
     return StaticResult(
