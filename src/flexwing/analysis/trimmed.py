@@ -597,9 +597,9 @@ def start_workers(workers: int) -> None:
 
 def _start_method() -> str:
     """Fork while this process has not started numba's threads (the workers then start with
-    its imports, in milliseconds instead of ~1.2 CPU-s; a fork of a process that has run
-    numba's OpenMP threads is unsafe); else forkserver (the server only imports this module),
-    or spawn."""
+    its imports, in milliseconds instead of ~1.2 CPU-s; once numba has launched its GNU OpenMP
+    threads, even by numba.set_num_threads alone, a forked child that runs a parallel kernel is
+    terminated); else forkserver (the server only imports this module), or spawn."""
     methods = multiprocessing.get_all_start_methods()
     if "fork" in methods and not _numba_threads_started():
         return "fork"
