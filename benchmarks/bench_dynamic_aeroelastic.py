@@ -23,6 +23,16 @@ the quasi-Newton secants of past steps take a few steps to build up, so the firs
 not a user's whole run): time per step, and the tip history's largest difference from that of
 the code before the issue-19 clamped-step work (dynamic_aeroelastic_tip_baseline.json) against
 the coupling tolerance (1e-6).
+Profile of 24 Dec (the headline case, 60 steps, 2.55 passes a step, per-function
+process_time, threads = 1, load 5.7: 56 ms CPU a step): UVLM step 44 (the wake's middle and
+distant tiers 21.5, evaluated once a step and again at 0.3 of the later passes; the first row
+and the tiers' front lines 3.2; their gradient bounds 2.5, built once a step; the bound rings'
+velocity at the mid-points 6.1, 2.4 a pass of which 0.9 packs the grid; bound AIC and LU 3.75,
+once a step: consecutive steps strain the lattice by 3e-4; Joukowski 1.7; system build 1.55),
+beam Newton 7.5 and its load response 0.5, lattice on the beam 1.1, load transfer 0.75. The
+passes: the second leaves 4e-7 to 2e-6 of the loads against the 1e-6 tolerance (hence 2.48
+a step through the gust); a quadratic load predictor cuts the first pass's residual 1.5-3x but
+not the second's. What is left is the kernels' rate over the wake once a step.
 Run: python benchmarks/bench_dynamic_aeroelastic.py [--steps 5] [--quick] [--no-memory]
 [--repeat 3] [--headline-only]
 """

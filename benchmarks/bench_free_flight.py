@@ -59,6 +59,15 @@ pattern tangent, the impulse without its tangent and the compiled momentum spin 
 runs of this script's interleaved minimum of 3, load 8.6-12), before -> after: 6 steps HALE-
 sized 32 -> 30, SFW default 80 -> 71; 40 steps 36 -> 28, 70 -> 70 (within the noise at this
 load: the beam is 15 of the SFW step's ~72 ms).
+Second profile of 24 Dec (SFW default, 20 steps, 3.19 passes, threads = 1, load 9: 83 ms CPU a
+step): UVLM 57 (wake 26 at 4.2 tier evaluations a step: the middle tier is evaluated again at
+every later pass, the lattice moving 5e-8 to 1e-6 m between them and its rows within half a
+chord alone bounding 2e-5 to 5e-4 m/s against FAR_WAKE_RTOL of the wind, 3e-6; bound AIC and
+LU 9.9 at 3.48 factorisations a step, 2.71 since the shape change is measured less the
+lattice's rigid motion and between the wings by their corners' relative motion; mid-point
+bound velocity 5.9; first row 3.9; bounds 3.3; Joukowski 2.3), beam Newton 14.3 and its load
+response 1.1, lattice 3.4. Tiers split at 0.5, 1 and 2 chords halved the rows evaluated again
+but their extra kernel calls ate the gain (not kept).
 Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
      python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study]
 """
