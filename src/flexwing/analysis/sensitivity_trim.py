@@ -23,7 +23,10 @@ fixed trim, and through the trim itself (incidence, elevon, thrust, deformed sha
   motions (structure/modal.py); their derivative by the bordered (Nelson) system of that
   constrained problem, and its effect on A by the model re-projected on Phi +- e dPhi
   (``projected_model``: the lattice, its factorised influence matrix and the load transfer
-  kept; every generalised piece is linear or bilinear in Phi).
+  kept; every generalised piece is linear or bilinear in Phi): for the rotary inertias and the
+  one-sided position; for a central variable whose trim moves the two models about the moved
+  trim are projected on the modes of p +- h instead (``onset_rate``), so their difference
+  carries the modes' change with the trim's part.
 """
 
 from __future__ import annotations
