@@ -221,6 +221,7 @@ class UVLM:
             for g, s in zip(self.grids0, speed, strict=True)
         ]
         self._lu_grids: tuple[SurfaceGrid, ...] = ()
+        self._lu_shape: _ShapeRef | None = None  # the factorised lattice's sides and gaps
         self._lu = None
         self._lu_state: UVLMState | None = None  # the state last stepped from with the LU
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
@@ -244,14 +245,14 @@ class UVLM:
         reuse = self._lu is not None and (
             _identical(self._lu_grids, system.grids)
             or (self._lu_state is state
-                and 3.0 * _shape_change(self._lu_grids, system.grids, BOUND_RTOL / 3.0)
-                <= BOUND_RTOL)
+                and 3.0 * self._lu_shape.change(system.grids, BOUND_RTOL / 3.0) <= BOUND_RTOL)
         )  # fmt: skip
         if not reuse:
             self._lu = scipy.linalg.lu_factor(
                 bound_aic(system, self.options.core_radius), overwrite_a=True
             )
             self._lu_grids = tuple(replace(g, zeta_A=g.zeta_A.copy()) for g in system.grids)
+            self._lu_shape = _ShapeRef(self._lu_grids)
         self._lu_state = state
         return self._lu
 
@@ -566,47 +567,70 @@ def _identical(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> bool
 def _shape_change(
     ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid], limit: float | None = None
 ) -> float:
-    """The relative change of the bound AIC's geometry from ``ref`` to ``grids``: the smaller of
-    the strain of the lattice's motion d zeta (``_strain``) and that of d zeta less its
-    best-fit rigid motion (``_deformation``: a rigidly moving lattice keeps A, the normal wash
-    being invariant under a common rotation and translation of points, normals and rings).
-    With a ``limit`` (the caller's test) the fit is made only where the motion's own strain
-    exceeds it, and each strain returned as soon as it does."""
-    x0 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in ref])
-    x1 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in grids])
-    cap = np.inf if limit is None else limit
-    out = _strain(ref, x1 - x0, cap)
-    if out <= (0.0 if limit is None else limit):
-        return out
-    return min(out, _strain(ref, _deformation(ref, x0, x1), cap))
+    """The relative change of the bound AIC's geometry from ``ref`` to ``grids``
+    (``_ShapeRef.change``)."""
+    return _ShapeRef(tuple(ref)).change(grids, limit)
 
 
-def _strain(ref: Sequence[SurfaceGrid], d_all: NDArray, limit: float = np.inf) -> float:
-    """The strain of the corners' motion d_all (flat, surface by surface) along the panel sides
-    of each surface, max |d zeta_a - d zeta_b| / |zeta_a - zeta_b| (0 for a translation);
-    between the corners of different surfaces the same ratio (their distance floored at the
-    shortest side: the surfaces' shared corners coincide); relative to a mirror image 2 |d
-    zeta_y| over the shortest side. Returned as soon as it exceeds ``limit`` (the pairs
-    between surfaces cost most)."""
-    out, side_min, flat, start = 0.0, np.inf, [], 0
-    for g0 in ref:
-        d = d_all[start : start + g0.zeta_A[..., 0].size].reshape(g0.zeta_A.shape)
-        start += g0.zeta_A[..., 0].size
-        for ax in (0, 1):
-            side = np.linalg.norm(np.diff(g0.zeta_A, axis=ax), axis=-1)
-            strain = np.linalg.norm(np.diff(d, axis=ax), axis=-1) / np.maximum(side, 1e-300)
-            out = max(out, float(strain.max()))
-            side_min = min(side_min, float(side.min()))
-        if g0.mirror:
-            out = max(out, 2.0 * float(np.abs(d[..., 1]).max()) / side_min)
-        flat.append((g0.zeta_A.reshape(-1, 3), d.reshape(-1, 3)))
-    if out > limit:
+class _ShapeRef:
+    """A factorised lattice's geometry, for the change of the bound AIC's geometry from it: the
+    smaller of the strain of the lattice's motion d zeta (``strain``) and that of d zeta less
+    its best-fit rigid motion (``_deformation``: a rigidly moving lattice keeps A, the normal
+    wash being invariant under a common rotation and translation of points, normals and
+    rings). Its panel sides and the distances between its surfaces' corners are computed once
+    (a factorisation's later passes each ask)."""
+
+    def __init__(self, ref: tuple[SurfaceGrid, ...]):
+        self.ref = ref
+        self.x0 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in ref])
+        self.inv_sides = [
+            tuple(1.0 / np.maximum(np.linalg.norm(np.diff(g.zeta_A, axis=ax), axis=-1), 1e-300)
+                  for ax in (0, 1))
+            for g in ref
+        ]  # fmt: skip
+        self.side_min = min(1.0 / float(inv.max()) for pair in self.inv_sides for inv in pair)
+        ends = np.cumsum([0] + [g.zeta_A[..., 0].size for g in ref])
+        self.slices = [slice(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True)]
+        # between surfaces k < j: 1 / their corners' squared distances, floored at the shortest
+        # side (the surfaces' shared corners coincide)
+        self.inv_gap2 = {
+            (k, j): 1.0 / np.maximum(_squared_distances(self.x0[self.slices[k]],
+                                                         self.x0[self.slices[j]]),
+                                     self.side_min**2)
+            for k in range(len(ref)) for j in range(k + 1, len(ref))
+        }  # fmt: skip
+
+    def change(self, grids: Sequence[SurfaceGrid], limit: float | None = None) -> float:
+        """The smaller of the two strains (class docstring); with a ``limit`` (the caller's
+        test) the fit is made only where the motion's own strain exceeds it, and each strain
+        returned as soon as it does."""
+        x1 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in grids])
+        cap = np.inf if limit is None else limit
+        out = self.strain(x1 - self.x0, cap)
+        if out <= (0.0 if limit is None else limit):
+            return out
+        return min(out, self.strain(_deformation(self.ref, self.x0, x1), cap))
+
+    def strain(self, d_all: NDArray, limit: float = np.inf) -> float:
+        """The strain of the corners' motion d_all (flat, surface by surface) along the panel
+        sides of each surface, max |d zeta_a - d zeta_b| / |zeta_a - zeta_b| (0 for a
+        translation); between the corners of different surfaces the same ratio; relative to a
+        mirror image 2 |d zeta_y| over the shortest side. Returned as soon as it exceeds
+        ``limit`` (the pairs between surfaces cost most)."""
+        out = 0.0
+        for g0, part, inv in zip(self.ref, self.slices, self.inv_sides, strict=True):
+            d = d_all[part].reshape(g0.zeta_A.shape)
+            for ax in (0, 1):
+                out = max(out, float((np.linalg.norm(np.diff(d, axis=ax), axis=-1)
+                                      * inv[ax]).max()))  # fmt: skip
+            if g0.mirror:
+                out = max(out, 2.0 * float(np.abs(d[..., 1]).max()) / self.side_min)
+        if out > limit:
+            return out
+        for (k, j), inv_gap2 in self.inv_gap2.items():
+            d2 = _squared_distances(d_all[self.slices[k]], d_all[self.slices[j]])
+            out = max(out, float(np.sqrt((d2 * inv_gap2).max())))
         return out
-    for k, (x_k, d_k) in enumerate(flat):
-        for x_j, d_j in flat[k + 1 :]:
-            gap2 = np.maximum(_squared_distances(x_k, x_j), side_min**2)
-            out = max(out, float(np.sqrt((_squared_distances(d_k, d_j) / gap2).max())))
-    return out
 
 
 def _squared_distances(a: NDArray, b: NDArray) -> NDArray:
