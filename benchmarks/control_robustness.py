@@ -1,7 +1,9 @@
 """Robustness of a saved controller to the SFW mass cases (issue 15, "Robustness"; docs/control.md):
-closed-loop instabilities, worst disk margins and gust demand on the case with the lumped masses
-at MASS_SPAN_FRACTION (10 x 4 mesh, 8 modes, 4-chord wake, about the undeformed aircraft, as
-``flexwing control``), with the wall and CPU time. Goal: stable to at least 55 m/s.
+closed-loop instabilities, worst disk margins, the classical margins (control.stability_margins:
+the gain margin negative where it is a gain-reduction margin, above the open-loop BFF) and gust
+demand on the case with the lumped masses at MASS_SPAN_FRACTION (10 x 4 mesh, 8 modes, 4-chord
+wake, about the undeformed aircraft, as ``flexwing control``), with the wall and CPU time.
+Goal: stable to at least 55 m/s.
 Run: python benchmarks/control_robustness.py CONTROLLER.npz MASS_SPAN_FRACTION [SPEEDS]
 """
 
@@ -44,6 +46,7 @@ def main() -> None:
         lp = m["loops"][0]
         print(
             f"  {m['speed_ms']:5.1f} m/s: disk {m['gain_db']} dB {m['phase_deg']} deg; "
+            f"classical {lp['gain_margin_db']} dB {lp['phase_margin_deg']} deg; "
             f"{lp['peak_deflection_deg_per_ms']:.2f} deg, {lp['peak_rate_deg_s_per_ms']:.0f} "
             "deg/s per m/s"
         )

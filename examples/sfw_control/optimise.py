@@ -9,7 +9,15 @@ import time
 
 import points_io  # noqa: F401  # isort: skip  (sets the thread counts before numpy)
 import numpy as np
-from points_io import S, bscale, knots, load_points, x_from_compensator, x_from_json
+from points_io import (
+    S,
+    bscale,
+    knots,
+    load_points,
+    x_from_compensator,
+    x_from_controller,
+    x_from_json,
+)
 
 import flexwing.control.fixed_order as fo
 from flexwing.control.fixed_order import Problem, Targets, constraints, optimise, select_points
@@ -18,7 +26,9 @@ logging.basicConfig(level=logging.INFO)
 ap = argparse.ArgumentParser()
 ap.add_argument("tag")
 ap.add_argument("--points", default=None, help="points.npz of build_points.py")
-ap.add_argument("--start", default="json", help="'json' (bff_of.json), x.npy or comp_*.json")
+ap.add_argument(
+    "--start", default="json", help="'json' (bff_of.json), x.npy, comp_*.json or a controller .npz"
+)
 ap.add_argument("--top", default="m20=60,m30=42.5", help="case=top speed (m/s) of its models")
 ap.add_argument("--per-model", action="store_true", help="Eq. F4: mean of each model's max")
 ap.add_argument("--washout", default="", help="channels with zero DC gain (Eq. F5): q,az_cg")
@@ -27,8 +37,10 @@ ap.add_argument("--rate-weight", type=float, default=0.25)
 ap.add_argument("--phase", type=float, default=47.0, help="disk phase margin (deg)")
 ap.add_argument("--iter", type=int, default=100, help="L-BFGS-B iterations per beta")
 ap.add_argument("--betas", default=",".join(map(str, fo.BETAS)))
+ap.add_argument("--decay-floor", type=float, default=0.0, help="1/s, fixed_order.DECAY_FLOOR")
 a = ap.parse_args()
 
+fo.DECAY_FLOOR = a.decay_floor
 top = {k: float(v) for k, v in (kv.split("=") for kv in a.top.split(",") if kv)}
 sel = select_points(load_points(a.points), top)
 wash = tuple(points_io.sens.index(c) for c in a.washout.split(",") if c)
@@ -38,6 +50,8 @@ if a.start == "json":
     x0 = x_from_json()
 elif a.start.endswith(".json"):
     x0 = x_from_compensator(a.start)
+elif a.start.endswith(".npz"):
+    x0 = x_from_controller(a.start)
 else:
     x0 = np.load(a.start)
 t0 = time.process_time()

@@ -53,3 +53,11 @@ def x_from_compensator(path: str) -> np.ndarray:
     """The start: the compensator of optimise.py's comp_TAG.json."""
     with open(path) as f:
         return x_of(Compensator.from_dict(json.load(f)["compensator"]))
+
+
+def x_from_controller(path: str) -> np.ndarray:
+    """The start: the compensator recorded in a saved controller (bff_of2.npz, export.py's)."""
+    from flexwing.control.controller import load_controller
+
+    info = load_controller(path).info
+    return x_of(Compensator.from_dict(info["point_designs"][0]["compensator"]))

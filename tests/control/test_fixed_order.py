@@ -211,6 +211,34 @@ def test_the_series_washout_is_one_realisation_with_the_washout_in_the_plant(pro
         np.testing.assert_allclose(roots[0], roots[1], atol=1e-9)  # eigenvalue round-off
 
 
+def test_a_decay_floor_asks_a_slow_root_to_decay_and_keeps_the_gradient(problem, monkeypatch):
+    """DECAY_FLOOR: every root decays at least that fast whatever its damping ratio (0.02
+    |lambda| asks nothing of a slow real root); the root values are those of the eigenvalues of
+    A_cl with the floored margin, and the gradient still equals central differences."""
+    import flexwing.control.fixed_order as fo
+
+    monkeypatch.setattr(fo, "DECAY_FLOOR", 0.2)
+    prob, x = problem
+    comp = prob.comp(x)
+    for p in prob.points:
+        Ak, Bk, Ck, Dk = comp.discrete(p.V, p.dt)
+        Acl = np.block([[p.A + p.Bu @ Dk @ p.C, p.Bu @ Ck], [Bk @ p.C, Ak]])
+        lam = np.log(np.linalg.eigvals(Acl).astype(complex)) / p.dt
+        lam = lam[np.abs(lam) > NEUTRAL_TOL]
+        margin = np.minimum(fo.DECAY_MARGIN, np.maximum(fo.DAMPING_MARGIN * np.abs(lam), 0.2))
+        want = np.max(lam.real + margin)
+        assert fo.evaluate(comp, p).root_excess == pytest.approx(want, rel=1e-9, abs=1e-9)
+    F, g = prob.merit(x, 20.0)
+    h = 1e-6  # central differences, as above
+    fd = np.array(
+        [
+            (prob.merit(x + h * e, 20.0, False) - prob.merit(x - h * e, 20.0, False)) / (2 * h)
+            for e in np.eye(len(x))
+        ]
+    )
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
+
+
 def test_a_washout_of_an_unknown_channel_is_refused(problem):
     from flexwing.errors import CaseError
 

@@ -75,6 +75,8 @@ LOG = logging.getLogger(__name__)
 DECAY_MARGIN = 0.3  # sigma_0, 1/s: every closed-loop root decays at least this fast ...
 DAMPING_MARGIN = 0.02  # zeta_0: ... or with this damping ratio, whichever is less
 ROOT_SCALE = 0.03  # 1/s: a root excess of 0.03 1/s weighs as a 100 % excess of a goal
+DECAY_FLOOR = 0.0  # 1/s: and at least this fast whatever its damping ratio (a slow real root:
+# 0.02 |lambda| asks nothing of it; the 30 % case's heave root crossed at 54.95 m/s, docs)
 
 
 def channels(sensors: list[str]) -> list[list[int]]:
@@ -418,8 +420,9 @@ def _root_constraints(comp: Compensator, Bv: NDArray, p: DesignPoint, grad: bool
     keep = np.isfinite(lam) & (np.abs(lam) > NEUTRAL_TOL)
     lam = lam[keep]
     a_lam = np.abs(lam)
-    by_damping = DAMPING_MARGIN * a_lam < DECAY_MARGIN
-    g = (lam.real + np.where(by_damping, DAMPING_MARGIN * a_lam, DECAY_MARGIN)) / ROOT_SCALE
+    by_damping = (DAMPING_MARGIN * a_lam < DECAY_MARGIN) & (DAMPING_MARGIN * a_lam > DECAY_FLOOR)
+    margin = np.minimum(DECAY_MARGIN, np.maximum(DAMPING_MARGIN * a_lam, DECAY_FLOOR))
+    g = (lam.real + margin) / ROOT_SCALE
     if not grad:
         return Constraint(g)
     W, Vk = np.linalg.inv(V)[keep], V[:, keep]  # left eigenvectors: W V = I
