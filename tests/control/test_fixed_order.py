@@ -277,3 +277,35 @@ def test_the_roots_of_the_merit_are_those_of_the_tustin_compensator(problem):
         lam = lam[np.abs(lam) > NEUTRAL_TOL]
         want = np.max(lam.real + np.minimum(DECAY_MARGIN, DAMPING_MARGIN * np.abs(lam)))
         assert evaluate(comp, p).root_excess == pytest.approx(want, rel=1e-9, abs=1e-9)
+
+
+@pytest.mark.parametrize("merit, per_model", [("per-model", True), ("max", False)])
+def test_the_command_lines_output_feedback_takes_the_merit_it_is_given(
+    monkeypatch, merit, per_model
+):
+    """`flexwing control --merit`: the fixed-order design gets per_model (Eq. F4 by default,
+    F3 with 'max'); a static gain (--order 0) gets no such weight."""
+    import flexwing.control.design as design_mod
+    import flexwing.linear.assemble as assemble
+    from flexwing.cli.control import run_control
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def capture(*args, **kw):
+        seen.update(kw)
+        raise Stop
+
+    monkeypatch.setattr(assemble, "coupled_model", lambda *a, **k: None)
+    monkeypatch.setattr(design_mod, "design_controller", capture)
+    ac = sfw(0.1, n_elements=10, m_chordwise=2)
+    for order, want in ((6, per_model), (0, None)):
+        seen.clear()
+        with pytest.raises(Stop):
+            run_control(
+                ac, "output-feedback", np.array([40.0]), [45.0], "q,az_cg", None,
+                compensator_order=order, merit=merit,
+            )  # fmt: skip
+        assert seen.get("per_model") == want

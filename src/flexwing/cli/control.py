@@ -15,15 +15,20 @@ from pathlib import Path
 
 import click
 import numpy as np
-from rich.console import Console
 
 from flexwing.checks import parse_speeds
 from flexwing.cli.core import (
     case_rho,
-    emit_json,
+    echo_written,
     friendly,
     load_case,
+    n_modes_option,
+    out_dir_option,
+    print_table,
     print_warnings,
+    report,
+    reported_as_json,
+    wake_chords_option,
     word_table,
 )
 from flexwing.errors import CaseError
@@ -48,6 +53,7 @@ def run_control(
     compensator_order: int = 0,
     mass_cases: tuple = (),
     max_iter: int | None = None,
+    merit: str = "per-model",
 ) -> dict:
     """Design, closed-loop analysis and open-loop reference as the JSON-ready dict (keys
     ``open_loop_bff_ms``, ``closed_loop_onset_ms``, ``margins``, ``controller_order``)."""
@@ -65,6 +71,8 @@ def run_control(
     weights = {"rate_weight": rate_weight} if rate_weight else {}
     if max_iter is not None:
         weights["max_iter"] = max_iter
+    if design == "output-feedback" and compensator_order > 0:  # Eq. F4 (default) or F3
+        weights["per_model"] = merit == "per-model"
     extra = {}
     if design == "output-feedback":  # the fixed-order design's multi-model set (fixed_order.py)
         cases = [(coupled_model(a, n_modes, wake_chords, 0.01, 2), a, f) for f, a in mass_cases]
@@ -158,11 +166,9 @@ def print_control(out: dict) -> None:
         click.echo(f"  closed loop: {_onset(i)} {i['frequency_hz']:.2f} Hz, {i['mechanism']}")
     rows = [(f"{m['speed_ms']:g}", _db(m["gain_db"]), _db(m["phase_deg"])) for m in out["margins"]]
     if rows:
-        Console().print(
-            word_table("disk margins (worst loop)", ("V m/s", "gain dB", "phase deg"), rows)
-        )
-    for f in out.get("files", []):
-        click.echo(f"  wrote {f}")
+        print_table(word_table("disk margins (worst loop)", ("V m/s", "gain dB", "phase deg"),
+                               rows))  # fmt: skip
+    echo_written(out.get("files", []), "  ")
 
 
 def _ms(v) -> str:
@@ -221,8 +227,7 @@ def closed_loop_next_to_open(
             files = [plot_vg_closed(ol, cl, d / "vg_closed_loop.png", aircraft.name)]
             out["files"] = [str(f) for f in files] + [str(d / "flutter.json")]
             atomic_write_json(d / "flutter.json", out)
-    if as_json:
-        emit_json(out)
+    if reported_as_json(out, as_json):
         return
     rows = [
         ("open loop", _onset(i), f"{i['frequency_hz']:.2f}", i["mechanism"])
@@ -233,13 +238,12 @@ def closed_loop_next_to_open(
         for i in out["closed_loop"]["instabilities"]
     ]
     title = f"{aircraft.name}: free flight, open and closed loop ({ctrl.design})"
-    Console().print(word_table(title, ("loop", "onset", "Hz", "mechanism"), rows or [("-",) * 4]))
+    print_table(word_table(title, ("loop", "onset", "Hz", "mechanism"), rows or [("-",) * 4]))
     click.echo(
         f"open-loop BFF: {_ms(ol.flutter_speed_ms)}; closed-loop first instability: "
         f"{_ms(cl.onset_ms)}"
     )
-    for f in out.get("files", []):
-        click.echo(f"  wrote {f}")
+    echo_written(out.get("files", []), "  ")
 
 
 def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]:
@@ -305,10 +309,19 @@ def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]
     help="Output feedback: also design on the case with mass_span_fraction=F (e.g. 0.2,0.3).",
 )
 @click.option("--max-iter", type=int, default=None, help="Output feedback: optimiser iterations.")
-@click.option("--n-modes", type=int, default=8, show_default=True, help="Vibration modes kept.")
-@click.option("--wake-chords", type=float, default=4.0, show_default=True, help="Wake length.")
+@click.option(
+    "--merit",
+    type=click.Choice(["per-model", "max"]),
+    default="per-model",
+    show_default=True,
+    help="Output feedback (--order > 0): the mean of each model's soft max (Eq. F4 of "
+    "control/fixed_order.py; a mass case that cannot be held does not take the gradient) or "
+    "the soft max over all models (Eq. F3).",
+)
+@n_modes_option(8)
+@wake_chords_option(4.0, "Wake length.")
 @click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter.")
-@click.option("--out", "out_dir", default=None, metavar="DIR", help="Write the controller etc.")
+@out_dir_option("Write the controller etc.")
 @click.option("--overwrite", is_flag=True, help="Reuse a finished run's --out folder.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON result on stdout.")
 @click.option(INSIST_FLAG, "insist", is_flag=True, help="Run beyond the size limits.")
@@ -324,6 +337,7 @@ def control(
     compensator_order,
     mass_cases,
     max_iter,
+    merit,
     n_modes,
     wake_chords,
     sets,
@@ -380,10 +394,8 @@ def control(
                 compensator_order=compensator_order,
                 mass_cases=extra_cases,
                 max_iter=max_iter,
+                merit=merit,
             )
-        if as_json:
-            emit_json(out)
-        else:
-            print_control(out)
+        report(out, as_json, print_control)
 
     go()
