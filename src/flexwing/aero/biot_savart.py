@@ -607,7 +607,7 @@ def _sweep_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, gk, flag):
     return ux, uy, uz, hits
 
 
-@njit(inline="always", fastmath=_FM)
+@njit(fastmath=_FM)  # the rare path as a call, not inlined at each sweep: 0.7x the compile
 def _cored_velocity(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, core_den, on_line, gk, flag, idx):
     """Sum of k_j (r1 x r2)_j (``_shared_factor``) over a sweep's flagged segments."""
     ux = 0.0
