@@ -259,3 +259,17 @@ def test_trim_rate_per_element_matches_tightly_converged_retrims(point):
           for c in (plus, minus)]  # fmt: skip
     x = [np.radians([t.alpha_deg, t.elevon_deg]) for t in tr]
     assert np.allclose((x[0] - x[1]) / (2 * h), dx[:2], rtol=1e-5, atol=0.0)
+
+
+def test_ift_rate_with_polished_modes_matches_exact(point):
+    """``method="ift", polish=True`` (the whole dA/dp by the models about the moved trim, their
+    modes refined; ``polish`` was ignored by "ift") against "exact": 2e-5 of |ds/dp| (both
+    differences' h^2 at h = 1e-3; the position's forward difference second order)."""
+    ac, pt, z, v, w = point
+    dt = pt.model.dt(V)
+    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    vs = S.parse_variables(ac, PATHS)
+    ift = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="ift", polish=True)[2]
+    exact = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="exact")[2]
+    for a, b in zip(ift, exact, strict=True):
+        assert abs(a - b) <= 2e-5 * abs(b)

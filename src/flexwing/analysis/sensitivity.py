@@ -1087,7 +1087,7 @@ def free_onset_gradient(
                 dq, dx = trim_rate(pt.jacobian, pt.trim, plus, minus, hh)
                 pts = ([(here, 0.0, -1.5), (plus, h, 2.0), (moved(var, x + 2 * h), 2 * h, -0.5)]
                        if one_sided else [(plus, h, 0.5), (minus, -h, -0.5)])  # fmt: skip
-                dz, d_dt = rebuilt_rate(pt, onset.z, onset.v, onset.w, pts, dq, dx, h)
+                dz, d_dt = rebuilt_rate(pt, onset.z, onset.v, onset.w, pts, dq, dx, h, polish)
             ds = _ds(onset, dz, d_dt)
             ds_dp.append(ds)
             grads.append(-ds.real / ds_dV.real)

@@ -442,7 +442,7 @@ def rebuilt_rate(
     dA, d_dt = 0.0, 0.0
     for k, (ac, e, c) in enumerate(points):
         if e == 0.0:
-            m = pt.model
+            m = polished_model(pt.model, pt.trim) if polish else pt.model
         else:
             moved = moved_trim(pt.trim, dq, dx, e)
             m = model_about_trim(ac, moved, pt.basis, pt.wake_chords, pt.alpha, controls=())
