@@ -22,13 +22,14 @@ and are timed as a separate step (``trim_sweep``, or one ``trim`` per speed with
 ``--individual-trim``; ``--no-trim`` skips them).
 
 Printed per run (``--repeat``: the first run in a process starts the worker pool, forked before
-numba starts its threads (trimmed.py ``start_workers``), the next ones reuse it): wall time, CPU seconds of this process and of its workers, the worker run's speeds
-this process built instead of waiting (trimmed.py ``_Prebuild.steal``) and the balance (how long
-this process waited for the worker's models, and how long before the end of the tracking the
-worker's run ended: the time it stood idle while this process tracked), the 5 s target and the
-ratio, with the load; the instabilities are checked against today's
-(``sfw_stability_baseline.json``, the serial study before issue 19: same branches, speeds within
-the bisection tolerance). On a shared machine the wall time is not the cost.
+numba starts its threads (trimmed.py ``start_workers``), the next ones reuse it): wall time, CPU
+seconds of this process and of its workers, the worker run's speeds this process built instead of
+waiting (trimmed.py ``_Prebuild.steal``) and the balance (how long this process waited for the
+worker's models, and how long before the end of the tracking the worker's run ended: the time it
+stood idle while this process tracked), the 5 s target and the ratio, with the load; the
+instabilities are checked against today's (``sfw_stability_baseline.json``, the serial study before
+issue 19: same branches, speeds within the bisection tolerance). On a shared machine the wall time
+is not the cost.
 """
 
 from __future__ import annotations
