@@ -227,7 +227,7 @@ FREE_SPEEDS = np.array([38.0, 42.0])
 
 @pytest.mark.slow
 def test_bff_onset_derivative_matches_fresh_free_flight_analyses(sfw):
-    """dV_BFF/dp (Eq. B: eigenvectors of A about the trim, dA by re-trimmed differences)
+    """dV_BFF/dp (Eq. B: eigenvectors of A about the trim, dA by the default method "exact")
     against central differences of fresh free_flight_stability runs of the changed case,
     their onsets bisected to 1e-7 m/s (1e-5 of the onset's change at this step; the step
     study of docs/sensitivity.md: 1.6e-6 at h = 1e-3)."""

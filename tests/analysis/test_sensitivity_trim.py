@@ -273,3 +273,54 @@ def test_ift_rate_with_polished_modes_matches_exact(point):
     exact = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="exact")[2]
     for a, b in zip(ift, exact, strict=True):
         assert abs(a - b) <= 2e-5 * abs(b)
+
+
+def test_exact_is_the_default_free_flight_method(monkeypatch):
+    """The Python API (sensitivity, free_onset_sensitivity, free_onset_gradient) and
+    ``flexwing sensitivity --method`` default to "exact"; "fd" and "ift" stay selectable
+    (the analysis is replaced by a stub that records the method it was given)."""
+    import inspect
+
+    from click.testing import CliRunner
+
+    from flexwing.cli import main
+
+    assert S.FREE_METHOD == "exact" and set(S.FREE_METHODS) == {"fd", "ift", "exact"}
+    defaults = [inspect.signature(S.sensitivity).parameters["free_method"].default] + [
+        inspect.signature(f).parameters["method"].default
+        for f in (S.free_onset_sensitivity, S.free_onset_gradient)
+    ]
+    assert defaults == ["exact"] * 3
+    given = []
+
+    class Stub:
+        def to_dict(self):
+            return {}
+
+    def stub(aircraft, of, wrt, **kw):
+        given.append(kw["free_method"])
+        return Stub()
+
+    monkeypatch.setattr(S, "sensitivity", stub)
+    args = ["sensitivity", "sfw", "--set", "n_elements=10", "--of", "bff_speed", "--wrt",
+            "mass_span_fraction", "--speeds", "38:42:4", "--json"]  # fmt: skip
+    for extra in ([], ["--method", "fd"], ["--method", "ift"]):
+        assert CliRunner().invoke(main, args + extra).exit_code == 0
+    assert given == ["exact", "fd", "ift"]
+
+
+def test_default_rate_matches_differences_of_tightly_retrimmed_models(point, monkeypatch):
+    """ds/dp of one element's mass by the default method against central differences of the
+    model re-trimmed to 1e-12 (``RETRIM_TOL``; this element's trims converge there) with
+    every model's modes polished (h = 1e-3): 1e-5 of |ds/dp| (measured 1.2e-6: the
+    differences' h^2). The old default "fd" (re-trims at 1e-9, one Newton step) is 7.3e-5
+    off here (3.8e-3 of dV/dp on the 10 x 4 mesh's BFF onset)."""
+    ac, pt, z, v, w = point
+    dt = pt.model.dt(V)
+    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    vs = S.parse_variables(ac, ["beams.*.mass_per_length[7]"])
+    monkeypatch.setattr(S, "_ds_dV", lambda *a, **k: 1.0 + 0j)  # ds/dp needs no ds/dV
+    default = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA)[2][0]
+    monkeypatch.setattr(S, "RETRIM_TOL", 1e-12)
+    ref = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="fd", polish=True)[2][0]
+    assert abs(default - ref) <= 1e-5 * abs(ref)

@@ -120,6 +120,9 @@ EA_STEP = 1e-3  # chord fraction: the elastic axis's margin from the chord's edg
 # the free-flight differences and of a finite-difference check)
 REPEATED_RTOL = 1e-6  # natural frequencies closer than this (relative) are one repeated root
 OUTPUTS = ("flutter_speed", "divergence_q", "frequency:N", "tip_displacement")
+FREE_METHODS = ("fd", "ift", "exact")  # free-flight dA/dp: docs/sensitivity.md "Free-flight onsets"
+FREE_METHOD = "exact"  # the default: right per element (fd's one-step re-trims leave up to 3.8e-3
+# of a small entry), at 0.95-1.10 x fd's cost (docs/sensitivity.md "The default method")
 PATH_FORMS = (
     "beams.<b>.stiffness.<EA|GA2|GA3|GJ|EI2|EI3>[<e>|*]",
     "beams.<b>.mass_per_length[<e>|*]",
@@ -856,7 +859,7 @@ def sensitivity(
     alpha_deg: float = 1.0,
     n_modes: int | None = None,
     wake_chords: float = 10.0,
-    free_method: str = "fd",
+    free_method: str = FREE_METHOD,
 ) -> Sensitivity:
     """Value and gradient of ``of`` (``OUTPUTS``) with respect to the paths ``wrt``; every
     input checked before any work (``free_method``: ``free_onset_gradient``'s method)."""
@@ -891,7 +894,6 @@ RETRIM_TOL = 1e-9  # the re-trims' tolerance. The trim residual's round-off floo
 # the weight (1e-11 fails on the SFW), and from the design point's trim the first Newton step
 # (on the start's approximate Jacobian) already meets it: the differences' trim rate carries
 # that Jacobian's error, ~1e-10 / h (2.8e-3 of d alpha / d mass_per_length[7]; docs/sensitivity.md)
-FREE_METHODS = ("fd", "ift", "exact")  # free-flight dA/dp: docs/sensitivity.md "Free-flight onsets"
 
 
 @dataclass
@@ -1040,7 +1042,8 @@ def _ds_dV(
 def free_onset_gradient(
     aircraft: Aircraft, onset: FreeOnset, variables: Sequence[DesignVariable], rho: float,
     wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
-    design: Mapping[str, float] | None = None, method: str = "fd", polish: bool | None = None,
+    design: Mapping[str, float] | None = None, method: str = FREE_METHOD,
+    polish: bool | None = None,
 ) -> tuple[list[float], complex, list[complex]]:  # fmt: skip
     """dV/dp = -Re(ds/dp) / Re(ds/dV) for every variable (implicit function theorem on
     Re s(V, p) = 0), ds from d z = w^H dA v / w^H v; dA/dV and dA/dp by differences of the
@@ -1048,7 +1051,8 @@ def free_onset_gradient(
     lumped mass's position, whose derivative at a node is the outboard one). ``design``: the
     point (path -> value, ``apply_design`` of ``aircraft``) at which the onset was found, by
     default the case itself (an optimiser's candidate keeps ``aircraft`` as its base).
-    ``method`` "exact": the structural variables' dA/dp split into the exact fixed-trim part
+    ``method`` "exact" (the default, ``FREE_METHOD``; "fd" the differences above): the
+    structural variables' dA/dp split into the exact fixed-trim part
     and the trim's own (implicit function theorem, one directional difference of the model
     about the moved trim; analysis/sensitivity_trim.py); the elastic axis keeps "fd".
     ``polish`` (default: for "exact"): every re-built model's modes refined to round-off
@@ -1121,7 +1125,7 @@ def free_onset_sensitivity(
     aircraft: Aircraft, variables: Sequence[DesignVariable], speeds_ms: Sequence[float],
     of: str = "bff_speed", rho: float = 1.225, n_modes: int | None = None,
     wake_chords: float = 10.0, alpha: float = 0.01, step: float = FREE_STEP,
-    method: str = "fd",
+    method: str = FREE_METHOD,
 ) -> Sensitivity:  # fmt: skip
     """A free-flight onset about the trim (``of``: bff_speed = onset:1, onset:N the N-th
     oscillatory one) and its derivatives (``free_onset_gradient``, ``method``)."""

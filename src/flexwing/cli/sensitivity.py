@@ -61,11 +61,14 @@ from flexwing.cli.core import (
 )  # fmt: skip
 @wake_chords_option(10.0, "Wake length (chords).")
 @click.option(
-    "--method", type=click.Choice(["fd", "ift", "exact"]), default="fd", show_default=True,
-    help="bff_speed / onset:N dA/dp: fd differences of the re-trimmed model; ift the trim's "
-    "rate by the implicit function theorem, models about the moved trim (no re-trim); exact "
-    "the fixed-trim structure and its modes' change exact, the trim's part by the model "
-    "about the moved trim, every model's modes polished (docs/sensitivity.md).",
+    "--method", type=click.Choice(["fd", "ift", "exact"]), default="exact", show_default=True,
+    help="bff_speed / onset:N dA/dp: exact (the default) the fixed-trim structure and its "
+    "modes' change exact, the trim's rate by the implicit function theorem and its part by "
+    "the model about the moved trim, every model's modes polished: right per element at "
+    "about fd's cost; fd differences of the re-trimmed model (its re-trims stop after one "
+    "Newton step: up to 3.8e-3 off on a small per-element entry); ift the trim's rate by "
+    "the implicit function theorem, models about the moved trim, modes unpolished "
+    "(docs/sensitivity.md).",
 )  # fmt: skip
 @json_option
 @insist_option
