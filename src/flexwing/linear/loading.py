@@ -247,6 +247,29 @@ def _scaled_cross(J, l, g, out):
             out[e, 2, m] = ge * (j0 * l1 - j1 * l0)
 
 
+@njit(cache=True)
+def _cross_to_ends(J, l, g, a, b, out):
+    """out[d, 3 a_e + r, t] += g_e (J[e, :, d, t] x l_e)_r / 2, and likewise at b_e: each
+    segment's wake-geometry force half to each end node, in one pass over J (E, 3, K, T) without
+    the (3E, K T) products (``_cross_cols`` then the sparse half-to-ends matrix, 7.5 ms of the
+    SFW model's 26 ms force jacobian); the same products, summed over e in the same order."""
+    for e in range(J.shape[0]):
+        l0, l1, l2, ge = l[e, 0], l[e, 1], l[e, 2], g[e]
+        ra, rb = 3 * a[e], 3 * b[e]
+        for d in range(J.shape[2]):
+            for t in range(J.shape[3]):
+                j0, j1, j2 = J[e, 0, d, t], J[e, 1, d, t], J[e, 2, d, t]
+                v0 = 0.5 * (ge * (j1 * l2 - j2 * l1))
+                v1 = 0.5 * (ge * (j2 * l0 - j0 * l2))
+                v2 = 0.5 * (ge * (j0 * l1 - j1 * l0))
+                out[d, ra, t] += v0
+                out[d, ra + 1, t] += v1
+                out[d, ra + 2, t] += v2
+                out[d, rb, t] += v0
+                out[d, rb + 1, t] += v1
+                out[d, rb + 2, t] += v2
+
+
 def _skew(v: NDArray) -> NDArray:
     """[v x] (E, 3, 3)."""
     S = np.zeros((len(v), 3, 3))
@@ -336,7 +359,7 @@ def reference_loading(
     MW = v0xl[:, :, None] * S_w.toarray()[:, None, :] + _cross_cols(Uw, lvec, gf)
     D3 = _half_to_ends(a_idx, b_idx, P).tocsc()
     F_disp = np.zeros((3 * P, 3 * P))
-    F_wg = np.zeros((3 * P, cols.K * cols.n_tp * 3))
+    F_wg = np.zeros((cols.K, 3 * P, 3 * cols.n_tp))
 
     def forces(rows, Jx, lat, wake):
         e_ = np.arange(len(rows))
@@ -349,8 +372,8 @@ def reference_loading(
         MD[e_, :, a_idx[rows]] -= Sv
         Dc = D3[:, (3 * rows[:, None] + np.arange(3)).ravel()]
         F_disp[:] += Dc @ MD.reshape(3 * len(rows), 3 * P)
-        MDw = _cross_cols(wake, lvec[rows], g)
-        F_wg[:] += Dc @ MDw.reshape(3 * len(rows), -1)
+        _cross_to_ends(wake.reshape(len(rows), 3, cols.K, -1), np.ascontiguousarray(lvec[rows]),
+                       g, a_idx[rows], b_idx[rows], F_wg)  # fmt: skip
 
     _jacobians(mid, vort, cols, vort.bound_index, core_radius, forces)
     MV = np.zeros((ns, 3, P, 3))
@@ -369,7 +392,7 @@ def reference_loading(
         f0=f0,
         te_points=te_points,
         B_wake_geom=Bw.reshape(cols.K, R, 3 * cols.n_tp),
-        F_wake_geom=F_wg.reshape(3 * P, cols.K, 3 * cols.n_tp).transpose(1, 0, 2).copy(),
+        F_wake_geom=F_wg,
     )
 
 

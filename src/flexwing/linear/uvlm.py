@@ -338,6 +338,16 @@ def _corner_average(zeta: NDArray, normal: NDArray, offset: int, n_pts: int) -> 
     )
 
 
+def full_csr(x: NDArray) -> sp.csr_matrix:
+    """A dense matrix that is all but full (the loaded reference's terms: 99 % nonzero) as CSR
+    with every entry stored: no scan for its zeros (6 ms of an SFW model's 70), the products
+    unchanged (a stored zero adds 0)."""
+    m, n = x.shape
+    indices = np.tile(np.arange(n, dtype=np.int32), m)
+    indptr = np.arange(0, m * n + 1, n, dtype=np.int32 if m * n < 2**31 else np.int64)
+    return sp.csr_matrix((np.ascontiguousarray(x, float).ravel(), indices, indptr), shape=(m, n))
+
+
 def linear_uvlm(
     grids: Sequence[SurfaceGrid],
     V_dir_A: ArrayLike = (1.0, 0.0, 0.0),
@@ -455,9 +465,8 @@ def linear_uvlm(
                 system, grids, wake_z, pt_off, e, A, A_wake, te, src, S_b, S_w,
                 (a_idx, b_idx), _normal_derivative, core_radius, g0,
             )  # fmt: skip
-            B_disp = sp.csr_matrix(terms.B_disp)
-            F_gamma, F_wake = sp.csr_matrix(terms.F_gamma), sp.csr_matrix(terms.F_wake)
-            F_disp, F_vel = sp.csr_matrix(terms.F_disp), sp.csr_matrix(terms.F_vel)
+            B_disp, F_gamma, F_wake = map(full_csr, (terms.B_disp, terms.F_gamma, terms.F_wake))
+            F_disp, F_vel = full_csr(terms.F_disp), sp.csr_matrix(terms.F_vel)
             gamma0, f0 = terms.gamma0, terms.f0
             te_points, B_wg, F_wg = terms.te_points, terms.B_wake_geom, terms.F_wake_geom
     return LinearUVLM(
