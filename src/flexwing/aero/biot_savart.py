@@ -274,21 +274,22 @@ def _segment_derivatives(r1x, r1y, r1z, r2x, r2y, r2z, core2, d1, d2):
     else:
         if c2 < max(core2, 1e-12 * l2) * l2:
             return False
-        h1x, h1y, h1z = r1x / n1, r1y / n1, r1z / n1
-        h2x, h2y, h2z = r2x / n2, r2y / n2, r2z / n2
+        i1, i2, ic = 1.0 / n1, 1.0 / n2, 1.0 / c2  # three divisions, not twenty
+        h1x, h1y, h1z = r1x * i1, r1y * i1, r1z * i1
+        h2x, h2y, h2z = r2x * i2, r2y * i2, r2z * i2
         hx, hy, hz = h1x - h2x, h1y - h2y, h1z - h2z
         g = r0x * hx + r0y * hy + r0z * hz
-        f = g * FOUR_PI_INV / c2
+        f = g * FOUR_PI_INV * ic
         p1 = r0x * h1x + r0y * h1y + r0z * h1z
         p2 = r0x * h2x + r0y * h2y + r0z * h2z
         # grad f = (dg / c2 - g dc / c2^2) / (4 pi), dc1 = 2 r2 x c, dc2 = 2 c x r1
-        q = g / (c2 * c2)
-        g1x = FOUR_PI_INV * ((hx + (r0x - p1 * h1x) / n1) / c2 - q * 2.0 * (r2y * cz - r2z * cy))
-        g1y = FOUR_PI_INV * ((hy + (r0y - p1 * h1y) / n1) / c2 - q * 2.0 * (r2z * cx - r2x * cz))
-        g1z = FOUR_PI_INV * ((hz + (r0z - p1 * h1z) / n1) / c2 - q * 2.0 * (r2x * cy - r2y * cx))
-        g2x = FOUR_PI_INV * ((-hx - (r0x - p2 * h2x) / n2) / c2 - q * 2.0 * (cy * r1z - cz * r1y))
-        g2y = FOUR_PI_INV * ((-hy - (r0y - p2 * h2y) / n2) / c2 - q * 2.0 * (cz * r1x - cx * r1z))
-        g2z = FOUR_PI_INV * ((-hz - (r0z - p2 * h2z) / n2) / c2 - q * 2.0 * (cx * r1y - cy * r1x))
+        q = 2.0 * g * ic * ic
+        g1x = FOUR_PI_INV * ((hx + (r0x - p1 * h1x) * i1) * ic - q * (r2y * cz - r2z * cy))
+        g1y = FOUR_PI_INV * ((hy + (r0y - p1 * h1y) * i1) * ic - q * (r2z * cx - r2x * cz))
+        g1z = FOUR_PI_INV * ((hz + (r0z - p1 * h1z) * i1) * ic - q * (r2x * cy - r2y * cx))
+        g2x = FOUR_PI_INV * ((-hx - (r0x - p2 * h2x) * i2) * ic - q * (cy * r1z - cz * r1y))
+        g2y = FOUR_PI_INV * ((-hy - (r0y - p2 * h2y) * i2) * ic - q * (cz * r1x - cx * r1z))
+        g2z = FOUR_PI_INV * ((-hz - (r0z - p2 * h2z) * i2) * ic - q * (cx * r1y - cy * r1x))
     # d(r1 x r2) = dr1 x r2 + r1 x dr2 = -[r2 x] dr1 + [r1 x] dr2
     d1[0, 0] = cx * g1x
     d1[0, 1] = cx * g1y + f * r2z
