@@ -348,6 +348,17 @@ def full_csr(x: NDArray) -> sp.csr_matrix:
     return sp.csr_matrix((np.ascontiguousarray(x, float).ravel(), indices, indptr), shape=(m, n))
 
 
+def _half_to_ends_exl(e: NDArray, lvec: NDArray, a_idx: NDArray, b_idx: NDArray, P: int):
+    """Sparse (3P, ns): e x l of every bound segment, half to each end node (the unloaded
+    forces per unit rho V Gamma of the segment, Eq. 7)."""
+    ns = len(lvec)
+    exl = np.cross(e[None, :], lvec)  # (ns, 3)
+    rows = np.concatenate([3 * a_idx[:, None] + np.arange(3), 3 * b_idx[:, None] + np.arange(3)])
+    cols = np.concatenate([np.broadcast_to(np.arange(ns)[:, None], (ns, 3))] * 2)
+    vals = np.concatenate([0.5 * exl, 0.5 * exl])
+    return sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * P, ns))
+
+
 def linear_uvlm(
     grids: Sequence[SurfaceGrid],
     V_dir_A: ArrayLike = (1.0, 0.0, 0.0),
@@ -398,12 +409,10 @@ def linear_uvlm(
         system.colloc_A, system.normal_A, wake_z, [g.mirror for g in grids], w_off, core_radius
     )
     # normal wash
-    Bd, Bv = [], []
+    Bv = []
     for k, g in enumerate(grids):
         nrm = system.normal_A[system.offsets[k] : system.offsets[k + 1]]
-        Bd.append(_normal_derivative(g.zeta_A, e, int(pt_off[k]), P))
         Bv.append(_corner_average(g.zeta_A, nrm, int(pt_off[k]), P))
-    B_disp = sp.vstack(Bd).tocsr()
     B_vel = sp.vstack(Bv).tocsr()
     # forces: segment strengths S_b Gamma + S_w Gamma*, times rho V (e x l), half to each end
     segs_b = system.segments
@@ -441,14 +450,6 @@ def linear_uvlm(
         w_first += len(delay[k])
     rows_w, cols_w = np.concatenate(rows_w), np.concatenate(cols_w)
     S_w = sp.csr_matrix((keep[rows_w], (rows_w, cols_w)), shape=(ns, w_off))
-    lvec = segs_b.b - segs_b.a
-    exl = np.cross(e[None, :], lvec)  # (ns, 3)
-    rows = np.concatenate([3 * a_idx[:, None] + np.arange(3), 3 * b_idx[:, None] + np.arange(3)])
-    cols = np.concatenate([np.broadcast_to(np.arange(ns)[:, None], (ns, 3))] * 2)
-    vals = np.concatenate([0.5 * exl, 0.5 * exl])
-    D_seg = sp.csr_matrix((vals.ravel(), (rows.ravel(), cols.ravel())), shape=(3 * P, ns))
-    F_gamma = (D_seg @ S_b).tocsr()
-    F_wake = (D_seg @ S_w).tocsr()
     # rho Gamma_dot S n, a quarter to each corner: the transpose of the corner average, times S
     F_gamma_dot = (B_vel.T @ sp.diags(system.area)).tocsr()
     F_disp = sp.csr_matrix((3 * P, 3 * P))
@@ -456,6 +457,7 @@ def linear_uvlm(
     gamma0, f0 = np.zeros(R), np.zeros(3 * P)
     te_points = np.zeros(0, np.int64)
     B_wg, F_wg = np.zeros((0, R, 0)), np.zeros((0, 3 * P, 0))
+    terms = None
     if reference_loading is not False:
         src = np.concatenate(source)
         g0 = loading.steady_gamma(system, e, A, A_wake, te, src)
@@ -465,10 +467,17 @@ def linear_uvlm(
                 system, grids, wake_z, pt_off, e, A, A_wake, te, src, S_b, S_w,
                 (a_idx, b_idx), _normal_derivative, core_radius, g0,
             )  # fmt: skip
-            B_disp, F_gamma, F_wake = map(full_csr, (terms.B_disp, terms.F_gamma, terms.F_wake))
-            F_disp, F_vel = full_csr(terms.F_disp), sp.csr_matrix(terms.F_vel)
-            gamma0, f0 = terms.gamma0, terms.f0
-            te_points, B_wg, F_wg = terms.te_points, terms.B_wake_geom, terms.F_wake_geom
+    if terms is None:  # the zero-loading terms (a loaded reference's replace them)
+        B_disp = sp.vstack(
+            [_normal_derivative(g.zeta_A, e, int(pt_off[k]), P) for k, g in enumerate(grids)]
+        ).tocsr()
+        D_seg = _half_to_ends_exl(e, segs_b.b - segs_b.a, a_idx, b_idx, P)
+        F_gamma, F_wake = (D_seg @ S_b).tocsr(), (D_seg @ S_w).tocsr()
+    else:
+        B_disp, F_gamma, F_wake = map(full_csr, (terms.B_disp, terms.F_gamma, terms.F_wake))
+        F_disp, F_vel = full_csr(terms.F_disp), sp.csr_matrix(terms.F_vel)
+        gamma0, f0 = terms.gamma0, terms.f0
+        te_points, B_wg, F_wg = terms.te_points, terms.B_wake_geom, terms.F_wake_geom
     return LinearUVLM(
         system=system,
         V_dir_A=e,
