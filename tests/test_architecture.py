@@ -27,13 +27,14 @@ PACKAGE = "flexwing"
 # docs/architecture.md: a case becomes an Aircraft (model, cases), the solvers work on it
 # (structure, aero), coupling joins them, linear builds the state space, analysis reads
 # stability off it, plot and io present results, sweep repeats analyses and cli drives it all.
-BASE = {"errors", "limits", "checks", "threads"}
+BASE = {"errors", "limits", "checks", "threads", "progress"}
 # fmt: off
 LAYERS: dict[str, set[str]] = {
     "errors": set(),
     "limits": set(),
     "checks": set(),
     "threads": set(),
+    "progress": set(),
     "model": set(),
     "cases": {"model"},
     "run": {"io"},

@@ -61,6 +61,7 @@ import numpy as np
 from flexwing import checks
 from flexwing.errors import CaseError, FlexwingError
 from flexwing.io.atomic import atomic_path, atomic_write_text, plain
+from flexwing.progress import progress_bar
 
 POINT_FORMAT = "flexwing-sweep-point"
 POINT_FORMAT_VERSION = 1
@@ -969,23 +970,6 @@ class SweepResult:
         }
 
 
-@contextlib.contextmanager
-def _progress(enabled: bool, total: int, done: int, title: str) -> Iterator[Callable[[int], None]]:
-    """A rich progress bar over points on stderr (or nothing); yields ``advance(n_failed)``."""
-    if not enabled:
-        yield lambda failed: None
-        return
-    import rich.progress as rp
-    from rich.console import Console
-
-    columns = (rp.TextColumn("[bold]{task.description}"), rp.BarColumn(), rp.MofNCompleteColumn(),
-               rp.TimeElapsedColumn(), rp.TimeRemainingColumn(),
-               rp.TextColumn("{task.fields[failed]} failed"))  # fmt: skip
-    with rp.Progress(*columns, console=Console(stderr=True)) as bar:
-        task = bar.add_task(title, total=total, completed=done, failed=0)
-        yield lambda failed: bar.update(task, advance=1, failed=failed)
-
-
 class SweepInterrupted(KeyboardInterrupt):
     """Ctrl-C stopped a sweep: ``n_kept`` of ``n_points`` points are stored in ``out``."""
 
@@ -1421,7 +1405,9 @@ def run_sweep(
                     )  # fmt: skip
                 title = f"sweep {entry.name} of {case}"
                 with (
-                    _progress(progress, len(keys), n_reused, title) as advance,
+                    progress_bar(progress, title, len(keys), "[bold]{task.description}", "bar",
+                                 "m/n", "elapsed", "remaining", "{task.fields[failed]} failed",
+                                 done=n_reused, failed=0) as advance,  # fmt: skip
                     contextlib.closing(stream),
                 ):
                     for rec in stream if todo else ():
@@ -1429,7 +1415,7 @@ def run_sweep(
                         write_point(out_dir, save_point_files(out_dir, rec))
                         records[rec["key"]] = rec
                         n_failed += rec["status"] != "done"
-                        advance(n_failed)
+                        advance(failed=n_failed)
                 if stop.is_set():
                     raise KeyboardInterrupt
         except KeyboardInterrupt as exc:

@@ -18,8 +18,8 @@ its elastic branches and its rigid-body roots) searches, crossings included (``b
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +36,7 @@ from flexwing.analysis.crossings import (
 )
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.statespace import frequency_damping
+from flexwing.progress import progress_bar
 from flexwing.threads import blas_threads  # noqa: F401 (moved there; old imports work)
 
 
@@ -257,18 +258,9 @@ def quadratic_slope(slope: complex, curvature: complex, V1: float, Vm: float) ->
     return slope + curvature * (V1 - Vm)
 
 
-@contextmanager
-def speed_progress(show: bool, what: str, total: int) -> Iterator[Callable[[], None]]:
+def speed_progress(show: bool, what: str, total: int) -> AbstractContextManager:
     """A tick a speed of the search: a transient progress bar on stderr (``show``) or nothing."""
-    if not show:
-        yield lambda: None
-        return
-    from rich.console import Console
-    from rich.progress import Progress
-
-    with Progress(console=Console(stderr=True), transient=True) as bar:
-        task = bar.add_task(what, total=total)
-        yield lambda: bar.advance(task)
+    return progress_bar(show, what, total, transient=True)
 
 
 Invacuo = Callable[[float, list[int]], list[BranchPoint]]  # (V, branches) -> rho = 0 roots

@@ -61,7 +61,6 @@ from flexwing.run.march import (
     StepFailed,
     checkpoint_file,
     march,
-    progress_bar,  # noqa: F401 - re-exported (the free-flight run and older scripts)
     step_count,
 )
 from flexwing.structure.assembly import BeamState, reference_state, sectional_loads

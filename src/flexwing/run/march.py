@@ -10,7 +10,6 @@ structural runs (``structure.body_frame``) and the coupled aeroelastic runs
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from flexwing.errors import CaseError
+from flexwing.progress import progress_bar
 
 
 class StepFailed(Exception):
@@ -72,23 +72,11 @@ class MarchFiles:
     flush_every: int = 10
 
 
-def progress_bar(enabled: bool, total: float, start: float, label: str = "aeroelastic"):
-    """A rich progress bar on stderr in simulated time with ETA, or None."""
-    if not enabled:
-        return None
-    from rich.console import Console
-    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-    prog = Progress(
-        TextColumn(label),
-        BarColumn(),
-        TextColumn("t = {task.completed:.4f} / {task.total:.4f} s"),
-        TextColumn("ETA"),
-        TimeRemainingColumn(),
-        console=Console(file=sys.stderr),
-    )
-    prog.start()
-    return prog, prog.add_task(label, total=total, completed=start)
+def time_bar(show: bool, total: float, start: float, label: str = "aeroelastic"):
+    """The bar of a march on stderr in simulated time with ETA (``show``), or nothing."""
+    return progress_bar(show, label, total, "{task.description}", "bar",
+                        "t = {task.completed:.4f} / {task.total:.4f} s", "ETA", "remaining",
+                        done=start)  # fmt: skip
 
 
 def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors, files,
@@ -106,14 +94,13 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
     writer = None
     if f.out_h5 is not None:
         writer = hio.HistoryWriter(f.out_h5, f.records, monitors, f.parameters, rows)
-    bar = progress_bar(progress, n_steps * dt, m.k * dt, label)
 
     def checkpoint(m, **failed):
         return hio.write_checkpoint(
             f.checkpoint, arrays(m), rows, f.parameters, records=f.records, **failed
         )
 
-    with blas_threads(1):
+    with blas_threads(1), time_bar(progress, n_steps * dt, m.k * dt, label) as advance:
         try:
             while m.k < n_steps:
                 try:
@@ -137,13 +124,10 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
                         checkpoint(m)
                 if on_step is not None:
                     on_step(m.k, row.get("time_s", m.k * dt), m.state, m.uv)
-                if bar is not None:
-                    bar[0].update(bar[1], completed=m.k * dt)
+                advance(completed=m.k * dt)
             if f.checkpoint is not None:
                 checkpoint(m)
         finally:
-            if bar is not None:
-                bar[0].stop()
             if writer is not None:
                 writer.close()
     return m
