@@ -12,9 +12,9 @@ the cost of central differences is 2 x (variables) such points. Run with threads
 ``--free``: the same for the SFW's first free-flight onset (10 x 4 mesh, 8 modes, wake 5
 chords) with respect to 41 variables (GJ, EI2, mass per length and inertia per element of both
 wings together, and the masses' span position): one ``free_flight_stability`` against
-``free_onset_gradient``, whose dA/dp is a central difference of the re-trimmed model (2 model
-builds and trims a variable, 3 for the position), so its cost is ~2 x 41 builds, printed
-against the target (3 x one analysis) and against finite differences of whole analyses (82).
+``free_onset_gradient`` with its default method ``exact`` (the re-trimmed model's two builds a
+variable and the modes' change from them, 3 for the position), so its cost is ~2 x 41 builds,
+printed against the target (3 x one analysis) and against finite differences of whole analyses (82).
 CPU seconds include the analysis's worker processes (RUSAGE_CHILDREN).
 """
 
