@@ -28,7 +28,7 @@ Newton iterations (follower moments, with their tangent ``transfer_tangent``). W
 adds (``CoupledRun.frame`` None): the rigid-body rows of the beam step, the flow seen in the
 moving A (``FrameFlow``), gravity in G, and the flight states in the records; the trim start
 and thrust are set up by ``coupling.body_frame_dynamic``, on the same set-up and march
-(``check_run``, ``resume_point``, ``coupled_run``, ``run_parameters``, ``run_coupled``).
+(``check_run``, ``coupled_run``, ``run_parameters``, ``run_coupled``; ``run.march.resume_point``).
 
 Runs: ``run.march`` streams the histories to HDF5 (io.history), checkpoints hold everything
 needed to continue bit-for-bit (beam state, velocities, accelerations, UVLM state, load
@@ -59,8 +59,8 @@ from flexwing.model.parts import Aircraft
 from flexwing.run.march import (
     MarchFiles,
     StepFailed,
-    checkpoint_file,
     march,
+    resume_point,
     step_count,
 )
 from flexwing.structure.assembly import BeamState, reference_state, sectional_loads
@@ -907,18 +907,6 @@ def coupled_run(
     tip = int(np.asarray(aircraft.surfaces[0].nodes)[-1])
     return CoupledRun(cp, prob, dt=uvlm.dt, mask=mask, tip=tip,
                       root_element=_root_element(aircraft), **run)  # fmt: skip
-
-
-def resume_point(out_h5, checkpoint_path, resume: bool, records: Mapping[str, tuple], dt):
-    """The run's checkpoint file, what it holds when resuming (else None) and the step (``dt``,
-    default the checkpoint's)."""
-    from flexwing.io import history as hio
-
-    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
-    saved = hio.read_checkpoint(ckpt, records) if resume else None
-    if dt is None and saved is not None:
-        dt = saved["parameters"]["dt_s"]
-    return ckpt, saved, dt
 
 
 def resumed(saved: dict, params: dict, run: CoupledRun, n_steps: int, t_end: float):

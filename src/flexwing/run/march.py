@@ -59,6 +59,18 @@ def checkpoint_file(
     return ckpt
 
 
+def resume_point(out_h5, checkpoint_path, resume: bool, records: Mapping[str, tuple], dt):
+    """The run's checkpoint file, what it holds when resuming (else None) and the step (``dt``,
+    default the checkpoint's): the set-up of the structural and the coupled runs."""
+    from flexwing.io import history as hio
+
+    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
+    saved = hio.read_checkpoint(ckpt, records) if resume else None
+    if dt is None and saved is not None:
+        dt = saved["parameters"]["dt_s"]
+    return ckpt, saved, dt
+
+
 @dataclass(frozen=True)
 class MarchFiles:
     """Where and how often a march writes: the streamed history (``out_h5``), its checkpoint

@@ -60,7 +60,7 @@ from numpy.typing import NDArray
 
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Structure, skew
-from flexwing.run.march import MarchFiles, StepFailed, checkpoint_file, landing_times, march
+from flexwing.run.march import MarchFiles, StepFailed, landing_times, march, resume_point
 from flexwing.structure.assembly import (
     BeamState,
     all_real,
@@ -1255,10 +1255,9 @@ def _run(structure: Structure, t_end: float, dt: float, initial: BodyFrameState,
     mask[free] = 1.0
     params = {"dt_s": float(dt), "alpha_newmark": float(alpha), "n_dof": int(structure.n_dof),
               "free": bool(prescribed is None), "monitors": mons}  # fmt: skip
-    ckpt = checkpoint_file(out_h5, checkpoint_path, resume)
+    ckpt, saved, _ = resume_point(out_h5, checkpoint_path, resume, RECORDS, dt)
     n_steps, time_of = landing_times(t_end, dt)  # the last step shortened to land on t_end
-    if resume:
-        saved = hio.read_checkpoint(ckpt, records=RECORDS)
+    if saved is not None:
         hio.check_parameters(saved["parameters"], params)
         m, rows = frame_march_from(saved["arrays"]), saved["rows"]
         t_saved = float(rows[-1]["time_s"])
