@@ -40,6 +40,19 @@ LOCK_NAME = ".flexwing.lock"
 MARKER_NAME = ".flexwing-run.json"
 _OWN = {LOCK_NAME, MARKER_NAME}
 _HELD: set[Path] = set()  # folders this process has claimed (a claim is re-entrant)
+_LOCKS: set = set()  # the open lock files of the folders this process holds
+
+
+def _close_locks_in_child() -> None:
+    """A forked child (a process pool's worker) closes its copies of the held folders' lock
+    files: closing, not unlocking (the parent's lock stays), so a worker outliving a killed
+    parent does not keep the folder locked."""
+    for fh in list(_LOCKS):
+        fh.close()
+    _LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_close_locks_in_child)
 
 
 class OutputError(FlexwingError, OSError):
@@ -152,6 +165,7 @@ def claim_out_dir(
             "--out", str(d), f"a directory this user can write to ({exc.strerror})"
         ) from None
     key = d.resolve()
+    _LOCKS.add(fh)
     try:
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -189,6 +203,7 @@ def claim_out_dir(
         except OSError as exc:
             raise _output_error(d, exc) from None
     finally:
+        _LOCKS.discard(fh)
         fcntl.flock(fh.fileno(), fcntl.LOCK_UN)  # also for a forked child's copy of the fd
         fh.close()
 
