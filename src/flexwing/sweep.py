@@ -1405,9 +1405,19 @@ def run_sweep(
                     )  # fmt: skip
                 title = f"sweep {entry.name} of {case}"
                 with (
-                    progress_bar(progress, title, len(keys), "[bold]{task.description}", "bar",
-                                 "m/n", "elapsed", "remaining", "{task.fields[failed]} failed",
-                                 done=n_reused, failed=0) as advance,  # fmt: skip
+                    progress_bar(
+                        progress,
+                        title,
+                        len(keys),
+                        "[bold]{task.description}",
+                        "bar",
+                        "m/n",
+                        "elapsed",
+                        "remaining",
+                        "{task.fields[failed]} failed",
+                        done=n_reused,
+                        failed=0,
+                    ) as advance,  # fmt: skip
                     contextlib.closing(stream),
                 ):
                     for rec in stream if todo else ():
