@@ -1,11 +1,14 @@
 """The processes of a trimmed study share what each would build alike (issue 19): the start
 stiffness of the trim continuation built block by block by whoever claims a block first, and
-the worker pool started on a thread while this process trims."""
+the worker pool started on a thread while this process trims, and a dropped study's folder of
+models removed at once (no reference cycle through a done callback)."""
 
 from __future__ import annotations
 
+import gc
 import os
 import threading
+from concurrent.futures import Future
 
 import numpy as np
 
@@ -58,24 +61,65 @@ def test_trim_sweep_with_a_given_start_stiffness_is_the_same_trim():
 
 def test_worker_runs_are_submitted_while_this_process_builds_its_own(monkeypatch):
     """The pool's start (a forkserver's imports) is waited for on a thread, not by this
-    process, which meanwhile builds its own run."""
-    here, submitted = threading.get_ident(), []
+    process, which builds its own run while the submission is still pending."""
+    here = threading.get_ident()
+    entered, go, returned = threading.Event(), threading.Event(), threading.Event()
+    pending = []  # at the start of this process's run: submit entered and not returned
 
     class _Starting:
         def submit(self, fn, *args):
-            submitted.append(threading.get_ident())
+            entered.set()
+            if threading.get_ident() != here:  # held until this process builds (here it
+                go.wait(60)  # would wait on itself: the test fails at once instead)
+            returned.set()
             return _Done()
 
     class _Done:
         def result(self, timeout=None):
             return []
 
+    chunk = trimmed._trimmed_chunk
+
+    def own_run(*args, **kw):  # only this process's run is built: _Starting runs nothing
+        pending.append(entered.wait(60) and not returned.is_set())
+        go.set()
+        return chunk(*args, **kw)
+
     monkeypatch.setattr(trimmed, "_pool", lambda n: _Starting())
+    monkeypatch.setattr(trimmed, "_trimmed_chunk", own_run)
     monkeypatch.setattr(trimmed, "_start_method", lambda: "forkserver")  # a slow start
     monkeypatch.setattr(trimmed, "_POOLS", {})  # none running yet
     coming = trimmed._Prebuild(_small(), np.array([30.0, 36.0]), 1.225, 4,
                                (2.0, 0.01, 2, 0, ()), 2)  # fmt: skip
-    assert coming._future(0) is not None and submitted and submitted[0] != here
+    assert pending == [True] and coming._future(0) is not None and returned.is_set()
+    assert list(coming.here) == [30.0]  # its own run built meanwhile
+
+
+def test_a_dropped_study_removes_its_model_folder_at_once(monkeypatch):
+    """A worker run's done callback holds no reference to the study (no cycle future ->
+    callback -> study): dropped, its finalize removes the folder of models at once, not at
+    the next garbage collection."""
+    running = Future()  # a worker run not ended: its callbacks are kept
+
+    class _Pool:
+        def submit(self, fn, *args):
+            return running
+
+    monkeypatch.setattr(trimmed, "_pool", lambda n: _Pool())
+    monkeypatch.setattr(trimmed, "_start_method", lambda: "fork")  # submitted here, no thread
+    monkeypatch.setattr(trimmed, "_POOLS", {})
+    monkeypatch.setattr(trimmed, "_trimmed_chunk", lambda *a, **kw: [])  # no run needed
+    gc.disable()
+    try:
+        coming = trimmed._Prebuild(_small(), np.array([30.0, 36.0]), 1.225, 4,
+                                   (2.0, 0.01, 2, 0, ()), 2)  # fmt: skip
+        folder = coming.folder
+        assert os.path.isdir(folder) and running._done_callbacks
+        del coming
+        assert not os.path.exists(folder)
+    finally:
+        gc.enable()
+    running.set_result([])  # the run ends after the study: its time still stamped harmlessly
 
 
 def test_workers_fork_until_numba_has_started_its_threads(monkeypatch):

@@ -469,7 +469,7 @@ class _Prebuild:
             finally:
                 self.futures.append(f)
             if isinstance(f, Future):
-                f.add_done_callback(lambda _: self.ended.append(time.perf_counter()))
+                f.add_done_callback(_stamp(self.ended))  # holds the list, not self
 
     def _future(self, k: int):
         """Worker run k's future once the runs are submitted; None if it could not be."""
@@ -566,6 +566,13 @@ class _Prebuild:
         for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:], None, starts,
                                     shared=self.shared) if todo else []:  # fmt: skip
             self.late[round(float(tr.speed_ms), 9)] = (tr, m)
+
+
+def _stamp(ended: list[float]):
+    """A done callback appending the perf_counter when a worker run ends to ``ended``: it
+    holds that list only, so a dropped study's finalize removes its folder at once (a callback
+    holding the study makes a cycle future -> callback -> study, freed at the next gc)."""
+    return lambda _: ended.append(time.perf_counter())
 
 
 WAIT_S = 0.002  # polling interval for a worker's next model
