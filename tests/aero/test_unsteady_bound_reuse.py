@@ -81,3 +81,40 @@ def test_mirrored_surface_rotating_about_y_is_no_shape_change(shift_z):
     roll = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
     rolled = moved(g, g.zeta_A @ roll.T, g.zeta_dot_A)
     assert unsteady._shape_change((g,), (rolled,)) > 1e-5
+
+
+@pytest.mark.parametrize("block", [3, 256])  # many blocks, one block a surface
+def test_between_surface_strain_by_blocks_is_the_whole_matrix_one(block, monkeypatch):
+    """The corners' relative motion over their distance, by blocks of GAP_BLOCK corners: the
+    max over every pair of the (P, Q) formula (the same elementwise arithmetic)."""
+    monkeypatch.setattr(unsteady, "GAP_BLOCK", block)
+    wing, tail = _two_wings()
+    rng = np.random.default_rng(3)
+    d_w, d_t = (1e-6 * rng.standard_normal((g.zeta_A[..., 0].size, 3)) for g in (wing, tail))
+    x_w, x_t = (g.zeta_A.reshape(-1, 3) for g in (wing, tail))
+    gap2 = np.sum((x_w[:, None] - x_t[None]) ** 2, axis=-1)
+    d2 = np.sum((d_w[:, None] - d_t[None]) ** 2, axis=-1)
+    whole = np.sqrt((d2 / np.maximum(gap2, 0.25**2)).max())
+    blocks = unsteady._gap_strain((x_w, x_t), (d_w, d_t), 0.25)
+    assert blocks == pytest.approx(whole, rel=1e-12)  # |a|^2 + |b|^2 - 2 a.b: round-off 1e-16
+    assert unsteady._gap_strain((x_w, x_t), (d_w, d_t), 0.25, limit=0.0) > 0.0  # early out
+
+
+def test_shape_check_of_two_large_surfaces_keeps_no_corners_by_corners_matrix():
+    """Review finding: two 2,700-corner surfaces kept a 2,700 x 2,700 matrix (57 MB) a
+    factorisation and made ~170 MB of temporaries a pass, uncounted by check_memory; by
+    blocks the check's peak is a few (GAP_BLOCK, 2,700) blocks (~6 MB each)."""
+    import tracemalloc
+
+    wing = replace(rectangular_wing(40.0, 1.0, 8, 299), name="wing")
+    tail = rectangular_wing(40.0, 1.0, 8, 299)
+    tail = replace(moved(tail, tail.zeta_A + [3.0, 0.0, 0.3], tail.zeta_dot_A), name="tail")
+    lifted = (wing, moved(tail, tail.zeta_A + [0.0, 0.0, 1e-6], tail.zeta_dot_A))
+    tracemalloc.start()
+    try:
+        change = unsteady._shape_change((wing, tail), lifted)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert change > 0.0
+    assert peak < 30e6  # the full matrix alone is 58 MB

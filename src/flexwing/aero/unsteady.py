@@ -577,8 +577,9 @@ class _ShapeRef:
     smaller of the strain of the lattice's motion d zeta (``strain``) and that of d zeta less
     its best-fit rigid motion (``_deformation``: a rigidly moving lattice keeps A, the normal
     wash being invariant under a common rotation and translation of points, normals and
-    rings). Its panel sides and the distances between its surfaces' corners are computed once
-    (a factorisation's later passes each ask)."""
+    rings). Its panel sides are computed once (a factorisation's later passes each ask); the
+    distances between its surfaces' corners by blocks each pass (``_gap_strain``: no corners x
+    corners matrix kept, 57 MB for two 2,700-corner surfaces)."""
 
     def __init__(self, ref: tuple[SurfaceGrid, ...]):
         self.ref = ref
@@ -591,14 +592,6 @@ class _ShapeRef:
         self.side_min = min(1.0 / float(inv.max()) for pair in self.inv_sides for inv in pair)
         ends = np.cumsum([0] + [g.zeta_A[..., 0].size for g in ref])
         self.slices = [slice(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True)]
-        # between surfaces k < j: 1 / their corners' squared distances, floored at the shortest
-        # side (the surfaces' shared corners coincide)
-        self.inv_gap2 = {
-            (k, j): 1.0 / np.maximum(_squared_distances(self.x0[self.slices[k]],
-                                                         self.x0[self.slices[j]]),
-                                     self.side_min**2)
-            for k in range(len(ref)) for j in range(k + 1, len(ref))
-        }  # fmt: skip
 
     def change(self, grids: Sequence[SurfaceGrid], limit: float | None = None) -> float:
         """The smaller of the two strains (class docstring); with a ``limit`` (the caller's
@@ -625,12 +618,34 @@ class _ShapeRef:
                                       * inv[ax]).max()))  # fmt: skip
             if g0.mirror:
                 out = max(out, 2.0 * float(np.abs(d[..., 1]).max()) / self.side_min)
+        for k, part_k in enumerate(self.slices):
+            for part_j in self.slices[k + 1 :]:
+                if out > limit:
+                    return out
+                x_pair, d_pair = (self.x0[part_k], self.x0[part_j]), (d_all[part_k], d_all[part_j])
+                out = max(out, _gap_strain(x_pair, d_pair, self.side_min, limit))
+        return out
+
+
+GAP_BLOCK = 256  # corners of one surface a block of _gap_strain: (256, Q) temporaries
+
+
+def _gap_strain(x_pair, d_pair, floor: float, limit: float = np.inf) -> float:
+    """max |d_a - d_b| / |x_a - x_b| over the corners a of one surface and b of another, the
+    distance floored at ``floor`` (the surfaces' shared corners coincide), by blocks of
+    GAP_BLOCK corners a (no (P, Q) matrix); returned as soon as it exceeds ``limit``."""
+    (xa, xb), (da, db) = x_pair, d_pair
+    out = 0.0
+    for i in range(0, len(xa), GAP_BLOCK):
+        block = slice(i, i + GAP_BLOCK)
+        gap2 = _squared_distances(xa[block], xb)
+        inv_gap2 = np.divide(1.0, np.maximum(gap2, floor**2, out=gap2), out=gap2)
+        d2 = _squared_distances(da[block], db)
+        d2 *= inv_gap2  # in place: three (GAP_BLOCK, Q) arrays at most
+        out = max(out, float(np.sqrt(d2.max())))
         if out > limit:
             return out
-        for (k, j), inv_gap2 in self.inv_gap2.items():
-            d2 = _squared_distances(d_all[self.slices[k]], d_all[self.slices[j]])
-            out = max(out, float(np.sqrt((d2 * inv_gap2).max())))
-        return out
+    return out
 
 
 def _squared_distances(a: NDArray, b: NDArray) -> NDArray:
