@@ -98,6 +98,23 @@ def test_between_surface_strain_by_blocks_is_the_whole_matrix_one(block, monkeyp
     blocks = unsteady._gap_strain((x_w, x_t), (d_w, d_t), 0.25)
     assert blocks == pytest.approx(whole, rel=1e-12)  # |a|^2 + |b|^2 - 2 a.b: round-off 1e-16
     assert unsteady._gap_strain((x_w, x_t), (d_w, d_t), 0.25, limit=0.0) > 0.0  # early out
+    kept = [unsteady._inv_gap2(x_w[b], x_t, 0.25) for b in unsteady._blocks(x_w)]
+    assert unsteady._gap_strain((x_w, x_t), (d_w, d_t), 0.25, kept=kept) == blocks
+
+
+def test_shape_change_with_the_gaps_kept_is_the_one_computed_each_pass(monkeypatch):
+    """Small lattices keep 1 / their corner distances^2 (GAP_KEPT); the same strain bit for bit
+    as computing them each pass."""
+    grids = _two_wings()
+    rng = np.random.default_rng(5)
+    new = tuple(moved(g, g.zeta_A + 1e-6 * rng.standard_normal(g.zeta_A.shape), g.zeta_dot_A)
+                for g in grids)  # fmt: skip
+    kept = unsteady._ShapeRef(grids)
+    assert kept.inv_gap2
+    monkeypatch.setattr(unsteady, "GAP_KEPT", 0)
+    each_pass = unsteady._ShapeRef(grids)
+    assert not each_pass.inv_gap2
+    assert kept.change(new) == each_pass.change(new) > 0.0
 
 
 def test_shape_check_of_two_large_surfaces_keeps_no_corners_by_corners_matrix():

@@ -577,9 +577,10 @@ class _ShapeRef:
     smaller of the strain of the lattice's motion d zeta (``strain``) and that of d zeta less
     its best-fit rigid motion (``_deformation``: a rigidly moving lattice keeps A, the normal
     wash being invariant under a common rotation and translation of points, normals and
-    rings). Its panel sides are computed once (a factorisation's later passes each ask); the
-    distances between its surfaces' corners by blocks each pass (``_gap_strain``: no corners x
-    corners matrix kept, 57 MB for two 2,700-corner surfaces)."""
+    rings). Its panel sides are computed once (a factorisation's later passes each ask), and
+    the distances between its surfaces' corners while they total at most GAP_KEPT values, else
+    by blocks each pass (``_gap_strain``: no corners x corners matrix of large surfaces, 57 MB
+    for two of 2,700 corners)."""
 
     def __init__(self, ref: tuple[SurfaceGrid, ...]):
         self.ref = ref
@@ -592,6 +593,14 @@ class _ShapeRef:
         self.side_min = min(1.0 / float(inv.max()) for pair in self.inv_sides for inv in pair)
         ends = np.cumsum([0] + [g.zeta_A[..., 0].size for g in ref])
         self.slices = [slice(a, b) for a, b in zip(ends[:-1], ends[1:], strict=True)]
+        self.inv_gap2: dict[tuple[int, int], list[NDArray]] = {}  # kept blocks, pairs k < j
+        kept = 0
+        for k, part_k in enumerate(self.slices):
+            for j, part_j in enumerate(self.slices[k + 1 :], start=k + 1):
+                xa, xb = self.x0[part_k], self.x0[part_j]
+                kept += len(xa) * len(xb)
+                if kept <= GAP_KEPT:
+                    self.inv_gap2[k, j] = [_inv_gap2(xa[b], xb, self.side_min) for b in _blocks(xa)]
 
     def change(self, grids: Sequence[SurfaceGrid], limit: float | None = None) -> float:
         """The smaller of the two strains (class docstring); with a ``limit`` (the caller's
@@ -619,27 +628,38 @@ class _ShapeRef:
             if g0.mirror:
                 out = max(out, 2.0 * float(np.abs(d[..., 1]).max()) / self.side_min)
         for k, part_k in enumerate(self.slices):
-            for part_j in self.slices[k + 1 :]:
+            for j, part_j in enumerate(self.slices[k + 1 :], start=k + 1):
                 if out > limit:
                     return out
                 x_pair, d_pair = (self.x0[part_k], self.x0[part_j]), (d_all[part_k], d_all[part_j])
-                out = max(out, _gap_strain(x_pair, d_pair, self.side_min, limit))
+                kept = self.inv_gap2.get((k, j))
+                out = max(out, _gap_strain(x_pair, d_pair, self.side_min, limit, kept))
         return out
 
 
 GAP_BLOCK = 256  # corners of one surface a block of _gap_strain: (256, Q) temporaries
+# corner pairs between surfaces whose 1 / distance^2 a _ShapeRef keeps (4 MB; SFW: 0.07 MB)
+GAP_KEPT = 2**19
 
 
-def _gap_strain(x_pair, d_pair, floor: float, limit: float = np.inf) -> float:
-    """max |d_a - d_b| / |x_a - x_b| over the corners a of one surface and b of another, the
-    distance floored at ``floor`` (the surfaces' shared corners coincide), by blocks of
-    GAP_BLOCK corners a (no (P, Q) matrix); returned as soon as it exceeds ``limit``."""
+def _blocks(x: NDArray) -> list[slice]:
+    return [slice(i, i + GAP_BLOCK) for i in range(0, len(x), GAP_BLOCK)]
+
+
+def _inv_gap2(xa: NDArray, xb: NDArray, floor: float) -> NDArray:
+    """1 / |x_a - x_b|^2 (P, Q), the distance floored at ``floor`` (shared corners coincide)."""
+    gap2 = _squared_distances(xa, xb)
+    return np.divide(1.0, np.maximum(gap2, floor**2, out=gap2), out=gap2)
+
+
+def _gap_strain(x_pair, d_pair, floor: float, limit: float = np.inf, kept=None) -> float:
+    """max |d_a - d_b| / max(|x_a - x_b|, floor) over the corners a of one surface and b of
+    another, by blocks of GAP_BLOCK corners a (no (P, Q) matrix; ``kept``: the blocks'
+    ``_inv_gap2`` computed before); returned as soon as it exceeds ``limit``."""
     (xa, xb), (da, db) = x_pair, d_pair
     out = 0.0
-    for i in range(0, len(xa), GAP_BLOCK):
-        block = slice(i, i + GAP_BLOCK)
-        gap2 = _squared_distances(xa[block], xb)
-        inv_gap2 = np.divide(1.0, np.maximum(gap2, floor**2, out=gap2), out=gap2)
+    for n, block in enumerate(_blocks(xa)):
+        inv_gap2 = _inv_gap2(xa[block], xb, floor) if kept is None else kept[n]
         d2 = _squared_distances(da[block], db)
         d2 *= inv_gap2  # in place: three (GAP_BLOCK, Q) arrays at most
         out = max(out, float(np.sqrt(d2.max())))
