@@ -155,3 +155,34 @@ def test_load_map_growth_is_the_largest_real_eigenvalue_of_a_linear_map():
     W = [H[i + 1] - H[i] for i in range(3)]
     assert _load_map_growth(V, W) == pytest.approx(1.3, rel=1e-9)
     assert _load_map_growth([], []) == 0.0
+
+
+@pytest.mark.parametrize("method", ["fixed-point", "newton"])  # load passes; tangent columns
+def test_every_vlm_solve_of_a_static_solve_reuses_one_aic_buffer_bit_for_bit(
+    wing, q_D, method, monkeypatch
+):
+    """Issue 19: the load iterations and the tangent's columns build the AIC in one scratch
+    buffer (aic_scratch); the answer is the fresh-matrix one bit for bit (same kernel, same
+    order, nothing reads the buffer between solves)."""
+    from flexwing.aero import steady
+    from flexwing.coupling import static
+
+    V = np.sqrt(2 * 0.5 * q_D / 1.0)
+    buffers = []
+    solve = steady.steady_rigid
+
+    def spy(*args, aic_out=None, **kw):
+        buffers.append(aic_out)
+        return solve(*args, aic_out=aic_out, **kw)
+
+    monkeypatch.setattr(static, "steady_rigid", spy)
+    reused = static_aeroelastic(wing, V, 1.0, method=method)
+    assert len(buffers) > 3 and buffers[0] is not None
+    assert all(b is buffers[0] for b in buffers)
+    monkeypatch.setattr(static, "aic_scratch", lambda aircraft: None)  # a fresh AIC every solve
+    fresh = static_aeroelastic(wing, V, 1.0, method=method)
+    assert reused.iterations == fresh.iterations
+    assert reused.load_change_history == fresh.load_change_history
+    assert reused.CL == fresh.CL and np.array_equal(reused.aero.gamma[0], fresh.aero.gamma[0])
+    for name in ("pos_A", "psi"):
+        assert np.array_equal(getattr(reused.state, name), getattr(fresh.state, name))

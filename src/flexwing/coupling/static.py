@@ -144,16 +144,27 @@ class StaticAeroelasticResult:
 # aerodynamic loads on the beam
 
 
+def aic_scratch(aircraft: Aircraft) -> NDArray:
+    """An (R, R) scratch buffer for the steady AIC of the aircraft's lattice (R rings, the same
+    on every deformed shape): steady_rigid's ``aic_out``, reused solve after solve."""
+    n_rings = sum(g.n_rings for g in aircraft_grids(aircraft))
+    return np.empty((n_rings, n_rings))
+
+
 def aero_loads(
     aircraft: Aircraft,
     maps: tuple[SurfaceMap, ...],
     state: BeamState,
     flow: Flow,
     wake_length: float | None = None,
+    aic_out: NDArray | None = None,
 ) -> tuple[NDArray, SteadyResult]:
-    """Steady VLM loads on the lattice of ``state`` transferred to the beam nodes (6N,), Eq. (2)."""
+    """Steady VLM loads on the lattice of ``state`` transferred to the beam nodes (6N,), Eq. (2);
+    ``aic_out``: scratch for the AIC (``aic_scratch``), overwritten, read by nothing after."""
     grids = aircraft_grids(aircraft, state.pos_A, state.R, deflections=flow.deflection_map)
-    res = steady_rigid(grids, flow.speed, flow.alpha, flow.rho, wake_length=wake_length)
+    res = steady_rigid(
+        grids, flow.speed, flow.alpha, flow.rho, wake_length=wake_length, aic_out=aic_out
+    )
     f = sum(
         transfer_loads(m, state, nf) for m, nf in zip(maps, res.loads.node_forces_A, strict=True)
     )
@@ -168,19 +179,22 @@ def aero_tangent(
     maps: tuple[SurfaceMap, ...] | None = None,
     f0: NDArray | None = None,
     columns: slice | None = None,
+    aic_out: NDArray | None = None,
 ) -> NDArray:
     """dF_aero/dq (6N, n_free) by forward differences over the free DOFs (dx in m, dtheta in
     rad, step ``step``): column i = (F(state + step e_i) - F(state)) / step; ``columns``: only
-    those of the free DOFs (a block of the tangent, e.g. one process's share)."""
+    those of the free DOFs (a block of the tangent, e.g. one process's share); every column's
+    VLM solve builds its AIC in one scratch buffer (``aic_out``, default a fresh one)."""
     maps = aircraft_maps(aircraft, flow.deflection_map) if maps is None else maps
     free = free_dofs(aircraft.structure)[slice(None) if columns is None else columns]
+    aic = aic_scratch(aircraft) if aic_out is None else aic_out
     if f0 is None:
-        f0, _ = aero_loads(aircraft, maps, state, flow)
+        f0, _ = aero_loads(aircraft, maps, state, flow, aic_out=aic)
     K = np.empty((len(f0), len(free)))
     dq = np.zeros(len(f0))
     for c, i in enumerate(free):
         dq[i] = step
-        fi, _ = aero_loads(aircraft, maps, state.updated(dq), flow)
+        fi, _ = aero_loads(aircraft, maps, state.updated(dq), flow, aic_out=aic)
         K[:, c] = (fi - f0) / step
         dq[i] = 0.0
     return K
@@ -306,8 +320,9 @@ def static_aeroelastic(
     if max_displacement is None:
         max_displacement = 0.5 * float(structure.element_length.sum())
     state0 = reference_state(structure)
-    f0, aero0 = aero_loads(aircraft, maps, state0, flow)
-    problem = (aircraft, maps, flow, f0, f_other, aero0, max_displacement)
+    aic = aic_scratch(aircraft)  # one AIC buffer for every VLM solve of the coupled iteration
+    f0, aero0 = aero_loads(aircraft, maps, state0, flow, aic_out=aic)
+    problem = (aircraft, maps, flow, f0, f_other, aero0, max_displacement, aic)
     tols = (tol_load, tol_residual)
     if method == "newton":
         tangent = (aero_stiffness, update_tangent, check_stability)
@@ -326,7 +341,7 @@ def _diverged(why: str, history: list[float], **diag) -> ConvergenceError:
     return ConvergenceError(f"{DIVERGES} ({why})", history, **diag)
 
 
-def _load_pass(aircraft, maps, flow, f, f_other, state, max_disp, tols, hists):
+def _load_pass(aircraft, maps, flow, f, f_other, state, max_disp, tols, hists, aic):
     """One load iteration: the beam under the frozen loads f (from ``state``), the VLM loads g on
     its shape; appends the structural residual and the load change ||g - f|| to ``hists``.
     Returns (state, g, aero, r = (g - f)_free, converged) (tests: static_aeroelastic)."""
@@ -349,7 +364,7 @@ def _load_pass(aircraft, maps, flow, f, f_other, state, max_disp, tols, hists):
         raise _diverged("the beam has no equilibrium under the loads", load_hist) from exc
     state = beam.state
     disp = float(np.abs(state.displacement(structure)).max())
-    g, aero = aero_loads(aircraft, maps, state, flow)
+    g, aero = aero_loads(aircraft, maps, state, flow, aic_out=aic)
     r = (g - f)[free]
     rn = float(np.linalg.norm(r))
     resid = float(np.linalg.norm((internal_forces(structure, state) - g - f_other)[free]))
@@ -398,7 +413,7 @@ def _load_iterations(
     """Load iterations from the loads on the undeformed wing: relaxed with Aitken's factor
     (``"fixed-point"``) or IQN-ILS, the first one unrelaxed (``"quasi-newton"``); see the
     module docstring."""
-    aircraft, maps, flow, f0, f_other, aero0, max_disp = problem
+    aircraft, maps, flow, f0, f_other, aero0, max_disp, aic = problem
     free = free_dofs(aircraft.structure)
     state, f = reference_state(aircraft.structure), f0
     hists = res_hist, load_hist = [], []
@@ -409,7 +424,7 @@ def _load_iterations(
     negative, growing = 0, 0
     for it in range(1, max_it + 1):
         state, g, aero, r, done = _load_pass(
-            aircraft, maps, flow, f, f_other, state, max_disp, tols, hists
+            aircraft, maps, flow, f, f_other, state, max_disp, tols, hists, aic
         )
         if method == "quasi-newton" and prev is not None:
             V.append(r - prev[0])
@@ -466,14 +481,14 @@ def _newton(
     problem: tuple, tols: tuple[float, float], max_it: int, K_a, update_tangent, check_stability
 ) -> StaticAeroelasticResult:
     """Newton on Q_stif - F_aero - F_g with a finite-difference aerodynamic tangent."""
-    aircraft, maps, flow, f0, f_other, aero0, max_disp = problem
+    aircraft, maps, flow, f0, f_other, aero0, max_disp, aic = problem
     tol_load, tol_res = tols
     structure = aircraft.structure
     free = free_dofs(structure)
     n = structure.n_dof
     state0 = reference_state(structure)
     if K_a is None:
-        K_aero = aero_tangent(aircraft, state0, flow, maps=maps, f0=f0)
+        K_aero = aero_tangent(aircraft, state0, flow, maps=maps, f0=f0, aic_out=aic)
     else:
         K_aero = flow.q * np.asarray(K_a)
     cache: dict[str, object] = {"K": K_aero, "f": None, "calls": 0}
@@ -491,11 +506,11 @@ def _newton(
         if not np.isfinite(disp) or disp > max_disp:  # reject the trial: solve_static halves
             cache["too_far"] = disp
             return np.full(n, np.nan), K_sparse[0]
-        g, aero = aero_loads(aircraft, maps, state, flow)
+        g, aero = aero_loads(aircraft, maps, state, flow, aic_out=aic)
         if cache["f"] is not None:
             load_hist.append(float(np.linalg.norm((g - cache["f"])[free])))
         if update_tangent and cache["calls"] > 0:
-            cache["K"] = aero_tangent(aircraft, state, flow, maps=maps, f0=g)
+            cache["K"] = aero_tangent(aircraft, state, flow, maps=maps, f0=g, aic_out=aic)
             K_sparse[0] = full(cache["K"])
         cache.update(f=g, calls=cache["calls"] + 1)
         return g + f_other, K_sparse[0]
@@ -516,7 +531,7 @@ def _newton(
             why += f" (trial displacements up to {cache['too_far']:.3g} m > {max_disp:.3g} m)"
         raise _diverged(why, exc.residual_history) from exc
     state = beam.state
-    g, aero = aero_loads(aircraft, maps, state, flow)
+    g, aero = aero_loads(aircraft, maps, state, flow, aic_out=aic)
     if check_stability:
         Ks = tangent_stiffness(structure, state)[free][:, free].toarray()
         KT = Ks - np.asarray(cache["K"])[free]
