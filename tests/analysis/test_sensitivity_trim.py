@@ -95,6 +95,13 @@ def test_unknown_method_refused_before_any_work():
         S.free_onset_sensitivity(ac, vs, [38.0, 42.0], method="newton")
 
 
+def _onset(point):
+    """The fixture's aircraft and its least damped root at V as a FreeOnset."""
+    ac, pt, z, v, w = point
+    dt = pt.model.dt(V)
+    return ac, S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+
+
 def test_ift_rate_matches_the_retrimmed_differences(point):
     """ds/dp of a root about the trim with the trim's rate by the implicit function theorem
     (models about the moved trim, modes rebuilt) against the re-trimmed differences (both
@@ -102,9 +109,7 @@ def test_ift_rate_matches_the_retrimmed_differences(point):
     every point, so both carry the eigen-solver's noise in the modes over h: ds/dGJ of this
     root differs by 8e-5 at h = 1e-3 and 1.5e-5 at 3e-3 with every trim converged to 1e-12
     (1.2e-4 with the differences' trims at 1e-9); 5e-6 on the 10 x 4 mesh's BFF onset."""
-    ac, pt, z, v, w = point
-    dt = pt.model.dt(V)
-    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    ac, root = _onset(point)
     vs = S.parse_variables(ac, PATHS)
     fd = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="fd")[2]
     ift = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="ift")[2]
@@ -200,9 +205,7 @@ def test_exact_rate_matches_the_retrimmed_differences_with_polished_modes(point)
     masses' position, whose reference is one-sided, 1.1e-6 their mass, 2.4e-7 GJ: the
     differences' h^2). Before the modes' change the fixed-trim part alone was 6e-4 to 0.46
     off."""
-    ac, pt, z, v, w = point
-    dt = pt.model.dt(V)
-    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    ac, root = _onset(point)
     vs = S.parse_variables(ac, PATHS)
     fd = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="fd", polish=True)[2]
     exact = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="exact")[2]
@@ -265,9 +268,7 @@ def test_ift_rate_with_polished_modes_matches_exact(point):
     """``method="ift", polish=True`` (the whole dA/dp by the models about the moved trim, their
     modes refined; ``polish`` was ignored by "ift") against "exact": 2e-5 of |ds/dp| (both
     differences' h^2 at h = 1e-3; the position's forward difference second order)."""
-    ac, pt, z, v, w = point
-    dt = pt.model.dt(V)
-    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    ac, root = _onset(point)
     vs = S.parse_variables(ac, PATHS)
     ift = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="ift", polish=True)[2]
     exact = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="exact")[2]
@@ -315,9 +316,7 @@ def test_default_rate_matches_differences_of_tightly_retrimmed_models(point, mon
     every model's modes polished (h = 1e-3): 1e-5 of |ds/dp| (measured 1.2e-6: the
     differences' h^2). The old default "fd" (re-trims at 1e-9, one Newton step) is 7.3e-5
     off here (3.8e-3 of dV/dp on the 10 x 4 mesh's BFF onset)."""
-    ac, pt, z, v, w = point
-    dt = pt.model.dt(V)
-    root = S.FreeOnset(V, complex(np.log(z) / dt), z, dt, v, w, pt.trim, pt.basis, None)
+    ac, root = _onset(point)
     vs = S.parse_variables(ac, ["beams.*.mass_per_length[7]"])
     monkeypatch.setattr(S, "_ds_dV", lambda *a, **k: 1.0 + 0j)  # ds/dp needs no ds/dV
     default = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA)[2][0]

@@ -120,6 +120,28 @@ def problem(tiny):
     return prob, x
 
 
+def _merit_differences(prob, x: np.ndarray, h: float) -> np.ndarray:
+    """Central differences of the merit (beta 20) in every parameter."""
+    return np.array(
+        [
+            (prob.merit(x + h * e, 20.0, False) - prob.merit(x - h * e, 20.0, False)) / (2 * h)
+            for e in np.eye(len(x))
+        ]
+    )
+
+
+def _closed_loop(discrete, p) -> np.ndarray:
+    """Eq. (F1): the plant of point p closed by the discrete compensator (A_k, B_k, C_k, D_k)."""
+    Ak, Bk, Ck, Dk = discrete
+    return np.block([[p.A + p.Bu @ Dk @ p.C, p.Bu @ Ck], [Bk @ p.C, Ak]])
+
+
+def _closed_loop_roots(discrete, p) -> np.ndarray:
+    """The closed loop's continuous roots log(z) / dt, the neutral ones left out."""
+    lam = np.log(np.linalg.eigvals(_closed_loop(discrete, p)).astype(complex)) / p.dt
+    return lam[np.abs(lam) > NEUTRAL_TOL]
+
+
 def test_the_merit_gradient_is_the_derivative_of_the_merit(problem):
     """Eq. (F3)'s analytic gradient (K linear in B and rational in the poles, the roots by
     eigenvalue perturbation through the Tustin map) equals central differences of the merit
@@ -127,12 +149,7 @@ def test_the_merit_gradient_is_the_derivative_of_the_merit(problem):
     prob, x = problem
     F, g = prob.merit(x, 20.0)
     h = 1e-6  # central differences: error O(h^2 F''') ~ 1e-10 against gradients ~1e-3-1
-    fd = np.array(
-        [
-            (prob.merit(x + h * e, 20.0, False) - prob.merit(x - h * e, 20.0, False)) / (2 * h)
-            for e in np.eye(len(x))
-        ]
-    )
+    fd = _merit_differences(prob, x, h)
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
 
 
@@ -153,12 +170,7 @@ def test_the_per_model_and_washout_gradients_are_the_derivatives_of_their_merits
     prob = _variant(base, per_model=per_model, washout=washout)
     F, g = prob.merit(x, 20.0)
     h = 1e-6  # central differences: error O(h^2 F''') against gradients ~1e-3-1
-    fd = np.array(
-        [
-            (prob.merit(x + h * e, 20.0, False) - prob.merit(x - h * e, 20.0, False)) / (2 * h)
-            for e in np.eye(len(x))
-        ]
-    )
+    fd = _merit_differences(prob, x, h)
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
 
 
@@ -206,7 +218,7 @@ def test_the_series_washout_is_one_realisation_with_the_washout_in_the_plant(pro
         q = washed_point(p, [0], 0.7)
         roots = []
         for (Ak, Bk, Ck, Dk), pl in ((wo.discrete(p.V, p.dt), p), (comp.discrete(p.V, p.dt), q)):
-            Acl = np.block([[pl.A + pl.Bu @ Dk @ pl.C, pl.Bu @ Ck], [Bk @ pl.C, Ak]])
+            Acl = _closed_loop((Ak, Bk, Ck, Dk), pl)
             roots.append(np.sort_complex(np.linalg.eigvals(Acl)))
         np.testing.assert_allclose(roots[0], roots[1], atol=1e-9)  # eigenvalue round-off
 
@@ -221,21 +233,13 @@ def test_a_decay_floor_asks_a_slow_root_to_decay_and_keeps_the_gradient(problem,
     prob, x = problem
     comp = prob.comp(x)
     for p in prob.points:
-        Ak, Bk, Ck, Dk = comp.discrete(p.V, p.dt)
-        Acl = np.block([[p.A + p.Bu @ Dk @ p.C, p.Bu @ Ck], [Bk @ p.C, Ak]])
-        lam = np.log(np.linalg.eigvals(Acl).astype(complex)) / p.dt
-        lam = lam[np.abs(lam) > NEUTRAL_TOL]
+        lam = _closed_loop_roots(comp.discrete(p.V, p.dt), p)
         margin = np.minimum(fo.DECAY_MARGIN, np.maximum(fo.DAMPING_MARGIN * np.abs(lam), 0.2))
         want = np.max(lam.real + margin)
         assert fo.evaluate(comp, p).root_excess == pytest.approx(want, rel=1e-9, abs=1e-9)
     F, g = prob.merit(x, 20.0)
     h = 1e-6  # central differences, as above
-    fd = np.array(
-        [
-            (prob.merit(x + h * e, 20.0, False) - prob.merit(x - h * e, 20.0, False)) / (2 * h)
-            for e in np.eye(len(x))
-        ]
-    )
+    fd = _merit_differences(prob, x, h)
     np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-7 * np.abs(fd).max())
 
 
@@ -271,10 +275,7 @@ def test_the_roots_of_the_merit_are_those_of_the_tustin_compensator(problem):
     prob, x = problem
     comp = prob.comp(x)
     for p in prob.points:
-        Ak, Bk, Ck, Dk = comp.discrete(p.V, p.dt)
-        Acl = np.block([[p.A + p.Bu @ Dk @ p.C, p.Bu @ Ck], [Bk @ p.C, Ak]])
-        lam = np.log(np.linalg.eigvals(Acl).astype(complex)) / p.dt
-        lam = lam[np.abs(lam) > NEUTRAL_TOL]
+        lam = _closed_loop_roots(comp.discrete(p.V, p.dt), p)
         want = np.max(lam.real + np.minimum(DECAY_MARGIN, DAMPING_MARGIN * np.abs(lam)))
         assert evaluate(comp, p).root_excess == pytest.approx(want, rel=1e-9, abs=1e-9)
 
