@@ -439,3 +439,106 @@ def test_elastic_axis_on_a_tapered_wing(tmp_path):
     x, h = r.variables[EA][0], 1e-4
     fd = [S.divergence_q(S.apply_design(wing, {EA: x + s * h}))[0] for s in (1, -1)]
     assert_close(r.gradient[EA], (fd[0] - fd[1]) / (2 * h), 0.0, "tapered divergence_q")
+
+
+GJ, CG = "beams.0.stiffness.GJ", "beams.0.cg.y"
+
+
+@pytest.fixture(scope="module")
+def crossing():
+    """The 0 deg R&D wing (bending and torsion uncoupled: centre of mass on the axis) with GJ
+    scaled so that the 1st torsion (55.10 Hz at the case, omega^2 linear in the scale) falls
+    exactly onto the 2nd bending (48.385 Hz): frequency:2 and :3 are one repeated root."""
+    rd = get_case("ricketts-doggett", SMALL)
+    f2, f3 = (S.frequency_sensitivity(rd, m, []).value for m in (2, 3))
+    return rd, S.apply_design(rd, {GJ: (f2 / f3) ** 2})
+
+
+def _sorted(case, d: dict, mode: int) -> float:
+    return S.frequency_sensitivity(S.apply_design(case, d), mode, []).value
+
+
+def _one_sided(f, x0: float, h: float) -> float:
+    """Second-order one-sided difference (-3 f(x0) + 4 f(x0 + h) - f(x0 + 2 h)) / (2 h)."""
+    return (-3 * f(x0) + 4 * f(x0 + h) - f(x0 + 2 * h)) / (2 * h)
+
+
+def test_sorted_frequencies_at_an_exact_crossing_are_one_sided(crossing):
+    """At the crossing the sorted frequencies have a kink: their derivatives for an increasing
+    variable are the ascending eigenvalues of the pair's projected dK - omega^2 dM (GJ: 0 for
+    the lower place, the torsion rate f / 2 for the upper; the coupling cg.y splits the pair
+    linearly, -c and +c), as forward differences show; backward differences give the other
+    place's and central ones the mean (docs step study: forward 2.6e-9 at h = 1e-4)."""
+    _, c = crossing
+    vs = S.parse_variables(c, [GJ, CG])
+    low, high = (S.frequency_sensitivity(c, m, vs) for m in (2, 3))
+    assert low.extra["repeated"] == 2 and "repeated root" in low.notes[0]
+    f = low.value
+    assert low.gradient[GJ] == pytest.approx(0.0, abs=1e-10 * f)  # bending: GJ does not enter
+    assert high.gradient[GJ] == pytest.approx(f / 2, rel=1e-9)  # torsion: omega^2 ~ GJ
+    assert low.gradient[CG] == pytest.approx(-high.gradient[CG], rel=1e-6)
+    h = {GJ: 1e-4, CG: 1e-5}  # scale factor; m on a 0.127 m chord
+    x0 = {GJ: 1.0, CG: 0.0}
+    for p in (GJ, CG):
+        for r, m in ((low, 2), (high, 3)):
+
+            def place(x, p=p, m=m):
+                return _sorted(c, {p: x}, m)
+
+            other = (high if m == 2 else low).gradient[p]
+            assert_close(r.gradient[p], _one_sided(place, x0[p], h[p]), f / 2, (p, m))
+            # from the left the sorted place follows the other branch
+            assert_close(other, _one_sided(place, x0[p], -h[p]), f / 2, (p, m, "backward"))
+
+
+def test_a_branch_followed_by_its_shape_through_the_crossing(crossing):
+    """branch_frequency_sensitivity: the torsion and the bending branch, picked by MAC against
+    the case's own mode shapes, keep their rates through the crossing (the pair's eigenvectors
+    of each variable's projected derivative), so central differences of the MAC-tracked
+    frequency straddling the kink agree (1.1e-9 at h = 1e-4, docs step study); 1e-3 below the
+    crossing the sorted frequency:2 (torsion there) agrees only for steps that do not reach
+    it (h = 1e-4), the tracked one for every step."""
+    rd, c = crossing
+    refs = {"torsion": S.mode_shape(rd, 3), "bending": S.mode_shape(rd, 2)}
+    paths = [GJ, "beams.0.stiffness.EI2", "beams.0.inertia"]
+    vs = S.parse_variables(c, paths)
+
+    def tracked(case, ref):
+        return lambda d: S.branch_frequency_sensitivity(S.apply_design(case, d), ref, []).value
+
+    for name, ref in refs.items():
+        r = S.branch_frequency_sensitivity(c, ref, vs)
+        assert r.extra["repeated"] == 2 and r.extra["mac"] > 0.8, (name, r.extra)
+        for p in paths:
+            assert_close(r.gradient[p], central(tracked(c, ref), p, 1.0, 1e-4), r.value / 2, p)
+    f_cross = r.value
+    g = S.branch_frequency_sensitivity(c, refs["torsion"], vs).gradient[GJ]
+    assert g == pytest.approx(f_cross / 2, rel=1e-9)  # omega^2 linear in the GJ scale
+    s_cross = (f_cross / S.frequency_sensitivity(rd, 3, []).value) ** 2
+    below = S.apply_design(rd, {GJ: s_cross * (1 - 1e-3)})
+    exact = S.frequency_sensitivity(below, 2, vs[:1]).gradient[GJ]
+    follow = S.branch_frequency_sensitivity(below, refs["torsion"], vs[:1])
+    assert follow.gradient[GJ] == pytest.approx(exact, rel=1e-9)
+    sorted_fd = {h: central(lambda d: _sorted(below, d, 2), GJ, 1.0, h) for h in (1e-4, 1e-2)}
+    assert_close(exact, sorted_fd[1e-4], 0.0, "sorted, h below the distance to the crossing")
+    assert abs(sorted_fd[1e-2] / exact - 1) > 0.1  # straddles the kink
+    fd = central(tracked(below, refs["torsion"]), GJ, 1.0, 1e-2)
+    assert abs(fd / exact - 1) < 2e-5  # tracked: only the h^2 truncation (1.2e-5 at 1e-2)
+
+
+def test_veering_frequencies_match_central_differences():
+    """A centre-of-mass offset cg.y = 0.2 mm couples bending and torsion: the two branches
+    veer (0.072 Hz apart at 48.35 Hz, GJ scale 0.771133) instead of crossing; the sorted
+    frequencies are smooth there, with curvature ~ 1 / gap, so central differences agree once
+    h is below the gap. Before the shapes' Rayleigh-Ritz (``_elastic_modes``) the derivative
+    was 8e-6 off at every h <= 1e-4 (the solver's mixing of the close pair); now 5e-9 at
+    h = 1e-5 (docs table)."""
+    rd = get_case("ricketts-doggett", SMALL)
+    wing = S.apply_design(S.apply_design(rd, {CG: 2e-4}), {GJ: 0.7711330166787237})
+    vs = S.parse_variables(wing, [GJ])
+    for m in (2, 3):
+        r = S.frequency_sensitivity(wing, m, vs)
+        assert r.extra["repeated"] == 1
+        fd = central(lambda d, m=m: _sorted(wing, d, m), GJ, 1.0, 1e-5)
+        # h^2 truncation ~ (h / gap)^2 ~ 1e-8 and round-off ~1e-8 / h: 1e-6 is 20 x both
+        assert abs(fd / r.gradient[GJ] - 1) < 1e-6, (m, fd, r.gradient[GJ])

@@ -35,7 +35,9 @@ Eigenvalue derivatives (mass-normalised modes phi, phi^T M phi = 1):
     d omega / dp = phi^T (dK - omega^2 dM) phi / (2 omega);                              (F)
 
 a root repeated within ``REPEATED_RTOL`` takes the eigenvalues of the cluster's projected
-(dK - omega^2 dM) (the directional derivatives of the cluster, reported as such). The clamped
+(dK - omega^2 dM) (the directional derivatives of the cluster, reported as such);
+``branch_frequency_sensitivity`` follows a branch by its shape (MAC) through a crossing, the
+cluster's eigenvector nearest the branch giving its derivative on both sides. The clamped
 flutter root solves T(lambda, V, p) v = 0 (analysis/stability.py); with w^H T = 0,
 
     d lambda / dp = -(w^H dT/dp v) / (w^H dT/dlambda v),   dT/dp = Phi^T (dM r^2/s(z) + dK) Phi
@@ -543,36 +545,64 @@ def _result(of, value, unit, variables, grads, notes=(), extra=None) -> Sensitiv
 # natural frequencies
 
 
-def frequency_sensitivity(
-    aircraft: Aircraft, mode: int, variables: Sequence[DesignVariable]
-) -> Sensitivity:
-    """Elastic natural frequency ``mode`` (1 = lowest, Hz) and its derivatives, Eq. (F); a
-    repeated root: the eigenvalues of the cluster's projected derivative, in ascending order."""
-    if mode < 1:
-        raise CaseError("--of", f"frequency:{mode}", "frequency:N with N >= 1 (elastic mode)")
+def _elastic_modes(aircraft: Aircraft, n_modes: int):
+    """(omega (rad/s), mass-normalised elastic shapes, K, M, modal result) of the lowest
+    ``n_modes`` elastic modes, omega the Rayleigh quotients of the shapes on K and M."""
     st = aircraft.structure
-    n_elastic = len(free_dofs(st)) - (6 if st.is_free else 0)
-    if mode > n_elastic:
-        raise CaseError("--of", f"frequency:{mode}", f"N <= {n_elastic} (the mesh's modes)")
-    res = modal_analysis(st, n_modes=min(mode + 2, n_elastic))  # two above: a cluster's mates
+    res = modal_analysis(st, n_modes=n_modes)
     shapes = res.shapes[:, res.n_rigid :]
     K = tangent_stiffness(st, reference_state(st))
     M = mass_matrix(st)
     # Rayleigh quotients of the shapes: the frequency to second order in the shape's error
     # (the free structure's rigid-mode penalty leaves ~1e-7 relative noise in modal_analysis)
+    # and Rayleigh-Ritz on them: two close roots' shapes mix by ~round-off / gap in the solver,
+    # which Eq. (F) would carry (8e-6 of d omega/dGJ at a 1.5e-3 veering of the R&D wing, 5e-8
+    # after; docs/sensitivity.md "Two branches crossing")
     m_j = np.einsum("ij,ij->j", shapes, M @ shapes)
     shapes = shapes / np.sqrt(m_j)
+    _, Q = scipy.linalg.eigh(shapes.T @ (K @ shapes), shapes.T @ (M @ shapes))
+    shapes = shapes @ Q
+    shapes = shapes / np.sqrt(np.einsum("ij,ij->j", shapes, M @ shapes))
     omega = np.sqrt(np.maximum(np.einsum("ij,ij->j", shapes, K @ shapes), 0.0))
-    w = omega[mode - 1]
-    cluster = np.nonzero(np.abs(omega - w) <= REPEATED_RTOL * w)[0]
-    Phi = shapes[:, cluster]
-    place = int(np.nonzero(cluster == mode - 1)[0][0])
+    return omega, shapes, K, M, res
+
+
+def _n_elastic(aircraft: Aircraft) -> int:
+    st = aircraft.structure
+    return len(free_dofs(st)) - (6 if st.is_free else 0)
+
+
+def _cluster_rates(aircraft: Aircraft, variables, Phi: NDArray, w: float, pick) -> list[float]:
+    """d f / dp (Hz) of the root omega = w whose M-orthonormal shapes are Phi's columns, Eq. (F):
+    the eigenvalue ``pick(eigenvectors)`` of each variable's projected dK - w^2 dM (ascending;
+    one shape: the plain quotient)."""
     grads = []
     for v in variables:
         dK, dM = matrix_derivatives(aircraft, v)
         D = Phi.T @ ((dK - w * w * dM) @ Phi)
-        dw2 = np.linalg.eigvalsh(0.5 * (D + D.T))[place] if len(cluster) > 1 else D[0, 0]
-        grads.append(dw2 / (2 * w) / (2 * np.pi))
+        vals, vecs = np.linalg.eigh(0.5 * (D + D.T))
+        grads.append(vals[pick(vecs)] / (2 * w) / (2 * np.pi))
+    return grads
+
+
+def frequency_sensitivity(
+    aircraft: Aircraft, mode: int, variables: Sequence[DesignVariable]
+) -> Sensitivity:
+    """Elastic natural frequency ``mode`` (1 = lowest, Hz) and its derivatives, Eq. (F); a
+    repeated root: the eigenvalues of the cluster's projected derivative, in ascending order
+    (the one-sided derivatives of the sorted places for an increasing variable)."""
+    if mode < 1:
+        raise CaseError("--of", f"frequency:{mode}", "frequency:N with N >= 1 (elastic mode)")
+    n_elastic = _n_elastic(aircraft)
+    if mode > n_elastic:
+        raise CaseError("--of", f"frequency:{mode}", f"N <= {n_elastic} (the mesh's modes)")
+    # two modes above: a cluster's mates
+    omega, shapes, _, _, res = _elastic_modes(aircraft, min(mode + 2, n_elastic))
+    w = omega[mode - 1]
+    cluster = np.nonzero(np.abs(omega - w) <= REPEATED_RTOL * w)[0]
+    Phi = shapes[:, cluster]
+    place = int(np.nonzero(cluster == mode - 1)[0][0])
+    grads = _cluster_rates(aircraft, variables, Phi, w, lambda vecs: place)
     notes = []
     if len(cluster) > 1:
         notes.append(
@@ -583,6 +613,55 @@ def frequency_sensitivity(
     extra = {"mode": mode, "description": res.descriptions[res.n_rigid + mode - 1],
              "repeated": int(len(cluster))}  # fmt: skip
     return _result(f"frequency:{mode}", w / (2 * np.pi), "Hz", variables, grads, notes, extra)
+
+
+def mode_shape(aircraft: Aircraft, mode: int) -> NDArray:
+    """The mass-normalised shape of elastic mode ``mode`` (1 = lowest): a branch's reference
+    for ``branch_frequency_sensitivity``."""
+    n_elastic = _n_elastic(aircraft)
+    if not 1 <= mode <= n_elastic:
+        raise CaseError("mode", str(mode), f"1 <= mode <= {n_elastic} (the mesh's modes)")
+    return _elastic_modes(aircraft, mode)[1][:, mode - 1]
+
+
+def _mac(shapes: NDArray, M, ref: NDArray) -> NDArray:
+    """Mass-weighted modal assurance criterion of each column of ``shapes`` against ``ref``."""
+    Mr = M @ ref
+    num = (shapes.T @ Mr) ** 2
+    return num / (np.einsum("ij,ij->j", shapes, M @ shapes) * (ref @ Mr))
+
+
+def branch_frequency_sensitivity(
+    aircraft: Aircraft, reference: NDArray, variables: Sequence[DesignVariable],
+    n_modes: int = 12,
+) -> Sensitivity:  # fmt: skip
+    """The frequency (Hz) of the branch whose shape is nearest ``reference`` (mass-weighted
+    MAC over the lowest ``n_modes`` elastic modes) and its derivatives, Eq. (F). Where two
+    branches cross (a root repeated within REPEATED_RTOL) the branch continued through the
+    crossing is, for each variable, the eigenvector of the cluster's projected
+    dK - omega^2 dM nearest the reference, its eigenvalue the derivative (both sides alike)."""
+    n_elastic = _n_elastic(aircraft)
+    omega, shapes, _, M, res = _elastic_modes(aircraft, min(n_modes, n_elastic))
+    ref = np.asarray(reference, float)
+    if ref.shape != (shapes.shape[0],):
+        raise CaseError("reference", f"shape {ref.shape}", f"a shape of {shapes.shape[0]} DOFs")
+    mac = _mac(shapes, M, ref)
+    j = int(np.argmax(mac))
+    w = omega[j]
+    cluster = np.nonzero(np.abs(omega - w) <= REPEATED_RTOL * w)[0]
+    Phi = shapes[:, cluster]
+    c = Phi.T @ (M @ ref)  # the reference's coordinates in the cluster's (M-orthonormal) basis
+    grads = _cluster_rates(aircraft, variables, Phi, w,
+                           lambda vecs: int(np.argmax(np.abs(vecs.T @ c))))  # fmt: skip
+    notes = []
+    if len(cluster) > 1:
+        notes.append(
+            f"crossing: modes {[int(k) + 1 for k in cluster]} within {REPEATED_RTOL:g}; each "
+            "entry is the branch continued through it along that variable (per variable)"
+        )
+    extra = {"mode": j + 1, "mac": float(mac[j]), "repeated": int(len(cluster)),
+             "description": res.descriptions[res.n_rigid + j]}  # fmt: skip
+    return _result("branch frequency", w / (2 * np.pi), "Hz", variables, grads, notes, extra)
 
 
 # ---------------------------------------------------------------------------------------------
