@@ -37,7 +37,6 @@ from flexwing.linear.statespace import frequency_damping
 
 RESOLVED_OMEGA_DT = 0.5 * np.pi  # |Im lambda| dt above this: a quarter of the sampling rate
 OSCILLATORY_HZ = 0.5  # a root below this frequency is treated as a real (static) root
-ONSETS = ("crossing", "first_speed", "first_resolved")
 
 
 class Root(Protocol):
@@ -64,17 +63,12 @@ def resolved(lam: NDArray, dts: NDArray) -> NDArray:
         return np.isfinite(lam) & (np.abs(lam.imag) * np.asarray(dts)[:, None] <= RESOLVED_OMEGA_DT)
 
 
-def lowest_resolving_speed(omega: float, ds: float) -> float:
-    """Lowest speed (m/s) at which a root of angular frequency ``omega`` (rad/s) is resolved by
-    dt = ds / V: V = omega ds / RESOLVED_OMEGA_DT."""
-    return float(omega * ds / RESOLVED_OMEGA_DT)
-
-
 @dataclass(frozen=True)
 class Run:
     """Indices of one run of resolved unstable points of a branch: first unstable ``start``,
     first index after it ``stop`` (n_speeds at the end of the grid), how the onset is known
-    (``ONSETS``) and whether the run ends because the branch stops being resolved."""
+    ('crossing', 'first_speed' or 'first_resolved') and whether the run ends because the
+    branch stops being resolved."""
 
     start: int
     stop: int

@@ -1104,6 +1104,3 @@ def simulate_aeroelastic(
         run, plan, saved, start, t_end, "coupled", coupling, beam_on_step, progress,
         lambda rows, m: AeroelasticHistory(**history_fields(run, rows, m, RECORDS, speed)),
     )  # fmt: skip
-
-
-_CouplingFailed = StepFailed  # the name a failed coupled step had

@@ -190,10 +190,6 @@ class BodyFrameState:
     def C_GA(self) -> NDArray[np.float64]:
         return quat_to_rot(self.chi)
 
-    def node_pos_G(self) -> NDArray[np.float64]:
-        """Nodal positions in the inertial frame (N, 3): pos_G + C_GA x_A."""
-        return self.pos_G + self.eta.pos_A @ self.C_GA.T
-
 
 @dataclass
 class DynamicResult:
