@@ -98,6 +98,31 @@ def test_an_interior_peak_is_refined_by_newton_past_brents_tolerance():
     assert abs(peak.value - 0.3) < 1e-12
 
 
+def test_a_scattered_peak_is_refined_on_the_exact_slope():
+    """Re s = 0.3 sin((V - 60) / 2) plus a scatter of 5e-7 /s from one speed to the next (the
+    SFW optimum's trims, at their residual floor, times the root's condition ~1e4): Newton on
+    differences of Re s over NEWTON_STEP_MS places the maximiser only to ~1e-3 m/s (the
+    scatter / (2 h) / |Re s''| = 5e-7 / 4e-3 / 0.075), which moves the envelope gradient
+    dg/dp = Re ds/dp there (0.33 % per mm/s on the SFW); on the cache's exact slope ds_dV
+    (Eq. B, not a difference of roots) to 1e-6 m/s."""
+
+    def re_s(V):
+        return 0.3 * np.sin((V - 60) / 2) + 5e-7 * np.sin(1e7 * V)  # uncorrelated on 1e-3 m/s
+
+    class ValuesOnly:
+        def root(self, V, s_guess):
+            return S.FreeOnset(V, complex(re_s(V), 3.0), 0j, 1e-3, None, None, None, None,
+                               None)  # fmt: skip
+
+    class WithSlope(ValuesOnly):
+        def ds_dV(self, root):
+            return complex(0.15 * np.cos((root.speed_ms - 60) / 2), 0.0)
+
+    speeds, V_star = np.arange(58.0, 66.1, 1.0), 60 + np.pi
+    assert abs(D.branch_peak(WithSlope(), 3j, speeds).speed_ms - V_star) < 1e-6
+    assert abs(D.branch_peak(ValuesOnly(), 3j, speeds).speed_ms - V_star) > 1e-5
+
+
 def test_a_root_that_first_falls_is_bounded_by_its_later_rise():
     """Re s falls from the range's start, then rises through 0 (the SFW's wing-bending root
     from 35 m/s with the masses at 10 % span: -1.89 /s at 35, a dip, +1.6 at 43): the first

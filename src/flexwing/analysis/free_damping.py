@@ -25,6 +25,7 @@ from scipy.optimize import minimize_scalar
 from flexwing.analysis.sensitivity import (
     DesignVariable,
     FreeOnset,
+    _ds_dV,
     fastest_slow_root_of,
     free_onset_gradient,
     onset_root,
@@ -40,6 +41,8 @@ NEWTON_STEP_MS = 2e-3  # m/s, half-step of the central differences of Re s in V 
 # the meeting of two roots Re s bends on 0.02 m/s: the SFW optimum's peak moved 1e-3 m/s with 0.02)
 NEWTON_TOL_MS = 1e-6  # m/s: the peak's error |Re s''| dV^2 / 2 ~ 1e-13 /s (Brent's 1e-3 left
 # up to 2.5e-8 /s, which differences of the peak over a design step of 3e-5 read as 1e-3)
+CURVATURE_STEP_MS = 1e-2  # m/s, half-step of the differences of the exact Re ds/dV for the
+# curvature (its scatter ~2e-5 /s per m/s: 1e-3 of the SFW optimum's peak curvature, -1.49)
 
 
 @dataclass
@@ -86,6 +89,13 @@ class TrimCache:
         """The root of A(V) nearest s_guess (inverse iteration twice: v, w to round-off)."""
         A, dt, tr = self.model(V)
         return onset_root(A, dt, V, s_guess, tr, self.basis)
+
+    def ds_dV(self, root: FreeOnset) -> complex:
+        """ds/dV of ``root`` by Eq. B (w^H dA/dV v / w^H v, dA/dV by differences of the model
+        re-trimmed at V +- 1e-3 V): not a difference of two roots, whose ~5e-7 /s scatter (the
+        trims' own, times the root's condition ~1e4) a small step would divide."""
+        return _ds_dV(self.aircraft, root, self.rho, self.wake_chords, self.alpha,
+                      polish=self.polish)  # fmt: skip
 
 
 def fastest_slow_root(cache: TrimCache, V: float) -> FreeOnset:
@@ -150,12 +160,37 @@ def _interior_peak(
 
 
 def refined_peak(cache, best: FreeOnset, steps: int = 3) -> FreeOnset:
-    """The maximiser of Re s refined by Newton on d(Re s)/dV = 0 from ``best``, d/dV and
-    d2/dV2 by central differences of half-step NEWTON_STEP_MS (their truncation moves the
-    zero of the derivative by ~ h^2 d3(Re s)/dV3 / (6 d2(Re s)/dV2), ~1e-7 m/s: a peak error
-    ~1e-15 /s; its round-off, ~1e-12 kappa / h, stays below 1e-5 m/s for kappa ~ 1e4),
-    until the step is below NEWTON_TOL_MS; the root at the last iterate. A step that does not
-    raise Re s (no maximum there: a curvature >= 0) stops the refinement."""
+    """The maximiser of Re s refined by Newton on d(Re s)/dV = 0 from ``best``. With a cache
+    that has ``ds_dV`` (TrimCache): d(Re s)/dV exact (Eq. B) at each iterate, d2/dV2 once by
+    central differences of it of half-step CURVATURE_STEP_MS (a chord Newton); Re s itself
+    scatters by ~5e-7 /s from one trim to the next (the trims' residual floor times the root's
+    condition kappa ~ 1e4 on the SFW optimum), so its differences over NEWTON_STEP_MS would place
+    the maximiser only to ~1e-4 m/s, and the envelope gradient dg/dp = Re ds/dp there, which
+    moves 0.33 % per mm/s, to a few 1e-4 (docs/sensitivity.md, eighth session). Without it:
+    d/dV and d2/dV2 by central differences of Re s of half-step NEWTON_STEP_MS (truncation ~
+    h^2 d3/dV3 / (6 d2/dV2), ~1e-7 m/s), a step that does not raise Re s stopping. Either way
+    until the step is below NEWTON_TOL_MS; no maximum there (a curvature >= 0) stops it; the
+    root at the last iterate."""
+    if not hasattr(cache, "ds_dV"):
+        return _refined_by_values(cache, best, steps)
+    h = CURVATURE_STEP_MS
+    V = best.speed_ms
+    plus, minus = (cache.ds_dV(cache.root(V + k * h, best.s)).real for k in (1.0, -1.0))
+    curvature = (plus - minus) / (2 * h)
+    if curvature >= 0:
+        return best
+    for _ in range(steps):
+        step = -cache.ds_dV(best).real / curvature
+        if abs(step) > h:  # outside the curvature's own interval: not this maximum's Newton
+            break
+        best = cache.root(best.speed_ms + step, best.s)
+        if abs(step) < NEWTON_TOL_MS:
+            break
+    return best
+
+
+def _refined_by_values(cache, best: FreeOnset, steps: int) -> FreeOnset:
+    """``refined_peak`` by central differences of Re s (a cache with ``root`` only)."""
     h = NEWTON_STEP_MS
     for _ in range(steps):
         V = best.speed_ms
