@@ -12,10 +12,15 @@ the cost of central differences is 2 x (variables) such points. Run with threads
 ``--free``: the same for the SFW's first free-flight onset (10 x 4 mesh, 8 modes, wake 5
 chords) with respect to 41 variables (GJ, EI2, mass per length and inertia per element of both
 wings together, and the masses' span position): one ``free_flight_stability`` against
-``free_onset_gradient`` with its default method ``exact`` (the re-trimmed model's two builds a
-variable and the modes' change from them, 3 for the position), so its cost is ~2 x 41 builds,
-printed against the target (3 x one analysis) and against finite differences of whole analyses (82).
-CPU seconds include the analysis's worker processes (RUSAGE_CHILDREN).
+``free_onset_gradient`` with its default method ``exact`` (two model builds a variable about
+the moved trim, 3 for the position), so its cost is ~2 x 41 builds, printed against the target
+(3 x one analysis) and against finite differences of whole analyses (82). The analysis is timed
+on two grids: ``--speeds`` (default 30:90:5, the 13 speeds of the docs' ``flutter --free`` runs:
+the realistic one, the figure against the target) and the 2-speed bracket 38:42:4 the onset's
+search uses (the cheapest analysis that finds it). The analysis runs serially (``workers=1``:
+its default process pool lives on between calls, so its workers' CPU would not be counted);
+CPU seconds of this process and finished children; minimum of ``--repeat`` interleaved runs;
+the onset is found once.
 """
 
 from __future__ import annotations
@@ -33,24 +38,26 @@ from flexwing.analysis.flutter import flutter_analysis
 from flexwing.cases import get_case
 
 
-def one_run(aircraft, variables, speeds, wake_chords: float) -> dict[str, float]:
-    """Wall times (s) of every step of one gradient."""
-    t = [time.perf_counter()]
+def one_run(aircraft, variables, speeds, wake_chords: float) -> dict[str, tuple[float, float]]:
+    """(CPU, wall) seconds of every step of one gradient."""
+    t = [(time.process_time(), time.perf_counter())]
     model = S.flutter_model(aircraft, None, wake_chords)
-    t.append(time.perf_counter())
+    t.append((time.process_time(), time.perf_counter()))
     res = flutter_analysis(aircraft, speeds, 1.0, None, wake_chords, model=model)
-    t.append(time.perf_counter())
+    t.append((time.process_time(), time.perf_counter()))
     first = first_flutter(res.instabilities)
     onset = S.solve_onset(model, 1.0, first.speed_ms, 2j * np.pi * first.frequency_hz)
-    t.append(time.perf_counter())
+    t.append((time.process_time(), time.perf_counter()))
     S.onset_gradient(model, aircraft, onset, variables)
-    t.append(time.perf_counter())
+    t.append((time.process_time(), time.perf_counter()))
     changed = S.apply_design(aircraft, {variables[0].path: 1.0001})
     m = S.flutter_model(changed, None, wake_chords)
     S.solve_onset(m, 1.0, onset.speed_ms, onset.point.lam, onset.point.v)
-    t.append(time.perf_counter())
+    t.append((time.process_time(), time.perf_counter()))
     names = ("model", "flutter_analysis", "onset_newton", "gradient", "fd_point")
-    return dict(zip(names, np.diff(t), strict=True)) | {"V_F": onset.speed_ms, "n": model.n}
+    steps = [tuple(np.subtract(b, a)) for a, b in zip(t[:-1], t[1:], strict=True)]
+    tags = {"V_F": (onset.speed_ms,) * 2, "n": (model.n,) * 2}
+    return dict(zip(names, steps, strict=True)) | tags
 
 
 def _cpu() -> float:
@@ -59,7 +66,13 @@ def _cpu() -> float:
     return time.process_time() + ch.ru_utime + ch.ru_stime
 
 
-def free_run(repeat: int) -> None:
+def _grid(text: str) -> np.ndarray:
+    """Speeds from ``lo:hi:step`` (hi included)."""
+    lo, hi, step = (float(x) for x in text.split(":"))
+    return np.arange(lo, hi + 0.5 * step, step)
+
+
+def free_run(repeat: int, grid_text: str) -> None:
     """The free-flight onset's gradient against one free-flight analysis (``--free``)."""
     from flexwing.analysis.free_flight import free_flight_stability
 
@@ -67,27 +80,32 @@ def free_run(repeat: int) -> None:
     paths = [f"beams.*.{w}[*]" for w in ("stiffness.GJ", "stiffness.EI2", "mass_per_length",
                                          "inertia")] + ["mass_span_fraction"]  # fmt: skip
     variables = S.parse_variables(aircraft, paths)
-    speeds = np.array([38.0, 42.0])
+    bracket, grid = np.array([38.0, 42.0]), _grid(grid_text)
+    onset, _ = S.free_flight_onset(aircraft, 0, bracket, 1.225, 8, 5.0)
     best: dict[str, list[float]] = {}
     for _ in range(repeat):
-        c0, w0 = _cpu(), time.perf_counter()
-        free_flight_stability(aircraft, speeds, 1.225, 8, 5.0, tol_ms=1e-7)
-        c1, w1 = _cpu(), time.perf_counter()
-        onset, _ = S.free_flight_onset(aircraft, 0, speeds, 1.225, 8, 5.0)
-        c2, w2 = _cpu(), time.perf_counter()
-        S.free_onset_gradient(aircraft, onset, variables, 1.225, 5.0)
-        c3, w3 = _cpu(), time.perf_counter()
-        for k, cw in (("analysis", (c1 - c0, w1 - w0)), ("gradient", (c3 - c2, w3 - w2))):
+        for k, speeds in (("analysis_grid", grid), ("analysis_2", bracket)):
+            c0, w0 = _cpu(), time.perf_counter()
+            free_flight_stability(aircraft, speeds, 1.225, 8, 5.0, tol_ms=1e-7, workers=1)
+            cw = (_cpu() - c0, time.perf_counter() - w0)
             best[k] = [min(a, b) for a, b in zip(best.get(k, cw), cw, strict=True)]
+        c0, w0 = _cpu(), time.perf_counter()
+        S.free_onset_gradient(aircraft, onset, variables, 1.225, 5.0)
+        cw = (_cpu() - c0, time.perf_counter() - w0)
+        best["gradient"] = [min(a, b) for a, b in zip(best.get("gradient", cw), cw, strict=True)]
     n = len(variables)
     print(f"load average {os.getloadavg()[0]:.1f}; SFW free flight, {n} variables, "
-          f"V_1 = {onset.speed_ms:.4f} m/s, {len(onset.v)} states")  # fmt: skip
-    for k in ("analysis", "gradient"):
-        print(f"  {k:18s} {best[k][0]:8.2f} CPU-s {best[k][1]:8.2f} s wall")
-    ratio = best["gradient"][0] / best["analysis"][0]
-    print(f"  gradient / free-flight analysis = {ratio:.2f} CPU (target < 3: "
-          f"{'met' if ratio < 3 else 'NOT met'}); finite differences: {2 * n} analyses "
-          f"= {2 * n * best['analysis'][0]:.0f} CPU-s")  # fmt: skip
+          f"V_1 = {onset.speed_ms:.4f} m/s, {len(onset.v)} states; min of {repeat}")  # fmt: skip
+    labels = {"analysis_grid": f"analysis {grid_text} ({len(grid)} speeds)",
+              "analysis_2": "analysis 38:42:4 (2 speeds)", "gradient": "gradient"}  # fmt: skip
+    for k, label in labels.items():
+        print(f"  {label:32s} {best[k][0]:8.2f} CPU-s {best[k][1]:8.2f} s wall")
+    for k in ("analysis_grid", "analysis_2"):
+        cpu, wall = (best["gradient"][i] / best[k][i] for i in (0, 1))
+        print(f"  gradient / {labels[k]} = {cpu:.2f} CPU, {wall:.2f} wall (target < 3: "
+              f"{'met' if cpu < 3 else 'NOT met'})")  # fmt: skip
+    print(f"  finite differences: {2 * n} analyses = {2 * n * best['analysis_grid'][0]:.0f} CPU-s "
+          f"on {grid_text}, {2 * n * best['analysis_2'][0]:.0f} on the 2-speed grid")  # fmt: skip
 
 
 def main() -> None:
@@ -97,9 +115,10 @@ def main() -> None:
     ap.add_argument("--m-chordwise", type=int, default=4)
     ap.add_argument("--wake-chords", type=float, default=5.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--speeds", default="30:90:5", help="--free: the analysis's grid lo:hi:step")
     a = ap.parse_args()
     if a.free:
-        return free_run(a.repeat)
+        return free_run(a.repeat, a.speeds)
     aircraft = get_case(
         "ricketts-doggett", {"n_elements": a.n_elements, "m_chordwise": a.m_chordwise}
     )
@@ -107,17 +126,19 @@ def main() -> None:
     variables = S.parse_variables(aircraft, paths)
     speeds = np.arange(40.0, 101.0, 10.0)
     runs = [one_run(aircraft, variables, speeds, a.wake_chords) for _ in range(a.repeat)]
-    best = {k: min(r[k] for r in runs) for k in runs[0]}
+    best = {k: tuple(min(r[k][i] for r in runs) for i in (0, 1)) for k in runs[0]}
     n_var = len(variables)
-    print(f"load average {os.getloadavg()[0]:.1f}; {n_var} variables, {best['n']} DOFs, "
-          f"V_F = {best['V_F']:.4f} m/s")  # fmt: skip
+    print(f"load average {os.getloadavg()[0]:.1f}; {n_var} variables, {best['n'][0]} DOFs, "
+          f"V_F = {best['V_F'][0]:.4f} m/s; min of {a.repeat}")  # fmt: skip
     for k in ("model", "flutter_analysis", "onset_newton", "gradient", "fd_point"):
-        print(f"  {k:18s} {best[k]:8.3f} s")
-    grad = best["onset_newton"] + best["gradient"]
-    print(f"  gradient / flutter analysis = {grad / best['flutter_analysis']:.3f} (target < 3)")
-    fd = 2 * n_var * best["fd_point"]
-    print(f"  central differences: {2 * n_var} points, {fd:.1f} s warm-started "
-          f"({2 * n_var * best['flutter_analysis']:.0f} s as flutter analyses)")  # fmt: skip
+        print(f"  {k:18s} {best[k][0]:8.3f} CPU-s {best[k][1]:8.3f} s wall")
+    for i, clock in ((0, "CPU"), (1, "wall")):
+        r = (best["onset_newton"][i] + best["gradient"][i]) / best["flutter_analysis"][i]
+        print(f"  gradient / flutter analysis = {r:.3f} {clock} (target < 3: "
+              f"{'met' if r < 3 else 'NOT met'})")  # fmt: skip
+    fd = 2 * n_var * best["fd_point"][0]
+    print(f"  central differences: {2 * n_var} points, {fd:.1f} CPU-s warm-started "
+          f"({2 * n_var * best['flutter_analysis'][0]:.0f} CPU-s as flutter analyses)")  # fmt: skip
 
 
 if __name__ == "__main__":
