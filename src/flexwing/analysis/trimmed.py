@@ -58,14 +58,14 @@ def thrust_stiffness(n_dof: int, node: int, thrust_N: float) -> sp.csr_matrix:
     return K.tocsr()
 
 
-def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState) -> LinearBeam:
+def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState, mass=None) -> LinearBeam:
     """Generalised coordinates at a deformed ``state`` with the meaning of ``basis`` (the
     reference): for a free aircraft the same combination of unit rigid motions, taken about the
     deformed state (exact rigid motions of the deformed body), and the elastic modes at
     ``state`` matched one-to-one and in sign to the reference ones by their mass-weighted MAC.
     (The reference shapes themselves are a poor Ritz basis at a deformed state of a shear-stiff
     beam: rotated sections turn their bending into shear strain, and the projected frequencies
-    lock up.)"""
+    lock up.) ``mass``: ``mass_matrix`` at ``state`` when the caller has it."""
     s = aircraft.structure
     nr = 6 if s.is_free else 0
     Phi = basis.Phi.copy()
@@ -74,7 +74,7 @@ def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState) -> Linea
         C = np.linalg.lstsq(ref_rigid, basis.Phi[:, :6], rcond=None)[0]
         Phi[:, :6] = rigid_body_modes(s, state) @ C
     res = modal_analysis(s, state, basis.n - nr + 4, describe=False)  # spares for the matching
-    M = mass_matrix(s, state)
+    M = mass_matrix(s, state) if mass is None else mass
     el_ref, el = basis.Phi[:, nr:], res.shapes[:, res.n_rigid :]
     G = el_ref.T @ (M @ el)
     mac = G**2 / np.outer(np.sum(el_ref * (M @ el_ref), 0), np.sum(el * (M @ el), 0))
@@ -95,7 +95,8 @@ class _TrimCache:
         if key not in self.trims:  # continued from the nearest trim already known
             near = min(self.trims, key=lambda v: abs(v - V), default=None)
             start = None if near is None else self.trims[near]
-            self.trims[key] = trim_sweep(self.aircraft, [V], self.rho, start=start)[0]
+            self.trims[key] = trim_sweep(self.aircraft, [V], self.rho, start=start,
+                                         rigid_lift=False)[0]  # fmt: skip
         return self.trims[key]
 
 
@@ -112,6 +113,7 @@ def model_about_trim(
     """The coupled model about one trim (module docstring); ``controls`` as for coupled_model
     (default every control surface; a stability study needs none)."""
     state = tr.equilibrium.state
+    M = mass_matrix(aircraft.structure, state)  # for the basis and the model's modal mass
     a = np.radians(tr.alpha_deg)
     deflections = {e: float(np.radians(tr.elevon_deg)) for e in tr.elevons}
     return coupled_model(
@@ -124,8 +126,9 @@ def model_about_trim(
         V_dir_A=(np.cos(a), 0.0, np.sin(a)),
         deflections=deflections,
         load_stiffness=thrust_stiffness(aircraft.structure.n_dof, reference_node, tr.thrust_N),
-        basis=trim_basis(aircraft, basis, state),
+        basis=trim_basis(aircraft, basis, state, mass=M),
         controls=controls,
+        mass=M,
     )
 
 
@@ -241,7 +244,8 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
                 break
             own = tr is not None or shared is None  # from the last trim, or alone
             K_a1 = None if own else _start_stiffness(aircraft, rho, *shared)
-            trims = trim_sweep(aircraft, run, rho, start=tr, aero_stiffness_1pa=K_a1)
+            trims = trim_sweep(aircraft, run, rho, start=tr, aero_stiffness_1pa=K_a1,
+                               rigid_lift=False)  # fmt: skip
             for V, tr in zip(run, trims, strict=True):
                 if claims and not _claim(folder, V):
                     return out  # this speed and the rest are the parent's
@@ -599,7 +603,17 @@ def start_workers(workers: int) -> None:
     on a thread once the study submits)."""
     n = int(workers) - 1
     if n >= 1 and n not in _POOLS and _start_method() == "fork":
+        _numba_target_ready()  # inherited by the workers: not paid again by each
         _pool(n).submit(int)  # forks every worker of a fork pool at once
+
+
+def _numba_target_ready() -> None:
+    """Initialise numba's CPU target (its registries and LLVM context: ~0.3 CPU-s, paid at the
+    first compiled call of a process, even one loaded from the cache); it starts no thread, so
+    a fork after it is safe, and the forked workers start with it done."""
+    from numba.core.registry import cpu_target
+
+    cpu_target.target_context.refresh()
 
 
 def _start_method() -> str:

@@ -472,12 +472,16 @@ def trim_sweep(
     tol_residual: float = 1e-7,
     start: TrimResult | None = None,
     aero_stiffness_1pa: NDArray | None = None,
+    rigid_lift: bool = True,
 ) -> list[TrimResult]:
     """Trim at every speed of ``speeds`` (m/s, in the order given) by continuation, Eq. (2),
     from the undeformed aircraft at ``alpha0_deg`` or from a converged trim ``start`` (e.g.
     at a nearby speed; a ``start`` from trim_sweep lends its aerodynamic stiffness as well).
     ``aero_stiffness_1pa``: K_a1 of a start from the undeformed aircraft computed already
-    (``start_aero_stiffness``, e.g. once for several continuations).
+    (``start_aero_stiffness``, e.g. once for several continuations). ``rigid_lift=False``:
+    the equilibria's CL_rigid (the undeformed lattice's CL at the trimmed alpha and elevons) is
+    NaN, one VLM solve a speed fewer, for callers that read only the trim and its deformed state
+    (the trimmed models of analysis/trimmed.py).
 
     The same trim as ``trim`` at each speed (Eq. (1) below ``tol``, the structural residual
     below ``tol_residual`` of the aerodynamic load), reached from the previous speed's
@@ -501,7 +505,8 @@ def trim_sweep(
         x = np.array([np.radians(start.alpha_deg), np.radians(start.elevon_deg), start.thrust_N])
     with blas_threads(1):
         V0 = None if start is None else start.speed_ms
-        return _sweep(p, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual, V0)
+        return _sweep(p, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual, V0,
+                      rigid_lift)  # fmt: skip
 
 
 def start_aero_stiffness(
@@ -518,7 +523,7 @@ def start_aero_stiffness(
 
 
 def _sweep(p: _Problem, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_residual,
-           start_speed: float | None = None):  # fmt: skip
+           start_speed: float | None = None, rigid_lift: bool = True):  # fmt: skip
     """The continuation of ``trim_sweep`` from (state, x) (the trim at ``start_speed``, None
     for the undeformed guess): one TrimResult per speed, each started from the secant
     prediction through the last two (``_predicted``)."""
@@ -550,7 +555,8 @@ def _sweep(p: _Problem, aircraft, speeds, rho, state, x, K_a1, limits, tol, tol_
         state, x, aero_1pa = step.state, step.x, step.aero_1pa
         change = None if V0 is None or V == V0 else (V, V - V0, guess + step.dz)
         V0 = V
-        out.append(dataclasses.replace(_sweep_result(p, V, rho, step), aero_stiffness_1pa=K_a1))
+        result = _sweep_result(p, V, rho, step, rigid_lift)
+        out.append(dataclasses.replace(result, aero_stiffness_1pa=K_a1))
     return out
 
 
@@ -569,15 +575,18 @@ def _predicted(p: _Problem, state: BeamState, x: NDArray, change: tuple | None,
     return state.updated(dq), x + w * dz[n:], w * dz
 
 
-def _sweep_result(p: _Problem, V: float, rho: float, step: _Step) -> TrimResult:
+def _sweep_result(p: _Problem, V: float, rho: float, step: _Step, rigid_lift: bool = True
+                  ) -> TrimResult:  # fmt: skip
     """The TrimResult of a converged continuation step (the equilibrium as coupling.static
-    reports it, with the rigid-lattice CL at the trimmed flow)."""
+    reports it, with the rigid-lattice CL at the trimmed flow, NaN without ``rigid_lift``)."""
     flow = p.flow(V, rho, step.x)
-    maps = aircraft_maps(p.held, flow.deflection_map)
-    rigid = aero_loads(p.held, maps, reference_state(p.held.structure), flow)[1]
+    CL_rigid = np.nan
+    if rigid_lift:
+        maps = aircraft_maps(p.held, flow.deflection_map)
+        CL_rigid = aero_loads(p.held, maps, reference_state(p.held.structure), flow)[1].CL
     it = step.iterations
     eq = equilibrium_result(
-        p.held, step.state, flow, step.g, p.dead(step.x), step.aero, rigid.CL,
+        p.held, step.state, flow, step.g, p.dead(step.x), step.aero, CL_rigid,
         method="trim-continuation", iterations=it,
         message=f"trimmed with the structure in {it} Newton iterations",
     )  # fmt: skip

@@ -67,10 +67,12 @@ def coupling_matrices(
     Phi: NDArray,
     uvlm: LinearUVLM,
     deflections: dict[str, float] | None = None,
+    maps: tuple | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Z = T_s Phi (3P, n) and Phi^T T_f (n, 3P) = Z^T, with T_s = T_f^T the work-conjugate
-    motion of the sparse load transfer T_f (``transfer_matrix``, Eq. (2) of aero/mapping.py)."""
-    maps = aircraft_maps(aircraft, deflections)
+    motion of the sparse load transfer T_f (``transfer_matrix``, Eq. (2) of aero/mapping.py);
+    ``maps``: ``aircraft_maps(aircraft, deflections)`` when the caller has them."""
+    maps = aircraft_maps(aircraft, deflections) if maps is None else maps
     T_f = sp.hstack([transfer_matrix(m, state) for m in maps], format="csc")
     Z = np.asarray(T_f.T @ Phi)
     assert Z.shape[0] == 3 * uvlm.n_points
@@ -82,12 +84,14 @@ def transfer_stiffness(
     state: BeamState,
     node_forces: NDArray,
     deflections: dict[str, float] | None = None,
+    maps: tuple | None = None,
 ) -> sp.csr_matrix:
     """d(T_f f_0)/d eta (6N, 6N) at fixed lattice forces f_0 (3P,): the moment arms of Eq. (2)
-    of aero/mapping.py turn with the sections, d((R o) x f) = [f x][(R o) x] dtheta."""
+    of aero/mapping.py turn with the sections, d((R o) x f) = [f x][(R o) x] dtheta
+    (``maps`` as for coupling_matrices)."""
     rows, cols, vals = [], [], []
     start = 0
-    for m in aircraft_maps(aircraft, deflections):
+    for m in aircraft_maps(aircraft, deflections) if maps is None else maps:
         npts = m.shape[0] * m.shape[1]
         f = np.asarray(node_forces[3 * start : 3 * (start + npts)]).reshape(*m.shape, 3)
         start += npts
@@ -521,6 +525,7 @@ def coupled_model(
     load_stiffness: sp.spmatrix | NDArray | None = None,
     basis: LinearBeam | None = None,
     controls: Sequence[str] | None = None,
+    mass: sp.spmatrix | None = None,
 ) -> CoupledModel:
     """Build the speed-independent coupled model about ``state`` (default the undeformed
     reference) in the stream along ``V_dir_A`` (default +x of frame A: zero incidence), with the
@@ -534,15 +539,17 @@ def coupled_model(
     aircraft) needs one model per speed (linear/scheduled.py) on a common ``basis`` (a
     LinearBeam whose shapes are used as generalised coordinates). ``controls``: the control
     surfaces whose lattice maps (signals.py, Eq. S1, about ``deflections``) are kept for
-    ``state_space(controls=...)``, default every control surface of the aircraft."""
+    ``state_space(controls=...)``, default every control surface of the aircraft. ``mass``:
+    the mass matrix at ``state`` when the caller has it (as for linear_beam)."""
     state = reference_state(aircraft.structure) if state is None else state
-    beam = linear_beam(aircraft.structure, state, n_modes, load_stiffness, basis)
+    beam = linear_beam(aircraft.structure, state, n_modes, load_stiffness, basis, mass=mass)
     grids = aircraft_grids(aircraft, pos_A=state.pos_A, R=state.R, deflections=deflections)
     uv = linear_uvlm(
         grids, V_dir_A, wake_chords, core_radius=core_radius, gamma_dot_order=gamma_dot_order,
         reference_loading=reference_loading,
     )  # fmt: skip
-    Z, TfPhi = coupling_matrices(aircraft, state, beam.Phi, uv, deflections)
+    maps = aircraft_maps(aircraft, deflections)  # once for Z and the transfer stiffness
+    Z, TfPhi = coupling_matrices(aircraft, state, beam.Phi, uv, deflections, maps)
     X1 = scipy.linalg.lu_solve(uv.lu, uv.B_disp @ Z)
     X2 = scipy.linalg.lu_solve(uv.lu, uv.B_vel @ Z)
     G = scipy.linalg.lu_solve(uv.lu, uv.A_wake)
@@ -567,12 +574,11 @@ def coupled_model(
     }
     K_load = C_load = X1w = Kw = None
     if uv.loaded:
-        Kt = transfer_stiffness(aircraft, state, uv.f0, deflections)
+        Kt = transfer_stiffness(aircraft, state, uv.f0, deflections, maps)
         K_load = TfPhi @ (uv.F_disp @ Z) + beam.Phi.T @ (Kt @ beam.Phi)
         C_load = TfPhi @ (uv.F_vel @ Z)
         X1w, Kw = wake_geometry_terms(uv, TfPhi, trailing_edge_rows(uv, Z))
-        flat = [X1w[:, te], np.einsum("ir,krj->kij", La, X1w),
-                np.einsum("ir,krj->kij", Lc, X1w), Kw]  # fmt: skip
+        flat = [X1w[:, te], La @ X1w, Lc @ X1w, Kw]  # (K, n, m) by BLAS, not einsum's loops
         extra = np.concatenate([x.reshape(len(x), -1) for x in flat], axis=1)
         Kd = pre["D_all"].shape[0]
         if len(extra) < Kd:
@@ -633,4 +639,4 @@ def wake_geometry_terms(uv: LinearUVLM, TfPhi: NDArray, Z_te: NDArray) -> tuple[
     Wn = uv.B_wake_geom @ Z_te  # (K, R, m)
     X1w = scipy.linalg.lu_solve(uv.lu, Wn.transpose(1, 0, 2).reshape(Wn.shape[1], -1))
     X1w = X1w.reshape(Wn.shape[1], len(Wn), -1).transpose(1, 0, 2)
-    return X1w, np.einsum("ip,kpj->kij", TfPhi, uv.F_wake_geom @ Z_te)
+    return X1w, TfPhi @ (uv.F_wake_geom @ Z_te)  # (K, n, m): a stacked BLAS product

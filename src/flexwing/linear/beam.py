@@ -80,6 +80,7 @@ def linear_beam(
     n_modes: int | None = 20,
     load_stiffness=None,
     basis: LinearBeam | None = None,
+    mass=None,
 ) -> LinearBeam:
     """M, C, K at ``state`` (a structure at rest: C = 0, no gyroscopic terms), projected on
     ``n_modes`` vibration modes, or on all free DOFs (``n_modes=None``).
@@ -91,11 +92,12 @@ def linear_beam(
 
     ``basis``: project on the shapes of another LinearBeam instead (its names and descriptions
     kept), M = Phi^T M(state) Phi and K = Phi^T K(state) Phi, so that models at several
-    references share their generalised coordinates."""
+    references share their generalised coordinates; ``mass``: ``mass_matrix(structure, state)``
+    when the caller has it (a trimmed model's ``trim_basis`` does)."""
     state = reference_state(structure) if state is None else state
     if basis is not None:
         Phi = basis.Phi
-        M = np.asarray(Phi.T @ (mass_matrix(structure, state) @ Phi))
+        M = np.asarray(Phi.T @ ((mass_matrix(structure, state) if mass is None else mass) @ Phi))
         return dataclasses.replace(
             basis,
             M=0.5 * (M + M.T),
