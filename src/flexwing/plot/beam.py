@@ -89,29 +89,29 @@ def draw_3d(
         axis.set_major_locator(MaxNLocator(3))
 
 
-def set_3d_limits(ax: Axes3D, pts: NDArray, min_fraction: float = 0.3) -> None:
-    """Equal scale on the three axes, with a floor on the thinnest one so a flat wing does not
-    collapse into a line."""
+def _equal_limits(ax: Axes | Axes3D, pts: NDArray, min_fraction: float) -> NDArray:
+    """Limits of equal scale on the axes of ``pts`` (n, 2 or 3), each span at least
+    ``min_fraction`` of the widest (so a flat wing does not collapse into a line); returns the
+    spans over the widest."""
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     span = hi - lo
     big = float(span.max()) if span.max() > 0 else 1.0
     span = np.maximum(span, min_fraction * big) * 1.08
     mid = 0.5 * (lo + hi)
-    ax.set_xlim(mid[0] - span[0] / 2, mid[0] + span[0] / 2)
-    ax.set_ylim(mid[1] - span[1] / 2, mid[1] + span[1] / 2)
-    ax.set_zlim(mid[2] - span[2] / 2, mid[2] + span[2] / 2)
-    ax.set_box_aspect(tuple(span / big))
+    setters = (ax.set_xlim, ax.set_ylim, getattr(ax, "set_zlim", None))[: len(mid)]
+    for set_lim, m, s in zip(setters, mid, span, strict=True):
+        set_lim(m - s / 2, m + s / 2)
+    return span / big
+
+
+def set_3d_limits(ax: Axes3D, pts: NDArray, min_fraction: float = 0.3) -> None:
+    """Equal scale on the three axes, with a floor on the thinnest one."""
+    ax.set_box_aspect(tuple(_equal_limits(ax, pts, min_fraction)))
 
 
 def set_2d_limits(ax: Axes, pts: NDArray, min_fraction: float = 0.3) -> None:
     """Equal scale on both axes, the thinner direction at least ``min_fraction`` of the wider."""
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    span = hi - lo
-    big = float(span.max()) if span.max() > 0 else 1.0
-    span = np.maximum(span, min_fraction * big) * 1.08
-    mid = 0.5 * (lo + hi)
-    ax.set_xlim(mid[0] - span[0] / 2, mid[0] + span[0] / 2)
-    ax.set_ylim(mid[1] - span[1] / 2, mid[1] + span[1] / 2)
+    _equal_limits(ax, pts, min_fraction)
     ax.set_aspect("equal", adjustable="box")
 
 
