@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import ctypes
 import os
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, contextmanager
 
 import numba
 
@@ -62,24 +62,30 @@ def numba_share(blas: int) -> int:
 
 
 @contextmanager
-def blas_threads(n: int = 1) -> Iterator[None]:
-    """Run a block with ``n`` OpenBLAS threads in every OpenBLAS loaded (at most the cores and
-    what each library runs now) and numba on the cores left, ``cores // n`` (module docstring).
-    Long sequences of small dense products are faster on one BLAS thread than split over two
-    (and far faster on a shared machine, where split threads wait on each other)."""
+def _threads(blas: Callable[[int], int], n_numba: int) -> Iterator[None]:
+    """Run a block with ``blas(k)`` threads in every OpenBLAS loaded (k its threads now) and
+    ``n_numba`` numba threads, both restored after."""
     libs = _openblas()
     old = [int(get()) for _, get in libs]
-    n = max(1, min(int(n), cores()))
     for (set_threads, _), k in zip(libs, old, strict=True):
-        set_threads(min(n, max(k, 1)))
+        set_threads(blas(k))
     old_numba = numba.get_num_threads()
-    numba.set_num_threads(numba_share(n))
+    numba.set_num_threads(n_numba)
     try:
         yield
     finally:
         numba.set_num_threads(old_numba)
         for (set_threads, _), k in zip(libs, old, strict=True):
             set_threads(k)
+
+
+def blas_threads(n: int = 1) -> AbstractContextManager[None]:
+    """Run a block with ``n`` OpenBLAS threads in every OpenBLAS loaded (at most the cores and
+    what each library runs now) and numba on the cores left, ``cores // n`` (module docstring).
+    Long sequences of small dense products are faster on one BLAS thread than split over two
+    (and far faster on a shared machine, where split threads wait on each other)."""
+    n = max(1, min(int(n), cores()))
+    return _threads(lambda k: min(n, max(k, 1)), numba_share(n))
 
 
 def default_workers() -> int:
@@ -87,22 +93,10 @@ def default_workers() -> int:
     return cores()
 
 
-@contextmanager
-def worker_threads(workers: int) -> Iterator[None]:
+def worker_threads(workers: int) -> AbstractContextManager[None]:
     """Run a block as one of ``workers`` processes sharing the cores: one BLAS thread and
     ``cores // workers`` numba threads, so that all of them together never oversubscribe."""
-    libs = _openblas()
-    old = [int(get()) for _, get in libs]
-    for set_threads, _ in libs:
-        set_threads(1)
-    old_numba = numba.get_num_threads()
-    numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, cores() // max(1, workers))))
-    try:
-        yield
-    finally:
-        numba.set_num_threads(old_numba)
-        for (set_threads, _), k in zip(libs, old, strict=True):
-            set_threads(k)
+    return _threads(lambda k: 1, numba_share(workers))
 
 
 def idle_cores() -> int:
