@@ -41,20 +41,21 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
-from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.aero.forces import wind_axes
 from flexwing.aero.lattice import aircraft_grids
-from flexwing.aero.unsteady import UVLMOptions, UVLMState
+from flexwing.aero.unsteady import UVLMState
 from flexwing.coupling.dynamic import (
     LOAD_RECORDS,
     AeroelasticHistory,
     FrameFlow,  # noqa: F401 - re-exported
     GustSpec,
     MarchFiles,
+    MarchSettings,
     air_options,
     check_controls,
     check_run,
@@ -254,7 +255,7 @@ def simulate_free_flight_aeroelastic(
     alpha_deg: float | None = None,
     initial: BodyFrameState | None = None,
     gravity: bool = True,
-    coupling: str = "strong",
+    *,
     control_history: Mapping[str, Callable[[float], float]] | None = None,
     thrust_N: float | None = None,
     trim_result: TrimResult | None = None,
@@ -262,22 +263,11 @@ def simulate_free_flight_aeroelastic(
     inertial_frame: str = "trim",
     wind_G: WindField | None = None,
     gust: GustSpec | None = None,
-    alpha_newmark: float = 0.01,
-    uvlm_options: UVLMOptions | None = None,
-    tol_coupling: float = 1e-6,
-    max_subiterations: int = 30,
-    relaxation: float = 1.0,
-    max_halvings: int = 4,
     predictor: str = "velocity",
-    monitors: Mapping[str, int] | None = None,
-    out_h5: str | Path | None = None,
-    checkpoint_every: int = 100,
-    checkpoint_path: str | Path | None = None,
-    resume: bool = False,
     progress: bool = False,
-    flush_every: int = 10,
     on_step: Callable[[int, float, BodyFrameState, UVLMState], None] | None = None,
     run_tag: dict | None = None,
+    **march: Any,
 ) -> FreeFlightAeroelasticResult:
     """Free flight of the flexible aircraft in the moving frame A, Eqs. (1)-(5) (module
     docstring), from t = 0 to ``t_end``.
@@ -291,21 +281,19 @@ def simulate_free_flight_aeroelastic(
     node, fixed in A). ``gravity``: g = 9.81 m/s2 along -z_G. ``gust`` a named gust frozen in
     the air (``gust_wind_G``), or ``wind_G(points_G, t)`` any air-velocity field in G. ``dt``
     default the UVLM's c / (M V). ``inertial_frame`` 'trim' (G moving with the trimmed
-    velocity) or 'earth' (module docstring). ``monitors`` name -> node, displacements relative
-    to A (default the case's [[monitors]], else the tip of the first surface).
+    velocity) or 'earth' (module docstring). ``march``: the MarchSettings keywords (coupling,
+    damping, UVLM options, monitors (displacements relative to A), files, resume).
 
-    Long runs: ``out_h5`` streams the histories (BODY_RECORDS, flushed every ``flush_every``
-    steps) to HDF5; checkpoints every ``checkpoint_every`` steps go to ``checkpoint_path``
-    (default ``<out_h5>.checkpoint.h5``), written atomically; ``resume=True`` continues from
-    the checkpoint (the trim is not recomputed: its values are in the checkpoint) and
-    reproduces an uninterrupted run; the speed, step, density, damping, coupling, frames, gust,
-    release incidence, monitors, control-surface names and ``run_tag`` (JSON values describing
-    inputs the checkpoint cannot compare, e.g. the CLI's control strings) must be the same.
-    A step that does not converge raises ConvergenceError with
-    the step, the residual history and the checkpoint of the last good state. ``progress``: a
-    bar on stderr in simulated time with ETA.
+    Long runs: ``out_h5`` streams the histories (BODY_RECORDS); on ``resume=True`` the trim is
+    not recomputed (its values are in the checkpoint); the speed, step, density, damping,
+    coupling, frames, gust, release incidence, monitors, control-surface names and ``run_tag``
+    (JSON values describing inputs the checkpoint cannot compare, e.g. the CLI's control
+    strings) must be the same. A step that does not converge raises ConvergenceError with the
+    step, the residual history and the checkpoint of the last good state. ``progress``: a bar
+    on stderr in simulated time with ETA.
     """
-    check_run(aircraft, coupling, speed, rho, t_end)
+    ms = MarchSettings(**march)
+    check_run(aircraft, ms.coupling, speed, rho, t_end)
     if inertial_frame not in ("earth", "trim"):
         raise CaseError("inertial_frame", inertial_frame, "'earth' or 'trim'")
     if gust is not None and wind_G is not None:
@@ -313,8 +301,8 @@ def simulate_free_flight_aeroelastic(
     s = aircraft.structure
     if not s.is_free:
         raise CaseError("structure.clamped_nodes", s.clamped_nodes, "none (free flight)")
-    mons = run_monitors(aircraft, monitors)
-    ckpt, saved, dt = resume_point(out_h5, checkpoint_path, resume, BODY_RECORDS, dt)
+    mons = run_monitors(aircraft, ms.monitors)
+    ckpt, saved, dt = resume_point(ms.out_h5, ms.checkpoint_path, ms.resume, BODY_RECORDS, dt)
 
     check_controls(aircraft, control_history or {})
 
@@ -345,7 +333,7 @@ def simulate_free_flight_aeroelastic(
     thrust = (trim_info["thrust_N"] if trim_info else 0.0) if thrust_N is None else float(thrust_N)
 
     # aerodynamics in A, Eq. (1)
-    opts = air_options(uvlm_options, rho)
+    opts = air_options(ms.uvlm_options, rho)
     deflect0 = {k: float(f(0.0)) for k, f in controls.items()}
     grids_ref = aircraft_grids(aircraft, deflections=deflect0 or None)
     # frame A at t = 0 (on resume: rebuilt from the trim or release values, attitude only)
@@ -369,26 +357,24 @@ def simulate_free_flight_aeroelastic(
     # structure in A, attached at the reference node; thrust and gravity
     run = coupled_run(
         aircraft, flow, dt, opts, speed, wind_axes(flow(np.zeros((1, 3)), 0.0)[0])[2], controls,
-        attached_dofs_free(s, ref), alpha_newmark, mons, coupling=coupling,
-        tol_coupling=tol_coupling, max_subiterations=max_subiterations, relaxation=relaxation,
-        max_halvings=max_halvings, predictor=predictor, flow_frame=flow,
+        attached_dofs_free(s, ref), ms, mons, predictor=predictor, flow_frame=flow,
         grav=FrameGravity(np.array([0.0, 0.0, -G]) if gravity else None),
         frame_velocity_G=frame_velocity_G,
     )  # fmt: skip
     run.cp.f_dead = _thrust_load(s.n_dof, ref, thrust)
     params = run_parameters(
-        speed, run.dt, rho, alpha_newmark, coupling, gust, opts, formulation="body-frame",
-        inertial_frame=inertial_frame, start=start, gravity=bool(gravity), thrust_N=float(thrust),
+        speed, run.dt, rho, ms, gust, opts, formulation="body-frame", inertial_frame=inertial_frame,
+        start=start, gravity=bool(gravity), thrust_N=float(thrust),
         reference_node=int(ref), trim=trim_info,
         alpha_deg=None if trim_info or alpha_deg is None else float(alpha_deg),
         monitors=dict(mons), controls=sorted(control_history or {}),
         wind_G="a user field" if wind_G is not None and gust is None else None,
     ) | dict(run_tag or {})  # fmt: skip
-    plan = MarchFiles(out_h5, ckpt, BODY_RECORDS, params, checkpoint_every, flush_every)
+    plan = MarchFiles(ms.out_h5, ckpt, BODY_RECORDS, params, ms.checkpoint_every, ms.flush_every)
     flight = dict(trim=tr, inertial_frame=inertial_frame, frame_velocity_G=frame_velocity_G,
                   trim_values=trim_info)  # fmt: skip
     return run_coupled(
-        run, plan, saved, lambda: initial, t_end, "free-flight", f"{coupling}, body frame",
+        run, plan, saved, lambda: initial, t_end, "free-flight", f"{ms.coupling}, body frame",
         on_step, progress, lambda rows, m: _flight_result(run, rows, m, speed, flight),
     )  # fmt: skip
 

@@ -42,6 +42,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -90,6 +91,34 @@ PrescribedMotion = Callable[[float], tuple[BeamState, NDArray]]
 
 # ---------------------------------------------------------------------------------------------
 # inputs
+
+
+@dataclass(frozen=True)
+class MarchSettings:
+    """The keywords every coupled run takes (``simulate_aeroelastic`` and
+    ``simulate_free_flight_aeroelastic``). ``coupling`` 'strong' (load iterations to
+    ``tol_coupling``, at most ``max_subiterations``, the first pass relaxed by ``relaxation``; a
+    failed beam step halved at most ``max_halvings`` times) or 'weak'; ``alpha_newmark`` the
+    Newmark damping; ``uvlm_options`` default a 10-chord wake at the run's rho; ``monitors``
+    name -> node (default the case's [[monitors]], else the tip of the first surface).
+    ``out_h5``: histories streamed to this HDF5 file (flushed every ``flush_every`` steps),
+    checkpoints every ``checkpoint_every`` steps to ``checkpoint_path`` (default
+    ``<out_h5>.checkpoint.h5``, written atomically); ``resume=True`` goes on from the checkpoint
+    and reproduces an uninterrupted run exactly."""
+
+    coupling: str = "strong"
+    alpha_newmark: float = 0.01
+    uvlm_options: UVLMOptions | None = None
+    tol_coupling: float = 1e-6
+    max_subiterations: int = 30
+    relaxation: float = 1.0
+    max_halvings: int = 4
+    monitors: Mapping[str, int] | None = None
+    out_h5: str | Path | None = None
+    checkpoint_every: int = 100
+    checkpoint_path: str | Path | None = None
+    resume: bool = False
+    flush_every: int = 10
 
 
 @dataclass(frozen=True)
@@ -483,17 +512,14 @@ def coupled_march_from(a: Mapping[str, NDArray], grids0: tuple[SurfaceGrid, ...]
 class CoupledRun:
     """Everything a coupled step needs that does not change during the run. ``frame``: the
     prescribed motion of A (``frame_at_rest`` for a clamped wing) or None (free flight, the
-    rigid rows solved); ``flow_frame``: the FrameFlow that follows a free A."""
+    rigid rows solved); ``flow_frame``: the FrameFlow that follows a free A; ``march`` the
+    coupling iteration."""
 
     cp: _Coupled
     prob: object
     mask: NDArray
     dt: float
-    coupling: str
-    tol_coupling: float
-    max_subiterations: int
-    relaxation: float
-    max_halvings: int
+    march: MarchSettings
     predictor: str
     grav: FrameGravity = field(default_factory=lambda: FrameGravity(None))
     frame: Callable | None = None
@@ -646,8 +672,8 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
     t, t1 = m.k * dt, (m.k + 1) * dt
     prob.extra_loads = cp.loads(m.F)  # the loads at t_n (the free rigid rows' impulse)
     step = make_frame_step(prob, run.grav, m.state, m.a_rel, m.beta_dot, dt, run.mask, t, run.frame)
-    strong = run.coupling == "strong" and run.motion is None
-    F0 = 2.0 * m.F - m.F_prev if run.coupling == "strong" and m.k > 0 else m.F.copy()
+    strong = run.march.coupling == "strong" and run.motion is None
+    F0 = 2.0 * m.F - m.F_prev if run.march.coupling == "strong" and m.k > 0 else m.F.copy()
     newton = 0
     last: list = []  # the previous sub-iteration's end state and loads: the next Newton start
 
@@ -665,7 +691,7 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
                 guess = (last[0].eta, last[0].beta)
             try:
                 state1, a1, bd1, its, _ = advance_halving(
-                    prob, step, run.grav, t1, run.max_halvings, run.predictor, guess
+                    prob, step, run.grav, t1, run.march.max_halvings, run.predictor, guess
                 )
             except NewtonStepFailed as fail:
                 raise StepFailed(
@@ -679,8 +705,9 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
         uv1, loads = cp.uvlm.step(m.uv, cp.lattice(state1.eta, state1.eta_dot, t1), t1)
         return (state1, a1, bd1, uv1), loads, _flat_forces(loads.node_forces_A)
 
+    ms = run.march
     (state1, a1, bd1, uv1), loads, G, it, rn, secants = coupled_iterations(
-        F0, solve, cp.f_ref, strong, run.tol_coupling, run.max_subiterations, run.relaxation,
+        F0, solve, cp.f_ref, strong, ms.tol_coupling, ms.max_subiterations, ms.relaxation,
         m.secants,
     )  # fmt: skip
     return CoupledMarch(m.k + 1, state1, a1, bd1, uv1, G, m.F, secants), loads, it, rn, newton
@@ -838,15 +865,15 @@ def check_run(aircraft: Aircraft, coupling: str, speed: float, rho: float, t_end
         raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
 
 
-def run_parameters(speed, dt, rho, alpha_newmark, coupling, gust, options, **more) -> dict:
+def run_parameters(speed, dt, rho, ms: MarchSettings, gust, options, **more) -> dict:
     """What a resumed run must share with its checkpoint (JSON values): the flow, step, damping,
     coupling, gust and wake of every coupled run, and ``more`` (what the run adds)."""
     return {
         "speed_ms": float(speed),
         "dt_s": float(dt),
         "rho": float(rho),
-        "alpha_newmark": float(alpha_newmark),
-        "coupling": coupling,
+        "alpha_newmark": float(ms.alpha_newmark),
+        "coupling": ms.coupling,
         "gust": gust.to_dict() if isinstance(gust, GustSpec) else repr(gust),
         "wake_length_chords": float(options.wake_length_chords),
         "free_wake": bool(options.free_wake),
@@ -879,18 +906,18 @@ def coupled_run(
     lift_dir,
     controls: dict,
     free,
-    alpha_newmark: float,
+    ms: MarchSettings,
     monitors: dict,
     **run,
 ) -> CoupledRun:
     """The coupled problem on the reference lattice (controls as at t = 0): UVLM, the beam's
-    step problem on the unknown DOFs ``free``, the load transfer; ``run`` the CoupledRun
-    options (coupling, tolerances, frame, ...)."""
+    step problem on the unknown DOFs ``free``, the load transfer; the coupling iteration of
+    ``ms``; ``run`` the other CoupledRun options (predictor, frame, ...)."""
     s = aircraft.structure
     deflect0 = {k: float(f(0.0)) for k, f in controls.items()}
     grids_ref = aircraft_grids(aircraft, deflections=deflect0 or None)
     uvlm = UVLM(grids_ref, flow, dt=dt, options=opts)
-    prob = make_frame_problem(s, free, alpha_newmark, None, None, 1e-9, 1e-10, 20)
+    prob = make_frame_problem(s, free, ms.alpha_newmark, None, None, 1e-9, 1e-10, 20)
     # modified Newton: the tangent barely changes within a step (M / (beta dt^2) dominates),
     # nor over one step: each step starts on the last one's factor (a slow contraction or a
     # failure refreshes it; the clamped gust case's tip history moves by 4e-10 of its amplitude)
@@ -905,7 +932,7 @@ def coupled_run(
     mask = np.zeros(s.n_dof)
     mask[free] = 1.0
     tip = int(np.asarray(aircraft.surfaces[0].nodes)[-1])
-    return CoupledRun(cp, prob, dt=uvlm.dt, mask=mask, tip=tip,
+    return CoupledRun(cp, prob, dt=uvlm.dt, mask=mask, march=ms, tip=tip,
                       root_element=_root_element(aircraft), **run)  # fmt: skip
 
 
@@ -994,7 +1021,7 @@ def history_fields(run: CoupledRun, rows: list[dict], m: CoupledMarch, records, 
         final_uvlm=m.uv,
         dt=run.dt,
         speed=float(speed),
-        coupling=run.coupling,
+        coupling=run.march.coupling,
     )
 
 
@@ -1007,25 +1034,14 @@ def simulate_aeroelastic(
     rho: float = 1.0,
     gust: GustSpec | FlowField | None = None,
     control_history: Mapping[str, Callable[[float], float]] | None = None,
-    alpha_newmark: float = 0.01,
-    coupling: str = "strong",
-    monitors: Mapping[str, int] | None = None,
+    *,
     initial: str | BeamState = "static",
     initial_velocity: NDArray | None = None,
     gravity_A: NDArray | None = None,
-    out_h5: str | Path | None = None,
-    checkpoint_every: int = 100,
-    checkpoint_path: str | Path | None = None,
-    resume: bool = False,
     progress: bool = True,
-    uvlm_options: UVLMOptions | None = None,
     prescribed: PrescribedMotion | None = None,
     on_step: Callable[[int, float, BeamState, UVLMState], None] | None = None,
-    tol_coupling: float = 1e-6,
-    max_subiterations: int = 30,
-    relaxation: float = 1.0,
-    max_halvings: int = 4,
-    flush_every: int = 10,
+    **march: Any,
 ) -> AeroelasticHistory:
     """Nonlinear dynamic aeroelastic time history from t = 0 to t_end (module docstring).
 
@@ -1039,16 +1055,15 @@ def simulate_aeroelastic(
     the node nearest A's origin, A = G at t = 0, the air blowing at V through G, gravity
     fixed in G), its ``rigid_velocity`` beta and ``quaternion`` chi recorded.
     ``prescribed(t) -> (BeamState, y)`` replaces the beam solve by a given motion (the
-    aerodynamic chain alone). ``out_h5``: histories streamed to this HDF5 file (flushed every
-    ``flush_every`` steps), checkpoints every ``checkpoint_every`` steps to ``checkpoint_path``
-    (default ``<out_h5>.checkpoint.h5``); ``resume=True`` goes on from the checkpoint and
-    reproduces an uninterrupted run exactly. ``on_step(k, t, state, uvlm_state)`` is called
+    aerodynamic chain alone). ``march``: the MarchSettings keywords (coupling, damping, UVLM
+    options, monitors, files, resume). ``on_step(k, t, state, uvlm_state)`` is called
     after every step (and at k = 0). A step whose sub-iterations or Newton iterations do not
     converge raises ConvergenceError(step=..., checkpoint=...) after saving the last good state.
     """
-    check_run(aircraft, coupling, speed, rho, t_end)
+    ms = MarchSettings(**march)
+    check_run(aircraft, ms.coupling, speed, rho, t_end)
     s = aircraft.structure
-    opts = air_options(uvlm_options, rho)
+    opts = air_options(ms.uvlm_options, rho)
     V_inf_A = free_stream(speed, np.radians(alpha_deg)).V_inf_A
     controls = dict(control_history or {})
     check_controls(aircraft, controls)
@@ -1064,17 +1079,15 @@ def simulate_aeroelastic(
         flow = flow_frame = FrameFlow(np.zeros(3), flow)
         flow_frame.set(0.0, BodyFrameState(reference_state(s), np.zeros(s.n_dof), np.zeros(6),
                                            np.array([1.0, 0.0, 0.0, 0.0])))  # fmt: skip
-    ckpt, saved, dt = resume_point(out_h5, checkpoint_path, resume, RECORDS, dt)
+    ckpt, saved, dt = resume_point(ms.out_h5, ms.checkpoint_path, ms.resume, RECORDS, dt)
     free = attached_dofs_free(s, None)
     run = coupled_run(
-        aircraft, flow, dt, opts, speed, wind_axes(V_inf_A)[2], controls, free, alpha_newmark,
-        run_monitors(aircraft, monitors), coupling=coupling, tol_coupling=tol_coupling,
-        max_subiterations=max_subiterations, relaxation=relaxation, max_halvings=max_halvings,
-        predictor="velocity" if s.is_free else "newmark", flow_frame=flow_frame,
-        frame=None if s.is_free else frame_at_rest, motion=prescribed,
+        aircraft, flow, dt, opts, speed, wind_axes(V_inf_A)[2], controls, free, ms,
+        run_monitors(aircraft, ms.monitors), predictor="velocity" if s.is_free else "newmark",
+        flow_frame=flow_frame, frame=None if s.is_free else frame_at_rest, motion=prescribed,
     )  # fmt: skip
     g = None if gravity_A is None else [float(x) for x in gravity_A]
-    params = run_parameters(speed, run.dt, rho, alpha_newmark, coupling, gust, opts, gravity_A=g,
+    params = run_parameters(speed, run.dt, rho, ms, gust, opts, gravity_A=g,
                             alpha_deg=float(alpha_deg))  # fmt: skip
     if gravity_A is not None and s.is_free:
         run.grav = FrameGravity(np.asarray(gravity_A, float))
@@ -1099,8 +1112,8 @@ def simulate_aeroelastic(
         return BodyFrameState(eta0, np.asarray(y0, float) * run.mask, np.zeros(6),
                               np.array([1.0, 0.0, 0.0, 0.0]))  # fmt: skip
 
-    plan = MarchFiles(out_h5, ckpt, RECORDS, params, checkpoint_every, flush_every)
     return run_coupled(
-        run, plan, saved, start, t_end, "coupled", coupling, beam_on_step, progress,
+        run, MarchFiles(ms.out_h5, ckpt, RECORDS, params, ms.checkpoint_every, ms.flush_every),
+        saved, start, t_end, "coupled", ms.coupling, beam_on_step, progress,
         lambda rows, m: AeroelasticHistory(**history_fields(run, rows, m, RECORDS, speed)),
     )  # fmt: skip
