@@ -52,8 +52,9 @@ import scipy.spatial
 from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import grid_induced_velocity, induced_velocity, ring_grids
+from flexwing.aero.far_field import far_field_velocity
 from flexwing.aero.forces import AeroLoads, joukowski_loads, wind_axes
-from flexwing.aero.lattice import SurfaceGrid, check_core_radius
+from flexwing.aero.lattice import SurfaceGrid, check_core_radius, in_mirror_plane, ring_segments
 from flexwing.aero.steady import solve_steady
 from flexwing.aero.system import (
     BoundSystem,
@@ -79,6 +80,14 @@ FAR_WAKE_RTOL = 0.1 * 1e-6
 # 3.6e-6 behind 2, 2.1e-6 behind 3, against FAR_WAKE_RTOL of the wind, 3.0e-6; the bound is
 # 10-20 times the true change there), so the distant rows are evaluated once a step
 FAR_WAKE_NEAR_CHORDS = 3.0
+# the distant rows' velocity by the far-field expansion of aero.far_field (its bound at every
+# point at most FAR_FIELD_SHARE of FAR_WAKE_RTOL of the wind; the reuse bound takes the rest)
+# instead of the direct sum; False: the direct sum (the A/B of docs/performance.md)
+FAR_FIELD = False
+FAR_FIELD_SHARE = 0.5
+# segment-point evaluations of the distant rows below which they are summed directly all the
+# same: the trees and moments cost more than the sum (R&D 8 x 32: 808 x 5,568, 4.5e6)
+FAR_FIELD_ABOVE = 1_000_000
 # the wake's first rows, evaluated every pass (the first on the trial trailing edge). The
 # second holds most of the middle tier's gradient bound (R&D 8 x 32 gust case, a step's second
 # pass: row 1 4.6-8.8e-6 m/s, rows 2-24 together 1.0-2.3e-6, against FAR_WAKE_RTOL of the wind,
@@ -376,6 +385,7 @@ class _FarWake:
     base: dict = field(default_factory=dict)  # per tier: the first points, the bound about them
     # (and "tree": the nearest-point tree of the points the bounds were built at)
     segments: dict = field(default_factory=dict)  # front_segments of a row, built once
+    far_error: float = 0.0  # the bound on the cached distant velocity's expansion error
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -396,7 +406,7 @@ class _FarWake:
         the rows within FAR_WAKE_NEAR_CHORDS (the middle) and the distant rows each reused
         while the sum of their bounds (module docstring) holds, the one with the larger bound
         evaluated anew until it does."""
-        state, split = self.state, self.split
+        split = self.split
         near = min(EVERY_PASS_ROWS, split)
         f1, fs = self.front_segments(near), self.front_segments(split)
         rows, g = wake_segments(_rows(wakes, 0, near))  # row 0 on the trial trailing edge
@@ -406,19 +416,44 @@ class _FarWake:
         v = induced_velocity(points, a[keep], b[keep], g[keep], core_radius)
         budget = FAR_WAKE_RTOL * float(np.abs(wind).max())
         err = {"mid": self._error("mid", points), "distant": self._error("distant", points)}
-        while err["mid"] + err["distant"] > budget:
+        # the distant velocity's expansion error (its bound at the points it was evaluated at)
+        while err["mid"] + err["distant"] + self.far_error > budget:
             tier = max(err, key=err.get)
             first, last, fronts = (near, split, (f1, fs)) if tier == "mid" else (split, None, (fs,))
-            fresh = induced_by_all(points, self.system, state.gamma, self.rows(first, last),
-                                   core_radius, False)  # fmt: skip
-            # the first line's out, the next tier's front in: one sum
-            a, b = np.concatenate([f[0] for f in fronts]), np.concatenate([f[1] for f in fronts])
-            g = np.concatenate([(-1.0 if k == 0 else 1.0) * f[2] for k, f in enumerate(fronts)])
-            fresh += induced_velocity(points, a, b, g, core_radius)
+            if tier == "distant" and self._far_field_pays(points):
+                fresh = self._far_field(points, FAR_FIELD_SHARE * budget, core_radius)
+            else:
+                fresh = self._direct(points, first, last, fronts, core_radius)
+                self.far_error = 0.0 if tier == "distant" else self.far_error
             self.cache[tier] = (points.copy(), fresh, self._bound(tier, points, first, last,
                                                                   core_radius))  # fmt: skip
             err[tier] = 0.0
         return v + self.cache["mid"][1] + self.cache["distant"][1]
+
+    def _direct(self, points, first, last, fronts, core_radius) -> NDArray:
+        """The velocity of rows first..last - 1 summed directly, the first line's out and the
+        next tier's front in (``fronts``)."""
+        fresh = induced_by_all(points, self.system, self.state.gamma, self.rows(first, last),
+                               core_radius, False)  # fmt: skip
+        a, b = np.concatenate([f[0] for f in fronts]), np.concatenate([f[1] for f in fronts])
+        g = np.concatenate([(-1.0 if k == 0 else 1.0) * f[2] for k, f in enumerate(fronts)])
+        return fresh + induced_velocity(points, a, b, g, core_radius)
+
+    def _far_field_pays(self, points: NDArray) -> bool:
+        """FAR_FIELD on and the distant rows' direct sum above FAR_FIELD_ABOVE evaluations."""
+        if not FAR_FIELD:
+            return False
+        if "far" not in self.segments:
+            self.segments["far"] = _distant_segments(self.wakes, self.split)
+        return len(points) * len(self.segments["far"][2]) >= FAR_FIELD_ABOVE
+
+    def _far_field(self, points: NDArray, budget: float, core_radius: float) -> NDArray:
+        """The distant rows' velocity but for their front line by the far-field expansion
+        (aero.far_field, its bound within ``budget`` at every point, kept in far_error)."""
+        a, b, g = self.segments["far"]
+        fresh, bound = far_field_velocity(points, a, b, g, budget, core_radius)
+        self.far_error = float(bound.max(initial=0.0))
+        return fresh
 
     def _bound(self, tier, points, first, last, core_radius) -> Callable[[float], float]:
         """A tier's gradient bound about points: built once per state at the tier's first
@@ -491,6 +526,31 @@ class _FarWake:
 
 
 _FLIP_Y = np.array([1.0, -1.0, 1.0])
+
+
+def _distant_segments(wakes: Sequence[Wake], split: int) -> tuple[NDArray, NDArray, NDArray]:
+    """(a, b, Gamma) of the wakes' segments behind row ``split``'s front line (images
+    included, net strengths, those of zero strength left out): the distant tier as
+    ``_FarWake.velocity`` sums it, rows split.. less their front line."""
+    a, b, g = [], [], []
+    for w in wakes:
+        if len(w.gamma) <= split:
+            continue
+        zeta = w.zeta_A[split:]
+        segs = ring_segments(zeta)
+        strength = segs.strengths(w.gamma[split:])
+        keep = strength != 0.0
+        keep[: zeta.shape[1] - 1] = False  # the front line (spanwise segments come first)
+        if w.mirror:
+            keep &= ~in_mirror_plane(segs)
+        a, b, g = a + [segs.a[keep]], b + [segs.b[keep]], g + [strength[keep]]
+        if w.mirror:  # the images: reflected and reversed, as Segments.mirrored
+            a, b = a + [segs.b[keep] * _FLIP_Y], b + [segs.a[keep] * _FLIP_Y]
+            g = g + [strength[keep]]
+    if not g:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    return np.concatenate(a), np.concatenate(b), np.concatenate(g)
+
 # corner rows of the distant wake given their nearest-point distance (a tree query, ~1 us a
 # corner); those behind, where the bound's terms are small, take the gap along the wake
 _NEAREST_ROWS = 8
