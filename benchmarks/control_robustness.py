@@ -3,14 +3,17 @@ closed-loop instabilities, worst disk margins, the classical margins (control.st
 the gain margin negative where it is a gain-reduction margin, above the open-loop BFF) and gust
 demand on the case with the lumped masses at MASS_SPAN_FRACTION (10 x 4 mesh, 8 modes, 4-chord
 wake, about the undeformed aircraft, as ``flexwing control``), with the wall and CPU time.
+The plant options close the same controller on models it was not designed on (a longer wake,
+more modes, a finer chordwise lattice: the controller re-sampled to that plant's dt = ds / V).
 Goal: stable to at least 55 m/s.
 Run: python benchmarks/control_robustness.py CONTROLLER.npz MASS_SPAN_FRACTION [SPEEDS]
+     [--n-modes 8] [--wake-chords 4] [--m-chordwise 4]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
-import sys
 import time
 
 for _v in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -26,16 +29,32 @@ from flexwing.linear.assemble import coupled_model  # noqa: E402
 GOAL_MS = 55.0
 
 
+def arguments() -> argparse.Namespace:
+    """The controller, the mass case, the speeds and the plant's modes, wake and lattice."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("controller")
+    p.add_argument("mass_span_fraction", type=float)
+    p.add_argument("speeds", nargs="?", default="25:80:5")
+    p.add_argument("--n-modes", type=int, default=8)
+    p.add_argument("--wake-chords", type=float, default=4.0)
+    p.add_argument("--m-chordwise", type=int, default=4)
+    return p.parse_args()
+
+
 def main() -> None:
     t0, c0 = time.perf_counter(), time.process_time()
-    ctrl = load_controller(sys.argv[1])
-    frac = float(sys.argv[2])
-    speeds = parse_speeds(sys.argv[3] if len(sys.argv) > 3 else "25:80:5")
-    ac = sfw(frac, n_elements=10, m_chordwise=4)
-    model = coupled_model(ac, 8, 4.0, 0.01, 2)
-    ol = free_flight_stability(ac, speeds, 1.225, 8, 4.0, model=model)
+    args = arguments()
+    ctrl = load_controller(args.controller)
+    frac = args.mass_span_fraction
+    speeds = parse_speeds(args.speeds)
+    ac = sfw(frac, n_elements=10, m_chordwise=args.m_chordwise)
+    model = coupled_model(ac, args.n_modes, args.wake_chords, 0.01, 2)
+    ol = free_flight_stability(ac, speeds, 1.225, args.n_modes, args.wake_chords, model=model)
     cl = closed_loop_stability(model, ac, ctrl, speeds)
-    print(f"load {os.getloadavg()[0]:.1f}; masses at {frac:g} span")
+    print(
+        f"load {os.getloadavg()[0]:.1f}; masses at {frac:g} span; 10 x {args.m_chordwise}, "
+        f"{args.n_modes} modes, {args.wake_chords:g}-chord wake"
+    )
     print(f"open-loop first instability {ol.flutter_speed_ms} m/s")
     onset = cl.onset_ms
     ratio = "-" if onset is None else f"{onset / GOAL_MS:.2f}"
