@@ -51,6 +51,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -1230,13 +1231,17 @@ def _row(prob: _Problem, monitors: Mapping[str, int], m: FrameMarch, t: float,
 
 
 def _run(structure: Structure, t_end: float, dt: float, initial: BodyFrameState, free, prescribed,
-         forces, gravity, alpha: float, load_history, monitor_nodes, tol_residual: float,
-         tol_increment: float, max_iterations: int, max_halvings: int, out_h5=None,
-         checkpoint_every: int = 100, checkpoint_path=None, resume: bool = False,
-         flush_every: int = 10, progress: bool = False, on_step=None) -> DynamicResult:  # fmt: skip
+         forces: TimeLoadModel | None = None, gravity: NDArray | Sequence[float] | None = None,
+         alpha: float = 0.0, load_history: Callable[[float], float] | None = None,
+         monitor_nodes: Mapping[str, int] | Sequence[int] | None = None,
+         tol_residual: float = 1e-10, tol_increment: float = 1e-11, max_iterations: int = 20,
+         max_halvings: int = 4, out_h5=None, checkpoint_every: int = 100, checkpoint_path=None,
+         resume: bool = False, flush_every: int = 10, progress: bool = False,
+         on_step=None) -> DynamicResult:  # fmt: skip
     """March the structure from ``initial`` (module docstring) with run.march: histories,
     checkpoints and resume as the coupled runs; ``on_step(k, t, eta, None)`` after each step
-    (and at a fresh start), as the coupled runs' (no aerodynamic state)."""
+    (and at a fresh start), as the coupled runs' (no aerodynamic state). Its keywords from
+    ``forces`` on are those of simulate_free_flight and simulate_prescribed_frame."""
     from flexwing.io import history as hio
 
     if not (dt > 0 and t_end > 0 and np.isfinite(dt) and np.isfinite(t_end)):
@@ -1400,30 +1405,24 @@ def simulate_free_flight(
     t_end: float,
     dt: float,
     initial: BodyFrameState,
-    forces: TimeLoadModel | None = None,
-    gravity: NDArray | Sequence[float] | None = None,
-    alpha: float = 0.0,
+    *,
     reference_node: int | None = None,
-    load_history: Callable[[float], float] | None = None,
-    monitor_nodes: Mapping[str, int] | Sequence[int] | None = None,
-    tol_residual: float = 1e-10,
-    tol_increment: float = 1e-11,
-    max_iterations: int = 20,
-    max_halvings: int = 4,
+    **options: Any,
 ) -> DynamicResult:
     """Free flight of the flexible body, Eqs. (1)-(2) with the rigid-body rows (module docstring).
 
+    ``options`` (the keywords of ``_run``, shared with simulate_prescribed_frame):
     ``forces(t, eta)`` returns nodal loads in A (6N,) and their tangent (or None); the case's
-    nodal loads (times ``load_history(t)``) are loads fixed in A; ``gravity`` is g in G (3,).
+    nodal loads (times ``load_history(t)``) are loads fixed in A; ``gravity`` is g in G (3,);
+    ``alpha`` the numerical damping, ``monitor_nodes``, Newton's ``tol_residual``,
+    ``tol_increment``, ``max_iterations`` and ``max_halvings``.
     Frame A is attached to ``reference_node`` (default: the node nearest A's origin), whose eta
     stays at its reference. Raises ConvergenceError with the residual history if a step fails.
     """
     if not structure.is_free:
         raise CaseError("structure.clamped_nodes", structure.clamped_nodes, "none (free flight)")
     free = attached_dofs_free(structure, reference_node)
-    return _run(structure, t_end, dt, initial, free, None, forces, gravity, alpha, load_history,
-                monitor_nodes, tol_residual, tol_increment, max_iterations,
-                max_halvings)  # fmt: skip
+    return _run(structure, t_end, dt, initial, free, None, **options)
 
 
 def simulate_prescribed_frame(
@@ -1432,23 +1431,14 @@ def simulate_prescribed_frame(
     dt: float,
     frame_motion: FrameMotion,
     initial: BodyFrameState | None = None,
-    forces: TimeLoadModel | None = None,
-    gravity: NDArray | Sequence[float] | None = None,
-    alpha: float = 0.0,
-    load_history: Callable[[float], float] | None = None,
-    monitor_nodes: Mapping[str, int] | Sequence[int] | None = None,
-    tol_residual: float = 1e-10,
-    tol_increment: float = 1e-11,
-    max_iterations: int = 20,
-    max_halvings: int = 4,
+    **options: Any,
 ) -> DynamicResult:
     """Clamped structure (clamps fixed in A) in a frame moving with prescribed beta(t):
-    the structural rows of Eq. (1) with (beta, beta_dot) = ``frame_motion(t)``."""
+    the structural rows of Eq. (1) with (beta, beta_dot) = ``frame_motion(t)``; ``options`` as
+    simulate_free_flight's."""
     if structure.is_free:
         raise CaseError("structure.clamped_nodes", (), "at least one clamped node")
     if initial is None:
         initial = BodyFrameState(reference_state(structure), np.zeros(structure.n_dof),
                                  np.zeros(6), np.array([1.0, 0, 0, 0]))  # fmt: skip
-    return _run(structure, t_end, dt, initial, free_dofs(structure), frame_motion, forces,
-                gravity, alpha, load_history, monitor_nodes, tol_residual, tol_increment,
-                max_iterations, max_halvings)  # fmt: skip
+    return _run(structure, t_end, dt, initial, free_dofs(structure), frame_motion, **options)
