@@ -122,7 +122,7 @@ def test_cli_free_flight_json_out_and_resume(tmp_path):
     for name in ("history.h5", "flight_states.png", "displacements.png", "vtk/simulation.pvd"):
         assert (tmp_path / name).exists(), name
     # the VTK series is in the earth frame: after 5 steps the aircraft has flown V t = 1.5 m
-    from flexwing.io.vtk import read_vtu
+    from meshio import read as read_vtu
 
     x0 = read_vtu(tmp_path / "vtk/structure_000000.vtu").points[:, 0].mean()
     x5 = read_vtu(tmp_path / "vtk/structure_000005.vtu").points[:, 0].mean()

@@ -12,9 +12,10 @@ import pytest
 pytest.importorskip("meshio")
 pytest.importorskip("matplotlib")
 
+from meshio import read as read_vtu  # noqa: E402
+
 from flexwing.cases import get_case  # noqa: E402
 from flexwing.io import load_aircraft, load_parameters, load_result, write_outputs  # noqa: E402
-from flexwing.io.vtk import read_vtu  # noqa: E402
 from flexwing.model.parts import NodalLoad  # noqa: E402
 from flexwing.structure.modal import ModalResult, modal_analysis  # noqa: E402
 from flexwing.structure.static import StaticResult, solve_static  # noqa: E402

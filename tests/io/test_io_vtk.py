@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 meshio = pytest.importorskip("meshio")
+read_vtu = meshio.read
 
 from flexwing.cases import get_case  # noqa: E402
 from flexwing.io.vtk import (  # noqa: E402
@@ -16,7 +17,6 @@ from flexwing.io.vtk import (  # noqa: E402
     lattice_points,
     mode_scale,
     pressure_jump,
-    read_vtu,
     write_lattice_mode_series,
     write_lattice_vtu,
     write_mode_series,

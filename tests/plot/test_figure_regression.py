@@ -103,12 +103,16 @@ def _label_boxes(fig):
             for a in fig.axes for t in a.texts if t.get_gid() == "crossing-label"]  # fmt: skip
 
 
+def overlapping_pairs(boxes) -> list[tuple[int, int]]:
+    """Index pairs of the boxes that overlap."""
+    return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes))
+            if boxes[i].overlaps(boxes[j])]  # fmt: skip
+
+
 @pytest.mark.parametrize("plot", [plot_vg, plot_vf, plot_root_locus])
 def test_crossing_labels_never_overlap(crowded, plot, tmp_path):
     """Seven onsets at nearly one speed: every label drawn, no two label boxes overlap and
     each is tied to its point by a leader line (read back after the figure is saved)."""
-    from flexwing.plot.labels import overlapping_pairs
-
     fig = plot(crowded, tmp_path / "f.png")
     fig.canvas.draw()
     boxes = _label_boxes(fig)
@@ -282,7 +286,7 @@ def test_overlay_root_loci_cases_distinct_and_onsets_starred(result):
 def test_labels_that_do_not_fit_the_axes_are_stacked_below_without_overlap():
     """Forty labels on one point of a small axes: the ones with no room inside go under the
     figure, still apart."""
-    from flexwing.plot.labels import Label, overlapping_pairs, place_labels
+    from flexwing.plot.labels import Label, place_labels
     from flexwing.plot.style import new_figure
 
     fig = new_figure(3.0, 2.0)

@@ -375,8 +375,3 @@ def write_lattice_mode_series(
         write_lattice_vtu(out / name, zetas, point_data={"mode_shape": motion})
         entries.append((phase, name))
     return write_pvd(out / f"{stem}.pvd", entries)
-
-
-def read_vtu(path: str | os.PathLike) -> meshio.Mesh:
-    """Read a ``.vtu`` back with meshio."""
-    return meshio.read(path)

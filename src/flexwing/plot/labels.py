@@ -109,9 +109,3 @@ def _measure(ann, renderer) -> tuple[float, float, tuple[float, float]]:
     box = ann.get_bbox_patch().get_window_extent(renderer)
     text = ann.get_window_extent(renderer)
     return box.width, box.height, (text.x0 - box.x0, text.y0 - box.y0)
-
-
-def overlapping_pairs(boxes: list[Bbox]) -> list[tuple[int, int]]:
-    """Index pairs of the boxes that overlap (a test helper as much as a check)."""
-    return [(i, j) for i in range(len(boxes)) for j in range(i + 1, len(boxes))
-            if boxes[i].overlaps(boxes[j])]  # fmt: skip
