@@ -556,7 +556,7 @@ def _elastic_modes(aircraft: Aircraft, n_modes: int):
     # Rayleigh quotients of the shapes: the frequency to second order in the shape's error
     # (the free structure's rigid-mode penalty leaves ~1e-7 relative noise in modal_analysis)
     # and Rayleigh-Ritz on them: two close roots' shapes mix by ~round-off / gap in the solver,
-    # which Eq. (F) would carry (8e-6 of d omega/dGJ at a 1.5e-3 veering of the R&D wing, 5e-8
+    # which Eq. (F) would carry (8e-6 of d omega/dGJ at a 1.5e-3 veering of the R&D wing, 1e-8
     # after; docs/sensitivity.md "Two branches crossing")
     m_j = np.einsum("ij,ij->j", shapes, M @ shapes)
     shapes = shapes / np.sqrt(m_j)
