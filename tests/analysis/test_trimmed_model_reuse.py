@@ -60,6 +60,8 @@ def test_model_about_trim_with_shared_mass_and_maps_is_the_fresh_model():
     for name in ("M", "K", "Phi"):
         assert np.array_equal(getattr(shared.beam, name), getattr(fresh.beam, name))
     assert np.array_equal(shared.Z, fresh.Z) and np.array_equal(shared.K_load, fresh.K_load)
+    # no control surface kept: no lattice maps built for them, the terms zero-width
+    assert shared.Z_delta.shape == (3 * shared.uvlm.n_points, 0) and shared.control_names == []
     A_shared = shared.state_space(30.0, 1.225).A
     A_fresh = fresh.state_space(30.0, 1.225).A
     assert np.array_equal(np.asarray(A_shared), np.asarray(A_fresh))  # bit for bit

@@ -585,7 +585,10 @@ def coupled_model(
             extra = np.vstack([extra, np.zeros((Kd - len(extra), extra.shape[1]))])
         pre["D_all"] = np.concatenate([pre["D_all"], extra[:Kd]], axis=1)
     names = control_surface_names(aircraft) if controls is None else list(controls)
-    names, Z_delta = control_surface_lattice_maps(aircraft, state, names, deflections)
+    if names:
+        names, Z_delta = control_surface_lattice_maps(aircraft, state, names, deflections)
+    else:  # none kept (a stability study): no lattice to count the points of again
+        Z_delta = np.zeros((3 * uv.n_points, 0))
     control = control_terms(aircraft, state, uv, beam.Phi, TfPhi, Z_delta, names, deflections)
     return CoupledModel(
         uv, beam, Z, TfPhi, float(alpha), X1, X2, G, La, Lw, Lc, assign, pre, K_load, C_load,
