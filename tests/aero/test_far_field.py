@@ -74,7 +74,8 @@ def test_far_field_of_a_mirrored_wake_within_its_budget():
     rng = np.random.default_rng(2)
     wake = _mirrored_wake(rng)
     split = 6
-    a, b, g = unsteady._distant_segments([wake], split)
+    a, b, g, images = unsteady._distant_segments([wake], split)
+    assert images  # a mirrored wake: the images by (F9)
     # the same rows by the lattice kernel (their rings, images included) less their front line
     rows = Wake(wake.zeta_A[split:], wake.gamma[split:], True)
     front = wake.zeta_A[split]
@@ -87,9 +88,13 @@ def test_far_field_of_a_mirrored_wake_within_its_budget():
         np.concatenate([front[1:], front[:-1] * [1, -1, 1]]),
     )
     ref -= induced_velocity(pts, fa, fb, np.concatenate([wake.gamma[split]] * 2), CORE)
-    np.testing.assert_allclose(induced_velocity(pts, a, b, g, CORE), ref, atol=1e-14)
+    flip = np.array([1.0, -1.0, 1.0])
+    both = np.concatenate([a, b * flip]), np.concatenate([b, a * flip]), np.concatenate([g, g])
+    np.testing.assert_allclose(induced_velocity(pts, *both, CORE), ref, atol=1e-14)
     budget = 1e-6 * np.abs(ref).max()
-    u, bound = far_field_velocity(pts, a, b, g, budget, CORE)
+    u, bound = far_field_velocity(pts, a, b, g, budget, CORE, images=True)
+    u_list, bound_list = far_field_velocity(pts, *both, budget, CORE)  # images in the list
+    np.testing.assert_allclose(u_list, ref, atol=np.max(bound_list) + 1e-13 * np.abs(ref).max())
     err = np.linalg.norm(u - ref, axis=1)
     assert bound.max() > 0.0  # the expansion was used
     assert np.all(err <= bound + 1e-13 * np.abs(ref).max())

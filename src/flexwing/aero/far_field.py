@@ -48,6 +48,13 @@ parent's centre c' (M2M, h = c - c'):
 
   (F7)  M^alpha(c') = sum_{gamma <= alpha} C(alpha, gamma) (-h)^{alpha - gamma} M^gamma(c).
 
+Mirror images. The image of a segment in y = 0 (F = diag(1, -1, 1); reflected and reversed,
+y' = F y, dl' = -F dl) has, about the reflected centre F c, the moments
+
+  (F9)  M'^alpha_j = -F_jj (-1)^{alpha_y} M^alpha_j,
+
+so an image tree (the reflection of the segments' tree) costs no moments of its own.
+
 Acceptance. The sources are a binary tree of segments (their mid-points split at the median of
 the longest side), the points another; a pair of clusters (T, S) is expanded at the smallest
 order p <= ORDER whose bound meets its share of the budget B, the share of S's weight
@@ -480,10 +487,13 @@ def far_field_velocity(
     budget: float,
     core_radius: float,
     p_max: int = ORDER,
+    images: bool = False,
 ) -> tuple[NDArray, NDArray]:
     """Velocity (P, 3) that segments a -> b (S, 3) of circulations gamma (S,) induce at points
     (P, 3), by the expansions (F4)/(F6) where (F8) admits them and directly elsewhere, and the
-    bound (F5) on its error at each point (P,), at most ``budget`` (m/s)."""
+    bound (F5) on its error at each point (P,), at most ``budget`` (m/s). ``images``: the
+    segments' images in y = 0 (reflected and reversed) induce too, their tree the reflection of
+    the segments' and their moments the segments' by (F9)."""
     points = np.ascontiguousarray(points, dtype=np.float64)
     out = np.zeros((len(points), 3))
     err = np.zeros(len(points))
@@ -501,7 +511,7 @@ def far_field_velocity(
     w_seg = np.abs(g) * np.linalg.norm(b - a, axis=1)
     w_cum = np.concatenate([[0.0], np.cumsum(w_seg)])
     w_node = w_cum[s_end] - w_cum[s_start]
-    total = float(w_cum[-1])
+    total = float(w_cum[-1]) * (2.0 if images else 1.0)
     t_perm, t_start, t_end, t_child = _build_tree(points, TARGET_LEAF)
     x = points[t_perm]
     t_c, t_r = _spheres(x, x, t_start, t_end)
@@ -514,14 +524,26 @@ def far_field_velocity(
     bound = np.zeros(len(x))
     roots = _subtree_roots(t_child)
     beta = 4.0 * np.pi * budget / total  # (F8) per unit weight
-    cost = len(points) * len(g)
-    with numba_threads_for(cost):
-        _walk(roots, x, t_start, t_end, t_child, t_c, t_r, a, b, g, w_node, s_start, s_end,
-              s_child, s_c, s_r, M, beta, FOUR_PI_INV, p_max, M2P_BELOW,
-              float(core_radius) ** 2, _TABLES, L, L_order, L_bound, u, bound)  # fmt: skip
+    sources = [(a, b, s_c, M)]
+    if images:  # (F9): reflected and reversed, about the reflected centres
+        sources.append((b * _FLIP_Y, a * _FLIP_Y, s_c * _FLIP_Y, M * _image_signs(p_max)))
+    with numba_threads_for(len(points) * len(g) * len(sources)):
+        for a_s, b_s, c_s, M_s in sources:
+            _walk(roots, x, t_start, t_end, t_child, t_c, t_r, a_s, b_s, g, w_node, s_start,
+                  s_end, s_child, c_s, s_r, M_s, beta, FOUR_PI_INV, p_max, M2P_BELOW,
+                  float(core_radius) ** 2, _TABLES, L, L_order, L_bound, u, bound)  # fmt: skip
     _evaluate_locals(x, t_start, t_end, t_c, L, L_order, L_bound, _TABLES, u, bound)
     out[t_perm], err[t_perm] = u, bound
     return out, err
+
+
+_FLIP_Y = np.array([1.0, -1.0, 1.0])
+
+
+def _image_signs(p: int) -> NDArray:
+    """(F9) -F_jj (-1)^{alpha_y} (3, terms to p): the images' moments over the segments'."""
+    alpha_y = _TABLES[6][: _TABLES[10][p], 1] - 1.0
+    return -_FLIP_Y[:, None] * (-1.0) ** alpha_y[None, :]
 
 
 def cluster_velocity(points: NDArray, a: NDArray, b: NDArray, gamma: NDArray, p: int

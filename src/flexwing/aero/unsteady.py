@@ -445,13 +445,14 @@ class _FarWake:
             return False
         if "far" not in self.segments:
             self.segments["far"] = _distant_segments(self.wakes, self.split)
-        return len(points) * len(self.segments["far"][2]) >= FAR_FIELD_ABOVE
+        _, _, g, images = self.segments["far"]
+        return len(points) * len(g) * (2 if images else 1) >= FAR_FIELD_ABOVE
 
     def _far_field(self, points: NDArray, budget: float, core_radius: float) -> NDArray:
         """The distant rows' velocity but for their front line by the far-field expansion
         (aero.far_field, its bound within ``budget`` at every point, kept in far_error)."""
-        a, b, g = self.segments["far"]
-        fresh, bound = far_field_velocity(points, a, b, g, budget, core_radius)
+        a, b, g, images = self.segments["far"]
+        fresh, bound = far_field_velocity(points, a, b, g, budget, core_radius, images=images)
         self.far_error = float(bound.max(initial=0.0))
         return fresh
 
@@ -528,11 +529,13 @@ class _FarWake:
 _FLIP_Y = np.array([1.0, -1.0, 1.0])
 
 
-def _distant_segments(wakes: Sequence[Wake], split: int) -> tuple[NDArray, NDArray, NDArray]:
-    """(a, b, Gamma) of the wakes' segments behind row ``split``'s front line (images
-    included, net strengths, those of zero strength left out): the distant tier as
-    ``_FarWake.velocity`` sums it, rows split.. less their front line."""
-    a, b, g = [], [], []
+def _distant_segments(wakes: Sequence[Wake], split: int) -> tuple[NDArray, NDArray, NDArray, bool]:
+    """(a, b, Gamma, images) of the wakes' segments behind row ``split``'s front line (net
+    strengths, those of zero strength left out): the distant tier as ``_FarWake.velocity``
+    sums it, rows split.. less their front line. ``images``: every wake is mirrored and the
+    segments' images in y = 0 are to be added (aero.far_field, Eq. F9); else the images of
+    the mirrored ones are in the list."""
+    a, b, g, mirrored = [], [], [], []
     for w in wakes:
         if len(w.gamma) <= split:
             continue
@@ -544,12 +547,17 @@ def _distant_segments(wakes: Sequence[Wake], split: int) -> tuple[NDArray, NDArr
         if w.mirror:
             keep &= ~in_mirror_plane(segs)
         a, b, g = a + [segs.a[keep]], b + [segs.b[keep]], g + [strength[keep]]
-        if w.mirror:  # the images: reflected and reversed, as Segments.mirrored
-            a, b = a + [segs.b[keep] * _FLIP_Y], b + [segs.a[keep] * _FLIP_Y]
-            g = g + [strength[keep]]
+        mirrored.append(w.mirror)
     if not g:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-    return np.concatenate(a), np.concatenate(b), np.concatenate(g)
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), False
+    if all(mirrored):
+        return np.concatenate(a), np.concatenate(b), np.concatenate(g), True
+    # the images of the mirrored ones: reflected and reversed, as Segments.mirrored
+    a_img = [bk * _FLIP_Y for bk, m in zip(b, mirrored, strict=True) if m]
+    b_img = [ak * _FLIP_Y for ak, m in zip(a, mirrored, strict=True) if m]
+    g_img = [gk for gk, m in zip(g, mirrored, strict=True) if m]
+    return np.concatenate(a + a_img), np.concatenate(b + b_img), np.concatenate(g + g_img), False
+
 
 # corner rows of the distant wake given their nearest-point distance (a tree query, ~1 us a
 # corner); those behind, where the bound's terms are small, take the gap along the wake
