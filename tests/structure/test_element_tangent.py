@@ -7,13 +7,35 @@ import numpy as np
 import pytest
 
 from flexwing.model.parts import skew
-from flexwing.structure.element import element_forces, element_tangent, element_tangent_complex_step
+from flexwing.structure.element import element_forces, element_tangent
 from flexwing.structure.element_kernels import _d_tangent
 from flexwing.structure.element_tangent import SERIES
 from flexwing.structure.rotations import crv_to_rot, tangent, tangent_inv
 
 CS_TOL = 1e-8  # relative to max|K| of each element
 FD_TOL = 1e-5
+CS_STEP = 1e-30
+
+
+def element_tangent_complex_step(x1, x2, R1, R2, Lam0, L0, S):
+    """Element tangent K[i, j] = d f_i / d q_j (E, 12, 12), q = (x1, theta1, x2, theta2), spin
+    variations theta (delta R = dtheta^ R); material plus geometric stiffness, exact to round-off
+    (complex step of ``element_forces``)."""
+    h = CS_STEP
+    eye3 = np.eye(3)
+    # 12 perturbed copies stacked on a leading axis: (12, n, ...)
+    X1, X2, RR1, RR2 = (
+        np.broadcast_to(a, (12,) + a.shape).astype(complex) for a in (x1, x2, R1, R2)
+    )
+    for k in range(3):
+        X1[k] = X1[k] + 1j * h * eye3[k]
+        X2[6 + k] = X2[6 + k] + 1j * h * eye3[k]
+        RR1[3 + k] = RR1[3 + k] + 1j * h * (skew(eye3[k]) @ R1)
+        RR2[9 + k] = RR2[9 + k] + 1j * h * (skew(eye3[k]) @ R2)
+    same = (np.broadcast_to(a, (12,) + np.shape(a)) for a in (Lam0, L0, S))  # unperturbed
+    f, _ = element_forces(X1, X2, RR1, RR2, *same)
+    # f[j, e, i] = d f_i / d q_j * h  ->  K[e, i, j]
+    return np.transpose(f.imag / h, (1, 2, 0))
 
 
 def _random_rotations(rng, n, max_angle):

@@ -10,8 +10,8 @@ nodal forces conjugate to (dx1, dtheta1, dx2, dtheta2), dtheta the spatial spin 
     g = E Lam0 N,  p = Lam0 M + T(phi/2)^T (g x d) / 2,  q = R1 T(phi)^-T p,  h = R1 (g x d)
     f_x1 = -R1 g,  f_x2 = R1 g,  f_theta1 = h - q,  f_theta2 = q.
 The element tangent is the exact derivative of these forces, in closed form (derived in
-``element_tangent``, compiled in ``element_kernels``); ``element_tangent_complex_step`` is its
-oracle.
+``element_tangent``, compiled in ``element_kernels``; its oracle, the complex step of
+``element_forces``, is in the tests).
 """
 
 from __future__ import annotations
@@ -19,12 +19,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from flexwing.model.parts import skew
 from flexwing.structure.element_kernels import element_tangent_kernel
 from flexwing.structure.element_tangent import SERIES
 from flexwing.structure.rotations import crv_to_rot, rot_to_crv, tangent, tangent_inv
-
-_CS_STEP = 1e-30
 
 
 def element_strains(
@@ -79,29 +76,6 @@ def element_tangent(
     batch = [np.ascontiguousarray(a[None] if single else a, dtype=dtype) for a in arrays]
     K = element_tangent_kernel(*batch, SERIES)
     return K[0] if single else K
-
-
-def element_tangent_complex_step(
-    x1: NDArray, x2: NDArray, R1: NDArray, R2: NDArray, Lam0: NDArray, L0: NDArray, S: NDArray
-) -> NDArray:
-    """Element tangent K[i, j] = d f_i / d q_j (E, 12, 12), q = (x1, theta1, x2, theta2), spin
-    variations theta (delta R = dtheta^ R); material plus geometric stiffness, exact to round-off
-    (complex step of ``element_forces``)."""
-    h = _CS_STEP
-    eye3 = np.eye(3)
-    # 12 perturbed copies stacked on a leading axis: (12, n, ...)
-    X1, X2, RR1, RR2 = (
-        np.broadcast_to(a, (12,) + a.shape).astype(complex) for a in (x1, x2, R1, R2)
-    )
-    for k in range(3):
-        X1[k] = X1[k] + 1j * h * eye3[k]
-        X2[6 + k] = X2[6 + k] + 1j * h * eye3[k]
-        RR1[3 + k] = RR1[3 + k] + 1j * h * (skew(eye3[k]) @ R1)
-        RR2[9 + k] = RR2[9 + k] + 1j * h * (skew(eye3[k]) @ R2)
-    same = (np.broadcast_to(a, (12,) + np.shape(a)) for a in (Lam0, L0, S))  # unperturbed
-    f, _ = element_forces(X1, X2, RR1, RR2, *same)
-    # f[j, e, i] = d f_i / d q_j * h  ->  K[e, i, j]
-    return np.transpose(f.imag / h, (1, 2, 0))
 
 
 # kinetic energy weights of linear interpolation over an element of unit length

@@ -7,7 +7,7 @@ Same formulas, term for term, as the vectorised numpy functions, which stay the 
 the complex-step path of the forces; a 32-element residual was mostly numpy call overhead.
 Scratch 3x3 arrays are allocated once per call, not per element. The element tangent and the
 log map (``rotations.rot_to_crv``) are only here, for real and complex (complex-step) states
-alike; the tangent's oracle is ``element.element_tangent_complex_step``.
+alike; the tangent's oracle is the complex step of ``element.element_forces`` (tests).
 """
 
 from __future__ import annotations
