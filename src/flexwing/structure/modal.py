@@ -107,7 +107,6 @@ def modal_analysis(
     structure: Structure,
     state: BeamState | None = None,
     n_modes: int = 10,
-    include_load_stiffness: bool = True,
     describe: bool = True,
 ) -> ModalResult:
     """Natural modes at ``state`` (default: the reference configuration).
@@ -123,7 +122,7 @@ def modal_analysis(
         raise CaseError("n_modes", n_modes, "an integer >= 1")
     state = reference_state(structure) if state is None else state
     K = tangent_stiffness(structure, state)
-    if include_load_stiffness and structure.loads:
+    if structure.loads:
         K = K - nodal_loads(structure, state)[1]
     M = mass_matrix(structure, state)
     dofs = free_dofs(structure)
