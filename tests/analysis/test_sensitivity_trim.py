@@ -318,7 +318,7 @@ def test_default_rate_matches_differences_of_tightly_retrimmed_models(point, mon
     off here (3.8e-3 of dV/dp on the 10 x 4 mesh's BFF onset)."""
     ac, root = _onset(point)
     vs = S.parse_variables(ac, ["beams.*.mass_per_length[7]"])
-    monkeypatch.setattr(S, "_ds_dV", lambda *a, **k: 1.0 + 0j)  # ds/dp needs no ds/dV
+    monkeypatch.setattr(S, "root_speed_rate", lambda *a, **k: 1.0 + 0j)  # ds/dp needs no ds/dV
     default = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA)[2][0]
     monkeypatch.setattr(S, "RETRIM_TOL", 1e-12)
     ref = S.free_onset_gradient(ac, root, vs, RHO, WAKE, ALPHA, method="fd", polish=True)[2][0]

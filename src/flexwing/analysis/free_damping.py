@@ -25,10 +25,10 @@ from scipy.optimize import minimize_scalar
 from flexwing.analysis.sensitivity import (
     DesignVariable,
     FreeOnset,
-    _ds_dV,
     fastest_slow_root_of,
     free_onset_gradient,
     onset_root,
+    root_speed_rate,
     trimmed_state_matrix,
 )
 from flexwing.coupling.trim import TrimResult
@@ -94,7 +94,7 @@ class TrimCache:
         """ds/dV of ``root`` by Eq. B (w^H dA/dV v / w^H v, dA/dV by differences of the model
         re-trimmed at V +- 1e-3 V): not a difference of two roots, whose ~5e-7 /s scatter (the
         trims' own, times the root's condition ~1e4) a small step would divide."""
-        return _ds_dV(self.aircraft, root, self.rho, self.wake_chords, self.alpha,
+        return root_speed_rate(self.aircraft, root, self.rho, self.wake_chords, self.alpha,
                       polish=self.polish)  # fmt: skip
 
 

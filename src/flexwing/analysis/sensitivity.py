@@ -1102,12 +1102,13 @@ def free_flight_onset(
     return onset_root(A, dt, V, lam0, tr, basis, inst), res
 
 
-def _ds_dV(
+def root_speed_rate(
     aircraft: Aircraft, onset: FreeOnset, rho: float, wake_chords: float, alpha: float,
     step: float = FREE_STEP, polish: bool = False,
 ) -> complex:  # fmt: skip
-    """ds/dV at the onset's speed: central difference (step ``step`` relative) of the model
-    about a fresh trim at V +- h (``polish``: modes refined, trimmed_state_matrix)."""
+    """ds/dV of the root ``onset`` at its speed by Eq. B: d z = w^H dA v / w^H v, dA/dV a central
+    difference (step ``step`` relative) of the model about a fresh trim at V +- h (``polish``:
+    modes refined, trimmed_state_matrix), not a difference of two roots."""
     V, dV = onset.speed_ms, step * onset.speed_ms
     (Ap, dtp, _), (Am, dtm, _) = (
         trimmed_state_matrix(
@@ -1153,7 +1154,7 @@ def free_onset_gradient(
                                         alpha, polish=polish)  # fmt: skip
         return A, dt
 
-    ds_dV = _ds_dV(here, onset, rho, wake_chords, alpha, step, polish)
+    ds_dV = root_speed_rate(here, onset, rho, wake_chords, alpha, step, polish)
     grads, ds_dp, pt = [], [], None
     for var in variables:
         h = step * max(abs(var.value), 1.0) if var.unit != "span fraction" else step
@@ -1274,8 +1275,8 @@ def free_real_onset(
 ) -> tuple[float, FreeOnset] | None:  # fmt: skip
     """(V_D, FreeOnset at Re s = level) of a real root of the free aircraft going unstable.
     A root crossing Re s = 0 (bisected by the tracker): Newton on Re s(V) = REAL_ROOT_TARGET from
-    the grid point above it (ds/dV by ``_ds_dV``), then V_D = V - Re s / Re(ds/dV); the target
-    keeps the root 10 x the neutral tolerance away from the nine zero roots at z = 1, where
+    the grid point above it (ds/dV by ``root_speed_rate``), then V_D = V - Re s / Re(ds/dV); the
+    target keeps the root 10 x the neutral tolerance away from the nine zero roots at z = 1, where
     w^H v of the crossing root vanishes, and V_D's error is the curvature term
     (target / slope)^2 s'' / 2. A real root the tracker first sees already unstable (born from
     a pair that meets on the real axis in Re s > 0, e.g. the slightly unstable phugoid merging
@@ -1292,7 +1293,7 @@ def free_real_onset(
                                          wake_chords, alpha)  # fmt: skip
         onset = onset_root(A, dt, V, s.real, tr, basis, inst)
         s = onset.s
-        slope = _ds_dV(aircraft, onset, rho, wake_chords, alpha).real
+        slope = root_speed_rate(aircraft, onset, rho, wake_chords, alpha).real
         if abs(s.real - REAL_ROOT_TARGET) < 1e-6:
             return V - s.real / slope, onset
         V += float(np.clip(-(s.real - REAL_ROOT_TARGET) / slope, -2.0, 2.0))
