@@ -59,6 +59,7 @@ def time_step(model: CoupledModel, V: float) -> float:
 
 DT_REFRESH = 1e-4  # relative: dT/dlambda re-evaluated while the last step was above this
 CONTRACTION = 0.01  # steps shrinking at least this fast: the next one is the error left
+MIN_MAC = 0.8  # a continuation step whose eigenvector MAC falls below this has jumped branch
 
 
 def solve_roots(
@@ -194,12 +195,12 @@ def start_branches(
     return pts
 
 
-def accepted(p0: BranchPoint, p1: BranchPoint, min_mac: float = 0.8) -> bool:
+def accepted(p0: BranchPoint, p1: BranchPoint) -> bool:
     """A continuation step is accepted when Newton converged, the eigenvector did not jump
-    (MAC >= min_mac) and the root moved by less than a quarter of its modulus."""
+    (MAC >= MIN_MAC) and the root moved by less than a quarter of its modulus."""
     return (
         p1.converged
-        and mac(p0.v, p1.v) >= min_mac
+        and mac(p0.v, p1.v) >= MIN_MAC
         and abs(p1.lam - p0.lam) <= 0.25 * max(abs(p0.lam), 1.0)
     )
 
@@ -211,20 +212,18 @@ def continue_root(
     p0: BranchPoint,
     V1: float,
     slope: complex = 0.0,
-    min_mac: float = 0.8,
     depth: int = 5,
 ) -> BranchPoint:
     """The branch through (V0, p0) at V1: predictor lam0 + slope (V1 - V0), Newton, and
-    step halving while Newton fails, the eigenvector jumps (MAC < min_mac) or the root moves
-    by more than a quarter of its modulus."""
+    step halving while the step is not ``accepted`` (at most ``depth`` halvings)."""
     guess = p0.lam + slope * (V1 - V0)
     p1 = solve_root(model, V1, rho, guess, p0.v)
-    if accepted(p0, p1, min_mac) or depth == 0:
+    if accepted(p0, p1) or depth == 0:
         return p1
     Vm = 0.5 * (V0 + V1)
-    pm = continue_root(model, rho, V0, p0, Vm, slope, min_mac, depth - 1)
+    pm = continue_root(model, rho, V0, p0, Vm, slope, depth - 1)
     s = (pm.lam - p0.lam) / (Vm - V0)
-    return continue_root(model, rho, Vm, pm, V1, s, min_mac, depth - 1)
+    return continue_root(model, rho, Vm, pm, V1, s, depth - 1)
 
 
 def continue_branches(
@@ -234,7 +233,6 @@ def continue_branches(
     pts: list[BranchPoint],
     V1: float,
     slopes: list[complex],
-    min_mac: float = 0.8,
     halve: bool = True,
 ) -> list[BranchPoint]:
     """Every branch through (V0, pts) at V1: one batched Newton from the linear predictors
@@ -244,8 +242,8 @@ def continue_branches(
     guess = np.array([p.lam + s * (V1 - V0) for p, s in zip(pts, slopes, strict=True)])
     roots = solve_roots(model, V1, rho, guess, [p.v for p in pts])
     return [
-        q if not halve or accepted(p, q, min_mac)
-        else continue_root(model, rho, V0, p, V1, s, min_mac)
+        q if not halve or accepted(p, q)
+        else continue_root(model, rho, V0, p, V1, s)
         for p, q, s in zip(pts, roots, slopes, strict=True)
     ]  # fmt: skip
 
