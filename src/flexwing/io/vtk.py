@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import os
 import xml.etree.ElementTree as ET
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import meshio
@@ -171,13 +171,19 @@ def _mode_shape(modal_result, mode_index: int, n_frames: int) -> NDArray:
     return shapes[:, mode_index]
 
 
-def _mode_frames(
-    structure: Structure, shape: NDArray, factor: float, n_frames: int
-) -> Iterator[tuple[int, float, BeamState]]:
-    """(frame k, phase k / n_frames, state reference + factor sin(2 pi phase) shape)."""
+def _mode_series(directory, stem: str, structure: Structure, shape: NDArray, factor: float,
+                 n_frames: int, write: Callable[[Path, BeamState], object]) -> Path:  # fmt: skip
+    """One period of a mode: frame k at phase k / n_frames, the state reference + factor
+    sin(2 pi phase) shape, written by ``write(path, state)`` to ``<stem>_kkk.vtu``; and the
+    ``<stem>.pvd`` index."""
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    entries: list[tuple[float, str]] = []
     for k in range(n_frames):
-        phase = k / n_frames
-        yield k, phase, mode_frame_state(structure, shape, factor * np.sin(2 * np.pi * phase))
+        phase, name = k / n_frames, f"{stem}_{k:03d}.vtu"
+        write(out / name, mode_frame_state(structure, shape, factor * np.sin(2 * np.pi * phase)))
+        entries.append((phase, name))
+    return write_pvd(out / f"{stem}.pvd", entries)
 
 
 def write_mode_series(
@@ -197,16 +203,13 @@ def write_mode_series(
     """
     shape = _mode_shape(modal_result, mode_index, n_frames)
     factor = mode_scale(structure, shape) if scale is None else float(scale)
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
-    stem = f"mode_{mode_index + 1:02d}"
     unscaled = shape.reshape(structure.n_nodes, 6)[:, :3]
-    entries: list[tuple[float, str]] = []
-    for k, phase, state in _mode_frames(structure, shape, factor, n_frames):
-        name = f"{stem}_{k:03d}.vtu"
-        write_structure_vtu(out / name, structure, state, mode_shape=unscaled)
-        entries.append((phase, name))
-    return write_pvd(out / f"{stem}.pvd", entries)
+
+    def write(path: Path, state: BeamState) -> None:
+        write_structure_vtu(path, structure, state, mode_shape=unscaled)
+
+    stem = f"mode_{mode_index + 1:02d}"
+    return _mode_series(directory, stem, structure, shape, factor, n_frames, write)
 
 
 # --------------------------------------------------------------------------------------------
@@ -364,14 +367,10 @@ def write_lattice_mode_series(
     structure = aircraft.structure
     shape = _mode_shape(modal_result, mode_index, n_frames)
     factor = lattice_mode_scale(aircraft, shape) if scale is None else float(scale)
-    out = Path(directory)
-    out.mkdir(parents=True, exist_ok=True)
     motion = lattice_motion(aircraft, shape)
+
+    def write(path: Path, state: BeamState) -> None:
+        write_lattice_vtu(path, lattice_points(aircraft, state), point_data={"mode_shape": motion})
+
     stem = f"lattice_mode_{mode_index + 1:02d}"
-    entries: list[tuple[float, str]] = []
-    for k, phase, state in _mode_frames(structure, shape, factor, n_frames):
-        name = f"{stem}_{k:03d}.vtu"
-        zetas = lattice_points(aircraft, state)
-        write_lattice_vtu(out / name, zetas, point_data={"mode_shape": motion})
-        entries.append((phase, name))
-    return write_pvd(out / f"{stem}.pvd", entries)
+    return _mode_series(directory, stem, structure, shape, factor, n_frames, write)
