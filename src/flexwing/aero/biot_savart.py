@@ -63,6 +63,10 @@ def _segment_factor(px, py, pz, ax, ay, az, bx, by, bz, core2):
     return k, cx, cy, cz
 
 
+# the law for one segment and point, for compiled callers of other modules (aero.far_field's
+# direct sums)
+segment_factor = _segment_factor
+
 JACOBIAN_COST = 12  # plain evaluations one geometric-derivative evaluation costs (measured)
 
 

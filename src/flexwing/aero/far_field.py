@@ -77,15 +77,16 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from flexwing.aero.biot_savart import _segment_factor
+from flexwing.aero.biot_savart import segment_factor
 from flexwing.threads import numba_threads_for
 
 # the highest expansion order the tables hold (moments to P_MAX, Taylor coefficients to P_MAX + 1)
 P_MAX = 10
 # the highest order used (moments of every source node to ORDER): the R&D 8 x 32 gust case's
-# distant wake (5,568 segments of nonzero strength, 808 points, budget 3e-6 m/s) takes every pair
-# at the highest order it is allowed; at 6, 7, 8 and 10 the expansion costs 14, 12, 13 and 19 ms
-# (the moments 2.2, 3.4, 5.6 and 11.6; the walk 8.2, 5.2, 3.7 and 2.7), the direct sum 16
+# distant wake (5,568 segments of nonzero strength with the images, 808 points, budget 3e-6 m/s)
+# takes every pair at the highest order it is allowed; at 6, 7, 8 and 10 the expansion cost 14,
+# 12, 13 and 19 ms with the images as segments (the moments 2.2, 3.4, 5.6 and 11.6; the walk
+# 8.2, 5.2, 3.7 and 2.7), the direct sum 16 (docs/performance.md)
 ORDER = 8
 # segments (points) a leaf of the source (target) tree holds at most
 SOURCE_LEAF = 48
@@ -417,9 +418,9 @@ def _traverse(t_root, x, t_start, t_end, t_child, t_c, t_r, a, b, g, w, s_start,
             for k in range(t_start[T], t_end[T]):
                 vx = vy = vz = 0.0
                 for s in range(s_start[S], s_end[S]):
-                    f, cx, cy, cz = _segment_factor(x[k, 0], x[k, 1], x[k, 2], a[s, 0], a[s, 1],
-                                                    a[s, 2], b[s, 0], b[s, 1], b[s, 2],
-                                                    core2)  # fmt: skip
+                    f, cx, cy, cz = segment_factor(x[k, 0], x[k, 1], x[k, 2], a[s, 0], a[s, 1],
+                                                   a[s, 2], b[s, 0], b[s, 1], b[s, 2],
+                                                   core2)  # fmt: skip
                     f *= g[s]
                     vx += f * cx
                     vy += f * cy

@@ -29,8 +29,11 @@ r_s a lower bound of segment s's distance from the points it was evaluated at ((
 l_s) / 2, d_a and d_b its ends' distances from their nearest points, or from the points'
 front along the wake); the reuse holds while the two tiers' bounds summed stay below
 FAR_WAKE_RTOL of the relative wind at the collocation points (the normal-wash scale; else the
-tier with the larger bound is evaluated anew). Each tier's front segments go with the part
-before it (whose rear segments they nearly cancel), so a reused tier carries only the small
+tier with the larger bound is evaluated anew). With FAR_FIELD the distant rows are evaluated
+by the far-field expansion of aero.far_field instead, and its proven error bound at the points
+(at most FAR_FIELD_SHARE of the budget) counts against FAR_WAKE_RTOL with the reuse bounds.
+Each tier's front segments go with the part before it (whose rear segments they nearly
+cancel), so a reused tier carries only the small
 gradient of shed and trailing vorticity.
 
 The LU of the bound AIC is reused likewise while the lattice's shape has changed so little
@@ -82,7 +85,9 @@ FAR_WAKE_RTOL = 0.1 * 1e-6
 FAR_WAKE_NEAR_CHORDS = 3.0
 # the distant rows' velocity by the far-field expansion of aero.far_field (its bound at every
 # point at most FAR_FIELD_SHARE of FAR_WAKE_RTOL of the wind; the reuse bound takes the rest)
-# instead of the direct sum; False: the direct sum (the A/B of docs/performance.md)
+# instead of the direct sum. Off: it is no faster (docs/performance.md, "Far-field expansion of
+# the distant wake": R&D 8 x 32 distant tier 9.5-10.4 ms against 11.7 direct, but the reuse
+# test's smaller share costs as much in middle-tier sums; SFW default 20.8 against 7.1)
 FAR_FIELD = False
 FAR_FIELD_SHARE = 0.5
 # segment-point evaluations of the distant rows below which they are summed directly all the
