@@ -567,7 +567,7 @@ def _subdivided(tr, rho, j, Va, p, Vb, tol_ms, names) -> tuple[bool, FreeInstabi
     sub_V, sub_p = [Va], [p]
     for V in np.linspace(Va, Vb, 2**SUBDIVISION_LEVELS + 1)[1:]:
         q = continue_root(tr.model, rho, sub_V[-1], sub_p[-1], float(V))
-        if not accepted(sub_p[-1], q) or _is_real(q.lam) != _is_real(p.lam):
+        if not _followed(sub_p[-1], q):  # (every accepted root as real or complex as p)
             return False, None
         sub_V.append(float(V))
         sub_p.append(q)
@@ -639,8 +639,7 @@ class _RigidSweep:
         tr = self.tr
         failed = [
             p for p, q in zip(self.pts, new, strict=True)
-            if _is_rigid(tr, V0, p.lam, p.v) and not _unstable(p.lam)
-            and (not accepted(p, q) or _is_real(p.lam) != _is_real(q.lam))
+            if _is_rigid(tr, V0, p.lam, p.v) and not _unstable(p.lam) and not _followed(p, q)
         ]  # fmt: skip
         if failed:
             self.events.append((len(self.rig), V0, V1, failed))
@@ -673,7 +672,7 @@ def _rigid_event(
     jumped, entered or left the reported (or the watched) set, turned real or complex, or met
     another root (rigid, or an elastic branch's ``lam_b``)."""
     for p, q in zip(pts, new, strict=True):
-        if not accepted(p, q) or _is_real(p.lam) != _is_real(q.lam):
+        if not _followed(p, q):
             return True
         for bound in (RIGID_REDUCED_DAMPING, WATCHED_REDUCED_DAMPING):
             if _is_rigid(tr, V0, p.lam, p.v, bound) != _is_rigid(tr, V1, q.lam, q.v, bound):
@@ -694,6 +693,11 @@ def _distinct(pts: list[BranchPoint], lam_b: NDArray) -> list[BranchPoint]:
 
 def _is_real(lam: complex) -> bool:
     return abs(lam.imag) <= 1e-6 * max(abs(lam), 1.0)
+
+
+def _followed(p: BranchPoint, q: BranchPoint) -> bool:
+    """q continues p: accepted (stability.accepted) and neither turned real nor complex."""
+    return accepted(p, q) and _is_real(p.lam) == _is_real(q.lam)
 
 
 def _rigid_names(
