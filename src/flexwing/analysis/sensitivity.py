@@ -96,6 +96,7 @@ from flexwing.analysis.sensitivity_geometry import mass_parts as _mass_parts
 from flexwing.analysis.sensitivity_trim import (
     STRUCTURAL_KINDS,
     onset_rate,
+    physical_rates,
     polished_model,
     rebuilt_rate,
     trim_point,
@@ -111,6 +112,7 @@ from flexwing.model.schema import STIFFNESS_NAMES
 from flexwing.structure.assembly import (
     element_dofs,
     free_dofs,
+    internal_forces,
     mass_matrix,
     reference_state,
     tangent_stiffness,
@@ -789,11 +791,20 @@ def flutter_sensitivity(
     n_modes: int | None = None,
     wake_chords: float = 10.0,
     alpha: float = 0.01,
+    alpha_deg: float = 0.0,
+    deformed: bool = False,
 ) -> Sensitivity:
     """The clamped flutter onset (first oscillatory crossing over ``speeds_ms``, refined to
-    Re lambda = 0 by Newton) and dV_F/dp, Eq. (O)."""
+    Re lambda = 0 by Newton) and dV_F/dp, Eq. (O); ``deformed``: about the static aeroelastic
+    equilibrium at ``alpha_deg`` (``lifting_flutter_sensitivity``, full order only)."""
     from flexwing.analysis.flutter import flutter_analysis
 
+    if deformed:
+        if n_modes is not None:
+            raise CaseError("--n-modes", n_modes, "the full-order model (no --n-modes) about "
+                            "the static equilibrium (--deformed)")  # fmt: skip
+        return lifting_flutter_sensitivity(aircraft, variables, speeds_ms, alpha_deg, rho,
+                                           wake_chords, alpha)  # fmt: skip
     model = flutter_model(aircraft, n_modes, wake_chords, alpha)
     res = flutter_analysis(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha, model=model)
     first = first_flutter(res.instabilities)
@@ -811,6 +822,236 @@ def flutter_sensitivity(
              "mechanism": first.mechanism, "rho": rho, "n_dof": model.n,
              "bisected_speed_ms": first.speed_ms,
              "dlambda_dV": [onset.dlam_dV.real, onset.dlam_dV.imag]}  # fmt: skip
+    return _result("flutter_speed", onset.speed_ms, "m/s", variables, grads, notes, extra)
+
+
+# ---------------------------------------------------------------------------------------------
+# the clamped onset about a lifting reference: the static aeroelastic equilibrium at alpha
+
+EQUILIBRIUM_TOL = 1e-11  # the reference's load and residual tolerance: flutter --deformed's
+# 1e-8 moves Re lambda by ~1e-8 of the root, which a difference over h = 1e-4 reads as 1e-4
+REFERENCE_STEP = 1e-5  # m or rad: the largest nodal move of the reference's directional
+# differences (truncation ~(1e-5)^2 of the lattice's curvature, round-off ~1e-16 / 1e-5)
+AERO_STEP = 1e-6  # m or rad: central differences of the steady loads (the aeroelastic tangent)
+LIFTING_STEP = 1e-3  # relative step of p +- h in the fixed-reference rates (linear in p: any step)
+LIFTING_KINDS = ("stiffness", "mass_per_length", "inertia", "cg", "lumped_mass", "span_fraction")
+
+
+@dataclass
+class LiftingReference:
+    """The static aeroelastic equilibrium ``state`` of a clamped wing at ``speed_ms``, the coupled
+    model about it (full order), its steady loads ``f_aero`` (6N,) and the factorised coupled
+    tangent J = K_T - dF_a/dq on the free DOFs ``free`` (the static residual's Jacobian)."""
+
+    aircraft: Aircraft
+    speed_ms: float
+    alpha_deg: float
+    rho: float
+    wake_chords: float
+    alpha: float
+    state: object
+    model: CoupledModel
+    f_aero: NDArray
+    free: NDArray
+    tangent: tuple | None = None
+
+    def model_about(self, state) -> CoupledModel:
+        """The full-order coupled model of the design point about another reference ``state``."""
+        a = np.radians(self.alpha_deg)
+        return coupled_model(self.aircraft, None, self.wake_chords, self.alpha, state=state,
+                             V_dir_A=(np.cos(a), 0.0, np.sin(a)))  # fmt: skip
+
+    def solve(self, rhs: NDArray) -> NDArray:
+        """dq (6N,) with J dq = rhs on the free DOFs (the clamped ones 0)."""
+        if self.tangent is None:
+            self.tangent = scipy.linalg.lu_factor(coupled_tangent(self))
+        dq = np.zeros(self.aircraft.structure.n_dof)
+        dq[self.free] = scipy.linalg.lu_solve(self.tangent, rhs[self.free])
+        return dq
+
+    def speed_rate(self) -> NDArray:
+        """dq*/dV: the steady loads at a fixed shape scale with V^2, so dR/dV = -2 F_a / V."""
+        return self.solve(2.0 * self.f_aero / self.speed_ms)
+
+    def design_rate(self, plus: Aircraft, minus: Aircraft, h: float) -> NDArray:
+        """dq*/dp = -J^-1 dR/dp, dR/dp = (Q_stif(p+) - Q_stif(p-)) / 2h at the fixed state (linear
+        in the section stiffness: exact; the loads do not depend on the structural variables)."""
+        dF = internal_forces(plus.structure, self.state)
+        return self.solve((internal_forces(minus.structure, self.state) - dF) / (2 * h))
+
+
+def lifting_reference(
+    aircraft: Aircraft, speed_ms: float, alpha_deg: float, rho: float, wake_chords: float = 10.0,
+    alpha: float = 0.01,
+) -> LiftingReference:  # fmt: skip
+    """The static aeroelastic equilibrium at ``speed_ms`` (coupling/static.py, to
+    ``EQUILIBRIUM_TOL``) and the full-order model about it (analysis/flutter.py's --deformed)."""
+    from flexwing.aero.mapping import aircraft_maps
+    from flexwing.coupling.static import Flow, aero_loads, static_aeroelastic
+
+    res = static_aeroelastic(aircraft, speed_ms, alpha_deg, rho, tol_load=EQUILIBRIUM_TOL,
+                             tol_residual=EQUILIBRIUM_TOL, max_iterations=1000)  # fmt: skip
+    if not getattr(res, "converged", True):
+        raise ConvergenceError(f"static aeroelastic equilibrium at {speed_ms:g} m/s: {res.message}")
+    flow = Flow(float(speed_ms), float(np.radians(alpha_deg)), float(rho))
+    f, _ = aero_loads(aircraft, aircraft_maps(aircraft), res.state, flow)
+    ref = LiftingReference(aircraft, float(speed_ms), float(alpha_deg), float(rho), wake_chords,
+                           alpha, res.state, None, f, free_dofs(aircraft.structure))  # fmt: skip
+    ref.model = ref.model_about(res.state)
+    return ref
+
+
+def coupled_tangent(ref: LiftingReference) -> NDArray:
+    """J = K_T - dF_a/dq (n_free, n_free) at the equilibrium: the static residual's tangent,
+    its aerodynamic part by central differences of the steady loads (step ``AERO_STEP``)."""
+    from flexwing.aero.mapping import aircraft_maps
+    from flexwing.coupling.static import Flow, aero_loads
+
+    ac, st = ref.aircraft, ref.aircraft.structure
+    flow = Flow(ref.speed_ms, float(np.radians(ref.alpha_deg)), ref.rho)
+    maps = aircraft_maps(ac)
+    dFa = np.empty((len(ref.free), len(ref.free)))
+    dq = np.zeros(st.n_dof)
+    for c, i in enumerate(ref.free):
+        dq[i] = AERO_STEP
+        fp = aero_loads(ac, maps, ref.state.updated(dq), flow)[0]
+        fm = aero_loads(ac, maps, ref.state.updated(-dq), flow)[0]
+        dFa[:, c] = (fp - fm)[ref.free] / (2 * AERO_STEP)
+        dq[i] = 0.0
+    KT = tangent_stiffness(st, ref.state)[ref.free][:, ref.free].toarray()
+    return KT - dFa
+
+
+def reference_rate(ref: LiftingReference, dq: NDArray, lam: complex, V: float) -> NDArray:
+    """dT/dq* . dq at (lambda, V): a central difference of the model about the reference moved
+    along dq (geometric stiffness, reference loading, lattice; 2 model builds, no equilibrium)."""
+    peak = float(np.abs(dq).max())
+    if peak == 0.0:
+        return np.zeros((ref.model.n, ref.model.n), complex)
+    e = REFERENCE_STEP / peak
+    Tp = _T(ref.model_about(ref.state.updated(e * dq)), lam, V, ref.rho)
+    Tm = _T(ref.model_about(ref.state.updated(-e * dq)), lam, V, ref.rho)
+    return (Tp - Tm) / (2 * e)
+
+
+def check_lifting_variables(variables: Sequence[DesignVariable]) -> None:
+    """The structural variables only (the elastic axis moves the lattice about the reference)."""
+    for var in variables:
+        if var.kind not in LIFTING_KINDS:
+            raise CaseError("--wrt", var.path, "a structural variable about a lifting "
+                            "reference (--deformed; the elastic axis: not differentiated "
+                            "there yet)")  # fmt: skip
+
+
+@dataclass
+class LiftingOnset:
+    """The onset about the equilibrium: its reference, root, left vector, w^H dT/dlambda v and
+    d lambda / dV along the equilibrium (the reference's own rate dq*/dV included)."""
+
+    reference: LiftingReference
+    point: BranchPoint
+    left: NDArray
+    den: complex
+    dlam_dV: complex
+    iterations: int
+
+    @property
+    def speed_ms(self) -> float:
+        return self.reference.speed_ms
+
+
+def lifting_onset(
+    aircraft: Aircraft, rho: float, V0: float, lam0: complex, alpha_deg: float,
+    wake_chords: float = 10.0, alpha: float = 0.01, tol: float = 1e-11, max_iter: int = 30,
+) -> LiftingOnset:  # fmt: skip
+    """Re lambda(V) = 0 with the model about the equilibrium at V: secant steps on the speed
+    (one equilibrium and model each) from (V0, lam0), then d lambda / dV there, Eq. (O) with
+    dT/dV = dT/dV|q* + dT/dq* dq*/dV."""
+    V, lam, v, prev, iterations = float(V0), complex(lam0), None, None, 0
+    for _ in range(max_iter):
+        iterations += 1
+        ref = lifting_reference(aircraft, V, alpha_deg, rho, wake_chords, alpha)
+        v = _right_vector(ref.model, lam, V, rho) if v is None else v
+        p = solve_root(ref.model, V, rho, lam, v, tol=1e-12)
+        if not p.converged:
+            raise ConvergenceError(f"flutter onset: the root at {V:.6g} m/s did not converge")
+        if prev is None:  # the first step: d lambda / dV about the fixed reference
+            w = _left_vector(ref.model, p.lam, V, rho)
+            Tl_v = _dT_dlam(ref.model, p.lam, V, rho) @ p.v
+            slope = (-np.vdot(w, _dT_dV(ref.model, p.lam, V, rho) @ p.v) / np.vdot(w, Tl_v)).real
+        else:
+            slope = (p.lam.real - prev[1]) / (V - prev[0])
+        dV = float(np.clip(-p.lam.real / slope, -0.2 * V, 0.2 * V))
+        if abs(dV) <= tol * V or abs(p.lam.real) <= 1e-13 * abs(p.lam):
+            break
+        prev, V, lam, v = (V, p.lam.real), V + dV, p.lam, p.v
+    else:
+        raise ConvergenceError(f"flutter onset: the secant on the speed stalls at {V:.6g} m/s")
+    w = _left_vector(ref.model, p.lam, V, rho)
+    den = np.vdot(w, _dT_dlam(ref.model, p.lam, V, rho) @ p.v)
+    dTV = _dT_dV(ref.model, p.lam, V, rho) + reference_rate(ref, ref.speed_rate(), p.lam, V)
+    return LiftingOnset(ref, p, w, den, complex(-np.vdot(w, dTV @ p.v) / den), iterations)
+
+
+def lifting_onset_gradient(
+    onset: LiftingOnset, variables: Sequence[DesignVariable], step: float = LIFTING_STEP,
+) -> tuple[list[float], list[complex]]:  # fmt: skip
+    """(dV_F/dp, d lambda/dp at fixed V) for every variable: dT/dp = the fixed-reference part
+    Phi^T (dK + r^2/s dM) Phi at the equilibrium (exact, linear in the section; ``physical_rates``
+    with p +- ``step``) + dT/dq* dq*/dp (``design_rate``: the implicit function theorem on the
+    static residual; ``reference_rate``: one directional difference), Eq. (O)."""
+    ref, p, w = onset.reference, onset.point, onset.left
+    ac, V = ref.aircraft, onset.speed_ms
+    point = {v.path: v.value for v in variables}
+    grads, dlams = [], []
+    check_lifting_variables(variables)
+    for var in variables:
+        h = step * max(abs(var.value), 1.0) if var.unit != "span fraction" else step
+        one_sided = var.kind == "span_fraction"  # piecewise linear: the outboard rate
+        plus = apply_design(ac, {**point, var.path: var.value + h})
+        minus = ac if one_sided else apply_design(ac, {**point, var.path: var.value - h})
+        hh = h / 2 if one_sided else h
+        dM, dK = physical_rates(ref.model, plus, minus, hh)
+        dT = _dT_dp(ref.model, p.lam, V, sp.csr_matrix(dK), sp.csr_matrix(dM))
+        dq = ref.design_rate(plus, minus, hh)
+        dT = dT + reference_rate(ref, dq, p.lam, V)
+        dlam = complex(-np.vdot(w, dT @ p.v) / onset.den)
+        dlams.append(dlam)
+        grads.append(-dlam.real / onset.dlam_dV.real)
+    return grads, dlams
+
+
+def lifting_flutter_sensitivity(
+    aircraft: Aircraft, variables: Sequence[DesignVariable], speeds_ms: Sequence[float],
+    alpha_deg: float, rho: float = 1.0, wake_chords: float = 10.0, alpha: float = 0.01,
+) -> Sensitivity:  # fmt: skip
+    """The clamped flutter onset about the static aeroelastic equilibrium at ``alpha_deg``
+    (``flexwing flutter --deformed --alpha``, full order) and dV_F/dp, the equilibrium's own
+    sensitivity included (``lifting_onset_gradient``); also d(frequency)/dp along the onset."""
+    from flexwing.analysis.flutter import flutter_analysis
+
+    check_lifting_variables(variables)
+    flutter_model(aircraft)  # a clamped case
+    res = flutter_analysis(aircraft, speeds_ms, rho, None, wake_chords, alpha,
+                           alpha_deg=alpha_deg, deformed=True)  # fmt: skip
+    first = first_flutter(res.instabilities)
+    if first is None or first.speed_ms is None:
+        raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
+                        "a range bracketing a flutter onset (none found)")  # fmt: skip
+    onset = lifting_onset(aircraft, rho, first.speed_ms, 2j * np.pi * first.frequency_hz,
+                          alpha_deg, wake_chords, alpha)  # fmt: skip
+    grads, dlams = lifting_onset_gradient(onset, variables)
+    f_rates = [(dl + onset.dlam_dV * g).imag / (2 * np.pi)
+               for dl, g in zip(dlams, grads, strict=True)]  # fmt: skip
+    extra = {"frequency_hz": onset.point.lam.imag / (2 * np.pi), "branch": first.branch,
+             "mechanism": first.mechanism, "rho": rho, "n_dof": onset.reference.model.n,
+             "bisected_speed_ms": first.speed_ms, "alpha_deg": alpha_deg,
+             "linearised_about": "static equilibrium",
+             "dlambda_dV": [onset.dlam_dV.real, onset.dlam_dV.imag],
+             "frequency_gradient_hz": dict(zip([v.path for v in variables], f_rates,
+                                               strict=True))}  # fmt: skip
+    notes = ["about the static aeroelastic equilibrium at every speed; its sensitivity "
+             "dq*/dp (implicit function theorem) included"]  # fmt: skip
     return _result("flutter_speed", onset.speed_ms, "m/s", variables, grads, notes, extra)
 
 
@@ -939,14 +1180,20 @@ def sensitivity(
     n_modes: int | None = None,
     wake_chords: float = 10.0,
     free_method: str = FREE_METHOD,
+    deformed: bool = False,
 ) -> Sensitivity:
     """Value and gradient of ``of`` (``OUTPUTS``) with respect to the paths ``wrt``; every
-    input checked before any work (``free_method``: ``free_onset_gradient``'s method)."""
+    input checked before any work (``free_method``: ``free_onset_gradient``'s method;
+    ``deformed``: flutter_speed about the static equilibrium at ``alpha_deg``)."""
     variables = parse_variables(aircraft, wrt)
+    if deformed and of != "flutter_speed":
+        raise CaseError("--deformed", True, "--of flutter_speed (a clamped onset about the "
+                        "static aeroelastic equilibrium)")  # fmt: skip
     if of == "flutter_speed":
         if speeds_ms is None:
             raise CaseError("--speeds", None, "a speed grid for flutter_speed, e.g. 40:200:10")
-        return flutter_sensitivity(aircraft, variables, speeds_ms, rho, n_modes, wake_chords)
+        return flutter_sensitivity(aircraft, variables, speeds_ms, rho, n_modes, wake_chords,
+                                   alpha_deg=alpha_deg, deformed=deformed)  # fmt: skip
     if of == "divergence_q":
         return divergence_sensitivity(aircraft, variables)
     if of == "tip_displacement":
