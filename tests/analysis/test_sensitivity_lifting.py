@@ -3,9 +3,9 @@
 theorem and dV_F/dp against central differences of re-solved analyses (equilibrium + onset).
 
 R&D 0 deg wing, n_elements=6, m_chordwise=4, wake 5 chords, rho = 1, alpha 3 deg: the onset at
-46.8820 m/s (50.29 Hz). docs/sensitivity.md "About a lifting reference" has the step study: at
-h = 1e-4 the onset's differences agree to 1.9e-7 ... 4.9e-7 (the re-solved equilibria's 1e-11
-tolerance over 2h), dq*/dp's to 1e-8 (their h^2).
+46.8820 m/s (50.29 Hz). docs/sensitivity.md "About a lifting reference" has the step study
+(benchmarks/step_study_lifting.py): at h = 1e-4 the onset's differences agree to 1.6e-7 ...
+2.7e-7 at 3 deg (1.8e-6 at 5 deg), dq*/dp's to 1.4e-8 (their h^2).
 """
 
 import json
@@ -28,7 +28,8 @@ SMALL = {"n_elements": 6, "m_chordwise": 4}
 ALPHA_DEG, WAKE, RHO = 3.0, 5.0, 1.0
 V0, F0 = 46.882, 50.2917  # the onset of flutter_analysis(..., deformed=True) on 40:50:60
 H = 1e-4  # the step study's best steps are 1e-4 ... 1e-5 (h^2 ~1e-8, scatter ~1e-11 / h)
-RTOL = 1e-5  # 20 x the step study's worst 4.9e-7 at h = 1e-4; the issue's bar is 1e-4
+RTOL = 1e-5  # the step study at h = 1e-4: <= 2.7e-7 here, 1.8e-6 at 5 deg (h^2 and the re-solved
+# equilibria's 1e-11 over 2h); 1e-5 is 5 x the worst of them and 10 x below the issue's bar 1e-4
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +87,7 @@ def test_cli_deformed_flags_refused_before_any_work():
 
 def test_cli_deformed_json():
     args = ["sensitivity", "ricketts-doggett", "--set", "n_elements=6", "--set", "m_chordwise=4",
-            "--of", "flutter_speed", "--deformed", "--alpha", "3", "--speeds", "40:60:10",
+            "--of", "flutter_speed", "--deformed", "--alpha", "3", "--speeds", "45:50:5",
             "--wake-chords", "5", "--rho", "1", "--wrt", "beams.0.stiffness.GJ",
             "--json"]  # fmt: skip
     r = CliRunner().invoke(main, args)

@@ -691,9 +691,10 @@ def _dT_dlam(model: CoupledModel, lam: complex, V: float, rho: float) -> NDArray
     return (Tp - Tm) / (2 * h)
 
 
-def _dT_dV(model: CoupledModel, lam: complex, V: float, rho: float) -> NDArray:
-    """dT/dV at fixed lambda (z = exp(lambda ds / V) moves with V): central differences."""
-    h = 1e-6 * V
+def _dT_dV(model: CoupledModel, lam: complex, V: float, rho: float, rel: float = 1e-6) -> NDArray:
+    """dT/dV at fixed lambda (z = exp(lambda ds / V) moves with V): central differences (step
+    ``rel`` V)."""
+    h = rel * V
     return (_T(model, lam, V + h, rho) - _T(model, lam, V - h, rho)) / (2 * h)
 
 
@@ -832,6 +833,8 @@ EQUILIBRIUM_TOL = 1e-11  # the reference's load and residual tolerance: flutter 
 # 1e-8 moves Re lambda by ~1e-8 of the root, which a difference over h = 1e-4 reads as 1e-4
 REFERENCE_STEP = 1e-5  # m or rad: the largest nodal move of the reference's directional
 # differences (truncation ~(1e-5)^2 of the lattice's curvature, round-off ~1e-16 / 1e-5)
+SPEED_STEP = 1e-4  # relative step of dT/dV|q*: at 1e-6 its round-off moves Re d lambda / dV by
+# 4e-6 between two onsets 2e-11 apart (R&D, 3 deg), at 1e-4 by 3e-7; truncation (1e-4)^2
 AERO_STEP = 1e-6  # m or rad: central differences of the steady loads (the aeroelastic tangent)
 LIFTING_STEP = 1e-3  # relative step of p +- h in the fixed-reference rates (linear in p: any step)
 LIFTING_KINDS = ("stiffness", "mass_per_length", "inertia", "cg", "lumped_mass", "span_fraction")
@@ -989,7 +992,8 @@ def lifting_onset(
         raise ConvergenceError(f"flutter onset: the secant on the speed stalls at {V:.6g} m/s")
     w = _left_vector(ref.model, p.lam, V, rho)
     den = np.vdot(w, _dT_dlam(ref.model, p.lam, V, rho) @ p.v)
-    dTV = _dT_dV(ref.model, p.lam, V, rho) + reference_rate(ref, ref.speed_rate(), p.lam, V)
+    dTV = _dT_dV(ref.model, p.lam, V, rho, SPEED_STEP)
+    dTV = dTV + reference_rate(ref, ref.speed_rate(), p.lam, V)
     return LiftingOnset(ref, p, w, den, complex(-np.vdot(w, dTV @ p.v) / den), iterations)
 
 
