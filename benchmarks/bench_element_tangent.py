@@ -6,12 +6,18 @@ Run: python benchmarks/bench_element_tangent.py
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from flexwing.structure.element import element_tangent, element_tangent_complex_step
+from flexwing.structure.element import element_tangent
 from flexwing.structure.rotations import crv_to_rot
+
+# the complex-step oracle lives with its test (tests/structure/test_element_tangent.py)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "structure"))
+from test_element_tangent import element_tangent_complex_step  # noqa: E402
 
 N_ELEMENTS = 10_000
 REPEATS = 5
