@@ -168,9 +168,9 @@ def test_cli_simulate_speed_json_out_and_resume(tmp_path):
     import json
 
     from click.testing import CliRunner
+    from meshio import read as read_vtu
 
     from flexwing.cli import main
-    from meshio import read as read_vtu
 
     args = ["simulate", "ricketts-doggett", "--set", "n_elements=4", "--set", "m_chordwise=4",
             "--speed", "30", "--alpha", "1", "--gust", "1-cos:length=0.254,amplitude=0.5",
