@@ -78,6 +78,7 @@ def test_cli_deformed_flags_refused_before_any_work():
         (["--of", "divergence_q", "--deformed"], "--deformed"),
         (["--of", "flutter_speed", "--deformed", "--n-modes", "6"], "--n-modes"),
         (["--of", "flutter_speed", "--alpha", "3"], "--alpha"),
+        (["--of", "flutter_speed", "--deformed", "--wrt", "beams.0.elastic_axis"], "elastic_axis"),
     ):
         r = CliRunner().invoke(main, base + extra)
         assert r.exit_code == 2, r.output

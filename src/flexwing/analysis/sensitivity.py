@@ -47,6 +47,11 @@ flutter root solves T(lambda, V, p) v = 0 (analysis/stability.py); with w^H T = 
 onset itself is solved by Newton on Re lambda(V) = 0 with the same d lambda / dV. On a modal
 model (``n_modes`` given) the modes are frozen at the design point (the derivative of the
 projected problem; the default ``n_modes=None`` is the full-order model, where (O) is exact).
+About the static aeroelastic equilibrium q*(V, p) at an incidence (``deformed``, as ``flexwing
+flutter --deformed --alpha``; ``lifting_flutter_sensitivity``) T depends on p also through q*:
+dT/dp = dT/dp|q* + dT/dq* dq*/dp (and the same for V), J dq*/dp = -dQ_stif/dp and
+J dq*/dV = 2 F_a / V by the implicit function theorem on the static residual (J = K_T - dF_a/dq),
+dT/dq* dq* one directional difference of the model about the moved equilibrium.
 Divergence K_a r = mu K_s r, q_D = 1 / mu: dq_D / dp = q_D (l^H dK_s r) / (l^H K_s r).
 Tip displacement u_tip = e^T (K_s - q K_a)^-1 q f_alpha: d u_tip / dp = -lam^T dK_s u with the
 adjoint (K_s - q K_a)^T lam = e.
@@ -1188,7 +1193,8 @@ def sensitivity(
 ) -> Sensitivity:
     """Value and gradient of ``of`` (``OUTPUTS``) with respect to the paths ``wrt``; every
     input checked before any work (``free_method``: ``free_onset_gradient``'s method;
-    ``deformed``: flutter_speed about the static equilibrium at ``alpha_deg``)."""
+    ``deformed``: flutter_speed about the static equilibrium at ``alpha_deg``, which is then
+    that equilibrium's incidence; the CLI's default there is 0, flexwing flutter's)."""
     variables = parse_variables(aircraft, wrt)
     if deformed and of != "flutter_speed":
         raise CaseError("--deformed", True, "--of flutter_speed (a clamped onset about the "
