@@ -101,7 +101,7 @@ class StaticAeroelasticResult:
     tip_displacement_A: NDArray[np.float64]
     tip_twist_rad: float  # rotation of the tip section about the beam axis, nose up positive
     CL: float
-    CL_rigid: float
+    CL_rigid: float  # NaN where not computed (trim_sweep's rigid_lift=False)
     root_force_A: NDArray[np.float64]  # load of the beam on the clamp (= the applied total)
     root_moment_A: NDArray[np.float64]
     root_loads_B: NDArray[np.float64]  # [N; M] at the first clamp, its frame B (section law)
@@ -126,7 +126,7 @@ class StaticAeroelasticResult:
             "tip_displacement_m": self.tip_displacement_A.tolist(),
             "tip_twist_deg": float(np.degrees(self.tip_twist_rad)),
             "CL": self.CL,
-            "CL_rigid": self.CL_rigid,
+            "CL_rigid": None if np.isnan(self.CL_rigid) else self.CL_rigid,  # JSON has no NaN
             "root_force_N": self.root_force_A.tolist(),
             "root_moment_Nm": self.root_moment_A.tolist(),
             "root_loads_B": self.root_loads_B.tolist(),
