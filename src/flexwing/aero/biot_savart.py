@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
-from flexwing.aero.lattice import Segments, in_mirror_plane, ring_segments, with_images
+from flexwing.aero.lattice import Segments, ring_segments, with_images
 from flexwing.threads import numba_threads_for
 
 FOUR_PI_INV = 1.0 / (4.0 * np.pi)
@@ -461,18 +461,20 @@ def ring_grids(
             col0 += m * n
         else:
             col = np.asarray(ring_cols[k], dtype=np.int64).ravel()
-        s = ring_segments(zeta)
-        keep = (~in_mirror_plane(s)).astype(float) if mirror else np.ones(len(s))
+        side_span, side_chord = zeta[:, 1:] - zeta[:, :-1], zeta[1:] - zeta[:-1]  # b - a
+        keep = _off_mirror_plane(zeta) if mirror else np.ones((2 * m + 1) * n + m)
         n_plain += int(keep.sum()) * (2 if mirror else 1)
+        row_col = _row_columns(col, m, n)
         images = [(zeta, 1.0)] + ([(zeta * [1.0, -1.0, 1.0], -1.0)] if mirror else [])
         for z, w in images:
             verts.append(z.reshape(-1, 3))
             layout.append((nv, m, n, ns, nr))
-            r0 = s.b - s.a if w > 0 else (s.b - s.a) * [1.0, -1.0, 1.0]
-            segs.append(_pad_spanwise(r0, m, n))
+            flip = [1.0, -1.0, 1.0]
+            sides = (side_span, side_chord) if w > 0 else (side_span * flip, side_chord * flip)
+            segs.append(_padded_sides(*sides))
             wts.append(_pad_spanwise(w * keep, m, n))
             cols.append(col)
-            rows.append(_row_columns(col, m, n))
+            rows.append(row_col)
             source.append(k)
             nv += (m + 1) * (n + 1)
             ns += (2 * m + 1) * (n + 1)
@@ -492,6 +494,28 @@ def ring_grids(
         np.array(source, dtype=np.int64),
         n_plain,
     )
+
+
+def _off_mirror_plane(zeta: NDArray) -> NDArray:
+    """1.0 for each of a grid's segments (``ring_segments`` order) off the plane y = 0, else
+    0.0: ``lattice.in_mirror_plane`` from the corners, without building the segment list."""
+    first = max(np.abs(zeta[:, :-1]).max(initial=0.0), np.abs(zeta[:-1]).max(initial=0.0))
+    on = np.abs(zeta[..., 1]) <= 1e-12 * max(1.0, float(first))  # as in_mirror_plane's scale
+    span = on[:, :-1] & on[:, 1:]
+    chord = on[:-1] & on[1:]
+    return (~np.concatenate([span.reshape(-1), chord.reshape(-1)])).astype(float)
+
+
+def _padded_sides(side_span: NDArray, side_chord: NDArray) -> NDArray:
+    """The sides b - a of a grid's spanwise (M+1, N, 3) and chordwise (M, N+1, 3) segments in
+    ``_pad_spanwise`` order (a zero after each spanwise line), written in one array."""
+    (m1, n, _), (m, n1, _) = side_span.shape, side_chord.shape
+    out = np.empty((m1 * n1 + m * n1, 3))
+    span = out[: m1 * n1].reshape(m1, n1, 3)
+    span[:, :n] = side_span
+    span[:, n] = 0.0
+    out[m1 * n1 :] = side_chord.reshape(-1, 3)
+    return out
 
 
 def _pad_spanwise(x: NDArray, m: int, n: int) -> NDArray:
@@ -832,13 +856,17 @@ def grid_induced_velocity(points: NDArray, grids: RingGrids, gamma: Sequence[NDA
 
 def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
     """Net circulation of every packed segment: the difference of the rings either side."""
-    out = []
+    out, done = [], {}  # an image carries its grid's strengths: each grid's computed once
     for (_, m, n, _, _), k in zip(grids.layout, grids.source, strict=True):
+        if k in done:
+            out.append(done[k])
+            continue
         G = np.zeros((m + 2, n + 2))
         G[1:-1, 1:-1] = np.asarray(gamma[k], dtype=np.float64).reshape(m, n)
         span = G[1:, 1:-1] - G[:-1, 1:-1]  # line i: + ring (i, j) - ring (i - 1, j)
         chord = G[1:-1, :-1] - G[1:-1, 1:]  # line j: + ring (i, j - 1) - ring (i, j)
-        out.append(_pad_spanwise(np.concatenate([span.ravel(), chord.ravel()]), m, n))
+        done[k] = _pad_spanwise(np.concatenate([span.ravel(), chord.ravel()]), m, n)
+        out.append(done[k])
     return np.concatenate(out) if out else np.zeros(0)
 
 

@@ -608,12 +608,14 @@ def gradient_bound(
         g_span = np.abs(np.diff(np.vstack([0.0 * rear, gamma, rear]), axis=0))
         g_span[0] = 0.0  # the first line: evaluated with the rows before
         g_chord = np.abs(np.diff(np.pad(gamma, ((0, 0), (1, 1))), axis=1))
+        # the segments' lengths, the same for the image in y = 0 (a sign of y apart)
+        lengths = {ax: np.linalg.norm(np.diff(zeta_w, axis=ax), axis=-1) for ax in (1, 0)}
         for zeta in (zeta_w, zeta_w * _FLIP_Y) if w.mirror else (zeta_w,):
             d = zeta @ e - front
             near = zeta[:_NEAREST_ROWS]
             d[:_NEAREST_ROWS] = tree.query(near.reshape(-1, 3))[0].reshape(near.shape[:2])
             for ax, g in ((1, g_span), (0, g_chord)):
-                length = np.linalg.norm(np.diff(zeta, axis=ax), axis=-1)
+                length = lengths[ax]
                 ends = d[:, :-1] + d[:, 1:] if ax == 1 else d[:-1] + d[1:]
                 # |p - x| >= (d(a) + d(b) - l) / 2 for x on a segment a b of length l
                 dist.append((0.5 * (ends - length)).ravel())

@@ -1,0 +1,70 @@
+"""The coupled step's packing fast paths (issue 19, seventh session) equal the paths they
+replace bit for bit: ring_grids' sides and mirror-plane weights from the corners (not the
+segment list), the image's strengths shared with its grid, gradient_bound's segment lengths
+shared with the image."""
+
+import numpy as np
+
+from flexwing.aero import biot_savart as bs
+from flexwing.aero.lattice import in_mirror_plane, ring_segments
+from flexwing.aero.unsteady import _FLIP_Y
+
+FLIP = np.array([1.0, -1.0, 1.0])
+
+
+def _grid(shape, seed):
+    """A random ring grid with a line of corners in y = 0 and one a round-off off it."""
+    z = np.random.default_rng(seed).normal(size=shape)
+    z[:, 0, 1] = 0.0
+    z[:, 1, 1] = 1e-14
+    return z
+
+
+def _old_sides_and_weights(zeta, mirror):
+    """The packing before: the segment list's b - a and in_mirror_plane, padded."""
+    m, n = zeta.shape[0] - 1, zeta.shape[1] - 1
+    s = ring_segments(zeta)
+    keep = (~in_mirror_plane(s)).astype(float) if mirror else np.ones(len(s))
+    out = []
+    for w in (1.0, -1.0) if mirror else (1.0,):
+        r0 = s.b - s.a if w > 0 else (s.b - s.a) * FLIP
+        out.append((bs._pad_spanwise(r0, m, n), bs._pad_spanwise(w * keep, m, n)))
+    return out
+
+
+def _bits(x):
+    return np.asarray(x, dtype=np.float64).view(np.int64)
+
+
+def test_ring_grids_sides_and_weights_equal_the_segment_list_bit_for_bit():
+    for shape, mirror in [((9, 33, 3), True), ((5, 7, 3), False), ((2, 4, 3), True)]:
+        zeta = _grid(shape, 1)
+        g = bs.ring_grids([zeta], [mirror], 1e-3)
+        old = _old_sides_and_weights(zeta, mirror)
+        r0 = np.concatenate([o[0] for o in old])
+        l2 = np.einsum("si,si->s", r0, r0)
+        weight = np.concatenate([o[1] for o in old]) * (l2 > 0.0)
+        # bits, so that a sign of zero counts too
+        np.testing.assert_array_equal(_bits(np.stack([g.r0x, g.r0y, g.r0z], 1)), _bits(r0))
+        np.testing.assert_array_equal(_bits(g.weight), _bits(weight))
+        assert g.n_plain == int(old[0][1].astype(bool).sum()) * len(old)
+
+
+def test_image_strengths_equal_its_grids():
+    zeta = _grid((6, 9, 3), 2)
+    gamma = np.random.default_rng(3).normal(size=(5, 8))
+    g = bs.ring_grids([zeta], [True], 1e-3)
+    s = bs._segment_strengths(g, [gamma])
+    half = len(s) // 2
+    np.testing.assert_array_equal(s[:half], s[half:])
+    flat = ring_segments(zeta).strengths(gamma)
+    np.testing.assert_array_equal(s[:half], bs._pad_spanwise(flat, 5, 8))
+
+
+def test_image_segment_lengths_equal_the_grids_bit_for_bit():
+    """gradient_bound takes the image's lengths from its grid: |(x, -y, z)| = |(x, y, z)|."""
+    zeta = _grid((12, 9, 3), 4)
+    for ax in (0, 1):
+        mine = np.linalg.norm(np.diff(zeta, axis=ax), axis=-1)
+        image = np.linalg.norm(np.diff(zeta * _FLIP_Y, axis=ax), axis=-1)
+        np.testing.assert_array_equal(_bits(mine), _bits(image))
