@@ -58,7 +58,8 @@ def thrust_stiffness(n_dof: int, node: int, thrust_N: float) -> sp.csr_matrix:
     return K.tocsr()
 
 
-def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState, mass=None) -> LinearBeam:
+def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState,
+               mass: sp.spmatrix | None = None) -> LinearBeam:  # fmt: skip
     """Generalised coordinates at a deformed ``state`` with the meaning of ``basis`` (the
     reference): for a free aircraft the same combination of unit rigid motions, taken about the
     deformed state (exact rigid motions of the deformed body), and the elastic modes at

@@ -18,6 +18,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.linear.statespace import DiscreteStateSpace
@@ -80,7 +81,7 @@ def linear_beam(
     n_modes: int | None = 20,
     load_stiffness=None,
     basis: LinearBeam | None = None,
-    mass=None,
+    mass: sp.spmatrix | None = None,
 ) -> LinearBeam:
     """M, C, K at ``state`` (a structure at rest: C = 0, no gyroscopic terms), projected on
     ``n_modes`` vibration modes, or on all free DOFs (``n_modes=None``).
@@ -93,7 +94,8 @@ def linear_beam(
     ``basis``: project on the shapes of another LinearBeam instead (its names and descriptions
     kept), M = Phi^T M(state) Phi and K = Phi^T K(state) Phi, so that models at several
     references share their generalised coordinates; ``mass``: ``mass_matrix(structure, state)``
-    when the caller has it (a trimmed model's ``trim_basis`` does)."""
+    when the caller has it (a trimmed model's ``trim_basis`` does), for the ``basis`` and the
+    all-DOF projections (the modal one takes M from its eigensolution)."""
     state = reference_state(structure) if state is None else state
     if basis is not None:
         Phi = basis.Phi
@@ -122,7 +124,7 @@ def linear_beam(
             modal=True,
         )
     dofs = free_dofs(structure)
-    M = mass_matrix(structure, state)[dofs][:, dofs].toarray()
+    M = (mass_matrix(structure, state) if mass is None else mass)[dofs][:, dofs].toarray()
     K = linearised_stiffness(structure, state, load_stiffness)[dofs][:, dofs].toarray()
     Phi = np.zeros((structure.n_dof, len(dofs)))
     Phi[dofs, np.arange(len(dofs))] = 1.0
