@@ -68,3 +68,26 @@ def test_image_segment_lengths_equal_the_grids_bit_for_bit():
         mine = np.linalg.norm(np.diff(zeta, axis=ax), axis=-1)
         image = np.linalg.norm(np.diff(zeta * _FLIP_Y, axis=ax), axis=-1)
         np.testing.assert_array_equal(_bits(mine), _bits(image))
+
+
+def test_lazy_bound_segments_with_images_equal_the_eager_build():
+    """build_system leaves segments_all to when it is asked; it and its count equal the eager
+    per-surface build (with_images of each surface's ring_segments) bit for bit."""
+    from flexwing.aero.lattice import Segments, SurfaceGrid, with_images
+    from flexwing.aero.system import build_system
+
+    grids = [
+        SurfaceGrid("wing", _grid((5, 9, 3), 5), np.zeros((5, 9, 3)), True),
+        SurfaceGrid("fin", _grid((3, 4, 3), 6) + [0.0, 2.0, 0.0], np.zeros((3, 4, 3))),
+    ]
+    system = build_system(grids)
+    offsets = [0, 4 * 8]
+    eager = Segments.concat(
+        [
+            with_images(ring_segments(g.zeta_A, offset=o), g.mirror)
+            for g, o in zip(grids, offsets, strict=True)
+        ]
+    )
+    for name in ("a", "b", "ring", "sign"):
+        np.testing.assert_array_equal(getattr(system.segments_all, name), getattr(eager, name))
+    assert system.n_segments_all == len(eager)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,7 +41,35 @@ class BoundSystem:
     normal_A: NDArray[np.float64]  # (R, 3)
     area: NDArray[np.float64]  # (R,)
     segments: Segments  # bound segments, no images
-    segments_all: Segments  # with the images of mirrored surfaces
+
+    @cached_property
+    def segments_all(self) -> Segments:
+        """The bound segments with the images of mirrored surfaces: built when first asked (a
+        coupled pass's lattice on the vertex-shared kernels never asks)."""
+        parts = self._surface_segments()
+        return Segments.concat(
+            [with_images(s, g.mirror) for s, g in zip(parts, self.grids, strict=True)]
+        )
+
+    @cached_property
+    def n_segments_all(self) -> int:
+        """len(segments_all) without building it: in-plane segments and their images cancel."""
+        parts = self._surface_segments()
+        return sum(
+            2 * int(np.count_nonzero(~in_mirror_plane(s))) if g.mirror else len(s)
+            for s, g in zip(parts, self.grids, strict=True)
+        )
+
+    def _surface_segments(self) -> list[Segments]:
+        """``segments`` surface by surface (ring_segments order within each)."""
+        s, out, start = self.segments, [], 0
+        for g in self.grids:
+            m, n = g.shape
+            stop = start + (m + 1) * n + m * (n + 1)
+            out.append(Segments(s.a[start:stop], s.b[start:stop], s.ring[start:stop],
+                                s.sign[start:stop]))  # fmt: skip
+            start = stop
+        return out
 
     @property
     def n_rings(self) -> int:
@@ -69,10 +98,7 @@ def build_system(grids: Sequence[SurfaceGrid]) -> BoundSystem:
     normal = np.concatenate([ring_normals(g.zeta_A).reshape(-1, 3) for g in grids])
     area = np.concatenate([ring_areas(g.zeta_A).ravel() for g in grids])
     segs = [ring_segments(g.zeta_A, offset=int(offsets[k])) for k, g in enumerate(grids)]
-    segs_all = [with_images(s, g.mirror) for s, g in zip(segs, grids, strict=True)]
-    return BoundSystem(
-        grids, offsets, colloc, cvel, normal, area, Segments.concat(segs), Segments.concat(segs_all)
-    )
+    return BoundSystem(grids, offsets, colloc, cvel, normal, area, Segments.concat(segs))
 
 
 def bound_aic(system: BoundSystem, core_radius: float, out: NDArray | None = None) -> NDArray:

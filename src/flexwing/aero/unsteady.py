@@ -274,7 +274,7 @@ class UVLM:
         """Velocity the bound rings of strengths gamma induce at the segment mid-points: summed
         directly every pass, by the vertex-shared kernel from MID_GRID_ABOVE evaluations."""
         core = self.options.core_radius
-        if len(mid) * len(system.segments_all.a) < MID_GRID_ABOVE:
+        if len(mid) * system.n_segments_all < MID_GRID_ABOVE:
             return induced_by_all(mid, system, gamma, [], core)
         grids = ring_grids([g.zeta_A for g in system.grids], [g.mirror for g in system.grids], core)
         return grid_induced_velocity(mid, grids, system.split(gamma))
