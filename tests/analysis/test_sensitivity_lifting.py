@@ -77,7 +77,10 @@ def test_cli_deformed_flags_refused_before_any_work():
     for extra, flag in (
         (["--of", "divergence_q", "--deformed"], "--deformed"),
         (["--of", "flutter_speed", "--deformed", "--n-modes", "6"], "--n-modes"),
-        (["--of", "flutter_speed", "--alpha", "3"], "--alpha"),
+        (
+            ["--of", "flutter_speed", "--alpha", "3", "--wrt", "beams.0.elastic_axis"],
+            "elastic_axis",
+        ),
         (["--of", "flutter_speed", "--deformed", "--wrt", "beams.0.elastic_axis"], "elastic_axis"),
     ):
         r = CliRunner().invoke(main, base + extra)
@@ -97,3 +100,25 @@ def test_cli_deformed_json():
     assert abs(out["value"] - 46.882003598) < 1e-6
     assert out["linearised_about"] == "static equilibrium" and out["alpha_deg"] == 3.0
     assert abs(out["gradient"]["beams.0.stiffness.GJ"] - 74.50947) < 1e-3  # the step study's
+
+
+def test_onset_about_the_undeformed_lifting_lattice():
+    """``flexwing flutter --alpha 3`` without --deformed: the lifting undeformed lattice, whose
+    loading terms do not depend on the structural variables, so Eq. (O) holds as it is; against
+    central differences of the rebuilt model's onset (h = 1e-4: 1.9e-6, the clamped path's
+    dT/dV round-off; docs/sensitivity.md)."""
+    from flexwing.analysis import sensitivity as S
+
+    rd = get_case("ricketts-doggett", SMALL)
+    path = "beams.0.stiffness.GJ"
+    r = S.flutter_sensitivity(rd, parse_variables(rd, [path]), [40.0, 50.0, 60.0], RHO, None,
+                              WAKE, alpha_deg=ALPHA_DEG)  # fmt: skip
+    flat = S.flutter_sensitivity(rd, parse_variables(rd, [path]), [40.0, 50.0, 60.0], RHO, None,
+                                 WAKE)  # fmt: skip
+    assert r.value - flat.value > 0.1  # the lifting lattice moves the onset (50.265 / 50.117)
+    lam = 2j * np.pi * r.extra["frequency_hz"]
+    models = [S.flutter_model(apply_design(rd, {path: 1 + s * H}), None, WAKE, 0.01, ALPHA_DEG)
+              for s in (1, -1)]  # fmt: skip
+    V = [S.solve_onset(m, RHO, r.value, lam).speed_ms for m in models]
+    fd = (V[0] - V[1]) / (2 * H)
+    assert abs(fd / r.gradient[path] - 1) <= RTOL, (r.gradient[path], fd)

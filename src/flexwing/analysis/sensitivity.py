@@ -781,12 +781,14 @@ def onset_gradient(
 
 
 def flutter_model(aircraft: Aircraft, n_modes: int | None = None, wake_chords: float = 10.0,
-                  alpha: float = 0.01) -> CoupledModel:  # fmt: skip
-    """The clamped coupled model of the sensitivity (full order unless ``n_modes``)."""
+                  alpha: float = 0.01, alpha_deg: float = 0.0) -> CoupledModel:  # fmt: skip
+    """The clamped coupled model of the sensitivity (full order unless ``n_modes``), about the
+    undeformed lattice at incidence ``alpha_deg`` (a lifting one where it is not 0)."""
     if aircraft.structure.is_free:
         raise CaseError("CASE", aircraft.name, "a clamped case for flutter_speed (free flight: "
                         "not differentiated yet, docs/sensitivity.md)")  # fmt: skip
-    return coupled_model(aircraft, n_modes, wake_chords, alpha)
+    a = np.radians(alpha_deg)
+    return coupled_model(aircraft, n_modes, wake_chords, alpha, V_dir_A=(np.cos(a), 0.0, np.sin(a)))
 
 
 def flutter_sensitivity(
@@ -801,7 +803,9 @@ def flutter_sensitivity(
     deformed: bool = False,
 ) -> Sensitivity:
     """The clamped flutter onset (first oscillatory crossing over ``speeds_ms``, refined to
-    Re lambda = 0 by Newton) and dV_F/dp, Eq. (O); ``deformed``: about the static aeroelastic
+    Re lambda = 0 by Newton) and dV_F/dp, Eq. (O), about the undeformed lattice at ``alpha_deg``
+    (lifting where not 0: its reference-loading terms depend on the lattice only, so dT/dp keeps
+    Eq. (O)'s form; the elastic axis refused there); ``deformed``: about the static aeroelastic
     equilibrium at ``alpha_deg`` (``lifting_flutter_sensitivity``, full order only)."""
     from flexwing.analysis.flutter import flutter_analysis
 
@@ -811,8 +815,11 @@ def flutter_sensitivity(
                             "the static equilibrium (--deformed)")  # fmt: skip
         return lifting_flutter_sensitivity(aircraft, variables, speeds_ms, alpha_deg, rho,
                                            wake_chords, alpha)  # fmt: skip
-    model = flutter_model(aircraft, n_modes, wake_chords, alpha)
-    res = flutter_analysis(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha, model=model)
+    if alpha_deg != 0.0:  # the lifting undeformed lattice: its loading terms do not depend on p
+        check_lifting_variables(variables)
+    model = flutter_model(aircraft, n_modes, wake_chords, alpha, alpha_deg)
+    res = flutter_analysis(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha, model=model,
+                           alpha_deg=alpha_deg)  # fmt: skip
     first = first_flutter(res.instabilities)
     if first is None or first.speed_ms is None:
         raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
@@ -826,7 +833,8 @@ def flutter_sensitivity(
     )
     extra = {"frequency_hz": onset.point.lam.imag / (2 * np.pi), "branch": first.branch,
              "mechanism": first.mechanism, "rho": rho, "n_dof": model.n,
-             "bisected_speed_ms": first.speed_ms,
+             "bisected_speed_ms": first.speed_ms, "alpha_deg": alpha_deg,
+             "linearised_about": "undeformed wing",
              "dlambda_dV": [onset.dlam_dV.real, onset.dlam_dV.imag]}  # fmt: skip
     return _result("flutter_speed", onset.speed_ms, "m/s", variables, grads, notes, extra)
 
@@ -1185,7 +1193,7 @@ def sensitivity(
     speeds_ms: Sequence[float] | None = None,
     rho: float = 1.0,
     speed_ms: float | None = None,
-    alpha_deg: float = 1.0,
+    alpha_deg: float | None = None,
     n_modes: int | None = None,
     wake_chords: float = 10.0,
     free_method: str = FREE_METHOD,
@@ -1193,8 +1201,9 @@ def sensitivity(
 ) -> Sensitivity:
     """Value and gradient of ``of`` (``OUTPUTS``) with respect to the paths ``wrt``; every
     input checked before any work (``free_method``: ``free_onset_gradient``'s method;
-    ``deformed``: flutter_speed about the static equilibrium at ``alpha_deg``, which is then
-    that equilibrium's incidence; the CLI's default there is 0, flexwing flutter's)."""
+    ``alpha_deg``: the incidence of tip_displacement, default 1 deg, or of flutter_speed's
+    reference, default 0 (flexwing flutter's); ``deformed``: flutter_speed about the static
+    equilibrium at ``alpha_deg``)."""
     variables = parse_variables(aircraft, wrt)
     if deformed and of != "flutter_speed":
         raise CaseError("--deformed", True, "--of flutter_speed (a clamped onset about the "
@@ -1203,12 +1212,13 @@ def sensitivity(
         if speeds_ms is None:
             raise CaseError("--speeds", None, "a speed grid for flutter_speed, e.g. 40:200:10")
         return flutter_sensitivity(aircraft, variables, speeds_ms, rho, n_modes, wake_chords,
-                                   alpha_deg=alpha_deg, deformed=deformed)  # fmt: skip
+                                   alpha_deg=alpha_deg or 0.0, deformed=deformed)  # fmt: skip
     if of == "divergence_q":
         return divergence_sensitivity(aircraft, variables)
     if of == "tip_displacement":
         if speed_ms is None:
             raise CaseError("--speed", None, "a speed (m/s) for tip_displacement")
+        alpha_deg = 1.0 if alpha_deg is None else alpha_deg
         return tip_sensitivity(aircraft, variables, speed_ms, alpha_deg, rho)
     m = re.fullmatch(r"frequency:(\d+)", of)
     if m:

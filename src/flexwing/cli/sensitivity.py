@@ -51,8 +51,8 @@ from flexwing.cli.core import (
 @click.option("--speed", type=float, default=None, help="Speed of tip_displacement (m/s).")
 @click.option(
     "--alpha", "alpha_deg", type=float, default=None,
-    help="Incidence (deg) of tip_displacement [default: 1], or of the static equilibrium "
-    "flutter_speed is linearised about with --deformed [default: 0].",
+    help="Incidence (deg) of tip_displacement [default: 1], or of flutter_speed's reference "
+    "[default: 0]: the undeformed lifting lattice, or with --deformed the static equilibrium.",
 )  # fmt: skip
 @click.option(
     "--deformed", is_flag=True,
@@ -108,7 +108,7 @@ def sensitivity(
     checks.positive("--rho", rho, "air density (kg/m3)")
     checks.positive("--speed", speed, "speed (m/s)")
     checks.within("--alpha", alpha_deg, -30.0, 30.0, "an incidence (deg)")
-    check_reference(of, alpha_deg, deformed, n_modes)
+    check_reference(of, deformed, n_modes)
     checks.at_least("--n-modes", n_modes, 1, "a number of vibration modes")
     checks.positive("--wake-chords", wake_chords, "wake length (chords)")
     grid = checks.parse_speeds(speeds, insist) if speeds is not None else None
@@ -120,24 +120,21 @@ def sensitivity(
     parse_variables(aircraft, wrt)  # a bad path is refused before any analysis
     result = sensitivity(
         aircraft, of, wrt, speeds_ms=grid, rho=case_rho(aircraft, rho), speed_ms=speed,
-        alpha_deg=(0.0 if deformed else 1.0) if alpha_deg is None else alpha_deg,
-        n_modes=n_modes, wake_chords=wake_chords, free_method=method, deformed=deformed,
+        alpha_deg=alpha_deg, n_modes=n_modes, wake_chords=wake_chords, free_method=method,
+        deformed=deformed,
     )  # fmt: skip
     report({"case": aircraft.name, **result.to_dict()}, as_json, print_sensitivity)
 
 
-def check_reference(of: str, alpha_deg: float | None, deformed: bool, n_modes: int | None) -> None:
-    """--deformed is flutter_speed's, full order; flutter_speed's --alpha needs --deformed (about
-    the undeformed wing the clamped onset is differentiated about the non-lifting lattice)."""
+def check_reference(of: str, deformed: bool, n_modes: int | None) -> None:
+    """--deformed is flutter_speed's, full order (flutter_speed's --alpha alone: the undeformed
+    lifting lattice, as flexwing flutter --alpha)."""
     from flexwing.errors import CaseError
 
     if deformed and of != "flutter_speed":
         raise CaseError("--deformed", True, f"--of flutter_speed (got --of {of})")
     if deformed and n_modes is not None:
         raise CaseError("--n-modes", n_modes, "none with --deformed (full order only)")
-    if of == "flutter_speed" and alpha_deg is not None and not deformed:
-        raise CaseError("--alpha", alpha_deg, "--deformed with it (flutter_speed about the "
-                        "undeformed wing is the non-lifting reference's)")  # fmt: skip
 
 
 def print_sensitivity(out: dict) -> None:
