@@ -123,6 +123,23 @@ def test_a_scattered_peak_is_refined_on_the_exact_slope():
     assert abs(D.branch_peak(ValuesOnly(), 3j, speeds).speed_ms - V_star) > 1e-5
 
 
+def test_a_peak_without_a_finite_slope_is_left_where_brent_put_it():
+    """Where two roots meet, w^H v -> 0 and Eq. B's ds/dV is not finite: the refinement keeps
+    the peak it was given (no Newton step to a NaN speed)."""
+
+    class NoSlope:
+        def root(self, V, s_guess):
+            assert np.isfinite(V), "a root asked at a speed that is not finite"
+            return S.FreeOnset(V, complex(-abs(V - 60.0), 3.0), 0j, 1e-3, None, None, None,
+                               None, None)  # fmt: skip
+
+        def ds_dV(self, root):
+            return complex(np.inf, 0.0)  # its differences inf - inf: NaN
+
+    best = NoSlope().root(60.0, 3j)
+    assert D.refined_peak(NoSlope(), best) is best
+
+
 def test_a_root_that_first_falls_is_bounded_by_its_later_rise():
     """Re s falls from the range's start, then rises through 0 (the SFW's wing-bending root
     from 35 m/s with the masses at 10 % span: -1.89 /s at 35, a dip, +1.6 at 43): the first

@@ -177,11 +177,11 @@ def refined_peak(cache, best: FreeOnset, steps: int = 3) -> FreeOnset:
     V = best.speed_ms
     plus, minus = (cache.ds_dV(cache.root(V + k * h, best.s)).real for k in (1.0, -1.0))
     curvature = (plus - minus) / (2 * h)
-    if curvature >= 0:
+    if not curvature < 0:  # no maximum, or no finite slope (w^H v -> 0 where two roots meet)
         return best
     for _ in range(steps):
         step = -cache.ds_dV(best).real / curvature
-        if abs(step) > h:  # outside the curvature's own interval: not this maximum's Newton
+        if not abs(step) <= h:  # outside the curvature's own interval (or NaN): not its Newton
             break
         best = cache.root(best.speed_ms + step, best.s)
         if abs(step) < NEWTON_TOL_MS:
