@@ -46,6 +46,7 @@ tangents (checked against central differences of the residual in the tests).
 
 from __future__ import annotations
 
+import inspect
 import os
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -1400,6 +1401,14 @@ def simulate_structure(
                 progress, on_step)  # fmt: skip
 
 
+def _checked_options(driver: str, options: Mapping[str, Any]) -> None:
+    """A name of ``options`` that ``_run`` does not take: TypeError naming ``driver`` (the
+    public function called, not _run), before any work."""
+    unknown = sorted(set(options) - set(list(inspect.signature(_run).parameters)[6:]))
+    if unknown:
+        raise TypeError(f"{driver}() got an unexpected keyword argument {unknown[0]!r}")
+
+
 def simulate_free_flight(
     structure: Structure,
     t_end: float,
@@ -1415,10 +1424,12 @@ def simulate_free_flight(
     ``forces(t, eta)`` returns nodal loads in A (6N,) and their tangent (or None); the case's
     nodal loads (times ``load_history(t)``) are loads fixed in A; ``gravity`` is g in G (3,);
     ``alpha`` the numerical damping, ``monitor_nodes``, Newton's ``tol_residual``,
-    ``tol_increment``, ``max_iterations`` and ``max_halvings``.
-    Frame A is attached to ``reference_node`` (default: the node nearest A's origin), whose eta
-    stays at its reference. Raises ConvergenceError with the residual history if a step fails.
+    ``tol_increment``, ``max_iterations`` and ``max_halvings``; and the files, ``progress`` and
+    ``on_step`` as simulate_structure's (out_h5 ... flush_every). Frame A is attached to
+    ``reference_node`` (default: the node nearest A's origin), whose eta stays at its reference.
+    Raises ConvergenceError with the residual history if a step fails.
     """
+    _checked_options("simulate_free_flight", options)
     if not structure.is_free:
         raise CaseError("structure.clamped_nodes", structure.clamped_nodes, "none (free flight)")
     free = attached_dofs_free(structure, reference_node)
@@ -1436,6 +1447,7 @@ def simulate_prescribed_frame(
     """Clamped structure (clamps fixed in A) in a frame moving with prescribed beta(t):
     the structural rows of Eq. (1) with (beta, beta_dot) = ``frame_motion(t)``; ``options`` as
     simulate_free_flight's."""
+    _checked_options("simulate_prescribed_frame", options)
     if structure.is_free:
         raise CaseError("structure.clamped_nodes", (), "at least one clamped node")
     if initial is None:
