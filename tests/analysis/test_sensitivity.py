@@ -28,6 +28,7 @@ from flexwing.analysis import sensitivity as S
 from flexwing.analysis.divergence import aero_stiffness
 from flexwing.cases import get_case
 from flexwing.cli import main
+from flexwing.errors import CaseError
 
 SMALL = {"n_elements": 6, "m_chordwise": 4}
 RTOL = 1e-4  # the issue's bar; the step study above shows 1e-6 at these steps
@@ -542,3 +543,12 @@ def test_veering_frequencies_match_central_differences():
         fd = central(lambda d, m=m: _sorted(wing, d, m), GJ, 1.0, 1e-5)
         # h^2 truncation ~ (h / gap)^2 ~ 1e-8 and round-off ~1e-8 / h: 1e-6 is 20 x both
         assert abs(fd / r.gradient[GJ] - 1) < 1e-6, (m, fd, r.gradient[GJ])
+
+
+def test_a_reference_shape_without_mass_is_refused(crossing):
+    """A zero reference shape has no MAC with any mode: refused by name, not mode 1 picked with
+    a NaN MAC (review finding)."""
+    rd, c = crossing
+    ref = np.zeros_like(S.mode_shape(rd, 2))
+    with pytest.raises(CaseError, match="reference"):
+        S.branch_frequency_sensitivity(c, ref, [])

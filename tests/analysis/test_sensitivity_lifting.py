@@ -82,6 +82,8 @@ def test_cli_deformed_flags_refused_before_any_work():
             "elastic_axis",
         ),
         (["--of", "flutter_speed", "--deformed", "--wrt", "beams.0.elastic_axis"], "elastic_axis"),
+        (["--of", "divergence_q", "--alpha", "3"], "--alpha"),  # it would be ignored
+        (["--of", "frequency:1", "--alpha", "3"], "--alpha"),
     ):
         r = CliRunner().invoke(main, base + extra)
         assert r.exit_code == 2, r.output

@@ -652,6 +652,9 @@ def branch_frequency_sensitivity(
     ref = np.asarray(reference, float)
     if ref.shape != (shapes.shape[0],):
         raise CaseError("reference", f"shape {ref.shape}", f"a shape of {shapes.shape[0]} DOFs")
+    norm2 = float(ref @ (M @ ref))
+    if not np.isfinite(norm2) or norm2 <= 0.0:  # no MAC with any mode: never pick one silently
+        raise CaseError("reference", f"mass-weighted norm^2 {norm2:g}", "a non-zero, finite shape")
     mac = _mac(shapes, M, ref)
     j = int(np.argmax(mac))
     w = omega[j]
