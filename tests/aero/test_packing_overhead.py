@@ -91,3 +91,42 @@ def test_lazy_bound_segments_with_images_equal_the_eager_build():
     for name in ("a", "b", "ring", "sign"):
         np.testing.assert_array_equal(getattr(system.segments_all, name), getattr(eager, name))
     assert system.n_segments_all == len(eager)
+
+
+def test_gradient_bound_unchanged_by_the_padding_and_shared_lengths():
+    """gradient_bound (zero rings padded by hand, the image's lengths its grid's) equals the
+    bound built with np.pad and the image's own lengths, bit for bit."""
+    from flexwing.aero.system import Wake
+    from flexwing.aero.unsteady import gradient_bound
+
+    rng = np.random.default_rng(7)
+    zeta = np.stack(np.meshgrid(np.arange(13.0), np.arange(1.0, 8.0), [0.5], indexing="ij"), -1)
+    zeta = zeta[..., 0, :] + 0.01 * rng.normal(size=(13, 7, 3))
+    wake = Wake(zeta, rng.normal(size=(12, 6)), True)
+    points = rng.normal(size=(20, 3)) - [3.0, 0.0, 0.0]
+    got = gradient_bound(points, [wake], 2, 9, 1e-3)
+
+    # the same sum built the old way, term by term
+    e = zeta[-1].mean(0) - zeta[2].mean(0)
+    e = e / np.linalg.norm(e)
+    front = float((points @ e).max())
+    gamma, zw, rear = wake.gamma[2:9], zeta[2:10], wake.gamma[9]
+    g_span = np.abs(np.diff(np.vstack([0.0 * rear, gamma, rear]), axis=0))
+    g_span[0] = 0.0
+    g_chord = np.abs(np.diff(np.pad(gamma, ((0, 0), (1, 1))), axis=1))
+    from scipy.spatial import cKDTree
+
+    tree, dist, weight = cKDTree(points), [], []
+    for z in (zw, zw * _FLIP_Y):
+        d = z @ e - front
+        d[:8] = tree.query(z[:8].reshape(-1, 3))[0].reshape(z[:8].shape[:2])
+        for ax, g in ((1, g_span), (0, g_chord)):
+            length = np.linalg.norm(np.diff(z, axis=ax), axis=-1)
+            ends = d[:, :-1] + d[:, 1:] if ax == 1 else d[:-1] + d[1:]
+            dist.append((0.5 * (ends - length)).ravel())
+            weight.append((g * length).ravel() / (2.0 * np.pi))
+    dist, weight = np.concatenate(dist), np.concatenate(weight)
+    keep = weight > 0.0
+    for delta in (0.0, 0.1):
+        r = dist[keep] - delta
+        assert got(delta) == float(np.sum(weight[keep] / r**3))

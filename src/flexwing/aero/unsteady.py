@@ -607,7 +607,10 @@ def gradient_bound(
         # segment strengths: differences of the ring strengths across each line
         g_span = np.abs(np.diff(np.vstack([0.0 * rear, gamma, rear]), axis=0))
         g_span[0] = 0.0  # the first line: evaluated with the rows before
-        g_chord = np.abs(np.diff(np.pad(gamma, ((0, 0), (1, 1))), axis=1))
+        # a zero ring either side of each row (np.pad's result, without its overhead)
+        padded = np.zeros((gamma.shape[0], gamma.shape[1] + 2), gamma.dtype)
+        padded[:, 1:-1] = gamma
+        g_chord = np.abs(np.diff(padded, axis=1))
         # the segments' lengths, the same for the image in y = 0 (a sign of y apart)
         lengths = {ax: np.linalg.norm(np.diff(zeta_w, axis=ax), axis=-1) for ax in (1, 0)}
         for zeta in (zeta_w, zeta_w * _FLIP_Y) if w.mirror else (zeta_w,):
