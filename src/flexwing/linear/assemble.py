@@ -180,10 +180,6 @@ class CoupledModel:
         zd = z ** -np.arange(1.0, self.pre["D_all"].shape[0] + 1)
         return self._transfer(zd, rt, g)
 
-    def aero_transfer_many(self, zs: NDArray) -> list[NDArray]:
-        """H(z) at several z with one pass over the delay tensors (a real (2 nz, K) product)."""
-        return list(self._transfer_many(np.atleast_1d(np.asarray(zs, dtype=complex))))
-
     def _transfer_many(self, zs: NDArray) -> NDArray:
         """H(z) (nz, n, n) at every z of ``zs`` (nz,), each step one stacked product."""
         p, s = newmark_pz(zs, self.alpha)
