@@ -221,3 +221,17 @@ def test_cli_untrimmed_release_in_the_earth_frame():
     assert d["trim"] is None and d["inertial_frame"] == "earth"
     assert d["euler_deg"][0][1] == pytest.approx(3.0)
     assert d["altitude_m"][-1] < 0
+
+
+def test_resume_with_the_far_field_switched_is_refused(aircraft, trimmed, tmp_path, monkeypatch):
+    """A run checkpointed with the distant wake's expansion on (unsteady.FAR_FIELD) is not
+    resumed with it off: its parameters name it (review finding: the flag was not among them)."""
+    from flexwing.aero import unsteady
+
+    out = tmp_path / "r.h5"
+    monkeypatch.setattr(unsteady, "FAR_FIELD", True)
+    simulate_free_flight_aeroelastic(aircraft, 2 * DT, dt=DT, alpha_deg=3.0, out_h5=out)
+    monkeypatch.setattr(unsteady, "FAR_FIELD", False)
+    with pytest.raises(CaseError, match="far_field"):
+        simulate_free_flight_aeroelastic(aircraft, 4 * DT, dt=DT, alpha_deg=3.0, out_h5=out,
+                                         resume=True)  # fmt: skip

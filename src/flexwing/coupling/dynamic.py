@@ -53,6 +53,7 @@ from flexwing.aero.gust import Gust, free_stream, one_minus_cosine_gust, sharp_e
 from flexwing.aero.lattice import SurfaceGrid, aircraft_grids, moved
 from flexwing.aero.mapping import SurfaceMap, aircraft_maps, grid_points, grid_velocities
 from flexwing.aero.mapping import transfer_loads as _transfer_surface
+from flexwing.aero import unsteady
 from flexwing.aero.system import Wake, build_system
 from flexwing.aero.unsteady import UVLM, UVLMOptions, UVLMState
 from flexwing.errors import CaseError, ConvergenceError
@@ -877,6 +878,10 @@ def run_parameters(speed, dt, rho, ms: MarchSettings, gust, options, **more) -> 
         "gust": gust.to_dict() if isinstance(gust, GustSpec) else repr(gust),
         "wake_length_chords": float(options.wake_length_chords),
         "free_wake": bool(options.free_wake),
+        # the distant wake's multipole expansion (unsteady.FAR_FIELD): a run checkpointed with
+        # it is not resumed without it, nor the other way (older checkpoints lack the key: not
+        # compared, io.history.check_parameters)
+        "far_field": bool(unsteady.FAR_FIELD),
         **more,
     }
 
