@@ -48,12 +48,12 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from flexwing.aero import unsteady
 from flexwing.aero.forces import joukowski_loads, wind_axes
 from flexwing.aero.gust import Gust, free_stream, one_minus_cosine_gust, sharp_edged_gust
 from flexwing.aero.lattice import SurfaceGrid, aircraft_grids, moved
 from flexwing.aero.mapping import SurfaceMap, aircraft_maps, grid_points, grid_velocities
 from flexwing.aero.mapping import transfer_loads as _transfer_surface
-from flexwing.aero import unsteady
 from flexwing.aero.system import Wake, build_system
 from flexwing.aero.unsteady import UVLM, UVLMOptions, UVLMState
 from flexwing.errors import CaseError, ConvergenceError
