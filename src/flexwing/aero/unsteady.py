@@ -56,7 +56,7 @@ from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import grid_induced_velocity, induced_velocity, ring_grids
 from flexwing.aero.far_field import far_field_velocity
-from flexwing.aero.forces import AeroLoads, joukowski_loads, wind_axes
+from flexwing.aero.forces import AeroLoads, joukowski_loads
 from flexwing.aero.lattice import SurfaceGrid, check_core_radius, in_mirror_plane, ring_segments
 from flexwing.aero.steady import solve_steady
 from flexwing.aero.system import (
@@ -808,9 +808,3 @@ def _solve_steady_field(system, wakes, V_colloc, core_radius) -> NDArray:
 def lattice_motion(grid: SurfaceGrid, zeta_A: NDArray, zeta_dot_A: NDArray) -> SurfaceGrid:
     """The surface at new corner positions and velocities (for a prescribed motion)."""
     return replace(grid, zeta_A=np.asarray(zeta_A, float), zeta_dot_A=np.asarray(zeta_dot_A, float))
-
-
-def lift_history(loads: Sequence[AeroLoads], V_inf_A: NDArray) -> NDArray:
-    """Lift (N) of each step along the wind-axis lift direction of V_inf_A."""
-    _, _, lift = wind_axes(V_inf_A)
-    return np.array([ld.force_A @ lift for ld in loads])
