@@ -4,7 +4,9 @@ the gain margin negative where it is a gain-reduction margin, above the open-loo
 demand on the case with the lumped masses at MASS_SPAN_FRACTION (10 x 4 mesh, 8 modes, 4-chord
 wake, about the undeformed aircraft, as ``flexwing control``), with the wall and CPU time.
 The plant options close the same controller on models it was not designed on (a longer wake,
-more modes, a finer chordwise lattice: the controller re-sampled to that plant's dt = ds / V).
+more modes, a finer chordwise lattice: the controller at its own rate, the lifted loop of
+control/closed_loop.py, where its dt is an integer multiple of that plant's dt = ds / V, else
+re-sampled to it by Tustin).
 Goal: stable to at least 55 m/s.
 Run: python benchmarks/control_robustness.py CONTROLLER.npz MASS_SPAN_FRACTION [SPEEDS]
      [--n-modes 8] [--wake-chords 4] [--m-chordwise 4]
@@ -22,7 +24,7 @@ for _v in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_
 from flexwing.analysis.free_flight import free_flight_stability  # noqa: E402
 from flexwing.cases.sfw import sfw  # noqa: E402
 from flexwing.checks import parse_speeds  # noqa: E402
-from flexwing.control.closed_loop import closed_loop_stability  # noqa: E402
+from flexwing.control.closed_loop import closed_loop_stability, controller_at_rate  # noqa: E402
 from flexwing.control.controller import load_controller  # noqa: E402
 from flexwing.linear.assemble import coupled_model  # noqa: E402
 
@@ -56,6 +58,11 @@ def main() -> None:
         f"{args.n_modes} modes, {args.wake_chords:g}-chord wake"
     )
     print(f"open-loop first instability {ol.flutter_speed_ms} m/s")
+    N = {controller_at_rate(ctrl, V, model.dt(V))[1] for V in speeds}
+    rate = f"its own rate (lifted loop, N = {sorted(N)} plant steps)"
+    if max(N) == 1:
+        rate = "the plant's step (re-sampled by Tustin where its dt differs)"
+    print(f"controller at {rate}")
     onset = cl.onset_ms
     ratio = "-" if onset is None else f"{onset / GOAL_MS:.2f}"
     print(f"closed-loop onset {onset} m/s (goal >= {GOAL_MS:g} m/s, ratio {ratio})")

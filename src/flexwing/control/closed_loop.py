@@ -22,6 +22,27 @@ the rigid-body ones found in the dense eigenvalues of (L1) and refined on (L2), 
 every crossing and restabilisation bracketed to the tolerance and named by the kinetic-energy
 shares of q: the same rules, code and names as the open loop.
 
+Controller at its own rate. When the controller's dt_c is N plant steps (integer N > 1: a finer
+plant than the design's), the controller runs at dt_c and its command is held over N steps (zero-
+order hold), as in the nonlinear run (control/nonlinear.py). The loop is then periodic; over one
+controller period it is the LIFTED loop (``lifted_plant``): the plant's model and servo states
+
+    x_s(k+1) = A_s^N x_s(k) + (sum_{j<N} A_s^j) B_s u(k),   y(k) = C x(k),                  (L4)
+
+an accelerometer the difference over dt_c (its v_prev the velocity at the previous controller
+instant: the plant row's definition at the controller's step), closed by Eq. (L1) with the
+controller's own (A_k, B_k, C_k, D_k). Its eigenvalues z_lift = z^N map back to the plant's rate
+as the principal root z = z_lift^(1/N) (same |z|^N: the same growth rate; s = ln(z_lift) / dt_c).
+The tracker's T_cl(z) is then the lifted loop's (the aliases z_m = z exp(2 pi i m / N) of the
+sampling, the hold H(z) = sum_{j<N} z^-j, K at z^N, Y with (1 - z^-N) / dt_c):
+
+    T_cl(z) = T(z) - rho V^2 F_0 (I - K M)^-1 K Y_0 / N,   F_m = h(z_m) S(z_m) H(z_m),
+    M = (1/N) sum_{m>0} Y_m T(z_m)^-1 rho V^2 F_m,                                          (L3)
+
+singular at every N-th root of z_lift (N = 1: Eq. L2). The margins are those of the lifted
+plant: the loop broken at the held command, at the controller's rate. A dt_c that is no integer
+multiple of the plant's step keeps the Tustin emulation below.
+
 Margins. Loop i broken at the command of actuator i, the other loops closed: L_i(z) = -(transfer
 from an injected command e_i to the controller's c_i), on a frequency grid up to half the
 Nyquist frequency: the classical gain and phase margins of ``control.stability_margins`` and
@@ -133,6 +154,58 @@ def closed_loop_matrices(plant: DiscreteStateSpace, ctrl: Controller) -> tuple[N
     return Acl, Bw, Ccmd
 
 
+def lifted_plant(plant: DiscreteStateSpace, N: int) -> DiscreteStateSpace:
+    """The plant over one controller period N dt under the held command (Eq. L4): the model
+    and servo states x_s(k+1) = A_s^N x_s + (sum_j<N A_s^j) B_s u, the outputs at the
+    controller's instants, an accelerometer the difference over the period (its v_prev state
+    the velocity at the previous controller instant), the plant's definition at dt = N dt."""
+    Ms = int(plant.info["n_model_states"]) + len(plant.info["actuators"])
+    ns = len(plant.info["sensors"])
+    As, Bs = plant.A[:Ms, :Ms], plant.B[:Ms]
+    G, P = np.zeros_like(Bs), np.eye(Ms)
+    for _ in range(N):  # A^N and sum_j<N A^j B
+        G = G + P @ Bs
+        P = As @ P
+    dt_c = N * plant.dt
+    A, B, C = plant.A.copy(), plant.B.copy(), plant.C.copy()
+    A[:Ms, :Ms], B[:Ms] = P, G
+    B[Ms:] = 0.0  # v_prev' = C_v x_s (the plant's rows A[Ms:, :Ms]): no input
+    acc = np.nonzero(np.any(plant.C[:ns, Ms:] != 0.0, axis=1))[0]
+    C[acc] *= plant.dt / dt_c  # (C_v x - v_prev) / (N dt)
+    info = {**plant.info, "lifted_steps": N, "plant_dt": plant.dt}
+    return DiscreteStateSpace(
+        A, B, C, plant.D.copy(), dt_c, plant.state_names, plant.input_names,
+        plant.output_names, info,
+    )  # fmt: skip
+
+
+def own_rate_plant(plant: DiscreteStateSpace, ctrl: Controller) -> DiscreteStateSpace:
+    """The plant the controller sees at its own rate: lifted (Eq. L4) when dt_c = N dt with an
+    integer N > 1, else the plant itself (N = 1, or the Tustin emulation)."""
+    N = ctrl.rate_ratio(plant.dt)
+    return lifted_plant(plant, N) if N and N > 1 else plant
+
+
+def controller_at_rate(ctrl: Controller, V: float, dt: float) -> tuple[Controller, int]:
+    """(the controller at V, N): N > 1 when it runs at its own rate dt_c = N ``dt`` (a
+    schedule's own rate at V: ``Controller.own_rate_at``), else N = 1 and ``ctrl.at(V)``, to
+    be re-sampled to ``dt`` by Tustin (the emulation)."""
+    c = ctrl.at(V)
+    N = c.rate_ratio(dt)
+    if N is None:
+        own = ctrl.own_rate_at(V)
+        N_own = own.rate_ratio(dt)
+        if N_own is not None and N_own > 1:
+            return own, N_own
+    return c, N or 1
+
+
+def plant_rate_roots(z_lift: NDArray, N: int) -> NDArray:
+    """z = z_lift^(1/N), the principal root: the controller's band |arg z_lift| < pi onto
+    |arg z| < pi / N at the plant's rate (|z|^N = |z_lift|: the same growth rate)."""
+    return np.asarray(z_lift, complex) ** (1.0 / N)
+
+
 @dataclass
 class ClosedLoopModel:
     """The coupled model closed with the controller, as the shared tracker reads a model
@@ -180,30 +253,71 @@ class ClosedLoopModel:
 
     def state_space(self, V: float, rho: float) -> DiscreteStateSpace:
         """The closed loop of Eq. (L1) at (V, rho): A_cl, its gust column and command rows;
-        at a speed of ``margin_speeds`` also the loop margins from the same plant (built once)."""
+        at a speed of ``margin_speeds`` also the loop margins from the same plant (built once).
+        With the controller at its own rate (N > 1) the lifted loop of Eq. (L4): A is then
+        diag(z_lift^(1/N)), its roots at the plant's rate (what the tracker reads of A)."""
         plant = control_plant(self.model, self.aircraft, V, rho, self.actuators, self.sensors)
         if V in self.margin_speeds and V not in self.margins:
-            self.margins[V] = loop_margins_at(plant, self.ctrl.at(V), self.actuators, self.n_freq)
-        Acl, Bw, Ccmd = closed_loop_matrices(plant, self.ctrl.at(V))
-        return DiscreteStateSpace(Acl, Bw[:, None], Ccmd, np.zeros((len(Ccmd), 1)), plant.dt)
+            self.margins[V] = own_rate_margins(plant, self.ctrl, V, self.actuators, self.n_freq)
+        c, N = controller_at_rate(self.ctrl, V, plant.dt)
+        plant = lifted_plant(plant, N) if N > 1 else plant
+        Acl, Bw, Ccmd = closed_loop_matrices(plant, c)
+        if N > 1:
+            Acl = np.diag(plant_rate_roots(np.linalg.eigvals(Acl), N))
+            Bw, Ccmd = np.zeros(len(Acl)), np.zeros((Ccmd.shape[0], len(Acl)))
+        return DiscreteStateSpace(Acl, Bw[:, None], Ccmd, np.zeros((len(Ccmd), 1)), self.dt(V))
 
-    def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> NDArray:
-        """T_cl(z) (nz, n, n) of Eq. (L2) at every z of ``zs``."""
-        zs = np.atleast_1d(np.asarray(zs, dtype=complex))
+    def ratio(self, V: float) -> int:
+        """N = dt_c / dt of the controller at V on the plant's step (1: the Tustin emulation)."""
+        return controller_at_rate(self.ctrl, V, self.dt(V))[1]
+
+    def _open_terms(self, zs: NDArray, V: float, rho: float, acc_dt: float, acc_lag: int):
+        """T(z), h(z) S(z) and Y(z) of Eq. (L2) at every z of ``zs``; the accelerometers the
+        difference over ``acc_lag`` plant steps, (1 - z^-acc_lag) / acc_dt."""
         dt, m = self.dt(V), self.model
         w = 2 * np.pi * np.array([a.bandwidth_hz for a in self.actuators])
         a = np.exp(-w * dt)
         z = zs[:, None]
+        rt_servo = w * a * (z - 1) / ((1 - a) * z * V)  # delta_dot / (V delta), Eqs. P1-P2
+        h = m.input_transfer_many(zs, self.X1, self.X2, rt_servo) * ((1 - a) / (z - a))[:, None]
+        p, s = newmark_pz(zs, self.alpha)
+        qd = (V * p / (m.ds * s))[:, None, None]  # qd = V rt q
+        zl = z if acc_lag == 1 else z**acc_lag
+        acc = np.where(self.rows.accel[None, :], (1 - 1 / zl) / acc_dt, 1.0)[:, :, None]
+        Y = (self.rows.Cq[None] + qd * self.rows.Cv[None]) * acc
+        return m.dynamic_matrices(zs, V, rho), h, Y
+
+    def dynamic_matrices(self, zs: NDArray, V: float, rho: float) -> NDArray:
+        """T_cl(z) (nz, n, n) of Eq. (L2) at every z of ``zs`` (Eq. L3 when the controller runs
+        at its own rate, N > 1)."""
+        zs = np.atleast_1d(np.asarray(zs, dtype=complex))
+        N = self.ratio(V)
         with np.errstate(all="ignore"):  # a pole of the servo or the controller: not a root
-            rt_servo = w * a * (z - 1) / ((1 - a) * z * V)  # delta_dot / (V delta), Eqs. P1-P2
-            h = m.input_transfer_many(zs, self.X1, self.X2, rt_servo) * ((1 - a) / (z - a))[:, None]
-            p, s = newmark_pz(zs, self.alpha)
-            qd = (V * p / (m.ds * s))[:, None, None]  # qd = V rt q
-            acc = np.where(self.rows.accel[None, :], (1 - 1 / z) / dt, 1.0)[:, :, None]
-            Y = (self.rows.Cq[None] + qd * self.rows.Cv[None]) * acc
+            if N > 1:
+                return self._lifted_dynamic_matrices(zs, V, rho, N)
+            T, h, Y = self._open_terms(zs, V, rho, self.dt(V), 1)
             Ak, Bk, Ck, Dk = self._controller(V)
             K = Dk[None] + np.stack([_transfer(Ak, Bk, Ck, z) for z in zs])
-            return m.dynamic_matrices(zs, V, rho) - rho * V * V * h @ (K @ Y)
+            return T - rho * V * V * h @ (K @ Y)
+
+    def _lifted_dynamic_matrices(self, zs: NDArray, V: float, rho: float, N: int) -> NDArray:
+        """T_cl(z) of Eq. (L3): the held command's hold H(z) = sum_j<N z^-j, the sensors sampled
+        at the controller's instants (the aliases z w^m, w = exp(2 pi i / N)), K at z^N."""
+        c = controller_at_rate(self.ctrl, V, self.dt(V))[0]
+        zeta = zs**N
+        K = c.D[None] + np.stack([_transfer(c.A, c.B, c.C, x) for x in zeta])
+        q2 = rho * V * V
+        terms = []
+        for m in range(N):
+            zm = zs * np.exp(2j * np.pi * m / N)
+            T, h, Y = self._open_terms(zm, V, rho, c.dt, N)
+            F = h * sum(zm ** (-j) for j in range(N))[:, None, None]  # the hold of Eq. (L3)
+            terms.append((T, F, Y))
+        T0, F0, Y0 = terms[0]
+        M = sum(Y @ np.linalg.solve(T, q2 * F) for T, F, Y in terms[1:]) / N
+        na = K.shape[1]
+        U = np.linalg.solve(np.eye(na)[None] - K @ M, K @ Y0 / N)  # u_c per q of Eq. (L3)
+        return T0 - q2 * F0 @ U
 
     def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
         """T_cl(z) of Eq. (L2)."""
@@ -246,8 +360,8 @@ def closed_loop_stability(
         rigid_share=0.0,  # a controller moves roots of any make-up: every lightly damped one
     )  # fmt: skip
     loop_margins = [
-        loop.margins.get(V) or loop_margins_at(
-            control_plant(model, aircraft, V, rho, acts, sensors), ctrl.at(V), acts, n_freq
+        loop.margins.get(V) or own_rate_margins(
+            control_plant(model, aircraft, V, rho, acts, sensors), ctrl, V, acts, n_freq
         )
         for V in speeds.tolist()
     ] if margins else []  # the tracker's plants gave most (one plant a speed)  # fmt: skip
@@ -276,6 +390,14 @@ def closed_loop_stability(
             "unresolved_branches": res.unresolved,
         },
     )
+
+
+def own_rate_margins(
+    plant: DiscreteStateSpace, ctrl: Controller, V: float, acts: list[Actuator], n_freq: int
+) -> list[LoopMargins]:
+    """``loop_margins_at`` of the controller at V at its own rate (the lifted plant, N > 1)."""
+    c, N = controller_at_rate(ctrl, V, plant.dt)
+    return loop_margins_at(lifted_plant(plant, N) if N > 1 else plant, c, acts, n_freq)
 
 
 def loop_margins_at(

@@ -89,6 +89,27 @@ class Controller:
         A = scipy.linalg.block_diag(lo.A, A2)
         return Controller(A, np.vstack([lo.B, B2]), np.hstack([(1 - w) * lo.C, w * C2]), D, *rest)
 
+    def rate_ratio(self, dt: float) -> int | None:
+        """N when the controller's dt is N plant steps ``dt`` (an integer N >= 1, to 1e-9
+        relative): the controller can run at its own rate; None: only re-sampled."""
+        N = round(self.dt / dt)
+        return int(N) if N >= 1 and abs(N * dt - self.dt) <= 1e-9 * self.dt else None
+
+    def own_rate_at(self, speed_ms: float) -> Controller:
+        """The controller at ``speed_ms`` at its own rate there: a schedule whose points were
+        designed on one lattice (dt_i V_i = ds the same for all, to 1e-9) runs at that lattice's
+        step ds / V, the blend of Eq. S1 re-sampled to it (Tustin, as ``at`` does its points);
+        else ``at(speed_ms)`` as it is."""
+        c = self.at(speed_ms)
+        ds = [p.dt * v for p, v in zip(self.points, self.schedule_ms, strict=True)]
+        if not ds or max(ds) - min(ds) > 1e-9 * max(ds):
+            return c
+        dt = ds[0] / float(speed_ms)
+        if abs(dt - c.dt) <= 1e-12 * c.dt:
+            return c
+        rest = (list(c.input_names), list(c.output_names), c.design, dict(c.info))
+        return Controller(*c.resampled(dt), dt, *rest)
+
     def resampled(self, dt: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """(A, B, C, D) at sample time ``dt`` by Tustin through the continuous equivalent."""
         if self.scheduled:

@@ -1,23 +1,29 @@
 """The controller in the nonlinear free-flight simulation (issue 15, item 4; first slice).
 
 ``simulate_closed_loop`` runs ``coupling.body_frame_dynamic.simulate_free_flight_aeroelastic``
-from the trim with the controller in the loop through the simulation's own hooks: after each
-step (``on_step``) the sensors are read from the nonlinear state, the controller (re-sampled
-to the simulation step, control/controller.py) advances one step, its command goes through the
-servo (Eq. P1 of control/plant.py) with the actuator's rate and position limits applied, and the
-servo's trajectory over the next step is the run's deflection history (``control_history``:
+from the trim with the controller in the loop through the simulation's own hooks: the
+controller runs at its own sample rate: when its dt_c is N run steps dt (an integer N, to 1e-9
+relative) the sensors are read from the nonlinear state and the controller advances at the
+controller instants t = k dt_c only (``on_step`` of every N-th step), its command held between
+(zero-order hold); a dt_c that is no integer multiple of the run's step keeps the emulation:
+the controller re-sampled to dt by Tustin (control/controller.py) advances every step (the
+history's ``controller_rate`` says which: "own" or "re-sampled"). Every run step the held
+command goes through the servo (Eq. P1 of control/plant.py, its exact step at dt) with the
+actuator's rate and position limits applied, and the servo's trajectory over the next step is
+the run's deflection history (``control_history``:
 trim deflection + servo output at t, under the command held over the step; its time derivative
 is the run's hinge rate, the delta_dot of Eq. P2, as in the linear plant).
 
 Sensors from the nonlinear state (frame A attached at the trim's reference node, the centre
 node; G inertial, z up):
   ``q``: omega_A,y plus the rotation rate of the centre node relative to A (nose up);
-  ``az_<f>`` / ``az_left_<f>``: the backward difference over a step of the vertical inertial
+  ``az_<f>`` / ``az_left_<f>``: the backward difference over the controller's sample interval
+  dt_c (a step when N = 1; the plant row's definition at dt_c) of the vertical inertial
   velocity of the wing node, z of C_GA (v_A + omega_A x x_A + xdot_A);
   ``root_mx``: the right wing-root bending moment about x_A, the element's internal force at the
   root section (``linear.signals.section_resultant``, of which the plant's row is the
   derivative, ``root_load_output``), less its value at the trim;
-  ``az_cg``: the backward difference of the vertical inertial velocity of the centre of mass,
+  ``az_cg``: the backward difference over dt_c of the vertical inertial velocity of the CoG,
   z of C_GA (v_A + omega_A x c_A + R_t^T M eta_dot / m), c_A and the momentum map at the trim.
   ``tip_uz``: the right tip's vertical elastic deflection, z of the displacement from the trim
   (translations, and the spins of the rotations) less its mass-weighted rigid-body part,
@@ -55,9 +61,13 @@ class LoopHistory:
     sensors: list[NDArray] = field(default_factory=list)
     commands: list[NDArray] = field(default_factory=list)
     deflections: list[NDArray] = field(default_factory=list)
+    controller_rate: str = "re-sampled"  # "own": at its dt_c, held between; or by Tustin at dt
+    controller_dt_s: float = float("nan")
 
     def arrays(self) -> dict[str, NDArray]:
         return {
+            "controller_rate": np.array(self.controller_rate),
+            "controller_dt_s": np.array(self.controller_dt_s),
             "time_s": np.array(self.time_s),
             "sensors": np.array(self.sensors),
             "commands": np.array(self.commands),
@@ -111,8 +121,16 @@ class ControllerInTheLoop:
         self.aircraft = aircraft
         self.acts = [Actuator.from_dict(a) for a in ctrl.info["actuators"]]
         self.names = list(ctrl.input_names)
-        self.Ak, self.Bk, self.Ck, self.Dk = ctrl.resampled(dt)
+        N = ctrl.rate_ratio(dt)
+        if N is not None and N > 1:  # its own rate: every N-th step, the command held between
+            self.Ak, self.Bk, self.Ck, self.Dk = ctrl.A, ctrl.B, ctrl.C, ctrl.D
+        else:  # N = 1 (as designed) or no integer ratio: the Tustin emulation at dt
+            self.Ak, self.Bk, self.Ck, self.Dk = ctrl.resampled(dt)
+        self.every = N or 1
+        self.controller_rate = "own" if N is not None else "re-sampled"
         self.dt = dt
+        self.dt_c = self.every * dt  # the controller's sample interval in the run
+        self.y = np.zeros(len(ctrl.input_names))  # the last sampled sensors
         self.xk = np.zeros(ctrl.order)
         self.delta = np.zeros(len(self.acts))
         self.command = np.zeros(len(self.acts))
@@ -131,7 +149,7 @@ class ControllerInTheLoop:
         self.elastic: tuple | None = None  # trim state, rigid modes, mass-weighted left inverse
         self.segments: list[ServoStep] = []
         self.t0s: list[float] = []  # segment start times, for bisection
-        self.history = LoopHistory()
+        self.history = LoopHistory(controller_rate=self.controller_rate, controller_dt_s=self.dt_c)
 
     def sensors(self, state) -> NDArray:
         """The sensor readings of the nonlinear state (module docstring)."""
@@ -155,7 +173,7 @@ class ControllerInTheLoop:
                 v_G = C @ (v_A + np.cross(w_A, x_A) + state.eta_dot[6 * n : 6 * n + 3])
             v_prev = self.v_prev.get(s, v_G[2])
             self.v_prev[s] = v_G[2]
-            out.append((v_G[2] - v_prev) / self.dt)
+            out.append((v_G[2] - v_prev) / self.dt_c)  # over the controller's interval
         return np.array(out)
 
     def cg_velocity_A(self, state) -> NDArray:
@@ -194,11 +212,19 @@ class ControllerInTheLoop:
         u_el = u - R_r @ (left @ u)
         return float(u_el[6 * self.tip + 2])
 
+    def samples(self, t: float) -> bool:
+        """t is a controller instant k dt_c (every ``every``-th step; the first call too)."""
+        return not self.history.time_s or round(t / self.dt) % self.every == 0
+
     def on_step(self, k: int, t: float, state, uv) -> None:
-        """Read the sensors, advance the controller and the limited servo (Eq. P1)."""
-        y = self.sensors(state)
-        c = self.Ck @ self.xk + self.Dk @ y + self.pulse(t)
-        self.xk = self.Ak @ self.xk + self.Bk @ y
+        """At a controller instant read the sensors and advance the controller, else hold its
+        command (zero-order hold); the limited servo (Eq. P1) every step."""
+        if self.samples(t):
+            y = self.y = self.sensors(state)
+            c = self.Ck @ self.xk + self.Dk @ y + self.pulse(t)
+            self.xk = self.Ak @ self.xk + self.Bk @ y
+        else:
+            y, c = self.y, self.command
         start = self.delta.copy()
         exact = np.ones(len(self.acts), bool)
         for j, act in enumerate(self.acts):
@@ -318,7 +344,9 @@ def closed_loop_hooks(
 
 
 def loop_datasets(ctrl: Controller, arrays: dict[str, NDArray]) -> dict[str, tuple[NDArray, dict]]:
-    """The loop histories as named datasets with their attributes (units, column names)."""
+    """The loop histories as named datasets with their attributes (units, column names; the
+    commands' ``controller_rate``, "own" or "re-sampled", and ``controller_dt_s``)."""
+    rate = {k: arrays[k].item() for k in ("controller_rate", "controller_dt_s") if k in arrays}
     units = ctrl.info.get("sensor_units") or [
         SENSOR_UNITS[sensor_kind(s)] for s in ctrl.input_names
     ]
@@ -330,7 +358,10 @@ def loop_datasets(ctrl: Controller, arrays: dict[str, NDArray]) -> dict[str, tup
             arrays["sensors"].reshape(n, -1),
             {"units": list(units), "names": list(ctrl.input_names)},
         ),
-        "commands": (arrays["commands"].reshape(n, -1), {"units": "rad", "names": acts}),
+        "commands": (
+            arrays["commands"].reshape(n, -1),
+            {"units": "rad", "names": acts, **rate},
+        ),
         "deflections": (
             arrays["deflections"].reshape(n, -1),
             {
