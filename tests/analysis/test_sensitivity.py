@@ -552,3 +552,33 @@ def test_a_reference_shape_without_mass_is_refused(crossing):
     ref = np.zeros_like(S.mode_shape(rd, 2))
     with pytest.raises(CaseError, match="reference"):
         S.branch_frequency_sensitivity(c, ref, [])
+
+
+@pytest.mark.parametrize("n_modes", [6, 12])
+def test_modal_onset_derivative_includes_the_modes_change(n_modes):
+    """With --n-modes the onset's derivative is that of the modal model rebuilt at p +- h (its
+    modes polished to round-off: the eigensolver's shapes carry ~1e-8 noise that a difference
+    over h divides by h), not of the design point's frozen modes."""
+    rd0 = get_case("ricketts-doggett", SMALL)
+    paths = ["beams.0.stiffness.GJ", "beams.0.stiffness.EI2[*]", "beams.0.mass_per_length[5]"]
+    vs = S.parse_variables(rd0, paths)
+    speeds = np.arange(40.0, 101.0, 10.0)
+    r = S.flutter_sensitivity(rd0, vs, speeds, 1.0, n_modes, 5.0)
+    frozen = S.flutter_sensitivity(rd0, vs, speeds, 1.0, n_modes, 5.0, modes="frozen")
+    assert "change included" in r.notes[0] and "frozen" in frozen.notes[0]
+    start = S.solve_onset(S.flutter_model(rd0, n_modes, 5.0), 1.0, r.value,
+                          2j * np.pi * r.extra["frequency_hz"])  # fmt: skip
+
+    def onset(d):
+        m = S.polished_modal_model(S.apply_design(rd0, d), n_modes, 5.0)
+        return S.solve_onset(m, 1.0, start.speed_ms, start.point.lam, start.point.v).speed_ms
+
+    worst_frozen = 0.0
+    for v in vs:
+        fd = central(onset, v.path, v.value, 1e-4)
+        # the step study (docs/sensitivity.md): <= 1e-6 relative at h = 1e-4 (h^2 truncation
+        # and the onset's round-off / h); 1e-5 leaves a margin, the frozen modes are off by
+        # up to 8.6e-2 (6 modes) and 2.9e-3 (12 modes) on these entries
+        assert abs(r.gradient[v.path] - fd) <= 1e-5 * abs(fd), (v.path, r.gradient[v.path], fd)
+        worst_frozen = max(worst_frozen, abs(frozen.gradient[v.path] - fd) / abs(fd))
+    assert worst_frozen > 1e-3  # the check tells the two apart

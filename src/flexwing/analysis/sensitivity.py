@@ -45,8 +45,15 @@ flutter root solves T(lambda, V, p) v = 0 (analysis/stability.py); with w^H T = 
 
 (implicit function theorem; r = V / ds, s(z) the Newmark relation of linear/beam.py); the
 onset itself is solved by Newton on Re lambda(V) = 0 with the same d lambda / dV. On a modal
-model (``n_modes`` given) the modes are frozen at the design point (the derivative of the
-projected problem; the default ``n_modes=None`` is the full-order model, where (O) is exact).
+model (``n_modes`` given) T_r = Phi^T T_f Phi (T_f the full-order T: every generalised piece is
+linear in Phi on each side), so dT_r/dp gains dPhi^T T_f Phi + Phi^T T_f dPhi, and only the part
+of dPhi M-orthogonal to span(Phi) moves a root (the rest is a change of basis within the span):
+
+    [[K - omega_j^2 M, M Phi], [Phi^T M, 0]] [dphi_j; mu] = [-(dK - omega_j^2 dM) phi_j; 0]   (N)
+
+(Nelson's method bordered by the retained modes: indifferent to their normalisation, sign and
+repeated retained roots; ``modes="frozen"``: the modes held, the derivative of the projected
+problem; the default ``n_modes=None`` is the full-order model, where (O) is exact).
 About the static aeroelastic equilibrium q*(V, p) at an incidence (``deformed``, as ``flexwing
 flutter --deformed --alpha``; ``lifting_flutter_sensitivity``) T depends on p also through q*:
 dT/dp = dT/dp|q* + dT/dq* dq*/dp (and the same for V), J dq*/dp = -dQ_stif/dp and
@@ -762,12 +769,85 @@ def _dT_dp(model: CoupledModel, lam: complex, V: float, dK, dM) -> NDArray:
     return Phi.T @ (dK @ Phi) + (r * r / s) * (Phi.T @ (dM @ Phi))
 
 
+@dataclass
+class RetainedModes:
+    """The modal model's basis on the free DOFs ``dofs``: Phi (nf, n), K and M there, and each
+    mode's bordered matrix [[K - omega_j^2 M, M Phi], [Phi^T M, 0]] factorised (Eq. N)."""
+
+    dofs: NDArray
+    Phi: NDArray
+    K: NDArray
+    M: NDArray
+    lus: list
+
+
+def retained_modes(aircraft: Aircraft, Phi: NDArray) -> RetainedModes:
+    """The bordered systems of the modal model's shapes ``Phi`` (6N, n) about the undeformed
+    structure, omega_j^2 the shapes' Rayleigh quotients."""
+    st = aircraft.structure
+    d = free_dofs(st)
+    K = tangent_stiffness(st, reference_state(st))[d][:, d].toarray()
+    M = mass_matrix(st)[d][:, d].toarray()
+    P = Phi[d]
+    MP = M @ P
+    lam = np.einsum("ij,ij->j", P, K @ P) / np.einsum("ij,ij->j", P, MP)
+    n = P.shape[1]
+    lus = [scipy.linalg.lu_factor(np.block([[K - lj * M, MP], [MP.T, np.zeros((n, n))]]))
+           for lj in lam]  # fmt: skip
+    return RetainedModes(d, P, K, M, lus)
+
+
+def basis_rate_outside(rm: RetainedModes, dK, dM) -> NDArray:
+    """The part of dPhi/dp M-orthogonal to span(Phi) (nf, n), Nelson's method bordered by the
+    retained modes: [[K - lam_j M, M Phi], [Phi^T M, 0]] [x_j; mu] = [-(dK - lam_j dM) phi_j; 0].
+    (K - lam_j M) dphi_j = -(dK - lam_j dM) phi_j + dlam_j M phi_j and the part of dphi_j in
+    span(Phi) (its normalisation, sign and the mixing of repeated retained roots) maps into
+    range(M Phi): a change of basis within the span, T_r -> C^T T_r + T_r C, which moves no
+    root (w^H T_r = 0, T_r v = 0), so only x_j enters; the system is regular while no
+    truncated root equals a retained one."""
+    d = rm.dofs
+    dKf, dMf = dK[np.ix_(d, d)], dM[np.ix_(d, d)]
+    n = rm.Phi.shape[1]
+    out = np.zeros_like(rm.Phi)
+    for j, lu in enumerate(rm.lus):
+        x = rm.Phi[:, j]
+        lj = x @ (rm.K @ x) / (x @ (rm.M @ x))
+        rhs = np.concatenate([-(dKf @ x - lj * (dMf @ x)), np.zeros(n)])
+        out[:, j] = scipy.linalg.lu_solve(lu, rhs)[: len(d)]
+    return out
+
+
+@dataclass
+class ModeChange:
+    """The modes' change in Eq. (O) on a modal model: the retained modes' bordered systems and
+    the full-order T_f at the onset, T_r = Phi^T T_f Phi (every generalised piece of
+    coupled_model is linear in Phi on each side), with T_f (Phi v) and T_f^T (Phi w-bar)."""
+
+    modes: RetainedModes
+    Tv: NDArray
+    Tw: NDArray  # T_f^H (Phi w), so that (Phi w)^H T_f y = Tw^H y
+
+
+def mode_change(
+    model: CoupledModel, aircraft: Aircraft, onset: Onset, rho: float, wake_chords: float,
+    alpha: float, alpha_deg: float = 0.0,
+) -> ModeChange:  # fmt: skip
+    """The full-order T_f at the onset and the retained modes' bordered systems (Eq. N)."""
+    rm = retained_modes(aircraft, model.beam.Phi)
+    full = flutter_model(aircraft, None, wake_chords, alpha, alpha_deg)
+    Tf = _T(full, onset.point.lam, onset.speed_ms, rho)
+    # the full model's coordinates are the free DOFs in free_dofs' order (linear_beam)
+    return ModeChange(rm, Tf @ (rm.Phi @ onset.point.v), Tf.conj().T @ (rm.Phi @ onset.left))
+
+
 def onset_gradient(
     model: CoupledModel, aircraft: Aircraft, onset: Onset, variables: Sequence[DesignVariable],
-    rho: float = 1.0, wake_chords: float = 10.0,
+    rho: float = 1.0, wake_chords: float = 10.0, modes: ModeChange | None = None,
 ) -> list[float]:  # fmt: skip
     """dV_F/dp for every variable, Eq. (O); the elastic axis moves the load transfer too: dT/dp
-    gains -rho V^2 dH/dx (sensitivity_geometry, exact; ``wake_chords`` as ``model``'s)."""
+    gains -rho V^2 dH/dx (sensitivity_geometry, exact; ``wake_chords`` as ``model``'s).
+    ``modes`` (a modal model): dT_r/dp gains dPhi^T T_f Phi + Phi^T T_f dPhi, dPhi by Eq. (N);
+    None: the modes frozen (exact on the full-order model)."""
     p, w = onset.point, onset.left
     den = np.vdot(w, onset.dT_dlam_v)
     out = []
@@ -778,9 +858,44 @@ def onset_gradient(
             V, z = onset.speed_ms, np.exp(p.lam * model.dt(onset.speed_ms))
             rate = node_shift_rate(aircraft, v.beams)
             dT = dT - rho * V * V * generalised_transfer_rate(model, aircraft, rate, z, wake_chords)
-        dlam = -np.vdot(w, dT @ p.v) / den
+        num = np.vdot(w, dT @ p.v)
+        if modes is not None:
+            dPhi = basis_rate_outside(modes.modes, dK, dM)
+            num += np.vdot(dPhi @ w, modes.Tv) + np.vdot(modes.Tw, dPhi @ p.v)
+        dlam = -num / den
         out.append(-dlam.real / onset.dlam_dV.real)
     return out
+
+
+def polished_modes(aircraft: Aircraft, Phi: NDArray, steps: int = 2) -> NDArray:
+    """``Phi`` (6N, n) of the undeformed clamped structure with each mode refined by Newton on
+    (K - lam M) x = 0, x^T M x = 1 (Jacobian [[K - lam M, -M x], [-x^T M, 0]], quadratic): the
+    eigensolver's shapes carry round-off that a difference over p +- h divides by h."""
+    rm = retained_modes(aircraft, Phi)
+    K, M, P = rm.K, rm.M, rm.Phi.copy()
+    for _ in range(steps):
+        for j in range(P.shape[1]):
+            x = P[:, j]
+            Mx = M @ x
+            lam = x @ (K @ x) / (x @ Mx)
+            J = np.block([[K - lam * M, -Mx[:, None]], [-Mx[None, :], np.zeros((1, 1))]])
+            F = np.concatenate([K @ x - lam * Mx, [-0.5 * (x @ Mx - 1.0)]])
+            P[:, j] = x - np.linalg.solve(J, F)[:-1]
+    out = np.zeros_like(Phi)
+    out[rm.dofs] = P
+    return out
+
+
+def polished_modal_model(aircraft: Aircraft, n_modes: int, wake_chords: float = 10.0,
+                         alpha: float = 0.01) -> CoupledModel:  # fmt: skip
+    """The clamped modal model on its ``polished_modes`` (M = Phi^T M Phi, K = Phi^T K Phi):
+    the rebuilt modal model of a finite-difference check, without the eigensolver's noise."""
+    beam = linear_beam(aircraft.structure, None, n_modes)
+    beam = dataclasses.replace(beam, Phi=polished_modes(aircraft, beam.Phi))
+    return coupled_model(aircraft, None, wake_chords, alpha, basis=beam)
+
+
+MODE_CHOICES = ("exact", "frozen")  # a modal model's onset: the modes' change, or held
 
 
 def flutter_model(aircraft: Aircraft, n_modes: int | None = None, wake_chords: float = 10.0,
@@ -804,13 +919,19 @@ def flutter_sensitivity(
     alpha: float = 0.01,
     alpha_deg: float = 0.0,
     deformed: bool = False,
+    modes: str = "exact",
 ) -> Sensitivity:
     """The clamped flutter onset (first oscillatory crossing over ``speeds_ms``, refined to
     Re lambda = 0 by Newton) and dV_F/dp, Eq. (O), about the undeformed lattice at ``alpha_deg``
     (lifting where not 0: its reference-loading terms depend on the lattice only, so dT/dp keeps
     Eq. (O)'s form; the elastic axis refused there); ``deformed``: about the static aeroelastic
-    equilibrium at ``alpha_deg`` (``lifting_flutter_sensitivity``, full order only)."""
+    equilibrium at ``alpha_deg`` (``lifting_flutter_sensitivity``, full order only). ``modes``
+    (a modal model, ``n_modes``): "exact" the modes' change included (Eq. N), "frozen" the
+    modes held at the design point (the derivative of the projected problem)."""
     from flexwing.analysis.flutter import flutter_analysis
+
+    if modes not in MODE_CHOICES:
+        raise CaseError("--modes", modes, f"one of {', '.join(MODE_CHOICES)}")
 
     if deformed:
         if n_modes is not None:
@@ -828,12 +949,17 @@ def flutter_sensitivity(
         raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
                         "a range bracketing a flutter onset (none found)")  # fmt: skip
     onset = solve_onset(model, rho, first.speed_ms, 2j * np.pi * first.frequency_hz)
-    grads = onset_gradient(model, aircraft, onset, variables, rho, wake_chords)
+    change = (mode_change(model, aircraft, onset, rho, wake_chords, alpha, alpha_deg)
+              if n_modes is not None and modes == "exact" else None)  # fmt: skip
+    grads = onset_gradient(model, aircraft, onset, variables, rho, wake_chords, change)
     notes = (
         []
         if n_modes is None
         else [f"modal model ({model.n} modes): the modes are frozen at the design point"]
-    )
+        if change is None
+        else [f"modal model ({model.n} modes): the modes' change included (Nelson's method "
+              "bordered by the retained modes; the derivative of the rebuilt modal model)"]
+    )  # fmt: skip
     extra = {"frequency_hz": onset.point.lam.imag / (2 * np.pi), "branch": first.branch,
              "mechanism": first.mechanism, "rho": rho, "n_dof": model.n,
              "bisected_speed_ms": first.speed_ms, "alpha_deg": alpha_deg,
@@ -1201,9 +1327,11 @@ def sensitivity(
     wake_chords: float = 10.0,
     free_method: str = FREE_METHOD,
     deformed: bool = False,
+    modes: str = "exact",
 ) -> Sensitivity:
     """Value and gradient of ``of`` (``OUTPUTS``) with respect to the paths ``wrt``; every
     input checked before any work (``free_method``: ``free_onset_gradient``'s method;
+    ``modes``: a clamped modal flutter_speed's modes, ``flutter_sensitivity``'s;
     ``alpha_deg``: the incidence of tip_displacement, default 1 deg, or of flutter_speed's
     reference, default 0 (flexwing flutter's); ``deformed``: flutter_speed about the static
     equilibrium at ``alpha_deg``)."""
@@ -1215,7 +1343,8 @@ def sensitivity(
         if speeds_ms is None:
             raise CaseError("--speeds", None, "a speed grid for flutter_speed, e.g. 40:200:10")
         return flutter_sensitivity(aircraft, variables, speeds_ms, rho, n_modes, wake_chords,
-                                   alpha_deg=alpha_deg or 0.0, deformed=deformed)  # fmt: skip
+                                   alpha_deg=alpha_deg or 0.0, deformed=deformed,
+                                   modes=modes)  # fmt: skip
     if of == "divergence_q":
         return divergence_sensitivity(aircraft, variables)
     if of == "tip_displacement":

@@ -62,8 +62,13 @@ from flexwing.cli.core import (
 @rho_option
 @click.option(
     "--n-modes", type=int, default=None,
-    help="Modal model for flutter_speed (modes frozen at the design point) [default: full "
+    help="Modal model for flutter_speed (the modes' change per --modes) [default: full "
     "order]; modes of bff_speed / onset:N (rebuilt at every trim) [default: 16].",
+)  # fmt: skip
+@click.option(
+    "--modes", type=click.Choice(["exact", "frozen"]), default="exact", show_default=True,
+    help="flutter_speed with --n-modes: exact the modes' change included (the derivative of "
+    "the rebuilt modal model), frozen the modes held at the design point.",
 )  # fmt: skip
 @wake_chords_option(10.0, "Wake length (chords).")
 @click.option(
@@ -91,6 +96,7 @@ def sensitivity(
     rho: float | None,
     n_modes: int | None,
     wake_chords: float,
+    modes: str,
     method: str,
     as_json: bool,
     insist: bool,
@@ -121,7 +127,7 @@ def sensitivity(
     result = sensitivity(
         aircraft, of, wrt, speeds_ms=grid, rho=case_rho(aircraft, rho), speed_ms=speed,
         alpha_deg=alpha_deg, n_modes=n_modes, wake_chords=wake_chords, free_method=method,
-        deformed=deformed,
+        deformed=deformed, modes=modes,
     )  # fmt: skip
     report({"case": aircraft.name, **result.to_dict()}, as_json, print_sensitivity)
 
