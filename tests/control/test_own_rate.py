@@ -211,3 +211,41 @@ def test_nonlinear_accelerometer_differences_over_the_controller_interval():
     az = np.array(loop.history.sensors)[:, 2]  # az_0.9: the node moves with A
     assert az[0] == 0.0 and az[1] == 0.0  # held between t = 0 and t = dt_c
     assert az[2] == pytest.approx(1.0 / 0.02, rel=1e-12)  # over dt_c, not (1 - 0.4) / dt
+
+
+def trapezoidal_plant(dt: float):
+    """A continuous plant (modes at 5 and 20 rad/s, a 20 Hz servo, a rate and an acceleration
+    sensor) stepped by the trapezoidal rule at ``dt`` under the held command: O((omega dt)^2)."""
+    Ac = np.zeros((5, 5))
+    for i, (w, zeta) in enumerate(((5.0, 0.3), (20.0, 0.05))):
+        Ac[2 * i, 2 * i + 1] = 1.0
+        Ac[2 * i + 1, 2 * i : 2 * i + 2] = -(w**2), -2 * zeta * w
+        Ac[2 * i + 1, 4] = w**2 * (1.0 if i == 0 else 0.5)  # the surface's force on the mode
+    wa = 2 * np.pi * 20.0
+    Ac[4, 4] = -wa
+    Bc = np.zeros((5, 2))
+    Bc[4, 0], Bc[1, 1], Bc[3, 1] = wa, 1.0, 2.0  # command (servo), gust
+    L, R = np.eye(5) - 0.5 * dt * Ac, np.eye(5) + 0.5 * dt * Ac
+    As, Bs = np.linalg.solve(L, R), np.linalg.solve(L, dt * Bc)
+    Cs = np.array([[0, 1.0, 0, 0.5, 0], [0, 1.0, 0, 1.0, 0]])  # a rate; a velocity (az)
+    return toy_plant(As, Bs, Cs, [False, True], dt)
+
+
+def test_slow_roots_of_the_plant_at_half_the_step_are_those_at_the_step():
+    """The same continuous plant at dt / 2 (lifted, N = 2) and at dt, closed with the same
+    controller at dt: the closed-loop roots below 30 rad/s agree within the trapezoidal rule's
+    error, |d lambda| / |lambda| ~ (|lambda| dt)^2 / 12 < 0.02 at |lambda| dt < 0.5 (seen 0.011)."""
+    dt = 0.02
+    ctrl = Controller(np.array([[0.5]]), np.array([[0.2, 0.0]]), np.array([[-0.3]]),
+                      np.array([[-0.05, -0.002]]), dt, ["s0", "s1"], ["c"], "toy")  # fmt: skip
+
+    def roots(p):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = np.log(np.linalg.eigvals(closed_loop_matrices(p, ctrl)[0]).astype(complex))
+        lam = lam / p.dt
+        return lam[np.isfinite(lam) & (np.abs(lam) < 30.0) & (np.abs(lam) > 1e-6)]
+
+    coarse, fine = roots(trapezoidal_plant(dt)), roots(lifted_plant(trapezoidal_plant(dt / 2), 2))
+    assert len(coarse) == len(fine) >= 4
+    for lam in coarse:
+        assert np.min(np.abs(fine - lam)) < 0.02 * abs(lam)
