@@ -582,3 +582,26 @@ def test_modal_onset_derivative_includes_the_modes_change(n_modes):
         assert abs(r.gradient[v.path] - fd) <= 1e-5 * abs(fd), (v.path, r.gradient[v.path], fd)
         worst_frozen = max(worst_frozen, abs(frozen.gradient[v.path] - fd) / abs(fd))
     assert worst_frozen > 1e-3  # the check tells the two apart
+
+
+def test_modal_onset_with_a_repeated_retained_root(crossing):
+    """At the exact crossing (frequency:2 = :3) the retained span of 3 modes is smooth (Eq. N is
+    indifferent to the mixing of repeated retained roots): the derivative matches the
+    rebuilt modal model (1.5e-6 at h = 1e-4 in the step study; the frozen modes 12-20 % off);
+    2 modes split the repeated root, refused before any analysis."""
+    _, c = crossing
+    vs = S.parse_variables(c, ["beams.0.stiffness.EI2[1]", "beams.0.stiffness.EI2[5]"])
+    speeds = np.arange(20.0, 121.0, 10.0)
+    with pytest.raises(CaseError, match="repeated root"):
+        S.flutter_sensitivity(c, vs, speeds, 1.0, 2, 5.0)
+    r = S.flutter_sensitivity(c, vs, speeds, 1.0, 3, 5.0)
+    start = S.solve_onset(S.flutter_model(c, 3, 5.0), 1.0, r.value,
+                          2j * np.pi * r.extra["frequency_hz"])  # fmt: skip
+
+    def onset(d):
+        m = S.polished_modal_model(S.apply_design(c, d), 3, 5.0)
+        return S.solve_onset(m, 1.0, start.speed_ms, start.point.lam, start.point.v).speed_ms
+
+    for v in vs:
+        fd = central(onset, v.path, v.value, 1e-4)
+        assert abs(r.gradient[v.path] - fd) <= 1e-5 * abs(fd), (v.path, r.gradient[v.path], fd)

@@ -792,6 +792,13 @@ def retained_modes(aircraft: Aircraft, Phi: NDArray) -> RetainedModes:
     MP = M @ P
     lam = np.einsum("ij,ij->j", P, K @ P) / np.einsum("ij,ij->j", P, MP)
     n = P.shape[1]
+    if n < len(d):  # the span of the lowest n is differentiable only if root n+1 is apart
+        next_lam = scipy.linalg.eigh(K, M, eigvals_only=True, subset_by_index=[n, n])[0]
+        if next_lam - lam.max() <= 2 * REPEATED_RTOL * next_lam:
+            raise CaseError("--n-modes", n, f"a count that does not split a repeated root (modes "
+                            f"{n} and {n + 1} within {REPEATED_RTOL:g}: the retained span is "
+                            "not differentiable there; --modes frozen, another count or full "
+                            "order)")  # fmt: skip
     lus = [scipy.linalg.lu_factor(np.block([[K - lj * M, MP], [MP.T, np.zeros((n, n))]]))
            for lj in lam]  # fmt: skip
     return RetainedModes(d, P, K, M, lus)
@@ -830,10 +837,10 @@ class ModeChange:
 
 def mode_change(
     model: CoupledModel, aircraft: Aircraft, onset: Onset, rho: float, wake_chords: float,
-    alpha: float, alpha_deg: float = 0.0,
+    alpha: float, alpha_deg: float = 0.0, rm: RetainedModes | None = None,
 ) -> ModeChange:  # fmt: skip
     """The full-order T_f at the onset and the retained modes' bordered systems (Eq. N)."""
-    rm = retained_modes(aircraft, model.beam.Phi)
+    rm = retained_modes(aircraft, model.beam.Phi) if rm is None else rm
     full = flutter_model(aircraft, None, wake_chords, alpha, alpha_deg)
     Tf = _T(full, onset.point.lam, onset.speed_ms, rho)
     # the full model's coordinates are the free DOFs in free_dofs' order (linear_beam)
@@ -942,6 +949,8 @@ def flutter_sensitivity(
     if alpha_deg != 0.0:  # the lifting undeformed lattice: its loading terms do not depend on p
         check_lifting_variables(variables)
     model = flutter_model(aircraft, n_modes, wake_chords, alpha, alpha_deg)
+    exact = n_modes is not None and modes == "exact"
+    rm = retained_modes(aircraft, model.beam.Phi) if exact else None  # a split root refused
     res = flutter_analysis(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha, model=model,
                            alpha_deg=alpha_deg)  # fmt: skip
     first = first_flutter(res.instabilities)
@@ -949,8 +958,8 @@ def flutter_sensitivity(
         raise CaseError("--speeds", f"{speeds_ms[0]:g}..{speeds_ms[-1]:g} m/s",
                         "a range bracketing a flutter onset (none found)")  # fmt: skip
     onset = solve_onset(model, rho, first.speed_ms, 2j * np.pi * first.frequency_hz)
-    change = (mode_change(model, aircraft, onset, rho, wake_chords, alpha, alpha_deg)
-              if n_modes is not None and modes == "exact" else None)  # fmt: skip
+    change = (mode_change(model, aircraft, onset, rho, wake_chords, alpha, alpha_deg, rm)
+              if exact else None)  # fmt: skip
     grads = onset_gradient(model, aircraft, onset, variables, rho, wake_chords, change)
     notes = (
         []
