@@ -249,3 +249,18 @@ def test_slow_roots_of_the_plant_at_half_the_step_are_those_at_the_step():
     assert len(coarse) == len(fine) >= 4
     for lam in coarse:
         assert np.min(np.abs(fine - lam)) < 0.02 * abs(lam)
+
+
+def test_nonlinear_run_with_the_controller_at_twice_the_step():
+    """A run at dt with the controller at 2 dt (tiny mesh, 4 steps from the trim, a command
+    pulse): the command changes at t = 0 and 2 dt only, the servo moves every step."""
+    from flexwing.control.nonlinear import simulate_closed_loop
+
+    ac = sfw(0.1, n_elements=10, m_chordwise=2)
+    dt = 0.005
+    _, h = simulate_closed_loop(ac, _controller(ac, 2 * dt), 40.0, 4 * dt, pulse_deg=2.0,
+                                pulse_s=0.5 * dt, dt=dt)  # fmt: skip
+    assert h["controller_rate"].item() == "own" and h["controller_dt_s"].item() == 2 * dt
+    c, d = h["commands"][:, 0], h["deflections"][:, 0]
+    assert c[1] == c[0] and c[3] == c[2] and c[2] != c[0]  # held; the pulse ended at 0.5 dt
+    assert np.all(np.diff(d) != 0.0)
