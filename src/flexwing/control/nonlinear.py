@@ -90,13 +90,15 @@ def linear_closed_loop_roots(
     model, aircraft: Aircraft, ctrl: Controller, speed: float, rho: float = 1.225
 ) -> NDArray:
     """Continuous roots (1/s) of the full-order linear closed loop at ``speed`` (Eq. L1 of
-    control/closed_loop.py), the prediction a nonlinear run is compared with; the plant's
-    neutral roots at z = 0 (pure delays) dropped."""
-    from flexwing.control.closed_loop import closed_loop_matrices
+    control/closed_loop.py; the lifted loop, Eq. L4, when the controller's dt is N > 1 plant
+    steps, as the nonlinear run holds it), the prediction a nonlinear run is compared with; the
+    plant's neutral roots at z = 0 (pure delays) dropped."""
+    from flexwing.control.closed_loop import closed_loop_matrices, own_rate_plant
     from flexwing.control.plant import control_plant
 
     acts = [Actuator.from_dict(a) for a in ctrl.info["actuators"]]
     plant = control_plant(model, aircraft, speed, rho, acts, list(ctrl.input_names))
+    plant = own_rate_plant(plant, ctrl)
     z = np.linalg.eigvals(closed_loop_matrices(plant, ctrl)[0]).astype(complex)
     z = z[np.abs(z) > 1e-300]
     return np.log(z) / plant.dt
