@@ -1,6 +1,7 @@
 """Cost of the flutter-onset gradient against one flutter analysis and against finite differences.
 
-R&D wing (full-order model, every free DOF), gradient with respect to GJ and EI2 per element and
+R&D wing (full-order model, every free DOF; ``--n-modes N`` the modal model, the modes' change
+included), gradient with respect to GJ and EI2 per element and
 the mass per length (2 n_elements + 1 variables). Prints the minimum over ``--repeat``
 interleaved runs of: the model build, one flutter analysis (tracking and bisection), the Newton
 refinement of the onset, the gradient (analysis/sensitivity.py Eq. O), and one central-difference
@@ -38,23 +39,31 @@ from flexwing.analysis.flutter import flutter_analysis
 from flexwing.cases import get_case
 
 
-def one_run(aircraft, variables, speeds, wake_chords: float) -> dict[str, tuple[float, float]]:
-    """(CPU, wall) seconds of every step of one gradient."""
+def one_run(
+    aircraft, variables, speeds, wake_chords: float, n_modes: int | None = None
+) -> dict[str, tuple[float, float]]:
+    """(CPU, wall) seconds of every step of one gradient (``n_modes``: the modal model, the
+    modes' change included: its bordered systems and the full-order T_f in the gradient)."""
     t = [(time.process_time(), time.perf_counter())]
-    model = S.flutter_model(aircraft, None, wake_chords)
+    model = S.flutter_model(aircraft, n_modes, wake_chords)
     t.append((time.process_time(), time.perf_counter()))
-    res = flutter_analysis(aircraft, speeds, 1.0, None, wake_chords, model=model)
+    res = flutter_analysis(aircraft, speeds, 1.0, n_modes, wake_chords, model=model)
     t.append((time.process_time(), time.perf_counter()))
     first = first_flutter(res.instabilities)
     onset = S.solve_onset(model, 1.0, first.speed_ms, 2j * np.pi * first.frequency_hz)
     t.append((time.process_time(), time.perf_counter()))
-    S.onset_gradient(model, aircraft, onset, variables)
+    change = None if n_modes is None else S.mode_change(model, aircraft, onset, 1.0, wake_chords,
+                                                        0.01)  # fmt: skip
+    S.onset_gradient(model, aircraft, onset, variables, 1.0, wake_chords, change)
+    t.append((time.process_time(), time.perf_counter()))
+    S.onset_gradient(model, aircraft, onset, variables, 1.0, wake_chords)
     t.append((time.process_time(), time.perf_counter()))
     changed = S.apply_design(aircraft, {variables[0].path: 1.0001})
-    m = S.flutter_model(changed, None, wake_chords)
+    m = S.flutter_model(changed, n_modes, wake_chords)
     S.solve_onset(m, 1.0, onset.speed_ms, onset.point.lam, onset.point.v)
     t.append((time.process_time(), time.perf_counter()))
-    names = ("model", "flutter_analysis", "onset_newton", "gradient", "fd_point")
+    names = ("model", "flutter_analysis", "onset_newton", "gradient", "gradient_frozen",
+             "fd_point")  # fmt: skip
     steps = [tuple(np.subtract(b, a)) for a, b in zip(t[:-1], t[1:], strict=True)]
     tags = {"V_F": (onset.speed_ms,) * 2, "n": (model.n,) * 2}
     return dict(zip(names, steps, strict=True)) | tags
@@ -115,6 +124,7 @@ def main() -> None:
     ap.add_argument("--m-chordwise", type=int, default=4)
     ap.add_argument("--wake-chords", type=float, default=5.0)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--n-modes", type=int, default=None, help="the modal model [full order]")
     ap.add_argument("--speeds", default="30:90:5", help="--free: the analysis's grid lo:hi:step")
     a = ap.parse_args()
     if a.free:
@@ -125,12 +135,15 @@ def main() -> None:
     paths = ["beams.0.stiffness.GJ[*]", "beams.0.stiffness.EI2[*]", "beams.0.mass_per_length"]
     variables = S.parse_variables(aircraft, paths)
     speeds = np.arange(40.0, 101.0, 10.0)
-    runs = [one_run(aircraft, variables, speeds, a.wake_chords) for _ in range(a.repeat)]
+    runs = [one_run(aircraft, variables, speeds, a.wake_chords, a.n_modes)
+            for _ in range(a.repeat)]  # fmt: skip
     best = {k: tuple(min(r[k][i] for r in runs) for i in (0, 1)) for k in runs[0]}
     n_var = len(variables)
-    print(f"load average {os.getloadavg()[0]:.1f}; {n_var} variables, {best['n'][0]} DOFs, "
+    kind = "full order" if a.n_modes is None else f"{a.n_modes} modes, their change exact"
+    print(f"load average {os.getloadavg()[0]:.1f}; {kind}; {n_var} variables, {best['n'][0]} DOFs, "
           f"V_F = {best['V_F'][0]:.4f} m/s; min of {a.repeat}")  # fmt: skip
-    for k in ("model", "flutter_analysis", "onset_newton", "gradient", "fd_point"):
+    for k in ("model", "flutter_analysis", "onset_newton", "gradient", "gradient_frozen",
+              "fd_point"):  # fmt: skip
         print(f"  {k:18s} {best[k][0]:8.3f} CPU-s {best[k][1]:8.3f} s wall")
     for i, clock in ((0, "CPU"), (1, "wall")):
         r = (best["onset_newton"][i] + best["gradient"][i]) / best["flutter_analysis"][i]
