@@ -587,7 +587,7 @@ def test_modal_onset_derivative_includes_the_modes_change(n_modes):
 def test_modal_onset_with_a_repeated_retained_root(crossing):
     """At the exact crossing (frequency:2 = :3) the retained span of 3 modes is smooth (Eq. N is
     indifferent to the mixing of repeated retained roots): the derivative matches the
-    rebuilt modal model (1.5e-6 at h = 1e-4 in the step study; the frozen modes 12-20 % off);
+    rebuilt modal model (1.5e-6 at h = 1e-4 in the step study; the frozen modes 3-18 % off);
     2 modes split the repeated root, refused before any analysis."""
     _, c = crossing
     vs = S.parse_variables(c, ["beams.0.stiffness.EI2[1]", "beams.0.stiffness.EI2[5]"])
