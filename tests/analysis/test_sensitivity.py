@@ -605,3 +605,21 @@ def test_modal_onset_with_a_repeated_retained_root(crossing):
     for v in vs:
         fd = central(onset, v.path, v.value, 1e-4)
         assert abs(r.gradient[v.path] - fd) <= 1e-5 * abs(fd), (v.path, r.gradient[v.path], fd)
+
+
+def test_cli_modes_choice_and_its_note():
+    """--modes exact (the default) and frozen reach the modal onset; the note says which."""
+    from click.testing import CliRunner
+
+    args = ["sensitivity", "ricketts-doggett", "--set", "n_elements=6", "--set", "m_chordwise=4",
+            "--of", "flutter_speed", "--speeds", "40:100:10", "--rho", "1.0",
+            "--wake-chords", "5", "--n-modes", "6",
+            "--wrt", "beams.0.stiffness.EI2[1]", "--json"]  # fmt: skip
+    notes = {}
+    for modes in ("exact", "frozen"):
+        r = CliRunner().invoke(main, [*args, "--modes", modes])
+        assert r.exit_code == 0, r.output
+        notes[modes] = json.loads(r.output)["notes"][0]
+    assert "change included" in notes["exact"] and "frozen" in notes["frozen"]
+    bad = CliRunner().invoke(main, [*args, "--modes", "rebuilt"])
+    assert bad.exit_code == 2 and "--modes" in bad.output
