@@ -75,6 +75,7 @@ from flexwing.structure.body_frame import (
     attached_dofs_free,
     carried_arrays,
     carried_from,
+    centre_of_mass_A,
     frame_arrays,
     frame_at_rest,
     frame_march_from,
@@ -281,14 +282,23 @@ class _Coupled:
     monitors: dict[str, int] = field(default_factory=dict)
     f_dead: NDArray | float = 0.0  # gravity (6N,)
     _maps_cache: dict = field(default_factory=dict)
+    _maps_at: dict = field(default_factory=dict)  # t -> maps(t)
+    _jumps_at: dict = field(default_factory=dict)  # t -> _deflection_jumps(t)
 
     def deflections(self, t: float) -> dict[str, float]:
         return {name: float(f(t)) for name, f in self.controls.items()}
 
     def maps(self, t: float) -> tuple[SurfaceMap, ...]:
-        """The lattice attachment with the control surfaces deflected as at time t."""
+        """The lattice attachment with the control surfaces deflected as at time t (the last
+        few times' kept: a step asks for the same t some 50 times)."""
         if not self.controls:
             return self.maps0
+        at = self._maps_at.get(t)
+        if at is None:
+            at = self._maps_at[t] = self._maps_of(t)
+        return at
+
+    def _maps_of(self, t: float) -> tuple[SurfaceMap, ...]:
         d = self.deflections(t)
         key = tuple(sorted(d.items()))
         if key not in self._maps_cache:
@@ -300,7 +310,7 @@ class _Coupled:
     def lattice(self, state: BeamState, y: NDArray, t: float) -> tuple[SurfaceGrid, ...]:
         """Grid positions and velocities on the beam (q, y) at t, hinge rates included."""
         maps = self.maps(t)
-        jump = self._deflection_jumps(t) if self.controls else False
+        jump = self._jumps(t) if self.controls else False
         grids = []
         for k, (smap, g0) in enumerate(zip(maps, self.grids0, strict=True)):
             zeta = grid_points(smap, state)
@@ -315,6 +325,18 @@ class _Coupled:
         dt = self.uvlm.dt
         n = round(t / dt)
         return (n - 1) * dt if abs(t / dt - n) < 1e-6 else t - dt
+
+    def new_step(self) -> None:
+        """Forget the deflections kept by time: a history may change between steps (a
+        controller in ``on_step`` appends its next command), never within one."""
+        self._maps_at.clear()
+        self._jumps_at.clear()
+
+    def _jumps(self, t: float) -> bool:
+        """_deflection_jumps(t), kept for the last few t (every pass of a step asks it)."""
+        if t not in self._jumps_at:
+            self._jumps_at[t] = self._deflection_jumps(t)
+        return self._jumps_at[t]
 
     def _deflection_jumps(self, t: float) -> bool:
         """Whether the deflection history jumps or ramps faster than the step resolves, next to
@@ -671,6 +693,7 @@ def coupled_step(run: CoupledRun, m: CoupledMarch):
     (frame A prescribed, or free) and the UVLM step, iterated on the lattice loads."""
     cp, prob, dt = run.cp, run.prob, run.dt
     t, t1 = m.k * dt, (m.k + 1) * dt
+    cp.new_step()
     prob.extra_loads = cp.loads(m.F)  # the loads at t_n (the free rigid rows' impulse)
     step = make_frame_step(prob, run.grav, m.state, m.a_rel, m.beta_dot, dt, run.mask, t, run.frame)
     strong = run.march.coupling == "strong" and run.motion is None
@@ -782,12 +805,12 @@ def coupled_record(run: CoupledRun, m: CoupledMarch, force, moment, sub, res, ne
         "monitors": {name: u[n].copy() for name, n in cp.monitors.items()},
     }
     if run.frame is None:  # free flight: attitude and positions
-        from flexwing.structure.mass import mass_properties
-
         shift = run.frame_velocity_G * m.k * run.dt
         C = st.C_GA
         row["euler_deg"] = np.degrees(euler_angles(C))
-        row["cg_pos_G"] = st.pos_G + C @ mass_properties(s, st.eta).cg_A + shift
+        # the CG from the inertial bodies' momenta (mass_properties' to round-off, 0.07 ms
+        # against 0.8 ms of assembling the mass matrix)
+        row["cg_pos_G"] = st.pos_G + C @ centre_of_mass_A(run.prob.bodies, st.eta) + shift
         row["frame_pos_G"] = st.pos_G + shift
     return row
 

@@ -341,6 +341,20 @@ def inertial_momenta(
     return P_G, np.cross(state.pos_G, P_G) + C @ H_A
 
 
+def centre_of_mass_A(bodies: InertiaBodies, eta: BeamState) -> NDArray:
+    """The centre of mass in A from the momenta of two unit rigid translations v: P = m v and
+    H = m c x v (equal to mass.mass_properties' c to round-off, without assembling M)."""
+    N = len(eta.pos_A)
+    out = []
+    for axis in (0, 1):
+        y = np.zeros((N, 6))
+        y[:, axis] = 1.0
+        P, H = momenta(bodies, eta.pos_A, eta.R, y.ravel())
+        out.append((P[axis], H))
+    (m, Hx), (_, Hy) = out  # m c x e_x = m (0, c_z, -c_y), m c x e_y = m (-c_z, 0, c_x)
+    return np.array([Hy[2], -Hx[2], Hx[1]]) / m
+
+
 def momentum_spin_tangent(bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: NDArray) -> NDArray:
     """d(P_A, H_A)/d theta (6, 6N) at fixed velocities y and positions: the momenta of Eq. (1)'s
     rigid rows, Phi^T M(R) y, varied through the body triads (delta M_A = O^ M_A - M_A O^,
