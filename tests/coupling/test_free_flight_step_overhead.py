@@ -5,10 +5,16 @@ by time within a step; each equal to what it replaces."""
 import numpy as np
 import pytest
 
-from flexwing.aero.mapping import aircraft_maps
-from flexwing.coupling.dynamic import MarchSettings, air_options, coupled_run
+from flexwing.aero.mapping import aircraft_maps, grid_points
+from flexwing.coupling.dynamic import (
+    FrameFlow,
+    MarchSettings,
+    _spin_cross,
+    air_options,
+    coupled_run,
+)
 from flexwing.structure.assembly import BeamState, reference_state
-from flexwing.structure.body_frame import attached_dofs_free, centre_of_mass_A
+from flexwing.structure.body_frame import BodyFrameState, attached_dofs_free, centre_of_mass_A
 from flexwing.structure.inertia import inertia_bodies
 from flexwing.structure.mass import mass_properties
 
@@ -69,3 +75,36 @@ def test_maps_kept_by_time_within_a_step_and_renewed_by_the_next(aircraft, trimm
 
 if __name__ == "__main__":
     pytest.main([__file__, "-q"])
+
+
+def test_held_deflection_hinge_velocity_and_frame_flow_as_before(aircraft, trimmed):
+    """A held deflection: the hinge velocity is the centred difference of the same points
+    (exactly +0) without mapping them again, a moving one the difference itself; the frame
+    flow's spin term is np.cross's bits."""
+    delta = {"value": 0.01}
+    controls = {e: (lambda t: delta["value"] * (1.0 + t)) for e in trimmed.elevons}
+    free = attached_dofs_free(aircraft.structure, 0)
+    run = coupled_run(aircraft, lambda p, t: np.broadcast_to([30.0, 0.0, 0.0], np.shape(p)),
+                      0.01, air_options(None, 1.225), 30.0, np.array([0.0, 0.0, 1.0]),
+                      controls, free, MarchSettings(), {}, predictor="velocity")  # fmt: skip
+    cp, eta = run.cp, reference_state(aircraft.structure)
+    t, h = 0.05, 1e-3 * cp.uvlm.dt
+    zeta = grid_points(cp.maps(t)[0], eta)
+    moving = cp._hinge_velocity(0, eta, t, False, zeta)
+    old = (grid_points(cp.maps(t + h)[0], eta) - grid_points(cp.maps(t - h)[0], eta)) / (2 * h)
+    np.testing.assert_array_equal(moving, old)
+    assert np.abs(moving).max() > 0.0
+    controls.update({e: (lambda t: 0.01) for e in trimmed.elevons})
+    cp.new_step()
+    zeta = grid_points(cp.maps(t)[0], eta)
+    for jump in (False, True):
+        held = cp._hinge_velocity(0, eta, t, jump, zeta)
+        assert np.array_equal(held, np.zeros_like(zeta)) and not np.signbit(held).any()
+    rng = np.random.default_rng(5)
+    w, p = rng.standard_normal(3), rng.standard_normal((50, 3))
+    np.testing.assert_array_equal(_spin_cross(w, p), np.cross(w, p))
+    flow = FrameFlow(np.array([-30.0, 0.0, 0.0]))
+    beta = np.concatenate([np.zeros(3), w])
+    n = aircraft.structure.n_dof
+    flow.set(0.0, BodyFrameState(eta, np.zeros(n), beta, np.array([1.0, 0, 0, 0])))
+    np.testing.assert_array_equal(flow(p, 0.0), np.array([-30.0, 0, 0]) - np.cross(w, p))

@@ -375,9 +375,17 @@ class _Coupled:
         def points(time: float) -> NDArray:
             return grid_points(self.maps(time)[k], state)
 
+        def held(t0: float, t1: float) -> bool:  # the same deflections: the same maps object
+            return self.maps(t0)[k] is self.maps(t1)[k]
+
         if jump:
-            return (zeta - points(self._previous_step_time(t))) / dt
+            t0 = self._previous_step_time(t)
+            if held(t0, t):  # zeta - zeta: exactly +0 (the points not mapped again)
+                return np.zeros_like(zeta)
+            return (zeta - points(t0)) / dt
         h = 1e-3 * dt
+        if held(t - h, t + h):
+            return np.zeros_like(zeta)
         return (points(t + h) - points(t - h)) / (2 * h)
 
     def transfer(self, state: BeamState, F: NDArray, t: float) -> NDArray:
@@ -475,6 +483,9 @@ class FrameFlow:
                                   np.asarray(state.pos_G, float).copy())  # fmt: skip
 
     def frame(self, t: float) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        exact = self._frames.get(float(t))
+        if exact is not None:
+            return exact
         keys = np.array(list(self._frames))
         k = int(np.argmin(np.abs(keys - t)))
         if abs(keys[k] - t) > 1e-9 * max(1.0, abs(t)):
@@ -488,8 +499,19 @@ class FrameFlow:
         air_G = np.broadcast_to(self.air_velocity_G, flat.shape)
         if self.wind_G is not None:
             air_G = air_G + self.wind_G(pos_G + flat @ C.T, t)
-        out = air_G @ C - v_A - np.cross(omega_A, flat)
+        out = air_G @ C - v_A - _spin_cross(omega_A, flat)
         return out.reshape(p.shape)
+
+
+def _spin_cross(w: NDArray, p: NDArray) -> NDArray:
+    """w x p for a 3-vector w and points p (n, 3): np.cross's products and differences in its
+    order (the same bits) without its ~40 us of argument handling."""
+    out = np.empty_like(p)
+    x, y, z = p[:, 0], p[:, 1], p[:, 2]
+    out[:, 0] = w[1] * z - w[2] * y
+    out[:, 1] = w[2] * x - w[0] * z
+    out[:, 2] = w[0] * y - w[1] * x
+    return out
 
 
 @dataclass
