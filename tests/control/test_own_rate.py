@@ -264,3 +264,36 @@ def test_nonlinear_run_with_the_controller_at_twice_the_step():
     c, d = h["commands"][:, 0], h["deflections"][:, 0]
     assert c[1] == c[0] and c[3] == c[2] and c[2] != c[0]  # held; the pulse ended at 0.5 dt
     assert np.all(np.diff(d) != 0.0)
+
+
+def test_lifted_loop_is_the_multirate_recursion(tiny, at_half_rate):
+    """Eq. (L4) against the loop stepped as the nonlinear run does: the plant every step under
+    the command held over two, the controller every second step from the sensors at that
+    instant (an accelerometer the difference of its velocity row over dt_c): the states at the
+    controller instants agree to round-off (20 periods from a seeded initial state)."""
+    from flexwing.control.plant import control_plant
+
+    ac, m = tiny
+    acts = parse_actuators(ac, None)
+    c, V = at_half_rate, 45.0
+    p = control_plant(m, ac, V, 1.225, acts, SENSORS)
+    Acl = closed_loop_matrices(lifted_plant(p, 2), c)[0]
+    Ms = int(p.info["n_model_states"]) + len(acts)
+    ns, n = len(SENSORS), p.n_states
+    accel = np.any(p.C[:ns, Ms:] != 0.0, axis=1)
+    Cv = p.C[:ns, :Ms] * np.where(accel, p.dt, 1.0)[:, None]  # the velocity (or sensor) rows
+    x0 = np.random.default_rng(5).standard_normal(n + c.order) * 1e-3
+    x, xk, v_prev = x0[:n].copy(), x0[n:].copy(), x0[Ms:n].copy()
+    xl = x0.copy()
+    for _ in range(20):
+        y = Cv @ x[:Ms]
+        y[accel] = (y[accel] - v_prev) / c.dt
+        v_prev = (Cv @ x[:Ms])[accel]
+        u = c.C @ xk + c.D @ y
+        xk = c.A @ xk + c.B @ y
+        for _ in range(2):
+            x = p.A @ x + p.B[:, :1] @ u
+        x[Ms:] = v_prev  # the lifted loop's v_prev: the velocity at the last controller instant
+        xl = Acl @ xl
+        scale = np.abs(xl).max()
+        np.testing.assert_allclose(np.concatenate([x, xk]), xl, rtol=0, atol=1e-9 * scale)
