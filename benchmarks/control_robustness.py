@@ -9,7 +9,7 @@ control/closed_loop.py, where its dt is an integer multiple of that plant's dt =
 re-sampled to it by Tustin).
 Goal: stable to at least 55 m/s.
 Run: python benchmarks/control_robustness.py CONTROLLER.npz MASS_SPAN_FRACTION [SPEEDS]
-     [--n-modes 8] [--wake-chords 4] [--m-chordwise 4]
+     [--n-modes 8] [--wake-chords 4] [--m-chordwise 4] [--resampled]
 """
 
 from __future__ import annotations
@@ -40,6 +40,9 @@ def arguments() -> argparse.Namespace:
     p.add_argument("--n-modes", type=int, default=8)
     p.add_argument("--wake-chords", type=float, default=4.0)
     p.add_argument("--m-chordwise", type=int, default=4)
+    p.add_argument(
+        "--resampled", action="store_true", help="the Tustin emulation, not the lifted loop"
+    )
     return p.parse_args()
 
 
@@ -52,13 +55,13 @@ def main() -> None:
     ac = sfw(frac, n_elements=10, m_chordwise=args.m_chordwise)
     model = coupled_model(ac, args.n_modes, args.wake_chords, 0.01, 2)
     ol = free_flight_stability(ac, speeds, 1.225, args.n_modes, args.wake_chords, model=model)
-    cl = closed_loop_stability(model, ac, ctrl, speeds)
+    cl = closed_loop_stability(model, ac, ctrl, speeds, own_rate=not args.resampled)
     print(
         f"load {os.getloadavg()[0]:.1f}; masses at {frac:g} span; 10 x {args.m_chordwise}, "
         f"{args.n_modes} modes, {args.wake_chords:g}-chord wake"
     )
     print(f"open-loop first instability {ol.flutter_speed_ms} m/s")
-    N = {controller_at_rate(ctrl, V, model.dt(V))[1] for V in speeds}
+    N = {controller_at_rate(ctrl, V, model.dt(V), not args.resampled)[1] for V in speeds}
     rate = f"its own rate (lifted loop, N = {sorted(N)} plant steps)"
     if max(N) == 1:
         rate = "the plant's step (re-sampled by Tustin where its dt differs)"

@@ -125,6 +125,9 @@ def test_lifted_dynamic_matrix_is_singular_at_the_lifted_roots(tiny, at_half_rat
     loop = ClosedLoopModel(m, ac, at_half_rate, parse_actuators(ac, None), SENSORS)
     V = 45.0
     assert loop.ratio(V) == 2
+    emulated = ClosedLoopModel(m, ac, at_half_rate, parse_actuators(ac, None), SENSORS,
+                               own_rate=False)  # fmt: skip
+    assert emulated.ratio(V) == 1  # the Tustin emulation on request (the earlier figures)
     ss = loop.state_space(V, 1.225)
     assert ss.dt == m.dt(V)
     z = np.diag(ss.A)

@@ -186,12 +186,16 @@ def own_rate_plant(plant: DiscreteStateSpace, ctrl: Controller) -> DiscreteState
     return lifted_plant(plant, N) if N and N > 1 else plant
 
 
-def controller_at_rate(ctrl: Controller, V: float, dt: float) -> tuple[Controller, int]:
+def controller_at_rate(
+    ctrl: Controller, V: float, dt: float, own_rate: bool = True
+) -> tuple[Controller, int]:
     """(the controller at V, N): N > 1 when it runs at its own rate dt_c = N ``dt`` (a
     schedule's own rate at V: ``Controller.own_rate_at``), else N = 1 and ``ctrl.at(V)``, to
-    be re-sampled to ``dt`` by Tustin (the emulation)."""
+    be re-sampled to ``dt`` by Tustin (the emulation; always when not ``own_rate``)."""
     c = ctrl.at(V)
     N = c.rate_ratio(dt)
+    if not own_rate:
+        return c, 1
     if N is None:
         own = ctrl.own_rate_at(V)
         N_own = own.rate_ratio(dt)
@@ -221,6 +225,7 @@ class ClosedLoopModel:
     rows: SensorRows = field(init=False)
     margin_speeds: frozenset = frozenset()  # speeds whose margins the plant built here gives
     n_freq: int = 200
+    own_rate: bool = True  # False: the Tustin emulation at the plant's step at every speed
     margins: dict = field(init=False, default_factory=dict)  # V -> list[LoopMargins]
     _at: dict = field(init=False, default_factory=dict)
 
@@ -258,8 +263,10 @@ class ClosedLoopModel:
         diag(z_lift^(1/N)), its roots at the plant's rate (what the tracker reads of A)."""
         plant = control_plant(self.model, self.aircraft, V, rho, self.actuators, self.sensors)
         if V in self.margin_speeds and V not in self.margins:
-            self.margins[V] = own_rate_margins(plant, self.ctrl, V, self.actuators, self.n_freq)
-        c, N = controller_at_rate(self.ctrl, V, plant.dt)
+            self.margins[V] = own_rate_margins(
+                plant, self.ctrl, V, self.actuators, self.n_freq, self.own_rate
+            )
+        c, N = controller_at_rate(self.ctrl, V, plant.dt, self.own_rate)
         plant = lifted_plant(plant, N) if N > 1 else plant
         Acl, Bw, Ccmd = closed_loop_matrices(plant, c)
         if N > 1:
@@ -269,7 +276,7 @@ class ClosedLoopModel:
 
     def ratio(self, V: float) -> int:
         """N = dt_c / dt of the controller at V on the plant's step (1: the Tustin emulation)."""
-        return controller_at_rate(self.ctrl, V, self.dt(V))[1]
+        return controller_at_rate(self.ctrl, V, self.dt(V), self.own_rate)[1]
 
     def _open_terms(self, zs: NDArray, V: float, rho: float, acc_dt: float, acc_lag: int):
         """T(z), h(z) S(z) and Y(z) of Eq. (L2) at every z of ``zs``; the accelerometers the
@@ -303,7 +310,7 @@ class ClosedLoopModel:
     def _lifted_dynamic_matrices(self, zs: NDArray, V: float, rho: float, N: int) -> NDArray:
         """T_cl(z) of Eq. (L3): the held command's hold H(z) = sum_j<N z^-j, the sensors sampled
         at the controller's instants (the aliases z w^m, w = exp(2 pi i / N)), K at z^N."""
-        c = controller_at_rate(self.ctrl, V, self.dt(V))[0]
+        c = controller_at_rate(self.ctrl, V, self.dt(V), self.own_rate)[0]
         zeta = zs**N
         K = c.D[None] + np.stack([_transfer(c.A, c.B, c.C, x) for x in zeta])
         q2 = rho * V * V
@@ -346,22 +353,24 @@ def closed_loop_stability(
     tol_ms: float = 0.1,
     margins: bool = True,
     n_freq: int = 200,
+    own_rate: bool = True,
 ) -> ClosedLoopResult:
     """Closed-loop roots over ``speeds_ms`` (ascending) by the open loop's tracker on Eq. (L2),
     every crossing bisected to ``tol_ms``, and the margins and demand per loop at each speed
-    (module docstring)."""
+    (module docstring); ``own_rate=False``: the Tustin emulation even where the controller could
+    run at its own rate (the figure before the lifted loop)."""
     speeds = np.asarray(speeds_ms, float)
     acts = [Actuator.from_dict(a) for a in ctrl.info["actuators"]]
     sensors = list(ctrl.input_names)
     at = frozenset(speeds.tolist()) if margins else frozenset()
-    loop = ClosedLoopModel(model, aircraft, ctrl, acts, sensors, at, n_freq)
+    loop = ClosedLoopModel(model, aircraft, ctrl, acts, sensors, at, n_freq, own_rate)
     res = free_flight_stability(
         aircraft, speeds, rho, None, tol_ms=tol_ms, model=loop, about="undeformed",
         rigid_share=0.0,  # a controller moves roots of any make-up: every lightly damped one
     )  # fmt: skip
     loop_margins = [
         loop.margins.get(V) or own_rate_margins(
-            control_plant(model, aircraft, V, rho, acts, sensors), ctrl, V, acts, n_freq
+            control_plant(model, aircraft, V, rho, acts, sensors), ctrl, V, acts, n_freq, own_rate
         )
         for V in speeds.tolist()
     ] if margins else []  # the tracker's plants gave most (one plant a speed)  # fmt: skip
@@ -393,10 +402,15 @@ def closed_loop_stability(
 
 
 def own_rate_margins(
-    plant: DiscreteStateSpace, ctrl: Controller, V: float, acts: list[Actuator], n_freq: int
+    plant: DiscreteStateSpace,
+    ctrl: Controller,
+    V: float,
+    acts: list[Actuator],
+    n_freq: int,
+    own_rate: bool = True,
 ) -> list[LoopMargins]:
     """``loop_margins_at`` of the controller at V at its own rate (the lifted plant, N > 1)."""
-    c, N = controller_at_rate(ctrl, V, plant.dt)
+    c, N = controller_at_rate(ctrl, V, plant.dt, own_rate)
     return loop_margins_at(lifted_plant(plant, N) if N > 1 else plant, c, acts, n_freq)
 
 
