@@ -13,12 +13,18 @@ analysis over the speed grid, and its KKT conditions printed (at an interior opt
 (V_D >= V_F, so that the first instability stays the flutter being raised; linear divergence of
 analysis/divergence.py).
 
-    python examples/tailor_rd_thickness.py [--sweep -15] [--n-elements 6]
+    python examples/tailor_rd_thickness.py [--sweep -15] [--n-elements 6] [--m-chordwise 4]
+        [--wake-chords 5] [--groups G]
+
+``--groups G`` ties the ratios of G contiguous groups of elements (np.array_split of the span,
+root first): one ratio per group, d/dtau_g the sum of its elements' d/dtau_e.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+import time
 
 import numpy as np
 from scipy.optimize import minimize
@@ -34,7 +40,6 @@ PLATE = {"EA": 1, "GA2": 1, "GA3": 1, "GJ": 3, "EI2": 3, "EI3": 1}  # solid plat
 THIN_WALLED = dict.fromkeys(PLATE, 1)  # thin-walled box of wall thickness t: EI, GJ, EA ~ t
 POWER = dict(PLATE)  # the scaling in use (--section)
 SPEEDS = np.arange(40.0, 121.0, 5.0)
-WAKE_CHORDS = 5.0
 LOW, HIGH = 0.7, 1.3  # thickness bounds (ratios)
 
 
@@ -52,10 +57,10 @@ def design(tau: np.ndarray) -> dict[str, float]:
 class Onset:
     """V_F(tau) and dV_F/dtau, each candidate warm-started from the last onset."""
 
-    def __init__(self, base, rho: float):
-        self.base, self.rho = base, rho
-        model = S.flutter_model(base, None, WAKE_CHORDS)
-        res = flutter_analysis(base, SPEEDS, rho, None, WAKE_CHORDS, model=model)
+    def __init__(self, base, rho: float, wake_chords: float):
+        self.base, self.rho, self.wake_chords = base, rho, wake_chords
+        model = S.flutter_model(base, None, wake_chords)
+        res = flutter_analysis(base, SPEEDS, rho, None, wake_chords, model=model)
         first = first_flutter(res.instabilities)
         self.last = S.solve_onset(model, rho, first.speed_ms, 2j * np.pi * first.frequency_hz)
         self.last_tau = np.ones(base.structure.n_elements)
@@ -72,7 +77,7 @@ class Onset:
         """The onset at tau by Newton from the last one; on failure, through the midpoint of
         the design step (continuation in the design)."""
         aircraft = S.apply_design(self.base, design(tau))
-        model = S.flutter_model(aircraft, None, WAKE_CHORDS)
+        model = S.flutter_model(aircraft, None, self.wake_chords)
         p = self.last.point
         try:
             on = S.solve_onset(model, self.rho, self.last.speed_ms, p.lam, p.v)
@@ -134,10 +139,36 @@ def kkt(g_F: np.ndarray, weight: np.ndarray, g_in: np.ndarray | None, tau: np.nd
           f"at the bounds pointing out: {bool(out.all())}")  # fmt: skip
 
 
+class Grouped:
+    """A function of the element ratios tau_e seen in the group ratios x (tau_e = x[group_e]):
+    the value, and the gradient summed over each group's elements."""
+
+    def __init__(self, f, group: np.ndarray):
+        self.f, self.group = f, group
+
+    def __call__(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        value, g_e = self.f(np.asarray(x, float)[self.group])
+        return value, np.bincount(self.group, weights=g_e, minlength=len(x))
+
+
+def contiguous_groups(n_elements: int, n_groups: int) -> np.ndarray:
+    """The group of each element: n_groups contiguous runs of the span, root first."""
+    return np.concatenate([np.full(len(r), k) for k, r in
+                           enumerate(np.array_split(np.arange(n_elements), n_groups))])  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sweep", type=float, default=0.0)
     ap.add_argument("--n-elements", type=int, default=6)
+    ap.add_argument("--m-chordwise", type=int, default=4)
+    ap.add_argument("--wake-chords", type=float, default=5.0)
+    ap.add_argument(
+        "--groups",
+        type=int,
+        default=None,
+        help="contiguous groups of elements, one ratio each (default: one per element)",
+    )
     ap.add_argument(
         "--section",
         choices=("plate", "thin-walled"),
@@ -145,14 +176,22 @@ def main() -> None:
         help="stiffness-to-mass scaling: plate GJ, EI2 ~ t^3; thin-walled all ~ t",
     )
     a = ap.parse_args()
+    groups = a.n_elements if a.groups is None else a.groups
+    if not 1 <= groups <= a.n_elements:
+        ap.error(f"--groups: {groups}, expected 1 to --n-elements ({a.n_elements})")
+    if a.wake_chords <= 0:
+        ap.error(f"--wake-chords: {a.wake_chords}, expected > 0")
+    wall0, cpu0 = time.perf_counter(), time.process_time()
     POWER.update(PLATE if a.section == "plate" else THIN_WALLED)
     print(f"section: {a.section}, stiffness ~ t^k with k = {POWER}; mass, inertia ~ t")
-    base = get_case("ricketts-doggett", {"n_elements": a.n_elements, "m_chordwise": 4,
+    base = get_case("ricketts-doggett", {"n_elements": a.n_elements, "m_chordwise": a.m_chordwise,
                                          "sweep_deg": a.sweep})  # fmt: skip
     st = base.structure
-    weight = st.mass[:, 0, 0] * st.element_length  # kg per unit tau
-    onset, div = Onset(base, base.rho), Divergence(base, base.rho)
-    n = st.n_elements
+    group = contiguous_groups(st.n_elements, groups)
+    weight = np.bincount(group, weights=st.mass[:, 0, 0] * st.element_length)  # kg per unit tau
+    tracked = Onset(base, base.rho, a.wake_chords)
+    onset, div = Grouped(tracked, group), Grouped(Divergence(base, base.rho), group)
+    n = groups
     V0, g0 = onset(np.ones(n))
     print(f"initial: V_F = {V0:.4f} m/s, dV_F/dtau = {np.round(g0, 3).tolist()}")
     res = minimize(
@@ -177,19 +216,21 @@ def main() -> None:
     )
     tau = res.x
     V, g = onset(tau)
-    print(f"SLSQP: {res.message} ({res.nit} iterations, {len(onset.cache)} onsets)")
+    print(f"SLSQP: {res.message} ({res.nit} iterations, {len(tracked.cache)} onsets)")
     print(f"tau = {np.round(tau, 4).tolist()}, weight change {weight @ (tau - 1):.2e} kg")
     print(f"tracked onset V_F = {V:.4f} m/s ({100 * (V / V0 - 1):+.2f} %)")
     V_D, g_D = div(tau)
     print(f"linear divergence V_D = {V_D:.4f} m/s (initial {div(np.ones(n))[0]:.4f}); "
           f"V_D >= V_F {'active' if V_D - V < 1e-3 * V else 'inactive'}")  # fmt: skip
     kkt(g, weight, g_D - g if V_D - V < 1e-3 * V else None, tau)
-    check = flutter_analysis(S.apply_design(base, design(tau)), SPEEDS, base.rho, None,
-                             WAKE_CHORDS)  # fmt: skip
+    check = flutter_analysis(S.apply_design(base, design(tau[group])), SPEEDS, base.rho, None,
+                             a.wake_chords)  # fmt: skip
     first = first_flutter(check.instabilities)
     print(f"fresh flutter analysis of the optimum: first onset {first.speed_ms:.4f} m/s "
           f"({first.frequency_hz:.2f} Hz, {first.mechanism}); its divergence (z = 1) "
           f"{check.divergence_speed_ms:.2f} m/s")  # fmt: skip
+    print(f"time: {time.process_time() - cpu0:.1f} CPU-s, {time.perf_counter() - wall0:.1f} s wall",
+          file=sys.stderr)  # fmt: skip
 
 
 if __name__ == "__main__":
