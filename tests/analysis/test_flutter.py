@@ -118,3 +118,18 @@ def test_cli_flutter_bad_input():
 def test_parse_speeds():
     assert np.allclose(parse_speeds("60:140:2")[[0, -1]], [60, 140])
     assert len(parse_speeds("60:140:2")) == 41
+
+
+def test_a_spread_root_still_names_its_largest_part():
+    """A root whose kinetic energy is spread so that no coordinate holds the 10 % threshold
+    (a full-order model of many elements) is named by its largest coordinate, not left blank
+    (the converged-mesh tailoring printed "(51.84 Hz, )")."""
+    from types import SimpleNamespace
+
+    from flexwing.analysis.flutter import _mechanism
+
+    beam = SimpleNamespace(descriptions=None, names=[f"n{k}_uz" for k in range(20)])
+    share = np.full(20, 0.05)
+    share[7] = 0.06
+    name, parts = _mechanism(SimpleNamespace(beam=beam), None, share=share / share.sum())
+    assert name == "n7_uz" and len(parts) == 20

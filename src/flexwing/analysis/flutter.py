@@ -74,12 +74,14 @@ def _short(desc: str) -> str:
 def _mechanism(
     model: CoupledModel, v: NDArray, threshold: float = 0.1, share: NDArray | None = None
 ) -> tuple[str, dict]:
-    """Modes with a share >= ``threshold`` of v (kinetic energy, or the given ``share``)."""
+    """Modes with a share >= ``threshold`` of v (kinetic energy, or the given ``share``); the
+    largest alone where none reaches it (a full-order model spreads the energy over many nodal
+    DOFs: never a blank mechanism)."""
     share = participation(v, model.beam) if share is None else share
     names = model.beam.descriptions or model.beam.names
     order = np.argsort(share)[::-1]
     parts = {_short(names[j]): float(share[j]) for j in order if share[j] >= 0.02}
-    main = [_short(names[j]) for j in order if share[j] >= threshold]
+    main = [_short(names[j]) for j in order if share[j] >= threshold] or [_short(names[order[0]])]
     return " / ".join(main), parts
 
 
