@@ -417,6 +417,24 @@ def test_simulate_controller_writes_the_loop_histories(tmp_path, tiny):
     assert clamped.exit_code == 2 and "--controller" in clamped.output
 
 
+def test_simulate_says_when_the_controller_is_re_sampled(tmp_path, tiny):
+    """A run step that does not divide the controller's (0.01 s against 0.004 s) runs it
+    re-sampled by Tustin, and the command line says so; a dividing one (0.005 s) does not."""
+    ac, _ = tiny
+    info = {"actuators": [a.to_dict() for a in parse_actuators(ac, None)],
+            "sensor_units": ["rad/s"]}  # fmt: skip
+    k = Controller(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.full((1, 1), -0.1),
+                   0.01, ["q"], ["c_outboard"], "output-feedback", info)  # fmt: skip
+    k.save(tmp_path / "k")
+    base = ["simulate", "sfw", *TINY_FLAGS[:4], "--speed", "45", "--controller",
+            str(tmp_path / "k.npz"), "--no-progress"]  # fmt: skip
+    odd = CliRunner().invoke(main, [*base, "--dt", "0.004", "--time", "0.008"])
+    assert odd.exit_code == 0, odd.output
+    assert "re-sampled" in odd.output
+    even = CliRunner().invoke(main, [*base, "--dt", "0.005", "--time", "0.01"])
+    assert even.exit_code == 0 and "re-sampled" not in even.output, even.output
+
+
 def test_control_rate_weight_is_checked_before_any_work():
     r = CliRunner().invoke(main, ["control", "sfw", "--design", "lqg", "--rate-weight", "-1"])
     assert r.exit_code == 2 and "--rate-weight" in r.output

@@ -429,6 +429,10 @@ def run_free_flight(
         from flexwing.control.nonlinear import closed_loop_hooks
 
         loop, kwargs["control_history"] = closed_loop_hooks(aircraft, ctrl, step, trim_result)
+        if ctrl.rate_ratio(step) is None:  # said, not only in the history's controller_rate
+            click.echo(f"note: the controller's step {ctrl.dt:.6g} s is not a whole number of "
+                       f"the run's steps ({step:.6g} s): it runs re-sampled to the run's step "
+                       "(Tustin), not at its own rate", err=True)  # fmt: skip
         kwargs["dt"], kwargs["on_step"] = step, loop.on_step
     if d is not None:
         d.mkdir(parents=True, exist_ok=True)
