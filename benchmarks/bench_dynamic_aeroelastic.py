@@ -107,12 +107,18 @@ def main() -> None:
     ap.add_argument("--no-memory", action="store_true", help="skip the tracemalloc pass")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the headline case (minimum)")
     ap.add_argument("--headline-only", action="store_true", help="only the 8 x 32 strong step")
-    ap.add_argument("--far-field", choices=("on", "off"), default="on" if unsteady.FAR_FIELD
-                    else "off", help="the distant wake by aero.far_field (unsteady.FAR_FIELD)")
+    ap.add_argument(
+        "--far-field",
+        choices=("on", "off"),
+        default="on" if unsteady.FAR_FIELD else "off",
+        help="the distant wake by aero.far_field (unsteady.FAR_FIELD)",
+    )
     args = ap.parse_args()
     unsteady.FAR_FIELD = args.far_field == "on"
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.steps} steps; "
-          f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}")
+    print(
+        f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.steps} steps; "
+        f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}"
+    )
     if not args.headline_only:
         table(args)
     steps = max(args.steps, HEADLINE_STEPS)

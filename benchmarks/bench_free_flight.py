@@ -288,16 +288,22 @@ def main() -> None:
     ap.add_argument("--mesh-study", action="store_true", help="also the mesh-size table")
     ap.add_argument("--write-baseline", action="store_true", help="store the state histories")
     ap.add_argument("--no-history", action="store_true", help="skip the history comparison")
-    ap.add_argument("--far-field", choices=("on", "off"), default="on" if unsteady.FAR_FIELD
-                    else "off", help="the distant wake by aero.far_field (unsteady.FAR_FIELD)")
+    ap.add_argument(
+        "--far-field",
+        choices=("on", "off"),
+        default="on" if unsteady.FAR_FIELD else "off",
+        help="the distant wake by aero.far_field (unsteady.FAR_FIELD)",
+    )
     args = ap.parse_args()
     unsteady.FAR_FIELD = args.far_field == "on"
     if args.write_baseline:
         write_baseline()
         return
     threads = {k: os.environ.get(k, "unset") for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
-    print(f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a run; {threads}; "
-          f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}")
+    print(
+        f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a run; {threads}; "
+        f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}"
+    )
     lattice_table(args.steps)
     if args.long_steps:
         lattice_table(args.long_steps)
