@@ -61,6 +61,20 @@ def test_momentum_spin_kernel_is_the_numpy_one(aircraft, rng):
     _close(J, bf.momentum_spin_tangent(b, eta.pos_A, eta.R.astype(complex), y))  # numpy path
 
 
+def test_momentum_spin_numpy_path_keeps_a_complex_step(aircraft, rng):
+    """The numpy path (taken for complex input) keeps the imaginary part: a complex step in y
+    gives the tangent's linear change in y exactly (it is linear in y), not its real part alone
+    (its output array was real: numpy cast the complex step away with a ComplexWarning)."""
+    s = aircraft.structure
+    b = inertia_bodies(s)
+    eta = _state(s, rng)
+    y, dy = rng.normal(size=s.n_dof), rng.normal(size=s.n_dof)
+    h = 1e-20
+    J = bf.momentum_spin_tangent(b, eta.pos_A, eta.R, y + 1j * h * dy)
+    assert np.iscomplexobj(J)
+    _close(J.imag / h, bf.momentum_spin_tangent(b, eta.pos_A, eta.R, dy))
+
+
 @pytest.mark.parametrize("turning", [True, False])
 def test_frame_acceleration_kernel_is_the_numpy_one(aircraft, rng, turning):
     s = aircraft.structure

@@ -383,7 +383,7 @@ def _momentum_spin_numpy(bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: N
     dP = dmu[..., :3, :].sum(axis=1)
     dH = (skew(X) @ dmu[..., :3, :] + dmu[..., 3:, :]).sum(axis=1)
     J = np.concatenate([dP, dH], axis=1)  # (B, 6, 3)
-    out = np.zeros((6, len(y6), 6))
+    out = np.zeros((6, len(y6), 6), dtype=np.result_type(J, A1))  # complex on a complex step
     np.add.at(out, (slice(None), n1, slice(3, 6)), np.transpose(J @ A1, (1, 0, 2)))
     np.add.at(out, (slice(None), n2, slice(3, 6)), np.transpose(J @ A2, (1, 0, 2)))
     return out.reshape(6, -1)
