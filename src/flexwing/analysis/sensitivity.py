@@ -1058,20 +1058,11 @@ def lifting_reference(
 def coupled_tangent(ref: LiftingReference) -> NDArray:
     """J = K_T - dF_a/dq (n_free, n_free) at the equilibrium: the static residual's tangent,
     its aerodynamic part by central differences of the steady loads (step ``AERO_STEP``)."""
-    from flexwing.aero.mapping import aircraft_maps
-    from flexwing.coupling.static import Flow, aero_loads
+    from flexwing.coupling.static import Flow, aero_tangent
 
-    ac, st = ref.aircraft, ref.aircraft.structure
+    st = ref.aircraft.structure
     flow = Flow(ref.speed_ms, float(np.radians(ref.alpha_deg)), ref.rho)
-    maps = aircraft_maps(ac)
-    dFa = np.empty((len(ref.free), len(ref.free)))
-    dq = np.zeros(st.n_dof)
-    for c, i in enumerate(ref.free):
-        dq[i] = AERO_STEP
-        fp = aero_loads(ac, maps, ref.state.updated(dq), flow)[0]
-        fm = aero_loads(ac, maps, ref.state.updated(-dq), flow)[0]
-        dFa[:, c] = (fp - fm)[ref.free] / (2 * AERO_STEP)
-        dq[i] = 0.0
+    dFa = aero_tangent(ref.aircraft, ref.state, flow, AERO_STEP, central=True)[ref.free]
     KT = tangent_stiffness(st, ref.state)[ref.free][:, ref.free].toarray()
     return KT - dFa
 

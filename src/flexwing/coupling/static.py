@@ -180,22 +180,30 @@ def aero_tangent(
     f0: NDArray | None = None,
     columns: slice | None = None,
     aic_out: NDArray | None = None,
+    central: bool = False,
 ) -> NDArray:
     """dF_aero/dq (6N, n_free) by forward differences over the free DOFs (dx in m, dtheta in
-    rad, step ``step``): column i = (F(state + step e_i) - F(state)) / step; ``columns``: only
-    those of the free DOFs (a block of the tangent, e.g. one process's share); every column's
-    VLM solve builds its AIC in one scratch buffer (``aic_out``, default a fresh one)."""
+    rad, step ``step``): column i = (F(state + step e_i) - F(state)) / step, or with
+    ``central`` (F(state + step e_i) - F(state - step e_i)) / (2 step), O(step^2) for a
+    sensitivity; ``columns``: only those of the free DOFs (a block of the tangent, e.g. one
+    process's share); every column's VLM solve builds its AIC in one scratch buffer
+    (``aic_out``, default a fresh one)."""
     maps = aircraft_maps(aircraft, flow.deflection_map) if maps is None else maps
     free = free_dofs(aircraft.structure)[slice(None) if columns is None else columns]
     aic = aic_scratch(aircraft) if aic_out is None else aic_out
-    if f0 is None:
+    if f0 is None and not central:
         f0, _ = aero_loads(aircraft, maps, state, flow, aic_out=aic)
-    K = np.empty((len(f0), len(free)))
-    dq = np.zeros(len(f0))
+    n = aircraft.structure.n_dof
+    K = np.empty((n, len(free)))
+    dq = np.zeros(n)
     for c, i in enumerate(free):
         dq[i] = step
         fi, _ = aero_loads(aircraft, maps, state.updated(dq), flow, aic_out=aic)
-        K[:, c] = (fi - f0) / step
+        if central:
+            fm, _ = aero_loads(aircraft, maps, state.updated(-dq), flow, aic_out=aic)
+            K[:, c] = (fi - fm) / (2 * step)
+        else:
+            K[:, c] = (fi - f0) / step
         dq[i] = 0.0
     return K
 
