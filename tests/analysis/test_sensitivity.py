@@ -311,32 +311,6 @@ def test_centre_of_mass_offset_derivatives_match_central_differences():
         assert_close(fl.gradient[v.path], fd, 0.0, v.path)
 
 
-def test_rigid_root_born_unstable_onset_is_its_level_crossing(monkeypatch):
-    """A slow root first seen unstable in a bracket: the onset is where the fastest slow root
-    reaches REAL_ROOT_LEVEL (Illinois on the bracket), its eigenpair the FreeOnset's; a root
-    already above the level at the bracket's low end is another onset's continuation (None).
-    Synthetic diagonal A(V): a neutral root, a fast aerodynamic lag root (3 Hz, excluded), the
-    spiral (0.4 /s) and the slow root s(V) = 0.3 (V - 60) + 0.1 (V - 60)^2 /s."""
-    from types import SimpleNamespace
-
-    dt = 1e-3
-
-    def A_of(V):
-        s = [0.0, complex(5.0, 2 * np.pi * 3.0), 0.4, 0.3 * (V - 60) + 0.1 * (V - 60) ** 2]
-        return np.diag(np.exp(np.array(s, complex) * dt))
-
-    monkeypatch.setattr(S, "trimmed_state_matrix", lambda ac, V, *a: (A_of(V), dt, None))
-    res = SimpleNamespace(model=None)
-    inst = SimpleNamespace(onset_bracket_ms=(60.0, 70.0), branch_name="rigid heave (real)")
-    V, onset = S._born_unstable_onset(None, inst, res, 1.225, None, 5.0, 0.01)
-    V_exact = 60 + (-0.3 + np.sqrt(0.09 + 0.4 * S.REAL_ROOT_LEVEL)) / 0.2  # the quadratic's root
-    assert V == pytest.approx(V_exact, abs=1e-6)  # the Illinois method's tolerance
-    assert onset.s.real == pytest.approx(S.REAL_ROOT_LEVEL, abs=1e-6)
-    assert abs(onset.v[3]) == pytest.approx(1.0)  # the slow root's eigenvector
-    late = SimpleNamespace(onset_bracket_ms=(66.0, 70.0), branch_name="rigid heave (real)'")
-    assert S._born_unstable_onset(None, late, res, 1.225, None, 5.0, 0.01) is None
-
-
 def test_onset_derivative_after_two_branches_cross_in_frequency():
     """R&D -15 deg: the 2nd-bending branch falls through the 1st torsion-bending one in
     frequency near 92 m/s (the branch that goes unstable at 97.84 m/s, 38.8 Hz, has crossed

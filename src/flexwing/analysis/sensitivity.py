@@ -73,9 +73,7 @@ discrete A(V, p) about the trim at V, its critical eigenvalue z with right and l
 with dA/dV and dA/dp (and dt, which follows the deformed lattice) by differences of the model
 rebuilt about a fresh trim at V +- h and p +- h: the trim's own sensitivity is included. A
 change of generalised coordinates (modes rebuilt at p + h, matched to the design point's) is a
-similarity of A and drops out of w^H dA v. ``free_onset_set`` gives every bracketed onset over
-a grid, the real-root divergences included (the constraints t <= V_j of the bounded
-first-instability problem, examples/tailor_sfw_maxmin.py).
+similarity of A and drops out of w^H dA v.
 """
 
 from __future__ import annotations
@@ -1640,66 +1638,9 @@ def free_onset_sensitivity(
 
 
 # ---------------------------------------------------------------------------------------------
-# every free-flight onset: the bounded (max-min) formulation of the first instability
+# the rigid-body (slow) roots of the free aircraft (analysis/free_damping.py)
 
-REAL_ROOT_TARGET = 1e-2  # 1/s: a real root is followed to Re s = this, 10 x the neutral tolerance
 REAL_ROOT_LEVEL = 1.0  # 1/s (time to double 0.69 s): the onset of a rigid root born unstable
-
-
-@dataclass
-class FreeOnsetSet:
-    """Every bracketed free-flight onset over a speed grid (oscillatory crossings and real-root
-    divergences), each with its FreeOnset (A, z, v, w there) and its speed ``speeds_ms[j]``
-    (for a real root: extrapolated from Re s = REAL_ROOT_TARGET, where ``onsets[j]`` is taken);
-    ``skipped``: the instabilities not bounded (unstable at the first speed: the slow spiral
-    and phugoid roots)."""
-
-    speeds_ms: list[float]
-    onsets: list[FreeOnset]
-    kinds: list[str]
-    result: FreeFlightResult
-    skipped: list[FreeInstability]
-
-
-def _nearest_trim(res: FreeFlightResult, V: float) -> TrimResult | None:
-    refs = res.model.references if res.model is not None else None
-    if not refs:
-        return None
-    return refs[min(refs, key=lambda u: abs(u - V))]
-
-
-def free_real_onset(
-    aircraft: Aircraft, inst: FreeInstability, res: FreeFlightResult, rho: float,
-    basis: LinearBeam, wake_chords: float, alpha: float, max_iter: int = 12,
-) -> tuple[float, FreeOnset] | None:  # fmt: skip
-    """(V_D, FreeOnset at Re s = level) of a real root of the free aircraft going unstable.
-    A root crossing Re s = 0 (bisected by the tracker): Newton on Re s(V) = REAL_ROOT_TARGET from
-    the grid point above it (ds/dV by ``root_speed_rate``), then V_D = V - Re s / Re(ds/dV); the
-    target keeps the root 10 x the neutral tolerance away from the nine zero roots at z = 1, where
-    w^H v of the crossing root vanishes, and V_D's error is the curvature term
-    (target / slope)^2 s'' / 2. A real root the tracker first sees already unstable (born from
-    a pair that meets on the real axis in Re s > 0, e.g. the slightly unstable phugoid merging
-    with the short period into a pitch divergence) has no Re s = 0 onset: V_D is where it
-    reaches Re s = REAL_ROOT_LEVEL (a level set: the implicit function theorem holds as at 0;
-    ``_born_unstable_onset``, None where that is another onset's continuation)."""
-    if inst.speed_ms is None:
-        return _born_unstable_onset(aircraft, inst, res, rho, basis, wake_chords, alpha)
-    hi = inst.speed_ms
-    k = min(int(np.argmin(np.abs(res.speeds_ms - hi))) + 1, len(res.speeds_ms) - 1)
-    V, s = float(res.speeds_ms[k]), complex(res.eigenvalues[k, inst.branch])
-    for _ in range(max_iter):
-        A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
-                                         wake_chords, alpha)  # fmt: skip
-        onset = onset_root(A, dt, V, s.real, tr, basis, inst)
-        s = onset.s
-        slope = root_speed_rate(aircraft, onset, rho, wake_chords, alpha).real
-        if abs(s.real - REAL_ROOT_TARGET) < 1e-6:
-            return V - s.real / slope, onset
-        V += float(np.clip(-(s.real - REAL_ROOT_TARGET) / slope, -2.0, 2.0))
-    raise ConvergenceError(f"free-flight divergence onset of {inst.branch_name}: Newton on Re s "
-                           f"did not converge from {hi:g} m/s")  # fmt: skip
-
-
 SLOW_ROOT_HZ = 2.0  # roots below this frequency are the rigid-body (flight-dynamics) ones
 
 
@@ -1710,99 +1651,3 @@ def fastest_slow_root_of(A: NDArray, dt: float) -> complex:
     s = np.log(z.astype(complex)) / dt
     slow = s[(np.abs(s.imag) < 2 * np.pi * SLOW_ROOT_HZ) & (np.abs(s) > 1e-3)]
     return complex(slow[np.argmax(slow.real)]) if slow.size else complex(-np.inf)
-
-
-def _born_unstable_onset(
-    aircraft: Aircraft, inst: FreeInstability, res: FreeFlightResult, rho: float,
-    basis: LinearBeam, wake_chords: float, alpha: float, tol_ms: float = 1e-6,
-) -> tuple[float, FreeOnset] | None:  # fmt: skip
-    """A rigid-body root first seen unstable in the tracker's bracket (lo, hi) (on the SFW the
-    slightly unstable phugoid, Re s ~ 0.02 /s at every speed, merging with the short period
-    into a fast pitch divergence): the speed where the fastest slow root (``fastest_slow_root_of``:
-    continuous in V) reaches REAL_ROOT_LEVEL, by the Illinois method on the bracket (dense roots
-    at each speed), and its FreeOnset there; None where that root is above the level already at
-    lo (another onset's continuation: the short period of a BFF already counted)."""
-    lo, hi = (float(u) for u in inst.onset_bracket_ms)
-    root: dict[float, complex] = {}
-
-    def f(V: float) -> float:
-        A, dt, _ = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
-                                        wake_chords, alpha)  # fmt: skip
-        root[V] = fastest_slow_root_of(A, dt)
-        return root[V].real - REAL_ROOT_LEVEL
-
-    f_lo, f_hi = f(lo), f(hi)
-    if f_lo >= 0:
-        return None
-    if f_hi <= 0:
-        raise ConvergenceError(f"free-flight rigid-body root {inst.branch_name}: Re s does not "
-                               f"reach {REAL_ROOT_LEVEL:g} /s in {lo:g}..{hi:g} m/s")  # fmt: skip
-    side = 0
-    while hi - lo > tol_ms:
-        V = (lo * f_hi - hi * f_lo) / (f_hi - f_lo)
-        V = min(max(V, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
-        fV = f(V)
-        if fV > 0:
-            hi, f_hi = V, fV
-            f_lo, side = (f_lo / 2 if side == -1 else f_lo), -1
-        else:
-            lo, f_lo = V, fV
-            f_hi, side = (f_hi / 2 if side == 1 else f_hi), 1
-        if abs(fV) < 1e-9:
-            break
-    V = hi if abs(f_hi) < abs(f_lo) else lo
-    A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V), wake_chords,
-                                     alpha)  # fmt: skip
-    return V, onset_root(A, dt, V, root[V], tr, basis, inst)
-
-
-def free_onset_set(
-    aircraft: Aircraft, speeds_ms: Sequence[float], rho: float = 1.225, n_modes: int = 16,
-    wake_chords: float = 10.0, alpha: float = 0.01, tol_ms: float = 1e-7,
-) -> FreeOnsetSet:  # fmt: skip
-    """Every bracketed onset of ``free_flight_stability`` over ``speeds_ms``: the oscillatory
-    crossings (kind 'flutter', bisected to ``tol_ms``, the eigenpair at exp(i omega dt)) and the
-    real roots going unstable in the range (kinds 'divergence' and 'flight dynamics' not already
-    unstable at the first speed: ``free_real_onset``). The constraints t <= V_j of the bounded
-    first-instability problem."""
-    from flexwing.analysis.free_flight import free_flight_stability
-
-    if not aircraft.structure.is_free:
-        raise CaseError("CASE", aircraft.name, "a free-flying case for the free-flight onsets")
-    res = free_flight_stability(aircraft, speeds_ms, rho, n_modes, wake_chords, alpha,
-                                tol_ms=tol_ms)  # fmt: skip
-    st = aircraft.structure
-    basis = linear_beam(st, reference_state(st), n_modes)
-    out = FreeOnsetSet([], [], [], res, [])
-    born = False
-    by_onset = sorted(res.instabilities, key=lambda i: i.sort_speed)
-    for inst in by_onset:
-        if inst.onset == "first_speed" or (inst.speed_ms is None and not inst.onset_bracket_ms):
-            out.skipped.append(inst)
-            continue
-        if inst.kind == "flutter":
-            if inst.speed_ms is None:
-                out.skipped.append(inst)
-                continue
-            V = float(inst.speed_ms)
-            A, dt, tr = trimmed_state_matrix(aircraft, V, rho, basis, _nearest_trim(res, V),
-                                             wake_chords, alpha)  # fmt: skip
-            onset = onset_root(A, dt, V, complex(0.0, 2 * np.pi * inst.frequency_hz), tr, basis,
-                               inst)  # fmt: skip
-        elif inst.speed_ms is None and born:  # the fastest real root's level is one onset
-            out.skipped.append(inst)
-            continue
-        else:
-            found = free_real_onset(aircraft, inst, res, rho, basis, wake_chords, alpha)
-            born = born or inst.speed_ms is None
-            if found is None:
-                out.skipped.append(inst)
-                continue
-            V, onset = found
-        out.speeds_ms.append(V)
-        out.onsets.append(onset)
-        out.kinds.append("oscillatory" if inst.kind == "flutter" else "divergence")
-    order = np.argsort(out.speeds_ms)
-    for name in ("speeds_ms", "onsets", "kinds"):
-        setattr(out, name, [getattr(out, name)[j] for j in order])
-    return out
