@@ -2,9 +2,40 @@
 
 from __future__ import annotations
 
+import os
+
 import numba
+import pytest
 
 from flexwing import threads
+
+
+class FakeProcStat:
+    """A /proc/stat reader whose every read is 100 jiffies a core later, ``busy`` of this
+    process's cores busy (user time) and the others idle."""
+
+    def __init__(self, busy: int) -> None:
+        self.busy = busy
+        self.ticks = {c: [0] * 8 for c in sorted(os.sched_getaffinity(0))}
+
+    def __call__(self) -> str:
+        for k, t in enumerate(self.ticks.values()):
+            t[0 if k < self.busy else 3] += 100
+        lines = [f"cpu{c} " + " ".join(map(str, t)) + " 0 0" for c, t in self.ticks.items()]
+        return "cpu  0 0 0 0 0 0 0 0 0 0\n" + "\n".join(lines) + "\n"
+
+
+@pytest.fixture
+def machine(monkeypatch):
+    """Set the machine's busy cores (fake /proc/stat, this process's CPU time frozen, no
+    sample kept from before)."""
+    monkeypatch.setattr(threads.time, "process_time", lambda: 0.0)
+
+    def busy(n: int) -> None:
+        monkeypatch.setattr(threads, "_last", {})
+        monkeypatch.setattr(threads, "_read_proc_stat", FakeProcStat(n))
+
+    return busy
 
 
 def test_blas_threads_leaves_numba_the_remaining_cores_and_restores():
@@ -19,8 +50,8 @@ def test_blas_threads_leaves_numba_the_remaining_cores_and_restores():
         assert numba.get_num_threads() == before
 
 
-def test_small_kernel_calls_run_on_one_thread(monkeypatch):
-    monkeypatch.setattr(threads.os, "getloadavg", lambda: (1.0, 0.0, 0.0))  # an idle machine
+def test_small_kernel_calls_run_on_one_thread(machine):
+    machine(0)  # an idle machine
     before = numba.get_num_threads()
     with threads.numba_threads_for(threads.SERIAL_BELOW - 1):
         assert numba.get_num_threads() == 1
@@ -29,14 +60,71 @@ def test_small_kernel_calls_run_on_one_thread(monkeypatch):
     assert numba.get_num_threads() == before
 
 
-def test_large_kernel_calls_leave_busy_cores_alone(monkeypatch):
+def test_large_kernel_calls_leave_busy_cores_alone(machine):
     """On a machine whose other work holds every core, a large call runs on one thread (split
     threads would wait on each other a scheduler slice at a time); idle, on the pool."""
     before = numba.get_num_threads()
-    monkeypatch.setattr(threads.os, "getloadavg", lambda: (1.0 + threads.cores(), 0.0, 0.0))
+    machine(threads.cores())
     with threads.numba_threads_for(10 * threads.SERIAL_BELOW):
         assert numba.get_num_threads() == 1
-    monkeypatch.setattr(threads.os, "getloadavg", lambda: (1.0, 0.0, 0.0))
+    machine(0)
     with threads.numba_threads_for(10 * threads.SERIAL_BELOW):
         assert numba.get_num_threads() == min(before, threads.cores())
     assert numba.get_num_threads() == before
+
+
+def test_idle_cores_reads_the_machine_now_not_the_load_average(machine, monkeypatch):
+    """A load that has just started (load average still 0) or just ended (still high): the
+    policy follows /proc/stat, where the 1-minute average over- or undersubscribed."""
+    n = threads.cores()
+    monkeypatch.setattr(threads.os, "getloadavg", lambda: (0.0, 0.0, 0.0))  # lagging: idle
+    for busy in range(n + 1):
+        machine(busy)
+        assert threads.idle_cores() == max(1, n - busy)
+    monkeypatch.setattr(threads.os, "getloadavg", lambda: (1.0 + n, 0.0, 0.0))  # lagging: busy
+    machine(0)
+    assert threads.idle_cores() == n
+
+
+def test_idle_cores_continues_from_the_last_sample(machine, monkeypatch):
+    """A call after SAMPLE_S reads the machine against the last call's sample, without a new
+    pair: the busy cores it reports are those of that interval."""
+    n = threads.cores()
+    machine(0)
+    assert threads.idle_cores() == n
+    threads._read_proc_stat.busy = n  # busy from now on
+    last = threads._last["sample"]
+    monkeypatch.setattr(threads, "_last", {**threads._last, "sample": threads.dataclasses.replace(
+        last, t_s=last.t_s - 2 * threads.SAMPLE_S)})  # fmt: skip
+    assert threads.idle_cores() == 1
+
+
+def test_own_threads_are_not_other_work():
+    """Cores busy with this process's own threads (its CPU time) count as free for it."""
+    n = threads.cores()
+    a = threads._CpuSample(0.0, idle=0.0, total=0.0, own_s=0.0)
+    busy_by_me = threads._CpuSample(1.0, idle=0.0, total=100.0 * n, own_s=float(n))
+    busy_by_others = threads._CpuSample(1.0, idle=0.0, total=100.0 * n, own_s=0.0)
+    assert threads._free_cores(a, busy_by_me) == pytest.approx(n)
+    assert threads._free_cores(a, busy_by_others) == 0.0
+
+
+def test_idle_cores_falls_back_to_the_load_average_without_proc_stat(monkeypatch):
+    def missing() -> str:
+        raise OSError("no /proc/stat")
+
+    monkeypatch.setattr(threads, "_last", {})
+    monkeypatch.setattr(threads, "_read_proc_stat", missing)
+    monkeypatch.setattr(threads.os, "getloadavg", lambda: (1.0 + threads.cores(), 0.0, 0.0))
+    assert threads.idle_cores() == 1
+    monkeypatch.setattr(threads.os, "getloadavg", lambda: (1.0, 0.0, 0.0))
+    assert threads.idle_cores() == threads.cores()
+
+
+def test_blas_blocks_of_several_threads_leave_busy_cores_alone(machine):
+    """blas_threads(n > 1) takes no more BLAS threads than the idle cores (numba's share
+    follows), so the two libraries together never oversubscribe a loaded machine."""
+    machine(threads.cores())
+    with threads.blas_threads(threads.cores()):
+        assert numba.get_num_threads() * 1 <= threads.cores()
+        assert all(int(get()) == 1 for _, get in threads._openblas())

@@ -4,14 +4,17 @@ A block runs with ``n`` BLAS threads and ``cores // n`` numba threads, so their 
 exceeds the cores this process may run on (``os.sched_getaffinity``), and each is capped by what
 its library was started with (``NUMBA_NUM_THREADS``, ``OPENBLAS_NUM_THREADS``: a user who asks
 for one thread gets one). Small kernel calls run on one numba thread (``numba_threads_for``):
-waking the pool costs more than the work; large ones on the cores that other work leaves idle.
-Imports nothing of flexwing (part of the shared base).
+waking the pool costs more than the work; large ones on the cores that other work leaves idle
+now (``idle_cores``: two /proc/stat samples, not the lagging load average), as are BLAS blocks
+of more than one thread. Imports nothing of flexwing (part of the shared base).
 """
 
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import os
+import time
 from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager, contextmanager
 
@@ -80,11 +83,12 @@ def _threads(blas: Callable[[int], int], n_numba: int) -> Iterator[None]:
 
 
 def blas_threads(n: int = 1) -> AbstractContextManager[None]:
-    """Run a block with ``n`` OpenBLAS threads in every OpenBLAS loaded (at most the cores and
-    what each library runs now) and numba on the cores left, ``cores // n`` (module docstring).
+    """Run a block with ``n`` OpenBLAS threads in every OpenBLAS loaded (at most the idle cores
+    and what each library runs now) and numba on the cores left, ``cores // n`` (module docstring).
     Long sequences of small dense products are faster on one BLAS thread than split over two
     (and far faster on a shared machine, where split threads wait on each other)."""
     n = max(1, min(int(n), cores()))
+    n = n if n == 1 else min(n, idle_cores())  # never onto a core other work holds
     return _threads(lambda k: min(n, max(k, 1)), numba_share(n))
 
 
@@ -99,10 +103,92 @@ def worker_threads(workers: int) -> AbstractContextManager[None]:
     return _threads(lambda k: 1, numba_share(workers))
 
 
+SAMPLE_S = 0.03  # interval of a fresh pair of /proc/stat samples: 3 scheduler ticks (USER_HZ
+# 100), enough to tell a busy core from an idle one, short beside any call it decides
+SAMPLE_MAX_AGE_S = 2.0  # the last sample older than this is stale: a fresh pair is taken
+
+
+@dataclasses.dataclass(frozen=True)
+class _CpuSample:
+    """One reading of the machine: when (monotonic s), the idle and total jiffies summed over
+    this process's cores (/proc/stat) and this process's own CPU seconds (all its threads)."""
+
+    t_s: float
+    idle: float
+    total: float
+    own_s: float
+
+
+_last: dict[str, object] = {}  # the last sample and the idle cores it gave, per process
+
+
+def _read_proc_stat() -> str:
+    with open("/proc/stat") as f:
+        return f.read()
+
+
+def _cpu_sample() -> _CpuSample:
+    """idle (idle + iowait) and total jiffies of the cores this process may run on."""
+    mine = _affinity()
+    idle = total = 0.0
+    for line in _read_proc_stat().splitlines():
+        name, *fields = line.split()
+        if not (name.startswith("cpu") and name[3:].isdigit()):
+            continue
+        if mine is not None and int(name[3:]) not in mine:
+            continue
+        ticks = [float(x) for x in fields[:8]]  # user nice system idle iowait irq softirq steal
+        idle += ticks[3] + ticks[4]
+        total += sum(ticks)
+    return _CpuSample(time.monotonic(), idle, total, time.process_time())
+
+
+def _affinity() -> set[int] | None:
+    try:
+        return set(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return None
+
+
+def _free_cores(a: _CpuSample, b: _CpuSample) -> float:
+    """Cores other work left idle between samples ``a`` and ``b``: the idle share of the
+    jiffies plus this process's own CPU time (its own threads are not other work), in cores."""
+    dt_s = b.t_s - a.t_s
+    d_total = b.total - a.total
+    if d_total <= 0 or dt_s <= 0:
+        return float(cores())
+    tick_s = dt_s * cores() / d_total  # seconds a jiffy (summed over the cores)
+    idle_s = (b.idle - a.idle) * tick_s + max(0.0, b.own_s - a.own_s)
+    return idle_s / dt_s
+
+
 def idle_cores() -> int:
-    """Cores not busy with other work: the cores less the run queue beyond this thread (the
-    1-minute load average), at least one. A kernel split over a core another process holds
-    waits for it a scheduler slice at a time."""
+    """Cores not busy with other work now, at least one: from two /proc/stat samples
+    (``_free_cores``), the first the last call's if it is under SAMPLE_MAX_AGE_S old, else one
+    taken SAMPLE_S before (the answer kept for SAMPLE_S, a tick's resolution); where there is no
+    /proc/stat, the cores less the run queue beyond this thread (the 1-minute load average,
+    which lags a load that has just started or ended). A kernel split over a core another
+    process holds waits for it a scheduler slice at a time."""
+    now = time.monotonic()
+    last = _last.get("sample")
+    if isinstance(last, _CpuSample) and now - last.t_s < SAMPLE_S:
+        return int(_last["idle"])
+    try:
+        if not isinstance(last, _CpuSample) or now - last.t_s > SAMPLE_MAX_AGE_S:
+            last = _cpu_sample()
+            time.sleep(SAMPLE_S)
+        sample = _cpu_sample()
+    except (OSError, ValueError, IndexError):  # no /proc/stat (not Linux)
+        return _idle_from_load()
+    free = _free_cores(last, sample)
+    n = max(1, min(cores(), int(free + 0.5)))
+    _last.update(sample=sample, idle=n)
+    return n
+
+
+def _idle_from_load() -> int:
+    """idle_cores from the 1-minute load average: the cores less the run queue beyond this
+    thread."""
     try:
         others = max(0.0, os.getloadavg()[0] - 1.0)
     except OSError:
