@@ -1,4 +1,4 @@
-"""Unit tests of the dynamic aeroelastic simulation (coupling.dynamic, coupling.history): the
+"""Unit tests of the dynamic aeroelastic simulation (coupling.dynamic, io.history): the
 lattice follows the beam, gravity, gusts and control histories act with the right
 sign, weak and strong coupling agree as dt -> 0, resume reproduces an uninterrupted run exactly,
 an interrupted (killed) run leaves a readable history file, a failed step saves a checkpoint."""
@@ -18,8 +18,8 @@ import pytest
 from flexwing.aero.lattice import aircraft_grids
 from flexwing.cases import ricketts_doggett
 from flexwing.coupling.dynamic import GustSpec, parse_gust, simulate_aeroelastic
-from flexwing.coupling.history import read_checkpoint, read_history
 from flexwing.errors import CaseError, ConvergenceError
+from flexwing.io.history import read_checkpoint, read_history
 from flexwing.model.parts import ControlSurface
 
 V = 30.0

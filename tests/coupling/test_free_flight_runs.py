@@ -11,8 +11,8 @@ from click.testing import CliRunner
 from flexwing.cli import main
 from flexwing.coupling.body_frame_dynamic import gust_wind_G, simulate_free_flight_aeroelastic
 from flexwing.coupling.dynamic import AeroelasticHistory, GustSpec
-from flexwing.coupling.history import read_checkpoint, read_history
 from flexwing.errors import CaseError, ConvergenceError
+from flexwing.io.history import read_checkpoint, read_history
 
 SPEED, RHO, DT = 30.0, 1.225, 0.01
 SMALL = ["--set", "n_elements=10", "--set", "m_chordwise=3"]

@@ -195,7 +195,7 @@ def test_a_claim_is_reentrant_within_one_process(tmp_path):
 @pytest.mark.parametrize("mask", [0o022, 0o002])
 def test_result_and_checkpoint_files_get_a_plain_files_permissions(mask, tmp_path):
     from flexwing.cases import get_case
-    from flexwing.coupling.history import write_checkpoint
+    from flexwing.io.history import write_checkpoint
     from flexwing.io.results import save_result
     from flexwing.structure.mass import mass_properties
 

@@ -21,7 +21,7 @@ from click.testing import CliRunner
 
 from flexwing.cli import main
 from flexwing.coupling import dynamic as aeroelastic
-from flexwing.coupling.history import read_checkpoint, read_history
+from flexwing.io.history import read_checkpoint, read_history
 from flexwing.structure.body_frame import RECORDS
 
 ELBOW = str(Path(__file__).parents[2] / "examples" / "elbow_cantilever.toml")

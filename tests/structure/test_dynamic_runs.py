@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from tests.structure.test_dynamic import small_cantilever
 
-from flexwing.coupling.history import read_checkpoint, read_history
 from flexwing.errors import CaseError, ConvergenceError
+from flexwing.io.history import read_checkpoint, read_history
 from flexwing.structure.body_frame import RECORDS, simulate_structure
 
 DT = 0.01
