@@ -174,11 +174,9 @@ def trim(
     this speed, the following equilibria go to Newton's method on the structure directly.
     ``progress``: one line per iteration on stderr (True) or to this callable.
     """
-    elevons = _elevons(aircraft, elevons)
+    p = trim_problem(aircraft, elevons, reference_node)
     _check_speed(speed, rho)
-    held = _held_at(aircraft, reference_node)
-    W = mass_properties(aircraft).mass_kg * G
-    chord = float(np.asarray(aircraft.surfaces[0].chord)[0])
+    held, elevons, W, chord = p.held, p.elevons, p.W, p.chord
     n_dof = aircraft.structure.n_dof
     scale = np.array([np.radians(1.0), np.radians(1.0), 0.01 * W])  # FD steps and unit sizes
 
@@ -239,20 +237,15 @@ def trim(
             f"trim at {speed:g} m/s did not converge in {max_iterations} Newton iterations",
             [float(np.abs(h[3:]).max()) for h in history],
         )
-    return TrimResult(
-        speed_ms=float(speed),
-        rho=float(rho),
-        alpha_deg=float(np.degrees(x[0])),
-        elevon_deg=float(np.degrees(x[1])),
-        thrust_N=float(x[2]),
-        weight_N=float(W),
-        residual=r,
-        elevons=elevons,
-        iterations=it,
-        converged=True,
-        equilibrium=eq,
-        history=history,
-    )
+    return _trim_result(p, speed, rho, x, r, it, eq, history)
+
+
+def _trim_result(p: _Problem, V: float, rho: float, x: NDArray, r: NDArray, iterations: int,
+                 eq: StaticAeroelasticResult, history: list) -> TrimResult:  # fmt: skip
+    """The TrimResult of a converged trim at x = (alpha, delta (rad), T (N)), residual r."""
+    return TrimResult(float(V), float(rho), float(np.degrees(x[0])), float(np.degrees(x[1])),
+                      float(x[2]), float(p.W), r, p.elevons, iterations, True, eq,
+                      history)  # fmt: skip
 
 
 GROWING = 2  # successive iterations whose residual grows: Newton is moving away from a trim
@@ -590,17 +583,4 @@ def _sweep_result(p: _Problem, V: float, rho: float, step: _Step, rigid_lift: bo
         method="trim-continuation", iterations=it,
         message=f"trimmed with the structure in {it} Newton iterations",
     )  # fmt: skip
-    return TrimResult(
-        speed_ms=V,
-        rho=float(rho),
-        alpha_deg=float(np.degrees(step.x[0])),
-        elevon_deg=float(np.degrees(step.x[1])),
-        thrust_N=float(step.x[2]),
-        weight_N=float(p.W),
-        residual=p.trim_residual(step.R),
-        elevons=p.elevons,
-        iterations=it,
-        converged=True,
-        equilibrium=eq,
-        history=step.history,
-    )
+    return _trim_result(p, V, rho, step.x, p.trim_residual(step.R), it, eq, step.history)
