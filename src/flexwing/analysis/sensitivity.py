@@ -1,79 +1,27 @@
 """Design sensitivities: derivatives of natural frequencies, the clamped flutter onset, the linear
-divergence dynamic pressure and the static aeroelastic tip displacement with respect to design
-variables named by the case model's field paths (docs/sensitivity.md).
+divergence dynamic pressure, the static aeroelastic tip displacement and the free-flight onsets
+with respect to design variables named by the case model's field paths (``PATH_FORMS``,
+``parse_variables``; docs/sensitivity.md "Design variables" and "How it is differentiated").
 
-Design variables (``parse_variables``), each a scalar acting on the undeformed structure:
+dK/dp and dM/dp at the undeformed state are exact (``matrix_derivatives``: the element matrices
+are linear in the section; the elastic axis by complex steps, analysis/sensitivity_geometry.py).
+With mass-normalised modes phi, a clamped flutter root of T(lambda, V, p) v = 0, w^H T = 0
+(analysis/stability.py, r = V / ds, s(z) the Newmark relation of linear/beam.py), a free-flight
+root s = log(z) / dt of the discrete A(V, p) about the trim (A v = z v, w^H A = z w^H):
 
-- ``beams.<b>.stiffness.<EA|GA2|GA3|GJ|EI2|EI3>[<e>]``: scale factor s of that stiffness term of
-  element e of beam b (all elements of the beam without ``[e]``, one variable per element with
-  ``[*]``, every beam with ``beams.*``); the section becomes D S D, D = diag(sqrt s) on the term,
-  so a diagonal S has S_cc -> s S_cc and a full one stays positive definite;
-- ``beams.<b>.mass_per_length[<e>]``: scale of m at fixed centre-of-mass offset and inertia about
-  it; ``beams.<b>.inertia[<e>]``: scale of the inertia per length about the centre of mass;
-  ``beams.<b>.cg.<x|y|z>[<e>]``: the centre-of-mass offset (m) along that section axis at fixed
-  m and inertia about the centre of mass (M quadratic in it: dM exact);
-- ``lumped_masses.<k>.mass`` (kg) and ``lumped_masses.<k>.span_fraction`` (fraction of its
-  beam's length): the position continued between nodes by the lever rule (the mass split
-  (1 - xi), xi between the two nodes of the element it lies on), so M is piecewise linear in it
-  and the derivative at a node is the outboard one; ``mass_span_fraction`` moves every lumped
-  mass together (the built-in sfw's parameter: at a node the lever rule is the builder's model);
-- ``beams.<b>.elastic_axis`` (chord fraction from the leading edge, the mean over the stations
-  of the surfaces on beam b): the beam's reference line moved along the (twisted) chord by
-  dx c at every station, the lattice and the physical mass held fixed (the section centre of
-  mass and the lumped masses on the beam move by -dx c relative to the beam, in the section's
-  plane; a node shared with a beam outside the variable stays; ``beams.*``: every beam with a
-  lifting surface); dK, dM, the aero stiffness, the alpha loads and the coupled model's T
-  exact (analysis/sensitivity_geometry.py: complex steps of the element matrices, the
-  analytic rate of the load transfer).
+    d omega / dp = phi^T (dK - omega^2 dM) phi / (2 omega)                               (F)
+    dV_F / dp = -Re(d lambda / dp) / Re(d lambda / dV),
+        d lambda / dp = -(w^H dT/dp v) / (w^H dT/dlambda v), dT/dp = Phi^T (dM r^2/s + dK) Phi (O)
+    [[K - omega_j^2 M, M Phi], [Phi^T M, 0]] [dphi_j; mu] = [-(dK - omega_j^2 dM) phi_j; 0]  (N)
+    dV / dp = -Re(ds/dp) / Re(ds/dV),  ds = w^H dA v / (w^H v z dt) - s d(dt) / dt          (B)
 
-Derivatives of the assembled matrices are exact: at the undeformed state the element tangent
-is linear in the section stiffness and the element mass linear in the section mass, so dK/dp
-and dM/dp are the element matrices of dS/dp and dM_s/dp (``matrix_derivatives``).
-
-Eigenvalue derivatives (mass-normalised modes phi, phi^T M phi = 1):
-
-    d omega / dp = phi^T (dK - omega^2 dM) phi / (2 omega);                              (F)
-
-a root repeated within ``REPEATED_RTOL`` takes the eigenvalues of the cluster's projected
-(dK - omega^2 dM) (the directional derivatives of the cluster, reported as such);
-``branch_frequency_sensitivity`` follows a branch by its shape (MAC) through a crossing, the
-cluster's eigenvector nearest the branch giving its derivative on both sides. The clamped
-flutter root solves T(lambda, V, p) v = 0 (analysis/stability.py); with w^H T = 0,
-
-    d lambda / dp = -(w^H dT/dp v) / (w^H dT/dlambda v),   dT/dp = Phi^T (dM r^2/s(z) + dK) Phi
-    dV_F / dp = -Re(d lambda / dp) / Re(d lambda / dV)     at Re lambda(V_F, p) = 0,         (O)
-
-(implicit function theorem; r = V / ds, s(z) the Newmark relation of linear/beam.py); the
-onset itself is solved by Newton on Re lambda(V) = 0 with the same d lambda / dV. On a modal
-model (``n_modes`` given) T_r = Phi^T T_f Phi (T_f the full-order T: every generalised piece is
-linear in Phi on each side), so dT_r/dp gains dPhi^T T_f Phi + Phi^T T_f dPhi, and only the part
-of dPhi M-orthogonal to span(Phi) moves a root (the rest is a change of basis within the span):
-
-    [[K - omega_j^2 M, M Phi], [Phi^T M, 0]] [dphi_j; mu] = [-(dK - omega_j^2 dM) phi_j; 0]   (N)
-
-(Nelson's method bordered by the retained modes: indifferent to their normalisation, sign and
-repeated retained roots; ``modes="frozen"``: the modes held, the derivative of the projected
-problem; the default ``n_modes=None`` is the full-order model, where (O) is exact).
-About the static aeroelastic equilibrium q*(V, p) at an incidence (``deformed``, as ``flexwing
-flutter --deformed --alpha``; ``lifting_flutter_sensitivity``) T depends on p also through q*:
-dT/dp = dT/dp|q* + dT/dq* dq*/dp (and the same for V), J dq*/dp = -dQ_stif/dp and
-J dq*/dV = 2 F_a / V by the implicit function theorem on the static residual (J = K_T - dF_a/dq),
-dT/dq* dq* one directional difference of the model about the moved equilibrium.
-Divergence K_a r = mu K_s r, q_D = 1 / mu: dq_D / dp = q_D (l^H dK_s r) / (l^H K_s r).
-Tip displacement u_tip = e^T (K_s - q K_a)^-1 q f_alpha: d u_tip / dp = -lam^T dK_s u with the
-adjoint (K_s - q K_a)^T lam = e.
-
-Free-flight onsets (``bff_speed``, ``onset:N``) about the trim (analysis/free_flight.py): the
-discrete A(V, p) about the trim at V, its critical eigenvalue z with right and left vectors
-(A v = z v, w^H A = z w^H) and the continuous root s = log(z) / dt(V, p),
-
-    d z = w^H dA v / (w^H v),   d s = d z / (z dt) - s d(dt) / dt,
-    dV / dp = -Re(ds/dp) / Re(ds/dV)                                                        (B)
-
-with dA/dV and dA/dp (and dt, which follows the deformed lattice) by differences of the model
-rebuilt about a fresh trim at V +- h and p +- h: the trim's own sensitivity is included. A
-change of generalised coordinates (modes rebuilt at p + h, matched to the design point's) is a
-similarity of A and drops out of w^H dA v.
+(F) takes a repeated root's cluster (``REPEATED_RTOL``); (N) is Nelson's method bordered by the
+retained modes of a modal model (``modes="frozen"`` holds them); about a static equilibrium q*
+(``deformed``) dT/dp gains dT/dq* dq*/dp, J dq*/dp = -dQ_stif/dp (implicit function theorem).
+Divergence K_a r = mu K_s r, q_D = 1 / mu: dq_D / dp = q_D (l^H dK_s r) / (l^H K_s r); tip
+displacement u_tip = e^T (K_s - q K_a)^-1 q f_alpha: d u_tip / dp = -lam^T dK_s u with the
+adjoint (K_s - q K_a)^T lam = e. The free-flight dA/dV and dA/dp are differences of the model
+rebuilt about a fresh trim (the trim's own sensitivity included), or exact (``FREE_METHOD``).
 """
 
 from __future__ import annotations
