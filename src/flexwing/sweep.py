@@ -1,32 +1,15 @@
-"""Parametric studies: the cartesian product of case parameters, run on Dask.
+"""Parametric studies: the cartesian product of case parameters, run on Dask (docs/sweep.md).
 
 An *analysis* is a registered function ``(aircraft, options) -> dict`` of scalars and arrays
-(:func:`register_analysis`); ``modes``, ``divergence``, ``mass`` and (when their modules are
-there) ``flutter`` and ``trim`` are registered here. Another analysis is one line, e.g. for a
-function ``f(aircraft, **options)`` returning a result with ``to_dict()``::
-
-    register_analysis("name", from_result(f), plot="some_output")
-
-:func:`run_sweep` builds every point's aircraft with :func:`flexwing.cases.get_case` (the swept
-values are case parameters, ``sets`` are fixed overrides) and runs the analysis on a
-``dask.distributed`` cluster: a :class:`~distributed.LocalCluster` of worker processes by default,
-an existing cluster when a scheduler address is given, or in this process (``scheduler="inline"``,
-no Dask needed). Each finished point is written at once to ``DIR/points/<key>.json`` (temporary
-file, then :func:`os.replace`), so an interrupted sweep keeps every finished point and a rerun
-computes only the missing ones. A point that fails is recorded with its error message; the
-others go on. The points are gathered into one :class:`xarray.Dataset` with the swept parameters
-as dimensions (``DIR/sweep.nc``, NetCDF-4 through h5netcdf), a table (``DIR/summary.csv``) and a
-figure (``DIR/sweep.png``).
-
-A point's key is a hash of everything that decides its result (:meth:`SweepSpec.fingerprint`:
-the flexwing version, the case's content after the overrides, the analysis, all its options and
-the point's parameter values), so a point file is reused only by the same computation; a point
-computed again is reported with the reason ("case changed", "options changed", ...).
-
-The output folder is claimed for the whole run (:func:`flexwing.io.outdir.claim_out_dir`): a
-second sweep into a folder another one is writing to is refused before it writes anything.
-Ctrl-C stops a sweep within a fraction of a second: the finished points stay (each was written
-atomically), the rest is cancelled and :class:`SweepInterrupted` is raised (exit status 130).
+(:func:`register_analysis`; ``register_analysis("name", from_result(f))`` for a function
+returning a result with ``to_dict()``). :func:`run_sweep` builds every point's aircraft with
+:func:`flexwing.cases.get_case`, runs the analysis on a ``dask.distributed`` cluster (or inline)
+and writes each finished point at once, atomically, to ``DIR/points/<key>.json``: a rerun
+computes only the missing points, a point's key being the hash of everything that decides its
+result (:meth:`SweepSpec.fingerprint`). The points are gathered into ``DIR/sweep.nc`` (xarray,
+h5netcdf), ``DIR/summary.csv`` and ``DIR/sweep.png``; the folder is claimed for the run
+(:func:`flexwing.io.outdir.claim_out_dir`) and Ctrl-C keeps the finished points
+(:class:`SweepInterrupted`).
 """
 
 from __future__ import annotations
