@@ -1,35 +1,14 @@
-"""One results format: a result dataclass, its case and its parameters in one HDF5 file.
+"""One results format: a result dataclass, its case and its parameters in one HDF5 file
+(``/result``, ``/aircraft``, ``/parameters``; root attrs format, format_version,
+flexwing_version, result_class, reader, created_utc and complete, written last).
 
-Layout of a file written by :func:`save_result`::
-
-    /                  attrs: format, format_version, flexwing_version, result_class, created_utc,
-                              complete (written last)
-    /result            the result dataclass
-    /aircraft          the Aircraft the result was computed for (optional)
-    /parameters        the parameters of the run (a dict, may be empty)
-
-Values are encoded recursively and generically, so any dataclass made of numpy arrays, numbers,
-strings, None, lists, tuples, dicts and nested dataclasses round-trips exactly:
-
-- numpy array -> dataset (dtype and shape kept), attr ``type = "ndarray"``;
-- bool, int, float, complex, str, numpy scalar -> scalar dataset, attr ``type`` the Python type;
-- list or tuple of plain numbers or of strings -> one dataset, attr ``type = "list"|"tuple"``;
-- other list or tuple -> group with members ``"0"``, ``"1"``, ...;
-- dict -> group with one member per key, named by the key (``aircraft/parameters/sweep_deg``),
-  the keys in order (JSON) in attr ``keys`` and attr ``keyed = True``; a dict whose keys are
-  not all plain names (a ``/``, ``.``, an empty or non-string key) has members ``"0"``, ``"1"``,
-  ... instead (format version 1 stored every dict so; both are read);
-- dataclass -> group with one member per field, attr ``class = "module:QualName"``;
-- None -> empty group, attr ``type = "none"``.
-
-A member whose name states its unit (``sweep_deg``, ``frequencies_hz``, ``mass_span_fraction``:
-flexwing.model.units) carries it in attr ``units`` ("deg", "Hz", "1"). The root attr ``reader``
-names the function that opens the file (``flexwing.io.load_result``); docs/results.md lists the
-datasets of every file flexwing writes.
-
-Writes are atomic: the file is written next to the target under a temporary name, flushed and
-fsync'ed, then moved onto the target with :func:`os.replace`; an interrupted write leaves the
-target as it was (absent or the previous complete file), never a half-written file.
+Values are encoded recursively and generically (``_write_member``, its inverse
+``_read_value``), so any dataclass of numpy arrays, numbers, strings, None, lists, tuples,
+dicts and nested dataclasses round-trips exactly; every member carries attr ``type``, a dict
+its keys in order (attr ``keys``, members named by them where they are plain names: attr
+``keyed``; format version 1 stored every dict by index, still read), and a member whose name
+states its unit (flexwing.model.units) attr ``units``. docs/results.md lists the datasets of
+every file flexwing writes. Writes are atomic (io.atomic: temporary file, fsync, rename).
 """
 
 from __future__ import annotations
