@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from flexwing.errors import CaseError
@@ -89,6 +90,36 @@ def ring_areas(zeta: NDArray) -> NDArray:
     return 0.5 * np.linalg.norm(cross(d1, d2), axis=-1)
 
 
+@njit(cache=True)
+def _ring_geometry_kernel(zeta):
+    """Collocation points, unit normals and areas of every ring (``collocation_points``,
+    ``ring_normals``, ``ring_areas`` in one pass, their order of operations)."""
+    m, n = zeta.shape[0] - 1, zeta.shape[1] - 1
+    colloc, normal, area = np.empty((m, n, 3)), np.empty((m, n, 3)), np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            p00, p01, p10, p11 = zeta[i, j], zeta[i, j + 1], zeta[i + 1, j], zeta[i + 1, j + 1]
+            d1 = (p11[0] - p00[0], p11[1] - p00[1], p11[2] - p00[2])
+            d2 = (p01[0] - p10[0], p01[1] - p10[1], p01[2] - p10[2])
+            c0 = d1[1] * d2[2] - d1[2] * d2[1]
+            c1 = d1[2] * d2[0] - d1[0] * d2[2]
+            c2 = d1[0] * d2[1] - d1[1] * d2[0]
+            size = np.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            normal[i, j, 0], normal[i, j, 1], normal[i, j, 2] = c0 / size, c1 / size, c2 / size
+            area[i, j] = 0.5 * size
+            for k in range(3):
+                colloc[i, j, k] = 0.25 * (p00[k] + p01[k] + p10[k] + p11[k])
+    return colloc, normal, area
+
+
+def ring_geometry(zeta: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """(collocation points (M, N, 3), unit normals (M, N, 3), areas (M, N)) of a ring grid: one
+    compiled pass for a real grid (the three numpy functions cost ~80 us a surface)."""
+    if zeta.dtype == np.float64:
+        return _ring_geometry_kernel(np.ascontiguousarray(zeta))
+    return collocation_points(zeta), ring_normals(zeta), ring_areas(zeta)
+
+
 @dataclass(frozen=True)
 class Segments:
     """Straight vortex segments a -> b, each shared by up to two rings with orientation signs
@@ -135,10 +166,34 @@ def ring_segments(zeta: NDArray, ring_index: NDArray | None = None, offset: int 
     wake can point its rings at the trailing-edge bound rings whose strength they carry.
     """
     m, n = zeta.shape[0] - 1, zeta.shape[1] - 1
-    idx = offset + np.arange(m * n).reshape(m, n) if ring_index is None else ring_index
+    a_s, b_s = zeta[:, :-1].reshape(-1, 3), zeta[:, 1:].reshape(-1, 3)
+    a_c, b_c = zeta[:-1, :].reshape(-1, 3), zeta[1:, :].reshape(-1, 3)
+    if ring_index is None:  # the rings and signs depend on the shape alone: kept
+        ring, sign = _default_ring_signs(m, n, int(offset))
+    else:
+        ring, sign = _ring_signs(m, n, ring_index)
+    return Segments(np.concatenate([a_s, a_c]), np.concatenate([b_s, b_c]), ring, sign)
+
+
+_RING_SIGNS: dict[tuple[int, int, int], tuple[NDArray, NDArray]] = {}
+
+
+def _default_ring_signs(m: int, n: int, offset: int) -> tuple[NDArray, NDArray]:
+    """``_ring_signs`` of rings numbered offset + i N + j, built once per (M, N, offset) and
+    read-only (a lattice's segments are built at every coupled pass)."""
+    key = (m, n, offset)
+    if key not in _RING_SIGNS:
+        if len(_RING_SIGNS) > 64:
+            _RING_SIGNS.clear()
+        ring, sign = _ring_signs(m, n, offset + np.arange(m * n).reshape(m, n))
+        ring.flags.writeable = sign.flags.writeable = False
+        _RING_SIGNS[key] = (ring, sign)
+    return _RING_SIGNS[key]
+
+
+def _ring_signs(m: int, n: int, idx: NDArray) -> tuple[NDArray, NDArray]:
+    """The rings (and orientation signs) each segment of ``ring_segments`` bounds."""
     # spanwise segments on lines i = 0..M: + ring (i, j), - ring (i - 1, j)
-    a_s = zeta[:, :-1].reshape(-1, 3)
-    b_s = zeta[:, 1:].reshape(-1, 3)
     ring_s = np.zeros((m + 1, n, 2), dtype=np.int64)
     sign_s = np.zeros((m + 1, n, 2))
     ring_s[:-1, :, 0] = idx
@@ -146,17 +201,13 @@ def ring_segments(zeta: NDArray, ring_index: NDArray | None = None, offset: int 
     ring_s[1:, :, 1] = idx
     sign_s[1:, :, 1] = -1.0
     # chordwise segments on lines j = 0..N: + ring (i, j - 1), - ring (i, j)
-    a_c = zeta[:-1, :].reshape(-1, 3)
-    b_c = zeta[1:, :].reshape(-1, 3)
     ring_c = np.zeros((m, n + 1, 2), dtype=np.int64)
     sign_c = np.zeros((m, n + 1, 2))
     ring_c[:, 1:, 0] = idx
     sign_c[:, 1:, 0] = 1.0
     ring_c[:, :-1, 1] = idx
     sign_c[:, :-1, 1] = -1.0
-    return Segments(
-        np.concatenate([a_s, a_c]),
-        np.concatenate([b_s, b_c]),
+    return (
         np.concatenate([ring_s.reshape(-1, 2), ring_c.reshape(-1, 2)]),
         np.concatenate([sign_s.reshape(-1, 2), sign_c.reshape(-1, 2)]),
     )

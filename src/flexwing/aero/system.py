@@ -14,8 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import (
+    grid_normalwash_influence,
     lattice_induced_velocity,
     lattice_normalwash_influence,
+    ring_grids,
     velocity_influence,
 )
 from flexwing.aero.lattice import (
@@ -23,8 +25,7 @@ from flexwing.aero.lattice import (
     SurfaceGrid,
     collocation_points,
     in_mirror_plane,
-    ring_areas,
-    ring_normals,
+    ring_geometry,
     ring_segments,
     with_images,
 )
@@ -93,12 +94,21 @@ def build_system(grids: Sequence[SurfaceGrid]) -> BoundSystem:
     grids = tuple(grids)
     sizes = [g.n_rings for g in grids]
     offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
-    colloc = np.concatenate([collocation_points(g.zeta_A).reshape(-1, 3) for g in grids])
+    geometry = [ring_geometry(g.zeta_A) for g in grids]  # (colloc, normal, area) a surface
+    colloc = np.concatenate([c.reshape(-1, 3) for c, _, _ in geometry])
     cvel = np.concatenate([collocation_points(g.zeta_dot_A).reshape(-1, 3) for g in grids])
-    normal = np.concatenate([ring_normals(g.zeta_A).reshape(-1, 3) for g in grids])
-    area = np.concatenate([ring_areas(g.zeta_A).ravel() for g in grids])
+    normal = np.concatenate([nrm.reshape(-1, 3) for _, nrm, _ in geometry])
+    area = np.concatenate([a.ravel() for _, _, a in geometry])
     segs = [ring_segments(g.zeta_A, offset=int(offsets[k])) for k, g in enumerate(grids)]
     return BoundSystem(grids, offsets, colloc, cvel, normal, area, Segments.concat(segs))
+
+
+# segment-point evaluations from which the bound AIC is built by the vertex-shared grid kernel
+# (below biot_savart.GRID_ABOVE, the general lattice call's choice): threads = 1, min of 7 at
+# load 6.5, SFW default 320 collocation points x 696 segments (2.2e5) 1.23 ms by the segment
+# list against 1.03 by the grid (equal to 2.5e-14 of max |A| = 8.9); HALE-sized 112 x 254
+# (2.8e4) 0.18 against 0.37 (the grid's packing)
+BOUND_GRID_ABOVE = 200_000
 
 
 def bound_aic(system: BoundSystem, core_radius: float, out: NDArray | None = None) -> NDArray:
@@ -106,6 +116,11 @@ def bound_aic(system: BoundSystem, core_radius: float, out: NDArray | None = Non
     ``out``: an (R, R) float64 buffer to fill instead of a new matrix (a caller rebuilding A
     step after step, ``biot_savart.influence_out``)."""
     zetas, mirrors = [g.zeta_A for g in system.grids], [g.mirror for g in system.grids]
+    if len(system.colloc_A) * system.n_segments_all >= BOUND_GRID_ABOVE:
+        grids = ring_grids(zetas, mirrors, core_radius)
+        return grid_normalwash_influence(
+            system.colloc_A, system.normal_A, grids, system.n_rings, out
+        )
     return lattice_normalwash_influence(
         system.colloc_A, system.normal_A, zetas, mirrors, system.n_rings, core_radius,
         segments=system.segments_all, out=out,

@@ -132,9 +132,7 @@ def transfer_kernel(R, node_a, node_b, weight, offset_a, offset_b, f, out) -> No
             Rn = R[node]
             for i in range(f.shape[0]):
                 o = offset_a[i, j] if side == 0 else offset_b[i, j]
-                r0 = Rn[0, 0] * o[0] + Rn[0, 1] * o[1] + Rn[0, 2] * o[2]
-                r1 = Rn[1, 0] * o[0] + Rn[1, 1] * o[1] + Rn[1, 2] * o[2]
-                r2 = Rn[2, 0] * o[0] + Rn[2, 1] * o[1] + Rn[2, 2] * o[2]
+                r0, r1, r2 = _rotated(Rn, o)
                 f0, f1, f2 = wt * f[i, j, 0], wt * f[i, j, 1], wt * f[i, j, 2]
                 m0, m1, m2 = cross_kernel(r0, r1, r2, f0, f1, f2)
                 out[node, 0] += f0
@@ -205,4 +203,47 @@ def momentum_spin_kernel(R, pos_A, y, n1, n2, W, Lam0, M0) -> NDArray:
                 ja2 = J[r, 0] * A2[0, c] + J[r, 1] * A2[1, c] + J[r, 2] * A2[2, c]
                 out[r, 6 * i + 3 + c] += J[r, c] - ja2
                 out[r, 6 * j + 3 + c] += ja2
+    return out
+
+
+@njit(cache=True, inline="always")
+def _rotated(Rn, o):
+    """R o of a 3 x 3 rotation and an offset, by components (the transfer loop's sums)."""
+    r0 = Rn[0, 0] * o[0] + Rn[0, 1] * o[1] + Rn[0, 2] * o[2]
+    r1 = Rn[1, 0] * o[0] + Rn[1, 1] * o[1] + Rn[1, 2] * o[2]
+    r2 = Rn[2, 0] * o[0] + Rn[2, 1] * o[1] + Rn[2, 2] * o[2]
+    return r0, r1, r2
+
+
+@njit(cache=True)
+def grid_points_kernel(R, pos_A, node_a, node_b, weight, offset_a, offset_b) -> NDArray:
+    """Grid points (M+1, N+1, 3) of a deformed surface, Eq. (1) of ``aero.mapping``:
+    (1 - w) (x_s + R_s o_s) + w (x_s+1 + R_s+1 o_s+1), in ``grid_points``' order of operations."""
+    ni, nj = offset_a.shape[0], offset_a.shape[1]
+    out = np.empty((ni, nj, 3))
+    for j in range(nj):
+        na, nb, w = node_a[j], node_b[j], weight[j]
+        for i in range(ni):
+            ra = _rotated(R[na], offset_a[i, j])
+            rb = _rotated(R[nb], offset_b[i, j])
+            for c in range(3):
+                out[i, j, c] = (1 - w) * (pos_A[na, c] + ra[c]) + w * (pos_A[nb, c] + rb[c])
+    return out
+
+
+@njit(cache=True)
+def grid_velocities_kernel(R, d, node_a, node_b, weight, offset_a, offset_b) -> NDArray:
+    """Linearised grid motion (M+1, N+1, 3) for nodal (dx, dtheta) d (N, 6) (``aero.mapping.
+    grid_velocities``): (1 - w) (dx_s + dtheta_s x R_s o_s) + w (...)_s+1."""
+    ni, nj = offset_a.shape[0], offset_a.shape[1]
+    out = np.empty((ni, nj, 3))
+    for j in range(nj):
+        na, nb, w = node_a[j], node_b[j], weight[j]
+        for i in range(ni):
+            a0, a1, a2 = _rotated(R[na], offset_a[i, j])
+            b0, b1, b2 = _rotated(R[nb], offset_b[i, j])
+            ca = cross_kernel(d[na, 3], d[na, 4], d[na, 5], a0, a1, a2)
+            cb = cross_kernel(d[nb, 3], d[nb, 4], d[nb, 5], b0, b1, b2)
+            for c in range(3):
+                out[i, j, c] = (1 - w) * (d[na, c] + ca[c]) + w * (d[nb, c] + cb[c])
     return out

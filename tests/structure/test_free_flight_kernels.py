@@ -1,0 +1,89 @@
+"""The compiled loops of the free-flight pass (issue 19, SFW step under 50 ms) against the numpy
+formulas they replace: the lattice on the beam (aero.mapping Eq. 1 and its linearised motion),
+the ring geometry of the bound system and its segments' kept ring numbering, the bound AIC by
+the grid kernel."""
+
+import numpy as np
+import pytest
+
+from flexwing.aero import lattice, mapping, system
+from flexwing.aero.biot_savart import lattice_normalwash_influence
+from flexwing.aero.lattice import aircraft_grids, cross
+from flexwing.cases import sfw
+from flexwing.structure.assembly import BeamState
+
+# the compiled sums run in the numpy expressions' order but for the einsum over R o: round-off
+# of the largest term (unit rotations times offsets of about 1 m)
+ROUND = 1e-14
+
+
+@pytest.fixture(scope="module")
+def aircraft():
+    return sfw(0.125, n_elements=8, m_chordwise=3)
+
+
+def _state(ac, seed=0):
+    rng = np.random.default_rng(seed)
+    p = ac.structure.node_pos_A
+    return BeamState(p + 0.01 * rng.standard_normal(p.shape), 0.05 * rng.standard_normal(p.shape))
+
+
+def test_grid_points_and_velocities_match_the_numpy_formulas(aircraft):
+    st = _state(aircraft)
+    dq = np.random.default_rng(1).standard_normal(6 * len(st.pos_A))
+    for smap in mapping.aircraft_maps(aircraft, {"right_outboard1": 0.05}):
+        ra, rb = mapping._arms(smap, st.R)
+        w = smap.weight[None, :, None]
+        zeta = (1 - w) * (st.pos_A[smap.node_a][None] + ra) + w * (st.pos_A[smap.node_b][None] + rb)
+        d = dq.reshape(-1, 6)
+        da = d[smap.node_a, :3][None] + cross(d[smap.node_a, 3:][None], ra)
+        db = d[smap.node_b, :3][None] + cross(d[smap.node_b, 3:][None], rb)
+        np.testing.assert_allclose(mapping.grid_points(smap, st), zeta, rtol=0, atol=ROUND)
+        np.testing.assert_allclose(
+            mapping.grid_velocities(smap, st, dq), (1 - w) * da + w * db, rtol=0, atol=ROUND
+        )
+
+
+def test_complex_state_keeps_the_numpy_path(aircraft):
+    """A complex step through the lattice (the linear model's derivatives) stays complex."""
+    st = _state(aircraft)
+    h = 1e-30
+    psi = st.psi.astype(complex)
+    psi[3, 1] += 1j * h
+    cst = BeamState(st.pos_A.astype(complex), psi)
+    smap = mapping.aircraft_maps(aircraft)[0]
+    z = mapping.grid_points(smap, cst)
+    assert np.iscomplexobj(z) and np.abs(z.imag).max() > 0.0
+
+
+def test_ring_geometry_is_the_three_numpy_functions_bit_for_bit(aircraft):
+    for g in aircraft_grids(aircraft, deflections={"left_inboard": -0.1}):
+        c, n, a = lattice.ring_geometry(g.zeta_A)
+        assert np.array_equal(c, lattice.collocation_points(g.zeta_A))
+        assert np.array_equal(n, lattice.ring_normals(g.zeta_A))
+        assert np.array_equal(a, lattice.ring_areas(g.zeta_A))
+
+
+def test_kept_ring_numbering_is_read_only_and_the_same(aircraft):
+    g = aircraft_grids(aircraft)[0]
+    m, n = g.shape
+    s = lattice.ring_segments(g.zeta_A, offset=7)
+    ring, sign = lattice._ring_signs(m, n, 7 + np.arange(m * n).reshape(m, n))
+    assert np.array_equal(s.ring, ring) and np.array_equal(s.sign, sign)
+    assert not s.ring.flags.writeable and not s.sign.flags.writeable
+    idx = np.arange(m * n).reshape(m, n)[::-1]  # a given numbering is not kept
+    assert np.array_equal(lattice.ring_segments(g.zeta_A, ring_index=idx).ring[:n, 0], idx[0])
+
+
+def test_bound_aic_by_the_grid_kernel_matches_the_segment_list(monkeypatch, aircraft):
+    sysm = system.build_system(aircraft_grids(aircraft))
+    zetas, mirrors = [g.zeta_A for g in sysm.grids], [g.mirror for g in sysm.grids]
+    ref = lattice_normalwash_influence(
+        sysm.colloc_A, sysm.normal_A, zetas, mirrors, sysm.n_rings, 1e-6,
+        segments=sysm.segments_all,
+    )  # fmt: skip
+    monkeypatch.setattr(system, "BOUND_GRID_ABOVE", 0)
+    # the two kernels sum the same segments in another order: round-off of max |A|
+    np.testing.assert_allclose(
+        system.bound_aic(sysm, 1e-6), ref, rtol=0, atol=1e-13 * np.abs(ref).max()
+    )
