@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import inspect
-import tomllib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
@@ -28,10 +27,9 @@ def builtin_parameters(name: str) -> dict[str, object]:
 def coerce_parameter(name: str, key: str, text: object, default: object) -> object:
     if not isinstance(text, str):
         return text
-    try:
-        value = tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text
+    from flexwing.model.casefile import parse_value  # TOML, else the text itself
+
+    value = parse_value(text)
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value
