@@ -1107,17 +1107,6 @@ def _validate_names(
                 raise CaseError(f"{case} parameter", name, f"one of {', '.join(sorted(known))}")
 
 
-def _same_kind(default: Any, value: Any) -> bool:
-    """A value of the kind of a built-in case's default (flexwing.cases.coerce_parameter's rule)."""
-    if isinstance(default, bool):
-        return isinstance(value, bool)
-    if isinstance(default, int):
-        return isinstance(value, int) and not isinstance(value, bool)
-    if isinstance(default, float):
-        return _is_number(value)
-    return True
-
-
 def _document_value(document: Mapping[str, Any], key: str) -> Any:
     """The value at dotted ``key`` of a case document (``beams.0.n_elements``), or None."""
     node: Any = document
@@ -1136,7 +1125,7 @@ def _check_case_values(spec: SweepSpec, params: Mapping[str, Sequence[Any]]) -> 
     """A word given for a number (``--param sweep_deg=abc``, ``--set n_elements=4.5`` of a
     built-in case) is refused before any point runs; values out of a case's range are not (the
     point fails, the others go on)."""
-    from flexwing.cases import builtin_parameters
+    from flexwing.cases import builtin_parameters, same_kind
 
     case_params, _ = split_point(dict.fromkeys(params))
     given = [(f"--set {k}", k, v) for k, v in spec.sets.items()]
@@ -1145,7 +1134,7 @@ def _check_case_values(spec: SweepSpec, params: Mapping[str, Sequence[Any]]) -> 
     for flag, key, value in given:
         if spec.document is None:
             default = defaults.get(key)
-            if key in defaults and not _same_kind(default, value):
+            if key in defaults and not same_kind(default, value):
                 kind = "an integer" if isinstance(default, int) else f"a {type(default).__name__}"
                 kind = "a number" if isinstance(default, float) else kind
                 raise CaseError(flag, value, f"{kind} (default {default!r})")

@@ -24,24 +24,27 @@ def builtin_parameters(name: str) -> dict[str, object]:
     return {k: p.default for k, p in sig.parameters.items()}
 
 
+def same_kind(default: object, value: object) -> bool:
+    """A value of the kind of a built-in parameter's default: a bool for a bool, an integer for
+    an int, a number for a float; anything for another default."""
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, int):
+        return isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(default, float):
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    return True
+
+
 def coerce_parameter(name: str, key: str, text: object, default: object) -> object:
     if not isinstance(text, str):
         return text
     from flexwing.model.casefile import parse_value  # TOML, else the text itself
 
     value = parse_value(text)
-    if isinstance(default, bool):
-        if isinstance(value, bool):
-            return value
-    elif isinstance(default, int):
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif isinstance(default, float):
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            return float(value)
-    else:
-        return value
-    raise CaseError(f"{name}.{key}", text, f"a {type(default).__name__} (default {default!r})")
+    if not same_kind(default, value):
+        raise CaseError(f"{name}.{key}", text, f"a {type(default).__name__} (default {default!r})")
+    return float(value) if isinstance(default, float) else value
 
 
 def get_case(
