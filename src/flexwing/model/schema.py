@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from pydantic.fields import FieldInfo
 
+from flexwing.checks import is_real
 from flexwing.errors import CaseError
 from flexwing.model.parts import is_positive_definite
 
@@ -532,18 +533,14 @@ def inertia_matrix(value: Inertia) -> np.ndarray:
     return np.diag(a) if a.ndim == 1 else a
 
 
-def _is_number(x: Any) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and bool(np.isfinite(x))
-
-
 def check_inertia(value: Inertia, where: str) -> None:
     """3 diagonal terms >= 0, or a symmetric positive semi-definite 3x3 array."""
     form = "3 diagonal terms [I1, I2, I3] or a 3x3 array of finite numbers"
-    if len(value) == 3 and all(_is_number(x) for x in value):
+    if len(value) == 3 and all(is_real(x) for x in value):
         if min(value) < 0:
             raise CaseError(where, value, "diagonal inertia terms >= 0")
         return
-    rows_ok = all(isinstance(r, list) and all(_is_number(x) for x in r) for r in value)
+    rows_ok = all(isinstance(r, list) and all(is_real(x) for x in r) for r in value)
     if len(value) != 3 or not rows_ok:
         raise CaseError(where, value, form)
     check_matrix(value, where, 3, "inertia", definite=False)
