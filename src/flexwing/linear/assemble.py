@@ -57,7 +57,7 @@ from flexwing.linear.signals import (
 )
 from flexwing.linear.statespace import DiscreteStateSpace
 from flexwing.linear.uvlm import LinearUVLM, gamma_dot_filter, linear_uvlm
-from flexwing.model.parts import Aircraft
+from flexwing.model.parts import Aircraft, skew
 from flexwing.structure.assembly import BeamState, reference_state
 
 
@@ -99,7 +99,7 @@ def transfer_stiffness(
         rb = np.einsum("jab,ijb->ija", state.R[m.node_b], m.offset_b)
         w = m.weight[None, :, None, None]
         for node, wt, arm in ((m.node_a, 1 - w, ra), (m.node_b, w, rb)):
-            blk = wt * np.einsum("...ij,...jk->...ik", _skew3(f), _skew3(arm))  # (M+1, N+1, 3, 3)
+            blk = wt * np.einsum("...ij,...jk->...ik", skew(f), skew(arm))  # (M+1, N+1, 3, 3)
             nd = np.broadcast_to(node[None, :], f.shape[:2]).ravel()
             r = 6 * nd[:, None, None] + 3 + np.arange(3)[None, :, None]
             c = 6 * nd[:, None, None] + 3 + np.arange(3)[None, None, :]
@@ -110,15 +110,6 @@ def transfer_stiffness(
     return sp.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)
     )
-
-
-def _skew3(v: NDArray) -> NDArray:
-    """[v x] for an array of vectors (..., 3) -> (..., 3, 3)."""
-    S = np.zeros((*v.shape, 3))
-    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
-    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
-    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
-    return S
 
 
 @dataclass

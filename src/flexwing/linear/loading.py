@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from flexwing.aero.biot_savart import induced_velocity, velocity_geometry_jacobian
 from flexwing.aero.lattice import SurfaceGrid, cross, in_mirror_plane, ring_segments
 from flexwing.aero.system import BoundSystem, Wake, bound_velocity_aic, wake_velocity_aic
+from flexwing.model.parts import skew
 
 FLIP = np.array([1.0, -1.0, 1.0])
 CHUNK_BYTES = 256e6  # memory of one block of the geometric jacobian
@@ -270,15 +271,6 @@ def _cross_to_ends(J, l, g, a, b, out):
                 out[d, rb + 2, t] += v2
 
 
-def _skew(v: NDArray) -> NDArray:
-    """[v x] (E, 3, 3)."""
-    S = np.zeros((len(v), 3, 3))
-    S[:, 0, 1], S[:, 0, 2] = -v[:, 2], v[:, 1]
-    S[:, 1, 0], S[:, 1, 2] = v[:, 2], -v[:, 0]
-    S[:, 2, 0], S[:, 2, 1] = -v[:, 1], v[:, 0]
-    return S
-
-
 def steady_gamma(system: BoundSystem, e: NDArray, A, A_wake, te, wake_source) -> NDArray:
     """Steady bound strengths per unit speed with every wake ring at its trailing-edge ring's
     strength: (A + A* C_te) gamma_0 = -n . e."""
@@ -367,7 +359,7 @@ def reference_loading(
         lat[e_, :, b_idx[rows]] += 0.5 * Jx
         g = gf[rows]
         MD = _cross_cols(lat, lvec[rows], g)
-        Sv = g[:, None, None] * _skew(v0[rows])
+        Sv = g[:, None, None] * skew(v0[rows])
         MD[e_, :, b_idx[rows]] += Sv
         MD[e_, :, a_idx[rows]] -= Sv
         Dc = D3[:, (3 * rows[:, None] + np.arange(3)).ravel()]
@@ -378,7 +370,7 @@ def reference_loading(
     _jacobians(mid, vort, cols, vort.bound_index, core_radius, forces)
     MV = np.zeros((ns, 3, P, 3))
     rows = np.arange(ns)
-    Sl = 0.5 * gf[:, None, None] * _skew(lvec)
+    Sl = 0.5 * gf[:, None, None] * skew(lvec)
     MV[rows, :, a_idx] += Sl
     MV[rows, :, b_idx] += Sl
     f0 = D3 @ (gf[:, None] * v0xl).ravel()
