@@ -18,23 +18,25 @@ import numpy as np
 
 from flexwing.checks import parse_speeds
 from flexwing.cli.core import (
+    case_command,
+    case_outputs,
     case_rho,
     echo_written,
-    friendly,
     load_case,
     n_modes_option,
     out_dir_option,
+    overwrite_option,
     print_table,
     print_warnings,
     report,
     reported_as_json,
+    rho_option,
     wake_chords_option,
     word_table,
 )
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json
 from flexwing.io.outdir import claim_out_dir
-from flexwing.limits import INSIST_FLAG
 
 
 def run_control(
@@ -258,8 +260,7 @@ def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]
     return v
 
 
-@click.command("control")
-@click.argument("case")
+@case_command("control")
 @click.option(
     "--design",
     type=click.Choice(["lqg", "lqg-ltr", "output-feedback"]),
@@ -284,7 +285,7 @@ def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]
     help="Actuators: control surfaces, '+' within one command, ',' between "
     "(default 'outboard': every outboard elevon, symmetric).",
 )
-@click.option("--rho", type=float, default=None, help="Air density (kg/m3), default the case's.")
+@rho_option
 @click.option(
     "--rate-weight",
     type=float,
@@ -320,13 +321,12 @@ def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]
 )
 @n_modes_option(8)
 @wake_chords_option(4.0, "Wake length.")
-@click.option("--set", "sets", multiple=True, metavar="KEY=VALUE", help="Override a parameter.")
 @out_dir_option("Write the controller etc.")
-@click.option("--overwrite", is_flag=True, help="Reuse a finished run's --out folder.")
-@click.option("--json", "as_json", is_flag=True, help="Print a JSON result on stdout.")
-@click.option(INSIST_FLAG, "insist", is_flag=True, help="Run beyond the size limits.")
+@overwrite_option
+@case_outputs()
 def control(
     case,
+    sets,
     design,
     speeds,
     design_speeds,
@@ -340,62 +340,55 @@ def control(
     merit,
     n_modes,
     wake_chords,
-    sets,
     out_dir,
     overwrite,
     as_json,
     insist,
 ) -> None:
     """Active control of a free-flying aircraft: design, closed-loop stability and margins."""
+    from flexwing.control.plant import parse_actuators, parse_sensors
+    from flexwing.model.size import check_unsteady
 
-    @friendly
-    def go():
-        from flexwing.control.plant import parse_actuators, parse_sensors
-        from flexwing.model.size import check_unsteady
-
-        v = parse_speeds(speeds, insist)
-        dv = parse_design_speeds(design_speeds)
-        if n_modes < 1:
-            raise CaseError("--n-modes", n_modes, "an integer >= 1")
-        if not (np.isfinite(rate_weight) and rate_weight >= 0):
-            raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
-        if rate_weight and design == "output-feedback":
-            raise CaseError("--rate-weight", rate_weight, "0 with --design " + design)
-        if compensator_order < 0 or compensator_order % 2:
-            raise CaseError("--order", compensator_order, "an even order >= 0 (0: static gain)")
-        if max_iter is not None and max_iter < 1:
-            raise CaseError("--max-iter", max_iter, "an integer >= 1")
-        if max_iter is not None and design != "output-feedback":  # lqg / lqg-ltr do not iterate
-            raise CaseError("--max-iter", max_iter, "only with --design output-feedback")
-        fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []
-        if fracs and design != "output-feedback":
-            raise CaseError("--mass-cases", mass_cases, "only with --design output-feedback")
-        aircraft = load_case(case, sets, insist)
-        extra_cases = [
-            (f"mass {f:g}", load_case(case, (*sets, f"mass_span_fraction={f}"), insist))
-            for f in fracs
-        ]
-        parse_actuators(aircraft, actuators)
-        parse_sensors(sensors)
-        check_unsteady(aircraft, wake_chords, insist=insist)
-        with claim_out_dir(out_dir, "control", overwrite=overwrite, can_resume=False):
-            out = run_control(
-                aircraft,
-                design,
-                v,
-                dv,
-                sensors,
-                actuators,
-                case_rho(aircraft, rho),
-                n_modes,
-                wake_chords,
-                out_dir,
-                rate_weight=rate_weight,
-                compensator_order=compensator_order,
-                mass_cases=extra_cases,
-                max_iter=max_iter,
-                merit=merit,
-            )
-        report(out, as_json, print_control)
-
-    go()
+    v = parse_speeds(speeds, insist)
+    dv = parse_design_speeds(design_speeds)
+    if n_modes < 1:
+        raise CaseError("--n-modes", n_modes, "an integer >= 1")
+    if not (np.isfinite(rate_weight) and rate_weight >= 0):
+        raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
+    if rate_weight and design == "output-feedback":
+        raise CaseError("--rate-weight", rate_weight, "0 with --design " + design)
+    if compensator_order < 0 or compensator_order % 2:
+        raise CaseError("--order", compensator_order, "an even order >= 0 (0: static gain)")
+    if max_iter is not None and max_iter < 1:
+        raise CaseError("--max-iter", max_iter, "an integer >= 1")
+    if max_iter is not None and design != "output-feedback":  # lqg / lqg-ltr do not iterate
+        raise CaseError("--max-iter", max_iter, "only with --design output-feedback")
+    fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []
+    if fracs and design != "output-feedback":
+        raise CaseError("--mass-cases", mass_cases, "only with --design output-feedback")
+    aircraft = load_case(case, sets, insist)
+    extra_cases = [
+        (f"mass {f:g}", load_case(case, (*sets, f"mass_span_fraction={f}"), insist)) for f in fracs
+    ]
+    parse_actuators(aircraft, actuators)
+    parse_sensors(sensors)
+    check_unsteady(aircraft, wake_chords, insist=insist)
+    with claim_out_dir(out_dir, "control", overwrite=overwrite, can_resume=False):
+        out = run_control(
+            aircraft,
+            design,
+            v,
+            dv,
+            sensors,
+            actuators,
+            case_rho(aircraft, rho),
+            n_modes,
+            wake_chords,
+            out_dir,
+            rate_weight=rate_weight,
+            compensator_order=compensator_order,
+            mass_cases=extra_cases,
+            max_iter=max_iter,
+            merit=merit,
+        )
+    report(out, as_json, print_control)
