@@ -7,24 +7,19 @@ from __future__ import annotations
 import click
 
 from flexwing.cli.core import (
-    case_argument,
+    case_command,
+    case_outputs,
     case_rho,
-    friendly,
-    insist_option,
-    json_option,
     load_case,
     print_table,
     report,
     rho_option,
-    set_option,
     wake_chords_option,
     word_table,
 )
 
 
-@click.command("sensitivity")
-@case_argument
-@set_option
+@case_command("sensitivity")
 @click.option(
     "--of",
     "of",
@@ -81,9 +76,7 @@ from flexwing.cli.core import (
     "the implicit function theorem, models about the moved trim, modes unpolished "
     "(docs/sensitivity.md).",
 )  # fmt: skip
-@json_option
-@insist_option
-@friendly
+@case_outputs()
 def sensitivity(
     case: str,
     sets: tuple[str, ...],
