@@ -80,12 +80,12 @@ def quantity_label(name: str, first: bool = False) -> str:
         parts.insert(0, "1st")
     numbered = [p for p in parts if p.isdigit()]
     if numbered:  # 'frequency_1_hz' -> '1st frequency (Hz)'
-        parts = [_ordinal(int(numbered[0]))] + [p for p in parts if not p.isdigit()]
+        parts = [ordinal(int(numbered[0]))] + [p for p in parts if not p.isdigit()]
     words = " ".join(parts)
     return f"{words} ({'-' if unit == '1' else unit})" if unit else words
 
 
-def _ordinal(n: int) -> str:
+def ordinal(n: int) -> str:
     """1st, 2nd, 3rd, 4th, ..., 11th, 12th, 13th, 21st."""
     tail = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
     return f"{n}{tail}"

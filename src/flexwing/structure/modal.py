@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from flexwing.errors import CaseError
 from flexwing.model.parts import Structure, skew
+from flexwing.model.units import ordinal
 from flexwing.structure.assembly import (
     BeamState,
     free_dofs,
@@ -226,11 +227,6 @@ def modal_strain_energy(structure: Structure, state: BeamState, shape: NDArray) 
     )
 
 
-def _ordinal(n: int) -> str:
-    suffix = {1: "st", 2: "nd", 3: "rd"}.get(n % 10 if n % 100 not in (11, 12, 13) else 0, "th")
-    return f"{n}{suffix}"
-
-
 def describe_modes(
     structure: Structure, state: BeamState, shapes: NDArray, n_rigid: int
 ) -> tuple[list[str], list[str], list[dict[str, float]]]:
@@ -264,5 +260,5 @@ def describe_modes(
         fracs.append(f)
         second = sorted(f, key=f.get, reverse=True)[1]
         extra = f", {label[second]} {100 * f[second]:.0f}%" if f[second] > 0.05 else ""
-        descs.append(f"{_ordinal(counts[kind])} {label[kind]} ({100 * f[kind]:.0f}%{extra})")
+        descs.append(f"{ordinal(counts[kind])} {label[kind]} ({100 * f[kind]:.0f}%{extra})")
     return kinds, descs, fracs
