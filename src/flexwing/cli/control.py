@@ -16,7 +16,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from flexwing.checks import parse_speeds
+from flexwing import checks
 from flexwing.cli.core import (
     case_command,
     case_outputs,
@@ -349,18 +349,16 @@ def control(
     from flexwing.control.plant import parse_actuators, parse_sensors
     from flexwing.model.size import check_unsteady
 
-    v = parse_speeds(speeds, insist)
+    v = checks.parse_speeds(speeds, insist)
     dv = parse_design_speeds(design_speeds)
-    if n_modes < 1:
-        raise CaseError("--n-modes", n_modes, "an integer >= 1")
+    checks.at_least("--n-modes", n_modes, 1, "a number of vibration modes")
     if not (np.isfinite(rate_weight) and rate_weight >= 0):
         raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
     if rate_weight and design == "output-feedback":
         raise CaseError("--rate-weight", rate_weight, "0 with --design " + design)
     if compensator_order < 0 or compensator_order % 2:
         raise CaseError("--order", compensator_order, "an even order >= 0 (0: static gain)")
-    if max_iter is not None and max_iter < 1:
-        raise CaseError("--max-iter", max_iter, "an integer >= 1")
+    checks.at_least("--max-iter", max_iter, 1, "a number of optimiser iterations")
     if max_iter is not None and design != "output-feedback":  # lqg / lqg-ltr do not iterate
         raise CaseError("--max-iter", max_iter, "only with --design output-feedback")
     fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []

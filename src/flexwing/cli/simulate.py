@@ -287,8 +287,7 @@ def _check_simulate_steps(t_end, dt, case_dt, speed, checkpoint_every, insist) -
     from flexwing.coupling.dynamic import step_count
     from flexwing.limits import check_time_steps
 
-    if checkpoint_every < 0:
-        raise CaseError("--checkpoint-every", checkpoint_every, "a number of steps >= 0")
+    checks.at_least("--checkpoint-every", checkpoint_every, 0, "a number of steps")
     step = dt if dt is not None else case_dt
     if step is None and speed is None:
         raise CaseError("--dt", None, "a time step (s), or [simulation].dt in the case")
