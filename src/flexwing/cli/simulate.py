@@ -257,11 +257,12 @@ def _run_files(d: Path, result, names: dict, series, saved=(), flight: bool = Fa
     ``saved`` (simulation.h5), the history plots (with ``flight`` the flight states too) and
     the VTK series' .pvd with the run's own times."""
     from flexwing.io.history import plot_flight_states, plot_histories
+    from flexwing.io.vtk import retime_pvd
 
     files = [d / "history.h5", d / "history.h5.checkpoint.h5", *saved]
     files += plot_histories(result, d, names)
     files += plot_flight_states(result, d) if flight else []
-    return [*files, _retimed(series.close(), result.time_s)]
+    return [*files, retime_pvd(series.close(), result.time_s)]
 
 
 def end_time_line(t_end: float, time_s: np.ndarray, dt: float) -> str:
@@ -500,10 +501,3 @@ def vtk_series(d: Path, structure, dt: float, t_end: float, every: int | None):
 
     every = every or max(1, int(round(t_end / dt / 200)))
     return VTKSeries(d / "vtk", structure, dt, every)
-
-
-def _retimed(pvd: Path, time_s) -> Path:
-    """The .pvd of a VTK series with the run's own times (not step x a nominal dt)."""
-    from flexwing.io.vtk import retime_pvd
-
-    return retime_pvd(pvd, time_s)
