@@ -13,6 +13,9 @@ the same controller on the full-order plant (control/closed_loop.py, Eq. L1).
     python examples/sfw_bff_nonlinear_proof.py analyse --controller ctl/controller.npz \
         --out proof [--linear-wake-chords 20]         # the table, proof_wake<W>.json, figure
 
+``--m-chordwise 8`` (both steps) flies the 10 x 8 lattice instead of the design mesh 10 x 4
+(its BFF 40.5 m/s, its step half as long); ``analyse`` refuses runs of another mesh.
+
 The run's step is the linear model's dt = ds / V (a wake panel as long as a bound panel), so
 the nonlinear and linear eigenvalues are at the same sampling; the wake is 40 chords (the
 default 10 chords starts the trim with a net force of -0.71 % W, docs/control.md).
@@ -43,7 +46,7 @@ from flexwing.coupling.trim import trim
 from flexwing.linear.assemble import coupled_model
 from flexwing.linear.uvlm import panel_length
 
-MESH = {"n_elements": 10, "m_chordwise": 4}
+N_ELEMENTS, M_CHORDWISE = 10, 4  # the design mesh (``--m-chordwise`` for another lattice)
 N_MODES, WAKE_CHORDS_LINEAR = 8, 4.0  # the controller's design model (flexwing control defaults)
 RHO = 1.225
 RECORDED = ["q", "root_mx", "az_cg"]  # read beside the controller's own sensors
@@ -53,9 +56,11 @@ class Diverged(Exception):
     """The open-loop run has left the linear range: stop it."""
 
 
-def aircraft_and_model(linear: bool = False, wake_chords: float = WAKE_CHORDS_LINEAR):
+def aircraft_and_model(
+    linear: bool = False, wake_chords: float = WAKE_CHORDS_LINEAR, m_chordwise: int = M_CHORDWISE
+):
     """The SFW of the runs and (``linear``) its coupled model with a ``wake_chords`` wake."""
-    ac = sfw(0.1, **MESH)
+    ac = sfw(0.1, n_elements=N_ELEMENTS, m_chordwise=m_chordwise)
     return ac, (coupled_model(ac, N_MODES, wake_chords, 0.01, 2) if linear else None)
 
 
@@ -66,7 +71,7 @@ def at_speed(ctrl, V: float) -> Controller:
 
 def run_one(args) -> None:
     """One nonlinear run (open or closed loop) at one speed, written to OUT/run_<V>_<loop>.npz."""
-    ac, _ = aircraft_and_model()
+    ac, _ = aircraft_and_model(m_chordwise=args.m_chordwise)
     ctrl = at_speed(load_controller(args.controller), args.speed)
     if args.loop == "open":
         ctrl = zero_like(ctrl)
@@ -125,16 +130,31 @@ def run_one(args) -> None:
         pulse_deg=args.pulse_deg,
         pulse_s=args.pulse_s,
         wake_chords=args.wake_chords,
+        m_chordwise=args.m_chordwise,
+        controller_rate=h["controller_rate"],
+        controller_dt_s=h["controller_dt_s"],
     )
     print(
         f"V = {V:g} m/s, {args.loop} loop: {status}; {len(h['time_s'])} steps of {dt:.5f} s, "
+        f"controller {h['controller_rate'].item()} at {h['controller_dt_s'].item():.5f} s, "
         f"wall {time.time() - t_wall:.0f} s, cpu {time.process_time() - t_cpu:.0f} s"
     )
 
 
+def check_mesh(run, m_chordwise: int, path) -> None:
+    """The run ``run`` (its .npz) flew the lattice ``m_chordwise``, else a one-line exit (a run
+    written before the option flew the design mesh)."""
+    m_run = int(run["m_chordwise"]) if "m_chordwise" in run else M_CHORDWISE
+    if m_run != m_chordwise:
+        raise SystemExit(
+            f"{path}: a run on {N_ELEMENTS} x {m_run}, analysed with --m-chordwise "
+            f"{m_chordwise}: expected --m-chordwise {m_run}"
+        )
+
+
 def analyse(args) -> None:
     out = Path(args.out)
-    ac, model = aircraft_and_model(linear=True, wake_chords=args.linear_wake_chords)
+    ac, model = aircraft_and_model(True, args.linear_wake_chords, args.m_chordwise)
     ctrl = load_controller(args.controller)
     rows, report = [], {"runs": {}, "comparison": [], "linear_wake_chords": args.linear_wake_chords}
     for V in args.speeds:
@@ -144,6 +164,7 @@ def analyse(args) -> None:
                 print(f"missing {f}")
                 continue
             d = np.load(f)
+            check_mesh(d, args.m_chordwise, f)
             t, q = d["time_s"], d["recorded"][:, 0]
             mx = d["recorded"][:, 1]
             late = t >= t[-1] - 1.0
@@ -164,6 +185,8 @@ def analyse(args) -> None:
                 "wall_s": float(d["wall_s"]),
                 "cpu_s": float(d["cpu_s"]),
             }
+            if "controller_rate" in d:  # "own" (held over N steps) or "re-sampled" (Tustin)
+                report["runs"][f"{V:g}_{which}"]["controller_rate"] = str(d["controller_rate"])
             c = at_speed(ctrl, V)
             c = c if which == "closed" else zero_like(c)
             lam_lin = linear_closed_loop_roots(model, ac, c, V, RHO)
@@ -208,10 +231,10 @@ def analyse(args) -> None:
     for k, r in report["runs"].items():
         print(k, json.dumps(r))
     (out / f"proof_wake{args.linear_wake_chords:g}.json").write_text(json.dumps(report, indent=1))
-    figures(out, args.speeds)
+    figures(out, args.speeds, args.m_chordwise)
 
 
-def figures(out: Path, speeds) -> None:
+def figures(out: Path, speeds, m_chordwise: int = M_CHORDWISE) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -228,7 +251,9 @@ def figures(out: Path, speeds) -> None:
             ax[0, c].plot(t, d["recorded"][:, 0], style, lw=0.8, label=f"{which} loop")
             ax[1, c].plot(t, d["recorded"][:, 1], style, lw=0.8)
             ax[2, c].plot(t, np.degrees(d["deflections"][:, 0]), style, lw=0.8)
-        ax[0, c].set_title(f"SFW 10 x 4, {V:g} m/s (open-loop BFF 40.3 m/s)")
+        bff = {4: 40.3, 8: 40.5}.get(m_chordwise)
+        bff = f" (open-loop BFF {bff} m/s)" if bff else ""
+        ax[0, c].set_title(f"SFW {N_ELEMENTS} x {m_chordwise}, {V:g} m/s{bff}")
         ax[0, c].set_ylabel("q (rad/s)")
         ax[1, c].set_ylabel("root M_x - trim (N m)")
         ax[2, c].set_ylabel("elevon - trim (deg)")
@@ -258,6 +283,12 @@ def main() -> None:
     p.add_argument("--wake-chords", type=float, default=40.0)
     p.add_argument("--q-stop", type=float, default=0.5)
     p.add_argument("--order", type=int, default=12)
+    p.add_argument(
+        "--m-chordwise",
+        type=int,
+        default=M_CHORDWISE,
+        help="chordwise panels of the SFW lattice (the design mesh: 4)",
+    )
     p.add_argument(
         "--linear-wake-chords",
         type=float,

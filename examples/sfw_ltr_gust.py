@@ -11,6 +11,13 @@ the servo with its limits), one folder per run under OUT, named by ``run_name``:
 
     python examples/sfw_ltr_gust.py OUT        # the table (markdown), OUT/gust_runs.json and
                                                # OUT/control_ltr_gust.png
+    python examples/sfw_ltr_gust.py OUT CTRL   # another controller's actuator (default ltr.npz)
+
+Another lattice is the runs' ``--set m_chordwise=8`` (with a controller designed there, e.g.
+``flexwing control sfw --set m_chordwise=8 ...``); this script reads the mesh from nothing
+but the histories. Where the history says at which rate the controller ran (the commands'
+``controller_rate``: "own", at its dt_c, held over ``dt_c / dt`` steps, or "re-sampled" by
+Tustin to the run's step) the table has it.
 
 From each history.h5: the servo deflections about the trim (``control/deflections``, row k the
 servo at t_(k+1)), their peak hinge rate within each step and the step's mean rate
@@ -53,6 +60,9 @@ def read_run(folder: Path) -> dict:
             g = f["control"]
             out["delta"] = g["deflections"][:n, 0]
             out["command"] = g["commands"][:n, 0]
+            if "controller_rate" in g["commands"].attrs:
+                out["controller_rate"] = str(g["commands"].attrs["controller_rate"])
+                out["controller_dt_s"] = float(g["commands"].attrs["controller_dt_s"])
     return out
 
 
@@ -94,6 +104,8 @@ def figures_of(run: dict, ref: dict | None, bandwidth_hz: float, limit_deg_s: fl
         "abs_q_last_0.25s_rad_s": float(np.max(np.abs(run["q"][t >= t[-1] - TAIL_S]))),
         "peak_root_m2_Nm": float(np.max(np.abs(run["m2"] - run["m2"][0]))),
     }
+    if "controller_rate" in run:
+        out |= {k: run[k] for k in ("controller_rate", "controller_dt_s")}
     if "delta" not in run:  # open loop: the divergence
         gust = run["params"]["gust"]
         out |= divergence(t, run["q"], gust["length"] / run["params"]["speed_ms"] + 0.1)
@@ -188,6 +200,10 @@ def main() -> None:
     for name, row in table.items():
         cells = [f"{row[k]:.4g}" if row.get(k) is not None else "-" for k in keys]
         print(f"| {name} | " + " | ".join(cells) + " |")
+    rates = {f"{r['controller_rate']} at {r['controller_dt_s']:.5g} s" for r in table.values()
+             if "controller_rate" in r}  # fmt: skip
+    if rates:
+        print("controller rate (the histories' controller_rate):", "; ".join(sorted(rates)))
     plot(runs, bw, limit, out / "control_ltr_gust.png")
 
 
