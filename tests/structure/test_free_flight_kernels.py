@@ -87,3 +87,45 @@ def test_bound_aic_by_the_grid_kernel_matches_the_segment_list(monkeypatch, airc
     np.testing.assert_allclose(
         system.bound_aic(sysm, 1e-6), ref, rtol=0, atol=1e-13 * np.abs(ref).max()
     )
+
+
+def test_joukowski_sums_and_distribution_compiled_match_numpy(aircraft):
+    from flexwing.aero import forces
+
+    sysm = system.build_system(aircraft_grids(aircraft))
+    rng = np.random.default_rng(3)
+    f_seg = rng.standard_normal((len(sysm.segments), 3))
+    f_ring = rng.standard_normal((sysm.n_rings, 3))
+    mid = 0.5 * (sysm.segments.a + sysm.segments.b)
+    ref = np.array([0.3, -0.1, 0.2])
+    moment = cross(mid - ref, f_seg).sum(0)
+    # row after row against numpy's reduction: round-off of the terms' sum
+    np.testing.assert_allclose(forces._moment_kernel(mid, f_seg, ref), moment, rtol=1e-13)
+    for got, want in zip(
+        forces._distribute_compiled(sysm, f_seg, f_ring),
+        forces._distribute(sysm, f_seg, f_ring),
+        strict=True,
+    ):
+        for g, w in zip(got, want, strict=True):
+            np.testing.assert_allclose(g, w, rtol=0, atol=1e-14 * np.abs(w).max())
+
+
+def test_step_inertia_kernel_is_the_three_kernels_bit_for_bit(aircraft):
+    """One body loop for Q_inertia(y, a - g), the weight M g and the momenta: the same sums."""
+    from flexwing.structure import body_frame as bf
+    from flexwing.structure.frame_kernels import step_inertia_kernel
+    from flexwing.structure.inertia import inertia_bodies, inertia_forces, momenta
+
+    s = aircraft.structure
+    bo = inertia_bodies(s)
+    st = _state(aircraft, 4)
+    rng = np.random.default_rng(5)
+    y, a = rng.standard_normal(s.n_dof), rng.standard_normal(s.n_dof)
+    g6 = bf.gravity_field(np.array([0.3, 0.0, -9.8]), s.n_nodes)
+    q, w, P, H = step_inertia_kernel(
+        st.R, st.pos_A, y, a - g6, g6, bo.n1, bo.n2, bo.W, bo.Lam0, bo.M0
+    )
+    assert np.array_equal(q, inertia_forces(bo, st.R, y, a - g6))
+    assert np.array_equal(w, bf._weight(bo, st.R, g6))
+    P0, H0 = momenta(bo, st.pos_A, st.R, y)
+    assert np.array_equal(P, P0) and np.array_equal(H, H0)

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from flexwing.aero.lattice import cross, in_mirror_plane
@@ -102,8 +103,13 @@ def joukowski_loads(
     ref = np.asarray(ref_point_A, dtype=float)
     centres = system.colloc_A
     force = f_seg.sum(0) + f_ring.sum(0)
-    moment = cross(mid - ref, f_seg).sum(0) + cross(centres - ref, f_ring).sum(0)
-    node_f, strip_f = _distribute(system, f_seg, f_ring)
+    if f_seg.dtype == np.float64 and f_ring.dtype == np.float64 and ref.dtype == np.float64:
+        # the compiled sums and distribution (~0.27 ms of numpy calls a coupled pass)
+        moment = _moment_kernel(mid, f_seg, ref) + _moment_kernel(centres, f_ring, ref)
+        node_f, strip_f = _distribute_compiled(system, f_seg, f_ring)
+    else:
+        moment = cross(mid - ref, f_seg).sum(0) + cross(centres - ref, f_ring).sum(0)
+        node_f, strip_f = _distribute(system, f_seg, f_ring)
     return AeroLoads(node_f, strip_f, force, moment, f_ring.sum(0), ref)
 
 
@@ -117,10 +123,67 @@ def _segment_lattice_velocity(system: BoundSystem) -> NDArray:
     return np.concatenate(parts)
 
 
-def _distribute(
+@njit(cache=True)
+def _moment_kernel(points, f, ref) -> NDArray:
+    """sum_k (p_k - ref) x f_k (3,), summed row after row as numpy's ``.sum(0)``."""
+    out = np.zeros(3)
+    for k in range(points.shape[0]):
+        r0, r1, r2 = points[k, 0] - ref[0], points[k, 1] - ref[1], points[k, 2] - ref[2]
+        out[0] += r1 * f[k, 2] - r2 * f[k, 1]
+        out[1] += r2 * f[k, 0] - r0 * f[k, 2]
+        out[2] += r0 * f[k, 1] - r1 * f[k, 0]
+    return out
+
+
+@njit(cache=True)
+def _distribute_kernel(fs, fc, fr):
+    """One surface's ``_distribute``: the grid-node forces (M+1, N+1, 3) and the strip forces
+    (N, 3), added in the numpy version's order."""
+    m, n = fr.shape[0], fr.shape[1]
+    out = np.zeros((m + 1, n + 1, 3))
+    for i in range(m + 1):
+        for j in range(n):
+            for c in range(3):
+                out[i, j, c] += 0.5 * fs[i, j, c]
+    for i in range(m + 1):
+        for j in range(n):
+            for c in range(3):
+                out[i, j + 1, c] += 0.5 * fs[i, j, c]
+    for shift in (0, 1):
+        for i in range(m):
+            for j in range(n + 1):
+                for c in range(3):
+                    out[i + shift, j, c] += 0.5 * fc[i, j, c]
+    for di in (0, 1):
+        for dj in (0, 1):
+            for i in range(m):
+                for j in range(n):
+                    for c in range(3):
+                        out[i + di, j + dj, c] += 0.25 * fr[i, j, c]
+    strip, ring_sum, lines = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n + 1, 3))
+    for i in range(m + 1):
+        strip += fs[i]
+    for i in range(m):
+        ring_sum += fr[i]
+        lines += fc[i]
+    strip += ring_sum
+    for j in range(n):
+        for c in range(3):
+            strip[j, c] += 0.5 * (lines[j, c] + lines[j + 1, c])
+    return out, strip
+
+
+def _distribute_compiled(
     system: BoundSystem, f_seg: NDArray, f_ring: NDArray
 ) -> tuple[tuple[NDArray, ...], tuple[NDArray, ...]]:
-    nodes, strips = [], []
+    """``_distribute`` by the compiled loop, surface by surface."""
+    parts = [_distribute_kernel(*blocks) for blocks in _surface_blocks(system, f_seg, f_ring)]
+    return tuple(out for out, _ in parts), tuple(strip for _, strip in parts)
+
+
+def _surface_blocks(system: BoundSystem, f_seg: NDArray, f_ring: NDArray):
+    """Per surface: its spanwise-segment (M+1, N, 3), chordwise-segment (M, N+1, 3) and ring
+    (M, N, 3) forces."""
     start = 0
     for k, grid in enumerate(system.grids):
         m, n = grid.shape
@@ -129,6 +192,15 @@ def _distribute(
         fc = f_seg[start + ns : start + ns + m * (n + 1)].reshape(m, n + 1, 3)
         fr = f_ring[system.offsets[k] : system.offsets[k + 1]].reshape(m, n, 3)
         start += ns + m * (n + 1)
+        yield fs, fc, fr
+
+
+def _distribute(
+    system: BoundSystem, f_seg: NDArray, f_ring: NDArray
+) -> tuple[tuple[NDArray, ...], tuple[NDArray, ...]]:
+    nodes, strips = [], []
+    for fs, fc, fr in _surface_blocks(system, f_seg, f_ring):
+        m, n = fr.shape[:2]
         out = np.zeros((m + 1, n + 1, 3))
         out[:, :-1] += 0.5 * fs
         out[:, 1:] += 0.5 * fs

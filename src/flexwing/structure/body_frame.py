@@ -78,6 +78,7 @@ from flexwing.structure.frame_kernels import (
     attitude_kernel,
     frame_acceleration_kernel,
     momentum_spin_kernel,
+    step_inertia_kernel,
 )
 from flexwing.structure.inertia import (
     InertiaBodies,
@@ -562,7 +563,16 @@ def step_residual(
     y = y_rel if Phi is None else absolute_velocity(Phi, y_rel, beta1)
     a = absolute_acceleration(x, y_rel, a_rel, beta1, bd1)
     g6 = grav.field_A(C1, N)
-    q_in = inertia_forces(prob.bodies, R, y, a - g6)
+    bo = prob.bodies
+    # a free frame's inertial terms in one compiled body loop (the same sums; three calls of
+    # ~30 us, each forming the bodies' masses, were a fifth of a residual)
+    fused = step.prescribed is None and all_real(R, x, y, a, g6)
+    if fused:
+        q_in, weight, P_A, H_A = step_inertia_kernel(
+            R, x, y, a - g6, g6, bo.n1, bo.n2, bo.W, bo.Lam0, bo.M0
+        )
+    else:
+        q_in = inertia_forces(bo, R, y, a - g6)
     q_st = internal_forces(s, eta1)
     f_ext, K_ext = prob.external(t1, eta1, with_tangent)
     r_S = q_in + q_st - f_ext
@@ -575,10 +585,12 @@ def step_residual(
         S = _structural_tangent(prob, step, eta1, R, beta1, D, bd1, y, a - g6, K_ext)[0]
         return r, S, (scale_S, 0.0)
     # rigid rows (momentum form in G)
-    P_A, H_A = momenta(prob.bodies, x, R, y)
+    if not fused:
+        P_A, H_A = momenta(bo, x, R, y)
+        weight = _weight(bo, R, g6)
     P_G = C1 @ P_A
     H_G = _cross3(X1, P_G) + C1 @ H_A
-    f_tot = f_ext + _weight(prob.bodies, R, g6)
+    f_tot = f_ext + weight
     FM_A, F_G, M_G = _external_G(Phi, f_tot, C1, X1)
     r_P = P_G - step.momenta_n[:3] - dt * ((1 - g) * step.impulse_n[:3] + g * F_G)
     r_H = H_G - step.momenta_n[3:] - dt * ((1 - g) * step.impulse_n[3:] + g * M_G)

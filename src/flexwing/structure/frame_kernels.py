@@ -17,6 +17,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from flexwing.structure.element_kernels import (
+    _body_forces,
     body_mass_into,
     body_scratch,
     cross_kernel,
@@ -26,39 +27,82 @@ from flexwing.structure.element_kernels import (
 _SMALL2 = 0.01  # rotations._SMALL**2: below it the Taylor series (rotations.quat_from_crv)
 
 
+@njit(cache=True, inline="always")
+def _body_momenta_add(MA, Wb, Y, pos_A, i, j, mu, P, H) -> None:
+    """P += sum_a p_a, H += sum_a x_a x p_a + h_a of one body, mu_a = sum_b W_ab M_A y_b."""
+    for a_ in range(2):
+        for r in range(6):
+            acc = 0.0
+            for b_ in range(2):
+                my = MA[r, 0] * Y[b_, 0]
+                for c in range(1, 6):
+                    my += MA[r, c] * Y[b_, c]
+                acc += Wb[a_, b_] * my
+            mu[r] = acc
+        node = i if a_ == 0 else j
+        x0, x1, x2 = pos_A[node, 0], pos_A[node, 1], pos_A[node, 2]
+        c0, c1, c2 = cross_kernel(x0, x1, x2, mu[0], mu[1], mu[2])
+        P[0] += mu[0]
+        P[1] += mu[1]
+        P[2] += mu[2]
+        H[0] += c0 + mu[3]
+        H[1] += c1 + mu[4]
+        H[2] += c2 + mu[5]
+
+
 @njit(cache=True)
 def momenta_kernel(R, pos_A, y, n1, n2, W, Lam0, M0) -> tuple[NDArray, NDArray]:
     """(P_A, H_A) = (sum_a p_a, sum_a x_a x p_a + h_a), mu_a = sum_b W_ab M_A y_b over the
     inertial bodies (``inertia.momenta``; arguments: nodal R, positions, velocities y (6N,) and
     the InertiaBodies fields)."""
     m3, m6, _ = body_scratch(np.float64)
-    Y = np.empty((2, 6))
+    Y, mu = np.empty((2, 6)), np.empty(6)
+    P, H = np.zeros(3), np.zeros(3)
+    for bdy in range(n1.shape[0]):
+        i, j = _body_at(R, y, n1, n2, Lam0, M0, bdy, m3, m6, Y)
+        _body_momenta_add(m6[0], W[bdy], Y, pos_A, i, j, mu, P, H)
+    return P, H
+
+
+@njit(cache=True, inline="always")
+def _body_at(R, y, n1, n2, Lam0, M0, bdy, m3, m6, Y):
+    """Body ``bdy``'s nodes (i, j), its mass in A into m6[0] (``body_mass_into``) and its
+    nodes' velocities into Y (2, 6)."""
+    i, j = n1[bdy], n2[bdy]
+    body_mass_into(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
+    gather_kernel(y, i, j, Y)
+    return i, j
+
+
+@njit(cache=True, inline="always")
+def _nodes_add(out, i, j, F) -> None:
+    """out (6N,) += a body's nodal forces F (2, 6) at its nodes i and j."""
+    for k in range(6):
+        out[6 * i + k] += F[0, k]
+        out[6 * j + k] += F[1, k]
+
+
+@njit(cache=True)
+def step_inertia_kernel(R, pos_A, y, yd, g6, n1, n2, W, Lam0, M0):
+    """The inertial terms of one free-flight residual with each body's mass in A formed once
+    (``body_frame.step_residual``): Q_inertia(y, yd) (``inertia_forces_kernel``), the weight
+    M g6 = Q_inertia(0, g6) (``body_frame._weight``) and the momenta (P_A, H_A)
+    (``momenta_kernel``), each summed as its own kernel sums it."""
+    f, weight = np.zeros(y.shape[0]), np.zeros(y.shape[0])
+    m3, m6, m26 = body_scratch(np.float64)
+    Y, Yd, F = np.empty((2, 6)), np.empty((2, 6)), np.empty((2, 6))
+    Z, G = np.zeros((2, 6)), np.empty((2, 6))
     P, H = np.zeros(3), np.zeros(3)
     mu = np.empty(6)
     for bdy in range(n1.shape[0]):
-        i, j = n1[bdy], n2[bdy]
-        body_mass_into(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
-        gather_kernel(y, i, j, Y)
-        MA = m6[0]
-        for a_ in range(2):
-            for r in range(6):
-                acc = 0.0
-                for b_ in range(2):
-                    my = MA[r, 0] * Y[b_, 0]
-                    for c in range(1, 6):
-                        my += MA[r, c] * Y[b_, c]
-                    acc += W[bdy, a_, b_] * my
-                mu[r] = acc
-            node = i if a_ == 0 else j
-            x0, x1, x2 = pos_A[node, 0], pos_A[node, 1], pos_A[node, 2]
-            c0, c1, c2 = cross_kernel(x0, x1, x2, mu[0], mu[1], mu[2])
-            P[0] += mu[0]
-            P[1] += mu[1]
-            P[2] += mu[2]
-            H[0] += c0 + mu[3]
-            H[1] += c1 + mu[4]
-            H[2] += c2 + mu[5]
-    return P, H
+        i, j = _body_at(R, y, n1, n2, Lam0, M0, bdy, m3, m6, Y)
+        gather_kernel(yd, i, j, Yd)
+        gather_kernel(g6, i, j, G)
+        for out, vel, acc in ((f, Y, Yd), (weight, Z, G)):
+            _body_forces(m6[0], m3[6], W[bdy], vel, acc, m26, F)
+            _nodes_add(out, i, j, F)
+        _body_momenta_add(m6[0], W[bdy], Y, pos_A, i, j, mu, P, H)
+    return f, weight, P, H
 
 
 @njit(cache=True)
