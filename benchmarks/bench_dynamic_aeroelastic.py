@@ -33,8 +33,12 @@ beam Newton 7.5 and its load response 0.5, lattice on the beam 1.1, load transfe
 passes: the second leaves 4e-7 to 2e-6 of the loads against the 1e-6 tolerance (hence 2.48
 a step through the gust); a quadratic load predictor cuts the first pass's residual 1.5-3x but
 not the second's. What is left is the kernels' rate over the wake once a step.
+The headline and the gust run are printed for this process's thread configuration and then,
+from a child process, for the other (thread variables unset: the user's, where the policy of
+flexwing.threads runs the large kernel calls on the idle cores; or all 1); ``--one-config``
+skips the child.
 Run: python benchmarks/bench_dynamic_aeroelastic.py [--steps 5] [--quick] [--no-memory]
-[--repeat 3] [--headline-only]
+[--repeat 3] [--headline-only] [--one-config] [--mixed on|off] [--far-field on|off]
 """
 
 from __future__ import annotations
@@ -43,10 +47,13 @@ import argparse
 import json
 import os
 import resource
+import subprocess
+import sys
 import time
 import tracemalloc
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from flexwing.aero import unsteady
@@ -113,11 +120,25 @@ def main() -> None:
         default="on" if unsteady.FAR_FIELD else "off",
         help="the distant wake by aero.far_field (unsteady.FAR_FIELD)",
     )
+    ap.add_argument(
+        "--mixed",
+        choices=("on", "off"),
+        default="on" if unsteady.MIXED_PRECISION else "off",
+        help="the distant wake's float32 terms with their proven bound (unsteady.MIXED_PRECISION)",
+    )
+    ap.add_argument(
+        "--one-config",
+        action="store_true",
+        help="only this process's thread configuration (else the headline is also run with "
+        "NUMBA_NUM_THREADS and the BLAS thread variables unset, the user's, or set to 1)",
+    )
     args = ap.parse_args()
     unsteady.FAR_FIELD = args.far_field == "on"
+    unsteady.MIXED_PRECISION = args.mixed == "on"
     print(
         f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.steps} steps; "
-        f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}"
+        f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}; "
+        f"float32 distant wake (unsteady.MIXED_PRECISION) {args.mixed}; {thread_config()}"
     )
     if not args.headline_only:
         table(args)
@@ -133,6 +154,35 @@ def main() -> None:
         f"load average {os.getloadavg()[0]:.2f}"
     )
     gust(args.repeat)
+    if not args.one_config:
+        other_config(args)
+
+
+THREAD_VARS = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def thread_config() -> str:
+    """This process's thread variables and numba's threads (the repository's policy,
+    flexwing.threads, picks among them per call)."""
+    env = ", ".join(f"{k}={os.environ[k]}" for k in THREAD_VARS if k in os.environ)
+    return f"numba threads {numba.config.NUMBA_NUM_THREADS} ({env or 'thread variables unset'})"
+
+
+def other_config(args) -> None:
+    """The headline and gust runs again in a child process with the other thread configuration:
+    the variables unset (the user's: flexwing.threads' policy on all cores) if they are set here,
+    else all 1 (the figures of docs/performance.md)."""
+    env = dict(os.environ)
+    if any(k in env for k in THREAD_VARS):
+        for k in THREAD_VARS:
+            env.pop(k, None)
+    else:
+        env.update({k: "1" for k in THREAD_VARS})
+    cmd = [sys.executable, __file__, "--headline-only", "--one-config", "--repeat",
+           str(args.repeat), "--steps", str(args.steps), "--far-field", args.far_field,
+           "--mixed", args.mixed]  # fmt: skip
+    print("the other thread configuration:", flush=True)
+    subprocess.run(cmd, env=env, check=True)
 
 
 def gust(repeat: int) -> None:

@@ -870,6 +870,201 @@ def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
     return np.concatenate(out) if out else np.zeros(0)
 
 
+# ---------------------------------------------------------------------------------------------
+# mixed precision: the vertex-shared velocity in float32 (8 AVX2 lanes, not 4), each segment's
+# term accumulated per point in float64, with an a-posteriori bound on its error
+#
+# Unit roundoff u = 2^-24; every float32 operation rounds with relative error <= u (an FMA once),
+# a dot product of 3 within gamma_3 |x||y| (any order), a cross product's components within
+# gamma_2 (|ab| + |cd|). With r1, r2 the float64 vertex vectors of a segment's ends rounded to
+# float32 (relative u), r0 = b - a its float64 side rounded (u), c = r0 x r1 (= r1 x r2 exactly),
+# t = r1 . r2, nn = |r1||r2|, k0 = (|r1| + |r2|) / (nn (nn + t)) (``_shared_factor``'s classical
+# form, no core) and g the segment's circulation / (4 pi) rounded (u), to first order in u:
+#
+#   (M1) |r1|' = |r1| (1 + a), |a| <= 3.5 u;   |c' - c| <= (2 + 2 sqrt 2) u |r0| |r1|;
+#        |t' - t| <= 5 u nn;   nn' = nn (1 + b), |b| <= 8 u;
+#   (M2) with t' >= 0 (so t >= -5 u nn, nn + t >= (1 - 5 u) nn): (nn + t)' within 14 u, the
+#        denominator nn (nn + t) within 23 u, the numerator within 4.5 u, k0' within 28.5 u, and
+#        g k0 within 31.5 u;
+#   (M3) the term |(g k0 c)' - g k0 c| <= |g| k0 (31.5 u |c'| + |c' - c|) <= 36.4 u |g| k0 |r0| |r1|
+#        (|c| <= |r0||r1|); its conversion to float64 is exact and the float64 sum's error, about
+#        1e-16 n of the sum of |terms|, is 1e-8 of that at n = 1e5 terms;
+#   (M4) the float64 kernel's core (``_shared_factor``) changes a segment's term only where
+#        |c|^2 < core_den = max(r_c^2, 1e-12 |r0|^2) |r0|^2 (the on-line zero included), where the
+#        cored term is smaller than the plain one, so by at most |g| k0 |c| < |g| k0 sqrt(core_den).
+#
+# So at each point |v' - v| <= sum_s k0_s (|r1_s| E_s + C_s), E_s = F32_TERM_ERR |g_s| |r0_s|
+# (40 u: the 36.4 of (M3) with room for the second-order terms) and C_s = |g_s| sqrt(core_den_s);
+# the kernel sums it in float32 from its own k0', |r1|' (within 35 u) over n terms (gamma_n), so
+# the bound returned is that sum times (1 + 64 u + 2 n u). A point where some weighted segment
+# has t' < 0 (the point sees it at more than 90 degrees: (M2) fails) or where a value is not
+# finite is summed in float64 (``grid_induced_velocity_mixed``), as is one whose bound exceeds
+# the caller's allowance. (The model assumes no underflow: float32's normal range starts at
+# 1.2e-38, far below the terms of a lattice in metres.)
+U32 = 2.0**-24
+F32_TERM_ERR = 40.0 * U32
+_FM32 = {"reassoc", "contract", "nsz"}  # no arcp: IEEE divisions and square roots (M2)
+
+
+@njit(inline="always", fastmath=_FM32)
+def _vertex_vectors32(px, py, pz, vx, vy, vz, rx, ry, rz, rn):
+    """r = p - x_v in float64 rounded to float32, and |r| in float32, for every vertex."""
+    for v in range(vx.shape[0]):
+        rx[v] = np.float32(px - vx[v])
+        ry[v] = np.float32(py - vy[v])
+        rz[v] = np.float32(pz - vz[v])
+    for v in range(vx.shape[0]):  # a float32 loop of its own: 8 lanes (with the above, 4)
+        rn[v] = np.sqrt(rx[v] * rx[v] + ry[v] * ry[v] + rz[v] * rz[v])
+
+
+@njit(inline="always", fastmath=_FM32)
+def _terms32(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, gk, ek, ck, tx, ty, tz):
+    """The float32 terms g k0 (r0 x r1) of a sweep of segments (views from 0) into tx, ty, tz
+    (a loop of float32 only: 8 lanes), with the error bound's sum sum k0 (|r1| E + C) and the
+    count of terms with t' E < 0 (the bound's premise t' >= 0 broken where a segment has
+    weight)."""
+    err = np.float32(0.0)
+    bad = np.float32(0.0)
+    for j in range(gk.shape[0]):
+        ax = r1x[j]
+        ay = r1y[j]
+        az = r1z[j]
+        nn = n1[j] * n2[j]
+        t = ax * r2x[j] + ay * r2y[j] + az * r2z[j]
+        k0 = (n1[j] + n2[j]) / (nn * (nn + t))
+        g = gk[j] * k0
+        tx[j] = g * (r0y[j] * az - r0z[j] * ay)
+        ty[j] = g * (r0z[j] * ax - r0x[j] * az)
+        tz[j] = g * (r0x[j] * ay - r0y[j] * ax)
+        err += k0 * (n1[j] * ek[j] + ck[j])
+        bad += np.float32(1.0) if t * ek[j] < np.float32(0.0) else np.float32(0.0)
+    return err, bad
+
+
+@njit(inline="always", fastmath=_FM32)
+def _sum64(tx, ty, tz):
+    """The float32 terms summed in float64 (exact conversions: (M3))."""
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    for j in range(tx.shape[0]):
+        ux += np.float64(tx[j])
+        uy += np.float64(ty[j])
+        uz += np.float64(tz[j])
+    return ux, uy, uz
+
+
+@njit(inline="always", fastmath=_FM32)
+def _row_velocity32(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, gk, ek, ck, tx, ty, tz):
+    """Velocity sum (float64), error bound sum and broken premises of segments s..s+e with
+    ends a.. -> b.., a sweep at a time (as ``_row_velocity``)."""
+    ux = 0.0
+    uy = 0.0
+    uz = 0.0
+    err = 0.0
+    bad = 0.0
+    for j0 in range(0, e, SWEEP):
+        m = min(SWEEP, e - j0)
+        p, q, u = a + j0, b + j0, s + j0
+        de, db = _terms32(
+            rx[p : p + m], ry[p : p + m], rz[p : p + m], rn[p : p + m],
+            rx[q : q + m], ry[q : q + m], rz[q : q + m], rn[q : q + m],
+            r0x[u : u + m], r0y[u : u + m], r0z[u : u + m], gk[u : u + m], ek[u : u + m],
+            ck[u : u + m], tx[:m], ty[:m], tz[:m],
+        )  # fmt: skip
+        x, y, z = _sum64(tx[:m], ty[:m], tz[:m])
+        ux += x
+        uy += y
+        uz += z
+        err += np.float64(de)
+        bad += np.float64(db)
+    return ux, uy, uz, err, bad
+
+
+@njit(parallel=True, cache=True, fastmath=_FM32)
+def _grid_induced_velocity32(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, gk, ek, ck):
+    """``_grid_induced_velocity`` in float32 terms (the block comment above): (P, 3) velocity,
+    (P,) float32 sum of the error bound's terms and (P,) count of broken premises."""
+    n_p = px.shape[0]
+    n_v = vx.shape[0]
+    out = np.zeros((n_p, 3))
+    err = np.zeros(n_p)
+    bad = np.zeros(n_p)
+    for i in prange(n_p):
+        rx = np.empty(n_v, np.float32)
+        ry = np.empty(n_v, np.float32)
+        rz = np.empty(n_v, np.float32)
+        rn = np.empty(n_v, np.float32)
+        _vertex_vectors32(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
+        tx = np.empty(SWEEP, np.float32)
+        ty = np.empty(SWEEP, np.float32)
+        tz = np.empty(SWEEP, np.float32)
+        ux = 0.0
+        uy = 0.0
+        uz = 0.0
+        e = 0.0
+        nb = 0.0
+        for g in range(layout.shape[0]):
+            for chordwise in range(2):
+                b, s, n = _stretch(layout, g, chordwise)
+                x, y, z, de, db = _row_velocity32(rx, ry, rz, rn, layout[g, 0], b, s, n, r0x, r0y,
+                                                  r0z, gk, ek, ck, tx, ty, tz)  # fmt: skip
+                ux += x
+                uy += y
+                uz += z
+                e += de
+                nb += db
+        out[i, 0] = ux
+        out[i, 1] = uy
+        out[i, 2] = uz
+        err[i] = e
+        bad[i] = nb
+    return out, err, bad
+
+
+def grid_induced_velocity_mixed(
+    points: NDArray,
+    grids: RingGrids,
+    gamma: Sequence[NDArray],
+    allowance: float,
+    drop_front: bool = False,
+) -> tuple[NDArray, NDArray]:
+    """``grid_induced_velocity`` with float32 terms where their proven error bound (block
+    comment above, (M1)-(M4)) is within ``allowance`` (m/s) at a point, float64 at the others;
+    returns the velocity (P, 3) and the bound at each point (0 where float64 was used).
+    ``drop_front``: without each grid's first spanwise line (a tier whose front line goes with
+    the rows before it)."""
+    points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+    g = _segment_strengths(grids, gamma)
+    if grids.n_segments == 0 or len(points) == 0:
+        return np.zeros((len(points), 3)), np.zeros(len(points))
+    gk = FOUR_PI_INV * grids.weight * g
+    if drop_front:
+        for _, _, n, s0, _ in grids.layout:
+            gk[s0 : s0 + n] = 0.0
+    r0 = np.sqrt(grids.r0x**2 + grids.r0y**2 + grids.r0z**2)
+    abs_gk = np.abs(gk)
+    e_s, c_s = F32_TERM_ERR * abs_gk * r0, abs_gk * np.sqrt(grids.core_den)  # (M3), (M4)
+    f32 = np.float32
+    px, py, pz = split_xyz(points)
+    with numba_threads_for(len(points) * grids.n_plain):
+        v, err, bad = _grid_induced_velocity32(
+            px, py, pz, grids.vx, grids.vy, grids.vz, grids.layout,
+            grids.r0x.astype(f32), grids.r0y.astype(f32), grids.r0z.astype(f32), gk.astype(f32),
+            e_s.astype(f32), c_s.astype(f32),
+        )  # fmt: skip
+    bound = err * (1.0 + 64.0 * U32 + 2.0 * grids.n_segments * U32)
+    redo = ~((bad == 0.0) & np.isfinite(bound) & np.isfinite(v).all(axis=1) & (bound <= allowance))
+    if redo.any():
+        with numba_threads_for(int(redo.sum()) * grids.n_plain):
+            v[redo] = _grid_induced_velocity(
+                px[redo], py[redo], pz[redo], grids.vx, grids.vy, grids.vz, grids.layout,
+                grids.core_den, grids.on_line, gk,
+            )  # fmt: skip
+        bound[redo] = 0.0
+    return v, bound
+
+
 def grid_normalwash_influence(
     points: NDArray, normals: NDArray, grids: RingGrids, n_cols: int, out: NDArray | None = None
 ) -> NDArray:

@@ -54,7 +54,12 @@ import scipy.linalg
 import scipy.spatial
 from numpy.typing import NDArray
 
-from flexwing.aero.biot_savart import grid_induced_velocity, induced_velocity, ring_grids
+from flexwing.aero.biot_savart import (
+    grid_induced_velocity,
+    grid_induced_velocity_mixed,
+    induced_velocity,
+    ring_grids,
+)
 from flexwing.aero.far_field import far_field_velocity
 from flexwing.aero.forces import AeroLoads, joukowski_loads
 from flexwing.aero.lattice import SurfaceGrid, check_core_radius, in_mirror_plane, ring_segments
@@ -90,6 +95,17 @@ FAR_WAKE_NEAR_CHORDS = 3.0
 # test's smaller share costs as much in middle-tier sums; SFW default 20.8 against 7.1)
 FAR_FIELD = False
 FAR_FIELD_SHARE = 0.5
+# the distant rows' velocity with float32 terms (biot_savart.grid_induced_velocity_mixed) at the
+# points where its proven error bound is within MIXED_SHARE of FAR_WAKE_RTOL of the wind, float64
+# at the others; the bound counts against FAR_WAKE_RTOL with the reuse bounds (R&D 8 x 32 gust
+# case, 120 steps: the bound at most 1.7e-6 m/s, when the gust is in the distant rows, against a
+# budget of 6e-6, and 30-90 times the true error, 1.8e-8; the distant tier 9.6-10.9 -> 8.4-8.8 ms
+# a call; the middle tier's re-evaluations 137 -> 143 in 120 steps)
+MIXED_PRECISION = True
+MIXED_SHARE = 0.35
+# segment-point evaluations of the distant rows below which they are summed in float64 all the
+# same: the float32 copies of the segment constants cost ~0.1 ms of numpy calls
+MIXED_ABOVE = 1_000_000
 # segment-point evaluations of the distant rows below which they are summed directly all the
 # same: the trees and moments cost more than the sum (R&D 8 x 32: 808 x 5,568, 4.5e6)
 FAR_FIELD_ABOVE = 1_000_000
@@ -390,7 +406,7 @@ class _FarWake:
     base: dict = field(default_factory=dict)  # per tier: the first points, the bound about them
     # (and "tree": the nearest-point tree of the points the bounds were built at)
     segments: dict = field(default_factory=dict)  # front_segments of a row, built once
-    far_error: float = 0.0  # the bound on the cached distant velocity's expansion error
+    far_error: float = 0.0  # the bound on the cached distant velocity's error (expansion, float32)
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -427,6 +443,8 @@ class _FarWake:
             first, last, fronts = (near, split, (f1, fs)) if tier == "mid" else (split, None, (fs,))
             if tier == "distant" and self._far_field_pays(points):
                 fresh = self._far_field(points, FAR_FIELD_SHARE * budget, core_radius)
+            elif tier == "distant" and self._mixed_pays(points):
+                fresh = self._mixed(points, MIXED_SHARE * budget, core_radius)
             else:
                 fresh = self._direct(points, first, last, fronts, core_radius)
                 self.far_error = 0.0 if tier == "distant" else self.far_error
@@ -443,6 +461,25 @@ class _FarWake:
         a, b = np.concatenate([f[0] for f in fronts]), np.concatenate([f[1] for f in fronts])
         g = np.concatenate([(-1.0 if k == 0 else 1.0) * f[2] for k, f in enumerate(fronts)])
         return fresh + induced_velocity(points, a, b, g, core_radius)
+
+    def _mixed_pays(self, points: NDArray) -> bool:
+        """MIXED_PRECISION on and the distant rows' sum above MIXED_ABOVE evaluations."""
+        if not MIXED_PRECISION:
+            return False
+        n = sum(w.gamma[self.split :].size * (2 if w.mirror else 1) for w in self.wakes)
+        return 2 * len(points) * n >= MIXED_ABOVE  # a ring's ~2 segments
+
+    def _mixed(self, points: NDArray, allowance: float, core_radius: float) -> NDArray:
+        """The distant rows' velocity but for their front line with float32 terms where their
+        proven error bound is within ``allowance`` at a point (biot_savart's (M1)-(M4); float64
+        at the others), the largest bound kept in far_error."""
+        rows = self.rows(self.split, None)
+        grids = ring_grids([w.zeta_A for w in rows], [w.mirror for w in rows], core_radius)
+        fresh, bound = grid_induced_velocity_mixed(
+            points, grids, [w.gamma for w in rows], allowance, drop_front=True
+        )
+        self.far_error = float(bound.max(initial=0.0))
+        return fresh
 
     def _far_field_pays(self, points: NDArray) -> bool:
         """FAR_FIELD on and the distant rows' direct sum above FAR_FIELD_ABOVE evaluations."""
