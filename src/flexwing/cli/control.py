@@ -56,12 +56,13 @@ def run_control(
     mass_cases: tuple = (),
     max_iter: int | None = None,
     merit: str = "per-model",
+    fade: dict[float, float] | None = None,
 ) -> dict:
     """Design, closed-loop analysis and open-loop reference as the JSON-ready dict (keys
     ``open_loop_bff_ms``, ``closed_loop_onset_ms``, ``margins``, ``controller_order``)."""
     from flexwing.analysis.free_flight import free_flight_stability
     from flexwing.control.closed_loop import closed_loop_stability
-    from flexwing.control.design import design_controller
+    from flexwing.control.design import design_controller, faded_schedule
     from flexwing.control.plant import parse_actuators, parse_sensors
     from flexwing.linear.assemble import coupled_model
 
@@ -82,6 +83,8 @@ def run_control(
     ctrl, _ = design_controller(
         model, aircraft, design, design_speeds, acts, sens, rho, **extra, **weights
     )
+    if fade:  # Eq. D4: the lowest point design at gain w below it
+        ctrl = faded_schedule(ctrl, fade)
     if out_dir is not None:  # the design first: kept if the analysis below fails
         files = ctrl.save(Path(out_dir) / "controller")
     ol = free_flight_stability(aircraft, speeds, rho, n_modes, wake_chords, model=model)
@@ -260,6 +263,24 @@ def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]
     return v
 
 
+def parse_fade(text: str, design: str, design_speeds: list[float]) -> dict[float, float]:
+    """'25=0.3,35=0.6' -> {V: w} (V below the lowest design speed, 0 <= w <= 1; lqg-ltr)."""
+    if design != "lqg-ltr" or len(design_speeds) < 2:
+        raise CaseError("--fade", text, "--design lqg-ltr with two or more --design-speeds")
+    try:
+        pairs = dict((float(a), float(b)) for a, b in (x.split("=") for x in text.split(",")))
+    except ValueError:
+        pairs = {}
+    ok = all(
+        np.isfinite(V) and 0 < V < min(design_speeds) and 0 <= w <= 1 for V, w in pairs.items()
+    )
+    if not pairs or not ok:
+        raise CaseError(
+            "--fade", text, f"V=W pairs, V below {min(design_speeds):g} m/s and 0 <= W <= 1"
+        )
+    return pairs
+
+
 @case_command("control")
 @click.option(
     "--design",
@@ -319,6 +340,13 @@ def parse_design_speeds(text: str, flag: str = "--design-speeds") -> list[float]
     "control/fixed_order.py; a mass case that cannot be held does not take the gradient) or "
     "the soft max over all models (Eq. F3).",
 )
+@click.option(
+    "--fade",
+    default=None,
+    metavar="V=W,...",
+    help="lqg-ltr: below the lowest design speed, its point design at gain W at speed V "
+    "(Eq. D4 of control/design.py), blended to the full design up to it; e.g. 25=0.3.",
+)
 @n_modes_option(8)
 @wake_chords_option(4.0, "Wake length.")
 @out_dir_option("Write the controller etc.")
@@ -338,6 +366,7 @@ def control(
     mass_cases,
     max_iter,
     merit,
+    fade,
     n_modes,
     wake_chords,
     out_dir,
@@ -364,6 +393,7 @@ def control(
     fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []
     if fracs and design != "output-feedback":
         raise CaseError("--mass-cases", mass_cases, "only with --design output-feedback")
+    fades = parse_fade(fade, design, dv) if fade else None
     aircraft = load_case(case, sets, insist)
     extra_cases = [
         (f"mass {f:g}", load_case(case, (*sets, f"mass_span_fraction={f}"), insist)) for f in fracs
@@ -388,5 +418,6 @@ def control(
             mass_cases=extra_cases,
             max_iter=max_iter,
             merit=merit,
+            fade=fades,
         )
     report(out, as_json, print_control)

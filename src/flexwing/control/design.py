@@ -46,6 +46,16 @@ LQR of Eq. (D1) on (x, c_{k-1}) with input dc_k and cost x'Qx + c'Rc + r dc'dc,
 its gain rolled off above the rigid/BFF band (the mass cases' 27-28 Hz wing modes,
 docs/control.md); the recovery is then partial (the held command is one more step).
 
+(a'') Low-speed fade of a schedule (``faded_schedule``, ``--fade V=w``): below the lowest design
+speed V_1 (under the open-loop BFF, where the LTR point designs fail, docs/control.md) the
+schedule holds the point design of V_1 at a gain w < 1,
+
+    K_V(z) = w K_1(z)  (a point at V, re-sampled to ds / V),  blended to K_1 by Eq. S1,      (D4)
+
+so at a speed U between them the command is (w + (1 - w) (U - V) / (V_1 - V)) K_1 y: the loop
+gain is lowered where the open loop is stable and K_1's disk margins are short (10 x 8 SFW,
+V_1 = 45 m/s: 2.4 dB / 15 deg at 25 m/s with w = 1), and is the full design from V_1.
+
 (b) Output feedback: c = K y, a fixed static gain from the sensors to the commands, found by
 Nelder-Mead (seeded, deterministic) on the design models at every design speed: the least
 damping ratio of the roots below ``F_MAX_HZ`` brought above ``target_damping``, the disk
@@ -438,6 +448,33 @@ def _fixed_order(
     rec["compensator"] = comp.to_dict()
     pts = [comp.discrete(V, p.dt) + (p.dt,) for V, p in zip(knots, knot_plants, strict=True)]
     return pts, [rec]
+
+
+def faded_schedule(ctrl: Controller, fades: dict[float, float]) -> Controller:
+    """The schedule with the lowest point design K_1 at gain w added at each speed V below its
+    lowest design speed (``fades`` V -> w, Eq. D4), each re-sampled to the lattice step
+    ds / V of the points (so ``Controller.own_rate_at`` still runs it at its own rate)."""
+    if not ctrl.scheduled:
+        raise CaseError("--fade", "an unscheduled controller", "a scheduled lqg-ltr design")
+    V1, p1 = ctrl.schedule_ms[0], ctrl.points[0]
+    for V, w in fades.items():
+        if not (0 < V < V1 and 0 <= w <= 1):
+            raise CaseError("--fade", f"{V:g}={w:g}", f"V below {V1:g} m/s and 0 <= w <= 1")
+    ds = p1.dt * V1
+    speeds = sorted(float(v) for v in fades)
+    info = {
+        **ctrl.info,
+        "design_speeds_ms": speeds + list(ctrl.schedule_ms),
+        "low_speed_fade": {f"{V:g}": float(fades[V]) for V in speeds},
+    }
+    names = (list(ctrl.input_names), list(ctrl.output_names), ctrl.design, info)
+    low = []
+    for V in speeds:
+        A, B, C, D = p1.resampled(ds / V)
+        low.append(Controller(A, fades[V] * B, C, fades[V] * D, ds / V, *names))
+    pts = low + [Controller(p.A, p.B, p.C, p.D, p.dt, *names) for p in ctrl.points]
+    return Controller(*(getattr(pts[0], k) for k in "ABCD"), pts[0].dt, *names, pts,
+                      speeds + list(ctrl.schedule_ms))  # fmt: skip
 
 
 DESIGNS = ("lqg", "lqg-ltr", "output-feedback")
