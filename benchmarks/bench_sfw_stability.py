@@ -37,6 +37,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -88,7 +90,7 @@ def _descendants_cpu() -> float:
     while todo:
         parent = todo.pop()
         for pid, (ppid, cpu) in stats.items():
-            if ppid == parent:
+            if ppid == parent and pid not in _BUSY:
                 total += cpu
                 todo.append(pid)
     return total
@@ -114,6 +116,49 @@ def _same_as_baseline(r) -> str:
     return f"DIFFERENT speeds: {bad}" if bad else f"same as today (within {base['tol_ms']} m/s)"
 
 
+BUSY_RATIO = 1.5  # issue 19: every figure at load near 2 within 1.5x of its idle figure
+
+
+def _busy_process() -> subprocess.Popen:
+    """A second process busy on one core (the load-2 condition of issue 19), not counted as a
+    worker (``_BUSY``)."""
+    p = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    _BUSY.add(p.pid)
+    return p
+
+
+_BUSY: set[int] = set()
+
+
+def _study(ac, speeds: np.ndarray, args, run: int, t_trim: float, tag: str):
+    """One study, timed and printed; returns the result and its wall time."""
+    t0, c0, w0 = time.perf_counter(), time.process_time(), _descendants_cpu()
+    r = free_flight_stability(ac, speeds, 1.225, n_modes=16, wake_chords=args.wake_chords,
+                              about=args.about, workers=args.workers)  # fmt: skip
+    t_end = time.perf_counter()
+    t_stab, c_stab = t_end - t0, time.process_time() - c0
+    c_work = _descendants_cpu() - w0
+    t = r.timings_s
+    n = r.parameters["n_states"]
+    serial = args.workers == 1 or args.about != "trim"
+    pool = "serial" if serial else "starts the pool" if run == 0 else "pool running"
+    coming = getattr(r.model, "coming", None)
+    built = getattr(coming, "stolen", None)
+    stolen = "" if built is None else f", {built} worker speeds built here"
+    if getattr(coming, "ended", None):  # the balance: who waited for whom
+        idle = t0 + t["model"] + t["tracking"] - coming.ended[0]
+        stolen += (f"; this process waited {coming.waited_s:.1f} s for the worker, whose "
+                   f"run ended {idle:.1f} s before the tracking")  # fmt: skip
+    label = f"{tag}, " if tag else ""
+    print(f"  run {run + 1} ({label}{pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
+          f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
+          f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
+          f"{t['refinement']:.1f} s wall{stolen})")  # fmt: skip
+    total = t_trim + t_stab
+    print(f"  total {total:.1f} s   target < {TARGET_S:g} s   ratio {total / TARGET_S:.2f}")
+    return r, t_stab
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--wake-chords", type=float, default=4.0)
@@ -123,6 +168,11 @@ def main() -> None:
     ap.add_argument("--json", help="write the result's JSON here (to compare two versions)")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: the cores)")
     ap.add_argument("--repeat", type=int, default=3, help="studies in this process")
+    ap.add_argument(
+        "--busy",
+        action="store_true",
+        help="each run again with a second process busy on one core, interleaved",
+    )
     args = ap.parse_args()
     ac = sfw(0.1, n_elements=10, m_chordwise=4)
     speeds = np.arange(24.0, 142.0 + 1e-9, 2.0)
@@ -131,30 +181,20 @@ def main() -> None:
     t_trim = 0.0
     if args.about == "undeformed" and not args.no_trim:
         t_trim = _time_trims(ac, speeds, args.individual_trim)
-    for run in range(args.repeat):
-        t0, c0, w0 = time.perf_counter(), time.process_time(), _descendants_cpu()
-        r = free_flight_stability(ac, speeds, 1.225, n_modes=16, wake_chords=args.wake_chords,
-                                  about=args.about, workers=args.workers)  # fmt: skip
-        t_end = time.perf_counter()
-        t_stab, c_stab = t_end - t0, time.process_time() - c0
-        c_work = _descendants_cpu() - w0
-        t = r.timings_s
-        n = r.parameters["n_states"]
-        serial = args.workers == 1 or args.about != "trim"
-        pool = "serial" if serial else "starts the pool" if run == 0 else "pool running"
-        coming = getattr(r.model, "coming", None)
-        built = getattr(coming, "stolen", None)
-        stolen = "" if built is None else f", {built} worker speeds built here"
-        if getattr(coming, "ended", None):  # the balance: who waited for whom
-            idle = t0 + t["model"] + t["tracking"] - coming.ended[0]
-            stolen += (f"; this process waited {coming.waited_s:.1f} s for the worker, whose "
-                       f"run ended {idle:.1f} s before the tracking")  # fmt: skip
-        print(f"  run {run + 1} ({pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
-              f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
-              f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
-              f"{t['refinement']:.1f} s wall{stolen})")  # fmt: skip
-        total = t_trim + t_stab
-        print(f"  total {total:.1f} s   target < {TARGET_S:g} s   ratio {total / TARGET_S:.2f}")
+    walls: dict[str, list[float]] = {"idle": [], "busy": []}
+    for run in range(args.repeat * (2 if args.busy else 1)):
+        busy = _busy_process() if args.busy and run % 2 else None
+        try:
+            r, t_stab = _study(ac, speeds, args, run, t_trim, "busy" if busy else "")
+        finally:
+            if busy is not None:
+                busy.kill()
+                busy.wait()
+        walls["busy" if busy else "idle"].append(t_trim + t_stab)
+    if args.busy:
+        idle, loaded = min(walls["idle"]), min(walls["busy"])
+        print(f"  min of {args.repeat}, interleaved: idle {idle:.1f} s, with a busy process "
+              f"{loaded:.1f} s   ratio {loaded / idle:.2f}   target < {BUSY_RATIO:g}")  # fmt: skip
     if args.about == "trim" and args.wake_chords == 4.0:
         print(f"  instabilities: {_same_as_baseline(r)}")
     print(f"  dense eigenvalue solves {r.parameters.get('n_dense_solves', 'every speed')}")

@@ -336,11 +336,15 @@ def _post(folder: str, V: float, tr: TrimResult, model: CoupledModel) -> None:
     os.replace(tmp, _posted(folder, V))
 
 
-def _collect(folder: str, V: float) -> tuple[TrimResult, CoupledModel] | None:
-    """What ``_post`` wrote at V (file removed), or None when it is not there."""
+def _collect(folder: str, V: float, posted_at: list[float] | None = None,
+             ) -> tuple[TrimResult, CoupledModel] | None:  # fmt: skip
+    """What ``_post`` wrote at V (file removed), or None when it is not there; the time it was
+    written (its mtime) appended to ``posted_at``."""
     path = _posted(folder, V)
     try:
         with open(path, "rb") as f:
+            if posted_at is not None:
+                posted_at.append(os.fstat(f.fileno()).st_mtime)
             tr, model = pickle.load(f)
     except FileNotFoundError:
         return None
@@ -392,7 +396,9 @@ TRACKING_SHARE = 0.45  # the roots and crossings of the grid against its trims a
 # all here (SFW study, CPU s at load 13, tracking overlapping the workers: ~3.3 s against
 # ~9 s for the 60 models; 0.65 while the dense eigensolves and the serial probes were here);
 # above the balance since this process builds the top of the worker run when it would wait
-# (``_Prebuild.steal``), while the worker cannot take this process's run
+# (``_Prebuild.steal``), while the worker cannot take this process's run. (A first run of one
+# trim batch, the rest stolen as this process would wait, was slower at load 8-9: 10-11
+# speeds stolen one by one, 0.5 CPU-s more here, and the worker idle ~1 s at the end.)
 
 
 def _runs(speeds: NDArray, workers: int) -> list[NDArray]:
@@ -450,12 +456,18 @@ class _Prebuild:
         self.starts: dict[int, dict] = {}  # run -> its speeds' own start trims (``submit``)
         self.basis = linear_beam(aircraft.structure, reference_state(aircraft.structure),
                                  n_modes)  # fmt: skip
+        t0 = time.perf_counter()
         self.here = {round(float(tr.speed_ms), 9): (tr, m) for tr, m in
                      _trimmed_chunk(*self.args[0], basis=self.basis, shared=shared)}  # fmt: skip
+        self._built_s = (time.perf_counter() - t0) / max(1, len(self.here))
         self.trims = {V: tr for V, (tr, _) in self.here.items()}  # every trim known here
         self.stolen = 0  # speeds of the first worker run built here (``steal``)
         self.waited_s = 0.0  # wall time this process waited for a worker's model
         self.run_claimed = False  # its worker has claimed the rest of it
+        self.posted_at: list[float] = []  # when the first worker run wrote each model taken
+        self.build_s = [self._built_s]  # wall seconds a speed built here (trim + model)
+        self._left_take = time.perf_counter()  # when ``take`` last returned
+        self.follow_s: list[float] = []  # wall seconds between takes: following the roots
         if self.folder is not None:
             weakref.finalize(self, shutil.rmtree, self.folder, True)
 
@@ -499,6 +511,13 @@ class _Prebuild:
         """(trim, model) of a worker's speed V, waiting for it (building the top of the first
         worker run here meanwhile: ``steal``); None if V is not a worker's (or was taken)."""
         key = round(float(V), 9)
+        self.follow_s.append(time.perf_counter() - self._left_take)
+        try:
+            return self._take(key)
+        finally:
+            self._left_take = time.perf_counter()
+
+    def _take(self, key: float) -> tuple[TrimResult, CoupledModel] | None:
         if key in self.late:
             return self.late.pop(key)
         k = self.run_of.pop(key, None)
@@ -507,11 +526,11 @@ class _Prebuild:
         while True:
             if key in self.late:  # stolen (``steal``)
                 return self.late.pop(key)
-            got = _collect(self.folder, key)
+            got = _collect(self.folder, key, self.posted_at if k == 0 else None)
             if got is not None:
                 self.trims[key] = got[0]
                 return got
-            if k == 0 and self.steal(key):
+            if k == 0 and self._steal_pays(key) and self.steal(key):
                 continue
             future = self._future(k)
             t0 = time.perf_counter()
@@ -544,14 +563,35 @@ class _Prebuild:
                 return False
             start = self.trims[min(self.trims, key=lambda v: abs(v - Vk))]
             a = self.args[0]
+            t0 = time.perf_counter()
             ((tr, m),) = _trimmed_chunk(a[0], np.array([float(V)]), *a[2:], None, {Vk: start},
                                         self.basis)  # fmt: skip
+            self.build_s.append(time.perf_counter() - t0)
             self.run_of.pop(Vk, None)
             self.late[Vk] = (tr, m)
             self.trims[Vk] = tr
             self.stolen += 1
             return True
         return False
+
+    def _steal_pays(self, key: float) -> bool:
+        """Whether building one more of the first worker run here ends the study sooner than
+        waiting: this process's roots still to follow (speeds from ``key`` on, at its wall
+        time a speed between takes) plus one build here (its wall time a speed) end before the
+        worker's speeds not yet written (at the worker's wall time a model, from when it wrote
+        them). Else the worker ends first, and a speed built here only leaves it idle at the
+        end while the roots of that speed and the rest are followed (this process's core the
+        loaded one, say). True until there are
+        rates to compare (two models written, a speed followed)."""
+        if len(self.posted_at) < 2 or not self.follow_s:
+            return True
+        worker_s = (self.posted_at[-1] - self.posted_at[0]) / (len(self.posted_at) - 1)
+        run = [round(float(V), 9) for V in self.args[1][1]]
+        todo = [V for V in run if self.run_of.get(V) == 0 or V == key]
+        unwritten = sum(not os.path.exists(_posted(self.folder, V)) for V in todo)
+        to_follow = len(self.order) - self.order.index(key)
+        follow_s = float(np.median(self.follow_s[-8:]))
+        return to_follow * follow_s + float(np.median(self.build_s)) < unwritten * worker_s
 
     def _build_here(self, k: int, key: float) -> None:
         """Run k's speeds still to come (``key`` and those not yet taken): what its worker
