@@ -893,10 +893,14 @@ def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
 #        |c|^2 < core_den = max(r_c^2, 1e-12 |r0|^2) |r0|^2 (the on-line zero included), where the
 #        cored term is smaller than the plain one, so by at most |g| k0 |c| < |g| k0 sqrt(core_den).
 #
-# So at each point |v' - v| <= sum_s k0_s (|r1_s| E_s + C_s), E_s = F32_TERM_ERR |g_s| |r0_s|
-# (40 u: the 36.4 of (M3) with room for the second-order terms) and C_s = |g_s| sqrt(core_den_s);
-# the kernel sums it in float32 from its own k0', |r1|' (within 35 u) over n terms (gamma_n), so
-# the bound returned is that sum times (1 + 64 u + 2 n u). A point where some weighted segment
+#   (M5) the terms are added four at a time in float32 before the float64 sum: within gamma_3
+#        of their |terms|, each at most |g| k0 |r0| |r1| (1 + 37 u), so 3 / 40 of the sum below.
+#
+# So at each point |v' - v| <= (1 + 3/40) sum_s k0_s |g_s| |r0_s| (e_rel |r1_s| + rho), e_rel =
+# F32_TERM_ERR (40 u: the 36.4 of (M3) with room for the second-order terms) and rho the largest
+# sqrt(core_den) / |r0| (so C_s of (M4) <= rho |g_s| |r0_s|); the kernel sums it in float32 from
+# its own k0', |r1|' (within 35 u) over n terms (gamma_n), so the bound returned is that sum
+# times (1 + 3/40 + 64 u + 2 n u). A point where some weighted segment
 # has t' < 0 (the point sees it at more than 90 degrees: (M2) fails) or where a value is not
 # finite is summed in float64 (``grid_induced_velocity_mixed``), as is one whose bound exceeds
 # the caller's allowance. (The model assumes no underflow: float32's normal range starts at
@@ -918,11 +922,11 @@ def _vertex_vectors32(px, py, pz, vx, vy, vz, rx, ry, rz, rn):
 
 
 @njit(inline="always", fastmath=_FM32)
-def _terms32(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, gk, ek, ck, tx, ty, tz):
+def _terms32(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, gk, el, e_rel, rho, tx, ty, tz):
     """The float32 terms g k0 (r0 x r1) of a sweep of segments (views from 0) into tx, ty, tz
-    (a loop of float32 only: 8 lanes), with the error bound's sum sum k0 (|r1| E + C) and the
-    count of terms with t' E < 0 (the bound's premise t' >= 0 broken where a segment has
-    weight)."""
+    (a loop of float32 only: 8 lanes), with the error bound's sum sum k0 |g| |r0| (e_rel |r1| +
+    rho) (el = |g| |r0|) and the count of terms with t' el < 0 (the bound's premise t' >= 0
+    broken where a segment has weight)."""
     err = np.float32(0.0)
     bad = np.float32(0.0)
     for j in range(gk.shape[0]):
@@ -936,18 +940,27 @@ def _terms32(r1x, r1y, r1z, n1, r2x, r2y, r2z, n2, r0x, r0y, r0z, gk, ek, ck, tx
         tx[j] = g * (r0y[j] * az - r0z[j] * ay)
         ty[j] = g * (r0z[j] * ax - r0x[j] * az)
         tz[j] = g * (r0x[j] * ay - r0y[j] * ax)
-        err += k0 * (n1[j] * ek[j] + ck[j])
-        bad += np.float32(1.0) if t * ek[j] < np.float32(0.0) else np.float32(0.0)
+        err += k0 * el[j] * (e_rel * n1[j] + rho)
+        bad += np.float32(1.0) if t * el[j] < np.float32(0.0) else np.float32(0.0)
     return err, bad
 
 
 @njit(inline="always", fastmath=_FM32)
 def _sum64(tx, ty, tz):
-    """The float32 terms summed in float64 (exact conversions: (M3))."""
+    """The float32 terms summed in float64, four at a time added in float32 first ((M5): a
+    float32 loop of a quarter of the length, then the float64 one)."""
+    h = tx.shape[0] // 4
     ux = 0.0
     uy = 0.0
     uz = 0.0
-    for j in range(tx.shape[0]):
+    x0, x1, x2, x3 = tx[:h], tx[h : 2 * h], tx[2 * h : 3 * h], tx[3 * h : 4 * h]  # views from 0
+    y0, y1, y2, y3 = ty[:h], ty[h : 2 * h], ty[2 * h : 3 * h], ty[3 * h : 4 * h]
+    z0, z1, z2, z3 = tz[:h], tz[h : 2 * h], tz[2 * h : 3 * h], tz[3 * h : 4 * h]
+    for j in range(h):
+        ux += np.float64((x0[j] + x1[j]) + (x2[j] + x3[j]))
+        uy += np.float64((y0[j] + y1[j]) + (y2[j] + y3[j]))
+        uz += np.float64((z0[j] + z1[j]) + (z2[j] + z3[j]))
+    for j in range(4 * h, tx.shape[0]):
         ux += np.float64(tx[j])
         uy += np.float64(ty[j])
         uz += np.float64(tz[j])
@@ -955,7 +968,7 @@ def _sum64(tx, ty, tz):
 
 
 @njit(inline="always", fastmath=_FM32)
-def _row_velocity32(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, gk, ek, ck, tx, ty, tz):
+def _row_velocity32(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, gk, el, e_rel, rho, tx, ty, tz):
     """Velocity sum (float64), error bound sum and broken premises of segments s..s+e with
     ends a.. -> b.., a sweep at a time (as ``_row_velocity``)."""
     ux = 0.0
@@ -969,8 +982,8 @@ def _row_velocity32(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, gk, ek, ck, tx, t
         de, db = _terms32(
             rx[p : p + m], ry[p : p + m], rz[p : p + m], rn[p : p + m],
             rx[q : q + m], ry[q : q + m], rz[q : q + m], rn[q : q + m],
-            r0x[u : u + m], r0y[u : u + m], r0z[u : u + m], gk[u : u + m], ek[u : u + m],
-            ck[u : u + m], tx[:m], ty[:m], tz[:m],
+            r0x[u : u + m], r0y[u : u + m], r0z[u : u + m], gk[u : u + m], el[u : u + m],
+            e_rel, rho, tx[:m], ty[:m], tz[:m],
         )  # fmt: skip
         x, y, z = _sum64(tx[:m], ty[:m], tz[:m])
         ux += x
@@ -982,7 +995,7 @@ def _row_velocity32(rx, ry, rz, rn, a, b, s, e, r0x, r0y, r0z, gk, ek, ck, tx, t
 
 
 @njit(parallel=True, cache=True, fastmath=_FM32)
-def _grid_induced_velocity32(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, gk, ek, ck):
+def _grid_induced_velocity32(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, gk, el, e_rel, rho):
     """``_grid_induced_velocity`` in float32 terms (the block comment above): (P, 3) velocity,
     (P,) float32 sum of the error bound's terms and (P,) count of broken premises."""
     n_p = px.shape[0]
@@ -1008,7 +1021,7 @@ def _grid_induced_velocity32(px, py, pz, vx, vy, vz, layout, r0x, r0y, r0z, gk, 
             for chordwise in range(2):
                 b, s, n = _stretch(layout, g, chordwise)
                 x, y, z, de, db = _row_velocity32(rx, ry, rz, rn, layout[g, 0], b, s, n, r0x, r0y,
-                                                  r0z, gk, ek, ck, tx, ty, tz)  # fmt: skip
+                                                  r0z, gk, el, e_rel, rho, tx, ty, tz)  # fmt: skip
                 ux += x
                 uy += y
                 uz += z
@@ -1044,16 +1057,17 @@ def grid_induced_velocity_mixed(
             gk[s0 : s0 + n] = 0.0
     r0 = np.sqrt(grids.r0x**2 + grids.r0y**2 + grids.r0z**2)
     abs_gk = np.abs(gk)
-    e_s, c_s = F32_TERM_ERR * abs_gk * r0, abs_gk * np.sqrt(grids.core_den)  # (M3), (M4)
+    # (M3), (M4): E_s = e_rel |g| |r0|, C_s = |g| sqrt(core_den) <= rho |g| |r0|
+    rho = float(np.max(np.sqrt(grids.core_den) / np.maximum(r0, 1e-300), initial=0.0))
     f32 = np.float32
     px, py, pz = split_xyz(points)
     with numba_threads_for(len(points) * grids.n_plain):
         v, err, bad = _grid_induced_velocity32(
             px, py, pz, grids.vx, grids.vy, grids.vz, grids.layout,
             grids.r0x.astype(f32), grids.r0y.astype(f32), grids.r0z.astype(f32), gk.astype(f32),
-            e_s.astype(f32), c_s.astype(f32),
+            (abs_gk * r0).astype(f32), f32(F32_TERM_ERR), f32(rho * (1.0 + 2.0 * U32)),
         )  # fmt: skip
-    bound = err * (1.0 + 64.0 * U32 + 2.0 * grids.n_segments * U32)
+    bound = err * (1.0 + 3.0 / 40.0 + 64.0 * U32 + 2.0 * grids.n_segments * U32)
     redo = ~((bad == 0.0) & np.isfinite(bound) & np.isfinite(v).all(axis=1) & (bound <= allowance))
     if redo.any():
         with numba_threads_for(int(redo.sum()) * grids.n_plain):

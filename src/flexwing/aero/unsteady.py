@@ -97,10 +97,13 @@ FAR_FIELD = False
 FAR_FIELD_SHARE = 0.5
 # the distant rows' velocity with float32 terms (biot_savart.grid_induced_velocity_mixed) at the
 # points where its proven error bound is within MIXED_SHARE of FAR_WAKE_RTOL of the wind, float64
-# at the others; the bound counts against FAR_WAKE_RTOL with the reuse bounds (R&D 8 x 32 gust
-# case, 120 steps: the bound at most 1.7e-6 m/s, when the gust is in the distant rows, against a
-# budget of 6e-6, and 30-90 times the true error, 1.8e-8; the distant tier 9.6-10.9 -> 8.4-8.8 ms
-# a call; the middle tier's re-evaluations 137 -> 143 in 120 steps)
+# at the others. An allowance of its own, not taken from the reuse test's (which then decides as
+# with the float64 sum): the two together at most 1.35 FAR_WAKE_RTOL, 0.135 of the coupling
+# tolerance. (Charged against the reuse test instead, the SFW free-flight history moved by 1.2e-4
+# of its motion at the 1e-6 tolerance, the edge of what two runs may differ by.) R&D 8 x 32 gust
+# case, 120 steps: the bound at most 1.8e-6 m/s, when the gust is in the distant rows, against
+# an allowance of 2.1e-6, and 30-90 times the true error, 1.8e-8; the distant tier 9.6-10.9 ->
+# 7.7-8.8 ms a call
 MIXED_PRECISION = True
 MIXED_SHARE = 0.35
 # segment-point evaluations of the distant rows below which they are summed in float64 all the
@@ -406,7 +409,8 @@ class _FarWake:
     base: dict = field(default_factory=dict)  # per tier: the first points, the bound about them
     # (and "tree": the nearest-point tree of the points the bounds were built at)
     segments: dict = field(default_factory=dict)  # front_segments of a row, built once
-    far_error: float = 0.0  # the bound on the cached distant velocity's error (expansion, float32)
+    far_error: float = 0.0  # the bound on the cached distant velocity's expansion error
+    f32_error: float = 0.0  # the bound on its float32 error (MIXED_PRECISION), where used
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -445,6 +449,7 @@ class _FarWake:
                 fresh = self._far_field(points, FAR_FIELD_SHARE * budget, core_radius)
             elif tier == "distant" and self._mixed_pays(points):
                 fresh = self._mixed(points, MIXED_SHARE * budget, core_radius)
+                self.far_error = 0.0  # the float32 error has its own allowance (MIXED_SHARE)
             else:
                 fresh = self._direct(points, first, last, fronts, core_radius)
                 self.far_error = 0.0 if tier == "distant" else self.far_error
@@ -472,13 +477,13 @@ class _FarWake:
     def _mixed(self, points: NDArray, allowance: float, core_radius: float) -> NDArray:
         """The distant rows' velocity but for their front line with float32 terms where their
         proven error bound is within ``allowance`` at a point (biot_savart's (M1)-(M4); float64
-        at the others), the largest bound kept in far_error."""
+        at the others), the largest bound kept in f32_error."""
         rows = self.rows(self.split, None)
         grids = ring_grids([w.zeta_A for w in rows], [w.mirror for w in rows], core_radius)
         fresh, bound = grid_induced_velocity_mixed(
             points, grids, [w.gamma for w in rows], allowance, drop_front=True
         )
-        self.far_error = float(bound.max(initial=0.0))
+        self.f32_error = float(bound.max(initial=0.0))
         return fresh
 
     def _far_field_pays(self, points: NDArray) -> bool:
