@@ -168,6 +168,7 @@ class _Tracker:
     n_rigid: int
     rigid_share: float = RIGID_SHARE  # a root no elastic branch carries: followed above this
     omega_rigid_max: float = np.inf  # rad/s: the rigid roots searched below it (_search_disc)
+    arnoldi_k: int = 64  # eigenvalues the next search asks for: sized by the last one found
 
     def roots(self, V: float, rho: float) -> Roots:
         """The eigenvalues of the full discrete A at (V, rho) where a rigid-body root can be
@@ -178,7 +179,10 @@ class _Tracker:
             z = scipy.linalg.eigvals(ss.A, check_finite=False)
         else:
             sigma, radius = _search_disc(ss.dt, V, self.c_ref, self.omega_rigid_max)
-            z = _nearest_eigenvalues(ss.A, sigma, radius)
+            z = _nearest_eigenvalues(ss.A, sigma, radius, self.arnoldi_k)
+            # the next search about as many (SFW: 55 at 24 m/s, then ~20): a Krylov space
+            # twice their number, not 129 vectors (53-72 ms a search against 135-174 ms)
+            self.arnoldi_k = max(ARNOLDI_MIN_K, int(1.25 * len(z)) + 4)
         return Roots(V, rho, z, ss.dt, n_states=ss.A.shape[0])
 
     def qvec(self, r: Roots, i: int) -> NDArray:
@@ -309,6 +313,7 @@ def _search_disc(dt: float, V: float, c_ref: float, omega_max: float) -> tuple[f
     return sigma, 1.01 * float(np.max(np.abs(np.exp(edges * dt) - sigma)))
 
 
+ARNOLDI_MIN_K = 16  # eigenvalues a search asks for at least
 ARNOLDI_TOL = 1e-10  # relative: every rigid root found is refined by Newton on T (solve_roots)
 
 
