@@ -82,3 +82,17 @@ def test_control_fade_is_checked_before_any_work(args):
 
     r = CliRunner().invoke(main, ["control", "sfw", *args])
     assert r.exit_code == 2 and "--fade" in r.output
+
+
+def test_the_shipped_10_by_8_controller_is_the_faded_schedule():
+    """examples/sfw_control/ltr8.npz: the 10 x 8 LTR of 45-80 m/s, at 25 m/s its 45 m/s design
+    at gain 0.3 on the 10 x 8 step there (docs/control.md, "on other plants")."""
+    from pathlib import Path
+
+    ltr8 = load_controller(Path(__file__).parents[2] / "examples/sfw_control/ltr8.npz")
+    assert ltr8.schedule_ms == [25.0, 45.0, 50.0, 55.0, 60.0, 65.0, 70.0, 75.0, 80.0]
+    assert ltr8.info["low_speed_fade"] == {"25": 0.3}
+    low, k45 = ltr8.points[0], ltr8.points[1]
+    assert low.dt * 25.0 == pytest.approx(k45.dt * 45.0, rel=1e-12)  # one lattice step ds
+    A, B, C, D = k45.resampled(low.dt)
+    assert np.allclose(low.B, 0.3 * B) and np.allclose(low.D, 0.3 * D) and np.allclose(low.A, A)
