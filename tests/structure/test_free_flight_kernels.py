@@ -129,3 +129,36 @@ def test_step_inertia_kernel_is_the_three_kernels_bit_for_bit(aircraft):
     assert np.array_equal(w, bf._weight(bo, st.R, g6))
     P0, H0 = momenta(bo, st.pos_A, st.R, y)
     assert np.array_equal(P, P0) and np.array_equal(H, H0)
+
+
+def test_small_bordered_tangent_factorised_dense_solves_as_the_schur_complement():
+    """A free-flight tangent of at most DENSE_FACTOR_ROWS rows: its dense LU gives the step of
+    the sparse LU with the rigid rows' Schur complement (to round-off of the condition), and an
+    exactly singular one raises as the sparse LU does."""
+    import scipy.sparse as sp
+
+    from flexwing.errors import ConvergenceError
+    from flexwing.structure import body_frame as bf
+
+    rng = np.random.default_rng(7)
+    n, k = 60, 6
+    A = sp.random(n, n, density=0.1, random_state=8) + 10.0 * sp.eye(n)
+    B, C = rng.standard_normal((n, k)), rng.standard_normal((k, n))
+    D = 5.0 * np.eye(k)
+    S = sp.bmat([[A, sp.csr_matrix(B)], [sp.csr_matrix(C), sp.csr_matrix(D)]]).tocsr()
+    r = rng.standard_normal(n + k)
+    dense = bf._Factor.of(S, k)
+    assert dense.dense is not None
+    np.testing.assert_allclose(S @ dense.solve(r), -r, rtol=0, atol=1e-12)
+    sparse_rows = bf.DENSE_FACTOR_ROWS
+    try:
+        bf.DENSE_FACTOR_ROWS = 0
+        schur = bf._Factor.of(S, k)
+    finally:
+        bf.DENSE_FACTOR_ROWS = sparse_rows
+    assert schur.dense is None
+    np.testing.assert_allclose(dense.solve(r), schur.solve(r), rtol=0, atol=1e-12)
+    singular = S.tolil()
+    singular[3, :] = 0.0
+    with pytest.raises(ConvergenceError):
+        bf._Factor.of(singular.tocsr(), k)

@@ -49,6 +49,7 @@ from __future__ import annotations
 import inspect
 import os
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -829,10 +830,18 @@ def bordered_solve(S: sp.spmatrix, r: NDArray, n_border: int) -> NDArray:
     return _Factor.of(S, n_border).solve(r)
 
 
+# a bordered tangent (free flight) of at most this many rows is factorised dense: SFW default,
+# 246 rows (40 elements), threads = 1 at load 8: dense LU 0.65 ms and a solve 0.03 ms against
+# 1.0 and 0.08 ms for the sparse LU and Schur complement (a step solves 11 times); the dense LU
+# grows as n^3, the sparse one about as n
+DENSE_FACTOR_ROWS = 400
+
+
 @dataclass
 class _Factor:
     """A step tangent S factorised once for ``solve(r) = -S^-1 r`` (sparse LU of the structural
-    block, the Schur complement of ``n_border`` dense rigid rows); ``scale`` = max |S|."""
+    block, the Schur complement of ``n_border`` dense rigid rows; or, for a bordered S of at
+    most DENSE_FACTOR_ROWS rows, ``dense``: the LU of S itself); ``scale`` = max |S|."""
 
     lu: object
     AiB: NDArray
@@ -841,12 +850,21 @@ class _Factor:
     scale: float
     matrix: sp.csr_matrix | None = None  # S itself (a carried factor is checkpointed by it)
     n_border: int = 0
+    dense: tuple | None = None  # scipy.linalg.lu_factor of S (small bordered tangents)
 
     @classmethod
     def of(cls, S: sp.spmatrix, n_border: int, scale: float | None = None) -> _Factor:
         S = sp.csr_matrix(S)
         scale = float(abs(S).max()) if scale is None else scale
         m = S.shape[0] - n_border
+        if n_border and S.shape[0] <= DENSE_FACTOR_ROWS and S.dtype == np.float64:
+            with warnings.catch_warnings():  # a zero pivot: raised below, not warned
+                warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+                lu_piv = scipy.linalg.lu_factor(S.toarray(), check_finite=False)
+            if not np.all(np.diagonal(lu_piv[0])):  # an exactly zero pivot
+                raise ConvergenceError("singular structural tangent (a zero pivot)")
+            empty = np.zeros((0, 0))
+            return cls(None, empty, empty, None, scale, S, n_border, lu_piv)
         A = S[:m, :m]
         try:
             lu = spla.splu(sp.csc_matrix(A))
@@ -860,6 +878,11 @@ class _Factor:
         return cls(lu, AiB, C, schur, scale, S, n_border)
 
     def solve(self, r: NDArray) -> NDArray:
+        if self.dense is not None:
+            z = -scipy.linalg.lu_solve(self.dense, r, check_finite=False)
+            if not np.all(np.isfinite(z)):
+                raise ConvergenceError("tangent is singular or ill-conditioned (non-finite step)")
+            return z
         m = self.C.shape[1]
         Air = self.lu.solve(r[:m])
         if self.schur is None:
