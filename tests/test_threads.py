@@ -38,7 +38,8 @@ def machine(monkeypatch):
     return busy
 
 
-def test_blas_threads_leaves_numba_the_remaining_cores_and_restores():
+def test_blas_threads_leaves_numba_the_remaining_cores_and_restores(machine):
+    machine(0)  # an idle machine: blas_threads(n) takes n BLAS threads (within the cores)
     before = numba.get_num_threads()
     for n in (1, 2, 64):
         with threads.blas_threads(n):

@@ -201,7 +201,7 @@ def numba_threads_for(cost: float) -> Iterator[None]:
     """Run a kernel call of ``cost`` (plain segment-point evaluations) on one numba thread when
     it is below SERIAL_BELOW, else on the policy's threads that find an idle core."""
     n = numba.get_num_threads()
-    use = 1 if cost < SERIAL_BELOW else min(n, idle_cores())
+    use = 1 if cost < SERIAL_BELOW or n == 1 else min(n, idle_cores())  # n == 1: no sample
     if use == n:
         yield
         return
