@@ -381,6 +381,7 @@ def control(
     v = checks.parse_speeds(speeds, insist)
     dv = parse_design_speeds(design_speeds)
     checks.at_least("--n-modes", n_modes, 1, "a number of vibration modes")
+    checks.positive("--rho", rho, "air density (kg/m3)")
     if not (np.isfinite(rate_weight) and rate_weight >= 0):
         raise CaseError("--rate-weight", rate_weight, "a weight >= 0 (0: none)")
     if rate_weight and design == "output-feedback":
