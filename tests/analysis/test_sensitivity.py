@@ -311,6 +311,20 @@ def test_centre_of_mass_offset_derivatives_match_central_differences():
         assert_close(fl.gradient[v.path], fd, 0.0, v.path)
 
 
+def test_the_fastest_slow_root_skips_the_neutral_and_the_fast_roots():
+    """g_slow's root (free_damping): the largest Re s below SLOW_ROOT_HZ, the neutral roots
+    (|s| < 1e-3) and a fast aerodynamic lag root (3 Hz, Re s = 5 /s) left out. Synthetic
+    diagonal A = exp(s dt): the spiral (0.4 /s) and a slow pair at 0.7 /s, 0.2 Hz."""
+    dt = 1e-3
+    slow = complex(0.7, 2 * np.pi * 0.2)
+    s = np.array([0.0, complex(5.0, 2 * np.pi * 3.0), 0.4, slow, slow.conjugate()], complex)
+    root = S.fastest_slow_root_of(np.diag(np.exp(s * dt)), dt)
+    assert root.real == pytest.approx(0.7, abs=1e-9)  # log(exp(s dt)) / dt: round-off only
+    assert abs(root.imag) == pytest.approx(2 * np.pi * 0.2, abs=1e-9)
+    fast_only = np.diag(np.exp(np.array([0.0, complex(5.0, 2 * np.pi * 3.0)]) * dt))
+    assert S.fastest_slow_root_of(fast_only, dt) == complex(-np.inf)
+
+
 def test_onset_derivative_after_two_branches_cross_in_frequency():
     """R&D -15 deg: the 2nd-bending branch falls through the 1st torsion-bending one in
     frequency near 92 m/s (the branch that goes unstable at 97.84 m/s, 38.8 Hz, has crossed
