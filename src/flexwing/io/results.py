@@ -4,11 +4,21 @@ flexwing_version, result_class, reader, created_utc and complete, written last).
 
 Values are encoded recursively and generically (``_write_member``, its inverse
 ``_read_value``), so any dataclass of numpy arrays, numbers, strings, None, lists, tuples,
-dicts and nested dataclasses round-trips exactly; every member carries attr ``type``, a dict
-its keys in order (attr ``keys``, members named by them where they are plain names: attr
-``keyed``; format version 1 stored every dict by index, still read), and a member whose name
-states its unit (flexwing.model.units) attr ``units``. docs/results.md lists the datasets of
-every file flexwing writes. Writes are atomic (io.atomic: temporary file, fsync, rename).
+dicts and nested dataclasses round-trips exactly; every member carries attr ``type``:
+
+- numpy array -> dataset (dtype and shape kept), ``ndarray``; numpy scalar -> ``npscalar``;
+  bool, int, float, complex, str -> scalar dataset, the Python type's name;
+- list or tuple of all-int, all-float or all-str items -> one dataset, ``list`` | ``tuple``;
+  any other -> group of members ``"0"``, ``"1"``, ... (attr ``length``);
+- dict -> group, ``dict``, its keys in order (JSON) in attr ``keys``; members named by the keys
+  (attr ``keyed``) when every key is a str other than ``""`` and ``"."`` without a ``/``, else
+  ``"0"``, ``"1"``, ... (format version 1 stored every dict so; both are read);
+- dataclass -> group of one member per field, ``dataclass``, attr ``class = "module:QualName"``;
+- None -> empty group, ``none``.
+
+A member whose name states its unit (flexwing.model.units) has attr ``units``. docs/results.md
+lists the datasets of every file flexwing writes. Writes are atomic (io.atomic: temporary file,
+fsync, rename: an interrupted write leaves the previous file or none).
 """
 
 from __future__ import annotations
