@@ -68,8 +68,12 @@ lattice's rigid motion and between the wings by their corners' relative motion; 
 bound velocity 5.9; first row 3.9; bounds 3.3; Joukowski 2.3), beam Newton 14.3 and its load
 response 1.1, lattice 3.4. Tiers split at 0.5, 1 and 2 chords halved the rows evaluated again
 but their extra kernel calls ate the gain (not kept).
+The lattice table is printed for this process's thread configuration and then, from a child
+process, for the other (thread variables unset: the repository's policy, flexwing.threads, on
+the idle cores; or all 1), 6 steps; ``--one-config`` skips the child. ``--mixed on|off``: the
+distant wake's float32 terms (unsteady.MIXED_PRECISION).
 Run: OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 \
-     python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study]
+     python benchmarks/bench_free_flight.py [--steps 6] [--mesh-study] [--one-config]
 """
 
 from __future__ import annotations
@@ -77,11 +81,14 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import time
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
+from bench_dynamic_aeroelastic import THREAD_VARS, thread_config
 from numpy.typing import NDArray
 
 from flexwing.aero import unsteady
@@ -148,22 +155,23 @@ def lattice_table(steps: int, repeats: int = 3) -> None:
             b = best[name]
             b[0], b[1], b[2] = min(b[0], cpu), min(b[1], wall), r
     print(f"{'lattice':>12} {'bound':>6} {'wake':>5} {'elem':>5} {'CPU s/step':>10} "
-          f"{'wall s/step':>11} {'sub/step':>8} {'Newton/step':>11} {'target':>7} "
+          f"{'wall s/step':>11} {'sub/step':>8} {'Newton/step':>11} {'CPU/target':>13} "
           f"{'SHARPy 0.32 s / CPU, / wall':>27}")  # fmt: skip
     for name, (cpu, wall, r) in best.items():
         ac = cases[name][0]
         uv = r.final_uvlm
         bound = sum(int(np.prod(g.shape)) for g in uv.grids)
         wake = sum(w.gamma.size for w in uv.wakes)
-        ok = "met" if cpu < TARGET_S else "no"
+        ok = f"{cpu / TARGET_S:.2f} " + ("met" if cpu < TARGET_S else "no")
         print(
             f"{name:>12} {bound:>6} {wake:>5} {len(ac.structure.elements):>5} {cpu:10.3f} "
             f"{wall:11.3f} {r.subiterations[1:].mean():8.2f} "
             f"{r.newton_iterations[1:].mean():11.2f} "
-            f"{ok:>7} {SHARPY_HALE_S / cpu:15.1f}x, {SHARPY_HALE_S / wall:.1f}x"
+            f"{ok:>13} {SHARPY_HALE_S / cpu:15.1f}x, {SHARPY_HALE_S / wall:.1f}x"
         )
     print(
-        f"{steps} steps after the first; target: under {TARGET_S * 1e3:.0f} ms a step (CPU); "
+        f"{steps} steps after the first; target: under {TARGET_S * 1e3:.0f} ms a step (CPU; "
+        "CPU/target the ratio, < 1 met); "
         f"SHARPy's free-flying HALE took {SHARPY_HALE_S} s a step on this machine: the ratios "
         "are that over flexwing's CPU and wall s per step (> 1: flexwing is faster; the wall "
         "ratio stretches with the load)"
@@ -294,15 +302,28 @@ def main() -> None:
         default="on" if unsteady.FAR_FIELD else "off",
         help="the distant wake by aero.far_field (unsteady.FAR_FIELD)",
     )
+    ap.add_argument(
+        "--mixed",
+        choices=("on", "off"),
+        default="on" if getattr(unsteady, "MIXED_PRECISION", False) else "off",
+        help="the distant wake's float32 terms with their proven bound (unsteady.MIXED_PRECISION)",
+    )
+    ap.add_argument(
+        "--one-config",
+        action="store_true",
+        help="only this process's thread configuration (else the lattice table is also run "
+        "with the thread variables unset, the repository's policy, or set to 1)",
+    )
     args = ap.parse_args()
     unsteady.FAR_FIELD = args.far_field == "on"
+    unsteady.MIXED_PRECISION = args.mixed == "on"
     if args.write_baseline:
         write_baseline()
         return
-    threads = {k: os.environ.get(k, "unset") for k in ("OMP_NUM_THREADS", "NUMBA_NUM_THREADS")}
     print(
-        f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a run; {threads}; "
-        f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}"
+        f"load average {os.getloadavg()[0]:.2f} (2 cores); {args.steps} steps a run; "
+        f"{thread_config()}; far-field expansion of the distant wake (unsteady.FAR_FIELD) "
+        f"{args.far_field}; float32 distant wake (unsteady.MIXED_PRECISION) {args.mixed}"
     )
     lattice_table(args.steps)
     if args.long_steps:
@@ -311,7 +332,23 @@ def main() -> None:
         compare_baseline()
     if args.mesh_study:
         mesh_study(args.steps)
+    if not args.one_config:
+        other_config(args)
     print(f"load average at the end {os.getloadavg()[0]:.2f}")
+
+
+def other_config(args) -> None:
+    """The lattice table again (``args.steps`` steps) in a child process with the other thread
+    configuration: the variables unset (the repository's policy on all cores) if they are set
+    here, else all 1 (the figures of docs/performance.md)."""
+    env = {k: v for k, v in os.environ.items() if k not in THREAD_VARS}
+    if not any(k in os.environ for k in THREAD_VARS):
+        env.update(dict.fromkeys(THREAD_VARS, "1"))
+    cmd = [sys.executable, __file__, "--one-config", "--no-history", "--long-steps", "0",
+           "--steps", str(args.steps), "--far-field", args.far_field,
+           "--mixed", args.mixed]  # fmt: skip
+    print("the other thread configuration:", flush=True)
+    subprocess.run(cmd, env=env, check=True)
 
 
 if __name__ == "__main__":
