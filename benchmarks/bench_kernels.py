@@ -8,7 +8,8 @@ cores); the geometric jacobian on the SFW reference-loading
 sizes; the steady solve of a 2048-panel wing (target < 0.1 s warm). Asserts nothing: run with
 ``NUMBA_NUM_THREADS`` / ``OPENBLAS_NUM_THREADS`` set, and read the load it prints.
 ``--compile-only``: the kernels' compile times from an empty numba cache (a clean clone's first
-run).
+run). ``--mixed-only``: the distant wake rows' velocity in float64 against float32 terms with
+their proven error bound (``grid_induced_velocity_mixed``).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from flexwing import threads
 from flexwing.aero import rectangular_wing
 from flexwing.aero.biot_savart import (
     grid_induced_velocity,
+    grid_induced_velocity_mixed,
     grid_normalwash_influence,
     induced_velocity,
     normalwash_influence,
@@ -132,6 +134,35 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
     numba.set_num_threads(pool)
 
 
+def mixed_precision(m=16, n=64, wake_rows=160, first=48) -> None:
+    """The distant rows' velocity (wake rows ``first``.. of the lattice benchmark's, 3 chords
+    behind the trailing edge on) at the collocation points: the float64 grid kernel against
+    float32 terms (``grid_induced_velocity_mixed``, its proven bound per point), one thread."""
+    rng = np.random.default_rng(2)
+    grid = rectangular_wing(8.0, 1.0, m, n)
+    pts = build_system([grid]).colloc_A
+    zw = grid.zeta_A[-1][None] + (np.arange(wake_rows + 1) / m)[:, None, None] * [1.0, 0, 0]
+    zw[1:, :, 2] += 0.01 * rng.normal(size=zw[1:, :, 2].shape)
+    gam = [0.1 * rng.normal(size=(wake_rows - first, n))]
+    grids = ring_grids([zw[first:]], [grid.mirror], 1e-6)
+    evals = len(pts) * grids.n_plain
+    pool = numba.get_num_threads()
+    numba.set_num_threads(1)
+    ref = grid_induced_velocity(pts, grids, gam)
+    t64 = best_of(lambda: grid_induced_velocity(pts, grids, gam))
+    c64 = CPU_S[0]
+    v, bound = grid_induced_velocity_mixed(pts, grids, gam, np.inf)
+    t32 = best_of(lambda: grid_induced_velocity_mixed(pts, grids, gam, np.inf))
+    c32 = CPU_S[0]
+    numba.set_num_threads(pool)
+    err = np.linalg.norm(v - ref, axis=1)
+    print(f"  distant rows {first}..{wake_rows} x {n} at {len(pts)} points, 1 thread: float64 "
+          f"{1e3 * t64:.1f} ms ({evals / c64:.3g} per CPU-s), float32 terms {1e3 * t32:.1f} ms "
+          f"({evals / c32:.3g} per CPU-s), {c64 / c32:.2f}x CPU; error {err.max():.1e} m/s, "
+          f"its bound {bound.max():.1e} (float32 at {np.mean(bound > 0):.0%} of the points; "
+          f"|v| {np.abs(ref).max():.2g} m/s)")  # fmt: skip
+
+
 def geometry_jacobian(n_points=188, n_segments=880, n_cols=920) -> None:
     """The SFW reference-loading call (188 bound mid-points, 880 segments, 4-chord wake)."""
     rng = np.random.default_rng(1)
@@ -231,6 +262,8 @@ def main() -> None:
     ap.add_argument("--steady-only", action="store_true", help="only the 2048-panel steady solve")
     ap.add_argument("--compile-only", action="store_true", help="only the kernels' compile "
                     "times from an empty numba cache (a clean clone's first run)")  # fmt: skip
+    ap.add_argument("--mixed-only", action="store_true", help="only the distant rows' float64 "
+                    "against float32 terms")  # fmt: skip
     args = ap.parse_args()
     if args.all_cores:
         threads.idle_cores = threads.cores
@@ -242,7 +275,11 @@ def main() -> None:
     if args.compile_only:
         compile_times()
         return
+    if args.mixed_only:
+        mixed_precision()
+        return
     lattice_kernels()
+    mixed_precision()
     if args.lattice_only:
         return
     kernels(args.points, args.segments)
