@@ -162,3 +162,12 @@ def test_small_bordered_tangent_factorised_dense_solves_as_the_schur_complement(
     singular[3, :] = 0.0
     with pytest.raises(ConvergenceError):
         bf._Factor.of(singular.tocsr(), k)
+
+
+def test_rigid_modes_kernel_is_modal_rigid_body_modes(aircraft):
+    from flexwing.structure import body_frame as bf
+    from flexwing.structure.modal import rigid_body_modes
+
+    st = _state(aircraft, 9)
+    assert np.array_equal(bf.rigid_body_modes(aircraft.structure, st),
+                          rigid_body_modes(aircraft.structure, st))  # fmt: skip

@@ -79,6 +79,7 @@ from flexwing.structure.frame_kernels import (
     attitude_kernel,
     frame_acceleration_kernel,
     momentum_spin_kernel,
+    rigid_modes_kernel,
     step_inertia_kernel,
 )
 from flexwing.structure.inertia import (
@@ -92,7 +93,7 @@ from flexwing.structure.inertia import (
     kinetic_energy,
     momenta,
 )
-from flexwing.structure.modal import rigid_body_modes
+from flexwing.structure.modal import rigid_body_modes as _modal_rigid_body_modes
 from flexwing.structure.rotations import (
     crv_to_rot,
     quat_from_crv,
@@ -417,6 +418,14 @@ def default_reference_node(structure: Structure) -> int:
 
 # ---------------------------------------------------------------------------------------------
 # one Newmark step
+
+
+def rigid_body_modes(structure: Structure, state: BeamState) -> NDArray:
+    """``modal.rigid_body_modes`` (6N, 6), by the compiled loop for real positions (the same
+    values; the numpy build costs ~20 us, a dozen times a free-flight step)."""
+    if all_real(state.pos_A):
+        return rigid_modes_kernel(np.asarray(state.pos_A))
+    return _modal_rigid_body_modes(structure, state)
 
 
 def _node_blocks(blocks: NDArray) -> sp.csr_matrix:

@@ -291,3 +291,20 @@ def grid_velocities_kernel(R, d, node_a, node_b, weight, offset_a, offset_b) -> 
             for c in range(3):
                 out[i, j, c] = (1 - w) * (d[na, c] + ca[c]) + w * (d[nb, c] + cb[c])
     return out
+
+
+@njit(cache=True)
+def rigid_modes_kernel(pos_A) -> NDArray:
+    """The six rigid-body motions (6N, 6) about A's origin (``modal.rigid_body_modes``): per node
+    [[I, -x^], [0, I]]."""
+    N = pos_A.shape[0]
+    out = np.zeros((6 * N, 6))
+    for n in range(N):
+        k = 6 * n
+        for c in range(6):
+            out[k + c, c] = 1.0
+        x0, x1, x2 = pos_A[n, 0], pos_A[n, 1], pos_A[n, 2]
+        out[k, 4], out[k, 5] = x2, -x1  # -x^ = [[0, z, -y], [-z, 0, x], [y, -x, 0]]
+        out[k + 1, 3], out[k + 1, 5] = -x2, x0
+        out[k + 2, 3], out[k + 2, 4] = x1, -x0
+    return out
