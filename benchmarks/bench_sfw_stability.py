@@ -3,7 +3,7 @@ eigenvalues over 60 speeds; issue 19: under 5 s on 2 cores, from 55 s).
 
     python benchmarks/bench_sfw_stability.py [--about trim|undeformed] [--wake-chords 4]
                                              [--individual-trim] [--no-trim] [--workers N]
-                                             [--repeat 3]
+                                             [--repeat 3] [--busy]
 
 Baseline (masses at 10 % span), coarse mesh (10 elements per wing, 4 chordwise panels), 16
 elastic + 6 rigid modes, rho = 1.225, speeds 24:142:2 (60 speeds).
@@ -26,7 +26,10 @@ numba starts its threads (trimmed.py ``start_workers``), the next ones reuse it)
 seconds of this process and of its workers, the worker run's speeds this process built instead of
 waiting (trimmed.py ``_Prebuild.steal``) and the balance (how long this process waited for the
 worker's models, and how long before the end of the tracking the worker's run ended: the time it
-stood idle while this process tracked), the 5 s target and the ratio, with the load; the
+stood idle while this process tracked), the 5 s target and the ratio, with the load and the
+idle cores the thread policy reads (threads.idle_cores); ``--busy``: each run once more with a
+second process busy on one core, interleaved, then the minimum of each and their ratio (issue
+19: within 1.5x); the
 instabilities are checked against today's (``sfw_stability_baseline.json``, the serial study before
 issue 19: same branches, speeds within the bisection tolerance). On a shared machine the wall time
 is not the cost.
@@ -44,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from flexwing import threads
 from flexwing.analysis.free_flight import free_flight_stability
 from flexwing.cases.sfw import sfw
 from flexwing.coupling.trim import trim, trim_sweep
@@ -132,6 +136,7 @@ _BUSY: set[int] = set()
 
 def _study(ac, speeds: np.ndarray, args, run: int, t_trim: float, tag: str):
     """One study, timed and printed; returns the result and its wall time."""
+    idle = threads.idle_cores()  # the thread policy's reading of the machine (/proc/stat)
     t0, c0, w0 = time.perf_counter(), time.process_time(), _descendants_cpu()
     r = free_flight_stability(ac, speeds, 1.225, n_modes=16, wake_chords=args.wake_chords,
                               about=args.about, workers=args.workers)  # fmt: skip
@@ -146,11 +151,12 @@ def _study(ac, speeds: np.ndarray, args, run: int, t_trim: float, tag: str):
     built = getattr(coming, "stolen", None)
     stolen = "" if built is None else f", {built} worker speeds built here"
     if getattr(coming, "ended", None):  # the balance: who waited for whom
-        idle = t0 + t["model"] + t["tracking"] - coming.ended[0]
+        tail = t0 + t["model"] + t["tracking"] - coming.ended[0]
         stolen += (f"; this process waited {coming.waited_s:.1f} s for the worker, whose "
-                   f"run ended {idle:.1f} s before the tracking")  # fmt: skip
+                   f"run ended {tail:.1f} s before the tracking")  # fmt: skip
     label = f"{tag}, " if tag else ""
-    print(f"  run {run + 1} ({label}{pool}), load {os.getloadavg()[0]:.1f}: stability ({n} "
+    print(f"  run {run + 1} ({label}{pool}), load {os.getloadavg()[0]:.1f}, idle cores {idle} "
+          f"(threads.idle_cores, before the run): stability ({n} "
           f"states) {t_stab:.1f} s wall, CPU {c_stab:.1f} s here + {c_work:.1f} s workers "
           f"(model {t['model']:.1f}, roots + tracking {t['tracking']:.1f}, bisection "
           f"{t['refinement']:.1f} s wall{stolen})")  # fmt: skip
