@@ -108,3 +108,21 @@ def test_rd_gust_distant_rows_bound_is_below_the_coupling_budget(monkeypatch):
         assert allowance <= unsteady.MIXED_SHARE * budget * 1.05
         assert (bound <= allowance).all() and (err <= bound).all()
         assert bound.min() > 0.0  # float32 at every point
+
+
+def test_failing_probe_points_send_every_point_to_float64():
+    rng = np.random.default_rng(7)
+    zeta, gamma = _wake(rng)
+    grids = ring_grids([zeta], [True], 1e-6)
+    pts = np.column_stack([-np.geomspace(0.2, 20.0, 30), np.full(30, 0.3), np.zeros(30)])
+    v64 = grid_induced_velocity(pts, grids, [gamma])
+    v_all, b_all = grid_induced_velocity_mixed(pts, grids, [gamma], np.inf)
+    # the nearest points fail a tight allowance: all points in float64 (bound 0)
+    tight = float(np.median(b_all))
+    v, b = grid_induced_velocity_mixed(pts, grids, [gamma], tight, probe=np.arange(4))
+    np.testing.assert_array_equal(v, v64)
+    assert (b == 0.0).all()
+    # probes that pass change nothing: each point is evaluated on its own
+    v, b = grid_induced_velocity_mixed(pts, grids, [gamma], np.inf, probe=np.arange(25, 30))
+    np.testing.assert_array_equal(v, v_all)
+    np.testing.assert_array_equal(b, b_all)

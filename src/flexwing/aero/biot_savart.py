@@ -900,10 +900,10 @@ def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
 # F32_TERM_ERR (40 u: the 36.4 of (M3) with room for the second-order terms) and rho the largest
 # sqrt(core_den) / |r0| (so C_s of (M4) <= rho |g_s| |r0_s|); the kernel sums it in float32 from
 # its own k0', |r1|' (within 35 u) over n terms (gamma_n), so the bound returned is that sum
-# times (1 + 3/40 + 64 u + 2 n u). A point where some weighted segment
-# has t' < 0 (the point sees it at more than 90 degrees: (M2) fails) or where a value is not
-# finite is summed in float64 (``grid_induced_velocity_mixed``), as is one whose bound exceeds
-# the caller's allowance. (The model assumes no underflow: float32's normal range starts at
+# times (1 + 3/40 + 64 u + 2 n u). A point where some weighted segment has t' < 0 (the point
+# sees it at more than 90 degrees: (M2) fails) or where a value is not finite is summed in
+# float64 (``grid_induced_velocity_mixed``), as is one whose bound exceeds the caller's
+# allowance. (The model assumes no underflow: float32's normal range starts at
 # 1.2e-38, far below the terms of a lattice in metres.)
 U32 = 2.0**-24
 F32_TERM_ERR = 40.0 * U32
@@ -1041,12 +1041,16 @@ def grid_induced_velocity_mixed(
     gamma: Sequence[NDArray],
     allowance: float,
     drop_front: bool = False,
+    probe: NDArray | None = None,
+    probe_share: float = 0.25,
 ) -> tuple[NDArray, NDArray]:
     """``grid_induced_velocity`` with float32 terms where their proven error bound (block
-    comment above, (M1)-(M4)) is within ``allowance`` (m/s) at a point, float64 at the others;
+    comment above, (M1)-(M5)) is within ``allowance`` (m/s) at a point, float64 at the others;
     returns the velocity (P, 3) and the bound at each point (0 where float64 was used).
     ``drop_front``: without each grid's first spanwise line (a tier whose front line goes with
-    the rows before it)."""
+    the rows before it). ``probe``: indices of points evaluated first (the caller's likeliest
+    to fail); if more than ``probe_share`` of them fall back, all points are summed in float64
+    (a float32 pass and a float64 one over most points would cost more than float64 alone)."""
     points = np.atleast_2d(np.asarray(points, dtype=np.float64))
     g = _segment_strengths(grids, gamma)
     if grids.n_segments == 0 or len(points) == 0:
@@ -1060,23 +1064,51 @@ def grid_induced_velocity_mixed(
     # (M3), (M4): E_s = e_rel |g| |r0|, C_s = |g| sqrt(core_den) <= rho |g| |r0|
     rho = float(np.max(np.sqrt(grids.core_den) / np.maximum(r0, 1e-300), initial=0.0))
     f32 = np.float32
+    consts = (
+        *(x.astype(f32) for x in (grids.r0x, grids.r0y, grids.r0z, gk, abs_gk * r0)),
+        f32(F32_TERM_ERR),
+        f32(rho * (1.0 + 2.0 * U32)),
+    )
     px, py, pz = split_xyz(points)
-    with numba_threads_for(len(points) * grids.n_plain):
-        v, err, bad = _grid_induced_velocity32(
-            px, py, pz, grids.vx, grids.vy, grids.vz, grids.layout,
-            grids.r0x.astype(f32), grids.r0y.astype(f32), grids.r0z.astype(f32), gk.astype(f32),
-            (abs_gk * r0).astype(f32), f32(F32_TERM_ERR), f32(rho * (1.0 + 2.0 * U32)),
-        )  # fmt: skip
-    bound = err * (1.0 + 3.0 / 40.0 + 64.0 * U32 + 2.0 * grids.n_segments * U32)
-    redo = ~((bad == 0.0) & np.isfinite(bound) & np.isfinite(v).all(axis=1) & (bound <= allowance))
-    if redo.any():
-        with numba_threads_for(int(redo.sum()) * grids.n_plain):
-            v[redo] = _grid_induced_velocity(
-                px[redo], py[redo], pz[redo], grids.vx, grids.vy, grids.vz, grids.layout,
-                grids.core_den, grids.on_line, gk,
-            )  # fmt: skip
-        bound[redo] = 0.0
+    v, bound = np.empty((len(points), 3)), np.zeros(len(points))
+    todo = np.ones(len(points), np.bool_)  # points left for float32
+    if probe is not None and len(probe):
+        probe = np.unique(np.asarray(probe, dtype=np.int64))
+        ok = _mixed_pass(px, py, pz, grids, consts, allowance, probe, v, bound)
+        todo[probe] = False
+        if np.mean(~ok) > probe_share:
+            todo[:], bound[:] = False, 0.0
+            return _float64_pass(px, py, pz, grids, gk, np.arange(len(points)), v), bound
+        if not ok.all():
+            _float64_pass(px, py, pz, grids, gk, probe[~ok], v)
+    idx = np.flatnonzero(todo)
+    if len(idx):
+        ok = _mixed_pass(px, py, pz, grids, consts, allowance, idx, v, bound)
+        if not ok.all():
+            _float64_pass(px, py, pz, grids, gk, idx[~ok], v)
     return v, bound
+
+
+def _mixed_pass(px, py, pz, grids, consts, allowance, idx, v, bound) -> NDArray:
+    """The float32 kernel at points idx into v and bound; returns, per point, whether its
+    premise holds, its values are finite and its bound is within ``allowance`` (else its bound
+    is set to 0: the caller sums it in float64)."""
+    with numba_threads_for(len(idx) * grids.n_plain):
+        vi, err, bad = _grid_induced_velocity32(px[idx], py[idx], pz[idx], grids.vx, grids.vy,
+                                                grids.vz, grids.layout, *consts)  # fmt: skip
+    b = err * (1.0 + 3.0 / 40.0 + 64.0 * U32 + 2.0 * grids.n_segments * U32)
+    ok = (bad == 0.0) & np.isfinite(b) & np.isfinite(vi).all(axis=1) & (b <= allowance)
+    v[idx], bound[idx] = vi, np.where(ok, b, 0.0)
+    return ok
+
+
+def _float64_pass(px, py, pz, grids, gk, idx, v) -> NDArray:
+    """``_grid_induced_velocity`` at points idx into v (returned)."""
+    with numba_threads_for(len(idx) * grids.n_plain):
+        v[idx] = _grid_induced_velocity(px[idx], py[idx], pz[idx], grids.vx, grids.vy,
+                                        grids.vz, grids.layout, grids.core_den, grids.on_line,
+                                        gk)  # fmt: skip
+    return v
 
 
 def grid_normalwash_influence(

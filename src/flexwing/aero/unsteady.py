@@ -106,6 +106,11 @@ FAR_FIELD_SHARE = 0.5
 # 7.7-8.8 ms a call
 MIXED_PRECISION = True
 MIXED_SHARE = 0.35
+# points probed first (those nearest the distant rows along the wake): if more than a quarter
+# of them exceed the allowance, the distant rows are summed in float64 at every point (SFW
+# default mesh at 30 m/s: the float32 pass then the float64 one at most points was slower
+# than float64 alone, docs/performance.md)
+MIXED_PROBE = 16
 # segment-point evaluations of the distant rows below which they are summed in float64 all the
 # same: the float32 copies of the segment constants cost ~0.1 ms of numpy calls
 MIXED_ABOVE = 1_000_000
@@ -480,8 +485,13 @@ class _FarWake:
         at the others), the largest bound kept in f32_error."""
         rows = self.rows(self.split, None)
         grids = ring_grids([w.zeta_A for w in rows], [w.mirror for w in rows], core_radius)
+        # the probe: the points nearest the distant rows along the wake (the largest bounds)
+        e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[0].mean(0) for w in rows)
+        ahead = points @ e
+        k = min(MIXED_PROBE, len(points))
+        probe = np.argpartition(-ahead, k - 1)[:k]
         fresh, bound = grid_induced_velocity_mixed(
-            points, grids, [w.gamma for w in rows], allowance, drop_front=True
+            points, grids, [w.gamma for w in rows], allowance, drop_front=True, probe=probe
         )
         self.f32_error = float(bound.max(initial=0.0))
         return fresh
