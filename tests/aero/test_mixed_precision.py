@@ -46,13 +46,19 @@ def test_float32_error_is_within_the_bound_it_returns(mirror):
     np.testing.assert_array_equal(v32[~used], v64[~used])
 
 
-def test_float32_falls_back_to_float64_where_the_bound_exceeds_the_allowance():
-    rng = np.random.default_rng(3)
-    zeta, gamma = _wake(rng)
+def _ahead(seed):
+    """A mirrored rippled wake, 30 points ahead of it at 0.2-20 of its length, the float64
+    velocity there, and the float32 one with its bound at no allowance."""
+    zeta, gamma = _wake(np.random.default_rng(seed))
     grids = ring_grids([zeta], [True], 1e-6)
     pts = np.column_stack([-np.geomspace(0.2, 20.0, 30), np.full(30, 0.3), np.zeros(30)])
-    v64 = grid_induced_velocity(pts, grids, [gamma])
-    _, bound = grid_induced_velocity_mixed(pts, grids, [gamma], np.inf)
+    v32, bound = grid_induced_velocity_mixed(pts, grids, [gamma], np.inf)
+    return grids, [gamma], pts, grid_induced_velocity(pts, grids, [gamma]), v32, bound
+
+
+def test_float32_falls_back_to_float64_where_the_bound_exceeds_the_allowance():
+    grids, gamma, pts, v64, _, bound = _ahead(3)
+    gamma = gamma[0]
     allowance = float(np.median(bound))
     v, b = grid_induced_velocity_mixed(pts, grids, [gamma], allowance)
     over = bound > allowance
@@ -111,12 +117,8 @@ def test_rd_gust_distant_rows_bound_is_below_the_coupling_budget(monkeypatch):
 
 
 def test_failing_probe_points_send_every_point_to_float64():
-    rng = np.random.default_rng(7)
-    zeta, gamma = _wake(rng)
-    grids = ring_grids([zeta], [True], 1e-6)
-    pts = np.column_stack([-np.geomspace(0.2, 20.0, 30), np.full(30, 0.3), np.zeros(30)])
-    v64 = grid_induced_velocity(pts, grids, [gamma])
-    v_all, b_all = grid_induced_velocity_mixed(pts, grids, [gamma], np.inf)
+    grids, gamma, pts, v64, v_all, b_all = _ahead(7)
+    gamma = gamma[0]
     # the nearest points fail a tight allowance: all points in float64 (bound 0)
     tight = float(np.median(b_all))
     v, b = grid_induced_velocity_mixed(pts, grids, [gamma], tight, probe=np.arange(4))
