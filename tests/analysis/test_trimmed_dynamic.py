@@ -26,6 +26,8 @@ class _AtOnce:
 
 def test_a_fast_worker_builds_all_of_its_run(monkeypatch):
     monkeypatch.setattr(trimmed, "_pool", lambda n: _AtOnce())
+    monkeypatch.setattr(trimmed, "_quick_start", lambda n: True)  # submitted here, not on a
+    # thread (the forkserver path once numba's threads have started in this process)
     monkeypatch.setattr(trimmed, "TRIM_BATCH", 2)
     ac = sfw(0.1, n_elements=10, m_chordwise=2)
     speeds = np.arange(30.0, 52.0 + 1e-9, 2.0)  # 12 speeds
