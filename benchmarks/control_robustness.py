@@ -7,7 +7,7 @@ The plant options close the same controller on models it was not designed on (a 
 more modes, a finer chordwise lattice: the controller at its own rate, the lifted loop of
 control/closed_loop.py, where its dt is an integer multiple of that plant's dt = ds / V, else
 re-sampled to it by Tustin).
-Goal: stable to at least 55 m/s.
+Goal: stable to at least 55 m/s (mass cases); disk margins >= 6 dB / 45 deg (baseline).
 Run: python benchmarks/control_robustness.py CONTROLLER.npz MASS_SPAN_FRACTION [SPEEDS]
      [--n-modes 8] [--wake-chords 4] [--m-chordwise 4] [--resampled]
 """
@@ -29,6 +29,7 @@ from flexwing.control.controller import load_controller  # noqa: E402
 from flexwing.linear.assemble import coupled_model  # noqa: E402
 
 GOAL_MS = 55.0
+GAIN_GOAL_DB, PHASE_GOAL_DEG = 6.0, 45.0  # issue 15: per loop, 25 m/s to the onset
 
 
 def arguments() -> argparse.Namespace:
@@ -79,6 +80,14 @@ def main() -> None:
             f"{lp['peak_deflection_deg_per_ms']:.2f} deg, {lp['peak_rate_deg_s_per_ms']:.0f} "
             "deg/s per m/s"
         )
+    inf = float("inf")  # None: no finite margin at that speed
+    gm = min((inf if m["gain_db"] is None else m["gain_db"]) for m in cl.margins_dict())
+    pm = min((90.0 if m["phase_deg"] is None else m["phase_deg"]) for m in cl.margins_dict())
+    print(
+        f"worst disk margins {gm:.2f} dB / {pm:.1f} deg (goal {GAIN_GOAL_DB:g} dB / "
+        f"{PHASE_GOAL_DEG:g} deg, ratios {gm / GAIN_GOAL_DB:.2f} / {pm / PHASE_GOAL_DEG:.2f}; "
+        "meaningful only where the closed loop is stable)"
+    )
     print(f"wall {time.perf_counter() - t0:.0f} s, CPU {time.process_time() - c0:.0f} s")
 
 
