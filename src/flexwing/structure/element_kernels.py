@@ -223,7 +223,7 @@ def body_mass_into(R1, R2, Lam0, M0, m3, m6):
 
 
 @njit(cache=True)
-def _body_forces(MA, A2, W, Y, Yd, m26, F):
+def body_forces(MA, A2, W, Y, Yd, m26, F):
     """F (2, 6) = d(mu_a)/dt + [0; h_a x w_a] - [0; A_a^T g] of one body (inertia._forces)."""
     Ys, Z, mu = m26
     # Omega = A1 w1 + A2 w2 = w1 + A2 (w2 - w1)
@@ -291,7 +291,7 @@ def inertia_forces_kernel(R, y, yd, n1, n2, W, Lam0, M0) -> NDArray:
         body_mass_into(R[i], R[j], Lam0[bdy], M0[bdy], m3, m6)
         gather_kernel(y, i, j, Y)
         gather_kernel(yd, i, j, Yd)
-        _body_forces(m6[0], m3[6], W[bdy], Y, Yd, m26, F)
+        body_forces(m6[0], m3[6], W[bdy], Y, Yd, m26, F)
         for k in range(6):
             f[6 * i + k] += F[0, k]
             f[6 * j + k] += F[1, k]
@@ -345,7 +345,7 @@ def inertia_tangents_kernel(R, y, yd, n1, n2, W, Lam0, M0, h) -> tuple[NDArray, 
         for col in range(12):
             a_, k = col // 6, col % 6
             Yc[a_, k] = Y[a_, k] + 1j * h
-            _body_forces(m6[0], m3[6], W[bdy], Yc, Yd, c26, F)
+            body_forces(m6[0], m3[6], W[bdy], Yc, Yd, c26, F)
             Yc[a_, k] = Y[a_, k]
             for r in range(12):
                 Ce[bdy, r, col] = F[r // 6, r % 6].imag / h
@@ -355,7 +355,7 @@ def inertia_tangents_kernel(R, y, yd, n1, n2, W, Lam0, M0, h) -> tuple[NDArray, 
             R2c[:, :] = R[j]
             _spin_perturbed(R[i] if a_ == 0 else R[j], k, h, R1c if a_ == 0 else R2c)
             body_mass_into(R1c, R2c, Lam0[bdy], M0[bdy], c3, c6)
-            _body_forces(c6[0], c3[6], W[bdy], Y, Yd, c26, F)
+            body_forces(c6[0], c3[6], W[bdy], Y, Yd, c26, F)
             for r in range(12):
                 Ke[bdy, r, 6 * a_ + 3 + k] = F[r // 6, r % 6].imag / h
     return Ce, Ke

@@ -17,7 +17,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from flexwing.structure.element_kernels import (
-    _body_forces,
+    body_forces,
     body_mass_into,
     body_scratch,
     cross_kernel,
@@ -99,7 +99,7 @@ def step_inertia_kernel(R, pos_A, y, yd, g6, n1, n2, W, Lam0, M0):
         gather_kernel(yd, i, j, Yd)
         gather_kernel(g6, i, j, G)
         for out, vel, acc in ((f, Y, Yd), (weight, Z, G)):
-            _body_forces(m6[0], m3[6], W[bdy], vel, acc, m26, F)
+            body_forces(m6[0], m3[6], W[bdy], vel, acc, m26, F)
             _nodes_add(out, i, j, F)
         _body_momenta_add(m6[0], W[bdy], Y, pos_A, i, j, mu, P, H)
     return f, weight, P, H
