@@ -223,15 +223,19 @@ def test_cli_untrimmed_release_in_the_earth_frame():
     assert d["altitude_m"][-1] < 0
 
 
-def test_resume_with_the_far_field_switched_is_refused(aircraft, trimmed, tmp_path, monkeypatch):
-    """A run checkpointed with the distant wake's expansion on (unsteady.FAR_FIELD) is not
-    resumed with it off: its parameters name it (review finding: the flag was not among them)."""
+@pytest.mark.parametrize("flag", ["FAR_FIELD", "MIXED_PRECISION"])
+def test_resume_with_the_distant_wake_switched_is_refused(aircraft, trimmed, tmp_path,
+                                                          monkeypatch, flag):
+    """A run checkpointed with the distant wake's expansion (unsteady.FAR_FIELD) or its float32
+    terms (unsteady.MIXED_PRECISION) on is not resumed with it off: its parameters name the
+    flag (review findings: neither flag was among them, so a switched resume went on with other
+    arithmetic)."""
     from flexwing.aero import unsteady
 
     out = tmp_path / "r.h5"
-    monkeypatch.setattr(unsteady, "FAR_FIELD", True)
+    monkeypatch.setattr(unsteady, flag, True)
     simulate_free_flight_aeroelastic(aircraft, 2 * DT, dt=DT, alpha_deg=3.0, out_h5=out)
-    monkeypatch.setattr(unsteady, "FAR_FIELD", False)
-    with pytest.raises(CaseError, match="far_field"):
+    monkeypatch.setattr(unsteady, flag, False)
+    with pytest.raises(CaseError, match=flag.lower()):
         simulate_free_flight_aeroelastic(aircraft, 4 * DT, dt=DT, alpha_deg=3.0, out_h5=out,
                                          resume=True)  # fmt: skip

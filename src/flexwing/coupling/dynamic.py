@@ -927,6 +927,9 @@ def run_parameters(speed, dt, rho, ms: MarchSettings, gust, options, **more) -> 
         # it is not resumed without it, nor the other way (older checkpoints lack the key: not
         # compared, io.history.check_parameters)
         "far_field": bool(unsteady.FAR_FIELD),
+        # and its float32 terms (unsteady.MIXED_PRECISION): a resume with them switched would not
+        # reproduce the uninterrupted run (older checkpoints lack the key: not compared)
+        "mixed_precision": bool(unsteady.MIXED_PRECISION),
         **more,
     }
 
