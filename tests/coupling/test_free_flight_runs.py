@@ -224,8 +224,9 @@ def test_cli_untrimmed_release_in_the_earth_frame():
 
 
 @pytest.mark.parametrize("flag", ["FAR_FIELD", "MIXED_PRECISION"])
-def test_resume_with_the_distant_wake_switched_is_refused(aircraft, trimmed, tmp_path,
-                                                          monkeypatch, flag):
+def test_resume_with_the_distant_wake_switched_is_refused(
+    aircraft, trimmed, tmp_path, monkeypatch, flag
+):
     """A run checkpointed with the distant wake's expansion (unsteady.FAR_FIELD) or its float32
     terms (unsteady.MIXED_PRECISION) on is not resumed with it off: its parameters name the
     flag (review findings: neither flag was among them, so a switched resume went on with other
