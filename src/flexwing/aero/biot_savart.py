@@ -19,7 +19,7 @@ approximation flags (no nnan/ninf): results change at round-off level only.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numba import njit, prange
@@ -461,17 +461,13 @@ def ring_grids(
             col0 += m * n
         else:
             col = np.asarray(ring_cols[k], dtype=np.int64).ravel()
-        side_span, side_chord = zeta[:, 1:] - zeta[:, :-1], zeta[1:] - zeta[:-1]  # b - a
         keep = _off_mirror_plane(zeta) if mirror else np.ones((2 * m + 1) * n + m)
         n_plain += int(keep.sum()) * (2 if mirror else 1)
         row_col = _row_columns(col, m, n)
-        images = [(zeta, 1.0)] + ([(zeta * [1.0, -1.0, 1.0], -1.0)] if mirror else [])
-        for z, w in images:
-            verts.append(z.reshape(-1, 3))
+        for (z, sides), w in zip(_images(zeta, mirror), (1.0, -1.0), strict=False):
+            verts.append(z)
             layout.append((nv, m, n, ns, nr))
-            flip = [1.0, -1.0, 1.0]
-            sides = (side_span, side_chord) if w > 0 else (side_span * flip, side_chord * flip)
-            segs.append(_padded_sides(*sides))
+            segs.append(sides)
             wts.append(_pad_spanwise(w * keep, m, n))
             cols.append(col)
             rows.append(row_col)
@@ -494,6 +490,60 @@ def ring_grids(
         np.array(source, dtype=np.int64),
         n_plain,
     )
+
+
+def _images(zeta: NDArray, mirror: bool) -> list[tuple[NDArray, NDArray]]:
+    """(vertices (V, 3), padded sides b - a) of a grid of corners and, when mirrored, of its
+    image in y = 0 (``ring_grids``' order)."""
+    side_span, side_chord = zeta[:, 1:] - zeta[:, :-1], zeta[1:] - zeta[:-1]  # b - a
+    out = [(zeta.reshape(-1, 3), _padded_sides(side_span, side_chord))]
+    if mirror:
+        flip = [1.0, -1.0, 1.0]
+        sides = _padded_sides(side_span * flip, side_chord * flip)
+        out.append(((zeta * flip).reshape(-1, 3), sides))
+    return out
+
+
+class RingPacking:
+    """``ring_grids`` (default ring columns) of lattices of one topology asked again and again
+    (a step's passes, a run's steps): the layout, columns and weights packed once and kept
+    while the grids' shapes and mirrors, their segments in y = 0 and their zero-length ones
+    are unchanged; the geometry packed each call as ``ring_grids`` packs it (the same arrays,
+    bit for bit)."""
+
+    def __init__(self, core_radius: float):
+        self.core2 = float(core_radius) ** 2
+        self.core_radius = core_radius
+        self.key: tuple | None = None  # shapes, mirrors and the y = 0 segments packed for
+        self.grids: RingGrids | None = None
+        self.has_length: NDArray | None = None  # the packed segments' |b - a| > 0
+
+    def __call__(self, zetas: Sequence[NDArray], mirrors: Sequence[bool]) -> RingGrids:
+        zetas = [np.asarray(z, dtype=np.float64) for z in zetas]
+        key = tuple(
+            (z.shape, bool(m), _off_mirror_plane(z).tobytes() if m else b"")
+            for z, m in zip(zetas, mirrors, strict=True)
+        )
+        images = [p for z, m in zip(zetas, mirrors, strict=True) for p in _images(z, m)]
+        v = np.concatenate([p[0] for p in images]) if images else np.zeros((0, 3))
+        r0 = np.concatenate([p[1] for p in images]) if images else np.zeros((0, 3))
+        l2 = np.einsum("si,si->s", r0, r0)
+        has_length = l2 > 0.0
+        if key != self.key or not np.array_equal(has_length, self.has_length):
+            self.grids = ring_grids(zetas, mirrors, self.core_radius)
+            self.key, self.has_length = key, has_length
+            return self.grids
+        return replace(
+            self.grids,
+            vx=np.ascontiguousarray(v[:, 0]),
+            vy=np.ascontiguousarray(v[:, 1]),
+            vz=np.ascontiguousarray(v[:, 2]),
+            r0x=np.ascontiguousarray(r0[:, 0]),
+            r0y=np.ascontiguousarray(r0[:, 1]),
+            r0z=np.ascontiguousarray(r0[:, 2]),
+            core_den=np.maximum(self.core2, 1e-12 * l2) * l2,
+            on_line=ON_LINE * l2 * l2,
+        )
 
 
 def _off_mirror_plane(zeta: NDArray) -> NDArray:

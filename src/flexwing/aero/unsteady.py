@@ -55,10 +55,10 @@ import scipy.spatial
 from numpy.typing import NDArray
 
 from flexwing.aero.biot_savart import (
+    RingPacking,
     grid_induced_velocity,
     grid_induced_velocity_mixed,
     induced_velocity,
-    ring_grids,
 )
 from flexwing.aero.far_field import far_field_velocity
 from flexwing.aero.forces import AeroLoads, joukowski_loads
@@ -264,6 +264,10 @@ class UVLM:
         self._lu_state: UVLMState | None = None  # the state last stepped from with the LU
         self._far: _FarWake | None = None  # the far wake of the last state stepped from
         self._system: BoundSystem | None = None  # the system of the last lattice stepped to
+        # the packings of the bound lattice (the mid-point velocity, each pass) and of the
+        # distant wake rows (once a step): their topology kept over passes and steps
+        self._far_packing = RingPacking(self.options.core_radius)
+        self._mid_packing = RingPacking(self.options.core_radius)
         # wake rows behind the first evaluated every pass (FAR_WAKE_NEAR_CHORDS)
         self.near_rows = max(
             int(np.ceil(FAR_WAKE_NEAR_CHORDS * surface_chord(g) / (s * self.dt)))
@@ -300,7 +304,11 @@ class UVLM:
         core = self.options.core_radius
         if len(mid) * system.n_segments_all < MID_GRID_ABOVE:
             return induced_by_all(mid, system, gamma, [], core)
-        grids = ring_grids([g.zeta_A for g in system.grids], [g.mirror for g in system.grids], core)
+        if self._mid_packing.core_radius != core:
+            self._mid_packing = RingPacking(core)
+        grids = self._mid_packing(
+            [g.zeta_A for g in system.grids], [g.mirror for g in system.grids]
+        )
         return grid_induced_velocity(mid, grids, system.split(gamma))
 
     def initial_state(self, start: str = "rest") -> UVLMState:
@@ -368,7 +376,8 @@ class UVLM:
             old_system = last if last is not None and last.grids is state.grids else None
             old_system = build_system(state.grids) if old_system is None else old_system
             wakes = self._convect(state, old_system, None, dt)
-            self._far = _FarWake(state, old_system, dt, wakes, 1 + self.near_rows)
+            self._far = _FarWake(state, old_system, dt, wakes, 1 + self.near_rows,
+                                 packing=self._far_packing)  # fmt: skip
         return self._far
 
     def _convect(
@@ -416,6 +425,7 @@ class _FarWake:
     segments: dict = field(default_factory=dict)  # front_segments of a row, built once
     far_error: float = 0.0  # the bound on the cached distant velocity's expansion error
     f32_error: float = 0.0  # the bound on its float32 error (MIXED_PRECISION), where used
+    packing: RingPacking | None = None  # the distant rows' ring packing (kept by the solver)
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
         """The wakes with their first corner row on the trailing edges of ``grids``."""
@@ -484,7 +494,9 @@ class _FarWake:
         proven error bound is within ``allowance`` at a point (biot_savart's (M1)-(M4); float64
         at the others), the largest bound kept in f32_error."""
         rows = self.rows(self.split, None)
-        grids = ring_grids([w.zeta_A for w in rows], [w.mirror for w in rows], core_radius)
+        if self.packing is None or self.packing.core_radius != core_radius:
+            self.packing = RingPacking(core_radius)
+        grids = self.packing([w.zeta_A for w in rows], [w.mirror for w in rows])
         # the probe: the points nearest the distant rows along the wake (the largest bounds)
         e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[0].mean(0) for w in rows)
         ahead = points @ e
