@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg
@@ -197,32 +198,45 @@ def _jacobians(points, vort: _Vortices, cols: _Columns, skip, core_radius, reduc
         reduce(rows, Jx, lat, wake)
 
 
+@lru_cache(maxsize=64)
 def segment_nodes(m: int, n: int, offset: int = 0) -> tuple[NDArray, NDArray]:
     """Grid points a, b of every segment of ``ring_segments`` on an (m, n) ring grid (spanwise
-    lines, then chordwise), point (i, j) at offset + i (n + 1) + j."""
+    lines, then chordwise), point (i, j) at offset + i (n + 1) + j (read-only: kept for the
+    next model, a function of m, n and offset alone)."""
     i, j = np.meshgrid(np.arange(m + 1), np.arange(n), indexing="ij")
     a_s, b_s = i * (n + 1) + j, i * (n + 1) + j + 1
     i, j = np.meshgrid(np.arange(m), np.arange(n + 1), indexing="ij")
     a_c, b_c = i * (n + 1) + j, (i + 1) * (n + 1) + j
     a = offset + np.concatenate([a_s.ravel(), a_c.ravel()])
     b = offset + np.concatenate([b_s.ravel(), b_c.ravel()])
-    return a, b
+    return _read_only(a), _read_only(b)
+
+
+def _read_only(x: NDArray) -> NDArray:
+    x.flags.writeable = False
+    return x
 
 
 def ring_corners(
     grids: Sequence[SurfaceGrid], ring_offsets: NDArray, pt_off: NDArray
 ) -> tuple[NDArray, NDArray]:
     """(ring, point) index pairs of the four corners of every bound ring (4 R each)."""
+    shapes = tuple(g.shape for g in grids)
+    return _ring_corners(shapes, tuple(map(int, ring_offsets)), tuple(map(int, pt_off)))
+
+
+@lru_cache(maxsize=16)
+def _ring_corners(shapes: tuple, ring_offsets: tuple, pt_off: tuple) -> tuple[NDArray, NDArray]:
+    """``ring_corners`` from the grids' shapes and offsets alone (kept between models)."""
     rings, points = [], []
-    for k, g in enumerate(grids):
-        m, n = g.shape
+    for k, (m, n) in enumerate(shapes):
         ii, jj = np.meshgrid(np.arange(m), np.arange(n), indexing="ij")
         ring = ring_offsets[k] + (ii * n + jj).ravel()
         for di in (0, 1):
             for dj in (0, 1):
                 rings.append(ring)
                 points.append(pt_off[k] + ((ii + di) * (n + 1) + jj + dj).ravel())
-    return np.concatenate(rings), np.concatenate(points)
+    return _read_only(np.concatenate(rings)), _read_only(np.concatenate(points))
 
 
 def _cross_cols(J: NDArray, l: NDArray, g: NDArray) -> NDArray:
@@ -253,11 +267,13 @@ def _cross_to_ends(J, l, g, a, b, out):
     """out[d, 3 a_e + r, t] += g_e (J[e, :, d, t] x l_e)_r / 2, and likewise at b_e: each
     segment's wake-geometry force half to each end node, in one pass over J (E, 3, K, T) without
     the (3E, K T) products (``_cross_cols`` then the sparse half-to-ends matrix, 7.5 ms of the
-    SFW model's 26 ms force jacobian); the same products, summed over e in the same order."""
-    for e in range(J.shape[0]):
-        l0, l1, l2, ge = l[e, 0], l[e, 1], l[e, 2], g[e]
-        ra, rb = 3 * a[e], 3 * b[e]
-        for d in range(J.shape[2]):
+    SFW model's 26 ms force jacobian); the same products, summed over e in the same order. Delay
+    by delay (d outermost): out[d] (SFW: 170 kB) stays in cache while every segment adds to it,
+    where segment by segment swept all of out (7 MB) once a segment (3.1 -> 2.6 ms a call)."""
+    for d in range(J.shape[2]):
+        for e in range(J.shape[0]):
+            l0, l1, l2, ge = l[e, 0], l[e, 1], l[e, 2], g[e]
+            ra, rb = 3 * a[e], 3 * b[e]
             for t in range(J.shape[3]):
                 j0, j1, j2 = J[e, 0, d, t], J[e, 1, d, t], J[e, 2, d, t]
                 v0 = 0.5 * (ge * (j1 * l2 - j2 * l1))
@@ -349,7 +365,7 @@ def reference_loading(
     v0xl = cross(v0, lvec)
     MG = v0xl[:, :, None] * S_b.toarray()[:, None, :] + _cross_cols(Ub, lvec, gf)
     MW = v0xl[:, :, None] * S_w.toarray()[:, None, :] + _cross_cols(Uw, lvec, gf)
-    D3 = _half_to_ends(a_idx, b_idx, P).tocsc()
+    D3 = _half_to_ends_csc(a_idx, b_idx, P)
     F_disp = np.zeros((3 * P, 3 * P))
     F_wg = np.zeros((cols.K, 3 * P, 3 * cols.n_tp))
 
@@ -386,6 +402,21 @@ def reference_loading(
         B_wake_geom=Bw.reshape(cols.K, R, 3 * cols.n_tp),
         F_wake_geom=F_wg,
     )
+
+
+def _half_to_ends_csc(a_idx: NDArray, b_idx: NDArray, P: int) -> sp.csc_matrix:
+    """``_half_to_ends`` as CSC, kept between models by the end nodes' values (a function of
+    the lattice's topology alone, rebuilt per speed before: ~1.5 ms of an SFW model)."""
+    a, b = np.ascontiguousarray(a_idx, np.int64), np.ascontiguousarray(b_idx, np.int64)
+    return _half_to_ends_by_key(a.tobytes(), b.tobytes(), int(P))
+
+
+@lru_cache(maxsize=8)
+def _half_to_ends_by_key(a: bytes, b: bytes, P: int) -> sp.csc_matrix:
+    D = _half_to_ends(np.frombuffer(a, np.int64), np.frombuffer(b, np.int64), P).tocsc()
+    for x in (D.data, D.indices, D.indptr):
+        x.flags.writeable = False
+    return D
 
 
 def _half_to_ends(a_idx: NDArray, b_idx: NDArray, P: int) -> sp.csr_matrix:
