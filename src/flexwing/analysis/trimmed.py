@@ -90,14 +90,17 @@ class _TrimCache:
     aircraft: Aircraft
     rho: float
     trims: dict = dataclasses.field(default_factory=dict)
+    problem: object = None  # trim_problem of the aircraft, built at the first trim here
 
     def at(self, V: float) -> TrimResult:
         key = round(V, 9)
         if key not in self.trims:  # continued from the nearest trim already known
             near = min(self.trims, key=lambda v: abs(v - V), default=None)
             start = None if near is None else self.trims[near]
+            if self.problem is None:
+                self.problem = trim_problem(self.aircraft, None, 0)
             self.trims[key] = trim_sweep(self.aircraft, [V], self.rho, start=start,
-                                         rigid_lift=False)[0]  # fmt: skip
+                                         rigid_lift=False, problem=self.problem)[0]  # fmt: skip
         return self.trims[key]
 
 
@@ -233,6 +236,7 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
     with worker_threads(workers):
         if basis is None:
             basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
+        problem = trim_problem(aircraft, None, 0)  # one for every trim_sweep call below
         tr = None
         for k in range(0, len(speeds), batch):
             run = speeds[k : k + batch]
@@ -244,9 +248,9 @@ def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int
             if not len(run):
                 break
             own = tr is not None or shared is None  # from the last trim, or alone
-            K_a1 = None if own else _start_stiffness(aircraft, rho, *shared)
+            K_a1 = None if own else _start_stiffness(aircraft, rho, *shared, problem)
             trims = trim_sweep(aircraft, run, rho, start=tr, aero_stiffness_1pa=K_a1,
-                               rigid_lift=False)  # fmt: skip
+                               rigid_lift=False, problem=problem)  # fmt: skip
             for V, tr in zip(run, trims, strict=True):
                 if claims and not _claim(folder, V):
                     return out  # this speed and the rest are the parent's
@@ -277,18 +281,21 @@ STIFFNESS_BLOCK = 16  # columns of the start stiffness a process claims at a tim
 # columns, one VLM solve each, ~5 ms; a block's own reference solve adds 1/16)
 
 
-def _start_stiffness(aircraft: Aircraft, rho: float, folder: str, V: float) -> NDArray:
+def _start_stiffness(aircraft: Aircraft, rho: float, folder: str, V: float,
+                     problem=None) -> NDArray:  # fmt: skip
     """trim_sweep's start stiffness K_a1 (coupling.trim.start_aero_stiffness at V) built by the
     processes of a study together, each block of STIFFNESS_BLOCK columns by the one that claims
     it first (``_created``) and posted under ``folder``: whoever is faster builds more, and a
     process that starts late finds it built. A block claimed but not posted yet is built here
-    as well (the same columns from the same inputs) rather than awaited."""
-    n = len(trim_problem(aircraft, None, 0).free)
+    as well (the same columns from the same inputs) rather than awaited; ``problem``:
+    ``trim_problem(aircraft, None, 0)`` when the caller has it."""
+    problem = trim_problem(aircraft, None, 0) if problem is None else problem
+    n = len(problem.free)
     blocks = [slice(i, min(i + STIFFNESS_BLOCK, n)) for i in range(0, n, STIFFNESS_BLOCK)]
     path = {b.start: os.path.join(folder, f"K{round(V, 9)!r}-{b.start}") for b in blocks}
 
     def build(b: slice) -> NDArray:
-        return start_aero_stiffness(aircraft, V, rho, columns=b)
+        return start_aero_stiffness(aircraft, V, rho, columns=b, problem=problem)
 
     got = {}
     for b in blocks:

@@ -303,6 +303,7 @@ SWEEP_ITERATIONS = 25
 class _Problem:
     """The aircraft held at the reference node and the loads of Eq. (2) apart from the VLM."""
 
+    aircraft: Aircraft  # the case it was built from (``_problem_for`` checks a shared one)
     held: Aircraft
     elevons: tuple[str, ...]
     node: int
@@ -359,6 +360,7 @@ def trim_problem(aircraft: Aircraft, elevons: Sequence[str] | None, node: int) -
     s = held.structure
     ref = reference_state(s)
     return _Problem(
+        aircraft=aircraft,
         held=held,
         elevons=_elevons(aircraft, elevons),
         node=int(node),
@@ -368,6 +370,19 @@ def trim_problem(aircraft: Aircraft, elevons: Sequence[str] | None, node: int) -
         f_case=nodal_loads(s, ref)[0],
         f_g=np.array([gravity_loads(s, e) for e in ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0))]),
     )
+
+
+def _problem_for(aircraft: Aircraft, elevons: Sequence[str] | None, node: int,
+                 problem: _Problem | None) -> _Problem:  # fmt: skip
+    """``problem`` when it is the trim problem of (aircraft, elevons, node), else a new one (a
+    study shares one between its trims: ~6 ms each, three mass matrices; raises ValueError for
+    another aircraft's or node's problem rather than trimming the wrong case)."""
+    if problem is None:
+        return trim_problem(aircraft, elevons, node)
+    same = problem.aircraft is aircraft and problem.node == int(node)
+    if not same or problem.elevons != _elevons(aircraft, elevons):
+        raise ValueError("problem: the trim problem of another aircraft, node or elevons")
+    return problem
 
 
 def _control_columns(p: _Problem, state, flow, x, R) -> NDArray:
@@ -466,6 +481,7 @@ def trim_sweep(
     start: TrimResult | None = None,
     aero_stiffness_1pa: NDArray | None = None,
     rigid_lift: bool = True,
+    problem: _Problem | None = None,
 ) -> list[TrimResult]:
     """Trim at every speed of ``speeds`` (m/s, in the order given) by continuation, Eq. (2),
     from the undeformed aircraft at ``alpha0_deg`` or from a converged trim ``start`` (e.g.
@@ -474,7 +490,8 @@ def trim_sweep(
     (``start_aero_stiffness``, e.g. once for several continuations). ``rigid_lift=False``:
     the equilibria's CL_rigid (the undeformed lattice's CL at the trimmed alpha and elevons) is
     NaN, one VLM solve a speed fewer, for callers that read only the trim and its deformed state
-    (the trimmed models of analysis/trimmed.py).
+    (the trimmed models of analysis/trimmed.py). ``problem``: ``trim_problem(aircraft, elevons,
+    reference_node)`` when the caller has it (one for all the trims of a study).
 
     The same trim as ``trim`` at each speed (Eq. (1) below ``tol``, the structural residual
     below ``tol_residual`` of the aerodynamic load), reached from the previous speed's
@@ -485,7 +502,7 @@ def trim_sweep(
     """
     from flexwing.threads import blas_threads  # small dense solves: one thread
 
-    p = trim_problem(aircraft, elevons, reference_node)
+    p = _problem_for(aircraft, elevons, reference_node, problem)
     speeds = [float(v) for v in np.atleast_1d(speeds)]
     for v in speeds:
         _check_speed(v, rho)
@@ -503,13 +520,17 @@ def trim_sweep(
 
 
 def start_aero_stiffness(
-    aircraft: Aircraft, speed: float, rho: float = 1.225, columns: slice | None = None
+    aircraft: Aircraft,
+    speed: float,
+    rho: float = 1.225,
+    columns: slice | None = None,
+    problem: _Problem | None = None,
 ) -> NDArray:
     """K_a1 of Eq. (2) where ``trim_sweep`` (default elevons and reference node) starts from
     the undeformed aircraft at ALPHA0_DEG, elevons neutral, the flow at ``speed``:
     dF_aero/dq / q_inf (6N, n_free), or its ``columns`` of the free DOFs
-    (coupling.static.aero_tangent)."""
-    p = trim_problem(aircraft, None, 0)
+    (coupling.static.aero_tangent); ``problem`` as for trim_sweep."""
+    p = _problem_for(aircraft, None, 0, problem)
     flow0 = p.flow(speed, rho, np.array([np.radians(ALPHA0_DEG), 0.0, 0.0]))
     state = reference_state(p.held.structure)
     return aero_tangent(p.held, state, flow0, columns=columns) / flow0.q
