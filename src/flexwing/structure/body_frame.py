@@ -47,6 +47,7 @@ tangents (checked against central differences of the residual in the tests).
 from __future__ import annotations
 
 import inspect
+import math
 import os
 import time
 import warnings
@@ -78,9 +79,13 @@ from flexwing.structure.element import element_strains
 from flexwing.structure.frame_kernels import (
     attitude_kernel,
     frame_acceleration_kernel,
+    free_norm_max_kernel,
     momentum_spin_kernel,
+    newmark_kinematics_kernel,
+    newton_measures_kernel,
     rigid_modes_kernel,
     step_inertia_kernel,
+    trial_update_kernel,
 )
 from flexwing.structure.inertia import (
     InertiaBodies,
@@ -472,13 +477,20 @@ class _FrameStep:
     def kinematics(self, prob: _Problem, eta1: BeamState, beta1: NDArray, t1: float):
         """D, eta_dot_n+1, eta_ddot_n+1, beta_dot_n+1 (Newmark, or prescribed)."""
         g, b, dt, s = prob.gamma, prob.beta, self.dt, self.start
-        D = _increment(eta1, s.eta.R, s.eta.pos_A).ravel() * self.mask
-        a1 = (D - dt * s.eta_dot - dt**2 * (0.5 - b) * self.a_rel) / (b * dt**2)
-        y1 = s.eta_dot + dt * ((1 - g) * self.a_rel + g * a1)
         if self.prescribed is not None:
             bd1 = np.asarray(self.prescribed(t1)[1], float)
         else:
             bd1 = (beta1 - s.beta - dt * (1 - g) * self.beta_dot) / (g * dt)
+        args = (eta1.R, eta1.pos_A, s.eta_dot, self.a_rel, self.mask)
+        if all_real(*args):  # the compiled node loop (~30 us of numpy calls a residual)
+            D, y1, a1 = newmark_kinematics_kernel(
+                eta1.R, s.eta.R, eta1.pos_A, s.eta.pos_A, self.mask, s.eta_dot, self.a_rel,
+                float(dt), float(b), float(g),
+            )  # fmt: skip
+            return D, y1, a1, bd1
+        D = _increment(eta1, s.eta.R, s.eta.pos_A).ravel() * self.mask
+        a1 = (D - dt * s.eta_dot - dt**2 * (0.5 - b) * self.a_rel) / (b * dt**2)
+        y1 = s.eta_dot + dt * ((1 - g) * self.a_rel + g * a1)
         return D, y1 * self.mask, a1 * self.mask, bd1
 
 
@@ -506,6 +518,13 @@ def _cross3(a: NDArray, b: NDArray) -> NDArray:
     return np.array(
         [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
     )
+
+
+def _norm3(v: NDArray) -> float:
+    """|v| of a real or complex 3-vector (np.linalg.norm's argument handling is ~5 us)."""
+    if v.dtype == np.float64:
+        return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return float(np.linalg.norm(v))
 
 
 def _weight(bodies: InertiaBodies, R: NDArray, g6: NDArray) -> NDArray:
@@ -587,7 +606,10 @@ def step_residual(
     f_ext, K_ext = prob.external(t1, eta1, with_tangent)
     r_S = q_in + q_st - f_ext
     free = prob.free
-    scale_S = max(float(np.linalg.norm(v[free])) for v in (q_in, q_st, f_ext))
+    if all_real(q_in, q_st, f_ext):  # the three norms in one pass (round-off of the sums)
+        scale_S = float(free_norm_max_kernel(free, q_in, q_st, f_ext))
+    else:
+        scale_S = max(float(np.linalg.norm(v[free])) for v in (q_in, q_st, f_ext))
     if step.prescribed is not None:  # frame prescribed: the structural rows alone
         r = np.concatenate([r_S, np.zeros(6)])
         if not with_tangent:
@@ -605,7 +627,7 @@ def step_residual(
     r_P = P_G - step.momenta_n[:3] - dt * ((1 - g) * step.impulse_n[:3] + g * F_G)
     r_H = H_G - step.momenta_n[3:] - dt * ((1 - g) * step.impulse_n[3:] + g * M_G)
     r = np.concatenate([r_S, r_P, r_H])
-    scale_R = max(float(np.linalg.norm(P_G)), float(np.linalg.norm(H_G)), dt * scale_S)
+    scale_R = max(_norm3(P_G), _norm3(H_G), dt * scale_S)
     if not with_tangent:
         return r, None, (scale_S, scale_R)
     M = inertia_mass(prob.bodies, R)
@@ -934,9 +956,15 @@ def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: 
     """Update (eta, beta) by dz over the unknowns (spins composed multiplicatively)."""
     n = prob.structure.n_dof
     dq = dz[:n] * step.mask
+    if all_real(eta.pos_A, eta.psi, dq):  # the update and the new trial's R in one node loop
+        pos, psi, R = trial_update_kernel(eta.pos_A, eta.R, dq)
+        new = _Trial(pos, psi)
+        new.__dict__["R"] = R  # the cached property, as nodal_rotations(psi) gives it
+    else:
+        new = _Trial.of(eta.updated(dq))
     if step.prescribed is not None:
-        return _Trial.of(eta.updated(dq)), np.asarray(step.prescribed(t1)[0], float)
-    return _Trial.of(eta.updated(dq)), beta + dz[n:]
+        return new, np.asarray(step.prescribed(t1)[0], float)
+    return new, beta + dz[n:]
 
 
 def load_response(
@@ -971,7 +999,7 @@ def newmark_frame_step(
     eta_n + dt eta_dot (for light DOFs whose large accelerations throw the first guess off);
     ``guess`` = (eta, beta) starts from a given end state instead (a coupled sub-iteration
     restarting from the previous one's solution)."""
-    s, n = prob.structure, prob.structure.n_dof
+    n = prob.structure.n_dof
     st, dt = step.start, step.dt
     unk = _unknowns(prob, step)
     if guess is not None:
@@ -987,7 +1015,10 @@ def newmark_frame_step(
         fresh = not (prob.reuse_tangent and step.factor) or _slow(history)
         r, S, (sc_S, sc_R) = step_residual(prob, step, grav, eta, beta, t1, fresh)
         r_u = r[unk]
-        rn = float(np.linalg.norm(r_u))
+        if all_real(r):  # np.linalg.norm's own sqrt(x . x), without its argument handling
+            rn = math.sqrt(float(r_u @ r_u))
+        else:
+            rn = float(np.linalg.norm(r_u))
         history.append(rn)
         if not np.isfinite(rn):
             raise NewtonStepFailed(history)
@@ -1004,17 +1035,29 @@ def newmark_frame_step(
         dz = np.zeros(n + 6)
         dz[unk] = dz_u
         eta, beta = _apply(prob, step, eta, beta, dz, t1)
-        size = 1.0 + float(np.linalg.norm(eta.as_vector(s))) + float(np.linalg.norm(beta))
-        r_S = float(np.linalg.norm(r[prob.free]))
-        r_R = float(np.linalg.norm(r[n:])) if step.prescribed is None else 0.0
+        dz_n, size, r_S, r_R = _newton_measures(prob, step, r, dz_u, eta, beta)
         floor = 1e3 * np.finfo(float).eps
         ok_S = r_S <= max(prob.tol_residual * max(sc_S, 1.0), floor * step.factor[0].scale * size)
         ok_R = r_R <= max(prob.tol_residual * sc_R, floor * sc_R)
-        if float(np.linalg.norm(dz_u)) <= prob.tol_increment * size and ok_S and ok_R:
+        if dz_n <= prob.tol_increment * size and ok_S and ok_R:
             _, y1, a1, bd1 = step.kinematics(prob, eta, beta, t1)
             _, _, chi1, X1 = step.frame(prob, beta)
             return BodyFrameState(eta, y1, beta, chi1, X1), a1, bd1, it, history
     raise NewtonStepFailed(history)
+
+
+def _newton_measures(prob, step, r, dz_u, eta, beta) -> tuple[float, float, float, float]:
+    """|dz|, the state size 1 + |eta| + |beta|, and the structural and rigid residual norms."""
+    s, n = prob.structure, prob.structure.n_dof
+    if all_real(r, dz_u, eta.pos_A, eta.psi, beta):  # one compiled pass (round-off of sums)
+        _, r_S, r_R, dz_n, size = newton_measures_kernel(
+            r, prob.free, n, dz_u, eta.pos_A, s.node_pos_A, eta.psi, beta
+        )
+        return dz_n, size, r_S, r_R if step.prescribed is None else 0.0
+    size = 1.0 + float(np.linalg.norm(eta.as_vector(s))) + float(np.linalg.norm(beta))
+    r_S = float(np.linalg.norm(r[prob.free]))
+    r_R = float(np.linalg.norm(r[n:])) if step.prescribed is None else 0.0
+    return float(np.linalg.norm(dz_u)), size, r_S, r_R
 
 
 def _slow(history: list[float]) -> bool:

@@ -17,6 +17,9 @@ from numba import njit
 from numpy.typing import NDArray
 
 from flexwing.structure.element_kernels import (
+    _coefficients,
+    _log,
+    _quadratic,
     body_forces,
     body_mass_into,
     body_scratch,
@@ -308,3 +311,98 @@ def rigid_modes_kernel(pos_A) -> NDArray:
         out[k + 1, 3], out[k + 1, 5] = -x2, x0
         out[k + 2, 3], out[k + 2, 4] = x1, -x0
     return out
+
+
+@njit(cache=True)
+def newmark_kinematics_kernel(R, R_n, pos_A, pos_n, mask, eta_dot_n, a_rel_n, dt, beta, gamma):
+    """D = (x - x_n, log(R R_n^T)) mask, a_n+1 = (D - dt eta_dot_n - dt^2 (1/2 - beta) a_n) /
+    (beta dt^2) and eta_dot_n+1 = eta_dot_n + dt ((1 - gamma) a_n + gamma a_n+1), the last two
+    times mask, in one node loop (``body_frame._FrameStep.kinematics``: the same operations
+    element by element; R R_n^T summed in index order)."""
+    N = pos_A.shape[0]
+    D, y1, a1 = np.empty(6 * N), np.empty(6 * N), np.empty(6 * N)
+    Q = np.empty((3, 3))
+    c_a, den, g1 = dt**2 * (0.5 - beta), beta * dt**2, 1 - gamma
+    for n in range(N):
+        for i in range(3):
+            for j in range(3):
+                Q[i, j] = (
+                    R[n, i, 0] * R_n[n, j, 0]
+                    + R[n, i, 1] * R_n[n, j, 1]
+                    + R[n, i, 2] * R_n[n, j, 2]
+                )
+        th0, th1, th2 = _log(Q)
+        k = 6 * n
+        for c in range(3):
+            D[k + c] = (pos_A[n, c] - pos_n[n, c]) * mask[k + c]
+        D[k + 3], D[k + 4], D[k + 5] = th0 * mask[k + 3], th1 * mask[k + 4], th2 * mask[k + 5]
+        for c in range(k, k + 6):
+            a = (D[c] - dt * eta_dot_n[c] - c_a * a_rel_n[c]) / den
+            y = eta_dot_n[c] + dt * (g1 * a_rel_n[c] + gamma * a)
+            y1[c], a1[c] = y * mask[c], a * mask[c]
+    return D, y1, a1
+
+
+@njit(cache=True)
+def free_norm_max_kernel(free, a, b, c) -> float:
+    """max(|a[free]|, |b[free]|, |c[free]|) (the structural force scale of the residual test)."""
+    sa = sb = sc = 0.0
+    for i in free:
+        sa += a[i] * a[i]
+        sb += b[i] * b[i]
+        sc += c[i] * c[i]
+    return np.sqrt(max(sa, sb, sc))
+
+
+@njit(cache=True)
+def newton_measures_kernel(r, free, n, dz, pos_A, pos_0, psi, beta):
+    """|r[free]|, |r[n:]|, |r over the unknowns| (the two together), |dz| and the state size
+    1 + |(x - x_0, psi)| + |beta| of the Newton convergence test, in one pass."""
+    s_S = 0.0
+    for i in free:
+        s_S += r[i] * r[i]
+    s_R = 0.0
+    for i in range(n, r.shape[0]):
+        s_R += r[i] * r[i]
+    s_z = 0.0
+    for i in range(dz.shape[0]):
+        s_z += dz[i] * dz[i]
+    s_e = 0.0
+    for k in range(pos_A.shape[0]):
+        for c in range(3):
+            u = pos_A[k, c] - pos_0[k, c]
+            s_e += u * u + psi[k, c] * psi[k, c]
+    s_b = 0.0
+    for i in range(beta.shape[0]):
+        s_b += beta[i] * beta[i]
+    size = 1.0 + np.sqrt(s_e) + np.sqrt(s_b)
+    return np.sqrt(s_S + s_R), np.sqrt(s_S), np.sqrt(s_R), np.sqrt(s_z), size
+
+
+@njit(cache=True)
+def trial_update_kernel(pos_A, R, dq):
+    """The Newton update of a trial (``BeamState.updated``): x + dx, R' = exp(dtheta^) R, its
+    CRV of angle <= pi (``rotations.rescale_crv``) and R' again from that CRV (the trial's
+    ``nodal_rotations``, the same Rodrigues loop as ``crv_to_rot_kernel``), one node loop."""
+    N = pos_A.shape[0]
+    pos1, psi1, R1 = np.empty((N, 3)), np.empty((N, 3)), np.empty((N, 3, 3))
+    E, Q = np.empty((3, 3)), np.empty((3, 3))
+    for n in range(N):
+        k = 6 * n
+        for c in range(3):
+            pos1[n, c] = pos_A[n, c] + dq[k + c]
+        p0, p1, p2 = dq[k + 3], dq[k + 4], dq[k + 5]
+        sinc, a, _, _ = _coefficients(p0 * p0 + p1 * p1 + p2 * p2)
+        _quadratic(p0, p1, p2, sinc, a, E)
+        for i in range(3):
+            for j in range(3):
+                Q[i, j] = E[i, 0] * R[n, 0, j] + E[i, 1] * R[n, 1, j] + E[i, 2] * R[n, 2, j]
+        q0, q1, q2 = _log(Q)
+        t = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
+        if t > np.pi:  # the equivalent CRV psi (1 - 2 pi k / t)
+            f = (t - 2 * np.pi * np.floor((t + np.pi) / (2 * np.pi))) / t
+            q0, q1, q2 = q0 * f, q1 * f, q2 * f
+        psi1[n, 0], psi1[n, 1], psi1[n, 2] = q0, q1, q2
+        sinc, a, _, _ = _coefficients(q0 * q0 + q1 * q1 + q2 * q2)
+        _quadratic(q0, q1, q2, sinc, a, R1[n])
+    return pos1, psi1, R1
