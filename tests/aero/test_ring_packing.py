@@ -67,3 +67,17 @@ def test_kept_topology_is_dropped_when_it_must_be(monkeypatch):
     zero[1, 3] = zero[1, 2]  # a spanwise segment of zero length: its weight drops to 0
     assert _repacks(packing, [zero], [False], monkeypatch)
     assert not _repacks(packing, [zero + 1e-3], [False], monkeypatch)
+
+
+def test_side_lengths_equal_the_norm_of_the_differences_bit_for_bit():
+    """unsteady._side_lengths (gradient_bound's and the shape check's panel sides) sums the
+    same squares in the same order as np.linalg.norm(np.diff(...), axis=-1)."""
+    from flexwing.aero.unsteady import _side_lengths
+
+    rng = np.random.default_rng(3)
+    for k in range(60):
+        shape = (int(rng.integers(2, 40)), int(rng.integers(2, 40)), 3)
+        x = rng.normal(size=shape) * 10.0 ** rng.uniform(-150, 150)
+        for ax in (0, 1):
+            want = np.linalg.norm(np.diff(x, axis=ax), axis=-1)
+            assert np.array_equal(_side_lengths(x, ax).view(np.int64), want.view(np.int64)), k

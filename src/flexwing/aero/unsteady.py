@@ -676,7 +676,7 @@ def gradient_bound(
         padded[:, 1:-1] = gamma
         g_chord = np.abs(np.diff(padded, axis=1))
         # the segments' lengths, the same for the image in y = 0 (a sign of y apart)
-        lengths = {ax: np.linalg.norm(np.diff(zeta_w, axis=ax), axis=-1) for ax in (1, 0)}
+        lengths = {ax: _side_lengths(zeta_w, ax) for ax in (1, 0)}
         for zeta in (zeta_w, zeta_w * _FLIP_Y) if w.mirror else (zeta_w,):
             d = zeta @ e - front
             near = zeta[:_NEAREST_ROWS]
@@ -700,6 +700,14 @@ def gradient_bound(
         return float(np.sum(weight / r**3))
 
     return bound
+
+
+def _side_lengths(x: NDArray, ax: int) -> NDArray:
+    """|x_b - x_a| along axis ax (0 or 1) of a grid (M, N, 3): np.linalg.norm(np.diff(x, axis=ax),
+    axis=-1) with the same squares summed in the same order (bit for bit), at 0.4 of its cost."""
+    s = x[1:] - x[:-1] if ax == 0 else x[:, 1:] - x[:, :-1]
+    sx, sy, sz = s[..., 0], s[..., 1], s[..., 2]
+    return np.sqrt(sx * sx + sy * sy + sz * sz)
 
 
 def _identical(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> bool:
@@ -728,7 +736,7 @@ class _ShapeRef:
         self.ref = ref
         self.x0 = np.concatenate([g.zeta_A.reshape(-1, 3) for g in ref])
         self.inv_sides = [
-            tuple(1.0 / np.maximum(np.linalg.norm(np.diff(g.zeta_A, axis=ax), axis=-1), 1e-300)
+            tuple(1.0 / np.maximum(_side_lengths(g.zeta_A, ax), 1e-300)
                   for ax in (0, 1))
             for g in ref
         ]  # fmt: skip
@@ -765,7 +773,7 @@ class _ShapeRef:
         for g0, part, inv in zip(self.ref, self.slices, self.inv_sides, strict=True):
             d = d_all[part].reshape(g0.zeta_A.shape)
             for ax in (0, 1):
-                out = max(out, float((np.linalg.norm(np.diff(d, axis=ax), axis=-1)
+                out = max(out, float((_side_lengths(d, ax)
                                       * inv[ax]).max()))  # fmt: skip
             if g0.mirror:
                 out = max(out, 2.0 * float(np.abs(d[..., 1]).max()) / self.side_min)
