@@ -20,7 +20,7 @@ _SMALL2 = 0.01  # rotations._SMALL**2: below it the Taylor series of the coeffic
 
 
 @njit(cache=True, inline="always")
-def _coefficients(t2):
+def crv_coefficients(t2):
     """sin t/t, (1-cos t)/t^2, (t-sin t)/t^3, 1/t^2 - (1+cos t)/(2t sin t) (rotations)."""
     u = t2
     if t2.real < _SMALL2:
@@ -36,7 +36,7 @@ def _coefficients(t2):
 
 
 @njit(cache=True, inline="always")
-def _quadratic(p0, p1, p2, c1, c2, out):
+def skew_quadratic(p0, p1, p2, c1, c2, out):
     """out = I + c1 psi^ + c2 psi^2 (rotations._quadratic_in_skew)."""
     # psi^2 = psi psi^T - |psi|^2 I
     t2 = p0 * p0 + p1 * p1 + p2 * p2
@@ -58,13 +58,13 @@ def crv_to_rot_kernel(psi: NDArray) -> NDArray:
     R = np.empty((n, 3, 3))
     for i in range(n):
         p0, p1, p2 = psi[i, 0], psi[i, 1], psi[i, 2]
-        sinc, a, _, _ = _coefficients(p0 * p0 + p1 * p1 + p2 * p2)
-        _quadratic(p0, p1, p2, sinc, a, R[i])
+        sinc, a, _, _ = crv_coefficients(p0 * p0 + p1 * p1 + p2 * p2)
+        skew_quadratic(p0, p1, p2, sinc, a, R[i])
     return R
 
 
 @njit(cache=True, inline="always")
-def _log(Q):
+def rotation_log(Q):
     """The CRV (|psi| <= pi) of a rotation: Shepperd quaternion, then 2 atan (rotations)."""
     tr = Q[0, 0] + Q[1, 1] + Q[2, 2]
     d21, d02, d10 = Q[2, 1] - Q[1, 2], Q[0, 2] - Q[2, 0], Q[1, 0] - Q[0, 1]
@@ -103,13 +103,13 @@ def _log(Q):
 def _relative_rotation(Q, E, Th, Ti):
     """phi = log(Q) of an element's relative rotation Q = R1^T R2, and into E, Th, Ti the
     operators exp(phi^/2), T(phi/2) and T(phi)^-1 of its mid-point strains and forces."""
-    ph0, ph1, ph2 = _log(Q)
+    ph0, ph1, ph2 = rotation_log(Q)
     h0, h1, h2 = 0.5 * ph0, 0.5 * ph1, 0.5 * ph2
-    sinc, a, b, _ = _coefficients(h0 * h0 + h1 * h1 + h2 * h2)
-    _quadratic(h0, h1, h2, sinc, a, E)  # E = exp(phi^/2)
-    _quadratic(h0, h1, h2, a, b, Th)  # T(phi/2)
-    _, _, _, cinv = _coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
-    _quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)  # T(phi)^-1
+    sinc, a, b, _ = crv_coefficients(h0 * h0 + h1 * h1 + h2 * h2)
+    skew_quadratic(h0, h1, h2, sinc, a, E)  # E = exp(phi^/2)
+    skew_quadratic(h0, h1, h2, a, b, Th)  # T(phi/2)
+    _, _, _, cinv = crv_coefficients(ph0 * ph0 + ph1 * ph1 + ph2 * ph2)
+    skew_quadratic(ph0, ph1, ph2, -0.5, cinv, Ti)  # T(phi)^-1
     return ph0, ph1, ph2
 
 
@@ -367,7 +367,7 @@ def rot_to_crv_kernel(R: NDArray) -> NDArray:
     n = R.shape[0]
     psi = np.empty((n, 3), R.dtype)
     for i in range(n):
-        psi[i, 0], psi[i, 1], psi[i, 2] = _log(R[i])
+        psi[i, 0], psi[i, 1], psi[i, 2] = rotation_log(R[i])
     return psi
 
 

@@ -17,14 +17,14 @@ from numba import njit
 from numpy.typing import NDArray
 
 from flexwing.structure.element_kernels import (
-    _coefficients,
-    _log,
-    _quadratic,
     body_forces,
     body_mass_into,
     body_scratch,
     cross_kernel,
+    crv_coefficients,
     gather_kernel,
+    rotation_log,
+    skew_quadratic,
 )
 
 _SMALL2 = 0.01  # rotations._SMALL**2: below it the Taylor series (rotations.quat_from_crv)
@@ -331,7 +331,7 @@ def newmark_kinematics_kernel(R, R_n, pos_A, pos_n, mask, eta_dot_n, a_rel_n, dt
                     + R[n, i, 1] * R_n[n, j, 1]
                     + R[n, i, 2] * R_n[n, j, 2]
                 )
-        th0, th1, th2 = _log(Q)
+        th0, th1, th2 = rotation_log(Q)
         k = 6 * n
         for c in range(3):
             D[k + c] = (pos_A[n, c] - pos_n[n, c]) * mask[k + c]
@@ -392,17 +392,17 @@ def trial_update_kernel(pos_A, R, dq):
         for c in range(3):
             pos1[n, c] = pos_A[n, c] + dq[k + c]
         p0, p1, p2 = dq[k + 3], dq[k + 4], dq[k + 5]
-        sinc, a, _, _ = _coefficients(p0 * p0 + p1 * p1 + p2 * p2)
-        _quadratic(p0, p1, p2, sinc, a, E)
+        sinc, a, _, _ = crv_coefficients(p0 * p0 + p1 * p1 + p2 * p2)
+        skew_quadratic(p0, p1, p2, sinc, a, E)
         for i in range(3):
             for j in range(3):
                 Q[i, j] = E[i, 0] * R[n, 0, j] + E[i, 1] * R[n, 1, j] + E[i, 2] * R[n, 2, j]
-        q0, q1, q2 = _log(Q)
+        q0, q1, q2 = rotation_log(Q)
         t = np.sqrt(q0 * q0 + q1 * q1 + q2 * q2)
         if t > np.pi:  # the equivalent CRV psi (1 - 2 pi k / t)
             f = (t - 2 * np.pi * np.floor((t + np.pi) / (2 * np.pi))) / t
             q0, q1, q2 = q0 * f, q1 * f, q2 * f
         psi1[n, 0], psi1[n, 1], psi1[n, 2] = q0, q1, q2
-        sinc, a, _, _ = _coefficients(q0 * q0 + q1 * q1 + q2 * q2)
-        _quadratic(q0, q1, q2, sinc, a, R1[n])
+        sinc, a, _, _ = crv_coefficients(q0 * q0 + q1 * q1 + q2 * q2)
+        skew_quadratic(q0, q1, q2, sinc, a, R1[n])
     return pos1, psi1, R1
