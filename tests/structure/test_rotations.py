@@ -60,3 +60,17 @@ def test_log_is_complex_step_safe(rng):
     cs = rot_to_crv(crv_to_rot(psi + 1j * h * d)).imag / h
     fd = (rot_to_crv(crv_to_rot(psi + 1e-6 * d)) - rot_to_crv(crv_to_rot(psi - 1e-6 * d))) / 2e-6
     assert np.allclose(cs, fd, atol=1e-8)
+
+
+def test_rescale_crv_keeps_a_complex_step():
+    """A complex step through rescale_crv keeps its imaginary part (it was cast away by
+    dtype=float) and gives the derivative of the real map, inside and beyond |psi| = pi."""
+    from flexwing.structure.rotations import rescale_crv
+
+    h = 1e-30
+    for psi0 in (np.array([[0.3, -0.2, 0.5]]), np.array([[2.5, 2.0, -1.5]])):
+        d = np.array([[0.1, 0.7, -0.4]])
+        step = rescale_crv(psi0 + 1j * h * d).imag / h
+        fd = (rescale_crv(psi0 + 1e-7 * d) - rescale_crv(psi0 - 1e-7 * d)) / 2e-7
+        np.testing.assert_allclose(step, fd, rtol=1e-6, atol=1e-9)  # central FD: O(h^2) ~ 1e-14
+        np.testing.assert_array_equal(rescale_crv(psi0 + 1j * h * d).real, rescale_crv(psi0))

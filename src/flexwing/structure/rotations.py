@@ -156,13 +156,14 @@ def rot_to_crv(R: NDArray) -> NDArray:
 
 def rescale_crv(psi: NDArray) -> NDArray:
     """The equivalent CRV of angle <= pi (psi and psi (1 - 2 pi/t) give the same rotation)."""
-    psi = np.asarray(psi, dtype=float)
+    psi = np.asarray(psi)
+    psi = psi.astype(np.result_type(psi.dtype, float), copy=False)  # a complex step keeps its part
     t = np.sqrt(_angle2(psi))
-    big = t > np.pi
+    big = t.real > np.pi
     if not np.any(big):
         return psi
     out = psi.copy()
     tb = t[big]
-    k = np.floor((tb + np.pi) / (2 * np.pi))
+    k = np.floor((tb.real + np.pi) / (2 * np.pi))
     out[big] = psi[big] * ((tb - 2 * np.pi * k) / tb)[..., None]
     return out
