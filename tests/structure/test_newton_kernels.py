@@ -116,8 +116,8 @@ def test_apply_keeps_the_numpy_path_off_float64(states):
     class P:
         structure = ac.structure
 
-    with pytest.warns(np.exceptions.ComplexWarning):  # rescale_crv's own cast, numpy path only
-        eta, _ = bf._apply(P, step, bf._Trial.of(st1), np.zeros(6), dz, 0.0)
-        want = st1.updated(dz[:n] * mask)
+    eta, _ = bf._apply(P, step, bf._Trial.of(st1), np.zeros(6), dz, 0.0)
+    want = st1.updated(dz[:n] * mask)
+    assert np.iscomplexobj(eta.psi)  # the float64 kernel would have dropped the step
     np.testing.assert_array_equal(eta.psi, want.psi)
     np.testing.assert_array_equal(eta.pos_A, want.pos_A)
