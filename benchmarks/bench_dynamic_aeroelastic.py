@@ -68,6 +68,22 @@ GUST_STEPS = 120  # the run through the gust, as the tip baseline
 TIP_BASELINE = Path(__file__).with_name("dynamic_aeroelastic_tip_baseline.json")
 
 
+def add_wake_options(ap: argparse.ArgumentParser, one_config_help: str) -> None:
+    """The coupled-step benchmarks' distant-wake switches and --one-config."""
+    for flag, name, what in (("--far-field", "FAR_FIELD", "the distant wake by aero.far_field"),
+                             ("--mixed", "MIXED_PRECISION", "the distant wake's float32 terms "
+                              "with their proven bound")):  # fmt: skip
+        ap.add_argument(flag, choices=("on", "off"), default="on" if getattr(unsteady, name) else
+                        "off", help=f"{what} (unsteady.{name})")  # fmt: skip
+    ap.add_argument("--one-config", action="store_true", help=one_config_help)
+
+
+def apply_wake_options(args: argparse.Namespace) -> None:
+    """Set unsteady.FAR_FIELD and unsteady.MIXED_PRECISION from add_wake_options' flags."""
+    unsteady.FAR_FIELD = args.far_field == "on"
+    unsteady.MIXED_PRECISION = args.mixed == "on"
+
+
 def one(m: int, n: int, elements: int, wake: float, steps: int, coupling: str,
         memory: bool = True) -> dict:  # fmt: skip
     """Time ``steps`` coupled steps (after one warm-up step) of an m x n lattice."""
@@ -114,27 +130,11 @@ def main() -> None:
     ap.add_argument("--no-memory", action="store_true", help="skip the tracemalloc pass")
     ap.add_argument("--repeat", type=int, default=3, help="runs of the headline case (minimum)")
     ap.add_argument("--headline-only", action="store_true", help="only the 8 x 32 strong step")
-    ap.add_argument(
-        "--far-field",
-        choices=("on", "off"),
-        default="on" if unsteady.FAR_FIELD else "off",
-        help="the distant wake by aero.far_field (unsteady.FAR_FIELD)",
-    )
-    ap.add_argument(
-        "--mixed",
-        choices=("on", "off"),
-        default="on" if unsteady.MIXED_PRECISION else "off",
-        help="the distant wake's float32 terms with their proven bound (unsteady.MIXED_PRECISION)",
-    )
-    ap.add_argument(
-        "--one-config",
-        action="store_true",
-        help="only this process's thread configuration (else the headline is also run with "
-        "NUMBA_NUM_THREADS and the BLAS thread variables unset, the user's, or set to 1)",
-    )
+    add_wake_options(ap, "only this process's thread configuration (else the headline is also "
+                     "run with NUMBA_NUM_THREADS and the BLAS thread variables unset, the user's, "
+                     "or set to 1)")  # fmt: skip
     args = ap.parse_args()
-    unsteady.FAR_FIELD = args.far_field == "on"
-    unsteady.MIXED_PRECISION = args.mixed == "on"
+    apply_wake_options(args)
     print(
         f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; {args.steps} steps; "
         f"far-field expansion of the distant wake (unsteady.FAR_FIELD) {args.far_field}; "

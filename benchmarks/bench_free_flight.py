@@ -88,10 +88,14 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
-from bench_dynamic_aeroelastic import THREAD_VARS, thread_config
+from bench_dynamic_aeroelastic import (
+    THREAD_VARS,
+    add_wake_options,
+    apply_wake_options,
+    thread_config,
+)
 from numpy.typing import NDArray
 
-from flexwing.aero import unsteady
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.cases import sfw
 from flexwing.coupling.body_frame_dynamic import simulate_free_flight_aeroelastic
@@ -296,27 +300,11 @@ def main() -> None:
     ap.add_argument("--mesh-study", action="store_true", help="also the mesh-size table")
     ap.add_argument("--write-baseline", action="store_true", help="store the state histories")
     ap.add_argument("--no-history", action="store_true", help="skip the history comparison")
-    ap.add_argument(
-        "--far-field",
-        choices=("on", "off"),
-        default="on" if unsteady.FAR_FIELD else "off",
-        help="the distant wake by aero.far_field (unsteady.FAR_FIELD)",
-    )
-    ap.add_argument(
-        "--mixed",
-        choices=("on", "off"),
-        default="on" if getattr(unsteady, "MIXED_PRECISION", False) else "off",
-        help="the distant wake's float32 terms with their proven bound (unsteady.MIXED_PRECISION)",
-    )
-    ap.add_argument(
-        "--one-config",
-        action="store_true",
-        help="only this process's thread configuration (else the lattice table is also run "
-        "with the thread variables unset, the repository's policy, or set to 1)",
-    )
+    add_wake_options(ap, "only this process's thread configuration (else the lattice table is "
+                     "also run with the thread variables unset, the repository's policy, or set "
+                     "to 1)")  # fmt: skip
     args = ap.parse_args()
-    unsteady.FAR_FIELD = args.far_field == "on"
-    unsteady.MIXED_PRECISION = args.mixed == "on"
+    apply_wake_options(args)
     if args.write_baseline:
         write_baseline()
         return
