@@ -89,6 +89,29 @@ def test_bound_aic_by_the_grid_kernel_matches_the_segment_list(monkeypatch, airc
     )
 
 
+def _numpy_distribute(system, f_seg, f_ring):
+    """The grid-node and strip forces of every surface, vectorised (the compiled loop's oracle)."""
+    from flexwing.aero import forces
+
+    nodes, strips = [], []
+    for fs, fc, fr in forces._surface_blocks(system, f_seg, f_ring):
+        m, n = fr.shape[:2]
+        out = np.zeros((m + 1, n + 1, 3))
+        out[:, :-1] += 0.5 * fs
+        out[:, 1:] += 0.5 * fs
+        out[:-1, :] += 0.5 * fc
+        out[1:, :] += 0.5 * fc
+        for di in (0, 1):
+            for dj in (0, 1):
+                out[di : m + di, dj : n + dj] += 0.25 * fr
+        strip = fs.sum(0) + fr.sum(0)
+        chord_lines = fc.sum(0)  # (n + 1, 3)
+        strip += 0.5 * (chord_lines[:-1] + chord_lines[1:])
+        nodes.append(out)
+        strips.append(strip)
+    return tuple(nodes), tuple(strips)
+
+
 def test_joukowski_sums_and_distribution_compiled_match_numpy(aircraft):
     from flexwing.aero import forces
 
@@ -102,8 +125,8 @@ def test_joukowski_sums_and_distribution_compiled_match_numpy(aircraft):
     # row after row against numpy's reduction: round-off of the terms' sum
     np.testing.assert_allclose(forces._moment_kernel(mid, f_seg, ref), moment, rtol=1e-13)
     for got, want in zip(
-        forces._distribute_compiled(sysm, f_seg, f_ring),
         forces._distribute(sysm, f_seg, f_ring),
+        _numpy_distribute(sysm, f_seg, f_ring),
         strict=True,
     ):
         for g, w in zip(got, want, strict=True):

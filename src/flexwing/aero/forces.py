@@ -103,13 +103,9 @@ def joukowski_loads(
     ref = np.asarray(ref_point_A, dtype=float)
     centres = system.colloc_A
     force = f_seg.sum(0) + f_ring.sum(0)
-    if f_seg.dtype == np.float64 and f_ring.dtype == np.float64 and ref.dtype == np.float64:
-        # the compiled sums and distribution (~0.27 ms of numpy calls a coupled pass)
-        moment = _moment_kernel(mid, f_seg, ref) + _moment_kernel(centres, f_ring, ref)
-        node_f, strip_f = _distribute_compiled(system, f_seg, f_ring)
-    else:
-        moment = cross(mid - ref, f_seg).sum(0) + cross(centres - ref, f_ring).sum(0)
-        node_f, strip_f = _distribute(system, f_seg, f_ring)
+    # the compiled sums and distribution (~0.27 ms of numpy calls a coupled pass)
+    moment = _moment_kernel(mid, f_seg, ref) + _moment_kernel(centres, f_ring, ref)
+    node_f, strip_f = _distribute(system, f_seg, f_ring)
     return AeroLoads(node_f, strip_f, force, moment, f_ring.sum(0), ref)
 
 
@@ -137,8 +133,9 @@ def _moment_kernel(points, f, ref) -> NDArray:
 
 @njit(cache=True)
 def _distribute_kernel(fs, fc, fr):
-    """One surface's ``_distribute``: the grid-node forces (M+1, N+1, 3) and the strip forces
-    (N, 3), added in the numpy version's order."""
+    """One surface's grid-node forces (M+1, N+1, 3), half of each segment's force on each of its
+    two end nodes and a quarter of each ring's on each corner, and strip forces (N, 3), the
+    spanwise segments' and rings' forces of the strip and half of each chordwise line's."""
     m, n = fr.shape[0], fr.shape[1]
     out = np.zeros((m + 1, n + 1, 3))
     for i in range(m + 1):
@@ -173,10 +170,10 @@ def _distribute_kernel(fs, fc, fr):
     return out, strip
 
 
-def _distribute_compiled(
+def _distribute(
     system: BoundSystem, f_seg: NDArray, f_ring: NDArray
 ) -> tuple[tuple[NDArray, ...], tuple[NDArray, ...]]:
-    """``_distribute`` by the compiled loop, surface by surface."""
+    """Grid-node and strip forces of every surface (``_distribute_kernel``)."""
     parts = [_distribute_kernel(*blocks) for blocks in _surface_blocks(system, f_seg, f_ring)]
     return tuple(out for out, _ in parts), tuple(strip for _, strip in parts)
 
@@ -193,28 +190,6 @@ def _surface_blocks(system: BoundSystem, f_seg: NDArray, f_ring: NDArray):
         fr = f_ring[system.offsets[k] : system.offsets[k + 1]].reshape(m, n, 3)
         start += ns + m * (n + 1)
         yield fs, fc, fr
-
-
-def _distribute(
-    system: BoundSystem, f_seg: NDArray, f_ring: NDArray
-) -> tuple[tuple[NDArray, ...], tuple[NDArray, ...]]:
-    nodes, strips = [], []
-    for fs, fc, fr in _surface_blocks(system, f_seg, f_ring):
-        m, n = fr.shape[:2]
-        out = np.zeros((m + 1, n + 1, 3))
-        out[:, :-1] += 0.5 * fs
-        out[:, 1:] += 0.5 * fs
-        out[:-1, :] += 0.5 * fc
-        out[1:, :] += 0.5 * fc
-        for di in (0, 1):
-            for dj in (0, 1):
-                out[di : m + di, dj : n + dj] += 0.25 * fr
-        strip = fs.sum(0) + fr.sum(0)
-        chord_lines = fc.sum(0)  # (n + 1, 3)
-        strip += 0.5 * (chord_lines[:-1] + chord_lines[1:])
-        nodes.append(out)
-        strips.append(strip)
-    return tuple(nodes), tuple(strips)
 
 
 # ---------------------------------------------------------------------------------------------
