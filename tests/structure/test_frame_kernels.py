@@ -1,6 +1,7 @@
 """The compiled loops of the moving-frame step (structure.frame_kernels) against the numpy code
-they replace (the same functions on complex-typed arrays of zero imaginary part take the numpy
-path), and the free-flight step's factor carried across steps against a fresh one a step."""
+they replace (here, as their oracles; inertia and mapping functions on complex-typed arrays of
+zero imaginary part take their numpy path), and the free-flight step's factor carried across
+steps against a fresh one a step."""
 
 import numpy as np
 import pytest
@@ -8,10 +9,12 @@ import pytest
 from flexwing.aero.mapping import aircraft_maps, transfer_loads
 from flexwing.cases import sfw
 from flexwing.coupling.body_frame_dynamic import simulate_free_flight_aeroelastic
+from flexwing.model.parts import skew
 from flexwing.structure import body_frame as bf
 from flexwing.structure.assembly import BeamState
+from flexwing.structure.element import body_mass_A
 from flexwing.structure.frame_kernels import attitude_kernel
-from flexwing.structure.inertia import inertia_bodies, inertia_mass, momenta
+from flexwing.structure.inertia import body_triad, inertia_bodies, inertia_mass, momenta
 from flexwing.structure.modal import rigid_body_modes
 from flexwing.structure.rotations import crv_to_rot, quat_from_crv
 
@@ -50,6 +53,50 @@ def test_momenta_kernel_is_the_numpy_momenta(aircraft, rng):
     _close(np.concatenate([P, H]), Phi.T @ (inertia_mass(b, eta.R) @ y))
 
 
+def _numpy_momentum_spin(bodies, pos_A, R, y):
+    """``momentum_spin_tangent`` vectorised (the compiled loop's oracle)."""
+    n1, n2 = bodies.n1, bodies.n2
+    Lam, A1, A2 = body_triad(R[n1], R[n2], bodies.Lam0)
+    M_A = body_mass_A(Lam, bodies.M0)
+    y6 = y.reshape(-1, 6)
+    Y = np.stack([y6[n1], y6[n2]], axis=1)  # (B, 2, 6)
+    nu = Y @ np.swapaxes(M_A, -1, -2)  # M_A y_b (B, 2, 6)
+    # d(M_A y_b)/dO = -[nu_v^; nu_w^] + M_A [v_b^; w_b^]  (B, 2, 6, 3)
+    dnu = -np.concatenate([skew(nu[..., :3]), skew(nu[..., 3:])], axis=-2)
+    dnu = dnu + M_A[:, None] @ np.concatenate([skew(Y[..., :3]), skew(Y[..., 3:])], axis=-2)
+    dmu = np.einsum("bac,bcij->baij", bodies.W, dnu)  # d mu_a / dO (B, 2, 6, 3)
+    X = np.stack([pos_A[n1], pos_A[n2]], axis=1)
+    dP = dmu[..., :3, :].sum(axis=1)
+    dH = (skew(X) @ dmu[..., :3, :] + dmu[..., 3:, :]).sum(axis=1)
+    J = np.concatenate([dP, dH], axis=1)  # (B, 6, 3)
+    out = np.zeros((6, len(y6), 6))
+    np.add.at(out, (slice(None), n1, slice(3, 6)), np.transpose(J @ A1, (1, 0, 2)))
+    np.add.at(out, (slice(None), n2, slice(3, 6)), np.transpose(J @ A2, (1, 0, 2)))
+    return out.reshape(6, -1)
+
+
+def _numpy_acceleration(pos_A, eta_dot, eta_ddot, beta, beta_dot):
+    """``absolute_acceleration`` vectorised (the compiled loop's oracle)."""
+    y, a = eta_dot.reshape(-1, 6), eta_ddot.reshape(-1, 6)
+    v, w, vd, wd = beta[:3], beta[3:], beta_dot[:3], beta_dot[3:]
+    if not (np.any(w) or np.any(wd)):  # a frame that does not turn: the cross terms vanish
+        return np.concatenate([a[:, :3] + vd, a[:, 3:]], axis=1).ravel()
+    a_v = (
+        a[:, :3]
+        + vd
+        + np.cross(wd, pos_A)
+        + 2.0 * np.cross(w, y[:, :3])
+        + np.cross(w, v + np.cross(w, pos_A))
+    )
+    a_w = a[:, 3:] + wd + np.cross(w, y[:, 3:])
+    return np.concatenate([a_v, a_w], axis=1).ravel()
+
+
+def _quat_mul(p, q):
+    p0, pv, q0, qv = p[0], p[1:], q[0], q[1:]
+    return np.concatenate([[p0 * q0 - pv @ qv], p0 * qv + q0 * pv + np.cross(pv, qv)])
+
+
 def test_momentum_spin_kernel_is_the_numpy_one(aircraft, rng):
     """d(P_A, H_A)/d theta compiled equals the vectorised numpy (elements and lumped masses)."""
     s = aircraft.structure
@@ -57,22 +104,7 @@ def test_momentum_spin_kernel_is_the_numpy_one(aircraft, rng):
     eta = _state(s, rng)
     y = rng.normal(size=s.n_dof)
     J = bf.momentum_spin_tangent(b, eta.pos_A, eta.R, y)  # compiled
-    _close(J, bf._momentum_spin_numpy(b, eta.pos_A, eta.R, y))
-    _close(J, bf.momentum_spin_tangent(b, eta.pos_A, eta.R.astype(complex), y))  # numpy path
-
-
-def test_momentum_spin_numpy_path_keeps_a_complex_step(aircraft, rng):
-    """The numpy path (taken for complex input) keeps the imaginary part: a complex step in y
-    gives the tangent's linear change in y exactly (it is linear in y), not its real part alone
-    (its output array was real: numpy cast the complex step away with a ComplexWarning)."""
-    s = aircraft.structure
-    b = inertia_bodies(s)
-    eta = _state(s, rng)
-    y, dy = rng.normal(size=s.n_dof), rng.normal(size=s.n_dof)
-    h = 1e-20
-    J = bf.momentum_spin_tangent(b, eta.pos_A, eta.R, y + 1j * h * dy)
-    assert np.iscomplexobj(J)
-    _close(J.imag / h, bf.momentum_spin_tangent(b, eta.pos_A, eta.R, dy))
+    _close(J, _numpy_momentum_spin(b, eta.pos_A, eta.R, y))
 
 
 @pytest.mark.parametrize("turning", [True, False])
@@ -84,7 +116,7 @@ def test_frame_acceleration_kernel_is_the_numpy_one(aircraft, rng, turning):
     if not turning:
         beta[3:], beta_dot[3:] = 0.0, 0.0
     new = bf.absolute_acceleration(pos, yd, ydd, beta, beta_dot)
-    old = bf.absolute_acceleration(pos.astype(complex), yd, ydd, beta, beta_dot)
+    old = _numpy_acceleration(pos, yd, ydd, beta, beta_dot)
     _close(new, old)
 
 
@@ -94,7 +126,7 @@ def test_attitude_kernel_is_quaternion_product_and_rodrigues(rng, size):
     chi /= np.linalg.norm(chi)
     phi = size * rng.uniform(-1, 1, size=3) / np.sqrt(3)
     q, E = attitude_kernel(chi, phi)
-    old = bf._quat_mul(chi, quat_from_crv(phi))
+    old = _quat_mul(chi, quat_from_crv(phi))
     assert np.allclose(q, old / np.linalg.norm(old), rtol=0, atol=1e-15)
     assert np.allclose(E, crv_to_rot(phi), rtol=0, atol=1e-15)
 

@@ -1,13 +1,13 @@
 """The compiled Newmark kinematics and convergence norms of the moving-frame Newton step
 (issue 19: a free-flight step's beam Newton, ~10 numpy calls a residual) against the numpy
-formulas they replace, and the complex-step path kept."""
+formulas they replace (here, as their oracles)."""
 
 import numpy as np
 import pytest
 
 from flexwing.cases import sfw
 from flexwing.structure import body_frame as bf
-from flexwing.structure.assembly import BeamState, nodal_rotations
+from flexwing.structure.assembly import BeamState, nodal_crv, nodal_rotations
 from flexwing.structure.frame_kernels import (
     free_norm_max_kernel,
     newmark_kinematics_kernel,
@@ -35,7 +35,9 @@ def states():
 
 
 def _numpy_kinematics(st0, st1, mask, ed, ar, dt, b, g):
-    D = bf._increment(st1, st0.R, st0.pos_A).ravel() * mask
+    """D = (x - x_n, log(R R_n^T)) per node and the Newmark relations, vectorised."""
+    dth = nodal_crv(st1.R @ np.swapaxes(st0.R, -1, -2))
+    D = np.concatenate([st1.pos_A - st0.pos_A, dth], axis=1).ravel() * mask
     a1 = (D - dt * ed - dt**2 * (0.5 - b) * ar) / (b * dt**2)
     y1 = ed + dt * ((1 - g) * ar + g * a1)
     return D, y1 * mask, a1 * mask
@@ -72,26 +74,6 @@ def test_norm_kernels_match_numpy(states):
     np.testing.assert_allclose((rn, r_S, r_R, dz_n, size), want, rtol=ROUND, atol=0)
 
 
-def test_complex_trial_keeps_the_numpy_kinematics(states):
-    """A complex-step trial (the linear model's derivatives) takes the numpy path, stays complex."""
-    ac, st0, st1, mask, rng = states
-    n = 6 * len(st0.pos_A)
-    psi = st1.psi.astype(complex)
-    psi[3, 1] += 1e-30j
-    cst = BeamState(st1.pos_A.astype(complex), psi)
-    start = bf.BodyFrameState(st0, np.zeros(n), np.zeros(6), np.array([1.0, 0, 0, 0]), np.zeros(3))
-    step = bf._FrameStep(start, np.zeros(n), np.zeros(6), 0.01, mask, np.zeros(6), np.zeros(6),
-                         bf.frame_at_rest)  # fmt: skip
-
-    class P:
-        gamma, beta = bf.newmark_parameters(0.02)
-
-    D, y1, a1, _ = step.kinematics(P, cst, np.zeros(6), 0.0)
-    assert np.iscomplexobj(D) and np.abs(D.imag).max() > 0.0
-    real = step.kinematics(P, st1, np.zeros(6), 0.0)
-    np.testing.assert_allclose(D.real, real[0], rtol=0, atol=ROUND)
-
-
 def test_trial_update_kernel_matches_beam_state_updated(states):
     """x + dx, the composed rotation's CRV (rescaled past pi) and its R, as the numpy path."""
     ac, st0, st1, mask, rng = states
@@ -103,21 +85,3 @@ def test_trial_update_kernel_matches_beam_state_updated(states):
     np.testing.assert_allclose(psi, want.psi, rtol=0, atol=ROUND)
     np.testing.assert_allclose(R, nodal_rotations(want.psi), rtol=0, atol=ROUND)
     assert np.all(np.linalg.norm(psi, axis=1) <= np.pi + 1e-12)
-
-
-def test_apply_keeps_the_numpy_path_off_float64(states):
-    """A complex increment is not the kernel's: _apply hands it to BeamState.updated."""
-    ac, st0, st1, mask, rng = states
-    n = 6 * len(st1.pos_A)
-    dz = np.zeros(n + 6, complex)
-    dz[10] = 1e-3 + 1e-30j
-    step = bf._FrameStep(None, np.zeros(n), np.zeros(6), 0.01, mask, np.zeros(6), np.zeros(6), None)
-
-    class P:
-        structure = ac.structure
-
-    eta, _ = bf._apply(P, step, bf._Trial.of(st1), np.zeros(6), dz, 0.0)
-    want = st1.updated(dz[:n] * mask)
-    assert np.iscomplexobj(eta.psi)  # the float64 kernel would have dropped the step
-    np.testing.assert_array_equal(eta.psi, want.psi)
-    np.testing.assert_array_equal(eta.pos_A, want.pos_A)

@@ -70,7 +70,6 @@ from flexwing.structure.assembly import (
     all_real,
     free_dofs,
     internal_forces,
-    nodal_crv,
     nodal_rotations,
     reference_state,
     tangent_stiffness,
@@ -89,8 +88,6 @@ from flexwing.structure.frame_kernels import (
 )
 from flexwing.structure.inertia import (
     InertiaBodies,
-    body_mass_A,
-    body_triad,
     inertia_bodies,
     inertia_forces,
     inertia_mass,
@@ -98,10 +95,7 @@ from flexwing.structure.inertia import (
     kinetic_energy,
     momenta,
 )
-from flexwing.structure.modal import rigid_body_modes as _modal_rigid_body_modes
 from flexwing.structure.rotations import (
-    crv_to_rot,
-    quat_from_crv,
     quat_to_rot,
     tangent,
     tangent_inv,
@@ -168,17 +162,6 @@ class _Problem:
         s = 1.0 if self.load_history is None else float(self.load_history(t))
         extra = None if load is None else extra_at_t
         return external_loads(self.structure, state, extra, s, tangent)
-
-
-def _increment(state: BeamState, R_n: NDArray, pos_n: NDArray) -> NDArray:
-    """D = (x - x_n, log(R R_n^T)) per node (N, 6)."""
-    dth = nodal_crv(state.R @ np.swapaxes(R_n, -1, -2))
-    return np.concatenate([state.pos_A - pos_n, dth], axis=1)
-
-
-def _quat_mul(p: NDArray, q: NDArray) -> NDArray:
-    p0, pv, q0, qv = p[0], p[1:], q[0], q[1:]
-    return np.concatenate([[p0 * q0 - pv @ qv], p0 * qv + q0 * pv + np.cross(pv, qv)])
 
 
 def frame_at_rest(t: float) -> tuple[NDArray, NDArray]:
@@ -289,22 +272,8 @@ def absolute_acceleration(
     pos_A: NDArray, eta_dot: NDArray, eta_ddot: NDArray, beta: NDArray, beta_dot: NDArray
 ) -> NDArray:
     """A-components of the inertial nodal accelerations (6N,) (module docstring, a_v and a_w)."""
-    if all_real(pos_A, eta_dot, eta_ddot, beta, beta_dot):  # the compiled node loop
-        args = (pos_A, eta_dot, eta_ddot, beta, beta_dot)
-        return frame_acceleration_kernel(*(np.ascontiguousarray(x, float) for x in args))
-    y, a = eta_dot.reshape(-1, 6), eta_ddot.reshape(-1, 6)
-    v, w, vd, wd = beta[:3], beta[3:], beta_dot[:3], beta_dot[3:]
-    if not (np.any(w) or np.any(wd)):  # a frame that does not turn: the cross terms vanish
-        return np.concatenate([a[:, :3] + vd, a[:, 3:]], axis=1).ravel()
-    a_v = (
-        a[:, :3]
-        + vd
-        + np.cross(wd, pos_A)
-        + 2.0 * np.cross(w, y[:, :3])
-        + np.cross(w, v + np.cross(w, pos_A))
-    )
-    a_w = a[:, 3:] + wd + np.cross(w, y[:, 3:])
-    return np.concatenate([a_v, a_w], axis=1).ravel()
+    args = (pos_A, eta_dot, eta_ddot, beta, beta_dot)  # the compiled node loop
+    return frame_acceleration_kernel(*(np.ascontiguousarray(x, float) for x in args))
 
 
 def gravity_field(g_A: NDArray, n_nodes: int) -> NDArray:
@@ -367,34 +336,9 @@ def momentum_spin_tangent(bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: 
     """d(P_A, H_A)/d theta (6, 6N) at fixed velocities y and positions: the momenta of Eq. (1)'s
     rigid rows, Phi^T M(R) y, varied through the body triads (delta M_A = O^ M_A - M_A O^,
     O = A1 dtheta1 + A2 dtheta2, the spin maps of ``inertia.body_triad``)."""
-    n1, n2 = bodies.n1, bodies.n2
-    if all_real(pos_A, R, y):  # the compiled body loop (this numpy is its reference)
-        b = bodies
-        args = (np.ascontiguousarray(pos_A, float), np.ascontiguousarray(y, float))
-        return momentum_spin_kernel(R, args[0], args[1], n1, n2, b.W, b.Lam0, b.M0)
-    return _momentum_spin_numpy(bodies, pos_A, R, y)
-
-
-def _momentum_spin_numpy(bodies: InertiaBodies, pos_A: NDArray, R: NDArray, y: NDArray):
-    """``momentum_spin_tangent`` vectorised (the reference of the compiled loop)."""
-    n1, n2 = bodies.n1, bodies.n2
-    Lam, A1, A2 = body_triad(R[n1], R[n2], bodies.Lam0)
-    M_A = body_mass_A(Lam, bodies.M0)
-    y6 = y.reshape(-1, 6)
-    Y = np.stack([y6[n1], y6[n2]], axis=1)  # (B, 2, 6)
-    nu = Y @ np.swapaxes(M_A, -1, -2)  # M_A y_b (B, 2, 6)
-    # d(M_A y_b)/dO = -[nu_v^; nu_w^] + M_A [v_b^; w_b^]  (B, 2, 6, 3)
-    dnu = -np.concatenate([skew(nu[..., :3]), skew(nu[..., 3:])], axis=-2)
-    dnu = dnu + M_A[:, None] @ np.concatenate([skew(Y[..., :3]), skew(Y[..., 3:])], axis=-2)
-    dmu = np.einsum("bac,bcij->baij", bodies.W, dnu)  # d mu_a / dO (B, 2, 6, 3)
-    X = np.stack([pos_A[n1], pos_A[n2]], axis=1)
-    dP = dmu[..., :3, :].sum(axis=1)
-    dH = (skew(X) @ dmu[..., :3, :] + dmu[..., 3:, :]).sum(axis=1)
-    J = np.concatenate([dP, dH], axis=1)  # (B, 6, 3)
-    out = np.zeros((6, len(y6), 6), dtype=np.result_type(J, A1))  # complex on a complex step
-    np.add.at(out, (slice(None), n1, slice(3, 6)), np.transpose(J @ A1, (1, 0, 2)))
-    np.add.at(out, (slice(None), n2, slice(3, 6)), np.transpose(J @ A2, (1, 0, 2)))
-    return out.reshape(6, -1)
+    b = bodies  # the compiled body loop
+    args = (np.ascontiguousarray(pos_A, float), np.ascontiguousarray(y, float))
+    return momentum_spin_kernel(R, args[0], args[1], b.n1, b.n2, b.W, b.Lam0, b.M0)
 
 
 def initial_from_inertial(
@@ -426,11 +370,9 @@ def default_reference_node(structure: Structure) -> int:
 
 
 def rigid_body_modes(structure: Structure, state: BeamState) -> NDArray:
-    """``modal.rigid_body_modes`` (6N, 6), by the compiled loop for real positions (the same
-    values; the numpy build costs ~20 us, a dozen times a free-flight step)."""
-    if all_real(state.pos_A):
-        return rigid_modes_kernel(np.asarray(state.pos_A))
-    return _modal_rigid_body_modes(structure, state)
+    """``modal.rigid_body_modes`` (6N, 6), by a compiled loop (the same values; the numpy build
+    costs ~20 us, a dozen times a free-flight step)."""
+    return rigid_modes_kernel(np.asarray(state.pos_A))
 
 
 def _node_blocks(blocks: NDArray) -> sp.csr_matrix:
@@ -459,13 +401,9 @@ class _FrameStep:
         g, dt, s = prob.gamma, self.dt, self.start
         phi = dt * ((1 - g) * s.beta[3:] + g * beta1[3:])
         C_n = self.C_n
-        if all_real(s.chi, phi):  # the compiled quaternion product and Rodrigues formula
-            chi, E = attitude_kernel(np.asarray(s.chi, float), phi)
-            C1 = C_n @ E
-        else:
-            chi = _quat_mul(s.chi, quat_from_crv(phi))
-            chi = chi / np.linalg.norm(chi)
-            C1 = C_n @ crv_to_rot(phi)
+        # the compiled quaternion product and Rodrigues formula
+        chi, E = attitude_kernel(np.asarray(s.chi, float), phi)
+        C1 = C_n @ E
         pos = s.pos_G + dt * ((1 - g) * C_n @ s.beta[:3] + g * C1 @ beta1[:3])
         return phi, C1, chi, pos
 
@@ -481,17 +419,12 @@ class _FrameStep:
             bd1 = np.asarray(self.prescribed(t1)[1], float)
         else:
             bd1 = (beta1 - s.beta - dt * (1 - g) * self.beta_dot) / (g * dt)
-        args = (eta1.R, eta1.pos_A, s.eta_dot, self.a_rel, self.mask)
-        if all_real(*args):  # the compiled node loop (~30 us of numpy calls a residual)
-            D, y1, a1 = newmark_kinematics_kernel(
-                eta1.R, s.eta.R, eta1.pos_A, s.eta.pos_A, self.mask, s.eta_dot, self.a_rel,
-                float(dt), float(b), float(g),
-            )  # fmt: skip
-            return D, y1, a1, bd1
-        D = _increment(eta1, s.eta.R, s.eta.pos_A).ravel() * self.mask
-        a1 = (D - dt * s.eta_dot - dt**2 * (0.5 - b) * self.a_rel) / (b * dt**2)
-        y1 = s.eta_dot + dt * ((1 - g) * self.a_rel + g * a1)
-        return D, y1 * self.mask, a1 * self.mask, bd1
+        # D = (x - x_n, log(R R_n^T)) per node and the Newmark relations, in one node loop
+        D, y1, a1 = newmark_kinematics_kernel(
+            eta1.R, s.eta.R, eta1.pos_A, s.eta.pos_A, self.mask, s.eta_dot, self.a_rel,
+            float(dt), float(b), float(g),
+        )  # fmt: skip
+        return D, y1, a1, bd1
 
 
 @dataclass
@@ -521,10 +454,8 @@ def _cross3(a: NDArray, b: NDArray) -> NDArray:
 
 
 def _norm3(v: NDArray) -> float:
-    """|v| of a real or complex 3-vector (np.linalg.norm's argument handling is ~5 us)."""
-    if v.dtype == np.float64:
-        return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    return float(np.linalg.norm(v))
+    """|v| of a 3-vector (np.linalg.norm's argument handling is ~5 us)."""
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
 def _weight(bodies: InertiaBodies, R: NDArray, g6: NDArray) -> NDArray:
@@ -606,10 +537,7 @@ def step_residual(
     f_ext, K_ext = prob.external(t1, eta1, with_tangent)
     r_S = q_in + q_st - f_ext
     free = prob.free
-    if all_real(q_in, q_st, f_ext):  # the three norms in one pass (round-off of the sums)
-        scale_S = float(free_norm_max_kernel(free, q_in, q_st, f_ext))
-    else:
-        scale_S = max(float(np.linalg.norm(v[free])) for v in (q_in, q_st, f_ext))
+    scale_S = float(free_norm_max_kernel(free, q_in, q_st, f_ext))  # the three norms, one pass
     if step.prescribed is not None:  # frame prescribed: the structural rows alone
         r = np.concatenate([r_S, np.zeros(6)])
         if not with_tangent:
@@ -956,12 +884,9 @@ def _apply(prob: _Problem, step: _FrameStep, eta: BeamState, beta: NDArray, dz: 
     """Update (eta, beta) by dz over the unknowns (spins composed multiplicatively)."""
     n = prob.structure.n_dof
     dq = dz[:n] * step.mask
-    if all_real(eta.pos_A, eta.psi, dq):  # the update and the new trial's R in one node loop
-        pos, psi, R = trial_update_kernel(eta.pos_A, eta.R, dq)
-        new = _Trial(pos, psi)
-        new.__dict__["R"] = R  # the cached property, as nodal_rotations(psi) gives it
-    else:
-        new = _Trial.of(eta.updated(dq))
+    pos, psi, R = trial_update_kernel(eta.pos_A, eta.R, dq)  # BeamState.updated, one node loop
+    new = _Trial(pos, psi)
+    new.__dict__["R"] = R  # the cached property, as nodal_rotations(psi) gives it
     if step.prescribed is not None:
         return new, np.asarray(step.prescribed(t1)[0], float)
     return new, beta + dz[n:]
@@ -1015,10 +940,7 @@ def newmark_frame_step(
         fresh = not (prob.reuse_tangent and step.factor) or _slow(history)
         r, S, (sc_S, sc_R) = step_residual(prob, step, grav, eta, beta, t1, fresh)
         r_u = r[unk]
-        if all_real(r):  # np.linalg.norm's own sqrt(x . x), without its argument handling
-            rn = math.sqrt(float(r_u @ r_u))
-        else:
-            rn = float(np.linalg.norm(r_u))
+        rn = math.sqrt(float(r_u @ r_u))  # np.linalg.norm's own sqrt(x . x)
         history.append(rn)
         if not np.isfinite(rn):
             raise NewtonStepFailed(history)
@@ -1049,15 +971,10 @@ def newmark_frame_step(
 def _newton_measures(prob, step, r, dz_u, eta, beta) -> tuple[float, float, float, float]:
     """|dz|, the state size 1 + |eta| + |beta|, and the structural and rigid residual norms."""
     s, n = prob.structure, prob.structure.n_dof
-    if all_real(r, dz_u, eta.pos_A, eta.psi, beta):  # one compiled pass (round-off of sums)
-        _, r_S, r_R, dz_n, size = newton_measures_kernel(
-            r, prob.free, n, dz_u, eta.pos_A, s.node_pos_A, eta.psi, beta
-        )
-        return dz_n, size, r_S, r_R if step.prescribed is None else 0.0
-    size = 1.0 + float(np.linalg.norm(eta.as_vector(s))) + float(np.linalg.norm(beta))
-    r_S = float(np.linalg.norm(r[prob.free]))
-    r_R = float(np.linalg.norm(r[n:])) if step.prescribed is None else 0.0
-    return float(np.linalg.norm(dz_u)), size, r_S, r_R
+    _, r_S, r_R, dz_n, size = newton_measures_kernel(
+        r, prob.free, n, dz_u, eta.pos_A, s.node_pos_A, eta.psi, beta
+    )  # one compiled pass
+    return dz_n, size, r_S, r_R if step.prescribed is None else 0.0
 
 
 def _slow(history: list[float]) -> bool:
