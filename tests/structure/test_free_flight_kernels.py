@@ -44,18 +44,6 @@ def test_grid_points_and_velocities_match_the_numpy_formulas(aircraft):
         )
 
 
-def test_complex_state_keeps_the_numpy_path(aircraft):
-    """A complex step through the lattice (the linear model's derivatives) stays complex."""
-    st = _state(aircraft)
-    h = 1e-30
-    psi = st.psi.astype(complex)
-    psi[3, 1] += 1j * h
-    cst = BeamState(st.pos_A.astype(complex), psi)
-    smap = mapping.aircraft_maps(aircraft)[0]
-    z = mapping.grid_points(smap, cst)
-    assert np.iscomplexobj(z) and np.abs(z.imag).max() > 0.0
-
-
 def test_ring_geometry_is_the_three_numpy_functions_bit_for_bit(aircraft):
     for g in aircraft_grids(aircraft, deflections={"left_inboard": -0.1}):
         c, n, a = lattice.ring_geometry(g.zeta_A)

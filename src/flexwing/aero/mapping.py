@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from flexwing.aero.lattice import cross, section_offsets, surface_grid
+from flexwing.aero.lattice import section_offsets, surface_grid
 from flexwing.model.parts import LiftingSurface, skew
 from flexwing.structure.assembly import BeamState, all_real
 from flexwing.structure.frame_kernels import (
@@ -84,34 +84,19 @@ def _arms(smap: SurfaceMap, R: NDArray) -> tuple[NDArray, NDArray]:
 
 
 def grid_points(smap: SurfaceMap, state: BeamState) -> NDArray:
-    """Grid points zeta (M+1, N+1, 3) of the deformed surface, Eq. (1) (the compiled loop for
-    a real state: 8 numpy calls of ~30 us a surface were most of a coupled pass's lattice)."""
-    R = state.R
-    if all_real(R, state.pos_A):
-        m = smap
-        return grid_points_kernel(R, state.pos_A, m.node_a, m.node_b, m.weight, m.offset_a,
-                                  m.offset_b)  # fmt: skip
-    ra, rb = _arms(smap, R)
-    w = smap.weight[None, :, None]
-    return (1 - w) * (state.pos_A[smap.node_a][None] + ra) + w * (
-        state.pos_A[smap.node_b][None] + rb
-    )
+    """Grid points zeta (M+1, N+1, 3) of the deformed surface, Eq. (1) (a compiled loop: 8
+    numpy calls of ~30 us a surface were most of a coupled pass's lattice)."""
+    m = smap
+    return grid_points_kernel(state.R, state.pos_A, m.node_a, m.node_b, m.weight, m.offset_a,
+                              m.offset_b)  # fmt: skip
 
 
 def grid_velocities(smap: SurfaceMap, state: BeamState, dq: NDArray) -> NDArray:
     """Linearised motion delta zeta (M+1, N+1, 3) of the grid for nodal (dx, dtheta) (6N,)
-    (the compiled loop for real arguments)."""
-    d = np.asarray(dq, float).reshape(-1, 6)
-    R = state.R
-    if all_real(R):
-        m = smap
-        d = np.ascontiguousarray(d)
-        return grid_velocities_kernel(R, d, m.node_a, m.node_b, m.weight, m.offset_a, m.offset_b)
-    ra, rb = _arms(smap, R)
-    w = smap.weight[None, :, None]
-    da = d[smap.node_a, :3][None] + cross(d[smap.node_a, 3:][None], ra)
-    db = d[smap.node_b, :3][None] + cross(d[smap.node_b, 3:][None], rb)
-    return (1 - w) * da + w * db
+    (a compiled loop)."""
+    d = np.ascontiguousarray(np.asarray(dq, float).reshape(-1, 6))
+    m = smap
+    return grid_velocities_kernel(state.R, d, m.node_a, m.node_b, m.weight, m.offset_a, m.offset_b)
 
 
 def lattice_limited_scale(
