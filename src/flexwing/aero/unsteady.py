@@ -304,8 +304,7 @@ class UVLM:
         core = self.options.core_radius
         if len(mid) * system.n_segments_all < MID_GRID_ABOVE:
             return induced_by_all(mid, system, gamma, [], core)
-        if self._mid_packing.core_radius != core:
-            self._mid_packing = RingPacking(core)
+        self._mid_packing = kept_packing(self._mid_packing, core)
         grids = self._mid_packing(
             [g.zeta_A for g in system.grids], [g.mirror for g in system.grids]
         )
@@ -406,6 +405,14 @@ class UVLM:
         return wakes
 
 
+def kept_packing(packing: RingPacking | None, core_radius: float) -> RingPacking:
+    """``packing`` where it was made for ``core_radius`` (m), else a new one (its packed cores
+    are that radius's)."""
+    if packing is not None and packing.core_radius == core_radius:
+        return packing
+    return RingPacking(core_radius)
+
+
 @dataclass
 class _FarWake:
     """The wake of a state convected over dt, with the velocity its rows behind the first
@@ -494,8 +501,7 @@ class _FarWake:
         proven error bound is within ``allowance`` at a point (biot_savart's (M1)-(M4); float64
         at the others), the largest bound kept in f32_error."""
         rows = self.rows(self.split, None)
-        if self.packing is None or self.packing.core_radius != core_radius:
-            self.packing = RingPacking(core_radius)
+        self.packing = kept_packing(self.packing, core_radius)
         grids = self.packing([w.zeta_A for w in rows], [w.mirror for w in rows])
         # the probe: the points nearest the distant rows along the wake (the largest bounds)
         e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[0].mean(0) for w in rows)
