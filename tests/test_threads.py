@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 
 import numba
 import pytest
 
+import flexwing
 from flexwing import threads
 
 
@@ -129,3 +132,58 @@ def test_blas_blocks_of_several_threads_leave_busy_cores_alone(machine):
     with threads.blas_threads(threads.cores()):
         assert numba.get_num_threads() * 1 <= threads.cores()
         assert all(int(get()) == 1 for _, get in threads._openblas())
+
+
+@pytest.mark.parametrize(
+    ("user", "set_here"),
+    [
+        ({}, {"OMP_WAIT_POLICY": "PASSIVE", "OPENBLAS_THREAD_TIMEOUT": "4"}),
+        ({"OMP_WAIT_POLICY": "ACTIVE"}, {"OPENBLAS_THREAD_TIMEOUT": "4"}),
+        ({"GOMP_SPINCOUNT": "300000"}, {"OPENBLAS_THREAD_TIMEOUT": "4"}),
+        ({"KMP_BLOCKTIME": "200"}, {"OPENBLAS_THREAD_TIMEOUT": "4"}),
+        ({"OPENBLAS_THREAD_TIMEOUT": "28"}, {"OMP_WAIT_POLICY": "PASSIVE"}),
+    ],
+)
+def test_thread_wait_defaults_only_where_the_user_set_nothing(user, set_here):
+    """The sleeping-pool defaults fill only what is unset: a user's wait policy (or libgomp's
+    spin count, Intel's block time, OpenBLAS's timeout) is kept as given."""
+    environ = dict(user)
+    assert flexwing.set_thread_wait_defaults(environ) == set_here
+    assert environ == {**user, **set_here}
+    assert flexwing.set_thread_wait_defaults(environ) == {}  # a second import changes nothing
+
+
+PARALLEL_CALL = """
+import flexwing, numba
+from numba import njit, prange
+
+@njit(parallel=True)
+def total(n):
+    s = 0.0
+    for i in prange(n):
+        s += i
+    return s
+
+total(64)
+print(numba.threading_layer())
+"""
+
+
+@pytest.mark.parametrize(("user", "policy", "spin"), [
+    ({}, "PASSIVE", "0"),
+    ({"OMP_WAIT_POLICY": "ACTIVE"}, "ACTIVE", "30000000000"),
+    ({"GOMP_SPINCOUNT": "300000"}, "PASSIVE", "300000"),  # libgomp's own default when unset
+])  # fmt: skip
+def test_numbas_openmp_pool_starts_with_the_wait_policy_in_force(user, policy, spin):
+    """In a fresh process importing flexwing, libgomp (numba's omp layer) reads the default
+    or the user's setting when numba starts it (its own report, OMP_DISPLAY_ENV)."""
+    keep = {k: v for k, v in os.environ.items() if k not in flexwing.THREAD_WAIT_DEFAULTS}
+    keep.pop("GOMP_SPINCOUNT", None)
+    env = {**keep, **user, "OMP_DISPLAY_ENV": "VERBOSE", "NUMBA_NUM_THREADS": "2"}
+    env.pop("OMP_NUM_THREADS", None)
+    run = subprocess.run([sys.executable, "-c", PARALLEL_CALL], env=env, capture_output=True,
+                         text=True, check=True)  # fmt: skip
+    if run.stdout.split()[-1] != "omp":
+        pytest.skip(f"numba's threading layer is {run.stdout.split()[-1]}, not libgomp")
+    assert f"OMP_WAIT_POLICY = '{policy}'" in run.stderr
+    assert f"GOMP_SPINCOUNT = '{spin}'" in run.stderr
