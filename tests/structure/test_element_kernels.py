@@ -1,5 +1,7 @@
 """The compiled element and body loops (structure.element_kernels) against the numpy path on
-random states of the three example beams (examples/*.toml), lumped masses included."""
+random states of the three example beams (examples/*.toml), lumped masses included: the
+elements' numpy path in src (element_forces, kept for complex steps), the bodies' here (the
+vectorised inertial forces of inertia's module docstring, the compiled loops' oracle)."""
 
 from pathlib import Path
 
@@ -7,25 +9,27 @@ import numpy as np
 import pytest
 
 from flexwing.cases import get_case
+from flexwing.model.parts import skew
 from flexwing.structure.assembly import (
     BeamState,
     _element_arrays,
+    add_matrix,
+    add_vector,
     internal_forces,
     scatter_vector,
     sectional_loads,
 )
-from flexwing.structure.element import element_forces
+from flexwing.structure.element import body_mass_A, element_forces, mass_blocks
 from flexwing.structure.element_kernels import crv_to_rot_kernel, rot_to_crv_kernel
 from flexwing.structure.inertia import (
     _gather,
-    add_vector,
-    body_inertia_forces,
+    body_momenta,
+    body_triad,
     inertia_bodies,
     inertia_forces,
     inertia_mass,
     inertia_tangents,
 )
-from flexwing.structure.inertia import _tangents_numpy as _numpy_tangents
 from flexwing.structure.rotations import crv_to_rot
 
 EXAMPLES = sorted((Path(__file__).parents[2] / "examples").glob("*.toml"))
@@ -33,6 +37,66 @@ EXAMPLES = sorted((Path(__file__).parents[2] / "examples").glob("*.toml"))
 # largest terms are stiffness x strain ~ |S| |eps| and M |a|, so 1e-12 of the vector's max
 # leaves three orders of margin over 1e-16 x (a few ops) without hiding a wrong term
 REL = 1e-12
+
+
+def _spin6(Om, y):
+    """Omega^ (..., 3) acting blockwise on nodal 6-vectors y (..., 2, 6)."""
+    O = Om[..., None, :]
+    return np.concatenate([np.cross(O, y[..., :3]), np.cross(O, y[..., 3:])], axis=-1)
+
+
+def _forces(M_A, A1, A2, W, Y, Yd):
+    """F_a = d(mu_a)/dt + [0; h_a x w_a] - [0; A_a^T g] for given M_A and spin maps A_a (B, 12)
+    (inertia's module docstring), vectorised over the bodies and any leading axes."""
+    mu = body_momenta(M_A, W, Y)
+    Om = (A1 @ Y[..., 0, 3:, None] + A2 @ Y[..., 1, 3:, None])[..., 0]
+    F = body_momenta(M_A, W, Yd) + _spin6(Om, mu) - body_momenta(M_A, W, _spin6(Om, Y))
+    p, h = mu[..., :3], mu[..., 3:]
+    v, w = Y[..., :3], Y[..., 3:]
+    hw = np.cross(h, w)
+    g = (np.cross(p, v) + hw).sum(axis=-2)
+    F[..., 3:] += hw
+    F[..., 0, 3:] -= (g[..., None, :] @ A1)[..., 0, :]
+    F[..., 1, 3:] -= (g[..., None, :] @ A2)[..., 0, :]
+    return F.reshape(F.shape[:-2] + (12,))
+
+
+def _numpy_inertia_forces(bodies, R, y, yd):
+    R1, R2, Y, Yd = _gather(bodies, R, y, yd)
+    Lam, A1, A2 = body_triad(R1, R2, bodies.Lam0)
+    fe = _forces(body_mass_A(Lam, bodies.M0), A1, A2, bodies.W, Y, Yd)
+    return add_vector(bodies.dofs, 6 * len(R), fe)
+
+
+def _numpy_mass(bodies, R):
+    Lam, _, _ = body_triad(R[bodies.n1], R[bodies.n2], bodies.Lam0)
+    return add_matrix(bodies.dofs, 6 * len(R), mass_blocks(bodies.W, body_mass_A(Lam, bodies.M0)))
+
+
+def _numpy_tangents(bodies, R, y, yd):
+    """C_gyr and K_in by vectorised complex steps of the body forces."""
+    n = 6 * len(R)
+    R1, R2, Y, Yd = _gather(bodies, R, y, yd)
+    h = 1e-30
+    Lam, A1, A2 = body_triad(R1, R2, bodies.Lam0)
+    M_A = body_mass_A(Lam, bodies.M0)
+    # C: 12 velocity perturbations on a leading axis, the triad is unchanged
+    YY = np.broadcast_to(Y, (12,) + Y.shape).astype(complex)
+    YY = YY + 1j * h * np.eye(12).reshape(12, 1, 2, 6)
+    Ce = np.transpose(_forces(M_A, A1, A2, bodies.W, YY, Yd).imag / h, (1, 2, 0))
+    # K: 6 spin perturbations (3 per node; positions do not enter the inertia)
+    RR1 = np.broadcast_to(R1, (6,) + R1.shape).astype(complex)
+    RR2 = np.broadcast_to(R2, (6,) + R2.shape).astype(complex)
+    for k in range(3):
+        RR1[k] = RR1[k] + 1j * h * (skew(np.eye(3)[k]) @ R1)
+        RR2[3 + k] = RR2[3 + k] + 1j * h * (skew(np.eye(3)[k]) @ R2)
+    Lc, A1c, A2c = body_triad(RR1, RR2, bodies.Lam0)
+    dK = np.transpose(_forces(body_mass_A(Lc, bodies.M0), A1c, A2c, bodies.W, Y, Yd).imag / h,
+                      (1, 2, 0))  # fmt: skip
+    Ke = np.zeros_like(Ce)
+    Ke[:, :, 3:6] = dK[:, :, :3]
+    Ke[:, :, 9:12] = dK[:, :, 3:]
+    return add_matrix(bodies.dofs, n, Ce), add_matrix(bodies.dofs, n, Ke)
 
 
 def _random_state(structure, rng, rot):
@@ -78,8 +142,7 @@ def test_inertia_forces_kernel_equals_the_numpy_path(structure, rng, rot):
     for _ in range(3):
         R = crv_to_rot(_random_state(structure, rng, rot).psi)
         y, yd = rng.normal(size=(2, structure.n_dof))
-        R1, R2, Y, Yd = _gather(bodies, R, y, yd)
-        ref = add_vector(bodies.dofs, structure.n_dof, body_inertia_forces(R1, R2, Y, Yd, bodies))
+        ref = _numpy_inertia_forces(bodies, R, y, yd)
         got = inertia_forces(bodies, R, y, yd)
         assert np.allclose(got, ref, rtol=0, atol=REL * np.abs(ref).max())
 
@@ -89,9 +152,7 @@ def test_inertia_mass_and_tangent_kernels_equal_the_numpy_path(structure, rng, r
     bodies = inertia_bodies(structure)
     R = crv_to_rot(_random_state(structure, rng, rot).psi)
     y, yd = rng.normal(size=(2, structure.n_dof))
-    # the numpy path: the same functions on a complex copy with zero imaginary part
-    Rc, yc, ydc = (a + 0j for a in (R, y, yd))
-    M_ref = inertia_mass(bodies, Rc).real
+    M_ref = _numpy_mass(bodies, R)
     assert np.allclose(inertia_mass(bodies, R).toarray(), M_ref.toarray(), rtol=0,
                        atol=REL * abs(M_ref).max())  # fmt: skip
     pairs = zip(inertia_tangents(bodies, R, y, yd), _numpy_tangents(bodies, R, y, yd), strict=True)

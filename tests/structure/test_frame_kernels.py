@@ -1,7 +1,7 @@
 """The compiled loops of the moving-frame step (structure.frame_kernels) against the numpy code
-they replace (here, as their oracles; inertia and mapping functions on complex-typed arrays of
-zero imaginary part take their numpy path), and the free-flight step's factor carried across
-steps against a fresh one a step."""
+they replace (here, as their oracles; transfer_loads on complex-typed rotations of zero
+imaginary part takes T_f), and the free-flight step's factor carried across steps against a
+fresh one a step."""
 
 import numpy as np
 import pytest
@@ -14,7 +14,14 @@ from flexwing.structure import body_frame as bf
 from flexwing.structure.assembly import BeamState
 from flexwing.structure.element import body_mass_A
 from flexwing.structure.frame_kernels import attitude_kernel
-from flexwing.structure.inertia import body_triad, inertia_bodies, inertia_mass, momenta
+from flexwing.structure.inertia import (
+    _gather,
+    body_momenta,
+    body_triad,
+    inertia_bodies,
+    inertia_mass,
+    momenta,
+)
 from flexwing.structure.modal import rigid_body_modes
 from flexwing.structure.rotations import crv_to_rot, quat_from_crv
 
@@ -45,7 +52,10 @@ def test_momenta_kernel_is_the_numpy_momenta(aircraft, rng):
     eta = _state(s, rng)
     y = rng.normal(size=s.n_dof)
     P, H = momenta(b, eta.pos_A, eta.R, y)  # compiled
-    P0, H0 = momenta(b, eta.pos_A, eta.R.astype(complex), y)  # numpy
+    R1, R2, Y, _ = _gather(b, eta.R, y, y)  # numpy: sum_a p_a, sum_a (x_a x p_a + h_a)
+    mu = body_momenta(body_mass_A(body_triad(R1, R2, b.Lam0)[0], b.M0), b.W, Y)
+    X = np.stack([eta.pos_A[b.n1], eta.pos_A[b.n2]], axis=1)
+    P0, H0 = mu[..., :3].sum(axis=(0, 1)), (np.cross(X, mu[..., :3]) + mu[..., 3:]).sum(axis=(0, 1))
     _close(P, P0)
     _close(H, H0)
     # and the momenta are Phi^T M y, the rigid rows' definition

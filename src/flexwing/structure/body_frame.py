@@ -67,7 +67,6 @@ from flexwing.model.parts import Structure, skew
 from flexwing.run.march import MarchFiles, StepFailed, landing_times, march, resume_point
 from flexwing.structure.assembly import (
     BeamState,
-    all_real,
     free_dofs,
     internal_forces,
     nodal_rotations,
@@ -526,7 +525,7 @@ def step_residual(
     bo = prob.bodies
     # a free frame's inertial terms in one compiled body loop (the same sums; three calls of
     # ~30 us, each forming the bodies' masses, were a fifth of a residual)
-    fused = step.prescribed is None and all_real(R, x, y, a, g6)
+    fused = step.prescribed is None
     if fused:
         q_in, weight, P_A, H_A = step_inertia_kernel(
             R, x, y, a - g6, g6, bo.n1, bo.n2, bo.W, bo.Lam0, bo.M0

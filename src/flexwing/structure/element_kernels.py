@@ -1,10 +1,11 @@
 """Compiled loops over the beam's elements and inertial bodies: the nodal internal forces of
-``element.element_forces`` and the inertial forces of ``inertia.body_inertia_forces``, one pass
-of scalar 3x3 algebra per element, summed straight into the global vector; and the closed-form
-element tangent of ``element_tangent`` (1.4 -> 0.16 ms for 32 elements).
+``element.element_forces`` and the inertial forces F_a of ``inertia``'s module docstring, one
+pass of scalar 3x3 algebra per element, summed straight into the global vector; and the
+closed-form element tangent of ``element_tangent`` (1.4 -> 0.16 ms for 32 elements).
 
-Same formulas, term for term, as the vectorised numpy functions, which stay the reference and
-the complex-step path of the forces; a 32-element residual was mostly numpy call overhead.
+Same formulas, term for term, as vectorised numpy: ``element_forces``, which stays the
+complex-step path of the forces, and the bodies' numpy form, the oracle of their tests only
+(src gives the bodies real states); a 32-element residual was mostly numpy call overhead.
 Scratch 3x3 arrays are allocated once per call, not per element. The element tangent and the
 log map (``rotations.rot_to_crv``) are only here, for real and complex (complex-step) states
 alike; the tangent's oracle is the complex step of ``element.element_forces`` (tests).
@@ -224,7 +225,7 @@ def body_mass_into(R1, R2, Lam0, M0, m3, m6):
 
 @njit(cache=True)
 def body_forces(MA, A2, W, Y, Yd, m26, F):
-    """F (2, 6) = d(mu_a)/dt + [0; h_a x w_a] - [0; A_a^T g] of one body (inertia._forces)."""
+    """F (2, 6) = d(mu_a)/dt + [0; h_a x w_a] - [0; A_a^T g] of one body (inertia, F_a)."""
     Ys, Z, mu = m26
     # Omega = A1 w1 + A2 w2 = w1 + A2 (w2 - w1)
     o0, o1, o2 = _mv(A2, Y[1, 3] - Y[0, 3], Y[1, 4] - Y[0, 4], Y[1, 5] - Y[0, 5])
