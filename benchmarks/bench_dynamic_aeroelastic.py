@@ -56,6 +56,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+import flexwing
 from flexwing.aero import unsteady
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.cases import ricketts_doggett
@@ -163,9 +164,13 @@ THREAD_VARS = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "
 
 def thread_config() -> str:
     """This process's thread variables and numba's threads (the repository's policy,
-    flexwing.threads, picks among them per call)."""
+    flexwing.threads, picks among them per call), and the pools' wait settings in force
+    (flexwing.THREAD_WAIT_DEFAULTS, where the user set none)."""
     env = ", ".join(f"{k}={os.environ[k]}" for k in THREAD_VARS if k in os.environ)
-    return f"numba threads {numba.config.NUMBA_NUM_THREADS} ({env or 'thread variables unset'})"
+    waits = [k for name, (_, alt) in flexwing.THREAD_WAIT_DEFAULTS.items() for k in (name, *alt)]
+    wait = ", ".join(f"{k}={os.environ[k]}" for k in waits if k in os.environ)
+    return (f"numba threads {numba.config.NUMBA_NUM_THREADS} ({env or 'thread variables unset'}; "
+            f"idle pools: {wait or 'library defaults'})")  # fmt: skip
 
 
 def other_config(args) -> None:
