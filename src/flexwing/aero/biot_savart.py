@@ -21,11 +21,13 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
+import numba
 import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
 from flexwing.aero.lattice import Segments, ring_segments, with_images
+from flexwing.aero.parallel import claim, new_counter, rows_per_block
 from flexwing.threads import numba_threads_for
 
 FOUR_PI_INV = 1.0 / (4.0 * np.pi)
@@ -771,22 +773,29 @@ def _stretch(layout, g, chordwise):
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, core_den, on_line, gk):
+def _grid_induced_velocity(px, py, pz, vx, vy, vz, layout, core_den, on_line, gk, slots, block,
+                           counter):  # fmt: skip
+    """(P, 3) velocity at the points; each of ``slots`` threads claims ``block`` points at a
+    time from ``counter`` (``parallel.claim``), its scratch allocated once."""
     n_p = px.shape[0]
     n_v = vx.shape[0]
     out = np.zeros((n_p, 3))
-    for i in prange(n_p):
+    for _ in prange(slots):  # one slot a thread (numba's static schedule)
         rx = np.empty(n_v)
         ry = np.empty(n_v)
         rz = np.empty(n_v)
         rn = np.empty(n_v)
         flag = np.empty(SWEEP)
         idx = np.empty(SWEEP, np.int64)
-        _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
-        ux, uy, uz = _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk, flag, idx)
-        out[i, 0] = ux
-        out[i, 1] = uy
-        out[i, 2] = uz
+        i0, i1 = claim(counter, block, n_p)
+        while i0 < n_p:
+            for i in range(i0, i1):
+                _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
+                ux, uy, uz = _grid_point(rx, ry, rz, rn, layout, core_den, on_line, gk, flag, idx)
+                out[i, 0] = ux
+                out[i, 1] = uy
+                out[i, 2] = uz
+            i0, i1 = claim(counter, block, n_p)
     return out
 
 
@@ -844,14 +853,13 @@ def _set_ring_washes(lead, trail, chord_right, chord_left, dst):
 @njit(parallel=True, cache=True, fastmath=_FM)
 def _grid_normalwash(
     px, py, pz, normals, vx, vy, vz, layout, core_den, on_line, gk,
-    ring_col, row_col, first, out,
+    ring_col, row_col, first, out, slots, block, counter,
 ):  # fmt: skip
-    """Fill out (P, n_cols): each segment's wash once per point (two stretches a grid, as
-    ``_grid_point``), then each ring's four, a row of rings at a time; grid g stores into its
-    columns where first[g] (``_first_writers``: then no column is left unwritten), else adds
-    to a zeroed row."""
+    """Fill out (P, n_cols), a point's row at a time (``_point_washes``), each of ``slots``
+    threads ``block`` points at a time claimed from ``counter`` (``parallel.claim``)."""
     n_v = vx.shape[0]
-    for i in prange(px.shape[0]):
+    n_p = px.shape[0]
+    for _ in prange(slots):  # one slot a thread (numba's static schedule)
         rx = np.empty(n_v)
         ry = np.empty(n_v)
         rz = np.empty(n_v)
@@ -859,35 +867,74 @@ def _grid_normalwash(
         w = np.empty(gk.shape[0])
         flag = np.empty(SWEEP)
         idx = np.empty(SWEEP, np.int64)
-        _vertex_vectors(px[i], py[i], pz[i], vx, vy, vz, rx, ry, rz, rn)
-        ex, ey, ez = normals[i, 0], normals[i, 1], normals[i, 2]
-        row = out[i]
-        if first.sum() == 0:
-            row[:] = 0.0
-        q_row = 0
-        for g in range(layout.shape[0]):
-            m, n, s0, q0 = layout[g, 1], layout[g, 2], layout[g, 3], layout[g, 4]
-            sc = s0 + (m + 1) * (n + 1)
-            for chordwise in range(2):  # a loop, not two inlined copies (as _grid_point)
-                b, s, e = _stretch(layout, g, chordwise)
-                _row_washes(rx, ry, rz, rn, layout[g, 0], b, s, e, core_den, on_line,
-                            gk, ex, ey, ez, w[s:], flag, idx)  # fmt: skip
-            for r in range(m):  # ring (r, j): + span (r, j) - span (r + 1, j)
-                lead = w[s0 + r * (n + 1) : s0 + r * (n + 1) + n]
-                trail = w[s0 + (r + 1) * (n + 1) : s0 + (r + 1) * (n + 1) + n]
-                chord = w[sc + r * (n + 1) : sc + (r + 1) * (n + 1)]  # + (r, j + 1) - (r, j)
-                c0 = row_col[q_row + r]
-                if c0 >= 0 and first[g]:  # the row's rings on consecutive columns: contiguous
-                    _set_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
-                elif c0 >= 0:
-                    _add_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
-                else:
-                    for j in range(n):
-                        c = ring_col[q0 + r * n + j]
-                        wash = lead[j] - trail[j] + chord[j + 1] - chord[j]
-                        row[c] = wash if first[g] else row[c] + wash
-            q_row += m
+        i0, i1 = claim(counter, block, n_p)
+        while i0 < n_p:
+            for i in range(i0, i1):
+                _point_washes(px[i], py[i], pz[i], normals[i, 0], normals[i, 1], normals[i, 2],
+                              vx, vy, vz, layout, core_den, on_line, gk, ring_col, row_col,
+                              first, rx, ry, rz, rn, w, flag, idx, out[i])  # fmt: skip
+            i0, i1 = claim(counter, block, n_p)
     return out
+
+
+@njit(inline="always", fastmath=_FM)
+def _point_washes(px, py, pz, ex, ey, ez, vx, vy, vz, layout, core_den, on_line, gk, ring_col,
+                  row_col, first, rx, ry, rz, rn, w, flag, idx, row):  # fmt: skip
+    """One point p's row of the normal-wash matrix (normal e): each segment's wash once (two
+    stretches a grid, as ``_grid_point``), then each ring's four, a row of rings at a time
+    (``_ring_rows``)."""
+    _vertex_vectors(px, py, pz, vx, vy, vz, rx, ry, rz, rn)
+    if first.sum() == 0:
+        row[:] = 0.0
+    q_row = 0
+    for g in range(layout.shape[0]):
+        m, n, s0 = layout[g, 1], layout[g, 2], layout[g, 3]
+        for chordwise in range(2):  # a loop, not two inlined copies (as _grid_point)
+            b, s, e = _stretch(layout, g, chordwise)
+            _row_washes(rx, ry, rz, rn, layout[g, 0], b, s, e, core_den, on_line,
+                        gk, ex, ey, ez, w[s:], flag, idx)  # fmt: skip
+        _ring_rows(w, s0, s0 + (m + 1) * (n + 1), m, n, layout[g, 4], q_row, ring_col, row_col,
+                   first[g], row)  # fmt: skip
+        q_row += m
+
+
+@njit(inline="always", fastmath=_FM)
+def _ring_rows(w, s0, sc, m, n, q0, q_row, ring_col, row_col, first, row):
+    """Ring washes of a grid's m rows of n rings into row: ring (r, j) = + span (r, j) - span
+    (r + 1, j) + chord (r, j + 1) - chord (r, j); stored where first, else added. A grid whose
+    rows all sit on consecutive columns runs one branch-free loop of rows (the test hoisted out
+    by hand: 1.33x the whole kernel on the benchmark's wake, same sums)."""
+    if m > 0 and row_col[q_row : q_row + m].min() >= 0:
+        if first:
+            for r in range(m):
+                lead, trail, chord, c0 = _ring_row_views(w, s0, sc, n, r, row_col[q_row + r])
+                _set_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
+        else:
+            for r in range(m):
+                lead, trail, chord, c0 = _ring_row_views(w, s0, sc, n, r, row_col[q_row + r])
+                _add_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
+        return
+    for r in range(m):
+        lead, trail, chord, c0 = _ring_row_views(w, s0, sc, n, r, row_col[q_row + r])
+        if c0 >= 0 and first:  # the row's rings on consecutive columns: contiguous
+            _set_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
+        elif c0 >= 0:
+            _add_ring_washes(lead, trail, chord[1:], chord, row[c0 : c0 + n])
+        else:
+            for j in range(n):
+                c = ring_col[q0 + r * n + j]
+                wash = lead[j] - trail[j] + chord[j + 1] - chord[j]
+                row[c] = wash if first else row[c] + wash
+
+
+@njit(inline="always")
+def _ring_row_views(w, s0, sc, n, r, c0):
+    """Views of ring row r's washes: its leading and trailing spanwise lines (n each), its
+    chordwise segments (n + 1), and c0 (the column of its first ring) passed through."""
+    lead = w[s0 + r * (n + 1) : s0 + r * (n + 1) + n]
+    trail = w[s0 + (r + 1) * (n + 1) : s0 + (r + 1) * (n + 1) + n]
+    chord = w[sc + r * (n + 1) : sc + (r + 1) * (n + 1)]
+    return lead, trail, chord, c0
 
 
 def grid_induced_velocity(points: NDArray, grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
@@ -901,7 +948,15 @@ def grid_induced_velocity(points: NDArray, grids: RingGrids, gamma: Sequence[NDA
         return _grid_induced_velocity(
             *split_xyz(points), grids.vx, grids.vy, grids.vz, grids.layout,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight * g,
+            *_claims(len(points), grids),
         )  # fmt: skip
+
+
+def _claims(n_points: int, grids: RingGrids) -> tuple[int, int, NDArray]:
+    """(slots: the threads numba runs now, points a claim takes, a fresh claim counter) for a
+    grid kernel (``parallel.rows_per_block``: by cost, about BLOCK_COST evaluations a block)."""
+    slots = numba.get_num_threads()
+    return slots, rows_per_block(n_points, grids.n_plain, slots), new_counter()
 
 
 def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
@@ -1157,7 +1212,7 @@ def _float64_pass(px, py, pz, grids, gk, idx, v) -> NDArray:
     with numba_threads_for(len(idx) * grids.n_plain):
         v[idx] = _grid_induced_velocity(px[idx], py[idx], pz[idx], grids.vx, grids.vy,
                                         grids.vz, grids.layout, grids.core_den, grids.on_line,
-                                        gk)  # fmt: skip
+                                        gk, *_claims(len(idx), grids))  # fmt: skip
     return v
 
 
@@ -1180,7 +1235,7 @@ def grid_normalwash_influence(
             *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
             grids.vx, grids.vy, grids.vz, grids.layout,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
-            grids.row_col, _first_writers(grids, n_cols), out,
+            grids.row_col, _first_writers(grids, n_cols), out, *_claims(len(points), grids),
         )  # fmt: skip
 
 
