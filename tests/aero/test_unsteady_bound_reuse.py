@@ -24,6 +24,11 @@ def _two_wings():
     return wing, tail
 
 
+def _shape_change(ref, grids, limit=None) -> float:
+    """The relative change of the bound AIC's geometry from ``ref`` to ``grids``."""
+    return unsteady._ShapeRef(tuple(ref)).change(grids, limit)
+
+
 def _rigidly(grids, angle: float, shift):
     """The lattice rotated by ``angle`` about the axis (1, 2, 3) and shifted (no velocity)."""
     axis = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)
@@ -36,7 +41,7 @@ def test_a_rigid_motion_of_two_surfaces_is_no_shape_change():
     """Rotated and shifted together: zero to round-off (the code before counted the rotation
     as strain and each surface's motion over the shortest side: 1e-3 and 2e-2 / side here)."""
     grids = _two_wings()
-    assert unsteady._shape_change(grids, _rigidly(grids, 1e-3, [1e-2, -2e-2, 5e-3])) < 1e-12
+    assert _shape_change(grids, _rigidly(grids, 1e-3, [1e-2, -2e-2, 5e-3])) < 1e-12
 
 
 def test_relative_motion_of_two_surfaces_is_a_shape_change():
@@ -45,9 +50,9 @@ def test_relative_motion_of_two_surfaces_is_a_shape_change():
     wing, tail = _two_wings()
     h = 1e-6
     lifted = (wing, moved(tail, tail.zeta_A + [0.0, 0.0, h], tail.zeta_dot_A))
-    change = unsteady._shape_change((wing, tail), lifted)
+    change = _shape_change((wing, tail), lifted)
     assert 0.2 * h / 2.0 < change < 4.0 * h / 2.0
-    assert unsteady._shape_change((wing, tail), lifted, limit=0.0) > 0.0  # a cheap early out
+    assert _shape_change((wing, tail), lifted, limit=0.0) > 0.0  # a cheap early out
 
 
 def test_a_rigidly_moving_lattice_keeps_its_factorisation(monkeypatch):
@@ -77,10 +82,10 @@ def test_mirrored_surface_rotating_about_y_is_no_shape_change(shift_z):
     c, s = np.cos(1e-4), np.sin(1e-4)
     pitch = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
     pitched = moved(g, g.zeta_A @ pitch.T + [1e-3, 0.0, shift_z], g.zeta_dot_A)
-    assert unsteady._shape_change((g,), (pitched,)) < 1e-12
+    assert _shape_change((g,), (pitched,)) < 1e-12
     roll = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
     rolled = moved(g, g.zeta_A @ roll.T, g.zeta_dot_A)
-    assert unsteady._shape_change((g,), (rolled,)) > 1e-5
+    assert _shape_change((g,), (rolled,)) > 1e-5
 
 
 @pytest.mark.parametrize("block", [3, 256])  # many blocks, one block a surface
@@ -129,7 +134,7 @@ def test_shape_check_of_two_large_surfaces_keeps_no_corners_by_corners_matrix():
     lifted = (wing, moved(tail, tail.zeta_A + [0.0, 0.0, 1e-6], tail.zeta_dot_A))
     tracemalloc.start()
     try:
-        change = unsteady._shape_change((wing, tail), lifted)
+        change = _shape_change((wing, tail), lifted)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()

@@ -720,14 +720,6 @@ def _identical(ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid]) -> bool
     return all(np.array_equal(a.zeta_A, b.zeta_A) for a, b in zip(ref, grids, strict=True))
 
 
-def _shape_change(
-    ref: Sequence[SurfaceGrid], grids: Sequence[SurfaceGrid], limit: float | None = None
-) -> float:
-    """The relative change of the bound AIC's geometry from ``ref`` to ``grids``
-    (``_ShapeRef.change``)."""
-    return _ShapeRef(tuple(ref)).change(grids, limit)
-
-
 class _ShapeRef:
     """A factorised lattice's geometry, for the change of the bound AIC's geometry from it: the
     smaller of the strain of the lattice's motion d zeta (``strain``) and that of d zeta less

@@ -15,7 +15,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from flexwing.model.parts import Structure, sectional_mass, skew
-from flexwing.structure.element import element_forces, element_mass, element_tangent
+from flexwing.structure.element import element_mass, element_tangent
 from flexwing.structure.element_kernels import crv_to_rot_kernel, internal_forces_kernel
 from flexwing.structure.rotations import crv_to_rot, rescale_crv, rot_to_crv
 
@@ -149,18 +149,13 @@ def all_real(*arrays: NDArray) -> bool:
 
 
 def internal_forces(structure: Structure, state: BeamState) -> NDArray:
-    """Q_stif: nodal internal forces (6N,) conjugate to (dx, dtheta)."""
-    if all_real(state.pos_A, state.psi):
-        return _element_loop(structure, state)[0]
-    fe, _ = element_forces(*_element_arrays(structure, state))
-    return scatter_vector(structure, fe)
+    """Q_stif: nodal internal forces (6N,) conjugate to (dx, dtheta) (the compiled loop)."""
+    return _element_loop(structure, state)[0]
 
 
 def sectional_loads(structure: Structure, state: BeamState) -> NDArray:
     """Sectional forces and moments [N; M] at each element mid-point (E, 6), frame B."""
-    if all_real(state.pos_A, state.psi):
-        return _element_loop(structure, state)[1]
-    return element_forces(*_element_arrays(structure, state))[1]
+    return _element_loop(structure, state)[1]
 
 
 def tangent_stiffness(structure: Structure, state: BeamState) -> sp.csr_matrix:
