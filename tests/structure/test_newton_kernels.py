@@ -7,13 +7,14 @@ import pytest
 
 from flexwing.cases import sfw
 from flexwing.structure import body_frame as bf
-from flexwing.structure.assembly import BeamState, nodal_crv, nodal_rotations
+from flexwing.structure.assembly import BeamState, nodal_rotations
 from flexwing.structure.frame_kernels import (
     free_norm_max_kernel,
     newmark_kinematics_kernel,
     newton_measures_kernel,
     trial_update_kernel,
 )
+from flexwing.structure.rotations import rot_to_crv
 
 # the same element-wise operations as numpy; only R R_n^T (a 3-term sum per entry, BLAS in
 # numpy) and the norms' sums (BLAS dot) are summed in another order: round-off of unit terms
@@ -36,7 +37,7 @@ def states():
 
 def _numpy_kinematics(st0, st1, mask, ed, ar, dt, b, g):
     """D = (x - x_n, log(R R_n^T)) per node and the Newmark relations, vectorised."""
-    dth = nodal_crv(st1.R @ np.swapaxes(st0.R, -1, -2))
+    dth = rot_to_crv(st1.R @ np.swapaxes(st0.R, -1, -2))
     D = np.concatenate([st1.pos_A - st0.pos_A, dth], axis=1).ravel() * mask
     a1 = (D - dt * ed - dt**2 * (0.5 - b) * ar) / (b * dt**2)
     y1 = ed + dt * ((1 - g) * ar + g * a1)

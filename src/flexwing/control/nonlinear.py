@@ -46,9 +46,10 @@ from flexwing.control.plant import SENSOR_UNITS, Actuator, root_element, sensor_
 from flexwing.errors import CaseError
 from flexwing.linear.signals import section_resultant
 from flexwing.model.parts import Aircraft
-from flexwing.structure.assembly import mass_matrix, nodal_crv
+from flexwing.structure.assembly import mass_matrix
 from flexwing.structure.mass import mass_properties
 from flexwing.structure.modal import rigid_body_modes
+from flexwing.structure.rotations import rot_to_crv
 
 NONLINEAR_SENSORS = "q, az_cg, az_<f>, az_left_<f>, root_mx, tip_uz"
 
@@ -267,7 +268,7 @@ class ControllerInTheLoop:
 def beam_increment(ref, state) -> NDArray:
     """(6N,) increment from BeamState ``ref`` to ``state``: translations and the spins of
     R R_ref^T (the inverse of BeamState.updated)."""
-    spin = nodal_crv(state.R @ np.transpose(ref.R, (0, 2, 1)))
+    spin = rot_to_crv(state.R @ np.transpose(ref.R, (0, 2, 1)))
     return np.concatenate([state.pos_A - ref.pos_A, spin], axis=1).ravel()
 
 

@@ -41,7 +41,7 @@ class BeamState:
         """Apply an increment (6N,) of displacements and spatial spins."""
         d = dq.reshape(-1, 6)
         R = nodal_rotations(d[:, 3:]) @ self.R
-        return BeamState(self.pos_A + d[:, :3], rescale_crv(nodal_crv(R)))
+        return BeamState(self.pos_A + d[:, :3], rescale_crv(rot_to_crv(R)))
 
     def as_vector(self, structure: Structure) -> NDArray[np.float64]:
         """eta = (u, psi) per node, flattened (6N,)."""
@@ -53,11 +53,6 @@ def nodal_rotations(psi: NDArray) -> NDArray:
     if all_real(psi) and np.ndim(psi) == 2:
         return crv_to_rot_kernel(psi)
     return crv_to_rot(psi)
-
-
-def nodal_crv(R: NDArray) -> NDArray:
-    """The CRV (|psi| <= pi) of each nodal rotation (N, 3) (rotations.rot_to_crv, compiled)."""
-    return rot_to_crv(R)
 
 
 def reference_state(structure: Structure) -> BeamState:
