@@ -7,9 +7,15 @@ import pytest
 from numba import njit, prange
 
 from flexwing import threads
-from flexwing.aero import biot_savart, parallel
-from flexwing.aero.biot_savart import grid_induced_velocity, grid_normalwash_influence, ring_grids
-from flexwing.aero.lattice import rectangular_wing
+from flexwing.aero import parallel
+from flexwing.aero.biot_savart import (
+    grid_induced_velocity,
+    grid_normalwash_influence,
+    induced_velocity,
+    normalwash_influence,
+    ring_grids,
+)
+from flexwing.aero.lattice import Segments, rectangular_wing, ring_segments, with_images
 from flexwing.aero.parallel import claim, fetch_add, new_counter
 
 POOL = numba.config.NUMBA_NUM_THREADS
@@ -22,7 +28,7 @@ def _add_twice(counter, value):
 
 @njit(parallel=True)
 def _count_claims(n_rows, block, slots, counter):
-    """How often each row is claimed, and by how many claims a slot."""
+    """How often each row is claimed."""
     hits = np.zeros(n_rows, np.int64)
     for _ in prange(slots):
         first, end = claim(counter, block, n_rows)
@@ -79,7 +85,7 @@ def _run(fn, n_threads, block, monkeypatch):
     with monkeypatch.context() as mp:
         mp.setattr(threads, "SERIAL_BELOW", 0)
         mp.setattr(threads, "idle_cores", threads.cores)
-        mp.setattr(biot_savart, "rows_per_block", lambda *args: block)
+        mp.setattr(parallel, "rows_per_block", lambda *args: block)
         pool = numba.get_num_threads()
         numba.set_num_threads(n_threads)
         try:
@@ -90,7 +96,7 @@ def _run(fn, n_threads, block, monkeypatch):
 
 @pytest.mark.parametrize("n_points", [1, 3, 37, 64])  # fewer points than threads, ragged
 @pytest.mark.parametrize("block", [1, 4, 10, 100])  # a block over all the points
-def test_balanced_grid_kernels_equal_one_thread_bit_for_bit(n_points, block, rng, monkeypatch):
+def test_balanced_kernels_equal_one_thread_bit_for_bit(n_points, block, rng, monkeypatch):
     wing, zw = _lattice(rng)
     zetas, mirrors = [wing.zeta_A, zw], [True, True]
     grids = ring_grids(zetas, mirrors, 1e-6)
@@ -100,14 +106,23 @@ def test_balanced_grid_kernels_equal_one_thread_bit_for_bit(n_points, block, rng
     nrm = rng.normal(size=(n_points, 3))
     n_cols = 35 + 63
 
-    def both():
-        out = np.full((n_points, n_cols), np.nan)
-        return (grid_induced_velocity(pts, grids, gam),
-                grid_normalwash_influence(pts, nrm, grids, n_cols),
-                grid_normalwash_influence(pts, nrm, grids, n_cols, out=out))  # fmt: skip
+    seg = Segments.concat([with_images(ring_segments(wing.zeta_A), True),
+                           with_images(ring_segments(zw, offset=35), True)])  # fmt: skip
+    g = rng.normal(size=len(seg.a))
 
-    serial = _run(both, 1, 10**9, monkeypatch)  # one thread, one block: the serial path
+    def all_kernels():
+        out = np.full((n_points, n_cols), np.nan)
+        return (
+            grid_induced_velocity(pts, grids, gam),
+            grid_normalwash_influence(pts, nrm, grids, n_cols),
+            grid_normalwash_influence(pts, nrm, grids, n_cols, out=out),
+            induced_velocity(pts, seg.a, seg.b, g, 1e-6),
+            normalwash_influence(pts, nrm, seg.a, seg.b, seg.ring, seg.sign, n_cols, 1e-6),
+        )
+
+    serial = _run(all_kernels, 1, 10**9, monkeypatch)  # one thread, one block: the serial path
     for n_threads in sorted({1, min(2, POOL), min(3, POOL)}):
-        for ref, got in zip(serial, _run(both, n_threads, block, monkeypatch), strict=True):
+        got_all = _run(all_kernels, n_threads, block, monkeypatch)
+        for ref, got in zip(serial, got_all, strict=True):
             assert np.array_equal(ref, got)
             assert np.isfinite(got).all()

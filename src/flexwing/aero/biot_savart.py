@@ -21,13 +21,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
-import numba
 import numpy as np
 from numba import njit, prange
 from numpy.typing import NDArray
 
 from flexwing.aero.lattice import Segments, ring_segments, with_images
-from flexwing.aero.parallel import claim, new_counter, rows_per_block
+from flexwing.aero.parallel import claim, claims
 from flexwing.threads import numba_threads_for
 
 FOUR_PI_INV = 1.0 / (4.0 * np.pi)
@@ -83,42 +82,55 @@ def split_xyz(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def _induced_velocity(px, py, pz, ax, ay, az, bx, by, bz, gamma, core2):
+def _induced_velocity(px, py, pz, ax, ay, az, bx, by, bz, gamma, core2, slots, block, counter):
+    """(P, 3) velocity at the points, ``block`` points a claim (``parallel.claim``)."""
     n_p = px.shape[0]
     n_s = ax.shape[0]
     out = np.zeros((n_p, 3))
-    for i in prange(n_p):
-        vx = 0.0
-        vy = 0.0
-        vz = 0.0
-        for s in range(n_s):
-            k, cx, cy, cz = _segment_factor(
-                px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
-            )
-            k *= gamma[s]
-            vx += k * cx
-            vy += k * cy
-            vz += k * cz
-        out[i, 0] = vx
-        out[i, 1] = vy
-        out[i, 2] = vz
+    for _ in prange(slots):  # one slot a thread (numba's static schedule)
+        i0, i1 = claim(counter, block, n_p)
+        while i0 < n_p:
+            for i in range(i0, i1):
+                vx = 0.0
+                vy = 0.0
+                vz = 0.0
+                for s in range(n_s):
+                    k, cx, cy, cz = _segment_factor(
+                        px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+                    )
+                    k *= gamma[s]
+                    vx += k * cx
+                    vy += k * cy
+                    vz += k * cz
+                out[i, 0] = vx
+                out[i, 1] = vy
+                out[i, 2] = vz
+            i0, i1 = claim(counter, block, n_p)
     return out
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def _normalwash_influence(px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, core2, out):
+def _normalwash_influence(px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, core2, out,
+                          slots, block, counter):  # fmt: skip
+    """Fill out (P, R), ``block`` points a claim (``parallel.claim``), the washes' scratch
+    once a thread."""
     n_s = ax.shape[0]
-    for i in prange(px.shape[0]):
-        out[i, :] = 0.0  # each segment adds to two rings' columns
+    n_p = px.shape[0]
+    for _ in prange(slots):  # one slot a thread (numba's static schedule)
         w = np.empty(n_s)
-        for s in range(n_s):
-            k, cx, cy, cz = _segment_factor(
-                px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
-            )
-            w[s] = k * (cx * nx[i] + cy * ny[i] + cz * nz[i])
-        for s in range(n_s):
-            out[i, ring[s, 0]] += sign[s, 0] * w[s]
-            out[i, ring[s, 1]] += sign[s, 1] * w[s]
+        i0, i1 = claim(counter, block, n_p)
+        while i0 < n_p:
+            for i in range(i0, i1):
+                out[i, :] = 0.0  # each segment adds to two rings' columns
+                for s in range(n_s):
+                    k, cx, cy, cz = _segment_factor(
+                        px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+                    )
+                    w[s] = k * (cx * nx[i] + cy * ny[i] + cz * nz[i])
+                for s in range(n_s):
+                    out[i, ring[s, 0]] += sign[s, 0] * w[s]
+                    out[i, ring[s, 1]] += sign[s, 1] * w[s]
+            i0, i1 = claim(counter, block, n_p)
     return out
 
 
@@ -166,6 +178,7 @@ def induced_velocity(
             *split_xyz(b),
             np.ascontiguousarray(gamma, dtype=np.float64),
             float(core_radius) ** 2,
+            *claims(len(points), len(a)),
         )
 
 
@@ -220,6 +233,7 @@ def normalwash_influence(
             np.ascontiguousarray(sign, dtype=np.float64),
             float(core_radius) ** 2,
             out,
+            *claims(len(points), len(a)),
         )
 
 
@@ -948,15 +962,8 @@ def grid_induced_velocity(points: NDArray, grids: RingGrids, gamma: Sequence[NDA
         return _grid_induced_velocity(
             *split_xyz(points), grids.vx, grids.vy, grids.vz, grids.layout,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight * g,
-            *_claims(len(points), grids),
+            *claims(len(points), grids.n_plain),
         )  # fmt: skip
-
-
-def _claims(n_points: int, grids: RingGrids) -> tuple[int, int, NDArray]:
-    """(slots: the threads numba runs now, points a claim takes, a fresh claim counter) for a
-    grid kernel (``parallel.rows_per_block``: by cost, about BLOCK_COST evaluations a block)."""
-    slots = numba.get_num_threads()
-    return slots, rows_per_block(n_points, grids.n_plain, slots), new_counter()
 
 
 def _segment_strengths(grids: RingGrids, gamma: Sequence[NDArray]) -> NDArray:
@@ -1212,7 +1219,7 @@ def _float64_pass(px, py, pz, grids, gk, idx, v) -> NDArray:
     with numba_threads_for(len(idx) * grids.n_plain):
         v[idx] = _grid_induced_velocity(px[idx], py[idx], pz[idx], grids.vx, grids.vy,
                                         grids.vz, grids.layout, grids.core_den, grids.on_line,
-                                        gk, *_claims(len(idx), grids))  # fmt: skip
+                                        gk, *claims(len(idx), grids.n_plain))  # fmt: skip
     return v
 
 
@@ -1235,7 +1242,7 @@ def grid_normalwash_influence(
             *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
             grids.vx, grids.vy, grids.vz, grids.layout,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
-            grids.row_col, _first_writers(grids, n_cols), out, *_claims(len(points), grids),
+            grids.row_col, _first_writers(grids, n_cols), out, *claims(len(points), grids.n_plain),
         )  # fmt: skip
 
 

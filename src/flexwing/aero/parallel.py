@@ -11,6 +11,7 @@ most a thread can wait for another.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, types
 from numba.core import cgutils
@@ -27,6 +28,13 @@ def rows_per_block(n_rows: int, cost_per_row: float, n_threads: int) -> int:
     by_cost = int(BLOCK_COST // max(float(cost_per_row), 1.0))
     share = n_rows // (8 * max(int(n_threads), 1))
     return max(1, min(by_cost, share) if share >= 1 else 1)
+
+
+def claims(n_rows: int, cost_per_row: float) -> tuple[int, int, NDArray[np.int64]]:
+    """(slots: the threads numba runs now, rows a claim takes, a fresh counter): the last
+    arguments of a kernel whose rows are claimed (``rows_per_block``)."""
+    slots = numba.get_num_threads()
+    return slots, rows_per_block(n_rows, cost_per_row, slots), new_counter()
 
 
 def new_counter() -> NDArray[np.int64]:
