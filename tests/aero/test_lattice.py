@@ -7,7 +7,7 @@ from flexwing.aero.gust import free_stream
 from flexwing.aero.lattice import (
     collocation_points,
     rectangular_wing,
-    ring_normals,
+    ring_geometry,
     surface_grid,
 )
 from flexwing.aero.unsteady import UVLM
@@ -45,7 +45,7 @@ def test_beam_lattice_equals_rigid_rectangular_wing():
     assert g.zeta_A.shape == (5, 9, 3)
     assert np.allclose(g.zeta_A - [-0.25, 0, 0], ref.zeta_A)
     assert g.area == pytest.approx(4.0)
-    assert np.allclose(ring_normals(g.zeta_A), [0, 0, 1])
+    assert np.allclose(ring_geometry(g.zeta_A)[1], [0, 0, 1])
 
 
 def test_collocation_on_three_quarter_panel_chord():

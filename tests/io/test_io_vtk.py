@@ -154,12 +154,11 @@ def test_aeroelastic_lattice_has_circulation_pressure_and_a_wake(tmp_path, wing)
     dp = mesh.cell_data["pressure_jump"][0]
     assert np.all(dp > 0)  # positive lift everywhere at 2 deg
     # the pressure jumps integrate to the lift (free-stream Joukowski on the bound lines)
-    from flexwing.aero.lattice import ring_areas, ring_normals
+    from flexwing.aero.lattice import ring_geometry
 
     zeta = lattice_points(wing, r.state)[0]
-    lift = (dp.reshape(4, 8)[..., None] * ring_areas(zeta)[..., None] * ring_normals(zeta)).sum(
-        (0, 1)
-    )
+    _, normal, area = ring_geometry(zeta)
+    lift = (dp.reshape(4, 8)[..., None] * area[..., None] * normal).sum((0, 1))
     assert lift[2] == pytest.approx(r.aero.force_A[2], rel=0.02)
     assert len(w.points) == 2 * 9 and len(w.cells[0].data) == 8
     np.testing.assert_allclose(w.cell_data["gamma"][0], r.aero.gamma[0][-1])

@@ -44,12 +44,22 @@ def test_grid_points_and_velocities_match_the_numpy_formulas(aircraft):
         )
 
 
+def _numpy_ring_normals_areas(zeta):
+    """Unit normals (M, N, 3) and areas (M, N) from the diagonals' cross product, vectorised."""
+    d1 = zeta[1:, 1:] - zeta[:-1, :-1]
+    d2 = zeta[:-1, 1:] - zeta[1:, :-1]
+    n = cross(d1, d2)
+    size = np.linalg.norm(n, axis=-1, keepdims=True)
+    return n / size, 0.5 * np.linalg.norm(n, axis=-1)
+
+
 def test_ring_geometry_is_the_three_numpy_functions_bit_for_bit(aircraft):
     for g in aircraft_grids(aircraft, deflections={"left_inboard": -0.1}):
         c, n, a = lattice.ring_geometry(g.zeta_A)
+        normal, area = _numpy_ring_normals_areas(g.zeta_A)
         assert np.array_equal(c, lattice.collocation_points(g.zeta_A))
-        assert np.array_equal(n, lattice.ring_normals(g.zeta_A))
-        assert np.array_equal(a, lattice.ring_areas(g.zeta_A))
+        assert np.array_equal(n, normal)
+        assert np.array_equal(a, area)
 
 
 def test_kept_ring_numbering_is_read_only_and_the_same(aircraft):

@@ -56,13 +56,6 @@ class SurfaceGrid:
 # ring geometry
 
 
-def ring_diagonals(zeta: NDArray) -> tuple[NDArray, NDArray]:
-    """The two diagonals of every ring, (M, N, 3) each."""
-    d1 = zeta[1:, 1:] - zeta[:-1, :-1]
-    d2 = zeta[:-1, 1:] - zeta[1:, :-1]
-    return d1, d2
-
-
 def collocation_points(zeta: NDArray) -> NDArray:
     """Ring centres (M, N, 3): the mean of the four corners."""
     return 0.25 * (zeta[:-1, :-1] + zeta[:-1, 1:] + zeta[1:, :-1] + zeta[1:, 1:])
@@ -77,23 +70,10 @@ def cross(a: NDArray, b: NDArray) -> NDArray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
-def ring_normals(zeta: NDArray) -> NDArray:
-    """Unit normals (M, N, 3) from the diagonals' cross product."""
-    d1, d2 = ring_diagonals(zeta)
-    n = cross(d1, d2)
-    return n / np.linalg.norm(n, axis=-1, keepdims=True)
-
-
-def ring_areas(zeta: NDArray) -> NDArray:
-    """Ring areas (M, N): half the norm of the diagonals' cross product."""
-    d1, d2 = ring_diagonals(zeta)
-    return 0.5 * np.linalg.norm(cross(d1, d2), axis=-1)
-
-
 @njit(cache=True)
 def _ring_geometry_kernel(zeta):
-    """Collocation points, unit normals and areas of every ring (``collocation_points``,
-    ``ring_normals``, ``ring_areas`` in one pass, their order of operations)."""
+    """Collocation points (``collocation_points``), unit normals (the diagonals' cross product
+    d1 x d2 over its norm) and areas (half that norm) of every ring, in one pass."""
     m, n = zeta.shape[0] - 1, zeta.shape[1] - 1
     colloc, normal, area = np.empty((m, n, 3)), np.empty((m, n, 3)), np.empty((m, n))
     for i in range(m):
@@ -114,10 +94,8 @@ def _ring_geometry_kernel(zeta):
 
 def ring_geometry(zeta: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     """(collocation points (M, N, 3), unit normals (M, N, 3), areas (M, N)) of a ring grid: one
-    compiled pass for a real grid (the three numpy functions cost ~80 us a surface)."""
-    if zeta.dtype == np.float64:
-        return _ring_geometry_kernel(np.ascontiguousarray(zeta))
-    return collocation_points(zeta), ring_normals(zeta), ring_areas(zeta)
+    compiled pass (three vectorised numpy functions cost ~80 us a surface)."""
+    return _ring_geometry_kernel(np.ascontiguousarray(zeta, dtype=np.float64))
 
 
 @dataclass(frozen=True)

@@ -284,14 +284,15 @@ def write_lattice_vtu(
 def pressure_jump(zeta: ArrayLike, gamma: ArrayLike, V_inf_A: ArrayLike, rho: float) -> NDArray:
     """Pressure jump (M, N) of each ring, Pa: the Joukowski force rho (Gamma_ij - Gamma_i-1,j)
     V_inf x l_ij on the ring's leading segment l_ij, along the ring normal, per ring area."""
-    from flexwing.aero.lattice import ring_areas, ring_normals
+    from flexwing.aero.lattice import ring_geometry
 
     z = np.asarray(zeta, float)
     g = np.asarray(gamma, float).reshape(z.shape[0] - 1, z.shape[1] - 1)
     dg = np.diff(g, axis=0, prepend=0.0)
     lead = z[:-1, 1:] - z[:-1, :-1]
     force = rho * dg[..., None] * np.cross(np.asarray(V_inf_A, float), lead)
-    return np.einsum("ijk,ijk->ij", force, ring_normals(z)) / ring_areas(z)
+    _, normal, area = ring_geometry(z)
+    return np.einsum("ijk,ijk->ij", force, normal) / area
 
 
 def lattice_points(aircraft, state: BeamState, deflections: dict | None = None) -> list[NDArray]:
