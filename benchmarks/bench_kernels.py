@@ -115,17 +115,22 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
          lambda: grid_normalwash_influence(pts, nrm, wake_grid, nw, out=buf)),
     )  # fmt: skip
     pool = numba.get_num_threads()
+    one_thread = {}  # each case's result on one thread
     for n_threads in sorted({1, min(2, pool)}):
         numba.set_num_threads(n_threads)
         used = min(n_threads, threads.idle_cores())
         print(f"  {n_threads} thread{'s' if n_threads > 1 else ''} ({used} used by the policy "
               f"at load {os.getloadavg()[0]:.2f}):")  # fmt: skip
         for name, evals, fn in cases:
-            result = fn()
+            result = fn().copy()
             t = best_of(fn)
             rate = evals / t
+            same = one_thread.setdefault(name, result)
+            bits = "" if same is result else (", bit-identical to 1 thread"
+                                              if np.array_equal(result, same)
+                                              else ", NOT bit-identical to 1 thread")  # fmt: skip
             print(f"    {name:30s} {1e3 * t:8.1f} ms  {rate:.3g} evals/s  {evals / CPU_S[0]:.3g} "
-                  f"per CPU-s  ratio to target {rate / TARGET:.2f}")  # fmt: skip
+                  f"per CPU-s  ratio to target {rate / TARGET:.2f}{bits}")  # fmt: skip
             if name.endswith("(segments)"):
                 ref = result
             else:  # the segment list is the law as it was: the grid must equal it to round-off
