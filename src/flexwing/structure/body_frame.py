@@ -525,8 +525,7 @@ def step_residual(
     bo = prob.bodies
     # a free frame's inertial terms in one compiled body loop (the same sums; three calls of
     # ~30 us, each forming the bodies' masses, were a fifth of a residual)
-    fused = step.prescribed is None
-    if fused:
+    if step.prescribed is None:
         q_in, weight, P_A, H_A = step_inertia_kernel(
             R, x, y, a - g6, g6, bo.n1, bo.n2, bo.W, bo.Lam0, bo.M0
         )
@@ -544,9 +543,6 @@ def step_residual(
         S = _structural_tangent(prob, step, eta1, R, beta1, D, bd1, y, a - g6, K_ext)[0]
         return r, S, (scale_S, 0.0)
     # rigid rows (momentum form in G)
-    if not fused:
-        P_A, H_A = momenta(bo, x, R, y)
-        weight = _weight(bo, R, g6)
     P_G = C1 @ P_A
     H_G = _cross3(X1, P_G) + C1 @ H_A
     f_tot = f_ext + weight
