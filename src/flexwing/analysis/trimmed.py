@@ -640,8 +640,54 @@ def _pool(n: int) -> ProcessPoolExecutor:
         ctx = multiprocessing.get_context(_start_method())
         if ctx.get_start_method() == "forkserver":
             ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
-        _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx)
+        _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx, initializer=own_session)
     return _POOLS[n]
+
+
+AUTOGROUP = "/proc/sys/kernel/sched_autogroup_enabled"
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when its parent ends
+
+
+def sessions_share_cpu(path: str = AUTOGROUP) -> bool:
+    """Whether the scheduler shares the cores between sessions before the processes in each
+    (Linux autogroup: ``path`` reads 1): then a study's processes in one session together get
+    one session's part of a loaded machine."""
+    try:
+        with open(path) as f:
+            return f.read().strip() == "1"
+    except OSError:  # not Linux, or no autogroup
+        return False
+
+
+def own_session() -> None:
+    """A worker's initializer: where sessions share the cores (``sessions_share_cpu``), the
+    worker in a session of its own, so that the study's two processes are two sessions, as
+    they are two processes: beside one busy process of another session, this process and its
+    worker in one session shared that session's part, about one core between them (SFW study
+    at load 5: 0.53-0.65 cores in one session against 0.70-0.96 in two). The worker then ends
+    with its parent (``_end_with_parent``), which a signal to the parent's process group no
+    longer reaches."""
+    if not sessions_share_cpu() or not _end_with_parent():
+        return
+    if os.getppid() == 1:  # the parent ended before the signal was set: no study to serve
+        os._exit(0)
+    try:
+        os.setsid()
+    except OSError:  # a process group leader already: stays in its session
+        pass
+
+
+def _end_with_parent() -> bool:
+    """SIGKILL this process when its parent ends (Linux prctl PR_SET_PDEATHSIG); False where
+    that cannot be set."""
+    import ctypes
+    import signal
+
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 def start_workers(workers: int) -> None:
