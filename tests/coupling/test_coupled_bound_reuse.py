@@ -58,10 +58,11 @@ def test_shape_change_sees_strain_and_mirror_motion_not_translation(wing):
     (g,) = aircraft_grids(wing)
     z = g.zeta_A
     zd = g.zeta_dot_A
+    ref = unsteady._ShapeRef((g,))  # the bound AIC's geometry change from g
     shifted = moved(g, z + [1e-3, 0.0, 2e-3], zd)
-    assert unsteady._shape_change((g,), (shifted,)) == pytest.approx(0.0, abs=1e-12)
+    assert ref.change((shifted,)) == pytest.approx(0.0, abs=1e-12)
     stretched = moved(g, z * [1.0 + 1e-5, 1.0, 1.0], zd)  # chordwise: no sideways motion
-    assert unsteady._shape_change((g,), (stretched,)) == pytest.approx(1e-5, rel=1e-6)
+    assert ref.change((stretched,)) == pytest.approx(1e-5, rel=1e-6)
     sideways = moved(g, z + [0.0, 1e-6, 0.0], zd)
     side = min(np.linalg.norm(np.diff(z, axis=a), axis=-1).min() for a in (0, 1))
-    assert unsteady._shape_change((g,), (sideways,)) == pytest.approx(2e-6 / side, rel=1e-6)
+    assert ref.change((sideways,)) == pytest.approx(2e-6 / side, rel=1e-6)
