@@ -15,8 +15,8 @@ from flexwing.structure.assembly import (
     _element_arrays,
     add_matrix,
     add_vector,
+    element_dofs,
     internal_forces,
-    scatter_vector,
     sectional_loads,
 )
 from flexwing.structure.element import body_mass_A, element_forces, mass_blocks
@@ -129,7 +129,7 @@ def test_internal_forces_kernel_equals_the_numpy_path(structure, rng, rot):
     for _ in range(3):
         state = _random_state(structure, rng, rot)
         fe, stress = element_forces(*_element_arrays(structure, state))
-        ref = scatter_vector(structure, fe)
+        ref = add_vector(element_dofs(structure), structure.n_dof, fe)
         assert np.allclose(internal_forces(structure, state), ref, rtol=0,
                            atol=REL * np.abs(ref).max())  # fmt: skip
         assert np.allclose(sectional_loads(structure, state), stress, rtol=0,

@@ -122,10 +122,6 @@ def add_matrix(dofs: NDArray, n_dof: int, Ke: NDArray) -> sp.csr_matrix:
     return sp.csr_matrix((data, indices.copy(), indptr.copy()), shape=(n_dof, n_dof))
 
 
-def scatter_vector(structure: Structure, fe: NDArray) -> NDArray:
-    return add_vector(element_dofs(structure), structure.n_dof, fe)
-
-
 def scatter_matrix(structure: Structure, Ke: NDArray) -> sp.csr_matrix:
     return add_matrix(element_dofs(structure), structure.n_dof, Ke)
 
