@@ -168,7 +168,8 @@ class _Tracker:
     n_rigid: int
     rigid_share: float = RIGID_SHARE  # a root no elastic branch carries: followed above this
     omega_rigid_max: float = np.inf  # rad/s: the rigid roots searched below it (_search_disc)
-    arnoldi_k: int = 64  # eigenvalues the next search asks for: sized by the last one found
+    arnoldi_k: int = 64  # eigenvalues the first search asks for (``krylov_size``)
+    last_z: NDArray | None = None  # the eigenvalues the last search found
 
     def roots(self, V: float, rho: float) -> Roots:
         """The eigenvalues of the full discrete A at (V, rho) where a rigid-body root can be
@@ -179,11 +180,22 @@ class _Tracker:
             z = scipy.linalg.eigvals(ss.A, check_finite=False)
         else:
             sigma, radius = _search_disc(ss.dt, V, self.c_ref, self.omega_rigid_max)
-            z = _nearest_eigenvalues(ss.A, sigma, radius, self.arnoldi_k)
-            # the next search about as many (SFW: 55 at 24 m/s, then ~20): a Krylov space
-            # twice their number, not 129 vectors (53-72 ms a search against 135-174 ms)
-            self.arnoldi_k = max(ARNOLDI_MIN_K, int(1.25 * len(z)) + 4)
+            z = _nearest_eigenvalues(ss.A, sigma, radius, self.krylov_size(sigma, radius))
+            self.last_z = z
         return Roots(V, rho, z, ss.dt, n_states=ss.A.shape[0])
+
+    def krylov_size(self, sigma: float, radius: float) -> int:
+        """Eigenvalues a search in the disc |z - sigma| <= radius asks for: 1.25 times those of
+        the last search that lie in this disc, and 4 more (``arnoldi_k`` at the first). Counted
+        in z, not lambda: the lattice's aerodynamic roots, most of those found, keep their z
+        as the speed changes (lambda dt = lambda ds / V). (SFW: 55 found at 24 m/s, then 20
+        where 18 and 16 of the last lie in the disc: 26 and 24 asked for, not the 72 and 29
+        that 1.25 times the last count gave; the study's three searches 0.25-0.30 -> 0.17-0.23
+        CPU-s.) Too few: the search asks for more."""
+        if self.last_z is None:
+            return self.arnoldi_k
+        inside = int(np.count_nonzero(np.abs(self.last_z - sigma) <= radius))
+        return max(ARNOLDI_MIN_K, int(1.25 * inside) + 4)
 
     def qvec(self, r: Roots, i: int) -> NDArray:
         """Structural null vector of T(z_i) (right singular vector of the least singular value)."""
