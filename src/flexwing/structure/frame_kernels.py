@@ -2,8 +2,8 @@
 their spin tangent, the inertial accelerations in A, the attitude update of frame A, and the
 load transfer of a lattice.
 
-Same formulas, term for term, as the numpy they replace: ``inertia.momenta`` and
-``aero.mapping.transfer_loads`` keep theirs for complex input; the moving frame's
+Same formulas, term for term, as the numpy they replace: ``aero.mapping.transfer_loads`` keeps
+its T_f for complex input; ``inertia.momenta`` and the moving frame's
 (``body_frame.momentum_spin_tangent``, ``absolute_acceleration``, ``_FrameStep.frame`` and
 ``kinematics``) are only compiled, their vectorised forms the tests' oracles. On the lattices of
 a free-flight step (16-40 elements, a few hundred panels) those were per-call numpy overhead: a
