@@ -183,7 +183,7 @@ def trimmed_model(
     for V, (tr, _) in built.items():
         cache.trims.setdefault(V, tr)
     V0 = float(np.min(speeds))
-    ref = built[round(V0, 9)][1] if built else build(V0)
+    ref = built[round(V0, 9)][1] if round(V0, 9) in built else build(V0)
     sched = TrimmedModel(build, ref, _cache_size(ref, len(speeds)), reference_speed=V0,
                          coming=coming)  # fmt: skip
     for V in np.round(np.sort(speeds), 9):  # in speed order: the cache keeps the latest
@@ -222,44 +222,61 @@ class TrimmedModel(ScheduledModel):
 def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
                    workers: int, folder: str | None = None, starts: dict | None = None,
                    basis: LinearBeam | None = None, shared: tuple[str, float] | None = None,
+                   down: NDArray | None = None, keep: bool = False,
                    ) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
     """Trim over ``speeds`` by continuation (trim_sweep from the last trim, TRIM_BATCH speeds a
     call) and the model about every trim: one worker's share of ``prebuilt``, with its share of
     the threads; ``starts`` ({V: trim}): each speed trimmed alone from its own start instead.
     With a ``folder``, each (trim, model) is written there as soon as it is built (``_post``;
-    the list returned is then empty), and a continuation run claims each speed before it builds
-    its model (``_claim``), ending where the parent has claimed the rest (``_Prebuild.steal``).
-    ``shared`` (folder, V): the continuation's start stiffness is the study's one, at V, built
-    with the other processes (``_start_stiffness``) instead of by each alone."""
+    the list returned is then empty; ``keep``: returned, not written), and a continuation run
+    claims each speed before it builds its model (``_claim``), ending where another process
+    has claimed the rest (``_Prebuild.steal``). ``down``: speeds (descending) built first the
+    same way, from the top of this process's run down to where the parent, building them
+    upwards, has claimed (``_Prebuild``: the first worker run), the continuation over
+    ``speeds`` then started from its first trim. ``shared`` (folder, V): a continuation from
+    the undeformed aircraft takes the study's start stiffness at V, built with the other
+    processes (``_start_stiffness``) instead of by each alone."""
     out: list[tuple[TrimResult, CoupledModel]] = []
-    batch = 1 if starts else TRIM_BATCH
     with worker_threads(workers):
         if basis is None:
             basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
         problem = trim_problem(aircraft, None, 0)  # one for every trim_sweep call below
-        tr = None
-        for k in range(0, len(speeds), batch):
-            run = speeds[k : k + batch]
-            claims = folder is not None and not starts
-            if starts:
-                tr = starts[round(float(speeds[k]), 9)]
-            elif claims:
-                run = _unclaimed(folder, run)
-            if not len(run):
-                break
-            own = tr is not None or shared is None  # from the last trim, or alone
-            K_a1 = None if own else _start_stiffness(aircraft, rho, *shared, problem)
-            trims = trim_sweep(aircraft, run, rho, start=tr, aero_stiffness_1pa=K_a1,
-                               rigid_lift=False, problem=problem)  # fmt: skip
-            for V, tr in zip(run, trims, strict=True):
-                if claims and not _claim(folder, V):
-                    return out  # this speed and the rest are the parent's
-                m = model_about_trim(aircraft, tr, basis, *opts)
-                if folder is None:
-                    out.append((tr, m))
-                else:
-                    _post(folder, float(V), tr, m)
+        run = (aircraft, rho, basis, opts, problem, folder, shared, keep, out)
+        first = _continued(*run, np.asarray([] if down is None else down, float), None)
+        _continued(*run, speeds, first, starts)
     return out
+
+
+def _continued(aircraft: Aircraft, rho: float, basis: LinearBeam, opts: tuple, problem,
+               folder: str | None, shared: tuple[str, float] | None, keep: bool, out: list,
+               speeds: NDArray, start: TrimResult | None, starts: dict | None = None,
+               ) -> TrimResult | None:  # fmt: skip
+    """``_trimmed_chunk``'s continuation over ``speeds`` from ``start`` (None: the undeformed
+    aircraft), the (trim, model) of each appended to ``out`` or posted; its first trim."""
+    batch, tr, first = (1 if starts else TRIM_BATCH), start, None
+    claims = folder is not None and not starts
+    for k in range(0, len(speeds), batch):
+        run = speeds[k : k + batch]
+        if starts:
+            tr = starts[round(float(speeds[k]), 9)]
+        elif claims:
+            run = _unclaimed(folder, run)
+        if not len(run):
+            break
+        own = tr is not None or shared is None  # from the last trim, or alone
+        K_a1 = None if own else _start_stiffness(aircraft, rho, *shared, problem)
+        trims = trim_sweep(aircraft, run, rho, start=tr, aero_stiffness_1pa=K_a1,
+                           rigid_lift=False, problem=problem)  # fmt: skip
+        for V, tr in zip(run, trims, strict=True):
+            if claims and not _claim(folder, V):
+                return first  # this speed and the rest are another process's
+            first = tr if first is None else first
+            m = model_about_trim(aircraft, tr, basis, *opts)
+            if folder is None or keep:
+                out.append((tr, m))
+            else:
+                _post(folder, float(V), tr, m)
+    return first
 
 
 def _claim(folder: str, V: float) -> bool:
@@ -420,6 +437,17 @@ def _runs(speeds: NDArray, workers: int) -> list[NDArray]:
     return [speeds[:n0], *np.array_split(speeds[n0:], workers - 1)]
 
 
+def _shared_top(runs: list[NDArray]) -> list[NDArray]:
+    """``_runs`` with this process's run as long again, from the bottom of the first worker
+    run (which keeps a speed at least): that worker builds it from its top down, this
+    process from its bottom up (``_Prebuild``), so at equal rates they meet where ``_runs``
+    cut it, and a worker faster than this process builds more of it, a slower one less."""
+    if len(runs) < 2:
+        return runs
+    extra = min(len(runs[0]), len(runs[1]) - 1)
+    return [np.concatenate([runs[0], runs[1][:extra]]), runs[1][extra:], *runs[2:]]
+
+
 def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
              workers: int) -> dict[float, tuple[TrimResult, CoupledModel]]:  # fmt: skip
     """{V: (trim, model)} at every speed: the ascending speeds cut into ``workers`` contiguous
@@ -433,28 +461,33 @@ def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts
 
 
 class _Prebuild:
-    """``prebuilt`` in flight: this process's run built at once (``here``); the worker runs
-    each write every (trim, model) as it is built (``_post``), which ``take`` waits for, so
-    the roots of the first speeds are followed while the worker builds the next. A run whose
-    worker died is built in this process (and the pool replaced)."""
+    """``prebuilt`` in flight: this process's run built at once (``here``), up to where the
+    first worker run, building it from its top down first (but its first speed), has claimed
+    (``down``: that worker's, so a worker faster than this process builds more of it); the
+    worker runs each write every (trim, model) as it is built (``_post``), which ``take``
+    waits for, so the roots of the first speeds are followed while the worker builds the
+    next. A run whose worker died is built in this process (and the pool replaced)."""
 
     def __init__(self, aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int,
                  opts: tuple, workers: int) -> None:  # fmt: skip
         speeds = np.sort(np.asarray(speeds, float))
         self.workers = max(1, min(int(workers), len(speeds)))
         self.order = [round(float(V), 9) for V in speeds]
-        runs = _runs(speeds, self.workers)
+        runs = _shared_top(_runs(speeds, self.workers))
         self.args = [(aircraft, run, rho, n_modes, opts, self.workers) for run in runs]
         self.folder = _file_folder() if self.workers > 1 else None
         self.shared = shared = None if self.folder is None else (self.folder, float(speeds[0]))
         self.ended: list[float] = []  # perf_counter when each worker run ended
         self.futures: list = []  # the worker runs', submitted while this process works
         self._submitting = None  # the thread submitting them while a pool starts
+        down = runs[0][1:][::-1]  # this process's run but its first speed (the reference),
+        # which the first worker run builds from its top down until it meets this process's
+        # claims (``_trimmed_chunk``)
         if self.workers > 1 and _quick_start(self.workers - 1):
-            self._submit_runs(self.args[1:], None, shared)
+            self._submit_runs(self.args[1:], None, shared, down)
         elif self.workers > 1:  # a forkserver's start waits for its imports
             self._submitting = threading.Thread(
-                target=self._submit_runs, args=(self.args[1:], None, shared), daemon=True
+                target=self._submit_runs, args=(self.args[1:], None, shared, down), daemon=True
             )
             self._submitting.start()
         self.run_of = {round(float(V), 9): k for k, a in enumerate(self.args[1:])
@@ -465,8 +498,12 @@ class _Prebuild:
                                  n_modes)  # fmt: skip
         t0 = time.perf_counter()
         self.here = {round(float(tr.speed_ms), 9): (tr, m) for tr, m in
-                     _trimmed_chunk(*self.args[0], basis=self.basis, shared=shared)}  # fmt: skip
+                     _trimmed_chunk(*self.args[0], folder=self.folder, basis=self.basis,
+                                    shared=shared, keep=True)}  # fmt: skip
         self._built_s = (time.perf_counter() - t0) / max(1, len(self.here))
+        # the top of this process's run that the first worker run claimed: its, to take
+        self.down = [V for V in map(float, runs[0]) if round(V, 9) not in self.here]
+        self.run_of.update({round(V, 9): 0 for V in self.down})
         self.trims = {V: tr for V, (tr, _) in self.here.items()}  # every trim known here
         self.stolen = 0  # speeds of the first worker run built here (``steal``)
         self.waited_s = 0.0  # wall time this process waited for a worker's model
@@ -479,15 +516,17 @@ class _Prebuild:
             weakref.finalize(self, shutil.rmtree, self.folder, True)
 
     def _submit_runs(self, runs: list[tuple], starts: dict | None,
-                     shared: tuple[str, float] | None) -> None:  # fmt: skip
+                     shared: tuple[str, float] | None, down: NDArray | None = None,
+                     ) -> None:  # fmt: skip
         """The worker runs submitted to ``_pool`` (on a thread: the first study in a process
-        waits here for the pool to start); a run that cannot be submitted is left without a
-        future (None: ``take`` builds it here)."""
-        for a in runs:
-            f = None
+        waits here for the pool to start), the first with ``down`` (``_trimmed_chunk``); a
+        run that cannot be submitted is left without a future (None: ``take`` builds it
+        here)."""
+        for i, a in enumerate(runs):
+            f, first = None, down if i == 0 else None
             try:
                 f = _pool(self.workers - 1).submit(_trimmed_chunk, *a, self.folder, starts,
-                                                   None, shared)  # fmt: skip
+                                                   None, shared, first)  # fmt: skip
             except (BrokenProcessPool, OSError, RuntimeError):  # no process could start
                 _POOLS.pop(self.workers - 1, None)
             finally:
@@ -568,7 +607,8 @@ class _Prebuild:
             if not _claim(self.folder, Vk):
                 self.run_claimed = True
                 return False
-            start = self.trims[min(self.trims, key=lambda v: abs(v - Vk))]
+            near = min(self.trims, key=lambda v: abs(v - Vk), default=None)
+            start = None if near is None else self.trims[near]  # None: from the undeformed
             a = self.args[0]
             t0 = time.perf_counter()
             ((tr, m),) = _trimmed_chunk(a[0], np.array([float(V)]), *a[2:], None, {Vk: start},
@@ -604,7 +644,7 @@ class _Prebuild:
         """Run k's speeds still to come (``key`` and those not yet taken): what its worker
         wrote, the rest built in this process (``late``)."""
         todo = []
-        for V in self.args[1 + k][1]:
+        for V in [*(self.down if k == 0 else []), *self.args[1 + k][1]]:
             Vk = round(float(V), 9)
             if Vk == key or self.run_of.get(Vk) == k:
                 self.run_of.pop(Vk, None)
