@@ -81,3 +81,25 @@ def test_a_worker_in_its_own_session_ends_with_its_parent():
             break
         time.sleep(0.05)
     assert _state(pid) in ("gone", "Z", "X")
+
+
+_INTERRUPTED = """
+import os, time
+from flexwing.analysis import trimmed
+pool = trimmed._pool(1)
+print(pool.submit(os.getpid).result(), flush=True)
+pool.submit(time.sleep, 600)  # a worker run in flight
+raise KeyboardInterrupt  # a Ctrl-C that reaches this process only (the worker's own session)
+"""
+
+
+def test_an_interrupted_parent_exits_without_waiting_for_its_worker():
+    run = subprocess.run([sys.executable, "-c", _INTERRUPTED], capture_output=True, text=True,
+                         timeout=120)  # fmt: skip  # waiting for the run: the 600 s sleep
+    assert "KeyboardInterrupt" in run.stderr
+    pid = int(run.stdout.split()[0])
+    for _ in range(200):  # ended at the parent's exit (its pool's exit hook), 10 s at most
+        if _state(pid) in ("gone", "Z", "X"):
+            break
+        time.sleep(0.05)
+    assert _state(pid) in ("gone", "Z", "X")

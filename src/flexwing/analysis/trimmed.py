@@ -680,8 +680,29 @@ def _pool(n: int) -> ProcessPoolExecutor:
         ctx = multiprocessing.get_context(_start_method())
         if ctx.get_start_method() == "forkserver":
             ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
+        if not _POOLS:
+            _at_exit_before_pools(_end_workers)
         _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx, initializer=own_session)
     return _POOLS[n]
+
+
+def _at_exit_before_pools(fn) -> None:
+    """Call fn at this process's exit before concurrent.futures waits for its pools' running
+    calls (its exit hook, registered when it was imported, runs after those registered later:
+    threading's exit hooks run last first); no-op where that hook cannot be had."""
+    register = getattr(threading, "_register_atexit", None)
+    if register is not None:
+        register(fn)
+
+
+def _end_workers() -> None:
+    """End the workers of every pool at this process's exit: a worker in a session of its own
+    (``own_session``) no longer gets the terminal's Ctrl-C, and the exit would wait for it to
+    finish its run (SFW study interrupted after 0.7-1.5 s: the exit 0.2-0.3 s with the worker in
+    this session, 2.9-3.0 s in its own); its run serves no one now."""
+    for pool in list(_POOLS.values()):
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.kill()
 
 
 AUTOGROUP = "/proc/sys/kernel/sched_autogroup_enabled"
