@@ -103,3 +103,21 @@ def test_an_interrupted_parent_exits_without_waiting_for_its_worker():
             break
         time.sleep(0.05)
     assert _state(pid) in ("gone", "Z", "X")
+
+
+_FORKED_ON_A_THREAD = """
+import os, threading
+from flexwing.analysis import trimmed
+pids = []
+thread = threading.Thread(target=lambda: pids.append(trimmed._pool(1).submit(os.getpid).result()))
+thread.start()
+thread.join()  # the thread that forked the kept pool has ended
+print(pids[0], trimmed._pool(1).submit(os.getpid).result(timeout=60), flush=True)
+"""
+
+
+def test_a_pool_forked_on_a_thread_outlives_that_thread():
+    run = subprocess.run([sys.executable, "-c", _FORKED_ON_A_THREAD], capture_output=True,
+                         text=True, check=True, timeout=120)  # fmt: skip
+    first, later = map(int, run.stdout.split())
+    assert first == later  # the same worker serves the next call

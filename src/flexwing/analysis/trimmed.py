@@ -682,8 +682,18 @@ def _pool(n: int) -> ProcessPoolExecutor:
             ctx.set_forkserver_preload(["flexwing.analysis.trimmed"])
         if not _POOLS:
             _at_exit_before_pools(_end_workers)
-        _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx, initializer=own_session)
+        init = own_session if _parent_outlives_thread(ctx.get_start_method()) else None
+        _POOLS[n] = ProcessPoolExecutor(n, mp_context=ctx, initializer=init)
     return _POOLS[n]
+
+
+def _parent_outlives_thread(start_method: str) -> bool:
+    """Whether a pool's workers started now from this thread may end with their parent
+    (``own_session``): the kernel's PR_SET_PDEATHSIG follows the thread that forked, not the
+    process, so the workers of a pool forked (or spawned) on another thread than the main one
+    would be killed when that thread ends (the kept pool then broken at the next study); a
+    forkserver's workers are the server's children."""
+    return start_method == "forkserver" or threading.current_thread() is threading.main_thread()
 
 
 def _at_exit_before_pools(fn) -> None:
