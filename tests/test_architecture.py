@@ -27,7 +27,7 @@ PACKAGE = "flexwing"
 # docs/architecture.md: a case becomes an Aircraft (model, cases), the solvers work on it
 # (structure, aero), coupling joins them, linear builds the state space, analysis reads
 # stability off it, plot and io present results, sweep repeats analyses and cli drives it all.
-BASE = {"errors", "limits", "checks", "threads", "progress"}
+BASE = {"errors", "limits", "checks", "threads", "progress", "interrupt"}
 # fmt: off
 LAYERS: dict[str, set[str]] = {
     "errors": set(),
@@ -35,6 +35,7 @@ LAYERS: dict[str, set[str]] = {
     "checks": set(),
     "threads": set(),
     "progress": set(),
+    "interrupt": set(),
     "model": set(),
     "cases": {"model"},
     "run": {"io"},

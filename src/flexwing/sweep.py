@@ -43,6 +43,7 @@ import numpy as np
 
 from flexwing import checks
 from flexwing.errors import CaseError, FlexwingError
+from flexwing.interrupt import sigint_flag
 from flexwing.io.atomic import atomic_path, atomic_write_text, plain
 from flexwing.progress import progress_bar
 
@@ -964,29 +965,6 @@ class SweepInterrupted(KeyboardInterrupt):
         )
 
 
-@contextlib.contextmanager
-def _sigint_flag() -> Iterator[threading.Event]:
-    """SIGINT sets the event instead of raising KeyboardInterrupt wherever the main thread is
-    (inside a Dask callback it can be swallowed); the run loop polls it. A second SIGINT raises
-    at once. Nothing is installed off the main thread or where SIGINT is ignored."""
-    stop = threading.Event()
-    previous = signal.getsignal(signal.SIGINT)
-    if threading.current_thread() is not threading.main_thread() or previous == signal.SIG_IGN:
-        yield stop
-        return
-
-    def on_sigint(signum: int, frame: Any) -> None:
-        if stop.is_set():
-            raise KeyboardInterrupt
-        stop.set()
-
-    signal.signal(signal.SIGINT, on_sigint)
-    try:
-        yield stop
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _local_cluster(n_workers: int, dashboard_address: str = DASHBOARD_ADDRESS) -> Any:
     from dask.distributed import LocalCluster
 
@@ -1367,7 +1345,7 @@ def run_sweep(
         n_reused = len(keys) - len(todo)
         n_failed = sum(r["status"] != "done" for r in records.values())
         try:
-            with _sigint_flag() as stop:
+            with sigint_flag() as stop:
                 if scheduler == INLINE:
                     stream = _run_inline(todo, spec, entry, files)
                 else:

@@ -44,11 +44,19 @@ def flexwing(*args: str, **kw) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, env=ENV, capture_output=True, text=True, timeout=900, **kw)
 
 
+def default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default action."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def interrupted(args: list[str], out: Path, sig: int) -> int:
     """Start ``flexwing ARGS --out OUT``, send ``sig`` once its first checkpoint exists (it
     must still be running then) and return its exit status."""
     cmd = [sys.executable, "-m", "flexwing", *args, "--out", str(out)]
-    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # SIGINT as a terminal's Ctrl-C gives it: a test run started in the background of a
+    # non-interactive shell inherits SIGINT ignored, and the child would then finish its run
+    proc = subprocess.Popen(cmd, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=default_sigint)  # fmt: skip
     ckpt = out / "history.h5.checkpoint.h5"
     deadline = time.monotonic() + 600
     while not ckpt.exists() and proc.poll() is None and time.monotonic() < deadline:

@@ -97,8 +97,10 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
     res, newton)``, ``record(m, loads, sub, res, newton)`` one history row (appended to
     ``rows``), ``arrays(m)`` the checkpoint state. Rows stream to the history file, checkpoints
     are written atomically every ``files.checkpoint_every`` steps and at the end; a failed step
-    (``StepFailed``) saves the last good state and raises ``failure(m, fail, where)``.
+    (``StepFailed``) saves the last good state and raises ``failure(m, fail, where)``. Ctrl-C
+    stops the march between two steps, with a checkpoint of the last one (``interrupt``).
     Dense work runs on one BLAS thread (small solves: faster, and far faster shared)."""
+    from flexwing.interrupt import sigint_flag
     from flexwing.io import history as hio
     from flexwing.threads import blas_threads
 
@@ -112,9 +114,14 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
             f.checkpoint, arrays(m), rows, f.parameters, records=f.records, **failed
         )
 
-    with blas_threads(1), time_bar(progress, n_steps * dt, m.k * dt, label) as advance:
+    bar = time_bar(progress, n_steps * dt, m.k * dt, label)
+    with blas_threads(1), sigint_flag() as stop, bar as advance:
         try:
             while m.k < n_steps:
+                if stop.is_set():  # Ctrl-C: stop between steps, the state kept whole
+                    if f.checkpoint is not None:
+                        checkpoint(m)
+                    raise KeyboardInterrupt(f"interrupted after step {m.k}")
                 try:
                     new, loads, sub, res, newton = step(m)
                 except StepFailed as fail:

@@ -1,0 +1,36 @@
+"""Ctrl-C taken at a safe point: SIGINT sets a flag that a run loop polls between its steps.
+
+Python raises KeyboardInterrupt wherever the main thread happens to be; inside a finalizer or a
+weakref callback (h5py's object registry, a Dask callback) it is printed as "Exception
+ignored" and swallowed, and the run goes on to its end as if never interrupted. A loop that
+polls the flag stops where its state is whole, keeps its work and then raises."""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+
+@contextlib.contextmanager
+def sigint_flag() -> Iterator[threading.Event]:
+    """SIGINT sets the event instead of raising KeyboardInterrupt; a second SIGINT raises at
+    once. Nothing is installed off the main thread or where SIGINT is ignored."""
+    stop = threading.Event()
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or previous == signal.SIG_IGN:
+        yield stop
+        return
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, previous)

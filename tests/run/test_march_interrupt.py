@@ -1,0 +1,29 @@
+"""Ctrl-C stops a march between two steps (``flexwing.interrupt``): the step in flight ends,
+no later step starts, and the terminal's SIGINT handler is back afterwards."""
+
+import os
+import signal
+from types import SimpleNamespace
+
+import pytest
+
+from flexwing.run.march import MarchFiles, march
+
+
+def test_a_sigint_during_a_step_stops_the_march_after_that_step():
+    taken = []
+
+    def step(m):
+        taken.append(m.k + 1)
+        if m.k + 1 == 3:
+            os.kill(os.getpid(), signal.SIGINT)  # as Ctrl-C, in the middle of step 3
+        return SimpleNamespace(k=m.k + 1, state=None, uv=None), None, 1, [0.0], 1
+
+    files = MarchFiles(None, None, {}, {})
+    before = signal.getsignal(signal.SIGINT)
+    m0 = SimpleNamespace(k=0, state=None, uv=None)
+    with pytest.raises(KeyboardInterrupt, match="after step 3"):
+        march(m0, 10, 0.1, step, lambda m, *a: {"time_s": m.k * 0.1}, lambda m: {}, [], [],
+              files, None)  # fmt: skip
+    assert taken == [1, 2, 3]
+    assert signal.getsignal(signal.SIGINT) is before
