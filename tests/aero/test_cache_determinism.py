@@ -1,14 +1,14 @@
 """The Biot-Savart kernels give the same bits whether numba compiles them in the process (an
 empty cache) or loads them from its cache.
 
-Known to fail (xfail, strict): a ``parallel=True`` kernel's loop body is compiled by numba into
+Why they could differ: a ``parallel=True`` kernel's loop body is compiled by numba into
 a library of its own, optimised and loaded into the JIT first; the kernel's library links a
 copy of it and optimises it again, and only that copy goes into the cache. The compiling
 process runs the first (the JIT resolves the copy's weak symbol to it), a process loading from
 the cache the second; under ``fastmath`` ``reassoc`` the second optimisation re-associates and
 fuses the sums differently (1.8e-15 in most entries of the SFW's bound normal-wash matrix).
-Of the kernels here only ``_normalwash_influence`` differs now; its fastmath without
-``reassoc`` (it has no reduction to vectorise) makes it agree, at no cost in its speed.
+Of the kernels here only ``_normalwash_influence`` differed; its fastmath is now without
+``reassoc`` (it has no reduction to vectorise), which makes it agree at no cost in its speed.
 """
 
 from __future__ import annotations
@@ -70,10 +70,8 @@ def test_warm_runs_bit_identical(digests):
 
 KERNELS = ("induced_velocity", "normalwash_influence", "grid_induced_velocity",
            "grid_normalwash_influence")  # fmt: skip
-REASON = "aero.biot_savart._normalwash_influence: fastmath reassoc in a cached prange body"
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=REASON)
 def test_cold_equals_warm(digests):
     pairs = zip(KERNELS, digests["cold"], digests["warm"], strict=True)
     differ = [k for k, c, w in pairs if c != w]

@@ -33,6 +33,10 @@ FOUR_PI_INV = 1.0 / (4.0 * np.pi)
 _TINY = 1e-30
 ON_LINE = 1e-20  # |r1 x r2|^2 / |r0|^4 below which a point is on the segment's line
 _FM = {"reassoc", "contract", "arcp", "nsz"}
+# without reassoc where a prange body has no sum to vectorise: numba runs the body it compiled
+# in the process, a later process the copy re-optimised for its cache, and reassoc lets the
+# two orders differ (tests/aero/test_cache_determinism.py)
+_FM_ORDERED = {"contract", "arcp", "nsz"}
 
 
 @njit(inline="always", fastmath=_FM)
@@ -109,7 +113,7 @@ def _induced_velocity(px, py, pz, ax, ay, az, bx, by, bz, gamma, core2, slots, b
     return out
 
 
-@njit(parallel=True, cache=True, fastmath=_FM)
+@njit(parallel=True, cache=True, fastmath=_FM_ORDERED)
 def _normalwash_influence(px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, core2, out,
                           slots, block, counter):  # fmt: skip
     """Fill out (P, R), ``block`` points a claim (``parallel.claim``), the washes' scratch
