@@ -222,7 +222,7 @@ def compile_times() -> None:
 
 
 STEADY_TARGET_S = 0.1  # the warm 2048-panel steady solve (issue 19)
-PTERA_STEADY_S = 1.63  # PteraSoftware 5.1 steady, the same 2048-panel wing, on this machine
+PTERA_STEADY_S = 1.63  # PteraSoftware 5.1 steady, the same 2048-panel wing, Zen 3 machine
 
 
 def steady(m=16, n=128) -> None:
@@ -247,7 +247,7 @@ def steady(m=16, n=128) -> None:
     err = np.abs(gamma - direct).max() / np.abs(direct).max()
     print(f"  steady VLM solve {m * n} panels ({m} x {n}): {t:.3f} s warm (CPU {cpu:.3f} s), "
           f"target < {STEADY_TARGET_S} s: ratio {t / STEADY_TARGET_S:.2f} (CPU "
-          f"{cpu / STEADY_TARGET_S:.2f}); PteraSoftware {PTERA_STEADY_S} s / this "
+          f"{cpu / STEADY_TARGET_S:.2f}); PteraSoftware {PTERA_STEADY_S} s (Zen 3 machine) / this "
           f"{PTERA_STEADY_S / t:.0f}x; Gamma against the LU of the same AIC: {err:.1e} "
           "of its largest")  # fmt: skip
     alpha = np.arctan2(V[2], V[0])

@@ -8,7 +8,8 @@ Then the issue-19 problem, SHARPy's Pazy static coupled case like for like
 lattice of 1024 rings; 50 m/s, alpha 7 deg, rho 1.225, gravity on): wall and CPU seconds
 (time.process_time, one thread) of the fixed point and the quasi-Newton coupled solve, minimum
 of --repeat interleaved runs, load iterations, the tip deflection against SHARPy's, the 1 s
-target and the ratio to SHARPy 2.4's 11.1 s on this machine (docs/performance.md).
+target and the ratio to SHARPy 2.4's 11.1 s (measured on the Zen 3 machine of 23 Dec 2026, not
+re-run on the Zen 5 of 24 Dec, where this solve is ~1.8x faster: docs/performance.md).
 
 Run: python benchmarks/bench_static_aeroelastic.py [--blas-threads N] [--pazy-only]
 
@@ -85,7 +86,7 @@ def ricketts_doggett_wing(repeat: int) -> None:
     print(f"  q_D DI {d.q_divergence_pa:.1f} Pa, linear {d.q_divergence_linear_pa:.1f} Pa")
 
 
-SHARPY_PAZY_S = 11.1  # SHARPy 2.4 StaticCoupled, Pazy M16 N64, this machine (issue 19)
+SHARPY_PAZY_S = 11.1  # SHARPy 2.4 StaticCoupled, Pazy M16 N64, on the Zen 3 machine (issue 19)
 SHARPY_PAZY_TIP_Z = 0.20343  # m, tests/fixtures/sharpy/README.md
 TARGET_S = 1.0
 
@@ -134,8 +135,8 @@ def pazy(repeat: int) -> None:
             f"  {m:13s} CPU {cpu:6.3f} s  wall {wall:6.3f} s  {r.iterations:3d} load iterations"
             f"  tip z {tip:.5f} m (SHARPy {SHARPY_PAZY_TIP_Z}, {off:+.1f} %)\n"
             f"  {'':13s} target {TARGET_S:g} s: CPU/target {cpu / TARGET_S:.2f}, wall/target "
-            f"{wall / TARGET_S:.2f}; SHARPy {SHARPY_PAZY_S} s is {SHARPY_PAZY_S / cpu:.1f}x the "
-            f"CPU, {SHARPY_PAZY_S / wall:.1f}x the wall"
+            f"{wall / TARGET_S:.2f}; SHARPy {SHARPY_PAZY_S} s (Zen 3 machine) is "
+            f"{SHARPY_PAZY_S / cpu:.1f}x the CPU, {SHARPY_PAZY_S / wall:.1f}x the wall"
         )
     a, b = (times[m][-1][2].state.as_vector(wing.structure) for m in methods)
     print(f"  the two answers differ by {np.abs(a - b).max() / np.abs(a).max():.1e} of max |q|")
