@@ -24,7 +24,8 @@ import numba
 # at ~3e8 evaluations a core-second (~5 ms of work); the coupled step's calls replayed on the
 # Zen 5 one run 1.0e9-1.7e9 a CPU-second above 2e6 (1.2-2 ms of a core; 24 Dec, load 5.5,
 # the kernels of the working tree at 14:45 UTC).
-# Where two threads pay on two idle cores: benchmarks/bench_threads.py (not yet taken idle).
+# Where two threads pay on two idle cores: benchmarks/bench_threads.py (one idle run so far,
+# at odds with the clamped benchmark's idle gain from them: docs/performance.md).
 # On a loaded machine waking a second thread costs a scheduler slice (measured: the R&D
 # reference-loading jacobian, 2 ms on one thread, took 60 ms on two at load 7): idle_cores.
 SERIAL_BELOW = 2_000_000
