@@ -13,11 +13,13 @@ The SFW trimmed at 30 m/s (rho = 1.225), a 1-deg elevon step on top of the trim 
 
 Per lattice: the minimum over 3 interleaved runs of the CPU (time.process_time, run with
 OMP/NUMBA/OPENBLAS threads = 1) and wall seconds per step, against the 50 ms target and SHARPy's
-0.32 s per step of its HALE (SHARPy 2.4, this machine); sub-iterations and Newton iterations per
-step. ``--mesh-study`` adds the older table: elements per wing 10, 20, 40 on M = 8 and M = 4, 8,
-16 on 20 elements, with the peak memory (tracemalloc, a separate 2-step run: it slows Python
-severalfold). Numba compiles in a one-step warm-up run first. The load average is printed: on a
-shared machine the wall-clock figures scale with it.
+0.32 s per step of its HALE (SHARPy 2.4 on the Zen 3 machine of 23 Dec 2026, not re-run on the
+Zen 5 of 24 Dec, where flexwing's own step is 2.4-2.6x faster; on the one machine the ratio was
+5.7-6.5x for the SFW step and 17.8x for the HALE-sized one, docs/performance.md); sub-iterations
+and Newton iterations per step. ``--mesh-study`` adds the older table: elements per wing 10,
+20, 40 on M = 8 and M = 4, 8, 16 on 20 elements, with the peak memory (tracemalloc, a separate
+2-step run: it slows Python severalfold). Numba compiles in a one-step warm-up run first. The
+load average is printed: on a shared machine the wall-clock figures scale with it.
 Where the time goes (CPU ms a step, threads = 1, load 6-12, per-function process_time; before
 -> after the moving-frame kernels of structure.frame_kernels and the carried tangent):
 - HALE-sized, 74 -> 35: beam Newton 48 -> 15 (10 residuals a step 4.0 -> 0.5 ms each: the
@@ -103,7 +105,7 @@ from flexwing.coupling.trim import trim
 
 SPEED, RHO = 30.0, 1.225
 TARGET_S = 0.050  # issue 19: under 50 ms a free-flight step
-SHARPY_HALE_S = 0.32  # SHARPy 2.4, free-flying HALE (112 + 560 panels, 16 elements), this machine
+SHARPY_HALE_S = 0.32  # SHARPy 2.4, free-flying HALE (112 + 560 panels, 16 elements), Zen 3 machine
 # name -> (lumped-mass span fraction, elements per wing, chordwise rings, wake length in chords)
 HISTORY_STEPS = 40  # the run of the state history compared with the code before (BASELINE)
 BASELINE = Path(__file__).with_name("free_flight_history_baseline.json")
@@ -176,9 +178,10 @@ def lattice_table(steps: int, repeats: int = 3) -> None:
     print(
         f"{steps} steps after the first; target: under {TARGET_S * 1e3:.0f} ms a step (CPU; "
         "CPU/target the ratio, < 1 met); "
-        f"SHARPy's free-flying HALE took {SHARPY_HALE_S} s a step on this machine: the ratios "
-        "are that over flexwing's CPU and wall s per step (> 1: flexwing is faster; the wall "
-        "ratio stretches with the load)"
+        f"SHARPy's free-flying HALE took {SHARPY_HALE_S} s a step on the Zen 3 machine (not "
+        "re-run on this one): the ratios are that over flexwing's CPU and wall s per step "
+        "here (> 1: flexwing is faster; the wall ratio stretches with the load; on one machine "
+        "they were 5.7-6.5x SFW, 17.8x HALE-sized)"
     )
 
 
