@@ -19,7 +19,7 @@ pytest.importorskip("dask.distributed")
 pytest.importorskip("xarray")
 pytest.importorskip("h5netcdf")
 
-from flexwing.sweep import load_sweep, read_point  # noqa: E402
+from flexwing.sweep import SweepInterrupted, load_sweep, read_point, run_sweep  # noqa: E402
 
 # four flutter points of about 1 s each on one worker: the first is written while three are
 # still to do, so the signal arrives mid-sweep; the dense eigensolvers make them reproducible
@@ -135,3 +135,27 @@ def test_sigkill_then_resume_is_bit_identical(tmp_path, uninterrupted):
     resumed = _run(out)  # the dead run's lock went with it; its points are reused
     assert resumed["n_reused"] == len(kept)
     _assert_same_sweep(out, uninterrupted)
+
+
+def test_ctrl_c_stops_an_inline_sweep_after_the_point_in_flight(tmp_path):
+    """In-process (scheduler "inline"): the point running at Ctrl-C finishes and is kept, no
+    later point starts (before the fix every remaining point ran, then SweepInterrupted)."""
+    runs = []
+
+    def toy(aircraft, options):
+        runs.append(1)
+        if len(runs) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # as Ctrl-C, in the middle of the first point
+        return {"x": float(len(runs))}
+
+    runner = signal.signal(signal.SIGINT, signal.default_int_handler)  # not ignored
+    try:
+        with pytest.raises(SweepInterrupted):
+            run_sweep("ricketts-doggett", toy, {"n_elements": [4, 5, 6, 7]}, tmp_path / "out",
+                      scheduler="inline")  # fmt: skip
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, runner)
+    assert len(runs) == 1
+    kept = _points(tmp_path / "out")
+    assert len(kept) == 1 and read_point(kept[0])["status"] == "done"

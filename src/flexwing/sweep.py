@@ -997,8 +997,13 @@ def _run_inline(
     spec: SweepSpec,
     analysis: Analysis,
     files: Sequence[str] = (),
+    stop: threading.Event | None = None,
 ) -> Iterator[dict[str, Any]]:
+    """Run the points in this process; yields each record. When ``stop`` is set (Ctrl-C) no
+    further point starts and KeyboardInterrupt is raised."""
     for key, point in todo:
+        if stop is not None and stop.is_set():
+            raise KeyboardInterrupt
         try:
             yield run_point(spec, analysis, point, key, files)
         except Exception as exc:  # noqa: BLE001 - recorded, the others go on
@@ -1347,7 +1352,7 @@ def run_sweep(
         try:
             with sigint_flag() as stop:
                 if scheduler == INLINE:
-                    stream = _run_inline(todo, spec, entry, files)
+                    stream = _run_inline(todo, spec, entry, files, stop)
                 else:
                     stream = _run_dask(
                         todo, spec, entry, scheduler, n_workers, retries, files, stop,
