@@ -177,8 +177,8 @@ print(numba.threading_layer())
 def test_numbas_openmp_pool_starts_with_the_wait_policy_in_force(user, policy, spin):
     """In a fresh process importing flexwing, libgomp (numba's omp layer) reads the default
     or the user's setting when numba starts it (its own report, OMP_DISPLAY_ENV)."""
-    keep = {k: v for k, v in os.environ.items() if k not in flexwing.THREAD_WAIT_DEFAULTS}
-    keep.pop("GOMP_SPINCOUNT", None)
+    waits = {k for name, (_, alt) in flexwing.THREAD_WAIT_DEFAULTS.items() for k in (name, *alt)}
+    keep = {k: v for k, v in os.environ.items() if k not in waits}  # the runner's too
     env = {**keep, **user, "OMP_DISPLAY_ENV": "VERBOSE", "NUMBA_NUM_THREADS": "2"}
     env.pop("OMP_NUM_THREADS", None)
     run = subprocess.run([sys.executable, "-c", PARALLEL_CALL], env=env, capture_output=True,
