@@ -17,10 +17,12 @@ from typing import Any
 @contextlib.contextmanager
 def sigint_flag() -> Iterator[threading.Event]:
     """SIGINT sets the event instead of raising KeyboardInterrupt; a second SIGINT raises at
-    once. Nothing is installed off the main thread or where SIGINT is ignored."""
+    once. Nothing is installed off the main thread, where SIGINT is ignored, or where its
+    handler was not installed from Python (``getsignal`` None: it could not be put back)."""
     stop = threading.Event()
     previous = signal.getsignal(signal.SIGINT)
-    if threading.current_thread() is not threading.main_thread() or previous == signal.SIG_IGN:
+    off_main = threading.current_thread() is not threading.main_thread()
+    if off_main or previous is None or previous == signal.SIG_IGN:
         yield stop
         return
 

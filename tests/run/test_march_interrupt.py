@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 
+from flexwing import interrupt
 from flexwing.run.march import MarchFiles, march
 
 
@@ -27,3 +28,14 @@ def test_a_sigint_during_a_step_stops_the_march_after_that_step():
               files, None)  # fmt: skip
     assert taken == [1, 2, 3]
     assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_a_sigint_handler_not_from_python_is_left_alone(monkeypatch):
+    """getsignal None (a handler installed by C code): it could not be restored, so the flag
+    installs nothing instead of failing at its exit (signal.signal(SIGINT, None) raises)."""
+    installed = []
+    monkeypatch.setattr(interrupt.signal, "getsignal", lambda signum: None)
+    monkeypatch.setattr(interrupt.signal, "signal", lambda *a: installed.append(a))
+    with interrupt.sigint_flag() as stop:
+        assert not stop.is_set()
+    assert installed == []
