@@ -21,13 +21,18 @@ def test_a_sigint_during_a_step_stops_the_march_after_that_step():
         return SimpleNamespace(k=m.k + 1, state=None, uv=None), None, 1, [0.0], 1
 
     files = MarchFiles(None, None, {}, {})
-    before = signal.getsignal(signal.SIGINT)
+    # SIGINT as a terminal gives it: a runner started in the background of a non-interactive
+    # shell inherits it ignored, and the march then (rightly) installs nothing
+    runner = signal.signal(signal.SIGINT, signal.default_int_handler)
     m0 = SimpleNamespace(k=0, state=None, uv=None)
-    with pytest.raises(KeyboardInterrupt, match="after step 3"):
-        march(m0, 10, 0.1, step, lambda m, *a: {"time_s": m.k * 0.1}, lambda m: {}, [], [],
-              files, None)  # fmt: skip
+    try:
+        with pytest.raises(KeyboardInterrupt, match="after step 3"):
+            march(m0, 10, 0.1, step, lambda m, *a: {"time_s": m.k * 0.1}, lambda m: {}, [], [],
+                  files, None)  # fmt: skip
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, runner)
     assert taken == [1, 2, 3]
-    assert signal.getsignal(signal.SIGINT) is before
 
 
 def test_a_sigint_handler_not_from_python_is_left_alone(monkeypatch):
