@@ -126,3 +126,70 @@ def test_balanced_kernels_equal_one_thread_bit_for_bit(n_points, block, rng, mon
         for ref, got in zip(serial, got_all, strict=True):
             assert np.array_equal(ref, got)
             assert np.isfinite(got).all()
+
+
+def _row_pages(address, first, end, row_bytes, page):
+    """The pages rows [first, end) of a matrix at address cover."""
+    lo = (address + first * row_bytes) // page
+    hi = (address + end * row_bytes - 1) // page
+    return set(range(lo, hi + 1)) if end > first else set()
+
+
+@pytest.mark.parametrize("address", [0, 8, 4096, 2**21 - 16, 2**21 + 8176, 123_456_792])
+@pytest.mark.parametrize("n_rows", [0, 1, 25, 26, 1001])
+@pytest.mark.parametrize("row_bytes", [8, 784, 81_920, 2**21, 3 * 2**20 + 8])  # ragged rows
+@pytest.mark.parametrize("rows", [1, 12, 40])
+def test_page_blocks_hold_whole_huge_pages(address, n_rows, row_bytes, rows):
+    edges = parallel.page_edges(address, n_rows, row_bytes, rows)
+    page = parallel.HUGE_PAGE
+    assert edges[0] == 0 and edges[-1] == n_rows and (np.diff(edges) > 0).all() | (n_rows == 0)
+    seen = set()
+    for k, (first, end) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
+        if k > 0:  # a block starts at the first row at or after a huge-page boundary
+            assert (address + first * row_bytes) % page < row_bytes or row_bytes >= page
+            assert (address + first * row_bytes) // page > (
+                address + (first - 1) * row_bytes
+            ) // page
+        if 0 < k < len(edges) - 2:
+            assert end - first >= rows  # a middle block: at least rows rows
+        pages = _row_pages(address, first, end - 1, row_bytes, page)  # its last row aside
+        assert not pages & seen  # no page written by two blocks but by a row across a boundary
+        seen |= pages
+        last = _row_pages(address, end - 1, end, row_bytes, page)
+        assert max(last) <= (address + end * row_bytes) // page  # into the next block's page
+
+
+def test_output_claims_pages_only_with_8_blocks_a_thread(monkeypatch):
+    out = np.empty((1024, 10240))  # the wake matrix of bench_kernels.py: 40 huge pages
+    slots, edges, counter = parallel.output_claims(out, 41_408, fresh=True)
+    assert np.array_equal(edges, parallel.page_edges(out.ctypes.data, 1024, 81_920, 6))
+    assert counter[0] == 0
+    rows = parallel.rows_per_block(1024, 41_408, slots)
+    reused = parallel.output_claims(out, 41_408, fresh=False)[1]  # a caller's buffer
+    assert np.array_equal(reused, parallel.block_edges(1024, rows))
+    small = np.empty((64, 10240))  # 2.5 pages: rows_per_block's blocks
+    rows = parallel.rows_per_block(64, 41_408, slots)
+    got = parallel.output_claims(small, 41_408, fresh=True)[1]
+    assert np.array_equal(got, parallel.block_edges(64, rows))
+
+
+def _no_fallback(*args):
+    raise AssertionError("rows_per_block's blocks where page blocks were due")
+
+
+@pytest.mark.parametrize("page", [1000, 2048, 3000])  # pages of a few ragged rows (784 bytes)
+@pytest.mark.parametrize("block", [1, 3])
+def test_normalwash_in_page_blocks_equals_one_thread(page, block, rng, monkeypatch):
+    wing, zw = _lattice(rng)
+    grids = ring_grids([wing.zeta_A, zw], [True, True], 1e-6)
+    pts, nrm = rng.normal(size=(200, 3)), rng.normal(size=(200, 3))
+
+    def fresh():
+        return grid_normalwash_influence(pts, nrm, grids, 35 + 63)
+
+    serial = _run(fresh, 1, 10**9, monkeypatch)
+    with monkeypatch.context() as mp:
+        mp.setattr(parallel, "HUGE_PAGE", page)  # 38-157 page blocks: at least 8 a thread
+        mp.setattr(parallel, "block_edges", _no_fallback)
+        for n_threads in sorted({1, min(2, POOL), min(3, POOL)}):
+            assert np.array_equal(serial, _run(fresh, n_threads, block, monkeypatch))

@@ -26,7 +26,7 @@ from numba import njit, prange
 from numpy.typing import NDArray
 
 from flexwing.aero.lattice import Segments, ring_segments, with_images
-from flexwing.aero.parallel import claim, claims
+from flexwing.aero.parallel import claim, claim_block, claims, output_claims
 from flexwing.threads import numba_threads_for
 
 FOUR_PI_INV = 1.0 / (4.0 * np.pi)
@@ -871,10 +871,11 @@ def _set_ring_washes(lead, trail, chord_right, chord_left, dst):
 @njit(parallel=True, cache=True, fastmath=_FM)
 def _grid_normalwash(
     px, py, pz, normals, vx, vy, vz, layout, core_den, on_line, gk,
-    ring_col, row_col, first, out, slots, block, counter,
+    ring_col, row_col, first, out, slots, edges, counter,
 ):  # fmt: skip
     """Fill out (P, n_cols), a point's row at a time (``_point_washes``), each of ``slots``
-    threads ``block`` points at a time claimed from ``counter`` (``parallel.claim``)."""
+    threads a block of rows (``edges``) at a time claimed from ``counter``
+    (``parallel.claim_block``)."""
     n_v = vx.shape[0]
     n_p = px.shape[0]
     for _ in prange(slots):  # one slot a thread (numba's static schedule)
@@ -885,13 +886,13 @@ def _grid_normalwash(
         w = np.empty(gk.shape[0])
         flag = np.empty(SWEEP)
         idx = np.empty(SWEEP, np.int64)
-        i0, i1 = claim(counter, block, n_p)
+        i0, i1 = claim_block(counter, edges)
         while i0 < n_p:
             for i in range(i0, i1):
                 _point_washes(px[i], py[i], pz[i], normals[i, 0], normals[i, 1], normals[i, 2],
                               vx, vy, vz, layout, core_den, on_line, gk, ring_col, row_col,
                               first, rx, ry, rz, rn, w, flag, idx, out[i])  # fmt: skip
-            i0, i1 = claim(counter, block, n_p)
+            i0, i1 = claim_block(counter, edges)
     return out
 
 
@@ -1237,6 +1238,7 @@ def grid_normalwash_influence(
     if len(grids.ring_col) and not 0 <= grids.ring_col.min() <= grids.ring_col.max() < n_cols:
         raise ValueError(f"n_cols: got {n_cols}; expected more than the largest ring column "
                          f"{grids.ring_col.max()}")  # fmt: skip
+    fresh = out is None  # a new matrix: claimed in huge pages (``parallel.output_claims``)
     out = influence_out(out, len(points), n_cols)
     if grids.n_segments == 0 or len(points) == 0:
         out[:] = 0.0
@@ -1246,7 +1248,8 @@ def grid_normalwash_influence(
             *split_xyz(points), np.ascontiguousarray(normals, dtype=np.float64),
             grids.vx, grids.vy, grids.vz, grids.layout,
             grids.core_den, grids.on_line, FOUR_PI_INV * grids.weight, grids.ring_col,
-            grids.row_col, _first_writers(grids, n_cols), out, *claims(len(points), grids.n_plain),
+            grids.row_col, _first_writers(grids, n_cols), out,
+            *output_claims(out, grids.n_plain, fresh),
         )  # fmt: skip
 
 

@@ -7,6 +7,11 @@ counter (``claim``) until none is left: a thread on a busy core takes fewer bloc
 row's arithmetic is the same as a plain loop's (same results, bit for bit). Blocks hold about
 BLOCK_COST evaluations: a claim costs ~20 ns, a block ~0.1 ms, and the last block is the
 most a thread can wait for another.
+
+A fresh output (numpy's large arrays are advised huge pages) is faulted in 2 MiB at a time by
+the thread that first writes a page: two threads writing into one page at once both clear a
+page and one is thrown away. Its rows are claimed in blocks of whole huge pages instead
+(``page_edges``), so a page is written by one block, the row across its boundary aside.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from numpy.typing import NDArray
 
 BLOCK_COST = 250_000  # evaluations a claimed block holds (~0.1 ms on a core)
 LINE = 8  # float64 values a 64-byte cache line holds
+HUGE_PAGE = 2 << 20  # bytes of a transparent huge page (x86-64)
 
 
 def rows_per_block(n_rows: int, cost_per_row: float, n_threads: int) -> int:
@@ -35,6 +41,42 @@ def claims(n_rows: int, cost_per_row: float) -> tuple[int, int, NDArray[np.int64
     arguments of a kernel whose rows are claimed (``rows_per_block``)."""
     slots = numba.get_num_threads()
     return slots, rows_per_block(n_rows, cost_per_row, slots), new_counter()
+
+
+def block_edges(n_rows: int, rows: int) -> NDArray[np.int64]:
+    """First row of each block of ``rows`` rows, then n_rows."""
+    return np.append(np.arange(0, n_rows, max(int(rows), 1), dtype=np.int64), n_rows)
+
+
+def page_edges(address: int, n_rows: int, row_bytes: int, rows: int) -> NDArray[np.int64]:
+    """First row of each block of a C-contiguous matrix at ``address``, then n_rows: a block
+    starts at the first row after a huge-page boundary and holds whole pages, at least ``rows``
+    rows' worth; the first block holds the rows before the first boundary."""
+    pages = max(1, -(-int(rows) * int(row_bytes) // HUGE_PAGE))  # pages a block, rounded up
+    first_boundary = -int(address) % HUGE_PAGE  # bytes from the matrix's start
+    step = pages * HUGE_PAGE
+    bounds = np.arange(first_boundary, max(n_rows * row_bytes, 1), step, dtype=np.int64)
+    starts = -(-bounds // row_bytes)  # first row starting at or after each boundary
+    return np.unique(np.concatenate([[0], starts[starts < n_rows], [n_rows]])).astype(np.int64)
+
+
+def output_claims(
+    out: NDArray, cost_per_row: float, fresh: bool
+) -> tuple[int, NDArray[np.int64], NDArray[np.int64]]:
+    """(slots, the first row of each block then the row count, a fresh counter): the last
+    arguments of a kernel filling the rows of ``out`` in claimed blocks (``claim_block``).
+    ``rows_per_block`` rows a block; if ``out`` is ``fresh`` (its pages not yet faulted in),
+    whole huge pages of it (``page_edges``) when that leaves at least 8 blocks a thread (as
+    ``rows_per_block``'s share)."""
+    slots = numba.get_num_threads()
+    n_rows = out.shape[0]
+    rows = rows_per_block(n_rows, cost_per_row, slots)
+    if fresh:
+        row_bytes = out.strides[0] if out.ndim > 1 else out.itemsize
+        edges = page_edges(out.ctypes.data, n_rows, row_bytes, rows)
+        if len(edges) - 1 >= 8 * slots:
+            return slots, edges, new_counter()
+    return slots, block_edges(n_rows, rows), new_counter()
 
 
 def new_counter() -> NDArray[np.int64]:
@@ -64,3 +106,11 @@ def claim(counter, block, n_rows):
     """(first, end) of the next block of rows, first >= n_rows when none is left."""
     first = fetch_add(counter, block)
     return first, min(first + block, n_rows)
+
+
+@njit(inline="always")
+def claim_block(counter, edges):
+    """(first, end) rows of the next block of ``edges`` (``output_claims``), first equal to
+    the row count when none is left."""
+    k = min(fetch_add(counter, 1), edges.shape[0] - 1)
+    return edges[k], edges[min(k + 1, edges.shape[0] - 1)]
