@@ -86,6 +86,7 @@ from flexwing.structure.body_frame import (
     make_frame_step,
     start_state,
 )
+from flexwing.threads import blas_threads
 
 FlowField = Callable[[NDArray, float], NDArray]
 PrescribedMotion = Callable[[float], tuple[BeamState, NDArray]]
@@ -1023,15 +1024,16 @@ def run_coupled(run: CoupledRun, plan: MarchFiles, saved: dict | None, start, t_
     and return ``result(rows, m)`` with its wall time, files and message (steps, sub-iterations
     and wall time of this part of the run; ``how`` the coupling and formulation)."""
     n_steps = step_count(t_end, run.dt)
-    if saved is not None:
-        m, rows = resumed(saved, plan.parameters, run, n_steps, t_end)
-    else:
-        m, row = coupled_start(run, start())
-        rows = [row]
-        if on_step is not None:
-            on_step(0, 0.0, m.state, m.uv)
-    k0, wall0 = m.k, time.perf_counter()
-    m = march_coupled(run, m, n_steps, rows, plan, what, on_step, progress)
+    with blas_threads(1):  # the start's dense solves too (steady VLM LU, accelerations)
+        if saved is not None:
+            m, rows = resumed(saved, plan.parameters, run, n_steps, t_end)
+        else:
+            m, row = coupled_start(run, start())
+            rows = [row]
+            if on_step is not None:
+                on_step(0, 0.0, m.state, m.uv)
+        k0, wall0 = m.k, time.perf_counter()
+        m = march_coupled(run, m, n_steps, rows, plan, what, on_step, progress)
     wall = time.perf_counter() - wall0
     res = result(rows, m)
     res.wall_time_s = wall

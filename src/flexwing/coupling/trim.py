@@ -61,6 +61,7 @@ from flexwing.structure.assembly import (
     tangent_stiffness,
 )
 from flexwing.structure.mass import mass_properties
+from flexwing.threads import blas_threads
 
 G = 9.81  # m/s2
 
@@ -210,34 +211,35 @@ def trim(
     fixed_point_failed: list[float] = []
     x = np.array([np.radians(alpha0_deg), 0.0, 0.0])
     history: list[list[float]] = []
-    r, eq = residual(x)
-    it = 0
-    for it in range(1, max_iterations + 1):  # noqa: B007 (it is read after the loop)
-        history.append(
-            [float(np.degrees(x[0])), float(np.degrees(x[1])), float(x[2]), *map(float, r)]
-        )
-        if report is not None:
-            report(f"trim at {speed:g} m/s: iteration {it}, alpha {history[-1][0]:.4f} deg, "
-                   f"elevon {history[-1][1]:.4f} deg, thrust {x[2]:.4g} N, "
-                   f"max |r| {np.abs(r).max():.3e}")  # fmt: skip
-        if np.all(np.abs(r) < tol):
-            break
-        _check_diverging(history, speed)
-        J = np.empty((3, 3))
-        for j in range(3):
-            dx = np.zeros(3)
-            dx[j] = 1e-3 * scale[j]
-            J[:, j] = (residual(x + dx)[0] - r) / dx[j]
-        step = np.linalg.solve(J, -r)
-        x = x + step
-        _check_limits(x, elevon_limits_deg, alpha_limits_deg, speed, history)
+    with blas_threads(1):  # the static solves' VLM LU and beam steps: small, one thread
         r, eq = residual(x)
-    else:
-        raise ConvergenceError(
-            f"trim at {speed:g} m/s did not converge in {max_iterations} Newton iterations",
-            [float(np.abs(h[3:]).max()) for h in history],
-        )
-    return _trim_result(p, speed, rho, x, r, it, eq, history)
+        it = 0
+        for it in range(1, max_iterations + 1):  # noqa: B007 (it is read after the loop)
+            history.append(
+                [float(np.degrees(x[0])), float(np.degrees(x[1])), float(x[2]), *map(float, r)]
+            )
+            if report is not None:
+                report(f"trim at {speed:g} m/s: iteration {it}, alpha {history[-1][0]:.4f} deg, "
+                       f"elevon {history[-1][1]:.4f} deg, thrust {x[2]:.4g} N, "
+                       f"max |r| {np.abs(r).max():.3e}")  # fmt: skip
+            if np.all(np.abs(r) < tol):
+                break
+            _check_diverging(history, speed)
+            J = np.empty((3, 3))
+            for j in range(3):
+                dx = np.zeros(3)
+                dx[j] = 1e-3 * scale[j]
+                J[:, j] = (residual(x + dx)[0] - r) / dx[j]
+            step = np.linalg.solve(J, -r)
+            x = x + step
+            _check_limits(x, elevon_limits_deg, alpha_limits_deg, speed, history)
+            r, eq = residual(x)
+        else:
+            raise ConvergenceError(
+                f"trim at {speed:g} m/s did not converge in {max_iterations} Newton iterations",
+                [float(np.abs(h[3:]).max()) for h in history],
+            )
+        return _trim_result(p, speed, rho, x, r, it, eq, history)
 
 
 def _trim_result(p: _Problem, V: float, rho: float, x: NDArray, r: NDArray, iterations: int,
@@ -500,8 +502,6 @@ def trim_sweep(
     limits. Unlike the relaxed fixed point, Newton's method does not reject a statically
     unstable equilibrium (past divergence; none for the swept-back SFW).
     """
-    from flexwing.threads import blas_threads  # small dense solves: one thread
-
     p = _problem_for(aircraft, elevons, reference_node, problem)
     speeds = [float(v) for v in np.atleast_1d(speeds)]
     for v in speeds:
