@@ -709,8 +709,12 @@ def _end_workers() -> None:
     """End the workers of every pool at this process's exit: a worker in a session of its own
     (``own_session``) no longer gets the terminal's Ctrl-C, and the exit would wait for it to
     finish its run (SFW study interrupted after 0.7-1.5 s: the exit 0.2-0.3 s with the worker in
-    this session, 2.9-3.0 s in its own); its run serves no one now."""
+    this session, 2.9-3.0 s in its own); its run serves no one now. A pool with no call in
+    flight is left to its own shutdown (killed idle workers leak its queues' semaphores: the
+    resource tracker's warning at exit)."""
     for pool in list(_POOLS.values()):
+        if not getattr(pool, "_pending_work_items", True):
+            continue
         for process in list((getattr(pool, "_processes", None) or {}).values()):
             process.kill()
 
