@@ -83,16 +83,18 @@ def test_side_lengths_equal_the_norm_of_the_differences_bit_for_bit():
             assert np.array_equal(_side_lengths(x, ax).view(np.int64), want.view(np.int64)), k
 
 
-def test_a_packing_is_kept_only_for_its_core_radius():
-    """unsteady.kept_packing, the one rule of both UVLM packings (the bound lattice's, the
-    distant rows'): a packing made for another core radius is replaced, as its packed cores are
-    that radius's; the new one packs as ring_grids at the radius asked."""
-    from flexwing.aero.unsteady import kept_packing
-
-    packing = RingPacking(1e-3)
-    assert kept_packing(packing, 1e-3) is packing
-    other = kept_packing(packing, 2e-3)
-    assert other is not packing and other.core_radius == 2e-3
-    assert kept_packing(None, 1e-3).core_radius == 1e-3
-    z = _grid((5, 7, 3), 4)
-    _assert_same(other([z], [True]), ring_grids([z], [True], 2e-3))
+def test_a_packing_is_kept_only_for_its_core_radius(monkeypatch):
+    """RingPacking's own rule, the one of both UVLM packings (the bound lattice's, the distant
+    rows'): a call at another core radius packs anew, as the packed cores are the radius's;
+    the packing then equals ring_grids at the radius asked."""
+    packing, z = RingPacking(1e-3), _grid((5, 7, 3), 4)
+    assert _repacks(packing, [z], [True], monkeypatch)
+    calls = []
+    real = bs.ring_grids
+    monkeypatch.setattr(bs, "ring_grids", lambda *a, **k: calls.append(1) or real(*a, **k))
+    packing([z * 1.01], [True], 1e-3)  # the same radius: kept
+    assert not calls
+    grids = packing([z], [True], 2e-3)
+    monkeypatch.setattr(bs, "ring_grids", real)
+    assert calls and packing.core_radius == 2e-3
+    _assert_same(grids, ring_grids([z], [True], 2e-3))

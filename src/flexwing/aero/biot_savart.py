@@ -529,7 +529,8 @@ class RingPacking:
     (a step's passes, a run's steps): the layout, columns and weights packed once and kept
     while the grids' shapes and mirrors, their segments in y = 0 and their zero-length ones
     are unchanged; the geometry packed each call as ``ring_grids`` packs it (the same arrays,
-    bit for bit)."""
+    bit for bit). A call at another ``core_radius`` (m) packs anew for it: the packed cores
+    are the radius's."""
 
     def __init__(self, core_radius: float):
         self.core2 = float(core_radius) ** 2
@@ -538,7 +539,10 @@ class RingPacking:
         self.grids: RingGrids | None = None
         self.has_length: NDArray | None = None  # the packed segments' |b - a| > 0
 
-    def __call__(self, zetas: Sequence[NDArray], mirrors: Sequence[bool]) -> RingGrids:
+    def __call__(self, zetas: Sequence[NDArray], mirrors: Sequence[bool],
+                 core_radius: float | None = None) -> RingGrids:  # fmt: skip
+        if core_radius is not None and core_radius != self.core_radius:
+            self.__init__(core_radius)
         zetas = [np.asarray(z, dtype=np.float64) for z in zetas]
         key = tuple(
             (z.shape, bool(m), _off_mirror_plane(z).tobytes() if m else b"")

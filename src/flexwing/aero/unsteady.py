@@ -304,9 +304,8 @@ class UVLM:
         core = self.options.core_radius
         if len(mid) * system.n_segments_all < MID_GRID_ABOVE:
             return induced_by_all(mid, system, gamma, [], core)
-        self._mid_packing = kept_packing(self._mid_packing, core)
         grids = self._mid_packing(
-            [g.zeta_A for g in system.grids], [g.mirror for g in system.grids]
+            [g.zeta_A for g in system.grids], [g.mirror for g in system.grids], core
         )
         return grid_induced_velocity(mid, grids, system.split(gamma))
 
@@ -405,14 +404,6 @@ class UVLM:
         return wakes
 
 
-def kept_packing(packing: RingPacking | None, core_radius: float) -> RingPacking:
-    """``packing`` where it was made for ``core_radius`` (m), else a new one (its packed cores
-    are that radius's)."""
-    if packing is not None and packing.core_radius == core_radius:
-        return packing
-    return RingPacking(core_radius)
-
-
 @dataclass
 class _FarWake:
     """The wake of a state convected over dt, with the velocity its rows behind the first
@@ -501,8 +492,8 @@ class _FarWake:
         proven error bound is within ``allowance`` at a point (biot_savart's (M1)-(M4); float64
         at the others), the largest bound kept in f32_error."""
         rows = self.rows(self.split, None)
-        self.packing = kept_packing(self.packing, core_radius)
-        grids = self.packing([w.zeta_A for w in rows], [w.mirror for w in rows])
+        self.packing = self.packing or RingPacking(core_radius)
+        grids = self.packing([w.zeta_A for w in rows], [w.mirror for w in rows], core_radius)
         # the probe: the points nearest the distant rows along the wake (the largest bounds)
         e = sum(w.zeta_A[-1].mean(0) - w.zeta_A[0].mean(0) for w in rows)
         ahead = points @ e
