@@ -24,11 +24,6 @@ def frequency_responses(A: NDArray, B: NDArray, C: NDArray, zs: NDArray) -> NDAr
     return np.stack([C @ np.linalg.solve(z * eye - A, B) for z in zs], axis=-1)
 
 
-def response(A: NDArray, b: NDArray, C: NDArray, zs: NDArray) -> NDArray:
-    """C (z I - A)^-1 b (n_out, n_z) at every z."""
-    return frequency_responses(A, b[:, None], C, zs)[:, 0]
-
-
 def disk_margin(Lw: NDArray) -> tuple[float, float]:
     """Balanced (skew 0) disk gain (dB) and phase (deg) margins of a SISO loop from its
     frequency response, worst over the grid: the formulas of ``control.disk_margins``, which
