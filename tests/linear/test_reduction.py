@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from flexwing.cases import ricketts_doggett
+from flexwing.control.loops import frequency_responses
 from flexwing.errors import CaseError
 from flexwing.linear.assemble import coupled_model
-from flexwing.linear.reduction import balanced_truncation, frequency_response
+from flexwing.linear.reduction import balanced_truncation
 from flexwing.linear.statespace import DiscreteStateSpace, continuous_eigenvalues
 
 
@@ -33,7 +34,11 @@ def test_error_within_the_bound_and_roots_kept(full):
     red = balanced_truncation(full, tol=1e-4)
     assert red.model.n_states < full.n_states / 3
     w = 2 * np.pi * np.linspace(1.0, 60.0, 40)
-    err = np.abs(frequency_response(full, w) - frequency_response(red.model, w)).max()
+
+    def frequency_response(ss):
+        return frequency_responses(ss.A, ss.B, ss.C, np.exp(1j * w * ss.dt)) + ss.D[:, :, None]
+
+    err = np.abs(frequency_response(full) - frequency_response(red.model)).max()
     assert err <= red.error_bound * (1 + 1e-6)
     lam_f = continuous_eigenvalues(np.linalg.eigvals(full.A), full.dt)
     lam_r = continuous_eigenvalues(np.linalg.eigvals(red.model.A), full.dt)

@@ -81,13 +81,3 @@ def balanced_truncation(
         info={**ss.info, "reduced_from": ss.n_states, "method": "balanced truncation"},
     )
     return ReducedModel(red, s, float(tail[r - 1]), T, W)
-
-
-def frequency_response(ss: DiscreteStateSpace, omega: NDArray) -> NDArray:
-    """G(z) = C (zI - A)^-1 B + D at z = exp(i omega dt), omega in rad/s: (n_w, ny, nu)."""
-    out = []
-    n = ss.n_states
-    for w in np.atleast_1d(omega):
-        z = np.exp(1j * w * ss.dt)
-        out.append(ss.C @ np.linalg.solve(z * np.eye(n) - ss.A, ss.B) + ss.D)
-    return np.array(out)
