@@ -30,15 +30,13 @@ class AeroLoads:
 
     ``node_forces_A[k]`` (M+1, N+1, 3) forces on the grid nodes of surface k (N);
     ``strip_forces_A[k]`` (N, 3) force on each spanwise strip; ``force_A`` (3,) total force and
-    ``moment_A`` (3,) total moment about ``ref_point_A``; ``force_unsteady_A`` the part from
-    dGamma/dt.
+    ``moment_A`` (3,) total moment about ``ref_point_A``.
     """
 
     node_forces_A: tuple[NDArray, ...]
     strip_forces_A: tuple[NDArray, ...]
     force_A: NDArray
     moment_A: NDArray
-    force_unsteady_A: NDArray
     ref_point_A: NDArray
 
     def coefficients(self, V_inf_A: ArrayLike, rho: float, S: float, c_ref: float) -> dict:
@@ -106,7 +104,7 @@ def joukowski_loads(
     # the compiled sums and distribution (~0.27 ms of numpy calls a coupled pass)
     moment = _moment_kernel(mid, f_seg, ref) + _moment_kernel(centres, f_ring, ref)
     node_f, strip_f = _distribute(system, f_seg, f_ring)
-    return AeroLoads(node_f, strip_f, force, moment, f_ring.sum(0), ref)
+    return AeroLoads(node_f, strip_f, force, moment, ref)
 
 
 def _segment_lattice_velocity(system: BoundSystem) -> NDArray:

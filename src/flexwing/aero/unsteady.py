@@ -422,7 +422,6 @@ class _FarWake:
     # (and "tree": the nearest-point tree of the points the bounds were built at)
     segments: dict = field(default_factory=dict)  # front_segments of a row, built once
     far_error: float = 0.0  # the bound on the cached distant velocity's expansion error
-    f32_error: float = 0.0  # the bound on its float32 error (MIXED_PRECISION), where used
     packing: RingPacking | None = None  # the distant rows' ring packing (kept by the solver)
 
     def attached(self, grids: Sequence[SurfaceGrid]) -> list[Wake]:
@@ -490,7 +489,7 @@ class _FarWake:
     def _mixed(self, points: NDArray, allowance: float, core_radius: float) -> NDArray:
         """The distant rows' velocity but for their front line with float32 terms where their
         proven error bound is within ``allowance`` at a point (biot_savart's (M1)-(M4); float64
-        at the others), the largest bound kept in f32_error."""
+        at the others)."""
         rows = self.rows(self.split, None)
         self.packing = self.packing or RingPacking(core_radius)
         grids = self.packing([w.zeta_A for w in rows], [w.mirror for w in rows], core_radius)
@@ -499,10 +498,9 @@ class _FarWake:
         ahead = points @ e
         k = min(MIXED_PROBE, len(points))
         probe = np.argpartition(-ahead, k - 1)[:k]
-        fresh, bound = grid_induced_velocity_mixed(
+        fresh, _ = grid_induced_velocity_mixed(
             points, grids, [w.gamma for w in rows], allowance, drop_front=True, probe=probe
         )
-        self.f32_error = float(bound.max(initial=0.0))
         return fresh
 
     def _far_field_pays(self, points: NDArray) -> bool:
