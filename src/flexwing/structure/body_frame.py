@@ -255,9 +255,6 @@ class DynamicResult:
         return out
 
 
-BodyFrameResult = DynamicResult  # the name the moving-frame runs' result had
-
-
 # ---------------------------------------------------------------------------------------------
 # kinematics of the moving frame
 
