@@ -126,20 +126,6 @@ class Controller:
         Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((Ac, Bc, Cc, Dc), dt, method="bilinear")
         return Ad, Bd, Cd, Dd
 
-    def to_control(self):
-        """A named discrete ``control.StateSpace``."""
-        import control
-
-        return control.StateSpace(
-            self.A,
-            self.B,
-            self.C,
-            self.D,
-            self.dt,
-            inputs=list(self.input_names),
-            outputs=list(self.output_names),
-        )
-
     def save(self, path: str | Path) -> list[Path]:
         """Write ``path``.npz and ``path``.mat: A, B, C, D, dt, names, design, info (JSON);
         a scheduled controller also ``schedule_ms`` and point i as ``p<i>_A`` ... ``p<i>_dt``."""
