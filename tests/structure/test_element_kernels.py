@@ -14,7 +14,6 @@ from flexwing.structure.assembly import (
     BeamState,
     _element_arrays,
     add_matrix,
-    add_vector,
     element_dofs,
     internal_forces,
     sectional_loads,
@@ -37,6 +36,13 @@ EXAMPLES = sorted((Path(__file__).parents[2] / "examples").glob("*.toml"))
 # largest terms are stiffness x strain ~ |S| |eps| and M |a|, so 1e-12 of the vector's max
 # leaves three orders of margin over 1e-16 x (a few ops) without hiding a wrong term
 REL = 1e-12
+
+
+def add_vector(dofs, n_dof, fe):
+    """The (n_dof,) sum of body vectors fe (B, 12) at their DOFs (B, 12), by np.add.at."""
+    out = np.zeros(n_dof, dtype=fe.dtype)
+    np.add.at(out, dofs.ravel(), fe.ravel())
+    return out
 
 
 def _spin6(Om, y):

@@ -84,13 +84,6 @@ def _element_arrays(structure: Structure, state: BeamState):
     )
 
 
-def add_vector(dofs: NDArray, n_dof: int, fe: NDArray) -> NDArray:
-    """The (n_dof,) sum of body vectors fe (B, 12) at their DOFs (B, 12)."""
-    out = np.zeros(n_dof, dtype=fe.dtype)
-    np.add.at(out, dofs.ravel(), fe.ravel())
-    return out
-
-
 # sparsity patterns of assembled body matrices: (DOF table, n_dof) -> (slot of each body
 # entry, indptr, indices); a mesh has a few (elements, bodies), kept while the process runs
 _PATTERNS: dict[tuple[bytes, tuple[int, ...], int], tuple[NDArray, NDArray, NDArray]] = {}
