@@ -110,9 +110,6 @@ class ScheduledModel:
     def dynamic_matrix(self, z: complex, V: float, rho: float) -> NDArray:
         return self.at(V).dynamic_matrix(z, V, rho)
 
-    def structural_operator(self, z: complex, V: float) -> NDArray:
-        return self.at(V).structural_operator(z, V)
-
     def state_space(self, V: float, rho: float = 1.0, **signals) -> DiscreteStateSpace:
         """The model about the equilibrium at V; ``signals``: controls / outputs as for
         CoupledModel.state_space."""
