@@ -8,12 +8,8 @@ import pytest
 from flexwing.aero.unsteady import UVLMOptions
 from flexwing.analysis.identify import matrix_pencil
 from flexwing.analysis.stability import blas_threads
-from flexwing.coupling.body_frame_dynamic import (
-    FrameFlow,
-    euler_angles,
-    pitch_attitude,
-    simulate_free_flight_aeroelastic,
-)
+from flexwing.coupling.body_frame_dynamic import pitch_attitude, simulate_free_flight_aeroelastic
+from flexwing.coupling.dynamic import FrameFlow, euler_angles
 from flexwing.coupling.trim import G
 from flexwing.errors import CaseError
 from flexwing.structure.rotations import quat_to_rot

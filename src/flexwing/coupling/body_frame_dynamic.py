@@ -52,7 +52,7 @@ from flexwing.aero.unsteady import UVLMState
 from flexwing.coupling.dynamic import (
     LOAD_RECORDS,
     AeroelasticHistory,
-    FrameFlow,  # noqa: F401 - re-exported
+    FrameFlow,
     GustSpec,
     MarchFiles,
     MarchSettings,
@@ -60,7 +60,6 @@ from flexwing.coupling.dynamic import (
     check_controls,
     check_run,
     coupled_run,
-    euler_angles,  # noqa: F401 - re-exported (results and tests read attitudes with it)
     history_fields,
     resume_point,
     run_coupled,
