@@ -189,7 +189,8 @@ class UVLMState:
         return tuple(w.zeta_A for w in self.wakes)
 
 
-def _mean_panel_chord(grid: SurfaceGrid) -> float:
+def panel_length(grid: SurfaceGrid) -> float:
+    """Mean chordwise ring length c / M of a surface (m): the default wake panel ds = V dt."""
     z = grid.zeta_A
     return float(np.mean(np.linalg.norm(z[-1] - z[0], axis=-1))) / grid.shape[0]
 
@@ -237,7 +238,7 @@ class UVLM:
             )
         self.V_te = [self._te_relative_velocity(g, self.t0) for g in self.grids0]
         speed = [float(np.mean(np.linalg.norm(v, axis=1))) for v in self.V_te]
-        panel = [_mean_panel_chord(g) for g in self.grids0]
+        panel = [panel_length(g) for g in self.grids0]
         if dt is None:
             if speed[0] <= 0:
                 raise CaseError("flow", "no relative flow at the trailing edge", "a speed > 0")

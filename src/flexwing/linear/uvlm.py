@@ -39,18 +39,12 @@ from numpy.typing import ArrayLike, NDArray
 from flexwing.aero.biot_savart import lattice_normalwash_influence
 from flexwing.aero.lattice import SurfaceGrid, in_mirror_plane
 from flexwing.aero.system import BoundSystem, bound_aic, build_system
-from flexwing.aero.unsteady import surface_chord, wake_rows
+from flexwing.aero.unsteady import panel_length, surface_chord, wake_rows
 from flexwing.errors import CaseError
 from flexwing.linear import loading
 from flexwing.linear.statespace import DiscreteStateSpace
 
 LOADED_TOL = 1e-10  # |gamma_0| per unit speed (m) below which the reference does not lift
-
-
-def panel_length(grid: SurfaceGrid) -> float:
-    """Mean chordwise ring length c / M of a surface (m): the default wake panel ds = V dt."""
-    z = grid.zeta_A
-    return float(np.mean(np.linalg.norm(z[-1] - z[0], axis=-1))) / grid.shape[0]
 
 
 def gamma_dot_filter(z: complex | NDArray, order: int) -> complex | NDArray:
