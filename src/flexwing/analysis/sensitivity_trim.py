@@ -48,7 +48,7 @@ from flexwing.linear.assemble import (
     transfer_stiffness,
     wake_geometry_terms,
 )
-from flexwing.linear.beam import linearised_stiffness, newmark_matrices, newmark_parameters
+from flexwing.linear.beam import linearised_stiffness, newmark_matrices
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import (
     free_dofs,
@@ -56,6 +56,7 @@ from flexwing.structure.assembly import (
     mass_matrix,
     tangent_stiffness,
 )
+from flexwing.structure.body_frame import newmark_parameters
 from flexwing.structure.modal import rigid_body_modes
 
 

@@ -31,12 +31,8 @@ from flexwing.structure.assembly import (
     reference_state,
     tangent_stiffness,
 )
+from flexwing.structure.body_frame import newmark_parameters
 from flexwing.structure.modal import modal_analysis
-
-
-def newmark_parameters(alpha: float) -> tuple[float, float]:
-    """(gamma, beta) = (1/2 + alpha, (1 + alpha)^2 / 4)."""
-    return 0.5 + alpha, 0.25 * (1.0 + alpha) ** 2
 
 
 def newmark_pz(z, alpha: float):
