@@ -21,6 +21,7 @@ import time
 import numba
 import numpy as np
 import scipy.linalg
+from numba import njit, prange
 
 from flexwing import threads
 from flexwing.aero import rectangular_wing
@@ -31,6 +32,8 @@ from flexwing.aero.biot_savart import (
     induced_velocity,
     normalwash_influence,
     ring_grids,
+    segment_factor,
+    split_xyz,
     velocity_geometry_jacobian,
 )
 from flexwing.aero.lattice import ring_segments, with_images
@@ -38,6 +41,30 @@ from flexwing.aero.steady import solve_steady, steady_rigid, steady_wakes
 from flexwing.aero.system import Wake, bound_aic, build_system, wake_aic_on_te, wake_segments
 
 TARGET = 1.5e9  # segment-point evaluations per second on 2 cores (issue 19)
+
+
+@njit(parallel=True, fastmath={"contract", "arcp", "nsz"})  # _normalwash_influence's flags
+def scatter_normalwash(px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, core2, out):
+    """The segment-list normal wash as it was before its runs (``biot_savart._ring_runs``):
+    each point's washes scattered into its row of ``out`` one entry at a time, in segment
+    order; the reference the kernel must equal bit for bit."""
+    for i in prange(px.shape[0]):
+        out[i, :] = 0.0
+        w = np.empty(ax.shape[0])
+        for s in range(ax.shape[0]):
+            k, cx, cy, cz = segment_factor(
+                px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+            )
+            w[s] = k * (cx * nx[i] + cy * ny[i] + cz * nz[i])
+        for s in range(ax.shape[0]):
+            out[i, ring[s, 0]] += sign[s, 0] * w[s]
+            out[i, ring[s, 1]] += sign[s, 1] * w[s]
+    return out
+
+
+def bits_equal(a: np.ndarray, b: np.ndarray) -> bool:
+    """Equal bit for bit (signed zeros and NaN payloads included)."""
+    return a.shape == b.shape and np.array_equal(a.view(np.int64), b.view(np.int64))
 
 
 def best_of(fn, repeat=3) -> float:
@@ -114,6 +141,8 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
         ("normalwash wake (grid, out=)", len(pts) * wake_grid.n_plain,
          lambda: grid_normalwash_influence(pts, nrm, wake_grid, nw, out=buf)),
     )  # fmt: skip
+    wake_args = (*split_xyz(pts), *split_xyz(nrm), *split_xyz(wn.a), *split_xyz(wn.b),
+                 wn.ring.astype(np.int64), wn.sign.astype(np.float64), rc**2)  # fmt: skip
     pool = numba.get_num_threads()
     one_thread = {}  # each case's result on one thread
     for n_threads in sorted({1, min(2, pool)}):
@@ -127,10 +156,18 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
             rate = evals / t
             same = one_thread.setdefault(name, result)
             bits = "" if same is result else (", bit-identical to 1 thread"
-                                              if np.array_equal(result, same)
+                                              if bits_equal(result, same)
                                               else ", NOT bit-identical to 1 thread")  # fmt: skip
             print(f"    {name:30s} {1e3 * t:8.1f} ms  {rate:.3g} evals/s  {evals / CPU_S[0]:.3g} "
                   f"per CPU-s  ratio to target {rate / TARGET:.2f}{bits}")  # fmt: skip
+            if name == "normalwash wake (segments)":
+                fresh = lambda: scatter_normalwash(*wake_args, np.empty_like(buf))  # noqa: E731
+                old, t_old = fresh(), best_of(fresh)  # a fresh output, as the kernel's
+                gap = "bit-identical" if bits_equal(result, old) else (
+                    f"NOT bit-identical: {np.abs(result - old).max():.1e} at most")  # fmt: skip
+                print(f"    {'':30s} the scatter before its runs: {1e3 * t_old:.1f} ms "
+                      f"({evals / t_old:.3g} evals/s, {evals / CPU_S[0]:.3g} per CPU-s); "
+                      f"{gap}")  # fmt: skip
             if name.endswith("(segments)"):
                 ref = result
             else:  # the segment list is the law as it was: the grid must equal it to round-off

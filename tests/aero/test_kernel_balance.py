@@ -14,6 +14,7 @@ from flexwing.aero.biot_savart import (
     induced_velocity,
     normalwash_influence,
     ring_grids,
+    velocity_influence,
 )
 from flexwing.aero.lattice import Segments, rectangular_wing, ring_segments, with_images
 from flexwing.aero.parallel import claim, fetch_add, new_counter
@@ -118,6 +119,7 @@ def test_balanced_kernels_equal_one_thread_bit_for_bit(n_points, block, rng, mon
             grid_normalwash_influence(pts, nrm, grids, n_cols, out=out),
             induced_velocity(pts, seg.a, seg.b, g, 1e-6),
             normalwash_influence(pts, nrm, seg.a, seg.b, seg.ring, seg.sign, n_cols, 1e-6),
+            velocity_influence(pts, seg.a, seg.b, seg.ring, seg.sign, n_cols, 1e-6),
         )
 
     serial = _run(all_kernels, 1, 10**9, monkeypatch)  # one thread, one block: the serial path

@@ -113,54 +113,106 @@ def _induced_velocity(px, py, pz, ax, ay, az, bx, by, bz, gamma, core2, slots, b
     return out
 
 
+@njit(cache=True)
+def _ring_runs(ring, sign, n_cols):
+    """The scatter A[i, ring[s, c]] += sign[s, c] w[s] (s, then c = 0, 1) as runs: (first
+    segment, first column, length) of consecutive segments adding one sign into consecutive
+    columns, in the order they open, and their signs. An entry joins its slot's open run only
+    if its column's last entry is in a run opened before that one, so every column receives
+    its terms in the scatter's order: the same sums, bit for bit. Entries of sign 0 (no ring)
+    are left out: they added 0 w to a column, which changes no bit of a sum started at +0 while
+    w is finite."""
+    n_s = ring.shape[0]
+    runs = np.empty((2 * n_s, 3), np.int64)
+    run_sign = np.empty(2 * n_s)
+    opened_by = np.full(n_cols, -1, np.int64)  # key 2 s + c opening the run of a column's last
+    open_run = np.full(2, -1, np.int64)
+    n_runs = 0
+    for s in range(n_s):
+        for c in range(2):
+            g = sign[s, c]
+            if g == 0.0:
+                open_run[c] = -1
+                continue
+            col = ring[s, c]
+            if col < 0 or col >= n_cols:
+                raise ValueError("ring: a column outside 0 .. n_rings - 1")
+            q = open_run[c]
+            if not (q >= 0 and runs[q, 0] + runs[q, 2] == s and runs[q, 1] + runs[q, 2] == col
+                    and run_sign[q] == g and opened_by[col] < 2 * runs[q, 0] + c):  # fmt: skip
+                q = n_runs
+                n_runs += 1
+                runs[q, 0], runs[q, 1], runs[q, 2], run_sign[q] = s, col, 0, g
+                open_run[c] = q
+            runs[q, 2] += 1
+            opened_by[col] = 2 * runs[q, 0] + c
+    return runs[:n_runs], run_sign[:n_runs]
+
+
+@njit(inline="always")
+def _add_runs(row, w, runs, run_sign):
+    """row = the scatter of w by ``_ring_runs``: each run one contiguous (vectorised) sweep."""
+    row[:] = 0.0
+    for q in range(runs.shape[0]):
+        s0, c0, n = runs[q, 0], runs[q, 1], runs[q, 2]
+        g = run_sign[q]
+        dst = row[c0 : c0 + n]  # views: the indexed form neither vectorises nor overlaps
+        src = w[s0 : s0 + n]
+        for t in range(n):
+            dst[t] += g * src[t]
+
+
 @njit(parallel=True, cache=True, fastmath=_FM_ORDERED)
 def _normalwash_influence(px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, core2, out,
-                          slots, block, counter):  # fmt: skip
-    """Fill out (P, R), ``block`` points a claim (``parallel.claim``), the washes' scratch
-    once a thread."""
+                          slots, edges, counter):  # fmt: skip
+    """Fill out (P, R), the blocks of rows ``edges`` claimed (``parallel.claim_block``), the
+    washes' scratch once a thread; each point's washes added into its row by runs
+    (``_ring_runs``)."""
     n_s = ax.shape[0]
     n_p = px.shape[0]
+    runs, run_sign = _ring_runs(ring, sign, out.shape[1])
     for _ in prange(slots):  # one slot a thread (numba's static schedule)
         w = np.empty(n_s)
-        i0, i1 = claim(counter, block, n_p)
+        i0, i1 = claim_block(counter, edges)
         while i0 < n_p:
             for i in range(i0, i1):
-                out[i, :] = 0.0  # each segment adds to two rings' columns
                 for s in range(n_s):
                     k, cx, cy, cz = _segment_factor(
                         px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
                     )
                     w[s] = k * (cx * nx[i] + cy * ny[i] + cz * nz[i])
-                for s in range(n_s):
-                    out[i, ring[s, 0]] += sign[s, 0] * w[s]
-                    out[i, ring[s, 1]] += sign[s, 1] * w[s]
-            i0, i1 = claim(counter, block, n_p)
+                _add_runs(out[i], w, runs, run_sign)
+            i0, i1 = claim_block(counter, edges)
     return out
 
 
 @njit(parallel=True, cache=True, fastmath=_FM)
-def _velocity_influence(px, py, pz, ax, ay, az, bx, by, bz, ring, sign, n_rings, core2):
+def _velocity_influence(px, py, pz, ax, ay, az, bx, by, bz, ring, sign, n_rings, core2, slots,
+                        block, counter):  # fmt: skip
+    """(P, 3, R), ``block`` points a claim, the velocities' scratch once a thread; added into
+    each component's row by runs (``_ring_runs``)."""
     n_p = px.shape[0]
     n_s = ax.shape[0]
-    out = np.zeros((n_p, 3, n_rings))
-    for i in prange(n_p):
+    out = np.empty((n_p, 3, n_rings))
+    runs, run_sign = _ring_runs(ring, sign, n_rings)
+    for _ in prange(slots):  # one slot a thread (numba's static schedule)
         vx = np.empty(n_s)
         vy = np.empty(n_s)
         vz = np.empty(n_s)
-        for s in range(n_s):
-            k, cx, cy, cz = _segment_factor(
-                px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
-            )
-            vx[s] = k * cx
-            vy[s] = k * cy
-            vz[s] = k * cz
-        for s in range(n_s):
-            for c in range(2):
-                r = ring[s, c]
-                g = sign[s, c]
-                out[i, 0, r] += g * vx[s]
-                out[i, 1, r] += g * vy[s]
-                out[i, 2, r] += g * vz[s]
+        i0, i1 = claim(counter, block, n_p)
+        while i0 < n_p:
+            for i in range(i0, i1):
+                for s in range(n_s):
+                    k, cx, cy, cz = _segment_factor(
+                        px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+                    )
+                    vx[s] = k * cx
+                    vy[s] = k * cy
+                    vz[s] = k * cz
+                _add_runs(out[i, 0], vx, runs, run_sign)
+                _add_runs(out[i, 1], vy, runs, run_sign)
+                _add_runs(out[i, 2], vz, runs, run_sign)
+            i0, i1 = claim(counter, block, n_p)
     return out
 
 
@@ -223,6 +275,7 @@ def normalwash_influence(
     none), so every segment is evaluated once per point. ``out``: a (P, R) float64 buffer to
     fill and return instead of a new matrix (``influence_out``).
     """
+    fresh = out is None  # a new matrix: claimed in huge pages (``parallel.output_claims``)
     out = influence_out(out, len(points), int(n_rings))
     if len(a) == 0:
         out[:] = 0.0
@@ -237,7 +290,7 @@ def normalwash_influence(
             np.ascontiguousarray(sign, dtype=np.float64),
             float(core_radius) ** 2,
             out,
-            *claims(len(points), len(a)),
+            *output_claims(out, len(a), fresh),
         )
 
 
@@ -262,6 +315,7 @@ def velocity_influence(
             np.ascontiguousarray(sign, dtype=np.float64),
             int(n_rings),
             float(core_radius) ** 2,
+            *claims(len(points), len(a)),
         )
 
 
