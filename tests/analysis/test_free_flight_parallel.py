@@ -4,6 +4,8 @@ instabilities of the serial study (small mesh)."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -34,9 +36,8 @@ def test_parallel_models_give_the_serial_roots(serial_and_parallel):
         b = two.eigenvalues[:, two.branch_names.index(name)]
         assert np.array_equal(np.isfinite(a), np.isfinite(b)), name
         ok = np.isfinite(a)
-        # the second run's trims start afresh: equal to the trim tolerance (1e-6 of the
-        # weight), which moves the roots by a few 1e-7 of |lambda| at most (1e-4 for margin)
-        assert np.allclose(a[ok], b[ok], rtol=1e-4, atol=1e-4), name
+        # every trim that of its chunk of the grid, whoever built it: the same bit for bit
+        assert np.array_equal(a[ok], b[ok]), name
 
 
 def test_parallel_study_finds_the_serial_instabilities(serial_and_parallel):
@@ -45,11 +46,7 @@ def test_parallel_study_finds_the_serial_instabilities(serial_and_parallel):
     def onsets(r):
         return sorted((i.branch_name, i.speed_ms, i.restabilises_ms) for i in r.instabilities)
 
-    a, b = onsets(one), onsets(two)
-    assert [x[0] for x in a] == [x[0] for x in b]
-    for (_, s1, r1), (_, s2, r2) in zip(a, b, strict=True):
-        for u, v in ((s1, s2), (r1, r2)):
-            assert (u is None) == (v is None) and (u is None or abs(u - v) <= 0.1)  # tol_ms
+    assert onsets(one) == onsets(two)  # the same models and probes: bit for bit
 
 
 def test_workers_must_be_a_positive_integer():
@@ -85,8 +82,8 @@ def test_a_dead_worker_run_is_built_here(monkeypatch):
 
 def test_a_slow_worker_run_is_built_here_from_its_top(monkeypatch):
     """A worker that never starts (the pool still starting, a loaded core): this process
-    builds the run itself from its top speed down (``_Prebuild.steal``), each from the nearest
-    trim known, and the claims keep the worker off those speeds."""
+    builds the run itself from its top speed down (``_Prebuild.steal``), each the trim of its
+    chunk of the grid, and the claims keep the worker off those speeds."""
     from concurrent.futures import TimeoutError as Timeout
 
     from flexwing.analysis import trimmed
@@ -105,9 +102,8 @@ def test_a_slow_worker_run_is_built_here_from_its_top(monkeypatch):
     worker_run = [round(float(V), 9) for V in coming.args[1][1]]
     got = {V: coming.take(V) for V in worker_run}
     assert coming.stolen == len(worker_run) >= 2
-    assert not trimmed._unclaimed(coming.folder, coming.args[1][1]).size  # all claimed here
+    assert all(os.path.exists(trimmed._claim_path(coming.folder, V)) for V in worker_run)
     serial = dict(trimmed.prebuilt(ac, speeds, 1.225, 6, (2.0, 0.01, 2, 0, ()), 1))
     for V in worker_run:
-        # trims continued from another start: equal to the trim tolerance (1e-6 of W)
-        assert abs(got[V][0].alpha_deg - serial[V][0].alpha_deg) < 1e-4
+        assert got[V][0].alpha_deg == serial[V][0].alpha_deg  # bit for bit
         assert got[V][1].n == serial[V][1].n

@@ -30,9 +30,9 @@ def test_the_descent_stops_at_this_process_claims_then_builds_its_own_run(tmp_pa
     serial = dict(trimmed.prebuilt(ac, np.concatenate([mine, own]), 1.225, 6, OPTS, 1))
     for V in (34.0, 36.0, 38.0, 40.0):
         tr, m = trimmed._collect(folder, V)
-        # continued downwards from the undeformed aircraft, then upwards from the top of the
-        # descent: the same trims to the trim tolerance (1e-6 of the weight)
-        assert abs(tr.alpha_deg - serial[V][0].alpha_deg) < 1e-4 and m.n == serial[V][1].n
+        # built downwards, then upwards: the trims of the grid's chunks, the serial ones bit
+        # for bit (``_TrimCache``)
+        assert tr.alpha_deg == serial[V][0].alpha_deg and m.n == serial[V][1].n
 
 
 def test_this_process_stops_at_the_worker_claims_and_takes_the_rest(monkeypatch):

@@ -37,9 +37,8 @@ def test_a_fast_worker_builds_all_of_its_run(monkeypatch):
     assert coming.stolen == 0 and coming.waited_s == 0.0
     serial = trimmed.prebuilt(ac, speeds, 1.225, 6, OPTS, 1)
     for V, (tr, m) in got.items():
-        # the worker's continuation starts afresh at its first speed: equal to the trim
-        # tolerance (1e-6 of the weight), well within 1e-4 deg of incidence
-        assert abs(tr.alpha_deg - serial[V][0].alpha_deg) < 1e-4
+        # the trims of the grid's chunks (``_TrimCache``): the serial ones bit for bit
+        assert (tr.alpha_deg, tr.thrust_N) == (serial[V][0].alpha_deg, serial[V][0].thrust_N)
         assert m.n == serial[V][1].n
 
 

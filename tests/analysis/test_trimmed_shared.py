@@ -147,7 +147,7 @@ print(json.dumps([built[V][0].alpha_deg for V in sorted(built)]))
 
 def test_forked_workers_build_the_serial_trims():
     """A fresh process forks its worker (``start_workers`` before numba's threads start): the
-    study runs and its trims are the serial ones to the trim tolerance."""
+    study runs and its trims are the serial ones bit for bit (JSON floats: repr)."""
     import json
     import subprocess
     import sys
@@ -158,9 +158,7 @@ def test_forked_workers_build_the_serial_trims():
     ac = _small()
     serial = trimmed.prebuilt(ac, np.array([30.0, 34.0, 38.0]), 1.225, 4,
                               (2.0, 0.01, 2, 0, ()), 1)  # fmt: skip
-    # the worker's run starts its own continuation: equal to the trim tolerance (1e-6 of W)
-    assert np.allclose(json.loads(out[1]), [serial[V][0].alpha_deg for V in sorted(serial)],
-                       atol=1e-4)  # fmt: skip
+    assert json.loads(out[1]) == [serial[V][0].alpha_deg for V in sorted(serial)]
 
 
 def test_an_out_dir_is_released_while_a_forked_worker_lives(tmp_path):

@@ -85,23 +85,73 @@ def trim_basis(aircraft: Aircraft, basis: LinearBeam, state: BeamState,
     return dataclasses.replace(basis, Phi=Phi)
 
 
+@dataclasses.dataclass(frozen=True)
+class _Grid:
+    """The speed grid of a study cut into chunks of TRIM_BATCH consecutive speeds, each
+    trimmed by one continuation from the undeformed aircraft (``_TrimCache``): every trim of
+    the study then depends on the grid alone, not on which process trims it or in what order
+    (the chunk boundaries the same in every process: they travel with the runs)."""
+
+    chunks: tuple[tuple[float, ...], ...]
+
+    @property
+    def speeds(self) -> list[float]:
+        return [V for chunk in self.chunks for V in chunk]
+
+    def chunk_of(self, V: float) -> tuple[float, ...] | None:
+        """The chunk holding grid speed V (rounded as a key), None off the grid."""
+        return next((c for c in self.chunks if V in c), None)
+
+    def nearest(self, V: float) -> float:
+        """The grid speed nearest V, the lower of two as near (an off-grid trim's start)."""
+        return min(self.speeds, key=lambda v: (abs(v - V), v))
+
+
+def _speed_grid(speeds: NDArray, size: int | None = None) -> _Grid:
+    """``_Grid`` of ``speeds`` (sorted, keyed to 1e-9 m/s) in chunks of ``size`` (TRIM_BATCH)."""
+    keys = sorted({round(float(V), 9) for V in np.atleast_1d(speeds)})
+    n = TRIM_BATCH if size is None else int(size)
+    return _Grid(tuple(tuple(keys[i : i + n]) for i in range(0, len(keys), n)))
+
+
 @dataclasses.dataclass
 class _TrimCache:
+    """The trims of one process of a study: a grid speed's by the continuation over its chunk
+    from the undeformed aircraft with the study's start stiffness (``_start_stiffness`` at the
+    lowest speed of the grid, with the other processes when ``folder`` is shared), the whole
+    chunk trimmed at once; an off-grid speed's (a crossing's probe) alone from the trim at the
+    nearest grid speed. So every trim is the same bit for bit whoever computes it."""
+
     aircraft: Aircraft
     rho: float
+    grid: _Grid
     trims: dict = dataclasses.field(default_factory=dict)
     problem: object = None  # trim_problem of the aircraft, built at the first trim here
+    folder: str | None = None  # the study's shared folder for the start stiffness
+    K_a1: NDArray | None = None  # the start stiffness, once built
 
     def at(self, V: float) -> TrimResult:
-        key = round(V, 9)
-        if key not in self.trims:  # continued from the nearest trim already known
-            near = min(self.trims, key=lambda v: abs(v - V), default=None)
-            start = None if near is None else self.trims[near]
+        key = round(float(V), 9)
+        if key not in self.trims:
             if self.problem is None:
                 self.problem = trim_problem(self.aircraft, None, 0)
-            self.trims[key] = trim_sweep(self.aircraft, [V], self.rho, start=start,
-                                         rigid_lift=False, problem=self.problem)[0]  # fmt: skip
+            chunk = self.grid.chunk_of(key)
+            if chunk is None:
+                start = self.at(self.grid.nearest(key))
+                self.trims[key] = trim_sweep(self.aircraft, [key], self.rho, start=start,
+                                             rigid_lift=False, problem=self.problem)[0]  # fmt: skip
+            else:
+                self._trim_chunk(chunk)
         return self.trims[key]
+
+    def _trim_chunk(self, chunk: tuple[float, ...]) -> None:
+        if self.K_a1 is None:
+            self.K_a1 = _start_stiffness(self.aircraft, self.rho, self.folder,
+                                         self.grid.chunks[0][0], self.problem)  # fmt: skip
+        trims = trim_sweep(self.aircraft, chunk, self.rho, aero_stiffness_1pa=self.K_a1,
+                           rigid_lift=False, problem=self.problem)  # fmt: skip
+        for V, tr in zip(chunk, trims, strict=True):
+            self.trims.setdefault(V, tr)  # a trim given by the caller is kept
 
 
 def model_about_trim(
@@ -163,7 +213,6 @@ def trimmed_model(
     speed of ``speeds_ms`` on that many processes (``_Prebuild``: this process's run now, the
     workers' taken as they are written); None builds lazily."""
     structure = aircraft.structure
-    cache = _TrimCache(aircraft, float(rho), dict(trims or {}))
     opts = (wake_chords, alpha, gamma_dot_order, 0, controls)
 
     speeds = np.atleast_1d(np.asarray(speeds_ms, float))
@@ -171,6 +220,8 @@ def trimmed_model(
     if workers is not None:
         coming = _Prebuild(aircraft, speeds, float(rho), n_modes, opts, workers)
         built = coming.here
+    cache = coming.cache if coming else _TrimCache(aircraft, float(rho), _speed_grid(speeds))
+    cache.trims.update(trims or {})
     basis = coming.basis if coming else linear_beam(structure, reference_state(structure), n_modes)
 
     def build(V: float) -> CoupledModel:
@@ -185,7 +236,7 @@ def trimmed_model(
     V0 = float(np.min(speeds))
     ref = built[round(V0, 9)][1] if round(V0, 9) in built else build(V0)
     sched = TrimmedModel(build, ref, _cache_size(ref, len(speeds)), reference_speed=V0,
-                         coming=coming)  # fmt: skip
+                         coming=coming, trim_cache=cache)  # fmt: skip
     for V in np.round(np.sort(speeds), 9):  # in speed order: the cache keeps the latest
         if V in built:
             sched._cache[float(V)] = built[V][1]
@@ -199,11 +250,13 @@ class TrimmedModel(ScheduledModel):
     which ``prefetch`` hands speeds off the grid."""
 
     coming: _Prebuild | None = None
+    trim_cache: _TrimCache | None = None  # the trims of this process (``_TrimCache``)
 
     def prefetch(self, speeds_ms: Sequence[float]) -> None:
         """Trim and model the speeds not yet built, every other one on the workers, the rest
-        here now, each continued from the nearest trim known (as ``build``); no-op without
-        workers. For the probes of the crossings, which otherwise come one by one."""
+        here now, each from the trim at the nearest grid speed (as ``build``: the same trims
+        whoever builds them); no-op without workers. For the probes of the crossings, which
+        otherwise come one by one."""
         if self.coming is None or self.coming.workers < 2:
             return
         known = set(self._cache) | set(self.references) | set(self.coming.run_of)
@@ -211,10 +264,10 @@ class TrimmedModel(ScheduledModel):
         todo = sorted({self._key(V) for V in speeds_ms} - known)
         if not todo:
             return
-        near = {V: self.references[min(self.references, key=lambda v: abs(v - V))]
-                for V in todo}  # fmt: skip
         away = todo[1::2]
-        self.coming.submit(np.array(away), {V: near[V] for V in away})
+        grid = self.trim_cache.grid
+        starts = {grid.nearest(V): self.trim_cache.at(grid.nearest(V)) for V in away}
+        self.coming.submit(np.array(away), starts)
         for V in todo[::2]:
             self.at(V)
 
@@ -222,61 +275,42 @@ class TrimmedModel(ScheduledModel):
 def _trimmed_chunk(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
                    workers: int, folder: str | None = None, starts: dict | None = None,
                    basis: LinearBeam | None = None, shared: tuple[str, float] | None = None,
-                   down: NDArray | None = None, keep: bool = False,
+                   down: NDArray | None = None, keep: bool = False, grid: _Grid | None = None,
+                   cache: _TrimCache | None = None,
                    ) -> list[tuple[TrimResult, CoupledModel]]:  # fmt: skip
-    """Trim over ``speeds`` by continuation (trim_sweep from the last trim, TRIM_BATCH speeds a
-    call) and the model about every trim: one worker's share of ``prebuilt``, with its share of
-    the threads; ``starts`` ({V: trim}): each speed trimmed alone from its own start instead.
-    With a ``folder``, each (trim, model) is written there as soon as it is built (``_post``;
-    the list returned is then empty; ``keep``: returned, not written), and a continuation run
-    claims each speed before it builds its model (``_claim``), ending where another process
-    has claimed the rest (``_Prebuild.steal``). ``down``: speeds (descending) built first the
-    same way, from the top of this process's run down to where the parent, building them
-    upwards, has claimed (``_Prebuild``: the first worker run), the continuation over
-    ``speeds`` then started from its first trim. ``shared`` (folder, V): a continuation from
-    the undeformed aircraft takes the study's start stiffness at V, built with the other
-    processes (``_start_stiffness``) instead of by each alone."""
+    """The trim (``_TrimCache``: by chunks of the speed ``grid``, default ``down`` and
+    ``speeds`` as one grid) and the model at every one of ``speeds``: one worker's share of
+    ``prebuilt``, with its share of the threads; ``starts`` ({grid V: trim}): the trims at the
+    grid speeds nearest ``speeds`` (off the grid: a crossing's probes), each trimmed alone from
+    its own. With a ``folder``, each (trim, model) is written there as soon as it is built
+    (``_post``; the list returned is then empty; ``keep``: returned, not written), and each
+    speed is claimed before its model is built (``_claim``), the run ending where another
+    process has claimed the rest (``_Prebuild.steal``). ``down``: speeds (descending) built
+    first the same way, from the top of this process's run down to where the parent, building
+    them upwards, has claimed (``_Prebuild``: the first worker run). ``shared`` (folder, V):
+    the study's start stiffness built with the other processes (``_start_stiffness``) instead
+    of by each alone. ``cache``: this process's trims, when the caller keeps them."""
     out: list[tuple[TrimResult, CoupledModel]] = []
+    down = np.asarray([] if down is None else down, float)
     with worker_threads(workers):
         if basis is None:
             basis = linear_beam(aircraft.structure, reference_state(aircraft.structure), n_modes)
-        problem = trim_problem(aircraft, None, 0)  # one for every trim_sweep call below
-        run = (aircraft, rho, basis, opts, problem, folder, shared, keep, out)
-        first = _continued(*run, np.asarray([] if down is None else down, float), None)
-        _continued(*run, speeds, first, starts)
+        if cache is None:
+            grid = _speed_grid(np.concatenate([down, speeds])) if grid is None else grid
+            cache = _TrimCache(aircraft, rho, grid, folder=None if shared is None else shared[0])
+        cache.trims.update(starts or {})
+        claims = folder is not None and not starts
+        for run in (down, speeds):
+            for V in map(float, run):
+                if claims and not _claim(folder, V):
+                    break  # this speed and the rest of the run are another process's
+                tr = cache.at(V)
+                m = model_about_trim(aircraft, tr, basis, *opts)
+                if folder is None or keep:
+                    out.append((tr, m))
+                else:
+                    _post(folder, V, tr, m)
     return out
-
-
-def _continued(aircraft: Aircraft, rho: float, basis: LinearBeam, opts: tuple, problem,
-               folder: str | None, shared: tuple[str, float] | None, keep: bool, out: list,
-               speeds: NDArray, start: TrimResult | None, starts: dict | None = None,
-               ) -> TrimResult | None:  # fmt: skip
-    """``_trimmed_chunk``'s continuation over ``speeds`` from ``start`` (None: the undeformed
-    aircraft), the (trim, model) of each appended to ``out`` or posted; its first trim."""
-    batch, tr, first = (1 if starts else TRIM_BATCH), start, None
-    claims = folder is not None and not starts
-    for k in range(0, len(speeds), batch):
-        run = speeds[k : k + batch]
-        if starts:
-            tr = starts[round(float(speeds[k]), 9)]
-        elif claims:
-            run = _unclaimed(folder, run)
-        if not len(run):
-            break
-        own = tr is not None or shared is None  # from the last trim, or alone
-        K_a1 = None if own else _start_stiffness(aircraft, rho, *shared, problem)
-        trims = trim_sweep(aircraft, run, rho, start=tr, aero_stiffness_1pa=K_a1,
-                           rigid_lift=False, problem=problem)  # fmt: skip
-        for V, tr in zip(run, trims, strict=True):
-            if claims and not _claim(folder, V):
-                return first  # this speed and the rest are another process's
-            first = tr if first is None else first
-            m = model_about_trim(aircraft, tr, basis, *opts)
-            if folder is None or keep:
-                out.append((tr, m))
-            else:
-                _post(folder, float(V), tr, m)
-    return first
 
 
 def _claim(folder: str, V: float) -> bool:
@@ -298,22 +332,25 @@ STIFFNESS_BLOCK = 16  # columns of the start stiffness a process claims at a tim
 # columns, one VLM solve each, ~5 ms; a block's own reference solve adds 1/16)
 
 
-def _start_stiffness(aircraft: Aircraft, rho: float, folder: str, V: float,
+def _start_stiffness(aircraft: Aircraft, rho: float, folder: str | None, V: float,
                      problem=None) -> NDArray:  # fmt: skip
     """trim_sweep's start stiffness K_a1 (coupling.trim.start_aero_stiffness at V) built by the
     processes of a study together, each block of STIFFNESS_BLOCK columns by the one that claims
     it first (``_created``) and posted under ``folder``: whoever is faster builds more, and a
     process that starts late finds it built. A block claimed but not posted yet is built here
-    as well (the same columns from the same inputs) rather than awaited; ``problem``:
-    ``trim_problem(aircraft, None, 0)`` when the caller has it."""
+    as well (the same columns from the same inputs) rather than awaited; no ``folder``: every
+    block built here (the same columns); ``problem``: ``trim_problem(aircraft, None, 0)``
+    when the caller has it."""
     problem = trim_problem(aircraft, None, 0) if problem is None else problem
     n = len(problem.free)
     blocks = [slice(i, min(i + STIFFNESS_BLOCK, n)) for i in range(0, n, STIFFNESS_BLOCK)]
-    path = {b.start: os.path.join(folder, f"K{round(V, 9)!r}-{b.start}") for b in blocks}
 
     def build(b: slice) -> NDArray:
         return start_aero_stiffness(aircraft, V, rho, columns=b, problem=problem)
 
+    if folder is None:
+        return np.concatenate([build(b) for b in blocks], axis=1)
+    path = {b.start: os.path.join(folder, f"K{round(V, 9)!r}-{b.start}") for b in blocks}
     got = {}
     for b in blocks:
         if _created(path[b.start] + ".claim"):
@@ -330,21 +367,16 @@ def _start_stiffness(aircraft: Aircraft, rho: float, folder: str, V: float,
     return np.concatenate([got[b.start] for b in blocks], axis=1)
 
 
-def _unclaimed(folder: str, speeds: NDArray) -> NDArray:
-    """The leading ``speeds`` (ascending) the parent has not claimed: it claims a worker run's
-    speeds from its top down, the worker each one before it builds its model."""
-    n = 0
-    while n < len(speeds) and not os.path.exists(_claim_path(folder, speeds[n])):
-        n += 1
-    return speeds[:n]
-
-
 def _claim_path(folder: str, V: float) -> str:
     return os.path.join(folder, f"{round(float(V), 9)!r}.claim")
 
 
-TRIM_BATCH = 6  # speeds a continuation call trims before their models are built: one trim
-# problem set up per batch (not per speed), the first model posted after 6 trims (~0.3 s)
+TRIM_BATCH = 6  # speeds of a chunk of the grid (``_Grid``), trimmed by one continuation from
+# the undeformed aircraft before their models are built (the first model posted after 6
+# trims). SFW 60 speeds, CPU s (one process, 1 thread): one continuation over all 190 Newton
+# iterations; chunks of 6, each from the undeformed aircraft, 219 (0.57 against 0.53 s for
+# chunks of 6 chained, ~1 % of the study); a chunk trimmed by two processes where they meet
+# costs ~0.05 s more
 
 
 def _posted(folder: str, V: float) -> str:
@@ -451,11 +483,11 @@ def _shared_top(runs: list[NDArray]) -> list[NDArray]:
 def prebuilt(aircraft: Aircraft, speeds: NDArray, rho: float, n_modes: int, opts: tuple,
              workers: int) -> dict[float, tuple[TrimResult, CoupledModel]]:  # fmt: skip
     """{V: (trim, model)} at every speed: the ascending speeds cut into ``workers`` contiguous
-    runs (``_runs``: this process's shorter), each trimmed by continuation from the undeformed
-    aircraft at its first speed and modelled on its own process, the first in this one while
-    the others run on ``_pool`` (one run: the serial study). Runs after the first start their
-    continuation afresh, so their trims agree with one continuation over all speeds to the
-    trim tolerance (trim_sweep), not bit for bit."""
+    runs (``_runs``: this process's shorter), each trimmed and modelled on its own process,
+    the first in this one while the others run on ``_pool`` (one run: the serial study).
+    Every trim is that of its chunk of the grid (``_TrimCache``: one continuation from the
+    undeformed aircraft a chunk), so the result is the same bit for bit whatever the number
+    of workers and whichever process built each speed."""
     coming = _Prebuild(aircraft, speeds, rho, n_modes, opts, workers)
     return {V: coming.take(V) or coming.here[V] for V in coming.order}
 
@@ -477,6 +509,8 @@ class _Prebuild:
         self.args = [(aircraft, run, rho, n_modes, opts, self.workers) for run in runs]
         self.folder = _file_folder() if self.workers > 1 else None
         self.shared = shared = None if self.folder is None else (self.folder, float(speeds[0]))
+        self.grid = _speed_grid(speeds)  # the trims' chunks, the same in every process
+        self.cache = _TrimCache(aircraft, float(rho), self.grid, folder=self.folder)
         self.ended: list[float] = []  # perf_counter when each worker run ended
         self.futures: list = []  # the worker runs', submitted while this process works
         self._submitting = None  # the thread submitting them while a pool starts
@@ -499,12 +533,11 @@ class _Prebuild:
         t0 = time.perf_counter()
         self.here = {round(float(tr.speed_ms), 9): (tr, m) for tr, m in
                      _trimmed_chunk(*self.args[0], folder=self.folder, basis=self.basis,
-                                    shared=shared, keep=True)}  # fmt: skip
+                                    shared=shared, keep=True, cache=self.cache)}  # fmt: skip
         self._built_s = (time.perf_counter() - t0) / max(1, len(self.here))
         # the top of this process's run that the first worker run claimed: its, to take
         self.down = [V for V in map(float, runs[0]) if round(V, 9) not in self.here]
         self.run_of.update({round(V, 9): 0 for V in self.down})
-        self.trims = {V: tr for V, (tr, _) in self.here.items()}  # every trim known here
         self.stolen = 0  # speeds of the first worker run built here (``steal``)
         self.waited_s = 0.0  # wall time this process waited for a worker's model
         self.run_claimed = False  # its worker has claimed the rest of it
@@ -526,7 +559,8 @@ class _Prebuild:
             f, first = None, down if i == 0 else None
             try:
                 f = _pool(self.workers - 1).submit(_trimmed_chunk, *a, self.folder, starts,
-                                                   None, shared, first)  # fmt: skip
+                                                   None, shared, first, False,
+                                                   self.grid)  # fmt: skip
             except (BrokenProcessPool, OSError, RuntimeError):  # no process could start
                 _POOLS.pop(self.workers - 1, None)
             finally:
@@ -544,7 +578,8 @@ class _Prebuild:
             self._submitting.join()
 
     def submit(self, speeds: NDArray, starts: dict) -> None:
-        """One more worker run: ``speeds``, each trimmed from its own start (``starts``)."""
+        """One more worker run: ``speeds`` off the grid, each trimmed from the trim at its
+        nearest grid speed (``starts``: {grid V: trim})."""
         self._submitted()
         k = len(self.futures)
         a = self.args[0][0], speeds, *self.args[0][2:]
@@ -574,7 +609,7 @@ class _Prebuild:
                 return self.late.pop(key)
             got = _collect(self.folder, key, self.posted_at if k == 0 else None)
             if got is not None:
-                self.trims[key] = got[0]
+                self.cache.trims.setdefault(key, got[0])
                 return got
             if k == 0 and self._steal_pays(key) and self.steal(key):
                 continue
@@ -595,7 +630,7 @@ class _Prebuild:
             return self.late.pop(key)
 
     def steal(self, key: float) -> bool:
-        """Trim and model here, from the nearest trim known, the highest speed of the first
+        """Trim (its chunk, ``_TrimCache``) and model here the highest speed of the first
         worker run that its worker has not claimed (``_claim``; the one awaited, ``key``,
         last), instead of waiting for the worker, which ends its run below it: False when the
         worker has claimed the rest."""
@@ -607,16 +642,13 @@ class _Prebuild:
             if not _claim(self.folder, Vk):
                 self.run_claimed = True
                 return False
-            near = min(self.trims, key=lambda v: abs(v - Vk), default=None)
-            start = None if near is None else self.trims[near]  # None: from the undeformed
             a = self.args[0]
             t0 = time.perf_counter()
-            ((tr, m),) = _trimmed_chunk(a[0], np.array([float(V)]), *a[2:], None, {Vk: start},
-                                        self.basis)  # fmt: skip
+            ((tr, m),) = _trimmed_chunk(a[0], np.array([float(V)]), *a[2:], basis=self.basis,
+                                        cache=self.cache)  # fmt: skip
             self.build_s.append(time.perf_counter() - t0)
             self.run_of.pop(Vk, None)
             self.late[Vk] = (tr, m)
-            self.trims[Vk] = tr
             self.stolen += 1
             return True
         return False
@@ -655,8 +687,8 @@ class _Prebuild:
                     self.late[Vk] = got
         a = self.args[1 + k]
         starts = self.starts.get(k)
-        for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:], None, starts,
-                                    shared=self.shared) if todo else []:  # fmt: skip
+        for tr, m in _trimmed_chunk(a[0], np.array(todo), *a[2:], None, starts, self.basis,
+                                    cache=self.cache) if todo else []:  # fmt: skip
             self.late[round(float(tr.speed_ms), 9)] = (tr, m)
 
 
