@@ -187,3 +187,35 @@ def test_numbas_openmp_pool_starts_with_the_wait_policy_in_force(user, policy, s
         pytest.skip(f"numba's threading layer is {run.stdout.split()[-1]}, not libgomp")
     assert f"OMP_WAIT_POLICY = '{policy}'" in run.stderr
     assert f"GOMP_SPINCOUNT = '{spin}'" in run.stderr
+
+
+LOADED_LATE = """
+import ctypes, shutil, sys
+from flexwing import threads
+
+threads._openblas()  # the first call: the libraries loaded now are found and kept
+maps = sorted({line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line.lower()})
+if not maps:
+    sys.exit(77)
+late = sys.argv[1] + "/libopenblas_loaded_late.so"  # a copy: the loader maps it anew
+shutil.copy(maps[0], late)
+set_threads, get = next(threads._thread_functions(ctypes.CDLL(late)))
+set_threads(2)
+if int(get()) < 2:
+    sys.exit(78)
+with threads.blas_threads(1):
+    inside = int(get())
+print(inside, int(get()))
+"""
+
+
+def test_an_openblas_loaded_after_the_first_call_is_limited_too(tmp_path):
+    """The OpenBLAS found are kept between calls, yet one loaded later (as scipy's after
+    numpy's) runs the block on one thread and is restored after: a fresh process loads a copy
+    of its OpenBLAS (a new object for the loader) after a first call."""
+    run = subprocess.run([sys.executable, "-c", LOADED_LATE, str(tmp_path)], capture_output=True,
+                         text=True)  # fmt: skip
+    if run.returncode in (77, 78):
+        pytest.skip("no OpenBLAS loaded" if run.returncode == 77 else "one core: one thread")
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["1", "2"]

@@ -41,7 +41,21 @@ def cores() -> int:
 
 def _openblas() -> list:
     """(``set``, ``get``) thread-count functions of every OpenBLAS loaded (numpy and scipy each
-    ship their own: scipy.linalg uses its copy, numpy's products the other)."""
+    ship their own: scipy.linalg uses its copy, numpy's products the other). Found once and
+    kept while the dynamic loader has loaded and unloaded nothing since (its counts, 1 us),
+    so a library loaded later (scipy's after numpy's) is found at the next call; where the
+    loader has no counts, looked for at every call (reading /proc/self/maps: ~1 ms)."""
+    counts = _loaded_objects()
+    if counts is None or _found.get("counts") != counts:
+        _found.update(counts=counts, libs=_find_openblas())
+    return list(_found["libs"])
+
+
+_found: dict[str, object] = {}  # the OpenBLAS found and the loader's counts when looked for
+
+
+def _find_openblas() -> list:
+    """The thread-count functions of the OpenBLAS libraries mapped in this process now."""
     try:
         with open("/proc/self/maps") as f:
             paths = {line.split()[-1] for line in f if "openblas" in line.lower()}
@@ -54,6 +68,58 @@ def _openblas() -> list:
             out.append(name)
             break
     return out
+
+
+class _DlPhdrInfo(ctypes.Structure):
+    """The head of glibc's (and musl's) ``struct dl_phdr_info`` up to the loader's counts."""
+
+    _fields_ = [
+        ("dlpi_addr", ctypes.c_void_p),
+        ("dlpi_name", ctypes.c_char_p),
+        ("dlpi_phdr", ctypes.c_void_p),
+        ("dlpi_phnum", ctypes.c_uint16),
+        ("dlpi_adds", ctypes.c_ulonglong),  # objects loaded since the process started
+        ("dlpi_subs", ctypes.c_ulonglong),  # objects unloaded
+    ]
+
+
+_PHDR_CALLBACK = ctypes.CFUNCTYPE(
+    ctypes.c_int, ctypes.POINTER(_DlPhdrInfo), ctypes.c_size_t, ctypes.py_object
+)
+
+
+def _dl_iterate_phdr():
+    """libc's ``dl_iterate_phdr``, called with the GIL held (as an import's dlopen is: no thread
+    waits for the GIL inside the loader's lock), or None where there is none."""
+    try:
+        fn = ctypes.PyDLL(None).dl_iterate_phdr
+    except (OSError, AttributeError, TypeError):  # no such loader (not Linux or BSD)
+        return None
+    fn.argtypes = [_PHDR_CALLBACK, ctypes.py_object]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _first_object_counts(info, size: int, out: list) -> int:
+    """dl_iterate_phdr's callback: the loader's counts from the first object (the same in all)
+    onto the caller's ``out``, then stop (where the struct holds them: ``size``)."""
+    if size >= ctypes.sizeof(_DlPhdrInfo):
+        out += (info.contents.dlpi_adds, info.contents.dlpi_subs)
+    return 1
+
+
+_iterate = _dl_iterate_phdr()
+_on_first = _PHDR_CALLBACK(_first_object_counts)  # kept alive as long as the module
+
+
+def _loaded_objects() -> tuple[int, ...] | None:
+    """(loaded, unloaded) counts of the dynamic loader (``dl_iterate_phdr``'s ``dlpi_adds``,
+    ``dlpi_subs``, ~1 us): unchanged, no library came or went. None where there are none."""
+    if _iterate is None:
+        return None
+    out: list[int] = []
+    _iterate(_on_first, out)
+    return tuple(out) if out else None
 
 
 def _thread_functions(lib):
