@@ -29,7 +29,7 @@ worker's models, and how long before the end of the tracking the worker's run en
 stood idle while this process tracked), the 5 s target and the ratio, with the load and the
 idle cores the thread policy reads (threads.idle_cores); ``--busy``: each run once more with a
 second process busy on one core, interleaved, then the minimum of each and their ratio (issue
-19: within 1.5x); the
+19: within 1.5x); whether the later runs' results are the first's bit for bit; the
 instabilities are checked against today's (``sfw_stability_baseline.json``, the serial study before
 issue 19: same branches, speeds within the bisection tolerance). On a shared machine the wall time
 is not the cost.
@@ -120,6 +120,14 @@ def _same_as_baseline(r) -> str:
     return f"DIFFERENT speeds: {bad}" if bad else f"same as today (within {base['tol_ms']} m/s)"
 
 
+def _result_file(r) -> str:
+    """The study's JSON as ``--json`` writes it, its timings apart (a rerun's file the same
+    bit for bit: the trims independent of the split between processes, analysis/trimmed.py)."""
+    d = r.to_dict()
+    d.pop("timings_s", None)
+    return json.dumps(d, indent=1)
+
+
 BUSY_RATIO = 1.5  # issue 19: every figure at load near 2 within 1.5x of its idle figure
 
 
@@ -188,6 +196,7 @@ def main() -> None:
     if args.about == "undeformed" and not args.no_trim:
         t_trim = _time_trims(ac, speeds, args.individual_trim)
     walls: dict[str, list[float]] = {"idle": [], "busy": []}
+    results: list[str] = []  # each run's result file, timings apart
     for run in range(args.repeat * (2 if args.busy else 1)):
         busy = _busy_process() if args.busy and run % 2 else None
         try:
@@ -197,6 +206,11 @@ def main() -> None:
                 busy.kill()
                 busy.wait()
         walls["busy" if busy else "idle"].append(t_trim + t_stab)
+        results.append(_result_file(r))
+    if len(results) > 1:
+        same = sum(f == results[0] for f in results[1:])
+        print(f"  result files (JSON, timings apart): {same} of the {len(results) - 1} later runs "
+              f"the same as run 1 bit for bit")  # fmt: skip
     if args.busy:
         idle, loaded = min(walls["idle"]), min(walls["busy"])
         print(f"  min of {args.repeat}, interleaved: idle {idle:.1f} s, with a busy process "
