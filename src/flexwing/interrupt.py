@@ -17,8 +17,10 @@ from typing import Any
 @contextlib.contextmanager
 def sigint_flag() -> Iterator[threading.Event]:
     """SIGINT sets the event instead of raising KeyboardInterrupt; a second SIGINT raises at
-    once. Nothing is installed off the main thread, where SIGINT is ignored, or where its
-    handler was not installed from Python (``getsignal`` None: it could not be put back)."""
+    once, and a block that ends normally with the event set raises on exit (a SIGINT after its
+    last poll is not lost: the old handler is back first). Nothing is installed off the main
+    thread, where SIGINT is ignored, or where its handler was not installed from Python
+    (``getsignal`` None: it could not be put back)."""
     stop = threading.Event()
     previous = signal.getsignal(signal.SIGINT)
     off_main = threading.current_thread() is not threading.main_thread()
@@ -36,3 +38,5 @@ def sigint_flag() -> Iterator[threading.Event]:
         yield stop
     finally:
         signal.signal(signal.SIGINT, previous)
+    if stop.is_set():  # taken after the block's last look at it: not dropped
+        raise KeyboardInterrupt("interrupted")

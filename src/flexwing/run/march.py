@@ -98,7 +98,9 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
     ``rows``), ``arrays(m)`` the checkpoint state. Rows stream to the history file, checkpoints
     are written atomically every ``files.checkpoint_every`` steps and at the end; a failed step
     (``StepFailed``) saves the last good state and raises ``failure(m, fail, where)``. Ctrl-C
-    stops the march between two steps, with a checkpoint of the last one (``interrupt``).
+    stops the march between two steps, with a checkpoint of the last one (``interrupt``); in
+    the last step the run ends whole (history and final checkpoint), then KeyboardInterrupt
+    (as a sweep keeps its last point and raises: the stop is reported, the work kept).
     Dense work runs on one BLAS thread (small solves: faster, and far faster shared)."""
     from flexwing.interrupt import sigint_flag
     from flexwing.io import history as hio
@@ -149,4 +151,7 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
         finally:
             if writer is not None:
                 writer.close()
+        if stop.is_set():  # Ctrl-C in the last step: the run is whole on disk, yet was stopped
+            raise KeyboardInterrupt(f"interrupted in the last step, {m.k}: the history and the "
+                                    "checkpoint are complete (resume writes the rest)")  # fmt: skip
     return m
