@@ -81,7 +81,7 @@ def test_interrupted_run_resumes_bit_identical(sig, uninterrupted, tmp_path):
     kind, full = uninterrupted
     args, records, monitors = RUNS[kind]
     out = tmp_path / "run"
-    assert interrupted(args, out, sig) != 0
+    assert interrupted(args, out, sig) == (130 if sig == signal.SIGINT else -signal.SIGKILL)
     done = read_checkpoint(out / "history.h5.checkpoint.h5", records=records)["step"]
     assert 5 <= done < 100  # stopped in the middle, a checkpoint kept
     again = flexwing(*args, "--out", str(out))  # neither --resume nor --overwrite

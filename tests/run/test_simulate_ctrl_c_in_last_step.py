@@ -66,7 +66,8 @@ def test_ctrl_c_in_the_last_step_stops_the_run_whole_and_resume_finishes_it(kind
     full, out = tmp_path / "full", tmp_path / "run"
     assert flexwing(*args, "--out", str(full)).returncode == 0
     stopped = flexwing(*args, "--out", str(out), ctrl_c=True)
-    assert stopped.returncode != 0, stopped.stderr
+    assert stopped.returncode == 130, stopped.stderr  # Ctrl-C's status, not click's 1
+    assert stopped.stderr.strip().startswith("flexwing: interrupted"), stopped.stderr
     assert read_checkpoint(out / "history.h5.checkpoint.h5")["step"] == 10
     resumed = flexwing(*args, "--out", str(out), "--resume")
     assert resumed.returncode == 0, resumed.stderr

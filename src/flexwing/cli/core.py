@@ -218,15 +218,27 @@ def case_outputs(
 
 class OneLineErrors(click.Group):
     """Usage errors (unknown flag, bad flag value, missing argument) as one line on stderr and
-    exit status 2, like flexwing's own errors, instead of click's usage block."""
+    exit status 2, like flexwing's own errors, instead of click's usage block; Ctrl-C as one
+    line and exit status 130 (``interrupted``)."""
 
     def make_context(self, *args, **kwargs):
         with _one_line_usage_errors():
             return super().make_context(*args, **kwargs)
 
     def invoke(self, ctx):
-        with _one_line_usage_errors():
+        with _one_line_usage_errors(), interrupted():
             return super().invoke(ctx)
+
+
+@contextlib.contextmanager
+def interrupted():
+    """A KeyboardInterrupt (Ctrl-C; a run's own, with what it kept) as "flexwing: <its
+    message>" on stderr and exit status 130, not click's "Aborted!" and 1."""
+    try:
+        yield
+    except KeyboardInterrupt as exc:
+        click.echo(f"flexwing: {str(exc) or 'interrupted'}", err=True)
+        sys.exit(130)
 
 
 @contextlib.contextmanager

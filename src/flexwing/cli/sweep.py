@@ -164,30 +164,25 @@ def sweep(
     sweep is writing to, 130 on Ctrl-C (the finished points are kept: run the same command
     again to resume)."""
     require_sweep_extra()
-    from flexwing.sweep import SweepInterrupted, parse_params, run_sweep
+    from flexwing.sweep import parse_params, run_sweep
 
-    try:
-        result = run_sweep(
-            case,
-            analysis,
-            parse_params(params),
-            out,
-            sets=_pairs(sets, "--set"),
-            options=_pairs(options, "--option"),
-            scheduler=scheduler,
-            n_workers=workers,
-            retries=retries,
-            plot=plot_var,
-            progress=not no_progress and not as_json,
-            save_statespace=save_statespace,
-            dashboard_address=dashboard_address,
-            overwrite=overwrite,
-            insist=insist,
-        )
-    except KeyboardInterrupt as exc:  # Ctrl-C: not click's "Aborted!" with exit status 1
-        shown = exc if isinstance(exc, SweepInterrupted) else "interrupted"
-        click.echo(f"flexwing: {shown}", err=True)
-        sys.exit(130)
+    result = run_sweep(
+        case,
+        analysis,
+        parse_params(params),
+        out,
+        sets=_pairs(sets, "--set"),
+        options=_pairs(options, "--option"),
+        scheduler=scheduler,
+        n_workers=workers,
+        retries=retries,
+        plot=plot_var,
+        progress=not no_progress and not as_json,
+        save_statespace=save_statespace,
+        dashboard_address=dashboard_address,
+        overwrite=overwrite,
+        insist=insist,
+    )
     if not reported_as_json(result.to_dict(), as_json):
         _print_summary(result, analysis)
     if result.n_failed:
