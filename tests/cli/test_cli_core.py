@@ -50,3 +50,19 @@ def test_the_shared_options_keep_each_commands_flags_and_defaults():
                 assert params[name].is_flag, (command, name)
             else:
                 assert params[name].default == default, (command, name)
+
+
+def test_clamped_flutter_json_lists_its_files(tmp_path):
+    """flutter.json of a clamped ``flutter --out`` has the "files" key of docs/results.md, the
+    same list as --json prints (it had none; the free-flight one had)."""
+    out = tmp_path / "fl"
+    args = ["flutter", "ricketts-doggett", "--speeds", "40:72:16", "--set", "n_elements=4",
+            "--set", "m_chordwise=2", "--n-modes", "4", "--wake-chords", "2", "--json",
+            "--out", str(out)]  # fmt: skip
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 0, r.output
+    stored = json.loads((out / "flutter.json").read_text())
+    names = sorted(f.rsplit("/", 1)[-1] for f in stored["files"])
+    assert names == ["flutter.json", "root_locus.png", "statespace.mat", "statespace.npz",
+                     "vf.png", "vg.png"]  # fmt: skip
+    assert stored["files"] == json.loads(r.stdout)["files"]

@@ -93,8 +93,9 @@ def _write(result, out: dict, d: Path) -> list[str]:
     files = _write_figures(result, d, what)
     V = result.flutter_speed_ms or float(result.speeds_ms[-1])
     files += result.model.state_space(V, result.rho).save(d / "statespace")
-    files.append(atomic_write_json(d / "flutter.json", out))
-    return [str(f) for f in files]
+    files = [str(f) for f in files] + [str(d / "flutter.json")]
+    atomic_write_json(d / "flutter.json", {**out, "files": files})
+    return files
 
 
 def run_free_flight_stability(
