@@ -60,17 +60,20 @@ def flow(speed_flag: str, speed: float | None, rho: float | None) -> None:
 
 
 def parse_speeds(text: str, insist: bool = False) -> np.ndarray:
-    """'60:140:2' (start:stop:step, stop included) or '60,80,100' -> speeds (m/s): finite,
-    > 0, increasing, at least two, at most limits.MAX_ANALYSIS_POINTS (unless ``insist``)."""
+    """'60:140:2' (start:stop:step, stop included when on the grid, never passed) or
+    '60,80,100' -> speeds (m/s): finite, > 0, increasing, at least two, at most
+    limits.MAX_ANALYSIS_POINTS (unless ``insist``)."""
     form = "start:stop:step (0 < start < stop, step > 0) or a list of speeds (m/s)"
     try:
         if ":" in text:
             a, b, s = (float(x) for x in text.split(":"))
             if not (np.isfinite([a, b, s]).all() and 0 < a < b and s > 0):
                 raise ValueError
-            check_points("--speeds", text, np.floor((b - a) / s + 0.5) + 1, insist)
-            return np.arange(a, b + 0.5 * s, s)
-        v = np.array([float(x) for x in text.replace(",", " ").split()])
+            n = np.floor((b - a) / s + 1e-9) + 1  # grid points a + k s <= b (round-off kept)
+            check_points("--speeds", text, n, insist)
+            v = np.arange(a, a + (n - 0.5) * s, s)
+        else:
+            v = np.array([float(x) for x in text.replace(",", " ").split()])
     except ValueError as exc:
         raise CaseError("--speeds", text, form) from exc
     if v.size < 2 or not np.all(np.isfinite(v)) or np.any(np.diff(v) <= 0) or v[0] <= 0:
