@@ -96,6 +96,7 @@ class _Grid:
 
     @property
     def speeds(self) -> list[float]:
+        """Every grid speed (m/s, keyed to 1e-9 m/s), in order."""
         return [V for chunk in self.chunks for V in chunk]
 
     def chunk_of(self, V: float) -> tuple[float, ...] | None:
@@ -145,6 +146,7 @@ class _TrimCache:
         return self.trims[key]
 
     def _trim_chunk(self, chunk: tuple[float, ...]) -> None:
+        """Trim every speed of ``chunk`` by one continuation from the undeformed aircraft."""
         if self.K_a1 is None:
             self.K_a1 = _start_stiffness(self.aircraft, self.rho, self.folder,
                                          self.grid.chunks[0][0], self.problem)  # fmt: skip
@@ -211,7 +213,9 @@ def trimmed_model(
     """A ScheduledModel about the trim at every speed it is asked for (trims cached; ``trims``
     may hold precomputed ones, keyed by speed). ``workers``: trim and build the model of every
     speed of ``speeds_ms`` on that many processes (``_Prebuild``: this process's run now, the
-    workers' taken as they are written); None builds lazily."""
+    workers' taken as they are written); None builds lazily, a grid speed's trim with the
+    rest of its chunk of TRIM_BATCH speeds (``_TrimCache``: a trim that fails anywhere in the
+    chunk fails the request, its message naming the speed that failed)."""
     structure = aircraft.structure
     opts = (wake_chords, alpha, gamma_dot_order, 0, controls)
 
