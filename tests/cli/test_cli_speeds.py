@@ -24,3 +24,10 @@ def test_one_speed_is_refused_before_any_work(text):
         parse_speeds(text)
     r = CliRunner().invoke(main, ["flutter", "ricketts-doggett", "--speeds", text])
     assert r.exit_code == 2 and "--speeds" in r.output and "at least two" in r.output
+
+
+def test_help_names_both_grid_forms_and_the_built_in_density():
+    """--speeds takes a list too, and ricketts-doggett's default density is 1 kg/m3 (the help
+    said: case file, else sea level 1.225)."""
+    text = " ".join(CliRunner().invoke(main, ["flutter", "--help"]).output.split())
+    assert "V1,V2,..." in text and "1.0 for ricketts-doggett" in text

@@ -179,7 +179,10 @@ def wake_chords_option(default: float, help: str) -> Callable:
     return click.option("--wake-chords", type=float, default=default, show_default=True, help=help)
 
 
-RHO_HELP = "Air density (kg/m3) [default: the case's rho: case file, else sea level 1.225]."
+RHO_HELP = (
+    "Air density (kg/m3) [default: the case's rho: a case file's, 1.0 for ricketts-doggett, "
+    "else sea level 1.225]."
+)
 rho_option = click.option("--rho", type=float, default=None, help=RHO_HELP)
 
 

@@ -300,7 +300,12 @@ def print_free_flight(out: dict) -> None:
 
 
 @case_command("flutter")
-@click.option("--speeds", default="60:140:2", show_default=True, help="start:stop:step (m/s).")
+@click.option(
+    "--speeds",
+    default="60:140:2",
+    show_default=True,
+    help="start:stop:step (stop included) or V1,V2,... (m/s).",
+)
 @rho_option
 @click.option(
     "--alpha",
