@@ -73,11 +73,15 @@ def test_a_dead_worker_run_is_built_here(monkeypatch):
         def result(self, timeout=None):
             raise BrokenProcessPool("killed")
 
-    monkeypatch.setattr(trimmed, "_pool", lambda n: _Dead())
     ac = sfw(0.1, n_elements=10, m_chordwise=2)
-    built = trimmed.prebuilt(ac, np.array([30.0, 36.0]), 1.225, 6, (2.0, 0.01, 2, 0, ()), 2)
+    args = (ac, np.array([30.0, 36.0]), 1.225, 6, (2.0, 0.01, 2, 0, ()))
+    serial = trimmed.prebuilt(*args, 1)
+    monkeypatch.setattr(trimmed, "_pool", lambda n: _Dead())
+    built = trimmed.prebuilt(*args, 2)
     assert sorted(built) == [30.0, 36.0]
     assert all(m.n == 6 + 6 for _, m in built.values())
+    for V, (tr, _) in built.items():  # rebuilt here, the trims of the serial study bit for bit
+        assert tr.alpha_deg == serial[V][0].alpha_deg and tr.thrust_N == serial[V][0].thrust_N
 
 
 def test_a_slow_worker_run_is_built_here_from_its_top(monkeypatch):
