@@ -28,7 +28,7 @@ COMMANDS = {
     "flutter": (["flutter", "ricketts-doggett", "--speeds", "60,80"],
                 "flexwing.analysis.flutter", "flutter_analysis"),
     "flutter --overlay": (["flutter", "ricketts-doggett", "--speeds", "60,80", "--overlay",
-                           "mass_span_fraction=0.1,0.3"], "flexwing.analysis.flutter",
+                           "sweep_deg=0,-15"], "flexwing.analysis.flutter",
                           "flutter_analysis"),
     "flutter --free": (["flutter", "sfw", "--free", "--speeds", "30,34"],
                        "flexwing.analysis.free_flight", "free_flight_stability"),

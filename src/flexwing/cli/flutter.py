@@ -386,6 +386,12 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
         raise CaseError("--deformed", True, "a clamped analysis (without --free)")
     v = parse_speeds(speeds, insist)
     ac = load(())  # the case, before the output folder is claimed
+    if overlay is not None:  # every overlaid case too, before any work
+        name, values = parse_overlay(overlay)
+        if any(s.partition("=")[0].strip() == name for s in sets):
+            raise CaseError("--overlay", overlay, f"a parameter not also fixed by --set {name}=")
+        for value in values:
+            load((f"{name}={value}",))
     if controller_file is not None:
         from flexwing.cli.control import closed_loop_next_to_open
 
