@@ -219,3 +219,39 @@ def test_an_openblas_loaded_after_the_first_call_is_limited_too(tmp_path):
         pytest.skip("no OpenBLAS loaded" if run.returncode == 77 else "one core: one thread")
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ["1", "2"]
+
+
+THREADS_AND_IMPORTS = """
+import importlib.machinery, importlib.util, shutil, sys, threading
+import _bisect
+from flexwing import threads
+
+def look(n):
+    for _ in range(n):
+        threads._openblas()
+
+def imports(n):  # a thread's imports of extension modules: each a dlopen with the GIL held
+    for k in range(n):
+        path = shutil.copy(_bisect.__file__, f"{sys.argv[1]}/_bisect{k}.so")
+        loader = importlib.machinery.ExtensionFileLoader("_bisect", path)
+        importlib.util.module_from_spec(importlib.util.spec_from_loader("_bisect", loader))
+        sum(range(20000))  # Python work between them: it asks for the GIL
+
+runs = [threading.Thread(target=look, args=(20000,)) for _ in range(2)]
+runs.append(threading.Thread(target=imports, args=(100,)))
+for t in runs:
+    t.start()
+for t in runs:
+    t.join()
+print("done")
+"""
+
+
+def test_the_loaders_counts_are_read_safely_beside_other_threads(tmp_path):
+    """Threads looking for the OpenBLAS (blas_threads) beside each other and beside a thread
+    importing extension modules all finish: no Python runs inside the loader's lock, where a
+    thread switch let the other thread's dlopen (GIL held) wait for it while it waited for
+    the GIL (a hang of the process within 0.5 s in each of 4 runs with a Python callback)."""
+    run = subprocess.run([sys.executable, "-c", THREADS_AND_IMPORTS, str(tmp_path)],
+                         capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert run.returncode == 0 and run.stdout.split() == ["done"], run.stderr

@@ -83,43 +83,60 @@ class _DlPhdrInfo(ctypes.Structure):
     ]
 
 
-_PHDR_CALLBACK = ctypes.CFUNCTYPE(
-    ctypes.c_int, ctypes.POINTER(_DlPhdrInfo), ctypes.c_size_t, ctypes.py_object
-)
+_HEAD = ctypes.sizeof(_DlPhdrInfo)  # the loader's struct holds the counts if this long
+_ADDS = _DlPhdrInfo.dlpi_adds.offset  # dlpi_subs right after it
+_COUNTS = 2 * ctypes.sizeof(ctypes.c_ulonglong)
+
+
+def _copy_counts(info, size, out):  # pragma: no cover - compiled (_counts_callback)
+    """dl_iterate_phdr's callback: the loader's counts from the first object (the same in all)
+    into ``out``, then stop (where the struct holds them: ``size``)."""
+    if size >= _HEAD:
+        head = numba.carray(info, _HEAD, dtype=numba.types.uint8)
+        counts = numba.carray(out, _COUNTS, dtype=numba.types.uint8)
+        for i in range(_COUNTS):
+            counts[i] = head[_ADDS + i]
+    return 1
 
 
 def _dl_iterate_phdr():
-    """libc's ``dl_iterate_phdr``, called with the GIL held (as an import's dlopen is: no thread
-    waits for the GIL inside the loader's lock), or None where there is none."""
+    """libc's ``dl_iterate_phdr``, or None where there is none. Called with the GIL released
+    and a compiled callback: no Python runs inside the loader's lock (where a thread switch
+    would let another thread's import, a dlopen with the GIL held, wait for it forever)."""
     try:
-        fn = ctypes.PyDLL(None).dl_iterate_phdr
+        fn = ctypes.CDLL(None).dl_iterate_phdr
     except (OSError, AttributeError, TypeError):  # no such loader (not Linux or BSD)
         return None
-    fn.argtypes = [_PHDR_CALLBACK, ctypes.py_object]
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     fn.restype = ctypes.c_int
     return fn
 
 
-def _first_object_counts(info, size: int, out: list) -> int:
-    """dl_iterate_phdr's callback: the loader's counts from the first object (the same in all)
-    onto the caller's ``out``, then stop (where the struct holds them: ``size``)."""
-    if size >= ctypes.sizeof(_DlPhdrInfo):
-        out += (info.contents.dlpi_adds, info.contents.dlpi_subs)
-    return 1
-
-
 _iterate = _dl_iterate_phdr()
-_on_first = _PHDR_CALLBACK(_first_object_counts)  # kept alive as long as the module
+_compiled: dict[str, object] = {}  # the callback, compiled (or loaded from numba's cache) once
+
+
+def _counts_callback():
+    """The compiled ``_copy_counts`` (kept alive here), or None where it cannot be built."""
+    if "callback" not in _compiled:
+        sig = numba.types.intc(numba.types.voidptr, numba.types.uintp, numba.types.voidptr)
+        try:
+            built = numba.cfunc(sig, cache=True)(_copy_counts)
+        except Exception:  # noqa: BLE001 - no compiler: the libraries are looked for each call
+            built = None
+        _compiled.setdefault("callback", built)  # one callback for all threads
+    return _compiled["callback"]
 
 
 def _loaded_objects() -> tuple[int, ...] | None:
     """(loaded, unloaded) counts of the dynamic loader (``dl_iterate_phdr``'s ``dlpi_adds``,
     ``dlpi_subs``, ~1 us): unchanged, no library came or went. None where there are none."""
-    if _iterate is None:
+    callback = _counts_callback() if _iterate is not None else None
+    if callback is None:
         return None
-    out: list[int] = []
-    _iterate(_on_first, out)
-    return tuple(out) if out else None
+    out = (ctypes.c_ulonglong * 2)()  # left 0 where the struct has no counts (adds >= 1)
+    _iterate(callback.address, out)
+    return tuple(out) if out[0] else None
 
 
 def _thread_functions(lib):
