@@ -7,10 +7,18 @@ The click command ``sweep`` is gathered into the group by flexwing.cli; the work
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import click
 
-from flexwing.cli.core import friendly, no_progress_option, reported_as_json, word_table
+from flexwing.cli.core import (
+    friendly,
+    no_progress_option,
+    print_warnings,
+    reported_as_json,
+    word_table,
+)
+from flexwing.errors import CaseError
 from flexwing.limits import INSIST_FLAG
 
 
@@ -163,6 +171,8 @@ def sweep(
     point runs. Exit status 1 if some point failed, 2 on a bad command or a folder another
     sweep is writing to, 130 on Ctrl-C (the finished points are kept: run the same command
     again to resume)."""
+    if retries < 0:
+        raise CaseError("--retries", retries, "an integer >= 0")
     require_sweep_extra()
     from flexwing.sweep import parse_params, run_sweep
 
@@ -183,6 +193,7 @@ def sweep(
         overwrite=overwrite,
         insist=insist,
     )
+    print_warnings(_unplotted(result, plot_var, out))
     if not reported_as_json(result.to_dict(), as_json):
         _print_summary(result, analysis)
     if result.n_failed:
@@ -191,6 +202,17 @@ def sweep(
 
 if __name__ == "__main__":  # pragma: no cover - python -m flexwing.cli.sweep, before registration
     sweep()
+
+
+def _unplotted(result, plot_var: str | None, out: str) -> list[str]:
+    """A warning when --plot names no numeric output of the sweep (no sweep.png was drawn)."""
+    if plot_var is None or any(str(f).endswith("sweep.png") for f in result.files):
+        return []
+    ds = result.dataset
+    numeric = sorted(str(v) for v in ds.data_vars if ds[v].dtype.kind == "f")
+    old = " (the sweep.png there is an earlier run's)" if (Path(out) / "sweep.png").exists() else ""
+    return [f"--plot {plot_var}: not a numeric output of this sweep ({', '.join(numeric)}); "
+            f"no sweep.png drawn{old}"]  # fmt: skip
 
 
 SWEEP_EXTRA = ("dask", "distributed", "xarray", "h5netcdf")  # pyproject's [sweep] extra
