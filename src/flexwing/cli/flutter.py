@@ -72,6 +72,9 @@ def _reported(aircraft, result, out_dir, write: Callable) -> dict:
     ``write(result, out, DIR)`` wrote, under "files"."""
     print_warnings(result.warnings)
     out = {"case": aircraft.name, **result.to_dict()}
+    for key in ("divergence_speed_ms", "divergence_q_pa"):  # inf is no JSON: null, as free flight
+        if out.get(key) is not None and not np.isfinite(out[key]):
+            out[key] = None
     if out_dir is not None:
         out["files"] = write(result, out, Path(out_dir))
     return out
@@ -271,14 +274,22 @@ def print_onset_notes(out: dict, digits: int = 2) -> None:
         )
 
 
+def divergence_words(out: dict) -> str:
+    """The divergence line of a clamped result: V_D and q_D, or why there is none."""
+    if out["divergence_speed_ms"] is not None:
+        V_D, q_D = out["divergence_speed_ms"], out["divergence_q_pa"]
+        return f"  divergence {V_D:.2f} m/s (q_D {q_D:.1f} Pa)"
+    if out.get("parameters", {}).get("linearised_about") == "static equilibrium":
+        return "  divergence not computed about the deformed states (--deformed)"
+    return "  no divergence (K q = rho V^2 H(1) q has no real root at any speed)"
+
+
 def print_flutter(out: dict) -> None:
     """The table of critical roots and the onset."""
     title = f"{out['case']}: flutter (rho = {out['rho']:g} kg/m3)"
     print_table(instability_table(title, out["instabilities"], "kind"))
     print_onset(out, "flutter onset", "no flutter in the speed range", 2)
-    click.echo(
-        f"  divergence {out['divergence_speed_ms']:.2f} m/s (q_D {out['divergence_q_pa']:.1f} Pa)"
-    )
+    click.echo(divergence_words(out))
     print_onset_notes(out)
     echo_written(out.get("files", []), "  ")
 
