@@ -26,7 +26,8 @@ CHILD = textwrap.dedent(
     import numpy as np
     from flexwing.aero import rectangular_wing
     from flexwing.aero.biot_savart import (grid_induced_velocity, grid_normalwash_influence,
-                                          induced_velocity, normalwash_influence, ring_grids)
+                                          induced_velocity, normalwash_influence, ring_grids,
+                                          velocity_influence)
 
     rng = np.random.default_rng(7)
     p, n = rng.normal(size=(60, 3)), rng.normal(size=(60, 3))
@@ -35,13 +36,14 @@ CHILD = textwrap.dedent(
     sign = rng.choice([-1.0, 1.0], size=(300, 2))
     v = induced_velocity(p, a, b, rng.normal(size=300), 1e-3)
     w = normalwash_influence(p, n, a, b, ring, sign, 40, 1e-3)
+    u = velocity_influence(p, a, b, ring, sign, 40, 1e-3)
     grid = rectangular_wing(8.0, 1.0, 4, 8)
     zw = grid.zeta_A[-1][None] + (np.arange(13) / 4)[:, None, None] * [1.0, 0.0, 0.0]
     zw[1:, :, 2] += 0.01 * rng.normal(size=zw[1:, :, 2].shape)
     gw = ring_grids([zw], [grid.mirror], 1e-6)
     gv = grid_induced_velocity(p, gw, [rng.normal(size=(12, 8))])
     gn = grid_normalwash_influence(p, n, gw, 96)
-    for x in (v, w, gv, gn):
+    for x in (v, w, u, gv, gn):
         print(hashlib.sha256(np.ascontiguousarray(x).tobytes()).hexdigest())
     """
 )
@@ -68,8 +70,8 @@ def test_warm_runs_bit_identical(digests):
     assert digests["warm"] == digests["warm2"]
 
 
-KERNELS = ("induced_velocity", "normalwash_influence", "grid_induced_velocity",
-           "grid_normalwash_influence")  # fmt: skip
+KERNELS = ("induced_velocity", "normalwash_influence", "velocity_influence",
+           "grid_induced_velocity", "grid_normalwash_influence")  # fmt: skip
 
 
 def test_cold_equals_warm(digests):

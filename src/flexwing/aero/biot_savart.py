@@ -156,6 +156,9 @@ def _add_runs(row, w, runs, run_sign):
     for q in range(runs.shape[0]):
         s0, c0, n = runs[q, 0], runs[q, 1], runs[q, 2]
         g = run_sign[q]
+        if n == 1:  # a lone entry (rings in no order): no views to make
+            row[c0] += g * w[s0]
+            continue
         dst = row[c0 : c0 + n]  # views: the indexed form neither vectorises nor overlaps
         src = w[s0 : s0 + n]
         for t in range(n):

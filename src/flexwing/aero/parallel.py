@@ -71,7 +71,7 @@ def output_claims(
     slots = numba.get_num_threads()
     n_rows = out.shape[0]
     rows = rows_per_block(n_rows, cost_per_row, slots)
-    if fresh:
+    if fresh and out.nbytes >= (8 * slots - 2) * HUGE_PAGE:  # smaller: never 8 blocks a thread
         row_bytes = out.strides[0] if out.ndim > 1 else out.itemsize
         edges = page_edges(out.ctypes.data, n_rows, row_bytes, rows)
         if len(edges) - 1 >= 8 * slots:
