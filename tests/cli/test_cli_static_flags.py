@@ -1,0 +1,35 @@
+"""flexwing static refuses a flag the run would not read (they were ignored without a word):
+--alpha, --rho, --method without --speed; --tip-force, --tip-moment, --follower, --load-steps
+with it."""
+
+from __future__ import annotations
+
+import pytest
+from click.testing import CliRunner
+
+from flexwing.cli import main
+
+RD = ["static", "ricketts-doggett", "--set", "n_elements=4", "--set", "m_chordwise=2"]
+
+
+@pytest.mark.parametrize("extra, flag", [
+    (["--alpha", "2"], "--alpha"),
+    (["--rho", "1.2"], "--rho"),
+    (["--method", "newton"], "--method"),
+    (["--speed", "30", "--tip-force", "0,0,1"], "--tip-force"),
+    (["--speed", "30", "--tip-moment", "0,1,0"], "--tip-moment"),
+    (["--speed", "30", "--follower"], "--follower"),
+    (["--speed", "30", "--load-steps", "3"], "--load-steps"),
+])  # fmt: skip
+def test_a_flag_the_run_would_not_read_is_refused(extra, flag):
+    r = CliRunner().invoke(main, [*RD, *extra])
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"flexwing: error: {flag}: got"), r.stderr
+
+
+@pytest.mark.parametrize("extra", [
+    ["--tip-force", "0,0,0.5", "--load-steps", "2", "--follower"],
+    ["--speed", "30", "--alpha", "1", "--rho", "1.2", "--method", "newton"],
+])  # fmt: skip
+def test_the_flags_of_each_run_are_taken(extra):
+    assert CliRunner().invoke(main, [*RD, *extra]).exit_code == 0
