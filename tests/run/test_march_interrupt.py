@@ -48,7 +48,7 @@ def test_a_sigint_in_the_last_step_ends_the_run_whole_then_raises(terminal_sigin
     """The last step's row is kept (the run is done: its history and final checkpoint are
     written), then KeyboardInterrupt, not a normal return (was: the Ctrl-C dropped, exit 0)."""
     taken, rows = [], []
-    with pytest.raises(KeyboardInterrupt, match="last step, 10"):
+    with pytest.raises(KeyboardInterrupt, match="last step, 10: nothing is kept"):  # no files
         counting_march(10, taken, rows, sigint_in=10)
     assert taken == list(range(1, 11)) and [r["time_s"] for r in rows] == [k * 0.1 for k in taken]
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -67,7 +67,8 @@ def test_ctrl_c_in_the_last_step_stops_the_run_whole_and_resume_finishes_it(kind
     assert flexwing(*args, "--out", str(full)).returncode == 0
     stopped = flexwing(*args, "--out", str(out), ctrl_c=True)
     assert stopped.returncode == 130, stopped.stderr  # Ctrl-C's status, not click's 1
-    assert stopped.stderr.strip().startswith("flexwing: interrupted"), stopped.stderr
+    said = "flexwing: interrupted in the last step, 10: the history and the checkpoint are complete"
+    assert stopped.stderr.splitlines() == [f"{said} (resume writes the rest)"], stopped.stderr
     assert read_checkpoint(out / "history.h5.checkpoint.h5")["step"] == 10
     resumed = flexwing(*args, "--out", str(out), "--resume")
     assert resumed.returncode == 0, resumed.stderr

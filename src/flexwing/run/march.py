@@ -151,7 +151,14 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
         finally:
             if writer is not None:
                 writer.close()
-        if stop.is_set():  # Ctrl-C in the last step: the run is whole on disk, yet was stopped
-            raise KeyboardInterrupt(f"interrupted in the last step, {m.k}: the history and the "
-                                    "checkpoint are complete (resume writes the rest)")  # fmt: skip
+        if stop.is_set():  # Ctrl-C in the last step: the run is whole, yet was stopped
+            raise KeyboardInterrupt(f"interrupted in the last step, {m.k}: {_kept(f)}")
     return m
+
+
+def _kept(f: MarchFiles) -> str:
+    """What a march stopped in its last step leaves: its files, complete, or nothing."""
+    if f.checkpoint is None:
+        return "nothing is kept (no history or checkpoint file)"
+    files = "the history and the checkpoint are" if f.out_h5 is not None else "the checkpoint is"
+    return f"{files} complete (resume writes the rest)"
