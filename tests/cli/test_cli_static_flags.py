@@ -1,8 +1,10 @@
-"""flexwing static refuses a flag the run would not read (they were ignored without a word):
+"""flexwing static (and simulate) refuse a flag the run would not read (ignored without a word):
 --alpha, --rho, --method without --speed; --tip-force, --tip-moment, --follower, --load-steps
 with it."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -33,3 +35,10 @@ def test_a_flag_the_run_would_not_read_is_refused(extra, flag):
 ])  # fmt: skip
 def test_the_flags_of_each_run_are_taken(extra):
     assert CliRunner().invoke(main, [*RD, *extra]).exit_code == 0
+
+
+def test_a_structural_simulate_refuses_an_air_density():
+    """simulate without --speed has no air: --rho was ignored without a word."""
+    elbow = str(Path(__file__).resolve().parents[2] / "examples" / "elbow_cantilever.toml")
+    r = CliRunner().invoke(main, ["simulate", elbow, "--time", "0.1", "--rho", "1.2"])
+    assert r.exit_code == 2 and r.stderr.startswith("flexwing: error: --rho: got 1.2"), r.output

@@ -140,6 +140,8 @@ def simulate(
     checks.finite("--alpha", alpha, "incidence (deg)")
     checks.newmark_damping("--damping", damping)
     checks.at_least("--vtk-every", vtk_every, 1, "steps between VTK frames")
+    if speed is None and rho is not None:  # a structural run has no air (it was ignored)
+        raise CaseError("--rho", rho, "--speed V as well (an aeroelastic run)")
     aircraft = load_case(case, sets, insist, flow=speed is not None)
     rho = case_rho(aircraft, rho)
     sim = dict(aircraft.simulation)
