@@ -1,6 +1,6 @@
 """flexwing flutter without a divergence: null in the JSON (it printed the non-JSON Infinity)
 and words in the report (it printed 'divergence inf m/s'), also when --deformed leaves it
-uncomputed."""
+uncomputed; and a "no flutter" that could not read most branches says so."""
 
 from __future__ import annotations
 
@@ -34,3 +34,12 @@ def test_no_divergence_is_null_and_said(tmp_path, extra, words):
         assert d["divergence_speed_ms"] is None and d["divergence_q_pa"] is None
     text = CliRunner().invoke(main, [*BASE, *extra])
     assert text.exit_code == 0 and words in text.output and "inf" not in text.output
+
+
+def test_no_flutter_names_the_branches_it_could_not_read():
+    """A grid too slow to resolve most branches (dt = ds / V): 'no flutter' is qualified, as
+    nothing was read on the branches never resolved."""
+    r = CliRunner().invoke(main, [*BASE[:3], "1:3:1", *BASE[4:]])
+    assert r.exit_code == 0, r.output
+    text = " ".join(r.output.split())
+    assert "no flutter in the speed range among the resolved branches (3 never resolved" in text

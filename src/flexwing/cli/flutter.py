@@ -238,7 +238,11 @@ def print_onset(out: dict, what: str, none_text: str, digits: int) -> None:
             f"{first['frequency_hz']:.2f} Hz ({first['mechanism']})"
         )
     elif vf is None:
-        click.echo(f"  {none_text}")
+        never = [b for b in out.get("unresolved_branches", []) if b.get("never_resolved")]
+        if never:  # nothing was read on those: not "no flutter"
+            none_text += (f" among the resolved branches ({len(never)} never resolved on this "
+                          "grid: see the note)")  # fmt: skip
+        echo_wrapped(f"  {none_text}")
     else:
         echo_wrapped(
             f"  {what} {vf:.{digits}f} m/s, {out['flutter_frequency_hz']:.2f} Hz "
@@ -276,8 +280,8 @@ def print_onset_notes(out: dict, digits: int = 2) -> None:
 
 def divergence_words(out: dict) -> str:
     """The divergence line of a clamped result: V_D and q_D, or why there is none."""
-    if out["divergence_speed_ms"] is not None:
-        V_D, q_D = out["divergence_speed_ms"], out["divergence_q_pa"]
+    V_D, q_D = out["divergence_speed_ms"], out["divergence_q_pa"]
+    if V_D is not None and np.isfinite(V_D):
         return f"  divergence {V_D:.2f} m/s (q_D {q_D:.1f} Pa)"
     if out.get("parameters", {}).get("linearised_about") == "static equilibrium":
         return "  divergence not computed about the deformed states (--deformed)"
