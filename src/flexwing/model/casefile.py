@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import datetime
 import os
 import re
 import tomllib
@@ -150,11 +151,13 @@ def parse_overrides(items: Iterable[str], flag: str = "--set") -> dict[str, str]
 
 def parse_value(text: str) -> Any:
     """A TOML value (``40``, ``1.5e3``, ``true``, ``[0, 0.5, 0]``, ``"wing"``); text that is not
-    a TOML value is taken as a bare string (``name=my-wing``)."""
+    a TOML value is taken as a bare string (``name=my-wing``), and so is a TOML date or time
+    (no field is one: ``speeds=20:40:10`` is a speed grid, not 20:40:10 o'clock)."""
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    return text if isinstance(value, datetime.date | datetime.time) else value
 
 
 def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
