@@ -1,5 +1,6 @@
-"""flexwing flutter --overlay: every overlaid case is checked before any work, and a parameter
-both overlaid and fixed by --set is refused (the overlay silently won)."""
+"""flexwing flutter: every overlaid case is checked before any work, a parameter
+both overlaid and fixed by --set is refused (the overlay silently won), and so is a free case
+without --free."""
 
 from __future__ import annotations
 
@@ -21,3 +22,10 @@ def test_a_bad_overlaid_value_is_refused_before_any_work(tmp_path):
 def test_an_overlaid_parameter_fixed_by_set_is_refused():
     r = CliRunner().invoke(main, [*BASE, "--set", "sweep_deg=-30", "--overlay", "sweep_deg=0,-15"])
     assert r.exit_code == 2 and "--overlay" in r.output and "--set sweep_deg" in r.output
+
+
+def test_a_free_case_without_free_is_refused():
+    """The clamped analysis of a case with no clamped node read its six rigid-body modes as
+    'unresolved' branches and reported a flutter speed; it is refused, naming --free."""
+    r = CliRunner().invoke(main, ["flutter", "sfw", "--speeds", "40:80:20"])
+    assert r.exit_code == 2 and "no clamped node" in r.output and "--free" in r.output

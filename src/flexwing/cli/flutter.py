@@ -415,6 +415,9 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
         closed_loop_next_to_open(ac, controller_file, v, case_rho(ac, rho), about, n_modes,
                                  wake_chords, out_dir, overwrite, as_json)  # fmt: skip
         return
+    if not free and ac.structure.is_free:  # the clamped model read its rigid modes as branches
+        raise CaseError("CASE", f"{ac.name} (no clamped node)", "a clamped case for the clamped "
+                        "analysis, or --free (a free-flying aircraft about its trim)")  # fmt: skip
     if free:
         show = print_free_flight
 
