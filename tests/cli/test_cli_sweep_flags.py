@@ -26,3 +26,8 @@ def test_a_plot_of_no_output_is_named(tmp_path):
     assert not (out / "sweep.png").exists()
     assert "warning: --plot frequency_2_hz: not a numeric output" in r.stderr
     assert "frequency_1_hz" in r.stderr
+
+
+def test_help_names_sweep_json_and_every_refused_folder():
+    text = " ".join(CliRunner().invoke(main, ["sweep", "--help"]).output.split())
+    assert "DIR/sweep.json" in text and "holds another command's run" in text

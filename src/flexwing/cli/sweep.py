@@ -162,15 +162,15 @@ def sweep(
 ) -> None:
     """Run ANALYSIS over the cartesian product of --param values, on Dask.
 
-    Finished points are stored in DIR/points as they complete; a rerun computes only the
-    missing (or failed) points, --overwrite all of them. Writes DIR/sweep.nc (xarray/NetCDF),
-    DIR/summary.csv and DIR/sweep.png; for flutter also each point's state space,
-    DIR/points/<key>/statespace.npz and .mat. A point is reused only if its case (after --set),
-    analysis, options and the flexwing version and source are unchanged; the summary says why
-    the others were computed. Bad --option, --param and --set values are refused before any
-    point runs. Exit status 1 if some point failed, 2 on a bad command or a folder another
-    sweep is writing to, 130 on Ctrl-C (the finished points are kept: run the same command
-    again to resume)."""
+    Finished points are stored in DIR/points as they complete; a rerun computes only the missing
+    (or failed) points, --overwrite all of them. Writes DIR/sweep.nc (xarray/NetCDF),
+    DIR/summary.csv, DIR/sweep.png and DIR/sweep.json; for flutter also each point's state
+    space, DIR/points/<key>/statespace.npz and .mat. A point is reused only if its case (after
+    --set), analysis, options and the flexwing version and source are unchanged; the summary
+    says why the others were computed. Bad --option, --param and --set values are refused before
+    any point runs. Exit status 1 if some point failed, 2 on a bad command or a folder another
+    run is writing to or that holds another command's run, 130 on Ctrl-C (the finished points
+    are kept: run the same command again to resume)."""
     if retries < 0:
         raise CaseError("--retries", retries, "an integer >= 0")
     require_sweep_extra()
