@@ -14,6 +14,7 @@ from flexwing import checks
 from flexwing.cli.core import (
     case_command,
     case_outputs,
+    echo_wrapped,
     echo_written,
     load_flow_case,
     out_dir_option,
@@ -159,4 +160,8 @@ def print_divergence(out: dict) -> None:
     )
     print_table(table)
     click.echo(f"  DI / linear = {out['ratio_di_to_linear']:.4f}")
+    if len({abs(a) for a in fit["alphas_deg"]}) < 2:  # no alpha^2 fit: its value, b = 0
+        a = fit["alphas_deg"][0]
+        echo_wrapped(f"  note: one incidence, so the DI q_D is its value at {a:g} deg, not taken "
+                     "to alpha -> 0: give two or more --alphas for the limit")  # fmt: skip
     echo_written(out.get("files", []), "  ")
