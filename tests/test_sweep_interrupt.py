@@ -159,3 +159,37 @@ def test_ctrl_c_stops_an_inline_sweep_after_the_point_in_flight(tmp_path):
     assert len(runs) == 1
     kept = _points(tmp_path / "out")
     assert len(kept) == 1 and read_point(kept[0])["status"] == "done"
+
+
+def test_ctrl_c_in_the_last_step_of_a_march_in_an_inline_point_keeps_that_point(tmp_path):
+    """A point that marches (a user's analysis) hit by Ctrl-C in its march's last step: the
+    march returns whole, the sweep keeps the point and starts no other (was: the march raised
+    and the finished point was lost, "0 of 4 points are kept")."""
+    from types import SimpleNamespace
+
+    from flexwing.run.march import MarchFiles, march
+
+    runs = []
+
+    def step(m):
+        if len(runs) == 1 and m.k + 1 == 5:
+            signal.raise_signal(signal.SIGINT)  # as Ctrl-C, in the first point's last step
+        return SimpleNamespace(k=m.k + 1, state=None, uv=None), None, 1, [0.0], 1
+
+    def marching(aircraft, options):
+        runs.append(1)
+        m0 = SimpleNamespace(k=0, state=None, uv=None)
+        m = march(m0, 5, 0.1, step, lambda m, *a: {"time_s": m.k * 0.1}, lambda m: {}, [], [],
+                  MarchFiles(None, None, {}, {}), None)  # fmt: skip
+        return {"steps": float(m.k)}
+
+    runner = signal.signal(signal.SIGINT, signal.default_int_handler)  # not ignored
+    try:
+        with pytest.raises(SweepInterrupted, match="1 of 4 points are kept"):
+            run_sweep("ricketts-doggett", marching, {"n_elements": [4, 5, 6, 7]},
+                      tmp_path / "out", scheduler="inline")  # fmt: skip
+    finally:
+        signal.signal(signal.SIGINT, runner)
+    assert len(runs) == 1
+    kept = _points(tmp_path / "out")
+    assert len(kept) == 1 and read_point(kept[0])["status"] == "done"

@@ -20,9 +20,13 @@ def sigint_flag() -> Iterator[threading.Event]:
     once, and a block that ends normally with the event set raises on exit (a SIGINT after its
     last poll is not lost: the old handler is back first). Nothing is installed off the main
     thread, where SIGINT is ignored, or where its handler was not installed from Python
-    (``getsignal`` None: it could not be put back)."""
+    (``getsignal`` None: it could not be put back). Inside another sigint_flag (a march in a
+    sweep's point) SIGINT sets both events, the event's ``outer`` is True, and the block's end
+    raises nothing: the enclosing loop stops after the work in flight, which it keeps."""
     stop = threading.Event()
     previous = signal.getsignal(signal.SIGINT)
+    enclosing = getattr(previous, "flag", None)  # an enclosing sigint_flag's event
+    stop.outer = enclosing is not None
     off_main = threading.current_thread() is not threading.main_thread()
     if off_main or previous is None or previous == signal.SIG_IGN:
         yield stop
@@ -32,11 +36,14 @@ def sigint_flag() -> Iterator[threading.Event]:
         if stop.is_set():
             raise KeyboardInterrupt
         stop.set()
+        if enclosing is not None:
+            enclosing.set()
 
+    on_sigint.flag = stop
     signal.signal(signal.SIGINT, on_sigint)
     try:
         yield stop
     finally:
         signal.signal(signal.SIGINT, previous)
-    if stop.is_set():  # taken after the block's last look at it: not dropped
+    if stop.is_set() and not stop.outer:  # taken after the block's last look: not dropped
         raise KeyboardInterrupt("interrupted")

@@ -75,3 +75,25 @@ def test_a_sigint_handler_not_from_python_is_left_alone(monkeypatch):
     with interrupt.sigint_flag() as stop:
         assert not stop.is_set()
     assert installed == []
+
+
+def test_a_sigint_in_the_last_step_of_a_march_in_a_sweeps_point_returns_it(terminal_sigint):
+    """Inside an enclosing flag (an inline sweep's point) the finished march is returned, not
+    raised, and the enclosing flag is set: the sweep keeps the point and stops after it."""
+    taken = []
+    with pytest.raises(KeyboardInterrupt, match="interrupted"):
+        with interrupt.sigint_flag() as sweep_stop:
+            assert counting_march(10, taken, [], sigint_in=10).k == 10
+            assert sweep_stop.is_set()
+    assert taken == list(range(1, 11))
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_a_sigint_mid_march_in_a_sweeps_point_still_stops_the_march(terminal_sigint):
+    taken = []
+    with interrupt.sigint_flag() as sweep_stop:
+        with pytest.raises(KeyboardInterrupt, match="after step 3"):
+            counting_march(10, taken, [], sigint_in=3)
+        assert sweep_stop.is_set()
+        sweep_stop.clear()  # the sweep took it
+    assert taken == [1, 2, 3]

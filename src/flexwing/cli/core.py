@@ -225,7 +225,7 @@ class OneLineErrors(click.Group):
     line and exit status 130 (``interrupted``)."""
 
     def make_context(self, *args, **kwargs):
-        with _one_line_usage_errors():
+        with _one_line_usage_errors(), interrupted():
             return super().make_context(*args, **kwargs)
 
     def invoke(self, ctx):

@@ -100,7 +100,8 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
     (``StepFailed``) saves the last good state and raises ``failure(m, fail, where)``. Ctrl-C
     stops the march between two steps, with a checkpoint of the last one (``interrupt``); in
     the last step the run ends whole (history and final checkpoint), then KeyboardInterrupt
-    (as a sweep keeps its last point and raises: the stop is reported, the work kept).
+    (as a sweep keeps its last point and raises: the stop is reported, the work kept); in a
+    sweep's point (an enclosing ``sigint_flag``) it returns, and the sweep stops after it.
     Dense work runs on one BLAS thread (small solves: faster, and far faster shared)."""
     from flexwing.interrupt import sigint_flag
     from flexwing.io import history as hio
@@ -151,7 +152,7 @@ def march(m, n_steps: int, dt: float, step, record, arrays, rows: list, monitors
         finally:
             if writer is not None:
                 writer.close()
-        if stop.is_set():  # Ctrl-C in the last step: the run is whole, yet was stopped
+        if stop.is_set() and not stop.outer:  # Ctrl-C in the last step: whole, yet stopped
             raise KeyboardInterrupt(f"interrupted in the last step, {m.k}: {_kept(f)}")
     return m
 
