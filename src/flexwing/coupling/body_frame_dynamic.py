@@ -362,7 +362,8 @@ def simulate_free_flight_aeroelastic(
     )  # fmt: skip
     run.cp.f_dead = _thrust_load(s.n_dof, ref, thrust)
     params = run_parameters(
-        speed, run.dt, rho, ms, gust, opts, formulation="body-frame", inertial_frame=inertial_frame,
+        aircraft, controls, speed, run.dt, rho, ms, gust, opts, formulation="body-frame",
+        inertial_frame=inertial_frame,
         start=start, gravity=bool(gravity), thrust_N=float(thrust),
         reference_node=int(ref), trim=trim_info,
         alpha_deg=None if trim_info or alpha_deg is None else float(alpha_deg),

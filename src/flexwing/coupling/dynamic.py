@@ -57,6 +57,7 @@ from flexwing.aero.mapping import transfer_loads as _transfer_surface
 from flexwing.aero.system import Wake, build_system
 from flexwing.aero.unsteady import UVLM, UVLMOptions, UVLMState
 from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model.digest import physics_digest, sampled
 from flexwing.model.parts import Aircraft
 from flexwing.run.march import (
     MarchFiles,
@@ -912,8 +913,10 @@ def check_run(aircraft: Aircraft, coupling: str, speed: float, rho: float, t_end
         raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
 
 
-def run_parameters(speed, dt, rho, ms: MarchSettings, gust, options, **more) -> dict:
-    """What a resumed run must share with its checkpoint (JSON values): the flow, step, damping,
+def run_parameters(aircraft: Aircraft, histories: Mapping[str, Callable], speed, dt, rho,
+                   ms: MarchSettings, gust, options, **more) -> dict:  # fmt: skip
+    """What a resumed run must share with its checkpoint (JSON values): the case's structure
+    and surfaces and the control ``histories`` (``model``: model.digest), the flow, step, damping,
     coupling, gust and wake of every coupled run, and ``more`` (what the run adds)."""
     return {
         "speed_ms": float(speed),
@@ -932,6 +935,10 @@ def run_parameters(speed, dt, rho, ms: MarchSettings, gust, options, **more) -> 
         # reproduce the uninterrupted run (older checkpoints lack the key: not compared)
         "mixed_precision": bool(unsteady.MIXED_PRECISION),
         **more,
+        # the histories sampled at the steps (a changed step: reported as dt_s, check_parameters)
+        "model": physics_digest(
+            aircraft.structure, aircraft.surfaces, {k: sampled(f, dt) for k, f in histories.items()}
+        ),  # fmt: skip
     }
 
 
@@ -1142,7 +1149,7 @@ def simulate_aeroelastic(
         flow_frame=flow_frame, frame=None if s.is_free else frame_at_rest, motion=prescribed,
     )  # fmt: skip
     g = None if gravity_A is None else [float(x) for x in gravity_A]
-    params = run_parameters(speed, run.dt, rho, ms, gust, opts, gravity_A=g,
+    params = run_parameters(aircraft, controls, speed, run.dt, rho, ms, gust, opts, gravity_A=g,
                             alpha_deg=float(alpha_deg))  # fmt: skip
     if gravity_A is not None and s.is_free:
         run.grav = FrameGravity(np.asarray(gravity_A, float))

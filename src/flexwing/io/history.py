@@ -237,9 +237,16 @@ def _record_names(group: h5py.Group, records: Mapping[str, tuple] | None) -> lis
 
 
 def check_parameters(saved: dict, now: dict) -> None:
-    """A resumed run must have the checkpoint's physics and step."""
-    for key, value in now.items():
+    """A resumed run must have the checkpoint's physics and step (a key the checkpoint lacks,
+    written by an older flexwing, is not compared); a changed named parameter is reported by
+    its name, the case's digest (``model``) only when none is."""
+    for key, value in sorted(now.items(), key=lambda kv: kv[0] == "model"):
         if key in saved and saved[key] != value:
+            if key == "model":
+                raise CaseError("resume: the case", f"physics digest {value}",
+                                f"the checkpoint's {saved[key]} (its structure, surfaces, loads "
+                                "or control histories changed since: --overwrite to start "
+                                "again)")  # fmt: skip
             raise CaseError(f"resume: {key}", value, f"the checkpoint's value {saved[key]!r}")
 
 

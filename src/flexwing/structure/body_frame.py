@@ -63,6 +63,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model.digest import physics_digest, sampled
 from flexwing.model.parts import Structure, skew
 from flexwing.run.march import MarchFiles, StepFailed, landing_times, march, resume_point
 from flexwing.structure.assembly import (
@@ -1265,8 +1266,9 @@ def _run(structure: Structure, t_end: float, dt: float, initial: BodyFrameState,
     mons = _monitors(structure, monitor_nodes)
     mask = np.zeros(structure.n_dof)
     mask[free] = 1.0
+    model = physics_digest(structure, forces, gravity, sampled(load_history, dt))
     params = {"dt_s": float(dt), "alpha_newmark": float(alpha), "n_dof": int(structure.n_dof),
-              "free": bool(prescribed is None), "monitors": mons}  # fmt: skip
+              "free": bool(prescribed is None), "monitors": mons, "model": model}  # fmt: skip
     ckpt, saved, _ = resume_point(out_h5, checkpoint_path, resume, RECORDS, dt)
     n_steps, time_of = landing_times(t_end, dt)  # the last step shortened to land on t_end
     if saved is not None:
