@@ -136,6 +136,8 @@ def lattice_kernels(m=16, n=64, wake_rows=160) -> None:
          lambda: grid_induced_velocity(pts, grids, gam)),
         ("normalwash wake (segments)", len(pts) * len(wn),
          lambda: normalwash_influence(pts, nrm, wn.a, wn.b, wn.ring, wn.sign, nw, rc)),
+        ("normalwash wake (segments, out=)", len(pts) * len(wn),
+         lambda: normalwash_influence(pts, nrm, wn.a, wn.b, wn.ring, wn.sign, nw, rc, out=buf)),
         ("normalwash wake (grid)", len(pts) * wake_grid.n_plain,
          lambda: grid_normalwash_influence(pts, nrm, wake_grid, nw)),
         ("normalwash wake (grid, out=)", len(pts) * wake_grid.n_plain,
