@@ -28,7 +28,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from flexwing.coupling.static import Flow, aero_tangent, static_aeroelastic
+from flexwing.aero.mapping import aircraft_maps
+from flexwing.coupling.static import Flow, aero_loads, aero_tangent, static_aeroelastic
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import (
@@ -83,6 +84,19 @@ def linear_divergence(aircraft: Aircraft, K_a: NDArray | None = None) -> LinearD
     t = phi.reshape(-1, 6)[:, :3]
     phi /= t.ravel()[np.argmax(np.abs(t.ravel()))]
     return LinearDivergence(float(q[order[0]]), q[order], phi)
+
+
+def linear_deflection_m(aircraft: Aircraft, K_a: NDArray, q_pa: float, alpha_deg: float) -> float:
+    """Largest nodal translation (m) of the linear static response (K_s - q K_a) u = F(q, alpha)
+    about the undeformed wing, F the transferred VLM loads there (Eq. 1 with a load)."""
+    structure = aircraft.structure
+    free = free_dofs(structure)
+    flow = Flow(float(np.sqrt(2 * q_pa / 2.0)), float(np.radians(alpha_deg)), 2.0)
+    F, _ = aero_loads(aircraft, aircraft_maps(aircraft), reference_state(structure), flow)
+    Ks = tangent_stiffness(structure, reference_state(structure))[free][:, free].toarray()
+    u = np.zeros(structure.n_dof)
+    u[free] = np.linalg.solve(Ks - q_pa * K_a[free], F[free])
+    return float(np.max(np.abs(u.reshape(-1, 6)[:, :3])))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -156,16 +170,26 @@ class DivergenceResult:
     mode: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0), repr=False)
     parameters: dict = field(default_factory=dict)
     states: list[BeamState] = field(default_factory=list, repr=False)  # one per point
+    no_divergence: str = ""  # why there is none (q_divergence_pa inf, no fits): in words
+
+    @classmethod
+    def none(cls, lin: LinearDivergence, alphas, rho: float, params: dict, why: str):
+        """No divergence within the model's range: no DI points or fits, q_D inf, ``why``."""
+        alphas = tuple(float(a) for a in alphas)
+        q = lin.q_divergence_pa
+        return cls(np.inf, q, [], alphas, 0.0, [], float(rho), lin.mode, params, [], why)
 
     @property
     def ratio(self) -> float:
-        """q_D (DI) / q_D (linear)."""
+        """q_D (DI) / q_D (linear); nan without a DI value."""
+        if not self.fits:
+            return float("nan")
         return self.q_divergence_pa / self.q_divergence_linear_pa
 
     @property
     def fit_r2(self) -> float:
-        """The worst R^2 of the Southwell lines."""
-        return min(f.r2 for f in self.fits)
+        """The worst R^2 of the Southwell lines (nan without fits)."""
+        return min((f.r2 for f in self.fits), default=float("nan"))
 
     @property
     def speed_divergence_ms(self) -> float:
@@ -173,8 +197,8 @@ class DivergenceResult:
         return float(np.sqrt(2 * self.q_divergence_pa / self.rho))
 
     def to_dict(self) -> dict:
-        """Plain JSON-ready summary."""
-        return {
+        """Plain JSON-ready summary (no divergence: null, with ``no_divergence`` in words)."""
+        out = {
             "q_divergence_pa": self.q_divergence_pa,
             "q_divergence_linear_pa": self.q_divergence_linear_pa,
             "ratio_di_to_linear": self.ratio,
@@ -190,6 +214,14 @@ class DivergenceResult:
             "points": [vars(p) for p in self.points],
             "parameters": self.parameters,
         }
+        for key in ("q_divergence_pa", "q_divergence_linear_pa", "ratio_di_to_linear",
+                    "speed_divergence_ms"):  # fmt: skip
+            out[key] = out[key] if np.isfinite(out[key]) else None  # inf/nan is no JSON
+        if not np.isfinite(out["fit"]["r2_min"]):
+            out["fit"]["r2_min"] = None
+        if self.no_divergence:
+            out["no_divergence"] = self.no_divergence
+        return out
 
 
 def divergence(
@@ -213,9 +245,11 @@ def divergence(
         raise CaseError("alphas_deg", list(alphas_deg), "non-zero finite incidences (deg)")
     K_a = aero_stiffness(aircraft)
     lin = linear_divergence(aircraft, K_a)
+    params = dict(aircraft.parameters)
     if q_values_pa is None:
         if not np.isfinite(lin.q_divergence_pa):
-            raise CaseError("aircraft", aircraft.name, "a wing with a finite linear q_D")
+            why = "K_s - q K_a is singular at no real q > 0"
+            return DivergenceResult.none(lin, alphas_deg, rho, params, why)
         q_values_pa = [f * lin.q_divergence_pa for f in q_fractions]
     qs = np.asarray(q_values_pa, float)
     if qs.size < 2 or np.any(qs <= 0):
@@ -235,8 +269,18 @@ def divergence(
                     aircraft, V, a, rho, method=method, aero_stiffness=K_a, check_stability=False
                 )
             except ConvergenceError as exc:
+                why = beyond_model_range(aircraft, K_a, lin, q, a)
+                if why:
+                    return DivergenceResult.none(lin, alphas_deg, rho, params, why)
+                where = f"alpha {a:g} deg, q {q:.4g} Pa"
+                if q < lin.q_divergence_pa:  # the linear wing is stable there: no divergence
+                    where += (
+                        f" ({q / lin.q_divergence_pa:.2g} of the lowest real root of K_s - q K_a, "
+                        f"{lin.q_divergence_pa:.4g} Pa, below which the linear wing is stable), "
+                        "so divergence is not determined"
+                    )
                 raise ConvergenceError(
-                    f"divergence index: no static solution at alpha {a:g} deg, q {q:.4g} Pa: {exc}"
+                    f"divergence index: no static solution at {where}: {exc}"
                 ) from exc
             states.append(r.state)
             points.append(
@@ -263,6 +307,26 @@ def divergence(
         points=points,
         rho=float(rho),
         mode=lin.mode,
-        parameters=dict(aircraft.parameters),
+        parameters=params,
         states=states,
+    )
+
+
+def beyond_model_range(
+    aircraft: Aircraft, K_a: NDArray, lin: LinearDivergence, q_pa: float, alpha_deg: float
+) -> str:
+    """Why the linear root lies beyond the model's range, or "": at a q below it (where the
+    linear wing is stable) the linear static response already moves a node further than the
+    static solver's divergence bound, half the beam's length (coupling.static)."""
+    if not q_pa < lin.q_divergence_pa:
+        return ""
+    bound_m = 0.5 * float(aircraft.structure.element_length.sum())
+    d_m = linear_deflection_m(aircraft, K_a, q_pa, alpha_deg)
+    if d_m <= bound_m:
+        return ""
+    return (
+        f"the lowest real root of K_s - q K_a, q {lin.q_divergence_pa:.4g} Pa, lies beyond the "
+        f"model's range: at q {q_pa:.4g} Pa ({q_pa / lin.q_divergence_pa:.2g} of it, alpha "
+        f"{alpha_deg:g} deg) the linear static deflection is already {d_m:.3g} m, beyond half "
+        f"the beam's length ({bound_m:.3g} m), and no static solution exists there"
     )

@@ -80,7 +80,10 @@ def run_divergence(
     result = divergence(aircraft, alphas_deg=alphas_deg, rho=rho, progress=say)
     out = {"case": aircraft.name}
     out.update(result.to_dict())
-    if out_dir is not None:
+    if out_dir is not None and not result.points:  # no divergence: the summary only
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        out["files"] = [str(atomic_write_json(Path(out_dir) / "divergence.json", out))]
+    elif out_dir is not None:
         out["files"] = _write_divergence(aircraft, result, out, Path(out_dir))
     return out
 
@@ -140,6 +143,11 @@ def _write_divergence_vtu(d: Path, aircraft: Aircraft, state, mode) -> list[Path
 
 def print_divergence(out: dict) -> None:
     """The short summary of ``flexwing divergence CASE``."""
+    if out.get("no_divergence"):  # null q_D: say why, in words (as flutter's "no divergence")
+        click.echo(f"{out['case']}: static divergence (rho = {out['rho']:g} kg/m3)")
+        echo_wrapped(f"  no divergence: {out['no_divergence']}")
+        echo_written(out.get("files", []), "  ")
+        return
     from rich.table import Table
 
     table = Table(title=f"{out['case']}: static divergence (rho = {out['rho']:g} kg/m3)")
