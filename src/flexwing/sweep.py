@@ -648,12 +648,42 @@ def read_point(path: Path) -> dict[str, Any] | None:
         return None
     if not isinstance(record, dict) or record.get("format") != POINT_FORMAT:
         return None
+    if isinstance(record.get("result"), dict):  # null: a NaN or inf output (write_point)
+        record["result"] = {k: nulls_to_nan(v) for k, v in record["result"].items()}
     return record
 
 
-def write_point(out: Path, record: Mapping[str, Any]) -> Path:
-    """Store a point record atomically as ``DIR/points/<key>.json``."""
-    return atomic_write_text(point_path(out, record["key"]), json.dumps(plain(record), indent=1))
+def write_point(out: Path, record: dict[str, Any]) -> Path:
+    """Store a point record atomically as ``DIR/points/<key>.json``, NaN and inf as null (strict
+    JSON; the outputs never hold None: flatten_scalars makes it NaN). The record's outputs
+    become what read_point gives back (inf as NaN), so a computed and a reused point agree."""
+    stored = finite_or_null(plain(record))
+    path = atomic_write_text(
+        point_path(out, record["key"]), json.dumps(stored, indent=1, allow_nan=False)
+    )
+    if isinstance(stored.get("result"), dict):
+        record["result"] = {k: nulls_to_nan(v) for k, v in stored["result"].items()}
+    return path
+
+
+def finite_or_null(value: Any) -> Any:
+    """A JSON-ready value with every NaN or infinite float replaced by None."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: finite_or_null(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [finite_or_null(v) for v in value]
+    return value
+
+
+def nulls_to_nan(value: Any) -> Any:
+    """An output read back from a point record: None (a NaN or inf written as null) as NaN."""
+    if value is None:
+        return math.nan
+    if isinstance(value, list):
+        return [nulls_to_nan(v) for v in value]
+    return value
 
 
 # --------------------------------------------------------------------------------------------
