@@ -16,6 +16,7 @@ BUILTIN: dict[str, Callable[..., Aircraft]] = {
     "sfw": sfw,
 }
 BEAMS = {"ricketts-doggett": 1, "sfw": 2}  # beams of n_elements each (sfw: two wings)
+KIND_WORDS = {bool: "true or false", int: "an integer", float: "a number", str: "a word"}
 
 
 def builtin_parameters(name: str) -> dict[str, object]:
@@ -43,7 +44,8 @@ def coerce_parameter(name: str, key: str, text: object, default: object) -> obje
 
     value = parse_value(text)
     if not same_kind(default, value):
-        raise CaseError(f"{name}.{key}", text, f"a {type(default).__name__} (default {default!r})")
+        kind = KIND_WORDS.get(type(default), f"a {type(default).__name__}")
+        raise CaseError(f"{name}.{key}", text, f"{kind} (default {default!r})")
     return float(value) if isinstance(default, float) else value
 
 

@@ -42,6 +42,10 @@ def modes(
     if free and not aircraft.structure.is_free:
         raise CaseError("--free", aircraft.structure.clamped_nodes, "a case with no clamped node")
     result = modal_analysis(aircraft.structure, n_modes=n_modes)
+    n_elastic = len(result.elastic_frequencies_hz)
+    if n_elastic < n_modes:  # the mesh has no more: say so (was cut without a word)
+        click.echo(f"flexwing: note: --modes {n_modes}: this mesh has {n_elastic} elastic "
+                   f"modes (its free DOFs), all {n_elastic} are given", err=True)  # fmt: skip
     names = _symmetric_names(aircraft, result)
     content = _rigid_content(aircraft, result)
     written = write_out(out, "modes", aircraft, result, {"n_modes": n_modes, "set": list(sets)})

@@ -78,6 +78,8 @@ def static(
     checks.at_least("--load-steps", load_steps, 1, "a number of load steps")
     _refuse_unused_flags(speed is not None)
     checks.finite("--alpha", alpha, "incidence (deg)")
+    if abs(alpha) >= 90:  # the steady VLM's own check names alpha_deg with every flow field
+        raise CaseError("--alpha", alpha, "an incidence (deg) with |alpha| < 90")
     checks.flow("--speed", speed, rho)
     F = _vector(tip_force, "--tip-force")
     M = _vector(tip_moment, "--tip-moment")
