@@ -288,10 +288,21 @@ def divergence_words(out: dict) -> str:
     return "  no divergence (K q = rho V^2 H(1) q has no real root at any speed)"
 
 
+def exact_divergence_row(i: dict, V_D: float | None) -> dict:
+    """A tracked divergence labelled by the exact root (K - rho V^2 H(1) singular, within
+    0.1 % of V_D: analysis.flutter) shows V_D, the number of the divergence line below it,
+    not its bisected crossing (123.81 against 123.82 m/s, the bisection's 0.01 m/s)."""
+    V = i.get("speed_ms")
+    if i["kind"] != "divergence" or V is None or V_D is None or not np.isfinite(V_D):
+        return i
+    return {**i, "speed_ms": V_D} if abs(V / V_D - 1) < 1e-3 else i
+
+
 def print_flutter(out: dict) -> None:
     """The table of critical roots and the onset."""
     title = f"{out['case']}: flutter (rho = {out['rho']:g} kg/m3)"
-    print_table(instability_table(title, out["instabilities"], "kind"))
+    rows = [exact_divergence_row(i, out["divergence_speed_ms"]) for i in out["instabilities"]]
+    print_table(instability_table(title, rows, "kind"))
     print_onset(out, "flutter onset", "no flutter in the speed range", 2)
     click.echo(divergence_words(out))
     print_onset_notes(out)
