@@ -47,3 +47,12 @@ def test_cli_says_no_divergence():
     r = CliRunner().invoke(main, [*args, "--json"])
     assert r.exit_code == 0, r.output
     assert json.loads(r.output, parse_constant=lambda c: 1 / 0)["q_divergence_pa"] is None
+
+
+def test_a_large_incidence_is_no_verdict():
+    """The unswept wing (q_D 7600 Pa) at 10 deg and 0.3 q_D deflects 0.28 m linearly, beyond
+    this mesh's bound (0.254 m), and has no static solution at 0.75 q_D: an error, never "no
+    divergence" (the mildest point is judged at 0.25 deg at most, where it deflects mm)."""
+    wing = ricketts_doggett(0.0, **MESH)
+    with pytest.raises(ConvergenceError, match="divergence is not determined"):
+        divergence(wing, alphas_deg=(10.0, 45.0), q_fractions=(0.3, 0.75))

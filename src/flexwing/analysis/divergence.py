@@ -102,6 +102,10 @@ def linear_deflection_m(aircraft: Aircraft, K_a: NDArray, q_pa: float, alpha_deg
 # ---------------------------------------------------------------------------------------------
 # Divergence Index
 
+# the default DI's smallest incidence (deg): the mildest point judged by beyond_model_range,
+# whatever incidences are asked for (a large one deflects any wing beyond the bound)
+MILD_ALPHA_DEG = 0.25
+
 
 @dataclass
 class SouthwellFit:
@@ -269,8 +273,10 @@ def divergence(
                     aircraft, V, a, rho, method=method, aero_stiffness=K_a, check_stability=False
                 )
             except ConvergenceError as exc:
-                why = beyond_model_range(aircraft, K_a, lin, q, a)
-                if why:
+                mildest = (float(qs.min()), min(MILD_ALPHA_DEG, *map(abs, alphas_deg)))
+                why = beyond_model_range(aircraft, K_a, lin, *mildest)
+                if why:  # every DI point lies beyond the range, the mildest one already
+                    why += f"; no static solution exists at alpha {a:g} deg, q {q:.4g} Pa"
                     return DivergenceResult.none(lin, alphas_deg, rho, params, why)
                 where = f"alpha {a:g} deg, q {q:.4g} Pa"
                 if q < lin.q_divergence_pa:  # the linear wing is stable there: no divergence
@@ -315,9 +321,13 @@ def divergence(
 def beyond_model_range(
     aircraft: Aircraft, K_a: NDArray, lin: LinearDivergence, q_pa: float, alpha_deg: float
 ) -> str:
-    """Why the linear root lies beyond the model's range, or "": at a q below it (where the
-    linear wing is stable) the linear static response already moves a node further than the
-    static solver's divergence bound, half the beam's length (coupling.static)."""
+    """Why the linear root lies beyond the model's range, or "": at the DI's mildest point
+    (its smallest q, below the root, where the linear wing is stable, and the smallest of its
+    incidences and MILD_ALPHA_DEG) the linear static response already moves a node further
+    than the static solver's divergence bound, half the beam's length (coupling.static).
+    Judged there, not at the failing point: a large incidence or a q near the root is no such
+    verdict (the unswept R&D wing at 10 deg and 0.3 q_D deflects 0.28 m linearly, at 0.25 deg
+    7 mm; the 45 deg aft-swept one at 0.25 deg 3.76 m)."""
     if not q_pa < lin.q_divergence_pa:
         return ""
     bound_m = 0.5 * float(aircraft.structure.element_length.sum())
@@ -326,7 +336,8 @@ def beyond_model_range(
         return ""
     return (
         f"the lowest real root of K_s - q K_a, q {lin.q_divergence_pa:.4g} Pa, lies beyond the "
-        f"model's range: at q {q_pa:.4g} Pa ({q_pa / lin.q_divergence_pa:.2g} of it, alpha "
-        f"{alpha_deg:g} deg) the linear static deflection is already {d_m:.3g} m, beyond half "
-        f"the beam's length ({bound_m:.3g} m), and no static solution exists there"
+        f"model's range: at the mildest point of the DI, q {q_pa:.4g} Pa "
+        f"({q_pa / lin.q_divergence_pa:.2g} of it) and alpha {alpha_deg:g} deg, the linear "
+        f"static deflection is already {d_m:.3g} m, beyond half the beam's length "
+        f"({bound_m:.3g} m)"
     )
