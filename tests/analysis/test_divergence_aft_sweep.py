@@ -24,6 +24,7 @@ def test_aft_swept_wing_has_no_divergence(sweep):
     assert "beyond the model's range" in r.no_divergence
     d = json.loads(json.dumps(r.to_dict(), allow_nan=False))
     assert d["q_divergence_pa"] is None and d["speed_divergence_ms"] is None
+    assert d["fit"]["r2_min"] is None and d["fit"]["alpha2_coefficient_pa_per_deg2"] is None
 
 
 def test_forward_swept_wing_still_diverges():

@@ -181,7 +181,7 @@ class DivergenceResult:
         """No divergence within the model's range: no DI points or fits, q_D inf, ``why``."""
         alphas = tuple(float(a) for a in alphas)
         q = lin.q_divergence_pa
-        return cls(np.inf, q, [], alphas, 0.0, [], float(rho), lin.mode, params, [], why)
+        return cls(np.inf, q, [], alphas, np.nan, [], float(rho), lin.mode, params, [], why)
 
     @property
     def ratio(self) -> float:
@@ -221,8 +221,9 @@ class DivergenceResult:
         for key in ("q_divergence_pa", "q_divergence_linear_pa", "ratio_di_to_linear",
                     "speed_divergence_ms"):  # fmt: skip
             out[key] = out[key] if np.isfinite(out[key]) else None  # inf/nan is no JSON
-        if not np.isfinite(out["fit"]["r2_min"]):
-            out["fit"]["r2_min"] = None
+        for key in ("r2_min", "alpha2_coefficient_pa_per_deg2"):  # no fits: null, not a number
+            if not np.isfinite(out["fit"][key]):
+                out["fit"][key] = None
         if self.no_divergence:
             out["no_divergence"] = self.no_divergence
         return out
