@@ -361,6 +361,7 @@ def divergence_analysis(aircraft: Any, options: Mapping[str, Any]) -> dict[str, 
         "speed_divergence_ms": r.speed_divergence_ms,
         "fit_r2_min": r.fit_r2,
         "alpha2_coefficient_pa_per_deg2": r.alpha2_coefficient,
+        "no_divergence": r.no_divergence,  # why q_D is NaN (none in range), else ""
     }
 
 

@@ -28,8 +28,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from flexwing.aero.mapping import aircraft_maps
-from flexwing.coupling.static import Flow, aero_loads, aero_tangent, static_aeroelastic
+from flexwing.coupling.static import DIVERGES, Flow, aero_tangent, static_aeroelastic
 from flexwing.errors import CaseError, ConvergenceError
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import (
@@ -86,25 +85,12 @@ def linear_divergence(aircraft: Aircraft, K_a: NDArray | None = None) -> LinearD
     return LinearDivergence(float(q[order[0]]), q[order], phi)
 
 
-def linear_deflection_m(aircraft: Aircraft, K_a: NDArray, q_pa: float, alpha_deg: float) -> float:
-    """Largest nodal translation (m) of the linear static response (K_s - q K_a) u = F(q, alpha)
-    about the undeformed wing, F the transferred VLM loads there (Eq. 1 with a load)."""
-    structure = aircraft.structure
-    free = free_dofs(structure)
-    flow = Flow(float(np.sqrt(2 * q_pa / 2.0)), float(np.radians(alpha_deg)), 2.0)
-    F, _ = aero_loads(aircraft, aircraft_maps(aircraft), reference_state(structure), flow)
-    Ks = tangent_stiffness(structure, reference_state(structure))[free][:, free].toarray()
-    u = np.zeros(structure.n_dof)
-    u[free] = np.linalg.solve(Ks - q_pa * K_a[free], F[free])
-    return float(np.max(np.abs(u.reshape(-1, 6)[:, :3])))
-
-
 # ---------------------------------------------------------------------------------------------
 # Divergence Index
 
-# the default DI's smallest incidence (deg): the mildest point judged by beyond_model_range,
-# whatever incidences are asked for (a large one deflects any wing beyond the bound)
-MILD_ALPHA_DEG = 0.25
+# the speed of sound (m/s, ISA sea level): the incompressible VLM's range ends below it, and a
+# linear root beyond it is no divergence the model can predict (``supersonic_root``)
+SPEED_OF_SOUND_MS = 340.3
 
 
 @dataclass
@@ -251,6 +237,9 @@ def divergence(
     K_a = aero_stiffness(aircraft)
     lin = linear_divergence(aircraft, K_a)
     params = dict(aircraft.parameters)
+    why = supersonic_root(lin, rho)
+    if why:
+        return DivergenceResult.none(lin, alphas_deg, rho, params, why)
     if q_values_pa is None:
         if not np.isfinite(lin.q_divergence_pa):
             why = "K_s - q K_a is singular at no real q > 0"
@@ -274,20 +263,16 @@ def divergence(
                     aircraft, V, a, rho, method=method, aero_stiffness=K_a, check_stability=False
                 )
             except ConvergenceError as exc:
-                mildest = (float(qs.min()), min(MILD_ALPHA_DEG, *map(abs, alphas_deg)))
-                why = beyond_model_range(aircraft, K_a, lin, *mildest)
-                if why:  # every DI point lies beyond the range, the mildest one already
-                    why += f"; no static solution exists at alpha {a:g} deg, q {q:.4g} Pa"
-                    return DivergenceResult.none(lin, alphas_deg, rho, params, why)
                 where = f"alpha {a:g} deg, q {q:.4g} Pa"
-                if q < lin.q_divergence_pa:  # the linear wing is stable there: no divergence
+                if q < lin.q_divergence_pa:  # the linear wing is stable there: no verdict
                     where += (
                         f" ({q / lin.q_divergence_pa:.2g} of the lowest real root of K_s - q K_a, "
                         f"{lin.q_divergence_pa:.4g} Pa, below which the linear wing is stable), "
-                        "so divergence is not determined"
+                        "so divergence is not determined (smaller --alphas may reach it)"
                     )
+                inner = str(exc).removeprefix(DIVERGES).lstrip(" :")  # no verdict of its own
                 raise ConvergenceError(
-                    f"divergence index: no static solution at {where}: {exc}"
+                    f"divergence index: no static solution at {where}; the static solver: {inner}"
                 ) from exc
             states.append(r.state)
             points.append(
@@ -319,26 +304,19 @@ def divergence(
     )
 
 
-def beyond_model_range(
-    aircraft: Aircraft, K_a: NDArray, lin: LinearDivergence, q_pa: float, alpha_deg: float
-) -> str:
-    """Why the linear root lies beyond the model's range, or "": at the DI's mildest point
-    (its smallest q, below the root, where the linear wing is stable, and the smallest of its
-    incidences and MILD_ALPHA_DEG) the linear static response already moves a node further
-    than the static solver's divergence bound, half the beam's length (coupling.static).
-    Judged there, not at the failing point: a large incidence or a q near the root is no such
-    verdict (the unswept R&D wing at 10 deg and 0.3 q_D deflects 0.28 m linearly, at 0.25 deg
-    7 mm; the 45 deg aft-swept one at 0.25 deg 3.76 m)."""
-    if not q_pa < lin.q_divergence_pa:
+def supersonic_root(lin: LinearDivergence, rho: float) -> str:
+    """Why there is no divergence the model can predict, or "": the lowest real root of
+    K_s - q K_a is at a speed sqrt(2 q / rho) beyond SPEED_OF_SOUND_MS, outside the
+    incompressible VLM's range (an aft-swept wing: the R&D wing at 5-45 deg has its root at
+    836 m/s and more on every mesh tried, the unswept one at 111-123 m/s)."""
+    q = lin.q_divergence_pa
+    if not np.isfinite(q):
         return ""
-    bound_m = 0.5 * float(aircraft.structure.element_length.sum())
-    d_m = linear_deflection_m(aircraft, K_a, q_pa, alpha_deg)
-    if d_m <= bound_m:
+    V = float(np.sqrt(2.0 * q / rho))
+    if V <= SPEED_OF_SOUND_MS:
         return ""
     return (
-        f"the lowest real root of K_s - q K_a, q {lin.q_divergence_pa:.4g} Pa, lies beyond the "
-        f"model's range: at the mildest point of the DI, q {q_pa:.4g} Pa "
-        f"({q_pa / lin.q_divergence_pa:.2g} of it) and alpha {alpha_deg:g} deg, the linear "
-        f"static deflection is already {d_m:.3g} m, beyond half the beam's length "
-        f"({bound_m:.3g} m)"
+        f"none below Mach 1: the lowest real root of K_s - q K_a, q {q:.4g} Pa, is at "
+        f"{V:.4g} m/s at rho {rho:g} kg/m3 (Mach {V / SPEED_OF_SOUND_MS:.2g} at "
+        f"{SPEED_OF_SOUND_MS:g} m/s), beyond the incompressible aerodynamics' range"
     )
