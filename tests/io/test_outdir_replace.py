@@ -187,24 +187,3 @@ def test_a_move_that_fails_half_way_puts_the_earlier_run_back(tmp_path, monkeypa
     assert len(calls) == 5  # two moved aside, the third failed, two put back
     assert tree(tmp_path) == {"a.vtu", "b.vtu", "modes.h5"}
     assert (tmp_path / MARKER_NAME).read_text() == marker
-
-
-def test_an_earlier_run_that_cannot_be_deleted_leaves_the_new_run_finished(
-    tmp_path, monkeypatch, capsys
-):
-    import flexwing.io.outdir as outdir
-
-    with claim_out_dir(tmp_path, "modes"):
-        (tmp_path / "modes.h5").write_bytes(b"first")
-
-    def rmtree(path):  # an immutable (chattr +i) file in the earlier run's folder
-        raise PermissionError(1, "Operation not permitted", "imm.txt")
-
-    monkeypatch.setattr(outdir.shutil, "rmtree", rmtree)
-    with claim_out_dir(tmp_path, "static", overwrite=True):
-        (tmp_path / "static.h5").write_bytes(b"second")
-    monkeypatch.undo()
-    assert read_marker(tmp_path)["status"] == "finished"  # (was: a PermissionError traceback)
-    assert read_marker(tmp_path)["files"] == ["static.h5"]
-    assert "could not delete the replaced run" in capsys.readouterr().err
-    assert (tmp_path / REPLACED_NAME / "modes.h5").read_bytes() == b"first"

@@ -183,15 +183,11 @@ def _put_back(d: Path) -> None:
 def _drop_aside(d: Path) -> None:
     """Delete the moved-aside earlier run (shutil.rmtree unlinks symlinks, never follows)."""
     aside = d / REPLACED_NAME
-    try:
+    with contextlib.suppress(FileNotFoundError):
         if aside.is_symlink() or not aside.is_dir():
             aside.unlink()
         else:
             shutil.rmtree(aside)
-    except FileNotFoundError:
-        pass
-    except OSError as exc:  # (an undeletable file: the run's results stand, the next claim retries)
-        _notice(d, f"could not delete the replaced run in {aside} ({exc}); delete it by hand")
 
 
 def _wrote(d: Path, record: dict) -> bool:
