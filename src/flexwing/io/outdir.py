@@ -10,16 +10,6 @@
   older version) is refused unless ``overwrite`` (start again) or ``resume`` (continue it) is
   given, with the way out in the message;
 - the marker records the command and its status: "running", then "finished" or "failed";
-  it lists the folder's entries the run found and did not take over (``kept``: the user's
-  files) and, at the end, the entries the run wrote (``files``: names in DIR, a folder as
-  ``vtk/``), found as the entries beside ``kept`` (whatever wrote them: h5py, matplotlib, VTK);
-- ``overwrite`` replaces exactly the earlier run's entries: those its record lists (a record
-  of a run that ended without its list: every entry but its ``kept``). They are moved aside
-  (a rename into the hidden ``DIR/.flexwing-replaced``, so a symlink is moved, never followed)
-  when the claim is taken, put back if the new run fails before writing anything, and
-  deleted once it has written. A file no record lists (the user's, or a record of an older
-  flexwing without the list) is never deleted: it is kept and named in the notice on stderr.
-  A sweep's ``--overwrite`` keeps its own logic (sweep.py: its stored points);
 - a run that fails before writing anything leaves the place as it found it (a folder it created
   is removed again), so a typo is not a "run" that a later one must ``--overwrite``;
 - an OSError while the folder is held (disk full, quota, a file removed under the run) ends in
@@ -38,8 +28,6 @@ import fcntl
 import inspect
 import json
 import os
-import shutil
-import sys
 import time
 from collections.abc import Callable, Iterator
 from functools import wraps
@@ -50,8 +38,7 @@ from flexwing.io.atomic import atomic_write_json
 
 LOCK_NAME = ".flexwing.lock"
 MARKER_NAME = ".flexwing-run.json"
-REPLACED_NAME = ".flexwing-replaced"  # the earlier run's entries, moved aside by --overwrite
-_OWN = {LOCK_NAME, MARKER_NAME, REPLACED_NAME}
+_OWN = {LOCK_NAME, MARKER_NAME}
 _HELD: set[Path] = set()  # folders this process has claimed (a claim is re-entrant)
 _LOCKS: set = set()  # the open lock files of the folders this process holds
 
@@ -103,112 +90,6 @@ def _results_in(d: Path) -> list[str]:
     return [p.name for p in d.iterdir() if p.name not in _OWN and not p.name.startswith(".")]
 
 
-def _entries(d: Path) -> dict[str, str]:
-    """The run-visible entries of folder ``d``: name -> record entry (a folder as ``name/``)."""
-    return {n: f"{n}/" if (d / n).is_dir() and not (d / n).is_symlink() else n
-            for n in sorted(_results_in(d))}  # fmt: skip
-
-
-def _name(entry: object) -> str | None:
-    """The name in DIR of a record's entry; None for anything but a plain visible name (a
-    path with a separator, ``..``, a hidden name): a record never reaches outside DIR."""
-    if not isinstance(entry, str):
-        return None
-    name = entry[:-1] if entry.endswith("/") else entry
-    ok = name and name == os.path.basename(name) and "\\" not in name and name[0] != "."
-    return name if ok else None
-
-
-def _names(entries: object) -> set[str]:
-    """The plain names of a record's list of entries (module docstring)."""
-    return {n for n in map(_name, entries if isinstance(entries, list) else []) if n}
-
-
-def _earlier_run(d: Path, marker: dict | None) -> tuple[list[str], list[str], str]:
-    """The entries of ``d`` the recorded run wrote, the entries it did not (kept), and why
-    they are kept: its ``files``, else (a run that ended without its list) all but its
-    ``kept``; none with no record, or an older flexwing's record without either list."""
-    present = _entries(d)
-    if marker is not None and isinstance(marker.get("files"), list):
-        ran = _names(marker["files"])
-    elif marker is not None and isinstance(marker.get("kept"), list):
-        ran = set(present) - _names(marker["kept"])
-    else:
-        why = "no flexwing run recorded them" if marker is None else (
-            "the record of an older flexwing does not list its files")  # fmt: skip
-        return [], list(present.values()), why
-    earlier = [e for n, e in present.items() if n in ran]
-    return earlier, [e for n, e in present.items() if n not in ran], "flexwing did not write them"
-
-
-def _some(entries: list[str], at_most: int = 8) -> str:
-    """``a, b, c`` (the first ``at_most``, then how many more)."""
-    more = len(entries) - at_most
-    return ", ".join(entries[:at_most]) + (f" and {more} more" if more > 0 else "")
-
-
-def _count(entries: list[str]) -> str:
-    """``1 entry is`` / ``3 entries are``."""
-    return "1 entry is" if len(entries) == 1 else f"{len(entries)} entries are"
-
-
-def _notice(d: Path, text: str) -> None:
-    """One line on stderr about the folder (what --overwrite removes, keeps, puts back)."""
-    print(f"flexwing: --out {d}: {text}", file=sys.stderr)
-
-
-def _move_aside(d: Path, marker: dict, earlier: list[str], record: dict) -> None:
-    """Rename the earlier run's entries into the hidden folder REPLACED_NAME (a rename moves a
-    symlink itself, never what it points to), its record copied there before the new
-    ``record`` takes its place: at each step the folder's records say what is where."""
-    aside = d / REPLACED_NAME
-    aside.mkdir()
-    atomic_write_json(aside / MARKER_NAME, marker)
-    atomic_write_json(d / MARKER_NAME, record)
-    for entry in earlier:
-        os.rename(d / _name(entry), aside / _name(entry))
-
-
-def _put_back(d: Path) -> None:
-    """Undo ``_move_aside``: the entries the new run did not write again, then the record."""
-    aside = d / REPLACED_NAME
-    for p in aside.iterdir():
-        if p.name != MARKER_NAME and not os.path.lexists(d / p.name):
-            os.rename(p, d / p.name)
-    if (aside / MARKER_NAME).exists():
-        os.replace(aside / MARKER_NAME, d / MARKER_NAME)
-    _drop_aside(d)
-
-
-def _drop_aside(d: Path) -> None:
-    """Delete the moved-aside earlier run (shutil.rmtree unlinks symlinks, never follows)."""
-    aside = d / REPLACED_NAME
-    with contextlib.suppress(FileNotFoundError):
-        if aside.is_symlink() or not aside.is_dir():
-            aside.unlink()
-        else:
-            shutil.rmtree(aside)
-
-
-def _wrote(d: Path, record: dict) -> bool:
-    """Whether the run recorded in ``record`` wrote an entry of ``d``: one beside its
-    ``kept``, but not one of the entries it was moving aside that is still to move."""
-    aside = d / REPLACED_NAME
-    pending = {n for n in _names(record.get("replaced")) if not os.path.lexists(aside / n)}
-    return bool(set(_entries(d)) - _names(record.get("kept")) - pending)
-
-
-def _recover(d: Path) -> None:
-    """After a run killed while it replaced an earlier one (REPLACED_NAME is still there):
-    the earlier run is put back if the killed run wrote nothing, else deleted."""
-    if not os.path.lexists(d / REPLACED_NAME):
-        return
-    if _wrote(d, read_marker(d) or {}) or not (d / REPLACED_NAME / MARKER_NAME).exists():
-        _drop_aside(d)
-    else:
-        _put_back(d)
-
-
 def _remove_created(d: Path, created: list[Path]) -> None:
     """Undo a claim that wrote nothing: its marker, and the folders it created if empty."""
     with contextlib.suppress(OSError):
@@ -233,12 +114,10 @@ def _refuse_existing(
     status = (marker or {}).get("status", "unknown")
     status = "interrupted" if status == "running" else status  # we hold the lock: it is not
     what = (
-        f"files no flexwing run recorded ({_some(sorted(others), 4)}), which flexwing never deletes"
+        "files of an earlier run"
         if marker is None
         else f"a {status} '{marker.get('command', '?')}' run"
     )
-    beside = (f"pass --overwrite to write this '{command}' run beside them, or choose another "
-              "(new or empty) --out")  # fmt: skip
     ways = {
         None: "pass --overwrite to replace it, --resume to continue it (where the command "
         "can), or choose another --out",
@@ -247,8 +126,7 @@ def _refuse_existing(
         False: f"pass --overwrite to replace it with this '{command}' run, or choose "
         "another (new or empty) --out",
     }
-    way = beside if marker is None else ways[can_resume]
-    raise CaseError("--out", str(d), f"an empty or new folder: it holds {what}; {way}")
+    raise CaseError("--out", str(d), f"an empty or new folder: it holds {what}; {ways[can_resume]}")
 
 
 def _output_error(d: Path, exc: OSError) -> OutputError:
@@ -300,41 +178,26 @@ def claim_out_dir(
                 f"'{holder.get('command', 'flexwing')}' run (pid {holder.get('pid', '?')}) "
                 "holds it; wait for it to finish or choose another --out",
             ) from None
-        _recover(d)
         _refuse_existing(d, command, overwrite, resume, can_resume)
-        earlier_marker = read_marker(d)
-        earlier, kept, why = _earlier_run(d, earlier_marker)
-        replaces = overwrite and not resume and command != "sweep"  # sweep.py: its points
+        had_results = bool(_results_in(d))
         record = {"command": command, "status": "running", "pid": os.getpid(),
-                  "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "kept": kept,
-                  "replaced": earlier if replaces else []}  # fmt: skip
+                  "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
         try:
-            if replaces and earlier:
-                _move_aside(d, earlier_marker, earlier, record)
-            else:
-                atomic_write_json(d / MARKER_NAME, record)
+            atomic_write_json(d / MARKER_NAME, record)
         except OSError as exc:
-            with contextlib.suppress(OSError):
-                if os.path.lexists(d / REPLACED_NAME):
-                    _put_back(d)
-                elif earlier_marker is None:  # (an earlier record stays: the write is atomic)
-                    _remove_created(d, created)
+            _remove_created(d, created)
             raise _output_error(d, exc) from None
-        if replaces and (earlier or kept):
-            _replacing_notice(d, earlier_marker, earlier, kept, why)
         _HELD.add(key)
         try:
             yield d
         except BaseException as exc:
-            _failed(d, record, exc, created=created)
+            _failed(d, record, exc, wrote=had_results or bool(_results_in(d)), created=created)
             if isinstance(exc, OSError) and not isinstance(exc, FlexwingError):
                 raise _output_error(d, exc) from None
             raise
         finally:
             _HELD.discard(key)
-        _drop_aside(d)
-        record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                      files=_written(d, record))  # fmt: skip
+        record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
         try:
             atomic_write_json(d / MARKER_NAME, record)
         except OSError as exc:
@@ -345,41 +208,12 @@ def claim_out_dir(
         fh.close()
 
 
-def _replacing_notice(
-    d: Path, marker: dict | None, earlier: list[str], kept: list[str], why: str
-) -> None:
-    """Say what --overwrite removes (the earlier run's entries) and keeps (the others)."""
-    parts = []
-    if earlier:
-        status = marker.get("status", "?")
-        status = "interrupted" if status == "running" else status
-        parts.append(f"this run replaces the {status} '{marker.get('command', '?')}' run: "
-                     f"its {_count(earlier)} removed ({_some(earlier)})")  # fmt: skip
-    if kept:
-        parts.append(f"{_count(kept)} kept, as {why} ({_some(kept)})")
-    _notice(d, "; ".join(parts))
-
-
-def _written(d: Path, record: dict) -> list[str]:
-    """The entries of ``d`` the run wrote: all beside those it found and kept."""
-    kept = _names(record.get("kept"))
-    return [e for n, e in _entries(d).items() if n not in kept]
-
-
-def _failed(d: Path, record: dict, exc: BaseException, created: list[Path]) -> None:
-    """Mark a failed run with what it wrote; one that wrote nothing leaves the place as it was
-    found (an earlier run it was replacing is put back)."""
-    if not _wrote(d, record):
-        if os.path.lexists(d / REPLACED_NAME):
-            with contextlib.suppress(OSError):
-                _put_back(d)
-            _notice(d, "this run wrote nothing: the earlier run is put back")
-        else:
-            _remove_created(d, created)
+def _failed(d: Path, record: dict, exc: BaseException, wrote: bool, created: list[Path]) -> None:
+    """Mark a failed run; one that wrote nothing leaves the place as it was found."""
+    if not wrote:
+        _remove_created(d, created)
         return
-    _drop_aside(d)
-    record.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500],
-                  files=_written(d, record))  # fmt: skip
+    record.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500])
     with contextlib.suppress(OSError):
         atomic_write_json(d / MARKER_NAME, record)
 
