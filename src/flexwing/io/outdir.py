@@ -114,16 +114,17 @@ def _refuse_existing(
     status = (marker or {}).get("status", "unknown")
     status = "interrupted" if status == "running" else status  # we hold the lock: it is not
     what = (
-        "files of an earlier run"
+        "files no flexwing run recorded"
         if marker is None
         else f"a {status} '{marker.get('command', '?')}' run"
     )
+    stay = "its files of other names stay: delete the folder for a clean one"  # nothing deleted
     ways = {
-        None: "pass --overwrite to replace it, --resume to continue it (where the command "
-        "can), or choose another --out",
-        True: f"pass --resume to continue it, --overwrite to start '{command}' again, or "
-        "choose another --out",
-        False: f"pass --overwrite to replace it with this '{command}' run, or choose "
+        None: f"pass --overwrite to write over it ({stay}), --resume to continue it (where the "
+        "command can), or choose another --out",
+        True: f"pass --resume to continue it, --overwrite to start '{command}' again ({stay}), "
+        "or choose another --out",
+        False: f"pass --overwrite to write this '{command}' run over it ({stay}), or choose "
         "another (new or empty) --out",
     }
     raise CaseError("--out", str(d), f"an empty or new folder: it holds {what}; {ways[can_resume]}")
