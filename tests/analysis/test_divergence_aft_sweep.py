@@ -54,7 +54,9 @@ def test_a_wing_soft_in_bending_keeps_its_divergence():
     soft = dataclasses.replace(wing, structure=dataclasses.replace(wing.structure, stiffness=k))
     assert supersonic_root(linear_divergence(soft, aero_stiffness(soft)), 1.0) == ""
     r = divergence(soft, alphas_deg=(0.0025, 0.005, 0.01), q_fractions=(0.3, 0.45, 0.6))
-    assert np.isfinite(r.q_divergence_pa) and r.ratio == pytest.approx(1.0, abs=0.02)
+    # measured DI / linear 0.9815 (7460 against 7600 Pa): q only up to 0.6 of the root, so the
+    # Southwell projection reaches further than the stiff wing's 0.992 at the default grid
+    assert np.isfinite(r.q_divergence_pa) and r.ratio == pytest.approx(0.9815, abs=2e-3)
 
 
 def test_cli_says_no_divergence():
