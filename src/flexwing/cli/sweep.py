@@ -11,6 +11,7 @@ from pathlib import Path
 
 import click
 
+from flexwing import checks
 from flexwing.cli.core import (
     friendly,
     no_progress_option,
@@ -18,7 +19,6 @@ from flexwing.cli.core import (
     reported_as_json,
     word_table,
 )
-from flexwing.errors import CaseError
 from flexwing.limits import INSIST_FLAG
 
 
@@ -171,8 +171,7 @@ def sweep(
     any point runs. Exit status 1 if some point failed, 2 on a bad command or a folder another
     run is writing to or that holds another command's run, 130 on Ctrl-C (the finished points
     are kept: run the same command again to resume)."""
-    if retries < 0:
-        raise CaseError("--retries", retries, "an integer >= 0")
+    checks.at_least("--retries", retries, 0, "retries of a failed point")
     require_sweep_extra()
     from flexwing.sweep import parse_params, run_sweep
 
