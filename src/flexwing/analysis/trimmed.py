@@ -512,7 +512,7 @@ class _Prebuild:
         runs = _shared_top(_runs(speeds, self.workers))
         self.args = [(aircraft, run, rho, n_modes, opts, self.workers) for run in runs]
         self.folder = _file_folder() if self.workers > 1 else None
-        self.shared = shared = None if self.folder is None else (self.folder, float(speeds[0]))
+        shared = None if self.folder is None else (self.folder, float(speeds[0]))
         self.grid = _speed_grid(speeds)  # the trims' chunks, the same in every process
         self.cache = _TrimCache(aircraft, float(rho), self.grid, folder=self.folder)
         self.ended: list[float] = []  # perf_counter when each worker run ended
@@ -537,7 +537,7 @@ class _Prebuild:
         t0 = time.perf_counter()
         self.here = {round(float(tr.speed_ms), 9): (tr, m) for tr, m in
                      _trimmed_chunk(*self.args[0], folder=self.folder, basis=self.basis,
-                                    shared=shared, keep=True, cache=self.cache)}  # fmt: skip
+                                    keep=True, cache=self.cache)}  # fmt: skip
         self._built_s = (time.perf_counter() - t0) / max(1, len(self.here))
         # the top of this process's run that the first worker run claimed: its, to take
         self.down = [V for V in map(float, runs[0]) if round(V, 9) not in self.here]
