@@ -165,9 +165,17 @@ class DivergenceResult:
     @classmethod
     def none(cls, lin: LinearDivergence, alphas, rho: float, params: dict, why: str):
         """No divergence within the model's range: no DI points or fits, q_D inf, ``why``."""
-        alphas = tuple(float(a) for a in alphas)
-        q = lin.q_divergence_pa
-        return cls(np.inf, q, [], alphas, np.nan, [], float(rho), lin.mode, params, [], why)
+        return cls(
+            q_divergence_pa=np.inf,
+            q_divergence_linear_pa=lin.q_divergence_pa,
+            fits=[],
+            alphas_deg=tuple(float(a) for a in alphas),
+            alpha2_coefficient=np.nan,
+            rho=float(rho),
+            mode=lin.mode,
+            parameters=params,
+            no_divergence=why,
+        )
 
     @property
     def ratio(self) -> float:
