@@ -235,8 +235,6 @@ def trimmed_model(
             return got[1]
         return model_about_trim(aircraft, cache.at(V), basis, *opts)
 
-    for V, (tr, _) in built.items():
-        cache.trims.setdefault(V, tr)
     V0 = float(np.min(speeds))
     ref = built[round(V0, 9)][1] if round(V0, 9) in built else build(V0)
     sched = TrimmedModel(build, ref, _cache_size(ref, len(speeds)), reference_speed=V0,
