@@ -80,19 +80,18 @@ def run_divergence(
     result = divergence(aircraft, alphas_deg=alphas_deg, rho=rho, progress=say)
     out = {"case": aircraft.name}
     out.update(result.to_dict())
-    if out_dir is not None and not result.points:  # no divergence: the summary only
-        Path(out_dir).mkdir(parents=True, exist_ok=True)
-        out["files"] = [str(atomic_write_json(Path(out_dir) / "divergence.json", out))]
-    elif out_dir is not None:
+    if out_dir is not None:
         out["files"] = _write_divergence(aircraft, result, out, Path(out_dir))
     return out
 
 
 def _write_divergence(aircraft: Aircraft, result, out: dict, d: Path) -> list[str]:
-    from flexwing.plot.divergence import plot_divergence_fit
-
     d.mkdir(parents=True, exist_ok=True)
     files = [atomic_write_json(d / "divergence.json", out)]
+    if not result.points:  # no divergence: the summary only
+        return [str(f) for f in files]
+    from flexwing.plot.divergence import plot_divergence_fit
+
     rows = ["alpha_deg,q_pa,speed_ms,tip_deflection_m,tip_twist_deg,CL"]
     rows += [
         f"{p.alpha_deg},{p.q_pa},{p.speed_ms},{p.tip_deflection_m},{p.tip_twist_deg},{p.CL}"
