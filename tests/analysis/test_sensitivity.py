@@ -97,11 +97,13 @@ def test_divergence_and_tip_displacement_derivatives(rd):
     rq = S.divergence_sensitivity(rd, vs, Ka)
     rt = S.tip_sensitivity(rd, vs, 30.0, 1.0, 1.0, Ka)
     for p in paths:
-        fq = central(lambda d: S.divergence_q(S.apply_design(rd, d), Ka)[0], p, 1.0, 1e-3)
         # q_D by the dense QZ scatters by ~1e-10 of itself under round-off (+-1.5e-6 Pa of
-        # 7343 at EI2[2] steps 1e-4 ... 1e-1, whose exact rate is 1e-7 Pa): a central difference
-        # of a ~0 rate is that scatter over 2h (up to 7.5e-4 here); the floor is 10x it
-        assert_close(rq.gradient[p], fq, 1e-2 * rq.value, p)
+        # 7343 at EI2[2], whose exact rate is 1e-7 Pa): a central difference of a ~0 rate is
+        # that scatter over 2h (7.5e-4 Pa at h 1e-3, against the floor's 7.3e-4), so a ~0 rate
+        # is differenced over h 1e-1 (its curvature ~0 too: 2.1e-6 Pa from the exact rate)
+        h = 1e-3 if abs(rq.gradient[p]) > 1e-3 * rq.value else 1e-1
+        fq = central(lambda d: S.divergence_q(S.apply_design(rd, d), Ka)[0], p, 1.0, h)
+        assert_close(rq.gradient[p], fq, 1e-3 * rq.value, p)
         ft = central(lambda d: S.tip_displacement(S.apply_design(rd, d), 30.0, 1.0, 1.0, Ka)[0],
                      p, 1.0, 1e-3)  # fmt: skip
         assert_close(rt.gradient[p], ft, 0.0, p)
