@@ -394,7 +394,7 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
     """Flutter and divergence from the coupled linear beam + UVLM model over a speed range."""
 
     def load(extra: tuple[str, ...]):
-        """The case, refused if --free (given or not) does not fit it or its model is too big."""
+        """The case, refused if --free does not fit it or its model is beyond memory."""
         from flexwing.model.size import check_unsteady
 
         aircraft = load_case(case, sets + extra, insist)
@@ -402,10 +402,6 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
             raise CaseError("--free", f"{aircraft.name} (clamped at nodes "
                             f"{list(aircraft.structure.clamped_nodes)})",
                             "a free-flying case with no clamped node; drop --free")  # fmt: skip
-        if not free and aircraft.structure.is_free:  # the clamped model: rigid modes as branches
-            raise CaseError("CASE", f"{aircraft.name} (no clamped node)", "a clamped case for "
-                            "the clamped analysis, or --free (a free-flying aircraft about its "
-                            "trim)")  # fmt: skip
         check_unsteady(aircraft, wake_chords, insist=insist)
         return aircraft
 
@@ -430,6 +426,9 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
         closed_loop_next_to_open(ac, controller_file, v, case_rho(ac, rho), about, n_modes,
                                  wake_chords, out_dir, overwrite, as_json)  # fmt: skip
         return
+    if not free and ac.structure.is_free:  # the clamped model read its rigid modes as branches
+        raise CaseError("CASE", f"{ac.name} (no clamped node)", "a clamped case for the clamped "
+                        "analysis, or --free (a free-flying aircraft about its trim)")  # fmt: skip
     if free:
         show = print_free_flight
 
