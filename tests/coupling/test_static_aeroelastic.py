@@ -112,8 +112,14 @@ def test_bad_input():
     wing = ricketts_doggett(0, n_elements=4, m_chordwise=2)
     with pytest.raises(CaseError, match="method"):
         static_aeroelastic(wing, 10.0, 1.0, method="secant")
-    with pytest.raises(CaseError, match="speed"):
+    with pytest.raises(CaseError, match=r"speed: got -1.0; expected a finite positive speed"):
         static_aeroelastic(wing, -1.0, 1.0)
+    # each input's message names only its own range (was one message for all three)
+    with pytest.raises(CaseError, match=r"alpha_deg: got 95.0; expected a finite incidence") as e:
+        static_aeroelastic(wing, 10.0, 95.0)
+    assert "speed" not in str(e.value)
+    with pytest.raises(CaseError, match=r"rho: got 0.0; expected a finite positive air density"):
+        static_aeroelastic(wing, 10.0, 1.0, rho=0.0)
 
 
 def test_quasi_newton_on_sharpys_pazy_case_matches_the_fixed_point_and_sharpy():

@@ -268,13 +268,13 @@ def _check_inputs(aircraft: Aircraft, speed: float, alpha_deg: float, rho: float
         raise CaseError("aircraft.surfaces", [], "at least one lifting surface")
     if aircraft.structure.is_free:
         raise CaseError("structure.clamped_nodes", [], "a clamped structure (static solution)")
-    for name, v, ok in (
-        ("speed", speed, speed > 0),
-        ("alpha_deg", alpha_deg, abs(alpha_deg) < 90),
-        ("rho", rho, rho > 0),
+    for name, v, ok, expected in (
+        ("speed", speed, speed > 0, "a finite positive speed (m/s)"),
+        ("alpha_deg", alpha_deg, abs(alpha_deg) < 90, "a finite incidence (deg), |alpha| < 90"),
+        ("rho", rho, rho > 0, "a finite positive air density (kg/m^3)"),
     ):
         if not (np.isfinite(v) and ok):
-            raise CaseError(name, v, "a finite positive speed (m/s), |alpha| < 90 deg, rho > 0")
+            raise CaseError(name, v, expected)
 
 
 def static_aeroelastic(
