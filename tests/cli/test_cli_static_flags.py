@@ -1,6 +1,6 @@
 """flexwing static (and simulate) refuse a flag the run would not read (ignored without a word):
 --alpha, --rho, --method without --speed; --tip-force, --tip-moment, --follower, --load-steps
-with it."""
+with it. Every command refuses such a flag in one shape (cli.core.refuse_unused)."""
 
 from __future__ import annotations
 
@@ -42,3 +42,25 @@ def test_a_structural_simulate_refuses_an_air_density():
     elbow = str(Path(__file__).resolve().parents[2] / "examples" / "elbow_cantilever.toml")
     r = CliRunner().invoke(main, ["simulate", elbow, "--time", "0.1", "--rho", "1.2"])
     assert r.exit_code == 2 and r.stderr.startswith("flexwing: error: --rho: got 1.2"), r.output
+
+
+ELBOW = str(Path(__file__).resolve().parents[2] / "examples" / "elbow_cantilever.toml")
+SMALL = ["--set", "n_elements=4", "--set", "m_chordwise=2"]
+
+
+@pytest.mark.parametrize("args, flag, value", [
+    (["simulate", ELBOW, "--time", "0.1", "--alpha", "2"], "--alpha", "2.0"),
+    (["simulate", ELBOW, "--time", "0.1", "--gust", "1-cos:length=1,amplitude=1"], "--gust",
+     "'1-cos:length=1,amplitude=1'"),
+    (["simulate", "ricketts-doggett", *SMALL, "--speed", "30", "--time", "0.1",
+      "--inertial-frame", "earth"], "--inertial-frame", "'earth'"),
+    (["flutter", "ricketts-doggett", *SMALL, "--about", "trim"], "--about", "'trim'"),
+    (["flutter", "sfw", "--free", "--deformed"], "--deformed", "True"),
+    (["control", "sfw", "--design", "lqg", "--max-iter", "5"], "--max-iter", "5"),
+    (["sensitivity", "ricketts-doggett", "--of", "divergence_q", "--alpha", "2"], "--alpha", "2.0"),
+])  # fmt: skip
+def test_every_command_refuses_an_unread_flag_in_one_shape(args, flag, value):
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"flexwing: error: {flag}: got {value}; expected "), r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -28,6 +28,7 @@ from flexwing.cli.core import (
     overwrite_option,
     print_table,
     print_warnings,
+    refuse_unused,
     report,
     reported_as_json,
     rho_option,
@@ -389,11 +390,9 @@ def control(
     if compensator_order < 0 or compensator_order % 2:
         raise CaseError("--order", compensator_order, "an even order >= 0 (0: static gain)")
     checks.at_least("--max-iter", max_iter, 1, "a number of optimiser iterations")
-    if max_iter is not None and design != "output-feedback":  # lqg / lqg-ltr do not iterate
-        raise CaseError("--max-iter", max_iter, "only with --design output-feedback")
     fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []
-    if fracs and design != "output-feedback":
-        raise CaseError("--mass-cases", mass_cases, "only with --design output-feedback")
+    if design != "output-feedback":  # lqg / lqg-ltr do not iterate, on one model
+        refuse_unused(("max_iter", "mass_cases"), "--design output-feedback")
     fades = parse_fade(fade, design, dv) if fade else None
     aircraft = load_case(case, sets, insist)
     extra_cases = [

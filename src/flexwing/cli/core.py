@@ -17,7 +17,7 @@ from typing import Any
 
 import click
 
-from flexwing.errors import FlexwingError
+from flexwing.errors import CaseError, FlexwingError
 from flexwing.io.atomic import plain
 from flexwing.io.outdir import claims_out_dir
 from flexwing.limits import INSIST_FLAG
@@ -253,6 +253,19 @@ def _one_line_usage_errors():
             raise  # bare "flexwing": the help text
         click.echo(f"flexwing: error: {' '.join(exc.format_message().split())}", err=True)
         sys.exit(2)
+
+
+def refuse_unused(names: Sequence[str], need: str) -> None:
+    """A flag given on the command line that this run would not read is refused (it was
+    ignored without a word): the first of ``names`` (the command's parameter names) given,
+    as "--FLAG: got VALUE; expected NEED", ``need`` saying what would read it."""
+    from click.core import ParameterSource
+
+    ctx = click.get_current_context()
+    for name in names:
+        if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
+            (flag,) = (p.opts[0] for p in ctx.command.params if p.name == name)
+            raise CaseError(flag, ctx.params[name], need)
 
 
 def case_rho(aircraft, rho: float | None) -> float:

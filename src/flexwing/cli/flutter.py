@@ -28,6 +28,7 @@ from flexwing.cli.core import (
     overwrite_option,
     print_table,
     print_warnings,
+    refuse_unused,
     reported_as_json,
     rho_option,
     wake_chords_option,
@@ -406,10 +407,10 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
         return aircraft
 
     check_flutter_flags(rho, alpha_deg, n_modes, wake_chords, numerical_damping)
-    if about is not None and not free:
-        raise CaseError("--about", about, "--free as well (a free-flying analysis)")
-    if deformed and free:
-        raise CaseError("--deformed", True, "a clamped analysis (without --free)")
+    if free:
+        refuse_unused(("deformed",), "a clamped analysis (without --free)")
+    else:
+        refuse_unused(("about",), "--free as well (a free-flying analysis)")
     v = parse_speeds(speeds, insist)
     ac = load(())  # the case, before the output folder is claimed
     if overlay is not None:  # every overlaid case too, before any work
@@ -422,7 +423,7 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
         from flexwing.cli.control import closed_loop_next_to_open
 
         if not free or overlay is not None:
-            raise CaseError("--controller", controller_file, "--free, without --overlay")
+            refuse_unused(("controller_file",), "--free, without --overlay")
         closed_loop_next_to_open(ac, controller_file, v, case_rho(ac, rho), about, n_modes,
                                  wake_chords, out_dir, overwrite, as_json)  # fmt: skip
         return

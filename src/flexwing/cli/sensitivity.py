@@ -12,6 +12,7 @@ from flexwing.cli.core import (
     case_rho,
     load_case,
     print_table,
+    refuse_unused,
     report,
     rho_option,
     wake_chords_option,
@@ -107,7 +108,7 @@ def sensitivity(
     checks.positive("--rho", rho, "air density (kg/m3)")
     checks.positive("--speed", speed, "speed (m/s)")
     checks.within("--alpha", alpha_deg, -30.0, 30.0, "an incidence (deg)")
-    check_reference(of, deformed, n_modes, alpha_deg)
+    check_reference(of, deformed)
     checks.at_least("--n-modes", n_modes, 1, "a number of vibration modes")
     checks.positive("--wake-chords", wake_chords, "wake length (chords)")
     grid = checks.parse_speeds(speeds, insist) if speeds is not None else None
@@ -125,22 +126,17 @@ def sensitivity(
     report({"case": aircraft.name, **result.to_dict()}, as_json, print_sensitivity)
 
 
-def check_reference(
-    of: str, deformed: bool, n_modes: int | None, alpha_deg: float | None = None
-) -> None:
+def check_reference(of: str, deformed: bool) -> None:
     """--deformed is flutter_speed's, full order (flutter_speed's --alpha alone: the undeformed
     lifting lattice, as flexwing flutter --alpha); --alpha only where the output reads it
     (flutter_speed, tip_displacement), never ignored in silence."""
-    from flexwing.errors import CaseError
-
-    if alpha_deg is not None and of not in ("flutter_speed", "tip_displacement"):
-        raise CaseError("--alpha", alpha_deg, f"--of flutter_speed or tip_displacement (--of {of} "
-                        "is about the undeformed, non-lifting reference or the trim)")  # fmt: skip
-
-    if deformed and of != "flutter_speed":
-        raise CaseError("--deformed", True, f"--of flutter_speed (got --of {of})")
-    if deformed and n_modes is not None:
-        raise CaseError("--n-modes", n_modes, "none with --deformed (full order only)")
+    if of not in ("flutter_speed", "tip_displacement"):
+        refuse_unused(("alpha_deg",), f"--of flutter_speed or tip_displacement (--of {of} is "
+                      "about the undeformed, non-lifting reference or the trim)")  # fmt: skip
+    if of != "flutter_speed":
+        refuse_unused(("deformed",), f"--of flutter_speed (got --of {of})")
+    if deformed:
+        refuse_unused(("n_modes",), "none with --deformed (full order only)")
 
 
 def print_sensitivity(out: dict) -> None:

@@ -18,6 +18,7 @@ from flexwing.cli.core import (
     echo_written,
     load_case,
     no_progress_option,
+    refuse_unused,
     reported_as_json,
     rho_option,
 )
@@ -140,8 +141,8 @@ def simulate(
     checks.finite("--alpha", alpha, "incidence (deg)")
     checks.newmark_damping("--damping", damping)
     checks.at_least("--vtk-every", vtk_every, 1, "steps between VTK frames")
-    if speed is None and rho is not None:  # a structural run has no air (it was ignored)
-        raise CaseError("--rho", rho, "--speed V as well (an aeroelastic run)")
+    if speed is None:  # a structural run has no air
+        refuse_unused(("rho", "alpha", "gust"), "--speed V as well (an aeroelastic run)")
     aircraft = load_case(case, sets, insist, flow=speed is not None)
     rho = case_rho(aircraft, rho)
     sim = dict(aircraft.simulation)
@@ -158,13 +159,9 @@ def simulate(
     free_flight = speed is not None and aircraft.structure.is_free and frame != "weightless"
     if frame == "body" and not aircraft.structure.is_free:
         raise CaseError("--frame", frame, "a free-flying case (this one is clamped)")
-    if (controls or controller or inertial_frame != "trim") and not free_flight:
-        raise CaseError("--control/--controller/--inertial-frame",
-                        controls or controller or inertial_frame,
-                        "a free-flying case with --speed (body frame)")  # fmt: skip
-    for flag, value in (("--alpha", alpha), ("--gust", gust)):
-        if speed is None and value is not None:
-            raise CaseError(flag, value, "--speed V as well (an aeroelastic run)")
+    if not free_flight:
+        need = "a free-flying case with --speed (body frame)"
+        refuse_unused(("controls", "controller", "inertial_frame"), need)
     _check_simulate_steps(t_end, dt, sim.get("dt"), speed, checkpoint_every, insist)
     if resume and not free_flight:
         _resumable(out)

@@ -15,6 +15,7 @@ from flexwing.cli.core import (
     echo_wrapped,
     echo_written,
     load_case,
+    refuse_unused,
     reported_as_json,
     rho_option,
     write_out,
@@ -76,7 +77,13 @@ def static(
     from flexwing.structure.static import solve_static
 
     checks.at_least("--load-steps", load_steps, 1, "a number of load steps")
-    _refuse_unused_flags(speed is not None)
+    if speed is None:
+        refuse_unused(("alpha", "rho", "method"), "--speed as well (a flow)")
+    else:
+        refuse_unused(
+            ("tip_force", "tip_moment", "follower", "load_steps"),
+            "no --speed (the aeroelastic equilibrium has no tip load or load stepping)",
+        )
     checks.finite("--alpha", alpha, "incidence (deg)")
     if abs(alpha) >= 90:  # the steady VLM's own check names alpha_deg with every flow field
         raise CaseError("--alpha", alpha, "an incidence (deg) with |alpha| < 90")
@@ -131,26 +138,6 @@ def static(
     click.echo(f"  tip node {tip}: displacement (m)  x {u[0]: .6g}  y {u[1]: .6g}  z {u[2]: .6g}")
     click.echo(f"  tip rotation vector (rad)   x {r[0]: .6g}  y {r[1]: .6g}  z {r[2]: .6g}")
     echo_written(written)
-
-
-FLOW_FLAGS = ("alpha", "rho", "method")  # read only with --speed
-STRUCTURAL_FLAGS = ("tip_force", "tip_moment", "follower", "load_steps")  # only without it
-
-
-def _refuse_unused_flags(in_flow: bool) -> None:
-    """A flag the run would not read is refused (it was ignored without a word): the flow's
-    without --speed, the tip load's and load stepping's with it."""
-    from click.core import ParameterSource
-
-    ctx = click.get_current_context()
-    unused = STRUCTURAL_FLAGS if in_flow else FLOW_FLAGS
-    for name in unused:
-        if ctx.get_parameter_source(name) == ParameterSource.COMMANDLINE:
-            flag = "--" + name.replace("_", "-")
-            need = "--speed as well (a flow)"
-            if in_flow:
-                need = "no --speed (the aeroelastic equilibrium has no tip load or load stepping)"
-            raise CaseError(flag, ctx.params[name], need)
 
 
 def _static_aeroelastic(
