@@ -45,6 +45,7 @@ from flexwing import checks
 from flexwing.errors import CaseError, FlexwingError
 from flexwing.interrupt import sigint_flag
 from flexwing.io.atomic import atomic_path, atomic_write_text, plain
+from flexwing.model.json_values import finite_or_null
 from flexwing.progress import progress_bar
 
 POINT_FORMAT = "flexwing-sweep-point"
@@ -665,17 +666,6 @@ def write_point(out: Path, record: dict[str, Any]) -> Path:
     if isinstance(stored.get("result"), dict):
         record["result"] = {k: nulls_to_nan(v) for k, v in stored["result"].items()}
     return path
-
-
-def finite_or_null(value: Any) -> Any:
-    """A JSON-ready value with every NaN or infinite float replaced by None."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: finite_or_null(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [finite_or_null(v) for v in value]
-    return value
 
 
 def nulls_to_nan(value: Any) -> Any:

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from flexwing.coupling.static import DIVERGES, Flow, aero_tangent, static_aeroelastic
 from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model.json_values import finite_or_null
 from flexwing.model.parts import Aircraft
 from flexwing.structure.assembly import (
     BeamState,
@@ -214,10 +215,9 @@ class DivergenceResult:
         }
         for key in ("q_divergence_pa", "q_divergence_linear_pa", "ratio_di_to_linear",
                     "speed_divergence_ms"):  # fmt: skip
-            out[key] = out[key] if np.isfinite(out[key]) else None  # inf/nan is no JSON
+            out[key] = finite_or_null(out[key])  # inf/nan is no JSON
         for key in ("r2_min", "alpha2_coefficient_pa_per_deg2"):  # no fits: null, not a number
-            if not np.isfinite(out["fit"][key]):
-                out["fit"][key] = None
+            out["fit"][key] = finite_or_null(out["fit"][key])
         if self.no_divergence:
             out["no_divergence"] = self.no_divergence
         return out

@@ -37,6 +37,7 @@ from flexwing.cli.core import (
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json
 from flexwing.io.outdir import claim_out_dir
+from flexwing.model.json_values import finite_or_null
 
 FREE_F_MAX_HZ = 25.0  # frequency range (Hz) of the free-flight root-locus figures
 
@@ -73,9 +74,8 @@ def _reported(aircraft, result, out_dir, write: Callable) -> dict:
     ``write(result, out, DIR)`` wrote, under "files"."""
     print_warnings(result.warnings)
     out = {"case": aircraft.name, **result.to_dict()}
-    for key in ("divergence_speed_ms", "divergence_q_pa"):  # inf is no JSON: null, as free flight
-        if out.get(key) is not None and not np.isfinite(out[key]):
-            out[key] = None
+    for key in out.keys() & {"divergence_speed_ms", "divergence_q_pa"}:  # inf: null, as free flight
+        out[key] = finite_or_null(out[key])
     if out_dir is not None:
         out["files"] = write(result, out, Path(out_dir))
     return out
