@@ -8,6 +8,7 @@ draws their root loci in one figure (the paper's Figure 8).
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from pathlib import Path
 
@@ -394,6 +395,7 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
             free, controller_file, insist) -> None:  # fmt: skip
     """Flutter and divergence from the coupled linear beam + UVLM model over a speed range."""
 
+    @functools.cache  # each case loaded once: checked before any work, then analysed
     def load(extra: tuple[str, ...]):
         """The case, refused if --free does not fit it or its model is beyond memory."""
         from flexwing.model.size import check_unsteady
