@@ -233,6 +233,13 @@ class OneLineErrors(click.Group):
             return super().invoke(ctx)
 
 
+def run_alone(command: click.Command) -> None:
+    """``python -m flexwing.cli.NAME``: the command run as ``flexwing NAME`` is, through the
+    group's handling (OneLineErrors: usage errors in one line, Ctrl-C as exit status 130)."""
+    group = OneLineErrors("flexwing", commands=[command])
+    group.main([command.name, *sys.argv[1:]], prog_name="flexwing")
+
+
 @contextlib.contextmanager
 def interrupted():
     """A KeyboardInterrupt (Ctrl-C; a run's own, with what it kept) as "flexwing: <its

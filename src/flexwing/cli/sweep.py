@@ -17,6 +17,7 @@ from flexwing.cli.core import (
     no_progress_option,
     print_warnings,
     reported_as_json,
+    run_alone,
     word_table,
 )
 from flexwing.limits import INSIST_FLAG
@@ -199,10 +200,6 @@ def sweep(
         sys.exit(1)
 
 
-if __name__ == "__main__":  # pragma: no cover - python -m flexwing.cli.sweep, before registration
-    sweep()
-
-
 def _unplotted(result, plot_var: str | None, out: str) -> list[str]:
     """A warning when --plot names no numeric output of the sweep (no sweep.png was drawn)."""
     if plot_var is None or any(str(f).endswith("sweep.png") for f in result.files):
@@ -240,3 +237,7 @@ def _imports(module: str) -> bool:
     except ImportError:
         return False
     return True
+
+
+if __name__ == "__main__":  # pragma: no cover - python -m flexwing.cli.sweep
+    run_alone(sweep)
