@@ -34,9 +34,9 @@ from flexwing.cli.core import (
     rho_option,
     wake_chords_option,
     word_table,
+    write_summary,
 )
 from flexwing.errors import CaseError
-from flexwing.io.atomic import atomic_write_json
 from flexwing.io.outdir import claim_out_dir
 
 
@@ -107,8 +107,7 @@ def run_control(
         d = Path(out_dir)
         files.append(_write_margins(cl, d / "margins.csv"))
         files.append(plot_vg_closed(ol, cl, d / "vg.png", f"{aircraft.name}: {design}"))
-        out["files"] = [str(f) for f in files] + [str(d / "control.json")]
-        atomic_write_json(d / "control.json", out)
+        write_summary(out, files, d / "control.json")
     return out
 
 
@@ -165,8 +164,8 @@ def plot_vg_closed(ol, cl, path: Path, title: str) -> Path:
 def print_control(out: dict) -> None:
     """The onsets, the controller and the margins table."""
     click.echo(
-        f"open-loop BFF: {_ms(out['open_loop_bff_ms'])}; closed-loop first instability: "
-        f"{_ms(out['closed_loop_onset_ms'])}; controller order {out['controller_order']}"
+        f"{_onsets(out['open_loop_bff_ms'], out['closed_loop_onset_ms'])}; controller order "
+        f"{out['controller_order']}"
     )
     for i in out["instabilities"]:
         click.echo(f"  closed loop: {_onset(i)} {i['frequency_hz']:.2f} Hz, {i['mechanism']}")
@@ -175,6 +174,12 @@ def print_control(out: dict) -> None:
         print_table(word_table("disk margins (worst loop)", ("V m/s", "gain dB", "phase deg"),
                                rows))  # fmt: skip
     echo_written(out.get("files", []), "  ")
+
+
+def _onsets(open_loop_ms, closed_loop_ms) -> str:
+    """The open-loop BFF and the closed loop's first instability in one line."""
+    return (f"open-loop BFF: {_ms(open_loop_ms)}; closed-loop first instability: "
+            f"{_ms(closed_loop_ms)}")  # fmt: skip
 
 
 def _ms(v) -> str:
@@ -231,24 +236,17 @@ def closed_loop_next_to_open(
             d = Path(out_dir)
             d.mkdir(parents=True, exist_ok=True)
             files = [plot_vg_closed(ol, cl, d / "vg_closed_loop.png", aircraft.name)]
-            out["files"] = [str(f) for f in files] + [str(d / "flutter.json")]
-            atomic_write_json(d / "flutter.json", out)
+            write_summary(out, files, d / "flutter.json")
     if reported_as_json(out, as_json):
         return
     rows = [
-        ("open loop", _onset(i), f"{i['frequency_hz']:.2f}", i["mechanism"])
-        for i in out["open_loop"]["instabilities"]
-    ]
-    rows += [
-        ("closed loop", _onset(i), f"{i['frequency_hz']:.2f}", i["mechanism"])
-        for i in out["closed_loop"]["instabilities"]
+        (loop.replace("_", " "), _onset(i), f"{i['frequency_hz']:.2f}", i["mechanism"])
+        for loop in ("open_loop", "closed_loop")
+        for i in out[loop]["instabilities"]
     ]
     title = f"{aircraft.name}: free flight, open and closed loop ({ctrl.design})"
     print_table(word_table(title, ("loop", "onset", "Hz", "mechanism"), rows or [("-",) * 4]))
-    click.echo(
-        f"open-loop BFF: {_ms(ol.flutter_speed_ms)}; closed-loop first instability: "
-        f"{_ms(cl.onset_ms)}"
-    )
+    click.echo(_onsets(ol.flutter_speed_ms, cl.onset_ms))
     echo_written(out.get("files", []), "  ")
 
 

@@ -13,12 +13,13 @@ import json
 import sys
 from collections.abc import Callable, Sequence
 from functools import wraps
+from pathlib import Path
 from typing import Any
 
 import click
 
 from flexwing.errors import CaseError, FlexwingError
-from flexwing.io.atomic import plain
+from flexwing.io.atomic import atomic_write_json, plain
 from flexwing.io.outdir import claims_out_dir
 from flexwing.limits import INSIST_FLAG
 
@@ -130,6 +131,13 @@ def load_flow_case(case: str, sets: tuple[str, ...], insist: bool, rho: float | 
     lattice within the size limits, --rho else the case's rho."""
     aircraft = load_case(case, sets, insist, flow=True)
     return aircraft, case_rho(aircraft, rho)
+
+
+def write_summary(out: dict, files: Sequence, path: Path) -> None:
+    """A command's JSON summary at ``path``: ``out`` with ``files`` and ``path`` itself (as
+    strings) under "files", in ``out`` too."""
+    out["files"] = [str(f) for f in files] + [str(path)]
+    atomic_write_json(path, out)
 
 
 def case_header(aircraft) -> dict:

@@ -34,6 +34,7 @@ from flexwing.cli.core import (
     rho_option,
     wake_chords_option,
     word_table,
+    write_summary,
 )
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json
@@ -66,41 +67,34 @@ def run_flutter(
         aircraft, speeds, rho, n_modes, wake_chords, numerical_damping, progress=progress,
         alpha_deg=alpha_deg, deformed=deformed,
     )  # fmt: skip
-    return _reported(aircraft, r, out_dir, _write)
+    return _reported(aircraft, r, out_dir, "flutter", statespace=True)
 
 
-def _reported(aircraft, result, out_dir, write: Callable) -> dict:
+def _reported(aircraft, result, out_dir, what: str, f_max_hz=None, statespace=False) -> dict:
     """A clamped or free-flight stability result as a JSON-ready dict, its warnings (lost
-    branches among them) on stderr, --json too; with ``out_dir`` the files
-    ``write(result, out, DIR)`` wrote, under "files"."""
+    branches among them) on stderr, --json too; with ``out_dir`` in DIR root_locus.png, vg.png,
+    vf.png, with ``statespace`` the model at the flutter speed (or the last speed), and
+    flutter.json, the files under "files"."""
+    from flexwing.plot.flutter import plot_root_locus, plot_vf, plot_vg
+
     print_warnings(result.warnings)
     out = {"case": aircraft.name, **result.to_dict()}
     for key in out.keys() & {"divergence_speed_ms", "divergence_q_pa"}:  # inf: null, as free flight
         out[key] = finite_or_null(out[key])
-    if out_dir is not None:
-        out["files"] = write(result, out, Path(out_dir))
-    return out
-
-
-def _write_figures(result, d: Path, what: str, f_max_hz: float | None = None) -> list[Path]:
-    """root_locus.png, vg.png and vf.png of a clamped or a free-flight result in DIR."""
-    from flexwing.plot.flutter import plot_root_locus, plot_vf, plot_vg
-
+    if out_dir is None:
+        return out
+    d = Path(out_dir)
     d.mkdir(parents=True, exist_ok=True)
+    what = f"{aircraft.name}: {what}, rho = {result.rho:g} kg/m3"
     plot_root_locus(result, d / "root_locus.png", f_max_hz, title=f"{what}, root locus")
     plot_vg(result, d / "vg.png", title=f"{what}, V-g")
     plot_vf(result, d / "vf.png", title=f"{what}, V-f")
-    return [d / "root_locus.png", d / "vg.png", d / "vf.png"]
-
-
-def _write(result, out: dict, d: Path) -> list[str]:
-    what = f"{out.get('case', '')}: flutter, rho = {result.rho:g} kg/m3"
-    files = _write_figures(result, d, what)
-    V = result.flutter_speed_ms or float(result.speeds_ms[-1])
-    files += result.model.state_space(V, result.rho).save(d / "statespace")
-    files = [str(f) for f in files] + [str(d / "flutter.json")]
-    atomic_write_json(d / "flutter.json", {**out, "files": files})
-    return files
+    files = [d / "root_locus.png", d / "vg.png", d / "vf.png"]
+    if statespace:
+        V = result.flutter_speed_ms or float(result.speeds_ms[-1])
+        files += result.model.state_space(V, result.rho).save(d / "statespace")
+    write_summary(out, files, d / "flutter.json")
+    return out
 
 
 def run_free_flight_stability(
@@ -122,14 +116,7 @@ def run_free_flight_stability(
     r = free_flight_stability(
         aircraft, speeds, rho, n_modes, wake_chords, alpha, progress, about=about
     )
-
-    def write(r, out: dict, d: Path) -> list[str]:
-        what = f"{aircraft.name}: free flight, rho = {rho:g} kg/m3"
-        files = [str(f) for f in _write_figures(r, d, what, f_max_hz)] + [str(d / "flutter.json")]
-        atomic_write_json(d / "flutter.json", {**out, "files": files})
-        return files
-
-    return _reported(aircraft, r, out_dir, write)
+    return _reported(aircraft, r, out_dir, "free flight", f_max_hz)
 
 
 def parse_overlay(text: str) -> tuple[str, list[str]]:
@@ -432,24 +419,19 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
     if not free and ac.structure.is_free:  # the clamped model read its rigid modes as branches
         raise CaseError("CASE", f"{ac.name} (no clamped node)", "a clamped case for the clamped "
                         "analysis, or --free (a free-flying aircraft about its trim)")  # fmt: skip
-    if free:
-        show = print_free_flight
+    show = print_free_flight if free else print_flutter
 
-        def one(extra: tuple[str, ...], d) -> dict:
-            ac = load(extra)
+    def one(extra: tuple[str, ...], d) -> dict:
+        ac = load(extra)
+        if free:
             return run_free_flight_stability(
                 ac, v, case_rho(ac, rho), n_modes, wake_chords, numerical_damping,
                 d, progress=not as_json, about=about,
             )  # fmt: skip
-    else:
-        show = print_flutter
-
-        def one(extra: tuple[str, ...], d) -> dict:
-            ac = load(extra)
-            return run_flutter(
-                ac, v, case_rho(ac, rho), alpha_deg, n_modes, wake_chords,
-                numerical_damping, d, progress=not as_json, deformed=deformed,
-            )  # fmt: skip
+        return run_flutter(
+            ac, v, case_rho(ac, rho), alpha_deg, n_modes, wake_chords,
+            numerical_damping, d, progress=not as_json, deformed=deformed,
+        )  # fmt: skip
 
     with claim_out_dir(out_dir, "flutter", overwrite=overwrite, can_resume=False):
         if overlay is None:
