@@ -8,8 +8,9 @@
   same folder is refused while the first holds it, and nothing of the first run is touched;
 - a folder that already holds a run (its ``DIR/.flexwing-run.json`` marker, or result files of an
   older version) is refused unless ``overwrite`` (start again) or ``resume`` (continue it) is
-  given, with the way out in the message;
-- the marker records the command and its status: "running", then "finished" or "failed";
+  given, with the way out in the message; a refused claim touches nothing;
+- the marker records the command and its status: "running", then "finished" or "failed", and
+  the files the run wrote (``files``: paths relative to DIR, sub-folders included);
 - a run that fails before writing anything leaves the place as it found it (a folder it created
   is removed again), so a typo is not a "run" that a later one must ``--overwrite``;
 - an OSError while the folder is held (disk full, quota, a file removed under the run) ends in
@@ -19,6 +20,25 @@
 
 Every ``--out`` of flexwing is a folder (never a file): the claim covers everything written in
 it, sub-folders included (``flutter --overlay`` writes each case in ``DIR/NAME_V``).
+
+Nothing is ever deleted. The files a run wrote are those this process opened for writing, or
+renamed onto, inside DIR while it held the claim (an audit hook, ``sys.addaudithook``, sees
+every writer: json, csv, meshio, matplotlib, numpy, scipy, and h5py/NetCDF through
+``io.atomic``) and that exist at its end; a writer outside Python's ``open`` (HDF5 opened by
+path, another process) names its file with :func:`note_written`. A file saved in DIR by anyone
+else during the run is not the run's: it is listed apart (``unlisted``: changed during the run,
+by DIR's scans before and after it, but written by no flexwing writer). Only when a run given
+``overwrite`` *finishes*, the files the earlier run listed that this one did not write again are
+moved (``os.replace``) into ``DIR/replaced-<UTC time>/``, under their relative paths, and one
+line on stderr says how many went where; the marker records the folder (``replaced``). A run
+that fails or is interrupted moves nothing: the earlier run's files stay, and its list is kept
+in the marker (``replacing``) for the next ``--overwrite``. Never moved: a file no run listed
+(the user's own, in DIR or in a run's sub-folder; a run of a flexwing before the list), a file
+this run read (its case or controller in DIR) or that changed during it by other hands, a path
+through a symbolic link, anything that is not a regular file, DIR itself. Files in DIR that this
+run did not write and cannot place (an earlier record without a list, a killed run's, or its
+``unlisted``) are named in one line on stderr as not part of this run. A run that ``resume``s
+continues the earlier one: its files stay the run's, and it moves nothing.
 """
 
 from __future__ import annotations
@@ -28,8 +48,10 @@ import fcntl
 import inspect
 import json
 import os
+import stat
+import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from functools import wraps
 from pathlib import Path
 
@@ -38,18 +60,70 @@ from flexwing.io.atomic import atomic_write_json
 
 LOCK_NAME = ".flexwing.lock"
 MARKER_NAME = ".flexwing-run.json"
+REPLACED_PREFIX = "replaced-"  # DIR/replaced-<UTC time>/: an earlier run's files, moved aside
 _OWN = {LOCK_NAME, MARKER_NAME}
 _HELD: set[Path] = set()  # folders this process has claimed (a claim is re-entrant)
 _LOCKS: set = set()  # the open lock files of the folders this process holds
+_WRITE_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_TRUNC
+_NAMED = 5  # files named in a line on stderr (then "and N more")
+
+
+class _Watch:
+    """The real paths this process wrote and read in one held folder (``root``: its real
+    path), noted by the audit hook."""
+
+    def __init__(self, root: str):
+        self.prefix = root.rstrip(os.sep) + os.sep
+        self.written: set[str] = set()
+        self.read: set[str] = set()
+
+
+_WATCHES: list[_Watch] = []  # the held folders being watched (the audit hook's)
+_HOOKED: list[bool] = []  # the audit hook is installed (once: it cannot be removed)
+
+
+def _real(path) -> str:
+    """The path with its folder's symbolic links resolved (the file itself not followed)."""
+    a = os.path.abspath(os.fsdecode(path))
+    return os.path.join(os.path.realpath(os.path.dirname(a)), os.path.basename(a))
+
+
+def _note(path, written: bool) -> None:
+    real = _real(path)
+    for w in _WATCHES:
+        if real.startswith(w.prefix):
+            (w.written if written else w.read).add(real)
+
+
+def _audit(event: str, args: tuple) -> None:
+    """Audit hook: a file opened (for writing or reading) or renamed onto inside a watched
+    folder is noted; it never raises (a raising hook would abort the operation)."""
+    if not _WATCHES or (event != "open" and event != "os.rename"):
+        return
+    try:
+        if event == "open":
+            if not isinstance(args[0], int):
+                _note(args[0], isinstance(args[2], int) and bool(args[2] & _WRITE_FLAGS))
+        elif args[3] in (-1, None):  # os.rename / os.replace (src, dst, src_dir_fd, dst_dir_fd)
+            _note(args[1], True)
+    except Exception:  # noqa: BLE001, S110 (an audit hook must not fail the open)
+        pass
+
+
+def note_written(path: str | os.PathLike) -> None:
+    """Name ``path`` as written by the run holding its folder: for a writer the audit hook does
+    not see (a file opened by path outside Python, as HDF5's ``h5py.File(path, "w")``)."""
+    _note(path, True)
 
 
 def _close_locks_in_child() -> None:
     """A forked child (a process pool's worker) closes its copies of the held folders' lock
     files: closing, not unlocking (the parent's lock stays), so a worker outliving a killed
-    parent does not keep the folder locked."""
+    parent does not keep the folder locked; it watches no folder (its writes are not noted)."""
     for fh in list(_LOCKS):
         fh.close()
     _LOCKS.clear()
+    _WATCHES.clear()
 
 
 os.register_at_fork(after_in_child=_close_locks_in_child)
@@ -62,9 +136,10 @@ class OutputError(FlexwingError, OSError):
 def read_marker(out: str | Path) -> dict | None:
     """The run marker of folder ``out`` (None if there is none or it cannot be read)."""
     try:
-        return json.loads((Path(out) / MARKER_NAME).read_text())
+        marker = json.loads((Path(out) / MARKER_NAME).read_text())
     except (OSError, ValueError):
         return None
+    return marker if isinstance(marker, dict) else None
 
 
 def _prepare(d: Path) -> list[Path]:
@@ -85,9 +160,71 @@ def _prepare(d: Path) -> list[Path]:
     return created
 
 
+def _replaced_folder(p: Path) -> bool:
+    return p.name.startswith(REPLACED_PREFIX) and p.is_dir()
+
+
 def _results_in(d: Path) -> list[str]:
-    """Names in folder ``d`` that a run wrote (not the lock, the marker or hidden files)."""
-    return [p.name for p in d.iterdir() if p.name not in _OWN and not p.name.startswith(".")]
+    """Names in folder ``d`` that a run wrote (not the lock, the marker, hidden files or the
+    folders of replaced runs)."""
+    return [
+        p.name
+        for p in d.iterdir()
+        if p.name not in _OWN and not p.name.startswith(".") and not _replaced_folder(p)
+    ]
+
+
+def _scan(d: Path) -> dict[str, tuple[int, int, int]]:
+    """Every regular file under ``d``: path relative to it -> (inode, mtime_ns, size); hidden
+    names, symbolic links and the replaced-* folders left out."""
+    found: dict[str, tuple[int, int, int]] = {}
+    todo = [("", str(d))]
+    while todo:
+        rel, path = todo.pop()
+        with contextlib.suppress(OSError), os.scandir(path) as entries:
+            for e in entries:
+                name = rel + e.name
+                with contextlib.suppress(OSError):
+                    if e.name.startswith("."):
+                        continue
+                    if e.is_dir(follow_symlinks=False):
+                        if rel or not e.name.startswith(REPLACED_PREFIX):
+                            todo.append((name + "/", e.path))
+                    elif e.is_file(follow_symlinks=False):
+                        st = e.stat(follow_symlinks=False)
+                        found[name] = (st.st_ino, st.st_mtime_ns, st.st_size)
+    return found
+
+
+def _relative(d: Path, names: Iterable) -> set[str]:
+    """The names (paths relative to ``d``, from a marker or a watch) that are safe: relative,
+    no '..', no hidden part, not in a replaced-* folder, a regular file reached through real
+    folders only (a symbolic link is never followed)."""
+    root = os.path.realpath(d)
+    safe = set()
+    for name in names:
+        if not isinstance(name, str):
+            continue
+        rel = os.path.relpath(name, root) if os.path.isabs(name) else name
+        parts = rel.replace(os.sep, "/").split("/")
+        if any(p in ("", ".", "..") or p.startswith(".") for p in parts) or (
+            len(parts) > 1 and parts[0].startswith(REPLACED_PREFIX)
+        ):
+            continue
+        path, ok = d, True
+        for part in parts[:-1]:
+            path = path / part
+            ok = ok and _lstat_is(path, stat.S_ISDIR)
+        if ok and _lstat_is(path / parts[-1], stat.S_ISREG):
+            safe.add("/".join(parts))
+    return safe
+
+
+def _lstat_is(path: Path, kind: Callable[[int], bool]) -> bool:
+    try:
+        return kind(os.lstat(path).st_mode)
+    except OSError:
+        return False
 
 
 def _remove_created(d: Path, created: list[Path]) -> None:
@@ -118,13 +255,18 @@ def _refuse_existing(
         if marker is None
         else f"a {status} '{marker.get('command', '?')}' run"
     )
-    stay = "its files of other names stay: delete the folder for a clean one"  # nothing deleted
+    moved = (  # what --overwrite does to the files it does not write (module docstring)
+        "they stay beside it: flexwing never moves files no run recorded"
+        if marker is None
+        else "once it finishes, the earlier run's files it did not write are moved into "
+        f"{REPLACED_PREFIX}<UTC time>/ there; nothing is deleted"
+    )
     ways = {
-        None: f"pass --overwrite to write over it ({stay}), --resume to continue it (where the "
+        None: f"pass --overwrite to write over it ({moved}), --resume to continue it (where the "
         "command can), or choose another --out",
-        True: f"pass --resume to continue it, --overwrite to start '{command}' again ({stay}), "
+        True: f"pass --resume to continue it, --overwrite to start '{command}' again ({moved}), "
         "or choose another --out",
-        False: f"pass --overwrite to write this '{command}' run over it ({stay}), or choose "
+        False: f"pass --overwrite to write this '{command}' run over it ({moved}), or choose "
         "another (new or empty) --out",
     }
     raise CaseError("--out", str(d), f"an empty or new folder: it holds {what}; {ways[can_resume]}")
@@ -135,6 +277,185 @@ def _output_error(d: Path, exc: OSError) -> OutputError:
     path = exc.filename or d
     cause = exc.strerror or str(exc)
     return OutputError(f"--out {d}: writing {path} failed ({cause}); the result was not saved")
+
+
+def _say(d: Path, text: str) -> None:
+    """One line on stderr about the folder."""
+    print(f"flexwing: --out {d}: {text}", file=sys.stderr)
+
+
+def _names(files: Iterable[str]) -> str:
+    files = sorted(files)
+    more = f" and {len(files) - _NAMED} more" if len(files) > _NAMED else ""
+    return ", ".join(files[:_NAMED]) + more
+
+
+def _count(n: int) -> str:
+    return f"{n} file{'s' * (n != 1)}"
+
+
+class _Run:
+    """One run in a held folder: the earlier run's marker and the folder's files before it
+    (``before``), the files it inherits (``resume``) or is to replace (``pending``), and what
+    this process wrote and read in it (the watch)."""
+
+    def __init__(self, d: Path, command: str, overwrite: bool, resume: bool):
+        self.d, self.overwrite = d, overwrite
+        self.earlier = read_marker(d)
+        earlier = self.earlier or {}
+        listed = earlier.get("files") if isinstance(earlier.get("files"), list) else None
+        self.complete = listed is not None and earlier.get("status") in ("finished", "failed")
+        self.of = earlier.get("command", "?")
+        replacing = earlier.get("replacing")
+        pending = replacing.get("files") if isinstance(replacing, dict) else None
+        self.pending = _relative(d, pending if isinstance(pending, list) else [])
+        self.inherited = _relative(d, listed or []) if resume else set()
+        if overwrite:
+            self.pending |= _relative(d, listed or [])
+        self.pending -= self.inherited
+        self.before = _scan(d)
+        self.watch = _Watch(os.path.realpath(d))
+        self.record = {"command": command, "status": "running", "pid": os.getpid(),
+                       "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+        if self.inherited:
+            self.record["files"] = sorted(self.inherited)
+        self._replacing(self.pending)
+
+    def _replacing(self, files: set[str]) -> None:
+        """Record the earlier run's files still to be replaced (for the next --overwrite)."""
+        self.record.pop("replacing", None)
+        if files:
+            self.record["replacing"] = {"command": self.of, "files": sorted(files)}
+
+    def start_watching(self) -> None:
+        if not _HOOKED:
+            sys.addaudithook(_audit)
+            _HOOKED.append(True)
+        _WATCHES.append(self.watch)
+
+    def stop_watching(self) -> None:
+        with contextlib.suppress(ValueError):
+            _WATCHES.remove(self.watch)
+
+    def _outcome(self) -> tuple[set[str], set[str]]:
+        """(the run's files, those changed during it by no flexwing writer), recorded."""
+        after = _scan(self.d)
+        files = _relative(self.d, self.watch.written) | (self.inherited & set(after))
+        changed = {name for name, st in after.items() if self.before.get(name) != st} - files
+        self.record["files"] = sorted(files)
+        if changed:
+            self.record["unlisted"] = sorted(changed)
+        return files, changed
+
+    def failed(self, exc: BaseException) -> None:
+        """The marker of a run that failed: its files so far; the earlier run's, untouched."""
+        files, _ = self._outcome()
+        self._replacing(self.pending - files)
+        self.record.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500])
+        with contextlib.suppress(OSError):
+            atomic_write_json(self.d / MARKER_NAME, self.record)
+
+    def finished(self) -> None:
+        """The marker of a finished run; given --overwrite, the earlier run's files it did not
+        write are moved into replaced-<UTC time>/ first; one line names those that stay."""
+        files, changed = self._outcome()
+        read = _relative(self.d, self.watch.read)
+        stay = {
+            "read by this run": (self.pending & read) - files,
+            "changed during this run by no flexwing writer": (self.pending & changed) - files,
+        }
+        left = self.pending - files - read - changed
+        if self.overwrite:
+            moved, stay["that could not be moved"] = self._move(sorted(left))
+            self._name_unplaced(files | moved | changed | set().union(*stay.values()))
+        else:
+            stay["left for the next --overwrite to move"] = left
+        self._replacing(set().union(*stay.values()))
+        self.record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+        atomic_write_json(self.d / MARKER_NAME, self.record)
+        parts = [f"{_count(len(n))} {why} ({_names(n)})" for why, n in stay.items() if n]
+        if parts:
+            _say(self.d, f"files of the earlier '{self.of}' run that this run did not write, "
+                 f"left in place: {'; '.join(parts)}")  # fmt: skip
+
+    def _name_unplaced(self, placed: set[str]) -> None:
+        """One line for the files in DIR that no list places (not this run's, not moved): those
+        of an earlier record without a list (or a killed run's), or its 'unlisted'."""
+        if self.complete:
+            listed = self.earlier.get("unlisted")
+            names = _relative(self.d, listed if isinstance(listed, list) else [])
+            why = (f"they changed during the earlier '{self.of}' run but no flexwing writer "
+                   "wrote them (saved there meanwhile, or written outside flexwing)")  # fmt: skip
+        else:
+            names = _relative(self.d, self.before)
+            why = (
+                "no flexwing run recorded them"
+                if self.earlier is None
+                else f"the earlier '{self.of}' run's record does not list its files (a "
+                "flexwing before the list, or a run killed before its end)"
+            )
+        names -= placed
+        if names:
+            _say(self.d, f"not part of this run (it did not write them), left in place: "
+                 f"{_count(len(names))} ({_names(names)}): {why}")  # fmt: skip
+
+    def _move(self, todo: list[str]) -> tuple[set[str], set[str]]:
+        """Move ``todo`` (relative paths) into a new DIR/replaced-<UTC time>/ under the same
+        relative paths (never over a file); (moved, not moved). A folder left empty goes too."""
+        if not todo:
+            return set(), set()
+        folder = _new_folder(self.d)
+        if folder is None:
+            return set(), set(todo)
+        moved, failed = set(), set()
+        for rel in todo:
+            target = folder / rel
+            try:
+                target.parent.mkdir(parents=True, exist_ok=True)
+                if os.path.lexists(target):
+                    raise FileExistsError(rel)
+                os.replace(self.d / rel, target)
+                moved.add(rel)
+            except OSError:
+                failed.add(rel)
+                continue
+            for parent in Path(rel).parents[:-1]:  # a folder of the earlier run left empty
+                try:
+                    (self.d / parent).rmdir()
+                except OSError:
+                    break
+        if moved:
+            self.record["replaced"] = {"folder": folder.name + "/", "files": len(moved),
+                                       "command": self.of}  # fmt: skip
+            _say(self.d, f"moved {_count(len(moved))} of the earlier '{self.of}' run that this "
+                 f"run did not write to {folder}/ (nothing is deleted; delete that folder when "
+                 "you no longer need them)")  # fmt: skip
+        else:
+            with contextlib.suppress(OSError):
+                _remove_empty(folder)
+        return moved, failed
+
+
+def _new_folder(d: Path) -> Path | None:
+    """A new folder DIR/replaced-<UTC time>[-N]/ (None if none can be made)."""
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    for i in range(1, 100):
+        folder = d / f"{REPLACED_PREFIX}{stamp}{'' if i == 1 else f'-{i}'}"
+        try:
+            folder.mkdir()
+            return folder
+        except FileExistsError:
+            continue
+        except OSError:
+            return None
+    return None
+
+
+def _remove_empty(folder: Path) -> None:
+    """Remove ``folder`` and its sub-folders if they hold no file (rmdir: never a file)."""
+    for sub in sorted((p for p in folder.rglob("*") if p.is_dir()), reverse=True):
+        sub.rmdir()
+    folder.rmdir()
 
 
 @contextlib.contextmanager
@@ -181,42 +502,36 @@ def claim_out_dir(
             ) from None
         _refuse_existing(d, command, overwrite, resume, can_resume)
         had_results = bool(_results_in(d))
-        record = {"command": command, "status": "running", "pid": os.getpid(),
-                  "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
+        run = _Run(d, command, overwrite, resume)
         try:
-            atomic_write_json(d / MARKER_NAME, record)
+            atomic_write_json(d / MARKER_NAME, run.record)
         except OSError as exc:
             _remove_created(d, created)
             raise _output_error(d, exc) from None
         _HELD.add(key)
+        run.start_watching()
         try:
             yield d
         except BaseException as exc:
-            _failed(d, record, exc, wrote=had_results or bool(_results_in(d)), created=created)
+            run.stop_watching()
+            if had_results or _results_in(d):
+                run.failed(exc)
+            else:  # wrote nothing: the place as it was found
+                _remove_created(d, created)
             if isinstance(exc, OSError) and not isinstance(exc, FlexwingError):
                 raise _output_error(d, exc) from None
             raise
         finally:
             _HELD.discard(key)
-        record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+            run.stop_watching()
         try:
-            atomic_write_json(d / MARKER_NAME, record)
+            run.finished()
         except OSError as exc:
             raise _output_error(d, exc) from None
     finally:
         _LOCKS.discard(fh)
         fcntl.flock(fh.fileno(), fcntl.LOCK_UN)  # also for a forked child's copy of the fd
         fh.close()
-
-
-def _failed(d: Path, record: dict, exc: BaseException, wrote: bool, created: list[Path]) -> None:
-    """Mark a failed run; one that wrote nothing leaves the place as it was found."""
-    if not wrote:
-        _remove_created(d, created)
-        return
-    record.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500])
-    with contextlib.suppress(OSError):
-        atomic_write_json(d / MARKER_NAME, record)
 
 
 def claims_out_dir(
