@@ -5,6 +5,7 @@ claim touches nothing; a user's file (in DIR, in a run's sub-folder, saved durin
 case file) is never moved; a sweep's kept points stay."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -360,3 +361,44 @@ def test_a_sweep_keeps_its_points_and_overwrite_rewrites_them_all(tmp_path):
     r = run(*SWEEP, "--param", "sweep_deg=0,-15,-30", "--out", str(d), "--overwrite")
     assert replaced(d) == [] and "moved" not in r.stderr
     assert set(read_marker(d)["files"]) == set(tree(d)) == set(resumed)
+
+
+def test_a_file_that_cannot_be_moved_stays_named_and_listed(tmp_path, monkeypatch, capsys):
+    """A move that fails (an immutable file, another filesystem mounted in DIR): the file
+    stays, is named, and is kept in the record for the next --overwrite; the run finishes."""
+    import flexwing.io.outdir as outdir
+
+    with claim_out_dir(tmp_path, "modes"):
+        write(tmp_path, "a.vtu", "b.vtu")
+    real_replace = os.replace
+
+    def replace(src, dst):
+        if str(src).endswith("b.vtu"):
+            raise OSError(1, "Operation not permitted", str(src))
+        real_replace(src, dst)
+
+    monkeypatch.setattr(outdir.os, "replace", replace)
+    with claim_out_dir(tmp_path, "static", overwrite=True):
+        write(tmp_path, "static.h5")
+    monkeypatch.undo()
+    assert set(tree(tmp_path)) == {"b.vtu", "static.h5"}
+    assert set(tree(replaced(tmp_path)[0])) == {"a.vtu"}
+    marker = read_marker(tmp_path)
+    assert marker["status"] == "finished" and marker["replacing"]["files"] == ["b.vtu"]
+    assert "1 file that could not be moved (b.vtu)" in capsys.readouterr().err
+
+
+def test_a_resume_of_an_interrupted_overwrite_moves_nothing_and_says_what_is_left(tmp_path, capsys):
+    with claim_out_dir(tmp_path, "modes"):
+        write(tmp_path, "modes.h5")
+    with pytest.raises(KeyboardInterrupt), claim_out_dir(tmp_path, "simulate", overwrite=True):
+        write(tmp_path, "history.h5.checkpoint.h5")
+        raise KeyboardInterrupt
+    with claim_out_dir(tmp_path, "simulate", resume=True):
+        write(tmp_path, "history.png")
+    assert set(tree(tmp_path)) == {"modes.h5", "history.h5.checkpoint.h5", "history.png"}
+    assert replaced(tmp_path) == []
+    assert "1 file left for the next --overwrite to move (modes.h5)" in capsys.readouterr().err
+    marker = read_marker(tmp_path)
+    assert marker["files"] == ["history.h5.checkpoint.h5", "history.png"]
+    assert marker["replacing"]["files"] == ["modes.h5"]
