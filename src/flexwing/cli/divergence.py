@@ -22,6 +22,7 @@ from flexwing.cli.core import (
     print_table,
     report,
     rho_option,
+    word_table,
 )
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_write_json, atomic_write_text
@@ -147,25 +148,15 @@ def print_divergence(out: dict) -> None:
         echo_wrapped(f"  no divergence: {out['no_divergence']}")
         echo_written(out.get("files", []), "  ")
         return
-    from rich.table import Table
-
-    table = Table(title=f"{out['case']}: static divergence (rho = {out['rho']:g} kg/m3)")
-    table.add_column("method")
-    for col in ("q_D (Pa)", "V_D (m/s)"):
-        table.add_column(col, justify="right")
-    table.add_column("fit")
-    fit = out["fit"]
-    table.add_row(
-        "DI projection",
-        f"{out['q_divergence_pa']:.1f}",
-        f"{out['speed_divergence_ms']:.2f}",
-        f"R2 >= {fit['r2_min']:.5f}, alphas {fit['alphas_deg']} deg",
-    )
-    q_lin = out["q_divergence_linear_pa"]
-    table.add_row(
-        "linear (K_s - q K_a)", f"{q_lin:.1f}", f"{np.sqrt(2 * q_lin / out['rho']):.2f}", ""
-    )
-    print_table(table)
+    fit, q_lin = out["fit"], out["q_divergence_linear_pa"]
+    rows = [
+        ("DI projection", f"{out['q_divergence_pa']:.1f}", f"{out['speed_divergence_ms']:.2f}",
+         f"R2 >= {fit['r2_min']:.5f}, alphas {fit['alphas_deg']} deg"),
+        ("linear (K_s - q K_a)", f"{q_lin:.1f}", f"{np.sqrt(2 * q_lin / out['rho']):.2f}", ""),
+    ]  # fmt: skip
+    title = f"{out['case']}: static divergence (rho = {out['rho']:g} kg/m3)"
+    print_table(word_table(title, ("method", "q_D (Pa)", "V_D (m/s)", "fit"), rows,
+                           left=("method", "fit")))  # fmt: skip
     click.echo(f"  DI / linear = {out['ratio_di_to_linear']:.4f}")
     if len({abs(a) for a in fit["alphas_deg"]}) < 2:  # no alpha^2 fit: its value, b = 0
         a = fit["alphas_deg"][0]

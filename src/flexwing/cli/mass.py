@@ -16,8 +16,7 @@ def mass(case: str, sets: tuple[str, ...], as_json: bool, insist: bool) -> None:
 
     aircraft = load_case(case, sets, insist)
     props = mass_properties(aircraft)
-    data = case_header(aircraft)
-    data.update(props.to_dict())
+    data = {**case_header(aircraft), **props.to_dict()}
     if reported_as_json(data, as_json):
         return
     click.echo(f"{aircraft.description or aircraft.name}: rigid-body properties")

@@ -52,8 +52,7 @@ def modes(
     if as_json:
         from flexwing.analysis.modes import rigid_body_content_dicts
 
-        data = case_header(aircraft)
-        data.update(result.to_dict())
+        data = {**case_header(aircraft), **result.to_dict()}
         if names is not None:
             data["names"] = names[result.n_rigid :]
         if content is not None:

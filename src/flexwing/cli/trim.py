@@ -43,8 +43,7 @@ def trim(
     aircraft, rho = load_flow_case(case, sets, insist, rho)
     on_terminal = not as_json and sys.stderr.isatty()  # a line per Newton iteration
     result = trim_aircraft(aircraft, speed, rho, elevons=elevons or None, progress=on_terminal)
-    data = case_header(aircraft)
-    data.update(result.to_dict())
+    data = {**case_header(aircraft), **result.to_dict()}
     if reported_as_json(data, as_json, result.warnings):
         return
     what = aircraft.description or aircraft.name
