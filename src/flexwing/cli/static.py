@@ -16,6 +16,7 @@ from flexwing.cli.core import (
     echo_written,
     load_case,
     refuse_unused,
+    report,
     reported_as_json,
     rho_option,
     write_out,
@@ -92,9 +93,14 @@ def static(
     M = _vector(tip_moment, "--tip-moment")
     aircraft = load_case(case, sets, insist, flow=speed is not None)
     rho = case_rho(aircraft, rho)
-    if speed is not None:
+    if speed is not None:  # --out DIR: static_aeroelastic.h5, figure, beam, lattice, steady wake
+        from flexwing.coupling.static import static_aeroelastic
+
         params = {"speed": speed, "alpha": alpha, "rho": rho, "set": list(sets), "method": method}
-        _static_aeroelastic(aircraft, speed, alpha, rho, as_json, out, params)
+        result = static_aeroelastic(aircraft, speed, alpha, rho, method=method)
+        written = write_out(out, "static_aeroelastic", aircraft, result, params)
+        data = {**case_header(aircraft), **result.to_dict(), "files": [str(p) for p in written]}
+        report(data, as_json, print_static_aeroelastic, result.warnings)
         return
     structure = aircraft.structure
     first_beam = next(iter(structure.beam_nodes.values()), None)
@@ -140,23 +146,6 @@ def static(
     echo_written(written)
 
 
-def _static_aeroelastic(
-    aircraft, speed: float, alpha: float, rho: float, as_json: bool, out: str | None, params: dict
-) -> None:
-    """``static --speed``: the static aeroelastic equilibrium, printed or as JSON; --out DIR
-    writes static_aeroelastic.h5, the figure, the beam, the lattice and the steady wake."""
-    from flexwing.coupling.static import static_aeroelastic
-
-    result = static_aeroelastic(aircraft, speed, alpha, rho, method=params["method"])
-    data = {**case_header(aircraft), **result.to_dict()}
-    written = write_out(out, "static_aeroelastic", aircraft, result, params)
-    data["files"] = [str(p) for p in written]
-    if reported_as_json(data, as_json, result.warnings):
-        return
-    print_static_aeroelastic(data)
-    echo_written(written)
-
-
 def print_static_aeroelastic(out: dict) -> None:
     """The short table of ``flexwing static CASE --speed V``."""
     u = out["tip_displacement_m"]
@@ -171,3 +160,4 @@ def print_static_aeroelastic(out: dict) -> None:
     click.echo(f"  root force (N)        x {F[0]: .6g}  y {F[1]: .6g}  z {F[2]: .6g}")
     click.echo(f"  root moment (N m)     x {M[0]: .6g}  y {M[1]: .6g}  z {M[2]: .6g}")
     click.echo(f"  {out['message']}")
+    echo_written(out["files"])
