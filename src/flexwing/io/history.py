@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_path
 from flexwing.io.legacy import CHECKPOINT_VERSION, checkpoint_version, upgrade_checkpoint
+from flexwing.io.outdir import note_written
 
 FORMAT = "flexwing-aeroelastic-history"
 CHECKPOINT_FORMAT = "flexwing-aeroelastic-checkpoint"
@@ -79,6 +80,7 @@ class HistoryWriter:
         self.records = dict(records)
         self.monitors = list(monitors)
         self.f = h5py.File(self.path, "w")
+        note_written(self.path)  # opened by HDF5's C library: the audit hook does not see it
         self.f.attrs["format"] = FORMAT
         self.f.attrs["parameters"] = json.dumps(parameters)
         cols = _columns(rows, self.records, self.monitors)
@@ -127,6 +129,7 @@ def write_group(
 ) -> None:
     """Add (or replace) /<group>/<name> datasets of a history file, each with its attributes
     (units, column names; lists stored as JSON)."""
+    note_written(path)  # opened by HDF5's C library (HistoryWriter's note)
     with h5py.File(path, "a") as f:
         if group in f:
             del f[group]
