@@ -402,3 +402,35 @@ def test_a_resume_of_an_interrupted_overwrite_moves_nothing_and_says_what_is_lef
     marker = read_marker(tmp_path)
     assert marker["files"] == ["history.h5.checkpoint.h5", "history.png"]
     assert marker["replacing"]["files"] == ["modes.h5"]
+
+
+def test_an_interrupt_while_moving_keeps_the_finished_run_and_what_is_left(tmp_path, monkeypatch):
+    """Ctrl-C while a finished --overwrite moves the earlier files: the run stays "finished"
+    with its list (it was "running" without one, so its files were no run's from then on);
+    the earlier files not yet moved stay listed, and the next --overwrite moves all of them."""
+    import flexwing.io.outdir as outdir
+
+    with claim_out_dir(tmp_path, "modes"):
+        write(tmp_path, "a.vtu", "b.vtu", "c.vtu")
+    real_replace, moves = os.replace, []
+
+    def replace(src, dst):
+        if REPLACED_PREFIX in str(dst):
+            moves.append(src)
+            if len(moves) == 2:
+                raise KeyboardInterrupt
+        real_replace(src, dst)
+
+    monkeypatch.setattr(outdir.os, "replace", replace)
+    with pytest.raises(KeyboardInterrupt), claim_out_dir(tmp_path, "static", overwrite=True):
+        write(tmp_path, "static.h5")
+    monkeypatch.undo()
+    marker = read_marker(tmp_path)
+    assert marker["status"] == "finished" and marker["files"] == ["static.h5"]
+    assert set(tree(tmp_path)) == {"static.h5", "b.vtu", "c.vtu"}
+    assert set(marker["replacing"]["files"]) >= {"b.vtu", "c.vtu"}
+    with claim_out_dir(tmp_path, "modes", overwrite=True):
+        write(tmp_path, "d.vtu")
+    assert set(tree(tmp_path)) == {"d.vtu"}
+    assert {n for f in replaced(tmp_path) for n in tree(f)} == {"a.vtu", "b.vtu", "c.vtu",
+                                                                 "static.h5"}  # fmt: skip

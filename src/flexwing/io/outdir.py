@@ -365,13 +365,16 @@ class _Run:
             "changed during this run by no flexwing writer": (self.pending & changed) - files,
         }
         left = self.pending - files - read - changed
+        self.record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
+        if self.overwrite and left:  # finished, and all still to move, should the move stop
+            self._replacing(self.pending - files)
+            atomic_write_json(self.d / MARKER_NAME, self.record)
         if self.overwrite:
             moved, stay["that could not be moved"] = self._move(sorted(left))
             self._name_unplaced(files | moved | changed | set().union(*stay.values()))
         else:
             stay["left for the next --overwrite to move"] = left
         self._replacing(set().union(*stay.values()))
-        self.record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
         atomic_write_json(self.d / MARKER_NAME, self.record)
         parts = [f"{_count(len(n))} {why} ({_names(n)})" for why, n in stay.items() if n]
         if parts:
