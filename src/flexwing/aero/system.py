@@ -104,11 +104,13 @@ def build_system(grids: Sequence[SurfaceGrid]) -> BoundSystem:
 
 
 # segment-point evaluations from which the bound AIC is built by the vertex-shared grid kernel
-# (below biot_savart.GRID_ABOVE, the general lattice call's choice): threads = 1, min of 7 at
-# load 6.5, SFW default 320 collocation points x 696 segments (2.2e5) 1.23 ms by the segment
-# list against 1.03 by the grid (equal to 2.5e-14 of max |A| = 8.9); HALE-sized 112 x 254
-# (2.8e4) 0.18 against 0.37 (the grid's packing)
-BOUND_GRID_ABOVE = 200_000
+# (below biot_savart.GRID_ABOVE, the general lattice call's choice). Re-measured after the
+# segment list's runs and column spans (24 Dec, threads = 1, min of 21 CPU interleaved, load
+# 4.8-5.6): the list ahead below ~3.5e5, SFW default 320 x 696 (2.2e5) 0.313-0.320 ms against
+# 0.349-0.367 by the grid (equal to 3.4e-15 of max |A|), 8 x 32 (1.4e5) 0.20 against 0.22,
+# 10 x 32 mirrored (4.3e5) 0.57-0.59 against 0.63-0.65; even (0.86-1.11) from 10 x 40 (3.4e5)
+# to 16 x 64 (2.2e6). Was 2e5 (SFW 1.23 by the list against 1.03 ms, the Zen 3 machine)
+BOUND_GRID_ABOVE = 400_000
 
 
 def bound_aic(system: BoundSystem, core_radius: float, out: NDArray | None = None) -> NDArray:
