@@ -434,3 +434,25 @@ def test_an_interrupt_while_moving_keeps_the_finished_run_and_what_is_left(tmp_p
     assert set(tree(tmp_path)) == {"d.vtu"}
     assert {n for f in replaced(tmp_path) for n in tree(f)} == {"a.vtu", "b.vtu", "c.vtu",
                                                                  "static.h5"}  # fmt: skip
+
+
+def test_python_and_numba_caches_under_dir_are_never_the_runs(tmp_path, monkeypatch):
+    """``--out`` a folder holding a source tree or a venv (HOME, a repo's parent): the
+    bytecode and numba caches this process writes in its __pycache__ folders while the claim
+    is held are not the run's, so a later --overwrite never moves them out of the tree."""
+    import importlib
+
+    pkg = tmp_path / "venv" / "r1_cached_pkg"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("X = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "venv"))
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
+    importlib.invalidate_caches()
+    with claim_out_dir(tmp_path, "modes", overwrite=True):
+        importlib.import_module("r1_cached_pkg")  # writes __pycache__/__init__.cpython-*.pyc
+        write(tmp_path, "venv/r1_cached_pkg/__pycache__/kernel-12.py311.nbi", "modes.h5")
+    caches = sorted(n for n in tree(tmp_path) if "__pycache__" in n)
+    assert len(caches) == 2 and read_marker(tmp_path)["files"] == ["modes.h5"]
+    with claim_out_dir(tmp_path, "static", overwrite=True):
+        write(tmp_path, "static.h5")
+    assert sorted(n for n in tree(tmp_path) if "__pycache__" in n) == caches

@@ -35,10 +35,12 @@ that fails or is interrupted moves nothing: the earlier run's files stay, and it
 in the marker (``replacing``) for the next ``--overwrite``. Never moved: a file no run listed
 (the user's own, in DIR or in a run's sub-folder; a run of a flexwing before the list), a file
 this run read (its case or controller in DIR) or that changed during it by other hands, a path
-through a symbolic link, anything that is not a regular file, DIR itself. Files in DIR that this
-run did not write and cannot place (an earlier record without a list, a killed run's, or its
-``unlisted``) are named in one line on stderr as not part of this run. A run that ``resume``s
-continues the earlier one: its files stay the run's, and it moves nothing.
+through a symbolic link, anything in a ``__pycache__`` folder (the bytecode and numba caches this
+process writes when DIR holds a source tree or a venv), anything that is not a regular file, DIR
+itself. Files in DIR that this run did not write and cannot place (an earlier record without a
+list, a killed run's, or its ``unlisted``) are named in one line on stderr as not part of this
+run. A run that ``resume``s continues the earlier one: its files stay the run's, and it moves
+nothing.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ from flexwing.io.atomic import atomic_write_json
 LOCK_NAME = ".flexwing.lock"
 MARKER_NAME = ".flexwing-run.json"
 REPLACED_PREFIX = "replaced-"  # DIR/replaced-<UTC time>/: an earlier run's files, moved aside
+CACHE_FOLDER = "__pycache__"  # Python's and numba's caches (a venv or source tree in DIR): no run's
 _OWN = {LOCK_NAME, MARKER_NAME}
 _HELD: set[Path] = set()  # folders this process has claimed (a claim is re-entrant)
 _LOCKS: set = set()  # the open lock files of the folders this process holds
@@ -176,7 +179,7 @@ def _results_in(d: Path) -> list[str]:
 
 def _scan(d: Path) -> dict[str, tuple[int, int, int]]:
     """Every regular file under ``d``: path relative to it -> (inode, mtime_ns, size); hidden
-    names, symbolic links and the replaced-* folders left out."""
+    names, symbolic links, __pycache__ and the replaced-* folders left out."""
     found: dict[str, tuple[int, int, int]] = {}
     todo = [("", str(d))]
     while todo:
@@ -185,7 +188,7 @@ def _scan(d: Path) -> dict[str, tuple[int, int, int]]:
             for e in entries:
                 name = rel + e.name
                 with contextlib.suppress(OSError):
-                    if e.name.startswith("."):
+                    if e.name.startswith(".") or e.name == CACHE_FOLDER:
                         continue
                     if e.is_dir(follow_symlinks=False):
                         if rel or not e.name.startswith(REPLACED_PREFIX):
@@ -198,8 +201,8 @@ def _scan(d: Path) -> dict[str, tuple[int, int, int]]:
 
 def _relative(d: Path, names: Iterable) -> set[str]:
     """The names (paths relative to ``d``, from a marker or a watch) that are safe: relative,
-    no '..', no hidden part, not in a replaced-* folder, a regular file reached through real
-    folders only (a symbolic link is never followed)."""
+    no '..', no hidden part, not in a __pycache__ or replaced-* folder, a regular file reached
+    through real folders only (a symbolic link is never followed)."""
     root = os.path.realpath(d)
     safe = set()
     for name in names:
@@ -207,7 +210,7 @@ def _relative(d: Path, names: Iterable) -> set[str]:
             continue
         rel = os.path.relpath(name, root) if os.path.isabs(name) else name
         parts = rel.replace(os.sep, "/").split("/")
-        if any(p in ("", ".", "..") or p.startswith(".") for p in parts) or (
+        if any(p in ("", ".", "..", CACHE_FOLDER) or p.startswith(".") for p in parts) or (
             len(parts) > 1 and parts[0].startswith(REPLACED_PREFIX)
         ):
             continue
