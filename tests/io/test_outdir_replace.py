@@ -456,3 +456,14 @@ def test_python_and_numba_caches_under_dir_are_never_the_runs(tmp_path, monkeypa
     with claim_out_dir(tmp_path, "static", overwrite=True):
         write(tmp_path, "static.h5")
     assert sorted(n for n in tree(tmp_path) if "__pycache__" in n) == caches
+
+
+def test_a_record_with_a_nul_in_a_name_is_skipped_not_a_crash(tmp_path):
+    """A hand-edited or damaged record ("x\\u0000y": os.lstat raises ValueError, not OSError):
+    the name is skipped like any unsafe one; the other listed files move."""
+    write(tmp_path, "a.h5", text="old")
+    (tmp_path / MARKER_NAME).write_text(json.dumps({"command": "modes", "status": "finished",
+                                                    "files": ["a.h5", "x\u0000y"]}))  # fmt: skip
+    with claim_out_dir(tmp_path, "static", overwrite=True):
+        write(tmp_path, "static.h5")
+    assert set(tree(tmp_path)) == {"static.h5"} and set(tree(replaced(tmp_path)[0])) == {"a.h5"}

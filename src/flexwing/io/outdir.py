@@ -226,7 +226,7 @@ def _relative(d: Path, names: Iterable) -> set[str]:
 def _lstat_is(path: Path, kind: Callable[[int], bool]) -> bool:
     try:
         return kind(os.lstat(path).st_mode)
-    except OSError:
+    except (OSError, ValueError):  # ValueError: a NUL in a name (a damaged record)
         return False
 
 
