@@ -130,11 +130,14 @@ EVERY_PASS_ROWS = 1
 # tests/coupling/test_coupled_step_reuse.py)
 BOUND_RTOL = 1e-6
 # the bound rings' velocity at the segment mid-points is summed directly every pass, by the
-# vertex-shared grid kernel from this many segment-point evaluations (R&D 8 x 32, 552 mid-points
-# x 1056 segments: 1.5 ms against 2.0 by the segment list, and against 4.4 ms for the influence
-# matrix a factor used to build on its second use; biot_savart's GRID_ABOVE comment: the grid
-# kernel ahead from ~4e5)
-MID_GRID_ABOVE = 400_000
+# vertex-shared grid kernel (its packing kept) from this many segment-point evaluations; below,
+# by induced_by_all (the segment list below biot_savart.GRID_ABOVE, so no higher than it).
+# Re-measured 24 Dec (threads = 1, min of 15 CPU interleaved, load 6-6.5, the Zen 5 machine):
+# the list ahead wherever measured, R&D 8 x 32, 552 mid-points x 1088 segments (6.0e5),
+# 0.61-0.74 ms against 0.95-1.08 (equal to 8e-16); R&D default 8 x 20 (2.4e5) 0.29-0.32 against
+# 0.51-0.53; a bent 8 x 48 mirrored (1.3e6) 1.30-1.36 against 1.72-1.75, 0.85 of it cambered.
+# Was 4e5 (R&D 8 x 32 1.5 ms by the grid against 2.0 by the list, the Zen 3 machine)
+MID_GRID_ABOVE = 1_000_000
 
 
 @dataclass(frozen=True)
