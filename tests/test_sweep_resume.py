@@ -227,7 +227,9 @@ def test_rerun_resumes_and_says_so_overwrite_computes_every_point(tmp_path, caps
     assert (data["n_reused"], data["n_computed"]) == (0, 2)
     assert data["recomputed"] == {"overwrite": 2} and data["resumed_from"] is None
     after = {p.name: p.read_bytes() for p in (out / "points").glob("*.json")}
-    assert set(after) < set(before)  # the old points replaced, the -30 deg one removed
+    assert set(after) < set(before)  # the old points written over, the -30 deg one moved aside
+    [moved] = [p.name for p in out.glob("replaced-*/points/*.json")]
+    assert moved in before and moved not in after
     assert all(after[k] != before[k] for k in after)  # written again (their finish time)
     for k in after:  # the same computation: the same result
         assert json.loads(after[k])["result"] == json.loads(before[k])["result"]

@@ -976,12 +976,18 @@ class SweepResult:
 
 
 class SweepInterrupted(KeyboardInterrupt):
-    """Ctrl-C stopped a sweep: ``n_kept`` of ``n_points`` points are stored in ``out``."""
+    """Ctrl-C stopped a sweep: ``n_kept`` of ``n_points`` points are stored in ``out`` (with
+    ``overwrite``: computed again by this run; the earlier run's points stay until written over)."""
 
-    def __init__(self, out: Path, n_kept: int, n_points: int):
+    def __init__(self, out: Path, n_kept: int, n_points: int, overwrite: bool = False):
         self.out, self.n_kept, self.n_points = out, n_kept, n_points
+        where = out / POINTS_DIR
         super().__init__(
-            f"interrupted: {n_kept} of {n_points} points are kept in {out / POINTS_DIR}; "
+            f"interrupted: {n_kept} of {n_points} points computed again are kept in {where}, "
+            "the earlier run's points and files stay; run the same command again to start over, "
+            "or without --overwrite to reuse the points stored"
+            if overwrite
+            else f"interrupted: {n_kept} of {n_points} points are kept in {where}; "
             "run the same command again to compute the others"
         )
 
@@ -1206,6 +1212,9 @@ def _file_outputs(entry: Analysis, save_statespace: bool | None) -> tuple[str, .
     return ("statespace",) if save_statespace else ()
 
 
+OVERWRITE = "overwrite"  # the reason of every point of a sweep run with --overwrite
+
+
 def _why_not_reused(
     out: Path, record: Mapping[str, Any] | None, retry_failed: bool, files: Sequence[str]
 ) -> str | None:
@@ -1248,11 +1257,16 @@ def _plan(
     out: Path,
     retry_failed: bool,
     files: Sequence[str],
+    overwrite: bool = False,
 ) -> tuple[list[str], dict[str, dict[str, Any]], dict[str, str], dict[str, dict[str, Any]]]:
     """(keys in grid order, the stored records kept, key -> why it is computed, key ->
-    fingerprint) of a sweep."""
+    fingerprint) of a sweep; with ``overwrite`` no stored point is read: none is kept, every
+    point is computed again (reason "overwrite")."""
     fingerprints = [spec.fingerprint(p) for p in points]
     keys = [_digest(fp) for fp in fingerprints]
+    by_key = dict(zip(keys, fingerprints, strict=True))
+    if overwrite:
+        return keys, {}, dict.fromkeys(keys, OVERWRITE), by_key
     kept: dict[str, dict[str, Any]] = {}
     why: dict[str, str] = {}
     earlier = None
@@ -1269,7 +1283,7 @@ def _plan(
             if where in earlier:
                 reason = _what_changed(fp, earlier[where])
         why[key] = reason
-    return keys, kept, why, dict(zip(keys, fingerprints, strict=True))
+    return keys, kept, why, by_key
 
 
 def _claim(out: Path, overwrite: bool = False) -> contextlib.AbstractContextManager[Path | None]:
@@ -1297,9 +1311,6 @@ def _earlier_run(out: Path) -> str | None:
         return None
     status = marker.get("status")
     return "interrupted" if status == "running" else status  # a live one holds the lock
-
-
-OVERWRITE = "overwrite"  # the reason of every point of a sweep run with --overwrite
 
 
 def run_sweep(
@@ -1343,9 +1354,13 @@ def run_sweep(
     Bad values of the options, the swept values and the sizes of the points' models are
     refused before any point runs and before anything is written (CaseError or ResourceError
     naming ``--option NAME``, ``--param NAME`` or ``--set NAME``); ``insist`` lets a model
-    beyond the size limits (flexwing.limits) run. ``overwrite``: the folder's stored points are
-    deleted and every point is computed again (reason "overwrite"); by default a rerun resumes
-    (``SweepResult.resumed_from``).
+    beyond the size limits (flexwing.limits) run. ``overwrite``: every point is computed again
+    (reason "overwrite"), no stored point is read, and each is written over its own stored
+    file when done; the stored points not yet written over stay, so an overwrite interrupted
+    half-way loses no point (a rerun without it reuses them). Once it finishes, the earlier
+    run's files it did not write (points of another grid, their state spaces) are moved into
+    ``out/replaced-<UTC time>/`` (:mod:`flexwing.io.outdir`); nothing is deleted. By default
+    a rerun resumes (``SweepResult.resumed_from``).
     """
     t0 = time.perf_counter()
     entry = get_analysis(analysis)
@@ -1361,12 +1376,10 @@ def run_sweep(
     _check_before_work(spec, entry, params, points)
     earlier_run = _earlier_run(out_dir)
     with _claim(out_dir, overwrite):
-        if overwrite:
-            shutil.rmtree(out_dir / POINTS_DIR, ignore_errors=True)
         (out_dir / POINTS_DIR).mkdir(parents=True, exist_ok=True)
-        keys, records, why, fingerprints = _plan(spec, points, out_dir, retry_failed, files)
-        if overwrite:
-            why = dict.fromkeys(keys, OVERWRITE)
+        keys, records, why, fingerprints = _plan(
+            spec, points, out_dir, retry_failed, files, overwrite
+        )
         todo = [(k, p) for k, p in zip(keys, points, strict=True) if k in why]
         n_reused = len(keys) - len(todo)
         n_failed = sum(r["status"] != "done" for r in records.values())
@@ -1405,7 +1418,7 @@ def run_sweep(
                 if stop.is_set():
                     raise KeyboardInterrupt
         except KeyboardInterrupt as exc:
-            raise SweepInterrupted(out_dir, len(records), len(keys)) from exc
+            raise SweepInterrupted(out_dir, len(records), len(keys), overwrite) from exc
         ordered = [records[k] for k in keys]
         recomputed = dict(collections.Counter(why[k] for k, _ in todo))
         resumed = (str(out_dir), earlier_run) if n_reused else (None, None)
