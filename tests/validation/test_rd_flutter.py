@@ -88,10 +88,11 @@ def test_rd_minus20_divergence_first(results):
 
 
 @pytest.mark.slow
-def test_rd_flutter_convergence():
+def test_rd_flutter_convergence(results):
     """Mesh, wake-length and mode convergence of the 0 deg classical flutter: each refinement
-    moves the speed by < 1 % and the frequency by < 1.5 % from the chosen model."""
-    base = _classical(_run(0.0))
+    moves the speed by < 1 % and the frequency by < 1.5 % from the chosen model (the module's
+    0 deg run, not a second one)."""
+    base = _classical(results[0.0])
     for kw in ({"m_chordwise": 24}, {"n_elements": 60}, {"wake_chords": 20.0}, {"n_modes": 30}):
         c = _classical(_run(0.0, **dict(kw)))
         assert abs(c.speed_ms / base.speed_ms - 1) < 0.01, (kw, c.speed_ms, base.speed_ms)
