@@ -86,8 +86,10 @@ def spin_and_vibration(s):
     return y.ravel() + 0.5 * modes.shapes[:, 6] + 0.3 * modes.shapes[:, 7], period
 
 
-def drifts(r):
-    E, P, L = r.total_energy, r.linear_momentum, r.angular_momentum
+def drifts(r, n_samples: int | None = None):
+    """Largest relative drifts (P, L, E) over the first ``n_samples`` samples (all by default)."""
+    n = n_samples
+    E, P, L = r.total_energy[:n], r.linear_momentum[:n], r.angular_momentum[:n]
     return (
         float(np.max(np.linalg.norm(P - P[0], axis=1)) / np.linalg.norm(P[0])),
         float(np.max(np.linalg.norm(L - L[0], axis=1)) / np.linalg.norm(L[0])),
@@ -176,6 +178,19 @@ def body_frame_run(free_setup, n_periods: float, steps_per_period: int, alpha: f
     return _BODY_FRAME[key]
 
 
+def body_frame_first(free_setup, n_periods: float, steps_per_period: int):
+    """(run, samples): B5's first ``n_periods`` at dt = T1 / steps_per_period, alpha = 0, read
+    from a longer cached run at that step when there is one (the 1000-step run): a step does not
+    depend on the end time, so its first samples are those of a run stopped there, bit for bit
+    (measured: 5 and 1 periods at T1/40 against the 25-period run's first 201 and 41)."""
+    n_samples = round(n_periods * steps_per_period) + 1
+    longer = [r for (p, s, a), r in _BODY_FRAME.items()
+              if (s, a) == (steps_per_period, 0.0) and p >= n_periods]  # fmt: skip
+    r = longer[0] if longer else body_frame_run(free_setup, n_periods, steps_per_period)
+    assert len(r.time_s) >= n_samples
+    return r, n_samples
+
+
 @pytest.fixture(scope="module")
 def body_frame_1000(free_setup):
     """B5, moving frame: alpha = 0, dt = T1/40, 1000 steps (25 elastic periods)."""
@@ -203,7 +218,7 @@ def test_body_frame_free_flight_drift_order(free_setup):
     the trapezoidal rule's order (observed order within [1.7, 2.5]); linear and angular momentum
     are conserved by the momentum-form rigid rows at every step size (below 1e-10), so they
     have no rate to show."""
-    res = np.array([drifts(body_frame_run(free_setup, 5, 20 * 2**k)) for k in range(3)])
+    res = np.array([drifts(*body_frame_first(free_setup, 5, 20 * 2**k)) for k in range(3)])
     order = np.log2(res[:-1, 2] / res[1:, 2])
     print("moving frame drifts (P, L, E) per dt halving:\n", res, "\nenergy orders:", order)
     assert np.all(res[:, :2] < 1e-10)
@@ -231,9 +246,10 @@ def test_simulate_structure_free_is_the_moving_frame_run(free_setup):
     against 1e-10 relative residual: below 1e-8 m on a 1 m beam), linear momentum to 1e-8 and
     a unit attitude quaternion."""
     s, y0, period = free_setup
-    r = body_frame_run(free_setup, 1, 40)
+    r, n = body_frame_first(free_setup, 1, 40)
     rs = simulate_structure(s, period, period / 40, alpha=0.0, initial_velocity=y0, progress=False)
-    diff = float(np.abs(rs.positions_G["tip"] - r.positions_G["tip"]).max())
+    assert len(rs.time_s) == n
+    diff = float(np.abs(rs.positions_G["tip"] - r.positions_G["tip"][:n]).max())
     dP, _, _ = drifts(rs)
     print(f"simulate_structure vs simulate_free_flight: tip {diff:.2e} m, dP {dP:.2e}")
     assert diff < 1e-8
