@@ -59,6 +59,12 @@ def test_minus_15_deg_quick():
     assert 1e3 < r.q_divergence_pa < 4e3
 
 
+@pytest.fixture(scope="module")
+def converged_minus_15_linear_pa():
+    """The linear q_D of the -15 deg wing on the converged mesh, once for every refinement."""
+    return linear_divergence(ricketts_doggett(-15, **MESH)).q_divergence_pa
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "refined",
@@ -69,10 +75,10 @@ def test_minus_15_deg_quick():
     ],
     ids=["beam", "chordwise", "spanwise"],
 )
-def test_mesh_convergence(refined):
+def test_mesh_convergence(converged_minus_15_linear_pa, refined):
     """The reported q_D (converged mesh) changes by < 1 % on the next refinement of the beam, the
     chordwise and the spanwise lattice (linear q_D; DI equals it within 0.2 % at that mesh)."""
-    q0 = linear_divergence(ricketts_doggett(-15, **MESH)).q_divergence_pa
+    q0 = converged_minus_15_linear_pa
     q1 = linear_divergence(ricketts_doggett(-15, **refined)).q_divergence_pa
     print(f"\n-15 deg: q_D {q0:.1f} Pa -> {q1:.1f} Pa ({100 * (q1 / q0 - 1):+.2f} %) for {refined}")
     assert abs(q1 / q0 - 1) < 0.01
