@@ -165,130 +165,26 @@ def _add_runs(row, w, runs, run_sign):
             dst[t] += g * src[t]
 
 
-@njit(cache=True, fastmath=_FM_ORDERED)  # a call a row, not inlined (as ``_sum_spans``)
-def _add_runs_to_row(row, w, runs, run_sign):
-    """``_add_runs`` as a call."""
-    _add_runs(row, w, runs, run_sign)
-
-
-@njit(cache=True)
-def _column_spans(ring, sign, n_cols):
-    """The scatter A[i, ring[s, c]] += sign[s, c] w[s] (s, then c = 0, 1) gathered by columns:
-    spans (first column, columns, terms, first of its terms) of consecutive columns whose k-th
-    terms (in the scatter's order) come from consecutive segments of one sign, and each span's
-    k-th term's (first segment, sign). A column then adds its terms to the +0 of its zeroed
-    entry in the scatter's order: the same sums, bit for bit. Entries of sign 0 (no ring) are left
-    out, as ``_ring_runs``'s."""
-    n_s = ring.shape[0]
-    start = np.zeros(n_cols + 1, np.int64)  # a column's terms: start[col] .. start[col + 1]
-    for s in range(n_s):
-        for c in range(2):
-            if sign[s, c] != 0.0:
-                col = ring[s, c]
-                if col < 0 or col >= n_cols:
-                    raise ValueError("ring: a column outside 0 .. n_rings - 1")
-                start[col + 1] += 1
-    start = np.cumsum(start)
-    seg = np.empty(start[-1], np.int64)
-    seg_sign = np.empty(start[-1])
-    fill = start[:-1].copy()
-    for s in range(n_s):
-        for c in range(2):
-            if sign[s, c] != 0.0:
-                col = ring[s, c]
-                seg[fill[col]], seg_sign[fill[col]] = s, sign[s, c]
-                fill[col] += 1
-    spans = np.empty((n_cols, 4), np.int64)
-    n_spans = 0
-    col = 0
-    while col < n_cols:
-        a, d = start[col], start[col + 1] - start[col]
-        n = 1
-        while col + n < n_cols and start[col + n + 1] - start[col + n] == d:
-            b = start[col + n]
-            k = 0
-            while k < d and seg[b + k] == seg[a + k] + n and seg_sign[b + k] == seg_sign[a + k]:
-                k += 1
-            if k < d:
-                break
-            n += 1
-        spans[n_spans, 0], spans[n_spans, 1], spans[n_spans, 2], spans[n_spans, 3] = col, n, d, a
-        n_spans += 1
-        col += n
-    return spans[:n_spans], seg, seg_sign
-
-
-@njit(inline="always")
-def _window(w, term_seg, q, n):
-    """The n washes of term q's segments (a view)."""
-    return w[term_seg[q] : term_seg[q] + n]
-
-
-@njit(inline="always")
-def _four_terms(dst, w, term_seg, term_sign, q, n):
-    """dst = (((dst + four terms q .. q + 3 of ``_column_spans``), in their order."""
-    w0, w1 = _window(w, term_seg, q, n), _window(w, term_seg, q + 1, n)
-    w2, w3 = _window(w, term_seg, q + 2, n), _window(w, term_seg, q + 3, n)
-    g0, g1, g2, g3 = term_sign[q], term_sign[q + 1], term_sign[q + 2], term_sign[q + 3]
-    for t in range(n):
-        dst[t] = (((dst[t] + g0 * w0[t]) + g1 * w1[t]) + g2 * w2[t]) + g3 * w3[t]
-
-
-@njit(cache=True, fastmath=_FM_ORDERED)  # a call a row, not inlined: half the compile
-def _sum_spans(row, w, spans, term_seg, term_sign):
-    """row = the scatter of w gathered by ``_column_spans``: the row zeroed, then each column's
-    terms added in order, four a sweep (a ring's four, or an image's after them), the rest one
-    a sweep: one store an entry and a term, where the runs' scatter stores an entry at each
-    term. The zeroing (a memset) also takes the row's lines without reading them, which the
-    sums' stores would (a reused ``out``: 27.3 against 31.4 ms CPU, the wake of
-    bench_kernels.py, one thread; 24 Dec, load 2.5-3.5)."""
-    row[:] = 0.0
-    for p in range(spans.shape[0]):
-        c0, n, d, f = spans[p, 0], spans[p, 1], spans[p, 2], spans[p, 3]
-        dst = row[c0 : c0 + n]  # views: the indexed form neither vectorises nor overlaps
-        k = 0
-        while k + 4 <= d:
-            _four_terms(dst, w, term_seg, term_sign, f + k, n)
-            k += 4
-        for q in range(f + k, f + d):
-            src = _window(w, term_seg, q, n)
-            g = term_sign[q]
-            for t in range(n):
-                dst[t] += g * src[t]
-
-
-@njit(inline="always")
-def _washes(w, i, px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, core2):
-    """w = the normal washes at point i of the unit segments."""
-    for s in range(ax.shape[0]):
-        k, cx, cy, cz = _segment_factor(
-            px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
-        )
-        w[s] = k * (cx * nx[i] + cy * ny[i] + cz * nz[i])
-
-
 @njit(parallel=True, cache=True, fastmath=_FM_ORDERED)
 def _normalwash_influence(px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, ring, sign, core2, out,
                           slots, edges, counter):  # fmt: skip
     """Fill out (P, R), the blocks of rows ``edges`` claimed (``parallel.claim_block``), the
-    washes' scratch once a thread; each point's washes summed into its row by columns
-    (``_column_spans``); or, the columns mostly lone (rings in no order, where each one's sum is
-    a chain of dependent adds), added by runs (``_ring_runs``) into the row in L1."""
+    washes' scratch once a thread; each point's washes added into its row by runs
+    (``_ring_runs``)."""
     n_s = ax.shape[0]
     n_p = px.shape[0]
-    spans, term_seg, term_sign = _column_spans(ring, sign, out.shape[1])
-    lone = 2 * spans.shape[0] > out.shape[1]
-    runs, run_sign = _ring_runs(ring if lone else ring[:0], sign, out.shape[1])  # or none
+    runs, run_sign = _ring_runs(ring, sign, out.shape[1])
     for _ in prange(slots):  # one slot a thread (numba's static schedule)
         w = np.empty(n_s)
         i0, i1 = claim_block(counter, edges)
         while i0 < n_p:
             for i in range(i0, i1):
-                _washes(w, i, px, py, pz, nx, ny, nz, ax, ay, az, bx, by, bz, core2)
-                if lone:
-                    _add_runs_to_row(out[i], w, runs, run_sign)
-                else:
-                    _sum_spans(out[i], w, spans, term_seg, term_sign)
+                for s in range(n_s):
+                    k, cx, cy, cz = _segment_factor(
+                        px[i], py[i], pz[i], ax[s], ay[s], az[s], bx[s], by[s], bz[s], core2
+                    )
+                    w[s] = k * (cx * nx[i] + cy * ny[i] + cz * nz[i])
+                _add_runs(out[i], w, runs, run_sign)
             i0, i1 = claim_block(counter, edges)
     return out
 
