@@ -46,6 +46,9 @@ def test_a_structural_simulate_refuses_an_air_density():
 
 ELBOW = str(Path(__file__).resolve().parents[2] / "examples" / "elbow_cantilever.toml")
 SMALL = ["--set", "n_elements=4", "--set", "m_chordwise=2"]
+SFW = ["sfw", "--set", "n_elements=10", "--set", "m_chordwise=2"]
+SIM = ["simulate", ELBOW, "--time", "0.1"]
+SENS = ["sensitivity", "ricketts-doggett", *SMALL, "--wrt", "beams.0.stiffness.GJ"]
 
 
 @pytest.mark.parametrize("args, flag, value", [
@@ -58,6 +61,28 @@ SMALL = ["--set", "n_elements=4", "--set", "m_chordwise=2"]
     (["flutter", "sfw", "--free", "--deformed"], "--deformed", "True"),
     (["control", "sfw", "--design", "lqg", "--max-iter", "5"], "--max-iter", "5"),
     (["sensitivity", "ricketts-doggett", "--of", "divergence_q", "--alpha", "2"], "--alpha", "2.0"),
+    # flutter --free flies at its trim's incidence; --controller's plant has its own damping
+    (["flutter", *SFW, "--free", "--alpha", "2"], "--alpha", "2.0"),
+    (["flutter", *SFW, "--free", "--controller", "no.npz", "--numerical-damping", "0.02"],
+     "--numerical-damping", "0.02"),
+    # control: lqg / lqg-ltr have no fixed order; the static gain (--order 0) no merit choice
+    (["control", *SFW, "--design", "lqg", "--order", "4"], "--order", "4"),
+    (["control", *SFW, "--design", "lqg-ltr", "--merit", "max"], "--merit", "'max'"),
+    (["control", *SFW, "--order", "0", "--merit", "max"], "--merit", "'max'"),
+    # simulate: no coupling or flight frame without --speed, no files without --out
+    ([*SIM, "--initial", "undeformed"], "--initial", "'undeformed'"),
+    ([*SIM, "--weak"], "--weak", "True"),
+    ([*SIM, "--frame", "weightless"], "--frame", "'weightless'"),
+    ([*SIM, "--vtk-every", "3"], "--vtk-every", "3"),
+    ([*SIM, "--checkpoint-every", "5"], "--checkpoint-every", "5"),
+    # sensitivity: each model flag only where --of reads it
+    ([*SENS, "--of", "divergence_q", "--speeds", "40:60:10"], "--speeds", "'40:60:10'"),
+    ([*SENS, "--of", "frequency:1", "--rho", "1"], "--rho", "1.0"),
+    ([*SENS, "--of", "frequency:1", "--wake-chords", "5"], "--wake-chords", "5.0"),
+    ([*SENS, "--of", "tip_displacement", "--speed", "30", "--n-modes", "4"], "--n-modes", "4"),
+    ([*SENS, "--of", "flutter_speed", "--speeds", "40:60:10", "--speed", "30"], "--speed",
+     "30.0"),
+    ([*SENS, "--of", "divergence_q", "--method", "fd"], "--method", "'fd'"),
 ])  # fmt: skip
 def test_every_command_refuses_an_unread_flag_in_one_shape(args, flag, value):
     r = CliRunner().invoke(main, args)

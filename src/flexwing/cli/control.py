@@ -389,8 +389,11 @@ def control(
         raise CaseError("--order", compensator_order, "an even order >= 0 (0: static gain)")
     checks.at_least("--max-iter", max_iter, 1, "a number of optimiser iterations")
     fracs = parse_design_speeds(mass_cases, "--mass-cases") if mass_cases else []
-    if design != "output-feedback":  # lqg / lqg-ltr do not iterate, on one model
-        refuse_unused(("max_iter", "mass_cases"), "--design output-feedback")
+    if design != "output-feedback":  # lqg / lqg-ltr: no fixed order, no iterations, one model
+        refuse_unused(("compensator_order", "merit", "max_iter", "mass_cases"),
+                      "--design output-feedback")  # fmt: skip
+    elif compensator_order == 0:  # the static gain's design takes no merit choice (run_control)
+        refuse_unused(("merit",), "--order > 0 (a dynamic compensator)")
     fades = parse_fade(fade, design, dv) if fade else None
     aircraft = load_case(case, sets, insist)
     extra_cases = [

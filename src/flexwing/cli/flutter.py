@@ -396,8 +396,8 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
         return aircraft
 
     check_flutter_flags(rho, alpha_deg, n_modes, wake_chords, numerical_damping)
-    if free:
-        refuse_unused(("deformed",), "a clamped analysis (without --free)")
+    if free:  # the free aircraft flies at its trim's incidence (or about the undeformed lattice)
+        refuse_unused(("deformed", "alpha_deg"), "a clamped analysis (without --free)")
     else:
         refuse_unused(("about",), "--free as well (a free-flying analysis)")
     v = parse_speeds(speeds, insist)
@@ -413,6 +413,7 @@ def flutter(case, speeds, rho, alpha_deg, deformed, about, n_modes, wake_chords,
 
         if not free or overlay is not None:
             refuse_unused(("controller_file",), "--free, without --overlay")
+        refuse_unused(("numerical_damping",), "no --controller (its plant's damping is 0.01)")
         closed_loop_next_to_open(ac, controller_file, v, case_rho(ac, rho), about, n_modes,
                                  wake_chords, out_dir, overwrite, as_json)  # fmt: skip
         return

@@ -109,6 +109,7 @@ def sensitivity(
     checks.positive("--speed", speed, "speed (m/s)")
     checks.within("--alpha", alpha_deg, -30.0, 30.0, "an incidence (deg)")
     check_reference(of, deformed)
+    refuse_unread(of)
     checks.at_least("--n-modes", n_modes, 1, "a number of vibration modes")
     checks.positive("--wake-chords", wake_chords, "wake length (chords)")
     grid = checks.parse_speeds(speeds, insist) if speeds is not None else None
@@ -137,6 +138,22 @@ def check_reference(of: str, deformed: bool) -> None:
         refuse_unused(("deformed",), f"--of flutter_speed (got --of {of})")
     if deformed:
         refuse_unused(("n_modes",), "none with --deformed (full order only)")
+
+
+def refuse_unread(of: str) -> None:
+    """The model's flags only where --of reads them (analysis.sensitivity.sensitivity): the
+    speed grid, modes and wake of the onsets, the one speed of tip_displacement, the air of
+    those with a flow, the free onsets' --method."""
+    onset = of in ("flutter_speed", "bff_speed") or of.startswith("onset:")
+    if not onset:
+        refuse_unused(("speeds", "n_modes", "wake_chords"),
+                      f"--of flutter_speed, bff_speed or onset:N (got --of {of})")  # fmt: skip
+    if of != "tip_displacement":
+        refuse_unused(("speed",), f"--of tip_displacement (got --of {of})")
+    if of == "divergence_q" or of.startswith("frequency:"):
+        refuse_unused(("rho",), f"an output with a flow speed (--of {of} has no air density)")
+    if not (of == "bff_speed" or of.startswith("onset:")):
+        refuse_unused(("method",), f"--of bff_speed or onset:N (got --of {of})")
 
 
 def print_sensitivity(out: dict) -> None:

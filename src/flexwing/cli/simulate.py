@@ -141,8 +141,11 @@ def simulate(
     checks.finite("--alpha", alpha, "incidence (deg)")
     checks.newmark_damping("--damping", damping)
     checks.at_least("--vtk-every", vtk_every, 1, "steps between VTK frames")
-    if speed is None:  # a structural run has no air
-        refuse_unused(("rho", "alpha", "gust"), "--speed V as well (an aeroelastic run)")
+    if speed is None:  # a structural run has no air, coupling or flight frame
+        flow_flags = ("rho", "alpha", "gust", "initial", "weak", "frame")
+        refuse_unused(flow_flags, "--speed V as well (an aeroelastic run)")
+    if out is None:  # no files: no checkpoints, no VTK frames
+        refuse_unused(("checkpoint_every", "vtk_every"), "--out DIR as well (written there)")
     aircraft = load_case(case, sets, insist, flow=speed is not None)
     rho = case_rho(aircraft, rho)
     sim = dict(aircraft.simulation)
