@@ -47,6 +47,7 @@ from flexwing.interrupt import sigint_flag
 from flexwing.io.atomic import atomic_path, atomic_write_text, plain
 from flexwing.model.json_values import finite_or_null
 from flexwing.progress import progress_bar
+from flexwing.written import note_written
 
 POINT_FORMAT = "flexwing-sweep-point"
 POINT_FORMAT_VERSION = 1
@@ -749,6 +750,7 @@ def save_point_files(out: Path, record: dict[str, Any]) -> dict[str, Any]:
             for written in obj.save(tmp / name):
                 target = final / Path(written).name
                 os.replace(written, target)
+                note_written(target)
                 rel = target.relative_to(out).as_posix()
                 files.setdefault(name, []).append(rel)
                 record["result"][f"{name}_{target.suffix.lstrip('.')}"] = rel

@@ -37,7 +37,7 @@ from flexwing.cli.core import (
     write_summary,
 )
 from flexwing.errors import CaseError
-from flexwing.io.outdir import claim_out_dir
+from flexwing.io.outdir import claim_out_dir, note_written
 
 
 def run_control(
@@ -129,6 +129,7 @@ def _write_margins(cl, path: Path) -> Path:
         for V, loops in zip(cl.speeds_ms, cl.margins, strict=True):
             for m in loops:
                 w.writerow([f"{V:g}"] + [getattr(m, h) for h in heads[1:]])
+    note_written(path)
     return path
 
 
@@ -157,6 +158,7 @@ def plot_vg_closed(ol, cl, path: Path, title: str) -> Path:
     ax.set_title(f"{title}: V-g, open against closed loop")
     ax.legend(fontsize=7, loc="upper right")
     fig.savefig(path, dpi=110)
+    note_written(path)
     plt.close(fig)
     return path
 
