@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from flexwing.linear.statespace import frequency_damping
+from flexwing.model.json_values import finite_or_null
 
 RESOLVED_OMEGA_DT = 0.5 * np.pi  # |Im lambda| dt above this: a quarter of the sampling rate
 OSCILLATORY_HZ = 0.5  # a root below this frequency is treated as a real (static) root
@@ -401,7 +402,7 @@ class StabilityResult:
 
 def per_branch(a: NDArray) -> list:
     """Per branch, the values over speed with None where the root is absent or unresolved."""
-    return [[float(x) if np.isfinite(x) else None for x in row] for row in np.asarray(a).T]
+    return [finite_or_null(row.tolist()) for row in np.asarray(a, float).T]
 
 
 def first_flutter(crossings: list[Crossing]) -> Crossing | None:

@@ -72,6 +72,7 @@ from flexwing.errors import CaseError
 from flexwing.linear.assemble import CoupledModel
 from flexwing.linear.beam import newmark_pz
 from flexwing.linear.statespace import DiscreteStateSpace
+from flexwing.model.json_values import finite_or_null
 from flexwing.model.parts import Aircraft
 
 
@@ -88,10 +89,7 @@ class LoopMargins:
     peak_rate_deg_s_per_ms: float
 
     def to_dict(self) -> dict:
-        return {
-            k: (None if isinstance(v, float) and not np.isfinite(v) else v)
-            for k, v in self.__dict__.items()
-        }
+        return finite_or_null(self.__dict__)
 
 
 @dataclass
@@ -119,8 +117,8 @@ class ClosedLoopResult:
             out.append(
                 {
                     "speed_ms": float(V),
-                    "gain_db": _num(gm),
-                    "phase_deg": _num(pm),
+                    "gain_db": finite_or_null(float(gm)),
+                    "phase_deg": finite_or_null(float(pm)),
                     "loops": [m.to_dict() for m in loops],
                 }
             )
@@ -134,10 +132,6 @@ class ClosedLoopResult:
             "controller_order": self.controller_order,
             "parameters": self.parameters,
         }
-
-
-def _num(x: float) -> float | None:
-    return float(x) if np.isfinite(x) else None
 
 
 def closed_loop_matrices(plant: DiscreteStateSpace, ctrl: Controller) -> tuple[NDArray, ...]:

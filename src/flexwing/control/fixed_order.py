@@ -70,6 +70,7 @@ from scipy.optimize import minimize
 from flexwing.analysis.free_flight import NEUTRAL_TOL  # rigid roots the loop cannot move
 from flexwing.control.loops import design_frequencies, frequency_responses
 from flexwing.errors import CaseError
+from flexwing.model.json_values import finite_or_null
 
 LOG = logging.getLogger(__name__)
 DECAY_MARGIN = 0.3  # sigma_0, 1/s: every closed-loop root decays at least this fast ...
@@ -786,7 +787,8 @@ def point_record(comp: Compensator, p: DesignPoint) -> dict:
     q = evaluate(comp, p)
     a = 1.0 / q.s_half_peak
     g = (1 + a / 2) / (1 - a / 2) if a < 2 else np.inf
-    gain_db = float(20 * np.log10(g)) if np.isfinite(g) else None
+    gain_db = finite_or_null(float(20 * np.log10(g)))  # an infinite margin: null
+    # an infinite gain margin's phase margin is its limit, 90 deg (a number, not null)
     phase = float(np.degrees(np.arccos(min(1.0, 2 / (g + 1 / g))))) if np.isfinite(g) else 90.0
     return {
         "model": p.label,

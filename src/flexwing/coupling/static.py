@@ -45,6 +45,7 @@ from flexwing.aero.lattice import aircraft_grids, nose_up_axes
 from flexwing.aero.mapping import SurfaceMap, aircraft_maps, transfer_loads
 from flexwing.aero.steady import SteadyResult, steady_rigid
 from flexwing.errors import CaseError, ConvergenceError
+from flexwing.model.json_values import finite_or_null
 from flexwing.model.parts import Aircraft, Structure
 from flexwing.structure.assembly import (
     BeamState,
@@ -126,7 +127,7 @@ class StaticAeroelasticResult:
             "tip_displacement_m": self.tip_displacement_A.tolist(),
             "tip_twist_deg": float(np.degrees(self.tip_twist_rad)),
             "CL": self.CL,
-            "CL_rigid": None if np.isnan(self.CL_rigid) else self.CL_rigid,  # JSON has no NaN
+            "CL_rigid": finite_or_null(self.CL_rigid),  # NaN (not computed): null
             "root_force_N": self.root_force_A.tolist(),
             "root_moment_Nm": self.root_moment_A.tolist(),
             "root_loads_B": self.root_loads_B.tolist(),
