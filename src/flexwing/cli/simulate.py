@@ -173,7 +173,7 @@ def simulate(
             aircraft, speed, t_end, dt=step, rho=rho, alpha_deg=alpha, initial=initial, gust=gust,
             controls=controls, damping=damping, weak=weak, inertial_frame=inertial_frame,
             monitors=monitors, out_dir=out, resume=resume, vtk_every=vtk_every,
-            progress=progress, controller=controller,
+            progress=progress, controller=controller, checkpoint_every=checkpoint_every,
         )  # fmt: skip
         data = result.to_dict(names)
     else:  # structural, or (--speed) clamped aeroelastic: the same files
@@ -351,6 +351,7 @@ def run_free_flight(
     vtk_every: int | None = None,
     progress: bool = True,
     controller: str | None = None,
+    checkpoint_every: int = 100,
 ):
     """The free-flying aircraft in its moving body frame (coupling.body_frame_dynamic), from a
     trim (``initial='static'``: the free aircraft's static equilibrium) or an untrimmed release
@@ -359,8 +360,8 @@ def run_free_flight(
     history.h5 (streamed), its checkpoint, PNG plots and a VTK series in the earth frame, in a
     folder claimed first (io.outdir: a finished run there needs ``resume`` or ``overwrite``).
     ``controller`` a controller file run in the loop from the trim (control/nonlinear.py),
-    its histories in history.h5 under /control and control.png. Returns (result, written
-    files)."""
+    its histories in history.h5 under /control and control.png; a checkpoint every
+    ``checkpoint_every`` steps (with ``out_dir``). Returns (result, written files)."""
     from flexwing.coupling.body_frame_dynamic import (
         earth_frame_view,
         simulate_free_flight_aeroelastic,
@@ -422,6 +423,7 @@ def run_free_flight(
         monitors=monitors,
         out_h5=h5,
         resume=resume,
+        checkpoint_every=checkpoint_every,
         progress=progress,
         run_tag={"cli_controls": list(controls)},
     )
