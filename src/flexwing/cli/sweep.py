@@ -137,7 +137,8 @@ def _reasons(recomputed: dict[str, int]) -> str:
 @click.option(
     "--overwrite",
     is_flag=True,
-    help="Delete the points stored in DIR and compute every point again (default: resume).",
+    help="Compute every point again, each written over its stored one; the earlier run's other "
+    "files move to DIR/replaced-*/ once it finishes, nothing is deleted (default: resume).",
 )
 @click.option(INSIST_FLAG, "insist", is_flag=True, help="Run points beyond the size limits.")
 @no_progress_option
