@@ -27,7 +27,7 @@ PACKAGE = "flexwing"
 # docs/architecture.md: a case becomes an Aircraft (model, cases), the solvers work on it
 # (structure, aero), coupling joins them, linear builds the state space, analysis reads
 # stability off it, plot and io present results, sweep repeats analyses and cli drives it all.
-BASE = {"errors", "limits", "checks", "threads", "progress", "interrupt"}
+BASE = {"errors", "limits", "checks", "threads", "progress", "interrupt", "written"}
 # fmt: off
 LAYERS: dict[str, set[str]] = {
     "errors": set(),
@@ -36,6 +36,7 @@ LAYERS: dict[str, set[str]] = {
     "threads": set(),
     "progress": set(),
     "interrupt": set(),
+    "written": set(),
     "model": set(),
     "cases": {"model"},
     "run": {"io"},

@@ -1,6 +1,6 @@
-"""history.h5 is opened by HDF5's C library, which the audit hook of io.outdir does not see:
-HistoryWriter (and write_group) name it with note_written, so a simulation's run record lists it
-and an --overwrite of another command that finishes moves it aside with the run's other files."""
+"""history.h5 is opened by HDF5's C library: HistoryWriter (and write_group) register it with
+note_written, so a simulation's run record lists it and an --overwrite of another command that
+finishes moves it aside with the run's other files."""
 
 from pathlib import Path
 
@@ -37,7 +37,7 @@ def test_simulate_lists_its_history_and_modes_overwrite_moves_it(tmp_path):
     run(*SIMULATE, "--out", str(d))
     simulated = files_in(d)
     marker = read_marker(d)
-    # before note_written in HistoryWriter: history.h5 was 'unlisted' (no flexwing writer seen)
+    # without note_written in HistoryWriter: history.h5 would be 'unlisted' (unregistered)
     assert "history.h5" in marker["files"] and "unlisted" not in marker
     assert set(marker["files"]) == simulated
     with h5py.File(d / "history.h5") as f:

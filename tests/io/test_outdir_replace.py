@@ -1,8 +1,9 @@
 """--overwrite moves the earlier run's files it did not write into DIR/replaced-<UTC time>/ once
 it finishes, and flexwing deletes nothing (io.outdir): the run record lists the files a run
-wrote (its writers, seen by an audit hook); a failed or interrupted run moves nothing; a refused
-claim touches nothing; a user's file (in DIR, in a run's sub-folder, saved during a run, the
-case file) is never moved; a sweep's kept points stay."""
+wrote (registered by its writers, with their stats); a failed or interrupted run moves nothing;
+a refused claim touches nothing; a user's file (in DIR, in a run's sub-folder, saved during a
+run, edited since, the case file) is never moved, nor a file in a nested run's folder; a
+sweep's kept points stay."""
 
 import json
 import os
@@ -20,6 +21,7 @@ from flexwing.io.outdir import (
     MARKER_NAME,
     REPLACED_PREFIX,
     claim_out_dir,
+    note_read,
     note_written,
     read_marker,
 )
@@ -50,10 +52,11 @@ def run(*args: str, code: int = 0):
 
 
 def write(d: Path, *names: str, text: str = "first") -> None:
-    """Files written by this process (as a run's writers do), with ``text`` in them."""
+    """Files written by this process and registered (as a run's writers do), with ``text``."""
     for name in names:
         (d / name).parent.mkdir(parents=True, exist_ok=True)
         (d / name).write_text(f"{text} {name}")
+        note_written(d / name)
 
 
 def save_by_another_process(path: Path, text: str) -> None:
@@ -99,6 +102,7 @@ def test_a_run_interrupted_through_the_cli_after_its_first_write_moves_nothing(
 
     def interrupted(out, aircraft, result):
         (Path(out) / "modes.png").write_bytes(b"half a figure")
+        note_written(Path(out) / "modes.png")  # as flexwing's writers register theirs
         raise KeyboardInterrupt
 
     monkeypatch.setitem(outputs.WRITERS, "modes", interrupted)
@@ -238,10 +242,10 @@ def test_a_file_saved_during_a_run_is_not_the_runs_and_is_never_moved(tmp_path, 
                               "modes_vtk/mine.csv": b"1,2"}  # fmt: skip
     assert set(tree(replaced(tmp_path)[0])) == {"modes_vtk/mode_06.vtu"}
     err = capsys.readouterr().err
-    assert "1 file changed during this run by no flexwing writer (modes.h5)" in err
+    assert "1 file changed since the earlier run wrote them (edited or replaced) (modes.h5)" in err
     assert (
         "left in place: 2 files (modes_vtk/mine.csv, notes.txt): they changed during the "
-        "earlier 'modes' run but no flexwing writer wrote them" in err
+        "earlier 'modes' run but no flexwing writer registered them" in err
     )
     assert read_marker(tmp_path)["unlisted"] == ["modes.h5"]
 
@@ -267,7 +271,8 @@ def test_the_case_file_in_dir_and_dir_as_dot_are_never_moved(tmp_path, monkeypat
 
 
 def test_a_record_without_a_list_moves_nothing_and_names_the_files(tmp_path, capsys):
-    """An earlier run of a flexwing before the list: its files stay, named in one line."""
+    """An earlier run of a flexwing before the list: its files stay, named in one line (the
+    entries directly in DIR: a folder by its name, the tree is never walked)."""
     write(tmp_path, "modes.h5", "modes_vtk/mode_05.pvd", text="old")
     (tmp_path / MARKER_NAME).write_text(json.dumps({"command": "modes", "status": "finished"}))
     with claim_out_dir(tmp_path, "modes", overwrite=True):
@@ -276,8 +281,8 @@ def test_a_record_without_a_list_moves_nothing_and_names_the_files(tmp_path, cap
                               "modes_vtk/mode_05.pvd": b"old modes_vtk/mode_05.pvd"}  # fmt: skip
     assert replaced(tmp_path) == []
     [line] = capsys.readouterr().err.splitlines()
-    assert line.endswith("not part of this run (it did not write them), left in place: 1 file "
-                         "(modes_vtk/mode_05.pvd): the earlier 'modes' run's record does not "
+    assert line.endswith("not part of this run (it did not write them), left in place: 1 folder "
+                         "(modes_vtk/): the earlier 'modes' run's record does not "
                          "list its files (a flexwing before the list, or a run killed before "
                          "its end)")  # fmt: skip
 
@@ -315,6 +320,7 @@ def test_a_file_this_run_reads_is_not_moved(tmp_path, capsys):
         write(tmp_path, "controller.npz", "control.json")
     with claim_out_dir(tmp_path, "simulate", overwrite=True):
         (tmp_path / "controller.npz").read_bytes()
+        note_read(tmp_path / "controller.npz")  # as flexwing's readers register their inputs
         write(tmp_path, "history.png")
     assert set(tree(tmp_path)) == {"controller.npz", "history.png"}
     assert "1 file read by this run (controller.npz)" in capsys.readouterr().err
@@ -322,7 +328,8 @@ def test_a_file_this_run_reads_is_not_moved(tmp_path, capsys):
 
 
 def test_a_file_opened_outside_python_is_listed_once_named(tmp_path):
-    """h5py opens its file in C: the audit hook does not see it; note_written names it."""
+    """Only a registered file is the run's: one written unregistered (here by h5py in C) is
+    'unlisted', recorded apart and never moved."""
     with claim_out_dir(tmp_path, "simulate"):
         h5py.File(tmp_path / "history.h5", "w").close()
         with h5py.File(tmp_path / "named.h5", "w"):
@@ -467,3 +474,94 @@ def test_a_record_with_a_nul_in_a_name_is_skipped_not_a_crash(tmp_path):
     with claim_out_dir(tmp_path, "static", overwrite=True):
         write(tmp_path, "static.h5")
     assert set(tree(tmp_path)) == {"static.h5"} and set(tree(replaced(tmp_path)[0])) == {"a.h5"}
+
+
+def test_a_file_edited_or_replaced_after_the_run_stays_named(tmp_path, capsys):
+    """The record keeps (size, mtime_ns, inode) of each listed file: one the user edited (same
+    inode, new size) or replaced (a new inode) since is theirs now: it stays, named once."""
+    with claim_out_dir(tmp_path, "modes"):
+        write(tmp_path, "a.vtu", "b.vtu", "c.vtu")
+    (tmp_path / "a.vtu").write_text("edited by hand")
+    (tmp_path / "b.new").write_text("first b.vtu")  # same bytes and size, another file
+    os.replace(tmp_path / "b.new", tmp_path / "b.vtu")
+    with claim_out_dir(tmp_path, "static", overwrite=True):
+        write(tmp_path, "static.h5")
+    assert tree(tmp_path) == {"a.vtu": b"edited by hand", "b.vtu": b"first b.vtu",
+                              "static.h5": b"first static.h5"}  # fmt: skip
+    assert set(tree(replaced(tmp_path)[0])) == {"c.vtu"}
+    err = capsys.readouterr().err
+    assert (
+        "2 files changed since the earlier run wrote them (edited or replaced) (a.vtu, b.vtu)"
+        in err
+    )
+    assert "replacing" not in read_marker(tmp_path)  # not named again by the next --overwrite
+
+
+def test_files_in_a_sub_folder_holding_its_own_run_are_left_to_it(tmp_path, capsys):
+    """P5: a nested claim lists its own files (not the outer run); a file the outer run listed
+    that now lies in a folder with its own run marker is never moved by the outer --overwrite."""
+    d = tmp_path / "D"
+    with claim_out_dir(d, "flutter"):
+        write(d, "flutter.json", "sub/a.vtu")
+        with claim_out_dir(d / "case_0", "flutter"):
+            write(d, "case_0/vg.png")
+    assert read_marker(d)["files"] == ["flutter.json", "sub/a.vtu"]
+    assert read_marker(d / "case_0")["files"] == ["vg.png"]
+    with claim_out_dir(d / "sub", "static", overwrite=True):  # sub/ is a run's folder now
+        write(d, "sub/static.h5")
+    with claim_out_dir(d, "modes", overwrite=True):
+        write(d, "modes.h5")
+    assert set(tree(d)) == {"modes.h5", "sub/a.vtu", "sub/static.h5", "case_0/vg.png"}
+    assert set(tree(replaced(d)[0])) == {"flutter.json"}
+    assert "1 file in a sub-folder that holds its own run (left to it) (sub/a.vtu)" in (
+        capsys.readouterr().err
+    )
+
+
+def test_a_claim_lists_only_the_folders_its_run_wrote_into(tmp_path, monkeypatch):
+    """The run's record comes from its writers' registrations and their stats: the tree is
+    never walked (``--out ~`` lists HOME's own entries once, never its sub-folders)."""
+    import flexwing.io.outdir as outdir
+
+    for i in range(3):
+        (tmp_path / "home" / f"dir{i}" / "deep").mkdir(parents=True)
+        (tmp_path / "home" / f"dir{i}" / "deep" / "x.txt").write_text("the user's")
+    home = tmp_path / "home"
+    listed, real_scandir = [], os.scandir
+
+    def scandir(path="."):
+        listed.append(os.path.relpath(path, home))
+        return real_scandir(path)
+
+    monkeypatch.setattr(outdir.os, "scandir", scandir)
+    with claim_out_dir(home, "modes", overwrite=True):
+        write(home, "modes.h5", "modes_vtk/mode_01.vtu")
+    with claim_out_dir(home, "static", overwrite=True):
+        write(home, "static.h5")
+    monkeypatch.undo()
+    assert set(listed) <= {".", "modes_vtk"}, listed
+    assert set(tree(replaced(home)[0])) == {"modes.h5", "modes_vtk/mode_01.vtu"}
+    assert all((home / f"dir{i}" / "deep" / "x.txt").is_file() for i in range(3))
+
+
+def test_a_registration_outside_a_held_folder_does_nothing(tmp_path):
+    from flexwing.written import WATCHES
+
+    note_written(tmp_path / "x")
+    assert WATCHES == []
+    with claim_out_dir(tmp_path / "D", "modes"):
+        note_written(tmp_path / "outside.h5")  # not in the held folder: no run's
+        write(tmp_path, "D/modes.h5")
+    assert read_marker(tmp_path / "D")["files"] == ["modes.h5"]
+
+
+def test_an_input_read_before_the_claim_is_never_moved(tmp_path, capsys):
+    """P1: the controller is loaded before --out is claimed (flutter --free --controller
+    C/controller.npz --out C --overwrite): its read is registered all the same, and it stays."""
+    with claim_out_dir(tmp_path, "control"):
+        write(tmp_path, "controller.npz", "control.json")
+    note_read(tmp_path / "controller.npz")
+    with claim_out_dir(tmp_path, "flutter", overwrite=True):
+        write(tmp_path, "flutter.json")
+    assert set(tree(tmp_path)) == {"controller.npz", "flutter.json"}
+    assert "1 file read by this run (controller.npz)" in capsys.readouterr().err

@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from flexwing.errors import CaseError
 from flexwing.linear.statespace import save_npz_mat
+from flexwing.written import note_read
 
 
 @dataclass
@@ -162,6 +163,7 @@ def load_controller(path: str | Path) -> Controller:
     p = p if p.suffix == ".npz" else p.with_suffix(".npz")
     if not p.is_file():
         raise CaseError("--controller", str(path), "a controller .npz written by flexwing control")
+    note_read(p)  # an input: an --overwrite of its folder never moves it
     try:
         d = np.load(p, allow_pickle=False)
         names = ([str(s) for s in d["input_names"]], [str(s) for s in d["output_names"]])

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from flexwing.written import note_written
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -47,7 +49,7 @@ def _fsync_dir(path: Path) -> None:
 def atomic_path(path: Path) -> Iterator[Path]:
     """A temporary path next to ``path`` to write to; on success it is fsync'ed and replaces
     ``path`` (with the permissions a plain write gives: mkstemp makes 0600), the rename made
-    durable; on failure it is removed."""
+    durable and ``path`` registered as written (flexwing.written); on failure it is removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -57,6 +59,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
         yield Path(tmp)
         _fsync_file(Path(tmp))
         os.replace(tmp, path)
+        note_written(path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from flexwing.errors import CaseError
 from flexwing.io.atomic import atomic_path
 from flexwing.io.legacy import CHECKPOINT_VERSION, checkpoint_version, upgrade_checkpoint
-from flexwing.io.outdir import note_written
+from flexwing.written import note_read, note_written
 
 FORMAT = "flexwing-aeroelastic-history"
 CHECKPOINT_FORMAT = "flexwing-aeroelastic-checkpoint"
@@ -80,7 +80,7 @@ class HistoryWriter:
         self.records = dict(records)
         self.monitors = list(monitors)
         self.f = h5py.File(self.path, "w")
-        note_written(self.path)  # opened by HDF5's C library: the audit hook does not see it
+        note_written(self.path)
         self.f.attrs["format"] = FORMAT
         self.f.attrs["parameters"] = json.dumps(parameters)
         cols = _columns(rows, self.records, self.monitors)
@@ -129,7 +129,7 @@ def write_group(
 ) -> None:
     """Add (or replace) /<group>/<name> datasets of a history file, each with its attributes
     (units, column names; lists stored as JSON)."""
-    note_written(path)  # opened by HDF5's C library (HistoryWriter's note)
+    note_written(path)
     with h5py.File(path, "a") as f:
         if group in f:
             del f[group]
@@ -207,6 +207,7 @@ def read_checkpoint(path: str | os.PathLike, records: Mapping[str, tuple] | None
     """{"arrays", "rows", "parameters", "step", "failed_step", "residual_history"}; ``records``
     the history layout (default: every record the file holds). A checkpoint of an earlier
     format version is mapped onto today's, or refused in one line (io.legacy)."""
+    note_read(path)
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
@@ -316,6 +317,7 @@ def _save_figures(figs: Mapping, directory: str | os.PathLike) -> list[Path]:
     for stem, fig in figs.items():
         files.append(out / f"{stem}.png")
         fig.savefig(files[-1], dpi=120, bbox_inches="tight")
+        note_written(files[-1])
         plt.close(fig)
     return files
 

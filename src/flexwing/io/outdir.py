@@ -21,26 +21,34 @@
 Every ``--out`` of flexwing is a folder (never a file): the claim covers everything written in
 it, sub-folders included (``flutter --overlay`` writes each case in ``DIR/NAME_V``).
 
-Nothing is ever deleted. The files a run wrote are those this process opened for writing, or
-renamed onto, inside DIR while it held the claim (an audit hook, ``sys.addaudithook``, sees
-every writer: json, csv, meshio, matplotlib, numpy, scipy, and h5py/NetCDF through
-``io.atomic``) and that exist at its end; a writer outside Python's ``open`` (HDF5 opened by
-path, another process) names its file with :func:`note_written`. A file saved in DIR by anyone
-else during the run is not the run's: it is listed apart (``unlisted``: changed during the run,
-by DIR's scans before and after it, but written by no flexwing writer). Only when a run given
-``overwrite`` *finishes*, the files the earlier run listed that this one did not write again are
-moved (``os.replace``) into ``DIR/replaced-<UTC time>/``, under their relative paths, and one
-line on stderr says how many went where; the marker records the folder (``replaced``). A run
-that fails or is interrupted moves nothing: the earlier run's files stay, and its list is kept
-in the marker (``replacing``) for the next ``--overwrite``. Never moved: a file no run listed
-(the user's own, in DIR or in a run's sub-folder; a run of a flexwing before the list), a file
-this run read (its case or controller in DIR) or that changed during it by other hands, a path
-through a symbolic link, anything in a ``__pycache__`` folder (the bytecode and numba caches this
-process writes when DIR holds a source tree or a venv), anything that is not a regular file, DIR
-itself. Files in DIR that this run did not write and cannot place (an earlier record without a
-list, a killed run's, or its ``unlisted``) are named in one line on stderr as not part of this
-run. A run that ``resume``s continues the earlier one: its files stay the run's, and it moves
-nothing.
+Nothing is ever deleted. The files a run wrote are those flexwing's writers registered
+(:func:`note_written`, in ``flexwing.written``: ``io.atomic``'s writers, meshio, matplotlib,
+numpy, scipy, HDF5 and the csv writers each name their file) inside DIR while the claim was
+held, and that exist at its end; each is recorded with its ``(size, mtime_ns, inode)``
+(``stats``). A file in a sub-folder that holds its own claim is that claim's, not this one's.
+A registration outside a held folder does nothing. A file no writer registered is no run's:
+never moved (the safe way for a writer that forgets to fail); those changed during the run in
+DIR or in a folder the run wrote into (one listing of each at the end: the tree is never
+walked, so ``--out ~`` does not read HOME's sub-folders) are recorded apart (``unlisted``) and
+named by the next ``--overwrite``. Only when a run given ``overwrite`` *finishes*, the files the
+earlier run listed that this one did not write again, and that still match their recorded
+stats, are moved (``os.replace``) into ``DIR/replaced-<UTC time>/``, under their relative
+paths, and one line on stderr says how many went where; the marker records the folder
+(``replaced``). A run that fails or is interrupted moves nothing: the earlier run's files stay,
+and its list is kept in the marker (``replacing``, with their stats) for the next
+``--overwrite``. Never moved, and named in one line: a file edited or replaced since the
+earlier run wrote it (its stats differ: it is the user's now), a file this process read as an
+input (:func:`note_read`: a case, a controller, a checkpoint, even when read before the claim),
+a file under a sub-folder that holds its own run marker (a nested claim, or a folder another
+run holds: left to that folder's run). Never moved either: a file no run listed (the user's
+own, in DIR or in a run's sub-folder; a run of a flexwing before the list), a path through a
+symbolic link, anything in a ``__pycache__`` folder (the bytecode and numba caches when DIR
+holds a source tree or a venv), anything that is not a regular file, DIR itself. A record
+without stats (an earlier flexwing's) moves its listed files unchecked. Entries in DIR that
+this run did not write and cannot place (an earlier record without a list, a killed run's: the
+entries directly in DIR, a folder by its name; or an earlier run's ``unlisted``) are named in
+one line on stderr as not part of this run. A run that ``resume``s continues the earlier one:
+its files stay the run's, and it moves nothing.
 """
 
 from __future__ import annotations
@@ -59,6 +67,9 @@ from pathlib import Path
 
 from flexwing.errors import CaseError, FlexwingError
 from flexwing.io.atomic import atomic_write_json
+from flexwing.written import READ, WATCHES, Watch, note_read, note_written, real_path
+
+__all__ = ["claim_out_dir", "claims_out_dir", "note_read", "note_written", "read_marker"]
 
 LOCK_NAME = ".flexwing.lock"
 MARKER_NAME = ".flexwing-run.json"
@@ -67,56 +78,9 @@ CACHE_FOLDER = "__pycache__"  # Python's and numba's caches (a venv or source tr
 _OWN = {LOCK_NAME, MARKER_NAME}
 _HELD: set[Path] = set()  # folders this process has claimed (a claim is re-entrant)
 _LOCKS: set = set()  # the open lock files of the folders this process holds
-_WRITE_FLAGS = os.O_WRONLY | os.O_RDWR | os.O_APPEND | os.O_CREAT | os.O_TRUNC
 _NAMED = 5  # files named in a line on stderr (then "and N more")
 
-
-class _Watch:
-    """The real paths this process wrote and read in one held folder (``root``: its real
-    path), noted by the audit hook."""
-
-    def __init__(self, root: str):
-        self.prefix = root.rstrip(os.sep) + os.sep
-        self.written: set[str] = set()
-        self.read: set[str] = set()
-
-
-_WATCHES: list[_Watch] = []  # the held folders being watched (the audit hook's)
-_HOOKED: list[bool] = []  # the audit hook is installed (once: it cannot be removed)
-
-
-def _real(path) -> str:
-    """The path with its folder's symbolic links resolved (the file itself not followed)."""
-    a = os.path.abspath(os.fsdecode(path))
-    return os.path.join(os.path.realpath(os.path.dirname(a)), os.path.basename(a))
-
-
-def _note(path, written: bool) -> None:
-    real = _real(path)
-    for w in _WATCHES:
-        if real.startswith(w.prefix):
-            (w.written if written else w.read).add(real)
-
-
-def _audit(event: str, args: tuple) -> None:
-    """Audit hook: a file opened (for writing or reading) or renamed onto inside a watched
-    folder is noted; it never raises (a raising hook would abort the operation)."""
-    if not _WATCHES or (event != "open" and event != "os.rename"):
-        return
-    try:
-        if event == "open":
-            if not isinstance(args[0], int):
-                _note(args[0], isinstance(args[2], int) and bool(args[2] & _WRITE_FLAGS))
-        elif args[3] in (-1, None):  # os.rename / os.replace (src, dst, src_dir_fd, dst_dir_fd)
-            _note(args[1], True)
-    except Exception:  # noqa: BLE001, S110 (an audit hook must not fail the open)
-        pass
-
-
-def note_written(path: str | os.PathLike) -> None:
-    """Name ``path`` as written by the run holding its folder: for a writer the audit hook does
-    not see (a file opened by path outside Python, as HDF5's ``h5py.File(path, "w")``)."""
-    _note(path, True)
+Stats = tuple[int, int, int]  # (size, mtime_ns, inode) of a listed file, as the run left it
 
 
 def _close_locks_in_child() -> None:
@@ -126,7 +90,7 @@ def _close_locks_in_child() -> None:
     for fh in list(_LOCKS):
         fh.close()
     _LOCKS.clear()
-    _WATCHES.clear()
+    WATCHES.clear()
 
 
 os.register_at_fork(after_in_child=_close_locks_in_child)
@@ -177,25 +141,61 @@ def _results_in(d: Path) -> list[str]:
     ]
 
 
-def _scan(d: Path) -> dict[str, tuple[int, int, int]]:
-    """Every regular file under ``d``: path relative to it -> (inode, mtime_ns, size); hidden
-    names, symbolic links, __pycache__ and the replaced-* folders left out."""
-    found: dict[str, tuple[int, int, int]] = {}
-    todo = [("", str(d))]
-    while todo:
-        rel, path = todo.pop()
-        with contextlib.suppress(OSError), os.scandir(path) as entries:
-            for e in entries:
-                name = rel + e.name
-                with contextlib.suppress(OSError):
-                    if e.name.startswith(".") or e.name == CACHE_FOLDER:
-                        continue
-                    if e.is_dir(follow_symlinks=False):
-                        if rel or not e.name.startswith(REPLACED_PREFIX):
-                            todo.append((name + "/", e.path))
-                    elif e.is_file(follow_symlinks=False):
-                        st = e.stat(follow_symlinks=False)
-                        found[name] = (st.st_ino, st.st_mtime_ns, st.st_size)
+def _stats(path: Path) -> Stats | None:
+    """(size, mtime_ns, inode) of a regular file (not through a final link), else None."""
+    try:
+        st = os.lstat(path)
+    except (OSError, ValueError):
+        return None
+    return (st.st_size, st.st_mtime_ns, st.st_ino) if stat.S_ISREG(st.st_mode) else None
+
+
+def _recorded(names: Iterable[str], stats) -> dict[str, Stats | None]:
+    """name -> its recorded stats (None: a record without them, written before they were)."""
+    stats = stats if isinstance(stats, dict) else {}
+    out: dict[str, Stats | None] = {}
+    for name in names:
+        st = stats.get(name)
+        ok = isinstance(st, list) and len(st) == 3 and all(isinstance(x, int) for x in st)
+        out[name] = tuple(st) if ok else None
+    return out
+
+
+def _in_nested_run(d: Path, rel: str) -> bool:
+    """``rel`` lies in a sub-folder of ``d`` that holds its own run marker (a nested claim)."""
+    path = d
+    for part in rel.split("/")[:-1]:
+        path = path / part
+        if os.path.lexists(path / MARKER_NAME):
+            return True
+    return False
+
+
+def _recent_in(folder: Path, since_ns: int) -> Iterator[str]:
+    """Names of the regular, non-hidden files directly in ``folder`` changed at or after
+    ``since_ns`` (one listing of one folder, never a walk)."""
+    with contextlib.suppress(OSError), os.scandir(folder) as entries:
+        for e in entries:
+            with contextlib.suppress(OSError):
+                if not e.name.startswith(".") and e.is_file(follow_symlinks=False):
+                    if e.stat(follow_symlinks=False).st_mtime_ns >= since_ns:
+                        yield e.name
+
+
+def _top_entries(d: Path) -> set[str]:
+    """The entries directly in ``d`` that may be a run's: files as ``name``, folders as
+    ``name/`` (hidden names, links, __pycache__ and replaced-* folders left out)."""
+    found = set()
+    with contextlib.suppress(OSError), os.scandir(d) as entries:
+        for e in entries:
+            with contextlib.suppress(OSError):
+                if e.name.startswith(".") or e.name == CACHE_FOLDER:
+                    continue
+                if e.is_dir(follow_symlinks=False):
+                    if not e.name.startswith(REPLACED_PREFIX):
+                        found.add(e.name + "/")
+                elif e.is_file(follow_symlinks=False):
+                    found.add(e.name)
     return found
 
 
@@ -297,10 +297,19 @@ def _count(n: int) -> str:
     return f"{n} file{'s' * (n != 1)}"
 
 
+def _entries(names: set[str]) -> str:
+    """'N files', 'N folders' or both (a folder's name ends in '/')."""
+    folders = sum(n.endswith("/") for n in names)
+    parts = [_count(len(names) - folders)] if len(names) > folders else []
+    if folders:
+        parts.append(f"{folders} folder{'s' * (folders != 1)}")
+    return ", ".join(parts)
+
+
 class _Run:
-    """One run in a held folder: the earlier run's marker and the folder's files before it
-    (``before``), the files it inherits (``resume``) or is to replace (``pending``), and what
-    this process wrote and read in it (the watch)."""
+    """One run in a held folder: the earlier run's marker, the files it inherits (``resume``)
+    or is to replace (``pending``: name -> the stats the earlier run recorded), and what this
+    process's writers registered in it (the watch)."""
 
     def __init__(self, d: Path, command: str, overwrite: bool, resume: bool):
         self.d, self.overwrite = d, overwrite
@@ -310,74 +319,105 @@ class _Run:
         self.complete = listed is not None and earlier.get("status") in ("finished", "failed")
         self.of = earlier.get("command", "?")
         replacing = earlier.get("replacing")
-        pending = replacing.get("files") if isinstance(replacing, dict) else None
-        self.pending = _relative(d, pending if isinstance(pending, list) else [])
+        replacing = replacing if isinstance(replacing, dict) else {}
+        pending = replacing.get("files") if isinstance(replacing.get("files"), list) else []
+        self.pending = _recorded(_relative(d, pending), replacing.get("stats"))
         self.inherited = _relative(d, listed or []) if resume else set()
         if overwrite:
-            self.pending |= _relative(d, listed or [])
-        self.pending -= self.inherited
-        self.before = _scan(d)
-        self.watch = _Watch(os.path.realpath(d))
+            self.pending |= _recorded(_relative(d, listed or []), earlier.get("stats"))
+        for name in self.inherited:
+            self.pending.pop(name, None)
+        self.watch = Watch(os.path.realpath(d))
+        self.since_ns = 0  # the marker's own mtime once written (the file system's clock)
         self.record = {"command": command, "status": "running", "pid": os.getpid(),
                        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}  # fmt: skip
         if self.inherited:
             self.record["files"] = sorted(self.inherited)
-        self._replacing(self.pending)
+        self._replacing(set(self.pending))
 
     def _replacing(self, files: set[str]) -> None:
-        """Record the earlier run's files still to be replaced (for the next --overwrite)."""
+        """Record the earlier run's files still to be replaced (for the next --overwrite), with
+        the stats they had when it listed them."""
         self.record.pop("replacing", None)
         if files:
-            self.record["replacing"] = {"command": self.of, "files": sorted(files)}
+            stats = {n: list(self.pending[n]) for n in sorted(files) if self.pending[n]}
+            self.record["replacing"] = {"command": self.of, "files": sorted(files),
+                                        "stats": stats}  # fmt: skip
 
     def start_watching(self) -> None:
-        if not _HOOKED:
-            sys.addaudithook(_audit)
-            _HOOKED.append(True)
-        _WATCHES.append(self.watch)
+        with contextlib.suppress(OSError):
+            self.since_ns = os.stat(self.d / MARKER_NAME).st_mtime_ns
+        WATCHES.append(self.watch)
 
     def stop_watching(self) -> None:
         with contextlib.suppress(ValueError):
-            _WATCHES.remove(self.watch)
+            WATCHES.remove(self.watch)
 
-    def _outcome(self) -> tuple[set[str], set[str]]:
-        """(the run's files, those changed during it by no flexwing writer), recorded."""
-        after = _scan(self.d)
-        files = _relative(self.d, self.watch.written) | (self.inherited & set(after))
-        changed = {name for name, st in after.items() if self.before.get(name) != st} - files
-        self.record["files"] = sorted(files)
-        if changed:
-            self.record["unlisted"] = sorted(changed)
-        return files, changed
+    def _outcome(self) -> set[str]:
+        """The run's files (registered by its writers, or inherited), recorded with their stats,
+        and apart ('unlisted') the files changed during the run that no writer registered, in
+        DIR and the folders the run wrote into (one listing each: the tree is never walked)."""
+        stats = {}
+        for name in _relative(self.d, self.watch.written) | self.inherited:
+            st = _stats(self.d / name)
+            if st is not None:
+                stats[name] = st
+        self.record["files"] = sorted(stats)
+        self.record["stats"] = {n: list(st) for n, st in sorted(stats.items())}
+        folders = {n.rpartition("/")[0] for n in stats} | {""}
+        recent = {
+            f"{folder}/{name}" if folder else name
+            for folder in folders
+            for name in _recent_in(self.d / folder, self.since_ns)
+        }
+        unlisted = {
+            n for n in recent - set(stats) if n not in self.pending or not self._as_recorded(n)
+        }
+        self.record.pop("unlisted", None)
+        if unlisted:
+            self.record["unlisted"] = sorted(unlisted)
+        return set(stats)
+
+    def _as_recorded(self, name: str) -> bool:
+        """The earlier run's file ``name`` is as it listed it (or it recorded no stats)."""
+        return self.pending[name] is None or _stats(self.d / name) == self.pending[name]
 
     def failed(self, exc: BaseException) -> None:
         """The marker of a run that failed: its files so far; the earlier run's, untouched."""
-        files, _ = self._outcome()
-        self._replacing(self.pending - files)
+        files = self._outcome()
+        self._replacing(set(self.pending) - files)
         self.record.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500])
         with contextlib.suppress(OSError):
             atomic_write_json(self.d / MARKER_NAME, self.record)
 
     def finished(self) -> None:
         """The marker of a finished run; given --overwrite, the earlier run's files it did not
-        write are moved into replaced-<UTC time>/ first; one line names those that stay."""
-        files, changed = self._outcome()
-        read = _relative(self.d, self.watch.read)
+        write, and that are still as that run left them, are moved into replaced-<UTC time>/
+        first; one line names those that stay."""
+        files = self._outcome()
+        todo = set(self.pending) - files
+        read = {n for n in todo if real_path(self.d / n) in READ}
+        nested = {n for n in todo - read if _in_nested_run(self.d, n)}
+        edited = {n for n in todo - read - nested if not self._as_recorded(n)}
         stay = {
-            "read by this run": (self.pending & read) - files,
-            "changed during this run by no flexwing writer": (self.pending & changed) - files,
+            "read by this run": read,
+            "in a sub-folder that holds its own run (left to it)": nested,
+            "changed since the earlier run wrote them (edited or replaced)": edited,
         }
-        left = self.pending - files - read - changed
+        left = todo - read - nested - edited
         self.record.update(status="finished", finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"))
         if self.overwrite and left:  # finished, and all still to move, should the move stop
-            self._replacing(self.pending - files)
+            self._replacing(read | left)
             atomic_write_json(self.d / MARKER_NAME, self.record)
         if self.overwrite:
             moved, stay["that could not be moved"] = self._move(sorted(left))
-            self._name_unplaced(files | moved | changed | set().union(*stay.values()))
+            self._name_unplaced(files | moved | set().union(*stay.values()))
         else:
             stay["left for the next --overwrite to move"] = left
-        self._replacing(set().union(*stay.values()))
+        kept = stay.get(
+            "that could not be moved", stay.get("left for the next --overwrite to move")
+        )
+        self._replacing(read | kept)  # an edited file is the user's now, a nested one its run's
         atomic_write_json(self.d / MARKER_NAME, self.record)
         parts = [f"{_count(len(n))} {why} ({_names(n)})" for why, n in stay.items() if n]
         if parts:
@@ -385,15 +425,18 @@ class _Run:
                  f"left in place: {'; '.join(parts)}")  # fmt: skip
 
     def _name_unplaced(self, placed: set[str]) -> None:
-        """One line for the files in DIR that no list places (not this run's, not moved): those
-        of an earlier record without a list (or a killed run's), or its 'unlisted'."""
+        """One line for the files in DIR that no list places (not this run's, not moved): an
+        earlier record's 'unlisted', or (a record without a list: a killed run's, an older
+        flexwing's, none) the entries directly in DIR that hold none of the placed files."""
         if self.complete:
             listed = self.earlier.get("unlisted")
             names = _relative(self.d, listed if isinstance(listed, list) else [])
             why = (f"they changed during the earlier '{self.of}' run but no flexwing writer "
-                   "wrote them (saved there meanwhile, or written outside flexwing)")  # fmt: skip
+                   "registered them (saved there meanwhile, or written outside "
+                   "flexwing)")  # fmt: skip
         else:
-            names = _relative(self.d, self.before)
+            tops = {n.split("/")[0] + "/" for n in placed if "/" in n}
+            names = _top_entries(self.d) - tops
             why = (
                 "no flexwing run recorded them"
                 if self.earlier is None
@@ -403,7 +446,7 @@ class _Run:
         names -= placed
         if names:
             _say(self.d, f"not part of this run (it did not write them), left in place: "
-                 f"{_count(len(names))} ({_names(names)}): {why}")  # fmt: skip
+                 f"{_entries(names)} ({_names(names)}): {why}")  # fmt: skip
 
     def _move(self, todo: list[str]) -> tuple[set[str], set[str]]:
         """Move ``todo`` (relative paths) into a new DIR/replaced-<UTC time>/ under the same

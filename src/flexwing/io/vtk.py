@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from flexwing.model.parts import Structure
 from flexwing.structure.assembly import BeamState
+from flexwing.written import note_written
 
 MODE_AMPLITUDE = 0.1  # default peak mode displacement, fraction of the structure's largest extent
 
@@ -112,6 +113,7 @@ def write_structure_vtu(
     target.parent.mkdir(parents=True, exist_ok=True)
     mesh = structure_mesh(structure, state, sectional_loads, **fields)
     meshio.write(target, mesh, file_format="vtu")
+    note_written(target)
     return target
 
 
@@ -125,6 +127,7 @@ def write_pvd(path: str | os.PathLike, entries: Sequence[tuple]) -> Path:
     ET.indent(root)
     target = Path(path)
     ET.ElementTree(root).write(target, encoding="utf-8", xml_declaration=True)
+    note_written(target)
     return target
 
 
@@ -141,6 +144,7 @@ def retime_pvd(path: str | os.PathLike, time_s: ArrayLike) -> Path:
             ds.set("timestep", repr(float(times[k])))
     ET.indent(tree.getroot())
     tree.write(target, encoding="utf-8", xml_declaration=True)
+    note_written(target)
     return target
 
 
@@ -278,6 +282,7 @@ def write_lattice_vtu(
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     meshio.write(target, lattice_mesh(zetas, point_data, **cell_data), file_format="vtu")
+    note_written(target)
     return target
 
 

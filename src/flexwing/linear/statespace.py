@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from flexwing.written import note_written
+
 
 def continuous_eigenvalues(z: NDArray, dt: float) -> NDArray:
     """lambda = ln(z) / dt, the continuous-time equivalent of discrete eigenvalues (0 -> -inf)."""
@@ -108,6 +110,8 @@ def save_npz_mat(path: str | Path, data: dict[str, NDArray]) -> list[Path]:
     arrays = {k: (v.astype(str) if v.dtype == object else v) for k, v in data.items()}
     np.savez_compressed(npz, **arrays)
     scipy.io.savemat(mat, data, do_compression=True)
+    note_written(npz)
+    note_written(mat)
     return [npz, mat]
 
 

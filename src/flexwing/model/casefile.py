@@ -48,6 +48,7 @@ from flexwing.model.schema import (
     suggest_keys,
     validate_case,
 )
+from flexwing.written import note_read
 
 # ---------------------------------------------------------------------------------------------
 # public entry points
@@ -97,6 +98,7 @@ def _record(source: str, overrides: Mapping[str, Any] | None) -> dict[str, Any]:
 def read_case_document(path: str | os.PathLike[str]) -> dict[str, Any]:
     """The parsed TOML document of a case file; CaseError if it is missing or not valid TOML."""
     p = Path(path)
+    note_read(p)  # an input: an --overwrite of its folder never moves it
     if not p.is_file():
         what = "a directory" if p.is_dir() else "no such file"
         raise CaseError("case file", str(p), f"an existing TOML case file (found {what})")

@@ -17,6 +17,8 @@ import matplotlib as mpl
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from flexwing.written import note_written
+
 UNDEFORMED = "0.65"  # grey of the reference configuration
 DEFORMED = "#1f5fa8"  # the deformed shape
 CHORD = "#d1495b"  # chord ticks showing the section rotation
@@ -84,6 +86,7 @@ def save(fig: Figure, path: str | os.PathLike, **savefig: Any) -> Path:
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(target, **savefig)
+    note_written(target)
     return target
 
 
