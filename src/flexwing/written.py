@@ -25,6 +25,7 @@ class Watch:
 
 WATCHES: list[Watch] = []  # the held folders of this process, outermost first
 READ: set[str] = set()  # the real paths this process read as inputs (note_read)
+REAL_FOLDERS: dict[str, str] = {}  # folder -> its real path, during one claim (io.outdir)
 
 
 def real_path(path: str | os.PathLike) -> str:
@@ -38,7 +39,11 @@ def note_written(path: str | os.PathLike) -> None:
     contains it: a nested claim's files are its own); nothing outside a held folder."""
     if not WATCHES:
         return
-    real = real_path(path)
+    a = os.path.abspath(os.fsdecode(path))
+    folder, name = os.path.split(a)
+    if folder not in REAL_FOLDERS:  # realpath stats every part: once a folder (~20 us)
+        REAL_FOLDERS[folder] = os.path.realpath(folder)
+    real = os.path.join(REAL_FOLDERS[folder], name)
     inner = [w for w in WATCHES if real.startswith(w.prefix)]
     if inner:
         max(inner, key=lambda w: len(w.prefix)).written.add(real)

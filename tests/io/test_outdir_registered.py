@@ -32,11 +32,13 @@ COMMANDS = {
     "flutter --overlay": ["flutter", *RD, "--speeds", "60,80", "--overlay", "sweep_deg=0,-15"],
     "flutter --free": ["flutter", *SFW_MODES, "--free"],
     "simulate": SIM_RD,
+    "simulate --checkpoint-every": [*SIM_RD, "--checkpoint-every", "1"],
     "simulate --speed (free flight)": ["simulate", *SFW, "--speed", "30", "--time", "0.02",
                                        "--dt", "0.01", "--no-progress"],
     "sweep modes": [*SWEEP, "--analysis", "modes"],
     "sweep flutter": [*SWEEP, "--analysis", "flutter", "--option", "speeds=60:80:20"],
     "sweep divergence": [*SWEEP, "--analysis", "divergence"],
+    "sweep mass": [*SWEEP, "--analysis", "mass"],
 }  # fmt: skip
 
 

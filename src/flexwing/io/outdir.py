@@ -67,7 +67,7 @@ from pathlib import Path
 
 from flexwing.errors import CaseError, FlexwingError
 from flexwing.io.atomic import atomic_write_json
-from flexwing.written import READ, WATCHES, Watch, note_read, note_written, real_path
+from flexwing.written import READ, REAL_FOLDERS, WATCHES, Watch, note_read, note_written, real_path
 
 __all__ = ["claim_out_dir", "claims_out_dir", "note_read", "note_written", "read_marker"]
 
@@ -345,11 +345,13 @@ class _Run:
                                         "stats": stats}  # fmt: skip
 
     def start_watching(self) -> None:
+        REAL_FOLDERS.clear()  # resolved again for each claim (a folder may have become a link)
         with contextlib.suppress(OSError):
             self.since_ns = os.stat(self.d / MARKER_NAME).st_mtime_ns
         WATCHES.append(self.watch)
 
     def stop_watching(self) -> None:
+        REAL_FOLDERS.clear()
         with contextlib.suppress(ValueError):
             WATCHES.remove(self.watch)
 
