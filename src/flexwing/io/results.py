@@ -40,6 +40,7 @@ from flexwing.errors import FlexwingError
 from flexwing.io import history
 from flexwing.io.atomic import atomic_path
 from flexwing.model.units import unit_of
+from flexwing.written import note_read
 
 FORMAT = "flexwing-result"
 FORMAT_VERSION = 2  # 2: dicts keyed by name, units attributes, the reader attribute
@@ -280,6 +281,7 @@ def save_result(
 
 def _h5_file(path: str | os.PathLike) -> h5py.File:
     """The HDF5 file opened for reading, or ResultFileError saying it is not one."""
+    note_read(path)
     try:
         return h5py.File(path, "r")
     except OSError as exc:
@@ -341,10 +343,12 @@ def _h5_format(path: Path) -> str | None:
 
 
 def _read_json(path: Path) -> Any:
+    note_read(path)
     return json.loads(path.read_text())
 
 
 def _read_npz(path: Path) -> dict:
+    note_read(path)
     with np.load(path) as d:
         return {k: d[k] for k in d.files}
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from flexwing.written import note_written
+from flexwing.written import note_read, note_written
 
 
 def continuous_eigenvalues(z: NDArray, dt: float) -> NDArray:
@@ -117,6 +117,7 @@ def save_npz_mat(path: str | Path, data: dict[str, NDArray]) -> list[Path]:
 
 def load_npz(path: str | Path) -> DiscreteStateSpace:
     """Read a model written by :meth:`DiscreteStateSpace.save`."""
+    note_read(path)
     d = np.load(Path(path))
     return DiscreteStateSpace(
         d["A"], d["B"], d["C"], d["D"], float(d["dt"]),
