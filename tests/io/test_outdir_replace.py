@@ -565,3 +565,29 @@ def test_an_input_read_before_the_claim_is_never_moved(tmp_path, capsys):
         write(tmp_path, "flutter.json")
     assert set(tree(tmp_path)) == {"controller.npz", "flutter.json"}
     assert "1 file read by this run (controller.npz)" in capsys.readouterr().err
+
+
+def test_the_moved_files_are_named_by_the_run_that_wrote_them(tmp_path, capsys):
+    """An interrupted 'modes' --overwrite over a 'divergence' run, then another: the files
+    moved are the divergence run's, and the line and the record say so (not 'modes', the
+    command of the marker found); files of two runs name both."""
+    with claim_out_dir(tmp_path, "divergence"):
+        write(tmp_path, "divergence.json", "divergence_fit.png")
+    for _ in range(2):  # the second interrupted run keeps the first one's list as it was
+        with pytest.raises(KeyboardInterrupt), claim_out_dir(tmp_path, "modes", overwrite=True):
+            write(tmp_path, "modes.h5", "modes_vtk/mode_06.vtu")
+            raise KeyboardInterrupt
+        assert read_marker(tmp_path)["replacing"]["command"] == "divergence"
+    capsys.readouterr()
+    with claim_out_dir(tmp_path, "modes", overwrite=True):
+        write(tmp_path, "modes.h5", "modes_vtk/mode_06.vtu", text="third")
+    assert "moved 2 files of the earlier 'divergence' run " in capsys.readouterr().err
+    assert read_marker(tmp_path)["replaced"]["command"] == "divergence"
+    with pytest.raises(KeyboardInterrupt), claim_out_dir(tmp_path, "static", overwrite=True):
+        write(tmp_path, "static.h5")
+        raise KeyboardInterrupt
+    with claim_out_dir(tmp_path, "flutter", overwrite=True):
+        write(tmp_path, "flutter.json")
+    err = capsys.readouterr().err
+    assert "moved 3 files of the earlier 'modes' and 'static' runs " in err
+    assert read_marker(tmp_path)["replaced"]["command"] == "modes, static"

@@ -35,20 +35,20 @@ earlier run listed that this one did not write again, and that still match their
 stats, are moved (``os.replace``) into ``DIR/replaced-<UTC time>/``, under their relative
 paths, and one line on stderr says how many went where; the marker records the folder
 (``replaced``). A run that fails or is interrupted moves nothing: the earlier run's files stay,
-and its list is kept in the marker (``replacing``, with their stats) for the next
-``--overwrite``. Never moved, and named in one line: a file edited or replaced since the
-earlier run wrote it (its stats differ: it is the user's now), a file this process read as an
-input (:func:`note_read`: a case, a controller, a checkpoint, even when read before the claim),
-a file under a sub-folder that holds its own run marker (a nested claim, or a folder another
-run holds: left to that folder's run). Never moved either: a file no run listed (the user's
-own, in DIR or in a run's sub-folder; a run of a flexwing before the list), a path through a
-symbolic link, anything in a ``__pycache__`` folder (the bytecode and numba caches when DIR
-holds a source tree or a venv), anything that is not a regular file, DIR itself. A record
-without stats (an earlier flexwing's) moves its listed files unchecked. Entries in DIR that
-this run did not write and cannot place (an earlier record without a list, a killed run's: the
-entries directly in DIR, a folder by its name; or an earlier run's ``unlisted``) are named in
-one line on stderr as not part of this run. A run that ``resume``s continues the earlier one:
-its files stay the run's, and it moves nothing.
+and its list is kept in the marker (``replacing``, with their stats and the command of the
+run that wrote them) for the next ``--overwrite``. Never moved, and named in one line: a file
+edited or replaced since the earlier run wrote it (its stats differ: it is the user's now), a
+file this process read as an input (:func:`note_read`: a case, a controller, a checkpoint, even
+when read before the claim), a file under a sub-folder that holds its own run marker (a nested
+claim, or a folder another run holds: left to that folder's run). Never moved either: a file
+no run listed (the user's own, in DIR or in a run's sub-folder; a run of a flexwing before the
+list), a path through a symbolic link, anything in a ``__pycache__`` folder (the bytecode and
+numba caches when DIR holds a source tree or a venv), anything that is not a regular file, DIR
+itself. A record without stats (an earlier flexwing's) moves its listed files unchecked.
+Entries in DIR that this run did not write and cannot place (an earlier record without a list,
+a killed run's: the entries directly in DIR, a folder by its name; or an earlier run's
+``unlisted``) are named in one line on stderr as not part of this run. A run that ``resume``s
+continues the earlier one: its files stay the run's, and it moves nothing.
 """
 
 from __future__ import annotations
@@ -159,6 +159,14 @@ def _recorded(names: Iterable[str], stats) -> dict[str, Stats | None]:
         ok = isinstance(st, list) and len(st) == 3 and all(isinstance(x, int) for x in st)
         out[name] = tuple(st) if ok else None
     return out
+
+
+def _origins(names: Iterable[str], replacing: dict, default: str) -> dict[str, str]:
+    """name -> the command of the run that wrote it, from a ``replacing`` record (its
+    ``commands`` when the files are of several runs, else its ``command``)."""
+    commands = replacing.get("commands") if isinstance(replacing.get("commands"), dict) else {}
+    command = replacing.get("command") if isinstance(replacing.get("command"), str) else default
+    return {n: c if isinstance(c := commands.get(n), str) else command for n in names}
 
 
 def _in_nested_run(d: Path, rel: str) -> bool:
@@ -322,9 +330,11 @@ class _Run:
         replacing = replacing if isinstance(replacing, dict) else {}
         pending = replacing.get("files") if isinstance(replacing.get("files"), list) else []
         self.pending = _recorded(_relative(d, pending), replacing.get("stats"))
+        self.origin = _origins(self.pending, replacing, self.of)  # name -> the run that wrote it
         self.inherited = _relative(d, listed or []) if resume else set()
         if overwrite:
             self.pending |= _recorded(_relative(d, listed or []), earlier.get("stats"))
+            self.origin |= dict.fromkeys(_relative(d, listed or []), self.of)
         for name in self.inherited:
             self.pending.pop(name, None)
         self.watch = Watch(os.path.realpath(d))
@@ -341,8 +351,17 @@ class _Run:
         self.record.pop("replacing", None)
         if files:
             stats = {n: list(self.pending[n]) for n in sorted(files) if self.pending[n]}
-            self.record["replacing"] = {"command": self.of, "files": sorted(files),
-                                        "stats": stats}  # fmt: skip
+            commands = {n: self.origin.get(n, self.of) for n in sorted(files)}
+            self.record["replacing"] = {"command": ", ".join(sorted(set(commands.values()))),
+                                        "files": sorted(files), "stats": stats}  # fmt: skip
+            if len(set(commands.values())) > 1:  # files of several earlier runs
+                self.record["replacing"]["commands"] = commands
+
+    def _runs(self, files: Iterable[str]) -> str:
+        """'earlier 'X' run' or 'earlier 'X' and 'Y' runs': the runs that wrote ``files``."""
+        names = sorted({self.origin.get(n, self.of) for n in files}) or [self.of]
+        quoted = " and ".join(f"'{c}'" for c in names)
+        return f"earlier {quoted} run{'s' * (len(names) > 1)}"
 
     def start_watching(self) -> None:
         REAL_FOLDERS.clear()  # resolved again for each claim (a folder may have become a link)
@@ -423,8 +442,9 @@ class _Run:
         atomic_write_json(self.d / MARKER_NAME, self.record)
         parts = [f"{_count(len(n))} {why} ({_names(n)})" for why, n in stay.items() if n]
         if parts:
-            _say(self.d, f"files of the earlier '{self.of}' run that this run did not write, "
-                 f"left in place: {'; '.join(parts)}")  # fmt: skip
+            runs = self._runs(set().union(*stay.values()))
+            _say(self.d, f"files of the {runs} that this run did not write, left in place: "
+                 f"{'; '.join(parts)}")  # fmt: skip
 
     def _name_unplaced(self, placed: set[str]) -> None:
         """One line for the files in DIR that no list places (not this run's, not moved): an
@@ -476,9 +496,10 @@ class _Run:
                 except OSError:
                     break
         if moved:
+            of = sorted({self.origin.get(n, self.of) for n in moved})
             self.record["replaced"] = {"folder": folder.name + "/", "files": len(moved),
-                                       "command": self.of}  # fmt: skip
-            _say(self.d, f"moved {_count(len(moved))} of the earlier '{self.of}' run that this "
+                                       "command": ", ".join(of)}  # fmt: skip
+            _say(self.d, f"moved {_count(len(moved))} of the {self._runs(moved)} that this "
                  f"run did not write to {folder}/ (nothing is deleted; delete that folder when "
                  "you no longer need them)")  # fmt: skip
         else:
