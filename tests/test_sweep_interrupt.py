@@ -193,3 +193,68 @@ def test_ctrl_c_in_the_last_step_of_a_march_in_an_inline_point_keeps_that_point(
     assert len(runs) == 1
     kept = _points(tmp_path / "out")
     assert len(kept) == 1 and read_point(kept[0])["status"] == "done"
+
+
+def test_the_shutdown_window_silences_dasks_loggers_and_gives_their_levels_back():
+    """While a local cluster closes, a heartbeat or comm error logged by Dask (or tornado,
+    asyncio) reaches no handler; after it, the loggers have their own levels again."""
+    import logging
+
+    from flexwing import sweep
+
+    seen = []
+    handler = logging.Handler()
+    handler.emit = seen.append
+    dask_root, client = logging.getLogger("distributed"), logging.getLogger("distributed.client")
+    before = dask_root.level, client.level
+    client.setLevel(logging.WARNING)  # a child with its own level, as Dask's config sets some
+    dask_root.addHandler(handler)
+    try:
+        with sweep._quiet_shutdown():
+            logging.getLogger("distributed.worker").error("during heartbeat")
+            client.critical("comm closed")
+            logging.getLogger("distributed.not.made.before").error("a logger made in the window")
+            assert logging.getLogger("tornado.application").getEffectiveLevel() > logging.CRITICAL
+            assert logging.getLogger("asyncio").getEffectiveLevel() > logging.CRITICAL
+        assert seen == []
+        assert client.level == logging.WARNING and dask_root.level == before[0]
+        logging.getLogger("distributed.worker").error("a real error")
+        assert [r.getMessage() for r in seen] == ["a real error"]
+    finally:
+        dask_root.removeHandler(handler)
+        client.setLevel(before[1])
+
+
+def test_a_heartbeat_cut_short_by_the_local_clusters_close_prints_nothing(
+    tmp_path, monkeypatch, capfd
+):
+    """The scheduler answers no worker heartbeat (as a loaded sweep process answers late): the
+    worker's heartbeat is in flight when its close stops its comms, every run. The sweep's end
+    prints nothing (before the fix: "distributed.worker - ERROR - Failed to communicate with
+    scheduler during heartbeat." and its 30-line traceback, from the worker process)."""
+    import asyncio
+
+    from distributed import Scheduler
+
+    plain_init = Scheduler.__init__
+
+    def unanswering(self, *args, **kwargs):
+        plain_init(self, *args, **kwargs)
+
+        async def heartbeat_worker(**_):
+            await asyncio.sleep(GENEROUS_S)
+
+        self.handlers["heartbeat_worker"] = heartbeat_worker
+
+    monkeypatch.setattr(Scheduler, "__init__", unanswering)
+
+    def toy(aircraft, options):
+        time.sleep(1.5)  # a worker heartbeats each second: the first is sent during the points
+        return {"x": 1.0}
+
+    capfd.readouterr()
+    result = run_sweep("ricketts-doggett", toy, {"n_elements": [4, 5]}, tmp_path / "out",
+                       n_workers=1, progress=False)  # fmt: skip
+    assert not result.failed
+    out, err = capfd.readouterr()
+    assert err == ""

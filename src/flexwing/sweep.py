@@ -23,6 +23,7 @@ import hashlib
 import io
 import itertools
 import json
+import logging
 import math
 import os
 import re
@@ -1006,19 +1007,59 @@ def _local_cluster(n_workers: int, dashboard_address: str = DASHBOARD_ADDRESS) -
     )
 
 
-def _ignore_sigint_in_workers(client: Any) -> None:
+# the loggers of Dask, of its comms and of its event loop: what they print while a local cluster
+# closes (a heartbeat cut short, a comm closed under it) is the cluster's shutdown, not the sweep's
+SHUTDOWN_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+def _quiet_loggers(roots: Sequence[str] = SHUTDOWN_LOGGERS) -> dict[str, int]:
+    """Set ``roots`` and every logger under them above CRITICAL; returns their earlier levels."""
+    names = [
+        name for name in list(logging.Logger.manager.loggerDict) if name.split(".")[0] in roots
+    ]
+    levels = {}
+    for name in sorted({*roots, *names}):
+        logger = logging.getLogger(name)
+        levels[name] = logger.level
+        logger.setLevel(logging.CRITICAL + 1)
+    return levels
+
+
+def _restore_levels(levels: Mapping[str, int]) -> None:
+    """Give each logger named in ``levels`` its level back."""
+    for name, level in levels.items():
+        logging.getLogger(name).setLevel(level)
+
+
+@contextlib.contextmanager
+def _quiet_shutdown() -> Iterator[None]:
+    """The loggers of SHUTDOWN_LOGGERS print nothing in this process while the block runs."""
+    levels = _quiet_loggers()
+    try:
+        yield
+    finally:
+        _restore_levels(levels)
+
+
+def _quiet_local_workers(client: Any) -> None:
     """The local cluster's workers ignore SIGINT (a terminal's Ctrl-C reaches the whole process
-    group): the sweep process alone stops the work, without a traceback from every worker."""
+    group): the sweep process alone stops the work, without a traceback from every worker. A
+    worker going quiet as its close starts (the plugin's teardown, before it stops its comms):
+    its heartbeat to the scheduler, cut short by that close, prints no traceback to the user's
+    stderr; a point's error is the point's record, not a log line, before and after."""
     from distributed.diagnostics.plugin import WorkerPlugin
 
-    class IgnoreSigint(WorkerPlugin):
-        name = "flexwing-ignore-sigint"
+    class QuietWorker(WorkerPlugin):
+        name = "flexwing-quiet-worker"
 
         def setup(self, worker: Any) -> None:
             if threading.current_thread() is threading.main_thread():
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-    client.register_plugin(IgnoreSigint())
+        def teardown(self, worker: Any) -> None:
+            _quiet_loggers()  # for good: the worker process ends with its close
+
+    client.register_plugin(QuietWorker())
 
 
 def _run_inline(
@@ -1065,7 +1106,7 @@ def _run_dask(
         raise CaseError("--scheduler", scheduler, f"a reachable Dask scheduler ({exc})") from exc
     try:
         if cluster is not None:
-            _ignore_sigint_in_workers(client)
+            _quiet_local_workers(client)
         futures = {}
         for key, point in todo:
             fut = client.submit(run_point, spec, analysis, point, key, tuple(files),
@@ -1088,9 +1129,10 @@ def _run_dask(
                     yield failed_record(key, point, fut.exception())
                 fut.release()
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with _quiet_shutdown() if cluster is not None else contextlib.nullcontext():
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 def _validate_names(
