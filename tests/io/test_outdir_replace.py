@@ -591,3 +591,27 @@ def test_the_moved_files_are_named_by_the_run_that_wrote_them(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "moved 3 files of the earlier 'modes' and 'static' runs " in err
     assert read_marker(tmp_path)["replaced"]["command"] == "modes, static"
+
+
+def test_an_overwrite_that_fails_before_writing_leaves_the_earlier_record(tmp_path):
+    """A typo in an --overwrite run (its case refused after the claim): the folder stays as it
+    was found, the earlier run's record included, so the next command names that run (was:
+    'a failed divergence run', its files demoted to 'replacing'); with no earlier record, no
+    record is left (the user's files are no run's)."""
+    with claim_out_dir(tmp_path / "run", "modes"):
+        write(tmp_path / "run", "modes.h5", "modes_vtk/mode_06.vtu")
+    before = (tmp_path / "run" / MARKER_NAME).read_bytes()
+    with pytest.raises(CaseError), claim_out_dir(tmp_path / "run", "divergence", overwrite=True):
+        raise CaseError("n_elements", "n_elements", "a key of the top level")
+    assert (tmp_path / "run" / MARKER_NAME).read_bytes() == before
+    with pytest.raises(CaseError, match="a finished 'modes' run"):
+        with claim_out_dir(tmp_path / "run", "modes"):
+            pass
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    with pytest.raises(CaseError), claim_out_dir(tmp_path / "mine", "divergence", overwrite=True):
+        raise CaseError("n_elements", "n_elements", "a key of the top level")
+    assert not (tmp_path / "mine" / MARKER_NAME).exists()
+    with pytest.raises(CaseError, match="files no flexwing run recorded"):
+        with claim_out_dir(tmp_path / "mine", "modes"):
+            pass

@@ -12,7 +12,8 @@
 - the marker records the command and its status: "running", then "finished" or "failed", and
   the files the run wrote (``files``: paths relative to DIR, sub-folders included);
 - a run that fails before writing anything leaves the place as it found it (a folder it created
-  is removed again), so a typo is not a "run" that a later one must ``--overwrite``;
+  is removed again, an earlier run's record is left as it was), so a typo is not a "run" that a
+  later one must ``--overwrite``;
 - an OSError while the folder is held (disk full, quota, a file removed under the run) ends in
   one line naming the file, saying the result was not saved (``OutputError``, exit status 2);
 - a claim is re-entrant within one process: a function that claims its folder may be called
@@ -66,7 +67,7 @@ from functools import wraps
 from pathlib import Path
 
 from flexwing.errors import CaseError, FlexwingError
-from flexwing.io.atomic import atomic_write_json
+from flexwing.io.atomic import atomic_write_json, atomic_write_text
 from flexwing.written import READ, REAL_FOLDERS, WATCHES, Watch, note_read, note_written, real_path
 
 __all__ = ["claim_out_dir", "claims_out_dir", "note_read", "note_written", "read_marker"]
@@ -322,6 +323,9 @@ class _Run:
     def __init__(self, d: Path, command: str, overwrite: bool, resume: bool):
         self.d, self.overwrite = d, overwrite
         self.earlier = read_marker(d)
+        with contextlib.suppress(OSError, ValueError):
+            self.earlier_text = None  # the earlier record as found (restored by a run that
+            self.earlier_text = (d / MARKER_NAME).read_text()  # fails having written nothing)
         earlier = self.earlier or {}
         listed = earlier.get("files") if isinstance(earlier.get("files"), list) else None
         self.complete = listed is not None and earlier.get("status") in ("finished", "failed")
@@ -404,8 +408,16 @@ class _Run:
         return self.pending[name] is None or _stats(self.d / name) == self.pending[name]
 
     def failed(self, exc: BaseException) -> None:
-        """The marker of a run that failed: its files so far; the earlier run's, untouched."""
+        """The marker of a run that failed: its files so far; the earlier run's, untouched. A
+        run that wrote nothing leaves the earlier record as it was (or none, if there was none)."""
         files = self._outcome()
+        if not files - self.inherited and "unlisted" not in self.record:
+            with contextlib.suppress(OSError):
+                if self.earlier_text is None:
+                    (self.d / MARKER_NAME).unlink(missing_ok=True)
+                else:
+                    atomic_write_text(self.d / MARKER_NAME, self.earlier_text)
+            return
         self._replacing(set(self.pending) - files)
         self.record.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500])
         with contextlib.suppress(OSError):
