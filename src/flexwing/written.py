@@ -41,9 +41,10 @@ def note_written(path: str | os.PathLike) -> None:
         return
     a = os.path.abspath(os.fsdecode(path))
     folder, name = os.path.split(a)
-    if folder not in REAL_FOLDERS:  # realpath stats every part: once a folder (~20 us)
-        REAL_FOLDERS[folder] = os.path.realpath(folder)
-    real = os.path.join(REAL_FOLDERS[folder], name)
+    real_folder = REAL_FOLDERS.get(folder)  # one look-up: another thread's claim may clear it
+    if real_folder is None:  # realpath stats every part: once a folder (~20 us)
+        real_folder = REAL_FOLDERS[folder] = os.path.realpath(folder)
+    real = os.path.join(real_folder, name)
     inner = [w for w in WATCHES if real.startswith(w.prefix)]
     if inner:
         max(inner, key=lambda w: len(w.prefix)).written.add(real)

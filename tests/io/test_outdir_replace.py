@@ -615,3 +615,21 @@ def test_an_overwrite_that_fails_before_writing_leaves_the_earlier_record(tmp_pa
     with pytest.raises(CaseError, match="files no flexwing run recorded"):
         with claim_out_dir(tmp_path / "mine", "modes"):
             pass
+
+
+def test_a_registration_survives_another_threads_claim_clearing_the_folder_cache(
+    tmp_path, monkeypatch
+):
+    """note_written checked the folder cache, then read it: a claim starting or ending in
+    another thread (REAL_FOLDERS.clear()) in between raised KeyError in the writer. The cache
+    here forgets every store, as if cleared right after it."""
+    from flexwing import written
+
+    class Cleared(dict):
+        def __setitem__(self, key, value) -> None:
+            pass
+
+    with claim_out_dir(tmp_path, "modes"):
+        monkeypatch.setattr(written, "REAL_FOLDERS", Cleared())
+        write(tmp_path, "modes.h5")
+    assert read_marker(tmp_path)["files"] == ["modes.h5"]
