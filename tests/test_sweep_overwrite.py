@@ -138,3 +138,29 @@ def test_a_finished_overwrite_of_a_smaller_grid_moves_the_other_points_aside(tmp
     )
     assert read_marker(out)["replaced"] == {"folder": folder.name + "/", "files": 4,
                                             "command": "sweep"}  # fmt: skip
+
+
+def test_a_rerun_after_an_interrupted_overwrite_claims_the_points_it_reuses(
+    tmp_path, capsys, ctrl_c_raises
+):
+    out = tmp_path / "out"
+    first = sweep(out, Toy(1))
+    keys = [r["key"] for r in first.records]
+    with pytest.raises(SweepInterrupted):
+        sweep(out, Toy(2, stop_at=3), overwrite=True)
+    capsys.readouterr()
+    resumed = sweep(out, Toy(3))
+    assert (resumed.n_reused, resumed.n_computed) == (4, 0)
+    # before the fix the 2 points the overwrite did not reach were the earlier run's
+    assert "left for the next --overwrite" not in capsys.readouterr().err
+    own = {f"points/{k}{tail}" for k in keys for tail in (".json", "/statespace.txt")}
+    marker = read_marker(out)
+    assert own <= set(marker["files"]) and not own & set(
+        marker.get("replacing", {}).get("files", [])
+    )
+
+    before = files(out)
+    sweep(out, Toy(4), grid={"n_elements": [4, 5]}, overwrite=True)
+    [folder] = sorted(out.glob(REPLACED_PREFIX + "*"))
+    gone = {f"points/{k}{tail}" for k in keys[2:] for tail in (".json", "/statespace.txt")}
+    assert files(folder) == {name: before[name] for name in gone}

@@ -1330,6 +1330,14 @@ def _plan(
     return keys, kept, why, by_key
 
 
+def _claim_stored_point(out: Path, record: Mapping[str, Any]) -> None:
+    """Name a reused point (its JSON and its file outputs) as this run's: its grid's own."""
+    note_written(point_path(out, record["key"]))
+    for paths in (record.get("files") or {}).values():
+        for rel in paths:
+            note_written(out / rel)
+
+
 def _claim(out: Path, overwrite: bool = False) -> contextlib.AbstractContextManager[Path | None]:
     """Lock the sweep's folder for this run; a folder of another command's run is refused.
     A sweep resumes its points unless ``overwrite`` (then every point is computed again)."""
@@ -1424,6 +1432,8 @@ def run_sweep(
         keys, records, why, fingerprints = _plan(
             spec, points, out_dir, retry_failed, files, overwrite
         )
+        for record in records.values():
+            _claim_stored_point(out_dir, record)
         todo = [(k, p) for k, p in zip(keys, points, strict=True) if k in why]
         n_reused = len(keys) - len(todo)
         n_failed = sum(r["status"] != "done" for r in records.values())
