@@ -376,8 +376,8 @@ def flight_states_figure(result):
 class VTKSeries:
     """Structure, lattice and wake per written step (.vtu via meshio; a structural run, no
     UVLM state, the structure only) and a .pvd index whose parts 0, 1, 2 are the structure,
-    the lattices and the wakes. The index lists every frame
-    in the directory, so a resumed run extends the series of the first part."""
+    the lattices and the wakes. The index lists the frames this series wrote; a resumed run
+    (its first step offered is not 0) continues the earlier index's frames before that step."""
 
     KINDS = ("structure", "lattice", "wake")
 
@@ -388,13 +388,18 @@ class VTKSeries:
         self.dt = float(dt)
         self.every = max(1, int(every))
         self._pending = None  # the last step offered and not written: the final state at close
+        self._first: int | None = None  # the first step offered: > 0 on a resumed run
+        self._frames: list[int] = []  # the steps this series wrote
 
     def write(self, k: int, t: float, state, uv) -> None:
         """Write step k (every ``every``-th step) of the beam ``state`` and UVLM state ``uv``;
         the last step offered is written by :meth:`close` whatever its index."""
+        if self._first is None:
+            self._first = k
         self._pending = None if k % self.every == 0 else (k, t, state, uv)
         if self._pending is None:
             self._frame(k, state, uv)
+            self._frames.append(k)
 
     def _frame(self, k: int, state, uv) -> None:
         """The .vtu files of step k (the lattices and the wakes: io.vtk.write_lattice_vtu)."""
@@ -412,17 +417,48 @@ class VTKSeries:
 
     def close(self, name: str = "simulation.pvd") -> Path:
         """Write the final state's frame (when its step is not a multiple of ``every``) and
-        the .pvd index of every frame in the directory."""
+        the .pvd index of this series' frames, after the earlier ones of a resumed run."""
         from flexwing.io.vtk import write_pvd
 
         if self._pending is not None:
             k, _, state, uv = self._pending
             self._frame(k, state, uv)
+            self._frames.append(k)
             self._pending = None
-
-        entries = [
-            (int(f.stem.split("_")[-1]) * self.dt, f.name, part)
+        own = [
+            (k * self.dt, f.name, part)
             for part, kind in enumerate(self.KINDS)
-            for f in sorted(self.dir.glob(f"{kind}_[0-9]*.vtu"))
+            for k in self._frames
+            if (f := self.dir / f"{kind}_{k:06d}.vtu").is_file()
         ]
-        return write_pvd(self.dir / name, entries)
+        earlier = self._earlier_frames(self.dir / name) if self._first else []
+        return write_pvd(self.dir / name, sorted(earlier + own, key=lambda e: (e[2], e[0])))
+
+    def _earlier_frames(self, pvd: Path) -> list[tuple[float, str, int]]:
+        """The frames before this resumed run's first step: the earlier index's (or, an
+        interrupted run having written none, the directory's), registered as this run's."""
+        if pvd.is_file():
+            import xml.etree.ElementTree as ET
+
+            listed = [
+                (float(d.get("timestep", "nan")), d.get("file", ""), int(d.get("part", "0")))
+                for d in ET.parse(pvd).getroot().iter("DataSet")
+            ]
+        else:
+            listed = [
+                (_frame_step(f.name) * self.dt, f.name, part)
+                for part, kind in enumerate(self.KINDS)
+                for f in sorted(self.dir.glob(f"{kind}_[0-9]*.vtu"))
+            ]
+        kept = [
+            e for e in listed if _frame_step(e[1]) < self._first and (self.dir / e[1]).is_file()
+        ]
+        for _, file, _ in kept:
+            note_written(self.dir / file)
+        return kept
+
+
+def _frame_step(name: str) -> int:
+    """The step k of a frame file ``<kind>_<k>.vtu`` (-1 for another name)."""
+    tail = Path(name).stem.rsplit("_", 1)[-1]
+    return int(tail) if tail.isdigit() else -1
