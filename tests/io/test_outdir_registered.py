@@ -95,3 +95,28 @@ def test_control_and_its_controller_read_from_the_folder_it_overwrites(tmp_path)
     run_registered(c, [*simulate, "--overwrite"])
     assert (c / "controller.npz").read_bytes() == controller
     assert (c / MARKER_NAME).is_file()
+
+
+@pytest.mark.parametrize("suffix", [".json", ".npz", ".mat", ".nc", ".csv"])
+def test_load_result_names_every_kind_of_file_it_reads_as_read(suffix, tmp_path):
+    import numpy as np
+
+    from flexwing.io import load_result
+    from flexwing.written import READ, real_path
+
+    path = tmp_path / f"r{suffix}"
+    if suffix == ".json":
+        path.write_text('{"a": 1}')
+    elif suffix == ".npz":
+        np.savez(path, a=np.ones(2))
+    elif suffix == ".mat":
+        pytest.importorskip("scipy").io.savemat(path, {"a": np.ones(2)})
+    elif suffix == ".nc":
+        pytest.importorskip("h5netcdf")
+        pytest.importorskip("xarray").Dataset({"a": ("x", np.ones(2))}).to_netcdf(
+            path, engine="h5netcdf"
+        )
+    else:
+        path.write_text("a,b\n1,2\n")
+    load_result(path)
+    assert real_path(path) in READ  # was: not for .mat, .nc, .csv

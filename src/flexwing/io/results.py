@@ -356,6 +356,7 @@ def _read_npz(path: Path) -> dict:
 def _read_mat(path: Path) -> dict:
     import scipy.io
 
+    note_read(path)
     return {k: v for k, v in scipy.io.loadmat(path).items() if not k.startswith("__")}
 
 
@@ -363,6 +364,7 @@ def read_netcdf(path: Path) -> Any:
     """A NetCDF-4 file (h5netcdf engine) as an xarray Dataset, loaded into memory."""
     import xarray as xr
 
+    note_read(path)
     with xr.open_dataset(path, engine="h5netcdf") as ds:
         return ds.load()
 
@@ -370,6 +372,7 @@ def read_netcdf(path: Path) -> Any:
 def _read_csv(path: Path) -> list[dict]:
     import csv
 
+    note_read(path)
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
 
