@@ -323,7 +323,7 @@ def test_a_file_this_run_reads_is_not_moved(tmp_path, capsys):
         note_read(tmp_path / "controller.npz")  # as flexwing's readers register their inputs
         write(tmp_path, "history.png")
     assert set(tree(tmp_path)) == {"controller.npz", "history.png"}
-    assert "1 file read by this run (controller.npz)" in capsys.readouterr().err
+    assert "1 file read by this process (controller.npz)" in capsys.readouterr().err
     assert read_marker(tmp_path)["replacing"]["files"] == ["controller.npz"]
 
 
@@ -564,7 +564,7 @@ def test_an_input_read_before_the_claim_is_never_moved(tmp_path, capsys):
     with claim_out_dir(tmp_path, "flutter", overwrite=True):
         write(tmp_path, "flutter.json")
     assert set(tree(tmp_path)) == {"controller.npz", "flutter.json"}
-    assert "1 file read by this run (controller.npz)" in capsys.readouterr().err
+    assert "1 file read by this process (controller.npz)" in capsys.readouterr().err
 
 
 def test_the_moved_files_are_named_by_the_run_that_wrote_them(tmp_path, capsys):

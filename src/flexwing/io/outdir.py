@@ -433,7 +433,7 @@ class _Run:
         nested = {n for n in todo - read if _in_nested_run(self.d, n)}
         edited = {n for n in todo - read - nested if not self._as_recorded(n)}
         stay = {
-            "read by this run": read,
+            "read by this process": read,
             "in a sub-folder that holds its own run (left to it)": nested,
             "changed since the earlier run wrote them (edited or replaced)": edited,
         }
