@@ -7,7 +7,12 @@ import numpy as np
 import pytest
 from tests.aero.test_kernel_balance import _run
 
-from flexwing.aero.biot_savart import _ring_runs, normalwash_influence, velocity_influence
+from flexwing.aero.biot_savart import (
+    _ring_runs,
+    _ring_sign_views,
+    normalwash_influence,
+    velocity_influence,
+)
 from flexwing.aero.lattice import Segments, rectangular_wing, ring_segments, with_images
 from flexwing.aero.system import build_system
 
@@ -122,7 +127,7 @@ def test_influence_kernels_equal_the_numpy_law(name, mirror, rng):
 @pytest.mark.parametrize("name, mirror", CASES)
 def test_runs_give_each_column_its_terms_in_segment_order(name, mirror, rng):
     _, _, segs, n_cols = case(rng, mirror)
-    runs, run_sign = _ring_runs(segs.ring, segs.sign, n_cols)
+    runs, run_sign = _ring_runs(*_ring_sign_views(segs.ring, segs.sign), n_cols)  # as the kernels
     order = {}  # column -> the (segment, slot) keys in the order the runs add them
     taken = np.zeros((len(segs), 2), bool)
     for (s0, c0, n), g in zip(runs, run_sign, strict=True):
@@ -144,7 +149,7 @@ def test_a_lattice_is_a_few_long_runs():
     # and the root's row of chordwise segments in the plane left out (a run of 63 and of 1)
     for mirror, expected in ((False, 2 + 2 * 160), (True, 2 * (2 + 2 * 160 + 1))):
         segs = with_images(ring_segments(zw), mirror)
-        runs, _ = _ring_runs(segs.ring, segs.sign, 160 * 64)
+        runs, _ = _ring_runs(*_ring_sign_views(segs.ring, segs.sign), 160 * 64)
         assert len(runs) == expected
         assert runs[:, 2].sum() == np.count_nonzero(segs.sign)
 

@@ -241,6 +241,17 @@ def induced_velocity(
         )
 
 
+def _ring_sign_views(ring: NDArray, sign: NDArray) -> tuple[NDArray, NDArray]:
+    """Read-only contiguous int64 ring and float64 sign views: the kernels take one type of each
+    whether a lattice's kept (read-only) or a joined (writeable) list, so compile once."""
+    views = []
+    for x, dtype in ((ring, np.int64), (sign, np.float64)):
+        v = np.ascontiguousarray(x, dtype=dtype).view()
+        v.flags.writeable = False
+        views.append(v)
+    return views[0], views[1]
+
+
 def influence_out(out: NDArray | None, n_points: int, n_cols: int) -> NDArray:
     """The (n_points, n_cols) float64 matrix a normal-wash kernel fills: the caller's ``out``
     (a buffer reused call after call: no fresh pages to fault in and zero, 12.7 ms of the
@@ -289,8 +300,7 @@ def normalwash_influence(
             *split_xyz(normals),
             *split_xyz(a),
             *split_xyz(b),
-            np.ascontiguousarray(ring, dtype=np.int64),
-            np.ascontiguousarray(sign, dtype=np.float64),
+            *_ring_sign_views(ring, sign),
             float(core_radius) ** 2,
             out,
             *output_claims(out, len(a), fresh),
@@ -314,8 +324,7 @@ def velocity_influence(
             *split_xyz(points),
             *split_xyz(a),
             *split_xyz(b),
-            np.ascontiguousarray(ring, dtype=np.int64),
-            np.ascontiguousarray(sign, dtype=np.float64),
+            *_ring_sign_views(ring, sign),
             int(n_rings),
             float(core_radius) ** 2,
             *claims(len(points), len(a)),

@@ -242,10 +242,11 @@ def _ring_corners(shapes: tuple, ring_offsets: tuple, pt_off: tuple) -> tuple[ND
 def _cross_cols(J: NDArray, l: NDArray, g: NDArray) -> NDArray:
     """g (-[l x]) J = g (J x l) column by column: J (E, 3, ...) with l (E, 3), g (E,); one
     pass over J (``_scaled_cross``: the numpy form made four passes and three temporaries the
-    size of J, ~5 ms a call on the SFW wake columns), the same products in the same order."""
+    size of J, ~5 ms a call on the SFW wake columns), the same products in the same order. J
+    given C-contiguous (the lattice columns are a slice): one compiled layout, not two."""
     out = np.empty(J.shape)
     E = J.shape[0]
-    _scaled_cross(J.reshape(E, 3, -1), np.ascontiguousarray(l, dtype=float),
+    _scaled_cross(np.ascontiguousarray(J).reshape(E, 3, -1), np.ascontiguousarray(l, dtype=float),
                   np.ascontiguousarray(g, dtype=float), out.reshape(E, 3, -1))  # fmt: skip
     return out
 

@@ -49,9 +49,10 @@ class BeamState:
 
 
 def nodal_rotations(psi: NDArray) -> NDArray:
-    """R = exp(psi^) of each node (N, 3, 3); real CRVs by the compiled Rodrigues loop."""
+    """R = exp(psi^) of each node (N, 3, 3); real CRVs by the compiled Rodrigues loop (given
+    C-contiguous, as a state's psi: a spin increment's d[:, 3:] would compile it again)."""
     if all_real(psi) and np.ndim(psi) == 2:
-        return crv_to_rot_kernel(psi)
+        return crv_to_rot_kernel(np.ascontiguousarray(psi))
     return crv_to_rot(psi)
 
 
