@@ -17,14 +17,8 @@ from click.testing import CliRunner
 
 from flexwing.cli import main
 from flexwing.errors import CaseError
-from flexwing.io.outdir import (
-    MARKER_NAME,
-    REPLACED_PREFIX,
-    claim_out_dir,
-    note_read,
-    note_written,
-    read_marker,
-)
+from flexwing.io.outdir import MARKER_NAME, REPLACED_PREFIX, claim_out_dir, read_marker
+from flexwing.written import note_read, note_written
 
 SMALL = ["--set", "n_elements=4"]
 CASE = Path(__file__).resolve().parents[2] / "examples" / "ricketts_doggett.toml"

@@ -37,7 +37,8 @@ from flexwing.cli.core import (
     write_summary,
 )
 from flexwing.errors import CaseError
-from flexwing.io.outdir import claim_out_dir, note_written
+from flexwing.io.outdir import claim_out_dir
+from flexwing.written import note_written
 
 
 def run_control(

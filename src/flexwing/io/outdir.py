@@ -23,33 +23,32 @@ Every ``--out`` of flexwing is a folder (never a file): the claim covers everyth
 it, sub-folders included (``flutter --overlay`` writes each case in ``DIR/NAME_V``).
 
 Nothing is ever deleted. The files a run wrote are those flexwing's writers registered
-(:func:`note_written`, in ``flexwing.written``: ``io.atomic``'s writers, meshio, matplotlib,
-numpy, scipy, HDF5 and the csv writers each name their file) inside DIR while the claim was
-held, and that exist at its end; each is recorded with its ``(size, mtime_ns, inode)``
-(``stats``). A file in a sub-folder that holds its own claim is that claim's, not this one's.
-A registration outside a held folder does nothing. A file no writer registered is no run's:
-never moved (the safe way for a writer that forgets to fail); those changed during the run in
-DIR or in a folder the run wrote into (one listing of each at the end: the tree is never
+(``flexwing.written.note_written``, called by flexwing's own writers: ``io.atomic``'s, the VTK
+series, ``plot.style.save``, ``save_npz_mat``, the history's HDF5 and figures, control's csv)
+inside DIR while the claim was held, and that exist at its end; each is recorded with its ``(size,
+mtime_ns, inode)`` (``stats``). A file in a sub-folder that holds its own claim is that claim's,
+not this one's. A registration outside a held folder does nothing. A file no writer registered is
+no run's: never moved (the safe way for a writer that forgets to fail); those changed during the
+run in DIR or in a folder the run wrote into (one listing of each at the end: the tree is never
 walked, so ``--out ~`` does not read HOME's sub-folders) are recorded apart (``unlisted``) and
 named by the next ``--overwrite``. Only when a run given ``overwrite`` *finishes*, the files the
-earlier run listed that this one did not write again, and that still match their recorded
-stats, are moved (``os.replace``) into ``DIR/replaced-<UTC time>/``, under their relative
-paths, and one line on stderr says how many went where; the marker records the folder
-(``replaced``). A run that fails or is interrupted moves nothing: the earlier run's files stay,
-and its list is kept in the marker (``replacing``, with their stats and the command of the
-run that wrote them) for the next ``--overwrite``. Never moved, and named in one line: a file
-edited or replaced since the earlier run wrote it (its stats differ: it is the user's now), a
-file this process read as an input (:func:`note_read`: a case, a controller, a checkpoint, even
-when read before the claim), a file under a sub-folder that holds its own run marker (a nested
-claim, or a folder another run holds: left to that folder's run). Never moved either: a file
-no run listed (the user's own, in DIR or in a run's sub-folder; a run of a flexwing before the
-list), a path through a symbolic link, anything in a ``__pycache__`` folder (the bytecode and
-numba caches when DIR holds a source tree or a venv), anything that is not a regular file, DIR
-itself. A record without stats (an earlier flexwing's) moves its listed files unchecked.
-Entries in DIR that this run did not write and cannot place (an earlier record without a list,
-a killed run's: the entries directly in DIR, a folder by its name; or an earlier run's
-``unlisted``) are named in one line on stderr as not part of this run. A run that ``resume``s
-continues the earlier one: its files stay the run's, and it moves nothing.
+earlier run listed that this one did not write again, and that still match their recorded stats,
+are moved (``os.replace``) into ``DIR/replaced-<UTC time>/``, under their relative paths, and one
+line on stderr says how many went where; the marker records the folder (``replaced``). A run that
+fails or is interrupted moves nothing: the earlier run's files stay, and its list is kept in the
+marker (``replacing``, with their stats and the command of the run that wrote them) for the next
+``--overwrite``. Never moved, and named in one line: a file edited or replaced since the earlier
+run wrote it (its stats differ: it is the user's now), a file this process read as an input
+(``written.note_read``: a case, a controller, a checkpoint, even when read before the claim), a file
+under a sub-folder that holds its own run marker (a nested claim, or a folder another run holds:
+left to that folder's run). Never moved either: a file no run listed (the user's own, in DIR or in
+a run's sub-folder; a run of a flexwing before the list), a path through a symbolic link, anything
+in a ``__pycache__`` folder (the bytecode and numba caches when DIR holds a source tree or a venv),
+anything that is not a regular file, DIR itself. A record without stats (an earlier flexwing's)
+moves its listed files unchecked. Entries in DIR that this run did not write and cannot place (an
+earlier record without a list, a killed run's: the entries directly in DIR, a folder by its name;
+or an earlier run's ``unlisted``) are named in one line on stderr as not part of this run. A run
+that ``resume``s continues the earlier one: its files stay the run's, and it moves nothing.
 """
 
 from __future__ import annotations
@@ -68,9 +67,9 @@ from pathlib import Path
 
 from flexwing.errors import CaseError, FlexwingError
 from flexwing.io.atomic import atomic_write_json, atomic_write_text
-from flexwing.written import READ, REAL_FOLDERS, WATCHES, Watch, note_read, note_written, real_path
+from flexwing.written import READ, REAL_FOLDERS, WATCHES, Watch, real_path
 
-__all__ = ["claim_out_dir", "claims_out_dir", "note_read", "note_written", "read_marker"]
+__all__ = ["claim_out_dir", "claims_out_dir", "read_marker"]
 
 LOCK_NAME = ".flexwing.lock"
 MARKER_NAME = ".flexwing-run.json"
@@ -335,10 +334,11 @@ class _Run:
         pending = replacing.get("files") if isinstance(replacing.get("files"), list) else []
         self.pending = _recorded(_relative(d, pending), replacing.get("stats"))
         self.origin = _origins(self.pending, replacing, self.of)  # name -> the run that wrote it
-        self.inherited = _relative(d, listed or []) if resume else set()
+        listed_names = _relative(d, listed or [])  # lstat of every folder on the way: once
+        self.inherited = listed_names if resume else set()
         if overwrite:
-            self.pending |= _recorded(_relative(d, listed or []), earlier.get("stats"))
-            self.origin |= dict.fromkeys(_relative(d, listed or []), self.of)
+            self.pending |= _recorded(listed_names, earlier.get("stats"))
+            self.origin |= dict.fromkeys(listed_names, self.of)
         for name in self.inherited:
             self.pending.pop(name, None)
         self.watch = Watch(os.path.realpath(d))
@@ -443,13 +443,12 @@ class _Run:
             self._replacing(read | left)
             atomic_write_json(self.d / MARKER_NAME, self.record)
         if self.overwrite:
-            moved, stay["that could not be moved"] = self._move(sorted(left))
+            moved, kept = self._move(sorted(left))
+            stay["that could not be moved"] = kept
             self._name_unplaced(files | moved | set().union(*stay.values()))
         else:
-            stay["left for the next --overwrite to move"] = left
-        kept = stay.get(
-            "that could not be moved", stay.get("left for the next --overwrite to move")
-        )
+            kept = left
+            stay["left for the next --overwrite to move"] = kept
         self._replacing(read | kept)  # an edited file is the user's now, a nested one its run's
         atomic_write_json(self.d / MARKER_NAME, self.record)
         parts = [f"{_count(len(n))} {why} ({_names(n)})" for why, n in stay.items() if n]
