@@ -12,7 +12,6 @@ SCRIPT = textwrap.dedent(
 
     from flexwing.aero import biot_savart
     from flexwing.aero.lattice import Segments, rectangular_wing, ring_segments, with_images
-    from flexwing.linear import loading
     from flexwing.structure import assembly, element_kernels
 
     # ring/sign kept read-only by the lattice, and writeable once joined (Segments.concat)
@@ -29,17 +28,11 @@ SCRIPT = textwrap.dedent(
     d = np.random.default_rng(0).standard_normal((4, 6)) * 0.1
     assembly.nodal_rotations(np.ascontiguousarray(d[:, 3:]))
     assembly.nodal_rotations(d[:, 3:])
-    # the wake columns (contiguous) and the lattice columns (a slice of the folded jacobian)
-    J = np.random.default_rng(1).standard_normal((3, 3, 5, 3))
-    l, g = np.ones((3, 3)), np.ones(3)
-    loading._cross_cols(J, l, g)
-    loading._cross_cols(J[:, :, :2], l, g)
     kernels = {
         "_normalwash_influence": biot_savart._normalwash_influence,
         "_velocity_influence": biot_savart._velocity_influence,
         "_ring_runs": biot_savart._ring_runs,
         "crv_to_rot_kernel": element_kernels.crv_to_rot_kernel,
-        "_scaled_cross": loading._scaled_cross,
     }
     for name, f in kernels.items():
         print(name, len(f.signatures))
@@ -56,4 +49,4 @@ def test_each_fixed_kernel_is_compiled_for_one_type():
     # _ring_runs is compiled inside the influence kernels: none of its own when they load from
     # the cache
     assert counts == {**dict.fromkeys(counts, 1), "_ring_runs": min(counts["_ring_runs"], 1)}
-    assert len(counts) == 5
+    assert len(counts) == 4

@@ -243,10 +243,11 @@ def _cross_cols(J: NDArray, l: NDArray, g: NDArray) -> NDArray:
     """g (-[l x]) J = g (J x l) column by column: J (E, 3, ...) with l (E, 3), g (E,); one
     pass over J (``_scaled_cross``: the numpy form made four passes and three temporaries the
     size of J, ~5 ms a call on the SFW wake columns), the same products in the same order. J
-    given C-contiguous (the lattice columns are a slice): one compiled layout, not two."""
+    as given: the lattice columns are a slice, compiled for its layout once rather than copied
+    at every call (a copy took a 102 MB chunk's call from 17.5 to 31-70 ms)."""
     out = np.empty(J.shape)
     E = J.shape[0]
-    _scaled_cross(np.ascontiguousarray(J).reshape(E, 3, -1), np.ascontiguousarray(l, dtype=float),
+    _scaled_cross(J.reshape(E, 3, -1), np.ascontiguousarray(l, dtype=float),
                   np.ascontiguousarray(g, dtype=float), out.reshape(E, 3, -1))  # fmt: skip
     return out
 
