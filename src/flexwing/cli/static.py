@@ -86,7 +86,7 @@ def static(
             "no --speed (the aeroelastic equilibrium has no tip load or load stepping)",
         )
     checks.finite("--alpha", alpha, "incidence (deg)")
-    if abs(alpha) >= 90:  # the steady VLM's own check names alpha_deg with every flow field
+    if abs(alpha) >= 90:  # named as the flag (the solver names alpha_deg)
         raise CaseError("--alpha", alpha, "an incidence (deg) with |alpha| < 90")
     checks.flow("--speed", speed, rho)
     F = _vector(tip_force, "--tip-force")
